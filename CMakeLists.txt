@@ -1,0 +1,77 @@
+# densort — one build: libdensort, densort-engine (later), densort._core, C++ tests.
+cmake_minimum_required(VERSION 3.20)
+project(densort VERSION 0.1.0 LANGUAGES CXX)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(DENSORT_BUILD_TESTS "Build the C++ tests (GoogleTest)" ON)
+option(DENSORT_BUILD_PYTHON "Build the pybind11 module densort._core" ON)
+option(DENSORT_BUILD_BENCH "Build the benchmarks" ON)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(orocos_kdl REQUIRED)
+find_package(urdfdom REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(Threads REQUIRED)
+
+# ---------------------------------------------------------------- libdensort
+add_library(densort STATIC
+  cpp/src/rigid_body.cpp
+  cpp/src/joint_drive.cpp
+  cpp/src/robot_model.cpp
+  cpp/src/dynamics.cpp
+)
+target_include_directories(densort PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include ${orocos_kdl_INCLUDE_DIRS}
+                                   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
+target_link_libraries(densort PUBLIC Eigen3::Eigen ${orocos_kdl_LIBRARIES} Threads::Threads
+                              PRIVATE urdfdom::urdfdom_model yaml-cpp)
+target_compile_options(densort PRIVATE -Wall -Wextra -Wno-deprecated-copy)
+# KDL's headers trip -Wdeprecated-copy on gcc 12; it is KDL's, not ours.
+
+# ---------------------------------------------------------------- Python module
+if(DENSORT_BUILD_PYTHON)
+  find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(_core MODULE
+    cpp/bindings/module.cpp
+    cpp/bindings/bind_model.cpp
+  )
+  target_link_libraries(_core PRIVATE densort)
+  target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings)
+  if(SKBUILD)
+    install(TARGETS _core LIBRARY DESTINATION densort)
+  endif()
+endif()
+
+# ---------------------------------------------------------------- tests
+if(DENSORT_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  find_library(KDL_PARSER_LIB kdl_parser REQUIRED)  # test-only reference
+  enable_testing()
+  add_executable(densort_tests
+    tests/cpp/test_main.cpp
+    tests/cpp/test_dynamics.cpp
+  )
+  target_link_libraries(densort_tests PRIVATE densort GTest::gtest ${KDL_PARSER_LIB} urdfdom::urdfdom_model)
+  target_compile_definitions(densort_tests PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")
+  target_compile_options(densort_tests PRIVATE -Wno-deprecated-copy)
+  include(GoogleTest)
+  gtest_discover_tests(densort_tests DISCOVERY_MODE PRE_TEST)
+endif()
+
+# ---------------------------------------------------------------- benchmarks
+if(DENSORT_BUILD_BENCH)
+  add_executable(densort_bench_dynamics bench/bench_dynamics.cpp)
+  target_link_libraries(densort_bench_dynamics PRIVATE densort)
+  target_compile_definitions(densort_bench_dynamics PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")
+  target_compile_options(densort_bench_dynamics PRIVATE -Wno-deprecated-copy)
+  if(SKBUILD)
+    install(TARGETS densort_bench_dynamics RUNTIME DESTINATION ${SKBUILD_SCRIPTS_DIR})
+  endif()
+endif()

@@ -1,0 +1,18 @@
+// densort._core — the C++ library bound for Python. Private: use `densort`.
+#include <pybind11/pybind11.h>
+
+namespace py = pybind11;
+
+void bind_model(py::module_& m);
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "densort C++ core (private; import densort instead)";
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const std::invalid_argument& e) {
+      PyErr_SetString(PyExc_ValueError, e.what());
+    }
+  });
+  bind_model(m);
+}

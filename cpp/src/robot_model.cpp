@@ -1,0 +1,321 @@
+#include "densort/robot_model.hpp"
+
+#include <urdf_parser/urdf_parser.h>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include "yaml_util.hpp"
+
+namespace densort {
+
+namespace {
+
+Transform from_kdl(const KDL::Frame& F) {
+  Transform T;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) T.R(r, c) = F.M(r, c);
+  T.p = Vector3(F.p.x(), F.p.y(), F.p.z());
+  return T;
+}
+
+Vector3 from_kdl(const KDL::Vector& v) { return {v.x(), v.y(), v.z()}; }
+
+/// A KDL RigidBodyInertia (stored about the frame origin) as (m, c, I_c).
+RigidBody from_kdl(const KDL::RigidBodyInertia& I) {
+  RigidBody b;
+  b.m = I.getMass();
+  b.c = from_kdl(I.getCOG());
+  const KDL::RotationalInertia Io = I.getRotationalInertia();
+  Matrix3 I_o;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) I_o(r, c) = Io.data[3 * r + c];
+  const Matrix3 C = skew(b.c);
+  b.I_c = I_o - b.m * C * C.transpose();  // parallel-axis theorem, back to the COM
+  return b;
+}
+
+/// A rotation taking the z axis onto the unit vector a (Rodrigues).
+Matrix3 rotation_z_to(const Vector3& a) {
+  const Vector3 z(0, 0, 1);
+  const Vector3 v = z.cross(a);
+  const double c = z.dot(a);
+  if (v.norm() < 1e-12) {
+    if (c > 0) return Matrix3::Identity();
+    Matrix3 R = Matrix3::Identity();  // a = -z: half turn about x
+    R(1, 1) = -1;
+    R(2, 2) = -1;
+    return R;
+  }
+  const Matrix3 V = skew(v);
+  return Matrix3::Identity() + V + V * V * (1.0 / (1.0 + c));
+}
+
+KDL::Frame to_kdl(const urdf::Pose& p) {
+  return KDL::Frame(KDL::Rotation::Quaternion(p.rotation.x, p.rotation.y, p.rotation.z, p.rotation.w),
+                    KDL::Vector(p.position.x, p.position.y, p.position.z));
+}
+
+std::string read_text(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::invalid_argument(path + ": cannot open file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::string extension(const std::string& path) {
+  const auto dot = path.find_last_of('.');
+  return dot == std::string::npos ? "" : path.substr(dot + 1);
+}
+
+}  // namespace
+
+VectorJ RobotModel::q_min() const {
+  VectorJ v(n);
+  for (int i = 0; i < n; ++i) v(i) = drive[i].q_min;
+  return v;
+}
+VectorJ RobotModel::q_max() const {
+  VectorJ v(n);
+  for (int i = 0; i < n; ++i) v(i) = drive[i].q_max;
+  return v;
+}
+VectorJ RobotModel::qd_max() const {
+  VectorJ v(n);
+  for (int i = 0; i < n; ++i) v(i) = drive[i].qd_max;
+  return v;
+}
+VectorJ RobotModel::tau_max() const {
+  VectorJ v(n);
+  for (int i = 0; i < n; ++i) v(i) = drive[i].torque_max();
+  return v;
+}
+std::vector<std::string> RobotModel::joint_names() const {
+  std::vector<std::string> out;
+  for (int i = 0; i < n; ++i) out.push_back(drive[i].name);
+  return out;
+}
+
+void RobotModel::validate() const {
+  if (n < 1 || n > kMaxJoints)
+    throw std::invalid_argument(source + ": the chain has " + std::to_string(n) + " revolute joints; densort supports 1.." +
+                                std::to_string(kMaxJoints));
+  if (!gravity.allFinite()) throw std::invalid_argument(source + ": field 'gravity' must be finite");
+  for (int i = 0; i < n; ++i) {
+    link[i].validate(source + ": link " + std::to_string(i + 1));
+    drive[i].validate(source + ": joint " + std::to_string(i + 1) + " (" + drive[i].name + ")");
+  }
+}
+
+RobotModel RobotModel::scaled(const VectorJ& mass_scale) const {
+  if (mass_scale.size() != n) throw std::invalid_argument("mass_scale must have one factor per joint");
+  RobotModel out = *this;
+  for (int i = 0; i < n; ++i) {
+    if (!(std::isfinite(mass_scale(i)) && mass_scale(i) >= 0))
+      throw std::invalid_argument("mass_scale[" + std::to_string(i) + "] must be finite and >= 0");
+    out.link[i].m *= mass_scale(i);
+    out.link[i].I_c *= mass_scale(i);
+  }
+  return out;
+}
+
+RobotModel model_from_chain(const KDL::Chain& chain, const std::vector<JointDrive>& drives, const Vector3& gravity,
+                            const std::string& name, const std::string& source) {
+  RobotModel m;
+  m.name = name;
+  m.source = source;
+  m.chain = chain;
+  m.gravity = gravity;
+  // T_acc: from the current joint frame (or the base, k = -1) to the parent
+  // frame of the segment being read.
+  Transform T_acc;
+  int k = -1;
+  for (unsigned s = 0; s < chain.getNrOfSegments(); ++s) {
+    const KDL::Segment& seg = chain.getSegment(s);
+    const KDL::Joint& jnt = seg.getJoint();
+    const Transform f_tip = from_kdl(seg.getFrameToTip());
+    const RigidBody body_tip = from_kdl(seg.getInertia());  // in the segment's tip frame
+    if (jnt.getType() == KDL::Joint::Fixed) {
+      const Transform T_tip = T_acc * from_kdl(seg.pose(0.0));
+      if (k >= 0) m.link[k] = RigidBody::combine(m.link[k], body_tip.transformed(T_tip));
+      T_acc = T_tip;
+      continue;
+    }
+    const bool revolute = jnt.getType() == KDL::Joint::RotAxis || jnt.getType() == KDL::Joint::RotX ||
+                          jnt.getType() == KDL::Joint::RotY || jnt.getType() == KDL::Joint::RotZ;
+    if (!revolute)
+      throw std::invalid_argument(source + ": joint '" + jnt.getName() +
+                                  "': only revolute and fixed joints are supported");
+    if (k + 1 >= kMaxJoints)
+      throw std::invalid_argument(source + ": more than " + std::to_string(kMaxJoints) + " revolute joints");
+    // Q: a frame on the axis with z along it. The joint is Q RotZ(q + offset) Q^-1.
+    Transform Q;
+    Q.R = rotation_z_to(from_kdl(jnt.JointAxis()).normalized());
+    Q.p = from_kdl(jnt.JointOrigin());
+    const Transform P0 = Q.inverse() * from_kdl(jnt.pose(0.0)) * Q;  // = RotZ(offset)
+    const double offset = std::atan2(P0.R(1, 0), P0.R(0, 0));
+    const Transform P1 = Q.inverse() * from_kdl(jnt.pose(1.0)) * Q;  // must be RotZ(1 + offset)
+    if ((P1.R - rot_z(1.0 + offset)).cwiseAbs().maxCoeff() > 1e-9)
+      throw std::invalid_argument(source + ": joint '" + jnt.getName() + "': a joint scale other than 1 is not supported");
+    ++k;
+    Transform Roff;
+    Roff.R = rot_z(offset);
+    m.joint_origin[k] = T_acc * Q * Roff;
+    // Link frame -> segment tip frame is constant (the rotation commutes with
+    // RotZ): (Q RotZ(off) RotZ(q))^-1 * Q RotZ(q + off) Q^-1 * f_tip = Q^-1 f_tip.
+    const Transform E_tip = Q.inverse() * f_tip;
+    m.link[k] = body_tip.transformed(E_tip);
+    T_acc = E_tip;
+  }
+  m.n = k + 1;
+  m.flange = T_acc;
+  if (static_cast<int>(drives.size()) != m.n)
+    throw std::invalid_argument(source + ": the robot has " + std::to_string(m.n) + " joints but " +
+                                std::to_string(drives.size()) + " drive entries were given");
+  for (int i = 0; i < m.n; ++i) m.drive[i] = drives[i];
+  m.validate();
+  return m;
+}
+
+KDL::Chain chain_from_urdf(const std::string& path, const std::string& base_link, const std::string& tip_link) {
+  const std::string xml = read_text(path);
+  const urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(xml);
+  if (!model) throw std::invalid_argument(path + ": malformed URDF (urdfdom could not parse it)");
+  if (!model->getLink(base_link)) throw std::invalid_argument(path + ": unknown base link '" + base_link + "'");
+  if (!model->getLink(tip_link)) throw std::invalid_argument(path + ": unknown tip link '" + tip_link + "'");
+  // Walk tip -> base, then build base -> tip (the same segments kdl_parser makes).
+  std::vector<urdf::LinkConstSharedPtr> links;
+  for (urdf::LinkConstSharedPtr l = model->getLink(tip_link); l && l->name != base_link; l = l->getParent()) {
+    if (!l->parent_joint)
+      throw std::invalid_argument(path + ": link '" + tip_link + "' does not descend from '" + base_link + "'");
+    links.push_back(l);
+  }
+  KDL::Chain chain;
+  for (auto it = links.rbegin(); it != links.rend(); ++it) {
+    const urdf::LinkConstSharedPtr& l = *it;
+    const urdf::JointConstSharedPtr& j = l->parent_joint;
+    const KDL::Frame F = to_kdl(j->parent_to_joint_origin_transform);
+    KDL::Joint kj;
+    switch (j->type) {
+      case urdf::Joint::FIXED:
+        kj = KDL::Joint(j->name, KDL::Joint::Fixed);
+        break;
+      case urdf::Joint::REVOLUTE:
+      case urdf::Joint::CONTINUOUS: {
+        const KDL::Vector axis(j->axis.x, j->axis.y, j->axis.z);
+        if (axis.Norm() < 1e-9) throw std::invalid_argument(path + ": joint '" + j->name + "' <axis>: zero axis");
+        kj = KDL::Joint(j->name, F.p, F.M * (axis / axis.Norm()), KDL::Joint::RotAxis);
+        break;
+      }
+      default:
+        throw std::invalid_argument(path + ": joint '" + j->name + "': only revolute, continuous and fixed are supported");
+    }
+    KDL::RigidBodyInertia I = KDL::RigidBodyInertia::Zero();
+    if (l->inertial) {
+      const urdf::Inertial& in = *l->inertial;
+      const std::string where = path + ": link '" + l->name + "' <inertial>";
+      RigidBody b;
+      b.m = in.mass;
+      b.c = Vector3(in.origin.position.x, in.origin.position.y, in.origin.position.z);
+      Matrix3 Iu;
+      Iu << in.ixx, in.ixy, in.ixz, in.ixy, in.iyy, in.iyz, in.ixz, in.iyz, in.izz;
+      const KDL::Rotation Rk = to_kdl(in.origin).M;
+      Matrix3 R;
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) R(r, c) = Rk(r, c);
+      b.I_c = R * Iu * R.transpose();
+      if (!std::isfinite(in.mass) || in.mass < 0) {
+        std::ostringstream s;
+        s << where << " <mass>: mass must be >= 0 kg (got " << in.mass << ")";
+        throw std::invalid_argument(s.str());
+      }
+      b.validate(where + " <inertia>");
+      KDL::RotationalInertia Ic(b.I_c(0, 0), b.I_c(1, 1), b.I_c(2, 2), b.I_c(0, 1), b.I_c(0, 2), b.I_c(1, 2));
+      I = KDL::RigidBodyInertia(b.m, KDL::Vector(b.c.x(), b.c.y(), b.c.z()), Ic);
+    }
+    chain.addSegment(KDL::Segment(l->name, kj, F, I));
+  }
+  return chain;
+}
+
+namespace {
+
+RobotModel load_urdf(const std::string& path, const std::string& drive_file, const std::string& base,
+                     const std::string& tip) {
+  const KDL::Chain chain = chain_from_urdf(path, base, tip);
+  if (drive_file.empty()) throw std::invalid_argument(path + ": a URDF model needs a drive file");
+  const auto drives = load_drive_file(drive_file, static_cast<int>(chain.getNrOfJoints()));
+  // The robot name comes from <robot name=...>; parse once more cheaply.
+  const urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(read_text(path));
+  return model_from_chain(chain, drives, Vector3(0, 0, -9.81), model->getName(), path);
+}
+
+RobotModel load_dh(const std::string& path, const std::string& drive_file) {
+  using namespace detail;
+  const YAML::Node root = yaml_load_file(path);
+  if (!root.IsMap()) yaml_fail(path, "(top level)", "expected a mapping");
+  const std::string name = yaml_string(root, "name", path, "name", false, "robot");
+  const std::string conv = yaml_string(root, "convention", path, "convention", false, "standard_dh");
+  if (conv != "standard_dh") yaml_fail(path, "convention", "only 'standard_dh' is supported (got '" + conv + "')", &root);
+  Vector3 g(0, 0, -9.81);
+  if (root["gravity"]) {
+    const auto gv = yaml_vector(root, "gravity", path, "gravity", 3);
+    g = Vector3(gv[0], gv[1], gv[2]);
+  }
+  const YAML::Node links = root["links"];
+  if (!links || !links.IsSequence() || links.size() == 0) yaml_fail(path, "links", "expected a non-empty list", &root);
+  KDL::Chain chain;
+  for (std::size_t i = 0; i < links.size(); ++i) {
+    const YAML::Node L = links[i];
+    const std::string f = "links[" + std::to_string(i) + "].";
+    if (!L.IsMap()) yaml_fail(path, "links[" + std::to_string(i) + "]", "expected a mapping", &L);
+    const double a = yaml_double(L, "a", path, f + "a");
+    const double d = yaml_double(L, "d", path, f + "d");
+    const double alpha = yaml_double(L, "alpha", path, f + "alpha");
+    const double offset = yaml_double(L, "offset", path, f + "offset", false, 0.0);
+    RigidBody b;
+    b.m = yaml_double(L, "mass", path, f + "mass");
+    const auto c = yaml_vector(L, "com", path, f + "com", 3);
+    b.c = Vector3(c[0], c[1], c[2]);
+    const auto I = yaml_vector(L, "inertia", path, f + "inertia (ixx iyy izz ixy ixz iyz)", 6);
+    b.I_c << I[0], I[3], I[4], I[3], I[1], I[5], I[4], I[5], I[2];
+    if (b.m < 0) {
+      std::ostringstream s;
+      s << "mass must be >= 0 kg (got " << b.m << ")";
+      yaml_fail(path, f + "mass", s.str(), &L);
+    }
+    b.validate(path + ": field '" + f + "inertia'");
+    const std::string lname = yaml_string(L, "name", path, f + "name", false, "link" + std::to_string(i + 1));
+    chain.addSegment(KDL::Segment(
+        lname, KDL::Joint("joint" + std::to_string(i + 1), KDL::Joint::RotZ, 1.0, offset),
+        KDL::Frame::DH(a, alpha, d, 0.0),
+        KDL::RigidBodyInertia(b.m, KDL::Vector(b.c.x(), b.c.y(), b.c.z()),
+                              KDL::RotationalInertia(b.I_c(0, 0), b.I_c(1, 1), b.I_c(2, 2), b.I_c(0, 1),
+                                                     b.I_c(0, 2), b.I_c(1, 2)))));
+  }
+  std::vector<JointDrive> drives;
+  const int nj = static_cast<int>(links.size());
+  if (!drive_file.empty()) {
+    drives = load_drive_file(drive_file, nj);
+  } else if (root["drive"]) {
+    drives = parse_drive_node(root["drive"], path + ": drive", nj);
+  } else {
+    yaml_fail(path, "drive", "no drive file given and no inline 'drive:' section", &root);
+  }
+  return model_from_chain(chain, drives, g, name, path);
+}
+
+}  // namespace
+
+RobotModel load_robot(const std::string& robot_file, const std::string& drive_file, const std::string& base_link,
+                      const std::string& tip_link) {
+  const std::string ext = extension(robot_file);
+  if (ext == "urdf" || ext == "xml") return load_urdf(robot_file, drive_file, base_link, tip_link);
+  if (ext == "yaml" || ext == "yml") return load_dh(robot_file, drive_file);
+  throw std::invalid_argument(robot_file + ": unknown model format (expected .urdf or a .yaml DH table)");
+}
+
+}  // namespace densort
