@@ -26,6 +26,14 @@ add_library(densort STATIC
   cpp/src/joint_drive.cpp
   cpp/src/robot_model.cpp
   cpp/src/dynamics.cpp
+  cpp/src/trajectory.cpp
+  cpp/src/velocity_estimator.cpp
+  cpp/src/controller.cpp
+  cpp/src/plant.cpp
+  cpp/src/drive.cpp
+  cpp/src/scenario.cpp
+  cpp/src/control_cycle.cpp
+  cpp/src/simulation.cpp
 )
 target_include_directories(densort PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include ${orocos_kdl_INCLUDE_DIRS}
                                    PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
@@ -41,6 +49,7 @@ if(DENSORT_BUILD_PYTHON)
   pybind11_add_module(_core MODULE
     cpp/bindings/module.cpp
     cpp/bindings/bind_model.cpp
+    cpp/bindings/bind_control.cpp
   )
   target_link_libraries(_core PRIVATE densort)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings)
@@ -57,6 +66,7 @@ if(DENSORT_BUILD_TESTS)
   add_executable(densort_tests
     tests/cpp/test_main.cpp
     tests/cpp/test_dynamics.cpp
+    tests/cpp/test_control.cpp
   )
   target_link_libraries(densort_tests PRIVATE densort GTest::gtest ${KDL_PARSER_LIB} urdfdom::urdfdom_model)
   target_compile_definitions(densort_tests PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")

@@ -1,0 +1,258 @@
+// Bindings: trajectory, velocity estimator, gains, controllers, plant,
+// scenarios and the lock-step simulation.
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include "bind_util.hpp"
+#include "densort/controller.hpp"
+#include "densort/scenario.hpp"
+#include "densort/simulation.hpp"
+#include "densort/trajectory.hpp"
+#include "densort/velocity_estimator.hpp"
+
+namespace py = pybind11;
+using namespace densort;
+using namespace densort::py_util;
+
+namespace {
+
+py::array_t<double> rows(const std::vector<double>& v, int steps, int n) {
+  py::array_t<double> a({steps, n});
+  std::copy(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(steps) * n, a.mutable_data());
+  return a;
+}
+
+VectorJ opt_vec(const py::object& o, const char* name, int n, const VectorJ& fallback) {
+  return o.is_none() ? fallback : to_vector(o, name, n);
+}
+
+}  // namespace
+
+void bind_control(py::module_& m) {
+  py::enum_<ControllerKind>(m, "ControllerKind")
+      .value("CT", ControllerKind::kComputedTorque, "law 1, open-loop computed torque (3.1)")
+      .value("CTPID", ControllerKind::kCtPid, "law 2, computed torque + PID (3.5)")
+      .value("CTPID_VS", ControllerKind::kCtPidVs, "law 3, CT + PID + variable structure (§7.2)")
+      .value("NN_VS", ControllerKind::kNnVs, "law 4, neural network + variable structure (§7.3)");
+  py::enum_<ModelPoint>(m, "ModelPoint")
+      .value("ACTUAL", ModelPoint::kActual, "model evaluated at the measured state (default)")
+      .value("DESIRED", ModelPoint::kDesired, "model evaluated at the desired state (Fig. 3.7)");
+
+  py::class_<QuinticTrajectory>(m, "QuinticTrajectory", "Quintic reference generator, C² on retargets (SPEC §3).")
+      .def(py::init([](py::object lo, py::object hi) {
+             auto a = py::array_t<double>::ensure(lo);
+             if (!a) throw py::value_error("q_min: expected an array");
+             const int n = static_cast<int>(a.size());
+             if (n < 1 || n > kMaxJoints) throw py::value_error("q_min: 1..6 joints");
+             return QuinticTrajectory(to_vector(lo, "q_min", n), to_vector(hi, "q_max", n));
+           }),
+           py::arg("q_min"), py::arg("q_max"))
+      .def(
+          "reset", [](QuinticTrajectory& t, py::object q) { t.reset(to_vector(q, "q", static_cast<int>(t.q().size()))); },
+          py::arg("q"))
+      .def(
+          "set_target",
+          [](QuinticTrajectory& t, py::object q, double T) {
+            const int n = static_cast<int>(t.q().size());
+            auto a = py::array_t<double, py::array::forcecast>::ensure(q);
+            if (!a || a.ndim() != 1 || a.shape(0) != n) throw py::value_error("target: " + std::string(to_string(TargetError::kWrongSize)));
+            const TargetError e = t.set_target(to_vector(q, "target", n, true), T);
+            if (e != TargetError::kNone) throw py::value_error(std::string("target refused: ") + to_string(e));
+          },
+          py::arg("q"), py::arg("duration"), "Start a move; raises ValueError with the reason if refused.")
+      .def(
+          "step",
+          [](QuinticTrajectory& t, double dt) {
+            const int n = static_cast<int>(t.q().size());
+            VectorJ q(n), qd(n), qdd(n);
+            t.step(dt, q, qd, qdd);
+            return py::make_tuple(to_numpy(q), to_numpy(qd), to_numpy(qdd));
+          },
+          py::arg("dt"), "Advance dt seconds; returns (q, qd, qdd).")
+      .def_property_readonly("moving", &QuinticTrajectory::moving)
+      .def_property_readonly("target", [](const QuinticTrajectory& t) { return to_numpy(t.target()); });
+
+  py::class_<VelocityEstimator>(m, "VelocityEstimator", "Filtered finite difference of encoder positions.")
+      .def(py::init<int, double, int>(), py::arg("dof"), py::arg("cutoff_hz") = 100.0, py::arg("order") = 2)
+      .def("reset", [](VelocityEstimator& v, py::object q) { v.reset(to_vector(q, "q", static_cast<int>(v.qd().size()))); }, py::arg("q"))
+      .def(
+          "update",
+          [](VelocityEstimator& v, py::object q, double dt) {
+            return to_numpy(v.update(to_vector(q, "q", static_cast<int>(v.qd().size())), dt));
+          },
+          py::arg("q"), py::arg("dt"))
+      .def_property_readonly("cutoff_hz", &VelocityEstimator::cutoff_hz);
+
+  py::class_<PidGains>(m, "PidGains", "Diagonal PID gains of (3.5).")
+      .def(py::init([](py::object kp, py::object kv, py::object ki, int dof, bool force) {
+             PidGains g = PidGains::thesis(dof);
+             g.kp = opt_vec(kp, "kp", dof, g.kp);
+             g.kv = opt_vec(kv, "kv", dof, g.kv);
+             g.ki = opt_vec(ki, "ki", dof, g.ki);
+             g.validate(dof, force);
+             return g;
+           }),
+           py::arg("kp") = py::none(), py::arg("kv") = py::none(), py::arg("ki") = py::none(), py::arg("dof") = 6,
+           py::arg("force") = false, "Defaults: the dissertation's Kp = Kv = 80, Ki = 4. Refuses gains failing (3.21) unless force.")
+      .def_property_readonly("kp", [](const PidGains& g) { return to_numpy(g.kp); })
+      .def_property_readonly("kv", [](const PidGains& g) { return to_numpy(g.kv); })
+      .def_property_readonly("ki", [](const PidGains& g) { return to_numpy(g.ki); });
+
+  py::class_<VsGains>(m, "VsGains", "Variable-structure gains of §7.2: Y = F y, -alpha Y - beta sgn_delta(Y).")
+      .def(py::init([](py::object F, py::object alpha, py::object beta, double boundary_layer, int dof) {
+             VsGains g = VsGains::thesis();
+             if (dof != 6) {
+               g.f_eps = VectorJ::Constant(dof, 1.73);
+               g.f_e = VectorJ::Constant(dof, 2.05);
+               g.f_ed = VectorJ::Constant(dof, 0.9);
+               g.alpha = VectorJ::Constant(dof, 16);
+               g.beta = VectorJ::Constant(dof, 2);
+             }
+             if (!F.is_none()) {
+               auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(F);
+               if (!a) throw py::value_error("F: expected (3,) or (dof, 3)");
+               if (a.ndim() == 1 && a.shape(0) == 3) {
+                 g.f_eps.setConstant(a.at(0));
+                 g.f_e.setConstant(a.at(1));
+                 g.f_ed.setConstant(a.at(2));
+               } else if (a.ndim() == 2 && a.shape(0) == dof && a.shape(1) == 3) {
+                 for (int i = 0; i < dof; ++i) {
+                   g.f_eps(i) = a.at(i, 0);
+                   g.f_e(i) = a.at(i, 1);
+                   g.f_ed(i) = a.at(i, 2);
+                 }
+               } else {
+                 throw py::value_error("F: expected shape (3,) or (dof, 3)");
+               }
+             }
+             g.alpha = opt_vec(alpha, "alpha", dof, g.alpha);
+             g.beta = opt_vec(beta, "beta", dof, g.beta);
+             g.boundary_layer = boundary_layer;
+             g.validate(dof);
+             return g;
+           }),
+           py::arg("F") = py::none(), py::arg("alpha") = py::none(), py::arg("beta") = py::none(),
+           py::arg("boundary_layer") = 1e-13, py::arg("dof") = 6,
+           "Defaults: the dissertation's F (7.1), alpha (7.2), beta and delta = 1e-13 (App. E).")
+      .def_property_readonly("F", [](const VsGains& g) {
+        py::array_t<double> a({static_cast<int>(g.f_e.size()), 3});
+        auto r = a.mutable_unchecked<2>();
+        for (int i = 0; i < g.f_e.size(); ++i) {
+          r(i, 0) = g.f_eps(i);
+          r(i, 1) = g.f_e(i);
+          r(i, 2) = g.f_ed(i);
+        }
+        return a;
+      })
+      .def_property_readonly("alpha", [](const VsGains& g) { return to_numpy(g.alpha); })
+      .def_property_readonly("beta", [](const VsGains& g) { return to_numpy(g.beta); })
+      .def_readonly("boundary_layer", &VsGains::boundary_layer);
+
+  m.def(
+      "load_gains",
+      [](const std::string& path, int dof) {
+        PidGains pid;
+        VsGains vs;
+        bool force = false;
+        load_gains_file(path, dof, pid, vs, force);
+        return py::make_tuple(pid, vs, force);
+      },
+      py::arg("path"), py::arg("dof") = 6, "Read a gains YAML file: (PidGains, VsGains, force).");
+
+  py::class_<Controller>(m, "Controller", "A control law of SPEC §4 with a rigid-body model.")
+      .def(py::init([](ControllerKind kind, const RobotModel& model, const PidGains& pid, const VsGains& vs, ModelPoint point,
+                       bool force) {
+             return Controller(kind, std::make_shared<RigidBodyInverseModel>(model), pid, vs, point, force);
+           }),
+           py::arg("kind"), py::arg("model"), py::arg("pid"), py::arg("vs"), py::arg("point") = ModelPoint::kActual,
+           py::arg("force") = false)
+      .def("reset", &Controller::reset)
+      .def(
+          "compute",
+          [](Controller& c, py::object q, py::object qd, py::object q_d, py::object qd_d, py::object qdd_d, double dt) {
+            const int n = c.dof();
+            const VectorJ a = to_vector(q, "q", n), b = to_vector(qd, "qd", n), d1 = to_vector(q_d, "q_d", n),
+                          d2 = to_vector(qd_d, "qd_d", n), d3 = to_vector(qdd_d, "qdd_d", n);
+            ControlOutput out(n);
+            c.compute(ControlInput{&a, &b, &d1, &d2, &d3, dt}, out);
+            py::dict r;
+            r["tau"] = to_numpy(out.tau);
+            r["tau_model"] = to_numpy(out.tau_model);
+            r["e"] = to_numpy(out.e);
+            r["ed"] = to_numpy(out.ed);
+            r["eps"] = to_numpy(out.eps);
+            r["Y"] = to_numpy(out.Y);
+            return r;
+          },
+          py::arg("q"), py::arg("qd"), py::arg("q_d"), py::arg("qd_d"), py::arg("qdd_d"), py::arg("dt") = 1e-3);
+
+  py::class_<Scenario>(m, "Scenario", "An uncertainty scenario: the true plant and the controller's model.")
+      .def_readonly("name", &Scenario::name)
+      .def_readonly("source", &Scenario::source)
+      .def_readonly("description", &Scenario::description)
+      .def_readonly("plant", &Scenario::plant)
+      .def_readonly("model", &Scenario::model)
+      .def_readonly("payload", &Scenario::payload)
+      .def_readonly("substeps", &Scenario::substeps)
+      .def_readonly("quantise", &Scenario::quantise)
+      .def_readonly("velocity_cutoff_hz", &Scenario::velocity_cutoff_hz)
+      .def_readonly("dt", &Scenario::dt);
+  m.def("load_scenario", &load_scenario, py::arg("path"), "Read a scenario YAML; errors name the file and field.");
+
+  py::class_<Simulation>(m, "Simulation", "Lock-step closed loop: SimDrive plant + the 1 kHz ControlCycle.")
+      .def(py::init<const Scenario&, ControllerKind, const PidGains&, const VsGains&, ModelPoint, bool>(),
+           py::arg("scenario"), py::arg("kind"), py::arg("pid"), py::arg("vs"), py::arg("point") = ModelPoint::kActual,
+           py::arg("force") = false)
+      .def(
+          "reset",
+          [](Simulation& s, py::object q_true, py::object q_ref) {
+            const int n = s.plant().dof();
+            s.reset(to_vector(q_true, "q_true", n), to_vector(q_ref, "q_ref", n));
+          },
+          py::arg("q_true"), py::arg("q_ref"))
+      .def(
+          "run",
+          [](Simulation& s, py::list setpoints, double duration) {
+            const int n = s.plant().dof();
+            std::vector<Setpoint> sp;
+            for (auto item : setpoints) {
+              auto tup = item.cast<py::tuple>();
+              if (tup.size() != 3) throw py::value_error("setpoints: each is (t, q, duration)");
+              Setpoint p;
+              p.t = tup[0].cast<double>();
+              p.q = to_vector(tup[1], "setpoint q", n, true);
+              p.duration = tup[2].cast<double>();
+              sp.push_back(p);
+            }
+            SimulationLog L;
+            {
+              py::gil_scoped_release release;
+              L = s.run(sp, duration);
+            }
+            py::dict d;
+            py::array_t<double> t(L.steps);
+            std::copy(L.t.begin(), L.t.begin() + L.steps, t.mutable_data());
+            d["t"] = t;
+            const std::pair<const char*, const std::vector<double>*> fields[] = {
+                {"q", &L.q}, {"qd", &L.qd}, {"q_meas", &L.q_meas}, {"qd_est", &L.qd_est}, {"q_ref", &L.q_ref},
+                {"qd_ref", &L.qd_ref}, {"qdd_ref", &L.qdd_ref}, {"tau_cmd", &L.tau_cmd}, {"tau_applied", &L.tau_applied},
+                {"tau_model", &L.tau_model}, {"tau_error", &L.tau_error}, {"e", &L.e}, {"eps", &L.eps}, {"Y", &L.Y},
+                {"current", &L.current}};
+            for (const auto& f : fields) d[f.first] = rows(*f.second, L.steps, n);
+            py::array_t<bool> sat(L.steps), fault(L.steps);
+            for (int k = 0; k < L.steps; ++k) {
+              sat.mutable_at(k) = L.saturated[k];
+              fault.mutable_at(k) = L.fault[k];
+            }
+            d["saturated"] = sat;
+            d["fault"] = fault;
+            py::list rej;
+            for (int code : L.rejected) rej.append(to_string(static_cast<TargetError>(code)));
+            d["rejected"] = rej;
+            d["faulted"] = L.faulted;
+            d["fault_step"] = L.fault_step;
+            return d;
+          },
+          py::arg("setpoints"), py::arg("duration"),
+          "Run lock-step (GIL released). setpoints: [(t [s], q [rad], duration [s])]. Returns a dict of arrays.");
+}

@@ -1,0 +1,60 @@
+// densort/control_cycle.hpp — one 1 kHz cycle, the RT path of DESIGN.md:
+//   drive.read -> estimate -> trajectory -> controller -> limits -> drive.write
+// (the supervisor joins in the engine). Used unchanged by the engine's RT
+// thread and by the lock-step simulations, so what Python tests is what runs.
+#pragma once
+
+#include <memory>
+
+#include "densort/controller.hpp"
+#include "densort/drive.hpp"
+#include "densort/trajectory.hpp"
+#include "densort/velocity_estimator.hpp"
+
+namespace densort {
+
+/// Everything one cycle computed, for status and logs.
+struct CycleRecord {
+  VectorJ q, qd;              ///< measured position, estimated velocity
+  VectorJ q_d, qd_d, qdd_d;   ///< reference
+  ControlOutput ctrl;         ///< controller output (tau before limits, e, Y, ...)
+  VectorJ tau_cmd;            ///< torque after the limits [N m]
+  VectorJ current_cmd;        ///< commanded motor current [A]
+  bool saturated = false;     ///< some joint hit its torque limit
+  bool fault = false;         ///< non-finite input or output: zero current sent
+  explicit CycleRecord(int n = 0)
+      : q(VectorJ::Zero(n)), qd(VectorJ::Zero(n)), q_d(VectorJ::Zero(n)), qd_d(VectorJ::Zero(n)),
+        qdd_d(VectorJ::Zero(n)), ctrl(n), tau_cmd(VectorJ::Zero(n)), current_cmd(VectorJ::Zero(n)) {}
+};
+
+class ControlCycle {
+ public:
+  ControlCycle(const RobotModel& robot, std::unique_ptr<Controller> controller, double dt, double velocity_cutoff_hz,
+               int velocity_order = 2);
+
+  int dof() const noexcept { return n_; }
+  double dt() const noexcept { return dt_; }
+  /// Start: estimator primed at the measured q, reference holding q_ref. RT-safe.
+  void reset(const VectorJ& q_measured, const VectorJ& q_ref) noexcept;
+  /// A new target (see QuinticTrajectory::set_target). RT-safe.
+  TargetError set_target(const VectorJ& q, double T) noexcept { return traj_.set_target(q, T); }
+  /// One cycle: state in, command out. A non-finite state or torque gives a
+  /// fault and zero current with motors off. RT-safe.
+  void step(const DriveState& state, DriveCommand& cmd) noexcept;
+
+  const CycleRecord& record() const noexcept { return rec_; }
+  Controller& controller() noexcept { return *controller_; }
+  QuinticTrajectory& trajectory() noexcept { return traj_; }
+  const VectorJ& tau_max() const noexcept { return tau_max_; }
+
+ private:
+  int n_;
+  double dt_;
+  VectorJ tau_max_, torque_per_amp_;
+  VelocityEstimator est_;
+  QuinticTrajectory traj_;
+  std::unique_ptr<Controller> controller_;
+  CycleRecord rec_;
+};
+
+}  // namespace densort

@@ -1,0 +1,126 @@
+// densort/controller.hpp — the control laws of SPEC §4 behind one interface.
+//
+// Errors (dissertation §3):  e = q - q_d,  ed = qd - qd_d,  eps = ∫ e dt.
+// Hats are the controller's model (InverseModel).
+//  1. Computed torque, open loop (3.1):
+//       tau = M_hat(q_d) qdd_d + V_hat(q_d, qd_d) qd_d + F_hat + G_hat(q_d)
+//  2. Computed torque + PID (3.5):
+//       tau = M_hat(x)(qdd_d - Kv ed - Kp e - Ki eps) + N_hat(x),
+//       x = (q, qd) by default, x = (q_d, qd_d) as in Fig. 3.7 (ModelPoint::kDesired).
+//       Error dynamics with an exact model: e''' + Kv e'' + Kp e' + Ki e = 0,
+//       stable iff ki > 0, kp > 0, kv > 0 and kp kv > ki (Routh, 3.21).
+//  3. CT + PID + variable structure (§7.2):
+//       tau = tau_CTPID - alpha Y - beta ⊙ sgn_delta(Y),
+//       Y_i = F_eps,i eps_i + F_e,i e_i + F_ed,i ed_i   (Y = F y, eq. 7.1),
+//       sgn_delta(x) = x / (|x| + delta)  (App. E; delta is the boundary layer).
+//     The printed law writes "+beta sign(Y) + alpha Y"; with e = q - q_d the
+//     correction must oppose Y, so densort subtracts it.
+//  4. Neural network + VS (§5.1, §7.3): law 3 with f_hat a learned model.
+// Every controller is RT-safe after construction: compute() is noexcept and
+// allocates nothing.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "densort/inverse_model.hpp"
+#include "densort/types.hpp"
+
+namespace YAML {
+class Node;
+}
+
+namespace densort {
+
+enum class ControllerKind : int {
+  kComputedTorque = 1,  ///< law 1 (3.1)
+  kCtPid = 2,           ///< law 2 (3.5)
+  kCtPidVs = 3,         ///< law 3 (§7.2)
+  kNnVs = 4,            ///< law 4 (§7.3)
+};
+const char* to_string(ControllerKind k) noexcept;
+
+enum class ModelPoint : int { kActual = 0, kDesired = 1 };
+
+/// Diagonal PID gains of (3.5), one entry per joint.
+struct PidGains {
+  VectorJ kp, kv, ki;
+  /// Throws std::invalid_argument if a gain is non-finite or the Routh
+  /// condition (3.21) fails on a joint, unless `force` (then only finiteness).
+  void validate(int n, bool force = false) const;
+  /// The dissertation's §7.1 gains: Ki = 4, Kp = 80, Kv = 80.
+  static PidGains thesis(int n);
+};
+
+/// Variable-structure term of §7.2: Y = F y, tau_vs = -alpha Y - beta sgn_delta(Y).
+struct VsGains {
+  VectorJ f_eps, f_e, f_ed;   ///< rows of F (7.1) per joint
+  VectorJ alpha;              ///< [N m] per unit Y (7.2)
+  VectorJ beta;               ///< [N m], bound on the torque error
+  double boundary_layer = 1e-13;  ///< delta of sgn_delta [units of Y]
+  void validate(int n) const;
+  /// F = (1.73, 2.05, 0.90), alpha = (64,64,64,16,16,8), beta = (2,20,20,2,6.67,4), delta = 1e-13.
+  static VsGains thesis();
+};
+
+/// What a controller reads each cycle.
+struct ControlInput {
+  const VectorJ* q;      ///< measured position [rad]
+  const VectorJ* qd;     ///< estimated velocity [rad/s]
+  const VectorJ* q_d;    ///< reference [rad]
+  const VectorJ* qd_d;   ///< [rad/s]
+  const VectorJ* qdd_d;  ///< [rad/s^2]
+  double dt;             ///< [s]
+};
+
+/// What a controller writes each cycle (before the torque limits).
+struct ControlOutput {
+  VectorJ tau;        ///< commanded joint torque [N m]
+  VectorJ tau_model;  ///< the model part f_hat(x, u) [N m]
+  VectorJ e, ed, eps; ///< tracking errors [rad], [rad/s], [rad s]
+  VectorJ Y;          ///< sliding variable (zero without VS)
+  explicit ControlOutput(int n = 0)
+      : tau(VectorJ::Zero(n)), tau_model(VectorJ::Zero(n)), e(VectorJ::Zero(n)), ed(VectorJ::Zero(n)),
+        eps(VectorJ::Zero(n)), Y(VectorJ::Zero(n)) {}
+};
+
+class Controller {
+ public:
+  /// `model` is the controller's inverse-dynamics estimate (shared, not owned
+  /// exclusively, so a network can be swapped in by the owner).
+  Controller(ControllerKind kind, std::shared_ptr<InverseModel> model, PidGains pid, VsGains vs,
+             ModelPoint point = ModelPoint::kActual, bool force_gains = false);
+
+  ControllerKind kind() const noexcept { return kind_; }
+  int dof() const noexcept { return n_; }
+  /// Zero the integral of the error. RT-safe.
+  void reset() noexcept;
+  /// One control cycle. RT-safe.
+  void compute(const ControlInput& in, ControlOutput& out) noexcept;
+
+  const PidGains& pid() const noexcept { return pid_; }
+  const VsGains& vs() const noexcept { return vs_; }
+  /// Replace gains (validated first; throws, so call outside the RT loop or
+  /// validate beforehand). The integral state is kept (bumpless for the PID part).
+  void set_gains(const PidGains& pid, const VsGains& vs, bool force = false);
+  void set_model_point(ModelPoint p) noexcept { point_ = p; }
+  /// Seed the integral eps (rad s), e.g. for a bumpless switch. RT-safe.
+  void set_integral(const VectorJ& eps) noexcept { eps_ = eps; }
+  const VectorJ& integral() const noexcept { return eps_; }
+
+ private:
+  ControllerKind kind_;
+  int n_;
+  std::shared_ptr<InverseModel> model_;
+  PidGains pid_;
+  VsGains vs_;
+  ModelPoint point_;
+  VectorJ eps_, u_;
+};
+
+/// Parse `pid:` and `vs:` of a gains YAML node; `where` prefixes errors.
+void parse_gains(const YAML::Node& node, const std::string& where, int n, PidGains& pid, VsGains& vs, bool& force);
+/// Load a gains file (see python/densort/data/gains/thesis.yaml).
+void load_gains_file(const std::string& path, int n, PidGains& pid, VsGains& vs, bool& force);
+
+}  // namespace densort

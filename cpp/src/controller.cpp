@@ -1,0 +1,201 @@
+#include "densort/controller.hpp"
+
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+#include "yaml_util.hpp"
+
+namespace densort {
+
+const char* to_string(ControllerKind k) noexcept {
+  switch (k) {
+    case ControllerKind::kComputedTorque: return "ct";
+    case ControllerKind::kCtPid: return "ctpid";
+    case ControllerKind::kCtPidVs: return "ctpid_vs";
+    case ControllerKind::kNnVs: return "nn_vs";
+  }
+  return "unknown";
+}
+
+PidGains PidGains::thesis(int n) {
+  return {VectorJ::Constant(n, 80.0), VectorJ::Constant(n, 80.0), VectorJ::Constant(n, 4.0)};
+}
+
+void PidGains::validate(int n, bool force) const {
+  if (kp.size() != n || kv.size() != n || ki.size() != n)
+    throw std::invalid_argument("pid gains: kp, kv, ki need " + std::to_string(n) + " entries each");
+  if (!kp.allFinite() || !kv.allFinite() || !ki.allFinite())
+    throw std::invalid_argument("pid gains: every gain must be finite");
+  if (force) return;
+  for (int i = 0; i < n; ++i) {
+    if (!(ki(i) > 0.0 && kp(i) > 0.0 && kv(i) > 0.0 && kp(i) * kv(i) > ki(i))) {
+      std::ostringstream s;
+      s << "pid gains of joint " << i + 1 << " (kp=" << kp(i) << ", kv=" << kv(i) << ", ki=" << ki(i)
+        << ") fail the Routh condition (3.21): need ki > 0, kp > 0, kv > 0 and kp*kv > ki; "
+        << "the error polynomial s^3 + kv s^2 + kp s + ki would be unstable (set force: true to override)";
+      throw std::invalid_argument(s.str());
+    }
+  }
+}
+
+VsGains VsGains::thesis() {
+  VsGains g;
+  g.f_eps = VectorJ::Constant(6, 1.73);
+  g.f_e = VectorJ::Constant(6, 2.05);
+  g.f_ed = VectorJ::Constant(6, 0.90);
+  g.alpha = VectorJ(6);
+  g.alpha << 64, 64, 64, 16, 16, 8;
+  g.beta = VectorJ(6);
+  g.beta << 2, 20, 20, 2, 20.0 / 3.0, 4;
+  g.boundary_layer = 1e-13;
+  return g;
+}
+
+void VsGains::validate(int n) const {
+  auto chk = [&](const VectorJ& v, const char* name, bool nonneg) {
+    if (v.size() != n) throw std::invalid_argument(std::string("vs gains: '") + name + "' needs " + std::to_string(n) + " entries");
+    if (!v.allFinite()) throw std::invalid_argument(std::string("vs gains: '") + name + "' must be finite");
+    if (nonneg && v.minCoeff() < 0.0) throw std::invalid_argument(std::string("vs gains: '") + name + "' must be >= 0");
+  };
+  chk(f_eps, "F (eps column)", false);
+  chk(f_e, "F (e column)", false);
+  chk(f_ed, "F (ed column)", false);
+  chk(alpha, "alpha", true);
+  chk(beta, "beta", true);
+  if (!(std::isfinite(boundary_layer) && boundary_layer > 0.0))
+    throw std::invalid_argument("vs gains: 'boundary_layer' must be > 0");
+}
+
+Controller::Controller(ControllerKind kind, std::shared_ptr<InverseModel> model, PidGains pid, VsGains vs,
+                       ModelPoint point, bool force_gains)
+    : kind_(kind), n_(model ? model->dof() : 0), model_(std::move(model)), point_(point) {
+  if (!model_) throw std::invalid_argument("controller: no inverse model given");
+  set_gains(pid, vs, force_gains);
+  eps_ = VectorJ::Zero(n_);
+  u_ = VectorJ::Zero(n_);
+}
+
+void Controller::set_gains(const PidGains& pid, const VsGains& vs, bool force) {
+  if (kind_ != ControllerKind::kComputedTorque) pid.validate(n_, force);
+  if (kind_ == ControllerKind::kCtPidVs || kind_ == ControllerKind::kNnVs) vs.validate(n_);
+  pid_ = pid;
+  vs_ = vs;
+}
+
+void Controller::reset() noexcept { eps_.setZero(); }
+
+void Controller::compute(const ControlInput& in, ControlOutput& out) noexcept {
+  const VectorJ& q = *in.q;
+  const VectorJ& qd = *in.qd;
+  out.e = q - *in.q_d;
+  out.ed = qd - *in.qd_d;
+  if (kind_ == ControllerKind::kComputedTorque) {
+    model_->tau(*in.q_d, *in.qd_d, *in.qdd_d, out.tau_model);  // (3.1)
+    out.tau = out.tau_model;
+    out.Y.setZero();
+    out.eps = eps_;
+    return;
+  }
+  eps_ += out.e * in.dt;  // eps = ∫ e dt (rectangular rule at the loop rate)
+  out.eps = eps_;
+  // u = qdd_d - Kv ed - Kp e - Ki eps ;  tau = M_hat u + N_hat = f_hat(x, u)   (3.5)
+  u_ = *in.qdd_d - pid_.kv.cwiseProduct(out.ed) - pid_.kp.cwiseProduct(out.e) - pid_.ki.cwiseProduct(eps_);
+  if (point_ == ModelPoint::kActual)
+    model_->tau(q, qd, u_, out.tau_model);
+  else
+    model_->tau(*in.q_d, *in.qd_d, u_, out.tau_model);
+  out.tau = out.tau_model;
+  if (kind_ == ControllerKind::kCtPidVs || kind_ == ControllerKind::kNnVs) {
+    for (int i = 0; i < n_; ++i) {
+      const double Y = vs_.f_eps(i) * eps_(i) + vs_.f_e(i) * out.e(i) + vs_.f_ed(i) * out.ed(i);  // Y = F y (7.1)
+      out.Y(i) = Y;
+      out.tau(i) -= vs_.alpha(i) * Y + vs_.beta(i) * Y / (std::abs(Y) + vs_.boundary_layer);  // App. E
+    }
+  } else {
+    out.Y.setZero();
+  }
+}
+
+void parse_gains(const YAML::Node& root, const std::string& where, int n, PidGains& pid, VsGains& vs, bool& force) {
+  using namespace detail;
+  auto vec = [&](const YAML::Node& parent, const std::string& key, const std::string& field, const VectorJ& fallback) {
+    if (!parent[key]) return fallback;
+    const YAML::Node node = parent[key];
+    VectorJ out(n);
+    if (node.IsScalar()) {
+      out.setConstant(yaml_double(parent, key, where, field));
+      return out;
+    }
+    const auto v = yaml_vector(parent, key, where, field, n);
+    for (int i = 0; i < n; ++i) out(i) = v[i];
+    return out;
+  };
+  pid = PidGains::thesis(n);
+  vs = VsGains::thesis();
+  if (n != 6) {
+    vs.alpha = VectorJ::Constant(n, 16);
+    vs.beta = VectorJ::Constant(n, 2);
+    vs.f_eps = VectorJ::Constant(n, 1.73);
+    vs.f_e = VectorJ::Constant(n, 2.05);
+    vs.f_ed = VectorJ::Constant(n, 0.9);
+  }
+  force = false;
+  if (const YAML::Node p = root["pid"]) {
+    if (!p.IsMap()) yaml_fail(where, "pid", "expected a mapping with kp, kv, ki", &p);
+    pid.kp = vec(p, "kp", "pid.kp", pid.kp);
+    pid.kv = vec(p, "kv", "pid.kv", pid.kv);
+    pid.ki = vec(p, "ki", "pid.ki", pid.ki);
+    if (p["force"]) {
+      try {
+        force = p["force"].as<bool>();
+      } catch (const YAML::Exception&) {
+        yaml_fail(where, "pid.force", "expected true or false", &p);
+      }
+    }
+  }
+  if (const YAML::Node v = root["vs"]) {
+    if (!v.IsMap()) yaml_fail(where, "vs", "expected a mapping", &v);
+    if (v["F"]) {
+      const YAML::Node F = v["F"];
+      if (F.IsSequence() && F.size() == 3 && F[0].IsScalar()) {
+        const auto f = yaml_vector(v, "F", where, "vs.F", 3);
+        vs.f_eps = VectorJ::Constant(n, f[0]);
+        vs.f_e = VectorJ::Constant(n, f[1]);
+        vs.f_ed = VectorJ::Constant(n, f[2]);
+      } else if (F.IsSequence() && static_cast<int>(F.size()) == n) {
+        for (int i = 0; i < n; ++i) {
+          std::vector<double> row;
+          try {
+            row = F[i].as<std::vector<double>>();
+          } catch (const YAML::Exception&) {
+            yaml_fail(where, "vs.F[" + std::to_string(i) + "]", "expected [F_eps, F_e, F_ed]", &F);
+          }
+          if (row.size() != 3) yaml_fail(where, "vs.F[" + std::to_string(i) + "]", "expected 3 numbers", &F);
+          vs.f_eps(i) = row[0];
+          vs.f_e(i) = row[1];
+          vs.f_ed(i) = row[2];
+        }
+      } else {
+        yaml_fail(where, "vs.F", "expected [F_eps, F_e, F_ed] or one such row per joint", &F);
+      }
+    }
+    vs.alpha = vec(v, "alpha", "vs.alpha", vs.alpha);
+    vs.beta = vec(v, "beta", "vs.beta", vs.beta);
+    vs.boundary_layer = yaml_double(v, "boundary_layer", where, "vs.boundary_layer", false, vs.boundary_layer);
+  }
+  try {
+    pid.validate(n, force);
+    vs.validate(n);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(where + ": " + e.what());
+  }
+}
+
+void load_gains_file(const std::string& path, int n, PidGains& pid, VsGains& vs, bool& force) {
+  const YAML::Node root = detail::yaml_load_file(path);
+  if (!root.IsMap()) detail::yaml_fail(path, "(top level)", "expected a mapping with 'pid' and/or 'vs'");
+  parse_gains(root, path, n, pid, vs, force);
+}
+
+}  // namespace densort

@@ -1,0 +1,42 @@
+# The standard uncertainty scenario "thesis" (SPEC §7).
+#
+# How to write your own: copy this file and change any field. Paths are
+# relative to this folder, then to the data folder above it.
+#   plant:  the TRUE robot the simulation integrates.
+#     robot, drive        model files (URDF or DH YAML; drive YAML)
+#     base_link, tip_link URDF chain ends (default base_link, flange)
+#     payload             rigid body on the flange: mass [kg], com [m] (flange
+#                         frame), inertia about the COM [ixx iyy izz ixy ixz iyz]
+#     coulomb_smoothing   tanh velocity scale of the plant's Coulomb friction [rad/s]
+#     substeps            RK4 steps per control period
+#     quantise_encoders   quantise the reported positions per Table 6.1
+#   model:  what the CONTROLLER believes.
+#     robot, drive        model files
+#     mass_scale          per-link factor on mass and inertia (COM unchanged)
+#     friction            false: the controller's model has no friction
+#     payload             the payload the controller believes in (omit: none)
+#   estimator.cutoff_hz   velocity filter cutoff [Hz] (0 = raw difference)
+#   estimator.order       finite difference: 1 backward (lag dt/2), 2 second-order
+#   dt                    control period [s]
+name: thesis
+description: >
+  Plant: estimated VP6242 parameters (SPEC §1) plus a 1.0 kg payload at the
+  flange. Controller model: link masses and inertias scaled by
+  [0.85, 1.15, 0.80, 1.20, 0.90, 1.10], no friction, no payload. Encoders
+  quantised per Table 6.1; velocity estimated from positions.
+plant:
+  robot: vp6242.urdf
+  drive: vp6242_drive.yaml
+  payload: {mass: 1.0, com: [0, 0, 0.02], inertia: [3.58e-4, 3.58e-4, 4.5e-4, 0, 0, 0]}
+  coulomb_smoothing: 0.02
+  substeps: 4
+  quantise_encoders: true
+model:
+  robot: vp6242.urdf
+  drive: vp6242_drive.yaml
+  mass_scale: [0.85, 1.15, 0.80, 1.20, 0.90, 1.10]
+  friction: false
+estimator:       # 1st-order difference + 100 Hz low-pass
+  cutoff_hz: 100
+  order: 1
+dt: 0.001
