@@ -19,12 +19,17 @@ void Dynamics::set_payload(const RigidBody& payload) noexcept {
   const int n = model_.n;
   for (int i = 0; i < n; ++i) link_[i] = model_.link[i];
   if (payload.m > 0.0) link_[n - 1] = RigidBody::combine(link_[n - 1], payload.transformed(model_.flange));
-  for (int i = 0; i < n; ++i) I6_[i] = link_[i].spatial();
+  for (int i = 0; i < n; ++i) {
+    const Matrix3 C = skew(link_[i].c);
+    h_link_[i] = link_[i].m * link_[i].c;
+    Io_link_[i] = link_[i].I_c + link_[i].m * C * C.transpose();  // parallel-axis theorem
+  }
 }
 
 void Dynamics::rne(const VectorJ& q, const VectorJ& qd, const VectorJ& qdd, bool with_gravity, bool with_friction,
-                   VectorJ& tau) noexcept {
+                   VectorJ& tau, bool rotations_ready) noexcept {
   const int n = model_.n;
+  if (!rotations_ready) rotations(q);
   const Vector3 z(0, 0, 1);
   // Outward recursion, eqs. 2.4–2.9 (Craig 6.45–6.50). Frame i quantities:
   Vector3 w = Vector3::Zero();                                    // angular velocity of link i-1
@@ -32,8 +37,7 @@ void Dynamics::rne(const VectorJ& q, const VectorJ& qd, const VectorJ& qdd, bool
   Vector3 vd = with_gravity ? Vector3(-model_.gravity) : Vector3::Zero();  // linear acc. of its origin
   for (int i = 0; i < n; ++i) {
     const Transform& O = model_.joint_origin[i];
-    R_[i] = O.R * rot_z(q(i));  // ^{i-1}R_i
-    const Matrix3 Rt = R_[i].transpose();
+    const Matrix3 Rt = R_[i].transpose();  // R_[i] = ^{i-1}R_i
     const Vector3& p = O.p;     // ^{i-1}P_i
     const Vector3 vd_i = Rt * (wd.cross(p) + w.cross(w.cross(p)) + vd);   // (2.6)
     const Vector3 w_in = Rt * w;
@@ -91,40 +95,61 @@ void Dynamics::nonlinear_effects(const VectorJ& q, const VectorJ& qd, VectorJ& N
   rne(q, qd, zero_, true, true, N);
 }
 
+void Dynamics::rotations(const VectorJ& q) noexcept {
+  for (int i = 0; i < model_.n; ++i) R_[i] = model_.joint_origin[i].R * rot_z(q(i));  // ^{i-1}R_i
+}
+
 void Dynamics::mass_matrix(const VectorJ& q, MatrixJ& M) noexcept {
+  rotations(q);
+  crba(M);
+}
+
+void Dynamics::crba(MatrixJ& M) noexcept {
   // Composite-rigid-body algorithm (Featherstone 2008, Table 6.2) in the link
-  // frames, motion subspace S_i = [z; 0] (joint i rotates about its own z).
+  // frames, written with 3-vectors. Joint i's motion subspace is S_i = [z; 0].
+  // Composite body i, about frame i's origin: mass m, first moment h = m c,
+  // rotational inertia I_o (parallel-axis form).
   const int n = model_.n;
+  std::array<double, kMaxJoints> mc;
+  std::array<Vector3, kMaxJoints> hc;
+  std::array<Matrix3, kMaxJoints> Ioc;
   for (int i = 0; i < n; ++i) {
-    R_[i] = model_.joint_origin[i].R * rot_z(q(i));
-    Ic_[i] = I6_[i];
+    mc[i] = link_[i].m;
+    hc[i] = h_link_[i];
+    Ioc[i] = Io_link_[i];
   }
-  // ^iX_{i-1} = [[E, 0], [-E [r]x, E]], E = ^iR_{i-1}, r = ^{i-1}P_i.
-  auto X = [&](int i) {
-    Matrix6 Xi = Matrix6::Zero();
-    const Matrix3 E = R_[i].transpose();
-    Xi.topLeftCorner<3, 3>() = E;
-    Xi.bottomRightCorner<3, 3>() = E;
-    Xi.bottomLeftCorner<3, 3>() = -E * skew(model_.joint_origin[i].p);
-    return Xi;
-  };
+  // Accumulate children into parents: body expressed in frame i-1 via R = ^{i-1}R_i, p = ^{i-1}P_i.
   for (int i = n - 1; i > 0; --i) {
-    const Matrix6 Xi = X(i);
-    Ic_[i - 1].noalias() += Xi.transpose() * Ic_[i] * Xi;
+    const Matrix3& R = R_[i];
+    const Vector3& p = model_.joint_origin[i].p;
+    const double m = mc[i];
+    const Vector3 h = R * hc[i];                 // m c rotated
+    const Matrix3 I = R * Ioc[i] * R.transpose();  // about frame i's origin, parent axes
+    // Shift the reference point by p (I about o' = I_o - [p]x[h]x - [h]x[p]x + m [p]x [p]x^T ...):
+    const Matrix3 P = skew(p), H = skew(h);
+    mc[i - 1] += m;
+    hc[i - 1] += h + m * p;
+    Ioc[i - 1] += I - P * H - H * P - m * P * P;
   }
+  const Vector3 z(0, 0, 1);
   for (int i = 0; i < n; ++i) {
-    Vector6 Fv = Ic_[i].col(2);  // Ic_i S_i
-    M(i, i) = Fv(2) + model_.drive[i].reflected_inertia();
-    for (int j = i; j > 0; --j) {
-      Fv = X(j).transpose() * Fv;  // ^jX_{j-1}^T F
-      M(i, j - 1) = M(j - 1, i) = Fv(2);
+    // F = Ic_i S_i: moment n = I_o z, force f = z x h (about frame i's origin).
+    Vector3 nm = Ioc[i] * z;
+    Vector3 f = z.cross(hc[i]);
+    M(i, i) = nm.z() + model_.drive[i].reflected_inertia();
+    for (int j = i; j > 0; --j) {  // carry the wrench to frame j-1
+      const Vector3 Rf = R_[j] * f;
+      nm = R_[j] * nm + model_.joint_origin[j].p.cross(Rf);
+      f = Rf;
+      M(i, j - 1) = M(j - 1, i) = nm.z();
     }
   }
 }
 
 bool Dynamics::forward_dynamics(const VectorJ& q, const VectorJ& qd, const VectorJ& tau, VectorJ& qdd) noexcept {
-  mass_matrix(q, M_);
-  nonlinear_effects(q, qd, work_);
+  rotations(q);
+  crba(M_);
+  rne(q, qd, zero_, true, true, work_, true);  // N(q, qd)
   llt_.compute(M_);
   if (llt_.info() != Eigen::Success) return false;
   work_ = tau - work_;

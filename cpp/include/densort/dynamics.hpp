@@ -60,16 +60,18 @@ class Dynamics {
  private:
   /// Newton–Euler with or without gravity and friction (tau = rne).
   void rne(const VectorJ& q, const VectorJ& qd, const VectorJ& qdd, bool with_gravity, bool with_friction,
-           VectorJ& tau) noexcept;
+           VectorJ& tau, bool rotations_ready = false) noexcept;
+  void crba(MatrixJ& M) noexcept;       // uses R_ (set by rotations())
+  void rotations(const VectorJ& q) noexcept;
 
   RobotModel model_;
   std::array<RigidBody, kMaxJoints> link_;  // effective links (payload merged into the last)
-  std::array<Matrix6, kMaxJoints> I6_;      // their spatial inertias about the frame origins
+  std::array<Vector3, kMaxJoints> h_link_;  // m c of each effective link
+  std::array<Matrix3, kMaxJoints> Io_link_; // its inertia about the frame origin
   RigidBody payload_;
   // Workspace, preallocated.
   std::array<Matrix3, kMaxJoints> R_;  // ^{i-1}R_i
   std::array<Vector3, kMaxJoints> F_, N_;
-  std::array<Matrix6, kMaxJoints> Ic_;  // composite inertias
   VectorJ zero_, work_, fric_;
   MatrixJ M_;
   Eigen::LLT<MatrixJ> llt_;

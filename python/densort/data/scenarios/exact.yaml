@@ -9,7 +9,7 @@ plant:
   robot: vp6242.urdf
   drive: vp6242_drive.yaml
   coulomb_smoothing: 0.02
-  substeps: 4
+  substeps: 2
   quantise_encoders: false
 model:
   robot: vp6242.urdf

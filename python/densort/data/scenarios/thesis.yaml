@@ -8,7 +8,8 @@
 #     payload             rigid body on the flange: mass [kg], com [m] (flange
 #                         frame), inertia about the COM [ixx iyy izz ixy ixz iyz]
 #     coulomb_smoothing   tanh velocity scale of the plant's Coulomb friction [rad/s]
-#     substeps            RK4 steps per control period
+#     substeps            RK4 steps per control period (2: CT+PID peaks agree to
+#                         4 digits with 1, 4 and 8 sub-steps)
 #     quantise_encoders   quantise the reported positions per Table 6.1
 #   model:  what the CONTROLLER believes.
 #     robot, drive        model files
@@ -29,7 +30,7 @@ plant:
   drive: vp6242_drive.yaml
   payload: {mass: 1.0, com: [0, 0, 0.02], inertia: [3.58e-4, 3.58e-4, 4.5e-4, 0, 0, 0]}
   coulomb_smoothing: 0.02
-  substeps: 4
+  substeps: 2
   quantise_encoders: true
 model:
   robot: vp6242.urdf
