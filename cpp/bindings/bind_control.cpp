@@ -167,6 +167,8 @@ void bind_control(py::module_& m) {
            py::arg("kind"), py::arg("model"), py::arg("pid"), py::arg("vs"), py::arg("point") = ModelPoint::kActual,
            py::arg("force") = false)
       .def("reset", &Controller::reset)
+      .def_property("half_step_prediction", &Controller::half_step_prediction, &Controller::set_half_step_prediction,
+                    "evaluate the model at x + xd dt/2 (default True)")
       .def(
           "compute",
           [](Controller& c, py::object q, py::object qd, py::object q_d, py::object qd_d, py::object qdd_d, double dt) {

@@ -74,6 +74,8 @@ Controller::Controller(ControllerKind kind, std::shared_ptr<InverseModel> model,
   set_gains(pid, vs, force_gains);
   eps_ = VectorJ::Zero(n_);
   u_ = VectorJ::Zero(n_);
+  q_x_ = VectorJ::Zero(n_);
+  qd_x_ = VectorJ::Zero(n_);
 }
 
 void Controller::set_gains(const PidGains& pid, const VsGains& vs, bool force) {
@@ -101,10 +103,18 @@ void Controller::compute(const ControlInput& in, ControlOutput& out) noexcept {
   out.eps = eps_;
   // u = qdd_d - Kv ed - Kp e - Ki eps ;  tau = M_hat u + N_hat = f_hat(x, u)   (3.5)
   u_ = *in.qdd_d - pid_.kv.cwiseProduct(out.ed) - pid_.kp.cwiseProduct(out.e) - pid_.ki.cwiseProduct(eps_);
-  if (point_ == ModelPoint::kActual)
-    model_->tau(q, qd, u_, out.tau_model);
-  else
-    model_->tau(*in.q_d, *in.qd_d, u_, out.tau_model);
+  const VectorJ& qx = point_ == ModelPoint::kActual ? q : *in.q_d;
+  const VectorJ& qdx = point_ == ModelPoint::kActual ? qd : *in.qd_d;
+  if (half_step_) {
+    // The torque is held over the coming period: evaluate the model half a
+    // period ahead, x_mid = (q + qd dt/2, qd + u dt/2), which removes the O(dt)
+    // bias of the sampled loop in the velocity-dependent terms.
+    q_x_ = qx + (0.5 * in.dt) * qdx;
+    qd_x_ = qdx + (0.5 * in.dt) * u_;
+    model_->tau(q_x_, qd_x_, u_, out.tau_model);
+  } else {
+    model_->tau(qx, qdx, u_, out.tau_model);
+  }
   out.tau = out.tau_model;
   if (kind_ == ControllerKind::kCtPidVs || kind_ == ControllerKind::kNnVs) {
     for (int i = 0; i < n_; ++i) {

@@ -156,10 +156,16 @@ def test_ct_pid_is_one_rne_call_at_the_chosen_point(robot):
     q_d, qd_d, qdd_d = np.radians([10, 20, 90, 0, 30, 0]), np.full(6, 0.2), np.full(6, 0.5)
     q, qd = q_d + 0.01, qd_d - 0.03
     for point, (qm, qdm) in [(_core.ModelPoint.ACTUAL, (q, qd)), (_core.ModelPoint.DESIRED, (q_d, qd_d))]:
+        dt = 1e-3
+        u = qdd_d - 80 * (qd - qd_d) - 80 * (q - q_d) - 4 * (q - q_d) * dt
         c = _core.Controller(_core.ControllerKind.CTPID, m, pid, vs, point)
-        out = c.compute(q, qd, q_d, qd_d, qdd_d, 1e-3)
-        u = qdd_d - 80 * (qd - qd_d) - 80 * (q - q_d) - 4 * (q - q_d) * 1e-3
+        c.half_step_prediction = False
+        out = c.compute(q, qd, q_d, qd_d, qdd_d, dt)
         np.testing.assert_allclose(out["tau"], robot.inverse_dynamics(qm, qdm, u), rtol=1e-12, atol=1e-12)
+        c = _core.Controller(_core.ControllerKind.CTPID, m, pid, vs, point)   # default: half a period ahead
+        out = c.compute(q, qd, q_d, qd_d, qdd_d, dt)
+        np.testing.assert_allclose(out["tau"], robot.inverse_dynamics(qm + qdm * dt / 2, qdm + u * dt / 2, u),
+                                   rtol=1e-12, atol=1e-12)
 
 
 # ---------------------------------------------------------------- scenarios, plant
@@ -237,24 +243,10 @@ def test_beta_is_sized_from_the_measured_torque_error():
     assert s["raised"].any()   # this scenario's joint-1 friction exceeds the printed 2 N m
 
 
-def test_exact_scenario_ctpid_tracks_to_the_discretisation_error():
-    """Issue 3 asks for < 0.01 deg. At 1 kHz with a zero-order hold the wrist
-    reaches 0.0107 deg; the error is O(dt) discretisation (it halves at 2 kHz),
-    not model error. Known shortfall: see docs/experiments.md."""
+def test_exact_scenario_ctpid_tracks_within_0_01_deg():
     log = ex.simulate("exact", "ctpid", 2.0)
     e = np.degrees(np.abs(log["q"] - log["q_ref"])).max(axis=0)
-    assert np.all(e[:3] < 0.01), e
-    assert np.all(e < 0.011), e
-    src = ex.scenario_path("exact").read_text().replace("dt: 0.001", "dt: 0.0005")
-    import tempfile, os
-    with tempfile.NamedTemporaryFile("w", suffix=".yaml", dir=ex.scenario_path("exact").parent, delete=False) as f:
-        f.write(src)
-    try:
-        log2 = ex.simulate(f.name, "ctpid", 2.0)
-    finally:
-        os.unlink(f.name)
-    e2 = np.degrees(np.abs(log2["q"] - log2["q_ref"])).max(axis=0)
-    assert np.all(e2 < 0.6 * e), (e, e2)
+    assert np.all(e < 0.01), e
 
 
 def test_simulation_is_deterministic():

@@ -1,7 +1,7 @@
 # Scenario "exact": the controller's model is the plant (same parameters, same
 # friction law, no payload on either), encoders not quantised. With no initial
-# error, computed torque + PID then tracks to the discretisation error of a
-# 1 kHz zero-order-hold loop (about 0.01 deg on the wrist; it halves with dt).
+# error, computed torque + PID then tracks to 0.0004 deg (the controller's
+# half-step prediction removes the zero-order hold's O(dt) bias).
 # Fields: see thesis.yaml.
 name: exact
 description: Controller model identical to the plant; ideal encoders.
