@@ -55,3 +55,30 @@ TEST(Safety, NonFiniteMeasurementGivesFaultAndZeroCurrent) {
   EXPECT_FALSE(cmd.motor_on);
   EXPECT_TRUE(cmd.current.isZero());
 }
+
+TEST(Safety, PlantGoingNonFiniteFaultsAndKeepsItsLastFiniteState) {
+  const Scenario s = load_scenario(std::string(DENSORT_DATA_DIR) + "/scenarios/thesis.yaml");
+  Plant plant(s.plant, s.payload, s.substeps);
+  VectorJ q0 = VectorJ::Constant(6, 0.5);
+  q0(2) = 1.5;
+  plant.reset(q0, VectorJ::Zero(6));
+  ASSERT_TRUE(plant.step(VectorJ::Zero(6), 1e-3));
+  const VectorJ q_before = plant.q();
+  // A torque so large the integration overflows to inf within the step.
+  EXPECT_FALSE(plant.step(VectorJ::Constant(6, 1e306), 1e-3));
+  EXPECT_TRUE(plant.faulted());
+  EXPECT_TRUE(plant.q().allFinite());
+  EXPECT_EQ(plant.q(), q_before);
+  // Latched: later steps refuse too, and the SimDrive reports the fault in its status.
+  EXPECT_FALSE(plant.step(VectorJ::Zero(6), 1e-3));
+  SimDrive drive(plant, 1e-3, true);
+  DriveState st(6);
+  drive.read(st);
+  EXPECT_TRUE(st.status & kStatusFault);
+  EXPECT_TRUE(st.q.allFinite());
+  // NaN torque is refused the same way.
+  Plant p2(s.plant, s.payload, s.substeps);
+  p2.reset(q0, VectorJ::Zero(6));
+  EXPECT_FALSE(p2.step(VectorJ::Constant(6, std::nan("")), 1e-3));
+  EXPECT_TRUE(p2.faulted());
+}

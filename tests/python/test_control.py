@@ -193,8 +193,8 @@ def test_non_finite_plant_reports_a_fault_not_garbage():
     pid = _core.PidGains(kp=[1e12] * 6, kv=[1e12] * 6, ki=[1e12] * 6, force=True)
     sim = _core.Simulation(sc, _core.ControllerKind.CTPID, pid, _core.VsGains(), force=True)
     q0 = np.radians([0, 0, 90, 0, 0, 0])
-    # The 1e12 gains saturate at the torque limits; a plant blow-up needs a
-    # non-physical command, so drive the plant directly with NaN too.
+    # The 1e12 gains saturate at the torque limits, so the plant stays finite;
+    # a plant that does go non-finite is tested in C++ (Safety.PlantGoingNonFinite...).
     sim.reset(q0 + 0.01, q0)
     log = sim.run([], 0.5)
     for k in ("q", "tau_cmd", "current"):
@@ -203,7 +203,7 @@ def test_non_finite_plant_reports_a_fault_not_garbage():
     assert log["saturated"].any()
 
 
-def test_plant_nan_torque_latches_a_fault():
+def test_simulation_reset_refuses_non_finite_states():
     sc = _core.load_scenario(str(ex.scenario_path("thesis")))
     sim = _core.Simulation(sc, _core.ControllerKind.CT, _core.PidGains(), _core.VsGains())
     q_bad = np.radians([0, 0, 90, 0, 0, 0])
