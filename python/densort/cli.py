@@ -17,11 +17,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("report", help="print a report of the robot model (worked example, VP6242 gravity/inertia)")
     r.set_defaults(func=_cmd_report)
-    try:
-        from . import experiments  # noqa: F401  (registers `experiment` if present)
-        experiments.add_cli(sub)
-    except ImportError:
-        pass
+    from . import experiments, lmi  # light modules: cvxpy and matplotlib load only when used
+
+    experiments.add_cli(sub)
+    lmi.add_cli(sub)
     return p
 
 

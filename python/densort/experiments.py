@@ -178,8 +178,16 @@ def size_beta(scenario: str = "thesis", margin: float = BETA_MARGIN) -> dict:
             "raised": (margin * bound > vs_printed.beta)}
 
 
-def run_experiment(name: str, scenario: str = "thesis", beta=None) -> dict:
+def run_experiment(name: str, scenario: str = "thesis", beta=None, gains: Optional[str] = None) -> dict:
+    """One experiment. `gains`: a gains file (e.g. from `densort lmi design`);
+    its beta is used as written. Default: the dissertation's gains with `beta`."""
     ex = EXPERIMENTS[name]
+    if gains is not None:
+        pid, vs, force = _core.load_gains(str(gains))
+        if ex.boundary_layer is not None:
+            vs = _core.VsGains(F=vs.F, alpha=vs.alpha, beta=vs.beta, boundary_layer=ex.boundary_layer)
+        log = simulate(scenario, ex.controller, ex.move_s, pid, vs, open_loop_error=ex.open_loop_error)
+        return {"experiment": ex, "log": log, "metrics": metrics(log)}
     pid, vs, _ = _core.load_gains(str(densort.data_path("gains/thesis.yaml")))
     if ex.controller == "ctpid_vs":
         b = vs.beta if beta is None else beta
@@ -235,10 +243,12 @@ def plot_experiment(result: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def run_all(names: List[str], scenario: str, out_dir: Path, figures: bool = True) -> Path:
+def run_all(names: List[str], scenario: str, out_dir: Path, figures: bool = True, gains: Optional[str] = None) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
-    sizing = size_beta(scenario) if any(EXPERIMENTS[n].controller == "ctpid_vs" for n in names) else None
-    md = [f"# densort experiments, scenario '{scenario}'", ""]
+    sizing = None
+    if gains is None and any(EXPERIMENTS[n].controller == "ctpid_vs" for n in names):
+        sizing = size_beta(scenario)
+    md = [f"# densort experiments, scenario '{scenario}'" + (f", gains {gains}" if gains else ""), ""]
     if sizing is not None:
         md += ["beta sizing (§7.2): measured bound of tau − tau_hat (2 s moves) × "
                f"{sizing['margin']}, never below the printed beta:", "",
@@ -252,7 +262,7 @@ def run_all(names: List[str], scenario: str, out_dir: Path, figures: bool = True
         w = csv.writer(f)
         w.writerow(["experiment", "joint", "peak_deg", "rms_deg", "settling_s", "peak_tau_Nm", "chatter_Nm"])
         for name in names:
-            res = run_experiment(name, scenario, beta=None if sizing is None else sizing["beta"])
+            res = run_experiment(name, scenario, beta=None if sizing is None else sizing["beta"], gains=gains)
             for r in res["metrics"]:
                 w.writerow([name, r["joint"], f"{r['peak_deg']:.6f}", f"{r['rms_deg']:.6f}", r["settling_s"],
                             f"{r['peak_tau_Nm']:.4f}", r["chatter_Nm"]])
@@ -270,6 +280,7 @@ def add_cli(sub) -> None:
     p.add_argument("--scenario", default="thesis", help="scenario name (data/scenarios) or YAML path")
     p.add_argument("--out", default="out/experiments", help="output folder (a sub-folder per scenario)")
     p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--gains", default=None, help="gains file (e.g. from `densort lmi design`); default: the dissertation's")
     p.set_defaults(func=_cli)
 
 
@@ -279,7 +290,8 @@ def _cli(args: argparse.Namespace) -> int:
         if n not in EXPERIMENTS:
             raise ValueError(f"unknown experiment '{n}'; choose from {', '.join(EXPERIMENTS)} or 'all'")
     scenario_path(args.scenario)
-    out = run_all(names, args.scenario, Path(args.out) / Path(args.scenario).stem, figures=not args.no_figures)
+    out = run_all(names, args.scenario, Path(args.out) / Path(args.scenario).stem, figures=not args.no_figures,
+                  gains=args.gains)
     print((out / "metrics.md").read_text())
     print(f"wrote {out / 'metrics.md'}, {out / 'metrics.csv'}" + ("" if args.no_figures else " and figures"))
     return 0
