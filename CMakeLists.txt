@@ -34,6 +34,8 @@ add_library(densort STATIC
   cpp/src/scenario.cpp
   cpp/src/control_cycle.cpp
   cpp/src/simulation.cpp
+  cpp/src/supervisor.cpp
+  cpp/src/engine.cpp
 )
 target_include_directories(densort PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include ${orocos_kdl_INCLUDE_DIRS}
                                    PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
@@ -41,6 +43,38 @@ target_link_libraries(densort PUBLIC Eigen3::Eigen ${orocos_kdl_LIBRARIES} Threa
                               PRIVATE urdfdom::urdfdom_model yaml-cpp)
 target_compile_options(densort PRIVATE -Wall -Wextra -Wno-deprecated-copy)
 # KDL's headers trip -Wdeprecated-copy on gcc 12; it is KDL's, not ours.
+
+# ---------------------------------------------------------------- LCM types
+# Generated at build time from lcm_types/ (never committed, so never stale).
+find_program(LCM_GEN lcm-gen HINTS /usr/bin REQUIRED)
+find_library(LCM_LIB lcm REQUIRED HINTS /usr/lib/x86_64-linux-gnu)
+file(GLOB DENSORT_LCM_TYPES ${CMAKE_CURRENT_SOURCE_DIR}/lcm_types/densort/*.lcm)
+set(LCM_CPP_DIR ${CMAKE_CURRENT_BINARY_DIR}/lcmgen/cpp)
+set(LCM_PY_DIR ${CMAKE_CURRENT_BINARY_DIR}/lcmgen/py)
+set(LCM_OUTPUTS)
+foreach(f ${DENSORT_LCM_TYPES})
+  get_filename_component(stem ${f} NAME_WE)
+  list(APPEND LCM_OUTPUTS ${LCM_CPP_DIR}/densort/${stem}.hpp ${LCM_PY_DIR}/densort/${stem}.py)
+endforeach()
+add_custom_command(
+  OUTPUT ${LCM_OUTPUTS}
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${LCM_CPP_DIR} ${LCM_PY_DIR}
+  COMMAND ${LCM_GEN} --cpp --cpp-hpath ${LCM_CPP_DIR} ${DENSORT_LCM_TYPES}
+  COMMAND ${LCM_GEN} --python --ppath ${LCM_PY_DIR} ${DENSORT_LCM_TYPES}
+  DEPENDS ${DENSORT_LCM_TYPES}
+  COMMENT "lcm-gen: densort message types")
+add_custom_target(densort_lcmtypes ALL DEPENDS ${LCM_OUTPUTS})
+
+# ---------------------------------------------------------------- densort-engine
+add_executable(densort-engine cpp/src/engine_main.cpp)
+add_dependencies(densort-engine densort_lcmtypes)
+target_include_directories(densort-engine PRIVATE ${LCM_CPP_DIR})
+target_link_libraries(densort-engine PRIVATE densort ${LCM_LIB} Threads::Threads)
+target_compile_options(densort-engine PRIVATE -Wall -Wextra -Wno-deprecated-copy)
+if(SKBUILD)
+  install(TARGETS densort-engine RUNTIME DESTINATION ${SKBUILD_SCRIPTS_DIR})
+  install(DIRECTORY ${LCM_PY_DIR}/densort/ DESTINATION densort/lcmtypes FILES_MATCHING PATTERN "*.py")
+endif()
 
 # ---------------------------------------------------------------- Python module
 if(DENSORT_BUILD_PYTHON)
@@ -68,7 +102,7 @@ if(DENSORT_BUILD_TESTS)
     tests/cpp/test_dynamics.cpp
     tests/cpp/test_control.cpp
   )
-  target_link_libraries(densort_tests PRIVATE densort GTest::gtest ${KDL_PARSER_LIB} urdfdom::urdfdom_model)
+  target_link_libraries(densort_tests PRIVATE densort GTest::gtest ${KDL_PARSER_LIB} urdfdom::urdfdom_model ${CMAKE_DL_LIBS})
   target_compile_definitions(densort_tests PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")
   target_compile_options(densort_tests PRIVATE -Wno-deprecated-copy)
   include(GoogleTest)

@@ -5,6 +5,7 @@
 
 #include "bind_util.hpp"
 #include "densort/controller.hpp"
+#include "densort/engine.hpp"
 #include "densort/scenario.hpp"
 #include "densort/simulation.hpp"
 #include "densort/trajectory.hpp"
@@ -20,6 +21,32 @@ py::array_t<double> rows(const std::vector<double>& v, int steps, int n) {
   py::array_t<double> a({steps, n});
   std::copy(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(steps) * n, a.mutable_data());
   return a;
+}
+
+py::dict log_to_dict(const SimulationLog& L, int n) {
+  py::dict d;
+  py::array_t<double> t(L.steps);
+  std::copy(L.t.begin(), L.t.begin() + L.steps, t.mutable_data());
+  d["t"] = t;
+  const std::pair<const char*, const std::vector<double>*> fields[] = {
+      {"q", &L.q}, {"qd", &L.qd}, {"q_meas", &L.q_meas}, {"qd_est", &L.qd_est}, {"q_ref", &L.q_ref},
+      {"qd_ref", &L.qd_ref}, {"qdd_ref", &L.qdd_ref}, {"tau_cmd", &L.tau_cmd}, {"tau_applied", &L.tau_applied},
+      {"tau_model", &L.tau_model}, {"tau_error", &L.tau_error}, {"e", &L.e}, {"eps", &L.eps}, {"Y", &L.Y},
+      {"current", &L.current}};
+  for (const auto& f : fields) d[f.first] = rows(*f.second, L.steps, n);
+  py::array_t<bool> sat(L.steps), fault(L.steps);
+  for (int k = 0; k < L.steps; ++k) {
+    sat.mutable_at(k) = L.saturated[k];
+    fault.mutable_at(k) = L.fault[k];
+  }
+  d["saturated"] = sat;
+  d["fault"] = fault;
+  py::list rej;
+  for (int code : L.rejected) rej.append(to_string(static_cast<TargetError>(code)));
+  d["rejected"] = rej;
+  d["faulted"] = L.faulted;
+  d["fault_step"] = L.fault_step;
+  return d;
 }
 
 VectorJ opt_vec(const py::object& o, const char* name, int n, const VectorJ& fallback) {
@@ -231,30 +258,27 @@ void bind_control(py::module_& m) {
               py::gil_scoped_release release;
               L = s.run(sp, duration);
             }
-            py::dict d;
-            py::array_t<double> t(L.steps);
-            std::copy(L.t.begin(), L.t.begin() + L.steps, t.mutable_data());
-            d["t"] = t;
-            const std::pair<const char*, const std::vector<double>*> fields[] = {
-                {"q", &L.q}, {"qd", &L.qd}, {"q_meas", &L.q_meas}, {"qd_est", &L.qd_est}, {"q_ref", &L.q_ref},
-                {"qd_ref", &L.qd_ref}, {"qdd_ref", &L.qdd_ref}, {"tau_cmd", &L.tau_cmd}, {"tau_applied", &L.tau_applied},
-                {"tau_model", &L.tau_model}, {"tau_error", &L.tau_error}, {"e", &L.e}, {"eps", &L.eps}, {"Y", &L.Y},
-                {"current", &L.current}};
-            for (const auto& f : fields) d[f.first] = rows(*f.second, L.steps, n);
-            py::array_t<bool> sat(L.steps), fault(L.steps);
-            for (int k = 0; k < L.steps; ++k) {
-              sat.mutable_at(k) = L.saturated[k];
-              fault.mutable_at(k) = L.fault[k];
-            }
-            d["saturated"] = sat;
-            d["fault"] = fault;
-            py::list rej;
-            for (int code : L.rejected) rej.append(to_string(static_cast<TargetError>(code)));
-            d["rejected"] = rej;
-            d["faulted"] = L.faulted;
-            d["fault_step"] = L.fault_step;
-            return d;
+            return log_to_dict(L, n);
           },
           py::arg("setpoints"), py::arg("duration"),
           "Run lock-step (GIL released). setpoints: [(t [s], q [rad], duration [s])]. Returns a dict of arrays.");
+
+  m.def(
+      "simulate_engine_config",
+      [](const std::string& path, double duration) {
+        const EngineConfig c = load_engine_config(path);
+        Simulation sim(c.scenario, c.controller, c.pid, c.vs, c.point, c.force_gains);
+        sim.reset(c.start_q, c.start_q);
+        SimulationLog L;
+        {
+          py::gil_scoped_release release;
+          L = sim.run(c.schedule, duration);
+        }
+        return log_to_dict(L, c.scenario.plant.n);
+      },
+      py::arg("path"), py::arg("duration"),
+      "Run an engine config in-process, lock-step (the reference for --clock virtual).");
+  m.def(
+      "check_engine_config", [](const std::string& path) { (void)load_engine_config(path); }, py::arg("path"),
+      "Raise ValueError naming the field if densort-engine would refuse this config.");
 }

@@ -13,9 +13,16 @@ ControlCycle::ControlCycle(const RobotModel& robot, std::unique_ptr<Controller> 
       torque_per_amp_(robot.n),
       est_(robot.n, velocity_cutoff_hz, velocity_order),
       traj_(robot.q_min(), robot.q_max()),
-      controller_(std::move(controller)),
-      rec_(robot.n) {
-  if (!controller_ || controller_->dof() != n_) throw std::invalid_argument("ControlCycle: controller/robot mismatch");
+      rec_(robot.n),
+      offset_(VectorJ::Zero(robot.n)),
+      tau_old_(VectorJ::Zero(robot.n)),
+      eps_old_(VectorJ::Zero(robot.n)) {
+  if (!controller || controller->dof() != n_) throw std::invalid_argument("ControlCycle: controller/robot mismatch");
+  const int k = static_cast<int>(controller->kind()) - 1;
+  controllers_[k] = std::move(controller);
+  active_ = controllers_[k].get();
+  new_pid_ = active_->pid();
+  new_vs_ = active_->vs();
   if (!(dt > 0.0)) throw std::invalid_argument("ControlCycle: dt must be > 0");
   for (int i = 0; i < n_; ++i) torque_per_amp_(i) = robot.drive[i].gear_ratio * robot.drive[i].torque_constant;
 }
@@ -23,8 +30,58 @@ ControlCycle::ControlCycle(const RobotModel& robot, std::unique_ptr<Controller> 
 void ControlCycle::reset(const VectorJ& q_measured, const VectorJ& q_ref) noexcept {
   est_.reset(q_measured);
   traj_.reset(q_ref);
-  controller_->reset();
+  for (auto& c : controllers_)
+    if (c) c->reset();
   rec_ = CycleRecord(n_);
+  offset_.setZero();
+  blend_left_ = 0.0;
+  pending_ = nullptr;
+  pending_gains_ = false;
+}
+
+void ControlCycle::add_controller(std::unique_ptr<Controller> c) {
+  if (!c || c->dof() != n_) throw std::invalid_argument("ControlCycle: controller/robot mismatch");
+  const int k = static_cast<int>(c->kind()) - 1;
+  if (controllers_[k].get() == active_) throw std::invalid_argument("ControlCycle: that controller kind is the active one");
+  controllers_[k] = std::move(c);
+}
+
+bool ControlCycle::has_controller(ControllerKind k) const noexcept {
+  const int i = static_cast<int>(k) - 1;
+  return i >= 0 && i < 4 && controllers_[i] != nullptr;
+}
+
+Controller* ControlCycle::controller(ControllerKind k) noexcept {
+  return has_controller(k) ? controllers_[static_cast<int>(k) - 1].get() : nullptr;
+}
+
+bool ControlCycle::request_switch(ControllerKind k, double blend_time) noexcept {
+  Controller* c = controller(k);
+  if (!c) return false;
+  if (c == active_) return true;
+  pending_ = c;
+  pending_blend_ = blend_time;
+  return true;
+}
+
+void ControlCycle::request_gains(const PidGains& pid, const VsGains& vs, double blend_time) noexcept {
+  new_pid_ = pid;
+  new_vs_ = vs;
+  pending_gains_ = true;
+  pending_blend_ = blend_time;
+}
+
+void ControlCycle::hold(double T) noexcept { (void)traj_.set_target(traj_.q(), T); }
+
+void ControlCycle::reprime(const VectorJ& q_measured) noexcept {
+  est_.reset(q_measured);
+  traj_.reset(q_measured);
+  for (auto& c : controllers_)
+    if (c) c->reset();
+  offset_.setZero();
+  blend_left_ = 0.0;
+  pending_ = nullptr;
+  pending_gains_ = false;
 }
 
 void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
@@ -32,7 +89,33 @@ void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
   rec_.qd = est_.update(s.q, dt_);                                  // estimate
   traj_.step(dt_, rec_.q_d, rec_.qd_d, rec_.qdd_d);                 // trajectory
   const ControlInput in{&rec_.q, &rec_.qd, &rec_.q_d, &rec_.qd_d, &rec_.qdd_d, dt_};
-  controller_->compute(in, rec_.ctrl);                              // controller
+  if (pending_ || pending_gains_) {
+    // Bumpless switch: evaluate the old law and the new one on this cycle's
+    // input; fade their difference out over the blend time.
+    eps_old_ = active_->integral();
+    active_->compute(in, rec_.ctrl);
+    tau_old_ = rec_.ctrl.tau + (blend_left_ > 0.0 ? VectorJ(offset_ * (blend_left_ / blend_total_)) : VectorJ(VectorJ::Zero(n_)));
+    if (pending_) {
+      pending_->set_integral(eps_old_);
+      active_ = pending_;
+    } else {
+      active_->set_integral(eps_old_);
+      active_->set_gains_unchecked(new_pid_, new_vs_);
+    }
+    active_->compute(in, rec_.ctrl);                                // controller (new)
+    offset_ = tau_old_ - rec_.ctrl.tau;
+    blend_total_ = blend_left_ = pending_blend_ > dt_ ? pending_blend_ : dt_;
+    pending_ = nullptr;
+    pending_gains_ = false;
+  } else {
+    active_->compute(in, rec_.ctrl);                                // controller
+  }
+  rec_.blending = blend_left_ > 0.0;
+  if (rec_.blending) {
+    rec_.ctrl.tau += offset_ * (blend_left_ / blend_total_);
+    blend_left_ -= dt_;
+    if (blend_left_ < 1e-12) blend_left_ = 0.0;
+  }
   rec_.fault = !s.q.allFinite() || !rec_.ctrl.tau.allFinite();
   rec_.saturated = false;
   for (int i = 0; i < n_; ++i) {                                    // limits

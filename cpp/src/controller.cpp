@@ -78,9 +78,13 @@ Controller::Controller(ControllerKind kind, std::shared_ptr<InverseModel> model,
   qd_x_ = VectorJ::Zero(n_);
 }
 
-void Controller::set_gains(const PidGains& pid, const VsGains& vs, bool force) {
+void Controller::check_gains(const PidGains& pid, const VsGains& vs, bool force) const {
   if (kind_ != ControllerKind::kComputedTorque) pid.validate(n_, force);
   if (kind_ == ControllerKind::kCtPidVs || kind_ == ControllerKind::kNnVs) vs.validate(n_);
+}
+
+void Controller::set_gains(const PidGains& pid, const VsGains& vs, bool force) {
+  check_gains(pid, vs, force);
   pid_ = pid;
   vs_ = vs;
 }

@@ -38,6 +38,11 @@ bool SimDrive::write(const DriveCommand& cmd) noexcept {
     current_(i) = c;
     tau_(i) = m.drive[i].gear_ratio * m.drive[i].torque_constant * c;  // tau = G Kt i
   }
+  if (!cmd.motor_on) {
+    // Motor power off: the brakes hold every joint where it is (RC7M behaviour).
+    plant_.brake();
+    return !plant_.faulted();
+  }
   return plant_.step(tau_, dt_);
 }
 

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <mutex>
 
 #include "alloc_counter.hpp"
 #include "densort/control_cycle.hpp"
@@ -81,4 +82,120 @@ TEST(Safety, PlantGoingNonFiniteFaultsAndKeepsItsLastFiniteState) {
   p2.reset(q0, VectorJ::Zero(6));
   EXPECT_FALSE(p2.step(VectorJ::Constant(6, std::nan("")), 1e-3));
   EXPECT_TRUE(p2.faulted());
+}
+
+// ---------------------------------------------------------------- the engine's RT path
+#include <dlfcn.h>
+#include <pthread.h>
+
+#include "densort/engine.hpp"
+
+namespace densort::test {
+std::atomic<long> g_lock_count{0};
+}
+namespace {
+using LockFn = int (*)(pthread_mutex_t*);
+LockFn real_lock() {
+  static LockFn f = reinterpret_cast<LockFn>(dlsym(RTLD_NEXT, "pthread_mutex_lock"));
+  return f;
+}
+[[maybe_unused]] const LockFn g_resolved = real_lock();  // resolve before any test arms the counters
+}  // namespace
+extern "C" int pthread_mutex_lock(pthread_mutex_t* m) {
+  if (densort::test::g_alloc_armed.load(std::memory_order_relaxed)) densort::test::g_lock_count.fetch_add(1);
+  return real_lock()(m);
+}
+
+TEST(RealTime, EngineStepAllocatesAndLocksNothing) {
+  EngineConfig cfg = load_engine_config(std::string(DENSORT_DATA_DIR) + "/engine/thesis.yaml");
+  Engine eng(cfg);
+  const int n = eng.dof();
+  double q1[6] = {0.2, 0.2, 1.8, 0.2, 0.2, 0.2};
+  // Hand-offs queued before arming (the I/O side may allocate; the RT side may not).
+  ASSERT_EQ(eng.submit_setpoint(1, q1, n, 0.5), Reason::kNone);
+  ASSERT_EQ(eng.submit_command(2, 1, 3), Reason::kNone);  // switch to CT+PID+VS (bumpless blend)
+  ASSERT_EQ(eng.submit_gains(3, cfg.pid, cfg.vs, false), Reason::kNone);
+  ASSERT_EQ(eng.submit_command(4, 2, 0), Reason::kNone);  // HOLD
+  ASSERT_EQ(eng.submit_command(5, 3, 0), Reason::kNone);  // RESUME
+  StatusSample s;
+  test::AllocationCounter c;
+  const long locks0 = test::g_lock_count.load();
+  for (int k = 0; k < 1500; ++k) {
+    eng.step(k * 1e-3, k * 1000);
+    while (eng.pop_status(s)) {
+    }
+    if (k == 700) eng.submit_command(6, 4, 0);  // ESTOP (noexcept, no allocation)
+    if (k == 800) eng.submit_command(7, 5, 0);  // RESET
+  }
+  EXPECT_EQ(c.count(), 0);
+  EXPECT_EQ(test::g_lock_count.load() - locks0, 0);
+  EXPECT_EQ(eng.status_dropped(), 0);
+  EXPECT_EQ(eng.state(), SupervisorState::kHolding);
+}
+
+TEST(RealTime, LockCounterDetectsAMutex) {
+  std::mutex m;
+  test::AllocationCounter c;
+  const long l0 = test::g_lock_count.load();
+  m.lock();
+  m.unlock();
+  EXPECT_GE(test::g_lock_count.load() - l0, 1);
+}
+
+TEST(Engine, RefusesBadInputWithReasons) {
+  Engine eng(load_engine_config(std::string(DENSORT_DATA_DIR) + "/engine/thesis.yaml"));
+  double nanq[6] = {0, 0, NAN, 0, 0, 0};
+  double far[6] = {0, 0, 3.0, 0, 0, 0};
+  double ok[6] = {0, 0, 1.6, 0, 0, 0};
+  EXPECT_EQ(eng.submit_setpoint(1, nanq, 6, 1.0), Reason::kNotFinite);
+  EXPECT_EQ(eng.submit_setpoint(2, far, 6, 1.0), Reason::kOutOfLimits);
+  EXPECT_EQ(eng.submit_setpoint(3, ok, 6, -1.0), Reason::kBadDuration);
+  EXPECT_EQ(eng.submit_setpoint(4, ok, 5, 1.0), Reason::kWrongJointCount);
+  EXPECT_EQ(eng.submit_command(5, 9, 0), Reason::kUnknownCommand);
+  EXPECT_EQ(eng.submit_command(6, 1, 7), Reason::kUnknownController);
+  EXPECT_EQ(eng.submit_command(7, 1, 4), Reason::kUnknownController);  // NN + VS: no network loaded
+  PidGains bad = PidGains::thesis(6);
+  bad.ki(0) = 1e6;
+  EXPECT_EQ(eng.submit_gains(8, bad, VsGains::thesis(), false), Reason::kBadGains);
+  EXPECT_EQ(eng.refusals(), 8);
+  // E-stop latches; setpoints are refused in the loop until RESET.
+  EXPECT_EQ(eng.submit_command(9, 4, 0), Reason::kNone);
+  eng.step(0, 0);
+  EXPECT_EQ(eng.state(), SupervisorState::kEstop);
+  EXPECT_EQ(eng.submit_setpoint(10, ok, 6, 1.0), Reason::kNone);  // valid: accepted by I/O ...
+  eng.step(1e-3, 1000);
+  EXPECT_EQ(eng.last_refusal(), Reason::kNotAllowedNow);          // ... refused by the supervisor
+  for (int k = 0; k < 100; ++k) eng.step(k * 1e-3, k);
+  EXPECT_EQ(eng.state(), SupervisorState::kEstop);                 // still latched
+  EXPECT_EQ(eng.submit_command(11, 5, 0), Reason::kNone);
+  eng.step(0.2, 0);
+  EXPECT_EQ(eng.state(), SupervisorState::kHolding);
+}
+
+TEST(Engine, ControllerSwitchIsBumpless) {
+  // Documented bound (control_cycle.hpp): no torque step at the switch — the
+  // first cycle gives what the old law gives — and the old/new difference is
+  // faded out linearly over blend_time (0.2 s = 200 cycles).
+  Engine eng(load_engine_config(std::string(DENSORT_DATA_DIR) + "/engine/thesis.yaml"));
+  double q1[6] = {0.5, 0.5, 2.2, 0.5, 0.5, 0.5};
+  ASSERT_EQ(eng.submit_setpoint(1, q1, 6, 2.0), Reason::kNone);
+  StatusSample s, prev{};
+  double step_at_switch = 0, max_step_before = 0;
+  int blending_cycles = 0;
+  for (int k = 0; k < 1400; ++k) {
+    if (k == 1000) ASSERT_EQ(eng.submit_command(2, 1, 3), Reason::kNone);  // mid-move: CT+PID -> CT+PID+VS
+    eng.step(k * 1e-3, k);
+    while (eng.pop_status(s)) {
+      for (int i = 0; i < 6 && k > 1; ++i) {
+        const double d = std::abs(s.tau_cmd[i] - prev.tau_cmd[i]);
+        if (k == 1000) step_at_switch = std::max(step_at_switch, d);
+        if (k > 900 && k < 1000) max_step_before = std::max(max_step_before, d);
+      }
+      blending_cycles += s.blending;
+      prev = s;
+    }
+  }
+  EXPECT_EQ(prev.controller, 3);
+  EXPECT_LE(step_at_switch, 2.0 * max_step_before + 1e-9) << step_at_switch << " vs " << max_step_before;
+  EXPECT_NEAR(blending_cycles, 200, 1);
 }

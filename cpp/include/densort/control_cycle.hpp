@@ -4,6 +4,7 @@
 // thread and by the lock-step simulations, so what Python tests is what runs.
 #pragma once
 
+#include <array>
 #include <memory>
 
 #include "densort/controller.hpp"
@@ -22,6 +23,7 @@ struct CycleRecord {
   VectorJ current_cmd;        ///< commanded motor current [A]
   bool saturated = false;     ///< some joint hit its torque limit
   bool fault = false;         ///< non-finite input or output: zero current sent
+  bool blending = false;      ///< a switch offset is being faded out
   explicit CycleRecord(int n = 0)
       : q(VectorJ::Zero(n)), qd(VectorJ::Zero(n)), q_d(VectorJ::Zero(n)), qd_d(VectorJ::Zero(n)),
         qdd_d(VectorJ::Zero(n)), ctrl(n), tau_cmd(VectorJ::Zero(n)), current_cmd(VectorJ::Zero(n)) {}
@@ -43,7 +45,25 @@ class ControlCycle {
   void step(const DriveState& state, DriveCommand& cmd) noexcept;
 
   const CycleRecord& record() const noexcept { return rec_; }
-  Controller& controller() noexcept { return *controller_; }
+  Controller& controller() noexcept { return *active_; }
+
+  // ---- several controllers and bumpless switching (the engine) ----
+  /// Make another controller available for switching. Allocates: configure time only.
+  void add_controller(std::unique_ptr<Controller> c);
+  bool has_controller(ControllerKind k) const noexcept;
+  Controller* controller(ControllerKind k) noexcept;
+  /// Switch at the next cycle. Bumpless: the integral eps carries over, and the
+  /// torque difference between the old and the new law at the switch cycle is
+  /// faded out linearly over blend_time [s] (no torque step; the added torque
+  /// changes by at most |difference| * dt / blend_time per cycle). RT-safe.
+  bool request_switch(ControllerKind k, double blend_time) noexcept;
+  /// New gains for the active controller at the next cycle (already validated),
+  /// faded in the same way. RT-safe.
+  void request_gains(const PidGains& pid, const VsGains& vs, double blend_time) noexcept;
+  /// Stop smoothly: a quintic move to the current reference position. RT-safe.
+  void hold(double T) noexcept;
+  /// Re-prime after a fault: hold at the measured position, integrals zeroed. RT-safe.
+  void reprime(const VectorJ& q_measured) noexcept;
   QuinticTrajectory& trajectory() noexcept { return traj_; }
   const VectorJ& tau_max() const noexcept { return tau_max_; }
 
@@ -53,8 +73,16 @@ class ControlCycle {
   VectorJ tau_max_, torque_per_amp_;
   VelocityEstimator est_;
   QuinticTrajectory traj_;
-  std::unique_ptr<Controller> controller_;
+  std::array<std::unique_ptr<Controller>, 4> controllers_;
+  Controller* active_ = nullptr;
   CycleRecord rec_;
+  // switching state
+  Controller* pending_ = nullptr;
+  bool pending_gains_ = false;
+  PidGains new_pid_;
+  VsGains new_vs_;
+  double pending_blend_ = 0.0, blend_left_ = 0.0, blend_total_ = 0.0;
+  VectorJ offset_, tau_old_, eps_old_;
 };
 
 }  // namespace densort

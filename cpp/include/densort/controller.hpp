@@ -103,6 +103,13 @@ class Controller {
   /// Replace gains (validated first; throws, so call outside the RT loop or
   /// validate beforehand). The integral state is kept (bumpless for the PID part).
   void set_gains(const PidGains& pid, const VsGains& vs, bool force = false);
+  /// Replace gains already validated (by set_gains' checks on another thread). RT-safe.
+  void set_gains_unchecked(const PidGains& pid, const VsGains& vs) noexcept {
+    pid_ = pid;
+    vs_ = vs;
+  }
+  /// Validate gains for this controller without applying them (throws std::invalid_argument).
+  void check_gains(const PidGains& pid, const VsGains& vs, bool force = false) const;
   void set_model_point(ModelPoint p) noexcept { point_ = p; }
   /// Laws 2–4 evaluate f_hat at the state predicted half a period ahead (the
   /// torque is held for the period): x_mid = (q + qd dt/2, qd + u dt/2). On by

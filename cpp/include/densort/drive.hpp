@@ -45,7 +45,7 @@ class Drive {
 /// The plant in-process. It reports what the RC7M reports — quantised encoder
 /// positions and motor currents, never the true velocity. write() clamps the
 /// current to each joint's limit (reported in status) and advances the plant
-/// by one period dt; with motor power off the joints get zero torque.
+/// by one period dt; with motor power off the brakes hold the joints still.
 class SimDrive final : public Drive {
  public:
   SimDrive(Plant& plant, double dt, bool quantise = true);

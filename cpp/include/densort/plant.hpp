@@ -24,6 +24,11 @@ class Plant {
   /// faulted(), if the state would become non-finite (the state is kept at its
   /// last finite value). RT-safe.
   bool step(const VectorJ& tau, double dt) noexcept;
+  /// Brakes engaged: the joints stop where they are (velocity zero). RT-safe.
+  void brake() noexcept {
+    qd_.setZero();
+    qdd_.setZero();
+  }
 
   const VectorJ& q() const noexcept { return q_; }
   const VectorJ& qd() const noexcept { return qd_; }

@@ -1,0 +1,140 @@
+// densort/engine.hpp — the densort-engine core: drive + supervisor + control
+// cycle, and the lock-free hand-off to the I/O thread.
+//
+// One RT cycle (step(), 1 kHz, RT-safe: no allocation, no lock, no log):
+//   drain mailboxes (commands FIFO, latest setpoint, latest gains)
+//   -> drive.read -> supervisor checks -> ControlCycle (estimate, trajectory,
+//   controller, limits) -> drive.write -> status sample into the RT->I/O ring.
+// The I/O thread (engine_main.cpp) decodes and validates LCM messages, hands
+// them over with submit_*(), and publishes the status samples it pops.
+#pragma once
+
+#include <atomic>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "densort/control_cycle.hpp"
+#include "densort/drive.hpp"
+#include "densort/mailbox.hpp"
+#include "densort/scenario.hpp"
+#include "densort/simulation.hpp"
+#include "densort/supervisor.hpp"
+
+namespace densort {
+
+/// Everything the engine needs, from its YAML config (see data/engine/*.yaml).
+struct EngineConfig {
+  std::string source;
+  Scenario scenario;
+  PidGains pid;
+  VsGains vs;
+  bool force_gains = false;
+  ControllerKind controller = ControllerKind::kCtPid;
+  ModelPoint point = ModelPoint::kActual;
+  VectorJ start_q;                 ///< initial plant pose [rad] (SimDrive)
+  double blend_time = 0.2;         ///< bumpless switch fade [s]
+  double hold_time = 0.5;          ///< HOLD: stop over this time [s]
+  double position_margin = 0.035;  ///< supervisor limit margin [rad]
+  std::vector<Setpoint> schedule;  ///< setpoints at fixed times (deterministic runs)
+};
+EngineConfig load_engine_config(const std::string& path);
+
+/// Fixed-size messages between the threads (trivially copyable).
+struct SetpointIn {
+  std::int64_t seq;
+  double q[kMaxJoints];
+  double duration;
+};
+struct GainsIn {
+  std::int64_t seq;
+  double kp[kMaxJoints], kv[kMaxJoints], ki[kMaxJoints];
+  double f_eps[kMaxJoints], f_e[kMaxJoints], f_ed[kMaxJoints], alpha[kMaxJoints], beta[kMaxJoints];
+  double boundary_layer;
+};
+struct CommandIn {
+  std::int64_t seq;
+  std::int8_t command;
+  std::int8_t controller;
+};
+struct StatusSample {
+  std::int64_t utime, cycle;
+  double q[kMaxJoints], qd[kMaxJoints], q_ref[kMaxJoints], qd_ref[kMaxJoints], qdd_ref[kMaxJoints];
+  double target[kMaxJoints], tau_cmd[kMaxJoints], current_cmd[kMaxJoints], e[kMaxJoints], Y[kMaxJoints];
+  std::int8_t controller, state;
+  std::int32_t fault_code;
+  std::int64_t last_setpoint_seq, last_command_seq, last_gains_seq;
+  bool moving, saturated, blending;
+  double compute_us, wake_us;
+};
+
+class Engine {
+ public:
+  explicit Engine(const EngineConfig& cfg);
+
+  int dof() const noexcept { return n_; }
+  double dt() const noexcept { return dt_; }
+
+  // ---- I/O thread: validate and hand over. Return kNone if accepted. ----
+  Reason submit_setpoint(std::int64_t seq, const double* q, int n, double duration) noexcept;
+  Reason submit_gains(std::int64_t seq, const PidGains& pid, const VsGains& vs, bool force);
+  Reason submit_command(std::int64_t seq, int command, int controller) noexcept;
+  void refuse(Reason r) noexcept;
+  bool pop_status(StatusSample& s) noexcept { return status_.pop(s); }
+  std::size_t status_backlog() const noexcept { return status_.size(); }
+
+  // ---- RT thread ----
+  /// One cycle at engine time t [s] (utime for status). RT-safe.
+  void step(double t, std::int64_t utime) noexcept;
+  /// Timing of the last cycle, recorded into the status sample. RT-safe.
+  void set_timing(double wake_us, double compute_us) noexcept {
+    wake_us_ = wake_us;
+    compute_us_ = compute_us;
+  }
+  /// Safe stop (signal): hold, then motors off. RT-safe.
+  void request_stop() noexcept { stop_requested_.store(true); }
+
+  // counters (any thread)
+  std::int64_t cycles() const noexcept { return cycles_.load(); }
+  std::int64_t refusals() const noexcept { return refusals_.load(); }
+  std::int64_t accepted() const noexcept { return accepted_.load(); }
+  std::int64_t status_dropped() const noexcept { return dropped_.load(); }
+  Reason last_refusal() const noexcept { return static_cast<Reason>(last_refusal_.load()); }
+  SupervisorState state() const noexcept { return static_cast<SupervisorState>(state_atomic_.load()); }
+
+  ControlCycle& cycle() noexcept { return *cycle_; }
+  Plant& plant() noexcept { return plant_; }
+
+ private:
+  void apply_command(const CommandIn& c) noexcept;
+
+  int n_;
+  double dt_;
+  EngineConfig cfg_;
+  Plant plant_;
+  SimDrive drive_;
+  std::unique_ptr<ControlCycle> cycle_;
+  Supervisor sup_;
+  DriveState st_;
+  DriveCommand cmd_;
+  VectorJ q_min_, q_max_, target_buf_;
+  PidGains rt_pid_;
+  VsGains rt_vs_;
+  std::size_t next_sched_ = 0;
+  std::int64_t last_sp_seq_ = -1, last_cmd_seq_ = -1, last_gains_seq_ = -1;
+  SetpointIn last_target_{};
+  bool have_last_target_ = false;
+  double wake_us_ = 0, compute_us_ = 0;
+  bool stopping_ = false;
+  // hand-off
+  TripleBuffer<SetpointIn> setpoint_mb_;
+  TripleBuffer<GainsIn> gains_mb_;
+  SpscQueue<CommandIn, 256> commands_;
+  SpscQueue<StatusSample, 8192> status_;
+  std::atomic<std::int64_t> cycles_{0}, refusals_{0}, accepted_{0}, dropped_{0};
+  std::atomic<std::int32_t> last_refusal_{0};
+  std::atomic<std::int8_t> state_atomic_{1};
+  std::atomic<bool> stop_requested_{false};
+};
+
+}  // namespace densort

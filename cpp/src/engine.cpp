@@ -1,0 +1,319 @@
+#include "densort/engine.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <stdexcept>
+
+#include "yaml_util.hpp"
+
+namespace densort {
+
+namespace {
+
+constexpr double kDeg = M_PI / 180.0;
+
+std::string dirname(const std::string& p) {
+  const auto s = p.find_last_of('/');
+  return s == std::string::npos ? "." : p.substr(0, s);
+}
+
+std::string resolve(const std::string& file, const std::string& cfg_path) {
+  if (file.empty() || file[0] == '/') return file;
+  const std::string d = dirname(cfg_path);
+  for (const std::string& c : {d + "/" + file, d + "/../" + file})
+    if (std::ifstream(c).good()) return c;
+  return d + "/" + file;
+}
+
+ControllerKind parse_kind(const std::string& s, const std::string& where) {
+  if (s == "ct") return ControllerKind::kComputedTorque;
+  if (s == "ctpid") return ControllerKind::kCtPid;
+  if (s == "ctpid_vs") return ControllerKind::kCtPidVs;
+  if (s == "nn_vs") return ControllerKind::kNnVs;
+  throw std::invalid_argument(where + ": field 'controller': unknown controller '" + s +
+                              "' (ct, ctpid, ctpid_vs, nn_vs)");
+}
+
+}  // namespace
+
+EngineConfig load_engine_config(const std::string& path) {
+  using namespace detail;
+  const YAML::Node root = yaml_load_file(path);
+  if (!root.IsMap()) yaml_fail(path, "(top level)", "expected a mapping");
+  EngineConfig c;
+  c.source = path;
+  c.scenario = load_scenario(resolve(yaml_string(root, "scenario", path, "scenario"), path));
+  const int n = c.scenario.plant.n;
+  const std::string gains = yaml_string(root, "gains", path, "gains", false, "");
+  if (!gains.empty()) {
+    load_gains_file(resolve(gains, path), n, c.pid, c.vs, c.force_gains);
+  } else {
+    c.pid = PidGains::thesis(n);
+    c.vs = VsGains::thesis();
+  }
+  c.controller = parse_kind(yaml_string(root, "controller", path, "controller", false, "ctpid"), path);
+  if (c.controller == ControllerKind::kNnVs)
+    yaml_fail(path, "controller", "nn_vs needs a network file (not available in this build yet)", &root);
+  const std::string point = yaml_string(root, "model_point", path, "model_point", false, "actual");
+  if (point != "actual" && point != "desired") yaml_fail(path, "model_point", "expected 'actual' or 'desired'", &root);
+  c.point = point == "actual" ? ModelPoint::kActual : ModelPoint::kDesired;
+  c.start_q = VectorJ::Zero(n);
+  const auto sq = yaml_vector(root, "start_q_deg", path, "start_q_deg", n, false);
+  if (!sq.empty()) {
+    for (int i = 0; i < n; ++i) c.start_q(i) = sq[i] * kDeg;
+  } else {
+    c.start_q = 0.5 * (c.scenario.plant.q_min() + c.scenario.plant.q_max());
+  }
+  for (int i = 0; i < n; ++i)
+    if (c.start_q(i) < c.scenario.plant.drive[i].q_min || c.start_q(i) > c.scenario.plant.drive[i].q_max)
+      yaml_fail(path, "start_q_deg[" + std::to_string(i) + "]", "outside the joint limits", &root);
+  c.blend_time = yaml_double(root, "blend_time", path, "blend_time", false, 0.2);
+  if (!(c.blend_time >= 0.0 && c.blend_time <= 10.0)) yaml_fail(path, "blend_time", "must be in [0, 10] s", &root);
+  c.hold_time = yaml_double(root, "hold_time", path, "hold_time", false, 0.5);
+  if (!(c.hold_time > 0.0 && c.hold_time <= 10.0)) yaml_fail(path, "hold_time", "must be in (0, 10] s", &root);
+  c.position_margin = yaml_double(root, "position_margin_deg", path, "position_margin_deg", false, 2.0) * kDeg;
+  if (!(c.position_margin >= 0)) yaml_fail(path, "position_margin_deg", "must be >= 0", &root);
+  if (const YAML::Node sch = root["schedule"]) {
+    if (!sch.IsSequence()) yaml_fail(path, "schedule", "expected a list of {t, q_deg, duration}", &sch);
+    for (std::size_t k = 0; k < sch.size(); ++k) {
+      const std::string f = "schedule[" + std::to_string(k) + "].";
+      Setpoint sp;
+      sp.t = yaml_double(sch[k], "t", path, f + "t");
+      const auto q = yaml_vector(sch[k], "q_deg", path, f + "q_deg", n);
+      sp.q = VectorJ(n);
+      for (int i = 0; i < n; ++i) sp.q(i) = q[i] * kDeg;
+      sp.duration = yaml_double(sch[k], "duration", path, f + "duration");
+      c.schedule.push_back(sp);
+    }
+  }
+  return c;
+}
+
+Engine::Engine(const EngineConfig& cfg)
+    : n_(cfg.scenario.plant.n),
+      dt_(cfg.scenario.dt),
+      cfg_(cfg),
+      plant_(cfg.scenario.plant, cfg.scenario.payload, cfg.scenario.substeps),
+      drive_(plant_, cfg.scenario.dt, cfg.scenario.quantise),
+      sup_(SupervisorLimits{cfg.scenario.plant.q_min(), cfg.scenario.plant.q_max(), cfg.scenario.plant.qd_max(),
+                            cfg.position_margin, 1.2}),
+      st_(cfg.scenario.plant.n),
+      cmd_(cfg.scenario.plant.n),
+      q_min_(cfg.scenario.plant.q_min()),
+      q_max_(cfg.scenario.plant.q_max()),
+      target_buf_(cfg.scenario.plant.n),
+      rt_pid_(cfg.pid),
+      rt_vs_(cfg.vs) {
+  auto model = std::make_shared<RigidBodyInverseModel>(cfg.scenario.model);
+  model->dynamics().set_payload(cfg.scenario.model_payload);
+  auto make = [&](ControllerKind k) {
+    auto c = std::make_unique<Controller>(k, model, cfg.pid, cfg.vs, cfg.point, cfg.force_gains);
+    return c;
+  };
+  cycle_ = std::make_unique<ControlCycle>(cfg.scenario.plant, make(cfg.controller), dt_,
+                                          cfg.scenario.velocity_cutoff_hz, cfg.scenario.velocity_order);
+  for (ControllerKind k : {ControllerKind::kComputedTorque, ControllerKind::kCtPid, ControllerKind::kCtPidVs})
+    if (k != cfg.controller) cycle_->add_controller(make(k));
+  plant_.reset(cfg.start_q, VectorJ::Zero(n_));
+  drive_.read(st_);
+  cycle_->reset(st_.q, cfg.start_q);
+}
+
+void Engine::refuse(Reason r) noexcept {
+  last_refusal_.store(static_cast<std::int32_t>(r));
+  refusals_.fetch_add(1);
+}
+
+Reason Engine::submit_setpoint(std::int64_t seq, const double* q, int n, double duration) noexcept {
+  if (n != n_) return refuse(Reason::kWrongJointCount), Reason::kWrongJointCount;
+  SetpointIn s{};
+  s.seq = seq;
+  for (int i = 0; i < n_; ++i) {
+    if (!std::isfinite(q[i])) return refuse(Reason::kNotFinite), Reason::kNotFinite;
+    if (q[i] < q_min_(i) || q[i] > q_max_(i)) return refuse(Reason::kOutOfLimits), Reason::kOutOfLimits;
+    s.q[i] = q[i];
+  }
+  if (!std::isfinite(duration)) return refuse(Reason::kNotFinite), Reason::kNotFinite;
+  if (!(duration > 0.0 && duration <= 3600.0)) return refuse(Reason::kBadDuration), Reason::kBadDuration;
+  s.duration = duration;
+  setpoint_mb_.write(s);
+  accepted_.fetch_add(1);
+  return Reason::kNone;
+}
+
+Reason Engine::submit_gains(std::int64_t seq, const PidGains& pid, const VsGains& vs, bool force) {
+  try {
+    cycle_->controller(ControllerKind::kCtPidVs)->check_gains(pid, vs, force);
+  } catch (const std::invalid_argument&) {
+    refuse(Reason::kBadGains);
+    return Reason::kBadGains;
+  }
+  GainsIn g{};
+  g.seq = seq;
+  for (int i = 0; i < n_; ++i) {
+    g.kp[i] = pid.kp(i);
+    g.kv[i] = pid.kv(i);
+    g.ki[i] = pid.ki(i);
+    g.f_eps[i] = vs.f_eps(i);
+    g.f_e[i] = vs.f_e(i);
+    g.f_ed[i] = vs.f_ed(i);
+    g.alpha[i] = vs.alpha(i);
+    g.beta[i] = vs.beta(i);
+  }
+  g.boundary_layer = vs.boundary_layer;
+  gains_mb_.write(g);
+  accepted_.fetch_add(1);
+  return Reason::kNone;
+}
+
+Reason Engine::submit_command(std::int64_t seq, int command, int controller) noexcept {
+  if (command < 1 || command > 5) return refuse(Reason::kUnknownCommand), Reason::kUnknownCommand;
+  if (command == 1 && (controller < 1 || controller > 4 || !cycle_->has_controller(static_cast<ControllerKind>(controller))))
+    return refuse(Reason::kUnknownController), Reason::kUnknownController;
+  const CommandIn c{seq, static_cast<std::int8_t>(command), static_cast<std::int8_t>(controller)};
+  if (!commands_.push(c)) return refuse(Reason::kQueueFull), Reason::kQueueFull;
+  accepted_.fetch_add(1);
+  return Reason::kNone;
+}
+
+void Engine::apply_command(const CommandIn& c) noexcept {
+  last_cmd_seq_ = c.seq;
+  switch (c.command) {
+    case 1:  // SELECT_CONTROLLER
+      if (!cycle_->request_switch(static_cast<ControllerKind>(c.controller), cfg_.blend_time)) refuse(Reason::kUnknownController);
+      break;
+    case 2:  // HOLD
+      if (sup_.latched()) {
+        refuse(Reason::kNotAllowedNow);
+        break;
+      }
+      cycle_->hold(cfg_.hold_time);
+      sup_.pause();
+      break;
+    case 3:  // RESUME
+      if (sup_.state() != SupervisorState::kPaused) {
+        refuse(Reason::kNotAllowedNow);
+        break;
+      }
+      if (have_last_target_) {
+        for (int i = 0; i < n_; ++i) target_buf_(i) = last_target_.q[i];
+        (void)cycle_->set_target(target_buf_, last_target_.duration);
+      }
+      sup_.resume(cycle_->trajectory().moving());
+      break;
+    case 4:  // ESTOP
+      sup_.estop();
+      break;
+    case 5:  // RESET
+      if (!sup_.latched()) break;
+      drive_.read(st_);
+      cycle_->reprime(st_.q);
+      have_last_target_ = false;
+      sup_.reset();
+      break;
+    default:
+      refuse(Reason::kUnknownCommand);
+  }
+}
+
+void Engine::step(double t, std::int64_t utime) noexcept {
+  // 1. hand-off: commands (FIFO), then the newest gains and setpoint.
+  CommandIn c;
+  while (commands_.pop(c)) apply_command(c);
+  if (stop_requested_.load(std::memory_order_relaxed) && !stopping_) {
+    stopping_ = true;
+    sup_.trip(Reason::kSignal);
+  }
+  GainsIn g;
+  if (gains_mb_.read(g)) {
+    for (int i = 0; i < n_; ++i) {
+      rt_pid_.kp(i) = g.kp[i];
+      rt_pid_.kv(i) = g.kv[i];
+      rt_pid_.ki(i) = g.ki[i];
+      rt_vs_.f_eps(i) = g.f_eps[i];
+      rt_vs_.f_e(i) = g.f_e[i];
+      rt_vs_.f_ed(i) = g.f_ed[i];
+      rt_vs_.alpha(i) = g.alpha[i];
+      rt_vs_.beta(i) = g.beta[i];
+    }
+    rt_vs_.boundary_layer = g.boundary_layer;
+    for (ControllerKind k : {ControllerKind::kComputedTorque, ControllerKind::kCtPid, ControllerKind::kCtPidVs}) {
+      Controller* ck = cycle_->controller(k);
+      if (ck && ck != &cycle_->controller()) ck->set_gains_unchecked(rt_pid_, rt_vs_);
+    }
+    cycle_->request_gains(rt_pid_, rt_vs_, cfg_.blend_time);
+    last_gains_seq_ = g.seq;
+  }
+  while (next_sched_ < cfg_.schedule.size() && cfg_.schedule[next_sched_].t <= t + 1e-12) {
+    const Setpoint& sp = cfg_.schedule[next_sched_++];
+    if (sup_.accepts_setpoints() && cycle_->set_target(sp.q, sp.duration) == TargetError::kNone) {
+      for (int i = 0; i < n_; ++i) last_target_.q[i] = sp.q(i);
+      last_target_.duration = sp.duration;
+      have_last_target_ = true;
+    }
+  }
+  SetpointIn s;
+  if (setpoint_mb_.read(s)) {
+    if (!sup_.accepts_setpoints()) {
+      refuse(Reason::kNotAllowedNow);
+    } else {
+      for (int i = 0; i < n_; ++i) target_buf_(i) = s.q[i];
+      const TargetError e = cycle_->set_target(target_buf_, s.duration);
+      if (e == TargetError::kNone) {
+        last_sp_seq_ = s.seq;
+        last_target_ = s;
+        have_last_target_ = true;
+      } else {
+        refuse(e == TargetError::kOutOfLimits ? Reason::kOutOfLimits
+                                              : e == TargetError::kBadDuration ? Reason::kBadDuration : Reason::kNotFinite);
+      }
+    }
+  }
+  // 2. drive.read -> supervisor -> control cycle -> drive.write
+  const bool got = drive_.read(st_);
+  cycle_->step(st_, cmd_);
+  const CycleRecord& r = cycle_->record();
+  if (!got) sup_.trip(Reason::kDriveLinkLost);
+  sup_.check(r.q, r.qd, r.tau_cmd, (st_.status & kStatusFault) != 0 || r.fault);
+  sup_.set_tracking(cycle_->trajectory().moving());
+  if (!sup_.motor_on()) {
+    cmd_.motor_on = false;
+    cmd_.current.setZero();
+  }
+  drive_.write(cmd_);
+  // 3. status sample for the I/O thread
+  StatusSample out;
+  out.utime = utime;
+  out.cycle = cycles_.load(std::memory_order_relaxed);
+  for (int i = 0; i < n_; ++i) {
+    out.q[i] = r.q(i);
+    out.qd[i] = r.qd(i);
+    out.q_ref[i] = r.q_d(i);
+    out.qd_ref[i] = r.qd_d(i);
+    out.qdd_ref[i] = r.qdd_d(i);
+    out.target[i] = cycle_->trajectory().target()(i);
+    out.tau_cmd[i] = sup_.motor_on() ? r.tau_cmd(i) : 0.0;
+    out.current_cmd[i] = sup_.motor_on() ? r.current_cmd(i) : 0.0;
+    out.e[i] = r.ctrl.e(i);
+    out.Y[i] = r.ctrl.Y(i);
+  }
+  for (int i = n_; i < kMaxJoints; ++i)
+    out.q[i] = out.qd[i] = out.q_ref[i] = out.qd_ref[i] = out.qdd_ref[i] = out.target[i] = out.tau_cmd[i] =
+        out.current_cmd[i] = out.e[i] = out.Y[i] = 0.0;
+  out.controller = static_cast<std::int8_t>(cycle_->controller().kind());
+  out.state = static_cast<std::int8_t>(sup_.state());
+  out.fault_code = static_cast<std::int32_t>(sup_.fault());
+  out.last_setpoint_seq = last_sp_seq_;
+  out.last_command_seq = last_cmd_seq_;
+  out.last_gains_seq = last_gains_seq_;
+  out.moving = cycle_->trajectory().moving();
+  out.saturated = r.saturated;
+  out.blending = r.blending;
+  out.compute_us = compute_us_;
+  out.wake_us = wake_us_;
+  if (!status_.push(out)) dropped_.fetch_add(1, std::memory_order_relaxed);
+  state_atomic_.store(static_cast<std::int8_t>(sup_.state()), std::memory_order_relaxed);
+  cycles_.fetch_add(1, std::memory_order_relaxed);
+}
+
+}  // namespace densort

@@ -1,0 +1,12 @@
+# densort-engine config: the thesis scenario on the in-process simulated plant.
+# Paths resolve against this folder, then the data folder.
+scenario: scenarios/thesis.yaml      # plant + controller model (SPEC §7)
+gains: gains/thesis.yaml             # PID (3.5) and VS (§7.2) gains
+controller: ctpid                    # ct | ctpid | ctpid_vs  (switch at run time over LCM)
+model_point: actual                  # actual (default) | desired (Fig. 3.7)
+start_q_deg: [0, 0, 90, 0, 0, 0]     # the plant's initial pose (native angles)
+blend_time: 0.2                      # bumpless controller / gains switch: fade time [s]
+hold_time: 0.5                       # HOLD command: stop within this time [s]
+position_margin_deg: 2.0             # supervisor: fault beyond the joint limits + this
+# schedule:                          # optional fixed-time setpoints (deterministic runs)
+#   - {t: 1.0, q_deg: [45, 45, 135, 45, 45, 45], duration: 2.0}

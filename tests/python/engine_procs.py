@@ -1,0 +1,77 @@
+"""Start densort-engine and lcm-logger as real processes, for the tests.
+
+They must run inside the private network namespace that tools/test (via
+tools/netns-run) puts pytest in; outside it the tests are skipped, and
+tools/test fails on any skipped test."""
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import densort
+
+URL = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
+IN_NETNS = os.environ.get("DENSORT_IN_NETNS") == "1"
+need_netns = pytest.mark.skipif(not IN_NETNS, reason="LCM tests run inside tools/netns-run (tools/test does this)")
+
+
+def engine_binary() -> str:
+    p = Path(sys.executable).parent / "densort-engine"
+    if p.exists():
+        return str(p)
+    found = shutil.which("densort-engine")
+    if not found:
+        raise RuntimeError("densort-engine is not installed (run tools/setup)")
+    return found
+
+
+def logger_binary() -> str:
+    for p in ("/usr/bin/lcm-logger", str(Path(sys.executable).parent / "lcm-logger")):
+        if os.path.exists(p):
+            return p
+    raise RuntimeError("lcm-logger not found (Debian liblcm-bin)")
+
+
+class Procs:
+    def __init__(self):
+        self.procs = []
+
+    def engine(self, config=None, clock="wall", duration=None, extra=(), quiet=True):
+        cfg = str(config or densort.data_path("engine/thesis.yaml"))
+        cmd = [engine_binary(), "--config", cfg, "--lcm-url", URL, "--clock", clock]
+        if duration is not None:
+            cmd += ["--duration", str(duration)]
+        if quiet:
+            cmd.append("--quiet")
+        cmd += list(extra)
+        p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.procs.append(p)
+        return p
+
+    def logger(self, path):
+        p = subprocess.Popen([logger_binary(), "-q", "--lcm-url", URL, str(path)],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        self.procs.append(p)
+        time.sleep(0.3)  # subscribed before the engine starts publishing
+        return p
+
+    def stop(self, p, sig=signal.SIGINT, timeout=10.0):
+        if p.poll() is None:
+            p.send_signal(sig)
+            try:
+                p.wait(timeout)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        return p.returncode
+
+    def close(self):
+        for p in reversed(self.procs):
+            self.stop(p)
