@@ -178,9 +178,9 @@ void on_command(const lcm::ReceiveBuffer* rb, const std::string&, Io* io) {
   io->engine->submit_command(m.seq, m.command, m.controller);
 }
 
-/// Percentiles from a 1-us histogram (0 .. 20 ms, last bin = overflow).
+/// Percentiles from a 1-us histogram (0 .. 200 ms, last bin = overflow).
 struct Histogram {
-  static constexpr int kBins = 20001;
+  static constexpr int kBins = 200001;  // 1-us bins to 200 ms: this VM stalls for tens of ms
   std::vector<std::uint64_t> bins = std::vector<std::uint64_t>(kBins, 0);
   std::uint64_t count = 0;
   double max = 0;
