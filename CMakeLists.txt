@@ -36,6 +36,7 @@ add_library(densort STATIC
   cpp/src/simulation.cpp
   cpp/src/supervisor.cpp
   cpp/src/engine.cpp
+  cpp/src/neural_model.cpp
 )
 target_include_directories(densort PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include ${orocos_kdl_INCLUDE_DIRS}
                                    PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
@@ -101,6 +102,7 @@ if(DENSORT_BUILD_TESTS)
     tests/cpp/test_main.cpp
     tests/cpp/test_dynamics.cpp
     tests/cpp/test_control.cpp
+    tests/cpp/test_neural.cpp
   )
   target_link_libraries(densort_tests PRIVATE densort GTest::gtest ${KDL_PARSER_LIB} urdfdom::urdfdom_model ${CMAKE_DL_LIBS})
   target_compile_definitions(densort_tests PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")
@@ -115,6 +117,10 @@ if(DENSORT_BUILD_BENCH)
   target_link_libraries(densort_bench_dynamics PRIVATE densort)
   target_compile_definitions(densort_bench_dynamics PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")
   target_compile_options(densort_bench_dynamics PRIVATE -Wno-deprecated-copy)
+  add_executable(densort_bench_nn bench/bench_nn.cpp)
+  target_link_libraries(densort_bench_nn PRIVATE densort)
+  target_compile_definitions(densort_bench_nn PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")
+  target_compile_options(densort_bench_nn PRIVATE -Wno-deprecated-copy)
   add_executable(densort_bench_sim bench/bench_sim.cpp)
   target_link_libraries(densort_bench_sim PRIVATE densort)
   target_compile_definitions(densort_bench_sim PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")

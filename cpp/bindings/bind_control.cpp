@@ -6,6 +6,7 @@
 #include "bind_util.hpp"
 #include "densort/controller.hpp"
 #include "densort/engine.hpp"
+#include "densort/neural_model.hpp"
 #include "densort/scenario.hpp"
 #include "densort/simulation.hpp"
 #include "densort/trajectory.hpp"
@@ -29,7 +30,7 @@ py::dict log_to_dict(const SimulationLog& L, int n) {
   std::copy(L.t.begin(), L.t.begin() + L.steps, t.mutable_data());
   d["t"] = t;
   const std::pair<const char*, const std::vector<double>*> fields[] = {
-      {"q", &L.q}, {"qd", &L.qd}, {"q_meas", &L.q_meas}, {"qd_est", &L.qd_est}, {"q_ref", &L.q_ref},
+      {"q", &L.q}, {"qd", &L.qd}, {"qdd", &L.qdd}, {"q_meas", &L.q_meas}, {"qd_est", &L.qd_est}, {"q_ref", &L.q_ref},
       {"qd_ref", &L.qd_ref}, {"qdd_ref", &L.qdd_ref}, {"tau_cmd", &L.tau_cmd}, {"tau_applied", &L.tau_applied},
       {"tau_model", &L.tau_model}, {"tau_error", &L.tau_error}, {"e", &L.e}, {"eps", &L.eps}, {"Y", &L.Y},
       {"current", &L.current}};
@@ -229,9 +230,9 @@ void bind_control(py::module_& m) {
   m.def("load_scenario", &load_scenario, py::arg("path"), "Read a scenario YAML; errors name the file and field.");
 
   py::class_<Simulation>(m, "Simulation", "Lock-step closed loop: SimDrive plant + the 1 kHz ControlCycle.")
-      .def(py::init<const Scenario&, ControllerKind, const PidGains&, const VsGains&, ModelPoint, bool>(),
+      .def(py::init<const Scenario&, ControllerKind, const PidGains&, const VsGains&, ModelPoint, bool, const std::string&>(),
            py::arg("scenario"), py::arg("kind"), py::arg("pid"), py::arg("vs"), py::arg("point") = ModelPoint::kActual,
-           py::arg("force") = false)
+           py::arg("force") = false, py::arg("network") = "")
       .def(
           "reset",
           [](Simulation& s, py::object q_true, py::object q_ref) {
@@ -281,4 +282,40 @@ void bind_control(py::module_& m) {
   m.def(
       "check_engine_config", [](const std::string& path) { (void)load_engine_config(path); }, py::arg("path"),
       "Raise ValueError naming the field if densort-engine would refuse this config.");
+
+  py::class_<NeuralInverseModel, std::unique_ptr<NeuralInverseModel>>(
+      m, "NeuralInverseModel", "A learned f_hat(q, qd, qdd) from a densort-nn weight file, as the 1 kHz loop evaluates it.")
+      .def(py::init([](const std::string& path, int dof) { return NeuralInverseModel::load(path, dof); }), py::arg("path"),
+           py::arg("dof") = 6)
+      .def_property_readonly("parameter_count", &NeuralInverseModel::parameter_count)
+      .def(
+          "tau",
+          [](NeuralInverseModel& nn, py::object q, py::object qd, py::object qdd) {
+            const int n = nn.dof();
+            VectorJ out(n);
+            nn.tau(to_vector(q, "q", n), to_vector(qd, "qd", n), to_vector(qdd, "qdd", n), out);
+            return to_numpy(out);
+          },
+          py::arg("q"), py::arg("qd"), py::arg("qdd"))
+      .def(
+          "tau_batch",
+          [](NeuralInverseModel& nn, py::array_t<double, py::array::c_style | py::array::forcecast> X) {
+            const int n = nn.dof();
+            if (X.ndim() != 2 || X.shape(1) != 3 * n) throw py::value_error("X: expected shape (samples, 3*dof) [q, qd, qdd]");
+            py::array_t<double> out({X.shape(0), static_cast<py::ssize_t>(n)});
+            auto x = X.unchecked<2>();
+            auto o = out.mutable_unchecked<2>();
+            VectorJ q(n), qd(n), qdd(n), t(n);
+            for (py::ssize_t k = 0; k < X.shape(0); ++k) {
+              for (int i = 0; i < n; ++i) {
+                q(i) = x(k, i);
+                qd(i) = x(k, n + i);
+                qdd(i) = x(k, 2 * n + i);
+              }
+              nn.tau(q, qd, qdd, t);
+              for (int i = 0; i < n; ++i) o(k, i) = t(i);
+            }
+            return out;
+          },
+          py::arg("X"), "Evaluate rows [q, qd, qdd] (C++ inference, float64).");
 }

@@ -71,6 +71,7 @@ Controller::Controller(ControllerKind kind, std::shared_ptr<InverseModel> model,
                        ModelPoint point, bool force_gains)
     : kind_(kind), n_(model ? model->dof() : 0), model_(std::move(model)), point_(point) {
   if (!model_) throw std::invalid_argument("controller: no inverse model given");
+  model_raw_ = model_.get();
   set_gains(pid, vs, force_gains);
   eps_ = VectorJ::Zero(n_);
   u_ = VectorJ::Zero(n_);
@@ -97,7 +98,7 @@ void Controller::compute(const ControlInput& in, ControlOutput& out) noexcept {
   out.e = q - *in.q_d;
   out.ed = qd - *in.qd_d;
   if (kind_ == ControllerKind::kComputedTorque) {
-    model_->tau(*in.q_d, *in.qd_d, *in.qdd_d, out.tau_model);  // (3.1)
+    model_raw_->tau(*in.q_d, *in.qd_d, *in.qdd_d, out.tau_model);  // (3.1)
     out.tau = out.tau_model;
     out.Y.setZero();
     out.eps = eps_;
@@ -115,9 +116,9 @@ void Controller::compute(const ControlInput& in, ControlOutput& out) noexcept {
     // bias of the sampled loop in the velocity-dependent terms.
     q_x_ = qx + (0.5 * in.dt) * qdx;
     qd_x_ = qdx + (0.5 * in.dt) * u_;
-    model_->tau(q_x_, qd_x_, u_, out.tau_model);
+    model_raw_->tau(q_x_, qd_x_, u_, out.tau_model);
   } else {
-    model_->tau(qx, qdx, u_, out.tau_model);
+    model_raw_->tau(qx, qdx, u_, out.tau_model);
   }
   out.tau = out.tau_model;
   if (kind_ == ControllerKind::kCtPidVs || kind_ == ControllerKind::kNnVs) {

@@ -12,19 +12,6 @@ namespace {
 
 constexpr double kDeg = M_PI / 180.0;
 
-std::string dirname(const std::string& p) {
-  const auto s = p.find_last_of('/');
-  return s == std::string::npos ? "." : p.substr(0, s);
-}
-
-std::string resolve(const std::string& file, const std::string& cfg_path) {
-  if (file.empty() || file[0] == '/') return file;
-  const std::string d = dirname(cfg_path);
-  for (const std::string& c : {d + "/" + file, d + "/../" + file})
-    if (std::ifstream(c).good()) return c;
-  return d + "/" + file;
-}
-
 ControllerKind parse_kind(const std::string& s, const std::string& where) {
   if (s == "ct") return ControllerKind::kComputedTorque;
   if (s == "ctpid") return ControllerKind::kCtPid;
@@ -42,18 +29,27 @@ EngineConfig load_engine_config(const std::string& path) {
   if (!root.IsMap()) yaml_fail(path, "(top level)", "expected a mapping");
   EngineConfig c;
   c.source = path;
-  c.scenario = load_scenario(resolve(yaml_string(root, "scenario", path, "scenario"), path));
+  c.scenario = load_scenario(detail::resolve_path(yaml_string(root, "scenario", path, "scenario"), path));
   const int n = c.scenario.plant.n;
   const std::string gains = yaml_string(root, "gains", path, "gains", false, "");
   if (!gains.empty()) {
-    load_gains_file(resolve(gains, path), n, c.pid, c.vs, c.force_gains);
+    load_gains_file(detail::resolve_path(gains, path), n, c.pid, c.vs, c.force_gains);
   } else {
     c.pid = PidGains::thesis(n);
     c.vs = VsGains::thesis();
   }
   c.controller = parse_kind(yaml_string(root, "controller", path, "controller", false, "ctpid"), path);
-  if (c.controller == ControllerKind::kNnVs)
-    yaml_fail(path, "controller", "nn_vs needs a network file (not available in this build yet)", &root);
+  const std::string net = yaml_string(root, "network", path, "network", false, "");
+  if (!net.empty()) {
+    c.network = detail::resolve_path(net, path);
+    try {
+      (void)NeuralInverseModel::load(c.network, n);
+    } catch (const std::invalid_argument& e) {
+      yaml_fail(path, "network", e.what(), &root);
+    }
+  }
+  if (c.controller == ControllerKind::kNnVs && c.network.empty())
+    yaml_fail(path, "controller", "nn_vs needs a 'network:' weight file", &root);
   const std::string point = yaml_string(root, "model_point", path, "model_point", false, "actual");
   if (point != "actual" && point != "desired") yaml_fail(path, "model_point", "expected 'actual' or 'desired'", &root);
   c.point = point == "actual" ? ModelPoint::kActual : ModelPoint::kDesired;
@@ -110,13 +106,52 @@ Engine::Engine(const EngineConfig& cfg)
     auto c = std::make_unique<Controller>(k, model, cfg.pid, cfg.vs, cfg.point, cfg.force_gains);
     return c;
   };
-  cycle_ = std::make_unique<ControlCycle>(cfg.scenario.plant, make(cfg.controller), dt_,
-                                          cfg.scenario.velocity_cutoff_hz, cfg.scenario.velocity_order);
+  std::unique_ptr<Controller> nn_ctrl;
+  if (!cfg.network.empty()) {
+    nn_initial_ = NeuralInverseModel::load(cfg.network, n_);
+    // Not owning (no-op deleter): the engine frees NN models itself, off the RT thread.
+    std::shared_ptr<InverseModel> view(nn_initial_.get(), [](InverseModel*) {});
+    nn_ctrl = std::make_unique<Controller>(ControllerKind::kNnVs, view, cfg.pid, cfg.vs, cfg.point, cfg.force_gains);
+  }
+  cycle_ = std::make_unique<ControlCycle>(cfg.scenario.plant,
+                                          cfg.controller == ControllerKind::kNnVs ? std::move(nn_ctrl) : make(cfg.controller),
+                                          dt_, cfg.scenario.velocity_cutoff_hz, cfg.scenario.velocity_order);
   for (ControllerKind k : {ControllerKind::kComputedTorque, ControllerKind::kCtPid, ControllerKind::kCtPidVs})
     if (k != cfg.controller) cycle_->add_controller(make(k));
+  if (nn_ctrl) cycle_->add_controller(std::move(nn_ctrl));
   plant_.reset(cfg.start_q, VectorJ::Zero(n_));
   drive_.read(st_);
   cycle_->reset(st_.q, cfg.start_q);
+}
+
+Engine::~Engine() {
+  InverseModel* m = nullptr;
+  while (nn_retired_.pop(m))
+    if (m != nn_initial_.get()) delete static_cast<NeuralInverseModel*>(m);
+  delete nn_pending_.exchange(nullptr);
+  if (Controller* c = cycle_ ? cycle_->controller(ControllerKind::kNnVs) : nullptr)
+    if (c->model() != nn_initial_.get()) delete static_cast<NeuralInverseModel*>(c->model());
+}
+
+Reason Engine::submit_network(std::int64_t seq, const std::string& path) {
+  InverseModel* old = nullptr;
+  while (nn_retired_.pop(old))
+    if (old != nn_initial_.get()) delete static_cast<NeuralInverseModel*>(old);
+  if (!cycle_->has_controller(ControllerKind::kNnVs)) {
+    refuse(Reason::kBadNetwork);
+    return Reason::kBadNetwork;
+  }
+  std::unique_ptr<NeuralInverseModel> m;
+  try {
+    m = NeuralInverseModel::load(path, n_);
+  } catch (const std::exception&) {
+    refuse(Reason::kBadNetwork);
+    return Reason::kBadNetwork;
+  }
+  nn_pending_seq_.store(seq);
+  delete nn_pending_.exchange(m.release());  // an unapplied older one is superseded
+  accepted_.fetch_add(1);
+  return Reason::kNone;
 }
 
 void Engine::refuse(Reason r) noexcept {
@@ -217,7 +252,13 @@ void Engine::apply_command(const CommandIn& c) noexcept {
 }
 
 void Engine::step(double t, std::int64_t utime) noexcept {
-  // 1. hand-off: commands (FIFO), then the newest gains and setpoint.
+  // 1. hand-off: a new network (pointer swap), commands (FIFO), the newest gains and setpoint.
+  if (NeuralInverseModel* nm = nn_pending_.exchange(nullptr)) {
+    Controller* nc = cycle_->controller(ControllerKind::kNnVs);
+    InverseModel* old = nc->swap_model(nm);
+    (void)nn_retired_.push(old);  // cannot be full: one swap per load, and every load drains it first
+    last_net_seq_ = nn_pending_seq_.load();
+  }
   CommandIn c;
   while (commands_.pop(c)) apply_command(c);
   if (stop_requested_.load(std::memory_order_relaxed) && !stopping_) {
@@ -306,6 +347,7 @@ void Engine::step(double t, std::int64_t utime) noexcept {
   out.last_setpoint_seq = last_sp_seq_;
   out.last_command_seq = last_cmd_seq_;
   out.last_gains_seq = last_gains_seq_;
+  out.last_network_seq = last_net_seq_;
   out.moving = cycle_->trajectory().moving();
   out.saturated = r.saturated;
   out.blending = r.blending;

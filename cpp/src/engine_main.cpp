@@ -25,6 +25,7 @@
 #include "densort/command_t.hpp"
 #include "densort/engine.hpp"
 #include "densort/gains_t.hpp"
+#include "densort/network_t.hpp"
 #include "densort/setpoint_t.hpp"
 #include "densort/status_t.hpp"
 #include "densort/timing_t.hpp"
@@ -56,7 +57,7 @@ const char* kUsage =
     "  --help            this text\n"
     "\n"
     "channels: DENSORT_STATUS (every cycle), DENSORT_TIMING (2 Hz) out;\n"
-    "          DENSORT_SETPOINT, DENSORT_GAINS, DENSORT_COMMAND in (types in lcm_types/densort).\n"
+    "          DENSORT_SETPOINT, DENSORT_GAINS, DENSORT_COMMAND, DENSORT_NETWORK in (types in lcm_types/densort).\n"
     "exit codes: 0 clean stop, 2 bad arguments or config, 3 LCM unavailable.\n";
 
 struct Args {
@@ -171,6 +172,13 @@ void on_gains(const lcm::ReceiveBuffer* rb, const std::string&, Io* io) {
   io->engine->submit_gains(m.seq, pid, vs, m.force);
 }
 
+void on_network(const lcm::ReceiveBuffer* rb, const std::string&, Io* io) {
+  densort::network_t m;
+  const Reason r = decode_strict(rb, m);
+  if (r != Reason::kNone) return io->engine->refuse(r);
+  io->engine->submit_network(m.seq, m.path);
+}
+
 void on_command(const lcm::ReceiveBuffer* rb, const std::string&, Io* io) {
   densort::command_t m;
   const Reason r = decode_strict(rb, m);
@@ -242,6 +250,7 @@ int main(int argc, char** argv) {
   lcm.subscribeFunction("DENSORT_SETPOINT", on_setpoint, &io);
   lcm.subscribeFunction("DENSORT_GAINS", on_gains, &io);
   lcm.subscribeFunction("DENSORT_COMMAND", on_command, &io);
+  lcm.subscribeFunction("DENSORT_NETWORK", on_network, &io);
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
 
@@ -368,6 +377,7 @@ int main(int argc, char** argv) {
       msg.last_setpoint_seq = s.last_setpoint_seq;
       msg.last_command_seq = s.last_command_seq;
       msg.last_gains_seq = s.last_gains_seq;
+      msg.last_network_seq = s.last_network_seq;
       msg.moving = s.moving;
       msg.saturated = s.saturated;
       msg.blending = s.blending;

@@ -8,21 +8,6 @@ namespace densort {
 
 namespace {
 
-std::string dirname(const std::string& p) {
-  const auto s = p.find_last_of('/');
-  return s == std::string::npos ? "." : p.substr(0, s);
-}
-
-bool exists(const std::string& p) { return std::ifstream(p).good(); }
-
-std::string resolve(const std::string& file, const std::string& scenario_path) {
-  if (file.empty() || file[0] == '/') return file;
-  const std::string d = dirname(scenario_path);
-  if (exists(d + "/" + file)) return d + "/" + file;
-  if (exists(d + "/../" + file)) return d + "/../" + file;
-  return d + "/" + file;  // the loader reports it missing, with this path
-}
-
 RigidBody parse_body(const YAML::Node& parent, const std::string& key, const std::string& where) {
   using namespace detail;
   RigidBody b;
@@ -45,7 +30,7 @@ RobotModel parse_robot(const YAML::Node& n, const std::string& where, const std:
   const std::string drive = yaml_string(n, "drive", where, section + ".drive", false, "");
   const std::string base = yaml_string(n, "base_link", where, section + ".base_link", false, "base_link");
   const std::string tip = yaml_string(n, "tip_link", where, section + ".tip_link", false, "flange");
-  return load_robot(resolve(robot, path), drive.empty() ? "" : resolve(drive, path), base, tip);
+  return load_robot(detail::resolve_path(robot, path), drive.empty() ? "" : detail::resolve_path(drive, path), base, tip);
 }
 
 }  // namespace

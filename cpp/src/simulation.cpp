@@ -1,5 +1,7 @@
 #include "densort/simulation.hpp"
 
+#include "densort/neural_model.hpp"
+
 #include <cmath>
 #include <stdexcept>
 
@@ -7,21 +9,24 @@ namespace densort {
 
 namespace {
 std::unique_ptr<Controller> make_controller(const Scenario& s, ControllerKind kind, const PidGains& pid,
-                                            const VsGains& vs, ModelPoint point, bool force) {
+                                            const VsGains& vs, ModelPoint point, bool force, const std::string& network) {
+  if (kind == ControllerKind::kNnVs) {
+    if (network.empty()) throw std::invalid_argument("simulation: the NN + VS controller needs a network file");
+    std::shared_ptr<InverseModel> nn = NeuralInverseModel::load(network, s.plant.n);
+    return std::make_unique<Controller>(kind, nn, pid, vs, point, force);
+  }
   auto model = std::make_shared<RigidBodyInverseModel>(s.model);
   model->dynamics().set_payload(s.model_payload);
-  if (kind == ControllerKind::kNnVs)
-    throw std::invalid_argument("simulation: the NN + VS controller needs a network (densort.nn)");
   return std::make_unique<Controller>(kind, model, pid, vs, point, force);
 }
 }  // namespace
 
 Simulation::Simulation(const Scenario& s, ControllerKind kind, const PidGains& pid, const VsGains& vs, ModelPoint point,
-                       bool force_gains)
+                       bool force_gains, const std::string& network)
     : dt_(s.dt),
       plant_(s.plant, s.payload, s.substeps),
       drive_(plant_, s.dt, s.quantise),
-      cycle_(std::make_unique<ControlCycle>(s.plant, make_controller(s, kind, pid, vs, point, force_gains), s.dt,
+      cycle_(std::make_unique<ControlCycle>(s.plant, make_controller(s, kind, pid, vs, point, force_gains, network), s.dt,
                                             s.velocity_cutoff_hz, s.velocity_order)),
       model_check_(s.model) {
   model_check_.dynamics().set_payload(s.model_payload);
@@ -44,7 +49,7 @@ SimulationLog Simulation::run(const std::vector<Setpoint>& setpoints, double dur
   SimulationLog L;
   L.n = n;
   L.steps = steps;
-  for (auto* v : {&L.q, &L.qd, &L.q_meas, &L.qd_est, &L.q_ref, &L.qd_ref, &L.qdd_ref, &L.tau_cmd, &L.tau_applied,
+  for (auto* v : {&L.q, &L.qd, &L.qdd, &L.q_meas, &L.qd_est, &L.q_ref, &L.qd_ref, &L.qdd_ref, &L.tau_cmd, &L.tau_applied,
                   &L.tau_model, &L.tau_error, &L.e, &L.eps, &L.Y, &L.current})
     v->assign(static_cast<std::size_t>(steps) * n, 0.0);
   L.t.assign(steps, 0.0);
@@ -73,6 +78,7 @@ SimulationLog Simulation::run(const std::vector<Setpoint>& setpoints, double dur
     L.t[k] = t;
     put(L.q, k, q0);
     put(L.qd, k, qd0);
+    put(L.qdd, k, plant_.qdd());  // acceleration over this period's start (RK4 stage 1)
     put(L.q_meas, k, r.q);
     put(L.qd_est, k, r.qd);
     put(L.q_ref, k, r.q_d);
@@ -100,7 +106,7 @@ SimulationLog Simulation::run(const std::vector<Setpoint>& setpoints, double dur
   }
   if (L.faulted) {
     const std::size_t m = static_cast<std::size_t>(L.steps);
-    for (auto* v : {&L.q, &L.qd, &L.q_meas, &L.qd_est, &L.q_ref, &L.qd_ref, &L.qdd_ref, &L.tau_cmd, &L.tau_applied,
+    for (auto* v : {&L.q, &L.qd, &L.qdd, &L.q_meas, &L.qd_est, &L.q_ref, &L.qd_ref, &L.qdd_ref, &L.tau_cmd, &L.tau_applied,
                     &L.tau_model, &L.tau_error, &L.e, &L.eps, &L.Y, &L.current})
       v->resize(m * n);
     L.t.resize(m);

@@ -4,6 +4,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <array>
+#include <fstream>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -81,6 +82,18 @@ inline std::string yaml_string(const YAML::Node& parent, const std::string& key,
   } catch (const YAML::Exception&) {
     yaml_fail(where, field, "expected a string", &n);
   }
+}
+
+/// A path named inside a config file: absolute as is; relative against the
+/// file's folder, then its parent (the data folder); if neither exists, the
+/// first, so that the loader's error names it.
+inline std::string resolve_path(const std::string& file, const std::string& config_path) {
+  if (file.empty() || file[0] == '/') return file;
+  const auto slash = config_path.find_last_of('/');
+  const std::string d = slash == std::string::npos ? "." : config_path.substr(0, slash);
+  for (const std::string& c : {d + "/" + file, d + "/../" + file})
+    if (std::ifstream(c).good()) return c;
+  return d + "/" + file;
 }
 
 }  // namespace densort::detail

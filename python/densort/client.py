@@ -38,7 +38,7 @@ class EngineTimeout(TimeoutError):
 
 
 def _types():
-    from .lcmtypes import command_t, gains_t, setpoint_t, status_t, timing_t  # generated at build time
+    from .lcmtypes import command_t, gains_t, setpoint_t, status_t, timing_t  # generated at build time (lcm-gen)
     return command_t, gains_t, setpoint_t, status_t, timing_t
 
 
@@ -223,6 +223,20 @@ class EngineClient:
         if not wait:
             return m.seq
         return self._wait_applied("last_gains_seq", m.seq, before.refusals, "gains", timeout)
+
+    def load_network(self, path: str, wait: bool = True, timeout: Optional[float] = None):
+        """Ask the engine to load a new weight file for NN + VS (swapped in atomically)."""
+        from .lcmtypes import network_t
+
+        before = self.status(timeout)
+        m = network_t()
+        m.utime = int(time.time() * 1e6)
+        m.seq = self._next_seq()
+        m.path = str(path)
+        self._lc.publish("DENSORT_NETWORK", m.encode())
+        if not wait:
+            return m.seq
+        return self._wait_applied("last_network_seq", m.seq, before.refusals, "network", timeout)
 
     def publish_raw(self, channel: str, data: bytes) -> None:
         """Publish raw bytes (for tests of the engine's input checks)."""

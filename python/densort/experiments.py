@@ -45,7 +45,10 @@ THESIS_NUMBERS = {
     "ctpid_10s": "peaks ≈ 7.5°; joints 2, 4, 5, 6 not settled 30 s after the move (Fig. 7.3)",
     "ctpid_vs_2s": "every peak < 2.5°, settling < 2.5 s (Fig. 7.5)",
     "ctpid_vs_10s": "every peak < 1° (Fig. 7.6)",
+    "nn_vs_2s": "joints 4, 6 peak < 3°, others < 1.5° (Fig. 7.14)",
+    "nn_vs_10s": "every peak < 1° (Fig. 7.15)",
 }
+NETWORK = "nn/default.json"   # the shipped default network (data/nn), trained by `densort nn train`
 
 
 @dataclasses.dataclass
@@ -68,9 +71,12 @@ EXPERIMENTS: Dict[str, Experiment] = {e.name: e for e in [
                boundary_layer=BOUNDARY_LAYER),
     Experiment("ctpid_vs_bl_10s", "ctpid_vs", 10.0, f"CT + PID + VS, boundary layer δ = {BOUNDARY_LAYER}, 10 s moves",
                boundary_layer=BOUNDARY_LAYER),
+    Experiment("nn_vs_2s", "nn_vs", 2.0, "Neural network + VS (§7.3), 2 s moves"),
+    Experiment("nn_vs_10s", "nn_vs", 10.0, "Neural network + VS (§7.3), 10 s moves"),
 ]}
 
-_KIND = {"ct": _core.ControllerKind.CT, "ctpid": _core.ControllerKind.CTPID, "ctpid_vs": _core.ControllerKind.CTPID_VS}
+_KIND = {"ct": _core.ControllerKind.CT, "ctpid": _core.ControllerKind.CTPID, "ctpid_vs": _core.ControllerKind.CTPID_VS,
+         "nn_vs": _core.ControllerKind.NN_VS}
 
 
 def scenario_path(name_or_path: str) -> Path:
@@ -98,13 +104,16 @@ def timeline(move_s: float):
 
 
 def simulate(scenario: str, controller: str, move_s: float, pid=None, vs=None, open_loop_error=False,
-             warmup: float = WARMUP) -> dict:
+             warmup: float = WARMUP, network: Optional[str] = None) -> dict:
     """Run one experiment; returns the log dict (record time, warm-up dropped)."""
     sc = _core.load_scenario(str(scenario_path(scenario)))
     if pid is None or vs is None:
         p, v, _ = _core.load_gains(str(densort.data_path("gains/thesis.yaml")))
         pid, vs = pid or p, vs or v
-    sim = _core.Simulation(sc, _KIND[controller], pid, vs)
+    net = ""
+    if controller == "nn_vs":
+        net = str(network or densort.data_path(NETWORK))
+    sim = _core.Simulation(sc, _KIND[controller], pid, vs, network=net)
     if open_loop_error:
         # §3.2: expected [0,0,0,-90,0,-90]° (toolbox) = native [0,0,90,-90,0,-90]°, real one degree off.
         q_ref0 = np.radians([0, 0, 90, -90, 0, -90])
@@ -178,6 +187,33 @@ def size_beta(scenario: str = "thesis", margin: float = BETA_MARGIN) -> dict:
             "raised": (margin * bound > vs_printed.beta)}
 
 
+def size_beta_nn(scenario: str = "thesis", network: Optional[str] = None, margin: float = BETA_MARGIN) -> dict:
+    """beta for NN + VS (§7.3): beta must exceed the network's approximation
+    error. Measured over the 2 s moves (NN + VS, printed beta) as the bound of
+    |f(q, qd, u) - f_hat(q, qd, u)| at the points where the controller
+    evaluates the network — the measured q, the estimated qd and the commanded
+    acceleration u = qdd_d - Kv ed - Kp e - Ki eps — with f the plant's true
+    inverse dynamics; times `margin`, never below the printed beta. (Evaluating
+    f_hat at the plant's chattering true acceleration instead would measure
+    extrapolation far outside the training data, not the error the VS term
+    has to dominate.)"""
+    net = str(network or densort.data_path(NETWORK))
+    pid, vs_printed, _ = _core.load_gains(str(densort.data_path("gains/thesis.yaml")))
+    log = simulate(scenario, "nn_vs", 2.0, pid, vs_printed, network=net)
+    sc = _core.load_scenario(str(scenario_path(scenario)))
+    true = _core.Dynamics(sc.plant)
+    p = sc.payload
+    true.set_payload(p.mass, p.com, p.inertia)
+    ed = log["qd_est"] - log["qd_ref"]
+    u = log["qdd_ref"] - pid.kv * ed - pid.kp * log["e"] - pid.ki * log["eps"]
+    f_hat = _core.NeuralInverseModel(net).tau_batch(np.concatenate([log["q_meas"], log["qd_est"], u], axis=1))
+    f = np.array([true.inverse_dynamics(a, b, c) for a, b, c in zip(log["q_meas"], log["qd_est"], u)])
+    bound = np.abs(f - f_hat).max(axis=0)
+    beta = np.maximum(vs_printed.beta, margin * bound)
+    return {"measured_bound": bound, "printed": vs_printed.beta, "margin": margin, "beta": beta,
+            "raised": (margin * bound > vs_printed.beta)}
+
+
 def run_experiment(name: str, scenario: str = "thesis", beta=None, gains: Optional[str] = None) -> dict:
     """One experiment. `gains`: a gains file (e.g. from `densort lmi design`);
     its beta is used as written. Default: the dissertation's gains with `beta`."""
@@ -189,7 +225,7 @@ def run_experiment(name: str, scenario: str = "thesis", beta=None, gains: Option
         log = simulate(scenario, ex.controller, ex.move_s, pid, vs, open_loop_error=ex.open_loop_error)
         return {"experiment": ex, "log": log, "metrics": metrics(log)}
     pid, vs, _ = _core.load_gains(str(densort.data_path("gains/thesis.yaml")))
-    if ex.controller == "ctpid_vs":
+    if ex.controller in ("ctpid_vs", "nn_vs"):
         b = vs.beta if beta is None else beta
         vs = _core.VsGains(F=vs.F, alpha=vs.alpha, beta=b,
                            boundary_layer=vs.boundary_layer if ex.boundary_layer is None else ex.boundary_layer)
@@ -243,26 +279,35 @@ def plot_experiment(result: dict, path: Path) -> None:
     plt.close(fig)
 
 
+def _sizing_table(sizing: dict, title: str) -> List[str]:
+    md = [f"{title} × {sizing['margin']}, never below the printed beta:", "",
+          "| joint | measured bound [N m] | printed beta | beta used |", "|---|---|---|---|"]
+    for j in range(len(sizing["beta"])):
+        flag = " (raised: printed is below the measured bound)" if sizing["raised"][j] else ""
+        md.append(f"| {j + 1} | {sizing['measured_bound'][j]:.2f} | {sizing['printed'][j]:.2f} | "
+                  f"{sizing['beta'][j]:.2f}{flag} |")
+    return md + [""]
+
+
 def run_all(names: List[str], scenario: str, out_dir: Path, figures: bool = True, gains: Optional[str] = None) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
-    sizing = None
+    sizing = sizing_nn = None
     if gains is None and any(EXPERIMENTS[n].controller == "ctpid_vs" for n in names):
         sizing = size_beta(scenario)
+    if gains is None and any(EXPERIMENTS[n].controller == "nn_vs" for n in names):
+        sizing_nn = size_beta_nn(scenario)
     md = [f"# densort experiments, scenario '{scenario}'" + (f", gains {gains}" if gains else ""), ""]
     if sizing is not None:
-        md += ["beta sizing (§7.2): measured bound of tau − tau_hat (2 s moves) × "
-               f"{sizing['margin']}, never below the printed beta:", "",
-               "| joint | measured bound [N m] | printed beta | beta used |", "|---|---|---|---|"]
-        for j in range(len(sizing["beta"])):
-            flag = " (raised: printed is below the measured bound)" if sizing["raised"][j] else ""
-            md.append(f"| {j + 1} | {sizing['measured_bound'][j]:.2f} | {sizing['printed'][j]:.2f} | "
-                      f"{sizing['beta'][j]:.2f}{flag} |")
-        md.append("")
+        md += _sizing_table(sizing, "beta sizing (§7.2): measured bound of tau − tau_hat (2 s moves)")
+    if sizing_nn is not None:
+        md += _sizing_table(sizing_nn, "beta for NN + VS (§7.3): measured bound of tau − f_hat, the network's "
+                                       "approximation error (2 s moves)")
     with open(out_dir / "metrics.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["experiment", "joint", "peak_deg", "rms_deg", "settling_s", "peak_tau_Nm", "chatter_Nm"])
         for name in names:
-            res = run_experiment(name, scenario, beta=None if sizing is None else sizing["beta"], gains=gains)
+            sz = sizing_nn if EXPERIMENTS[name].controller == "nn_vs" else sizing
+            res = run_experiment(name, scenario, beta=None if sz is None else sz["beta"], gains=gains)
             for r in res["metrics"]:
                 w.writerow([name, r["joint"], f"{r['peak_deg']:.6f}", f"{r['rms_deg']:.6f}", r["settling_s"],
                             f"{r['peak_tau_Nm']:.4f}", r["chatter_Nm"]])

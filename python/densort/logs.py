@@ -34,7 +34,7 @@ def _type_table():
     from . import lcmtypes
 
     table = {}
-    for name in ("status_t", "setpoint_t", "gains_t", "command_t", "timing_t"):
+    for name in ("status_t", "setpoint_t", "gains_t", "command_t", "timing_t", "network_t"):
         cls = getattr(lcmtypes, name)
         table[cls._get_packed_fingerprint()] = cls
     return table

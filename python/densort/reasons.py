@@ -13,6 +13,7 @@ REASONS = {
     9: "not allowed in the current state",
     10: "command queue full",
     11: "wrong joint count",
+    12: "network file refused",
     20: "joint limit exceeded",
     21: "velocity limit exceeded",
     22: "non-finite state or torque",

@@ -220,16 +220,40 @@ def test_virtual_clock_engine_is_bit_identical_to_the_in_process_simulation(proc
     duration = 3.0
     log_path = tmp_path / "virtual.lcmlog"
     logger = procs.logger(log_path)
-    eng = procs.engine(cfg, clock="virtual", duration=duration, extra=["--max-rate", "1000"])  # lcm-logger 1.3 drops above ~1 kHz
-    assert eng.wait(60) == 0
+    eng = procs.engine(cfg, clock="virtual", duration=duration, extra=["--max-rate", "500"], quiet=False)
+    assert eng.wait(60) == 0                                   # (lcm-logger 1.3 drops above ~1 kHz)
+    assert "3000 status published, 0 dropped" in eng.stderr.read()   # the engine published every cycle
     time.sleep(0.5)
     procs.stop(logger)
     st = read_log(log_path)["DENSORT_STATUS"]
     ref = _core.simulate_engine_config(str(cfg), duration)
     cyc = st["cycle"]
-    assert len(cyc) >= 0.99 * len(ref["t"]), (len(cyc), len(ref["t"]))
+    assert len(cyc) >= 0.97 * len(ref["t"]), (len(cyc), len(ref["t"]))   # UDP to the logger may lose a few
     assert cyc.max() == len(ref["t"]) - 1
     for field_log, field_ref in [("q", "q_meas"), ("qd", "qd_est"), ("q_ref", "q_ref"), ("tau_cmd", "tau_cmd"),
                                  ("Y", "Y"), ("current_cmd", "current")]:
         np.testing.assert_array_equal(st[field_log], ref[field_ref][cyc], err_msg=field_log)
     assert np.array_equal(st["utime"], cyc * 1000)
+
+
+# ---------------------------------------------------------------- NN + VS in the engine
+@need_netns
+def test_nn_vs_selectable_and_network_swapped_at_run_time(procs, client, tmp_path):
+    d = densort.data_path
+    cfg = tmp_path / "nn.yaml"
+    cfg.write_text(f"scenario: {d('scenarios/thesis.yaml')}\ngains: {d('gains/thesis.yaml')}\n"
+                   f"controller: ctpid\nstart_q_deg: [0, 0, 90, 0, 0, 0]\nnetwork: {d('nn/default.json')}\n")
+    procs.engine(cfg)
+    client.status()
+    client.select_controller("nn_vs")                     # law 4 selectable at run time
+    client.move(np.radians([20, 20, 110, 20, 20, 20]), 1.0)
+    bad = tmp_path / "corrupt.json"
+    bad.write_text(d("nn/default.json").read_text()[:3000])
+    with pytest.raises(Refused, match="network file refused"):
+        client.load_network(bad)
+    s = client.status()
+    assert s.controller == 4 and s.state in (1, 2)         # the running controller keeps running
+    s = client.load_network(d("nn/thesis.json"))           # swapped in atomically between two cycles
+    assert s.controller == 4
+    end = client.move(START, 1.0)
+    assert end.state in (1, 2) and np.isfinite(end.tau_cmd).all()

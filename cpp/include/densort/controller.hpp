@@ -119,12 +119,21 @@ class Controller {
   bool half_step_prediction() const noexcept { return half_step_; }
   /// Seed the integral eps (rad s), e.g. for a bumpless switch. RT-safe.
   void set_integral(const VectorJ& eps) noexcept { eps_ = eps; }
+  /// Swap the inverse model used from the next compute() on; returns the old
+  /// one (its owner frees it, outside the RT thread). Same dof required. RT-safe.
+  InverseModel* swap_model(InverseModel* m) noexcept {
+    InverseModel* old = model_raw_;
+    model_raw_ = m;
+    return old;
+  }
+  InverseModel* model() noexcept { return model_raw_; }
   const VectorJ& integral() const noexcept { return eps_; }
 
  private:
   ControllerKind kind_;
   int n_;
   std::shared_ptr<InverseModel> model_;
+  InverseModel* model_raw_ = nullptr;  // what compute() uses (model_ or a swapped-in one)
   PidGains pid_;
   VsGains vs_;
   ModelPoint point_;

@@ -17,6 +17,7 @@
 #include "densort/control_cycle.hpp"
 #include "densort/drive.hpp"
 #include "densort/mailbox.hpp"
+#include "densort/neural_model.hpp"
 #include "densort/scenario.hpp"
 #include "densort/simulation.hpp"
 #include "densort/supervisor.hpp"
@@ -37,6 +38,7 @@ struct EngineConfig {
   double hold_time = 0.5;          ///< HOLD: stop over this time [s]
   double position_margin = 0.035;  ///< supervisor limit margin [rad]
   std::vector<Setpoint> schedule;  ///< setpoints at fixed times (deterministic runs)
+  std::string network;             ///< weight file for law 4 (empty: NN + VS unavailable)
 };
 EngineConfig load_engine_config(const std::string& path);
 
@@ -63,7 +65,7 @@ struct StatusSample {
   double target[kMaxJoints], tau_cmd[kMaxJoints], current_cmd[kMaxJoints], e[kMaxJoints], Y[kMaxJoints];
   std::int8_t controller, state;
   std::int32_t fault_code;
-  std::int64_t last_setpoint_seq, last_command_seq, last_gains_seq;
+  std::int64_t last_setpoint_seq, last_command_seq, last_gains_seq, last_network_seq;
   bool moving, saturated, blending;
   double compute_us, wake_us;
 };
@@ -80,6 +82,11 @@ class Engine {
   Reason submit_gains(std::int64_t seq, const PidGains& pid, const VsGains& vs, bool force);
   Reason submit_command(std::int64_t seq, int command, int controller) noexcept;
   void refuse(Reason r) noexcept;
+  /// Load and validate a weight file (allocates: I/O thread), then hand it to
+  /// the RT thread, which swaps it in between two cycles. Also frees the
+  /// models the RT thread retired.
+  Reason submit_network(std::int64_t seq, const std::string& path);
+  ~Engine();
   bool pop_status(StatusSample& s) noexcept { return status_.pop(s); }
   std::size_t status_backlog() const noexcept { return status_.size(); }
 
@@ -135,6 +142,12 @@ class Engine {
   std::atomic<std::int32_t> last_refusal_{0};
   std::atomic<std::int8_t> state_atomic_{1};
   std::atomic<bool> stop_requested_{false};
+  // neural-network models: owned here, swapped by pointer
+  std::unique_ptr<NeuralInverseModel> nn_initial_;
+  std::atomic<NeuralInverseModel*> nn_pending_{nullptr};
+  std::atomic<std::int64_t> nn_pending_seq_{-1};
+  SpscQueue<InverseModel*, 16> nn_retired_;
+  std::int64_t last_net_seq_ = -1;
 };
 
 }  // namespace densort

@@ -8,6 +8,7 @@
 
 #include "densort/control_cycle.hpp"
 #include "densort/scenario.hpp"
+#include <string>
 
 namespace densort {
 
@@ -22,7 +23,7 @@ struct Setpoint {
 struct SimulationLog {
   int n = 0, steps = 0;
   std::vector<double> t;
-  std::vector<double> q, qd, q_meas, qd_est, q_ref, qd_ref, qdd_ref;
+  std::vector<double> q, qd, qdd, q_meas, qd_est, q_ref, qd_ref, qdd_ref;  // q, qd, qdd: the plant's true state
   std::vector<double> tau_cmd, tau_applied, tau_model, tau_error, e, eps, Y, current;
   std::vector<unsigned char> saturated, fault;
   std::vector<int> rejected;  ///< TargetError codes of refused setpoints, in order
@@ -32,8 +33,9 @@ struct SimulationLog {
 
 class Simulation {
  public:
+  /// `network`: weight file of the learned f_hat, required for ControllerKind::kNnVs.
   Simulation(const Scenario& scenario, ControllerKind kind, const PidGains& pid, const VsGains& vs,
-             ModelPoint point = ModelPoint::kActual, bool force_gains = false);
+             ModelPoint point = ModelPoint::kActual, bool force_gains = false, const std::string& network = "");
 
   /// True initial state q_true (at rest) and the reference's initial hold q_ref.
   void reset(const VectorJ& q_true, const VectorJ& q_ref);

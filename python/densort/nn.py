@@ -1,0 +1,381 @@
+"""Neural-network inverse dynamics (dissertation §5.1, §7.3): data, training,
+export for the C++ 1 kHz loop, evaluation. Needs the ``nn`` extra (torch 2.13).
+
+Data (:func:`collect`): closed-loop runs on the simulated plant (in-process,
+lock-step) with CT + PID tracking excitation trajectories — the
+dissertation's 18 s sweep, sequences of random quintic moves within the limits,
+and a multi-sine followed by frequent quintic retargets. Recorded per cycle:
+q (quantised encoder positions), qd_est (as the controller estimated it
+online), qd (offline central difference of the encoder positions, as a lab
+would compute from a recorded run), qdd (the plant's acceleration, standing
+for an offline zero-phase double difference), tau (the torque applied).
+Training uses qd: the online estimate lags (first-order difference, 100 Hz
+low-pass), and with the stiff Coulomb friction that lag alone caps even the
+*true* rigid-body model at R = 0.994 on joint 1 (docs/nn.md). Saved as an ``.npz`` (format below) with
+train / validation / test splits by 2-second blocks, so neighbouring samples do
+not leak across splits.
+
+Networks (:func:`train`):
+- ``thesis``: the dissertation's two nets — joints 1–3: 9 inputs (q, qd, qdd)
+  -> 3 -> 6 -> 3, tanh; joints 4–6: 9 -> 3 -> 12 -> 3 with linear, radial-basis
+  and saturating-linear (satlins, clip to [-1, 1]: MATLAB's satlin would clip
+  negative torques to 0) activations; data scaled to unit maximum; plain
+  full-batch gradient descent at learning rates 0.005 and 0.001.
+- ``default`` (densort's): one net, 24 inputs (sin q, cos q, qd, qdd of all six
+  joints) -> 64 -> 64 -> 6, tanh, standardised inputs and outputs, Adam with
+  cosine learning-rate decay, mini-batches, early stopping on the validation set.
+
+Export (:func:`export`) writes the versioned JSON weight file that
+``densort::NeuralInverseModel`` reads (format "densort-nn", version 1).
+
+Dataset file (``.npz``): q, qd, qd_est, qdd, tau — (N, 6) float64 [rad,
+rad/s, rad/s, rad/s^2, N m]; segment (N,) int (excitation run id); split (N,) int8 (0 train,
+1 validation, 2 test); meta — JSON text (format "densort-nn-data", version 1,
+scenario, dt, stride, seed, runs).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import Dict, List, Optional
+
+import numpy as np
+
+import densort
+from densort import _core
+
+DEG = np.pi / 180
+DATA_VERSION = 1
+
+
+# ---------------------------------------------------------------- excitation
+def _limits(margin_deg=10.0):
+    m = densort.vp6242().model
+    return m.q_min + margin_deg * DEG, m.q_max - margin_deg * DEG
+
+
+def excitation(kind: str, rng: np.random.Generator, seconds: float):
+    """(setpoints [(t, q, T)], start pose, duration) for one excitation run."""
+    lo, hi = _limits()
+    start = np.radians([0, 0, 90, 0, 0, 0])
+    if kind == "sweep":
+        # §7.3: joints 1–3 from [-150, -65, -38]° to [150, 100, -140]° (toolbox angles; native J3 = toolbox + 90°,
+        # clipped to the native range), joints 4–6 from [-160, 100, -160]° to [160, 100, 160]°, in about 18 s.
+        a = np.clip(np.radians([-150, -65, 52, -160, 100, -160]), lo, hi)
+        b = np.clip(np.radians([150, 100, -50, 160, 100, 160]), lo, hi)
+        return [(0.5, a, 3.0), (4.0, b, 18.0)], start, 24.0
+    if kind == "random":
+        sp, t = [], 0.5
+        while t < seconds - 3.5:
+            T = float(rng.uniform(0.8, 3.0))
+            sp.append((t, rng.uniform(lo, hi), T))
+            t += T + float(rng.uniform(0.0, 0.6))
+        return sp, start, seconds
+    if kind == "multisine":
+        center = 0.5 * (lo + hi)
+        amp = 0.35 * (hi - lo)
+        f = rng.uniform(0.05, 0.6, size=(4, 6))
+        ph = rng.uniform(0, 2 * np.pi, size=(4, 6))
+        w = rng.dirichlet(np.ones(4), size=6).T
+
+        def q(t):
+            return np.clip(center + amp * (w * np.sin(2 * np.pi * f * t + ph)).sum(0), lo, hi)
+        sp = [(0.5, q(2.0), 2.0)] + [(t, q(t + 0.3), 0.3) for t in np.arange(2.5, seconds - 0.5, 0.1)]
+        return sp, start, seconds
+    raise ValueError(f"unknown excitation '{kind}' (sweep, random, multisine)")
+
+
+def _controller_gains():
+    pid, vs, _ = _core.load_gains(str(densort.data_path("gains/thesis.yaml")))
+    beta = np.array([10, 20, 20, 2, 20 / 3, 4.0])
+    return pid, _core.VsGains(F=vs.F, alpha=vs.alpha, beta=beta, boundary_layer=0.1)
+
+
+def collect(scenario: str = "thesis", seconds_random: float = 150.0, seconds_multisine: float = 60.0,
+            seed: int = 0, stride: int = 4, runs: Optional[List[str]] = None) -> dict:
+    """Run the excitation on the simulated plant; returns the dataset dict."""
+    from .experiments import scenario_path
+
+    sc = _core.load_scenario(str(scenario_path(scenario)))
+    pid, vs = _controller_gains()
+    rng = np.random.default_rng(seed)
+    runs = runs or ["sweep", "random", "multisine"]
+    cols = {k: [] for k in ("q", "qd", "qd_est", "qdd", "tau", "segment")}
+    for r, kind in enumerate(runs):
+        seconds = {"random": seconds_random, "multisine": seconds_multisine}.get(kind, 24.0)
+        sp, start, dur = excitation(kind, rng, seconds)
+        # CT + PID: a smooth excitation (the VS term's chattering would put content above
+        # what any velocity estimate resolves into the data)
+        sim = _core.Simulation(sc, _core.ControllerKind.CTPID, pid, vs)
+        sim.reset(start, start)
+        log = sim.run(sp, dur)
+        if log["faulted"]:
+            raise RuntimeError(f"excitation '{kind}' faulted the plant at step {log['fault_step']}")
+        keep = slice(500, -1, stride)  # drop the first 0.5 s (initial transient) and the last sample
+        # qd offline, non-causal: central difference of the logged encoder positions (what a lab does
+        # with a recorded run); qd_est: what the controller estimated online (kept for comparison).
+        qm = log["q_meas"]
+        qd_c = np.empty_like(qm)
+        qd_c[1:-1] = (qm[2:] - qm[:-2]) / (2 * sc.dt)
+        qd_c[0], qd_c[-1] = qd_c[1], qd_c[-2]
+        cols["q"].append(qm[keep]); cols["qd"].append(qd_c[keep]); cols["qd_est"].append(log["qd_est"][keep])
+        cols["qdd"].append(log["qdd"][keep]); cols["tau"].append(log["tau_applied"][keep])
+        cols["segment"].append(np.full(len(log["t"][keep]), r))
+    data = {k: np.concatenate(v) for k, v in cols.items()}
+    # splits by 2 s blocks
+    n = len(data["segment"])
+    block = np.arange(n) // max(1, int(2.0 / (sc.dt * stride)))
+    ub = np.unique(block)
+    assign = rng.choice([0, 1, 2], size=len(ub), p=[0.7, 0.15, 0.15])
+    data["split"] = assign[np.searchsorted(ub, block)].astype(np.int8)
+    data["meta"] = json.dumps({"format": "densort-nn-data", "version": DATA_VERSION, "scenario": scenario,
+                               "dt": sc.dt * stride, "stride": stride, "seed": seed, "runs": runs})
+    return data
+
+
+def save_dataset(path, data: dict) -> None:
+    np.savez_compressed(path, **data)
+
+
+def load_dataset(path) -> dict:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            d = {k: z[k] for k in z.files}
+    except Exception as e:
+        raise ValueError(f"{path}: not a densort dataset ({e})") from e
+    for k in ("q", "qd", "qdd", "tau", "split", "meta"):
+        if k not in d:
+            raise ValueError(f"{path}: missing field '{k}'")
+    meta = json.loads(str(d["meta"]))
+    if meta.get("format") != "densort-nn-data" or meta.get("version") != DATA_VERSION:
+        raise ValueError(f"{path}: unsupported dataset format {meta.get('format')} v{meta.get('version')}")
+    for k in ("q", "qd", "qdd", "tau"):
+        if d[k].ndim != 2 or d[k].shape[1] != 6 or not np.isfinite(d[k]).all():
+            raise ValueError(f"{path}: field '{k}' must be a finite (N, 6) array")
+    d["meta"] = meta
+    return d
+
+
+# ---------------------------------------------------------------- networks
+def _torch():
+    import torch
+    torch.set_default_dtype(torch.float64)
+    return torch
+
+
+def _features_default(q, qd, qdd):
+    return np.concatenate([np.sin(q), np.cos(q), qd, qdd], axis=1)
+
+
+def _default_inputs():
+    return ([["sin_q", j] for j in range(6)] + [["cos_q", j] for j in range(6)] +
+            [["qd", j] for j in range(6)] + [["qdd", j] for j in range(6)])
+
+
+def _thesis_inputs(joints):
+    return [["q", j] for j in joints] + [["qd", j] for j in joints] + [["qdd", j] for j in joints]
+
+
+class _Act:
+    @staticmethod
+    def apply(torch, name, x):
+        if name == "tanh":
+            return torch.tanh(x)
+        if name == "radbas":
+            return torch.exp(-x * x)
+        if name == "satlins":
+            return torch.clamp(x, -1.0, 1.0)
+        if name == "relu":
+            return torch.relu(x)
+        return x
+
+
+def _make_mlp(torch, sizes, acts, seed):
+    torch.manual_seed(seed)
+    layers = torch.nn.ModuleList([torch.nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:])])
+
+    class MLP(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.layers = layers
+            self.acts = acts
+
+        def forward(self, x):
+            for L, a in zip(self.layers, self.acts):
+                x = _Act.apply(torch, a, L(x))
+            return x
+    return MLP()
+
+
+def _spec(inputs, in_off, in_scale, model, acts, outputs, out_scale, out_off):
+    return {"inputs": inputs, "input_offset": list(map(float, in_off)), "input_scale": list(map(float, in_scale)),
+            "layers": [{"weight": L.weight.detach().numpy().tolist(), "bias": L.bias.detach().numpy().tolist(),
+                        "activation": a} for L, a in zip(model.layers, acts)],
+            "outputs": outputs, "output_scale": list(map(float, out_scale)), "output_offset": list(map(float, out_off))}
+
+
+def _progress(iterable, desc, total=None, quiet=False):
+    if quiet:
+        return iterable
+    try:
+        from tqdm import tqdm
+        return tqdm(iterable, desc=desc, total=total, leave=False)
+    except ImportError:
+        return iterable
+
+
+def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int] = None, quiet: bool = False) -> dict:
+    """Train; returns the weight-file dict (see export). Deterministic for a seed."""
+    torch = _torch()
+    torch.set_num_threads(2)
+    torch.use_deterministic_algorithms(True)
+    tr = data["split"] == 0
+    va = data["split"] == 1
+    q, qd, qdd, tau = (data[k] for k in ("q", "qd", "qdd", "tau"))
+    networks = []
+    t0 = time.perf_counter()
+    if arch == "thesis":
+        for joints, sizes, acts, lr in (([0, 1, 2], [9, 3, 6, 3], ["tanh", "tanh", "tanh"], 0.005),
+                                        ([3, 4, 5], [9, 3, 12, 3], ["linear", "radbas", "satlins"], 0.001)):
+            X = np.concatenate([q[:, joints], qd[:, joints], qdd[:, joints]], axis=1)
+            Y = tau[:, joints]
+            xs = 1.0 / np.abs(X[tr]).max(0)           # unit-max scaling, as in the dissertation
+            ys = np.abs(Y[tr]).max(0)
+            Xt = torch.tensor(X[tr] * xs); Yt = torch.tensor(Y[tr] / ys)
+            model = _make_mlp(torch, sizes, acts, seed + joints[0])
+            opt = torch.optim.SGD(model.parameters(), lr=lr)   # plain gradient descent, full batch
+            n_ep = epochs or 20000
+            for _ in _progress(range(n_ep), f"thesis net joints {joints[0]+1}-{joints[-1]+1}", quiet=quiet):
+                opt.zero_grad()
+                loss = torch.mean((model(Xt) - Yt) ** 2)
+                loss.backward()
+                opt.step()
+            networks.append(_spec(_thesis_inputs(joints), np.zeros(9), xs, model, acts, joints, ys, np.zeros(3)))
+    elif arch == "default":
+        X = _features_default(q, qd, qdd)
+        xm, xsd = X[tr].mean(0), X[tr].std(0) + 1e-9
+        ym, ysd = tau[tr].mean(0), tau[tr].std(0) + 1e-9
+        Xt = torch.tensor((X[tr] - xm) / xsd); Yt = torch.tensor((tau[tr] - ym) / ysd)
+        Xv = torch.tensor((X[va] - xm) / xsd); Yv = torch.tensor((tau[va] - ym) / ysd)
+        acts = ["tanh", "tanh", "linear"]
+        model = _make_mlp(torch, [24, 64, 64, 6], acts, seed)
+        n_ep = epochs or 200
+        opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, n_ep)
+        g = torch.Generator().manual_seed(seed)
+        best, best_state = np.inf, None
+        bar = _progress(range(n_ep), "default net", quiet=quiet)
+        for ep in bar:
+            perm = torch.randperm(len(Xt), generator=g)
+            for i in range(0, len(Xt), 512):
+                idx = perm[i:i + 512]
+                opt.zero_grad()
+                loss = torch.mean((model(Xt[idx]) - Yt[idx]) ** 2)
+                loss.backward()
+                opt.step()
+            sched.step()
+            with torch.no_grad():
+                v = float(torch.mean((model(Xv) - Yv) ** 2))
+            if v < best:
+                best, best_state = v, {k: t.clone() for k, t in model.state_dict().items()}
+            if hasattr(bar, "set_postfix"):
+                bar.set_postfix(val=f"{v:.2e}")
+        model.load_state_dict(best_state)
+        networks.append(_spec(_default_inputs(), xm, 1.0 / xsd, model, acts, list(range(6)), ysd, ym))
+    else:
+        raise ValueError(f"unknown architecture '{arch}' (default, thesis)")
+    return {"format": "densort-nn", "version": 1, "dof": 6, "architecture": arch, "seed": seed,
+            "training_seconds": time.perf_counter() - t0,
+            "dataset": data["meta"] if isinstance(data["meta"], dict) else json.loads(str(data["meta"])),
+            "networks": networks}
+
+
+def export(weights: dict, path) -> None:
+    """Write the weight file (JSON, "densort-nn" version 1)."""
+    Path(path).write_text(json.dumps(weights))
+
+
+def torch_reference(weights: dict, q, qd, qdd) -> np.ndarray:
+    """Evaluate a weight file in torch (float64), independently of the C++ code."""
+    torch = _torch()
+    q, qd, qdd = (np.atleast_2d(np.asarray(v, float)) for v in (q, qd, qdd))
+    feats = {"q": q, "qd": qd, "qdd": qdd, "sin_q": np.sin(q), "cos_q": np.cos(q)}
+    out = np.zeros((q.shape[0], weights["dof"]))
+    for net in weights["networks"]:
+        X = np.stack([feats[f][:, j] for f, j in net["inputs"]], axis=1)
+        x = torch.tensor((X - np.array(net["input_offset"])) * np.array(net["input_scale"]))
+        for L in net["layers"]:
+            x = _Act.apply(torch, L["activation"], x @ torch.tensor(L["weight"]).T + torch.tensor(L["bias"]))
+        y = x.numpy() * np.array(net["output_scale"]) + np.array(net["output_offset"])
+        out[:, net["outputs"]] = y
+    return out
+
+
+def evaluate(weights_path, data: dict, split: Optional[int] = 2, qd_key: str = "qd") -> dict:
+    """R (Pearson) and RMS error [N m] per joint on a split (None: all samples),
+    through the C++ inference. qd_key="qd_est" feeds the online estimate instead."""
+    nn = _core.NeuralInverseModel(str(weights_path))
+    m = np.ones(len(data["split"]), bool) if split is None else data["split"] == split
+    X = np.concatenate([data["q"][m], data[qd_key][m], data["qdd"][m]], axis=1)
+    pred = nn.tau_batch(X)
+    y = data["tau"][m]
+    R = np.array([np.corrcoef(pred[:, j], y[:, j])[0, 1] for j in range(6)])
+    rms = np.sqrt(np.mean((pred - y) ** 2, axis=0))
+    return {"R": R, "rms": rms, "samples": int(m.sum())}
+
+
+# ---------------------------------------------------------------- command line
+def add_cli(sub) -> None:
+    p = sub.add_parser("nn", help="neural-network inverse dynamics: collect | train | eval")
+    s2 = p.add_subparsers(dest="nn_command", required=True)
+    c = s2.add_parser("collect", help="excitation runs on the simulated plant -> dataset (.npz)")
+    c.add_argument("-o", "--output", required=True)
+    c.add_argument("--scenario", default="thesis")
+    c.add_argument("--seconds", type=float, default=150.0, help="length of the random-moves run [s]")
+    c.add_argument("--seed", type=int, default=0)
+    c.set_defaults(func=_cli_collect)
+    t = s2.add_parser("train", help="train a network on a dataset -> weight file (.json)")
+    t.add_argument("dataset")
+    t.add_argument("-o", "--output", required=True)
+    t.add_argument("--arch", default="default", choices=["default", "thesis"])
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--epochs", type=int, default=None)
+    t.add_argument("--quiet", action="store_true")
+    t.set_defaults(func=_cli_train)
+    e = s2.add_parser("eval", help="R and RMS per joint on the test split (C++ inference)")
+    e.add_argument("weights")
+    e.add_argument("dataset")
+    e.add_argument("--all", action="store_true", help="every sample (a dataset the net never saw)")
+    e.set_defaults(func=_cli_eval)
+
+
+def _cli_collect(args) -> int:
+    data = collect(args.scenario, seconds_random=args.seconds, seed=args.seed)
+    save_dataset(args.output, data)
+    print(f"wrote {args.output}: {len(data['split'])} samples "
+          f"(train {int((data['split'] == 0).sum())}, val {int((data['split'] == 1).sum())}, test {int((data['split'] == 2).sum())})")
+    return 0
+
+
+def _cli_train(args) -> int:
+    data = load_dataset(args.dataset)
+    w = train(data, args.arch, args.seed, args.epochs, args.quiet)
+    export(w, args.output)
+    r = evaluate(args.output, data)
+    print(f"trained '{args.arch}' in {w['training_seconds']:.1f} s; wrote {args.output}")
+    _print_eval(r)
+    return 0
+
+
+def _print_eval(r) -> None:
+    print(f"{r['samples']} held-out samples:")
+    print("  joint     R         RMS [N m]")
+    for j in range(6):
+        print(f"  {j + 1}     {r['R'][j]:.5f}   {r['rms'][j]:.4f}")
+
+
+def _cli_eval(args) -> int:
+    _print_eval(evaluate(args.weights, load_dataset(args.dataset), None if args.all else 2))
+    return 0

@@ -1,0 +1,116 @@
+"""Neural-network inverse dynamics (issue 6): weight files, C++ inference vs
+torch, data, training reproducibility, NN + VS in the thesis scenario."""
+import json
+
+import numpy as np
+import pytest
+
+import densort
+from densort import _core, nn, experiments as ex
+
+
+def _random_weights(rng, acts=("tanh", "radbas", "satlins", "relu", "linear")):
+    feats = ["q", "qd", "qdd", "sin_q", "cos_q"]
+    nets = []
+    for outs in ([0, 1, 2], [3, 4, 5]):
+        inputs = [[feats[k % 5], int(j)] for k, j in enumerate(rng.integers(0, 6, 10))]
+        sizes = [len(inputs), 7, 5, len(outs)]
+        layers = [{"weight": rng.normal(0, 0.7, (b, a)).tolist(), "bias": rng.normal(0, 0.3, b).tolist(),
+                   "activation": acts[(i + outs[0]) % len(acts)]} for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:]))]
+        nets.append({"inputs": inputs, "input_offset": rng.normal(0, 0.1, len(inputs)).tolist(),
+                     "input_scale": rng.uniform(0.5, 2, len(inputs)).tolist(), "layers": layers, "outputs": outs,
+                     "output_scale": rng.uniform(1, 10, 3).tolist(), "output_offset": rng.normal(0, 1, 3).tolist()})
+    return {"format": "densort-nn", "version": 1, "dof": 6, "networks": nets}
+
+
+def test_cpp_inference_matches_torch_in_float64(tmp_path):
+    rng = np.random.default_rng(4)
+    for trial in range(5):
+        w = _random_weights(rng)
+        p = tmp_path / f"w{trial}.json"
+        nn.export(w, p)
+        X = rng.uniform(-3, 3, (500, 18))
+        cpp = _core.NeuralInverseModel(str(p)).tau_batch(X)
+        ref = nn.torch_reference(w, X[:, :6], X[:, 6:12], X[:, 12:])
+        assert np.abs(cpp - ref).max() <= 1e-9 * max(1.0, np.abs(ref).max())
+
+
+def test_shipped_networks_load_and_match_torch():
+    rng = np.random.default_rng(5)
+    for name in ("default", "thesis"):
+        path = densort.data_path(f"nn/{name}.json")
+        w = json.loads(path.read_text())
+        X = rng.uniform(-1, 1, (200, 18))
+        cpp = _core.NeuralInverseModel(str(path)).tau_batch(X)
+        ref = nn.torch_reference(w, X[:, :6], X[:, 6:12], X[:, 12:])
+        np.testing.assert_allclose(cpp, ref, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("mutate,message", [
+    (lambda w: w.update(version=2), "unsupported version 2"),
+    (lambda w: w.update(dof=5), "the network is for 5 joints"),
+    (lambda w: w["networks"][0]["layers"][0].update(activation="sigmoidish"), "unknown activation 'sigmoidish'"),
+    (lambda w: w["networks"][0]["layers"][1]["weight"][0].append(1.0), r"layers\[1\].weight\[0\]"),
+    (lambda w: w["networks"][1].update(outputs=[2, 4, 5]), "joint 2 is predicted by two networks"),
+    (lambda w: w["networks"][0]["inputs"].__setitem__(0, ["q", 9]), "joint index out of range"),
+    (lambda w: w["networks"][0]["layers"][0]["bias"].__setitem__(0, float("nan")), "must be finite"),
+])
+def test_bad_weight_files_are_refused_naming_the_field(tmp_path, mutate, message):
+    w = _random_weights(np.random.default_rng(1))
+    mutate(w)
+    p = tmp_path / "bad.json"
+    p.write_text(json.dumps(w).replace("NaN", ".nan"))
+    with pytest.raises(ValueError, match=message):
+        _core.NeuralInverseModel(str(p))
+
+
+def test_unreadable_weight_files(tmp_path):
+    with pytest.raises(ValueError, match="cannot open"):
+        _core.NeuralInverseModel(str(tmp_path / "missing.json"))
+    p = tmp_path / "trunc.json"
+    p.write_text(densort.data_path("nn/default.json").read_text()[:5000])
+    with pytest.raises(ValueError, match="trunc.json"):
+        _core.NeuralInverseModel(str(p))
+
+
+@pytest.fixture(scope="module")
+def tiny_data():
+    return nn.collect("thesis", seconds_random=12.0, seconds_multisine=6.0, seed=3, stride=8)
+
+
+def test_dataset_fields_splits_and_round_trip(tiny_data, tmp_path):
+    d = tiny_data
+    n = len(d["split"])
+    assert n > 1000 and set(np.unique(d["split"])) == {0, 1, 2}
+    for k in ("q", "qd", "qd_est", "qdd", "tau"):
+        assert d[k].shape == (n, 6) and np.isfinite(d[k]).all()
+    p = tmp_path / "d.npz"
+    nn.save_dataset(p, d)
+    back = nn.load_dataset(p)
+    np.testing.assert_array_equal(back["tau"], d["tau"])
+    assert back["meta"]["format"] == "densort-nn-data"
+    (tmp_path / "broken.npz").write_bytes(p.read_bytes()[:200])
+    with pytest.raises(ValueError, match="broken.npz"):
+        nn.load_dataset(tmp_path / "broken.npz")
+
+
+def test_training_is_reproducible(tiny_data, tmp_path):
+    a = nn.train(tiny_data, "default", seed=7, epochs=2, quiet=True)
+    b = nn.train(tiny_data, "default", seed=7, epochs=2, quiet=True)
+    assert a["networks"][0]["layers"][0]["weight"] == b["networks"][0]["layers"][0]["weight"]
+    t = nn.train(tiny_data, "thesis", seed=0, epochs=20, quiet=True)
+    assert [len(n["layers"]) for n in t["networks"]] == [3, 3]
+    assert [l["activation"] for l in t["networks"][1]["layers"]] == ["linear", "radbas", "satlins"]
+    nn.export(t, tmp_path / "t.json")
+    r = nn.evaluate(tmp_path / "t.json", tiny_data)
+    assert r["R"].shape == (6,) and np.isfinite(r["rms"]).all()
+
+
+def test_nn_vs_in_the_thesis_scenario_keeps_the_dissertations_bounds():
+    beta = ex.size_beta_nn("thesis")["beta"]
+    peaks = {}
+    for name in ("nn_vs_2s", "nn_vs_10s"):
+        rows = ex.run_experiment(name, "thesis", beta=beta)["metrics"]
+        peaks[name] = np.array([r["peak_deg"] for r in rows])
+    assert peaks["nn_vs_2s"].max() < 3.0, peaks
+    assert peaks["nn_vs_10s"].max() < 1.0, peaks
