@@ -267,17 +267,7 @@ void Engine::step(double t, std::int64_t utime) noexcept {
   }
   GainsIn g;
   if (gains_mb_.read(g)) {
-    for (int i = 0; i < n_; ++i) {
-      rt_pid_.kp(i) = g.kp[i];
-      rt_pid_.kv(i) = g.kv[i];
-      rt_pid_.ki(i) = g.ki[i];
-      rt_vs_.f_eps(i) = g.f_eps[i];
-      rt_vs_.f_e(i) = g.f_e[i];
-      rt_vs_.f_ed(i) = g.f_ed[i];
-      rt_vs_.alpha(i) = g.alpha[i];
-      rt_vs_.beta(i) = g.beta[i];
-    }
-    rt_vs_.boundary_layer = g.boundary_layer;
+    unpack_gains(g, n_, rt_pid_, rt_vs_);
     for (ControllerKind k : {ControllerKind::kComputedTorque, ControllerKind::kCtPid, ControllerKind::kCtPidVs}) {
       Controller* ck = cycle_->controller(k);
       if (ck && ck != &cycle_->controller()) ck->set_gains_unchecked(rt_pid_, rt_vs_);

@@ -149,22 +149,9 @@ void on_gains(const lcm::ReceiveBuffer* rb, const std::string&, Io* io) {
   densort::gains_t m;
   const Reason r = decode_strict(rb, m);
   if (r != Reason::kNone) return io->engine->refuse(r);
-  const int n = io->n;
   PidGains pid;
   VsGains vs;
-  pid.kp = pid.kv = pid.ki = VectorJ(n);
-  vs.f_eps = vs.f_e = vs.f_ed = vs.alpha = vs.beta = VectorJ(n);
-  for (int i = 0; i < n; ++i) {
-    pid.kp(i) = m.kp[i];
-    pid.kv(i) = m.kv[i];
-    pid.ki(i) = m.ki[i];
-    vs.f_eps(i) = m.f_eps[i];
-    vs.f_e(i) = m.f_e[i];
-    vs.f_ed(i) = m.f_ed[i];
-    vs.alpha(i) = m.alpha[i];
-    vs.beta(i) = m.beta[i];
-  }
-  vs.boundary_layer = m.boundary_layer;
+  unpack_gains(m, io->n, pid, vs);
   const bool finite = pid.kp.allFinite() && pid.kv.allFinite() && pid.ki.allFinite() && vs.f_eps.allFinite() &&
                       vs.f_e.allFinite() && vs.f_ed.allFinite() && vs.alpha.allFinite() && vs.beta.allFinite() &&
                       std::isfinite(vs.boundary_layer);

@@ -54,6 +54,24 @@ struct GainsIn {
   double f_eps[kMaxJoints], f_e[kMaxJoints], f_ed[kMaxJoints], alpha[kMaxJoints], beta[kMaxJoints];
   double boundary_layer;
 };
+/// Copy flat per-joint gain arrays (a GainsIn, or an LCM gains_t) into the
+/// gains structures; fixed capacity, so RT-safe.
+template <class Flat>
+void unpack_gains(const Flat& g, int n, PidGains& pid, VsGains& vs) noexcept {
+  for (VectorJ* v : {&pid.kp, &pid.kv, &pid.ki, &vs.f_eps, &vs.f_e, &vs.f_ed, &vs.alpha, &vs.beta}) v->resize(n);
+  for (int i = 0; i < n; ++i) {
+    pid.kp(i) = g.kp[i];
+    pid.kv(i) = g.kv[i];
+    pid.ki(i) = g.ki[i];
+    vs.f_eps(i) = g.f_eps[i];
+    vs.f_e(i) = g.f_e[i];
+    vs.f_ed(i) = g.f_ed[i];
+    vs.alpha(i) = g.alpha[i];
+    vs.beta(i) = g.beta[i];
+  }
+  vs.boundary_layer = g.boundary_layer;
+}
+
 struct CommandIn {
   std::int64_t seq;
   std::int8_t command;
