@@ -257,3 +257,34 @@ def test_nn_vs_selectable_and_network_swapped_at_run_time(procs, client, tmp_pat
     assert s.controller == 4
     end = client.move(START, 1.0)
     assert end.state in (1, 2) and np.isfinite(end.tau_cmd).all()
+
+
+# ---------------------------------------------------------------- the CLI verbs, as a user types them
+@need_netns
+def test_cli_verbs_drive_the_engine(procs, tmp_path):
+    procs.engine()
+    exe = [sys.executable, "-m", "densort.cli"]
+
+    def run(*args):
+        r = subprocess.run(exe + list(args) + ["--url", URL], capture_output=True, text=True, timeout=60)
+        return r.returncode, r.stdout + r.stderr
+
+    rc, out = run("move", "20", "20", "110", "20", "20", "20", "--duration", "0.5")
+    assert rc == 0 and "HOLDING" in out, out
+    gains = tmp_path / "designed.yaml"
+    from densort.cli import main
+    assert main(["lmi", "design", "-o", str(gains), "--beta", "2", "20", "20", "2", "6.67", "4"]) == 0
+    rc, out = run("gains", str(gains))
+    assert rc == 0 and "gains applied" in out, out
+    rc, out = run("controller", "ctpid_vs")
+    assert rc == 0 and "controller ctpid_vs" in out, out
+    rc, out = run("estop")
+    assert rc == 0 and "ESTOP" in out, out
+    rc, out = run("move", "0", "0", "90", "0", "0", "0")
+    assert rc == 1 and "not allowed in the current state" in out, out
+    rc, out = run("reset")
+    assert rc == 0 and "HOLDING" in out, out
+    rc, out = run("move", "0", "0", "170", "0", "0", "0")
+    assert rc == 1 and "outside the joint limits" in out, out
+    rc, out = run("status")
+    assert rc == 0 and "refusals" in out, out
