@@ -178,21 +178,25 @@ def verify(P, F, alpha, A, B, decay_rate: float = 0.0, tol: float = 1e-9, n_freq
 _PROBLEMS: dict = {}
 
 
+def _build(n: int, m: int, B: np.ndarray):
+    import cvxpy as cp
+
+    A = cp.Parameter((n, n), name="A")
+    lam = cp.Parameter(nonneg=True, name="decay_rate")
+    mar = cp.Parameter(nonneg=True, name="margin")
+    Q = cp.Variable((n, n), symmetric=True)
+    a = cp.Variable(m, nonneg=True)
+    lmi = A @ Q + Q @ A.T - 2 * B @ cp.diag(a) @ B.T + 2 * lam * Q
+    cons = [0.5 * (lmi + lmi.T) << -mar * np.eye(n), Q >> np.eye(n)]
+    prob = cp.Problem(cp.Minimize(cp.sum(a) + 1e-3 * cp.trace(Q)), cons)
+    return (prob, A, lam, mar, Q, a)
+
+
 def _problem(n: int, m: int, B: np.ndarray):
     """(Q) as a parametrised cvxpy problem (DPP), compiled once per shape and reused."""
     key = (n, m, B.tobytes())
     if key not in _PROBLEMS:
-        import cvxpy as cp
-
-        A = cp.Parameter((n, n), name="A")
-        lam = cp.Parameter(nonneg=True, name="decay_rate")
-        mar = cp.Parameter(nonneg=True, name="margin")
-        Q = cp.Variable((n, n), symmetric=True)
-        a = cp.Variable(m, nonneg=True)
-        lmi = A @ Q + Q @ A.T - 2 * B @ cp.diag(a) @ B.T + 2 * lam * Q
-        cons = [0.5 * (lmi + lmi.T) << -mar * np.eye(n), Q >> np.eye(n)]
-        prob = cp.Problem(cp.Minimize(cp.sum(a) + 1e-3 * cp.trace(Q)), cons)
-        _PROBLEMS[key] = (prob, A, lam, mar, Q, a)
+        _PROBLEMS[key] = _build(n, m, B)
     return _PROBLEMS[key]
 
 
@@ -201,18 +205,27 @@ def _solve_block(A, B, decay_rate, margin):
     import warnings
 
     n, m = B.shape
-    prob, Ap, lam, mar, Q, a = _problem(n, m, B)
-    Ap.value, lam.value, mar.value = A, float(decay_rate), float(margin)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # "inaccurate" is judged by verify(), not by the solver's word
-        try:
-            prob.solve(solver=cp.CLARABEL)
-        except cp.error.SolverError as e:
-            raise GainsError(f"LMI (Q): the solver failed for decay rate {decay_rate}: {e}") from e
-    if prob.status not in ("optimal", "optimal_inaccurate") or Q.value is None:
-        raise GainsError(f"LMI (Q) infeasible ({prob.status}) for decay rate {decay_rate}")
-    Qv = 0.5 * (Q.value + Q.value.T)
-    return Qv, np.atleast_1d(a.value).astype(float)
+    last = "not solved"
+    # The cached, compiled problem first; if Clarabel fails on it (seen rarely on
+    # ill-conditioned A, e.g. ki ~ 1e4), a freshly built one, then Clarabel with
+    # more iterations. Whatever comes out is judged by verify(), not by the solver.
+    attempts = [(lambda: _problem(n, m, B), {}), (lambda: _build(n, m, B), {}),
+                (lambda: _build(n, m, B), {"max_iter": 1000, "tol_feas": 1e-7, "tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7})]
+    for make, opts in attempts:
+        prob, Ap, lam, mar, Q, a = make()
+        Ap.value, lam.value, mar.value = A, float(decay_rate), float(margin)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                prob.solve(solver=cp.CLARABEL, **opts)
+            except cp.error.SolverError as e:
+                last = str(e)
+                continue
+        if prob.status in ("optimal", "optimal_inaccurate") and Q.value is not None:
+            Qv = 0.5 * (Q.value + Q.value.T)
+            return Qv, np.atleast_1d(a.value).astype(float)
+        last = prob.status
+    raise GainsError(f"LMI (Q) not solved for decay rate {decay_rate}: {last}")
 
 
 def design_joint(kp: float, kv: float, ki: float, decay_rate: float = 0.5, alpha_max: Optional[float] = None,
