@@ -94,7 +94,7 @@ def _raw_setpoint(q, duration, seq=1):
 
 @need_netns
 def test_hostile_input_is_refused_with_reasons_and_the_engine_keeps_publishing(procs, client):
-    eng = procs.engine()
+    eng = procs.engine(quiet=False)
     s0 = client.status()
 
     def refused_with(data, channel, code):
@@ -151,7 +151,11 @@ def test_hostile_input_is_refused_with_reasons_and_the_engine_keeps_publishing(p
     assert received >= 0.97 * cycles, (received, cycles)   # our own subscriber under flood load
     assert eng.poll() is None                              # alive
     assert procs.stop(eng) == 0
-    assert "0 dropped" in eng.stderr.read() or True
+    import re
+    summary = re.search(r"stopped after (\d+) cycles \((\d+) status published, (\d+) dropped", eng.stderr.read())
+    assert summary, "no stop summary from the engine"
+    ran, published, dropped = map(int, summary.groups())
+    assert published == ran and dropped == 0               # the engine published every cycle, flood or not
 
 
 # ---------------------------------------------------------------- a dead client
