@@ -385,6 +385,7 @@ def add_cli(sub) -> None:
     d.add_argument("--full", action="store_true", help="also solve and verify the coupled 18-state LMI")
     d.add_argument("--beta", type=float, nargs="+", default=None, help="beta [N m]; default: sized from --scenario")
     d.add_argument("--scenario", default="thesis", help="scenario for sizing beta from simulation")
+    d.add_argument("--beta-from-log", default=None, help="size beta from an engine log (lcm-logger file) instead")
     d.add_argument("--boundary-layer", type=float, default=1e-13)
     d.add_argument("-o", "--output", required=True, help="gains file to write (YAML)")
     d.set_defaults(func=_cli_design)
@@ -419,6 +420,9 @@ def _cli_design(args) -> int:
     F_rows = np.array([cert.F[j, [j, n + j, 2 * n + j]] for j in range(n)])
     if args.beta is not None:
         beta = _per_joint(args.beta, n, "beta")
+    elif args.beta_from_log:
+        beta = beta_from_engine_log(args.beta_from_log, args.scenario)
+        print(f"beta sized from engine log {args.beta_from_log} (1.2 x max |tau - tau_hat|): {np.round(beta, 3)}")
     else:
         beta = beta_from_simulation(args.scenario, F_rows, alpha)
         print(f"beta sized from scenario '{args.scenario}' (1.2 x max |tau - tau_hat|): {np.round(beta, 3)}")
@@ -433,3 +437,30 @@ def _cli_verify(args) -> int:
     v = verify(P, F, alpha, A, B, lam)
     print(f"{args.file}: {v}")
     return 0 if v.ok else 1
+
+
+def beta_from_engine_log(log_path, scenario: str = "thesis", margin: float = 1.2) -> np.ndarray:
+    """Size beta from an engine log (lcm-logger file), as the dissertation did on
+    hardware: tau is the commanded torque (what the drive applied, the engine's
+    limits included), tau_hat the controller model's inverse dynamics at the
+    logged state (q, qd estimated) and an acceleration differentiated from qd
+    (central difference over the status timestamps). Samples with the motors on
+    and not saturated; bound times `margin`."""
+    from . import _core
+    from .experiments import scenario_path
+    from .logs import read_log
+
+    log = read_log(log_path)
+    if "DENSORT_STATUS" not in log:
+        raise ValueError(f"{log_path}: no DENSORT_STATUS messages")
+    st = log["DENSORT_STATUS"]
+    keep = (st["state"] <= 2) & ~st["saturated"].astype(bool)
+    t = st["utime"] * 1e-6
+    if keep.sum() < 100:
+        raise ValueError(f"{log_path}: fewer than 100 usable status samples")
+    qdd = np.gradient(st["qd"], t, axis=0)
+    sc = _core.load_scenario(str(scenario_path(scenario)))
+    model = _core.Dynamics(sc.model)
+    idx = np.nonzero(keep)[0]
+    tau_hat = np.array([model.inverse_dynamics(st["q"][k], st["qd"][k], qdd[k]) for k in idx])
+    return size_beta_from_log(st["tau_cmd"][idx] - tau_hat, margin)

@@ -80,6 +80,12 @@ def test_end_to_end_engine_logger_client(procs, client, tmp_path):
     assert np.abs(np.degrees(st["q"][-1] - START)).max() < 1.0
     assert st["state"][-1] == 4 and st["fault_code"][-1] == 25   # FAULT by signal: motors off
     assert "DENSORT_TIMING" in log and log["DENSORT_TIMING"]["status_dropped"][-1] == 0
+    from densort import lmi
+    beta = lmi.beta_from_engine_log(log_path)               # issue 5: beta sized from an engine log
+    assert beta.shape == (6,) and np.all(np.isfinite(beta)) and np.all(beta > 0)
+    assert beta[1] > 1.0                                     # joint 2 carries the 1 kg payload the model lacks
+    from densort.cli import main
+    assert main(["lmi", "design", "-o", str(tmp_path / "g.yaml"), "--beta-from-log", str(log_path)]) == 0
     from densort.plots import plot_log
     paths = plot_log(log_path, tmp_path / "plots")
     assert all(p.stat().st_size > 5000 for p in paths)
