@@ -37,6 +37,11 @@ add_library(densort STATIC
   cpp/src/supervisor.cpp
   cpp/src/engine.cpp
   cpp/src/neural_model.cpp
+  cpp/src/drives/bcap.cpp
+  cpp/src/drives/stream_frame.cpp
+  cpp/src/drives/link.cpp
+  cpp/src/drives/stream_drive.cpp
+  cpp/src/drives/bcap_drive.cpp
 )
 target_include_directories(densort PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include ${orocos_kdl_INCLUDE_DIRS}
                                    PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
@@ -72,8 +77,12 @@ add_dependencies(densort-engine densort_lcmtypes)
 target_include_directories(densort-engine PRIVATE ${LCM_CPP_DIR})
 target_link_libraries(densort-engine PRIVATE densort ${LCM_LIB} Threads::Threads)
 target_compile_options(densort-engine PRIVATE -Wall -Wextra -Wno-deprecated-copy)
+# ---------------------------------------------------------------- densort-rc7m-emu
+add_executable(densort-rc7m-emu cpp/src/rc7m_emu_main.cpp)
+target_link_libraries(densort-rc7m-emu PRIVATE densort Threads::Threads)
+target_compile_options(densort-rc7m-emu PRIVATE -Wall -Wextra -Wno-deprecated-copy)
 if(SKBUILD)
-  install(TARGETS densort-engine RUNTIME DESTINATION ${SKBUILD_SCRIPTS_DIR})
+  install(TARGETS densort-engine densort-rc7m-emu RUNTIME DESTINATION ${SKBUILD_SCRIPTS_DIR})
   install(DIRECTORY ${LCM_PY_DIR}/densort/ DESTINATION densort/lcmtypes FILES_MATCHING PATTERN "*.py")
 endif()
 
@@ -103,6 +112,7 @@ if(DENSORT_BUILD_TESTS)
     tests/cpp/test_dynamics.cpp
     tests/cpp/test_control.cpp
     tests/cpp/test_neural.cpp
+    tests/cpp/test_drives.cpp
   )
   target_link_libraries(densort_tests PRIVATE densort GTest::gtest ${KDL_PARSER_LIB} urdfdom::urdfdom_model ${CMAKE_DL_LIBS})
   target_compile_definitions(densort_tests PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")

@@ -48,7 +48,7 @@ void ControlCycle::add_controller(std::unique_ptr<Controller> c) {
 
 bool ControlCycle::has_controller(ControllerKind k) const noexcept {
   const int i = static_cast<int>(k) - 1;
-  return i >= 0 && i < 4 && controllers_[i] != nullptr;
+  return i >= 0 && i < kControllerKinds && controllers_[i] != nullptr;
 }
 
 Controller* ControlCycle::controller(ControllerKind k) noexcept {
@@ -85,9 +85,17 @@ void ControlCycle::reprime(const VectorJ& q_measured) noexcept {
 }
 
 void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
-  rec_.q = s.q;
-  rec_.qd = est_.update(s.q, dt_);                                  // estimate
   traj_.step(dt_, rec_.q_d, rec_.qd_d, rec_.qdd_d);                 // trajectory
+  cmd.q_target = rec_.q_d;
+  if (!s.fresh) {
+    // No new sample: hold the last command (what the RC7M does with no new one).
+    cmd.current = rec_.current_cmd;
+    cmd.motor_on = !rec_.fault;
+    return;
+  }
+  const double h = dt_ * (s.age > 1 ? s.age : 1);                  // time since the last fresh sample
+  rec_.q = s.q;
+  rec_.qd = est_.update(s.q, h);                                    // estimate
   const ControlInput in{&rec_.q, &rec_.qd, &rec_.q_d, &rec_.qd_d, &rec_.qdd_d, dt_};
   if (pending_ || pending_gains_) {
     // Bumpless switch: evaluate the old law and the new one on this cycle's

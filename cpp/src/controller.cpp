@@ -14,6 +14,7 @@ const char* to_string(ControllerKind k) noexcept {
     case ControllerKind::kCtPid: return "ctpid";
     case ControllerKind::kCtPidVs: return "ctpid_vs";
     case ControllerKind::kNnVs: return "nn_vs";
+    case ControllerKind::kPosition: return "position";
   }
   return "unknown";
 }
@@ -80,6 +81,7 @@ Controller::Controller(ControllerKind kind, std::shared_ptr<InverseModel> model,
 }
 
 void Controller::check_gains(const PidGains& pid, const VsGains& vs, bool force) const {
+  if (kind_ == ControllerKind::kPosition) return;
   if (kind_ != ControllerKind::kComputedTorque) pid.validate(n_, force);
   if (kind_ == ControllerKind::kCtPidVs || kind_ == ControllerKind::kNnVs) vs.validate(n_);
 }
@@ -97,6 +99,13 @@ void Controller::compute(const ControlInput& in, ControlOutput& out) noexcept {
   const VectorJ& qd = *in.qd;
   out.e = q - *in.q_d;
   out.ed = qd - *in.qd_d;
+  if (kind_ == ControllerKind::kPosition) {
+    out.tau.setZero();
+    out.tau_model.setZero();
+    out.Y.setZero();
+    out.eps = eps_;
+    return;
+  }
   if (kind_ == ControllerKind::kComputedTorque) {
     model_raw_->tau(*in.q_d, *in.qd_d, *in.qdd_d, out.tau_model);  // (3.1)
     out.tau = out.tau_model;

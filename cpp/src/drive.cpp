@@ -21,6 +21,8 @@ bool SimDrive::read(DriveState& s) noexcept {
   s.status = (motor_on_ ? kStatusMotorOn : 0u) | (saturated_ ? kStatusCurrentSaturated : 0u) |
              (plant_.faulted() ? kStatusFault : 0u);
   s.error = plant_.faulted() ? 1u : 0u;
+  s.fresh = true;
+  s.age = 1;
   return true;
 }
 

@@ -17,11 +17,86 @@ ControllerKind parse_kind(const std::string& s, const std::string& where) {
   if (s == "ctpid") return ControllerKind::kCtPid;
   if (s == "ctpid_vs") return ControllerKind::kCtPidVs;
   if (s == "nn_vs") return ControllerKind::kNnVs;
+  if (s == "position") return ControllerKind::kPosition;
   throw std::invalid_argument(where + ": field 'controller': unknown controller '" + s +
-                              "' (ct, ctpid, ctpid_vs, nn_vs)");
+                              "' (ct, ctpid, ctpid_vs, nn_vs, position)");
+}
+
+void parse_drive_node(const YAML::Node& root, const std::string& path, DriveConfig& d) {
+  using namespace detail;
+  const YAML::Node n = root["drive"];
+  if (!n) return;
+  if (!n.IsMap()) yaml_fail(path, "drive", "expected a mapping {type: sim|stream|bcap, ...}", &n);
+  const std::string type = yaml_string(n, "type", path, "drive.type", false, "sim");
+  if (type == "sim") d.kind = DriveKind::kSim;
+  else if (type == "stream") d.kind = DriveKind::kStream;
+  else if (type == "bcap") d.kind = DriveKind::kBcap;
+  else yaml_fail(path, "drive.type", "expected sim, stream or bcap", &n);
+  const std::string tr = yaml_string(n, "transport", path, "drive.transport", false, "udp");
+  try {
+    d.stream.transport = d.bcap.transport = parse_transport(tr);
+  } catch (const std::invalid_argument& e) {
+    yaml_fail(path, "drive.transport", e.what(), &n);
+  }
+  const std::string host = yaml_string(n, "host", path, "drive.host", false, "127.0.0.1");
+  d.stream.host = d.bcap.host = host;
+  const double port = yaml_double(n, "port", path, "drive.port", false, d.kind == DriveKind::kBcap ? 5007 : 5010);
+  if (!(port >= 1 && port <= 65535 && port == std::floor(port))) yaml_fail(path, "drive.port", "must be 1..65535", &n);
+  d.stream.port = d.bcap.port = static_cast<int>(port);
+  const double misses = yaml_double(n, "max_misses", path, "drive.max_misses", false, 10);
+  if (!(misses >= 1 && misses <= 1000)) yaml_fail(path, "drive.max_misses", "must be 1..1000 cycles", &n);
+  d.stream.max_misses = d.bcap.max_misses = static_cast<int>(misses);
+  d.stream.connect_timeout = yaml_double(n, "connect_timeout_s", path, "drive.connect_timeout_s", false, 5.0);
+  if (!(d.stream.connect_timeout > 0 && d.stream.connect_timeout <= 60))
+    yaml_fail(path, "drive.connect_timeout_s", "must be in (0, 60] s", &n);
+  const std::string mode = yaml_string(n, "mode", path, "drive.mode", false, "0x102");
+  char* end = nullptr;
+  const long m = std::strtol(mode.c_str(), &end, 0);
+  if (!end || *end || (m != 0x002 && m != 0x102 && m != 0x202))
+    yaml_fail(path, "drive.mode", "slave mode must be 0x002, 0x102 or 0x202 (joint, modes 0/1/2)", &n);
+  d.bcap.mode = static_cast<std::int32_t>(m);
+  d.bcap.float32 = n["float32"] ? n["float32"].as<bool>() : true;
+  for (auto [key, dst] : {std::pair<const char*, VectorJ*>{"servo_kp", &d.stream.kp}, {"servo_ki", &d.stream.ki},
+                          {"servo_kd", &d.stream.kd}}) {
+    const auto v = yaml_vector(n, key, path, std::string("drive.") + key, 6, false);
+    if (!v.empty()) *dst = Eigen::Map<const Eigen::VectorXd>(v.data(), 6);
+  }
 }
 
 }  // namespace
+
+void parse_drive_url(const std::string& url, DriveConfig& d) {
+  if (url == "sim") {
+    d.kind = DriveKind::kSim;
+    return;
+  }
+  const auto sep = url.find("://");
+  const auto plus = url.find('+');
+  const auto colon = url.rfind(':');
+  if (sep == std::string::npos || plus == std::string::npos || plus > sep || colon <= sep + 3)
+    throw std::invalid_argument("drive '" + url + "': expected sim, stream+udp://HOST:PORT, stream+tcp://..., bcap+udp://... or bcap+tcp://...");
+  const std::string kind = url.substr(0, plus), tr = url.substr(plus + 1, sep - plus - 1);
+  const std::string host = url.substr(sep + 3, colon - sep - 3), port_s = url.substr(colon + 1);
+  if (kind == "stream") d.kind = DriveKind::kStream;
+  else if (kind == "bcap") d.kind = DriveKind::kBcap;
+  else throw std::invalid_argument("drive '" + url + "': kind must be stream or bcap");
+  d.stream.transport = d.bcap.transport = parse_transport(tr);
+  char* end = nullptr;
+  const long port = std::strtol(port_s.c_str(), &end, 10);
+  if (port_s.empty() || !end || *end || port < 1 || port > 65535)
+    throw std::invalid_argument("drive '" + url + "': port must be 1..65535");
+  d.stream.host = d.bcap.host = host;
+  d.stream.port = d.bcap.port = static_cast<int>(port);
+}
+
+void check_controller_for_drive(const EngineConfig& c, const std::string& where) {
+  const bool position_drive = c.drive.kind == DriveKind::kBcap;
+  if (position_drive && c.controller != ControllerKind::kPosition)
+    throw std::invalid_argument(where + ": field 'controller': the b-CAP slave-mode drive streams positions only; "
+                                "torque controllers are refused on it (use controller: position)");
+  if (!position_drive && c.controller == ControllerKind::kPosition)
+    throw std::invalid_argument(where + ": field 'controller': 'position' needs a position drive (drive: {type: bcap})");
+}
 
 EngineConfig load_engine_config(const std::string& path) {
   using namespace detail;
@@ -47,6 +122,12 @@ EngineConfig load_engine_config(const std::string& path) {
     } catch (const std::invalid_argument& e) {
       yaml_fail(path, "network", e.what(), &root);
     }
+  }
+  parse_drive_node(root, path, c.drive);
+  try {
+    check_controller_for_drive(c, path);
+  } catch (const std::invalid_argument& e) {
+    yaml_fail(path, "controller", e.what(), &root);
   }
   if (c.controller == ControllerKind::kNnVs && c.network.empty())
     yaml_fail(path, "controller", "nn_vs needs a 'network:' weight file", &root);
@@ -90,7 +171,7 @@ Engine::Engine(const EngineConfig& cfg)
       dt_(cfg.scenario.dt),
       cfg_(cfg),
       plant_(cfg.scenario.plant, cfg.scenario.payload, cfg.scenario.substeps),
-      drive_(plant_, cfg.scenario.dt, cfg.scenario.quantise),
+
       sup_(SupervisorLimits{cfg.scenario.plant.q_min(), cfg.scenario.plant.q_max(), cfg.scenario.plant.qd_max(),
                             cfg.position_margin, 1.2}),
       st_(cfg.scenario.plant.n),
@@ -100,6 +181,12 @@ Engine::Engine(const EngineConfig& cfg)
       target_buf_(cfg.scenario.plant.n),
       rt_pid_(cfg.pid),
       rt_vs_(cfg.vs) {
+  check_controller_for_drive(cfg, cfg.source.empty() ? "engine config" : cfg.source);
+  switch (cfg.drive.kind) {
+    case DriveKind::kSim: drive_ = std::make_unique<SimDrive>(plant_, cfg.scenario.dt, cfg.scenario.quantise); break;
+    case DriveKind::kStream: drive_ = std::make_unique<StreamDrive>(cfg.drive.stream, n_); break;
+    case DriveKind::kBcap: drive_ = std::make_unique<BcapDrive>(cfg.drive.bcap, n_); break;
+  }
   auto model = std::make_shared<RigidBodyInverseModel>(cfg.scenario.model);
   model->dynamics().set_payload(cfg.scenario.model_payload);
   auto make = [&](ControllerKind k) {
@@ -116,12 +203,16 @@ Engine::Engine(const EngineConfig& cfg)
   cycle_ = std::make_unique<ControlCycle>(cfg.scenario.plant,
                                           cfg.controller == ControllerKind::kNnVs ? std::move(nn_ctrl) : make(cfg.controller),
                                           dt_, cfg.scenario.velocity_cutoff_hz, cfg.scenario.velocity_order);
-  for (ControllerKind k : {ControllerKind::kComputedTorque, ControllerKind::kCtPid, ControllerKind::kCtPidVs})
-    if (k != cfg.controller) cycle_->add_controller(make(k));
-  if (nn_ctrl) cycle_->add_controller(std::move(nn_ctrl));
+  if (drive_->accepts_torque()) {
+    for (ControllerKind k : {ControllerKind::kComputedTorque, ControllerKind::kCtPid, ControllerKind::kCtPidVs})
+      if (k != cfg.controller) cycle_->add_controller(make(k));
+    if (nn_ctrl) cycle_->add_controller(std::move(nn_ctrl));
+  }
   plant_.reset(cfg.start_q, VectorJ::Zero(n_));
-  drive_.read(st_);
-  cycle_->reset(st_.q, cfg.start_q);
+  drive_->read(st_);
+  st_.fresh = true;
+  // The sim plant starts at start_q; a remote robot is where it is.
+  cycle_->reset(st_.q, cfg.drive.kind == DriveKind::kSim ? cfg.start_q : st_.q);
 }
 
 Engine::~Engine() {
@@ -177,8 +268,13 @@ Reason Engine::submit_setpoint(std::int64_t seq, const double* q, int n, double 
 }
 
 Reason Engine::submit_gains(std::int64_t seq, const PidGains& pid, const VsGains& vs, bool force) {
+  Controller* vs_law = cycle_->controller(ControllerKind::kCtPidVs);
+  if (!vs_law) {  // position-only drive: no torque law to take gains
+    refuse(Reason::kNotOnThisDrive);
+    return Reason::kNotOnThisDrive;
+  }
   try {
-    cycle_->controller(ControllerKind::kCtPidVs)->check_gains(pid, vs, force);
+    vs_law->check_gains(pid, vs, force);
   } catch (const std::invalid_argument&) {
     refuse(Reason::kBadGains);
     return Reason::kBadGains;
@@ -203,8 +299,14 @@ Reason Engine::submit_gains(std::int64_t seq, const PidGains& pid, const VsGains
 
 Reason Engine::submit_command(std::int64_t seq, int command, int controller) noexcept {
   if (command < 1 || command > 5) return refuse(Reason::kUnknownCommand), Reason::kUnknownCommand;
-  if (command == 1 && (controller < 1 || controller > 4 || !cycle_->has_controller(static_cast<ControllerKind>(controller))))
-    return refuse(Reason::kUnknownController), Reason::kUnknownController;
+  if (command == 1) {
+    if (controller < 1 || controller > kControllerKinds) return refuse(Reason::kUnknownController), Reason::kUnknownController;
+    // a torque law on a position-only drive (b-CAP), or position on a torque drive
+    if ((controller == static_cast<int>(ControllerKind::kPosition)) == drive_->accepts_torque())
+      return refuse(Reason::kNotOnThisDrive), Reason::kNotOnThisDrive;
+    if (!cycle_->has_controller(static_cast<ControllerKind>(controller)))
+      return refuse(Reason::kUnknownController), Reason::kUnknownController;
+  }
   const CommandIn c{seq, static_cast<std::int8_t>(command), static_cast<std::int8_t>(controller)};
   if (!commands_.push(c)) return refuse(Reason::kQueueFull), Reason::kQueueFull;
   accepted_.fetch_add(1);
@@ -241,7 +343,8 @@ void Engine::apply_command(const CommandIn& c) noexcept {
       break;
     case 5:  // RESET
       if (!sup_.latched()) break;
-      drive_.read(st_);
+      drive_->recover();
+      drive_->read(st_);
       cycle_->reprime(st_.q);
       have_last_target_ = false;
       sup_.reset();
@@ -301,7 +404,7 @@ void Engine::step(double t, std::int64_t utime) noexcept {
     }
   }
   // 2. drive.read -> supervisor -> control cycle -> drive.write
-  const bool got = drive_.read(st_);
+  const bool got = drive_->read(st_);
   cycle_->step(st_, cmd_);
   const CycleRecord& r = cycle_->record();
   if (!got) sup_.trip(Reason::kDriveLinkLost);
@@ -311,7 +414,7 @@ void Engine::step(double t, std::int64_t utime) noexcept {
     cmd_.motor_on = false;
     cmd_.current.setZero();
   }
-  drive_.write(cmd_);
+  if (!drive_->write(cmd_)) sup_.trip(Reason::kDriveLinkLost);
   // 3. status sample for the I/O thread
   StatusSample out;
   out.utime = utime;
@@ -343,6 +446,15 @@ void Engine::step(double t, std::int64_t utime) noexcept {
   out.blending = r.blending;
   out.compute_us = compute_us_;
   out.wake_us = wake_us_;
+  const DriveStats ds = drive_->stats();
+  out.drive = static_cast<std::int8_t>(drive_->kind());
+  out.drive_fresh = st_.fresh;
+  out.drive_misses = ds.consecutive_misses;
+  out.drive_missed = static_cast<std::int64_t>(ds.missed);
+  out.drive_received = static_cast<std::int64_t>(ds.received);
+  out.drive_rejected = static_cast<std::int64_t>(ds.rejected);
+  out.drive_resends = static_cast<std::int64_t>(ds.resends);
+  out.drive_error = st_.error;
   if (!status_.push(out)) dropped_.fetch_add(1, std::memory_order_relaxed);
   state_atomic_.store(static_cast<std::int8_t>(sup_.state()), std::memory_order_relaxed);
   cycles_.fetch_add(1, std::memory_order_relaxed);

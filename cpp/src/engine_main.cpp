@@ -44,7 +44,9 @@ const char* kUsage =
     "against a drive (here the simulated VP6242 plant, in-process) and is driven over LCM.\n"
     "\n"
     "options:\n"
-    "  --config FILE     engine config (YAML): scenario, gains, controller, start pose, schedule\n"
+    "  --config FILE     engine config (YAML): scenario, gains, controller, start pose, schedule, drive\n"
+    "  --drive URL       override the config's drive: sim | stream+udp://HOST:PORT | stream+tcp://HOST:PORT\n"
+    "                    | bcap+udp://HOST:PORT | bcap+tcp://HOST:PORT (RC7M, or densort-rc7m-emu)\n"
     "  --lcm-url URL     LCM provider (default udpm://239.255.76.67:7667?ttl=0)\n"
     "  --clock wall|virtual\n"
     "                    wall: sleep to absolute 1 ms deadlines (default);\n"
@@ -58,10 +60,12 @@ const char* kUsage =
     "\n"
     "channels: DENSORT_STATUS (every cycle), DENSORT_TIMING (2 Hz) out;\n"
     "          DENSORT_SETPOINT, DENSORT_GAINS, DENSORT_COMMAND, DENSORT_NETWORK in (types in lcm_types/densort).\n"
-    "exit codes: 0 clean stop, 2 bad arguments or config, 3 LCM unavailable.\n";
+    "The stream drive's state frames pace the loop (the RC7M side is the clock); a cycle\n"
+    "without one within 1.5 periods is a miss.\n"
+    "exit codes: 0 clean stop, 2 bad arguments or config, 3 LCM unavailable, 4 drive unavailable.\n";
 
 struct Args {
-  std::string config, url = "udpm://239.255.76.67:7667?ttl=0", clock = "wall";
+  std::string config, url = "udpm://239.255.76.67:7667?ttl=0", clock = "wall", drive;
   double duration = 0.0, max_rate = 0.0;
   bool realtime = false, quiet = false;
 };
@@ -83,6 +87,8 @@ bool parse_args(int argc, char** argv, Args& a, std::string& err) {
       std::exit(0);
     } else if (s == "--config") {
       if (!value(a.config)) return false;
+    } else if (s == "--drive") {
+      if (!value(a.drive)) return false;
     } else if (s == "--lcm-url") {
       if (!value(a.url)) return false;
     } else if (s == "--clock") {
@@ -217,6 +223,10 @@ int main(int argc, char** argv) {
   EngineConfig cfg;
   try {
     cfg = load_engine_config(args.config);
+    if (!args.drive.empty()) {
+      parse_drive_url(args.drive, cfg.drive);
+      check_controller_for_drive(cfg, "--drive " + args.drive);
+    }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "densort-engine: config refused: %s\n", e.what());
     return 2;
@@ -229,6 +239,9 @@ int main(int argc, char** argv) {
   std::unique_ptr<Engine> engine;
   try {
     engine = std::make_unique<Engine>(cfg);
+  } catch (const std::runtime_error& e) {
+    std::fprintf(stderr, "densort-engine: drive unavailable: %s\n", e.what());
+    return 4;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "densort-engine: config refused: %s\n", e.what());
     return 2;
@@ -242,6 +255,12 @@ int main(int argc, char** argv) {
   std::signal(SIGTERM, on_signal);
 
   const bool virtual_clock = args.clock == "virtual";
+  const bool drive_clocked = engine->drive_clocked();
+  if (drive_clocked && virtual_clock) {
+    std::fprintf(stderr, "densort-engine: --clock virtual needs the in-process drive (sim); the %s drive is paced by the robot\n",
+                 "stream");
+    return 2;
+  }
   const double dt = engine->dt();
   const std::int64_t max_cycles = args.duration > 0 ? static_cast<std::int64_t>(std::llround(args.duration / dt)) : -1;
   std::atomic<bool> rt_done{false};
@@ -272,7 +291,25 @@ int main(int argc, char** argv) {
       }
       if (stop_at >= 0 && k >= stop_at) break;
       double wake_us = 0;
-      if (!virtual_clock) {
+      if (drive_clocked) {
+        // The RC7M side is the clock: step when its state frame arrives, or
+        // 1.5 periods after the previous step (a miss: the drive reports it).
+        timespec deadline = next;
+        deadline.tv_nsec += period_ns + period_ns / 2;
+        while (deadline.tv_nsec >= 1000000000L) {
+          deadline.tv_nsec -= 1000000000L;
+          ++deadline.tv_sec;
+        }
+        timespec now;
+        for (;;) {
+          clock_gettime(CLOCK_MONOTONIC, &now);
+          const long left = static_cast<long>((mono_us(deadline) - mono_us(now)) * 1e3);
+          if (left <= 0 || engine->wait_drive(left)) break;
+        }
+        clock_gettime(CLOCK_MONOTONIC, &now);
+        wake_us = std::max(0.0, mono_us(now) - mono_us(next) - dt * 1e6);  // lateness against one period
+        next = now;
+      } else if (!virtual_clock) {
         next.tv_nsec += period_ns;
         while (next.tv_nsec >= 1000000000L) {
           next.tv_nsec -= 1000000000L;
@@ -368,6 +405,14 @@ int main(int argc, char** argv) {
       msg.moving = s.moving;
       msg.saturated = s.saturated;
       msg.blending = s.blending;
+      msg.drive = s.drive;
+      msg.drive_fresh = s.drive_fresh;
+      msg.drive_misses = s.drive_misses;
+      msg.drive_missed = s.drive_missed;
+      msg.drive_received = s.drive_received;
+      msg.drive_rejected = s.drive_rejected;
+      msg.drive_resends = s.drive_resends;
+      msg.drive_error = s.drive_error;
       lcm.publish("DENSORT_STATUS", &msg);
       ++published;
       if (!virtual_clock) {
@@ -384,6 +429,7 @@ int main(int argc, char** argv) {
     if (rt_done.load() && !any && engine->status_backlog() == 0) break;
   }
   rt.join();
+  engine->shutdown_drive();
   publish_timing(virtual_clock ? static_cast<std::int64_t>(engine->cycles() * dt * 1e6) : realtime_us());
   if (!args.quiet)
     std::fprintf(stderr,

@@ -18,6 +18,7 @@ const char* to_string(Reason r) noexcept {
     case Reason::kNotAllowedNow: return "not allowed in the current state";
     case Reason::kQueueFull: return "command queue full";
     case Reason::kWrongJointCount: return "wrong joint count";
+    case Reason::kNotOnThisDrive: return "controller not available on this drive";
     case Reason::kBadNetwork: return "network file refused";
     case Reason::kJointLimit: return "joint limit exceeded";
     case Reason::kVelocityLimit: return "velocity limit exceeded";

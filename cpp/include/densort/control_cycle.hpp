@@ -41,7 +41,10 @@ class ControlCycle {
   /// A new target (see QuinticTrajectory::set_target). RT-safe.
   TargetError set_target(const VectorJ& q, double T) noexcept { return traj_.set_target(q, T); }
   /// One cycle: state in, command out. A non-finite state or torque gives a
-  /// fault and zero current with motors off. RT-safe.
+  /// fault and zero current with motors off. A state that is not fresh (a lost
+  /// frame of a remote drive) holds the last command: the reference advances,
+  /// the estimator and the controller wait for the next fresh sample, whose
+  /// age (drive periods) scales the finite difference. RT-safe.
   void step(const DriveState& state, DriveCommand& cmd) noexcept;
 
   const CycleRecord& record() const noexcept { return rec_; }
@@ -73,7 +76,7 @@ class ControlCycle {
   VectorJ tau_max_, torque_per_amp_;
   VelocityEstimator est_;
   QuinticTrajectory traj_;
-  std::array<std::unique_ptr<Controller>, 4> controllers_;
+  std::array<std::unique_ptr<Controller>, kControllerKinds> controllers_;
   Controller* active_ = nullptr;
   CycleRecord rec_;
   // switching state

@@ -16,6 +16,8 @@
 //     The printed law writes "+beta sign(Y) + alpha Y"; with e = q - q_d the
 //     correction must oppose Y, so densort subtracts it.
 //  4. Neural network + VS (§5.1, §7.3): law 3 with f_hat a learned model.
+//  5. Position (not a torque law): the reference q_d goes to a drive with its
+//     own servo (b-CAP slave mode); e and ed are reported, tau = 0.
 // Every controller is RT-safe after construction: compute() is noexcept and
 // allocates nothing.
 #pragma once
@@ -37,7 +39,9 @@ enum class ControllerKind : int {
   kCtPid = 2,           ///< law 2 (3.5)
   kCtPidVs = 3,         ///< law 3 (§7.2)
   kNnVs = 4,            ///< law 4 (§7.3)
+  kPosition = 5,        ///< position streaming (b-CAP slave mode): the drive's own servo tracks q_d; tau = 0
 };
+inline constexpr int kControllerKinds = 5;
 const char* to_string(ControllerKind k) noexcept;
 
 enum class ModelPoint : int { kActual = 0, kDesired = 1 };

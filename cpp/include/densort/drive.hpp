@@ -18,19 +18,37 @@ struct DriveState {
   VectorJ q;                  ///< joint angles [rad], as the encoders report them
   VectorJ current;            ///< motor currents [A] ("effort")
   std::uint32_t status = 0;   ///< bit flags, kStatus*
-  std::uint32_t error = 0;    ///< drive error code, 0 = none
+  std::uint32_t error = 0;    ///< drive error code, 0 = none (b-CAP: the HRESULT)
+  bool fresh = true;          ///< a new sample this cycle (false: q is the last one received)
+  int age = 1;                ///< drive periods since the previous fresh sample (>1 after lost frames)
   explicit DriveState(int n = 0) : q(VectorJ::Zero(n)), current(VectorJ::Zero(n)) {}
 };
 
 struct DriveCommand {
   VectorJ current;            ///< feed-forward motor current [A]
+  VectorJ q_target;           ///< position target [rad] (the reference q_d; position drives servo it)
   bool motor_on = false;
-  explicit DriveCommand(int n = 0) : current(VectorJ::Zero(n)) {}
+  explicit DriveCommand(int n = 0) : current(VectorJ::Zero(n)), q_target(VectorJ::Zero(n)) {}
+};
+
+/// Link counters of a remote drive (all zero for SimDrive).
+struct DriveStats {
+  std::uint64_t sent = 0;          ///< frames / packets sent
+  std::uint64_t received = 0;      ///< valid frames received
+  std::uint64_t missed = 0;        ///< cycles without a fresh state
+  std::uint64_t rejected = 0;      ///< frames refused: corrupt, stale, duplicate, out of order
+  std::uint64_t resends = 0;       ///< b-CAP: slvMove resent after E_BUF_FULL
+  int consecutive_misses = 0;      ///< current run of cycles without a fresh state
+  int max_consecutive_misses = 0;  ///< longest such run
 };
 
 inline constexpr std::uint32_t kStatusMotorOn = 1u << 0;
 inline constexpr std::uint32_t kStatusCurrentSaturated = 1u << 1;
 inline constexpr std::uint32_t kStatusFault = 1u << 2;
+inline constexpr std::uint32_t kStatusEstop = 1u << 3;      ///< the e-stop input is active
+inline constexpr std::uint32_t kStatusWatchdog = 1u << 4;   ///< the RC7M side's watchdog cut motor power
+
+enum class DriveKind : int { kSim = 1, kStream = 2, kBcap = 3 };
 
 class Drive {
  public:
@@ -40,6 +58,22 @@ class Drive {
   virtual bool read(DriveState& state) noexcept = 0;
   /// Send one command; false if it could not be sent. RT-safe.
   virtual bool write(const DriveCommand& cmd) noexcept = 0;
+
+  virtual DriveKind kind() const noexcept = 0;
+  /// True if the drive's state frames pace the loop (the RC7M side is the
+  /// clock): the engine then waits on wait() instead of its own timer.
+  virtual bool clocked() const noexcept { return false; }
+  /// Block until a state may be readable or timeout_ns passes. RT-safe.
+  virtual bool wait(long /*timeout_ns*/) noexcept { return false; }
+  /// False for position-streaming drives (b-CAP slave mode): no torque or
+  /// current commands; the engine refuses torque controllers on them.
+  virtual bool accepts_torque() const noexcept { return true; }
+  /// After the engine's RESET: clear the drive's own latched error (RC7M:
+  /// ClearError / acknowledge the watchdog). RT-safe (non-blocking).
+  virtual void recover() noexcept {}
+  /// Clean stop at exit (not RT: may block briefly).
+  virtual void shutdown() noexcept {}
+  virtual DriveStats stats() const noexcept { return {}; }
 };
 
 /// The plant in-process. It reports what the RC7M reports — quantised encoder
@@ -50,6 +84,7 @@ class SimDrive final : public Drive {
  public:
   SimDrive(Plant& plant, double dt, bool quantise = true);
   int dof() const noexcept override { return plant_.dof(); }
+  DriveKind kind() const noexcept override { return DriveKind::kSim; }
   bool read(DriveState& state) noexcept override;
   bool write(const DriveCommand& cmd) noexcept override;
   /// The torque applied over the last period [N m] (after saturation).

@@ -16,6 +16,8 @@
 
 #include "densort/control_cycle.hpp"
 #include "densort/drive.hpp"
+#include "densort/drives/bcap_drive.hpp"
+#include "densort/drives/stream_drive.hpp"
 #include "densort/mailbox.hpp"
 #include "densort/neural_model.hpp"
 #include "densort/scenario.hpp"
@@ -23,6 +25,16 @@
 #include "densort/supervisor.hpp"
 
 namespace densort {
+
+/// Which drive the engine runs against (config `drive:`, or --drive URL).
+struct DriveConfig {
+  DriveKind kind = DriveKind::kSim;
+  StreamDriveConfig stream;
+  BcapDriveConfig bcap;
+};
+/// "sim" | "stream+udp://HOST:PORT" | "stream+tcp://..." | "bcap+udp://..." | "bcap+tcp://...";
+/// sets kind, transport, host and port (other fields kept). Throws std::invalid_argument.
+void parse_drive_url(const std::string& url, DriveConfig& d);
 
 /// Everything the engine needs, from its YAML config (see data/engine/*.yaml).
 struct EngineConfig {
@@ -39,7 +51,11 @@ struct EngineConfig {
   double position_margin = 0.035;  ///< supervisor limit margin [rad]
   std::vector<Setpoint> schedule;  ///< setpoints at fixed times (deterministic runs)
   std::string network;             ///< weight file for law 4 (empty: NN + VS unavailable)
+  DriveConfig drive;               ///< sim (default), RC7M stream, or b-CAP slave mode
 };
+/// Check the controller against the drive (position only on b-CAP, torque
+/// laws elsewhere); throws std::invalid_argument naming `where`.
+void check_controller_for_drive(const EngineConfig& c, const std::string& where);
 EngineConfig load_engine_config(const std::string& path);
 
 /// Fixed-size messages between the threads (trivially copyable).
@@ -86,10 +102,17 @@ struct StatusSample {
   std::int64_t last_setpoint_seq, last_command_seq, last_gains_seq, last_network_seq;
   bool moving, saturated, blending;
   double compute_us, wake_us;
+  // the drive link
+  std::int8_t drive;
+  bool drive_fresh;
+  std::int32_t drive_misses;
+  std::int64_t drive_missed, drive_received, drive_rejected, drive_resends, drive_error;
 };
 
 class Engine {
  public:
+  /// Builds the controllers and connects the drive (remote drives: blocks
+  /// until the RC7M side answers; throws std::runtime_error if it does not).
   explicit Engine(const EngineConfig& cfg);
 
   int dof() const noexcept { return n_; }
@@ -118,6 +141,12 @@ class Engine {
   }
   /// Safe stop (signal): hold, then motors off. RT-safe.
   void request_stop() noexcept { stop_requested_.store(true); }
+  /// The drive paces the loop (stream drive): wait for its next state frame. RT-safe.
+  bool drive_clocked() const noexcept { return drive_->clocked(); }
+  bool wait_drive(long timeout_ns) noexcept { return drive_->wait(timeout_ns); }
+  /// Clean drive stop after the RT loop ended (not RT).
+  void shutdown_drive() noexcept { drive_->shutdown(); }
+  Drive& drive() noexcept { return *drive_; }
 
   // counters (any thread)
   std::int64_t cycles() const noexcept { return cycles_.load(); }
@@ -137,7 +166,7 @@ class Engine {
   double dt_;
   EngineConfig cfg_;
   Plant plant_;
-  SimDrive drive_;
+  std::unique_ptr<Drive> drive_;
   std::unique_ptr<ControlCycle> cycle_;
   Supervisor sup_;
   DriveState st_;

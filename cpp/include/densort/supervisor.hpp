@@ -34,6 +34,7 @@ enum class Reason : std::int32_t {
   kQueueFull = 10,         ///< the command queue to the RT thread is full
   kWrongJointCount = 11,   ///< njoints in a message does not match the robot
   kBadNetwork = 12,        ///< network file unreadable, corrupt or mismatched (or no NN controller configured)
+  kNotOnThisDrive = 13,    ///< a torque controller on a position-only drive (b-CAP slave mode), or the reverse
   // faults
   kJointLimit = 20,        ///< measured position beyond the limits + margin
   kVelocityLimit = 21,     ///< |qd| beyond the joint's velocity limit

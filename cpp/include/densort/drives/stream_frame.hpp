@@ -1,0 +1,82 @@
+// densort/drives/stream_frame.hpp — the densort stream protocol, version 1:
+// one fixed-layout binary frame each way per 1 ms cycle between densort-engine
+// and the RC7M side (the dissertation's split, SPEC §6: the hardware process
+// with Denso Read/Write behind a stream server, the controller in another).
+//
+// Byte layout (little-endian; IEEE-754 doubles; CRC-32/ISO-HDLC, the zlib
+// crc32, over every byte before the CRC field). docs/rc7m.md has the tables.
+//
+// Command frame, engine -> RC7M side, 260 bytes:
+//   0   u32  magic 0x43534E44 ("DNSC")       4   u16 version (1)
+//   6   u16  joints (6)                      8   u32 seq (1, 2, ...; wraps to 1)
+//   12  u32  flags: bit0 MOTOR_ON, bit1 ACK (clear a latched e-stop/watchdog),
+//                   bit2 POSITION_VALID (servo q_target with the gains below)
+//   16  f64  current[6]  feed-forward motor current [A]  (tau = G Kt i, Table 6.1)
+//   64  f64  q_target[6] position target [rad]
+//   112 f64  kp[6] [A/rad], ki[6] [A/(rad s)], kd[6] [A s/rad]: the RC7M's own
+//            servo PID, 0 by default as the manufacturer advises
+//   256 u32  crc32
+// State frame, RC7M side -> engine, 172 bytes:
+//   0   u32  magic 0x53534E44 ("DNSS")       4   u16 version (1)
+//   6   u16  joints (6)                      8   u32 seq (the RC7M's cycle count, +1 per 1 ms)
+//   12  u32  ack: seq of the last command applied (0 none)
+//   16  u32  flags: bit0 MOTOR_ON, bit1 ESTOP (input active), bit2 WATCHDOG
+//                   (motor power cut: no valid command in time), bit3 FAULT
+//   20  u32  watchdog time [us]
+//   24  f64  q[6]        joint angles [rad] (quantised encoders, Table 6.1)
+//   72  f64  current[6]  motor currents [A]
+//   120 u32  status[6]   per joint: bit0 motor on, bit1 current saturated, bit2 fault
+//   144 u32  error[6]    per joint error code (0 none)
+//   168 u32  crc32
+// Sequence numbers compare by serial arithmetic (RFC 1982): a is newer than b
+// iff 0 < (a - b) mod 2^32 < 2^31. Receivers apply a frame only if it is newer
+// than the last one applied: duplicates and reordered frames are counted and
+// dropped, never applied out of order.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+namespace densort::stream {
+
+inline constexpr std::uint32_t kCommandMagic = 0x43534E44u;  // "DNSC"
+inline constexpr std::uint32_t kStateMagic = 0x53534E44u;    // "DNSS"
+inline constexpr std::uint16_t kVersion = 1;
+inline constexpr int kJoints = 6;
+inline constexpr std::size_t kCommandSize = 260;
+inline constexpr std::size_t kStateSize = 172;
+
+inline constexpr std::uint32_t kCmdMotorOn = 1u << 0, kCmdAck = 1u << 1, kCmdPositionValid = 1u << 2;
+inline constexpr std::uint32_t kStMotorOn = 1u << 0, kStEstop = 1u << 1, kStWatchdog = 1u << 2, kStFault = 1u << 3;
+
+struct CommandFrame {
+  std::uint32_t seq = 0, flags = 0;
+  double current[kJoints] = {}, q_target[kJoints] = {}, kp[kJoints] = {}, ki[kJoints] = {}, kd[kJoints] = {};
+};
+struct StateFrame {
+  std::uint32_t seq = 0, ack = 0, flags = 0, watchdog_us = 0;
+  double q[kJoints] = {}, current[kJoints] = {};
+  std::uint32_t status[kJoints] = {}, error[kJoints] = {};
+};
+
+enum class Error : int { kNone = 0, kWrongSize, kBadMagic, kBadVersion, kBadJoints, kBadCrc, kNotFinite };
+const char* to_string(Error e) noexcept;
+
+/// CRC-32/ISO-HDLC (poly 0x04C11DB7 reflected, init and xorout 0xFFFFFFFF); crc32("123456789") = 0xCBF43926.
+std::uint32_t crc32(const std::uint8_t* p, std::size_t n) noexcept;
+
+/// Encode into exactly kCommandSize / kStateSize bytes. RT-safe.
+void encode(const CommandFrame& f, std::uint8_t* out) noexcept;
+void encode(const StateFrame& f, std::uint8_t* out) noexcept;
+/// Decode and validate (size, magic, version, joints, CRC, finite values). RT-safe.
+Error decode(const std::uint8_t* buf, std::size_t len, CommandFrame& f) noexcept;
+Error decode(const std::uint8_t* buf, std::size_t len, StateFrame& f) noexcept;
+
+/// RFC 1982 serial comparison: a newer than b.
+inline bool newer(std::uint32_t a, std::uint32_t b) noexcept {
+  const std::uint32_t d = a - b;
+  return d != 0 && d < 0x80000000u;
+}
+inline std::uint32_t next_seq(std::uint32_t s) noexcept { return s == 0xFFFFFFFFu ? 1u : s + 1u; }
+
+}  // namespace densort::stream

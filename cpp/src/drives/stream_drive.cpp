@@ -1,0 +1,127 @@
+#include "densort/drives/stream_drive.hpp"
+
+#include <time.h>
+
+#include <cmath>
+#include <stdexcept>
+
+namespace densort {
+
+long StreamDrive::frame_length(const std::uint8_t* b, std::size_t len) noexcept {
+  if (len < 4) return 0;
+  const std::uint32_t m = static_cast<std::uint32_t>(b[0]) | (static_cast<std::uint32_t>(b[1]) << 8) |
+                          (static_cast<std::uint32_t>(b[2]) << 16) | (static_cast<std::uint32_t>(b[3]) << 24);
+  if (m == stream::kStateMagic) return static_cast<long>(stream::kStateSize);
+  if (m == stream::kCommandMagic) return static_cast<long>(stream::kCommandSize);
+  return -1;
+}
+
+StreamDrive::StreamDrive(const StreamDriveConfig& cfg, int n) : n_(n), cfg_(cfg) {
+  if (n != stream::kJoints) throw std::invalid_argument("stream drive: the frame carries 6 joints, the robot has " + std::to_string(n));
+  if (cfg.max_misses < 1) throw std::invalid_argument("stream drive: max_misses must be >= 1");
+  for (const VectorJ* g : {&cfg.kp, &cfg.ki, &cfg.kd})
+    if (g->size() != 0 && (g->size() != n || !g->allFinite()))
+      throw std::invalid_argument("stream drive: servo gains need 6 finite values");
+  link_ = FrameLink::connect(cfg.transport, cfg.host, cfg.port, cfg.connect_timeout, &StreamDrive::frame_length);
+  // Hello: motor-off commands until the RC7M side answers with a state frame.
+  timespec t0, now;
+  clock_gettime(CLOCK_MONOTONIC, &t0);
+  DriveState st(n);
+  DriveCommand off(n);
+  for (;;) {
+    write(off);
+    if (link_.wait(20'000'000L)) {
+      stream::StateFrame f;
+      long len;
+      while ((len = link_.recv(rx_, sizeof rx_)) > 0)
+        if (stream::decode(rx_, static_cast<std::size_t>(len), f) == stream::Error::kNone) {
+          last_ = f;
+          last_seq_ = f.seq;
+        }
+      if (last_seq_ != 0) break;
+      if (len < 0) {
+        // UDP: the port was unreachable; retry until the timeout (the emulator may be starting)
+        link_ = FrameLink::connect(cfg.transport, cfg.host, cfg.port, cfg.connect_timeout, &StreamDrive::frame_length);
+      }
+    }
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    if ((now.tv_sec - t0.tv_sec) + 1e-9 * (now.tv_nsec - t0.tv_nsec) > cfg.connect_timeout)
+      throw std::runtime_error("stream drive: no state frame from " + std::string(cfg.transport == Transport::kUdp ? "udp://" : "tcp://") +
+                               cfg.host + ":" + std::to_string(cfg.port) + " within " + std::to_string(cfg.connect_timeout) + " s");
+  }
+  stats_ = DriveStats{};
+}
+
+bool StreamDrive::read(DriveState& s) noexcept {
+  stream::StateFrame f, best{};
+  bool got = false;
+  long len;
+  while ((len = link_.recv(rx_, sizeof rx_)) > 0) {
+    if (stream::decode(rx_, static_cast<std::size_t>(len), f) != stream::Error::kNone) {
+      ++stats_.rejected;  // corrupt: CRC, size, magic, version, NaN
+      continue;
+    }
+    if (!stream::newer(f.seq, got ? best.seq : last_seq_)) {
+      ++stats_.rejected;  // duplicate, or older than one already used: never applied out of order
+      continue;
+    }
+    best = f;
+    got = true;
+  }
+  if (len < 0) down_ = true;
+  if (got) {
+    s.age = static_cast<int>(std::min<std::uint32_t>(best.seq - last_seq_, 1000));
+    last_ = best;
+    last_seq_ = best.seq;
+    ++stats_.received;
+    stats_.consecutive_misses = 0;
+    s.fresh = true;
+  } else {
+    ++stats_.missed;
+    ++stats_.consecutive_misses;
+    if (stats_.consecutive_misses > stats_.max_consecutive_misses) stats_.max_consecutive_misses = stats_.consecutive_misses;
+    s.fresh = false;
+  }
+  std::uint32_t status = 0, error = 0;
+  for (int i = 0; i < n_; ++i) {
+    s.q(i) = last_.q[i];
+    s.current(i) = last_.current[i];
+    status |= last_.status[i];
+    if (!error) error = last_.error[i];
+  }
+  if (last_.flags & stream::kStMotorOn) status |= kStatusMotorOn;
+  if (last_.flags & stream::kStEstop) status |= kStatusEstop | kStatusFault;
+  if (last_.flags & stream::kStWatchdog) status |= kStatusWatchdog | kStatusFault;
+  if (last_.flags & stream::kStFault) status |= kStatusFault;
+  s.status = status;
+  s.error = error;
+  return !down_ && stats_.consecutive_misses < cfg_.max_misses;
+}
+
+bool StreamDrive::write(const DriveCommand& cmd) noexcept {
+  seq_ = stream::next_seq(seq_);
+  out_.seq = seq_;
+  out_.flags = (cmd.motor_on ? stream::kCmdMotorOn : 0u) | (ack_cycles_ > 0 ? stream::kCmdAck : 0u);
+  if (ack_cycles_ > 0) --ack_cycles_;
+  bool gains = false;
+  for (int i = 0; i < n_; ++i) {
+    out_.current[i] = std::isfinite(cmd.current(i)) ? cmd.current(i) : 0.0;
+    out_.q_target[i] = std::isfinite(cmd.q_target(i)) ? cmd.q_target(i) : last_.q[i];
+    out_.kp[i] = cfg_.kp.size() ? cfg_.kp(i) : 0.0;
+    out_.ki[i] = cfg_.ki.size() ? cfg_.ki(i) : 0.0;
+    out_.kd[i] = cfg_.kd.size() ? cfg_.kd(i) : 0.0;
+    gains = gains || out_.kp[i] != 0.0 || out_.ki[i] != 0.0 || out_.kd[i] != 0.0;
+  }
+  if (gains) out_.flags |= stream::kCmdPositionValid;
+  stream::encode(out_, tx_);
+  ++stats_.sent;
+  if (!link_.send(tx_, sizeof tx_)) down_ = true;
+  return !down_;
+}
+
+void StreamDrive::shutdown() noexcept {
+  DriveCommand off(n_);
+  for (int k = 0; k < 3; ++k) write(off);  // motor power off, a few times (UDP)
+}
+
+}  // namespace densort

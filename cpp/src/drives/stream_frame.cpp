@@ -1,0 +1,131 @@
+#include "densort/drives/stream_frame.hpp"
+
+#include <cmath>
+#include <cstring>
+
+namespace densort::stream {
+
+namespace {
+
+struct Crc32Table {
+  std::uint32_t t[256];
+  constexpr Crc32Table() : t() {
+    for (std::uint32_t i = 0; i < 256; ++i) {
+      std::uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1u) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+      t[i] = c;
+    }
+  }
+};
+constexpr Crc32Table kCrc;
+
+void w16(std::uint8_t* p, std::uint16_t v) noexcept {
+  p[0] = static_cast<std::uint8_t>(v);
+  p[1] = static_cast<std::uint8_t>(v >> 8);
+}
+void w32(std::uint8_t* p, std::uint32_t v) noexcept {
+  for (int k = 0; k < 4; ++k) p[k] = static_cast<std::uint8_t>(v >> (8 * k));
+}
+void wf64(std::uint8_t* p, const double* v, int n) noexcept { std::memcpy(p, v, 8 * static_cast<std::size_t>(n)); }
+std::uint16_t r16(const std::uint8_t* p) noexcept { return static_cast<std::uint16_t>(p[0] | (p[1] << 8)); }
+std::uint32_t r32(const std::uint8_t* p) noexcept {
+  return static_cast<std::uint32_t>(p[0]) | (static_cast<std::uint32_t>(p[1]) << 8) |
+         (static_cast<std::uint32_t>(p[2]) << 16) | (static_cast<std::uint32_t>(p[3]) << 24);
+}
+bool rf64(const std::uint8_t* p, double* v, int n) noexcept {
+  std::memcpy(v, p, 8 * static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i)
+    if (!std::isfinite(v[i])) return false;
+  return true;
+}
+
+Error check_header(const std::uint8_t* b, std::size_t len, std::size_t size, std::uint32_t magic) noexcept {
+  if (len != size) return Error::kWrongSize;
+  if (r32(b) != magic) return Error::kBadMagic;
+  if (r16(b + 4) != kVersion) return Error::kBadVersion;
+  if (r16(b + 6) != kJoints) return Error::kBadJoints;
+  if (crc32(b, size - 4) != r32(b + size - 4)) return Error::kBadCrc;
+  return Error::kNone;
+}
+
+}  // namespace
+
+const char* to_string(Error e) noexcept {
+  switch (e) {
+    case Error::kNone: return "ok";
+    case Error::kWrongSize: return "wrong frame size";
+    case Error::kBadMagic: return "bad magic";
+    case Error::kBadVersion: return "unsupported version";
+    case Error::kBadJoints: return "joint count is not 6";
+    case Error::kBadCrc: return "CRC mismatch";
+    case Error::kNotFinite: return "NaN or inf in a field";
+  }
+  return "?";
+}
+
+std::uint32_t crc32(const std::uint8_t* p, std::size_t n) noexcept {
+  std::uint32_t c = 0xFFFFFFFFu;
+  for (std::size_t i = 0; i < n; ++i) c = kCrc.t[(c ^ p[i]) & 0xFFu] ^ (c >> 8);
+  return c ^ 0xFFFFFFFFu;
+}
+
+void encode(const CommandFrame& f, std::uint8_t* b) noexcept {
+  w32(b, kCommandMagic);
+  w16(b + 4, kVersion);
+  w16(b + 6, kJoints);
+  w32(b + 8, f.seq);
+  w32(b + 12, f.flags);
+  wf64(b + 16, f.current, kJoints);
+  wf64(b + 64, f.q_target, kJoints);
+  wf64(b + 112, f.kp, kJoints);
+  wf64(b + 160, f.ki, kJoints);
+  wf64(b + 208, f.kd, kJoints);
+  w32(b + 256, crc32(b, 256));
+}
+
+void encode(const StateFrame& f, std::uint8_t* b) noexcept {
+  w32(b, kStateMagic);
+  w16(b + 4, kVersion);
+  w16(b + 6, kJoints);
+  w32(b + 8, f.seq);
+  w32(b + 12, f.ack);
+  w32(b + 16, f.flags);
+  w32(b + 20, f.watchdog_us);
+  wf64(b + 24, f.q, kJoints);
+  wf64(b + 72, f.current, kJoints);
+  for (int i = 0; i < kJoints; ++i) {
+    w32(b + 120 + 4 * i, f.status[i]);
+    w32(b + 144 + 4 * i, f.error[i]);
+  }
+  w32(b + 168, crc32(b, 168));
+}
+
+Error decode(const std::uint8_t* b, std::size_t len, CommandFrame& f) noexcept {
+  if (const Error e = check_header(b, len, kCommandSize, kCommandMagic); e != Error::kNone) return e;
+  CommandFrame g;
+  g.seq = r32(b + 8);
+  g.flags = r32(b + 12);
+  if (!rf64(b + 16, g.current, kJoints) || !rf64(b + 64, g.q_target, kJoints) || !rf64(b + 112, g.kp, kJoints) ||
+      !rf64(b + 160, g.ki, kJoints) || !rf64(b + 208, g.kd, kJoints))
+    return Error::kNotFinite;
+  f = g;
+  return Error::kNone;
+}
+
+Error decode(const std::uint8_t* b, std::size_t len, StateFrame& f) noexcept {
+  if (const Error e = check_header(b, len, kStateSize, kStateMagic); e != Error::kNone) return e;
+  StateFrame g;
+  g.seq = r32(b + 8);
+  g.ack = r32(b + 12);
+  g.flags = r32(b + 16);
+  g.watchdog_us = r32(b + 20);
+  if (!rf64(b + 24, g.q, kJoints) || !rf64(b + 72, g.current, kJoints)) return Error::kNotFinite;
+  for (int i = 0; i < kJoints; ++i) {
+    g.status[i] = r32(b + 120 + 4 * i);
+    g.error[i] = r32(b + 144 + 4 * i);
+  }
+  f = g;
+  return Error::kNone;
+}
+
+}  // namespace densort::stream

@@ -1,0 +1,754 @@
+// densort-rc7m-emu: the RC7M side of both RC7M drives, with the simulated
+// VP6242 behind it. See `densort-rc7m-emu --help` and docs/rc7m.md.
+//
+// One 1 kHz tick (absolute deadlines, re-anchored after a stall; the physics
+// advances one period per tick, so a stall of the whole VM is time dilation,
+// not a fault):
+//   1. receive: stream command frames and b-CAP requests (through the
+//      misbehaviour injector); a stream command is applied only if its seq is
+//      newer than the last one applied (stale, duplicate, corrupt: counted, dropped)
+//   2. watchdog: with motor power on and no valid new command for watchdog_ms
+//      ticks, cut motor power (brakes hold) and latch WATCHDOG until an ACK
+//   3. the b-CAP slave-mode buffer: modes 0 and 2 pop one target per tick (an
+//      empty queue after the first slvMove raises 0x84201482 and leaves slave
+//      mode), mode 1 takes the newest target or holds
+//   4. plant: the current commanded over the stream, or the RC7M's own servo
+//      (computed torque with the true model) on the b-CAP target; currents
+//      clamped to the limits; motor off = brakes
+//   5. send the state frame (quantised encoders, currents, flags)
+#include <pthread.h>
+#include <sched.h>
+#include <sys/mman.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <cstring>
+#include <random>
+#include <string>
+
+#include "densort/drives/bcap.hpp"
+#include "densort/drives/link.hpp"
+#include "densort/drives/stream_drive.hpp"
+#include "densort/drives/stream_frame.hpp"
+#include "densort/engine.hpp"
+
+using namespace densort;
+
+namespace {
+
+std::atomic<bool> g_stop{false}, g_estop{false};
+void on_stop(int) { g_stop.store(true); }
+void on_estop(int s) { g_estop.store(s == SIGUSR1); }
+
+const char* kUsage =
+    "usage: densort-rc7m-emu --config FILE [options]\n"
+    "\n"
+    "Plays the RC7M side of densort's two RC7M drives, with the simulated VP6242 behind it:\n"
+    "the current-command stream server (docs/rc7m.md) and a b-CAP server for slave mode.\n"
+    "\n"
+    "options:\n"
+    "  --config FILE        an engine config: its scenario is the plant, start_q_deg the start pose\n"
+    "  --host ADDR          bind address (default 127.0.0.1)\n"
+    "  --stream udp|tcp|off stream server transport (default udp)\n"
+    "  --stream-port N      (default 5010; 0 = any free port, printed on stdout)\n"
+    "  --bcap udp|tcp|off   b-CAP server transport (default udp)\n"
+    "  --bcap-port N        (default 5007; 0 = any free port)\n"
+    "  --watchdog-ms MS     cut motor power when no valid command came for MS ms (default 3)\n"
+    "  --duration S         exit after S seconds (default: until SIGINT/SIGTERM)\n"
+    "  --realtime           SCHED_FIFO priority 80 + mlockall where permitted\n"
+    "  --stats FILE         write the counters as JSON at exit (default: stdout)\n"
+    "  --quiet              no messages on stderr\n"
+    "misbehaviour (each share in [0, 1], per frame, both directions, both protocols):\n"
+    "  --drop P  --duplicate P  --reorder P  --corrupt P   --delay-ms D (each way)  --seed N\n"
+    "  --freeze-after S [--freeze-for S]   stop everything (no I/O, no watchdog) for a while / forever\n"
+    "  --die-after S                       exit abruptly (code 3)\n"
+    "  --bcap-hiccup-every S --bcap-hiccup-ticks N   the slave-mode servo skips N ticks every S seconds\n"
+    "signals: SIGUSR1 presses the e-stop input, SIGUSR2 releases it (an ACK then clears the latch).\n"
+    "On start it prints one line: 'ready stream=PORT bcap=PORT'.\n";
+
+struct Args {
+  std::string config, host = "127.0.0.1", stream = "udp", bcap = "udp", stats;
+  int stream_port = 5010, bcap_port = 5007, delay_ticks = 0, hiccup_ticks = 0;
+  double watchdog_ms = 3.0, duration = 0, drop = 0, dup = 0, reorder = 0, corrupt = 0;
+  double freeze_after = -1, freeze_for = -1, die_after = -1, hiccup_every = 0;
+  unsigned long seed = 1;
+  bool realtime = false, quiet = false;
+};
+
+bool parse(int argc, char** argv, Args& a, std::string& err) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string s = argv[i];
+    auto str = [&](std::string& out) {
+      if (i + 1 >= argc) return err = s + " needs a value", false;
+      out = argv[++i];
+      return true;
+    };
+    auto num = [&](double& out, double lo, double hi) {
+      std::string v;
+      if (!str(v)) return false;
+      char* end = nullptr;
+      out = std::strtod(v.c_str(), &end);
+      if (!end || *end || !(out >= lo && out <= hi)) return err = s + " must be a number in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]", false;
+      return true;
+    };
+    double d = 0;
+    if (s == "--help" || s == "-h") {
+      std::fputs(kUsage, stdout);
+      std::exit(0);
+    } else if (s == "--config") { if (!str(a.config)) return false; }
+    else if (s == "--host") { if (!str(a.host)) return false; }
+    else if (s == "--stream") { if (!str(a.stream)) return false; }
+    else if (s == "--bcap") { if (!str(a.bcap)) return false; }
+    else if (s == "--stats") { if (!str(a.stats)) return false; }
+    else if (s == "--stream-port") { if (!num(d, 0, 65535)) return false; a.stream_port = static_cast<int>(d); }
+    else if (s == "--bcap-port") { if (!num(d, 0, 65535)) return false; a.bcap_port = static_cast<int>(d); }
+    else if (s == "--watchdog-ms") { if (!num(a.watchdog_ms, 1, 10000)) return false; }
+    else if (s == "--duration") { if (!num(a.duration, 0, 1e7)) return false; }
+    else if (s == "--drop") { if (!num(a.drop, 0, 1)) return false; }
+    else if (s == "--duplicate") { if (!num(a.dup, 0, 1)) return false; }
+    else if (s == "--reorder") { if (!num(a.reorder, 0, 1)) return false; }
+    else if (s == "--corrupt") { if (!num(a.corrupt, 0, 1)) return false; }
+    else if (s == "--delay-ms") { if (!num(d, 0, 1000)) return false; a.delay_ticks = static_cast<int>(std::lround(d)); }
+    else if (s == "--seed") { if (!num(d, 0, 4e9)) return false; a.seed = static_cast<unsigned long>(d); }
+    else if (s == "--freeze-after") { if (!num(a.freeze_after, 0, 1e7)) return false; }
+    else if (s == "--freeze-for") { if (!num(a.freeze_for, 0, 1e7)) return false; }
+    else if (s == "--die-after") { if (!num(a.die_after, 0, 1e7)) return false; }
+    else if (s == "--bcap-hiccup-every") { if (!num(a.hiccup_every, 0, 1e7)) return false; }
+    else if (s == "--bcap-hiccup-ticks") { if (!num(d, 0, 10000)) return false; a.hiccup_ticks = static_cast<int>(d); }
+    else if (s == "--realtime") a.realtime = true;
+    else if (s == "--quiet") a.quiet = true;
+    else return err = "unknown argument '" + s + "'", false;
+  }
+  if (a.config.empty()) return err = "--config FILE is required", false;
+  for (const std::string* t : {&a.stream, &a.bcap})
+    if (*t != "udp" && *t != "tcp" && *t != "off") return err = "--stream / --bcap must be udp, tcp or off", false;
+  if (a.stream == "off" && a.bcap == "off") return err = "both servers off: nothing to serve", false;
+  return true;
+}
+
+/// Misbehaviour on purpose: drop, duplicate, reorder, corrupt and delay frames.
+/// Fixed pool (no allocation per frame).
+class Injector {
+ public:
+  struct Counts {
+    std::uint64_t passed = 0, dropped = 0, duplicated = 0, reordered = 0, corrupted = 0, delayed = 0;
+  };
+  Injector(const Args& a, unsigned long seed) : a_(a), rng_(seed) {}
+  /// Take one frame received (or to be sent) at tick t.
+  void push(std::int64_t t, const std::uint8_t* p, std::size_t n) noexcept {
+    if (n > kFrame) return;
+    if (u() < a_.drop) {
+      ++c_.dropped;
+      return;
+    }
+    int copies = 1;
+    if (u() < a_.dup) {
+      copies = 2;
+      ++c_.duplicated;
+    }
+    std::int64_t release = t + a_.delay_ticks;
+    if (a_.delay_ticks > 0) ++c_.delayed;
+    if (u() < a_.reorder) {
+      release += 2;  // the next frames overtake this one
+      ++c_.reordered;
+    }
+    const bool flip = u() < a_.corrupt;
+    if (flip) ++c_.corrupted;
+    for (int k = 0; k < copies; ++k) {
+      Slot* s = free_slot();
+      if (!s) return;  // pool full: a drop
+      std::memcpy(s->data, p, n);
+      s->n = n;
+      s->release = release;
+      s->order = order_++;
+      if (flip && k == 0) s->data[std::uniform_int_distribution<std::size_t>(0, n - 1)(rng_)] ^= static_cast<std::uint8_t>(1u << (rng_() % 8));
+    }
+  }
+  /// Next frame due at tick t (oldest first), or 0.
+  std::size_t pop(std::int64_t t, std::uint8_t* out) noexcept {
+    Slot* best = nullptr;
+    for (Slot& s : pool_)
+      if (s.n && s.release <= t && (!best || s.release < best->release || (s.release == best->release && s.order < best->order)))
+        best = &s;
+    if (!best) return 0;
+    const std::size_t n = best->n;
+    std::memcpy(out, best->data, n);
+    best->n = 0;
+    ++c_.passed;
+    return n;
+  }
+  const Counts& counts() const noexcept { return c_; }
+
+ private:
+  static constexpr std::size_t kFrame = bcap::kMaxPacket;
+  struct Slot {
+    std::uint8_t data[kFrame];
+    std::size_t n = 0;
+    std::int64_t release = 0;
+    std::uint64_t order = 0;
+  };
+  Slot* free_slot() noexcept {
+    for (Slot& s : pool_)
+      if (!s.n) return &s;
+    return nullptr;
+  }
+  double u() noexcept { return std::uniform_real_distribution<double>(0.0, 1.0)(rng_); }
+  const Args& a_;
+  std::mt19937_64 rng_;
+  Slot pool_[64];
+  std::uint64_t order_ = 0;
+  Counts c_;
+};
+
+constexpr double kDeg = M_PI / 180.0;
+
+struct Emu {
+  const Args& a;
+  EngineConfig cfg;
+  int n;
+  double dt;
+  Plant plant;
+  SimDrive sim;
+  DriveState st;
+  DriveCommand cmd;
+  FrameLink stream_link, bcap_link;
+  Injector stream_in, stream_out, bcap_in, bcap_out;
+  std::int64_t tick = 0;
+  // stream side
+  std::uint32_t last_applied = 0, state_seq = 0;
+  stream::CommandFrame applied{};
+  bool have_cmd = false, watchdog_latched = false, estop_latched = false, estop_input = false;
+  int since_cmd = 0, watchdog_ticks;
+  std::int64_t last_cmd_wall_us = 0;
+  struct {
+    std::uint64_t received = 0, applied = 0, corrupt = 0, stale = 0, out_of_order_applied = 0, states_sent = 0;
+    std::uint64_t watchdog_trips = 0, estops = 0, acks = 0;
+    int last_trip_ticks = -1;
+    double last_trip_wall_ms = -1;
+  } sc;
+  // b-CAP side
+  enum { kNoSlave = -1 };
+  int slave_mode = kNoSlave;  // 0, 1, 2 (mode word >> 8), or none
+  std::int32_t mode_word = 0;
+  bool bcap_motor = false, slave_started = false, have_target = false;
+  std::uint32_t bcap_error = 0;
+  double queue[3][8] = {};
+  int q_len = 0;
+  double slot[8] = {};
+  bool slot_new = false;
+  // held mode-2 replies: serial, reserved
+  struct Held { std::uint16_t serial, reserved; };
+  Held held[3];
+  int held_n = 0;
+  int hiccup_left = 0;
+  VectorJ q_t, qd_t, qdd_t, q_t_prev, qd_t_prev, tau, acc, e_acc;
+  struct {
+    std::uint64_t requests = 0, malformed = 0, moves = 0, buf_full = 0, s_buf_full = 0, delay_errors = 0;
+    std::uint64_t speed_errors = 0, clear_errors = 0, mode_changes = 0, motor_cmds = 0, unknown = 0;
+  } bc;
+  std::uint16_t last_bcap_serial = 0;
+  std::uint8_t reply_cache[bcap::kMaxPacket];
+  std::size_t reply_cache_n = 0;
+  std::uint8_t rx[bcap::kMaxPacket], tx[bcap::kMaxPacket];
+
+  Emu(const Args& args, const EngineConfig& c)
+      : a(args), cfg(c), n(c.scenario.plant.n), dt(c.scenario.dt),
+        plant(c.scenario.plant, c.scenario.payload, c.scenario.substeps), sim(plant, dt, c.scenario.quantise), st(n),
+        cmd(n), stream_in(args, args.seed), stream_out(args, args.seed + 1), bcap_in(args, args.seed + 2),
+        bcap_out(args, args.seed + 3), watchdog_ticks(std::max(1, static_cast<int>(std::lround(args.watchdog_ms * 1e-3 / c.scenario.dt)))),
+        q_t(VectorJ::Zero(n)), qd_t(VectorJ::Zero(n)), qdd_t(VectorJ::Zero(n)), q_t_prev(VectorJ::Zero(n)),
+        qd_t_prev(VectorJ::Zero(n)), tau(VectorJ::Zero(n)), acc(VectorJ::Zero(n)), e_acc(VectorJ::Zero(n)) {
+    plant.reset(c.start_q, VectorJ::Zero(n));
+    if (a.stream != "off")
+      stream_link = FrameLink::listen(parse_transport(a.stream), a.host, a.stream_port, &StreamDrive::frame_length);
+    if (a.bcap != "off") bcap_link = FrameLink::listen(parse_transport(a.bcap), a.host, a.bcap_port, &bcap::peek_length);
+  }
+
+  static std::int64_t wall_us() {
+    timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return static_cast<std::int64_t>(ts.tv_sec) * 1000000 + ts.tv_nsec / 1000;
+  }
+
+  // ---------------------------------------------------------------- stream
+  void stream_receive() {
+    long len;
+    while ((len = stream_link.recv(rx, sizeof rx)) > 0) stream_in.push(tick, rx, static_cast<std::size_t>(len));
+    stream::CommandFrame f, best{};
+    bool got = false;
+    std::size_t m;
+    while ((m = stream_in.pop(tick, rx)) > 0) {
+      ++sc.received;
+      if (stream::decode(rx, m, f) != stream::Error::kNone) {
+        ++sc.corrupt;
+        continue;
+      }
+      if (!stream::newer(f.seq, got ? best.seq : last_applied) && last_applied != 0) {
+        ++sc.stale;
+        continue;
+      }
+      best = f;
+      got = true;
+    }
+    if (got) {
+      if (last_applied != 0 && !stream::newer(best.seq, last_applied)) ++sc.out_of_order_applied;  // never, by the check above
+      last_applied = best.seq;
+      applied = best;
+      have_cmd = true;
+      ++sc.applied;
+      since_cmd = 0;
+      last_cmd_wall_us = wall_us();
+      if (best.flags & stream::kCmdAck) {
+        ++sc.acks;
+        watchdog_latched = false;
+        if (!estop_input) estop_latched = false;
+      }
+    } else {
+      ++since_cmd;
+    }
+  }
+
+  bool stream_motor_on() const {
+    return have_cmd && (applied.flags & stream::kCmdMotorOn) && !watchdog_latched && !estop_latched;
+  }
+
+  void stream_send() {
+    if (a.stream == "off" || !stream_link.has_peer()) return;
+    sim.read(st);
+    stream::StateFrame f;
+    state_seq = stream::next_seq(state_seq);
+    f.seq = state_seq;
+    f.ack = last_applied;
+    f.watchdog_us = static_cast<std::uint32_t>(watchdog_ticks * dt * 1e6);
+    f.flags = (st.status & kStatusMotorOn ? stream::kStMotorOn : 0u) | (estop_latched ? stream::kStEstop : 0u) |
+              (watchdog_latched ? stream::kStWatchdog : 0u) | (plant.faulted() ? stream::kStFault : 0u);
+    for (int i = 0; i < n && i < stream::kJoints; ++i) {
+      f.q[i] = st.q(i);
+      f.current[i] = st.current(i);
+      f.status[i] = st.status & (kStatusMotorOn | kStatusCurrentSaturated | kStatusFault);
+      f.error[i] = watchdog_latched ? 0x57440000u : estop_latched ? 0x45530000u : st.error;  // "WD", "ES"
+    }
+    std::uint8_t b[stream::kStateSize];
+    stream::encode(f, b);
+    stream_out.push(tick, b, sizeof b);
+    std::size_t m;
+    while ((m = stream_out.pop(tick, b)) > 0)
+      if (stream_link.send(b, m)) ++sc.states_sent;
+  }
+
+  // ---------------------------------------------------------------- b-CAP
+  void reply(const bcap::Packet& req, std::uint32_t hr, int kind, std::int32_t ival = 0, const double* v = nullptr,
+             int nv = 0, bool r4 = false) {
+    bcap::Writer w(tx, sizeof tx);
+    w.begin(req.serial, req.reserved, hr);
+    if (kind == 0) w.add_empty();
+    else if (kind == 1) w.add_i4(ival);
+    else if (kind == 2) {
+      if (r4) w.add_r4_array(v, nv);
+      else w.add_r8_array(v, nv);
+    }
+    const std::size_t len = w.finish();
+    if (!len) return;
+    std::memcpy(reply_cache, tx, len);
+    reply_cache_n = len;
+    bcap_out.push(tick, tx, len);
+  }
+
+  void angles_deg(double* out) const {
+    for (int i = 0; i < 8; ++i) out[i] = 0.0;
+    for (int i = 0; i < n; ++i) out[i] = st.q(i) / kDeg;
+  }
+
+  void leave_slave(std::uint32_t err) {
+    if (err) bcap_error = err;
+    slave_mode = kNoSlave;
+    q_len = 0;
+    slot_new = false;
+    slave_started = false;
+    // held mode-2 replies get the error
+    for (int k = 0; k < held_n; ++k) {
+      bcap::Packet p;
+      p.serial = held[k].serial;
+      p.reserved = held[k].reserved;
+      reply(p, err ? err : bcap::kSOk, 0);
+    }
+    held_n = 0;
+  }
+
+  void handle_bcap(const bcap::Packet& p) {
+    ++bc.requests;
+    auto arg_int = [&](int k, std::int32_t& v) { return p.argc > k && bcap::get_int(p.args[k], v); };
+    std::int32_t h = 0;
+    switch (static_cast<std::int32_t>(p.id)) {
+      case bcap::kServiceStart: case bcap::kServiceStop: return reply(p, bcap::kSOk, 0);
+      case bcap::kControllerConnect: return reply(p, bcap::kSOk, 1, 1);
+      case bcap::kControllerDisconnect: case bcap::kRobotRelease: case bcap::kTaskStart: case bcap::kTaskStop:
+        return reply(p, arg_int(0, h) ? bcap::kSOk : bcap::kEInvalidArg, 0);
+      case bcap::kControllerGetTask: return reply(p, arg_int(0, h) && h == 1 ? bcap::kSOk : bcap::kEInvalidArg, 1, 2);
+      case bcap::kControllerGetRobot: return reply(p, arg_int(0, h) && h == 1 ? bcap::kSOk : bcap::kEInvalidArg, 1, 3);
+      case bcap::kRobotGetVariable:
+        if (!(arg_int(0, h) && h == 3 && p.argc > 1 && bcap::string_equals(p.args[1], "@CURRENT_ANGLE")))
+          return reply(p, bcap::kEInvalidArg, 0);
+        return reply(p, bcap::kSOk, 1, 4);
+      case bcap::kVariableGetValue: {
+        if (!(arg_int(0, h) && h == 4)) return reply(p, bcap::kEInvalidArg, 0);
+        double v[8];
+        angles_deg(v);
+        return reply(p, bcap::kSOk, 2, 0, v, 8, false);
+      }
+      case bcap::kControllerExecute: {
+        if (!(arg_int(0, h) && h == 1 && p.argc > 1)) return reply(p, bcap::kEInvalidArg, 0);
+        if (bcap::string_equals(p.args[1], "ClearError")) {
+          ++bc.clear_errors;
+          bcap_error = 0;
+          return reply(p, bcap::kSOk, 0);
+        }
+        if (bcap::string_equals(p.args[1], "PutAutoMode")) return reply(p, bcap::kSOk, 0);
+        ++bc.unknown;
+        return reply(p, bcap::kENotImpl, 0);
+      }
+      case bcap::kRobotExecute: break;
+      default:
+        ++bc.unknown;
+        return reply(p, bcap::kENotImpl, 0);
+    }
+    if (!(arg_int(0, h) && h == 3 && p.argc > 1)) return reply(p, bcap::kEInvalidArg, 0);
+    const bcap::Arg& c = p.args[1];
+    std::int32_t param = 0;
+    if (bcap::string_equals(c, "Motor")) {
+      ++bc.motor_cmds;
+      if (!arg_int(2, param)) return reply(p, bcap::kEInvalidArg, 0);
+      if (param && (estop_input || bcap_error)) return reply(p, bcap_error ? bcap_error : bcap::kEFail, 0);
+      bcap_motor = param != 0;
+      if (!bcap_motor) leave_slave(0);
+      return reply(p, bcap::kSOk, 0);
+    }
+    if (bcap::string_equals(c, "slvGetMode")) return reply(p, bcap::kSOk, 1, slave_mode == kNoSlave ? 0 : mode_word);
+    if (bcap::string_equals(c, "slvChangeMode")) {
+      if (!arg_int(2, param)) return reply(p, bcap::kEInvalidArg, 0);
+      ++bc.mode_changes;
+      if (param == 0) {
+        leave_slave(0);
+        return reply(p, bcap::kSOk, 0);
+      }
+      const int mode = (param >> 8) & 0xF, pose = param & 0xF;
+      if (pose != 2 || mode > 2 || (param & ~0x2FF)) return reply(p, bcap::kEInvalidArg, 0);  // joint pose type only
+      if (!bcap_motor) return reply(p, bcap::kEMotorOff, 0);
+      if (bcap_error) return reply(p, bcap_error, 0);
+      slave_mode = mode;
+      mode_word = param;
+      q_len = 0;
+      held_n = 0;
+      slot_new = false;
+      slave_started = false;
+      for (int i = 0; i < n; ++i) q_t(i) = plant.q()(i);
+      q_t_prev = q_t;
+      qd_t.setZero();
+      qd_t_prev.setZero();
+      have_target = true;
+      return reply(p, bcap::kSOk, 0);
+    }
+    if (bcap::string_equals(c, "slvMove")) {
+      ++bc.moves;
+      double v[8];
+      int m = 0;
+      const bool r4 = p.argc > 2 && (p.args[2].vt & ~bcap::kVtArray) == bcap::kVtR4;
+      if (p.argc < 3 || !bcap::get_reals(p.args[2], v, 8, m) || m < n) return reply(p, bcap::kEInvalidArg, 0);
+      for (int i = 0; i < n; ++i)
+        if (!std::isfinite(v[i])) return reply(p, bcap::kEInvalidArg, 0);
+      if (bcap_error) return reply(p, bcap_error, 0);
+      if (slave_mode == kNoSlave) return reply(p, bcap::kENotSlave, 0);
+      double now[8];
+      angles_deg(now);
+      if (slave_mode == 1) {  // one slot, overwritten
+        std::memcpy(slot, v, sizeof slot);
+        slot_new = true;
+        slave_started = true;
+        return reply(p, bcap::kSOk, 2, 0, now, 7, r4);
+      }
+      if (q_len == 3) {
+        if (slave_mode == 0) {
+          ++bc.buf_full;
+          return reply(p, bcap::kEBufFull, 2, 0, now, 7, r4);
+        }
+        if (held_n == 3) return reply(p, bcap::kEBufFull, 2, 0, now, 7, r4);
+      }
+      if (q_len < 3) {
+        std::memcpy(queue[q_len++], v, sizeof queue[0]);
+      } else {  // mode 2, full: keep it and hold the reply until a slot frees
+        held[held_n++] = Held{p.serial, p.reserved};
+        std::memcpy(queue[2], v, sizeof queue[0]);  // newest wins the last slot
+        return;
+      }
+      slave_started = true;
+      if (slave_mode == 0 && q_len == 3) {
+        ++bc.s_buf_full;
+        return reply(p, bcap::kSBufFull, 2, 0, now, 7, r4);
+      }
+      return reply(p, bcap::kSOk, 2, 0, now, 7, r4);
+    }
+    ++bc.unknown;
+    return reply(p, bcap::kENotImpl, 0);
+  }
+
+  void bcap_receive() {
+    long len;
+    while ((len = bcap_link.recv(rx, sizeof rx)) > 0) bcap_in.push(tick, rx, static_cast<std::size_t>(len));
+    std::size_t m;
+    bcap::Packet p;
+    while ((m = bcap_in.pop(tick, rx)) > 0) {
+      if (bcap::decode(rx, m, p) != bcap::Error::kNone) {
+        ++bc.malformed;  // refused, no reply: the client times out or resends
+        continue;
+      }
+      if (p.serial == last_bcap_serial && reply_cache_n && p.id != bcap::kServiceStart) {
+        bcap_out.push(tick, reply_cache, reply_cache_n);  // a retry of the last request: the same reply again
+        continue;
+      }
+      last_bcap_serial = p.serial;
+      handle_bcap(p);
+    }
+  }
+
+  void bcap_send() {
+    std::size_t m;
+    while ((m = bcap_out.pop(tick, tx)) > 0) bcap_link.send(tx, m);
+  }
+
+  /// One servo tick of slave mode: take a target per the mode's buffer rule.
+  void bcap_servo_tick() {
+    if (slave_mode == kNoSlave) return;
+    if (hiccup_left > 0) {
+      --hiccup_left;
+      return;
+    }
+    if (a.hiccup_every > 0 && a.hiccup_ticks > 0 && tick > 0 &&
+        tick % std::max<std::int64_t>(1, std::llround(a.hiccup_every / dt)) == 0) {
+      hiccup_left = a.hiccup_ticks - 1;
+      return;
+    }
+    double next[8];
+    bool have = false;
+    if (slave_mode == 1) {
+      if (slot_new) {
+        std::memcpy(next, slot, sizeof next);
+        slot_new = false;
+        have = true;
+      }
+    } else if (q_len > 0) {
+      std::memcpy(next, queue[0], sizeof next);
+      for (int k = 1; k < q_len; ++k) std::memcpy(queue[k - 1], queue[k], sizeof queue[0]);
+      --q_len;
+      have = true;
+      if (held_n > 0) {  // mode 2: a slot freed, release the oldest held reply
+        bcap::Packet p;
+        p.serial = held[0].serial;
+        p.reserved = held[0].reserved;
+        for (int k = 1; k < held_n; ++k) held[k - 1] = held[k];
+        --held_n;
+        ++q_len;  // its target already sits in the last slot
+        double now[8];
+        angles_deg(now);
+        reply(p, bcap::kSOk, 2, 0, now, 7, true);
+      }
+    } else if (slave_started) {
+      ++bc.delay_errors;
+      leave_slave(bcap::kECmdDelay);  // "command value creation delay"
+      return;
+    }
+    q_t_prev = q_t;
+    qd_t_prev = qd_t;
+    if (have)
+      for (int i = 0; i < n; ++i) q_t(i) = next[i] * kDeg;
+    qd_t = (q_t - q_t_prev) / dt;
+    qdd_t = (qd_t - qd_t_prev) / dt;
+    const VectorJ qd_max = cfg.scenario.plant.qd_max();
+    for (int i = 0; i < n; ++i)
+      if (std::abs(qd_t(i)) > qd_max(i)) {
+        ++bc.speed_errors;
+        q_t = q_t_prev;
+        qd_t.setZero();
+        leave_slave(bcap::kESpeedLimit);
+        return;
+      }
+  }
+
+  /// The RC7M's own position servo: computed torque with the true model,
+  /// 20 Hz critically damped, on the slave-mode target.
+  void bcap_servo_current(DriveCommand& c) {
+    const double w = 2 * M_PI * 20.0;
+    acc = qdd_t + w * w * (q_t - plant.q()) + 2 * w * (qd_t - plant.qd());
+    if (slave_mode == kNoSlave) acc = w * w * (q_t - plant.q()) - 2 * w * plant.qd();  // hold
+    plant.dynamics().inverse_dynamics(plant.q(), plant.qd(), acc, tau);
+    const RobotModel& m = cfg.scenario.plant;
+    for (int i = 0; i < n; ++i) c.current(i) = tau(i) / (m.drive[i].gear_ratio * m.drive[i].torque_constant);
+  }
+
+  // ---------------------------------------------------------------- tick
+  void step() {
+    estop_input = g_estop.load();
+    if (estop_input && !estop_latched) {
+      estop_latched = true;
+      ++sc.estops;
+      bcap_motor = false;
+      leave_slave(0);
+    }
+    if (a.stream != "off") stream_receive();
+    if (a.bcap != "off") bcap_receive();
+    // watchdog: motor power on and no valid new command for watchdog_ticks ticks
+    const bool stream_on = stream_motor_on();
+    if (stream_on && since_cmd >= watchdog_ticks && !watchdog_latched) {
+      watchdog_latched = true;
+      ++sc.watchdog_trips;
+      sc.last_trip_ticks = since_cmd;
+      sc.last_trip_wall_ms = (wall_us() - last_cmd_wall_us) * 1e-3;
+    }
+    if (a.bcap != "off") bcap_servo_tick();
+    // plant
+    const bool bcap_on = bcap_motor && have_target && !estop_latched;
+    if (bcap_on) {
+      bcap_servo_current(cmd);
+      cmd.motor_on = true;
+    } else if (stream_motor_on()) {
+      for (int i = 0; i < n; ++i) cmd.current(i) = applied.current[i];
+      cmd.motor_on = true;
+    } else {
+      cmd.current.setZero();
+      cmd.motor_on = false;
+    }
+    sim.write(cmd);
+    sim.read(st);
+    stream_send();
+    if (a.bcap != "off") bcap_send();
+    ++tick;
+  }
+};
+
+void print_stats(const Emu& e, const Args& a, double wall_s) {
+  std::FILE* f = a.stats.empty() ? stdout : std::fopen(a.stats.c_str(), "w");
+  if (!f) {
+    std::fprintf(stderr, "densort-rc7m-emu: cannot write %s\n", a.stats.c_str());
+    return;
+  }
+  const auto& si = e.stream_in.counts();
+  const auto& so = e.stream_out.counts();
+  std::fprintf(f, "{\"ticks\": %lld, \"wall_s\": %.3f, \"watchdog_ms\": %.3f, \"motor_on\": %s, \"q_deg\": [",
+               static_cast<long long>(e.tick), wall_s, e.watchdog_ticks * e.dt * 1e3,
+               (e.st.status & kStatusMotorOn) ? "true" : "false");
+  for (int i = 0; i < e.n; ++i) std::fprintf(f, "%s%.6f", i ? ", " : "", e.plant.q()(i) / kDeg);
+  std::fprintf(f,
+               "],\n \"stream\": {\"received\": %llu, \"applied\": %llu, \"corrupt\": %llu, \"stale\": %llu, "
+               "\"out_of_order_applied\": %llu, \"states_sent\": %llu, \"last_applied_seq\": %u, \"watchdog_trips\": %llu, "
+               "\"last_trip_ticks\": %d, \"last_trip_wall_ms\": %.3f, \"estops\": %llu, \"acks\": %llu,\n"
+               "   \"inject_in\": {\"dropped\": %llu, \"duplicated\": %llu, \"reordered\": %llu, \"corrupted\": %llu, \"delayed\": %llu},\n"
+               "   \"inject_out\": {\"dropped\": %llu, \"duplicated\": %llu, \"reordered\": %llu, \"corrupted\": %llu, \"delayed\": %llu}},\n",
+               (unsigned long long)e.sc.received, (unsigned long long)e.sc.applied, (unsigned long long)e.sc.corrupt,
+               (unsigned long long)e.sc.stale, (unsigned long long)e.sc.out_of_order_applied,
+               (unsigned long long)e.sc.states_sent, e.last_applied, (unsigned long long)e.sc.watchdog_trips,
+               e.sc.last_trip_ticks, e.sc.last_trip_wall_ms, (unsigned long long)e.sc.estops,
+               (unsigned long long)e.sc.acks, (unsigned long long)si.dropped, (unsigned long long)si.duplicated,
+               (unsigned long long)si.reordered, (unsigned long long)si.corrupted, (unsigned long long)si.delayed,
+               (unsigned long long)so.dropped, (unsigned long long)so.duplicated, (unsigned long long)so.reordered,
+               (unsigned long long)so.corrupted, (unsigned long long)so.delayed);
+  std::fprintf(f,
+               " \"bcap\": {\"requests\": %llu, \"malformed\": %llu, \"moves\": %llu, \"e_buf_full\": %llu, "
+               "\"s_buf_full\": %llu, \"delay_errors\": %llu, \"speed_errors\": %llu, \"clear_errors\": %llu, "
+               "\"mode_changes\": %llu, \"motor_cmds\": %llu, \"unknown\": %llu, \"slave_mode\": %d, \"error\": %u, "
+               "\"motor\": %s}}\n",
+               (unsigned long long)e.bc.requests, (unsigned long long)e.bc.malformed, (unsigned long long)e.bc.moves,
+               (unsigned long long)e.bc.buf_full, (unsigned long long)e.bc.s_buf_full,
+               (unsigned long long)e.bc.delay_errors, (unsigned long long)e.bc.speed_errors,
+               (unsigned long long)e.bc.clear_errors, (unsigned long long)e.bc.mode_changes,
+               (unsigned long long)e.bc.motor_cmds, (unsigned long long)e.bc.unknown, e.slave_mode, e.bcap_error,
+               e.bcap_motor ? "true" : "false");
+  if (f != stdout) std::fclose(f);
+  else std::fflush(stdout);
+}
+
+void add_ns(timespec& t, long ns) {
+  t.tv_nsec += ns;
+  while (t.tv_nsec >= 1000000000L) {
+    t.tv_nsec -= 1000000000L;
+    ++t.tv_sec;
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Args a;
+  std::string err;
+  if (!parse(argc, argv, a, err)) {
+    std::fprintf(stderr, "densort-rc7m-emu: %s\n\n%s", err.c_str(), kUsage);
+    return 2;
+  }
+  EngineConfig cfg;
+  try {
+    cfg = load_engine_config(a.config);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "densort-rc7m-emu: config refused: %s\n", e.what());
+    return 2;
+  }
+  std::unique_ptr<Emu> emu;
+  try {
+    emu = std::make_unique<Emu>(a, cfg);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "densort-rc7m-emu: %s\n", e.what());
+    return 4;
+  }
+  std::signal(SIGINT, on_stop);
+  std::signal(SIGTERM, on_stop);
+  std::signal(SIGUSR1, on_estop);
+  std::signal(SIGUSR2, on_estop);
+  std::signal(SIGPIPE, SIG_IGN);
+  if (a.realtime) {
+    sched_param sp{};
+    sp.sched_priority = 80;
+    const bool ok = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0 && mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
+    if (!ok && !a.quiet) std::fprintf(stderr, "densort-rc7m-emu: warning: --realtime not permitted here\n");
+  }
+  std::printf("ready stream=%d bcap=%d\n", emu->stream_link.open() ? emu->stream_link.port() : 0,
+              emu->bcap_link.open() ? emu->bcap_link.port() : 0);
+  std::fflush(stdout);
+  if (!a.quiet)
+    std::fprintf(stderr, "densort-rc7m-emu: serving (stream %s, b-CAP %s, watchdog %.1f ms, scenario %s)\n",
+                 a.stream.c_str(), a.bcap.c_str(), emu->watchdog_ticks * emu->dt * 1e3, cfg.scenario.name.c_str());
+  const long period = std::lround(emu->dt * 1e9);
+  const std::int64_t max_ticks = a.duration > 0 ? std::llround(a.duration / emu->dt) : -1;
+  timespec next, start;
+  clock_gettime(CLOCK_MONOTONIC, &next);
+  start = next;
+  bool frozen_done = false;
+  while (!g_stop.load() && (max_ticks < 0 || emu->tick < max_ticks)) {
+    const double t = emu->tick * emu->dt;
+    if (a.die_after >= 0 && t >= a.die_after) {
+      std::fflush(stdout);
+      _exit(3);  // abrupt: no goodbye on any link
+    }
+    if (a.freeze_after >= 0 && t >= a.freeze_after && !frozen_done) {
+      frozen_done = true;
+      if (a.freeze_for < 0) {
+        while (!g_stop.load()) pause();
+        break;
+      }
+      timespec ts{static_cast<time_t>(a.freeze_for), static_cast<long>((a.freeze_for - std::floor(a.freeze_for)) * 1e9)};
+      nanosleep(&ts, nullptr);
+      clock_gettime(CLOCK_MONOTONIC, &next);
+    }
+    add_ns(next, period);
+    clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
+    timespec now;
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    if ((now.tv_sec - next.tv_sec) * 1e9 + (now.tv_nsec - next.tv_nsec) > period) next = now;  // re-anchor after a stall
+    emu->step();
+  }
+  timespec end;
+  clock_gettime(CLOCK_MONOTONIC, &end);
+  print_stats(*emu, a, (end.tv_sec - start.tv_sec) + 1e-9 * (end.tv_nsec - start.tv_nsec));
+  return 0;
+}

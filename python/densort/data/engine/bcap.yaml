@@ -1,0 +1,16 @@
+# densort-engine config: b-CAP slave mode (position streaming) on an RC7M
+# (docs/rc7m.md). The engine sends the quintic reference q_d each cycle; the
+# controller's own servo tracks it. Torque controllers are refused on this drive.
+scenario: scenarios/thesis.yaml      # limits, and the emulator's plant
+controller: position
+start_q_deg: [0, 0, 90, 0, 0, 0]     # the emulator's start pose (a real robot is where it is)
+hold_time: 0.5
+position_margin_deg: 2.0
+drive:
+  type: bcap
+  transport: udp                     # the public RC7M driver streamed over UDP
+  host: 127.0.0.1
+  port: 5007
+  mode: 0x102                        # joint, slave mode 1 ("RC7 async"): one slot, holds on a missed cycle
+  float32: true                      # slvMove arrays as R4 (J1..J6 [deg], 0)
+  max_misses: 10

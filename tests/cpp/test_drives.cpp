@@ -1,0 +1,499 @@
+// RC7M drives: b-CAP bytes against the reference's worked examples, malformed
+// packets, bounded fuzzing of every decoder, the stream frame layout and its
+// CRC, and the allocation-free RT path of both drive sides over real sockets.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "alloc_counter.hpp"
+#include "densort/drives/bcap.hpp"
+#include "densort/drives/bcap_drive.hpp"
+#include "densort/drives/link.hpp"
+#include "densort/drives/stream_drive.hpp"
+#include "densort/drives/stream_frame.hpp"
+#include "densort/engine.hpp"
+
+namespace densort::test {
+extern std::atomic<long> g_lock_count;
+}
+
+using namespace densort;
+
+namespace {
+
+std::vector<std::uint8_t> hex(const std::string& s) {
+  std::vector<std::uint8_t> out;
+  std::string digits;
+  for (char c : s)
+    if (std::isxdigit(static_cast<unsigned char>(c))) digits += c;
+  for (std::size_t i = 0; i + 1 < digits.size(); i += 2) out.push_back(static_cast<std::uint8_t>(std::stoi(digits.substr(i, 2), nullptr, 16)));
+  return out;
+}
+
+std::string utf16_hex(const char* s) {
+  std::string out;
+  char b[8];
+  for (const char* p = s; *p; ++p) {
+    std::snprintf(b, sizeof b, "%02X00", static_cast<unsigned char>(*p));
+    out += b;
+  }
+  return out;
+}
+
+// The reference's worked examples (../shared/reference/denso-interfaces.md).
+const std::string kServiceStartHex = "01 10000000 0000 0000 01000000 0000 04";
+std::string slv_change_mode_hex() {
+  return "01 54000000 0800 0000 40000000 0300 0A000000 0300 01000000 03000000 "
+         "24000000 0800 01000000 1A000000 " +
+         utf16_hex("slvChangeMode") + " 0A000000 0300 01000000 01000000 04";
+}
+
+}  // namespace
+
+TEST(Bcap, ServiceStartIsTheReferences16Bytes) {
+  std::uint8_t buf[64];
+  bcap::Writer w(buf, sizeof buf);
+  w.begin(0, 0, bcap::kServiceStart);
+  const std::size_t n = w.finish();
+  const auto want = hex(kServiceStartHex);
+  ASSERT_EQ(n, 16u);
+  EXPECT_EQ(std::vector<std::uint8_t>(buf, buf + n), want);
+  bcap::Packet p;
+  ASSERT_EQ(bcap::decode(want.data(), want.size(), p), bcap::Error::kNone);
+  EXPECT_EQ(p.id, 1u);
+  EXPECT_EQ(p.argc, 0);
+}
+
+TEST(Bcap, SlvChangeModeRequestIsTheReferences84Bytes) {
+  std::uint8_t buf[256];
+  bcap::Writer w(buf, sizeof buf);
+  w.begin(8, 0, bcap::kRobotExecute);
+  w.add_i4(3);
+  w.add_bstr("slvChangeMode");
+  w.add_i4(0x001);
+  const std::size_t n = w.finish();
+  const auto want = hex(slv_change_mode_hex());
+  ASSERT_EQ(want.size(), 84u);
+  ASSERT_EQ(n, 84u);
+  EXPECT_EQ(std::vector<std::uint8_t>(buf, buf + n), want);
+  bcap::Packet p;
+  ASSERT_EQ(bcap::decode(want.data(), want.size(), p), bcap::Error::kNone);
+  EXPECT_EQ(p.serial, 8);
+  EXPECT_EQ(p.id, static_cast<std::uint32_t>(bcap::kRobotExecute));
+  ASSERT_EQ(p.argc, 3);
+  std::int32_t h = 0, mode = 0;
+  EXPECT_TRUE(bcap::get_int(p.args[0], h));
+  EXPECT_EQ(h, 3);
+  EXPECT_TRUE(bcap::string_equals(p.args[1], "slvChangeMode"));
+  char name[32];
+  ASSERT_TRUE(bcap::get_string(p.args[1], name, sizeof name));
+  EXPECT_STREQ(name, "slvChangeMode");
+  EXPECT_TRUE(bcap::get_int(p.args[2], mode));
+  EXPECT_EQ(mode, 1);
+}
+
+TEST(Bcap, ReplyWithOneEmptyIs26Bytes) {
+  std::uint8_t buf[64];
+  bcap::Writer w(buf, sizeof buf);
+  w.begin(8, 0, bcap::kSOk);
+  w.add_empty();
+  const std::size_t n = w.finish();
+  ASSERT_EQ(n, 26u);
+  bcap::Packet p;
+  ASSERT_EQ(bcap::decode(buf, n, p), bcap::Error::kNone);
+  EXPECT_EQ(p.id, bcap::kSOk);
+  EXPECT_EQ(p.serial, 8);
+  ASSERT_EQ(p.argc, 1);
+  EXPECT_EQ(p.args[0].vt, bcap::kVtEmpty);
+  EXPECT_EQ(p.args[0].size, 0u);
+}
+
+TEST(Bcap, FloatArraysRoundTrip) {
+  std::uint8_t buf[256];
+  const double v[7] = {10.5, -20.25, 95.0, 0.125, 44.0, -45.0, 0.0};
+  for (bool r4 : {true, false}) {
+    bcap::Writer w(buf, sizeof buf);
+    w.begin(1, 1, bcap::kRobotExecute);
+    w.add_i4(3);
+    w.add_bstr("slvMove");
+    if (r4) w.add_r4_array(v, 7);
+    else w.add_r8_array(v, 7);
+    const std::size_t n = w.finish();
+    ASSERT_EQ(n, 15u + 14u + (10u + 4u + 14u) + 10u + (r4 ? 28u : 56u) + 1u);
+    bcap::Packet p;
+    ASSERT_EQ(bcap::decode(buf, n, p), bcap::Error::kNone);
+    double out[8];
+    int m = 0;
+    ASSERT_TRUE(bcap::get_reals(p.args[2], out, 8, m));
+    ASSERT_EQ(m, 7);
+    for (int i = 0; i < 7; ++i) EXPECT_EQ(out[i], v[i]);  // exact in float32 too
+    EXPECT_FALSE(bcap::get_reals(p.args[2], out, 6, m));  // more than the caller's room
+  }
+}
+
+TEST(Bcap, MalformedPacketsAreRefusedWithTheirReason) {
+  const auto good = hex(slv_change_mode_hex());
+  bcap::Packet p;
+  auto dec = [&](std::vector<std::uint8_t> b) { return bcap::decode(b.data(), b.size(), p); };
+  // every truncation
+  for (std::size_t k = 0; k < good.size(); ++k) EXPECT_NE(dec(std::vector<std::uint8_t>(good.begin(), good.begin() + k)), bcap::Error::kNone) << k;
+  auto b = good;
+  b[0] = 0x02;
+  EXPECT_EQ(dec(b), bcap::Error::kBadSoh);
+  b = good;
+  b[1] = 0x55;  // length 85 for 84 bytes
+  EXPECT_EQ(dec(b), bcap::Error::kBadLength);
+  b = good;
+  b.back() = 0x00;
+  EXPECT_EQ(dec(b), bcap::Error::kNoEot);
+  b = good;
+  b[13] = 0xFF;
+  b[14] = 0xFF;  // 65535 arguments
+  EXPECT_EQ(dec(b), bcap::Error::kTooManyArgs);
+  b = good;
+  b[13] = 0x04;  // 4 arguments claimed, 3 present
+  EXPECT_EQ(dec(b), bcap::Error::kTruncatedArg);
+  b = good;
+  b[13] = 0x02;  // 2 claimed: bytes left over
+  EXPECT_EQ(dec(b), bcap::Error::kTrailingBytes);
+  b = good;
+  std::memset(&b[15], 0xFF, 4);  // argument length 0xFFFFFFFF
+  EXPECT_EQ(dec(b), bcap::Error::kTruncatedArg);
+  b = good;
+  b[19] = 0x63;  // VARTYPE 99
+  EXPECT_EQ(dec(b), bcap::Error::kBadVartype);
+  b = good;
+  b[21] = 0x02;  // I4 with count 2 but 4 data bytes
+  EXPECT_EQ(dec(b), bcap::Error::kBadArg);
+  b = good;
+  b[39] = 0x1B;  // BSTR byte length 27 (odd, and past its argument)
+  EXPECT_EQ(dec(b), bcap::Error::kBadArg);
+  // a 488-byte UDP maximum is fine; beyond densort's cap is refused
+  std::vector<std::uint8_t> big(bcap::kMaxPacket + 1, 0);
+  big[0] = 1;
+  const std::uint32_t L = static_cast<std::uint32_t>(big.size());
+  std::memcpy(&big[1], &L, 4);
+  big.back() = 4;
+  EXPECT_EQ(dec(big), bcap::Error::kBadLength);
+  EXPECT_EQ(bcap::peek_length(big.data(), big.size()), -1);
+}
+
+TEST(Bcap, WriterRefusesOverflowInsteadOfWritingPastTheBuffer) {
+  std::uint8_t buf[40];
+  std::memset(buf, 0xAB, sizeof buf);
+  bcap::Writer w(buf, 32);
+  w.begin(1, 0, bcap::kRobotExecute);
+  w.add_bstr("a string too long for thirty-two bytes");
+  EXPECT_EQ(w.finish(), 0u);
+  for (int i = 32; i < 40; ++i) EXPECT_EQ(buf[i], 0xAB);
+}
+
+TEST(Bcap, SerialsWrapTo1) {
+  EXPECT_EQ(bcap::next_serial(65535), 1);
+  EXPECT_EQ(bcap::next_serial(1), 2);
+}
+
+TEST(Stream, Crc32MatchesTheStandardCheckValue) {
+  const char* s = "123456789";
+  EXPECT_EQ(stream::crc32(reinterpret_cast<const std::uint8_t*>(s), 9), 0xCBF43926u);
+}
+
+TEST(Stream, FramesRoundTripAndHaveTheDocumentedLayout) {
+  stream::CommandFrame c;
+  c.seq = 0xFFFFFFFEu;
+  c.flags = stream::kCmdMotorOn | stream::kCmdAck;
+  for (int i = 0; i < 6; ++i) {
+    c.current[i] = 0.1 * (i + 1);
+    c.q_target[i] = -0.2 * i;
+    c.kp[i] = i;
+  }
+  std::uint8_t b[stream::kCommandSize];
+  stream::encode(c, b);
+  EXPECT_EQ(std::memcmp(b, "DNSC", 4), 0);
+  EXPECT_EQ(b[4], 1);  // version
+  EXPECT_EQ(b[6], 6);  // joints
+  std::uint32_t seq;
+  std::memcpy(&seq, b + 8, 4);
+  EXPECT_EQ(seq, c.seq);
+  double cur0;
+  std::memcpy(&cur0, b + 16, 8);
+  EXPECT_EQ(cur0, 0.1);
+  stream::CommandFrame d;
+  ASSERT_EQ(stream::decode(b, sizeof b, d), stream::Error::kNone);
+  EXPECT_EQ(d.seq, c.seq);
+  EXPECT_EQ(d.flags, c.flags);
+  for (int i = 0; i < 6; ++i) EXPECT_EQ(d.current[i], c.current[i]);
+  stream::StateFrame s;
+  s.seq = 7;
+  s.ack = 6;
+  s.flags = stream::kStWatchdog;
+  s.error[5] = 0x1234;
+  std::uint8_t sb[stream::kStateSize];
+  stream::encode(s, sb);
+  EXPECT_EQ(std::memcmp(sb, "DNSS", 4), 0);
+  stream::StateFrame t;
+  ASSERT_EQ(stream::decode(sb, sizeof sb, t), stream::Error::kNone);
+  EXPECT_EQ(t.ack, 6u);
+  EXPECT_EQ(t.error[5], 0x1234u);
+  // the wrong kind of frame, the wrong size
+  EXPECT_EQ(stream::decode(sb, sizeof sb, d), stream::Error::kWrongSize);
+  EXPECT_EQ(stream::decode(b, sizeof b - 1, d), stream::Error::kWrongSize);
+}
+
+TEST(Stream, EverySingleBitErrorIsCaught) {
+  stream::StateFrame s;
+  for (int i = 0; i < 6; ++i) s.q[i] = 0.3 * i;
+  std::uint8_t b[stream::kStateSize];
+  stream::encode(s, b);
+  stream::StateFrame t;
+  int caught = 0;
+  for (std::size_t bit = 0; bit < 8 * sizeof b; ++bit) {
+    b[bit / 8] ^= static_cast<std::uint8_t>(1u << (bit % 8));
+    caught += stream::decode(b, sizeof b, t) != stream::Error::kNone;
+    b[bit / 8] ^= static_cast<std::uint8_t>(1u << (bit % 8));
+  }
+  EXPECT_EQ(caught, static_cast<int>(8 * sizeof b));
+  ASSERT_EQ(stream::decode(b, sizeof b, t), stream::Error::kNone);
+}
+
+TEST(Stream, NonFiniteValuesAreRefusedEvenWithAGoodCrc) {
+  stream::CommandFrame c;
+  c.current[2] = std::nan("");
+  std::uint8_t b[stream::kCommandSize];
+  stream::encode(c, b);
+  stream::CommandFrame d;
+  EXPECT_EQ(stream::decode(b, sizeof b, d), stream::Error::kNotFinite);
+}
+
+TEST(Stream, SerialComparisonWraps) {
+  EXPECT_TRUE(stream::newer(1, 0xFFFFFFFFu));
+  EXPECT_FALSE(stream::newer(0xFFFFFFFFu, 1));
+  EXPECT_FALSE(stream::newer(5, 5));
+  EXPECT_TRUE(stream::newer(6, 5));
+  EXPECT_EQ(stream::next_seq(0xFFFFFFFFu), 1u);
+}
+
+// Bounded-time fuzzing: mutated valid packets and random bytes through every
+// decoder and accessor; the test fails on a crash (or a sanitizer report).
+TEST(Fuzz, DecodersSurviveMutatedAndRandomInput) {
+  std::mt19937_64 rng(20181213);
+  std::vector<std::vector<std::uint8_t>> seeds = {hex(kServiceStartHex), hex(slv_change_mode_hex())};
+  {
+    std::uint8_t buf[512];
+    bcap::Writer w(buf, sizeof buf);
+    const double v[7] = {1, 2, 3, 4, 5, 6, 0};
+    w.begin(9, 9, bcap::kRobotExecute);
+    w.add_i4(3);
+    w.add_bstr("slvMove");
+    w.add_r4_array(v, 7);
+    seeds.emplace_back(buf, buf + w.finish());
+    // a VARIANT array of an I4 and a BSTR
+    std::vector<std::uint8_t> va = {1, 0, 0, 0, 0, 9, 0, 0, 0, 0x11, 0, 0, 0, 1, 0};
+    const std::vector<std::uint8_t> arg = {0x1C, 0, 0, 0, 0x0C, 0x20, 2, 0, 0, 0, 3, 0, 1, 0, 0, 0, 7, 0, 0, 0,
+                                           8, 0, 1, 0, 0, 0, 2, 0, 0, 0, 'A', 0};
+    va.insert(va.end(), arg.begin(), arg.end());
+    va.push_back(4);
+    const std::uint32_t L = static_cast<std::uint32_t>(va.size());
+    std::memcpy(&va[1], &L, 4);
+    seeds.push_back(va);
+  }
+  stream::StateFrame sf;
+  std::uint8_t sb[stream::kStateSize];
+  stream::encode(sf, sb);
+  seeds.emplace_back(sb, sb + sizeof sb);
+  stream::CommandFrame cf;
+  std::uint8_t cb[stream::kCommandSize];
+  stream::encode(cf, cb);
+  seeds.emplace_back(cb, cb + sizeof cb);
+  bcap::Packet p;
+  long decoded = 0, runs = 0;
+  const auto t_end = std::chrono::steady_clock::now() + std::chrono::seconds(2);
+  std::vector<std::uint8_t> b;
+  while (std::chrono::steady_clock::now() < t_end) {
+    for (int rep = 0; rep < 1000; ++rep, ++runs) {
+      if (rng() % 8 == 0) {
+        b.resize(rng() % 600);
+        for (auto& x : b) x = static_cast<std::uint8_t>(rng());
+        if (!b.empty() && rng() % 2) b[0] = 1;
+      } else {
+        b = seeds[rng() % seeds.size()];
+        const int edits = 1 + static_cast<int>(rng() % 4);
+        for (int e = 0; e < edits && !b.empty(); ++e) {
+          switch (rng() % 4) {
+            case 0: b[rng() % b.size()] = static_cast<std::uint8_t>(rng()); break;
+            case 1: b.resize(rng() % (b.size() + 1)); break;
+            case 2: b.insert(b.begin() + static_cast<long>(rng() % (b.size() + 1)), static_cast<std::uint8_t>(rng())); break;
+            case 3: {  // keep the length field consistent, so the decoder gets past the header
+              const std::uint32_t L = static_cast<std::uint32_t>(b.size());
+              if (b.size() >= 5) std::memcpy(&b[1], &L, 4);
+              break;
+            }
+          }
+        }
+      }
+      const std::uint8_t* d = b.empty() ? nullptr : b.data();
+      static const std::uint8_t kEmpty = 0;
+      if (!d) d = &kEmpty;
+      if (bcap::decode(d, b.size(), p) == bcap::Error::kNone) {
+        ++decoded;
+        for (int k = 0; k < p.argc; ++k) {
+          double v[8];
+          int m;
+          char s[64];
+          std::int32_t i;
+          (void)bcap::get_reals(p.args[k], v, 8, m);
+          (void)bcap::get_string(p.args[k], s, sizeof s);
+          (void)bcap::get_int(p.args[k], i);
+          (void)bcap::string_equals(p.args[k], "slvMove");
+        }
+      }
+      (void)bcap::peek_length(d, b.size());
+      (void)stream::decode(d, b.size(), sf);
+      (void)stream::decode(d, b.size(), cf);
+      (void)StreamDrive::frame_length(d, b.size());
+    }
+  }
+  EXPECT_GT(runs, 10000);
+  EXPECT_GT(decoded, 0);  // the fuzzer reaches the argument decoding, not only the header checks
+  std::printf("fuzz: %ld inputs in 2 s, %ld decoded as valid b-CAP\n", runs, decoded);
+}
+
+// ---------------------------------------------------------------- sockets
+
+namespace {
+
+/// A minimal RC7M stream side in a thread: answers every command frame with a
+/// state frame (allocation-free after start-up).
+struct FakeRc7m {
+  FrameLink link = FrameLink::listen(Transport::kUdp, "127.0.0.1", 0, nullptr);
+  std::atomic<bool> stop{false};
+  std::atomic<long> commands{0};
+  std::thread th;
+  FakeRc7m() {
+    th = std::thread([this] {
+      std::uint8_t rx[512], tx[stream::kStateSize];
+      stream::StateFrame s;
+      stream::CommandFrame c;
+      for (int i = 0; i < 6; ++i) s.q[i] = i == 2 ? M_PI / 2 : 0.0;
+      while (!stop.load()) {
+        if (!link.wait(2'000'000)) continue;
+        long n;
+        while ((n = link.recv(rx, sizeof rx)) > 0) {
+          if (stream::decode(rx, static_cast<std::size_t>(n), c) != stream::Error::kNone) continue;
+          commands.fetch_add(1);
+          s.seq = stream::next_seq(s.seq);
+          s.ack = c.seq;
+          s.flags = (c.flags & stream::kCmdMotorOn) ? stream::kStMotorOn : 0u;
+          stream::encode(s, tx);
+          link.send(tx, sizeof tx);
+        }
+      }
+    });
+  }
+  ~FakeRc7m() {
+    stop = true;
+    th.join();
+  }
+};
+
+}  // namespace
+
+TEST(RealTime, StreamDriveAndEngineAllocateAndLockNothingOverASocket) {
+  FakeRc7m rc;
+  EngineConfig cfg = load_engine_config(std::string(DENSORT_DATA_DIR) + "/engine/stream.yaml");
+  cfg.drive.stream.port = rc.link.port();
+  Engine eng(cfg);
+  ASSERT_EQ(eng.drive().kind(), DriveKind::kStream);
+  double q1[6] = {0.2, 0.2, 1.8, 0.2, 0.2, 0.2};
+  ASSERT_EQ(eng.submit_setpoint(1, q1, 6, 0.5), Reason::kNone);
+  StatusSample s;
+  int fresh = 0;
+  test::AllocationCounter c;
+  const long locks0 = test::g_lock_count.load();
+  for (int k = 0; k < 1500; ++k) {
+    eng.wait_drive(3'000'000);
+    eng.step(k * 1e-3, k * 1000);
+    while (eng.pop_status(s)) fresh += s.drive_fresh;
+    if (k == 700) eng.submit_command(6, 4, 0);  // ESTOP
+    if (k == 800) eng.submit_command(7, 5, 0);  // RESET: the drive sends ACKs
+  }
+  const long allocs = c.count(), locks = test::g_lock_count.load() - locks0;
+  EXPECT_EQ(allocs, 0);
+  EXPECT_EQ(locks, 0);
+  EXPECT_GT(fresh, 1400);  // lock-step with the fake RC7M: nearly every cycle fresh
+  EXPECT_EQ(eng.drive().stats().rejected, 0u);
+  EXPECT_GE(rc.commands.load(), 1500);  // the fake RC7M answered every cycle
+}
+
+TEST(StreamDrive, RefusesAMissingPeerWithAClearError) {
+  StreamDriveConfig c;
+  c.port = 1;  // nothing listens on udp 1
+  c.connect_timeout = 0.2;
+  try {
+    StreamDrive d(c, 6);
+    FAIL() << "connected to nothing";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("no state frame from udp://127.0.0.1:1"), std::string::npos) << e.what();
+  }
+}
+
+TEST(StreamDrive, StaleDuplicateAndCorruptFramesAreNeverUsed) {
+  FrameLink server = FrameLink::listen(Transport::kUdp, "127.0.0.1", 0, nullptr);
+  std::atomic<bool> stop{false};
+  std::uint8_t rx[512];
+  // answer the drive's hello so the constructor returns
+  std::thread hello([&] {
+    stream::StateFrame s;
+    s.seq = 10;
+    std::uint8_t tx[stream::kStateSize];
+    stream::encode(s, tx);
+    while (!stop) {
+      if (server.wait(1'000'000) && server.recv(rx, sizeof rx) > 0) server.send(tx, sizeof tx);
+    }
+  });
+  StreamDriveConfig c;
+  c.port = server.port();
+  c.max_misses = 3;
+  StreamDrive d(c, 6);
+  stop = true;
+  hello.join();
+  while (server.recv(rx, sizeof rx) > 0) {
+  }
+  auto send_state = [&](std::uint32_t seq, double q0, bool corrupt = false) {
+    stream::StateFrame s;
+    s.seq = seq;
+    s.q[0] = q0;
+    std::uint8_t tx[stream::kStateSize];
+    stream::encode(s, tx);
+    if (corrupt) tx[30] ^= 0x10;
+    server.send(tx, sizeof tx);
+  };
+  DriveState st(6);
+  std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  (void)d.read(st);  // drain hello duplicates
+  const auto rejected0 = d.stats().rejected;
+  send_state(12, 0.12);
+  send_state(11, 0.11);        // reordered: older than 12
+  send_state(12, 0.99);        // duplicate seq
+  send_state(13, 0.13, true);  // corrupt
+  std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  ASSERT_TRUE(d.read(st));
+  EXPECT_TRUE(st.fresh);
+  EXPECT_EQ(st.q(0), 0.12);
+  EXPECT_EQ(st.age, 2);  // 10 -> 12: one frame lost in between
+  EXPECT_EQ(d.stats().rejected - rejected0, 3u);
+  // no frames: misses, then link lost at max_misses
+  EXPECT_TRUE(d.read(st));
+  EXPECT_FALSE(st.fresh);
+  EXPECT_EQ(st.q(0), 0.12);  // the last state, held
+  EXPECT_TRUE(d.read(st));
+  EXPECT_FALSE(d.read(st));
+  EXPECT_EQ(d.stats().consecutive_misses, 3);
+}
