@@ -33,6 +33,8 @@ void ControlCycle::reset(const VectorJ& q_measured, const VectorJ& q_ref) noexce
   for (auto& c : controllers_)
     if (c) c->reset();
   rec_ = CycleRecord(n_);
+  rec_.q = q_measured;  // what the supervisor checks until the first fresh sample
+  rec_.q_d = q_ref;
   offset_.setZero();
   blend_left_ = 0.0;
   pending_ = nullptr;
@@ -75,6 +77,8 @@ void ControlCycle::hold(double T) noexcept { (void)traj_.set_target(traj_.q(), T
 
 void ControlCycle::reprime(const VectorJ& q_measured) noexcept {
   est_.reset(q_measured);
+  rec_.q = q_measured;
+  rec_.qd.setZero();
   traj_.reset(q_measured);
   for (auto& c : controllers_)
     if (c) c->reset();

@@ -451,6 +451,7 @@ void Engine::step(double t, std::int64_t utime) noexcept {
   out.drive_fresh = st_.fresh;
   out.drive_misses = ds.consecutive_misses;
   out.drive_missed = static_cast<std::int64_t>(ds.missed);
+  out.drive_lost = static_cast<std::int64_t>(ds.lost);
   out.drive_received = static_cast<std::int64_t>(ds.received);
   out.drive_rejected = static_cast<std::int64_t>(ds.rejected);
   out.drive_resends = static_cast<std::int64_t>(ds.resends);

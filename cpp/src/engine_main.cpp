@@ -61,7 +61,7 @@ const char* kUsage =
     "channels: DENSORT_STATUS (every cycle), DENSORT_TIMING (2 Hz) out;\n"
     "          DENSORT_SETPOINT, DENSORT_GAINS, DENSORT_COMMAND, DENSORT_NETWORK in (types in lcm_types/densort).\n"
     "The stream drive's state frames pace the loop (the RC7M side is the clock); a cycle\n"
-    "without one within 1.5 periods is a miss.\n"
+    "without one within 2 periods is a miss.\n"
     "exit codes: 0 clean stop, 2 bad arguments or config, 3 LCM unavailable, 4 drive unavailable.\n";
 
 struct Args {
@@ -293,9 +293,9 @@ int main(int argc, char** argv) {
       double wake_us = 0;
       if (drive_clocked) {
         // The RC7M side is the clock: step when its state frame arrives, or
-        // 1.5 periods after the previous step (a miss: the drive reports it).
+        // 2 periods after the previous step (a miss: the drive reports it).
         timespec deadline = next;
-        deadline.tv_nsec += period_ns + period_ns / 2;
+        deadline.tv_nsec += 2 * period_ns;
         while (deadline.tv_nsec >= 1000000000L) {
           deadline.tv_nsec -= 1000000000L;
           ++deadline.tv_sec;
@@ -409,6 +409,7 @@ int main(int argc, char** argv) {
       msg.drive_fresh = s.drive_fresh;
       msg.drive_misses = s.drive_misses;
       msg.drive_missed = s.drive_missed;
+      msg.drive_lost = s.drive_lost;
       msg.drive_received = s.drive_received;
       msg.drive_rejected = s.drive_rejected;
       msg.drive_resends = s.drive_resends;

@@ -264,6 +264,7 @@ struct Emu {
         q_t(VectorJ::Zero(n)), qd_t(VectorJ::Zero(n)), qdd_t(VectorJ::Zero(n)), q_t_prev(VectorJ::Zero(n)),
         qd_t_prev(VectorJ::Zero(n)), tau(VectorJ::Zero(n)), acc(VectorJ::Zero(n)), e_acc(VectorJ::Zero(n)) {
     plant.reset(c.start_q, VectorJ::Zero(n));
+    sim.read(st);
     if (a.stream != "off")
       stream_link = FrameLink::listen(parse_transport(a.stream), a.host, a.stream_port, &StreamDrive::frame_length);
     if (a.bcap != "off") bcap_link = FrameLink::listen(parse_transport(a.bcap), a.host, a.bcap_port, &bcap::peek_length);
@@ -437,7 +438,7 @@ struct Emu {
         return reply(p, bcap::kSOk, 0);
       }
       const int mode = (param >> 8) & 0xF, pose = param & 0xF;
-      if (pose != 2 || mode > 2 || (param & ~0x2FF)) return reply(p, bcap::kEInvalidArg, 0);  // joint pose type only
+      if (pose != 2 || mode > 2 || (param & ~0xF0F)) return reply(p, bcap::kEInvalidArg, 0);  // joint pose type only
       if (!bcap_motor) return reply(p, bcap::kEMotorOff, 0);
       if (bcap_error) return reply(p, bcap_error, 0);
       slave_mode = mode;

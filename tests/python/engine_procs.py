@@ -32,6 +32,16 @@ def engine_binary() -> str:
     return found
 
 
+def emulator_binary() -> str:
+    p = Path(sys.executable).parent / "densort-rc7m-emu"
+    if p.exists():
+        return str(p)
+    found = shutil.which("densort-rc7m-emu")
+    if not found:
+        raise RuntimeError("densort-rc7m-emu is not installed (run tools/setup)")
+    return found
+
+
 def logger_binary() -> str:
     for p in ("/usr/bin/lcm-logger", str(Path(sys.executable).parent / "lcm-logger")):
         if os.path.exists(p):
@@ -39,13 +49,19 @@ def logger_binary() -> str:
     raise RuntimeError("lcm-logger not found (Debian liblcm-bin)")
 
 
+# The engine and the emulator share one CPU in the drive tests: on this shared
+# VM one vCPU can stall for tens of ms while the other runs, which would look
+# like a dead RC7M; on one CPU a stall pauses both (time dilation, not a fault).
+PIN = ["taskset", "-c", "1"] if (os.cpu_count() or 1) > 1 and shutil.which("taskset") else []
+
+
 class Procs:
     def __init__(self):
         self.procs = []
 
-    def engine(self, config=None, clock="wall", duration=None, extra=(), quiet=True):
+    def engine(self, config=None, clock="wall", duration=None, extra=(), quiet=True, pin=False):
         cfg = str(config or densort.data_path("engine/thesis.yaml"))
-        cmd = [engine_binary(), "--config", cfg, "--lcm-url", URL, "--clock", clock]
+        cmd = PIN * pin + [engine_binary(), "--config", cfg, "--lcm-url", URL, "--clock", clock]
         if duration is not None:
             cmd += ["--duration", str(duration)]
         if quiet:
@@ -54,6 +70,23 @@ class Procs:
         p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         self.procs.append(p)
         return p
+
+    def emulator(self, config=None, extra=(), stats=None, stream="udp", bcap="udp", pin=True):
+        """Start densort-rc7m-emu on free ports; returns (process, stream_port, bcap_port)."""
+        cfg = str(config or densort.data_path("engine/stream.yaml"))
+        cmd = PIN * pin + [emulator_binary(), "--config", cfg, "--quiet", "--stream", stream, "--bcap", bcap,
+               "--stream-port", "0", "--bcap-port", "0"]
+        if stats:
+            cmd += ["--stats", str(stats)]
+        cmd += list(extra)
+        p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.procs.append(p)
+        line = p.stdout.readline().split()
+        if not line or line[0] != "ready":
+            p.kill()
+            raise RuntimeError(f"emulator did not start: {line} {p.stderr.read()}")
+        ports = dict(kv.split("=") for kv in line[1:])
+        return p, int(ports["stream"]), int(ports["bcap"])
 
     def logger(self, path):
         p = subprocess.Popen([logger_binary(), "-q", "--lcm-url", URL, str(path)],

@@ -35,7 +35,8 @@ struct DriveCommand {
 struct DriveStats {
   std::uint64_t sent = 0;          ///< frames / packets sent
   std::uint64_t received = 0;      ///< valid frames received
-  std::uint64_t missed = 0;        ///< cycles without a fresh state
+  std::uint64_t missed = 0;        ///< cycles without a fresh state (none arrived in time)
+  std::uint64_t lost = 0;          ///< state frames never received (gaps in their sequence numbers)
   std::uint64_t rejected = 0;      ///< frames refused: corrupt, stale, duplicate, out of order
   std::uint64_t resends = 0;       ///< b-CAP: slvMove resent after E_BUF_FULL
   int consecutive_misses = 0;      ///< current run of cycles without a fresh state

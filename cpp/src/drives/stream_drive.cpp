@@ -71,6 +71,7 @@ bool StreamDrive::read(DriveState& s) noexcept {
   if (len < 0) down_ = true;
   if (got) {
     s.age = static_cast<int>(std::min<std::uint32_t>(best.seq - last_seq_, 1000));
+    stats_.lost += static_cast<std::uint64_t>(s.age - 1);
     last_ = best;
     last_seq_ = best.seq;
     ++stats_.received;
