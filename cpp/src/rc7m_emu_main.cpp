@@ -4,6 +4,7 @@
 // One 1 kHz tick (absolute deadlines, re-anchored after a stall; the physics
 // advances one period per tick, so a stall of the whole VM is time dilation,
 // not a fault):
+//   (between ticks, b-CAP requests are answered as they arrive)
 //   1. receive: stream command frames and b-CAP requests (through the
 //      misbehaviour injector); a stream command is applied only if its seq is
 //      newer than the last one applied (stale, duplicate, corrupt: counted, dropped)
@@ -572,6 +573,9 @@ struct Emu {
     for (int i = 0; i < n; ++i)
       if (std::abs(qd_t(i)) > qd_max(i)) {
         ++bc.speed_errors;
+        if (!a.quiet)
+          std::fprintf(stderr, "densort-rc7m-emu: speed limit on joint %d: target velocity %.3f rad/s > %.3f (tick %lld)\n",
+                       i + 1, qd_t(i), qd_max(i), static_cast<long long>(tick));
         q_t = q_t_prev;
         qd_t.setZero();
         leave_slave(bcap::kESpeedLimit);
@@ -742,7 +746,22 @@ int main(int argc, char** argv) {
       clock_gettime(CLOCK_MONOTONIC, &next);
     }
     add_ns(next, period);
-    clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
+    // Until the next tick, answer b-CAP requests as they come (the controller's
+    // network side replies at once; the servo tick consumes targets on its own clock).
+    for (;;) {
+      timespec now;
+      clock_gettime(CLOCK_MONOTONIC, &now);
+      const long left = (next.tv_sec - now.tv_sec) * 1000000000L + (next.tv_nsec - now.tv_nsec);
+      if (left <= 0) break;
+      if (!emu->bcap_link.open()) {
+        clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
+        break;
+      }
+      if (emu->bcap_link.wait(left)) {
+        emu->bcap_receive();
+        emu->bcap_send();
+      }
+    }
     timespec now;
     clock_gettime(CLOCK_MONOTONIC, &now);
     if ((now.tv_sec - next.tv_sec) * 1e9 + (now.tv_nsec - next.tv_nsec) > period) next = now;  // re-anchor after a stall

@@ -139,14 +139,13 @@ BcapDrive::BcapDrive(const BcapDriveConfig& cfg, int n) : n_(n), cfg_(cfg) {
     int m = 0;
     if (reply_.argc < 1 || !bcap::get_reals(reply_.args[0], q_deg_, 8, m) || m < n)
       throw std::runtime_error("b-CAP drive: @CURRENT_ANGLE is not an array of " + std::to_string(n) + " angles");
-    for (int i = 0; i < n; ++i) {
+    for (int i = 0; i < n; ++i)
       if (!std::isfinite(q_deg_[i])) throw std::runtime_error("b-CAP drive: @CURRENT_ANGLE not finite");
-      target_deg_[i] = q_deg_[i];
-    }
   }
   call("Robot_Execute Motor 1", build_execute(bcap::kRobotExecute, h_robot_, "Motor", 2, 1));
   call("Robot_Execute slvChangeMode", build_execute(bcap::kRobotExecute, h_robot_, "slvChangeMode", 4, cfg.mode));
   last_reply_serial_ = serial_;
+  prime_ = (cfg.mode >> 8) == 1 ? 0 : 2;
   stats_ = DriveStats{};
 }
 
@@ -199,9 +198,10 @@ bool BcapDrive::read(DriveState& s) noexcept {
         phase_ = Phase::kStreaming;
         fault_ = false;
         error_ = 0;
-        resend_ = false;
+        fifo_n_ = 0;
+        inflight_ = 0;
+        prime_ = (cfg_.mode >> 8) == 1 ? 0 : 2;
         last_reply_serial_ = serial_;
-        for (int i = 0; i < n_; ++i) target_deg_[i] = q_deg_[i];
         continue;
       }
       send_phase_packet();
@@ -213,11 +213,15 @@ bool BcapDrive::read(DriveState& s) noexcept {
       continue;
     }
     last_reply_serial_ = reply_.serial;
+    const bool mine = inflight_ > 0;
+    if (mine) --inflight_;
     if (reply_.id == bcap::kEBufFull) {
-      resend_ = true;
-      ++stats_.resends;
+      ++stats_.resends;  // the refused target stays at the FIFO head: resent next cycle
+      room_ = false;
       continue;
     }
+    if (mine && !bcap::failed(reply_.id)) fifo_pop();
+    room_ = reply_.id == bcap::kSOk;
     if (bcap::failed(reply_.id)) {
       fault_ = true;
       error_ = reply_.id;
@@ -256,7 +260,8 @@ bool BcapDrive::read(DriveState& s) noexcept {
     s.q(i) = q_deg_[i] * kDeg;  // controller degrees map 1:1 to the native joint angles
     s.current(i) = 0.0;         // slave mode over b-CAP on the RC7M gives no currents
   }
-  s.status = (streaming ? kStatusMotorOn : 0u) | (fault_ ? kStatusFault : 0u);
+  // during ClearError recovery the old error is not reported again (RESET would re-trip on it)
+  s.status = (streaming ? kStatusMotorOn : 0u) | (fault_ && phase_ == Phase::kStreaming ? kStatusFault : 0u);
   s.error = error_;
   return !down && stats_.consecutive_misses < cfg_.max_misses;
 }
@@ -270,25 +275,38 @@ bool BcapDrive::write(const DriveCommand& cmd) noexcept {
     return true;
   }
   if (phase_ != Phase::kStreaming || fault_) return true;
-  if (!resend_)
-    for (int i = 0; i < n_; ++i)
-      target_deg_[i] = std::isfinite(cmd.q_target(i)) ? cmd.q_target(i) / kDeg : target_deg_[i];
-  resend_ = false;
-  const std::uint16_t s = serial();
-  bcap::Writer w(tx_, sizeof tx_);
-  w.begin(s, cfg_.transport == Transport::kUdp ? s : 0, bcap::kRobotExecute);
-  w.add_i4(h_robot_);
-  w.add_bstr("slvMove");
-  double v[8] = {};
-  for (int i = 0; i < n_; ++i) v[i] = target_deg_[i];
+  for (; inflight_ > 0; --inflight_) fifo_pop();  // no reply to earlier slvMoves (lost): take them as accepted
+  // this cycle's reference joins the FIFO (full: the oldest goes, a skipped target)
+  if (fifo_n_ == kFifo) fifo_pop();
+  double* slot = fifo_[(fifo_head_ + fifo_n_) % kFifo];
+  const double* prev = fifo_n_ > 0 ? fifo_[(fifo_head_ + fifo_n_ - 1) % kFifo] : q_deg_;
+  for (int i = 0; i < n_; ++i) slot[i] = std::isfinite(cmd.q_target(i)) ? cmd.q_target(i) / kDeg : prev[i];
+  ++fifo_n_;
+  // one target per cycle; two while there is a backlog and room (catch up); the
+  // first target after (re)entering modes 0/2 goes three times (priming)
+  const int count = prime_ > 0 ? 1 + prime_ : (room_ && fifo_n_ > 1 ? 2 : 1);
+  prime_ = 0;
+  room_ = false;
   const int m = n_ < 7 ? 7 : n_;  // J1..J6 and a 0 (7 values, as the RC7M expects)
-  if (cfg_.float32) w.add_r4_array(v, m);
-  else w.add_r8_array(v, m);
-  const std::size_t len = w.finish();
-  last_move_serial_ = s;
-  if (!len) return false;
-  ++stats_.sent;
-  return link_.send(tx_, len);
+  for (int k = 0; k < count; ++k) {
+    const double* target = fifo_[(fifo_head_ + (count > 2 ? 0 : k)) % kFifo];
+    const std::uint16_t s = serial();
+    bcap::Writer w(tx_, sizeof tx_);
+    w.begin(s, cfg_.transport == Transport::kUdp ? s : 0, bcap::kRobotExecute);
+    w.add_i4(h_robot_);
+    w.add_bstr("slvMove");
+    double v[8] = {};
+    for (int i = 0; i < n_; ++i) v[i] = target[i];
+    if (cfg_.float32) w.add_r4_array(v, m);
+    else w.add_r8_array(v, m);
+    const std::size_t len = w.finish();
+    if (!len || !link_.send(tx_, len)) return false;
+    ++stats_.sent;
+    last_move_serial_ = s;
+    if (count <= 2) ++inflight_;  // primed copies are not FIFO entries
+  }
+  if (count > 2) inflight_ = 1;
+  return true;
 }
 
 void BcapDrive::shutdown() noexcept {

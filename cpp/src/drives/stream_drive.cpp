@@ -83,6 +83,7 @@ bool StreamDrive::read(DriveState& s) noexcept {
     if (stats_.consecutive_misses > stats_.max_consecutive_misses) stats_.max_consecutive_misses = stats_.consecutive_misses;
     s.fresh = false;
   }
+  if (recovering_ > 0 && (--recovering_ == 0 || (got && !stream::newer(ack_seq_, last_.ack)))) recovering_ = 0;
   std::uint32_t status = 0, error = 0;
   for (int i = 0; i < n_; ++i) {
     s.q(i) = last_.q[i];
@@ -94,6 +95,10 @@ bool StreamDrive::read(DriveState& s) noexcept {
   if (last_.flags & stream::kStEstop) status |= kStatusEstop | kStatusFault;
   if (last_.flags & stream::kStWatchdog) status |= kStatusWatchdog | kStatusFault;
   if (last_.flags & stream::kStFault) status |= kStatusFault;
+  if (recovering_ > 0) {  // the frame predates the ACK: its latched flags are stale
+    status &= ~(kStatusFault | kStatusEstop | kStatusWatchdog);
+    error = 0;
+  }
   s.status = status;
   s.error = error;
   return !down_ && stats_.consecutive_misses < cfg_.max_misses;

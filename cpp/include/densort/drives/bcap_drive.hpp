@@ -11,8 +11,16 @@
 //   Robot_Execute "Motor" (I2 1); Robot_Execute "slvChangeMode" (I4 mode, 0x102).
 // Cycle (RT-safe, non-blocking): write() sends Robot_Execute "slvMove" with
 // J1..J6 [deg] and a 0 (R4 x 7 by default; R8 if float32 is off); read() takes
-// the reply to the newest request. E_BUF_FULL: the same target is resent next
-// cycle (counted); S_BUF_FULL is success. Any failure HRESULT (0x84201482
+// the reply to the newest request. Targets go out in order through a 16-slot
+// FIFO: E_BUF_FULL keeps the refused target at the head, so it is resent next
+// cycle and no target is skipped (a skipped one would be a velocity step the
+// controller answers with a speed error); the reference then runs up to 16
+// cycles behind; while it has a backlog and the controller answers S_OK (room
+// in its queue), two targets go per cycle until it has caught up. S_BUF_FULL is success. Modes 0 and 2
+// (3-slot queues) are primed with two extra copies of the first target, so a
+// cycle of clock jitter between engine and controller does not run the queue
+// dry; the two clocks still drift, so these modes suit a controller-locked
+// client clock; mode 1 (the default) holds on a missed cycle instead. Any failure HRESULT (0x84201482
 // command value creation delay, 0x8420404x acceleration, 0x8420405x speed, ...)
 // latches a drive fault whose error code is the HRESULT. recover() (the
 // engine's RESET): Controller_Execute "ClearError", Motor 1, slvChangeMode
@@ -72,9 +80,20 @@ class BcapDrive final : public Drive {
   std::uint16_t serial_ = 0, last_move_serial_ = 0, last_reply_serial_ = 0, phase_serial_ = 0;
   Phase phase_ = Phase::kStreaming;
   int phase_wait_ = 0;
-  bool resend_ = false, fault_ = false, shut_ = false;
+  bool fault_ = false, shut_ = false, room_ = false;
+  int inflight_ = 0;  ///< slvMoves sent, replies pending
+  int prime_ = 0;  ///< extra copies of the next target to send (modes 0, 2)
+  static constexpr int kFifo = 16;
+  double fifo_[kFifo][8] = {};
+  int fifo_head_ = 0, fifo_n_ = 0;
+  void fifo_pop() noexcept {
+    if (fifo_n_ > 0) {
+      fifo_head_ = (fifo_head_ + 1) % kFifo;
+      --fifo_n_;
+    }
+  }
   std::uint32_t error_ = 0;
-  double q_deg_[8] = {}, target_deg_[8] = {};
+  double q_deg_[8] = {};
   DriveStats stats_;
   bcap::Packet reply_;
   std::uint8_t rx_[bcap::kMaxPacket], tx_[bcap::kMaxPacket];

@@ -41,7 +41,14 @@ class StreamDrive final : public Drive {
   bool wait(long timeout_ns) noexcept override { return link_.wait(timeout_ns); }
   bool read(DriveState& state) noexcept override;
   bool write(const DriveCommand& cmd) noexcept override;
-  void recover() noexcept override { ack_cycles_ = 20; }
+  /// RESET: send ACK (clears the RC7M side's e-stop / watchdog latch) for 20
+  /// cycles; until a state frame acknowledges an ACK command, its latched
+  /// flags are not reported (else RESET would re-trip on the old frame).
+  void recover() noexcept override {
+    ack_cycles_ = 20;
+    ack_seq_ = stream::next_seq(seq_);
+    recovering_ = 40;
+  }
   void shutdown() noexcept override;
   DriveStats stats() const noexcept override { return stats_; }
   /// Frame length on a TCP stream from its magic (FrameLength).
@@ -55,7 +62,8 @@ class StreamDrive final : public Drive {
   stream::CommandFrame out_{};
   std::uint32_t last_seq_ = 0;  ///< seq of the last state used (0 none)
   std::uint32_t seq_ = 0;       ///< last command seq sent
-  int ack_cycles_ = 0;
+  int ack_cycles_ = 0, recovering_ = 0;
+  std::uint32_t ack_seq_ = 0;
   bool down_ = false;
   DriveStats stats_;
   std::uint8_t rx_[512], tx_[stream::kCommandSize];

@@ -1,0 +1,324 @@
+"""The RC7M drives against densort-rc7m-emu over real sockets (issue 7):
+tracking over the current stream (UDP and TCP) within the in-process bounds,
+b-CAP slave-mode position streaming, E_BUF_FULL resends, the missed-cycle
+error and ClearError recovery, a killed / frozen emulator, injected frame
+loss, delay, duplicates, reordering and corruption, e-stop, and the
+emulator's watchdog when the engine dies."""
+import json
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+import densort
+from densort import _core
+from densort.client import EngineClient, Refused
+from densort.logs import read_log
+
+from engine_procs import URL, Procs, emulator_binary, need_netns
+
+START = np.radians([0, 0, 90, 0, 0, 0])
+MOVED = np.radians([45, 45, 135, 45, 45, 45])
+STREAM_CFG = densort.data_path("engine/stream.yaml")
+BCAP_CFG = densort.data_path("engine/bcap.yaml")
+# Tests that are not about the watchdog give it room: on this shared VM a
+# single vCPU stalls for several ms now and then (docs/rc7m.md).
+LOOSE_WATCHDOG = ["--watchdog-ms", "100"]
+
+
+@pytest.fixture
+def procs():
+    p = Procs()
+    yield p
+    p.close()
+
+
+@pytest.fixture
+def client():
+    c = EngineClient(URL, timeout=5.0)
+    yield c
+    c.close()
+
+
+def stats(path):
+    return json.loads(open(path).read())
+
+
+def config_with(tmp_path, base, name, extra: str):
+    p = tmp_path / name
+    text = open(base).read()
+    for sub in ("scenarios/", "gains/"):
+        text = text.replace(f" {sub}", f" {densort.data_path(sub.rstrip('/'))}/")
+    p.write_text(text + "\n" + extra)
+    return p
+
+
+# ---------------------------------------------------------------- no network needed
+def test_emulator_help_and_bad_arguments(tmp_path):
+    out = subprocess.run([emulator_binary(), "--help"], capture_output=True, text=True)
+    assert out.returncode == 0 and "--watchdog-ms" in out.stdout and "--drop P" in out.stdout
+    r = subprocess.run([emulator_binary(), "--config", str(STREAM_CFG), "--drop", "1.5"], capture_output=True, text=True)
+    assert r.returncode == 2 and "--drop must be a number in [0" in r.stderr
+    r = subprocess.run([emulator_binary(), "--config", str(tmp_path / "missing.yaml")], capture_output=True, text=True)
+    assert r.returncode == 2 and "missing.yaml" in r.stderr
+
+
+def test_engine_refuses_torque_controllers_on_bcap_in_its_config(tmp_path):
+    bad = config_with(tmp_path, BCAP_CFG, "bad.yaml", "")
+    bad.write_text(bad.read_text().replace("controller: position", "controller: ctpid_vs"))
+    with pytest.raises(ValueError, match="torque controllers are refused"):
+        _core.check_engine_config(str(bad))
+
+
+@need_netns
+def test_engine_without_its_rc7m_exits_4_naming_the_peer(procs):
+    eng = procs.engine(STREAM_CFG, extra=["--drive", "stream+udp://127.0.0.1:9"], quiet=False)
+    _, err = eng.communicate(timeout=20)
+    assert eng.returncode == 4 and "no state frame from udp://127.0.0.1:9" in err
+
+
+# ---------------------------------------------------------------- tracking
+@need_netns
+@pytest.mark.parametrize("transport", ["udp", "tcp"])
+def test_stream_drive_tracks_the_thesis_moves_like_the_in_process_drive(procs, tmp_path, transport):
+    """CT + PID + VS, 2 s moves out and back over the stream drive, against the
+    same config run in-process (lock-step). Latency: the command computed from
+    RC7M tick k is applied at tick k+1, as in-process; what differs is the VM's
+    timing (late frames hold a command one more ms). Margin: every peak within
+    1.6x the in-process peak and under 3 deg (SPEC: < 2.5 deg on hardware)."""
+    cfg = config_with(tmp_path, STREAM_CFG, "moves.yaml",
+                      "schedule:\n  - {t: 1.0, q_deg: [45, 45, 135, 45, 45, 45], duration: 2.0}\n"
+                      "  - {t: 4.5, q_deg: [0, 0, 90, 0, 0, 0], duration: 2.0}\n")
+    ref = _core.simulate_engine_config(str(cfg), 8.0)
+    ref_peak = np.degrees(np.abs(ref["e"])).max(axis=0)
+    log_path = tmp_path / "stream.lcmlog"
+    logger = procs.logger(log_path)
+    emu, sport, _ = procs.emulator(cfg, extra=["--realtime"] + LOOSE_WATCHDOG, stats=tmp_path / "emu.json",
+                                   stream=transport, bcap="off")
+    eng = procs.engine(cfg, duration=8.0, extra=["--drive", f"stream+{transport}://127.0.0.1:{sport}", "--realtime"],
+                       pin=True)
+    assert eng.wait(40) == 0
+    time.sleep(0.3)
+    procs.stop(logger)
+    procs.stop(emu)
+    st = read_log(log_path)["DENSORT_STATUS"]
+    assert (st["drive"] == 2).all() and (st["state"] != 4).all()
+    peak = np.degrees(np.abs(st["e"])).max(axis=0)
+    print(f"{transport}: peaks {peak.round(3)} deg, in-process {ref_peak.round(3)}; fresh {st['drive_fresh'].mean():.4f}, "
+          f"lost {st['drive_lost'][-1]}, missed {st['drive_missed'][-1]}")
+    assert (peak < 1.6 * ref_peak).all() and (peak < 3.0).all(), (peak, ref_peak)
+    ref_final = np.degrees(np.abs(ref["e"][-1]))
+    assert (np.degrees(np.abs(st["e"][-1])) < ref_final + 1.0).all()   # settling back at the start pose, 1.5 s after
+    assert st["drive_fresh"].mean() > 0.99
+    assert st["drive_rejected"][-1] == 0
+    s = stats(tmp_path / "emu.json")
+    assert s["stream"]["out_of_order_applied"] == 0 and s["stream"]["corrupt"] == 0
+    assert s["stream"]["applied"] > 7900 and not s["motor_on"]  # the engine's exit cut motor power
+
+
+@need_netns
+def test_bcap_position_streaming_follows_the_quintic_reference(procs, client, tmp_path):
+    emu, _, bport = procs.emulator(BCAP_CFG, extra=["--realtime"], stats=tmp_path / "emu.json", stream="off")
+    log_path = tmp_path / "bcap.lcmlog"
+    logger = procs.logger(log_path)
+    eng = procs.engine(BCAP_CFG, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
+    s = client.status()
+    assert s.drive == 3 and s.controller == 5 and s.state == 1
+    for name in ("ctpid", "ctpid_vs", "ct"):                   # torque laws: refused, with the reason
+        with pytest.raises(Refused) as r:
+            client.select_controller(name)
+        assert r.value.code == 13
+    with pytest.raises(Refused) as r:
+        client.set_gains(file=str(densort.data_path("gains/thesis.yaml")))
+    assert r.value.code == 13
+    client.move(MOVED, 2.0)
+    done = client.wait_for(lambda st: np.abs(np.degrees(np.array(st.q) - MOVED)).max() < 0.05, 3.0)
+    assert done.state == 1
+    assert procs.stop(eng, signal.SIGTERM) == 0
+    time.sleep(0.3)
+    procs.stop(logger)
+    procs.stop(emu)
+    st = read_log(log_path)["DENSORT_STATUS"]
+    moving = st["moving"].astype(bool)
+    e = np.degrees(np.abs(st["q"] - st["q_ref"]))
+    print(f"b-CAP: peak |q - q_ref| while moving {e[moving].max(axis=0).round(3)} deg")
+    assert moving.sum() > 1900
+    assert (e[moving].max(axis=0) < 0.5).all()                 # the RC7M servo lags the reference by about a cycle
+    assert (np.abs(st["tau_cmd"]) == 0).all()                  # no torque on this drive
+    s = stats(tmp_path / "emu.json")
+    assert s["bcap"]["moves"] > 2000 and s["bcap"]["malformed"] == 0
+    assert s["bcap"]["slave_mode"] == -1 and not s["bcap"]["motor"]  # clean shutdown: slave mode left, motor off
+
+
+@need_netns
+def test_bcap_buffer_full_is_resent_and_tracking_goes_on(procs, client, tmp_path):
+    """Mode 0 (0x002, 3-slot queue): the emulator's servo skips 5 ticks every
+    0.25 s, the queue fills, slvMove gets E_BUF_FULL and the drive resends."""
+    cfg = config_with(tmp_path, BCAP_CFG, "mode0.yaml", "")
+    cfg.write_text(cfg.read_text().replace("mode: 0x102", "mode: 0x002"))
+    emu, _, bport = procs.emulator(cfg, extra=["--realtime", "--bcap-hiccup-every", "0.25", "--bcap-hiccup-ticks", "5"],
+                                   stats=tmp_path / "emu.json", stream="off")
+    eng = procs.engine(cfg, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
+    client.status()
+    client.move(MOVED, 1.5)
+    s = client.wait_for(lambda st: st.drive_resends > 0, 3.0)
+    assert s.state in (1, 2)
+    s = client.wait_for(lambda st: not st.moving and np.abs(np.degrees(np.array(st.q) - MOVED)).max() < 0.05, 3.0)
+    assert s.state == 1 and s.drive_error == 0                # no target skipped: no speed error, queue never dry
+    procs.stop(eng, signal.SIGTERM)
+    procs.stop(emu)
+    st = stats(tmp_path / "emu.json")
+    assert st["bcap"]["e_buf_full"] > 0 and st["bcap"]["s_buf_full"] > 0
+
+
+@need_netns
+def test_bcap_missed_cycle_faults_with_the_hresult_and_clear_error_recovers(procs, client, tmp_path):
+    """Mode 2 (0x202): the engine is frozen for 50 ms, the queue runs dry, the
+    emulator raises 0x84201482 and leaves slave mode; the engine faults with
+    the code; RESET runs ClearError + Motor + slvChangeMode and streaming resumes."""
+    cfg = config_with(tmp_path, BCAP_CFG, "mode2.yaml", "")
+    cfg.write_text(cfg.read_text().replace("mode: 0x102", "mode: 0x202"))
+    emu, _, bport = procs.emulator(cfg, extra=["--realtime"], stats=tmp_path / "emu.json", stream="off")
+    eng = procs.engine(cfg, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
+    client.status()
+    eng.send_signal(signal.SIGSTOP)
+    time.sleep(0.05)
+    eng.send_signal(signal.SIGCONT)
+    s = client.wait_for(lambda st: st.state == 4, 3.0)
+    assert s.fault_code == 23 and s.drive_error == 0x84201482
+    client.reset()
+    s = client.wait_for(lambda st: st.state == 1 and st.drive_fresh and st.drive_error == 0, 3.0)
+    client.move(MOVED, 1.0)
+    s = client.wait_for(lambda st: np.abs(np.degrees(np.array(st.q) - MOVED)).max() < 0.1, 3.0)
+    procs.stop(eng, signal.SIGTERM)
+    procs.stop(emu)
+    st = stats(tmp_path / "emu.json")
+    assert st["bcap"]["delay_errors"] >= 1 and st["bcap"]["clear_errors"] >= 1
+
+
+# ---------------------------------------------------------------- link faults
+def _faults_log(procs, tmp_path, action, transport="udp"):
+    """Engine (CT+PID+VS, holding) on the emulator; `action(emu)` at 1.5 s;
+    returns the status records of the engine's log."""
+    log_path = tmp_path / "fault.lcmlog"
+    logger = procs.logger(log_path)
+    emu, sport, _ = procs.emulator(extra=["--realtime"] + LOOSE_WATCHDOG, stats=tmp_path / "emu.json",
+                                   stream=transport, bcap="off")
+    eng = procs.engine(STREAM_CFG, extra=["--drive", f"stream+{transport}://127.0.0.1:{sport}", "--realtime"], pin=True)
+    time.sleep(1.5)
+    action(emu)
+    time.sleep(0.5)
+    assert eng.poll() is None                                   # the engine survives a dead peer
+    procs.stop(eng, signal.SIGTERM)
+    time.sleep(0.3)
+    procs.stop(logger)
+    return read_log(log_path)["DENSORT_STATUS"]
+
+
+def _last_fresh_then_fault(st):
+    fresh = st["drive_fresh"].astype(bool)
+    fault = np.flatnonzero(st["state"] == 4)
+    assert len(fault), "the engine never left the running states"
+    k_fault = fault[0]
+    k_fresh = np.flatnonzero(fresh[:k_fault])[-1]
+    return st["cycle"][k_fresh], st["cycle"][k_fault], st["fault_code"][k_fault], k_fresh, k_fault
+
+
+@need_netns
+@pytest.mark.parametrize("transport", ["udp", "tcp"])
+def test_killed_emulator_faults_the_engine_within_2_cycles(procs, tmp_path, transport):
+    st = _faults_log(procs, tmp_path, lambda emu: emu.send_signal(signal.SIGKILL), transport)
+    c_fresh, c_fault, code, _, _ = _last_fresh_then_fault(st)
+    print(f"{transport}: last fresh state at cycle {c_fresh}, DRIVE_LINK_LOST at cycle {c_fault}")
+    assert code == 26 and c_fault - c_fresh <= 2
+
+
+@need_netns
+def test_frozen_emulator_is_noticed_at_once_and_faults_after_max_misses(procs, tmp_path):
+    st = _faults_log(procs, tmp_path, lambda emu: emu.send_signal(signal.SIGSTOP))
+    c_fresh, c_fault, code, k_fresh, k_fault = _last_fresh_then_fault(st)
+    # noticed: the very next cycle reports no fresh state, with the miss count
+    assert st["cycle"][k_fresh + 1] - c_fresh == 1 and not st["drive_fresh"][k_fresh + 1]
+    assert st["drive_misses"][k_fresh + 1] == 1
+    # safe state after max_misses (10) consecutive misses, with the reason
+    assert code == 26 and c_fault - c_fresh == 10
+    assert st["drive_misses"][k_fault] == 10
+    assert (st["tau_cmd"][k_fault:] == 0).all()                 # motors off from the fault on
+
+
+@need_netns
+@pytest.mark.parametrize("what,args", [
+    ("drop", ["--drop", "0.1"]),
+    ("delay", ["--delay-ms", "2"]),
+    ("duplicate", ["--duplicate", "0.1"]),
+    ("reorder", ["--reorder", "0.1"]),
+    ("corrupt", ["--corrupt", "0.1"]),
+])
+def test_injected_misbehaviour_is_counted_and_never_applied_out_of_order(procs, client, tmp_path, what, args):
+    emu, sport, _ = procs.emulator(extra=["--realtime", "--watchdog-ms", "50", "--seed", "7"] + args,
+                                   stats=tmp_path / "emu.json", bcap="off")
+    eng = procs.engine(STREAM_CFG, extra=["--drive", f"stream+udp://127.0.0.1:{sport}", "--realtime"], pin=True)
+    client.status()
+    client.move(np.radians([10, 10, 100, 10, 10, 10]), 1.0, wait=False)
+    time.sleep(2.0)
+    s = client.status()
+    assert eng.poll() is None
+    procs.stop(eng, signal.SIGTERM)
+    procs.stop(emu)
+    e = stats(tmp_path / "emu.json")["stream"]
+    print(f"{what}: engine state {s.state} fault {s.fault_code} rejected {s.drive_rejected} lost {s.drive_lost} "
+          f"missed {s.drive_missed}; emulator {e}")
+    assert e["out_of_order_applied"] == 0
+    assert s.state in (1, 2) or s.fault_code in (21, 26)        # running, or a safe stop with its reason
+    if what == "drop":
+        assert e["inject_in"]["dropped"] > 100 and e["inject_out"]["dropped"] > 100
+        assert s.drive_lost > 100                                # counted by sequence gaps
+        assert s.state in (1, 2)                                 # 10 % loss alone never reaches 10 consecutive misses
+    if what == "delay":
+        assert e["inject_out"]["delayed"] > 1000
+    if what == "duplicate":
+        assert s.drive_rejected > 100 and e["stale"] > 100       # duplicates seen and dropped on both sides
+    if what == "reorder":
+        assert s.drive_rejected > 50 and e["stale"] > 50         # overtaken frames are never used
+    if what == "corrupt":
+        assert s.drive_rejected > 100 and e["corrupt"] > 100     # CRC catches them
+
+
+# ---------------------------------------------------------------- RC7M-side safety
+@need_netns
+def test_killed_engine_makes_the_watchdog_cut_motor_power_within_3_ms(procs, client, tmp_path):
+    emu, sport, _ = procs.emulator(extra=["--realtime"], stats=tmp_path / "emu.json", bcap="off")  # default 3 ms
+    eng = procs.engine(STREAM_CFG, extra=["--drive", f"stream+udp://127.0.0.1:{sport}", "--realtime"], pin=True)
+    s = client.wait_for(lambda st: st.drive == 2 and st.drive_fresh, 5.0)
+    eng.send_signal(signal.SIGKILL)
+    eng.wait()
+    time.sleep(0.3)
+    procs.stop(emu)
+    e = stats(tmp_path / "emu.json")
+    print(f"watchdog: {e['stream']}")
+    assert e["watchdog_ms"] == 3.0
+    assert e["stream"]["watchdog_trips"] >= 1 and 1 <= e["stream"]["last_trip_ticks"] <= 3
+    assert not e["motor_on"]
+
+
+@need_netns
+def test_estop_input_faults_the_engine_and_needs_release_and_reset(procs, client, tmp_path):
+    emu, sport, _ = procs.emulator(extra=["--realtime"] + LOOSE_WATCHDOG, stats=tmp_path / "emu.json", bcap="off")
+    eng = procs.engine(STREAM_CFG, extra=["--drive", f"stream+udp://127.0.0.1:{sport}", "--realtime"], pin=True)
+    client.wait_for(lambda st: st.drive_fresh, 5.0)
+    emu.send_signal(signal.SIGUSR1)                            # press
+    s = client.wait_for(lambda st: st.state == 4, 2.0)
+    assert s.fault_code == 23 and s.drive_error == 0x45530000  # "ES"
+    client.reset()
+    time.sleep(0.1)
+    assert client.status().state == 4                           # still pressed: the fault comes back
+    emu.send_signal(signal.SIGUSR2)                            # release
+    time.sleep(0.05)
+    client.reset()                                              # the drive sends ACKs: the latch clears
+    s = client.wait_for(lambda st: st.state == 1 and st.drive_error == 0, 2.0)
+    client.move(np.radians([10, 10, 100, 10, 10, 10]), 1.0)
+    procs.stop(eng, signal.SIGTERM)
+    procs.stop(emu)
+    assert stats(tmp_path / "emu.json")["stream"]["estops"] == 1
