@@ -450,6 +450,7 @@ void Engine::step(double t, std::int64_t utime) noexcept {
   out.drive = static_cast<std::int8_t>(drive_->kind());
   out.drive_fresh = st_.fresh;
   out.drive_misses = ds.consecutive_misses;
+  out.drive_rtt_us = ds.rtt_us;
   out.drive_missed = static_cast<std::int64_t>(ds.missed);
   out.drive_lost = static_cast<std::int64_t>(ds.lost);
   out.drive_received = static_cast<std::int64_t>(ds.received);

@@ -408,6 +408,7 @@ int main(int argc, char** argv) {
       msg.drive = s.drive;
       msg.drive_fresh = s.drive_fresh;
       msg.drive_misses = s.drive_misses;
+      msg.drive_rtt_us = s.drive_rtt_us;
       msg.drive_missed = s.drive_missed;
       msg.drive_lost = s.drive_lost;
       msg.drive_received = s.drive_received;

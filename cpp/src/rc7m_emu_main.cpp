@@ -574,8 +574,8 @@ struct Emu {
       if (std::abs(qd_t(i)) > qd_max(i)) {
         ++bc.speed_errors;
         if (!a.quiet)
-          std::fprintf(stderr, "densort-rc7m-emu: speed limit on joint %d: target velocity %.3f rad/s > %.3f (tick %lld)\n",
-                       i + 1, qd_t(i), qd_max(i), static_cast<long long>(tick));
+          std::fprintf(stderr, "densort-rc7m-emu: speed limit on joint %d: target %.4f -> %.4f deg, %.3f rad/s > %.3f (tick %lld)\n",
+                       i + 1, q_t_prev(i) / kDeg, q_t(i) / kDeg, qd_t(i), qd_max(i), static_cast<long long>(tick));
         q_t = q_t_prev;
         qd_t.setZero();
         leave_slave(bcap::kESpeedLimit);

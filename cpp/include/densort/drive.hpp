@@ -39,6 +39,8 @@ struct DriveStats {
   std::uint64_t lost = 0;          ///< state frames never received (gaps in their sequence numbers)
   std::uint64_t rejected = 0;      ///< frames refused: corrupt, stale, duplicate, out of order
   std::uint64_t resends = 0;       ///< b-CAP: slvMove resent after E_BUF_FULL
+  std::uint64_t skipped = 0;       ///< b-CAP: targets dropped to shed a backlog (one at a time)
+  double rtt_us = -1.0;            ///< last round trip: command sent -> the state (reply) that answers it [us]
   int consecutive_misses = 0;      ///< current run of cycles without a fresh state
   int max_consecutive_misses = 0;  ///< longest such run
 };

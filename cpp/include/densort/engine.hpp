@@ -106,6 +106,7 @@ struct StatusSample {
   std::int8_t drive;
   bool drive_fresh;
   std::int32_t drive_misses;
+  double drive_rtt_us;
   std::int64_t drive_missed, drive_lost, drive_received, drive_rejected, drive_resends, drive_error;
 };
 

@@ -1,5 +1,7 @@
 #include "densort/drives/bcap_drive.hpp"
 
+#include <time.h>
+
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
@@ -12,6 +14,11 @@ std::string hex(std::uint32_t v) {
   char b[16];
   std::snprintf(b, sizeof b, "0x%08X", v);
   return b;
+}
+std::int64_t mono_ns() noexcept {
+  timespec t;
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return static_cast<std::int64_t>(t.tv_sec) * 1000000000LL + t.tv_nsec;
 }
 /// u16 serial arithmetic (serials wrap 65535 -> 1): a newer than b.
 bool serial_newer(std::uint16_t a, std::uint16_t b) {
@@ -199,7 +206,6 @@ bool BcapDrive::read(DriveState& s) noexcept {
         fault_ = false;
         error_ = 0;
         fifo_n_ = 0;
-        inflight_ = 0;
         prime_ = (cfg_.mode >> 8) == 1 ? 0 : 2;
         last_reply_serial_ = serial_;
         continue;
@@ -213,14 +219,21 @@ bool BcapDrive::read(DriveState& s) noexcept {
       continue;
     }
     last_reply_serial_ = reply_.serial;
-    const bool mine = inflight_ > 0;
-    if (mine) --inflight_;
+    if (reply_.serial == last_move_serial_) stats_.rtt_us = (mono_ns() - move_sent_ns_) * 1e-3;
+    int idx = -1;  // which queued target this answers (none: an older send of a resent one)
+    for (int i = 0; i < fifo_n_; ++i)
+      if (at(i).serial == reply_.serial) idx = i;
     if (reply_.id == bcap::kEBufFull) {
-      ++stats_.resends;  // the refused target stays at the FIFO head: resent next cycle
+      ++stats_.resends;  // refused: that target is sent again next cycle
       room_ = false;
+      if (idx >= 0) at(idx).serial = 0;
       continue;
     }
-    if (mine && !bcap::failed(reply_.id)) fifo_pop();
+    if (idx >= 0 && !bcap::failed(reply_.id)) {
+      if (idx > 0) may_skip_ = false;  // an older one still open is skipped (never sent after it)
+      else may_skip_ = true;
+      fifo_pop(idx + 1);
+    }
     room_ = reply_.id == bcap::kSOk;
     if (bcap::failed(reply_.id)) {
       fault_ = true;
@@ -275,37 +288,57 @@ bool BcapDrive::write(const DriveCommand& cmd) noexcept {
     return true;
   }
   if (phase_ != Phase::kStreaming || fault_) return true;
-  for (; inflight_ > 0; --inflight_) fifo_pop();  // no reply to earlier slvMoves (lost): take them as accepted
+  ++cycle_;
   // this cycle's reference joins the FIFO (full: the oldest goes, a skipped target)
   if (fifo_n_ == kFifo) fifo_pop();
-  double* slot = fifo_[(fifo_head_ + fifo_n_) % kFifo];
-  const double* prev = fifo_n_ > 0 ? fifo_[(fifo_head_ + fifo_n_ - 1) % kFifo] : q_deg_;
-  for (int i = 0; i < n_; ++i) slot[i] = std::isfinite(cmd.q_target(i)) ? cmd.q_target(i) / kDeg : prev[i];
+  Target& t = at(fifo_n_);
+  const double* prev = fifo_n_ > 0 ? at(fifo_n_ - 1).deg : q_deg_;
+  for (int i = 0; i < n_; ++i) t.deg[i] = std::isfinite(cmd.q_target(i)) ? cmd.q_target(i) / kDeg : prev[i];
+  t.serial = 0;
   ++fifo_n_;
-  // one target per cycle; two while there is a backlog and room (catch up); the
-  // first target after (re)entering modes 0/2 goes three times (priming)
-  const int count = prime_ > 0 ? 1 + prime_ : (room_ && fifo_n_ > 1 ? 2 : 1);
+  // The controller consumes one target per tick, so a backlog (its servo fell
+  // behind) never drains by itself: beyond 4 targets, drop the oldest unsent
+  // one, but never two adjacent ones (one skip doubles one step, well inside
+  // the speed limit; adjacent skips would not be): the next drop waits until a
+  // target after the dropped one has been accepted.
+  if (fifo_n_ > 4 && at(0).serial == 0 && may_skip_) {
+    fifo_pop();
+    may_skip_ = false;
+    ++stats_.skipped;
+  }
+  // Send, oldest first, targets not sent yet or unanswered for 3 cycles (a lost
+  // reply: a resend is at worst a repeated target, never a skipped one): one per
+  // cycle, two while catching up with room (S_OK); modes 0/2 after (re)entering
+  // send the first three times (priming).
+  const int budget = prime_ > 0 ? 1 : (room_ && fifo_n_ > 1 ? 2 : 1);
+  const int copies = prime_ > 0 ? 1 + prime_ : 1;
   prime_ = 0;
   room_ = false;
   const int m = n_ < 7 ? 7 : n_;  // J1..J6 and a 0 (7 values, as the RC7M expects)
-  for (int k = 0; k < count; ++k) {
-    const double* target = fifo_[(fifo_head_ + (count > 2 ? 0 : k)) % kFifo];
-    const std::uint16_t s = serial();
-    bcap::Writer w(tx_, sizeof tx_);
-    w.begin(s, cfg_.transport == Transport::kUdp ? s : 0, bcap::kRobotExecute);
-    w.add_i4(h_robot_);
-    w.add_bstr("slvMove");
-    double v[8] = {};
-    for (int i = 0; i < n_; ++i) v[i] = target[i];
-    if (cfg_.float32) w.add_r4_array(v, m);
-    else w.add_r8_array(v, m);
-    const std::size_t len = w.finish();
-    if (!len || !link_.send(tx_, len)) return false;
-    ++stats_.sent;
-    last_move_serial_ = s;
-    if (count <= 2) ++inflight_;  // primed copies are not FIFO entries
+  int sent = 0;
+  for (int i = 0; i < fifo_n_ && sent < budget; ++i) {
+    Target& e = at(i);
+    if (e.serial != 0 && cycle_ - e.sent_cycle < 3) break;  // in flight: nothing newer may overtake it
+    for (int c = 0; c < copies; ++c) {
+      const std::uint16_t s = serial();
+      bcap::Writer w(tx_, sizeof tx_);
+      w.begin(s, cfg_.transport == Transport::kUdp ? s : 0, bcap::kRobotExecute);
+      w.add_i4(h_robot_);
+      w.add_bstr("slvMove");
+      double v[8] = {};
+      for (int j = 0; j < n_; ++j) v[j] = e.deg[j];
+      if (cfg_.float32) w.add_r4_array(v, m);
+      else w.add_r8_array(v, m);
+      const std::size_t len = w.finish();
+      if (!len || !link_.send(tx_, len)) return false;
+      ++stats_.sent;
+      last_move_serial_ = s;
+      move_sent_ns_ = mono_ns();
+      e.serial = s;  // the last copy's reply accepts it
+      e.sent_cycle = cycle_;
+    }
+    ++sent;
   }
-  if (count > 2) inflight_ = 1;
   return true;
 }
 

@@ -7,6 +7,14 @@
 
 namespace densort {
 
+namespace {
+std::int64_t mono_ns() noexcept {
+  timespec t;
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return static_cast<std::int64_t>(t.tv_sec) * 1000000000LL + t.tv_nsec;
+}
+}  // namespace
+
 long StreamDrive::frame_length(const std::uint8_t* b, std::size_t len) noexcept {
   if (len < 4) return 0;
   const std::uint32_t m = static_cast<std::uint32_t>(b[0]) | (static_cast<std::uint32_t>(b[1]) << 8) |
@@ -72,6 +80,8 @@ bool StreamDrive::read(DriveState& s) noexcept {
   if (got) {
     s.age = static_cast<int>(std::min<std::uint32_t>(best.seq - last_seq_, 1000));
     stats_.lost += static_cast<std::uint64_t>(s.age - 1);
+    const int k = static_cast<int>(best.ack % kTimes);
+    if (best.ack != 0 && sent_seq_[k] == best.ack) stats_.rtt_us = (mono_ns() - sent_ns_[k]) * 1e-3;
     last_ = best;
     last_seq_ = best.seq;
     ++stats_.received;
@@ -121,6 +131,8 @@ bool StreamDrive::write(const DriveCommand& cmd) noexcept {
   if (gains) out_.flags |= stream::kCmdPositionValid;
   stream::encode(out_, tx_);
   ++stats_.sent;
+  sent_seq_[seq_ % kTimes] = seq_;
+  sent_ns_[seq_ % kTimes] = mono_ns();
   if (!link_.send(tx_, sizeof tx_)) down_ = true;
   return !down_;
 }

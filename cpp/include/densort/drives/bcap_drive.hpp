@@ -16,11 +16,14 @@
 // cycle and no target is skipped (a skipped one would be a velocity step the
 // controller answers with a speed error); the reference then runs up to 16
 // cycles behind; while it has a backlog and the controller answers S_OK (room
-// in its queue), two targets go per cycle until it has caught up. S_BUF_FULL is success. Modes 0 and 2
-// (3-slot queues) are primed with two extra copies of the first target, so a
-// cycle of clock jitter between engine and controller does not run the queue
-// dry; the two clocks still drift, so these modes suit a controller-locked
-// client clock; mode 1 (the default) holds on a missed cycle instead. Any failure HRESULT (0x84201482
+// in its queue), two targets go per cycle until it has caught up, and a backlog
+// beyond 4 sheds its oldest unsent target, never two in a row. S_BUF_FULL
+// is success. Modes 0 and 2 (3-slot queues) are primed with two extra copies
+// of the first target, so a cycle of jitter between the engine's clock and the
+// controller's does not run the queue dry; the clocks still drift (a cycle
+// lost to a stall of the engine's process empties it: 0x84201482), so these
+// modes suit a controller-locked client clock; mode 1 (the default) holds on a
+// missed cycle instead. Any failure HRESULT (0x84201482
 // command value creation delay, 0x8420404x acceleration, 0x8420405x speed, ...)
 // latches a drive fault whose error code is the HRESULT. recover() (the
 // engine's RESET): Controller_Execute "ClearError", Motor 1, slvChangeMode
@@ -81,13 +84,23 @@ class BcapDrive final : public Drive {
   Phase phase_ = Phase::kStreaming;
   int phase_wait_ = 0;
   bool fault_ = false, shut_ = false, room_ = false;
-  int inflight_ = 0;  ///< slvMoves sent, replies pending
+  std::int64_t move_sent_ns_ = 0;  ///< send time of the last slvMove (round trip)
   int prime_ = 0;  ///< extra copies of the next target to send (modes 0, 2)
+  /// Targets not yet accepted by the controller, oldest first. serial: the
+  /// serial it was last sent under (0: to be sent); sent_cycle: when.
+  struct Target {
+    double deg[8];
+    std::uint16_t serial;
+    std::int64_t sent_cycle;
+  };
   static constexpr int kFifo = 16;
-  double fifo_[kFifo][8] = {};
+  Target fifo_[kFifo] = {};
   int fifo_head_ = 0, fifo_n_ = 0;
-  void fifo_pop() noexcept {
-    if (fifo_n_ > 0) {
+  std::int64_t cycle_ = 0;
+  bool may_skip_ = true;
+  Target& at(int i) noexcept { return fifo_[(fifo_head_ + i) % kFifo]; }
+  void fifo_pop(int k = 1) noexcept {
+    for (; k > 0 && fifo_n_ > 0; --k) {
       fifo_head_ = (fifo_head_ + 1) % kFifo;
       --fifo_n_;
     }

@@ -63,6 +63,9 @@ class StreamDrive final : public Drive {
   std::uint32_t last_seq_ = 0;  ///< seq of the last state used (0 none)
   std::uint32_t seq_ = 0;       ///< last command seq sent
   int ack_cycles_ = 0, recovering_ = 0;
+  static constexpr int kTimes = 64;
+  std::int64_t sent_ns_[kTimes] = {};  ///< send time of command seq % kTimes (round trip)
+  std::uint32_t sent_seq_[kTimes] = {};
   std::uint32_t ack_seq_ = 0;
   bool down_ = false;
   DriveStats stats_;
