@@ -20,7 +20,7 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from .reasons import CONTROLLER_NAMES, CONTROLLERS, STATES, reason
+from .reasons import CONTROLLER_NAMES, CONTROLLERS, DRIVES, STATES, reason
 
 DEFAULT_URL = "udpm://239.255.76.67:7667?ttl=0"
 
@@ -251,4 +251,8 @@ def describe(status) -> str:
             f"  q [deg]  {np.round(np.degrees(status.q), 3).tolist()}\n"
             f"  e [deg]  {np.round(np.degrees(status.e), 4).tolist()}\n"
             f"  tau [Nm] {np.round(status.tau_cmd, 3).tolist()}\n"
-            f"  refusals {status.refusals} (last: {reason(status.last_refusal)}), accepted {status.accepted}")
+            f"  refusals {status.refusals} (last: {reason(status.last_refusal)}), accepted {status.accepted}\n"
+            f"  drive {DRIVES.get(status.drive, status.drive)}: fresh {bool(status.drive_fresh)}, "
+            f"misses {status.drive_misses} (total {status.drive_missed}), lost {status.drive_lost}, "
+            f"rejected {status.drive_rejected}, resends {status.drive_resends}, "
+            f"round trip {status.drive_rtt_us:.0f} us, error 0x{status.drive_error & 0xFFFFFFFF:08X}")

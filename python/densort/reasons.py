@@ -14,6 +14,7 @@ REASONS = {
     10: "command queue full",
     11: "wrong joint count",
     12: "network file refused",
+    13: "controller not available on this drive (torque law on b-CAP, or position on a torque drive)",
     20: "joint limit exceeded",
     21: "velocity limit exceeded",
     22: "non-finite state or torque",
@@ -23,7 +24,8 @@ REASONS = {
     26: "drive link lost",
 }
 STATES = {1: "HOLDING", 2: "TRACKING", 3: "PAUSED", 4: "FAULT", 5: "ESTOP"}
-CONTROLLERS = {"ct": 1, "ctpid": 2, "ctpid_vs": 3, "nn_vs": 4}
+CONTROLLERS = {"ct": 1, "ctpid": 2, "ctpid_vs": 3, "nn_vs": 4, "position": 5}
+DRIVES = {1: "sim", 2: "stream", 3: "bcap"}
 CONTROLLER_NAMES = {v: k for k, v in CONTROLLERS.items()}
 COMMANDS = {"select_controller": 1, "hold": 2, "resume": 3, "estop": 4, "reset": 5}
 
