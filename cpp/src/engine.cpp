@@ -56,6 +56,9 @@ void parse_drive_node(const YAML::Node& root, const std::string& path, DriveConf
     yaml_fail(path, "drive.mode", "slave mode must be 0x002, 0x102 or 0x202 (joint, modes 0/1/2)", &n);
   d.bcap.mode = static_cast<std::int32_t>(m);
   d.bcap.float32 = n["float32"] ? n["float32"].as<bool>() : true;
+  const double period = yaml_double(n, "period_ms", path, "drive.period_ms", false, 1.0);
+  if (period != 1.0 && period != 8.0) yaml_fail(path, "drive.period_ms", "b-CAP slave cycle: 1 (RC7M) or 8 (RC8) ms", &n);
+  d.bcap.period_cycles = static_cast<int>(period);  // the engine runs at 1 ms
   for (auto [key, dst] : {std::pair<const char*, VectorJ*>{"servo_kp", &d.stream.kp}, {"servo_ki", &d.stream.ki},
                           {"servo_kd", &d.stream.kd}}) {
     const auto v = yaml_vector(n, key, path, std::string("drive.") + key, 6, false);

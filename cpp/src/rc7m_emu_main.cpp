@@ -69,12 +69,13 @@ const char* kUsage =
     "  --freeze-after S [--freeze-for S]   stop everything (no I/O, no watchdog) for a while / forever\n"
     "  --die-after S                       exit abruptly (code 3)\n"
     "  --bcap-hiccup-every S --bcap-hiccup-ticks N   the slave-mode servo skips N ticks every S seconds\n"
+    "  --bcap-period-ms N   slave cycle: 1 (RC7M, default) or 8 (RC8): one target consumed per N ticks\n"
     "signals: SIGUSR1 presses the e-stop input, SIGUSR2 releases it (an ACK then clears the latch).\n"
     "On start it prints one line: 'ready stream=PORT bcap=PORT'.\n";
 
 struct Args {
   std::string config, host = "127.0.0.1", stream = "udp", bcap = "udp", stats;
-  int stream_port = 5010, bcap_port = 5007, delay_ticks = 0, hiccup_ticks = 0;
+  int stream_port = 5010, bcap_port = 5007, delay_ticks = 0, hiccup_ticks = 0, bcap_period = 1;
   double watchdog_ms = 3.0, duration = 0, drop = 0, dup = 0, reorder = 0, corrupt = 0;
   double freeze_after = -1, freeze_for = -1, die_after = -1, hiccup_every = 0;
   unsigned long seed = 1;
@@ -120,6 +121,10 @@ bool parse(int argc, char** argv, Args& a, std::string& err) {
     else if (s == "--freeze-for") { if (!num(a.freeze_for, 0, 1e7)) return false; }
     else if (s == "--die-after") { if (!num(a.die_after, 0, 1e7)) return false; }
     else if (s == "--bcap-hiccup-every") { if (!num(a.hiccup_every, 0, 1e7)) return false; }
+    else if (s == "--bcap-period-ms") {
+      if (!num(d, 1, 8) || (d != 1 && d != 8)) return err = "--bcap-period-ms must be 1 or 8", false;
+      a.bcap_period = static_cast<int>(d);
+    }
     else if (s == "--bcap-hiccup-ticks") { if (!num(d, 0, 10000)) return false; a.hiccup_ticks = static_cast<int>(d); }
     else if (s == "--realtime") a.realtime = true;
     else if (s == "--quiet") a.quiet = true;
@@ -247,7 +252,7 @@ struct Emu {
   Held held[3];
   int held_n = 0;
   int hiccup_left = 0;
-  VectorJ q_t, qd_t, qdd_t, q_t_prev, qd_t_prev, tau, acc, e_acc;
+  VectorJ q_t, qd_t, qdd_t, q_t_prev, qd_t_prev, q_last, tau, acc, e_acc;
   struct {
     std::uint64_t requests = 0, malformed = 0, moves = 0, buf_full = 0, s_buf_full = 0, delay_errors = 0;
     std::uint64_t speed_errors = 0, clear_errors = 0, mode_changes = 0, motor_cmds = 0, unknown = 0;
@@ -263,7 +268,7 @@ struct Emu {
         cmd(n), stream_in(args, args.seed), stream_out(args, args.seed + 1), bcap_in(args, args.seed + 2),
         bcap_out(args, args.seed + 3), watchdog_ticks(std::max(1, static_cast<int>(std::lround(args.watchdog_ms * 1e-3 / c.scenario.dt)))),
         q_t(VectorJ::Zero(n)), qd_t(VectorJ::Zero(n)), qdd_t(VectorJ::Zero(n)), q_t_prev(VectorJ::Zero(n)),
-        qd_t_prev(VectorJ::Zero(n)), tau(VectorJ::Zero(n)), acc(VectorJ::Zero(n)), e_acc(VectorJ::Zero(n)) {
+        qd_t_prev(VectorJ::Zero(n)), q_last(VectorJ::Zero(n)), tau(VectorJ::Zero(n)), acc(VectorJ::Zero(n)), e_acc(VectorJ::Zero(n)) {
     plant.reset(c.start_q, VectorJ::Zero(n));
     sim.read(st);
     if (a.stream != "off")
@@ -450,6 +455,7 @@ struct Emu {
       slave_started = false;
       for (int i = 0; i < n; ++i) q_t(i) = plant.q()(i);
       q_t_prev = q_t;
+      q_last = q_t;
       qd_t.setZero();
       qd_t_prev.setZero();
       have_target = true;
@@ -525,6 +531,11 @@ struct Emu {
   /// One servo tick of slave mode: take a target per the mode's buffer rule.
   void bcap_servo_tick() {
     if (slave_mode == kNoSlave) return;
+    if (a.bcap_period > 1 && tick % a.bcap_period != 0) {  // RC8: between slave cycles, interpolate
+      q_t += qd_t * dt;
+      qdd_t.setZero();
+      return;
+    }
     if (hiccup_left > 0) {
       --hiccup_left;
       return;
@@ -563,12 +574,23 @@ struct Emu {
       leave_slave(bcap::kECmdDelay);  // "command value creation delay"
       return;
     }
-    q_t_prev = q_t;
+    const double T = dt * a.bcap_period;  // the slave cycle
     qd_t_prev = qd_t;
-    if (have)
-      for (int i = 0; i < n; ++i) q_t(i) = next[i] * kDeg;
-    qd_t = (q_t - q_t_prev) / dt;
-    qdd_t = (qd_t - qd_t_prev) / dt;
+    if (a.bcap_period > 1) {
+      // RC8 (8 ms): the segment from the last target to this one is interpolated
+      // over the coming cycle (one slave cycle of latency)
+      q_t_prev = q_last;
+      if (have)
+        for (int i = 0; i < n; ++i) q_last(i) = next[i] * kDeg;
+      q_t = q_t_prev;
+      qd_t = (q_last - q_t_prev) / T;
+    } else {
+      q_t_prev = q_t;
+      if (have)
+        for (int i = 0; i < n; ++i) q_t(i) = next[i] * kDeg;
+      qd_t = (q_t - q_t_prev) / T;
+    }
+    qdd_t = (qd_t - qd_t_prev) / T;
     const VectorJ qd_max = cfg.scenario.plant.qd_max();
     for (int i = 0; i < n; ++i)
       if (std::abs(qd_t(i)) > qd_max(i)) {

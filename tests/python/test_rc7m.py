@@ -65,6 +65,19 @@ def test_emulator_help_and_bad_arguments(tmp_path):
     assert r.returncode == 2 and "missing.yaml" in r.stderr
 
 
+def test_emulator_dies_and_freezes_on_request(tmp_path):
+    t0 = time.monotonic()
+    r = subprocess.run([emulator_binary(), "--config", str(STREAM_CFG), "--quiet", "--stream-port", "0", "--bcap-port", "0",
+                        "--die-after", "0.3"], capture_output=True, text=True, timeout=10)
+    assert r.returncode == 3 and r.stdout.startswith("ready") and "ticks" not in r.stdout  # abrupt: no stats
+    assert time.monotonic() - t0 < 5
+    r = subprocess.run([emulator_binary(), "--config", str(STREAM_CFG), "--quiet", "--stream-port", "0", "--bcap-port", "0",
+                        "--duration", "0.5", "--freeze-after", "0.2", "--freeze-for", "0.5", "--stats", str(tmp_path / "s.json")],
+                       capture_output=True, text=True, timeout=10)
+    s = stats(tmp_path / "s.json")
+    assert r.returncode == 0 and s["ticks"] == 500 and s["wall_s"] >= 0.95   # 0.5 s of ticks + 0.5 s frozen
+
+
 def test_engine_refuses_torque_controllers_on_bcap_in_its_config(tmp_path):
     bad = config_with(tmp_path, BCAP_CFG, "bad.yaml", "")
     bad.write_text(bad.read_text().replace("controller: position", "controller: ctpid_vs"))
@@ -119,11 +132,19 @@ def test_stream_drive_tracks_the_thesis_moves_like_the_in_process_drive(procs, t
 
 
 @need_netns
-def test_bcap_position_streaming_follows_the_quintic_reference(procs, client, tmp_path):
-    emu, _, bport = procs.emulator(BCAP_CFG, extra=["--realtime"], stats=tmp_path / "emu.json", stream="off")
+@pytest.mark.parametrize("controller", ["rc7m", "rc8"])
+def test_bcap_position_streaming_follows_the_quintic_reference(procs, client, tmp_path, controller):
+    """RC7M: joint async slave mode 0x102 at 1 ms; RC8: the same mode at its 8 ms
+    slave cycle (one target per 8 engine cycles, interpolated by the controller)."""
+    cfg, emu_extra, bound = BCAP_CFG, [], 0.5
+    if controller == "rc8":
+        cfg = config_with(tmp_path, BCAP_CFG, "rc8.yaml", "")
+        cfg.write_text(cfg.read_text().replace("  float32: true", "  float32: false\n  period_ms: 8"))
+        emu_extra, bound = ["--bcap-period-ms", "8"], 1.5   # an 8 ms cycle of interpolation latency
+    emu, _, bport = procs.emulator(cfg, extra=["--realtime"] + emu_extra, stats=tmp_path / "emu.json", stream="off")
     log_path = tmp_path / "bcap.lcmlog"
     logger = procs.logger(log_path)
-    eng = procs.engine(BCAP_CFG, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
+    eng = procs.engine(cfg, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
     s = client.status()
     assert s.drive == 3 and s.controller == 5 and s.state == 1
     for name in ("ctpid", "ctpid_vs", "ct"):                   # torque laws: refused, with the reason
@@ -135,7 +156,7 @@ def test_bcap_position_streaming_follows_the_quintic_reference(procs, client, tm
     assert r.value.code == 13
     client.move(MOVED, 2.0)
     done = client.wait_for(lambda st: np.abs(np.degrees(np.array(st.q) - MOVED)).max() < 0.05, 3.0)
-    assert done.state == 1
+    assert done.state == 1, (done.fault_code, hex(done.drive_error))
     assert procs.stop(eng, signal.SIGTERM) == 0
     time.sleep(0.3)
     procs.stop(logger)
@@ -143,12 +164,12 @@ def test_bcap_position_streaming_follows_the_quintic_reference(procs, client, tm
     st = read_log(log_path)["DENSORT_STATUS"]
     moving = st["moving"].astype(bool)
     e = np.degrees(np.abs(st["q"] - st["q_ref"]))
-    print(f"b-CAP: peak |q - q_ref| while moving {e[moving].max(axis=0).round(3)} deg")
+    print(f"b-CAP {controller}: peak |q - q_ref| while moving {e[moving].max(axis=0).round(3)} deg")
     assert moving.sum() > 1900
-    assert (e[moving].max(axis=0) < 0.5).all()                 # the RC7M servo lags the reference by about a cycle
+    assert (e[moving].max(axis=0) < bound).all()               # the servo lags the reference by about a slave cycle
     assert (np.abs(st["tau_cmd"]) == 0).all()                  # no torque on this drive
     s = stats(tmp_path / "emu.json")
-    assert s["bcap"]["moves"] > 2000 and s["bcap"]["malformed"] == 0
+    assert s["bcap"]["moves"] > (2000 if controller == "rc7m" else 250) and s["bcap"]["malformed"] == 0
     assert s["bcap"]["slave_mode"] == -1 and not s["bcap"]["motor"]  # clean shutdown: slave mode left, motor off
 
 

@@ -83,6 +83,7 @@ std::size_t BcapDrive::build_execute(std::int32_t id, std::int32_t handle, const
 BcapDrive::BcapDrive(const BcapDriveConfig& cfg, int n) : n_(n), cfg_(cfg) {
   if (n < 1 || n > 7) throw std::invalid_argument("b-CAP drive: 1..7 joints");
   if (cfg.max_misses < 1) throw std::invalid_argument("b-CAP drive: max_misses must be >= 1");
+  if (cfg.period_cycles < 1 || cfg.period_cycles > 100) throw std::invalid_argument("b-CAP drive: period_cycles must be 1..100");
   link_ = FrameLink::connect(cfg.transport, cfg.host, cfg.port, cfg.call_timeout, &bcap::peek_length);
   const bool udp = cfg.transport == Transport::kUdp;
   auto start = [&](std::int32_t id) {
@@ -260,7 +261,9 @@ bool BcapDrive::read(DriveState& s) noexcept {
   if (len < 0) down = true;
   if (phase_ != Phase::kStreaming && phase_ != Phase::kStopped && ++phase_wait_ > 100) send_phase_packet();  // retry
   const bool streaming = phase_ == Phase::kStreaming && !fault_;
-  if (got || !streaming) {
+  const bool expected = expect_reply_;
+  if (got) expect_reply_ = false;
+  if (got || !streaming || !expected) {
     stats_.consecutive_misses = 0;
   } else {
     ++stats_.missed;
@@ -268,7 +271,7 @@ bool BcapDrive::read(DriveState& s) noexcept {
     if (stats_.consecutive_misses > stats_.max_consecutive_misses) stats_.max_consecutive_misses = stats_.consecutive_misses;
   }
   s.fresh = got;
-  s.age = 1;
+  s.age = got ? cfg_.period_cycles : 1;
   for (int i = 0; i < n_; ++i) {
     s.q(i) = q_deg_[i] * kDeg;  // controller degrees map 1:1 to the native joint angles
     s.current(i) = 0.0;         // slave mode over b-CAP on the RC7M gives no currents
@@ -289,6 +292,7 @@ bool BcapDrive::write(const DriveCommand& cmd) noexcept {
   }
   if (phase_ != Phase::kStreaming || fault_) return true;
   ++cycle_;
+  if (cfg_.period_cycles > 1 && cycle_ % cfg_.period_cycles != 0) return true;  // RC8: one target per slave cycle
   // this cycle's reference joins the FIFO (full: the oldest goes, a skipped target)
   if (fifo_n_ == kFifo) fifo_pop();
   Target& t = at(fifo_n_);
@@ -335,6 +339,7 @@ bool BcapDrive::write(const DriveCommand& cmd) noexcept {
       last_move_serial_ = s;
       move_sent_ns_ = mono_ns();
       e.serial = s;  // the last copy's reply accepts it
+      expect_reply_ = true;
       e.sent_cycle = cycle_;
     }
     ++sent;

@@ -46,7 +46,8 @@ struct BcapDriveConfig {
   int port = 5007;
   std::int32_t mode = 0x102;     ///< slave mode word: 0x102 RC7M joint async (mode 1); 0x002, 0x202 modes 0, 2
   bool float32 = true;           ///< slvMove arrays as R4 (the RC7M driver) or R8
-  int max_misses = 10;           ///< consecutive cycles without a reply before DRIVE_LINK_LOST
+  int max_misses = 10;           ///< consecutive slave cycles without a reply before DRIVE_LINK_LOST
+  int period_cycles = 1;         ///< the controller's slave cycle in engine periods: 1 RC7M (1 ms), 8 RC8 (8 ms)
   double call_timeout = 0.5;     ///< [s] per set-up call (UDP: 3 tries)
   std::string robot = "ARM", task = "RobSlave";
 };
@@ -97,7 +98,7 @@ class BcapDrive final : public Drive {
   Target fifo_[kFifo] = {};
   int fifo_head_ = 0, fifo_n_ = 0;
   std::int64_t cycle_ = 0;
-  bool may_skip_ = true;
+  bool may_skip_ = true, expect_reply_ = false;
   Target& at(int i) noexcept { return fifo_[(fifo_head_ + i) % kFifo]; }
   void fifo_pop(int k = 1) noexcept {
     for (; k > 0 && fifo_n_ > 0; --k) {

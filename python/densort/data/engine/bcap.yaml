@@ -12,5 +12,6 @@ drive:
   host: 127.0.0.1
   port: 5007
   mode: 0x102                        # joint, slave mode 1 ("RC7 async"): one slot, holds on a missed cycle
-  float32: true                      # slvMove arrays as R4 (J1..J6 [deg], 0)
+  float32: true                      # slvMove arrays as R4 (J1..J6 [deg], 0); false: R8
+  period_ms: 1                       # the slave cycle: 1 (RC7M); 8 (RC8: one target per 8 engine cycles)
   max_misses: 10
