@@ -115,9 +115,32 @@ std::unique_ptr<NeuralInverseModel> NeuralInverseModel::load(const std::string& 
       width = static_cast<long>(W.size());
       net.layers.push_back(std::move(layer));
     }
-    if (width != no)
+    if (const YAML::Node H = N["head"]) {
+      const std::string hf = f + "head.";
+      if (yaml_string(H, "type", path, hf + "type") != "rigid_body") yaml_fail(path, hf + "type", "expected \"rigid_body\"");
+      if (no != dof) yaml_fail(path, f + "outputs", "a rigid_body head predicts every joint");
+      for (long i = 0; i < no; ++i)
+        if (net.outputs[static_cast<std::size_t>(i)] != i) yaml_fail(path, f + "outputs", "a rigid_body head lists joints 0..n-1 in order");
+      net.rigid = true;
+      net.qd_scale = vec(H["qd_scale"], path, hf + "qd_scale", dof);
+      net.qdd_scale = vec(H["qdd_scale"], path, hf + "qdd_scale", dof);
+      net.viscous = vec(H["viscous"], path, hf + "viscous", dof);
+      net.coulomb_v = vec(H["coulomb_velocity"], path, hf + "coulomb_velocity", -1);
+      for (long c = 0; c < net.coulomb_v.size(); ++c)
+        if (!(net.coulomb_v(c) > 0)) yaml_fail(path, hf + "coulomb_velocity", "must be > 0");
+      const YAML::Node C = H["coulomb"];
+      if (!C || !C.IsSequence() || static_cast<long>(C.size()) != dof) yaml_fail(path, hf + "coulomb", "expected one row per joint");
+      net.coulomb.resize(dof, net.coulomb_v.size());
+      for (int i = 0; i < dof; ++i)
+        net.coulomb.row(i) = vec(C[i], path, hf + "coulomb[" + std::to_string(i) + "]", net.coulomb_v.size()).transpose();
+      const long P = static_cast<long>(dof) * (dof + 1) / 2;
+      if (width != P + dof * P + dof)
+        yaml_fail(path, f + "layers", "a rigid_body head needs " + std::to_string(P + dof * P + dof) +
+                                          " outputs (M, C, g), the last layer has " + std::to_string(width));
+    } else if (width != no) {
       yaml_fail(path, f + "layers", "the last layer has " + std::to_string(width) + " outputs but 'outputs' lists " +
                                         std::to_string(no) + " joints");
+    }
     net.x = Eigen::VectorXd::Zero(ni);
     m->nets_.push_back(std::move(net));
   }
@@ -128,8 +151,10 @@ std::unique_ptr<NeuralInverseModel> NeuralInverseModel::load(const std::string& 
 
 std::size_t NeuralInverseModel::parameter_count() const noexcept {
   std::size_t c = 0;
-  for (const Net& n : nets_)
+  for (const Net& n : nets_) {
     for (const Layer& l : n.layers) c += static_cast<std::size_t>(l.W.size() + l.b.size());
+    if (n.rigid) c += static_cast<std::size_t>(n.viscous.size() + n.coulomb.size());
+  }
   return c;
 }
 
@@ -159,6 +184,26 @@ void NeuralInverseModel::tau(const VectorJ& q, const VectorJ& qd, const VectorJ&
         case Activation::kRelu: L.h = L.h.array().max(0.0).matrix(); break;
       }
       h = &L.h;
+    }
+    if (net.rigid) {
+      const Eigen::VectorXd& y = *h;
+      const long n = n_, P = n * (n + 1) / 2;
+      for (long i = 0; i < n; ++i) {
+        double acc = y(P + n * P + i);  // g_i
+        for (long j = 0; j < n; ++j) {
+          const long a = i > j ? i : j, b = i > j ? j : i;
+          acc += y(a * (a + 1) / 2 + b) * qdd(j) * net.qdd_scale(j);  // M_ij a_j qdd_j
+        }
+        long p = 0;
+        for (long j = 0; j < n; ++j) {
+          const double vj = qd(j) * net.qd_scale(j);
+          for (long k = j; k < n; ++k, ++p) acc += y(P + i * P + p) * vj * qd(k) * net.qd_scale(k);  // C_ijk
+        }
+        double t = acc * net.out_scale(i) + net.out_offset(i) + net.viscous(i) * qd(i);
+        for (long c = 0; c < net.coulomb_v.size(); ++c) t += net.coulomb(i, c) * std::tanh(qd(i) / net.coulomb_v(c));
+        out(i) = t;
+      }
+      continue;
     }
     for (std::size_t k = 0; k < net.outputs.size(); ++k)
       out(net.outputs[k]) = (*h)(static_cast<long>(k)) * net.out_scale(static_cast<long>(k)) + net.out_offset(static_cast<long>(k));

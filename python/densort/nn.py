@@ -216,6 +216,33 @@ def _spec(inputs, in_off, in_scale, model, acts, outputs, out_scale, out_off):
             "outputs": outputs, "output_scale": list(map(float, out_scale)), "output_offset": list(map(float, out_off))}
 
 
+# ---- the rigid-body head (cpp/include/densort/neural_model.hpp): the network sees q
+# only; its outputs are M(q) (packed lower-triangular), C(q) over the pairs qd_j qd_k
+# (j <= k) and g(q); friction is viscous + Coulomb on a fixed basis of tanh velocities.
+COULOMB_VELOCITIES = [0.005, 0.02, 0.1]   # rad/s: a generic basis, not the plant's value
+
+
+def _rigid_indices(n=6):
+    sym = np.array([[max(i, j) * (max(i, j) + 1) // 2 + min(i, j) for j in range(n)] for i in range(n)])
+    pairs = [(j, k) for j in range(n) for k in range(j, n)]
+    return sym, np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
+
+
+def _rigid_tau(torch, y, qd, qdd, qd_scale, qdd_scale, out_scale, out_offset, viscous, coulomb, vel):
+    """tau from the head's coefficients y (B, P + nP + n); the same sum as the C++ code."""
+    n = qd.shape[1]
+    P = n * (n + 1) // 2
+    sym, jj, kk = _rigid_indices(n)
+    M = y[:, torch.as_tensor(sym.reshape(-1))].reshape(-1, n, n)
+    a = qdd * qdd_scale
+    v = qd * qd_scale
+    mech = torch.einsum("bij,bj->bi", M, a)
+    mech = mech + torch.einsum("bip,bp->bi", y[:, P:P + n * P].reshape(-1, n, P), v[:, jj] * v[:, kk])
+    mech = mech + y[:, P + n * P:]
+    fr = viscous * qd + sum(coulomb[:, c] * torch.tanh(qd / w) for c, w in enumerate(vel))
+    return mech * out_scale + out_offset + fr
+
+
 def _progress(iterable, desc, total=None, quiet=False):
     if quiet:
         return iterable
@@ -284,8 +311,61 @@ def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int
                 bar.set_postfix(val=f"{v:.2e}")
         model.load_state_dict(best_state)
         networks.append(_spec(_default_inputs(), xm, 1.0 / xsd, model, acts, list(range(6)), ysd, ym))
+    elif arch == "rigid":
+        # q -> [M, C, g] coefficients, qd and qdd entering by the inverse-dynamics structure
+        Xq = np.concatenate([np.sin(q), np.cos(q)], axis=1)
+        xm, xsd = Xq[tr].mean(0), Xq[tr].std(0) + 1e-9
+        ym, ysd = tau[tr].mean(0), tau[tr].std(0) + 1e-9
+        vsc, asc = 1.0 / (qd[tr].std(0) + 1e-9), 1.0 / (qdd[tr].std(0) + 1e-9)
+        T = lambda a: torch.tensor(a)  # noqa: E731
+        Xt, Xv = T((Xq[tr] - xm) / xsd), T((Xq[va] - xm) / xsd)
+        Dt, Dv, At, Av = T(qd[tr]), T(qd[va]), T(qdd[tr]), T(qdd[va])
+        Yt, Yv = T(tau[tr]), T(tau[va])
+        P = 21
+        width = 128
+        acts = ["tanh", "tanh", "linear"]
+        body = _make_mlp(torch, [12, width, width, P + 6 * P + 6], acts, seed)
+        viscous = torch.nn.Parameter(torch.zeros(6))
+        coulomb = torch.nn.Parameter(torch.zeros(6, len(COULOMB_VELOCITIES)))
+        sc = [T(vsc), T(asc), T(ysd), T(ym)]
+        ysd_t = T(ysd)
+
+        def predict(X, D, A):
+            return _rigid_tau(torch, body(X), D, A, *sc, viscous, coulomb, COULOMB_VELOCITIES)
+
+        params = list(body.parameters()) + [viscous, coulomb]
+        n_ep = epochs or 60
+        opt = torch.optim.Adam(params, lr=2e-3)
+        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, n_ep)
+        g = torch.Generator().manual_seed(seed)
+        best, best_state = np.inf, None
+        bar = _progress(range(n_ep), "rigid-body-head net", quiet=quiet)
+        for ep in bar:
+            perm = torch.randperm(len(Xt), generator=g)
+            for i in range(0, len(Xt), 256):
+                idx = perm[i:i + 256]
+                opt.zero_grad()
+                loss = torch.mean(((predict(Xt[idx], Dt[idx], At[idx]) - Yt[idx]) / ysd_t) ** 2)
+                loss.backward()
+                opt.step()
+            sched.step()
+            with torch.no_grad():
+                v = float(torch.mean(((predict(Xv, Dv, Av) - Yv) / ysd_t) ** 2))
+            if v < best:
+                best = v
+                best_state = ({k: t.clone() for k, t in body.state_dict().items()}, viscous.detach().clone(),
+                              coulomb.detach().clone())
+            if hasattr(bar, "set_postfix"):
+                bar.set_postfix(val=f"{v:.2e}")
+        body.load_state_dict(best_state[0])
+        spec = _spec([["sin_q", j] for j in range(6)] + [["cos_q", j] for j in range(6)], xm, 1.0 / xsd, body, acts,
+                     list(range(6)), ysd, ym)
+        spec["head"] = {"type": "rigid_body", "qd_scale": vsc.tolist(), "qdd_scale": asc.tolist(),
+                        "viscous": best_state[1].numpy().tolist(), "coulomb": best_state[2].numpy().tolist(),
+                        "coulomb_velocity": COULOMB_VELOCITIES}
+        networks.append(spec)
     else:
-        raise ValueError(f"unknown architecture '{arch}' (default, thesis)")
+        raise ValueError(f"unknown architecture '{arch}' (default, thesis, rigid)")
     return {"format": "densort-nn", "version": 1, "dof": 6, "architecture": arch, "seed": seed,
             "training_seconds": time.perf_counter() - t0,
             "dataset": data["meta"] if isinstance(data["meta"], dict) else json.loads(str(data["meta"])),
@@ -308,7 +388,13 @@ def torch_reference(weights: dict, q, qd, qdd) -> np.ndarray:
         x = torch.tensor((X - np.array(net["input_offset"])) * np.array(net["input_scale"]))
         for L in net["layers"]:
             x = _Act.apply(torch, L["activation"], x @ torch.tensor(L["weight"]).T + torch.tensor(L["bias"]))
-        y = x.numpy() * np.array(net["output_scale"]) + np.array(net["output_offset"])
+        if "head" in net:
+            H = net["head"]
+            T = lambda a: torch.tensor(np.asarray(a, float))  # noqa: E731
+            y = _rigid_tau(torch, x, T(qd), T(qdd), T(H["qd_scale"]), T(H["qdd_scale"]), T(net["output_scale"]),
+                           T(net["output_offset"]), T(H["viscous"]), T(H["coulomb"]), H["coulomb_velocity"]).numpy()
+        else:
+            y = x.numpy() * np.array(net["output_scale"]) + np.array(net["output_offset"])
         out[:, net["outputs"]] = y
     return out
 
@@ -339,7 +425,7 @@ def add_cli(sub) -> None:
     t = s2.add_parser("train", help="train a network on a dataset -> weight file (.json)")
     t.add_argument("dataset")
     t.add_argument("-o", "--output", required=True)
-    t.add_argument("--arch", default="default", choices=["default", "thesis"])
+    t.add_argument("--arch", default="default", choices=["default", "thesis", "rigid"])
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--epochs", type=int, default=None)
     t.add_argument("--quiet", action="store_true")

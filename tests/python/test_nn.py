@@ -35,6 +35,69 @@ def test_cpp_inference_matches_torch_in_float64(tmp_path):
         assert np.abs(cpp - ref).max() <= 1e-9 * max(1.0, np.abs(ref).max())
 
 
+def _random_rigid(rng, last_zero=False):
+    P = 21
+    sizes = [12, 9, P + 6 * P + 6]
+    layers = [{"weight": (0 if (last_zero and i == 1) else 1) * rng.normal(0, 0.5, (b, a)),
+               "bias": rng.normal(0, 0.3, b), "activation": ["tanh", "linear"][i]}
+              for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:]))]
+    layers = [{k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in L.items()} for L in layers]
+    net = {"inputs": [["sin_q", j] for j in range(6)] + [["cos_q", j] for j in range(6)],
+           "input_offset": rng.normal(0, 0.1, 12).tolist(), "input_scale": rng.uniform(0.5, 2, 12).tolist(),
+           "layers": layers, "outputs": list(range(6)), "output_scale": rng.uniform(1, 5, 6).tolist(),
+           "output_offset": rng.normal(0, 1, 6).tolist(),
+           "head": {"type": "rigid_body", "qd_scale": rng.uniform(0.5, 2, 6).tolist(),
+                    "qdd_scale": rng.uniform(0.05, 0.5, 6).tolist(), "viscous": rng.normal(0, 1, 6).tolist(),
+                    "coulomb": rng.normal(0, 1, (6, 3)).tolist(), "coulomb_velocity": [0.005, 0.02, 0.1]}}
+    return {"format": "densort-nn", "version": 1, "dof": 6, "networks": [net]}
+
+
+def test_rigid_body_head_matches_torch_and_the_textbook_sum(tmp_path):
+    rng = np.random.default_rng(8)
+    for trial in range(3):
+        w = _random_rigid(rng)
+        p = tmp_path / f"r{trial}.json"
+        nn.export(w, p)
+        X = rng.uniform(-3, 3, (400, 18))
+        cpp = _core.NeuralInverseModel(str(p)).tau_batch(X)
+        ref = nn.torch_reference(w, X[:, :6], X[:, 6:12], X[:, 12:])
+        assert np.abs(cpp - ref).max() <= 1e-9 * max(1.0, np.abs(ref).max())
+    # A constant head (last layer weights 0): tau must be the plain sum
+    # s (M a.qdd + sum_{j<=k} C_ijk v_j qd_j v_k qd_k + g) + o + b qd + sum_c f tanh(qd / w),
+    # written out here with loops, independently of both implementations.
+    w = _random_rigid(rng, last_zero=True)
+    net, H = w["networks"][0], w["networks"][0]["head"]
+    y = np.array(net["layers"][1]["bias"])
+    M = np.zeros((6, 6))
+    for i in range(6):
+        for j in range(i + 1):
+            M[i, j] = M[j, i] = y[i * (i + 1) // 2 + j]
+    C = y[21:21 + 126].reshape(6, 21)
+    g = y[-6:]
+    p = tmp_path / "const.json"
+    nn.export(w, p)
+    X = rng.uniform(-2, 2, (50, 18))
+    cpp = _core.NeuralInverseModel(str(p)).tau_batch(X)
+    for r in range(50):
+        qd, qdd = X[r, 6:12], X[r, 12:]
+        a, v = qdd * np.array(H["qdd_scale"]), qd * np.array(H["qd_scale"])
+        for i in range(6):
+            c = sum(C[i, pi] * v[j] * v[k] for pi, (j, k) in enumerate((j, k) for j in range(6) for k in range(j, 6)))
+            t = net["output_scale"][i] * (M[i] @ a + c + g[i]) + net["output_offset"][i] + H["viscous"][i] * qd[i]
+            t += sum(H["coulomb"][i][cc] * np.tanh(qd[i] / wv) for cc, wv in enumerate(H["coulomb_velocity"]))
+            assert abs(cpp[r, i] - t) <= 1e-9 * max(1.0, abs(t))
+
+
+def test_rigid_body_head_refuses_a_wrong_size(tmp_path):
+    w = _random_rigid(np.random.default_rng(9))
+    w["networks"][0]["layers"][1]["weight"].pop()
+    w["networks"][0]["layers"][1]["bias"].pop()
+    p = tmp_path / "bad.json"
+    nn.export(w, p)
+    with pytest.raises(ValueError, match="a rigid_body head needs 153 outputs"):
+        _core.NeuralInverseModel(str(p))
+
+
 def test_shipped_networks_load_and_match_torch():
     rng = np.random.default_rng(5)
     for name in ("default", "thesis"):

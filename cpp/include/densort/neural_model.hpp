@@ -8,7 +8,18 @@
 //   h_0 = x,  h_k = act_k(W_k h_{k-1} + b_k)
 //   tau_j = y_j * output_scale_j + output_offset_j
 // Features: q, qd, qdd, sin_q, cos_q of a joint. Activations: linear, tanh,
-// radbas (exp(-n^2)), satlins (clip to [-1, 1]), relu. The weight file is JSON
+// radbas (exp(-n^2)), satlins (clip to [-1, 1]), relu.
+//
+// Optional rigid-body head ("head": {"type": "rigid_body", ...}): the network
+// sees q only and its outputs are the coefficients of the inverse-dynamics
+// structure (Craig 2005 eq. 6.59; dissertation eq. 2.13), so qd and qdd enter
+// exactly as physics says:
+//   tau_i = s_i (sum_j M_ij(q) a_j qdd_j + sum_{j<=k} C_ijk(q) v_j qd_j v_k qd_k + g_i(q)) + o_i
+//           + b_i qd_i + sum_c f_ic tanh(qd_i / w_c)
+// y = [M packed lower-triangular (row i, col j<=i: i(i+1)/2 + j), P = n(n+1)/2;
+//      C: for each i, the P pairs (j, k<=... j<=k in order j = 0.., k = j..);
+//      g: n], so the last layer has P + nP + n outputs; a, v are qdd_scale and
+// qd_scale, b viscous, f coulomb (n x K) at tanh velocities w (K). The weight file is JSON
 // ("densort-nn" version 1, docs/nn.md), written by densort.nn.export. Loading
 // validates and allocates; tau() is RT-safe (preallocated, noexcept).
 #pragma once
@@ -51,6 +62,10 @@ class NeuralInverseModel final : public InverseModel {
     Eigen::VectorXd in_offset, in_scale, out_scale, out_offset, x;
     std::vector<Layer> layers;
     std::vector<int> outputs;
+    // rigid-body head (rigid = true)
+    bool rigid = false;
+    Eigen::VectorXd qd_scale, qdd_scale, viscous, coulomb_v;
+    Eigen::MatrixXd coulomb;
   };
   NeuralInverseModel() = default;
   int n_ = 0;
