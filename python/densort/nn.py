@@ -135,6 +135,60 @@ def collect(scenario: str = "thesis", seconds_random: float = 150.0, seconds_mul
     return data
 
 
+def collect_from_log(log_paths, stride: int = 4, seed: int = 0, window: int = 31) -> dict:
+    """A dataset from engine logs (lcm-logger files of DENSORT_STATUS), as a lab
+    collects it on the robot: q the measured (quantised) positions; qd and qdd
+    offline from q by a Savitzky-Golay filter (cubic, `window` samples, non-causal;
+    a second difference of quantised positions is noise); tau the commanded
+    torque after the engine's limits (what the drive was told to apply); qd_est
+    the engine's online estimate. Only cycles with motors on (HOLDING/TRACKING),
+    not saturated, with a fresh drive sample, and `window` samples away from
+    state changes and log gaps. Same fields and 2 s block splits as collect()."""
+    from scipy.signal import savgol_filter
+
+    from .logs import read_log
+
+    paths = [log_paths] if isinstance(log_paths, (str, Path)) else list(log_paths)
+    cols = {k: [] for k in ("q", "qd", "qd_est", "qdd", "tau", "segment")}
+    dt_all = []
+    for r, path in enumerate(paths):
+        log = read_log(path)
+        if "DENSORT_STATUS" not in log:
+            raise ValueError(f"{path}: no DENSORT_STATUS messages")
+        st = log["DENSORT_STATUS"]
+        cyc = st["cycle"]
+        dt = 1e-3  # the engine period: one cycle is one drive period (the wall-clock utime jitters)
+        dt_all.append(dt)
+        ok = (st["state"] <= 2) & ~st["saturated"].astype(bool)
+        if "drive_fresh" in st:
+            ok &= st["drive_fresh"].astype(bool)
+        # contiguous runs of consecutive cycles, each long enough for the filter
+        breaks = np.flatnonzero((np.diff(cyc) != 1) | (ok[1:] != ok[:-1])) + 1
+        for a, b in zip(np.r_[0, breaks], np.r_[breaks, len(cyc)]):
+            if not ok[a] or b - a < 3 * window:
+                continue
+            q = st["q"][a:b]
+            qd = savgol_filter(q, window, 3, deriv=1, delta=dt, axis=0)
+            qdd = savgol_filter(q, window, 3, deriv=2, delta=dt, axis=0)
+            keep = slice(window, b - a - window, stride)
+            cols["q"].append(q[keep]); cols["qd"].append(qd[keep]); cols["qdd"].append(qdd[keep])
+            cols["qd_est"].append(st["qd"][a:b][keep]); cols["tau"].append(st["tau_cmd"][a:b][keep])
+            cols["segment"].append(np.full(len(q[keep]), r))
+    if not cols["q"]:
+        raise ValueError(f"{paths}: no usable stretch of at least {3 * window} cycles with the motors on")
+    data = {k: np.concatenate(v) for k, v in cols.items()}
+    rng = np.random.default_rng(seed)
+    n = len(data["segment"])
+    block = np.arange(n) // max(1, int(2.0 / (1e-3 * stride)))
+    ub = np.unique(block)
+    assign = rng.choice([0, 1, 2], size=len(ub), p=[0.7, 0.15, 0.15])
+    data["split"] = assign[np.searchsorted(ub, block)].astype(np.int8)
+    data["meta"] = json.dumps({"format": "densort-nn-data", "version": DATA_VERSION, "source": "engine logs",
+                               "logs": [str(p) for p in paths], "dt": 1e-3 * stride, "stride": stride,
+                               "seed": seed, "savgol_window": window})
+    return data
+
+
 def save_dataset(path, data: dict) -> None:
     np.savez_compressed(path, **data)
 
@@ -416,8 +470,9 @@ def evaluate(weights_path, data: dict, split: Optional[int] = 2, qd_key: str = "
 def add_cli(sub) -> None:
     p = sub.add_parser("nn", help="neural-network inverse dynamics: collect | train | eval")
     s2 = p.add_subparsers(dest="nn_command", required=True)
-    c = s2.add_parser("collect", help="excitation runs on the simulated plant -> dataset (.npz)")
+    c = s2.add_parser("collect", help="excitation runs on the simulated plant, or engine logs -> dataset (.npz)")
     c.add_argument("-o", "--output", required=True)
+    c.add_argument("--from-log", nargs="+", metavar="LOG", help="engine logs (lcm-logger files) instead of the plant")
     c.add_argument("--scenario", default="thesis")
     c.add_argument("--seconds", type=float, default=150.0, help="length of the random-moves run [s]")
     c.add_argument("--seed", type=int, default=0)
@@ -438,7 +493,10 @@ def add_cli(sub) -> None:
 
 
 def _cli_collect(args) -> int:
-    data = collect(args.scenario, seconds_random=args.seconds, seed=args.seed)
+    if args.from_log:
+        data = collect_from_log(args.from_log, seed=args.seed)
+    else:
+        data = collect(args.scenario, seconds_random=args.seconds, seed=args.seed)
     save_dataset(args.output, data)
     print(f"wrote {args.output}: {len(data['split'])} samples "
           f"(train {int((data['split'] == 0).sum())}, val {int((data['split'] == 1).sum())}, test {int((data['split'] == 2).sum())})")

@@ -177,3 +177,39 @@ def test_nn_vs_in_the_thesis_scenario_keeps_the_dissertations_bounds():
         peaks[name] = np.array([r["peak_deg"] for r in rows])
     assert peaks["nn_vs_2s"].max() < 3.0, peaks
     assert peaks["nn_vs_10s"].max() < 1.0, peaks
+
+
+def test_dataset_from_an_engine_log_recovers_the_plants_acceleration(tmp_path):
+    """collect_from_log on an lcm-logger file of DENSORT_STATUS: here written from
+    an in-process run (the engine's own loop, bit-identical to --clock virtual),
+    so the true acceleration is known: the offline qdd must match it."""
+    import lcm
+    from densort.lcmtypes import status_t
+
+    sc = _core.load_scenario(str(densort.data_path("scenarios/thesis.yaml")))
+    pid, vs = nn._controller_gains()
+    sim = _core.Simulation(sc, _core.ControllerKind.CTPID, pid, vs)
+    start = np.radians([0, 0, 90, 0, 0, 0])
+    sim.reset(start, start)
+    L = sim.run([(0.5, np.radians([30, -20, 110, 25, -30, 40]), 2.0), (3.0, start, 1.5)], 5.0)
+    path = tmp_path / "engine.lcmlog"
+    ev = lcm.EventLog(str(path), "w", overwrite=True)
+    for k in range(len(L["t"])):
+        m = status_t()
+        m.utime, m.cycle, m.njoints, m.state, m.drive_fresh = int(k * 1000), k, 6, 2, True
+        m.q, m.qd, m.tau_cmd = L["q_meas"][k].tolist(), L["qd_est"][k].tolist(), L["tau_cmd"][k].tolist()
+        m.saturated = bool(L["saturated"][k])
+        ev.write_event(m.utime, "DENSORT_STATUS", m.encode())
+    ev.close()
+    data = nn.collect_from_log(path, stride=1)
+    assert set(data) >= {"q", "qd", "qd_est", "qdd", "tau", "split", "meta"} and len(data["q"]) > 4000
+    # align with the run: the kept samples are q_meas rows; find them by cycle
+    idx = np.array([np.flatnonzero((L["q_meas"] == row).all(axis=1))[0] for row in data["q"][::50]])
+    true_qdd = L["qdd"][idx]
+    for j in range(6):
+        assert np.corrcoef(data["qdd"][::50][:, j], true_qdd[:, j])[0, 1] > 0.99, j
+    np.testing.assert_array_equal(data["tau"][::50], L["tau_cmd"][idx])
+    with pytest.raises(ValueError, match="no DENSORT_STATUS"):
+        empty = tmp_path / "empty.lcmlog"
+        lcm.EventLog(str(empty), "w", overwrite=True).close()
+        nn.collect_from_log(empty)
