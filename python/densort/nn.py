@@ -307,7 +307,8 @@ def _progress(iterable, desc, total=None, quiet=False):
         return iterable
 
 
-def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int] = None, quiet: bool = False) -> dict:
+def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int] = None, quiet: bool = False,
+          width: int = 64) -> dict:
     """Train; returns the weight-file dict (see export). Deterministic for a seed."""
     torch = _torch()
     torch.set_num_threads(2)
@@ -375,8 +376,7 @@ def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int
         Xt, Xv = T((Xq[tr] - xm) / xsd), T((Xq[va] - xm) / xsd)
         Dt, Dv, At, Av = T(qd[tr]), T(qd[va]), T(qdd[tr]), T(qdd[va])
         Yt, Yv = T(tau[tr]), T(tau[va])
-        P = 21
-        width = 128
+        P = 21  # width: hidden units per layer (64 keeps the 1 kHz evaluation near 4 us)
         acts = ["tanh", "tanh", "linear"]
         body = _make_mlp(torch, [12, width, width, P + 6 * P + 6], acts, seed)
         viscous = torch.nn.Parameter(torch.zeros(6))

@@ -4,6 +4,9 @@
 
 #include <cmath>
 #include <mutex>
+#include <cstdarg>
+#include <cstdio>
+#include <unistd.h>
 
 #include "alloc_counter.hpp"
 #include "densort/control_cycle.hpp"
@@ -106,6 +109,68 @@ extern "C" int pthread_mutex_lock(pthread_mutex_t* m) {
   return real_lock()(m);
 }
 
+// "Logs nothing": count every way output reaches stdout / stderr / syslog while
+// armed — stdio (buffered or not) and the write() they end in.
+namespace densort::test {
+std::atomic<long> g_log_count{0};
+}
+namespace {
+template <class F>
+F real(const char* name) {
+  return reinterpret_cast<F>(dlsym(RTLD_NEXT, name));
+}
+using WriteFn = ssize_t (*)(int, const void*, size_t);
+using FwriteFn = size_t (*)(const void*, size_t, size_t, FILE*);
+using VfprintfFn = int (*)(FILE*, const char*, va_list);
+using FputsFn = int (*)(const char*, FILE*);
+using PutsFn = int (*)(const char*);
+[[maybe_unused]] const WriteFn g_write = real<WriteFn>("write");
+[[maybe_unused]] const FwriteFn g_fwrite = real<FwriteFn>("fwrite");
+[[maybe_unused]] const VfprintfFn g_vfprintf = real<VfprintfFn>("vfprintf");
+[[maybe_unused]] const FputsFn g_fputs = real<FputsFn>("fputs");
+[[maybe_unused]] const PutsFn g_puts = real<PutsFn>("puts");
+void count_log() {
+  if (densort::test::g_alloc_armed.load(std::memory_order_relaxed)) densort::test::g_log_count.fetch_add(1);
+}
+}  // namespace
+extern "C" ssize_t write(int fd, const void* b, size_t n) {
+  if (fd == 1 || fd == 2) count_log();
+  return g_write(fd, b, n);
+}
+extern "C" size_t fwrite(const void* p, size_t s, size_t n, FILE* f) {
+  if (f == stdout || f == stderr) count_log();
+  return g_fwrite(p, s, n, f);
+}
+extern "C" int vfprintf(FILE* f, const char* fmt, va_list ap) {
+  count_log();
+  return g_vfprintf(f, fmt, ap);
+}
+extern "C" int fprintf(FILE* f, const char* fmt, ...) {
+  count_log();
+  va_list ap;
+  va_start(ap, fmt);
+  const int r = g_vfprintf(f, fmt, ap);
+  va_end(ap);
+  return r;
+}
+extern "C" int printf(const char* fmt, ...) {
+  count_log();
+  va_list ap;
+  va_start(ap, fmt);
+  const int r = g_vfprintf(stdout, fmt, ap);
+  va_end(ap);
+  return r;
+}
+extern "C" int fputs(const char* s, FILE* f) {
+  if (f == stdout || f == stderr) count_log();
+  return g_fputs(s, f);
+}
+extern "C" int puts(const char* s) {
+  count_log();
+  return g_puts(s);
+}
+extern "C" void syslog(int, const char*, ...) { count_log(); }
+
 TEST(RealTime, EngineStepAllocatesAndLocksNothing) {
   EngineConfig cfg = load_engine_config(std::string(DENSORT_DATA_DIR) + "/engine/thesis.yaml");
   Engine eng(cfg);
@@ -119,7 +184,7 @@ TEST(RealTime, EngineStepAllocatesAndLocksNothing) {
   ASSERT_EQ(eng.submit_command(5, 3, 0), Reason::kNone);  // RESUME
   StatusSample s;
   test::AllocationCounter c;
-  const long locks0 = test::g_lock_count.load();
+  const long locks0 = test::g_lock_count.load(), logs0 = test::g_log_count.load();
   for (int k = 0; k < 1500; ++k) {
     eng.step(k * 1e-3, k * 1000);
     while (eng.pop_status(s)) {
@@ -127,10 +192,26 @@ TEST(RealTime, EngineStepAllocatesAndLocksNothing) {
     if (k == 700) eng.submit_command(6, 4, 0);  // ESTOP (noexcept, no allocation)
     if (k == 800) eng.submit_command(7, 5, 0);  // RESET
   }
+  const long logs = test::g_log_count.load() - logs0;
   EXPECT_EQ(c.count(), 0);
   EXPECT_EQ(test::g_lock_count.load() - locks0, 0);
+  EXPECT_EQ(logs, 0);  // nothing printed, nothing written to stdout/stderr, no syslog
   EXPECT_EQ(eng.status_dropped(), 0);
   EXPECT_EQ(eng.state(), SupervisorState::kHolding);
+}
+
+TEST(RealTime, LogCounterDetectsOutput) {
+  long n;
+  {
+    test::AllocationCounter c;
+    const long l0 = test::g_log_count.load();
+    std::fprintf(stderr, "%s", "");
+    std::fputs("", stdout);
+    const char nothing = 0;
+    (void)!::write(2, &nothing, 0);
+    n = test::g_log_count.load() - l0;
+  }
+  EXPECT_GE(n, 3);
 }
 
 TEST(RealTime, LockCounterDetectsAMutex) {

@@ -22,6 +22,7 @@
 
 namespace densort::test {
 extern std::atomic<long> g_lock_count;
+extern std::atomic<long> g_log_count;
 }
 
 using namespace densort;
@@ -416,7 +417,7 @@ TEST(RealTime, StreamDriveAndEngineAllocateAndLockNothingOverASocket) {
   StatusSample s;
   int fresh = 0;
   test::AllocationCounter c;
-  const long locks0 = test::g_lock_count.load();
+  const long locks0 = test::g_lock_count.load(), logs0 = test::g_log_count.load();
   for (int k = 0; k < 1500; ++k) {
     eng.wait_drive(3'000'000);
     eng.step(k * 1e-3, k * 1000);
@@ -424,9 +425,10 @@ TEST(RealTime, StreamDriveAndEngineAllocateAndLockNothingOverASocket) {
     if (k == 700) eng.submit_command(6, 4, 0);  // ESTOP
     if (k == 800) eng.submit_command(7, 5, 0);  // RESET: the drive sends ACKs
   }
-  const long allocs = c.count(), locks = test::g_lock_count.load() - locks0;
+  const long allocs = c.count(), locks = test::g_lock_count.load() - locks0, logs = test::g_log_count.load() - logs0;
   EXPECT_EQ(allocs, 0);
   EXPECT_EQ(locks, 0);
+  EXPECT_EQ(logs, 0);
   EXPECT_GT(fresh, 1400);  // lock-step with the fake RC7M: nearly every cycle fresh
   EXPECT_EQ(eng.drive().stats().rejected, 0u);
   EXPECT_GE(rc.commands.load(), 1500);  // the fake RC7M answered every cycle
