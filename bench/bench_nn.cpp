@@ -1,5 +1,6 @@
 // Benchmark (not a test): C++ inference time per cycle of the shipped default
-// network (data/nn/default.json), and its ratio to one inverse_dynamics call,
+// network (data/nn/default.json, rigid-body head), the plain MLP (mlp.json) and
+// the dissertation's nets, and the default's ratio to one inverse_dynamics call,
 // in the same run. Median of 41 x 2000 calls.
 #include <algorithm>
 #include <chrono>
@@ -30,6 +31,7 @@ int main(int argc, char** argv) {
   const std::string data = argc > 1 ? argv[1] : DENSORT_DATA_DIR;
   auto nn = NeuralInverseModel::load(data + "/nn/default.json", 6);
   auto th = NeuralInverseModel::load(data + "/nn/thesis.json", 6);
+  auto mlp = NeuralInverseModel::load(data + "/nn/mlp.json", 6);
   Dynamics dyn(load_robot(data + "/vp6242.urdf", data + "/vp6242_drive.yaml"));
   std::mt19937 g(2);
   std::uniform_real_distribution<double> u(-1, 1);
@@ -43,10 +45,12 @@ int main(int argc, char** argv) {
   VectorJ out(6);
   const double t_nn = median_ns([&](int k) { nn->tau(Q[k % 64], QD[k % 64], QDD[k % 64], out); g_sink += out(0); });
   const double t_th = median_ns([&](int k) { th->tau(Q[k % 64], QD[k % 64], QDD[k % 64], out); g_sink += out(0); });
+  const double t_mlp = median_ns([&](int k) { mlp->tau(Q[k % 64], QD[k % 64], QDD[k % 64], out); g_sink += out(0); });
   const double t_id = median_ns([&](int k) { dyn.inverse_dynamics(Q[k % 64], QD[k % 64], QDD[k % 64], out); g_sink += out(0); });
   std::printf("NN inference per cycle, median of 41 x 2000 calls:\n");
   std::printf("  default network (%zu parameters): %.0f ns (target <= 5000 ns: %s), %.1fx one inverse_dynamics (%.0f ns)\n",
               nn->parameter_count(), t_nn, t_nn <= 5000 ? "met" : "NOT met", t_nn / t_id, t_id);
+  std::printf("  plain MLP, the previous default (%zu parameters): %.0f ns\n", mlp->parameter_count(), t_mlp);
   std::printf("  dissertation's two nets (%zu parameters): %.0f ns\n", th->parameter_count(), t_th);
   return 0;
 }

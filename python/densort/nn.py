@@ -13,7 +13,8 @@ Training uses qd: the online estimate lags (first-order difference, 100 Hz
 low-pass), and with the stiff Coulomb friction that lag alone caps even the
 *true* rigid-body model at R = 0.994 on joint 1 (docs/nn.md). Saved as an ``.npz`` (format below) with
 train / validation / test splits by 2-second blocks, so neighbouring samples do
-not leak across splits.
+not leak across splits. :func:`collect_from_log` builds the same dataset from
+engine logs (lcm-logger files), as on the robot.
 
 Networks (:func:`train`):
 - ``thesis``: the dissertation's two nets — joints 1–3: 9 inputs (q, qd, qdd)
@@ -21,9 +22,16 @@ Networks (:func:`train`):
   and saturating-linear (satlins, clip to [-1, 1]: MATLAB's satlin would clip
   negative torques to 0) activations; data scaled to unit maximum; plain
   full-batch gradient descent at learning rates 0.005 and 0.001.
-- ``default`` (densort's): one net, 24 inputs (sin q, cos q, qd, qdd of all six
-  joints) -> 64 -> 64 -> 6, tanh, standardised inputs and outputs, Adam with
-  cosine learning-rate decay, mini-batches, early stopping on the validation set.
+- ``default``: the plain MLP (shipped as ``mlp.json``): one net, 24 inputs
+  (sin q, cos q, qd, qdd of all six joints) -> 64 -> 64 -> 6, tanh, standardised
+  inputs and outputs, Adam with cosine learning-rate decay, mini-batches, early
+  stopping on the validation set.
+- ``rigid`` (densort's default, shipped as ``default.json``): the same training,
+  but the net sees q only (sin q, cos q -> 64 -> 64 -> 153) and its outputs are
+  the coefficients of the inverse-dynamics structure, tau = M(q) qdd +
+  C(q)[qd_j qd_k] + g(q) + viscous qd + Coulomb on a tanh basis (Craig eq. 6.59;
+  dissertation eq. 2.13): qd and qdd enter exactly as physics says, so the net
+  only has to learn functions of the 6-D configuration.
 
 Export (:func:`export`) writes the versioned JSON weight file that
 ``densort::NeuralInverseModel`` reads (format "densort-nn", version 1).

@@ -100,7 +100,7 @@ def test_rigid_body_head_refuses_a_wrong_size(tmp_path):
 
 def test_shipped_networks_load_and_match_torch():
     rng = np.random.default_rng(5)
-    for name in ("default", "thesis"):
+    for name in ("default", "mlp", "thesis"):
         path = densort.data_path(f"nn/{name}.json")
         w = json.loads(path.read_text())
         X = rng.uniform(-1, 1, (200, 18))
@@ -167,6 +167,15 @@ def test_training_is_reproducible(tiny_data, tmp_path):
     nn.export(t, tmp_path / "t.json")
     r = nn.evaluate(tmp_path / "t.json", tiny_data)
     assert r["R"].shape == (6,) and np.isfinite(r["rms"]).all()
+    # the rigid-body-head net: reproducible, exported, read by C++ equal to torch
+    r1 = nn.train(tiny_data, "rigid", seed=3, epochs=2, quiet=True, width=16)
+    r2 = nn.train(tiny_data, "rigid", seed=3, epochs=2, quiet=True, width=16)
+    assert r1["networks"][0]["head"] == r2["networks"][0]["head"]
+    assert r1["networks"][0]["layers"][2]["weight"] == r2["networks"][0]["layers"][2]["weight"]
+    nn.export(r1, tmp_path / "r.json")
+    X = np.concatenate([tiny_data["q"], tiny_data["qd"], tiny_data["qdd"]], axis=1)[:300]
+    cpp = _core.NeuralInverseModel(str(tmp_path / "r.json")).tau_batch(X)
+    np.testing.assert_allclose(cpp, nn.torch_reference(r1, X[:, :6], X[:, 6:12], X[:, 12:]), rtol=1e-9, atol=1e-9)
 
 
 def test_nn_vs_in_the_thesis_scenario_keeps_the_dissertations_bounds():
