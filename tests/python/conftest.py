@@ -12,3 +12,22 @@ def robot():
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+@pytest.fixture
+def procs():
+    """Engine, emulator and logger processes, stopped after the test (engine_procs.py)."""
+    from engine_procs import Procs
+    p = Procs()
+    yield p
+    p.close()
+
+
+@pytest.fixture
+def client():
+    """An EngineClient on the tests' LCM URL (inside tools/netns-run)."""
+    from densort.client import EngineClient
+    from engine_procs import URL
+    c = EngineClient(URL, timeout=5.0)
+    yield c
+    c.close()

@@ -17,24 +17,10 @@ from densort.client import EngineClient, Refused
 from densort.logs import read_log
 from densort.lcmtypes import command_t, gains_t, setpoint_t, status_t
 
-from engine_procs import URL, Procs, engine_binary, need_netns
+from engine_procs import URL, engine_binary, need_netns
 
 START = np.radians([0, 0, 90, 0, 0, 0])
 MOVED = np.radians([45, 45, 135, 45, 45, 45])
-
-
-@pytest.fixture
-def procs():
-    p = Procs()
-    yield p
-    p.close()
-
-
-@pytest.fixture
-def client():
-    c = EngineClient(URL, timeout=5.0)
-    yield c
-    c.close()
 
 
 # ---------------------------------------------------------------- no network needed

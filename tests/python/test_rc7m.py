@@ -14,10 +14,10 @@ import pytest
 
 import densort
 from densort import _core
-from densort.client import EngineClient, Refused
+from densort.client import Refused
 from densort.logs import read_log
 
-from engine_procs import URL, Procs, emulator_binary, need_netns
+from engine_procs import emulator_binary, need_netns
 
 START = np.radians([0, 0, 90, 0, 0, 0])
 MOVED = np.radians([45, 45, 135, 45, 45, 45])
@@ -26,20 +26,6 @@ BCAP_CFG = densort.data_path("engine/bcap.yaml")
 # Tests that are not about the watchdog give it room: on this shared VM a
 # single vCPU stalls for several ms now and then (docs/rc7m.md).
 LOOSE_WATCHDOG = ["--watchdog-ms", "100"]
-
-
-@pytest.fixture
-def procs():
-    p = Procs()
-    yield p
-    p.close()
-
-
-@pytest.fixture
-def client():
-    c = EngineClient(URL, timeout=5.0)
-    yield c
-    c.close()
 
 
 def stats(path):
