@@ -134,7 +134,13 @@ def test_hostile_input_is_refused_with_reasons_and_the_engine_keeps_publishing(p
         while time.monotonic() < target:
             time.sleep(0.0002)
     rate = k / (time.monotonic() - t0)
-    s = client.wait_for(lambda st: st.last_setpoint_seq == last_seq, 3.0)
+    # UDP may drop a few datagrams of the flood (a clean clone's CI run lost the
+    # very last one): one of the last applies, and a setpoint sent after the flood
+    # is the one that wins.
+    s = client.wait_for(lambda st: st.last_setpoint_seq > last_seq - 1000, 3.0)
+    time.sleep(0.1)
+    client.publish_raw("DENSORT_SETPOINT", _raw_setpoint(np.radians([5, 5, 95, 5, 5, 5]), 0.5, last_seq + 1))
+    s = client.wait_for(lambda st: st.last_setpoint_seq == last_seq + 1, 3.0)
     assert rate > 8000, rate
     assert s.controller == 3 and s.last_command_seq == 99
     assert s.state in (1, 2)
