@@ -127,7 +127,7 @@ def test_hostile_input_is_refused_with_reasons_and_the_engine_keeps_publishing(p
             k += 1
             last_seq = 10_000 + k
             client.publish_raw("DENSORT_SETPOINT", _raw_setpoint(rng.uniform(lo, hi), 0.5, last_seq))
-        if k == 15_000:
+        if k in (15_000, 15_100):  # the same (idempotent) command twice: UDP may drop one datagram of the flood
             c = command_t(); c.seq, c.command, c.controller = 99, 1, 3
             client.publish_raw("DENSORT_COMMAND", c.encode())
         target = t0 + k / 10_000
