@@ -2,15 +2,14 @@
 
 #include <cstring>
 
+#include "wire.hpp"
+
 namespace densort::bcap {
 
 namespace {
 
-std::uint16_t rd16(const std::uint8_t* p) noexcept { return static_cast<std::uint16_t>(p[0] | (p[1] << 8)); }
-std::uint32_t rd32(const std::uint8_t* p) noexcept {
-  return static_cast<std::uint32_t>(p[0]) | (static_cast<std::uint32_t>(p[1]) << 8) |
-         (static_cast<std::uint32_t>(p[2]) << 16) | (static_cast<std::uint32_t>(p[3]) << 24);
-}
+using wire::get16;
+using wire::get32;
 
 /// Bytes per element of a fixed-size VARTYPE (0: not fixed-size).
 std::uint32_t elem_size(std::uint16_t base) noexcept {
@@ -33,7 +32,7 @@ bool check_data(std::uint16_t vt, std::uint32_t count, const std::uint8_t* p, st
     std::uint32_t off = 0;
     for (std::uint32_t k = 0; k < count; ++k) {
       if (size - off < 4) return false;
-      const std::uint32_t n = rd32(p + off);
+      const std::uint32_t n = get32(p + off);
       off += 4;
       if (n > size - off || (n & 1u)) return false;
       off += n;
@@ -44,8 +43,8 @@ bool check_data(std::uint16_t vt, std::uint32_t count, const std::uint8_t* p, st
     std::uint32_t off = 0;
     for (std::uint32_t k = 0; k < count; ++k) {
       if (size - off < 6) return false;
-      const std::uint16_t evt = rd16(p + off);
-      const std::uint32_t ec = rd32(p + off + 2);
+      const std::uint16_t evt = get16(p + off);
+      const std::uint32_t ec = get32(p + off + 2);
       off += 6;
       // element data length: fixed types from the count, BSTR by walking
       const std::uint16_t eb = evt & ~kVtArray;
@@ -59,7 +58,7 @@ bool check_data(std::uint16_t vt, std::uint32_t count, const std::uint8_t* p, st
         std::uint32_t o = off;
         for (std::uint32_t j = 0; j < ec; ++j) {
           if (size - o < 4) return false;
-          const std::uint32_t n = rd32(p + o);
+          const std::uint32_t n = get32(p + o);
           o += 4;
           if (n > size - o) return false;
           o += n;
@@ -98,7 +97,7 @@ long peek_length(const std::uint8_t* buf, std::size_t len) noexcept {
   if (len < 1) return 0;
   if (buf[0] != kSoh) return -1;
   if (len < 5) return 0;
-  const std::uint32_t n = rd32(buf + 1);
+  const std::uint32_t n = get32(buf + 1);
   if (n < kMinPacket || n > kMaxPacket) return -1;
   return static_cast<long>(n);
 }
@@ -106,25 +105,25 @@ long peek_length(const std::uint8_t* buf, std::size_t len) noexcept {
 Error decode(const std::uint8_t* buf, std::size_t len, Packet& out) noexcept {
   if (len < kMinPacket) return Error::kTooShort;
   if (buf[0] != kSoh) return Error::kBadSoh;
-  const std::uint32_t total = rd32(buf + 1);
+  const std::uint32_t total = get32(buf + 1);
   if (total != len || len > kMaxPacket) return Error::kBadLength;
   if (buf[len - 1] != kEot) return Error::kNoEot;
-  out.serial = rd16(buf + 5);
-  out.reserved = rd16(buf + 7);
-  out.id = rd32(buf + 9);
-  const std::uint16_t argc = rd16(buf + 13);
+  out.serial = get16(buf + 5);
+  out.reserved = get16(buf + 7);
+  out.id = get32(buf + 9);
+  const std::uint16_t argc = get16(buf + 13);
   if (argc > kMaxArgs) return Error::kTooManyArgs;
   out.argc = argc;
   std::size_t off = kHeaderSize;
   const std::size_t end = len - 1;  // EOT
   for (int k = 0; k < argc; ++k) {
     if (end - off < 10) return Error::kTruncatedArg;
-    const std::uint32_t alen = rd32(buf + off);
+    const std::uint32_t alen = get32(buf + off);
     if (alen < 6) return Error::kBadArg;
     if (alen > end - off - 4) return Error::kTruncatedArg;
     Arg& a = out.args[k];
-    a.vt = rd16(buf + off + 4);
-    a.count = rd32(buf + off + 6);
+    a.vt = get16(buf + off + 4);
+    a.count = get32(buf + off + 6);
     a.data = buf + off + 10;
     a.size = alen - 6;
     const std::uint16_t base = a.vt & ~kVtArray;
@@ -141,8 +140,8 @@ Error decode(const std::uint8_t* buf, std::size_t len, Packet& out) noexcept {
 bool get_int(const Arg& a, std::int32_t& v) noexcept {
   if (a.count != 1) return false;
   switch (a.vt) {
-    case kVtI2: case kVtBool: v = static_cast<std::int16_t>(rd16(a.data)); return true;
-    case kVtI4: v = static_cast<std::int32_t>(rd32(a.data)); return true;
+    case kVtI2: case kVtBool: v = static_cast<std::int16_t>(get16(a.data)); return true;
+    case kVtI4: v = static_cast<std::int32_t>(get32(a.data)); return true;
     case kVtUi1: v = a.data[0]; return true;
     default: return false;
   }
@@ -150,10 +149,10 @@ bool get_int(const Arg& a, std::int32_t& v) noexcept {
 
 bool get_string(const Arg& a, char* out, std::size_t cap) noexcept {
   if (a.vt != kVtBstr || a.count != 1 || cap == 0) return false;
-  const std::uint32_t n = rd32(a.data) / 2;
+  const std::uint32_t n = get32(a.data) / 2;
   if (n + 1 > cap) return false;
   for (std::uint32_t i = 0; i < n; ++i) {
-    const std::uint16_t c = rd16(a.data + 4 + 2 * i);
+    const std::uint16_t c = get16(a.data + 4 + 2 * i);
     out[i] = c < 128 ? static_cast<char>(c) : '?';
   }
   out[n] = '\0';
@@ -163,9 +162,9 @@ bool get_string(const Arg& a, char* out, std::size_t cap) noexcept {
 bool string_equals(const Arg& a, const char* ascii) noexcept {
   if (a.vt != kVtBstr || a.count != 1) return false;
   const std::size_t n = std::strlen(ascii);
-  if (rd32(a.data) != 2 * n) return false;
+  if (get32(a.data) != 2 * n) return false;
   for (std::size_t i = 0; i < n; ++i)
-    if (rd16(a.data + 4 + 2 * i) != static_cast<unsigned char>(ascii[i])) return false;
+    if (get16(a.data + 4 + 2 * i) != static_cast<unsigned char>(ascii[i])) return false;
   return true;
 }
 
@@ -182,8 +181,8 @@ bool get_reals(const Arg& a, double* out, int max, int& n) noexcept {
         break;
       }
       case kVtR8: std::memcpy(&out[i], a.data + 8 * i, 8); break;
-      case kVtI2: out[i] = static_cast<std::int16_t>(rd16(a.data + 2 * i)); break;
-      case kVtI4: out[i] = static_cast<std::int32_t>(rd32(a.data + 4 * i)); break;
+      case kVtI2: out[i] = static_cast<std::int16_t>(get16(a.data + 2 * i)); break;
+      case kVtI4: out[i] = static_cast<std::int32_t>(get32(a.data + 4 * i)); break;
       default: return false;
     }
   }

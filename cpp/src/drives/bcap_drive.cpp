@@ -6,6 +6,8 @@
 #include <cstdio>
 #include <stdexcept>
 
+#include "wire.hpp"
+
 namespace densort {
 
 namespace {
@@ -15,11 +17,7 @@ std::string hex(std::uint32_t v) {
   std::snprintf(b, sizeof b, "0x%08X", v);
   return b;
 }
-std::int64_t mono_ns() noexcept {
-  timespec t;
-  clock_gettime(CLOCK_MONOTONIC, &t);
-  return static_cast<std::int64_t>(t.tv_sec) * 1000000000LL + t.tv_nsec;
-}
+using wire::mono_ns;
 /// u16 serial arithmetic (serials wrap 65535 -> 1): a newer than b.
 bool serial_newer(std::uint16_t a, std::uint16_t b) {
   const std::uint16_t d = static_cast<std::uint16_t>(a - b);

@@ -1,24 +1,17 @@
 #include "densort/drives/stream_drive.hpp"
 
-#include <time.h>
-
 #include <cmath>
 #include <stdexcept>
 
+#include "wire.hpp"
+
 namespace densort {
 
-namespace {
-std::int64_t mono_ns() noexcept {
-  timespec t;
-  clock_gettime(CLOCK_MONOTONIC, &t);
-  return static_cast<std::int64_t>(t.tv_sec) * 1000000000LL + t.tv_nsec;
-}
-}  // namespace
+using wire::mono_ns;
 
 long StreamDrive::frame_length(const std::uint8_t* b, std::size_t len) noexcept {
   if (len < 4) return 0;
-  const std::uint32_t m = static_cast<std::uint32_t>(b[0]) | (static_cast<std::uint32_t>(b[1]) << 8) |
-                          (static_cast<std::uint32_t>(b[2]) << 16) | (static_cast<std::uint32_t>(b[3]) << 24);
+  const std::uint32_t m = wire::get32(b);
   if (m == stream::kStateMagic) return static_cast<long>(stream::kStateSize);
   if (m == stream::kCommandMagic) return static_cast<long>(stream::kCommandSize);
   return -1;

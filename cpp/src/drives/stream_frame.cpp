@@ -3,6 +3,8 @@
 #include <cmath>
 #include <cstring>
 
+#include "wire.hpp"
+
 namespace densort::stream {
 
 namespace {
@@ -19,19 +21,7 @@ struct Crc32Table {
 };
 constexpr Crc32Table kCrc;
 
-void w16(std::uint8_t* p, std::uint16_t v) noexcept {
-  p[0] = static_cast<std::uint8_t>(v);
-  p[1] = static_cast<std::uint8_t>(v >> 8);
-}
-void w32(std::uint8_t* p, std::uint32_t v) noexcept {
-  for (int k = 0; k < 4; ++k) p[k] = static_cast<std::uint8_t>(v >> (8 * k));
-}
 void wf64(std::uint8_t* p, const double* v, int n) noexcept { std::memcpy(p, v, 8 * static_cast<std::size_t>(n)); }
-std::uint16_t r16(const std::uint8_t* p) noexcept { return static_cast<std::uint16_t>(p[0] | (p[1] << 8)); }
-std::uint32_t r32(const std::uint8_t* p) noexcept {
-  return static_cast<std::uint32_t>(p[0]) | (static_cast<std::uint32_t>(p[1]) << 8) |
-         (static_cast<std::uint32_t>(p[2]) << 16) | (static_cast<std::uint32_t>(p[3]) << 24);
-}
 bool rf64(const std::uint8_t* p, double* v, int n) noexcept {
   std::memcpy(v, p, 8 * static_cast<std::size_t>(n));
   for (int i = 0; i < n; ++i)
@@ -41,10 +31,10 @@ bool rf64(const std::uint8_t* p, double* v, int n) noexcept {
 
 Error check_header(const std::uint8_t* b, std::size_t len, std::size_t size, std::uint32_t magic) noexcept {
   if (len != size) return Error::kWrongSize;
-  if (r32(b) != magic) return Error::kBadMagic;
-  if (r16(b + 4) != kVersion) return Error::kBadVersion;
-  if (r16(b + 6) != kJoints) return Error::kBadJoints;
-  if (crc32(b, size - 4) != r32(b + size - 4)) return Error::kBadCrc;
+  if (wire::get32(b) != magic) return Error::kBadMagic;
+  if (wire::get16(b + 4) != kVersion) return Error::kBadVersion;
+  if (wire::get16(b + 6) != kJoints) return Error::kBadJoints;
+  if (crc32(b, size - 4) != wire::get32(b + size - 4)) return Error::kBadCrc;
   return Error::kNone;
 }
 
@@ -70,41 +60,41 @@ std::uint32_t crc32(const std::uint8_t* p, std::size_t n) noexcept {
 }
 
 void encode(const CommandFrame& f, std::uint8_t* b) noexcept {
-  w32(b, kCommandMagic);
-  w16(b + 4, kVersion);
-  w16(b + 6, kJoints);
-  w32(b + 8, f.seq);
-  w32(b + 12, f.flags);
+  wire::put32(b, kCommandMagic);
+  wire::put16(b + 4, kVersion);
+  wire::put16(b + 6, kJoints);
+  wire::put32(b + 8, f.seq);
+  wire::put32(b + 12, f.flags);
   wf64(b + 16, f.current, kJoints);
   wf64(b + 64, f.q_target, kJoints);
   wf64(b + 112, f.kp, kJoints);
   wf64(b + 160, f.ki, kJoints);
   wf64(b + 208, f.kd, kJoints);
-  w32(b + 256, crc32(b, 256));
+  wire::put32(b + 256, crc32(b, 256));
 }
 
 void encode(const StateFrame& f, std::uint8_t* b) noexcept {
-  w32(b, kStateMagic);
-  w16(b + 4, kVersion);
-  w16(b + 6, kJoints);
-  w32(b + 8, f.seq);
-  w32(b + 12, f.ack);
-  w32(b + 16, f.flags);
-  w32(b + 20, f.watchdog_us);
+  wire::put32(b, kStateMagic);
+  wire::put16(b + 4, kVersion);
+  wire::put16(b + 6, kJoints);
+  wire::put32(b + 8, f.seq);
+  wire::put32(b + 12, f.ack);
+  wire::put32(b + 16, f.flags);
+  wire::put32(b + 20, f.watchdog_us);
   wf64(b + 24, f.q, kJoints);
   wf64(b + 72, f.current, kJoints);
   for (int i = 0; i < kJoints; ++i) {
-    w32(b + 120 + 4 * i, f.status[i]);
-    w32(b + 144 + 4 * i, f.error[i]);
+    wire::put32(b + 120 + 4 * i, f.status[i]);
+    wire::put32(b + 144 + 4 * i, f.error[i]);
   }
-  w32(b + 168, crc32(b, 168));
+  wire::put32(b + 168, crc32(b, 168));
 }
 
 Error decode(const std::uint8_t* b, std::size_t len, CommandFrame& f) noexcept {
   if (const Error e = check_header(b, len, kCommandSize, kCommandMagic); e != Error::kNone) return e;
   CommandFrame g;
-  g.seq = r32(b + 8);
-  g.flags = r32(b + 12);
+  g.seq = wire::get32(b + 8);
+  g.flags = wire::get32(b + 12);
   if (!rf64(b + 16, g.current, kJoints) || !rf64(b + 64, g.q_target, kJoints) || !rf64(b + 112, g.kp, kJoints) ||
       !rf64(b + 160, g.ki, kJoints) || !rf64(b + 208, g.kd, kJoints))
     return Error::kNotFinite;
@@ -115,14 +105,14 @@ Error decode(const std::uint8_t* b, std::size_t len, CommandFrame& f) noexcept {
 Error decode(const std::uint8_t* b, std::size_t len, StateFrame& f) noexcept {
   if (const Error e = check_header(b, len, kStateSize, kStateMagic); e != Error::kNone) return e;
   StateFrame g;
-  g.seq = r32(b + 8);
-  g.ack = r32(b + 12);
-  g.flags = r32(b + 16);
-  g.watchdog_us = r32(b + 20);
+  g.seq = wire::get32(b + 8);
+  g.ack = wire::get32(b + 12);
+  g.flags = wire::get32(b + 16);
+  g.watchdog_us = wire::get32(b + 20);
   if (!rf64(b + 24, g.q, kJoints) || !rf64(b + 72, g.current, kJoints)) return Error::kNotFinite;
   for (int i = 0; i < kJoints; ++i) {
-    g.status[i] = r32(b + 120 + 4 * i);
-    g.error[i] = r32(b + 144 + 4 * i);
+    g.status[i] = wire::get32(b + 120 + 4 * i);
+    g.error[i] = wire::get32(b + 144 + 4 * i);
   }
   f = g;
   return Error::kNone;
