@@ -13,7 +13,8 @@
 //   3. the b-CAP slave-mode buffer: modes 0 and 2 pop one target per tick (an
 //      empty queue after the first slvMove raises 0x84201482 and leaves slave
 //      mode), mode 1 takes the newest target or holds
-//   4. plant: the current commanded over the stream, or the RC7M's own servo
+//   4. plant: the current commanded over the stream (plus the RC7M's own PID
+//      on q_target when POSITION_VALID), or the RC7M's own slave-mode servo
 //      (computed torque with the true model) on the b-CAP target; currents
 //      clamped to the limits; motor off = brakes
 //   5. send the state frame (quantised encoders, currents, flags)
@@ -233,7 +234,7 @@ struct Emu {
   std::int64_t last_cmd_wall_us = 0;
   struct {
     std::uint64_t received = 0, applied = 0, corrupt = 0, stale = 0, out_of_order_applied = 0, states_sent = 0;
-    std::uint64_t watchdog_trips = 0, estops = 0, acks = 0;
+    std::uint64_t watchdog_trips = 0, estops = 0, acks = 0, servo_ticks = 0;
     int last_trip_ticks = -1;
     double last_trip_wall_ms = -1;
   } sc;
@@ -252,7 +253,7 @@ struct Emu {
   Held held[3];
   int held_n = 0;
   int hiccup_left = 0;
-  VectorJ q_t, qd_t, qdd_t, q_t_prev, qd_t_prev, q_last, tau, acc, e_acc;
+  VectorJ q_t, qd_t, qdd_t, q_t_prev, qd_t_prev, q_last, tau, acc, servo_int;
   struct {
     std::uint64_t requests = 0, malformed = 0, moves = 0, buf_full = 0, s_buf_full = 0, delay_errors = 0;
     std::uint64_t speed_errors = 0, clear_errors = 0, mode_changes = 0, motor_cmds = 0, unknown = 0;
@@ -268,7 +269,7 @@ struct Emu {
         cmd(n), stream_in(args, args.seed), stream_out(args, args.seed + 1), bcap_in(args, args.seed + 2),
         bcap_out(args, args.seed + 3), watchdog_ticks(std::max(1, static_cast<int>(std::lround(args.watchdog_ms * 1e-3 / c.scenario.dt)))),
         q_t(VectorJ::Zero(n)), qd_t(VectorJ::Zero(n)), qdd_t(VectorJ::Zero(n)), q_t_prev(VectorJ::Zero(n)),
-        qd_t_prev(VectorJ::Zero(n)), q_last(VectorJ::Zero(n)), tau(VectorJ::Zero(n)), acc(VectorJ::Zero(n)), e_acc(VectorJ::Zero(n)) {
+        qd_t_prev(VectorJ::Zero(n)), q_last(VectorJ::Zero(n)), tau(VectorJ::Zero(n)), acc(VectorJ::Zero(n)), servo_int(VectorJ::Zero(n)) {
     plant.reset(c.start_q, VectorJ::Zero(n));
     sim.read(st);
     if (a.stream != "off")
@@ -642,9 +643,23 @@ struct Emu {
       bcap_servo_current(cmd);
       cmd.motor_on = true;
     } else if (stream_motor_on()) {
-      for (int i = 0; i < n; ++i) cmd.current(i) = applied.current[i];
+      // feed-forward current, plus the RC7M's own servo PID on q_target when the
+      // command says POSITION_VALID (gains 0 by default, as the manufacturer advises)
+      const bool servo = (applied.flags & stream::kCmdPositionValid) != 0;
+      for (int i = 0; i < n; ++i) {
+        double c = applied.current[i];
+        if (servo) {
+          const double e = applied.q_target[i] - st.q(i);
+          servo_int(i) += e * dt;
+          c += applied.kp[i] * e + applied.ki[i] * servo_int(i) - applied.kd[i] * plant.qd()(i);
+        }
+        cmd.current(i) = c;
+      }
+      if (servo) ++sc.servo_ticks;
+      else servo_int.setZero();
       cmd.motor_on = true;
     } else {
+      servo_int.setZero();
       cmd.current.setZero();
       cmd.motor_on = false;
     }
@@ -671,14 +686,14 @@ void print_stats(const Emu& e, const Args& a, double wall_s) {
   std::fprintf(f,
                "],\n \"stream\": {\"received\": %llu, \"applied\": %llu, \"corrupt\": %llu, \"stale\": %llu, "
                "\"out_of_order_applied\": %llu, \"states_sent\": %llu, \"last_applied_seq\": %u, \"watchdog_trips\": %llu, "
-               "\"last_trip_ticks\": %d, \"last_trip_wall_ms\": %.3f, \"estops\": %llu, \"acks\": %llu,\n"
+               "\"last_trip_ticks\": %d, \"last_trip_wall_ms\": %.3f, \"estops\": %llu, \"acks\": %llu, \"servo_ticks\": %llu,\n"
                "   \"inject_in\": {\"dropped\": %llu, \"duplicated\": %llu, \"reordered\": %llu, \"corrupted\": %llu, \"delayed\": %llu},\n"
                "   \"inject_out\": {\"dropped\": %llu, \"duplicated\": %llu, \"reordered\": %llu, \"corrupted\": %llu, \"delayed\": %llu}},\n",
                (unsigned long long)e.sc.received, (unsigned long long)e.sc.applied, (unsigned long long)e.sc.corrupt,
                (unsigned long long)e.sc.stale, (unsigned long long)e.sc.out_of_order_applied,
                (unsigned long long)e.sc.states_sent, e.last_applied, (unsigned long long)e.sc.watchdog_trips,
                e.sc.last_trip_ticks, e.sc.last_trip_wall_ms, (unsigned long long)e.sc.estops,
-               (unsigned long long)e.sc.acks, (unsigned long long)si.dropped, (unsigned long long)si.duplicated,
+               (unsigned long long)e.sc.acks, (unsigned long long)e.sc.servo_ticks, (unsigned long long)si.dropped, (unsigned long long)si.duplicated,
                (unsigned long long)si.reordered, (unsigned long long)si.corrupted, (unsigned long long)si.delayed,
                (unsigned long long)so.dropped, (unsigned long long)so.duplicated, (unsigned long long)so.reordered,
                (unsigned long long)so.corrupted, (unsigned long long)so.delayed);

@@ -17,7 +17,7 @@ from densort import _core
 from densort.client import Refused
 from densort.logs import read_log
 
-from engine_procs import emulator_binary, need_netns
+from engine_procs import emulator_binary, engine_binary, need_netns
 
 START = np.radians([0, 0, 90, 0, 0, 0])
 MOVED = np.radians([45, 45, 135, 45, 45, 45])
@@ -62,6 +62,30 @@ def test_emulator_dies_and_freezes_on_request(tmp_path):
                        capture_output=True, text=True, timeout=10)
     s = stats(tmp_path / "s.json")
     assert r.returncode == 0 and s["ticks"] == 500 and s["wall_s"] >= 0.95   # 0.5 s of ticks + 0.5 s frozen
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--drive", "bogus"], "drive 'bogus': expected sim, stream+udp://HOST:PORT"),
+    (["--drive", "stream+udp://127.0.0.1:99999"], "port must be 1..65535"),
+    (["--drive", "stream+sctp://127.0.0.1:5010"], "transport must be 'udp' or 'tcp'"),
+    (["--drive", "bcap+udp://127.0.0.1:5007"], "torque controllers are refused"),   # stream.yaml runs ctpid_vs
+])
+def test_engine_refuses_a_bad_drive_url_naming_it(args, message):
+    r = subprocess.run([engine_binary(), "--config", str(STREAM_CFG)] + args, capture_output=True, text=True, timeout=20)
+    assert r.returncode == 2 and message in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("edit,field", [
+    (("mode: 0x102", "mode: 0x999"), "drive.mode"),
+    (("type: bcap", "type: profibus"), "drive.type"),
+    (("port: 5007", "port: 70000"), "drive.port"),
+    (("period_ms: 1", "period_ms: 4"), "drive.period_ms"),
+])
+def test_bad_drive_fields_in_a_config_are_refused_by_name(tmp_path, edit, field):
+    cfg = config_with(tmp_path, BCAP_CFG, "bad.yaml", "")
+    cfg.write_text(cfg.read_text().replace(*edit))
+    with pytest.raises(ValueError, match=field.replace(".", r"\.")):
+        _core.check_engine_config(str(cfg))
 
 
 def test_engine_refuses_torque_controllers_on_bcap_in_its_config(tmp_path):
@@ -340,3 +364,68 @@ def test_estop_input_faults_the_engine_and_needs_release_and_reset(procs, client
     procs.stop(eng, signal.SIGTERM)
     procs.stop(emu)
     assert stats(tmp_path / "emu.json")["stream"]["estops"] == 1
+
+
+# ---------------------------------------------------------------- the frame, from the docs' tables
+# An independent implementation of docs/rc7m.md's byte layout (struct + zlib.crc32),
+# as a lab would write its RC7M side: it checks the docs against the emulator.
+import socket  # noqa: E402
+import struct  # noqa: E402
+import zlib  # noqa: E402
+
+CMD = struct.Struct("<IHHII6d6d6d6d6d")     # magic, version, joints, seq, flags, current, q_target, kp, ki, kd
+STATE = struct.Struct("<IHHIIII6d6d6I6I")   # magic, version, joints, seq, ack, flags, watchdog_us, q, current, status, error
+
+
+def _command(seq, flags, current, q_target, kp, ki, kd):
+    body = CMD.pack(0x43534E44, 1, 6, seq, flags, *current, *q_target, *kp, *ki, *kd)
+    return body + struct.pack("<I", zlib.crc32(body))
+
+
+def _state(b):
+    assert len(b) == STATE.size + 4 == 172
+    assert struct.unpack("<I", b[-4:])[0] == zlib.crc32(b[:-4])
+    f = STATE.unpack(b[:-4])
+    assert f[0] == 0x53534E44 and f[1] == 1 and f[2] == 6
+    return {"seq": f[3], "ack": f[4], "flags": f[5], "watchdog_us": f[6], "q": np.array(f[7:13]),
+            "current": np.array(f[13:19])}
+
+
+def test_a_lab_side_written_from_the_docs_talks_to_the_emulator_and_its_servo_pid_holds_a_target(procs, tmp_path):
+    """Zero feed-forward, POSITION_VALID and PID gains [A/rad, A/(rad s), A s/rad]
+    chosen per joint from G Kt (Table 6.1): the RC7M side's own servo moves every
+    joint 3 deg and holds it against gravity and the payload."""
+    sc = _core.load_scenario(str(densort.data_path("scenarios/thesis.yaml")))
+    gkt = np.array([d.gear_ratio * d.torque_constant for d in sc.plant.drives])
+    kp, ki, kd = 300.0 / gkt, 600.0 / gkt, 6.0 / gkt          # 300 N m/rad, 600 N m/(rad s), 6 N m s/rad
+    emu, sport, _ = procs.emulator(extra=["--watchdog-ms", "100"], stats=tmp_path / "emu.json", bcap="off", pin=False)
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.connect(("127.0.0.1", sport))
+    s.setblocking(False)
+    target = START + np.radians(3.0)
+    seq, last = 0, None
+    t_end = time.monotonic() + 3.0
+    while time.monotonic() < t_end:
+        seq += 1
+        s.send(_command(seq, 0b101, [0.0] * 6, target, kp, ki, kd))   # MOTOR_ON | POSITION_VALID
+        time.sleep(0.001)
+        try:
+            while True:                                                # drain what arrived
+                last = _state(s.recv(512))
+        except BlockingIOError:
+            pass
+    assert last is not None and last["flags"] & 1                      # motor on
+    assert 0 <= seq - last["ack"] < 50                                 # it answers the commands it applied
+    assert last["watchdog_us"] == 100_000
+    err = np.degrees(np.abs(last["q"] - target))
+    print(f"RC7M-side PID: |q - target| after 3 s {err.round(3)} deg, currents {last['current'].round(3)} A")
+    assert (err < 0.3).all(), err
+    # a corrupt command (one bit) is refused, counted, and not applied
+    bad = bytearray(_command(seq + 1, 0b101, [5.0] * 6, target, kp, ki, kd))
+    bad[20] ^= 0x01
+    s.send(bytes(bad))
+    time.sleep(0.05)
+    s.close()
+    procs.stop(emu)
+    e = stats(tmp_path / "emu.json")["stream"]
+    assert e["servo_ticks"] > 2000 and e["corrupt"] == 1 and e["last_applied_seq"] == seq
