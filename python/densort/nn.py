@@ -315,6 +315,34 @@ def _progress(iterable, desc, total=None, quiet=False):
         return iterable
 
 
+def _adam_fit(torch, params, batch_loss, val_loss, snapshot, n: int, epochs: int, lr: float, batch: int, seed: int,
+              desc: str, quiet: bool):
+    """Mini-batch Adam with cosine learning-rate decay over `epochs`; after each
+    epoch the validation loss, and the snapshot of the best epoch is returned
+    (early stopping by selection). Deterministic for a seed."""
+    opt = torch.optim.Adam(params, lr=lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, epochs)
+    g = torch.Generator().manual_seed(seed)
+    best, best_state = np.inf, None
+    bar = _progress(range(epochs), desc, quiet=quiet)
+    for _ in bar:
+        perm = torch.randperm(n, generator=g)
+        for i in range(0, n, batch):
+            idx = perm[i:i + batch]
+            opt.zero_grad()
+            loss = batch_loss(idx)
+            loss.backward()
+            opt.step()
+        sched.step()
+        with torch.no_grad():
+            v = float(val_loss())
+        if v < best:
+            best, best_state = v, snapshot()
+        if hasattr(bar, "set_postfix"):
+            bar.set_postfix(val=f"{v:.2e}")
+    return best_state
+
+
 def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int] = None, quiet: bool = False,
           width: int = 64) -> dict:
     """Train; returns the weight-file dict (see export). Deterministic for a seed."""
@@ -351,27 +379,11 @@ def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int
         Xv = torch.tensor((X[va] - xm) / xsd); Yv = torch.tensor((tau[va] - ym) / ysd)
         acts = ["tanh", "tanh", "linear"]
         model = _make_mlp(torch, [24, 64, 64, 6], acts, seed)
-        n_ep = epochs or 200
-        opt = torch.optim.Adam(model.parameters(), lr=3e-3)
-        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, n_ep)
-        g = torch.Generator().manual_seed(seed)
-        best, best_state = np.inf, None
-        bar = _progress(range(n_ep), "default net", quiet=quiet)
-        for ep in bar:
-            perm = torch.randperm(len(Xt), generator=g)
-            for i in range(0, len(Xt), 512):
-                idx = perm[i:i + 512]
-                opt.zero_grad()
-                loss = torch.mean((model(Xt[idx]) - Yt[idx]) ** 2)
-                loss.backward()
-                opt.step()
-            sched.step()
-            with torch.no_grad():
-                v = float(torch.mean((model(Xv) - Yv) ** 2))
-            if v < best:
-                best, best_state = v, {k: t.clone() for k, t in model.state_dict().items()}
-            if hasattr(bar, "set_postfix"):
-                bar.set_postfix(val=f"{v:.2e}")
+        best_state = _adam_fit(torch, list(model.parameters()),
+                               lambda idx: torch.mean((model(Xt[idx]) - Yt[idx]) ** 2),
+                               lambda: torch.mean((model(Xv) - Yv) ** 2),
+                               lambda: {k: t.clone() for k, t in model.state_dict().items()},
+                               len(Xt), epochs or 200, 3e-3, 512, seed, "default net", quiet)
         model.load_state_dict(best_state)
         networks.append(_spec(_default_inputs(), xm, 1.0 / xsd, model, acts, list(range(6)), ysd, ym))
     elif arch == "rigid":
@@ -395,30 +407,12 @@ def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int
         def predict(X, D, A):
             return _rigid_tau(torch, body(X), D, A, *sc, viscous, coulomb, COULOMB_VELOCITIES)
 
-        params = list(body.parameters()) + [viscous, coulomb]
-        n_ep = epochs or 60
-        opt = torch.optim.Adam(params, lr=2e-3)
-        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, n_ep)
-        g = torch.Generator().manual_seed(seed)
-        best, best_state = np.inf, None
-        bar = _progress(range(n_ep), "rigid-body-head net", quiet=quiet)
-        for ep in bar:
-            perm = torch.randperm(len(Xt), generator=g)
-            for i in range(0, len(Xt), 256):
-                idx = perm[i:i + 256]
-                opt.zero_grad()
-                loss = torch.mean(((predict(Xt[idx], Dt[idx], At[idx]) - Yt[idx]) / ysd_t) ** 2)
-                loss.backward()
-                opt.step()
-            sched.step()
-            with torch.no_grad():
-                v = float(torch.mean(((predict(Xv, Dv, Av) - Yv) / ysd_t) ** 2))
-            if v < best:
-                best = v
-                best_state = ({k: t.clone() for k, t in body.state_dict().items()}, viscous.detach().clone(),
-                              coulomb.detach().clone())
-            if hasattr(bar, "set_postfix"):
-                bar.set_postfix(val=f"{v:.2e}")
+        best_state = _adam_fit(
+            torch, list(body.parameters()) + [viscous, coulomb],
+            lambda idx: torch.mean(((predict(Xt[idx], Dt[idx], At[idx]) - Yt[idx]) / ysd_t) ** 2),
+            lambda: torch.mean(((predict(Xv, Dv, Av) - Yv) / ysd_t) ** 2),
+            lambda: ({k: t.clone() for k, t in body.state_dict().items()}, viscous.detach().clone(), coulomb.detach().clone()),
+            len(Xt), epochs or 60, 2e-3, 256, seed, "rigid-body-head net", quiet)
         body.load_state_dict(best_state[0])
         spec = _spec([["sin_q", j] for j in range(6)] + [["cos_q", j] for j in range(6)], xm, 1.0 / xsd, body, acts,
                      list(range(6)), ysd, ym)
