@@ -53,7 +53,8 @@ std::unique_ptr<NeuralInverseModel> NeuralInverseModel::load(const std::string& 
   if (!root.IsMap()) yaml_fail(path, "(top level)", "expected a JSON object");
   if (yaml_string(root, "format", path, "format") != "densort-nn") yaml_fail(path, "format", "expected \"densort-nn\"");
   const int version = static_cast<int>(yaml_double(root, "version", path, "version"));
-  if (version != 1) yaml_fail(path, "version", "unsupported version " + std::to_string(version) + " (this build reads 1)");
+  if (version != 1 && version != 2)
+    yaml_fail(path, "version", "unsupported version " + std::to_string(version) + " (this build reads 1 and 2)");
   const int file_dof = static_cast<int>(yaml_double(root, "dof", path, "dof"));
   if (file_dof != dof)
     yaml_fail(path, "dof", "the network is for " + std::to_string(file_dof) + " joints, the robot has " + std::to_string(dof));
@@ -121,9 +122,11 @@ std::unique_ptr<NeuralInverseModel> NeuralInverseModel::load(const std::string& 
       if (no != dof) yaml_fail(path, f + "outputs", "a rigid_body head predicts every joint");
       for (long i = 0; i < no; ++i)
         if (net.outputs[static_cast<std::size_t>(i)] != i) yaml_fail(path, f + "outputs", "a rigid_body head lists joints 0..n-1 in order");
+      if (version < 2)
+        yaml_fail(path, hf + "type", "version-1 rigid_body heads are not read: they scaled M per row, so it was not symmetric; retrain");
       net.rigid = true;
       net.qd_scale = vec(H["qd_scale"], path, hf + "qd_scale", dof);
-      net.qdd_scale = vec(H["qdd_scale"], path, hf + "qdd_scale", dof);
+      net.mass_scale = vec(H["mass_scale"], path, hf + "mass_scale", dof);
       net.viscous = vec(H["viscous"], path, hf + "viscous", dof);
       net.coulomb_v = vec(H["coulomb_velocity"], path, hf + "coulomb_velocity", -1);
       for (long c = 0; c < net.coulomb_v.size(); ++c)
@@ -189,17 +192,18 @@ void NeuralInverseModel::tau(const VectorJ& q, const VectorJ& qd, const VectorJ&
       const Eigen::VectorXd& y = *h;
       const long n = n_, P = n * (n + 1) / 2;
       for (long i = 0; i < n; ++i) {
-        double acc = y(P + n * P + i);  // g_i
+        double m = 0.0;  // sum_j S_ij d_j qdd_j, M_ij = d_i d_j S_ij
         for (long j = 0; j < n; ++j) {
           const long a = i > j ? i : j, b = i > j ? j : i;
-          acc += y(a * (a + 1) / 2 + b) * qdd(j) * net.qdd_scale(j);  // M_ij a_j qdd_j
+          m += y(a * (a + 1) / 2 + b) * net.mass_scale(j) * qdd(j);
         }
+        double acc = y(P + n * P + i);  // g_i
         long p = 0;
         for (long j = 0; j < n; ++j) {
           const double vj = qd(j) * net.qd_scale(j);
           for (long k = j; k < n; ++k, ++p) acc += y(P + i * P + p) * vj * qd(k) * net.qd_scale(k);  // C_ijk
         }
-        double t = acc * net.out_scale(i) + net.out_offset(i) + net.viscous(i) * qd(i);
+        double t = net.mass_scale(i) * m + acc * net.out_scale(i) + net.out_offset(i) + net.viscous(i) * qd(i);
         for (long c = 0; c < net.coulomb_v.size(); ++c) t += net.coulomb(i, c) * std::tanh(qd(i) / net.coulomb_v(c));
         out(i) = t;
       }

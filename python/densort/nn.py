@@ -27,14 +27,19 @@ Networks (:func:`train`):
   inputs and outputs, Adam with cosine learning-rate decay, mini-batches, early
   stopping on the validation set.
 - ``rigid`` (densort's default, shipped as ``default.json``): the same training,
-  but the net sees q only (sin q, cos q -> 64 -> 64 -> 153) and its outputs are
+  but the net sees q only (sin and cos of q2..q6 -> 64 -> 64 -> 153; joint 1 is
+  vertical, so nothing depends on q1) and its outputs are
   the coefficients of the inverse-dynamics structure, tau = M(q) qdd +
   C(q)[qd_j qd_k] + g(q) + viscous qd + Coulomb on a tanh basis (Craig eq. 6.59;
   dissertation eq. 2.13): qd and qdd enter exactly as physics says, so the net
-  only has to learn functions of the 6-D configuration.
+  only has to learn functions of the configuration. M is d_i d_j S_ij(q), so it
+  is symmetric in physical units as an inertia matrix is (weight-file version
+  1 scaled M per row by the torque scale, which is not symmetric: it capped R
+  at 0.995-0.999, docs/nn.md).
 
 Export (:func:`export`) writes the versioned JSON weight file that
-``densort::NeuralInverseModel`` reads (format "densort-nn", version 1).
+``densort::NeuralInverseModel`` reads (format "densort-nn", version 2; the
+C++ side still reads version-1 files without a rigid-body head).
 
 Dataset file (``.npz``): q, qd, qd_est, qdd, tau — (N, 6) float64 [rad,
 rad/s, rad/s, rad/s^2, N m]; segment (N,) int (excitation run id); split (N,) int8 (0 train,
@@ -56,6 +61,7 @@ from densort import _core
 
 DEG = np.pi / 180
 DATA_VERSION = 1
+FILE_VERSION = 2  # weight files; 2: the rigid_body head's M is d_i d_j S_ij (1 scaled M per row, not symmetric)
 
 
 # ---------------------------------------------------------------- excitation
@@ -220,6 +226,24 @@ def load_dataset(path) -> dict:
     return d
 
 
+def concat_datasets(datasets: List[dict]) -> dict:
+    """One dataset from several (loaded or collected), each keeping its own
+    train/validation/test split; segment ids are made distinct; meta lists the parts."""
+    if not datasets:
+        raise ValueError("no dataset to concatenate")
+    keys = ("q", "qd", "qdd", "tau", "split") + (("qd_est",) if all("qd_est" in d for d in datasets) else ())
+    out = {k: np.concatenate([d[k] for d in datasets]) for k in keys}
+    seg, off = [], 0
+    for d in datasets:
+        s = np.asarray(d.get("segment", np.zeros(len(d["split"]), int)))
+        seg.append(s + off)
+        off += int(s.max()) + 1 if len(s) else 0
+    out["segment"] = np.concatenate(seg)
+    parts = [d["meta"] if isinstance(d["meta"], dict) else json.loads(str(d["meta"])) for d in datasets]
+    out["meta"] = json.dumps({"format": "densort-nn-data", "version": DATA_VERSION, "parts": parts})
+    return out
+
+
 # ---------------------------------------------------------------- networks
 def _torch():
     import torch
@@ -290,19 +314,18 @@ def _rigid_indices(n=6):
     return sym, np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
 
 
-def _rigid_tau(torch, y, qd, qdd, qd_scale, qdd_scale, out_scale, out_offset, viscous, coulomb, vel):
-    """tau from the head's coefficients y (B, P + nP + n); the same sum as the C++ code."""
+def _rigid_tau(torch, y, qd, qdd, qd_scale, mass_scale, out_scale, out_offset, viscous, coulomb, vel):
+    """tau from the head's coefficients y (B, P + nP + n); the same sum as the C++ code:
+    tau_i = sum_j d_i d_j S_ij qdd_j + s_i (sum_{j<=k} C_ijk v_j qd_j v_k qd_k + g_i) + o_i + friction_i,
+    M_ij = d_i d_j S_ij symmetric in physical units (d: mass_scale, sqrt(kg m^2))."""
     n = qd.shape[1]
     P = n * (n + 1) // 2
     sym, jj, kk = _rigid_indices(n)
-    M = y[:, torch.as_tensor(sym.reshape(-1))].reshape(-1, n, n)
-    a = qdd * qdd_scale
+    M = y[:, torch.as_tensor(sym.reshape(-1))].reshape(-1, n, n) * (mass_scale[:, None] * mass_scale[None, :])
     v = qd * qd_scale
-    mech = torch.einsum("bij,bj->bi", M, a)
-    mech = mech + torch.einsum("bip,bp->bi", y[:, P:P + n * P].reshape(-1, n, P), v[:, jj] * v[:, kk])
-    mech = mech + y[:, P + n * P:]
+    cg = torch.einsum("bip,bp->bi", y[:, P:P + n * P].reshape(-1, n, P), v[:, jj] * v[:, kk]) + y[:, P + n * P:]
     fr = viscous * qd + sum(coulomb[:, c] * torch.tanh(qd / w) for c, w in enumerate(vel))
-    return mech * out_scale + out_offset + fr
+    return torch.einsum("bij,bj->bi", M, qdd) + cg * out_scale + out_offset + fr
 
 
 def _progress(iterable, desc, total=None, quiet=False):
@@ -344,8 +367,12 @@ def _adam_fit(torch, params, batch_loss, val_loss, snapshot, n: int, epochs: int
 
 
 def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int] = None, quiet: bool = False,
-          width: int = 64) -> dict:
-    """Train; returns the weight-file dict (see export). Deterministic for a seed."""
+          width: int = 64, q_joints: Optional[List[int]] = None) -> dict:
+    """Train; returns the weight-file dict (see export). Deterministic for a seed.
+    q_joints (rigid only): the joints whose angle the net sees; default 2..6 (0-based
+    1..5): joint 1 turns about the gravity axis, so M, C and g do not depend on q1
+    (rotating the whole arm about a vertical axis changes no kinetic or potential
+    energy); pass all six for a robot mounted otherwise."""
     torch = _torch()
     torch.set_num_threads(2)
     torch.use_deterministic_algorithms(True)
@@ -388,21 +415,26 @@ def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int
         networks.append(_spec(_default_inputs(), xm, 1.0 / xsd, model, acts, list(range(6)), ysd, ym))
     elif arch == "rigid":
         # q -> [M, C, g] coefficients, qd and qdd entering by the inverse-dynamics structure
-        Xq = np.concatenate([np.sin(q), np.cos(q)], axis=1)
+        qj = list(range(1, 6)) if q_joints is None else sorted(set(int(j) for j in q_joints))
+        if not qj or qj[0] < 0 or qj[-1] > 5:
+            raise ValueError(f"q_joints must name joints 0..5, got {q_joints}")
+        Xq = np.concatenate([np.sin(q[:, qj]), np.cos(q[:, qj])], axis=1)
         xm, xsd = Xq[tr].mean(0), Xq[tr].std(0) + 1e-9
         ym, ysd = tau[tr].mean(0), tau[tr].std(0) + 1e-9
-        vsc, asc = 1.0 / (qd[tr].std(0) + 1e-9), 1.0 / (qdd[tr].std(0) + 1e-9)
+        vsc = 1.0 / (qd[tr].std(0) + 1e-9)
+        # M_ij = d_i d_j S_ij: symmetric in physical units, and d_i^2 qdd_i is O(std tau_i)
+        dsc = np.sqrt(ysd / (qdd[tr].std(0) + 1e-9))
         T = lambda a: torch.tensor(a)  # noqa: E731
         Xt, Xv = T((Xq[tr] - xm) / xsd), T((Xq[va] - xm) / xsd)
         Dt, Dv, At, Av = T(qd[tr]), T(qd[va]), T(qdd[tr]), T(qdd[va])
         Yt, Yv = T(tau[tr]), T(tau[va])
         P = 21  # width: hidden units per layer (64 keeps the 1 kHz evaluation near 4 us)
         acts = ["tanh", "tanh", "linear"]
-        body = _make_mlp(torch, [12, width, width, P + 6 * P + 6], acts, seed)
+        body = _make_mlp(torch, [2 * len(qj), width, width, P + 6 * P + 6], acts, seed)
         viscous = torch.nn.Parameter(torch.zeros(6))
         coulomb = torch.nn.Parameter(torch.zeros(6, len(COULOMB_VELOCITIES)))
-        sc = [T(vsc), T(asc), T(ysd), T(ym)]
-        ysd_t = T(ysd)
+        sc = [T(vsc), T(dsc), T(ysd), T(ym)]
+        ysd_t = T(ysd)  # loss: per joint, squared error in units of that joint's torque std
 
         def predict(X, D, A):
             return _rigid_tau(torch, body(X), D, A, *sc, viscous, coulomb, COULOMB_VELOCITIES)
@@ -414,22 +446,22 @@ def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int
             lambda: ({k: t.clone() for k, t in body.state_dict().items()}, viscous.detach().clone(), coulomb.detach().clone()),
             len(Xt), epochs or 60, 2e-3, 256, seed, "rigid-body-head net", quiet)
         body.load_state_dict(best_state[0])
-        spec = _spec([["sin_q", j] for j in range(6)] + [["cos_q", j] for j in range(6)], xm, 1.0 / xsd, body, acts,
+        spec = _spec([["sin_q", j] for j in qj] + [["cos_q", j] for j in qj], xm, 1.0 / xsd, body, acts,
                      list(range(6)), ysd, ym)
-        spec["head"] = {"type": "rigid_body", "qd_scale": vsc.tolist(), "qdd_scale": asc.tolist(),
+        spec["head"] = {"type": "rigid_body", "qd_scale": vsc.tolist(), "mass_scale": dsc.tolist(),
                         "viscous": best_state[1].numpy().tolist(), "coulomb": best_state[2].numpy().tolist(),
                         "coulomb_velocity": COULOMB_VELOCITIES}
         networks.append(spec)
     else:
         raise ValueError(f"unknown architecture '{arch}' (default, thesis, rigid)")
-    return {"format": "densort-nn", "version": 1, "dof": 6, "architecture": arch, "seed": seed,
+    return {"format": "densort-nn", "version": FILE_VERSION, "dof": 6, "architecture": arch, "seed": seed,
             "training_seconds": time.perf_counter() - t0,
             "dataset": data["meta"] if isinstance(data["meta"], dict) else json.loads(str(data["meta"])),
             "networks": networks}
 
 
 def export(weights: dict, path) -> None:
-    """Write the weight file (JSON, "densort-nn" version 1)."""
+    """Write the weight file (JSON, "densort-nn" version 2)."""
     Path(path).write_text(json.dumps(weights))
 
 
@@ -447,7 +479,7 @@ def torch_reference(weights: dict, q, qd, qdd) -> np.ndarray:
         if "head" in net:
             H = net["head"]
             T = lambda a: torch.tensor(np.asarray(a, float))  # noqa: E731
-            y = _rigid_tau(torch, x, T(qd), T(qdd), T(H["qd_scale"]), T(H["qdd_scale"]), T(net["output_scale"]),
+            y = _rigid_tau(torch, x, T(qd), T(qdd), T(H["qd_scale"]), T(H["mass_scale"]), T(net["output_scale"]),
                            T(net["output_offset"]), T(H["viscous"]), T(H["coulomb"]), H["coulomb_velocity"]).numpy()
         else:
             y = x.numpy() * np.array(net["output_scale"]) + np.array(net["output_offset"])
@@ -479,12 +511,15 @@ def add_cli(sub) -> None:
     c.add_argument("--seconds", type=float, default=150.0, help="length of the random-moves run [s]")
     c.add_argument("--seed", type=int, default=0)
     c.set_defaults(func=_cli_collect)
-    t = s2.add_parser("train", help="train a network on a dataset -> weight file (.json)")
-    t.add_argument("dataset")
+    t = s2.add_parser("train", help="train a network on datasets -> weight file (.json)")
+    t.add_argument("dataset", nargs="+", help="one or more .npz datasets (concatenated, each with its own splits)")
     t.add_argument("-o", "--output", required=True)
     t.add_argument("--arch", default="default", choices=["default", "thesis", "rigid"])
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--epochs", type=int, default=None)
+    t.add_argument("--width", type=int, default=64, help="rigid: hidden units per layer")
+    t.add_argument("--q-joints", type=lambda v: [int(x) - 1 for x in v.split(",")], default=None, metavar="J,J,...",
+                   help="rigid: joints (1-based) whose angle the net sees; default 2,3,4,5,6 (joint 1 is vertical)")
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=_cli_train)
     e = s2.add_parser("eval", help="R and RMS per joint on the test split (C++ inference)")
@@ -506,8 +541,8 @@ def _cli_collect(args) -> int:
 
 
 def _cli_train(args) -> int:
-    data = load_dataset(args.dataset)
-    w = train(data, args.arch, args.seed, args.epochs, args.quiet)
+    data = concat_datasets([load_dataset(p) for p in args.dataset])
+    w = train(data, args.arch, args.seed, args.epochs, args.quiet, width=args.width, q_joints=args.q_joints)
     export(w, args.output)
     r = evaluate(args.output, data)
     print(f"trained '{args.arch}' in {w['training_seconds']:.1f} s; wrote {args.output}")

@@ -47,9 +47,9 @@ def _random_rigid(rng, last_zero=False):
            "layers": layers, "outputs": list(range(6)), "output_scale": rng.uniform(1, 5, 6).tolist(),
            "output_offset": rng.normal(0, 1, 6).tolist(),
            "head": {"type": "rigid_body", "qd_scale": rng.uniform(0.5, 2, 6).tolist(),
-                    "qdd_scale": rng.uniform(0.05, 0.5, 6).tolist(), "viscous": rng.normal(0, 1, 6).tolist(),
+                    "mass_scale": rng.uniform(0.05, 2, 6).tolist(), "viscous": rng.normal(0, 1, 6).tolist(),
                     "coulomb": rng.normal(0, 1, (6, 3)).tolist(), "coulomb_velocity": [0.005, 0.02, 0.1]}}
-    return {"format": "densort-nn", "version": 1, "dof": 6, "networks": [net]}
+    return {"format": "densort-nn", "version": 2, "dof": 6, "networks": [net]}
 
 
 def test_rigid_body_head_matches_torch_and_the_textbook_sum(tmp_path):
@@ -63,7 +63,7 @@ def test_rigid_body_head_matches_torch_and_the_textbook_sum(tmp_path):
         ref = nn.torch_reference(w, X[:, :6], X[:, 6:12], X[:, 12:])
         assert np.abs(cpp - ref).max() <= 1e-9 * max(1.0, np.abs(ref).max())
     # A constant head (last layer weights 0): tau must be the plain sum
-    # s (M a.qdd + sum_{j<=k} C_ijk v_j qd_j v_k qd_k + g) + o + b qd + sum_c f tanh(qd / w),
+    # (D S D) qdd + s (sum_{j<=k} C_ijk v_j qd_j v_k qd_k + g) + o + b qd + sum_c f tanh(qd / w),
     # written out here with loops, independently of both implementations.
     w = _random_rigid(rng, last_zero=True)
     net, H = w["networks"][0], w["networks"][0]["head"]
@@ -80,12 +80,37 @@ def test_rigid_body_head_matches_torch_and_the_textbook_sum(tmp_path):
     cpp = _core.NeuralInverseModel(str(p)).tau_batch(X)
     for r in range(50):
         qd, qdd = X[r, 6:12], X[r, 12:]
-        a, v = qdd * np.array(H["qdd_scale"]), qd * np.array(H["qd_scale"])
+        d, v = np.array(H["mass_scale"]), qd * np.array(H["qd_scale"])
+        Mphys = d[:, None] * M * d[None, :]
         for i in range(6):
             c = sum(C[i, pi] * v[j] * v[k] for pi, (j, k) in enumerate((j, k) for j in range(6) for k in range(j, 6)))
-            t = net["output_scale"][i] * (M[i] @ a + c + g[i]) + net["output_offset"][i] + H["viscous"][i] * qd[i]
+            t = Mphys[i] @ qdd + net["output_scale"][i] * (c + g[i]) + net["output_offset"][i] + H["viscous"][i] * qd[i]
             t += sum(H["coulomb"][i][cc] * np.tanh(qd[i] / wv) for cc, wv in enumerate(H["coulomb_velocity"]))
             assert abs(cpp[r, i] - t) <= 1e-9 * max(1.0, abs(t))
+
+
+def test_rigid_body_head_mass_matrix_is_symmetric(tmp_path):
+    """tau(qdd = e_j) - tau(0) is column j of M(q): the head must give M = M^T
+    (an inertia matrix is symmetric; version 1 scaled it per row, which is not)."""
+    rng = np.random.default_rng(11)
+    w = _random_rigid(rng)
+    p = tmp_path / "r.json"
+    nn.export(w, p)
+    m = _core.NeuralInverseModel(str(p))
+    q, qd = rng.uniform(-2, 2, 6), rng.uniform(-1, 1, 6)
+    X = np.array([np.concatenate([q, qd, e]) for e in np.vstack([np.zeros(6), np.eye(6)])])
+    t = m.tau_batch(X)
+    M = (t[1:] - t[0]).T
+    assert np.abs(M).max() > 1e-3 and np.abs(M - M.T).max() <= 1e-9 * np.abs(M).max()
+
+
+def test_version_1_rigid_body_heads_are_refused_with_the_reason(tmp_path):
+    w = _random_rigid(np.random.default_rng(12))
+    w["version"] = 1
+    p = tmp_path / "v1.json"
+    nn.export(w, p)
+    with pytest.raises(ValueError, match="version-1 rigid_body heads are not read"):
+        _core.NeuralInverseModel(str(p))
 
 
 def test_rigid_body_head_refuses_a_wrong_size(tmp_path):
@@ -110,7 +135,7 @@ def test_shipped_networks_load_and_match_torch():
 
 
 @pytest.mark.parametrize("mutate,message", [
-    (lambda w: w.update(version=2), "unsupported version 2"),
+    (lambda w: w.update(version=3), "unsupported version 3"),
     (lambda w: w.update(dof=5), "the network is for 5 joints"),
     (lambda w: w["networks"][0]["layers"][0].update(activation="sigmoidish"), "unknown activation 'sigmoidish'"),
     (lambda w: w["networks"][0]["layers"][1]["weight"][0].append(1.0), r"layers\[1\].weight\[0\]"),
@@ -176,6 +201,47 @@ def test_training_is_reproducible(tiny_data, tmp_path):
     X = np.concatenate([tiny_data["q"], tiny_data["qd"], tiny_data["qdd"]], axis=1)[:300]
     cpp = _core.NeuralInverseModel(str(tmp_path / "r.json")).tau_batch(X)
     np.testing.assert_allclose(cpp, nn.torch_reference(r1, X[:, :6], X[:, 6:12], X[:, 12:]), rtol=1e-9, atol=1e-9)
+
+
+def test_shipped_default_reaches_r_0999_on_every_joint_on_held_out_data():
+    """Issue 6's target, through the C++ inference, on data none of the shipped
+    nets saw (nn.collect with seed 1; they were trained on seeds 0, 2, 3, 4)."""
+    held = nn.collect(seed=1)
+    r = nn.evaluate(densort.data_path("nn/default.json"), held, split=None)
+    assert r["samples"] > 50000
+    assert (r["R"] >= 0.999).all(), r["R"]
+    # and far better than the dissertation's nets on the same data
+    t = nn.evaluate(densort.data_path("nn/thesis.json"), held, split=None)
+    assert (r["rms"] < 0.25 * t["rms"]).all(), (r["rms"], t["rms"])
+
+
+def test_rigid_net_ignores_q1_and_trains_on_concatenated_datasets(tiny_data, tmp_path):
+    """Joint 1 turns about the gravity axis: M, C and g do not depend on q1, and
+    the default rigid net does not see it (a rotation of the whole arm about a
+    vertical axis changes neither kinetic nor potential energy)."""
+    nn.save_dataset(tmp_path / "a.npz", tiny_data)
+    two = nn.concat_datasets([nn.load_dataset(tmp_path / "a.npz"), tiny_data])
+    n = len(tiny_data["split"])
+    assert len(two["split"]) == 2 * n and (two["split"][n:] == tiny_data["split"]).all()
+    assert two["segment"][n:].min() > two["segment"][:n].max()
+    assert len(json.loads(two["meta"])["parts"]) == 2
+    w = nn.train(two, "rigid", seed=1, epochs=1, quiet=True, width=8)
+    assert all(j != 0 for _, j in w["networks"][0]["inputs"]) and len(w["networks"][0]["inputs"]) == 10
+    nn.export(w, tmp_path / "r.json")
+    m = _core.NeuralInverseModel(str(tmp_path / "r.json"))
+    X = np.concatenate([tiny_data["q"], tiny_data["qd"], tiny_data["qdd"]], axis=1)[:200]
+    X2 = X.copy()
+    X2[:, 0] += 1.234
+    np.testing.assert_array_equal(m.tau_batch(X), m.tau_batch(X2))
+    with pytest.raises(ValueError, match="q_joints must name joints 0..5"):
+        nn.train(tiny_data, "rigid", epochs=1, quiet=True, width=8, q_joints=[6])
+    # the true plant's inverse dynamics has the same invariance (the premise, checked independently)
+    sc = _core.load_scenario(str(ex.scenario_path("thesis")))
+    dyn = _core.Dynamics(sc.plant)
+    a = np.array([dyn.inverse_dynamics(x[:6], x[6:12], x[12:]) for x in X[:20]])
+    b = np.array([dyn.inverse_dynamics(x[:6], x[6:12], x[12:]) for x in X2[:20]])
+    assert np.abs(a).max() > 1.0
+    np.testing.assert_allclose(a, b, atol=1e-9 * np.abs(a).max())
 
 
 def test_nn_vs_in_the_thesis_scenario_keeps_the_dissertations_bounds():

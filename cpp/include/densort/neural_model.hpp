@@ -14,14 +14,18 @@
 // sees q only and its outputs are the coefficients of the inverse-dynamics
 // structure (Craig 2005 eq. 6.59; dissertation eq. 2.13), so qd and qdd enter
 // exactly as physics says:
-//   tau_i = s_i (sum_j M_ij(q) a_j qdd_j + sum_{j<=k} C_ijk(q) v_j qd_j v_k qd_k + g_i(q)) + o_i
+//   tau_i = sum_j d_i d_j S_ij(q) qdd_j
+//           + s_i (sum_{j<=k} C_ijk(q) v_j qd_j v_k qd_k + g_i(q)) + o_i
 //           + b_i qd_i + sum_c f_ic tanh(qd_i / w_c)
-// y = [M packed lower-triangular (row i, col j<=i: i(i+1)/2 + j), P = n(n+1)/2;
-//      C: for each i, the P pairs (j, k<=... j<=k in order j = 0.., k = j..);
-//      g: n], so the last layer has P + nP + n outputs; a, v are qdd_scale and
-// qd_scale, b viscous, f coulomb (n x K) at tanh velocities w (K). The weight file is JSON
-// ("densort-nn" version 1, docs/nn.md), written by densort.nn.export. Loading
-// validates and allocates; tau() is RT-safe (preallocated, noexcept).
+// so M_ij = d_i d_j S_ij is symmetric in physical units [kg m^2], as the
+// inertia matrix must be (d: mass_scale [sqrt(kg m^2)]).
+// y = [S packed lower-triangular (row i, col j<=i: i(i+1)/2 + j), P = n(n+1)/2;
+//      C: for each i, the P pairs (j, k) with j <= k, in order j = 0.., k = j..;
+//      g: n], so the last layer has P + nP + n outputs; v is qd_scale, b viscous,
+// f coulomb (n x K) at tanh velocities w (K). The weight file is JSON
+// ("densort-nn" version 1 or 2; a rigid_body head needs version 2, docs/nn.md),
+// written by densort.nn.export. Loading validates and allocates; tau() is
+// RT-safe (preallocated, noexcept).
 #pragma once
 
 #include <memory>
@@ -64,7 +68,7 @@ class NeuralInverseModel final : public InverseModel {
     std::vector<int> outputs;
     // rigid-body head (rigid = true)
     bool rigid = false;
-    Eigen::VectorXd qd_scale, qdd_scale, viscous, coulomb_v;
+    Eigen::VectorXd qd_scale, mass_scale, viscous, coulomb_v;
     Eigen::MatrixXd coulomb;
   };
   NeuralInverseModel() = default;
