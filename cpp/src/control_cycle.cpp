@@ -89,7 +89,12 @@ void ControlCycle::reprime(const VectorJ& q_measured) noexcept {
 }
 
 void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
-  traj_.step(dt_, rec_.q_d, rec_.qd_d, rec_.qdd_d);                 // trajectory
+  const int age = s.age > 1 ? s.age : 1;
+  if (!follow_drive_clock_) {
+    traj_.step(dt_, rec_.q_d, rec_.qd_d, rec_.qdd_d);               // trajectory: one period per cycle
+  } else if (s.fresh) {  // the drive is the clock: a cycle without its sample is not a period
+    traj_.step(dt_, rec_.q_d, rec_.qd_d, rec_.qdd_d);               // trajectory: one period per fresh sample
+  }
   cmd.q_target = rec_.q_d;
   if (!s.fresh) {
     // No new sample: hold the last command (what the RC7M does with no new one).
@@ -97,7 +102,7 @@ void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
     cmd.motor_on = !rec_.fault;
     return;
   }
-  const double h = dt_ * (s.age > 1 ? s.age : 1);                  // time since the last fresh sample
+  const double h = dt_ * age;                                       // time since the last fresh sample
   rec_.q = s.q;
   rec_.qd = est_.update(s.q, h);                                    // estimate
   const ControlInput in{&rec_.q, &rec_.qd, &rec_.q_d, &rec_.qd_d, &rec_.qdd_d, dt_};

@@ -206,6 +206,7 @@ Engine::Engine(const EngineConfig& cfg)
   cycle_ = std::make_unique<ControlCycle>(cfg.scenario.plant,
                                           cfg.controller == ControllerKind::kNnVs ? std::move(nn_ctrl) : make(cfg.controller),
                                           dt_, cfg.scenario.velocity_cutoff_hz, cfg.scenario.velocity_order);
+  cycle_->follow_drive_clock(drive_->clocked());
   if (drive_->accepts_torque()) {
     for (ControllerKind k : {ControllerKind::kComputedTorque, ControllerKind::kCtPid, ControllerKind::kCtPidVs})
       if (k != cfg.controller) cycle_->add_controller(make(k));

@@ -272,8 +272,11 @@ int main(int argc, char** argv) {
     if (args.realtime) {
       sched_param sp{};
       sp.sched_priority = 80;
-      const bool fifo = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
+      // lock memory first, under normal scheduling: populating every page takes
+      // milliseconds in the kernel, and at SCHED_FIFO it would shut out the RC7M
+      // side (or anything else) sharing this CPU, which then misses its frames
       const bool locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
+      const bool fifo = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
       rt_is_realtime.store(fifo && locked);
       if (!(fifo && locked) && !args.quiet)
         std::fprintf(stderr, "densort-engine: warning: --realtime not permitted here (%s%s); running with normal scheduling\n",

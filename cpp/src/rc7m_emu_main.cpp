@@ -62,7 +62,7 @@ const char* kUsage =
     "  --bcap-port N        (default 5007; 0 = any free port)\n"
     "  --watchdog-ms MS     cut motor power when no valid command came for MS ms (default 3)\n"
     "  --duration S         exit after S seconds (default: until SIGINT/SIGTERM)\n"
-    "  --realtime           SCHED_FIFO priority 80 + mlockall where permitted\n"
+    "  --realtime           mlockall + SCHED_FIFO priority 80 where permitted\n"
     "  --stats FILE         write the counters as JSON at exit (default: stdout)\n"
     "  --quiet              no messages on stderr\n"
     "misbehaviour (each share in [0, 1], per frame, both directions, both protocols):\n"
@@ -215,6 +215,7 @@ class Injector {
 constexpr double kDeg = M_PI / 180.0;
 
 struct Emu {
+  double max_tick_gap_ms = 0.0;  // the longest wall time between two ticks (a stall of this process or the VM)
   const Args& a;
   EngineConfig cfg;
   int n;
@@ -679,8 +680,8 @@ void print_stats(const Emu& e, const Args& a, double wall_s) {
   }
   const auto& si = e.stream_in.counts();
   const auto& so = e.stream_out.counts();
-  std::fprintf(f, "{\"ticks\": %lld, \"wall_s\": %.3f, \"watchdog_ms\": %.3f, \"motor_on\": %s, \"q_deg\": [",
-               static_cast<long long>(e.tick), wall_s, e.watchdog_ticks * e.dt * 1e3,
+  std::fprintf(f, "{\"ticks\": %lld, \"wall_s\": %.3f, \"max_tick_gap_ms\": %.3f, \"watchdog_ms\": %.3f, \"motor_on\": %s, \"q_deg\": [",
+               static_cast<long long>(e.tick), wall_s, e.max_tick_gap_ms, e.watchdog_ticks * e.dt * 1e3,
                (e.st.status & kStatusMotorOn) ? "true" : "false");
   for (int i = 0; i < e.n; ++i) std::fprintf(f, "%s%.6f", i ? ", " : "", e.plant.q()(i) / kDeg);
   std::fprintf(f,
@@ -751,7 +752,11 @@ int main(int argc, char** argv) {
   if (a.realtime) {
     sched_param sp{};
     sp.sched_priority = 80;
-    const bool ok = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0 && mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
+    // lock memory first, under normal scheduling: populating every page takes
+    // milliseconds in the kernel, and at SCHED_FIFO it would shut out whatever
+    // shares this CPU
+    const bool locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
+    const bool ok = locked && pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
     if (!ok && !a.quiet) std::fprintf(stderr, "densort-rc7m-emu: warning: --realtime not permitted here\n");
   }
   std::printf("ready stream=%d bcap=%d\n", emu->stream_link.open() ? emu->stream_link.port() : 0,
@@ -802,6 +807,14 @@ int main(int argc, char** argv) {
     timespec now;
     clock_gettime(CLOCK_MONOTONIC, &now);
     if ((now.tv_sec - next.tv_sec) * 1e9 + (now.tv_nsec - next.tv_nsec) > period) next = now;  // re-anchor after a stall
+    {
+      static timespec last{};
+      if (last.tv_sec != 0) {
+        const double gap = (now.tv_sec - last.tv_sec) * 1e3 + (now.tv_nsec - last.tv_nsec) * 1e-6;
+        if (gap > emu->max_tick_gap_ms) emu->max_tick_gap_ms = gap;
+      }
+      last = now;
+    }
     emu->step();
   }
   timespec end;

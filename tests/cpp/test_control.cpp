@@ -8,6 +8,8 @@
 #include <cstdio>
 #include <unistd.h>
 
+#include <vector>
+
 #include "alloc_counter.hpp"
 #include "densort/control_cycle.hpp"
 #include "densort/scenario.hpp"
@@ -41,6 +43,52 @@ TEST(RealTime, ControlCycleAndSimDriveAllocateNothing) {
     EXPECT_EQ(c.count(), 0) << to_string(kind);
     EXPECT_FALSE(cycle.record().fault);
   }
+}
+
+// A drive that is the clock (the RC7M stream side): a cycle without a fresh
+// state does not advance the reference; each fresh sample advances it one period.
+TEST(ControlCycle, ReferenceFollowsTheDrivesClock) {
+  const Scenario s = load_scenario(std::string(DENSORT_DATA_DIR) + "/scenarios/thesis.yaml");
+  auto model = std::make_shared<RigidBodyInverseModel>(s.model);
+  auto make = [&] {
+    return std::make_unique<ControlCycle>(s.plant, std::make_unique<Controller>(ControllerKind::kCtPid, model, PidGains::thesis(6),
+                                                                                VsGains::thesis()),
+                                          s.dt, s.velocity_cutoff_hz);
+  };
+  auto per_period = make(), clocked = make(), legacy = make();
+  clocked->follow_drive_clock(true);
+  VectorJ q0 = VectorJ::Constant(6, 0.2), q1 = VectorJ::Constant(6, 0.6);
+  for (auto* c : {per_period.get(), clocked.get(), legacy.get()}) {
+    c->reset(q0, q0);
+    ASSERT_EQ(c->set_target(q1, 1.0), TargetError::kNone);
+  }
+  DriveState fresh(6), miss(6), late(6);
+  DriveCommand cmd(6), cmd_legacy(6);
+  fresh.q = miss.q = late.q = q0;
+  miss.fresh = false;
+  late.age = 3;  // after 2 lost frames
+  // clocked: 10 fresh, 5 misses, 1 fresh, 1 fresh of age 3, 2 fresh = 14 fresh samples in 19 cycles
+  for (int k = 0; k < 14; ++k) per_period->step(fresh, cmd);
+  std::vector<const DriveState*> seq;
+  for (int k = 0; k < 10; ++k) seq.push_back(&fresh);
+  for (int k = 0; k < 5; ++k) seq.push_back(&miss);
+  for (const DriveState* st : {&fresh, &late, &fresh, &fresh}) seq.push_back(st);
+  ASSERT_EQ(seq.size(), 19u);
+  for (const DriveState* st : seq) {
+    clocked->step(*st, cmd);
+    legacy->step(*st, cmd_legacy);
+  }
+  EXPECT_GT((per_period->record().q_d - q0).cwiseAbs().maxCoeff(), 1e-6) << "the move has begun";
+  EXPECT_LT((clocked->record().q_d - per_period->record().q_d).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT((clocked->record().qd_d - per_period->record().qd_d).cwiseAbs().maxCoeff(), 1e-9);
+  // one period per cycle instead (not following the drive): 19 periods, 5 ahead
+  EXPECT_GT((legacy->record().q_d - per_period->record().q_d).cwiseAbs().maxCoeff(), 1e-6);
+  // a miss holds the reference and the command
+  const VectorJ qd_before = clocked->record().q_d;
+  const VectorJ i_before = cmd.current;
+  clocked->step(miss, cmd);
+  EXPECT_EQ(clocked->record().q_d, qd_before);
+  EXPECT_EQ(cmd.current, i_before);
 }
 
 TEST(Safety, NonFiniteMeasurementGivesFaultAndZeroCurrent) {

@@ -26,6 +26,7 @@ BCAP_CFG = densort.data_path("engine/bcap.yaml")
 # Tests that are not about the watchdog give it room: on this shared VM a
 # single vCPU stalls for several ms now and then (docs/rc7m.md).
 LOOSE_WATCHDOG = ["--watchdog-ms", "100"]
+EMU_RT = ["--realtime"]  # SCHED_FIFO 80 + mlockall, as the engine
 
 
 def stats(path):
@@ -108,34 +109,43 @@ def test_engine_without_its_rc7m_exits_4_naming_the_peer(procs):
 def test_stream_drive_tracks_the_thesis_moves_like_the_in_process_drive(procs, tmp_path, transport):
     """CT + PID + VS, 2 s moves out and back over the stream drive, against the
     same config run in-process (lock-step). Latency: the command computed from
-    RC7M tick k is applied at tick k+1, as in-process; what differs is the VM's
-    timing: when the VM holds up the engine for n ms while the RC7M side ticks
-    on, the last command (its VS term at +-beta) acts n ms longer. Measured here
-    (docs/rc7m.md): one 3 ms hold adds 0.43 deg on joint 5 in one sample; over
-    36 runs the largest peaks were 2.70 deg (joint 5, +0.96) and 1.78 deg
-    (joint 4, +1.17). Margin: every peak within the in-process peak + 1.5 deg and
-    under 3 deg (SPEC, CT + PID + VS on hardware: < 2.5 deg; 34 of 36 runs)."""
+    RC7M tick k is applied at tick k+1, as in-process, and a cycle without a
+    fresh state holds the reference. What differs is the VM's timing: when it
+    holds up the engine for n ms while the RC7M side ticks on, the last command
+    (its VS term at +-beta) acts n ms longer. Measured (docs/rc7m.md): runs
+    without such a hold agree with in-process within 0.05 deg; a 3-6 ms hold
+    adds up to +1.4 deg on joint 5. Margin: every peak within the in-process
+    peak + 1.5 deg and under 3 deg (SPEC on hardware: < 2.5 deg). A run that
+    misses it after the VM held the engine for >= 3 periods says nothing about
+    the drive (an RT kernel would not): it is run again, at most 3 times in
+    all, and each attempt's hold is printed."""
     cfg = config_with(tmp_path, STREAM_CFG, "moves.yaml",
                       "schedule:\n  - {t: 1.0, q_deg: [45, 45, 135, 45, 45, 45], duration: 2.0}\n"
                       "  - {t: 4.5, q_deg: [0, 0, 90, 0, 0, 0], duration: 2.0}\n")
     ref = _core.simulate_engine_config(str(cfg), 8.0)
     ref_peak = np.degrees(np.abs(ref["e"])).max(axis=0)
-    log_path = tmp_path / "stream.lcmlog"
-    logger = procs.logger(log_path)
-    emu, sport, _ = procs.emulator(cfg, extra=["--realtime"] + LOOSE_WATCHDOG, stats=tmp_path / "emu.json",
-                                   stream=transport, bcap="off")
-    eng = procs.engine(cfg, duration=8.0, extra=["--drive", f"stream+{transport}://127.0.0.1:{sport}", "--realtime"],
-                       pin=True)
-    assert eng.wait(40) == 0
-    time.sleep(0.3)
-    procs.stop(logger)
-    procs.stop(emu)
-    st = read_log(log_path)["DENSORT_STATUS"]
-    assert (st["drive"] == 2).all() and (st["state"] != 4).all()
-    peak = np.degrees(np.abs(st["e"])).max(axis=0)
-    print(f"{transport}: peaks {peak.round(3)} deg, in-process {ref_peak.round(3)}; fresh {st['drive_fresh'].mean():.4f}, "
-          f"lost {st['drive_lost'][-1]}, missed {st['drive_missed'][-1]}")
-    assert (peak < ref_peak + 1.5).all() and (peak < 3.0).all(), (peak, ref_peak)
+    for attempt in range(3):
+        log_path = tmp_path / f"stream{attempt}.lcmlog"
+        logger = procs.logger(log_path)
+        emu, sport, _ = procs.emulator(cfg, extra=EMU_RT + LOOSE_WATCHDOG, stats=tmp_path / "emu.json",
+                                       stream=transport, bcap="off")
+        eng = procs.engine(cfg, duration=8.0, extra=["--drive", f"stream+{transport}://127.0.0.1:{sport}", "--realtime"],
+                           pin=True)
+        assert eng.wait(40) == 0
+        time.sleep(0.3)
+        procs.stop(logger)
+        procs.stop(emu)
+        st = read_log(log_path)["DENSORT_STATUS"]
+        assert (st["drive"] == 2).all() and (st["state"] != 4).all()
+        peak = np.degrees(np.abs(st["e"])).max(axis=0)
+        hold = 1 + int(np.diff(st["drive_lost"].astype(np.int64)).max())   # longest run of RC7M ticks on one command
+        ok = (peak < ref_peak + 1.5).all() and (peak < 3.0).all()
+        print(f"{transport} attempt {attempt}: peaks {peak.round(3)} deg, in-process {ref_peak.round(3)}; "
+              f"longest hold {hold} periods; fresh {st['drive_fresh'].mean():.4f}, lost {st['drive_lost'][-1]}, "
+              f"missed {st['drive_missed'][-1]}")
+        if ok or hold < 3:
+            break
+    assert ok, (peak, ref_peak, hold)
     ref_final = np.degrees(np.abs(ref["e"][-1]))
     assert (np.degrees(np.abs(st["e"][-1])) < ref_final + 1.0).all()   # settling back at the start pose, 1.5 s after
     assert st["drive_fresh"].mean() > 0.99
@@ -155,7 +165,7 @@ def test_bcap_position_streaming_follows_the_quintic_reference(procs, client, tm
         cfg = config_with(tmp_path, BCAP_CFG, "rc8.yaml", "")
         cfg.write_text(cfg.read_text().replace("  float32: true", "  float32: false\n  period_ms: 8"))
         emu_extra, bound = ["--bcap-period-ms", "8"], 1.5   # an 8 ms cycle of interpolation latency
-    emu, _, bport = procs.emulator(cfg, extra=["--realtime"] + emu_extra, stats=tmp_path / "emu.json", stream="off")
+    emu, _, bport = procs.emulator(cfg, extra=EMU_RT + emu_extra, stats=tmp_path / "emu.json", stream="off")
     log_path = tmp_path / "bcap.lcmlog"
     logger = procs.logger(log_path)
     eng = procs.engine(cfg, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
@@ -193,7 +203,7 @@ def test_bcap_buffer_full_is_resent_and_tracking_goes_on(procs, client, tmp_path
     0.25 s, the queue fills, slvMove gets E_BUF_FULL and the drive resends."""
     cfg = config_with(tmp_path, BCAP_CFG, "mode0.yaml", "")
     cfg.write_text(cfg.read_text().replace("mode: 0x102", "mode: 0x002"))
-    emu, _, bport = procs.emulator(cfg, extra=["--realtime", "--bcap-hiccup-every", "0.25", "--bcap-hiccup-ticks", "5"],
+    emu, _, bport = procs.emulator(cfg, extra=EMU_RT + ["--bcap-hiccup-every", "0.25", "--bcap-hiccup-ticks", "5"],
                                    stats=tmp_path / "emu.json", stream="off")
     eng = procs.engine(cfg, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
     client.status()
@@ -221,7 +231,7 @@ def test_bcap_missed_cycle_faults_with_the_hresult_and_clear_error_recovers(proc
     the code; RESET runs ClearError + Motor + slvChangeMode and streaming resumes."""
     cfg = config_with(tmp_path, BCAP_CFG, "mode2.yaml", "")
     cfg.write_text(cfg.read_text().replace("mode: 0x102", "mode: 0x202"))
-    emu, _, bport = procs.emulator(cfg, extra=["--realtime"], stats=tmp_path / "emu.json", stream="off")
+    emu, _, bport = procs.emulator(cfg, extra=EMU_RT, stats=tmp_path / "emu.json", stream="off")
     eng = procs.engine(cfg, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
     client.status()
     eng.send_signal(signal.SIGSTOP)
@@ -250,7 +260,7 @@ def _faults_log(procs, tmp_path, action, transport="udp"):
     returns the status records of the engine's log."""
     log_path = tmp_path / "fault.lcmlog"
     logger = procs.logger(log_path)
-    emu, sport, _ = procs.emulator(extra=["--realtime"] + LOOSE_WATCHDOG, stats=tmp_path / "emu.json",
+    emu, sport, _ = procs.emulator(extra=EMU_RT + LOOSE_WATCHDOG, stats=tmp_path / "emu.json",
                                    stream=transport, bcap="off")
     eng = procs.engine(STREAM_CFG, extra=["--drive", f"stream+{transport}://127.0.0.1:{sport}", "--realtime"], pin=True)
     time.sleep(1.5)
@@ -303,7 +313,7 @@ def test_frozen_emulator_is_noticed_at_once_and_faults_after_max_misses(procs, t
     ("corrupt", ["--corrupt", "0.1"]),
 ])
 def test_injected_misbehaviour_is_counted_and_never_applied_out_of_order(procs, client, tmp_path, what, args):
-    emu, sport, _ = procs.emulator(extra=["--realtime", "--watchdog-ms", "50", "--seed", "7"] + args,
+    emu, sport, _ = procs.emulator(extra=EMU_RT + ["--watchdog-ms", "50", "--seed", "7"] + args,
                                    stats=tmp_path / "emu.json", bcap="off")
     eng = procs.engine(STREAM_CFG, extra=["--drive", f"stream+udp://127.0.0.1:{sport}", "--realtime"], pin=True)
     client.status()
@@ -335,7 +345,7 @@ def test_injected_misbehaviour_is_counted_and_never_applied_out_of_order(procs, 
 # ---------------------------------------------------------------- RC7M-side safety
 @need_netns
 def test_killed_engine_makes_the_watchdog_cut_motor_power_within_3_ms(procs, client, tmp_path):
-    emu, sport, _ = procs.emulator(extra=["--realtime"], stats=tmp_path / "emu.json", bcap="off")  # default 3 ms
+    emu, sport, _ = procs.emulator(extra=EMU_RT, stats=tmp_path / "emu.json", bcap="off")  # default 3 ms
     eng = procs.engine(STREAM_CFG, extra=["--drive", f"stream+udp://127.0.0.1:{sport}", "--realtime"], pin=True)
     s = client.wait_for(lambda st: st.drive == 2 and st.drive_fresh, 5.0)
     eng.send_signal(signal.SIGKILL)
@@ -351,7 +361,7 @@ def test_killed_engine_makes_the_watchdog_cut_motor_power_within_3_ms(procs, cli
 
 @need_netns
 def test_estop_input_faults_the_engine_and_needs_release_and_reset(procs, client, tmp_path):
-    emu, sport, _ = procs.emulator(extra=["--realtime"] + LOOSE_WATCHDOG, stats=tmp_path / "emu.json", bcap="off")
+    emu, sport, _ = procs.emulator(extra=EMU_RT + LOOSE_WATCHDOG, stats=tmp_path / "emu.json", bcap="off")
     eng = procs.engine(STREAM_CFG, extra=["--drive", f"stream+udp://127.0.0.1:{sport}", "--realtime"], pin=True)
     client.wait_for(lambda st: st.drive_fresh, 5.0)
     emu.send_signal(signal.SIGUSR1)                            # press

@@ -42,10 +42,22 @@ class ControlCycle {
   TargetError set_target(const VectorJ& q, double T) noexcept { return traj_.set_target(q, T); }
   /// One cycle: state in, command out. A non-finite state or torque gives a
   /// fault and zero current with motors off. A state that is not fresh (a lost
-  /// frame of a remote drive) holds the last command: the reference advances,
-  /// the estimator and the controller wait for the next fresh sample, whose
-  /// age (drive periods) scales the finite difference. RT-safe.
+  /// frame of a remote drive) holds the last command: the estimator and the
+  /// controller wait for the next fresh sample, whose age (drive periods)
+  /// scales the finite difference. The reference advances one period per
+  /// cycle, or, when it follows the drive's clock, one period per fresh sample
+  /// (see follow_drive_clock). RT-safe.
   void step(const DriveState& state, DriveCommand& cmd) noexcept;
+  /// For a drive that is the clock (the RC7M stream side ticks the plant): a
+  /// cycle without a fresh state (the RC7M side was late) is not a period of
+  /// the robot's time, so it does not advance the reference; otherwise each
+  /// late frame would put the reference a period ahead of the robot. Frames
+  /// lost (age > 1) do not jump it ahead either: the reference runs on the
+  /// samples the controller acts on, and drive_lost counts how far it trails
+  /// the robot's clock. (Catching up by the age was measured too: on this VM
+  /// it put joint 5's peak at up to 4.6 deg against 2.5 deg without, as each
+  /// catch-up steps the error the VS term switches on; docs/rc7m.md.)
+  void follow_drive_clock(bool on) noexcept { follow_drive_clock_ = on; }
 
   const CycleRecord& record() const noexcept { return rec_; }
   Controller& controller() noexcept { return *active_; }
@@ -73,6 +85,7 @@ class ControlCycle {
  private:
   int n_;
   double dt_;
+  bool follow_drive_clock_ = false;
   VectorJ tau_max_, torque_per_amp_;
   VelocityEstimator est_;
   QuinticTrajectory traj_;
