@@ -23,16 +23,19 @@ def _random_weights(rng, acts=("tanh", "radbas", "satlins", "relu", "linear")):
     return {"format": "densort-nn", "version": 1, "dof": 6, "networks": nets}
 
 
+def _assert_cpp_matches_torch(w, path, X):
+    """Export w, evaluate it in C++ and in torch (float64) on X = [q, qd, qdd]: <= 1e-9 relative."""
+    nn.export(w, path)
+    cpp = _core.NeuralInverseModel(str(path)).tau_batch(X)
+    ref = nn.torch_reference(w, X[:, :6], X[:, 6:12], X[:, 12:])
+    assert np.abs(cpp - ref).max() <= 1e-9 * max(1.0, np.abs(ref).max())
+
+
 def test_cpp_inference_matches_torch_in_float64(tmp_path):
     rng = np.random.default_rng(4)
     for trial in range(5):
         w = _random_weights(rng)
-        p = tmp_path / f"w{trial}.json"
-        nn.export(w, p)
-        X = rng.uniform(-3, 3, (500, 18))
-        cpp = _core.NeuralInverseModel(str(p)).tau_batch(X)
-        ref = nn.torch_reference(w, X[:, :6], X[:, 6:12], X[:, 12:])
-        assert np.abs(cpp - ref).max() <= 1e-9 * max(1.0, np.abs(ref).max())
+        _assert_cpp_matches_torch(w, tmp_path / f"w{trial}.json", rng.uniform(-3, 3, (500, 18)))
 
 
 def _random_rigid(rng, last_zero=False):
@@ -56,12 +59,7 @@ def test_rigid_body_head_matches_torch_and_the_textbook_sum(tmp_path):
     rng = np.random.default_rng(8)
     for trial in range(3):
         w = _random_rigid(rng)
-        p = tmp_path / f"r{trial}.json"
-        nn.export(w, p)
-        X = rng.uniform(-3, 3, (400, 18))
-        cpp = _core.NeuralInverseModel(str(p)).tau_batch(X)
-        ref = nn.torch_reference(w, X[:, :6], X[:, 6:12], X[:, 12:])
-        assert np.abs(cpp - ref).max() <= 1e-9 * max(1.0, np.abs(ref).max())
+        _assert_cpp_matches_torch(w, tmp_path / f"r{trial}.json", rng.uniform(-3, 3, (400, 18)))
     # A constant head (last layer weights 0): tau must be the plain sum
     # (D S D) qdd + s (sum_{j<=k} C_ijk v_j qd_j v_k qd_k + g) + o + b qd + sum_c f tanh(qd / w),
     # written out here with loops, independently of both implementations.
