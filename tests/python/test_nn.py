@@ -1,6 +1,9 @@
 """Neural-network inverse dynamics (issue 6): weight files, C++ inference vs
 torch, data, training reproducibility, NN + VS in the thesis scenario."""
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -240,6 +243,30 @@ def test_rigid_net_ignores_q1_and_trains_on_concatenated_datasets(tiny_data, tmp
     b = np.array([dyn.inverse_dynamics(x[:6], x[6:12], x[12:]) for x in X2[:20]])
     assert np.abs(a).max() > 1.0
     np.testing.assert_allclose(a, b, atol=1e-9 * np.abs(a).max())
+
+
+def test_cli_collect_train_eval_and_their_refusals(tmp_path):
+    """The three verbs as a user runs them (the installed `densort`), and bad input:
+    a broken dataset, a missing weight file, an impossible --q-joints: exit 2, the
+    reason on stderr, no weight file written."""
+    exe = str(Path(sys.executable).with_name("densort"))
+    run = lambda *a: subprocess.run([exe, "nn", *a], cwd=tmp_path, capture_output=True, text=True, timeout=300)  # noqa: E731
+    r = run("collect", "-o", "d.npz", "--seconds", "5", "--seed", "4")
+    assert r.returncode == 0 and "samples (train" in r.stdout, r.stderr
+    n = len(nn.load_dataset(tmp_path / "d.npz")["split"])
+    r = run("train", "d.npz", "d.npz", "-o", "w.json", "--arch", "rigid", "--epochs", "1", "--width", "8", "--quiet")
+    assert r.returncode == 0 and "wrote w.json" in r.stdout, r.stderr
+    w = json.loads((tmp_path / "w.json").read_text())
+    assert w["version"] == 2 and len(w["dataset"]["parts"]) == 2 and len(w["networks"][0]["layers"][0]["bias"]) == 8
+    r = run("eval", "w.json", "d.npz", "--all")
+    assert r.returncode == 0 and f"{n} held-out samples" in r.stdout and len(r.stdout.strip().splitlines()) == 8, r.stdout
+    (tmp_path / "bad.npz").write_text("not a dataset")
+    for args, message in ((("train", "bad.npz", "-o", "x.json"), "bad.npz: not a densort dataset"),
+                          (("eval", "missing.json", "d.npz"), "missing.json: cannot open file"),
+                          (("train", "d.npz", "-o", "x.json", "--arch", "rigid", "--q-joints", "7"), "q_joints must name joints 0..5")):
+        r = run(*args)
+        assert r.returncode == 2 and message in r.stderr, (args, r.returncode, r.stderr)
+    assert not (tmp_path / "x.json").exists()
 
 
 def test_nn_vs_in_the_thesis_scenario_keeps_the_dissertations_bounds():

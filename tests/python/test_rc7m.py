@@ -63,6 +63,7 @@ def test_emulator_dies_and_freezes_on_request(tmp_path):
                        capture_output=True, text=True, timeout=10)
     s = stats(tmp_path / "s.json")
     assert r.returncode == 0 and s["ticks"] == 500 and s["wall_s"] >= 0.95   # 0.5 s of ticks + 0.5 s frozen
+    assert 500.0 <= s["max_tick_gap_ms"] < 1000.0 * s["wall_s"]   # the 0.5 s freeze is the longest gap between ticks
 
 
 @pytest.mark.parametrize("args,message", [
