@@ -90,11 +90,9 @@ void ControlCycle::reprime(const VectorJ& q_measured) noexcept {
 
 void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
   const int age = s.age > 1 ? s.age : 1;
-  if (!follow_drive_clock_) {
-    traj_.step(dt_, rec_.q_d, rec_.qd_d, rec_.qdd_d);               // trajectory: one period per cycle
-  } else if (s.fresh) {  // the drive is the clock: a cycle without its sample is not a period
-    traj_.step(dt_, rec_.q_d, rec_.qd_d, rec_.qdd_d);               // trajectory: one period per fresh sample
-  }
+  // trajectory: one period per cycle, or per fresh sample when the drive is the
+  // clock (a cycle without its sample is not a period of the robot's time)
+  if (!follow_drive_clock_ || s.fresh) traj_.step(dt_, rec_.q_d, rec_.qd_d, rec_.qdd_d);
   cmd.q_target = rec_.q_d;
   if (!s.fresh) {
     // No new sample: hold the last command (what the RC7M does with no new one).

@@ -767,7 +767,8 @@ int main(int argc, char** argv) {
                  a.stream.c_str(), a.bcap.c_str(), emu->watchdog_ticks * emu->dt * 1e3, cfg.scenario.name.c_str());
   const long period = std::lround(emu->dt * 1e9);
   const std::int64_t max_ticks = a.duration > 0 ? std::llround(a.duration / emu->dt) : -1;
-  timespec next, start;
+  timespec next, start, last_tick{};
+  bool ticked = false;
   clock_gettime(CLOCK_MONOTONIC, &next);
   start = next;
   bool frozen_done = false;
@@ -807,14 +808,12 @@ int main(int argc, char** argv) {
     timespec now;
     clock_gettime(CLOCK_MONOTONIC, &now);
     if ((now.tv_sec - next.tv_sec) * 1e9 + (now.tv_nsec - next.tv_nsec) > period) next = now;  // re-anchor after a stall
-    {
-      static timespec last{};
-      if (last.tv_sec != 0) {
-        const double gap = (now.tv_sec - last.tv_sec) * 1e3 + (now.tv_nsec - last.tv_nsec) * 1e-6;
-        if (gap > emu->max_tick_gap_ms) emu->max_tick_gap_ms = gap;
-      }
-      last = now;
+    if (ticked) {
+      const double gap = (now.tv_sec - last_tick.tv_sec) * 1e3 + (now.tv_nsec - last_tick.tv_nsec) * 1e-6;
+      if (gap > emu->max_tick_gap_ms) emu->max_tick_gap_ms = gap;
     }
+    last_tick = now;
+    ticked = true;
     emu->step();
   }
   timespec end;
