@@ -107,6 +107,15 @@ def _controller_gains():
     return pid, _core.VsGains(F=vs.F, alpha=vs.alpha, beta=beta, boundary_layer=0.1)
 
 
+def _block_splits(n: int, samples_per_block: float, rng: np.random.Generator) -> np.ndarray:
+    """Split labels (0 train 70 %, 1 validation 15 %, 2 test 15 %) drawn per block of
+    consecutive samples (2 s), so that neighbouring samples do not leak across splits."""
+    block = np.arange(n) // max(1, int(samples_per_block))
+    ub = np.unique(block)
+    assign = rng.choice([0, 1, 2], size=len(ub), p=[0.7, 0.15, 0.15])
+    return assign[np.searchsorted(ub, block)].astype(np.int8)
+
+
 def collect(scenario: str = "thesis", seconds_random: float = 150.0, seconds_multisine: float = 60.0,
             seed: int = 0, stride: int = 4, runs: Optional[List[str]] = None) -> dict:
     """Run the excitation on the simulated plant; returns the dataset dict."""
@@ -140,10 +149,7 @@ def collect(scenario: str = "thesis", seconds_random: float = 150.0, seconds_mul
     data = {k: np.concatenate(v) for k, v in cols.items()}
     # splits by 2 s blocks
     n = len(data["segment"])
-    block = np.arange(n) // max(1, int(2.0 / (sc.dt * stride)))
-    ub = np.unique(block)
-    assign = rng.choice([0, 1, 2], size=len(ub), p=[0.7, 0.15, 0.15])
-    data["split"] = assign[np.searchsorted(ub, block)].astype(np.int8)
+    data["split"] = _block_splits(n, 2.0 / (sc.dt * stride), rng)
     data["meta"] = json.dumps({"format": "densort-nn-data", "version": DATA_VERSION, "scenario": scenario,
                                "dt": sc.dt * stride, "stride": stride, "seed": seed, "runs": runs})
     return data
@@ -164,7 +170,6 @@ def collect_from_log(log_paths, stride: int = 4, seed: int = 0, window: int = 31
 
     paths = [log_paths] if isinstance(log_paths, (str, Path)) else list(log_paths)
     cols = {k: [] for k in ("q", "qd", "qd_est", "qdd", "tau", "segment")}
-    dt_all = []
     for r, path in enumerate(paths):
         log = read_log(path)
         if "DENSORT_STATUS" not in log:
@@ -172,7 +177,6 @@ def collect_from_log(log_paths, stride: int = 4, seed: int = 0, window: int = 31
         st = log["DENSORT_STATUS"]
         cyc = st["cycle"]
         dt = 1e-3  # the engine period: one cycle is one drive period (the wall-clock utime jitters)
-        dt_all.append(dt)
         ok = (st["state"] <= 2) & ~st["saturated"].astype(bool)
         if "drive_fresh" in st:
             ok &= st["drive_fresh"].astype(bool)
@@ -193,10 +197,7 @@ def collect_from_log(log_paths, stride: int = 4, seed: int = 0, window: int = 31
     data = {k: np.concatenate(v) for k, v in cols.items()}
     rng = np.random.default_rng(seed)
     n = len(data["segment"])
-    block = np.arange(n) // max(1, int(2.0 / (1e-3 * stride)))
-    ub = np.unique(block)
-    assign = rng.choice([0, 1, 2], size=len(ub), p=[0.7, 0.15, 0.15])
-    data["split"] = assign[np.searchsorted(ub, block)].astype(np.int8)
+    data["split"] = _block_splits(n, 2.0 / (1e-3 * stride), rng)
     data["meta"] = json.dumps({"format": "densort-nn-data", "version": DATA_VERSION, "source": "engine logs",
                                "logs": [str(p) for p in paths], "dt": 1e-3 * stride, "stride": stride,
                                "seed": seed, "savgol_window": window})
@@ -303,8 +304,8 @@ def _spec(inputs, in_off, in_scale, model, acts, outputs, out_scale, out_off):
 
 
 # ---- the rigid-body head (cpp/include/densort/neural_model.hpp): the network sees q
-# only; its outputs are M(q) (packed lower-triangular), C(q) over the pairs qd_j qd_k
-# (j <= k) and g(q); friction is viscous + Coulomb on a fixed basis of tanh velocities.
+# only; its outputs are S(q) (packed lower-triangular; M = D S D), C(q) over the pairs
+# qd_j qd_k (j <= k) and g(q); friction is viscous + Coulomb on a fixed basis of tanh velocities.
 COULOMB_VELOCITIES = [0.005, 0.02, 0.1]   # rad/s: a generic basis, not the plant's value
 
 
