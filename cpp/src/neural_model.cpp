@@ -137,6 +137,8 @@ std::unique_ptr<NeuralInverseModel> NeuralInverseModel::load(const std::string& 
       for (int i = 0; i < dof; ++i)
         net.coulomb.row(i) = vec(C[i], path, hf + "coulomb[" + std::to_string(i) + "]", net.coulomb_v.size()).transpose();
       const long P = static_cast<long>(dof) * (dof + 1) / 2;
+      net.vv = Eigen::VectorXd::Zero(P);
+      net.dqdd = Eigen::VectorXd::Zero(dof);
       if (width != P + dof * P + dof)
         yaml_fail(path, f + "layers", "a rigid_body head needs " + std::to_string(P + dof * P + dof) +
                                           " outputs (M, C, g), the last layer has " + std::to_string(width));
@@ -191,18 +193,18 @@ void NeuralInverseModel::tau(const VectorJ& q, const VectorJ& qd, const VectorJ&
     if (net.rigid) {
       const Eigen::VectorXd& y = *h;
       const long n = n_, P = n * (n + 1) / 2;
+      // the per-call products, once: v_j qd_j v_k qd_k for j <= k, and d_j qdd_j
+      long p = 0;
+      for (long j = 0; j < n; ++j)
+        for (long k = j; k < n; ++k, ++p) net.vv(p) = qd(j) * net.qd_scale(j) * qd(k) * net.qd_scale(k);
+      net.dqdd = net.mass_scale.cwiseProduct(qdd);
       for (long i = 0; i < n; ++i) {
         double m = 0.0;  // sum_j S_ij d_j qdd_j, M_ij = d_i d_j S_ij
         for (long j = 0; j < n; ++j) {
           const long a = i > j ? i : j, b = i > j ? j : i;
-          m += y(a * (a + 1) / 2 + b) * net.mass_scale(j) * qdd(j);
+          m += y(a * (a + 1) / 2 + b) * net.dqdd(j);
         }
-        double acc = y(P + n * P + i);  // g_i
-        long p = 0;
-        for (long j = 0; j < n; ++j) {
-          const double vj = qd(j) * net.qd_scale(j);
-          for (long k = j; k < n; ++k, ++p) acc += y(P + i * P + p) * vj * qd(k) * net.qd_scale(k);  // C_ijk
-        }
+        const double acc = y(P + n * P + i) + y.segment(P + i * P, P).dot(net.vv);  // g_i + sum_p C_ip vv_p
         double t = net.mass_scale(i) * m + acc * net.out_scale(i) + net.out_offset(i) + net.viscous(i) * qd(i);
         for (long c = 0; c < net.coulomb_v.size(); ++c) t += net.coulomb(i, c) * std::tanh(qd(i) / net.coulomb_v(c));
         out(i) = t;

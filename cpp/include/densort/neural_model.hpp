@@ -69,6 +69,7 @@ class NeuralInverseModel final : public InverseModel {
     // rigid-body head (rigid = true)
     bool rigid = false;
     Eigen::VectorXd qd_scale, mass_scale, viscous, coulomb_v;
+    Eigen::VectorXd vv, dqdd;  // preallocated: v_j qd_j v_k qd_k (j <= k), d_j qdd_j; once per call
     Eigen::MatrixXd coulomb;
   };
   NeuralInverseModel() = default;
