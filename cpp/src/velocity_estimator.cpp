@@ -15,6 +15,7 @@ void VelocityEstimator::reset(const VectorJ& q) noexcept {
   q_prev_ = q;
   q_prev2_ = q;
   qd_.setZero();
+  h_prev_ = 0.0;
   samples_ = 1;
 }
 
@@ -25,12 +26,18 @@ const VectorJ& VelocityEstimator::update(const VectorJ& q, double dt) noexcept {
   }
   const double a = cutoff_hz_ > 0.0 ? dt / (dt + 1.0 / (2.0 * M_PI * cutoff_hz_)) : 1.0;
   const bool second = order_ == 2 && samples_ >= 2;
+  // three-point backward weights for steps h_k = dt, h_{k-1} = h_prev_ (header)
+  const double h1 = dt, h0 = h_prev_;
+  const double w0 = second ? (2.0 * h1 + h0) / (h1 * (h1 + h0)) : 1.0 / h1;
+  const double w1 = second ? (h1 + h0) / (h1 * h0) : 1.0 / h1;
+  const double w2 = second ? h1 / (h0 * (h1 + h0)) : 0.0;
   for (int i = 0; i < q.size(); ++i) {
-    const double v = second ? (3.0 * q(i) - 4.0 * q_prev_(i) + q_prev2_(i)) / (2.0 * dt) : (q(i) - q_prev_(i)) / dt;
+    const double v = w0 * q(i) - w1 * q_prev_(i) + w2 * q_prev2_(i);
     qd_(i) += a * (v - qd_(i));
   }
   q_prev2_ = q_prev_;
   q_prev_ = q;
+  h_prev_ = dt;
   if (samples_ < 2) ++samples_;
   return qd_;
 }

@@ -109,6 +109,31 @@ def test_velocity_estimator_step_response_has_the_documented_cutoff():
     np.testing.assert_allclose(out[:10], 1 - (1 - a) ** np.arange(1, 11), atol=1e-12)
 
 
+def test_velocity_estimator_uses_the_real_step_after_lost_samples():
+    """After lost frames or refused cycles the next sample comes h_k = age * dt
+    later. Order 2 is the three-point backward difference for unequal steps,
+    exact on a parabola; order 1 is the secant over h_k. Reading such a sample
+    as one period later is what tripped the velocity limit (a 6 ms gap gave a
+    2.7x spike through the 100 Hz filter on b-CAP, CI run 9)."""
+    a, b = 3.0, -0.4                                    # q(t) = a t^2 + b t
+    steps = np.array([1, 1, 3, 1, 5, 2, 1, 8, 1]) * 1e-3
+    t = np.concatenate([[0.0], np.cumsum(steps)])
+    for order in (1, 2):
+        est = _core.VelocityEstimator(1, 0.0, order)
+        est.reset([0.0])
+        for k in range(1, len(t)):
+            qd = est.update([a * t[k] ** 2 + b * t[k]], steps[k - 1])[0]
+            if order == 2 and k >= 2:
+                assert qd == pytest.approx(2 * a * t[k] + b, rel=1e-9, abs=1e-12)
+            if order == 1:
+                assert qd == pytest.approx(a * (t[k] + t[k - 1]) + b, rel=1e-9, abs=1e-12)
+    # the equal-step case is still (3 q_k - 4 q_k-1 + q_k-2) / 2 dt
+    est = _core.VelocityEstimator(1, 0.0, 2)
+    est.reset([0.0])
+    est.update([0.001], 1e-3)
+    assert est.update([0.004], 1e-3)[0] == pytest.approx((3 * 0.004 - 4 * 0.001 + 0) / 2e-3, rel=1e-12)
+
+
 # ---------------------------------------------------------------- controllers
 def test_pid_gains_failing_routh_are_refused():
     with pytest.raises(ValueError, match=r"joint 1 .*Routh condition \(3\.21\)"):

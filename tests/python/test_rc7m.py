@@ -201,11 +201,17 @@ def test_bcap_position_streaming_follows_the_quintic_reference(procs, client, tm
 @need_netns
 def test_bcap_buffer_full_is_resent_and_tracking_goes_on(procs, client, tmp_path):
     """Mode 0 (0x002, 3-slot queue): the emulator's servo skips 5 ticks every
-    0.25 s, the queue fills, slvMove gets E_BUF_FULL and the drive resends."""
+    0.25 s, the queue fills, slvMove gets E_BUF_FULL and the drive resends.
+    A refused cycle brings no position, so the next one comes several periods
+    later: the velocity estimate must use that step (DriveState::age), not one
+    period, or the late sample reads as a spike (2.7x through the filter, which
+    tripped the velocity limit, fault 21, in CI run 9)."""
     cfg = config_with(tmp_path, BCAP_CFG, "mode0.yaml", "")
     cfg.write_text(cfg.read_text().replace("mode: 0x102", "mode: 0x002"))
     emu, _, bport = procs.emulator(cfg, extra=EMU_RT + ["--bcap-hiccup-every", "0.25", "--bcap-hiccup-ticks", "5"],
                                    stats=tmp_path / "emu.json", stream="off")
+    log_path = tmp_path / "mode0.lcmlog"
+    logger = procs.logger(log_path)
     eng = procs.engine(cfg, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
     client.status()
     client.move(MOVED, 1.5)
@@ -216,13 +222,24 @@ def test_bcap_buffer_full_is_resent_and_tracking_goes_on(procs, client, tmp_path
     if s.state != 4:
         s = client.wait_for(lambda st: st.state == 4 or
                             (not st.moving and np.abs(np.degrees(np.array(st.q) - MOVED)).max() < 0.05), 3.0)
-    assert s.state == 1 or (s.fault_code == 23 and s.drive_error == 0x84201482), (s.state, hex(s.drive_error))
+    assert s.state == 1 or (s.fault_code == 23 and s.drive_error == 0x84201482), (s.state, s.fault_code, hex(s.drive_error))
     procs.stop(eng, signal.SIGTERM)
+    time.sleep(0.3)
+    procs.stop(logger)
     procs.stop(emu)
     st = stats(tmp_path / "emu.json")
     print(f"b-CAP mode 0: engine state {s.state}, emulator {st['bcap']}")
     assert st["bcap"]["e_buf_full"] > 0 and st["bcap"]["s_buf_full"] > 0
     assert st["bcap"]["speed_errors"] == 0                       # no target was skipped
+    # The estimate after refused cycles: the move's peak is 56 deg/s, the trip
+    # level 1.2 qd_max (225-504 deg/s). Read as one period late samples gave
+    # 0.65-0.75 of it on joint 2 in every run (and > 1 in CI); with the real
+    # step 0.32-0.36 (the rest is the servo catching up after each hiccup).
+    log = read_log(log_path)["DENSORT_STATUS"]
+    trip = 1.2 * _core.load_scenario(str(densort.data_path("scenarios/thesis.yaml"))).plant.qd_max  # Supervisor
+    ratio = np.abs(log["qd"]).max(axis=0) / trip
+    print(f"b-CAP mode 0: peak |qd| / trip level {ratio.round(2)}, resends {log['drive_resends'].max()}")
+    assert log["drive_resends"].max() > 0 and (ratio < 0.5).all(), ratio
 
 
 @need_netns

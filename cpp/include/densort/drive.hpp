@@ -20,7 +20,7 @@ struct DriveState {
   std::uint32_t status = 0;   ///< bit flags, kStatus*
   std::uint32_t error = 0;    ///< drive error code, 0 = none (b-CAP: the HRESULT)
   bool fresh = true;          ///< a new sample this cycle (false: q is the last one received)
-  int age = 1;                ///< drive periods since the previous fresh sample (>1 after lost frames)
+  int age = 1;                ///< periods between this sample and the previous fresh one (>1 after lost or refused cycles); the velocity step h = age * dt
   explicit DriveState(int n = 0) : q(VectorJ::Zero(n)), current(VectorJ::Zero(n)) {}
 };
 

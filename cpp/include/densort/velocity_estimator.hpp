@@ -2,9 +2,16 @@
 //
 // The RC7M reports positions only, so qd is estimated, as on the real robot, by
 // a filtered finite difference (backward difference + first-order low-pass):
-//   order 1:  v_k = (q_k - q_{k-1}) / dt                      (lag dt/2)
-//   order 2:  v_k = (3 q_k - 4 q_{k-1} + q_{k-2}) / (2 dt)      (no lag to O(dt^2))
-//   qd_k = qd_{k-1} + a (v_k - qd_{k-1}),   a = dt / (dt + 1 / (2 pi f_c))
+//   order 1:  v_k = (q_k - q_{k-1}) / h_k                      (lag h/2)
+//   order 2:  v_k = (3 q_k - 4 q_{k-1} + q_{k-2}) / (2 h)       (no lag to O(h^2))
+//   qd_k = qd_{k-1} + a (v_k - qd_{k-1}),   a = h_k / (h_k + 1 / (2 pi f_c))
+// h_k is the time between samples k-1 and k: one period normally, several
+// after lost frames or refused (E_BUF_FULL) cycles, so a late sample is not
+// read as a velocity spike. With unequal steps h_k, h_{k-1} order 2 is the
+// three-point backward difference of the interpolating parabola,
+//   v_k = (2h_k + h_{k-1}) / (h_k (h_k + h_{k-1})) q_k - (h_k + h_{k-1}) / (h_k h_{k-1}) q_{k-1}
+//         + h_k / (h_{k-1} (h_k + h_{k-1})) q_{k-2},
+// which is the formula above when h_k = h_{k-1} = h (exact on quadratics).
 // f_c is the -3 dB cutoff [Hz]; the low-pass adds a group delay of about
 // 1/(2 pi f_c) (1.6 ms at 100 Hz). f_c <= 0 disables the low-pass. A velocity
 // lag L biases CT + PID by about Kv qdd L in acceleration, so the lag matters
@@ -21,7 +28,7 @@ class VelocityEstimator {
   VelocityEstimator(int n, double cutoff_hz, int order = 2);
   /// Start from position q at rest. RT-safe.
   void reset(const VectorJ& q) noexcept;
-  /// One sample q_k taken dt seconds after the previous one; returns qd_k. RT-safe.
+  /// One sample q_k taken dt = h_k seconds after the previous one; returns qd_k. RT-safe.
   const VectorJ& update(const VectorJ& q, double dt) noexcept;
   const VectorJ& qd() const noexcept { return qd_; }
   double cutoff_hz() const noexcept { return cutoff_hz_; }
@@ -31,6 +38,7 @@ class VelocityEstimator {
   double cutoff_hz_;
   int order_;
   VectorJ q_prev_, q_prev2_, qd_;
+  double h_prev_ = 0.0;  ///< h_{k-1} [s]
   int samples_ = 0;
 };
 

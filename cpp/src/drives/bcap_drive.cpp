@@ -2,6 +2,7 @@
 
 #include <time.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
@@ -178,6 +179,7 @@ void BcapDrive::recover() noexcept {
 
 bool BcapDrive::read(DriveState& s) noexcept {
   bool got = false, down = false;
+  int sample_age = cfg_.period_cycles;  // periods between this position and the previous one
   long len;
   while ((len = link_.recv(rx_, sizeof rx_)) > 0) {
     if (bcap::decode(rx_, static_cast<std::size_t>(len), reply_) != bcap::Error::kNone) {
@@ -207,6 +209,7 @@ bool BcapDrive::read(DriveState& s) noexcept {
         fifo_n_ = 0;
         prime_ = (cfg_.mode >> 8) == 1 ? 0 : 2;
         last_reply_serial_ = serial_;
+        last_sample_cycle_ = -1;
         continue;
       }
       send_phase_packet();
@@ -254,6 +257,11 @@ bool BcapDrive::read(DriveState& s) noexcept {
     }
     for (int i = 0; i < n_; ++i) q_deg_[i] = v[i];
     ++stats_.received;
+    const Sent& at_send = sent_[reply_.serial % kSentRing];
+    const std::int64_t sample_cycle = at_send.serial == reply_.serial ? at_send.cycle : cycle_;
+    sample_age = last_sample_cycle_ < 0 ? cfg_.period_cycles
+                                        : static_cast<int>(std::clamp<std::int64_t>(sample_cycle - last_sample_cycle_, 1, 1000));
+    last_sample_cycle_ = sample_cycle;
     got = true;
   }
   if (len < 0) down = true;
@@ -269,7 +277,7 @@ bool BcapDrive::read(DriveState& s) noexcept {
     if (stats_.consecutive_misses > stats_.max_consecutive_misses) stats_.max_consecutive_misses = stats_.consecutive_misses;
   }
   s.fresh = got;
-  s.age = got ? cfg_.period_cycles : 1;
+  s.age = got ? sample_age : 1;
   for (int i = 0; i < n_; ++i) {
     s.q(i) = q_deg_[i] * kDeg;  // controller degrees map 1:1 to the native joint angles
     s.current(i) = 0.0;         // slave mode over b-CAP on the RC7M gives no currents
@@ -339,6 +347,7 @@ bool BcapDrive::write(const DriveCommand& cmd) noexcept {
       e.serial = s;  // the last copy's reply accepts it
       expect_reply_ = true;
       e.sent_cycle = cycle_;
+      sent_[s % kSentRing] = Sent{s, cycle_};
     }
     ++sent;
   }

@@ -106,6 +106,18 @@ class BcapDrive final : public Drive {
       --fifo_n_;
     }
   }
+  /// The engine cycle each recent slvMove went out in, by serial: a reply's
+  /// position is sampled when the controller takes that request, so the time
+  /// between two positions is the time between their requests, which differs
+  /// from one period after refused (E_BUF_FULL) or unanswered cycles. The
+  /// velocity estimator is given that step (DriveState::age).
+  struct Sent {
+    std::uint16_t serial;
+    std::int64_t cycle;
+  };
+  static constexpr int kSentRing = 64;
+  Sent sent_[kSentRing] = {};
+  std::int64_t last_sample_cycle_ = -1;  ///< request cycle of the last position used (-1: none yet)
   std::uint32_t error_ = 0;
   double q_deg_[8] = {};
   DriveStats stats_;
