@@ -141,7 +141,11 @@ def test_hostile_input_is_refused_with_reasons_and_the_engine_keeps_publishing(p
     time.sleep(0.1)
     client.publish_raw("DENSORT_SETPOINT", _raw_setpoint(np.radians([5, 5, 95, 5, 5, 5]), 0.5, last_seq + 1))
     s = client.wait_for(lambda st: st.last_setpoint_seq == last_seq + 1, 3.0)
-    assert rate > 8000, rate
+    # The flood is paced at 10 k/s; on this shared VM the Python sender itself
+    # reaches 6.6-7.6 k/s in some runs (measured). The premise is only that
+    # setpoints come several times faster than the 1 kHz cycle.
+    print(f"flood: {k} setpoints at {rate:.0f}/s")
+    assert rate > 3000, rate
     assert s.controller == 3 and s.last_command_seq == 99
     assert s.state in (1, 2)
     cycles = s.cycle - cyc_before

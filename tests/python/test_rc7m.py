@@ -260,10 +260,10 @@ def test_bcap_missed_cycle_faults_with_the_hresult_and_clear_error_recovers(proc
     client.reset()
     s = client.wait_for(lambda st: st.state == 1 and st.drive_fresh and st.drive_error == 0, 3.0)
     received = s.drive_received
-    time.sleep(0.3)
-    s = client.status()
-    # streaming again: replies keep coming. Mode 2 on two free-running clocks may run
-    # dry again later (docs/rc7m.md); then it is the same code, never anything else.
+    # streaming again: replies keep coming (200 of them; the time that takes is
+    # the VM's business). Mode 2 on two free-running clocks may run dry again
+    # later (docs/rc7m.md); then it is the same code, never anything else.
+    s = client.wait_for(lambda st: st.state == 4 or st.drive_received - received > 200, 5.0)
     assert (s.state == 1 and s.drive_received - received > 200) or (s.state == 4 and s.drive_error == 0x84201482), \
         (s.state, hex(s.drive_error), s.drive_received - received)
     procs.stop(eng, signal.SIGTERM)
@@ -331,9 +331,18 @@ def test_frozen_emulator_is_noticed_at_once_and_faults_after_max_misses(procs, t
     ("corrupt", ["--corrupt", "0.1"]),
 ])
 def test_injected_misbehaviour_is_counted_and_never_applied_out_of_order(procs, client, tmp_path, what, args):
-    emu, sport, _ = procs.emulator(extra=EMU_RT + ["--watchdog-ms", "50", "--seed", "7"] + args,
+    """The link under loss, delay, duplicates, reordering and corruption. The
+    controller is CT + PID: the subject is the link, and the dissertation's
+    pure-sign VS term (boundary layer 1e-13, beta 6.67 N m on joint 5) chatters
+    at +-beta from the first cycle on this drive; a lost command frame holds
+    that for an extra tick, and in about 1 run in 25 at 10 % loss (and in every
+    run at 2 ms delay each way) the chatter grows until the supervisor's
+    velocity limit stops the arm (21): docs/rc7m.md."""
+    cfg = config_with(tmp_path, STREAM_CFG, "ctpid.yaml", "")
+    cfg.write_text(cfg.read_text().replace("controller: ctpid_vs", "controller: ctpid"))
+    emu, sport, _ = procs.emulator(cfg, extra=EMU_RT + ["--watchdog-ms", "50", "--seed", "7"] + args,
                                    stats=tmp_path / "emu.json", bcap="off")
-    eng = procs.engine(STREAM_CFG, extra=["--drive", f"stream+udp://127.0.0.1:{sport}", "--realtime"], pin=True)
+    eng = procs.engine(cfg, extra=["--drive", f"stream+udp://127.0.0.1:{sport}", "--realtime"], pin=True)
     client.status()
     client.move(np.radians([10, 10, 100, 10, 10, 10]), 1.0, wait=False)
     time.sleep(2.0)
@@ -345,11 +354,11 @@ def test_injected_misbehaviour_is_counted_and_never_applied_out_of_order(procs, 
     print(f"{what}: engine state {s.state} fault {s.fault_code} rejected {s.drive_rejected} lost {s.drive_lost} "
           f"missed {s.drive_missed}; emulator {e}")
     assert e["out_of_order_applied"] == 0
-    assert s.state in (1, 2) or s.fault_code in (21, 26)        # running, or a safe stop with its reason
+    assert s.controller == 2 and s.state in (1, 2), (s.state, s.fault_code)  # still running, on every injection
     if what == "drop":
         assert e["inject_in"]["dropped"] > 100 and e["inject_out"]["dropped"] > 100
         assert s.drive_lost > 100                                # counted by sequence gaps
-        assert s.state in (1, 2)                                 # 10 % loss alone never reaches 10 consecutive misses
+        assert 0 < s.drive_missed                                # 10 % loss alone never reaches 10 consecutive misses
     if what == "delay":
         assert e["inject_out"]["delayed"] > 1000
     if what == "duplicate":
