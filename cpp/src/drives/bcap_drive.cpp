@@ -179,7 +179,7 @@ void BcapDrive::recover() noexcept {
 
 bool BcapDrive::read(DriveState& s) noexcept {
   bool got = false, down = false;
-  int sample_age = cfg_.period_cycles;  // periods between this position and the previous one
+  std::int64_t sample_cycle = -1;  // request cycle of the newest position read now
   long len;
   while ((len = link_.recv(rx_, sizeof rx_)) > 0) {
     if (bcap::decode(rx_, static_cast<std::size_t>(len), reply_) != bcap::Error::kNone) {
@@ -258,10 +258,7 @@ bool BcapDrive::read(DriveState& s) noexcept {
     for (int i = 0; i < n_; ++i) q_deg_[i] = v[i];
     ++stats_.received;
     const Sent& at_send = sent_[reply_.serial % kSentRing];
-    const std::int64_t sample_cycle = at_send.serial == reply_.serial ? at_send.cycle : cycle_;
-    sample_age = last_sample_cycle_ < 0 ? cfg_.period_cycles
-                                        : static_cast<int>(std::clamp<std::int64_t>(sample_cycle - last_sample_cycle_, 1, 1000));
-    last_sample_cycle_ = sample_cycle;
+    sample_cycle = at_send.serial == reply_.serial ? at_send.cycle : cycle_;
     got = true;
   }
   if (len < 0) down = true;
@@ -277,7 +274,14 @@ bool BcapDrive::read(DriveState& s) noexcept {
     if (stats_.consecutive_misses > stats_.max_consecutive_misses) stats_.max_consecutive_misses = stats_.consecutive_misses;
   }
   s.fresh = got;
-  s.age = got ? sample_age : 1;
+  s.age = 1;
+  if (got) {
+    // periods since the position last reported (several replies read in one
+    // cycle: only the newest is reported, so the step runs from the last one used)
+    s.age = last_sample_cycle_ < 0 ? cfg_.period_cycles
+                                   : static_cast<int>(std::clamp<std::int64_t>(sample_cycle - last_sample_cycle_, 1, 1000));
+    last_sample_cycle_ = sample_cycle;
+  }
   for (int i = 0; i < n_; ++i) {
     s.q(i) = q_deg_[i] * kDeg;  // controller degrees map 1:1 to the native joint angles
     s.current(i) = 0.0;         // slave mode over b-CAP on the RC7M gives no currents
