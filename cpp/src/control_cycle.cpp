@@ -89,7 +89,6 @@ void ControlCycle::reprime(const VectorJ& q_measured) noexcept {
 }
 
 void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
-  const int age = s.age > 1 ? s.age : 1;
   // trajectory: one period per cycle, or per fresh sample when the drive is the
   // clock (a cycle without its sample is not a period of the robot's time)
   if (!follow_drive_clock_ || s.fresh) traj_.step(dt_, rec_.q_d, rec_.qd_d, rec_.qdd_d);
@@ -100,7 +99,7 @@ void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
     cmd.motor_on = !rec_.fault;
     return;
   }
-  const double h = dt_ * age;                                       // time since the last fresh sample
+  const double h = dt_ * (s.age > 1 ? s.age : 1);                  // time since the last fresh sample
   rec_.q = s.q;
   rec_.qd = est_.update(s.q, h);                                    // estimate
   const ControlInput in{&rec_.q, &rec_.qd, &rec_.q_d, &rec_.qd_d, &rec_.qdd_d, dt_};

@@ -215,7 +215,6 @@ class Injector {
 constexpr double kDeg = M_PI / 180.0;
 
 struct Emu {
-  double max_tick_gap_ms = 0.0;  // the longest wall time between two ticks (a stall of this process or the VM)
   const Args& a;
   EngineConfig cfg;
   int n;
@@ -239,6 +238,7 @@ struct Emu {
     int last_trip_ticks = -1;
     double last_trip_wall_ms = -1;
   } sc;
+  double max_tick_gap_ms = 0.0;  // the longest wall time between two ticks (a stall of this process or the VM)
   // b-CAP side
   enum { kNoSlave = -1 };
   int slave_mode = kNoSlave;  // 0, 1, 2 (mode word >> 8), or none
@@ -767,10 +767,10 @@ int main(int argc, char** argv) {
                  a.stream.c_str(), a.bcap.c_str(), emu->watchdog_ticks * emu->dt * 1e3, cfg.scenario.name.c_str());
   const long period = std::lround(emu->dt * 1e9);
   const std::int64_t max_ticks = a.duration > 0 ? std::llround(a.duration / emu->dt) : -1;
-  timespec next, start, last_tick{};
-  bool ticked = false;
+  timespec next, start;
   clock_gettime(CLOCK_MONOTONIC, &next);
   start = next;
+  timespec last_tick = start;
   bool frozen_done = false;
   while (!g_stop.load() && (max_ticks < 0 || emu->tick < max_ticks)) {
     const double t = emu->tick * emu->dt;
@@ -808,12 +808,9 @@ int main(int argc, char** argv) {
     timespec now;
     clock_gettime(CLOCK_MONOTONIC, &now);
     if ((now.tv_sec - next.tv_sec) * 1e9 + (now.tv_nsec - next.tv_nsec) > period) next = now;  // re-anchor after a stall
-    if (ticked) {
-      const double gap = (now.tv_sec - last_tick.tv_sec) * 1e3 + (now.tv_nsec - last_tick.tv_nsec) * 1e-6;
-      if (gap > emu->max_tick_gap_ms) emu->max_tick_gap_ms = gap;
-    }
+    const double gap = (now.tv_sec - last_tick.tv_sec) * 1e3 + (now.tv_nsec - last_tick.tv_nsec) * 1e-6;
+    if (gap > emu->max_tick_gap_ms) emu->max_tick_gap_ms = gap;
     last_tick = now;
-    ticked = true;
     emu->step();
   }
   timespec end;

@@ -429,7 +429,7 @@ def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int
         Xt, Xv = T((Xq[tr] - xm) / xsd), T((Xq[va] - xm) / xsd)
         Dt, Dv, At, Av = T(qd[tr]), T(qd[va]), T(qdd[tr]), T(qdd[va])
         Yt, Yv = T(tau[tr]), T(tau[va])
-        P = 21  # width: hidden units per layer (64 keeps the 1 kHz evaluation near 4 us)
+        P = 21  # n(n+1)/2: packed S entries, and qd_j qd_k pairs per joint (width 64 keeps the 1 kHz evaluation near 4 us)
         acts = ["tanh", "tanh", "linear"]
         body = _make_mlp(torch, [2 * len(qj), width, width, P + 6 * P + 6], acts, seed)
         viscous = torch.nn.Parameter(torch.zeros(6))
