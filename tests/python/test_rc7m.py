@@ -151,6 +151,14 @@ def test_stream_drive_tracks_the_thesis_moves_like_the_in_process_drive(procs, t
     assert (np.degrees(np.abs(st["e"][-1])) < ref_final + 1.0).all()   # settling back at the start pose, 1.5 s after
     assert st["drive_fresh"].mean() > 0.99
     assert st["drive_rejected"][-1] == 0
+    # Table 6.1, written out here (SPEC §1), not read from the drive file:
+    # tau = G Kt i on every cycle, and the angles that crossed the socket sit on
+    # the encoder grid (counts per degree)
+    gkt = np.array([120, 160, 120, 100, 100, 100]) * np.array([0.38, 0.38, 0.22, 0.21, 0.21, 0.21])
+    counts_per_deg = np.array([43690.66667, 58254.22222, 43690.66667, 36408.88889, 36408.88889, 36408.88889])
+    np.testing.assert_allclose(st["current_cmd"] * gkt, st["tau_cmd"], rtol=1e-12, atol=1e-12)
+    counts = np.degrees(st["q"]) * counts_per_deg
+    assert np.abs(counts - np.round(counts)).max() < 1e-4
     s = stats(tmp_path / "emu.json")
     assert s["stream"]["out_of_order_applied"] == 0 and s["stream"]["corrupt"] == 0
     assert s["stream"]["applied"] > 7900 and not s["motor_on"]  # the engine's exit cut motor power
