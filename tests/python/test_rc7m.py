@@ -469,6 +469,22 @@ def test_a_lab_side_written_from_the_docs_talks_to_the_emulator_and_its_servo_pi
     err = np.degrees(np.abs(last["q"] - target))
     print(f"RC7M-side PID: |q - target| after 3 s {err.round(3)} deg, currents {last['current'].round(3)} A")
     assert (err < 0.3).all(), err
+    # a command beyond the motors' current limits: applied clamped, and the
+    # state frame reports the clamped current
+    i_max = np.array([d.current_max for d in sc.plant.drives])
+    got = []
+    for _ in range(20):
+        seq += 1
+        s.send(_command(seq, 0b001, [5.0] * 6, target, [0.0] * 6, [0.0] * 6, [0.0] * 6))   # MOTOR_ON only
+        time.sleep(0.001)
+        try:
+            while True:
+                got.append(_state(s.recv(512)))
+        except BlockingIOError:
+            pass
+    clamped = [g for g in got if g["ack"] > seq - 15]
+    assert clamped and all(np.allclose(g["current"], i_max, rtol=1e-12) for g in clamped[-5:]), \
+        [g["current"] for g in clamped[-5:]]
     # a corrupt command (one bit) is refused, counted, and not applied
     bad = bytearray(_command(seq + 1, 0b101, [5.0] * 6, target, kp, ki, kd))
     bad[20] ^= 0x01
