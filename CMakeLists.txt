@@ -50,10 +50,30 @@ target_link_libraries(densort PUBLIC Eigen3::Eigen ${orocos_kdl_LIBRARIES} Threa
 target_compile_options(densort PRIVATE -Wall -Wextra -Wno-deprecated-copy)
 # KDL's headers trip -Wdeprecated-copy on gcc 12; it is KDL's, not ours.
 
+# ---------------------------------------------------------------- LCM
+# LCM comes from the PyPI wheel `lcm` 1.5 (liblcm, its headers, lcmConfig.cmake
+# and lcm-gen), installed in the build's Python environment. Debian's liblcm
+# 1.3.1 has a wrapping bounds check in its fragment reassembly (a crafted UDP
+# fragment is a remote heap write) and its lcm-logger drops messages above
+# about 1 kHz (docs/engine.md). The engine links liblcm statically.
+find_package(Python 3.9 REQUIRED COMPONENTS Interpreter)
+execute_process(COMMAND ${Python_EXECUTABLE} -c "import lcm, os; print(os.path.dirname(os.path.dirname(lcm.__file__)))"
+                OUTPUT_VARIABLE LCM_SITE OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE LCM_SITE_RC)
+if(NOT LCM_SITE_RC EQUAL 0)
+  message(FATAL_ERROR "the Python package 'lcm' (>= 1.5, PyPI) is needed for liblcm and lcm-gen: pip install 'lcm>=1.5'")
+endif()
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(GLIB REQUIRED IMPORTED_TARGET glib-2.0)
+if(NOT TARGET GLib2::glib)
+  add_library(GLib2::glib INTERFACE IMPORTED)
+  target_link_libraries(GLib2::glib INTERFACE PkgConfig::GLIB)
+endif()
+find_package(lcm 1.5 CONFIG REQUIRED NO_DEFAULT_PATH PATHS ${LCM_SITE}/lib/lcm/cmake)
+get_target_property(LCM_GEN lcm-gen IMPORTED_LOCATION_RELEASE)
+message(STATUS "densort: LCM ${lcm_VERSION} from ${LCM_SITE} (lcm-gen ${LCM_GEN})")
+
 # ---------------------------------------------------------------- LCM types
 # Generated at build time from lcm_types/ (never committed, so never stale).
-find_program(LCM_GEN lcm-gen HINTS /usr/bin REQUIRED)
-find_library(LCM_LIB lcm REQUIRED HINTS /usr/lib/x86_64-linux-gnu)
 file(GLOB DENSORT_LCM_TYPES ${CMAKE_CURRENT_SOURCE_DIR}/lcm_types/densort/*.lcm)
 set(LCM_CPP_DIR ${CMAKE_CURRENT_BINARY_DIR}/lcmgen/cpp)
 set(LCM_PY_DIR ${CMAKE_CURRENT_BINARY_DIR}/lcmgen/py)
@@ -75,7 +95,7 @@ add_custom_target(densort_lcmtypes ALL DEPENDS ${LCM_OUTPUTS})
 add_executable(densort-engine cpp/src/engine_main.cpp)
 add_dependencies(densort-engine densort_lcmtypes)
 target_include_directories(densort-engine PRIVATE ${LCM_CPP_DIR})
-target_link_libraries(densort-engine PRIVATE densort ${LCM_LIB} Threads::Threads)
+target_link_libraries(densort-engine PRIVATE densort lcm-static Threads::Threads)
 target_compile_options(densort-engine PRIVATE -Wall -Wextra -Wno-deprecated-copy)
 # ---------------------------------------------------------------- densort-rc7m-emu
 add_executable(densort-rc7m-emu cpp/src/rc7m_emu_main.cpp)

@@ -56,7 +56,8 @@ def main(argv=None) -> int:
     log_path = out / "demo.lcmlog"
     if log_path.exists():
         log_path.unlink()
-    logger_bin = "/usr/bin/lcm-logger" if os.path.exists("/usr/bin/lcm-logger") else _bin("lcm-logger")
+    from .lcm_tools import lcm_binary
+    logger_bin = lcm_binary("lcm-logger")
     logger = subprocess.Popen([logger_bin, "-q", "--lcm-url", URL, str(log_path)], stderr=subprocess.DEVNULL)
     time.sleep(0.3)
     engine = subprocess.Popen([_bin("densort-engine"), "--config", str(densort.data_path("engine/thesis.yaml")),

@@ -43,10 +43,8 @@ def emulator_binary() -> str:
 
 
 def logger_binary() -> str:
-    for p in ("/usr/bin/lcm-logger", str(Path(sys.executable).parent / "lcm-logger")):
-        if os.path.exists(p):
-            return p
-    raise RuntimeError("lcm-logger not found (Debian liblcm-bin)")
+    from densort.lcm_tools import lcm_binary
+    return lcm_binary("lcm-logger")
 
 
 # The engine and the emulator share one CPU in the drive tests: on this shared
