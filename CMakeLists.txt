@@ -19,9 +19,12 @@ find_package(orocos_kdl REQUIRED)
 find_package(urdfdom REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SODIUM REQUIRED IMPORTED_TARGET libsodium)  # HMAC-SHA-256, random ids (densort/auth.hpp)
 
 # ---------------------------------------------------------------- libdensort
 add_library(densort STATIC
+  cpp/src/auth.cpp
   cpp/src/rigid_body.cpp
   cpp/src/joint_drive.cpp
   cpp/src/robot_model.cpp
@@ -46,7 +49,7 @@ add_library(densort STATIC
 target_include_directories(densort PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include ${orocos_kdl_INCLUDE_DIRS}
                                    PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
 target_link_libraries(densort PUBLIC Eigen3::Eigen ${orocos_kdl_LIBRARIES} Threads::Threads
-                              PRIVATE urdfdom::urdfdom_model yaml-cpp)
+                              PRIVATE urdfdom::urdfdom_model yaml-cpp PkgConfig::SODIUM)
 target_compile_options(densort PRIVATE -Wall -Wextra -Wno-deprecated-copy)
 # KDL's headers trip -Wdeprecated-copy on gcc 12; it is KDL's, not ours.
 
@@ -62,7 +65,6 @@ execute_process(COMMAND ${Python_EXECUTABLE} -c "import lcm, os; print(os.path.d
 if(NOT LCM_SITE_RC EQUAL 0)
   message(FATAL_ERROR "the Python package 'lcm' (>= 1.5, PyPI) is needed for liblcm and lcm-gen: pip install 'lcm>=1.5'")
 endif()
-find_package(PkgConfig REQUIRED)
 pkg_check_modules(GLIB REQUIRED IMPORTED_TARGET glib-2.0)
 if(NOT TARGET GLib2::glib)
   add_library(GLib2::glib INTERFACE IMPORTED)
@@ -114,6 +116,7 @@ if(DENSORT_BUILD_PYTHON)
     cpp/bindings/module.cpp
     cpp/bindings/bind_model.cpp
     cpp/bindings/bind_control.cpp
+    cpp/bindings/bind_auth.cpp
   )
   target_link_libraries(_core PRIVATE densort)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings)

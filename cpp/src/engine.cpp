@@ -152,7 +152,20 @@ EngineConfig load_engine_config(const std::string& path) {
   c.hold_time = yaml_double(root, "hold_time", path, "hold_time", false, 0.5);
   if (!(c.hold_time > 0.0 && c.hold_time <= 10.0)) yaml_fail(path, "hold_time", "must be in (0, 10] s", &root);
   c.position_margin = yaml_double(root, "position_margin_deg", path, "position_margin_deg", false, 2.0) * kDeg;
-  if (!(c.position_margin >= 0)) yaml_fail(path, "position_margin_deg", "must be >= 0", &root);
+  if (!(c.position_margin >= 0 && c.position_margin <= 10.0 * kDeg))
+    yaml_fail(path, "position_margin_deg", "must be in [0, 10] deg", &root);
+  c.following_error = VectorJ::Constant(n, 10.0 * kDeg);
+  if (const YAML::Node fe = root["following_error_deg"]) {
+    if (fe.IsScalar()) {
+      c.following_error.setConstant(yaml_double(root, "following_error_deg", path, "following_error_deg") * kDeg);
+    } else {
+      const auto v = yaml_vector(root, "following_error_deg", path, "following_error_deg", n);
+      for (int i = 0; i < n; ++i) c.following_error(i) = v[i] * kDeg;
+    }
+    for (int i = 0; i < n; ++i)
+      if (!(c.following_error(i) > 0.0 && c.following_error(i) <= 180.0 * kDeg))
+        yaml_fail(path, "following_error_deg", "must be in (0, 180] deg on every joint", &root);
+  }
   if (const YAML::Node sch = root["schedule"]) {
     if (!sch.IsSequence()) yaml_fail(path, "schedule", "expected a list of {t, q_deg, duration}", &sch);
     for (std::size_t k = 0; k < sch.size(); ++k) {
@@ -176,7 +189,10 @@ Engine::Engine(const EngineConfig& cfg)
       plant_(cfg.scenario.plant, cfg.scenario.payload, cfg.scenario.substeps),
 
       sup_(SupervisorLimits{cfg.scenario.plant.q_min(), cfg.scenario.plant.q_max(), cfg.scenario.plant.qd_max(),
-                            cfg.position_margin, 1.2}),
+                            cfg.position_margin, 1.2,
+                            cfg.following_error.size() == cfg.scenario.plant.n
+                                ? cfg.following_error
+                                : VectorJ(VectorJ::Constant(cfg.scenario.plant.n, 10.0 * M_PI / 180.0))}),
       st_(cfg.scenario.plant.n),
       cmd_(cfg.scenario.plant.n),
       q_min_(cfg.scenario.plant.q_min()),
@@ -345,14 +361,22 @@ void Engine::apply_command(const CommandIn& c) noexcept {
     case 4:  // ESTOP
       sup_.estop();
       break;
-    case 5:  // RESET
-      if (!sup_.latched()) break;
+    case 5: {  // RESET
+      if (sup_.final()) {
+        refuse(Reason::kShuttingDown);
+        break;
+      }
+      if (!sup_.latched()) {
+        refuse(Reason::kNotAllowedNow);
+        break;
+      }
       drive_->recover();
       drive_->read(st_);
       cycle_->reprime(st_.q);
       have_last_target_ = false;
-      sup_.reset();
+      (void)sup_.reset();
       break;
+    }
     default:
       refuse(Reason::kUnknownCommand);
   }
@@ -370,7 +394,7 @@ void Engine::step(double t, std::int64_t utime) noexcept {
   while (commands_.pop(c)) apply_command(c);
   if (stop_requested_.load(std::memory_order_relaxed) && !stopping_) {
     stopping_ = true;
-    sup_.trip(Reason::kSignal);
+    sup_.shutdown();  // final: no RESET from here on
   }
   GainsIn g;
   if (gains_mb_.read(g)) {
@@ -412,12 +436,16 @@ void Engine::step(double t, std::int64_t utime) noexcept {
   cycle_->step(st_, cmd_);
   const CycleRecord& r = cycle_->record();
   if (!got) sup_.trip(Reason::kDriveLinkLost);
-  sup_.check(r.q, r.qd, r.tau_cmd, (st_.status & kStatusFault) != 0 || r.fault);
-  sup_.set_tracking(cycle_->trajectory().moving());
-  if (!sup_.motor_on()) {
+  if (r.fault) sup_.trip(Reason::kNonFiniteState);  // a non-finite state or torque is the loop's, not the drive's
+  sup_.check(r.q, r.qd, r.q_d, r.tau_cmd, (st_.status & kStatusFault) != 0);
+  if (sup_.latched()) {
+    // Motors off, brakes on: no move is in progress, and the reference stays
+    // where the arm is (RESET re-primes there).
     cmd_.motor_on = false;
     cmd_.current.setZero();
+    cycle_->trajectory().reset(r.q);
   }
+  sup_.set_tracking(cycle_->trajectory().moving());
   if (!drive_->write(cmd_)) sup_.trip(Reason::kDriveLinkLost);
   // 3. status sample for the I/O thread
   StatusSample out;

@@ -27,6 +27,59 @@ const char* to_string(Reason r) noexcept {
     case Reason::kEstopCommand: return "e-stop";
     case Reason::kSignal: return "stopped by signal";
     case Reason::kDriveLinkLost: return "drive link lost";
+    case Reason::kUnauthenticated: return "unauthenticated (no valid MAC under the engine's key)";
+    case Reason::kReplayed: return "replayed or stale message";
+    case Reason::kNotLeaseHolder: return "not the holder of the command lease";
+    case Reason::kLeaseBusy: return "another client holds the command lease";
+    case Reason::kBeyondMotionLimits: return "move beyond the velocity or acceleration limits";
+    case Reason::kNetworkTooSlow: return "network evaluation over the loop's time budget";
+    case Reason::kFollowingError: return "following error beyond its limit";
+    case Reason::kForceNotPermitted: return "force not permitted by the engine config";
+    case Reason::kOldVersion: return "message of an older densort protocol version";
+    case Reason::kTooManyClients: return "too many clients";
+    case Reason::kShuttingDown: return "engine shutting down";
+    case Reason::kSuperseded: return "superseded by a newer request";
+    case Reason::kWrongInstance: return "addressed to another engine instance";
+  }
+  return "unknown";
+}
+
+const char* name(Reason r) noexcept {
+  switch (r) {
+    case Reason::kNone: return "none";
+    case Reason::kUndecodable: return "undecodable";
+    case Reason::kWrongLength: return "wrong_length";
+    case Reason::kNotFinite: return "not_finite";
+    case Reason::kOutOfLimits: return "out_of_limits";
+    case Reason::kBadDuration: return "bad_duration";
+    case Reason::kUnknownController: return "unknown_controller";
+    case Reason::kUnknownCommand: return "unknown_command";
+    case Reason::kBadGains: return "bad_gains";
+    case Reason::kNotAllowedNow: return "not_allowed_now";
+    case Reason::kQueueFull: return "queue_full";
+    case Reason::kWrongJointCount: return "wrong_joint_count";
+    case Reason::kBadNetwork: return "bad_network";
+    case Reason::kNotOnThisDrive: return "not_on_this_drive";
+    case Reason::kUnauthenticated: return "unauthenticated";
+    case Reason::kReplayed: return "replayed";
+    case Reason::kNotLeaseHolder: return "not_lease_holder";
+    case Reason::kLeaseBusy: return "lease_busy";
+    case Reason::kBeyondMotionLimits: return "beyond_motion_limits";
+    case Reason::kNetworkTooSlow: return "network_too_slow";
+    case Reason::kJointLimit: return "joint_limit";
+    case Reason::kVelocityLimit: return "velocity_limit";
+    case Reason::kNonFiniteState: return "non_finite_state";
+    case Reason::kDriveFault: return "drive_fault";
+    case Reason::kEstopCommand: return "estop";
+    case Reason::kSignal: return "signal";
+    case Reason::kDriveLinkLost: return "drive_link_lost";
+    case Reason::kFollowingError: return "following_error";
+    case Reason::kForceNotPermitted: return "force_not_permitted";
+    case Reason::kOldVersion: return "old_version";
+    case Reason::kTooManyClients: return "too_many_clients";
+    case Reason::kShuttingDown: return "shutting_down";
+    case Reason::kSuperseded: return "superseded";
+    case Reason::kWrongInstance: return "wrong_instance";
   }
   return "unknown";
 }
@@ -42,7 +95,8 @@ const char* to_string(SupervisorState s) noexcept {
   return "unknown";
 }
 
-bool Supervisor::check(const VectorJ& q, const VectorJ& qd, const VectorJ& tau, bool drive_fault) noexcept {
+bool Supervisor::check(const VectorJ& q, const VectorJ& qd, const VectorJ& q_ref, const VectorJ& tau,
+                       bool drive_fault) noexcept {
   if (latched()) return false;
   if (drive_fault) {
     trip(Reason::kDriveFault);
@@ -62,6 +116,13 @@ bool Supervisor::check(const VectorJ& q, const VectorJ& qd, const VectorJ& tau, 
       return false;
     }
   }
+  for (int i = 0; i < q.size(); ++i) {
+    const double limit = lim_.following_error.size() == q.size() ? lim_.following_error(i) : 10.0 * M_PI / 180.0;
+    if (!(std::abs(q(i) - q_ref(i)) <= limit)) {  // also trips on a non-finite reference
+      trip(Reason::kFollowingError);
+      return false;
+    }
+  }
   return true;
 }
 
@@ -72,13 +133,21 @@ void Supervisor::trip(Reason r) noexcept {
 }
 
 void Supervisor::estop() noexcept {
+  if (state_ != SupervisorState::kFault) fault_ = Reason::kEstopCommand;  // a fault keeps its first cause
   state_ = SupervisorState::kEstop;
-  fault_ = Reason::kEstopCommand;
 }
 
-void Supervisor::reset() noexcept {
+Reason Supervisor::reset() noexcept {
+  if (final_) return Reason::kShuttingDown;
+  if (!latched()) return Reason::kNotAllowedNow;
   state_ = SupervisorState::kHolding;
   fault_ = Reason::kNone;
+  return Reason::kNone;
+}
+
+void Supervisor::shutdown() noexcept {
+  trip(Reason::kSignal);
+  final_ = true;
 }
 
 void Supervisor::set_tracking(bool moving) noexcept {

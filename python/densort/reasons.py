@@ -1,28 +1,13 @@
-"""Reason codes and state names shared with the engine (cpp/include/densort/supervisor.hpp)."""
+"""Reason codes and state names shared with the engine.
 
-REASONS = {
-    0: "none",
-    1: "undecodable message (wrong fingerprint, truncated or malformed)",
-    2: "message longer than its type (oversized)",
-    3: "NaN or inf in a field",
-    4: "target outside the joint limits",
-    5: "duration not in (0, 3600] s",
-    6: "unknown or unavailable controller",
-    7: "unknown command",
-    8: "gains fail validation",
-    9: "not allowed in the current state",
-    10: "command queue full",
-    11: "wrong joint count",
-    12: "network file refused",
-    13: "controller not available on this drive (torque law on b-CAP, or position on a torque drive)",
-    20: "joint limit exceeded",
-    21: "velocity limit exceeded",
-    22: "non-finite state or torque",
-    23: "drive fault",
-    24: "e-stop",
-    25: "stopped by signal",
-    26: "drive link lost",
-}
+The codes are defined once, in C++ (``densort/supervisor.hpp``); this module
+reads them from the bound library, so the two cannot disagree.
+"""
+from . import _core
+
+REASON_NAMES = {code: name for code, name, _ in _core.reason_table()}
+REASONS = {code: text for code, _, text in _core.reason_table()}
+CODES = {name: code for code, name in REASON_NAMES.items()}
 STATES = {1: "HOLDING", 2: "TRACKING", 3: "PAUSED", 4: "FAULT", 5: "ESTOP"}
 CONTROLLERS = {"ct": 1, "ctpid": 2, "ctpid_vs": 3, "nn_vs": 4, "position": 5}
 DRIVES = {1: "sim", 2: "stream", 3: "bcap"}

@@ -49,6 +49,7 @@ struct EngineConfig {
   double blend_time = 0.2;         ///< bumpless switch fade [s]
   double hold_time = 0.5;          ///< HOLD: stop over this time [s]
   double position_margin = 0.035;  ///< supervisor limit margin [rad]
+  VectorJ following_error;         ///< following-error limit per joint [rad] (config following_error_deg, default 10)
   std::vector<Setpoint> schedule;  ///< setpoints at fixed times (deterministic runs)
   std::string network;             ///< weight file for law 4 (empty: NN + VS unavailable)
   DriveConfig drive;               ///< sim (default), RC7M stream, or b-CAP slave mode

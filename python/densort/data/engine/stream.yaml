@@ -8,6 +8,9 @@ start_q_deg: [0, 0, 90, 0, 0, 0]     # the emulator's start pose (a real robot i
 blend_time: 0.2
 hold_time: 0.5
 position_margin_deg: 2.0
+# Following-error limit (fault 27), engine default 10 deg: raised for this scenario, whose
+# controller model is 15-20 % wrong on purpose (CT + PID lags by up to 28.7 deg; thesis.yaml).
+following_error_deg: 45
 drive:
   type: stream
   transport: udp                     # udp | tcp
