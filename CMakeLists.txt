@@ -136,6 +136,8 @@ if(DENSORT_BUILD_TESTS)
     tests/cpp/test_control.cpp
     tests/cpp/test_neural.cpp
     tests/cpp/test_drives.cpp
+    tests/cpp/test_trajectory.cpp
+    tests/cpp/test_safety.cpp
   )
   target_link_libraries(densort_tests PRIVATE densort GTest::gtest ${KDL_PARSER_LIB} urdfdom::urdfdom_model ${CMAKE_DL_LIBS})
   target_compile_definitions(densort_tests PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")

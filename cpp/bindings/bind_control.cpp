@@ -97,7 +97,23 @@ void bind_control(py::module_& m) {
             return py::make_tuple(to_numpy(q), to_numpy(qd), to_numpy(qdd));
           },
           py::arg("dt"), "Advance dt seconds; returns (q, qd, qdd).")
+      .def(
+          "set_motion_limits",
+          [](QuinticTrajectory& t, py::object qd_max, py::object qdd_max, double factor, const std::string& policy) {
+            const int n = static_cast<int>(t.q().size());
+            if (!(factor > 0.0 && factor <= 1.0)) throw py::value_error("factor must be in (0, 1]");
+            if (policy != "scale" && policy != "refuse") throw py::value_error("policy: 'scale' or 'refuse'");
+            t.set_motion_limits(to_vector(qd_max, "qd_max", n), to_vector(qdd_max, "qdd_max", n), factor,
+                                policy == "scale" ? TimeScaling::kScale : TimeScaling::kRefuse);
+          },
+          py::arg("qd_max"), py::arg("qdd_max"), py::arg("factor") = 0.9, py::arg("policy") = "scale",
+          "Velocity [rad/s] and acceleration [rad/s^2] limits; moves are planned to factor x them "
+          "(policy 'scale' lengthens a move that needs it, 'refuse' refuses it).")
+      .def("stop", &QuinticTrajectory::stop, py::arg("duration"),
+           "Natural stop of the motion in progress over about duration s; False if no stop keeps the limits.")
       .def_property_readonly("moving", &QuinticTrajectory::moving)
+      .def_property_readonly("duration", &QuinticTrajectory::duration, "planned duration of the current move [s]")
+      .def_property_readonly("time_in_move", &QuinticTrajectory::time_in_move)
       .def_property_readonly("target", [](const QuinticTrajectory& t) { return to_numpy(t.target()); });
 
   py::class_<VelocityEstimator>(m, "VelocityEstimator", "Filtered finite difference of encoder positions.")

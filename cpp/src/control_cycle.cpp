@@ -9,14 +9,15 @@ ControlCycle::ControlCycle(const RobotModel& robot, std::unique_ptr<Controller> 
                            double velocity_cutoff_hz, int velocity_order)
     : n_(robot.n),
       dt_(dt),
+      qd_max_(robot.qd_max()),
+      qdd_max_(robot.qdd_max()),
       tau_max_(robot.tau_max()),
       torque_per_amp_(robot.n),
       est_(robot.n, velocity_cutoff_hz, velocity_order),
       traj_(robot.q_min(), robot.q_max()),
       rec_(robot.n),
-      offset_(VectorJ::Zero(robot.n)),
-      tau_old_(VectorJ::Zero(robot.n)),
-      eps_old_(VectorJ::Zero(robot.n)) {
+      old_out_(robot.n),
+      eps_keep_(VectorJ::Zero(robot.n)) {
   if (!controller || controller->dof() != n_) throw std::invalid_argument("ControlCycle: controller/robot mismatch");
   const int k = static_cast<int>(controller->kind()) - 1;
   controllers_[k] = std::move(controller);
@@ -25,6 +26,12 @@ ControlCycle::ControlCycle(const RobotModel& robot, std::unique_ptr<Controller> 
   new_vs_ = active_->vs();
   if (!(dt > 0.0)) throw std::invalid_argument("ControlCycle: dt must be > 0");
   for (int i = 0; i < n_; ++i) torque_per_amp_(i) = robot.drive[i].gear_ratio * robot.drive[i].torque_constant;
+  set_motion_limits(0.9, TimeScaling::kScale);
+}
+
+void ControlCycle::set_motion_limits(double factor, TimeScaling policy) {
+  if (!(factor > 0.0 && factor <= 1.0)) throw std::invalid_argument("ControlCycle: motion limit factor must be in (0, 1]");
+  traj_.set_motion_limits(qd_max_, qdd_max_, factor, policy);
 }
 
 void ControlCycle::reset(const VectorJ& q_measured, const VectorJ& q_ref) noexcept {
@@ -35,8 +42,9 @@ void ControlCycle::reset(const VectorJ& q_measured, const VectorJ& q_ref) noexce
   rec_ = CycleRecord(n_);
   rec_.q = q_measured;  // what the supervisor checks until the first fresh sample
   rec_.q_d = q_ref;
-  offset_.setZero();
   blend_left_ = 0.0;
+  old_ = nullptr;
+  old_gains_ = false;
   pending_ = nullptr;
   pending_gains_ = false;
 }
@@ -60,7 +68,7 @@ Controller* ControlCycle::controller(ControllerKind k) noexcept {
 bool ControlCycle::request_switch(ControllerKind k, double blend_time) noexcept {
   Controller* c = controller(k);
   if (!c) return false;
-  if (c == active_) return true;
+  if (c == active_ && !pending_) return true;
   pending_ = c;
   pending_blend_ = blend_time;
   return true;
@@ -73,7 +81,7 @@ void ControlCycle::request_gains(const PidGains& pid, const VsGains& vs, double 
   pending_blend_ = blend_time;
 }
 
-void ControlCycle::hold(double T) noexcept { (void)traj_.set_target(traj_.q(), T); }
+bool ControlCycle::hold(double T) noexcept { return traj_.stop(T); }
 
 void ControlCycle::reprime(const VectorJ& q_measured) noexcept {
   est_.reset(q_measured);
@@ -82,10 +90,28 @@ void ControlCycle::reprime(const VectorJ& q_measured) noexcept {
   traj_.reset(q_measured);
   for (auto& c : controllers_)
     if (c) c->reset();
-  offset_.setZero();
   blend_left_ = 0.0;
+  old_ = nullptr;
+  old_gains_ = false;
   pending_ = nullptr;
   pending_gains_ = false;
+}
+
+void ControlCycle::start_blend() noexcept {
+  // Called on a fresh cycle with no fade in progress and a request pending.
+  if (pending_ && pending_ != active_) {
+    pending_->set_integral(active_->integral());  // eps carries over
+    old_ = active_;
+    active_ = pending_;
+  } else if (pending_gains_) {
+    old_pid_ = active_->pid();
+    old_vs_ = active_->vs();
+    active_->set_gains_unchecked(new_pid_, new_vs_);
+    old_gains_ = true;
+  }
+  if (old_ || old_gains_) blend_total_ = blend_left_ = pending_blend_ > dt_ ? pending_blend_ : dt_;
+  if (pending_ == active_ || old_) pending_ = nullptr;
+  if (old_gains_) pending_gains_ = false;
 }
 
 void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
@@ -103,32 +129,33 @@ void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
   rec_.q = s.q;
   rec_.qd = est_.update(s.q, h);                                    // estimate
   const ControlInput in{&rec_.q, &rec_.qd, &rec_.q_d, &rec_.qd_d, &rec_.qdd_d, dt_};
-  if (pending_ || pending_gains_) {
-    // Bumpless switch: evaluate the old law and the new one on this cycle's
-    // input; fade their difference out over the blend time.
-    eps_old_ = active_->integral();
-    active_->compute(in, rec_.ctrl);
-    tau_old_ = rec_.ctrl.tau + (blend_left_ > 0.0 ? VectorJ(offset_ * (blend_left_ / blend_total_)) : VectorJ(VectorJ::Zero(n_)));
-    if (pending_) {
-      pending_->set_integral(eps_old_);
-      active_ = pending_;
+  if (blend_left_ <= 0.0 && (pending_ || pending_gains_)) start_blend();
+  rec_.blending = blend_left_ > 0.0;
+  if (rec_.blending) {
+    // Cross-fade: the old law (another controller, or the old gains) and the
+    // new one both run on this cycle's input; l = 0 on the switch cycle.
+    const double l = 1.0 - blend_left_ / blend_total_;
+    eps_keep_ = active_->integral();
+    if (old_) {
+      // one integral: the old law follows the new one's (CT, law 1, has none)
+      if (active_->kind() != ControllerKind::kComputedTorque) old_->set_integral(eps_keep_);
+      old_->compute(in, old_out_);
     } else {
-      active_->set_integral(eps_old_);
+      active_->set_gains_unchecked(old_pid_, old_vs_);
+      active_->compute(in, old_out_);
+      active_->set_integral(eps_keep_);
       active_->set_gains_unchecked(new_pid_, new_vs_);
     }
     active_->compute(in, rec_.ctrl);                                // controller (new)
-    offset_ = tau_old_ - rec_.ctrl.tau;
-    blend_total_ = blend_left_ = pending_blend_ > dt_ ? pending_blend_ : dt_;
-    pending_ = nullptr;
-    pending_gains_ = false;
+    rec_.ctrl.tau = (1.0 - l) * old_out_.tau + l * rec_.ctrl.tau;
+    blend_left_ -= dt_;
+    if (blend_left_ < 1e-12) {
+      blend_left_ = 0.0;
+      old_ = nullptr;
+      old_gains_ = false;
+    }
   } else {
     active_->compute(in, rec_.ctrl);                                // controller
-  }
-  rec_.blending = blend_left_ > 0.0;
-  if (rec_.blending) {
-    rec_.ctrl.tau += offset_ * (blend_left_ / blend_total_);
-    blend_left_ -= dt_;
-    if (blend_left_ < 1e-12) blend_left_ = 0.0;
   }
   rec_.fault = !s.q.allFinite() || !rec_.ctrl.tau.allFinite();
   rec_.saturated = false;

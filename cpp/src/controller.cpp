@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <sstream>
+#include <tuple>
 #include <stdexcept>
 
 #include "yaml_util.hpp"
@@ -23,14 +24,25 @@ PidGains PidGains::thesis(int n) {
   return {VectorJ::Constant(n, 80.0), VectorJ::Constant(n, 80.0), VectorJ::Constant(n, 4.0)};
 }
 
-void PidGains::validate(int n, bool force) const {
+void PidGains::validate(int n, bool force, const GainLimits* limits) const {
   if (kp.size() != n || kv.size() != n || ki.size() != n)
     throw std::invalid_argument("pid gains: kp, kv, ki need " + std::to_string(n) + " entries each");
   if (!kp.allFinite() || !kv.allFinite() || !ki.allFinite())
     throw std::invalid_argument("pid gains: every gain must be finite");
+  if (limits) {
+    for (auto [v, max, name] : {std::tuple<const VectorJ*, double, const char*>{&kp, limits->kp_max, "kp"},
+                                {&kv, limits->kv_max, "kv"}, {&ki, limits->ki_max, "ki"}})
+      for (int i = 0; i < n; ++i)
+        if (!(std::abs((*v)(i)) <= max)) {
+          std::ostringstream s;
+          s << "pid gains: " << name << " of joint " << i + 1 << " (" << (*v)(i) << ") is beyond the engine's bound "
+            << max << " (gain_limits." << name << "_max)";
+          throw std::invalid_argument(s.str());
+        }
+  }
   if (force) return;
   for (int i = 0; i < n; ++i) {
-    if (!(ki(i) > 0.0 && kp(i) > 0.0 && kv(i) > 0.0 && kp(i) * kv(i) > ki(i))) {
+    if (!(ki(i) > 0.0 && kp(i) > 0.0 && kv(i) > 0.0 && kp(i) > ki(i) / kv(i))) {
       std::ostringstream s;
       s << "pid gains of joint " << i + 1 << " (kp=" << kp(i) << ", kv=" << kv(i) << ", ki=" << ki(i)
         << ") fail the Routh condition (3.21): need ki > 0, kp > 0, kv > 0 and kp*kv > ki; "
@@ -53,7 +65,7 @@ VsGains VsGains::thesis() {
   return g;
 }
 
-void VsGains::validate(int n) const {
+void VsGains::validate(int n, const GainLimits* limits) const {
   auto chk = [&](const VectorJ& v, const char* name, bool nonneg) {
     if (v.size() != n) throw std::invalid_argument(std::string("vs gains: '") + name + "' needs " + std::to_string(n) + " entries");
     if (!v.allFinite()) throw std::invalid_argument(std::string("vs gains: '") + name + "' must be finite");
@@ -66,6 +78,22 @@ void VsGains::validate(int n) const {
   chk(beta, "beta", true);
   if (!(std::isfinite(boundary_layer) && boundary_layer > 0.0))
     throw std::invalid_argument("vs gains: 'boundary_layer' must be > 0");
+  if (!limits) return;
+  auto bound = [&](const VectorJ& v, double max, const char* name, const char* key, int only = -1) {
+    for (int i = 0; i < n; ++i)
+      if ((only < 0 || i == only) && !(std::abs(v(i)) <= max)) {
+        std::ostringstream s;
+        s << "vs gains: " << name << " of joint " << i + 1 << " (" << v(i) << ") is beyond the engine's bound " << max
+          << " (gain_limits." << key << ")";
+        throw std::invalid_argument(s.str());
+      }
+  };
+  bound(f_eps, limits->f_max, "F (eps column)", "f_max");
+  bound(f_e, limits->f_max, "F (e column)", "f_max");
+  bound(f_ed, limits->f_max, "F (ed column)", "f_max");
+  bound(alpha, limits->alpha_max, "alpha", "alpha_max");
+  if (limits->beta_max.size() == n)
+    for (int i = 0; i < n; ++i) bound(beta, limits->beta_max(i), "beta", "beta_max (the joint's torque limit)", i);
 }
 
 Controller::Controller(ControllerKind kind, std::shared_ptr<InverseModel> model, PidGains pid, VsGains vs,
@@ -80,10 +108,10 @@ Controller::Controller(ControllerKind kind, std::shared_ptr<InverseModel> model,
   qd_x_ = VectorJ::Zero(n_);
 }
 
-void Controller::check_gains(const PidGains& pid, const VsGains& vs, bool force) const {
+void Controller::check_gains(const PidGains& pid, const VsGains& vs, bool force, const GainLimits* limits) const {
   if (kind_ == ControllerKind::kPosition) return;
-  if (kind_ != ControllerKind::kComputedTorque) pid.validate(n_, force);
-  if (kind_ == ControllerKind::kCtPidVs || kind_ == ControllerKind::kNnVs) vs.validate(n_);
+  if (kind_ != ControllerKind::kComputedTorque) pid.validate(n_, force, limits);
+  if (kind_ == ControllerKind::kCtPidVs || kind_ == ControllerKind::kNnVs) vs.validate(n_, limits);
 }
 
 void Controller::set_gains(const PidGains& pid, const VsGains& vs, bool force) {

@@ -12,6 +12,18 @@ namespace {
 
 constexpr double kDeg = M_PI / 180.0;
 
+Reason to_reason(TargetError e) noexcept {
+  switch (e) {
+    case TargetError::kNone: return Reason::kNone;
+    case TargetError::kWrongSize: return Reason::kWrongJointCount;
+    case TargetError::kNotFinite: return Reason::kNotFinite;
+    case TargetError::kOutOfLimits: return Reason::kOutOfLimits;
+    case TargetError::kBadDuration: return Reason::kBadDuration;
+    case TargetError::kBeyondLimits: return Reason::kBeyondMotionLimits;
+  }
+  return Reason::kNotFinite;
+}
+
 ControllerKind parse_kind(const std::string& s, const std::string& where) {
   if (s == "ct") return ControllerKind::kComputedTorque;
   if (s == "ctpid") return ControllerKind::kCtPid;
@@ -27,6 +39,9 @@ void parse_drive_node(const YAML::Node& root, const std::string& path, DriveConf
   const YAML::Node n = root["drive"];
   if (!n) return;
   if (!n.IsMap()) yaml_fail(path, "drive", "expected a mapping {type: sim|stream|bcap, ...}", &n);
+  yaml_known_keys(n, {"type", "transport", "host", "port", "max_misses", "connect_timeout_s", "mode", "float32",
+                      "period_ms", "servo_kp", "servo_ki", "servo_kd"},
+                  path, "drive.");
   const std::string type = yaml_string(n, "type", path, "drive.type", false, "sim");
   if (type == "sim") d.kind = DriveKind::kSim;
   else if (type == "stream") d.kind = DriveKind::kStream;
@@ -105,6 +120,12 @@ EngineConfig load_engine_config(const std::string& path) {
   using namespace detail;
   const YAML::Node root = yaml_load_file(path);
   if (!root.IsMap()) yaml_fail(path, "(top level)", "expected a mapping");
+  yaml_known_keys(root,
+                  {"scenario", "gains", "controller", "model_point", "start_q_deg", "blend_time", "hold_time",
+                   "position_margin_deg", "following_error_deg", "setpoint_limits", "motion_limit_factor",
+                   "allow_force", "gain_limits", "network", "network_budget_us", "lease_timeout_ms", "schedule",
+                   "drive"},
+                  path);
   EngineConfig c;
   c.source = path;
   c.scenario = load_scenario(detail::resolve_path(yaml_string(root, "scenario", path, "scenario"), path));
@@ -116,6 +137,33 @@ EngineConfig load_engine_config(const std::string& path) {
     c.pid = PidGains::thesis(n);
     c.vs = VsGains::thesis();
   }
+  // gain bounds (before the gains file is checked against them at the end)
+  c.gain_limits.beta_max = c.scenario.plant.tau_max();
+  if (const YAML::Node gl = root["gain_limits"]) {
+    if (!gl.IsMap()) yaml_fail(path, "gain_limits", "expected a mapping {kp_max, kv_max, ki_max, f_max, alpha_max}", &gl);
+    yaml_known_keys(gl, {"kp_max", "kv_max", "ki_max", "f_max", "alpha_max"}, path, "gain_limits.");
+    for (auto [key, dst] : {std::pair<const char*, double*>{"kp_max", &c.gain_limits.kp_max}, {"kv_max", &c.gain_limits.kv_max},
+                            {"ki_max", &c.gain_limits.ki_max}, {"f_max", &c.gain_limits.f_max},
+                            {"alpha_max", &c.gain_limits.alpha_max}}) {
+      *dst = yaml_double(gl, key, path, std::string("gain_limits.") + key, false, *dst);
+      if (!(*dst > 0.0)) yaml_fail(path, std::string("gain_limits.") + key, "must be > 0", &gl);
+    }
+  }
+  if (const YAML::Node af = root["allow_force"]) {
+    try {
+      c.allow_force = af.as<bool>();
+    } catch (const YAML::Exception&) {
+      yaml_fail(path, "allow_force", "expected true or false", &af);
+    }
+  }
+  try {
+    c.pid.validate(n, c.force_gains, &c.gain_limits);
+    c.vs.validate(n, &c.gain_limits);
+  } catch (const std::invalid_argument& e) {
+    yaml_fail(path, "gains", e.what(), &root);
+  }
+  if (c.force_gains && !c.allow_force)
+    yaml_fail(path, "gains", "the gains file sets force: true, and this config does not allow force (allow_force)", &root);
   c.controller = parse_kind(yaml_string(root, "controller", path, "controller", false, "ctpid"), path);
   const std::string net = yaml_string(root, "network", path, "network", false, "");
   if (!net.empty()) {
@@ -166,16 +214,38 @@ EngineConfig load_engine_config(const std::string& path) {
       if (!(c.following_error(i) > 0.0 && c.following_error(i) <= 180.0 * kDeg))
         yaml_fail(path, "following_error_deg", "must be in (0, 180] deg on every joint", &root);
   }
+  const std::string policy = yaml_string(root, "setpoint_limits", path, "setpoint_limits", false, "scale");
+  if (policy != "scale" && policy != "refuse")
+    yaml_fail(path, "setpoint_limits", "expected 'scale' (lengthen a move the limits do not allow) or 'refuse'", &root);
+  c.setpoint_policy = policy == "scale" ? TimeScaling::kScale : TimeScaling::kRefuse;
+  c.motion_limit_factor = yaml_double(root, "motion_limit_factor", path, "motion_limit_factor", false, 0.9);
+  if (!(c.motion_limit_factor > 0.0 && c.motion_limit_factor <= 1.0))
+    yaml_fail(path, "motion_limit_factor", "must be in (0, 1]", &root);
+  c.network_budget_us = yaml_double(root, "network_budget_us", path, "network_budget_us", false, 100.0);
+  if (!(c.network_budget_us > 0.0 && c.network_budget_us <= 500.0))
+    yaml_fail(path, "network_budget_us", "must be in (0, 500] us (the loop's period is 1000 us)", &root);
+  c.lease_timeout = yaml_double(root, "lease_timeout_ms", path, "lease_timeout_ms", false, 500.0) * 1e-3;
+  if (!(c.lease_timeout >= 0.05 && c.lease_timeout <= 10.0))
+    yaml_fail(path, "lease_timeout_ms", "must be in [50, 10000] ms", &root);
   if (const YAML::Node sch = root["schedule"]) {
     if (!sch.IsSequence()) yaml_fail(path, "schedule", "expected a list of {t, q_deg, duration}", &sch);
     for (std::size_t k = 0; k < sch.size(); ++k) {
       const std::string f = "schedule[" + std::to_string(k) + "].";
+      if (!sch[k].IsMap()) yaml_fail(path, "schedule[" + std::to_string(k) + "]", "expected {t, q_deg, duration}", &sch);
+      yaml_known_keys(sch[k], {"t", "q_deg", "duration"}, path, f);
       Setpoint sp;
       sp.t = yaml_double(sch[k], "t", path, f + "t");
+      if (!(sp.t >= 0.0)) yaml_fail(path, f + "t", "must be >= 0 s", &sch);
+      if (k > 0 && sp.t < c.schedule.back().t) yaml_fail(path, f + "t", "the schedule must be in time order", &sch);
       const auto q = yaml_vector(sch[k], "q_deg", path, f + "q_deg", n);
       sp.q = VectorJ(n);
-      for (int i = 0; i < n; ++i) sp.q(i) = q[i] * kDeg;
+      for (int i = 0; i < n; ++i) {
+        sp.q(i) = q[i] * kDeg;
+        if (sp.q(i) < c.scenario.plant.drive[i].q_min || sp.q(i) > c.scenario.plant.drive[i].q_max)
+          yaml_fail(path, f + "q_deg[" + std::to_string(i) + "]", "outside the joint limits", &sch);
+      }
       sp.duration = yaml_double(sch[k], "duration", path, f + "duration");
+      if (!(sp.duration > 0.0 && sp.duration <= 3600.0)) yaml_fail(path, f + "duration", "must be in (0, 3600] s", &sch);
       c.schedule.push_back(sp);
     }
   }
@@ -223,6 +293,7 @@ Engine::Engine(const EngineConfig& cfg)
                                           cfg.controller == ControllerKind::kNnVs ? std::move(nn_ctrl) : make(cfg.controller),
                                           dt_, cfg.scenario.velocity_cutoff_hz, cfg.scenario.velocity_order);
   cycle_->follow_drive_clock(drive_->clocked());
+  cycle_->set_motion_limits(cfg.motion_limit_factor, cfg.setpoint_policy);
   if (drive_->accepts_torque()) {
     for (ControllerKind k : {ControllerKind::kComputedTorque, ControllerKind::kCtPid, ControllerKind::kCtPidVs})
       if (k != cfg.controller) cycle_->add_controller(make(k));
@@ -293,8 +364,9 @@ Reason Engine::submit_gains(std::int64_t seq, const PidGains& pid, const VsGains
     refuse(Reason::kNotOnThisDrive);
     return Reason::kNotOnThisDrive;
   }
+  if (force && !cfg_.allow_force) return refuse(Reason::kForceNotPermitted), Reason::kForceNotPermitted;
   try {
-    vs_law->check_gains(pid, vs, force);
+    vs_law->check_gains(pid, vs, force, &cfg_.gain_limits);
   } catch (const std::invalid_argument&) {
     refuse(Reason::kBadGains);
     return Reason::kBadGains;
@@ -344,7 +416,7 @@ void Engine::apply_command(const CommandIn& c) noexcept {
         refuse(Reason::kNotAllowedNow);
         break;
       }
-      cycle_->hold(cfg_.hold_time);
+      (void)cycle_->hold(cfg_.hold_time);  // false: no stop keeps the limits, the move ends at its (valid) target
       sup_.pause();
       break;
     case 3:  // RESUME
@@ -408,10 +480,15 @@ void Engine::step(double t, std::int64_t utime) noexcept {
   }
   while (next_sched_ < cfg_.schedule.size() && cfg_.schedule[next_sched_].t <= t + 1e-12) {
     const Setpoint& sp = cfg_.schedule[next_sched_++];
-    if (sup_.accepts_setpoints() && cycle_->set_target(sp.q, sp.duration) == TargetError::kNone) {
+    const TargetError e = sup_.accepts_setpoints() ? cycle_->set_target(sp.q, sp.duration) : TargetError::kNone;
+    if (!sup_.accepts_setpoints()) {
+      refuse(Reason::kNotAllowedNow);  // counted and reported, never dropped silently
+    } else if (e == TargetError::kNone) {
       for (int i = 0; i < n_; ++i) last_target_.q[i] = sp.q(i);
       last_target_.duration = sp.duration;
       have_last_target_ = true;
+    } else {
+      refuse(to_reason(e));
     }
   }
   SetpointIn s;
@@ -426,8 +503,7 @@ void Engine::step(double t, std::int64_t utime) noexcept {
         last_target_ = s;
         have_last_target_ = true;
       } else {
-        refuse(e == TargetError::kOutOfLimits ? Reason::kOutOfLimits
-                                              : e == TargetError::kBadDuration ? Reason::kBadDuration : Reason::kNotFinite);
+        refuse(to_reason(e));
       }
     }
   }

@@ -39,6 +39,7 @@ void JointDrive::validate(const std::string& what) const {
   non_negative(coulomb_friction, "coulomb_friction");
   non_negative(coulomb_smoothing, "coulomb_smoothing");
   positive(qd_max, "velocity_limit_deg_s");
+  positive(qdd_max, "acceleration_limit_deg_s2");
   positive(current_max, "current_limit");
   if (!(std::isfinite(q_min) && std::isfinite(q_max) && q_min < q_max)) {
     std::ostringstream s;
@@ -75,6 +76,7 @@ std::vector<JointDrive> parse_drive_node(const YAML::Node& root, const std::stri
     d.q_min = lim[0] * kDeg;
     d.q_max = lim[1] * kDeg;
     d.qd_max = yaml_double(j, "velocity_limit_deg_s", where, f + "velocity_limit_deg_s", false, 1e9) * kDeg;
+    d.qdd_max = yaml_double(j, "acceleration_limit_deg_s2", where, f + "acceleration_limit_deg_s2", false, 1e9) * kDeg;
     d.current_max = yaml_double(j, "current_limit", where, f + "current_limit", false, 1e9);
     d.validate(where + ": joints[" + std::to_string(i) + "] (" + d.name + ")");
     out.push_back(d);

@@ -88,6 +88,11 @@ VectorJ RobotModel::qd_max() const {
   for (int i = 0; i < n; ++i) v(i) = drive[i].qd_max;
   return v;
 }
+VectorJ RobotModel::qdd_max() const {
+  VectorJ v(n);
+  for (int i = 0; i < n; ++i) v(i) = drive[i].qdd_max;
+  return v;
+}
 VectorJ RobotModel::tau_max() const {
   VectorJ v(n);
   for (int i = 0; i < n; ++i) v(i) = drive[i].torque_max();

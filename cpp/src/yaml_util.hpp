@@ -3,8 +3,13 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <sys/stat.h>
+
+#include <algorithm>
 #include <array>
 #include <fstream>
+#include <initializer_list>
+#include <set>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -19,13 +24,78 @@ namespace densort::detail {
   throw std::invalid_argument(loc + ": field '" + field + "': " + msg);
 }
 
+/// Refuse a key written twice in any mapping of the document (YAML 1.2 says
+/// keys are unique; yaml-cpp would keep the first silently).
+inline void yaml_refuse_duplicates(const YAML::Node& n, const std::string& where, const std::string& field = "") {
+  if (n.IsMap()) {
+    std::set<std::string> seen;
+    for (const auto& kv : n) {
+      const std::string k = kv.first.IsScalar() ? kv.first.Scalar() : "(non-scalar key)";
+      const std::string f = field.empty() ? k : field + "." + k;
+      if (!seen.insert(k).second) yaml_fail(where, f, "written twice (keys must be unique)", &kv.first);
+      yaml_refuse_duplicates(kv.second, where, f);
+    }
+  } else if (n.IsSequence()) {
+    for (std::size_t i = 0; i < n.size(); ++i) yaml_refuse_duplicates(n[i], where, field + "[" + std::to_string(i) + "]");
+  }
+}
+
+/// Load a YAML file: a regular file of at most 16 MB (a FIFO or a device is
+/// refused, never read), parsed, with duplicate keys refused.
 inline YAML::Node yaml_load_file(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) throw std::invalid_argument(path + ": cannot open file");
+  if (!S_ISREG(st.st_mode)) throw std::invalid_argument(path + ": not a regular file");
+  if (st.st_size > (16 << 20)) throw std::invalid_argument(path + ": larger than 16 MB");
+  YAML::Node root;
   try {
-    return YAML::LoadFile(path);
+    root = YAML::LoadFile(path);
   } catch (const YAML::BadFile&) {
     throw std::invalid_argument(path + ": cannot open file");
   } catch (const YAML::Exception& e) {
     throw std::invalid_argument(path + ":" + std::to_string(e.mark.line + 1) + ": malformed YAML: " + e.msg);
+  }
+  yaml_refuse_duplicates(root, path);
+  return root;
+}
+
+/// Refuse keys of a mapping that are not in `known`, naming the closest known
+/// one (a misspelt field would otherwise be ignored silently).
+inline void yaml_known_keys(const YAML::Node& map, std::initializer_list<const char*> known, const std::string& where,
+                            const std::string& prefix = "") {
+  if (!map.IsMap()) return;
+  auto distance = [](const std::string& a, const std::string& b) {
+    std::vector<std::size_t> d(b.size() + 1);
+    for (std::size_t j = 0; j <= b.size(); ++j) d[j] = j;
+    for (std::size_t i = 1; i <= a.size(); ++i) {
+      std::size_t prev = d[0];
+      d[0] = i;
+      for (std::size_t j = 1; j <= b.size(); ++j) {
+        const std::size_t cur = d[j];
+        d[j] = std::min({d[j] + 1, d[j - 1] + 1, prev + (a[i - 1] == b[j - 1] ? 0 : 1)});
+        prev = cur;
+      }
+    }
+    return d[b.size()];
+  };
+  for (const auto& kv : map) {
+    const std::string k = kv.first.IsScalar() ? kv.first.Scalar() : "";
+    bool ok = false;
+    std::string best;
+    std::size_t best_d = 1000;
+    for (const char* c : known) {
+      if (k == c) ok = true;
+      const std::size_t dd = distance(k, c);
+      if (dd < best_d) best_d = dd, best = c;
+    }
+    if (!ok) {
+      std::string all;
+      for (const char* c : known) all += std::string(all.empty() ? "" : ", ") + c;
+      yaml_fail(where, prefix + k,
+                "unknown field" + (best_d <= 3 ? " (did you mean '" + prefix + best + "'?)" : std::string()) +
+                    "; known: " + all,
+                &kv.first);
+    }
   }
 }
 

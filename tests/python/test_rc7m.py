@@ -172,7 +172,9 @@ def test_bcap_position_streaming_follows_the_quintic_reference(procs, client, tm
     cfg, emu_extra, bound = BCAP_CFG, [], 0.5
     if controller == "rc8":
         cfg = config_with(tmp_path, BCAP_CFG, "rc8.yaml", "")
-        cfg.write_text(cfg.read_text().replace("  float32: true", "  float32: false\n  period_ms: 8"))
+        # (period_ms was appended here once, a duplicate key that yaml-cpp resolved to the
+        # first, 1 ms: this case ran at RC7M timing; duplicate keys are refused now)
+        cfg.write_text(cfg.read_text().replace("  float32: true", "  float32: false").replace("period_ms: 1 ", "period_ms: 8 "))
         emu_extra, bound = ["--bcap-period-ms", "8"], 1.5   # an 8 ms cycle of interpolation latency
     emu, _, bport = procs.emulator(cfg, extra=EMU_RT + emu_extra, stats=tmp_path / "emu.json", stream="off")
     log_path = tmp_path / "bcap.lcmlog"

@@ -23,7 +23,7 @@ struct CycleRecord {
   VectorJ current_cmd;        ///< commanded motor current [A]
   bool saturated = false;     ///< some joint hit its torque limit
   bool fault = false;         ///< non-finite input or output: zero current sent
-  bool blending = false;      ///< a switch offset is being faded out
+  bool blending = false;      ///< a controller / gains switch is being cross-faded
   explicit CycleRecord(int n = 0)
       : q(VectorJ::Zero(n)), qd(VectorJ::Zero(n)), q_d(VectorJ::Zero(n)), qd_d(VectorJ::Zero(n)),
         qdd_d(VectorJ::Zero(n)), ctrl(n), tau_cmd(VectorJ::Zero(n)), current_cmd(VectorJ::Zero(n)) {}
@@ -67,38 +67,51 @@ class ControlCycle {
   void add_controller(std::unique_ptr<Controller> c);
   bool has_controller(ControllerKind k) const noexcept;
   Controller* controller(ControllerKind k) noexcept;
-  /// Switch at the next cycle. Bumpless: the integral eps carries over, and the
-  /// torque difference between the old and the new law at the switch cycle is
-  /// faded out linearly over blend_time [s] (no torque step; the added torque
-  /// changes by at most |difference| * dt / blend_time per cycle). RT-safe.
+  /// Switch at the next cycle. Bumpless: the integral eps carries over, and
+  /// over blend_time [s] both laws run every cycle and the torque is their
+  /// cross-fade, tau = (1 - l) tau_old + l tau_new, l rising linearly from 0
+  /// (the switch cycle gives the old law's torque) to 1. Both laws stay live,
+  /// so a switching (VS) term keeps switching during the fade instead of being
+  /// frozen into an offset. A request during a fade waits for its end. RT-safe.
   bool request_switch(ControllerKind k, double blend_time) noexcept;
   /// New gains for the active controller at the next cycle (already validated),
-  /// faded in the same way. RT-safe.
+  /// cross-faded from the old gains in the same way. RT-safe.
   void request_gains(const PidGains& pid, const VsGains& vs, double blend_time) noexcept;
-  /// Stop smoothly: a quintic move to the current reference position. RT-safe.
-  void hold(double T) noexcept;
+  /// Reference limits of moves (QuinticTrajectory::set_motion_limits) from the
+  /// robot's velocity and acceleration limits. Not RT (configure time).
+  void set_motion_limits(double factor, TimeScaling policy);
+  /// Stop smoothly (QuinticTrajectory::stop); false if no stop keeps the
+  /// limits (the move goes on to its target). RT-safe.
+  bool hold(double T) noexcept;
   /// Re-prime after a fault: hold at the measured position, integrals zeroed. RT-safe.
   void reprime(const VectorJ& q_measured) noexcept;
   QuinticTrajectory& trajectory() noexcept { return traj_; }
   const VectorJ& tau_max() const noexcept { return tau_max_; }
 
  private:
+  void start_blend() noexcept;
   int n_;
   double dt_;
   bool follow_drive_clock_ = false;
+  VectorJ qd_max_, qdd_max_;
   VectorJ tau_max_, torque_per_amp_;
   VelocityEstimator est_;
   QuinticTrajectory traj_;
   std::array<std::unique_ptr<Controller>, kControllerKinds> controllers_;
   Controller* active_ = nullptr;
   CycleRecord rec_;
-  // switching state
+  // switching state: a request waits in pending_ / pending_gains_ until the
+  // fade in progress (if any) ends; during a fade old_ (a switch) or old_pid_,
+  // old_vs_ (a gains change, old_gains_) give the old law's torque.
   Controller* pending_ = nullptr;
   bool pending_gains_ = false;
-  PidGains new_pid_;
-  VsGains new_vs_;
+  PidGains new_pid_, old_pid_;
+  VsGains new_vs_, old_vs_;
+  Controller* old_ = nullptr;
+  bool old_gains_ = false;
   double pending_blend_ = 0.0, blend_left_ = 0.0, blend_total_ = 0.0;
-  VectorJ offset_, tau_old_, eps_old_;
+  ControlOutput old_out_;
+  VectorJ eps_keep_;
 };
 
 }  // namespace densort

@@ -46,12 +46,27 @@ const char* to_string(ControllerKind k) noexcept;
 
 enum class ModelPoint : int { kActual = 0, kDesired = 1 };
 
+/// Upper bounds on gains that the engine accepts (config `gain_limits`).
+/// Defaults: the PID's error poles well below the 1 kHz loop (a triple pole at
+/// -p has kv = 3p, kp = 3p^2, ki = p^3; p = 133 1/s gives the bounds), VS terms
+/// within the joints' torque.
+struct GainLimits {
+  double kp_max = 4e4;    ///< [1/s^2]
+  double kv_max = 400.0;  ///< [1/s]
+  double ki_max = 2e6;    ///< [1/s^3]
+  double f_max = 1e3;     ///< |F| entries (7.1)
+  double alpha_max = 500.0;  ///< [N m per unit Y]
+  VectorJ beta_max;       ///< [N m] per joint (empty: no bound); the engine uses the torque limits
+};
+
 /// Diagonal PID gains of (3.5), one entry per joint.
 struct PidGains {
   VectorJ kp, kv, ki;
-  /// Throws std::invalid_argument if a gain is non-finite or the Routh
-  /// condition (3.21) fails on a joint, unless `force` (then only finiteness).
-  void validate(int n, bool force = false) const;
+  /// Throws std::invalid_argument if a gain is non-finite, beyond `limits`
+  /// (magnitude), or the Routh condition (3.21) fails on a joint, unless
+  /// `force` (then finiteness and the bounds only). The Routh test is written
+  /// kp > ki / kv, which cannot overflow.
+  void validate(int n, bool force = false, const GainLimits* limits = nullptr) const;
   /// The dissertation's §7.1 gains: Ki = 4, Kp = 80, Kv = 80.
   static PidGains thesis(int n);
 };
@@ -62,7 +77,7 @@ struct VsGains {
   VectorJ alpha;              ///< [N m] per unit Y (7.2)
   VectorJ beta;               ///< [N m], bound on the torque error
   double boundary_layer = 1e-13;  ///< delta of sgn_delta [units of Y]
-  void validate(int n) const;
+  void validate(int n, const GainLimits* limits = nullptr) const;
   /// F = (1.73, 2.05, 0.90), alpha = (64,64,64,16,16,8), beta = (2,20,20,2,6.67,4), delta = 1e-13.
   static VsGains thesis();
 };
@@ -113,7 +128,7 @@ class Controller {
     vs_ = vs;
   }
   /// Validate gains for this controller without applying them (throws std::invalid_argument).
-  void check_gains(const PidGains& pid, const VsGains& vs, bool force = false) const;
+  void check_gains(const PidGains& pid, const VsGains& vs, bool force = false, const GainLimits* limits = nullptr) const;
   void set_model_point(ModelPoint p) noexcept { point_ = p; }
   /// Laws 2–4 evaluate f_hat at the state predicted half a period ahead (the
   /// torque is held for the period): x_mid = (q + qd dt/2, qd + u dt/2). On by

@@ -43,6 +43,8 @@ struct EngineConfig {
   PidGains pid;
   VsGains vs;
   bool force_gains = false;
+  bool allow_force = false;        ///< accept gains with force (Routh (3.21) not checked); off by default
+  GainLimits gain_limits;          ///< upper bounds on accepted gains (beta: the joints' torque limits)
   ControllerKind controller = ControllerKind::kCtPid;
   ModelPoint point = ModelPoint::kActual;
   VectorJ start_q;                 ///< initial plant pose [rad] (SimDrive)
@@ -50,6 +52,10 @@ struct EngineConfig {
   double hold_time = 0.5;          ///< HOLD: stop over this time [s]
   double position_margin = 0.035;  ///< supervisor limit margin [rad]
   VectorJ following_error;         ///< following-error limit per joint [rad] (config following_error_deg, default 10)
+  TimeScaling setpoint_policy = TimeScaling::kScale;  ///< a move too fast for the limits: lengthen it, or refuse it
+  double motion_limit_factor = 0.9;  ///< moves are planned to this fraction of the velocity / acceleration limits
+  double network_budget_us = 100.0;  ///< a network must evaluate within this (median of its trial runs) [us]
+  double lease_timeout = 0.5;        ///< command lease: expires after this long without renewal [s]
   std::vector<Setpoint> schedule;  ///< setpoints at fixed times (deterministic runs)
   std::string network;             ///< weight file for law 4 (empty: NN + VS unavailable)
   DriveConfig drive;               ///< sim (default), RC7M stream, or b-CAP slave mode

@@ -29,6 +29,7 @@ struct JointDrive {
   double q_min = -3.14159265358979;     ///< [rad]
   double q_max = 3.14159265358979;      ///< [rad]
   double qd_max = 1e9;                  ///< |qd| limit [rad/s]
+  double qdd_max = 1e9;                 ///< |qdd| limit of the reference [rad/s^2] (acceleration_limit_deg_s2)
   double current_max = 1e9;             ///< |i| limit [A]
 
   /// Joint torque that the current limit allows: G * Kt * i_max [N m].

@@ -40,6 +40,7 @@ struct RobotModel {
   VectorJ q_min() const;
   VectorJ q_max() const;
   VectorJ qd_max() const;
+  VectorJ qdd_max() const;  ///< reference acceleration limits [rad/s^2]
   /// Joint torque limits G Kt i_max [N m].
   VectorJ tau_max() const;
   std::vector<std::string> joint_names() const;
