@@ -93,11 +93,20 @@ add_custom_command(
   COMMENT "lcm-gen: densort message types")
 add_custom_target(densort_lcmtypes ALL DEPENDS ${LCM_OUTPUTS})
 
+# ---------------------------------------------------------------- the engine's LCM I/O
+# The inbound gate (size, MAC, replay, authority, validation) and the signed
+# outbound messages (cpp/src/io): a library of their own, so that the tests and
+# the sanitizer fuzz build reach exactly the engine's receive path.
+find_package(CLI11 REQUIRED)
+add_library(densort_io STATIC cpp/src/io/gate.cpp cpp/src/io/outbox.cpp)
+add_dependencies(densort_io densort_lcmtypes)
+target_include_directories(densort_io PUBLIC ${LCM_CPP_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
+target_link_libraries(densort_io PUBLIC densort lcm-coretypes)
+target_compile_options(densort_io PRIVATE -Wall -Wextra -Wno-deprecated-copy)
+
 # ---------------------------------------------------------------- densort-engine
 add_executable(densort-engine cpp/src/engine_main.cpp)
-add_dependencies(densort-engine densort_lcmtypes)
-target_include_directories(densort-engine PRIVATE ${LCM_CPP_DIR})
-target_link_libraries(densort-engine PRIVATE densort lcm-static Threads::Threads)
+target_link_libraries(densort-engine PRIVATE densort_io lcm-static CLI11::CLI11 Threads::Threads)
 target_compile_options(densort-engine PRIVATE -Wall -Wextra -Wno-deprecated-copy)
 # ---------------------------------------------------------------- densort-rc7m-emu
 add_executable(densort-rc7m-emu cpp/src/rc7m_emu_main.cpp)

@@ -1,5 +1,9 @@
 #include "densort/engine.hpp"
 
+#include <time.h>
+#include <unistd.h>
+
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <stdexcept>
@@ -315,23 +319,47 @@ Engine::~Engine() {
     if (c->model() != nn_initial_.get()) delete static_cast<NeuralInverseModel*>(c->model());
 }
 
-Reason Engine::submit_network(std::int64_t seq, const std::string& path) {
+Reason Engine::submit_network(Requester who, const std::string& path) {
   InverseModel* old = nullptr;
   while (nn_retired_.pop(old))
     if (old != nn_initial_.get()) delete static_cast<NeuralInverseModel*>(old);
-  if (!cycle_->has_controller(ControllerKind::kNnVs)) {
-    refuse(Reason::kBadNetwork);
-    return Reason::kBadNetwork;
-  }
+  if (!cycle_->has_controller(ControllerKind::kNnVs)) return refuse(Reason::kBadNetwork), Reason::kBadNetwork;
   std::unique_ptr<NeuralInverseModel> m;
   try {
-    m = NeuralInverseModel::load(path, n_);
+    m = NeuralInverseModel::load(path, n_);  // a regular file of at most 16 MB (yaml_load_file)
   } catch (const std::exception&) {
-    refuse(Reason::kBadNetwork);
-    return Reason::kBadNetwork;
+    return refuse(Reason::kBadNetwork), Reason::kBadNetwork;
   }
-  nn_pending_seq_.store(seq);
-  delete nn_pending_.exchange(m.release());  // an unapplied older one is superseded
+  // Time it before it may run in the loop: the median of 200 evaluations on
+  // states spread over the workspace must stay within the budget.
+  {
+    VectorJ q(n_), qd(n_), qdd(n_), tau(n_);
+    std::vector<double> us;
+    us.reserve(200);
+    for (int k = 0; k < 200; ++k) {
+      for (int i = 0; i < n_; ++i) {
+        const double u = std::sin(0.37 * k + 1.3 * i);
+        q(i) = q_min_(i) + 0.5 * (1 + u) * (q_max_(i) - q_min_(i));
+        qd(i) = u;
+        qdd(i) = 3 * std::cos(0.11 * k + i);
+      }
+      timespec a, b;
+      clock_gettime(CLOCK_MONOTONIC, &a);
+      m->tau(q, qd, qdd, tau);
+      clock_gettime(CLOCK_MONOTONIC, &b);
+      us.push_back((b.tv_sec - a.tv_sec) * 1e6 + (b.tv_nsec - a.tv_nsec) * 1e-3);
+      if (!tau.allFinite()) return refuse(Reason::kBadNetwork), Reason::kBadNetwork;
+    }
+    std::nth_element(us.begin(), us.begin() + 100, us.end());
+    if (us[100] > cfg_.network_budget_us) return refuse(Reason::kNetworkTooSlow), Reason::kNetworkTooSlow;
+  }
+  // Hand over: one pending model at a time; the RT thread takes it on its next
+  // cycle (at most ~2 periods; 0.5 s bounds a stopped loop).
+  for (int k = 0; k < 5000 && nn_pending_.load(std::memory_order_acquire); ++k) usleep(100);
+  if (nn_pending_.load(std::memory_order_acquire)) return refuse(Reason::kNotAllowedNow), Reason::kNotAllowedNow;
+  nn_pending_client_.store(who.client_id, std::memory_order_relaxed);
+  nn_pending_seq_.store(who.seq, std::memory_order_relaxed);
+  nn_pending_.store(m.release(), std::memory_order_release);
   accepted_.fetch_add(1);
   return Reason::kNone;
 }
@@ -341,10 +369,24 @@ void Engine::refuse(Reason r) noexcept {
   refusals_.fetch_add(1);
 }
 
-Reason Engine::submit_setpoint(std::int64_t seq, const double* q, int n, double duration) noexcept {
+void Engine::reply(const Requester& who, RequestKind kind, Reason r, int command, double duration) noexcept {
+  if (r != Reason::kNone) refuse(r);
+  if (who.client_id == 0) return;  // internal (schedule, lease expiry): nobody to answer
+  ReplyEvent e;
+  e.who = who;
+  e.request = static_cast<std::int8_t>(kind);
+  e.command = static_cast<std::int8_t>(command);
+  e.result = static_cast<std::int32_t>(r);
+  e.state = static_cast<std::int8_t>(sup_.state());
+  e.duration = duration;
+  e.cycle = cycles_.load(std::memory_order_relaxed);
+  if (!replies_.push(e)) replies_dropped_.fetch_add(1, std::memory_order_relaxed);
+}
+
+Reason Engine::submit_setpoint(Requester who, const double* q, int n, double duration) noexcept {
   if (n != n_) return refuse(Reason::kWrongJointCount), Reason::kWrongJointCount;
   SetpointIn s{};
-  s.seq = seq;
+  s.who = who;
   for (int i = 0; i < n_; ++i) {
     if (!std::isfinite(q[i])) return refuse(Reason::kNotFinite), Reason::kNotFinite;
     if (q[i] < q_min_(i) || q[i] > q_max_(i)) return refuse(Reason::kOutOfLimits), Reason::kOutOfLimits;
@@ -352,27 +394,24 @@ Reason Engine::submit_setpoint(std::int64_t seq, const double* q, int n, double 
   }
   if (!std::isfinite(duration)) return refuse(Reason::kNotFinite), Reason::kNotFinite;
   if (!(duration > 0.0 && duration <= 3600.0)) return refuse(Reason::kBadDuration), Reason::kBadDuration;
+  if (stop_requested_.load()) return refuse(Reason::kShuttingDown), Reason::kShuttingDown;
   s.duration = duration;
-  setpoint_mb_.write(s);
+  if (!setpoints_.push(s)) return refuse(Reason::kQueueFull), Reason::kQueueFull;
   accepted_.fetch_add(1);
   return Reason::kNone;
 }
 
-Reason Engine::submit_gains(std::int64_t seq, const PidGains& pid, const VsGains& vs, bool force) {
+Reason Engine::submit_gains(Requester who, const PidGains& pid, const VsGains& vs, bool force) {
   Controller* vs_law = cycle_->controller(ControllerKind::kCtPidVs);
-  if (!vs_law) {  // position-only drive: no torque law to take gains
-    refuse(Reason::kNotOnThisDrive);
-    return Reason::kNotOnThisDrive;
-  }
+  if (!vs_law) return refuse(Reason::kNotOnThisDrive), Reason::kNotOnThisDrive;  // position-only drive
   if (force && !cfg_.allow_force) return refuse(Reason::kForceNotPermitted), Reason::kForceNotPermitted;
   try {
     vs_law->check_gains(pid, vs, force, &cfg_.gain_limits);
   } catch (const std::invalid_argument&) {
-    refuse(Reason::kBadGains);
-    return Reason::kBadGains;
+    return refuse(Reason::kBadGains), Reason::kBadGains;
   }
   GainsIn g{};
-  g.seq = seq;
+  g.who = who;
   for (int i = 0; i < n_; ++i) {
     g.kp[i] = pid.kp(i);
     g.kv[i] = pid.kv(i);
@@ -384,14 +423,19 @@ Reason Engine::submit_gains(std::int64_t seq, const PidGains& pid, const VsGains
     g.beta[i] = vs.beta(i);
   }
   g.boundary_layer = vs.boundary_layer;
-  gains_mb_.write(g);
+  if (!gains_.push(g)) return refuse(Reason::kQueueFull), Reason::kQueueFull;
   accepted_.fetch_add(1);
   return Reason::kNone;
 }
 
-Reason Engine::submit_command(std::int64_t seq, int command, int controller) noexcept {
+Reason Engine::submit_command(Requester who, int command, int controller) noexcept {
   if (command < 1 || command > 5) return refuse(Reason::kUnknownCommand), Reason::kUnknownCommand;
-  if (command == 1) {
+  if (command == static_cast<int>(Command::kEstop)) {  // never queued: the stop path
+    (void)request_estop();
+    accepted_.fetch_add(1);
+    return Reason::kNone;
+  }
+  if (command == static_cast<int>(Command::kSelectController)) {
     if (controller < 1 || controller > kControllerKinds) return refuse(Reason::kUnknownController), Reason::kUnknownController;
     // a torque law on a position-only drive (b-CAP), or position on a torque drive
     if ((controller == static_cast<int>(ControllerKind::kPosition)) == drive_->accepts_torque())
@@ -399,29 +443,31 @@ Reason Engine::submit_command(std::int64_t seq, int command, int controller) noe
     if (!cycle_->has_controller(static_cast<ControllerKind>(controller)))
       return refuse(Reason::kUnknownController), Reason::kUnknownController;
   }
-  const CommandIn c{seq, static_cast<std::int8_t>(command), static_cast<std::int8_t>(controller)};
+  const CommandIn c{who, static_cast<std::int8_t>(command), static_cast<std::int8_t>(controller)};
   if (!commands_.push(c)) return refuse(Reason::kQueueFull), Reason::kQueueFull;
   accepted_.fetch_add(1);
   return Reason::kNone;
 }
 
+void Engine::pause_with_hold() noexcept {
+  (void)cycle_->hold(cfg_.hold_time);  // false: no stop keeps the limits, the move ends at its (valid) target
+  sup_.pause();
+}
+
 void Engine::apply_command(const CommandIn& c) noexcept {
-  last_cmd_seq_ = c.seq;
-  switch (c.command) {
-    case 1:  // SELECT_CONTROLLER
-      if (!cycle_->request_switch(static_cast<ControllerKind>(c.controller), cfg_.blend_time)) refuse(Reason::kUnknownController);
+  last_cmd_seq_ = c.who.seq;
+  Reason r = Reason::kNone;
+  switch (static_cast<Command>(c.command)) {
+    case Command::kSelectController:
+      if (!cycle_->request_switch(static_cast<ControllerKind>(c.controller), cfg_.blend_time)) r = Reason::kUnknownController;
       break;
-    case 2:  // HOLD
-      if (sup_.latched()) {
-        refuse(Reason::kNotAllowedNow);
-        break;
-      }
-      (void)cycle_->hold(cfg_.hold_time);  // false: no stop keeps the limits, the move ends at its (valid) target
-      sup_.pause();
+    case Command::kHold:
+      if (sup_.latched()) r = Reason::kNotAllowedNow;
+      else pause_with_hold();
       break;
-    case 3:  // RESUME
+    case Command::kResume:
       if (sup_.state() != SupervisorState::kPaused) {
-        refuse(Reason::kNotAllowedNow);
+        r = Reason::kNotAllowedNow;
         break;
       }
       if (have_last_target_) {
@@ -430,16 +476,13 @@ void Engine::apply_command(const CommandIn& c) noexcept {
       }
       sup_.resume(cycle_->trajectory().moving());
       break;
-    case 4:  // ESTOP
-      sup_.estop();
-      break;
-    case 5: {  // RESET
+    case Command::kReset:
       if (sup_.final()) {
-        refuse(Reason::kShuttingDown);
+        r = Reason::kShuttingDown;
         break;
       }
       if (!sup_.latched()) {
-        refuse(Reason::kNotAllowedNow);
+        r = Reason::kNotAllowedNow;
         break;
       }
       drive_->recover();
@@ -448,42 +491,75 @@ void Engine::apply_command(const CommandIn& c) noexcept {
       have_last_target_ = false;
       (void)sup_.reset();
       break;
-    }
     default:
-      refuse(Reason::kUnknownCommand);
+      r = Reason::kUnknownCommand;
   }
+  reply(c.who, RequestKind::kCommand, r, c.command);
 }
 
 void Engine::step(double t, std::int64_t utime) noexcept {
-  // 1. hand-off: a new network (pointer swap), commands (FIFO), the newest gains and setpoint.
-  if (NeuralInverseModel* nm = nn_pending_.exchange(nullptr)) {
+  // 1. hand-off: a new network (pointer swap), commands (FIFO), stops
+  //    (counters, never queued), the lease, the newest gains and setpoint.
+  if (NeuralInverseModel* nm = nn_pending_.load(std::memory_order_acquire)) {
+    const Requester who{nn_pending_client_.load(std::memory_order_relaxed), nn_pending_seq_.load(std::memory_order_relaxed)};
     Controller* nc = cycle_->controller(ControllerKind::kNnVs);
     InverseModel* old = nc->swap_model(nm);
     (void)nn_retired_.push(old);  // cannot be full: one swap per load, and every load drains it first
-    last_net_seq_ = nn_pending_seq_.load();
+    nn_pending_.store(nullptr, std::memory_order_release);
+    last_net_seq_ = who.seq;
+    reply(who, RequestKind::kNetwork, Reason::kNone);
   }
   CommandIn c;
   while (commands_.pop(c)) apply_command(c);
+  // the stop path, after the queued commands: a stop wins over a RESET or
+  // RESUME that arrived in the same period
+  if (const std::uint64_t g = hold_gen_.load(std::memory_order_acquire); g != hold_done_.load(std::memory_order_relaxed)) {
+    if (!sup_.latched() && sup_.state() != SupervisorState::kPaused) pause_with_hold();
+    hold_done_.store(g, std::memory_order_release);
+  }
+  if (const std::uint64_t g = estop_gen_.load(std::memory_order_acquire); g != estop_done_.load(std::memory_order_relaxed)) {
+    sup_.estop();
+    estop_done_.store(g, std::memory_order_release);
+  }
   if (stop_requested_.load(std::memory_order_relaxed) && !stopping_) {
     stopping_ = true;
     sup_.shutdown();  // final: no RESET from here on
   }
+  // the command lease: past its deadline without renewal, HOLD (once per lease)
+  if (const std::int64_t d = lease_deadline_ns_.load(std::memory_order_acquire); d != 0 && d != lease_expired_at_) {
+    timespec now;
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    if (static_cast<std::int64_t>(now.tv_sec) * 1000000000LL + now.tv_nsec > d) {
+      lease_expired_at_ = d;
+      lease_expiries_.fetch_add(1, std::memory_order_relaxed);
+      if (!sup_.latched() && sup_.state() != SupervisorState::kPaused) pause_with_hold();
+    }
+  }
   GainsIn g;
-  if (gains_mb_.read(g)) {
+  bool have_gains = false;
+  while (gains_.pop(g)) {
+    if (have_gains) reply(rt_gains_who_, RequestKind::kGains, Reason::kSuperseded);
+    rt_gains_who_ = g.who;
+    have_gains = true;
     unpack_gains(g, n_, rt_pid_, rt_vs_);
+  }
+  if (have_gains) {
     for (ControllerKind k : {ControllerKind::kComputedTorque, ControllerKind::kCtPid, ControllerKind::kCtPidVs}) {
       Controller* ck = cycle_->controller(k);
       if (ck && ck != &cycle_->controller()) ck->set_gains_unchecked(rt_pid_, rt_vs_);
     }
     cycle_->request_gains(rt_pid_, rt_vs_, cfg_.blend_time);
-    last_gains_seq_ = g.seq;
+    last_gains_seq_ = rt_gains_who_.seq;
+    reply(rt_gains_who_, RequestKind::kGains, Reason::kNone);
   }
   while (next_sched_ < cfg_.schedule.size() && cfg_.schedule[next_sched_].t <= t + 1e-12) {
     const Setpoint& sp = cfg_.schedule[next_sched_++];
-    const TargetError e = sup_.accepts_setpoints() ? cycle_->set_target(sp.q, sp.duration) : TargetError::kNone;
     if (!sup_.accepts_setpoints()) {
       refuse(Reason::kNotAllowedNow);  // counted and reported, never dropped silently
-    } else if (e == TargetError::kNone) {
+      continue;
+    }
+    const TargetError e = cycle_->set_target(sp.q, sp.duration);
+    if (e == TargetError::kNone) {
       for (int i = 0; i < n_; ++i) last_target_.q[i] = sp.q(i);
       last_target_.duration = sp.duration;
       have_last_target_ = true;
@@ -492,19 +568,24 @@ void Engine::step(double t, std::int64_t utime) noexcept {
     }
   }
   SetpointIn s;
-  if (setpoint_mb_.read(s)) {
+  bool have_sp = false;
+  while (setpoints_.pop(s)) {
+    if (have_sp) reply(rt_sp_.who, RequestKind::kSetpoint, Reason::kSuperseded);
+    rt_sp_ = s;
+    have_sp = true;
+  }
+  if (have_sp) {
     if (!sup_.accepts_setpoints()) {
-      refuse(Reason::kNotAllowedNow);
+      reply(rt_sp_.who, RequestKind::kSetpoint, sup_.final() ? Reason::kShuttingDown : Reason::kNotAllowedNow);
     } else {
-      for (int i = 0; i < n_; ++i) target_buf_(i) = s.q[i];
-      const TargetError e = cycle_->set_target(target_buf_, s.duration);
+      for (int i = 0; i < n_; ++i) target_buf_(i) = rt_sp_.q[i];
+      const TargetError e = cycle_->set_target(target_buf_, rt_sp_.duration);
       if (e == TargetError::kNone) {
-        last_sp_seq_ = s.seq;
-        last_target_ = s;
+        last_sp_seq_ = rt_sp_.who.seq;
+        last_target_ = rt_sp_;
         have_last_target_ = true;
-      } else {
-        refuse(to_reason(e));
       }
+      reply(rt_sp_.who, RequestKind::kSetpoint, to_reason(e), 0, cycle_->trajectory().duration());
     }
   }
   // 2. drive.read -> supervisor -> control cycle -> drive.write
@@ -565,6 +646,14 @@ void Engine::step(double t, std::int64_t utime) noexcept {
   out.drive_rejected = static_cast<std::int64_t>(ds.rejected);
   out.drive_resends = static_cast<std::int64_t>(ds.resends);
   out.drive_error = st_.error;
+  out.lease_holder = lease_holder_.load(std::memory_order_relaxed);
+  out.lease_left_ms = 0.0;
+  if (const std::int64_t d = lease_deadline_ns_.load(std::memory_order_relaxed); d != 0 && out.lease_holder != 0) {
+    timespec now;
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    out.lease_left_ms = std::max(0.0, (d - (static_cast<std::int64_t>(now.tv_sec) * 1000000000LL + now.tv_nsec)) * 1e-6);
+  }
+  out.move_duration = cycle_->trajectory().duration();
   if (!status_.push(out)) dropped_.fetch_add(1, std::memory_order_relaxed);
   state_atomic_.store(static_cast<std::int8_t>(sup_.state()), std::memory_order_relaxed);
   cycles_.fetch_add(1, std::memory_order_relaxed);

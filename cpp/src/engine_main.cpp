@@ -1,11 +1,14 @@
-// densort-engine: the 1 kHz real-time process. See `densort-engine --help`.
+// densort-engine: the 1 kHz real-time process. See `densort-engine --help`
+// and docs/engine.md.
 //
 // Threads: the RT thread runs Engine::step() at absolute 1 ms deadlines
 // (clock_nanosleep(TIMER_ABSTIME), optionally SCHED_FIFO + mlockall) or, with
-// --clock virtual, back to back on a stepped clock; the I/O thread (main)
-// does all LCM work: decode and validate incoming messages, hand them over
-// through lock-free mailboxes, publish every status sample and, at 2 Hz, the
-// timing statistics.
+// --clock virtual, back to back on a stepped clock; the I/O thread (main) does
+// all LCM work: every inbound message goes through the Gate (size, MAC,
+// replay, authority, validation; io/gate.hpp), every request gets its reply,
+// every status sample is signed and published; a loader thread reads and
+// times network files, so no file ever blocks the I/O or the RT thread.
+#include <CLI/CLI.hpp>
 #include <lcm/lcm-cpp.hpp>
 #include <pthread.h>
 #include <sched.h>
@@ -13,22 +16,23 @@
 #include <time.h>
 
 #include <algorithm>
-#include <array>
 #include <atomic>
+#include <condition_variable>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
+#include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
 
-#include "densort/command_t.hpp"
+#include "densort/auth.hpp"
 #include "densort/engine.hpp"
-#include "densort/gains_t.hpp"
-#include "densort/network_t.hpp"
-#include "densort/setpoint_t.hpp"
 #include "densort/status_t.hpp"
 #include "densort/timing_t.hpp"
+#include "io/gate.hpp"
+#include "io/outbox.hpp"
 
 using namespace densort;
 
@@ -37,147 +41,13 @@ namespace {
 std::atomic<bool> g_signal{false};
 void on_signal(int) { g_signal.store(true); }
 
-const char* kUsage =
-    "usage: densort-engine --config FILE [options]\n"
-    "\n"
-    "The densort real-time engine: runs the controllers of the dissertation at 1 kHz\n"
-    "against a drive (here the simulated VP6242 plant, in-process) and is driven over LCM.\n"
-    "\n"
-    "options:\n"
-    "  --config FILE     engine config (YAML): scenario, gains, controller, start pose, schedule, drive\n"
-    "  --drive URL       override the config's drive: sim | stream+udp://HOST:PORT | stream+tcp://HOST:PORT\n"
-    "                    | bcap+udp://HOST:PORT | bcap+tcp://HOST:PORT (RC7M, or densort-rc7m-emu)\n"
-    "  --lcm-url URL     LCM provider (default udpm://239.255.76.67:7667?ttl=0)\n"
-    "  --clock wall|virtual\n"
-    "                    wall: sleep to absolute 1 ms deadlines (default);\n"
-    "                    virtual: step the same loop as fast as possible on a simulated clock\n"
-    "  --duration S      stop after S seconds of engine time (default: run until SIGINT/SIGTERM)\n"
-    "  --max-rate HZ     virtual clock only: at most HZ cycles per wall second (default 0 = unlimited;\n"
-    "                    UDP subscribers such as lcm-logger keep up with about 10000)\n"
-    "  --realtime        SCHED_FIFO priority 80 + mlockall where permitted (warns and goes on if not)\n"
-    "  --quiet           no start/stop messages on stderr\n"
-    "  --help            this text\n"
-    "\n"
-    "channels: DENSORT_STATUS (every cycle), DENSORT_TIMING (2 Hz) out;\n"
-    "          DENSORT_SETPOINT, DENSORT_GAINS, DENSORT_COMMAND, DENSORT_NETWORK in (types in lcm_types/densort).\n"
-    "The stream drive's state frames pace the loop (the RC7M side is the clock); a cycle\n"
-    "without one within 2 periods is a miss.\n"
-    "exit codes: 0 clean stop, 2 bad arguments or config, 3 LCM unavailable, 4 drive unavailable.\n";
+constexpr const char* kDefaultUrl = "udpm://239.255.76.67:7667?ttl=0";
 
 struct Args {
-  std::string config, url = "udpm://239.255.76.67:7667?ttl=0", clock = "wall", drive;
-  double duration = 0.0, max_rate = 0.0;
-  bool realtime = false, quiet = false;
+  std::string config, url = kDefaultUrl, clock = "wall", drive, key;
+  double duration = 0.0, max_rate = 0.0, probe_s = 0.3;
+  bool realtime = false, quiet = false, insecure = false;
 };
-
-bool parse_args(int argc, char** argv, Args& a, std::string& err) {
-  for (int i = 1; i < argc; ++i) {
-    const std::string s = argv[i];
-    auto value = [&](std::string& out) {
-      if (i + 1 >= argc) {
-        err = s + " needs a value";
-        return false;
-      }
-      out = argv[++i];
-      return true;
-    };
-    std::string v;
-    if (s == "--help" || s == "-h") {
-      std::fputs(kUsage, stdout);
-      std::exit(0);
-    } else if (s == "--config") {
-      if (!value(a.config)) return false;
-    } else if (s == "--drive") {
-      if (!value(a.drive)) return false;
-    } else if (s == "--lcm-url") {
-      if (!value(a.url)) return false;
-    } else if (s == "--clock") {
-      if (!value(a.clock)) return false;
-      if (a.clock != "wall" && a.clock != "virtual") {
-        err = "--clock must be wall or virtual";
-        return false;
-      }
-    } else if (s == "--duration") {
-      if (!value(v)) return false;
-      char* end = nullptr;
-      a.duration = std::strtod(v.c_str(), &end);
-      if (!end || *end || !(a.duration >= 0)) {
-        err = "--duration must be a number of seconds >= 0";
-        return false;
-      }
-    } else if (s == "--max-rate") {
-      if (!value(v)) return false;
-      char* end = nullptr;
-      a.max_rate = std::strtod(v.c_str(), &end);
-      if (!end || *end || !(a.max_rate >= 0)) {
-        err = "--max-rate must be a number >= 0";
-        return false;
-      }
-    } else if (s == "--realtime") {
-      a.realtime = true;
-    } else if (s == "--quiet") {
-      a.quiet = true;
-    } else {
-      err = "unknown argument '" + s + "'";
-      return false;
-    }
-  }
-  if (a.config.empty()) {
-    err = "--config FILE is required";
-    return false;
-  }
-  return true;
-}
-
-/// Decode an LCM message strictly: the fingerprint must match and the whole
-/// buffer must be consumed (truncated and oversized messages are refused).
-template <class Msg>
-Reason decode_strict(const lcm::ReceiveBuffer* rb, Msg& m) {
-  const int used = m.decode(rb->data, 0, static_cast<int>(rb->data_size));
-  if (used < 0) return Reason::kUndecodable;
-  if (used != static_cast<int>(rb->data_size)) return Reason::kWrongLength;
-  return Reason::kNone;
-}
-
-struct Io {
-  Engine* engine;
-  int n;
-};
-
-void on_setpoint(const lcm::ReceiveBuffer* rb, const std::string&, Io* io) {
-  densort::setpoint_t m;
-  const Reason r = decode_strict(rb, m);
-  if (r != Reason::kNone) return io->engine->refuse(r);
-  io->engine->submit_setpoint(m.seq, m.q, io->n, m.duration);
-}
-
-void on_gains(const lcm::ReceiveBuffer* rb, const std::string&, Io* io) {
-  densort::gains_t m;
-  const Reason r = decode_strict(rb, m);
-  if (r != Reason::kNone) return io->engine->refuse(r);
-  PidGains pid;
-  VsGains vs;
-  unpack_gains(m, io->n, pid, vs);
-  const bool finite = pid.kp.allFinite() && pid.kv.allFinite() && pid.ki.allFinite() && vs.f_eps.allFinite() &&
-                      vs.f_e.allFinite() && vs.f_ed.allFinite() && vs.alpha.allFinite() && vs.beta.allFinite() &&
-                      std::isfinite(vs.boundary_layer);
-  if (!finite) return io->engine->refuse(Reason::kNotFinite);
-  io->engine->submit_gains(m.seq, pid, vs, m.force);
-}
-
-void on_network(const lcm::ReceiveBuffer* rb, const std::string&, Io* io) {
-  densort::network_t m;
-  const Reason r = decode_strict(rb, m);
-  if (r != Reason::kNone) return io->engine->refuse(r);
-  io->engine->submit_network(m.seq, m.path);
-}
-
-void on_command(const lcm::ReceiveBuffer* rb, const std::string&, Io* io) {
-  densort::command_t m;
-  const Reason r = decode_strict(rb, m);
-  if (r != Reason::kNone) return io->engine->refuse(r);
-  io->engine->submit_command(m.seq, m.command, m.controller);
-}
 
 /// Percentiles from a 1-us histogram (0 .. 200 ms, last bin = overflow).
 struct Histogram {
@@ -208,16 +78,148 @@ std::int64_t realtime_us() {
   clock_gettime(CLOCK_REALTIME, &ts);
   return static_cast<std::int64_t>(ts.tv_sec) * 1000000 + ts.tv_nsec / 1000;
 }
-
+std::int64_t mono_ms() {
+  timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1000 + ts.tv_nsec / 1000000;
+}
 double mono_us(const timespec& t) { return t.tv_sec * 1e6 + t.tv_nsec * 1e-3; }
+
+/// Another engine on this URL? Listen for DENSORT_STATUS for `seconds`
+/// before starting: two engines on one URL would interleave their status and
+/// fight over the clients (docs/engine.md).
+bool another_engine_publishes(lcm::LCM& lcm, double seconds, std::int64_t& seen_instance) {
+  struct Probe {
+    bool seen = false;
+    std::int64_t instance = 0;
+  } probe;
+  lcm::Subscription* sub = lcm.subscribeFunction(
+      io::kStatusChannel,
+      +[](const lcm::ReceiveBuffer* rb, const std::string&, Probe* p) {
+        densort::status_t m;
+        if (m.decode(rb->data, 0, static_cast<int>(rb->data_size)) > 0) p->instance = m.instance;
+        p->seen = true;  // any status at all: an engine (of any version) is there
+      },
+      &probe);
+  const std::int64_t end = mono_ms() + static_cast<std::int64_t>(seconds * 1e3);
+  for (std::int64_t now = mono_ms(); now < end && !probe.seen; now = mono_ms())
+    lcm.handleTimeout(static_cast<int>(std::max<std::int64_t>(1, end - now)));
+  lcm.unsubscribe(sub);
+  seen_instance = probe.instance;
+  return probe.seen;
+}
+
+/// The loader thread: network files are read, validated and timed here,
+/// never on the I/O or the RT thread (a FIFO or a huge file stalls only this
+/// thread). One job waits at most; a newer request supersedes it.
+class Loader {
+ public:
+  Loader(Engine& e, io::Gate*& gate) : engine_(e), gate_(gate), thread_([this] { run(); }) {}
+  ~Loader() {
+    {
+      std::lock_guard<std::mutex> lk(mu_);
+      stop_ = true;
+    }
+    cv_.notify_all();
+    thread_.join();
+  }
+  Reason submit(const Requester& who, const std::string& path) {
+    std::optional<Job> superseded;
+    {
+      std::lock_guard<std::mutex> lk(mu_);
+      if (job_) superseded = job_;
+      job_ = Job{who, path};
+    }
+    cv_.notify_all();
+    if (superseded) gate_->post_network_result(superseded->who, Reason::kSuperseded);
+    return Reason::kNone;
+  }
+
+ private:
+  struct Job {
+    Requester who;
+    std::string path;
+  };
+  void run() {
+    for (;;) {
+      Job j;
+      {
+        std::unique_lock<std::mutex> lk(mu_);
+        cv_.wait(lk, [this] { return stop_ || job_.has_value(); });
+        if (stop_) return;
+        j = *job_;
+        job_.reset();
+      }
+      const Reason r = engine_.submit_network(j.who, j.path);
+      if (r != Reason::kNone) gate_->post_network_result(j.who, r);  // a good one is answered by the loop
+    }
+  }
+  Engine& engine_;
+  io::Gate*& gate_;
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::optional<Job> job_;
+  bool stop_ = false;
+  std::thread thread_;
+};
+
+struct IoContext {
+  io::Gate* gate;
+  io::Outbox* out;
+  lcm::LCM* lcm;
+  Engine* engine;
+};
+
+void on_request(const lcm::ReceiveBuffer* rb, const std::string& channel, IoContext* io) {
+  const io::Answer a = io->gate->handle(channel, static_cast<const std::uint8_t*>(rb->data), rb->data_size, mono_ms());
+  if (!a.send) return;
+  const auto& bytes = io->out->reply(a.ev, io->gate->lease_holder(), realtime_us());
+  io->lcm->publish(io::kReplyChannel, bytes.data(), static_cast<unsigned>(bytes.size()));
+}
 
 }  // namespace
 
 int main(int argc, char** argv) {
   Args args;
-  std::string err;
-  if (!parse_args(argc, argv, args, err)) {
-    std::fprintf(stderr, "densort-engine: %s\n\n%s", err.c_str(), kUsage);
+  CLI::App app{
+      "densort-engine: the densort real-time engine. Runs the dissertation's controllers at 1 kHz against a drive "
+      "(the simulated VP6242 plant in-process, or an RC7M / RC8 over its stream or b-CAP) and is driven over LCM by "
+      "authenticated clients (docs/engine.md).\n\n"
+      "channels: DENSORT_STATUS (every cycle), DENSORT_REPLY (one per request), DENSORT_TIMING (2 Hz) out, all signed;\n"
+      "          DENSORT_SETPOINT, DENSORT_GAINS, DENSORT_COMMAND, DENSORT_STOP, DENSORT_NETWORK in (lcm_types/densort).\n"
+      "exit codes: 0 clean stop, 2 bad arguments or config, 3 LCM unavailable, 4 drive unavailable,\n"
+      "            5 another engine publishes on this LCM URL, 6 key file unusable."};
+  app.add_option("--config", args.config, "engine config (YAML): scenario, gains, controller, start pose, limits, drive")
+      ->required();
+  app.add_option("--drive", args.drive,
+                 "override the config's drive: sim | stream+udp://HOST:PORT | stream+tcp://HOST:PORT | "
+                 "bcap+udp://HOST:PORT | bcap+tcp://HOST:PORT (RC7M, or densort-rc7m-emu)");
+  app.add_option("--lcm-url", args.url, "LCM provider")->capture_default_str();
+  app.add_option("--clock", args.clock,
+                 "wall: sleep to absolute 1 ms deadlines; virtual: step the same loop as fast as possible on a "
+                 "simulated clock")
+      ->check(CLI::IsMember({"wall", "virtual"}))
+      ->capture_default_str();
+  app.add_option("--duration", args.duration, "stop after S seconds of engine time (0: run until SIGINT/SIGTERM)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--max-rate", args.max_rate, "virtual clock only: at most HZ cycles per wall second (0: unlimited)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--key", args.key,
+                 "key file (64 hex digits, mode 0600); default $DENSORT_KEY_FILE, else ~/.config/densort/key, "
+                 "created if missing");
+  app.add_flag("--insecure", args.insecure,
+               "turn authentication off: ANY process that reaches the LCM group can then move the arm");
+  app.add_option("--probe", args.probe_s, "listen this long for another engine on the URL before starting [s]")
+      ->check(CLI::Range(0.0, 10.0))
+      ->capture_default_str();
+  app.add_flag("--realtime", args.realtime, "SCHED_FIFO priority 80 + mlockall where permitted (warns and goes on if not)");
+  app.add_flag("--quiet", args.quiet, "no start/stop messages on stderr");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "densort-engine: %s\n(densort-engine --help lists the options)\n", e.what());
     return 2;
   }
   EngineConfig cfg;
@@ -231,10 +233,41 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "densort-engine: config refused: %s\n", e.what());
     return 2;
   }
+  // the key (before anything moves)
+  auth::Key key;
+  if (args.insecure) {
+    std::fprintf(stderr,
+                 "densort-engine: WARNING: --insecure: authentication is OFF. Any process that can reach the LCM "
+                 "group can move the arm, change its gains and controller, and spoof status. Status says "
+                 "authenticated = false.\n");
+  } else {
+    const std::string path = args.key.empty() ? auth::default_key_path() : args.key;
+    try {
+      bool created = false;
+      key = args.key.empty() ? auth::load_or_create_key(path, &created) : auth::load_key(path);
+      if (created && !args.quiet)
+        std::fprintf(stderr, "densort-engine: created a new key at %s (mode 0600); clients on this host find it there\n",
+                     path.c_str());
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "densort-engine: %s\n", e.what());
+      return 6;
+    }
+  }
   lcm::LCM lcm(args.url);
   if (!lcm.good()) {
-    std::fprintf(stderr, "densort-engine: LCM unavailable at '%s' (no multicast route? see DESIGN.md)\n", args.url.c_str());
+    std::fprintf(stderr,
+                 "densort-engine: LCM unavailable at '%s' (no multicast route? run inside tools/netns-run, or see "
+                 "docs/engine.md)\n",
+                 args.url.c_str());
     return 3;
+  }
+  std::int64_t other = 0;
+  if (args.probe_s > 0 && another_engine_publishes(lcm, args.probe_s, other)) {
+    std::fprintf(stderr,
+                 "densort-engine: another engine (instance %lld) already publishes DENSORT_STATUS on %s; refusing to "
+                 "start (two engines on one URL would interleave their status)\n",
+                 static_cast<long long>(other), args.url.c_str());
+    return 5;
   }
   std::unique_ptr<Engine> engine;
   try {
@@ -246,19 +279,36 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "densort-engine: config refused: %s\n", e.what());
     return 2;
   }
-  Io io{engine.get(), engine->dof()};
-  lcm.subscribeFunction("DENSORT_SETPOINT", on_setpoint, &io);
-  lcm.subscribeFunction("DENSORT_GAINS", on_gains, &io);
-  lcm.subscribeFunction("DENSORT_COMMAND", on_command, &io);
-  lcm.subscribeFunction("DENSORT_NETWORK", on_network, &io);
+  const std::int64_t instance = auth::random_id();
+  io::GateConfig gc;
+  gc.authenticate = !args.insecure;
+  gc.key = key;
+  gc.instance = instance;
+  gc.lease_timeout_s = cfg.lease_timeout;
+  // (destroyed in reverse: the loader thread is joined before the gate it posts to)
+  Loader* loader_ptr = nullptr;
+  io::Gate* gate_ptr = nullptr;
+  io::Gate gate(*engine, gc,
+                [&loader_ptr](const Requester& who, const std::string& path) { return loader_ptr->submit(who, path); });
+  gate_ptr = &gate;
+  Loader loader(*engine, gate_ptr);
+  loader_ptr = &loader;
+  io::Outbox out(!args.insecure, key, instance);
+  IoContext ctx{&gate, &out, &lcm, engine.get()};
+  for (const char* ch : {io::kSetpointChannel, io::kGainsChannel, io::kCommandChannel, io::kStopChannel, io::kNetworkChannel}) {
+    lcm::Subscription* sub = lcm.subscribeFunction(ch, on_request, &ctx);
+    // LCM keeps 30 messages per subscription by default and drops the rest
+    // while the handler is busy: a burst of commands could then push a stop
+    // out. Stops have a channel of their own, and every queue is deep.
+    sub->setQueueCapacity(65536);
+  }
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
 
   const bool virtual_clock = args.clock == "virtual";
   const bool drive_clocked = engine->drive_clocked();
   if (drive_clocked && virtual_clock) {
-    std::fprintf(stderr, "densort-engine: --clock virtual needs the in-process drive (sim); the %s drive is paced by the robot\n",
-                 "stream");
+    std::fprintf(stderr, "densort-engine: --clock virtual needs the in-process drive (sim); the stream drive is paced by the robot\n");
     return 2;
   }
   const double dt = engine->dt();
@@ -353,13 +403,13 @@ int main(int argc, char** argv) {
   });
 
   if (!args.quiet)
-    std::fprintf(stderr, "densort-engine: running (%s clock, controller %s, scenario %s, lcm %s)\n",
-                 args.clock.c_str(), to_string(cfg.controller), cfg.scenario.name.c_str(), args.url.c_str());
+    std::fprintf(stderr, "densort-engine: running (%s clock, controller %s, scenario %s, lcm %s, instance %lld, %s)\n",
+                 args.clock.c_str(), to_string(cfg.controller), cfg.scenario.name.c_str(), args.url.c_str(),
+                 static_cast<long long>(instance), args.insecure ? "INSECURE" : "authenticated");
   Histogram wake, compute;
   std::int64_t overruns = 0, last_timing_us = 0, published = 0;
-  densort::status_t msg;
   StatusSample s;
-  const int n = engine->dof();
+  std::vector<ReplyEvent> replies;
   auto publish_timing = [&](std::int64_t utime) {
     densort::timing_t t;
     t.utime = utime;
@@ -375,50 +425,27 @@ int main(int argc, char** argv) {
     t.compute_max_us = compute.max;
     t.realtime = rt_is_realtime.load();
     t.virtual_clock = virtual_clock;
-    lcm.publish("DENSORT_TIMING", &t);
+    const auto& bytes = out.timing(t);
+    lcm.publish(io::kTimingChannel, bytes.data(), static_cast<unsigned>(bytes.size()));
+  };
+  auto publish_replies = [&] {
+    replies.clear();
+    gate.poll(mono_ms(), replies);
+    ReplyEvent r;
+    while (engine->pop_reply(r)) replies.push_back(r);
+    for (const ReplyEvent& e : replies) {
+      const auto& bytes = out.reply(e, gate.lease_holder(), realtime_us());
+      lcm.publish(io::kReplyChannel, bytes.data(), static_cast<unsigned>(bytes.size()));
+    }
   };
   for (;;) {
     lcm.handleTimeout(1);
+    publish_replies();
     bool any = false;
     while (engine->pop_status(s)) {
       any = true;
-      msg.utime = s.utime;
-      msg.cycle = s.cycle;
-      msg.njoints = static_cast<int8_t>(n);
-      std::memcpy(msg.q, s.q, sizeof msg.q);
-      std::memcpy(msg.qd, s.qd, sizeof msg.qd);
-      std::memcpy(msg.q_ref, s.q_ref, sizeof msg.q_ref);
-      std::memcpy(msg.qd_ref, s.qd_ref, sizeof msg.qd_ref);
-      std::memcpy(msg.qdd_ref, s.qdd_ref, sizeof msg.qdd_ref);
-      std::memcpy(msg.target, s.target, sizeof msg.target);
-      std::memcpy(msg.tau_cmd, s.tau_cmd, sizeof msg.tau_cmd);
-      std::memcpy(msg.current_cmd, s.current_cmd, sizeof msg.current_cmd);
-      std::memcpy(msg.e, s.e, sizeof msg.e);
-      std::memcpy(msg.Y, s.Y, sizeof msg.Y);
-      msg.controller = s.controller;
-      msg.state = s.state;
-      msg.fault_code = s.fault_code;
-      msg.last_refusal = static_cast<int32_t>(engine->last_refusal());
-      msg.refusals = engine->refusals();
-      msg.accepted = engine->accepted();
-      msg.last_setpoint_seq = s.last_setpoint_seq;
-      msg.last_command_seq = s.last_command_seq;
-      msg.last_gains_seq = s.last_gains_seq;
-      msg.last_network_seq = s.last_network_seq;
-      msg.moving = s.moving;
-      msg.saturated = s.saturated;
-      msg.blending = s.blending;
-      msg.drive = s.drive;
-      msg.drive_fresh = s.drive_fresh;
-      msg.drive_misses = s.drive_misses;
-      msg.drive_rtt_us = s.drive_rtt_us;
-      msg.drive_missed = s.drive_missed;
-      msg.drive_lost = s.drive_lost;
-      msg.drive_received = s.drive_received;
-      msg.drive_rejected = s.drive_rejected;
-      msg.drive_resends = s.drive_resends;
-      msg.drive_error = s.drive_error;
-      lcm.publish("DENSORT_STATUS", &msg);
+      const auto& bytes = out.status(s, *engine, mono_ms());
+      lcm.publish(io::kStatusChannel, bytes.data(), static_cast<unsigned>(bytes.size()));
       ++published;
       if (!virtual_clock) {
         wake.add(s.wake_us);
@@ -434,14 +461,21 @@ int main(int argc, char** argv) {
     if (rt_done.load() && !any && engine->status_backlog() == 0) break;
   }
   rt.join();
+  publish_replies();
   engine->shutdown_drive();
   publish_timing(virtual_clock ? static_cast<std::int64_t>(engine->cycles() * dt * 1e6) : realtime_us());
-  if (!args.quiet)
+  if (!args.quiet) {
+    const auto& n = gate.counters();
     std::fprintf(stderr,
-                 "densort-engine: stopped after %lld cycles (%lld status published, %lld dropped, %lld refusals, "
-                 "state %s, %.1f s wall)\n",
+                 "densort-engine: stopped after %lld cycles (%lld status published, %lld dropped, %lld refusals; "
+                 "messages %lld: %lld malformed, %lld old version, %lld unauthenticated, %lld replayed, %lld not from "
+                 "the lease holder; state %s, %.1f s wall)\n",
                  static_cast<long long>(engine->cycles()), static_cast<long long>(published),
                  static_cast<long long>(engine->status_dropped()), static_cast<long long>(engine->refusals()),
-                 to_string(engine->state()), (realtime_us() - t0_us) * 1e-6);
+                 static_cast<long long>(n.messages), static_cast<long long>(n.malformed),
+                 static_cast<long long>(n.old_version), static_cast<long long>(n.unauthenticated),
+                 static_cast<long long>(n.replayed), static_cast<long long>(n.not_holder), to_string(engine->state()),
+                 (realtime_us() - t0_us) * 1e-6);
+  }
   return 0;
 }

@@ -18,6 +18,7 @@ from ._core import Dynamics, JointDrive, RigidBody, RobotModel
 __all__ = [
     "Dynamics", "JointDrive", "RigidBody", "RobotModel",
     "data_path", "load_robot", "vp6242", "vp6242_thesis_dh", "vp6242_public_dh", "planar2",
+    "Client", "Refused", "EngineTimeout",
 ]
 __version__ = "0.1.0"
 
@@ -52,3 +53,12 @@ def vp6242_public_dh() -> Dynamics:
 def planar2() -> Dynamics:
     """The planar two-joint arm of the dissertation's worked example (§2.3)."""
     return Dynamics(load_robot(data_path("planar2.yaml")))
+
+
+def __getattr__(name):
+    # the LCM client loads lcm only when asked for: ``densort.Client``
+    if name in ("Client", "Refused", "EngineTimeout"):
+        from . import client
+
+        return getattr(client, name)
+    raise AttributeError(f"module 'densort' has no attribute {name!r}")

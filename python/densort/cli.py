@@ -13,9 +13,9 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _client(args):
-    from .client import EngineClient
+    from .client import Client
 
-    return EngineClient(args.url, timeout=args.timeout)
+    return Client(args.url, key=args.key, insecure=args.insecure, timeout=args.timeout)
 
 
 def _cmd_move(args) -> int:
@@ -30,8 +30,8 @@ def _cmd_move(args) -> int:
 
 def _cmd_gains(args) -> int:
     with _client(args) as c:
-        s = c.set_gains(file=args.file)
-        print(f"gains applied (seq {s.last_gains_seq})")
+        r = c.set_gains(file=args.file)
+        print(f"gains applied (seq {r.seq})")
     return 0
 
 
@@ -44,8 +44,20 @@ def _cmd_simple(args) -> int:
         elif args.command == "status":
             s = c.status()
         else:
-            s = getattr(c, args.command)()
+            s = c.status_after(getattr(c, args.command)())
         print(describe(s))
+    return 0
+
+
+def _cmd_key(args) -> int:
+    from . import auth
+
+    path = auth.default_key_path() if args.file is None else args.file
+    if args.action == "new":
+        auth.create_key(path)
+        print(f"wrote a new key to {path} (mode 0600); restart the engine to use it")
+    else:
+        print(f"{path}: {auth.load_key(path).hex()}")
     return 0
 
 
@@ -66,6 +78,8 @@ def build_parser() -> argparse.ArgumentParser:
     def lcm_opts(p):
         p.add_argument("--url", default=None, help="LCM URL (default: $LCM_DEFAULT_URL or udpm)")
         p.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the engine")
+        p.add_argument("--key", default=None, help="key file (default: $DENSORT_KEY_FILE or ~/.config/densort/key)")
+        p.add_argument("--insecure", action="store_true", help="talk to an engine run with --insecure")
         return p
 
     m = lcm_opts(sub.add_parser("move", help="move to a target (degrees unless --rad) and wait"))
@@ -84,6 +98,10 @@ def build_parser() -> argparse.ArgumentParser:
     cc = lcm_opts(sub.add_parser("controller", help="select the controller: ct | ctpid | ctpid_vs"))
     cc.add_argument("name")
     cc.set_defaults(func=_cmd_simple)
+    k = sub.add_parser("key", help="the key that authenticates clients to the engine (docs/engine.md)")
+    k.add_argument("action", choices=["new", "show"], help="new: make a key file (never overwrites); show: print it")
+    k.add_argument("--file", default=None, help="key file (default: $DENSORT_KEY_FILE or ~/.config/densort/key)")
+    k.set_defaults(func=_cmd_key)
     pl = sub.add_parser("plot", help="figures from an lcm-logger file: tracking, torques, timing (PNG)")
     pl.add_argument("log")
     pl.add_argument("--out", default="out/plots")

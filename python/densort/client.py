@@ -1,82 +1,200 @@
-"""LCM client of densort-engine: setpoints, gains, controller and mode changes,
-and the latest status. Needs the ``lcm`` extra.
+"""LCM client of densort-engine (docs/engine.md): setpoints, gains, controller
+and mode changes, stops, and the latest status. Needs the ``lcm`` extra.
 
-    with densort.client.EngineClient() as c:          # LCM_DEFAULT_URL or the default udpm
+    import densort
+    with densort.Client() as c:                        # the key from ~/.config/densort/key
         c.move([45, 45, 135, 45, 45, 45], duration=2.0, degrees=True)   # waits until done
         c.select_controller("ctpid_vs")
         print(c.status().e)
 
-Every call that changes something waits (unless ``wait=False``) until the
-engine's status shows it applied, and raises :class:`Refused` with the
-engine's reason if it was refused. The engine is the authority: a restarted
-client simply reads the status and carries on.
+Every message is authenticated (HMAC-SHA-256 under the engine's key) and
+every status and reply is verified; a status that does not verify, or comes
+from another engine instance, is counted and ignored. Commanding calls take the
+engine's command lease on first use and keep it renewed from a background
+thread (``release()`` gives it up; an observer that only reads status never
+takes it). Each request gets its own reply: a refusal raises :class:`Refused`
+with the engine's reason code; no answer in time raises
+:class:`EngineTimeout`, which says how to start an engine.
+
+Units: radians in and out, unless ``degrees=True`` where offered.
 """
 from __future__ import annotations
 
 import os
 import threading
 import time
-from typing import Callable, Optional, Sequence
+from typing import Callable, Dict, Optional, Sequence
 
 import numpy as np
 
-from .reasons import CONTROLLER_NAMES, CONTROLLERS, DRIVES, STATES, reason
+from . import auth
+from .reasons import CODES, COMMANDS, CONTROLLER_NAMES, CONTROLLERS, DRIVES, STATES, reason
 
 DEFAULT_URL = "udpm://239.255.76.67:7667?ttl=0"
+CHANNELS = {"setpoint": "DENSORT_SETPOINT", "gains": "DENSORT_GAINS", "command": "DENSORT_COMMAND",
+            "stop": "DENSORT_STOP", "network": "DENSORT_NETWORK"}
+LEASE_COMMANDS = {"acquire": 6, "renew": 7, "release": 8}
 
 
 class Refused(RuntimeError):
-    """The engine refused a message; ``code`` is its reason code."""
+    """The engine refused a request; ``code`` is its reason code (densort.reasons)."""
 
-    def __init__(self, what: str, code: int):
-        super().__init__(f"{what} refused by the engine: {reason(code)} (code {code})")
+    def __init__(self, what: str, code: int, authenticated: bool = True):
+        hint = ""
+        if code == CODES["unauthenticated"]:
+            hint = " (the engine's key differs from this client's: see `densort key show` on the engine's host)"
+        elif code == CODES["not_lease_holder"] or code == CODES["lease_busy"]:
+            hint = " (another client holds the command lease; status.lease_holder names it)"
+        super().__init__(f"{what} refused by the engine: {reason(code)} (code {code}){hint}"
+                         + ("" if authenticated else " [reply not verified]"))
         self.code = code
 
 
 class EngineTimeout(TimeoutError):
-    pass
+    """No answer from the engine in time."""
 
 
 def _types():
-    from .lcmtypes import command_t, gains_t, setpoint_t, status_t, timing_t  # generated at build time (lcm-gen)
-    return command_t, gains_t, setpoint_t, status_t, timing_t
+    from .lcmtypes import command_t, gains_t, network_t, reply_t, setpoint_t, status_t, timing_t  # lcm-gen
+    return dict(command=command_t, gains=gains_t, network=network_t, reply=reply_t, setpoint=setpoint_t,
+                status=status_t, timing=timing_t)
 
 
-class EngineClient:
-    def __init__(self, url: Optional[str] = None, timeout: float = 5.0):
+def _no_engine(url: str, what: str) -> str:
+    return (f"{what}: no engine answered on {url}. Start one, e.g. "
+            f"`densort-engine --config $(python -c 'import densort; print(densort.data_path(\"engine/thesis.yaml\"))')`, "
+            f"in the same network namespace as this client (tools/netns-run) or on a host with a multicast route "
+            f"(`densort doctor`, docs/engine.md)")
+
+
+class Client:
+    """One client session of densort-engine (a random client id, its own seq).
+
+    url: LCM URL (default ``$LCM_DEFAULT_URL`` or the engine's default udpm).
+    key: the key (32 bytes) or its file; default: densort.auth.default_key_path().
+    insecure: talk to an engine run with ``--insecure`` (no MAC on either side).
+    instance: follow this engine instance; default: the first whose status verifies.
+    timeout: seconds to wait for status and replies.
+    """
+
+    def __init__(self, url: Optional[str] = None, key=None, insecure: bool = False, timeout: float = 5.0,
+                 instance: Optional[int] = None, renew_period: float = 0.1):
         import lcm
 
         self.url = url or os.environ.get("LCM_DEFAULT_URL", DEFAULT_URL)
         self.timeout = timeout
+        self.insecure = insecure
+        self._key = auth.resolve_key(key, insecure)
+        self.client_id = auth.random_id()
+        self.instance = instance
         self._lc = lcm.LCM(self.url)
-        self._types = _types()
+        self._t = _types()
         self._status = None
         self._timing = None
         self._n_status = 0
+        self.bad_messages = 0        # undecodable or unverifiable messages received (ignored)
+        self.other_instances: Dict[int, int] = {}   # other engine instances seen: instance -> status count
+        self._replies: Dict[int, object] = {}
+        self._unverified = set()                    # seqs whose (refusal) reply did not verify
         self._cond = threading.Condition()
-        self._seq = int(time.time() * 1e6)  # unique across client restarts
+        self._seq = time.time_ns() // 1000           # strictly increasing, also across restarts
+        self._send_lock = threading.Lock()
+        self._holding = False
+        self._renew_period = renew_period
         self._subs = [self._lc.subscribe("DENSORT_STATUS", self._on_status),
+                      self._lc.subscribe("DENSORT_REPLY", self._on_reply),
                       self._lc.subscribe("DENSORT_TIMING", self._on_timing)]
         self._running = True
         self._thread = threading.Thread(target=self._loop, name="densort-lcm", daemon=True)
         self._thread.start()
+        self._renewer = threading.Thread(target=self._renew_loop, name="densort-lease", daemon=True)
+        self._renewer.start()
 
-    # ---------------------------------------------------------------- plumbing
+    # ---------------------------------------------------------------- receive
     def _loop(self):
         while self._running:
-            self._lc.handle_timeout(50)
+            try:
+                self._lc.handle_timeout(50)
+            except Exception:  # a broken message never ends this thread
+                with self._cond:
+                    self.bad_messages += 1
+
+    def _why_unverified(self) -> str:
+        if self.bad_messages:
+            return (f". {self.bad_messages} messages did not verify: the engine's key differs from this "
+                    f"client's, or the engine runs --insecure (then pass insecure=True)")
+        if self.other_instances:
+            return f". Messages came from other engine instances {sorted(self.other_instances)} only"
+        return ""
+
+    def _verified(self, channel: str, data: bytes) -> bool:
+        if self._key is None:
+            return True
+        return len(data) > auth.MAC_BYTES and auth.verify(self._key, channel, data[:-auth.MAC_BYTES],
+                                                           data[-auth.MAC_BYTES:])
+
+    def _decode(self, kind: str, channel: str, data: bytes):
+        try:
+            if not self._verified(channel, data):
+                raise ValueError("MAC")
+            msg = self._t[kind].decode(data)
+        except Exception:
+            with self._cond:
+                self.bad_messages += 1
+            return None
+        if self.instance is None:
+            self.instance = msg.instance
+        if msg.instance != self.instance:
+            with self._cond:
+                self.other_instances[msg.instance] = self.other_instances.get(msg.instance, 0) + 1
+            return None
+        return msg
 
     def _on_status(self, channel, data):
-        msg = self._types[3].decode(data)
+        msg = self._decode("status", channel, data)
+        if msg is None:
+            return
+        if not (1 <= msg.njoints <= 6):
+            with self._cond:
+                self.bad_messages += 1
+            return
         with self._cond:
             self._status = msg
             self._n_status += 1
             self._cond.notify_all()
 
+    def _on_reply(self, channel, data):
+        try:
+            msg = self._t["reply"].decode(data)
+        except Exception:
+            with self._cond:
+                self.bad_messages += 1
+            return
+        if msg.client_id != self.client_id:
+            return
+        ok = self._verified(channel, data) and (self.instance is None or msg.instance == self.instance)
+        with self._cond:
+            if ok:
+                self._replies[msg.seq] = msg
+            elif msg.result == CODES["unauthenticated"]:
+                self._replies.setdefault(msg.seq, msg)   # unverified (our key is not the engine's): a hint only
+                self._unverified.add(msg.seq)
+            else:
+                self.bad_messages += 1
+            self._cond.notify_all()
+
     def _on_timing(self, channel, data):
-        self._timing = self._types[4].decode(data)
+        msg = self._decode("timing", channel, data)
+        if msg is not None:
+            self._timing = msg
 
     def close(self):
+        if self._holding:  # give the lease back (no wait: the engine may be gone already)
+            self._holding = False
+            try:
+                self._command_raw("release", LEASE_COMMANDS["release"], 0, False, 0.0)
+            except Exception:
+                pass
         self._running = False
         self._thread.join(timeout=1.0)
         for s in self._subs:
@@ -91,14 +209,14 @@ class EngineClient:
     def __exit__(self, *exc):
         self.close()
 
-    def _next_seq(self) -> int:
-        self._seq += 1
-        return self._seq
-
     # ---------------------------------------------------------------- status
     def status(self, timeout: Optional[float] = None):
-        """The latest status_t (waits for the first one)."""
-        return self.wait_for(lambda s: True, timeout)
+        """The latest verified status_t of the followed instance (waits for the first one)."""
+        return self.wait_for(lambda s: True, timeout, what="status")
+
+    def status_after(self, reply, timeout: Optional[float] = None):
+        """The first status that shows the effect of a request (its cycle or later)."""
+        return self.wait_for(lambda s: s.cycle >= reply.cycle, timeout, what="the status after a reply")
 
     def timing(self):
         return self._timing
@@ -107,7 +225,7 @@ class EngineClient:
     def received(self) -> int:
         return self._n_status
 
-    def wait_for(self, predicate: Callable, timeout: Optional[float] = None):
+    def wait_for(self, predicate: Callable, timeout: Optional[float] = None, what: str = "a matching status"):
         deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
         with self._cond:
             while True:
@@ -115,143 +233,225 @@ class EngineClient:
                     return self._status
                 left = deadline - time.monotonic()
                 if left <= 0:
-                    raise EngineTimeout(f"no matching status from the engine within the timeout (url {self.url})")
+                    if self._status is None:
+                        raise EngineTimeout(_no_engine(self.url, what) + self._why_unverified())
+                    raise EngineTimeout(f"{what}: not seen within the timeout (url {self.url})")
                 self._cond.wait(left)
 
-    def _wait_applied(self, field: str, seq: int, refusals0: int, what: str, timeout):
-        def done(s):
-            return getattr(s, field) == seq or s.refusals > refusals0
-        s = self.wait_for(done, timeout)
-        if getattr(s, field) != seq:
-            # refused: the counter moved; confirm our seq never shows up
-            try:
-                s = self.wait_for(lambda st: getattr(st, field) == seq, 0.05)
-                return s
-            except EngineTimeout:
-                raise Refused(what, s.last_refusal) from None
-        return s
+    # ---------------------------------------------------------------- send
+    def _next_seq(self) -> int:
+        self._seq = max(self._seq + 1, time.time_ns() // 1000)
+        return self._seq
+
+    def _send(self, kind: str, msg, channel: Optional[str] = None, timeout: Optional[float] = None) -> int:
+        """Fill the authentication trailer, sign and publish; returns the seq."""
+        st = self.status(timeout)
+        channel = channel or CHANNELS[kind]
+        with self._send_lock:
+            msg.utime = time.time_ns() // 1000
+            msg.client_id = self.client_id
+            msg.seq = self._next_seq()
+            msg.instance = self.instance
+            msg.engine_time_ms = st.engine_time_ms
+            msg.mac = bytes(auth.MAC_BYTES)
+            data = msg.encode()
+            if self._key is not None:
+                data = data[:-auth.MAC_BYTES] + auth.sign(self._key, channel, data[:-auth.MAC_BYTES])
+            self._lc.publish(channel, data)
+            return msg.seq
+
+    def wait_reply(self, seq: int, what: str, timeout: Optional[float] = None):
+        """The engine's reply to request `seq`; raises Refused or EngineTimeout."""
+        deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
+        with self._cond:
+            while seq not in self._replies:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise EngineTimeout(_no_engine(self.url, what) if self._status is None else
+                                        f"{what}: no reply from the engine within the timeout (url {self.url})")
+                self._cond.wait(left)
+            r = self._replies.pop(seq)
+            unverified = seq in self._unverified
+            self._unverified.discard(seq)
+        if r.result != 0:
+            raise Refused(what, r.result, not unverified)
+        return r
+
+    def _request(self, kind: str, msg, what: str, wait: bool, timeout, channel: Optional[str] = None):
+        seq = self._send(kind, msg, channel, timeout)
+        return self.wait_reply(seq, what, timeout) if wait else seq
+
+    # ---------------------------------------------------------------- the lease
+    def acquire(self, timeout: Optional[float] = None):
+        """Take the command lease (Refused with lease_busy if another client holds it)."""
+        r = self._command_raw("acquire", LEASE_COMMANDS["acquire"], 0, True, timeout)
+        self._holding = True
+        return r
+
+    def release(self, timeout: Optional[float] = None):
+        """Give the command lease up."""
+        self._holding = False
+        return self._command_raw("release", LEASE_COMMANDS["release"], 0, True, timeout)
+
+    @property
+    def holds_lease(self) -> bool:
+        return self._holding
+
+    def _renew_loop(self):
+        while self._running:
+            time.sleep(self._renew_period)
+            if self._holding:
+                try:
+                    self._command_raw("renew", LEASE_COMMANDS["renew"], 0, False, None)
+                except Exception:
+                    pass
+
+    def _ensure_lease(self, timeout):
+        if not self._holding:
+            self.acquire(timeout)
 
     # ---------------------------------------------------------------- commands
+    def _command_raw(self, name: str, command: int, controller: int, wait: bool, timeout, channel=None):
+        m = self._t["command"]()
+        m.command, m.controller = int(command), int(controller)
+        return self._request("command", m, name, wait, timeout, channel)
+
     def move(self, q: Sequence[float], duration: float, degrees: bool = False, wait: bool = True,
              timeout: Optional[float] = None):
-        """Start a quintic move to q (rad, or degrees) over duration s. With
-        wait: returns the status when the move is done (raises Refused)."""
-        command_t, gains_t, setpoint_t, status_t, timing_t = self._types
+        """Start a quintic move to q (6 joint angles: radians, or degrees) over `duration` s
+        (the engine lengthens a move too fast for the joint limits). With wait: returns the
+        status once the move is done; else the request's seq. Raises Refused, EngineTimeout."""
         q = np.asarray(q, float)
         if degrees:
             q = np.radians(q)
         if q.shape != (6,):
             raise ValueError(f"q: expected 6 joint angles, got shape {q.shape}")
-        before = self.status(timeout)
-        m = setpoint_t()
-        m.utime = int(time.time() * 1e6)
-        m.seq = self._next_seq()
+        self._ensure_lease(timeout)
+        m = self._t["setpoint"]()
         m.q = [float(x) for x in q]
         m.duration = float(duration)
-        self._lc.publish("DENSORT_SETPOINT", m.encode())
+        seq = self._send("setpoint", m)
         if not wait:
-            return m.seq
-        self._wait_applied("last_setpoint_seq", m.seq, before.refusals, "setpoint", timeout)
-        limit = (timeout if timeout is not None else self.timeout) + duration
-        return self.wait_for(lambda s: s.last_setpoint_seq == m.seq and not s.moving, limit)
+            return seq
+        r = self.wait_reply(seq, "setpoint", timeout)
+        limit = (timeout if timeout is not None else self.timeout) + max(r.duration, duration)
+        return self.wait_for(lambda s: s.last_setpoint_seq == seq and not s.moving, limit, what="the end of the move")
 
     def command(self, name: str, controller: int = 0, wait: bool = True, timeout: Optional[float] = None):
-        from .reasons import COMMANDS
-
-        command_t = self._types[0]
+        """A mode change by name (densort.reasons.COMMANDS); returns the reply (or the seq without wait)."""
         if name not in COMMANDS:
             raise ValueError(f"unknown command '{name}' ({', '.join(COMMANDS)})")
-        before = self.status(timeout)
-        m = command_t()
-        m.utime = int(time.time() * 1e6)
-        m.seq = self._next_seq()
-        m.command = COMMANDS[name]
-        m.controller = int(controller)
-        self._lc.publish("DENSORT_COMMAND", m.encode())
-        if not wait:
-            return m.seq
-        s = self._wait_applied("last_command_seq", m.seq, before.refusals, name, timeout)
-        # a command can be accepted by the I/O thread and refused in the loop (e.g. RESUME when not paused)
-        if s.refusals > before.refusals and s.last_refusal in (6, 9):
-            s2 = self.status()
-            if s2.refusals > before.refusals:
-                raise Refused(name, s2.last_refusal)
-        return s
+        if name not in ("hold", "estop"):
+            self._ensure_lease(timeout)
+        return self._command_raw(name, COMMANDS[name], controller, wait, timeout)
 
     def select_controller(self, name_or_id, wait: bool = True, timeout: Optional[float] = None):
         cid = CONTROLLERS.get(name_or_id, name_or_id) if isinstance(name_or_id, str) else int(name_or_id)
         if isinstance(cid, str):
             raise ValueError(f"unknown controller '{name_or_id}' ({', '.join(CONTROLLERS)})")
-        s = self.command("select_controller", cid, wait, timeout)
+        r = self.command("select_controller", cid, wait, timeout)
         if wait:
-            s = self.wait_for(lambda st: st.controller == cid, timeout)
-        return s
+            return self.wait_for(lambda st: st.controller == cid, timeout, what="the controller switch")
+        return r
 
     def hold(self, **kw):
-        return self.command("hold", **kw)
+        """Stop smoothly and refuse setpoints until resume (any client; no lease needed)."""
+        return self.stop("hold", **kw)
 
     def resume(self, **kw):
         return self.command("resume", **kw)
 
     def estop(self, **kw):
-        return self.command("estop", **kw)
+        """E-stop: motor power off, latched until reset (any client; no lease needed)."""
+        return self.stop("estop", **kw)
 
     def reset(self, **kw):
         return self.command("reset", **kw)
+
+    def stop(self, name: str = "estop", wait: bool = True, timeout: Optional[float] = None, resend: float = 0.05):
+        """HOLD or ESTOP on the stop channel, re-sent every `resend` s until the engine's
+        reply confirms it (a datagram may be lost; a stop must not be)."""
+        deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
+        seqs = []
+        while True:
+            seqs.append(self._command_raw(name, COMMANDS[name], 0, False, None, channel=CHANNELS["stop"]))
+            if not wait:
+                return seqs[0]
+            end = min(deadline, time.monotonic() + resend)
+            with self._cond:
+                while not any(s in self._replies for s in seqs) and time.monotonic() < end:
+                    self._cond.wait(max(0.0, end - time.monotonic()))
+                got = [s for s in seqs if s in self._replies]
+            if got:
+                return self.wait_reply(got[0], name, 0.0)
+            if time.monotonic() >= deadline:
+                raise EngineTimeout(f"{name}: not confirmed by the engine within the timeout (url {self.url})")
 
     def set_gains(self, pid=None, vs=None, force: bool = False, file: Optional[str] = None, wait: bool = True,
                   timeout: Optional[float] = None):
         """Send PID / VS gains (densort._core.PidGains / VsGains, or a gains file)."""
         from . import _core
 
-        gains_t = self._types[1]
         if file is not None:
             pid, vs, force = _core.load_gains(str(file))
         if pid is None or vs is None:
             raise ValueError("set_gains needs pid and vs, or file=")
-        before = self.status(timeout)
-        m = gains_t()
-        m.utime = int(time.time() * 1e6)
-        m.seq = self._next_seq()
+        self._ensure_lease(timeout)
+        m = self._t["gains"]()
         m.kp, m.kv, m.ki = (list(map(float, v)) for v in (pid.kp, pid.kv, pid.ki))
         F = np.asarray(vs.F)
         m.f_eps, m.f_e, m.f_ed = list(map(float, F[:, 0])), list(map(float, F[:, 1])), list(map(float, F[:, 2]))
         m.alpha, m.beta = list(map(float, vs.alpha)), list(map(float, vs.beta))
         m.boundary_layer = float(vs.boundary_layer)
         m.force = bool(force)
-        self._lc.publish("DENSORT_GAINS", m.encode())
-        if not wait:
-            return m.seq
-        return self._wait_applied("last_gains_seq", m.seq, before.refusals, "gains", timeout)
+        return self._request("gains", m, "gains", wait, timeout)
 
     def load_network(self, path: str, wait: bool = True, timeout: Optional[float] = None):
-        """Ask the engine to load a new weight file for NN + VS (swapped in atomically)."""
-        from .lcmtypes import network_t
-
-        before = self.status(timeout)
-        m = network_t()
-        m.utime = int(time.time() * 1e6)
-        m.seq = self._next_seq()
-        m.path = str(path)
-        self._lc.publish("DENSORT_NETWORK", m.encode())
-        if not wait:
-            return m.seq
-        return self._wait_applied("last_network_seq", m.seq, before.refusals, "network", timeout)
+        """Ask the engine to load a new weight file for NN + VS (an absolute path on the
+        engine's machine; swapped in atomically once loaded and timed)."""
+        path = os.path.abspath(str(path))
+        raw = path.encode()
+        if len(raw) >= 1024:
+            raise ValueError("network path: at most 1023 bytes")
+        self._ensure_lease(timeout)
+        m = self._t["network"]()
+        m.path = raw + bytes(1024 - len(raw))
+        return self._request("network", m, "network", wait, timeout if timeout is not None else max(self.timeout, 10.0))
 
     def publish_raw(self, channel: str, data: bytes) -> None:
         """Publish raw bytes (for tests of the engine's input checks)."""
         self._lc.publish(channel, data)
+
+    def sign(self, channel: str, msg, seq: Optional[int] = None) -> bytes:
+        """Encode `msg` with this client's trailer and MAC (for tests that replay or alter bytes)."""
+        st = self.status()
+        msg.utime = time.time_ns() // 1000
+        msg.client_id = self.client_id
+        msg.seq = self._next_seq() if seq is None else seq
+        msg.instance = self.instance
+        msg.engine_time_ms = st.engine_time_ms
+        msg.mac = bytes(auth.MAC_BYTES)
+        data = msg.encode()
+        if self._key is not None:
+            data = data[:-auth.MAC_BYTES] + auth.sign(self._key, channel, data[:-auth.MAC_BYTES])
+        return data
+
+
+# The name the first releases used.
+EngineClient = Client
 
 
 def describe(status) -> str:
     return (f"cycle {status.cycle}  state {STATES.get(status.state, status.state)}  "
             f"controller {CONTROLLER_NAMES.get(status.controller, status.controller)}  "
             f"fault {reason(status.fault_code) if status.fault_code else 'none'}  "
-            f"moving {bool(status.moving)}\n"
+            f"moving {bool(status.moving)}  instance {status.instance}"
+            f"{'' if status.authenticated else '  INSECURE (no authentication)'}\n"
             f"  q [deg]  {np.round(np.degrees(status.q), 3).tolist()}\n"
             f"  e [deg]  {np.round(np.degrees(status.e), 4).tolist()}\n"
             f"  tau [Nm] {np.round(status.tau_cmd, 3).tolist()}\n"
-            f"  refusals {status.refusals} (last: {reason(status.last_refusal)}), accepted {status.accepted}\n"
+            f"  refusals {status.refusals} (last: {reason(status.last_refusal)}), accepted {status.accepted}; "
+            f"lease holder {status.lease_holder or 'none'}\n"
             f"  drive {DRIVES.get(status.drive, status.drive)}: fresh {bool(status.drive_fresh)}, "
             f"misses {status.drive_misses} (total {status.drive_missed}), lost {status.drive_lost}, "
             f"rejected {status.drive_rejected}, resends {status.drive_resends}, "

@@ -1,7 +1,20 @@
+import os
+import tempfile
+
 import numpy as np
 import pytest
 
 import densort
+
+# Every engine and client of the session shares one key, made for the session
+# (mode 0600, in a private temporary folder): the tests run authenticated, as
+# a user would (docs/engine.md). DENSORT_KEY_FILE is inherited by every
+# engine, emulator and CLI process the tests start.
+_KEY_DIR = tempfile.mkdtemp(prefix="densort-test-key-")
+os.environ["DENSORT_KEY_FILE"] = os.path.join(_KEY_DIR, "key")
+from densort import auth as _auth  # noqa: E402
+
+_auth.create_key(os.environ["DENSORT_KEY_FILE"])
 
 
 @pytest.fixture(scope="session")

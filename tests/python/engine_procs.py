@@ -59,7 +59,8 @@ class Procs:
 
     def engine(self, config=None, clock="wall", duration=None, extra=(), quiet=True, pin=False):
         cfg = str(config or densort.data_path("engine/thesis.yaml"))
-        cmd = PIN * pin + [engine_binary(), "--config", cfg, "--lcm-url", URL, "--clock", clock]
+        # --probe 0.1: the check for another engine on the URL (100 status periods)
+        cmd = PIN * pin + [engine_binary(), "--config", cfg, "--lcm-url", URL, "--clock", clock, "--probe", "0.1"]
         if duration is not None:
             cmd += ["--duration", str(duration)]
         if quiet:

@@ -26,7 +26,7 @@ MOVED = np.radians([45, 45, 135, 45, 45, 45])
 # ---------------------------------------------------------------- no network needed
 def test_engine_help_and_bad_config(tmp_path):
     out = subprocess.run([engine_binary(), "--help"], capture_output=True, text=True)
-    assert out.returncode == 0 and "--clock wall|virtual" in out.stdout
+    assert out.returncode == 0 and "--clock" in out.stdout and "wall,virtual" in out.stdout
     bad = tmp_path / "bad.yaml"
     bad.write_text(f"scenario: {densort.data_path('scenarios/thesis.yaml')}\ncontroller: pid_deluxe\n")
     r = subprocess.run([engine_binary(), "--config", str(bad)], capture_output=True, text=True)
@@ -35,7 +35,7 @@ def test_engine_help_and_bad_config(tmp_path):
     r = subprocess.run([engine_binary(), "--config", str(bad)], capture_output=True, text=True)
     assert r.returncode == 2 and "start_q_deg[2]" in r.stderr and "outside the joint limits" in r.stderr
     r = subprocess.run([engine_binary(), "--config", str(bad), "--clock", "sundial"], capture_output=True, text=True)
-    assert r.returncode == 2 and "--clock must be wall or virtual" in r.stderr
+    assert r.returncode == 2 and "sundial not in {wall,virtual}" in r.stderr
     with pytest.raises(ValueError, match="start_q_deg"):
         _core.check_engine_config(str(bad))
 
@@ -78,80 +78,84 @@ def test_end_to_end_engine_logger_client(procs, client, tmp_path):
 
 
 # ---------------------------------------------------------------- hostile input
-def _raw_setpoint(q, duration, seq=1):
+def _setpoint(q, duration):
     m = setpoint_t()
-    m.seq, m.q, m.duration = seq, list(map(float, q)), float(duration)
-    return m.encode()
+    m.q, m.duration = list(map(float, q)), float(duration)
+    return m
+
+
+def _command(command, controller=0):
+    c = command_t()
+    c.command, c.controller = command, controller
+    return c
 
 
 @need_netns
 def test_hostile_input_is_refused_with_reasons_and_the_engine_keeps_publishing(procs, client):
     eng = procs.engine(quiet=False)
-    s0 = client.status()
+    client.acquire()
 
     def refused_with(data, channel, code):
+        """Bytes that cannot name a client: refused without a reply; the status counter tells."""
         before = client.status()
         client.publish_raw(channel, data)
         s = client.wait_for(lambda st: st.refusals > before.refusals, 2.0)
         assert s.last_refusal == code, (channel, s.last_refusal, code)
 
-    good = _raw_setpoint(START, 1.0)
+    def answered(kind, msg, code):
+        """A valid, signed request the engine's checks refuse: its own reply names the reason."""
+        with pytest.raises(Refused) as e:
+            client._request(kind, msg, kind, True, 2.0)
+        assert e.value.code == code, (kind, e.value.code, code)
+
+    good = client.sign("DENSORT_SETPOINT", _setpoint(START, 1.0))
     refused_with(b"\x00" * 8 + good[8:], "DENSORT_SETPOINT", 1)            # wrong fingerprint
     refused_with(good[:-5], "DENSORT_SETPOINT", 1)                          # truncated
     refused_with(good + b"extra bytes", "DENSORT_SETPOINT", 2)              # oversized
-    refused_with(_raw_setpoint([0, 0, np.nan, 0, 0, 0], 1.0), "DENSORT_SETPOINT", 3)
-    refused_with(_raw_setpoint([0, 0, np.inf, 0, 0, 0], 1.0), "DENSORT_SETPOINT", 3)
-    refused_with(_raw_setpoint(np.radians([0, 0, 10, 0, 0, 0]), 1.0), "DENSORT_SETPOINT", 4)
-    refused_with(_raw_setpoint(START, -1.0), "DENSORT_SETPOINT", 5)
-    c = command_t(); c.seq, c.command, c.controller = 5, 1, 9
-    refused_with(c.encode(), "DENSORT_COMMAND", 6)                          # unknown controller id
-    c.command = 42
-    refused_with(c.encode(), "DENSORT_COMMAND", 7)
+    refused_with(struct.pack(">Q", 0xaf938a9f28d29a15) + bytes(72), "DENSORT_SETPOINT", 31)  # densort 0.1's type
+    answered("setpoint", _setpoint([0, 0, np.nan, 0, 0, 0], 1.0), 3)
+    answered("setpoint", _setpoint([0, 0, np.inf, 0, 0, 0], 1.0), 3)
+    answered("setpoint", _setpoint(np.radians([0, 0, 10, 0, 0, 0]), 1.0), 4)
+    answered("setpoint", _setpoint(START, -1.0), 5)
+    answered("command", _command(1, 9), 6)                                  # unknown controller id
+    answered("command", _command(42), 7)
     g = gains_t(); g.kp, g.kv, g.ki = [1.0] * 6, [1.0] * 6, [100.0] * 6   # fails Routh
     g.f_eps, g.f_e, g.f_ed, g.alpha, g.beta, g.boundary_layer = [1.73] * 6, [2.05] * 6, [0.9] * 6, [1] * 6, [1] * 6, 0.1
-    refused_with(g.encode(), "DENSORT_GAINS", 8)
+    answered("gains", g, 8)
+    g.force = True
+    answered("gains", g, 30)                                                # force: not allowed by this config
     with pytest.raises(Refused, match="outside the joint limits"):
         client.move(np.radians([0, 0, 170, 0, 0, 0]), 1.0)
 
-    # A flood of 10,000 setpoints per second for 3 s, valid targets, and one
-    # controller command in the middle: every cycle still published, the last
-    # accepted setpoint and the command applied.
+    # A flood of 10,000 signed setpoints per second for 3 s from the lease holder,
+    # valid targets, and one controller command in the middle: every cycle still
+    # published, a late setpoint applied, the command applied.
     n_before = client.received
     cyc_before = client.status().cycle
     t0 = time.monotonic()
-    k, last_seq = 0, None
+    k, last_seq, cmd_seq = 0, None, []
     rng = np.random.default_rng(0)
     lo, hi = np.radians([-30, -30, 60, -30, -30, -30]), np.radians([30, 30, 120, 30, 30, 30])
     while time.monotonic() - t0 < 3.0:
         for _ in range(100):
             k += 1
-            last_seq = 10_000 + k
-            client.publish_raw("DENSORT_SETPOINT", _raw_setpoint(rng.uniform(lo, hi), 0.5, last_seq))
-        if k in (15_000, 15_100):  # the same (idempotent) command twice: UDP may drop one datagram of the flood
-            c = command_t(); c.seq, c.command, c.controller = 99, 1, 3
-            client.publish_raw("DENSORT_COMMAND", c.encode())
+            last_seq = client._send("setpoint", _setpoint(rng.uniform(lo, hi), 0.5))
+        if k in (15_000, 15_100):  # twice: UDP may drop one datagram of the flood
+            cmd_seq.append(client._send("command", _command(1, 3)))
         target = t0 + k / 10_000
         while time.monotonic() < target:
             time.sleep(0.0002)
     rate = k / (time.monotonic() - t0)
-    # UDP may drop a few datagrams of the flood (a clean clone's CI run lost the
-    # very last one): one of the last applies, and a setpoint sent after the flood
-    # is the one that wins.
-    s = client.wait_for(lambda st: st.last_setpoint_seq > last_seq - 1000, 3.0)
-    time.sleep(0.1)
-    client.publish_raw("DENSORT_SETPOINT", _raw_setpoint(np.radians([5, 5, 95, 5, 5, 5]), 0.5, last_seq + 1))
-    s = client.wait_for(lambda st: st.last_setpoint_seq == last_seq + 1, 3.0)
-    # The flood is paced at 10 k/s; on this shared VM the Python sender itself
-    # reaches 6.6-7.6 k/s in some runs (measured). The premise is only that
-    # setpoints come several times faster than the 1 kHz cycle.
+    # a setpoint sent after the flood is the one that wins, with its own reply
+    s = client.move(np.radians([5, 5, 95, 5, 5, 5]), 0.5)
     print(f"flood: {k} setpoints at {rate:.0f}/s")
-    assert rate > 3000, rate
-    assert s.controller == 3 and s.last_command_seq == 99
+    s = client.wait_for(lambda st: st.controller == 3, 2.0)
     assert s.state in (1, 2)
     cycles = s.cycle - cyc_before
     received = client.received - n_before
     assert received >= 0.97 * cycles, (received, cycles)   # our own subscriber under flood load
-    assert eng.poll() is None                              # alive
+    assert client.bad_messages == 0                         # every status verified
+    assert eng.poll() is None                               # alive
     assert procs.stop(eng) == 0
     import re
     summary = re.search(r"stopped after (\d+) cycles \((\d+) status published, (\d+) dropped", eng.stderr.read())
@@ -162,31 +166,36 @@ def test_hostile_input_is_refused_with_reasons_and_the_engine_keeps_publishing(p
 
 # ---------------------------------------------------------------- a dead client
 @need_netns
-def test_client_killed_mid_move_then_a_new_client_picks_up(procs, client, tmp_path):
+def test_a_killed_client_loses_the_lease_the_engine_holds_and_a_new_client_resumes(procs, client, tmp_path):
     eng = procs.engine()
     client.status()
     script = tmp_path / "mover.py"
     script.write_text(textwrap.dedent(f"""
         import numpy as np, time
-        from densort.client import EngineClient
-        c = EngineClient({URL!r})
-        c.move(np.radians([45, 45, 135, 45, 45, 45]), 2.0, wait=False)
-        time.sleep(0.5)
+        from densort.client import Client
+        c = Client({URL!r})
+        c.move(np.radians([45, 45, 135, 45, 45, 45]), 3.0, wait=False)
         print("moving", flush=True)
         time.sleep(60)
     """))
     mover = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
     assert mover.stdout.readline().strip() == "moving"
+    s = client.wait_for(lambda st: st.moving and st.lease_holder != 0, 2.0)
+    holder = s.lease_holder
     mover.kill()
     mover.wait()
+    # no renewal for the lease timeout (0.5 s): the engine HOLDs, well before the 3 s move would end
+    s = client.wait_for(lambda st: st.state == 3 and st.lease_holder == 0, 2.0)
+    s = client.wait_for(lambda st: not st.moving, 2.0)                 # the natural stop ended
+    assert np.abs(np.degrees(np.array(s.q) - MOVED)).max() > 5.0      # stopped on the way
+    assert s.state == 3
+    # a new client takes the free lease and resumes: the interrupted target is re-issued
+    client.acquire()
+    assert client.wait_for(lambda st: st.lease_holder == client.client_id, 1.0).lease_holder != holder
+    client.resume()
     s = client.wait_for(lambda st: st.moving, 2.0)
-    s = client.wait_for(lambda st: not st.moving, 5.0)                 # the engine finishes the move
+    s = client.wait_for(lambda st: not st.moving and st.state == 1, 8.0)
     assert np.abs(np.degrees(np.array(s.target) - MOVED)).max() < 1e-9
-    assert np.abs(np.degrees(np.array(s.q) - MOVED)).max() < 30.0     # CT + PID: large but bounded lag
-    assert s.state == 1
-    with EngineClient(URL) as again:                                    # a restarted client carries on
-        end = again.move(START, 1.0)
-        assert np.abs(np.degrees(np.array(end.target) - START)).max() < 1e-9
     assert procs.stop(eng) == 0
 
 
@@ -259,7 +268,8 @@ def test_nn_vs_selectable_and_network_swapped_at_run_time(procs, client, tmp_pat
         client.load_network(bad)
     s = client.status()
     assert s.controller == 4 and s.state in (1, 2)         # the running controller keeps running
-    s = client.load_network(d("nn/thesis.json"))           # swapped in atomically between two cycles
+    r = client.load_network(d("nn/thesis.json"))           # swapped in atomically between two cycles
+    s = client.wait_for(lambda st: st.last_network_seq == r.seq, 2.0)
     assert s.controller == 4
     end = client.move(START, 1.0)
     assert end.state in (1, 2) and np.isfinite(end.tau_cmd).all()

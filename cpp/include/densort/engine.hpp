@@ -65,14 +65,25 @@ struct EngineConfig {
 void check_controller_for_drive(const EngineConfig& c, const std::string& where);
 EngineConfig load_engine_config(const std::string& path);
 
+/// Who sent a request: the client's id and its request number (both echoed
+/// in the reply; docs/engine.md, "Authentication and authority").
+struct Requester {
+  std::int64_t client_id = 0;  ///< 0: an internal caller (tests, the schedule): no reply is sent
+  std::int64_t seq = -1;
+  constexpr Requester() = default;
+  constexpr Requester(std::int64_t client, std::int64_t s) : client_id(client), seq(s) {}
+  /// An internal caller's request number (implicit: `submit_setpoint(7, ...)`).
+  constexpr Requester(std::int64_t s) : seq(s) {}  // NOLINT(google-explicit-constructor)
+};
+
 /// Fixed-size messages between the threads (trivially copyable).
 struct SetpointIn {
-  std::int64_t seq;
+  Requester who;
   double q[kMaxJoints];
   double duration;
 };
 struct GainsIn {
-  std::int64_t seq;
+  Requester who;
   double kp[kMaxJoints], kv[kMaxJoints], ki[kMaxJoints];
   double f_eps[kMaxJoints], f_e[kMaxJoints], f_ed[kMaxJoints], alpha[kMaxJoints], beta[kMaxJoints];
   double boundary_layer;
@@ -95,11 +106,33 @@ void unpack_gains(const Flat& g, int n, PidGains& pid, VsGains& vs) noexcept {
   vs.boundary_layer = g.boundary_layer;
 }
 
+/// Command ids (lcm_types/densort/command_t.lcm).
+enum class Command : std::int8_t {
+  kSelectController = 1,
+  kHold = 2,
+  kResume = 3,
+  kEstop = 4,
+  kReset = 5,
+  kAcquire = 6,
+  kRenew = 7,
+  kRelease = 8,
+};
 struct CommandIn {
-  std::int64_t seq;
+  Requester who;
   std::int8_t command;
   std::int8_t controller;
 };
+/// What the loop did with a request (RT -> I/O; published as reply_t).
+struct ReplyEvent {
+  Requester who;
+  std::int8_t request = 0;   ///< 1 setpoint, 2 gains, 3 command, 4 network (reply_t constants)
+  std::int8_t command = 0;   ///< for a command: its id
+  std::int32_t result = 0;   ///< Reason (0: applied)
+  std::int8_t state = 0;     ///< supervisor state after it
+  double duration = 0.0;     ///< a setpoint's planned duration [s]
+  std::int64_t cycle = -1;   ///< the cycle that applied it (status.cycle), or the latest when refused outside the loop
+};
+enum class RequestKind : std::int8_t { kSetpoint = 1, kGains = 2, kCommand = 3, kNetwork = 4 };
 struct StatusSample {
   std::int64_t utime, cycle;
   double q[kMaxJoints], qd[kMaxJoints], q_ref[kMaxJoints], qd_ref[kMaxJoints], qdd_ref[kMaxJoints];
@@ -115,6 +148,10 @@ struct StatusSample {
   std::int32_t drive_misses;
   double drive_rtt_us;
   std::int64_t drive_missed, drive_lost, drive_received, drive_rejected, drive_resends, drive_error;
+  // authority
+  std::int64_t lease_holder;
+  double lease_left_ms;
+  double move_duration;
 };
 
 class Engine {
@@ -126,18 +163,39 @@ class Engine {
   int dof() const noexcept { return n_; }
   double dt() const noexcept { return dt_; }
 
-  // ---- I/O thread: validate and hand over. Return kNone if accepted. ----
-  Reason submit_setpoint(std::int64_t seq, const double* q, int n, double duration) noexcept;
-  Reason submit_gains(std::int64_t seq, const PidGains& pid, const VsGains& vs, bool force);
-  Reason submit_command(std::int64_t seq, int command, int controller) noexcept;
+  // ---- I/O thread: validate and hand over. Return kNone if accepted (the
+  // loop's own answer then comes as a ReplyEvent), else the refusal. ----
+  Reason submit_setpoint(Requester who, const double* q, int n, double duration) noexcept;
+  Reason submit_gains(Requester who, const PidGains& pid, const VsGains& vs, bool force);
+  Reason submit_command(Requester who, int command, int controller) noexcept;
+  /// The stop path (docs/engine.md, "Stops"): no queue that a burst can fill.
+  /// Each call bumps a counter that the RT thread reads every cycle; the stop
+  /// is applied on the next cycle. Returns the request's generation: the stop
+  /// has been applied once stops_applied() reaches it. Any thread, RT-safe.
+  std::uint64_t request_estop() noexcept { return estop_gen_.fetch_add(1) + 1; }
+  std::uint64_t request_hold() noexcept { return hold_gen_.fetch_add(1) + 1; }
+  std::uint64_t estops_applied() const noexcept { return estop_done_.load(); }
+  std::uint64_t holds_applied() const noexcept { return hold_done_.load(); }
+  /// The command lease as the I/O thread grants it: the RT thread HOLDs once
+  /// CLOCK_MONOTONIC passes `deadline_ns` (0: no lease). Any thread.
+  void set_lease(std::int64_t holder, std::int64_t deadline_ns) noexcept {
+    lease_holder_.store(holder);
+    lease_deadline_ns_.store(deadline_ns);
+  }
+  std::int64_t lease_expiries() const noexcept { return lease_expiries_.load(); }
   void refuse(Reason r) noexcept;
-  /// Load and validate a weight file (allocates: I/O thread), then hand it to
-  /// the RT thread, which swaps it in between two cycles. Also frees the
-  /// models the RT thread retired.
-  Reason submit_network(std::int64_t seq, const std::string& path);
+  /// Load and validate a weight file, time its evaluation against the
+  /// config's network_budget_us, then hand it to the RT thread, which swaps it
+  /// in between two cycles; also frees the models the RT thread retired.
+  /// Allocates and reads a file: call it on a loader thread, never the I/O or
+  /// RT thread (engine_main.cpp does). The swap's reply comes as a ReplyEvent.
+  Reason submit_network(Requester who, const std::string& path);
   ~Engine();
   bool pop_status(StatusSample& s) noexcept { return status_.pop(s); }
+  bool pop_reply(ReplyEvent& r) noexcept { return replies_.pop(r); }
   std::size_t status_backlog() const noexcept { return status_.size(); }
+  std::int64_t replies_dropped() const noexcept { return replies_dropped_.load(); }
+  const EngineConfig& config() const noexcept { return cfg_; }
 
   // ---- RT thread ----
   /// One cycle at engine time t [s] (utime for status). RT-safe.
@@ -169,6 +227,8 @@ class Engine {
 
  private:
   void apply_command(const CommandIn& c) noexcept;
+  void reply(const Requester& who, RequestKind kind, Reason r, int command = 0, double duration = 0.0) noexcept;
+  void pause_with_hold() noexcept;
 
   int n_;
   double dt_;
@@ -184,23 +244,30 @@ class Engine {
   VsGains rt_vs_;
   std::size_t next_sched_ = 0;
   std::int64_t last_sp_seq_ = -1, last_cmd_seq_ = -1, last_gains_seq_ = -1;
-  SetpointIn last_target_{};
+  SetpointIn last_target_{}, rt_sp_{};
+  Requester rt_gains_who_{};
   bool have_last_target_ = false;
   double wake_us_ = 0, compute_us_ = 0;
   bool stopping_ = false;
-  // hand-off
-  TripleBuffer<SetpointIn> setpoint_mb_;
-  TripleBuffer<GainsIn> gains_mb_;
+  // hand-off. Setpoints and gains: FIFOs, drained every cycle; the newest
+  // applies and the older ones are answered kSuperseded (each request gets
+  // one answer). Commands: a FIFO, applied in order. Stops: counters.
+  SpscQueue<SetpointIn, 64> setpoints_;
+  SpscQueue<GainsIn, 16> gains_;
   SpscQueue<CommandIn, 256> commands_;
   SpscQueue<StatusSample, 8192> status_;
-  std::atomic<std::int64_t> cycles_{0}, refusals_{0}, accepted_{0}, dropped_{0};
+  SpscQueue<ReplyEvent, 4096> replies_;
+  std::atomic<std::uint64_t> estop_gen_{0}, hold_gen_{0}, estop_done_{0}, hold_done_{0};
+  std::atomic<std::int64_t> lease_holder_{0}, lease_deadline_ns_{0}, lease_expiries_{0};
+  std::int64_t lease_expired_at_ = 0;
+  std::atomic<std::int64_t> cycles_{0}, refusals_{0}, accepted_{0}, dropped_{0}, replies_dropped_{0};
   std::atomic<std::int32_t> last_refusal_{0};
   std::atomic<std::int8_t> state_atomic_{1};
   std::atomic<bool> stop_requested_{false};
   // neural-network models: owned here, swapped by pointer
   std::unique_ptr<NeuralInverseModel> nn_initial_;
   std::atomic<NeuralInverseModel*> nn_pending_{nullptr};
-  std::atomic<std::int64_t> nn_pending_seq_{-1};
+  std::atomic<std::int64_t> nn_pending_seq_{-1}, nn_pending_client_{0};
   SpscQueue<InverseModel*, 16> nn_retired_;
   std::int64_t last_net_seq_ = -1;
 };
