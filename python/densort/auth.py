@@ -84,6 +84,17 @@ def create_key(path: Union[str, Path, None] = None) -> bytes:
     return key
 
 
+def ensure_key(path: Union[str, Path, None] = None) -> bytes:
+    """The key at `path` (default place), created first if there is none, as the engine does."""
+    path = Path(path) if path is not None else default_key_path()
+    try:
+        return load_key(path)
+    except KeyFileError:
+        if path.exists() or path.is_symlink():
+            raise
+        return create_key(path)
+
+
 def sign(key: bytes, prefix: str, data: bytes) -> bytes:
     """HMAC-SHA-256(key, prefix || 0x00 || data)."""
     return hmac.new(key, prefix.encode() + b"\0" + data, hashlib.sha256).digest()

@@ -57,17 +57,19 @@ def main(argv=None) -> int:
     if log_path.exists():
         log_path.unlink()
     from .lcm_tools import lcm_binary
+    from . import auth
+    auth.ensure_key()  # the engine and this client share the default key (docs/engine.md)
     logger_bin = lcm_binary("lcm-logger")
     logger = subprocess.Popen([logger_bin, "-q", "--lcm-url", URL, str(log_path)], stderr=subprocess.DEVNULL)
     time.sleep(0.3)
     engine = subprocess.Popen([_bin("densort-engine"), "--config", str(densort.data_path("engine/thesis.yaml")),
                                "--lcm-url", URL, "--realtime"])
-    from .client import EngineClient, describe
+    from .client import Client, describe
     from . import _core, experiments
 
     windows = {}
     try:
-        with EngineClient(URL, timeout=10.0) as c:
+        with Client(URL, timeout=10.0) as c:
             s = c.status()
             print(f"demo: engine up — {describe(s).splitlines()[0]}")
             for name in ("ctpid", "ctpid_vs"):
