@@ -41,6 +41,9 @@ py::dict log_to_dict(const SimulationLog& L, int n) {
     fault.mutable_at(k) = L.fault[k];
   }
   d["saturated"] = sat;
+  py::array_t<std::uint8_t> stop(L.steps);
+  for (int k = 0; k < L.steps; ++k) stop.mutable_at(k) = L.on_stop[k];
+  d["on_stop"] = stop;  // joints on a hard stop after the step, bit i = joint i+1
   d["fault"] = fault;
   py::list rej;
   for (int code : L.rejected) rej.append(to_string(static_cast<TargetError>(code)));
@@ -127,8 +130,14 @@ void bind_control(py::module_& m) {
       .def_property_readonly("ki", [](const PidGains& g) { return to_numpy(g.ki); });
 
   py::class_<VsGains>(m, "VsGains", "Variable-structure gains of §7.2: Y = F y, -alpha Y - beta sgn_delta(Y).")
-      .def(py::init([](py::object F, py::object alpha, py::object beta, double boundary_layer, int dof) {
+      .def(py::init([](py::object F, py::object alpha, py::object beta, double boundary_layer, int dof,
+                       const std::string& injection) {
              VsGains g = VsGains::thesis();
+             if (injection == "model")
+               g.injection = VsInjection::kModel;
+             else if (injection != "torque")
+               throw py::value_error("injection: expected 'model' (inside M_hat, certified) or 'torque' (§7.2), got '" +
+                                     injection + "'");
              if (dof != 6) {
                g.f_eps = VectorJ::Constant(dof, 1.73);
                g.f_e = VectorJ::Constant(dof, 2.05);
@@ -160,8 +169,10 @@ void bind_control(py::module_& m) {
              return g;
            }),
            py::arg("F") = py::none(), py::arg("alpha") = py::none(), py::arg("beta") = py::none(),
-           py::arg("boundary_layer") = 1e-13, py::arg("dof") = 6,
-           "Defaults: the dissertation's F (7.1), alpha (7.2), beta and delta = 1e-13 (App. E).")
+           py::arg("boundary_layer") = 1e-13, py::arg("dof") = 6, py::arg("injection") = "torque",
+           "Defaults: the dissertation's F (7.1), alpha (7.2), beta, delta = 1e-13 (App. E) and its torque injection "
+           "(§7.2). injection='model' puts v = -alpha Y - beta sgn(Y) inside M_hat (alpha [1/s], beta [rad/s^2]): "
+           "the certified law of docs/lmi.md.")
       .def_property_readonly("F", [](const VsGains& g) {
         py::array_t<double> a({static_cast<int>(g.f_e.size()), 3});
         auto r = a.mutable_unchecked<2>();
@@ -174,7 +185,9 @@ void bind_control(py::module_& m) {
       })
       .def_property_readonly("alpha", [](const VsGains& g) { return to_numpy(g.alpha); })
       .def_property_readonly("beta", [](const VsGains& g) { return to_numpy(g.beta); })
-      .def_readonly("boundary_layer", &VsGains::boundary_layer);
+      .def_readonly("boundary_layer", &VsGains::boundary_layer)
+      .def_property_readonly("injection", [](const VsGains& g) { return std::string(to_string(g.injection)); },
+                             "'model' (inside M_hat) or 'torque' (the dissertation's §7.2)");
 
   m.def(
       "load_gains",
@@ -262,7 +275,17 @@ void bind_control(py::module_& m) {
             return log_to_dict(L, n);
           },
           py::arg("setpoints"), py::arg("duration"),
-          "Run lock-step (GIL released). setpoints: [(t [s], q [rad], duration [s])]. Returns a dict of arrays.");
+          "Run lock-step (GIL released). setpoints: [(t [s], q [rad], duration [s])]. Returns a dict of arrays.")
+      .def_property(
+          "half_step_prediction", [](Simulation& s) { return s.cycle().controller().half_step_prediction(); },
+          [](Simulation& s, bool on) { s.cycle().controller().set_half_step_prediction(on); },
+          "the active controller evaluates its model half a period ahead (default True)")
+      .def_property_readonly(
+          "stop_impacts", [](Simulation& s) { return s.plant().stop_impacts(); },
+          "impacts of the plant's joints on their hard stops since reset (docs/model.md)")
+      .def_property_readonly(
+          "stops", [](Simulation& s) { return py::make_tuple(to_numpy(s.plant().stop_min()), to_numpy(s.plant().stop_max())); },
+          "the plant's hard stops (q_min, q_max) [rad]");
 
   m.def(
       "simulate_engine_config",

@@ -122,6 +122,50 @@ void bind_model(py::module_& m) {
           },
           py::arg("q"), py::arg("qd"), "N(q,qd) = V qd + F + G [N m].")
       .def(
+          "mass_matrix_batch",
+          [](Dynamics& d, py::array_t<double, py::array::c_style | py::array::forcecast> Q) {
+            const int n = d.dof();
+            if (Q.ndim() != 2 || Q.shape(1) != n) throw py::value_error("Q: expected shape (samples, dof)");
+            py::array_t<double> out({Q.shape(0), static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(n)});
+            auto q = Q.unchecked<2>();
+            auto o = out.mutable_unchecked<3>();
+            VectorJ qk(n);
+            MatrixJ M(n, n);
+            for (py::ssize_t k = 0; k < Q.shape(0); ++k) {
+              for (int i = 0; i < n; ++i) qk(i) = q(k, i);
+              if (!qk.allFinite()) throw py::value_error("Q: every entry must be finite");
+              d.mass_matrix(qk, M);
+              for (int i = 0; i < n; ++i)
+                for (int j = 0; j < n; ++j) o(k, i, j) = M(i, j);
+            }
+            return out;
+          },
+          py::arg("Q"), "M(q) for every row q of Q: shape (samples, dof, dof).")
+      .def(
+          "nonlinear_effects_batch",
+          [](Dynamics& d, py::array_t<double, py::array::c_style | py::array::forcecast> Q,
+             py::array_t<double, py::array::c_style | py::array::forcecast> QD) {
+            const int n = d.dof();
+            if (Q.ndim() != 2 || Q.shape(1) != n || QD.ndim() != 2 || QD.shape(1) != n || QD.shape(0) != Q.shape(0))
+              throw py::value_error("Q, QD: expected two arrays of shape (samples, dof)");
+            py::array_t<double> out({Q.shape(0), static_cast<py::ssize_t>(n)});
+            auto q = Q.unchecked<2>();
+            auto v = QD.unchecked<2>();
+            auto o = out.mutable_unchecked<2>();
+            VectorJ qk(n), vk(n), N(n);
+            for (py::ssize_t k = 0; k < Q.shape(0); ++k) {
+              for (int i = 0; i < n; ++i) {
+                qk(i) = q(k, i);
+                vk(i) = v(k, i);
+              }
+              if (!qk.allFinite() || !vk.allFinite()) throw py::value_error("Q, QD: every entry must be finite");
+              d.nonlinear_effects(qk, vk, N);
+              for (int i = 0; i < n; ++i) o(k, i) = N(i);
+            }
+            return out;
+          },
+          py::arg("Q"), py::arg("QD"), "N(q, qd) for every row pair: shape (samples, dof).")
+      .def(
           "forward_dynamics",
           [](Dynamics& d, py::object q, py::object qd, py::object tau) {
             const int n = d.dof();

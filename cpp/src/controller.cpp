@@ -19,6 +19,14 @@ const char* to_string(ControllerKind k) noexcept {
   return "unknown";
 }
 
+const char* to_string(VsInjection k) noexcept {
+  switch (k) {
+    case VsInjection::kModel: return "model";
+    case VsInjection::kTorque: return "torque";
+  }
+  return "unknown";
+}
+
 PidGains PidGains::thesis(int n) {
   return {VectorJ::Constant(n, 80.0), VectorJ::Constant(n, 80.0), VectorJ::Constant(n, 4.0)};
 }
@@ -50,6 +58,7 @@ VsGains VsGains::thesis() {
   g.beta = VectorJ(6);
   g.beta << 2, 20, 20, 2, 20.0 / 3.0, 4;
   g.boundary_layer = 1e-13;
+  g.injection = VsInjection::kTorque;
   return g;
 }
 
@@ -66,6 +75,8 @@ void VsGains::validate(int n) const {
   chk(beta, "beta", true);
   if (!(std::isfinite(boundary_layer) && boundary_layer > 0.0))
     throw std::invalid_argument("vs gains: 'boundary_layer' must be > 0");
+  if (injection != VsInjection::kModel && injection != VsInjection::kTorque)
+    throw std::invalid_argument("vs gains: 'injection' must be model or torque");
 }
 
 Controller::Controller(ControllerKind kind, std::shared_ptr<InverseModel> model, PidGains pid, VsGains vs,
@@ -76,6 +87,7 @@ Controller::Controller(ControllerKind kind, std::shared_ptr<InverseModel> model,
   set_gains(pid, vs, force_gains);
   eps_ = VectorJ::Zero(n_);
   u_ = VectorJ::Zero(n_);
+  v_ = VectorJ::Zero(n_);
   q_x_ = VectorJ::Zero(n_);
   qd_x_ = VectorJ::Zero(n_);
 }
@@ -107,7 +119,14 @@ void Controller::compute(const ControlInput& in, ControlOutput& out) noexcept {
     return;
   }
   if (kind_ == ControllerKind::kComputedTorque) {
-    model_raw_->tau(*in.q_d, *in.qd_d, *in.qdd_d, out.tau_model);  // (3.1)
+    if (half_step_) {
+      // held over the coming period: the reference half a period ahead (as laws 2-4)
+      q_x_ = *in.q_d + (0.5 * in.dt) * *in.qd_d + (0.125 * in.dt * in.dt) * *in.qdd_d;
+      qd_x_ = *in.qd_d + (0.5 * in.dt) * *in.qdd_d;
+      model_raw_->tau(q_x_, qd_x_, *in.qdd_d, out.tau_model);  // (3.1)
+    } else {
+      model_raw_->tau(*in.q_d, *in.qd_d, *in.qdd_d, out.tau_model);  // (3.1)
+    }
     out.tau = out.tau_model;
     out.Y.setZero();
     out.eps = eps_;
@@ -117,6 +136,18 @@ void Controller::compute(const ControlInput& in, ControlOutput& out) noexcept {
   out.eps = eps_;
   // u = qdd_d - Kv ed - Kp e - Ki eps ;  tau = M_hat u + N_hat = f_hat(x, u)   (3.5)
   u_ = *in.qdd_d - pid_.kv.cwiseProduct(out.ed) - pid_.kp.cwiseProduct(out.e) - pid_.ki.cwiseProduct(eps_);
+  const bool vs = kind_ == ControllerKind::kCtPidVs || kind_ == ControllerKind::kNnVs;
+  if (vs) {
+    for (int i = 0; i < n_; ++i) {
+      const double Y = vs_.f_eps(i) * eps_(i) + vs_.f_e(i) * out.e(i) + vs_.f_ed(i) * out.ed(i);  // Y = F y (7.1)
+      out.Y(i) = Y;
+      v_(i) = -(vs_.alpha(i) * Y + vs_.beta(i) * Y / (std::abs(Y) + vs_.boundary_layer));  // App. E
+    }
+    // model injection: the model's acceleration argument is u + v (docs/lmi.md)
+    if (vs_.injection == VsInjection::kModel) u_ += v_;
+  } else {
+    out.Y.setZero();
+  }
   const VectorJ& qx = point_ == ModelPoint::kActual ? q : *in.q_d;
   const VectorJ& qdx = point_ == ModelPoint::kActual ? qd : *in.qd_d;
   if (half_step_) {
@@ -130,15 +161,7 @@ void Controller::compute(const ControlInput& in, ControlOutput& out) noexcept {
     model_raw_->tau(qx, qdx, u_, out.tau_model);
   }
   out.tau = out.tau_model;
-  if (kind_ == ControllerKind::kCtPidVs || kind_ == ControllerKind::kNnVs) {
-    for (int i = 0; i < n_; ++i) {
-      const double Y = vs_.f_eps(i) * eps_(i) + vs_.f_e(i) * out.e(i) + vs_.f_ed(i) * out.ed(i);  // Y = F y (7.1)
-      out.Y(i) = Y;
-      out.tau(i) -= vs_.alpha(i) * Y + vs_.beta(i) * Y / (std::abs(Y) + vs_.boundary_layer);  // App. E
-    }
-  } else {
-    out.Y.setZero();
-  }
+  if (vs && vs_.injection == VsInjection::kTorque) out.tau += v_;  // the dissertation's §7.2
 }
 
 void parse_gains(const YAML::Node& root, const std::string& where, int n, PidGains& pid, VsGains& vs, bool& force) {
@@ -207,6 +230,13 @@ void parse_gains(const YAML::Node& root, const std::string& where, int n, PidGai
     vs.alpha = vec(v, "alpha", "vs.alpha", vs.alpha);
     vs.beta = vec(v, "beta", "vs.beta", vs.beta);
     vs.boundary_layer = yaml_double(v, "boundary_layer", where, "vs.boundary_layer", false, vs.boundary_layer);
+    const std::string inj = yaml_string(v, "injection", where, "vs.injection", false, to_string(vs.injection));
+    if (inj == "model")
+      vs.injection = VsInjection::kModel;
+    else if (inj == "torque")
+      vs.injection = VsInjection::kTorque;
+    else
+      yaml_fail(where, "vs.injection", "expected 'model' (inside M_hat, certified) or 'torque' (the dissertation's §7.2)", &v);
   }
   try {
     pid.validate(n, force);

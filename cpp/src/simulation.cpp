@@ -54,6 +54,7 @@ SimulationLog Simulation::run(const std::vector<Setpoint>& setpoints, double dur
     v->assign(static_cast<std::size_t>(steps) * n, 0.0);
   L.t.assign(steps, 0.0);
   L.saturated.assign(steps, 0);
+  L.on_stop.assign(steps, 0);
   L.fault.assign(steps, 0);
   DriveState st(n);
   DriveCommand cmd(n);
@@ -96,6 +97,7 @@ SimulationLog Simulation::run(const std::vector<Setpoint>& setpoints, double dur
     model_check_.tau(q0, qd0, plant_.qdd(), tau_hat);
     put(L.tau_error, k, drive_.tau_applied() - tau_hat);
     L.saturated[k] = r.saturated;
+    L.on_stop[k] = static_cast<unsigned char>(plant_.on_stop());
     L.fault[k] = r.fault || !ok;
     if (!ok) {
       L.faulted = true;
@@ -111,6 +113,7 @@ SimulationLog Simulation::run(const std::vector<Setpoint>& setpoints, double dur
       v->resize(m * n);
     L.t.resize(m);
     L.saturated.resize(m);
+    L.on_stop.resize(m);
     L.fault.resize(m);
   }
   return L;

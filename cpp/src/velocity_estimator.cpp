@@ -24,7 +24,8 @@ const VectorJ& VelocityEstimator::update(const VectorJ& q, double dt) noexcept {
     reset(q);
     return qd_;
   }
-  const double a = cutoff_hz_ > 0.0 ? dt / (dt + 1.0 / (2.0 * M_PI * cutoff_hz_)) : 1.0;
+  // exact discretisation of the first-order low-pass over this step (header)
+  const double a = cutoff_hz_ > 0.0 ? -std::expm1(-2.0 * M_PI * cutoff_hz_ * dt) : 1.0;
   const bool second = order_ == 2 && samples_ >= 2;
   // three-point backward weights for steps h_k = dt, h_{k-1} = h_prev_ (header)
   const double h1 = dt, h0 = h_prev_;

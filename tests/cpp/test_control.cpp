@@ -18,11 +18,19 @@ using namespace densort;
 
 TEST(RealTime, ControlCycleAndSimDriveAllocateNothing) {
   const Scenario s = load_scenario(std::string(DENSORT_DATA_DIR) + "/scenarios/thesis.yaml");
-  for (ControllerKind kind : {ControllerKind::kComputedTorque, ControllerKind::kCtPid, ControllerKind::kCtPidVs}) {
+  VsGains certified = VsGains::thesis();  // the VS term inside M_hat (docs/lmi.md)
+  certified.injection = VsInjection::kModel;
+  certified.beta = VectorJ::Constant(6, 100.0);
+  certified.boundary_layer = 0.2;
+  for (int run = 0; run < 4; ++run) {
+    const ControllerKind kind = run == 0 ? ControllerKind::kComputedTorque
+                                : run == 1 ? ControllerKind::kCtPid
+                                           : ControllerKind::kCtPidVs;
+    const VsGains vs = run == 3 ? certified : VsGains::thesis();
     Plant plant(s.plant, s.payload, s.substeps);
     SimDrive drive(plant, s.dt, true);
     auto model = std::make_shared<RigidBodyInverseModel>(s.model);
-    ControlCycle cycle(s.plant, std::make_unique<Controller>(kind, model, PidGains::thesis(6), VsGains::thesis()), s.dt,
+    ControlCycle cycle(s.plant, std::make_unique<Controller>(kind, model, PidGains::thesis(6), vs), s.dt,
                        s.velocity_cutoff_hz, s.velocity_order);
     VectorJ q0(6);
     q0 << 0, 0, M_PI / 2, 0, 0, 0;
@@ -40,7 +48,7 @@ TEST(RealTime, ControlCycleAndSimDriveAllocateNothing) {
       cycle.step(st, cmd);
       ASSERT_TRUE(drive.write(cmd));
     }
-    EXPECT_EQ(c.count(), 0) << to_string(kind);
+    EXPECT_EQ(c.count(), 0) << to_string(kind) << " " << to_string(vs.injection);
     EXPECT_FALSE(cycle.record().fault);
   }
 }
@@ -327,4 +335,45 @@ TEST(Engine, ControllerSwitchIsBumpless) {
   EXPECT_EQ(prev.controller, 3);
   EXPECT_LE(step_at_switch, 2.0 * max_step_before + 1e-9) << step_at_switch << " vs " << max_step_before;
   EXPECT_NEAR(blending_cycles, 200, 1);
+}
+
+// Hard stops (plant.hpp, docs/model.md): a joint driven into its limit rests on it,
+// never beyond; a torque away from it frees it; the stop allocates nothing.
+TEST(Plant, HardStopsHoldTheJointAndReleaseIt) {
+  const Scenario s = load_scenario(std::string(DENSORT_DATA_DIR) + "/scenarios/thesis.yaml");
+  Plant plant(s.plant, s.payload, s.substeps);
+  const VectorJ hi = plant.stop_max(), lo = plant.stop_min();
+  VectorJ q0(6);
+  q0 << 0.3, hi(1) - 0.02, 1.6, 0.2, 0.3, 0.1;
+  plant.reset(q0, VectorJ::Zero(6));
+  VectorJ tau = VectorJ::Zero(6);
+  tau(1) = 60.0;  // joint 2 pushed up into its stop, the others let fall
+  int on_stop = 0;
+  {
+    test::AllocationCounter c;
+    for (int k = 0; k < 2000; ++k) {
+      ASSERT_TRUE(plant.step(tau, 1e-3));
+      for (int i = 0; i < 6; ++i) {
+        ASSERT_LE(plant.q()(i), hi(i)) << "joint " << i + 1 << " beyond its stop at cycle " << k;
+        ASSERT_GE(plant.q()(i), lo(i)) << "joint " << i + 1 << " beyond its stop at cycle " << k;
+      }
+      if (plant.q()(1) == hi(1)) {
+        ++on_stop;
+        EXPECT_EQ(plant.qd()(1), 0.0);
+      }
+    }
+    EXPECT_EQ(c.count(), 0);
+  }
+  EXPECT_GT(on_stop, 1500);
+  EXPECT_GE(plant.stop_impacts(), 1);
+  EXPECT_TRUE(plant.on_stop() & 2u);
+  EXPECT_TRUE(plant.q().allFinite() && plant.qd().allFinite());
+  tau(1) = -60.0;  // away from the stop: released
+  for (int k = 0; k < 200; ++k) ASSERT_TRUE(plant.step(tau, 1e-3));
+  EXPECT_LT(plant.q()(1), hi(1) - 1e-3);
+  EXPECT_LT(plant.qd()(1), 0.0);
+  // a start beyond a stop is put on it
+  q0(1) = hi(1) + 0.5;
+  plant.reset(q0, VectorJ::Zero(6));
+  EXPECT_EQ(plant.q()(1), hi(1));
 }

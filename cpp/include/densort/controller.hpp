@@ -9,13 +9,23 @@
 //       x = (q, qd) by default, x = (q_d, qd_d) as in Fig. 3.7 (ModelPoint::kDesired).
 //       Error dynamics with an exact model: e''' + Kv e'' + Kp e' + Ki e = 0,
 //       stable iff ki > 0, kp > 0, kv > 0 and kp kv > ki (Routh, 3.21).
-//  3. CT + PID + variable structure (§7.2):
-//       tau = tau_CTPID - alpha Y - beta ⊙ sgn_delta(Y),
+//  3. CT + PID + variable structure, with the sliding variable
 //       Y_i = F_eps,i eps_i + F_e,i e_i + F_ed,i ed_i   (Y = F y, eq. 7.1),
-//       sgn_delta(x) = x / (|x| + delta)  (App. E; delta is the boundary layer).
+//       sgn_delta(x) = x / (|x| + delta)  (App. E; delta is the boundary layer),
+//       v = -alpha Y - beta ⊙ sgn_delta(Y), injected in one of two places
+//       (VsGains::injection):
+//     model  (default of `densort lmi design`; the certified law, docs/lmi.md):
+//       tau = M_hat(x)(u + v) + N_hat(x) = f_hat(x, u + v),
+//       so v enters the error system (4.1) as an acceleration through B, where
+//       the LMI certificate puts it; alpha [1/s per unit Y], beta [rad/s^2].
+//     torque (the dissertation's §7.2, kept for the reproduction):
+//       tau = f_hat(x, u) + v,   alpha [N m per unit Y], beta [N m];
+//       v then reaches the error system through M(q)^-1, which no certificate
+//       of (4.10) covers (docs/lmi.md).
 //     The printed law writes "+beta sign(Y) + alpha Y"; with e = q - q_d the
 //     correction must oppose Y, so densort subtracts it.
-//  4. Neural network + VS (§5.1, §7.3): law 3 with f_hat a learned model.
+//  4. Neural network + VS (§5.1, §7.3): law 3 with f_hat a learned model
+//     (model injection feeds u + v to the network; no certificate covers it).
 //  5. Position (not a torque law): the reference q_d goes to a drive with its
 //     own servo (b-CAP slave mode); e and ed are reported, tau = 0.
 // Every controller is RT-safe after construction: compute() is noexcept and
@@ -56,14 +66,26 @@ struct PidGains {
   static PidGains thesis(int n);
 };
 
-/// Variable-structure term of §7.2: Y = F y, tau_vs = -alpha Y - beta sgn_delta(Y).
+/// Where the variable-structure term v = -alpha Y - beta sgn_delta(Y) enters (law 3).
+enum class VsInjection : int {
+  kModel = 0,   ///< inside the model, tau = f_hat(x, u + v): v is an acceleration (certified, docs/lmi.md)
+  kTorque = 1,  ///< added to the torque, tau = f_hat(x, u) + v: the dissertation's §7.2
+};
+const char* to_string(VsInjection k) noexcept;
+
+/// Variable-structure term of §7.2: Y = F y, v = -alpha Y - beta sgn_delta(Y).
+/// Units follow the injection: model: alpha [1/s], beta [rad/s^2];
+/// torque: alpha [N m per unit Y], beta [N m].
 struct VsGains {
   VectorJ f_eps, f_e, f_ed;   ///< rows of F (7.1) per joint
-  VectorJ alpha;              ///< [N m] per unit Y (7.2)
-  VectorJ beta;               ///< [N m], bound on the torque error
+  VectorJ alpha;              ///< per unit Y (7.2)
+  VectorJ beta;               ///< bound on the disturbance (acceleration or torque, see injection)
   double boundary_layer = 1e-13;  ///< delta of sgn_delta [units of Y]
+  /// A gains set without this setting is the dissertation's (torque), as every
+  /// other field a gains file leaves out takes the dissertation's value.
+  VsInjection injection = VsInjection::kTorque;
   void validate(int n) const;
-  /// F = (1.73, 2.05, 0.90), alpha = (64,64,64,16,16,8), beta = (2,20,20,2,6.67,4), delta = 1e-13.
+  /// F = (1.73, 2.05, 0.90), alpha = (64,64,64,16,16,8), beta = (2,20,20,2,6.67,4), delta = 1e-13, torque injection.
   static VsGains thesis();
 };
 
@@ -142,7 +164,7 @@ class Controller {
   VsGains vs_;
   ModelPoint point_;
   bool half_step_ = true;
-  VectorJ eps_, u_, q_x_, qd_x_;
+  VectorJ eps_, u_, v_, q_x_, qd_x_;  // v_: the VS term (acceleration or torque)
 };
 
 /// Parse `pid:` and `vs:` of a gains YAML node; `where` prefixes errors.

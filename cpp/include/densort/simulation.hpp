@@ -26,6 +26,7 @@ struct SimulationLog {
   std::vector<double> q, qd, qdd, q_meas, qd_est, q_ref, qd_ref, qdd_ref;  // q, qd, qdd: the plant's true state
   std::vector<double> tau_cmd, tau_applied, tau_model, tau_error, e, eps, Y, current;
   std::vector<unsigned char> saturated, fault;
+  std::vector<unsigned char> on_stop;  ///< joints on a hard stop after the cycle's step (bit i = joint i+1)
   std::vector<int> rejected;  ///< TargetError codes of refused setpoints, in order
   bool faulted = false;
   int fault_step = -1;

@@ -4,7 +4,7 @@
 // a filtered finite difference (backward difference + first-order low-pass):
 //   order 1:  v_k = (q_k - q_{k-1}) / h_k                      (lag h/2)
 //   order 2:  v_k = (3 q_k - 4 q_{k-1} + q_{k-2}) / (2 h)       (no lag to O(h^2))
-//   qd_k = qd_{k-1} + a (v_k - qd_{k-1}),   a = h_k / (h_k + 1 / (2 pi f_c))
+//   qd_k = qd_{k-1} + a (v_k - qd_{k-1}),   a = 1 - exp(-h_k / tau),  tau = 1 / (2 pi f_c)
 // h_k is the time between samples k-1 and k: one period normally, several
 // after lost frames or refused (E_BUF_FULL) cycles, so a late sample is not
 // read as a velocity spike. With unequal steps h_k, h_{k-1} order 2 is the
@@ -12,8 +12,12 @@
 //   v_k = (2h_k + h_{k-1}) / (h_k (h_k + h_{k-1})) q_k - (h_k + h_{k-1}) / (h_k h_{k-1}) q_{k-1}
 //         + h_k / (h_{k-1} (h_k + h_{k-1})) q_{k-2},
 // which is the formula above when h_k = h_{k-1} = h (exact on quadratics).
-// f_c is the -3 dB cutoff [Hz]; the low-pass adds a group delay of about
-// 1/(2 pi f_c) (1.6 ms at 100 Hz). f_c <= 0 disables the low-pass. A velocity
+// The low-pass is the exact (zero-order-hold) discretisation of
+// tau qd' + qd = v: its pole z = exp(-h / tau) is the image of s = -2 pi f_c
+// for any step h_k, so f_c is the filter's true corner frequency [Hz]
+// (docs/model.md). (The backward-Euler gain h / (h + tau) used before put the
+// pole at 77.6 Hz for a nominal 100 Hz at 1 kHz.) The low-pass adds a group
+// delay of about 1/(2 pi f_c) (1.6 ms at 100 Hz). f_c <= 0 disables it. A velocity
 // lag L biases CT + PID by about Kv qdd L in acceleration, so the lag matters
 // more than the noise here: the encoders' quantum (4e-7 rad on joint 1) gives
 // raw steps of only 4e-4 rad/s at 1 kHz.

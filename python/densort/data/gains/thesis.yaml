@@ -1,7 +1,9 @@
 # The dissertation's gains. PID of §7.1 (3.5): Ki = 4, Kp = 80, Kv = 80 on every
 # joint (Routh (3.21): ki > 0 and kp*kv > ki holds). VS of §7.2: F = (1.73,
-# 2.05, 0.90) per joint (7.1), alpha (7.2), beta = the measured torque-error
-# bound on the hardware [N m], boundary layer delta of sgn(x) ~ x/(|x|+delta).
+# 2.05, 0.90) per joint (7.1), alpha (7.2) [N m per unit Y], beta = the measured
+# torque-error bound on the hardware [N m], boundary layer delta of
+# sgn(x) ~ x/(|x|+delta) (App. E), and its law: the VS term added to the torque
+# (injection: torque). The certified law is gains/certified.yaml (docs/lmi.md).
 pid:
   kp: 80
   kv: 80
@@ -11,6 +13,7 @@ vs:
   alpha: [64, 64, 64, 16, 16, 8]
   beta: [2, 20, 20, 2, 6.67, 4]
   boundary_layer: 1.0e-13
+  injection: torque
 # The dissertation's Lyapunov certificate (7.3), states [eps(6); e(6); ed(6)].
 # `densort lmi verify` REJECTS it: on the null space of B^T P, A^T P + P A has an
 # eigenvalue of about +2250, so no alpha satisfies (4.10) (SPEC §5).

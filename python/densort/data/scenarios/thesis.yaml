@@ -16,7 +16,7 @@
 #     mass_scale          per-link factor on mass and inertia (COM unchanged)
 #     friction            false: the controller's model has no friction
 #     payload             the payload the controller believes in (omit: none)
-#   estimator.cutoff_hz   velocity filter cutoff [Hz] (0 = raw difference)
+#   estimator.cutoff_hz   velocity low-pass corner [Hz], discretised exactly (0 = raw difference)
 #   estimator.order       finite difference: 1 backward (lag dt/2), 2 second-order
 #   dt                    control period [s]
 name: thesis
@@ -37,7 +37,7 @@ model:
   drive: vp6242_drive.yaml
   mass_scale: [0.85, 1.15, 0.80, 1.20, 0.90, 1.10]
   friction: false
-estimator:       # 1st-order difference + 100 Hz low-pass
+estimator:       # 1st-order difference + low-pass, corner exactly at 100 Hz (docs/model.md)
   cutoff_hz: 100
   order: 1
 dt: 0.001
