@@ -71,7 +71,10 @@ def test_end_to_end_engine_logger_client(procs, client, tmp_path):
     assert beta.shape == (6,) and np.all(np.isfinite(beta)) and np.all(beta > 0)
     assert beta[1] > 1.0                                     # joint 2 carries the 1 kg payload the model lacks
     from densort.cli import main
-    assert main(["lmi", "design", "-o", str(tmp_path / "g.yaml"), "--beta-from-log", str(log_path)]) == 0
+    # torque injection: the engine applies gains over LCM with its config's law (gains_t
+    # carries no injection setting yet), the dissertation's here
+    assert main(["lmi", "design", "-o", str(tmp_path / "g.yaml"), "--injection", "torque",
+                 "--beta-from-log", str(log_path)]) == 0
     from densort.plots import plot_log
     paths = plot_log(log_path, tmp_path / "plots")
     assert all(p.stat().st_size > 5000 for p in paths)
@@ -279,7 +282,7 @@ def test_cli_verbs_drive_the_engine(procs, tmp_path):
     assert rc == 0 and "HOLDING" in out, out
     gains = tmp_path / "designed.yaml"
     from densort.cli import main
-    assert main(["lmi", "design", "-o", str(gains), "--beta", "2", "20", "20", "2", "6.67", "4"]) == 0
+    assert main(["lmi", "design", "-o", str(gains), "--injection", "torque", "--beta", "2", "20", "20", "2", "6.67", "4"]) == 0
     rc, out = run("gains", str(gains))
     assert rc == 0 and "gains applied" in out, out
     rc, out = run("controller", "ctpid_vs")
