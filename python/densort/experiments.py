@@ -1,4 +1,4 @@
-"""The dissertation's experiments (SPEC §7), in simulation, lock-step at 1 kHz.
+"""The dissertation's experiments, in simulation, lock-step at 1 kHz (docs/experiments.md).
 
 Every joint moves +45° with a quintic move, holds, and returns, from the native
 start pose [0, 0, 90, 0, 0, 0]°. Timelines follow §7.1–7.2: 2 s moves start at
@@ -10,9 +10,17 @@ as on the hardware, where the controller was already holding the robot when a
 set point began; without it the record would open with the start transient of
 the model's gravity error, which is not what the figures show.
 
-The VS runs use beta "as the dissertation sized it" (§7.2): the bound of the
-torque error tau - tau_hat measured in the scenario, with a margin, but never
-below the printed beta (:func:`size_beta`).
+Two variable-structure laws run (docs/lmi.md): the certified one (the VS term
+inside M_hat, gains/certified.yaml, the default) and the dissertation's (§7.2,
+the term added to the torque, gains/thesis.yaml with beta "as the dissertation
+sized it": the bound of the torque error tau - tau_hat measured in the
+scenario, with a margin, never below the printed beta; :func:`size_beta`).
+Both use the boundary layer ``BOUNDARY_LAYER``, chosen in docs/experiments.md
+(chattering against tracking); the ``app_e`` runs keep App. E's delta = 1e-13.
+
+The open-loop runs (§3.2) use the ``exact`` scenario (the controller's model is
+the plant), as the dissertation's simulation did: with no initial error and
+with its 1° initial error.
 
 Run from the command line: ``densort experiment all --scenario thesis``.
 """
@@ -36,15 +44,31 @@ START_DEG = np.array([0, 0, 90, 0, 0, 0], float)
 STEP_DEG = 45.0
 SETTLE_BAND_DEG = 0.1
 BETA_MARGIN = 1.2       # beta = max(printed, BETA_MARGIN * measured bound)
-BOUNDARY_LAYER = 0.1    # the "_bl" variants: delta of sgn(x) ~ x / (|x| + delta)
+BOUNDARY_LAYER = 0.2    # delta of sgn(x) ~ x / (|x| + delta) for every VS run but app_e (docs/experiments.md)
+APP_E_LAYER = 1e-13     # App. E's delta
+CERTIFIED_GAINS = "gains/certified.yaml"
+THESIS_GAINS = "gains/thesis.yaml"
+# Metrics reproduce to these tolerances on any build, |a - b| <= abs + rel |b| as (rel, abs)
+# (docs/experiments.md: 2 to 4 times the largest change that a 1e-12 .. 1e-9 rad change of
+# the start made, which stands in for another build's floating point). The app_e runs
+# (delta = 1e-13) chatter at round-off level: looser, and their settling time is not compared.
+TOLERANCE = {"peak_deg": (0.01, 0.005), "rms_deg": (0.01, 0.002), "settling_s": (0.0, 0.03),
+             "peak_tau_Nm": (0.01, 0.3), "chatter_Nm": (0.05, 5e-4)}
+TOLERANCE_CHATTERING = {"peak_deg": (0.25, 0.02), "rms_deg": (0.1, 0.005), "peak_tau_Nm": (0.01, 0.1),
+                        "chatter_Nm": (0.01, 0.01)}
 
 # Dissertation's reported hardware figures, for the side-by-side tables.
 THESIS_NUMBERS = {
     "ct_open_loop": "error grows past 60° on joint 6 within the 10 s trajectory (Figs. 3.2–3.5)",
+    "ct_open_loop_no_error": "exact model, no initial error: the arm follows the trajectory (§3.2)",
     "ctpid_2s": "peaks ≈ 7.5° (joints 1, 3), ≈ 10° (joints 4–6); joints 2, 4–6 settle > 20 s (Fig. 7.2)",
     "ctpid_10s": "peaks ≈ 7.5°; joints 2, 4, 5, 6 not settled 30 s after the move (Fig. 7.3)",
     "ctpid_vs_2s": "every peak < 2.5°, settling < 2.5 s (Fig. 7.5)",
     "ctpid_vs_10s": "every peak < 1° (Fig. 7.6)",
+    "ctpid_vs_thesis_2s": "every peak < 2.5°, settling < 2.5 s (Fig. 7.5)",
+    "ctpid_vs_thesis_10s": "every peak < 1° (Fig. 7.6)",
+    "ctpid_vs_app_e_2s": "every peak < 2.5°, settling < 2.5 s (Fig. 7.5)",
+    "ctpid_vs_app_e_10s": "every peak < 1° (Fig. 7.6)",
     "nn_vs_2s": "joints 4, 6 peak < 3°, others < 1.5° (Fig. 7.14)",
     "nn_vs_10s": "every peak < 1° (Fig. 7.15)",
 }
@@ -54,25 +78,37 @@ NETWORK = "nn/default.json"   # the shipped default network (data/nn), trained b
 @dataclasses.dataclass
 class Experiment:
     name: str
-    controller: str            # "ct", "ctpid", "ctpid_vs"
+    controller: str            # "ct", "ctpid", "ctpid_vs", "nn_vs"
     move_s: float
     title: str
-    boundary_layer: Optional[float] = None   # None: the gains file's
-    open_loop_error: bool = False
+    law: str = ""              # VS runs: "certified" (gains/certified.yaml) or "thesis" (gains/thesis.yaml, sized beta)
+    boundary_layer: Optional[float] = None   # None: the gains file's (certified) or BOUNDARY_LAYER (thesis)
+    open_loop_error: Optional[float] = None  # open loop: initial error [deg] (the exact scenario)
+    chattering: bool = False   # delta = 1e-13: metrics reproduce only to TOLERANCE_CHATTERING
 
 
 EXPERIMENTS: Dict[str, Experiment] = {e.name: e for e in [
-    Experiment("ct_open_loop", "ct", 10.0, "Open-loop computed torque (3.1), 1° initial error, 10 s move", open_loop_error=True),
+    Experiment("ct_open_loop", "ct", 10.0, "Open-loop computed torque (3.1), exact model, 1° initial error, 10 s move",
+               open_loop_error=1.0),
+    Experiment("ct_open_loop_no_error", "ct", 10.0,
+               "Open-loop computed torque (3.1), exact model, no initial error, 10 s move", open_loop_error=0.0),
     Experiment("ctpid_2s", "ctpid", 2.0, "Computed torque + PID (3.5), 2 s moves"),
     Experiment("ctpid_10s", "ctpid", 10.0, "Computed torque + PID (3.5), 10 s moves"),
-    Experiment("ctpid_vs_2s", "ctpid_vs", 2.0, "CT + PID + variable structure (§7.2), 2 s moves"),
-    Experiment("ctpid_vs_10s", "ctpid_vs", 10.0, "CT + PID + variable structure (§7.2), 10 s moves"),
-    Experiment("ctpid_vs_bl_2s", "ctpid_vs", 2.0, f"CT + PID + VS, boundary layer δ = {BOUNDARY_LAYER}, 2 s moves",
-               boundary_layer=BOUNDARY_LAYER),
-    Experiment("ctpid_vs_bl_10s", "ctpid_vs", 10.0, f"CT + PID + VS, boundary layer δ = {BOUNDARY_LAYER}, 10 s moves",
-               boundary_layer=BOUNDARY_LAYER),
-    Experiment("nn_vs_2s", "nn_vs", 2.0, "Neural network + VS (§7.3), 2 s moves"),
-    Experiment("nn_vs_10s", "nn_vs", 10.0, "Neural network + VS (§7.3), 10 s moves"),
+    Experiment("ctpid_vs_2s", "ctpid_vs", 2.0, "CT + PID + VS, certified law (VS term inside M_hat), 2 s moves",
+               law="certified"),
+    Experiment("ctpid_vs_10s", "ctpid_vs", 10.0, "CT + PID + VS, certified law (VS term inside M_hat), 10 s moves",
+               law="certified"),
+    Experiment("ctpid_vs_thesis_2s", "ctpid_vs", 2.0,
+               f"CT + PID + VS, the dissertation's law (§7.2, torque), δ = {BOUNDARY_LAYER}, 2 s moves", law="thesis"),
+    Experiment("ctpid_vs_thesis_10s", "ctpid_vs", 10.0,
+               f"CT + PID + VS, the dissertation's law (§7.2, torque), δ = {BOUNDARY_LAYER}, 10 s moves", law="thesis"),
+    Experiment("ctpid_vs_app_e_2s", "ctpid_vs", 2.0, "CT + PID + VS, the dissertation's law, δ = 1e-13 (App. E), 2 s moves",
+               law="thesis", boundary_layer=APP_E_LAYER, chattering=True),
+    Experiment("ctpid_vs_app_e_10s", "ctpid_vs", 10.0,
+               "CT + PID + VS, the dissertation's law, δ = 1e-13 (App. E), 10 s moves",
+               law="thesis", boundary_layer=APP_E_LAYER, chattering=True),
+    Experiment("nn_vs_2s", "nn_vs", 2.0, "Neural network + VS (§7.3), 2 s moves", law="thesis"),
+    Experiment("nn_vs_10s", "nn_vs", 10.0, "Neural network + VS (§7.3), 10 s moves", law="thesis"),
 ]}
 
 _KIND = {"ct": _core.ControllerKind.CT, "ctpid": _core.ControllerKind.CTPID, "ctpid_vs": _core.ControllerKind.CTPID_VS,
@@ -103,28 +139,40 @@ def timeline(move_s: float):
     return sp, duration, windows
 
 
-def simulate(scenario: str, controller: str, move_s: float, pid=None, vs=None, open_loop_error=False,
-             warmup: float = WARMUP, network: Optional[str] = None) -> dict:
-    """Run one experiment; returns the log dict (record time, warm-up dropped)."""
+def simulate(scenario: str, controller: str, move_s: float, pid=None, vs=None, open_loop_error=None,
+             warmup: float = WARMUP, network: Optional[str] = None, initial_error=None, perturb: float = 0.0) -> dict:
+    """Run one experiment; returns the log dict (record time, warm-up dropped).
+
+    open_loop_error [deg]: §3.2's open-loop run, from the expected pose
+    [0, 0, 90, -90, 0, -90]° with every joint that much off, no warm-up.
+    initial_error [deg, per joint or one]: the arm starts that far from the
+    reference's hold (no warm-up), e.g. to watch the sliding surface being reached.
+    perturb [rad]: added to the true start (a round-off-sized change stands in for
+    another build's floating point; docs/experiments.md)."""
     sc = _core.load_scenario(str(scenario_path(scenario)))
     if pid is None or vs is None:
-        p, v, _ = _core.load_gains(str(densort.data_path("gains/thesis.yaml")))
+        p, v, _ = _core.load_gains(str(densort.data_path(THESIS_GAINS)))
         pid, vs = pid or p, vs or v
     net = ""
     if controller == "nn_vs":
         net = str(network or densort.data_path(NETWORK))
     sim = _core.Simulation(sc, _KIND[controller], pid, vs, network=net)
-    if open_loop_error:
+    if open_loop_error is not None:
         # §3.2: expected [0,0,0,-90,0,-90]° (toolbox) = native [0,0,90,-90,0,-90]°, real one degree off.
         q_ref0 = np.radians([0, 0, 90, -90, 0, -90])
-        q_true0 = np.radians([1, 1, 91, -91, 1, -91])
+        q_true0 = q_ref0 + np.radians(float(open_loop_error)) + perturb
         sim.reset(q_true0, q_ref0)
         log = sim.run([(0.0, q_ref0 + STEP_DEG * DEG, move_s)], move_s)
         log["windows"] = [(0.0, move_s, move_s)]
+        log["stop_impacts"] = sim.stop_impacts
         return log
     q0 = START_DEG * DEG
-    sim.reset(q0, q0)
     sp, duration, windows = timeline(move_s)
+    if initial_error is not None:
+        sim.reset(q0 + np.radians(np.broadcast_to(np.asarray(initial_error, float), q0.shape)), q0)
+        warmup = 0.0
+    else:
+        sim.reset(q0 + perturb, q0)
     log = sim.run([(t + warmup, q, T) for (t, q, T) in sp], duration + warmup)
     keep = log["t"] >= warmup - 1e-9
     for k, v in list(log.items()):
@@ -132,6 +180,7 @@ def simulate(scenario: str, controller: str, move_s: float, pid=None, vs=None, o
             log[k] = v[keep]
     log["t"] = log["t"] - warmup
     log["windows"] = windows
+    log["stop_impacts"] = sim.stop_impacts
     return log
 
 
@@ -161,7 +210,7 @@ def metrics(log: dict) -> List[dict]:
             elif outside[-1]:
                 settle.append(float("inf"))
             else:
-                settle.append(float(tw[np.nonzero(outside)[0][-1] + 1] - end))
+                settle.append(round(float(tw[np.nonzero(outside)[0][-1] + 1] - end), 6))
         rows.append({
             "joint": j + 1,
             "peak_deg": float(np.abs(e[:, j]).max()),
@@ -174,11 +223,12 @@ def metrics(log: dict) -> List[dict]:
 
 
 def size_beta(scenario: str = "thesis", margin: float = BETA_MARGIN) -> dict:
-    """beta as the dissertation sized it (§7.2): the per-joint bound of the
-    torque error tau - tau_hat measured while moving (2 s moves, CT + PID + VS
-    with the boundary layer so chattering does not inflate the measured
-    accelerations), times `margin`, never below the printed beta."""
-    pid, vs_printed, _ = _core.load_gains(str(densort.data_path("gains/thesis.yaml")))
+    """beta of the dissertation's law as the dissertation sized it (§7.2): the
+    per-joint bound of the torque error tau - tau_hat measured while moving (2 s
+    moves, its own law with the printed beta and the boundary layer, so
+    chattering does not inflate the measured accelerations), times `margin`,
+    never below the printed beta [N m]."""
+    pid, vs_printed, _ = _core.load_gains(str(densort.data_path(THESIS_GAINS)))
     vs_bl = _core.VsGains(F=vs_printed.F, alpha=vs_printed.alpha, beta=vs_printed.beta, boundary_layer=BOUNDARY_LAYER)
     log = simulate(scenario, "ctpid_vs", 2.0, pid, vs_bl)
     bound = np.abs(log["tau_error"]).max(axis=0)
@@ -198,8 +248,9 @@ def size_beta_nn(scenario: str = "thesis", network: Optional[str] = None, margin
     extrapolation far outside the training data, not the error the VS term
     has to dominate.)"""
     net = str(network or densort.data_path(NETWORK))
-    pid, vs_printed, _ = _core.load_gains(str(densort.data_path("gains/thesis.yaml")))
-    log = simulate(scenario, "nn_vs", 2.0, pid, vs_printed, network=net)
+    pid, vs_printed, _ = _core.load_gains(str(densort.data_path(THESIS_GAINS)))
+    vs_bl = _core.VsGains(F=vs_printed.F, alpha=vs_printed.alpha, beta=vs_printed.beta, boundary_layer=BOUNDARY_LAYER)
+    log = simulate(scenario, "nn_vs", 2.0, pid, vs_bl, network=net)
     sc = _core.load_scenario(str(scenario_path(scenario)))
     true = _core.Dynamics(sc.plant)
     p = sc.payload
@@ -214,23 +265,62 @@ def size_beta_nn(scenario: str = "thesis", network: Optional[str] = None, margin
             "raised": (margin * bound > vs_printed.beta)}
 
 
-def run_experiment(name: str, scenario: str = "thesis", beta=None, gains: Optional[str] = None) -> dict:
-    """One experiment. `gains`: a gains file (e.g. from `densort lmi design`);
-    its beta is used as written. Default: the dissertation's gains with `beta`."""
-    ex = EXPERIMENTS[name]
-    if gains is not None:
-        pid, vs, force = _core.load_gains(str(gains))
+def vs_gains(ex: "Experiment", beta=None, gains: Optional[str] = None):
+    """(pid, vs) of an experiment. Certified runs: `gains` (default gains/certified.yaml)
+    as written. The dissertation's runs (law 'thesis', and NN + VS): gains/thesis.yaml with
+    `beta` [N m] (default: the printed one) and the experiment's boundary layer."""
+    if ex.law == "certified" or (ex.law == "" and gains is not None):
+        pid, vs, _ = _core.load_gains(str(gains or densort.data_path(CERTIFIED_GAINS)))
         if ex.boundary_layer is not None:
-            vs = _core.VsGains(F=vs.F, alpha=vs.alpha, beta=vs.beta, boundary_layer=ex.boundary_layer)
-        log = simulate(scenario, ex.controller, ex.move_s, pid, vs, open_loop_error=ex.open_loop_error)
-        return {"experiment": ex, "log": log, "metrics": metrics(log)}
-    pid, vs, _ = _core.load_gains(str(densort.data_path("gains/thesis.yaml")))
+            vs = _core.VsGains(F=vs.F, alpha=vs.alpha, beta=vs.beta, boundary_layer=ex.boundary_layer,
+                               injection=vs.injection)
+        return pid, vs
+    pid, vs, _ = _core.load_gains(str(densort.data_path(THESIS_GAINS)))
     if ex.controller in ("ctpid_vs", "nn_vs"):
         b = vs.beta if beta is None else beta
-        vs = _core.VsGains(F=vs.F, alpha=vs.alpha, beta=b,
-                           boundary_layer=vs.boundary_layer if ex.boundary_layer is None else ex.boundary_layer)
-    log = simulate(scenario, ex.controller, ex.move_s, pid, vs, open_loop_error=ex.open_loop_error)
-    return {"experiment": ex, "log": log, "metrics": metrics(log)}
+        vs = _core.VsGains(F=vs.F, alpha=vs.alpha, beta=b, injection=vs.injection,
+                           boundary_layer=BOUNDARY_LAYER if ex.boundary_layer is None else ex.boundary_layer)
+    return pid, vs
+
+
+def run_experiment(name: str, scenario: str = "thesis", beta=None, gains: Optional[str] = None,
+                   perturb: float = 0.0) -> dict:
+    """One experiment. `gains`: the certified runs' gains file (e.g. from `densort lmi
+    design`; default gains/certified.yaml), used as written (PID runs take its PID).
+    `beta`: the dissertation's runs' beta [N m] (default: the printed one)."""
+    ex = EXPERIMENTS[name]
+    pid, vs = vs_gains(ex, beta, gains)
+    if ex.open_loop_error is not None:
+        log = simulate("exact", ex.controller, ex.move_s, pid, vs, open_loop_error=ex.open_loop_error, perturb=perturb)
+    else:
+        log = simulate(scenario, ex.controller, ex.move_s, pid, vs, perturb=perturb)
+    return {"experiment": ex, "log": log, "metrics": metrics(log), "vs_beta": np.asarray(vs.beta, float)}
+
+
+def compare_metrics(fresh: List[dict], shipped: List[dict], chattering: bool = False) -> List[str]:
+    """Differences beyond TOLERANCE (or TOLERANCE_CHATTERING), as readable lines (empty: they agree)."""
+    tol = TOLERANCE_CHATTERING if chattering else TOLERANCE
+    out = []
+    for a, b in zip(fresh, shipped):
+        for k, (rel, ab) in tol.items():
+            x, y = float(a[k]), float(b[k])
+            if np.isnan(x) and np.isnan(y) or (np.isinf(x) and np.isinf(y) and x == y):
+                continue
+            if not abs(x - y) <= ab + rel * abs(y):
+                out.append(f"joint {a['joint']} {k}: {x:.6g} vs {y:.6g} (tolerance {ab} + {rel} x)")
+    return out
+
+
+def read_metrics_csv(path) -> Dict[str, List[dict]]:
+    """metrics.csv as written by run_all: {experiment: [row per joint]}."""
+    out: Dict[str, List[dict]] = {}
+    with open(path, newline="") as f:
+        for r in csv.DictReader(f):
+            row = {"joint": int(r["joint"])}
+            for k in ("peak_deg", "rms_deg", "settling_s", "peak_tau_Nm", "chatter_Nm"):
+                row[k] = float(r[k])
+            out.setdefault(r["experiment"], []).append(row)
+    return out
 
 
 def _fmt(x: float, p=3) -> str:
@@ -292,29 +382,37 @@ def _sizing_table(sizing: dict, title: str) -> List[str]:
 def run_all(names: List[str], scenario: str, out_dir: Path, figures: bool = True, gains: Optional[str] = None) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     sizing = sizing_nn = None
-    if gains is None and any(EXPERIMENTS[n].controller == "ctpid_vs" for n in names):
+    if any(EXPERIMENTS[n].controller == "ctpid_vs" and EXPERIMENTS[n].law == "thesis" for n in names):
         sizing = size_beta(scenario)
-    if gains is None and any(EXPERIMENTS[n].controller == "nn_vs" for n in names):
+    if any(EXPERIMENTS[n].controller == "nn_vs" for n in names):
         sizing_nn = size_beta_nn(scenario)
     md = [f"# densort experiments, scenario '{scenario}'" + (f", gains {gains}" if gains else ""), ""]
     if sizing is not None:
-        md += _sizing_table(sizing, "beta sizing (§7.2): measured bound of tau − tau_hat (2 s moves)")
+        md += _sizing_table(sizing, "beta of the dissertation's law (§7.2): measured bound of tau − tau_hat (2 s moves)")
     if sizing_nn is not None:
         md += _sizing_table(sizing_nn, "beta for NN + VS (§7.3): measured bound of tau − f_hat, the network's "
                                        "approximation error (2 s moves)")
+    logs, betas = {}, {}
     with open(out_dir / "metrics.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["experiment", "joint", "peak_deg", "rms_deg", "settling_s", "peak_tau_Nm", "chatter_Nm"])
         for name in names:
             sz = sizing_nn if EXPERIMENTS[name].controller == "nn_vs" else sizing
-            res = run_experiment(name, scenario, beta=None if sz is None else sz["beta"], gains=gains)
+            use = sz if EXPERIMENTS[name].law == "thesis" else None
+            res = run_experiment(name, scenario, beta=None if use is None else use["beta"], gains=gains)
+            logs[name] = res["log"]
+            betas[name] = res["vs_beta"]
             for r in res["metrics"]:
-                w.writerow([name, r["joint"], f"{r['peak_deg']:.6f}", f"{r['rms_deg']:.6f}", r["settling_s"],
-                            f"{r['peak_tau_Nm']:.4f}", r["chatter_Nm"]])
+                w.writerow([name, r["joint"], f"{r['peak_deg']:.6f}", f"{r['rms_deg']:.6f}", f"{r['settling_s']:.3f}",
+                            f"{r['peak_tau_Nm']:.4f}", f"{r['chatter_Nm']:.6g}"])
             md.append(metrics_markdown(name, res["metrics"]))
             if figures:
                 plot_experiment(res, out_dir / f"{name}.png")
                 md.append(f"![{name}]({name}.png)\n")
+    if gains is None and "ctpid_vs_2s" in logs:
+        from .lyapunov import report
+
+        md += report(logs, betas, scenario, out_dir / "lyapunov.png" if figures else None)
     (out_dir / "metrics.md").write_text("\n".join(md))
     return out_dir
 
@@ -325,7 +423,8 @@ def add_cli(sub) -> None:
     p.add_argument("--scenario", default="thesis", help="scenario name (data/scenarios) or YAML path")
     p.add_argument("--out", default="out/experiments", help="output folder (a sub-folder per scenario)")
     p.add_argument("--no-figures", action="store_true")
-    p.add_argument("--gains", default=None, help="gains file (e.g. from `densort lmi design`); default: the dissertation's")
+    p.add_argument("--gains", default=None,
+                   help="gains file for the certified runs (e.g. from `densort lmi design`); default gains/certified.yaml")
     p.set_defaults(func=_cli)
 
 

@@ -137,15 +137,20 @@ def collect(scenario: str = "thesis", seconds_random: float = 150.0, seconds_mul
         if log["faulted"]:
             raise RuntimeError(f"excitation '{kind}' faulted the plant at step {log['fault_step']}")
         keep = slice(500, -1, stride)  # drop the first 0.5 s (initial transient) and the last sample
+        # cycles that start or end on a hard stop: the stop's torque is not in tau (docs/model.md)
+        stop = log["on_stop"] != 0
+        free = ~(stop | np.concatenate([[False], stop[:-1]]))
         # qd offline, non-causal: central difference of the logged encoder positions (what a lab does
         # with a recorded run); qd_est: what the controller estimated online (kept for comparison).
         qm = log["q_meas"]
         qd_c = np.empty_like(qm)
         qd_c[1:-1] = (qm[2:] - qm[:-2]) / (2 * sc.dt)
         qd_c[0], qd_c[-1] = qd_c[1], qd_c[-2]
-        cols["q"].append(qm[keep]); cols["qd"].append(qd_c[keep]); cols["qd_est"].append(log["qd_est"][keep])
-        cols["qdd"].append(log["qdd"][keep]); cols["tau"].append(log["tau_applied"][keep])
-        cols["segment"].append(np.full(len(log["t"][keep]), r))
+        idx = np.arange(len(log["t"]))[keep]
+        idx = idx[free[idx]]
+        cols["q"].append(qm[idx]); cols["qd"].append(qd_c[idx]); cols["qd_est"].append(log["qd_est"][idx])
+        cols["qdd"].append(log["qdd"][idx]); cols["tau"].append(log["tau_applied"][idx])
+        cols["segment"].append(np.full(len(idx), r))
     data = {k: np.concatenate(v) for k, v in cols.items()}
     # splits by 2 s blocks
     n = len(data["segment"])

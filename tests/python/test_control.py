@@ -100,13 +100,24 @@ def test_velocity_estimator_tracks_a_ramp_through_quantisation():
     assert abs(qd[0] - v) < 2 * quantum / 1e-3
 
 
-def test_velocity_estimator_step_response_has_the_documented_cutoff():
+def test_velocity_estimator_low_pass_is_the_exact_discretisation_of_its_cutoff():
+    """A constant raw velocity (a ramp in q) through the low-pass: the output is the
+    continuous first-order response 1 - exp(-2 pi f_c t) sampled exactly, for any
+    steps (docs/model.md): the pole is at f_c, not at the backward-Euler 77.6 Hz."""
     fc, dt = 100.0, 1e-3
-    est = _core.VelocityEstimator(1, fc)
+    est = _core.VelocityEstimator(1, fc, 1)
     est.reset([0.0])
     out = [est.update([k * dt * 1.0], dt)[0] for k in range(1, 50)]
-    a = dt / (dt + 1 / (2 * np.pi * fc))
-    np.testing.assert_allclose(out[:10], 1 - (1 - a) ** np.arange(1, 11), atol=1e-12)
+    np.testing.assert_allclose(out, 1 - np.exp(-2 * np.pi * fc * dt * np.arange(1, 50)), rtol=0, atol=1e-12)
+    steps = np.array([1, 1, 3, 1, 5, 2, 1, 8]) * 1e-3      # lost samples: the same continuous response
+    est = _core.VelocityEstimator(1, fc, 1)
+    est.reset([0.0])
+    t = np.cumsum(steps)
+    out = [est.update([tk], h)[0] for tk, h in zip(t, steps)]
+    np.testing.assert_allclose(out, 1 - np.exp(-2 * np.pi * fc * t), rtol=0, atol=1e-12)
+    # the backward-Euler gain dt / (dt + tau) it replaced had its pole at 77.6 Hz
+    a_be = dt / (dt + 1 / (2 * np.pi * fc))
+    assert abs(-np.log(1 - a_be) / (2 * np.pi * dt) - 77.6) < 0.05
 
 
 def test_velocity_estimator_uses_the_real_step_after_lost_samples():
@@ -158,9 +169,11 @@ def test_gains_file_errors_name_the_field(tmp_path):
 
 
 def test_vs_correction_opposes_Y(robot):
-    """SPEC §4.3: with e = q - q_d the VS term must oppose Y (subtracted)."""
+    """§7.2: with e = q - q_d the VS term must oppose Y (subtracted); the dissertation's
+    law adds it to the torque."""
     m = robot.model
     pid, vs = _core.PidGains(), _core.VsGains()
+    assert vs.injection == "torque"                     # the dissertation's gains are its law's
     ct = _core.Controller(_core.ControllerKind.CTPID, m, pid, vs)
     cv = _core.Controller(_core.ControllerKind.CTPID_VS, m, pid, vs)
     q_d = np.radians([0, 0, 90, 0, 0, 0])
@@ -173,6 +186,44 @@ def test_vs_correction_opposes_Y(robot):
     expected = a["tau"] - vs.alpha * Y - vs.beta * Y / (np.abs(Y) + vs.boundary_layer)
     np.testing.assert_allclose(b["tau"], expected, rtol=1e-12, atol=1e-12)
     assert np.all(b["tau"] < a["tau"])
+
+
+def test_model_injection_puts_the_vs_term_inside_M_hat(robot):
+    """Certified law (docs/lmi.md): tau = M_hat (u + v) + N_hat = rne_hat(x, u + v),
+    v = -alpha Y - beta sgn_delta(Y) an acceleration, at the half-step point of u + v."""
+    m = robot.model
+    pid = _core.PidGains()
+    vs = _core.VsGains(F=[19.3, 20.8, 0.9], alpha=[1.9] * 6, beta=[70, 70, 160, 160, 230, 70], boundary_layer=0.2,
+                       injection="model")
+    assert vs.injection == "model"
+    c = _core.Controller(_core.ControllerKind.CTPID_VS, m, pid, vs)
+    q_d, qd_d, qdd_d = np.radians([10, 20, 90, 0, 30, 0]), np.full(6, 0.2), np.full(6, 0.5)
+    q, qd = q_d + 0.01, qd_d - 0.03
+    dt = 1e-3
+    out = c.compute(q, qd, q_d, qd_d, qdd_d, dt)
+    eps = (q - q_d) * dt
+    u = qdd_d - 80 * (qd - qd_d) - 80 * (q - q_d) - 4 * eps
+    Y = 19.3 * eps + 20.8 * (q - q_d) + 0.9 * (qd - qd_d)
+    v = -vs.alpha * Y - vs.beta * Y / (np.abs(Y) + 0.2)
+    np.testing.assert_allclose(out["Y"], Y, rtol=1e-12)
+    w = u + v
+    np.testing.assert_allclose(out["tau"], robot.inverse_dynamics(q + qd * dt / 2, qd + w * dt / 2, w), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(out["tau"], out["tau_model"], rtol=0, atol=0)   # nothing added outside the model
+    with pytest.raises(ValueError, match="injection: expected 'model'"):
+        _core.VsGains(injection="sideways")
+
+
+def test_gains_file_injection_is_read_and_checked(tmp_path):
+    p = tmp_path / "g.yaml"
+    p.write_text("vs: {injection: model}\n")
+    assert _core.load_gains(str(p))[1].injection == "model"
+    p.write_text("vs: {alpha: 1}\n")
+    assert _core.load_gains(str(p))[1].injection == "torque"   # absent: the dissertation's, as every absent field
+    p.write_text("vs: {injection: inside}\n")
+    with pytest.raises(ValueError, match=r"g.yaml:\d+: field 'vs.injection': expected 'model'"):
+        _core.load_gains(str(p))
+    assert _core.load_gains(str(densort.data_path("gains/thesis.yaml")))[1].injection == "torque"
+    assert _core.load_gains(str(densort.data_path("gains/certified.yaml")))[1].injection == "model"
 
 
 def test_ct_pid_is_one_rne_call_at_the_chosen_point(robot):
@@ -236,29 +287,44 @@ def test_simulation_reset_refuses_non_finite_states():
         sim.reset(q_bad * np.nan, q_bad)
 
 
-# ---------------------------------------------------------------- SPEC §7 in simulation
+# ---------------------------------------------------------------- the dissertation's experiments in simulation
 @pytest.fixture(scope="module")
 def thesis_runs():
     beta = ex.size_beta("thesis")["beta"]
-    return {name: ex.run_experiment(name, "thesis", beta=beta)["metrics"]
-            for name in ("ctpid_2s", "ctpid_vs_2s", "ctpid_vs_10s", "ct_open_loop")}
+    names = ("ctpid_2s", "ctpid_10s", "ctpid_vs_2s", "ctpid_vs_10s", "ctpid_vs_thesis_2s", "ctpid_vs_thesis_10s",
+             "ctpid_vs_app_e_2s", "ctpid_vs_app_e_10s")
+    return {name: ex.run_experiment(name, "thesis", beta=beta if ex.EXPERIMENTS[name].law == "thesis" else None)
+            for name in names}
 
 
-def _peaks(rows):
-    return np.array([r["peak_deg"] for r in rows])
+def _col(res, key="peak_deg"):
+    return np.array([r[key] for r in res["metrics"]])
 
 
-def test_thesis_vs_peaks_within_the_dissertations_bounds(thesis_runs):
-    assert _peaks(thesis_runs["ctpid_vs_2s"]).max() < 2.5
-    assert _peaks(thesis_runs["ctpid_vs_10s"]).max() < 1.0
+def test_certified_law_meets_the_thesis_bounds_with_less_chatter_in_one_run(thesis_runs):
+    """The certified law (VS term inside M_hat): every peak <= 1/5 of CT + PID's, < 2.5 deg
+    on 2 s moves and < 1 deg on 10 s moves (measured max 0.53 and 0.24 deg), and a torque
+    chatter (RMS of the cycle-to-cycle torque change in the holds) no larger than the
+    dissertation's law's: per joint far below its App. E run (delta = 1e-13: 6-35 N m,
+    certified 0.0005-0.014 N m), and over the arm below it at the same delta = 0.2."""
+    r = thesis_runs
+    for move in ("2s", "10s"):
+        assert np.all(_col(r[f"ctpid_vs_{move}"]) <= _col(r[f"ctpid_{move}"]) / 5)
+    assert _col(r["ctpid_vs_2s"]).max() < 2.5
+    assert _col(r["ctpid_vs_10s"]).max() < 1.0
+    for move in ("2s", "10s"):
+        cert = _col(r[f"ctpid_vs_{move}"], "chatter_Nm")
+        assert np.all(cert <= _col(r[f"ctpid_vs_app_e_{move}"], "chatter_Nm") / 100)
+        arm = lambda c: float(np.sqrt(np.mean(c ** 2)))
+        assert arm(cert) <= arm(_col(r[f"ctpid_vs_thesis_{move}"], "chatter_Nm")), move
+    assert all(not (res["log"]["saturated"].any()) for k, res in r.items() if k.startswith("ctpid_vs_") and "app_e" not in k)
 
 
-def test_thesis_vs_is_at_least_five_times_better_than_ctpid(thesis_runs):
-    assert np.all(_peaks(thesis_runs["ctpid_vs_2s"]) <= _peaks(thesis_runs["ctpid_2s"]) / 5)
-
-
-def test_thesis_open_loop_ct_error_exceeds_10_deg_within_10_s(thesis_runs):
-    assert _peaks(thesis_runs["ct_open_loop"]).max() > 10.0
+def test_dissertations_law_at_the_chosen_layer_keeps_its_bounds(thesis_runs):
+    """Measured 1.03 and 0.43 deg."""
+    r = thesis_runs
+    assert _col(r["ctpid_vs_thesis_2s"]).max() < 2.5 and _col(r["ctpid_vs_thesis_10s"]).max() < 1.0
+    assert np.all(_col(r["ctpid_vs_thesis_2s"]) <= _col(r["ctpid_2s"]) / 5)
 
 
 def test_beta_is_sized_from_the_measured_torque_error():
@@ -268,17 +334,96 @@ def test_beta_is_sized_from_the_measured_torque_error():
     assert s["raised"].any()   # this scenario's joint-1 friction exceeds the printed 2 N m
 
 
-def test_exact_scenario_ctpid_tracks_within_0_01_deg():
-    log = ex.simulate("exact", "ctpid", 2.0)
-    e = np.degrees(np.abs(log["q"] - log["q_ref"])).max(axis=0)
-    assert np.all(e < 0.01), e
+# ---------------------------------------------------------------- the open loop (§3.2) and the hard stops
+@pytest.fixture(scope="module")
+def open_loop():
+    return {e: ex.run_experiment(name)["log"] for e, name in ((1.0, "ct_open_loop"), (0.0, "ct_open_loop_no_error"))}
 
 
-def test_simulation_is_deterministic():
+def test_open_loop_ct_stays_on_track_only_without_initial_error(open_loop):
+    """§3.2's claim, exact model: with no initial error CT follows the trajectory; a 1°
+    initial error grows. Over the first 3 s of the 10 s move the error-free run stays
+    within 0.01° (measured 0.0014°) while the 1° run's error passes 5° (measured 114°:
+    joint 2 falls onto its 120° stop) on a joint that really moved (not held by
+    friction: the exact model compensates it)."""
+    t = open_loop[0.0]["t"]
+    k = np.searchsorted(t, 3.0)
+    err = {e: np.degrees(np.abs(L["q"] - L["q_ref"]))[:k] for e, L in open_loop.items()}
+    assert err[0.0].max() < 0.01, err[0.0].max()
+    j = int(np.argmax(err[1.0][-1]))
+    assert err[1.0][-1, j] > 5.0, err[1.0][-1]
+    moved = np.degrees(np.abs(open_loop[1.0]["q"][k] - open_loop[1.0]["q"][0]))
+    assert moved[j] > 5.0, moved
+    # the 1 deg error plays its part: the same joint without it is 1000x closer to its path
+    assert err[0.0][-1, j] * 1000 < err[1.0][-1, j]
+    # after that the unstable open loop (joint 2 upright is an inverted pendulum) departs
+    # from its path even without an initial error: docs/experiments.md
+    assert np.degrees(np.abs(open_loop[0.0]["q"] - open_loop[0.0]["q_ref"])).max() > 1.0
+
+
+def test_no_simulated_joint_passes_its_hard_stop(open_loop):
+    """The 1° open-loop run drives joint 2 into its 120° stop (before the stops it ended
+    160° from its start): it rests on the stop, never beyond."""
+    L = open_loop[1.0]
+    sc = _core.load_scenario(str(ex.scenario_path("exact")))
+    lo, hi = sc.plant.q_min, sc.plant.q_max
+    assert L["stop_impacts"] >= 1
+    assert np.all(L["q"] >= lo) and np.all(L["q"] <= hi)
+    on = np.isclose(L["q"][:, 1], hi[1], rtol=0, atol=1e-12)
+    assert on.sum() > 1000                                  # rests on it for more than a second
+    assert np.all(np.abs(L["qd"][on, 1]) < 1e-9)            # at rest there
+
+
+def test_simulation_is_bit_identical_on_one_build():
     a = ex.simulate("thesis", "ctpid_vs", 2.0)
     b = ex.simulate("thesis", "ctpid_vs", 2.0)
     np.testing.assert_array_equal(a["q"], b["q"])
     np.testing.assert_array_equal(a["tau_cmd"], b["tau_cmd"])
+
+
+# ---------------------------------------------------------------- reproducible results
+@pytest.fixture(scope="module")
+def fresh_metrics():
+    beta = ex.size_beta("thesis")["beta"]
+    beta_nn = ex.size_beta_nn("thesis")["beta"]
+    out = {}
+    for name, e in ex.EXPERIMENTS.items():
+        b = beta_nn if e.controller == "nn_vs" else (beta if e.law == "thesis" else None)
+        out[name] = (ex.run_experiment(name, "thesis", beta=b)["metrics"],
+                     ex.run_experiment(name, "thesis", beta=b, perturb=1e-11)["metrics"])
+    return out
+
+
+def test_fresh_run_reproduces_the_shipped_metrics_within_the_stated_tolerance(fresh_metrics):
+    """docs/experiments/thesis/metrics.csv, shipped, against this build's run: every
+    experiment, every metric within experiments.TOLERANCE (TOLERANCE_CHATTERING for the
+    delta = 1e-13 runs, whose settling time is not compared)."""
+    shipped = ex.read_metrics_csv(_docs_csv())
+    assert set(shipped) == set(ex.EXPERIMENTS)
+    bad = {name: ex.compare_metrics(fresh_metrics[name][0], shipped[name], ex.EXPERIMENTS[name].chattering)
+           for name in ex.EXPERIMENTS}
+    assert not any(bad.values()), {k: v for k, v in bad.items() if v}
+
+
+def test_metrics_are_robust_to_round_off_sized_changes(fresh_metrics):
+    """A 1e-11 rad change of the start (another build's floating point does less) moves
+    no metric beyond the stated tolerance: the reason one may hold any build to it."""
+    for name, (a, b) in fresh_metrics.items():
+        assert not ex.compare_metrics(b, a, ex.EXPERIMENTS[name].chattering), name
+
+
+def _docs_csv():
+    from pathlib import Path
+
+    p = Path(__file__).resolve().parents[2] / "docs" / "experiments" / "thesis" / "metrics.csv"
+    assert p.exists(), p
+    return p
+
+
+def test_exact_scenario_ctpid_tracks_within_0_01_deg():
+    log = ex.simulate("exact", "ctpid", 2.0)
+    e = np.degrees(np.abs(log["q"] - log["q_ref"])).max(axis=0)
+    assert np.all(e < 0.01), e
 
 
 def test_cli_experiment_writes_table_and_figure(tmp_path):
