@@ -364,7 +364,7 @@ TEST(Plant, HardStopsHoldTheJointAndReleaseIt) {
     }
     EXPECT_EQ(c.count(), 0);
   }
-  EXPECT_GT(on_stop, 1500);
+  EXPECT_GT(on_stop, 1500) << on_stop;  // measured 1985 of 2000
   EXPECT_GE(plant.stop_impacts(), 1);
   EXPECT_TRUE(plant.on_stop() & 2u);
   EXPECT_TRUE(plant.q().allFinite() && plant.qd().allFinite());
