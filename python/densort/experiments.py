@@ -297,6 +297,30 @@ def run_experiment(name: str, scenario: str = "thesis", beta=None, gains: Option
     return {"experiment": ex, "log": log, "metrics": metrics(log), "vs_beta": np.asarray(vs.beta, float)}
 
 
+def boundary_layer_sweep(deltas=(1e-13, 1e-3, 1e-2, 2e-2, 5e-2, 0.1, 0.2), scenario: str = "thesis") -> List[str]:
+    """The table of docs/experiments.md that chose BOUNDARY_LAYER: both laws, 2 s and
+    10 s moves, each delta: the largest peak |e| and the torque chatter over the arm
+    (RMS over joints of the per-joint chatter). Run:
+    ``.venv/bin/python -c "from densort import experiments as e; print(*e.boundary_layer_sweep(), sep='\\n')"``"""
+    beta = size_beta(scenario)["beta"]
+    out = ["| delta | certified: max peak 2 s / 10 s [deg] | chatter 2 s [N m] | dissertation's: max peak 2 s / 10 s "
+           "[deg] | chatter 2 s [N m] |", "|---|---|---|---|---|"]
+    for d in deltas:
+        cells = []
+        for law in ("certified", "thesis"):
+            pk, ch = [], None
+            for move in (2.0, 10.0):
+                ex = Experiment("sweep", "ctpid_vs", move, "", law=law, boundary_layer=d)
+                pid, vs = vs_gains(ex, beta if law == "thesis" else None)
+                m = metrics(simulate(scenario, "ctpid_vs", move, pid, vs))
+                pk.append(max(r["peak_deg"] for r in m))
+                if ch is None:
+                    ch = float(np.sqrt(np.mean([r["chatter_Nm"] ** 2 for r in m])))
+            cells += [f"{pk[0]:.2f} / {pk[1]:.2f}", f"{ch:.3g}"]
+        out.append(f"| {d:g} | " + " | ".join(cells) + " |")
+    return out
+
+
 def compare_metrics(fresh: List[dict], shipped: List[dict], chattering: bool = False) -> List[str]:
     """Differences beyond TOLERANCE (or TOLERANCE_CHATTERING), as readable lines (empty: they agree)."""
     tol = TOLERANCE_CHATTERING if chattering else TOLERANCE
