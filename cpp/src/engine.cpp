@@ -145,10 +145,10 @@ EngineConfig load_engine_config(const std::string& path) {
   c.gain_limits.beta_max = c.scenario.plant.tau_max();
   if (const YAML::Node gl = root["gain_limits"]) {
     if (!gl.IsMap()) yaml_fail(path, "gain_limits", "expected a mapping {kp_max, kv_max, ki_max, f_max, alpha_max}", &gl);
-    yaml_known_keys(gl, {"kp_max", "kv_max", "ki_max", "f_max", "alpha_max"}, path, "gain_limits.");
+    yaml_known_keys(gl, {"kp_max", "kv_max", "ki_max", "f_max", "alpha_max", "beta_accel_max"}, path, "gain_limits.");
     for (auto [key, dst] : {std::pair<const char*, double*>{"kp_max", &c.gain_limits.kp_max}, {"kv_max", &c.gain_limits.kv_max},
                             {"ki_max", &c.gain_limits.ki_max}, {"f_max", &c.gain_limits.f_max},
-                            {"alpha_max", &c.gain_limits.alpha_max}}) {
+                            {"alpha_max", &c.gain_limits.alpha_max}, {"beta_accel_max", &c.gain_limits.beta_accel_max}}) {
       *dst = yaml_double(gl, key, path, std::string("gain_limits.") + key, false, *dst);
       if (!(*dst > 0.0)) yaml_fail(path, std::string("gain_limits.") + key, "must be > 0", &gl);
     }
@@ -423,6 +423,7 @@ Reason Engine::submit_gains(Requester who, const PidGains& pid, const VsGains& v
     g.beta[i] = vs.beta(i);
   }
   g.boundary_layer = vs.boundary_layer;
+  g.vs_injection = static_cast<std::int8_t>(vs.injection);
   if (!gains_.push(g)) return refuse(Reason::kQueueFull), Reason::kQueueFull;
   accepted_.fetch_add(1);
   return Reason::kNone;

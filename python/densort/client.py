@@ -403,6 +403,7 @@ class Client:
         m.f_eps, m.f_e, m.f_ed = list(map(float, F[:, 0])), list(map(float, F[:, 1])), list(map(float, F[:, 2]))
         m.alpha, m.beta = list(map(float, vs.alpha)), list(map(float, vs.beta))
         m.boundary_layer = float(vs.boundary_layer)
+        m.vs_injection = 0 if vs.injection == "model" else 1   # inside M_hat (certified) | torque (§7.2)
         m.force = bool(force)
         return self._request("gains", m, "gains", wait, timeout)
 

@@ -87,6 +87,7 @@ struct GainsIn {
   double kp[kMaxJoints], kv[kMaxJoints], ki[kMaxJoints];
   double f_eps[kMaxJoints], f_e[kMaxJoints], f_ed[kMaxJoints], alpha[kMaxJoints], beta[kMaxJoints];
   double boundary_layer;
+  std::int8_t vs_injection;  ///< VsInjection
 };
 /// Copy flat per-joint gain arrays (a GainsIn, or an LCM gains_t) into the
 /// gains structures; fixed capacity, so RT-safe.
@@ -104,6 +105,7 @@ void unpack_gains(const Flat& g, int n, PidGains& pid, VsGains& vs) noexcept {
     vs.beta(i) = g.beta[i];
   }
   vs.boundary_layer = g.boundary_layer;
+  vs.injection = static_cast<VsInjection>(g.vs_injection);
 }
 
 /// Command ids (lcm_types/densort/command_t.lcm).

@@ -183,8 +183,9 @@ Answer Gate::handle(std::string_view channel, const std::uint8_t* data, std::siz
     const bool finite = pid.kp.allFinite() && pid.kv.allFinite() && pid.ki.allFinite() && vs.f_eps.allFinite() &&
                         vs.f_e.allFinite() && vs.f_ed.allFinite() && vs.alpha.allFinite() && vs.beta.allFinite() &&
                         std::isfinite(vs.boundary_layer);
-    res = finite ? engine_.submit_gains(who, pid, vs, ga.force) : Reason::kNotFinite;
-    if (!finite) engine_.refuse(res);
+    if (ga.vs_injection != 0 && ga.vs_injection != 1) res = Reason::kBadGains;
+    else res = finite ? engine_.submit_gains(who, pid, vs, ga.force) : Reason::kNotFinite;
+    if (res != Reason::kNone && (!finite || res == Reason::kBadGains)) engine_.refuse(res);
   } else {
     const void* nul = std::memchr(nw.path, 0, sizeof nw.path);
     const std::string path = nul ? std::string(reinterpret_cast<const char*>(nw.path)) : std::string();
