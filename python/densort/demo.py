@@ -74,11 +74,8 @@ def main(argv=None) -> int:
             print(f"demo: engine up — {describe(s).splitlines()[0]}")
             for name in ("ctpid", "ctpid_vs"):
                 if name == "ctpid_vs":
-                    sizing = experiments.size_beta("thesis")
-                    pid, vs, _ = _core.load_gains(str(densort.data_path("gains/thesis.yaml")))
-                    vs = _core.VsGains(F=vs.F, alpha=vs.alpha, beta=sizing["beta"], boundary_layer=vs.boundary_layer)
-                    c.set_gains(pid, vs)
-                    print(f"demo: beta sized from the scenario's torque error: {np.round(sizing['beta'], 2).tolist()} N m")
+                    print("demo: the VS law is the certified one of the engine config (gains/certified.yaml: the "
+                          "switching term inside M_hat, docs/lmi.md)")
                 c.select_controller(name)
                 # start each controller's record from rest: let the previous transient die out
                 c.wait_for(lambda st: np.degrees(np.abs(st.e)).max() < 0.5, 30.0)
@@ -111,7 +108,7 @@ def main(argv=None) -> int:
                f"overruns {int(t['overruns'][-1])} of {int(t['cycles'][-1])} cycles "
                f"(standard kernel, shared VM; SCHED_FIFO {'on' if t['realtime'][-1] else 'not permitted'}).", ""]
     md += ["Each controller's record starts with the arm at rest (|e| < 0.5°) at the start pose.", ""]
-    for cid, key, name in ((2, "ctpid", "CT + PID (3.5)"), (3, "ctpid_vs", "CT + PID + VS (§7.2)")):
+    for cid, key, name in ((2, "ctpid", "CT + PID (3.5)"), (3, "ctpid_vs", "CT + PID + VS, certified (docs/lmi.md)")):
         if key not in windows:
             continue
         lo, hi = windows[key]

@@ -232,9 +232,14 @@ TEST(Safety, SwitchingAwayFromTheVsLawDuringAMoveDoesNotFault) {
   // The measured case: CT + PID + VS -> CT + PID (or CT) mid-move faulted with
   // 21 on joint 5 in 10 of 10 tries; the old blend froze one chattering VS
   // sample into a constant offset. Ten switch instants in each direction.
+  // Both VS laws: the dissertation's (torque injection, the pure-sign term of
+  // App. E that chatters: the measured case) and the certified default.
+  for (const char* gains : {"gains/thesis.yaml", "gains/certified.yaml"})
   for (int trial = 0; trial < 10; ++trial)
     for (int to : {2, 1}) {
       EngineConfig cfg = thesis();
+      bool force = false;
+      load_gains_file(std::string(DENSORT_DATA_DIR) + "/" + gains, 6, cfg.pid, cfg.vs, force);
       cfg.controller = ControllerKind::kCtPidVs;
       Engine eng(cfg);
       double q1[6] = {45 * kDeg, 45 * kDeg, 135 * kDeg, 45 * kDeg, 45 * kDeg, 45 * kDeg};
@@ -252,7 +257,7 @@ TEST(Safety, SwitchingAwayFromTheVsLawDuringAMoveDoesNotFault) {
         fault = s.state == static_cast<int>(SupervisorState::kFault);
         code = s.fault_code;
       }
-      EXPECT_FALSE(fault) << "switch to " << to << " at cycle " << 200 + 150 * trial << ": fault " << code;
+      EXPECT_FALSE(fault) << gains << ": switch to " << to << " at cycle " << 200 + 150 * trial << ": fault " << code;
       EXPECT_EQ(s.controller, to);
       // and back to the VS law
       if (to == 2) {

@@ -2,7 +2,7 @@
 # stream drive (docs/rc7m.md). The RC7M side — a real one behind a stream
 # server, or densort-rc7m-emu with this same file — is the clock.
 scenario: scenarios/thesis.yaml      # the controller's model (and the emulator's plant)
-gains: gains/thesis.yaml
+gains: gains/certified.yaml          # the certified VS law (docs/lmi.md); gains/thesis.yaml: §7.2 as printed
 controller: ctpid_vs                 # ct | ctpid | ctpid_vs | nn_vs
 start_q_deg: [0, 0, 90, 0, 0, 0]     # the emulator's start pose (a real robot is where it is)
 blend_time: 0.2

@@ -1,7 +1,7 @@
 # densort-engine config: the thesis scenario on the in-process simulated plant.
 # Paths resolve against this folder, then the data folder.
 scenario: scenarios/thesis.yaml      # plant + controller model (SPEC §7)
-gains: gains/thesis.yaml             # PID (3.5) and VS (§7.2) gains
+gains: gains/certified.yaml          # PID (3.5) and the certified VS law (docs/lmi.md); gains/thesis.yaml: the §7.2 law as printed
 controller: ctpid                    # ct | ctpid | ctpid_vs  (switch at run time over LCM)
 model_point: actual                  # actual (default) | desired (Fig. 3.7)
 start_q_deg: [0, 0, 90, 0, 0, 0]     # the plant's initial pose (native angles)
