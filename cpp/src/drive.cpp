@@ -21,6 +21,12 @@ bool SimDrive::read(DriveState& s) noexcept {
   s.status = (motor_on_ ? kStatusMotorOn : 0u) | (saturated_ ? kStatusCurrentSaturated : 0u) |
              (plant_.faulted() ? kStatusFault : 0u);
   s.error = plant_.faulted() ? 1u : 0u;
+  s.current_measured = true;  // the current the plant applies (the RC7M reports what its amplifiers drive)
+  for (int i = 0; i < m.n; ++i) {
+    s.joint_status[i] = (motor_on_ ? kStatusMotorOn : 0u) | (joint_saturated_[i] ? kStatusCurrentSaturated : 0u) |
+                        (plant_.faulted() ? kStatusFault : 0u);
+    s.joint_error[i] = s.error;
+  }
   s.fresh = true;
   s.age = 1;
   return true;
@@ -33,7 +39,8 @@ bool SimDrive::write(const DriveCommand& cmd) noexcept {
   for (int i = 0; i < m.n; ++i) {
     double c = cmd.motor_on && std::isfinite(cmd.current(i)) ? cmd.current(i) : 0.0;
     const double lim = m.drive[i].current_max;
-    if (std::abs(c) > lim) {
+    joint_saturated_[i] = std::abs(c) > lim;
+    if (joint_saturated_[i]) {
       c = std::copysign(lim, c);
       saturated_ = true;
     }

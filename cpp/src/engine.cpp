@@ -59,6 +59,12 @@ void parse_drive_node(const YAML::Node& root, const std::string& path, DriveConf
   const double period = yaml_double(n, "period_ms", path, "drive.period_ms", false, 1.0);
   if (period != 1.0 && period != 8.0) yaml_fail(path, "drive.period_ms", "b-CAP slave cycle: 1 (RC7M) or 8 (RC8) ms", &n);
   d.bcap.period_cycles = static_cast<int>(period);  // the engine runs at 1 ms
+  d.stream.key_file = yaml_string(n, "key_file", path, "drive.key_file", false, "");
+  if (!d.stream.key_file.empty()) d.stream.key_file = detail::resolve_path(d.stream.key_file, path);
+  const std::string write = yaml_string(n, "write", path, "drive.write", false, "position");
+  if (write != "position" && write != "velocity")
+    yaml_fail(path, "drive.write", "expected position (q_target) or velocity (Denso's velocity mode: dq per cycle)", &n);
+  d.stream.velocity_mode = write == "velocity";
   for (auto [key, dst] : {std::pair<const char*, VectorJ*>{"servo_kp", &d.stream.kp}, {"servo_ki", &d.stream.ki},
                           {"servo_kd", &d.stream.kd}}) {
     const auto v = yaml_vector(n, key, path, std::string("drive.") + key, 6, false);

@@ -294,9 +294,11 @@ int main(int argc, char** argv) {
       }
       if (stop_at >= 0 && k >= stop_at) break;
       double wake_us = 0;
-      if (drive_clocked) {
+      if (drive_clocked && engine->drive_clocked()) {
         // The RC7M side is the clock: step when its state frame arrives, or
         // 2 periods after the previous step (a miss: the drive reports it).
+        // Once its peer is gone the drive is no clock (clocked() false) and the
+        // loop keeps its own period below, never spinning (issue 11).
         timespec deadline = next;
         deadline.tv_nsec += 2 * period_ns;
         while (deadline.tv_nsec >= 1000000000L) {

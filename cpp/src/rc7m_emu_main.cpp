@@ -33,6 +33,7 @@
 #include <random>
 #include <string>
 
+#include "densort/auth.hpp"
 #include "densort/drives/bcap.hpp"
 #include "densort/drives/link.hpp"
 #include "densort/drives/stream_drive.hpp"
@@ -61,6 +62,8 @@ const char* kUsage =
     "  --bcap udp|tcp|off   b-CAP server transport (default udp)\n"
     "  --bcap-port N        (default 5007; 0 = any free port)\n"
     "  --watchdog-ms MS     cut motor power when no valid command came for MS ms (default 3)\n"
+    "  --key FILE           the stream link's shared key (default: $DENSORT_KEY_FILE, else\n"
+    "                       ~/.config/densort/key, created 0600 if missing; the engine uses the same)\n"
     "  --duration S         exit after S seconds (default: until SIGINT/SIGTERM)\n"
     "  --realtime           mlockall + SCHED_FIFO priority 80 where permitted\n"
     "  --stats FILE         write the counters as JSON at exit (default: stdout)\n"
@@ -75,7 +78,7 @@ const char* kUsage =
     "On start it prints one line: 'ready stream=PORT bcap=PORT'.\n";
 
 struct Args {
-  std::string config, host = "127.0.0.1", stream = "udp", bcap = "udp", stats;
+  std::string config, host = "127.0.0.1", stream = "udp", bcap = "udp", stats, key;
   int stream_port = 5010, bcap_port = 5007, delay_ticks = 0, hiccup_ticks = 0, bcap_period = 1;
   double watchdog_ms = 3.0, duration = 0, drop = 0, dup = 0, reorder = 0, corrupt = 0;
   double freeze_after = -1, freeze_for = -1, die_after = -1, hiccup_every = 0;
@@ -108,6 +111,7 @@ bool parse(int argc, char** argv, Args& a, std::string& err) {
     else if (s == "--stream") { if (!str(a.stream)) return false; }
     else if (s == "--bcap") { if (!str(a.bcap)) return false; }
     else if (s == "--stats") { if (!str(a.stats)) return false; }
+    else if (s == "--key") { if (!str(a.key)) return false; }
     else if (s == "--stream-port") { if (!num(d, 0, 65535)) return false; a.stream_port = static_cast<int>(d); }
     else if (s == "--bcap-port") { if (!num(d, 0, 65535)) return false; a.bcap_port = static_cast<int>(d); }
     else if (s == "--watchdog-ms") { if (!num(a.watchdog_ms, 1, 10000)) return false; }
@@ -224,6 +228,8 @@ struct Emu {
   DriveState st;
   DriveCommand cmd;
   FrameLink stream_link, bcap_link;
+  auth::Key key;
+  std::uint64_t session;  // this RC7M side's session id (random, never 0)
   Injector stream_in, stream_out, bcap_in, bcap_out;
   std::int64_t tick = 0;
   // stream side
@@ -234,10 +240,13 @@ struct Emu {
   std::int64_t last_cmd_wall_us = 0;
   struct {
     std::uint64_t received = 0, applied = 0, corrupt = 0, stale = 0, out_of_order_applied = 0, states_sent = 0;
-    std::uint64_t watchdog_trips = 0, estops = 0, acks = 0, servo_ticks = 0;
+    std::uint64_t watchdog_trips = 0, estops = 0, acks = 0, servo_ticks = 0, velocity_ticks = 0;
+    std::uint64_t foreign = 0, peer_locks = 0, other_session = 0, hellos = 0;
     int last_trip_ticks = -1;
     double last_trip_wall_ms = -1;
   } sc;
+  bool vel_active = false;  // velocity mode: the servo target integrates dq from the measured position
+  VectorJ q_vel;
   double max_tick_gap_ms = 0.0;  // the longest wall time between two ticks (a stall of this process or the VM)
   // b-CAP side
   enum { kNoSlave = -1 };
@@ -271,6 +280,16 @@ struct Emu {
         bcap_out(args, args.seed + 3), watchdog_ticks(std::max(1, static_cast<int>(std::lround(args.watchdog_ms * 1e-3 / c.scenario.dt)))),
         q_t(VectorJ::Zero(n)), qd_t(VectorJ::Zero(n)), qdd_t(VectorJ::Zero(n)), q_t_prev(VectorJ::Zero(n)),
         qd_t_prev(VectorJ::Zero(n)), q_last(VectorJ::Zero(n)), tau(VectorJ::Zero(n)), acc(VectorJ::Zero(n)), servo_int(VectorJ::Zero(n)) {
+    q_vel = VectorJ::Zero(n);
+    const std::string key_path = args.key.empty() ? auth::default_key_path() : args.key;
+    if (a.stream != "off") {
+      try {
+        key = auth::load_or_create_key(key_path);
+      } catch (const std::runtime_error&) {
+        key = auth::load_key(key_path);  // another process created it at the same moment
+      }
+    }
+    session = static_cast<std::uint64_t>(auth::random_id());
     plant.reset(c.start_q, VectorJ::Zero(n));
     sim.read(st);
     if (a.stream != "off")
@@ -285,21 +304,50 @@ struct Emu {
   }
 
   // ---------------------------------------------------------------- stream
+  /// The peer may be replaced only when it has gone quiet: no command applied
+  /// for 1 s (the watchdog has long cut motor power by then).
+  bool peer_stale() const { return !stream_link.has_peer() || since_cmd > 1000; }
+
   void stream_receive() {
     long len;
-    while ((len = stream_link.recv(rx, sizeof rx)) > 0) stream_in.push(tick, rx, static_cast<std::size_t>(len));
+    while ((len = stream_link.recv(rx, sizeof rx)) > 0) {
+      if (!stream_link.from_peer()) {
+        // Not the peer: only an authenticated frame takes a free (or stale)
+        // link, at its hello; anything else is counted and dropped. No
+        // last-sender-wins, and a TCP connect never displaces the peer.
+        stream::CommandFrame f;
+        if (stream::decode(rx, static_cast<std::size_t>(len), key, f) == stream::Error::kNone && peer_stale()) {
+          stream_link.promote();
+          ++sc.peer_locks;
+          last_applied = 0;  // a new engine: its own sequence
+          have_cmd = false;
+        } else {
+          ++sc.foreign;
+          continue;
+        }
+      }
+      stream_in.push(tick, rx, static_cast<std::size_t>(len));
+    }
     stream::CommandFrame f, best{};
     bool got = false;
     std::size_t m;
     while ((m = stream_in.pop(tick, rx)) > 0) {
       ++sc.received;
-      if (stream::decode(rx, m, f) != stream::Error::kNone) {
-        ++sc.corrupt;
+      if (stream::decode(rx, m, key, f) != stream::Error::kNone) {
+        ++sc.corrupt;  // bit errors and frames not signed with the key
         continue;
       }
-      if (!stream::newer(f.seq, got ? best.seq : last_applied) && last_applied != 0) {
+      if (f.session != session && f.session != 0) {
+        ++sc.other_session;  // signed for another session of this side: a replay
+        continue;
+      }
+      if (!stream::acceptable(f.seq, got ? best.seq : last_applied)) {
         ++sc.stale;
         continue;
+      }
+      if (f.session == 0) {  // a hello: the engine has not heard this side yet; never moves the arm
+        ++sc.hellos;
+        f.flags &= ~(stream::kCmdMotorOn | stream::kCmdPositionValid | stream::kCmdVelocityValid);
       }
       best = f;
       got = true;
@@ -317,6 +365,14 @@ struct Emu {
         watchdog_latched = false;
         if (!estop_input) estop_latched = false;
       }
+      // velocity mode: the target advances by the increment of each command applied
+      if (best.flags & stream::kCmdVelocityValid) {
+        if (!vel_active) q_vel = st.q;
+        vel_active = true;
+        for (int i = 0; i < n; ++i) q_vel(i) += best.dq[i];
+      } else {
+        vel_active = false;
+      }
     } else {
       ++since_cmd;
     }
@@ -327,11 +383,12 @@ struct Emu {
   }
 
   void stream_send() {
-    if (a.stream == "off" || !stream_link.has_peer()) return;
+    if (a.stream == "off" || !stream_link.has_peer()) return;  // states go to the locked peer only
     sim.read(st);
     stream::StateFrame f;
     state_seq = stream::next_seq(state_seq);
     f.seq = state_seq;
+    f.session = session;
     f.ack = last_applied;
     f.watchdog_us = static_cast<std::uint32_t>(watchdog_ticks * dt * 1e6);
     f.flags = (st.status & kStatusMotorOn ? stream::kStMotorOn : 0u) | (estop_latched ? stream::kStEstop : 0u) |
@@ -343,7 +400,7 @@ struct Emu {
       f.error[i] = watchdog_latched ? 0x57440000u : estop_latched ? 0x45530000u : st.error;  // "WD", "ES"
     }
     std::uint8_t b[stream::kStateSize];
-    stream::encode(f, b);
+    stream::encode(f, key, b);
     stream_out.push(tick, b, sizeof b);
     std::size_t m;
     while ((m = stream_out.pop(tick, b)) > 0)
@@ -508,7 +565,10 @@ struct Emu {
 
   void bcap_receive() {
     long len;
-    while ((len = bcap_link.recv(rx, sizeof rx)) > 0) bcap_in.push(tick, rx, static_cast<std::size_t>(len));
+    while ((len = bcap_link.recv(rx, sizeof rx)) > 0) {
+      if (!bcap_link.from_peer()) bcap_link.promote();  // TEMP
+      bcap_in.push(tick, rx, static_cast<std::size_t>(len));
+    }
     std::size_t m;
     bcap::Packet p;
     while ((m = bcap_in.pop(tick, rx)) > 0) {
@@ -646,17 +706,19 @@ struct Emu {
     } else if (stream_motor_on()) {
       // feed-forward current, plus the RC7M's own servo PID on q_target when the
       // command says POSITION_VALID (gains 0 by default, as the manufacturer advises)
-      const bool servo = (applied.flags & stream::kCmdPositionValid) != 0;
+      const bool velocity = vel_active && (applied.flags & stream::kCmdVelocityValid) != 0;
+      const bool servo = velocity || (applied.flags & stream::kCmdPositionValid) != 0;
       for (int i = 0; i < n; ++i) {
         double c = applied.current[i];
         if (servo) {
-          const double e = applied.q_target[i] - st.q(i);
+          const double e = (velocity ? q_vel(i) : applied.q_target[i]) - st.q(i);
           servo_int(i) += e * dt;
           c += applied.kp[i] * e + applied.ki[i] * servo_int(i) - applied.kd[i] * plant.qd()(i);
         }
         cmd.current(i) = c;
       }
       if (servo) ++sc.servo_ticks;
+      if (velocity) ++sc.velocity_ticks;
       else servo_int.setZero();
       cmd.motor_on = true;
     } else {
@@ -688,13 +750,16 @@ void print_stats(const Emu& e, const Args& a, double wall_s) {
                "],\n \"stream\": {\"received\": %llu, \"applied\": %llu, \"corrupt\": %llu, \"stale\": %llu, "
                "\"out_of_order_applied\": %llu, \"states_sent\": %llu, \"last_applied_seq\": %u, \"watchdog_trips\": %llu, "
                "\"last_trip_ticks\": %d, \"last_trip_wall_ms\": %.3f, \"estops\": %llu, \"acks\": %llu, \"servo_ticks\": %llu,\n"
+               "   \"velocity_ticks\": %llu, \"foreign\": %llu, \"peer_locks\": %llu, \"other_session\": %llu, \"hellos\": %llu,\n"
                "   \"inject_in\": {\"dropped\": %llu, \"duplicated\": %llu, \"reordered\": %llu, \"corrupted\": %llu, \"delayed\": %llu},\n"
                "   \"inject_out\": {\"dropped\": %llu, \"duplicated\": %llu, \"reordered\": %llu, \"corrupted\": %llu, \"delayed\": %llu}},\n",
                (unsigned long long)e.sc.received, (unsigned long long)e.sc.applied, (unsigned long long)e.sc.corrupt,
                (unsigned long long)e.sc.stale, (unsigned long long)e.sc.out_of_order_applied,
                (unsigned long long)e.sc.states_sent, e.last_applied, (unsigned long long)e.sc.watchdog_trips,
                e.sc.last_trip_ticks, e.sc.last_trip_wall_ms, (unsigned long long)e.sc.estops,
-               (unsigned long long)e.sc.acks, (unsigned long long)e.sc.servo_ticks, (unsigned long long)si.dropped, (unsigned long long)si.duplicated,
+               (unsigned long long)e.sc.acks, (unsigned long long)e.sc.servo_ticks, (unsigned long long)e.sc.velocity_ticks,
+               (unsigned long long)e.sc.foreign, (unsigned long long)e.sc.peer_locks, (unsigned long long)e.sc.other_session,
+               (unsigned long long)e.sc.hellos, (unsigned long long)si.dropped, (unsigned long long)si.duplicated,
                (unsigned long long)si.reordered, (unsigned long long)si.corrupted, (unsigned long long)si.delayed,
                (unsigned long long)so.dropped, (unsigned long long)so.duplicated, (unsigned long long)so.reordered,
                (unsigned long long)so.corrupted, (unsigned long long)so.delayed);

@@ -3,6 +3,11 @@
 // CRC, and the allocation-free RT path of both drive sides over real sockets.
 #include <gtest/gtest.h>
 
+#include <stdlib.h>
+#include <sys/socket.h>
+#include <netinet/in.h>
+#include <unistd.h>
+
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -13,6 +18,7 @@
 #include <vector>
 
 #include "alloc_counter.hpp"
+#include "densort/auth.hpp"
 #include "densort/drives/bcap.hpp"
 #include "densort/drives/bcap_drive.hpp"
 #include "densort/drives/link.hpp"
@@ -46,6 +52,22 @@ std::string utf16_hex(const char* s) {
     out += b;
   }
   return out;
+}
+
+/// A test key in a private temporary file (0600), created once per process.
+const std::string& test_key_path() {
+  static const std::string path = [] {
+    char dir[] = "/tmp/densort-test-key-XXXXXX";
+    if (!mkdtemp(dir)) throw std::runtime_error("mkdtemp");
+    const std::string p = std::string(dir) + "/key";
+    (void)auth::create_key(p);
+    return p;
+  }();
+  return path;
+}
+const auth::Key& test_key() {
+  static const auth::Key k = auth::load_key(test_key_path());
+  return k;
 }
 
 // The reference's worked examples (../shared/reference/denso-interfaces.md).
@@ -215,10 +237,13 @@ TEST(Stream, FramesRoundTripAndHaveTheDocumentedLayout) {
     c.q_target[i] = -0.2 * i;
     c.kp[i] = i;
   }
+  c.session = 0x0123456789ABCDEFull;
+  c.dq[5] = 1e-4;
   std::uint8_t b[stream::kCommandSize];
-  stream::encode(c, b);
+  stream::encode(c, test_key(), b);
+  EXPECT_EQ(stream::kCommandSize, 344u);
   EXPECT_EQ(std::memcmp(b, "DNSC", 4), 0);
-  EXPECT_EQ(b[4], 1);  // version
+  EXPECT_EQ(b[4], 2);  // version
   EXPECT_EQ(b[6], 6);  // joints
   std::uint32_t seq;
   std::memcpy(&seq, b + 8, 4);
@@ -226,51 +251,83 @@ TEST(Stream, FramesRoundTripAndHaveTheDocumentedLayout) {
   double cur0;
   std::memcpy(&cur0, b + 16, 8);
   EXPECT_EQ(cur0, 0.1);
+  std::uint64_t sess;
+  std::memcpy(&sess, b + 256, 8);
+  EXPECT_EQ(sess, c.session);
+  double dq5;
+  std::memcpy(&dq5, b + 264 + 40, 8);
+  EXPECT_EQ(dq5, 1e-4);
+  // the MAC is HMAC-SHA-256(key, prefix || 0 || bytes 0..311), at 312
+  std::uint8_t mac[auth::kMacBytes];
+  auth::sign(test_key(), "densort.stream.command", b, 312, mac);
+  EXPECT_EQ(std::memcmp(mac, b + 312, 32), 0);
   stream::CommandFrame d;
-  ASSERT_EQ(stream::decode(b, sizeof b, d), stream::Error::kNone);
+  ASSERT_EQ(stream::decode(b, sizeof b, test_key(), d), stream::Error::kNone);
   EXPECT_EQ(d.seq, c.seq);
   EXPECT_EQ(d.flags, c.flags);
+  EXPECT_EQ(d.session, c.session);
+  EXPECT_EQ(d.dq[5], 1e-4);
   for (int i = 0; i < 6; ++i) EXPECT_EQ(d.current[i], c.current[i]);
   stream::StateFrame s;
   s.seq = 7;
   s.ack = 6;
   s.flags = stream::kStWatchdog;
   s.error[5] = 0x1234;
+  s.session = 77;
   std::uint8_t sb[stream::kStateSize];
-  stream::encode(s, sb);
+  stream::encode(s, test_key(), sb);
+  EXPECT_EQ(stream::kStateSize, 208u);
   EXPECT_EQ(std::memcmp(sb, "DNSS", 4), 0);
+  auth::sign(test_key(), "densort.stream.state", sb, 176, mac);
+  EXPECT_EQ(std::memcmp(mac, sb + 176, 32), 0);
   stream::StateFrame t;
-  ASSERT_EQ(stream::decode(sb, sizeof sb, t), stream::Error::kNone);
+  ASSERT_EQ(stream::decode(sb, sizeof sb, test_key(), t), stream::Error::kNone);
   EXPECT_EQ(t.ack, 6u);
   EXPECT_EQ(t.error[5], 0x1234u);
+  EXPECT_EQ(t.session, 77u);
   // the wrong kind of frame, the wrong size
-  EXPECT_EQ(stream::decode(sb, sizeof sb, d), stream::Error::kWrongSize);
-  EXPECT_EQ(stream::decode(b, sizeof b - 1, d), stream::Error::kWrongSize);
+  EXPECT_EQ(stream::decode(sb, sizeof sb, test_key(), d), stream::Error::kWrongSize);
+  EXPECT_EQ(stream::decode(b, sizeof b - 1, test_key(), d), stream::Error::kWrongSize);
+  // another key: refused, whatever the frame says (issue 12: a frame nobody
+  // with the key signed never reaches the arm)
+  auth::Key other = test_key();
+  other.bytes[0] ^= 1;
+  EXPECT_EQ(stream::decode(b, sizeof b, other, d), stream::Error::kBadMac);
+  EXPECT_EQ(stream::decode(sb, sizeof sb, other, t), stream::Error::kBadMac);
+  // the other prefix: a state frame re-labelled as a command does not pass
+  sb[0] = 'D'; sb[1] = 'N'; sb[2] = 'S'; sb[3] = 'C';
+  std::uint8_t big[stream::kCommandSize] = {};
+  std::memcpy(big, sb, sizeof sb);
+  EXPECT_NE(stream::decode(big, sizeof big, test_key(), d), stream::Error::kNone);
 }
 
 TEST(Stream, EverySingleBitErrorIsCaught) {
   stream::StateFrame s;
   for (int i = 0; i < 6; ++i) s.q[i] = 0.3 * i;
   std::uint8_t b[stream::kStateSize];
-  stream::encode(s, b);
+  stream::encode(s, test_key(), b);
   stream::StateFrame t;
   int caught = 0;
   for (std::size_t bit = 0; bit < 8 * sizeof b; ++bit) {
     b[bit / 8] ^= static_cast<std::uint8_t>(1u << (bit % 8));
-    caught += stream::decode(b, sizeof b, t) != stream::Error::kNone;
+    caught += stream::decode(b, sizeof b, test_key(), t) != stream::Error::kNone;
     b[bit / 8] ^= static_cast<std::uint8_t>(1u << (bit % 8));
   }
   EXPECT_EQ(caught, static_cast<int>(8 * sizeof b));
-  ASSERT_EQ(stream::decode(b, sizeof b, t), stream::Error::kNone);
+  ASSERT_EQ(stream::decode(b, sizeof b, test_key(), t), stream::Error::kNone);
 }
 
-TEST(Stream, NonFiniteValuesAreRefusedEvenWithAGoodCrc) {
+TEST(Stream, NonFiniteValuesAreRefusedEvenWithAGoodMac) {
   stream::CommandFrame c;
   c.current[2] = std::nan("");
   std::uint8_t b[stream::kCommandSize];
-  stream::encode(c, b);
+  stream::encode(c, test_key(), b);
   stream::CommandFrame d;
-  EXPECT_EQ(stream::decode(b, sizeof b, d), stream::Error::kNotFinite);
+  EXPECT_EQ(stream::decode(b, sizeof b, test_key(), d), stream::Error::kNotFinite);
+  c.current[2] = 0.0;
+  c.dq[0] = INFINITY;
+  stream::encode(c, test_key(), b);
+  EXPECT_EQ(stream::decode(b, sizeof b, test_key(), d), stream::Error::kNotFinite);
 }
 
 TEST(Stream, SerialComparisonWraps) {
@@ -279,6 +336,17 @@ TEST(Stream, SerialComparisonWraps) {
   EXPECT_FALSE(stream::newer(5, 5));
   EXPECT_TRUE(stream::newer(6, 5));
   EXPECT_EQ(stream::next_seq(0xFFFFFFFFu), 1u);
+}
+
+TEST(Stream, SequenceJumpsAreBounded) {
+  EXPECT_TRUE(stream::acceptable(5, 0));               // the first frame
+  EXPECT_TRUE(stream::acceptable(6, 5));
+  EXPECT_TRUE(stream::acceptable(5 + stream::kMaxSeqJump, 5));
+  EXPECT_FALSE(stream::acceptable(6 + stream::kMaxSeqJump, 5));   // one frame may not move the window far
+  EXPECT_FALSE(stream::acceptable(0x80000004u, 5));
+  EXPECT_FALSE(stream::acceptable(5, 5));
+  EXPECT_FALSE(stream::acceptable(4, 5));
+  EXPECT_TRUE(stream::acceptable(2, 0xFFFFFFF0u));      // across the wrap
 }
 
 // Bounded-time fuzzing: mutated valid packets and random bytes through every
@@ -307,11 +375,11 @@ TEST(Fuzz, DecodersSurviveMutatedAndRandomInput) {
   }
   stream::StateFrame sf;
   std::uint8_t sb[stream::kStateSize];
-  stream::encode(sf, sb);
+  stream::encode(sf, test_key(), sb);
   seeds.emplace_back(sb, sb + sizeof sb);
   stream::CommandFrame cf;
   std::uint8_t cb[stream::kCommandSize];
-  stream::encode(cf, cb);
+  stream::encode(cf, test_key(), cb);
   seeds.emplace_back(cb, cb + sizeof cb);
   bcap::Packet p;
   long decoded = 0, runs = 0;
@@ -356,8 +424,8 @@ TEST(Fuzz, DecodersSurviveMutatedAndRandomInput) {
         }
       }
       (void)bcap::peek_length(d, b.size());
-      (void)stream::decode(d, b.size(), sf);
-      (void)stream::decode(d, b.size(), cf);
+      (void)stream::decode(d, b.size(), test_key(), sf);
+      (void)stream::decode(d, b.size(), test_key(), cf);
       (void)StreamDrive::frame_length(d, b.size());
     }
   }
@@ -387,12 +455,14 @@ struct FakeRc7m {
         if (!link.wait(2'000'000)) continue;
         long n;
         while ((n = link.recv(rx, sizeof rx)) > 0) {
-          if (stream::decode(rx, static_cast<std::size_t>(n), c) != stream::Error::kNone) continue;
+          if (stream::decode(rx, static_cast<std::size_t>(n), test_key(), c) != stream::Error::kNone) continue;
+          if (!link.from_peer()) link.promote();
           commands.fetch_add(1);
           s.seq = stream::next_seq(s.seq);
           s.ack = c.seq;
+          s.session = 99;
           s.flags = (c.flags & stream::kCmdMotorOn) ? stream::kStMotorOn : 0u;
-          stream::encode(s, tx);
+          stream::encode(s, test_key(), tx);
           link.send(tx, sizeof tx);
         }
       }
@@ -410,6 +480,7 @@ TEST(RealTime, StreamDriveAndEngineAllocateAndLockNothingOverASocket) {
   FakeRc7m rc;
   EngineConfig cfg = load_engine_config(std::string(DENSORT_DATA_DIR) + "/engine/stream.yaml");
   cfg.drive.stream.port = rc.link.port();
+  cfg.drive.stream.key_file = test_key_path();
   Engine eng(cfg);
   ASSERT_EQ(eng.drive().kind(), DriveKind::kStream);
   double q1[6] = {0.2, 0.2, 1.8, 0.2, 0.2, 0.2};
@@ -438,11 +509,12 @@ TEST(StreamDrive, RefusesAMissingPeerWithAClearError) {
   StreamDriveConfig c;
   c.port = 1;  // nothing listens on udp 1
   c.connect_timeout = 0.2;
+  c.key_file = test_key_path();
   try {
     StreamDrive d(c, 6);
     FAIL() << "connected to nothing";
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("no state frame from udp://127.0.0.1:1"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("no authenticated state frame from udp://127.0.0.1:1"), std::string::npos) << e.what();
   }
 }
 
@@ -454,26 +526,32 @@ TEST(StreamDrive, StaleDuplicateAndCorruptFramesAreNeverUsed) {
   std::thread hello([&] {
     stream::StateFrame s;
     s.seq = 10;
+    s.session = 5;
     std::uint8_t tx[stream::kStateSize];
-    stream::encode(s, tx);
+    stream::encode(s, test_key(), tx);
     while (!stop) {
-      if (server.wait(1'000'000) && server.recv(rx, sizeof rx) > 0) server.send(tx, sizeof tx);
+      if (server.wait(1'000'000) && server.recv(rx, sizeof rx) > 0) {
+        server.promote();
+        server.send(tx, sizeof tx);
+      }
     }
   });
   StreamDriveConfig c;
   c.port = server.port();
   c.max_misses = 3;
+  c.key_file = test_key_path();
   StreamDrive d(c, 6);
   stop = true;
   hello.join();
   while (server.recv(rx, sizeof rx) > 0) {
   }
-  auto send_state = [&](std::uint32_t seq, double q0, bool corrupt = false) {
+  auto send_state = [&](std::uint32_t seq, double q0, bool corrupt = false, std::uint64_t session = 5) {
     stream::StateFrame s;
     s.seq = seq;
     s.q[0] = q0;
+    s.session = session;
     std::uint8_t tx[stream::kStateSize];
-    stream::encode(s, tx);
+    stream::encode(s, test_key(), tx);
     if (corrupt) tx[30] ^= 0x10;
     server.send(tx, sizeof tx);
   };
@@ -485,12 +563,14 @@ TEST(StreamDrive, StaleDuplicateAndCorruptFramesAreNeverUsed) {
   send_state(11, 0.11);        // reordered: older than 12
   send_state(12, 0.99);        // duplicate seq
   send_state(13, 0.13, true);  // corrupt
-  std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  send_state(14, 0.14, false, 6);  // another session (a replay, or another RC7M side)
+  send_state(12 + stream::kMaxSeqJump + 1, 0.5);  // an unbounded jump
+  ASSERT_TRUE(d.wait(50'000'000));  // a usable frame is pending
   ASSERT_TRUE(d.read(st));
   EXPECT_TRUE(st.fresh);
   EXPECT_EQ(st.q(0), 0.12);
   EXPECT_EQ(st.age, 2);  // 10 -> 12: one frame lost in between
-  EXPECT_EQ(d.stats().rejected - rejected0, 3u);
+  EXPECT_EQ(d.stats().rejected - rejected0, 5u);
   // no frames: misses, then link lost at max_misses
   EXPECT_TRUE(d.read(st));
   EXPECT_FALSE(st.fresh);
@@ -498,4 +578,110 @@ TEST(StreamDrive, StaleDuplicateAndCorruptFramesAreNeverUsed) {
   EXPECT_TRUE(d.read(st));
   EXPECT_FALSE(d.read(st));
   EXPECT_EQ(d.stats().consecutive_misses, 3);
+  EXPECT_FALSE(d.clocked());  // after max_misses the engine keeps its own period
+}
+
+// Issue 11: with its peer dead the drive's wait() returned at once (the
+// socket's error, or end of file, is "readable"), so the SCHED_FIFO loop spun
+// at ~600 000 cycles/s. wait() must sit out its timeout for anything that
+// read() will not use: junk, frames of another key, and a dead peer.
+TEST(StreamDrive, WaitNeverReturnsEarlyForJunkOrADeadPeer) {
+  for (Transport t : {Transport::kUdp, Transport::kTcp}) {
+    auto server = std::make_unique<FrameLink>(FrameLink::listen(t, "127.0.0.1", 0, &StreamDrive::frame_length));
+    std::atomic<bool> stop{false};
+    std::thread hello([&] {
+      std::uint8_t rx[512], tx[stream::kStateSize];
+      stream::StateFrame s;
+      s.seq = 1;
+      s.session = 5;
+      stream::encode(s, test_key(), tx);
+      while (!stop) {
+        if (server->wait(1'000'000) && server->recv(rx, sizeof rx) > 0) {
+          if (!server->from_peer()) server->promote();
+          server->send(tx, sizeof tx);
+        }
+      }
+    });
+    StreamDriveConfig c;
+    c.transport = t;
+    c.port = server->port();
+    c.key_file = test_key_path();
+    StreamDrive d(c, 6);
+    stop = true;
+    hello.join();
+    DriveState st(6);
+    (void)d.read(st);
+    // junk and a frame signed with another key: readable, never usable
+    auth::Key other = test_key();
+    other.bytes[3] ^= 0x40;
+    stream::StateFrame s;
+    s.seq = 2;
+    s.session = 5;
+    std::uint8_t tx[stream::kStateSize];
+    stream::encode(s, other, tx);
+    server->send(tx, sizeof tx);
+    const std::uint8_t junk[stream::kStateSize] = {'D', 'N', 'S', 'S', 9};
+    server->send(junk, sizeof junk);
+    const long timeout = 20'000'000;
+    auto t0 = std::chrono::steady_clock::now();
+    EXPECT_FALSE(d.wait(timeout));
+    EXPECT_GE(std::chrono::steady_clock::now() - t0, std::chrono::nanoseconds(timeout));
+    // the peer dies: the socket reports it at once, and wait() still waits
+    server.reset();
+    DriveCommand off(6);
+    for (int k = 0; k < 3; ++k) {
+      (void)d.write(off);  // UDP: the ICMP port-unreachable comes back for these
+      t0 = std::chrono::steady_clock::now();
+      EXPECT_FALSE(d.wait(timeout));
+      EXPECT_GE(std::chrono::steady_clock::now() - t0, std::chrono::nanoseconds(timeout)) << (t == Transport::kUdp ? "udp" : "tcp");
+      (void)d.read(st);
+    }
+    EXPECT_FALSE(d.read(st));   // the link is lost
+    EXPECT_FALSE(d.clocked());  // and the drive no longer paces the loop
+  }
+}
+
+// Issue 12: the server side of a link. Nobody else can bind its UDP port,
+// and a TCP connect does not displace the established peer.
+TEST(FrameLink, AServersPortCannotBeSharedAndAConnectDoesNotDisplaceItsPeer) {
+  FrameLink udp = FrameLink::listen(Transport::kUdp, "127.0.0.1", 0, nullptr);
+  EXPECT_THROW(FrameLink::listen(Transport::kUdp, "127.0.0.1", udp.port(), nullptr), std::runtime_error);
+  {  // even a socket that asks for SO_REUSEADDR itself
+    const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
+    int one = 1;
+    setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<std::uint16_t>(udp.port()));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    EXPECT_NE(::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+    ::close(fd);
+  }
+  FrameLink tcp = FrameLink::listen(Transport::kTcp, "127.0.0.1", 0, &StreamDrive::frame_length);
+  EXPECT_THROW(FrameLink::listen(Transport::kTcp, "127.0.0.1", tcp.port(), nullptr), std::runtime_error);
+  FrameLink a = FrameLink::connect(Transport::kTcp, "127.0.0.1", tcp.port(), 1.0, &StreamDrive::frame_length);
+  std::uint8_t f[stream::kStateSize] = {}, rx[512];
+  stream::StateFrame s;
+  stream::encode(s, test_key(), f);
+  ASSERT_TRUE(a.send(f, sizeof f));
+  long n = 0;
+  for (int k = 0; k < 200 && n <= 0; ++k) n = tcp.wait(5'000'000) ? tcp.recv(rx, sizeof rx) : 0;
+  ASSERT_EQ(n, static_cast<long>(sizeof f));
+  EXPECT_FALSE(tcp.from_peer());  // a candidate until promoted
+  EXPECT_FALSE(tcp.has_peer());
+  tcp.promote();
+  EXPECT_TRUE(tcp.has_peer());
+  // a second connection (a bare connect, then a frame): the peer stays
+  FrameLink b = FrameLink::connect(Transport::kTcp, "127.0.0.1", tcp.port(), 1.0, &StreamDrive::frame_length);
+  ASSERT_TRUE(b.send(f, sizeof f));
+  n = 0;
+  for (int k = 0; k < 200 && n <= 0; ++k) n = tcp.wait(5'000'000) ? tcp.recv(rx, sizeof rx) : 0;
+  ASSERT_EQ(n, static_cast<long>(sizeof f));
+  EXPECT_FALSE(tcp.from_peer());
+  // the peer still gets what the server sends, and the newcomer nothing
+  ASSERT_TRUE(tcp.send(f, sizeof f));
+  n = 0;
+  for (int k = 0; k < 200 && n <= 0; ++k) n = a.wait(5'000'000) ? a.recv(rx, sizeof rx) : 0;
+  EXPECT_EQ(n, static_cast<long>(sizeof f));
+  EXPECT_FALSE(b.wait(20'000'000));
 }

@@ -21,6 +21,9 @@ struct DriveState {
   std::uint32_t error = 0;    ///< drive error code, 0 = none (b-CAP: the HRESULT)
   bool fresh = true;          ///< a new sample this cycle (false: q is the last one received)
   int age = 1;                ///< periods between this sample and the previous fresh one (>1 after lost or refused cycles); the velocity step h = age * dt
+  bool current_measured = false;  ///< `current` is measured by the drive (RC7M stream, b-CAP with current readback), not the last command
+  std::uint32_t joint_status[kMaxJoints] = {};  ///< per-joint status word (kStatus* bits; stream: the frame's)
+  std::uint32_t joint_error[kMaxJoints] = {};   ///< per-joint error code (0 none)
   explicit DriveState(int n = 0) : q(VectorJ::Zero(n)), current(VectorJ::Zero(n)) {}
 };
 
@@ -40,6 +43,8 @@ struct DriveStats {
   std::uint64_t rejected = 0;      ///< frames refused: corrupt, stale, duplicate, out of order
   std::uint64_t resends = 0;       ///< b-CAP: slvMove resent after E_BUF_FULL
   std::uint64_t skipped = 0;       ///< b-CAP: targets dropped to shed a backlog (one at a time)
+  std::uint64_t slave_misses = 0;  ///< b-CAP: slave cycles without a reply (the controller's cycle, 8 ms on RC8)
+  std::uint64_t foreign = 0;       ///< replies / frames that answer no request of ours (another client on the link)
   double rtt_us = -1.0;            ///< last round trip: command sent -> the state (reply) that answers it [us]
   int consecutive_misses = 0;      ///< current run of cycles without a fresh state
   int max_consecutive_misses = 0;  ///< longest such run
@@ -100,6 +105,7 @@ class SimDrive final : public Drive {
   bool quantise_;
   VectorJ current_, tau_;
   bool saturated_ = false, motor_on_ = false;
+  bool joint_saturated_[kMaxJoints] = {};
 };
 
 }  // namespace densort

@@ -30,14 +30,17 @@ std::uint32_t BcapDrive::call(const char* what, std::size_t len, bool throw_on_f
   if (len == 0) throw std::runtime_error(std::string("b-CAP drive: cannot encode ") + what);
   const std::uint16_t want = static_cast<std::uint16_t>(tx_[5] | (tx_[6] << 8));
   const int tries = cfg_.transport == Transport::kUdp ? 3 : 1;
+  const double per_try = deadline_ns_ > 0 ? kShutdownCallTimeout : cfg_.call_timeout;
   for (int t = 0; t < tries; ++t) {
+    if (deadline_ns_ > 0 && mono_ns() >= deadline_ns_) break;  // shutdown: out of time
     if (!link_.send(tx_, len)) break;
     ++stats_.sent;
     timespec t0, now;
     clock_gettime(CLOCK_MONOTONIC, &t0);
     for (;;) {
       clock_gettime(CLOCK_MONOTONIC, &now);
-      const double left = cfg_.call_timeout - ((now.tv_sec - t0.tv_sec) + 1e-9 * (now.tv_nsec - t0.tv_nsec));
+      double left = per_try - ((now.tv_sec - t0.tv_sec) + 1e-9 * (now.tv_nsec - t0.tv_nsec));
+      if (deadline_ns_ > 0) left = std::min(left, (deadline_ns_ - mono_ns()) * 1e-9);
       if (left <= 0) break;
       if (!link_.wait(static_cast<long>(left * 1e9))) continue;
       long n;
@@ -361,6 +364,10 @@ bool BcapDrive::write(const DriveCommand& cmd) noexcept {
 void BcapDrive::shutdown() noexcept {
   if (shut_) return;
   shut_ = true;
+  // Bounded (issue 11): the whole sequence gets kShutdownBudget, each try
+  // kShutdownCallTimeout; once a call goes unanswered the controller is taken
+  // for dead and the rest is skipped.
+  deadline_ns_ = mono_ns() + static_cast<std::int64_t>(kShutdownBudget * 1e9);
   try {
     call("slvChangeMode 0", build_execute(bcap::kRobotExecute, h_robot_, "slvChangeMode", 4, 0), false);
     call("Motor 0", build_execute(bcap::kRobotExecute, h_robot_, "Motor", 2, 0), false);

@@ -13,6 +13,8 @@
 #include <stdexcept>
 #include <utility>
 
+#include "wire.hpp"
+
 namespace densort {
 
 namespace {
@@ -65,6 +67,13 @@ FrameLink& FrameLink::operator=(FrameLink&& o) noexcept {
     port_ = o.port_;
     peer_ = o.peer_;
     udp_peer_known_ = o.udp_peer_known_;
+    last_from_ = o.last_from_;
+    last_from_peer_ = o.last_from_peer_;
+    last_cand_ = o.last_cand_;
+    for (int i = 0; i < kCandidates; ++i) {
+      cand_[i] = o.cand_[i];
+      o.cand_[i] = Candidate{};
+    }
     framing_ = o.framing_;
     buf_ = std::exchange(o.buf_, nullptr);
     have_ = std::exchange(o.have_, 0);
@@ -74,6 +83,11 @@ FrameLink& FrameLink::operator=(FrameLink&& o) noexcept {
   return *this;
 }
 FrameLink::~FrameLink() {
+  for (Candidate& c : cand_) {
+    if (c.fd >= 0) ::close(c.fd);
+    delete[] c.buf;
+    c = Candidate{};
+  }
   if (peer_fd_ >= 0) ::close(peer_fd_);
   if (fd_ >= 0) ::close(fd_);
   delete[] buf_;
@@ -124,9 +138,13 @@ FrameLink FrameLink::listen(Transport t, const std::string& host, int port, Fram
   const sockaddr_in a = resolve(host, port);
   l.fd_ = ::socket(AF_INET, t == Transport::kUdp ? SOCK_DGRAM : SOCK_STREAM, 0);
   if (l.fd_ < 0) throw std::runtime_error("link: socket(): " + std::string(std::strerror(errno)));
-  int one = 1;
-  setsockopt(l.fd_, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
-  if (t == Transport::kUdp) {
+  if (t == Transport::kTcp) {
+    // TCP: re-bind over TIME_WAIT after a restart; Linux never lets a second
+    // socket listen on the port this way. UDP gets no SO_REUSEADDR: with it,
+    // any user's socket could bind the same port and take the datagrams.
+    int one = 1;
+    setsockopt(l.fd_, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+  } else {
     int sz = 1 << 20;
     setsockopt(l.fd_, SOL_SOCKET, SO_RCVBUF, &sz, sizeof sz);
   }
@@ -135,7 +153,10 @@ FrameLink FrameLink::listen(Transport t, const std::string& host, int port, Fram
   if (t == Transport::kTcp && ::listen(l.fd_, 4) != 0)
     throw std::runtime_error("link: listen " + where(host, port) + ": " + std::strerror(errno));
   set_nonblocking(l.fd_);
-  if (t == Transport::kTcp) l.buf_ = new std::uint8_t[kBuf];
+  if (t == Transport::kTcp) {
+    l.buf_ = new std::uint8_t[kBuf];
+    for (Candidate& c : l.cand_) c.buf = new std::uint8_t[kBuf];
+  }
   l.port_ = bound_port(l.fd_);
   return l;
 }
@@ -154,13 +175,58 @@ void FrameLink::drop_peer() noexcept {
 
 void FrameLink::accept_pending() noexcept {
   if (!server_ || t_ != Transport::kTcp) return;
-  const int c = ::accept(fd_, nullptr, nullptr);
-  if (c < 0) return;
-  if (peer_fd_ >= 0) ::close(peer_fd_);  // the newest connection wins
-  peer_fd_ = c;
-  set_nonblocking(c);
-  set_nodelay(c);
-  have_ = 0;
+  const std::int64_t now = wire::mono_ns();
+  for (Candidate& c : cand_)  // a candidate that never became the peer is closed
+    if (c.fd >= 0 && now - c.since_ns > static_cast<std::int64_t>(kCandidateSeconds * 1e9)) {
+      ::close(c.fd);
+      c.fd = -1;
+      c.have = 0;
+    }
+  for (;;) {
+    const int fd = ::accept(fd_, nullptr, nullptr);
+    if (fd < 0) return;
+    Candidate* slot = nullptr;
+    for (Candidate& c : cand_)
+      if (c.fd < 0) {
+        slot = &c;
+        break;
+      }
+    if (!slot) {  // no room: the newest waits nowhere (the established peer is kept)
+      ::close(fd);
+      continue;
+    }
+    set_nonblocking(fd);
+    set_nodelay(fd);
+    slot->fd = fd;
+    slot->since_ns = now;
+    slot->have = 0;
+  }
+}
+
+void FrameLink::promote() noexcept {
+  if (!server_) return;
+  if (t_ == Transport::kUdp) {
+    peer_ = last_from_;
+    udp_peer_known_ = true;
+    last_from_peer_ = true;
+    return;
+  }
+  if (last_cand_ < 0 || cand_[last_cand_].fd < 0) return;
+  Candidate& c = cand_[last_cand_];
+  if (peer_fd_ >= 0) ::close(peer_fd_);
+  peer_fd_ = c.fd;
+  std::memcpy(buf_, c.buf, c.have);  // what followed the promoted frame
+  have_ = c.have;
+  c.fd = -1;
+  c.have = 0;
+  last_cand_ = -1;
+  last_from_peer_ = true;
+}
+
+bool FrameLink::send_to(const std::uint8_t* p, std::size_t n, const sockaddr_in& to) noexcept {
+  if (t_ != Transport::kUdp || !server_) return send(p, n);
+  const ssize_t rc = ::sendto(fd_, p, n, MSG_DONTWAIT, reinterpret_cast<const sockaddr*>(&to), sizeof to);
+  return rc >= 0 || errno == EAGAIN || errno == EWOULDBLOCK || errno == ENOBUFS || errno == ECONNREFUSED;
 }
 
 bool FrameLink::send(const std::uint8_t* p, std::size_t n) noexcept {
@@ -204,8 +270,8 @@ long FrameLink::recv_udp(std::uint8_t* out, std::size_t cap) noexcept {
       return -1;              // ECONNREFUSED: the peer is gone
     }
     if (server_) {
-      peer_ = from;
-      udp_peer_known_ = true;
+      last_from_ = from;
+      last_from_peer_ = udp_peer_known_ && from.sin_addr.s_addr == peer_.sin_addr.s_addr && from.sin_port == peer_.sin_port;
     }
     if (static_cast<std::size_t>(rc) > cap) {
       ++oversized_;
@@ -216,28 +282,28 @@ long FrameLink::recv_udp(std::uint8_t* out, std::size_t cap) noexcept {
   }
 }
 
-long FrameLink::recv_tcp(std::uint8_t* out, std::size_t cap) noexcept {
-  accept_pending();
-  const int fd = server_ ? peer_fd_ : fd_;
-  if (fd < 0) return server_ ? 0 : -1;
-  bool closed = false;
-  if (have_ < kBuf) {
-    const ssize_t rc = ::recv(fd, buf_ + have_, kBuf - have_, MSG_DONTWAIT);
-    if (rc > 0) have_ += static_cast<std::size_t>(rc);
+/// Read what fd has into buf and cut one frame from it; `closed` when the
+/// connection ended (the frames still buffered are returned first).
+long FrameLink::frame_from(int fd, std::uint8_t* buf, std::size_t& have, std::uint8_t* out, std::size_t cap,
+                           bool& closed) noexcept {
+  closed = false;
+  if (have < kBuf) {
+    const ssize_t rc = ::recv(fd, buf + have, kBuf - have, MSG_DONTWAIT);
+    if (rc > 0) have += static_cast<std::size_t>(rc);
     else if (rc == 0) closed = true;
     else if (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR) closed = true;
   }
   for (;;) {
-    if (have_ == 0) break;
-    const long need = framing_ ? framing_(buf_, have_) : static_cast<long>(have_);
+    if (have == 0) break;
+    const long need = framing_ ? framing_(buf, have) : static_cast<long>(have);
     if (need < 0) {  // not a frame start: resynchronise one byte later
-      std::memmove(buf_, buf_ + 1, --have_);
+      std::memmove(buf, buf + 1, --have);
       ++skipped_;
       continue;
     }
-    if (need == 0 || static_cast<std::size_t>(need) > have_) {
+    if (need == 0 || static_cast<std::size_t>(need) > have) {
       if (need > 0 && static_cast<std::size_t>(need) > kBuf) {  // cannot ever fit
-        have_ = 0;
+        have = 0;
         ++oversized_;
       }
       break;
@@ -245,21 +311,48 @@ long FrameLink::recv_tcp(std::uint8_t* out, std::size_t cap) noexcept {
     const std::size_t n = static_cast<std::size_t>(need);
     long result = 0;
     if (n <= cap) {
-      std::memcpy(out, buf_, n);
+      std::memcpy(out, buf, n);
       result = static_cast<long>(n);
     } else {
       ++oversized_;
     }
-    std::memmove(buf_, buf_ + n, have_ - n);
-    have_ -= n;
+    std::memmove(buf, buf + n, have - n);
+    have -= n;
     if (result > 0) return result;
   }
-  if (closed) {
-    if (server_) {
-      drop_peer();
-      return 0;
+  return 0;
+}
+
+long FrameLink::recv_tcp(std::uint8_t* out, std::size_t cap) noexcept {
+  accept_pending();
+  bool closed = false;
+  if (!server_) {
+    const long r = frame_from(fd_, buf_, have_, out, cap, closed);
+    return r > 0 ? r : (closed ? -1 : 0);
+  }
+  if (peer_fd_ >= 0) {
+    const long r = frame_from(peer_fd_, buf_, have_, out, cap, closed);
+    if (r > 0) {
+      last_from_peer_ = true;
+      last_cand_ = -1;
+      return r;
     }
-    return -1;
+    if (closed) drop_peer();
+  }
+  for (int i = 0; i < kCandidates; ++i) {
+    Candidate& c = cand_[i];
+    if (c.fd < 0) continue;
+    const long r = frame_from(c.fd, c.buf, c.have, out, cap, closed);
+    if (r > 0) {
+      last_from_peer_ = false;
+      last_cand_ = i;
+      return r;
+    }
+    if (closed) {
+      ::close(c.fd);
+      c.fd = -1;
+      c.have = 0;
+    }
   }
   return 0;
 }
@@ -267,11 +360,14 @@ long FrameLink::recv_tcp(std::uint8_t* out, std::size_t cap) noexcept {
 bool FrameLink::wait(long timeout_ns) noexcept {
   if (fd_ < 0) return false;
   if (t_ == Transport::kTcp && have_ > 0) return true;
-  pollfd p[2];
+  pollfd p[2 + kCandidates];
   int np = 0;
-  const int fd = (server_ && t_ == Transport::kTcp && peer_fd_ >= 0) ? peer_fd_ : fd_;
-  p[np++] = pollfd{fd, POLLIN, 0};
-  if (fd != fd_) p[np++] = pollfd{fd_, POLLIN, 0};
+  p[np++] = pollfd{fd_, POLLIN, 0};  // UDP socket, TCP client socket, or listener
+  if (server_ && t_ == Transport::kTcp) {
+    if (peer_fd_ >= 0) p[np++] = pollfd{peer_fd_, POLLIN, 0};
+    for (const Candidate& c : cand_)
+      if (c.fd >= 0) p[np++] = pollfd{c.fd, POLLIN, 0};
+  }
   timespec ts{timeout_ns / 1000000000L, timeout_ns % 1000000000L};
   return ::ppoll(p, static_cast<nfds_t>(np), &ts, nullptr) > 0;
 }

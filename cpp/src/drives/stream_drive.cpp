@@ -18,6 +18,12 @@ long StreamDrive::frame_length(const std::uint8_t* b, std::size_t len) noexcept 
 }
 
 StreamDrive::StreamDrive(const StreamDriveConfig& cfg, int n) : n_(n), cfg_(cfg) {
+  const std::string key_path = cfg.key_file.empty() ? auth::default_key_path() : cfg.key_file;
+  try {
+    key_ = auth::load_or_create_key(key_path);
+  } catch (const std::runtime_error&) {
+    key_ = auth::load_key(key_path);  // another process created it at the same moment
+  }
   if (n != stream::kJoints) throw std::invalid_argument("stream drive: the frame carries 6 joints, the robot has " + std::to_string(n));
   if (cfg.max_misses < 1) throw std::invalid_argument("stream drive: max_misses must be >= 1");
   for (const VectorJ* g : {&cfg.kp, &cfg.ki, &cfg.kd})
@@ -27,51 +33,79 @@ StreamDrive::StreamDrive(const StreamDriveConfig& cfg, int n) : n_(n), cfg_(cfg)
   // Hello: motor-off commands until the RC7M side answers with a state frame.
   timespec t0, now;
   clock_gettime(CLOCK_MONOTONIC, &t0);
-  DriveState st(n);
   DriveCommand off(n);
   for (;;) {
-    write(off);
+    write(off);  // session 0: a hello, motor off
     if (link_.wait(20'000'000L)) {
-      stream::StateFrame f;
-      long len;
-      while ((len = link_.recv(rx_, sizeof rx_)) > 0)
-        if (stream::decode(rx_, static_cast<std::size_t>(len), f) == stream::Error::kNone) {
-          last_ = f;
-          last_seq_ = f.seq;
-        }
-      if (last_seq_ != 0) break;
-      if (len < 0) {
+      drain();
+      if (have_pending_) {
+        last_ = pending_;
+        last_seq_ = pending_.seq;
+        session_ = pending_.session;
+        have_pending_ = false;
+        break;
+      }
+      if (down_) {
         // UDP: the port was unreachable; retry until the timeout (the emulator may be starting)
+        down_ = false;
         link_ = FrameLink::connect(cfg.transport, cfg.host, cfg.port, cfg.connect_timeout, &StreamDrive::frame_length);
       }
     }
     clock_gettime(CLOCK_MONOTONIC, &now);
     if ((now.tv_sec - t0.tv_sec) + 1e-9 * (now.tv_nsec - t0.tv_nsec) > cfg.connect_timeout)
-      throw std::runtime_error("stream drive: no state frame from " + std::string(cfg.transport == Transport::kUdp ? "udp://" : "tcp://") +
-                               cfg.host + ":" + std::to_string(cfg.port) + " within " + std::to_string(cfg.connect_timeout) + " s");
+      throw std::runtime_error("stream drive: no authenticated state frame from " +
+                               std::string(cfg.transport == Transport::kUdp ? "udp://" : "tcp://") + cfg.host + ":" +
+                               std::to_string(cfg.port) + " within " + std::to_string(cfg.connect_timeout) +
+                               " s (is it running, with the same key as " + key_path + "?)");
   }
   stats_ = DriveStats{};
 }
 
-bool StreamDrive::read(DriveState& s) noexcept {
-  stream::StateFrame f, best{};
-  bool got = false;
+void StreamDrive::drain() noexcept {
+  stream::StateFrame f;
   long len;
   while ((len = link_.recv(rx_, sizeof rx_)) > 0) {
-    if (stream::decode(rx_, static_cast<std::size_t>(len), f) != stream::Error::kNone) {
-      ++stats_.rejected;  // corrupt: CRC, size, magic, version, NaN
+    if (stream::decode(rx_, static_cast<std::size_t>(len), key_, f) != stream::Error::kNone) {
+      ++stats_.rejected;  // corrupt, unauthenticated, wrong size / version, NaN
       continue;
     }
-    if (!stream::newer(f.seq, got ? best.seq : last_seq_)) {
-      ++stats_.rejected;  // duplicate, or older than one already used: never applied out of order
+    if (session_ != 0 && f.session != session_) {
+      ++stats_.rejected;  // another session's frame (a replay, or another RC7M side)
       continue;
     }
-    best = f;
-    got = true;
+    if (!stream::acceptable(f.seq, have_pending_ ? pending_.seq : last_seq_)) {
+      ++stats_.rejected;  // duplicate, older than one already used, or an unbounded jump
+      continue;
+    }
+    pending_ = f;
+    have_pending_ = true;
   }
   if (len < 0) down_ = true;
+}
+
+bool StreamDrive::wait(long timeout_ns) noexcept {
+  const std::int64_t end = mono_ns() + timeout_ns;
+  for (;;) {
+    if (have_pending_) return true;
+    const std::int64_t left = end - mono_ns();
+    if (left <= 0) return false;
+    if (down_) {  // the peer is gone: nothing will come; sleep out the timeout
+      timespec ts{static_cast<time_t>(left / 1000000000LL), static_cast<long>(left % 1000000000LL)};
+      clock_nanosleep(CLOCK_MONOTONIC, 0, &ts, nullptr);
+      return false;
+    }
+    if (!link_.wait(static_cast<long>(left))) return false;
+    drain();
+  }
+}
+
+bool StreamDrive::read(DriveState& s) noexcept {
+  drain();
+  const bool got = have_pending_;
   if (got) {
-    s.age = static_cast<int>(std::min<std::uint32_t>(best.seq - last_seq_, 1000));
+    const stream::StateFrame& best = pending_;
+    have_pending_ = false;
+    s.age = static_cast<int>(std::min<std::uint32_t>(best.seq - last_seq_, stream::kMaxSeqJump));
     stats_.lost += static_cast<std::uint64_t>(s.age - 1);
     const int k = static_cast<int>(best.ack % kTimes);
     if (best.ack != 0 && sent_seq_[k] == best.ack) stats_.rtt_us = (mono_ns() - sent_ns_[k]) * 1e-3;
@@ -93,6 +127,8 @@ bool StreamDrive::read(DriveState& s) noexcept {
     s.current(i) = last_.current[i];
     status |= last_.status[i];
     if (!error) error = last_.error[i];
+    s.joint_status[i] = last_.status[i];
+    s.joint_error[i] = last_.error[i];
   }
   if (last_.flags & stream::kStMotorOn) status |= kStatusMotorOn;
   if (last_.flags & stream::kStEstop) status |= kStatusEstop | kStatusFault;
@@ -102,6 +138,11 @@ bool StreamDrive::read(DriveState& s) noexcept {
     status &= ~(kStatusFault | kStatusEstop | kStatusWatchdog);
     error = 0;
   }
+  if (recovering_ > 0)
+    for (int i = 0; i < n_; ++i) {
+      s.joint_status[i] &= ~kStatusFault;
+      s.joint_error[i] = 0;
+    }
   s.status = status;
   s.error = error;
   return !down_ && stats_.consecutive_misses < cfg_.max_misses;
@@ -110,6 +151,7 @@ bool StreamDrive::read(DriveState& s) noexcept {
 bool StreamDrive::write(const DriveCommand& cmd) noexcept {
   seq_ = stream::next_seq(seq_);
   out_.seq = seq_;
+  out_.session = session_;
   out_.flags = (cmd.motor_on ? stream::kCmdMotorOn : 0u) | (ack_cycles_ > 0 ? stream::kCmdAck : 0u);
   if (ack_cycles_ > 0) --ack_cycles_;
   bool gains = false;
@@ -121,8 +163,21 @@ bool StreamDrive::write(const DriveCommand& cmd) noexcept {
     out_.kd[i] = cfg_.kd.size() ? cfg_.kd(i) : 0.0;
     gains = gains || out_.kp[i] != 0.0 || out_.ki[i] != 0.0 || out_.kd[i] != 0.0;
   }
-  if (gains) out_.flags |= stream::kCmdPositionValid;
-  stream::encode(out_, tx_);
+  if (cfg_.velocity_mode) {
+    // Denso's velocity mode: the increment of the reference per cycle; the
+    // RC7M side's servo integrates it from the measured position (a first
+    // cycle, or a target that is not finite, sends 0)
+    for (int i = 0; i < n_; ++i) {
+      const bool ok = have_prev_target_ && std::isfinite(cmd.q_target(i));
+      out_.dq[i] = ok ? cmd.q_target(i) - prev_target_[i] : 0.0;
+      if (std::isfinite(cmd.q_target(i))) prev_target_[i] = cmd.q_target(i);
+    }
+    have_prev_target_ = cmd.motor_on;
+    if (cmd.motor_on) out_.flags |= stream::kCmdVelocityValid;
+  } else if (gains) {
+    out_.flags |= stream::kCmdPositionValid;
+  }
+  stream::encode(out_, key_, tx_);
   ++stats_.sent;
   sent_seq_[seq_ % kTimes] = seq_;
   sent_ns_[seq_ % kTimes] = mono_ns();

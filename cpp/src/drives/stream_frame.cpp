@@ -29,13 +29,22 @@ bool rf64(const std::uint8_t* p, double* v, int n) noexcept {
   return true;
 }
 
-Error check_header(const std::uint8_t* b, std::size_t len, std::size_t size, std::uint32_t magic) noexcept {
+Error check_header(const std::uint8_t* b, std::size_t len, std::size_t size, std::uint32_t magic,
+                   const auth::Key& key, const char* prefix) noexcept {
   if (len != size) return Error::kWrongSize;
   if (wire::get32(b) != magic) return Error::kBadMagic;
   if (wire::get16(b + 4) != kVersion) return Error::kBadVersion;
   if (wire::get16(b + 6) != kJoints) return Error::kBadJoints;
-  if (crc32(b, size - 4) != wire::get32(b + size - 4)) return Error::kBadCrc;
+  if (!auth::verify(key, prefix, b, size - auth::kMacBytes, b + size - auth::kMacBytes)) return Error::kBadMac;
   return Error::kNone;
+}
+
+std::uint64_t get64(const std::uint8_t* p) noexcept {
+  return static_cast<std::uint64_t>(wire::get32(p)) | (static_cast<std::uint64_t>(wire::get32(p + 4)) << 32);
+}
+void put64(std::uint8_t* p, std::uint64_t v) noexcept {
+  wire::put32(p, static_cast<std::uint32_t>(v));
+  wire::put32(p + 4, static_cast<std::uint32_t>(v >> 32));
 }
 
 }  // namespace
@@ -47,7 +56,7 @@ const char* to_string(Error e) noexcept {
     case Error::kBadMagic: return "bad magic";
     case Error::kBadVersion: return "unsupported version";
     case Error::kBadJoints: return "joint count is not 6";
-    case Error::kBadCrc: return "CRC mismatch";
+    case Error::kBadMac: return "MAC mismatch (wrong key, or a corrupt frame)";
     case Error::kNotFinite: return "NaN or inf in a field";
   }
   return "?";
@@ -59,7 +68,7 @@ std::uint32_t crc32(const std::uint8_t* p, std::size_t n) noexcept {
   return c ^ 0xFFFFFFFFu;
 }
 
-void encode(const CommandFrame& f, std::uint8_t* b) noexcept {
+void encode(const CommandFrame& f, const auth::Key& key, std::uint8_t* b) noexcept {
   wire::put32(b, kCommandMagic);
   wire::put16(b + 4, kVersion);
   wire::put16(b + 6, kJoints);
@@ -70,10 +79,12 @@ void encode(const CommandFrame& f, std::uint8_t* b) noexcept {
   wf64(b + 112, f.kp, kJoints);
   wf64(b + 160, f.ki, kJoints);
   wf64(b + 208, f.kd, kJoints);
-  wire::put32(b + 256, crc32(b, 256));
+  put64(b + 256, f.session);
+  wf64(b + 264, f.dq, kJoints);
+  auth::sign(key, kCommandPrefix, b, kCommandSize - auth::kMacBytes, b + kCommandSize - auth::kMacBytes);
 }
 
-void encode(const StateFrame& f, std::uint8_t* b) noexcept {
+void encode(const StateFrame& f, const auth::Key& key, std::uint8_t* b) noexcept {
   wire::put32(b, kStateMagic);
   wire::put16(b + 4, kVersion);
   wire::put16(b + 6, kJoints);
@@ -87,23 +98,25 @@ void encode(const StateFrame& f, std::uint8_t* b) noexcept {
     wire::put32(b + 120 + 4 * i, f.status[i]);
     wire::put32(b + 144 + 4 * i, f.error[i]);
   }
-  wire::put32(b + 168, crc32(b, 168));
+  put64(b + 168, f.session);
+  auth::sign(key, kStatePrefix, b, kStateSize - auth::kMacBytes, b + kStateSize - auth::kMacBytes);
 }
 
-Error decode(const std::uint8_t* b, std::size_t len, CommandFrame& f) noexcept {
-  if (const Error e = check_header(b, len, kCommandSize, kCommandMagic); e != Error::kNone) return e;
+Error decode(const std::uint8_t* b, std::size_t len, const auth::Key& key, CommandFrame& f) noexcept {
+  if (const Error e = check_header(b, len, kCommandSize, kCommandMagic, key, kCommandPrefix); e != Error::kNone) return e;
   CommandFrame g;
   g.seq = wire::get32(b + 8);
   g.flags = wire::get32(b + 12);
   if (!rf64(b + 16, g.current, kJoints) || !rf64(b + 64, g.q_target, kJoints) || !rf64(b + 112, g.kp, kJoints) ||
-      !rf64(b + 160, g.ki, kJoints) || !rf64(b + 208, g.kd, kJoints))
+      !rf64(b + 160, g.ki, kJoints) || !rf64(b + 208, g.kd, kJoints) || !rf64(b + 264, g.dq, kJoints))
     return Error::kNotFinite;
+  g.session = get64(b + 256);
   f = g;
   return Error::kNone;
 }
 
-Error decode(const std::uint8_t* b, std::size_t len, StateFrame& f) noexcept {
-  if (const Error e = check_header(b, len, kStateSize, kStateMagic); e != Error::kNone) return e;
+Error decode(const std::uint8_t* b, std::size_t len, const auth::Key& key, StateFrame& f) noexcept {
+  if (const Error e = check_header(b, len, kStateSize, kStateMagic, key, kStatePrefix); e != Error::kNone) return e;
   StateFrame g;
   g.seq = wire::get32(b + 8);
   g.ack = wire::get32(b + 12);
@@ -114,6 +127,7 @@ Error decode(const std::uint8_t* b, std::size_t len, StateFrame& f) noexcept {
     g.status[i] = wire::get32(b + 120 + 4 * i);
     g.error[i] = wire::get32(b + 144 + 4 * i);
   }
+  g.session = get64(b + 168);
   f = g;
   return Error::kNone;
 }

@@ -85,6 +85,9 @@ class BcapDrive final : public Drive {
   Phase phase_ = Phase::kStreaming;
   int phase_wait_ = 0;
   bool fault_ = false, shut_ = false, room_ = false;
+  static constexpr double kShutdownBudget = 0.8;        ///< [s] the whole exit sequence, against a dead controller
+  static constexpr double kShutdownCallTimeout = 0.05;  ///< [s] per try at exit (a live controller answers in ms)
+  std::int64_t deadline_ns_ = 0;  ///< shutdown's deadline (0: none)
   std::int64_t move_sent_ns_ = 0;  ///< send time of the last slvMove (round trip)
   int prime_ = 0;  ///< extra copies of the next target to send (modes 0, 2)
   /// Targets not yet accepted by the controller, oldest first. serial: the

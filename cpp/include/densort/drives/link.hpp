@@ -5,6 +5,20 @@
 //
 // Set-up (connect, listen) allocates and may block; send/recv/wait are
 // RT-safe: no allocation, non-blocking system calls only (wait() is poll()).
+//
+// A server has at most one peer, and no frame moves it by itself (issue 12:
+// last-sender-wins let any local user take over the RC7M link):
+//   UDP: every datagram is returned with from_peer() telling whether it came
+//        from the locked peer; the caller locks a sender with lock_peer()
+//        (the stream emulator after an authenticated hello), and send() goes
+//        to the locked peer only. send_to() answers one sender (b-CAP).
+//   TCP: new connections wait as candidates (at most kCandidates, each closed
+//        after kCandidateSeconds); their frames come back with from_peer()
+//        false, and promote() makes the last one's connection the peer. An
+//        established peer is never displaced by a connect.
+// The UDP socket is bound without SO_REUSEADDR, so no other socket (of any
+// user) can share its port; the TCP listener keeps SO_REUSEADDR, which on
+// Linux only allows re-binding over TIME_WAIT, never a second listener.
 #pragma once
 
 #include <netinet/in.h>
@@ -35,7 +49,7 @@ class FrameLink {
   /// Client: UDP connects the socket (so a dead peer shows as ECONNREFUSED);
   /// TCP connects within timeout_s. Throws std::runtime_error naming host:port.
   static FrameLink connect(Transport t, const std::string& host, int port, double timeout_s, FrameLength framing);
-  /// Server: bind host:port (TCP: listen; the newest connection is the peer).
+  /// Server: bind host:port (TCP: listen). See the head comment for peers.
   static FrameLink listen(Transport t, const std::string& host, int port, FrameLength framing);
 
   /// Send one frame to the peer. False if there is no peer or the link failed
@@ -57,8 +71,20 @@ class FrameLink {
   /// Server, TCP: drop the current peer (the emulator's "die" is a process exit instead).
   void drop_peer() noexcept;
 
+  /// Server: did the frame recv() returned last come from the peer?
+  bool from_peer() const noexcept { return last_from_peer_; }
+  /// Server: make the sender of the last frame the peer (UDP: its address;
+  /// TCP: its candidate connection, closing the old peer). RT-safe.
+  void promote() noexcept;
+  /// Server, UDP: the address of the last frame's sender; send_to() answers it.
+  const sockaddr_in& last_sender() const noexcept { return last_from_; }
+  bool send_to(const std::uint8_t* p, std::size_t n, const sockaddr_in& to) noexcept;
+  static constexpr int kCandidates = 4;
+  static constexpr double kCandidateSeconds = 2.0;
+
  private:
   void accept_pending() noexcept;
+  long frame_from(int fd, std::uint8_t* buf, std::size_t& have, std::uint8_t* out, std::size_t cap, bool& closed) noexcept;
   long recv_udp(std::uint8_t* out, std::size_t cap) noexcept;
   long recv_tcp(std::uint8_t* out, std::size_t cap) noexcept;
   Transport t_ = Transport::kUdp;
@@ -66,8 +92,18 @@ class FrameLink {
   int fd_ = -1;         ///< UDP socket, TCP connected socket (client) or listener (server)
   int peer_fd_ = -1;    ///< TCP server: the accepted connection
   int port_ = 0;
-  sockaddr_in peer_{};  ///< UDP server: last sender
+  sockaddr_in peer_{};  ///< UDP server: the locked peer
   bool udp_peer_known_ = false;
+  sockaddr_in last_from_{};
+  bool last_from_peer_ = false;
+  int last_cand_ = -1;  ///< TCP server: candidate index of the last frame (-1: the peer)
+  struct Candidate {
+    int fd = -1;
+    std::int64_t since_ns = 0;
+    std::uint8_t* buf = nullptr;
+    std::size_t have = 0;
+  };
+  Candidate cand_[kCandidates];
   FrameLength framing_ = nullptr;
   // TCP reassembly buffer
   static constexpr std::size_t kBuf = 65536;

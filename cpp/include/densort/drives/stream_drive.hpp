@@ -10,6 +10,15 @@
 // cycle is a miss (DriveState::fresh = false, the engine holds its last
 // command); max_misses consecutive misses, or the peer gone (TCP closed, UDP
 // port unreachable), make read() return false: the supervisor's DRIVE_LINK_LOST.
+//
+// Every frame is signed with the shared key (stream_frame.hpp). The engine
+// greets with motor-off commands of session 0, locks on the session id of
+// the first authenticated state frame, and from then on uses only states of
+// that session. wait() returns early only for a frame that read() will use:
+// a readable socket with nothing usable on it (junk, a foreign sender, a dead
+// peer's error) never wakes the loop early, and once the peer is gone the
+// drive stops being the clock (clocked() false: the engine keeps its own
+// period), so the RT thread never spins (issue 11).
 #pragma once
 
 #include <string>
@@ -27,6 +36,10 @@ struct StreamDriveConfig {
   int max_misses = 10;           ///< consecutive cycles without a fresh state before DRIVE_LINK_LOST
   double connect_timeout = 5.0;  ///< [s] to get the first state frame
   VectorJ kp, ki, kd;            ///< the RC7M's own servo PID [A/rad, A/(rad s), A s/rad]; empty = 0
+  /// Denso's velocity mode: send the reference's increment per cycle (dq =
+  /// q_d(k) - q_d(k-1)) for the RC7M side's servo, instead of q_target.
+  bool velocity_mode = false;
+  std::string key_file;          ///< shared key (densort/auth.hpp); empty = auth::default_key_path()
 };
 
 class StreamDrive final : public Drive {
@@ -37,8 +50,11 @@ class StreamDrive final : public Drive {
 
   int dof() const noexcept override { return n_; }
   DriveKind kind() const noexcept override { return DriveKind::kStream; }
-  bool clocked() const noexcept override { return true; }
-  bool wait(long timeout_ns) noexcept override { return link_.wait(timeout_ns); }
+  /// The RC7M side paces the loop while its frames come; not once it is gone.
+  bool clocked() const noexcept override { return !down_ && stats_.consecutive_misses < cfg_.max_misses; }
+  /// Until a usable state frame is pending or timeout_ns passes (never early
+  /// for junk or a dead peer). RT-safe.
+  bool wait(long timeout_ns) noexcept override;
   bool read(DriveState& state) noexcept override;
   bool write(const DriveCommand& cmd) noexcept override;
   /// RESET: send ACK (clears the RC7M side's e-stop / watchdog latch) for 20
@@ -53,12 +69,20 @@ class StreamDrive final : public Drive {
   DriveStats stats() const noexcept override { return stats_; }
   /// Frame length on a TCP stream from its magic (FrameLength).
   static long frame_length(const std::uint8_t* buf, std::size_t len) noexcept;
+  std::uint64_t session() const noexcept { return session_; }
 
  private:
+  /// Receive everything readable; keep the newest usable state in pending_.
+  void drain() noexcept;
   int n_;
   StreamDriveConfig cfg_;
   FrameLink link_;
-  stream::StateFrame last_{};
+  auth::Key key_;
+  std::uint64_t session_ = 0;   ///< the RC7M side's session (0 until the first state)
+  stream::StateFrame last_{}, pending_{};
+  bool have_pending_ = false;
+  bool have_prev_target_ = false;
+  double prev_target_[stream::kJoints] = {};
   stream::CommandFrame out_{};
   std::uint32_t last_seq_ = 0;  ///< seq of the last state used (0 none)
   std::uint32_t seq_ = 0;       ///< last command seq sent
