@@ -55,10 +55,25 @@ void parse_drive_node(const YAML::Node& root, const std::string& path, DriveConf
   if (!end || *end || (m != 0x002 && m != 0x102 && m != 0x202))
     yaml_fail(path, "drive.mode", "slave mode must be 0x002, 0x102 or 0x202 (joint, modes 0/1/2)", &n);
   d.bcap.mode = static_cast<std::int32_t>(m);
-  d.bcap.float32 = n["float32"] ? n["float32"].as<bool>() : true;
-  const double period = yaml_double(n, "period_ms", path, "drive.period_ms", false, 1.0);
-  if (period != 1.0 && period != 8.0) yaml_fail(path, "drive.period_ms", "b-CAP slave cycle: 1 (RC7M) or 8 (RC8) ms", &n);
+  // the controller kind: its call sequence, provider, slave cycle and array formats (docs/rc7m.md)
+  const double period_given = yaml_double(n, "period_ms", path, "drive.period_ms", false, 0.0);
+  const std::string ctrl = yaml_string(n, "controller", path, "drive.controller", false, period_given == 8.0 ? "rc8" : "rc7m");
+  try {
+    d.bcap.controller = parse_bcap_controller(ctrl);
+  } catch (const std::invalid_argument& e) {
+    yaml_fail(path, "drive.controller", e.what(), &n);
+  }
+  const bool rc8 = d.bcap.controller == BcapController::kRc8;
+  const double period = period_given == 0.0 ? (rc8 ? 8.0 : 1.0) : period_given;
+  if (period != (rc8 ? 8.0 : 1.0))
+    yaml_fail(path, "drive.period_ms", rc8 ? "the RC8's slave cycle is 8 ms" : "the RC7M's slave cycle is 1 ms (RC8: 8, with controller: rc8)", &n);
   d.bcap.period_cycles = static_cast<int>(period);  // the engine runs at 1 ms
+  d.bcap.float32 = n["float32"] ? n["float32"].as<bool>() : !rc8;
+  if (rc8 && d.bcap.float32) yaml_fail(path, "drive.float32", "the RC8 takes R8 arrays (float32: false)", &n);
+  d.bcap.current_readback = n["current_readback"] ? n["current_readback"].as<bool>() : true;
+  d.bcap.current_scale = yaml_double(n, "current_scale", path, "drive.current_scale", false, 1.0);
+  if (!(d.bcap.current_scale > 0 && d.bcap.current_scale < 1e3))
+    yaml_fail(path, "drive.current_scale", "must be in (0, 1000) A per unit", &n);
   d.stream.key_file = yaml_string(n, "key_file", path, "drive.key_file", false, "");
   if (!d.stream.key_file.empty()) d.stream.key_file = detail::resolve_path(d.stream.key_file, path);
   const std::string write = yaml_string(n, "write", path, "drive.write", false, "position");
@@ -495,6 +510,18 @@ void Engine::step(double t, std::int64_t utime) noexcept {
   out.drive_rejected = static_cast<std::int64_t>(ds.rejected);
   out.drive_resends = static_cast<std::int64_t>(ds.resends);
   out.drive_error = st_.error;
+  // the read side: measured currents, their torques tau = G Kt i (Table 6.1), per-joint words
+  out.current_measured = st_.current_measured;
+  const RobotModel& m = cfg_.scenario.plant;
+  for (int i = 0; i < kMaxJoints; ++i) {
+    const bool j = i < n_ && st_.current_measured;
+    out.current_meas[i] = j ? st_.current(i) : 0.0;
+    out.tau_meas[i] = j ? m.drive[i].gear_ratio * m.drive[i].torque_constant * st_.current(i) : 0.0;
+    out.joint_status[i] = i < n_ ? static_cast<std::int32_t>(st_.joint_status[i]) : 0;
+    out.joint_error[i] = i < n_ ? static_cast<std::int32_t>(st_.joint_error[i]) : 0;
+  }
+  out.drive_slave_misses = static_cast<std::int64_t>(ds.slave_misses);
+  out.drive_foreign = static_cast<std::int64_t>(ds.foreign);
   if (!status_.push(out)) dropped_.fetch_add(1, std::memory_order_relaxed);
   state_atomic_.store(static_cast<std::int8_t>(sup_.state()), std::memory_order_relaxed);
   cycles_.fetch_add(1, std::memory_order_relaxed);

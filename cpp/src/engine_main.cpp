@@ -420,6 +420,13 @@ int main(int argc, char** argv) {
       msg.drive_rejected = s.drive_rejected;
       msg.drive_resends = s.drive_resends;
       msg.drive_error = s.drive_error;
+      msg.current_measured = s.current_measured;  // the drive's read side (drive branch)
+      std::memcpy(msg.current_meas, s.current_meas, sizeof msg.current_meas);
+      std::memcpy(msg.tau_meas, s.tau_meas, sizeof msg.tau_meas);
+      std::memcpy(msg.joint_status, s.joint_status, sizeof msg.joint_status);
+      std::memcpy(msg.joint_error, s.joint_error, sizeof msg.joint_error);
+      msg.drive_slave_misses = s.drive_slave_misses;
+      msg.drive_foreign = s.drive_foreign;
       lcm.publish("DENSORT_STATUS", &msg);
       ++published;
       if (!virtual_clock) {

@@ -18,6 +18,7 @@
 //      (computed torque with the true model) on the b-CAP target; currents
 //      clamped to the limits; motor off = brakes
 //   5. send the state frame (quantised encoders, currents, flags)
+#include <netinet/in.h>
 #include <pthread.h>
 #include <sched.h>
 #include <sys/mman.h>
@@ -73,7 +74,11 @@ const char* kUsage =
     "  --freeze-after S [--freeze-for S]   stop everything (no I/O, no watchdog) for a while / forever\n"
     "  --die-after S                       exit abruptly (code 3)\n"
     "  --bcap-hiccup-every S --bcap-hiccup-ticks N   the slave-mode servo skips N ticks every S seconds\n"
-    "  --bcap-period-ms N   slave cycle: 1 (RC7M, default) or 8 (RC8): one target consumed per N ticks\n"
+    "  --controller rc7m|rc8  the b-CAP controller played (default rc7m): its provider, call\n"
+    "                       sequence and formats, and its slave cycle (1 ms RC7M, 8 ms RC8)\n"
+    "  --bcap-period-ms N   the slave cycle alone: 1 or 8 (8 implies --controller rc8)\n"
+    "  --bcap-watchdog-ms MS  release the client that holds slave mode when it sends nothing for\n"
+    "                       MS ms: slave mode left (0x83201487), arm given back, motor off (default 100)\n"
     "signals: SIGUSR1 presses the e-stop input, SIGUSR2 releases it (an ACK then clears the latch).\n"
     "On start it prints one line: 'ready stream=PORT bcap=PORT'.\n";
 
@@ -81,7 +86,8 @@ struct Args {
   std::string config, host = "127.0.0.1", stream = "udp", bcap = "udp", stats, key;
   int stream_port = 5010, bcap_port = 5007, delay_ticks = 0, hiccup_ticks = 0, bcap_period = 1;
   double watchdog_ms = 3.0, duration = 0, drop = 0, dup = 0, reorder = 0, corrupt = 0;
-  double freeze_after = -1, freeze_for = -1, die_after = -1, hiccup_every = 0;
+  double freeze_after = -1, freeze_for = -1, die_after = -1, hiccup_every = 0, bcap_watchdog_ms = 100;
+  bool rc8 = false;
   unsigned long seed = 1;
   bool realtime = false, quiet = false;
 };
@@ -129,7 +135,16 @@ bool parse(int argc, char** argv, Args& a, std::string& err) {
     else if (s == "--bcap-period-ms") {
       if (!num(d, 1, 8) || (d != 1 && d != 8)) return err = "--bcap-period-ms must be 1 or 8", false;
       a.bcap_period = static_cast<int>(d);
+      a.rc8 = a.bcap_period == 8;
     }
+    else if (s == "--controller") {
+      std::string c;
+      if (!str(c)) return false;
+      if (c != "rc7m" && c != "rc8") return err = "--controller must be rc7m or rc8", false;
+      a.rc8 = c == "rc8";
+      a.bcap_period = a.rc8 ? 8 : 1;
+    }
+    else if (s == "--bcap-watchdog-ms") { if (!num(a.bcap_watchdog_ms, 1, 60000)) return false; }
     else if (s == "--bcap-hiccup-ticks") { if (!num(d, 0, 10000)) return false; a.hiccup_ticks = static_cast<int>(d); }
     else if (s == "--realtime") a.realtime = true;
     else if (s == "--quiet") a.quiet = true;
@@ -150,8 +165,8 @@ class Injector {
     std::uint64_t passed = 0, dropped = 0, duplicated = 0, reordered = 0, corrupted = 0, delayed = 0;
   };
   Injector(const Args& a, unsigned long seed) : a_(a), rng_(seed) {}
-  /// Take one frame received (or to be sent) at tick t.
-  void push(std::int64_t t, const std::uint8_t* p, std::size_t n) noexcept {
+  /// Take one frame received (or to be sent) at tick t; `addr`: its sender or destination (b-CAP over UDP).
+  void push(std::int64_t t, const std::uint8_t* p, std::size_t n, const sockaddr_in* addr = nullptr) noexcept {
     if (n > kFrame) return;
     if (u() < a_.drop) {
       ++c_.dropped;
@@ -175,13 +190,14 @@ class Injector {
       if (!s) return;  // pool full: a drop
       std::memcpy(s->data, p, n);
       s->n = n;
+      s->addr = addr ? *addr : sockaddr_in{};
       s->release = release;
       s->order = order_++;
       if (flip && k == 0) s->data[std::uniform_int_distribution<std::size_t>(0, n - 1)(rng_)] ^= static_cast<std::uint8_t>(1u << (rng_() % 8));
     }
   }
   /// Next frame due at tick t (oldest first), or 0.
-  std::size_t pop(std::int64_t t, std::uint8_t* out) noexcept {
+  std::size_t pop(std::int64_t t, std::uint8_t* out, sockaddr_in* addr = nullptr) noexcept {
     Slot* best = nullptr;
     for (Slot& s : pool_)
       if (s.n && s.release <= t && (!best || s.release < best->release || (s.release == best->release && s.order < best->order)))
@@ -189,6 +205,7 @@ class Injector {
     if (!best) return 0;
     const std::size_t n = best->n;
     std::memcpy(out, best->data, n);
+    if (addr) *addr = best->addr;
     best->n = 0;
     ++c_.passed;
     return n;
@@ -200,6 +217,7 @@ class Injector {
   struct Slot {
     std::uint8_t data[kFrame];
     std::size_t n = 0;
+    sockaddr_in addr{};
     std::int64_t release = 0;
     std::uint64_t order = 0;
   };
@@ -258,19 +276,47 @@ struct Emu {
   int q_len = 0;
   double slot[8] = {};
   bool slot_new = false;
-  // held mode-2 replies: serial, reserved
-  struct Held { std::uint16_t serial, reserved; };
+  // held mode-2 replies: who asked, under which serial, in which array type
+  struct Held {
+    std::uint16_t serial, reserved;
+    int client;
+    bool r4;
+  };
   Held held[3];
-  int held_n = 0;
+  int held_n = 0, held_nv = 7;
   int hiccup_left = 0;
   VectorJ q_t, qd_t, qdd_t, q_t_prev, qd_t_prev, q_last, tau, acc, servo_int;
   struct {
     std::uint64_t requests = 0, malformed = 0, moves = 0, buf_full = 0, s_buf_full = 0, delay_errors = 0;
     std::uint64_t speed_errors = 0, clear_errors = 0, mode_changes = 0, motor_cmds = 0, unknown = 0;
+    std::uint64_t retries = 0, watchdog_trips = 0, arm_refusals = 0, bad_format = 0, clients_refused = 0;
+    std::int64_t last_request_tick = -1, watchdog_trip_tick = -1, last_move_tick = -1;
   } bc;
-  std::uint16_t last_bcap_serial = 0;
-  std::uint8_t reply_cache[bcap::kMaxPacket];
-  std::size_t reply_cache_n = 0;
+  // b-CAP clients (UDP: one per address; TCP: the one connection). Each has
+  // its last reply, for Denso's retry rule: a request whose reserved field (or,
+  // if 0, serial) names the request last answered gets that answer again.
+  struct Client {
+    bool used = false, started = false;
+    sockaddr_in addr{};
+    std::uint16_t answered = 0;  // serial of the request the cached reply answers
+    bool cached = false;
+    std::uint8_t cache[bcap::kMaxPacket];
+    std::size_t cache_n = 0;
+    std::int64_t last_tick = 0;
+    std::uint32_t wdt_ms = 400;
+    bool task_running = false;
+  };
+  static constexpr int kClients = 4;
+  Client clients[kClients];
+  int cur_client = -1;     // the client whose request is being handled
+  int arm_owner = -1;      // TakeArm holder
+  int slave_client = -1;   // who entered slave mode
+  std::int32_t send_fmt = 0, recv_fmt = 0, recv_time_fmt = 0, recv_uio_size = 0;
+  // the call sequence as the controller saw it (first kCalls non-slvMove calls and the first slvMove)
+  static constexpr int kCalls = 64;
+  char calls[kCalls][40] = {};
+  int n_calls = 0;
+  bool logged_move = false;
   std::uint8_t rx[bcap::kMaxPacket], tx[bcap::kMaxPacket];
 
   Emu(const Args& args, const EngineConfig& c)
@@ -408,21 +454,35 @@ struct Emu {
   }
 
   // ---------------------------------------------------------------- b-CAP
+  // Reply kinds: 0 VT_EMPTY, 1 I4 (handles, words), 2 a bare real array (R4 or
+  // R8, nv values), 3 the slvMove answer in the receive format, 4 a BSTR.
   void reply(const bcap::Packet& req, std::uint32_t hr, int kind, std::int32_t ival = 0, const double* v = nullptr,
-             int nv = 0, bool r4 = false) {
+             int nv = 0, bool r4 = false, const char* str = nullptr, int client = -2) {
     bcap::Writer w(tx, sizeof tx);
-    w.begin(req.serial, req.reserved, hr);
+    w.begin(req.serial, 0, hr);  // Denso's server answers with reserved 0
     if (kind == 0) w.add_empty();
     else if (kind == 1) w.add_i4(ival);
     else if (kind == 2) {
       if (r4) w.add_r4_array(v, nv);
       else w.add_r8_array(v, nv);
+    } else if (kind == 3) {
+      move_answer(w, r4, nv);
+    } else if (kind == 4) {
+      w.add_bstr(str ? str : "");
     }
     const std::size_t len = w.finish();
     if (!len) return;
-    std::memcpy(reply_cache, tx, len);
-    reply_cache_n = len;
-    bcap_out.push(tick, tx, len);
+    const int ci = client == -2 ? cur_client : client;
+    if (ci >= 0) {
+      Client& c = clients[ci];
+      std::memcpy(c.cache, tx, len);
+      c.cache_n = len;
+      c.answered = req.serial;
+      c.cached = true;
+      bcap_out.push(tick, tx, len, &c.addr);
+    } else {
+      bcap_out.push(tick, tx, len);
+    }
   }
 
   void angles_deg(double* out) const {
@@ -430,9 +490,71 @@ struct Emu {
     for (int i = 0; i < n; ++i) out[i] = st.q(i) / kDeg;
   }
 
+  /// P pose of the flange: X, Y, Z [mm], Rx, Ry, Rz [deg] (R = Rz Ry Rx), Fig.
+  void pose_p(double* out) {
+    const Transform T = plant.dynamics().forward_kinematics(st.q);
+    const Matrix3& R = T.R;
+    const double ry = std::asin(std::clamp(-R(2, 0), -1.0, 1.0));
+    const double rx = std::atan2(R(2, 1), R(2, 2)), rz = std::atan2(R(1, 0), R(0, 0));
+    const double v[7] = {T.p(0) * 1e3, T.p(1) * 1e3, T.p(2) * 1e3, rx / kDeg, ry / kDeg, rz / kDeg, 0.0};
+    std::memcpy(out, v, sizeof v);
+  }
+  /// T pose: X, Y, Z [mm], the orientation vector O (y axis), the approach vector A (z axis), Fig.
+  void pose_t(double* out) {
+    const Transform T = plant.dynamics().forward_kinematics(st.q);
+    const double v[10] = {T.p(0) * 1e3, T.p(1) * 1e3, T.p(2) * 1e3, T.R(0, 1), T.R(1, 1), T.R(2, 1),
+                          T.R(0, 2),    T.R(1, 2),    T.R(2, 2),    0.0};
+    std::memcpy(out, v, sizeof v);
+  }
+  /// The slvMove answer: RC7M, or an RC8 asked for the pose alone, a bare array;
+  /// otherwise Denso's VARIANT array, in its order: time stamp (I4), pose(s)
+  /// (one R8 array), mini I/O (I4), user I/O (UI1 array), hand I/O (I4), motor
+  /// current (R8 x 8).
+  void move_answer(bcap::Writer& w, bool r4, int nv) {
+    double j[8];
+    angles_deg(j);
+    if (!a.rc8 || recv_fmt == 0) {
+      if (r4) w.add_r4_array(j, nv);
+      else w.add_r8_array(j, nv);
+      return;
+    }
+    double pose[18] = {};
+    int np = 0;
+    switch (recv_fmt & 0xF) {
+      case 1: pose_p(pose); np = 7; break;
+      case 2: std::memcpy(pose, j, sizeof j); np = 8; break;
+      case 3: pose_t(pose); np = 10; break;
+      case 4: pose_p(pose); std::memcpy(pose + 7, j, sizeof j); np = 15; break;
+      case 5: pose_t(pose); std::memcpy(pose + 10, j, sizeof j); np = 18; break;
+    }
+    const bool ts = recv_fmt & 0x10, hand = recv_fmt & 0x20, cur = recv_fmt & 0x40, mini = recv_fmt & 0x100,
+               user = recv_fmt & 0x200;
+    const int count = 1 + ts + hand + cur + mini + user;
+    if (count == 1) {
+      w.add_r8_array(pose, np);
+      return;
+    }
+    w.begin_variant_array(count);
+    if (ts) w.elem_i4(static_cast<std::int32_t>(recv_time_fmt == 1 ? tick * 1000 : tick));  // ms or us
+    w.elem_r8_array(pose, np);
+    if (mini) w.elem_i4(0);
+    if (user) {
+      std::uint8_t zeros[256] = {};
+      w.elem_ui1_array(zeros, std::clamp(recv_uio_size, 0, 256));
+    }
+    if (hand) w.elem_i4(0);
+    if (cur) {
+      double c[8] = {};
+      for (int i = 0; i < n; ++i) c[i] = st.current(i);  // the motor current the servo applies [A]
+      w.elem_r8_array(c, 8);
+    }
+    w.end_variant_array();
+  }
+
   void leave_slave(std::uint32_t err) {
     if (err) bcap_error = err;
     slave_mode = kNoSlave;
+    slave_client = -1;
     q_len = 0;
     slot_new = false;
     slave_started = false;
@@ -441,28 +563,134 @@ struct Emu {
       bcap::Packet p;
       p.serial = held[k].serial;
       p.reserved = held[k].reserved;
-      reply(p, err ? err : bcap::kSOk, 0);
+      reply(p, err ? err : bcap::kSOk, 0, 0, nullptr, 0, false, nullptr, held[k].client);
     }
     held_n = 0;
   }
 
+  void log_call(const bcap::Packet& p) {
+    if (n_calls >= kCalls) return;
+    const char* names[] = {"", "Service_Start", "Service_Stop", "Controller_Connect", "Controller_Disconnect"};
+    char what[40] = {};
+    const std::int32_t id = static_cast<std::int32_t>(p.id);
+    if (id >= 1 && id <= 4) std::snprintf(what, sizeof what, "%s", names[id]);
+    else if (id == bcap::kControllerGetRobot) std::snprintf(what, sizeof what, "Controller_GetRobot");
+    else if (id == bcap::kControllerGetTask) std::snprintf(what, sizeof what, "Controller_GetTask");
+    else if (id == bcap::kControllerGetVariable) std::snprintf(what, sizeof what, "Controller_GetVariable");
+    else if (id == bcap::kRobotGetVariable) std::snprintf(what, sizeof what, "Robot_GetVariable");
+    else if (id == bcap::kVariableGetValue) std::snprintf(what, sizeof what, "Variable_GetValue");
+    else if (id == bcap::kVariableRelease) std::snprintf(what, sizeof what, "Variable_Release");
+    else if (id == bcap::kTaskStart) std::snprintf(what, sizeof what, "Task_Start");
+    else if (id == bcap::kTaskStop) std::snprintf(what, sizeof what, "Task_Stop");
+    else if (id == bcap::kTaskRelease) std::snprintf(what, sizeof what, "Task_Release");
+    else if (id == bcap::kRobotRelease) std::snprintf(what, sizeof what, "Robot_Release");
+    else if ((id == bcap::kRobotExecute || id == bcap::kControllerExecute) && p.argc > 1) {
+      char cmd[24] = "?";
+      (void)bcap::get_string(p.args[1], cmd, sizeof cmd);
+      if (std::strcmp(cmd, "slvMove") == 0) {
+        if (logged_move) return;
+        logged_move = true;
+      }
+      std::snprintf(what, sizeof what, "%s %s", id == bcap::kRobotExecute ? "Robot_Execute" : "Controller_Execute", cmd);
+    } else {
+      std::snprintf(what, sizeof what, "id %d", id);
+    }
+    std::memcpy(calls[n_calls++], what, sizeof what);
+  }
+
+  /// The slvMove argument by the send format: a bare array of the pose (send
+  /// format 0), or Denso's VARIANT array [pose R8, mini I/O I4, send user I/O
+  /// (I4 offset, I4 size, UI1 array), receive user I/O (I4 offset, I4 size),
+  /// hand I/O I4] in the order of its bits. False if it does not fit.
+  bool move_target(const bcap::Arg& arg, double* v, bool& r4, int& nv) {
+    int m = 0;
+    if (send_fmt == 0 || !a.rc8) {
+      const std::uint16_t base = arg.vt & ~bcap::kVtArray;
+      r4 = base == bcap::kVtR4;
+      if (!(arg.vt & bcap::kVtArray) || !(base == bcap::kVtR4 || base == bcap::kVtR8)) return false;
+      if (!bcap::get_reals(arg, v, 8, m)) return false;
+      nv = m;
+      return a.rc8 ? (m == 8 && !r4) : (m == 7 || m == 8);  // RC8: J pose, 8 R8 values; RC7M: J1..J6 + 0 (+ 0)
+    }
+    const bool mini = send_fmt & 0x100, suser = send_fmt & 0x200, ruser = recv_fmt & 0x200, hand = send_fmt & 0x20;
+    const int count = 1 + mini + 3 * suser + 2 * ruser + hand;
+    if (arg.vt != (bcap::kVtVariant | bcap::kVtArray) || arg.count != static_cast<std::uint32_t>(count)) return false;
+    bcap::Arg e;
+    int k = 0;
+    if (!bcap::variant_element(arg, k++, e) || e.vt != (bcap::kVtR8 | bcap::kVtArray) || !bcap::get_reals(e, v, 8, m) || m != 8)
+      return false;
+    r4 = false;
+    nv = 8;
+    std::int32_t iv = 0;
+    auto int_elem = [&](std::int32_t& out) { return bcap::variant_element(arg, k++, e) && e.vt == bcap::kVtI4 && bcap::get_int(e, out); };
+    if (mini && !int_elem(iv)) return false;
+    if (suser) {
+      std::int32_t off = 0, size = 0;
+      if (!int_elem(off) || !int_elem(size)) return false;
+      if (!bcap::variant_element(arg, k++, e) || e.vt != (bcap::kVtUi1 | bcap::kVtArray) || e.count != static_cast<std::uint32_t>(size))
+        return false;
+    }
+    if (ruser) {
+      std::int32_t off = 0, size = 0;
+      if (!int_elem(off) || !int_elem(size) || size < 0 || size > 256) return false;
+      recv_uio_size = size;
+    }
+    if (hand && !int_elem(iv)) return false;
+    return true;
+  }
+
   void handle_bcap(const bcap::Packet& p) {
     ++bc.requests;
+    log_call(p);
+    Client& cl = clients[cur_client];
     auto arg_int = [&](int k, std::int32_t& v) { return p.argc > k && bcap::get_int(p.args[k], v); };
     std::int32_t h = 0;
     switch (static_cast<std::int32_t>(p.id)) {
-      case bcap::kServiceStart: case bcap::kServiceStop: return reply(p, bcap::kSOk, 0);
-      case bcap::kControllerConnect: return reply(p, bcap::kSOk, 1, 1);
-      case bcap::kControllerDisconnect: case bcap::kRobotRelease: case bcap::kTaskStart: case bcap::kTaskStop:
+      case bcap::kServiceStart: {
+        // option ",WDT=n,InvokeTimeout=n" (Denso's driver): WDT is the interval of
+        // S_EXECUTING while a call runs (bcap_server.c), not a dead-client timer
+        cl.started = true;
+        char opt[128] = {};
+        if (p.argc > 0 && !bcap::get_string(p.args[0], opt, sizeof opt)) return reply(p, bcap::kEInvalidArg, 0);
+        if (const char* w = std::strstr(opt, "WDT=")) {
+          const long v = std::strtol(w + 4, nullptr, 10);
+          if (v < 1) return reply(p, bcap::kEInvalidArg, 0);
+          cl.wdt_ms = static_cast<std::uint32_t>(v);
+        }
+        return reply(p, bcap::kSOk, 0);
+      }
+      case bcap::kServiceStop:
+        release_client(cur_client);
+        cl.started = false;
+        return reply(p, bcap::kSOk, 0);
+      case bcap::kControllerConnect: {
+        // the provider names the controller kind
+        const char* want = a.rc8 ? "CaoProv.DENSO.VRC" : "CaoProv.DENSO.RC7";
+        if (p.argc < 2 || !bcap::string_equals(p.args[1], want)) return reply(p, bcap::kEInvalidArg, 0);
+        return reply(p, bcap::kSOk, 1, 1);
+      }
+      case bcap::kControllerDisconnect: case bcap::kRobotRelease:
         return reply(p, arg_int(0, h) ? bcap::kSOk : bcap::kEInvalidArg, 0);
-      case bcap::kControllerGetTask: return reply(p, arg_int(0, h) && h == 1 ? bcap::kSOk : bcap::kEInvalidArg, 1, 2);
-      case bcap::kControllerGetRobot: return reply(p, arg_int(0, h) && h == 1 ? bcap::kSOk : bcap::kEInvalidArg, 1, 3);
+      case bcap::kTaskStart: case bcap::kTaskStop: case bcap::kTaskRelease:
+        if (!(arg_int(0, h) && h == 2)) return reply(p, bcap::kEHandle, 0);
+        if (static_cast<std::int32_t>(p.id) == bcap::kTaskStart) cl.task_running = true;
+        else cl.task_running = false;
+        return reply(p, bcap::kSOk, 0);
+      case bcap::kVariableRelease:
+        return reply(p, arg_int(0, h) && (h == 4 || h == 5) ? bcap::kSOk : bcap::kEHandle, 0);
+      case bcap::kControllerGetTask: return reply(p, arg_int(0, h) && h == 1 ? bcap::kSOk : bcap::kEHandle, 1, 2);
+      case bcap::kControllerGetRobot: return reply(p, arg_int(0, h) && h == 1 ? bcap::kSOk : bcap::kEHandle, 1, 3);
+      case bcap::kControllerGetVariable:  // @VERSION, as Denso's driver reads it at start
+        if (!(arg_int(0, h) && h == 1 && p.argc > 1 && bcap::string_equals(p.args[1], "@VERSION")))
+          return reply(p, bcap::kEInvalidArg, 0);
+        return reply(p, bcap::kSOk, 1, 5);
       case bcap::kRobotGetVariable:
         if (!(arg_int(0, h) && h == 3 && p.argc > 1 && bcap::string_equals(p.args[1], "@CURRENT_ANGLE")))
           return reply(p, bcap::kEInvalidArg, 0);
         return reply(p, bcap::kSOk, 1, 4);
       case bcap::kVariableGetValue: {
-        if (!(arg_int(0, h) && h == 4)) return reply(p, bcap::kEInvalidArg, 0);
+        if (arg_int(0, h) && h == 5) return reply(p, bcap::kSOk, 4, 0, nullptr, 0, false, a.rc8 ? "2.5.0" : "1.0.0");
+        if (!(arg_int(0, h) && h == 4)) return reply(p, bcap::kEHandle, 0);
         double v[8];
         angles_deg(v);
         return reply(p, bcap::kSOk, 2, 0, v, 8, false);
@@ -483,9 +711,51 @@ struct Emu {
         ++bc.unknown;
         return reply(p, bcap::kENotImpl, 0);
     }
-    if (!(arg_int(0, h) && h == 3 && p.argc > 1)) return reply(p, bcap::kEInvalidArg, 0);
+    if (!(arg_int(0, h) && h == 3 && p.argc > 1)) return reply(p, bcap::kEHandle, 0);
     const bcap::Arg& c = p.args[1];
     std::int32_t param = 0;
+    // While a client holds the arm, only it may move it (TakeArm's exclusivity)
+    const bool moves_arm = bcap::string_equals(c, "Motor") || bcap::string_equals(c, "slvChangeMode") ||
+                           bcap::string_equals(c, "slvMove") || bcap::string_equals(c, "slvSendFormat") ||
+                           bcap::string_equals(c, "slvRecvFormat");
+    if (moves_arm && arm_owner >= 0 && arm_owner != cur_client) {
+      ++bc.arm_refusals;
+      return reply(p, bcap::kEArmTaken, 0);
+    }
+    if (bcap::string_equals(c, "TakeArm")) {
+      if (arm_owner >= 0 && arm_owner != cur_client) {
+        ++bc.arm_refusals;
+        return reply(p, bcap::kEArmTaken, 0);
+      }
+      arm_owner = cur_client;
+      return reply(p, bcap::kSOk, 0);
+    }
+    if (bcap::string_equals(c, "GiveArm")) {
+      if (arm_owner != cur_client) return reply(p, arm_owner < 0 ? bcap::kSOk : bcap::kEArmTaken, 0);
+      if (slave_mode != kNoSlave) leave_slave(0);  // giving the arm back ends slave mode
+      arm_owner = -1;
+      return reply(p, bcap::kSOk, 0);
+    }
+    if (bcap::string_equals(c, "slvSendFormat") || bcap::string_equals(c, "slvRecvFormat")) {
+      if (!a.rc8) return reply(p, bcap::kENotImpl, 0);  // the RC7M's slave mode has no formats (its driver sets none)
+      if (slave_mode != kNoSlave) return reply(p, bcap::kEAccessDenied, 0);  // not while streaming
+      const bool recv = bcap::string_equals(c, "slvRecvFormat");
+      std::int32_t vals[2] = {0, 0};
+      int m = 0;
+      if (p.argc < 3 || !(bcap::get_int(p.args[2], vals[0]) || (bcap::get_ints(p.args[2], vals, 2, m) && m == 2)))
+        return reply(p, bcap::kEInvalidArg, 0);
+      if (!recv) {
+        if (vals[0] & ~0x0320) return (void)++bc.bad_format, reply(p, bcap::kEInvalidArg, 0);
+        send_fmt = vals[0];
+      } else {
+        const int pose = vals[0] & 0xF;
+        if ((vals[0] & ~0x037F) || pose < 1 || pose > 5 || (m == 2 && (vals[1] < 0 || vals[1] > 1)))
+          return (void)++bc.bad_format, reply(p, bcap::kEInvalidArg, 0);
+        recv_fmt = vals[0];
+        recv_time_fmt = m == 2 ? vals[1] : 0;
+      }
+      return reply(p, bcap::kSOk, 0);
+    }
     if (bcap::string_equals(c, "Motor")) {
       ++bc.motor_cmds;
       if (!arg_int(2, param)) return reply(p, bcap::kEInvalidArg, 0);
@@ -506,7 +776,10 @@ struct Emu {
       if (pose != 2 || mode > 2 || (param & ~0xF0F)) return reply(p, bcap::kEInvalidArg, 0);  // joint pose type only
       if (!bcap_motor) return reply(p, bcap::kEMotorOff, 0);
       if (bcap_error) return reply(p, bcap_error, 0);
+      if (a.rc8 && arm_owner != cur_client) return reply(p, bcap::kENotTakeArm, 0);
+      if (!a.rc8 && !cl.task_running) return reply(p, bcap::kENoSlaveTask, 0);
       slave_mode = mode;
+      slave_client = cur_client;
       mode_word = param;
       q_len = 0;
       held_n = 0;
@@ -522,72 +795,153 @@ struct Emu {
     }
     if (bcap::string_equals(c, "slvMove")) {
       ++bc.moves;
-      double v[8];
-      int m = 0;
-      const bool r4 = p.argc > 2 && (p.args[2].vt & ~bcap::kVtArray) == bcap::kVtR4;
-      if (p.argc < 3 || !bcap::get_reals(p.args[2], v, 8, m) || m < n) return reply(p, bcap::kEInvalidArg, 0);
+      double v[8] = {};
+      bool r4 = false;
+      int nv = 0;
+      if (p.argc < 3 || !move_target(p.args[2], v, r4, nv)) return (void)++bc.bad_format, reply(p, bcap::kEInvalidArg, 0);
       for (int i = 0; i < n; ++i)
         if (!std::isfinite(v[i])) return reply(p, bcap::kEInvalidArg, 0);
       if (bcap_error) return reply(p, bcap_error, 0);
       if (slave_mode == kNoSlave) return reply(p, bcap::kENotSlave, 0);
-      double now[8];
-      angles_deg(now);
+      if (a.rc8 && arm_owner != cur_client) return reply(p, bcap::kENotTakeArm, 0);
+      bc.last_move_tick = tick;
       if (slave_mode == 1) {  // one slot, overwritten
         std::memcpy(slot, v, sizeof slot);
         slot_new = true;
         slave_started = true;
-        return reply(p, bcap::kSOk, 2, 0, now, 7, r4);
+        return reply(p, bcap::kSOk, 3, 0, nullptr, nv, r4);
       }
       if (q_len == 3) {
         if (slave_mode == 0) {
           ++bc.buf_full;
-          return reply(p, bcap::kEBufFull, 2, 0, now, 7, r4);
+          return reply(p, bcap::kEBufFull, 3, 0, nullptr, nv, r4);
         }
-        if (held_n == 3) return reply(p, bcap::kEBufFull, 2, 0, now, 7, r4);
+        if (held_n == 3) return reply(p, bcap::kEBufFull, 3, 0, nullptr, nv, r4);
       }
       if (q_len < 3) {
         std::memcpy(queue[q_len++], v, sizeof queue[0]);
       } else {  // mode 2, full: keep it and hold the reply until a slot frees
-        held[held_n++] = Held{p.serial, p.reserved};
+        held[held_n++] = Held{p.serial, p.reserved, cur_client, r4};
+        held_nv = nv;
         std::memcpy(queue[2], v, sizeof queue[0]);  // newest wins the last slot
         return;
       }
       slave_started = true;
       if (slave_mode == 0 && q_len == 3) {
         ++bc.s_buf_full;
-        return reply(p, bcap::kSBufFull, 2, 0, now, 7, r4);
+        return reply(p, bcap::kSBufFull, 3, 0, nullptr, nv, r4);
       }
-      return reply(p, bcap::kSOk, 2, 0, now, 7, r4);
+      return reply(p, bcap::kSOk, 3, 0, nullptr, nv, r4);
     }
     ++bc.unknown;
     return reply(p, bcap::kENotImpl, 0);
   }
 
+  /// A client is gone (Service_Stop, or silent past the watchdog): what it held
+  /// is released, as Denso's server releases a client's objects.
+  void release_client(int ci) {
+    if (ci < 0) return;
+    if (slave_client == ci) {
+      leave_slave(0);
+      bcap_motor = false;  // densort's emulator: motor off (brakes), the safe reading of the release
+    }
+    if (arm_owner == ci) arm_owner = -1;
+    clients[ci].task_running = false;
+  }
+
+  int client_for(const sockaddr_in& from, bool udp) {
+    if (!udp) {  // TCP: the connection is the client
+      clients[0].used = true;
+      return 0;
+    }
+    int free_slot = -1;
+    for (int k = 0; k < kClients; ++k) {
+      if (clients[k].used && clients[k].addr.sin_addr.s_addr == from.sin_addr.s_addr && clients[k].addr.sin_port == from.sin_port)
+        return k;
+      if (!clients[k].used && free_slot < 0) free_slot = k;
+    }
+    if (free_slot < 0) {  // the oldest silent client that holds nothing makes room
+      for (int k = 0; k < kClients; ++k)
+        if (k != slave_client && k != arm_owner && (free_slot < 0 || clients[k].last_tick < clients[free_slot].last_tick))
+          free_slot = k;
+      if (free_slot < 0) return -1;
+    }
+    clients[free_slot] = Client{};
+    clients[free_slot].used = true;
+    clients[free_slot].addr = from;
+    return free_slot;
+  }
+
   void bcap_receive() {
+    const bool udp = a.bcap == "udp";
     long len;
     while ((len = bcap_link.recv(rx, sizeof rx)) > 0) {
-      if (!bcap_link.from_peer()) bcap_link.promote();  // TEMP
-      bcap_in.push(tick, rx, static_cast<std::size_t>(len));
+      if (!udp && !bcap_link.from_peer()) {
+        if (bcap_link.has_peer()) continue;  // one TCP client; a second connection is never served
+        bcap_link.promote();
+        clients[0] = Client{};
+      }
+      const sockaddr_in from = bcap_link.last_sender();
+      bcap_in.push(tick, rx, static_cast<std::size_t>(len), &from);
     }
     std::size_t m;
     bcap::Packet p;
-    while ((m = bcap_in.pop(tick, rx)) > 0) {
+    sockaddr_in from{};
+    while ((m = bcap_in.pop(tick, rx, &from)) > 0) {
       if (bcap::decode(rx, m, p) != bcap::Error::kNone) {
         ++bc.malformed;  // refused, no reply: the client times out or resends
         continue;
       }
-      if (p.serial == last_bcap_serial && reply_cache_n && p.id != bcap::kServiceStart) {
-        bcap_out.push(tick, reply_cache, reply_cache_n);  // a retry of the last request: the same reply again
+      cur_client = client_for(from, udp);
+      if (cur_client < 0) {
+        ++bc.clients_refused;
         continue;
       }
-      last_bcap_serial = p.serial;
+      Client& c = clients[cur_client];
+      c.last_tick = tick;
+      bc.last_request_tick = tick;
+      // Denso's retry rule: reserved (or, when 0, the serial) naming the request
+      // answered last is a retry: the same answer under the new serial, not a second run
+      const std::uint16_t names = p.reserved ? p.reserved : p.serial;
+      if (c.cached && names == c.answered && p.id != bcap::kServiceStart) {
+        ++bc.retries;
+        std::memcpy(tx, c.cache, c.cache_n);
+        wire_put16(tx + 5, p.serial);
+        bcap_out.push(tick, tx, c.cache_n, &c.addr);
+        continue;
+      }
       handle_bcap(p);
     }
+    cur_client = -1;
+  }
+
+  static void wire_put16(std::uint8_t* b, std::uint16_t v) {
+    b[0] = static_cast<std::uint8_t>(v);
+    b[1] = static_cast<std::uint8_t>(v >> 8);
   }
 
   void bcap_send() {
     std::size_t m;
-    while ((m = bcap_out.pop(tick, tx)) > 0) bcap_link.send(tx, m);
+    sockaddr_in to{};
+    while ((m = bcap_out.pop(tick, tx, &to)) > 0) {
+      if (a.bcap == "udp") bcap_link.send_to(tx, m, to);
+      else bcap_link.send(tx, m);
+    }
+  }
+
+  /// The b-CAP watchdog: the client that holds slave mode (or the arm) sent
+  /// nothing for bcap_watchdog_ms: it is released (slave mode left with
+  /// 0x83201487, motor off, arm given back).
+  void bcap_watchdog() {
+    const int ci = slave_client >= 0 ? slave_client : arm_owner;
+    if (ci < 0) return;
+    const std::int64_t limit = std::max<std::int64_t>(1, std::llround(a.bcap_watchdog_ms * 1e-3 / dt));
+    if (tick - clients[ci].last_tick < limit) return;
+    ++bc.watchdog_trips;
+    bc.watchdog_trip_tick = tick;
+    if (slave_client == ci) bcap_error = bcap::kEClientLost;
+    release_client(ci);
+    if (slave_client < 0 && bcap_error == 0) bcap_error = bcap::kEClientLost;
   }
 
   /// One servo tick of slave mode: take a target per the mode's buffer rule.
@@ -624,12 +978,11 @@ struct Emu {
         bcap::Packet p;
         p.serial = held[0].serial;
         p.reserved = held[0].reserved;
+        const Held h = held[0];
         for (int k = 1; k < held_n; ++k) held[k - 1] = held[k];
         --held_n;
         ++q_len;  // its target already sits in the last slot
-        double now[8];
-        angles_deg(now);
-        reply(p, bcap::kSOk, 2, 0, now, 7, true);
+        reply(p, bcap::kSOk, 3, 0, nullptr, held_nv, h.r4, nullptr, h.client);  // in the request's own type (R8 to R8)
       }
     } else if (slave_started) {
       ++bc.delay_errors;
@@ -697,7 +1050,10 @@ struct Emu {
       sc.last_trip_ticks = since_cmd;
       sc.last_trip_wall_ms = (wall_us() - last_cmd_wall_us) * 1e-3;
     }
-    if (a.bcap != "off") bcap_servo_tick();
+    if (a.bcap != "off") {
+      bcap_watchdog();
+      bcap_servo_tick();
+    }
     // plant
     const bool bcap_on = bcap_motor && have_target && !estop_latched;
     if (bcap_on) {
@@ -717,8 +1073,8 @@ struct Emu {
         }
         cmd.current(i) = c;
       }
-      if (servo) ++sc.servo_ticks;
       if (velocity) ++sc.velocity_ticks;
+      if (servo) ++sc.servo_ticks;
       else servo_int.setZero();
       cmd.motor_on = true;
     } else {
@@ -763,17 +1119,33 @@ void print_stats(const Emu& e, const Args& a, double wall_s) {
                (unsigned long long)si.reordered, (unsigned long long)si.corrupted, (unsigned long long)si.delayed,
                (unsigned long long)so.dropped, (unsigned long long)so.duplicated, (unsigned long long)so.reordered,
                (unsigned long long)so.corrupted, (unsigned long long)so.delayed);
+  const auto& bi = e.bcap_in.counts();
+  const auto& bo = e.bcap_out.counts();
   std::fprintf(f,
-               " \"bcap\": {\"requests\": %llu, \"malformed\": %llu, \"moves\": %llu, \"e_buf_full\": %llu, "
+               " \"bcap\": {\"controller\": \"%s\", \"requests\": %llu, \"malformed\": %llu, \"moves\": %llu, \"e_buf_full\": %llu, "
                "\"s_buf_full\": %llu, \"delay_errors\": %llu, \"speed_errors\": %llu, \"clear_errors\": %llu, "
                "\"mode_changes\": %llu, \"motor_cmds\": %llu, \"unknown\": %llu, \"slave_mode\": %d, \"error\": %u, "
-               "\"motor\": %s}}\n",
-               (unsigned long long)e.bc.requests, (unsigned long long)e.bc.malformed, (unsigned long long)e.bc.moves,
+               "\"motor\": %s,\n   \"retries\": %llu, \"watchdog_ms\": %.1f, \"watchdog_trips\": %llu, \"watchdog_trip_tick\": %lld, "
+               "\"last_request_tick\": %lld, \"last_move_tick\": %lld, \"arm_refusals\": %llu, \"bad_format\": %llu, "
+               "\"clients_refused\": %llu, \"send_format\": %d, \"recv_format\": %d,\n"
+               "   \"inject_in\": {\"dropped\": %llu, \"duplicated\": %llu, \"reordered\": %llu, \"corrupted\": %llu, \"delayed\": %llu},\n"
+               "   \"inject_out\": {\"dropped\": %llu, \"duplicated\": %llu, \"reordered\": %llu, \"corrupted\": %llu, \"delayed\": %llu},\n"
+               "   \"calls\": [",
+               a.rc8 ? "rc8" : "rc7m", (unsigned long long)e.bc.requests, (unsigned long long)e.bc.malformed, (unsigned long long)e.bc.moves,
                (unsigned long long)e.bc.buf_full, (unsigned long long)e.bc.s_buf_full,
                (unsigned long long)e.bc.delay_errors, (unsigned long long)e.bc.speed_errors,
                (unsigned long long)e.bc.clear_errors, (unsigned long long)e.bc.mode_changes,
                (unsigned long long)e.bc.motor_cmds, (unsigned long long)e.bc.unknown, e.slave_mode, e.bcap_error,
-               e.bcap_motor ? "true" : "false");
+               e.bcap_motor ? "true" : "false", (unsigned long long)e.bc.retries, a.bcap_watchdog_ms,
+               (unsigned long long)e.bc.watchdog_trips, (long long)e.bc.watchdog_trip_tick, (long long)e.bc.last_request_tick,
+               (long long)e.bc.last_move_tick, (unsigned long long)e.bc.arm_refusals, (unsigned long long)e.bc.bad_format,
+               (unsigned long long)e.bc.clients_refused, e.send_fmt, e.recv_fmt,
+               (unsigned long long)bi.dropped, (unsigned long long)bi.duplicated, (unsigned long long)bi.reordered,
+               (unsigned long long)bi.corrupted, (unsigned long long)bi.delayed, (unsigned long long)bo.dropped,
+               (unsigned long long)bo.duplicated, (unsigned long long)bo.reordered, (unsigned long long)bo.corrupted,
+               (unsigned long long)bo.delayed);
+  for (int k = 0; k < e.n_calls; ++k) std::fprintf(f, "%s\"%s\"", k ? ", " : "", e.calls[k]);
+  std::fprintf(f, "]}}\n");
   if (f != stdout) std::fclose(f);
   else std::fflush(stdout);
 }

@@ -5,6 +5,7 @@ error and ClearError recovery, a killed / frozen emulator, injected frame
 loss, delay, duplicates, reordering and corruption, e-stop, and the
 emulator's watchdog when the engine dies."""
 import json
+import os
 import signal
 import subprocess
 import time
@@ -27,6 +28,19 @@ BCAP_CFG = densort.data_path("engine/bcap.yaml")
 # single vCPU stalls for several ms now and then (docs/rc7m.md).
 LOOSE_WATCHDOG = ["--watchdog-ms", "100"]
 EMU_RT = ["--realtime"]  # SCHED_FIFO 80 + mlockall, as the engine
+
+
+@pytest.fixture(autouse=True)
+def _stream_key(tmp_path_factory, monkeypatch):
+    """The stream link's shared key (docs/rc7m.md): one private key file for
+    these tests, handed to the engine and the emulator through DENSORT_KEY_FILE
+    (their default key path), so no test reads or creates the user's own key."""
+    path = tmp_path_factory.getbasetemp() / "rc7m-key"
+    if not path.exists():
+        path.write_text(os.urandom(32).hex() + "\n")
+        path.chmod(0o600)
+    monkeypatch.setenv("DENSORT_KEY_FILE", str(path))
+    return path
 
 
 def stats(path):
@@ -101,7 +115,7 @@ def test_engine_refuses_torque_controllers_on_bcap_in_its_config(tmp_path):
 def test_engine_without_its_rc7m_exits_4_naming_the_peer(procs):
     eng = procs.engine(STREAM_CFG, extra=["--drive", "stream+udp://127.0.0.1:9"], quiet=False)
     _, err = eng.communicate(timeout=20)
-    assert eng.returncode == 4 and "no state frame from udp://127.0.0.1:9" in err
+    assert eng.returncode == 4 and "no authenticated state frame from udp://127.0.0.1:9" in err
 
 
 # ---------------------------------------------------------------- tracking
@@ -172,8 +186,9 @@ def test_bcap_position_streaming_follows_the_quintic_reference(procs, client, tm
     cfg, emu_extra, bound = BCAP_CFG, [], 0.5
     if controller == "rc8":
         cfg = config_with(tmp_path, BCAP_CFG, "rc8.yaml", "")
-        cfg.write_text(cfg.read_text().replace("  float32: true", "  float32: false\n  period_ms: 8"))
-        emu_extra, bound = ["--bcap-period-ms", "8"], 1.5   # an 8 ms cycle of interpolation latency
+        cfg.write_text(cfg.read_text().replace("controller: rc7m", "controller: rc8").replace("float32: true", "float32: false")
+                       .replace("period_ms: 1", "period_ms: 8"))
+        emu_extra, bound = ["--controller", "rc8"], 1.5   # an 8 ms cycle of interpolation latency
     emu, _, bport = procs.emulator(cfg, extra=EMU_RT + emu_extra, stats=tmp_path / "emu.json", stream="off")
     log_path = tmp_path / "bcap.lcmlog"
     logger = procs.logger(log_path)
@@ -422,25 +437,34 @@ import socket  # noqa: E402
 import struct  # noqa: E402
 import zlib  # noqa: E402
 
-CMD = struct.Struct("<IHHII6d6d6d6d6d")     # magic, version, joints, seq, flags, current, q_target, kp, ki, kd
-STATE = struct.Struct("<IHHIIII6d6d6I6I")   # magic, version, joints, seq, ack, flags, watchdog_us, q, current, status, error
+import hmac  # noqa: E402
+
+# version 2: magic, version, joints, seq, flags, current, q_target, kp, ki, kd, session, dq; then the MAC
+CMD = struct.Struct("<IHHII6d6d6d6d6dQ6d")
+# magic, version, joints, seq, ack, flags, watchdog_us, q, current, status, error, session; then the MAC
+STATE = struct.Struct("<IHHIIII6d6d6I6IQ")
 
 
-def _command(seq, flags, current, q_target, kp, ki, kd):
-    body = CMD.pack(0x43534E44, 1, 6, seq, flags, *current, *q_target, *kp, *ki, *kd)
-    return body + struct.pack("<I", zlib.crc32(body))
+def _mac(key, prefix, body):
+    return hmac.new(key, prefix + b"\0" + body, "sha256").digest()
 
 
-def _state(b):
-    assert len(b) == STATE.size + 4 == 172
-    assert struct.unpack("<I", b[-4:])[0] == zlib.crc32(b[:-4])
-    f = STATE.unpack(b[:-4])
-    assert f[0] == 0x53534E44 and f[1] == 1 and f[2] == 6
+def _command(key, seq, flags, current, q_target, kp, ki, kd, session=0, dq=(0.0,) * 6):
+    body = CMD.pack(0x43534E44, 2, 6, seq, flags, *current, *q_target, *kp, *ki, *kd, session, *dq)
+    assert len(body) == 312
+    return body + _mac(key, b"densort.stream.command", body)
+
+
+def _state(key, b):
+    assert len(b) == STATE.size + 32 == 208
+    assert hmac.compare_digest(b[-32:], _mac(key, b"densort.stream.state", b[:-32]))
+    f = STATE.unpack(b[:-32])
+    assert f[0] == 0x53534E44 and f[1] == 2 and f[2] == 6
     return {"seq": f[3], "ack": f[4], "flags": f[5], "watchdog_us": f[6], "q": np.array(f[7:13]),
-            "current": np.array(f[13:19])}
+            "current": np.array(f[13:19]), "status": np.array(f[19:25]), "error": np.array(f[25:31]), "session": f[31]}
 
 
-def test_a_lab_side_written_from_the_docs_talks_to_the_emulator_and_its_servo_pid_holds_a_target(procs, tmp_path):
+def test_a_lab_side_written_from_the_docs_talks_to_the_emulator_and_its_servo_pid_holds_a_target(procs, tmp_path, _stream_key):
     """Zero feed-forward, POSITION_VALID and PID gains [A/rad, A/(rad s), A s/rad]
     chosen per joint from G Kt (Table 6.1): the RC7M side's own servo moves every
     joint 3 deg and holds it against gravity and the payload."""
@@ -451,16 +475,18 @@ def test_a_lab_side_written_from_the_docs_talks_to_the_emulator_and_its_servo_pi
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.connect(("127.0.0.1", sport))
     s.setblocking(False)
+    key = bytes.fromhex(_stream_key.read_text().strip())
     target = START + np.radians(3.0)
-    seq, last = 0, None
+    seq, last, session = 0, None, 0
     t_end = time.monotonic() + 3.0
     while time.monotonic() < t_end:
         seq += 1
-        s.send(_command(seq, 0b101, [0.0] * 6, target, kp, ki, kd))   # MOTOR_ON | POSITION_VALID
+        s.send(_command(key, seq, 0b101, [0.0] * 6, target, kp, ki, kd, session))   # MOTOR_ON | POSITION_VALID
         time.sleep(0.001)
         try:
             while True:                                                # drain what arrived
-                last = _state(s.recv(512))
+                last = _state(key, s.recv(512))
+                session = last["session"]                              # the hello is answered: its session
         except BlockingIOError:
             pass
     assert last is not None and last["flags"] & 1                      # motor on
@@ -475,18 +501,18 @@ def test_a_lab_side_written_from_the_docs_talks_to_the_emulator_and_its_servo_pi
     got = []
     for _ in range(20):
         seq += 1
-        s.send(_command(seq, 0b001, [5.0] * 6, target, [0.0] * 6, [0.0] * 6, [0.0] * 6))   # MOTOR_ON only
+        s.send(_command(key, seq, 0b001, [5.0] * 6, target, [0.0] * 6, [0.0] * 6, [0.0] * 6, session))   # MOTOR_ON only
         time.sleep(0.001)
         try:
             while True:
-                got.append(_state(s.recv(512)))
+                got.append(_state(key, s.recv(512)))
         except BlockingIOError:
             pass
     clamped = [g for g in got if g["ack"] > seq - 15]
     assert clamped and all(np.allclose(g["current"], i_max, rtol=1e-12) for g in clamped[-5:]), \
         [g["current"] for g in clamped[-5:]]
     # a corrupt command (one bit) is refused, counted, and not applied
-    bad = bytearray(_command(seq + 1, 0b101, [5.0] * 6, target, kp, ki, kd))
+    bad = bytearray(_command(key, seq + 1, 0b101, [5.0] * 6, target, kp, ki, kd, session))
     bad[20] ^= 0x01
     s.send(bytes(bad))
     time.sleep(0.05)

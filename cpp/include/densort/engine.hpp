@@ -109,6 +109,11 @@ struct StatusSample {
   std::int32_t drive_misses;
   double drive_rtt_us;
   std::int64_t drive_missed, drive_lost, drive_received, drive_rejected, drive_resends, drive_error;
+  // the drive's read side (measured currents and torques, per-joint words)
+  bool current_measured;
+  double current_meas[kMaxJoints], tau_meas[kMaxJoints];
+  std::int32_t joint_status[kMaxJoints], joint_error[kMaxJoints];
+  std::int64_t drive_slave_misses, drive_foreign;
 };
 
 class Engine {

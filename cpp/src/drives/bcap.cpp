@@ -14,10 +14,10 @@ using wire::get32;
 /// Bytes per element of a fixed-size VARTYPE (0: not fixed-size).
 std::uint32_t elem_size(std::uint16_t base) noexcept {
   switch (base) {
-    case kVtI2: case kVtBool: return 2;
-    case kVtI4: case kVtR4: return 4;
-    case kVtR8: return 8;
-    case kVtUi1: return 1;
+    case kVtI2: case kVtBool: case kVtUi2: return 2;
+    case kVtI4: case kVtR4: case kVtUi4: return 4;
+    case kVtR8: case kVtI8: case kVtUi8: return 8;
+    case kVtUi1: case kVtI1: return 1;
     default: return 0;
   }
 }
@@ -141,10 +141,48 @@ bool get_int(const Arg& a, std::int32_t& v) noexcept {
   if (a.count != 1) return false;
   switch (a.vt) {
     case kVtI2: case kVtBool: v = static_cast<std::int16_t>(get16(a.data)); return true;
-    case kVtI4: v = static_cast<std::int32_t>(get32(a.data)); return true;
+    case kVtUi2: v = get16(a.data); return true;
+    case kVtI4: case kVtUi4: v = static_cast<std::int32_t>(get32(a.data)); return true;
     case kVtUi1: v = a.data[0]; return true;
+    case kVtI1: v = static_cast<std::int8_t>(a.data[0]); return true;
     default: return false;
   }
+}
+
+bool variant_element(const Arg& a, int k, Arg& out) noexcept {
+  if (a.vt != (kVtVariant | kVtArray) || k < 0 || static_cast<std::uint32_t>(k) >= a.count) return false;
+  std::uint32_t off = 0;
+  for (int j = 0;; ++j) {  // the decoder checked the layout: every element fits
+    const std::uint16_t evt = get16(a.data + off);
+    const std::uint32_t ec = get32(a.data + off + 2);
+    off += 6;
+    const std::uint16_t eb = evt & ~kVtArray;
+    std::uint32_t esz = 0;
+    if (const std::uint32_t es = elem_size(eb)) {
+      esz = es * ec;
+    } else if (eb == kVtBstr) {
+      std::uint32_t o = off;
+      for (std::uint32_t i = 0; i < ec; ++i) o += 4 + get32(a.data + o);
+      esz = o - off;
+    }
+    if (j == k) {
+      out.vt = evt;
+      out.count = ec;
+      out.data = a.data + off;
+      out.size = esz;
+      return true;
+    }
+    off += esz;
+  }
+}
+
+bool get_ints(const Arg& a, std::int32_t* out, int max, int& n) noexcept {
+  const std::uint16_t base = a.vt & ~kVtArray;
+  if (a.count > static_cast<std::uint32_t>(max) || !(base == kVtI4 || base == kVtI2)) return false;
+  n = static_cast<int>(a.count);
+  for (int i = 0; i < n; ++i)
+    out[i] = base == kVtI4 ? static_cast<std::int32_t>(get32(a.data + 4 * i)) : static_cast<std::int16_t>(get16(a.data + 2 * i));
+  return true;
 }
 
 bool get_string(const Arg& a, char* out, std::size_t cap) noexcept {
@@ -204,6 +242,7 @@ void Writer::put32(std::uint32_t v) noexcept {
 void Writer::begin(std::uint16_t serial, std::uint16_t reserved, std::uint32_t id) noexcept {
   pos_ = 0;
   argc_ = 0;
+  variant_left_ = -1;
   overflow_ = cap_ < kMinPacket;
   if (overflow_) return;
   buf_[pos_++] = kSoh;
@@ -260,8 +299,78 @@ void Writer::add_r8_array(const double* v, int n) noexcept {
   std::memcpy(buf_ + pos_, v, 8 * static_cast<std::size_t>(n));
   pos_ += 8 * static_cast<std::size_t>(n);
 }
+void Writer::add_ui4(std::uint32_t v) noexcept {
+  if (!room(14)) return;
+  arg_header(4, kVtUi4, 1);
+  put32(v);
+}
+void Writer::add_bstr_array(const char* const* s, int n) noexcept {
+  if (n < 0) return;
+  std::size_t data = 0;
+  for (int k = 0; k < n; ++k) data += 4 + 2 * std::strlen(s[k]);
+  if (!room(10 + data)) return;
+  arg_header(static_cast<std::uint32_t>(data), kVtBstr | kVtArray, static_cast<std::uint32_t>(n));
+  for (int k = 0; k < n; ++k) {
+    const std::size_t m = std::strlen(s[k]);
+    put32(static_cast<std::uint32_t>(2 * m));
+    for (std::size_t i = 0; i < m; ++i) put16(static_cast<unsigned char>(s[k][i]));
+  }
+}
+void Writer::elem_bstr(const char* s) noexcept {
+  const std::size_t m = std::strlen(s);
+  if (variant_left_ <= 0 || !room(10 + 2 * m)) return (void)(overflow_ = true);
+  put16(kVtBstr);
+  put32(1);
+  put32(static_cast<std::uint32_t>(2 * m));
+  for (std::size_t i = 0; i < m; ++i) put16(static_cast<unsigned char>(s[i]));
+  --variant_left_;
+}
+void Writer::add_i4_array(const std::int32_t* v, int n) noexcept {
+  if (n < 0 || !room(10 + 4 * static_cast<std::size_t>(n))) return;
+  arg_header(static_cast<std::uint32_t>(4 * n), kVtI4 | kVtArray, static_cast<std::uint32_t>(n));
+  for (int i = 0; i < n; ++i) put32(static_cast<std::uint32_t>(v[i]));
+}
+void Writer::begin_variant_array(int n) noexcept {
+  if (n < 0 || !room(10)) return;
+  variant_at_ = pos_;
+  arg_header(0, kVtVariant | kVtArray, static_cast<std::uint32_t>(n));  // length patched at the end
+  variant_left_ = n;
+}
+void Writer::elem_i4(std::int32_t v) noexcept {
+  if (variant_left_ <= 0 || !room(10)) return (void)(overflow_ = true);
+  put16(kVtI4);
+  put32(1);
+  put32(static_cast<std::uint32_t>(v));
+  --variant_left_;
+}
+void Writer::elem_r8_array(const double* v, int n) noexcept {
+  if (variant_left_ <= 0 || n < 0 || !room(6 + 8 * static_cast<std::size_t>(n))) return (void)(overflow_ = true);
+  put16(kVtR8 | kVtArray);
+  put32(static_cast<std::uint32_t>(n));
+  std::memcpy(buf_ + pos_, v, 8 * static_cast<std::size_t>(n));
+  pos_ += 8 * static_cast<std::size_t>(n);
+  --variant_left_;
+}
+void Writer::elem_ui1_array(const std::uint8_t* v, int n) noexcept {
+  if (variant_left_ <= 0 || n < 0 || !room(6 + static_cast<std::size_t>(n))) return (void)(overflow_ = true);
+  put16(kVtUi1 | kVtArray);
+  put32(static_cast<std::uint32_t>(n));
+  std::memcpy(buf_ + pos_, v, static_cast<std::size_t>(n));
+  pos_ += static_cast<std::size_t>(n);
+  --variant_left_;
+}
+void Writer::end_variant_array() noexcept {
+  if (overflow_) return;
+  if (variant_left_ != 0) {  // fewer elements than announced
+    overflow_ = true;
+    return;
+  }
+  const std::uint32_t len = static_cast<std::uint32_t>(pos_ - variant_at_ - 4);
+  for (int k = 0; k < 4; ++k) buf_[variant_at_ + k] = static_cast<std::uint8_t>(len >> (8 * k));
+  variant_left_ = -1;
+}
 std::size_t Writer::finish() noexcept {
-  if (overflow_ || argc_ > kMaxArgs || pos_ + 1 > cap_) return 0;
+  if (overflow_ || variant_left_ >= 0 || argc_ > kMaxArgs || pos_ + 1 > cap_) return 0;
   buf_[pos_++] = kEot;
   const std::uint32_t n = static_cast<std::uint32_t>(pos_);
   for (int k = 0; k < 4; ++k) buf_[1 + k] = static_cast<std::uint8_t>(n >> (8 * k));

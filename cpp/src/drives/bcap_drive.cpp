@@ -24,22 +24,49 @@ bool serial_newer(std::uint16_t a, std::uint16_t b) {
   const std::uint16_t d = static_cast<std::uint16_t>(a - b);
   return d != 0 && d < 0x8000u;
 }
+/// The receive format densort asks an RC8 for: joint pose (J, 8 values) and
+/// the motor currents (8 values), Denso's bits 0x0002 | 0x0040.
+constexpr std::int32_t kRecvJointCurrent = 0x0042;
+constexpr std::int32_t kRecvPoseMask = 0x000F, kRecvTime = 0x0010, kRecvCurrent = 0x0040;
 }  // namespace
 
+BcapController parse_bcap_controller(const std::string& s) {
+  if (s == "rc7m") return BcapController::kRc7m;
+  if (s == "rc8") return BcapController::kRc8;
+  throw std::invalid_argument("controller must be 'rc7m' or 'rc8', not '" + s + "'");
+}
+
+bcap::Writer BcapDrive::start(std::int32_t id) {
+  const std::uint16_t s = serial();
+  bcap::Writer w(tx_, sizeof tx_);
+  w.begin(s, cfg_.transport == Transport::kUdp ? s : 0, static_cast<std::uint32_t>(id));
+  return w;
+}
+
 std::uint32_t BcapDrive::call(const char* what, std::size_t len, bool throw_on_fail) {
+  answered_ = false;
   if (len == 0) throw std::runtime_error(std::string("b-CAP drive: cannot encode ") + what);
-  const std::uint16_t want = static_cast<std::uint16_t>(tx_[5] | (tx_[6] << 8));
-  const int tries = cfg_.transport == Transport::kUdp ? 3 : 1;
+  const std::uint16_t first = static_cast<std::uint16_t>(tx_[5] | (tx_[6] << 8));
+  std::uint16_t tried[3] = {first, 0, 0};
+  const bool udp = cfg_.transport == Transport::kUdp;
+  const int tries = udp ? 3 : 1;
   const double per_try = deadline_ns_ > 0 ? kShutdownCallTimeout : cfg_.call_timeout;
-  for (int t = 0; t < tries; ++t) {
+  bool unreachable = false;
+  for (int t = 0; t < tries && !unreachable; ++t) {
     if (deadline_ns_ > 0 && mono_ns() >= deadline_ns_) break;  // shutdown: out of time
+    if (t > 0) {
+      // Denso's retry rule (b-CAP spec; its server, bcap_server.c): a retry
+      // carries a new serial and the first try's serial in the reserved field;
+      // the controller then answers with its stored reply, not a second run.
+      tried[t] = serial();
+      wire::put16(tx_ + 5, tried[t]);
+      wire::put16(tx_ + 7, first);
+    }
     if (!link_.send(tx_, len)) break;
     ++stats_.sent;
-    timespec t0, now;
-    clock_gettime(CLOCK_MONOTONIC, &t0);
+    const std::int64_t t0 = mono_ns();
     for (;;) {
-      clock_gettime(CLOCK_MONOTONIC, &now);
-      double left = per_try - ((now.tv_sec - t0.tv_sec) + 1e-9 * (now.tv_nsec - t0.tv_nsec));
+      double left = per_try - (mono_ns() - t0) * 1e-9;
       if (deadline_ns_ > 0) left = std::min(left, (deadline_ns_ - mono_ns()) * 1e-9);
       if (left <= 0) break;
       if (!link_.wait(static_cast<long>(left * 1e9))) continue;
@@ -49,31 +76,31 @@ std::uint32_t BcapDrive::call(const char* what, std::size_t len, bool throw_on_f
           ++stats_.rejected;
           continue;
         }
-        if (reply_.serial != want || reply_.id == bcap::kSExecuting) continue;  // another reply, or "still running"
+        bool ours = false;
+        for (int k = 0; k <= t; ++k) ours = ours || reply_.serial == tried[k];
+        if (!ours || reply_.id == bcap::kSExecuting) continue;  // another reply, or "still running"
         ++stats_.received;
+        answered_ = true;
         if (bcap::failed(reply_.id) && throw_on_fail)
           throw std::runtime_error(std::string("b-CAP drive: ") + what + " failed with HRESULT " + hex(reply_.id));
         return reply_.id;
       }
       if (n < 0) {
-        if (throw_on_fail)
-          throw std::runtime_error(std::string("b-CAP drive: ") + what + ": controller at " + cfg_.host + ":" +
-                                   std::to_string(cfg_.port) + " unreachable");
-        return bcap::kEFail;
+        unreachable = true;  // UDP: port unreachable; TCP: closed
+        break;
       }
     }
   }
   if (throw_on_fail)
-    throw std::runtime_error(std::string("b-CAP drive: ") + what + ": no reply from " + cfg_.host + ":" +
+    throw std::runtime_error(std::string("b-CAP drive: ") + what + ": " +
+                             (unreachable ? "controller unreachable at " : "no reply from ") + cfg_.host + ":" +
                              std::to_string(cfg_.port));
   return bcap::kEFail;
 }
 
 std::size_t BcapDrive::build_execute(std::int32_t id, std::int32_t handle, const char* cmd, int param_kind,
                                      std::int32_t param) {
-  const std::uint16_t s = serial();
-  bcap::Writer w(tx_, sizeof tx_);
-  w.begin(s, cfg_.transport == Transport::kUdp ? s : 0, static_cast<std::uint32_t>(id));
+  bcap::Writer w = start(id);
   w.add_i4(handle);
   w.add_bstr(cmd);
   if (param_kind == 2) w.add_i2(static_cast<std::int16_t>(param));
@@ -82,23 +109,39 @@ std::size_t BcapDrive::build_execute(std::int32_t id, std::int32_t handle, const
   return w.finish();
 }
 
-BcapDrive::BcapDrive(const BcapDriveConfig& cfg, int n) : n_(n), cfg_(cfg) {
-  if (n < 1 || n > 7) throw std::invalid_argument("b-CAP drive: 1..7 joints");
-  if (cfg.max_misses < 1) throw std::invalid_argument("b-CAP drive: max_misses must be >= 1");
-  if (cfg.period_cycles < 1 || cfg.period_cycles > 100) throw std::invalid_argument("b-CAP drive: period_cycles must be 1..100");
-  link_ = FrameLink::connect(cfg.transport, cfg.host, cfg.port, cfg.call_timeout, &bcap::peek_length);
-  const bool udp = cfg.transport == Transport::kUdp;
-  auto start = [&](std::int32_t id) {
-    const std::uint16_t s = serial();
-    bcap::Writer w(tx_, sizeof tx_);
-    w.begin(s, udp ? s : 0, static_cast<std::uint32_t>(id));
-    return w;
-  };
-  auto handle = [&](const char* what) {
-    std::int32_t h = 0;
+std::size_t BcapDrive::build_take_arm() {
+  bcap::Writer w = start(bcap::kRobotExecute);
+  w.add_i4(h_robot_);
+  w.add_bstr("TakeArm");
+  const std::int32_t arg[2] = {0, 1};  // arm group 0, keep the speed settings (Denso's driver)
+  w.add_i4_array(arg, 2);
+  return w.finish();
+}
+
+void BcapDrive::read_start_pose() {
+  {
+    auto w = start(bcap::kRobotGetVariable);
+    w.add_i4(h_robot_);
+    w.add_bstr("@CURRENT_ANGLE");
+    w.add_bstr("");
+    call("Robot_GetVariable @CURRENT_ANGLE", w.finish());
+    if (reply_.argc < 1 || !bcap::get_int(reply_.args[0], h_var_))
+      throw std::runtime_error("b-CAP drive: Robot_GetVariable returned no handle");
+  }
+  auto w = start(bcap::kVariableGetValue);
+  w.add_i4(h_var_);
+  call("Variable_GetValue @CURRENT_ANGLE", w.finish());
+  int m = 0;
+  if (reply_.argc < 1 || !bcap::get_reals(reply_.args[0], q_deg_, 8, m) || m < n_)
+    throw std::runtime_error("b-CAP drive: @CURRENT_ANGLE is not an array of " + std::to_string(n_) + " angles");
+  for (int i = 0; i < n_; ++i)
+    if (!std::isfinite(q_deg_[i])) throw std::runtime_error("b-CAP drive: @CURRENT_ANGLE not finite");
+}
+
+void BcapDrive::setup_rc7m() {
+  auto handle = [&](const char* what, std::int32_t& h) {
     if (reply_.argc < 1 || !bcap::get_int(reply_.args[0], h))
       throw std::runtime_error(std::string("b-CAP drive: ") + what + " returned no handle");
-    return h;
   };
   { auto w = start(bcap::kServiceStart); call("Service_Start", w.finish()); }
   {
@@ -108,16 +151,16 @@ BcapDrive::BcapDrive(const BcapDriveConfig& cfg, int n) : n_(n), cfg_(cfg) {
     w.add_bstr("localhost");
     w.add_bstr("");
     call("Controller_Connect", w.finish());
-    h_ctrl_ = handle("Controller_Connect");
+    handle("Controller_Connect", h_ctrl_);
   }
   call("Controller_Execute PutAutoMode", build_execute(bcap::kControllerExecute, h_ctrl_, "PutAutoMode", 2, 2));
   {
     auto w = start(bcap::kControllerGetTask);
     w.add_i4(h_ctrl_);
-    w.add_bstr(cfg.task.c_str());
+    w.add_bstr(cfg_.task.c_str());
     w.add_bstr("");
     call("Controller_GetTask", w.finish());
-    h_task_ = handle("Controller_GetTask");
+    handle("Controller_GetTask", h_task_);
   }
   {
     auto w = start(bcap::kTaskStart);
@@ -129,33 +172,67 @@ BcapDrive::BcapDrive(const BcapDriveConfig& cfg, int n) : n_(n), cfg_(cfg) {
   {
     auto w = start(bcap::kControllerGetRobot);
     w.add_i4(h_ctrl_);
-    w.add_bstr(cfg.robot.c_str());
+    w.add_bstr(cfg_.robot.c_str());
     w.add_bstr("");
     call("Controller_GetRobot", w.finish());
-    h_robot_ = handle("Controller_GetRobot");
+    handle("Controller_GetRobot", h_robot_);
   }
-  {
-    auto w = start(bcap::kRobotGetVariable);
-    w.add_i4(h_robot_);
-    w.add_bstr("@CURRENT_ANGLE");
-    w.add_bstr("");
-    call("Robot_GetVariable @CURRENT_ANGLE", w.finish());
-    h_var_ = handle("Robot_GetVariable");
-  }
-  {
-    auto w = start(bcap::kVariableGetValue);
-    w.add_i4(h_var_);
-    call("Variable_GetValue @CURRENT_ANGLE", w.finish());
-    int m = 0;
-    if (reply_.argc < 1 || !bcap::get_reals(reply_.args[0], q_deg_, 8, m) || m < n)
-      throw std::runtime_error("b-CAP drive: @CURRENT_ANGLE is not an array of " + std::to_string(n) + " angles");
-    for (int i = 0; i < n; ++i)
-      if (!std::isfinite(q_deg_[i])) throw std::runtime_error("b-CAP drive: @CURRENT_ANGLE not finite");
-  }
+  read_start_pose();
   call("Robot_Execute Motor 1", build_execute(bcap::kRobotExecute, h_robot_, "Motor", 2, 1));
-  call("Robot_Execute slvChangeMode", build_execute(bcap::kRobotExecute, h_robot_, "slvChangeMode", 4, cfg.mode));
+  call("Robot_Execute slvChangeMode", build_execute(bcap::kRobotExecute, h_robot_, "slvChangeMode", 4, cfg_.mode));
+}
+
+void BcapDrive::setup_rc8() {
+  auto handle = [&](const char* what, std::int32_t& h) {
+    if (reply_.argc < 1 || !bcap::get_int(reply_.args[0], h))
+      throw std::runtime_error(std::string("b-CAP drive: ") + what + " returned no handle");
+  };
+  {
+    auto w = start(bcap::kServiceStart);
+    const std::string opt = ",WDT=" + std::to_string(cfg_.wdt_ms) + ",InvokeTimeout=180000";
+    w.add_bstr(opt.c_str());
+    call("Service_Start", w.finish());
+  }
+  {
+    auto w = start(bcap::kControllerConnect);
+    w.add_bstr("");
+    w.add_bstr("CaoProv.DENSO.VRC");
+    w.add_bstr("localhost");
+    w.add_bstr("");
+    call("Controller_Connect", w.finish());
+    handle("Controller_Connect", h_ctrl_);
+  }
+  {
+    auto w = start(bcap::kControllerGetRobot);
+    w.add_i4(h_ctrl_);
+    w.add_bstr(cfg_.robot.c_str());
+    w.add_bstr("");
+    call("Controller_GetRobot", w.finish());
+    handle("Controller_GetRobot", h_robot_);
+  }
+  read_start_pose();
+  call("Robot_Execute Motor 1", build_execute(bcap::kRobotExecute, h_robot_, "Motor", 2, 1));
+  // Denso's order into slave mode: slvSendFormat, slvRecvFormat, TakeArm, slvChangeMode
+  call("Robot_Execute slvSendFormat", build_execute(bcap::kRobotExecute, h_robot_, "slvSendFormat", 4, 0));
+  const std::int32_t recv = cfg_.current_readback ? kRecvJointCurrent : 0x0002;
+  call("Robot_Execute slvRecvFormat", build_execute(bcap::kRobotExecute, h_robot_, "slvRecvFormat", 4, recv));
+  recv_format_ = recv;
+  call("Robot_Execute TakeArm", build_take_arm());
+  call("Robot_Execute slvChangeMode", build_execute(bcap::kRobotExecute, h_robot_, "slvChangeMode", 4, cfg_.mode));
+}
+
+BcapDrive::BcapDrive(const BcapDriveConfig& cfg, int n) : n_(n), cfg_(cfg) {
+  if (n < 1 || n > 7) throw std::invalid_argument("b-CAP drive: 1..7 joints");
+  if (cfg.max_misses < 1) throw std::invalid_argument("b-CAP drive: max_misses must be >= 1");
+  if (cfg.period_cycles < 1 || cfg.period_cycles > 100) throw std::invalid_argument("b-CAP drive: period_cycles must be 1..100");
+  if (!(cfg.current_scale > 0 && std::isfinite(cfg.current_scale)))
+    throw std::invalid_argument("b-CAP drive: current_scale must be > 0");
+  if (cfg.controller == BcapController::kRc8) cfg_.float32 = false;  // the RC8 takes R8 arrays of the format's size
+  link_ = FrameLink::connect(cfg.transport, cfg.host, cfg.port, cfg.call_timeout, &bcap::peek_length);
+  if (cfg.controller == BcapController::kRc8) setup_rc8();
+  else setup_rc7m();
   last_reply_serial_ = serial_;
-  prime_ = (cfg.mode >> 8) == 1 ? 0 : 2;
+  prime_ = pipelined() ? 0 : 2;
   stats_ = DriveStats{};
 }
 
@@ -167,6 +244,7 @@ void BcapDrive::send_phase_packet() noexcept {
     case Phase::kStopping: len = build_execute(bcap::kRobotExecute, h_robot_, "slvChangeMode", 4, 0); break;
     case Phase::kClearing: len = build_execute(bcap::kControllerExecute, h_ctrl_, "ClearError", 0, 0); break;
     case Phase::kMotorOn: len = build_execute(bcap::kRobotExecute, h_robot_, "Motor", 2, 1); break;
+    case Phase::kTakingArm: len = build_take_arm(); break;
     case Phase::kChangingMode: len = build_execute(bcap::kRobotExecute, h_robot_, "slvChangeMode", 4, cfg_.mode); break;
     default: return;
   }
@@ -178,6 +256,31 @@ void BcapDrive::send_phase_packet() noexcept {
 void BcapDrive::recover() noexcept {
   phase_ = Phase::kClearing;
   send_phase_packet();
+}
+
+bool BcapDrive::parse_reply(double* q, double* cur) noexcept {
+  int m = 0;
+  if (reply_.argc < 1) return false;
+  const bcap::Arg& a = reply_.args[0];
+  if (recv_format_ == 0 || a.vt == (bcap::kVtR8 | bcap::kVtArray) || a.vt == (bcap::kVtR4 | bcap::kVtArray)) {
+    // a bare pose array: RC7M, or an RC8 asked for the pose only
+    if (!bcap::get_reals(a, q, 8, m) || m < n_) return false;
+    return (recv_format_ & ~kRecvPoseMask) == 0;
+  }
+  // Denso's order: [time stamp I4] [pose R8 x 8] ... [current R8 x 8]
+  int k = 0;
+  bcap::Arg e;
+  if (recv_format_ & kRecvTime) {
+    if (!bcap::variant_element(a, k++, e) || e.vt != bcap::kVtI4) return false;
+  }
+  if (!bcap::variant_element(a, k++, e) || e.vt != (bcap::kVtR8 | bcap::kVtArray) || !bcap::get_reals(e, q, 8, m) || m != 8)
+    return false;
+  if (recv_format_ & kRecvCurrent) {
+    if (!bcap::variant_element(a, k++, e) || e.vt != (bcap::kVtR8 | bcap::kVtArray) || !bcap::get_reals(e, cur, 8, m) ||
+        m != 8)
+      return false;
+  }
+  return static_cast<std::uint32_t>(k) == a.count;
 }
 
 bool BcapDrive::read(DriveState& s) noexcept {
@@ -204,28 +307,39 @@ bool BcapDrive::read(DriveState& s) noexcept {
       } else if (phase_ == Phase::kClearing) {
         phase_ = Phase::kMotorOn;
       } else if (phase_ == Phase::kMotorOn) {
+        phase_ = cfg_.controller == BcapController::kRc8 ? Phase::kTakingArm : Phase::kChangingMode;
+      } else if (phase_ == Phase::kTakingArm) {
         phase_ = Phase::kChangingMode;
       } else {
         phase_ = Phase::kStreaming;
         fault_ = false;
         error_ = 0;
         fifo_n_ = 0;
-        prime_ = (cfg_.mode >> 8) == 1 ? 0 : 2;
+        prime_ = pipelined() ? 0 : 2;
         last_reply_serial_ = serial_;
         last_sample_cycle_ = -1;
+        sent_any_ = false;
         continue;
       }
       send_phase_packet();
       continue;
     }
+    const Sent& at_send = sent_[reply_.serial % kSentRing];
+    const bool known = at_send.serial == reply_.serial && at_send.ns != 0;
+    if (!known && !(phase_ != Phase::kStreaming || reply_.serial == phase_serial_)) {
+      ++stats_.foreign;  // answers no request of ours: another client, or a spoofed reply
+      ++stats_.rejected;
+      continue;
+    }
     if (phase_ != Phase::kStreaming || !serial_newer(reply_.serial, last_reply_serial_) ||
         serial_newer(reply_.serial, serial_)) {
-      ++stats_.rejected;  // stale, duplicate, or not ours
+      ++stats_.rejected;  // stale, duplicate
       continue;
     }
     last_reply_serial_ = reply_.serial;
-    if (reply_.serial == last_move_serial_) stats_.rtt_us = (mono_ns() - move_sent_ns_) * 1e-3;
-    int idx = -1;  // which queued target this answers (none: an older send of a resent one)
+    ++replies_since_boundary_;
+    if (known) stats_.rtt_us = (mono_ns() - at_send.ns) * 1e-3;  // this reply's own round trip
+    int idx = -1;  // modes 0/2: which queued target this answers (none: an older send of a resent one)
     for (int i = 0; i < fifo_n_; ++i)
       if (at(i).serial == reply_.serial) idx = i;
     if (reply_.id == bcap::kEBufFull) {
@@ -235,8 +349,7 @@ bool BcapDrive::read(DriveState& s) noexcept {
       continue;
     }
     if (idx >= 0 && !bcap::failed(reply_.id)) {
-      if (idx > 0) may_skip_ = false;  // an older one still open is skipped (never sent after it)
-      else may_skip_ = true;
+      may_skip_ = idx == 0;  // an older one still open is skipped (never sent after it)
       fifo_pop(idx + 1);
     }
     room_ = reply_.id == bcap::kSOk;
@@ -246,36 +359,30 @@ bool BcapDrive::read(DriveState& s) noexcept {
       ++stats_.received;
       continue;
     }
-    int m = 0;
-    double v[8];
-    if (reply_.argc < 1 || !bcap::get_reals(reply_.args[0], v, 8, m) || m < n_) {
-      ++stats_.rejected;
+    double v[8] = {}, c[8] = {};
+    if (!parse_reply(v, c)) {
+      ++stats_.rejected;  // element count or types differ from the receive format: an error, as to Denso's driver
       continue;
     }
     bool finite = true;
-    for (int i = 0; i < n_; ++i) finite = finite && std::isfinite(v[i]);
+    for (int i = 0; i < n_; ++i) finite = finite && std::isfinite(v[i]) && std::isfinite(c[i]);
     if (!finite) {
       ++stats_.rejected;
       continue;
     }
-    for (int i = 0; i < n_; ++i) q_deg_[i] = v[i];
+    for (int i = 0; i < n_; ++i) {
+      q_deg_[i] = v[i];
+      current_[i] = c[i] * cfg_.current_scale;
+    }
+    have_current_ = (recv_format_ & kRecvCurrent) != 0;
     ++stats_.received;
-    const Sent& at_send = sent_[reply_.serial % kSentRing];
-    sample_cycle = at_send.serial == reply_.serial ? at_send.cycle : cycle_;
+    sample_cycle = known ? at_send.cycle : cycle_;
     got = true;
   }
   if (len < 0) down = true;
   if (phase_ != Phase::kStreaming && phase_ != Phase::kStopped && ++phase_wait_ > 100) send_phase_packet();  // retry
   const bool streaming = phase_ == Phase::kStreaming && !fault_;
-  const bool expected = expect_reply_;
-  if (got) expect_reply_ = false;
-  if (got || !streaming || !expected) {
-    stats_.consecutive_misses = 0;
-  } else {
-    ++stats_.missed;
-    ++stats_.consecutive_misses;
-    if (stats_.consecutive_misses > stats_.max_consecutive_misses) stats_.max_consecutive_misses = stats_.consecutive_misses;
-  }
+  if (!streaming) stats_.consecutive_misses = 0;
   s.fresh = got;
   s.age = 1;
   if (got) {
@@ -287,12 +394,38 @@ bool BcapDrive::read(DriveState& s) noexcept {
   }
   for (int i = 0; i < n_; ++i) {
     s.q(i) = q_deg_[i] * kDeg;  // controller degrees map 1:1 to the native joint angles
-    s.current(i) = 0.0;         // slave mode over b-CAP on the RC7M gives no currents
+    s.current(i) = have_current_ ? current_[i] : 0.0;
   }
+  s.current_measured = have_current_;
   // during ClearError recovery the old error is not reported again (RESET would re-trip on it)
-  s.status = (streaming ? kStatusMotorOn : 0u) | (fault_ && phase_ == Phase::kStreaming ? kStatusFault : 0u);
+  const bool faulted = fault_ && phase_ == Phase::kStreaming;
+  s.status = (streaming ? kStatusMotorOn : 0u) | (faulted ? kStatusFault : 0u);
   s.error = error_;
+  for (int i = 0; i < n_; ++i) {
+    s.joint_status[i] = s.status;
+    s.joint_error[i] = faulted ? error_ : 0u;
+  }
   return !down && stats_.consecutive_misses < cfg_.max_misses;
+}
+
+bool BcapDrive::send_move(const double* deg) noexcept {
+  const std::uint16_t s = serial();
+  bcap::Writer w(tx_, sizeof tx_);
+  w.begin(s, cfg_.transport == Transport::kUdp ? s : 0, bcap::kRobotExecute);
+  w.add_i4(h_robot_);
+  w.add_bstr("slvMove");
+  double v[8] = {};
+  for (int j = 0; j < n_; ++j) v[j] = deg[j];
+  // RC7M: J1..J6 and a 0 (7 values, as the public driver); RC8: the J pose, 8 values
+  const int m = cfg_.controller == BcapController::kRc8 ? 8 : (n_ < 7 ? 7 : n_);
+  if (cfg_.float32) w.add_r4_array(v, m);
+  else w.add_r8_array(v, m);
+  const std::size_t len = w.finish();
+  if (!len || !link_.send(tx_, len)) return false;
+  ++stats_.sent;
+  sent_any_ = true;
+  sent_[s % kSentRing] = Sent{s, cycle_, mono_ns()};
+  return true;
 }
 
 bool BcapDrive::write(const DriveCommand& cmd) noexcept {
@@ -305,56 +438,55 @@ bool BcapDrive::write(const DriveCommand& cmd) noexcept {
   }
   if (phase_ != Phase::kStreaming || fault_) return true;
   ++cycle_;
-  if (cfg_.period_cycles > 1 && cycle_ % cfg_.period_cycles != 0) return true;  // RC8: one target per slave cycle
-  // this cycle's reference joins the FIFO (full: the oldest goes, a skipped target)
+  if (cfg_.period_cycles > 1 && cycle_ % cfg_.period_cycles != 0) return true;  // one target per slave cycle
+  // A slave cycle has passed: was it answered? Misses count in slave cycles,
+  // so an RC8's 8 ms cycle is not 8 misses (issue 14).
+  if (sent_any_ && replies_since_boundary_ == 0) {
+    ++stats_.missed;
+    ++stats_.slave_misses;
+    ++stats_.consecutive_misses;
+    stats_.max_consecutive_misses = std::max(stats_.max_consecutive_misses, stats_.consecutive_misses);
+  } else {
+    stats_.consecutive_misses = 0;
+  }
+  replies_since_boundary_ = 0;
+  double deg[8];
+  for (int i = 0; i < n_; ++i) deg[i] = std::isfinite(cmd.q_target(i)) ? cmd.q_target(i) / kDeg : q_deg_[i];
+  if (pipelined()) return send_move(deg);  // mode 1: this cycle's target, now, whatever the round trip
+
+  // Modes 0/2: in order through the FIFO (full: the oldest goes, a skipped target)
   if (fifo_n_ == kFifo) fifo_pop();
   Target& t = at(fifo_n_);
   const double* prev = fifo_n_ > 0 ? at(fifo_n_ - 1).deg : q_deg_;
-  for (int i = 0; i < n_; ++i) t.deg[i] = std::isfinite(cmd.q_target(i)) ? cmd.q_target(i) / kDeg : prev[i];
+  for (int i = 0; i < n_; ++i) t.deg[i] = std::isfinite(cmd.q_target(i)) ? deg[i] : prev[i];
   t.serial = 0;
   ++fifo_n_;
   // The controller consumes one target per tick, so a backlog (its servo fell
   // behind) never drains by itself: beyond 4 targets, drop the oldest unsent
   // one, but never two adjacent ones (one skip doubles one step, well inside
-  // the speed limit; adjacent skips would not be): the next drop waits until a
-  // target after the dropped one has been accepted.
+  // the speed limit; adjacent skips would not be).
   if (fifo_n_ > 4 && at(0).serial == 0 && may_skip_) {
     fifo_pop();
     may_skip_ = false;
     ++stats_.skipped;
   }
-  // Send, oldest first, targets not sent yet or unanswered for 3 cycles (a lost
-  // reply: a resend is at worst a repeated target, never a skipped one): one per
-  // cycle, two while catching up with room (S_OK); modes 0/2 after (re)entering
-  // send the first three times (priming).
+  // Oldest first: targets not sent yet, or unanswered for two round trips (at
+  // least 3 slave cycles: a lost reply; a resend is at worst a repeated target).
+  const double rtt_cycles = stats_.rtt_us > 0 ? stats_.rtt_us * 1e-3 / cfg_.period_cycles : 1.0;
+  const std::int64_t in_flight = std::max<std::int64_t>(3, static_cast<std::int64_t>(std::ceil(2 * rtt_cycles)) + 1) *
+                                 cfg_.period_cycles;
   const int budget = prime_ > 0 ? 1 : (room_ && fifo_n_ > 1 ? 2 : 1);
   const int copies = prime_ > 0 ? 1 + prime_ : 1;
   prime_ = 0;
   room_ = false;
-  const int m = n_ < 7 ? 7 : n_;  // J1..J6 and a 0 (7 values, as the RC7M expects)
   int sent = 0;
   for (int i = 0; i < fifo_n_ && sent < budget; ++i) {
     Target& e = at(i);
-    if (e.serial != 0 && cycle_ - e.sent_cycle < 3) break;  // in flight: nothing newer may overtake it
+    if (e.serial != 0 && cycle_ - e.sent_cycle < in_flight) break;  // in flight: nothing newer may overtake it
     for (int c = 0; c < copies; ++c) {
-      const std::uint16_t s = serial();
-      bcap::Writer w(tx_, sizeof tx_);
-      w.begin(s, cfg_.transport == Transport::kUdp ? s : 0, bcap::kRobotExecute);
-      w.add_i4(h_robot_);
-      w.add_bstr("slvMove");
-      double v[8] = {};
-      for (int j = 0; j < n_; ++j) v[j] = e.deg[j];
-      if (cfg_.float32) w.add_r4_array(v, m);
-      else w.add_r8_array(v, m);
-      const std::size_t len = w.finish();
-      if (!len || !link_.send(tx_, len)) return false;
-      ++stats_.sent;
-      last_move_serial_ = s;
-      move_sent_ns_ = mono_ns();
-      e.serial = s;  // the last copy's reply accepts it
-      expect_reply_ = true;
+      if (!send_move(e.deg)) return false;
+      e.serial = serial_;  // the last copy's reply accepts it
       e.sent_cycle = cycle_;
-      sent_[s % kSentRing] = Sent{s, cycle_};
     }
     ++sent;
   }
@@ -364,30 +496,36 @@ bool BcapDrive::write(const DriveCommand& cmd) noexcept {
 void BcapDrive::shutdown() noexcept {
   if (shut_) return;
   shut_ = true;
-  // Bounded (issue 11): the whole sequence gets kShutdownBudget, each try
+  // Bounded (issue 11): the whole sequence gets kShutdownBudget and each try
   // kShutdownCallTimeout; once a call goes unanswered the controller is taken
   // for dead and the rest is skipped.
   deadline_ns_ = mono_ns() + static_cast<std::int64_t>(kShutdownBudget * 1e9);
+  const bool rc8 = cfg_.controller == BcapController::kRc8;
   try {
-    call("slvChangeMode 0", build_execute(bcap::kRobotExecute, h_robot_, "slvChangeMode", 4, 0), false);
-    call("Motor 0", build_execute(bcap::kRobotExecute, h_robot_, "Motor", 2, 0), false);
-    const bool udp = cfg_.transport == Transport::kUdp;
-    auto simple = [&](std::int32_t id, std::int32_t h, const char* what, bool extra) {
-      const std::uint16_t s = serial();
-      bcap::Writer w(tx_, sizeof tx_);
-      w.begin(s, udp ? s : 0, static_cast<std::uint32_t>(id));
+    auto release = [&](std::int32_t id, std::int32_t h, const char* what) {
+      auto w = start(id);
       if (id != bcap::kServiceStop) w.add_i4(h);
-      if (extra) {
-        w.add_i4(4);
-        w.add_bstr("");
-      }
       call(what, w.finish(), false);
+      return answered_;
     };
-    simple(bcap::kTaskStop, h_task_, "Task_Stop", true);
-    call("PutAutoMode 1", build_execute(bcap::kControllerExecute, h_ctrl_, "PutAutoMode", 2, 1), false);
-    simple(bcap::kRobotRelease, h_robot_, "Robot_Release", false);
-    simple(bcap::kControllerDisconnect, h_ctrl_, "Controller_Disconnect", false);
-    simple(bcap::kServiceStop, 0, "Service_Stop", false);
+    if (!(call("slvChangeMode 0", build_execute(bcap::kRobotExecute, h_robot_, "slvChangeMode", 4, 0), false), answered_))
+      return;
+    if (rc8 && !(call("GiveArm", build_execute(bcap::kRobotExecute, h_robot_, "GiveArm", 0, 0), false), answered_)) return;
+    if (!(call("Motor 0", build_execute(bcap::kRobotExecute, h_robot_, "Motor", 2, 0), false), answered_)) return;
+    if (!rc8) {
+      auto w = start(bcap::kTaskStop);
+      w.add_i4(h_task_);
+      w.add_i4(4);
+      w.add_bstr("");
+      if (!(call("Task_Stop", w.finish(), false), answered_)) return;
+      if (!(call("PutAutoMode 1", build_execute(bcap::kControllerExecute, h_ctrl_, "PutAutoMode", 2, 1), false), answered_))
+        return;
+    }
+    if (!release(bcap::kVariableRelease, h_var_, "Variable_Release")) return;
+    if (!rc8 && !release(bcap::kTaskRelease, h_task_, "Task_Release")) return;
+    if (!release(bcap::kRobotRelease, h_robot_, "Robot_Release")) return;
+    if (!release(bcap::kControllerDisconnect, h_ctrl_, "Controller_Disconnect")) return;
+    release(bcap::kServiceStop, 0, "Service_Stop");
   } catch (...) {
     // shutdown is best effort: the controller may be gone already
   }

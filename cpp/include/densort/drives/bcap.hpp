@@ -24,15 +24,19 @@
 
 namespace densort::bcap {
 
-// ---- VARTYPEs
+// ---- VARTYPEs (COM's numbering; Denso's driver sends handles as UI4)
 inline constexpr std::uint16_t kVtEmpty = 0, kVtI2 = 2, kVtI4 = 3, kVtR4 = 4, kVtR8 = 5, kVtBstr = 8, kVtBool = 11,
-                               kVtVariant = 12, kVtUi1 = 17, kVtArray = 0x2000;
+                               kVtVariant = 12, kVtI1 = 16, kVtUi1 = 17, kVtUi2 = 18, kVtUi4 = 19, kVtI8 = 20,
+                               kVtUi8 = 21, kVtArray = 0x2000;
 
 // ---- function IDs (the subset densort uses and its emulator serves)
 inline constexpr std::int32_t kServiceStart = 1, kServiceStop = 2, kControllerConnect = 3, kControllerDisconnect = 4,
                               kControllerGetRobot = 7, kControllerGetTask = 8, kControllerExecute = 17,
+                              kControllerGetVariable = 9, kControllerGetRobotNames = 13, kControllerGetTaskNames = 14,
+                              kControllerGetVariableNames = 15,
                               kRobotGetVariable = 62, kRobotExecute = 64, kRobotHalt = 70, kRobotRelease = 84,
-                              kTaskStart = 88, kTaskStop = 89, kVariableGetValue = 101, kVariablePutValue = 102;
+                              kTaskGetVariable = 85, kTaskStart = 88, kTaskStop = 89, kTaskRelease = 99,
+                              kVariableGetValue = 101, kVariablePutValue = 102, kVariableRelease = 111;
 
 // ---- HRESULTs
 inline constexpr std::uint32_t kSOk = 0x00000000u;
@@ -45,8 +49,15 @@ inline constexpr std::uint32_t kESpeedLimit = 0x84204051u;  ///< speed limit (0x
 inline constexpr std::uint32_t kENotImpl = 0x80004001u;
 inline constexpr std::uint32_t kEFail = 0x80004005u;
 inline constexpr std::uint32_t kEInvalidArg = 0x80070057u;
-inline constexpr std::uint32_t kENotSlave = 0x83201480u;    ///< densort emulator: slvMove outside slave mode
-inline constexpr std::uint32_t kEMotorOff = 0x83201481u;    ///< densort emulator: slvChangeMode with motor off
+inline constexpr std::uint32_t kEHandle = 0x80070006u;      ///< E_HANDLE: no such object (a released or foreign handle)
+inline constexpr std::uint32_t kEAccessDenied = 0x80070005u;  ///< E_ACCESSDENIED
+// Codes the densort emulator uses where the public documents name none (docs/rc7m.md):
+inline constexpr std::uint32_t kENotSlave = 0x83201480u;    ///< slvMove outside slave mode
+inline constexpr std::uint32_t kEMotorOff = 0x83201481u;    ///< slvChangeMode with motor off
+inline constexpr std::uint32_t kENotTakeArm = 0x83201484u;  ///< RC8: slvChangeMode / slvMove without TakeArm
+inline constexpr std::uint32_t kEArmTaken = 0x83201485u;    ///< the arm is held by another client
+inline constexpr std::uint32_t kENoSlaveTask = 0x83201486u; ///< RC7M: slvChangeMode without the RobSlave task running
+inline constexpr std::uint32_t kEClientLost = 0x83201487u;  ///< the client holding slave mode went silent (watchdog)
 /// True for a failure HRESULT (bit 31 set).
 inline constexpr bool failed(std::uint32_t hr) noexcept { return (hr & 0x80000000u) != 0; }
 
@@ -94,7 +105,12 @@ Error decode(const std::uint8_t* buf, std::size_t len, Packet& out) noexcept;
 long peek_length(const std::uint8_t* buf, std::size_t len) noexcept;
 
 // ---- reading arguments (false if the type does not fit)
-bool get_int(const Arg& a, std::int32_t& v) noexcept;  ///< I2, I4, UI1, BOOL scalar
+bool get_int(const Arg& a, std::int32_t& v) noexcept;  ///< I1, I2, I4, UI1, UI2, UI4 (as its bits), BOOL scalar
+/// Element k of a VARIANT array, as an Arg of its own. False if a is not a
+/// VARIANT array or has fewer elements. Walks the elements (k+1 steps).
+bool variant_element(const Arg& a, int k, Arg& out) noexcept;
+/// I4 / I2 array (or scalar) into ints; n = element count. False if > max.
+bool get_ints(const Arg& a, std::int32_t* out, int max, int& n) noexcept;
 /// BSTR scalar as ASCII (non-ASCII -> '?'), NUL-terminated; false if it does not fit in cap.
 bool get_string(const Arg& a, char* out, std::size_t cap) noexcept;
 bool string_equals(const Arg& a, const char* ascii) noexcept;
@@ -113,6 +129,16 @@ class Writer {
   void add_bstr(const char* ascii) noexcept;
   void add_r4_array(const double* v, int n) noexcept;  ///< stored as float32
   void add_r8_array(const double* v, int n) noexcept;
+  void add_ui4(std::uint32_t v) noexcept;               ///< handles, as Denso's driver sends them
+  void add_bstr_array(const char* const* ascii, int n) noexcept;
+  void add_i4_array(const std::int32_t* v, int n) noexcept;
+  /// A VARIANT array of n elements: begin, then exactly n elem_* calls, then end.
+  void begin_variant_array(int n) noexcept;
+  void elem_i4(std::int32_t v) noexcept;
+  void elem_r8_array(const double* v, int n) noexcept;
+  void elem_ui1_array(const std::uint8_t* v, int n) noexcept;
+  void elem_bstr(const char* ascii) noexcept;
+  void end_variant_array() noexcept;
   /// Total length in bytes (length field, argc and EOT written), 0 on overflow.
   std::size_t finish() noexcept;
 
@@ -122,8 +148,8 @@ class Writer {
   void put32(std::uint32_t v) noexcept;
   void arg_header(std::uint32_t data_size, std::uint16_t vt, std::uint32_t count) noexcept;
   std::uint8_t* buf_;
-  std::size_t cap_, pos_ = 0;
-  int argc_ = 0;
+  std::size_t cap_, pos_ = 0, variant_at_ = 0;
+  int argc_ = 0, variant_left_ = -1;
   bool overflow_ = false;
 };
 

@@ -1,35 +1,45 @@
 // densort/drives/bcap_drive.hpp — b-CAP slave-mode drive: Denso's public
-// position-streaming path (reference/denso-interfaces.md). Position only:
-// each cycle the engine sends the trajectory reference q_d (slvMove, degrees)
-// and reads back the joint angles; there are no current or torque commands,
-// so the engine refuses torque controllers on this drive.
+// position-streaming path (docs/rc7m.md). Position only: each slave cycle the
+// engine sends the trajectory reference q_d (slvMove, degrees) and reads back
+// the joint angles (and, on RC8, the motor currents); there are no current or
+// torque commands, so the engine refuses torque controllers on this drive.
 //
-// Set-up (constructor, blocking, as a public driver ran a real RC7M):
-//   Service_Start; Controller_Connect; Controller_Execute "PutAutoMode" (I2 2);
-//   Controller_GetTask "RobSlave" + Task_Start; Controller_GetRobot "ARM";
-//   Robot_GetVariable "@CURRENT_ANGLE" + Variable_GetValue (degrees);
-//   Robot_Execute "Motor" (I2 1); Robot_Execute "slvChangeMode" (I4 mode, 0x102).
-// Cycle (RT-safe, non-blocking): write() sends Robot_Execute "slvMove" with
-// J1..J6 [deg] and a 0 (R4 x 7 by default; R8 if float32 is off); read() takes
-// the reply to the newest request. Targets go out in order through a 16-slot
-// FIFO: E_BUF_FULL keeps the refused target at the head, so it is resent next
-// cycle and no target is skipped (a skipped one would be a velocity step the
-// controller answers with a speed error); the reference then runs up to 16
-// cycles behind; while it has a backlog and the controller answers S_OK (room
-// in its queue), two targets go per cycle until it has caught up, and a backlog
-// beyond 4 sheds its oldest unsent target, never two in a row. S_BUF_FULL
-// is success. Modes 0 and 2 (3-slot queues) are primed with two extra copies
-// of the first target, so a cycle of jitter between the engine's clock and the
-// controller's does not run the queue dry; the clocks still drift (a cycle
-// lost to a stall of the engine's process empties it: 0x84201482), so these
-// modes suit a controller-locked client clock; mode 1 (the default) holds on a
-// missed cycle instead. Any failure HRESULT (0x84201482
-// command value creation delay, 0x8420404x acceleration, 0x8420405x speed, ...)
-// latches a drive fault whose error code is the HRESULT. recover() (the
-// engine's RESET): Controller_Execute "ClearError", Motor 1, slvChangeMode
-// again, without blocking the loop. Motor off (FAULT/ESTOP) sends
-// slvChangeMode 0 and Motor 0. shutdown(): slvChangeMode 0, Motor 0,
-// Task_Stop, PutAutoMode (I2 1), Robot_Release, Controller_Disconnect, Service_Stop.
+// Two controller kinds, each with the call sequence of the public driver that
+// runs it (docs/rc7m.md has both, with the HRESULT of each misuse):
+//   RC7M (1 ms slave cycle; the public RC7M driver): Service_Start;
+//     Controller_Connect "CaoProv.DENSO.RC7"; Controller_Execute "PutAutoMode"
+//     (I2 2); Controller_GetTask "RobSlave" + Task_Start; Controller_GetRobot;
+//     Robot_GetVariable "@CURRENT_ANGLE" + Variable_GetValue; Robot_Execute
+//     "Motor" (I2 1); Robot_Execute "slvChangeMode" (I4 mode). slvMove with R4
+//     (or R8) x 7: J1..J6 [deg] and a 0; the reply is the same array.
+//   RC8 (8 ms; Denso's denso_robot_core): Service_Start ",WDT=..,InvokeTimeout=..";
+//     Controller_Connect "CaoProv.DENSO.VRC"; Controller_GetRobot;
+//     Robot_GetVariable "@CURRENT_ANGLE" + Variable_GetValue; "Motor" (I2 1);
+//     "slvSendFormat" (I4 0); "slvRecvFormat" (I4 0x0042: joints + motor
+//     current); "TakeArm" (I4 [0, 1]); "slvChangeMode" (I4 mode). slvMove with
+//     R8 x 8; the reply is a VARIANT array [R8 x 8 joints, R8 x 8 currents].
+// Exit: slvChangeMode 0, (RC8: GiveArm), Motor 0, (RC7M: Task_Stop, PutAutoMode
+// 1), Variable_Release, (RC7M: Task_Release), Robot_Release,
+// Controller_Disconnect, Service_Stop — at most 0.8 s in all, and cut short
+// once the controller stops answering (issue 11).
+//
+// Cycle (RT-safe, non-blocking): write() sends one target per slave cycle.
+//   Mode 1 (0x1nn, one slot overwritten): pipelined — every slave cycle's
+//   target goes out as soon as it is due, whatever the round trip, never twice.
+//   Modes 0/2 (3-slot queues): a 16-slot FIFO keeps them in order: E_BUF_FULL
+//   leaves the refused target at the head (resent, counted), nothing newer goes
+//   while an older one is unanswered for 2 round trips (at least 3 cycles),
+//   two go per cycle only while catching up with room (S_OK), a backlog beyond
+//   4 sheds its oldest unsent target (never two adjacent ones); the first
+//   target after (re)entering is primed twice more.
+// read() takes the newest reply: its angles were sampled when the controller
+// took that request, so DriveState::age is the number of engine periods
+// between the requests of the two positions (the velocity step). Misses are
+// counted in slave cycles: a slave cycle with requests out and no reply is one
+// miss, and max_misses in a row is DRIVE_LINK_LOST. The round trip is each
+// reply's time since its own request. A failure HRESULT latches a drive fault
+// whose error code is the HRESULT; recover() (RESET) runs ClearError, Motor 1,
+// (RC8: TakeArm), slvChangeMode without blocking the loop.
 #pragma once
 
 #include <string>
@@ -40,16 +50,24 @@
 
 namespace densort {
 
+enum class BcapController { kRc7m, kRc8 };
+/// "rc7m" | "rc8"; throws std::invalid_argument otherwise.
+BcapController parse_bcap_controller(const std::string& s);
+
 struct BcapDriveConfig {
   Transport transport = Transport::kUdp;
   std::string host = "127.0.0.1";
   int port = 5007;
-  std::int32_t mode = 0x102;     ///< slave mode word: 0x102 RC7M joint async (mode 1); 0x002, 0x202 modes 0, 2
-  bool float32 = true;           ///< slvMove arrays as R4 (the RC7M driver) or R8
+  BcapController controller = BcapController::kRc7m;
+  std::int32_t mode = 0x102;     ///< slave mode word: 0x102 joint, mode 1 (async, one slot); 0x002, 0x202 modes 0, 2
+  bool float32 = true;           ///< RC7M: slvMove arrays as R4 (the public RC7M driver) or R8; RC8 always R8
   int max_misses = 10;           ///< consecutive slave cycles without a reply before DRIVE_LINK_LOST
   int period_cycles = 1;         ///< the controller's slave cycle in engine periods: 1 RC7M (1 ms), 8 RC8 (8 ms)
-  double call_timeout = 0.5;     ///< [s] per set-up call (UDP: 3 tries)
+  double call_timeout = 0.5;     ///< [s] per set-up call try (UDP: 3 tries, Denso's retry rule)
   std::string robot = "ARM", task = "RobSlave";
+  bool current_readback = true;  ///< RC8: ask for the motor currents (slvRecvFormat 0x0042)
+  double current_scale = 1.0;    ///< [A] per unit of the controller's current value (not public for a real RC8)
+  int wdt_ms = 400;              ///< RC8: Service_Start's WDT option [ms] (Denso's driver's default)
 };
 
 class BcapDrive final : public Drive {
@@ -67,31 +85,45 @@ class BcapDrive final : public Drive {
   void shutdown() noexcept override;
   DriveStats stats() const noexcept override { return stats_; }
   std::uint32_t error() const noexcept { return error_; }
+  /// The receive format in use (0: bare joint array, RC7M).
+  std::int32_t recv_format() const noexcept { return recv_format_; }
+
+  static constexpr double kShutdownBudget = 0.8;        ///< [s] the whole exit sequence, against a dead controller
+  static constexpr double kShutdownCallTimeout = 0.05;  ///< [s] per try at exit (a live controller answers in ms)
 
  private:
-  enum class Phase { kStreaming, kStopping, kStopped, kClearing, kMotorOn, kChangingMode };
-  /// Blocking request/response for set-up and shutdown; returns the HRESULT (or
-  /// throws on timeout when `throw_on_fail`). The reply is left in reply_.
+  enum class Phase { kStreaming, kStopping, kStopped, kClearing, kMotorOn, kTakingArm, kChangingMode };
+  /// Blocking request/response for set-up and shutdown; returns the HRESULT
+  /// (throws on failure when `throw_on_fail`). UDP retries follow Denso's
+  /// rule: a new serial, the first try's serial in the reserved field. The
+  /// reply is left in reply_; answered_ tells whether one came.
   std::uint32_t call(const char* what, std::size_t len, bool throw_on_fail = true);
   std::size_t build_execute(std::int32_t id, std::int32_t handle, const char* cmd, int param_kind, std::int32_t param);
+  std::size_t build_take_arm();
+  bcap::Writer start(std::int32_t id);
   void send_phase_packet() noexcept;
+  void setup_rc7m();
+  void setup_rc8();
+  void read_start_pose();
   std::uint16_t serial() noexcept { return serial_ = bcap::next_serial(serial_); }
+  bool pipelined() const noexcept { return (cfg_.mode >> 8) == 1; }
+  /// Parse a slvMove reply by the receive format: joint angles [deg] and currents.
+  bool parse_reply(double* q_deg, double* current) noexcept;
+  bool send_move(const double* deg) noexcept;
 
   int n_;
   BcapDriveConfig cfg_;
   FrameLink link_;
   std::int32_t h_ctrl_ = 0, h_robot_ = 0, h_task_ = 0, h_var_ = 0;
-  std::uint16_t serial_ = 0, last_move_serial_ = 0, last_reply_serial_ = 0, phase_serial_ = 0;
+  std::int32_t recv_format_ = 0;
+  std::uint16_t serial_ = 0, last_reply_serial_ = 0, phase_serial_ = 0;
   Phase phase_ = Phase::kStreaming;
   int phase_wait_ = 0;
-  bool fault_ = false, shut_ = false, room_ = false;
-  static constexpr double kShutdownBudget = 0.8;        ///< [s] the whole exit sequence, against a dead controller
-  static constexpr double kShutdownCallTimeout = 0.05;  ///< [s] per try at exit (a live controller answers in ms)
+  bool fault_ = false, shut_ = false, room_ = false, answered_ = false;
   std::int64_t deadline_ns_ = 0;  ///< shutdown's deadline (0: none)
-  std::int64_t move_sent_ns_ = 0;  ///< send time of the last slvMove (round trip)
   int prime_ = 0;  ///< extra copies of the next target to send (modes 0, 2)
-  /// Targets not yet accepted by the controller, oldest first. serial: the
-  /// serial it was last sent under (0: to be sent); sent_cycle: when.
+  /// Modes 0/2: targets not yet accepted by the controller, oldest first.
+  /// serial: the serial it was last sent under (0: to be sent); sent_cycle: when.
   struct Target {
     double deg[8];
     std::uint16_t serial;
@@ -101,7 +133,7 @@ class BcapDrive final : public Drive {
   Target fifo_[kFifo] = {};
   int fifo_head_ = 0, fifo_n_ = 0;
   std::int64_t cycle_ = 0;
-  bool may_skip_ = true, expect_reply_ = false;
+  bool may_skip_ = true;
   Target& at(int i) noexcept { return fifo_[(fifo_head_ + i) % kFifo]; }
   void fifo_pop(int k = 1) noexcept {
     for (; k > 0 && fifo_n_ > 0; --k) {
@@ -109,20 +141,21 @@ class BcapDrive final : public Drive {
       --fifo_n_;
     }
   }
-  /// The engine cycle each recent slvMove went out in, by serial: a reply's
-  /// position is sampled when the controller takes that request, so the time
-  /// between two positions is the time between their requests, which differs
-  /// from one period after refused (E_BUF_FULL) or unanswered cycles. The
-  /// velocity estimator is given that step (DriveState::age).
+  /// Each recent slvMove by serial: the engine cycle it went out in and when
+  /// (the velocity step between two positions, and each reply's round trip).
   struct Sent {
     std::uint16_t serial;
-    std::int64_t cycle;
+    std::int64_t cycle, ns;
   };
-  static constexpr int kSentRing = 64;
+  static constexpr int kSentRing = 256;
   Sent sent_[kSentRing] = {};
   std::int64_t last_sample_cycle_ = -1;  ///< request cycle of the last position used (-1: none yet)
+  // slave-cycle miss accounting
+  bool sent_any_ = false;
+  int replies_since_boundary_ = 0;
   std::uint32_t error_ = 0;
-  double q_deg_[8] = {};
+  double q_deg_[8] = {}, current_[8] = {};
+  bool have_current_ = false;
   DriveStats stats_;
   bcap::Packet reply_;
   std::uint8_t rx_[bcap::kMaxPacket], tx_[bcap::kMaxPacket];
