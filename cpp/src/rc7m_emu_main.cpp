@@ -317,6 +317,7 @@ struct Emu {
   char calls[kCalls][40] = {};
   int n_calls = 0;
   bool logged_move = false;
+  double q_trip_deg[8] = {};  // the arm's pose when the b-CAP watchdog released it
   std::uint8_t rx[bcap::kMaxPacket], tx[bcap::kMaxPacket];
 
   Emu(const Args& args, const EngineConfig& c)
@@ -929,19 +930,20 @@ struct Emu {
     }
   }
 
-  /// The b-CAP watchdog: the client that holds slave mode (or the arm) sent
-  /// nothing for bcap_watchdog_ms: it is released (slave mode left with
-  /// 0x83201487, motor off, arm given back).
+  /// The b-CAP watchdog: the client that holds slave mode sent nothing for
+  /// bcap_watchdog_ms: it is released (slave mode left with 0x83201487, motor
+  /// off, the arm given back). Outside slave mode nothing streams, so nothing
+  /// is watched (a set-up call may take its time).
   void bcap_watchdog() {
-    const int ci = slave_client >= 0 ? slave_client : arm_owner;
+    const int ci = slave_client;
     if (ci < 0) return;
     const std::int64_t limit = std::max<std::int64_t>(1, std::llround(a.bcap_watchdog_ms * 1e-3 / dt));
     if (tick - clients[ci].last_tick < limit) return;
     ++bc.watchdog_trips;
     bc.watchdog_trip_tick = tick;
-    if (slave_client == ci) bcap_error = bcap::kEClientLost;
+    for (int i = 0; i < n; ++i) q_trip_deg[i] = plant.q()(i) / kDeg;
+    bcap_error = bcap::kEClientLost;
     release_client(ci);
-    if (slave_client < 0 && bcap_error == 0) bcap_error = bcap::kEClientLost;
   }
 
   /// One servo tick of slave mode: take a target per the mode's buffer rule.
@@ -1145,6 +1147,8 @@ void print_stats(const Emu& e, const Args& a, double wall_s) {
                (unsigned long long)bo.duplicated, (unsigned long long)bo.reordered, (unsigned long long)bo.corrupted,
                (unsigned long long)bo.delayed);
   for (int k = 0; k < e.n_calls; ++k) std::fprintf(f, "%s\"%s\"", k ? ", " : "", e.calls[k]);
+  std::fprintf(f, "],\n   \"q_deg_at_trip\": [");
+  for (int i = 0; i < e.n; ++i) std::fprintf(f, "%s%.6f", i ? ", " : "", e.q_trip_deg[i]);
   std::fprintf(f, "]}}\n");
   if (f != stdout) std::fclose(f);
   else std::fflush(stdout);

@@ -520,3 +520,432 @@ def test_a_lab_side_written_from_the_docs_talks_to_the_emulator_and_its_servo_pi
     procs.stop(emu)
     e = stats(tmp_path / "emu.json")["stream"]
     assert e["servo_ticks"] > 2000 and e["corrupt"] == 1 and e["last_applied_seq"] == seq
+
+
+# ---------------------------------------------------------------- issue 11: a dead peer, a bounded exit
+def _status_rate_after(st, k):
+    """Cycles per wall second in the status after index k, and the gaps in the cycle counter."""
+    dc = st["cycle"][-1] - st["cycle"][k]
+    dt = (st["utime"][-1] - st["utime"][k]) * 1e-6
+    return dc / dt, int((np.diff(st["cycle"][k:]) != 1).sum())
+
+
+@need_netns
+@pytest.mark.parametrize("transport,how", [("udp", "kill"), ("tcp", "kill"), ("udp", "freeze")])
+def test_after_its_peer_dies_the_stream_loop_keeps_its_period(procs, tmp_path, transport, how):
+    """Issue 11 item 4: with the peer gone, ppoll returned at once and the
+    SCHED_FIFO thread spun at ~600 000 cycles/s, dropping status. After the
+    fault the loop must keep its 1 kHz period: every status published (no
+    gaps in the cycle counter) at 1000 cycles/s within 20 %."""
+    sig = signal.SIGKILL if how == "kill" else signal.SIGSTOP
+    st = _faults_log(procs, tmp_path, lambda emu: emu.send_signal(sig), transport)
+    _, _, code, _, k_fault = _last_fresh_then_fault(st)
+    assert code == 26
+    k = k_fault + 20                                           # from just after the fault to the end (0.5 s)
+    rate, gaps = _status_rate_after(st, k)
+    print(f"{transport} {how}: {rate:.0f} cycles/s after the fault over {len(st['cycle']) - k} status, {gaps} gaps")
+    assert gaps == 0
+    assert 800 < rate < 1200, rate
+
+
+@need_netns
+def test_shutdown_against_a_dead_bcap_controller_takes_under_1_s(procs, client, tmp_path):
+    """Issue 11 item 5: the exit sequence (seven calls, three tries of 0.5 s
+    each) took 10.5 s against a controller that never answers. Now the whole
+    sequence has 0.8 s and stops at the first unanswered call."""
+    emu, _, bport = procs.emulator(BCAP_CFG, extra=EMU_RT, stream="off")
+    eng = procs.engine(BCAP_CFG, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
+    client.wait_for(lambda s: s.drive == 3 and s.drive_fresh, 5.0)
+    emu.send_signal(signal.SIGSTOP)                            # alive (its port stays bound), never answering
+    s = client.wait_for(lambda s: s.state == 4, 2.0)
+    assert s.fault_code == 26
+    t0 = time.monotonic()
+    eng.send_signal(signal.SIGTERM)
+    eng.wait(15)
+    took = time.monotonic() - t0
+    emu.send_signal(signal.SIGCONT)
+    print(f"exit against a dead b-CAP controller: {took:.3f} s")
+    assert eng.returncode == 0 and took < 1.0, took
+
+
+# ---------------------------------------------------------------- issue 12: the stream link under attack
+ATTACKER = open(__file__.replace("test_rc7m.py", "rc7m_attacker.py")).read()
+AS_NOBODY = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", "/usr/bin/python3", "-"]
+
+
+def _attack(*args):
+    """Run the attacker as uid 65534 (no access to the key file); its JSON line."""
+    r = subprocess.run(AS_NOBODY + [str(a) for a in args], input=ATTACKER, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["uid"] == 65534
+    return out
+
+
+def _engine_udp_port(emu_port):
+    """The engine's end of the UDP stream link: the socket connected to the emulator's port."""
+    for line in open("/proc/net/udp").read().splitlines()[1:]:
+        f = line.split()
+        local, remote = f[1], f[2]
+        if int(remote.split(":")[1], 16) == emu_port:
+            return int(local.split(":")[1], 16)
+    raise AssertionError("no UDP socket connected to the emulator")
+
+
+@need_netns
+@pytest.mark.parametrize("transport", ["udp", "tcp"])
+def test_another_user_cannot_take_over_feed_or_drop_the_stream_link(procs, client, tmp_path, transport):
+    """Issue 12: a uid-65534 process took over the link with one datagram (the
+    emulator made the last sender its peer) and drove J1 to 505 deg; with
+    SO_REUSEADDR it bound the port and fed the engine 1000 spoofed states; over
+    TCP a bare connect dropped the engine. Now: it cannot bind the port, its
+    commands (v1, or v2 under a key it made up) and its connects change
+    nothing, its states are never used, and the engine holds throughout."""
+    log_path = tmp_path / "attack.lcmlog"
+    logger = procs.logger(log_path)
+    emu, sport, _ = procs.emulator(extra=EMU_RT + LOOSE_WATCHDOG, stats=tmp_path / "emu.json", stream=transport, bcap="off")
+    eng = procs.engine(STREAM_CFG, extra=["--drive", f"stream+{transport}://127.0.0.1:{sport}", "--realtime"], pin=True)
+    before = client.wait_for(lambda s: s.drive == 2 and s.drive_fresh and s.state == 1, 5.0)
+    rejected0 = before.drive_rejected
+    bound = _attack("bind", transport, sport)
+    assert not bound["bound"], bound                               # the port is not shared
+    forged = _attack("forge", transport, sport, 300 if transport == "udp" else 40)
+    assert forged["sent"] > 0
+    fed = None
+    if transport == "udp":
+        fed = _attack("states", _engine_udp_port(sport), 1000)   # spoofed states at the engine's own port
+        assert fed["sent"] == 1000
+    time.sleep(0.3)
+    after = client.status()
+    assert eng.poll() is None
+    procs.stop(eng, signal.SIGTERM)
+    time.sleep(0.3)
+    procs.stop(logger)
+    procs.stop(emu)
+    e = stats(tmp_path / "emu.json")["stream"]
+    st = read_log(log_path)["DENSORT_STATUS"]
+    st = {k: v[st["fault_code"] != 25] for k, v in st.items()}   # up to the SIGTERM that ends the run
+    moved = np.degrees(np.abs(st["q"] - st["q"][0])).max(axis=0)
+    print(f"{transport}: bind {bound}, forged {forged}, fed {fed}; emulator foreign {e['foreign']} corrupt {e['corrupt']} "
+          f"peer_locks {e['peer_locks']}; engine state {after.state}, rejected {after.drive_rejected - rejected0}, "
+          f"J moved {moved.round(3)} deg")
+    assert after.state == 1 and after.fault_code == 0             # never dropped, never faulted
+    assert (st["state"] != 4).all() and st["drive_fresh"].mean() > 0.99
+    assert e["peer_locks"] == 1                                    # the engine's hello, and nobody after it
+    if transport == "udp":
+        assert e["foreign"] >= 0.95 * forged["sent"]               # every forged datagram seen, counted, dropped
+    else:
+        assert e["foreign"] > 0                                    # forged frames on the candidate connections
+    assert moved[0] < 0.05                                         # J1 (vertical, no gravity) holds: the forged 0.6 A never applied
+    assert (np.degrees(np.abs(st["e"])).max(axis=0) < 3.0).all()  # and every joint holds as it does unattacked
+    assert after.drive_rejected - rejected0 == 0                   # the kernel delivers only the emulator's datagrams
+
+
+# ---------------------------------------------------------------- issue 14: b-CAP as Denso's own driver speaks it
+def _barg(vt, count, data):
+    return struct.pack("<IHI", 6 + len(data), vt, count) + data
+
+
+def _bstr(s):
+    b = s.encode("utf-16-le")
+    return _barg(8, 1, struct.pack("<I", len(b)) + b)
+
+
+def _i2(v):
+    return _barg(2, 1, struct.pack("<h", v))
+
+
+def _i4(v):
+    return _barg(3, 1, struct.pack("<i", v))
+
+
+def _ui4(v):
+    return _barg(19, 1, struct.pack("<I", v))
+
+
+def _i4s(vs):
+    return _barg(0x2003, len(vs), struct.pack(f"<{len(vs)}i", *vs))
+
+
+def _r8s(vs):
+    return _barg(0x2005, len(vs), struct.pack(f"<{len(vs)}d", *vs))
+
+
+def _variant(elems):
+    """A VARIANT array: elements (vt, count, data bytes)."""
+    return _barg(0x200C, len(elems), b"".join(struct.pack("<HI", vt, c) + d for vt, c, d in elems))
+
+
+def _bpacket(serial, reserved, fid, args):
+    body = struct.pack("<HHIH", serial, reserved, fid, len(args)) + b"".join(args)
+    return b"\x01" + struct.pack("<I", len(body) + 6) + body + b"\x04"
+
+
+_FIXED = {2: ("h", 2), 3: ("i", 4), 4: ("f", 4), 5: ("d", 8), 17: ("B", 1), 19: ("I", 4)}
+
+
+def _bvalue(vt, count, data):
+    """A decoded argument: numbers (scalar or list), a string, or a list of (vt, value) for VARIANT arrays."""
+    base = vt & ~0x2000
+    if base == 0:
+        return None
+    if base in _FIXED:
+        code, size = _FIXED[base]
+        assert len(data) == size * count
+        vals = list(struct.unpack(f"<{count}{code}", data))
+        return vals if vt & 0x2000 else vals[0]
+    if base == 8:
+        n = struct.unpack_from("<I", data)[0]
+        return data[4:4 + n].decode("utf-16-le")
+    if base == 12:
+        out, off = [], 0
+        for _ in range(count):
+            evt, ec = struct.unpack_from("<HI", data, off)
+            off += 6
+            size = _FIXED[evt & ~0x2000][1] * ec
+            out.append((evt, _bvalue(evt, ec, data[off:off + size])))
+            off += size
+        assert off == len(data)
+        return out
+    raise AssertionError(f"VARTYPE {vt}")
+
+
+def _bparse(b):
+    assert b[0] == 1 and b[-1] == 4 and struct.unpack_from("<I", b, 1)[0] == len(b)
+    serial, reserved, hr, argc = struct.unpack_from("<HHIH", b, 5)
+    off, args = 15, []
+    for _ in range(argc):
+        alen, vt, count = struct.unpack_from("<IHI", b, off)
+        args.append((vt, _bvalue(vt, count, b[off + 10:off + 4 + alen])))
+        off += 4 + alen
+    assert off == len(b) - 1
+    return serial, reserved, hr, args
+
+
+class _BcapClient:
+    """A b-CAP client over UDP, written from Denso's documents (not from densort's code)."""
+
+    def __init__(self, port):
+        self.s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.s.connect(("127.0.0.1", port))
+        self.s.settimeout(1.0)
+        self.serial = 0
+        self.last = None
+
+    def call(self, fid, *args, serial=None, reserved=None):
+        if serial is None:
+            self.serial = self.serial % 65535 + 1
+            serial = self.serial
+        pkt = _bpacket(serial, serial if reserved is None else reserved, fid, list(args))
+        self.last = (fid, args, serial)
+        self.s.send(pkt)
+        while True:
+            rs, _, hr, out = _bparse(self.s.recv(4096))
+            if rs == serial and hr != 0x900:                      # S_EXECUTING: still running
+                return hr, (out[0][1] if out else None), out
+
+    def close(self):
+        self.s.close()
+
+
+ROBOT_EXECUTE, CONTROLLER_CONNECT = 64, 3
+
+
+@need_netns
+def test_denso_drivers_rc8_call_sequence_through_slave_mode_with_current_readback_and_back_out(procs, tmp_path):
+    """The order of Denso's public RC8 driver (denso_robot_core, as
+    docs/rc7m.md gives it): Service_Start with its WDT/InvokeTimeout option;
+    Controller_Connect on the VRC provider; Controller_GetRobot; Motor;
+    slvSendFormat (0x120: hand + mini I/O), slvRecvFormat ([0x174, 1]: P + J
+    poses, time stamp in us, hand + mini I/O, motor current); TakeArm; slvChangeMode
+    0x202; slvMove as a VARIANT array; slvChangeMode 0; GiveArm. Handles as
+    UI4, as that driver sends them; the misuses get their documented codes;
+    a retry (new serial, the first in the reserved field) is answered without
+    a second run; a second client cannot take the arm."""
+    emu, _, bport = procs.emulator(BCAP_CFG, extra=EMU_RT + ["--controller", "rc8"], stats=tmp_path / "emu.json",
+                                   stream="off")
+    c = _BcapClient(bport)
+    hr, _, _ = c.call(1, _bstr(",WDT=400,InvokeTimeout=180000"))
+    assert hr == 0
+    hr, _, _ = c.call(CONTROLLER_CONNECT, _bstr(""), _bstr("CaoProv.DENSO.RC7"), _bstr("localhost"), _bstr(""))
+    assert hr == 0x80070057                                     # the RC7M's provider on an RC8: refused
+    hr, hc, _ = c.call(CONTROLLER_CONNECT, _bstr(""), _bstr("CaoProv.DENSO.VRC"), _bstr("localhost"), _bstr(""))
+    assert hr == 0
+    hr, hrob, _ = c.call(7, _ui4(hc), _bstr("Arm"), _bstr(""))
+    assert hr == 0
+    def execute(cmd, *param):
+        return c.call(ROBOT_EXECUTE, _ui4(hrob), _bstr(cmd), *(param or (_barg(0, 1, b""),)))
+    assert execute("Motor", _i2(1))[0] == 0
+    assert execute("slvRecvFormat", _i4(0x0800))[0] == 0x80070057      # an undefined bit
+    assert execute("slvSendFormat", _i4(0x120))[0] == 0
+    assert execute("slvRecvFormat", _i4s([0x174, 1]))[0] == 0
+    assert execute("slvChangeMode", _i4(0x202))[0] == 0x83201484       # RC8: no TakeArm yet
+    assert execute("TakeArm", _i4s([0, 1]))[0] == 0
+    assert execute("slvChangeMode", _i4(0x202))[0] == 0
+    # slave mode: 8 ms cycle, sync (mode 2: the reply comes when a slot frees)
+    hr, _, _ = c.call(ROBOT_EXECUTE, _ui4(hrob), _bstr("slvMove"), _r8s([0.0] * 7))
+    assert hr == 0x80070057                                     # a bare 7-value array is not the VARIANT the format implies
+    q0 = np.array([0.0, 0.0, 90.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    replies, t_prev = [], None
+    for k in range(250):                                        # 2 s: J1 to +5 deg
+        pose = q0 + np.array([5.0 * min(1.0, k / 200.0)] + [0.0] * 7)
+        move = _variant([(0x2005, 8, struct.pack("<8d", *pose)), (3, 1, struct.pack("<i", 0)), (3, 1, struct.pack("<i", 0))])
+        hr, out, _ = c.call(ROBOT_EXECUTE, _ui4(hrob), _bstr("slvMove"), move)
+        assert hr in (0, 0x0F200501), hex(hr)
+        # the receive format's VARIANT array, in Denso's order: time stamp, poses, mini I/O, hand I/O, current
+        assert [vt for vt, _ in out] == [3, 0x2005, 3, 3, 0x2005], out
+        ts, poses, _, _, current = [v for _, v in out]
+        assert len(poses) == 7 + 8 and len(current) == 8
+        if t_prev is not None:
+            assert ts >= t_prev                                 # microseconds, never back (two replies can share a tick)
+        t_prev = t_prev if t_prev is not None and ts == t_prev else ts
+        t_first = ts if k == 0 else t_first
+        replies.append((np.array(poses[7:]), np.array(current), np.array(poses[:7])))
+    assert 1.5e6 < t_prev - t_first < 3e6                         # 250 cycles of 8 ms, in us
+    joints, currents, p = replies[-1]
+    assert abs(joints[0] - 5.0) < 0.5 and abs(joints[2] - 90.0) < 0.5 and joints[6] == joints[7] == 0.0
+    # the motor currents: gravity loads J2 and J3 (not J1, a vertical axis); axes 7 and 8 do not exist
+    assert abs(currents[1]) > 0.01 and abs(currents[2]) > 0.01 and currents[6] == currents[7] == 0.0
+    assert np.all(np.isfinite(currents)) and np.all(np.abs(currents[:6]) <= 20.0)
+    assert 50.0 < np.linalg.norm(p[:3]) < 1500.0                # a flange position in mm within the arm's reach
+    # a retry of the last request, Denso's way: a new serial, the first one in the reserved field
+    fid, args, first = c.last
+    retry = c.call(fid, *args, serial=first + 1000, reserved=first)
+    assert retry[0] in (0, 0x0F200501)
+    # a second client: the arm is held
+    other = _BcapClient(bport)
+    assert other.call(1)[0] == 0
+    _, hc2, _ = other.call(CONTROLLER_CONNECT, _bstr(""), _bstr("CaoProv.DENSO.VRC"), _bstr("localhost"), _bstr(""))
+    _, hrob2, _ = other.call(7, _ui4(hc2), _bstr("Arm"), _bstr(""))
+    assert other.call(ROBOT_EXECUTE, _ui4(hrob2), _bstr("TakeArm"), _i4s([0, 1]))[0] == 0x83201485
+    assert other.call(ROBOT_EXECUTE, _ui4(hrob2), _bstr("slvChangeMode"), _i4(0))[0] == 0x83201485
+    other.close()
+    move = _variant([(0x2005, 8, struct.pack("<8d", *pose)), (3, 1, struct.pack("<i", 0)), (3, 1, struct.pack("<i", 0))])
+    assert c.call(ROBOT_EXECUTE, _ui4(hrob), _bstr("slvMove"), move)[0] in (0, 0x0F200501)   # still ours
+    # back out, in Denso's order: slvChangeMode 0, GiveArm; then motor off and the releases
+    assert execute("slvChangeMode", _i4(0))[0] == 0
+    assert execute("GiveArm")[0] == 0
+    assert execute("Motor", _i2(0))[0] == 0
+    assert c.call(84, _ui4(hrob))[0] == 0                        # Robot_Release
+    assert c.call(4, _ui4(hc))[0] == 0                           # Controller_Disconnect
+    assert c.call(2)[0] == 0                                     # Service_Stop
+    c.close()
+    procs.stop(emu)
+    b = stats(tmp_path / "emu.json")["bcap"]
+    print(f"Denso's RC8 sequence: {b['calls'][:14]} ...; moves {b['moves']}, retries {b['retries']}")
+    assert b["controller"] == "rc8" and b["slave_mode"] == -1 and not b["motor"]
+    assert b["retries"] == 1 and b["moves"] == 1 + 250 + 1      # the retry did not run again
+    assert b["arm_refusals"] == 2 and b["malformed"] == 0 and b["unknown"] == 0
+    assert b["calls"][:11] == ["Service_Start", "Controller_Connect", "Controller_Connect", "Controller_GetRobot",
+                               "Robot_Execute Motor", "Robot_Execute slvRecvFormat", "Robot_Execute slvSendFormat",
+                               "Robot_Execute slvRecvFormat", "Robot_Execute slvChangeMode", "Robot_Execute TakeArm",
+                               "Robot_Execute slvChangeMode"]
+
+
+def _rc8_config(tmp_path, extra=""):
+    cfg = config_with(tmp_path, BCAP_CFG, "rc8.yaml", extra)
+    cfg.write_text(cfg.read_text().replace("controller: rc7m", "controller: rc8").replace("float32: true", "float32: false")
+                   .replace("period_ms: 1", "period_ms: 8"))
+    return cfg
+
+
+@need_netns
+def test_rc8_10_s_move_with_5_percent_datagram_loss_keeps_the_link_and_reads_the_currents(procs, tmp_path):
+    """Misses counted in 1 ms engine cycles declared an RC8 link lost after
+    1.25 slave cycles (fault 26 after 0.37 s at 5 % loss). Counted in slave
+    cycles, 10 in a row at 5 % loss each way is a ~1e-10 event. The run also
+    logs the motor currents the RC8 returns (slvRecvFormat 0x0042) and their
+    torques G Kt i (Table 6.1, written out here)."""
+    cfg = _rc8_config(tmp_path, "schedule:\n  - {t: 0.5, q_deg: [30, 20, 110, 20, 20, 20], duration: 10.0}\n")
+    log_path = tmp_path / "rc8.lcmlog"
+    logger = procs.logger(log_path)
+    emu, _, bport = procs.emulator(cfg, extra=EMU_RT + ["--controller", "rc8", "--drop", "0.05", "--seed", "3"],
+                                   stats=tmp_path / "emu.json", stream="off")
+    eng = procs.engine(cfg, duration=11.0, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
+    assert eng.wait(60) == 0
+    time.sleep(0.3)
+    procs.stop(logger)
+    procs.stop(emu)
+    st = read_log(log_path)["DENSORT_STATUS"]
+    b = stats(tmp_path / "emu.json")["bcap"]
+    print(f"RC8 at 5 % loss: states {np.unique(st['state'])}, slave misses {st['drive_slave_misses'][-1]}, "
+          f"longest run {st['drive_misses'].max()}, rtt {st['drive_rtt_us'][-1]:.0f} us; emulator dropped "
+          f"{b['inject_in']['dropped']} in, {b['inject_out']['dropped']} out")
+    assert (st["state"] != 4).all(), (st["fault_code"].max(), hex(int(st["drive_error"].max())))
+    assert b["inject_in"]["dropped"] > 30 and b["inject_out"]["dropped"] > 30
+    assert st["drive_slave_misses"][-1] > 0 and st["drive_misses"].max() < 10
+    assert (st["drive_rtt_us"][-100:] > 0).all()                # measured, each reply's own round trip
+    final = np.degrees(st["q"][-1])
+    assert np.abs(final - [30, 20, 110, 20, 20, 20]).max() < 0.5
+    meas = st["current_measured"].astype(bool)
+    assert meas[len(meas) // 2:].all()
+    gkt = np.array([120, 160, 120, 100, 100, 100]) * np.array([0.38, 0.38, 0.22, 0.21, 0.21, 0.21])
+    np.testing.assert_allclose(st["tau_meas"][meas], st["current_meas"][meas] * gkt, rtol=1e-12, atol=1e-12)
+    assert np.abs(st["current_meas"][meas][:, 1]).max() > 0.05  # gravity on J2, measured
+    assert b["recv_format"] == 0x42 and b["calls"][:11] == [
+        "Service_Start", "Controller_Connect", "Controller_GetRobot", "Robot_GetVariable", "Variable_GetValue",
+        "Robot_Execute Motor", "Robot_Execute slvSendFormat", "Robot_Execute slvRecvFormat", "Robot_Execute TakeArm",
+        "Robot_Execute slvChangeMode", "Robot_Execute slvMove"]
+    assert b["calls"][-7:] == ["Robot_Execute slvChangeMode", "Robot_Execute GiveArm", "Robot_Execute Motor",
+                               "Variable_Release", "Robot_Release", "Controller_Disconnect", "Service_Stop"]
+
+
+@need_netns
+def test_bcap_with_2_ms_delay_each_way_keeps_the_servo_within_the_following_error_limit(procs, tmp_path):
+    """A 4 ms round trip on the RC7M's 1 ms cycle: targets went out in pairs
+    every 2 ms and the servo ran 14 deg behind on J5, with drive_rtt_us at -1.
+    Mode 1 now sends one target per slave cycle whatever the round trip, and
+    the round trip is measured. The engine's following-error check (27) is the
+    backstop: either the servo stays within the limit, or that fault stops it."""
+    cfg = config_with(tmp_path, BCAP_CFG, "delay.yaml",
+                      "schedule:\n  - {t: 0.5, q_deg: [45, 45, 135, 45, 45, 45], duration: 2.0}\n")
+    log_path = tmp_path / "delay.lcmlog"
+    logger = procs.logger(log_path)
+    emu, _, bport = procs.emulator(cfg, extra=EMU_RT + ["--delay-ms", "2"], stats=tmp_path / "emu.json", stream="off")
+    eng = procs.engine(cfg, duration=3.5, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
+    assert eng.wait(60) == 0
+    time.sleep(0.3)
+    procs.stop(logger)
+    procs.stop(emu)
+    st = read_log(log_path)["DENSORT_STATUS"]
+    e = np.degrees(np.abs(st["q"] - st["q_ref"]))
+    limit = 10.0                                                 # following_error_deg, the engine's default
+    rtt = st["drive_rtt_us"][st["drive_rtt_us"] > 0]
+    print(f"b-CAP, 2 ms each way: peak |q - q_ref| {e.max(axis=0).round(2)} deg, rtt median {np.median(rtt):.0f} us, "
+          f"states {np.unique(st['state'])}, fault {st['fault_code'].max()}")
+    assert len(rtt) > 2000 and 4000 <= np.median(rtt) < 8000     # the delay, measured
+    faulted = (st["state"] == 4).any()
+    assert (not faulted and e.max() < limit) or st["fault_code"][st["state"] == 4][0] == 27
+    assert not faulted                                           # and in fact: within it
+    assert np.abs(np.degrees(st["q"][-1]) - [45, 45, 135, 45, 45, 45]).max() < 0.5
+
+
+@need_netns
+@pytest.mark.parametrize("controller", ["rc7m", "rc8"])
+def test_killing_the_engine_stops_the_emulated_arm_within_the_bcap_watchdog(procs, client, tmp_path, controller):
+    """Denso's protocol has no dead-client watchdog for slave mode (Service_Start's
+    WDT is the interval of S_EXECUTING, docs/rc7m.md). What a controller does
+    when commands stop: mode 1 holds the last target at once; the emulator's
+    watchdog (100 ms, --bcap-watchdog-ms) then releases the silent client as
+    Denso's server releases a client's objects: slave mode off, motor off
+    (brakes), the arm given back."""
+    cfg = BCAP_CFG if controller == "rc7m" else _rc8_config(tmp_path)
+    emu, _, bport = procs.emulator(cfg, extra=EMU_RT + ["--controller", controller], stats=tmp_path / "emu.json",
+                                   stream="off")
+    eng = procs.engine(cfg, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
+    client.wait_for(lambda s: s.drive == 3 and s.drive_fresh, 5.0)
+    client.move(np.radians([20, 20, 110, 20, 20, 20]), 2.0, wait=False)
+    time.sleep(1.0)                                              # mid-move
+    eng.send_signal(signal.SIGKILL)
+    eng.wait()
+    time.sleep(0.5)
+    procs.stop(emu)
+    b = stats(tmp_path / "emu.json")
+    w = b["bcap"]
+    since = w["watchdog_trip_tick"] - w["last_request_tick"]
+    print(f"{controller}: watchdog tripped {since} ms after the last request; q at trip {w['q_deg_at_trip']}, "
+          f"at exit {b['q_deg']}")
+    assert w["watchdog_trips"] == 1 and w["watchdog_ms"] == 100.0
+    assert 100 <= since <= 101                                   # the documented time, in controller ticks
+    assert w["slave_mode"] == -1 and not w["motor"] and w["error"] == 0x83201487
+    np.testing.assert_allclose(b["q_deg"], w["q_deg_at_trip"], atol=1e-9)   # braked from the trip on
