@@ -218,6 +218,71 @@ TEST(Bcap, WriterRefusesOverflowInsteadOfWritingPastTheBuffer) {
   for (int i = 32; i < 40; ++i) EXPECT_EQ(buf[i], 0xAB);
 }
 
+// Denso's driver sends handles as UI4 and reads VARIANT arrays (denso_robot_rc8.cpp):
+// the codec writes and reads both, with every element of the receive format.
+TEST(Bcap, Ui4HandlesAndVariantArraysRoundTrip) {
+  std::uint8_t buf[512];
+  bcap::Writer w(buf, sizeof buf);
+  w.begin(5, 5, bcap::kRobotExecute);
+  w.add_ui4(3);
+  w.add_bstr("slvMove");
+  const double pose[8] = {1, 2, 90, 4, 5, 6, 0, 0}, cur[8] = {0.1, -0.2, 0.3, 0, 0, 0, 0, 0};
+  const std::uint8_t io[3] = {7, 8, 9};
+  w.begin_variant_array(5);
+  w.elem_i4(1234);
+  w.elem_r8_array(pose, 8);
+  w.elem_ui1_array(io, 3);
+  w.elem_bstr("ok");
+  w.elem_r8_array(cur, 8);
+  w.end_variant_array();
+  const std::int32_t two[2] = {0x174, 1};
+  w.add_i4_array(two, 2);
+  const std::size_t n = w.finish();
+  ASSERT_GT(n, 0u);
+  bcap::Packet p;
+  ASSERT_EQ(bcap::decode(buf, n, p), bcap::Error::kNone);
+  ASSERT_EQ(p.argc, 4);
+  std::int32_t h = 0;
+  ASSERT_TRUE(bcap::get_int(p.args[0], h));
+  EXPECT_EQ(p.args[0].vt, bcap::kVtUi4);
+  EXPECT_EQ(h, 3);
+  const bcap::Arg& v = p.args[2];
+  EXPECT_EQ(v.vt, bcap::kVtVariant | bcap::kVtArray);
+  EXPECT_EQ(v.count, 5u);
+  bcap::Arg e;
+  std::int32_t ts = 0;
+  ASSERT_TRUE(bcap::variant_element(v, 0, e));
+  ASSERT_TRUE(bcap::get_int(e, ts));
+  EXPECT_EQ(ts, 1234);
+  double out[8];
+  int m = 0;
+  ASSERT_TRUE(bcap::variant_element(v, 1, e));
+  ASSERT_TRUE(bcap::get_reals(e, out, 8, m));
+  EXPECT_EQ(m, 8);
+  EXPECT_EQ(out[2], 90.0);
+  ASSERT_TRUE(bcap::variant_element(v, 2, e));
+  EXPECT_EQ(e.vt, bcap::kVtUi1 | bcap::kVtArray);
+  EXPECT_EQ(e.count, 3u);
+  EXPECT_EQ(e.data[2], 9);
+  ASSERT_TRUE(bcap::variant_element(v, 3, e));
+  EXPECT_TRUE(bcap::string_equals(e, "ok"));
+  ASSERT_TRUE(bcap::variant_element(v, 4, e));
+  ASSERT_TRUE(bcap::get_reals(e, out, 8, m));
+  EXPECT_EQ(out[1], -0.2);
+  EXPECT_FALSE(bcap::variant_element(v, 5, e));   // past the end
+  EXPECT_FALSE(bcap::variant_element(p.args[1], 0, e));  // not a VARIANT array
+  std::int32_t iv[2];
+  ASSERT_TRUE(bcap::get_ints(p.args[3], iv, 2, m));
+  EXPECT_EQ(iv[0], 0x174);
+  EXPECT_EQ(iv[1], 1);
+  // a VARIANT array with fewer elements than announced is not written
+  w.begin(6, 6, bcap::kRobotExecute);
+  w.begin_variant_array(2);
+  w.elem_i4(1);
+  w.end_variant_array();
+  EXPECT_EQ(w.finish(), 0u);
+}
+
 TEST(Bcap, SerialsWrapTo1) {
   EXPECT_EQ(bcap::next_serial(65535), 1);
   EXPECT_EQ(bcap::next_serial(1), 2);
@@ -684,4 +749,96 @@ TEST(FrameLink, AServersPortCannotBeSharedAndAConnectDoesNotDisplaceItsPeer) {
   for (int k = 0; k < 200 && n <= 0; ++k) n = a.wait(5'000'000) ? a.recv(rx, sizeof rx) : 0;
   EXPECT_EQ(n, static_cast<long>(sizeof f));
   EXPECT_FALSE(b.wait(20'000'000));
+}
+
+namespace {
+
+/// A minimal b-CAP controller in a thread: logs every request (serial,
+/// reserved, function, command) and answers it; drops the very first one, so
+/// the client must retry.
+struct FakeController {
+  FrameLink link = FrameLink::listen(Transport::kUdp, "127.0.0.1", 0, &bcap::peek_length);
+  std::atomic<bool> stop{false};
+  struct Req {
+    std::uint16_t serial, reserved;
+    std::int32_t id;
+    std::string cmd;
+  };
+  std::vector<Req> log;  // read after stop
+  std::thread th;
+  FakeController() {
+    log.reserve(4096);
+    th = std::thread([this] {
+      std::uint8_t rx[bcap::kMaxPacket], tx[bcap::kMaxPacket];
+      bcap::Packet p;
+      while (!stop.load()) {
+        if (!link.wait(2'000'000)) continue;
+        long n;
+        while ((n = link.recv(rx, sizeof rx)) > 0) {
+          if (bcap::decode(rx, static_cast<std::size_t>(n), p) != bcap::Error::kNone) continue;
+          char cmd[32] = "";
+          if ((p.id == 64 || p.id == 17) && p.argc > 1) (void)bcap::get_string(p.args[1], cmd, sizeof cmd);
+          log.push_back({p.serial, p.reserved, static_cast<std::int32_t>(p.id), cmd});
+          if (log.size() == 1) continue;  // the first try is lost
+          bcap::Writer w(tx, sizeof tx);
+          w.begin(p.serial, 0, bcap::kSOk);
+          const std::int32_t id = static_cast<std::int32_t>(p.id);
+          if (id == bcap::kControllerConnect) w.add_i4(1);
+          else if (id == bcap::kControllerGetTask) w.add_i4(2);
+          else if (id == bcap::kControllerGetRobot) w.add_i4(3);
+          else if (id == bcap::kRobotGetVariable) w.add_i4(4);
+          else if (id == bcap::kVariableGetValue) {
+            const double q[8] = {0, 0, 90, 0, 0, 0, 0, 0};
+            w.add_r8_array(q, 8);
+          } else w.add_empty();
+          const std::size_t len = w.finish();
+          link.send_to(tx, len, link.last_sender());
+        }
+      }
+    });
+  }
+  ~FakeController() {
+    stop = true;
+    if (th.joinable()) th.join();
+  }
+  std::vector<std::string> calls() {
+    stop = true;
+    th.join();
+    std::vector<std::string> out;
+    for (std::size_t k = 1; k < log.size(); ++k) out.push_back(log[k].cmd.empty() ? std::to_string(log[k].id) : log[k].cmd);
+    return out;
+  }
+};
+
+}  // namespace
+
+// Denso's retry rule (its b-CAP server): a retry has a new serial and the first
+// try's serial in the reserved field. And each controller kind's call order.
+TEST(BcapDrive, RetriesTheDensoWayAndRunsEachKindsSequence) {
+  for (BcapController kind : {BcapController::kRc7m, BcapController::kRc8}) {
+    FakeController fc;
+    BcapDriveConfig c;
+    c.port = fc.link.port();
+    c.controller = kind;
+    c.period_cycles = kind == BcapController::kRc8 ? 8 : 1;
+    c.call_timeout = 0.05;
+    {
+      BcapDrive d(c, 6);
+      EXPECT_EQ(d.recv_format(), kind == BcapController::kRc8 ? 0x42 : 0);
+    }  // the destructor runs the exit sequence
+    const std::vector<std::string> got = fc.calls();
+    ASSERT_GE(fc.log.size(), 2u);
+    EXPECT_EQ(fc.log[0].id, bcap::kServiceStart);
+    EXPECT_EQ(fc.log[1].id, bcap::kServiceStart);
+    EXPECT_NE(fc.log[1].serial, fc.log[0].serial);    // a new serial
+    EXPECT_EQ(fc.log[1].reserved, fc.log[0].serial);  // naming the first try
+    EXPECT_EQ(fc.log[2].reserved, fc.log[2].serial);  // a first try: its own serial (UDP)
+    const std::vector<std::string> rc7m = {"1", "3", "PutAutoMode", "8", "88", "7", "62", "101", "Motor",
+                                           "slvChangeMode", "slvChangeMode", "Motor", "89", "PutAutoMode", "111",
+                                           "99", "84", "4", "2"};
+    const std::vector<std::string> rc8 = {"1", "3", "7", "62", "101", "Motor", "slvSendFormat", "slvRecvFormat",
+                                          "TakeArm", "slvChangeMode", "slvChangeMode", "GiveArm", "Motor", "111",
+                                          "84", "4", "2"};
+    EXPECT_EQ(got, kind == BcapController::kRc8 ? rc8 : rc7m);
+  }
 }

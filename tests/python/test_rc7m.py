@@ -130,7 +130,7 @@ def test_stream_drive_tracks_the_thesis_moves_like_the_in_process_drive(procs, t
     (its VS term at +-beta) acts n ms longer. Measured (docs/rc7m.md): runs
     without such a hold agree with in-process within 0.05 deg; a 3-6 ms hold
     adds up to +1.4 deg on joint 5. Margin: every peak within the in-process
-    peak + 1.5 deg and under 3 deg (SPEC on hardware: < 2.5 deg). A run that
+    peak + 1.5 deg and under 3 deg (the hardware bound, docs/experiments.md: < 2.5 deg). A run that
     misses it after the VM held the engine for >= 3 periods says nothing about
     the drive (an RT kernel would not): it is run again, at most 3 times in
     all, and each attempt's hold is printed."""
@@ -165,7 +165,7 @@ def test_stream_drive_tracks_the_thesis_moves_like_the_in_process_drive(procs, t
     assert (np.degrees(np.abs(st["e"][-1])) < ref_final + 1.0).all()   # settling back at the start pose, 1.5 s after
     assert st["drive_fresh"].mean() > 0.99
     assert st["drive_rejected"][-1] == 0
-    # Table 6.1, written out here (SPEC §1), not read from the drive file:
+    # Table 6.1, written out here (the dissertation's values), not read from the drive file:
     # tau = G Kt i on every cycle, and the angles that crossed the socket sit on
     # the encoder grid (counts per degree)
     gkt = np.array([120, 160, 120, 100, 100, 100]) * np.array([0.38, 0.38, 0.22, 0.21, 0.21, 0.21])
@@ -949,3 +949,57 @@ def test_killing_the_engine_stops_the_emulated_arm_within_the_bcap_watchdog(proc
     assert 100 <= since <= 101                                   # the documented time, in controller ticks
     assert w["slave_mode"] == -1 and not w["motor"] and w["error"] == 0x83201487
     np.testing.assert_allclose(b["q_deg"], w["q_deg_at_trip"], atol=1e-9)   # braked from the trip on
+
+
+# ---------------------------------------------------------------- issue 19: the RC7M read side, velocity mode
+@need_netns
+@pytest.mark.parametrize("write", ["position", "velocity"])
+def test_stream_velocity_mode_and_measured_currents_in_a_logged_run(procs, tmp_path, write):
+    """The read side: the state frame's measured motor currents and per-joint
+    words reach status and the log (they stopped at the drive), with τ = G Kt i
+    (Table 6.1, written out here). Position write, no RC7M-side gains: the
+    current measured at tick k+1 is the command of cycle k, clamped to the
+    joint's limit. Velocity write (Denso's velocity mode, a position increment
+    per cycle) with the RC7M side's PID: its servo integrates the increments and
+    adds its own current, so measured and commanded differ by that PID."""
+    gkt = np.array([120, 160, 120, 100, 100, 100]) * np.array([0.38, 0.38, 0.22, 0.21, 0.21, 0.21])
+    extra = "schedule:\n  - {t: 0.5, q_deg: [10, 10, 100, 10, 10, 10], duration: 2.0}\n"
+    cfg = config_with(tmp_path, STREAM_CFG, "rw.yaml", extra)
+    text = cfg.read_text()
+    if write == "velocity":
+        kp, ki, kd = 300.0 / gkt, 0.0 * gkt, 6.0 / gkt
+        text = text.replace("  connect_timeout_s: 5.0", "  connect_timeout_s: 5.0\n  write: velocity\n"
+                            f"  servo_kp: {[float(x) for x in kp]}\n  servo_ki: {[float(x) for x in ki]}\n"
+                            f"  servo_kd: {[float(x) for x in kd]}")
+    cfg.write_text(text)
+    log_path = tmp_path / "rw.lcmlog"
+    logger = procs.logger(log_path)
+    emu, sport, _ = procs.emulator(cfg, extra=EMU_RT + LOOSE_WATCHDOG, stats=tmp_path / "emu.json", bcap="off")
+    eng = procs.engine(cfg, duration=3.5, extra=["--drive", f"stream+udp://127.0.0.1:{sport}", "--realtime"], pin=True)
+    assert eng.wait(40) == 0
+    time.sleep(0.3)
+    procs.stop(logger)
+    procs.stop(emu)
+    st = read_log(log_path)["DENSORT_STATUS"]
+    e = stats(tmp_path / "emu.json")["stream"]
+    assert st["current_measured"].all()
+    np.testing.assert_allclose(st["tau_meas"], st["current_meas"] * gkt, rtol=1e-12, atol=1e-12)
+    assert (st["joint_status"][10:][st["state"][10:] != 4] & 1).all()   # every joint's word: motor on while running
+    peak = np.degrees(np.abs(st["e"])).max(axis=0)
+    i_max = np.array([d.current_max for d in _core.load_scenario(str(densort.data_path("scenarios/thesis.yaml"))).plant.drives])
+    # cycle k's command is applied at tick k+1: compare where no frame was lost or missed in between
+    nxt = (st["drive_fresh"][1:] & (np.diff(st["drive_lost"]) == 0) & st["drive_fresh"][:-1]).astype(bool)
+    applied = np.clip(st["current_cmd"][:-1], -i_max, i_max)[nxt]
+    match = np.isclose(st["current_meas"][1:][nxt], applied, rtol=1e-12, atol=1e-12).all(axis=1).mean()
+    print(f"{write}: peaks {peak.round(3)} deg; measured = last command (clamped) on {match:.4f} of the clean cycles; "
+          f"velocity ticks {e['velocity_ticks']}, servo ticks {e['servo_ticks']}")
+    if write == "position":
+        assert match > 0.98 and e["velocity_ticks"] == 0
+    else:
+        assert e["velocity_ticks"] > 2500 and e["servo_ticks"] >= e["velocity_ticks"]
+        assert match < 0.5                                      # the RC7M side's own PID adds its current
+    assert (peak < 3.0).all() and np.abs(np.degrees(st["q"][-1]) - [10, 10, 100, 10, 10, 10]).max() < 1.0
+    # and the plots draw them
+    from densort.plots import plot_log
+    paths = plot_log(log_path, tmp_path / "plots")
+    assert (tmp_path / "plots" / "currents.png") in paths and (tmp_path / "plots" / "currents.png").stat().st_size > 10_000

@@ -145,6 +145,7 @@ bool StreamDrive::read(DriveState& s) noexcept {
     }
   s.status = status;
   s.error = error;
+  s.current_measured = true;  // the state frame's currents are the RC7M side's measurement ("Denso Read")
   return !down_ && stats_.consecutive_misses < cfg_.max_misses;
 }
 

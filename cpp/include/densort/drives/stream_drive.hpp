@@ -1,5 +1,5 @@
 // densort/drives/stream_drive.hpp — the current-command stream drive: the
-// dissertation's split (SPEC §6). The RC7M side (Denso Read/Write behind a
+// dissertation's split (its §6). The RC7M side (Denso Read/Write behind a
 // stream server; here densort-rc7m-emu) sends one state frame per 1 ms cycle
 // and is the clock; the engine answers each with one command frame
 // (feed-forward motor current i = tau / (G Kt), Table 6.1). Frames: stream_frame.hpp.
