@@ -96,6 +96,10 @@ def test_engine_refuses_a_bad_drive_url_naming_it(args, message):
     (("type: bcap", "type: profibus"), "drive.type"),
     (("port: 5007", "port: 70000"), "drive.port"),
     (("period_ms: 1", "period_ms: 4"), "drive.period_ms"),
+    (("controller: rc7m", "controller: rc9"), "drive.controller"),
+    (("controller: rc7m", "controller: rc8"), "drive.period_ms"),          # an RC8's slave cycle is 8 ms
+    (("max_misses: 10", "max_misses: 10\n  current_scale: -1"), "drive.current_scale"),
+    (("max_misses: 10", "max_misses: 10\n  write: torque"), "drive.write"),
 ])
 def test_bad_drive_fields_in_a_config_are_refused_by_name(tmp_path, edit, field):
     cfg = config_with(tmp_path, BCAP_CFG, "bad.yaml", "")
