@@ -368,6 +368,8 @@ struct Emu {
           ++sc.peer_locks;
           last_applied = 0;  // a new engine: its own sequence
           have_cmd = false;
+          // and a new session, so no frame recorded from an earlier peer can be replayed to this one
+          session = static_cast<std::uint64_t>(auth::random_id());
         } else {
           ++sc.foreign;
           continue;

@@ -765,10 +765,11 @@ struct FakeController {
     std::string cmd;
   };
   std::vector<Req> log;  // read after stop
+  std::atomic<long> moves{0};
   std::thread th;
-  FakeController() {
+  explicit FakeController(bool drop_first = true) {
     log.reserve(4096);
-    th = std::thread([this] {
+    th = std::thread([this, drop_first] {
       std::uint8_t rx[bcap::kMaxPacket], tx[bcap::kMaxPacket];
       bcap::Packet p;
       while (!stop.load()) {
@@ -778,8 +779,10 @@ struct FakeController {
           if (bcap::decode(rx, static_cast<std::size_t>(n), p) != bcap::Error::kNone) continue;
           char cmd[32] = "";
           if ((p.id == 64 || p.id == 17) && p.argc > 1) (void)bcap::get_string(p.args[1], cmd, sizeof cmd);
-          log.push_back({p.serial, p.reserved, static_cast<std::int32_t>(p.id), cmd});
-          if (log.size() == 1) continue;  // the first try is lost
+          const bool move = std::strcmp(cmd, "slvMove") == 0;
+          if (move) moves.fetch_add(1);
+          if (!move || log.size() < 64) log.push_back({p.serial, p.reserved, static_cast<std::int32_t>(p.id), move ? "" : cmd});
+          if (drop_first && log.size() == 1) continue;  // the first try is lost
           bcap::Writer w(tx, sizeof tx);
           w.begin(p.serial, 0, bcap::kSOk);
           const std::int32_t id = static_cast<std::int32_t>(p.id);
@@ -790,6 +793,12 @@ struct FakeController {
           else if (id == bcap::kVariableGetValue) {
             const double q[8] = {0, 0, 90, 0, 0, 0, 0, 0};
             w.add_r8_array(q, 8);
+          } else if (move && p.argc > 2) {  // the servo is perfect: the target is the answer
+            double v[8];
+            int m = 0;
+            (void)bcap::get_reals(p.args[2], v, 8, m);
+            if ((p.args[2].vt & ~bcap::kVtArray) == bcap::kVtR4) w.add_r4_array(v, m);
+            else w.add_r8_array(v, m);
           } else w.add_empty();
           const std::size_t len = w.finish();
           link.send_to(tx, len, link.last_sender());
@@ -805,7 +814,9 @@ struct FakeController {
     stop = true;
     th.join();
     std::vector<std::string> out;
-    for (std::size_t k = 1; k < log.size(); ++k) out.push_back(log[k].cmd.empty() ? std::to_string(log[k].id) : log[k].cmd);
+    for (std::size_t k = 1; k < log.size(); ++k)
+      if (!(log[k].id == bcap::kRobotExecute && log[k].cmd.empty()))  // slvMoves are counted, not listed
+        out.push_back(log[k].cmd.empty() ? std::to_string(log[k].id) : log[k].cmd);
     return out;
   }
 };
@@ -840,5 +851,39 @@ TEST(BcapDrive, RetriesTheDensoWayAndRunsEachKindsSequence) {
                                           "TakeArm", "slvChangeMode", "slvChangeMode", "GiveArm", "Motor", "111",
                                           "84", "4", "2"};
     EXPECT_EQ(got, kind == BcapController::kRc8 ? rc8 : rc7m);
+  }
+}
+
+// The b-CAP drive's cycle (read, slvMove, replies) allocates, locks and logs
+// nothing, on an RC7M (1 ms) and an RC8 (8 ms, current format) alike.
+TEST(RealTime, BcapDriveAndEngineAllocateAndLockNothingOverASocket) {
+  for (BcapController kind : {BcapController::kRc7m, BcapController::kRc8}) {
+    FakeController fc(false);
+    EngineConfig cfg = load_engine_config(std::string(DENSORT_DATA_DIR) + "/engine/bcap.yaml");
+    cfg.drive.bcap.port = fc.link.port();
+    cfg.drive.bcap.controller = kind;
+    cfg.drive.bcap.period_cycles = kind == BcapController::kRc8 ? 8 : 1;
+    cfg.drive.bcap.float32 = kind == BcapController::kRc7m;
+    cfg.drive.bcap.current_readback = false;  // the fake answers a bare array
+    Engine eng(cfg);
+    double q1[6] = {0.2, 0.2, 1.8, 0.2, 0.2, 0.2};
+    ASSERT_EQ(eng.submit_setpoint(1, q1, 6, 1.0), Reason::kNone);
+    StatusSample s;
+    int fresh = 0;
+    test::AllocationCounter c;
+    const long locks0 = test::g_lock_count.load(), logs0 = test::g_log_count.load();
+    for (int k = 0; k < 1500; ++k) {
+      eng.step(k * 1e-3, k * 1000);
+      std::this_thread::sleep_for(std::chrono::microseconds(200));  // the controller's answer arrives
+      while (eng.pop_status(s)) fresh += s.drive_fresh;
+    }
+    const long allocs = c.count(), locks = test::g_lock_count.load() - locks0, logs = test::g_log_count.load() - logs0;
+    EXPECT_EQ(allocs, 0);
+    EXPECT_EQ(locks, 0);
+    EXPECT_EQ(logs, 0);
+    const int per = kind == BcapController::kRc8 ? 8 : 1;
+    EXPECT_GT(fresh, 1500 / per * 8 / 10);  // nearly one reply per slave cycle
+    EXPECT_GE(fc.moves.load(), 1500 / per - 2);
+    EXPECT_EQ(eng.drive().stats().consecutive_misses, 0);
   }
 }

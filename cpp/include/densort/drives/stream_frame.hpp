@@ -31,7 +31,7 @@
 //   72  f64  current[6]  measured motor currents [A]
 //   120 u32  status[6]   per joint: bit0 motor on, bit1 current saturated, bit2 fault
 //   144 u32  error[6]    per joint error code (0 none)
-//   168 u64  session: random, fixed for the RC7M side's lifetime (never 0)
+//   168 u64  session: random, new for each peer the RC7M side locks on (never 0)
 //   176 u8   mac[32] = HMAC-SHA-256(key, "densort.stream.state" || 0 || bytes 0..175)
 // Sequence numbers compare by serial arithmetic (RFC 1982): a is newer than b
 // iff 0 < (a - b) mod 2^32 < 2^31; a receiver applies a frame only if it is
