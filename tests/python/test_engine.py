@@ -143,7 +143,7 @@ def test_hostile_input_is_refused_with_reasons_and_the_engine_keeps_publishing(p
         for _ in range(100):
             k += 1
             last_seq = client._send("setpoint", _setpoint(rng.uniform(lo, hi), 0.5))
-        if k in (15_000, 15_100):  # twice: UDP may drop one datagram of the flood
+        if len(cmd_seq) < 2 and time.monotonic() - t0 > 1.5:  # mid-flood, twice: UDP may drop one datagram
             cmd_seq.append(client._send("command", _command(1, 3)))
         target = t0 + k / 10_000
         while time.monotonic() < target:

@@ -154,6 +154,11 @@ struct StatusSample {
   std::int64_t lease_holder;
   double lease_left_ms;
   double move_duration;
+  // the drive's read side (measured currents and torques, per-joint words)
+  bool current_measured;
+  double current_meas[kMaxJoints], tau_meas[kMaxJoints];
+  std::int32_t joint_status[kMaxJoints], joint_error[kMaxJoints];
+  std::int64_t drive_slave_misses, drive_foreign;
 };
 
 class Engine {
