@@ -23,7 +23,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(SODIUM REQUIRED IMPORTED_TARGET libsodium)  # HMAC-SHA-256, random ids (densort/auth.hpp)
 
 # ---------------------------------------------------------------- libdensort
-add_library(densort STATIC
+set(DENSORT_SOURCES
   cpp/src/auth.cpp
   cpp/src/rigid_body.cpp
   cpp/src/joint_drive.cpp
@@ -46,6 +46,7 @@ add_library(densort STATIC
   cpp/src/drives/stream_drive.cpp
   cpp/src/drives/bcap_drive.cpp
 )
+add_library(densort STATIC ${DENSORT_SOURCES})
 target_include_directories(densort PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include ${orocos_kdl_INCLUDE_DIRS}
                                    PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
 target_link_libraries(densort PUBLIC Eigen3::Eigen ${orocos_kdl_LIBRARIES} Threads::Threads
@@ -98,7 +99,8 @@ add_custom_target(densort_lcmtypes ALL DEPENDS ${LCM_OUTPUTS})
 # outbound messages (cpp/src/io): a library of their own, so that the tests and
 # the sanitizer fuzz build reach exactly the engine's receive path.
 find_package(CLI11 REQUIRED)
-add_library(densort_io STATIC cpp/src/io/gate.cpp cpp/src/io/outbox.cpp)
+set(DENSORT_IO_SOURCES cpp/src/io/gate.cpp cpp/src/io/outbox.cpp)
+add_library(densort_io STATIC ${DENSORT_IO_SOURCES})
 add_dependencies(densort_io densort_lcmtypes)
 target_include_directories(densort_io PUBLIC ${LCM_CPP_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
 target_link_libraries(densort_io PUBLIC densort lcm-coretypes)
@@ -147,12 +149,31 @@ if(DENSORT_BUILD_TESTS)
     tests/cpp/test_drives.cpp
     tests/cpp/test_trajectory.cpp
     tests/cpp/test_safety.cpp
+    tests/cpp/test_gate.cpp
+    tests/cpp/test_fuzz_drives.cpp
   )
-  target_link_libraries(densort_tests PRIVATE densort GTest::gtest ${KDL_PARSER_LIB} urdfdom::urdfdom_model ${CMAKE_DL_LIBS})
+  target_link_libraries(densort_tests PRIVATE densort densort_io GTest::gtest ${KDL_PARSER_LIB} urdfdom::urdfdom_model ${CMAKE_DL_LIBS})
   target_compile_definitions(densort_tests PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")
   target_compile_options(densort_tests PRIVATE -Wno-deprecated-copy)
   include(GoogleTest)
   gtest_discover_tests(densort_tests DISCOVERY_MODE PRE_TEST)
+
+  # The receive path and the drives' decoders again, every source compiled
+  # with AddressSanitizer + UBSan (any out-of-bounds access, overflow or
+  # misaligned read aborts the test). Not in `all`: tools/test builds it.
+  set(DENSORT_SAN_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -O1 -g)
+  add_executable(densort_sanitized_tests EXCLUDE_FROM_ALL ${DENSORT_SOURCES} ${DENSORT_IO_SOURCES}
+                 tests/cpp/test_gate.cpp tests/cpp/test_fuzz_drives.cpp)
+  add_dependencies(densort_sanitized_tests densort_lcmtypes)
+  target_include_directories(densort_sanitized_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include
+                             ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src ${orocos_kdl_INCLUDE_DIRS} ${LCM_CPP_DIR})
+  target_link_libraries(densort_sanitized_tests PRIVATE Eigen3::Eigen ${orocos_kdl_LIBRARIES} urdfdom::urdfdom_model
+                        yaml-cpp PkgConfig::SODIUM lcm-coretypes GTest::gtest_main Threads::Threads)
+  target_compile_options(densort_sanitized_tests PRIVATE ${DENSORT_SAN_FLAGS} -Wno-deprecated-copy)
+  target_link_options(densort_sanitized_tests PRIVATE -fsanitize=address,undefined)
+  target_compile_definitions(densort_sanitized_tests PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")
+  add_test(NAME Sanitized.ReceivePathAndDecoders COMMAND densort_sanitized_tests)
+  set_tests_properties(Sanitized.ReceivePathAndDecoders PROPERTIES ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1:abort_on_error=1;UBSAN_OPTIONS=print_stacktrace=1")
 endif()
 
 # ---------------------------------------------------------------- benchmarks
