@@ -101,9 +101,17 @@ class Client:
         self._send_lock = threading.Lock()
         self._holding = False
         self._renew_period = renew_period
-        self._subs = [self._lc.subscribe("DENSORT_STATUS", self._on_status),
-                      self._lc.subscribe("DENSORT_REPLY", self._on_reply),
-                      self._lc.subscribe("DENSORT_TIMING", self._on_timing)]
+        self._handlers = {"DENSORT_STATUS": self._on_status, "DENSORT_REPLY": self._on_reply,
+                          "DENSORT_TIMING": self._on_timing}
+        # udpm: a strict receiver of our own (densort.udpm: LCM 1.5.3's UDP receive path can be crashed by a
+        # crafted datagram); the lcm instance then only publishes. Other providers (memq://, ...): lcm's.
+        from .udpm import Receiver, parse_url
+        self._rx = Receiver(self.url, self._handlers) if parse_url(self.url) else None
+        self._subs = []
+        if self._rx is None:
+            self._subs = [self._lc.subscribe(ch, h) for ch, h in self._handlers.items()]
+            for sub in self._subs:  # LCM keeps 30 per subscription by default: a burst of replies would drop some
+                sub.set_queue_capacity(100_000)
         self._running = True
         self._thread = threading.Thread(target=self._loop, name="densort-lcm", daemon=True)
         self._thread.start()
@@ -114,7 +122,15 @@ class Client:
     def _loop(self):
         while self._running:
             try:
-                self._lc.handle_timeout(50)
+                if self._rx is None:
+                    self._lc.handle_timeout(50)
+                    continue
+                for channel, data in self._rx.receive(0.05):
+                    self._handlers[channel](channel, data)
+                if self._rx.bad:
+                    with self._cond:
+                        self.bad_messages += self._rx.bad
+                    self._rx.bad = 0
             except Exception:  # a broken message never ends this thread
                 with self._cond:
                     self.bad_messages += 1
@@ -197,6 +213,8 @@ class Client:
                 pass
         self._running = False
         self._thread.join(timeout=1.0)
+        if self._rx is not None:
+            self._rx.close()
         for s in self._subs:
             try:
                 self._lc.unsubscribe(s)
@@ -384,6 +402,9 @@ class Client:
                 got = [s for s in seqs if s in self._replies]
             if got:
                 return self.wait_reply(got[0], name, 0.0)
+            st = self._status  # or the status shows it (a reply is one datagram; status comes every cycle)
+            if st is not None and st.state == (5 if name == "estop" else 3):
+                return st
             if time.monotonic() >= deadline:
                 raise EngineTimeout(f"{name}: not confirmed by the engine within the timeout (url {self.url})")
 

@@ -1,6 +1,7 @@
 """Figures from engine logs: target and error per joint, torques, timing. Needs matplotlib."""
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,8 +19,12 @@ def plot_status(st: dict, out_dir, title: str = "densort-engine") -> list:
     plt = _plt()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    t = (st["utime"] - st["utime"][0]) * 1e-6
+    if len(st.get("utime", ())) == 0:
+        raise ValueError("no status messages to plot")
     n = int(st["njoints"][0]) if "njoints" in st else 6
+    if not 1 <= n <= 6:
+        raise ValueError(f"status njoints = {n}: expected 1..6 joints")
+    t = (st["utime"] - st["utime"][0]) * 1e-6
     paths = []
     fig, ax = plt.subplots(n, 2, figsize=(11, 2.0 * n), sharex=True)
     for j in range(n):
@@ -97,6 +102,11 @@ def plot_log(path, out_dir) -> list:
     from .logs import read_log
 
     log = read_log(path)
+    for e in log.errors:  # say what was read and where the file broke; plot what is there
+        print(f"densort plot: warning: {e}", file=sys.stderr)
     if "DENSORT_STATUS" not in log:
-        raise ValueError(f"{path}: no DENSORT_STATUS messages in the log")
-    return plot_status(log["DENSORT_STATUS"], out_dir, title=Path(path).name)
+        raise ValueError(f"{path}: no DENSORT_STATUS messages in the log "
+                         f"(channels seen: {', '.join(sorted(log.skipped)) or 'none'})")
+    st = log["DENSORT_STATUS"]
+    print(f"densort plot: {len(st['cycle'])} status messages read from {path}", file=sys.stderr)
+    return plot_status(st, out_dir, title=Path(path).name)

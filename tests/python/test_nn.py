@@ -311,7 +311,7 @@ def test_dataset_from_an_engine_log_recovers_the_plants_acceleration(tmp_path):
     for j in range(6):
         assert np.corrcoef(data["qdd"][::50][:, j], true_qdd[:, j])[0, 1] > 0.99, j
     np.testing.assert_array_equal(data["tau"][::50], L["tau_cmd"][idx])
-    with pytest.raises(ValueError, match="no DENSORT_STATUS"):
+    with pytest.raises(ValueError, match="empty file|no DENSORT_STATUS"):
         empty = tmp_path / "empty.lcmlog"
         lcm.EventLog(str(empty), "w", overwrite=True).close()
         nn.collect_from_log(empty)
