@@ -72,7 +72,11 @@ def main(argv=None) -> int:
         with Client(URL, timeout=10.0) as c:
             s = c.status()
             print(f"demo: engine up — {describe(s).splitlines()[0]}")
-            for name in ("ctpid", "ctpid_vs"):
+            # the certified VS law first, from rest; then CT + PID. (The other way round, the switch comes with
+            # CT + PID's 20° lag and its integral eps, carried over for a bumpless switch: the VS surface's large
+            # eps weight (F, docs/lmi.md) then winds the error up past the following-error limit, fault 27.)
+            c.select_controller("ctpid_vs")
+            for name in ("ctpid_vs", "ctpid"):
                 if name == "ctpid_vs":
                     print("demo: the VS law is the certified one of the engine config (gains/certified.yaml: the "
                           "switching term inside M_hat, docs/lmi.md)")
