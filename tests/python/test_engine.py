@@ -238,15 +238,16 @@ def test_virtual_clock_engine_is_bit_identical_to_the_in_process_simulation(proc
     duration = 3.0
     log_path = tmp_path / "virtual.lcmlog"
     logger = procs.logger(log_path)
-    eng = procs.engine(cfg, clock="virtual", duration=duration, extra=["--max-rate", "500"], quiet=False)
-    assert eng.wait(60) == 0                                   # (lcm-logger 1.3 drops above ~1 kHz)
+    # 5000 cycles per wall second: LCM 1.5's lcm-logger keeps up (Debian's 1.3 dropped above ~1 kHz)
+    eng = procs.engine(cfg, clock="virtual", duration=duration, extra=["--max-rate", "5000"], quiet=False)
+    assert eng.wait(60) == 0
     assert "3000 status published, 0 dropped" in eng.stderr.read()   # the engine published every cycle
     time.sleep(0.5)
     procs.stop(logger)
     st = read_log(log_path)["DENSORT_STATUS"]
     ref = _core.simulate_engine_config(str(cfg), duration)
     cyc = st["cycle"]
-    assert len(cyc) >= 0.97 * len(ref["t"]), (len(cyc), len(ref["t"]))   # UDP to the logger may lose a few
+    assert len(cyc) >= 0.99 * len(ref["t"]), (len(cyc), len(ref["t"]))   # UDP to the logger may lose a few
     assert cyc.max() == len(ref["t"]) - 1
     for field_log, field_ref in [("q", "q_meas"), ("qd", "qd_est"), ("q_ref", "q_ref"), ("tau_cmd", "tau_cmd"),
                                  ("Y", "Y"), ("current_cmd", "current")]:

@@ -341,3 +341,37 @@ def test_short_datagrams_with_an_unterminated_channel_crash_nothing(procs, clien
     assert client.bad_messages > 0 and eng.poll() is None and log.poll() is None
     with Client(URL) as c2:                                    # a fresh client too
         assert c2.status().instance == s.instance
+
+
+@need_netns
+def test_loading_a_network_does_not_stall_status(procs, client, tmp_path):
+    """A 338 KB weight file read on the I/O thread stalled status for 87 ms.
+    Loaded and timed on the loader thread, it leaves the I/O thread alone: the
+    largest gap between two status messages arriving here stays small."""
+    from densort.lcmtypes import status_t
+    from densort.udpm import Receiver
+    import threading
+    procs.engine(_nn_config(tmp_path))
+    client.acquire()
+    rx = Receiver(URL, {"DENSORT_STATUS"})
+    arrivals, stop = [], threading.Event()
+
+    def watch():
+        while not stop.is_set():
+            for _, d in rx.receive(0.05):
+                arrivals.append((time.monotonic(), status_t.decode(d).cycle))
+    th = threading.Thread(target=watch, daemon=True)
+    th.start()
+    client.wait_for(lambda st: len(arrivals) > 100, 2.0)
+    big = densort.data_path("nn/default.json")   # the 338 KB file of the measurement
+    for _ in range(5):
+        r = client.load_network(big)
+        client.wait_for(lambda st: st.last_network_seq == r.seq, 2.0)
+    stop.set()
+    th.join(2)
+    t = np.array([a[0] for a in arrivals])
+    c = np.array([a[1] for a in arrivals])
+    print(f"status arrivals over 5 loads of {big.stat().st_size // 1024} KB: {len(c)}, largest gap {np.diff(t).max() * 1e3:.1f} ms, "
+          f"cycle steps {np.unique(np.diff(c))[:5]}")
+    assert (np.diff(c) == 1).mean() > 0.99
+    assert np.diff(t).max() < 0.04      # 87 ms before; this receiver's own jitter on the shared VM is ~10 ms
