@@ -30,7 +30,7 @@ def main() -> int:
     exe = Path(sys.executable).parent / "densort-engine"
     eng = subprocess.Popen([str(exe), "--config", str(densort.data_path("engine/thesis.yaml")), "--lcm-url", URL,
                             "--quiet"], stderr=subprocess.PIPE, text=True)
-    lost, unanswered, latency = 0, 0, []
+    lost, unanswered, latency, lease_lost = 0, 0, [], 0
     t_start = time.monotonic()
     with Client(URL, timeout=10.0) as c:
         c.acquire()
@@ -51,7 +51,16 @@ def main() -> int:
                 c.wait_reply(seq, "estop", 1.0)
             except Exception:
                 unanswered += 1
-            c.reset()
+            try:
+                c.reset()
+            except Exception as e:  # diagnose, then carry on with a fresh lease
+                st = c.status()
+                print(f"  trial {trial}: {e}; status lease_holder {st.lease_holder} (me {c.client_id}), "
+                      f"lease_left {st.lease_left_ms:.0f} ms, state {st.state}", flush=True)
+                lease_lost += 1
+                c._holding = False
+                c.acquire()
+                c.reset()
             if (trial + 1) % 100 == 0:
                 print(f"  {trial + 1} trials: {lost} lost", flush=True)
     eng.terminate()
@@ -61,7 +70,8 @@ def main() -> int:
     print(f"stops after bursts: {TRIALS} trials of {BURST} HOLD/RESUME + one ESTOP datagram: {lost} lost "
           f"(target 0: {'met' if lost == 0 else 'NOT met'}), {unanswered} replies not received; "
           f"ESTOP seen in status after p50 {np.percentile(lat, 50):.1f} ms, p99 {np.percentile(lat, 99):.1f} ms, "
-          f"max {lat.max():.1f} ms (from the end of the burst); {time.monotonic() - t_start:.0f} s")
+          f"max {lat.max():.1f} ms (from the end of the burst); the holder's lease ran out {lease_lost} times; "
+          f"{time.monotonic() - t_start:.0f} s")
     return 0 if lost == 0 else 1
 
 

@@ -171,7 +171,10 @@ struct IoContext {
 };
 
 void on_request(const lcm::ReceiveBuffer* rb, const std::string& channel, IoContext* io) {
-  const io::Answer a = io->gate->handle(channel, static_cast<const std::uint8_t*>(rb->data), rb->data_size, mono_ms());
+  // how long the message waited in LCM's queue: the lease counts from its arrival
+  const std::int64_t waited_ms = std::max<std::int64_t>(0, (realtime_us() - rb->recv_utime) / 1000);
+  const io::Answer a =
+      io->gate->handle(channel, static_cast<const std::uint8_t*>(rb->data), rb->data_size, mono_ms(), waited_ms);
   if (!a.send) return;
   const auto& bytes = io->out->reply(a.ev, io->gate->lease_holder(), realtime_us());
   io->lcm->publish(io::kReplyChannel, bytes.data(), static_cast<unsigned>(bytes.size()));
@@ -441,7 +444,11 @@ int main(int argc, char** argv) {
     }
   };
   for (;;) {
-    lcm.handleTimeout(1);
+    // Up to 256 messages per iteration, so a burst drains in a few ms and a
+    // renewal queued behind it is seen before the lease's deadline is judged.
+    if (lcm.handleTimeout(1) > 0)
+      for (int k = 0; k < 255 && lcm.handleTimeout(0) > 0; ++k) {
+      }
     publish_replies();
     bool any = false;
     while (engine->pop_status(s)) {

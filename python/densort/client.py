@@ -101,6 +101,7 @@ class Client:
         self._send_lock = threading.Lock()
         self._holding = False
         self._renew_period = renew_period
+        self._last_sent = 0.0
         self._handlers = {"DENSORT_STATUS": self._on_status, "DENSORT_REPLY": self._on_reply,
                           "DENSORT_TIMING": self._on_timing}
         # udpm: a strict receiver of our own (densort.udpm: LCM 1.5.3's UDP receive path can be crashed by a
@@ -263,8 +264,9 @@ class Client:
 
     def _send(self, kind: str, msg, channel: Optional[str] = None, timeout: Optional[float] = None) -> int:
         """Fill the authentication trailer, sign and publish; returns the seq."""
-        st = self.status(timeout)
+        st = self._status if self._status is not None else self.status(timeout)
         channel = channel or CHANNELS[kind]
+        self._last_sent = time.monotonic()  # any message from the holder keeps the lease
         with self._send_lock:
             msg.utime = time.time_ns() // 1000
             msg.client_id = self.client_id
@@ -317,8 +319,9 @@ class Client:
 
     def _renew_loop(self):
         while self._running:
-            time.sleep(self._renew_period)
-            if self._holding:
+            time.sleep(self._renew_period / 2)
+            # only when nothing else was sent for a period: the holder's every message renews the lease
+            if self._holding and time.monotonic() - self._last_sent >= self._renew_period:
                 try:
                     self._command_raw("renew", LEASE_COMMANDS["renew"], 0, False, None)
                 except Exception:

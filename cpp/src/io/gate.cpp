@@ -1,5 +1,6 @@
 #include "io/gate.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
@@ -72,16 +73,23 @@ bool Gate::holds_lease(std::int64_t client, std::int64_t now_ms) const noexcept 
 }
 
 void Gate::renew(std::int64_t client, std::int64_t now_ms) noexcept {
+  // from the message's arrival, not its handling: a burst queued ahead of a
+  // renewal must not let the lease run out
+  const std::int64_t arrived_ms = now_ms - waited_ms_;
+  const std::int64_t deadline = arrived_ms + static_cast<std::int64_t>(std::llround(cfg_.lease_timeout_s * 1e3));
+  if (client == holder_ && deadline <= deadline_ms_) return;  // never shortens it
   holder_ = client;
-  deadline_ms_ = now_ms + static_cast<std::int64_t>(std::llround(cfg_.lease_timeout_s * 1e3));
+  deadline_ms_ = deadline;
   timespec t;
   clock_gettime(CLOCK_MONOTONIC, &t);
   const std::int64_t now_ns = static_cast<std::int64_t>(t.tv_sec) * 1000000000LL + t.tv_nsec;
-  engine_.set_lease(holder_, now_ns + static_cast<std::int64_t>(std::llround(cfg_.lease_timeout_s * 1e9)));
+  engine_.set_lease(holder_, now_ns + (deadline_ms_ - now_ms) * 1000000LL);
 }
 
-Answer Gate::handle(std::string_view channel, const std::uint8_t* data, std::size_t n, std::int64_t now_ms) noexcept {
+Answer Gate::handle(std::string_view channel, const std::uint8_t* data, std::size_t n, std::int64_t now_ms,
+                    std::int64_t waited_ms) noexcept {
   ++n_.messages;
+  waited_ms_ = std::clamp<std::int64_t>(waited_ms, 0, 60000);
   // 1. size and fingerprint; decode (fixed size: reads fixed offsets only)
   RequestKind kind;
   Reason r;

@@ -72,8 +72,10 @@ class Gate {
   using NetworkLoader = std::function<Reason(const Requester&, const std::string& path)>;
   Gate(Engine& engine, GateConfig cfg, NetworkLoader loader);
 
-  /// One inbound message (I/O thread). Never throws.
-  Answer handle(std::string_view channel, const std::uint8_t* data, std::size_t n, std::int64_t now_ms) noexcept;
+  /// One inbound message (I/O thread), that arrived `waited_ms` ago (time in
+  /// LCM's queue: a renewal counts from its arrival). Never throws.
+  Answer handle(std::string_view channel, const std::uint8_t* data, std::size_t n, std::int64_t now_ms,
+                std::int64_t waited_ms = 0) noexcept;
   /// Every I/O iteration: replies for the stops the loop has applied and the
   /// loader's results, and the lease's expiry (which HOLDs the engine).
   void poll(std::int64_t now_ms, std::vector<ReplyEvent>& out);
@@ -97,6 +99,7 @@ class Gate {
   Answer answer(const Requester& who, RequestKind kind, int command, Reason r, bool authenticated = true) noexcept;
   bool holds_lease(std::int64_t client, std::int64_t now_ms) const noexcept;
   void renew(std::int64_t client, std::int64_t now_ms) noexcept;
+  std::int64_t waited_ms_ = 0;  // of the message being handled
   Answer on_command(std::string_view channel, const densort::command_t& m, const Requester& who,
                     std::int64_t now_ms) noexcept;
 
