@@ -23,6 +23,7 @@ from __future__ import annotations
 import os
 import threading
 import time
+from collections import OrderedDict
 from typing import Callable, Dict, Optional, Sequence
 
 import numpy as np
@@ -77,6 +78,8 @@ class Client:
     timeout: seconds to wait for status and replies.
     """
 
+    REPLIES_KEPT = 4096
+
     def __init__(self, url: Optional[str] = None, key=None, insecure: bool = False, timeout: float = 5.0,
                  instance: Optional[int] = None, renew_period: float = 0.1):
         import lcm
@@ -94,7 +97,10 @@ class Client:
         self._n_status = 0
         self.bad_messages = 0        # undecodable or unverifiable messages received (ignored)
         self.other_instances: Dict[int, int] = {}   # other engine instances seen: instance -> status count
-        self._replies: Dict[int, object] = {}
+        # the newest replies by seq, at most REPLIES_KEPT (a client that sends without waiting must not
+        # grow it without bound: 1.4 M kept replies made the garbage collector stall this process for
+        # over 0.5 s, and the lease ran out)
+        self._replies: "OrderedDict[int, object]" = OrderedDict()
         self._unverified = set()                    # seqs whose (refusal) reply did not verify
         self._cond = threading.Condition()
         self._seq = time.time_ns() // 1000           # strictly increasing, also across restarts
@@ -191,6 +197,9 @@ class Client:
             return
         ok = self._verified(channel, data) and (self.instance is None or msg.instance == self.instance)
         with self._cond:
+            if len(self._replies) >= self.REPLIES_KEPT:
+                old, _ = self._replies.popitem(last=False)
+                self._unverified.discard(old)
             if ok:
                 self._replies[msg.seq] = msg
             elif msg.result == CODES["unauthenticated"]:
