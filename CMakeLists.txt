@@ -39,6 +39,7 @@ set(DENSORT_SOURCES
   cpp/src/simulation.cpp
   cpp/src/supervisor.cpp
   cpp/src/engine.cpp
+  cpp/src/loop.cpp
   cpp/src/neural_model.cpp
   cpp/src/drives/bcap.cpp
   cpp/src/drives/stream_frame.cpp
@@ -99,7 +100,7 @@ add_custom_target(densort_lcmtypes ALL DEPENDS ${LCM_OUTPUTS})
 # outbound messages (cpp/src/io): a library of their own, so that the tests and
 # the sanitizer fuzz build reach exactly the engine's receive path.
 find_package(CLI11 REQUIRED)
-set(DENSORT_IO_SOURCES cpp/src/io/gate.cpp cpp/src/io/outbox.cpp)
+set(DENSORT_IO_SOURCES cpp/src/io/gate.cpp cpp/src/io/outbox.cpp cpp/src/io/local_engine.cpp)
 add_library(densort_io STATIC ${DENSORT_IO_SOURCES})
 add_dependencies(densort_io densort_lcmtypes)
 target_include_directories(densort_io PUBLIC ${LCM_CPP_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
@@ -128,8 +129,9 @@ if(DENSORT_BUILD_PYTHON)
     cpp/bindings/bind_model.cpp
     cpp/bindings/bind_control.cpp
     cpp/bindings/bind_auth.cpp
+    cpp/bindings/bind_engine.cpp
   )
-  target_link_libraries(_core PRIVATE densort)
+  target_link_libraries(_core PRIVATE densort_io)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings)
   if(SKBUILD)
     install(TARGETS _core LIBRARY DESTINATION densort)

@@ -304,21 +304,6 @@ void bind_control(py::module_& m) {
           "the plant's hard stops (q_min, q_max) [rad]");
 
   m.def(
-      "simulate_engine_config",
-      [](const std::string& path, double duration) {
-        const EngineConfig c = load_engine_config(path);
-        Simulation sim(c.scenario, c.controller, c.pid, c.vs, c.point, c.force_gains);
-        sim.reset(c.start_q, c.start_q);
-        SimulationLog L;
-        {
-          py::gil_scoped_release release;
-          L = sim.run(c.schedule, duration);
-        }
-        return log_to_dict(L, c.scenario.plant.n);
-      },
-      py::arg("path"), py::arg("duration"),
-      "Run an engine config in-process, lock-step (the reference for --clock virtual).");
-  m.def(
       "check_engine_config", [](const std::string& path) { (void)load_engine_config(path); }, py::arg("path"),
       "Raise ValueError naming the field if densort-engine would refuse this config.");
 

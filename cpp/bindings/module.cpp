@@ -6,6 +6,7 @@ namespace py = pybind11;
 void bind_model(py::module_& m);
 void bind_control(py::module_& m);
 void bind_auth(py::module_& m);
+void bind_engine(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "densort C++ core (private; import densort instead)";
@@ -19,4 +20,5 @@ PYBIND11_MODULE(_core, m) {
   bind_model(m);
   bind_control(m);
   bind_auth(m);
+  bind_engine(m);
 }

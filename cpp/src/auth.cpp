@@ -140,6 +140,13 @@ bool verify(const Key& key, std::string_view prefix, const std::uint8_t* data, s
   return sodium_memcmp(want, mac, kMacBytes) == 0;
 }
 
+Key random_key() {
+  init();
+  Key k;
+  randombytes_buf(k.bytes.data(), k.bytes.size());
+  return k;
+}
+
 std::int64_t random_id() {
   init();
   std::uint64_t v = 0;

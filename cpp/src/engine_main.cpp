@@ -29,6 +29,7 @@
 
 #include "densort/auth.hpp"
 #include "densort/engine.hpp"
+#include "densort/loop.hpp"
 #include "densort/status_t.hpp"
 #include "densort/timing_t.hpp"
 #include "io/gate.hpp"
@@ -309,103 +310,21 @@ int main(int argc, char** argv) {
   std::signal(SIGTERM, on_signal);
 
   const bool virtual_clock = args.clock == "virtual";
-  const bool drive_clocked = engine->drive_clocked();
-  if (drive_clocked && virtual_clock) {
-    std::fprintf(stderr, "densort-engine: --clock virtual needs the in-process drive (sim); the stream drive is paced by the robot\n");
+  const double dt = engine->dt();
+  LoopOptions lo;
+  lo.clock = virtual_clock ? ClockKind::kVirtual : ClockKind::kWall;
+  lo.max_rate_hz = args.max_rate;
+  lo.max_cycles = args.duration > 0 ? static_cast<std::int64_t>(std::llround(args.duration / dt)) : -1;
+  lo.realtime = args.realtime;
+  std::unique_ptr<Loop> loop;
+  try {
+    loop = std::make_unique<Loop>(*engine, lo);
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "densort-engine: --clock virtual: %s\n", e.what());
     return 2;
   }
-  const double dt = engine->dt();
-  const std::int64_t max_cycles = args.duration > 0 ? static_cast<std::int64_t>(std::llround(args.duration / dt)) : -1;
-  std::atomic<bool> rt_done{false};
-  std::atomic<bool> rt_is_realtime{false};
-  std::atomic<std::int64_t> missed{0};  // deadlines skipped after stalls
   const std::int64_t t0_us = realtime_us();
-
-  std::thread rt([&] {
-    if (args.realtime) {
-      sched_param sp{};
-      sp.sched_priority = 80;
-      // lock memory first, under normal scheduling: populating every page takes
-      // milliseconds in the kernel, and at SCHED_FIFO it would shut out the RC7M
-      // side (or anything else) sharing this CPU, which then misses its frames
-      const bool locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
-      const bool fifo = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
-      rt_is_realtime.store(fifo && locked);
-      if (!(fifo && locked) && !args.quiet)
-        std::fprintf(stderr, "densort-engine: warning: --realtime not permitted here (%s%s); running with normal scheduling\n",
-                     fifo ? "" : "SCHED_FIFO refused", locked ? "" : (fifo ? "mlockall refused" : ", mlockall refused"));
-    }
-    const long period_ns = std::lround(dt * 1e9);
-    timespec next;
-    clock_gettime(CLOCK_MONOTONIC, &next);
-    std::int64_t k = 0, stop_at = -1;
-    for (;; ++k) {
-      if (max_cycles >= 0 && k >= max_cycles) break;
-      if (g_signal.load() && stop_at < 0) {
-        engine->request_stop();
-        stop_at = k + 20;  // a few cycles to latch the safe state and publish it
-      }
-      if (stop_at >= 0 && k >= stop_at) break;
-      double wake_us = 0;
-      if (drive_clocked && engine->drive_clocked()) {
-        // The RC7M side is the clock: step when its state frame arrives, or
-        // 2 periods after the previous step (a miss: the drive reports it).
-        // Once its peer is gone the drive is no clock (clocked() false) and the
-        // loop keeps its own period below, never spinning (issue 11).
-        timespec deadline = next;
-        deadline.tv_nsec += 2 * period_ns;
-        while (deadline.tv_nsec >= 1000000000L) {
-          deadline.tv_nsec -= 1000000000L;
-          ++deadline.tv_sec;
-        }
-        timespec now;
-        for (;;) {
-          clock_gettime(CLOCK_MONOTONIC, &now);
-          const long left = static_cast<long>((mono_us(deadline) - mono_us(now)) * 1e3);
-          if (left <= 0 || engine->wait_drive(left)) break;
-        }
-        clock_gettime(CLOCK_MONOTONIC, &now);
-        wake_us = std::max(0.0, mono_us(now) - mono_us(next) - dt * 1e6);  // lateness against one period
-        next = now;
-      } else if (!virtual_clock) {
-        next.tv_nsec += period_ns;
-        while (next.tv_nsec >= 1000000000L) {
-          next.tv_nsec -= 1000000000L;
-          ++next.tv_sec;
-        }
-        clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
-        timespec now;
-        clock_gettime(CLOCK_MONOTONIC, &now);
-        wake_us = mono_us(now) - mono_us(next);
-        if (wake_us > dt * 1e6) {
-          // Missed whole periods (a stall of the non-RT kernel or VM): do not
-          // burst through them to catch up; re-anchor the deadlines at now.
-          missed.fetch_add(static_cast<std::int64_t>(wake_us / (dt * 1e6)), std::memory_order_relaxed);
-          next = now;
-        }
-      } else {
-        // Virtual clock: never outrun the publisher (no status may be dropped),
-        // and at most --max-rate cycles per wall second.
-        while (engine->status_backlog() > 4096) std::this_thread::sleep_for(std::chrono::microseconds(50));
-        if (args.max_rate > 0) {
-          const long pace_ns = std::lround(1e9 / args.max_rate);
-          next.tv_nsec += pace_ns;
-          while (next.tv_nsec >= 1000000000L) {
-            next.tv_nsec -= 1000000000L;
-            ++next.tv_sec;
-          }
-          clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
-        }
-      }
-      timespec c0, c1;
-      clock_gettime(CLOCK_MONOTONIC, &c0);
-      const std::int64_t utime = virtual_clock ? static_cast<std::int64_t>(std::llround(k * dt * 1e6)) : realtime_us();
-      engine->step(k * dt, utime);
-      clock_gettime(CLOCK_MONOTONIC, &c1);
-      engine->set_timing(wake_us, mono_us(c1) - mono_us(c0));
-    }
-    rt_done.store(true);
-  });
+  loop->start();
 
   if (!args.quiet)
     std::fprintf(stderr, "densort-engine: running (%s clock, controller %s, scenario %s, lcm %s, instance %lld, %s)\n",
@@ -419,7 +338,7 @@ int main(int argc, char** argv) {
     densort::timing_t t;
     t.utime = utime;
     t.cycles = engine->cycles();
-    t.overruns = overruns + missed.load();
+    t.overruns = overruns + loop->missed();
     t.status_dropped = engine->status_dropped();
     t.wake_p50_us = wake.percentile(0.5);
     t.wake_p99_us = wake.percentile(0.99);
@@ -428,7 +347,7 @@ int main(int argc, char** argv) {
     t.compute_p50_us = compute.percentile(0.5);
     t.compute_p99_us = compute.percentile(0.99);
     t.compute_max_us = compute.max;
-    t.realtime = rt_is_realtime.load();
+    t.realtime = loop->realtime_in_effect();
     t.virtual_clock = virtual_clock;
     const auto& bytes = out.timing(t);
     lcm.publish(io::kTimingChannel, bytes.data(), static_cast<unsigned>(bytes.size()));
@@ -443,7 +362,15 @@ int main(int argc, char** argv) {
       lcm.publish(io::kReplyChannel, bytes.data(), static_cast<unsigned>(bytes.size()));
     }
   };
+  bool warned = false;
   for (;;) {
+    if (g_signal.load()) loop->stop();
+    if (args.realtime && !warned && !args.quiet && loop->realtime_known()) {
+      warned = true;
+      if (!loop->realtime_in_effect())
+        std::fprintf(stderr, "densort-engine: warning: --realtime not permitted here (%s); running with normal scheduling\n",
+                     loop->realtime_refusal().c_str());
+    }
     // Up to 256 messages per iteration, so a burst drains in a few ms and a
     // renewal queued behind it is seen before the lease's deadline is judged.
     if (lcm.handleTimeout(1) > 0)
@@ -467,9 +394,9 @@ int main(int argc, char** argv) {
         last_timing_us = now;
       }
     }
-    if (rt_done.load() && !any && engine->status_backlog() == 0) break;
+    if (loop->done() && !any && engine->status_backlog() == 0) break;
   }
-  rt.join();
+  loop->join();
   publish_replies();
   engine->shutdown_drive();
   publish_timing(virtual_clock ? static_cast<std::int64_t>(engine->cycles() * dt * 1e6) : realtime_us());

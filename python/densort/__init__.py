@@ -18,7 +18,7 @@ from ._core import Dynamics, JointDrive, RigidBody, RobotModel
 __all__ = [
     "Dynamics", "JointDrive", "RigidBody", "RobotModel",
     "data_path", "load_robot", "vp6242", "vp6242_thesis_dh", "vp6242_public_dh", "planar2",
-    "Client", "Refused", "EngineTimeout",
+    "Client", "Refused", "EngineTimeout", "Engine",
 ]
 __version__ = "0.1.0"
 
@@ -61,4 +61,8 @@ def __getattr__(name):
         from . import client
 
         return getattr(client, name)
+    if name == "Engine":  # the engine in-process
+        from .engine import Engine
+
+        return Engine
     raise AttributeError(f"module 'densort' has no attribute {name!r}")

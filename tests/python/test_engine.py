@@ -245,14 +245,15 @@ def test_virtual_clock_engine_is_bit_identical_to_the_in_process_simulation(proc
     time.sleep(0.5)
     procs.stop(logger)
     st = read_log(log_path)["DENSORT_STATUS"]
-    ref = _core.simulate_engine_config(str(cfg), duration)
+    # the reference: the same Engine in-process (densort.Engine, virtual clock)
+    with densort.Engine(cfg) as local:
+        ref = local.run(duration - 1e-3).log()                   # cycles 0 .. 2999, as the process ran
     cyc = st["cycle"]
-    assert len(cyc) >= 0.99 * len(ref["t"]), (len(cyc), len(ref["t"]))   # UDP to the logger may lose a few
-    assert cyc.max() == len(ref["t"]) - 1
-    for field_log, field_ref in [("q", "q_meas"), ("qd", "qd_est"), ("q_ref", "q_ref"), ("tau_cmd", "tau_cmd"),
-                                 ("Y", "Y"), ("current_cmd", "current")]:
-        np.testing.assert_array_equal(st[field_log], ref[field_ref][cyc], err_msg=field_log)
-    assert np.array_equal(st["utime"], cyc * 1000)
+    assert len(ref["cycle"]) == 3000 and np.array_equal(ref["cycle"], np.arange(3000))
+    assert len(cyc) >= 0.99 * len(ref["cycle"]), (len(cyc), len(ref["cycle"]))   # UDP to the logger may lose a few
+    assert cyc.max() == 2999
+    for field in ("q", "qd", "q_ref", "qd_ref", "tau_cmd", "Y", "e", "current_cmd", "state", "moving", "utime"):
+        np.testing.assert_array_equal(st[field], ref[field][cyc], err_msg=field)
 
 
 # ---------------------------------------------------------------- NN + VS in the engine

@@ -141,7 +141,8 @@ def test_stream_drive_tracks_the_thesis_moves_like_the_in_process_drive(procs, t
     cfg = config_with(tmp_path, STREAM_CFG, "moves.yaml",
                       "schedule:\n  - {t: 1.0, q_deg: [45, 45, 135, 45, 45, 45], duration: 2.0}\n"
                       "  - {t: 4.5, q_deg: [0, 0, 90, 0, 0, 0], duration: 2.0}\n")
-    ref = _core.simulate_engine_config(str(cfg), 8.0)
+    with densort.Engine(cfg, drive="sim") as local:              # the same Engine in-process, simulated plant
+        ref = local.run(8.0).log()
     ref_peak = np.degrees(np.abs(ref["e"])).max(axis=0)
     for attempt in range(3):
         log_path = tmp_path / f"stream{attempt}.lcmlog"

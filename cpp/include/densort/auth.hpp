@@ -62,5 +62,7 @@ bool verify(const Key& key, std::string_view prefix, const std::uint8_t* data, s
 
 /// A random 63-bit id > 0 (instance and client ids). Not RT.
 std::int64_t random_id();
+/// A fresh random key (libsodium randombytes). Not RT.
+Key random_key();
 
 }  // namespace densort::auth
