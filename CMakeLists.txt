@@ -32,6 +32,11 @@ set(DENSORT_SOURCES
   cpp/src/trajectory.cpp
   cpp/src/velocity_estimator.cpp
   cpp/src/controller.cpp
+  cpp/src/registry.cpp
+  cpp/src/laws/computed_torque.cpp
+  cpp/src/laws/ct_pid.cpp
+  cpp/src/laws/position.cpp
+  cpp/src/laws/pd_gravity.cpp
   cpp/src/plant.cpp
   cpp/src/drive.cpp
   cpp/src/scenario.cpp

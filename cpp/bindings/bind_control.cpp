@@ -5,6 +5,7 @@
 
 #include "bind_util.hpp"
 #include "densort/controller.hpp"
+#include "densort/registry.hpp"
 #include "densort/engine.hpp"
 #include "densort/neural_model.hpp"
 #include "densort/scenario.hpp"
@@ -64,7 +65,19 @@ void bind_control(py::module_& m) {
       .value("CT", ControllerKind::kComputedTorque, "law 1, open-loop computed torque (3.1)")
       .value("CTPID", ControllerKind::kCtPid, "law 2, computed torque + PID (3.5)")
       .value("CTPID_VS", ControllerKind::kCtPidVs, "law 3, CT + PID + variable structure (§7.2)")
-      .value("NN_VS", ControllerKind::kNnVs, "law 4, neural network + variable structure (§7.3)");
+      .value("NN_VS", ControllerKind::kNnVs, "law 4, neural network + variable structure (§7.3)")
+      .value("POSITION", ControllerKind::kPosition, "position streaming to a drive with its own servo (b-CAP)")
+      .value("PD_GRAVITY", ControllerKind::kPdGravity, "PD + gravity compensation (Takegaki and Arimoto 1981)");
+  m.def(
+      "controller_table",
+      [] {
+        std::vector<std::tuple<int, std::string, std::string, std::string, bool>> t;
+        for (const LawInfo& l : laws())
+          t.emplace_back(static_cast<int>(l.id), l.name, l.title,
+                         l.claims == CommandInterface::kJointTorque ? "torque" : "position", l.needs_network);
+        return t;
+      },
+      "Every registered control law: (id, name, title, command interface, needs a network); densort/registry.hpp.");
   py::enum_<ModelPoint>(m, "ModelPoint")
       .value("ACTUAL", ModelPoint::kActual, "model evaluated at the measured state (default)")
       .value("DESIRED", ModelPoint::kDesired, "model evaluated at the desired state (Fig. 3.7)");
@@ -216,14 +229,17 @@ void bind_control(py::module_& m) {
       },
       py::arg("path"), py::arg("dof") = 6, "Read a gains YAML file: (PidGains, VsGains, force).");
 
-  py::class_<Controller>(m, "Controller", "A control law of SPEC §4 with a rigid-body model.")
+  py::class_<Controller, std::unique_ptr<Controller>>(m, "Controller",
+                                                       "A control law of the registry with a rigid-body model.")
       .def(py::init([](ControllerKind kind, const RobotModel& model, const PidGains& pid, const VsGains& vs, ModelPoint point,
                        bool force) {
-             return Controller(kind, std::make_shared<RigidBodyInverseModel>(model), pid, vs, point, force);
+             return make_controller(kind, LawArgs{std::make_shared<RigidBodyInverseModel>(model), pid, vs, point, force});
            }),
            py::arg("kind"), py::arg("model"), py::arg("pid"), py::arg("vs"), py::arg("point") = ModelPoint::kActual,
            py::arg("force") = false)
       .def("reset", &Controller::reset)
+      .def_property_readonly("kind", &Controller::kind)
+      .def_property_readonly("name", [](const Controller& c) { return std::string(to_string(c.kind())); })
       .def_property("half_step_prediction", &Controller::half_step_prediction, &Controller::set_half_step_prediction,
                     "evaluate the model at x + xd dt/2 (default True)")
       .def(

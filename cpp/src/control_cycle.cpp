@@ -19,7 +19,8 @@ ControlCycle::ControlCycle(const RobotModel& robot, std::unique_ptr<Controller> 
       old_out_(robot.n),
       eps_keep_(VectorJ::Zero(robot.n)) {
   if (!controller || controller->dof() != n_) throw std::invalid_argument("ControlCycle: controller/robot mismatch");
-  const int k = static_cast<int>(controller->kind()) - 1;
+  const int k = static_cast<int>(controller->kind());
+  if (k < 1 || k >= kMaxLaws) throw std::invalid_argument("ControlCycle: controller id out of range");
   controllers_[k] = std::move(controller);
   active_ = controllers_[k].get();
   new_pid_ = active_->pid();
@@ -51,18 +52,19 @@ void ControlCycle::reset(const VectorJ& q_measured, const VectorJ& q_ref) noexce
 
 void ControlCycle::add_controller(std::unique_ptr<Controller> c) {
   if (!c || c->dof() != n_) throw std::invalid_argument("ControlCycle: controller/robot mismatch");
-  const int k = static_cast<int>(c->kind()) - 1;
+  const int k = static_cast<int>(c->kind());
+  if (k < 1 || k >= kMaxLaws) throw std::invalid_argument("ControlCycle: controller id out of range");
   if (controllers_[k].get() == active_) throw std::invalid_argument("ControlCycle: that controller kind is the active one");
   controllers_[k] = std::move(c);
 }
 
 bool ControlCycle::has_controller(ControllerKind k) const noexcept {
-  const int i = static_cast<int>(k) - 1;
-  return i >= 0 && i < kControllerKinds && controllers_[i] != nullptr;
+  const int i = static_cast<int>(k);
+  return i >= 1 && i < kMaxLaws && controllers_[i] != nullptr;
 }
 
 Controller* ControlCycle::controller(ControllerKind k) noexcept {
-  return has_controller(k) ? controllers_[static_cast<int>(k) - 1].get() : nullptr;
+  return has_controller(k) ? controllers_[static_cast<int>(k)].get() : nullptr;
 }
 
 bool ControlCycle::request_switch(ControllerKind k, double blend_time) noexcept {
@@ -137,8 +139,8 @@ void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
     const double l = 1.0 - blend_left_ / blend_total_;
     eps_keep_ = active_->integral();
     if (old_) {
-      // one integral: the old law follows the new one's (CT, law 1, has none)
-      if (active_->kind() != ControllerKind::kComputedTorque) old_->set_integral(eps_keep_);
+      // one integral: the old law follows the new one's (if the new one has one)
+      if (active_->integrates()) old_->set_integral(eps_keep_);
       old_->compute(in, old_out_);
     } else {
       active_->set_gains_unchecked(old_pid_, old_vs_);

@@ -9,17 +9,6 @@
 
 namespace densort {
 
-const char* to_string(ControllerKind k) noexcept {
-  switch (k) {
-    case ControllerKind::kComputedTorque: return "ct";
-    case ControllerKind::kCtPid: return "ctpid";
-    case ControllerKind::kCtPidVs: return "ctpid_vs";
-    case ControllerKind::kNnVs: return "nn_vs";
-    case ControllerKind::kPosition: return "position";
-  }
-  return "unknown";
-}
-
 const char* to_string(VsInjection k) noexcept {
   switch (k) {
     case VsInjection::kModel: return "model";
@@ -109,12 +98,13 @@ void VsGains::validate(int n, const GainLimits* limits) const {
     for (int i = 0; i < n; ++i) bound(beta, limits->beta_max(i), "beta", "beta_max (the joint's torque limit)", i);
 }
 
-Controller::Controller(ControllerKind kind, std::shared_ptr<InverseModel> model, PidGains pid, VsGains vs,
-                       ModelPoint point, bool force_gains)
-    : kind_(kind), n_(model ? model->dof() : 0), model_(std::move(model)), point_(point) {
+Controller::Controller(ControllerKind kind, CommandInterface interface, std::shared_ptr<InverseModel> model,
+                       PidGains pid, VsGains vs, ModelPoint point)
+    : kind_(kind), interface_(interface), n_(model ? model->dof() : 0), model_(std::move(model)), point_(point) {
   if (!model_) throw std::invalid_argument("controller: no inverse model given");
   model_raw_ = model_.get();
-  set_gains(pid, vs, force_gains);
+  pid_ = std::move(pid);
+  vs_ = std::move(vs);
   eps_ = VectorJ::Zero(n_);
   u_ = VectorJ::Zero(n_);
   v_ = VectorJ::Zero(n_);
@@ -122,76 +112,10 @@ Controller::Controller(ControllerKind kind, std::shared_ptr<InverseModel> model,
   qd_x_ = VectorJ::Zero(n_);
 }
 
-void Controller::check_gains(const PidGains& pid, const VsGains& vs, bool force, const GainLimits* limits) const {
-  if (kind_ == ControllerKind::kPosition) return;
-  if (kind_ != ControllerKind::kComputedTorque) pid.validate(n_, force, limits);
-  if (kind_ == ControllerKind::kCtPidVs || kind_ == ControllerKind::kNnVs) vs.validate(n_, limits);
-}
-
 void Controller::set_gains(const PidGains& pid, const VsGains& vs, bool force) {
   check_gains(pid, vs, force);
   pid_ = pid;
   vs_ = vs;
-}
-
-void Controller::reset() noexcept { eps_.setZero(); }
-
-void Controller::compute(const ControlInput& in, ControlOutput& out) noexcept {
-  const VectorJ& q = *in.q;
-  const VectorJ& qd = *in.qd;
-  out.e = q - *in.q_d;
-  out.ed = qd - *in.qd_d;
-  if (kind_ == ControllerKind::kPosition) {
-    out.tau.setZero();
-    out.tau_model.setZero();
-    out.Y.setZero();
-    out.eps = eps_;
-    return;
-  }
-  if (kind_ == ControllerKind::kComputedTorque) {
-    if (half_step_) {
-      // held over the coming period: the reference half a period ahead (as laws 2-4)
-      q_x_ = *in.q_d + (0.5 * in.dt) * *in.qd_d + (0.125 * in.dt * in.dt) * *in.qdd_d;
-      qd_x_ = *in.qd_d + (0.5 * in.dt) * *in.qdd_d;
-      model_raw_->tau(q_x_, qd_x_, *in.qdd_d, out.tau_model);  // (3.1)
-    } else {
-      model_raw_->tau(*in.q_d, *in.qd_d, *in.qdd_d, out.tau_model);  // (3.1)
-    }
-    out.tau = out.tau_model;
-    out.Y.setZero();
-    out.eps = eps_;
-    return;
-  }
-  eps_ += out.e * in.dt;  // eps = ∫ e dt (rectangular rule at the loop rate)
-  out.eps = eps_;
-  // u = qdd_d - Kv ed - Kp e - Ki eps ;  tau = M_hat u + N_hat = f_hat(x, u)   (3.5)
-  u_ = *in.qdd_d - pid_.kv.cwiseProduct(out.ed) - pid_.kp.cwiseProduct(out.e) - pid_.ki.cwiseProduct(eps_);
-  const bool vs = kind_ == ControllerKind::kCtPidVs || kind_ == ControllerKind::kNnVs;
-  if (vs) {
-    for (int i = 0; i < n_; ++i) {
-      const double Y = vs_.f_eps(i) * eps_(i) + vs_.f_e(i) * out.e(i) + vs_.f_ed(i) * out.ed(i);  // Y = F y (7.1)
-      out.Y(i) = Y;
-      v_(i) = -(vs_.alpha(i) * Y + vs_.beta(i) * Y / (std::abs(Y) + vs_.boundary_layer));  // App. E
-    }
-    // model injection: the model's acceleration argument is u + v (docs/lmi.md)
-    if (vs_.injection == VsInjection::kModel) u_ += v_;
-  } else {
-    out.Y.setZero();
-  }
-  const VectorJ& qx = point_ == ModelPoint::kActual ? q : *in.q_d;
-  const VectorJ& qdx = point_ == ModelPoint::kActual ? qd : *in.qd_d;
-  if (half_step_) {
-    // The torque is held over the coming period: evaluate the model half a
-    // period ahead, x_mid = (q + qd dt/2, qd + u dt/2), which removes the O(dt)
-    // bias of the sampled loop in the velocity-dependent terms.
-    q_x_ = qx + (0.5 * in.dt) * qdx;
-    qd_x_ = qdx + (0.5 * in.dt) * u_;
-    model_raw_->tau(q_x_, qd_x_, u_, out.tau_model);
-  } else {
-    model_raw_->tau(qx, qdx, u_, out.tau_model);
-  }
-  out.tau = out.tau_model;
-  if (vs && vs_.injection == VsInjection::kTorque) out.tau += v_;  // the dissertation's §7.2
 }
 
 void parse_gains(const YAML::Node& root, const std::string& where, int n, PidGains& pid, VsGains& vs, bool& force) {

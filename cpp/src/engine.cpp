@@ -1,4 +1,5 @@
 #include "densort/engine.hpp"
+#include "densort/registry.hpp"
 
 #include <time.h>
 #include <unistd.h>
@@ -29,13 +30,8 @@ Reason to_reason(TargetError e) noexcept {
 }
 
 ControllerKind parse_kind(const std::string& s, const std::string& where) {
-  if (s == "ct") return ControllerKind::kComputedTorque;
-  if (s == "ctpid") return ControllerKind::kCtPid;
-  if (s == "ctpid_vs") return ControllerKind::kCtPidVs;
-  if (s == "nn_vs") return ControllerKind::kNnVs;
-  if (s == "position") return ControllerKind::kPosition;
-  throw std::invalid_argument(where + ": field 'controller': unknown controller '" + s +
-                              "' (ct, ctpid, ctpid_vs, nn_vs, position)");
+  if (const LawInfo* law = find_law(s)) return law->id;
+  throw std::invalid_argument(where + ": field 'controller': unknown controller '" + s + "' (" + law_names() + ")");
 }
 
 void parse_drive_node(const YAML::Node& root, const std::string& path, DriveConfig& d) {
@@ -135,11 +131,14 @@ void parse_drive_url(const std::string& url, DriveConfig& d) {
 
 void check_controller_for_drive(const EngineConfig& c, const std::string& where) {
   const bool position_drive = c.drive.kind == DriveKind::kBcap;
-  if (position_drive && c.controller != ControllerKind::kPosition)
+  const LawInfo* law = find_law(c.controller);
+  const bool position_law = law && law->claims == CommandInterface::kJointPosition;
+  if (position_drive && !position_law)
     throw std::invalid_argument(where + ": field 'controller': the b-CAP slave-mode drive streams positions only; "
                                 "torque controllers are refused on it (use controller: position)");
-  if (!position_drive && c.controller == ControllerKind::kPosition)
-    throw std::invalid_argument(where + ": field 'controller': 'position' needs a position drive (drive: {type: bcap})");
+  if (!position_drive && position_law)
+    throw std::invalid_argument(where + ": field 'controller': '" + std::string(law->name) +
+                                "' needs a position drive (drive: {type: bcap})");
 }
 
 EngineConfig load_engine_config(const std::string& path) {
@@ -206,8 +205,8 @@ EngineConfig load_engine_config(const std::string& path) {
   } catch (const std::invalid_argument& e) {
     yaml_fail(path, "controller", e.what(), &root);
   }
-  if (c.controller == ControllerKind::kNnVs && c.network.empty())
-    yaml_fail(path, "controller", "nn_vs needs a 'network:' weight file", &root);
+  if (const LawInfo* law = find_law(c.controller); law && law->needs_network && c.network.empty())
+    yaml_fail(path, "controller", std::string(law->name) + " needs a 'network:' weight file", &root);
   const std::string point = yaml_string(root, "model_point", path, "model_point", false, "actual");
   if (point != "actual" && point != "desired") yaml_fail(path, "model_point", "expected 'actual' or 'desired'", &root);
   c.point = point == "actual" ? ModelPoint::kActual : ModelPoint::kDesired;
@@ -302,29 +301,32 @@ Engine::Engine(const EngineConfig& cfg)
     case DriveKind::kStream: drive_ = std::make_unique<StreamDrive>(cfg.drive.stream, n_); break;
     case DriveKind::kBcap: drive_ = std::make_unique<BcapDrive>(cfg.drive.bcap, n_); break;
   }
+  // One assembly: every registered law that claims this drive's command
+  // interface, on the controller's model (or the network, for a law that
+  // needs one and only when the config names one).
   auto model = std::make_shared<RigidBodyInverseModel>(cfg.scenario.model);
   model->dynamics().set_payload(cfg.scenario.model_payload);
-  auto make = [&](ControllerKind k) {
-    auto c = std::make_unique<Controller>(k, model, cfg.pid, cfg.vs, cfg.point, cfg.force_gains);
-    return c;
-  };
-  std::unique_ptr<Controller> nn_ctrl;
+  std::shared_ptr<InverseModel> nn_view;
   if (!cfg.network.empty()) {
     nn_initial_ = NeuralInverseModel::load(cfg.network, n_);
     // Not owning (no-op deleter): the engine frees NN models itself, off the RT thread.
-    std::shared_ptr<InverseModel> view(nn_initial_.get(), [](InverseModel*) {});
-    nn_ctrl = std::make_unique<Controller>(ControllerKind::kNnVs, view, cfg.pid, cfg.vs, cfg.point, cfg.force_gains);
+    nn_view = std::shared_ptr<InverseModel>(nn_initial_.get(), [](InverseModel*) {});
   }
-  cycle_ = std::make_unique<ControlCycle>(cfg.scenario.plant,
-                                          cfg.controller == ControllerKind::kNnVs ? std::move(nn_ctrl) : make(cfg.controller),
-                                          dt_, cfg.scenario.velocity_cutoff_hz, cfg.scenario.velocity_order);
+  const CommandInterface drive_interface =
+      drive_->accepts_torque() ? CommandInterface::kJointTorque : CommandInterface::kJointPosition;
+  auto make = [&](const LawInfo& law) {
+    return law.make(LawArgs{law.needs_network ? nn_view : std::shared_ptr<InverseModel>(model), cfg.pid, cfg.vs,
+                            cfg.point, cfg.force_gains});
+  };
+  const LawInfo* first = find_law(cfg.controller);
+  if (!first) throw std::invalid_argument("engine config: unknown controller");
+  cycle_ = std::make_unique<ControlCycle>(cfg.scenario.plant, make(*first), dt_, cfg.scenario.velocity_cutoff_hz,
+                                          cfg.scenario.velocity_order);
   cycle_->follow_drive_clock(drive_->clocked());
   cycle_->set_motion_limits(cfg.motion_limit_factor, cfg.setpoint_policy);
-  if (drive_->accepts_torque()) {
-    for (ControllerKind k : {ControllerKind::kComputedTorque, ControllerKind::kCtPid, ControllerKind::kCtPidVs})
-      if (k != cfg.controller) cycle_->add_controller(make(k));
-    if (nn_ctrl) cycle_->add_controller(std::move(nn_ctrl));
-  }
+  for (const LawInfo& law : laws())
+    if (law.id != cfg.controller && law.claims == drive_interface && (!law.needs_network || nn_view))
+      cycle_->add_controller(make(law));
   plant_.reset(cfg.start_q, VectorJ::Zero(n_));
   drive_->read(st_);
   st_.fresh = true;
@@ -424,7 +426,7 @@ Reason Engine::submit_setpoint(Requester who, const double* q, int n, double dur
 }
 
 Reason Engine::submit_gains(Requester who, const PidGains& pid, const VsGains& vs, bool force) {
-  Controller* vs_law = cycle_->controller(ControllerKind::kCtPidVs);
+  Controller* vs_law = cycle_->controller(ControllerKind::kCtPidVs);  // the law that checks both gain sets
   if (!vs_law) return refuse(Reason::kNotOnThisDrive), Reason::kNotOnThisDrive;  // position-only drive
   if (force && !cfg_.allow_force) return refuse(Reason::kForceNotPermitted), Reason::kForceNotPermitted;
   try {
@@ -459,9 +461,10 @@ Reason Engine::submit_command(Requester who, int command, int controller) noexce
     return Reason::kNone;
   }
   if (command == static_cast<int>(Command::kSelectController)) {
-    if (controller < 1 || controller > kControllerKinds) return refuse(Reason::kUnknownController), Reason::kUnknownController;
+    const LawInfo* law = find_law(static_cast<ControllerKind>(controller));
+    if (!law) return refuse(Reason::kUnknownController), Reason::kUnknownController;
     // a torque law on a position-only drive (b-CAP), or position on a torque drive
-    if ((controller == static_cast<int>(ControllerKind::kPosition)) == drive_->accepts_torque())
+    if ((law->claims == CommandInterface::kJointTorque) != drive_->accepts_torque())
       return refuse(Reason::kNotOnThisDrive), Reason::kNotOnThisDrive;
     if (!cycle_->has_controller(static_cast<ControllerKind>(controller)))
       return refuse(Reason::kUnknownController), Reason::kUnknownController;
@@ -567,8 +570,8 @@ void Engine::step(double t, std::int64_t utime) noexcept {
     unpack_gains(g, n_, rt_pid_, rt_vs_);
   }
   if (have_gains) {
-    for (ControllerKind k : {ControllerKind::kComputedTorque, ControllerKind::kCtPid, ControllerKind::kCtPidVs}) {
-      Controller* ck = cycle_->controller(k);
+    for (const LawInfo& law : laws()) {  // every other law takes the gains at once; the active one cross-fades
+      Controller* ck = law.needs_network ? nullptr : cycle_->controller(law.id);
       if (ck && ck != &cycle_->controller()) ck->set_gains_unchecked(rt_pid_, rt_vs_);
     }
     cycle_->request_gains(rt_pid_, rt_vs_, cfg_.blend_time);

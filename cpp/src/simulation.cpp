@@ -1,4 +1,5 @@
 #include "densort/simulation.hpp"
+#include "densort/registry.hpp"
 
 #include "densort/neural_model.hpp"
 
@@ -8,16 +9,18 @@
 namespace densort {
 
 namespace {
-std::unique_ptr<Controller> make_controller(const Scenario& s, ControllerKind kind, const PidGains& pid,
-                                            const VsGains& vs, ModelPoint point, bool force, const std::string& network) {
-  if (kind == ControllerKind::kNnVs) {
-    if (network.empty()) throw std::invalid_argument("simulation: the NN + VS controller needs a network file");
+/// The law of the registry, on the scenario's model (or a network, for a law that needs one).
+std::unique_ptr<Controller> build_law(const Scenario& s, ControllerKind kind, const PidGains& pid, const VsGains& vs,
+                                      ModelPoint point, bool force, const std::string& network) {
+  const LawInfo* law = find_law(kind);
+  if (law && law->needs_network) {
+    if (network.empty()) throw std::invalid_argument(std::string("simulation: ") + law->name + " needs a network file");
     std::shared_ptr<InverseModel> nn = NeuralInverseModel::load(network, s.plant.n);
-    return std::make_unique<Controller>(kind, nn, pid, vs, point, force);
+    return make_controller(kind, LawArgs{nn, pid, vs, point, force});
   }
   auto model = std::make_shared<RigidBodyInverseModel>(s.model);
   model->dynamics().set_payload(s.model_payload);
-  return std::make_unique<Controller>(kind, model, pid, vs, point, force);
+  return make_controller(kind, LawArgs{model, pid, vs, point, force});
 }
 }  // namespace
 
@@ -26,7 +29,7 @@ Simulation::Simulation(const Scenario& s, ControllerKind kind, const PidGains& p
     : dt_(s.dt),
       plant_(s.plant, s.payload, s.substeps),
       drive_(plant_, s.dt, s.quantise),
-      cycle_(std::make_unique<ControlCycle>(s.plant, make_controller(s, kind, pid, vs, point, force_gains, network), s.dt,
+      cycle_(std::make_unique<ControlCycle>(s.plant, build_law(s, kind, pid, vs, point, force_gains, network), s.dt,
                                             s.velocity_cutoff_hz, s.velocity_order)),
       model_check_(s.model) {
   model_check_.dynamics().set_payload(s.model_payload);

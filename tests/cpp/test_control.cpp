@@ -12,6 +12,7 @@
 
 #include "alloc_counter.hpp"
 #include "densort/control_cycle.hpp"
+#include "densort/registry.hpp"
 #include "densort/scenario.hpp"
 
 using namespace densort;
@@ -30,7 +31,7 @@ TEST(RealTime, ControlCycleAndSimDriveAllocateNothing) {
     Plant plant(s.plant, s.payload, s.substeps);
     SimDrive drive(plant, s.dt, true);
     auto model = std::make_shared<RigidBodyInverseModel>(s.model);
-    ControlCycle cycle(s.plant, std::make_unique<Controller>(kind, model, PidGains::thesis(6), vs), s.dt,
+    ControlCycle cycle(s.plant, make_controller(kind, LawArgs{model, PidGains::thesis(6), vs}), s.dt,
                        s.velocity_cutoff_hz, s.velocity_order);
     VectorJ q0(6);
     q0 << 0, 0, M_PI / 2, 0, 0, 0;
@@ -59,8 +60,8 @@ TEST(ControlCycle, ReferenceFollowsTheDrivesClock) {
   const Scenario s = load_scenario(std::string(DENSORT_DATA_DIR) + "/scenarios/thesis.yaml");
   auto model = std::make_shared<RigidBodyInverseModel>(s.model);
   auto make = [&] {
-    return std::make_unique<ControlCycle>(s.plant, std::make_unique<Controller>(ControllerKind::kCtPid, model, PidGains::thesis(6),
-                                                                                VsGains::thesis()),
+    return std::make_unique<ControlCycle>(s.plant, make_controller(ControllerKind::kCtPid,
+                                                                   LawArgs{model, PidGains::thesis(6), VsGains::thesis()}),
                                           s.dt, s.velocity_cutoff_hz);
   };
   auto per_period = make(), clocked = make(), legacy = make();
@@ -102,7 +103,7 @@ TEST(ControlCycle, ReferenceFollowsTheDrivesClock) {
 TEST(Safety, NonFiniteMeasurementGivesFaultAndZeroCurrent) {
   const Scenario s = load_scenario(std::string(DENSORT_DATA_DIR) + "/scenarios/thesis.yaml");
   auto model = std::make_shared<RigidBodyInverseModel>(s.model);
-  ControlCycle cycle(s.plant, std::make_unique<Controller>(ControllerKind::kCtPid, model, PidGains::thesis(6), VsGains::thesis()),
+  ControlCycle cycle(s.plant, make_controller(ControllerKind::kCtPid, LawArgs{model, PidGains::thesis(6), VsGains::thesis()}),
                      s.dt, s.velocity_cutoff_hz);
   VectorJ q0 = VectorJ::Constant(6, 0.5);
   cycle.reset(q0, q0);
@@ -247,6 +248,9 @@ TEST(RealTime, EngineStepAllocatesAndLocksNothing) {
     }
     if (k == 700) eng.submit_command(6, 4, 0);  // ESTOP (noexcept, no allocation)
     if (k == 800) eng.submit_command(7, 5, 0);  // RESET
+    if (k == 900) eng.submit_command(8, 1, 6);  // every law of the registry runs here: PD + gravity,
+    if (k == 1100) eng.submit_command(9, 1, 1); // open-loop CT,
+    if (k == 1300) eng.submit_command(10, 1, 2);  // and CT + PID
   }
   const long logs = test::g_log_count.load() - logs0;
   EXPECT_EQ(c.count(), 0);

@@ -433,3 +433,59 @@ def test_cli_experiment_writes_table_and_figure(tmp_path):
     assert "| 1 |" in (out / "metrics.md").read_text()
     assert (out / "ctpid_2s.png").stat().st_size > 10_000
     assert main(["experiment", "nope", "--out", str(tmp_path)]) == 2
+
+
+# ---------------------------------------------------------------- PD + gravity (a law added by the recipe)
+def test_pd_gravity_is_registered_and_regulates_to_a_constant_target():
+    """Takegaki and Arimoto (1981): tau = G_hat(q) - Kp e - Kd ed. With an
+    exact model it regulates any constant target with zero steady-state error
+    (the Lyapunov function is the kinetic energy plus e^T Kp e / 2), and at the
+    target at rest its torque is exactly the model's gravity."""
+    from densort import reasons
+    assert reasons.CONTROLLERS["pd_gravity"] == 6
+    assert any(name == "pd_gravity" and iface == "torque" for _, name, _, iface, _ in _core.controller_table())
+    robot = densort.vp6242()
+    m = robot.model
+    pid, vs = _core.PidGains(), _core.VsGains()
+    c = _core.Controller(_core.ControllerKind.PD_GRAVITY, m, pid, vs)
+    q = np.radians([10, 40, 100, -20, 30, 15])
+    z = np.zeros(6)
+    out = c.compute(q, z, q, z, z)
+    np.testing.assert_allclose(out["tau"], robot.inverse_dynamics(q, z, z), atol=1e-12)   # = G(q)
+    out2 = c.compute(q + 0.01, z, q, z, z)
+    assert np.all(np.sign(out2["tau"] - robot.inverse_dynamics(q + 0.01, z, z)) == -1)     # pushes back
+    with pytest.raises(ValueError, match="kp > 0 and kv > 0"):
+        bad = _core.PidGains(kp=np.full(6, 80.0), kv=np.zeros(6), ki=np.full(6, 4.0), force=True)
+        _core.Controller(_core.ControllerKind.PD_GRAVITY, m, bad, vs)
+
+
+def test_pd_gravity_in_the_engine_reaches_a_target_at_rest(tmp_path):
+    """In the engine, on the exact model: the target is reached up to the
+    Coulomb-friction dead band |e_i| <= tau_c,i / Kp,i (the law has no
+    friction compensation), and exactly on a plant without friction."""
+    import yaml
+    d = densort.data_path
+    drive = yaml.safe_load(d("vp6242_drive.yaml").read_text())
+    for j in drive["joints"]:
+        j["coulomb_friction"] = 0.0
+    (tmp_path / "nofric_drive.yaml").write_text(yaml.safe_dump(drive))
+    sc = yaml.safe_load(d("scenarios/exact.yaml").read_text())
+    for part in ("plant", "model"):
+        sc[part]["robot"] = str(d("vp6242.urdf"))
+        sc[part]["drive"] = str(tmp_path / "nofric_drive.yaml")
+    (tmp_path / "nofric.yaml").write_text(yaml.safe_dump(sc))
+    target = np.radians([20, 30, 110, 10, 20, 10])
+    robot = densort.vp6242()
+    kp = 80.0 * np.array([robot.mass_matrix(np.zeros(6))[i, i] for i in range(6)])   # Kp = M_ii(0) kp, the law's gains
+    tau_c = np.array([j["coulomb_friction"] for j in yaml.safe_load(d("vp6242_drive.yaml").read_text())["joints"]])
+    for scenario, bound in ((d("scenarios/exact.yaml"), np.degrees(tau_c / kp) * 1.05 + 0.01),
+                            (tmp_path / "nofric.yaml", np.full(6, 0.01))):
+        with densort.Engine("engine/thesis.yaml", scenario=scenario) as eng:
+            eng.select_controller("pd_gravity")
+            eng.move(target, 2.0)
+            eng.run(8.0)
+            s = eng.status()
+            assert s["controller"] == 6 and s["state"] == 1
+            err = np.degrees(np.abs(s["q"] - target))
+            assert np.all(err <= bound), (scenario, err, bound)
+            assert np.degrees(np.abs(eng.log()["e"])).max() > 0.5    # it lags while moving (no feed-forward)

@@ -97,7 +97,7 @@ class ControlCycle {
   VectorJ tau_max_, torque_per_amp_;
   VelocityEstimator est_;
   QuinticTrajectory traj_;
-  std::array<std::unique_ptr<Controller>, kControllerKinds> controllers_;
+  std::array<std::unique_ptr<Controller>, kMaxLaws> controllers_;  // by id
   Controller* active_ = nullptr;
   CycleRecord rec_;
   // switching state: a request waits in pending_ / pending_gains_ until the

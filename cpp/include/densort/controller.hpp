@@ -28,8 +28,12 @@
 //     (model injection feeds u + v to the network; no certificate covers it).
 //  5. Position (not a torque law): the reference q_d goes to a drive with its
 //     own servo (b-CAP slave mode); e and ed are reported, tau = 0.
-// Every controller is RT-safe after construction: compute() is noexcept and
-// allocates nothing.
+//  6. PD + gravity compensation (Takegaki and Arimoto, 1981), the textbook
+//     regulator: tau = G_hat(q) - Kp e - Kd ed, constant Kp, Kd > 0.
+// Each law is its own class (cpp/src/laws/) behind this interface, found by
+// id or name in the registry (densort/registry.hpp; docs/architecture.md has
+// the recipe for a new one). Every controller is RT-safe after construction:
+// compute() is noexcept and allocates nothing.
 #pragma once
 
 #include <memory>
@@ -44,15 +48,27 @@ class Node;
 
 namespace densort {
 
+/// A control law's id on the wire (command_t.controller, status_t.controller).
+/// The built-ins are named here; the registry (densort/registry.hpp) holds
+/// every law, these and any added, with its name and its factory.
 enum class ControllerKind : int {
   kComputedTorque = 1,  ///< law 1 (3.1)
   kCtPid = 2,           ///< law 2 (3.5)
   kCtPidVs = 3,         ///< law 3 (§7.2)
   kNnVs = 4,            ///< law 4 (§7.3)
   kPosition = 5,        ///< position streaming (b-CAP slave mode): the drive's own servo tracks q_d; tau = 0
+  kPdGravity = 6,       ///< PD + gravity compensation (Takegaki and Arimoto 1981)
 };
-inline constexpr int kControllerKinds = 5;
+/// Ids are 1 .. kMaxLaws - 1.
+inline constexpr int kMaxLaws = 16;
+/// The law's registered name ("ctpid", ...), "unknown" if none.
 const char* to_string(ControllerKind k) noexcept;
+
+/// Which command a law produces, and so which drives can run it.
+enum class CommandInterface : int {
+  kJointTorque = 0,    ///< tau [N m] per joint (the simulated plant, the RC7M current stream)
+  kJointPosition = 1,  ///< q_d [rad] per joint, tracked by the drive's own servo (b-CAP slave mode)
+};
 
 enum class ModelPoint : int { kActual = 0, kDesired = 1 };
 
@@ -126,19 +142,22 @@ struct ControlOutput {
         eps(VectorJ::Zero(n)), Y(VectorJ::Zero(n)) {}
 };
 
+/// The interface of a control law (one per class in cpp/src/laws/), and the
+/// state every law shares: the gains, the model, the integral of the error.
 class Controller {
  public:
-  /// `model` is the controller's inverse-dynamics estimate (shared, not owned
-  /// exclusively, so a network can be swapped in by the owner).
-  Controller(ControllerKind kind, std::shared_ptr<InverseModel> model, PidGains pid, VsGains vs,
-             ModelPoint point = ModelPoint::kActual, bool force_gains = false);
+  virtual ~Controller() = default;
 
   ControllerKind kind() const noexcept { return kind_; }
+  /// The command interface this law claims.
+  CommandInterface interface() const noexcept { return interface_; }
   int dof() const noexcept { return n_; }
   /// Zero the integral of the error. RT-safe.
-  void reset() noexcept;
+  void reset() noexcept { eps_.setZero(); }
   /// One control cycle. RT-safe.
-  void compute(const ControlInput& in, ControlOutput& out) noexcept;
+  virtual void compute(const ControlInput& in, ControlOutput& out) noexcept = 0;
+  /// Does the law integrate the error (its integral carries over a switch)?
+  virtual bool integrates() const noexcept { return true; }
 
   const PidGains& pid() const noexcept { return pid_; }
   const VsGains& vs() const noexcept { return vs_; }
@@ -150,10 +169,11 @@ class Controller {
     pid_ = pid;
     vs_ = vs;
   }
-  /// Validate gains for this controller without applying them (throws std::invalid_argument).
-  void check_gains(const PidGains& pid, const VsGains& vs, bool force = false, const GainLimits* limits = nullptr) const;
+  /// Validate gains for this law without applying them (throws std::invalid_argument).
+  virtual void check_gains(const PidGains& pid, const VsGains& vs, bool force = false,
+                           const GainLimits* limits = nullptr) const = 0;
   void set_model_point(ModelPoint p) noexcept { point_ = p; }
-  /// Laws 2–4 evaluate f_hat at the state predicted half a period ahead (the
+  /// Laws 1–4 evaluate f_hat at the state predicted half a period ahead (the
   /// torque is held for the period): x_mid = (q + qd dt/2, qd + u dt/2). On by
   /// default; off gives the textbook sampled law. With an exact model at 1 kHz
   /// it cuts the CT + PID tracking error from 0.0107° to 0.0004° (exact scenario).
@@ -171,8 +191,21 @@ class Controller {
   InverseModel* model() noexcept { return model_raw_; }
   const VectorJ& integral() const noexcept { return eps_; }
 
- private:
+ protected:
+  /// `model` is the controller's inverse-dynamics estimate (shared, not owned
+  /// exclusively, so a network can be swapped in by the owner). Laws call
+  /// init_gains() at the end of their constructor.
+  Controller(ControllerKind kind, CommandInterface interface, std::shared_ptr<InverseModel> model, PidGains pid,
+             VsGains vs, ModelPoint point);
+  void init_gains(const PidGains& pid, const VsGains& vs, bool force) { set_gains(pid, vs, force); }
+  /// e = q - q_d, ed = qd - qd_d into out.
+  static void errors(const ControlInput& in, ControlOutput& out) noexcept {
+    out.e = *in.q - *in.q_d;
+    out.ed = *in.qd - *in.qd_d;
+  }
+
   ControllerKind kind_;
+  CommandInterface interface_;
   int n_;
   std::shared_ptr<InverseModel> model_;
   InverseModel* model_raw_ = nullptr;  // what compute() uses (model_ or a swapped-in one)
