@@ -120,10 +120,10 @@ void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
   // trajectory: one period per cycle, or per fresh sample when the drive is the
   // clock (a cycle without its sample is not a period of the robot's time)
   if (!follow_drive_clock_ || s.fresh) traj_.step(dt_, rec_.q_d, rec_.qd_d, rec_.qdd_d);
-  cmd.q_target = rec_.q_d;
+  cmd.q = rec_.q_d;
   if (!s.fresh) {
     // No new sample: hold the last command (what the RC7M does with no new one).
-    cmd.current = rec_.current_cmd;
+    cmd.tau = rec_.tau_cmd;
     cmd.motor_on = !rec_.fault;
     return;
   }
@@ -170,7 +170,7 @@ void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
     rec_.tau_cmd(i) = t;
     rec_.current_cmd(i) = t / torque_per_amp_(i);                   // i = tau / (G Kt)
   }
-  cmd.current = rec_.current_cmd;
+  cmd.tau = rec_.tau_cmd;
   cmd.motor_on = !rec_.fault;
 }
 

@@ -10,7 +10,8 @@ SimDrive::SimDrive(Plant& plant, double dt, bool quantise)
   if (!(dt > 0.0)) throw std::invalid_argument("SimDrive: dt must be > 0");
 }
 
-bool SimDrive::read(DriveState& s) noexcept {
+DriveResult SimDrive::read(DriveState& s) noexcept {
+  if (!active_) return DriveResult::kNotActive;
   const RobotModel& m = plant_.dynamics().model();
   for (int i = 0; i < m.n; ++i) {
     const double quantum = m.drive[i].encoder_quantum();
@@ -29,15 +30,35 @@ bool SimDrive::read(DriveState& s) noexcept {
   }
   s.fresh = true;
   s.age = 1;
-  return true;
+  return DriveResult::kOk;
 }
 
-bool SimDrive::write(const DriveCommand& cmd) noexcept {
+DriveResult SimDrive::write(const DriveCommand& cmd) noexcept {
+  if (!active_) return DriveResult::kNotActive;
   const RobotModel& m = plant_.dynamics().model();
   saturated_ = false;
   motor_on_ = cmd.motor_on;
   for (int i = 0; i < m.n; ++i) {
-    double c = cmd.motor_on && std::isfinite(cmd.current(i)) ? cmd.current(i) : 0.0;
+    double t = cmd.motor_on && std::isfinite(cmd.tau(i)) ? cmd.tau(i) : 0.0;
+    const double lim = m.drive[i].torque_max();  // G Kt i_max
+    joint_saturated_[i] = std::abs(t) > lim;
+    if (joint_saturated_[i]) {
+      t = std::copysign(lim, t);
+      saturated_ = true;
+    }
+    tau_(i) = t;
+    current_(i) = t / (m.drive[i].gear_ratio * m.drive[i].torque_constant);  // the amplifiers' current, i = tau / (G Kt)
+  }
+  return step(cmd.motor_on);
+}
+
+DriveResult SimDrive::write_current(const VectorJ& current, bool motor_on) noexcept {
+  if (!active_) return DriveResult::kNotActive;
+  const RobotModel& m = plant_.dynamics().model();
+  saturated_ = false;
+  motor_on_ = motor_on;
+  for (int i = 0; i < m.n; ++i) {
+    double c = motor_on && std::isfinite(current(i)) ? current(i) : 0.0;
     const double lim = m.drive[i].current_max;
     joint_saturated_[i] = std::abs(c) > lim;
     if (joint_saturated_[i]) {
@@ -47,12 +68,16 @@ bool SimDrive::write(const DriveCommand& cmd) noexcept {
     current_(i) = c;
     tau_(i) = m.drive[i].gear_ratio * m.drive[i].torque_constant * c;  // tau = G Kt i
   }
-  if (!cmd.motor_on) {
+  return step(motor_on);
+}
+
+DriveResult SimDrive::step(bool motor_on) noexcept {
+  if (!motor_on) {
     // Motor power off: the brakes hold every joint where it is (RC7M behaviour).
     plant_.brake();
-    return !plant_.faulted();
+    return plant_.faulted() ? DriveResult::kLinkDown : DriveResult::kOk;
   }
-  return plant_.step(tau_, dt_);
+  return plant_.step(tau_, dt_) ? DriveResult::kOk : DriveResult::kLinkDown;
 }
 
 }  // namespace densort

@@ -298,7 +298,14 @@ Engine::Engine(const EngineConfig& cfg)
   check_controller_for_drive(cfg, cfg.source.empty() ? "engine config" : cfg.source);
   switch (cfg.drive.kind) {
     case DriveKind::kSim: drive_ = std::make_unique<SimDrive>(plant_, cfg.scenario.dt, cfg.scenario.quantise); break;
-    case DriveKind::kStream: drive_ = std::make_unique<StreamDrive>(cfg.drive.stream, n_); break;
+    case DriveKind::kStream: {
+      StreamDriveConfig sc = cfg.drive.stream;
+      sc.torque_per_amp = VectorJ(n_);  // the drive turns torque into its wire's current, i = tau / (G Kt)
+      for (int i = 0; i < n_; ++i)
+        sc.torque_per_amp(i) = cfg.scenario.plant.drive[i].gear_ratio * cfg.scenario.plant.drive[i].torque_constant;
+      drive_ = std::make_unique<StreamDrive>(sc, n_);
+      break;
+    }
     case DriveKind::kBcap: drive_ = std::make_unique<BcapDrive>(cfg.drive.bcap, n_); break;
   }
   // One assembly: every registered law that claims this drive's command
@@ -312,8 +319,7 @@ Engine::Engine(const EngineConfig& cfg)
     // Not owning (no-op deleter): the engine frees NN models itself, off the RT thread.
     nn_view = std::shared_ptr<InverseModel>(nn_initial_.get(), [](InverseModel*) {});
   }
-  const CommandInterface drive_interface =
-      drive_->accepts_torque() ? CommandInterface::kJointTorque : CommandInterface::kJointPosition;
+  const CommandInterface drive_interface = drive_->interface();
   auto make = [&](const LawInfo& law) {
     return law.make(LawArgs{law.needs_network ? nn_view : std::shared_ptr<InverseModel>(model), cfg.pid, cfg.vs,
                             cfg.point, cfg.force_gains});
@@ -328,6 +334,8 @@ Engine::Engine(const EngineConfig& cfg)
     if (law.id != cfg.controller && law.claims == drive_interface && (!law.needs_network || nn_view))
       cycle_->add_controller(make(law));
   plant_.reset(cfg.start_q, VectorJ::Zero(n_));
+  // the drive's lifecycle: configured above (no connection), activated here
+  drive_->activate(cfg.drive.kind == DriveKind::kStream ? cfg.drive.stream.connect_timeout : cfg.drive.bcap.call_timeout * 20);
   drive_->read(st_);
   st_.fresh = true;
   // The sim plant starts at start_q; a remote robot is where it is.
@@ -464,7 +472,7 @@ Reason Engine::submit_command(Requester who, int command, int controller) noexce
     const LawInfo* law = find_law(static_cast<ControllerKind>(controller));
     if (!law) return refuse(Reason::kUnknownController), Reason::kUnknownController;
     // a torque law on a position-only drive (b-CAP), or position on a torque drive
-    if ((law->claims == CommandInterface::kJointTorque) != drive_->accepts_torque())
+    if (law->claims != drive_->interface())
       return refuse(Reason::kNotOnThisDrive), Reason::kNotOnThisDrive;
     if (!cycle_->has_controller(static_cast<ControllerKind>(controller)))
       return refuse(Reason::kUnknownController), Reason::kUnknownController;
@@ -615,7 +623,7 @@ void Engine::step(double t, std::int64_t utime) noexcept {
     }
   }
   // 2. drive.read -> supervisor -> control cycle -> drive.write
-  const bool got = drive_->read(st_);
+  const bool got = drive_->read(st_) == DriveResult::kOk;
   cycle_->step(st_, cmd_);
   const CycleRecord& r = cycle_->record();
   if (!got) sup_.trip(Reason::kDriveLinkLost);
@@ -625,11 +633,11 @@ void Engine::step(double t, std::int64_t utime) noexcept {
     // Motors off, brakes on: no move is in progress, and the reference stays
     // where the arm is (RESET re-primes there).
     cmd_.motor_on = false;
-    cmd_.current.setZero();
+    cmd_.tau.setZero();
     cycle_->trajectory().reset(r.q);
   }
   sup_.set_tracking(cycle_->trajectory().moving());
-  if (!drive_->write(cmd_)) sup_.trip(Reason::kDriveLinkLost);
+  if (drive_->write(cmd_) != DriveResult::kOk) sup_.trip(Reason::kDriveLinkLost);
   // 3. status sample for the I/O thread
   StatusSample out;
   out.utime = utime;

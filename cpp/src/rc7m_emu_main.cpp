@@ -244,7 +244,12 @@ struct Emu {
   Plant plant;
   SimDrive sim;
   DriveState st;
-  DriveCommand cmd;
+  // what the RC7M side's amplifiers drive: motor current [A] (its wire unit; the plant takes tau = G Kt i)
+  struct CurrentCommand {
+    VectorJ current;
+    bool motor_on = false;
+    explicit CurrentCommand(int n) : current(VectorJ::Zero(n)) {}
+  } cmd;
   FrameLink stream_link, bcap_link;
   auth::Key key;
   std::uint64_t session;  // this RC7M side's session id (random, never 0)
@@ -338,6 +343,7 @@ struct Emu {
     }
     session = static_cast<std::uint64_t>(auth::random_id());
     plant.reset(c.start_q, VectorJ::Zero(n));
+    sim.activate(0);
     sim.read(st);
     if (a.stream != "off")
       stream_link = FrameLink::listen(parse_transport(a.stream), a.host, a.stream_port, &StreamDrive::frame_length);
@@ -1026,7 +1032,7 @@ struct Emu {
 
   /// The RC7M's own position servo: computed torque with the true model,
   /// 20 Hz critically damped, on the slave-mode target.
-  void bcap_servo_current(DriveCommand& c) {
+  void bcap_servo_current(CurrentCommand& c) {
     const double w = 2 * M_PI * 20.0;
     acc = qdd_t + w * w * (q_t - plant.q()) + 2 * w * (qd_t - plant.qd());
     if (slave_mode == kNoSlave) acc = w * w * (q_t - plant.q()) - 2 * w * plant.qd();  // hold
@@ -1086,7 +1092,7 @@ struct Emu {
       cmd.current.setZero();
       cmd.motor_on = false;
     }
-    sim.write(cmd);
+    sim.write_current(cmd.current, cmd.motor_on);
     sim.read(st);
     stream_send();
     if (a.bcap != "off") bcap_send();

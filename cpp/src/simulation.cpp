@@ -33,6 +33,7 @@ Simulation::Simulation(const Scenario& s, ControllerKind kind, const PidGains& p
                                             s.velocity_cutoff_hz, s.velocity_order)),
       model_check_(s.model) {
   model_check_.dynamics().set_payload(s.model_payload);
+  drive_.activate(0);
 }
 
 void Simulation::reset(const VectorJ& q_true, const VectorJ& q_ref) {
@@ -77,7 +78,7 @@ SimulationLog Simulation::run(const std::vector<Setpoint>& setpoints, double dur
     qd0 = plant_.qd();
     drive_.read(st);
     cycle_->step(st, cmd);
-    const bool ok = drive_.write(cmd);
+    const bool ok = drive_.write(cmd) == DriveResult::kOk;
     const CycleRecord& r = cycle_->record();
     L.t[k] = t;
     put(L.q, k, q0);

@@ -30,6 +30,7 @@ TEST(RealTime, ControlCycleAndSimDriveAllocateNothing) {
     const VsGains vs = run == 3 ? certified : VsGains::thesis();
     Plant plant(s.plant, s.payload, s.substeps);
     SimDrive drive(plant, s.dt, true);
+    drive.activate(0);
     auto model = std::make_shared<RigidBodyInverseModel>(s.model);
     ControlCycle cycle(s.plant, make_controller(kind, LawArgs{model, PidGains::thesis(6), vs}), s.dt,
                        s.velocity_cutoff_hz, s.velocity_order);
@@ -47,7 +48,7 @@ TEST(RealTime, ControlCycleAndSimDriveAllocateNothing) {
       if (k == 600) ASSERT_EQ(cycle.set_target(q0, 1.0), TargetError::kNone);  // mid-move retarget
       drive.read(st);
       cycle.step(st, cmd);
-      ASSERT_TRUE(drive.write(cmd));
+      ASSERT_EQ(drive.write(cmd), DriveResult::kOk);
     }
     EXPECT_EQ(c.count(), 0) << to_string(kind) << " " << to_string(vs.injection);
     EXPECT_FALSE(cycle.record().fault);
@@ -94,10 +95,10 @@ TEST(ControlCycle, ReferenceFollowsTheDrivesClock) {
   EXPECT_GT((legacy->record().q_d - per_period->record().q_d).cwiseAbs().maxCoeff(), 1e-6);
   // a miss holds the reference and the command
   const VectorJ qd_before = clocked->record().q_d;
-  const VectorJ i_before = cmd.current;
+  const VectorJ i_before = cmd.tau;
   clocked->step(miss, cmd);
   EXPECT_EQ(clocked->record().q_d, qd_before);
-  EXPECT_EQ(cmd.current, i_before);
+  EXPECT_EQ(cmd.tau, i_before);
 }
 
 TEST(Safety, NonFiniteMeasurementGivesFaultAndZeroCurrent) {
@@ -114,7 +115,7 @@ TEST(Safety, NonFiniteMeasurementGivesFaultAndZeroCurrent) {
   cycle.step(st, cmd);
   EXPECT_TRUE(cycle.record().fault);
   EXPECT_FALSE(cmd.motor_on);
-  EXPECT_TRUE(cmd.current.isZero());
+  EXPECT_TRUE(cmd.tau.isZero());
 }
 
 TEST(Safety, PlantGoingNonFiniteFaultsAndKeepsItsLastFiniteState) {
@@ -133,6 +134,7 @@ TEST(Safety, PlantGoingNonFiniteFaultsAndKeepsItsLastFiniteState) {
   // Latched: later steps refuse too, and the SimDrive reports the fault in its status.
   EXPECT_FALSE(plant.step(VectorJ::Zero(6), 1e-3));
   SimDrive drive(plant, 1e-3, true);
+  drive.activate(0);
   DriveState st(6);
   drive.read(st);
   EXPECT_TRUE(st.status & kStatusFault);

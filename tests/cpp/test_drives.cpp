@@ -445,11 +445,13 @@ TEST(RealTime, StreamDriveAndEngineAllocateAndLockNothingOverASocket) {
 
 TEST(StreamDrive, RefusesAMissingPeerWithAClearError) {
   StreamDriveConfig c;
+  c.torque_per_amp = VectorJ::Constant(6, 45.6);
   c.port = 1;  // nothing listens on udp 1
   c.connect_timeout = 0.2;
   c.key_file = test_key_path();
   try {
-    StreamDrive d(c, 6);
+    StreamDrive d(c, 6);  // configures, does not connect
+    d.activate(c.connect_timeout);
     FAIL() << "connected to nothing";
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("no authenticated state frame from udp://127.0.0.1:1"), std::string::npos) << e.what();
@@ -475,10 +477,12 @@ TEST(StreamDrive, StaleDuplicateAndCorruptFramesAreNeverUsed) {
     }
   });
   StreamDriveConfig c;
+  c.torque_per_amp = VectorJ::Constant(6, 45.6);
   c.port = server.port();
   c.max_misses = 3;
   c.key_file = test_key_path();
   StreamDrive d(c, 6);
+  d.activate(c.connect_timeout);
   stop = true;
   hello.join();
   while (server.recv(rx, sizeof rx) > 0) {
@@ -504,17 +508,17 @@ TEST(StreamDrive, StaleDuplicateAndCorruptFramesAreNeverUsed) {
   send_state(14, 0.14, false, 6);  // another session (a replay, or another RC7M side)
   send_state(12 + stream::kMaxSeqJump + 1, 0.5);  // an unbounded jump
   ASSERT_TRUE(d.wait(50'000'000));  // a usable frame is pending
-  ASSERT_TRUE(d.read(st));
+  ASSERT_EQ(d.read(st), DriveResult::kOk);
   EXPECT_TRUE(st.fresh);
   EXPECT_EQ(st.q(0), 0.12);
   EXPECT_EQ(st.age, 2);  // 10 -> 12: one frame lost in between
   EXPECT_EQ(d.stats().rejected - rejected0, 5u);
   // no frames: misses, then link lost at max_misses
-  EXPECT_TRUE(d.read(st));
+  EXPECT_EQ(d.read(st), DriveResult::kOk);
   EXPECT_FALSE(st.fresh);
   EXPECT_EQ(st.q(0), 0.12);  // the last state, held
-  EXPECT_TRUE(d.read(st));
-  EXPECT_FALSE(d.read(st));
+  EXPECT_EQ(d.read(st), DriveResult::kOk);
+  EXPECT_EQ(d.read(st), DriveResult::kLinkDown);
   EXPECT_EQ(d.stats().consecutive_misses, 3);
   EXPECT_FALSE(d.clocked());  // after max_misses the engine keeps its own period
 }
@@ -541,10 +545,12 @@ TEST(StreamDrive, WaitNeverReturnsEarlyForJunkOrADeadPeer) {
       }
     });
     StreamDriveConfig c;
+    c.torque_per_amp = VectorJ::Constant(6, 45.6);
     c.transport = t;
     c.port = server->port();
     c.key_file = test_key_path();
     StreamDrive d(c, 6);
+    d.activate(c.connect_timeout);
     stop = true;
     hello.join();
     DriveState st(6);
@@ -574,7 +580,7 @@ TEST(StreamDrive, WaitNeverReturnsEarlyForJunkOrADeadPeer) {
       EXPECT_GE(std::chrono::steady_clock::now() - t0, std::chrono::nanoseconds(timeout)) << (t == Transport::kUdp ? "udp" : "tcp");
       (void)d.read(st);
     }
-    EXPECT_FALSE(d.read(st));   // the link is lost
+    EXPECT_EQ(d.read(st), DriveResult::kLinkDown);   // the link is lost
     EXPECT_FALSE(d.clocked());  // and the drive no longer paces the loop
   }
 }
@@ -708,6 +714,7 @@ TEST(BcapDrive, RetriesTheDensoWayAndRunsEachKindsSequence) {
     c.call_timeout = 0.05;
     {
       BcapDrive d(c, 6);
+      d.activate(1.0);
       EXPECT_EQ(d.recv_format(), kind == BcapController::kRc8 ? 0x42 : 0);
     }  // the destructor runs the exit sequence
     const std::vector<std::string> got = fc.calls();

@@ -1,14 +1,24 @@
-// densort/drive.hpp — the one boundary between the engine and a robot.
+// densort/drive.hpp — the one boundary between the engine and a robot
+// (ros2_control's hardware interface, with its lifecycle).
 //
-// read() gives what the RC7M's "Denso Read" gives (SPEC §6): joint angles
-// [rad] (quantised encoders), motor currents [A], status and error words.
-// write() sends a command: feed-forward motor current per joint [A] and
-// whether motor power is on. Joint torque tau = G Kt i (Table 6.1).
-// Both are RT-safe in every implementation.
+// Lifecycle: construct (configure: check the settings, allocate; never
+// blocks), activate(timeout) (connect, the hello or set-up sequence; blocks
+// at most timeout, throws naming the peer), read()/write() every cycle,
+// deactivate() (motors off, leave the protocol; bounded time).
+// read() gives what the RC7M's "Denso Read" gives (dissertation §6): joint
+// angles [rad] (quantised encoders), motor currents [A], status and error
+// words. write() takes a typed command: the joint torque [N m] for a drive
+// that claims the torque interface, the joint position [rad] for one that
+// claims the position interface; each drive converts to its own wire units
+// inside itself (the RC7M stream: motor current i = tau / (G Kt), Table 6.1;
+// b-CAP: degrees). Both are RT-safe in every implementation and return a
+// status code. The simulated drive (SimDrive, below) is the mock hardware the
+// tests and the in-process engine run on.
 #pragma once
 
 #include <cstdint>
 
+#include "densort/controller.hpp"
 #include "densort/plant.hpp"
 #include "densort/types.hpp"
 
@@ -28,10 +38,18 @@ struct DriveState {
 };
 
 struct DriveCommand {
-  VectorJ current;            ///< feed-forward motor current [A]
-  VectorJ q_target;           ///< position target [rad] (the reference q_d; position drives servo it)
+  VectorJ tau;                ///< joint torque [N m]: the command of the torque interface
+  VectorJ q;                  ///< the reference q_d [rad]: the command of the position interface (a torque drive
+                              ///< with its own servo or a velocity mode uses it too)
   bool motor_on = false;
-  explicit DriveCommand(int n = 0) : current(VectorJ::Zero(n)), q_target(VectorJ::Zero(n)) {}
+  explicit DriveCommand(int n = 0) : tau(VectorJ::Zero(n)), q(VectorJ::Zero(n)) {}
+};
+
+/// What read() and write() report.
+enum class DriveResult : int {
+  kOk = 0,
+  kLinkDown = 1,   ///< no state could be had / the command could not be sent (the peer is gone)
+  kNotActive = 2,  ///< before activate() or after deactivate()
 };
 
 /// Link counters of a remote drive (all zero for SimDrive).
@@ -62,10 +80,18 @@ class Drive {
  public:
   virtual ~Drive() = default;
   virtual int dof() const noexcept = 0;
-  /// Latest state; false if none could be had (link down). RT-safe.
-  virtual bool read(DriveState& state) noexcept = 0;
-  /// Send one command; false if it could not be sent. RT-safe.
-  virtual bool write(const DriveCommand& cmd) noexcept = 0;
+  /// The command interface this drive claims (CommandInterface, densort/controller.hpp).
+  virtual CommandInterface interface() const noexcept = 0;
+  /// Connect and reach the state where read()/write() work; blocks at most
+  /// timeout_s [s]. Throws std::runtime_error naming the peer. Not RT.
+  virtual void activate(double timeout_s) = 0;
+  /// Motors off and leave the protocol, in bounded time (< 1 s). Not RT.
+  virtual void deactivate() noexcept = 0;
+  bool active() const noexcept { return active_; }
+  /// Latest state. RT-safe.
+  virtual DriveResult read(DriveState& state) noexcept = 0;
+  /// Send one command. RT-safe.
+  virtual DriveResult write(const DriveCommand& cmd) noexcept = 0;
 
   virtual DriveKind kind() const noexcept = 0;
   /// True if the drive's state frames pace the loop (the RC7M side is the
@@ -73,33 +99,39 @@ class Drive {
   virtual bool clocked() const noexcept { return false; }
   /// Block until a state may be readable or timeout_ns passes. RT-safe.
   virtual bool wait(long /*timeout_ns*/) noexcept { return false; }
-  /// False for position-streaming drives (b-CAP slave mode): no torque or
-  /// current commands; the engine refuses torque controllers on them.
-  virtual bool accepts_torque() const noexcept { return true; }
   /// After the engine's RESET: clear the drive's own latched error (RC7M:
   /// ClearError / acknowledge the watchdog). RT-safe (non-blocking).
   virtual void recover() noexcept {}
-  /// Clean stop at exit (not RT: may block briefly).
-  virtual void shutdown() noexcept {}
   virtual DriveStats stats() const noexcept { return {}; }
+
+ protected:
+  bool active_ = false;
 };
 
-/// The plant in-process. It reports what the RC7M reports — quantised encoder
-/// positions and motor currents, never the true velocity. write() clamps the
-/// current to each joint's limit (reported in status) and advances the plant
-/// by one period dt; with motor power off the brakes hold the joints still.
+/// The plant in-process, the mock hardware (a torque drive). It reports what
+/// the RC7M reports — quantised encoder positions and motor currents, never
+/// the true velocity. write() clamps the torque to each joint's current limit
+/// (tau_max = G Kt i_max, reported in status), reports the current i = tau /
+/// (G Kt) its amplifiers would drive, and advances the plant by one period dt;
+/// with motor power off the brakes hold the joints still.
 class SimDrive final : public Drive {
  public:
   SimDrive(Plant& plant, double dt, bool quantise = true);
   int dof() const noexcept override { return plant_.dof(); }
+  CommandInterface interface() const noexcept override { return CommandInterface::kJointTorque; }
   DriveKind kind() const noexcept override { return DriveKind::kSim; }
-  bool read(DriveState& state) noexcept override;
-  bool write(const DriveCommand& cmd) noexcept override;
+  void activate(double) override { active_ = true; }
+  void deactivate() noexcept override { active_ = false; }
+  DriveResult read(DriveState& state) noexcept override;
+  DriveResult write(const DriveCommand& cmd) noexcept override;
+  /// Apply motor currents [A] (the RC7M side's wire unit: tau = G Kt i), as write() does torque. RT-safe.
+  DriveResult write_current(const VectorJ& current, bool motor_on) noexcept;
   /// The torque applied over the last period [N m] (after saturation).
   const VectorJ& tau_applied() const noexcept { return tau_; }
   Plant& plant() noexcept { return plant_; }
 
  private:
+  DriveResult step(bool motor_on) noexcept;
   Plant& plant_;
   double dt_;
   bool quantise_;

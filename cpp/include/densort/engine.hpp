@@ -218,7 +218,7 @@ class Engine {
   bool drive_clocked() const noexcept { return drive_->clocked(); }
   bool wait_drive(long timeout_ns) noexcept { return drive_->wait(timeout_ns); }
   /// Clean drive stop after the RT loop ended (not RT).
-  void shutdown_drive() noexcept { drive_->shutdown(); }
+  void shutdown_drive() noexcept { drive_->deactivate(); }
   Drive& drive() noexcept { return *drive_; }
 
   // counters (any thread)

@@ -228,15 +228,21 @@ BcapDrive::BcapDrive(const BcapDriveConfig& cfg, int n) : n_(n), cfg_(cfg) {
   if (!(cfg.current_scale > 0 && std::isfinite(cfg.current_scale)))
     throw std::invalid_argument("b-CAP drive: current_scale must be > 0");
   if (cfg.controller == BcapController::kRc8) cfg_.float32 = false;  // the RC8 takes R8 arrays of the format's size
-  link_ = FrameLink::connect(cfg.transport, cfg.host, cfg.port, cfg.call_timeout, &bcap::peek_length);
-  if (cfg.controller == BcapController::kRc8) setup_rc8();
+}
+
+void BcapDrive::activate(double) {
+  // the set-up sequence; each call waits at most call_timeout for its reply
+  link_ = FrameLink::connect(cfg_.transport, cfg_.host, cfg_.port, cfg_.call_timeout, &bcap::peek_length);
+  if (cfg_.controller == BcapController::kRc8) setup_rc8();
   else setup_rc7m();
   last_reply_serial_ = serial_;
   prime_ = pipelined() ? 0 : 2;
   stats_ = DriveStats{};
+  shut_ = false;
+  active_ = true;
 }
 
-BcapDrive::~BcapDrive() { shutdown(); }
+BcapDrive::~BcapDrive() { deactivate(); }
 
 void BcapDrive::send_phase_packet() noexcept {
   std::size_t len = 0;
@@ -283,7 +289,8 @@ bool BcapDrive::parse_reply(double* q, double* cur) noexcept {
   return static_cast<std::uint32_t>(k) == a.count;
 }
 
-bool BcapDrive::read(DriveState& s) noexcept {
+DriveResult BcapDrive::read(DriveState& s) noexcept {
+  if (!active_) return DriveResult::kNotActive;
   bool got = false, down = false;
   std::int64_t sample_cycle = -1;  // request cycle of the newest position read now
   long len;
@@ -405,7 +412,7 @@ bool BcapDrive::read(DriveState& s) noexcept {
     s.joint_status[i] = s.status;
     s.joint_error[i] = faulted ? error_ : 0u;
   }
-  return !down && stats_.consecutive_misses < cfg_.max_misses;
+  return !down && stats_.consecutive_misses < cfg_.max_misses ? DriveResult::kOk : DriveResult::kLinkDown;
 }
 
 bool BcapDrive::send_move(const double* deg) noexcept {
@@ -428,17 +435,18 @@ bool BcapDrive::send_move(const double* deg) noexcept {
   return true;
 }
 
-bool BcapDrive::write(const DriveCommand& cmd) noexcept {
+DriveResult BcapDrive::write(const DriveCommand& cmd) noexcept {
+  if (!active_) return DriveResult::kNotActive;
   if (!cmd.motor_on) {
     if (phase_ == Phase::kStreaming) {
       phase_ = Phase::kStopping;
       send_phase_packet();
     }
-    return true;
+    return DriveResult::kOk;
   }
-  if (phase_ != Phase::kStreaming || fault_) return true;
+  if (phase_ != Phase::kStreaming || fault_) return DriveResult::kOk;
   ++cycle_;
-  if (cfg_.period_cycles > 1 && cycle_ % cfg_.period_cycles != 0) return true;  // one target per slave cycle
+  if (cfg_.period_cycles > 1 && cycle_ % cfg_.period_cycles != 0) return DriveResult::kOk;  // one target per slave cycle
   // A slave cycle has passed: was it answered? Misses count in slave cycles,
   // so an RC8's 8 ms cycle is not 8 misses (issue 14).
   if (sent_any_ && replies_since_boundary_ == 0) {
@@ -451,14 +459,14 @@ bool BcapDrive::write(const DriveCommand& cmd) noexcept {
   }
   replies_since_boundary_ = 0;
   double deg[8];
-  for (int i = 0; i < n_; ++i) deg[i] = std::isfinite(cmd.q_target(i)) ? cmd.q_target(i) / kDeg : q_deg_[i];
-  if (pipelined()) return send_move(deg);  // mode 1: this cycle's target, now, whatever the round trip
+  for (int i = 0; i < n_; ++i) deg[i] = std::isfinite(cmd.q(i)) ? cmd.q(i) / kDeg : q_deg_[i];
+  if (pipelined()) return send_move(deg) ? DriveResult::kOk : DriveResult::kLinkDown;  // mode 1: this cycle's target, now, whatever the round trip
 
   // Modes 0/2: in order through the FIFO (full: the oldest goes, a skipped target)
   if (fifo_n_ == kFifo) fifo_pop();
   Target& t = at(fifo_n_);
   const double* prev = fifo_n_ > 0 ? at(fifo_n_ - 1).deg : q_deg_;
-  for (int i = 0; i < n_; ++i) t.deg[i] = std::isfinite(cmd.q_target(i)) ? deg[i] : prev[i];
+  for (int i = 0; i < n_; ++i) t.deg[i] = std::isfinite(cmd.q(i)) ? deg[i] : prev[i];
   t.serial = 0;
   ++fifo_n_;
   // The controller consumes one target per tick, so a backlog (its servo fell
@@ -484,18 +492,19 @@ bool BcapDrive::write(const DriveCommand& cmd) noexcept {
     Target& e = at(i);
     if (e.serial != 0 && cycle_ - e.sent_cycle < in_flight) break;  // in flight: nothing newer may overtake it
     for (int c = 0; c < copies; ++c) {
-      if (!send_move(e.deg)) return false;
+      if (!send_move(e.deg)) return DriveResult::kLinkDown;
       e.serial = serial_;  // the last copy's reply accepts it
       e.sent_cycle = cycle_;
     }
     ++sent;
   }
-  return true;
+  return DriveResult::kOk;
 }
 
-void BcapDrive::shutdown() noexcept {
-  if (shut_) return;
+void BcapDrive::deactivate() noexcept {
+  if (shut_ || !active_) return;
   shut_ = true;
+  active_ = false;
   // Bounded (issue 11): the whole sequence gets kShutdownBudget and each try
   // kShutdownCallTimeout; once a call goes unanswered the controller is taken
   // for dead and the rest is skipped.

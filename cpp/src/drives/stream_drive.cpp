@@ -29,7 +29,17 @@ StreamDrive::StreamDrive(const StreamDriveConfig& cfg, int n) : n_(n), cfg_(cfg)
   for (const VectorJ* g : {&cfg.kp, &cfg.ki, &cfg.kd})
     if (g->size() != 0 && (g->size() != n || !g->allFinite()))
       throw std::invalid_argument("stream drive: servo gains need 6 finite values");
-  link_ = FrameLink::connect(cfg.transport, cfg.host, cfg.port, cfg.connect_timeout, &StreamDrive::frame_length);
+  if (cfg.torque_per_amp.size() != n || !(cfg.torque_per_amp.array() > 0).all())
+    throw std::invalid_argument("stream drive: torque_per_amp (G Kt) needs one positive value per joint");
+  key_path_ = key_path;
+}
+
+void StreamDrive::activate(double timeout_s) {
+  const StreamDriveConfig& cfg = cfg_;
+  const int n = n_;
+  const double timeout = std::min(timeout_s, cfg.connect_timeout);
+  link_ = FrameLink::connect(cfg.transport, cfg.host, cfg.port, timeout, &StreamDrive::frame_length);
+  active_ = true;  // write() sends the hello
   // Hello: motor-off commands until the RC7M side answers with a state frame.
   timespec t0, now;
   clock_gettime(CLOCK_MONOTONIC, &t0);
@@ -48,15 +58,17 @@ StreamDrive::StreamDrive(const StreamDriveConfig& cfg, int n) : n_(n), cfg_(cfg)
       if (down_) {
         // UDP: the port was unreachable; retry until the timeout (the emulator may be starting)
         down_ = false;
-        link_ = FrameLink::connect(cfg.transport, cfg.host, cfg.port, cfg.connect_timeout, &StreamDrive::frame_length);
+        link_ = FrameLink::connect(cfg.transport, cfg.host, cfg.port, timeout, &StreamDrive::frame_length);
       }
     }
     clock_gettime(CLOCK_MONOTONIC, &now);
-    if ((now.tv_sec - t0.tv_sec) + 1e-9 * (now.tv_nsec - t0.tv_nsec) > cfg.connect_timeout)
+    if ((now.tv_sec - t0.tv_sec) + 1e-9 * (now.tv_nsec - t0.tv_nsec) > timeout) {
+      active_ = false;
       throw std::runtime_error("stream drive: no authenticated state frame from " +
                                std::string(cfg.transport == Transport::kUdp ? "udp://" : "tcp://") + cfg.host + ":" +
-                               std::to_string(cfg.port) + " within " + std::to_string(cfg.connect_timeout) +
-                               " s (is it running, with the same key as " + key_path + "?)");
+                               std::to_string(cfg.port) + " within " + std::to_string(timeout) +
+                               " s (is it running, with the same key as " + key_path_ + "?)");
+    }
   }
   stats_ = DriveStats{};
 }
@@ -99,7 +111,8 @@ bool StreamDrive::wait(long timeout_ns) noexcept {
   }
 }
 
-bool StreamDrive::read(DriveState& s) noexcept {
+DriveResult StreamDrive::read(DriveState& s) noexcept {
+  if (!active_) return DriveResult::kNotActive;
   drain();
   const bool got = have_pending_;
   if (got) {
@@ -146,10 +159,11 @@ bool StreamDrive::read(DriveState& s) noexcept {
   s.status = status;
   s.error = error;
   s.current_measured = true;  // the state frame's currents are the RC7M side's measurement ("Denso Read")
-  return !down_ && stats_.consecutive_misses < cfg_.max_misses;
+  return !down_ && stats_.consecutive_misses < cfg_.max_misses ? DriveResult::kOk : DriveResult::kLinkDown;
 }
 
-bool StreamDrive::write(const DriveCommand& cmd) noexcept {
+DriveResult StreamDrive::write(const DriveCommand& cmd) noexcept {
+  if (!active_) return DriveResult::kNotActive;
   seq_ = stream::next_seq(seq_);
   out_.seq = seq_;
   out_.session = session_;
@@ -157,8 +171,10 @@ bool StreamDrive::write(const DriveCommand& cmd) noexcept {
   if (ack_cycles_ > 0) --ack_cycles_;
   bool gains = false;
   for (int i = 0; i < n_; ++i) {
-    out_.current[i] = std::isfinite(cmd.current(i)) ? cmd.current(i) : 0.0;
-    out_.q_target[i] = std::isfinite(cmd.q_target(i)) ? cmd.q_target(i) : last_.q[i];
+    // the wire's unit: the motor current, i = tau / (G Kt) (Table 6.1)
+    const double c = cmd.tau(i) / cfg_.torque_per_amp(i);
+    out_.current[i] = std::isfinite(c) ? c : 0.0;
+    out_.q_target[i] = std::isfinite(cmd.q(i)) ? cmd.q(i) : last_.q[i];
     out_.kp[i] = cfg_.kp.size() ? cfg_.kp(i) : 0.0;
     out_.ki[i] = cfg_.ki.size() ? cfg_.ki(i) : 0.0;
     out_.kd[i] = cfg_.kd.size() ? cfg_.kd(i) : 0.0;
@@ -169,9 +185,9 @@ bool StreamDrive::write(const DriveCommand& cmd) noexcept {
     // RC7M side's servo integrates it from the measured position (a first
     // cycle, or a target that is not finite, sends 0)
     for (int i = 0; i < n_; ++i) {
-      const bool ok = have_prev_target_ && std::isfinite(cmd.q_target(i));
-      out_.dq[i] = ok ? cmd.q_target(i) - prev_target_[i] : 0.0;
-      if (std::isfinite(cmd.q_target(i))) prev_target_[i] = cmd.q_target(i);
+      const bool ok = have_prev_target_ && std::isfinite(cmd.q(i));
+      out_.dq[i] = ok ? cmd.q(i) - prev_target_[i] : 0.0;
+      if (std::isfinite(cmd.q(i))) prev_target_[i] = cmd.q(i);
     }
     have_prev_target_ = cmd.motor_on;
     if (cmd.motor_on) out_.flags |= stream::kCmdVelocityValid;
@@ -183,12 +199,14 @@ bool StreamDrive::write(const DriveCommand& cmd) noexcept {
   sent_seq_[seq_ % kTimes] = seq_;
   sent_ns_[seq_ % kTimes] = mono_ns();
   if (!link_.send(tx_, sizeof tx_)) down_ = true;
-  return !down_;
+  return down_ ? DriveResult::kLinkDown : DriveResult::kOk;
 }
 
-void StreamDrive::shutdown() noexcept {
+void StreamDrive::deactivate() noexcept {
+  if (!active_) return;
   DriveCommand off(n_);
   for (int k = 0; k < 3; ++k) write(off);  // motor power off, a few times (UDP)
+  active_ = false;
 }
 
 }  // namespace densort

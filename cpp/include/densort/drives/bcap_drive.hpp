@@ -72,17 +72,21 @@ struct BcapDriveConfig {
 
 class BcapDrive final : public Drive {
  public:
-  /// Runs the set-up sequence; throws std::runtime_error naming the call and its HRESULT.
+  /// Checks the settings; does not connect (activate() does).
   BcapDrive(const BcapDriveConfig& cfg, int n);
   ~BcapDrive() override;
 
   int dof() const noexcept override { return n_; }
   DriveKind kind() const noexcept override { return DriveKind::kBcap; }
-  bool accepts_torque() const noexcept override { return false; }
-  bool read(DriveState& state) noexcept override;
-  bool write(const DriveCommand& cmd) noexcept override;
+  CommandInterface interface() const noexcept override { return CommandInterface::kJointPosition; }
+  /// The set-up sequence of the configured controller (each call waits at
+  /// most call_timeout; throws std::runtime_error naming the call and its HRESULT).
+  void activate(double timeout_s) override;
+  DriveResult read(DriveState& state) noexcept override;
+  DriveResult write(const DriveCommand& cmd) noexcept override;
   void recover() noexcept override;
-  void shutdown() noexcept override;
+  /// The exit sequence, bounded to 0.8 s (stops at the first unanswered call).
+  void deactivate() noexcept override;
   DriveStats stats() const noexcept override { return stats_; }
   std::uint32_t error() const noexcept { return error_; }
   /// The receive format in use (0: bare joint array, RC7M).

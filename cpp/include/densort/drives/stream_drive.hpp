@@ -40,23 +40,29 @@ struct StreamDriveConfig {
   /// q_d(k) - q_d(k-1)) for the RC7M side's servo, instead of q_target.
   bool velocity_mode = false;
   std::string key_file;          ///< shared key (densort/auth.hpp); empty = auth::default_key_path()
+  VectorJ torque_per_amp;        ///< G Kt per joint [N m / A] (Table 6.1): the command's torque becomes i = tau / (G Kt)
 };
 
 class StreamDrive final : public Drive {
  public:
-  /// Connects and waits for the first state frame (set-up: blocks up to
-  /// connect_timeout; throws std::runtime_error naming the peer if none comes).
+  /// Checks the settings and reads the key; does not connect (activate() does).
   StreamDrive(const StreamDriveConfig& cfg, int n);
 
   int dof() const noexcept override { return n_; }
+  CommandInterface interface() const noexcept override { return CommandInterface::kJointTorque; }
   DriveKind kind() const noexcept override { return DriveKind::kStream; }
+  /// Connect and wait for the first authenticated state frame (the hello);
+  /// throws std::runtime_error naming the peer if none comes within timeout_s.
+  void activate(double timeout_s) override;
+  /// Motor power off (a few frames, for UDP).
+  void deactivate() noexcept override;
   /// The RC7M side paces the loop while its frames come; not once it is gone.
   bool clocked() const noexcept override { return !down_ && stats_.consecutive_misses < cfg_.max_misses; }
   /// Until a usable state frame is pending or timeout_ns passes (never early
   /// for junk or a dead peer). RT-safe.
   bool wait(long timeout_ns) noexcept override;
-  bool read(DriveState& state) noexcept override;
-  bool write(const DriveCommand& cmd) noexcept override;
+  DriveResult read(DriveState& state) noexcept override;
+  DriveResult write(const DriveCommand& cmd) noexcept override;
   /// RESET: send ACK (clears the RC7M side's e-stop / watchdog latch) for 20
   /// cycles; until a state frame acknowledges an ACK command, its latched
   /// flags are not reported (else RESET would re-trip on the old frame).
@@ -65,7 +71,6 @@ class StreamDrive final : public Drive {
     ack_seq_ = stream::next_seq(seq_);
     recovering_ = 40;
   }
-  void shutdown() noexcept override;
   DriveStats stats() const noexcept override { return stats_; }
   /// Frame length on a TCP stream from its magic (FrameLength).
   static long frame_length(const std::uint8_t* buf, std::size_t len) noexcept;
@@ -76,6 +81,7 @@ class StreamDrive final : public Drive {
   void drain() noexcept;
   int n_;
   StreamDriveConfig cfg_;
+  std::string key_path_;
   FrameLink link_;
   auth::Key key_;
   std::uint64_t session_ = 0;   ///< the RC7M side's session (0 until the first state)
