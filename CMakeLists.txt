@@ -55,7 +55,8 @@ set(DENSORT_SOURCES
 add_library(densort STATIC ${DENSORT_SOURCES})
 target_include_directories(densort PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include ${orocos_kdl_INCLUDE_DIRS}
                                    PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
-target_link_libraries(densort PUBLIC Eigen3::Eigen ${orocos_kdl_LIBRARIES} Threads::Threads
+find_library(KDL_PARSER_LIB kdl_parser REQUIRED)  # URDF -> KDL (libkdl-parser-dev)
+target_link_libraries(densort PUBLIC Eigen3::Eigen ${orocos_kdl_LIBRARIES} ${KDL_PARSER_LIB} Threads::Threads
                               PRIVATE urdfdom::urdfdom_model yaml-cpp PkgConfig::SODIUM)
 target_compile_options(densort PRIVATE -Wall -Wextra -Wno-deprecated-copy)
 # KDL's headers trip -Wdeprecated-copy on gcc 12; it is KDL's, not ours.
@@ -146,7 +147,6 @@ endif()
 # ---------------------------------------------------------------- tests
 if(DENSORT_BUILD_TESTS)
   find_package(GTest REQUIRED)
-  find_library(KDL_PARSER_LIB kdl_parser REQUIRED)  # test-only reference
   enable_testing()
   add_executable(densort_tests
     tests/cpp/test_main.cpp
@@ -174,7 +174,7 @@ if(DENSORT_BUILD_TESTS)
   add_dependencies(densort_sanitized_tests densort_lcmtypes)
   target_include_directories(densort_sanitized_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include
                              ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src ${orocos_kdl_INCLUDE_DIRS} ${LCM_CPP_DIR})
-  target_link_libraries(densort_sanitized_tests PRIVATE Eigen3::Eigen ${orocos_kdl_LIBRARIES} urdfdom::urdfdom_model
+  target_link_libraries(densort_sanitized_tests PRIVATE Eigen3::Eigen ${orocos_kdl_LIBRARIES} ${KDL_PARSER_LIB} urdfdom::urdfdom_model
                         yaml-cpp PkgConfig::SODIUM lcm-coretypes GTest::gtest_main Threads::Threads)
   target_compile_options(densort_sanitized_tests PRIVATE ${DENSORT_SAN_FLAGS} -Wno-deprecated-copy)
   target_link_options(densort_sanitized_tests PRIVATE -fsanitize=address,undefined)

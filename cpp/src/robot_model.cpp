@@ -1,5 +1,7 @@
 #include "densort/robot_model.hpp"
 
+#include <kdl/tree.hpp>
+#include <kdl_parser/kdl_parser.hpp>
 #include <urdf_parser/urdf_parser.h>
 
 #include <cmath>
@@ -53,10 +55,6 @@ Matrix3 rotation_z_to(const Vector3& a) {
   return Matrix3::Identity() + V + V * V * (1.0 / (1.0 + c));
 }
 
-KDL::Frame to_kdl(const urdf::Pose& p) {
-  return KDL::Frame(KDL::Rotation::Quaternion(p.rotation.x, p.rotation.y, p.rotation.z, p.rotation.w),
-                    KDL::Vector(p.position.x, p.position.y, p.position.z));
-}
 
 std::string read_text(const std::string& path) {
   std::ifstream in(path);
@@ -185,64 +183,52 @@ RobotModel model_from_chain(const KDL::Chain& chain, const std::vector<JointDriv
   return m;
 }
 
-KDL::Chain chain_from_urdf(const std::string& path, const std::string& base_link, const std::string& tip_link) {
-  const std::string xml = read_text(path);
-  const urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(xml);
+namespace {
+
+/// The URDF, parsed once (urdfdom), with what densort needs checked and named:
+/// the links, the joint types, finite non-negative masses, physical inertias.
+urdf::ModelInterfaceSharedPtr parse_checked_urdf(const std::string& path, const std::string& base_link,
+                                                 const std::string& tip_link) {
+  const urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(read_text(path));
   if (!model) throw std::invalid_argument(path + ": malformed URDF (urdfdom could not parse it)");
   if (!model->getLink(base_link)) throw std::invalid_argument(path + ": unknown base link '" + base_link + "'");
   if (!model->getLink(tip_link)) throw std::invalid_argument(path + ": unknown tip link '" + tip_link + "'");
-  // Walk tip -> base, then build base -> tip (the same segments kdl_parser makes).
-  std::vector<urdf::LinkConstSharedPtr> links;
   for (urdf::LinkConstSharedPtr l = model->getLink(tip_link); l && l->name != base_link; l = l->getParent()) {
     if (!l->parent_joint)
       throw std::invalid_argument(path + ": link '" + tip_link + "' does not descend from '" + base_link + "'");
-    links.push_back(l);
-  }
-  KDL::Chain chain;
-  for (auto it = links.rbegin(); it != links.rend(); ++it) {
-    const urdf::LinkConstSharedPtr& l = *it;
     const urdf::JointConstSharedPtr& j = l->parent_joint;
-    const KDL::Frame F = to_kdl(j->parent_to_joint_origin_transform);
-    KDL::Joint kj;
-    switch (j->type) {
-      case urdf::Joint::FIXED:
-        kj = KDL::Joint(j->name, KDL::Joint::Fixed);
-        break;
-      case urdf::Joint::REVOLUTE:
-      case urdf::Joint::CONTINUOUS: {
-        const KDL::Vector axis(j->axis.x, j->axis.y, j->axis.z);
-        if (axis.Norm() < 1e-9) throw std::invalid_argument(path + ": joint '" + j->name + "' <axis>: zero axis");
-        kj = KDL::Joint(j->name, F.p, F.M * (axis / axis.Norm()), KDL::Joint::RotAxis);
-        break;
-      }
-      default:
-        throw std::invalid_argument(path + ": joint '" + j->name + "': only revolute, continuous and fixed are supported");
+    if (j->type == urdf::Joint::REVOLUTE || j->type == urdf::Joint::CONTINUOUS) {
+      const Vector3 axis(j->axis.x, j->axis.y, j->axis.z);
+      if (axis.norm() < 1e-9) throw std::invalid_argument(path + ": joint '" + j->name + "' <axis>: zero axis");
+    } else if (j->type != urdf::Joint::FIXED) {
+      throw std::invalid_argument(path + ": joint '" + j->name + "': only revolute, continuous and fixed are supported");
     }
-    KDL::RigidBodyInertia I = KDL::RigidBodyInertia::Zero();
     if (l->inertial) {
       const urdf::Inertial& in = *l->inertial;
       const std::string where = path + ": link '" + l->name + "' <inertial>";
-      RigidBody b;
-      b.m = in.mass;
-      b.c = Vector3(in.origin.position.x, in.origin.position.y, in.origin.position.z);
-      Matrix3 Iu;
-      Iu << in.ixx, in.ixy, in.ixz, in.ixy, in.iyy, in.iyz, in.ixz, in.iyz, in.izz;
-      const KDL::Rotation Rk = to_kdl(in.origin).M;
-      Matrix3 R;
-      for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) R(r, c) = Rk(r, c);
-      b.I_c = R * Iu * R.transpose();
       if (!std::isfinite(in.mass) || in.mass < 0) {
         std::ostringstream s;
         s << where << " <mass>: mass must be >= 0 kg (got " << in.mass << ")";
         throw std::invalid_argument(s.str());
       }
-      b.validate(where + " <inertia>");
-      KDL::RotationalInertia Ic(b.I_c(0, 0), b.I_c(1, 1), b.I_c(2, 2), b.I_c(0, 1), b.I_c(0, 2), b.I_c(1, 2));
-      I = KDL::RigidBodyInertia(b.m, KDL::Vector(b.c.x(), b.c.y(), b.c.z()), Ic);
+      RigidBody b;
+      b.m = in.mass;
+      b.I_c << in.ixx, in.ixy, in.ixz, in.ixy, in.iyy, in.iyz, in.ixz, in.iyz, in.izz;
+      b.validate(where + " <inertia>");  // symmetric positive semidefinite, triangle inequalities
     }
-    chain.addSegment(KDL::Segment(l->name, kj, F, I));
   }
+  return model;
+}
+
+}  // namespace
+
+KDL::Chain chain_from_urdf(const std::string& path, const std::string& base_link, const std::string& tip_link) {
+  const urdf::ModelInterfaceSharedPtr model = parse_checked_urdf(path, base_link, tip_link);
+  KDL::Tree tree;
+  if (!kdl_parser::treeFromUrdfModel(*model, tree)) throw std::invalid_argument(path + ": kdl_parser could not build a tree");
+  KDL::Chain chain;
+  if (!tree.getChain(base_link, tip_link, chain))
+    throw std::invalid_argument(path + ": no chain from '" + base_link + "' to '" + tip_link + "'");
   return chain;
 }
 
@@ -250,11 +236,14 @@ namespace {
 
 RobotModel load_urdf(const std::string& path, const std::string& drive_file, const std::string& base,
                      const std::string& tip) {
-  const KDL::Chain chain = chain_from_urdf(path, base, tip);
+  // parsed once (urdfdom), converted by kdl_parser
+  const urdf::ModelInterfaceSharedPtr model = parse_checked_urdf(path, base, tip);
+  KDL::Tree tree;
+  KDL::Chain chain;
+  if (!kdl_parser::treeFromUrdfModel(*model, tree) || !tree.getChain(base, tip, chain))
+    throw std::invalid_argument(path + ": kdl_parser could not build the chain '" + base + "' -> '" + tip + "'");
   if (drive_file.empty()) throw std::invalid_argument(path + ": a URDF model needs a drive file");
   const auto drives = load_drive_file(drive_file, static_cast<int>(chain.getNrOfJoints()));
-  // The robot name comes from <robot name=...>; parse once more cheaply.
-  const urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(read_text(path));
   return model_from_chain(chain, drives, Vector3(0, 0, -9.81), model->getName(), path);
 }
 

@@ -244,11 +244,6 @@ TEST(Bcap, SerialsWrapTo1) {
   EXPECT_EQ(bcap::next_serial(1), 2);
 }
 
-TEST(Stream, Crc32MatchesTheStandardCheckValue) {
-  const char* s = "123456789";
-  EXPECT_EQ(stream::crc32(reinterpret_cast<const std::uint8_t*>(s), 9), 0xCBF43926u);
-}
-
 TEST(Stream, FramesRoundTripAndHaveTheDocumentedLayout) {
   stream::CommandFrame c;
   c.seq = 0xFFFFFFFEu;

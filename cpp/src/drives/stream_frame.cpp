@@ -9,17 +9,6 @@ namespace densort::stream {
 
 namespace {
 
-struct Crc32Table {
-  std::uint32_t t[256];
-  constexpr Crc32Table() : t() {
-    for (std::uint32_t i = 0; i < 256; ++i) {
-      std::uint32_t c = i;
-      for (int k = 0; k < 8; ++k) c = (c & 1u) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-      t[i] = c;
-    }
-  }
-};
-constexpr Crc32Table kCrc;
 
 void wf64(std::uint8_t* p, const double* v, int n) noexcept { std::memcpy(p, v, 8 * static_cast<std::size_t>(n)); }
 bool rf64(const std::uint8_t* p, double* v, int n) noexcept {
@@ -62,11 +51,6 @@ const char* to_string(Error e) noexcept {
   return "?";
 }
 
-std::uint32_t crc32(const std::uint8_t* p, std::size_t n) noexcept {
-  std::uint32_t c = 0xFFFFFFFFu;
-  for (std::size_t i = 0; i < n; ++i) c = kCrc.t[(c ^ p[i]) & 0xFFu] ^ (c >> 8);
-  return c ^ 0xFFFFFFFFu;
-}
 
 void encode(const CommandFrame& f, const auth::Key& key, std::uint8_t* b) noexcept {
   wire::put32(b, kCommandMagic);

@@ -78,10 +78,6 @@ struct StateFrame {
 enum class Error : int { kNone = 0, kWrongSize, kBadMagic, kBadVersion, kBadJoints, kBadMac, kNotFinite };
 const char* to_string(Error e) noexcept;
 
-/// CRC-32/ISO-HDLC (poly 0x04C11DB7 reflected, init and xorout 0xFFFFFFFF);
-/// crc32("123456789") = 0xCBF43926. Version 1 frames carried it; kept for tools.
-std::uint32_t crc32(const std::uint8_t* p, std::size_t n) noexcept;
-
 /// Encode and sign into exactly kCommandSize / kStateSize bytes. RT-safe.
 void encode(const CommandFrame& f, const auth::Key& key, std::uint8_t* out) noexcept;
 void encode(const StateFrame& f, const auth::Key& key, std::uint8_t* out) noexcept;
