@@ -45,6 +45,7 @@ set(DENSORT_SOURCES
   cpp/src/supervisor.cpp
   cpp/src/engine.cpp
   cpp/src/loop.cpp
+  cpp/src/clock.cpp
   cpp/src/neural_model.cpp
   cpp/src/drives/bcap.cpp
   cpp/src/drives/stream_frame.cpp
@@ -118,8 +119,13 @@ add_executable(densort-engine cpp/src/engine_main.cpp)
 target_link_libraries(densort-engine PRIVATE densort_io lcm-static CLI11::CLI11 Threads::Threads)
 target_compile_options(densort-engine PRIVATE -Wall -Wextra -Wno-deprecated-copy)
 # ---------------------------------------------------------------- densort-rc7m-emu
-add_executable(densort-rc7m-emu cpp/src/rc7m_emu_main.cpp)
-target_link_libraries(densort-rc7m-emu PRIVATE densort Threads::Threads)
+# the emulator's parts, each a file (cpp/apps/rc7m_emu/emulator.hpp)
+find_package(nlohmann_json 3 REQUIRED)
+add_executable(densort-rc7m-emu
+  cpp/apps/rc7m_emu/main.cpp cpp/apps/rc7m_emu/options.cpp cpp/apps/rc7m_emu/emulator.cpp cpp/apps/rc7m_emu/arm.cpp
+  cpp/apps/rc7m_emu/injector.cpp cpp/apps/rc7m_emu/stream_server.cpp cpp/apps/rc7m_emu/bcap_server.cpp
+  cpp/apps/rc7m_emu/bcap_calls.cpp cpp/apps/rc7m_emu/bcap_slave.cpp)
+target_link_libraries(densort-rc7m-emu PRIVATE densort CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_options(densort-rc7m-emu PRIVATE -Wall -Wextra -Wno-deprecated-copy)
 if(SKBUILD)
   install(TARGETS densort-engine densort-rc7m-emu RUNTIME DESTINATION ${SKBUILD_SCRIPTS_DIR})

@@ -1,8 +1,7 @@
 #include "densort/loop.hpp"
 
-#include <pthread.h>
-#include <sched.h>
-#include <sys/mman.h>
+#include "densort/clock.hpp"
+
 #include <time.h>
 
 #include <algorithm>
@@ -57,21 +56,13 @@ void Loop::join() {
 
 void Loop::run() noexcept {
   if (opt_.realtime) {
-    sched_param sp{};
-    sp.sched_priority = 80;
-    // lock memory first, under normal scheduling: populating every page takes
-    // milliseconds in the kernel, and at SCHED_FIFO it would shut out the RC7M
-    // side (or anything else) sharing this CPU, which then misses its frames
-    const bool locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
-    const bool fifo = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
-    realtime_ok_.store(fifo && locked);
-    if (!fifo || !locked)
-      realtime_why_ = std::string(fifo ? "" : "SCHED_FIFO refused") + (!fifo && !locked ? ", " : "") +
-                      (locked ? "" : "mlockall refused");
+    realtime_why_ = enter_realtime(80);
+    realtime_ok_.store(realtime_why_.empty());
   }
   realtime_known_.store(true, std::memory_order_release);
   const double dt = engine_.dt();
   const long period_ns = std::lround(dt * 1e9);
+  Deadlines wall(dt);  // the wall clock's deadlines (re-anchored after a stall: densort/clock.hpp)
   timespec next;
   clock_gettime(CLOCK_MONOTONIC, &next);
   std::int64_t stop_at = -1;
@@ -97,19 +88,14 @@ void Loop::run() noexcept {
       clock_gettime(CLOCK_MONOTONIC, &now);
       wake_us = std::max(0.0, mono_us(now) - mono_us(next) - dt * 1e6);  // lateness against one period
       next = now;
+      wall.reset();  // should the drive stop being the clock, the wall clock goes on from here
     } else if (opt_.clock != ClockKind::kVirtual) {
       // the wall clock (and the drive clock once its peer is gone: keep the period)
-      add_ns(next, period_ns);
-      clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
-      timespec now;
-      clock_gettime(CLOCK_MONOTONIC, &now);
-      wake_us = mono_us(now) - mono_us(next);
-      if (wake_us > dt * 1e6) {
-        // Missed whole periods (a stall of the non-RT kernel or VM): do not
-        // burst through them to catch up; re-anchor the deadlines at now.
-        missed_.fetch_add(static_cast<std::int64_t>(wake_us / (dt * 1e6)), std::memory_order_relaxed);
-        next = now;
-      }
+      wall.advance();
+      wall.sleep();
+      std::int64_t missed = 0;
+      wake_us = wall.settle(missed);
+      missed_.fetch_add(missed, std::memory_order_relaxed);
     } else {
       // Virtual clock: never outrun the status consumer (no status may be
       // dropped), and at most max_rate cycles per wall second.

@@ -51,6 +51,7 @@ class Plant {
   const VectorJ& qdd() const noexcept { return qdd_; }
   bool faulted() const noexcept { return faulted_; }
   Dynamics& dynamics() noexcept { return dyn_; }
+  const Dynamics& dynamics() const noexcept { return dyn_; }
   /// The stops [rad] (the model's joint limits).
   const VectorJ& stop_min() const noexcept { return lo_; }
   const VectorJ& stop_max() const noexcept { return hi_; }

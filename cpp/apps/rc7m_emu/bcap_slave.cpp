@@ -1,0 +1,182 @@
+// Slave mode and its buffer (bcap_server.hpp).
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+
+#include "bcap_server.hpp"
+
+namespace densort::emu {
+
+void BcapServer::change_mode(const bcap::Packet& p, std::int32_t param) noexcept {
+  ++c_.mode_changes;
+  if (param == 0) {
+    leave_slave(0);
+    return reply(p, bcap::kSOk);
+  }
+  const int mode = (param >> 8) & 0xF, pose = param & 0xF;
+  if (pose != 2 || mode > 2 || (param & ~0xF0F)) return reply(p, bcap::kEInvalidArg);  // joint pose type only
+  if (!motor_) return reply(p, bcap::kEMotorOff);
+  if (error_) return reply(p, error_);
+  if (o_.rc8 && arm_owner_ != cur_client_) return reply(p, bcap::kENotTakeArm);
+  if (!o_.rc8 && !clients_[cur_client_].task_running) return reply(p, bcap::kENoSlaveTask);
+  slave_mode_ = mode;
+  slave_client_ = cur_client_;
+  mode_word_ = param;
+  q_len_ = 0;
+  held_n_ = 0;
+  slot_new_ = false;
+  slave_started_ = false;
+  q_t_ = arm_.plant().q();
+  q_t_prev_ = q_t_;
+  q_last_ = q_t_;
+  qd_t_.setZero();
+  qd_t_prev_.setZero();
+  have_target_ = true;
+  event(o_, "bcap_slave_entered mode=0x%x", static_cast<unsigned>(param));
+  return reply(p, bcap::kSOk);
+}
+
+void BcapServer::slv_move(const bcap::Packet& p) noexcept {
+  ++c_.moves;
+  double v[8] = {};
+  bool r4 = false;
+  int nv = 0;
+  if (p.argc < 3 || !move_target(p.args[2], v, r4, nv)) return (void)++c_.bad_format, reply(p, bcap::kEInvalidArg);
+  for (int i = 0; i < n_; ++i)
+    if (!std::isfinite(v[i])) return reply(p, bcap::kEInvalidArg);
+  if (error_) return reply(p, error_);
+  if (slave_mode_ == kNoSlave) return reply(p, bcap::kENotSlave);
+  if (o_.rc8 && arm_owner_ != cur_client_) return reply(p, bcap::kENotTakeArm);
+  c_.last_move_tick = tick_;
+  if (slave_mode_ == 1) {  // one slot, overwritten
+    std::memcpy(slot_, v, sizeof slot_);
+    slot_new_ = true;
+    slave_started_ = true;
+    return reply(p, bcap::kSOk, Answer::kMove, 0, nullptr, nv, r4);
+  }
+  if (q_len_ == 3) {
+    if (slave_mode_ == 0) {
+      ++c_.buf_full;
+      return reply(p, bcap::kEBufFull, Answer::kMove, 0, nullptr, nv, r4);
+    }
+    if (held_n_ == 3) return reply(p, bcap::kEBufFull, Answer::kMove, 0, nullptr, nv, r4);
+    // mode 2, full: keep it and hold the reply until a slot frees
+    held_[held_n_++] = Held{p.serial, p.reserved, cur_client_, r4};
+    held_nv_ = nv;
+    std::memcpy(queue_[2], v, sizeof queue_[0]);  // newest wins the last slot
+    return;
+  }
+  std::memcpy(queue_[q_len_++], v, sizeof queue_[0]);
+  slave_started_ = true;
+  if (slave_mode_ == 0 && q_len_ == 3) {
+    ++c_.s_buf_full;
+    return reply(p, bcap::kSBufFull, Answer::kMove, 0, nullptr, nv, r4);
+  }
+  return reply(p, bcap::kSOk, Answer::kMove, 0, nullptr, nv, r4);
+}
+
+void BcapServer::leave_slave(std::uint32_t err) noexcept {
+  if (err) error_ = err;
+  if (slave_mode_ != kNoSlave) event(o_, "bcap_slave_left error=0x%08x", static_cast<unsigned>(err));
+  slave_mode_ = kNoSlave;
+  slave_client_ = -1;
+  q_len_ = 0;
+  slot_new_ = false;
+  slave_started_ = false;
+  // held mode-2 replies get the error
+  for (int k = 0; k < held_n_; ++k) {
+    bcap::Packet p;
+    p.serial = held_[k].serial;
+    p.reserved = held_[k].reserved;
+    reply(p, err ? err : bcap::kSOk, Answer::kEmpty, 0, nullptr, 0, false, nullptr, held_[k].client);
+  }
+  held_n_ = 0;
+}
+
+void BcapServer::servo_tick() noexcept {
+  if (slave_mode_ == kNoSlave) return;
+  if (o_.bcap_period > 1 && tick_ % o_.bcap_period != 0) {  // RC8: between slave cycles, interpolate
+    q_t_ += qd_t_ * dt_;
+    qdd_t_.setZero();
+    return;
+  }
+  if (hiccup_left_ > 0) {
+    --hiccup_left_;
+    return;
+  }
+  if (o_.hiccup_every > 0 && o_.hiccup_ticks > 0 && tick_ > 0 &&
+      tick_ % std::max<std::int64_t>(1, std::llround(o_.hiccup_every / dt_)) == 0) {
+    hiccup_left_ = o_.hiccup_ticks - 1;
+    return;
+  }
+  double next[8];
+  const bool have = next_target(next);
+  if (!have && slave_mode_ != 1 && slave_started_) {
+    ++c_.delay_errors;
+    leave_slave(bcap::kECmdDelay);  // "command value creation delay"
+    return;
+  }
+  follow(next, have);
+}
+
+/// The target of this slave cycle by the mode's buffer rule (false: none).
+bool BcapServer::next_target(double* next) noexcept {
+  if (slave_mode_ == 1) {
+    if (!slot_new_) return false;
+    std::memcpy(next, slot_, sizeof slot_);
+    slot_new_ = false;
+    return true;
+  }
+  if (q_len_ == 0) return false;
+  std::memcpy(next, queue_[0], sizeof queue_[0]);
+  for (int k = 1; k < q_len_; ++k) std::memcpy(queue_[k - 1], queue_[k], sizeof queue_[0]);
+  --q_len_;
+  if (held_n_ > 0) {  // mode 2: a slot freed, release the oldest held reply
+    bcap::Packet p;
+    p.serial = held_[0].serial;
+    p.reserved = held_[0].reserved;
+    const Held h = held_[0];
+    for (int k = 1; k < held_n_; ++k) held_[k - 1] = held_[k];
+    --held_n_;
+    ++q_len_;  // its target already sits in the last slot
+    reply(p, bcap::kSOk, Answer::kMove, 0, nullptr, held_nv_, h.r4, nullptr, h.client);  // in the request's own type
+  }
+  return true;
+}
+
+/// The servo's reference from the new target: velocity and acceleration by
+/// differences over the slave cycle T; a speed above the joint limit leaves
+/// slave mode (0x84204051) and holds.
+void BcapServer::follow(const double* next, bool have) noexcept {
+  const double T = dt_ * o_.bcap_period;  // the slave cycle
+  qd_t_prev_ = qd_t_;
+  if (o_.bcap_period > 1) {
+    // RC8 (8 ms): the segment from the last target to this one is interpolated
+    // over the coming cycle (one slave cycle of latency)
+    q_t_prev_ = q_last_;
+    if (have)
+      for (int i = 0; i < n_; ++i) q_last_(i) = next[i] * kDeg;
+    q_t_ = q_t_prev_;
+    qd_t_ = (q_last_ - q_t_prev_) / T;
+  } else {
+    q_t_prev_ = q_t_;
+    if (have)
+      for (int i = 0; i < n_; ++i) q_t_(i) = next[i] * kDeg;
+    qd_t_ = (q_t_ - q_t_prev_) / T;
+  }
+  qdd_t_ = (qd_t_ - qd_t_prev_) / T;
+  const VectorJ& qd_max = arm_.qd_max();
+  for (int i = 0; i < n_; ++i) {
+    if (std::abs(qd_t_(i)) <= qd_max(i)) continue;
+    ++c_.speed_errors;
+    if (!o_.quiet)
+      std::fprintf(stderr, "densort-rc7m-emu: speed limit on joint %d: target %.4f -> %.4f deg, %.3f rad/s > %.3f (tick %lld)\n",
+                   i + 1, q_t_prev_(i) / kDeg, q_t_(i) / kDeg, qd_t_(i), qd_max(i), static_cast<long long>(tick_));
+    q_t_ = q_t_prev_;
+    qd_t_.setZero();
+    leave_slave(bcap::kESpeedLimit);
+    return;
+  }
+}
+
+}  // namespace densort::emu
