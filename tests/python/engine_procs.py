@@ -10,7 +10,9 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
+import uuid
 from pathlib import Path
 
 import pytest
@@ -53,9 +55,49 @@ def logger_binary() -> str:
 PIN = ["taskset", "-c", "1"] if (os.cpu_count() or 1) > 1 and shutil.which("taskset") else []
 
 
+class Events:
+    """The emulator's stdout, read on a thread: its 'event NAME ...' lines
+    (--events) are what the tests wait on instead of sleeping."""
+
+    def __init__(self, stream):
+        self.lines: list[str] = []
+        self._cv = threading.Condition()
+        self._thread = threading.Thread(target=self._read, args=(stream,), daemon=True)
+        self._thread.start()
+
+    def _read(self, stream):
+        for line in stream:
+            with self._cv:
+                self.lines.append(line.rstrip("\n"))
+                self._cv.notify_all()
+        with self._cv:
+            self.lines.append("<eof>")
+            self._cv.notify_all()
+
+    def wait(self, name: str, timeout: float = 5.0, after: int = 0) -> str:
+        """The first 'event NAME' line (from line index `after`); AssertionError
+        naming what did come if none within timeout."""
+        deadline = time.monotonic() + timeout
+        with self._cv:
+            while True:
+                for line in self.lines[after:]:
+                    if line.split()[:2] == ["event", name]:
+                        return line
+                left = deadline - time.monotonic()
+                if left <= 0 or (self.lines and self.lines[-1] == "<eof>"):
+                    raise AssertionError(f"emulator: no event {name!r} within {timeout} s; lines: {self.lines[-10:]}")
+                self._cv.wait(left)
+
+    def mark(self) -> int:
+        """An index for wait(after=...): only events from now on."""
+        with self._cv:
+            return len(self.lines)
+
+
 class Procs:
     def __init__(self):
         self.procs = []
+        self.events: dict[int, Events] = {}   # emulator pid -> its events
 
     def engine(self, config=None, clock="wall", duration=None, extra=(), quiet=True, pin=False):
         cfg = str(config or densort.data_path("engine/thesis.yaml"))
@@ -73,8 +115,8 @@ class Procs:
     def emulator(self, config=None, extra=(), stats=None, stream="udp", bcap="udp", pin=True):
         """Start densort-rc7m-emu on free ports; returns (process, stream_port, bcap_port)."""
         cfg = str(config or densort.data_path("engine/stream.yaml"))
-        cmd = PIN * pin + [emulator_binary(), "--config", cfg, "--quiet", "--stream", stream, "--bcap", bcap,
-               "--stream-port", "0", "--bcap-port", "0"]
+        cmd = PIN * pin + [emulator_binary(), "--config", cfg, "--quiet", "--events", "--stream", stream,
+               "--bcap", bcap, "--stream-port", "0", "--bcap-port", "0"]
         if stats:
             cmd += ["--stats", str(stats)]
         cmd += list(extra)
@@ -85,14 +127,57 @@ class Procs:
             p.kill()
             raise RuntimeError(f"emulator did not start: {line} {p.stderr.read()}")
         ports = dict(kv.split("=") for kv in line[1:])
+        self.events[p.pid] = Events(p.stdout)
         return p, int(ports["stream"]), int(ports["bcap"])
 
+    def wait_event(self, emu, name: str, timeout: float = 5.0, after: int = 0) -> str:
+        """Wait for the emulator's event NAME (see densort-rc7m-emu --events)."""
+        return self.events[emu.pid].wait(name, timeout, after)
+
+    def mark(self, emu) -> int:
+        return self.events[emu.pid].mark()
+
     def logger(self, path):
-        p = subprocess.Popen([logger_binary(), "-q", "--lcm-url", URL, str(path)],
+        """lcm-logger writing `path`; returns once it has logged a marker
+        published after its start (it is subscribed)."""
+        p = subprocess.Popen([logger_binary(), "-q", "--flush-interval", "10", "--lcm-url", URL, str(path)],
                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         self.procs.append(p)
-        time.sleep(0.3)  # subscribed before the engine starts publishing
+        p.densort_log = Path(path)
+        self._marker(p, "start")
         return p
+
+    def stop_logger(self, p, timeout: float = 10.0):
+        """Stop lcm-logger once it has logged a marker published now: every
+        message sent before this call (by processes already stopped) reached
+        it first, through the same socket."""
+        self._marker(p, "end", timeout)
+        return self.stop(p)
+
+    def _marker(self, p, what: str, timeout: float = 10.0):
+        import lcm
+        token = f"densort-test-{what}-{uuid.uuid4().hex}".encode()
+        lc = lcm.LCM(URL)
+        deadline = time.monotonic() + timeout
+        seen = 0   # bytes of the log already searched
+        while True:
+            lc.publish("DENSORT_TEST_MARKER", token)
+            # lcm-logger flushes every 10 ms (--flush-interval): the event is the
+            # token in its file; re-sent every 0.1 s (a datagram may be dropped)
+            for _ in range(20):
+                if p.densort_log.exists():
+                    start = max(0, seen - len(token))   # a token may straddle two reads
+                    with open(p.densort_log, "rb") as f:
+                        f.seek(start)
+                        chunk = f.read()
+                    if token in chunk:
+                        return
+                    seen = start + len(chunk)
+                if p.poll() is not None:
+                    raise RuntimeError(f"lcm-logger exited: {p.stderr.read()}")
+                if time.monotonic() > deadline:
+                    raise AssertionError(f"lcm-logger did not log the {what} marker within {timeout} s")
+                time.sleep(0.005)   # the poll interval of the file, not a synchronisation
 
     def stop(self, p, sig=signal.SIGINT, timeout=10.0):
         if p.poll() is None:

@@ -170,7 +170,7 @@ def test_a_spoofed_status_does_not_fool_the_client(procs, client):
         while not stop[0]:
             fake.cycle += 1
             client.publish_raw("DENSORT_STATUS", fake.encode())
-            time.sleep(0.001)
+            time.sleep(0.001)   # pacing the spoofer at ~1 kHz, not a synchronisation
     import threading
     th = threading.Thread(target=spoof, daemon=True)
     th.start()

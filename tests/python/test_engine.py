@@ -54,8 +54,7 @@ def test_end_to_end_engine_logger_client(procs, client, tmp_path):
     settled = client.wait_for(lambda st: np.abs(np.degrees(st.e)).max() < 0.5, 5.0)   # VS settles fast
     assert np.abs(np.degrees(np.array(settled.q) - START)).max() < 0.5
     assert procs.stop(eng, signal.SIGTERM) == 0       # safe stop, clean exit
-    time.sleep(0.3)
-    procs.stop(logger)
+    procs.stop_logger(logger)
     log = read_log(log_path)
     assert not log.errors
     st = log["DENSORT_STATUS"]
@@ -147,7 +146,7 @@ def test_hostile_input_is_refused_with_reasons_and_the_engine_keeps_publishing(p
             cmd_seq.append(client._send("command", _command(1, 3)))
         target = t0 + k / 10_000
         while time.monotonic() < target:
-            time.sleep(0.0002)
+            time.sleep(0.0002)   # pacing the flood at 10 kHz, not a synchronisation
     rate = k / (time.monotonic() - t0)
     # a setpoint sent after the flood is the one that wins, with its own reply
     s = client.move(np.radians([5, 5, 95, 5, 5, 5]), 0.5)
@@ -174,12 +173,12 @@ def test_a_killed_client_loses_the_lease_the_engine_holds_and_a_new_client_resum
     client.status()
     script = tmp_path / "mover.py"
     script.write_text(textwrap.dedent(f"""
-        import numpy as np, time
+        import numpy as np, signal
         from densort.client import Client
         c = Client({URL!r})
         c.move(np.radians([45, 45, 135, 45, 45, 45]), 3.0, wait=False)
         print("moving", flush=True)
-        time.sleep(60)
+        signal.pause()   # until the test kills it
     """))
     mover = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
     assert mover.stdout.readline().strip() == "moving"
@@ -206,16 +205,16 @@ def test_a_killed_client_loses_the_lease_the_engine_holds_and_a_new_client_resum
 @need_netns
 def test_estop_latches_until_reset(procs, client):
     procs.engine()
-    client.status()
+    c0 = client.status().cycle
     client.move(MOVED, 3.0, wait=False)
-    time.sleep(0.5)
+    client.wait_for(lambda st: st.moving and st.cycle >= c0 + 500, 5.0)
     client.estop()
     s = client.wait_for(lambda st: st.state == 5, 1.0)
     assert s.fault_code == 24 and all(t == 0 for t in s.tau_cmd)
     with pytest.raises(Refused, match="not allowed in the current state"):
         client.move(START, 1.0)
-    time.sleep(0.3)
-    assert client.status().state == 5                               # still latched
+    c1 = client.status().cycle
+    assert client.wait_for(lambda st: st.cycle >= c1 + 300, 2.0).state == 5   # still latched
     client.reset()
     client.wait_for(lambda st: st.state == 1, 1.0)
     client.move(START, 1.0)
@@ -242,8 +241,7 @@ def test_virtual_clock_engine_is_bit_identical_to_the_in_process_simulation(proc
     eng = procs.engine(cfg, clock="virtual", duration=duration, extra=["--max-rate", "5000"], quiet=False)
     assert eng.wait(60) == 0
     assert "3000 status published, 0 dropped" in eng.stderr.read()   # the engine published every cycle
-    time.sleep(0.5)
-    procs.stop(logger)
+    procs.stop_logger(logger)
     st = read_log(log_path)["DENSORT_STATUS"]
     # the reference: the same Engine in-process (densort.Engine, virtual clock)
     with densort.Engine(cfg) as local:

@@ -144,7 +144,7 @@ def test_reset_in_the_shutdown_window_cannot_clear_fault_25(procs, client):
             except Exception:
                 pass
             states.append(client.status().state)
-            time.sleep(0.002)
+            time.sleep(0.002)   # pacing the RESETs, not a synchronisation
         assert eng.wait(5) == 0
         last = client.status()
         assert last.state == 4 and last.fault_code == 25, (last.state, last.fault_code)
@@ -237,7 +237,7 @@ def test_fuzzed_client_messages_and_raw_datagrams_never_move_crash_or_stall_the_
                                   int(rng.integers(3)), int(rng.integers(4)), m, ch)
                 u.sendto(d[:65000], MCAST)
             sent += 1
-        time.sleep(0.002)
+        time.sleep(0.002)   # pacing the fuzzer, not a synchronisation
     s = _alive_and_publishing(client)
     assert s.accepted == before.accepted                         # nothing altered was accepted
     assert not s.moving and np.array_equal(s.target, before.target)
