@@ -37,6 +37,8 @@ add_library(densort STATIC
   cpp/src/supervisor.cpp
   cpp/src/engine.cpp
   cpp/src/neural_model.cpp
+  cpp/src/regressor.cpp
+  cpp/src/excitation.cpp
   cpp/src/drives/bcap.cpp
   cpp/src/drives/stream_frame.cpp
   cpp/src/drives/link.cpp
@@ -114,6 +116,7 @@ if(DENSORT_BUILD_PYTHON)
     cpp/bindings/module.cpp
     cpp/bindings/bind_model.cpp
     cpp/bindings/bind_control.cpp
+    cpp/bindings/bind_ident.cpp
   )
   target_link_libraries(_core PRIVATE densort)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings)
@@ -133,6 +136,7 @@ if(DENSORT_BUILD_TESTS)
     tests/cpp/test_control.cpp
     tests/cpp/test_neural.cpp
     tests/cpp/test_drives.cpp
+    tests/cpp/test_ident.cpp
   )
   target_link_libraries(densort_tests PRIVATE densort GTest::gtest ${KDL_PARSER_LIB} urdfdom::urdfdom_model ${CMAKE_DL_LIBS})
   target_compile_definitions(densort_tests PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")

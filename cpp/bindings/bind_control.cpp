@@ -43,7 +43,9 @@ py::dict log_to_dict(const SimulationLog& L, int n) {
   d["saturated"] = sat;
   d["fault"] = fault;
   py::list rej;
-  for (int code : L.rejected) rej.append(to_string(static_cast<TargetError>(code)));
+  for (int code : L.rejected)
+    rej.append(code < 0 ? "excitation refused: the reference was not at rest at its start"
+                        : to_string(static_cast<TargetError>(code)));
   d["rejected"] = rej;
   d["faulted"] = L.faulted;
   d["fault_step"] = L.fault_step;
@@ -242,7 +244,7 @@ void bind_control(py::module_& m) {
           py::arg("q_true"), py::arg("q_ref"))
       .def(
           "run",
-          [](Simulation& s, py::list setpoints, double duration) {
+          [](Simulation& s, py::list setpoints, double duration, ExcitationTrajectory* excitation, double excitation_start) {
             const int n = s.plant().dof();
             std::vector<Setpoint> sp;
             for (auto item : setpoints) {
@@ -254,14 +256,20 @@ void bind_control(py::module_& m) {
               p.duration = tup[2].cast<double>();
               sp.push_back(p);
             }
+            if (excitation && excitation->dof() != n) throw py::value_error("excitation: wrong number of joints");
             SimulationLog L;
-            {
+            s.set_excitation(excitation, excitation_start);
+            try {
               py::gil_scoped_release release;
               L = s.run(sp, duration);
+            } catch (...) {
+              s.set_excitation(nullptr, 0.0);
+              throw;
             }
+            s.set_excitation(nullptr, 0.0);
             return log_to_dict(L, n);
           },
-          py::arg("setpoints"), py::arg("duration"),
+          py::arg("setpoints"), py::arg("duration"), py::arg("excitation") = nullptr, py::arg("excitation_start") = 0.0,
           "Run lock-step (GIL released). setpoints: [(t [s], q [rad], duration [s])]. Returns a dict of arrays.");
 
   m.def(
@@ -270,6 +278,11 @@ void bind_control(py::module_& m) {
         const EngineConfig c = load_engine_config(path);
         Simulation sim(c.scenario, c.controller, c.pid, c.vs, c.point, c.force_gains);
         sim.reset(c.start_q, c.start_q);
+        std::unique_ptr<ExcitationTrajectory> exc;
+        if (!c.excitation.empty()) {
+          exc = std::make_unique<ExcitationTrajectory>(ExcitationTrajectory::load(c.excitation, c.scenario.plant.n));
+          sim.set_excitation(exc.get(), c.excitation_start);
+        }
         SimulationLog L;
         {
           py::gil_scoped_release release;

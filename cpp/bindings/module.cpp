@@ -5,6 +5,7 @@ namespace py = pybind11;
 
 void bind_model(py::module_& m);
 void bind_control(py::module_& m);
+void bind_ident(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "densort C++ core (private; import densort instead)";
@@ -17,4 +18,5 @@ PYBIND11_MODULE(_core, m) {
   });
   bind_model(m);
   bind_control(m);
+  bind_ident(m);
 }

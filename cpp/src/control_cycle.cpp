@@ -28,6 +28,7 @@ ControlCycle::ControlCycle(const RobotModel& robot, std::unique_ptr<Controller> 
 }
 
 void ControlCycle::reset(const VectorJ& q_measured, const VectorJ& q_ref) noexcept {
+  end_excitation();
   est_.reset(q_measured);
   traj_.reset(q_ref);
   for (auto& c : controllers_)
@@ -73,9 +74,30 @@ void ControlCycle::request_gains(const PidGains& pid, const VsGains& vs, double 
   pending_blend_ = blend_time;
 }
 
-void ControlCycle::hold(double T) noexcept { (void)traj_.set_target(traj_.q(), T); }
+void ControlCycle::hold(double T) noexcept { (void)set_target(excitation_ ? rec_.q_d : traj_.q(), T); }
+
+TargetError ControlCycle::set_target(const VectorJ& q, double T) noexcept {
+  if (!excitation_) return traj_.set_target(q, T);
+  // the excitation hands over C^2: the move starts from its last reference state
+  const TargetError e = traj_.set_target_from(rec_.q_d, rec_.qd_d, rec_.qdd_d, q, T);
+  if (e == TargetError::kNone) end_excitation();
+  return e;
+}
+
+bool ControlCycle::start_excitation(ExcitationTrajectory& e) noexcept {
+  if (excitation_ || traj_.moving() || e.dof() != n_ || (traj_.q() - e.start()).cwiseAbs().maxCoeff() > 1e-6) return false;
+  e.start_playing();
+  excitation_ = &e;
+  return true;
+}
+
+void ControlCycle::end_excitation() noexcept {
+  if (excitation_) excitation_->abort();
+  excitation_ = nullptr;
+}
 
 void ControlCycle::reprime(const VectorJ& q_measured) noexcept {
+  end_excitation();
   est_.reset(q_measured);
   rec_.q = q_measured;
   rec_.qd.setZero();
@@ -91,7 +113,17 @@ void ControlCycle::reprime(const VectorJ& q_measured) noexcept {
 void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
   // trajectory: one period per cycle, or per fresh sample when the drive is the
   // clock (a cycle without its sample is not a period of the robot's time)
-  if (!follow_drive_clock_ || s.fresh) traj_.step(dt_, rec_.q_d, rec_.qd_d, rec_.qdd_d);
+  if (!follow_drive_clock_ || s.fresh) {
+    if (excitation_) {  // identification: the excitation is the reference, then the quintic holds its end
+      excitation_->step(dt_, rec_.q_d, rec_.qd_d, rec_.qdd_d);
+      if (!excitation_->moving()) {
+        traj_.reset(excitation_->start());
+        excitation_ = nullptr;
+      }
+    } else {
+      traj_.step(dt_, rec_.q_d, rec_.qd_d, rec_.qdd_d);
+    }
+  }
   cmd.q_target = rec_.q_d;
   if (!s.fresh) {
     // No new sample: hold the last command (what the RC7M does with no new one).

@@ -37,6 +37,7 @@ bool SimDrive::write(const DriveCommand& cmd) noexcept {
       c = std::copysign(lim, c);
       saturated_ = true;
     }
+    if (noise_ > 0.0 && cmd.motor_on) c += noise_ * normal_(rng_);  // the current that flows
     current_(i) = c;
     tau_(i) = m.drive[i].gear_ratio * m.drive[i].torque_constant * c;  // tau = G Kt i
   }

@@ -66,6 +66,26 @@ void parse_drive_node(const YAML::Node& root, const std::string& path, DriveConf
   }
 }
 
+/// `excitation: {file: FILE, start_s: T}` (identification, docs/identification.md):
+/// the file must load, and its reference must stay inside the joint and velocity limits.
+void parse_excitation_node(const YAML::Node& root, const std::string& path, EngineConfig& c) {
+  using namespace detail;
+  const YAML::Node n = root["excitation"];
+  if (!n) return;
+  if (!n.IsMap()) yaml_fail(path, "excitation", "expected a mapping {file, start_s}", &n);
+  c.excitation = resolve_path(yaml_string(n, "file", path, "excitation.file"), path);
+  c.excitation_start = yaml_double(n, "start_s", path, "excitation.start_s", false, 0.0);
+  if (!(c.excitation_start >= 0.0)) yaml_fail(path, "excitation.start_s", "must be >= 0 s", &n);
+  const RobotModel& robot = c.scenario.plant;
+  try {
+    const ExcitationTrajectory e = ExcitationTrajectory::load(c.excitation, robot.n);
+    const std::string bad = e.check_limits(robot.q_min(), robot.q_max(), robot.qd_max(), c.scenario.dt);
+    if (!bad.empty()) throw std::invalid_argument(c.excitation + ": " + bad);
+  } catch (const std::invalid_argument& e) {
+    yaml_fail(path, "excitation.file", e.what(), &n);
+  }
+}
+
 }  // namespace
 
 void parse_drive_url(const std::string& url, DriveConfig& d) {
@@ -153,6 +173,7 @@ EngineConfig load_engine_config(const std::string& path) {
   if (!(c.hold_time > 0.0 && c.hold_time <= 10.0)) yaml_fail(path, "hold_time", "must be in (0, 10] s", &root);
   c.position_margin = yaml_double(root, "position_margin_deg", path, "position_margin_deg", false, 2.0) * kDeg;
   if (!(c.position_margin >= 0)) yaml_fail(path, "position_margin_deg", "must be >= 0", &root);
+  parse_excitation_node(root, path, c);
   if (const YAML::Node sch = root["schedule"]) {
     if (!sch.IsSequence()) yaml_fail(path, "schedule", "expected a list of {t, q_deg, duration}", &sch);
     for (std::size_t k = 0; k < sch.size(); ++k) {
@@ -186,7 +207,12 @@ Engine::Engine(const EngineConfig& cfg)
       rt_vs_(cfg.vs) {
   check_controller_for_drive(cfg, cfg.source.empty() ? "engine config" : cfg.source);
   switch (cfg.drive.kind) {
-    case DriveKind::kSim: drive_ = std::make_unique<SimDrive>(plant_, cfg.scenario.dt, cfg.scenario.quantise); break;
+    case DriveKind::kSim: {
+      auto sim = std::make_unique<SimDrive>(plant_, cfg.scenario.dt, cfg.scenario.quantise);
+      sim->set_current_noise(cfg.scenario.current_noise, cfg.scenario.current_noise_seed);
+      drive_ = std::move(sim);
+      break;
+    }
     case DriveKind::kStream: drive_ = std::make_unique<StreamDrive>(cfg.drive.stream, n_); break;
     case DriveKind::kBcap: drive_ = std::make_unique<BcapDrive>(cfg.drive.bcap, n_); break;
   }
@@ -212,6 +238,8 @@ Engine::Engine(const EngineConfig& cfg)
       if (k != cfg.controller) cycle_->add_controller(make(k));
     if (nn_ctrl) cycle_->add_controller(std::move(nn_ctrl));
   }
+  if (!cfg.excitation.empty())
+    excitation_ = std::make_unique<ExcitationTrajectory>(ExcitationTrajectory::load(cfg.excitation, n_));
   plant_.reset(cfg.start_q, VectorJ::Zero(n_));
   drive_->read(st_);
   st_.fresh = true;
@@ -389,6 +417,11 @@ void Engine::step(double t, std::int64_t utime) noexcept {
       last_target_.duration = sp.duration;
       have_last_target_ = true;
     }
+  }
+  // identification: the config's excitation, tried once at its time (refused unless the reference rests at its start)
+  if (excitation_ && !excitation_tried_ && t >= cfg_.excitation_start - 1e-12 && sup_.accepts_setpoints()) {
+    excitation_tried_ = true;
+    if (!cycle_->start_excitation(*excitation_)) refuse(Reason::kNotAllowedNow);
   }
   SetpointIn s;
   if (setpoint_mb_.read(s)) {

@@ -59,6 +59,10 @@ Scenario load_scenario(const std::string& path) {
       yaml_fail(path, "plant.quantise_encoders", "expected true or false", &p);
     }
   }
+  s.current_noise = yaml_double(p, "current_noise_A", path, "plant.current_noise_A", false, 0.0);
+  if (!(s.current_noise >= 0.0 && s.current_noise <= 10.0))
+    yaml_fail(path, "plant.current_noise_A", "must be in [0, 10] A (standard deviation)", &p);
+  s.current_noise_seed = static_cast<unsigned>(yaml_double(p, "current_noise_seed", path, "plant.current_noise_seed", false, 1));
   const YAML::Node m = root["model"];
   if (!m || !m.IsMap()) yaml_fail(path, "model", "missing or not a mapping", &root);
   s.model = parse_robot(m, path, "model", path);

@@ -30,6 +30,7 @@ Simulation::Simulation(const Scenario& s, ControllerKind kind, const PidGains& p
                                             s.velocity_cutoff_hz, s.velocity_order)),
       model_check_(s.model) {
   model_check_.dynamics().set_payload(s.model_payload);
+  drive_.set_current_noise(s.current_noise, s.current_noise_seed);
 }
 
 void Simulation::reset(const VectorJ& q_true, const VectorJ& q_ref) {
@@ -59,6 +60,7 @@ SimulationLog Simulation::run(const std::vector<Setpoint>& setpoints, double dur
   DriveCommand cmd(n);
   VectorJ q0(n), qd0(n), tau_hat(n);
   std::size_t next = 0;
+  bool excitation_tried = excitation_ == nullptr;
   auto put = [&](std::vector<double>& v, int k, const VectorJ& x) {
     for (int i = 0; i < n; ++i) v[static_cast<std::size_t>(k) * n + i] = x(i);
   };
@@ -68,6 +70,10 @@ SimulationLog Simulation::run(const std::vector<Setpoint>& setpoints, double dur
       const TargetError e = cycle_->set_target(setpoints[next].q, setpoints[next].duration);
       if (e != TargetError::kNone) L.rejected.push_back(static_cast<int>(e));
       ++next;
+    }
+    if (!excitation_tried && t >= excitation_start_ - 1e-12) {  // as the engine does (engine.cpp)
+      excitation_tried = true;
+      if (!cycle_->start_excitation(*excitation_)) L.rejected.push_back(-1);
     }
     q0 = plant_.q();
     qd0 = plant_.qd();

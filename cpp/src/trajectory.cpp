@@ -56,6 +56,26 @@ TargetError QuinticTrajectory::set_target(const VectorJ& qf, double T) noexcept 
   return TargetError::kNone;
 }
 
+TargetError QuinticTrajectory::set_target_from(const VectorJ& q0, const VectorJ& qd0, const VectorJ& qdd0,
+                                               const VectorJ& qf, double T) noexcept {
+  if (q0.size() != q_.size() || qd0.size() != q_.size() || qdd0.size() != q_.size()) return TargetError::kWrongSize;
+  if (!q0.allFinite() || !qd0.allFinite() || !qdd0.allFinite()) return TargetError::kNotFinite;
+  const VectorJ q = q_, qd = qd_, qdd = qdd_;
+  const bool moving = moving_;
+  q_ = q0;
+  qd_ = qd0;
+  qdd_ = qdd0;
+  moving_ = true;  // a move from a moving state, even to the current target
+  const TargetError e = set_target(qf, T);
+  if (e != TargetError::kNone) {
+    q_ = q;
+    qd_ = qd;
+    qdd_ = qdd;
+    moving_ = moving;
+  }
+  return e;
+}
+
 void QuinticTrajectory::evaluate() noexcept {
   const double t = t_, t2 = t * t, t3 = t2 * t, t4 = t3 * t, t5 = t4 * t;
   for (int i = 0; i < q_.size(); ++i) {

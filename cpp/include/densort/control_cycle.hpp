@@ -9,6 +9,7 @@
 
 #include "densort/controller.hpp"
 #include "densort/drive.hpp"
+#include "densort/excitation.hpp"
 #include "densort/trajectory.hpp"
 #include "densort/velocity_estimator.hpp"
 
@@ -38,8 +39,9 @@ class ControlCycle {
   double dt() const noexcept { return dt_; }
   /// Start: estimator primed at the measured q, reference holding q_ref. RT-safe.
   void reset(const VectorJ& q_measured, const VectorJ& q_ref) noexcept;
-  /// A new target (see QuinticTrajectory::set_target). RT-safe.
-  TargetError set_target(const VectorJ& q, double T) noexcept { return traj_.set_target(q, T); }
+  /// A new target (see QuinticTrajectory::set_target); during an excitation it
+  /// ends the excitation and the move starts from its reference state. RT-safe.
+  TargetError set_target(const VectorJ& q, double T) noexcept;
   /// One cycle: state in, command out. A non-finite state or torque gives a
   /// fault and zero current with motors off. A state that is not fresh (a lost
   /// frame of a remote drive) holds the last command: the estimator and the
@@ -80,6 +82,14 @@ class ControlCycle {
   /// Re-prime after a fault: hold at the measured position, integrals zeroed. RT-safe.
   void reprime(const VectorJ& q_measured) noexcept;
   QuinticTrajectory& trajectory() noexcept { return traj_; }
+
+  // ---- identification: an excitation as the reference (docs/identification.md) ----
+  /// Play `e` (not owned; it must outlive the run) from the next cycle instead
+  /// of the quintic reference; afterwards the quintic holds e.start(). Refused
+  /// (false) unless the reference holds at rest at e.start() within 1e-6 rad,
+  /// so it starts without a step. HOLD, a new target, reset and reprime end it. RT-safe.
+  bool start_excitation(ExcitationTrajectory& e) noexcept;
+  bool exciting() const noexcept { return excitation_ != nullptr; }
   const VectorJ& tau_max() const noexcept { return tau_max_; }
 
  private:
@@ -99,6 +109,8 @@ class ControlCycle {
   VsGains new_vs_;
   double pending_blend_ = 0.0, blend_left_ = 0.0, blend_total_ = 0.0;
   VectorJ offset_, tau_old_, eps_old_;
+  ExcitationTrajectory* excitation_ = nullptr;  // playing, or null
+  void end_excitation() noexcept;
 };
 
 }  // namespace densort

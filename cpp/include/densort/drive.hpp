@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cstdint>
+#include <random>
 
 #include "densort/plant.hpp"
 #include "densort/types.hpp"
@@ -92,6 +93,13 @@ class SimDrive final : public Drive {
   bool write(const DriveCommand& cmd) noexcept override;
   /// The torque applied over the last period [N m] (after saturation).
   const VectorJ& tau_applied() const noexcept { return tau_; }
+  /// The motor current that flows differs from the (clamped) command by white
+  /// Gaussian noise of standard deviation sigma [A] per joint (the current
+  /// loop's ripple); read() reports the current that flowed. 0: none. Deterministic for a seed.
+  void set_current_noise(double sigma, unsigned seed) {
+    noise_ = sigma;
+    rng_.seed(seed);
+  }
   Plant& plant() noexcept { return plant_; }
 
  private:
@@ -100,6 +108,9 @@ class SimDrive final : public Drive {
   bool quantise_;
   VectorJ current_, tau_;
   bool saturated_ = false, motor_on_ = false;
+  double noise_ = 0.0;
+  std::mt19937_64 rng_;
+  std::normal_distribution<double> normal_{0.0, 1.0};
 };
 
 }  // namespace densort

@@ -52,6 +52,8 @@ struct EngineConfig {
   std::vector<Setpoint> schedule;  ///< setpoints at fixed times (deterministic runs)
   std::string network;             ///< weight file for law 4 (empty: NN + VS unavailable)
   DriveConfig drive;               ///< sim (default), RC7M stream, or b-CAP slave mode
+  std::string excitation;          ///< identification: excitation file played once (empty: none)
+  double excitation_start = 0.0;   ///< engine time [s] it starts at (docs/identification.md)
 };
 /// Check the controller against the drive (position only on b-CAP, torque
 /// laws elsewhere); throws std::invalid_argument naming `where`.
@@ -196,6 +198,9 @@ class Engine {
   std::atomic<std::int64_t> nn_pending_seq_{-1};
   SpscQueue<InverseModel*, 16> nn_retired_;
   std::int64_t last_net_seq_ = -1;
+  // identification: the config's excitation, started once (docs/identification.md)
+  std::unique_ptr<ExcitationTrajectory> excitation_;
+  bool excitation_tried_ = false;
 };
 
 }  // namespace densort

@@ -21,6 +21,8 @@ struct Scenario {
   double velocity_cutoff_hz = 100.0;
   int velocity_order = 2;      ///< finite-difference order (1 or 2)
   double dt = 1e-3;            ///< control period [s]
+  double current_noise = 0.0;  ///< plant: std of white noise on each motor current [A] (drive.hpp)
+  unsigned current_noise_seed = 1;
 };
 
 /// Read a scenario; relative robot/drive paths resolve against the scenario's

@@ -41,6 +41,12 @@ class Simulation {
   void reset(const VectorJ& q_true, const VectorJ& q_ref);
   /// Run `duration` seconds; setpoints apply at the first cycle with t >= s.t.
   SimulationLog run(const std::vector<Setpoint>& setpoints, double duration);
+  /// Identification: play `e` from time `start` [s] of the next run() (the
+  /// engine's `excitation:` config field); null clears it. Not owned.
+  void set_excitation(ExcitationTrajectory* e, double start) noexcept {
+    excitation_ = e;
+    excitation_start_ = start;
+  }
 
   Plant& plant() noexcept { return plant_; }
   ControlCycle& cycle() noexcept { return *cycle_; }
@@ -51,6 +57,8 @@ class Simulation {
   SimDrive drive_;
   std::unique_ptr<ControlCycle> cycle_;
   RigidBodyInverseModel model_check_;  // the controller's model, for tau - tau_hat
+  ExcitationTrajectory* excitation_ = nullptr;
+  double excitation_start_ = 0.0;
 };
 
 }  // namespace densort

@@ -42,6 +42,11 @@ class QuinticTrajectory {
   /// is outside the limits, or T is not in (0, 3600]. A target equal to the
   /// current one while holding starts nothing. RT-safe.
   TargetError set_target(const VectorJ& qf, double T) noexcept;
+  /// The same move, but from the reference state (q0, qd0, qdd0) instead of
+  /// the generator's own: how another reference source (an identification
+  /// excitation, excitation.hpp) hands over C^2. Refused: nothing changes. RT-safe.
+  TargetError set_target_from(const VectorJ& q0, const VectorJ& qd0, const VectorJ& qdd0, const VectorJ& qf,
+                              double T) noexcept;
 
   /// Return the reference at the current time, then advance the clock by dt (s). RT-safe.
   void step(double dt, VectorJ& q, VectorJ& qd, VectorJ& qdd) noexcept;
