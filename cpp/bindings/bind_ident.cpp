@@ -35,6 +35,19 @@ Eigen::MatrixXd to_matrix(const py::handle& obj, const char* name) {
   return M;
 }
 
+/// A 13 n parameter vector (to_vector's VectorJ holds at most 6 entries).
+ParameterVector to_parameters(const py::handle& obj, int size) {
+  Array a = Array::ensure(obj);
+  if (!a || a.ndim() != 1 || a.shape(0) != size)
+    throw py::value_error("pi: expected shape (" + std::to_string(size) + ",)");
+  ParameterVector p(size);
+  for (int i = 0; i < size; ++i) {
+    p(i) = a.at(i);
+    if (!std::isfinite(p(i))) throw py::value_error("pi[" + std::to_string(i) + "] is not finite");
+  }
+  return p;
+}
+
 }  // namespace
 
 void bind_ident(py::module_& m) {
@@ -96,11 +109,21 @@ void bind_ident(py::module_& m) {
       "The 13 n standard parameters of a model, payload merged into the last link.");
   m.def(
       "model_with_parameters",
-      [](const RobotModel& model, py::object pi) {
-        return model_with_parameters(model, to_vector(pi, "pi", kJointParameters * model.n).eval());
+      [](const RobotModel& model, py::object pi, double smoothing) {
+        return model_with_parameters(model, to_parameters(pi, kJointParameters * model.n), smoothing);
       },
-      py::arg("model"), py::arg("pi"),
+      py::arg("model"), py::arg("pi"), py::arg("coulomb_smoothing") = -1.0,
       "A copy of the model with these standard parameters; ValueError naming the link if one is not physical.");
+
+  m.def(
+      "robot_frames",
+      [](const RobotModel& r) {
+        py::list origins;
+        for (int i = 0; i < r.n; ++i) origins.append(transform_to_numpy(r.joint_origin[i]));
+        return py::make_tuple(origins, transform_to_numpy(r.flange));
+      },
+      py::arg("model"),
+      "(joint_origins, flange): ^{i-1}T_i at q_i = 0 (joint i turns about its local z) and ^nT_flange, 4x4 each.");
 
   py::class_<ExcitationTrajectory>(m, "ExcitationTrajectory",
                                    "Periodic Fourier-series excitation (Swevers et al. 1997), at rest at each period's ends.")

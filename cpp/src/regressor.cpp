@@ -114,7 +114,7 @@ ParameterVector standard_parameters(const RobotModel& model, const RigidBody& pa
   return pi;
 }
 
-RobotModel model_with_parameters(const RobotModel& model, const ParameterVector& pi) {
+RobotModel model_with_parameters(const RobotModel& model, const ParameterVector& pi, double coulomb_smoothing) {
   const int n = model.n;
   if (pi.size() != kJointParameters * n)
     throw std::invalid_argument("model_with_parameters: expected " + std::to_string(kJointParameters * n) +
@@ -145,6 +145,7 @@ RobotModel model_with_parameters(const RobotModel& model, const ParameterVector&
     d.rotor_inertia = p(10) / (d.gear_ratio * d.gear_ratio);
     d.viscous_friction = p(11);
     d.coulomb_friction = p(12);
+    if (coulomb_smoothing >= 0.0) d.coulomb_smoothing = coulomb_smoothing;
   }
   out.validate();
   return out;

@@ -86,6 +86,8 @@ ParameterVector standard_parameters(const RobotModel& model, const RigidBody& pa
 /// inertia Jm = Ia / G^2). Throws std::invalid_argument naming the link or
 /// joint if a parameter is not physical (mass <= 0 with a nonzero first moment,
 /// inertia not a rigid body's, negative friction or rotor inertia).
-RobotModel model_with_parameters(const RobotModel& model, const ParameterVector& pi);
+/// `coulomb_smoothing` >= 0 sets every drive's Coulomb tanh scale (the law the
+/// parameters were identified with); < 0 keeps the model's.
+RobotModel model_with_parameters(const RobotModel& model, const ParameterVector& pi, double coulomb_smoothing = -1.0);
 
 }  // namespace densort

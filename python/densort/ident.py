@@ -1,0 +1,974 @@
+"""Identification of the arm's dynamics (issue 16): from an excitation run to an
+identified model that ``densort.load_robot`` and the engine load unchanged.
+
+The method (docs/identification.md has the references and figures):
+
+1. **Regressor.** tau = Y(q, qd, qdd) pi, 13 standard parameters per joint
+   ``[m, hx, hy, hz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz, Ia, fv, fc]`` (densort::Regressor,
+   from densort's own Newton-Euler recursion).
+2. **Base parameters** (:func:`base_parameters`): Gautier's numerical method — QR
+   with column pivoting of Y stacked over random states, the rank from the
+   diagonal of R, and beta = K pi with K = [1, R1^-1 R2] P^T.
+3. **Excitation** (:func:`design_excitation`): Swevers' periodic Fourier series,
+   at rest at every period's ends, optimised (SLSQP) for the condition number of
+   the base regressor, within position, velocity, acceleration and torque (by the
+   current model) limits with a margin.
+4. **Data** (:func:`read_run`, :func:`process`): the engine log (lcm-logger file of
+   DENSORT_STATUS); torque from a measured-current field when the log has one
+   (tau = G Kt i), else the commanded torque; zero-phase Butterworth filtering
+   (scipy.signal.filtfilt) of q and tau alike at a documented cut-off,
+   differentiation of the filtered q, decimation, averaging over periods.
+5. **Estimation** (:func:`estimate`): OLS, weighted LS (each joint weighted by its
+   torque noise, estimated from the spread over periods, Swevers et al. 1997), and
+   the physically consistent SDP (every link's pseudo-inertia PSD, Wensing, Kim &
+   Slotine 2017; friction and rotor inertia >= 0) in cvxpy + Clarabel.
+6. **Output** (:func:`write_model`): an identified URDF, a drive file, a scenario
+   and an engine config; :func:`validate` reports R and RMS on a held-out run.
+
+Needs the ``lmi`` extra (scipy, cvxpy, clarabel); figures need matplotlib.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+
+import densort
+from densort import _core
+
+DEG = np.pi / 180.0
+NP = 13  # standard parameters per joint
+LINK_NAMES = ("m", "hx", "hy", "hz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
+CUTOFF_HZ = 20.0          # zero-phase low-pass of q and tau (4th-order Butterworth, both directions)
+FILTER_ORDER = 4
+DECIMATE = 10             # 1 kHz -> 100 Hz after the filter
+COULOMB_SMOOTHING = 0.02  # rad/s: the tanh scale of the identified Coulomb law (the plant's law, docs/model.md)
+MAX_CONDITION = 1e4       # a base regressor worse than this is "too little excitation"
+IDENT_GAINS = "gains/ident.yaml"  # CT + PID stiff enough for a fast excitation (the file says why)
+
+
+class IdentError(ValueError):
+    """Bad input to identification: the message names the cause."""
+
+
+# ---------------------------------------------------------------- parameters
+def standard_parameters(robot, payload=None) -> np.ndarray:
+    """The 13 n standard parameters of a model (payload merged into the last link)."""
+    return _core.standard_parameters(robot, payload)
+
+
+def parameter_names(n: int) -> List[str]:
+    return [f"{b}_{i + 1}" for i in range(n) for b in LINK_NAMES + ("Ia", "fv", "fc")]
+
+
+def robot_fingerprint(robot) -> str:
+    """A hash of what the regressor depends on: joint frames, flange and gravity."""
+    origins, flange = _core.robot_frames(robot)
+    blob = np.concatenate([np.ravel(o) for o in origins] + [np.ravel(flange), robot.gravity_vector])
+    return hashlib.sha256(np.round(blob, 9).tobytes()).hexdigest()[:16]
+
+
+@dataclasses.dataclass
+class BaseParameters:
+    """beta = K pi: the identifiable combinations of the standard parameters.
+
+    ``independent`` are the standard parameters kept as columns (Y_b = Y[:, independent]);
+    row k of K says what beta_k is made of (``names``)."""
+    K: np.ndarray
+    independent: np.ndarray
+    rank: int
+    names: List[str]
+    diag_R: np.ndarray
+
+    def of(self, pi) -> np.ndarray:
+        return self.K @ np.asarray(pi, float)
+
+    def columns(self, Y) -> np.ndarray:
+        return np.asarray(Y)[..., self.independent]
+
+
+def _random_states(robot, samples: int, rng: np.random.Generator):
+    n = robot.dof
+    q = rng.uniform(-np.pi, np.pi, (samples, n))
+    qd = rng.uniform(-1, 1, (samples, n)) * np.minimum(robot.qd_max, 5.0)
+    qdd = rng.uniform(-20, 20, (samples, n))
+    return q, qd, qdd
+
+
+def base_parameters(robot, samples: int = 2000, seed: int = 0, tol: float = 1e-8,
+                    coulomb_smoothing: float = COULOMB_SMOOTHING) -> BaseParameters:
+    """Gautier's numerical base parameters: W = Y stacked over random states,
+    W P = Q R (QR with column pivoting), rank r = #{k: |R_kk| > tol |R_00|};
+    beta = pi_1 + R1^-1 R2 pi_2, i.e. K = [1, R1^-1 R2] P^T (Gautier 1990;
+    Khalil & Dombre 2002, §12.3). Entries of K below 1e-10 are rounded to 0."""
+    from scipy.linalg import qr
+
+    rng = np.random.default_rng(seed)
+    reg = _core.Regressor(robot, coulomb_smoothing)
+    q, qd, qdd = _random_states(robot, samples, rng)
+    W = reg.matrix_batch(q, qd, qdd).reshape(-1, reg.parameters)
+    _, R, P = qr(W, mode="economic", pivoting=True)
+    d = np.abs(np.diag(R))
+    r = int(np.sum(d > tol * d[0]))
+    R1, R2 = R[:r, :r], R[:r, r:]
+    K = np.zeros((r, reg.parameters))
+    K[:, P[:r]] = np.eye(r)
+    K[:, P[r:]] = np.linalg.solve(R1, R2)
+    K[np.abs(K) < 1e-10] = 0.0
+    order = np.argsort(P[:r])  # present the base parameters in the standard order of their leading column
+    K, indep = K[order], P[:r][order]
+    names = []
+    std = parameter_names(robot.dof)
+    for k in range(r):
+        terms = [std[indep[k]]]
+        for j in np.flatnonzero(K[k]):
+            if j != indep[k]:
+                terms.append(f"{K[k, j]:+.4g} {std[j]}")
+        names.append(" ".join(terms))
+    return BaseParameters(K=K, independent=indep, rank=r, names=names, diag_R=d)
+
+
+# ---------------------------------------------------------------- excitation
+@dataclasses.dataclass
+class Excitation:
+    """A Fourier-series excitation: q_i(t) = q0_i + sum_l a_il/(w l) sin(w l t) - b_il/(w l) cos(w l t)."""
+    q0: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    frequency_hz: float
+    periods: int
+    info: dict = dataclasses.field(default_factory=dict)
+
+    def trajectory(self) -> "_core.ExcitationTrajectory":
+        return _core.ExcitationTrajectory(self.q0, self.a, self.b, self.frequency_hz, self.periods)
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.frequency_hz
+
+    @property
+    def start(self) -> np.ndarray:
+        return self.trajectory().start
+
+    def save(self, path) -> None:
+        d = {"format": "densort-excitation", "version": 1, "frequency_hz": self.frequency_hz, "periods": self.periods,
+             "q0": self.q0.tolist(), "a": self.a.tolist(), "b": self.b.tolist()}
+        d.update(self.info)
+        Path(path).write_text(json.dumps(d, indent=1))
+
+    @staticmethod
+    def load(path) -> "Excitation":
+        try:
+            d = json.loads(Path(path).read_text())
+        except FileNotFoundError:
+            raise
+        except Exception as e:
+            raise IdentError(f"{path}: not an excitation file ({e})") from e
+        if d.get("format") != "densort-excitation" or d.get("version") != 1:
+            raise IdentError(f"{path}: not a densort-excitation version 1 file")
+        _core.ExcitationTrajectory.load(str(path), len(d["q0"]))  # the C++ reader's checks, naming the field
+        info = {k: v for k, v in d.items() if k not in ("format", "version", "frequency_hz", "periods", "q0", "a", "b")}
+        return Excitation(np.array(d["q0"], float), np.array(d["a"], float), np.array(d["b"], float),
+                          float(d["frequency_hz"]), int(d["periods"]), info)
+
+
+def _fourier_basis(t: np.ndarray, frequency_hz: float, L: int):
+    """Basis of one joint's (q, qd, qdd) over the free variables x = [q0, a_2..a_L, b_2..b_L];
+    a_1 = -sum_{l>=2} a_l and b_1 = -sum_{l>=2} l b_l put every period's ends at rest."""
+    w = 2 * np.pi * frequency_hz
+    l = np.arange(1, L + 1)
+    wl = w * l
+    S, C = np.sin(np.outer(t, wl)), np.cos(np.outer(t, wl))
+    # q: a_l S_l / wl - b_l C_l / wl ; qd: a_l C_l + b_l S_l ; qdd: -a_l wl S_l + b_l wl C_l
+    Aq, Bq = S / wl, -C / wl
+    Ad, Bd = C, S
+    Aa, Ba = -S * wl, C * wl
+
+    def free(A, B):
+        Af = A[:, 1:] - A[:, :1]                 # a_1 = -sum a_l
+        Bf = B[:, 1:] - B[:, :1] * l[1:]         # b_1 = -sum l b_l
+        return Af, Bf
+    out = []
+    for A, B, const in ((Aq, Bq, 1.0), (Ad, Bd, 0.0), (Aa, Ba, 0.0)):
+        Af, Bf = free(A, B)
+        out.append(np.hstack([np.full((len(t), 1), const), Af, Bf]))
+    return out  # each (T, 1 + 2 (L - 1))
+
+
+def _unpack(x: np.ndarray, n: int, L: int):
+    X = x.reshape(n, 1 + 2 * (L - 1))
+    q0 = X[:, 0]
+    a = np.zeros((n, L))
+    b = np.zeros((n, L))
+    a[:, 1:] = X[:, 1:L]
+    b[:, 1:] = X[:, L:]
+    a[:, 0] = -a[:, 1:].sum(1)
+    b[:, 0] = -(b[:, 1:] * np.arange(2, L + 1)).sum(1)
+    return q0, a, b
+
+
+def _limits(robot, margin: float, qdd_max=None):
+    lo, hi = robot.q_min, robot.q_max
+    span = hi - lo
+    lo_m, hi_m = lo + margin * span / 2, hi - margin * span / 2
+    vmax = (1 - margin) * robot.qd_max
+    amax = (1 - margin) * (np.asarray(qdd_max, float) if qdd_max is not None else 2.0 * robot.qd_max)
+    tmax = (1 - margin) * robot.tau_max
+    return lo_m, hi_m, vmax, amax, tmax
+
+
+def design_excitation(robot=None, prior=None, frequency_hz: float = 0.1, harmonics: int = 5, periods: int = 5,
+                      margin: float = 0.2, torque_margin: float = 0.3, qdd_max=None, samples: int = 100,
+                      seed: int = 0, maxiter: int = 150, base: Optional[BaseParameters] = None,
+                      progress: bool = False, start_deg=None) -> Excitation:
+    """An excitation optimised for cond(Y_b) over one period (Swevers et al. 1997;
+    Gautier & Khalil 1992), by SLSQP on the Fourier coefficients.
+
+    robot: the kinematics and limits (default the VP6242); prior: the model whose
+    torque is kept within (1 - torque_margin) tau_max (default: robot itself).
+    Position within the range shrunk by `margin` of its span, |qd| <= (1 - margin)
+    qd_max, |qdd| <= (1 - margin) qdd_max (default 2 qd_max per s). Linear limits
+    are exact on a 1 ms grid after the optimisation (the amplitudes are scaled
+    down until they hold); torque is checked on the same grid.
+    `start_deg`: the pose every period starts and ends at (optional)."""
+    from scipy.optimize import minimize
+
+    robot = robot or densort.vp6242().model
+    prior = prior or robot
+    n, L = robot.dof, harmonics
+    if L < 2:
+        raise IdentError("harmonics: at least 2 (one is used to put the period's ends at rest)")
+    if round(1000.0 / frequency_hz) != 1000.0 / frequency_hz:
+        raise IdentError(f"frequency_hz {frequency_hz}: the period must be a whole number of milliseconds")
+    base = base or base_parameters(robot)
+    reg = _core.Regressor(robot, COULOMB_SMOOTHING)
+    pi_prior = standard_parameters(prior)
+    lo, hi, vmax, amax, tmax = _limits(robot, margin, qdd_max)
+    tmax = (1 - torque_margin) / (1 - margin) * tmax
+    T = 1.0 / frequency_hz
+    t = np.arange(samples) * T / samples
+    Bq, Bd, Ba = _fourier_basis(t, frequency_hz, L)
+    m = Bq.shape[1]
+    rng = np.random.default_rng(seed)
+
+    def states(x):
+        X = x.reshape(n, m)
+        return Bq @ X.T, Bd @ X.T, Ba @ X.T
+
+    def objective(x):
+        q, qd, qdd = states(x)
+        Wb = base.columns(reg.matrix_batch(q, qd, qdd)).reshape(-1, base.rank)
+        s = np.linalg.svd(Wb, compute_uv=False)
+        return float(np.log(s[0] / max(s[-1], 1e-300)))
+
+    # linear constraints G x <= h on the grid: position, velocity, acceleration
+    rows, rhs = [], []
+    for j in range(n):
+        for B, up, down in ((Bq, hi[j], -lo[j]), (Bd, vmax[j], vmax[j]), (Ba, amax[j], amax[j])):
+            G = np.zeros((len(t), n * m))
+            G[:, j * m:(j + 1) * m] = B
+            rows += [G, -G]
+            rhs += [np.full(len(t), up), np.full(len(t), down)]
+    G, h = np.vstack(rows), np.concatenate(rhs)
+    if start_deg is not None:
+        q_start = np.radians(np.asarray(start_deg, float))
+    else:
+        q_start = None
+
+    def torque_slack(x):
+        q, qd, qdd = states(x)
+        tau = reg.matrix_batch(q, qd, qdd) @ pi_prior
+        return (tmax - np.abs(tau)).ravel()
+
+    # start: the middle of the range, random coefficients scaled well inside the limits
+    X0 = np.zeros((n, m))
+    X0[:, 0] = 0.5 * (lo + hi) if q_start is None else q_start
+    X0[:, 1:] = rng.normal(size=(n, m - 1))
+    for j in range(n):
+        for _ in range(60):
+            x = X0[j]
+            q, qd, qdd = Bq @ x, Bd @ x, Ba @ x
+            ok = (q.max() <= hi[j] and q.min() >= lo[j] and np.abs(qd).max() <= 0.5 * vmax[j]
+                  and np.abs(qdd).max() <= 0.5 * amax[j])
+            if ok:
+                break
+            X0[j, 1:] *= 0.7
+            if q_start is None:
+                X0[j, 0] = 0.5 * (lo[j] + hi[j])
+    x0 = X0.ravel()
+    cons = [{"type": "ineq", "fun": lambda x: h - G @ x, "jac": lambda x: -G},
+            {"type": "ineq", "fun": torque_slack}]
+    if q_start is not None:
+        # q(0) = q_start: the pose every period starts and ends at
+        E = np.zeros((n, n * m))
+        for j in range(n):
+            E[j, j * m:(j + 1) * m] = Bq[0]
+        cons.append({"type": "eq", "fun": lambda x: E @ x - q_start, "jac": lambda x: E})
+    it = [0]
+    bar = None
+    if progress:
+        try:
+            from tqdm import tqdm
+            bar = tqdm(total=maxiter, desc="excitation design (log cond)", leave=False)
+        except ImportError:
+            bar = None
+
+    def callback(x):
+        it[0] += 1
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(cond=f"{math.exp(objective(x)):.1f}")
+    c0 = math.exp(objective(x0))
+    res = minimize(objective, x0, method="SLSQP", constraints=cons, callback=callback,
+                   options={"maxiter": maxiter, "ftol": 1e-6})
+    if bar is not None:
+        bar.close()
+    x = res.x
+    q0, a, b = _unpack(x, n, L)
+    # exact check on the 1 ms grid; shrink the amplitudes about the start pose until it holds
+    dt = 1e-3
+    tt = np.arange(int(round(T / dt)) + 1) * dt
+    for _ in range(50):
+        e = _core.ExcitationTrajectory(q0, a, b, frequency_hz, periods)
+        q, qd, qdd = e.evaluate(tt)
+        tau = reg.matrix_batch(q, qd, qdd) @ pi_prior
+        ok = ((q >= lo - 1e-12).all() and (q <= hi + 1e-12).all() and (np.abs(qd) <= vmax).all()
+              and (np.abs(qdd) <= amax).all() and (np.abs(tau) <= tmax).all())
+        if ok:
+            break
+        s0 = e.start
+        a, b = 0.98 * a, 0.98 * b
+        q0 = q0 + (s0 - _core.ExcitationTrajectory(q0, a, b, frequency_hz, periods).start)  # keep the start pose
+    else:
+        raise IdentError("excitation design: could not meet the limits; lower the margins or the number of harmonics")
+    cond = float(np.linalg.cond(base.columns(reg.matrix_batch(q[:-1:10], qd[:-1:10], qdd[:-1:10])).reshape(-1, base.rank)))
+    info = {"robot": {"name": robot.name, "fingerprint": robot_fingerprint(robot), "dof": n},
+            "design": {"harmonics": L, "margin": margin, "torque_margin": torque_margin, "seed": seed,
+                       "samples": samples, "iterations": int(res.nit), "condition_start": c0,
+                       "condition": cond, "optimizer": str(res.message),
+                       "peak_qd_fraction": (np.abs(qd).max(0) / robot.qd_max).tolist(),
+                       "peak_tau_fraction": (np.abs(tau).max(0) / robot.tau_max).tolist()}}
+    return Excitation(q0, a, b, frequency_hz, periods, info)
+
+
+# ---------------------------------------------------------------- runs
+def run_in_process(excitation: Excitation, scenario: str = "thesis", hold_before: float = 1.0,
+                   hold_after: float = 1.0, controller: str = "ctpid", gains=None) -> dict:
+    """Play the excitation on a scenario's simulated plant, in-process and
+    lock-step: the engine's own loop (ControlCycle + SimDrive), CT + PID on the
+    scenario's a-priori model. Returns the Simulation log dict."""
+    from .experiments import _KIND, scenario_path
+
+    sc = _core.load_scenario(str(scenario_path(scenario)))
+    pid, vs, _ = _core.load_gains(str(gains or densort.data_path(IDENT_GAINS)))
+    sim = _core.Simulation(sc, _KIND[controller], pid, vs)
+    e = excitation.trajectory()
+    sim.reset(e.start, e.start)
+    log = sim.run([], hold_before + e.duration + hold_after, excitation=e, excitation_start=hold_before)
+    if log["rejected"]:
+        raise IdentError(f"the excitation was refused: {log['rejected']}")
+    if log["faulted"]:
+        raise IdentError(f"the excitation faulted the plant at step {log['fault_step']}")
+    return log
+
+
+def write_status_log(log: dict, path, tau_key: str = "tau_cmd") -> Path:
+    """An lcm-logger file of DENSORT_STATUS from an in-process run: the fields the
+    engine publishes each cycle (q measured, qd estimated, reference, torques),
+    utime = cycle x 1000 us as with --clock virtual."""
+    import lcm
+
+    from .lcmtypes import status_t
+
+    path = Path(path)
+    ev = lcm.EventLog(str(path), "w", overwrite=True)
+    n = log["q"].shape[1]
+    for k in range(len(log["t"])):
+        m = status_t()
+        m.utime, m.cycle, m.njoints, m.state, m.drive, m.drive_fresh = int(k * 1000), k, n, 2, 1, True
+        m.controller = 2
+        m.q, m.qd = log["q_meas"][k].tolist(), log["qd_est"][k].tolist()
+        m.q_ref, m.qd_ref, m.qdd_ref = log["q_ref"][k].tolist(), log["qd_ref"][k].tolist(), log["qdd_ref"][k].tolist()
+        m.tau_cmd, m.current_cmd = log[tau_key][k].tolist(), log["current"][k].tolist()
+        m.e = (log["q_meas"][k] - log["q_ref"][k]).tolist()
+        m.saturated = bool(log["saturated"][k])
+        m.last_setpoint_seq = m.last_command_seq = m.last_gains_seq = m.last_network_seq = -1
+        ev.write_event(m.utime, "DENSORT_STATUS", m.encode())
+    ev.close()
+    return path
+
+
+# Fields a drive's measured-current readback may carry in status (A, motor side), newest first.
+CURRENT_FIELDS = ("current_measured", "current_meas", "current")
+
+
+@dataclasses.dataclass
+class Run:
+    """One excitation run from a log: per cycle from the start of the stretch used."""
+    q: np.ndarray            # measured positions (K, n) [rad]
+    tau: np.ndarray          # joint torque (K, n) [N m]
+    phase: np.ndarray        # excitation sample index of each cycle (K,), -1 outside
+    good: np.ndarray         # usable cycle (K,)
+    period_ok: np.ndarray    # (periods,) every cycle of the period usable
+    samples_per_period: int
+    dt: float
+    torque_source: str
+    source: str
+
+
+def _torque(st: dict, robot, path) -> (np.ndarray, str):
+    n = robot.dof
+    for f in CURRENT_FIELDS:
+        if f in st and np.asarray(st[f]).ndim == 2:
+            kt = np.array([d.gear_ratio * d.torque_constant for d in robot.drives])
+            return np.asarray(st[f], float)[:, :n] * kt, f"measured current '{f}' x G Kt"
+    if "tau_cmd" not in st:
+        raise IdentError(f"{path}: DENSORT_STATUS has neither a measured current nor tau_cmd")
+    return np.asarray(st["tau_cmd"], float)[:, :n], "commanded torque tau_cmd"
+
+
+def read_run(log_path, excitation: Excitation, robot=None, torque_delay: Optional[float] = None) -> Run:
+    """The excitation run in an engine log (lcm-logger file). Refuses, naming the
+    cause: no status, the wrong robot (joint count, the excitation file's robot
+    fingerprint, positions outside this robot's limits), gaps in the cycle count
+    (messages the logger dropped), an excitation that never started or is cut
+    short. Periods with a stale drive sample (drive_fresh false), a fault or motor
+    power off are marked unusable. `torque_delay` [periods]: how long after its
+    cycle the logged torque acts on the arm (default: 0.5 for a commanded torque
+    in-process, 1.5 on the stream drive, 0 for a measured current); the torque
+    is shifted by it (linear interpolation) so that it lines up with q."""
+    from .logs import read_log
+
+    robot = robot or densort.vp6242().model
+    n = robot.dof
+    path = str(log_path)
+    fp = excitation.info.get("robot", {}).get("fingerprint")
+    if fp and fp != robot_fingerprint(robot):
+        raise IdentError(f"wrong robot: the excitation was designed for '{excitation.info['robot'].get('name')}' "
+                         f"(kinematics {fp}), not for '{robot.name}' (kinematics {robot_fingerprint(robot)})")
+    log = read_log(path)
+    if log.errors:
+        raise IdentError(f"{path}: damaged log: {log.errors[0]}")
+    if "DENSORT_STATUS" not in log:
+        raise IdentError(f"{path}: no DENSORT_STATUS messages (not an engine log?)")
+    st = log["DENSORT_STATUS"]
+    nj = int(st["njoints"][0]) if "njoints" in st else 6
+    if nj != n:
+        raise IdentError(f"{path}: wrong robot: the log has {nj} joints, the model '{robot.name}' {n}")
+    cyc = np.asarray(st["cycle"], np.int64)
+    gaps = np.flatnonzero(np.diff(cyc) != 1)
+    if len(gaps):
+        missing = int(np.sum(np.diff(cyc)[gaps] - 1))
+        g = gaps[0]
+        raise IdentError(f"{path}: the log has gaps: {missing} status messages missing in {len(gaps)} gap(s), the "
+                         f"first after cycle {cyc[g]} (t = {cyc[g] * 1e-3:.3f} s), {cyc[g + 1] - cyc[g] - 1} cycles "
+                         "long; the logger dropped them (record inside tools/netns-run, or with a larger receive buffer)")
+    q = np.asarray(st["q"], float)[:, :n]
+    q_ref = np.asarray(st["q_ref"], float)[:, :n]
+    lo, hi = robot.q_min - 2 * DEG, robot.q_max + 2 * DEG
+    out = np.flatnonzero(((q < lo) | (q > hi)).any(1))
+    if len(out):
+        k = out[0]
+        j = int(np.flatnonzero((q[k] < lo) | (q[k] > hi))[0])
+        raise IdentError(f"{path}: wrong robot: joint {j + 1} is at {np.degrees(q[k, j]):.1f} deg at cycle {cyc[k]}, "
+                         f"outside the limits of '{robot.name}' [{np.degrees(robot.q_min[j]):.0f}, "
+                         f"{np.degrees(robot.q_max[j]):.0f}] deg")
+    tau, source = _torque(st, robot, path)
+    drive = np.asarray(st.get("drive", np.ones(len(cyc))), int)
+    if torque_delay is None:
+        # the torque acting at the sample instant t_k: a command computed in cycle k is held over
+        # [t_k, t_k+1] in-process (sim, b-CAP: a delay of half a period) and over [t_k+1, t_k+2] on the
+        # stream drive (applied at the RC7M's next tick, docs/rc7m.md): 1.5 periods
+        torque_delay = 0.0 if source.startswith("measured") else (1.5 if int(drive[0]) == 2 else 0.5)
+    if torque_delay:
+        k = np.arange(len(tau), dtype=float)
+        tau = np.stack([np.interp(k - torque_delay, k, tau[:, j]) for j in range(n)], axis=1)
+    # the excitation's start: the cycle whose next references are e(dt), e(2 dt), ...
+    e = excitation.trajectory()
+    M = int(round(excitation.period * 1000))
+    dt = 1e-3
+    ref, _, _ = e.evaluate(np.arange(1, 51) * dt)
+    scale = max(1e-9, float(np.abs(ref - e.start).max()))
+    d1 = np.abs(q_ref[1:] - ref[0]).max(1)
+    cand = np.flatnonzero(d1 < 1e-9 * max(1.0, scale) + 1e-12)
+    c0 = None
+    for c in cand:
+        if c + 50 < len(q_ref) and np.abs(q_ref[c + 1:c + 51] - ref).max() < 1e-9:
+            c0 = int(c)
+            break
+    if c0 is None:
+        raise IdentError(f"{path}: this excitation never started in the log (its reference is not in q_ref): "
+                         "the wrong excitation file, or the engine refused it (status.last_refusal 9: the "
+                         "reference was not at rest at its start)")
+    fresh = np.asarray(st.get("drive_fresh", np.ones(len(cyc), bool)), bool)
+    steps = np.where(drive == 2, fresh, True)  # the stream drive's reference advances per fresh sample
+    phase = np.cumsum(steps) - np.cumsum(steps)[c0]
+    total = e.periods * M
+    inside = (np.arange(len(cyc)) >= c0) & (phase >= 0) & (phase < total)
+    if phase[-1] < total:
+        raise IdentError(f"{path}: the excitation is cut short: the log ends {phase[-1] * dt:.2f} s into it, "
+                         f"of {total * dt:.2f} s ({e.periods} periods)")
+    state = np.asarray(st["state"], int)
+    good = fresh & (state <= 2)
+    phase = np.where(inside, phase, -1)
+    period_ok = np.ones(e.periods, bool)
+    for p in range(e.periods):
+        w = inside & (phase // M == p)
+        period_ok[p] = bool(good[w].all()) and int(w.sum()) >= M
+    return Run(q=q, tau=tau, phase=phase, good=good, period_ok=period_ok, samples_per_period=M, dt=dt,
+               torque_source=source, source=path)
+
+
+@dataclasses.dataclass
+class Data:
+    """One averaged period, decimated: q, qd, qdd, tau (S, n); tau_std: per joint, the
+    torque's spread over periods [N m] (one sample, one period); periods used."""
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    tau: np.ndarray
+    tau_std: np.ndarray
+    periods: List[int]
+    cutoff_hz: float
+    decimate: int
+    torque_source: str
+
+
+def _runs_of(mask: np.ndarray):
+    idx = np.flatnonzero(np.diff(np.r_[0, mask.astype(int), 0]))
+    return list(zip(idx[::2], idx[1::2]))
+
+
+def process(run: Run, cutoff_hz: float = CUTOFF_HZ, decimate: int = DECIMATE, skip_periods: int = 1,
+            order: int = FILTER_ORDER) -> Data:
+    """Zero-phase filtering (Butterworth, `order`, cut-off `cutoff_hz`, forward
+    and backward: scipy.signal.filtfilt) of q and tau alike (parallel filtering:
+    the same filter on both sides of tau = Y pi), qd and qdd by central
+    differences of the filtered q, decimation by `decimate`, and the mean over
+    the usable periods after the first `skip_periods` (the start transient)."""
+    from scipy.signal import butter, filtfilt
+
+    M = run.samples_per_period
+    if M % decimate:
+        raise IdentError(f"decimate {decimate} must divide the period's {M} samples")
+    bb, aa = butter(order, cutoff_hz, fs=1.0 / run.dt)
+    edge = int(3 * (1.0 / cutoff_hz) / run.dt) + 3 * order  # the filter's start-up, kept away from
+    n = run.q.shape[1]
+    fq = np.full_like(run.q, np.nan)
+    fd = np.full_like(run.q, np.nan)
+    fdd = np.full_like(run.q, np.nan)
+    ft = np.full_like(run.tau, np.nan)
+    for a, b in _runs_of(run.good):
+        if b - a < 2 * edge + 10:
+            continue
+        qf = filtfilt(bb, aa, run.q[a:b], axis=0)
+        tf = filtfilt(bb, aa, run.tau[a:b], axis=0)
+        qd = np.gradient(qf, run.dt, axis=0)
+        qdd = np.gradient(qd, run.dt, axis=0)
+        s = slice(a + edge, b - edge)
+        fq[s], fd[s], fdd[s], ft[s] = qf[edge:-edge], qd[edge:-edge], qdd[edge:-edge], tf[edge:-edge]
+    P = len(run.period_ok)
+    use = []
+    blocks = []
+    for p in range(skip_periods, P):
+        if not run.period_ok[p]:
+            continue
+        idx = np.flatnonzero(run.phase // M == p)[:M]
+        if len(idx) < M or np.isnan(fq[idx]).any():
+            continue
+        use.append(p)
+        blocks.append(idx[::decimate])
+    if len(use) < 1:
+        bad = [p for p in range(P) if not run.period_ok[p]]
+        raise IdentError(f"{run.source}: no usable period: {P} periods, {skip_periods} skipped as the start "
+                         f"transient, {len(bad)} with a stale drive sample, a fault or motors off "
+                         f"(periods {bad[:10]}); record more periods")
+    stack = lambda X: np.stack([X[i] for i in blocks])  # noqa: E731
+    Q, QD, QDD, TAU = stack(fq), stack(fd), stack(fdd), stack(ft)
+    tau_std = TAU.std(0, ddof=1).mean(0) if len(use) > 1 else np.full(n, np.nan)
+    return Data(q=Q.mean(0), qd=QD.mean(0), qdd=QDD.mean(0), tau=TAU.mean(0), tau_std=tau_std, periods=use,
+                cutoff_hz=cutoff_hz, decimate=decimate, torque_source=run.torque_source)
+
+
+# ---------------------------------------------------------------- estimation
+@dataclasses.dataclass
+class Fit:
+    robot: object                 # the identified RobotModel (physically consistent)
+    pi: np.ndarray                # its standard parameters (SDP)
+    base: BaseParameters
+    beta_ols: np.ndarray
+    beta_wls: np.ndarray
+    beta_sdp: np.ndarray
+    std_wls: np.ndarray           # standard deviation of each base parameter (WLS)
+    condition: float              # cond(Y_b) of the data used
+    residual_rms: np.ndarray      # per joint, WLS [N m]
+    weights: np.ndarray           # per joint 1 / sigma_j
+    data: Data
+    sdp_status: str
+
+    def summary(self) -> dict:
+        return {"rank": self.base.rank, "condition": self.condition, "periods": self.data.periods,
+                "torque_source": self.data.torque_source, "cutoff_hz": self.data.cutoff_hz,
+                "residual_rms": self.residual_rms.tolist(), "sdp": self.sdp_status,
+                "base": [{"name": nm, "ols": float(o), "wls": float(w), "std": float(s), "sdp": float(d)}
+                         for nm, o, w, s, d in zip(self.base.names, self.beta_ols, self.beta_wls, self.std_wls,
+                                                   self.beta_sdp)]}
+
+
+def _least_excited(W: np.ndarray, names: Sequence[str], k: int = 3) -> str:
+    _, s, Vt = np.linalg.svd(W / np.linalg.norm(W, axis=0), full_matrices=False)
+    v = np.abs(Vt[-1])
+    return ", ".join(names[i] for i in np.argsort(v)[::-1][:k])
+
+
+def _pseudo_inertia(cp, p):
+    """Wensing, Kim & Slotine (2017), eq. 8: J = [[tr(I)/2 1 - I, h], [h^T, m]], I about the frame origin."""
+    m, hx, hy, hz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz = (p[k] for k in range(10))
+    tr = (Ixx + Iyy + Izz) / 2
+    return cp.bmat([[tr - Ixx, -Ixy, -Ixz, hx],
+                    [-Ixy, tr - Iyy, -Iyz, hy],
+                    [-Ixz, -Iyz, tr - Izz, hz],
+                    [hx, hy, hz, m]])
+
+
+def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prior=None,
+             regularisation: float = 1e-9, max_condition: float = MAX_CONDITION, progress: bool = False) -> Fit:
+    """OLS, weighted LS and the physically consistent SDP on one averaged period.
+
+    WLS weights joint j by 1/sigma_j, sigma_j its torque noise (spread over periods
+    divided by sqrt(periods), or the OLS residual with one period); the base
+    parameters' standard deviations are sqrt(diag(s^2 (W^T W)^-1)) of the weighted
+    problem (s^2 its residual variance). The SDP finds standard parameters pi with
+    every link's pseudo-inertia J_i >= 1e-8 1 (Wensing et al. 2017, Thm. 1: a
+    density exists), Ia, fv, fc >= 0, minimising the weighted residual of Y_b K pi
+    plus `regularisation` x (the same problem's scale) ||pi - pi_prior||^2 for the
+    parts the data cannot see (prior: the a-priori model). Refuses rank-deficient
+    data (cond(Y_b) > max_condition), naming the least excited base parameters."""
+    import cvxpy as cp
+
+    robot = robot or densort.vp6242().model
+    base = base or base_parameters(robot)
+    prior = prior or robot
+    n = robot.dof
+    reg = _core.Regressor(robot, COULOMB_SMOOTHING)
+    Y = reg.matrix_batch(data.q, data.qd, data.qdd)              # (S, n, p)
+    Wb = base.columns(Y)                                          # (S, n, r)
+    W = Wb.reshape(-1, base.rank)
+    y = data.tau.reshape(-1)
+    cond = float(np.linalg.cond(W))
+    if not np.isfinite(cond) or cond > max_condition:
+        raise IdentError(f"too little excitation: the base regressor is rank-deficient or nearly so "
+                         f"(condition number {cond:.3g} > {max_condition:.3g}); least excited: "
+                         f"{_least_excited(W, base.names)}; record a richer excitation (densort ident excite)")
+    beta_ols, *_ = np.linalg.lstsq(W, y, rcond=None)
+    r_ols = (y - W @ beta_ols).reshape(-1, n)
+    P = len(data.periods)
+    if P > 1 and np.all(np.isfinite(data.tau_std)) and np.all(data.tau_std > 0):
+        sigma = data.tau_std / np.sqrt(P)
+    else:
+        sigma = np.sqrt(np.mean(r_ols ** 2, axis=0))
+    # a floor: 1e-4 of each joint's RMS torque (noise-free simulated data would give weights of 1e5 / N m)
+    sigma = np.maximum(sigma, 1e-4 * np.sqrt(np.mean(data.tau ** 2, axis=0)))
+    wrow = np.tile(1.0 / sigma, len(data.q))
+    Ww, yw = W * wrow[:, None], y * wrow
+    beta_wls, *_ = np.linalg.lstsq(Ww, yw, rcond=None)
+    rw = yw - Ww @ beta_wls
+    s2 = float(rw @ rw) / max(1, len(yw) - base.rank)
+    cov = s2 * np.linalg.inv(Ww.T @ Ww)
+    std = np.sqrt(np.diag(cov))
+    res_rms = np.sqrt(np.mean(((y - W @ beta_wls).reshape(-1, n)) ** 2, axis=0))
+    # SDP on the compressed weighted problem: ||R K pi - Q^T yw||^2
+    Qm, Rm = np.linalg.qr(Ww)
+    s = float(np.linalg.norm(Rm, 2))  # scaled to O(1) for the solver
+    A = Rm @ base.K / s
+    bvec = Qm.T @ yw / s
+    pi0 = standard_parameters(prior)
+    x = cp.Variable(NP * n)
+    scale = 1.0
+    cons = []
+    for i in range(n):
+        p = x[NP * i:NP * i + 10]
+        cons.append(_pseudo_inertia(cp, p) >> 1e-8 * np.eye(4))
+        cons += [x[NP * i + 10] >= 0, x[NP * i + 11] >= 0, x[NP * i + 12] >= 0]
+    obj = cp.sum_squares(A @ x - bvec) + regularisation * scale * cp.sum_squares(x - pi0)
+    prob = cp.Problem(cp.Minimize(obj), cons)
+    try:
+        prob.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError as e:
+        raise IdentError(f"the physically consistent estimate failed: {e}") from e
+    if x.value is None or prob.status not in ("optimal", "optimal_inaccurate"):
+        raise IdentError(f"the physically consistent estimate failed: solver status {prob.status}")
+    pi = np.asarray(x.value, float)
+    identified = _physical_model(robot, pi)
+    return Fit(robot=identified, pi=standard_parameters(identified), base=base, beta_ols=beta_ols, beta_wls=beta_wls,
+               beta_sdp=base.of(pi), std_wls=std, condition=cond, residual_rms=res_rms, weights=1.0 / sigma,
+               data=data, sdp_status=prob.status)
+
+
+def _physical_model(robot, pi: np.ndarray):
+    """model_with_parameters, after clipping the solver's round-off (friction
+    -1e-12, a principal moment 1e-12 over the triangle inequality) back inside."""
+    pi = np.array(pi, float)
+    n = robot.dof
+    for i in range(n):
+        o = NP * i
+        pi[o + 10:o + 13] = np.maximum(pi[o + 10:o + 13], 0.0)
+        pi[o] = max(pi[o], 1e-9)
+    try:
+        return _core.model_with_parameters(robot, pi, COULOMB_SMOOTHING)
+    except ValueError:
+        # push each link's inertia about its COM a hair inside the cone of rigid bodies
+        for i in range(n):
+            o = NP * i
+            m, h = pi[o], pi[o + 1:o + 4]
+            Io = np.array([[pi[o + 4], pi[o + 5], pi[o + 7]], [pi[o + 5], pi[o + 6], pi[o + 8]],
+                           [pi[o + 7], pi[o + 8], pi[o + 9]]])
+            c = h / m
+            C = np.array([[0, -c[2], c[1]], [c[2], 0, -c[0]], [-c[1], c[0], 0]])
+            Ic = Io - m * C @ C.T
+            w, V = np.linalg.eigh(0.5 * (Ic + Ic.T))
+            w = np.maximum(w, 1e-12)
+            for k in range(3):  # triangle inequality with a margin
+                w[k] = min(w[k], w[(k + 1) % 3] + w[(k + 2) % 3])
+            Ic = V @ np.diag(w) @ V.T
+            Io = Ic + m * C @ C.T
+            pi[o + 4:o + 10] = [Io[0, 0], Io[0, 1], Io[1, 1], Io[0, 2], Io[1, 2], Io[2, 2]]
+        return _core.model_with_parameters(robot, pi, COULOMB_SMOOTHING)
+
+
+def fit(log_path, excitation: Excitation, robot=None, prior=None, cutoff_hz: float = CUTOFF_HZ,
+        decimate: int = DECIMATE, skip_periods: int = 1, max_condition: float = MAX_CONDITION) -> Fit:
+    """read_run -> process -> estimate."""
+    robot = robot or densort.vp6242().model
+    run = read_run(log_path, excitation, robot)
+    data = process(run, cutoff_hz, decimate, skip_periods)
+    return estimate(data, robot, prior=prior, max_condition=max_condition)
+
+
+# ---------------------------------------------------------------- validation
+def predict(robot, data: Data) -> np.ndarray:
+    """Torque of a model at the processed states, through densort's inverse dynamics [N m] (S, n)."""
+    dyn = _core.Dynamics(robot)
+    return np.array([dyn.inverse_dynamics(a, b, c) for a, b, c in zip(data.q, data.qd, data.qdd)])
+
+
+def torque_metrics(pred: np.ndarray, meas: np.ndarray) -> dict:
+    """Per joint: R (Pearson), RMS error [N m], peak |tau| [N m], RMS / peak."""
+    R = np.array([np.corrcoef(pred[:, j], meas[:, j])[0, 1] for j in range(meas.shape[1])])
+    rms = np.sqrt(np.mean((pred - meas) ** 2, axis=0))
+    peak = np.abs(meas).max(0)
+    return {"R": R, "rms": rms, "peak": peak, "rms_over_peak": rms / peak}
+
+
+def validate(robot, log_path, excitation: Excitation, cutoff_hz: float = CUTOFF_HZ, decimate: int = DECIMATE,
+             skip_periods: int = 1) -> dict:
+    """A model's predicted torque against the measured torque on a (held-out) run."""
+    run = read_run(log_path, excitation, robot)
+    data = process(run, cutoff_hz, decimate, skip_periods)
+    pred = predict(robot, data)
+    out = torque_metrics(pred, data.tau)
+    out.update({"data": data, "pred": pred})
+    return out
+
+
+# ---------------------------------------------------------------- output
+def _rpy(R: np.ndarray):
+    """URDF roll-pitch-yaw: R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    pitch = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
+    if math.hypot(R[0, 0], R[1, 0]) > 1e-9:
+        roll = math.atan2(R[2, 1], R[2, 2])
+        yaw = math.atan2(R[1, 0], R[0, 0])
+    else:  # gimbal lock: yaw = 0
+        roll = math.atan2(-R[1, 2], R[1, 1])
+        yaw = 0.0
+    return roll, pitch, yaw
+
+
+def _f(x) -> str:
+    return repr(float(x))
+
+
+def urdf_text(robot, name: Optional[str] = None, comment: str = "") -> str:
+    """A URDF of `robot` in densort's own frames: joint i turns about the z axis
+    of link i's frame, its origin ^{i-1}T_i; each link's inertial at its COM
+    with axes parallel to the link frame; base_link -> link1..n -> flange."""
+    origins, flange = _core.robot_frames(robot)
+    g = robot.gravity_vector
+    if np.linalg.norm(g[:2]) > 1e-12 or g[2] >= 0:
+        raise IdentError("urdf: URDF has no gravity field; densort assumes gravity along -z of the base")
+    names = robot.joint_names
+    lines = ['<?xml version="1.0"?>']
+    if comment:
+        lines.append("<!--\n" + comment.replace("--", "- -") + "\n-->")
+    lines.append(f'<robot name="{name or robot.name}">')
+    lines.append('  <link name="base_link"/>')
+    parent = "base_link"
+    for i, (T, L, d) in enumerate(zip(origins, robot.links, robot.drives)):
+        r, p, y = _rpy(T[:3, :3])
+        child = f"link{i + 1}"
+        lines.append(f'  <joint name="{names[i]}" type="revolute">')
+        lines.append(f'    <parent link="{parent}"/><child link="{child}"/>')
+        lines.append(f'    <origin xyz="{_f(T[0, 3])} {_f(T[1, 3])} {_f(T[2, 3])}" rpy="{_f(r)} {_f(p)} {_f(y)}"/>'
+                     '<axis xyz="0 0 1"/>')
+        lines.append(f'    <limit lower="{_f(d.q_min)}" upper="{_f(d.q_max)}" effort="{_f(d.torque_max)}" '
+                     f'velocity="{_f(d.qd_max)}"/>')
+        lines.append("  </joint>")
+        I, c = L.inertia, L.com
+        lines.append(f'  <link name="{child}">')
+        lines.append(f'    <inertial><origin xyz="{_f(c[0])} {_f(c[1])} {_f(c[2])}" rpy="0 0 0"/>'
+                     f'<mass value="{_f(L.mass)}"/>')
+        lines.append(f'      <inertia ixx="{_f(I[0, 0])}" iyy="{_f(I[1, 1])}" izz="{_f(I[2, 2])}" '
+                     f'ixy="{_f(I[0, 1])}" ixz="{_f(I[0, 2])}" iyz="{_f(I[1, 2])}"/></inertial>')
+        lines.append("  </link>")
+        parent = child
+    r, p, y = _rpy(flange[:3, :3])
+    lines.append('  <joint name="flange_joint" type="fixed">')
+    lines.append(f'    <parent link="{parent}"/><child link="flange"/>'
+                 f'<origin xyz="{_f(flange[0, 3])} {_f(flange[1, 3])} {_f(flange[2, 3])}" rpy="{_f(r)} {_f(p)} {_f(y)}"/>')
+    lines.append("  </joint>")
+    lines.append('  <link name="flange"/>')
+    lines.append("</robot>")
+    return "\n".join(lines) + "\n"
+
+
+def drive_text(robot, comment: str = "") -> str:
+    """A drive file (the format of data/vp6242_drive.yaml) for the model's drives."""
+    out = ["# " + line for line in comment.splitlines()] + ["joints:"]
+    for d in robot.drives:
+        out.append(f"  - {{name: {d.name}, gear_ratio: {_f(d.gear_ratio)}, torque_constant: {_f(d.torque_constant)}, "
+                   f"encoder_counts_per_deg: {_f(d.encoder_counts_per_deg)},")
+        out.append(f"     rotor_inertia: {_f(d.rotor_inertia)}, viscous_friction: {_f(d.viscous_friction)}, "
+                   f"coulomb_friction: {_f(d.coulomb_friction)}, coulomb_smoothing: {_f(d.coulomb_smoothing)},")
+        out.append(f"     position_limits_deg: [{_f(np.degrees(d.q_min))}, {_f(np.degrees(d.q_max))}], "
+                   f"velocity_limit_deg_s: {_f(np.degrees(d.qd_max))}, current_limit: {_f(d.current_max)}}}")
+    return "\n".join(out) + "\n"
+
+
+def write_model(fit_or_robot, out_dir, scenario: str = "thesis", gains=None, name: str = "identified") -> Dict[str, Path]:
+    """Write NAME.urdf, NAME_drive.yaml, a scenario (the source scenario's plant, the
+    identified model as the controller's model, friction on) and an engine config,
+    plus params.json (the fit's base parameters) when given a Fit."""
+    import yaml
+
+    from .experiments import scenario_path
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    robot = fit_or_robot.robot if isinstance(fit_or_robot, Fit) else fit_or_robot
+    # the Coulomb law the identification used
+    robot_c = robot
+    note = ("densort identified model (docs/identification.md): written by densort.ident.write_model.\n"
+            "Frames are densort's: joint i turns about z of link i's frame.")
+    paths = {"urdf": out / f"{name}.urdf", "drive": out / f"{name}_drive.yaml", "scenario": out / f"{name}_scenario.yaml",
+             "engine": out / f"{name}_engine.yaml"}
+    paths["urdf"].write_text(urdf_text(robot_c, comment=note))
+    paths["drive"].write_text(drive_text(robot_c, comment=note + f"\nCoulomb: fc tanh(qd / {COULOMB_SMOOTHING})"))
+    src = scenario_path(scenario)
+    doc = yaml.safe_load(src.read_text())
+
+    def resolve(rel):
+        for base in (src.parent, src.parent.parent):
+            if (base / rel).exists():
+                return str((base / rel).resolve())
+        return rel
+    plant = dict(doc["plant"])
+    for k in ("robot", "drive"):
+        if k in plant:
+            plant[k] = resolve(plant[k])
+    sc = {"name": f"{doc.get('name', 'scenario')}-{name}",
+          "description": f"Plant of scenario '{doc.get('name')}'; controller model identified ({name}.urdf).",
+          "plant": plant,
+          "model": {"robot": paths["urdf"].name, "drive": paths["drive"].name, "friction": True,
+                    "coulomb_smoothing": COULOMB_SMOOTHING}}
+    for k in ("estimator", "dt"):
+        if k in doc:
+            sc[k] = doc[k]
+    paths["scenario"].write_text(yaml.safe_dump(sc, sort_keys=False))
+    eng = {"scenario": paths["scenario"].name,
+           "gains": str(Path(gains).resolve()) if gains else str(densort.data_path("gains/thesis.yaml")),
+           "controller": "ctpid", "start_q_deg": [0, 0, 90, 0, 0, 0]}
+    paths["engine"].write_text(yaml.safe_dump(eng, sort_keys=False))
+    if isinstance(fit_or_robot, Fit):
+        paths["params"] = out / "params.json"
+        paths["params"].write_text(json.dumps(fit_or_robot.summary(), indent=1))
+    return paths
+
+
+def true_base_parameters(scenario: str = "thesis", base: Optional[BaseParameters] = None,
+                         coulomb_smoothing: float = COULOMB_SMOOTHING) -> np.ndarray:
+    """The plant's standard parameters (payload merged) through the same base map."""
+    from .experiments import scenario_path
+
+    sc = _core.load_scenario(str(scenario_path(scenario)))
+    base = base or base_parameters(sc.plant, coulomb_smoothing=coulomb_smoothing)
+    return base.of(standard_parameters(sc.plant, sc.payload))
+
+
+def parameter_errors(beta_hat: np.ndarray, beta_true: np.ndarray, W: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Each base parameter's error relative to max(|beta_k|, floor_k); floor_k is the
+    value whose torque would be 1 % of the measured torque (0.01 ||y|| / ||W_k||), so
+    a parameter too small to matter is held to 1 % of that, not of ~0."""
+    floor = 0.01 * np.linalg.norm(y) / np.linalg.norm(W, axis=0)
+    return np.abs(beta_hat - beta_true) / np.maximum(np.abs(beta_true), floor)
+
+
+# ---------------------------------------------------------------- figures
+def plot_validation(result: dict, path, title: str = "held-out torque") -> Path:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    data, pred = result["data"], result["pred"]
+    n = pred.shape[1]
+    t = np.arange(len(pred)) * 1e-3 * data.decimate
+    fig, ax = plt.subplots(n, 1, figsize=(10, 1.7 * n), sharex=True)
+    for j in range(n):
+        ax[j].plot(t, data.tau[:, j], "k", lw=1.2, label="measured")
+        ax[j].plot(t, pred[:, j], "C1--", lw=1, label="identified model")
+        ax[j].plot(t, data.tau[:, j] - pred[:, j], "C3", lw=0.8, label="error")
+        ax[j].set_ylabel(f"τ{j + 1} [N m]")
+        ax[j].text(0.99, 0.9, f"R {result['R'][j]:.5f}, RMS {result['rms'][j]:.3f} N m "
+                              f"({100 * result['rms_over_peak'][j]:.2f} % of peak)",
+                   transform=ax[j].transAxes, ha="right", va="top", fontsize=7)
+        ax[j].grid(alpha=0.3)
+    ax[0].legend(loc="upper left", fontsize=7, ncol=3)
+    ax[-1].set_xlabel("t in the averaged period [s]")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_excitation(exc: Excitation, robot, path) -> Path:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.arange(0, exc.period, 1e-3)
+    q, qd, qdd = exc.trajectory().evaluate(t)
+    n = q.shape[1]
+    fig, ax = plt.subplots(n, 2, figsize=(10, 1.6 * n), sharex=True)
+    for j in range(n):
+        ax[j, 0].plot(t, np.degrees(q[:, j]), "C0")
+        for lim in (robot.q_min[j], robot.q_max[j]):
+            ax[j, 0].axhline(np.degrees(lim), color="k", lw=0.6, ls=":")
+        ax[j, 0].set_ylabel(f"q{j + 1} [deg]")
+        ax[j, 1].plot(t, qd[:, j] / robot.qd_max[j], "C2")
+        ax[j, 1].set_ylim(-1.05, 1.05)
+        ax[j, 1].set_ylabel(f"qd{j + 1}/max")
+        for a in ax[j]:
+            a.grid(alpha=0.3)
+    ax[-1, 0].set_xlabel("t [s]")
+    ax[-1, 1].set_xlabel("t [s]")
+    fig.suptitle(f"excitation: {exc.frequency_hz} Hz fundamental, {exc.a.shape[1]} harmonics, "
+                 f"cond {exc.info.get('design', {}).get('condition', float('nan')):.1f}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return Path(path)
