@@ -48,6 +48,7 @@ CUTOFF_HZ = 20.0          # zero-phase low-pass of q and tau (4th-order Butterwo
 FILTER_ORDER = 4
 DECIMATE = 10             # 1 kHz -> 100 Hz after the filter
 COULOMB_SMOOTHING = 0.02  # rad/s: the tanh scale of the identified Coulomb law (the plant's law, docs/model.md)
+COULOMB_CUTOFF_HZ = 200.0 # the wide-band velocity the Coulomb column is computed from (process())
 MAX_CONDITION = 1e4       # a base regressor worse than this is "too little excitation"
 IDENT_GAINS = "gains/ident.yaml"  # CT + PID stiff enough for a fast excitation (the file says why)
 
@@ -440,23 +441,55 @@ def read_run(log_path, excitation: Excitation, robot=None, torque_delay: Optiona
     short. Periods with a stale drive sample (drive_fresh false), a fault or motor
     power off are marked unusable. `torque_delay` [periods]: how long after its
     cycle the logged torque acts on the arm (default: 0.5 for a commanded torque
-    in-process, 1.5 on the stream drive, 0 for a measured current); the torque
+    in-process, 1.5 on the stream drive, -0.5 for a measured current); the torque
     is shifted by it (linear interpolation) so that it lines up with q."""
     from .logs import read_log
 
     robot = robot or densort.vp6242().model
-    n = robot.dof
     path = str(log_path)
-    fp = excitation.info.get("robot", {}).get("fingerprint")
-    if fp and fp != robot_fingerprint(robot):
-        raise IdentError(f"wrong robot: the excitation was designed for '{excitation.info['robot'].get('name')}' "
-                         f"(kinematics {fp}), not for '{robot.name}' (kinematics {robot_fingerprint(robot)})")
+    _check_robot(excitation, robot)
     log = read_log(path)
     if log.errors:
         raise IdentError(f"{path}: damaged log: {log.errors[0]}")
     if "DENSORT_STATUS" not in log:
         raise IdentError(f"{path}: no DENSORT_STATUS messages (not an engine log?)")
-    st = log["DENSORT_STATUS"]
+    return run_from_status(log["DENSORT_STATUS"], excitation, robot, path, torque_delay)
+
+
+def _check_robot(excitation: Excitation, robot) -> None:
+    fp = excitation.info.get("robot", {}).get("fingerprint")
+    if fp and fp != robot_fingerprint(robot):
+        raise IdentError(f"wrong robot: the excitation was designed for '{excitation.info['robot'].get('name')}' "
+                         f"(kinematics {fp}), not for '{robot.name}' (kinematics {robot_fingerprint(robot)})")
+
+
+def status_from_simulation(log: dict, robot=None, current_readback: bool = False, current_quantum: float = 0.0) -> dict:
+    """The DENSORT_STATUS fields of an in-process run (Simulation log), as read_log
+    returns them: what the engine would have logged, cycle by cycle. With
+    `current_readback` it adds 'current_measured': the motor current the drive
+    reports at each cycle, i.e. the current that flowed over the previous period
+    (the SimDrive's, noise included), rounded to `current_quantum` [A] if > 0."""
+    robot = robot or densort.vp6242().model
+    N, n = log["q"].shape
+    st = {"cycle": np.arange(N), "utime": np.arange(N) * 1000, "njoints": np.full(N, n), "state": np.full(N, 2),
+          "drive": np.ones(N, int), "drive_fresh": np.ones(N, bool), "q": log["q_meas"], "qd": log["qd_est"],
+          "q_ref": log["q_ref"], "qd_ref": log["qd_ref"], "qdd_ref": log["qdd_ref"], "tau_cmd": log["tau_cmd"],
+          "current_cmd": log["current"], "saturated": log["saturated"]}
+    if current_readback:
+        kt = np.array([d.gear_ratio * d.torque_constant for d in robot.drives])
+        i = np.vstack([np.zeros((1, n)), log["tau_applied"][:-1] / kt])
+        if current_quantum > 0:
+            i = np.round(i / current_quantum) * current_quantum
+        st["current_measured"] = i
+    return st
+
+
+def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(status)",
+                    torque_delay: Optional[float] = None) -> Run:
+    """read_run on a DENSORT_STATUS dict (read_log's, or status_from_simulation's)."""
+    robot = robot or densort.vp6242().model
+    _check_robot(excitation, robot)
+    n = robot.dof
     nj = int(st["njoints"][0]) if "njoints" in st else 6
     if nj != n:
         raise IdentError(f"{path}: wrong robot: the log has {nj} joints, the model '{robot.name}' {n}")
@@ -483,8 +516,9 @@ def read_run(log_path, excitation: Excitation, robot=None, torque_delay: Optiona
     if torque_delay is None:
         # the torque acting at the sample instant t_k: a command computed in cycle k is held over
         # [t_k, t_k+1] in-process (sim, b-CAP: a delay of half a period) and over [t_k+1, t_k+2] on the
-        # stream drive (applied at the RC7M's next tick, docs/rc7m.md): 1.5 periods
-        torque_delay = 0.0 if source.startswith("measured") else (1.5 if int(drive[0]) == 2 else 0.5)
+        # stream drive (applied at the RC7M's next tick, docs/rc7m.md): 1.5 periods. A measured current
+        # reported at cycle k flowed over the previous period: -0.5.
+        torque_delay = -0.5 if source.startswith("measured") else (1.5 if int(drive[0]) == 2 else 0.5)
     if torque_delay:
         k = np.arange(len(tau), dtype=float)
         tau = np.stack([np.interp(k - torque_delay, k, tau[:, j]) for j in range(n)], axis=1)
@@ -532,6 +566,7 @@ class Data:
     qd: np.ndarray
     qdd: np.ndarray
     tau: np.ndarray
+    coulomb: np.ndarray       # the Coulomb column s(qd) filtered like tau (S, n), see process()
     tau_std: np.ndarray
     periods: List[int]
     cutoff_hz: float
@@ -550,19 +585,28 @@ def process(run: Run, cutoff_hz: float = CUTOFF_HZ, decimate: int = DECIMATE, sk
     and backward: scipy.signal.filtfilt) of q and tau alike (parallel filtering:
     the same filter on both sides of tau = Y pi), qd and qdd by central
     differences of the filtered q, decimation by `decimate`, and the mean over
-    the usable periods after the first `skip_periods` (the start transient)."""
+    the usable periods after the first `skip_periods` (the start transient).
+
+    The Coulomb column is the one regressor column that is not smooth: s(qd) =
+    tanh(qd / 0.02 rad/s) switches within milliseconds at a velocity reversal,
+    and filter(s(qd)) is far from s(filter(qd)). It is therefore computed from a
+    wide-band velocity (central difference of q low-passed at COULOMB_CUTOFF_HZ)
+    and then filtered like tau (Gautier 1997's parallel filtering, for that
+    column); without it the identified parameters were 3-4 % off on noise-free data."""
     from scipy.signal import butter, filtfilt
 
     M = run.samples_per_period
     if M % decimate:
         raise IdentError(f"decimate {decimate} must divide the period's {M} samples")
     bb, aa = butter(order, cutoff_hz, fs=1.0 / run.dt)
+    bw, aw = butter(order, COULOMB_CUTOFF_HZ, fs=1.0 / run.dt)
     edge = int(3 * (1.0 / cutoff_hz) / run.dt) + 3 * order  # the filter's start-up, kept away from
     n = run.q.shape[1]
     fq = np.full_like(run.q, np.nan)
     fd = np.full_like(run.q, np.nan)
     fdd = np.full_like(run.q, np.nan)
     ft = np.full_like(run.tau, np.nan)
+    fc = np.full_like(run.tau, np.nan)
     for a, b in _runs_of(run.good):
         if b - a < 2 * edge + 10:
             continue
@@ -570,8 +614,11 @@ def process(run: Run, cutoff_hz: float = CUTOFF_HZ, decimate: int = DECIMATE, sk
         tf = filtfilt(bb, aa, run.tau[a:b], axis=0)
         qd = np.gradient(qf, run.dt, axis=0)
         qdd = np.gradient(qd, run.dt, axis=0)
+        qd_wide = np.gradient(filtfilt(bw, aw, run.q[a:b], axis=0), run.dt, axis=0)
+        cf = filtfilt(bb, aa, np.tanh(qd_wide / COULOMB_SMOOTHING), axis=0)
         s = slice(a + edge, b - edge)
         fq[s], fd[s], fdd[s], ft[s] = qf[edge:-edge], qd[edge:-edge], qdd[edge:-edge], tf[edge:-edge]
+        fc[s] = cf[edge:-edge]
     P = len(run.period_ok)
     use = []
     blocks = []
@@ -589,13 +636,21 @@ def process(run: Run, cutoff_hz: float = CUTOFF_HZ, decimate: int = DECIMATE, sk
                          f"transient, {len(bad)} with a stale drive sample, a fault or motors off "
                          f"(periods {bad[:10]}); record more periods")
     stack = lambda X: np.stack([X[i] for i in blocks])  # noqa: E731
-    Q, QD, QDD, TAU = stack(fq), stack(fd), stack(fdd), stack(ft)
+    Q, QD, QDD, TAU, CO = stack(fq), stack(fd), stack(fdd), stack(ft), stack(fc)
     tau_std = TAU.std(0, ddof=1).mean(0) if len(use) > 1 else np.full(n, np.nan)
-    return Data(q=Q.mean(0), qd=QD.mean(0), qdd=QDD.mean(0), tau=TAU.mean(0), tau_std=tau_std, periods=use,
+    return Data(q=Q.mean(0), qd=QD.mean(0), qdd=QDD.mean(0), tau=TAU.mean(0), coulomb=CO.mean(0), tau_std=tau_std,
+                periods=use,
                 cutoff_hz=cutoff_hz, decimate=decimate, torque_source=run.torque_source)
 
 
 # ---------------------------------------------------------------- estimation
+def regressor_matrix(robot, data: Data) -> np.ndarray:
+    """Y at the processed states (S, n, 13 n), its Coulomb columns the filtered s(qd) of process()."""
+    Y = _core.Regressor(robot, COULOMB_SMOOTHING).matrix_batch(data.q, data.qd, data.qdd)
+    for j in range(robot.dof):
+        Y[:, j, NP * j + 12] = data.coulomb[:, j]
+    return Y
+
 @dataclasses.dataclass
 class Fit:
     robot: object                 # the identified RobotModel (physically consistent)
@@ -655,8 +710,7 @@ def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prio
     base = base or base_parameters(robot)
     prior = prior or robot
     n = robot.dof
-    reg = _core.Regressor(robot, COULOMB_SMOOTHING)
-    Y = reg.matrix_batch(data.q, data.qd, data.qdd)              # (S, n, p)
+    Y = regressor_matrix(robot, data)                             # (S, n, p)
     Wb = base.columns(Y)                                          # (S, n, r)
     W = Wb.reshape(-1, base.rank)
     y = data.tau.reshape(-1)
@@ -752,9 +806,11 @@ def fit(log_path, excitation: Excitation, robot=None, prior=None, cutoff_hz: flo
 
 # ---------------------------------------------------------------- validation
 def predict(robot, data: Data) -> np.ndarray:
-    """Torque of a model at the processed states, through densort's inverse dynamics [N m] (S, n)."""
-    dyn = _core.Dynamics(robot)
-    return np.array([dyn.inverse_dynamics(a, b, c) for a, b, c in zip(data.q, data.qd, data.qdd)])
+    """A model's torque at the processed states [N m] (S, n): Y pi with the model's
+    standard parameters, which is densort's inverse dynamics (tests check Y pi =
+    inverse_dynamics to 1e-10) except that the Coulomb term is filtered like the
+    measured torque (process())."""
+    return regressor_matrix(robot, data) @ standard_parameters(robot)
 
 
 def torque_metrics(pred: np.ndarray, meas: np.ndarray) -> dict:
