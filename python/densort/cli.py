@@ -88,9 +88,10 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("log")
     pl.add_argument("--out", default="out/plots")
     pl.set_defaults(func=_cmd_plot)
-    from . import experiments, lmi, nn  # light modules: cvxpy, torch, matplotlib load only when used
+    from . import experiments, ident, lmi, nn  # light modules: cvxpy, torch, matplotlib load only when used
 
     experiments.add_cli(sub)
+    ident.add_cli(sub)
     lmi.add_cli(sub)
     nn.add_cli(sub)
     return p

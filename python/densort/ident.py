@@ -378,7 +378,7 @@ def run_in_process(excitation: Excitation, scenario: str = "thesis", hold_before
     return log
 
 
-def write_status_log(log: dict, path, tau_key: str = "tau_cmd") -> Path:
+def write_status_log(log: dict, path, tau_key: str = "tau_cmd", progress: bool = False) -> Path:
     """An lcm-logger file of DENSORT_STATUS from an in-process run: the fields the
     engine publishes each cycle (q measured, qd estimated, reference, torques),
     utime = cycle x 1000 us as with --clock virtual."""
@@ -389,7 +389,14 @@ def write_status_log(log: dict, path, tau_key: str = "tau_cmd") -> Path:
     path = Path(path)
     ev = lcm.EventLog(str(path), "w", overwrite=True)
     n = log["q"].shape[1]
-    for k in range(len(log["t"])):
+    steps = range(len(log["t"]))
+    if progress:
+        try:
+            from tqdm import tqdm
+            steps = tqdm(steps, desc="writing the log", leave=False)
+        except ImportError:
+            pass
+    for k in steps:
         m = status_t()
         m.utime, m.cycle, m.njoints, m.state, m.drive, m.drive_fresh = int(k * 1000), k, n, 2, 1, True
         m.controller = 2
@@ -512,6 +519,10 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
                          f"outside the limits of '{robot.name}' [{np.degrees(robot.q_min[j]):.0f}, "
                          f"{np.degrees(robot.q_max[j]):.0f}] deg")
     tau, source = _torque(st, robot, path)
+    if not source.startswith("measured") and "controller" in st and (np.asarray(st["controller"]) == 5).any():
+        raise IdentError(f"{path}: a position-mode run (controller 5, b-CAP slave mode) without a measured current: "
+                         "the engine commands no torque there, so the fit needs the drive's current readback "
+                         f"(a status field {' or '.join(CURRENT_FIELDS)})")
     drive = np.asarray(st.get("drive", np.ones(len(cyc))), int)
     if torque_delay is None:
         # the torque acting at the sample instant t_k: a command computed in cycle k is held over
@@ -1028,3 +1039,196 @@ def plot_excitation(exc: Excitation, robot, path) -> Path:
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return Path(path)
+
+
+# ---------------------------------------------------------------- command line
+def _robot_from_args(args):
+    if args.robot:
+        return densort.load_robot(args.robot, args.drive)
+    return densort.vp6242().model
+
+
+def _prior_from_args(args, robot):
+    if getattr(args, "prior_scenario", None):
+        from .experiments import scenario_path
+        return _core.load_scenario(str(scenario_path(args.prior_scenario))).model
+    return robot
+
+
+def _robot_opts(p):
+    p.add_argument("--robot", default=None, help="URDF or DH YAML of the arm (default: the shipped VP6242)")
+    p.add_argument("--drive", default=None, help="its drive file (with --robot)")
+    p.add_argument("--prior-scenario", default="thesis",
+                   help="scenario whose controller model is the a-priori estimate (torque limits, SDP prior)")
+
+
+def add_cli(sub) -> None:
+    p = sub.add_parser("ident", help="identify the arm's dynamics: excite | fit | validate")
+    s2 = p.add_subparsers(dest="ident_command", required=True)
+    e = s2.add_parser("excite", help="design a periodic excitation (and an engine config to run it; optionally run it)")
+    e.add_argument("-o", "--output", required=True, help="excitation file (.json)")
+    _robot_opts(e)
+    e.add_argument("--frequency", type=float, default=0.2, help="fundamental [Hz] (a whole number of ms per period)")
+    e.add_argument("--harmonics", type=int, default=6)
+    e.add_argument("--periods", type=int, default=40)
+    e.add_argument("--margin", type=float, default=0.2, help="fraction of each limit kept free (position span, qd, qdd)")
+    e.add_argument("--torque-margin", type=float, default=0.3, help="fraction of tau_max kept free, by the prior model")
+    e.add_argument("--qdd-factor", type=float, default=10.0, help="acceleration limit = this x qd_max per second")
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--maxiter", type=int, default=60, help="SLSQP iterations")
+    e.add_argument("--from", dest="from_file", default=None, help="reuse this excitation file's design (e.g. a shipped one)")
+    e.add_argument("--drive-kind", choices=["sim", "stream", "bcap"], default="sim",
+                   help="the engine config written beside the file: in-process plant, RC7M stream, b-CAP slave mode")
+    e.add_argument("--run", metavar="LOG", default=None,
+                   help="also play it in-process on --plant-scenario and write the engine log (lcm-logger file)")
+    e.add_argument("--plant-scenario", default="thesis_noise")
+    e.add_argument("--figure", default=None, help="figure of one period (PNG)")
+    e.add_argument("--quiet", action="store_true")
+    e.set_defaults(func=_cli_excite)
+    f = s2.add_parser("fit", help="estimate the parameters from an engine log -> identified URDF, drive file, report")
+    f.add_argument("log", help="engine log (lcm-logger file) of the excitation run")
+    f.add_argument("--excitation", required=True)
+    f.add_argument("-o", "--output", required=True, help="output folder")
+    _robot_opts(f)
+    f.add_argument("--cutoff", type=float, default=CUTOFF_HZ, help="zero-phase low-pass of q and tau [Hz]")
+    f.add_argument("--decimate", type=int, default=DECIMATE)
+    f.add_argument("--skip-periods", type=int, default=1)
+    f.add_argument("--truth-scenario", default=None, help="a simulated plant's scenario: compare with its true base parameters")
+    f.add_argument("--scenario", default="thesis", help="scenario whose plant the written scenario file keeps")
+    f.set_defaults(func=_cli_fit)
+    v = s2.add_parser("validate", help="predicted vs measured torque on a held-out run: R, RMS, figure")
+    v.add_argument("log")
+    v.add_argument("--excitation", required=True)
+    v.add_argument("--model", required=True, help="identified URDF (from fit)")
+    v.add_argument("--model-drive", default=None, help="its drive file (default: beside it, NAME_drive.yaml)")
+    v.add_argument("-o", "--output", default=None, help="folder for the figure and report")
+    _robot_opts(v)
+    v.add_argument("--cutoff", type=float, default=CUTOFF_HZ)
+    v.add_argument("--skip-periods", type=int, default=1)
+    v.set_defaults(func=_cli_validate)
+
+
+def _engine_config(exc_path: Path, exc: Excitation, kind: str, scenario: str) -> Path:
+    import yaml
+
+    from .experiments import scenario_path
+
+    start = np.degrees(exc.start).tolist()
+    cfg = {"scenario": str(scenario_path(scenario).resolve()), "gains": str(densort.data_path(IDENT_GAINS)),
+           "start_q_deg": start}
+    if kind == "sim":
+        cfg.update({"controller": "ctpid", "excitation": {"file": exc_path.name, "start_s": 1.0}})
+    else:
+        # a real arm is where it is: a slow quintic to the start pose, then the excitation
+        cfg["controller"] = "position" if kind == "bcap" else "ctpid"
+        cfg["schedule"] = [{"t": 0.5, "q_deg": start, "duration": 8.0}]
+        cfg["excitation"] = {"file": exc_path.name, "start_s": 10.0}
+        cfg["drive"] = {"type": kind, "transport": "udp", "host": "127.0.0.1", "port": 5007 if kind == "bcap" else 5010}
+    path = exc_path.with_name(exc_path.stem + f"_engine_{kind}.yaml")
+    path.write_text("# densort-engine config for the excitation (densort ident excite; docs/identification.md)\n" +
+                    yaml.safe_dump(cfg, sort_keys=False))
+    _core.check_engine_config(str(path))
+    return path
+
+
+def _cli_excite(args) -> int:
+    robot = _robot_from_args(args)
+    out = Path(args.output)
+    if args.from_file:
+        exc = Excitation.load(args.from_file)
+        exc.periods = args.periods
+    else:
+        exc = design_excitation(robot, prior=_prior_from_args(args, robot), frequency_hz=args.frequency,
+                                harmonics=args.harmonics, periods=args.periods, margin=args.margin,
+                                torque_margin=args.torque_margin, qdd_max=args.qdd_factor * robot.qd_max,
+                                seed=args.seed, maxiter=args.maxiter, progress=not args.quiet)
+    exc.save(out)
+    d = exc.info.get("design", {})
+    print(f"wrote {out}: {exc.periods} periods of {exc.period:g} s, {exc.a.shape[1]} harmonics, "
+          f"cond(Y_b) {d.get('condition', float('nan')):.1f}")
+    cfg = _engine_config(out, exc, args.drive_kind, args.plant_scenario)
+    print(f"wrote {cfg}: densort-engine --config {cfg} (the excitation starts at "
+          f"{1.0 if args.drive_kind == 'sim' else 10.0} s, lasts {exc.periods * exc.period:g} s)")
+    if args.figure:
+        print(f"wrote {plot_excitation(exc, robot, args.figure)}")
+    if args.run:
+        log = run_in_process(exc, args.plant_scenario)
+        write_status_log(log, args.run, progress=not args.quiet)
+        print(f"wrote {args.run}: the in-process run on scenario '{args.plant_scenario}' ({len(log['t'])} cycles)")
+    return 0
+
+
+def _report_fit(fit: Fit, truth: Optional[np.ndarray]) -> str:
+    lines = [f"# Identification: {fit.robot.name}", "",
+             f"- base parameters: {fit.base.rank} (of {len(fit.pi)} standard), condition number of Y_b {fit.condition:.1f}",
+             f"- periods averaged: {len(fit.data.periods)}; torque from the {fit.data.torque_source}; "
+             f"cut-off {fit.data.cutoff_hz:g} Hz; decimated x{fit.data.decimate}",
+             f"- WLS residual RMS per joint [N m]: {', '.join(f'{x:.4f}' for x in fit.residual_rms)}",
+             f"- SDP (physically consistent): {fit.sdp_status}", "",
+             "| # | base parameter | OLS | WLS | std (WLS) | SDP |" + (" true | SDP error |" if truth is not None else ""),
+             "|---|---|---|---|---|---|" + ("---|---|" if truth is not None else "")]
+    for k, nm in enumerate(fit.base.names):
+        row = (f"| {k + 1} | {nm} | {fit.beta_ols[k]:.6g} | {fit.beta_wls[k]:.6g} | {fit.std_wls[k]:.2g} | "
+               f"{fit.beta_sdp[k]:.6g} |")
+        if truth is not None:
+            row += f" {truth[k]:.6g} | {fit.beta_sdp[k] - truth[k]:+.2g} |"
+        lines.append(row)
+    return "\n".join(lines) + "\n"
+
+
+def _cli_fit(args) -> int:
+    robot = _robot_from_args(args)
+    exc = Excitation.load(args.excitation)
+    print(f"reading {args.log} ...")
+    run = read_run(args.log, exc, robot)
+    data = process(run, args.cutoff, args.decimate, args.skip_periods)
+    print(f"{len(data.periods)} periods averaged (torque: {data.torque_source}); estimating (OLS, WLS, SDP) ...")
+    fit = estimate(data, robot, prior=_prior_from_args(args, robot))
+    paths = write_model(fit, args.output, scenario=args.scenario)
+    truth = None
+    if args.truth_scenario:
+        truth = true_base_parameters(args.truth_scenario, fit.base)
+        W = fit.base.columns(regressor_matrix(robot, data)).reshape(-1, fit.base.rank)
+        err = parameter_errors(fit.beta_sdp, truth, W, data.tau.ravel())
+        print(f"against scenario '{args.truth_scenario}': worst base-parameter error {100 * err.max():.3f} % "
+              f"({fit.base.names[int(err.argmax())]})")
+    report = _report_fit(fit, truth)
+    (Path(args.output) / "report.md").write_text(report)
+    pred = regressor_matrix(robot, data) @ fit.pi
+    res = torque_metrics(pred, data.tau)
+    res.update({"data": data, "pred": pred})
+    fig = plot_validation(res, Path(args.output) / "fit.png", "identification run: measured vs identified model")
+    print(report)
+    for k, p in paths.items():
+        print(f"wrote {p}")
+    print(f"wrote {Path(args.output) / 'report.md'}, {fig}")
+    return 0
+
+
+def _cli_validate(args) -> int:
+    robot = _robot_from_args(args)
+    model_path = Path(args.model)
+    drive = args.model_drive or model_path.with_name(model_path.stem + "_drive.yaml")
+    model = densort.load_robot(model_path, drive)
+    exc = Excitation.load(args.excitation)
+    run = read_run(args.log, exc, robot)
+    data = process(run, args.cutoff, DECIMATE, args.skip_periods)
+    res = torque_metrics(predict(model, data), data.tau)
+    res.update({"data": data, "pred": predict(model, data)})
+    prior = _prior_from_args(args, robot)
+    pri = torque_metrics(predict(prior, data), data.tau)
+    lines = [f"# Validation on {args.log} (held-out excitation {args.excitation})", "",
+             f"torque from the {data.torque_source}; {len(data.periods)} periods averaged", "",
+             "| joint | R | RMS [N m] | RMS / peak | peak [N m] | a-priori R | a-priori RMS / peak |",
+             "|---|---|---|---|---|---|---|"]
+    for j in range(robot.dof):
+        lines.append(f"| {j + 1} | {res['R'][j]:.5f} | {res['rms'][j]:.4f} | {100 * res['rms_over_peak'][j]:.2f} % | "
+                     f"{res['peak'][j]:.3f} | {pri['R'][j]:.4f} | {100 * pri['rms_over_peak'][j]:.1f} % |")
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if args.output:
+        out = Path(args.output)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "validation.md").write_text(text)
+        print(f"wrote {out / 'validation.md'}, {plot_validation(res, out / 'validation.png', 'held-out run: measured vs identified model')}")
+    return 0

@@ -1,0 +1,363 @@
+"""Identification (issue 16): the regressor against Pinocchio, base parameters,
+excitation design, the log reader's refusals, and the done-when bounds on the
+simulated thesis plant (docs/identification.md)."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+import densort
+from densort import _core, experiments, ident
+from densort.logs import read_log
+from engine_procs import need_netns
+
+D = densort.data_path
+
+
+@pytest.fixture(scope="module")
+def vp():
+    return densort.vp6242().model
+
+
+@pytest.fixture(scope="module")
+def prior():
+    return _core.load_scenario(str(D("scenarios/thesis.yaml"))).model
+
+
+@pytest.fixture(scope="module")
+def base(vp):
+    return ident.base_parameters(vp)
+
+
+def _random_physical(rng, n):
+    """13 n standard parameters of random rigid bodies (m, c, I_c) and drives."""
+    pi = np.zeros(13 * n)
+    for i in range(n):
+        m = rng.uniform(0.2, 3)
+        c = rng.uniform(-0.1, 0.1, 3)
+        R, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        d = rng.uniform(0.2, 1.0, 3) * 1e-2
+        d[2] = min(d[2], d[0] + d[1])
+        Ic = R @ np.diag(d) @ R.T
+        C = np.array([[0, -c[2], c[1]], [c[2], 0, -c[0]], [-c[1], c[0], 0]])
+        Io = Ic + m * C @ C.T
+        pi[13 * i:13 * i + 13] = [m, *(m * c), Io[0, 0], Io[0, 1], Io[1, 1], Io[0, 2], Io[1, 2], Io[2, 2],
+                                  rng.uniform(0, 0.05), rng.uniform(0, 2), rng.uniform(0, 2)]
+    return pi
+
+
+# ---------------------------------------------------------------- regressor
+@pytest.mark.parametrize("name", ["vp6242", "vp6242_thesis_dh"])
+def test_regressor_batch_is_the_inverse_dynamics(name, rng):
+    dyn = getattr(densort, name)()
+    reg = _core.Regressor(dyn.model)
+    pi = ident.standard_parameters(dyn.model)
+    q, qd, qdd = rng.uniform(-3, 3, (300, 6)), rng.uniform(-2, 2, (300, 6)), rng.uniform(-15, 15, (300, 6))
+    tau = reg.matrix_batch(q, qd, qdd) @ pi
+    ref = np.array([dyn.inverse_dynamics(a, b, c) for a, b, c in zip(q, qd, qdd)])
+    assert np.abs(tau - ref).max() < 1e-10 * max(1.0, np.abs(ref).max())
+    with pytest.raises(ValueError, match="qd: row 2 is not finite"):
+        bad = qd[:3].copy()
+        bad[2, 1] = np.nan
+        reg.matrix_batch(q[:3], bad, qdd[:3])
+
+
+@pytest.mark.parametrize("name", ["vp6242", "vp6242_thesis_dh"])
+def test_regressor_matches_pinocchio_on_random_parameters(name, tmp_path, rng):
+    """Pinocchio's computeJointTorqueRegressor, an independent implementation, on the
+    URDF densort writes for the model (its link frames are densort's, so the ten
+    inertial parameters per link compare one to one, in the same order), for random
+    physical parameters and random states. Also: densort reads that URDF back as the
+    same robot (inverse dynamics equal; a DH model's link frames come back turned about
+    their joint axes, which URDF cannot carry as a joint offset, so compare physics)."""
+    pin = pytest.importorskip("pinocchio")
+    model = getattr(densort, name)().model
+    path = tmp_path / "model.urdf"
+    path.write_text(ident.urdf_text(model))
+    back = densort.load_robot(path, _drive_file(model, tmp_path))
+    _assert_same_dynamics(model, back, rng)
+    pm = pin.buildModelFromUrdf(str(path))
+    pm.gravity.linear = model.gravity_vector
+    pd = pm.createData()
+    reg = _core.Regressor(model)
+    inertial = np.concatenate([np.arange(13 * i, 13 * i + 10) for i in range(6)])
+    worst = 0.0
+    for _ in range(200):
+        q, qd, qdd = rng.uniform(-3, 3, 6), rng.uniform(-2, 2, 6), rng.uniform(-15, 15, 6)
+        Yp = pin.computeJointTorqueRegressor(pm, pd, q, qd, qdd)
+        Yd = reg.matrix(q, qd, qdd)[:, inertial]
+        worst = max(worst, np.abs(Yp - Yd).max() / max(1.0, np.abs(Yp).max()))
+    assert worst < 1e-10
+    pi = _random_physical(rng, 6)
+    q, qd, qdd = rng.uniform(-3, 3, 6), rng.uniform(-2, 2, 6), rng.uniform(-15, 15, 6)
+    tau_pin = pin.computeJointTorqueRegressor(pm, pd, q, qd, qdd) @ pi[inertial]
+    tau_dens = reg.matrix(q, qd, qdd)[:, inertial] @ pi[inertial]
+    assert np.abs(tau_pin - tau_dens).max() < 1e-10 * max(1.0, np.abs(tau_pin).max())
+
+
+def _assert_same_dynamics(a, b, rng, tol=1e-10):
+    da, db = _core.Dynamics(a), _core.Dynamics(b)
+    for _ in range(100):
+        q, qd, qdd = rng.uniform(-3, 3, 6), rng.uniform(-2, 2, 6), rng.uniform(-15, 15, 6)
+        ta, tb = da.inverse_dynamics(q, qd, qdd), db.inverse_dynamics(q, qd, qdd)
+        assert np.abs(ta - tb).max() < tol * max(1.0, np.abs(ta).max())
+    assert np.abs(da.forward_kinematics(q) - db.forward_kinematics(q)).max() < 1e-12
+
+
+def _drive_file(model, tmp_path):
+    p = tmp_path / "drive.yaml"
+    p.write_text(ident.drive_text(model))
+    return p
+
+
+def test_base_parameters_span_the_regressor(vp, base, rng):
+    """Y = Y_b K on new random states (what the base map claims), rank 52 of 78 on the
+    VP6242 (joint 1's rotor inertia merges with Izz_1, joint 2's with Izz_2), and the
+    base regressor has full rank."""
+    assert base.rank == 52 and base.K.shape == (52, 78)
+    np.testing.assert_array_equal(base.K[:, base.independent], np.eye(52))
+    reg = _core.Regressor(vp, ident.COULOMB_SMOOTHING)
+    q, qd, qdd = rng.uniform(-3, 3, (200, 6)), rng.uniform(-2, 2, (200, 6)), rng.uniform(-9, 9, (200, 6))
+    Y = reg.matrix_batch(q, qd, qdd).reshape(-1, 78)
+    Yb = base.columns(Y)
+    assert np.abs(Y - Yb @ base.K).max() < 1e-9 * np.abs(Y).max()
+    assert np.linalg.matrix_rank(Yb) == 52
+    assert "Izz_1 +1 Ia_1" in base.names[0]
+
+
+# ---------------------------------------------------------------- excitation
+def test_excitation_design_keeps_every_limit_and_lowers_the_condition_number(vp, prior, base):
+    e = ident.design_excitation(vp, prior=prior, frequency_hz=0.5, harmonics=3, periods=2, samples=40, maxiter=8,
+                                base=base, seed=3)
+    d = e.info["design"]
+    assert d["condition"] < 0.7 * d["condition_start"], d
+    lo, hi, vmax, amax, tmax = ident._limits(vp, 0.2, 10 * vp.qd_max)
+    traj = e.trajectory()
+    assert traj.check_limits(lo, hi, vmax, 1e-3) == ""           # 1 ms grid, the C++ check
+    t = np.arange(0, e.period, 1e-3)
+    q, qd, qdd = traj.evaluate(t)
+    assert (np.abs(qdd) <= amax).all()
+    tau = _core.Regressor(vp, 0.02).matrix_batch(q, qd, qdd) @ ident.standard_parameters(prior)
+    assert (np.abs(tau) <= 0.7 * vp.tau_max).all()
+    q0, qd0, qdd0 = traj.evaluate(np.array([0.0, e.period, traj.duration]))
+    assert np.abs(qd0).max() < 1e-12 and np.abs(qdd0).max() < 1e-9  # at rest at every period's ends
+    assert np.abs(q0 - traj.start).max() < 1e-12
+
+
+def test_shipped_excitations_keep_the_limits_and_say_how_they_were_made(vp):
+    for name, periods in (("identification", 40), ("validation", 4)):
+        e = ident.Excitation.load(D(f"ident/{name}.json"))
+        assert e.periods == periods
+        lo, hi, vmax, _, _ = ident._limits(vp, 0.2)
+        assert e.trajectory().check_limits(lo, hi, vmax, 1e-3) == ""
+        assert e.info["robot"]["fingerprint"] == ident.robot_fingerprint(vp)
+        assert e.info["design"]["condition"] < 60
+
+
+# ---------------------------------------------------------------- the done-when bounds
+def test_identified_model_meets_the_bounds_on_the_thesis_plant(vp, prior, base, tmp_path):  # noqa: C901
+    """Thesis plant (1 kg payload, friction, quantised encoders) with 0.002 A of white
+    current noise (thesis_noise.yaml); torque from the commanded torque, as the engine
+    logs it in torque mode. In one run:
+    - every base parameter within 1 % of the truth (the plant's standard parameters,
+      payload merged, through the same base map; ident.parameter_errors),
+    - held-out excitation (validation.json): R >= 0.999 and RMS < 2 % of the peak torque
+      on every joint,
+    - CT + PID on the identified model: peak errors >= 5x smaller than on the a-priori
+      model on the dissertation's 2 s and 10 s moves.
+    Measured (docs/identification.md): worst parameter 0.69 %, R >= 0.99997, RMS <= 0.37 %
+    of peak, ratios >= 85."""
+    exc = ident.Excitation.load(D("ident/identification.json"))
+    st = ident.status_from_simulation(ident.run_in_process(exc, "thesis_noise"), vp)
+    data = ident.process(ident.run_from_status(st, exc, vp))
+    fit = ident.estimate(data, vp, base=base, prior=prior)
+    assert fit.data.torque_source.startswith("commanded")
+    truth = ident.true_base_parameters("thesis_noise", base)
+    W = base.columns(ident.regressor_matrix(vp, data)).reshape(-1, base.rank)
+    for beta in (fit.beta_wls, fit.beta_sdp):
+        err = ident.parameter_errors(beta, truth, W, data.tau.ravel())
+        assert err.max() < 0.01, (err.max(), base.names[int(err.argmax())])
+    assert fit.condition < 60
+    # held out
+    held = ident.Excitation.load(D("ident/validation.json"))
+    hst = ident.status_from_simulation(ident.run_in_process(held, "thesis_noise"), vp)
+    hdata = ident.process(ident.run_from_status(hst, held, vp))
+    m = ident.torque_metrics(ident.predict(fit.robot, hdata), hdata.tau)
+    assert (m["R"] >= 0.999).all(), m["R"]
+    assert (m["rms_over_peak"] < 0.02).all(), m["rms_over_peak"]
+    # the written model loads unchanged, into densort and the engine
+    paths = ident.write_model(fit, tmp_path, scenario="thesis_noise")
+    loaded = densort.load_robot(paths["urdf"], paths["drive"])
+    _assert_same_dynamics(loaded, fit.robot, np.random.default_rng(0))
+    _core.check_engine_config(str(paths["engine"]))
+    # control on the identified model against the a-priori estimate, same plant
+    for move in (2.0, 10.0):
+        a = np.array([r["peak_deg"] for r in experiments.metrics(experiments.simulate("thesis_noise", "ctpid", move))])
+        b = np.array([r["peak_deg"] for r in experiments.metrics(experiments.simulate(str(paths["scenario"]), "ctpid", move))])
+        assert (a >= 5 * b).all(), (move, a, b)
+
+
+def test_measured_current_readback_is_preferred_and_tighter(vp, prior, base):
+    """A status with a measured-current field (the drive's readback, quantised to 1 mA
+    here) gives tau = G Kt i; the fit then does not see the current noise as an
+    unknown disturbance: 10 periods reach what 40 periods of commanded torque do."""
+    exc = ident.Excitation.load(D("ident/identification.json"))
+    exc.periods = 10
+    st = ident.status_from_simulation(ident.run_in_process(exc, "thesis_noise"), vp, current_readback=True,
+                                      current_quantum=1e-3)
+    run = ident.run_from_status(st, exc, vp)
+    assert run.torque_source.startswith("measured current 'current_measured'")
+    data = ident.process(run)
+    fit = ident.estimate(data, vp, base=base, prior=prior)
+    truth = ident.true_base_parameters("thesis_noise", base)
+    W = base.columns(ident.regressor_matrix(vp, data)).reshape(-1, base.rank)
+    assert ident.parameter_errors(fit.beta_sdp, truth, W, data.tau.ravel()).max() < 0.01
+
+
+# ---------------------------------------------------------------- the log, and bad input
+@pytest.fixture(scope="module")
+def short(vp, prior, base):
+    """A small, quick excitation (1 s periods) and its in-process run."""
+    e = ident.design_excitation(vp, prior=prior, frequency_hz=1.0, harmonics=3, periods=4, samples=40, maxiter=10,
+                                base=base, seed=5)
+    return e, ident.run_in_process(e, "thesis_noise")
+
+
+def test_the_engine_log_file_reads_as_the_in_process_status(short, vp, tmp_path):
+    e, log = short
+    path = ident.write_status_log(log, tmp_path / "run.lcmlog")
+    a = ident.read_run(path, e, vp)
+    b = ident.run_from_status(ident.status_from_simulation(log, vp), e, vp)
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.tau, b.tau)
+    np.testing.assert_array_equal(a.phase, b.phase)
+    assert a.period_ok.all() and a.samples_per_period == 1000
+
+
+def test_bad_input_is_refused_naming_the_cause(short, vp, base, prior, tmp_path):
+    import lcm
+
+    e, log = short
+    st = ident.status_from_simulation(log, vp)
+    # a log with gaps (the logger dropped messages)
+    gappy = {k: np.delete(v, np.s_[2500:2537], axis=0) for k, v in st.items()}
+    with pytest.raises(ident.IdentError, match=r"gaps: 37 status messages missing in 1 gap\(s\), the first after cycle 2499"):
+        ident.run_from_status(gappy, e, vp)
+    # the wrong robot: another kinematics than the excitation was designed for, or another joint count
+    with pytest.raises(ident.IdentError, match="wrong robot: the excitation was designed for 'vp6242'"):
+        ident.run_from_status(st, e, densort.vp6242_thesis_dh().model)
+    two = dict(st, njoints=np.full(len(st["cycle"]), 2))
+    e_free = ident.Excitation(e.q0, e.a, e.b, e.frequency_hz, e.periods)   # no robot recorded
+    with pytest.raises(ident.IdentError, match="wrong robot: the log has 2 joints"):
+        ident.run_from_status(two, e_free, vp)
+    # an excitation the log does not contain, one cut short
+    other = ident.Excitation(e.q0, 1.1 * e.a, e.b, e.frequency_hz, e.periods, e.info)
+    with pytest.raises(ident.IdentError, match="never started"):
+        ident.run_from_status(st, other, vp)
+    cut = {k: v[:3500] for k, v in st.items()}
+    with pytest.raises(ident.IdentError, match="cut short: the log ends 2.50 s into it, of 4.00 s"):
+        ident.run_from_status(cut, e, vp)
+    # position mode without a current readback
+    pos = dict(st, controller=np.full(len(st["cycle"]), 5))
+    with pytest.raises(ident.IdentError, match="position-mode run .* without a measured current"):
+        ident.run_from_status(pos, e, vp)
+    # stale drive samples in every period after the first: nothing left to average
+    stale = dict(st, drive_fresh=st["drive_fresh"].copy())
+    stale["drive_fresh"][np.arange(1000, len(stale["cycle"]), 700)] = False
+    with pytest.raises(ident.IdentError, match="no usable period"):
+        ident.process(ident.run_from_status(stale, e, vp))
+    # too little excitation: only joint 1 moves -> the base regressor is rank-deficient
+    a, b = np.zeros_like(e.a), np.zeros_like(e.b)
+    a[0], b[0] = e.a[0], e.b[0]
+    poor = ident.Excitation(e.q0, a, b, e.frequency_hz, e.periods, e.info)
+    pst = ident.status_from_simulation(ident.run_in_process(poor, "thesis_noise"), vp)
+    with pytest.raises(ident.IdentError, match="too little excitation: .*condition number .*least excited"):
+        ident.estimate(ident.process(ident.run_from_status(pst, poor, vp)), vp, base=base, prior=prior)
+    # not an engine log; a damaged one
+    empty = tmp_path / "empty.lcmlog"
+    lcm.EventLog(str(empty), "w", overwrite=True).close()
+    with pytest.raises(ident.IdentError, match="no DENSORT_STATUS"):
+        ident.read_run(empty, e, vp)
+    good = ident.write_status_log(log, tmp_path / "good.lcmlog")
+    broken = tmp_path / "broken.lcmlog"
+    broken.write_bytes(good.read_bytes()[:-100])
+    with pytest.raises(ident.IdentError, match="damaged log"):
+        ident.read_run(broken, e, vp)
+
+
+def test_cli_fit_and_validate_as_a_user_runs_them(short, vp, tmp_path):
+    e, log = short
+    exc_path = tmp_path / "exc.json"
+    e.save(exc_path)
+    run_log = ident.write_status_log(log, tmp_path / "run.lcmlog")
+    cli = [sys.executable, "-m", "densort.cli", "ident"]
+    r = subprocess.run(cli + ["fit", str(run_log), "--excitation", str(exc_path), "-o", str(tmp_path / "out"),
+                              "--truth-scenario", "thesis_noise"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "base parameters: 52" in r.stdout and "worst base-parameter error" in r.stdout
+    for f in ("identified.urdf", "identified_drive.yaml", "identified_scenario.yaml", "identified_engine.yaml",
+              "params.json", "report.md", "fit.png"):
+        assert (tmp_path / "out" / f).exists(), f
+    assert json.loads((tmp_path / "out" / "params.json").read_text())["rank"] == 52
+    r = subprocess.run(cli + ["validate", str(run_log), "--excitation", str(exc_path), "--model",
+                              str(tmp_path / "out" / "identified.urdf"), "-o", str(tmp_path / "val")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "| 6 |" in r.stdout and (tmp_path / "val" / "validation.png").exists()
+    # bad input: exit 2 and the reason
+    r = subprocess.run(cli + ["fit", str(run_log), "--excitation", str(exc_path), "-o", str(tmp_path / "x"),
+                              "--robot", str(D("vp6242_thesis_dh.yaml"))], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and "wrong robot" in r.stderr and not (tmp_path / "x").exists()
+
+
+# ---------------------------------------------------------------- the engine plays it
+@need_netns
+def test_engine_plays_an_excitation_file_bit_identical_to_in_process(short, procs, tmp_path, vp):
+    """densort-engine (virtual clock) with `excitation: {file, start_s}` in its config:
+    every logged status equals the in-process simulation of the same config, and the
+    log is the run the fit reads."""
+    e, _ = short
+    e2 = ident.Excitation(e.q0, e.a, e.b, e.frequency_hz, 2, e.info)
+    exc_path = tmp_path / "exc.json"
+    e2.save(exc_path)
+    cfg = tmp_path / "engine.yaml"
+    cfg.write_text(textwrap.dedent(f"""
+        scenario: {D('scenarios/thesis_noise.yaml')}
+        gains: {D('gains/ident.yaml')}
+        controller: ctpid
+        start_q_deg: {np.degrees(e2.start).tolist()}
+        excitation: {{file: {exc_path.name}, start_s: 0.5}}
+    """))
+    duration = 3.0
+    log_path = tmp_path / "engine.lcmlog"
+    logger = procs.logger(log_path)
+    eng = procs.engine(cfg, clock="virtual", duration=duration, extra=["--max-rate", "500"], quiet=False)
+    assert eng.wait(60) == 0
+    time.sleep(0.5)
+    procs.stop(logger)
+    st = read_log(log_path)["DENSORT_STATUS"]
+    ref = _core.simulate_engine_config(str(cfg), duration)
+    cyc = st["cycle"]
+    assert cyc.max() == len(ref["t"]) - 1
+    for f_log, f_ref in [("q", "q_meas"), ("q_ref", "q_ref"), ("tau_cmd", "tau_cmd")]:
+        np.testing.assert_array_equal(st[f_log], ref[f_ref][cyc], err_msg=f_log)
+    t = np.arange(2000) * 1e-3
+    q, _, _ = e2.trajectory().evaluate(t)
+    np.testing.assert_allclose(ref["q_ref"][500:2500], q, atol=1e-12)   # the excitation, from 0.5 s
+    assert (ref["q_ref"][2500:] == ref["q_ref"][2500]).all()             # then the hold at its start
+
+
+def test_engine_config_refuses_an_excitation_outside_the_limits(tmp_path, vp):
+    e = ident.Excitation.load(D("ident/validation.json"))
+    big = ident.Excitation(e.q0, 3 * e.a, 3 * e.b, e.frequency_hz, 1, e.info)
+    big.save(tmp_path / "big.json")
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(f"scenario: {D('scenarios/thesis.yaml')}\nexcitation: {{file: big.json, start_s: 1}}\n")
+    with pytest.raises(ValueError, match=r"excitation.file.*big.json: joint \d (leaves its position limits|exceeds its velocity)"):
+        _core.check_engine_config(str(cfg))
