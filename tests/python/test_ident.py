@@ -361,3 +361,49 @@ def test_engine_config_refuses_an_excitation_outside_the_limits(tmp_path, vp):
     cfg.write_text(f"scenario: {D('scenarios/thesis.yaml')}\nexcitation: {{file: big.json, start_s: 1}}\n")
     with pytest.raises(ValueError, match=r"excitation.file.*big.json: joint \d (leaves its position limits|exceeds its velocity)"):
         _core.check_engine_config(str(cfg))
+
+
+@need_netns
+def test_bcap_position_mode_plays_the_excitation_and_the_fit_names_what_is_missing(short, procs, client, tmp_path, vp):
+    """b-CAP slave mode against the emulator: the engine streams the excitation as
+    position targets and the controller's own servo tracks it (no speed error, the
+    emulator refuses a target step above a joint's velocity limit). The fit then
+    needs the drive's measured current, which status does not carry yet: it says so."""
+    import signal
+
+    e, _ = short
+    e2 = ident.Excitation(e.q0, e.a, e.b, e.frequency_hz, 3, e.info)
+    exc_path = tmp_path / "exc.json"
+    e2.save(exc_path)
+    start = np.degrees(e2.start).tolist()
+    cfg = tmp_path / "bcap.yaml"
+    cfg.write_text(textwrap.dedent(f"""
+        scenario: {D('scenarios/thesis.yaml')}
+        controller: position
+        start_q_deg: {start}
+        schedule:
+          - {{t: 0.2, q_deg: {start}, duration: 1.0}}
+        excitation: {{file: {exc_path.name}, start_s: 1.5}}
+        drive: {{type: bcap, transport: udp, host: 127.0.0.1, port: 5007, mode: 0x102}}
+    """))
+    emu, _, bport = procs.emulator(cfg, extra=["--realtime"], stats=tmp_path / "emu.json", stream="off")
+    log_path = tmp_path / "bcap.lcmlog"
+    logger = procs.logger(log_path)
+    eng = procs.engine(cfg, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
+    s = client.wait_for(lambda st: st.cycle > 1500 + 3000 + 300, 30.0)
+    assert s.state == 1 and s.drive == 3, (s.state, s.fault_code, hex(s.drive_error))
+    assert procs.stop(eng, signal.SIGTERM) == 0
+    time.sleep(0.3)
+    procs.stop(logger)
+    procs.stop(emu)
+    st = read_log(log_path)["DENSORT_STATUS"]
+    run_q_ref = st["q_ref"]
+    q, _, _ = e2.trajectory().evaluate(np.arange(0, 3.0, 1e-3))
+    # the excitation is in the log's reference, and the servo tracks it within a degree
+    i0 = int(np.flatnonzero(np.abs(run_q_ref - q[1]).max(1) < 1e-9)[0]) - 1
+    np.testing.assert_allclose(run_q_ref[i0:i0 + 3000], q, atol=1e-9)
+    err = np.degrees(np.abs(st["q"][i0:i0 + 3000] - run_q_ref[i0:i0 + 3000])).max(0)
+    print(f"b-CAP excitation: peak |q - q_ref| {err.round(3)} deg")
+    assert (err < 1.0).all(), err
+    with pytest.raises(ident.IdentError, match="position-mode run .* without a measured current"):
+        ident.read_run(log_path, e2, vp)
