@@ -160,6 +160,7 @@ class Excitation:
         d = {"format": "densort-excitation", "version": 1, "frequency_hz": self.frequency_hz, "periods": self.periods,
              "q0": self.q0.tolist(), "a": self.a.tolist(), "b": self.b.tolist()}
         d.update(self.info)
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
         Path(path).write_text(json.dumps(d, indent=1))
 
     @staticmethod
@@ -387,6 +388,7 @@ def write_status_log(log: dict, path, tau_key: str = "tau_cmd", progress: bool =
     from .lcmtypes import status_t
 
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     ev = lcm.EventLog(str(path), "w", overwrite=True)
     n = log["q"].shape[1]
     steps = range(len(log["t"]))
@@ -984,6 +986,67 @@ def parameter_errors(beta_hat: np.ndarray, beta_true: np.ndarray, W: np.ndarray,
     return np.abs(beta_hat - beta_true) / np.maximum(np.abs(beta_true), floor)
 
 
+def compare_control(identified_scenario, scenario: str = "thesis_noise", moves=(2.0, 10.0)) -> dict:
+    """Peak tracking error per joint of CT + PID (the dissertation's gains and moves,
+    experiments.simulate) with the a-priori model and with the identified one."""
+    from . import experiments
+
+    out = {}
+    for move in moves:
+        a = experiments.simulate(scenario, "ctpid", move)
+        b = experiments.simulate(str(identified_scenario), "ctpid", move)
+        out[move] = {"a_priori": np.array([r["peak_deg"] for r in experiments.metrics(a)]),
+                     "identified": np.array([r["peak_deg"] for r in experiments.metrics(b)]),
+                     "logs": (a, b)}
+    return out
+
+
+def plot_control(result: dict, path) -> Path:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, len(result), figsize=(5 * len(result), 3.2))
+    ax = np.atleast_1d(ax)
+    for a, (move, r) in zip(ax, result.items()):
+        j = np.arange(1, len(r["a_priori"]) + 1)
+        a.bar(j - 0.2, r["a_priori"], 0.4, label="a-priori model")
+        a.bar(j + 0.2, r["identified"], 0.4, label="identified model")
+        a.set_yscale("log")
+        a.set_xlabel("joint")
+        a.set_ylabel("peak |e| [deg]")
+        a.set_title(f"CT + PID, {move:g} s moves (ratio >= {np.min(r['a_priori'] / r['identified']):.0f})", fontsize=9)
+        a.grid(alpha=0.3, which="both")
+    ax[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return Path(path)
+
+
+def _cli_control(args) -> int:
+    res = compare_control(args.identified_scenario, args.scenario)
+    lines = ["| move | joint | a-priori peak [deg] | identified peak [deg] | ratio |", "|---|---|---|---|---|"]
+    for move, r in res.items():
+        for j, (a, b) in enumerate(zip(r["a_priori"], r["identified"])):
+            lines.append(f"| {move:g} s | {j + 1} | {a:.3f} | {b:.4f} | {a / b:.0f} |")
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if args.output:
+        out = Path(args.output)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "control.md").write_text(text)
+        print(f"wrote {out / 'control.md'}, {plot_control(res, out / 'control.png')}")
+    return 0
+
+
+def significant_parameters(beta_true: np.ndarray, Wj: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """The base parameters that carry >= 1 % of some joint's torque: |beta_k| ||W_jk|| >=
+    0.01 ||tau_j|| for some joint j (Wj: the base regressor (S, n, r), tau (S, n))."""
+    share = np.abs(beta_true)[None, :] * np.linalg.norm(Wj, axis=0) / np.linalg.norm(tau, axis=0)[:, None]
+    return (share >= 0.01).any(axis=0)
+
+
 # ---------------------------------------------------------------- figures
 def plot_validation(result: dict, path, title: str = "held-out torque") -> Path:
     import matplotlib
@@ -1076,7 +1139,8 @@ def add_cli(sub) -> None:
     e.add_argument("--qdd-factor", type=float, default=10.0, help="acceleration limit = this x qd_max per second")
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--maxiter", type=int, default=60, help="SLSQP iterations")
-    e.add_argument("--from", dest="from_file", default=None, help="reuse this excitation file's design (e.g. a shipped one)")
+    e.add_argument("--from", dest="from_file", default=None,
+                   help="reuse a design: an excitation file, or a shipped one by name (identification, validation)")
     e.add_argument("--drive-kind", choices=["sim", "stream", "bcap"], default="sim",
                    help="the engine config written beside the file: in-process plant, RC7M stream, b-CAP slave mode")
     e.add_argument("--run", metavar="LOG", default=None,
@@ -1094,7 +1158,7 @@ def add_cli(sub) -> None:
     f.add_argument("--decimate", type=int, default=DECIMATE)
     f.add_argument("--skip-periods", type=int, default=1)
     f.add_argument("--truth-scenario", default=None, help="a simulated plant's scenario: compare with its true base parameters")
-    f.add_argument("--scenario", default="thesis", help="scenario whose plant the written scenario file keeps")
+    f.add_argument("--scenario", default="thesis_noise", help="scenario whose plant the written scenario file keeps")
     f.set_defaults(func=_cli_fit)
     v = s2.add_parser("validate", help="predicted vs measured torque on a held-out run: R, RMS, figure")
     v.add_argument("log")
@@ -1106,6 +1170,11 @@ def add_cli(sub) -> None:
     v.add_argument("--cutoff", type=float, default=CUTOFF_HZ)
     v.add_argument("--skip-periods", type=int, default=1)
     v.set_defaults(func=_cli_validate)
+    c = s2.add_parser("control", help="CT + PID on the identified model vs the a-priori one: the dissertation's moves")
+    c.add_argument("identified_scenario", help="the scenario fit wrote (NAME_scenario.yaml)")
+    c.add_argument("--scenario", default="thesis_noise", help="the a-priori scenario (same plant)")
+    c.add_argument("-o", "--output", default=None, help="folder for the figure and table")
+    c.set_defaults(func=_cli_control)
 
 
 def _engine_config(exc_path: Path, exc: Excitation, kind: str, scenario: str) -> Path:
@@ -1135,7 +1204,10 @@ def _cli_excite(args) -> int:
     robot = _robot_from_args(args)
     out = Path(args.output)
     if args.from_file:
-        exc = Excitation.load(args.from_file)
+        src = Path(args.from_file)
+        if not src.exists() and densort.data_path(f"ident/{args.from_file}.json").exists():
+            src = densort.data_path(f"ident/{args.from_file}.json")  # a shipped design, by name
+        exc = Excitation.load(src)
         exc.periods = args.periods
     else:
         exc = design_excitation(robot, prior=_prior_from_args(args, robot), frequency_hz=args.frequency,

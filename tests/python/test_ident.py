@@ -172,7 +172,8 @@ def test_identified_model_meets_the_bounds_on_the_thesis_plant(vp, prior, base, 
     - CT + PID on the identified model: peak errors >= 5x smaller than on the a-priori
       model on the dissertation's 2 s and 10 s moves.
     Measured (docs/identification.md): worst parameter 0.69 %, R >= 0.99997, RMS <= 0.37 %
-    of peak, ratios >= 85."""
+    of peak, ratios >= 85. (By plain relative error on the 29 base parameters that carry
+    >= 1 % of some joint's torque, the worst is 0.84 %: docs/identification.md.)"""
     exc = ident.Excitation.load(D("ident/identification.json"))
     st = ident.status_from_simulation(ident.run_in_process(exc, "thesis_noise"), vp)
     data = ident.process(ident.run_from_status(st, exc, vp))
@@ -197,10 +198,8 @@ def test_identified_model_meets_the_bounds_on_the_thesis_plant(vp, prior, base, 
     _assert_same_dynamics(loaded, fit.robot, np.random.default_rng(0))
     _core.check_engine_config(str(paths["engine"]))
     # control on the identified model against the a-priori estimate, same plant
-    for move in (2.0, 10.0):
-        a = np.array([r["peak_deg"] for r in experiments.metrics(experiments.simulate("thesis_noise", "ctpid", move))])
-        b = np.array([r["peak_deg"] for r in experiments.metrics(experiments.simulate(str(paths["scenario"]), "ctpid", move))])
-        assert (a >= 5 * b).all(), (move, a, b)
+    for move, r in ident.compare_control(paths["scenario"], "thesis_noise").items():
+        assert (r["a_priori"] >= 5 * r["identified"]).all(), (move, r["a_priori"], r["identified"])
 
 
 def test_measured_current_readback_is_preferred_and_tighter(vp, prior, base):
@@ -216,8 +215,14 @@ def test_measured_current_readback_is_preferred_and_tighter(vp, prior, base):
     data = ident.process(run)
     fit = ident.estimate(data, vp, base=base, prior=prior)
     truth = ident.true_base_parameters("thesis_noise", base)
-    W = base.columns(ident.regressor_matrix(vp, data)).reshape(-1, base.rank)
+    Wj = base.columns(ident.regressor_matrix(vp, data))
+    W = Wj.reshape(-1, base.rank)
     assert ident.parameter_errors(fit.beta_sdp, truth, W, data.tau.ravel()).max() < 0.01
+    # and by plain relative error, every parameter that carries >= 1 % of some joint's torque (measured 0.1 %)
+    sig = ident.significant_parameters(truth, Wj, data.tau)
+    assert sig.sum() >= 25
+    rel = np.abs(fit.beta_wls - truth)[sig] / np.abs(truth[sig])
+    assert rel.max() < 0.005, rel.max()
 
 
 # ---------------------------------------------------------------- the log, and bad input
