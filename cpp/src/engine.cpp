@@ -446,7 +446,8 @@ void Engine::step(double t, std::int64_t utime) noexcept {
   const CycleRecord& r = cycle_->record();
   if (!got) sup_.trip(Reason::kDriveLinkLost);
   sup_.check(r.q, r.qd, r.tau_cmd, (st_.status & kStatusFault) != 0 || r.fault);
-  sup_.set_tracking(cycle_->trajectory().moving());
+  const bool moving = cycle_->trajectory().moving() || cycle_->exciting();  // an excitation is a move too
+  sup_.set_tracking(moving);
   if (!sup_.motor_on()) {
     cmd_.motor_on = false;
     cmd_.current.setZero();
@@ -478,7 +479,7 @@ void Engine::step(double t, std::int64_t utime) noexcept {
   out.last_command_seq = last_cmd_seq_;
   out.last_gains_seq = last_gains_seq_;
   out.last_network_seq = last_net_seq_;
-  out.moving = cycle_->trajectory().moving();
+  out.moving = moving;
   out.saturated = r.saturated;
   out.blending = r.blending;
   out.compute_us = compute_us_;

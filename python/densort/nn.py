@@ -65,13 +65,56 @@ FILE_VERSION = 2  # weight files; 2: the rigid_body head's M is d_i d_j S_ij (1 
 
 
 # ---------------------------------------------------------------- excitation
+VEL_FRACTION = 0.8   # every excitation's reference keeps |qd| <= 0.8 qd_max (and 10 deg from each position limit)
+TRAIN_KINDS = ("sweep", "random", "multisine")
+# Excitation classes no shipped net trains on (docs/nn.md): the generalisation test.
+HELD_OUT_KINDS = ("p2p_fast", "multisine_high", "fourier")
+
+
 def _limits(margin_deg=10.0):
     m = densort.vp6242().model
     return m.q_min + margin_deg * DEG, m.q_max - margin_deg * DEG
 
 
+def _qd_max():
+    return VEL_FRACTION * densort.vp6242().model.qd_max
+
+
+def _quintic_duration(h, T):
+    """T, lengthened so that a quintic of amplitude h peaks (1.875 |h| / T) at most at VEL_FRACTION qd_max."""
+    return max(T, float(np.max(1.875 * np.abs(h) / _qd_max())))
+
+
+def _multisine(rng, lo, hi, seconds, band, retarget=0.1, lead=0.3):
+    center = 0.5 * (lo + hi)
+    f = rng.uniform(band[0], band[1], size=(4, 6))
+    ph = rng.uniform(0, 2 * np.pi, size=(4, 6))
+    w = rng.dirichlet(np.ones(4), size=6).T
+    # amplitude: 0.35 of the range, but the sum's velocity sum_k w_k a 2 pi f_k within the limit, with a
+    # third to spare for the retargeting quintics' overshoot
+    amp = np.minimum(0.35 * (hi - lo), _qd_max() / 1.3 / (w * 2 * np.pi * f).sum(0))
+    # first a move to the centre, then the sum fades in over `ramp` seconds (a raised cosine): starting it at
+    # full amplitude is a velocity step the retargets would chase at up to 1.9x the sum's velocity
+    T0 = _quintic_duration(center - np.radians([0, 0, 90, 0, 0, 0]), 2.0)
+    t0, ramp = 0.5 + T0, 6.0
+
+    def q(t):
+        env = 0.5 - 0.5 * np.cos(np.pi * min(1.0, max(0.0, (t - t0) / ramp)))
+        return np.clip(center + env * amp * (w * np.sin(2 * np.pi * f * t + ph)).sum(0), lo, hi)
+    sp = [(0.5, center, T0)]
+    sp += [(t, q(t + lead), lead) for t in np.arange(t0, seconds - 0.5, retarget)]
+    return sp
+
+
 def excitation(kind: str, rng: np.random.Generator, seconds: float):
-    """(setpoints [(t, q, T)], start pose, duration) for one excitation run."""
+    """(setpoints [(t, q, T)], start pose, duration) for one excitation run. Every
+    reference keeps the position limits with 10 deg to spare and |qd| <= 0.8 qd_max
+    (quintic durations are lengthened where needed: a quintic of amplitude h over T
+    peaks at 1.875 h / T). Training kinds: sweep, random, multisine; held-out
+    kinds (HELD_OUT_KINDS, never trained on): p2p_fast (quintic moves of 0.3-0.8 s,
+    amplitudes cut to the velocity limit), multisine_high (1-3 Hz instead of
+    0.05-0.6 Hz), fourier (periodic Fourier-series excitations with random
+    coefficients, at rest at each period's ends; docs/identification.md)."""
     lo, hi = _limits()
     start = np.radians([0, 0, 90, 0, 0, 0])
     if kind == "sweep":
@@ -80,31 +123,66 @@ def excitation(kind: str, rng: np.random.Generator, seconds: float):
         a = np.clip(np.radians([-150, -65, 52, -160, 100, -160]), lo, hi)
         b = np.clip(np.radians([150, 100, -50, 160, 100, 160]), lo, hi)
         return [(0.5, a, 3.0), (4.0, b, 18.0)], start, 24.0
-    if kind == "random":
-        sp, t = [], 0.5
+    if kind in ("random", "p2p_fast"):
+        sp, t, prev = [], 0.5, start
         while t < seconds - 3.5:
-            T = float(rng.uniform(0.8, 3.0))
-            sp.append((t, rng.uniform(lo, hi), T))
+            if kind == "random":
+                q = rng.uniform(lo, hi)
+                T = _quintic_duration(q - prev, float(rng.uniform(0.8, 3.0)))
+            else:
+                T = float(rng.uniform(0.3, 0.8))
+                h = rng.uniform(lo, hi) - prev
+                h *= min(1.0, float(np.min(_qd_max() * T / (1.875 * np.abs(h) + 1e-12))))
+                q = np.clip(prev + h, lo, hi)
+            sp.append((t, q, T))
+            prev = q
             t += T + float(rng.uniform(0.0, 0.6))
         return sp, start, seconds
     if kind == "multisine":
-        center = 0.5 * (lo + hi)
-        amp = 0.35 * (hi - lo)
-        f = rng.uniform(0.05, 0.6, size=(4, 6))
-        ph = rng.uniform(0, 2 * np.pi, size=(4, 6))
-        w = rng.dirichlet(np.ones(4), size=6).T
+        return _multisine(rng, lo, hi, seconds, (0.05, 0.6)), start, seconds
+    if kind == "multisine_high":
+        return _multisine(rng, lo, hi, seconds, (1.0, 3.0), retarget=0.05, lead=0.15), start, seconds
+    raise ValueError(f"unknown excitation '{kind}' (sweep, random, multisine, p2p_fast, multisine_high, fourier)")
 
-        def q(t):
-            return np.clip(center + amp * (w * np.sin(2 * np.pi * f * t + ph)).sum(0), lo, hi)
-        sp = [(0.5, q(2.0), 2.0)] + [(t, q(t + 0.3), 0.3) for t in np.arange(2.5, seconds - 0.5, 0.1)]
-        return sp, start, seconds
-    raise ValueError(f"unknown excitation '{kind}' (sweep, random, multisine)")
+
+def _fourier_excitation(rng, seconds: float):
+    """A random Fourier-series excitation (ident.Excitation) within the same limits:
+    0.2 Hz fundamental, 5 harmonics, random coefficients scaled into the limits."""
+    from . import ident
+
+    robot = densort.vp6242().model
+    lo, hi = _limits()
+    L, f = 5, 0.2
+    for _ in range(200):
+        a = rng.normal(size=(6, L)) / np.arange(1, L + 1)
+        b = rng.normal(size=(6, L)) / np.arange(1, L + 1)
+        a[:, 0] = -a[:, 1:].sum(1)
+        b[:, 0] = -(b[:, 1:] * np.arange(2, L + 1)).sum(1)
+        q0 = rng.uniform(lo + 0.3 * (hi - lo), hi - 0.3 * (hi - lo))
+        for _ in range(80):
+            e = _core.ExcitationTrajectory(q0, a, b, f, max(1, int(seconds * f)))
+            if e.check_limits(lo, hi, _qd_max(), 1e-3) == "":
+                return ident.Excitation(q0, a, b, f, max(1, int(seconds * f)))
+            a, b = 0.9 * a, 0.9 * b
+    raise RuntimeError("no Fourier excitation within the limits")  # not reached in practice
 
 
 def _controller_gains():
-    pid, vs, _ = _core.load_gains(str(densort.data_path("gains/thesis.yaml")))
+    # the identification gains (Kp 900, Kv 60, Ki 900): stiff enough that the measured motion stays on the
+    # limit-keeping reference (with the dissertation's Kp = Kv = 80 joint 5 lagged past its 120 deg limit)
+    pid, vs, _ = _core.load_gains(str(densort.data_path("gains/ident.yaml")))
     beta = np.array([10, 20, 20, 2, 20 / 3, 4.0])
     return pid, _core.VsGains(F=vs.F, alpha=vs.alpha, beta=beta, boundary_layer=0.1)
+
+
+def _check_limits(kind: str, log: dict, robot) -> None:
+    """Refuse a run whose measured motion left a joint's position or velocity limit."""
+    q, qd = log["q"], log["qd"]
+    for name, bad in (("position", (q < robot.q_min) | (q > robot.q_max)), ("velocity", np.abs(qd) > robot.qd_max)):
+        if bad.any():
+            k, j = np.argwhere(bad)[0]
+            raise RuntimeError(f"excitation '{kind}' left joint {j + 1}'s {name} limit at t = {log['t'][k]:.3f} s "
+                               f"({bad.mean() * 100:.2f} % of the samples)")
 
 
 def _block_splits(n: int, samples_per_block: float, rng: np.random.Generator) -> np.ndarray:
@@ -124,18 +202,27 @@ def collect(scenario: str = "thesis", seconds_random: float = 150.0, seconds_mul
     sc = _core.load_scenario(str(scenario_path(scenario)))
     pid, vs = _controller_gains()
     rng = np.random.default_rng(seed)
-    runs = runs or ["sweep", "random", "multisine"]
+    runs = runs or list(TRAIN_KINDS)
     cols = {k: [] for k in ("q", "qd", "qd_est", "qdd", "tau", "segment")}
+    robot = sc.plant
     for r, kind in enumerate(runs):
-        seconds = {"random": seconds_random, "multisine": seconds_multisine}.get(kind, 24.0)
-        sp, start, dur = excitation(kind, rng, seconds)
+        seconds = {"random": seconds_random, "multisine": seconds_multisine, "p2p_fast": seconds_random,
+                   "multisine_high": seconds_multisine, "fourier": seconds_multisine}.get(kind, 24.0)
         # CT + PID: a smooth excitation (the VS term's chattering would put content above
         # what any velocity estimate resolves into the data)
         sim = _core.Simulation(sc, _core.ControllerKind.CTPID, pid, vs)
-        sim.reset(start, start)
-        log = sim.run(sp, dur)
+        if kind == "fourier":
+            exc = _fourier_excitation(rng, seconds)
+            e = exc.trajectory()
+            sim.reset(e.start, e.start)
+            log = sim.run([], e.duration + 1.0, excitation=e, excitation_start=0.5)
+        else:
+            sp, start, dur = excitation(kind, rng, seconds)
+            sim.reset(start, start)
+            log = sim.run(sp, dur)
         if log["faulted"]:
             raise RuntimeError(f"excitation '{kind}' faulted the plant at step {log['fault_step']}")
+        _check_limits(kind, log, robot)
         keep = slice(500, -1, stride)  # drop the first 0.5 s (initial transient) and the last sample
         # qd offline, non-causal: central difference of the logged encoder positions (what a lab does
         # with a recorded run); qd_est: what the controller estimated online (kept for comparison).

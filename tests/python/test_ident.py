@@ -356,6 +356,9 @@ def test_engine_plays_an_excitation_file_bit_identical_to_in_process(short, proc
     q, _, _ = e2.trajectory().evaluate(t)
     np.testing.assert_allclose(ref["q_ref"][500:2500], q, atol=1e-12)   # the excitation, from 0.5 s
     assert (ref["q_ref"][2500:] == ref["q_ref"][2500]).all()             # then the hold at its start
+    moving = st["moving"].astype(bool)                                   # status: moving (TRACKING) while it plays
+    assert moving[(cyc > 510) & (cyc < 2490)].all() and not moving[cyc > 2600].any()
+    assert (st["state"][(cyc > 510) & (cyc < 2490)] == 2).all()
 
 
 def test_engine_config_refuses_an_excitation_outside_the_limits(tmp_path, vp):
