@@ -447,8 +447,8 @@ def read_run(log_path, excitation: Excitation, robot=None, torque_delay: Optiona
     cause: no status, the wrong robot (joint count, the excitation file's robot
     fingerprint, positions outside this robot's limits), gaps in the cycle count
     (messages the logger dropped), an excitation that never started or is cut
-    short. Periods with a stale drive sample (drive_fresh false), a fault or motor
-    power off are marked unusable. `torque_delay` [periods]: how long after its
+    short. Periods with a stale drive sample (drive_fresh false), a lost RC7M tick
+    (drive_lost grew), a fault or motor power off are marked unusable. `torque_delay` [periods]: how long after its
     cycle the logged torque acts on the arm (default: 0.5 for a commanded torque
     in-process, 1.5 on the stream drive, -0.5 for a measured current); the torque
     is shifted by it (linear interpolation) so that it lines up with q."""
@@ -562,6 +562,9 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
                          f"of {total * dt:.2f} s ({e.periods} periods)")
     state = np.asarray(st["state"], int)
     good = fresh & (state <= 2)
+    if "drive_lost" in st:  # RC7M ticks the engine never saw: the command acted longer than its cycle
+        lost = np.asarray(st["drive_lost"], np.int64)
+        good &= np.r_[True, np.diff(lost) == 0]
     phase = np.where(inside, phase, -1)
     period_ok = np.ones(e.periods, bool)
     for p in range(e.periods):

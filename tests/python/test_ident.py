@@ -415,3 +415,40 @@ def test_bcap_position_mode_plays_the_excitation_and_the_fit_names_what_is_missi
     assert (err < 1.0).all(), err
     with pytest.raises(ident.IdentError, match="position-mode run .* without a measured current"):
         ident.read_run(log_path, e2, vp)
+
+
+@need_netns
+def test_stream_drive_torque_mode_run_fits(short, procs, tmp_path, vp, base, prior):
+    """Torque mode over the RC7M stream drive against the emulator (CT + PID): the log
+    reads with the stream's timing (the command acts a tick later: 1.5 periods), and
+    the fit on it predicts that run's torque. Periods the VM disturbed (a lost RC7M
+    tick, a stale sample) are dropped, not averaged."""
+    e, _ = short
+    e6 = ident.Excitation(e.q0, e.a, e.b, e.frequency_hz, 6, e.info)
+    exc_path = tmp_path / "exc.json"
+    e6.save(exc_path)
+    cfg = tmp_path / "stream.yaml"
+    cfg.write_text(textwrap.dedent(f"""
+        scenario: {D('scenarios/thesis.yaml')}
+        gains: {D('gains/ident.yaml')}
+        controller: ctpid
+        start_q_deg: {np.degrees(e6.start).tolist()}
+        excitation: {{file: {exc_path.name}, start_s: 0.5}}
+        drive: {{type: stream, transport: udp, host: 127.0.0.1, port: 5010}}
+    """))
+    log_path = tmp_path / "stream.lcmlog"
+    logger = procs.logger(log_path)
+    emu, sport, _ = procs.emulator(cfg, extra=["--realtime", "--watchdog-ms", "100"], stream="udp", bcap="off")
+    eng = procs.engine(cfg, duration=7.5, extra=["--drive", f"stream+udp://127.0.0.1:{sport}", "--realtime"], pin=True)
+    assert eng.wait(40) == 0
+    time.sleep(0.3)
+    procs.stop(logger)
+    procs.stop(emu)
+    run = ident.read_run(log_path, e6, vp)
+    print(f"stream: usable periods {run.period_ok.astype(int)}")
+    assert run.period_ok[1:].sum() >= 2, run.period_ok
+    data = ident.process(run)
+    fit = ident.estimate(data, vp, base=base, prior=prior)
+    m = ident.torque_metrics(ident.predict(fit.robot, data), data.tau)
+    print(f"stream fit: R {m['R'].round(5)}, RMS / peak {(100 * m['rms_over_peak']).round(2)} %")
+    assert (m["R"] >= 0.999).all(), m["R"]
