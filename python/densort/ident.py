@@ -698,7 +698,7 @@ def _least_excited(W: np.ndarray, names: Sequence[str], k: int = 3) -> str:
 
 
 def _pseudo_inertia(cp, p):
-    """Wensing, Kim & Slotine (2017), eq. 8: J = [[tr(I)/2 1 - I, h], [h^T, m]], I about the frame origin."""
+    """Wensing, Kim & Slotine (2017): J = [[tr(I)/2 1 - I, h], [h^T, m]], I about the frame origin."""
     m, hx, hy, hz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz = (p[k] for k in range(10))
     tr = (Ixx + Iyy + Izz) / 2
     return cp.bmat([[tr - Ixx, -Ixy, -Ixz, hx],
@@ -708,7 +708,7 @@ def _pseudo_inertia(cp, p):
 
 
 def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prior=None,
-             regularisation: float = 1e-9, max_condition: float = MAX_CONDITION, progress: bool = False) -> Fit:
+             regularisation: float = 1e-9, max_condition: float = MAX_CONDITION) -> Fit:
     """OLS, weighted LS and the physically consistent SDP on one averaged period.
 
     WLS weights joint j by 1/sigma_j, sigma_j its torque noise (spread over periods
@@ -717,7 +717,7 @@ def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prio
     problem (s^2 its residual variance). The SDP finds standard parameters pi with
     every link's pseudo-inertia J_i >= 1e-8 1 (Wensing et al. 2017, Thm. 1: a
     density exists), Ia, fv, fc >= 0, minimising the weighted residual of Y_b K pi
-    plus `regularisation` x (the same problem's scale) ||pi - pi_prior||^2 for the
+    plus `regularisation` ||pi - pi_prior||^2 (the residual scaled so that ||R|| = 1) for the
     parts the data cannot see (prior: the a-priori model). Refuses rank-deficient
     data (cond(Y_b) > max_condition), naming the least excited base parameters."""
     import cvxpy as cp
@@ -759,13 +759,12 @@ def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prio
     bvec = Qm.T @ yw / s
     pi0 = standard_parameters(prior)
     x = cp.Variable(NP * n)
-    scale = 1.0
     cons = []
     for i in range(n):
         p = x[NP * i:NP * i + 10]
         cons.append(_pseudo_inertia(cp, p) >> 1e-8 * np.eye(4))
         cons += [x[NP * i + 10] >= 0, x[NP * i + 11] >= 0, x[NP * i + 12] >= 0]
-    obj = cp.sum_squares(A @ x - bvec) + regularisation * scale * cp.sum_squares(x - pi0)
+    obj = cp.sum_squares(A @ x - bvec) + regularisation * cp.sum_squares(x - pi0)
     prob = cp.Problem(cp.Minimize(obj), cons)
     try:
         prob.solve(solver=cp.CLARABEL)
@@ -932,14 +931,12 @@ def write_model(fit_or_robot, out_dir, scenario: str = "thesis", gains=None, nam
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     robot = fit_or_robot.robot if isinstance(fit_or_robot, Fit) else fit_or_robot
-    # the Coulomb law the identification used
-    robot_c = robot
     note = ("densort identified model (docs/identification.md): written by densort.ident.write_model.\n"
             "Frames are densort's: joint i turns about z of link i's frame.")
     paths = {"urdf": out / f"{name}.urdf", "drive": out / f"{name}_drive.yaml", "scenario": out / f"{name}_scenario.yaml",
              "engine": out / f"{name}_engine.yaml"}
-    paths["urdf"].write_text(urdf_text(robot_c, comment=note))
-    paths["drive"].write_text(drive_text(robot_c, comment=note + f"\nCoulomb: fc tanh(qd / {COULOMB_SMOOTHING})"))
+    paths["urdf"].write_text(urdf_text(robot, comment=note))
+    paths["drive"].write_text(drive_text(robot, comment=note + f"\nCoulomb: fc tanh(qd / {COULOMB_SMOOTHING})"))
     src = scenario_path(scenario)
     doc = yaml.safe_load(src.read_text())
 

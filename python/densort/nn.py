@@ -150,7 +150,6 @@ def _fourier_excitation(rng, seconds: float):
     0.2 Hz fundamental, 5 harmonics, random coefficients scaled into the limits."""
     from . import ident
 
-    robot = densort.vp6242().model
     lo, hi = _limits()
     L, f = 5, 0.2
     for _ in range(200):

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import densort
-from densort import _core, experiments, ident
+from densort import _core, ident
 from densort.logs import read_log
 from engine_procs import need_netns
 
