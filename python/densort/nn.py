@@ -166,6 +166,42 @@ def _fourier_excitation(rng, seconds: float):
     raise RuntimeError("no Fourier excitation within the limits")  # not reached in practice
 
 
+def _legacy_excitation(kind: str, rng: np.random.Generator, seconds: float):
+    """The excitation the shipped nets were trained on (before issue 16), kept to
+    reproduce their data: quintic moves of 0.8-3 s to uniform targets and a multisine
+    at full amplitude, which exceed the velocity limits (3 % of the samples, up to
+    2.55x); with the dissertation's gains joint 5 lags past 120 deg in the sweep."""
+    lo, hi = _limits()
+    start = np.radians([0, 0, 90, 0, 0, 0])
+    if kind == "sweep":
+        return excitation("sweep", rng, seconds)
+    if kind == "random":
+        sp, t = [], 0.5
+        while t < seconds - 3.5:
+            T = float(rng.uniform(0.8, 3.0))
+            sp.append((t, rng.uniform(lo, hi), T))
+            t += T + float(rng.uniform(0.0, 0.6))
+        return sp, start, seconds
+    if kind == "multisine":
+        center = 0.5 * (lo + hi)
+        amp = 0.35 * (hi - lo)
+        f = rng.uniform(0.05, 0.6, size=(4, 6))
+        ph = rng.uniform(0, 2 * np.pi, size=(4, 6))
+        w = rng.dirichlet(np.ones(4), size=6).T
+
+        def q(t):
+            return np.clip(center + amp * (w * np.sin(2 * np.pi * f * t + ph)).sum(0), lo, hi)
+        sp = [(0.5, q(2.0), 2.0)] + [(t, q(t + 0.3), 0.3) for t in np.arange(2.5, seconds - 0.5, 0.1)]
+        return sp, start, seconds
+    raise ValueError(f"legacy excitation: only {', '.join(TRAIN_KINDS)}")
+
+
+def _legacy_gains():
+    pid, vs, _ = _core.load_gains(str(densort.data_path("gains/thesis.yaml")))
+    beta = np.array([10, 20, 20, 2, 20 / 3, 4.0])
+    return pid, _core.VsGains(F=vs.F, alpha=vs.alpha, beta=beta, boundary_layer=0.1)
+
+
 def _controller_gains():
     # the identification gains (Kp 900, Kv 60, Ki 900): stiff enough that the measured motion stays on the
     # limit-keeping reference (with the dissertation's Kp = Kv = 80 joint 5 lagged past its 120 deg limit)
@@ -194,12 +230,15 @@ def _block_splits(n: int, samples_per_block: float, rng: np.random.Generator) ->
 
 
 def collect(scenario: str = "thesis", seconds_random: float = 150.0, seconds_multisine: float = 60.0,
-            seed: int = 0, stride: int = 4, runs: Optional[List[str]] = None) -> dict:
-    """Run the excitation on the simulated plant; returns the dataset dict."""
+            seed: int = 0, stride: int = 4, runs: Optional[List[str]] = None, legacy: bool = False) -> dict:
+    """Run the excitation on the simulated plant; returns the dataset dict. Every
+    run keeps the limits (excitation()) or is refused. legacy=True reproduces the
+    data the shipped nets were trained on (_legacy_excitation: it does not keep
+    the velocity limits; the dissertation's gains)."""
     from .experiments import scenario_path
 
     sc = _core.load_scenario(str(scenario_path(scenario)))
-    pid, vs = _controller_gains()
+    pid, vs = _legacy_gains() if legacy else _controller_gains()
     rng = np.random.default_rng(seed)
     runs = runs or list(TRAIN_KINDS)
     cols = {k: [] for k in ("q", "qd", "qd_est", "qdd", "tau", "segment")}
@@ -216,12 +255,13 @@ def collect(scenario: str = "thesis", seconds_random: float = 150.0, seconds_mul
             sim.reset(e.start, e.start)
             log = sim.run([], e.duration + 1.0, excitation=e, excitation_start=0.5)
         else:
-            sp, start, dur = excitation(kind, rng, seconds)
+            sp, start, dur = (_legacy_excitation if legacy else excitation)(kind, rng, seconds)
             sim.reset(start, start)
             log = sim.run(sp, dur)
         if log["faulted"]:
             raise RuntimeError(f"excitation '{kind}' faulted the plant at step {log['fault_step']}")
-        _check_limits(kind, log, robot)
+        if not legacy:
+            _check_limits(kind, log, robot)
         keep = slice(500, -1, stride)  # drop the first 0.5 s (initial transient) and the last sample
         # qd offline, non-causal: central difference of the logged encoder positions (what a lab does
         # with a recorded run); qd_est: what the controller estimated online (kept for comparison).
@@ -237,7 +277,8 @@ def collect(scenario: str = "thesis", seconds_random: float = 150.0, seconds_mul
     n = len(data["segment"])
     data["split"] = _block_splits(n, 2.0 / (sc.dt * stride), rng)
     data["meta"] = json.dumps({"format": "densort-nn-data", "version": DATA_VERSION, "scenario": scenario,
-                               "dt": sc.dt * stride, "stride": stride, "seed": seed, "runs": runs})
+                               "dt": sc.dt * stride, "stride": stride, "seed": seed, "runs": runs,
+                               **({"legacy": True} if legacy else {})})
     return data
 
 

@@ -206,8 +206,10 @@ def test_training_is_reproducible(tiny_data, tmp_path):
 
 def test_shipped_default_reaches_r_0999_on_every_joint_on_held_out_data():
     """Issue 6's target, through the C++ inference, on data none of the shipped
-    nets saw (nn.collect with seed 1; they were trained on seeds 0, 2, 3, 4)."""
-    held = nn.collect(seed=1)
+    nets saw (nn.collect with seed 1; they were trained on seeds 0, 2, 3, 4), drawn
+    like their training data: the legacy excitation (before issue 16, which made
+    nn.collect keep every limit; docs/nn.md has the shipped net on that data)."""
+    held = nn.collect(seed=1, legacy=True)
     r = nn.evaluate(densort.data_path("nn/default.json"), held, split=None)
     assert r["samples"] > 50000
     assert (r["R"] >= 0.999).all(), r["R"]
