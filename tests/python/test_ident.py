@@ -405,12 +405,15 @@ def test_bcap_position_mode_plays_the_excitation_and_the_fit_names_what_is_missi
     procs.stop(logger)
     procs.stop(emu)
     st = read_log(log_path)["DENSORT_STATUS"]
-    run_q_ref = st["q_ref"]
     q, _, _ = e2.trajectory().evaluate(np.arange(0, 3.0, 1e-3))
-    # the excitation is in the log's reference, and the servo tracks it within a degree
-    i0 = int(np.flatnonzero(np.abs(run_q_ref - q[1]).max(1) < 1e-9)[0]) - 1
-    np.testing.assert_allclose(run_q_ref[i0:i0 + 3000], q, atol=1e-9)
-    err = np.degrees(np.abs(st["q"][i0:i0 + 3000] - run_q_ref[i0:i0 + 3000])).max(0)
+    # the excitation is in the log's reference (matched by cycle: the logger may drop a message
+    # under load), and the servo tracks it within a degree
+    cyc = st["cycle"]
+    c1 = int(cyc[np.flatnonzero(np.abs(st["q_ref"] - q[1]).max(1) < 1e-9)[0]])   # the cycle of e(dt)
+    rows = np.flatnonzero((cyc >= c1 - 1) & (cyc < c1 - 1 + 3000))
+    assert len(rows) > 2700
+    np.testing.assert_allclose(st["q_ref"][rows], q[cyc[rows] - (c1 - 1)], atol=1e-9)
+    err = np.degrees(np.abs(st["q"][rows] - st["q_ref"][rows])).max(0)
     print(f"b-CAP excitation: peak |q - q_ref| {err.round(3)} deg")
     assert (err < 1.0).all(), err
     with pytest.raises(ident.IdentError, match="position-mode run .* without a measured current"):
@@ -436,15 +439,26 @@ def test_stream_drive_torque_mode_run_fits(short, procs, tmp_path, vp, base, pri
         excitation: {{file: {exc_path.name}, start_s: 0.5}}
         drive: {{type: stream, transport: udp, host: 127.0.0.1, port: 5010}}
     """))
-    log_path = tmp_path / "stream.lcmlog"
-    logger = procs.logger(log_path)
-    emu, sport, _ = procs.emulator(cfg, extra=["--realtime", "--watchdog-ms", "100"], stream="udp", bcap="off")
-    eng = procs.engine(cfg, duration=7.5, extra=["--drive", f"stream+udp://127.0.0.1:{sport}", "--realtime"], pin=True)
-    assert eng.wait(40) == 0
-    time.sleep(0.3)
-    procs.stop(logger)
-    procs.stop(emu)
-    run = ident.read_run(log_path, e6, vp)
+    # A log with gaps is refused (the fit needs every cycle). lcm-logger is not real-time and can
+    # drop messages when the machine is loaded: such a run says nothing about the drive or the fit,
+    # and is run again, at most 3 times in all, each gap printed (as the stream tests rerun VM holds).
+    for attempt in range(3):
+        log_path = tmp_path / f"stream{attempt}.lcmlog"
+        logger = procs.logger(log_path)
+        emu, sport, _ = procs.emulator(cfg, extra=["--realtime", "--watchdog-ms", "100"], stream="udp", bcap="off")
+        eng = procs.engine(cfg, duration=7.5, extra=["--drive", f"stream+udp://127.0.0.1:{sport}", "--realtime"],
+                           pin=True)
+        assert eng.wait(40) == 0
+        time.sleep(0.3)
+        procs.stop(logger)
+        procs.stop(emu)
+        try:
+            run = ident.read_run(log_path, e6, vp)
+            break
+        except ident.IdentError as err:
+            if "the log has gaps" not in str(err) or attempt == 2:
+                raise
+            print(f"stream attempt {attempt}: {err}")
     print(f"stream: usable periods {run.period_ok.astype(int)}")
     assert run.period_ok[1:].sum() >= 2, run.period_ok
     data = ident.process(run)
