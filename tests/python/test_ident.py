@@ -15,7 +15,7 @@ import pytest
 import densort
 from densort import _core, ident
 from densort.logs import read_log
-from engine_procs import need_netns
+from engine_procs import URL, logger_binary, need_netns
 
 D = densort.data_path
 
@@ -108,6 +108,21 @@ def _assert_same_dynamics(a, b, rng, tol=1e-10):
         ta, tb = da.inverse_dynamics(q, qd, qdd), db.inverse_dynamics(q, qd, qdd)
         assert np.abs(ta - tb).max() < tol * max(1.0, np.abs(ta).max())
     assert np.abs(da.forward_kinematics(q) - db.forward_kinematics(q)).max() < 1e-12
+
+
+def _rt_logger(procs, path):
+    """lcm-logger at SCHED_FIFO 70 (below the engine's 80): a fit needs every 1 kHz status
+    message, and a logger at normal priority drops hundreds when the shared machine is
+    loaded (seen at load 13-26). Normal priority where chrt is not permitted."""
+    import shutil
+
+    cmd = [logger_binary(), "-q", "--lcm-url", URL, str(path)]
+    if shutil.which("chrt") and subprocess.run(["chrt", "-f", "70", "true"], capture_output=True).returncode == 0:
+        cmd = ["chrt", "-f", "70"] + cmd
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    procs.procs.append(p)
+    time.sleep(0.3)  # subscribed before the engine starts publishing (as procs.logger)
+    return p
 
 
 def _drive_file(model, tmp_path):
@@ -396,7 +411,7 @@ def test_bcap_position_mode_plays_the_excitation_and_the_fit_names_what_is_missi
     """))
     emu, _, bport = procs.emulator(cfg, extra=["--realtime"], stats=tmp_path / "emu.json", stream="off")
     log_path = tmp_path / "bcap.lcmlog"
-    logger = procs.logger(log_path)
+    logger = _rt_logger(procs, log_path)
     eng = procs.engine(cfg, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
     s = client.wait_for(lambda st: st.cycle > 1500 + 3000 + 300, 30.0)
     assert s.state == 1 and s.drive == 3, (s.state, s.fault_code, hex(s.drive_error))
@@ -444,7 +459,7 @@ def test_stream_drive_torque_mode_run_fits(short, procs, tmp_path, vp, base, pri
     # and is run again, at most 3 times in all, each gap printed (as the stream tests rerun VM holds).
     for attempt in range(3):
         log_path = tmp_path / f"stream{attempt}.lcmlog"
-        logger = procs.logger(log_path)
+        logger = _rt_logger(procs, log_path)
         emu, sport, _ = procs.emulator(cfg, extra=["--realtime", "--watchdog-ms", "100"], stream="udp", bcap="off")
         eng = procs.engine(cfg, duration=7.5, extra=["--drive", f"stream+udp://127.0.0.1:{sport}", "--realtime"],
                            pin=True)
