@@ -502,6 +502,11 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
     nj = int(st["njoints"][0]) if "njoints" in st else 6
     if nj != n:
         raise IdentError(f"{path}: wrong robot: the log has {nj} joints, the model '{robot.name}' {n}")
+    if not any(f in st for f in CURRENT_FIELDS) and "controller" in st and (np.asarray(st["controller"]) == 5).any():
+        # first: no gap-free log would help
+        raise IdentError(f"{path}: a position-mode run (controller 5, b-CAP slave mode) without a measured current: "
+                         "the engine commands no torque there, so the fit needs the drive's current readback "
+                         f"(a status field {' or '.join(CURRENT_FIELDS)})")
     cyc = np.asarray(st["cycle"], np.int64)
     gaps = np.flatnonzero(np.diff(cyc) != 1)
     if len(gaps):
@@ -521,10 +526,6 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
                          f"outside the limits of '{robot.name}' [{np.degrees(robot.q_min[j]):.0f}, "
                          f"{np.degrees(robot.q_max[j]):.0f}] deg")
     tau, source = _torque(st, robot, path)
-    if not source.startswith("measured") and "controller" in st and (np.asarray(st["controller"]) == 5).any():
-        raise IdentError(f"{path}: a position-mode run (controller 5, b-CAP slave mode) without a measured current: "
-                         "the engine commands no torque there, so the fit needs the drive's current readback "
-                         f"(a status field {' or '.join(CURRENT_FIELDS)})")
     drive = np.asarray(st.get("drive", np.ones(len(cyc))), int)
     if torque_delay is None:
         # the torque acting at the sample instant t_k: a command computed in cycle k is held over
