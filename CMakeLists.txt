@@ -47,6 +47,8 @@ set(DENSORT_SOURCES
   cpp/src/loop.cpp
   cpp/src/clock.cpp
   cpp/src/neural_model.cpp
+  cpp/src/regressor.cpp
+  cpp/src/excitation.cpp
   cpp/src/drives/bcap.cpp
   cpp/src/drives/stream_frame.cpp
   cpp/src/drives/link.cpp
@@ -142,6 +144,7 @@ if(DENSORT_BUILD_PYTHON)
     cpp/bindings/bind_control.cpp
     cpp/bindings/bind_auth.cpp
     cpp/bindings/bind_engine.cpp
+    cpp/bindings/bind_ident.cpp
   )
   target_link_libraries(_core PRIVATE densort_io)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings)
@@ -164,6 +167,7 @@ if(DENSORT_BUILD_TESTS)
     tests/cpp/test_safety.cpp
     tests/cpp/test_gate.cpp
     tests/cpp/test_fuzz_drives.cpp
+    tests/cpp/test_ident.cpp
   )
   target_link_libraries(densort_tests PRIVATE densort densort_io GTest::gtest ${KDL_PARSER_LIB} urdfdom::urdfdom_model ${CMAKE_DL_LIBS})
   target_compile_definitions(densort_tests PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")

@@ -47,7 +47,9 @@ py::dict log_to_dict(const SimulationLog& L, int n) {
   d["on_stop"] = stop;  // joints on a hard stop after the step, bit i = joint i+1
   d["fault"] = fault;
   py::list rej;
-  for (int code : L.rejected) rej.append(to_string(static_cast<TargetError>(code)));
+  for (int code : L.rejected)
+    rej.append(code < 0 ? "excitation refused: the reference was not at rest at its start"
+                        : to_string(static_cast<TargetError>(code)));
   d["rejected"] = rej;
   d["faulted"] = L.faulted;
   d["fault_step"] = L.fault_step;
@@ -287,7 +289,7 @@ void bind_control(py::module_& m) {
           py::arg("q_true"), py::arg("q_ref"))
       .def(
           "run",
-          [](Simulation& s, py::list setpoints, double duration) {
+          [](Simulation& s, py::list setpoints, double duration, ExcitationTrajectory* excitation, double excitation_start) {
             const int n = s.plant().dof();
             std::vector<Setpoint> sp;
             for (auto item : setpoints) {
@@ -299,14 +301,20 @@ void bind_control(py::module_& m) {
               p.duration = tup[2].cast<double>();
               sp.push_back(p);
             }
+            if (excitation && excitation->dof() != n) throw py::value_error("excitation: wrong number of joints");
             SimulationLog L;
-            {
+            s.set_excitation(excitation, excitation_start);
+            try {
               py::gil_scoped_release release;
               L = s.run(sp, duration);
+            } catch (...) {
+              s.set_excitation(nullptr, 0.0);
+              throw;
             }
+            s.set_excitation(nullptr, 0.0);
             return log_to_dict(L, n);
           },
-          py::arg("setpoints"), py::arg("duration"),
+          py::arg("setpoints"), py::arg("duration"), py::arg("excitation") = nullptr, py::arg("excitation_start") = 0.0,
           "Run lock-step (GIL released). setpoints: [(t [s], q [rad], duration [s])]. Returns a dict of arrays.")
       .def_property(
           "half_step_prediction", [](Simulation& s) { return s.cycle().controller().half_step_prediction(); },

@@ -7,6 +7,7 @@ void bind_model(py::module_& m);
 void bind_control(py::module_& m);
 void bind_auth(py::module_& m);
 void bind_engine(py::module_& m);
+void bind_ident(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "densort C++ core (private; import densort instead)";
@@ -21,4 +22,5 @@ PYBIND11_MODULE(_core, m) {
   bind_control(m);
   bind_auth(m);
   bind_engine(m);
+  bind_ident(m);
 }

@@ -46,8 +46,11 @@ DriveResult SimDrive::write(const DriveCommand& cmd) noexcept {
       t = std::copysign(lim, t);
       saturated_ = true;
     }
-    tau_(i) = t;
-    current_(i) = t / (m.drive[i].gear_ratio * m.drive[i].torque_constant);  // the amplifiers' current, i = tau / (G Kt)
+    const double gkt = m.drive[i].gear_ratio * m.drive[i].torque_constant;
+    double c = t / gkt;  // the amplifiers' current, i = tau / (G Kt)
+    if (noise_ > 0.0 && cmd.motor_on) c += noise_ * normal_(rng_);  // the current that flows (plant.current_noise_A)
+    current_(i) = c;
+    tau_(i) = noise_ > 0.0 ? gkt * c : t;
   }
   return step(cmd.motor_on);
 }
@@ -65,6 +68,7 @@ DriveResult SimDrive::write_current(const VectorJ& current, bool motor_on) noexc
       c = std::copysign(lim, c);
       saturated_ = true;
     }
+    if (noise_ > 0.0 && motor_on) c += noise_ * normal_(rng_);  // the current that flows
     current_(i) = c;
     tau_(i) = m.drive[i].gear_ratio * m.drive[i].torque_constant * c;  // tau = G Kt i
   }

@@ -103,6 +103,26 @@ void parse_drive_node(const YAML::Node& root, const std::string& path, DriveConf
   }
 }
 
+/// `excitation: {file: FILE, start_s: T}` (identification, docs/identification.md):
+/// the file must load, and its reference must stay inside the joint and velocity limits.
+void parse_excitation_node(const YAML::Node& root, const std::string& path, EngineConfig& c) {
+  using namespace detail;
+  const YAML::Node n = root["excitation"];
+  if (!n) return;
+  if (!n.IsMap()) yaml_fail(path, "excitation", "expected a mapping {file, start_s}", &n);
+  c.excitation = resolve_path(yaml_string(n, "file", path, "excitation.file"), path);
+  c.excitation_start = yaml_double(n, "start_s", path, "excitation.start_s", false, 0.0);
+  if (!(c.excitation_start >= 0.0)) yaml_fail(path, "excitation.start_s", "must be >= 0 s", &n);
+  const RobotModel& robot = c.scenario.plant;
+  try {
+    const ExcitationTrajectory e = ExcitationTrajectory::load(c.excitation, robot.n);
+    const std::string bad = e.check_limits(robot.q_min(), robot.q_max(), robot.qd_max(), c.scenario.dt);
+    if (!bad.empty()) throw std::invalid_argument(c.excitation + ": " + bad);
+  } catch (const std::invalid_argument& e) {
+    yaml_fail(path, "excitation.file", e.what(), &n);
+  }
+}
+
 }  // namespace
 
 void parse_drive_url(const std::string& url, DriveConfig& d) {
@@ -149,7 +169,7 @@ EngineConfig load_engine_config(const std::string& path) {
                   {"scenario", "gains", "controller", "model_point", "start_q_deg", "blend_time", "hold_time",
                    "position_margin_deg", "following_error_deg", "setpoint_limits", "motion_limit_factor",
                    "allow_force", "gain_limits", "network", "network_budget_us", "lease_timeout_ms", "schedule",
-                   "drive"},
+                   "drive", "excitation"},
                   path);
   EngineConfig c;
   c.source = path;
@@ -252,6 +272,7 @@ EngineConfig load_engine_config(const std::string& path) {
   c.lease_timeout = yaml_double(root, "lease_timeout_ms", path, "lease_timeout_ms", false, 500.0) * 1e-3;
   if (!(c.lease_timeout >= 0.05 && c.lease_timeout <= 10.0))
     yaml_fail(path, "lease_timeout_ms", "must be in [50, 10000] ms", &root);
+  parse_excitation_node(root, path, c);
   if (const YAML::Node sch = root["schedule"]) {
     if (!sch.IsSequence()) yaml_fail(path, "schedule", "expected a list of {t, q_deg, duration}", &sch);
     for (std::size_t k = 0; k < sch.size(); ++k) {
@@ -297,7 +318,12 @@ Engine::Engine(const EngineConfig& cfg)
       rt_vs_(cfg.vs) {
   check_controller_for_drive(cfg, cfg.source.empty() ? "engine config" : cfg.source);
   switch (cfg.drive.kind) {
-    case DriveKind::kSim: drive_ = std::make_unique<SimDrive>(plant_, cfg.scenario.dt, cfg.scenario.quantise); break;
+    case DriveKind::kSim: {
+      auto sim = std::make_unique<SimDrive>(plant_, cfg.scenario.dt, cfg.scenario.quantise);
+      sim->set_current_noise(cfg.scenario.current_noise, cfg.scenario.current_noise_seed);
+      drive_ = std::move(sim);
+      break;
+    }
     case DriveKind::kStream: {
       StreamDriveConfig sc = cfg.drive.stream;
       sc.torque_per_amp = VectorJ(n_);  // the drive turns torque into its wire's current, i = tau / (G Kt)
@@ -333,6 +359,8 @@ Engine::Engine(const EngineConfig& cfg)
   for (const LawInfo& law : laws())
     if (law.id != cfg.controller && law.claims == drive_interface && (!law.needs_network || nn_view))
       cycle_->add_controller(make(law));
+  if (!cfg.excitation.empty())
+    excitation_ = std::make_unique<ExcitationTrajectory>(ExcitationTrajectory::load(cfg.excitation, n_));
   plant_.reset(cfg.start_q, VectorJ::Zero(n_));
   // the drive's lifecycle: configured above (no connection), activated here
   drive_->activate(cfg.drive.kind == DriveKind::kStream ? cfg.drive.stream.connect_timeout : cfg.drive.bcap.call_timeout * 20);
@@ -601,6 +629,11 @@ void Engine::step(double t, std::int64_t utime) noexcept {
       refuse(to_reason(e));
     }
   }
+  // identification: the config's excitation, tried once at its time (refused unless the reference rests at its start)
+  if (excitation_ && !excitation_tried_ && t >= cfg_.excitation_start - 1e-12 && sup_.accepts_setpoints()) {
+    excitation_tried_ = true;
+    if (!cycle_->start_excitation(*excitation_)) refuse(Reason::kNotAllowedNow);
+  }
   SetpointIn s;
   bool have_sp = false;
   while (setpoints_.pop(s)) {
@@ -634,9 +667,11 @@ void Engine::step(double t, std::int64_t utime) noexcept {
     // where the arm is (RESET re-primes there).
     cmd_.motor_on = false;
     cmd_.tau.setZero();
+    cycle_->end_excitation();
     cycle_->trajectory().reset(r.q);
   }
-  sup_.set_tracking(cycle_->trajectory().moving());
+  const bool moving = cycle_->trajectory().moving() || cycle_->exciting();  // an excitation is a move too
+  sup_.set_tracking(moving);
   if (drive_->write(cmd_) != DriveResult::kOk) sup_.trip(Reason::kDriveLinkLost);
   // 3. status sample for the I/O thread
   StatusSample out;
@@ -664,7 +699,7 @@ void Engine::step(double t, std::int64_t utime) noexcept {
   out.last_command_seq = last_cmd_seq_;
   out.last_gains_seq = last_gains_seq_;
   out.last_network_seq = last_net_seq_;
-  out.moving = cycle_->trajectory().moving();
+  out.moving = moving;
   out.saturated = r.saturated;
   out.blending = r.blending;
   out.compute_us = compute_us_;

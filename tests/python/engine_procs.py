@@ -137,11 +137,17 @@ class Procs:
     def mark(self, emu) -> int:
         return self.events[emu.pid].mark()
 
-    def logger(self, path):
+    def logger(self, path, realtime: bool = False):
         """lcm-logger writing `path`; returns once it has logged a marker
-        published after its start (it is subscribed)."""
-        p = subprocess.Popen([logger_binary(), "-q", "--flush-interval", "10", "--lcm-url", URL, str(path)],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        published after its start (it is subscribed). realtime: at SCHED_FIFO
+        70, below the engine's 80, where chrt is permitted (a run that needs
+        every 1 kHz status: a logger at normal priority drops some when the
+        shared machine is loaded)."""
+        cmd = [logger_binary(), "-q", "--flush-interval", "10", "--lcm-url", URL, str(path)]
+        if realtime and shutil.which("chrt") and subprocess.run(["chrt", "-f", "70", "true"],
+                                                                capture_output=True).returncode == 0:
+            cmd = ["chrt", "-f", "70"] + cmd
+        p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         self.procs.append(p)
         p.densort_log = Path(path)
         self._marker(p, "start")

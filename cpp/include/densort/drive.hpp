@@ -17,6 +17,7 @@
 #pragma once
 
 #include <cstdint>
+#include <random>
 
 #include "densort/controller.hpp"
 #include "densort/plant.hpp"
@@ -128,6 +129,13 @@ class SimDrive final : public Drive {
   DriveResult write_current(const VectorJ& current, bool motor_on) noexcept;
   /// The torque applied over the last period [N m] (after saturation).
   const VectorJ& tau_applied() const noexcept { return tau_; }
+  /// The motor current that flows differs from the (clamped) command by white
+  /// Gaussian noise of standard deviation sigma [A] per joint (the current
+  /// loop's ripple); read() reports the current that flowed. 0: none. Deterministic for a seed.
+  void set_current_noise(double sigma, unsigned seed) {
+    noise_ = sigma;
+    rng_.seed(seed);
+  }
   Plant& plant() noexcept { return plant_; }
 
  private:
@@ -138,6 +146,9 @@ class SimDrive final : public Drive {
   VectorJ current_, tau_;
   bool saturated_ = false, motor_on_ = false;
   bool joint_saturated_[kMaxJoints] = {};
+  double noise_ = 0.0;
+  std::mt19937_64 rng_;
+  std::normal_distribution<double> normal_{0.0, 1.0};
 };
 
 }  // namespace densort
