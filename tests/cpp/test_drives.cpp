@@ -640,6 +640,7 @@ struct FakeController {
   };
   std::vector<Req> log;  // read after stop
   std::atomic<long> moves{0};
+  std::atomic<long> answered{0};  // replies sent: what a test waits on, not a sleep
   std::thread th;
   explicit FakeController(bool drop_first = true) {
     log.reserve(4096);
@@ -676,6 +677,7 @@ struct FakeController {
           } else w.add_empty();
           const std::size_t len = w.finish();
           link.send_to(tx, len, link.last_sender());
+          answered.fetch_add(1);
         }
       }
     });
@@ -747,9 +749,16 @@ TEST(RealTime, BcapDriveAndEngineAllocateAndLockNothingOverASocket) {
     int fresh = 0;
     test::AllocationCounter c;
     const long locks0 = test::g_lock_count.load(), logs0 = test::g_log_count.load();
+    const long offset = static_cast<long>(eng.drive().stats().sent) - fc.answered.load();
     for (int k = 0; k < 1500; ++k) {
       eng.step(k * 1e-3, k * 1000);
-      std::this_thread::sleep_for(std::chrono::microseconds(200));  // the controller's answer arrives
+      // The event: the controller has answered every packet the drive sent (a
+      // loopback datagram is in our socket once its send_to returned). Bounded,
+      // so a drive that stops sending fails the counts below instead of hanging.
+      const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(500);
+      while (fc.answered.load() < static_cast<long>(eng.drive().stats().sent) - offset &&
+             std::chrono::steady_clock::now() < until)
+        std::this_thread::yield();
       while (eng.pop_status(s)) fresh += s.drive_fresh;
     }
     const long allocs = c.count(), locks = test::g_lock_count.load() - locks0, logs = test::g_log_count.load() - logs0;
