@@ -428,16 +428,20 @@ def _has_measured_current(st: dict) -> bool:
 
 @dataclasses.dataclass
 class Run:
-    """One excitation run from a log: per cycle from the start of the stretch used."""
+    """One excitation run from a log, on the drive's sample clock (one sample per
+    engine cycle; per RC7M tick on the stream drive). Samples the log does not
+    hold (the logger dropped them) are NaN and not good."""
     q: np.ndarray            # measured positions (K, n) [rad]
     tau: np.ndarray          # joint torque (K, n) [N m]
-    phase: np.ndarray        # excitation sample index of each cycle (K,), -1 outside
-    good: np.ndarray         # usable cycle (K,)
-    period_ok: np.ndarray    # (periods,) every cycle of the period usable
+    phase: np.ndarray        # excitation sample index of each sample (K,), -1 outside
+    good: np.ndarray         # usable sample (K,): present, fresh, no lost tick, no fault
+    period_ok: np.ndarray    # (periods,) every sample of the period usable (informative)
     samples_per_period: int
     dt: float
     torque_source: str
     source: str
+    missing: int = 0         # samples the log does not hold
+    present: np.ndarray = None  # (K,) the log holds the sample
 
 
 def _torque(st: dict, robot, path) -> (np.ndarray, str):
@@ -505,6 +509,35 @@ def status_from_simulation(log: dict, robot=None, current_readback: bool = False
     return st
 
 
+MAX_BRIDGE = 8  # samples: the longest run of samples missing from the log that is bridged [ms at 1 kHz]
+
+
+def _bridge(q, tau, good, present):
+    """Bridge, in place, the short holes of the log: a run of at most MAX_BRIDGE
+    samples the logger dropped is filled by a cubic spline (scipy's CubicSpline)
+    through the usable samples within 24 samples of it, if there are at least 8
+    on each side. q and tau are band-limited far below 1 kHz, so its error is of
+    order h^4 |q^(4)|, about 1e-9 rad for an 8 ms hole in a 5 Hz excitation.
+    Anything else that is not usable (a stale or lost drive sample, a fault) is
+    not bridged: the filter restarts on each side of it."""
+    from scipy.interpolate import CubicSpline
+
+    real = good.copy()  # knots: measured samples only, never a filled one
+    K = len(good)
+    for a, b in _runs_of(~present):
+        if b - a > MAX_BRIDGE:
+            continue
+        left = np.flatnonzero(real[max(0, a - 24):a]) + max(0, a - 24)
+        right = np.flatnonzero(real[b:min(K, b + 24)]) + b
+        if len(left) < 8 or len(right) < 8:
+            continue
+        side = np.r_[left, right]
+        t = np.arange(a, b)
+        q[a:b] = CubicSpline(side, q[side], axis=0)(t)
+        tau[a:b] = CubicSpline(side, tau[side], axis=0)(t)
+        good[a:b] = True
+
+
 def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(status)",
                     torque_delay: Optional[float] = None) -> Run:
     """read_run on a DENSORT_STATUS dict (read_log's, or status_from_simulation's)."""
@@ -520,77 +553,124 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
                          "the engine commands no torque there, so the fit needs the drive's current readback "
                          "(status current_measured true, with current_meas)")
     cyc = np.asarray(st["cycle"], np.int64)
-    gaps = np.flatnonzero(np.diff(cyc) != 1)
-    if len(gaps):
-        missing = int(np.sum(np.diff(cyc)[gaps] - 1))
-        g = gaps[0]
-        raise IdentError(f"{path}: the log has gaps: {missing} status messages missing in {len(gaps)} gap(s), the "
-                         f"first after cycle {cyc[g]} (t = {cyc[g] * 1e-3:.3f} s), {cyc[g + 1] - cyc[g] - 1} cycles "
-                         "long; the logger dropped them (record inside tools/netns-run, or with a larger receive buffer)")
-    q = np.asarray(st["q"], float)[:, :n]
-    q_ref = np.asarray(st["q_ref"], float)[:, :n]
+    if len(cyc) < 2:
+        raise IdentError(f"{path}: {len(cyc)} status message(s): not a run")
+    if np.any(np.diff(cyc) <= 0):
+        k = int(np.flatnonzero(np.diff(cyc) <= 0)[0])
+        raise IdentError(f"{path}: the status cycles do not increase (cycle {cyc[min(k + 1, len(cyc) - 1)]} after "
+                         f"{cyc[k]}): two engines on one channel, or not one run")
+    q_rows = np.asarray(st["q"], float)[:, :n]
     lo, hi = robot.q_min - 2 * DEG, robot.q_max + 2 * DEG
-    out = np.flatnonzero(((q < lo) | (q > hi)).any(1))
+    out = np.flatnonzero(((q_rows < lo) | (q_rows > hi)).any(1))
     if len(out):
         k = out[0]
-        j = int(np.flatnonzero((q[k] < lo) | (q[k] > hi))[0])
-        raise IdentError(f"{path}: wrong robot: joint {j + 1} is at {np.degrees(q[k, j]):.1f} deg at cycle {cyc[k]}, "
-                         f"outside the limits of '{robot.name}' [{np.degrees(robot.q_min[j]):.0f}, "
+        j = int(np.flatnonzero((q_rows[k] < lo) | (q_rows[k] > hi))[0])
+        raise IdentError(f"{path}: wrong robot: joint {j + 1} is at {np.degrees(q_rows[k, j]):.1f} deg at cycle "
+                         f"{cyc[k]}, outside the limits of '{robot.name}' [{np.degrees(robot.q_min[j]):.0f}, "
                          f"{np.degrees(robot.q_max[j]):.0f}] deg")
-    tau, source = _torque(st, robot, path)
-    drive = np.asarray(st.get("drive", np.ones(len(cyc))), int)
+    tau_rows, source = _torque(st, robot, path)
+    rows = len(cyc)
+    drive = np.asarray(st.get("drive", np.ones(rows)), int)
+    fresh = np.asarray(st.get("drive_fresh", np.ones(rows, bool)), bool)
+    state = np.asarray(st["state"], int)
+    stream = int(drive[0]) == 2
+    # The samples and their clock. Cycle k's row is sample k, except on the stream drive, where
+    # the RC7M is the clock (docs/rc7m.md): a cycle without a fresh state is not a period of the
+    # robot's time (the engine held its command and its reference), so the samples are the fresh
+    # rows, counted by the drive's own counter of states received (drive_received), which counts
+    # on while the logger drops messages. Rows the logger dropped are missing samples (NaN), not
+    # a refusal: process() bridges short ones and drops the periods' samples near long ones.
+    if stream:
+        sel = fresh
+        if "drive_received" in st:
+            clock = np.asarray(st["drive_received"], np.int64)
+        elif np.all(np.diff(cyc) == 1):
+            clock = np.cumsum(fresh)
+        else:
+            raise IdentError(f"{path}: a stream-drive log with gaps and no drive_received counter: its samples "
+                             "cannot be placed on the RC7M's clock")
+    else:
+        sel = np.ones(rows, bool)
+        clock = cyc
+    idx = np.flatnonzero(sel)
+    if len(idx) < 2:
+        raise IdentError(f"{path}: no fresh drive sample in the log")
+    ck = clock[idx]
+    if np.any(np.diff(ck) <= 0):
+        raise IdentError(f"{path}: the drive's sample counter does not increase (not one run)")
+    K = int(ck[-1] - ck[0] + 1)
+    at = ck - ck[0]
+    present = np.zeros(K, bool)
+    present[at] = True
+    nanq = np.full((K, n), np.nan)
+    q, q_ref, tau = nanq.copy(), nanq.copy(), nanq.copy()
+    q[at], tau[at] = q_rows[idx], tau_rows[idx]
+    q_ref[at] = np.asarray(st["q_ref"], float)[idx, :n]
+    good = np.zeros(K, bool)
+    ok_row = fresh & (state <= 2) & np.isfinite(q_rows).all(1) & np.isfinite(tau_rows).all(1)
+    if "drive_lost" in st:  # RC7M ticks the engine never saw: the command acted longer than its period
+        lost = np.asarray(st["drive_lost"], np.int64)[idx]
+        ok_row_sel = ok_row[idx] & np.r_[True, np.diff(lost) == 0]
+    else:
+        ok_row_sel = ok_row[idx]
+    good[at] = ok_row_sel
+    _bridge(q, tau, good, present)  # short holes the logger left (in place)
     if torque_delay is None:
         # the torque acting at the sample instant t_k: a command computed in cycle k is held over
         # [t_k, t_k+1] in-process (sim, b-CAP: a delay of half a period) and over [t_k+1, t_k+2] on the
         # stream drive (applied at the RC7M's next tick, docs/rc7m.md): 1.5 periods. A measured current
         # reported at cycle k flowed over the previous period: -0.5.
-        torque_delay = -0.5 if source.startswith("measured") else (1.5 if int(drive[0]) == 2 else 0.5)
+        torque_delay = -0.5 if source.startswith("measured") else (1.5 if stream else 0.5)
     if torque_delay:
-        k = np.arange(len(tau), dtype=float)
+        k = np.arange(K, dtype=float)
         tau = np.stack([np.interp(k - torque_delay, k, tau[:, j]) for j in range(n)], axis=1)
-    # the excitation's start: the cycle whose next references are e(dt), e(2 dt), ...
+        good &= np.isfinite(tau).all(1)  # a missing sample spoils the shifted torque beside it
+    # the excitation's start: the sample c0 whose next references are e(dt), e(2 dt), ... (found by any
+    # of the first 50 references, so a sample the logger dropped there does not lose the start)
     e = excitation.trajectory()
     M = int(round(excitation.period * 1000))
     dt = 1e-3
-    ref, _, _ = e.evaluate(np.arange(1, 51) * dt)
+    L = 50
+    ref, _, _ = e.evaluate(np.arange(1, L + 1) * dt)
     scale = max(1e-9, float(np.abs(ref - e.start).max()))
-    d1 = np.abs(q_ref[1:] - ref[0]).max(1)
-    cand = np.flatnonzero(d1 < 1e-9 * max(1.0, scale) + 1e-12)
+    tol = 1e-9 * max(1.0, scale) + 1e-12
     c0 = None
-    for c in cand:
-        if c + 50 < len(q_ref) and np.abs(q_ref[c + 1:c + 51] - ref).max() < 1e-9:
-            c0 = int(c)
+    tried = set()
+    for j in range(L):
+        for r in np.flatnonzero(np.abs(q_ref - ref[j]).max(1) < tol):
+            c = int(r) - 1 - j
+            if c < 0 or c + L >= K or c in tried:
+                continue
+            tried.add(c)
+            w = q_ref[c + 1:c + L + 1]
+            have = np.isfinite(w).all(1)
+            if have.sum() >= L // 2 and np.abs(w[have] - ref[have]).max() < 1e-9:
+                c0 = c
+                break
+        if c0 is not None or len(tried) > 1000:
             break
     if c0 is None:
         raise IdentError(f"{path}: this excitation never started in the log (its reference is not in q_ref): "
                          "the wrong excitation file, or the engine refused it (status.last_refusal 9: the "
                          "reference was not at rest at its start)")
-    fresh = np.asarray(st.get("drive_fresh", np.ones(len(cyc), bool)), bool)
-    steps = np.where(drive == 2, fresh, True)  # the stream drive's reference advances per fresh sample
-    phase = np.cumsum(steps) - np.cumsum(steps)[c0]
+    phase = np.arange(K) - c0
     total = e.periods * M
-    inside = (np.arange(len(cyc)) >= c0) & (phase >= 0) & (phase < total)
-    if phase[-1] < total:
-        raise IdentError(f"{path}: the excitation is cut short: the log ends {phase[-1] * dt:.2f} s into it, "
+    if phase[-1] < total - 1:
+        raise IdentError(f"{path}: the excitation is cut short: the log ends {(phase[-1] + 1) * dt:.2f} s into it, "
                          f"of {total * dt:.2f} s ({e.periods} periods)")
-    state = np.asarray(st["state"], int)
-    good = fresh & (state <= 2)
-    if "drive_lost" in st:  # RC7M ticks the engine never saw: the command acted longer than its cycle
-        lost = np.asarray(st["drive_lost"], np.int64)
-        good &= np.r_[True, np.diff(lost) == 0]
+    inside = (phase >= 0) & (phase < total)
     phase = np.where(inside, phase, -1)
-    period_ok = np.ones(e.periods, bool)
-    for p in range(e.periods):
-        w = inside & (phase // M == p)
-        period_ok[p] = bool(good[w].all()) and int(w.sum()) >= M
+    period_ok = np.array([bool(good[inside & (phase // M == p)].all()) for p in range(e.periods)])
     return Run(q=q, tau=tau, phase=phase, good=good, period_ok=period_ok, samples_per_period=M, dt=dt,
-               torque_source=source, source=path)
+               torque_source=source, source=path, missing=int(K - present.sum()), present=present)
 
 
 @dataclasses.dataclass
 class Data:
-    """One averaged period, decimated: q, qd, qdd, tau (S, n); tau_std: per joint, the
-    torque's spread over periods [N m] (one sample, one period); periods used."""
+    """One averaged period, decimated: q, qd, qdd, tau (S, n), each sample the mean
+    over the periods that hold it usable (count); t: its time in the period [s];
+    tau_std: per joint, the torque's spread over periods [N m] (one sample, one
+    period); periods: those that gave at least one sample."""
     q: np.ndarray
     qd: np.ndarray
     qdd: np.ndarray
@@ -601,6 +681,8 @@ class Data:
     cutoff_hz: float
     decimate: int
     torque_source: str
+    t: np.ndarray = None      # (S,) [s]
+    count: np.ndarray = None  # (S,) periods averaged
 
 
 def _runs_of(mask: np.ndarray):
@@ -649,27 +731,39 @@ def process(run: Run, cutoff_hz: float = CUTOFF_HZ, decimate: int = DECIMATE, sk
         fq[s], fd[s], fdd[s], ft[s] = qf[edge:-edge], qd[edge:-edge], qdd[edge:-edge], tf[edge:-edge]
         fc[s] = cf[edge:-edge]
     P = len(run.period_ok)
+    S = M // decimate
+    cols = []  # per period p >= skip_periods: (S,) sample rows, one per decimated phase
     use = []
-    blocks = []
+    ok = np.isfinite(fq).all(1) & np.isfinite(fd).all(1) & np.isfinite(fdd).all(1) & np.isfinite(ft).all(1)
     for p in range(skip_periods, P):
-        if not run.period_ok[p]:
+        i0 = np.flatnonzero(run.phase == p * M)  # the phase counts up by one per sample
+        if len(i0) == 0 or i0[0] + M > len(ok):
             continue
-        idx = np.flatnonzero(run.phase // M == p)[:M]
-        if len(idx) < M or np.isnan(fq[idx]).any():
-            continue
-        use.append(p)
-        blocks.append(idx[::decimate])
-    if len(use) < 1:
+        r = i0[0] + np.arange(0, M, decimate)
+        if ok[r].any():
+            use.append(p)
+            cols.append(np.where(ok[r], r, -1))
+    count = np.sum([c >= 0 for c in cols], axis=0) if cols else np.zeros(S, int)
+    keep = count >= 1
+    if not keep.any():
         bad = [p for p in range(P) if not run.period_ok[p]]
         raise IdentError(f"{run.source}: no usable period: {P} periods, {skip_periods} skipped as the start "
                          f"transient, {len(bad)} with a stale drive sample, a fault or motors off "
-                         f"(periods {bad[:10]}); record more periods")
-    stack = lambda X: np.stack([X[i] for i in blocks])  # noqa: E731
-    Q, QD, QDD, TAU, CO = stack(fq), stack(fd), stack(fdd), stack(ft), stack(fc)
-    tau_std = TAU.std(0, ddof=1).mean(0) if len(use) > 1 else np.full(n, np.nan)
-    return Data(q=Q.mean(0), qd=QD.mean(0), qdd=QDD.mean(0), tau=TAU.mean(0), coulomb=CO.mean(0), tau_std=tau_std,
-                periods=use,
-                cutoff_hz=cutoff_hz, decimate=decimate, torque_source=run.torque_source)
+                         f"(periods {bad[:10]}), {run.missing} samples missing from the log, and no sample of "
+                         "the period usable in any of them; record more periods")
+
+    def mean(X):  # (S_kept, n): the mean over the periods that hold each sample
+        V = np.stack([np.where((c >= 0)[:, None], X[np.maximum(c, 0)], np.nan) for c in cols])[:, keep]
+        return np.nanmean(V, axis=0), V
+
+    (Qm, _), (QDm, _), (QDDm, _), (COm, _) = mean(fq), mean(fd), mean(fdd), mean(fc)
+    TAUm, TAU = mean(ft)
+    two = count[keep] >= 2
+    tau_std = np.nanstd(TAU[:, two], axis=0, ddof=1).mean(0) if two.sum() >= 10 else np.full(n, np.nan)
+    t = np.arange(S)[keep] * decimate * run.dt
+    return Data(q=Qm, qd=QDm, qdd=QDDm, tau=TAUm, coulomb=COm, tau_std=tau_std, periods=use,
+                cutoff_hz=cutoff_hz, decimate=decimate, torque_source=run.torque_source, t=t,
+                count=count[keep])
 
 
 # ---------------------------------------------------------------- estimation
@@ -1015,11 +1109,10 @@ def compare_control(identified_scenario, scenario: str = "thesis_noise", moves=(
 
 
 def plot_control(result: dict, path) -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend is left alone
 
-    fig, ax = plt.subplots(1, len(result), figsize=(5 * len(result), 3.2))
+    fig = Figure(figsize=(5 * len(result), 3.2))
+    ax = fig.subplots(1, len(result))
     ax = np.atleast_1d(ax)
     for a, (move, r) in zip(ax, result.items()):
         j = np.arange(1, len(r["a_priori"]) + 1)
@@ -1033,7 +1126,6 @@ def plot_control(result: dict, path) -> Path:
     ax[0].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
-    plt.close(fig)
     return Path(path)
 
 
@@ -1062,14 +1154,13 @@ def significant_parameters(beta_true: np.ndarray, Wj: np.ndarray, tau: np.ndarra
 
 # ---------------------------------------------------------------- figures
 def plot_validation(result: dict, path, title: str = "held-out torque") -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend is left alone
 
     data, pred = result["data"], result["pred"]
     n = pred.shape[1]
-    t = np.arange(len(pred)) * 1e-3 * data.decimate
-    fig, ax = plt.subplots(n, 1, figsize=(10, 1.7 * n), sharex=True)
+    t = data.t
+    fig = Figure(figsize=(10, 1.7 * n))
+    ax = fig.subplots(n, 1, sharex=True)
     for j in range(n):
         ax[j].plot(t, data.tau[:, j], "k", lw=1.2, label="measured")
         ax[j].plot(t, pred[:, j], "C1--", lw=1, label="identified model")
@@ -1084,19 +1175,17 @@ def plot_validation(result: dict, path, title: str = "held-out torque") -> Path:
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
-    plt.close(fig)
     return Path(path)
 
 
 def plot_excitation(exc: Excitation, robot, path) -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend is left alone
 
     t = np.arange(0, exc.period, 1e-3)
     q, qd, qdd = exc.trajectory().evaluate(t)
     n = q.shape[1]
-    fig, ax = plt.subplots(n, 2, figsize=(10, 1.6 * n), sharex=True)
+    fig = Figure(figsize=(10, 1.6 * n))
+    ax = fig.subplots(n, 2, sharex=True)
     for j in range(n):
         ax[j, 0].plot(t, np.degrees(q[:, j]), "C0")
         for lim in (robot.q_min[j], robot.q_max[j]):
@@ -1113,7 +1202,6 @@ def plot_excitation(exc: Excitation, robot, path) -> Path:
                  f"cond {exc.info.get('design', {}).get('condition', float('nan')):.1f}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
-    plt.close(fig)
     return Path(path)
 
 

@@ -252,15 +252,48 @@ def test_the_engine_log_file_reads_as_the_in_process_status(short, vp, tmp_path)
     assert a.period_ok.all() and a.samples_per_period == 1000
 
 
+def test_a_log_with_holes_fits_as_the_whole_log(short, vp, base, prior):
+    """lcm-logger is not real-time: it drops messages when the machine is loaded. The
+    samples it dropped are missing, not a refusal: short holes (<= 8 ms) are bridged by
+    a spline, a long one costs the samples near it in its period, a stale drive sample
+    restarts the filter. The fit on such a log is the whole log's, within its noise."""
+    e, log = short
+    st = ident.status_from_simulation(log, vp)
+    N = len(st["cycle"])
+    rng = np.random.default_rng(11)
+    singles = rng.choice(np.arange(1000, N), 200, replace=False)           # isolated drops
+    bursts = np.concatenate([np.arange(s, s + rng.integers(2, 9)) for s in rng.choice(np.arange(1000, N - 10), 20)])
+    drop = np.unique(np.r_[np.arange(2500, 2537), singles, bursts])          # and one 37 ms hole
+    holes = {k: np.delete(v, drop, axis=0) for k, v in st.items()}
+    holes["drive_fresh"] = holes["drive_fresh"].copy()
+    holes["drive_fresh"][rng.choice(np.arange(1000, len(holes["cycle"])), 5, replace=False)] = False
+    a, b = ident.run_from_status(holes, e, vp), ident.run_from_status(st, e, vp)
+    assert a.missing == len(drop) and b.missing == 0
+    da, db = ident.process(a), ident.process(b)
+    assert len(da.periods) == len(db.periods) == e.periods - 1
+    assert len(da.t) >= 0.7 * len(db.t)     # what the holes cost: 84 of 100 samples kept (seed 11)
+    fa = ident.estimate(da, vp, base=base, prior=prior)
+    fb = ident.estimate(db, vp, base=base, prior=prior)
+    # the same model: it predicts the whole log's torque nearly as the whole log's fit does (this short
+    # excitation leaves some base parameters ill-determined, so they are compared by what they predict)
+    ma = ident.torque_metrics(ident.predict(fa.robot, db), db.tau)
+    mb = ident.torque_metrics(ident.predict(fb.robot, db), db.tau)
+    ratio = ma["rms_over_peak"] / mb["rms_over_peak"]
+    print(f"holes: {a.missing} samples missing, {len(da.t)} of {len(db.t)} kept; R {ma['R'].round(5)}; "
+          f"RMS error / the whole log's fit's {ratio.round(2)}")
+    assert (ma["R"] >= 0.999).all(), ma["R"]
+    assert ratio.max() < 2.5, ratio   # measured 1.7 (joint 6), 1.0-1.3 elsewhere
+
+
 def test_bad_input_is_refused_naming_the_cause(short, vp, base, prior, tmp_path):
     import lcm
 
     e, log = short
     st = ident.status_from_simulation(log, vp)
-    # a log with gaps (the logger dropped messages)
-    gappy = {k: np.delete(v, np.s_[2500:2537], axis=0) for k, v in st.items()}
-    with pytest.raises(ident.IdentError, match=r"gaps: 37 status messages missing in 1 gap\(s\), the first after cycle 2499"):
-        ident.run_from_status(gappy, e, vp)
+    # two engines on one channel (the cycles go back)
+    twice = {k: np.concatenate([v, v]) for k, v in st.items()}
+    with pytest.raises(ident.IdentError, match="cycles do not increase"):
+        ident.run_from_status(twice, e, vp)
     # the wrong robot: another kinematics than the excitation was designed for, or another joint count
     with pytest.raises(ident.IdentError, match="wrong robot: the excitation was designed for 'vp6242'"):
         ident.run_from_status(st, e, densort.vp6242_thesis_dh().model)
@@ -279,9 +312,9 @@ def test_bad_input_is_refused_naming_the_cause(short, vp, base, prior, tmp_path)
     pos = dict(st, controller=np.full(len(st["cycle"]), 5))
     with pytest.raises(ident.IdentError, match="position-mode run .* without a measured current"):
         ident.run_from_status(pos, e, vp)
-    # stale drive samples in every period after the first: nothing left to average
+    # no fresh drive sample after the first period: nothing left to average
     stale = dict(st, drive_fresh=st["drive_fresh"].copy())
-    stale["drive_fresh"][np.arange(1000, len(stale["cycle"]), 700)] = False
+    stale["drive_fresh"][1000:] = False
     with pytest.raises(ident.IdentError, match="no usable period"):
         ident.process(ident.run_from_status(stale, e, vp))
     # too little excitation: only joint 1 moves -> the base regressor is rank-deficient
@@ -445,28 +478,22 @@ def test_stream_drive_torque_mode_run_fits(short, procs, tmp_path, vp, base, pri
         excitation: {{file: {exc_path.name}, start_s: 0.5}}
         drive: {{type: stream, transport: udp, host: 127.0.0.1, port: 5010}}
     """))
-    # A log with gaps is refused (the fit needs every cycle). lcm-logger is not real-time and can
-    # drop messages when the machine is loaded: such a run says nothing about the drive or the fit,
-    # and is run again, at most 3 times in all, each gap printed (as the stream tests rerun VM holds).
-    for attempt in range(3):
-        log_path = tmp_path / f"stream{attempt}.lcmlog"
-        logger = _rt_logger(procs, log_path)
-        emu, sport, _ = procs.emulator(cfg, extra=["--realtime", "--watchdog-ms", "100"], stream="udp", bcap="off")
-        eng = procs.engine(cfg, duration=7.5, extra=["--drive", f"stream+udp://127.0.0.1:{sport}", "--realtime"],
-                           pin=True)
-        assert eng.wait(40) == 0
-        procs.stop_logger(logger)
-        procs.stop(emu)
-        try:
-            run = ident.read_run(log_path, e6, vp)
-            break
-        except ident.IdentError as err:
-            if "the log has gaps" not in str(err) or attempt == 2:
-                raise
-            print(f"stream attempt {attempt}: {err}")
-    print(f"stream: usable periods {run.period_ok.astype(int)}")
-    assert run.period_ok[1:].sum() >= 2, run.period_ok
+    # One run: lcm-logger may drop messages under load and the VM may hold the RC7M's tick;
+    # the samples missing or stale are dropped from the average, not the run.
+    log_path = tmp_path / "stream.lcmlog"
+    logger = _rt_logger(procs, log_path)
+    emu, sport, _ = procs.emulator(cfg, extra=["--realtime", "--watchdog-ms", "100"], stream="udp", bcap="off")
+    eng = procs.engine(cfg, duration=7.5, extra=["--drive", f"stream+udp://127.0.0.1:{sport}", "--realtime"],
+                       pin=True)
+    assert eng.wait(40) == 0
+    procs.stop_logger(logger)
+    procs.stop(emu)
+    run = ident.read_run(log_path, e6, vp)
     data = ident.process(run)
+    print(f"stream: periods wholly usable {run.period_ok.astype(int)}, {run.missing} samples missing from the log, "
+          f"{len(data.t)} of {1000 // data.decimate} samples of the period kept, averaged over "
+          f"{data.count.min()}-{data.count.max()} periods")
+    assert len(data.t) >= 0.8 * (1000 // data.decimate) and np.median(data.count) >= 2
     fit = ident.estimate(data, vp, base=base, prior=prior)
     m = ident.torque_metrics(ident.predict(fit.robot, data), data.tau)
     print(f"stream fit: R {m['R'].round(5)}, RMS / peak {(100 * m['rms_over_peak']).round(2)} %")
