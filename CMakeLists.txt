@@ -191,6 +191,19 @@ if(DENSORT_BUILD_TESTS)
   target_compile_definitions(densort_sanitized_tests PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")
   add_test(NAME Sanitized.ReceivePathAndDecoders COMMAND densort_sanitized_tests)
   set_tests_properties(Sanitized.ReceivePathAndDecoders PROPERTIES ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1:abort_on_error=1;UBSAN_OPTIONS=print_stacktrace=1")
+
+  # The I/O <-> RT hand-offs (densort/mailbox.hpp, and the Engine's use of them)
+  # under ThreadSanitizer: any data race fails the test. Not in `all`: tools/test builds it.
+  add_executable(densort_tsan_tests EXCLUDE_FROM_ALL ${DENSORT_SOURCES} tests/cpp/test_tsan_mailboxes.cpp)
+  target_include_directories(densort_tsan_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include
+                             ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src ${orocos_kdl_INCLUDE_DIRS})
+  target_link_libraries(densort_tsan_tests PRIVATE Eigen3::Eigen ${orocos_kdl_LIBRARIES} ${KDL_PARSER_LIB} urdfdom::urdfdom_model
+                        yaml-cpp PkgConfig::SODIUM GTest::gtest_main Threads::Threads)
+  target_compile_options(densort_tsan_tests PRIVATE -fsanitize=thread -fno-omit-frame-pointer -O1 -g -Wno-deprecated-copy)
+  target_link_options(densort_tsan_tests PRIVATE -fsanitize=thread)
+  target_compile_definitions(densort_tsan_tests PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")
+  add_test(NAME Tsan.MailboxesAndEngineThreads COMMAND densort_tsan_tests)
+  set_tests_properties(Tsan.MailboxesAndEngineThreads PROPERTIES ENVIRONMENT "TSAN_OPTIONS=halt_on_error=1:abort_on_error=1")
 endif()
 
 # ---------------------------------------------------------------- benchmarks
