@@ -59,8 +59,9 @@ add_library(densort STATIC ${DENSORT_SOURCES})
 target_include_directories(densort PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include ${orocos_kdl_INCLUDE_DIRS}
                                    PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
 find_library(KDL_PARSER_LIB kdl_parser REQUIRED)  # URDF -> KDL (libkdl-parser-dev)
+find_package(nlohmann_json 3 REQUIRED)            # JSON files: weights, excitations (nlohmann-json3-dev)
 target_link_libraries(densort PUBLIC Eigen3::Eigen ${orocos_kdl_LIBRARIES} ${KDL_PARSER_LIB} Threads::Threads
-                              PRIVATE urdfdom::urdfdom_model yaml-cpp PkgConfig::SODIUM)
+                              PRIVATE urdfdom::urdfdom_model yaml-cpp nlohmann_json::nlohmann_json PkgConfig::SODIUM)
 target_compile_options(densort PRIVATE -Wall -Wextra -Wno-deprecated-copy)
 # KDL's headers trip -Wdeprecated-copy on gcc 12; it is KDL's, not ours.
 
@@ -122,7 +123,6 @@ target_link_libraries(densort-engine PRIVATE densort_io lcm-static CLI11::CLI11 
 target_compile_options(densort-engine PRIVATE -Wall -Wextra -Wno-deprecated-copy)
 # ---------------------------------------------------------------- densort-rc7m-emu
 # the emulator's parts, each a file (cpp/apps/rc7m_emu/emulator.hpp)
-find_package(nlohmann_json 3 REQUIRED)
 add_executable(densort-rc7m-emu
   cpp/apps/rc7m_emu/main.cpp cpp/apps/rc7m_emu/options.cpp cpp/apps/rc7m_emu/emulator.cpp cpp/apps/rc7m_emu/arm.cpp
   cpp/apps/rc7m_emu/injector.cpp cpp/apps/rc7m_emu/stream_server.cpp cpp/apps/rc7m_emu/bcap_server.cpp
@@ -185,7 +185,7 @@ if(DENSORT_BUILD_TESTS)
   target_include_directories(densort_sanitized_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include
                              ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src ${orocos_kdl_INCLUDE_DIRS} ${LCM_CPP_DIR})
   target_link_libraries(densort_sanitized_tests PRIVATE Eigen3::Eigen ${orocos_kdl_LIBRARIES} ${KDL_PARSER_LIB} urdfdom::urdfdom_model
-                        yaml-cpp PkgConfig::SODIUM lcm-coretypes GTest::gtest_main Threads::Threads)
+                        yaml-cpp nlohmann_json::nlohmann_json PkgConfig::SODIUM lcm-coretypes GTest::gtest_main Threads::Threads)
   target_compile_options(densort_sanitized_tests PRIVATE ${DENSORT_SAN_FLAGS} -Wno-deprecated-copy)
   target_link_options(densort_sanitized_tests PRIVATE -fsanitize=address,undefined)
   target_compile_definitions(densort_sanitized_tests PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")
@@ -198,7 +198,7 @@ if(DENSORT_BUILD_TESTS)
   target_include_directories(densort_tsan_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include
                              ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src ${orocos_kdl_INCLUDE_DIRS})
   target_link_libraries(densort_tsan_tests PRIVATE Eigen3::Eigen ${orocos_kdl_LIBRARIES} ${KDL_PARSER_LIB} urdfdom::urdfdom_model
-                        yaml-cpp PkgConfig::SODIUM GTest::gtest_main Threads::Threads)
+                        yaml-cpp nlohmann_json::nlohmann_json PkgConfig::SODIUM GTest::gtest_main Threads::Threads)
   target_compile_options(densort_tsan_tests PRIVATE -fsanitize=thread -fno-omit-frame-pointer -O1 -g -Wno-deprecated-copy)
   target_link_options(densort_tsan_tests PRIVATE -fsanitize=thread)
   target_compile_definitions(densort_tsan_tests PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")

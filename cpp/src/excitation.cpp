@@ -5,7 +5,7 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "yaml_util.hpp"
+#include "json_util.hpp"
 
 namespace densort {
 
@@ -32,45 +32,41 @@ ExcitationTrajectory::ExcitationTrajectory(const VectorJ& q0, const Coefficients
     }
 }
 
+// The excitation file (docs/identification.md): strict JSON, read with
+// nlohmann-json; every refusal names the file and the field.
 ExcitationTrajectory ExcitationTrajectory::load(const std::string& path, int dof) {
   using namespace detail;
-  const YAML::Node root = yaml_load_file(path);
-  if (!root.IsMap()) yaml_fail(path, "(top level)", "expected a mapping (an excitation file)");
-  if (yaml_string(root, "format", path, "format") != "densort-excitation")
-    yaml_fail(path, "format", "expected 'densort-excitation'", &root);
-  if (yaml_double(root, "version", path, "version") != 1.0) yaml_fail(path, "version", "only version 1 is known", &root);
-  const double f = yaml_double(root, "frequency_hz", path, "frequency_hz");
-  const double periods = yaml_double(root, "periods", path, "periods");
-  if (periods != std::floor(periods) || periods < 1 || periods > 100000)
-    yaml_fail(path, "periods", "must be an integer in 1..100000", &root);
-  const auto q0v = yaml_vector(root, "q0", path, "q0", dof);
+  const Json root = json_load_file(path);
+  if (!root.is_object()) json_fail(path, "(top level)", "expected a JSON object (an excitation file)");
+  if (json_string(json_at(root, "format", path, "format"), path, "format") != "densort-excitation")
+    json_fail(path, "format", "expected 'densort-excitation'");
+  if (json_integer(json_at(root, "version", path, "version"), path, "version", 0, 1000000) != 1)
+    json_fail(path, "version", "only version 1 is known");
+  const double f = json_number(json_at(root, "frequency_hz", path, "frequency_hz"), path, "frequency_hz");
+  const long periods = json_integer(json_at(root, "periods", path, "periods"), path, "periods", 1, 100000);
+  const std::vector<double> q0v = json_numbers(json_at(root, "q0", path, "q0"), path, "q0", dof);
   auto read = [&](const char* key) {
-    const YAML::Node m = root[key];
-    if (!m || !m.IsSequence() || static_cast<int>(m.size()) != dof)
-      yaml_fail(path, key, "expected " + std::to_string(dof) + " rows (one per joint) of harmonics", &root);
-    const int L = m[0].IsSequence() ? static_cast<int>(m[0].size()) : 0;
+    const Json& m = json_at(root, key, path, key);
+    if (!m.is_array() || static_cast<int>(m.size()) != dof)
+      json_fail(path, key, "expected " + std::to_string(dof) + " rows (one per joint) of harmonics");
+    const int L = m[0].is_array() ? static_cast<int>(m[0].size()) : 0;
     if (L < 1 || L > kMaxHarmonics)
-      yaml_fail(path, key, "expected 1.." + std::to_string(kMaxHarmonics) + " harmonics per joint", &m);
+      json_fail(path, key, "expected 1.." + std::to_string(kMaxHarmonics) + " harmonics per joint");
     Coefficients c(dof, L);
     for (int i = 0; i < dof; ++i) {
-      const std::string f = std::string(key) + "[" + std::to_string(i) + "]";
-      if (!m[i].IsSequence() || static_cast<int>(m[i].size()) != L)
-        yaml_fail(path, f, "expected " + std::to_string(L) + " numbers (every joint has the same harmonics)", &m);
-      for (int l = 0; l < L; ++l) {
-        try {
-          c(i, l) = m[i][l].as<double>();
-        } catch (const YAML::Exception&) {
-          yaml_fail(path, f + "[" + std::to_string(l) + "]", "expected a number", &m);
-        }
-        if (!std::isfinite(c(i, l))) yaml_fail(path, f + "[" + std::to_string(l) + "]", "must be finite", &m);
-      }
+      const std::string fi = std::string(key) + "[" + std::to_string(i) + "]";
+      const Json& row = m[static_cast<std::size_t>(i)];
+      if (!row.is_array() || static_cast<int>(row.size()) != L)
+        json_fail(path, fi, "expected " + std::to_string(L) + " numbers (every joint has the same harmonics)");
+      const std::vector<double> v = json_numbers(row, path, fi, L);
+      for (int l = 0; l < L; ++l) c(i, l) = v[static_cast<std::size_t>(l)];
     }
     return c;
   };
   const Coefficients a = read("a"), b = read("b");
-  if (a.cols() != b.cols()) yaml_fail(path, "b", "a and b must have the same number of harmonics", &root);
+  if (a.cols() != b.cols()) json_fail(path, "b", "a and b must have the same number of harmonics");
   VectorJ q0(dof);
-  for (int i = 0; i < dof; ++i) q0(i) = q0v[i];
+  for (int i = 0; i < dof; ++i) q0(i) = q0v[static_cast<std::size_t>(i)];
   try {
     return ExcitationTrajectory(q0, a, b, f, static_cast<int>(periods));
   } catch (const std::invalid_argument& e) {

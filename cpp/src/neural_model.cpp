@@ -3,7 +3,7 @@
 #include <cmath>
 #include <stdexcept>
 
-#include "yaml_util.hpp"
+#include "json_util.hpp"
 
 namespace densort {
 
@@ -29,128 +29,120 @@ NeuralInverseModel::Feature parse_feature(const std::string& s, const std::strin
   throw std::invalid_argument(where + ": unknown feature '" + s + "' (q, qd, qdd, sin_q, cos_q)");
 }
 
-Eigen::VectorXd vec(const YAML::Node& node, const std::string& where, const std::string& field, long size) {
-  if (!node || !node.IsSequence()) detail::yaml_fail(where, field, "expected a list of numbers", nullptr);
-  if (size >= 0 && static_cast<long>(node.size()) != size)
-    detail::yaml_fail(where, field, "expected " + std::to_string(size) + " numbers, got " + std::to_string(node.size()));
-  Eigen::VectorXd v(node.size());
-  for (std::size_t i = 0; i < node.size(); ++i) {
-    try {
-      v(i) = node[i].as<double>();
-    } catch (const YAML::Exception&) {
-      detail::yaml_fail(where, field + "[" + std::to_string(i) + "]", "expected a number");
-    }
-    if (!std::isfinite(v(i))) detail::yaml_fail(where, field + "[" + std::to_string(i) + "]", "must be finite");
-  }
-  return v;
+Eigen::VectorXd vec(const detail::Json& node, const std::string& where, const std::string& field, long size) {
+  const std::vector<double> v = detail::json_numbers(node, where, field, size);
+  return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<long>(v.size()));
+}
+
+const detail::Json& field(const detail::Json& obj, const char* key, const std::string& where, const std::string& f) {
+  return detail::json_at(obj, key, where, f + key);
 }
 
 }  // namespace
 
+// The weight file (docs/nn.md, "Weight file"): strict JSON, read with
+// nlohmann-json; every refusal names the file and the field.
 std::unique_ptr<NeuralInverseModel> NeuralInverseModel::load(const std::string& path, int dof) {
   using namespace detail;
-  const YAML::Node root = yaml_load_file(path);  // JSON is YAML's flow subset
-  if (!root.IsMap()) yaml_fail(path, "(top level)", "expected a JSON object");
-  if (yaml_string(root, "format", path, "format") != "densort-nn") yaml_fail(path, "format", "expected \"densort-nn\"");
-  const int version = static_cast<int>(yaml_double(root, "version", path, "version"));
+  const Json root = json_load_file(path);
+  if (!root.is_object()) json_fail(path, "(top level)", "expected a JSON object");
+  if (json_string(json_at(root, "format", path, "format"), path, "format") != "densort-nn")
+    json_fail(path, "format", "expected \"densort-nn\"");
+  const long version = json_integer(json_at(root, "version", path, "version"), path, "version", 0, 1000000);
   if (version != 1 && version != 2)
-    yaml_fail(path, "version", "unsupported version " + std::to_string(version) + " (this build reads 1 and 2)");
-  const int file_dof = static_cast<int>(yaml_double(root, "dof", path, "dof"));
+    json_fail(path, "version", "unsupported version " + std::to_string(version) + " (this build reads 1 and 2)");
+  const long file_dof = json_integer(json_at(root, "dof", path, "dof"), path, "dof", 0, 1000000);
   if (file_dof != dof)
-    yaml_fail(path, "dof", "the network is for " + std::to_string(file_dof) + " joints, the robot has " + std::to_string(dof));
+    json_fail(path, "dof", "the network is for " + std::to_string(file_dof) + " joints, the robot has " + std::to_string(dof));
   std::unique_ptr<NeuralInverseModel> m(new NeuralInverseModel());
   m->n_ = dof;
   m->source_ = path;
-  const YAML::Node nets = root["networks"];
-  if (!nets || !nets.IsSequence() || nets.size() == 0) yaml_fail(path, "networks", "expected a non-empty list");
+  const Json& nets = json_at(root, "networks", path, "networks");
+  if (!nets.is_array() || nets.empty()) json_fail(path, "networks", "expected a non-empty list");
   std::vector<int> covered(dof, 0);
   for (std::size_t k = 0; k < nets.size(); ++k) {
     const std::string f = "networks[" + std::to_string(k) + "].";
-    const YAML::Node N = nets[k];
+    const Json& N = nets[k];
+    if (!N.is_object()) json_fail(path, "networks[" + std::to_string(k) + "]", "expected an object");
     Net net;
-    const YAML::Node in = N["inputs"];
-    if (!in || !in.IsSequence() || in.size() == 0) yaml_fail(path, f + "inputs", "expected a list of [feature, joint]");
+    const Json& in = field(N, "inputs", path, f);
+    if (!in.is_array() || in.empty()) json_fail(path, f + "inputs", "expected a list of [feature, joint]");
     for (std::size_t i = 0; i < in.size(); ++i) {
-      if (!in[i].IsSequence() || in[i].size() != 2) yaml_fail(path, f + "inputs[" + std::to_string(i) + "]", "expected [feature, joint]");
-      const Feature fe = parse_feature(in[i][0].as<std::string>(), path + ": " + f + "inputs");
-      int j = -1;
-      try {
-        j = in[i][1].as<int>();
-      } catch (const YAML::Exception&) {
-        yaml_fail(path, f + "inputs[" + std::to_string(i) + "][1]", "expected a joint index");
-      }
-      if (j < 0 || j >= dof) yaml_fail(path, f + "inputs[" + std::to_string(i) + "][1]", "joint index out of range");
-      net.inputs.emplace_back(fe, j);
+      const std::string fi = f + "inputs[" + std::to_string(i) + "]";
+      if (!in[i].is_array() || in[i].size() != 2) json_fail(path, fi, "expected [feature, joint]");
+      const Feature fe = parse_feature(json_string(in[i][0], path, fi + "[0]"), path + ": " + f + "inputs");
+      const long j = json_integer(in[i][1], path, fi + "[1]", -1000000, 1000000);
+      if (j < 0 || j >= dof) json_fail(path, fi + "[1]", "joint index out of range");
+      net.inputs.emplace_back(fe, static_cast<int>(j));
     }
     const long ni = static_cast<long>(net.inputs.size());
-    net.in_offset = vec(N["input_offset"], path, f + "input_offset", ni);
-    net.in_scale = vec(N["input_scale"], path, f + "input_scale", ni);
-    const YAML::Node outs = N["outputs"];
-    if (!outs || !outs.IsSequence() || outs.size() == 0) yaml_fail(path, f + "outputs", "expected a list of joint indices");
+    net.in_offset = vec(field(N, "input_offset", path, f), path, f + "input_offset", ni);
+    net.in_scale = vec(field(N, "input_scale", path, f), path, f + "input_scale", ni);
+    const Json& outs = field(N, "outputs", path, f);
+    if (!outs.is_array() || outs.empty()) json_fail(path, f + "outputs", "expected a list of joint indices");
     for (std::size_t i = 0; i < outs.size(); ++i) {
-      const int j = outs[i].as<int>();
-      if (j < 0 || j >= dof) yaml_fail(path, f + "outputs", "joint index out of range");
-      if (covered[j]++) yaml_fail(path, f + "outputs", "joint " + std::to_string(j) + " is predicted by two networks");
-      net.outputs.push_back(j);
+      const long j = json_integer(outs[i], path, f + "outputs[" + std::to_string(i) + "]", -1000000, 1000000);
+      if (j < 0 || j >= dof) json_fail(path, f + "outputs", "joint index out of range");
+      if (covered[j]++) json_fail(path, f + "outputs", "joint " + std::to_string(j) + " is predicted by two networks");
+      net.outputs.push_back(static_cast<int>(j));
     }
     const long no = static_cast<long>(net.outputs.size());
-    net.out_scale = vec(N["output_scale"], path, f + "output_scale", no);
-    net.out_offset = vec(N["output_offset"], path, f + "output_offset", no);
-    const YAML::Node layers = N["layers"];
-    if (!layers || !layers.IsSequence() || layers.size() == 0) yaml_fail(path, f + "layers", "expected a non-empty list");
+    net.out_scale = vec(field(N, "output_scale", path, f), path, f + "output_scale", no);
+    net.out_offset = vec(field(N, "output_offset", path, f), path, f + "output_offset", no);
+    const Json& layers = field(N, "layers", path, f);
+    if (!layers.is_array() || layers.empty()) json_fail(path, f + "layers", "expected a non-empty list");
     long width = ni;
     for (std::size_t l = 0; l < layers.size(); ++l) {
       const std::string lf = f + "layers[" + std::to_string(l) + "].";
-      const YAML::Node L = layers[l];
-      const YAML::Node W = L["weight"];
-      if (!W || !W.IsSequence() || W.size() == 0) yaml_fail(path, lf + "weight", "expected a list of rows");
+      const Json& L = layers[l];
+      const Json& W = field(L, "weight", path, lf);
+      if (!W.is_array() || W.empty()) json_fail(path, lf + "weight", "expected a list of rows");
       Layer layer;
       layer.W.resize(static_cast<long>(W.size()), width);
-      for (std::size_t r = 0; r < W.size(); ++r) {
-        const Eigen::VectorXd row = vec(W[r], path, lf + "weight[" + std::to_string(r) + "]", width);
-        layer.W.row(static_cast<long>(r)) = row.transpose();
-      }
-      layer.b = vec(L["bias"], path, lf + "bias", static_cast<long>(W.size()));
-      layer.act = parse_act(yaml_string(L, "activation", path, lf + "activation"), path + ": " + lf + "activation");
+      for (std::size_t r = 0; r < W.size(); ++r)
+        layer.W.row(static_cast<long>(r)) = vec(W[r], path, lf + "weight[" + std::to_string(r) + "]", width).transpose();
+      layer.b = vec(field(L, "bias", path, lf), path, lf + "bias", static_cast<long>(W.size()));
+      layer.act = parse_act(json_string(field(L, "activation", path, lf), path, lf + "activation"), path + ": " + lf + "activation");
       layer.h = Eigen::VectorXd::Zero(static_cast<long>(W.size()));
       width = static_cast<long>(W.size());
       net.layers.push_back(std::move(layer));
     }
-    if (const YAML::Node H = N["head"]) {
+    if (N.contains("head")) {
+      const Json& H = N["head"];
       const std::string hf = f + "head.";
-      if (yaml_string(H, "type", path, hf + "type") != "rigid_body") yaml_fail(path, hf + "type", "expected \"rigid_body\"");
-      if (no != dof) yaml_fail(path, f + "outputs", "a rigid_body head predicts every joint");
+      if (json_string(field(H, "type", path, hf), path, hf + "type") != "rigid_body") json_fail(path, hf + "type", "expected \"rigid_body\"");
+      if (no != dof) json_fail(path, f + "outputs", "a rigid_body head predicts every joint");
       for (long i = 0; i < no; ++i)
-        if (net.outputs[static_cast<std::size_t>(i)] != i) yaml_fail(path, f + "outputs", "a rigid_body head lists joints 0..n-1 in order");
+        if (net.outputs[static_cast<std::size_t>(i)] != i) json_fail(path, f + "outputs", "a rigid_body head lists joints 0..n-1 in order");
       if (version < 2)
-        yaml_fail(path, hf + "type", "version-1 rigid_body heads are not read: they scaled M per row, so it was not symmetric; retrain");
+        json_fail(path, hf + "type", "version-1 rigid_body heads are not read: they scaled M per row, so it was not symmetric; retrain");
       net.rigid = true;
-      net.qd_scale = vec(H["qd_scale"], path, hf + "qd_scale", dof);
-      net.mass_scale = vec(H["mass_scale"], path, hf + "mass_scale", dof);
-      net.viscous = vec(H["viscous"], path, hf + "viscous", dof);
-      net.coulomb_v = vec(H["coulomb_velocity"], path, hf + "coulomb_velocity", -1);
+      net.qd_scale = vec(field(H, "qd_scale", path, hf), path, hf + "qd_scale", dof);
+      net.mass_scale = vec(field(H, "mass_scale", path, hf), path, hf + "mass_scale", dof);
+      net.viscous = vec(field(H, "viscous", path, hf), path, hf + "viscous", dof);
+      net.coulomb_v = vec(field(H, "coulomb_velocity", path, hf), path, hf + "coulomb_velocity", -1);
       for (long c = 0; c < net.coulomb_v.size(); ++c)
-        if (!(net.coulomb_v(c) > 0)) yaml_fail(path, hf + "coulomb_velocity", "must be > 0");
-      const YAML::Node C = H["coulomb"];
-      if (!C || !C.IsSequence() || static_cast<long>(C.size()) != dof) yaml_fail(path, hf + "coulomb", "expected one row per joint");
+        if (!(net.coulomb_v(c) > 0)) json_fail(path, hf + "coulomb_velocity", "must be > 0");
+      const Json& C = field(H, "coulomb", path, hf);
+      if (!C.is_array() || static_cast<long>(C.size()) != dof) json_fail(path, hf + "coulomb", "expected one row per joint");
       net.coulomb.resize(dof, net.coulomb_v.size());
       for (int i = 0; i < dof; ++i)
-        net.coulomb.row(i) = vec(C[i], path, hf + "coulomb[" + std::to_string(i) + "]", net.coulomb_v.size()).transpose();
+        net.coulomb.row(i) = vec(C[static_cast<std::size_t>(i)], path, hf + "coulomb[" + std::to_string(i) + "]", net.coulomb_v.size()).transpose();
       const long P = static_cast<long>(dof) * (dof + 1) / 2;
       net.vv = Eigen::VectorXd::Zero(P);
       net.dqdd = Eigen::VectorXd::Zero(dof);
       if (width != P + dof * P + dof)
-        yaml_fail(path, f + "layers", "a rigid_body head needs " + std::to_string(P + dof * P + dof) +
+        json_fail(path, f + "layers", "a rigid_body head needs " + std::to_string(P + dof * P + dof) +
                                           " outputs (M, C, g), the last layer has " + std::to_string(width));
     } else if (width != no) {
-      yaml_fail(path, f + "layers", "the last layer has " + std::to_string(width) + " outputs but 'outputs' lists " +
+      json_fail(path, f + "layers", "the last layer has " + std::to_string(width) + " outputs but 'outputs' lists " +
                                         std::to_string(no) + " joints");
     }
     net.x = Eigen::VectorXd::Zero(ni);
     m->nets_.push_back(std::move(net));
   }
   for (int j = 0; j < dof; ++j)
-    if (!covered[j]) yaml_fail(path, "networks", "no network predicts joint " + std::to_string(j));
+    if (!covered[j]) json_fail(path, "networks", "no network predicts joint " + std::to_string(j));
   return m;
 }
 

@@ -498,3 +498,29 @@ def test_stream_drive_torque_mode_run_fits(short, procs, tmp_path, vp, base, pri
     m = ident.torque_metrics(ident.predict(fit.robot, data), data.tau)
     print(f"stream fit: R {m['R'].round(5)}, RMS / peak {(100 * m['rms_over_peak']).round(2)} %")
     assert (m["R"] >= 0.999).all(), m["R"]
+
+
+def test_excitation_files_are_strict_json(short, tmp_path):
+    """The engine reads the excitation with nlohmann-json (docs/identification.md):
+    a key written twice, NaN, a harmonic that is not a number, YAML are refused,
+    naming the file and the field."""
+    e, _ = short
+    good = tmp_path / "good.json"
+    e.save(good)
+    text = good.read_text()
+    d = json.loads(text)
+    bad_a = json.loads(text)
+    bad_a["a"][2][1] = "0.1"
+    cases = {
+        "dup.json": (text.replace('"periods":', '"periods": 2, "periods":', 1), "field 'periods': written twice"),
+        "nan.json": (json.dumps(dict(d, frequency_hz=float("nan"))), "malformed JSON"),
+        "str.json": (json.dumps(bad_a), r"field 'a\[2\]\[1\]': expected a number"),
+        "float_periods.json": (json.dumps(dict(d, periods=2.5)), "field 'periods': expected an integer"),
+        "yaml.json": ("format: densort-excitation\nversion: 1\n", "malformed JSON"),
+    }
+    _core.ExcitationTrajectory.load(str(good), 6)
+    for name, (body, message) in cases.items():
+        p = tmp_path / name
+        p.write_text(body)
+        with pytest.raises(ValueError, match=message):
+            _core.ExcitationTrajectory.load(str(p), 6)

@@ -142,15 +142,34 @@ def test_shipped_networks_load_and_match_torch():
     (lambda w: w["networks"][0]["layers"][1]["weight"][0].append(1.0), r"layers\[1\].weight\[0\]"),
     (lambda w: w["networks"][1].update(outputs=[2, 4, 5]), "joint 2 is predicted by two networks"),
     (lambda w: w["networks"][0]["inputs"].__setitem__(0, ["q", 9]), "joint index out of range"),
-    (lambda w: w["networks"][0]["layers"][0]["bias"].__setitem__(0, float("nan")), "must be finite"),
+    (lambda w: w["networks"][0]["layers"][0]["bias"].__setitem__(0, float("nan")), "malformed JSON"),  # NaN is not JSON
+    (lambda w: w["networks"][0]["layers"][0]["bias"].__setitem__(0, "1.0"), r"layers\[0\].bias\[0\]': expected a number"),
+    (lambda w: w["networks"][0].update(outputs=[0.5]), r"outputs\[0\]': expected an integer"),
 ])
 def test_bad_weight_files_are_refused_naming_the_field(tmp_path, mutate, message):
     w = _random_weights(np.random.default_rng(1))
     mutate(w)
     p = tmp_path / "bad.json"
-    p.write_text(json.dumps(w).replace("NaN", ".nan"))
+    p.write_text(json.dumps(w))
     with pytest.raises(ValueError, match=message):
         _core.NeuralInverseModel(str(p))
+
+
+def test_weight_files_are_strict_json(tmp_path):
+    """Read with nlohmann-json (docs/nn.md): a key written twice, a value out of a
+    double's range, YAML and comments are refused, naming the file and the cause."""
+    text = densort.data_path("nn/default.json").read_text()
+    cases = {
+        "dup.json": (text.replace('"dof":', '"dof": 6, "dof":', 1), "field 'dof': written twice"),
+        "huge.json": (text.replace('"networks":', '"x": 1e999, "networks":', 1), "malformed JSON: .*number overflow"),
+        "yaml.json": ("format: densort-nn\nversion: 2\n", "malformed JSON"),
+        "comment.json": ("// a comment\n" + text, "malformed JSON"),
+    }
+    for name, (body, message) in cases.items():
+        p = tmp_path / name
+        p.write_text(body)
+        with pytest.raises(ValueError, match=message):
+            _core.NeuralInverseModel(str(p))
 
 
 def test_unreadable_weight_files(tmp_path):
