@@ -161,7 +161,7 @@ class Excitation:
              "q0": self.q0.tolist(), "a": self.a.tolist(), "b": self.b.tolist()}
         d.update(self.info)
         Path(path).parent.mkdir(parents=True, exist_ok=True)
-        Path(path).write_text(json.dumps(d, indent=1))
+        Path(path).write_text(json.dumps(d, indent=1, allow_nan=False))
 
     @staticmethod
     def load(path) -> "Excitation":
