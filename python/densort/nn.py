@@ -595,7 +595,7 @@ def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int
 
 def export(weights: dict, path) -> None:
     """Write the weight file (JSON, "densort-nn" version 2)."""
-    Path(path).write_text(json.dumps(weights, allow_nan=False)  # strict JSON: the C++ reader refuses NaN)
+    Path(path).write_text(json.dumps(weights, allow_nan=False))  # strict JSON: the C++ reader refuses NaN
 
 
 def torch_reference(weights: dict, q, qd, qdd) -> np.ndarray:
