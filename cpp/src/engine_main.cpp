@@ -84,7 +84,6 @@ std::int64_t mono_ms() {
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return static_cast<std::int64_t>(ts.tv_sec) * 1000 + ts.tv_nsec / 1000000;
 }
-double mono_us(const timespec& t) { return t.tv_sec * 1e6 + t.tv_nsec * 1e-3; }
 
 /// Another engine on this URL? Listen for DENSORT_STATUS for `seconds`
 /// before starting: two engines on one URL would interleave their status and
@@ -181,10 +180,8 @@ void on_request(const lcm::ReceiveBuffer* rb, const std::string& channel, IoCont
   io->lcm->publish(io::kReplyChannel, bytes.data(), static_cast<unsigned>(bytes.size()));
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  Args args;
+/// The command line. Returns -1 to go on, else the exit code (help: 0, a bad argument: 2).
+int parse_args(int argc, char** argv, Args& args) {
   CLI::App app{
       "densort-engine: the densort real-time engine. Runs the dissertation's controllers at 1 kHz against a drive "
       "(the simulated VP6242 plant in-process, or an RC7M / RC8 over its stream or b-CAP) and is driven over LCM by "
@@ -226,7 +223,11 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "densort-engine: %s\n(densort-engine --help lists the options)\n", e.what());
     return 2;
   }
-  EngineConfig cfg;
+  return -1;
+}
+
+/// The config file, with --drive applied. -1 to go on, else 2.
+int load_config(const Args& args, EngineConfig& cfg) {
   try {
     cfg = load_engine_config(args.config);
     if (!args.drive.empty()) {
@@ -237,27 +238,35 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "densort-engine: config refused: %s\n", e.what());
     return 2;
   }
-  // the key (before anything moves)
-  auth::Key key;
+  return -1;
+}
+
+/// The key, before anything moves (docs/engine.md, "Authentication and
+/// authority"). -1 to go on, else 6.
+int load_key(const Args& args, auth::Key& key) {
   if (args.insecure) {
     std::fprintf(stderr,
                  "densort-engine: WARNING: --insecure: authentication is OFF. Any process that can reach the LCM "
                  "group can move the arm, change its gains and controller, and spoof status. Status says "
                  "authenticated = false.\n");
-  } else {
-    const std::string path = args.key.empty() ? auth::default_key_path() : args.key;
-    try {
-      bool created = false;
-      key = args.key.empty() ? auth::load_or_create_key(path, &created) : auth::load_key(path);
-      if (created && !args.quiet)
-        std::fprintf(stderr, "densort-engine: created a new key at %s (mode 0600); clients on this host find it there\n",
-                     path.c_str());
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "densort-engine: %s\n", e.what());
-      return 6;
-    }
+    return -1;
   }
-  lcm::LCM lcm(args.url);
+  const std::string path = args.key.empty() ? auth::default_key_path() : args.key;
+  try {
+    bool created = false;
+    key = args.key.empty() ? auth::load_or_create_key(path, &created) : auth::load_key(path);
+    if (created && !args.quiet)
+      std::fprintf(stderr, "densort-engine: created a new key at %s (mode 0600); clients on this host find it there\n",
+                   path.c_str());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "densort-engine: %s\n", e.what());
+    return 6;
+  }
+  return -1;
+}
+
+/// LCM and the engine (which connects its drive). -1 to go on, else 3, 5, 4 or 2.
+int open_lcm_and_engine(const Args& args, const EngineConfig& cfg, lcm::LCM& lcm, std::unique_ptr<Engine>& engine) {
   if (!lcm.good()) {
     std::fprintf(stderr,
                  "densort-engine: LCM unavailable at '%s' (no multicast route? run inside tools/netns-run, or see "
@@ -273,7 +282,6 @@ int main(int argc, char** argv) {
                  static_cast<long long>(other), args.url.c_str());
     return 5;
   }
-  std::unique_ptr<Engine> engine;
   try {
     engine = std::make_unique<Engine>(cfg);
   } catch (const std::runtime_error& e) {
@@ -283,6 +291,135 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "densort-engine: config refused: %s\n", e.what());
     return 2;
   }
+  return -1;
+}
+
+/// The I/O thread's work while the loop runs: LCM in (through the Gate),
+/// replies, signed status every cycle, timing at 2 Hz (docs/engine.md).
+class IoThread {
+ public:
+  IoThread(const Args& args, lcm::LCM& lcm, Engine& engine, io::Gate& gate, io::Outbox& out, Loop& loop)
+      : args_(args), lcm_(lcm), engine_(engine), gate_(gate), out_(out), loop_(loop),
+        virtual_clock_(args.clock == "virtual") {}
+
+  /// Until the loop is done and every status is published.
+  void run() {
+    bool warned = false;
+    for (;;) {
+      if (g_signal.load()) loop_.stop();
+      if (args_.realtime && !warned && !args_.quiet && loop_.realtime_known()) {
+        warned = true;
+        if (!loop_.realtime_in_effect())
+          std::fprintf(stderr, "densort-engine: warning: --realtime not permitted here (%s); running with normal scheduling\n",
+                       loop_.realtime_refusal().c_str());
+      }
+      // Up to 256 messages per iteration, so a burst drains in a few ms and a
+      // renewal queued behind it is seen before the lease's deadline is judged.
+      if (lcm_.handleTimeout(1) > 0)
+        for (int k = 0; k < 255 && lcm_.handleTimeout(0) > 0; ++k) {
+        }
+      publish_replies();
+      const bool any = publish_statuses();
+      if (loop_.done() && !any && engine_.status_backlog() == 0) break;
+    }
+  }
+  /// After the loop joined: the last replies; after the drive stopped: the last timing.
+  void last_replies() { publish_replies(); }
+  void last_timing() {
+    publish_timing(virtual_clock_ ? static_cast<std::int64_t>(engine_.cycles() * engine_.dt() * 1e6) : realtime_us());
+  }
+  std::int64_t published() const { return published_; }
+
+ private:
+  bool publish_statuses() {
+    bool any = false;
+    const double dt = engine_.dt();
+    while (engine_.pop_status(s_)) {
+      any = true;
+      const auto& bytes = out_.status(s_, engine_, mono_ms());
+      lcm_.publish(io::kStatusChannel, bytes.data(), static_cast<unsigned>(bytes.size()));
+      ++published_;
+      if (!virtual_clock_) {
+        wake_.add(s_.wake_us);
+        if (s_.wake_us + s_.compute_us > dt * 1e6) ++overruns_;
+      }
+      compute_.add(s_.compute_us);
+      const std::int64_t now = virtual_clock_ ? s_.utime : realtime_us();
+      if (now - last_timing_us_ >= 500000) {
+        publish_timing(s_.utime);
+        last_timing_us_ = now;
+      }
+    }
+    return any;
+  }
+  void publish_timing(std::int64_t utime) {
+    densort::timing_t t;
+    t.utime = utime;
+    t.cycles = engine_.cycles();
+    t.overruns = overruns_ + loop_.missed();
+    t.status_dropped = engine_.status_dropped();
+    t.wake_p50_us = wake_.percentile(0.5);
+    t.wake_p99_us = wake_.percentile(0.99);
+    t.wake_p999_us = wake_.percentile(0.999);
+    t.wake_max_us = wake_.max;
+    t.compute_p50_us = compute_.percentile(0.5);
+    t.compute_p99_us = compute_.percentile(0.99);
+    t.compute_max_us = compute_.max;
+    t.realtime = loop_.realtime_in_effect();
+    t.virtual_clock = virtual_clock_;
+    const auto& bytes = out_.timing(t);
+    lcm_.publish(io::kTimingChannel, bytes.data(), static_cast<unsigned>(bytes.size()));
+  }
+  void publish_replies() {
+    replies_.clear();
+    gate_.poll(mono_ms(), replies_);
+    ReplyEvent r;
+    while (engine_.pop_reply(r)) replies_.push_back(r);
+    for (const ReplyEvent& e : replies_) {
+      const auto& bytes = out_.reply(e, gate_.lease_holder(), realtime_us());
+      lcm_.publish(io::kReplyChannel, bytes.data(), static_cast<unsigned>(bytes.size()));
+    }
+  }
+
+  const Args& args_;
+  lcm::LCM& lcm_;
+  Engine& engine_;
+  io::Gate& gate_;
+  io::Outbox& out_;
+  Loop& loop_;
+  const bool virtual_clock_;
+  Histogram wake_, compute_;
+  std::int64_t overruns_ = 0, last_timing_us_ = 0, published_ = 0;
+  StatusSample s_{};
+  std::vector<ReplyEvent> replies_;
+};
+
+void print_summary(const Engine& engine, const io::Gate& gate, std::int64_t published, double wall_s) {
+  const auto& n = gate.counters();
+  std::fprintf(stderr,
+               "densort-engine: stopped after %lld cycles (%lld status published, %lld dropped, %lld refusals; "
+               "messages %lld: %lld malformed, %lld old version, %lld unauthenticated, %lld replayed, %lld not from "
+               "the lease holder; state %s, %.1f s wall)\n",
+               static_cast<long long>(engine.cycles()), static_cast<long long>(published),
+               static_cast<long long>(engine.status_dropped()), static_cast<long long>(engine.refusals()),
+               static_cast<long long>(n.messages), static_cast<long long>(n.malformed),
+               static_cast<long long>(n.old_version), static_cast<long long>(n.unauthenticated),
+               static_cast<long long>(n.replayed), static_cast<long long>(n.not_holder), to_string(engine.state()), wall_s);
+}
+
+}  // namespace
+
+// Flags, then the LCM wiring around the library's Engine and Loop.
+int main(int argc, char** argv) {
+  Args args;
+  EngineConfig cfg;
+  auth::Key key;
+  int rc;
+  if ((rc = parse_args(argc, argv, args)) >= 0 || (rc = load_config(args, cfg)) >= 0 || (rc = load_key(args, key)) >= 0)
+    return rc;
+  lcm::LCM lcm(args.url);
+  std::unique_ptr<Engine> engine;
+  if ((rc = open_lcm_and_engine(args, cfg, lcm, engine)) >= 0) return rc;
   const std::int64_t instance = auth::random_id();
   io::GateConfig gc;
   gc.authenticate = !args.insecure;
@@ -309,12 +446,10 @@ int main(int argc, char** argv) {
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
 
-  const bool virtual_clock = args.clock == "virtual";
-  const double dt = engine->dt();
   LoopOptions lo;
-  lo.clock = virtual_clock ? ClockKind::kVirtual : ClockKind::kWall;
+  lo.clock = args.clock == "virtual" ? ClockKind::kVirtual : ClockKind::kWall;
   lo.max_rate_hz = args.max_rate;
-  lo.max_cycles = args.duration > 0 ? static_cast<std::int64_t>(std::llround(args.duration / dt)) : -1;
+  lo.max_cycles = args.duration > 0 ? static_cast<std::int64_t>(std::llround(args.duration / engine->dt())) : -1;
   lo.realtime = args.realtime;
   std::unique_ptr<Loop> loop;
   try {
@@ -325,93 +460,16 @@ int main(int argc, char** argv) {
   }
   const std::int64_t t0_us = realtime_us();
   loop->start();
-
   if (!args.quiet)
     std::fprintf(stderr, "densort-engine: running (%s clock, controller %s, scenario %s, lcm %s, instance %lld, %s)\n",
                  args.clock.c_str(), to_string(cfg.controller), cfg.scenario.name.c_str(), args.url.c_str(),
                  static_cast<long long>(instance), args.insecure ? "INSECURE" : "authenticated");
-  Histogram wake, compute;
-  std::int64_t overruns = 0, last_timing_us = 0, published = 0;
-  StatusSample s;
-  std::vector<ReplyEvent> replies;
-  auto publish_timing = [&](std::int64_t utime) {
-    densort::timing_t t;
-    t.utime = utime;
-    t.cycles = engine->cycles();
-    t.overruns = overruns + loop->missed();
-    t.status_dropped = engine->status_dropped();
-    t.wake_p50_us = wake.percentile(0.5);
-    t.wake_p99_us = wake.percentile(0.99);
-    t.wake_p999_us = wake.percentile(0.999);
-    t.wake_max_us = wake.max;
-    t.compute_p50_us = compute.percentile(0.5);
-    t.compute_p99_us = compute.percentile(0.99);
-    t.compute_max_us = compute.max;
-    t.realtime = loop->realtime_in_effect();
-    t.virtual_clock = virtual_clock;
-    const auto& bytes = out.timing(t);
-    lcm.publish(io::kTimingChannel, bytes.data(), static_cast<unsigned>(bytes.size()));
-  };
-  auto publish_replies = [&] {
-    replies.clear();
-    gate.poll(mono_ms(), replies);
-    ReplyEvent r;
-    while (engine->pop_reply(r)) replies.push_back(r);
-    for (const ReplyEvent& e : replies) {
-      const auto& bytes = out.reply(e, gate.lease_holder(), realtime_us());
-      lcm.publish(io::kReplyChannel, bytes.data(), static_cast<unsigned>(bytes.size()));
-    }
-  };
-  bool warned = false;
-  for (;;) {
-    if (g_signal.load()) loop->stop();
-    if (args.realtime && !warned && !args.quiet && loop->realtime_known()) {
-      warned = true;
-      if (!loop->realtime_in_effect())
-        std::fprintf(stderr, "densort-engine: warning: --realtime not permitted here (%s); running with normal scheduling\n",
-                     loop->realtime_refusal().c_str());
-    }
-    // Up to 256 messages per iteration, so a burst drains in a few ms and a
-    // renewal queued behind it is seen before the lease's deadline is judged.
-    if (lcm.handleTimeout(1) > 0)
-      for (int k = 0; k < 255 && lcm.handleTimeout(0) > 0; ++k) {
-      }
-    publish_replies();
-    bool any = false;
-    while (engine->pop_status(s)) {
-      any = true;
-      const auto& bytes = out.status(s, *engine, mono_ms());
-      lcm.publish(io::kStatusChannel, bytes.data(), static_cast<unsigned>(bytes.size()));
-      ++published;
-      if (!virtual_clock) {
-        wake.add(s.wake_us);
-        if (s.wake_us + s.compute_us > dt * 1e6) ++overruns;
-      }
-      compute.add(s.compute_us);
-      const std::int64_t now = virtual_clock ? s.utime : realtime_us();
-      if (now - last_timing_us >= 500000) {
-        publish_timing(s.utime);
-        last_timing_us = now;
-      }
-    }
-    if (loop->done() && !any && engine->status_backlog() == 0) break;
-  }
+  IoThread io(args, lcm, *engine, gate, out, *loop);
+  io.run();
   loop->join();
-  publish_replies();
+  io.last_replies();
   engine->shutdown_drive();
-  publish_timing(virtual_clock ? static_cast<std::int64_t>(engine->cycles() * dt * 1e6) : realtime_us());
-  if (!args.quiet) {
-    const auto& n = gate.counters();
-    std::fprintf(stderr,
-                 "densort-engine: stopped after %lld cycles (%lld status published, %lld dropped, %lld refusals; "
-                 "messages %lld: %lld malformed, %lld old version, %lld unauthenticated, %lld replayed, %lld not from "
-                 "the lease holder; state %s, %.1f s wall)\n",
-                 static_cast<long long>(engine->cycles()), static_cast<long long>(published),
-                 static_cast<long long>(engine->status_dropped()), static_cast<long long>(engine->refusals()),
-                 static_cast<long long>(n.messages), static_cast<long long>(n.malformed),
-                 static_cast<long long>(n.old_version), static_cast<long long>(n.unauthenticated),
-                 static_cast<long long>(n.replayed), static_cast<long long>(n.not_holder), to_string(engine->state()),
-                 (realtime_us() - t0_us) * 1e-6);
-  }
+  io.last_timing();
+  if (!args.quiet) print_summary(*engine, gate, io.published(), (realtime_us() - t0_us) * 1e-6);
   return 0;
 }
