@@ -17,7 +17,9 @@ ControlCycle::ControlCycle(const RobotModel& robot, std::unique_ptr<Controller> 
       traj_(robot.q_min(), robot.q_max()),
       rec_(robot.n),
       old_out_(robot.n),
-      eps_keep_(VectorJ::Zero(robot.n)) {
+      eps_keep_(VectorJ::Zero(robot.n)),
+      eps_old_gains_(VectorJ::Zero(robot.n)),
+      action_keep_(VectorJ::Zero(robot.n)) {
   if (!controller || controller->dof() != n_) throw std::invalid_argument("ControlCycle: controller/robot mismatch");
   const int k = static_cast<int>(controller->kind());
   if (k < 1 || k >= kMaxLaws) throw std::invalid_argument("ControlCycle: controller id out of range");
@@ -127,16 +129,23 @@ void ControlCycle::reprime(const VectorJ& q_measured) noexcept {
   pending_gains_ = false;
 }
 
-void ControlCycle::start_blend() noexcept {
+void ControlCycle::start_blend(const VectorJ& q) noexcept {
   // Called on a fresh cycle with no fade in progress and a request pending.
+  // What carries over is the integral's action, the model error it holds at
+  // rest (Controller::integral_action, docs/engine.md "Switching laws and
+  // gains"), not eps; the old law (or the old gains) keeps its own eps for the fade.
   if (pending_ && pending_ != active_) {
-    pending_->set_integral(active_->integral());  // eps carries over
+    active_->integral_action(q, action_keep_);
+    pending_->set_integral_action(q, action_keep_);
     old_ = active_;
     active_ = pending_;
   } else if (pending_gains_) {
     old_pid_ = active_->pid();
     old_vs_ = active_->vs();
+    active_->integral_action(q, action_keep_);
+    eps_old_gains_ = active_->integral();
     active_->set_gains_unchecked(new_pid_, new_vs_);
+    active_->set_integral_action(q, action_keep_);
     old_gains_ = true;
   }
   if (old_ || old_gains_) blend_total_ = blend_left_ = pending_blend_ > dt_ ? pending_blend_ : dt_;
@@ -169,20 +178,20 @@ void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
   rec_.q = s.q;
   rec_.qd = est_.update(s.q, h);                                    // estimate
   const ControlInput in{&rec_.q, &rec_.qd, &rec_.q_d, &rec_.qd_d, &rec_.qdd_d, dt_};
-  if (blend_left_ <= 0.0 && (pending_ || pending_gains_)) start_blend();
+  if (blend_left_ <= 0.0 && (pending_ || pending_gains_)) start_blend(rec_.q);
   rec_.blending = blend_left_ > 0.0;
   if (rec_.blending) {
     // Cross-fade: the old law (another controller, or the old gains) and the
     // new one both run on this cycle's input; l = 0 on the switch cycle.
     const double l = 1.0 - blend_left_ / blend_total_;
-    eps_keep_ = active_->integral();
     if (old_) {
-      // one integral: the old law follows the new one's (if the new one has one)
-      if (active_->integrates()) old_->set_integral(eps_keep_);
-      old_->compute(in, old_out_);
+      old_->compute(in, old_out_);  // the old law, on its own integral
     } else {
+      eps_keep_ = active_->integral();  // the old gains, on the old gains' integral
       active_->set_gains_unchecked(old_pid_, old_vs_);
+      active_->set_integral(eps_old_gains_);
       active_->compute(in, old_out_);
+      eps_old_gains_ = active_->integral();
       active_->set_integral(eps_keep_);
       active_->set_gains_unchecked(new_pid_, new_vs_);
     }

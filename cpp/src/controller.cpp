@@ -110,6 +110,48 @@ Controller::Controller(ControllerKind kind, CommandInterface interface, std::sha
   v_ = VectorJ::Zero(n_);
   q_x_ = VectorJ::Zero(n_);
   qd_x_ = VectorJ::Zero(n_);
+  m_keep_ = VectorJ::Ones(n_);
+}
+
+void Controller::inertia_diagonal(const VectorJ& q, VectorJ& m) noexcept {
+  m.setOnes(n_);
+  if (!action_needs_inertia()) return;
+  // M_hat_ii(q) = tau(q, 0, e_i)_i - tau(q, 0, 0)_i: tau is affine in qdd (workspaces of compute())
+  qd_x_.setZero(n_);
+  u_.setZero(n_);
+  model_raw_->tau(q, qd_x_, u_, q_x_);  // q_x_ = the torque at rest, g(q)
+  for (int i = 0; i < n_; ++i) {
+    u_.setZero(n_);
+    u_(i) = 1.0;
+    model_raw_->tau(q, qd_x_, u_, v_);
+    const double mii = v_(i) - q_x_(i);
+    m(i) = mii > 1e-9 && std::isfinite(mii) ? mii : 1.0;
+  }
+}
+
+void Controller::integral_action(const VectorJ& q, VectorJ& c) noexcept {
+  inertia_diagonal(q, m_keep_);
+  c.setZero(n_);
+  for (int i = 0; i < n_; ++i) c(i) = action(i, eps_(i), m_keep_(i));
+}
+
+void Controller::set_integral_action(const VectorJ& q, const VectorJ& c) noexcept {
+  inertia_diagonal(q, m_keep_);
+  for (int i = 0; i < n_; ++i) {
+    eps_(i) = 0.0;
+    if (!integrates() || !std::isfinite(c(i))) continue;
+    const double m = m_keep_(i);
+    auto f = [&](double x) { return action(i, x, m) - c(i); };
+    double lo = -1.0, hi = 1.0;
+    for (int k = 0; k < 80 && f(lo) > 0.0; ++k) lo *= 2.0;
+    for (int k = 0; k < 80 && f(hi) < 0.0; ++k) hi *= 2.0;
+    if (!(f(lo) <= 0.0 && f(hi) >= 0.0)) continue;  // no integral action (ki = 0, no VS): eps = 0
+    for (int it = 0; it < 200 && hi - lo > 1e-15 * (1.0 + std::abs(lo) + std::abs(hi)); ++it) {
+      const double mid = 0.5 * (lo + hi);
+      (f(mid) < 0.0 ? lo : hi) = mid;
+    }
+    eps_(i) = 0.5 * (lo + hi);
+  }
 }
 
 void Controller::set_gains(const PidGains& pid, const VsGains& vs, bool force) {

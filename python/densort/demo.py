@@ -72,9 +72,8 @@ def main(argv=None) -> int:
         with Client(URL, timeout=10.0) as c:
             s = c.status()
             print(f"demo: engine up — {describe(s).splitlines()[0]}")
-            # the certified VS law first, from rest; then CT + PID. (The other way round, the switch comes with
-            # CT + PID's 20° lag and its integral eps, carried over for a bumpless switch: the VS surface's large
-            # eps weight (F, docs/lmi.md) then winds the error up past the following-error limit, fault 27.)
+            # the certified VS law first, from rest; then CT + PID. (Either order works: a switch carries the
+            # integral's action over, not eps, docs/engine.md "Switching laws and gains".)
             c.select_controller("ctpid_vs")
             for name in ("ctpid_vs", "ctpid"):
                 if name == "ctpid_vs":

@@ -489,3 +489,62 @@ def test_pd_gravity_in_the_engine_reaches_a_target_at_rest(tmp_path):
             err = np.degrees(np.abs(s["q"] - target))
             assert np.all(err <= bound), (scenario, err, bound)
             assert np.degrees(np.abs(eng.log()["e"])).max() > 0.5    # it lags while moving (no feed-forward)
+
+
+# ---------------------------------------------------------------- switching carries the integral's action
+def _settled_ctpid(seconds=3.0):
+    """CT + PID (3.5) on the thesis scenario (model 15-20 % off on purpose), after a move
+    and `seconds` at rest: the integral holds the model error, with degrees of error left."""
+    eng = densort.Engine("engine/thesis.yaml")
+    eng.move([30, 20, 110, 10, 30, 0], 2.0, degrees=True)
+    eng.run(seconds)
+    return eng
+
+
+def _err(eng):
+    s = eng.status()
+    return np.degrees(np.abs(s["q"] - s["q_ref"]))
+
+
+@pytest.mark.parametrize("law, law_name", [(3, "ctpid_vs"), (2, "ctpid")])
+def test_a_switch_at_rest_carries_the_model_error_the_integral_holds(law, law_name):
+    """Switching laws carries the integral's action (docs/engine.md, "Switching laws and
+    gains"), not eps: CT + PID held 6-8 deg of error with eps = error / ki, and the certified
+    VS law took that eps to its sliding surface Y = F_eps eps + F_e e + F_ed ed = 0, i.e. to
+    e = -0.93 eps: 33 deg. Now the error only shrinks after the switch."""
+    eng = _settled_ctpid()
+    if law_name == "ctpid":   # CT + PID -> open-loop CT -> CT + PID: CT has no integral, CT + PID starts at 0
+        eng.select_controller("ct")
+        eng.run(0.5)
+    before = _err(eng)
+    eng.log(clear=True)
+    eng.select_controller(law_name)
+    eng.run(1.5)
+    log = eng.log()
+    assert int(log["controller"][-1]) == law
+    peak = np.degrees(np.abs(log["q"] - log["q_ref"])).max(axis=0)
+    print(f"{law_name}: |e| at the switch {before.round(2)}, peak after {peak.round(2)} deg")
+    if law_name == "ctpid_vs":
+        assert before.max() > 4.0                         # there was an error to carry (measured 6-8 deg)
+        assert (peak <= before + 0.05).all(), (before, peak)   # it only shrinks (33 deg before the fix)
+        assert _err(eng).max() < 1.0                       # and the VS law takes it out (measured 0.4 deg)
+    else:
+        assert (peak < 45).all() and eng.state == "HOLDING"  # CT left a drift; PID takes over without a fault
+
+
+def test_a_gain_change_at_rest_keeps_the_integrals_action():
+    """ki / 4 at rest: eps x 4, so the integral still holds the model error and the arm goes
+    on as it would have with the old gains; with eps kept, three quarters of what it held
+    would be gone and the arm would sag."""
+    pid, vs, _ = _core.load_gains(str(densort.data_path("gains/certified.yaml")))
+    peaks = {}
+    for change in (False, True):
+        eng = _settled_ctpid()
+        eng.log(clear=True)
+        if change:
+            eng.set_gains(_core.PidGains(np.asarray(pid.kp), np.asarray(pid.kv), np.asarray(pid.ki) / 4), vs)
+        eng.run(0.5)
+        log = eng.log()
+        peaks[change] = np.degrees(np.abs(log["q"] - log["q_ref"])).max(axis=0)
+    print(f"ki/4: peak |e| over the next 0.5 s {peaks[True].round(3)} deg, with the old gains {peaks[False].round(3)}")
+    assert np.abs(peaks[True] - peaks[False]).max() < 0.1, peaks

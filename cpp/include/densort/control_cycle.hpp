@@ -101,7 +101,7 @@ class ControlCycle {
   const VectorJ& tau_max() const noexcept { return tau_max_; }
 
  private:
-  void start_blend() noexcept;
+  void start_blend(const VectorJ& q) noexcept;
   int n_;
   double dt_;
   bool follow_drive_clock_ = false;
@@ -123,7 +123,7 @@ class ControlCycle {
   bool old_gains_ = false;
   double pending_blend_ = 0.0, blend_left_ = 0.0, blend_total_ = 0.0;
   ControlOutput old_out_;
-  VectorJ eps_keep_;
+  VectorJ eps_keep_, eps_old_gains_, action_keep_;
   ExcitationTrajectory* excitation_ = nullptr;  // playing, or null
 };
 

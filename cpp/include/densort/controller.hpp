@@ -179,8 +179,22 @@ class Controller {
   /// it cuts the CT + PID tracking error from 0.0107° to 0.0004° (exact scenario).
   void set_half_step_prediction(bool on) noexcept { half_step_ = on; }
   bool half_step_prediction() const noexcept { return half_step_; }
-  /// Seed the integral eps (rad s), e.g. for a bumpless switch. RT-safe.
+  /// Seed the integral eps (rad s). RT-safe.
   void set_integral(const VectorJ& eps) noexcept { eps_ = eps; }
+  /// What the integral state holds (docs/engine.md, "Switching laws and gains"):
+  /// the acceleration [rad/s^2] it applies at zero error, per joint,
+  ///   c_i = ki_i eps_i                                                 (PID, 3.5)
+  ///   c_i = ki_i eps_i + alpha_i Y_i + beta_i sgn_delta(Y_i), Y_i = F_eps,i eps_i   (+ VS, 7.1, App. E)
+  /// (a torque-injected VS term, §7.2, divided by M_hat_ii(q)). It is the law's
+  /// estimate of the model's error at rest, and what a switch or a gain change
+  /// carries over: eps itself means different things to different laws (a PID
+  /// holds a 1 rad/s^2 error with eps = 1/ki, the certified VS law with about
+  /// 1/(ki + alpha F_eps), 10x less), and carried as is it made a switch from
+  /// CT + PID to CT + PID + VS at rest leave 6 deg of error for 33 deg. RT-safe.
+  void integral_action(const VectorJ& q, VectorJ& c) noexcept;
+  /// Set eps so that integral_action(q) = c: each c_i increases with eps_i, so
+  /// a bisection finds it. A law without an integral keeps eps = 0. RT-safe.
+  void set_integral_action(const VectorJ& q, const VectorJ& c) noexcept;
   /// Swap the inverse model used from the next compute() on; returns the old
   /// one (its owner frees it, outside the RT thread). Same dof required. RT-safe.
   InverseModel* swap_model(InverseModel* m) noexcept {
@@ -198,6 +212,15 @@ class Controller {
   Controller(ControllerKind kind, CommandInterface interface, std::shared_ptr<InverseModel> model, PidGains pid,
              VsGains vs, ModelPoint point);
   void init_gains(const PidGains& pid, const VsGains& vs, bool force) { set_gains(pid, vs, force); }
+  /// c_i(eps_i) of integral_action(); `m` is M_hat_ii(q) where
+  /// action_needs_inertia() says so (else 1).
+  virtual double action(int i, double eps, double m) const noexcept {
+    (void)m;
+    return integrates() ? pid_.ki(i) * eps : 0.0;
+  }
+  virtual bool action_needs_inertia() const noexcept { return false; }
+  /// M_hat_ii(q) into m where action_needs_inertia(), else ones. RT-safe.
+  void inertia_diagonal(const VectorJ& q, VectorJ& m) noexcept;
   /// e = q - q_d, ed = qd - qd_d into out.
   static void errors(const ControlInput& in, ControlOutput& out) noexcept {
     out.e = *in.q - *in.q_d;
@@ -214,6 +237,7 @@ class Controller {
   ModelPoint point_;
   bool half_step_ = true;
   VectorJ eps_, u_, v_, q_x_, qd_x_;  // v_: the VS term (acceleration or torque)
+  VectorJ m_keep_;                    // M_hat_ii of the last integral_action()
 };
 
 /// Parse `pid:` and `vs:` of a gains YAML node; `where` prefixes errors.

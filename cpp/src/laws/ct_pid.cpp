@@ -56,6 +56,18 @@ class CtPid final : public Controller {
     if (with_vs_ && vs_.injection == VsInjection::kTorque) out.tau += v_;  // the dissertation's §7.2
   }
 
+ protected:
+  double action(int i, double eps, double m) const noexcept override {
+    double c = pid_.ki(i) * eps;  // (3.5)
+    if (with_vs_) {
+      const double Y = vs_.f_eps(i) * eps;  // Y at zero error (7.1)
+      const double v = vs_.alpha(i) * Y + vs_.beta(i) * Y / (std::abs(Y) + vs_.boundary_layer);  // App. E
+      c += vs_.injection == VsInjection::kModel ? v : v / m;
+    }
+    return c;
+  }
+  bool action_needs_inertia() const noexcept override { return with_vs_ && vs_.injection == VsInjection::kTorque; }
+
  private:
   bool with_vs_;
 };
