@@ -45,10 +45,13 @@ ct_pid = peak_error(eng.log())
 print(f"CT + PID:      peak |q - q_ref| per joint {ct_pid.round(2)} deg")
 
 # %% [markdown]
-# Switch to CT + PID + VS (the certified variable-structure term, docs/lmi.md):
-# the engine cross-fades from one law to the other (bumpless), and the same
-# move back tracks far better.
+# Switch to CT + PID + VS (the certified variable-structure term, docs/lmi.md).
+# The engine cross-fades from one law to the other and hands over what CT +
+# PID's integral holds (docs/engine.md, "Switching laws and gains"); a second
+# later the lag CT + PID left is gone, and the same move back tracks far better.
 eng.select_controller("ctpid_vs")
+eng.run(1.0)
+print(f"1 s after the switch: |q - q_ref| max {np.degrees(np.abs(eng.status()['q'] - eng.status()['q_ref'])).max():.2f} deg")
 eng.log(clear=True)
 eng.move(home, 2.0, degrees=True)
 ct_pid_vs = peak_error(eng.log())
