@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# The C++ benchmarks of another revision and of this tree, in one run,
+# alternated (old, new, old, new, ...) so that the VM's load falls on both:
+#   bench/compare_revision.sh REV [ROUNDS]     e.g. REV = 856e157 (before issue 13's redesign)
+# Builds REV's benchmark binaries (Release) in a temporary worktree, then runs
+# densort_bench_dynamics, densort_bench_sim and densort_bench_nn of both,
+# ROUNDS times each (default 3). Compare the medians in the output.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+rev=${1:?usage: bench/compare_revision.sh REV [ROUNDS]}
+rounds=${2:-3}
+tools/setup >/dev/null
+old=$(mktemp -d /tmp/densort-rev.XXXXXX)
+trap 'git worktree remove --force "$old" >/dev/null 2>&1 || true' EXIT
+git worktree add --detach -q "$old" "$rev"
+.venv/bin/cmake -S "$old" -B "$old/build" -G Ninja -DCMAKE_BUILD_TYPE=Release -DDENSORT_BUILD_TESTS=OFF \
+  -DDENSORT_BUILD_PYTHON=OFF -DDENSORT_BUILD_BENCH=ON -DPython_EXECUTABLE="$PWD/.venv/bin/python" \
+  -DCMAKE_MAKE_PROGRAM="$PWD/.venv/bin/ninja" >/dev/null
+.venv/bin/cmake --build "$old/build" -j2 --target densort_bench_dynamics densort_bench_sim densort_bench_nn >/dev/null
+for b in dynamics sim nn; do
+  for r in $(seq "$rounds"); do
+    echo "### $b, round $r: $rev"; "$old/build/densort_bench_$b" "$old/python/densort/data"
+    echo "### $b, round $r: this tree ($(git rev-parse --short HEAD))"; build/py/densort_bench_$b python/densort/data
+  done
+done
