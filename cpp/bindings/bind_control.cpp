@@ -84,7 +84,7 @@ void bind_control(py::module_& m) {
       .value("ACTUAL", ModelPoint::kActual, "model evaluated at the measured state (default)")
       .value("DESIRED", ModelPoint::kDesired, "model evaluated at the desired state (Fig. 3.7)");
 
-  py::class_<QuinticTrajectory>(m, "QuinticTrajectory", "Quintic reference generator, C² on retargets (SPEC §3).")
+  py::class_<QuinticTrajectory>(m, "QuinticTrajectory", "Quintic reference generator, C² on retargets (dissertation §2.4, App. B).")
       .def(py::init([](py::object lo, py::object hi) {
              auto a = py::array_t<double>::ensure(lo);
              if (!a) throw py::value_error("q_min: expected an array");

@@ -25,7 +25,7 @@ void bind_model(py::module_& m) {
       .def_property_readonly("com", [](const RigidBody& b) { return to_numpy(b.c); })
       .def_property_readonly("inertia", [](const RigidBody& b) { return to_numpy(b.I_c); });
 
-  py::class_<JointDrive>(m, "JointDrive", "Drive-train parameters of one joint (SPEC §1, Table 6.1).")
+  py::class_<JointDrive>(m, "JointDrive", "Drive-train parameters of one joint (dissertation Table 6.1; docs/model.md).")
       .def_readonly("name", &JointDrive::name)
       .def_readonly("gear_ratio", &JointDrive::gear_ratio)
       .def_readonly("torque_constant", &JointDrive::torque_constant)

@@ -36,7 +36,7 @@ def load_robot(robot_file, drive_file=None, base_link: str = "base_link", tip_li
 
 
 def vp6242() -> Dynamics:
-    """The VP6242 (URDF geometry, estimated inertias of SPEC §1, Table 6.1 drives)."""
+    """The VP6242 (URDF geometry, estimated inertias (docs/model.md), Table 6.1 drives)."""
     return Dynamics(load_robot(data_path("vp6242.urdf"), data_path("vp6242_drive.yaml")))
 
 

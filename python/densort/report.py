@@ -25,7 +25,7 @@ def model_report() -> str:
     m = robot.model
     out.append("")
     out.append(f"Denso VP6242 ({m.source})")
-    out.append("  INERTIAL PARAMETERS ARE ESTIMATES (SPEC §1): cylinders, ~13 kg with the base")
+    out.append("  INERTIAL PARAMETERS ARE ESTIMATES (docs/model.md): cylinders, ~13 kg with the base")
     out.append(f"  link masses [kg]: {_fmt([l.mass for l in m.links], 2)}")
     out.append(f"  torque limits G Kt i_max [N m]: {_fmt(m.tau_max, 1)}")
     poses = {

@@ -49,7 +49,7 @@ inline const auth::Key& test_key() {
   return k;
 }
 
-// The reference's worked examples (../shared/reference/denso-interfaces.md).
+// Worked b-CAP packets of Denso's b-CAP specification (docs/rc7m.md, "b-CAP slave mode").
 inline const std::string kServiceStartHex = "01 10000000 0000 0000 01000000 0000 04";
 inline std::string slv_change_mode_hex() {
   return "01 54000000 0800 0000 40000000 0300 0A000000 0300 01000000 03000000 "

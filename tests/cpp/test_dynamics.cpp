@@ -216,7 +216,7 @@ TEST(Urdf, OwnReaderMatchesKdlParser) {
   }
 }
 
-// SPEC §1: the public DH reproduces the URDF when q_DH = (q1, -q2, -q3, q4, -q5, q6).
+// docs/model.md: the public DH reproduces the URDF when q_DH = (q1, -q2, -q3, q4, -q5, q6).
 TEST(Urdf, PublicDhAgreesOnFlangePose) {
   Dynamics urdf(vp6242());
   Dynamics dh(load_robot(kData + "/vp6242_public_dh.yaml"));
@@ -239,7 +239,7 @@ TEST(Urdf, PublicDhAgreesOnFlangePose) {
   EXPECT_NEAR(T0.p.x(), -0.075, 1e-12);
 }
 
-// SPEC §1: gravity at joint 2 of about 12 N m with the arm horizontal.
+// docs/model.md: gravity at joint 2 of about 12 N m with the arm horizontal.
 TEST(Vp6242, GravityAtJoint2Horizontal) {
   Dynamics d(vp6242());
   VectorJ q = VectorJ::Zero(6), g(6);

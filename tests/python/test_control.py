@@ -1,4 +1,4 @@
-"""Trajectories, estimator, controllers, plant and the SPEC §7 experiments."""
+"""Trajectories, estimator, controllers, plant and the dissertation's experiments (§3.2, §7)."""
 import numpy as np
 import pytest
 
@@ -8,7 +8,7 @@ from densort import _core, experiments as ex
 LIM = (np.radians([-160, -120, 20, -160, -120, -360]), np.radians([160, 120, 160, 160, 120, 360]))
 
 
-# ---------------------------------------------------------------- quintic (SPEC §3)
+# ---------------------------------------------------------------- quintic (dissertation §2.4, App. B)
 def test_quintic_boundary_conditions_exact():
     tr = _core.QuinticTrajectory(*LIM)
     q0 = np.radians([0, 0, 90, 0, 0, 0])

@@ -50,7 +50,7 @@ def _rot(axis, a):
 
 
 def _numpy_rne_urdf(q, qd, qdd, g=9.81):
-    """Newton-Euler in the WORLD frame, straight from the SPEC §1 tables (not
+    """Newton-Euler in the WORLD frame, straight from the tables of docs/model.md (not
     from densort's files): a second implementation of a different form."""
     origins = [(0, 0, 0.155), (0, 0, 0.125), (0, 0, 0.210), (-0.075, 0, 0), (0, 0, 0.210), (0, 0, 0.070)]
     axes = [(0, 0, 1), (0, 1, 0), (0, 1, 0), (0, 0, 1), (0, 1, 0), (0, 0, 1)]

@@ -296,7 +296,7 @@ def test_nn_vs_in_the_thesis_scenario_keeps_the_dissertations_bounds():
     for name in ("nn_vs_2s", "nn_vs_10s"):
         rows = ex.run_experiment(name, "thesis", beta=beta)["metrics"]
         peaks[name] = np.array([r["peak_deg"] for r in rows])
-    # issue 6: < 3 deg (2 s) and < 1 deg (10 s) on every joint; SPEC §7.3 is
+    # issue 6: < 3 deg (2 s) and < 1 deg (10 s) on every joint; the dissertation's §7.3 is
     # stricter on 2 s moves: joints 4 and 6 < 3 deg, the others < 1.5 deg
     assert (peaks["nn_vs_2s"] < np.array([1.5, 1.5, 1.5, 3.0, 1.5, 3.0])).all(), peaks
     assert peaks["nn_vs_10s"].max() < 1.0, peaks

@@ -1,4 +1,4 @@
-// densort/controller.hpp — the control laws of SPEC §4 behind one interface.
+// densort/controller.hpp — the control laws of the dissertation (§3, §7.2, §7.3) behind one interface.
 //
 // Errors (dissertation §3):  e = q - q_d,  ed = qd - qd_d,  eps = ∫ e dt.
 // Hats are the controller's model (InverseModel).

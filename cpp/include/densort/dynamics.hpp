@@ -1,4 +1,4 @@
-// densort/dynamics.hpp — rigid-body dynamics of a RobotModel (SPEC §2).
+// densort/dynamics.hpp — rigid-body dynamics of a RobotModel (dissertation §2.1-2.2).
 //
 //   Inverse (2.1):  tau = M(q) qdd + V(q,qd) qd + F(qd) + G(q) = M(q) qdd + N(q,qd)
 //   Forward (2.2):  qdd = M(q)^-1 (tau - N(q,qd))

@@ -1,4 +1,4 @@
-// densort/joint_drive.hpp — drive-train parameters of one joint (SPEC §1, Table 6.1).
+// densort/joint_drive.hpp — drive-train parameters of one joint (dissertation Table 6.1; docs/model.md).
 //
 // Joint torque from motor current:  tau = G * Kt * i      (Table 6.1)
 // Reflected rotor inertia on the diagonal of M:  Jm * G^2

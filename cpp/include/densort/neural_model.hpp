@@ -1,6 +1,6 @@
 // densort/neural_model.hpp — a learned inverse-dynamics model f_hat(q, qd, qdd)
 // (dissertation §5.1, §7.3), evaluated in the 1 kHz loop for control law 4:
-//   tau = f_hat(x, u) - alpha Y - beta sgn_delta(Y)          (SPEC §4.4)
+//   tau = f_hat(x, u) - alpha Y - beta sgn_delta(Y)          (dissertation §7.3)
 //
 // One or more feed-forward networks, each mapping chosen input features to
 // chosen joints' torques:

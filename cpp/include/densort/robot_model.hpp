@@ -49,7 +49,7 @@ struct RobotModel {
   void validate() const;
 
   /// The same robot with link i's mass and inertia scaled by mass_scale[i]
-  /// (COM unchanged) — the model error of the uncertainty scenarios (SPEC §7).
+  /// (COM unchanged) — the model error of the uncertainty scenarios (dissertation §7, docs/experiments.md).
   RobotModel scaled(const VectorJ& mass_scale) const;
 };
 

@@ -1,4 +1,4 @@
-// densort/scenario.hpp — an uncertainty scenario (SPEC §7): the "true" plant
+// densort/scenario.hpp — an uncertainty scenario (dissertation §7, docs/experiments.md): the "true" plant
 // and the controller's model of it, read from YAML
 // (python/densort/data/scenarios/*.yaml documents every field).
 #pragma once

@@ -1,6 +1,6 @@
 // densort/simulation.hpp — lock-step, deterministic closed-loop simulation at
 // the control rate: SimDrive (plant) + ControlCycle, for the experiments of
-// SPEC §7 and for batch runs from Python. No wall clock is involved.
+// the dissertation's experiments (§3.2, §7) and for batch runs from Python. No wall clock is involved.
 #pragma once
 
 #include <memory>

@@ -1,4 +1,4 @@
-# Denso VP6242 drive trains, one entry per joint (SPEC §1, dissertation Table 6.1).
+# Denso VP6242 drive trains, one entry per joint (dissertation Table 6.1; docs/model.md).
 #
 # Measured / published (Table 6.1): gear_ratio, encoder_counts_per_deg,
 #   torque_constant (motor side, N m / A), position_limits_deg (native ranges).

@@ -1,7 +1,7 @@
-# Denso VP6242, public geometry as a standard-DH table (SPEC §1): a3 = -0.075,
+# Denso VP6242, public geometry as a standard-DH table (docs/model.md): a3 = -0.075,
 # d4 = 0.210, base 0.155 lower than the dissertation's (d1 = 0.280). It reproduces
 # vp6242.urdf exactly when q_DH = (q1, -q2, -q3, q4, -q5, q6) (q native).
-# Inertial parameters: densort's ESTIMATES of SPEC §1 (cylinders), in DH link frames.
+# Inertial parameters: densort's ESTIMATES (cylinders; docs/model.md, "Estimated parameters"), in DH link frames.
 name: vp6242_public_dh
 convention: standard_dh
 gravity: [0, 0, -9.81]

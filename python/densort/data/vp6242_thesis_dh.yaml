@@ -1,10 +1,10 @@
 # Denso VP6242 as the dissertation modelled it (App. A): standard DH, Corke toolbox.
 # theta = q + offset; q here is the TOOLBOX joint variable, not the native angle, and
 # the limits are App. A's toolbox limits. Kept to reproduce the dissertation's numbers.
-# Note (SPEC §1): its a3 = -0.088 / d4 = 0.197 put the flange 18.4 mm off the public
+# Note (docs/model.md): its a3 = -0.088 / d4 = 0.197 put the flange 18.4 mm off the public
 # geometry (a3 = -0.075, d4 = 0.210; see vp6242_public_dh.yaml).
 # App. A leaves the inertial parameters symbolic. The masses below are densort's
-# ESTIMATES of SPEC §1 (cylinder inertias), placed at plausible points of the DH link
+# ESTIMATES (cylinder inertias; docs/model.md, "Estimated parameters"), placed at plausible points of the DH link
 # frames; they make the model loadable and physical, not identified.
 name: vp6242_thesis_dh
 convention: standard_dh

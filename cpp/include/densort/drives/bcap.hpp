@@ -1,8 +1,8 @@
 // densort/drives/bcap.hpp — Denso b-CAP packets: encode and decode, fixed
 // buffers, no allocation (RT-safe), every malformed packet refused.
 //
-// Wire format (all integers little-endian; ../shared/reference/denso-interfaces.md,
-// Denso "Specifications of b-CAP Communication for RC8" v1.0.1):
+// Wire format (all integers little-endian; Denso "Specifications of b-CAP
+// Communication for RC8" v1.0.1; docs/rc7m.md, "b-CAP slave mode"):
 //   off  size  field
 //   0    1     SOH 0x01
 //   1    4     total length, SOH..EOT inclusive (minimum 16)

@@ -1,6 +1,6 @@
 # densort-engine config: the thesis scenario on the in-process simulated plant.
 # Paths resolve against this folder, then the data folder.
-scenario: scenarios/thesis.yaml      # plant + controller model (SPEC §7)
+scenario: scenarios/thesis.yaml      # plant + controller model (dissertation §7, docs/experiments.md)
 gains: gains/certified.yaml          # PID (3.5) and the certified VS law (docs/lmi.md); gains/thesis.yaml: the §7.2 law as printed
 controller: ctpid                    # ct | ctpid | ctpid_vs  (switch at run time over LCM)
 model_point: actual                  # actual (default) | desired (Fig. 3.7)

@@ -16,7 +16,7 @@ vs:
   injection: torque
 # The dissertation's Lyapunov certificate (7.3), states [eps(6); e(6); ed(6)].
 # `densort lmi verify` REJECTS it: on the null space of B^T P, A^T P + P A has an
-# eigenvalue of about +2250, so no alpha satisfies (4.10) (SPEC §5).
+# eigenvalue of about +2250, so no alpha satisfies (4.10) (dissertation ch. 4; docs/lmi.md).
 certificate:
   P:
   - [157.1, 0.0, 0.0, 0.0, 0.0, 0.0, 85.2, 0.0, 0.0, 0.0, 0.0, 0.0, 1.73, 0.0, 0.0, 0.0, 0.0, 0.0]

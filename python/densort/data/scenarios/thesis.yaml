@@ -1,4 +1,4 @@
-# The standard uncertainty scenario "thesis" (SPEC §7).
+# The standard uncertainty scenario "thesis" (dissertation §7, docs/experiments.md).
 #
 # How to write your own: copy this file and change any field. Paths are
 # relative to this folder, then to the data folder above it.
@@ -21,7 +21,7 @@
 #   dt                    control period [s]
 name: thesis
 description: >
-  Plant: estimated VP6242 parameters (SPEC §1) plus a 1.0 kg payload at the
+  Plant: estimated VP6242 parameters (docs/model.md) plus a 1.0 kg payload at the
   flange. Controller model: link masses and inertias scaled by
   [0.85, 1.15, 0.80, 1.20, 0.90, 1.10], no friction, no payload. Encoders
   quantised per Table 6.1; velocity estimated from positions.
