@@ -454,7 +454,8 @@ def _torque(st: dict, robot, path) -> (np.ndarray, str):
     return np.asarray(st["tau_cmd"], float)[:, :n], "commanded torque tau_cmd"
 
 
-def read_run(log_path, excitation: Excitation, robot=None, torque_delay: Optional[float] = None) -> Run:
+def read_run(log_path, excitation: Excitation, robot=None, torque_delay: Optional[float] = None,
+             allow_gaps: bool = False) -> Run:
     """The excitation run in an engine log (lcm-logger file). Refuses, naming the
     cause: no status, the wrong robot (joint count, the excitation file's robot
     fingerprint, positions outside this robot's limits), gaps in the cycle count
@@ -477,7 +478,7 @@ def read_run(log_path, excitation: Excitation, robot=None, torque_delay: Optiona
         raise IdentError(f"{path}: damaged log: {log.errors[0]}")
     if "DENSORT_STATUS" not in log:
         raise IdentError(f"{path}: no DENSORT_STATUS messages (not an engine log?)")
-    return run_from_status(log["DENSORT_STATUS"], excitation, robot, path, torque_delay)
+    return run_from_status(log["DENSORT_STATUS"], excitation, robot, path, torque_delay, allow_gaps)
 
 
 def _check_robot(excitation: Excitation, robot) -> None:
@@ -539,8 +540,13 @@ def _bridge(q, tau, good, present):
 
 
 def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(status)",
-                    torque_delay: Optional[float] = None) -> Run:
-    """read_run on a DENSORT_STATUS dict (read_log's, or status_from_simulation's)."""
+                    torque_delay: Optional[float] = None, allow_gaps: bool = False) -> Run:
+    """read_run on a DENSORT_STATUS dict (read_log's, or status_from_simulation's).
+
+    A log with gaps (status messages the logger dropped) is refused, naming the
+    first gap, unless `allow_gaps`: then the missing samples are placed on the
+    drive's clock, holes of at most MAX_BRIDGE samples are bridged and the samples
+    near longer ones dropped (docs/identification.md, "The samples' clock, and holes")."""
     robot = robot or densort.vp6242().model
     _check_robot(excitation, robot)
     n = robot.dof
@@ -568,6 +574,14 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
         raise IdentError(f"{path}: wrong robot: joint {j + 1} is at {np.degrees(q_rows[k, j]):.1f} deg at cycle "
                          f"{cyc[k]}, outside the limits of '{robot.name}' [{np.degrees(robot.q_min[j]):.0f}, "
                          f"{np.degrees(robot.q_max[j]):.0f}] deg")
+    gaps = np.flatnonzero(np.diff(cyc) != 1)
+    if len(gaps) and not allow_gaps:
+        missing = int(np.sum(np.diff(cyc)[gaps] - 1))
+        g = gaps[0]
+        raise IdentError(f"{path}: the log has gaps: {missing} status messages missing in {len(gaps)} gap(s), the "
+                         f"first after cycle {cyc[g]} (t = {cyc[g] * 1e-3:.3f} s), {cyc[g + 1] - cyc[g] - 1} cycles "
+                         "long; the logger dropped them (record inside tools/netns-run, at real-time priority, or "
+                         "fit with allow_gaps=True / --allow-gaps: short holes bridged, samples near long ones dropped)")
     tau_rows, source = _torque(st, robot, path)
     rows = len(cyc)
     drive = np.asarray(st.get("drive", np.ones(rows)), int)
@@ -918,10 +932,11 @@ def _physical_model(robot, pi: np.ndarray):
 
 
 def fit(log_path, excitation: Excitation, robot=None, prior=None, cutoff_hz: float = CUTOFF_HZ,
-        decimate: int = DECIMATE, skip_periods: int = 1, max_condition: float = MAX_CONDITION) -> Fit:
+        decimate: int = DECIMATE, skip_periods: int = 1, max_condition: float = MAX_CONDITION,
+        allow_gaps: bool = False) -> Fit:
     """read_run -> process -> estimate."""
     robot = robot or densort.vp6242().model
-    run = read_run(log_path, excitation, robot)
+    run = read_run(log_path, excitation, robot, allow_gaps=allow_gaps)
     data = process(run, cutoff_hz, decimate, skip_periods)
     return estimate(data, robot, prior=prior, max_condition=max_condition)
 
@@ -944,9 +959,9 @@ def torque_metrics(pred: np.ndarray, meas: np.ndarray) -> dict:
 
 
 def validate(robot, log_path, excitation: Excitation, cutoff_hz: float = CUTOFF_HZ, decimate: int = DECIMATE,
-             skip_periods: int = 1) -> dict:
+             skip_periods: int = 1, allow_gaps: bool = False) -> dict:
     """A model's predicted torque against the measured torque on a (held-out) run."""
-    run = read_run(log_path, excitation, robot)
+    run = read_run(log_path, excitation, robot, allow_gaps=allow_gaps)
     data = process(run, cutoff_hz, decimate, skip_periods)
     pred = predict(robot, data)
     out = torque_metrics(pred, data.tau)
@@ -1258,6 +1273,8 @@ def add_cli(sub) -> None:
     f.add_argument("--cutoff", type=float, default=CUTOFF_HZ, help="zero-phase low-pass of q and tau [Hz]")
     f.add_argument("--decimate", type=int, default=DECIMATE)
     f.add_argument("--skip-periods", type=int, default=1)
+    f.add_argument("--allow-gaps", action="store_true",
+                   help="fit a log the logger left with gaps: holes <= 8 ms bridged, samples near longer ones dropped")
     f.add_argument("--truth-scenario", default=None, help="a simulated plant's scenario: compare with its true base parameters")
     f.add_argument("--scenario", default="thesis_noise", help="scenario whose plant the written scenario file keeps")
     f.set_defaults(func=_cli_fit)
@@ -1270,6 +1287,7 @@ def add_cli(sub) -> None:
     _robot_opts(v)
     v.add_argument("--cutoff", type=float, default=CUTOFF_HZ)
     v.add_argument("--skip-periods", type=int, default=1)
+    v.add_argument("--allow-gaps", action="store_true", help="as for fit")
     v.set_defaults(func=_cli_validate)
     c = s2.add_parser("control", help="CT + PID on the identified model vs the a-priori one: the dissertation's moves")
     c.add_argument("identified_scenario", help="the scenario fit wrote (NAME_scenario.yaml)")
@@ -1353,7 +1371,7 @@ def _cli_fit(args) -> int:
     robot = _robot_from_args(args)
     exc = Excitation.load(args.excitation)
     print(f"reading {args.log} ...")
-    run = read_run(args.log, exc, robot)
+    run = read_run(args.log, exc, robot, allow_gaps=args.allow_gaps)
     data = process(run, args.cutoff, args.decimate, args.skip_periods)
     print(f"{len(data.periods)} periods averaged (torque: {data.torque_source}); estimating (OLS, WLS, SDP) ...")
     fit = estimate(data, robot, prior=_prior_from_args(args, robot))
@@ -1384,7 +1402,7 @@ def _cli_validate(args) -> int:
     drive = args.model_drive or model_path.with_name(model_path.stem + "_drive.yaml")
     model = densort.load_robot(model_path, drive)
     exc = Excitation.load(args.excitation)
-    run = read_run(args.log, exc, robot)
+    run = read_run(args.log, exc, robot, allow_gaps=args.allow_gaps)
     data = process(run, args.cutoff, DECIMATE, args.skip_periods)
     res = torque_metrics(predict(model, data), data.tau)
     res.update({"data": data, "pred": predict(model, data)})

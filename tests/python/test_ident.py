@@ -253,8 +253,8 @@ def test_the_engine_log_file_reads_as_the_in_process_status(short, vp, tmp_path)
 
 
 def test_a_log_with_holes_fits_as_the_whole_log(short, vp, base, prior):
-    """lcm-logger is not real-time: it drops messages when the machine is loaded. The
-    samples it dropped are missing, not a refusal: short holes (<= 8 ms) are bridged by
+    """lcm-logger is not real-time: it drops messages when the machine is loaded. With
+    allow_gaps the samples it dropped are missing, not a refusal: short holes (<= 8 ms) are bridged by
     a spline, a long one costs the samples near it in its period, a stale drive sample
     restarts the filter. The fit on such a log is the whole log's, within its noise."""
     e, log = short
@@ -267,7 +267,7 @@ def test_a_log_with_holes_fits_as_the_whole_log(short, vp, base, prior):
     holes = {k: np.delete(v, drop, axis=0) for k, v in st.items()}
     holes["drive_fresh"] = holes["drive_fresh"].copy()
     holes["drive_fresh"][rng.choice(np.arange(1000, len(holes["cycle"])), 5, replace=False)] = False
-    a, b = ident.run_from_status(holes, e, vp), ident.run_from_status(st, e, vp)
+    a, b = ident.run_from_status(holes, e, vp, allow_gaps=True), ident.run_from_status(st, e, vp)
     assert a.missing == len(drop) and b.missing == 0
     da, db = ident.process(a), ident.process(b)
     assert len(da.periods) == len(db.periods) == e.periods - 1
@@ -290,6 +290,11 @@ def test_bad_input_is_refused_naming_the_cause(short, vp, base, prior, tmp_path)
 
     e, log = short
     st = ident.status_from_simulation(log, vp)
+    # a log with gaps (the logger dropped messages): refused unless allowed (test_a_log_with_holes_...)
+    gappy = {k: np.delete(v, np.s_[2500:2537], axis=0) for k, v in st.items()}
+    with pytest.raises(ident.IdentError, match=r"gaps: 37 status messages missing in 1 gap\(s\), the first after "
+                                               r"cycle 2499 .*allow_gaps"):
+        ident.run_from_status(gappy, e, vp)
     # two engines on one channel (the cycles go back)
     twice = {k: np.concatenate([v, v]) for k, v in st.items()}
     with pytest.raises(ident.IdentError, match="cycles do not increase"):
@@ -488,7 +493,7 @@ def test_stream_drive_torque_mode_run_fits(short, procs, tmp_path, vp, base, pri
     assert eng.wait(40) == 0
     procs.stop_logger(logger)
     procs.stop(emu)
-    run = ident.read_run(log_path, e6, vp)
+    run = ident.read_run(log_path, e6, vp, allow_gaps=True)   # what the logger dropped is missing, not a rerun
     data = ident.process(run)
     print(f"stream: periods wholly usable {run.period_ok.astype(int)}, {run.missing} samples missing from the log, "
           f"{len(data.t)} of {1000 // data.decimate} samples of the period kept, averaged over "
