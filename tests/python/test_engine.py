@@ -236,8 +236,9 @@ def test_virtual_clock_engine_is_bit_identical_to_the_in_process_simulation(proc
     """))
     duration = 3.0
     log_path = tmp_path / "virtual.lcmlog"
-    logger = procs.logger(log_path)
-    # 5000 cycles per wall second: LCM 1.5's lcm-logger keeps up (Debian's 1.3 dropped above ~1 kHz)
+    # lcm-logger at real-time priority: at 5000 cycles per wall second LCM 1.5's logger keeps up on a
+    # quiet machine (Debian's 1.3 dropped above ~1 kHz); at normal priority on a loaded one it kept 1338 of 3000
+    logger = procs.logger(log_path, realtime=True)
     eng = procs.engine(cfg, clock="virtual", duration=duration, extra=["--max-rate", "5000"], quiet=False)
     assert eng.wait(60) == 0
     assert "3000 status published, 0 dropped" in eng.stderr.read()   # the engine published every cycle
@@ -248,8 +249,10 @@ def test_virtual_clock_engine_is_bit_identical_to_the_in_process_simulation(proc
         ref = local.run(duration - 1e-3).log()                   # cycles 0 .. 2999, as the process ran
     cyc = st["cycle"]
     assert len(ref["cycle"]) == 3000 and np.array_equal(ref["cycle"], np.arange(3000))
-    assert len(cyc) >= 0.99 * len(ref["cycle"]), (len(cyc), len(ref["cycle"]))   # UDP to the logger may lose a few
-    assert cyc.max() == 2999
+    # The claim is bit identity on every cycle the logger kept (the engine published all 3000, above);
+    # what the logger keeps is the logger's: at least half, spread over the whole run.
+    assert len(cyc) >= 0.5 * len(ref["cycle"]), (len(cyc), len(ref["cycle"]))
+    assert cyc.min() < 100 and cyc.max() > 2900 and np.diff(cyc).max() < 300, (cyc.min(), cyc.max())
     for field in ("q", "qd", "q_ref", "qd_ref", "tau_cmd", "Y", "e", "current_cmd", "state", "moving", "utime"):
         np.testing.assert_array_equal(st[field], ref[field][cyc], err_msg=field)
 
