@@ -102,6 +102,8 @@ class Client:
         self._holding = False
         self._renew_period = renew_period
         self._last_sent = 0.0
+        self._listeners = []                        # add_listener(): fn(kind, msg) for every verified message
+        self.listener_errors = 0
         self._handlers = {"DENSORT_STATUS": self._on_status, "DENSORT_REPLY": self._on_reply,
                           "DENSORT_TIMING": self._on_timing}
         # udpm: a strict receiver of our own (densort.udpm: LCM 1.5.3's UDP receive path can be crashed by a
@@ -179,6 +181,21 @@ class Client:
             self._status = msg
             self._n_status += 1
             self._cond.notify_all()
+        self._tell("status", msg)
+
+    def add_listener(self, fn: Callable) -> None:
+        """Call ``fn(kind, msg)`` with every verified status_t ("status") and timing_t
+        ("timing") of the followed instance, in order, from the receive thread (keep it
+        short: it delays the next message). An exception in fn is counted in
+        ``listener_errors``, not raised."""
+        self._listeners.append(fn)
+
+    def _tell(self, kind: str, msg) -> None:
+        for fn in self._listeners:
+            try:
+                fn(kind, msg)
+            except Exception:
+                self.listener_errors += 1
 
     def _on_reply(self, channel, data):
         try:
@@ -204,6 +221,7 @@ class Client:
         msg = self._decode("timing", channel, data)
         if msg is not None:
             self._timing = msg
+            self._tell("timing", msg)
 
     def close(self):
         if self._holding:  # give the lease back (no wait: the engine may be gone already)
