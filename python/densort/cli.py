@@ -62,6 +62,14 @@ def _cmd_key(args) -> int:
 
 
 def _cmd_plot(args) -> int:
+    if args.html is not None:
+        from .run_report import write_html
+
+        from pathlib import Path
+
+        out = args.html or Path(args.out) / (Path(args.log).stem + ".html")
+        print(f"wrote {write_html(args.log, out, config=args.config)}")
+        return 0
     from .plots import plot_log
 
     for p in plot_log(args.log, args.out):
@@ -105,8 +113,15 @@ def build_parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plot", help="figures from an lcm-logger file: tracking, torques, timing (PNG)")
     pl.add_argument("log")
     pl.add_argument("--out", default="out/plots")
+    pl.add_argument("--html", nargs="?", const="", default=None, metavar="FILE",
+                    help="one self-contained HTML report instead (default FILE: OUT/LOGNAME.html; docs/dashboard.md)")
+    pl.add_argument("--config", default=None, help="the engine config of the run, shown in the HTML report")
     pl.set_defaults(func=_cmd_plot)
-    from . import experiments, lmi, nn  # light modules: cvxpy, torch, matplotlib load only when used
+    from . import dashboard, experiments, export, live, lmi, nn  # light: aiohttp, mcap, foxglove, cvxpy, torch load when used
+
+    dashboard.add_cli(sub)
+    export.add_cli(sub)
+    live.add_cli(sub)
 
     experiments.add_cli(sub)
     lmi.add_cli(sub)
