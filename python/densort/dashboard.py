@@ -53,6 +53,7 @@ STATIC_FILES = {"index.html": "text/html", "dashboard.js": "application/javascri
 SERIES = (("q", "q", True), ("q_ref", "q_ref", True), ("e", "e", True), ("tau", "tau_cmd", False),
           ("tau_meas", "tau_meas", False))     # (name on the page, status field, radians -> degrees)
 COMMANDS = ("hold", "resume", "estop")
+MAX_PAGES = 32          # pages served at once (each costs a frame's JSON 30 times a second)
 
 
 def page_token(key: Optional[bytes]) -> str:
@@ -396,6 +397,8 @@ class Dashboard:
         can_act = self._token_ok(request)
         if not can_act and not self.loopback:
             return web.Response(status=403, text="densort dashboard: the token is required on this address\n")
+        if len(self.pages) >= MAX_PAGES:
+            return web.Response(status=503, text=f"densort dashboard: {MAX_PAGES} pages open already\n")
         ws = web.WebSocketResponse(heartbeat=10.0, max_msg_size=4096)
         await ws.prepare(request)
         page = {"pending": None, "wake": asyncio.Event(), "can_act": can_act}
