@@ -32,6 +32,11 @@ set(DENSORT_SOURCES
   cpp/src/trajectory.cpp
   cpp/src/velocity_estimator.cpp
   cpp/src/controller.cpp
+  cpp/src/registry.cpp
+  cpp/src/laws/computed_torque.cpp
+  cpp/src/laws/ct_pid.cpp
+  cpp/src/laws/position.cpp
+  cpp/src/laws/pd_gravity.cpp
   cpp/src/plant.cpp
   cpp/src/drive.cpp
   cpp/src/scenario.cpp
@@ -39,7 +44,11 @@ set(DENSORT_SOURCES
   cpp/src/simulation.cpp
   cpp/src/supervisor.cpp
   cpp/src/engine.cpp
+  cpp/src/loop.cpp
+  cpp/src/clock.cpp
   cpp/src/neural_model.cpp
+  cpp/src/regressor.cpp
+  cpp/src/excitation.cpp
   cpp/src/drives/bcap.cpp
   cpp/src/drives/stream_frame.cpp
   cpp/src/drives/link.cpp
@@ -49,7 +58,8 @@ set(DENSORT_SOURCES
 add_library(densort STATIC ${DENSORT_SOURCES})
 target_include_directories(densort PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include ${orocos_kdl_INCLUDE_DIRS}
                                    PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
-target_link_libraries(densort PUBLIC Eigen3::Eigen ${orocos_kdl_LIBRARIES} Threads::Threads
+find_library(KDL_PARSER_LIB kdl_parser REQUIRED)  # URDF -> KDL (libkdl-parser-dev)
+target_link_libraries(densort PUBLIC Eigen3::Eigen ${orocos_kdl_LIBRARIES} ${KDL_PARSER_LIB} Threads::Threads
                               PRIVATE urdfdom::urdfdom_model yaml-cpp PkgConfig::SODIUM)
 target_compile_options(densort PRIVATE -Wall -Wextra -Wno-deprecated-copy)
 # KDL's headers trip -Wdeprecated-copy on gcc 12; it is KDL's, not ours.
@@ -99,7 +109,7 @@ add_custom_target(densort_lcmtypes ALL DEPENDS ${LCM_OUTPUTS})
 # outbound messages (cpp/src/io): a library of their own, so that the tests and
 # the sanitizer fuzz build reach exactly the engine's receive path.
 find_package(CLI11 REQUIRED)
-set(DENSORT_IO_SOURCES cpp/src/io/gate.cpp cpp/src/io/outbox.cpp)
+set(DENSORT_IO_SOURCES cpp/src/io/gate.cpp cpp/src/io/outbox.cpp cpp/src/io/local_engine.cpp)
 add_library(densort_io STATIC ${DENSORT_IO_SOURCES})
 add_dependencies(densort_io densort_lcmtypes)
 target_include_directories(densort_io PUBLIC ${LCM_CPP_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
@@ -111,8 +121,13 @@ add_executable(densort-engine cpp/src/engine_main.cpp)
 target_link_libraries(densort-engine PRIVATE densort_io lcm-static CLI11::CLI11 Threads::Threads)
 target_compile_options(densort-engine PRIVATE -Wall -Wextra -Wno-deprecated-copy)
 # ---------------------------------------------------------------- densort-rc7m-emu
-add_executable(densort-rc7m-emu cpp/src/rc7m_emu_main.cpp)
-target_link_libraries(densort-rc7m-emu PRIVATE densort Threads::Threads)
+# the emulator's parts, each a file (cpp/apps/rc7m_emu/emulator.hpp)
+find_package(nlohmann_json 3 REQUIRED)
+add_executable(densort-rc7m-emu
+  cpp/apps/rc7m_emu/main.cpp cpp/apps/rc7m_emu/options.cpp cpp/apps/rc7m_emu/emulator.cpp cpp/apps/rc7m_emu/arm.cpp
+  cpp/apps/rc7m_emu/injector.cpp cpp/apps/rc7m_emu/stream_server.cpp cpp/apps/rc7m_emu/bcap_server.cpp
+  cpp/apps/rc7m_emu/bcap_calls.cpp cpp/apps/rc7m_emu/bcap_slave.cpp)
+target_link_libraries(densort-rc7m-emu PRIVATE densort CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_options(densort-rc7m-emu PRIVATE -Wall -Wextra -Wno-deprecated-copy)
 if(SKBUILD)
   install(TARGETS densort-engine densort-rc7m-emu RUNTIME DESTINATION ${SKBUILD_SCRIPTS_DIR})
@@ -128,8 +143,10 @@ if(DENSORT_BUILD_PYTHON)
     cpp/bindings/bind_model.cpp
     cpp/bindings/bind_control.cpp
     cpp/bindings/bind_auth.cpp
+    cpp/bindings/bind_engine.cpp
+    cpp/bindings/bind_ident.cpp
   )
-  target_link_libraries(_core PRIVATE densort)
+  target_link_libraries(_core PRIVATE densort_io)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings)
   if(SKBUILD)
     install(TARGETS _core LIBRARY DESTINATION densort)
@@ -139,7 +156,6 @@ endif()
 # ---------------------------------------------------------------- tests
 if(DENSORT_BUILD_TESTS)
   find_package(GTest REQUIRED)
-  find_library(KDL_PARSER_LIB kdl_parser REQUIRED)  # test-only reference
   enable_testing()
   add_executable(densort_tests
     tests/cpp/test_main.cpp
@@ -151,6 +167,7 @@ if(DENSORT_BUILD_TESTS)
     tests/cpp/test_safety.cpp
     tests/cpp/test_gate.cpp
     tests/cpp/test_fuzz_drives.cpp
+    tests/cpp/test_ident.cpp
   )
   target_link_libraries(densort_tests PRIVATE densort densort_io GTest::gtest ${KDL_PARSER_LIB} urdfdom::urdfdom_model ${CMAKE_DL_LIBS})
   target_compile_definitions(densort_tests PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")
@@ -167,7 +184,7 @@ if(DENSORT_BUILD_TESTS)
   add_dependencies(densort_sanitized_tests densort_lcmtypes)
   target_include_directories(densort_sanitized_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include
                              ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src ${orocos_kdl_INCLUDE_DIRS} ${LCM_CPP_DIR})
-  target_link_libraries(densort_sanitized_tests PRIVATE Eigen3::Eigen ${orocos_kdl_LIBRARIES} urdfdom::urdfdom_model
+  target_link_libraries(densort_sanitized_tests PRIVATE Eigen3::Eigen ${orocos_kdl_LIBRARIES} ${KDL_PARSER_LIB} urdfdom::urdfdom_model
                         yaml-cpp PkgConfig::SODIUM lcm-coretypes GTest::gtest_main Threads::Threads)
   target_compile_options(densort_sanitized_tests PRIVATE ${DENSORT_SAN_FLAGS} -Wno-deprecated-copy)
   target_link_options(densort_sanitized_tests PRIVATE -fsanitize=address,undefined)

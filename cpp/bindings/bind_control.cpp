@@ -5,6 +5,7 @@
 
 #include "bind_util.hpp"
 #include "densort/controller.hpp"
+#include "densort/registry.hpp"
 #include "densort/engine.hpp"
 #include "densort/neural_model.hpp"
 #include "densort/scenario.hpp"
@@ -46,7 +47,9 @@ py::dict log_to_dict(const SimulationLog& L, int n) {
   d["on_stop"] = stop;  // joints on a hard stop after the step, bit i = joint i+1
   d["fault"] = fault;
   py::list rej;
-  for (int code : L.rejected) rej.append(to_string(static_cast<TargetError>(code)));
+  for (int code : L.rejected)
+    rej.append(code < 0 ? "excitation refused: the reference was not at rest at its start"
+                        : to_string(static_cast<TargetError>(code)));
   d["rejected"] = rej;
   d["faulted"] = L.faulted;
   d["fault_step"] = L.fault_step;
@@ -64,7 +67,19 @@ void bind_control(py::module_& m) {
       .value("CT", ControllerKind::kComputedTorque, "law 1, open-loop computed torque (3.1)")
       .value("CTPID", ControllerKind::kCtPid, "law 2, computed torque + PID (3.5)")
       .value("CTPID_VS", ControllerKind::kCtPidVs, "law 3, CT + PID + variable structure (§7.2)")
-      .value("NN_VS", ControllerKind::kNnVs, "law 4, neural network + variable structure (§7.3)");
+      .value("NN_VS", ControllerKind::kNnVs, "law 4, neural network + variable structure (§7.3)")
+      .value("POSITION", ControllerKind::kPosition, "position streaming to a drive with its own servo (b-CAP)")
+      .value("PD_GRAVITY", ControllerKind::kPdGravity, "PD + gravity compensation (Takegaki and Arimoto 1981)");
+  m.def(
+      "controller_table",
+      [] {
+        std::vector<std::tuple<int, std::string, std::string, std::string, bool>> t;
+        for (const LawInfo& l : laws())
+          t.emplace_back(static_cast<int>(l.id), l.name, l.title,
+                         l.claims == CommandInterface::kJointTorque ? "torque" : "position", l.needs_network);
+        return t;
+      },
+      "Every registered control law: (id, name, title, command interface, needs a network); densort/registry.hpp.");
   py::enum_<ModelPoint>(m, "ModelPoint")
       .value("ACTUAL", ModelPoint::kActual, "model evaluated at the measured state (default)")
       .value("DESIRED", ModelPoint::kDesired, "model evaluated at the desired state (Fig. 3.7)");
@@ -216,14 +231,17 @@ void bind_control(py::module_& m) {
       },
       py::arg("path"), py::arg("dof") = 6, "Read a gains YAML file: (PidGains, VsGains, force).");
 
-  py::class_<Controller>(m, "Controller", "A control law of SPEC §4 with a rigid-body model.")
+  py::class_<Controller, std::unique_ptr<Controller>>(m, "Controller",
+                                                       "A control law of the registry with a rigid-body model.")
       .def(py::init([](ControllerKind kind, const RobotModel& model, const PidGains& pid, const VsGains& vs, ModelPoint point,
                        bool force) {
-             return Controller(kind, std::make_shared<RigidBodyInverseModel>(model), pid, vs, point, force);
+             return make_controller(kind, LawArgs{std::make_shared<RigidBodyInverseModel>(model), pid, vs, point, force});
            }),
            py::arg("kind"), py::arg("model"), py::arg("pid"), py::arg("vs"), py::arg("point") = ModelPoint::kActual,
            py::arg("force") = false)
       .def("reset", &Controller::reset)
+      .def_property_readonly("kind", &Controller::kind)
+      .def_property_readonly("name", [](const Controller& c) { return std::string(to_string(c.kind())); })
       .def_property("half_step_prediction", &Controller::half_step_prediction, &Controller::set_half_step_prediction,
                     "evaluate the model at x + xd dt/2 (default True)")
       .def(
@@ -271,7 +289,7 @@ void bind_control(py::module_& m) {
           py::arg("q_true"), py::arg("q_ref"))
       .def(
           "run",
-          [](Simulation& s, py::list setpoints, double duration) {
+          [](Simulation& s, py::list setpoints, double duration, ExcitationTrajectory* excitation, double excitation_start) {
             const int n = s.plant().dof();
             std::vector<Setpoint> sp;
             for (auto item : setpoints) {
@@ -283,14 +301,20 @@ void bind_control(py::module_& m) {
               p.duration = tup[2].cast<double>();
               sp.push_back(p);
             }
+            if (excitation && excitation->dof() != n) throw py::value_error("excitation: wrong number of joints");
             SimulationLog L;
-            {
+            s.set_excitation(excitation, excitation_start);
+            try {
               py::gil_scoped_release release;
               L = s.run(sp, duration);
+            } catch (...) {
+              s.set_excitation(nullptr, 0.0);
+              throw;
             }
+            s.set_excitation(nullptr, 0.0);
             return log_to_dict(L, n);
           },
-          py::arg("setpoints"), py::arg("duration"),
+          py::arg("setpoints"), py::arg("duration"), py::arg("excitation") = nullptr, py::arg("excitation_start") = 0.0,
           "Run lock-step (GIL released). setpoints: [(t [s], q [rad], duration [s])]. Returns a dict of arrays.")
       .def_property(
           "half_step_prediction", [](Simulation& s) { return s.cycle().controller().half_step_prediction(); },
@@ -303,21 +327,6 @@ void bind_control(py::module_& m) {
           "stops", [](Simulation& s) { return py::make_tuple(to_numpy(s.plant().stop_min()), to_numpy(s.plant().stop_max())); },
           "the plant's hard stops (q_min, q_max) [rad]");
 
-  m.def(
-      "simulate_engine_config",
-      [](const std::string& path, double duration) {
-        const EngineConfig c = load_engine_config(path);
-        Simulation sim(c.scenario, c.controller, c.pid, c.vs, c.point, c.force_gains);
-        sim.reset(c.start_q, c.start_q);
-        SimulationLog L;
-        {
-          py::gil_scoped_release release;
-          L = sim.run(c.schedule, duration);
-        }
-        return log_to_dict(L, c.scenario.plant.n);
-      },
-      py::arg("path"), py::arg("duration"),
-      "Run an engine config in-process, lock-step (the reference for --clock virtual).");
   m.def(
       "check_engine_config", [](const std::string& path) { (void)load_engine_config(path); }, py::arg("path"),
       "Raise ValueError naming the field if densort-engine would refuse this config.");

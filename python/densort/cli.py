@@ -117,13 +117,15 @@ def build_parser() -> argparse.ArgumentParser:
                     help="one self-contained HTML report instead (default FILE: OUT/LOGNAME.html; docs/dashboard.md)")
     pl.add_argument("--config", default=None, help="the engine config of the run, shown in the HTML report")
     pl.set_defaults(func=_cmd_plot)
-    from . import dashboard, experiments, export, live, lmi, nn  # light: aiohttp, mcap, foxglove, cvxpy, torch load when used
+    # light modules: aiohttp, mcap, foxglove, cvxpy, torch, matplotlib load only when used
+    from . import dashboard, experiments, export, ident, live, lmi, nn
 
     dashboard.add_cli(sub)
     export.add_cli(sub)
     live.add_cli(sub)
 
     experiments.add_cli(sub)
+    ident.add_cli(sub)
     lmi.add_cli(sub)
     nn.add_cli(sub)
     return p

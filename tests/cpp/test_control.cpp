@@ -12,6 +12,7 @@
 
 #include "alloc_counter.hpp"
 #include "densort/control_cycle.hpp"
+#include "densort/registry.hpp"
 #include "densort/scenario.hpp"
 
 using namespace densort;
@@ -29,8 +30,9 @@ TEST(RealTime, ControlCycleAndSimDriveAllocateNothing) {
     const VsGains vs = run == 3 ? certified : VsGains::thesis();
     Plant plant(s.plant, s.payload, s.substeps);
     SimDrive drive(plant, s.dt, true);
+    drive.activate(0);
     auto model = std::make_shared<RigidBodyInverseModel>(s.model);
-    ControlCycle cycle(s.plant, std::make_unique<Controller>(kind, model, PidGains::thesis(6), vs), s.dt,
+    ControlCycle cycle(s.plant, make_controller(kind, LawArgs{model, PidGains::thesis(6), vs}), s.dt,
                        s.velocity_cutoff_hz, s.velocity_order);
     VectorJ q0(6);
     q0 << 0, 0, M_PI / 2, 0, 0, 0;
@@ -46,7 +48,7 @@ TEST(RealTime, ControlCycleAndSimDriveAllocateNothing) {
       if (k == 600) ASSERT_EQ(cycle.set_target(q0, 1.0), TargetError::kNone);  // mid-move retarget
       drive.read(st);
       cycle.step(st, cmd);
-      ASSERT_TRUE(drive.write(cmd));
+      ASSERT_EQ(drive.write(cmd), DriveResult::kOk);
     }
     EXPECT_EQ(c.count(), 0) << to_string(kind) << " " << to_string(vs.injection);
     EXPECT_FALSE(cycle.record().fault);
@@ -59,8 +61,8 @@ TEST(ControlCycle, ReferenceFollowsTheDrivesClock) {
   const Scenario s = load_scenario(std::string(DENSORT_DATA_DIR) + "/scenarios/thesis.yaml");
   auto model = std::make_shared<RigidBodyInverseModel>(s.model);
   auto make = [&] {
-    return std::make_unique<ControlCycle>(s.plant, std::make_unique<Controller>(ControllerKind::kCtPid, model, PidGains::thesis(6),
-                                                                                VsGains::thesis()),
+    return std::make_unique<ControlCycle>(s.plant, make_controller(ControllerKind::kCtPid,
+                                                                   LawArgs{model, PidGains::thesis(6), VsGains::thesis()}),
                                           s.dt, s.velocity_cutoff_hz);
   };
   auto per_period = make(), clocked = make(), legacy = make();
@@ -93,16 +95,16 @@ TEST(ControlCycle, ReferenceFollowsTheDrivesClock) {
   EXPECT_GT((legacy->record().q_d - per_period->record().q_d).cwiseAbs().maxCoeff(), 1e-6);
   // a miss holds the reference and the command
   const VectorJ qd_before = clocked->record().q_d;
-  const VectorJ i_before = cmd.current;
+  const VectorJ i_before = cmd.tau;
   clocked->step(miss, cmd);
   EXPECT_EQ(clocked->record().q_d, qd_before);
-  EXPECT_EQ(cmd.current, i_before);
+  EXPECT_EQ(cmd.tau, i_before);
 }
 
 TEST(Safety, NonFiniteMeasurementGivesFaultAndZeroCurrent) {
   const Scenario s = load_scenario(std::string(DENSORT_DATA_DIR) + "/scenarios/thesis.yaml");
   auto model = std::make_shared<RigidBodyInverseModel>(s.model);
-  ControlCycle cycle(s.plant, std::make_unique<Controller>(ControllerKind::kCtPid, model, PidGains::thesis(6), VsGains::thesis()),
+  ControlCycle cycle(s.plant, make_controller(ControllerKind::kCtPid, LawArgs{model, PidGains::thesis(6), VsGains::thesis()}),
                      s.dt, s.velocity_cutoff_hz);
   VectorJ q0 = VectorJ::Constant(6, 0.5);
   cycle.reset(q0, q0);
@@ -113,7 +115,7 @@ TEST(Safety, NonFiniteMeasurementGivesFaultAndZeroCurrent) {
   cycle.step(st, cmd);
   EXPECT_TRUE(cycle.record().fault);
   EXPECT_FALSE(cmd.motor_on);
-  EXPECT_TRUE(cmd.current.isZero());
+  EXPECT_TRUE(cmd.tau.isZero());
 }
 
 TEST(Safety, PlantGoingNonFiniteFaultsAndKeepsItsLastFiniteState) {
@@ -132,6 +134,7 @@ TEST(Safety, PlantGoingNonFiniteFaultsAndKeepsItsLastFiniteState) {
   // Latched: later steps refuse too, and the SimDrive reports the fault in its status.
   EXPECT_FALSE(plant.step(VectorJ::Zero(6), 1e-3));
   SimDrive drive(plant, 1e-3, true);
+  drive.activate(0);
   DriveState st(6);
   drive.read(st);
   EXPECT_TRUE(st.status & kStatusFault);
@@ -247,6 +250,9 @@ TEST(RealTime, EngineStepAllocatesAndLocksNothing) {
     }
     if (k == 700) eng.submit_command(6, 4, 0);  // ESTOP (noexcept, no allocation)
     if (k == 800) eng.submit_command(7, 5, 0);  // RESET
+    if (k == 900) eng.submit_command(8, 1, 6);  // every law of the registry runs here: PD + gravity,
+    if (k == 1100) eng.submit_command(9, 1, 1); // open-loop CT,
+    if (k == 1300) eng.submit_command(10, 1, 2);  // and CT + PID
   }
   const long logs = test::g_log_count.load() - logs0;
   EXPECT_EQ(c.count(), 0);

@@ -69,11 +69,20 @@ class QuinticTrajectory {
   /// cannot be kept (kBeyondLimits). A target equal to the current one starts
   /// nothing (App. B). RT-safe.
   TargetError set_target(const VectorJ& qf, double T) noexcept;
+  /// The same move, but from the reference state (q0, qd0, qdd0) instead of
+  /// the generator's own: how another reference source (an identification
+  /// excitation, excitation.hpp) hands over C^2. Refused: nothing changes. RT-safe.
+  TargetError set_target_from(const VectorJ& q0, const VectorJ& qd0, const VectorJ& qdd0, const VectorJ& qf,
+                              double T) noexcept;
 
   /// Stop the motion in progress: a natural stop over about T (s), longer if
   /// the acceleration limit needs it. Returns false (and changes nothing: the
   /// move in progress goes on to its target) if no stop keeps the limits. RT-safe.
   bool stop(double T) noexcept;
+  /// stop() from the state (q0, qd0, qdd0) rather than the trajectory's own
+  /// (another reference, e.g. an excitation, was playing); false and nothing
+  /// changed if no stop keeps the limits.
+  bool stop_from(const VectorJ& q0, const VectorJ& qd0, const VectorJ& qdd0, double T) noexcept;
 
   /// Return the reference at the current time, then advance the clock by dt (s). RT-safe.
   void step(double dt, VectorJ& q, VectorJ& qd, VectorJ& qdd) noexcept;
