@@ -191,9 +191,10 @@ class Aggregator:
             "refusals": int(last.refusals), "accepted": int(last.accepted),
             "controller": CONTROLLERS.get(last.controller, str(last.controller)),
             "moving": bool(last.moving), "saturated": sum(bool(m.saturated) for m in batch),
-            "blending": bool(last.blending), "lease_holder": int(last.lease_holder),
+            # 64-bit ids as decimal strings: a JavaScript number holds 53 bits ("" for no holder)
+            "blending": bool(last.blending), "lease_holder": str(last.lease_holder) if last.lease_holder else "",
             "lease_left_ms": float(last.lease_left_ms), "authenticated": bool(last.authenticated),
-            "instance": int(last.instance), "move_duration": float(last.move_duration),
+            "instance": str(last.instance), "move_duration": float(last.move_duration),
             "drive": {"kind": DRIVES.get(last.drive, str(last.drive)), "fresh": fresh, "n": n,
                       "misses_max": max(int(m.drive_misses) for m in batch),
                       "missed": int(last.drive_missed), "lost": int(last.drive_lost),

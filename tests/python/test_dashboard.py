@@ -152,10 +152,14 @@ def _start_dashboard(procs, extra=()):
     p = subprocess.Popen([sys.executable, "-m", "densort.cli", "dashboard", "--url", URL, "--port", "0", *extra],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     procs.procs.append(p)
+    return p
+
+
+def _dashboard_url(p):
     line = p.stdout.readline()
     m = re.search(r"(http://127\.0\.0\.1:\d+/)\?token=([0-9a-f]{32})", line)
     assert m, (line, p.stderr.read() if p.poll() is not None else "")
-    return p, m.group(1), m.group(2)
+    return m.group(1), m.group(2)
 
 
 def _wait(driver, js, timeout=10.0, what="the page"):
@@ -177,10 +181,21 @@ def test_the_page_shows_the_arm_live_and_acts_only_with_the_token(procs, client,
     cfg.write_text(text + "lease_timeout_ms: 5000\n")
     eng = procs.engine(cfg, quiet=False)
     client.status()
-    dash, base, token = _start_dashboard(procs)
-    assert token == page_token(auth.load_key(os.environ["DENSORT_KEY_FILE"]))
-    driver = _browser()
+    dash = _start_dashboard(procs)
+    driver = _browser()                                     # starts while the dashboard does
+    changes = []                  # (cycle, state, lease holder) whenever one changes: said on a failure
+    q_at = {}                     # cycle -> the engine's q [deg], as this client received it
+
+    def note(kind, m):
+        if kind != "status":
+            return
+        q_at[m.cycle] = np.degrees(m.q)
+        if not changes or changes[-1][1:] != (m.state, m.lease_holder):
+            changes.append((m.cycle, m.state, m.lease_holder))
+    client.add_listener(note)
     try:
+        base, token = _dashboard_url(dash)
+        assert token == page_token(auth.load_key(os.environ["DENSORT_KEY_FILE"]))
         # ---- without the token: the page shows the arm, its buttons are off, and the server refuses them
         driver.get(base)
         _wait(driver, "window.densort.nFrames > 10", what="frames on the view-only page")
@@ -195,45 +210,31 @@ def test_the_page_shows_the_arm_live_and_acts_only_with_the_token(procs, client,
         driver.execute_script("window.densort.send('estop')")
         _wait(driver, "window.densort.replies.length >= 1")
         assert "view-only" in driver.execute_script("return window.densort.replies[0].text")
-        time.sleep(0.1)
-        assert client.status().state == 1 and client.status().fault_code == 0              # nothing acted
+        # the server answered after it refused: had it sent a stop, the engine would apply it within a
+        # cycle or two; 100 cycles on, nothing changed since the engine started
+        c0 = client.status().cycle
+        s = client.wait_for(lambda s: s.cycle >= c0 + 100, 2.0)
+        assert s.state == 1 and s.fault_code == 0 and len(changes) == 1, changes                # nothing acted
+        # everything the page loaded came from the dashboard (the package): nothing from elsewhere
+        loaded = driver.execute_script("return performance.getEntriesByType('resource').map(e => e.name)")
+        assert loaded and all(u.startswith(base) for u in loaded), loaded
 
-        # ---- with the token: values update while the arm moves
+        # ---- with the token: HOLD and RESUME by the authority rules, the values of a move, ESTOP
         driver.get(base + "?token=" + token)
         _wait(driver, "window.densort.canAct === true && window.densort.nFrames > 5", what="the token page")
         assert "token" not in driver.current_url                                          # taken out of the address bar
         assert driver.find_element("id", "mode").text == "controls active"
-        changes = []                  # (cycle, state, lease holder) whenever one changes: said on a failure
-
-        def note(kind, m):
-            if kind == "status" and (not changes or changes[-1][1:] != (m.state, m.lease_holder)):
-                changes.append((m.cycle, m.state, m.lease_holder))
-        client.add_listener(note)
-        client.move(MOVED, 2.0, wait=False)                                               # the client holds the lease
-        _wait(driver, "window.densort.last.state === 2", what="TRACKING on the page")
-        q1 = driver.execute_script("return window.densort.last.series.q.last")
-        time.sleep(0.3)
-        q2 = driver.execute_script("return window.densort.last.series.q.last")
-        assert np.abs(np.subtract(q2, q1)).max() > 1.0                                  # degrees: the arm moves on the page
-        st = client.status()
-        assert np.abs(np.array(q2) - np.degrees(st.q)).max() < 10.0                     # and is the engine's arm
-        # the page's FK (JavaScript) of the shown angles == the engine model's (KDL)
-        qd, T = driver.execute_script("const d = window.densort.last.series.q.last;"
-                                      "const t = window.densort.fk(d.map(v => v * Math.PI / 180));"
-                                      "return [d, t[t.length - 1]];")
-        np.testing.assert_allclose(np.reshape(T, (4, 4)), densort.vp6242().forward_kinematics(np.radians(qd)),
-                                   atol=1e-9)
 
         def click(name, n):
             driver.find_element("id", name).click()
             _wait(driver, f"window.densort.replies.length >= {n}", what=f"the reply to {name}")
             return driver.execute_script(f"return window.densort.replies[{n - 1}]")
 
-        # HOLD needs no lease
+        # HOLD needs no lease; RESUME needs it, and the test's client holds it
+        client.acquire()
         r = click("hold", 1)
         assert r["ok"], r
         _wait(driver, "window.densort.last.state === 3", what="PAUSED on the page")
-        # RESUME needs the lease, which the moving client holds
         r = click("resume", 2)
         assert not r["ok"] and "lease" in r["text"], (r, client.client_id, changes)
         assert client.status().state == 3
@@ -241,13 +242,40 @@ def test_the_page_shows_the_arm_live_and_acts_only_with_the_token(procs, client,
         r = click("resume", 3)                                                          # now free: taken and given back
         assert r["ok"], r
         try:
-            client.wait_for(lambda s: s.state == 2, 2.0)                              # the target is re-issued
+            client.wait_for(lambda s: s.state == 1 and s.lease_holder == 0, 2.0)        # no move was cut: HOLDING
         except Exception:
             raise AssertionError(f"after RESUME {r}: {changes}")
-        client.wait_for(lambda s: s.lease_holder == 0, 2.0)                           # and the lease returned
-        time.sleep(0.4)
+
+        # values update while the arm moves
+        client.move(MOVED, 4.0, wait=False)
+        _wait(driver, "window.densort.last.state === 2", what="TRACKING on the page")
+        q1 = driver.execute_script("return window.densort.last.series.q.last")
+        _wait(driver, f"window.densort.last.series.q.last.some((v, j) => Math.abs(v - {q1}[j]) > 2)", 5.0,
+              what="the angles changing on the page")                                    # degrees: the arm moves
+        cycle, q2 = driver.execute_script("return [window.densort.last.cycles[1], window.densort.last.series.q.last]")
+        client.wait_for(lambda s: s.cycle >= cycle, 2.0)                                 # this client has it too
+        assert cycle in q_at, f"cycle {cycle} never reached the test's client (UDP)"
+        np.testing.assert_allclose(q2, q_at[cycle], atol=1e-9)                           # the engine's arm at that cycle
+        # the page's FK (JavaScript) of the shown angles == the engine model's (KDL)
+        qd, T = driver.execute_script("const d = window.densort.last.series.q.last;"
+                                      "const t = window.densort.fk(d.map(v => v * Math.PI / 180));"
+                                      "return [d, t[t.length - 1]];")
+        np.testing.assert_allclose(np.reshape(T, (4, 4)), densort.vp6242().forward_kinematics(np.radians(qd)),
+                                   atol=1e-9)
+        _wait(driver, f"window.densort.last.series.q.last.some((v, j) => Math.abs(v - {q1}[j]) > 15)", 5.0,
+              what="15 degrees of the move")
+        # every panel the page promises is filled in: supervisor, timing, drive link, a chart per signal and joint
+        _wait(driver, "document.getElementById('tm-wake').textContent.endsWith('µs')", 3.0, what="the loop timing")
+        text = {k: driver.find_element("id", k).text for k in ("sv-state", "sv-lease", "tm-wake", "tm-overruns",
+                                                               "dr-kind", "dr-fresh", "dr-rtt", "st-counts")}
+        assert text["sv-state"].startswith("TRACKING, moving") and text["sv-lease"].startswith(str(client.client_id))
+        assert re.fullmatch(r"[0-9.]+ / [0-9.]+ / [0-9.]+ / [0-9.]+ µs", text["tm-wake"]), text
+        assert re.fullmatch(r"\d+ of \d+ cycles", text["tm-overruns"]) and text["dr-kind"] == "sim", text
+        assert re.fullmatch(r"100\.0 % \(\d+ of \d+\)", text["dr-fresh"]) and text["st-counts"].endswith(" / 0"), text
+        assert driver.execute_script("return ['cq', 'ce', 'ct'].every(k => [0, 1, 2, 3, 4, 5].every("
+                                     "i => document.getElementById(k + i).width > 0))")
         SHOTS.mkdir(parents=True, exist_ok=True)
-        driver.save_screenshot(str(SHOTS / "dashboard.png"))
+        driver.save_screenshot(str(SHOTS / "dashboard.png"))                           # mid-move, for docs/dashboard.md
         # ESTOP from the page stops the arm
         r = click("estop", 4)
         assert r["ok"], r
@@ -271,8 +299,7 @@ def test_the_page_shows_the_arm_live_and_acts_only_with_the_token(procs, client,
     err = eng.stderr.read()
     m = re.search(r"(\d+) status published, (\d+) dropped", err)
     assert m and int(m.group(2)) == 0 and int(m.group(1)) > 2000, err[-500:]
-    time.sleep(0.3)
-    procs.stop(logger)
+    procs.stop_logger(logger)
     # ... and a logger on the group saw the stream as without a dashboard (UDP to it may lose a few)
     from densort.logs import read_log
     cyc = read_log(log_path)["DENSORT_STATUS"]["cycle"]
