@@ -13,8 +13,15 @@ MCAP reader can decode them without densort:
 | /densort/drive | densort.DriveLink | status | the drive link's counters, fresh flag, round trip |
 | /densort/timing | densort.LoopTiming | timing_t (2 Hz) | wake-up latency, compute time, overruns |
 | /densort/events | densort.SupervisorEvent | state change or refusal | the supervisor's events as text |
+| /joint_states | foxglove.JointStates | status | measured angle, velocity and commanded torque per joint (Foxglove's own schema) |
+| /joint_states/reference | foxglove.JointStates | status | the reference: angle, velocity, acceleration |
+| /densort/log | foxglove.Log | as /densort/events | the same events for Foxglove's Log panel (ERROR: FAULT, ESTOP; WARNING: refusals) |
 | /tf | foxglove.FrameTransforms | every `tf_every`-th status (10: 100 Hz) | each URDF joint's transform, for the 3D panel |
 | /robot_description | std_msgs/msg/String | once | the URDF with a cylinder per link (densort.arm_view.viewer_urdf) |
+
+The ``foxglove.*`` schemas are Foxglove's well-known ones, derived from the
+foxglove-sdk's own definitions (densort.foxglove_schemas, shipped as
+data/foxglove/*.json); the ``densort.*`` ones carry everything status_t has.
 
 The URDF is also attached to the file (``vp6242.urdf``), and a metadata
 record ``densort`` names the source log and the versions.
@@ -43,6 +50,14 @@ _TIME = {"type": "object", "title": "time", "properties": {"sec": {"type": "inte
                                                             "nsec": {"type": "integer", "minimum": 0}}}
 _NUMS = {"type": "array", "items": {"type": ["number", "null"]}}
 _INT, _NUM, _BOOL, _STR = {"type": "integer"}, {"type": ["number", "null"]}, {"type": "boolean"}, {"type": "string"}
+
+_FOXGLOVE = ("JointStates", "Log", "FrameTransforms")
+
+
+def _foxglove(name: str) -> dict:
+    from .foxglove_schemas import load
+    return load(name)
+
 
 SCHEMAS: Dict[str, dict] = {
     "densort.JointStates": _obj({
@@ -76,17 +91,15 @@ SCHEMAS: Dict[str, dict] = {
     "densort.SupervisorEvent": _obj({
         "timestamp": _TIME, "cycle": _INT, "kind": _STR, "state": _INT, "code": _INT, "count": _INT, "text": _STR,
     }, "densort.SupervisorEvent", "a supervisor state change (kind 'state') or refused messages (kind 'refusal')"),
-    "foxglove.FrameTransforms": _obj({"transforms": {"type": "array", "items": _obj({
-        "timestamp": _TIME, "parent_frame_id": _STR, "child_frame_id": _STR,
-        "translation": _obj({"x": _NUM, "y": _NUM, "z": _NUM}, "foxglove.Vector3"),
-        "rotation": _obj({"x": _NUM, "y": _NUM, "z": _NUM, "w": _NUM}, "foxglove.Quaternion"),
-    }, "foxglove.FrameTransform")}}, "foxglove.FrameTransforms", "Foxglove's FrameTransforms"),
     "std_msgs/msg/String": _obj({"data": _STR}, "std_msgs/msg/String"),
 }
+SCHEMAS.update({f"foxglove.{n}": _foxglove(n) for n in _FOXGLOVE})
 TOPICS = {"/densort/joint_states": "densort.JointStates", "/densort/supervisor": "densort.Supervisor",
           "/densort/drive": "densort.DriveLink", "/densort/timing": "densort.LoopTiming",
-          "/densort/events": "densort.SupervisorEvent", "/tf": "foxglove.FrameTransforms",
-          "/robot_description": "std_msgs/msg/String"}
+          "/densort/events": "densort.SupervisorEvent", "/joint_states": "foxglove.JointStates",
+          "/joint_states/reference": "foxglove.JointStates", "/densort/log": "foxglove.Log",
+          "/tf": "foxglove.FrameTransforms", "/robot_description": "std_msgs/msg/String"}
+LOG_INFO, LOG_WARNING, LOG_ERROR = 2, 3, 4           # foxglove.Log.Level
 
 
 def _t(utime_us: int) -> dict:
@@ -126,6 +139,47 @@ class StatusEncoder:
                 "sliding_variable": _f(s.Y[:n]), "current_cmd": _f(s.current_cmd[:n]),
                 "current_measured": bool(s.current_measured), "current_meas": _f(s.current_meas[:n]),
                 "effort_meas": _f(s.tau_meas[:n])}
+
+    def _joints(self, n: int, **fields) -> list:
+        """foxglove.JointState per joint; a non-finite value (a fault, 22) is left out (the fields are optional)."""
+        out = []
+        for i in range(n):
+            j = {"name": self.names[i]}
+            for k, v in fields.items():
+                x = float(v[i])
+                if math.isfinite(x):
+                    j[k] = x
+            out.append(j)
+        return out
+
+    def foxglove_joint_states(self, s) -> dict:
+        """foxglove.JointStates: measured angle [rad], velocity [rad/s], commanded torque (effort) [N m]."""
+        n = int(s.njoints)
+        return {"timestamp": _t(s.utime), "joints": self._joints(n, position=s.q, velocity=s.qd, effort=s.tau_cmd)}
+
+    def foxglove_reference(self, s) -> dict:
+        """foxglove.JointStates of the reference trajectory (the quintic's q_ref, qd_ref, qdd_ref)."""
+        n = int(s.njoints)
+        return {"timestamp": _t(s.utime),
+                "joints": self._joints(n, position=s.q_ref, velocity=s.qd_ref, acceleration=s.qdd_ref)}
+
+    @staticmethod
+    def log(ev: dict) -> dict:
+        """A supervisor event as foxglove.Log (Foxglove's Log panel)."""
+        level = LOG_WARNING if ev["kind"] == "refusal" else LOG_ERROR if ev["state"] in (4, 5) else LOG_INFO
+        return {"timestamp": ev["timestamp"], "level": level, "message": f"cycle {ev['cycle']}: {ev['text']}",
+                "name": "densort-engine supervisor", "file": "", "line": 0}
+
+    def status_messages(self, s, with_tf: bool) -> List[tuple]:
+        """Every (topic, message) one status gives, in the order written."""
+        out = [("/densort/joint_states", self.joint_states(s)), ("/densort/supervisor", self.supervisor(s)),
+               ("/densort/drive", self.drive(s)), ("/joint_states", self.foxglove_joint_states(s)),
+               ("/joint_states/reference", self.foxglove_reference(s))]
+        for ev in self.events(s):
+            out += [("/densort/events", ev), ("/densort/log", self.log(ev))]
+        if with_tf:
+            out.append(("/tf", self.transforms(s)))
+        return out
 
     def supervisor(self, s) -> dict:
         from .reasons import CONTROLLER_NAMES, STATES, reason
@@ -272,13 +326,8 @@ def convert(log_path, out_path, tf_every: int = 10, compression: str = "zstd") -
                     skipped[channel] = skipped.get(channel, 0) + 1
                     continue
                 cyc = int(m.cycle)
-                put("/densort/joint_states", log_ns, pub_ns, cyc, enc.joint_states(m))
-                put("/densort/supervisor", log_ns, pub_ns, cyc, enc.supervisor(m))
-                put("/densort/drive", log_ns, pub_ns, cyc, enc.drive(m))
-                for ev in enc.events(m):
-                    put("/densort/events", log_ns, pub_ns, cyc, ev)
-                if n_status % tf_every == 0:
-                    put("/tf", log_ns, pub_ns, cyc, enc.transforms(m))
+                for topic, d in enc.status_messages(m, with_tf=n_status % tf_every == 0):
+                    put(topic, log_ns, pub_ns, cyc, d)
                 n_status += 1
         except ValueError as e:
             if "not an LCM log" in str(e):

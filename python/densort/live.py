@@ -80,13 +80,8 @@ class FoxgloveBridge:
             if kind == "timing":
                 self._log("/densort/timing", self.enc.timing(m), log_ns)
                 continue
-            self._log("/densort/joint_states", self.enc.joint_states(m), log_ns)
-            self._log("/densort/supervisor", self.enc.supervisor(m), log_ns)
-            self._log("/densort/drive", self.enc.drive(m), log_ns)
-            for ev in self.enc.events(m):
-                self._log("/densort/events", ev, log_ns)
-            if self._n % self.tf_every == 0:
-                self._log("/tf", self.enc.transforms(m), log_ns)
+            for topic, d in self.enc.status_messages(m, with_tf=self._n % self.tf_every == 0):
+                self._log(topic, d, log_ns)
             self._n += 1
             self.forwarded += 1
 

@@ -49,8 +49,7 @@ def engine_log(tmp_path_factory):
             c.wait_for(lambda s: s.refusals >= 1, 2.0)
             c.estop()
         assert eng.wait(30) == 0
-        time.sleep(0.3)
-        procs.stop(logger)
+        procs.stop_logger(logger)
     finally:
         procs.close()
     return log_path, cfg
@@ -137,10 +136,90 @@ def test_a_converted_mcap_file_has_the_logs_messages_and_values(engine_log, tmp_
             T = T @ A
         assert tfs[0]["parent_frame_id"] == "base_link" and tfs[-1]["child_frame_id"] == "flange"
         np.testing.assert_allclose(T, robot.forward_kinematics(st["q"][10 * k]), atol=1e-9)
+    # Foxglove's own messages: joint states (measured, reference), the supervisor's log, at every status
+    names = [f"joint{i}" for i in range(1, 7)]
+    fj = [json.loads(m.data) for _, m in msgs["/joint_states"]]
+    fr = [json.loads(m.data) for _, m in msgs["/joint_states/reference"]]
+    assert len(fj) == len(fr) == n and all([j["name"] for j in m["joints"]] == names for m in fj + fr)
+    for got, fields in ((fj, {"position": "q", "velocity": "qd", "effort": "tau_cmd"}),
+                        (fr, {"position": "q_ref", "velocity": "qd_ref", "acceleration": "qdd_ref"})):
+        for k, col in fields.items():
+            np.testing.assert_array_equal([[j[k] for j in m["joints"]] for m in got], st[col], err_msg=k)
+    assert [m["timestamp"] for m in fj] == [j["timestamp"] for j in js]
+    logs = [json.loads(m.data) for _, m in msgs["/densort/log"]]
+    assert [lg["message"] for lg in logs] == [f"cycle {e['cycle']}: {e['text']}" for e in ev]
+    assert logs[-1]["level"] == 4 and {lg["level"] for lg in logs if "refused" in lg["message"]} == {3}
+    schemas = {s.name: s for s in summary.schemas.values()}
+    for topic, want in (("/joint_states", "foxglove.JointStates"), ("/densort/log", "foxglove.Log"),
+                        ("/tf", "foxglove.FrameTransforms")):
+        assert msgs[topic][0][0].name == want
+        assert json.loads(schemas[want].data) == load_foxglove(want.split(".")[1])
+        # what foxglove-sdk's own encoder makes of the message is the message (every field name and value)
+        for _, m in (msgs[topic][0], msgs[topic][-1]):
+            _same_as_foxglove(want, json.loads(m.data))
+    # every message of every topic valid under its schema (JSON Schema, as a viewer checks it)
+    import jsonschema
+    for topic, items in msgs.items():
+        v = jsonschema.Draft202012Validator(json.loads(items[0][0].data))
+        for _, m in items[:: max(1, len(items) // 200)] + items[-1:]:
+            v.validate(json.loads(m.data))
     # the URDF goes along: a message, an attachment, parsable, with the arm's visuals
     urdf = json.loads(msgs["/robot_description"][0][1].data)["data"]
     assert "<cylinder" in urdf and 'name="joint6"' in urdf
     assert summary.statistics.attachment_count == 1 and summary.statistics.metadata_count == 1
+
+
+def load_foxglove(name):
+    from densort.foxglove_schemas import load
+    return load(name)
+
+
+def _same_as_foxglove(schema_name, d):
+    """Build foxglove-sdk's message from the JSON (its constructors refuse an unknown field), encode it
+    with the SDK, decode the bytes by the SDK's protobuf descriptor, and compare with the JSON."""
+    import foxglove.messages as fm
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    def build(schema, v):
+        if schema.get("title") == "time":
+            return fm.Timestamp(sec=v["sec"], nsec=v["nsec"])
+        if "oneOf" in schema:
+            name = next(o["title"] for o in schema["oneOf"] if o["const"] == v)
+            return getattr(fm.LogLevel, name.capitalize())
+        if schema.get("type") == "array":
+            return [build(schema["items"], x) for x in v]
+        if schema.get("type") == "object":
+            cls = getattr(fm, schema["title"].split(".")[1])
+            return cls(**{k: build(schema["properties"][k], x) for k, x in v.items()})
+        return v
+
+    cls = getattr(fm, schema_name.split(".")[1])
+    data = build(load_foxglove(schema_name.split(".")[1]), d).encode()
+    pool = descriptor_pool.DescriptorPool()
+    for f in descriptor_pb2.FileDescriptorSet.FromString(cls.get_schema().data).file:
+        pool.Add(f)
+    pb = message_factory.GetMessageClass(pool.FindMessageTypeByName(schema_name)).FromString(data)
+
+    def same(p, v, where):
+        if isinstance(v, dict) and set(v) == {"sec", "nsec"}:
+            assert (p.seconds, p.nanos) == (v["sec"], v["nsec"]), where
+        elif isinstance(v, dict):
+            for k, x in v.items():
+                same(getattr(p, k), x, f"{where}.{k}")
+        elif isinstance(v, list):
+            assert len(p) == len(v), where
+            for i, x in enumerate(v):
+                same(p[i], x, f"{where}[{i}]")
+        else:
+            assert p == v, (where, p, v)
+    same(pb, d, schema_name)
+
+
+def test_the_foxglove_schemas_shipped_are_foxglove_sdks_own():
+    from densort.foxglove_schemas import NAMES, derive, load
+    for name in NAMES:
+        assert load(name) == derive(name), f"data/foxglove/{name}.json: rerun python -m densort.foxglove_schemas"
+    assert load("Log")["properties"]["level"]["oneOf"][4] == {"title": "ERROR", "const": 4}
 
 
 @need_netns
@@ -177,6 +256,18 @@ def test_the_html_report_holds_figures_metrics_events_config_and_versions(engine
     imgs = re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
     assert len(imgs) >= 3 and all(base64.b64decode(i)[:8] == b"\x89PNG\r\n\x1a\n" for i in imgs)
     assert "http" not in page.replace("http-equiv", "")                     # self-contained: nothing to fetch
+    from html.parser import HTMLParser
+
+    class Refs(HTMLParser):                        # every address in the page's markup and style
+        refs = []
+
+        def handle_starttag(self, tag, attrs):
+            self.refs += [(tag, k, v) for k, v in attrs if k in ("src", "href", "action", "data", "poster")]
+            assert tag not in ("script", "link", "iframe", "object", "embed", "base"), tag
+    r = Refs()
+    r.feed(page)
+    assert len(r.refs) == len(imgs) and all(v.startswith("data:image/png;base64,") for _, _, v in r.refs), r.refs
+    assert "url(" not in page and "@import" not in page
     st = read_log(log_path)["DENSORT_STATUS"]
     peak = np.abs(np.degrees(st["q"] - st["q_ref"])).max(0)                # independent of experiments.metrics
     rows = re.findall(r"<tr><td>(\d)</td><td>([0-9.]+)</td>", page)
@@ -193,6 +284,7 @@ def test_the_live_foxglove_stream_carries_every_status_and_the_urdf(procs, clien
     import struct
 
     import aiohttp
+    from densort.export import TOPICS
     from densort.live import FoxgloveBridge
 
     procs.engine()
@@ -205,7 +297,7 @@ def test_the_live_foxglove_stream_carries_every_status_and_the_urdf(procs, clien
                                         protocols=["foxglove.sdk.v1", "foxglove.websocket.v1"]) as ws:
                     channels = {}
                     info = None
-                    while len(channels) < 7:
+                    while len(channels) < len(TOPICS):
                         m = await ws.receive(timeout=5)
                         d = json.loads(m.data)
                         if d["op"] == "serverInfo":
@@ -230,6 +322,8 @@ def test_the_live_foxglove_stream_carries_every_status_and_the_urdf(procs, clien
         bridge.close()
     assert channels["/densort/joint_states"]["schemaName"] == "densort.JointStates"
     assert channels["/tf"]["schemaName"] == "foxglove.FrameTransforms"
+    assert channels["/joint_states"]["schemaName"] == "foxglove.JointStates"
+    assert channels["/densort/log"]["schemaName"] == "foxglove.Log"
     cyc = np.array([j["cycle"] for j in got[1]])
     assert len(cyc) >= 600 and np.all(np.diff(cyc) == 1), "every status, in order"
     tf = got[3]
