@@ -270,7 +270,8 @@ def test_the_page_shows_the_arm_live_and_acts_only_with_the_token(procs, client,
                                                                "dr-kind", "dr-fresh", "dr-rtt", "st-counts")}
         assert text["sv-state"].startswith("TRACKING, moving") and text["sv-lease"].startswith(str(client.client_id))
         assert re.fullmatch(r"[0-9.]+ / [0-9.]+ / [0-9.]+ / [0-9.]+ µs", text["tm-wake"]), text
-        assert re.fullmatch(r"\d+ of \d+ cycles", text["tm-overruns"]) and text["dr-kind"] == "sim", text
+        assert re.fullmatch(r"\d+ in \d+ cycles \(late \+ skipped deadlines\)", text["tm-overruns"]), text
+        assert text["dr-kind"] == "sim", text
         assert re.fullmatch(r"100\.0 % \(\d+ of \d+\)", text["dr-fresh"]) and text["st-counts"].endswith(" / 0"), text
         assert driver.execute_script("return ['cq', 'ce', 'ct'].every(k => [0, 1, 2, 3, 4, 5].every("
                                      "i => document.getElementById(k + i).width > 0))")

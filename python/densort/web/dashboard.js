@@ -232,7 +232,8 @@
       const t = f.timing;
       $("tm-wake").textContent = `${num(t.wake_p50_us)} / ${num(t.wake_p99_us)} / ${num(t.wake_p999_us)} / ${num(t.wake_max_us)} µs`;
       $("tm-compute").textContent = `${num(t.compute_p50_us)} / ${num(t.compute_p99_us)} / ${num(t.compute_max_us)} µs`;
-      $("tm-overruns").textContent = `${t.overruns} of ${t.cycles} cycles`;
+      // timing_t.overruns: cycles ended after their next deadline + deadlines skipped after a stall
+      $("tm-overruns").textContent = `${t.overruns} in ${t.cycles} cycles (late + skipped deadlines)`;
       $("tm-dropped").textContent = `${t.status_dropped}`;
       $("tm-rt").textContent = (t.realtime ? "SCHED_FIFO + mlockall" : "normal (not real-time)") + (t.virtual_clock ? ", virtual clock" : "");
     }
