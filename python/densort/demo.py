@@ -56,12 +56,10 @@ def main(argv=None) -> int:
     log_path = out / "demo.lcmlog"
     if log_path.exists():
         log_path.unlink()
-    from .lcm_tools import lcm_binary
     from . import auth
     auth.ensure_key()  # the engine and this client share the default key (docs/engine.md)
-    logger_bin = lcm_binary("lcm-logger")
-    logger = subprocess.Popen([logger_bin, "-q", "--lcm-url", URL, str(log_path)], stderr=subprocess.DEVNULL)
-    time.sleep(0.3)
+    from .lcm_tools import start_logger, stop_logger
+    logger = start_logger(URL, log_path)   # returns once it has logged a marker: it is subscribed
     engine = subprocess.Popen([_bin("densort-engine"), "--config", str(densort.data_path("engine/thesis.yaml")),
                                "--lcm-url", URL, "--realtime"])
     from .client import Client, describe
@@ -93,9 +91,7 @@ def main(argv=None) -> int:
     finally:
         engine.send_signal(signal.SIGINT)
         engine.wait(10)
-        time.sleep(0.5)
-        logger.send_signal(signal.SIGINT)
-        logger.wait(10)
+        stop_logger(URL, logger, log_path)   # once it has logged everything the engine sent
     from .logs import read_log
     from .plots import plot_status
 

@@ -12,7 +12,6 @@ import subprocess
 import sys
 import threading
 import time
-import uuid
 from pathlib import Path
 
 import pytest
@@ -139,51 +138,22 @@ class Procs:
 
     def logger(self, path, realtime: bool = False):
         """lcm-logger writing `path`; returns once it has logged a marker
-        published after its start (it is subscribed). realtime: at SCHED_FIFO
-        70, below the engine's 80, where chrt is permitted (a run that needs
-        every 1 kHz status: a logger at normal priority drops some when the
+        published after its start (densort.lcm_tools.start_logger). realtime: at
+        SCHED_FIFO 70, below the engine's 80, where chrt is permitted (a run that
+        needs every 1 kHz status: a logger at normal priority drops some when the
         shared machine is loaded)."""
-        cmd = [logger_binary(), "-q", "--flush-interval", "10", "--lcm-url", URL, str(path)]
-        if realtime and shutil.which("chrt") and subprocess.run(["chrt", "-f", "70", "true"],
-                                                                capture_output=True).returncode == 0:
-            cmd = ["chrt", "-f", "70"] + cmd
-        p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-        self.procs.append(p)
+        from densort.lcm_tools import start_logger
+        p = start_logger(URL, path, realtime=realtime)
         p.densort_log = Path(path)
-        self._marker(p, "start")
+        self.procs.append(p)
         return p
 
     def stop_logger(self, p, timeout: float = 10.0):
         """Stop lcm-logger once it has logged a marker published now: every
         message sent before this call (by processes already stopped) reached
         it first, through the same socket."""
-        self._marker(p, "end", timeout)
-        return self.stop(p)
-
-    def _marker(self, p, what: str, timeout: float = 10.0):
-        import lcm
-        token = f"densort-test-{what}-{uuid.uuid4().hex}".encode()
-        lc = lcm.LCM(URL)
-        deadline = time.monotonic() + timeout
-        seen = 0   # bytes of the log already searched
-        while True:
-            lc.publish("DENSORT_TEST_MARKER", token)
-            # lcm-logger flushes every 10 ms (--flush-interval): the event is the
-            # token in its file; re-sent every 0.1 s (a datagram may be dropped)
-            for _ in range(20):
-                if p.densort_log.exists():
-                    start = max(0, seen - len(token))   # a token may straddle two reads
-                    with open(p.densort_log, "rb") as f:
-                        f.seek(start)
-                        chunk = f.read()
-                    if token in chunk:
-                        return
-                    seen = start + len(chunk)
-                if p.poll() is not None:
-                    raise RuntimeError(f"lcm-logger exited: {p.stderr.read()}")
-                if time.monotonic() > deadline:
-                    raise AssertionError(f"lcm-logger did not log the {what} marker within {timeout} s")
-                time.sleep(0.005)   # the poll interval of the file, not a synchronisation
+        from densort.lcm_tools import stop_logger
+        return stop_logger(URL, p, p.densort_log, timeout)
 
     def stop(self, p, sig=signal.SIGINT, timeout=10.0):
         if p.poll() is None:
