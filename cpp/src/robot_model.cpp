@@ -185,6 +185,37 @@ RobotModel model_from_chain(const KDL::Chain& chain, const std::vector<JointDriv
 
 namespace {
 
+KDL::Frame to_kdl(const Transform& T) {
+  KDL::Frame F;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) F.M(r, c) = T.R(r, c);
+  F.p = KDL::Vector(T.p.x(), T.p.y(), T.p.z());
+  return F;
+}
+
+/// (m, c, I_c) as KDL's RigidBodyInertia (KDL takes the inertia about the COM).
+KDL::RigidBodyInertia to_kdl(const RigidBody& b) {
+  const Matrix3& I = b.I_c;
+  return KDL::RigidBodyInertia(b.m, KDL::Vector(b.c.x(), b.c.y(), b.c.z()),
+                               KDL::RotationalInertia(I(0, 0), I(1, 1), I(2, 2), I(0, 1), I(0, 2), I(1, 2)));
+}
+
+}  // namespace
+
+KDL::Chain chain_of(const RobotModel& m) {
+  KDL::Chain chain;
+  chain.addSegment(KDL::Segment("base", KDL::Joint("base_fixed", KDL::Joint::Fixed), to_kdl(m.joint_origin[0])));
+  for (int i = 0; i < m.n; ++i) {
+    const Transform tip = i + 1 < m.n ? m.joint_origin[i + 1] : m.flange;  // in frame i
+    // KDL keeps a segment's inertia in its tip frame
+    chain.addSegment(KDL::Segment(m.drive[i].name + "_link", KDL::Joint(m.drive[i].name, KDL::Joint::RotZ),
+                                  to_kdl(tip), to_kdl(m.link[i].transformed(tip.inverse()))));
+  }
+  return chain;
+}
+
+namespace {
+
 /// The URDF, parsed once (urdfdom), with what densort needs checked and named:
 /// the links, the joint types, finite non-negative masses, physical inertias.
 urdf::ModelInterfaceSharedPtr parse_checked_urdf(const std::string& path, const std::string& base_link,

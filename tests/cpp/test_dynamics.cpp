@@ -175,6 +175,39 @@ TEST_P(AgainstKdl, TauMassGravityCoriolis) {
 }
 INSTANTIATE_TEST_SUITE_P(Models, AgainstKdl, ::testing::Values("urdf", "planar2", "thesis_dh"));
 
+// chain_of (what an unpickled model carries) is the model again: read back by
+// model_from_chain it gives the same dynamics, and KDL's own solvers on it
+// agree with KDL on the chain the model was loaded from (offsets stripped).
+class ChainOf : public ::testing::TestWithParam<std::string> {};
+TEST_P(ChainOf, IsTheModelAgain) {
+  const RobotModel model = GetParam() == "urdf" ? vp6242() : thesis_dh();
+  const int n = model.n;
+  const KDL::Chain rebuilt = chain_of(model);
+  ASSERT_EQ(static_cast<int>(rebuilt.getNrOfJoints()), n);
+  const RobotModel back = model_from_chain(rebuilt, std::vector<JointDrive>(model.drive.begin(), model.drive.begin() + n),
+                                           model.gravity, model.name, model.source);
+  Dynamics a(model), b(back);
+  VectorJ offset;
+  const KDL::Chain ref = strip_offsets(model.chain, offset);
+  const KDL::Vector grav(model.gravity.x(), model.gravity.y(), model.gravity.z());
+  KDL::ChainDynParam dp_ref(ref, grav), dp_new(rebuilt, grav);
+  std::mt19937 g(11);
+  for (int k = 0; k < 100; ++k) {
+    const VectorJ q = random_in(g, model.q_min(), model.q_max()), qd = random_sym(g, n, 2), qdd = random_sym(g, n, 5);
+    VectorJ ta(n), tb(n);
+    a.inverse_dynamics(q, qd, qdd, ta);
+    b.inverse_dynamics(q, qd, qdd, tb);
+    EXPECT_LE((ta - tb).norm(), 1e-12);
+    EXPECT_LE((a.forward_kinematics(q).p - b.forward_kinematics(q).p).norm(), 1e-14);
+    KDL::JntSpaceInertiaMatrix M_ref(n), M_new(n);
+    ASSERT_GE(dp_ref.JntToMass(to_kdl(q + offset), M_ref), 0);
+    ASSERT_GE(dp_new.JntToMass(to_kdl(q), M_new), 0);
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j) EXPECT_NEAR(M_ref(i, j), M_new(i, j), 1e-9) << i << "," << j;
+  }
+}
+INSTANTIATE_TEST_SUITE_P(Models, ChainOf, ::testing::Values("urdf", "thesis_dh"));
+
 // A joint offset is only a shift of the joint angle: theta = q + offset.
 TEST(Offsets, AreAJointAngleShift) {
   const RobotModel with = thesis_dh();

@@ -59,6 +59,12 @@ struct RobotModel {
 RobotModel model_from_chain(const KDL::Chain& chain, const std::vector<JointDrive>& drives,
                             const Vector3& gravity, const std::string& name, const std::string& source);
 
+/// The model's own KDL chain, rebuilt from its data (the inverse of
+/// model_from_chain): a fixed base segment to joint_origin[0], then per joint
+/// a RotZ segment to the next joint's origin (the flange after the last) with
+/// link i's inertia. What an unpickled model carries in `chain`.
+KDL::Chain chain_of(const RobotModel& model);
+
 /// Read a URDF (urdfdom) and take the chain from `base_link` to `tip_link`.
 KDL::Chain chain_from_urdf(const std::string& urdf_path, const std::string& base_link, const std::string& tip_link);
 
