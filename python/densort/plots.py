@@ -8,10 +8,22 @@ import numpy as np
 
 
 def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
+    """Figures without pyplot: matplotlib.figure.Figure objects draw and save
+    with no backend, so plotting neither picks nor changes the process's
+    backend (a notebook's stays its own; nothing is left open to close)."""
+    from matplotlib.figure import Figure
+
+    class _Figures:
+        @staticmethod
+        def subplots(*args, figsize=None, **kwargs):
+            fig = Figure(figsize=figsize)
+            return fig, fig.subplots(*args, **kwargs)
+
+        @staticmethod
+        def close(fig):
+            pass
+
+    return _Figures
 
 
 def plot_status(st: dict, out_dir, title: str = "densort-engine") -> list:
