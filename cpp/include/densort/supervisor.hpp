@@ -22,6 +22,8 @@
 namespace densort {
 
 enum class SupervisorState : std::int8_t { kHolding = 1, kTracking = 2, kPaused = 3, kFault = 4, kEstop = 5 };
+inline constexpr SupervisorState kAllStates[] = {SupervisorState::kHolding, SupervisorState::kTracking,
+                                                SupervisorState::kPaused, SupervisorState::kFault, SupervisorState::kEstop};
 
 /// Reason codes, for refusals (last_refusal) and faults (fault_code).
 enum class Reason : std::int32_t {
