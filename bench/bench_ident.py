@@ -8,7 +8,7 @@ import numpy as np
 import densort
 from densort import _core, ident
 
-vp = densort.vp6242().model
+vp = densort.vp6242()
 prior = _core.load_scenario(str(densort.data_path("scenarios/thesis.yaml"))).model
 t0 = time.perf_counter()
 base = ident.base_parameters(vp)

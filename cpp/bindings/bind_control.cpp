@@ -3,6 +3,9 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <charconv>
+#include <optional>
+
 #include "bind_util.hpp"
 #include "densort/controller.hpp"
 #include "densort/registry.hpp"
@@ -56,8 +59,58 @@ py::dict log_to_dict(const SimulationLog& L, int n) {
   return d;
 }
 
-VectorJ opt_vec(const py::object& o, const char* name, int n, const VectorJ& fallback) {
-  return o.is_none() ? fallback : to_vector(o, name, n);
+VectorJ opt_vec(const std::optional<Vec>& o, const char* name, int n, const VectorJ& fallback) {
+  return o ? to_vector(*o, name, n) : fallback;
+}
+
+/// The shortest text that reads back as exactly x (as Python's repr of a float).
+std::string number_text(double x) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, x);
+  return std::string(buf, r.ptr);
+}
+
+std::string list_text(const VectorJ& v) {
+  std::string s = "[";
+  for (Eigen::Index i = 0; i < v.size(); ++i) s += (i ? ", " : "") + number_text(v(i));
+  return s + "]";
+}
+
+// Pickled gains are checked again when read: finite, one entry per joint, the
+// VS set as VsGains::validate has it; a PID set keeps the Routh test it had
+// (it was made with force when it fails it, so it is read back with force).
+py::tuple pid_state(const PidGains& g) { return py::make_tuple(out(g.kp), out(g.kv), out(g.ki)); }
+PidGains pid_from_state(const py::tuple& t) {
+  if (t.size() != 3) throw py::value_error("PidGains: expected (kp, kv, ki)");
+  const int n = static_cast<int>(py::len(t[0]));
+  if (n < 1 || n > kMaxJoints) throw py::value_error("PidGains: 1..6 joints");
+  PidGains g;
+  g.kp = to_vector(t[0], "kp", n);
+  g.kv = to_vector(t[1], "kv", n);
+  g.ki = to_vector(t[2], "ki", n);
+  g.validate(n, true);
+  return g;
+}
+py::tuple vs_state(const VsGains& g) {
+  return py::make_tuple(out(g.f_eps), out(g.f_e), out(g.f_ed), out(g.alpha), out(g.beta), g.boundary_layer,
+                        std::string(to_string(g.injection)));
+}
+VsGains vs_from_state(const py::tuple& t) {
+  if (t.size() != 7) throw py::value_error("VsGains: expected (f_eps, f_e, f_ed, alpha, beta, boundary_layer, injection)");
+  const int n = static_cast<int>(py::len(t[0]));
+  if (n < 1 || n > kMaxJoints) throw py::value_error("VsGains: 1..6 joints");
+  VsGains g;
+  g.f_eps = to_vector(t[0], "f_eps", n);
+  g.f_e = to_vector(t[1], "f_e", n);
+  g.f_ed = to_vector(t[2], "f_ed", n);
+  g.alpha = to_vector(t[3], "alpha", n);
+  g.beta = to_vector(t[4], "beta", n);
+  g.boundary_layer = t[5].cast<double>();
+  const std::string inj = t[6].cast<std::string>();
+  if (inj != "model" && inj != "torque") throw py::value_error("VsGains: injection 'model' or 'torque'");
+  g.injection = inj == "model" ? VsInjection::kModel : VsInjection::kTorque;
+  g.validate(n);
+  return g;
 }
 
 }  // namespace
@@ -85,8 +138,8 @@ void bind_control(py::module_& m) {
       .value("DESIRED", ModelPoint::kDesired, "model evaluated at the desired state (Fig. 3.7)");
 
   py::class_<QuinticTrajectory>(m, "QuinticTrajectory", "Quintic reference generator, C² on retargets (SPEC §3).")
-      .def(py::init([](py::object lo, py::object hi) {
-             auto a = py::array_t<double>::ensure(lo);
+      .def(py::init([](const Vec& lo, const Vec& hi) {
+             auto a = py::array_t<double>::ensure(lo.obj);
              if (!a) throw py::value_error("q_min: expected an array");
              const int n = static_cast<int>(a.size());
              if (n < 1 || n > kMaxJoints) throw py::value_error("q_min: 1..6 joints");
@@ -94,13 +147,13 @@ void bind_control(py::module_& m) {
            }),
            py::arg("q_min"), py::arg("q_max"))
       .def(
-          "reset", [](QuinticTrajectory& t, py::object q) { t.reset(to_vector(q, "q", static_cast<int>(t.q().size()))); },
+          "reset", [](QuinticTrajectory& t, const Vec& q) { t.reset(to_vector(q, "q", static_cast<int>(t.q().size()))); },
           py::arg("q"))
       .def(
           "set_target",
-          [](QuinticTrajectory& t, py::object q, double T) {
+          [](QuinticTrajectory& t, const Vec& q, double T) {
             const int n = static_cast<int>(t.q().size());
-            auto a = py::array_t<double, py::array::forcecast>::ensure(q);
+            auto a = py::array_t<double, py::array::forcecast>::ensure(q.obj);
             if (!a || a.ndim() != 1 || a.shape(0) != n) throw py::value_error("target: " + std::string(to_string(TargetError::kWrongSize)));
             const TargetError e = t.set_target(to_vector(q, "target", n, true), T);
             if (e != TargetError::kNone) throw py::value_error(std::string("target refused: ") + to_string(e));
@@ -112,12 +165,12 @@ void bind_control(py::module_& m) {
             const int n = static_cast<int>(t.q().size());
             VectorJ q(n), qd(n), qdd(n);
             t.step(dt, q, qd, qdd);
-            return py::make_tuple(to_numpy(q), to_numpy(qd), to_numpy(qdd));
+            return std::make_tuple(out(q), out(qd), out(qdd));
           },
           py::arg("dt"), "Advance dt seconds; returns (q, qd, qdd).")
       .def(
           "set_motion_limits",
-          [](QuinticTrajectory& t, py::object qd_max, py::object qdd_max, double factor, const std::string& policy) {
+          [](QuinticTrajectory& t, const Vec& qd_max, const Vec& qdd_max, double factor, const std::string& policy) {
             const int n = static_cast<int>(t.q().size());
             if (!(factor > 0.0 && factor <= 1.0)) throw py::value_error("factor must be in (0, 1]");
             if (policy != "scale" && policy != "refuse") throw py::value_error("policy: 'scale' or 'refuse'");
@@ -132,21 +185,23 @@ void bind_control(py::module_& m) {
       .def_property_readonly("moving", &QuinticTrajectory::moving)
       .def_property_readonly("duration", &QuinticTrajectory::duration, "planned duration of the current move [s]")
       .def_property_readonly("time_in_move", &QuinticTrajectory::time_in_move)
-      .def_property_readonly("target", [](const QuinticTrajectory& t) { return to_numpy(t.target()); });
+      .def_property_readonly("target", [](const QuinticTrajectory& t) { return out(t.target()); });
 
   py::class_<VelocityEstimator>(m, "VelocityEstimator", "Filtered finite difference of encoder positions.")
       .def(py::init<int, double, int>(), py::arg("dof"), py::arg("cutoff_hz") = 100.0, py::arg("order") = 2)
-      .def("reset", [](VelocityEstimator& v, py::object q) { v.reset(to_vector(q, "q", static_cast<int>(v.qd().size()))); }, py::arg("q"))
+      .def("reset", [](VelocityEstimator& v, const Vec& q) { v.reset(to_vector(q, "q", static_cast<int>(v.qd().size()))); }, py::arg("q"))
       .def(
           "update",
-          [](VelocityEstimator& v, py::object q, double dt) {
-            return to_numpy(v.update(to_vector(q, "q", static_cast<int>(v.qd().size())), dt));
+          [](VelocityEstimator& v, const Vec& q, double dt) {
+            return out(v.update(to_vector(q, "q", static_cast<int>(v.qd().size())), dt));
           },
           py::arg("q"), py::arg("dt"))
       .def_property_readonly("cutoff_hz", &VelocityEstimator::cutoff_hz);
 
   py::class_<PidGains>(m, "PidGains", "Diagonal PID gains of (3.5).")
-      .def(py::init([](py::object kp, py::object kv, py::object ki, int dof, bool force) {
+      .def(py::init([](const std::optional<Vec>& kp, const std::optional<Vec>& kv, const std::optional<Vec>& ki, int dof,
+                       bool force) {
+             if (dof < 1 || dof > kMaxJoints) throw py::value_error("dof: 1..6 joints");
              PidGains g = PidGains::thesis(dof);
              g.kp = opt_vec(kp, "kp", dof, g.kp);
              g.kv = opt_vec(kv, "kv", dof, g.kv);
@@ -156,13 +211,21 @@ void bind_control(py::module_& m) {
            }),
            py::arg("kp") = py::none(), py::arg("kv") = py::none(), py::arg("ki") = py::none(), py::arg("dof") = 6,
            py::arg("force") = false, "Defaults: the dissertation's Kp = Kv = 80, Ki = 4. Refuses gains failing (3.21) unless force.")
-      .def_property_readonly("kp", [](const PidGains& g) { return to_numpy(g.kp); })
-      .def_property_readonly("kv", [](const PidGains& g) { return to_numpy(g.kv); })
-      .def_property_readonly("ki", [](const PidGains& g) { return to_numpy(g.ki); });
+      .def_property_readonly("kp", [](const PidGains& g) { return out(g.kp); }, "[1/s^2]")
+      .def_property_readonly("kv", [](const PidGains& g) { return out(g.kv); }, "[1/s]")
+      .def_property_readonly("ki", [](const PidGains& g) { return out(g.ki); }, "[1/s^3]")
+      .def_property_readonly("dof", [](const PidGains& g) { return static_cast<int>(g.kp.size()); })
+      .def("__repr__",
+           [](const PidGains& g) {
+             return "PidGains(kp=" + list_text(g.kp) + ", kv=" + list_text(g.kv) + ", ki=" + list_text(g.ki) +
+                    ", dof=" + std::to_string(g.kp.size()) + ")";
+           })
+      .def(py::pickle(&pid_state, &pid_from_state));
 
   py::class_<VsGains>(m, "VsGains", "Variable-structure gains of §7.2: Y = F y, -alpha Y - beta sgn_delta(Y).")
-      .def(py::init([](py::object F, py::object alpha, py::object beta, double boundary_layer, int dof,
-                       const std::string& injection) {
+      .def(py::init([](const std::optional<Mat>& F_arg, const std::optional<Vec>& alpha, const std::optional<Vec>& beta,
+                       double boundary_layer, int dof, const std::string& injection) {
+             if (dof < 1 || dof > kMaxJoints) throw py::value_error("dof: 1..6 joints");
              VsGains g = VsGains::thesis();
              if (injection == "model")
                g.injection = VsInjection::kModel;
@@ -176,8 +239,8 @@ void bind_control(py::module_& m) {
                g.alpha = VectorJ::Constant(dof, 16);
                g.beta = VectorJ::Constant(dof, 2);
              }
-             if (!F.is_none()) {
-               auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(F);
+             if (F_arg) {
+               auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(F_arg->obj);
                if (!a) throw py::value_error("F: expected (3,) or (dof, 3)");
                if (a.ndim() == 1 && a.shape(0) == 3) {
                  g.f_eps.setConstant(a.at(0));
@@ -214,8 +277,20 @@ void bind_control(py::module_& m) {
         }
         return a;
       })
-      .def_property_readonly("alpha", [](const VsGains& g) { return to_numpy(g.alpha); })
-      .def_property_readonly("beta", [](const VsGains& g) { return to_numpy(g.beta); })
+      .def_property_readonly("alpha", [](const VsGains& g) { return out(g.alpha); })
+      .def_property_readonly("beta", [](const VsGains& g) { return out(g.beta); })
+      .def_property_readonly("dof", [](const VsGains& g) { return static_cast<int>(g.alpha.size()); })
+      .def("__repr__",
+           [](const VsGains& g) {  // the constructor's arguments: eval(repr(g)) is g again
+             std::string F = "[";
+             for (Eigen::Index i = 0; i < g.f_e.size(); ++i)
+               F += std::string(i ? ", " : "") + "[" + number_text(g.f_eps(i)) + ", " + number_text(g.f_e(i)) + ", " +
+                    number_text(g.f_ed(i)) + "]";
+             return "VsGains(F=" + F + "], alpha=" + list_text(g.alpha) + ", beta=" + list_text(g.beta) +
+                    ", boundary_layer=" + number_text(g.boundary_layer) + ", dof=" + std::to_string(g.alpha.size()) +
+                    ", injection='" + to_string(g.injection) + "')";
+           })
+      .def(py::pickle(&vs_state, &vs_from_state))
       .def_readonly("boundary_layer", &VsGains::boundary_layer)
       .def_property_readonly("injection", [](const VsGains& g) { return std::string(to_string(g.injection)); },
                              "'model' (inside M_hat) or 'torque' (the dissertation's §7.2)");
@@ -237,7 +312,7 @@ void bind_control(py::module_& m) {
                        bool force) {
              return make_controller(kind, LawArgs{std::make_shared<RigidBodyInverseModel>(model), pid, vs, point, force});
            }),
-           py::arg("kind"), py::arg("model"), py::arg("pid"), py::arg("vs"), py::arg("point") = ModelPoint::kActual,
+           py::arg("kind"), py::arg("model"), py::arg("pid"), py::arg("vs"), py::arg_v("point", ModelPoint::kActual, "ModelPoint.ACTUAL"),
            py::arg("force") = false)
       .def("reset", &Controller::reset)
       .def_property_readonly("kind", &Controller::kind)
@@ -246,19 +321,19 @@ void bind_control(py::module_& m) {
                     "evaluate the model at x + xd dt/2 (default True)")
       .def(
           "compute",
-          [](Controller& c, py::object q, py::object qd, py::object q_d, py::object qd_d, py::object qdd_d, double dt) {
+          [](Controller& c, const Vec& q, const Vec& qd, const Vec& q_d, const Vec& qd_d, const Vec& qdd_d, double dt) {
             const int n = c.dof();
             const VectorJ a = to_vector(q, "q", n), b = to_vector(qd, "qd", n), d1 = to_vector(q_d, "q_d", n),
                           d2 = to_vector(qd_d, "qd_d", n), d3 = to_vector(qdd_d, "qdd_d", n);
             ControlOutput out(n);
             c.compute(ControlInput{&a, &b, &d1, &d2, &d3, dt}, out);
             py::dict r;
-            r["tau"] = to_numpy(out.tau);
-            r["tau_model"] = to_numpy(out.tau_model);
-            r["e"] = to_numpy(out.e);
-            r["ed"] = to_numpy(out.ed);
-            r["eps"] = to_numpy(out.eps);
-            r["Y"] = to_numpy(out.Y);
+            r["tau"] = py_util::out(out.tau);
+            r["tau_model"] = py_util::out(out.tau_model);
+            r["e"] = py_util::out(out.e);
+            r["ed"] = py_util::out(out.ed);
+            r["eps"] = py_util::out(out.eps);
+            r["Y"] = py_util::out(out.Y);
             return r;
           },
           py::arg("q"), py::arg("qd"), py::arg("q_d"), py::arg("qd_d"), py::arg("qdd_d"), py::arg("dt") = 1e-3);
@@ -278,11 +353,11 @@ void bind_control(py::module_& m) {
 
   py::class_<Simulation>(m, "Simulation", "Lock-step closed loop: SimDrive plant + the 1 kHz ControlCycle.")
       .def(py::init<const Scenario&, ControllerKind, const PidGains&, const VsGains&, ModelPoint, bool, const std::string&>(),
-           py::arg("scenario"), py::arg("kind"), py::arg("pid"), py::arg("vs"), py::arg("point") = ModelPoint::kActual,
+           py::arg("scenario"), py::arg("kind"), py::arg("pid"), py::arg("vs"), py::arg_v("point", ModelPoint::kActual, "ModelPoint.ACTUAL"),
            py::arg("force") = false, py::arg("network") = "")
       .def(
           "reset",
-          [](Simulation& s, py::object q_true, py::object q_ref) {
+          [](Simulation& s, const Vec& q_true, const Vec& q_ref) {
             const int n = s.plant().dof();
             s.reset(to_vector(q_true, "q_true", n), to_vector(q_ref, "q_ref", n));
           },
@@ -338,18 +413,18 @@ void bind_control(py::module_& m) {
       .def_property_readonly("parameter_count", &NeuralInverseModel::parameter_count)
       .def(
           "tau",
-          [](NeuralInverseModel& nn, py::object q, py::object qd, py::object qdd) {
+          [](NeuralInverseModel& nn, const Vec& q, const Vec& qd, const Vec& qdd) {
             const int n = nn.dof();
-            VectorJ out(n);
-            nn.tau(to_vector(q, "q", n), to_vector(qd, "qd", n), to_vector(qdd, "qdd", n), out);
-            return to_numpy(out);
+            VectorJ tau(n);
+            nn.tau(to_vector(q, "q", n), to_vector(qd, "qd", n), to_vector(qdd, "qdd", n), tau);
+            return out(tau);
           },
           py::arg("q"), py::arg("qd"), py::arg("qdd"))
       .def(
           "tau_batch",
-          [](NeuralInverseModel& nn, py::array_t<double, py::array::c_style | py::array::forcecast> X) {
+          [](NeuralInverseModel& nn, const Rows& X_arg) {
             const int n = nn.dof();
-            if (X.ndim() != 2 || X.shape(1) != 3 * n) throw py::value_error("X: expected shape (samples, 3*dof) [q, qd, qdd]");
+            const CArray X = to_rows(X_arg, "X", 3 * n);
             py::array_t<double> out({X.shape(0), static_cast<py::ssize_t>(n)});
             auto x = X.unchecked<2>();
             auto o = out.mutable_unchecked<2>();

@@ -11,6 +11,7 @@
 namespace py = pybind11;
 using namespace densort;
 using densort::py_util::to_vector;
+using densort::py_util::Vec;
 
 namespace {
 
@@ -129,7 +130,7 @@ void bind_engine(py::module_& m) {
       .def_property_readonly("clock", [](LocalEngine& e) { return e.clock() == ClockKind::kWall ? "wall" : "virtual"; })
       .def(
           "setpoint",
-          [](LocalEngine& e, py::object q, double duration) {
+          [](LocalEngine& e, const Vec& q, double duration) {
             const int n = e.engine().dof();
             const VectorJ v = to_vector(q, "q", n, true);
             return e.setpoint(v.data(), n, duration);
@@ -141,14 +142,14 @@ void bind_engine(py::module_& m) {
       .def("network", &LocalEngine::network, py::arg("path"))
       .def(
           "reply",
-          [](LocalEngine& e, std::int64_t seq, int max_cycles) -> py::object {
+          [](LocalEngine& e, std::int64_t seq, int max_cycles) -> std::optional<py::dict> {
             ReplyEvent r;
             bool got;
             {
               py::gil_scoped_release release;
               got = e.reply(seq, r, max_cycles);
             }
-            if (!got) return py::none();
+            if (!got) return std::nullopt;
             return reply_to_dict(r);
           },
           py::arg("seq"), py::arg("max_cycles") = 1000, "The reply to request seq (running the loop until it comes), or None.")

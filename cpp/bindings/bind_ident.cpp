@@ -5,6 +5,8 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <optional>
+
 #include "bind_util.hpp"
 #include "densort/excitation.hpp"
 #include "densort/regressor.hpp"
@@ -17,17 +19,8 @@ namespace {
 
 using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
-void check_rows(const Array& a, const char* name, int n, py::ssize_t rows) {
-  if (a.ndim() != 2 || a.shape(1) != n || a.shape(0) != rows)
-    throw py::value_error(std::string(name) + ": expected shape (" + std::to_string(rows) + ", " + std::to_string(n) + ")");
-  const double* d = a.data();
-  for (py::ssize_t k = 0; k < a.size(); ++k)
-    if (!std::isfinite(d[k]))
-      throw py::value_error(std::string(name) + ": row " + std::to_string(k / n) + " is not finite");
-}
-
-Eigen::MatrixXd to_matrix(const py::handle& obj, const char* name) {
-  Array a = Array::ensure(obj);
+Eigen::MatrixXd to_matrix(const Mat& m, const char* name) {
+  Array a = Array::ensure(m.obj);
   if (!a || a.ndim() != 2) throw py::value_error(std::string(name) + ": expected a 2-d array");
   Eigen::MatrixXd M(a.shape(0), a.shape(1));
   for (py::ssize_t i = 0; i < a.shape(0); ++i)
@@ -36,8 +29,8 @@ Eigen::MatrixXd to_matrix(const py::handle& obj, const char* name) {
 }
 
 /// A 13 n parameter vector (to_vector's VectorJ holds at most 6 entries).
-ParameterVector to_parameters(const py::handle& obj, int size) {
-  Array a = Array::ensure(obj);
+ParameterVector to_parameters(const Vec& v, int size) {
+  Array a = Array::ensure(v.obj);
   if (!a || a.ndim() != 1 || a.shape(0) != size)
     throw py::value_error("pi: expected shape (" + std::to_string(size) + ",)");
   ParameterVector p(size);
@@ -62,7 +55,7 @@ void bind_ident(py::module_& m) {
       .def_property_readonly("names", &Regressor::names)
       .def(
           "matrix",
-          [](Regressor& r, py::object q, py::object qd, py::object qdd) {
+          [](Regressor& r, const Vec& q, const Vec& qd, const Vec& qdd) {
             const int n = r.dof();
             RegressorMatrix Y;
             r.compute(to_vector(q, "q", n), to_vector(qd, "qd", n), to_vector(qdd, "qdd", n), Y);
@@ -71,12 +64,11 @@ void bind_ident(py::module_& m) {
           py::arg("q"), py::arg("qd"), py::arg("qdd"), "Y (n, 13 n).")
       .def(
           "matrix_batch",
-          [](Regressor& r, Array Q, Array QD, Array QDD) {
+          [](Regressor& r, const Rows& Q_arg, const Rows& QD_arg, const Rows& QDD_arg) {
             const int n = r.dof(), p = r.parameters();
-            const py::ssize_t N = Q.ndim() == 2 ? Q.shape(0) : -1;
-            check_rows(Q, "q", n, N);
-            check_rows(QD, "qd", n, N);
-            check_rows(QDD, "qdd", n, N);
+            const CArray Q = to_rows(Q_arg, "q", n);
+            const py::ssize_t N = Q.shape(0);
+            const CArray QD = to_rows(QD_arg, "qd", n, N), QDD = to_rows(QDD_arg, "qdd", n, N);
             py::array_t<double> out({N, static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(p)});
             double* o = out.mutable_data();
             const double *q = Q.data(), *qd = QD.data(), *qdd = QDD.data();
@@ -100,16 +92,14 @@ void bind_ident(py::module_& m) {
           py::arg("q"), py::arg("qd"), py::arg("qdd"), "Y for N samples: (N, n) arrays in, (N, n, 13 n) out.");
   m.def(
       "standard_parameters",
-      [](const RobotModel& model, py::object payload) {
-        RigidBody p;
-        if (!payload.is_none()) p = payload.cast<RigidBody>();
-        return to_numpy(standard_parameters(model, p));
+      [](const RobotModel& model, const std::optional<RigidBody>& payload) {
+        return to_numpy(standard_parameters(model, payload.value_or(RigidBody{})));
       },
       py::arg("model"), py::arg("payload") = py::none(),
       "The 13 n standard parameters of a model, payload merged into the last link.");
   m.def(
       "model_with_parameters",
-      [](const RobotModel& model, py::object pi, double smoothing) {
+      [](const RobotModel& model, const Vec& pi, double smoothing) {
         return model_with_parameters(model, to_parameters(pi, kJointParameters * model.n), smoothing);
       },
       py::arg("model"), py::arg("pi"), py::arg("coulomb_smoothing") = -1.0,
@@ -127,7 +117,7 @@ void bind_ident(py::module_& m) {
 
   py::class_<ExcitationTrajectory>(m, "ExcitationTrajectory",
                                    "Periodic Fourier-series excitation (Swevers et al. 1997), at rest at each period's ends.")
-      .def(py::init([](py::object q0, py::object a, py::object b, double f, int periods) {
+      .def(py::init([](const Vec& q0, const Mat& a, const Mat& b, double f, int periods) {
              const Eigen::MatrixXd A = to_matrix(a, "a"), B = to_matrix(b, "b");
              if (A.rows() < 1 || A.rows() > kMaxJoints || A.cols() > ExcitationTrajectory::kMaxHarmonics ||
                  B.rows() != A.rows() || B.cols() != A.cols())
@@ -144,8 +134,8 @@ void bind_ident(py::module_& m) {
       .def_property_readonly("start", [](const ExcitationTrajectory& e) { return to_numpy(e.start()); })
       .def(
           "evaluate",
-          [](const ExcitationTrajectory& e, py::object t_obj) {
-            Array t = Array::ensure(t_obj);
+          [](const ExcitationTrajectory& e, const Vec& t_arg) {
+            Array t = Array::ensure(t_arg.obj);
             if (!t || t.ndim() != 1) throw py::value_error("t: expected a 1-d array of times [s]");
             const int n = e.dof();
             const py::ssize_t N = t.shape(0);
@@ -165,7 +155,7 @@ void bind_ident(py::module_& m) {
           py::arg("t"), "(q, qd, qdd), each (N, n), at the times t [s] (clamped to [0, duration]).")
       .def(
           "check_limits",
-          [](const ExcitationTrajectory& e, py::object lo, py::object hi, py::object vmax, double dt) {
+          [](const ExcitationTrajectory& e, const Vec& lo, const Vec& hi, const Vec& vmax, double dt) {
             const int n = e.dof();
             return e.check_limits(to_vector(lo, "q_min", n), to_vector(hi, "q_max", n), to_vector(vmax, "qd_max", n), dt);
           },

@@ -18,9 +18,10 @@ PYBIND11_MODULE(_core, m) {
       PyErr_SetString(PyExc_ValueError, e.what());
     }
   });
+  // in dependency order: a signature names only classes bound before it (type stubs)
   bind_model(m);
+  bind_ident(m);
   bind_control(m);
   bind_auth(m);
   bind_engine(m);
-  bind_ident(m);
 }

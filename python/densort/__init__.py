@@ -4,6 +4,16 @@ The dynamics, trajectories, controllers and plant are the C++ library
 (``densort._core``, pybind11) that the 1 kHz engine runs. Units are SI and
 radians everywhere; degrees only at user-facing edges.
 
+The model type is ``RobotModel`` (data only, like Pinocchio's Model): every
+loader returns one, ``load_robot`` and the shipped robots ``vp6242()``,
+``vp6242_thesis_dh()``, ``vp6242_public_dh()``, ``planar2()``. The algorithms
+run on its workspace ``Dynamics(model)`` (docs/model.md)::
+
+    robot = densort.vp6242()          # print(robot): joints, frames, limits, masses
+    dyn = densort.Dynamics(robot)
+    tau = dyn.inverse_dynamics(q, qd, qdd)            # one state, shape (6,)
+    TAU = dyn.inverse_dynamics_batch(Q, QD, QDD)      # N states, shape (N, 6)
+
 Optional parts are imported lazily so ``import densort`` stays light:
 ``densort.lmi`` (cvxpy), ``densort.plots`` (matplotlib).
 """
@@ -14,9 +24,10 @@ from pathlib import Path
 
 from . import _core
 from ._core import Dynamics, JointDrive, RigidBody, RobotModel
+from .reasons import Reason, State
 
 __all__ = [
-    "Dynamics", "JointDrive", "RigidBody", "RobotModel",
+    "Dynamics", "JointDrive", "RigidBody", "RobotModel", "Reason", "State",
     "data_path", "load_robot", "vp6242", "vp6242_thesis_dh", "vp6242_public_dh", "planar2",
     "Client", "Refused", "EngineTimeout", "Engine",
 ]
@@ -35,24 +46,28 @@ def load_robot(robot_file, drive_file=None, base_link: str = "base_link", tip_li
     return _core.load_robot(str(robot_file), "" if drive_file is None else str(drive_file), base_link, tip_link)
 
 
-def vp6242() -> Dynamics:
-    """The VP6242 (URDF geometry, estimated inertias of SPEC §1, Table 6.1 drives)."""
-    return Dynamics(load_robot(data_path("vp6242.urdf"), data_path("vp6242_drive.yaml")))
+# The shipped robots. Before issue 13 these returned a Dynamics; the
+# dynamics methods and ``.model`` still work on the RobotModel they return
+# now, with a DeprecationWarning (bind_model.cpp).
+
+def vp6242() -> RobotModel:
+    """The VP6242 (URDF geometry, estimated inertias, Table 6.1 drives; docs/model.md)."""
+    return load_robot(data_path("vp6242.urdf"), data_path("vp6242_drive.yaml"))
 
 
-def vp6242_thesis_dh() -> Dynamics:
+def vp6242_thesis_dh() -> RobotModel:
     """The dissertation's App. A standard-DH model (toolbox joint variables)."""
-    return Dynamics(load_robot(data_path("vp6242_thesis_dh.yaml")))
+    return load_robot(data_path("vp6242_thesis_dh.yaml"))
 
 
-def vp6242_public_dh() -> Dynamics:
+def vp6242_public_dh() -> RobotModel:
     """The public geometry as standard DH; q_DH = (q1, -q2, -q3, q4, -q5, q6)."""
-    return Dynamics(load_robot(data_path("vp6242_public_dh.yaml")))
+    return load_robot(data_path("vp6242_public_dh.yaml"))
 
 
-def planar2() -> Dynamics:
+def planar2() -> RobotModel:
     """The planar two-joint arm of the dissertation's worked example (§2.3)."""
-    return Dynamics(load_robot(data_path("planar2.yaml")))
+    return load_robot(data_path("planar2.yaml"))
 
 
 def __getattr__(name):

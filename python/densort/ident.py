@@ -240,7 +240,7 @@ def design_excitation(robot=None, prior=None, frequency_hz: float = 0.1, harmoni
     `start_deg`: the pose every period starts and ends at (optional)."""
     from scipy.optimize import minimize
 
-    robot = robot or densort.vp6242().model
+    robot = robot or densort.vp6242()
     prior = prior or robot
     n, L = robot.dof, harmonics
     if L < 2:
@@ -462,7 +462,7 @@ def read_run(log_path, excitation: Excitation, robot=None, torque_delay: Optiona
     is shifted by it (linear interpolation) so that it lines up with q."""
     from .logs import read_log
 
-    robot = robot or densort.vp6242().model
+    robot = robot or densort.vp6242()
     path = str(log_path)
     _check_robot(excitation, robot)
     try:
@@ -489,7 +489,7 @@ def status_from_simulation(log: dict, robot=None, current_readback: bool = False
     `current_readback` it adds 'current_meas' (and 'current_measured' true): the motor current the drive
     reports at each cycle, i.e. the current that flowed over the previous period
     (the SimDrive's, noise included), rounded to `current_quantum` [A] if > 0."""
-    robot = robot or densort.vp6242().model
+    robot = robot or densort.vp6242()
     N, n = log["q"].shape
     st = {"cycle": np.arange(N), "utime": np.arange(N) * 1000, "njoints": np.full(N, n), "state": np.full(N, 2),
           "drive": np.ones(N, int), "drive_fresh": np.ones(N, bool), "q": log["q_meas"], "qd": log["qd_est"],
@@ -508,7 +508,7 @@ def status_from_simulation(log: dict, robot=None, current_readback: bool = False
 def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(status)",
                     torque_delay: Optional[float] = None) -> Run:
     """read_run on a DENSORT_STATUS dict (read_log's, or status_from_simulation's)."""
-    robot = robot or densort.vp6242().model
+    robot = robot or densort.vp6242()
     _check_robot(excitation, robot)
     n = robot.dof
     nj = int(st["njoints"][0]) if "njoints" in st else 6
@@ -735,7 +735,7 @@ def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prio
     data (cond(Y_b) > max_condition), naming the least excited base parameters."""
     import cvxpy as cp
 
-    robot = robot or densort.vp6242().model
+    robot = robot or densort.vp6242()
     base = base or base_parameters(robot)
     prior = prior or robot
     n = robot.dof
@@ -826,7 +826,7 @@ def _physical_model(robot, pi: np.ndarray):
 def fit(log_path, excitation: Excitation, robot=None, prior=None, cutoff_hz: float = CUTOFF_HZ,
         decimate: int = DECIMATE, skip_periods: int = 1, max_condition: float = MAX_CONDITION) -> Fit:
     """read_run -> process -> estimate."""
-    robot = robot or densort.vp6242().model
+    robot = robot or densort.vp6242()
     run = read_run(log_path, excitation, robot)
     data = process(run, cutoff_hz, decimate, skip_periods)
     return estimate(data, robot, prior=prior, max_condition=max_condition)
@@ -1015,9 +1015,9 @@ def compare_control(identified_scenario, scenario: str = "thesis_noise", moves=(
 
 
 def plot_control(result: dict, path) -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plots import _plt  # Figure objects: no backend chosen or changed
+
+    plt = _plt()
 
     fig, ax = plt.subplots(1, len(result), figsize=(5 * len(result), 3.2))
     ax = np.atleast_1d(ax)
@@ -1062,9 +1062,9 @@ def significant_parameters(beta_true: np.ndarray, Wj: np.ndarray, tau: np.ndarra
 
 # ---------------------------------------------------------------- figures
 def plot_validation(result: dict, path, title: str = "held-out torque") -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plots import _plt  # Figure objects: no backend chosen or changed
+
+    plt = _plt()
 
     data, pred = result["data"], result["pred"]
     n = pred.shape[1]
@@ -1089,9 +1089,9 @@ def plot_validation(result: dict, path, title: str = "held-out torque") -> Path:
 
 
 def plot_excitation(exc: Excitation, robot, path) -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plots import _plt  # Figure objects: no backend chosen or changed
+
+    plt = _plt()
 
     t = np.arange(0, exc.period, 1e-3)
     q, qd, qdd = exc.trajectory().evaluate(t)
@@ -1121,7 +1121,7 @@ def plot_excitation(exc: Excitation, robot, path) -> Path:
 def _robot_from_args(args):
     if args.robot:
         return densort.load_robot(args.robot, args.drive)
-    return densort.vp6242().model
+    return densort.vp6242()
 
 
 def _prior_from_args(args, robot):

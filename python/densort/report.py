@@ -12,7 +12,7 @@ def _fmt(v, prec=4) -> str:
 
 def model_report() -> str:
     out = []
-    p2 = densort.planar2()
+    p2 = densort.Dynamics(densort.planar2())
     tau = p2.inverse_dynamics([np.pi / 2, 0], [1, 2], [3, 4])
     out.append("Worked example (dissertation §2.3, planar 2-joint arm)")
     out.append(f"  rne(q=[pi/2,0], qd=[1,2], qdd=[3,4]) = {_fmt(tau, 6)} N m"
@@ -21,8 +21,8 @@ def model_report() -> str:
         M = p2.mass_matrix([0, q2])
         out.append(f"  M(q2={q2:4.2f}) = [[{M[0,0]:.6f}, {M[0,1]:.6f}], [{M[1,0]:.6f}, {M[1,1]:.6f}]]"
                    f"   eq. 2.14: M11 = {0.134695 + 0.063*np.cos(q2):.6f}, M12 = {0.014695 + 0.0315*np.cos(q2):.6f}")
-    robot = densort.vp6242()
-    m = robot.model
+    m = densort.vp6242()
+    robot = densort.Dynamics(m)
     out.append("")
     out.append(f"Denso VP6242 ({m.source})")
     out.append("  INERTIAL PARAMETERS ARE ESTIMATES (SPEC §1): cylinders, ~13 kg with the base")

@@ -19,7 +19,8 @@ _auth.create_key(os.environ["DENSORT_KEY_FILE"])
 
 @pytest.fixture(scope="session")
 def robot():
-    return densort.vp6242()
+    """The VP6242's dynamics workspace (densort.Dynamics of densort.vp6242())."""
+    return densort.Dynamics(densort.vp6242())
 
 
 @pytest.fixture

@@ -444,8 +444,8 @@ def test_pd_gravity_is_registered_and_regulates_to_a_constant_target():
     from densort import reasons
     assert reasons.CONTROLLERS["pd_gravity"] == 6
     assert any(name == "pd_gravity" and iface == "torque" for _, name, _, iface, _ in _core.controller_table())
-    robot = densort.vp6242()
-    m = robot.model
+    m = densort.vp6242()
+    robot = densort.Dynamics(m)
     pid, vs = _core.PidGains(), _core.VsGains()
     c = _core.Controller(_core.ControllerKind.PD_GRAVITY, m, pid, vs)
     q = np.radians([10, 40, 100, -20, 30, 15])
@@ -475,7 +475,7 @@ def test_pd_gravity_in_the_engine_reaches_a_target_at_rest(tmp_path):
         sc[part]["drive"] = str(tmp_path / "nofric_drive.yaml")
     (tmp_path / "nofric.yaml").write_text(yaml.safe_dump(sc))
     target = np.radians([20, 30, 110, 10, 20, 10])
-    robot = densort.vp6242()
+    robot = densort.Dynamics(densort.vp6242())
     kp = 80.0 * np.array([robot.mass_matrix(np.zeros(6))[i, i] for i in range(6)])   # Kp = M_ii(0) kp, the law's gains
     tau_c = np.array([j["coulomb_friction"] for j in yaml.safe_load(d("vp6242_drive.yaml").read_text())["joints"]])
     for scenario, bound in ((d("scenarios/exact.yaml"), np.degrees(tau_c / kp) * 1.05 + 0.01),

@@ -22,7 +22,7 @@ D = densort.data_path
 
 @pytest.fixture(scope="module")
 def vp():
-    return densort.vp6242().model
+    return densort.vp6242()
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +55,7 @@ def _random_physical(rng, n):
 # ---------------------------------------------------------------- regressor
 @pytest.mark.parametrize("name", ["vp6242", "vp6242_thesis_dh"])
 def test_regressor_batch_is_the_inverse_dynamics(name, rng):
-    dyn = getattr(densort, name)()
+    dyn = densort.Dynamics(getattr(densort, name)())
     reg = _core.Regressor(dyn.model)
     pi = ident.standard_parameters(dyn.model)
     q, qd, qdd = rng.uniform(-3, 3, (300, 6)), rng.uniform(-2, 2, (300, 6)), rng.uniform(-15, 15, (300, 6))
@@ -77,7 +77,7 @@ def test_regressor_matches_pinocchio_on_random_parameters(name, tmp_path, rng):
     same robot (inverse dynamics equal; a DH model's link frames come back turned about
     their joint axes, which URDF cannot carry as a joint offset, so compare physics)."""
     pin = pytest.importorskip("pinocchio")
-    model = getattr(densort, name)().model
+    model = getattr(densort, name)()
     path = tmp_path / "model.urdf"
     path.write_text(ident.urdf_text(model))
     back = densort.load_robot(path, _drive_file(model, tmp_path))
@@ -263,7 +263,7 @@ def test_bad_input_is_refused_naming_the_cause(short, vp, base, prior, tmp_path)
         ident.run_from_status(gappy, e, vp)
     # the wrong robot: another kinematics than the excitation was designed for, or another joint count
     with pytest.raises(ident.IdentError, match="wrong robot: the excitation was designed for 'vp6242'"):
-        ident.run_from_status(st, e, densort.vp6242_thesis_dh().model)
+        ident.run_from_status(st, e, densort.vp6242_thesis_dh())
     two = dict(st, njoints=np.full(len(st["cycle"]), 2))
     e_free = ident.Excitation(e.q0, e.a, e.b, e.frequency_hz, e.periods)   # no robot recorded
     with pytest.raises(ident.IdentError, match="wrong robot: the log has 2 joints"):

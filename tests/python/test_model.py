@@ -8,13 +8,13 @@ import densort
 
 
 def test_worked_example_inverse_dynamics():
-    tau = densort.planar2().inverse_dynamics([np.pi / 2, 0], [1, 2], [3, 4])
+    tau = densort.Dynamics(densort.planar2()).inverse_dynamics([np.pi / 2, 0], [1, 2], [3, 4])
     np.testing.assert_allclose(tau, [0.777865, 0.197365], atol=1e-6)
 
 
 @pytest.mark.parametrize("q2", [-2.0, 0.0, 0.5, 1.5, 3.0])
 def test_worked_example_mass_matrix_eq_2_14(q2):
-    M = densort.planar2().mass_matrix([0.3, q2])
+    M = densort.Dynamics(densort.planar2()).mass_matrix([0.3, q2])
     c = np.cos(q2)
     np.testing.assert_allclose(M, [[0.134695 + 0.063 * c, 0.014695 + 0.0315 * c],
                                    [0.014695 + 0.0315 * c, 0.014695]], atol=1e-12)
@@ -29,7 +29,7 @@ def _random_states(model, rng, n):
 
 @pytest.mark.parametrize("factory", [densort.vp6242, densort.vp6242_thesis_dh])
 def test_identities_on_1000_random_states(factory, rng):
-    d = factory()
+    d = densort.Dynamics(factory())
     for q, qd, qdd in zip(*_random_states(d.model, rng, 1000)):
         tau = d.inverse_dynamics(q, qd, qdd)
         M = d.mass_matrix(q)
@@ -104,7 +104,7 @@ def test_against_independent_numpy_rne(robot, rng):
 
 
 def test_urdf_and_public_dh_agree_on_flange_position(robot, rng):
-    dh = densort.vp6242_public_dh()
+    dh = densort.Dynamics(densort.vp6242_public_dh())
     sign = np.array([1, -1, -1, 1, -1, 1])
     C = dh.forward_kinematics(np.zeros(6))[:3, :3].T @ robot.forward_kinematics(np.zeros(6))[:3, :3]
     for q in rng.uniform(-np.pi, np.pi, size=(1000, 6)):
@@ -115,7 +115,7 @@ def test_urdf_and_public_dh_agree_on_flange_position(robot, rng):
 
 def test_payload_changes_gravity_and_can_be_removed(robot):
     q = np.radians([0, 90, 0, 0, 0, 0])
-    d = densort.vp6242()
+    d = densort.Dynamics(densort.vp6242())
     g0 = d.gravity(q)
     d.set_payload(1.0, [0, 0, 0])
     assert abs(abs(d.gravity(q)[1] - g0[1]) - 9.81 * 0.49) < 1e-9

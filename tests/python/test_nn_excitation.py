@@ -15,7 +15,7 @@ def test_every_excitation_keeps_the_position_and_velocity_limits(kinds):
     sample; the references keep 10 deg and 20 % of the velocity limit to spare.
     (Before: 3 % of the samples above a velocity limit, up to 2.55x, and joint 5
     past 120 deg in 39 % of the sweep.)"""
-    robot = densort.vp6242().model
+    robot = densort.vp6242()
     d = nn.collect(seed=11, runs=kinds, seconds_random=60, seconds_multisine=40, stride=2)
     assert len(d["q"]) > 10000
     assert (d["q"] >= robot.q_min).all() and (d["q"] <= robot.q_max).all()
@@ -25,7 +25,7 @@ def test_every_excitation_keeps_the_position_and_velocity_limits(kinds):
 
 
 def test_a_run_that_leaves_a_limit_is_refused_naming_it():
-    robot = densort.vp6242().model
+    robot = densort.vp6242()
     t = np.arange(100) * 1e-3
     q = np.tile(0.5 * (robot.q_min + robot.q_max), (100, 1))
     qd = np.zeros((100, 6))
