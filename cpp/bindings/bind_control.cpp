@@ -4,6 +4,7 @@
 #include <pybind11/stl.h>
 
 #include <charconv>
+#include <functional>
 #include <optional>
 
 #include "bind_util.hpp"
@@ -364,7 +365,9 @@ void bind_control(py::module_& m) {
           py::arg("q_true"), py::arg("q_ref"))
       .def(
           "run",
-          [](Simulation& s, py::list setpoints, double duration, ExcitationTrajectory* excitation, double excitation_start) {
+          [](Simulation& s, py::list setpoints, double duration,
+             std::optional<std::reference_wrapper<ExcitationTrajectory>> excitation_arg, double excitation_start) {
+            ExcitationTrajectory* excitation = excitation_arg ? &excitation_arg->get() : nullptr;
             const int n = s.plant().dof();
             std::vector<Setpoint> sp;
             for (auto item : setpoints) {
@@ -389,7 +392,7 @@ void bind_control(py::module_& m) {
             s.set_excitation(nullptr, 0.0);
             return log_to_dict(L, n);
           },
-          py::arg("setpoints"), py::arg("duration"), py::arg("excitation") = nullptr, py::arg("excitation_start") = 0.0,
+          py::arg("setpoints"), py::arg("duration"), py::arg("excitation") = py::none(), py::arg("excitation_start") = 0.0,
           "Run lock-step (GIL released). setpoints: [(t [s], q [rad], duration [s])]. Returns a dict of arrays.")
       .def_property(
           "half_step_prediction", [](Simulation& s) { return s.cycle().controller().half_step_prediction(); },

@@ -638,7 +638,7 @@ class Simulation:
         ...
     def reset(self, q_true: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], q_ref: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
         ...
-    def run(self, setpoints: list, duration: typing.SupportsFloat | typing.SupportsIndex, excitation: ExcitationTrajectory = None, excitation_start: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> dict:
+    def run(self, setpoints: list, duration: typing.SupportsFloat | typing.SupportsIndex, excitation: ExcitationTrajectory | None = None, excitation_start: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> dict:
         """
         Run lock-step (GIL released). setpoints: [(t [s], q [rad], duration [s])]. Returns a dict of arrays.
         """
@@ -679,11 +679,11 @@ class SupervisorState(enum.IntEnum):
     """
     The supervisor's states (status_t.state; densort/supervisor.hpp).
     """
-    ESTOP: typing.ClassVar[SupervisorState]
-    FAULT: typing.ClassVar[SupervisorState]
-    HOLDING: typing.ClassVar[SupervisorState]
-    PAUSED: typing.ClassVar[SupervisorState]
-    TRACKING: typing.ClassVar[SupervisorState]
+    ESTOP = 5
+    FAULT = 4
+    HOLDING = 1
+    PAUSED = 3
+    TRACKING = 2
     @classmethod
     def __new__(cls, value):
         ...
@@ -693,40 +693,40 @@ class Reason(enum.IntEnum):
     """
     Reason codes of refusals (last_refusal) and faults (fault_code); densort/supervisor.hpp.
     """
-    BAD_DURATION: typing.ClassVar[Reason]
-    BAD_GAINS: typing.ClassVar[Reason]
-    BAD_NETWORK: typing.ClassVar[Reason]
-    BEYOND_MOTION_LIMITS: typing.ClassVar[Reason]
-    DRIVE_FAULT: typing.ClassVar[Reason]
-    DRIVE_LINK_LOST: typing.ClassVar[Reason]
-    ESTOP: typing.ClassVar[Reason]
-    FOLLOWING_ERROR: typing.ClassVar[Reason]
-    FORCE_NOT_PERMITTED: typing.ClassVar[Reason]
-    JOINT_LIMIT: typing.ClassVar[Reason]
-    LEASE_BUSY: typing.ClassVar[Reason]
-    NETWORK_TOO_SLOW: typing.ClassVar[Reason]
-    NONE: typing.ClassVar[Reason]
-    NON_FINITE_STATE: typing.ClassVar[Reason]
-    NOT_ALLOWED_NOW: typing.ClassVar[Reason]
-    NOT_FINITE: typing.ClassVar[Reason]
-    NOT_LEASE_HOLDER: typing.ClassVar[Reason]
-    NOT_ON_THIS_DRIVE: typing.ClassVar[Reason]
-    OLD_VERSION: typing.ClassVar[Reason]
-    OUT_OF_LIMITS: typing.ClassVar[Reason]
-    QUEUE_FULL: typing.ClassVar[Reason]
-    REPLAYED: typing.ClassVar[Reason]
-    SHUTTING_DOWN: typing.ClassVar[Reason]
-    SIGNAL: typing.ClassVar[Reason]
-    SUPERSEDED: typing.ClassVar[Reason]
-    TOO_MANY_CLIENTS: typing.ClassVar[Reason]
-    UNAUTHENTICATED: typing.ClassVar[Reason]
-    UNDECODABLE: typing.ClassVar[Reason]
-    UNKNOWN_COMMAND: typing.ClassVar[Reason]
-    UNKNOWN_CONTROLLER: typing.ClassVar[Reason]
-    VELOCITY_LIMIT: typing.ClassVar[Reason]
-    WRONG_INSTANCE: typing.ClassVar[Reason]
-    WRONG_JOINT_COUNT: typing.ClassVar[Reason]
-    WRONG_LENGTH: typing.ClassVar[Reason]
+    BAD_DURATION = 5
+    BAD_GAINS = 8
+    BAD_NETWORK = 12
+    BEYOND_MOTION_LIMITS = 18
+    DRIVE_FAULT = 23
+    DRIVE_LINK_LOST = 26
+    ESTOP = 24
+    FOLLOWING_ERROR = 27
+    FORCE_NOT_PERMITTED = 30
+    JOINT_LIMIT = 20
+    LEASE_BUSY = 17
+    NETWORK_TOO_SLOW = 19
+    NONE = 0
+    NON_FINITE_STATE = 22
+    NOT_ALLOWED_NOW = 9
+    NOT_FINITE = 3
+    NOT_LEASE_HOLDER = 16
+    NOT_ON_THIS_DRIVE = 13
+    OLD_VERSION = 31
+    OUT_OF_LIMITS = 4
+    QUEUE_FULL = 10
+    REPLAYED = 15
+    SHUTTING_DOWN = 33
+    SIGNAL = 25
+    SUPERSEDED = 34
+    TOO_MANY_CLIENTS = 32
+    UNAUTHENTICATED = 14
+    UNDECODABLE = 1
+    UNKNOWN_COMMAND = 7
+    UNKNOWN_CONTROLLER = 6
+    VELOCITY_LIMIT = 21
+    WRONG_INSTANCE = 35
+    WRONG_JOINT_COUNT = 11
+    WRONG_LENGTH = 2
     @classmethod
     def __new__(cls, value):
         ...

@@ -282,6 +282,32 @@ def test_the_committed_stubs_are_the_generated_ones():
         "python/densort/_core.pyi is not what the bindings generate: run tools/stubs and commit it"
 
 
+_TYPED_USE = """
+import numpy as np
+from densort import _core
+d = _core.Dynamics(_core.load_robot("x.urdf", "x.yaml"))
+tau = d.inverse_dynamics(np.zeros(6), [0.0] * 6, np.zeros(6))
+T = d.inverse_dynamics_batch(np.zeros((3, 6)), np.zeros((3, 6)), np.zeros((3, 6)))
+s: _core.SupervisorState = _core.SupervisorState.FAULT
+r: int = _core.Reason.FOLLOWING_ERROR
+"""
+
+
+def test_the_stubs_type_check_a_use_and_catch_a_misuse(tmp_path):
+    """mypy reads the shipped stubs: a right use checks, a wrong one (a
+    missing argument, an enum member that does not exist) is an error."""
+    from mypy import api as mypy
+    good, bad = tmp_path / "good.py", tmp_path / "bad.py"
+    good.write_text(_TYPED_USE)
+    bad.write_text(_TYPED_USE + "d.inverse_dynamics(np.zeros(6))\nx = _core.SupervisorState.RUNNING\n")
+    args = ["--follow-imports=silent", "--no-incremental", "--python-executable", sys.executable]
+    out, err, rc = mypy.run(args + [str(good)])
+    assert rc == 0, out + err
+    out, _, rc = mypy.run(args + [str(bad)])
+    assert rc == 1
+    assert 'Missing positional arguments "qd", "qdd"' in out and '"RUNNING"' in out, out
+
+
 # ------------------------------------------------------------ plots
 def test_plotting_leaves_the_backend_alone(tmp_path):
     """densort.plots draws on Figure objects: the process's backend (here svg,
