@@ -45,7 +45,7 @@ Vector3 rpy(const Matrix3& R) {
 }
 
 std::string frame_text(const Transform& T) {
-  const Vector3 a = rpy(T.R) * kDeg;
+  const Vector3 a = rpy(T.R) * kDeg + Vector3::Zero();  // + 0: no "-0.00"
   return format("xyz (%8.4f %8.4f %8.4f)  rpy (%7.2f %7.2f %7.2f)", T.p.x(), T.p.y(), T.p.z(), a.x(), a.y(), a.z());
 }
 
