@@ -304,7 +304,7 @@ class Dashboard:
         if self._model is None:
             from .arm_view import load_chain
 
-            m = (self._robot or densort.vp6242()).model
+            m = self._robot or densort.vp6242()   # a RobotModel
             self._model = {"chain": load_chain().as_json(),
                            "limits": {"tau_max": np.asarray(m.tau_max).tolist(),
                                       "q_min_deg": np.degrees(m.q_min).tolist(),

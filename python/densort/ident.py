@@ -240,7 +240,7 @@ def design_excitation(robot=None, prior=None, frequency_hz: float = 0.1, harmoni
     `start_deg`: the pose every period starts and ends at (optional)."""
     from scipy.optimize import minimize
 
-    robot = robot or densort.vp6242().model
+    robot = robot or densort.vp6242()
     prior = prior or robot
     n, L = robot.dof, harmonics
     if L < 2:
@@ -467,7 +467,7 @@ def read_run(log_path, excitation: Excitation, robot=None, torque_delay: Optiona
     is shifted by it (linear interpolation) so that it lines up with q."""
     from .logs import read_log
 
-    robot = robot or densort.vp6242().model
+    robot = robot or densort.vp6242()
     path = str(log_path)
     _check_robot(excitation, robot)
     try:
@@ -494,7 +494,7 @@ def status_from_simulation(log: dict, robot=None, current_readback: bool = False
     `current_readback` it adds 'current_meas' (and 'current_measured' true): the motor current the drive
     reports at each cycle, i.e. the current that flowed over the previous period
     (the SimDrive's, noise included), rounded to `current_quantum` [A] if > 0."""
-    robot = robot or densort.vp6242().model
+    robot = robot or densort.vp6242()
     N, n = log["q"].shape
     st = {"cycle": np.arange(N), "utime": np.arange(N) * 1000, "njoints": np.full(N, n), "state": np.full(N, 2),
           "drive": np.ones(N, int), "drive_fresh": np.ones(N, bool), "q": log["q_meas"], "qd": log["qd_est"],
@@ -547,7 +547,7 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
     first gap, unless `allow_gaps`: then the missing samples are placed on the
     drive's clock, holes of at most MAX_BRIDGE samples are bridged and the samples
     near longer ones dropped (docs/identification.md, "The samples' clock, and holes")."""
-    robot = robot or densort.vp6242().model
+    robot = robot or densort.vp6242()
     _check_robot(excitation, robot)
     n = robot.dof
     nj = int(st["njoints"][0]) if "njoints" in st else 6
@@ -843,7 +843,7 @@ def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prio
     data (cond(Y_b) > max_condition), naming the least excited base parameters."""
     import cvxpy as cp
 
-    robot = robot or densort.vp6242().model
+    robot = robot or densort.vp6242()
     base = base or base_parameters(robot)
     prior = prior or robot
     n = robot.dof
@@ -935,7 +935,7 @@ def fit(log_path, excitation: Excitation, robot=None, prior=None, cutoff_hz: flo
         decimate: int = DECIMATE, skip_periods: int = 1, max_condition: float = MAX_CONDITION,
         allow_gaps: bool = False) -> Fit:
     """read_run -> process -> estimate."""
-    robot = robot or densort.vp6242().model
+    robot = robot or densort.vp6242()
     run = read_run(log_path, excitation, robot, allow_gaps=allow_gaps)
     data = process(run, cutoff_hz, decimate, skip_periods)
     return estimate(data, robot, prior=prior, max_condition=max_condition)
@@ -1224,7 +1224,7 @@ def plot_excitation(exc: Excitation, robot, path) -> Path:
 def _robot_from_args(args):
     if args.robot:
         return densort.load_robot(args.robot, args.drive)
-    return densort.vp6242().model
+    return densort.vp6242()
 
 
 def _prior_from_args(args, robot):

@@ -72,12 +72,12 @@ HELD_OUT_KINDS = ("p2p_fast", "multisine_high", "fourier")
 
 
 def _limits(margin_deg=10.0):
-    m = densort.vp6242().model
+    m = densort.vp6242()
     return m.q_min + margin_deg * DEG, m.q_max - margin_deg * DEG
 
 
 def _qd_max():
-    return VEL_FRACTION * densort.vp6242().model.qd_max
+    return VEL_FRACTION * densort.vp6242().qd_max
 
 
 def _quintic_duration(h, T):
