@@ -20,6 +20,7 @@
 #include <condition_variable>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <mutex>
 #include <optional>
@@ -198,7 +199,10 @@ int main(int argc, char** argv) {
   app.add_option("--drive", args.drive,
                  "override the config's drive: sim | stream+udp://HOST:PORT | stream+tcp://HOST:PORT | "
                  "bcap+udp://HOST:PORT | bcap+tcp://HOST:PORT (RC7M, or densort-rc7m-emu)");
-  app.add_option("--lcm-url", args.url, "LCM provider")->capture_default_str();
+  // $LCM_DEFAULT_URL, as LCM's own tools and densort.Client read it, else densort's default
+  if (const char* env = std::getenv("LCM_DEFAULT_URL"); env != nullptr && *env != '\0') args.url = env;
+  app.add_option("--lcm-url", args.url, "LCM provider (default: $LCM_DEFAULT_URL, else udpm ttl=0)")
+      ->capture_default_str();
   app.add_option("--clock", args.clock,
                  "wall: sleep to absolute 1 ms deadlines; virtual: step the same loop as fast as possible on a "
                  "simulated clock")
@@ -260,8 +264,8 @@ int main(int argc, char** argv) {
   lcm::LCM lcm(args.url);
   if (!lcm.good()) {
     std::fprintf(stderr,
-                 "densort-engine: LCM unavailable at '%s' (no multicast route? run inside tools/netns-run, or see "
-                 "docs/engine.md)\n",
+                 "densort-engine: LCM unavailable at '%s' (no multicast route? `densort doctor` says what to "
+                 "fix; or run inside tools/netns-run)\n",
                  args.url.c_str());
     return 3;
   }

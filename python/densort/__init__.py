@@ -4,8 +4,12 @@ The dynamics, trajectories, controllers and plant are the C++ library
 (``densort._core``, pybind11) that the 1 kHz engine runs. Units are SI and
 radians everywhere; degrees only at user-facing edges.
 
+Three ways to use it (README.md): the model (``densort.vp6242()``), the
+engine in-process (``densort.Engine``), and the engine process driven over
+LCM (``densort.Client``; ``EngineClient`` is the same class, its first name).
+
 Optional parts are imported lazily so ``import densort`` stays light:
-``densort.lmi`` (cvxpy), ``densort.plots`` (matplotlib).
+``densort.lmi`` (cvxpy), ``densort.plots`` (matplotlib), ``densort.Client`` (lcm).
 """
 from __future__ import annotations
 
@@ -18,7 +22,7 @@ from ._core import Dynamics, JointDrive, RigidBody, RobotModel
 __all__ = [
     "Dynamics", "JointDrive", "RigidBody", "RobotModel",
     "data_path", "load_robot", "vp6242", "vp6242_thesis_dh", "vp6242_public_dh", "planar2",
-    "Client", "Refused", "EngineTimeout", "Engine",
+    "Client", "EngineClient", "Refused", "EngineTimeout", "LcmUnavailable", "Engine",
 ]
 __version__ = "0.1.0"
 
@@ -36,7 +40,7 @@ def load_robot(robot_file, drive_file=None, base_link: str = "base_link", tip_li
 
 
 def vp6242() -> Dynamics:
-    """The VP6242 (URDF geometry, estimated inertias of SPEC §1, Table 6.1 drives)."""
+    """The VP6242 (URDF geometry, estimated inertias: docs/model.md; the dissertation's Table 6.1 drives)."""
     return Dynamics(load_robot(data_path("vp6242.urdf"), data_path("vp6242_drive.yaml")))
 
 
@@ -57,7 +61,7 @@ def planar2() -> Dynamics:
 
 def __getattr__(name):
     # the LCM client loads lcm only when asked for: ``densort.Client``
-    if name in ("Client", "Refused", "EngineTimeout"):
+    if name in ("Client", "EngineClient", "Refused", "EngineTimeout", "LcmUnavailable"):
         from . import client
 
         return getattr(client, name)

@@ -52,7 +52,12 @@ class Refused(RuntimeError):
 
 
 class EngineTimeout(TimeoutError):
-    """No answer from the engine in time."""
+    """No answer from the engine in time (the message says on which URL, and how to start one)."""
+
+
+class LcmUnavailable(OSError):
+    """LCM cannot be opened on this machine: for udpm, no route for the multicast group
+    (``densort doctor`` says what to fix; docs/tutorial.md, "Running across processes")."""
 
 
 def _types():
@@ -68,6 +73,12 @@ def _no_engine(url: str, what: str) -> str:
             f"(`densort doctor`, docs/engine.md)")
 
 
+def _lcm_unavailable(url: str, err: BaseException) -> LcmUnavailable:
+    return LcmUnavailable(f"LCM URL {url}: cannot open it ({err}). For udpm:// this machine needs a route for the "
+                          f"multicast group: run `densort doctor`, which says what to fix (e.g. once, as root: "
+                          f"`ip route add 224.0.0.0/4 dev lo`), or run inside tools/netns-run")
+
+
 class Client:
     """One client session of densort-engine (a random client id, its own seq).
 
@@ -76,6 +87,18 @@ class Client:
     insecure: talk to an engine run with ``--insecure`` (no MAC on either side).
     instance: follow this engine instance; default: the first whose status verifies.
     timeout: seconds to wait for status and replies.
+    renew_period: seconds between lease renewals while nothing else is sent
+    (the engine's lease runs out after ``lease_timeout_ms``, 500 ms by default).
+
+    Raises :class:`densort.auth.KeyFileError` (the key file is missing, too open
+    or malformed; the message names the fix) and :class:`LcmUnavailable` (the URL
+    cannot be opened on this machine). Opening does not wait for an engine: the
+    first call that needs one does, and raises :class:`EngineTimeout`.
+
+    Status messages are ``densort.lcmtypes.status_t`` (fields and units in
+    lcm_types/densort/status_t.lcm: ``q``, ``qd``, ``q_ref``, ``e`` [rad, rad/s],
+    ``tau_cmd`` [N m], ``state``, ``controller``, ``cycle``, ...);
+    :func:`describe` prints one.
     """
 
     REPLIES_KEPT = 4096
@@ -90,7 +113,10 @@ class Client:
         self._key = auth.resolve_key(key, insecure)
         self.client_id = auth.random_id()
         self.instance = instance
-        self._lc = lcm.LCM(self.url)
+        try:
+            self._lc = lcm.LCM(self.url)
+        except (OSError, RuntimeError) as e:  # the binding raises RuntimeError("LCM initialization failed")
+            raise _lcm_unavailable(self.url, e) from None
         self._t = _types()
         self._status = None
         self._timing = None
@@ -113,7 +139,10 @@ class Client:
         # udpm: a strict receiver of our own (densort.udpm: LCM 1.5.3's UDP receive path can be crashed by a
         # crafted datagram); the lcm instance then only publishes. Other providers (memq://, ...): lcm's.
         from .udpm import Receiver, parse_url
-        self._rx = Receiver(self.url, self._handlers) if parse_url(self.url) else None
+        try:
+            self._rx = Receiver(self.url, self._handlers) if parse_url(self.url) else None
+        except OSError as e:  # ENODEV on joining the group: no route for it
+            raise _lcm_unavailable(self.url, e) from None
         self._subs = []
         if self._rx is None:
             self._subs = [self._lc.subscribe(ch, h) for ch, h in self._handlers.items()]
@@ -215,6 +244,7 @@ class Client:
             self._timing = msg
 
     def close(self):
+        """Give the lease back (if held) and stop the receive thread. Idempotent; ``with`` calls it."""
         if self._holding:  # give the lease back (no wait: the engine may be gone already)
             self._holding = False
             try:
@@ -239,21 +269,27 @@ class Client:
 
     # ---------------------------------------------------------------- status
     def status(self, timeout: Optional[float] = None):
-        """The latest verified status_t of the followed instance (waits for the first one)."""
+        """The latest verified status_t of the followed instance; waits up to `timeout` s
+        (default: the client's) for the first one. Raises EngineTimeout."""
         return self.wait_for(lambda s: True, timeout, what="status")
 
     def status_after(self, reply, timeout: Optional[float] = None):
-        """The first status that shows the effect of a request (its cycle or later)."""
+        """The first status that shows the effect of a request: `reply` (a reply_t, as the
+        commanding calls return) names the cycle that applied it. Raises EngineTimeout."""
         return self.wait_for(lambda s: s.cycle >= reply.cycle, timeout, what="the status after a reply")
 
     def timing(self):
+        """The latest timing_t (2 Hz: wake-up latency and compute percentiles [us], overruns), or None."""
         return self._timing
 
     @property
     def received(self) -> int:
+        """How many verified status messages of the followed instance arrived so far."""
         return self._n_status
 
     def wait_for(self, predicate: Callable, timeout: Optional[float] = None, what: str = "a matching status"):
+        """The first status (the latest, then each new one) for which `predicate(status)` is true;
+        waits up to `timeout` s (default: the client's). Raises EngineTimeout naming `what`."""
         deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
         with self._cond:
             while True:
@@ -312,18 +348,20 @@ class Client:
 
     # ---------------------------------------------------------------- the lease
     def acquire(self, timeout: Optional[float] = None):
-        """Take the command lease (Refused with lease_busy if another client holds it)."""
+        """Take the command lease; commanding calls do it on first use. Returns the reply.
+        Raises Refused (lease_busy: another client holds it), EngineTimeout."""
         r = self._command_raw("acquire", LEASE_COMMANDS["acquire"], 0, True, timeout)
         self._holding = True
         return r
 
     def release(self, timeout: Optional[float] = None):
-        """Give the command lease up."""
+        """Give the command lease up (the arm keeps holding its pose). Raises Refused, EngineTimeout."""
         self._holding = False
         return self._command_raw("release", LEASE_COMMANDS["release"], 0, True, timeout)
 
     @property
     def holds_lease(self) -> bool:
+        """Whether this client holds (and renews) the command lease."""
         return self._holding
 
     def _renew_loop(self):
@@ -368,7 +406,10 @@ class Client:
         return self.wait_for(lambda s: s.last_setpoint_seq == seq and not s.moving, limit, what="the end of the move")
 
     def command(self, name: str, controller: int = 0, wait: bool = True, timeout: Optional[float] = None):
-        """A mode change by name (densort.reasons.COMMANDS); returns the reply (or the seq without wait)."""
+        """A mode change by name: select_controller, hold, resume, estop, reset
+        (densort.reasons.COMMANDS); `controller` is the law's id for select_controller.
+        Returns the reply (or the seq without wait). Raises ValueError (unknown name),
+        Refused, EngineTimeout."""
         if name not in COMMANDS:
             raise ValueError(f"unknown command '{name}' ({', '.join(COMMANDS)})")
         if name not in ("hold", "estop"):
@@ -376,6 +417,10 @@ class Client:
         return self._command_raw(name, COMMANDS[name], controller, wait, timeout)
 
     def select_controller(self, name_or_id, wait: bool = True, timeout: Optional[float] = None):
+        """Switch the control law, by name ("ct", "ctpid", "ctpid_vs", ...: every law of
+        densort.reasons.CONTROLLERS) or id; bumpless (docs/engine.md). With wait: returns the
+        first status that runs it. Raises ValueError (unknown law), Refused (e.g. a torque law
+        on b-CAP, a network law without a network), EngineTimeout."""
         cid = CONTROLLERS.get(name_or_id, name_or_id) if isinstance(name_or_id, str) else int(name_or_id)
         if isinstance(cid, str):
             raise ValueError(f"unknown controller '{name_or_id}' ({', '.join(CONTROLLERS)})")
@@ -389,6 +434,7 @@ class Client:
         return self.stop("hold", **kw)
 
     def resume(self, **kw):
+        """Accept setpoints again after HOLD (or a lease expiry); the target is re-issued. Holder only."""
         return self.command("resume", **kw)
 
     def estop(self, **kw):
@@ -396,6 +442,8 @@ class Client:
         return self.stop("estop", **kw)
 
     def reset(self, **kw):
+        """Leave FAULT or ESTOP: motors on, hold the measured pose, integrals zeroed. Holder only.
+        Raises Refused (not_allowed_now outside FAULT/ESTOP), EngineTimeout."""
         return self.command("reset", **kw)
 
     def stop(self, name: str = "estop", wait: bool = True, timeout: Optional[float] = None, resend: float = 0.05):
@@ -422,7 +470,10 @@ class Client:
 
     def set_gains(self, pid=None, vs=None, force: bool = False, file: Optional[str] = None, wait: bool = True,
                   timeout: Optional[float] = None):
-        """Send PID / VS gains (densort._core.PidGains / VsGains, or a gains file)."""
+        """Send PID and VS gains (densort._core.PidGains / VsGains, or `file`: a gains file
+        from ``densort lmi design``, docs/lmi.md). kp [1/s²], kv [1/s], ki [1/s³] per joint;
+        the engine cross-fades them in. `force` skips the Routh check where the engine's config
+        allows it. Returns the reply. Raises ValueError, Refused (bad_gains, ...), EngineTimeout."""
         from . import _core
 
         if file is not None:
@@ -441,8 +492,10 @@ class Client:
         return self._request("gains", m, "gains", wait, timeout)
 
     def load_network(self, path: str, wait: bool = True, timeout: Optional[float] = None):
-        """Ask the engine to load a new weight file for NN + VS (an absolute path on the
-        engine's machine; swapped in atomically once loaded and timed)."""
+        """Ask the engine to load a new weight file for NN + VS (``densort nn train``'s .json;
+        a path on the engine's machine, made absolute here); swapped in atomically once loaded
+        and timed. Returns the reply. Raises ValueError (path too long), Refused (bad_network,
+        network_too_slow), EngineTimeout."""
         path = os.path.abspath(str(path))
         raw = path.encode()
         if len(raw) >= 1024:
@@ -476,6 +529,7 @@ EngineClient = Client
 
 
 def describe(status) -> str:
+    """A status_t as text: state, controller, fault, q and e [deg], tau [N m], refusals, drive link."""
     return (f"cycle {status.cycle}  state {STATES.get(status.state, status.state)}  "
             f"controller {CONTROLLER_NAMES.get(status.controller, status.controller)}  "
             f"fault {reason(status.fault_code) if status.fault_code else 'none'}  "

@@ -442,7 +442,7 @@ def run_all(names: List[str], scenario: str, out_dir: Path, figures: bool = True
 
 
 def add_cli(sub) -> None:
-    p = sub.add_parser("experiment", help="run the dissertation's experiments in simulation (SPEC §7)")
+    p = sub.add_parser("experiment", help="run the dissertation's experiments in simulation (its §7; docs/experiments.md)")
     p.add_argument("name", help="experiment name or 'all': " + ", ".join(EXPERIMENTS))
     p.add_argument("--scenario", default="thesis", help="scenario name (data/scenarios) or YAML path")
     p.add_argument("--out", default="out/experiments", help="output folder (a sub-folder per scenario)")

@@ -1139,7 +1139,7 @@ def _robot_opts(p):
 
 
 def add_cli(sub) -> None:
-    p = sub.add_parser("ident", help="identify the arm's dynamics: excite | fit | validate")
+    p = sub.add_parser("ident", help="identify the arm's dynamics: excite | fit | validate | control (docs/identification.md)")
     s2 = p.add_subparsers(dest="ident_command", required=True)
     e = s2.add_parser("excite", help="design a periodic excitation (and an engine config to run it; optionally run it)")
     e.add_argument("-o", "--output", required=True, help="excitation file (.json)")
