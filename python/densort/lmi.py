@@ -659,6 +659,7 @@ def write_gains(path, gains: dict, header: Optional[str] = None) -> None:
     header = header or ("# densort gains, designed by `densort lmi design` (docs/lmi.md).\n"
                         "# vs.F rows are [F_eps, F_e, F_ed] per joint; certificate.P is the Lyapunov matrix,\n"
                         "# verified with `densort lmi verify` (alpha >= alpha_certified keeps the certificate).\n")
+    Path(path).parent.mkdir(parents=True, exist_ok=True)   # `-o out/gains.yaml` on a fresh checkout
     Path(path).write_text(header + yaml.safe_dump(gains, sort_keys=False, default_flow_style=None))
 
 
