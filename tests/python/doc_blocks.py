@@ -92,15 +92,22 @@ class Session:
         else:
             code = block.code
         mark = f"{self.MARK} {self.n}"
-        self._type(f"set -eo pipefail\n{code}\necho {mark}\n")
+        # -m: job control, as in a terminal: a background job gets its own process group and keeps
+        # SIGINT (without it bash starts `&` jobs with SIGINT ignored, and `kill -INT $!` does nothing)
+        self._type(f"set -meo pipefail\n{code}\necho {mark}\n")
         out = []
         deadline = time.monotonic() + timeout
         while True:
             left = deadline - time.monotonic()
-            try:
-                line = self.lines.get(timeout=max(0.0, left))
+            try:   # in slices: a background job may hold the output open after the shell ended
+                line = self.lines.get(timeout=max(0.0, min(left, 0.5)))
             except queue.Empty:
-                raise AssertionError(f"block at line {block.line} ({block.head()!r}) did not end within {timeout} s; "
+                if self.p.poll() is not None:
+                    line = None
+                elif left > 0.5:
+                    continue
+                else:
+                    raise AssertionError(f"block at line {block.line} ({block.head()!r}) did not end within {timeout} s; "
                                      f"output:\n{''.join(out)[-4000:]}") from None
             if line is None:
                 raise AssertionError(f"block at line {block.line} ({block.head()!r}) failed (exit "
@@ -113,16 +120,48 @@ class Session:
         return text
 
     def close(self, timeout: float = 20.0):
-        """Ctrl-C to the background jobs, wait for them, end the shell; kill what is left of its group."""
+        """Ctrl-C (SIGINT) to every process still running in this session, as a user ends each
+        terminal's job; wait for them; SIGKILL to any left. The session is the shell's
+        (start_new_session): every process it started, in whatever process group, and
+        nothing else."""
         try:
             if self.p.poll() is None:
-                self._type("set +e; for j in $(jobs -p); do kill -INT $j; done; wait; exit 0\n")
-                self.p.stdin.close()
-                self.p.wait(timeout)
-        except (subprocess.TimeoutExpired, BrokenPipeError, OSError):
+                self._type("set +e\n")
+        except (BrokenPipeError, OSError):
             pass
+        sid = self.p.pid
+        for pid in _session(sid):
+            if pid != sid:
+                _signal(pid, signal.SIGINT)
+        deadline = time.monotonic() + timeout
+        while [p for p in _session(sid) if p != sid] and time.monotonic() < deadline:
+            time.sleep(0.05)   # polling for the jobs' exit, not a synchronisation of the test
         try:
-            os.killpg(self.p.pid, signal.SIGKILL)   # the session's own group (start_new_session): nothing else
-        except (ProcessLookupError, PermissionError):
+            self.p.stdin.close()
+        except (BrokenPipeError, OSError):
             pass
+        for pid in _session(sid):
+            _signal(pid, signal.SIGKILL)
         self.p.wait()
+
+
+def _session(sid: int) -> List[int]:
+    """The pids whose session id is `sid` (/proc/PID/stat, field 6)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if len(fields) > 3 and int(fields[3]) == sid and fields[0] != "Z":
+            out.append(int(d.name))
+    return out
+
+
+def _signal(pid: int, sig) -> None:
+    try:
+        os.kill(pid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass
