@@ -14,8 +14,12 @@ run on its workspace ``Dynamics(model)`` (docs/model.md)::
     tau = dyn.inverse_dynamics(q, qd, qdd)            # one state, shape (6,)
     TAU = dyn.inverse_dynamics_batch(Q, QD, QDD)      # N states, shape (N, 6)
 
+Three ways to use it (README.md): the model (``densort.vp6242()``), the
+engine in-process (``densort.Engine``), and the engine process driven over
+LCM (``densort.Client``; ``EngineClient`` is the same class, its first name).
+
 Optional parts are imported lazily so ``import densort`` stays light:
-``densort.lmi`` (cvxpy), ``densort.plots`` (matplotlib).
+``densort.lmi`` (cvxpy), ``densort.plots`` (matplotlib), ``densort.Client`` (lcm).
 """
 from __future__ import annotations
 
@@ -29,7 +33,7 @@ from .reasons import Reason, State
 __all__ = [
     "Dynamics", "JointDrive", "RigidBody", "RobotModel", "Reason", "State",
     "data_path", "load_robot", "vp6242", "vp6242_thesis_dh", "vp6242_public_dh", "planar2",
-    "Client", "Refused", "EngineTimeout", "Engine",
+    "Client", "EngineClient", "Refused", "EngineTimeout", "LcmUnavailable", "Engine",
 ]
 __version__ = "0.1.0"
 
@@ -72,7 +76,7 @@ def planar2() -> RobotModel:
 
 def __getattr__(name):
     # the LCM client loads lcm only when asked for: ``densort.Client``
-    if name in ("Client", "Refused", "EngineTimeout"):
+    if name in ("Client", "EngineClient", "Refused", "EngineTimeout", "LcmUnavailable"):
         from . import client
 
         return getattr(client, name)
