@@ -457,7 +457,7 @@ class ModelPoint:
         ...
 class QuinticTrajectory:
     """
-    Quintic reference generator, C² on retargets (SPEC §3).
+    Quintic reference generator, C² on retargets (dissertation §2.4, App. B).
     """
     def __init__(self, q_min: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], q_max: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
         ...
