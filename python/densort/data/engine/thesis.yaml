@@ -1,5 +1,6 @@
 # densort-engine config: the thesis scenario on the in-process simulated plant.
-# Paths resolve against this folder, then the data folder.
+# Paths resolve against this file's folder, then its parent (here: the data folder). A copy elsewhere
+# needs absolute paths, or `densort.data_path("scenarios/thesis.yaml")` written in.
 scenario: scenarios/thesis.yaml      # plant + controller model (dissertation §7, docs/experiments.md)
 gains: gains/certified.yaml          # PID (3.5) and the certified VS law (docs/lmi.md); gains/thesis.yaml: the §7.2 law as printed
 controller: ctpid                    # ct | ctpid | ctpid_vs  (switch at run time over LCM)
