@@ -168,6 +168,7 @@ if(DENSORT_BUILD_TESTS)
     tests/cpp/test_gate.cpp
     tests/cpp/test_fuzz_drives.cpp
     tests/cpp/test_ident.cpp
+    tests/cpp/test_scenario.cpp
   )
   target_link_libraries(densort_tests PRIVATE densort densort_io GTest::gtest ${KDL_PARSER_LIB} urdfdom::urdfdom_model ${CMAKE_DL_LIBS})
   target_compile_definitions(densort_tests PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")

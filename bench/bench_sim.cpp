@@ -1,6 +1,8 @@
 // Benchmark (not a test): closed-loop simulation speed, thesis scenario,
-// plant (RK4, scenario sub-steps) + CT + PID + VS at 1 kHz, lock-step, in C++.
-// Reports simulated seconds per wall second (median of 7 runs of 25 s).
+// plant + CT + PID + VS at 1 kHz, lock-step, in C++. Reports simulated seconds
+// per wall second (median of 7 runs of 25 s) for the plant integrators
+// (plant.hpp), and each one's peak tracking errors on the dissertation's 2 s
+// moves against the reference integrator (RK4, 2 sub-steps), in the same run.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -12,25 +14,67 @@
 
 using namespace densort;
 
-int main(int argc, char** argv) {
-  const std::string data = argc > 1 ? argv[1] : DENSORT_DATA_DIR;
-  const Scenario s = load_scenario(data + "/scenarios/thesis.yaml");
+namespace {
+struct Result {
+  double median, lo, hi;
+  std::vector<double> peak;  // per joint, deg
+};
+
+Result measure(Scenario s, int substeps, Integrator integ, const VsGains& vs) {
+  s.substeps = substeps;
+  s.integrator = integ;
   VectorJ q0(6);
   q0 << 0, 0, M_PI / 2, 0, 0, 0;
   const VectorJ q1 = q0 + VectorJ::Constant(6, M_PI / 4);
   std::vector<double> rate;
-  for (int r = 0; r < 7; ++r) {
-    Simulation sim(s, ControllerKind::kCtPidVs, PidGains::thesis(6), VsGains::thesis());
+  Result r;
+  for (int k = 0; k < 7; ++k) {
+    Simulation sim(s, ControllerKind::kCtPidVs, PidGains::thesis(6), vs);
     sim.reset(q0, q0);
     const auto t0 = std::chrono::steady_clock::now();
     const SimulationLog L = sim.run({{4.0, q1, 2.0}, {14.0, q0, 2.0}}, 25.0);
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     rate.push_back(25.0 / wall);
     if (L.faulted) std::printf("fault!\n");
+    if (k == 0) {
+      r.peak.assign(6, 0.0);
+      for (int i = 0; i < L.steps; ++i)
+        for (int j = 0; j < 6; ++j) r.peak[j] = std::max(r.peak[j], std::abs(L.e[i * 6 + j]) * 180.0 / M_PI);
+    }
   }
   std::sort(rate.begin(), rate.end());
-  std::printf("C++ Simulation::run, thesis scenario, CT+PID+VS, %d RK4 sub-steps, 25 s simulated: "
-              "median %.0fx real time (min %.0fx, max %.0fx); target >= 100x: %s\n",
-              s.substeps, rate[3], rate.front(), rate.back(), rate[3] >= 100 ? "met" : "NOT met");
+  r.median = rate[3];
+  r.lo = rate.front();
+  r.hi = rate.back();
+  return r;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  const std::string data = argc > 1 ? argv[1] : DENSORT_DATA_DIR;
+  const Scenario s = load_scenario(data + "/scenarios/thesis.yaml");
+  VsGains vs = VsGains::thesis();
+  vs.boundary_layer = 0.2;  // the experiments' delta (docs/experiments.md); 1e-13 chatters at round-off level
+  const Result ref = measure(s, 2, Integrator::kRk4, vs);
+  std::printf("C++ Simulation::run, thesis scenario, CT+PID+VS (delta 0.2), 25 s simulated, median of 7:\n");
+  std::printf("  %-32s %6.0fx real time (min %.0fx, max %.0fx); peak |e| [deg]:", "RK4, 2 sub-steps (reference)",
+              ref.median, ref.lo, ref.hi);
+  for (double p : ref.peak) std::printf(" %.4f", p);
+  std::printf("\n");
+  struct Variant {
+    const char* name;
+    int substeps;
+    Integrator integ;
+  };
+  for (const Variant v : {Variant{"RK4, 1 sub-step", 1, Integrator::kRk4},
+                          Variant{"RK4 frozen inertia, 2 sub-steps", 2, Integrator::kRk4FrozenInertia},
+                          Variant{"RK4 frozen inertia, 1 sub-step", 1, Integrator::kRk4FrozenInertia}}) {
+    const Result r = measure(s, v.substeps, v.integ, vs);
+    double worst = 0.0;
+    for (int j = 0; j < 6; ++j) worst = std::max(worst, std::abs(r.peak[j] - ref.peak[j]) / ref.peak[j]);
+    std::printf("  %-32s %6.0fx real time (min %.0fx, max %.0fx), %.2fx the reference; largest peak change %.3f %%"
+                " (target <= 1 %%: %s)\n",
+                v.name, r.median, r.lo, r.hi, r.median / ref.median, 100.0 * worst, worst <= 0.01 ? "met" : "NOT met");
+  }
   return 0;
 }

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 namespace densort {
 
@@ -15,7 +16,8 @@ DriveResult SimDrive::read(DriveState& s) noexcept {
   const RobotModel& m = plant_.dynamics().model();
   for (int i = 0; i < m.n; ++i) {
     const double quantum = m.drive[i].encoder_quantum();
-    const double q = plant_.q()(i);
+    double q = plant_.q()(i);
+    if (enc_noise_ > 0.0 && quantum > 0.0) q += enc_noise_ * quantum * enc_normal_(enc_rng_);  // plant.encoder_noise_counts
     s.q(i) = (quantise_ && quantum > 0.0) ? std::round(q / quantum) * quantum : q;  // encoder counts
   }
   s.current = current_;
@@ -46,6 +48,11 @@ DriveResult SimDrive::write(const DriveCommand& cmd) noexcept {
       t = std::copysign(lim, t);
       saturated_ = true;
     }
+    tau_(i) = t;
+  }
+  if (delay_ > 0) tau_ = delayed(tau_);  // plant.delay_cycles
+  for (int i = 0; i < m.n; ++i) {
+    const double t = tau_(i);
     const double gkt = m.drive[i].gear_ratio * m.drive[i].torque_constant;
     double c = t / gkt;  // the amplifiers' current, i = tau / (G Kt)
     if (noise_ > 0.0 && cmd.motor_on) c += noise_ * normal_(rng_);  // the current that flows (plant.current_noise_A)
@@ -68,6 +75,11 @@ DriveResult SimDrive::write_current(const VectorJ& current, bool motor_on) noexc
       c = std::copysign(lim, c);
       saturated_ = true;
     }
+    current_(i) = c;
+  }
+  if (delay_ > 0) current_ = delayed(current_);  // plant.delay_cycles: the current commanded delay_ periods ago
+  for (int i = 0; i < m.n; ++i) {
+    double c = current_(i);
     if (noise_ > 0.0 && motor_on) c += noise_ * normal_(rng_);  // the current that flows
     current_(i) = c;
     tau_(i) = m.drive[i].gear_ratio * m.drive[i].torque_constant * c;  // tau = G Kt i
@@ -75,8 +87,32 @@ DriveResult SimDrive::write_current(const VectorJ& current, bool motor_on) noexc
   return step(motor_on);
 }
 
+void SimDrive::set_delay(int cycles) {
+  if (cycles < 0 || cycles > kMaxDriveDelay)
+    throw std::invalid_argument("SimDrive: delay must be in 0.." + std::to_string(kMaxDriveDelay) + " periods");
+  delay_ = cycles;
+  ring_fill_ = 0;
+}
+
+VectorJ SimDrive::delayed(const VectorJ& t) noexcept {
+  // A ring of delay_ + 1 entries: the newest is written at the head, and the
+  // entry after it is the one written delay_ periods before. Filled with the
+  // first command once the motors are on, so the delay never applies a torque
+  // that was not commanded.
+  const int len = delay_ + 1;
+  if (ring_fill_ == 0) {
+    for (int k = 0; k < len; ++k) ring_[k] = t;
+    ring_fill_ = len;
+    ring_head_ = 0;
+  }
+  ring_[ring_head_] = t;
+  ring_head_ = (ring_head_ + 1) % len;
+  return ring_[ring_head_];
+}
+
 DriveResult SimDrive::step(bool motor_on) noexcept {
   if (!motor_on) {
+    ring_fill_ = 0;  // the delay line starts afresh when the motors come on again
     // Motor power off: the brakes hold every joint where it is (RC7M behaviour).
     plant_.brake();
     return plant_.faulted() ? DriveResult::kLinkDown : DriveResult::kOk;

@@ -302,7 +302,7 @@ Engine::Engine(const EngineConfig& cfg)
     : n_(cfg.scenario.plant.n),
       dt_(cfg.scenario.dt),
       cfg_(cfg),
-      plant_(cfg.scenario.plant, cfg.scenario.payload, cfg.scenario.substeps),
+      plant_(cfg.scenario.plant, cfg.scenario.payload, cfg.scenario.substeps, cfg.scenario.integrator),
 
       sup_(SupervisorLimits{cfg.scenario.plant.q_min(), cfg.scenario.plant.q_max(), cfg.scenario.plant.qd_max(),
                             cfg.position_margin, 1.2,
@@ -321,6 +321,8 @@ Engine::Engine(const EngineConfig& cfg)
     case DriveKind::kSim: {
       auto sim = std::make_unique<SimDrive>(plant_, cfg.scenario.dt, cfg.scenario.quantise);
       sim->set_current_noise(cfg.scenario.current_noise, cfg.scenario.current_noise_seed);
+      sim->set_delay(cfg.scenario.delay_cycles);
+      sim->set_encoder_noise(cfg.scenario.encoder_noise, cfg.scenario.encoder_noise_seed);
       drive_ = std::move(sim);
       break;
     }

@@ -44,19 +44,20 @@ void cholesky_solve(const MatrixJ& L, VectorJ& b) noexcept {
 }
 }  // namespace
 
-Plant::Plant(RobotModel true_model, const RigidBody& payload, int substeps)
-    : dyn_(std::move(true_model)), substeps_(substeps) {
+Plant::Plant(RobotModel true_model, const RigidBody& payload, int substeps, Integrator integrator)
+    : dyn_(std::move(true_model)), substeps_(substeps), integrator_(integrator) {
   if (substeps < 1 || substeps > 1000) throw std::invalid_argument("plant: substeps must be in 1..1000");
   payload.validate("plant payload");
   dyn_.set_payload(payload);
   const int n = dyn_.dof();
-  for (VectorJ* v : {&q_, &qd_, &qdd_, &k1q_, &k1v_, &k2q_, &k2v_, &k3q_, &k3v_, &k4q_, &k4v_, &tq_, &tv_, &x_, &rhs_, &free_})
+  for (VectorJ* v : {&q_, &qd_, &qdd_, &k1q_, &k1v_, &k2q_, &k2v_, &k3q_, &k3v_, &k4q_, &k4v_, &tq_, &tv_, &x_, &rhs_, &free_,
+                     &N_})
     *v = VectorJ::Zero(n);
   lo_ = dyn_.model().q_min();
   hi_ = dyn_.model().q_max();
   for (int i = 0; i < n; ++i)
     if (!(lo_(i) < hi_(i))) throw std::invalid_argument("plant: joint " + std::to_string(i + 1) + " needs q_min < q_max");
-  for (MatrixJ* m : {&M_, &L_, &Minv_, &Mss_, &Lss_}) *m = MatrixJ::Zero(n, n);
+  for (MatrixJ* m : {&M_, &L_, &Minv_, &Mss_, &Lss_, &Mf_, &Lf_}) *m = MatrixJ::Zero(n, n);
 }
 
 void Plant::reset(const VectorJ& q, const VectorJ& qd) noexcept {
@@ -145,6 +146,18 @@ bool Plant::acceleration(const VectorJ& q, const VectorJ& qd, const VectorJ& tau
   return qdd.allFinite();
 }
 
+bool Plant::acceleration_frozen(const VectorJ& q, const VectorJ& qd, const VectorJ& tau, VectorJ& qdd) noexcept {
+  const int n = dof();
+  for (int i = 0; i < n; ++i)
+    if (side(q, i) != 0) return acceleration(q, qd, tau, qdd);  // resting contact needs M at this stage
+  dyn_.nonlinear_effects(q, qd, N_);  // N(q, qd) = V qd + F + G (2.1)
+  rhs_ = tau - N_;
+  cholesky_solve(Lf_, rhs_);          // M(q0) qdd = tau - N, M factored at the sub-step's start
+  if (!rhs_.allFinite()) return false;
+  qdd = rhs_;
+  return true;
+}
+
 void Plant::impact() noexcept {
   const int n = dof();
   unsigned moving_in = 0;
@@ -200,20 +213,25 @@ bool Plant::step(const VectorJ& tau, double dt) noexcept {
   const double h = dt / substeps_;
   for (int s = 0; s < substeps_; ++s) {
     // RK4 on x = (q, qd), xdot = (qd, fd(q, qd, tau)) with the stops' resting-contact torques.
-    bool ok = acceleration(q_, qd_, tau, k1v_);
+    frozen_ = false;
+    if (integrator_ == Integrator::kRk4FrozenInertia) {
+      dyn_.mass_matrix(q_, Mf_);
+      frozen_ = cholesky(Mf_, Lf_);  // not positive definite: the full path, which reports it
+    }
+    bool ok = stage(q_, qd_, tau, k1v_);
     k1q_ = qd_;
     if (s == 0 && ok) qdd_ = k1v_;
     tq_ = q_ + 0.5 * h * k1q_;
     tv_ = qd_ + 0.5 * h * k1v_;
-    ok = ok && acceleration(tq_, tv_, tau, k2v_);
+    ok = ok && stage(tq_, tv_, tau, k2v_);
     k2q_ = tv_;
     tq_ = q_ + 0.5 * h * k2q_;
     tv_ = qd_ + 0.5 * h * k2v_;
-    ok = ok && acceleration(tq_, tv_, tau, k3v_);
+    ok = ok && stage(tq_, tv_, tau, k3v_);
     k3q_ = tv_;
     tq_ = q_ + h * k3q_;
     tv_ = qd_ + h * k3v_;
-    ok = ok && acceleration(tq_, tv_, tau, k4v_);
+    ok = ok && stage(tq_, tv_, tau, k4v_);
     k4q_ = tv_;
     if (!ok) {
       faulted_ = true;

@@ -1,6 +1,9 @@
 #include "densort/scenario.hpp"
 
+#include <cmath>
 #include <fstream>
+
+#include "densort/drive.hpp"
 
 #include "yaml_util.hpp"
 
@@ -52,6 +55,13 @@ Scenario load_scenario(const std::string& path) {
   for (int i = 0; i < s.plant.n; ++i) s.plant.drive[i].coulomb_smoothing = smooth;
   s.substeps = static_cast<int>(yaml_double(p, "substeps", path, "plant.substeps", false, 4));
   if (s.substeps < 1 || s.substeps > 1000) yaml_fail(path, "plant.substeps", "must be in 1..1000", &p);
+  const std::string integ = yaml_string(p, "integrator", path, "plant.integrator", false, "rk4");
+  if (integ == "rk4")
+    s.integrator = Integrator::kRk4;
+  else if (integ == "rk4_frozen_inertia")
+    s.integrator = Integrator::kRk4FrozenInertia;
+  else
+    yaml_fail(path, "plant.integrator", "expected rk4 or rk4_frozen_inertia, got '" + integ + "'", &p);
   if (p["quantise_encoders"]) {
     try {
       s.quantise = p["quantise_encoders"].as<bool>();
@@ -63,6 +73,44 @@ Scenario load_scenario(const std::string& path) {
   if (!(s.current_noise >= 0.0 && s.current_noise <= 10.0))
     yaml_fail(path, "plant.current_noise_A", "must be in [0, 10] A (standard deviation)", &p);
   s.current_noise_seed = static_cast<unsigned>(yaml_double(p, "current_noise_seed", path, "plant.current_noise_seed", false, 1));
+  // Plant uncertainty (docs/sweeps.md): per-link mass/inertia factor (COM unchanged), per-joint
+  // friction factor (viscous b and Coulomb tau_c alike), a transport delay, encoder noise.
+  if (p["mass_scale"]) {
+    const auto f = yaml_vector(p, "mass_scale", path, "plant.mass_scale", s.plant.n);
+    VectorJ v(s.plant.n);
+    for (int i = 0; i < s.plant.n; ++i) {
+      if (!(f[i] > 0 && f[i] <= 100))
+        yaml_fail(path, "plant.mass_scale[" + std::to_string(i) + "]", "must be in (0, 100]", &p);
+      v(i) = f[i];
+    }
+    s.plant = s.plant.scaled(v);
+  }
+  if (p["friction_scale"]) {
+    const auto f = yaml_vector(p, "friction_scale", path, "plant.friction_scale", s.plant.n);
+    for (int i = 0; i < s.plant.n; ++i) {
+      if (!(f[i] >= 0 && f[i] <= 100))
+        yaml_fail(path, "plant.friction_scale[" + std::to_string(i) + "]", "must be in [0, 100]", &p);
+      s.plant.drive[i].viscous_friction *= f[i];
+      s.plant.drive[i].coulomb_friction *= f[i];
+    }
+  }
+  const double delay = yaml_double(p, "delay_cycles", path, "plant.delay_cycles", false, 0);
+  if (!(delay >= 0 && delay <= kMaxDriveDelay && delay == std::floor(delay)))
+    yaml_fail(path, "plant.delay_cycles", "must be a whole number of periods in 0.." + std::to_string(kMaxDriveDelay), &p);
+  s.delay_cycles = static_cast<int>(delay);
+  s.encoder_noise = yaml_double(p, "encoder_noise_counts", path, "plant.encoder_noise_counts", false, 0.0);
+  if (!(s.encoder_noise >= 0.0 && s.encoder_noise <= 1e6))
+    yaml_fail(path, "plant.encoder_noise_counts", "must be in [0, 1e6] counts (standard deviation)", &p);
+  if (s.encoder_noise > 0.0)
+    for (int i = 0; i < s.plant.n; ++i)
+      if (!(s.plant.drive[i].encoder_quantum() > 0.0))
+        yaml_fail(path, "plant.encoder_noise_counts",
+                  "needs an encoder resolution (encoder_counts_per_deg) on every joint; joint " + std::to_string(i + 1) +
+                      " has an ideal encoder", &p);
+  const double eseed = yaml_double(p, "encoder_noise_seed", path, "plant.encoder_noise_seed", false, 1);
+  if (!(eseed >= 0 && eseed <= 4294967295.0 && eseed == std::floor(eseed)))
+    yaml_fail(path, "plant.encoder_noise_seed", "must be a whole number in 0..2^32-1", &p);
+  s.encoder_noise_seed = static_cast<unsigned>(eseed);
   const YAML::Node m = root["model"];
   if (!m || !m.IsMap()) yaml_fail(path, "model", "missing or not a mapping", &root);
   s.model = parse_robot(m, path, "model", path);

@@ -27,7 +27,7 @@ std::unique_ptr<Controller> build_law(const Scenario& s, ControllerKind kind, co
 Simulation::Simulation(const Scenario& s, ControllerKind kind, const PidGains& pid, const VsGains& vs, ModelPoint point,
                        bool force_gains, const std::string& network)
     : dt_(s.dt),
-      plant_(s.plant, s.payload, s.substeps),
+      plant_(s.plant, s.payload, s.substeps, s.integrator),
       drive_(plant_, s.dt, s.quantise),
       cycle_(std::make_unique<ControlCycle>(s.plant, build_law(s, kind, pid, vs, point, force_gains, network), s.dt,
                                             s.velocity_cutoff_hz, s.velocity_order)),
@@ -35,6 +35,8 @@ Simulation::Simulation(const Scenario& s, ControllerKind kind, const PidGains& p
   model_check_.dynamics().set_payload(s.model_payload);
   drive_.activate(0);
   drive_.set_current_noise(s.current_noise, s.current_noise_seed);
+  drive_.set_delay(s.delay_cycles);
+  drive_.set_encoder_noise(s.encoder_noise, s.encoder_noise_seed);
 }
 
 void Simulation::reset(const VectorJ& q_true, const VectorJ& q_ref) {

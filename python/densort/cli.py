@@ -112,6 +112,9 @@ def build_parser() -> argparse.ArgumentParser:
     ident.add_cli(sub)
     lmi.add_cli(sub)
     nn.add_cli(sub)
+    from . import sweep  # robustness sweeps (docs/sweeps.md); ray and pyarrow load only when one runs
+
+    sweep.add_cli(sub)
     return p
 
 

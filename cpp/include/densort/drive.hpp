@@ -77,6 +77,9 @@ inline constexpr std::uint32_t kStatusWatchdog = 1u << 4;   ///< the RC7M side's
 
 enum class DriveKind : int { kSim = 1, kStream = 2, kBcap = 3 };
 
+/// The longest transport delay SimDrive models [periods] (Scenario::delay_cycles).
+inline constexpr int kMaxDriveDelay = 16;
+
 class Drive {
  public:
   virtual ~Drive() = default;
@@ -136,10 +139,25 @@ class SimDrive final : public Drive {
     noise_ = sigma;
     rng_.seed(seed);
   }
+  /// A transport delay of `cycles` periods (0..kMaxDriveDelay): the torque
+  /// written in period k acts over period k + cycles (a link or an amplifier
+  /// that answers late); write_current() delays the current the same way (a
+  /// drive uses one of the two). Until `cycles` commands have been written
+  /// since the motors came on, the first one acts. Throws std::invalid_argument out of range.
+  void set_delay(int cycles);
+  /// White Gaussian noise of standard deviation sigma [encoder counts] on each
+  /// reported position, added to the true angle before quantisation (read()).
+  /// 0: none. Deterministic for a seed.
+  void set_encoder_noise(double sigma_counts, unsigned seed) {
+    enc_noise_ = sigma_counts;
+    enc_rng_.seed(seed);
+  }
   Plant& plant() noexcept { return plant_; }
 
  private:
   DriveResult step(bool motor_on) noexcept;
+  /// The torque that acts this period: `t` delayed by delay_ periods (a ring of fixed size).
+  VectorJ delayed(const VectorJ& t) noexcept;
   Plant& plant_;
   double dt_;
   bool quantise_;
@@ -149,6 +167,11 @@ class SimDrive final : public Drive {
   double noise_ = 0.0;
   std::mt19937_64 rng_;
   std::normal_distribution<double> normal_{0.0, 1.0};
+  int delay_ = 0, ring_head_ = 0, ring_fill_ = 0;
+  VectorJ ring_[kMaxDriveDelay + 1];
+  double enc_noise_ = 0.0;
+  std::mt19937_64 enc_rng_;
+  std::normal_distribution<double> enc_normal_{0.0, 1.0};
 };
 
 }  // namespace densort

@@ -28,9 +28,22 @@
 
 namespace densort {
 
+/// How a sub-step evaluates the acceleration qdd = M(q)^-1 (tau - N(q, qd)) (2.2):
+///  - kRk4: the full forward dynamics at each of RK4's four stages (4 mass
+///    matrices, 4 Cholesky factorisations, 4 recursions per sub-step);
+///  - kRk4FrozenInertia: M(q) and its Cholesky factor once per sub-step, at
+///    its start, and N(q, qd) at each stage (1 mass matrix, 1 factorisation,
+///    4 recursions). M changes by O(|dM/dq| |qd| h) over a sub-step (about
+///    1e-3 of itself at the thesis moves' 0.8 rad/s and h = 1 ms), so the
+///    stages' accelerations err by that fraction of M qdd; the peak errors of
+///    the dissertation's moves agree with kRk4 at 2 sub-steps to the figures of
+///    docs/sweeps.md. While a joint rests on a stop the stage uses the full
+///    forward dynamics (the resting-contact torques need M at the stage).
+enum class Integrator : int { kRk4 = 0, kRk4FrozenInertia = 1 };
+
 class Plant {
  public:
-  Plant(RobotModel true_model, const RigidBody& payload, int substeps = 4);
+  Plant(RobotModel true_model, const RigidBody& payload, int substeps = 4, Integrator integrator = Integrator::kRk4);
 
   int dof() const noexcept { return dyn_.dof(); }
   /// Set the state; a position beyond a stop is put on the stop. RT-safe.
@@ -63,6 +76,11 @@ class Plant {
  private:
   /// qdd = M^-1 (tau - N) with the resting-contact torques of the stops. False if not finite.
   bool acceleration(const VectorJ& q, const VectorJ& qd, const VectorJ& tau, VectorJ& qdd) noexcept;
+  /// The same with M frozen at the sub-step's start (L_ holds its Cholesky factor). False if not finite.
+  bool acceleration_frozen(const VectorJ& q, const VectorJ& qd, const VectorJ& tau, VectorJ& qdd) noexcept;
+  bool stage(const VectorJ& q, const VectorJ& qd, const VectorJ& tau, VectorJ& qdd) noexcept {
+    return frozen_ ? acceleration_frozen(q, qd, tau, qdd) : acceleration(q, qd, tau, qdd);
+  }
   /// Minv_ = M(q)^-1. False if M is not positive definite.
   bool inverse_mass(const VectorJ& q) noexcept;
   /// Put joints beyond a stop on it and apply the inelastic impact impulse.
@@ -79,10 +97,13 @@ class Plant {
 
   Dynamics dyn_;
   int substeps_;
+  Integrator integrator_;
+  bool frozen_ = false;  ///< this sub-step's stages use the frozen M (L_, Lf_)
   VectorJ q_, qd_, qdd_;
   VectorJ k1q_, k1v_, k2q_, k2v_, k3q_, k3v_, k4q_, k4v_, tq_, tv_;
   VectorJ lo_, hi_, x_, rhs_, free_;
-  MatrixJ M_, L_, Minv_, Mss_, Lss_;
+  MatrixJ M_, L_, Minv_, Mss_, Lss_, Mf_, Lf_;
+  VectorJ N_;
   long impacts_ = 0;
   unsigned on_stop_ = 0;
   bool faulted_ = false;
