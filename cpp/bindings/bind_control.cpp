@@ -274,7 +274,8 @@ void bind_control(py::module_& m) {
       .def_readonly("quantise", &Scenario::quantise)
       .def_readonly("velocity_cutoff_hz", &Scenario::velocity_cutoff_hz)
       .def_readonly("delay_cycles", &Scenario::delay_cycles)
-      .def_property_readonly("integrator", [](const Scenario& s) { return s.integrator == Integrator::kRk4 ? "rk4" : "rk4_frozen_inertia"; })
+      .def_property_readonly("integrator", [](const Scenario& s) {
+        return s.integrator == Integrator::kRk4 ? "rk4" : s.integrator == Integrator::kRk4FrozenInertia ? "rk4_frozen_inertia" : "rk4_frozen_rigid_body"; })
       .def_readonly("encoder_noise_counts", &Scenario::encoder_noise)
       .def_readonly("dt", &Scenario::dt);
   m.def("load_scenario", &load_scenario, py::arg("path"), "Read a scenario YAML; errors name the file and field.");

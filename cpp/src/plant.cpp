@@ -51,7 +51,7 @@ Plant::Plant(RobotModel true_model, const RigidBody& payload, int substeps, Inte
   dyn_.set_payload(payload);
   const int n = dyn_.dof();
   for (VectorJ* v : {&q_, &qd_, &qdd_, &k1q_, &k1v_, &k2q_, &k2v_, &k3q_, &k3v_, &k4q_, &k4v_, &tq_, &tv_, &x_, &rhs_, &free_,
-                     &N_})
+                     &N_, &Nrb_, &F_})
     *v = VectorJ::Zero(n);
   lo_ = dyn_.model().q_min();
   hi_ = dyn_.model().q_max();
@@ -150,8 +150,13 @@ bool Plant::acceleration_frozen(const VectorJ& q, const VectorJ& qd, const Vecto
   const int n = dof();
   for (int i = 0; i < n; ++i)
     if (side(q, i) != 0) return acceleration(q, qd, tau, qdd);  // resting contact needs M at this stage
-  dyn_.nonlinear_effects(q, qd, N_);  // N(q, qd) = V qd + F + G (2.1)
-  rhs_ = tau - N_;
+  if (frozen_rb_) {
+    dyn_.friction(qd, F_);            // F(qd) at the stage; V qd + G frozen at the sub-step's start
+    rhs_ = tau - Nrb_ - F_;
+  } else {
+    dyn_.nonlinear_effects(q, qd, N_);  // N(q, qd) = V qd + F + G (2.1)
+    rhs_ = tau - N_;
+  }
   cholesky_solve(Lf_, rhs_);          // M(q0) qdd = tau - N, M factored at the sub-step's start
   if (!rhs_.allFinite()) return false;
   qdd = rhs_;
@@ -213,10 +218,16 @@ bool Plant::step(const VectorJ& tau, double dt) noexcept {
   const double h = dt / substeps_;
   for (int s = 0; s < substeps_; ++s) {
     // RK4 on x = (q, qd), xdot = (qd, fd(q, qd, tau)) with the stops' resting-contact torques.
-    frozen_ = false;
-    if (integrator_ == Integrator::kRk4FrozenInertia) {
+    frozen_ = frozen_rb_ = false;
+    if (integrator_ != Integrator::kRk4) {
       dyn_.mass_matrix(q_, Mf_);
       frozen_ = cholesky(Mf_, Lf_);  // not positive definite: the full path, which reports it
+      if (frozen_ && integrator_ == Integrator::kRk4FrozenRigidBody) {
+        dyn_.nonlinear_effects(q_, qd_, Nrb_);
+        dyn_.friction(qd_, F_);
+        Nrb_ -= F_;                    // V(q0, qd0) qd0 + G(q0)
+        frozen_rb_ = true;
+      }
     }
     bool ok = stage(q_, qd_, tau, k1v_);
     k1q_ = qd_;

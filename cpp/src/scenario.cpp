@@ -60,8 +60,10 @@ Scenario load_scenario(const std::string& path) {
     s.integrator = Integrator::kRk4;
   else if (integ == "rk4_frozen_inertia")
     s.integrator = Integrator::kRk4FrozenInertia;
+  else if (integ == "rk4_frozen_rigid_body")
+    s.integrator = Integrator::kRk4FrozenRigidBody;
   else
-    yaml_fail(path, "plant.integrator", "expected rk4 or rk4_frozen_inertia, got '" + integ + "'", &p);
+    yaml_fail(path, "plant.integrator", "expected rk4, rk4_frozen_inertia or rk4_frozen_rigid_body, got '" + integ + "'", &p);
   if (p["quantise_encoders"]) {
     try {
       s.quantise = p["quantise_encoders"].as<bool>();

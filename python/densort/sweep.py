@@ -233,6 +233,7 @@ def _gains(entry: dict, where: str, base_dir: Path) -> dict:
 
 
 CONTROLLER_KINDS = ("ct", "ctpid", "ctpid_vs")
+INTEGRATORS = ("rk4", "rk4_frozen_inertia", "rk4_frozen_rigid_body")
 
 
 def spec_path(name_or_path: str) -> Path:
@@ -271,9 +272,9 @@ def load_spec(path, scenarios: Optional[int] = None) -> Spec:
     n = int(_num(d, "scenarios", w, None, 1, 10 ** 9)) if scenarios is None else int(scenarios)
     engine = str(_resolve_data(str(d.get("engine", "engine/thesis.yaml")), base_dir))
     base = _base_scenario(str(d.get("base_scenario", "thesis")), base_dir)
-    if "integrator" in d:   # the plant's integrator (plant.hpp): rk4 | rk4_frozen_inertia
-        if d["integrator"] not in ("rk4", "rk4_frozen_inertia"):
-            raise SpecError(f"{w}.integrator: rk4 or rk4_frozen_inertia, got {d['integrator']!r}")
+    if "integrator" in d:   # the plant's integrator (plant.hpp)
+        if d["integrator"] not in INTEGRATORS:
+            raise SpecError(f"{w}.integrator: one of {', '.join(INTEGRATORS)}, got {d['integrator']!r}")
         base.setdefault("plant", {})["integrator"] = d["integrator"]
     if "substeps" in d:
         base.setdefault("plant", {})["substeps"] = int(_num(d, "substeps", w, None, 1, 1000))

@@ -78,7 +78,9 @@ def summarise(table, spec) -> Dict[str, dict]:
         out[c] = {"runs": n, "within": k, "fraction": k / n, "interval": wilson(k, n),
                   "peak_p50": float(np.percentile(peak, 50)), "peak_p95": float(np.percentile(peak, 95)),
                   "peak_max": float(peak.max()), "faults": int((faults != 0).sum()),
-                  "chatter_median": float(np.median(np.asarray(d["chatter_Nm"], float)[m])),
+                  # over the runs that reached their holds (a run that faulted has no chatter: NaN)
+                  "chatter_median": float(np.nanmedian(ch)) if np.isfinite(ch := np.asarray(d["chatter_Nm"], float)[m]).any()
+                  else math.nan,
                   "sensitivity": sens, "worst": worst, "peaks": peak}
     return out
 

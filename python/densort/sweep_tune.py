@@ -4,8 +4,8 @@ sweep's own tasks.
 Candidates are drawn from a grid: PID gains (Kp, Kv, Ki, the same on every
 joint; Routh (3.21) checked), the certified surface and alpha designed for
 them by the LMI (densort.lmi.design_arm: F, P and the least alpha of (4.10)
-for a decay rate), alpha raised by a factor >= 1 (any alpha >= the certified
-one keeps (4.10)), beta the certified file's times a factor >= 1 (so beta
+for a decay rate), alpha = a factor >= 1 times the larger of that alpha and
+the certified file's (any alpha >= the certified one keeps (4.10)), beta the certified file's times a factor >= 1 (so beta
 still exceeds the torque-error bound through M_hat^-1 of its robust section),
 and the boundary layer delta. Every candidate is verified with
 densort.lmi.verify before it runs — a candidate that fails is dropped and
@@ -32,8 +32,8 @@ from . import sweep as sw
 PID_GRID = [(80.0, 80.0, 4.0), (100.0, 20.0, 50.0), (225.0, 30.0, 250.0), (400.0, 40.0, 400.0),
             (400.0, 40.0, 2000.0), (900.0, 60.0, 900.0)]
 ALPHA_SCALE = [1.0, 2.0, 4.0]
-BETA_SCALE = [1.0, 1.5, 2.0]
-LAYER = [0.05, 0.1, 0.2, 0.4]
+BETA_SCALE = [1.0, 2.0, 4.0, 8.0]
+LAYER = [0.02, 0.05, 0.1, 0.2, 0.4]
 DECAY_RATE = 0.5
 REQUIRED = 0.99
 
@@ -51,7 +51,9 @@ def candidate(kp: float, kv: float, ki: float, alpha_scale: float, beta_scale: f
     base = base or _certified_base()
     n = len(base.kp)
     cert = lmi.design_arm([kp] * n, [kv] * n, [ki] * n, decay_rate=DECAY_RATE, per_joint=True)
-    alpha = cert.alpha * float(alpha_scale)
+    # alpha >= the certified one keeps (4.10); a well-damped PID needs none (alpha_c = 0), so the
+    # factor applies to the larger of alpha_c and the certified file's alpha
+    alpha = np.maximum(cert.alpha, np.asarray(base.alpha, float)) * float(alpha_scale)
     v = lmi.verify(cert.P, cert.F, alpha, cert.A, cert.B, cert.decay_rate)
     beta = np.asarray(base.beta, float) * float(beta_scale)
     robust = copy.deepcopy(base.robust) if base.robust else None
@@ -106,6 +108,7 @@ def tune(spec: sw.Spec, out_dir, n_candidates: int = 12, scenarios: Optional[int
     kept = [c for c in cands if c["certificate_ok"] and c["robust_ok"]]
     s = copy.deepcopy(spec)
     s.name = f"{spec.name}_tune"
+    s.seed = spec.seed + 1      # other scenarios than the sweep's: the sweep validates the choice on fresh ones
     s.controllers = [c["controller"] for c in kept]
     if scenarios is not None:
         s.scenarios = int(scenarios)

@@ -17,6 +17,8 @@
 #include "densort/scenario.hpp"
 #include "densort/simulation.hpp"
 
+#include <utility>
+
 using namespace densort;
 
 namespace {
@@ -187,15 +189,17 @@ TEST(RealTime, SimDriveWithDelayAndEncoderNoiseAllocatesNothing) {
   EXPECT_EQ(counter.count(), 0);
 }
 
-// The frozen-inertia RK4 (plant.hpp) at one sub-step against the reference
-// RK4 at two, on the dissertation's 2 s moves (+45 deg on every joint and
-// back) under CT + PID + VS: the peak tracking errors agree within 1 %, and
-// the plant's state stays close all along.
-TEST(PlantIntegrator, FrozenInertiaKeepsThePeakErrorsOfRk4) {
+// The RK4 variants that freeze part of the dynamics over a sub-step (plant.hpp)
+// against the reference RK4 at two sub-steps, on the dissertation's 2 s moves
+// (+45 deg on every joint and back) under CT + PID + VS: the peak tracking
+// errors agree within 1 %, and the plant's state stays close all along.
+class PlantIntegrator : public ::testing::TestWithParam<std::pair<Integrator, int>> {};
+
+TEST_P(PlantIntegrator, KeepsThePeakErrorsOfRk4) {
   Scenario ref = load_scenario(kData + "/scenarios/thesis.yaml");
   Scenario fast = ref;
-  fast.substeps = 1;
-  fast.integrator = Integrator::kRk4FrozenInertia;
+  fast.integrator = GetParam().first;
+  fast.substeps = GetParam().second;
   ASSERT_EQ(ref.substeps, 2);
   VsGains vs = VsGains::thesis();
   vs.boundary_layer = 0.2;
@@ -225,13 +229,19 @@ TEST(PlantIntegrator, FrozenInertiaKeepsThePeakErrorsOfRk4) {
   EXPECT_GT(qdiff, 0.0);
 }
 
-TEST(RealTime, FrozenInertiaPlantAllocatesNothing) {
+INSTANTIATE_TEST_SUITE_P(Variants, PlantIntegrator,
+                         ::testing::Values(std::make_pair(Integrator::kRk4FrozenInertia, 2),
+                                           std::make_pair(Integrator::kRk4FrozenRigidBody, 1)));
+
+TEST(RealTime, FrozenDynamicsPlantsAllocateNothing) {
   const Scenario s = load_scenario(kData + "/scenarios/thesis.yaml");
-  Plant p(s.plant, s.payload, 1, Integrator::kRk4FrozenInertia);
-  p.reset(start_pose(), VectorJ::Zero(6));
-  const VectorJ tau = VectorJ::Constant(6, 3.0);
-  test::AllocationCounter counter;
-  for (int k = 0; k < 2000; ++k) ASSERT_TRUE(p.step(tau, 1e-3));  // drives joints onto their stops too
-  EXPECT_EQ(counter.count(), 0);
-  EXPECT_GT(p.stop_impacts(), 0);
+  for (const Integrator integ : {Integrator::kRk4FrozenInertia, Integrator::kRk4FrozenRigidBody}) {
+    Plant p(s.plant, s.payload, 1, integ);
+    p.reset(start_pose(), VectorJ::Zero(6));
+    const VectorJ tau = VectorJ::Constant(6, 3.0);
+    test::AllocationCounter counter;
+    for (int k = 0; k < 2000; ++k) ASSERT_TRUE(p.step(tau, 1e-3));  // drives joints onto their stops too
+    EXPECT_EQ(counter.count(), 0);
+    EXPECT_GT(p.stop_impacts(), 0);
+  }
 }

@@ -256,7 +256,7 @@ def test_tuning_candidates_keep_their_certificate():
     assert (np.asarray(g["vs"]["alpha"]) >= np.asarray(g["certificate"]["alpha_certified"])).all()
     # alpha below the certified one is refused, not written
     with pytest.raises(lmi.CertificateError, match="below the certified"):
-        st.candidate(400.0, 40.0, 400.0, 0.5, 1.0, 0.1)
+        st.candidate(80.0, 80.0, 4.0, 0.5, 1.0, 0.1)   # this PID needs alpha >= 1.91 (gains/certified.yaml)
     # selection: >= 99 % within the bounds, then the least chatter; else the best fraction
     s = {"a": {"fraction": 1.0, "chatter_median": 0.02}, "b": {"fraction": 0.995, "chatter_median": 0.01},
          "c": {"fraction": 0.9, "chatter_median": 0.001}}

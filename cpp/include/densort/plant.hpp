@@ -39,7 +39,12 @@ namespace densort {
 ///    the dissertation's moves agree with kRk4 at 2 sub-steps to the figures of
 ///    docs/sweeps.md. While a joint rests on a stop the stage uses the full
 ///    forward dynamics (the resting-contact torques need M at the stage).
-enum class Integrator : int { kRk4 = 0, kRk4FrozenInertia = 1 };
+///  - kRk4FrozenRigidBody: M(q), its factor and the rigid-body bias
+///    V(q, qd) qd + G(q) once per sub-step, at its start; only the friction
+///    F(qd) (the stiff term: tanh(qd / v) with v = 0.02 rad/s) at each stage
+///    (1 mass matrix, 1 factorisation, 1 recursion, 4 friction evaluations).
+///    The frozen terms change by O(h) over a sub-step as M does.
+enum class Integrator : int { kRk4 = 0, kRk4FrozenInertia = 1, kRk4FrozenRigidBody = 2 };
 
 class Plant {
  public:
@@ -103,7 +108,8 @@ class Plant {
   VectorJ k1q_, k1v_, k2q_, k2v_, k3q_, k3v_, k4q_, k4v_, tq_, tv_;
   VectorJ lo_, hi_, x_, rhs_, free_;
   MatrixJ M_, L_, Minv_, Mss_, Lss_, Mf_, Lf_;
-  VectorJ N_;
+  VectorJ N_, Nrb_, F_;
+  bool frozen_rb_ = false;  ///< this sub-step's stages also use the frozen rigid-body bias Nrb_
   long impacts_ = 0;
   unsigned on_stop_ = 0;
   bool faulted_ = false;

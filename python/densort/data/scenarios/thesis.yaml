@@ -11,6 +11,15 @@
 #     substeps            RK4 steps per control period (2: CT+PID peaks agree to
 #                         4 digits with 1, 4 and 8 sub-steps)
 #     quantise_encoders   quantise the reported positions per Table 6.1
+#     integrator          rk4 (default) | rk4_frozen_inertia | rk4_frozen_rigid_body:
+#                         how a sub-step evaluates the dynamics (plant.hpp, docs/sweeps.md)
+#   plant uncertainty (robustness sweeps, docs/sweeps.md; all optional):
+#     mass_scale          per-link factor on the TRUE robot's mass and inertia (COM unchanged)
+#     friction_scale      per-joint factor on its viscous and Coulomb friction
+#     delay_cycles        the torque commanded in period k acts in period k + this (0..16)
+#     encoder_noise_counts, encoder_noise_seed   white noise on each encoder reading
+#                         [counts, std], before quantisation
+#     current_noise_A, current_noise_seed        white noise on each motor current [A, std]
 #   model:  what the CONTROLLER believes.
 #     robot, drive        model files
 #     mass_scale          per-link factor on mass and inertia (COM unchanged)

@@ -9,9 +9,10 @@
 #   engine        the engine config (its supervisor limits, start pose, blend time)
 #   base_scenario the scenario whose controller model, estimator and encoders are kept; its
 #                 plant is the one perturbed (undeclared parameters keep its values)
-#   integrator, substeps  the plant's integrator (rk4 | rk4_frozen_inertia) and sub-steps per
-#                 period, over the base scenario's (docs/sweeps.md: the frozen-inertia RK4 at one
-#                 sub-step keeps the peak errors of RK4 at two within 1 % at twice the speed)
+#   integrator, substeps  the plant's integrator (rk4 | rk4_frozen_inertia | rk4_frozen_rigid_body,
+#                 plant.hpp) and sub-steps per period, over the base scenario's (docs/sweeps.md: RK4
+#                 with the rigid-body terms frozen over a sub-step, at one sub-step, keeps the peak
+#                 errors of RK4 at two sub-steps within 1 % on the dissertation's moves, at 3x the speed)
 #   uncertainty   distributions: a number (fixed), {uniform: [lo, hi]}, {loguniform: [lo, hi]},
 #                 {normal: [mean, sd]}, {choice: [v, ...]}; per link / joint: one (drawn
 #                 independently for each) or a list of 6
@@ -34,7 +35,7 @@ seed: 2018
 scenarios: 1000
 engine: engine/thesis.yaml
 base_scenario: thesis
-integrator: rk4_frozen_inertia
+integrator: rk4_frozen_rigid_body
 substeps: 1
 uncertainty:
   mass_scale: {uniform: [0.7, 1.3]}
@@ -48,7 +49,7 @@ controllers:
   - {name: vs_thesis, controller: ctpid_vs, gains: gains/thesis.yaml, boundary_layer: 0.2, beta: sized}
   - {name: vs_certified, controller: ctpid_vs, gains: gains/certified.yaml}
 moves:
-  warmup_s: 1.0
+  warmup_s: 2.0
   sequence:
     - {q_deg: [45, 45, 135, 45, 45, 45], duration: 2.0, hold: 3.0}
     - {q_deg: [0, 0, 90, 0, 0, 0], duration: 2.0, hold: 3.0}
