@@ -32,7 +32,7 @@ from . import sweep as sw
 PID_GRID = [(80.0, 80.0, 4.0), (100.0, 20.0, 50.0), (225.0, 30.0, 250.0), (400.0, 40.0, 400.0),
             (400.0, 40.0, 2000.0), (900.0, 60.0, 900.0)]
 ALPHA_SCALE = [1.0, 2.0, 4.0]
-BETA_SCALE = [1.0, 2.0, 4.0, 8.0]
+BETA_SCALE = [1.0, 1.5, 2.0, 4.0, 8.0]
 LAYER = [0.02, 0.05, 0.1, 0.2, 0.4]
 DECAY_RATE = 0.5
 REQUIRED = 0.99
@@ -73,14 +73,15 @@ def candidate(kp: float, kv: float, ki: float, alpha_scale: float, beta_scale: f
 
 
 def candidates(n: int, seed: int = 0) -> List[dict]:
-    """The certified gains' own PID with its alpha, beta and delta first, then n - 1 drawn from the grid."""
+    """The certified gains' neighbourhood first (its PID and alpha, every beta factor, delta 0.1
+    and 0.2: the certified set itself among them), then the rest of the n drawn from the grid."""
     base = _certified_base()
     grid = [(p, a, b, d) for p in PID_GRID for a in ALPHA_SCALE for b in BETA_SCALE for d in LAYER]
+    near = [((80.0, 80.0, 4.0), 1.0, b, d) for d in (0.2, 0.1) for b in BETA_SCALE]
     rng = np.random.default_rng(seed)
-    first = ((80.0, 80.0, 4.0), 1.0, 1.0, 0.2)
-    rest = [grid[i] for i in rng.permutation(len(grid)) if grid[i] != first][:max(0, n - 1)]
+    rest = [grid[i] for i in rng.permutation(len(grid)) if grid[i] not in near]
     out = []
-    for (pid, a, b, d) in [first] + rest:
+    for (pid, a, b, d) in (near + rest)[:max(1, n)]:
         out.append(candidate(*pid, a, b, d, base=base))
     return out
 
@@ -91,7 +92,10 @@ def select(summary: dict, required: float = REQUIRED) -> tuple:
     ok = [(r["chatter_median"], c) for c, r in summary.items() if r["fraction"] >= required]
     if ok:
         return min(ok)[1], True
-    return max(summary.items(), key=lambda kv: (kv[1]["fraction"], -kv[1]["chatter_median"]))[0], False
+    def key(kv):
+        ch = kv[1]["chatter_median"]
+        return (kv[1]["fraction"], -(ch if math.isfinite(ch) else math.inf))
+    return max(summary.items(), key=key)[0], False
 
 
 def tune(spec: sw.Spec, out_dir, n_candidates: int = 12, scenarios: Optional[int] = None, seed: int = 0,

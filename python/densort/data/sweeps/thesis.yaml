@@ -48,6 +48,8 @@ controllers:
   - {name: ctpid, controller: ctpid, gains: gains/thesis.yaml}
   - {name: vs_thesis, controller: ctpid_vs, gains: gains/thesis.yaml, boundary_layer: 0.2, beta: sized}
   - {name: vs_certified, controller: ctpid_vs, gains: gains/certified.yaml}
+  # from `densort sweep tune thesis --scenarios 100 --candidates 16` (docs/sweeps.md), certificate verified
+  - {name: vs_tuned, controller: ctpid_vs, gains: gains/tuned_thesis.yaml}
 moves:
   warmup_s: 2.0
   sequence:
