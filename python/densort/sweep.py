@@ -48,7 +48,7 @@ N_JOINTS = 6
 PAYLOAD_INERTIA_PER_KG = [3.58e-4, 3.58e-4, 4.5e-4, 0.0, 0.0, 0.0]
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 # the columns a replay compares bit for bit: all but where and how long it ran
-NONDETERMINISTIC = ("wall_s", "worker")
+NONDETERMINISTIC = ("wall_s", "cpu_s", "worker")
 
 
 class SpecError(ValueError):
@@ -446,7 +446,7 @@ def run_one(spec: Spec, k: int, controller: dict, keep_log: bool = False) -> dic
     from .engine import Engine
     from .reasons import STATES
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     p = sample(spec, k)
     row = {"run_id": spec.run_id(k, controller["name"]), "scenario": k, "controller": controller["name"],
            "law": controller["controller"], **param_columns(p)}
@@ -507,6 +507,7 @@ def run_one(spec: Spec, k: int, controller: dict, keep_log: bool = False) -> dic
                                 and row["max_settling_s"] <= spec.bounds["settling_s"])
     row["sim_s"] = float(len(t) * eng.dt + spec.warmup_s)
     row["wall_s"] = time.perf_counter() - t0
+    row["cpu_s"] = time.process_time() - c0   # this process's CPU time (a worker runs one task at a time)
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     if keep_log:
         row["_log"] = log

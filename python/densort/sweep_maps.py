@@ -57,9 +57,11 @@ def summarise(table, spec) -> Dict[str, dict]:
         n = int(m.sum())
         if n == 0:
             continue
-        peak = np.asarray(d["max_peak_deg"], float)[m]
-        ok = np.asarray(d["within_bounds"], bool)[m]
         faults = np.asarray(d["fault_code"], int)[m]
+        # a run that faulted (the supervisor stopped it, possibly before its record began) is
+        # beyond every bound, whatever error its record shows
+        peak = np.where(faults != 0, np.inf, np.asarray(d["max_peak_deg"], float)[m])
+        ok = np.asarray(d["within_bounds"], bool)[m]
         ids = np.asarray(d["run_id"])[m]
         sens = {}
         for p in params:
@@ -76,7 +78,8 @@ def summarise(table, spec) -> Dict[str, dict]:
             worst.append(row)
         k = int(ok.sum())
         out[c] = {"runs": n, "within": k, "fraction": k / n, "interval": wilson(k, n),
-                  "peak_p50": float(np.percentile(peak, 50)), "peak_p95": float(np.percentile(peak, 95)),
+                  "peak_p50": float(np.percentile(peak, 50, method="inverted_cdf")),
+                  "peak_p95": float(np.percentile(peak, 95, method="inverted_cdf")),
                   "peak_max": float(peak.max()), "faults": int((faults != 0).sum()),
                   # over the runs that reached their holds (a run that faulted has no chatter: NaN)
                   "chatter_median": float(np.nanmedian(ch)) if np.isfinite(ch := np.asarray(d["chatter_Nm"], float)[m]).any()
@@ -104,7 +107,7 @@ def write_maps(table, spec, out_dir) -> Path:
         ax.step(x, np.arange(1, len(x) + 1) / len(x), where="post", label=f"{c} ({s[c]['runs']} runs)")
     ax.axvline(bound, color="k", ls="--", lw=1, label=f"bound {bound:g}°")
     ax.set_xscale("log")
-    ax.set_xlabel("largest joint peak |e| of a run [deg]")
+    ax.set_xlabel("largest joint peak |e| of a run [deg] (a faulted run counts as infinite)")
     ax.set_ylabel("fraction of runs ≤ x")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
@@ -149,7 +152,7 @@ def write_maps(table, spec, out_dir) -> Path:
           f"bounds: every joint's peak |e| ≤ {', '.join(f'{b:g}' for b in spec.bounds['peak_error_deg'])}°, "
           f"settling to {spec.bounds['settle_band_deg']:g}° within {spec.bounds['settling_s']:g} s of each move's end, "
           "no fault, every move done.", "",
-          "| controller | runs | within the bounds | 95 % interval | peak p50 / p95 / max [deg] | faults | "
+          "| controller | runs | within the bounds | 95 % interval | peak p50 / p95 / max [deg] (fault: inf) | faults | "
           "median chatter [N m] |", "|---|---|---|---|---|---|---|"]
     for c in names:
         r = s[c]
