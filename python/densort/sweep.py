@@ -617,7 +617,12 @@ def run_sweep(spec: Spec, out_dir, address: Optional[str] = None, num_cpus: Opti
         done = 0
         try:
             while pending:
+                # every task that has finished (at least one): one wait per few tasks, not per task,
+                # so a sweep of 10^5 tasks does not spend its driver on scanning the pending list
                 ready, pending = ray.wait(pending, num_returns=1)
+                if pending:
+                    more, pending = ray.wait(pending, num_returns=len(pending), timeout=0)
+                    ready += more
                 for ref in ready:
                     rows = ray.get(ref)
                     n = sink.write(rows)
