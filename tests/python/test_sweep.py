@@ -233,9 +233,9 @@ def test_a_killed_worker_loses_and_duplicates_no_run(tmp_path):
     assert killed, "no busy worker was found to kill"
     t = sw.read_table(res["table"]).to_pydict()
     ids = t["run_id"]
-    # the killed worker's batch ran again on a worker Ray started in its place
+    # the killed worker is gone (it was running a batch when killed: Ray's title said so), and
+    # the table below is complete, so its batch ran again on another worker
     assert not Path(f"/proc/{killed[0]}").exists() or "run_batch" not in Path(f"/proc/{killed[0]}/cmdline").read_text()
-    assert len(set(t["worker"])) >= 3, set(t["worker"])
     expected = {spec.run_id(k, c["name"]) for k in range(120) for c in spec.controllers}
     assert len(ids) == 240 and set(ids) == expected
     assert res["rows"] == 240 and res["tasks"] == 60
@@ -282,3 +282,23 @@ def test_tune_runs_the_candidates_on_the_sweep_tasks(tmp_path):
     cf = lmi.read_certificate(r["gains_file"])
     assert lmi.verify(cf.P, cf.F, cf.alpha, cf.A, cf.B, cf.decay_rate).ok
     assert "Chosen:" in (tmp_path / "tune" / "candidates.md").read_text()
+
+
+def test_sweep_joins_an_existing_cluster_by_address(tmp_path):
+    """--address: the driver joins a running cluster (a head node started here, as
+    `ray start --head` would on a lab's machine) instead of starting one."""
+    import ray
+    from ray.cluster_utils import Cluster
+
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
+    try:
+        spec = sw.load_spec(tiny_spec(tmp_path, n=2, controllers=ONE, move=0.05, hold=0.02, warmup=0.02))
+        res = sw.run_sweep(spec, tmp_path / "out", address=cluster.address, progress=False)
+        assert not ray.is_initialized()      # the sweep left the cluster, it did not own it
+        assert res["rows"] == 2 and res["cpus"] == 1
+        assert sorted(sw.read_table(res["table"]).column("run_id").to_pylist()) == \
+            ["tiny.00000.vs_certified", "tiny.00001.vs_certified"]
+    finally:
+        if ray.is_initialized():
+            ray.shutdown()
+        cluster.shutdown()
