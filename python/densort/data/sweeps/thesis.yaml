@@ -12,7 +12,7 @@
 #   integrator, substeps  the plant's integrator (rk4 | rk4_frozen_inertia | rk4_frozen_rigid_body,
 #                 plant.hpp) and sub-steps per period, over the base scenario's (docs/sweeps.md: RK4
 #                 with the rigid-body terms frozen over a sub-step, at one sub-step, keeps the peak
-#                 errors of RK4 at two sub-steps within 1 % on the dissertation's moves, at 3x the speed)
+#                 errors of RK4 at two sub-steps within 1 % on the dissertation's moves, at 2.6x the speed)
 #   uncertainty   distributions: a number (fixed), {uniform: [lo, hi]}, {loguniform: [lo, hi]},
 #                 {normal: [mean, sd]}, {choice: [v, ...]}; per link / joint: one (drawn
 #                 independently for each) or a list of 6
