@@ -601,10 +601,19 @@ class Scenario:
     An uncertainty scenario: the true plant and the controller's model.
     """
     @property
+    def delay_cycles(self) -> int:
+        ...
+    @property
     def description(self) -> str:
         ...
     @property
     def dt(self) -> float:
+        ...
+    @property
+    def encoder_noise_counts(self) -> float:
+        ...
+    @property
+    def integrator(self) -> str:
         ...
     @property
     def model(self) -> RobotModel:
