@@ -307,7 +307,8 @@ void bind_control(py::module_& m) {
       "simulate_engine_config",
       [](const std::string& path, double duration) {
         const EngineConfig c = load_engine_config(path);
-        Simulation sim(c.scenario, c.controller, c.pid, c.vs, c.point, c.force_gains);
+        Simulation sim(c.scenario, c.controller, c.pid, c.vs, c.point, c.force_gains, c.network);
+        sim.cycle().controller().set_half_step_prediction(c.half_step_prediction);
         sim.reset(c.start_q, c.start_q);
         SimulationLog L;
         {

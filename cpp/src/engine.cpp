@@ -128,7 +128,7 @@ EngineConfig load_engine_config(const std::string& path) {
                   {"scenario", "gains", "controller", "model_point", "start_q_deg", "blend_time", "hold_time",
                    "position_margin_deg", "following_error_deg", "setpoint_limits", "motion_limit_factor",
                    "allow_force", "gain_limits", "network", "network_budget_us", "lease_timeout_ms", "schedule",
-                   "drive"},
+                   "drive", "half_step_prediction"},
                   path);
   EngineConfig c;
   c.source = path;
@@ -189,6 +189,14 @@ EngineConfig load_engine_config(const std::string& path) {
   const std::string point = yaml_string(root, "model_point", path, "model_point", false, "actual");
   if (point != "actual" && point != "desired") yaml_fail(path, "model_point", "expected 'actual' or 'desired'", &root);
   c.point = point == "actual" ? ModelPoint::kActual : ModelPoint::kDesired;
+  // half_step_prediction: false runs the textbook sampled laws (3.1), (3.5) (Controller::set_half_step_prediction)
+  if (const YAML::Node hs = root["half_step_prediction"]) {
+    try {
+      c.half_step_prediction = hs.as<bool>();
+    } catch (const YAML::Exception&) {
+      yaml_fail(path, "half_step_prediction", "expected true or false", &hs);
+    }
+  }
   c.start_q = VectorJ::Zero(n);
   const auto sq = yaml_vector(root, "start_q_deg", path, "start_q_deg", n, false);
   if (!sq.empty()) {
@@ -284,6 +292,7 @@ Engine::Engine(const EngineConfig& cfg)
   model->dynamics().set_payload(cfg.scenario.model_payload);
   auto make = [&](ControllerKind k) {
     auto c = std::make_unique<Controller>(k, model, cfg.pid, cfg.vs, cfg.point, cfg.force_gains);
+    c->set_half_step_prediction(cfg.half_step_prediction);
     return c;
   };
   std::unique_ptr<Controller> nn_ctrl;
@@ -292,6 +301,7 @@ Engine::Engine(const EngineConfig& cfg)
     // Not owning (no-op deleter): the engine frees NN models itself, off the RT thread.
     std::shared_ptr<InverseModel> view(nn_initial_.get(), [](InverseModel*) {});
     nn_ctrl = std::make_unique<Controller>(ControllerKind::kNnVs, view, cfg.pid, cfg.vs, cfg.point, cfg.force_gains);
+    nn_ctrl->set_half_step_prediction(cfg.half_step_prediction);
   }
   cycle_ = std::make_unique<ControlCycle>(cfg.scenario.plant,
                                           cfg.controller == ControllerKind::kNnVs ? std::move(nn_ctrl) : make(cfg.controller),

@@ -281,6 +281,11 @@ RobotModel load_dh(const std::string& path, const std::string& drive_file) {
     const double d = yaml_double(L, "d", path, f + "d");
     const double alpha = yaml_double(L, "alpha", path, f + "alpha");
     const double offset = yaml_double(L, "offset", path, f + "offset", false, 0.0);
+    // direction -1: the table's joint variable is the negative of the robot's
+    // (theta = offset - q), e.g. a DH table whose joint variables are another
+    // tool's (App. A's toolbox angles) used with densort's native angles.
+    const double direction = yaml_double(L, "direction", path, f + "direction", false, 1.0);
+    if (direction != 1.0 && direction != -1.0) yaml_fail(path, f + "direction", "must be 1 or -1", &L);
     RigidBody b;
     b.m = yaml_double(L, "mass", path, f + "mass");
     const auto c = yaml_vector(L, "com", path, f + "com", 3);
@@ -295,7 +300,11 @@ RobotModel load_dh(const std::string& path, const std::string& drive_file) {
     b.validate(path + ": field '" + f + "inertia'");
     const std::string lname = yaml_string(L, "name", path, f + "name", false, "link" + std::to_string(i + 1));
     chain.addSegment(KDL::Segment(
-        lname, KDL::Joint("joint" + std::to_string(i + 1), KDL::Joint::RotZ, 1.0, offset),
+        lname,
+        direction > 0 ? KDL::Joint("joint" + std::to_string(i + 1), KDL::Joint::RotZ, 1.0, offset)
+                      // a rotation by q about -z is RotZ(-q): theta = offset - q
+                      : KDL::Joint("joint" + std::to_string(i + 1), KDL::Vector::Zero(), KDL::Vector(0, 0, -1),
+                                   KDL::Joint::RotAxis, 1.0, -offset),
         KDL::Frame::DH(a, alpha, d, 0.0),
         KDL::RigidBodyInertia(b.m, KDL::Vector(b.c.x(), b.c.y(), b.c.z()),
                               KDL::RotationalInertia(b.I_c(0, 0), b.I_c(1, 1), b.I_c(2, 2), b.I_c(0, 1),

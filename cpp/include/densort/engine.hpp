@@ -47,6 +47,7 @@ struct EngineConfig {
   GainLimits gain_limits;          ///< upper bounds on accepted gains (beta: the joints' torque limits)
   ControllerKind controller = ControllerKind::kCtPid;
   ModelPoint point = ModelPoint::kActual;
+  bool half_step_prediction = true;  ///< laws 1-4 evaluate the model half a period ahead (false: the textbook law)
   VectorJ start_q;                 ///< initial plant pose [rad] (SimDrive)
   double blend_time = 0.2;         ///< bumpless switch fade [s]
   double hold_time = 0.5;          ///< HOLD: stop over this time [s]

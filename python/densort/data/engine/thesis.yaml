@@ -4,6 +4,7 @@ scenario: scenarios/thesis.yaml      # plant + controller model (SPEC §7)
 gains: gains/certified.yaml          # PID (3.5) and the certified VS law (docs/lmi.md); gains/thesis.yaml: the §7.2 law as printed
 controller: ctpid                    # ct | ctpid | ctpid_vs  (switch at run time over LCM)
 model_point: actual                  # actual (default) | desired (Fig. 3.7)
+half_step_prediction: true           # laws 1-4 evaluate the model half a period ahead; false: the textbook laws (3.1), (3.5)
 start_q_deg: [0, 0, 90, 0, 0, 0]     # the plant's initial pose (native angles)
 blend_time: 0.2                      # bumpless controller / gains switch: fade time [s]
 hold_time: 0.5                       # HOLD command: stop within this time [s]
