@@ -23,7 +23,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(SODIUM REQUIRED IMPORTED_TARGET libsodium)  # HMAC-SHA-256, random ids (densort/auth.hpp)
 
 # ---------------------------------------------------------------- libdensort
-add_library(densort STATIC
+set(DENSORT_SOURCES
   cpp/src/auth.cpp
   cpp/src/rigid_body.cpp
   cpp/src/joint_drive.cpp
@@ -32,6 +32,11 @@ add_library(densort STATIC
   cpp/src/trajectory.cpp
   cpp/src/velocity_estimator.cpp
   cpp/src/controller.cpp
+  cpp/src/registry.cpp
+  cpp/src/laws/computed_torque.cpp
+  cpp/src/laws/ct_pid.cpp
+  cpp/src/laws/position.cpp
+  cpp/src/laws/pd_gravity.cpp
   cpp/src/plant.cpp
   cpp/src/drive.cpp
   cpp/src/scenario.cpp
@@ -39,16 +44,22 @@ add_library(densort STATIC
   cpp/src/simulation.cpp
   cpp/src/supervisor.cpp
   cpp/src/engine.cpp
+  cpp/src/loop.cpp
+  cpp/src/clock.cpp
   cpp/src/neural_model.cpp
+  cpp/src/regressor.cpp
+  cpp/src/excitation.cpp
   cpp/src/drives/bcap.cpp
   cpp/src/drives/stream_frame.cpp
   cpp/src/drives/link.cpp
   cpp/src/drives/stream_drive.cpp
   cpp/src/drives/bcap_drive.cpp
 )
+add_library(densort STATIC ${DENSORT_SOURCES})
 target_include_directories(densort PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include ${orocos_kdl_INCLUDE_DIRS}
                                    PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
-target_link_libraries(densort PUBLIC Eigen3::Eigen ${orocos_kdl_LIBRARIES} Threads::Threads
+find_library(KDL_PARSER_LIB kdl_parser REQUIRED)  # URDF -> KDL (libkdl-parser-dev)
+target_link_libraries(densort PUBLIC Eigen3::Eigen ${orocos_kdl_LIBRARIES} ${KDL_PARSER_LIB} Threads::Threads
                               PRIVATE urdfdom::urdfdom_model yaml-cpp PkgConfig::SODIUM)
 target_compile_options(densort PRIVATE -Wall -Wextra -Wno-deprecated-copy)
 # KDL's headers trip -Wdeprecated-copy on gcc 12; it is KDL's, not ours.
@@ -98,7 +109,8 @@ add_custom_target(densort_lcmtypes ALL DEPENDS ${LCM_OUTPUTS})
 # outbound messages (cpp/src/io): a library of their own, so that the tests and
 # the sanitizer fuzz build reach exactly the engine's receive path.
 find_package(CLI11 REQUIRED)
-add_library(densort_io STATIC cpp/src/io/gate.cpp cpp/src/io/outbox.cpp)
+set(DENSORT_IO_SOURCES cpp/src/io/gate.cpp cpp/src/io/outbox.cpp cpp/src/io/local_engine.cpp)
+add_library(densort_io STATIC ${DENSORT_IO_SOURCES})
 add_dependencies(densort_io densort_lcmtypes)
 target_include_directories(densort_io PUBLIC ${LCM_CPP_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
 target_link_libraries(densort_io PUBLIC densort lcm-coretypes)
@@ -109,8 +121,13 @@ add_executable(densort-engine cpp/src/engine_main.cpp)
 target_link_libraries(densort-engine PRIVATE densort_io lcm-static CLI11::CLI11 Threads::Threads)
 target_compile_options(densort-engine PRIVATE -Wall -Wextra -Wno-deprecated-copy)
 # ---------------------------------------------------------------- densort-rc7m-emu
-add_executable(densort-rc7m-emu cpp/src/rc7m_emu_main.cpp)
-target_link_libraries(densort-rc7m-emu PRIVATE densort Threads::Threads)
+# the emulator's parts, each a file (cpp/apps/rc7m_emu/emulator.hpp)
+find_package(nlohmann_json 3 REQUIRED)
+add_executable(densort-rc7m-emu
+  cpp/apps/rc7m_emu/main.cpp cpp/apps/rc7m_emu/options.cpp cpp/apps/rc7m_emu/emulator.cpp cpp/apps/rc7m_emu/arm.cpp
+  cpp/apps/rc7m_emu/injector.cpp cpp/apps/rc7m_emu/stream_server.cpp cpp/apps/rc7m_emu/bcap_server.cpp
+  cpp/apps/rc7m_emu/bcap_calls.cpp cpp/apps/rc7m_emu/bcap_slave.cpp)
+target_link_libraries(densort-rc7m-emu PRIVATE densort CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_options(densort-rc7m-emu PRIVATE -Wall -Wextra -Wno-deprecated-copy)
 if(SKBUILD)
   install(TARGETS densort-engine densort-rc7m-emu RUNTIME DESTINATION ${SKBUILD_SCRIPTS_DIR})
@@ -126,8 +143,10 @@ if(DENSORT_BUILD_PYTHON)
     cpp/bindings/bind_model.cpp
     cpp/bindings/bind_control.cpp
     cpp/bindings/bind_auth.cpp
+    cpp/bindings/bind_engine.cpp
+    cpp/bindings/bind_ident.cpp
   )
-  target_link_libraries(_core PRIVATE densort)
+  target_link_libraries(_core PRIVATE densort_io)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings)
   if(SKBUILD)
     install(TARGETS _core LIBRARY DESTINATION densort)
@@ -137,7 +156,6 @@ endif()
 # ---------------------------------------------------------------- tests
 if(DENSORT_BUILD_TESTS)
   find_package(GTest REQUIRED)
-  find_library(KDL_PARSER_LIB kdl_parser REQUIRED)  # test-only reference
   enable_testing()
   add_executable(densort_tests
     tests/cpp/test_main.cpp
@@ -147,12 +165,32 @@ if(DENSORT_BUILD_TESTS)
     tests/cpp/test_drives.cpp
     tests/cpp/test_trajectory.cpp
     tests/cpp/test_safety.cpp
+    tests/cpp/test_gate.cpp
+    tests/cpp/test_fuzz_drives.cpp
+    tests/cpp/test_ident.cpp
   )
-  target_link_libraries(densort_tests PRIVATE densort GTest::gtest ${KDL_PARSER_LIB} urdfdom::urdfdom_model ${CMAKE_DL_LIBS})
+  target_link_libraries(densort_tests PRIVATE densort densort_io GTest::gtest ${KDL_PARSER_LIB} urdfdom::urdfdom_model ${CMAKE_DL_LIBS})
   target_compile_definitions(densort_tests PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")
   target_compile_options(densort_tests PRIVATE -Wno-deprecated-copy)
   include(GoogleTest)
   gtest_discover_tests(densort_tests DISCOVERY_MODE PRE_TEST)
+
+  # The receive path and the drives' decoders again, every source compiled
+  # with AddressSanitizer + UBSan (any out-of-bounds access, overflow or
+  # misaligned read aborts the test). Not in `all`: tools/test builds it.
+  set(DENSORT_SAN_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -O1 -g)
+  add_executable(densort_sanitized_tests EXCLUDE_FROM_ALL ${DENSORT_SOURCES} ${DENSORT_IO_SOURCES}
+                 tests/cpp/test_gate.cpp tests/cpp/test_fuzz_drives.cpp)
+  add_dependencies(densort_sanitized_tests densort_lcmtypes)
+  target_include_directories(densort_sanitized_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include
+                             ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src ${orocos_kdl_INCLUDE_DIRS} ${LCM_CPP_DIR})
+  target_link_libraries(densort_sanitized_tests PRIVATE Eigen3::Eigen ${orocos_kdl_LIBRARIES} ${KDL_PARSER_LIB} urdfdom::urdfdom_model
+                        yaml-cpp PkgConfig::SODIUM lcm-coretypes GTest::gtest_main Threads::Threads)
+  target_compile_options(densort_sanitized_tests PRIVATE ${DENSORT_SAN_FLAGS} -Wno-deprecated-copy)
+  target_link_options(densort_sanitized_tests PRIVATE -fsanitize=address,undefined)
+  target_compile_definitions(densort_sanitized_tests PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")
+  add_test(NAME Sanitized.ReceivePathAndDecoders COMMAND densort_sanitized_tests)
+  set_tests_properties(Sanitized.ReceivePathAndDecoders PROPERTIES ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1:abort_on_error=1;UBSAN_OPTIONS=print_stacktrace=1")
 endif()
 
 # ---------------------------------------------------------------- benchmarks
@@ -165,6 +203,9 @@ if(DENSORT_BUILD_BENCH)
   target_link_libraries(densort_bench_nn PRIVATE densort)
   target_compile_definitions(densort_bench_nn PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")
   target_compile_options(densort_bench_nn PRIVATE -Wno-deprecated-copy)
+  add_executable(densort_bench_auth bench/bench_auth.cpp)
+  target_link_libraries(densort_bench_auth PRIVATE densort_io)
+  target_compile_options(densort_bench_auth PRIVATE -Wno-deprecated-copy)
   add_executable(densort_bench_sim bench/bench_sim.cpp)
   target_link_libraries(densort_bench_sim PRIVATE densort)
   target_compile_definitions(densort_bench_sim PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")

@@ -19,7 +19,8 @@ ControlCycle::ControlCycle(const RobotModel& robot, std::unique_ptr<Controller> 
       old_out_(robot.n),
       eps_keep_(VectorJ::Zero(robot.n)) {
   if (!controller || controller->dof() != n_) throw std::invalid_argument("ControlCycle: controller/robot mismatch");
-  const int k = static_cast<int>(controller->kind()) - 1;
+  const int k = static_cast<int>(controller->kind());
+  if (k < 1 || k >= kMaxLaws) throw std::invalid_argument("ControlCycle: controller id out of range");
   controllers_[k] = std::move(controller);
   active_ = controllers_[k].get();
   new_pid_ = active_->pid();
@@ -35,6 +36,7 @@ void ControlCycle::set_motion_limits(double factor, TimeScaling policy) {
 }
 
 void ControlCycle::reset(const VectorJ& q_measured, const VectorJ& q_ref) noexcept {
+  end_excitation();
   est_.reset(q_measured);
   traj_.reset(q_ref);
   for (auto& c : controllers_)
@@ -51,18 +53,19 @@ void ControlCycle::reset(const VectorJ& q_measured, const VectorJ& q_ref) noexce
 
 void ControlCycle::add_controller(std::unique_ptr<Controller> c) {
   if (!c || c->dof() != n_) throw std::invalid_argument("ControlCycle: controller/robot mismatch");
-  const int k = static_cast<int>(c->kind()) - 1;
+  const int k = static_cast<int>(c->kind());
+  if (k < 1 || k >= kMaxLaws) throw std::invalid_argument("ControlCycle: controller id out of range");
   if (controllers_[k].get() == active_) throw std::invalid_argument("ControlCycle: that controller kind is the active one");
   controllers_[k] = std::move(c);
 }
 
 bool ControlCycle::has_controller(ControllerKind k) const noexcept {
-  const int i = static_cast<int>(k) - 1;
-  return i >= 0 && i < kControllerKinds && controllers_[i] != nullptr;
+  const int i = static_cast<int>(k);
+  return i >= 1 && i < kMaxLaws && controllers_[i] != nullptr;
 }
 
 Controller* ControlCycle::controller(ControllerKind k) noexcept {
-  return has_controller(k) ? controllers_[static_cast<int>(k) - 1].get() : nullptr;
+  return has_controller(k) ? controllers_[static_cast<int>(k)].get() : nullptr;
 }
 
 bool ControlCycle::request_switch(ControllerKind k, double blend_time) noexcept {
@@ -81,9 +84,36 @@ void ControlCycle::request_gains(const PidGains& pid, const VsGains& vs, double 
   pending_blend_ = blend_time;
 }
 
-bool ControlCycle::hold(double T) noexcept { return traj_.stop(T); }
+bool ControlCycle::hold(double T) noexcept {
+  if (!excitation_) return traj_.stop(T);
+  // the excitation hands over C^2: the natural stop starts from its reference state
+  if (!traj_.stop_from(rec_.q_d, rec_.qd_d, rec_.qdd_d, T)) return false;
+  end_excitation();
+  return true;
+}
+
+TargetError ControlCycle::set_target(const VectorJ& q, double T) noexcept {
+  if (!excitation_) return traj_.set_target(q, T);
+  // the excitation hands over C^2: the move starts from its last reference state
+  const TargetError e = traj_.set_target_from(rec_.q_d, rec_.qd_d, rec_.qdd_d, q, T);
+  if (e == TargetError::kNone) end_excitation();
+  return e;
+}
+
+bool ControlCycle::start_excitation(ExcitationTrajectory& e) noexcept {
+  if (excitation_ || traj_.moving() || e.dof() != n_ || (traj_.q() - e.start()).cwiseAbs().maxCoeff() > 1e-6) return false;
+  e.start_playing();
+  excitation_ = &e;
+  return true;
+}
+
+void ControlCycle::end_excitation() noexcept {
+  if (excitation_) excitation_->abort();
+  excitation_ = nullptr;
+}
 
 void ControlCycle::reprime(const VectorJ& q_measured) noexcept {
+  end_excitation();
   est_.reset(q_measured);
   rec_.q = q_measured;
   rec_.qd.setZero();
@@ -117,11 +147,21 @@ void ControlCycle::start_blend() noexcept {
 void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
   // trajectory: one period per cycle, or per fresh sample when the drive is the
   // clock (a cycle without its sample is not a period of the robot's time)
-  if (!follow_drive_clock_ || s.fresh) traj_.step(dt_, rec_.q_d, rec_.qd_d, rec_.qdd_d);
-  cmd.q_target = rec_.q_d;
+  if (!follow_drive_clock_ || s.fresh) {
+    if (excitation_) {  // identification: the excitation is the reference, then the quintic holds its end
+      excitation_->step(dt_, rec_.q_d, rec_.qd_d, rec_.qdd_d);
+      if (!excitation_->moving()) {
+        traj_.reset(excitation_->start());
+        excitation_ = nullptr;
+      }
+    } else {
+      traj_.step(dt_, rec_.q_d, rec_.qd_d, rec_.qdd_d);
+    }
+  }
+  cmd.q = rec_.q_d;
   if (!s.fresh) {
     // No new sample: hold the last command (what the RC7M does with no new one).
-    cmd.current = rec_.current_cmd;
+    cmd.tau = rec_.tau_cmd;
     cmd.motor_on = !rec_.fault;
     return;
   }
@@ -137,8 +177,8 @@ void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
     const double l = 1.0 - blend_left_ / blend_total_;
     eps_keep_ = active_->integral();
     if (old_) {
-      // one integral: the old law follows the new one's (CT, law 1, has none)
-      if (active_->kind() != ControllerKind::kComputedTorque) old_->set_integral(eps_keep_);
+      // one integral: the old law follows the new one's (if the new one has one)
+      if (active_->integrates()) old_->set_integral(eps_keep_);
       old_->compute(in, old_out_);
     } else {
       active_->set_gains_unchecked(old_pid_, old_vs_);
@@ -168,7 +208,7 @@ void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
     rec_.tau_cmd(i) = t;
     rec_.current_cmd(i) = t / torque_per_amp_(i);                   // i = tau / (G Kt)
   }
-  cmd.current = rec_.current_cmd;
+  cmd.tau = rec_.tau_cmd;
   cmd.motor_on = !rec_.fault;
 }
 

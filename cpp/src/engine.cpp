@@ -1,4 +1,5 @@
 #include "densort/engine.hpp"
+#include "densort/registry.hpp"
 
 #include <time.h>
 #include <unistd.h>
@@ -29,13 +30,8 @@ Reason to_reason(TargetError e) noexcept {
 }
 
 ControllerKind parse_kind(const std::string& s, const std::string& where) {
-  if (s == "ct") return ControllerKind::kComputedTorque;
-  if (s == "ctpid") return ControllerKind::kCtPid;
-  if (s == "ctpid_vs") return ControllerKind::kCtPidVs;
-  if (s == "nn_vs") return ControllerKind::kNnVs;
-  if (s == "position") return ControllerKind::kPosition;
-  throw std::invalid_argument(where + ": field 'controller': unknown controller '" + s +
-                              "' (ct, ctpid, ctpid_vs, nn_vs, position)");
+  if (const LawInfo* law = find_law(s)) return law->id;
+  throw std::invalid_argument(where + ": field 'controller': unknown controller '" + s + "' (" + law_names() + ")");
 }
 
 void parse_drive_node(const YAML::Node& root, const std::string& path, DriveConfig& d) {
@@ -44,7 +40,8 @@ void parse_drive_node(const YAML::Node& root, const std::string& path, DriveConf
   if (!n) return;
   if (!n.IsMap()) yaml_fail(path, "drive", "expected a mapping {type: sim|stream|bcap, ...}", &n);
   yaml_known_keys(n, {"type", "transport", "host", "port", "max_misses", "connect_timeout_s", "mode", "float32",
-                      "period_ms", "servo_kp", "servo_ki", "servo_kd"},
+                      "period_ms", "servo_kp", "servo_ki", "servo_kd", "controller", "current_readback",
+                      "current_scale", "key_file", "write"},
                   path, "drive.");
   const std::string type = yaml_string(n, "type", path, "drive.type", false, "sim");
   if (type == "sim") d.kind = DriveKind::kSim;
@@ -74,14 +71,55 @@ void parse_drive_node(const YAML::Node& root, const std::string& path, DriveConf
   if (!end || *end || (m != 0x002 && m != 0x102 && m != 0x202))
     yaml_fail(path, "drive.mode", "slave mode must be 0x002, 0x102 or 0x202 (joint, modes 0/1/2)", &n);
   d.bcap.mode = static_cast<std::int32_t>(m);
-  d.bcap.float32 = n["float32"] ? n["float32"].as<bool>() : true;
-  const double period = yaml_double(n, "period_ms", path, "drive.period_ms", false, 1.0);
-  if (period != 1.0 && period != 8.0) yaml_fail(path, "drive.period_ms", "b-CAP slave cycle: 1 (RC7M) or 8 (RC8) ms", &n);
+  // the controller kind: its call sequence, provider, slave cycle and array formats (docs/rc7m.md)
+  const double period_given = yaml_double(n, "period_ms", path, "drive.period_ms", false, 0.0);
+  const std::string ctrl = yaml_string(n, "controller", path, "drive.controller", false, period_given == 8.0 ? "rc8" : "rc7m");
+  try {
+    d.bcap.controller = parse_bcap_controller(ctrl);
+  } catch (const std::invalid_argument& e) {
+    yaml_fail(path, "drive.controller", e.what(), &n);
+  }
+  const bool rc8 = d.bcap.controller == BcapController::kRc8;
+  const double period = period_given == 0.0 ? (rc8 ? 8.0 : 1.0) : period_given;
+  if (period != (rc8 ? 8.0 : 1.0))
+    yaml_fail(path, "drive.period_ms", rc8 ? "the RC8's slave cycle is 8 ms" : "the RC7M's slave cycle is 1 ms (RC8: 8, with controller: rc8)", &n);
   d.bcap.period_cycles = static_cast<int>(period);  // the engine runs at 1 ms
+  d.bcap.float32 = n["float32"] ? n["float32"].as<bool>() : !rc8;
+  if (rc8 && d.bcap.float32) yaml_fail(path, "drive.float32", "the RC8 takes R8 arrays (float32: false)", &n);
+  d.bcap.current_readback = n["current_readback"] ? n["current_readback"].as<bool>() : true;
+  d.bcap.current_scale = yaml_double(n, "current_scale", path, "drive.current_scale", false, 1.0);
+  if (!(d.bcap.current_scale > 0 && d.bcap.current_scale < 1e3))
+    yaml_fail(path, "drive.current_scale", "must be in (0, 1000) A per unit", &n);
+  d.stream.key_file = yaml_string(n, "key_file", path, "drive.key_file", false, "");
+  if (!d.stream.key_file.empty()) d.stream.key_file = detail::resolve_path(d.stream.key_file, path);
+  const std::string write = yaml_string(n, "write", path, "drive.write", false, "position");
+  if (write != "position" && write != "velocity")
+    yaml_fail(path, "drive.write", "expected position (q_target) or velocity (Denso's velocity mode: dq per cycle)", &n);
+  d.stream.velocity_mode = write == "velocity";
   for (auto [key, dst] : {std::pair<const char*, VectorJ*>{"servo_kp", &d.stream.kp}, {"servo_ki", &d.stream.ki},
                           {"servo_kd", &d.stream.kd}}) {
     const auto v = yaml_vector(n, key, path, std::string("drive.") + key, 6, false);
     if (!v.empty()) *dst = Eigen::Map<const Eigen::VectorXd>(v.data(), 6);
+  }
+}
+
+/// `excitation: {file: FILE, start_s: T}` (identification, docs/identification.md):
+/// the file must load, and its reference must stay inside the joint and velocity limits.
+void parse_excitation_node(const YAML::Node& root, const std::string& path, EngineConfig& c) {
+  using namespace detail;
+  const YAML::Node n = root["excitation"];
+  if (!n) return;
+  if (!n.IsMap()) yaml_fail(path, "excitation", "expected a mapping {file, start_s}", &n);
+  c.excitation = resolve_path(yaml_string(n, "file", path, "excitation.file"), path);
+  c.excitation_start = yaml_double(n, "start_s", path, "excitation.start_s", false, 0.0);
+  if (!(c.excitation_start >= 0.0)) yaml_fail(path, "excitation.start_s", "must be >= 0 s", &n);
+  const RobotModel& robot = c.scenario.plant;
+  try {
+    const ExcitationTrajectory e = ExcitationTrajectory::load(c.excitation, robot.n);
+    const std::string bad = e.check_limits(robot.q_min(), robot.q_max(), robot.qd_max(), c.scenario.dt);
+    if (!bad.empty()) throw std::invalid_argument(c.excitation + ": " + bad);
+  } catch (const std::invalid_argument& e) {
+    yaml_fail(path, "excitation.file", e.what(), &n);
   }
 }
 
@@ -113,11 +151,14 @@ void parse_drive_url(const std::string& url, DriveConfig& d) {
 
 void check_controller_for_drive(const EngineConfig& c, const std::string& where) {
   const bool position_drive = c.drive.kind == DriveKind::kBcap;
-  if (position_drive && c.controller != ControllerKind::kPosition)
+  const LawInfo* law = find_law(c.controller);
+  const bool position_law = law && law->claims == CommandInterface::kJointPosition;
+  if (position_drive && !position_law)
     throw std::invalid_argument(where + ": field 'controller': the b-CAP slave-mode drive streams positions only; "
                                 "torque controllers are refused on it (use controller: position)");
-  if (!position_drive && c.controller == ControllerKind::kPosition)
-    throw std::invalid_argument(where + ": field 'controller': 'position' needs a position drive (drive: {type: bcap})");
+  if (!position_drive && position_law)
+    throw std::invalid_argument(where + ": field 'controller': '" + std::string(law->name) +
+                                "' needs a position drive (drive: {type: bcap})");
 }
 
 EngineConfig load_engine_config(const std::string& path) {
@@ -128,7 +169,7 @@ EngineConfig load_engine_config(const std::string& path) {
                   {"scenario", "gains", "controller", "model_point", "start_q_deg", "blend_time", "hold_time",
                    "position_margin_deg", "following_error_deg", "setpoint_limits", "motion_limit_factor",
                    "allow_force", "gain_limits", "network", "network_budget_us", "lease_timeout_ms", "schedule",
-                   "drive", "half_step_prediction"},
+                   "drive", "excitation", "half_step_prediction"},
                   path);
   EngineConfig c;
   c.source = path;
@@ -184,8 +225,8 @@ EngineConfig load_engine_config(const std::string& path) {
   } catch (const std::invalid_argument& e) {
     yaml_fail(path, "controller", e.what(), &root);
   }
-  if (c.controller == ControllerKind::kNnVs && c.network.empty())
-    yaml_fail(path, "controller", "nn_vs needs a 'network:' weight file", &root);
+  if (const LawInfo* law = find_law(c.controller); law && law->needs_network && c.network.empty())
+    yaml_fail(path, "controller", std::string(law->name) + " needs a 'network:' weight file", &root);
   const std::string point = yaml_string(root, "model_point", path, "model_point", false, "actual");
   if (point != "actual" && point != "desired") yaml_fail(path, "model_point", "expected 'actual' or 'desired'", &root);
   c.point = point == "actual" ? ModelPoint::kActual : ModelPoint::kDesired;
@@ -239,6 +280,7 @@ EngineConfig load_engine_config(const std::string& path) {
   c.lease_timeout = yaml_double(root, "lease_timeout_ms", path, "lease_timeout_ms", false, 500.0) * 1e-3;
   if (!(c.lease_timeout >= 0.05 && c.lease_timeout <= 10.0))
     yaml_fail(path, "lease_timeout_ms", "must be in [50, 10000] ms", &root);
+  parse_excitation_node(root, path, c);
   if (const YAML::Node sch = root["schedule"]) {
     if (!sch.IsSequence()) yaml_fail(path, "schedule", "expected a list of {t, q_deg, duration}", &sch);
     for (std::size_t k = 0; k < sch.size(); ++k) {
@@ -284,36 +326,54 @@ Engine::Engine(const EngineConfig& cfg)
       rt_vs_(cfg.vs) {
   check_controller_for_drive(cfg, cfg.source.empty() ? "engine config" : cfg.source);
   switch (cfg.drive.kind) {
-    case DriveKind::kSim: drive_ = std::make_unique<SimDrive>(plant_, cfg.scenario.dt, cfg.scenario.quantise); break;
-    case DriveKind::kStream: drive_ = std::make_unique<StreamDrive>(cfg.drive.stream, n_); break;
+    case DriveKind::kSim: {
+      auto sim = std::make_unique<SimDrive>(plant_, cfg.scenario.dt, cfg.scenario.quantise);
+      sim->set_current_noise(cfg.scenario.current_noise, cfg.scenario.current_noise_seed);
+      drive_ = std::move(sim);
+      break;
+    }
+    case DriveKind::kStream: {
+      StreamDriveConfig sc = cfg.drive.stream;
+      sc.torque_per_amp = VectorJ(n_);  // the drive turns torque into its wire's current, i = tau / (G Kt)
+      for (int i = 0; i < n_; ++i)
+        sc.torque_per_amp(i) = cfg.scenario.plant.drive[i].gear_ratio * cfg.scenario.plant.drive[i].torque_constant;
+      drive_ = std::make_unique<StreamDrive>(sc, n_);
+      break;
+    }
     case DriveKind::kBcap: drive_ = std::make_unique<BcapDrive>(cfg.drive.bcap, n_); break;
   }
+  // One assembly: every registered law that claims this drive's command
+  // interface, on the controller's model (or the network, for a law that
+  // needs one and only when the config names one).
   auto model = std::make_shared<RigidBodyInverseModel>(cfg.scenario.model);
   model->dynamics().set_payload(cfg.scenario.model_payload);
-  auto make = [&](ControllerKind k) {
-    auto c = std::make_unique<Controller>(k, model, cfg.pid, cfg.vs, cfg.point, cfg.force_gains);
-    c->set_half_step_prediction(cfg.half_step_prediction);
-    return c;
-  };
-  std::unique_ptr<Controller> nn_ctrl;
+  std::shared_ptr<InverseModel> nn_view;
   if (!cfg.network.empty()) {
     nn_initial_ = NeuralInverseModel::load(cfg.network, n_);
     // Not owning (no-op deleter): the engine frees NN models itself, off the RT thread.
-    std::shared_ptr<InverseModel> view(nn_initial_.get(), [](InverseModel*) {});
-    nn_ctrl = std::make_unique<Controller>(ControllerKind::kNnVs, view, cfg.pid, cfg.vs, cfg.point, cfg.force_gains);
-    nn_ctrl->set_half_step_prediction(cfg.half_step_prediction);
+    nn_view = std::shared_ptr<InverseModel>(nn_initial_.get(), [](InverseModel*) {});
   }
-  cycle_ = std::make_unique<ControlCycle>(cfg.scenario.plant,
-                                          cfg.controller == ControllerKind::kNnVs ? std::move(nn_ctrl) : make(cfg.controller),
-                                          dt_, cfg.scenario.velocity_cutoff_hz, cfg.scenario.velocity_order);
+  const CommandInterface drive_interface = drive_->interface();
+  auto make = [&](const LawInfo& law) {
+    auto c = law.make(LawArgs{law.needs_network ? nn_view : std::shared_ptr<InverseModel>(model), cfg.pid, cfg.vs,
+                              cfg.point, cfg.force_gains});
+    c->set_half_step_prediction(cfg.half_step_prediction);  // false: the textbook laws (3.1), (3.5)
+    return c;
+  };
+  const LawInfo* first = find_law(cfg.controller);
+  if (!first) throw std::invalid_argument("engine config: unknown controller");
+  cycle_ = std::make_unique<ControlCycle>(cfg.scenario.plant, make(*first), dt_, cfg.scenario.velocity_cutoff_hz,
+                                          cfg.scenario.velocity_order);
   cycle_->follow_drive_clock(drive_->clocked());
   cycle_->set_motion_limits(cfg.motion_limit_factor, cfg.setpoint_policy);
-  if (drive_->accepts_torque()) {
-    for (ControllerKind k : {ControllerKind::kComputedTorque, ControllerKind::kCtPid, ControllerKind::kCtPidVs})
-      if (k != cfg.controller) cycle_->add_controller(make(k));
-    if (nn_ctrl) cycle_->add_controller(std::move(nn_ctrl));
-  }
+  for (const LawInfo& law : laws())
+    if (law.id != cfg.controller && law.claims == drive_interface && (!law.needs_network || nn_view))
+      cycle_->add_controller(make(law));
+  if (!cfg.excitation.empty())
+    excitation_ = std::make_unique<ExcitationTrajectory>(ExcitationTrajectory::load(cfg.excitation, n_));
   plant_.reset(cfg.start_q, VectorJ::Zero(n_));
+  // the drive's lifecycle: configured above (no connection), activated here
+  drive_->activate(cfg.drive.kind == DriveKind::kStream ? cfg.drive.stream.connect_timeout : cfg.drive.bcap.call_timeout * 20);
   drive_->read(st_);
   st_.fresh = true;
   // The sim plant starts at start_q; a remote robot is where it is.
@@ -412,7 +472,7 @@ Reason Engine::submit_setpoint(Requester who, const double* q, int n, double dur
 }
 
 Reason Engine::submit_gains(Requester who, const PidGains& pid, const VsGains& vs, bool force) {
-  Controller* vs_law = cycle_->controller(ControllerKind::kCtPidVs);
+  Controller* vs_law = cycle_->controller(ControllerKind::kCtPidVs);  // the law that checks both gain sets
   if (!vs_law) return refuse(Reason::kNotOnThisDrive), Reason::kNotOnThisDrive;  // position-only drive
   if (force && !cfg_.allow_force) return refuse(Reason::kForceNotPermitted), Reason::kForceNotPermitted;
   try {
@@ -447,9 +507,10 @@ Reason Engine::submit_command(Requester who, int command, int controller) noexce
     return Reason::kNone;
   }
   if (command == static_cast<int>(Command::kSelectController)) {
-    if (controller < 1 || controller > kControllerKinds) return refuse(Reason::kUnknownController), Reason::kUnknownController;
+    const LawInfo* law = find_law(static_cast<ControllerKind>(controller));
+    if (!law) return refuse(Reason::kUnknownController), Reason::kUnknownController;
     // a torque law on a position-only drive (b-CAP), or position on a torque drive
-    if ((controller == static_cast<int>(ControllerKind::kPosition)) == drive_->accepts_torque())
+    if (law->claims != drive_->interface())
       return refuse(Reason::kNotOnThisDrive), Reason::kNotOnThisDrive;
     if (!cycle_->has_controller(static_cast<ControllerKind>(controller)))
       return refuse(Reason::kUnknownController), Reason::kUnknownController;
@@ -555,8 +616,8 @@ void Engine::step(double t, std::int64_t utime) noexcept {
     unpack_gains(g, n_, rt_pid_, rt_vs_);
   }
   if (have_gains) {
-    for (ControllerKind k : {ControllerKind::kComputedTorque, ControllerKind::kCtPid, ControllerKind::kCtPidVs}) {
-      Controller* ck = cycle_->controller(k);
+    for (const LawInfo& law : laws()) {  // every other law takes the gains at once; the active one cross-fades
+      Controller* ck = law.needs_network ? nullptr : cycle_->controller(law.id);
       if (ck && ck != &cycle_->controller()) ck->set_gains_unchecked(rt_pid_, rt_vs_);
     }
     cycle_->request_gains(rt_pid_, rt_vs_, cfg_.blend_time);
@@ -577,6 +638,11 @@ void Engine::step(double t, std::int64_t utime) noexcept {
     } else {
       refuse(to_reason(e));
     }
+  }
+  // identification: the config's excitation, tried once at its time (refused unless the reference rests at its start)
+  if (excitation_ && !excitation_tried_ && t >= cfg_.excitation_start - 1e-12 && sup_.accepts_setpoints()) {
+    excitation_tried_ = true;
+    if (!cycle_->start_excitation(*excitation_)) refuse(Reason::kNotAllowedNow);
   }
   SetpointIn s;
   bool have_sp = false;
@@ -600,7 +666,7 @@ void Engine::step(double t, std::int64_t utime) noexcept {
     }
   }
   // 2. drive.read -> supervisor -> control cycle -> drive.write
-  const bool got = drive_->read(st_);
+  const bool got = drive_->read(st_) == DriveResult::kOk;
   cycle_->step(st_, cmd_);
   const CycleRecord& r = cycle_->record();
   if (!got) sup_.trip(Reason::kDriveLinkLost);
@@ -610,11 +676,13 @@ void Engine::step(double t, std::int64_t utime) noexcept {
     // Motors off, brakes on: no move is in progress, and the reference stays
     // where the arm is (RESET re-primes there).
     cmd_.motor_on = false;
-    cmd_.current.setZero();
+    cmd_.tau.setZero();
+    cycle_->end_excitation();
     cycle_->trajectory().reset(r.q);
   }
-  sup_.set_tracking(cycle_->trajectory().moving());
-  if (!drive_->write(cmd_)) sup_.trip(Reason::kDriveLinkLost);
+  const bool moving = cycle_->trajectory().moving() || cycle_->exciting();  // an excitation is a move too
+  sup_.set_tracking(moving);
+  if (drive_->write(cmd_) != DriveResult::kOk) sup_.trip(Reason::kDriveLinkLost);
   // 3. status sample for the I/O thread
   StatusSample out;
   out.utime = utime;
@@ -641,7 +709,7 @@ void Engine::step(double t, std::int64_t utime) noexcept {
   out.last_command_seq = last_cmd_seq_;
   out.last_gains_seq = last_gains_seq_;
   out.last_network_seq = last_net_seq_;
-  out.moving = cycle_->trajectory().moving();
+  out.moving = moving;
   out.saturated = r.saturated;
   out.blending = r.blending;
   out.compute_us = compute_us_;
@@ -665,6 +733,18 @@ void Engine::step(double t, std::int64_t utime) noexcept {
     out.lease_left_ms = std::max(0.0, (d - (static_cast<std::int64_t>(now.tv_sec) * 1000000000LL + now.tv_nsec)) * 1e-6);
   }
   out.move_duration = cycle_->trajectory().duration();
+  // the read side: measured currents, their torques tau = G Kt i (Table 6.1), per-joint words
+  out.current_measured = st_.current_measured;
+  const RobotModel& m = cfg_.scenario.plant;
+  for (int i = 0; i < kMaxJoints; ++i) {
+    const bool j = i < n_ && st_.current_measured;
+    out.current_meas[i] = j ? st_.current(i) : 0.0;
+    out.tau_meas[i] = j ? m.drive[i].gear_ratio * m.drive[i].torque_constant * st_.current(i) : 0.0;
+    out.joint_status[i] = i < n_ ? static_cast<std::int32_t>(st_.joint_status[i]) : 0;
+    out.joint_error[i] = i < n_ ? static_cast<std::int32_t>(st_.joint_error[i]) : 0;
+  }
+  out.drive_slave_misses = static_cast<std::int64_t>(ds.slave_misses);
+  out.drive_foreign = static_cast<std::int64_t>(ds.foreign);
   if (!status_.push(out)) dropped_.fetch_add(1, std::memory_order_relaxed);
   state_atomic_.store(static_cast<std::int8_t>(sup_.state()), std::memory_order_relaxed);
   cycles_.fetch_add(1, std::memory_order_relaxed);

@@ -1,4 +1,5 @@
 #include "densort/simulation.hpp"
+#include "densort/registry.hpp"
 
 #include "densort/neural_model.hpp"
 
@@ -8,16 +9,18 @@
 namespace densort {
 
 namespace {
-std::unique_ptr<Controller> make_controller(const Scenario& s, ControllerKind kind, const PidGains& pid,
-                                            const VsGains& vs, ModelPoint point, bool force, const std::string& network) {
-  if (kind == ControllerKind::kNnVs) {
-    if (network.empty()) throw std::invalid_argument("simulation: the NN + VS controller needs a network file");
+/// The law of the registry, on the scenario's model (or a network, for a law that needs one).
+std::unique_ptr<Controller> build_law(const Scenario& s, ControllerKind kind, const PidGains& pid, const VsGains& vs,
+                                      ModelPoint point, bool force, const std::string& network) {
+  const LawInfo* law = find_law(kind);
+  if (law && law->needs_network) {
+    if (network.empty()) throw std::invalid_argument(std::string("simulation: ") + law->name + " needs a network file");
     std::shared_ptr<InverseModel> nn = NeuralInverseModel::load(network, s.plant.n);
-    return std::make_unique<Controller>(kind, nn, pid, vs, point, force);
+    return make_controller(kind, LawArgs{nn, pid, vs, point, force});
   }
   auto model = std::make_shared<RigidBodyInverseModel>(s.model);
   model->dynamics().set_payload(s.model_payload);
-  return std::make_unique<Controller>(kind, model, pid, vs, point, force);
+  return make_controller(kind, LawArgs{model, pid, vs, point, force});
 }
 }  // namespace
 
@@ -26,10 +29,12 @@ Simulation::Simulation(const Scenario& s, ControllerKind kind, const PidGains& p
     : dt_(s.dt),
       plant_(s.plant, s.payload, s.substeps),
       drive_(plant_, s.dt, s.quantise),
-      cycle_(std::make_unique<ControlCycle>(s.plant, make_controller(s, kind, pid, vs, point, force_gains, network), s.dt,
+      cycle_(std::make_unique<ControlCycle>(s.plant, build_law(s, kind, pid, vs, point, force_gains, network), s.dt,
                                             s.velocity_cutoff_hz, s.velocity_order)),
       model_check_(s.model) {
   model_check_.dynamics().set_payload(s.model_payload);
+  drive_.activate(0);
+  drive_.set_current_noise(s.current_noise, s.current_noise_seed);
 }
 
 void Simulation::reset(const VectorJ& q_true, const VectorJ& q_ref) {
@@ -60,6 +65,7 @@ SimulationLog Simulation::run(const std::vector<Setpoint>& setpoints, double dur
   DriveCommand cmd(n);
   VectorJ q0(n), qd0(n), tau_hat(n);
   std::size_t next = 0;
+  bool excitation_tried = excitation_ == nullptr;
   auto put = [&](std::vector<double>& v, int k, const VectorJ& x) {
     for (int i = 0; i < n; ++i) v[static_cast<std::size_t>(k) * n + i] = x(i);
   };
@@ -70,11 +76,15 @@ SimulationLog Simulation::run(const std::vector<Setpoint>& setpoints, double dur
       if (e != TargetError::kNone) L.rejected.push_back(static_cast<int>(e));
       ++next;
     }
+    if (!excitation_tried && t >= excitation_start_ - 1e-12) {  // as the engine does (engine.cpp)
+      excitation_tried = true;
+      if (!cycle_->start_excitation(*excitation_)) L.rejected.push_back(-1);
+    }
     q0 = plant_.q();
     qd0 = plant_.qd();
     drive_.read(st);
     cycle_->step(st, cmd);
-    const bool ok = drive_.write(cmd);
+    const bool ok = drive_.write(cmd) == DriveResult::kOk;
     const CycleRecord& r = cycle_->record();
     L.t[k] = t;
     put(L.q, k, q0);

@@ -23,6 +23,7 @@ from __future__ import annotations
 import os
 import threading
 import time
+from collections import OrderedDict
 from typing import Callable, Dict, Optional, Sequence
 
 import numpy as np
@@ -77,6 +78,8 @@ class Client:
     timeout: seconds to wait for status and replies.
     """
 
+    REPLIES_KEPT = 4096
+
     def __init__(self, url: Optional[str] = None, key=None, insecure: bool = False, timeout: float = 5.0,
                  instance: Optional[int] = None, renew_period: float = 0.1):
         import lcm
@@ -94,16 +97,28 @@ class Client:
         self._n_status = 0
         self.bad_messages = 0        # undecodable or unverifiable messages received (ignored)
         self.other_instances: Dict[int, int] = {}   # other engine instances seen: instance -> status count
-        self._replies: Dict[int, object] = {}
+        # the newest replies by seq, at most REPLIES_KEPT (a client that sends without waiting must not
+        # grow it without bound: 1.4 M kept replies made the garbage collector stall this process for
+        # over 0.5 s, and the lease ran out)
+        self._replies: "OrderedDict[int, object]" = OrderedDict()
         self._unverified = set()                    # seqs whose (refusal) reply did not verify
         self._cond = threading.Condition()
         self._seq = time.time_ns() // 1000           # strictly increasing, also across restarts
         self._send_lock = threading.Lock()
         self._holding = False
         self._renew_period = renew_period
-        self._subs = [self._lc.subscribe("DENSORT_STATUS", self._on_status),
-                      self._lc.subscribe("DENSORT_REPLY", self._on_reply),
-                      self._lc.subscribe("DENSORT_TIMING", self._on_timing)]
+        self._last_sent = 0.0
+        self._handlers = {"DENSORT_STATUS": self._on_status, "DENSORT_REPLY": self._on_reply,
+                          "DENSORT_TIMING": self._on_timing}
+        # udpm: a strict receiver of our own (densort.udpm: LCM 1.5.3's UDP receive path can be crashed by a
+        # crafted datagram); the lcm instance then only publishes. Other providers (memq://, ...): lcm's.
+        from .udpm import Receiver, parse_url
+        self._rx = Receiver(self.url, self._handlers) if parse_url(self.url) else None
+        self._subs = []
+        if self._rx is None:
+            self._subs = [self._lc.subscribe(ch, h) for ch, h in self._handlers.items()]
+            for sub in self._subs:  # LCM keeps 30 per subscription by default: a burst of replies would drop some
+                sub.set_queue_capacity(100_000)
         self._running = True
         self._thread = threading.Thread(target=self._loop, name="densort-lcm", daemon=True)
         self._thread.start()
@@ -114,7 +129,15 @@ class Client:
     def _loop(self):
         while self._running:
             try:
-                self._lc.handle_timeout(50)
+                if self._rx is None:
+                    self._lc.handle_timeout(50)
+                    continue
+                for channel, data in self._rx.receive(0.05):
+                    self._handlers[channel](channel, data)
+                if self._rx.bad:
+                    with self._cond:
+                        self.bad_messages += self._rx.bad
+                    self._rx.bad = 0
             except Exception:  # a broken message never ends this thread
                 with self._cond:
                     self.bad_messages += 1
@@ -174,6 +197,9 @@ class Client:
             return
         ok = self._verified(channel, data) and (self.instance is None or msg.instance == self.instance)
         with self._cond:
+            if len(self._replies) >= self.REPLIES_KEPT:
+                old, _ = self._replies.popitem(last=False)
+                self._unverified.discard(old)
             if ok:
                 self._replies[msg.seq] = msg
             elif msg.result == CODES["unauthenticated"]:
@@ -197,6 +223,8 @@ class Client:
                 pass
         self._running = False
         self._thread.join(timeout=1.0)
+        if self._rx is not None:
+            self._rx.close()
         for s in self._subs:
             try:
                 self._lc.unsubscribe(s)
@@ -245,8 +273,9 @@ class Client:
 
     def _send(self, kind: str, msg, channel: Optional[str] = None, timeout: Optional[float] = None) -> int:
         """Fill the authentication trailer, sign and publish; returns the seq."""
-        st = self.status(timeout)
+        st = self._status if self._status is not None else self.status(timeout)
         channel = channel or CHANNELS[kind]
+        self._last_sent = time.monotonic()  # any message from the holder keeps the lease
         with self._send_lock:
             msg.utime = time.time_ns() // 1000
             msg.client_id = self.client_id
@@ -299,8 +328,9 @@ class Client:
 
     def _renew_loop(self):
         while self._running:
-            time.sleep(self._renew_period)
-            if self._holding:
+            time.sleep(self._renew_period / 2)
+            # only when nothing else was sent for a period: the holder's every message renews the lease
+            if self._holding and time.monotonic() - self._last_sent >= self._renew_period:
                 try:
                     self._command_raw("renew", LEASE_COMMANDS["renew"], 0, False, None)
                 except Exception:
@@ -384,6 +414,9 @@ class Client:
                 got = [s for s in seqs if s in self._replies]
             if got:
                 return self.wait_reply(got[0], name, 0.0)
+            st = self._status  # or the status shows it (a reply is one datagram; status comes every cycle)
+            if st is not None and st.state == (5 if name == "estop" else 3):
+                return st
             if time.monotonic() >= deadline:
                 raise EngineTimeout(f"{name}: not confirmed by the engine within the timeout (url {self.url})")
 

@@ -54,8 +54,7 @@ def test_end_to_end_engine_logger_client(procs, client, tmp_path):
     settled = client.wait_for(lambda st: np.abs(np.degrees(st.e)).max() < 0.5, 5.0)   # VS settles fast
     assert np.abs(np.degrees(np.array(settled.q) - START)).max() < 0.5
     assert procs.stop(eng, signal.SIGTERM) == 0       # safe stop, clean exit
-    time.sleep(0.3)
-    procs.stop(logger)
+    procs.stop_logger(logger)
     log = read_log(log_path)
     assert not log.errors
     st = log["DENSORT_STATUS"]
@@ -143,11 +142,11 @@ def test_hostile_input_is_refused_with_reasons_and_the_engine_keeps_publishing(p
         for _ in range(100):
             k += 1
             last_seq = client._send("setpoint", _setpoint(rng.uniform(lo, hi), 0.5))
-        if k in (15_000, 15_100):  # twice: UDP may drop one datagram of the flood
+        if len(cmd_seq) < 2 and time.monotonic() - t0 > 1.5:  # mid-flood, twice: UDP may drop one datagram
             cmd_seq.append(client._send("command", _command(1, 3)))
         target = t0 + k / 10_000
         while time.monotonic() < target:
-            time.sleep(0.0002)
+            time.sleep(0.0002)   # pacing the flood at 10 kHz, not a synchronisation
     rate = k / (time.monotonic() - t0)
     # a setpoint sent after the flood is the one that wins, with its own reply
     s = client.move(np.radians([5, 5, 95, 5, 5, 5]), 0.5)
@@ -174,12 +173,12 @@ def test_a_killed_client_loses_the_lease_the_engine_holds_and_a_new_client_resum
     client.status()
     script = tmp_path / "mover.py"
     script.write_text(textwrap.dedent(f"""
-        import numpy as np, time
+        import numpy as np, signal
         from densort.client import Client
         c = Client({URL!r})
         c.move(np.radians([45, 45, 135, 45, 45, 45]), 3.0, wait=False)
         print("moving", flush=True)
-        time.sleep(60)
+        signal.pause()   # until the test kills it
     """))
     mover = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
     assert mover.stdout.readline().strip() == "moving"
@@ -206,16 +205,16 @@ def test_a_killed_client_loses_the_lease_the_engine_holds_and_a_new_client_resum
 @need_netns
 def test_estop_latches_until_reset(procs, client):
     procs.engine()
-    client.status()
+    c0 = client.status().cycle
     client.move(MOVED, 3.0, wait=False)
-    time.sleep(0.5)
+    client.wait_for(lambda st: st.moving and st.cycle >= c0 + 500, 5.0)
     client.estop()
     s = client.wait_for(lambda st: st.state == 5, 1.0)
     assert s.fault_code == 24 and all(t == 0 for t in s.tau_cmd)
     with pytest.raises(Refused, match="not allowed in the current state"):
         client.move(START, 1.0)
-    time.sleep(0.3)
-    assert client.status().state == 5                               # still latched
+    c1 = client.status().cycle
+    assert client.wait_for(lambda st: st.cycle >= c1 + 300, 2.0).state == 5   # still latched
     client.reset()
     client.wait_for(lambda st: st.state == 1, 1.0)
     client.move(START, 1.0)
@@ -238,20 +237,21 @@ def test_virtual_clock_engine_is_bit_identical_to_the_in_process_simulation(proc
     duration = 3.0
     log_path = tmp_path / "virtual.lcmlog"
     logger = procs.logger(log_path)
-    eng = procs.engine(cfg, clock="virtual", duration=duration, extra=["--max-rate", "500"], quiet=False)
-    assert eng.wait(60) == 0                                   # (lcm-logger 1.3 drops above ~1 kHz)
+    # 5000 cycles per wall second: LCM 1.5's lcm-logger keeps up (Debian's 1.3 dropped above ~1 kHz)
+    eng = procs.engine(cfg, clock="virtual", duration=duration, extra=["--max-rate", "5000"], quiet=False)
+    assert eng.wait(60) == 0
     assert "3000 status published, 0 dropped" in eng.stderr.read()   # the engine published every cycle
-    time.sleep(0.5)
-    procs.stop(logger)
+    procs.stop_logger(logger)
     st = read_log(log_path)["DENSORT_STATUS"]
-    ref = _core.simulate_engine_config(str(cfg), duration)
+    # the reference: the same Engine in-process (densort.Engine, virtual clock)
+    with densort.Engine(cfg) as local:
+        ref = local.run(duration - 1e-3).log()                   # cycles 0 .. 2999, as the process ran
     cyc = st["cycle"]
-    assert len(cyc) >= 0.97 * len(ref["t"]), (len(cyc), len(ref["t"]))   # UDP to the logger may lose a few
-    assert cyc.max() == len(ref["t"]) - 1
-    for field_log, field_ref in [("q", "q_meas"), ("qd", "qd_est"), ("q_ref", "q_ref"), ("tau_cmd", "tau_cmd"),
-                                 ("Y", "Y"), ("current_cmd", "current")]:
-        np.testing.assert_array_equal(st[field_log], ref[field_ref][cyc], err_msg=field_log)
-    assert np.array_equal(st["utime"], cyc * 1000)
+    assert len(ref["cycle"]) == 3000 and np.array_equal(ref["cycle"], np.arange(3000))
+    assert len(cyc) >= 0.99 * len(ref["cycle"]), (len(cyc), len(ref["cycle"]))   # UDP to the logger may lose a few
+    assert cyc.max() == 2999
+    for field in ("q", "qd", "q_ref", "qd_ref", "tau_cmd", "Y", "e", "current_cmd", "state", "moving", "utime"):
+        np.testing.assert_array_equal(st[field], ref[field][cyc], err_msg=field)
 
 
 # ---------------------------------------------------------------- NN + VS in the engine

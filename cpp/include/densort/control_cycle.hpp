@@ -9,6 +9,7 @@
 
 #include "densort/controller.hpp"
 #include "densort/drive.hpp"
+#include "densort/excitation.hpp"
 #include "densort/trajectory.hpp"
 #include "densort/velocity_estimator.hpp"
 
@@ -38,8 +39,9 @@ class ControlCycle {
   double dt() const noexcept { return dt_; }
   /// Start: estimator primed at the measured q, reference holding q_ref. RT-safe.
   void reset(const VectorJ& q_measured, const VectorJ& q_ref) noexcept;
-  /// A new target (see QuinticTrajectory::set_target). RT-safe.
-  TargetError set_target(const VectorJ& q, double T) noexcept { return traj_.set_target(q, T); }
+  /// A new target (see QuinticTrajectory::set_target); during an excitation it
+  /// ends the excitation and the move starts from its reference state. RT-safe.
+  TargetError set_target(const VectorJ& q, double T) noexcept;
   /// One cycle: state in, command out. A non-finite state or torque gives a
   /// fault and zero current with motors off. A state that is not fresh (a lost
   /// frame of a remote drive) holds the last command: the estimator and the
@@ -86,6 +88,16 @@ class ControlCycle {
   /// Re-prime after a fault: hold at the measured position, integrals zeroed. RT-safe.
   void reprime(const VectorJ& q_measured) noexcept;
   QuinticTrajectory& trajectory() noexcept { return traj_; }
+
+  // ---- identification: an excitation as the reference (docs/identification.md) ----
+  /// Play `e` (not owned; it must outlive the run) from the next cycle instead
+  /// of the quintic reference; afterwards the quintic holds e.start(). Refused
+  /// (false) unless the reference holds at rest at e.start() within 1e-6 rad,
+  /// so it starts without a step. HOLD, a new target, reset and reprime end it. RT-safe.
+  bool start_excitation(ExcitationTrajectory& e) noexcept;
+  bool exciting() const noexcept { return excitation_ != nullptr; }
+  /// Stop playing the excitation (the reference stays where it was). RT-safe.
+  void end_excitation() noexcept;
   const VectorJ& tau_max() const noexcept { return tau_max_; }
 
  private:
@@ -97,7 +109,7 @@ class ControlCycle {
   VectorJ tau_max_, torque_per_amp_;
   VelocityEstimator est_;
   QuinticTrajectory traj_;
-  std::array<std::unique_ptr<Controller>, kControllerKinds> controllers_;
+  std::array<std::unique_ptr<Controller>, kMaxLaws> controllers_;  // by id
   Controller* active_ = nullptr;
   CycleRecord rec_;
   // switching state: a request waits in pending_ / pending_gains_ until the
@@ -112,6 +124,7 @@ class ControlCycle {
   double pending_blend_ = 0.0, blend_left_ = 0.0, blend_total_ = 0.0;
   ControlOutput old_out_;
   VectorJ eps_keep_;
+  ExcitationTrajectory* excitation_ = nullptr;  // playing, or null
 };
 
 }  // namespace densort

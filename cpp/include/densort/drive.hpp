@@ -1,14 +1,25 @@
-// densort/drive.hpp — the one boundary between the engine and a robot.
+// densort/drive.hpp — the one boundary between the engine and a robot
+// (ros2_control's hardware interface, with its lifecycle).
 //
-// read() gives what the RC7M's "Denso Read" gives (SPEC §6): joint angles
-// [rad] (quantised encoders), motor currents [A], status and error words.
-// write() sends a command: feed-forward motor current per joint [A] and
-// whether motor power is on. Joint torque tau = G Kt i (Table 6.1).
-// Both are RT-safe in every implementation.
+// Lifecycle: construct (configure: check the settings, allocate; never
+// blocks), activate(timeout) (connect, the hello or set-up sequence; blocks
+// at most timeout, throws naming the peer), read()/write() every cycle,
+// deactivate() (motors off, leave the protocol; bounded time).
+// read() gives what the RC7M's "Denso Read" gives (dissertation §6): joint
+// angles [rad] (quantised encoders), motor currents [A], status and error
+// words. write() takes a typed command: the joint torque [N m] for a drive
+// that claims the torque interface, the joint position [rad] for one that
+// claims the position interface; each drive converts to its own wire units
+// inside itself (the RC7M stream: motor current i = tau / (G Kt), Table 6.1;
+// b-CAP: degrees). Both are RT-safe in every implementation and return a
+// status code. The simulated drive (SimDrive, below) is the mock hardware the
+// tests and the in-process engine run on.
 #pragma once
 
 #include <cstdint>
+#include <random>
 
+#include "densort/controller.hpp"
 #include "densort/plant.hpp"
 #include "densort/types.hpp"
 
@@ -21,14 +32,25 @@ struct DriveState {
   std::uint32_t error = 0;    ///< drive error code, 0 = none (b-CAP: the HRESULT)
   bool fresh = true;          ///< a new sample this cycle (false: q is the last one received)
   int age = 1;                ///< periods between this sample and the previous fresh one (>1 after lost or refused cycles); the velocity step h = age * dt
+  bool current_measured = false;  ///< `current` is measured by the drive (RC7M stream, b-CAP with current readback), not the last command
+  std::uint32_t joint_status[kMaxJoints] = {};  ///< per-joint status word (kStatus* bits; stream: the frame's)
+  std::uint32_t joint_error[kMaxJoints] = {};   ///< per-joint error code (0 none)
   explicit DriveState(int n = 0) : q(VectorJ::Zero(n)), current(VectorJ::Zero(n)) {}
 };
 
 struct DriveCommand {
-  VectorJ current;            ///< feed-forward motor current [A]
-  VectorJ q_target;           ///< position target [rad] (the reference q_d; position drives servo it)
+  VectorJ tau;                ///< joint torque [N m]: the command of the torque interface
+  VectorJ q;                  ///< the reference q_d [rad]: the command of the position interface (a torque drive
+                              ///< with its own servo or a velocity mode uses it too)
   bool motor_on = false;
-  explicit DriveCommand(int n = 0) : current(VectorJ::Zero(n)), q_target(VectorJ::Zero(n)) {}
+  explicit DriveCommand(int n = 0) : tau(VectorJ::Zero(n)), q(VectorJ::Zero(n)) {}
+};
+
+/// What read() and write() report.
+enum class DriveResult : int {
+  kOk = 0,
+  kLinkDown = 1,   ///< no state could be had / the command could not be sent (the peer is gone)
+  kNotActive = 2,  ///< before activate() or after deactivate()
 };
 
 /// Link counters of a remote drive (all zero for SimDrive).
@@ -40,6 +62,8 @@ struct DriveStats {
   std::uint64_t rejected = 0;      ///< frames refused: corrupt, stale, duplicate, out of order
   std::uint64_t resends = 0;       ///< b-CAP: slvMove resent after E_BUF_FULL
   std::uint64_t skipped = 0;       ///< b-CAP: targets dropped to shed a backlog (one at a time)
+  std::uint64_t slave_misses = 0;  ///< b-CAP: slave cycles without a reply (the controller's cycle, 8 ms on RC8)
+  std::uint64_t foreign = 0;       ///< replies / frames that answer no request of ours (another client on the link)
   double rtt_us = -1.0;            ///< last round trip: command sent -> the state (reply) that answers it [us]
   int consecutive_misses = 0;      ///< current run of cycles without a fresh state
   int max_consecutive_misses = 0;  ///< longest such run
@@ -57,10 +81,18 @@ class Drive {
  public:
   virtual ~Drive() = default;
   virtual int dof() const noexcept = 0;
-  /// Latest state; false if none could be had (link down). RT-safe.
-  virtual bool read(DriveState& state) noexcept = 0;
-  /// Send one command; false if it could not be sent. RT-safe.
-  virtual bool write(const DriveCommand& cmd) noexcept = 0;
+  /// The command interface this drive claims (CommandInterface, densort/controller.hpp).
+  virtual CommandInterface interface() const noexcept = 0;
+  /// Connect and reach the state where read()/write() work; blocks at most
+  /// timeout_s [s]. Throws std::runtime_error naming the peer. Not RT.
+  virtual void activate(double timeout_s) = 0;
+  /// Motors off and leave the protocol, in bounded time (< 1 s). Not RT.
+  virtual void deactivate() noexcept = 0;
+  bool active() const noexcept { return active_; }
+  /// Latest state. RT-safe.
+  virtual DriveResult read(DriveState& state) noexcept = 0;
+  /// Send one command. RT-safe.
+  virtual DriveResult write(const DriveCommand& cmd) noexcept = 0;
 
   virtual DriveKind kind() const noexcept = 0;
   /// True if the drive's state frames pace the loop (the RC7M side is the
@@ -68,38 +100,55 @@ class Drive {
   virtual bool clocked() const noexcept { return false; }
   /// Block until a state may be readable or timeout_ns passes. RT-safe.
   virtual bool wait(long /*timeout_ns*/) noexcept { return false; }
-  /// False for position-streaming drives (b-CAP slave mode): no torque or
-  /// current commands; the engine refuses torque controllers on them.
-  virtual bool accepts_torque() const noexcept { return true; }
   /// After the engine's RESET: clear the drive's own latched error (RC7M:
   /// ClearError / acknowledge the watchdog). RT-safe (non-blocking).
   virtual void recover() noexcept {}
-  /// Clean stop at exit (not RT: may block briefly).
-  virtual void shutdown() noexcept {}
   virtual DriveStats stats() const noexcept { return {}; }
+
+ protected:
+  bool active_ = false;
 };
 
-/// The plant in-process. It reports what the RC7M reports — quantised encoder
-/// positions and motor currents, never the true velocity. write() clamps the
-/// current to each joint's limit (reported in status) and advances the plant
-/// by one period dt; with motor power off the brakes hold the joints still.
+/// The plant in-process, the mock hardware (a torque drive). It reports what
+/// the RC7M reports — quantised encoder positions and motor currents, never
+/// the true velocity. write() clamps the torque to each joint's current limit
+/// (tau_max = G Kt i_max, reported in status), reports the current i = tau /
+/// (G Kt) its amplifiers would drive, and advances the plant by one period dt;
+/// with motor power off the brakes hold the joints still.
 class SimDrive final : public Drive {
  public:
   SimDrive(Plant& plant, double dt, bool quantise = true);
   int dof() const noexcept override { return plant_.dof(); }
+  CommandInterface interface() const noexcept override { return CommandInterface::kJointTorque; }
   DriveKind kind() const noexcept override { return DriveKind::kSim; }
-  bool read(DriveState& state) noexcept override;
-  bool write(const DriveCommand& cmd) noexcept override;
+  void activate(double) override { active_ = true; }
+  void deactivate() noexcept override { active_ = false; }
+  DriveResult read(DriveState& state) noexcept override;
+  DriveResult write(const DriveCommand& cmd) noexcept override;
+  /// Apply motor currents [A] (the RC7M side's wire unit: tau = G Kt i), as write() does torque. RT-safe.
+  DriveResult write_current(const VectorJ& current, bool motor_on) noexcept;
   /// The torque applied over the last period [N m] (after saturation).
   const VectorJ& tau_applied() const noexcept { return tau_; }
+  /// The motor current that flows differs from the (clamped) command by white
+  /// Gaussian noise of standard deviation sigma [A] per joint (the current
+  /// loop's ripple); read() reports the current that flowed. 0: none. Deterministic for a seed.
+  void set_current_noise(double sigma, unsigned seed) {
+    noise_ = sigma;
+    rng_.seed(seed);
+  }
   Plant& plant() noexcept { return plant_; }
 
  private:
+  DriveResult step(bool motor_on) noexcept;
   Plant& plant_;
   double dt_;
   bool quantise_;
   VectorJ current_, tau_;
   bool saturated_ = false, motor_on_ = false;
+  bool joint_saturated_[kMaxJoints] = {};
+  double noise_ = 0.0;
+  std::mt19937_64 rng_;
+  std::normal_distribution<double> normal_{0.0, 1.0};
 };
 
 }  // namespace densort

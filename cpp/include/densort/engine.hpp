@@ -60,6 +60,8 @@ struct EngineConfig {
   std::vector<Setpoint> schedule;  ///< setpoints at fixed times (deterministic runs)
   std::string network;             ///< weight file for law 4 (empty: NN + VS unavailable)
   DriveConfig drive;               ///< sim (default), RC7M stream, or b-CAP slave mode
+  std::string excitation;          ///< identification: excitation file played once (empty: none)
+  double excitation_start = 0.0;   ///< engine time [s] it starts at (docs/identification.md)
 };
 /// Check the controller against the drive (position only on b-CAP, torque
 /// laws elsewhere); throws std::invalid_argument naming `where`.
@@ -155,6 +157,11 @@ struct StatusSample {
   std::int64_t lease_holder;
   double lease_left_ms;
   double move_duration;
+  // the drive's read side (measured currents and torques, per-joint words)
+  bool current_measured;
+  double current_meas[kMaxJoints], tau_meas[kMaxJoints];
+  std::int32_t joint_status[kMaxJoints], joint_error[kMaxJoints];
+  std::int64_t drive_slave_misses, drive_foreign;
 };
 
 class Engine {
@@ -214,7 +221,7 @@ class Engine {
   bool drive_clocked() const noexcept { return drive_->clocked(); }
   bool wait_drive(long timeout_ns) noexcept { return drive_->wait(timeout_ns); }
   /// Clean drive stop after the RT loop ended (not RT).
-  void shutdown_drive() noexcept { drive_->shutdown(); }
+  void shutdown_drive() noexcept { drive_->deactivate(); }
   Drive& drive() noexcept { return *drive_; }
 
   // counters (any thread)
@@ -273,6 +280,9 @@ class Engine {
   std::atomic<std::int64_t> nn_pending_seq_{-1}, nn_pending_client_{0};
   SpscQueue<InverseModel*, 16> nn_retired_;
   std::int64_t last_net_seq_ = -1;
+  // identification: the config's excitation, started once (docs/identification.md)
+  std::unique_ptr<ExcitationTrajectory> excitation_;
+  bool excitation_tried_ = false;
 };
 
 }  // namespace densort

@@ -62,6 +62,13 @@ const std::vector<std::uint8_t>& Outbox::status(const StatusSample& s, const Eng
   m.drive_rejected = s.drive_rejected;
   m.drive_resends = s.drive_resends;
   m.drive_error = s.drive_error;
+  m.current_measured = s.current_measured;
+  std::memcpy(m.current_meas, s.current_meas, sizeof m.current_meas);
+  std::memcpy(m.tau_meas, s.tau_meas, sizeof m.tau_meas);
+  std::memcpy(m.joint_status, s.joint_status, sizeof m.joint_status);
+  std::memcpy(m.joint_error, s.joint_error, sizeof m.joint_error);
+  m.drive_slave_misses = s.drive_slave_misses;
+  m.drive_foreign = s.drive_foreign;
   m.instance = instance_;
   m.engine_time_ms = engine_time_ms;
   m.lease_holder = s.lease_holder;

@@ -15,10 +15,9 @@
   Limits here are informative; densort takes limits from vp6242_drive.yaml.
 -->
 <robot name="vp6242">
-  <link name="base_link">
-    <inertial><origin xyz="0 0 0.0775"/><mass value="3.8"/>
-      <inertia ixx="0.02" iyy="0.02" izz="0.02" ixy="0" ixz="0" iyz="0"/></inertial>
-  </link>
+  <!-- the base is fixed: its inertia (about 3.8 kg) plays no part in the joint
+       torques, and KDL cannot hold one on its root link (kdl_parser warns) -->
+  <link name="base_link"/>
   <joint name="joint1" type="revolute">
     <parent link="base_link"/><child link="link1"/>
     <origin xyz="0 0 0.155" rpy="0 0 0"/><axis xyz="0 0 1"/>
