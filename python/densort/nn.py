@@ -2,8 +2,9 @@
 export for the C++ 1 kHz loop, evaluation. Needs the ``nn`` extra (torch 2.13).
 
 Data (:func:`collect`): closed-loop runs on the simulated plant (in-process,
-lock-step) with CT + PID tracking excitation trajectories — the
-dissertation's 18 s sweep, sequences of random quintic moves within the limits,
+lock-step) with CT + PID tracking excitation trajectories — an 18 s sweep
+after the dissertation's (its joint 3 mapped by +90°; the dissertation's own
+sweep, in App. A's joint directions, is :func:`collect_sweep`), sequences of random quintic moves within the limits,
 and a multi-sine followed by frequent quintic retargets. Recorded per cycle:
 q (quantised encoder positions), qd_est (as the controller estimated it
 online), qd (offline central difference of the encoder positions, as a lab
@@ -20,8 +21,13 @@ Networks (:func:`train`):
 - ``thesis``: the dissertation's two nets — joints 1–3: 9 inputs (q, qd, qdd)
   -> 3 -> 6 -> 3, tanh; joints 4–6: 9 -> 3 -> 12 -> 3 with linear, radial-basis
   and saturating-linear (satlins, clip to [-1, 1]: MATLAB's satlin would clip
-  negative torques to 0) activations; data scaled to unit maximum; plain
-  full-batch gradient descent at learning rates 0.005 and 0.001.
+  negative torques to 0) activations; trained as MATLAB's Neural Network Toolbox 7
+  does: data mapped onto [-1, 1] (mapminmax), Nguyen-Widrow initialisation, the
+  mean squared error of the normalised outputs, by plain full-batch gradient
+  descent at the dissertation's learning rates 0.005 and 0.001 (traingd), or by
+  Levenberg-Marquardt (trainlm's schedule). Their data: :func:`collect_sweep`,
+  the dissertation's ~18 s sweep alone (§7.3.1). R as it reports it: pooled over
+  each net's outputs on its training data (:func:`pooled_r`).
 - ``default``: the plain MLP (shipped as ``mlp.json``): one net, 24 inputs
   (sin q, cos q, qd, qdd of all six joints) -> 64 -> 64 -> 6, tanh, standardised
   inputs and outputs, Adam with cosine learning-rate decay, mini-batches, early
@@ -287,6 +293,63 @@ def collect(scenario: str = "thesis", seconds_random: float = 150.0, seconds_mul
     return data
 
 
+# ---- the dissertation's own data (§7.3.1): one ~18 s sweep
+# App. A's joint variables (the toolbox's) relate to densort's native angles by
+# q_toolbox = TOOLBOX_DIRECTION * q_native (the public DH table's map, docs/model.md;
+# App. A's limits, e.g. J3 in [-160, -38]° = native [38, 160]°, confirm it).
+TOOLBOX_DIRECTION = np.array([1.0, -1.0, -1.0, 1.0, -1.0, 1.0])
+SWEEP_FROM_DEG = [-150.0, -65.0, -38.0, -160.0, 100.0, -160.0]   # §7.3.1, toolbox angles (joints 1-3, then 4-6)
+SWEEP_TO_DEG = [150.0, 100.0, -140.0, 160.0, 100.0, 160.0]
+SWEEP_SECONDS = 18.0
+
+
+def thesis_sweep(reverse: bool = False, margin_deg: float = 2.0):
+    """(start, end) of §7.3.1's sweep in native angles [rad], each end kept `margin_deg`
+    inside the plant's hard stops (joints 1, 4 and 6 sweep to +-160°, exactly their limits)."""
+    lo, hi = _limits(margin_deg)
+    a = np.clip(np.radians(TOOLBOX_DIRECTION * SWEEP_FROM_DEG), lo, hi)
+    b = np.clip(np.radians(TOOLBOX_DIRECTION * SWEEP_TO_DEG), lo, hi)
+    return (b, a) if reverse else (a, b)
+
+
+def collect_sweep(scenario: str = "thesis", reverse: bool = False, seconds: float = SWEEP_SECONDS,
+                  hold: float = 5.0) -> dict:
+    """The dissertation's training data (§7.3.1), on the simulated plant: every joint
+    sweeps from SWEEP_FROM_DEG to SWEEP_TO_DEG (toolbox angles; joint 5 stays at 100°)
+    in `seconds`, one quintic move, recorded at the 1 kHz loop rate while it moves.
+    The arm is held `hold` seconds at the start first (as a lab starts a recording with
+    the controller already running). Tracked by the certified CT + PID + VS law
+    (gains/certified.yaml: CT + PID alone lags up to 58° on the wrist here, onto its stops).
+    Same fields as collect(); every sample is split 0 (training): the dissertation
+    reports R on the data it trained on. `reverse`: the same sweep backwards (held-out data
+    of the same kind)."""
+    from .experiments import scenario_path
+
+    sc = _core.load_scenario(str(scenario_path(scenario)))
+    pid, vs, _ = _core.load_gains(str(densort.data_path("gains/certified.yaml")))
+    a, b = thesis_sweep(reverse)
+    sim = _core.Simulation(sc, _core.ControllerKind.CTPID_VS, pid, vs)
+    sim.reset(a, a)
+    log = sim.run([(hold, b, seconds)], hold + seconds)
+    if log["faulted"] or len(log["rejected"]):
+        raise RuntimeError(f"the sweep faulted the plant (step {log['fault_step']}) or was refused {log['rejected']}")
+    qm = log["q_meas"]
+    qd_c = np.empty_like(qm)
+    qd_c[1:-1] = (qm[2:] - qm[:-2]) / (2 * sc.dt)
+    qd_c[0], qd_c[-1] = qd_c[1], qd_c[-2]
+    stop = log["on_stop"] != 0
+    free = ~(stop | np.concatenate([[False], stop[:-1]]))
+    idx = np.flatnonzero((log["t"] >= hold - 1e-9) & free)[:-1]
+    n = len(idx)
+    data = {"q": qm[idx], "qd": qd_c[idx], "qd_est": log["qd_est"][idx], "qdd": log["qdd"][idx],
+            "tau": log["tau_applied"][idx], "segment": np.zeros(n, int), "split": np.zeros(n, np.int8)}
+    data["meta"] = json.dumps({"format": "densort-nn-data", "version": DATA_VERSION, "scenario": scenario,
+                               "dt": sc.dt, "stride": 1, "runs": ["thesis_sweep"], "reverse": bool(reverse),
+                               "sweep_seconds": seconds, "from_deg": np.degrees(a).round(6).tolist(),
+                               "to_deg": np.degrees(b).round(6).tolist(), "controller": "ctpid_vs, gains/certified.yaml"})
+    return data
+
+
 def collect_from_log(log_paths, stride: int = 4, seed: int = 0, window: int = 31) -> dict:
     """A dataset from engine logs (lcm-logger files of DENSORT_STATUS), as a lab
     collects it on the robot: q the measured (quantised) positions; qd and qdd
@@ -499,15 +562,150 @@ def _adam_fit(torch, params, batch_loss, val_loss, snapshot, n: int, epochs: int
     return best_state
 
 
+# ---- the dissertation's nets (§7.3.1), trained as MATLAB's Neural Network Toolbox 7 does
+# (joints, layer sizes, activations, learning rate of traingd)
+THESIS_NETS = (([0, 1, 2], [9, 3, 6, 3], ["tanh", "tanh", "tanh"], 0.005),
+               ([3, 4, 5], [9, 3, 12, 3], ["linear", "radbas", "satlins"], 0.001))
+THESIS_EPOCHS = {"gd": 40000, "lm": 200}   # what the shipped nets ran (docs/nn.md)
+
+
+def _mapminmax(X: np.ndarray):
+    """The toolbox's default normalisation (mapminmax): each row of the data onto [-1, 1],
+    x_n = (x - offset) * scale. A constant row keeps scale 1 (removeconstantrows' effect)."""
+    lo, hi = X.min(0), X.max(0)
+    span = hi - lo
+    const = span <= 1e-12 * np.maximum(1.0, np.abs(hi))
+    return 0.5 * (hi + lo), np.where(const, 1.0, 2.0 / np.where(const, 1.0, span))
+
+
+def _nguyen_widrow(rng: np.random.Generator, n_in: int, n_out: int, act: str):
+    """The toolbox's default initialisation (initnw, Nguyen and Widrow 1990) for inputs in
+    [-1, 1]: weight rows of norm 0.7 n_out^(1/n_in), biases spread over the active range.
+    A linear layer has no active range: uniform in [-1, 1] (rands), as initnw falls back to."""
+    if act == "linear":
+        return rng.uniform(-1, 1, (n_out, n_in)), rng.uniform(-1, 1, n_out)
+    beta = 0.7 * n_out ** (1.0 / n_in)
+    W = rng.uniform(-1, 1, (n_out, n_in))
+    W *= beta / np.linalg.norm(W, axis=1, keepdims=True)
+    b = beta * (np.linspace(-1, 1, n_out) if n_out > 1 else np.zeros(1)) * np.sign(W[:, 0])
+    return W, b
+
+
+def pooled_r(pred: np.ndarray, target: np.ndarray) -> float:
+    """R as the toolbox's plotregression reports it for a net with several outputs: one
+    Pearson R over every output of every sample, in physical units [N m]."""
+    return float(np.corrcoef(np.ravel(pred), np.ravel(target))[0, 1])
+
+
+def _train_thesis_net(torch, X, Y, sizes, acts, lr, method, epochs, seed, quiet, desc):
+    """One of the dissertation's nets on (X, Y) (physical units), normalised by mapminmax,
+    initialised by Nguyen-Widrow, trained on the mean squared error of the normalised
+    outputs (the toolbox's mse) by
+    - "gd": plain full-batch gradient descent, W -= lr dmse/dW (traingd) at `lr`;
+    - "lm": Levenberg-Marquardt as trainlm runs it: per epoch the Jacobian J of the
+      residuals (torch.func), the step (J^T J + mu I)^-1 J^T e, mu from 1e-3, x 0.1 after
+      a step that lowers the error, x 10 until one does, stop at mu > 1e10.
+    Returns the model (its Linear layers hold the weights) and a record: normalisation,
+    method, epochs run, pooled R on the training data every so many epochs, time."""
+    from torch.func import jacrev, vmap
+
+    xo, xs = _mapminmax(X)
+    yo, ys = _mapminmax(Y)
+    Xn, Yn = torch.tensor((X - xo) * xs), torch.tensor((Y - yo) * ys)
+    rng = np.random.default_rng(seed)
+    model = _make_mlp(torch, sizes, acts, seed)
+    with torch.no_grad():
+        for L, a in zip(model.layers, acts):
+            W, b = _nguyen_widrow(rng, L.in_features, L.out_features, a)
+            L.weight.copy_(torch.tensor(W))
+            L.bias.copy_(torch.tensor(b))
+    n_ep = int(epochs or THESIS_EPOCHS[method])
+
+    def r_now():
+        with torch.no_grad():
+            return pooled_r(model(Xn).numpy() / ys + yo, Y)
+
+    history, t0 = [], time.perf_counter()
+    every = max(1, n_ep // 100)
+    if method == "gd":
+        opt = torch.optim.SGD(model.parameters(), lr=lr)
+        for ep in _progress(range(n_ep), desc + " (gd)", quiet=quiet):
+            if ep % every == 0:
+                history.append([ep, r_now()])
+            opt.zero_grad()
+            torch.mean((model(Xn) - Yn) ** 2).backward()
+            opt.step()
+        ran = n_ep
+    elif method == "lm":
+        shapes = [t.shape for L in model.layers for t in (L.weight, L.bias)]
+
+        def unflat(v):
+            out, i = [], 0
+            for sh in shapes:
+                k = int(np.prod(sh))
+                out.append(v[i:i + k].reshape(sh))
+                i += k
+            return out
+
+        def f(v, x):
+            ps = unflat(v)
+            for k, a in enumerate(acts):
+                x = _Act.apply(torch, a, x @ ps[2 * k].T + ps[2 * k + 1])
+            return x
+
+        jac = vmap(jacrev(f), in_dims=(None, 0))
+        v = torch.cat([t.detach().reshape(-1) for L in model.layers for t in (L.weight, L.bias)])
+        eye = torch.eye(v.numel())
+        mse = lambda w: float(torch.mean((f(w, Xn) - Yn) ** 2))  # noqa: E731
+        perf, mu, ran = mse(v), 1e-3, 0
+        for ep in _progress(range(n_ep), desc + " (lm)", quiet=quiet):
+            if ep % every == 0:
+                with torch.no_grad():
+                    history.append([ep, pooled_r(f(v, Xn).numpy() / ys + yo, Y)])
+            with torch.no_grad():
+                e = (f(v, Xn) - Yn).reshape(-1)
+            J = jac(v, Xn).reshape(-1, v.numel())
+            JJ, g = J.T @ J, J.T @ e
+            while mu <= 1e10:
+                step = torch.linalg.solve(JJ + mu * eye, g)
+                trial = mse(v - step)
+                if trial < perf:
+                    v, perf, mu = v - step, trial, mu * 0.1
+                    break
+                mu *= 10.0
+            ran = ep + 1
+            if mu > 1e10:
+                break
+        with torch.no_grad():
+            for L, (W, b) in zip(model.layers, zip(*[iter(unflat(v))] * 2)):
+                L.weight.copy_(W)
+                L.bias.copy_(b)
+    else:
+        raise ValueError(f"unknown training method '{method}' (gd, lm)")
+    r = r_now()
+    history.append([ran, r])
+    with torch.no_grad():
+        pred = model(Xn).numpy() / ys + yo
+    return model, {"method": method, "learning_rate": lr if method == "gd" else None, "epochs": ran,
+                   "normalisation": "mapminmax", "initialisation": "nguyen_widrow", "samples": int(len(X)),
+                   "pooled_R_train": r, "R_train": [float(np.corrcoef(pred[:, j], Y[:, j])[0, 1]) for j in range(Y.shape[1])],
+                   "R_history": history, "seconds": time.perf_counter() - t0,
+                   "input_offset": xo, "input_scale": xs, "output_scale": 1.0 / ys, "output_offset": yo}
+
+
 def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int] = None, quiet: bool = False,
-          width: int = 64, q_joints: Optional[List[int]] = None) -> dict:
+          width: int = 64, q_joints: Optional[List[int]] = None, method: str = "gd") -> dict:
     """Train; returns the weight-file dict (see export). Deterministic for a seed.
+    method (thesis only): "gd", the dissertation's plain gradient descent at its
+    learning rates, or "lm", Levenberg-Marquardt (:func:`_train_thesis_net`).
     q_joints (rigid only): the joints whose angle the net sees; default 2..6 (0-based
     1..5): joint 1 turns about the gravity axis, so M, C and g do not depend on q1
     (rotating the whole arm about a vertical axis changes no kinetic or potential
     energy); pass all six for a robot mounted otherwise."""
     torch = _torch()
-    torch.set_num_threads(2)
+    # the dissertation's nets are tiny (75 and 123 weights): a second thread only adds
+    # synchronisation, and on a loaded machine a lot of it (20x slower measured at load 13)
+    torch.set_num_threads(1 if arch == "thesis" else 2)
     torch.use_deterministic_algorithms(True)
     tr = data["split"] == 0
     va = data["split"] == 1
@@ -515,22 +713,14 @@ def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int
     networks = []
     t0 = time.perf_counter()
     if arch == "thesis":
-        for joints, sizes, acts, lr in (([0, 1, 2], [9, 3, 6, 3], ["tanh", "tanh", "tanh"], 0.005),
-                                        ([3, 4, 5], [9, 3, 12, 3], ["linear", "radbas", "satlins"], 0.001)):
+        for joints, sizes, acts, lr in THESIS_NETS:
             X = np.concatenate([q[:, joints], qd[:, joints], qdd[:, joints]], axis=1)
-            Y = tau[:, joints]
-            xs = 1.0 / np.abs(X[tr]).max(0)           # unit-max scaling, as in the dissertation
-            ys = np.abs(Y[tr]).max(0)
-            Xt = torch.tensor(X[tr] * xs); Yt = torch.tensor(Y[tr] / ys)
-            model = _make_mlp(torch, sizes, acts, seed + joints[0])
-            opt = torch.optim.SGD(model.parameters(), lr=lr)   # plain gradient descent, full batch
-            n_ep = epochs or 20000
-            for _ in _progress(range(n_ep), f"thesis net joints {joints[0]+1}-{joints[-1]+1}", quiet=quiet):
-                opt.zero_grad()
-                loss = torch.mean((model(Xt) - Yt) ** 2)
-                loss.backward()
-                opt.step()
-            networks.append(_spec(_thesis_inputs(joints), np.zeros(9), xs, model, acts, joints, ys, np.zeros(3)))
+            model, info = _train_thesis_net(torch, X[tr], tau[tr][:, joints], sizes, acts, lr, method,
+                                            epochs, seed + joints[0], quiet, f"thesis net joints {joints[0] + 1}-{joints[-1] + 1}")
+            spec = _spec(_thesis_inputs(joints), info.pop("input_offset"), info.pop("input_scale"), model, acts, joints,
+                         info.pop("output_scale"), info.pop("output_offset"))
+            spec["training"] = info
+            networks.append(spec)
     elif arch == "default":
         X = _features_default(q, qd, qdd)
         xm, xsd = X[tr].mean(0), X[tr].std(0) + 1e-9
@@ -588,7 +778,7 @@ def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int
     else:
         raise ValueError(f"unknown architecture '{arch}' (default, thesis, rigid)")
     return {"format": "densort-nn", "version": FILE_VERSION, "dof": 6, "architecture": arch, "seed": seed,
-            "training_seconds": time.perf_counter() - t0,
+            "training_seconds": time.perf_counter() - t0, **({"method": method} if arch == "thesis" else {}),
             "dataset": data["meta"] if isinstance(data["meta"], dict) else json.loads(str(data["meta"])),
             "networks": networks}
 
@@ -630,7 +820,11 @@ def evaluate(weights_path, data: dict, split: Optional[int] = 2, qd_key: str = "
     y = data["tau"][m]
     R = np.array([np.corrcoef(pred[:, j], y[:, j])[0, 1] for j in range(6)])
     rms = np.sqrt(np.mean((pred - y) ** 2, axis=0))
-    return {"R": R, "rms": rms, "samples": int(m.sum())}
+    # R pooled over each network's outputs, as the dissertation reports it (§7.3.1)
+    nets = json.loads(Path(weights_path).read_text())["networks"]
+    pooled = [{"joints": [j + 1 for j in net["outputs"]], "R_pooled": pooled_r(pred[:, net["outputs"]], y[:, net["outputs"]])}
+              for net in nets]
+    return {"R": R, "rms": rms, "samples": int(m.sum()), "pooled": pooled}
 
 
 # ---------------------------------------------------------------- command line
@@ -643,6 +837,9 @@ def add_cli(sub) -> None:
     c.add_argument("--scenario", default="thesis")
     c.add_argument("--seconds", type=float, default=150.0, help="length of the random-moves run [s]")
     c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--sweep", action="store_true",
+                   help="the dissertation's data instead (§7.3.1): its ~18 s joint sweep alone, at 1 kHz")
+    c.add_argument("--reverse", action="store_true", help="with --sweep: the sweep backwards (held-out data)")
     c.set_defaults(func=_cli_collect)
     t = s2.add_parser("train", help="train a network on datasets -> weight file (.json)")
     t.add_argument("dataset", nargs="+", help="one or more .npz datasets (concatenated, each with its own splits)")
@@ -653,6 +850,8 @@ def add_cli(sub) -> None:
     t.add_argument("--width", type=int, default=64, help="rigid: hidden units per layer")
     t.add_argument("--q-joints", type=lambda v: [int(x) - 1 for x in v.split(",")], default=None, metavar="J,J,...",
                    help="rigid: joints (1-based) whose angle the net sees; default 2,3,4,5,6 (joint 1 is vertical)")
+    t.add_argument("--method", default="gd", choices=["gd", "lm"],
+                   help="thesis: gradient descent at the dissertation's learning rates (gd) or Levenberg-Marquardt (lm)")
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=_cli_train)
     e = s2.add_parser("eval", help="R and RMS per joint on the test split (C++ inference)")
@@ -663,8 +862,12 @@ def add_cli(sub) -> None:
 
 
 def _cli_collect(args) -> int:
+    if args.reverse and not args.sweep:
+        raise ValueError("--reverse goes with --sweep")
     if args.from_log:
         data = collect_from_log(args.from_log, seed=args.seed)
+    elif args.sweep:
+        data = collect_sweep(args.scenario, reverse=args.reverse)
     else:
         data = collect(args.scenario, seconds_random=args.seconds, seed=args.seed)
     save_dataset(args.output, data)
@@ -675,21 +878,34 @@ def _cli_collect(args) -> int:
 
 def _cli_train(args) -> int:
     data = concat_datasets([load_dataset(p) for p in args.dataset])
-    w = train(data, args.arch, args.seed, args.epochs, args.quiet, width=args.width, q_joints=args.q_joints)
+    w = train(data, args.arch, args.seed, args.epochs, args.quiet, width=args.width, q_joints=args.q_joints,
+              method=args.method)
     export(w, args.output)
-    r = evaluate(args.output, data)
-    print(f"trained '{args.arch}' in {w['training_seconds']:.1f} s; wrote {args.output}")
-    _print_eval(r)
+    print(f"trained '{args.arch}'" + (f" ({args.method})" if args.arch == "thesis" else "") +
+          f" in {w['training_seconds']:.1f} s; wrote {args.output}")
+    if args.arch == "thesis":
+        for net in w["networks"]:
+            t = net["training"]
+            print(f"  net for joints {[j + 1 for j in net['outputs']]}: pooled R on its training data "
+                  f"{t['pooled_R_train']:.5f} after {t['epochs']} epochs")
+    # the held-out (test) split; a dataset without one (the sweep) is evaluated whole: the training data
+    held = bool((data["split"] == 2).any())
+    _print_eval(evaluate(args.output, data, 2 if held else None),
+                "held-out samples" if held else "samples, all of them training data (the dataset has no test split)")
     return 0
 
 
-def _print_eval(r) -> None:
-    print(f"{r['samples']} held-out samples:")
+def _print_eval(r, what: str = "held-out samples") -> None:
+    print(f"{r['samples']} {what}:")
     print("  joint     R         RMS [N m]")
     for j in range(6):
         print(f"  {j + 1}     {r['R'][j]:.5f}   {r['rms'][j]:.4f}")
+    if len(r["pooled"]) > 1:
+        print("  pooled over each network's outputs: " +
+              ", ".join(f"joints {p['joints']} R = {p['R_pooled']:.5f}" for p in r["pooled"]))
 
 
 def _cli_eval(args) -> int:
-    _print_eval(evaluate(args.weights, load_dataset(args.dataset), None if args.all else 2))
+    _print_eval(evaluate(args.weights, load_dataset(args.dataset), None if args.all else 2),
+                "samples (every split)" if args.all else "held-out samples")
     return 0
