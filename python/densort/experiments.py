@@ -85,6 +85,7 @@ class Experiment:
     boundary_layer: Optional[float] = None   # None: the gains file's (certified) or BOUNDARY_LAYER (thesis)
     open_loop_error: Optional[float] = None  # open loop: initial error [deg] (the exact scenario)
     chattering: bool = False   # delta = 1e-13: metrics reproduce only to TOLERANCE_CHATTERING
+    half_step: bool = True     # laws 1-4 evaluate the model half a period ahead (False: the textbook law)
 
 
 EXPERIMENTS: Dict[str, Experiment] = {e.name: e for e in [
@@ -139,16 +140,36 @@ def timeline(move_s: float):
     return sp, duration, windows
 
 
+def thesis_timeline(t_move: float, move_s: float, hold_s: float, record_s: float, start_deg=START_DEG,
+                    step_deg: float = STEP_DEG):
+    """timeline() for a record laid out as a dissertation figure: the move starts at
+    `t_move`, holds `hold_s` after it, returns, and the record ends at `record_s` [s]."""
+    q0 = np.radians(np.asarray(start_deg, float))
+    q1 = q0 + np.radians(step_deg)
+    t_down = t_move + move_s + hold_s
+    if not t_down + move_s < record_s:
+        raise ValueError(f"the return move ends at {t_down + move_s} s, after the record's end {record_s} s")
+    sp = [(t_move, q1, move_s), (t_down, q0, move_s)]
+    windows = [(t_move, t_move + move_s, t_down), (t_down, t_down + move_s, record_s)]
+    return sp, record_s, windows
+
+
 def simulate(scenario: str, controller: str, move_s: float, pid=None, vs=None, open_loop_error=None,
-             warmup: float = WARMUP, network: Optional[str] = None, initial_error=None, perturb: float = 0.0) -> dict:
+             warmup: float = WARMUP, network: Optional[str] = None, initial_error=None, perturb: float = 0.0,
+             half_step: bool = True, schedule=None, open_loop_ref0_deg=None, start_deg=START_DEG) -> dict:
     """Run one experiment; returns the log dict (record time, warm-up dropped).
 
     open_loop_error [deg]: §3.2's open-loop run, from the expected pose
-    [0, 0, 90, -90, 0, -90]° with every joint that much off, no warm-up.
+    `open_loop_ref0_deg` (default [0, 0, 90, -90, 0, -90]°, native) with every joint
+    that much off, no warm-up.
     initial_error [deg, per joint or one]: the arm starts that far from the
     reference's hold (no warm-up), e.g. to watch the sliding surface being reached.
     perturb [rad]: added to the true start (a round-off-sized change stands in for
-    another build's floating point; docs/experiments.md)."""
+    another build's floating point; docs/experiments.md).
+    half_step: the controller's half-step prediction (Controller::set_half_step_prediction);
+    False runs the textbook sampled laws (3.1), (3.5).
+    schedule: (setpoints, duration, windows) instead of timeline(move_s), e.g. from
+    thesis_timeline(); start_deg: the start pose [deg]."""
     sc = _core.load_scenario(str(scenario_path(scenario)))
     if pid is None or vs is None:
         p, v, _ = _core.load_gains(str(densort.data_path(THESIS_GAINS)))
@@ -157,17 +178,18 @@ def simulate(scenario: str, controller: str, move_s: float, pid=None, vs=None, o
     if controller == "nn_vs":
         net = str(network or densort.data_path(NETWORK))
     sim = _core.Simulation(sc, _KIND[controller], pid, vs, network=net)
+    sim.half_step_prediction = bool(half_step)
     if open_loop_error is not None:
         # §3.2: expected [0,0,0,-90,0,-90]° (toolbox) = native [0,0,90,-90,0,-90]°, real one degree off.
-        q_ref0 = np.radians([0, 0, 90, -90, 0, -90])
+        q_ref0 = np.radians(open_loop_ref0_deg if open_loop_ref0_deg is not None else [0, 0, 90, -90, 0, -90])
         q_true0 = q_ref0 + np.radians(float(open_loop_error)) + perturb
         sim.reset(q_true0, q_ref0)
         log = sim.run([(0.0, q_ref0 + STEP_DEG * DEG, move_s)], move_s)
         log["windows"] = [(0.0, move_s, move_s)]
         log["stop_impacts"] = sim.stop_impacts
         return log
-    q0 = START_DEG * DEG
-    sp, duration, windows = timeline(move_s)
+    q0 = np.radians(np.asarray(start_deg, float))
+    sp, duration, windows = schedule if schedule is not None else timeline(move_s)
     if initial_error is not None:
         sim.reset(q0 + np.radians(np.broadcast_to(np.asarray(initial_error, float), q0.shape)), q0)
         warmup = 0.0
@@ -184,9 +206,34 @@ def simulate(scenario: str, controller: str, move_s: float, pid=None, vs=None, o
     return log
 
 
-def metrics(log: dict) -> List[dict]:
-    """Per joint: peak |e|, RMS e [deg], settling time to 0.1° after each move's
-    end (worst of the moves; inf if never), peak |tau| [N m], torque chatter
+def settling_per_move(log: dict, band_deg: float = SETTLE_BAND_DEG) -> List[np.ndarray]:
+    """Per move window (start, end, hold_end): per joint, the time after the move's end
+    [s] from which |e| stays within `band_deg` until the hold ends (0 if it never
+    leaves it; inf if it is outside at the hold's end: not settled within hold_end - end)."""
+    e = np.degrees(log["q"] - log["q_ref"])
+    t = log["t"]
+    out = []
+    for (_, end, hold_end) in log["windows"]:
+        w = (t >= end) & (t < hold_end)
+        if not w.any():
+            continue
+        tw = t[w]
+        s = np.empty(e.shape[1])
+        for j in range(e.shape[1]):
+            outside = np.abs(e[w, j]) > band_deg
+            if not outside.any():
+                s[j] = 0.0
+            elif outside[-1]:
+                s[j] = float("inf")
+            else:
+                s[j] = round(float(tw[np.nonzero(outside)[0][-1] + 1] - end), 6)
+        out.append(s)
+    return out
+
+
+def metrics(log: dict, band_deg: float = SETTLE_BAND_DEG) -> List[dict]:
+    """Per joint: peak |e|, RMS e [deg], settling time to `band_deg` (0.1°) after each
+    move's end (worst of the moves; inf if never), peak |tau| [N m], torque chatter
     (RMS of the cycle-to-cycle torque change in the holds, N m)."""
     e = np.degrees(log["q"] - log["q_ref"])
     t = log["t"]
@@ -197,20 +244,9 @@ def metrics(log: dict) -> List[dict]:
     hold = np.zeros(len(t) - 1, bool)
     for (_, end, hold_end) in log["windows"]:
         hold |= (t[1:] > end + 1.0) & (t[1:] < hold_end)
+    per_move = settling_per_move(log, band_deg)
     for j in range(n):
-        settle = []
-        for (_, end, hold_end) in log["windows"]:
-            w = (t >= end) & (t < hold_end)
-            if not w.any():
-                continue
-            outside = np.abs(e[w, j]) > SETTLE_BAND_DEG
-            tw = t[w]
-            if not outside.any():
-                settle.append(0.0)
-            elif outside[-1]:
-                settle.append(float("inf"))
-            else:
-                settle.append(round(float(tw[np.nonzero(outside)[0][-1] + 1] - end), 6))
+        settle = [float(s[j]) for s in per_move]
         rows.append({
             "joint": j + 1,
             "peak_deg": float(np.abs(e[:, j]).max()),
@@ -251,18 +287,26 @@ def size_beta_nn(scenario: str = "thesis", network: Optional[str] = None, margin
     pid, vs_printed, _ = _core.load_gains(str(densort.data_path(THESIS_GAINS)))
     vs_bl = _core.VsGains(F=vs_printed.F, alpha=vs_printed.alpha, beta=vs_printed.beta, boundary_layer=BOUNDARY_LAYER)
     log = simulate(scenario, "nn_vs", 2.0, pid, vs_bl, network=net)
+    bound = network_error(log, scenario, net, pid)
+    beta = np.maximum(vs_printed.beta, margin * bound)
+    return {"measured_bound": bound, "printed": vs_printed.beta, "margin": margin, "beta": beta,
+            "raised": (margin * bound > vs_printed.beta)}
+
+
+def network_error(log: dict, scenario: str, network: str, pid) -> np.ndarray:
+    """Per joint, max |f(q, qd, u) - f_hat(q, qd, u)| [N m] over a run's log: the network's
+    approximation error at the points where the controller evaluated it (the measured q,
+    the estimated qd, the commanded acceleration u = qdd_d - Kv ed - Kp e - Ki eps),
+    f the plant's true inverse dynamics (payload included)."""
     sc = _core.load_scenario(str(scenario_path(scenario)))
     true = _core.Dynamics(sc.plant)
     p = sc.payload
     true.set_payload(p.mass, p.com, p.inertia)
     ed = log["qd_est"] - log["qd_ref"]
     u = log["qdd_ref"] - pid.kv * ed - pid.kp * log["e"] - pid.ki * log["eps"]
-    f_hat = _core.NeuralInverseModel(net).tau_batch(np.concatenate([log["q_meas"], log["qd_est"], u], axis=1))
+    f_hat = _core.NeuralInverseModel(str(network)).tau_batch(np.concatenate([log["q_meas"], log["qd_est"], u], axis=1))
     f = np.array([true.inverse_dynamics(a, b, c) for a, b, c in zip(log["q_meas"], log["qd_est"], u)])
-    bound = np.abs(f - f_hat).max(axis=0)
-    beta = np.maximum(vs_printed.beta, margin * bound)
-    return {"measured_bound": bound, "printed": vs_printed.beta, "margin": margin, "beta": beta,
-            "raised": (margin * bound > vs_printed.beta)}
+    return np.abs(f - f_hat).max(axis=0)
 
 
 def vs_gains(ex: "Experiment", beta=None, gains: Optional[str] = None):
@@ -284,16 +328,20 @@ def vs_gains(ex: "Experiment", beta=None, gains: Optional[str] = None):
 
 
 def run_experiment(name: str, scenario: str = "thesis", beta=None, gains: Optional[str] = None,
-                   perturb: float = 0.0) -> dict:
+                   perturb: float = 0.0, network: Optional[str] = None, half_step: Optional[bool] = None) -> dict:
     """One experiment. `gains`: the certified runs' gains file (e.g. from `densort lmi
     design`; default gains/certified.yaml), used as written (PID runs take its PID).
-    `beta`: the dissertation's runs' beta [N m] (default: the printed one)."""
+    `beta`: the dissertation's runs' beta [N m] (default: the printed one).
+    `network`: NN + VS's weight file (default: NETWORK). `half_step`: overrides the
+    experiment's half-step prediction (False: the textbook law)."""
     ex = EXPERIMENTS[name]
     pid, vs = vs_gains(ex, beta, gains)
+    hs = ex.half_step if half_step is None else bool(half_step)
     if ex.open_loop_error is not None:
-        log = simulate("exact", ex.controller, ex.move_s, pid, vs, open_loop_error=ex.open_loop_error, perturb=perturb)
+        log = simulate("exact", ex.controller, ex.move_s, pid, vs, open_loop_error=ex.open_loop_error, perturb=perturb,
+                       half_step=hs)
     else:
-        log = simulate(scenario, ex.controller, ex.move_s, pid, vs, perturb=perturb)
+        log = simulate(scenario, ex.controller, ex.move_s, pid, vs, perturb=perturb, network=network, half_step=hs)
     return {"experiment": ex, "log": log, "metrics": metrics(log), "vs_beta": np.asarray(vs.beta, float)}
 
 
@@ -403,14 +451,26 @@ def _sizing_table(sizing: dict, title: str) -> List[str]:
     return md + [""]
 
 
-def run_all(names: List[str], scenario: str, out_dir: Path, figures: bool = True, gains: Optional[str] = None) -> Path:
+def run_all(names: List[str], scenario: str, out_dir: Path, figures: bool = True, gains: Optional[str] = None,
+            network: Optional[str] = None, half_step: Optional[bool] = None, beta: str = "sized") -> Path:
+    """Run `names`, write metrics.csv, metrics.md and a figure per run into `out_dir`.
+    `network`: NN + VS's weight file; `half_step`: override every run's half-step
+    prediction (False: the textbook laws); `beta`: the dissertation's law's beta,
+    "sized" (the measured torque-error bound x BETA_MARGIN, never below the printed
+    one; for NN + VS, the network's error) or "printed" ([2, 20, 20, 2, 6.67, 4] N m, §7.2)."""
+    if beta not in ("sized", "printed"):
+        raise ValueError(f"beta: '{beta}' is not 'sized' or 'printed'")
     out_dir.mkdir(parents=True, exist_ok=True)
     sizing = sizing_nn = None
-    if any(EXPERIMENTS[n].controller == "ctpid_vs" and EXPERIMENTS[n].law == "thesis" for n in names):
+    sized = beta == "sized"
+    if sized and any(EXPERIMENTS[n].controller == "ctpid_vs" and EXPERIMENTS[n].law == "thesis" for n in names):
         sizing = size_beta(scenario)
-    if any(EXPERIMENTS[n].controller == "nn_vs" for n in names):
-        sizing_nn = size_beta_nn(scenario)
-    md = [f"# densort experiments, scenario '{scenario}'" + (f", gains {gains}" if gains else ""), ""]
+    if sized and any(EXPERIMENTS[n].controller == "nn_vs" for n in names):
+        sizing_nn = size_beta_nn(scenario, network=network)
+    md = [f"# densort experiments, scenario '{scenario}'" + (f", gains {gains}" if gains else "") +
+          (f", network {network}" if network else "") +
+          ("" if half_step is None else f", half-step prediction {'on' if half_step else 'off'}") +
+          ("" if sized else ", the printed beta"), ""]
     if sizing is not None:
         md += _sizing_table(sizing, "beta of the dissertation's law (§7.2): measured bound of tau − tau_hat (2 s moves)")
     if sizing_nn is not None:
@@ -423,7 +483,8 @@ def run_all(names: List[str], scenario: str, out_dir: Path, figures: bool = True
         for name in names:
             sz = sizing_nn if EXPERIMENTS[name].controller == "nn_vs" else sizing
             use = sz if EXPERIMENTS[name].law == "thesis" else None
-            res = run_experiment(name, scenario, beta=None if use is None else use["beta"], gains=gains)
+            res = run_experiment(name, scenario, beta=None if use is None else use["beta"], gains=gains,
+                                 network=network, half_step=half_step)
             logs[name] = res["log"]
             betas[name] = res["vs_beta"]
             for r in res["metrics"]:
@@ -433,7 +494,7 @@ def run_all(names: List[str], scenario: str, out_dir: Path, figures: bool = True
             if figures:
                 plot_experiment(res, out_dir / f"{name}.png")
                 md.append(f"![{name}]({name}.png)\n")
-    if gains is None and "ctpid_vs_2s" in logs:
+    if gains is None and half_step is None and sized and "ctpid_vs_2s" in logs:
         from .lyapunov import report
 
         md += report(logs, betas, scenario, out_dir / "lyapunov.png" if figures else None)
@@ -442,24 +503,58 @@ def run_all(names: List[str], scenario: str, out_dir: Path, figures: bool = True
 
 
 def add_cli(sub) -> None:
-    p = sub.add_parser("experiment", help="run the dissertation's experiments in simulation (SPEC §7)")
-    p.add_argument("name", help="experiment name or 'all': " + ", ".join(EXPERIMENTS))
+    p = sub.add_parser("experiment", help="run the dissertation's experiments in simulation (docs/experiments.md)")
+    p.add_argument("name", help="experiment name, 'nn_vs' (both NN + VS runs), 'all' (densort's variant), or "
+                                "'thesis-exact' (every figure of chapters 3 and 7 under the dissertation's conditions): "
+                                + ", ".join(EXPERIMENTS))
     p.add_argument("--scenario", default="thesis", help="scenario name (data/scenarios) or YAML path")
     p.add_argument("--out", default="out/experiments", help="output folder (a sub-folder per scenario)")
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--gains", default=None,
                    help="gains file for the certified runs (e.g. from `densort lmi design`); default gains/certified.yaml")
+    p.add_argument("--network", default=None, metavar="FILE",
+                   help=f"weight file for NN + VS (default data/{NETWORK}); beta is sized for it")
+    p.add_argument("--half-step", choices=["on", "off"], default=None,
+                   help="the controller's half-step prediction (off: the textbook laws (3.1), (3.5)); default: each "
+                        "experiment's own (on)")
+    p.add_argument("--beta", choices=["sized", "printed"], default="sized",
+                   help="the dissertation's VS law's beta: sized above the measured torque error (default) or as "
+                        "printed in §7.2, [2, 20, 20, 2, 6.67, 4] N m")
+    p.add_argument("--config", default=None, metavar="YAML",
+                   help="thesis-exact: its configuration (default data/experiments/thesis_exact.yaml)")
+    p.add_argument("--sync-doc", default=None, metavar="MD",
+                   help="thesis-exact: rewrite the generated claims block of this document (docs/experiments.md)")
     p.set_defaults(func=_cli)
 
 
 def _cli(args: argparse.Namespace) -> int:
-    names = list(EXPERIMENTS) if args.name == "all" else [args.name]
+    if args.name == "thesis-exact":
+        from . import thesis_exact
+
+        if args.gains or args.network or args.half_step or args.scenario != "thesis" or args.beta != "sized":
+            raise ValueError("thesis-exact takes its settings from its configuration (--config), "
+                             "not --gains/--network/--half-step/--scenario/--beta")
+        if args.sync_doc:
+            thesis_exact.doc_block(Path(args.sync_doc).read_text())   # refuse a document without the block first
+        out = thesis_exact.run(Path(args.out) / "thesis_exact", config=args.config, figures=not args.no_figures,
+                               sync=args.sync_doc)
+        print((out / "claims.md").read_text())
+        print(f"wrote {out / 'claims.md'}, {out / 'claims.json'}, {out / 'metrics.csv'}" +
+              ("" if args.no_figures else " and the figures"))
+        return 0
+    if args.config or args.sync_doc:
+        raise ValueError("--config and --sync-doc go with thesis-exact")
+    if args.network is not None and not Path(args.network).is_file():
+        raise ValueError(f"--network {args.network}: no such file")
+    names = (list(EXPERIMENTS) if args.name == "all" else
+             ["nn_vs_2s", "nn_vs_10s"] if args.name == "nn_vs" else [args.name])
     for n in names:
         if n not in EXPERIMENTS:
             raise ValueError(f"unknown experiment '{n}'; choose from {', '.join(EXPERIMENTS)} or 'all'")
     scenario_path(args.scenario)
     out = run_all(names, args.scenario, Path(args.out) / Path(args.scenario).stem, figures=not args.no_figures,
-                  gains=args.gains)
+                  gains=args.gains, network=args.network,
+                  half_step=None if args.half_step is None else args.half_step == "on", beta=args.beta)
     print((out / "metrics.md").read_text())
     print(f"wrote {out / 'metrics.md'}, {out / 'metrics.csv'}" + ("" if args.no_figures else " and figures"))
     return 0
