@@ -261,7 +261,7 @@ def test_cli_collect_train_eval_and_their_refusals(tmp_path):
     w = json.loads((tmp_path / "w.json").read_text())
     assert w["version"] == 2 and len(w["dataset"]["parts"]) == 2 and len(w["networks"][0]["layers"][0]["bias"]) == 8
     r = run("eval", "w.json", "d.npz", "--all")
-    assert r.returncode == 0 and f"{n} held-out samples" in r.stdout and len(r.stdout.strip().splitlines()) == 8, r.stdout
+    assert r.returncode == 0 and f"{n} samples (every split)" in r.stdout and len(r.stdout.strip().splitlines()) == 8, r.stdout
     (tmp_path / "bad.npz").write_text("not a dataset")
     for args, message in ((("train", "bad.npz", "-o", "x.json"), "bad.npz: not a densort dataset"),
                           (("eval", "missing.json", "d.npz"), "missing.json: cannot open file"),
