@@ -169,7 +169,7 @@ EngineConfig load_engine_config(const std::string& path) {
                   {"scenario", "gains", "controller", "model_point", "start_q_deg", "blend_time", "hold_time",
                    "position_margin_deg", "following_error_deg", "setpoint_limits", "motion_limit_factor",
                    "allow_force", "gain_limits", "network", "network_budget_us", "lease_timeout_ms", "schedule",
-                   "drive", "excitation"},
+                   "drive", "excitation", "half_step_prediction"},
                   path);
   EngineConfig c;
   c.source = path;
@@ -230,6 +230,14 @@ EngineConfig load_engine_config(const std::string& path) {
   const std::string point = yaml_string(root, "model_point", path, "model_point", false, "actual");
   if (point != "actual" && point != "desired") yaml_fail(path, "model_point", "expected 'actual' or 'desired'", &root);
   c.point = point == "actual" ? ModelPoint::kActual : ModelPoint::kDesired;
+  // half_step_prediction: false runs the textbook sampled laws (3.1), (3.5) (Controller::set_half_step_prediction)
+  if (const YAML::Node hs = root["half_step_prediction"]) {
+    try {
+      c.half_step_prediction = hs.as<bool>();
+    } catch (const YAML::Exception&) {
+      yaml_fail(path, "half_step_prediction", "expected true or false", &hs);
+    }
+  }
   c.start_q = VectorJ::Zero(n);
   const auto sq = yaml_vector(root, "start_q_deg", path, "start_q_deg", n, false);
   if (!sq.empty()) {
@@ -349,8 +357,10 @@ Engine::Engine(const EngineConfig& cfg)
   }
   const CommandInterface drive_interface = drive_->interface();
   auto make = [&](const LawInfo& law) {
-    return law.make(LawArgs{law.needs_network ? nn_view : std::shared_ptr<InverseModel>(model), cfg.pid, cfg.vs,
-                            cfg.point, cfg.force_gains});
+    auto c = law.make(LawArgs{law.needs_network ? nn_view : std::shared_ptr<InverseModel>(model), cfg.pid, cfg.vs,
+                              cfg.point, cfg.force_gains});
+    c->set_half_step_prediction(cfg.half_step_prediction);  // false: the textbook laws (3.1), (3.5)
+    return c;
   };
   const LawInfo* first = find_law(cfg.controller);
   if (!first) throw std::invalid_argument("engine config: unknown controller");
