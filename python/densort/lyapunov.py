@@ -144,9 +144,9 @@ def reaching_run(scenario: str, gains_file: str, initial_error_deg: float = 5.0,
 
 def figure(path, checks: List[LoopCheck], titles: List[str], reaching: Optional[Reaching] = None) -> None:
     """V_i along the loop for each law, the claimed-decrease samples where V_i rose marked."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plots import _plt  # Figure objects: no backend chosen or changed
+
+    plt = _plt()
 
     n = checks[0].V.shape[1]
     cols = len(checks) + (1 if reaching is not None else 0)

@@ -90,10 +90,9 @@ def summarise(table, spec) -> Dict[str, dict]:
 
 def write_maps(table, spec, out_dir) -> Path:
     """Figures (peak_error.png, within_bounds.png, sensitivity.png) and summary.md in out_dir."""
-    import matplotlib
+    from .plots import _plt  # Figure objects: no backend chosen or changed
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _plt()
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
