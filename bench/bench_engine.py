@@ -57,8 +57,10 @@ def cyclictest_hist(text: str):
 
 
 def engine_run(duration: float, insecure: bool, with_cyclictest: bool):
-    exe = Path(sys.executable).parent / "densort-engine"
-    eng = subprocess.Popen([str(exe), "--config", str(densort.data_path("engine/thesis.yaml")), "--lcm-url", URL,
+    # another build's engine (bench/compare_revision.sh): DENSORT_ENGINE_BIN and its own DENSORT_ENGINE_CONFIG
+    exe = os.environ.get("DENSORT_ENGINE_BIN") or Path(sys.executable).parent / "densort-engine"
+    config = os.environ.get("DENSORT_ENGINE_CONFIG") or densort.data_path("engine/thesis.yaml")
+    eng = subprocess.Popen([str(exe), "--config", str(config), "--lcm-url", URL,
                             "--realtime", "--duration", str(duration + 2), "--quiet"] + (["--insecure"] if insecure else []),
                            stderr=subprocess.PIPE, text=True)
     ct = None
