@@ -132,7 +132,7 @@ void Controller::inertia_diagonal(const VectorJ& q, VectorJ& m) noexcept {
 void Controller::integral_action(const VectorJ& q, VectorJ& c) noexcept {
   inertia_diagonal(q, m_keep_);
   c.setZero(n_);
-  for (int i = 0; i < n_; ++i) c(i) = action(i, eps_(i), m_keep_(i));
+  for (int i = 0; i < n_; ++i) c(i) = action(i, eps_(i), m_keep_(i), false);
 }
 
 void Controller::set_integral_action(const VectorJ& q, const VectorJ& c) noexcept {
@@ -141,7 +141,7 @@ void Controller::set_integral_action(const VectorJ& q, const VectorJ& c) noexcep
     eps_(i) = 0.0;
     if (!integrates() || !std::isfinite(c(i))) continue;
     const double m = m_keep_(i);
-    auto f = [&](double x) { return action(i, x, m) - c(i); };
+    auto f = [&](double x) { return action(i, x, m, true) - c(i); };
     double lo = -1.0, hi = 1.0;
     for (int k = 0; k < 80 && f(lo) > 0.0; ++k) lo *= 2.0;
     for (int k = 0; k < 80 && f(hi) < 0.0; ++k) hi *= 2.0;

@@ -184,8 +184,10 @@ class Controller {
   /// What the integral state holds (docs/engine.md, "Switching laws and gains"):
   /// the acceleration [rad/s^2] it applies at zero error, per joint,
   ///   c_i = ki_i eps_i                                                 (PID, 3.5)
-  ///   c_i = ki_i eps_i + alpha_i Y_i + beta_i sgn_delta(Y_i), Y_i = F_eps,i eps_i   (+ VS, 7.1, App. E)
-  /// (a torque-injected VS term, §7.2, divided by M_hat_ii(q)). It is the law's
+  ///   c_i = ki_i eps_i + alpha_i Y_i,  Y_i = F_eps,i eps_i                          (+ VS, 7.1)
+  /// (a torque-injected VS term, §7.2, divided by M_hat_ii(q)); the law taking the
+  /// action over also counts its switching part beta_i sgn_delta(Y_i) (App. E), and so
+  /// finds its own equilibrium eps. It is the law's
   /// estimate of the model's error at rest, and what a switch or a gain change
   /// carries over: eps itself means different things to different laws (a PID
   /// holds a 1 rad/s^2 error with eps = 1/ki, the certified VS law with about
@@ -214,8 +216,10 @@ class Controller {
   void init_gains(const PidGains& pid, const VsGains& vs, bool force) { set_gains(pid, vs, force); }
   /// c_i(eps_i) of integral_action(); `m` is M_hat_ii(q) where
   /// action_needs_inertia() says so (else 1).
-  virtual double action(int i, double eps, double m) const noexcept {
+  /// `switching`: count a switching term's value (where the law takes the action over).
+  virtual double action(int i, double eps, double m, bool switching) const noexcept {
     (void)m;
+    (void)switching;
     return integrates() ? pid_.ki(i) * eps : 0.0;
   }
   virtual bool action_needs_inertia() const noexcept { return false; }

@@ -57,11 +57,17 @@ class CtPid final : public Controller {
   }
 
  protected:
-  double action(int i, double eps, double m) const noexcept override {
+  double action(int i, double eps, double m, bool switching) const noexcept override {
     double c = pid_.ki(i) * eps;  // (3.5)
     if (with_vs_) {
       const double Y = vs_.f_eps(i) * eps;  // Y at zero error (7.1)
-      const double v = vs_.alpha(i) * Y + vs_.beta(i) * Y / (std::abs(Y) + vs_.boundary_layer);  // App. E
+      double v = vs_.alpha(i) * Y;
+      // The switching part beta sgn_delta(Y) (App. E) counts where this law takes the action
+      // over (it then finds its own equilibrium eps, inside the layer), not where it hands it
+      // on: what it holds on average while switching is not a function of eps (with the App. E
+      // layer delta = 1e-13 it is +-beta for any eps != 0; handed on, it made eps = beta/(m ki),
+      // hundreds of rad s, and a switch away from the dissertation's law mid-move faulted 27).
+      if (switching) v += vs_.beta(i) * Y / (std::abs(Y) + vs_.boundary_layer);
       c += vs_.injection == VsInjection::kModel ? v : v / m;
     }
     return c;
