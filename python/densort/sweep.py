@@ -21,9 +21,9 @@ Parquet table (pyarrow), one row per run, as each task completes, and each run
 id is written once: a task whose worker dies is retried by Ray, and its rows
 come back only from the attempt that finished.
 
-    densort sweep SPEC.yaml [--address ray://...|auto] [--num-cpus N] [--batch N] [--out DIR]
+    densort sweep SWEEP.yaml [--address ray://...|auto] [--num-cpus N] [--batch N] [--out DIR]
     densort sweep replay RUN_ID [--dir DIR]        # the run again, compared bit for bit
-    densort sweep tune SPEC.yaml                   # robust tuning (densort.sweep_tune)
+    densort sweep tune SWEEP.yaml                   # robust tuning (densort.sweep_tune)
     densort sweep maps DIR                         # the maps again from a results table
 """
 from __future__ import annotations
@@ -693,9 +693,9 @@ def replay(run_id: str, sweep_dir=None, keep_log: bool = False) -> dict:
 # ------------------------------------------------------------------ CLI
 def add_cli(sub) -> None:
     p = sub.add_parser("sweep", help="Monte-Carlo robustness sweep of the engine on Ray (docs/sweeps.md): "
-                                     "SPEC.yaml | replay RUN_ID | tune SPEC.yaml | maps DIR")
+                                     "SWEEP.yaml | replay RUN_ID | tune SWEEP.yaml | maps DIR")
     p.add_argument("what", help="a sweep spec (YAML), or 'replay', 'tune', 'maps'")
-    p.add_argument("arg", nargs="?", help="replay: RUN_ID; tune: SPEC.yaml; maps: the sweep's folder")
+    p.add_argument("arg", nargs="?", help="replay: RUN_ID; tune: SWEEP.yaml; maps: the sweep's folder")
     p.add_argument("--out", default=None, help="output folder (default out/sweeps/NAME)")
     p.add_argument("--dir", default=None, help="replay: the sweep's folder (default out/sweeps/NAME of the run id)")
     p.add_argument("--address", default=None, help="join this Ray cluster (e.g. 'auto'); default: start one in-process")

@@ -148,7 +148,7 @@ def tune(spec: sw.Spec, out_dir, n_candidates: int = 12, scenarios: Optional[int
 
 def cli_tune(args: argparse.Namespace) -> int:
     if not args.arg:
-        raise ValueError("sweep tune: give a sweep spec (SPEC.yaml)")
+        raise ValueError("sweep tune: give a sweep spec (SWEEP.yaml)")
     spec = sw.load_spec(sw.spec_path(args.arg))
     out = Path(args.out) if args.out else Path("out/sweeps") / f"{spec.name}_tune"
     r = tune(spec, out, n_candidates=args.candidates or 12, scenarios=args.scenarios, address=args.address,
