@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <!--
-  Denso VP6242 — geometry and ESTIMATED inertial parameters (densort, SPEC §1).
+  Denso VP6242 — geometry and ESTIMATED inertial parameters (densort; docs/model.md).
 
   Geometry: all frames parallel to the base at q = 0 (arm straight up), as in the
   public community VP6242 descriptions and Denso's published 280/210/210/75/70 mm.
@@ -8,8 +8,9 @@
 
   INERTIAL PARAMETERS ARE ESTIMATES: no manufacturer data is public. Each link is a
   solid cylinder along its z axis, Izz = m r^2/2, Ixx = Iyy = m (3 r^2 + h^2)/12,
-  with the masses, centres of mass, radii r and lengths h of SPEC §1 (about 13 kg
-  with the base). Replace them with identified values by editing this file (no
+  with the masses, centres of mass, radii r and lengths h of docs/model.md,
+  "Estimated parameters" (about 13 kg with the 3.8 kg base, which is fixed and so
+  carries no inertia here). Replace them with identified values by editing this file (no
   recompilation): every <inertial> is read at start-up.
 
   Limits here are informative; densort takes limits from vp6242_drive.yaml.
