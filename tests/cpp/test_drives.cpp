@@ -493,8 +493,9 @@ TEST(StreamDrive, StaleDuplicateAndCorruptFramesAreNeverUsed) {
     server.send(tx, sizeof tx);
   };
   DriveState st(6);
-  std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  (void)d.read(st);  // drain hello duplicates
+  // The hello thread has joined, so every frame it sent is already in the drive's
+  // socket (a loopback send queues the datagram before it returns): drain them.
+  (void)d.read(st);
   const auto rejected0 = d.stats().rejected;
   send_state(12, 0.12);
   send_state(11, 0.11);        // reordered: older than 12

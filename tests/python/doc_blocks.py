@@ -134,8 +134,8 @@ class Session:
             if pid != sid:
                 _signal(pid, signal.SIGINT)
         deadline = time.monotonic() + timeout
-        while [p for p in _session(sid) if p != sid] and time.monotonic() < deadline:
-            time.sleep(0.05)   # polling for the jobs' exit, not a synchronisation of the test
+        for pid in [p for p in _session(sid) if p != sid]:
+            _wait_exit(pid, deadline - time.monotonic())
         try:
             self.p.stdin.close()
         except (BrokenPipeError, OSError):
@@ -158,6 +158,20 @@ def _session(sid: int) -> List[int]:
         if len(fields) > 3 and int(fields[3]) == sid and fields[0] != "Z":
             out.append(int(d.name))
     return out
+
+
+def _wait_exit(pid: int, timeout: float) -> None:
+    """Wait for the exit of a process that is not our child (a job of the shell),
+    on the event itself: a pidfd becomes readable when the process exits."""
+    import select
+    try:
+        fd = os.pidfd_open(pid)
+    except (ProcessLookupError, OSError):
+        return  # gone already
+    try:
+        select.select([fd], [], [], max(0.0, timeout))
+    finally:
+        os.close(fd)
 
 
 def _signal(pid: int, sig) -> None:

@@ -168,3 +168,17 @@ class Procs:
     def close(self):
         for p in reversed(self.procs):
             self.stop(p)
+
+
+def pace_on_cycles(client, cycles: int = 1, timeout: float = 1.0):
+    """Wait until the engine has run `cycles` more cycles (its signed status, as the
+    client receives it): the engine's own 1 kHz clock paces a flood or a fuzzer, so
+    a test's rate is set by the event it is about, not by a sleep. Returns the
+    status, or None if no such status came within `timeout` s (an engine that is
+    stopping)."""
+    from densort.client import EngineTimeout
+    try:
+        c0 = client.status().cycle
+        return client.wait_for(lambda st: st.cycle >= c0 + cycles, timeout, "the engine's next cycles")
+    except EngineTimeout:
+        return None

@@ -58,7 +58,7 @@ def main(argv):
                         sent += 1
                     except OSError:
                         pass
-                time.sleep(0.0005)
+                time.sleep(0.0005)  # the attack's own timing: forgeries spread over the run, not a wait
         else:
             conns = []
             for k in range(n):  # many connects, each with a forged frame; bare connects held open
@@ -71,7 +71,7 @@ def main(argv):
                     pass
                 if len(conns) > 8:
                     conns.pop(0).close()
-                time.sleep(0.005)
+                time.sleep(0.005)  # the attack's own timing, not a wait
         out["sent"] = sent
     elif what == "states":
         port, n = int(argv[2]), int(argv[3])
@@ -83,7 +83,7 @@ def main(argv):
                 sent += 1
             except OSError:
                 pass
-            time.sleep(0.0005)
+            time.sleep(0.0005)  # the attack's own timing, not a wait
         out["sent"] = sent
     print(json.dumps(out), flush=True)
 

@@ -15,7 +15,7 @@ from densort import auth
 from densort.client import Client, EngineTimeout, Refused
 from densort.lcmtypes import command_t, setpoint_t, status_t
 
-from engine_procs import URL, engine_binary, need_netns
+from engine_procs import URL, engine_binary, need_netns, pace_on_cycles
 
 START = np.radians([0, 0, 90, 0, 0, 0])
 MOVED = np.radians([30, 30, 120, 30, 30, 30])
@@ -170,7 +170,7 @@ def test_a_spoofed_status_does_not_fool_the_client(procs, client):
         while not stop[0]:
             fake.cycle += 1
             client.publish_raw("DENSORT_STATUS", fake.encode())
-            time.sleep(0.001)   # pacing the spoofer at ~1 kHz, not a synchronisation
+            pace_on_cycles(client, 1, 0.1)   # one forgery per real cycle (forgeries never count as one)
     import threading
     th = threading.Thread(target=spoof, daemon=True)
     th.start()

@@ -61,7 +61,11 @@ def test_help_lists_every_verb_in_one_line_and_the_exit_codes():
         assert line is not None and len(line.split()) > 2, f"{v} has no one-line help in --help:\n{out}"
     for code, text in cli.EXIT_CODES.items():
         assert re.search(rf"^\s+{code}\s+{re.escape(text[:30])}", out, re.M), (code, out)
-    assert "SPEC" not in out
+    # every section cited in the help is the dissertation's or a docs/ page's (what users have)
+    for ln in out.splitlines():
+        if "§" in ln:
+            assert "dissertation" in ln or "docs/" in ln, ln
+    assert "../shared" not in out
 
 
 def test_controller_help_lists_every_law_of_the_registry():

@@ -17,7 +17,7 @@ from densort.client import EngineClient, Refused
 from densort.logs import read_log
 from densort.lcmtypes import command_t, gains_t, setpoint_t, status_t
 
-from engine_procs import URL, engine_binary, need_netns
+from engine_procs import URL, engine_binary, need_netns, pace_on_cycles
 
 START = np.radians([0, 0, 90, 0, 0, 0])
 MOVED = np.radians([45, 45, 135, 45, 45, 45])
@@ -144,9 +144,7 @@ def test_hostile_input_is_refused_with_reasons_and_the_engine_keeps_publishing(p
             last_seq = client._send("setpoint", _setpoint(rng.uniform(lo, hi), 0.5))
         if len(cmd_seq) < 2 and time.monotonic() - t0 > 1.5:  # mid-flood, twice: UDP may drop one datagram
             cmd_seq.append(client._send("command", _command(1, 3)))
-        target = t0 + k / 10_000
-        while time.monotonic() < target:
-            time.sleep(0.0002)   # pacing the flood at 10 kHz, not a synchronisation
+        pace_on_cycles(client, 10)   # 100 setpoints per 10 engine cycles: 10 kHz on the engine's clock
     rate = k / (time.monotonic() - t0)
     # a setpoint sent after the flood is the one that wins, with its own reply
     s = client.move(np.radians([5, 5, 95, 5, 5, 5]), 0.5)

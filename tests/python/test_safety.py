@@ -19,7 +19,7 @@ import densort
 from densort.client import Client, Refused
 from densort.lcmtypes import command_t, setpoint_t
 
-from engine_procs import URL, engine_binary, need_netns
+from engine_procs import URL, engine_binary, need_netns, pace_on_cycles
 
 MCAST = ("239.255.76.67", 7667)
 START = np.radians([0, 0, 90, 0, 0, 0])
@@ -144,7 +144,7 @@ def test_reset_in_the_shutdown_window_cannot_clear_fault_25(procs, client):
             except Exception:
                 pass
             states.append(client.status().state)
-            time.sleep(0.002)   # pacing the RESETs, not a synchronisation
+            pace_on_cycles(client, 2, 0.05)   # a RESET every 2 engine cycles, until it has stopped
         assert eng.wait(5) == 0
         last = client.status()
         assert last.state == 4 and last.fault_code == 25, (last.state, last.fault_code)
@@ -237,7 +237,7 @@ def test_fuzzed_client_messages_and_raw_datagrams_never_move_crash_or_stall_the_
                                   int(rng.integers(3)), int(rng.integers(4)), m, ch)
                 u.sendto(d[:65000], MCAST)
             sent += 1
-        time.sleep(0.002)   # pacing the fuzzer, not a synchronisation
+        pace_on_cycles(client, 2)   # a batch every 2 engine cycles; the engine must keep publishing
     s = _alive_and_publishing(client)
     assert s.accepted == before.accepted                         # nothing altered was accepted
     assert not s.moving and np.array_equal(s.target, before.target)
