@@ -484,18 +484,7 @@ Reason Engine::submit_gains(Requester who, const PidGains& pid, const VsGains& v
   }
   GainsIn g{};
   g.who = who;
-  for (int i = 0; i < n_; ++i) {
-    g.kp[i] = pid.kp(i);
-    g.kv[i] = pid.kv(i);
-    g.ki[i] = pid.ki(i);
-    g.f_eps[i] = vs.f_eps(i);
-    g.f_e[i] = vs.f_e(i);
-    g.f_ed[i] = vs.f_ed(i);
-    g.alpha[i] = vs.alpha(i);
-    g.beta[i] = vs.beta(i);
-  }
-  g.boundary_layer = vs.boundary_layer;
-  g.vs_injection = static_cast<std::int8_t>(vs.injection);
+  pack_gains(pid, vs, n_, g);
   if (!gains_.push(g)) return refuse(Reason::kQueueFull), Reason::kQueueFull;
   accepted_.fetch_add(1);
   return Reason::kNone;

@@ -110,6 +110,22 @@ void unpack_gains(const Flat& g, int n, PidGains& pid, VsGains& vs) noexcept {
   vs.boundary_layer = g.boundary_layer;
   vs.injection = static_cast<VsInjection>(g.vs_injection);
 }
+/// The other way: the gains structures into flat per-joint arrays.
+template <class Flat>
+void pack_gains(const PidGains& pid, const VsGains& vs, int n, Flat& g) noexcept {
+  for (int i = 0; i < n; ++i) {
+    g.kp[i] = pid.kp(i);
+    g.kv[i] = pid.kv(i);
+    g.ki[i] = pid.ki(i);
+    g.f_eps[i] = vs.f_eps(i);
+    g.f_e[i] = vs.f_e(i);
+    g.f_ed[i] = vs.f_ed(i);
+    g.alpha[i] = vs.alpha(i);
+    g.beta[i] = vs.beta(i);
+  }
+  g.boundary_layer = vs.boundary_layer;
+  g.vs_injection = static_cast<std::int8_t>(vs.injection);
+}
 
 /// Command ids (lcm_types/densort/command_t.lcm).
 enum class Command : std::int8_t {

@@ -106,19 +106,7 @@ std::int64_t LocalEngine::setpoint(const double* q, int n, double duration) {
 
 std::int64_t LocalEngine::gains(const PidGains& pid, const VsGains& vs, bool force) {
   densort::gains_t m{};
-  const int n = engine_->dof();
-  for (int i = 0; i < n; ++i) {
-    m.kp[i] = pid.kp(i);
-    m.kv[i] = pid.kv(i);
-    m.ki[i] = pid.ki(i);
-    m.f_eps[i] = vs.f_eps(i);
-    m.f_e[i] = vs.f_e(i);
-    m.f_ed[i] = vs.f_ed(i);
-    m.alpha[i] = vs.alpha(i);
-    m.beta[i] = vs.beta(i);
-  }
-  m.boundary_layer = vs.boundary_layer;
-  m.vs_injection = static_cast<std::int8_t>(vs.injection);
+  pack_gains(pid, vs, engine_->dof(), m);
   m.force = force;
   return send(kGainsChannel, m);
 }
