@@ -53,13 +53,23 @@ double Deadlines::settle(std::int64_t& missed) noexcept {
   return late_us;
 }
 
-std::string enter_realtime(int priority) {
+bool lock_memory() noexcept { return mlockall(MCL_CURRENT | MCL_FUTURE) == 0; }
+
+bool enter_fifo(int priority) noexcept {
   sched_param sp{};
   sp.sched_priority = priority;
-  const bool locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
-  const bool fifo = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
+  return pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
+}
+
+std::string realtime_refusal_text(bool locked, bool fifo) {
   if (fifo && locked) return "";
   return std::string(fifo ? "" : "SCHED_FIFO refused") + (!fifo && !locked ? ", " : "") + (locked ? "" : "mlockall refused");
+}
+
+std::string enter_realtime(int priority) {
+  const bool locked = lock_memory();
+  const bool fifo = enter_fifo(priority);
+  return realtime_refusal_text(locked, fifo);
 }
 
 }  // namespace densort

@@ -306,7 +306,7 @@ EngineConfig load_engine_config(const std::string& path) {
   return c;
 }
 
-Engine::Engine(const EngineConfig& cfg)
+Engine::Engine(const EngineConfig& cfg, DriveStart start)
     : n_(cfg.scenario.plant.n),
       dt_(cfg.scenario.dt),
       cfg_(cfg),
@@ -374,12 +374,19 @@ Engine::Engine(const EngineConfig& cfg)
   if (!cfg.excitation.empty())
     excitation_ = std::make_unique<ExcitationTrajectory>(ExcitationTrajectory::load(cfg.excitation, n_));
   plant_.reset(cfg.start_q, VectorJ::Zero(n_));
-  // the drive's lifecycle: configured above (no connection), activated here
-  drive_->activate(cfg.drive.kind == DriveKind::kStream ? cfg.drive.stream.connect_timeout : cfg.drive.bcap.call_timeout * 20);
+  // the drive's lifecycle: configured above (no connection), activated now or by the caller
+  if (start == DriveStart::kNow) activate_drive();
+}
+
+void Engine::activate_drive() {
+  if (activated_) throw std::logic_error("Engine::activate_drive: the drive is already active");
+  drive_->activate(cfg_.drive.kind == DriveKind::kStream ? cfg_.drive.stream.connect_timeout
+                                                         : cfg_.drive.bcap.call_timeout * 20);
   drive_->read(st_);
   st_.fresh = true;
   // The sim plant starts at start_q; a remote robot is where it is.
-  cycle_->reset(st_.q, cfg.drive.kind == DriveKind::kSim ? cfg.start_q : st_.q);
+  cycle_->reset(st_.q, cfg_.drive.kind == DriveKind::kSim ? cfg_.start_q : st_.q);
+  activated_ = true;
 }
 
 Engine::~Engine() {
@@ -561,6 +568,7 @@ void Engine::apply_command(const CommandIn& c) noexcept {
 }
 
 void Engine::step(double t, std::int64_t utime) noexcept {
+  if (!activated_) return;  // no drive to read or command yet
   // 1. hand-off: a new network (pointer swap), commands (FIFO), stops
   //    (counters, never queued), the lease, the newest gains and setpoint.
   if (NeuralInverseModel* nm = nn_pending_.load(std::memory_order_acquire)) {

@@ -269,7 +269,8 @@ int load_key(const Args& args, auth::Key& key) {
   return -1;
 }
 
-/// LCM and the engine (which connects its drive). -1 to go on, else 3, 5, 4 or 2.
+/// LCM and the engine, its drive configured but not yet active (main activates
+/// it right before the loop's first cycle). -1 to go on, else 3, 5 or 2.
 int open_lcm_and_engine(const Args& args, const EngineConfig& cfg, lcm::LCM& lcm, std::unique_ptr<Engine>& engine) {
   if (!lcm.good()) {
     std::fprintf(stderr,
@@ -287,10 +288,7 @@ int open_lcm_and_engine(const Args& args, const EngineConfig& cfg, lcm::LCM& lcm
     return 5;
   }
   try {
-    engine = std::make_unique<Engine>(cfg);
-  } catch (const std::runtime_error& e) {
-    std::fprintf(stderr, "densort-engine: drive unavailable: %s\n", e.what());
-    return 4;
+    engine = std::make_unique<Engine>(cfg, Engine::DriveStart::kDeferred);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "densort-engine: config refused: %s\n", e.what());
     return 2;
@@ -461,6 +459,15 @@ int main(int argc, char** argv) {
   } catch (const std::invalid_argument& e) {
     std::fprintf(stderr, "densort-engine: --clock virtual: %s\n", e.what());
     return 2;
+  }
+  // The drive last, so that nothing of the process's own set-up runs between
+  // the controller's entry into slave mode (its watchdog armed) and the first
+  // cycle's target (ros2_control's order: configure, then activate, then run).
+  try {
+    engine->activate_drive();
+  } catch (const std::runtime_error& e) {
+    std::fprintf(stderr, "densort-engine: drive unavailable: %s\n", e.what());
+    return 4;
   }
   const std::int64_t t0_us = realtime_us();
   loop->start();

@@ -36,6 +36,11 @@ Loop::Loop(Engine& engine, LoopOptions opt) : engine_(engine), opt_(opt) {
       throw std::invalid_argument("a virtual clock needs the in-process drive (sim); this drive is paced by the robot");
     opt_.clock = ClockKind::kDrive;
   }
+  // Memory now, on the caller's thread: densort-engine builds the loop before it
+  // activates the drive, so the milliseconds of populating every page fall
+  // before the controller's watchdog runs, not between slave mode and the
+  // first target. SCHED_FIFO is the RT thread's own, in run().
+  if (opt_.realtime) locked_ = lock_memory();
 }
 
 Loop::~Loop() {
@@ -47,6 +52,7 @@ Loop::~Loop() {
 
 void Loop::start() {
   if (thread_.joinable()) throw std::logic_error("Loop::start: already running");
+  if (!engine_.drive_active()) throw std::logic_error("Loop::start: the engine's drive is not active (Engine::activate_drive)");
   thread_ = std::thread([this] { run(); });
 }
 
@@ -56,7 +62,7 @@ void Loop::join() {
 
 void Loop::run() noexcept {
   if (opt_.realtime) {
-    realtime_why_ = enter_realtime(80);
+    realtime_why_ = realtime_refusal_text(locked_, enter_fifo(80));
     realtime_ok_.store(realtime_why_.empty());
   }
   realtime_known_.store(true, std::memory_order_release);

@@ -25,6 +25,7 @@
 #include "densort/drives/stream_drive.hpp"
 #include "densort/drives/stream_frame.hpp"
 #include "densort/engine.hpp"
+#include "densort/loop.hpp"
 
 namespace densort::test {
 extern std::atomic<long> g_lock_count;
@@ -771,4 +772,44 @@ TEST(RealTime, BcapDriveAndEngineAllocateAndLockNothingOverASocket) {
     EXPECT_GE(fc.moves.load(), 1500 / per - 2);
     EXPECT_EQ(eng.drive().stats().consecutive_misses, 0);
   }
+}
+
+// The drive's lifecycle (ros2_control's configure, then activate): an engine
+// built with DriveStart::kDeferred has not spoken to the controller, so slave
+// mode (and the controller's watchdog) starts only at activate_drive(), which
+// densort-engine calls after its own set-up, right before the first cycle.
+// Before it, step() does nothing and a Loop refuses to start.
+TEST(BcapDrive, TheEngineEntersSlaveModeOnlyWhenItsDriveIsActivated) {
+  FakeController fc(false);
+  EngineConfig cfg = load_engine_config(std::string(DENSORT_DATA_DIR) + "/engine/bcap.yaml");
+  cfg.drive.bcap.port = fc.link.port();
+  cfg.drive.bcap.current_readback = false;  // the fake answers a bare array
+  Engine eng(cfg, Engine::DriveStart::kDeferred);
+  EXPECT_FALSE(eng.drive_active());
+  EXPECT_EQ(fc.answered.load(), 0);  // with kNow the constructor returns only after the set-up's replies
+  eng.step(0.0, 0);
+  StatusSample s;
+  EXPECT_EQ(eng.cycles(), 0);
+  EXPECT_FALSE(eng.pop_status(s));
+  EXPECT_EQ(fc.answered.load(), 0);
+  {
+    LoopOptions lo;
+    lo.clock = ClockKind::kVirtual;
+    Loop loop(eng, lo);
+    EXPECT_THROW(loop.start(), std::logic_error);
+  }
+  eng.activate_drive();
+  EXPECT_TRUE(eng.drive_active());
+  const long setup = fc.answered.load();
+  EXPECT_GE(setup, 8);  // Service_Start ... slvChangeMode
+  EXPECT_EQ(fc.moves.load(), 0);
+  EXPECT_THROW(eng.activate_drive(), std::logic_error);
+  eng.step(0.0, 0);  // the first cycle sends the first target
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(2);
+  while (fc.moves.load() < 1 && std::chrono::steady_clock::now() < until) std::this_thread::yield();
+  EXPECT_EQ(fc.moves.load(), 1);
+  EXPECT_EQ(eng.cycles(), 1);
+  const std::vector<std::string> got = fc.calls();
+  ASSERT_GE(got.size(), 2u);
+  EXPECT_EQ(got.back(), "slvChangeMode");  // slave mode was the set-up's last call before the first target
 }

@@ -183,6 +183,7 @@ nlohmann::ordered_json BcapServer::stats() const {
           {"watchdog_trip_tick", c_.watchdog_trip_tick},
           {"last_request_tick", c_.last_request_tick},
           {"last_move_tick", c_.last_move_tick},
+          {"first_move_wait_ms", c_.first_move_wait_ticks < 0 ? -1.0 : c_.first_move_wait_ticks * dt_ * 1e3},
           {"arm_refusals", c_.arm_refusals},
           {"bad_format", c_.bad_format},
           {"clients_refused", c_.clients_refused},

@@ -111,6 +111,9 @@ class BcapServer {
     std::uint64_t speed_errors = 0, clear_errors = 0, mode_changes = 0, motor_cmds = 0, unknown = 0;
     std::uint64_t retries = 0, watchdog_trips = 0, arm_refusals = 0, bad_format = 0, clients_refused = 0;
     std::int64_t last_request_tick = -1, watchdog_trip_tick = -1, last_move_tick = -1;
+    // entry into slave mode -> its first slvMove: how long the controller's
+    // watchdog waited for the client's first target (the longest over entries)
+    std::int64_t slave_entry_tick = -1, first_move_wait_ticks = -1;
   } c_;
   // Clients (UDP: one per address; TCP: the one connection). Each has its last
   // reply, for Denso's retry rule: a request whose reserved field (or, if 0,

@@ -1,4 +1,5 @@
 // Slave mode and its buffer (bcap_server.hpp).
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -32,6 +33,7 @@ void BcapServer::change_mode(const bcap::Packet& p, std::int32_t param) noexcept
   qd_t_.setZero();
   qd_t_prev_.setZero();
   have_target_ = true;
+  c_.slave_entry_tick = tick_;
   event(o_, "bcap_slave_entered mode=0x%x", static_cast<unsigned>(param));
   return reply(p, bcap::kSOk);
 }
@@ -48,6 +50,10 @@ void BcapServer::slv_move(const bcap::Packet& p) noexcept {
   if (slave_mode_ == kNoSlave) return reply(p, bcap::kENotSlave);
   if (o_.rc8 && arm_owner_ != cur_client_) return reply(p, bcap::kENotTakeArm);
   c_.last_move_tick = tick_;
+  if (c_.slave_entry_tick >= 0) {  // the first target since slave mode was entered
+    c_.first_move_wait_ticks = std::max(c_.first_move_wait_ticks, tick_ - c_.slave_entry_tick);
+    c_.slave_entry_tick = -1;
+  }
   if (slave_mode_ == 1) {  // one slot, overwritten
     std::memcpy(slot_, v, sizeof slot_);
     slot_new_ = true;

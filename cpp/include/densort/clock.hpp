@@ -50,4 +50,13 @@ class Deadlines {
 /// refused ("SCHED_FIFO refused", "mlockall refused", or both).
 std::string enter_realtime(int priority = 80);
 
+/// The two halves of enter_realtime(), for a caller that locks memory early
+/// (the Loop's constructor: before the drive is activated, so that populating
+/// the pages does not delay the first cycle) and enters SCHED_FIFO on the RT
+/// thread itself. Each returns true when it took effect.
+bool lock_memory() noexcept;
+bool enter_fifo(int priority = 80) noexcept;
+/// What realtime refusal text enter_realtime() gives for these two results.
+std::string realtime_refusal_text(bool locked, bool fifo);
+
 }  // namespace densort

@@ -182,9 +182,22 @@ struct StatusSample {
 
 class Engine {
  public:
-  /// Builds the controllers and connects the drive (remote drives: blocks
-  /// until the RC7M side answers; throws std::runtime_error if it does not).
-  explicit Engine(const EngineConfig& cfg);
+  /// When the drive is activated. The drive's lifecycle follows ros2_control's
+  /// hardware interface: configured (no connection) when the engine is built,
+  /// activated (connected, set up, commanding) just before the loop's first cycle.
+  enum class DriveStart { kNow, kDeferred };
+  /// Builds the controllers and configures the drive; with DriveStart::kNow
+  /// (the default: the in-process Engine, tests) it also calls activate_drive().
+  explicit Engine(const EngineConfig& cfg, DriveStart start = DriveStart::kNow);
+  /// Connects the drive, runs its set-up sequence (b-CAP: motors on, into
+  /// slave mode, whose watchdog then runs), takes the start pose and resets the
+  /// controllers on it. Blocks until the remote side answers; throws
+  /// std::runtime_error if it does not. Not RT; once (std::logic_error after).
+  /// Call it right before the first step(): engine_main does, after its own
+  /// set-up, so the controller's watchdog waits one cycle for the first
+  /// target, not for the process's start-up (docs/engine.md, "Threads").
+  void activate_drive();
+  bool drive_active() const noexcept { return activated_; }
 
   int dof() const noexcept { return n_; }
   double dt() const noexcept { return dt_; }
@@ -224,7 +237,8 @@ class Engine {
   const EngineConfig& config() const noexcept { return cfg_; }
 
   // ---- RT thread ----
-  /// One cycle at engine time t [s] (utime for status). RT-safe.
+  /// One cycle at engine time t [s] (utime for status). RT-safe. Before
+  /// activate_drive() it does nothing (no cycle is counted).
   void step(double t, std::int64_t utime) noexcept;
   /// Timing of the last cycle, recorded into the status sample. RT-safe.
   void set_timing(double wake_us, double compute_us) noexcept {
@@ -275,6 +289,7 @@ class Engine {
   bool have_last_target_ = false;
   double wake_us_ = 0, compute_us_ = 0;
   bool stopping_ = false;
+  bool activated_ = false;  // activate_drive() ran (written before the RT thread starts)
   // hand-off. Setpoints and gains: FIFOs, drained every cycle; the newest
   // applies and the older ones are answered kSuperseded (each request gets
   // one answer). Commands: a FIFO, applied in order. Stops: counters.

@@ -73,6 +73,7 @@ class Loop {
   std::atomic<bool> stop_flag_{false}, done_{false}, realtime_ok_{false}, realtime_known_{false};
   std::atomic<std::int64_t> missed_{0};
   std::string realtime_why_;
+  bool locked_ = false;  // mlockall took effect (the constructor's)
   std::thread thread_;
 };
 
