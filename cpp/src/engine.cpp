@@ -402,7 +402,8 @@ Reason Engine::submit_network(Requester who, const std::string& path) {
   InverseModel* old = nullptr;
   while (nn_retired_.pop(old))
     if (old != nn_initial_.get()) delete static_cast<NeuralInverseModel*>(old);
-  if (!cycle_->has_controller(ControllerKind::kNnVs)) return refuse(Reason::kBadNetwork), Reason::kBadNetwork;
+  // no NN + VS law to swap into: the config named no network (docs/nn.md)
+  if (!cycle_->has_controller(ControllerKind::kNnVs)) return refuse(Reason::kNoNetworkLaw), Reason::kNoNetworkLaw;
   std::unique_ptr<NeuralInverseModel> m;
   try {
     m = NeuralInverseModel::load(path, n_);  // a regular file of at most 16 MB (yaml_load_file)

@@ -40,6 +40,7 @@ const char* to_string(Reason r) noexcept {
     case Reason::kShuttingDown: return "engine shutting down";
     case Reason::kSuperseded: return "superseded by a newer request";
     case Reason::kWrongInstance: return "addressed to another engine instance";
+    case Reason::kNoNetworkLaw: return "no NN + VS law here (the engine config names no network)";
   }
   return "unknown";
 }
@@ -80,6 +81,7 @@ const char* name(Reason r) noexcept {
     case Reason::kShuttingDown: return "shutting_down";
     case Reason::kSuperseded: return "superseded";
     case Reason::kWrongInstance: return "wrong_instance";
+    case Reason::kNoNetworkLaw: return "no_network_law";
   }
   return "unknown";
 }

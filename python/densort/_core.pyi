@@ -720,6 +720,7 @@ class Reason(enum.IntEnum):
     NOT_FINITE = 3
     NOT_LEASE_HOLDER = 16
     NOT_ON_THIS_DRIVE = 13
+    NO_NETWORK_LAW = 36
     OLD_VERSION = 31
     OUT_OF_LIMITS = 4
     QUEUE_FULL = 10

@@ -513,7 +513,7 @@ class Client:
         """Ask the engine to load a new weight file for NN + VS (``densort nn train``'s .json;
         a path on the engine's machine, made absolute here); swapped in atomically once loaded
         and timed. Returns the reply. Raises ValueError (path too long), Refused (bad_network,
-        network_too_slow), EngineTimeout."""
+        network_too_slow, no_network_law: the engine's config names no network), EngineTimeout."""
         path = os.path.abspath(str(path))
         raw = path.encode()
         if len(raw) >= 1024:

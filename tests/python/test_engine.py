@@ -279,6 +279,16 @@ def test_nn_vs_selectable_and_network_swapped_at_run_time(procs, client, tmp_pat
     assert end.state in (1, 2) and np.isfinite(end.tau_cmd).all()
 
 
+def test_a_network_for_an_engine_without_the_nn_law_names_that_cause():
+    """An engine whose config names no network has no NN + VS law to swap a
+    network into: the refusal says that (no_network_law), not "file refused",
+    which would send the user to inspect a file that is fine."""
+    with densort.Engine("engine/thesis.yaml") as eng:
+        with pytest.raises(Refused, match="no NN \\+ VS law") as err:
+            eng.load_network(densort.data_path("nn/default.json"))
+        assert err.value.code == densort.reasons.CODES["no_network_law"]
+
+
 # ---------------------------------------------------------------- the CLI verbs, as a user types them
 @need_netns
 def test_cli_verbs_drive_the_engine(procs, tmp_path):

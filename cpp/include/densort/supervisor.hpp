@@ -40,7 +40,7 @@ enum class Reason : std::int32_t {
   kNotAllowedNow = 9,      ///< e.g. a setpoint while PAUSED, FAULT or ESTOP
   kQueueFull = 10,         ///< the command queue to the RT thread is full
   kWrongJointCount = 11,   ///< njoints in a message does not match the robot
-  kBadNetwork = 12,        ///< network file unreadable, corrupt or mismatched (or no NN controller configured)
+  kBadNetwork = 12,        ///< network file unreadable, corrupt or mismatched
   kNotOnThisDrive = 13,    ///< a torque controller on a position-only drive (b-CAP slave mode), or the reverse
   kUnauthenticated = 14,   ///< no valid MAC under the engine's key (docs/engine.md, authentication)
   kReplayed = 15,          ///< seq not newer than the client's last, or the message is stale
@@ -64,6 +64,7 @@ enum class Reason : std::int32_t {
   kShuttingDown = 33,       ///< the engine is stopping (after a signal): the stop is final
   kSuperseded = 34,         ///< a newer request of the same kind replaced it before the loop took it
   kWrongInstance = 35,      ///< addressed to another engine instance (a restarted engine, or another one)
+  kNoNetworkLaw = 36,       ///< a network was sent, but this engine has no NN + VS law (its config names no network)
 };
 /// Every code, for tables and the Python mirror (densort.reasons).
 inline constexpr Reason kAllReasons[] = {
@@ -74,7 +75,8 @@ inline constexpr Reason kAllReasons[] = {
     Reason::kLeaseBusy, Reason::kBeyondMotionLimits, Reason::kNetworkTooSlow, Reason::kJointLimit,
     Reason::kVelocityLimit, Reason::kNonFiniteState, Reason::kDriveFault, Reason::kEstopCommand, Reason::kSignal,
     Reason::kDriveLinkLost, Reason::kFollowingError, Reason::kForceNotPermitted, Reason::kOldVersion,
-    Reason::kTooManyClients, Reason::kShuttingDown, Reason::kSuperseded, Reason::kWrongInstance};
+    Reason::kTooManyClients, Reason::kShuttingDown, Reason::kSuperseded, Reason::kWrongInstance,
+    Reason::kNoNetworkLaw};
 /// Short identifier of a reason ("joint_limit", ...), for enums and logs.
 const char* name(Reason r) noexcept;
 const char* to_string(Reason r) noexcept;
