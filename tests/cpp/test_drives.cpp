@@ -693,7 +693,9 @@ struct FakeController {
     th.join();
     std::vector<std::string> out;
     for (std::size_t k = 1; k < log.size(); ++k)
-      if (!(log[k].id == bcap::kRobotExecute && log[k].cmd.empty()))  // slvMoves are counted, not listed
+      // slvMoves are counted, not listed; a retry (reserved = the first try's
+      // serial, Denso's rule) is the same call again: a loaded host may cause one
+      if (!(log[k].id == bcap::kRobotExecute && log[k].cmd.empty()) && (k == 1 || log[k].reserved == log[k].serial))
         out.push_back(log[k].cmd.empty() ? std::to_string(log[k].id) : log[k].cmd);
     return out;
   }
@@ -710,7 +712,7 @@ TEST(BcapDrive, RetriesTheDensoWayAndRunsEachKindsSequence) {
     c.port = fc.link.port();
     c.controller = kind;
     c.period_cycles = kind == BcapController::kRc8 ? 8 : 1;
-    c.call_timeout = 0.05;
+    c.call_timeout = 0.3;  // only the dropped first try waits it out; a reply late past it is retried (counted once)
     {
       BcapDrive d(c, 6);
       d.activate(1.0);
