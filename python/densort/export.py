@@ -73,9 +73,10 @@ SCHEMAS: Dict[str, dict] = {
         "last_refusal": _INT, "refusal": _STR, "refusals": _INT, "accepted": _INT, "controller": _INT,
         "controller_name": _STR, "moving": _BOOL, "saturated": _BOOL, "blending": _BOOL, "move_duration": _NUM,
         "last_setpoint_seq": _INT, "last_command_seq": _INT, "lease_holder": _INT, "lease_left_ms": _NUM,
-        "authenticated": _BOOL, "instance": _INT,
+        "authenticated": _BOOL, "instance": _INT, "instance_text": _STR, "lease_holder_text": _STR,
     }, "densort.Supervisor", "the engine's supervisor (docs/engine.md): states 1 HOLDING, 2 TRACKING, 3 PAUSED, "
-                             "4 FAULT, 5 ESTOP; reason codes as densort.reasons"),
+                             "4 FAULT, 5 ESTOP; reason codes as densort.reasons; instance_text and "
+                             "lease_holder_text: the 64-bit ids in decimal, exact where JSON numbers are doubles"),
     "densort.DriveLink": _obj({
         "timestamp": _TIME, "cycle": _INT, "drive": _STR, "fresh": _BOOL, "rtt_us": _NUM, "misses": _INT,
         "missed": _INT, "lost": _INT, "received": _INT, "rejected": _INT, "resends": _INT, "error": _INT,
@@ -85,7 +86,7 @@ SCHEMAS: Dict[str, dict] = {
         "timestamp": _TIME, "cycles": _INT, "overruns": _INT, "status_dropped": _INT,
         "wake_p50_us": _NUM, "wake_p99_us": _NUM, "wake_p999_us": _NUM, "wake_max_us": _NUM,
         "compute_p50_us": _NUM, "compute_p99_us": _NUM, "compute_max_us": _NUM,
-        "realtime": _BOOL, "virtual_clock": _BOOL, "instance": _INT,
+        "realtime": _BOOL, "virtual_clock": _BOOL, "instance": _INT, "instance_text": _STR,
     }, "densort.LoopTiming", "RT loop timing (timing_t, about 2 Hz): wake-up latency after the deadline and "
                              "compute time [us], cumulative overruns"),
     "densort.SupervisorEvent": _obj({
@@ -194,7 +195,10 @@ class StatusEncoder:
                 "move_duration": _n(s.move_duration), "last_setpoint_seq": int(s.last_setpoint_seq),
                 "last_command_seq": int(s.last_command_seq), "lease_holder": int(s.lease_holder),
                 "lease_left_ms": _n(s.lease_left_ms), "authenticated": bool(s.authenticated),
-                "instance": int(s.instance)}
+                "instance": int(s.instance),
+                # JavaScript (Foxglove) reads JSON numbers as doubles: 53 bits. The ids are 64-bit
+                # random numbers, so each also goes as its exact decimal text.
+                "instance_text": str(int(s.instance)), "lease_holder_text": str(int(s.lease_holder))}
 
     def drive(self, s) -> dict:
         from .reasons import DRIVES
@@ -254,6 +258,7 @@ class StatusEncoder:
         d = {k: (int(v) if isinstance(v, (int, np.integer)) and not isinstance(v, bool) else v) for k, v in d.items()}
         d["realtime"], d["virtual_clock"] = bool(m.realtime), bool(m.virtual_clock)
         d["timestamp"] = _t(m.utime)
+        d["instance_text"] = str(int(m.instance))
         return d
 
 

@@ -105,6 +105,9 @@ def test_a_converted_mcap_file_has_the_logs_messages_and_values(engine_log, tmp_
     np.testing.assert_array_equal([s["state"] for s in sv], st["state"])
     np.testing.assert_array_equal([s["refusals"] for s in sv], st["refusals"])
     np.testing.assert_array_equal([s["fault_code"] for s in sv], st["fault_code"])
+    # the 64-bit ids, also as exact text: what a JavaScript viewer (53-bit doubles) reads unrounded
+    assert [int(s["instance_text"]) for s in sv] == [int(v) for v in st["instance"]]
+    assert [int(s["lease_holder_text"]) for s in sv] == [int(v) for v in st["lease_holder"]]
     dr = [json.loads(m.data) for _, m in msgs["/densort/drive"]]
     np.testing.assert_array_equal([d["fresh"] for d in dr], st["drive_fresh"].astype(bool))
     tj = [json.loads(m.data) for _, m in msgs["/densort/timing"]]
