@@ -5,13 +5,18 @@ run with the system's Python, without the densort package or its key.
 usage: rc7m_attacker.py bind udp|tcp PORT          try to bind the link's port
        rc7m_attacker.py forge udp|tcp PORT N       N command frames (motor on, 0.6 A on J1), v1 and v2
        rc7m_attacker.py states PORT N              N state frames to an engine's UDP port
-Prints one JSON line with what it managed."""
+Prints one JSON line with what it managed.
+
+The attack is paced by the engine it attacks: one burst per status message the
+engine multicasts (LCM's group, readable by anyone on the host), so the
+forgeries are spread over the engine's own cycles ("cycles_seen" in its line).
+If no status comes within a second it goes on unpaced."""
 import json
 import os
 import socket
 import struct
 import sys
-import time
+import select
 import zlib
 
 
@@ -33,6 +38,36 @@ def _v2_state(seq):
     return body + os.urandom(32)
 
 
+class Cycles:
+    """The engine's status datagrams on LCM's default group (udpm://239.255.76.67:7667):
+    wait() returns at the next one (each is one engine cycle); after a second
+    without one, at once from then on (no engine to pace on)."""
+
+    def __init__(self, group="239.255.76.67", port=7667):
+        self.s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        if hasattr(socket, "SO_REUSEPORT"):
+            self.s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+        self.s.bind(("", port))
+        mreq = struct.pack("4s4s", socket.inet_aton(group), socket.inet_aton("0.0.0.0"))
+        self.s.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, mreq)
+        self.s.setblocking(False)
+        self.seen = 0
+        self.silent = False
+
+    def wait(self, cycles=1):
+        for _ in range(cycles):
+            if self.silent or not select.select([self.s], [], [], 1.0)[0]:
+                self.silent = True
+                return
+            try:
+                while True:  # everything queued counts once: the next cycle is what is waited for
+                    self.s.recv(65536)
+                    self.seen += 1
+            except BlockingIOError:
+                pass
+
+
 def main(argv):
     what = argv[1]
     out = {"uid": os.getuid()}
@@ -48,7 +83,7 @@ def main(argv):
             out["error"] = e.strerror
     elif what == "forge":
         kind, port, n = argv[2], int(argv[3]), int(argv[4])
-        sent = 0
+        sent, cycles = 0, Cycles()
         if kind == "udp":
             s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             for k in range(n):
@@ -58,7 +93,7 @@ def main(argv):
                         sent += 1
                     except OSError:
                         pass
-                time.sleep(0.0005)  # the attack's own timing: forgeries spread over the run, not a wait
+                cycles.wait()  # one pair per engine cycle: forgeries spread over the run
         else:
             conns = []
             for k in range(n):  # many connects, each with a forged frame; bare connects held open
@@ -71,20 +106,20 @@ def main(argv):
                     pass
                 if len(conns) > 8:
                     conns.pop(0).close()
-                time.sleep(0.005)  # the attack's own timing, not a wait
-        out["sent"] = sent
+                cycles.wait(5)
+        out["sent"], out["cycles_seen"] = sent, cycles.seen
     elif what == "states":
         port, n = int(argv[2]), int(argv[3])
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        sent = 0
+        sent, cycles = 0, Cycles()
         for k in range(n):
             try:
                 s.sendto(_v2_state(10**6 + k), ("127.0.0.1", port))
                 sent += 1
             except OSError:
                 pass
-            time.sleep(0.0005)  # the attack's own timing, not a wait
-        out["sent"] = sent
+            cycles.wait()
+        out["sent"], out["cycles_seen"] = sent, cycles.seen
     print(json.dumps(out), flush=True)
 
 

@@ -627,11 +627,11 @@ def test_another_user_cannot_take_over_feed_or_drop_the_stream_link(procs, clien
     bound = _attack("bind", transport, sport)
     assert not bound["bound"], bound                               # the port is not shared
     forged = _attack("forge", transport, sport, 300 if transport == "udp" else 40)
-    assert forged["sent"] > 0
+    assert forged["sent"] > 0 and forged["cycles_seen"] > 0       # spread over the engine's cycles
     fed = None
     if transport == "udp":
         fed = _attack("states", _engine_udp_port(sport), 1000)   # spoofed states at the engine's own port
-        assert fed["sent"] == 1000
+        assert fed["sent"] == 1000 and fed["cycles_seen"] > 0
     c_end = client.status().cycle
     after = client.wait_for(lambda s: s.cycle >= c_end + 300, 5.0)   # 300 cycles after the attacks
     assert eng.poll() is None
