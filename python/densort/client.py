@@ -331,15 +331,7 @@ class Client:
         channel = channel or CHANNELS[kind]
         self._last_sent = time.monotonic()  # any message from the holder keeps the lease
         with self._send_lock:
-            msg.utime = time.time_ns() // 1000
-            msg.client_id = self.client_id
-            msg.seq = self._next_seq()
-            msg.instance = self.instance
-            msg.engine_time_ms = st.engine_time_ms
-            msg.mac = bytes(auth.MAC_BYTES)
-            data = msg.encode()
-            if self._key is not None:
-                data = data[:-auth.MAC_BYTES] + auth.sign(self._key, channel, data[:-auth.MAC_BYTES])
+            data = self._seal(channel, msg, st, self._next_seq())
             self._lc.publish(channel, data)
             return msg.seq
 
@@ -529,10 +521,15 @@ class Client:
 
     def sign(self, channel: str, msg, seq: Optional[int] = None) -> bytes:
         """Encode `msg` with this client's trailer and MAC (for tests that replay or alter bytes)."""
-        st = self.status()
+        return self._seal(channel, msg, self.status(), self._next_seq() if seq is None else seq)
+
+    def _seal(self, channel: str, msg, st, seq: int) -> bytes:
+        """The authentication trailer (docs/engine.md, "Authentication and authority"):
+        time, client id, seq, the engine's instance and time, then the MAC over the
+        channel and every byte before it (left zero when insecure)."""
         msg.utime = time.time_ns() // 1000
         msg.client_id = self.client_id
-        msg.seq = self._next_seq() if seq is None else seq
+        msg.seq = seq
         msg.instance = self.instance
         msg.engine_time_ms = st.engine_time_ms
         msg.mac = bytes(auth.MAC_BYTES)
