@@ -535,14 +535,19 @@ def _progress(iterable, desc, total=None, quiet=False):
 
 
 def _adam_fit(torch, params, batch_loss, val_loss, snapshot, n: int, epochs: int, lr: float, batch: int, seed: int,
-              desc: str, quiet: bool):
+              desc: str, quiet: bool, keep_start: bool = False):
     """Mini-batch Adam with cosine learning-rate decay over `epochs`; after each
     epoch the validation loss, and the snapshot of the best epoch is returned
-    (early stopping by selection). Deterministic for a seed."""
+    (early stopping by selection). keep_start (a warm start): the starting weights
+    are a candidate too, so fine-tuning never returns a net worse on the validation
+    set than the one it started from. Deterministic for a seed."""
     opt = torch.optim.Adam(params, lr=lr)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, epochs)
     g = torch.Generator().manual_seed(seed)
     best, best_state = np.inf, None
+    if keep_start:
+        with torch.no_grad():
+            best, best_state = float(val_loss()), snapshot()
     bar = _progress(range(epochs), desc, quiet=quiet)
     for _ in bar:
         perm = torch.randperm(n, generator=g)
@@ -693,9 +698,40 @@ def _train_thesis_net(torch, X, Y, sizes, acts, lr, method, epochs, seed, quiet,
                    "input_offset": xo, "input_scale": xs, "output_scale": 1.0 / ys, "output_offset": yo}
 
 
+def _load_layers(torch, model, spec: dict) -> None:
+    """Copy a weight file's layers (spec["layers"]) into `model` (an _make_mlp of the same sizes)."""
+    if len(spec["layers"]) != len(model.layers):
+        raise ValueError(f"the warm-start network has {len(spec['layers'])} layers, expected {len(model.layers)}")
+    with torch.no_grad():
+        for L, lay in zip(model.layers, spec["layers"]):
+            W, b = torch.tensor(lay["weight"]), torch.tensor(lay["bias"])
+            if W.shape != L.weight.shape or b.shape != L.bias.shape:
+                raise ValueError(f"the warm-start network's layer is {tuple(W.shape)}, expected {tuple(L.weight.shape)}")
+            L.weight.copy_(W)
+            L.bias.copy_(b)
+
+
+def _warm_start(init, arch: str) -> dict:
+    """The weight file to start from (its dict, or a path to it), checked: one network of `arch`."""
+    w = json.loads(Path(init).read_text()) if isinstance(init, (str, Path)) else init
+    if w.get("format") != "densort-nn" or w.get("version") != FILE_VERSION:
+        raise ValueError(f"warm start: not a densort-nn version {FILE_VERSION} weight file")
+    if w.get("architecture") != arch or len(w.get("networks", ())) != 1:
+        raise ValueError(f"warm start: the file's architecture is '{w.get('architecture')}', not '{arch}' "
+                         f"(a warm start keeps the architecture)")
+    return w
+
+
 def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int] = None, quiet: bool = False,
-          width: int = 64, q_joints: Optional[List[int]] = None, method: str = "gd") -> dict:
+          width: int = 64, q_joints: Optional[List[int]] = None, method: str = "gd", init=None,
+          lr: Optional[float] = None) -> dict:
     """Train; returns the weight-file dict (see export). Deterministic for a seed.
+    init (default and rigid): a weight file (its dict or path) to start from, a warm
+    start: its architecture, width, inputs and its normalisation of inputs and outputs
+    are kept (the weights mean what they meant), its weights are the first epoch's
+    start, and they stay a candidate of the early stopping (the result is never worse
+    on this data's validation split than `init`). lr: Adam's initial learning rate
+    (default 3e-3 default, 2e-3 rigid; a tenth of that for a warm start).
     method (thesis only): "gd", the dissertation's plain gradient descent at its
     learning rates, or "lm", Levenberg-Marquardt (:func:`_train_thesis_net`).
     q_joints (rigid only): the joints whose angle the net sees; default 2..6 (0-based
@@ -712,6 +748,11 @@ def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int
     q, qd, qdd, tau = (data[k] for k in ("q", "qd", "qdd", "tau"))
     networks = []
     t0 = time.perf_counter()
+    if init is not None and arch == "thesis":
+        raise ValueError("warm start: the thesis nets are trained as the dissertation did, from their initialisation")
+    start = _warm_start(init, arch) if init is not None else None
+    warm = start["networks"][0] if start is not None else None
+    scale_lr = 0.1 if warm is not None else 1.0
     if arch == "thesis":
         for joints, sizes, acts, lr in THESIS_NETS:
             X = np.concatenate([q[:, joints], qd[:, joints], qdd[:, joints]], axis=1)
@@ -723,30 +764,49 @@ def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int
             networks.append(spec)
     elif arch == "default":
         X = _features_default(q, qd, qdd)
-        xm, xsd = X[tr].mean(0), X[tr].std(0) + 1e-9
-        ym, ysd = tau[tr].mean(0), tau[tr].std(0) + 1e-9
+        if warm is not None:   # the file's normalisation: out = (y - ... ) as it was trained
+            xm, xsd = np.asarray(warm["input_offset"]), 1.0 / np.asarray(warm["input_scale"])
+            ym, ysd = np.asarray(warm["output_offset"]), np.asarray(warm["output_scale"])
+        else:
+            xm, xsd = X[tr].mean(0), X[tr].std(0) + 1e-9
+            ym, ysd = tau[tr].mean(0), tau[tr].std(0) + 1e-9
         Xt = torch.tensor((X[tr] - xm) / xsd); Yt = torch.tensor((tau[tr] - ym) / ysd)
         Xv = torch.tensor((X[va] - xm) / xsd); Yv = torch.tensor((tau[va] - ym) / ysd)
         acts = ["tanh", "tanh", "linear"]
         model = _make_mlp(torch, [24, 64, 64, 6], acts, seed)
+        if warm is not None:
+            _load_layers(torch, model, warm)
         best_state = _adam_fit(torch, list(model.parameters()),
                                lambda idx: torch.mean((model(Xt[idx]) - Yt[idx]) ** 2),
                                lambda: torch.mean((model(Xv) - Yv) ** 2),
                                lambda: {k: t.clone() for k, t in model.state_dict().items()},
-                               len(Xt), epochs or 200, 3e-3, 512, seed, "default net", quiet)
+                               len(Xt), epochs or 200, lr or 3e-3 * scale_lr, 512, seed, "default net", quiet,
+                               keep_start=warm is not None)
         model.load_state_dict(best_state)
         networks.append(_spec(_default_inputs(), xm, 1.0 / xsd, model, acts, list(range(6)), ysd, ym))
     elif arch == "rigid":
         # q -> [M, C, g] coefficients, qd and qdd entering by the inverse-dynamics structure
-        qj = list(range(1, 6)) if q_joints is None else sorted(set(int(j) for j in q_joints))
+        if warm is not None:   # the file's joints, width and normalisation: the weights mean what they meant
+            qj = [int(j) for name, j in warm["inputs"] if name == "sin_q"]
+            width = len(warm["layers"][0]["bias"])
+        else:
+            qj = list(range(1, 6)) if q_joints is None else sorted(set(int(j) for j in q_joints))
         if not qj or qj[0] < 0 or qj[-1] > 5:
             raise ValueError(f"q_joints must name joints 0..5, got {q_joints}")
         Xq = np.concatenate([np.sin(q[:, qj]), np.cos(q[:, qj])], axis=1)
-        xm, xsd = Xq[tr].mean(0), Xq[tr].std(0) + 1e-9
-        ym, ysd = tau[tr].mean(0), tau[tr].std(0) + 1e-9
-        vsc = 1.0 / (qd[tr].std(0) + 1e-9)
-        # M_ij = d_i d_j S_ij: symmetric in physical units, and d_i^2 qdd_i is O(std tau_i)
-        dsc = np.sqrt(ysd / (qdd[tr].std(0) + 1e-9))
+        if warm is not None:
+            head = warm["head"]
+            xm, xsd = np.asarray(warm["input_offset"]), 1.0 / np.asarray(warm["input_scale"])
+            ym, ysd = np.asarray(warm["output_offset"]), np.asarray(warm["output_scale"])
+            vsc, dsc = np.asarray(head["qd_scale"]), np.asarray(head["mass_scale"])
+            if list(head["coulomb_velocity"]) != list(COULOMB_VELOCITIES):
+                raise ValueError("warm start: the file's Coulomb basis differs from this version's")
+        else:
+            xm, xsd = Xq[tr].mean(0), Xq[tr].std(0) + 1e-9
+            ym, ysd = tau[tr].mean(0), tau[tr].std(0) + 1e-9
+            vsc = 1.0 / (qd[tr].std(0) + 1e-9)
+            # M_ij = d_i d_j S_ij: symmetric in physical units, and d_i^2 qdd_i is O(std tau_i)
+            dsc = np.sqrt(ysd / (qdd[tr].std(0) + 1e-9))
         T = lambda a: torch.tensor(a)  # noqa: E731
         Xt, Xv = T((Xq[tr] - xm) / xsd), T((Xq[va] - xm) / xsd)
         Dt, Dv, At, Av = T(qd[tr]), T(qd[va]), T(qdd[tr]), T(qdd[va])
@@ -756,6 +816,11 @@ def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int
         body = _make_mlp(torch, [2 * len(qj), width, width, P + 6 * P + 6], acts, seed)
         viscous = torch.nn.Parameter(torch.zeros(6))
         coulomb = torch.nn.Parameter(torch.zeros(6, len(COULOMB_VELOCITIES)))
+        if warm is not None:
+            _load_layers(torch, body, warm)
+            with torch.no_grad():
+                viscous.copy_(torch.tensor(warm["head"]["viscous"]))
+                coulomb.copy_(torch.tensor(warm["head"]["coulomb"]))
         sc = [T(vsc), T(dsc), T(ysd), T(ym)]
         ysd_t = T(ysd)  # loss: per joint, squared error in units of that joint's torque std
 
@@ -767,7 +832,8 @@ def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int
             lambda idx: torch.mean(((predict(Xt[idx], Dt[idx], At[idx]) - Yt[idx]) / ysd_t) ** 2),
             lambda: torch.mean(((predict(Xv, Dv, Av) - Yv) / ysd_t) ** 2),
             lambda: ({k: t.clone() for k, t in body.state_dict().items()}, viscous.detach().clone(), coulomb.detach().clone()),
-            len(Xt), epochs or 60, 2e-3, 256, seed, "rigid-body-head net", quiet)
+            len(Xt), epochs or 60, lr or 2e-3 * scale_lr, 256, seed, "rigid-body-head net", quiet,
+            keep_start=warm is not None)
         body.load_state_dict(best_state[0])
         spec = _spec([["sin_q", j] for j in qj] + [["cos_q", j] for j in qj], xm, 1.0 / xsd, body, acts,
                      list(range(6)), ysd, ym)
@@ -779,6 +845,8 @@ def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int
         raise ValueError(f"unknown architecture '{arch}' (default, thesis, rigid)")
     return {"format": "densort-nn", "version": FILE_VERSION, "dof": 6, "architecture": arch, "seed": seed,
             "training_seconds": time.perf_counter() - t0, **({"method": method} if arch == "thesis" else {}),
+            **({"warm_start": {"from": str(init) if isinstance(init, (str, Path)) else "a weight-file dict",
+                               "seed": start.get("seed"), "dataset": start.get("dataset")}} if start else {}),
             "dataset": data["meta"] if isinstance(data["meta"], dict) else json.loads(str(data["meta"])),
             "networks": networks}
 
@@ -844,7 +912,13 @@ def add_cli(sub) -> None:
     t = s2.add_parser("train", help="train a network on datasets -> weight file (.json)")
     t.add_argument("dataset", nargs="+", help="one or more .npz datasets (concatenated, each with its own splits)")
     t.add_argument("-o", "--output", required=True)
-    t.add_argument("--arch", default="default", choices=["default", "thesis", "rigid"])
+    t.add_argument("--arch", default=None, choices=["default", "thesis", "rigid"],
+                   help="default: 'default', or the --init file's")
+    t.add_argument("--init", default=None, metavar="WEIGHTS",
+                   help="warm start: fine-tune this weight file (default or rigid) on the data; keeps its "
+                        "architecture, width and normalisation, and is never worse on the validation split")
+    t.add_argument("--lr", type=float, default=None, help="Adam's initial learning rate (default per architecture; "
+                                                           "a tenth of it with --init)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--epochs", type=int, default=None)
     t.add_argument("--width", type=int, default=64, help="rigid: hidden units per layer")
@@ -878,11 +952,13 @@ def _cli_collect(args) -> int:
 
 def _cli_train(args) -> int:
     data = concat_datasets([load_dataset(p) for p in args.dataset])
+    if args.arch is None:
+        args.arch = json.loads(Path(args.init).read_text()).get("architecture", "default") if args.init else "default"
     w = train(data, args.arch, args.seed, args.epochs, args.quiet, width=args.width, q_joints=args.q_joints,
-              method=args.method)
+              method=args.method, init=args.init, lr=args.lr)
     export(w, args.output)
     print(f"trained '{args.arch}'" + (f" ({args.method})" if args.arch == "thesis" else "") +
-          f" in {w['training_seconds']:.1f} s; wrote {args.output}")
+          (f", from {args.init}," if args.init else "") + f" in {w['training_seconds']:.1f} s; wrote {args.output}")
     if args.arch == "thesis":
         for net in w["networks"]:
             t = net["training"]

@@ -336,3 +336,41 @@ def test_dataset_from_an_engine_log_recovers_the_plants_acceleration(tmp_path):
         empty = tmp_path / "empty.lcmlog"
         lcm.EventLog(str(empty), "w", overwrite=True).close()
         nn.collect_from_log(empty)
+
+
+def _val_loss(w, data, ref):
+    """The training's validation loss: mean squared torque error on the validation split, per
+    joint in units of `ref`'s output scale (the torque std the warm start keeps)."""
+    va = data["split"] == 1
+    pred = nn.torch_reference(w, data["q"][va], data["qd"][va], data["qdd"][va])
+    ysd = np.asarray(ref["networks"][0]["output_scale"])
+    return float(np.mean(((pred - data["tau"][va]) / ysd) ** 2))
+
+
+@pytest.mark.parametrize("arch", ["rigid", "default"])
+def test_warm_start_continues_from_the_file_and_is_never_worse_on_validation(tiny_data, tmp_path, arch):
+    """nn.train(init=...): the start's architecture, width, inputs and normalisation kept; its
+    weights the start; the result no worse on the validation split than the start, even when
+    training diverges (a learning rate of 10); a file of another architecture refused."""
+    start = nn.train(tiny_data, arch, seed=5, epochs=1, quiet=True, width=8)    # a weak net to start from
+    nn.export(start, tmp_path / "start.json")
+    s0 = start["networks"][0]
+    tuned = nn.train(tiny_data, arch, seed=0, epochs=3, quiet=True, init=tmp_path / "start.json")
+    t0 = tuned["networks"][0]
+    for k in ("inputs", "input_offset", "input_scale", "output_scale", "output_offset", "outputs"):
+        assert t0[k] == s0[k], k
+    assert [np.shape(l["weight"]) for l in t0["layers"]] == [np.shape(l["weight"]) for l in s0["layers"]]
+    if arch == "rigid":
+        assert {k: t0["head"][k] for k in ("qd_scale", "mass_scale")} == {k: s0["head"][k] for k in ("qd_scale", "mass_scale")}
+    assert tuned["warm_start"]["seed"] == 5
+    a, b = _val_loss(start, tiny_data, start), _val_loss(tuned, tiny_data, start)
+    assert b < a, (a, b)                      # three more epochs from the start: better than the start
+    # a learning rate that diverges: every epoch is worse, and the start is what comes back
+    wild = nn.train(tiny_data, arch, seed=0, epochs=2, quiet=True, init=start, lr=10.0)
+    assert wild["networks"][0]["layers"] == s0["layers"]
+    other = "default" if arch == "rigid" else "rigid"
+    with pytest.raises(ValueError, match=f"architecture is '{arch}', not '{other}'"):
+        nn.train(tiny_data, other, epochs=1, quiet=True, init=start)
+    with pytest.raises(ValueError, match="thesis nets"):
+        nn.train(tiny_data, "thesis", epochs=1, quiet=True,
+                 init=json.loads(densort.data_path("nn/thesis.json").read_text()))
