@@ -225,6 +225,24 @@ class Client:
         ``listener_errors``, not raised."""
         self._listeners.append(fn)
 
+    def remove_listener(self, fn: Callable) -> None:
+        """Stop calling a function given to :meth:`add_listener` (no error if it is not there)."""
+        try:
+            self._listeners.remove(fn)
+        except ValueError:
+            pass
+
+    def record(self, max_messages: int = 600_000) -> "Recording":
+        """Record every verified status this client receives while the ``with`` block runs:
+
+            with arm.record() as rec:
+                arm.move([45, 45, 135, 45, 45, 45], duration=2.0, degrees=True)
+            st = rec.arrays()                  # {field: array}, as densort.logs.read_log gives
+            densort.plots.plot_status(st, "out")
+
+        At most `max_messages` (600 000: 10 min at 1 kHz); beyond them ``rec.dropped`` counts."""
+        return Recording(self, max_messages)
+
     def _tell(self, kind: str, msg) -> None:
         for fn in self._listeners:
             try:
@@ -540,6 +558,49 @@ class Client:
         if self._key is not None:
             data = data[:-auth.MAC_BYTES] + auth.sign(self._key, channel, data[:-auth.MAC_BYTES])
         return data
+
+
+class Recording:
+    """The status messages a :class:`Client` received, from ``with client.record()``'s
+    start to its end, in order of arrival (see :meth:`Client.record`)."""
+
+    def __init__(self, client: Client, max_messages: int = 600_000):
+        self.client = client
+        self.max_messages = int(max_messages)
+        self.dropped = 0                 # messages beyond max_messages (not kept)
+        self._msgs = []
+        self._recv_us = []               # when each arrived here: CLOCK_REALTIME [us]
+
+    def _on(self, kind, msg):
+        if kind != "status":
+            return
+        if len(self._msgs) >= self.max_messages:
+            self.dropped += 1
+            return
+        self._recv_us.append(time.time_ns() // 1000)
+        self._msgs.append(msg)
+
+    def __enter__(self):
+        self.client.add_listener(self._on)
+        return self
+
+    def __exit__(self, *exc):
+        self.client.remove_listener(self._on)
+
+    def __len__(self):
+        return len(self._msgs)
+
+    def arrays(self) -> Dict[str, np.ndarray]:
+        """{field of status_t: array over the messages} (the layout densort.logs.read_log
+        gives a log's DENSORT_STATUS), plus ``recv_utime``: each one's arrival time at this
+        client [us, CLOCK_REALTIME], beside the engine's own ``utime``. Raises ValueError
+        when nothing was received."""
+        msgs = list(self._msgs)
+        if not msgs:
+            raise ValueError("no status received while recording (is an engine running? `densort status`)")
+        out = {f: np.asarray([getattr(m, f) for m in msgs]) for f in type(msgs[0]).__slots__}
+        out["recv_utime"] = np.asarray(self._recv_us[:len(msgs)], np.int64)
+        return out
 
 
 # The name the first releases used.

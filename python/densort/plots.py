@@ -122,3 +122,93 @@ def plot_log(path, out_dir) -> list:
     st = log["DENSORT_STATUS"]
     print(f"densort plot: {len(st['cycle'])} status messages read from {path}", file=sys.stderr)
     return plot_status(st, out_dir, title=Path(path).name)
+
+
+def plot_arm(poses, path, robot=None, degrees: bool = False, title: str = "the VP6242 model") -> dict:
+    """arm.png: the arm drawn at each of `poses` ({label: 6 joint angles}), from the
+    side (x-z) and from above (x-y), with the gravity torque the model gives at
+    each pose (RNE, g(q) of the dissertation's (2.40)); returns, per pose, the
+    distance [m] between the flange of the drawn chain and the C++ model's
+    forward kinematics.
+
+    The chain is drawn from the URDF by densort.arm_view (Python); the flange
+    marks (x) and the torques come from the C++ library the engine runs
+    (densort.Dynamics): the two agreeing is what a fresh install should show.
+    `robot`: a RobotModel (default densort.vp6242()); `degrees`: poses in degrees."""
+    from . import arm_view, vp6242
+    from ._core import Dynamics
+
+    robot = robot if robot is not None else vp6242()
+    dyn = Dynamics(robot)
+    chain = arm_view.load_chain()
+    plt = _plt()
+    fig, ax = plt.subplots(1, 3, figsize=(12, 4))
+    agree = {}
+    n = len(poses)
+    width = 0.8 / max(1, n)
+    for k, (label, q) in enumerate(poses.items()):
+        q = np.radians(np.asarray(q, float)) if degrees else np.asarray(q, float)
+        links = chain.link_poses(q)
+        pts = np.array([T[:3, 3] for T in links.values()])
+        flange = np.asarray(dyn.forward_kinematics(q))[:3, 3]
+        agree[label] = float(np.linalg.norm(flange - pts[-1]))
+        c = f"C{k}"
+        for a, (i, j) in zip(ax[:2], ((0, 2), (0, 1))):
+            a.plot(pts[:, i], pts[:, j], "-o", color=c, lw=3, ms=4, label=label)
+            a.plot(flange[i], flange[j], "x", color="k", ms=10, mew=2)
+        ax[2].bar(np.arange(1, 7) + (k - (n - 1) / 2) * width, dyn.gravity(q), width, color=c, label=label)
+    for a, (xl, yl, name) in zip(ax[:2], (("x [m]", "z [m]", "side (x-z)"), ("x [m]", "y [m]", "above (x-y)"))):
+        a.set_xlabel(xl); a.set_ylabel(yl); a.set_aspect("equal", adjustable="datalim"); a.grid(alpha=0.3)
+        a.set_title(f"{name}; x: flange by the C++ model", fontsize=9)
+    ax[2].axhline(0, color="k", lw=0.5)
+    ax[2].set_xlabel("joint"); ax[2].set_ylabel("gravity torque g(q) [N m]"); ax[2].grid(alpha=0.3, axis="y")
+    ax[2].set_title("gravity torque (C++ RNE)", fontsize=9); ax[2].legend(fontsize=8)
+    worst = max(agree.values()) if agree else 0.0
+    fig.suptitle(f"{title}: URDF chain and C++ forward kinematics agree within {worst * 1e6:.2f} um", fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return agree
+
+
+def plot_link(st: dict, path, round_trips_s=None, title: str = "engine -> client over LCM") -> dict:
+    """link.png: what a client in another process received of the engine's status
+    stream, from ``Client.record()``'s arrays (``recv_utime`` beside the engine's
+    ``utime``): the cycles it received against their arrival, the delay from the
+    engine's time stamp to the arrival, and, when given, the round trips of requests
+    (send -> the engine's reply) [s]. Returns the numbers the title states."""
+    if len(st.get("cycle", ())) == 0:
+        raise ValueError("no status messages to plot")
+    cyc = np.asarray(st["cycle"], np.int64)
+    recv = np.asarray(st["recv_utime"], np.int64)
+    delay_us = (recv - np.asarray(st["utime"], np.int64)).astype(float)
+    t = (recv - recv[0]) * 1e-6
+    span = int(cyc[-1] - cyc[0]) + 1
+    got = {"received": int(len(cyc)), "cycles": span, "missed": int(span - len(np.unique(cyc))),
+           "delay_median_us": float(np.median(delay_us)), "delay_p99_us": float(np.percentile(delay_us, 99))}
+    panels = 3 if round_trips_s is not None and len(round_trips_s) else 2
+    plt = _plt()
+    fig, ax = plt.subplots(1, panels, figsize=(4.0 * panels, 3.6))
+    ax[0].plot(t, cyc - cyc[0], "C0", lw=1)
+    ax[0].set_xlabel("arrival at the client [s]"); ax[0].set_ylabel("engine cycle - first")
+    ax[0].set_title(f"{got['received']} of {span} cycles received", fontsize=9)
+    ax[1].hist(np.clip(delay_us, 0, None), bins=60, log=True, color="C2")
+    ax[1].set_xlabel("engine time stamp -> arrival [us]"); ax[1].set_ylabel("messages")
+    ax[1].set_title(f"delay: median {got['delay_median_us']:.0f} us, p99 {got['delay_p99_us']:.0f} us", fontsize=9)
+    if panels == 3:
+        rt = np.asarray(round_trips_s, float) * 1e3
+        got["round_trip_median_ms"] = float(np.median(rt))
+        ax[2].hist(rt, bins=40, color="C1")
+        ax[2].set_xlabel("request -> reply [ms]"); ax[2].set_ylabel("requests")
+        ax[2].set_title(f"{len(rt)} round trips, median {got['round_trip_median_ms']:.2f} ms", fontsize=9)
+    for a in ax:
+        a.grid(alpha=0.3)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return got

@@ -308,3 +308,34 @@ def test_cli_verbs_drive_the_engine(procs, tmp_path):
     assert rc == 1 and "outside the joint limits" in out, out
     rc, out = run("status")
     assert rc == 0 and "refusals" in out, out
+
+
+@need_netns
+def test_client_record_is_what_the_engine_sent(procs, client, tmp_path):
+    """Client.record(): every status received while recording, in order, the same bytes'
+    values lcm-logger wrote for those cycles; nothing after the block; at most max_messages."""
+    log_path = tmp_path / "rec.lcmlog"
+    logger = procs.logger(log_path)
+    eng = procs.engine()
+    client.status()
+    with client.record() as rec:
+        client.move(MOVED, 0.5)
+    n = len(rec)
+    st = rec.arrays()
+    with client.record(max_messages=10) as small:
+        c = client.status().cycle
+        client.wait_for(lambda s: s.cycle >= c + 50)
+    assert len(small) == 10 and small.dropped >= 40
+    assert len(rec) == n                                      # the listener is gone after the block
+    assert n > 400 and (np.diff(st["cycle"]) > 0).all()       # 0.5 s at 1 kHz, in order
+    assert (st["recv_utime"] >= st["utime"]).all()            # received after the engine stamped it
+    assert st["q"].shape == (n, 6) and not st["moving"][-1]
+    assert procs.stop(eng, signal.SIGTERM) == 0
+    procs.stop_logger(logger)
+    logged = read_log(log_path)["DENSORT_STATUS"]
+    common, i, j = np.intersect1d(st["cycle"], logged["cycle"], return_indices=True)
+    assert len(common) > 0.95 * n
+    for k in ("q", "q_ref", "e", "tau_cmd", "utime", "state"):
+        np.testing.assert_array_equal(st[k][i], logged[k][j], err_msg=k)
+    with pytest.raises(ValueError, match="no status received"):
+        client.record().arrays()
