@@ -29,12 +29,10 @@ def test_every_block_is_runnable_and_every_step_has_a_figure():
     bs = blocks(md)
     assert {b.info for b in bs} <= {"bash", "python", "bash admin"}, {b.info for b in bs}
     assert not [b for b in bs if "notest" in b.info]
-    steps = re.split(r"^## ", md, flags=re.M)[1:]
-    for step in steps:
-        title = step.splitlines()[0]
-        # the steps that produce something (1: install; 2: the move, whose log section 3 plots; 8: set-up)
-        if title[0] in "34567":
-            assert _figures(step), f"step '{title}' has no figure"
+    steps = [st for st in re.split(r"^## ", md, flags=re.M)[1:] if re.match(r"\d+\. ", st)]
+    assert [int(st.split(".")[0]) for st in steps] == list(range(1, 9)), [st.splitlines()[0] for st in steps]
+    for step in steps:   # every step, install (1) and set-up (8) too, shows what it made
+        assert _figures(step), f"step '{step.splitlines()[0]}' has no figure"
     for f in _figures(md):
         assert (ROOT / "docs" / f).stat().st_size > 10_000, f
 
@@ -58,12 +56,28 @@ def test_tutorial_runs(tmp_path):
     assert "state HOLDING  controller ctpid" in text                           # describe() before the move
     assert re.search(r"ctpid_vs: \|e\| \[deg\]", text) and re.search(r"nn_vs: \|e\| \[deg\]", text)
     assert "wrote out/tutorial/vs_gains.yaml" in text and "VERIFIED" in text
-    assert "held-out samples" in text                                          # nn eval's table
+    # 5: nn train --init's table (the fine-tuned net), then nn eval's of the shipped net, on the same samples:
+    # the fine-tuned one's torque error is lower in sum over the joints
+    tables = re.findall(r"\d+ held-out samples:\n  joint .*\n((?:  \d .*\n){6})", text)
+    assert len(tables) == 2, tables
+    rms = [sum(float(row.split()[2]) for row in t.strip().splitlines()) for t in tables]
+    assert rms[0] < rms[1], rms
+    # 6: the engine process played the excitation, lcm-logger recorded it, and the fit read that log
+    assert "the in-process run" not in text and "wrote out/tutorial/exc_engine_sim.yaml" in text
+    assert "reading out/tutorial/ident.lcmlog" in text and "2 periods averaged" in text
     assert "base parameters: 52" in text                                        # ident fit
     # the emulated RC8 over b-CAP: holding on the position law, the drive without an error
     assert "state HOLDING  controller position" in text
     assert re.search(r"^  drive bcap: .*error 0x00000000$", text, re.M), text[-3000:]
     assert "route      239.255.76.67 routes through lo" in text                # the admin block, then doctor
+    # 1: the C++ model and the URDF reader put the flange at the same place
+    assert re.search(r"flange, URDF chain vs C\+\+ kinematics \[um\]: \[[0-9.]+, [0-9.]+\]", text)
+    # 2: the client received (nearly) every cycle of the two 2 s moves
+    m = re.search(r"received (\d+) status messages, cycles (\d+)\.\.(\d+)", text)
+    assert m and int(m.group(1)) > 3000 and int(m.group(1)) >= 0.8 * (int(m.group(3)) - int(m.group(2)) + 1), m
+    # 8: two processes over the lo route: >= 2 s of status, 80 % of its cycles received at least
+    m = re.search(r"across processes: \{'received': ([0-9.]+), 'cycles': ([0-9.]+), 'missed': ([0-9.]+)", text)
+    assert m and float(m.group(2)) >= 2000 and float(m.group(3)) <= 0.2 * float(m.group(2)), m
     for f in _figures(md):
         made = tmp_path / "out" / f
         assert made.stat().st_size > 10_000, f
