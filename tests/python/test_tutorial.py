@@ -1,5 +1,10 @@
 """docs/tutorial.md, every block, in order, in one shell (doc_blocks.py), on the simulated
-plant and the RC7M/RC8 emulator; each figure the page shows is made by the run.
+plant and the RC7M/RC8 emulator; every step (1-8) shows a figure, and each figure the page
+shows is made by the run.
+
+The shell runs in the test's network namespace (tools/netns-run), whose only multicast
+route is the one section 8's administrator adds (224.0.0.0/4 on lo): section 8's engine
+and client, two processes, talk over that route as they would on a host set up so.
 
 `bash admin` blocks (what an administrator runs once as root: the multicast route) run
 in a fresh network namespace of their own, where they change nothing else.
