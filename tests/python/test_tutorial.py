@@ -74,6 +74,8 @@ def test_tutorial_runs(tmp_path):
     # the emulated RC8 over b-CAP: holding on the position law, the drive without an error
     assert "state HOLDING  controller position" in text
     assert re.search(r"^  drive bcap: .*error 0x00000000$", text, re.M), text[-3000:]
+    # the controller's watchdog (100 ms) never released the engine, nor at the start
+    assert re.search(r"^watchdog trips 0  first target [\d.]+ ms after slave mode$", text, re.M), text[-3000:]
     assert "route      239.255.76.67 routes through lo" in text                # the admin block, then doctor
     # 1: the C++ model and the URDF reader put the flange at the same place
     assert re.search(r"flange, URDF chain vs C\+\+ kinematics \[um\]: \[[0-9.]+, [0-9.]+\]", text)
