@@ -11,6 +11,10 @@ Arm::Arm(const EngineConfig& cfg)
       plant_(cfg.scenario.plant, cfg.scenario.payload, cfg.scenario.substeps), sim_(plant_, dt_, cfg.scenario.quantise),
       st_(n_), qd_max_(cfg.scenario.plant.qd_max()), acc_(VectorJ::Zero(n_)), tau_(VectorJ::Zero(n_)) {
   plant_.reset(cfg.start_q, VectorJ::Zero(n_));
+  // the scenario's plant, as the engine's in-process drive has it: the current that flows
+  // differs from the servo's by its white noise, and the encoders read with theirs
+  sim_.set_current_noise(cfg.scenario.current_noise, cfg.scenario.current_noise_seed);
+  sim_.set_encoder_noise(cfg.scenario.encoder_noise, cfg.scenario.encoder_noise_seed);
   sim_.activate(0);
   sim_.read(st_);
 }

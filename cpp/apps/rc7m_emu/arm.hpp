@@ -1,8 +1,9 @@
 // The simulated VP6242 behind the emulated controller's amplifiers: the
 // plant (densort/plant.hpp), the simulated drive that applies motor currents
 // to it and reads its encoders (quantised, currents clamped, motor off =
-// brakes), the e-stop input, and the controller's own position servo that
-// slave mode uses.
+// brakes; the scenario's current and encoder noise, as in the engine's
+// in-process drive), the e-stop input, and the controller's own position servo
+// that slave mode uses.
 #pragma once
 
 #include <cstdint>

@@ -253,8 +253,8 @@ void BcapServer::move_answer(bcap::Writer& w, bool r4, int nv) noexcept {
   }
   if (hand) w.elem_i4(0);
   if (cur) {
-    double c[8] = {};
-    for (int i = 0; i < n_; ++i) c[i] = arm_.state().current(i);  // the motor current the servo applies [A]
+    double c[8];
+    readback_current(c);  // the servo's motor current [A] over the last slave cycle, quantised (record_current)
     w.elem_r8_array(c, 8);
   }
   w.end_variant_array();

@@ -157,6 +157,24 @@ void BcapServer::command(VectorJ& current) noexcept {
   arm_.servo_current(q_t_, qd_t_, qdd_t_, slave_mode_ == kNoSlave, current);
 }
 
+void BcapServer::record_current() noexcept {
+  const int P = std::clamp(o_.bcap_period, 1, kMaxPeriod);
+  for (int i = 0; i < n_; ++i) tick_current_[cur_head_][i] = arm_.state().current(i);
+  cur_head_ = (cur_head_ + 1) % P;
+  cur_fill_ = std::min(cur_fill_ + 1, P);
+}
+
+void BcapServer::readback_current(double* out) const noexcept {
+  const double q = o_.current_quantum;
+  for (int i = 0; i < 8; ++i) out[i] = 0.0;
+  for (int i = 0; i < n_; ++i) {
+    double sum = 0.0;
+    for (int m = 0; m < cur_fill_; ++m) sum += tick_current_[m][i];
+    const double mean = cur_fill_ > 0 ? sum / cur_fill_ : 0.0;
+    out[i] = q > 0 ? q * std::round(mean / q) : mean;
+  }
+}
+
 nlohmann::ordered_json BcapServer::stats() const {
   nlohmann::ordered_json calls = nlohmann::ordered_json::array();
   for (int k = 0; k < n_calls_; ++k) calls.push_back(calls_[k]);
@@ -170,6 +188,7 @@ nlohmann::ordered_json BcapServer::stats() const {
           {"s_buf_full", c_.s_buf_full},
           {"delay_errors", c_.delay_errors},
           {"speed_errors", c_.speed_errors},
+          {"stall_steps", c_.stall_steps},
           {"clear_errors", c_.clear_errors},
           {"mode_changes", c_.mode_changes},
           {"motor_cmds", c_.motor_cmds},
@@ -188,6 +207,7 @@ nlohmann::ordered_json BcapServer::stats() const {
           {"clients_refused", c_.clients_refused},
           {"send_format", send_fmt_},
           {"recv_format", recv_fmt_},
+          {"current_quantum", o_.current_quantum},
           {"inject_in", in_.stats()},
           {"inject_out", out_.stats()},
           {"calls", calls},

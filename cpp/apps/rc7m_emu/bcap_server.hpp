@@ -49,12 +49,26 @@ class BcapServer {
   void watchdog() noexcept;
   /// One servo tick of slave mode: take a target by the mode's buffer rule.
   void servo_tick() noexcept;
+  /// The host held the emulator for whole ticks: targets the client sent
+  /// meanwhile overwrote each other in mode 1's slot, so the next target step
+  /// spans several of the client's cycles. A real controller does not stall:
+  /// that step is not held to the speed limit (counted as stall_steps).
+  void host_stalled() noexcept { stalled_ = true; }
   /// The e-stop input was pressed: motor off, slave mode left.
   void estop() noexcept;
   /// Motor on by b-CAP with a target to follow (and no e-stop latched).
   bool drives_arm() const noexcept;
   /// The currents [A] of the controller's servo on the slave-mode target (or hold).
   void command(VectorJ& current) noexcept;
+  /// After each tick: the current that flowed over it (Arm::state()), for the
+  /// readback. slvMove's reply (RC8, receive format 0x0040) reports the mean of
+  /// the last slave cycle's ticks, i.e. the current over the slave period that
+  /// ends at the reported joint sample, rounded to --current-quantum:
+  ///   i_k = q_i round( (1/P) sum_{m=0}^{P-1} i(tick - m) / q_i ),  P = 8 ticks on RC8.
+  /// The mean over exactly one slave cycle also removes the servo's ripple at
+  /// the slave rate (its target restarts every 8 ms), which an instantaneous
+  /// sample at the 8 ms readback rate would alias to DC.
+  void record_current() noexcept;
 
   nlohmann::ordered_json stats() const;
 
@@ -105,11 +119,13 @@ class BcapServer {
   Held held_[3];
   int held_n_ = 0, held_nv_ = 7;
   int hiccup_left_ = 0;
+  bool stalled_ = false;  // host_stalled() since the last target taken
   VectorJ q_t_, qd_t_, qdd_t_, q_t_prev_, qd_t_prev_, q_last_;
   struct {
     std::uint64_t requests = 0, malformed = 0, moves = 0, buf_full = 0, s_buf_full = 0, delay_errors = 0;
     std::uint64_t speed_errors = 0, clear_errors = 0, mode_changes = 0, motor_cmds = 0, unknown = 0;
     std::uint64_t retries = 0, watchdog_trips = 0, arm_refusals = 0, bad_format = 0, clients_refused = 0;
+    std::uint64_t stall_steps = 0;
     std::int64_t last_request_tick = -1, watchdog_trip_tick = -1, last_move_tick = -1;
   } c_;
   // Clients (UDP: one per address; TCP: the one connection). Each has its last
@@ -138,6 +154,11 @@ class BcapServer {
   int n_calls_ = 0;
   bool logged_move_ = false;
   double q_trip_deg_[8] = {};  // the arm's pose when the watchdog released it
+  // the last slave cycle's tick currents [A] (a ring of bcap_period ticks), for the readback
+  static constexpr int kMaxPeriod = 8;
+  double tick_current_[kMaxPeriod][8] = {};
+  int cur_head_ = 0, cur_fill_ = 0;
+  void readback_current(double* out) const noexcept;
   std::uint8_t rx_[bcap::kMaxPacket], tx_[bcap::kMaxPacket];
 };
 

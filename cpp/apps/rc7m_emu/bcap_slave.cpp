@@ -32,6 +32,7 @@ void BcapServer::change_mode(const bcap::Packet& p, std::int32_t param) noexcept
   qd_t_.setZero();
   qd_t_prev_.setZero();
   have_target_ = true;
+  stalled_ = false;
   event(o_, "bcap_slave_entered mode=0x%x", static_cast<unsigned>(param));
   return reply(p, bcap::kSOk);
 }
@@ -165,6 +166,11 @@ void BcapServer::follow(const double* next, bool have) noexcept {
     qd_t_ = (q_t_ - q_t_prev_) / T;
   }
   qdd_t_ = (qd_t_ - qd_t_prev_) / T;
+  if (stalled_ && have) {  // a step across the emulator's own stall (host_stalled): not the client's speed
+    stalled_ = false;
+    ++c_.stall_steps;
+    return;
+  }
   const VectorJ& qd_max = arm_.qd_max();
   for (int i = 0; i < n_; ++i) {
     if (std::abs(qd_t_(i)) <= qd_max(i)) continue;

@@ -17,7 +17,8 @@ bool Emulator::serve_between_ticks(long timeout_ns) noexcept {
   return true;
 }
 
-void Emulator::step(bool estop_input) noexcept {
+void Emulator::step(bool estop_input, bool stalled) noexcept {
+  if (stalled && bcap_) bcap_->host_stalled();
   if (estop_input != estop_.input) event(o_, estop_input ? "estop_pressed" : "estop_released");
   estop_.input = estop_input;
   if (estop_.input && !estop_.latched) {
@@ -46,6 +47,7 @@ void Emulator::step(bool estop_input) noexcept {
     on = false;
   }
   arm_.apply(current_, on);
+  if (bcap_) bcap_->record_current();  // the readback's mean over the slave cycle
   // 5. send
   if (stream_) stream_->send();
   if (bcap_) bcap_->send();

@@ -42,8 +42,9 @@ class Emulator {
  public:
   /// Throws std::runtime_error when a port or the key is unusable.
   Emulator(const Options& o, const EngineConfig& cfg);
-  /// One tick; `estop_input`: the e-stop input's level now.
-  void step(bool estop_input) noexcept;
+  /// One tick; `estop_input`: the e-stop input's level now; `stalled`: the
+  /// emulator itself lost wall-clock periods before this tick (the host held it).
+  void step(bool estop_input, bool stalled = false) noexcept;
   /// Between ticks: wait up to timeout_ns for b-CAP requests and answer them;
   /// false if there is no b-CAP server (the caller sleeps instead).
   bool serve_between_ticks(long timeout_ns) noexcept;

@@ -70,7 +70,7 @@ double run(Emulator& emu, const Options& o) {
     const double now = monotonic_us();
     max_gap_ms = std::max(max_gap_ms, (now - last_tick) * 1e-3);
     last_tick = now;
-    emu.step(g_estop.load());
+    emu.step(g_estop.load(), missed > 0);
   }
   return max_gap_ms;
 }

@@ -84,6 +84,13 @@ int parse_options(int argc, char** argv, Options& o) {
       ->check(CLI::Range(1.0, 60000.0))
       ->type_name("MS")
       ->capture_default_str();
+  app.add_option("--current-quantum", o.current_quantum,
+                 "RC8: the motor currents slvMove reports (receive format 0x0040), each the mean of the servo's "
+                 "current over the last slave cycle, are rounded to multiples of A amperes (a readback's fixed "
+                 "resolution; 0: not rounded; 0.001 is about a signed 12-bit reading over +-2 A)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->type_name("A")
+      ->capture_default_str();
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

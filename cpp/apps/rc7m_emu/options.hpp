@@ -31,6 +31,7 @@ struct Options {
   bool rc8 = false;                        ///< the controller played: RC7M (1 ms slave cycle) or RC8 (8 ms)
   int bcap_period = 1;                     ///< slave cycle [ticks]
   double bcap_watchdog_ms = 100;           ///< release the slave-mode client silent this long
+  double current_quantum = 0.0;            ///< RC8 b-CAP current readback resolution [A] (0: not rounded)
   bool events = false;                     ///< print one line per event on stdout (event())
 };
 
