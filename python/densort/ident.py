@@ -46,7 +46,7 @@ NP = 13  # standard parameters per joint
 LINK_NAMES = ("m", "hx", "hy", "hz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
 CUTOFF_HZ = 20.0          # zero-phase low-pass of q and tau (4th-order Butterworth, both directions)
 FILTER_ORDER = 4
-DECIMATE = 10             # 1 kHz -> 100 Hz after the filter
+DECIMATE = 10             # 1 kHz -> 100 Hz after the filter (decimate=None: to about 100 Hz from any rate)
 COULOMB_SMOOTHING = 0.02  # rad/s: the tanh scale of the identified Coulomb law (the plant's law, docs/model.md)
 COULOMB_CUTOFF_HZ = 200.0 # the wide-band velocity the Coulomb column is computed from (process())
 MAX_CONDITION = 1e4       # a base regressor worse than this is "too little excitation"
@@ -423,13 +423,19 @@ def _has_measured_current(st: dict) -> bool:
     if "current_meas" not in st or np.asarray(st["current_meas"]).ndim != 2:
         return False
     flag = st.get("current_measured")
-    return flag is not None and bool(np.asarray(flag, bool).all())
+    if flag is None:
+        return False
+    flag = np.asarray(flag, bool)
+    # on the drive's fresh samples: before its first one (b-CAP: the first reply) there is none to measure
+    fresh = np.asarray(st.get("drive_fresh", np.ones(len(flag), bool)), bool)
+    return bool(flag[fresh].all()) if fresh.any() else bool(flag.all())
 
 
 @dataclasses.dataclass
 class Run:
     """One excitation run from a log, on the drive's sample clock (one sample per
-    engine cycle; per RC7M tick on the stream drive). Samples the log does not
+    engine cycle; per RC7M tick on the stream drive; per slave cycle on b-CAP, dt = 8 ms
+    on an RC8). Samples the log does not
     hold (the logger dropped them) are NaN and not good."""
     q: np.ndarray            # measured positions (K, n) [rad]
     tau: np.ndarray          # joint torque (K, n) [N m]
@@ -488,24 +494,39 @@ def _check_robot(excitation: Excitation, robot) -> None:
                          f"(kinematics {fp}), not for '{robot.name}' (kinematics {robot_fingerprint(robot)})")
 
 
-def status_from_simulation(log: dict, robot=None, current_readback: bool = False, current_quantum: float = 0.0) -> dict:
+def status_from_simulation(log: dict, robot=None, current_readback: bool = False, current_quantum: float = 0.0,
+                           sample_cycles: int = 1) -> dict:
     """The DENSORT_STATUS fields of an in-process run (Simulation log), as read_log
     returns them: what the engine would have logged, cycle by cycle. With
     `current_readback` it adds 'current_meas' (and 'current_measured' true): the motor current the drive
     reports at each cycle, i.e. the current that flowed over the previous period
-    (the SimDrive's, noise included), rounded to `current_quantum` [A] if > 0."""
+    (the SimDrive's, noise included), rounded to `current_quantum` [A] if > 0.
+
+    `sample_cycles` P > 1 logs the run as a b-CAP drive whose controller samples every P
+    cycles (an RC8: 8): a fresh row every P-th cycle (q and the current held between them),
+    its current the mean over the last P periods, as the emulator's RC8 reports it
+    (docs/rc7m.md)."""
     robot = robot or densort.vp6242()
     N, n = log["q"].shape
+    P = int(sample_cycles)
+    if P < 1:
+        raise ValueError("sample_cycles must be >= 1")
+    fresh = (np.arange(N) % P == 0) if P > 1 else np.ones(N, bool)
+    held = np.maximum.accumulate(np.where(fresh, np.arange(N), 0))  # each row's last fresh row
     st = {"cycle": np.arange(N), "utime": np.arange(N) * 1000, "njoints": np.full(N, n), "state": np.full(N, 2),
-          "drive": np.ones(N, int), "drive_fresh": np.ones(N, bool), "q": log["q_meas"], "qd": log["qd_est"],
-          "q_ref": log["q_ref"], "qd_ref": log["qd_ref"], "qdd_ref": log["qdd_ref"], "tau_cmd": log["tau_cmd"],
-          "current_cmd": log["current"], "saturated": log["saturated"]}
+          "drive": np.full(N, 3 if P > 1 else 1), "drive_fresh": fresh, "q": log["q_meas"][held],
+          "qd": log["qd_est"], "q_ref": log["q_ref"], "qd_ref": log["qd_ref"], "qdd_ref": log["qdd_ref"],
+          "tau_cmd": log["tau_cmd"], "current_cmd": log["current"], "saturated": log["saturated"]}
     if current_readback:
         kt = np.array([d.gear_ratio * d.torque_constant for d in robot.drives])
-        i = np.vstack([np.zeros((1, n)), log["tau_applied"][:-1] / kt])
+        i = np.vstack([np.zeros((1, n)), log["tau_applied"][:-1] / kt])  # row k: the current over period k - 1
+        if P > 1:  # the mean over the last P periods
+            c = np.vstack([np.zeros((1, n)), np.cumsum(i, axis=0)])
+            k = np.arange(N)
+            i = (c[k + 1] - c[np.maximum(k + 1 - P, 0)]) / np.minimum(k + 1, P)[:, None]
         if current_quantum > 0:
             i = np.round(i / current_quantum) * current_quantum
-        st["current_meas"] = i
+        st["current_meas"] = i[held]
         st["current_measured"] = np.ones(N, bool)
     return st
 
@@ -537,6 +558,27 @@ def _bridge(q, tau, good, present):
         q[a:b] = CubicSpline(side, q[side], axis=0)(t)
         tau[a:b] = CubicSpline(side, tau[side], axis=0)(t)
         good[a:b] = True
+
+
+def _excitation_start(q_ref: np.ndarray, ref: np.ndarray, tol: float, L: int) -> Optional[int]:
+    """The sample c0 whose next references q_ref[c0 + 1 ..] are the excitation's e(dt), e(2 dt), ...
+    (found by any of the first L references, so a sample the logger dropped there does not lose
+    the start); None if there is none."""
+    K = len(q_ref)
+    tried = set()
+    for j in range(L):
+        for r in np.flatnonzero(np.abs(q_ref - ref[j]).max(1) < tol):
+            c = int(r) - 1 - j
+            if c < 0 or c + L >= K or c in tried:
+                continue
+            tried.add(c)
+            w = q_ref[c + 1:c + L + 1]
+            have = np.isfinite(w).all(1)
+            if have.sum() >= L // 2 and np.abs(w[have] - ref[have]).max() < 1e-9:
+                return c
+        if len(tried) > 1000:
+            break
+    return None
 
 
 def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(status)",
@@ -588,6 +630,8 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
     fresh = np.asarray(st.get("drive_fresh", np.ones(rows, bool)), bool)
     state = np.asarray(st["state"], int)
     stream = int(drive[0]) == 2
+    bcap = int(drive[0]) == 3
+    P = 1  # engine cycles per drive sample
     # The samples and their clock. Cycle k's row is sample k, except on the stream drive, where
     # the RC7M is the clock (docs/rc7m.md): a cycle without a fresh state is not a period of the
     # robot's time (the engine held its command and its reference), so the samples are the fresh
@@ -603,6 +647,24 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
         else:
             raise IdentError(f"{path}: a stream-drive log with gaps and no drive_received counter: its samples "
                              "cannot be placed on the RC7M's clock")
+    elif bcap:
+        # b-CAP slave mode: the engine's timer is the clock and the controller samples once per
+        # slave cycle (1 ms RC7M, 8 ms RC8): the fresh rows, each placed in the slave cycle of its
+        # request by the engine's cycle (which counts on while the logger drops messages). A reply
+        # comes back at least one cycle after its request and less than a slave cycle later (else
+        # it is a miss), so slot = floor((cycle - r) / P), r the residue of the replies on time.
+        fr = np.flatnonzero(fresh)
+        if len(fr) < 3:
+            raise IdentError(f"{path}: no fresh drive sample in the log")
+        d = np.diff(cyc[fr])
+        P = int(np.bincount(d[d > 0]).argmax())
+        r = int(np.bincount(cyc[fr] % P, minlength=P).argmax())
+        slot = (cyc[fr] - r) // P
+        _, first = np.unique(slot, return_index=True)  # a second reply in one slave cycle: the first kept
+        sel = np.zeros(rows, bool)
+        sel[fr[first]] = True
+        clock = np.zeros(rows, np.int64)
+        clock[fr[first]] = slot[first]
     else:
         sel = np.ones(rows, bool)
         clock = cyc
@@ -633,7 +695,8 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
         # the torque acting at the sample instant t_k: a command computed in cycle k is held over
         # [t_k, t_k+1] in-process (sim, b-CAP: a delay of half a period) and over [t_k+1, t_k+2] on the
         # stream drive (applied at the RC7M's next tick, docs/rc7m.md): 1.5 periods. A measured current
-        # reported at cycle k flowed over the previous period: -0.5.
+        # reported with sample k flowed over the previous sample period (in-process and the stream: the
+        # last 1 ms; b-CAP on an RC8: the mean over the last 8 ms slave cycle, docs/rc7m.md): -0.5.
         torque_delay = -0.5 if source.startswith("measured") else (1.5 if stream else 0.5)
     if torque_delay:
         k = np.arange(K, dtype=float)
@@ -648,21 +711,35 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
     ref, _, _ = e.evaluate(np.arange(1, L + 1) * dt)
     scale = max(1e-9, float(np.abs(ref - e.start).max()))
     tol = 1e-9 * max(1.0, scale) + 1e-12
-    c0 = None
-    tried = set()
-    for j in range(L):
-        for r in np.flatnonzero(np.abs(q_ref - ref[j]).max(1) < tol):
-            c = int(r) - 1 - j
-            if c < 0 or c + L >= K or c in tried:
-                continue
-            tried.add(c)
-            w = q_ref[c + 1:c + L + 1]
-            have = np.isfinite(w).all(1)
-            if have.sum() >= L // 2 and np.abs(w[have] - ref[have]).max() < 1e-9:
-                c0 = c
-                break
-        if c0 is not None or len(tried) > 1000:
-            break
+    if bcap:  # the start is found on the engine's cycles (every row), the samples are every P-th cycle
+        if M % P:
+            raise IdentError(f"{path}: the excitation's period ({M} ms) is not a whole number of the "
+                             f"controller's {P} ms slave cycles: its samples would not line up over the periods")
+        K_c = int(cyc[-1] - cyc[0] + 1)
+        q_ref_c = np.full((K_c, n), np.nan)
+        q_ref_c[cyc - cyc[0]] = np.asarray(st["q_ref"], float)[:, :n]
+        c0 = _excitation_start(q_ref_c, ref, tol, L)
+        if c0 is None:
+            raise IdentError(f"{path}: this excitation never started in the log (its reference is not in q_ref): "
+                             "the wrong excitation file, or the engine refused it (status.last_refusal 9: the "
+                             "reference was not at rest at its start)")
+        # sample s (slot ck[0] + s) is the slave cycle starting at engine cycle (ck[0] + s) P + r; its
+        # phase in slave cycles counts from the first slot at or after the excitation's start
+        start_c = int(cyc[0]) + c0
+        first_slot = -(-(start_c - r) // P)
+        phase = np.arange(K) + int(ck[0]) - first_slot
+        M //= P
+        dt *= P
+        total = e.periods * M
+        if phase[-1] < total - 1:
+            raise IdentError(f"{path}: the excitation is cut short: the log ends {(phase[-1] + 1) * dt:.2f} s into "
+                             f"it, of {total * dt:.2f} s ({e.periods} periods)")
+        inside = (phase >= 0) & (phase < total)
+        phase = np.where(inside, phase, -1)
+        period_ok = np.array([bool(good[inside & (phase // M == p)].all()) for p in range(e.periods)])
+        return Run(q=q, tau=tau, phase=phase, good=good, period_ok=period_ok, samples_per_period=M, dt=dt,
+                   torque_source=source, source=path, missing=int(K - present.sum()), present=present)
+    c0 = _excitation_start(q_ref, ref, tol, L)
     if c0 is None:
         raise IdentError(f"{path}: this excitation never started in the log (its reference is not in q_ref): "
                          "the wrong excitation file, or the engine refused it (status.last_refusal 9: the "
@@ -704,7 +781,18 @@ def _runs_of(mask: np.ndarray):
     return list(zip(idx[::2], idx[1::2]))
 
 
-def process(run: Run, cutoff_hz: float = CUTOFF_HZ, decimate: int = DECIMATE, skip_periods: int = 1,
+def _derivative(x: np.ndarray, h: float, order: int) -> np.ndarray:
+    """d^order x / dt^order along axis 0, samples h apart: the derivative of the quartic through
+    each five samples (scipy.signal.savgol_filter, window 5, order 4, i.e. the five-point central
+    differences, error O(h^4)). np.gradient's three-point differences, applied twice, attenuate
+    sin(w h)/(w h) per pass: 0.3 % at 20 Hz on 1 ms samples, but 30 % on an RC8's 8 ms samples,
+    which put the parameters 2.5 % off on noise-free data; the five-point ones gave 0.8 %."""
+    from scipy.signal import savgol_filter
+
+    return savgol_filter(x, 5, 4, deriv=order, delta=h, axis=0, mode="interp")
+
+
+def process(run: Run, cutoff_hz: float = CUTOFF_HZ, decimate: Optional[int] = None, skip_periods: int = 1,
             order: int = FILTER_ORDER) -> Data:
     """Zero-phase filtering (Butterworth, `order`, cut-off `cutoff_hz`, forward
     and backward: scipy.signal.filtfilt) of q and tau alike (parallel filtering:
@@ -721,10 +809,18 @@ def process(run: Run, cutoff_hz: float = CUTOFF_HZ, decimate: int = DECIMATE, sk
     from scipy.signal import butter, filtfilt
 
     M = run.samples_per_period
+    if decimate is None:  # to about 100 Hz: x10 at 1 kHz, x1 on an RC8's 8 ms samples (125 Hz)
+        decimate = max(1, int(round(0.01 / run.dt)))
+        while M % decimate:
+            decimate -= 1
     if M % decimate:
         raise IdentError(f"decimate {decimate} must divide the period's {M} samples")
-    bb, aa = butter(order, cutoff_hz, fs=1.0 / run.dt)
-    bw, aw = butter(order, COULOMB_CUTOFF_HZ, fs=1.0 / run.dt)
+    fs = 1.0 / run.dt
+    if cutoff_hz >= 0.5 * fs:
+        raise IdentError(f"cut-off {cutoff_hz:g} Hz at or above the Nyquist frequency of {fs:g} Hz samples")
+    bb, aa = butter(order, cutoff_hz, fs=fs)
+    # the wide-band velocity of the Coulomb column: 200 Hz at 1 kHz, 0.8 x Nyquist (50 Hz) at 125 Hz
+    bw, aw = butter(order, min(COULOMB_CUTOFF_HZ, 0.4 * fs), fs=fs)
     edge = int(3 * (1.0 / cutoff_hz) / run.dt) + 3 * order  # the filter's start-up, kept away from
     n = run.q.shape[1]
     fq = np.full_like(run.q, np.nan)
@@ -737,9 +833,9 @@ def process(run: Run, cutoff_hz: float = CUTOFF_HZ, decimate: int = DECIMATE, sk
             continue
         qf = filtfilt(bb, aa, run.q[a:b], axis=0)
         tf = filtfilt(bb, aa, run.tau[a:b], axis=0)
-        qd = np.gradient(qf, run.dt, axis=0)
-        qdd = np.gradient(qd, run.dt, axis=0)
-        qd_wide = np.gradient(filtfilt(bw, aw, run.q[a:b], axis=0), run.dt, axis=0)
+        qd = _derivative(qf, run.dt, 1)
+        qdd = _derivative(qf, run.dt, 2)
+        qd_wide = _derivative(filtfilt(bw, aw, run.q[a:b], axis=0), run.dt, 1)
         cf = filtfilt(bb, aa, np.tanh(qd_wide / COULOMB_SMOOTHING), axis=0)
         s = slice(a + edge, b - edge)
         fq[s], fd[s], fdd[s], ft[s] = qf[edge:-edge], qd[edge:-edge], qdd[edge:-edge], tf[edge:-edge]
@@ -932,7 +1028,7 @@ def _physical_model(robot, pi: np.ndarray):
 
 
 def fit(log_path, excitation: Excitation, robot=None, prior=None, cutoff_hz: float = CUTOFF_HZ,
-        decimate: int = DECIMATE, skip_periods: int = 1, max_condition: float = MAX_CONDITION,
+        decimate: Optional[int] = None, skip_periods: int = 1, max_condition: float = MAX_CONDITION,
         allow_gaps: bool = False) -> Fit:
     """read_run -> process -> estimate."""
     robot = robot or densort.vp6242()
@@ -958,7 +1054,7 @@ def torque_metrics(pred: np.ndarray, meas: np.ndarray) -> dict:
     return {"R": R, "rms": rms, "peak": peak, "rms_over_peak": rms / peak}
 
 
-def validate(robot, log_path, excitation: Excitation, cutoff_hz: float = CUTOFF_HZ, decimate: int = DECIMATE,
+def validate(robot, log_path, excitation: Excitation, cutoff_hz: float = CUTOFF_HZ, decimate: Optional[int] = None,
              skip_periods: int = 1, allow_gaps: bool = False) -> dict:
     """A model's predicted torque against the measured torque on a (held-out) run."""
     run = read_run(log_path, excitation, robot, allow_gaps=allow_gaps)
@@ -1258,7 +1354,8 @@ def add_cli(sub) -> None:
     e.add_argument("--from", dest="from_file", default=None,
                    help="reuse a design: an excitation file, or a shipped one by name (identification, validation)")
     e.add_argument("--drive-kind", choices=["sim", "stream", "bcap"], default="sim",
-                   help="the engine config written beside the file: in-process plant, RC7M stream, b-CAP slave mode")
+                   help="the engine config written beside the file: in-process plant, RC7M stream, b-CAP slave mode "
+                        "on an RC8 (its current readback gives the fit its torque)")
     e.add_argument("--run", metavar="LOG", default=None,
                    help="also play it in-process on --plant-scenario and write the engine log (lcm-logger file)")
     e.add_argument("--plant-scenario", default="thesis_noise")
@@ -1271,7 +1368,8 @@ def add_cli(sub) -> None:
     f.add_argument("-o", "--output", required=True, help="output folder")
     _robot_opts(f)
     f.add_argument("--cutoff", type=float, default=CUTOFF_HZ, help="zero-phase low-pass of q and tau [Hz]")
-    f.add_argument("--decimate", type=int, default=DECIMATE)
+    f.add_argument("--decimate", type=int, default=None, help="keep every N-th filtered sample (default: to about "
+                   "100 Hz: 10 at 1 kHz, 1 on an RC8's 8 ms samples)")
     f.add_argument("--skip-periods", type=int, default=1)
     f.add_argument("--allow-gaps", action="store_true",
                    help="fit a log the logger left with gaps: holes <= 8 ms bridged, samples near longer ones dropped")
@@ -1312,6 +1410,13 @@ def _engine_config(exc_path: Path, exc: Excitation, kind: str, scenario: str) ->
         cfg["schedule"] = [{"t": 0.5, "q_deg": start, "duration": 8.0}]
         cfg["excitation"] = {"file": exc_path.name, "start_s": 10.0}
         cfg["drive"] = {"type": kind, "transport": "udp", "host": "127.0.0.1", "port": 5007 if kind == "bcap" else 5010}
+        if kind == "bcap":
+            # position mode identifies from the motor currents the controller reads back: an RC8
+            # (slvRecvFormat 0x0042, 8 ms slave cycle); an RC7M's slave mode reports none
+            cfg["drive"].update({"controller": "rc8", "period_ms": 8, "current_readback": True})
+            if round(exc.period * 1000) % 8:
+                raise IdentError(f"the excitation's period ({exc.period * 1000:g} ms) is not a whole number of the "
+                                 "RC8's 8 ms slave cycles")
     path = exc_path.with_name(exc_path.stem + f"_engine_{kind}.yaml")
     path.write_text("# densort-engine config for the excitation (densort ident excite; docs/identification.md)\n" +
                     yaml.safe_dump(cfg, sort_keys=False))
@@ -1403,7 +1508,7 @@ def _cli_validate(args) -> int:
     model = densort.load_robot(model_path, drive)
     exc = Excitation.load(args.excitation)
     run = read_run(args.log, exc, robot, allow_gaps=args.allow_gaps)
-    data = process(run, args.cutoff, DECIMATE, args.skip_periods)
+    data = process(run, args.cutoff, None, args.skip_periods)
     res = torque_metrics(predict(model, data), data.tau)
     res.update({"data": data, "pred": predict(model, data)})
     prior = _prior_from_args(args, robot)

@@ -464,6 +464,131 @@ def test_bcap_position_mode_plays_the_excitation_and_the_fit_names_what_is_missi
         ident.read_run(log_path, e2, vp)
 
 
+def test_bcap_samples_sit_on_the_slave_cycles_whatever_the_logger_drops(short, vp):
+    """An RC8's samples (a fresh row every 8 cycles, status_from_simulation's b-CAP form)
+    are placed by the engine's cycle: 8 ms apart, 125 to a 1 s period. A reply a cycle
+    late lands in its own slave cycle, and rows the logger dropped leave those samples
+    missing without moving any other."""
+    e, log = short
+    st = ident.status_from_simulation(log, vp, current_readback=True, current_quantum=1e-3, sample_cycles=8)
+    a = ident.run_from_status(st, e, vp)
+    assert a.dt == 8e-3 and a.samples_per_period == 125 and a.torque_source.startswith("measured")
+    assert a.present.all() and a.period_ok.all()
+    rng = np.random.default_rng(3)
+    late = dict(st)
+    fresh = np.flatnonzero(st["drive_fresh"])
+    k = rng.choice(fresh[5:-5], 20, replace=False)
+    for f in ("drive_fresh", "q", "current_meas"):
+        late[f] = st[f].copy()
+        late[f][k + 1] = st[f][k]
+    late["drive_fresh"][k] = False
+    b = ident.run_from_status(late, e, vp)
+    np.testing.assert_array_equal(b.q, a.q)
+    np.testing.assert_array_equal(b.phase, a.phase)
+    drop = np.ones(len(st["cycle"]), bool)
+    drop[rng.choice(np.arange(16, len(drop) - 16), 300, replace=False)] = False
+    c = ident.run_from_status({f: v[drop] for f, v in st.items()}, e, vp, allow_gaps=True)
+    assert len(c.q) == len(a.q) and c.missing == int((~drop[fresh]).sum()) > 0
+    np.testing.assert_array_equal(c.phase, a.phase)
+    np.testing.assert_array_equal(c.q[c.present], a.q[c.present])
+
+
+CURRENT_QUANTUM = 1e-3  # [A] the emulated RC8's readback resolution (docs/identification.md: about 12 bits over +-2 A)
+
+
+def _bcap_rc8_run(procs, tmp_path, exc, name):
+    """One excitation over b-CAP slave mode on an emulated RC8 (8 ms slave cycle, motor
+    currents read back at CURRENT_QUANTUM): `densort ident excite --drive-kind bcap`'s engine
+    config, its start shortened (the emulator starts at the excitation's pose). Returns the log."""
+    import yaml
+
+    exc_path = tmp_path / f"{name}.json"
+    exc.save(exc_path)
+    cfg_path = ident._engine_config(exc_path, exc, "bcap", "thesis_noise")
+    cfg = yaml.safe_load(cfg_path.read_text())
+    assert cfg["drive"]["controller"] == "rc8" and cfg["drive"]["current_readback"], cfg["drive"]
+    cfg["schedule"] = [{"t": 0.2, "q_deg": cfg["start_q_deg"], "duration": 0.5}]
+    cfg["excitation"]["start_s"] = 1.0
+    cfg_path.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    # the client watchdog (100 ms by default) is not under test here: the loaded machine has held
+    # the engine that long
+    emu, _, bport = procs.emulator(cfg_path, extra=["--realtime", "--controller", "rc8", "--current-quantum",
+                                                    str(CURRENT_QUANTUM), "--bcap-watchdog-ms", "1000"],
+                                   stats=tmp_path / f"{name}_emu.json", stream="off")
+    log_path = tmp_path / f"{name}.lcmlog"
+    logger = _rt_logger(procs, log_path)
+    eng = procs.engine(cfg_path, duration=1.0 + exc.periods * exc.period + 0.3,
+                       extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
+    assert eng.wait(120) == 0
+    procs.stop_logger(logger)
+    procs.stop(emu)
+    stats = json.loads((tmp_path / f"{name}_emu.json").read_text())["bcap"]
+    assert stats["controller"] == "rc8" and stats["current_quantum"] == CURRENT_QUANTUM
+    assert stats["speed_errors"] == 0 and stats["error"] == 0, (stats["speed_errors"], hex(stats["error"]))
+    print(f"  {name}: {stats['moves']} targets, {stats['stall_steps']} across an emulator stall")
+    return log_path
+
+
+def _fit_errors(data, vp, base, prior, truth):
+    fit = ident.estimate(data, vp, base=base, prior=prior)
+    W = base.columns(ident.regressor_matrix(vp, data)).reshape(-1, base.rank)
+    return fit, ident.parameter_errors(fit.beta_sdp, truth, W, data.tau.ravel())
+
+
+@need_netns
+def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, vp, base, prior):
+    """The pipeline end to end over b-CAP position mode: the shipped identification
+    excitation streamed to an emulated RC8 (its own servo tracks it), lcm-logger's file, the
+    fit on the motor currents the RC8 reads back (8 ms samples, the mean current of each
+    slave cycle, 1 mA quantum), and a held-out run of the validation excitation. The truth
+    is the emulator's plant, scenario thesis_noise: 1 kg payload, friction, quantised
+    encoders, and 0.002 A of white current noise, which the emulator applies as the
+    engine's simulated drive does.
+
+    Held: the held-out torque, R >= 0.999 and RMS < 2 % of peak on every joint (measured
+    R >= 0.99996, RMS <= 0.38 % over 3 held-out periods; over 2, one run reached 1.8 %).
+    Also held: most of the parameters that matter. The median plain relative error of the base parameters carrying >= 1 %
+    of some joint's torque is below 1 % (measured 0.27-0.48 %). The quantum explains
+    0.92 % on the worst base parameter, by the same samples in-process
+    (status_from_simulation at 8 ms, the same quantum and plant).
+
+    Not held yet: the worst base parameter within that. Over the emulator it measured
+    1.9-4.4 % in eight runs (docs/identification.md). It is guarded here at 8 %, against a
+    gross failure (a torque_delay off by a quarter sample gives 25 %); that is not the
+    issue's bound."""
+    exc = ident.Excitation.load(D("ident/identification.json"))
+    exc.periods = 6
+    held = ident.Excitation.load(D("ident/validation.json"))
+    held.periods = 3
+    truth = ident.true_base_parameters("thesis_noise", base)
+    # what the quantum explains: in-process, the same plant, sampling and quantum
+    st = ident.status_from_simulation(ident.run_in_process(exc, "thesis_noise"), vp, current_readback=True,
+                                      current_quantum=CURRENT_QUANTUM, sample_cycles=8)
+    _, err_q = _fit_errors(ident.process(ident.run_from_status(st, exc, vp)), vp, base, prior, truth)
+    # the emulator
+    run = ident.read_run(_bcap_rc8_run(procs, tmp_path, exc, "ident"), exc, vp, allow_gaps=True)
+    assert run.torque_source.startswith("measured current") and run.dt == 8e-3 and run.samples_per_period == 625
+    data = ident.process(run)
+    assert data.decimate == 1 and len(data.t) >= 0.9 * 625, (data.decimate, len(data.t))
+    fit, err = _fit_errors(data, vp, base, prior, truth)
+    hrun = ident.read_run(_bcap_rc8_run(procs, tmp_path, held, "held"), held, vp, allow_gaps=True)
+    hdata = ident.process(hrun)
+    m = ident.torque_metrics(ident.predict(fit.robot, hdata), hdata.tau)
+    print(f"b-CAP RC8: worst base parameter {100 * err.max():.3f} % ({base.names[int(err.argmax())]}), in-process at "
+          f"the same quantum {100 * err_q.max():.3f} %; {run.missing} samples missing, periods usable "
+          f"{run.period_ok.astype(int)}; held out R {m['R'].round(6)}, RMS / peak {(100 * m['rms_over_peak']).round(3)} %")
+    assert err_q.max() < 0.0115, err_q.max()   # what the quantum explains at 8 ms (measured 0.92 %)
+    Wj = base.columns(ident.regressor_matrix(vp, data))
+    sig = ident.significant_parameters(truth, Wj, data.tau)
+    rel = np.abs(fit.beta_sdp - truth)[sig] / np.abs(truth[sig])
+    print(f"  the {sig.sum()} base parameters that matter: median {100 * np.median(rel):.2f} %, worst "
+          f"{100 * rel.max():.2f} % ({np.array(base.names)[sig][int(rel.argmax())]})")
+    assert sig.sum() >= 25 and np.median(rel) < 0.01, np.median(rel)
+    assert err.max() < 0.08, (err.max(), base.names[int(err.argmax())])   # a guard, not the bound: see above
+    assert (m["R"] >= 0.999).all(), m["R"]
+    assert (m["rms_over_peak"] < 0.02).all(), m["rms_over_peak"]
+
+
 @need_netns
 def test_stream_drive_torque_mode_run_fits(short, procs, tmp_path, vp, base, prior):
     """Torque mode over the RC7M stream drive against the emulator (CT + PID): the log
