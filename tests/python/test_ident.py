@@ -553,7 +553,7 @@ def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, 
     (status_from_simulation at 8 ms, the same quantum and plant).
 
     Not held yet: the worst base parameter within that. Over the emulator it measured
-    1.9-4.4 % in eight runs (docs/identification.md). It is guarded here at 8 %, against a
+    1.9-4.5 % in nine runs (docs/identification.md). It is guarded here at 8 %, against a
     gross failure (a torque_delay off by a quarter sample gives 25 %); that is not the
     issue's bound."""
     exc = ident.Excitation.load(D("ident/identification.json"))
