@@ -702,7 +702,9 @@ def add_cli(sub) -> None:
     p.add_argument("--num-cpus", type=int, default=None, help="in-process Ray: CPUs to use (default: all)")
     p.add_argument("--batch", type=int, default=None, help="runs per Ray task (default: see docs/sweeps.md)")
     p.add_argument("--scenarios", type=int, default=None, help="override the spec's number of scenarios")
-    p.add_argument("--candidates", type=int, default=None, help="tune: number of candidate gain sets")
+    p.add_argument("--candidates", type=int, default=None, help="tune: number of candidate gain sets (the grid)")
+    p.add_argument("--space", default=None, help="tune: a per-joint search space (YAML, or a name in densort's "
+                                                 "data/sweeps, e.g. thesis_tune): coordinate search, docs/sweeps.md")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_cli)
 

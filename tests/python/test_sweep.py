@@ -302,3 +302,76 @@ def test_sweep_joins_an_existing_cluster_by_address(tmp_path):
         if ray.is_initialized():
             ray.shutdown()
         cluster.shutdown()
+
+
+def test_per_joint_search_space_is_parsed_and_checked(tmp_path):
+    from densort import lmi
+    from densort import sweep_tune as st
+
+    sp = st.load_space("thesis_tune")            # the shipped space (data/sweeps/thesis_tune.yaml)
+    knobs = [r["knob"] for r in sp["rounds"]]
+    assert "beta_scale" in knobs and "pid" in knobs and sp["screen"] < sp["confirm"]
+    pid = next(r for r in sp["rounds"] if r["knob"] == "pid")["options"]
+    assert (80.0, 80.0, 4.0) in pid and all(len(o) == 3 for o in pid)
+    # a per-joint knob changes only the joints named; delta is the arm's
+    k = st._with(st.START, "pid", (400.0, 40.0, 2000.0), [4, 5])
+    assert k["ki"].tolist() == [4.0] * 4 + [2000.0] * 2 and k["kp"][0] == 80.0
+    k = st._with(k, "beta_scale", 6.0, [5])
+    assert k["beta_scale"].tolist() == [2.0] * 5 + [6.0]
+    c = st.build(k)
+    b0 = np.asarray(lmi.read_certificate(densort.data_path("gains/certified.yaml")).beta)
+    assert st.certified(c) and np.allclose(c["controller"]["vs"]["beta"], b0 * [2, 2, 2, 2, 2, 6])
+    assert c["controller"]["pid"]["ki"][5] == 2000.0
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("rounds:\n  - {knob: gamma, options: [1]}\n")
+    with pytest.raises(ValueError, match="knob"):
+        st.load_space(bad)
+    bad.write_text("rounds:\n  - {knob: pid, options: [[10, 1, 50]]}\n")   # kp kv < ki: Routh (3.21) fails
+    with pytest.raises(lmi.GainsError):
+        st.load_space(bad)
+    bad.write_text("start: {beta_scale: [1, 2]}\nrounds:\n  - {knob: beta_scale, options: [2]}\n")
+    with pytest.raises(ValueError, match="start.beta_scale"):
+        st.load_space(bad)
+
+
+def test_per_joint_choice_takes_each_joints_own_best():
+    from densort import sweep_tune as st
+
+    def sc(fr, ch):
+        return {"joint_fraction": fr, "joint_chatter": ch, "fraction": min(fr), "chatter_median": max(ch)}
+    scores = {2.0: sc([1, 1, 1, 1, 0.9, 0.5], [0.1] * 6),
+              6.0: sc([1, 1, 1, 1, 0.6, 0.98], [0.1] * 6),
+              8.0: sc([1, 1, 1, 1, 0.9, 0.98], [0.1, 0.1, 0.1, 0.1, 0.05, 3.0])}
+    # joint 5: 2.0 and 8.0 tie on the fraction, 8.0 chatters less there; joint 6: 6.0 and 8.0 tie, 6.0 chatters less
+    assert st.choose_per_joint(scores, [4, 5]) == {4: 8.0, 5: 6.0}
+
+
+def test_the_search_never_runs_an_uncertified_candidate(tmp_path):
+    """beta below the certified file's (beta_scale 0.5) no longer exceeds the robust bound
+    |M_hat^-1 (tau - tau_hat)|: the search refuses it before anything runs."""
+    import ray
+
+    from densort import certified_vs, lmi
+    from densort import sweep_tune as st
+
+    assert not st.certified(st.build({**st.START, "beta_scale": [2, 2, 2, 2, 2, 0.5]}))
+    p = tiny_spec(tmp_path, n=2, controllers=ONE, move=0.1, hold=0.1, warmup=0.05, uncertainty=MILD)
+    p.write_text(p.read_text().replace("peak_error_deg: 2.5", "peak_error_deg: 1.0e-6"))  # every joint fails: every option is tried
+    spec = sw.load_spec(p)
+    space = {"start": dict(st.START), "rounds": [{"knob": "beta_scale", "options": [0.5, 3.0]}],
+             "screen": 2, "confirm": 2, "keep": 2, "path": "inline"}
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    try:
+        r = st.search(spec, space, tmp_path / "s", progress=False, log=lambda m: None)
+    finally:
+        ray.shutdown()
+    refused = [c["controller"]["name"] for c in r["rejected"]]
+    assert refused == ["pid80_80_4_a1_b0p5_d0p2"]
+    ran = set()
+    for f in (tmp_path / "s").glob("*/results.parquet"):
+        ran |= set(sw.read_table(f).column("controller").to_pylist())
+    assert ran == {"pid80_80_4_a1_b2_d0p2", "pid80_80_4_a1_b3_d0p2"}
+    assert not r["met"]
+    cf = lmi.read_certificate(r["gains_file"])
+    assert lmi.verify(cf.P, cf.F, cf.alpha, cf.A, cf.B, cf.decay_rate).ok
+    assert certified_vs.check_file(cf, samples=2000).ok
