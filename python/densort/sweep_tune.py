@@ -14,6 +14,10 @@ the candidates that meet the bounds on >= 99 % of the scenarios, and of those
 the one with the least chatter (the median over its runs of the RMS over
 joints of the cycle-to-cycle torque change in the holds); if none reaches 99 %,
 the one with the largest fraction, and it says so.
+
+search() is the per-joint search (`densort sweep tune SWEEP --space SPACE`): the same
+candidates, but beta, alpha and the PID gains per joint, a coordinate search with
+successive halving on the same tasks (data/sweeps/thesis_tune.yaml, docs/sweeps.md).
 """
 from __future__ import annotations
 
@@ -478,7 +482,7 @@ def search(spec: sw.Spec, space: dict, out_dir, address=None, num_cpus=None, bat
     for n, (ns, sc) in sorted(seen.items(), key=lambda kv: (-kv[1][0], -kv[1][1]["fraction"])):
         cf = f"{100 * confirmed[n]['fraction']:.1f} %" if n in confirmed else ""
         md.append(f"| {'**' + n + '**' if n == best else n} | {ns} | {100 * sc['fraction']:.1f} % | "
-                  f"{' / '.join(f'{100 * x:.0f}' for x in sc['joint_fraction'])} | {sc['chatter_median']:.4g} | {cf} |")
+                  f"{' / '.join(f'{100 * x:.3g}' for x in sc['joint_fraction'])} | {sc['chatter_median']:.4g} | {cf} |")
     md += [""] + [f"Refused (never run): `{c['controller']['name']}`"
                   + (f": {c['reason']}" if "reason" in c else
                      f": certificate {'verified' if c['certificate_ok'] else 'FAILS'}, beta "

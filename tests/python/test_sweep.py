@@ -375,3 +375,19 @@ def test_the_search_never_runs_an_uncertified_candidate(tmp_path):
     cf = lmi.read_certificate(r["gains_file"])
     assert lmi.verify(cf.P, cf.F, cf.alpha, cf.A, cf.B, cf.decay_rate).ok
     assert certified_vs.check_file(cf, samples=2000).ok
+
+
+def test_the_shipped_per_joint_gains_keep_their_certificate():
+    """data/gains/tuned_thesis_per_joint.yaml (docs/sweeps.md): `densort lmi verify` passes it,
+    and it is per joint (the wrist's beta and PID differ from the shoulder's)."""
+    from densort import lmi
+    from densort.cli import main
+
+    path = densort.data_path("gains/tuned_thesis_per_joint.yaml")
+    assert main(["lmi", "verify", str(path), "--samples", "3000"]) == 0
+    cf = lmi.read_certificate(path)
+    base = lmi.read_certificate(densort.data_path("gains/certified.yaml"))
+    scale = np.asarray(cf.beta) / np.asarray(base.beta)
+    assert scale.min() >= 1.0 and scale[5] > scale[0] and cf.ki[4] != cf.ki[0]
+    spec = sw.load_spec(sw.spec_path("thesis"))
+    assert "vs_tuned_joint" in [c["name"] for c in spec.controllers]

@@ -50,6 +50,8 @@ controllers:
   - {name: vs_certified, controller: ctpid_vs, gains: gains/certified.yaml}
   # from `densort sweep tune thesis --scenarios 100 --candidates 16` (docs/sweeps.md), certificate verified
   - {name: vs_tuned, controller: ctpid_vs, gains: gains/tuned_thesis.yaml}
+  # from `densort sweep tune thesis --space thesis_tune` (docs/sweeps.md): beta, PID per joint, certificate verified
+  - {name: vs_tuned_joint, controller: ctpid_vs, gains: gains/tuned_thesis_per_joint.yaml}
 moves:
   warmup_s: 2.0
   sequence:
