@@ -198,11 +198,11 @@ def plot_link(st: dict, path, round_trips_s=None, title: str = "engine -> client
     ax[1].set_xlabel("engine time stamp -> arrival [us]"); ax[1].set_ylabel("messages")
     ax[1].set_title(f"delay: median {got['delay_median_us']:.0f} us, p99 {got['delay_p99_us']:.0f} us", fontsize=9)
     if panels == 3:
-        rt = np.asarray(round_trips_s, float) * 1e3
-        got["round_trip_median_ms"] = float(np.median(rt))
+        rt = np.asarray(round_trips_s, float) * 1e6
+        got["round_trip_median_us"] = float(np.median(rt))
         ax[2].hist(rt, bins=40, color="C1")
-        ax[2].set_xlabel("request -> reply [ms]"); ax[2].set_ylabel("requests")
-        ax[2].set_title(f"{len(rt)} round trips, median {got['round_trip_median_ms']:.2f} ms", fontsize=9)
+        ax[2].set_xlabel("request -> reply [us]"); ax[2].set_ylabel("requests")
+        ax[2].set_title(f"{len(rt)} round trips, median {got['round_trip_median_us']:.0f} us", fontsize=9)
     for a in ax:
         a.grid(alpha=0.3)
     fig.suptitle(title, fontsize=10)

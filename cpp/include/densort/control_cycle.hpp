@@ -1,4 +1,4 @@
-// densort/control_cycle.hpp — one 1 kHz cycle, the RT path of DESIGN.md:
+// densort/control_cycle.hpp — one 1 kHz cycle, the RT path (docs/engine.md, "Threads"):
 //   drive.read -> estimate -> trajectory -> controller -> limits -> drive.write
 // (the supervisor joins in the engine). Used unchanged by the engine's RT
 // thread and by the lock-step simulations, so what Python tests is what runs.
