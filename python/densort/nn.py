@@ -694,18 +694,21 @@ def _train_thesis_net(torch, X, Y, sizes, acts, lr, method, epochs, seed, quiet,
 
 
 def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int] = None, quiet: bool = False,
-          width: int = 64, q_joints: Optional[List[int]] = None, method: str = "gd") -> dict:
+          width: int = 64, q_joints: Optional[List[int]] = None, method: str = "gd",
+          threads: Optional[int] = None) -> dict:
     """Train; returns the weight-file dict (see export). Deterministic for a seed.
     method (thesis only): "gd", the dissertation's plain gradient descent at its
     learning rates, or "lm", Levenberg-Marquardt (:func:`_train_thesis_net`).
     q_joints (rigid only): the joints whose angle the net sees; default 2..6 (0-based
     1..5): joint 1 turns about the gravity axis, so M, C and g do not depend on q1
     (rotating the whole arm about a vertical axis changes no kinetic or potential
-    energy); pass all six for a robot mounted otherwise."""
+    energy); pass all six for a robot mounted otherwise. threads: torch's CPU threads
+    (default 1 for the dissertation's nets, 2 otherwise; the results differ between
+    thread counts only by the order of floating-point sums)."""
     torch = _torch()
     # the dissertation's nets are tiny (75 and 123 weights): a second thread only adds
     # synchronisation, and on a loaded machine a lot of it (20x slower measured at load 13)
-    torch.set_num_threads(1 if arch == "thesis" else 2)
+    torch.set_num_threads(int(threads) if threads else (1 if arch == "thesis" else 2))
     torch.use_deterministic_algorithms(True)
     tr = data["split"] == 0
     va = data["split"] == 1
@@ -852,6 +855,7 @@ def add_cli(sub) -> None:
                    help="rigid: joints (1-based) whose angle the net sees; default 2,3,4,5,6 (joint 1 is vertical)")
     t.add_argument("--method", default="gd", choices=["gd", "lm"],
                    help="thesis: gradient descent at the dissertation's learning rates (gd) or Levenberg-Marquardt (lm)")
+    t.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: 1 for thesis, 2 otherwise)")
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=_cli_train)
     e = s2.add_parser("eval", help="R and RMS per joint on the test split (C++ inference)")
@@ -879,7 +883,7 @@ def _cli_collect(args) -> int:
 def _cli_train(args) -> int:
     data = concat_datasets([load_dataset(p) for p in args.dataset])
     w = train(data, args.arch, args.seed, args.epochs, args.quiet, width=args.width, q_joints=args.q_joints,
-              method=args.method)
+              method=args.method, threads=args.threads)
     export(w, args.output)
     print(f"trained '{args.arch}'" + (f" ({args.method})" if args.arch == "thesis" else "") +
           f" in {w['training_seconds']:.1f} s; wrote {args.output}")

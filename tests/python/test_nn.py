@@ -126,7 +126,7 @@ def test_rigid_body_head_refuses_a_wrong_size(tmp_path):
 
 def test_shipped_networks_load_and_match_torch():
     rng = np.random.default_rng(5)
-    for name in ("default", "mlp", "thesis"):
+    for name in ("default", "general", "mlp", "thesis"):
         path = densort.data_path(f"nn/{name}.json")
         w = json.loads(path.read_text())
         X = rng.uniform(-1, 1, (200, 18))

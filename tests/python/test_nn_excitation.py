@@ -2,6 +2,9 @@
 classes it is tested on (issue 16, item 6; docs/nn.md)."""
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -35,3 +38,28 @@ def test_a_run_that_leaves_a_limit_is_refused_naming_it():
     q[70, 2] = robot.q_max[2] + 0.01
     with pytest.raises(RuntimeError, match="left joint 3's position limit at t = 0.070 s"):
         nn._check_limits("sweep", {"t": t, "q": q, "qd": np.zeros((100, 6))}, robot)
+
+
+def _held_out(kind: str, seed: int = 7) -> dict:
+    """Small fresh data of one held-out class: p2p_fast 120 s, multisine_high 60 s, fourier three
+    excitations of 60 s (12 periods each; one excitation alone is a single path)."""
+    return nn.collect(seed=seed, runs=[kind] * (3 if kind == "fourier" else 1), seconds_random=120,
+                      seconds_multisine=60, stride=8)
+
+
+def test_shipped_general_net_reaches_r_0999_on_every_joint_on_classes_it_never_trained_on():
+    """Issue 16, item 6, through the C++ inference: general.json trained on the limit-keeping
+    sweep, random moves and multisine alone (its file says so); on every held-out class
+    (fast point-to-point moves, a multisine in 1-3 Hz, Fourier-series excitations), freshly
+    collected with a seed none of its data used, R >= 0.999 on every joint (docs/nn.md)."""
+    path = densort.data_path("nn/general.json")
+    w = json.loads(Path(path).read_text())
+    parts = w["dataset"]["parts"]
+    trained = {k for p in parts for k in p["runs"]}
+    assert trained == set(nn.TRAIN_KINDS) and not trained & set(nn.HELD_OUT_KINDS), trained
+    assert not any(p.get("legacy") for p in parts)  # the limit-keeping excitation only
+    assert 7 not in {p["seed"] for p in parts}
+    for kind in nn.HELD_OUT_KINDS:
+        r = nn.evaluate(path, _held_out(kind), split=None)
+        assert r["samples"] > 5000, (kind, r["samples"])
+        assert (r["R"] >= 0.999).all(), (kind, r["R"])
