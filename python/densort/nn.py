@@ -41,7 +41,8 @@ Networks (:func:`train`):
   only has to learn functions of the configuration. M is d_i d_j S_ij(q), so it
   is symmetric in physical units as an inertia matrix is (weight-file version
   1 scaled M per row by the torque scale, which is not symmetric: it capped R
-  at 0.995-0.999, docs/nn.md).
+  at 0.995-0.999, docs/nn.md). ``general.json`` is the same net trained on the
+  limit-keeping excitation alone: R >= 0.999 on every joint on HELD_OUT_KINDS.
 
 Export (:func:`export`) writes the versioned JSON weight file that
 ``densort::NeuralInverseModel`` reads (format "densort-nn", version 2; the
