@@ -41,10 +41,12 @@ def test_a_run_that_leaves_a_limit_is_refused_naming_it():
 
 
 def _held_out(kind: str, seed: int = 7) -> dict:
-    """Small fresh data of one held-out class: p2p_fast 120 s, multisine_high 60 s, fourier three
-    excitations of 60 s (12 periods each; one excitation alone is a single path)."""
-    return nn.collect(seed=seed, runs=[kind] * (3 if kind == "fourier" else 1), seconds_random=120,
-                      seconds_multisine=60, stride=8)
+    """Small fresh data of one held-out class: p2p_fast 120 s, multisine_high 60 s, fourier six
+    excitations of 30 s (6 periods each: one excitation alone is a single path, and R on it
+    varies with the path more than with the net)."""
+    if kind == "fourier":
+        return nn.collect(seed=seed, runs=[kind] * 6, seconds_multisine=30, stride=8)
+    return nn.collect(seed=seed, runs=[kind], seconds_random=120, seconds_multisine=60, stride=8)
 
 
 def test_shipped_general_net_reaches_r_0999_on_every_joint_on_classes_it_never_trained_on():
