@@ -41,7 +41,8 @@ Networks (:func:`train`):
   only has to learn functions of the configuration. M is d_i d_j S_ij(q), so it
   is symmetric in physical units as an inertia matrix is (weight-file version
   1 scaled M per row by the torque scale, which is not symmetric: it capped R
-  at 0.995-0.999, docs/nn.md).
+  at 0.995-0.999, docs/nn.md). ``general.json`` is the same net trained on the
+  limit-keeping excitation alone: R >= 0.999 on every joint on HELD_OUT_KINDS.
 
 Export (:func:`export`) writes the versioned JSON weight file that
 ``densort::NeuralInverseModel`` reads (format "densort-nn", version 2; the
@@ -724,7 +725,7 @@ def _warm_start(init, arch: str) -> dict:
 
 def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int] = None, quiet: bool = False,
           width: int = 64, q_joints: Optional[List[int]] = None, method: str = "gd", init=None,
-          lr: Optional[float] = None) -> dict:
+          lr: Optional[float] = None, threads: Optional[int] = None) -> dict:
     """Train; returns the weight-file dict (see export). Deterministic for a seed.
     init (default and rigid): a weight file (its dict or path) to start from, a warm
     start: its architecture, width, inputs and its normalisation of inputs and outputs
@@ -737,11 +738,13 @@ def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int
     q_joints (rigid only): the joints whose angle the net sees; default 2..6 (0-based
     1..5): joint 1 turns about the gravity axis, so M, C and g do not depend on q1
     (rotating the whole arm about a vertical axis changes no kinetic or potential
-    energy); pass all six for a robot mounted otherwise."""
+    energy); pass all six for a robot mounted otherwise. threads: torch's CPU threads
+    (default 1 for the dissertation's nets, 2 otherwise; the results differ between
+    thread counts only by the order of floating-point sums)."""
     torch = _torch()
     # the dissertation's nets are tiny (75 and 123 weights): a second thread only adds
     # synchronisation, and on a loaded machine a lot of it (20x slower measured at load 13)
-    torch.set_num_threads(1 if arch == "thesis" else 2)
+    torch.set_num_threads(int(threads) if threads else (1 if arch == "thesis" else 2))
     torch.use_deterministic_algorithms(True)
     tr = data["split"] == 0
     va = data["split"] == 1
@@ -926,6 +929,7 @@ def add_cli(sub) -> None:
                    help="rigid: joints (1-based) whose angle the net sees; default 2,3,4,5,6 (joint 1 is vertical)")
     t.add_argument("--method", default="gd", choices=["gd", "lm"],
                    help="thesis: gradient descent at the dissertation's learning rates (gd) or Levenberg-Marquardt (lm)")
+    t.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: 1 for thesis, 2 otherwise)")
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=_cli_train)
     e = s2.add_parser("eval", help="R and RMS per joint on the test split (C++ inference)")
@@ -955,7 +959,7 @@ def _cli_train(args) -> int:
     if args.arch is None:
         args.arch = json.loads(Path(args.init).read_text()).get("architecture", "default") if args.init else "default"
     w = train(data, args.arch, args.seed, args.epochs, args.quiet, width=args.width, q_joints=args.q_joints,
-              method=args.method, init=args.init, lr=args.lr)
+              method=args.method, init=args.init, lr=args.lr, threads=args.threads)
     export(w, args.output)
     print(f"trained '{args.arch}'" + (f" ({args.method})" if args.arch == "thesis" else "") +
           (f", from {args.init}," if args.init else "") + f" in {w['training_seconds']:.1f} s; wrote {args.output}")
