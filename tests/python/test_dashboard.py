@@ -111,12 +111,13 @@ def test_a_non_finite_value_reaches_the_page_as_null():
 
 def test_the_viewers_chain_agrees_with_the_engine_model(rng):
     from densort.arm_view import load_chain, quaternion, viewer_urdf, axis_angle
-    robot = densort.vp6242()                            # KDL's chain from the same file: the independent reference
+    robot = densort.vp6242()
+    kdl = densort.Dynamics(robot)                       # KDL's chain from the same file: the independent reference
     chain = load_chain()
     assert [j.name for j in chain.moving] == [f"joint{i}" for i in range(1, 7)]
     for _ in range(50):
-        q = rng.uniform(robot.model.q_min, robot.model.q_max)
-        np.testing.assert_allclose(chain.flange(q), robot.forward_kinematics(q), atol=1e-12)
+        q = rng.uniform(robot.q_min, robot.q_max)
+        np.testing.assert_allclose(chain.flange(q), kdl.forward_kinematics(q), atol=1e-12)
         R = axis_angle(rng.normal(size=3), rng.uniform(-np.pi, np.pi))
         x, y, z, w = quaternion(R)                      # back to a matrix (Hamilton convention)
         Rq = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
@@ -260,7 +261,7 @@ def test_the_page_shows_the_arm_live_and_acts_only_with_the_token(procs, client,
         qd, T = driver.execute_script("const d = window.densort.last.series.q.last;"
                                       "const t = window.densort.fk(d.map(v => v * Math.PI / 180));"
                                       "return [d, t[t.length - 1]];")
-        np.testing.assert_allclose(np.reshape(T, (4, 4)), densort.vp6242().forward_kinematics(np.radians(qd)),
+        np.testing.assert_allclose(np.reshape(T, (4, 4)), densort.Dynamics(densort.vp6242()).forward_kinematics(np.radians(qd)),
                                    atol=1e-9)
         _wait(driver, f"window.densort.last.series.q.last.some((v, j) => Math.abs(v - {q1}[j]) > 15)", 5.0,
               what="15 degrees of the move")

@@ -138,7 +138,7 @@ def test_a_converted_mcap_file_has_the_logs_messages_and_values(engine_log, tmp_
             A[:3, :3], A[:3, 3] = R, [t["translation"][c] for c in "xyz"]
             T = T @ A
         assert tfs[0]["parent_frame_id"] == "base_link" and tfs[-1]["child_frame_id"] == "flange"
-        np.testing.assert_allclose(T, robot.forward_kinematics(st["q"][10 * k]), atol=1e-9)
+        np.testing.assert_allclose(T, densort.Dynamics(robot).forward_kinematics(st["q"][10 * k]), atol=1e-9)
     # Foxglove's own messages: joint states (measured, reference), the supervisor's log, at every status
     names = [f"joint{i}" for i in range(1, 7)]
     fj = [json.loads(m.data) for _, m in msgs["/joint_states"]]

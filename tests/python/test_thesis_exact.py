@@ -44,7 +44,8 @@ def test_app_a_in_native_angles_is_app_a_with_joints_2_3_5_reversed(rng, tmp_pat
     # near the URDF's arm (App. A's a3, d4 differ by 13 mm; its base frame sits 0.155 m lower)
     urdf = densort.vp6242()
     for q in (np.radians([0, 0, 90, 0, 0, 0]), np.radians([30, 40, 100, 20, 30, 10])):
-        p_u, p_a = urdf.forward_kinematics(q)[:3, 3], nat.forward_kinematics(q)[:3, 3] + [0, 0, 0.155]
+        p_u = densort.Dynamics(urdf).forward_kinematics(q)[:3, 3]
+        p_a = nat.forward_kinematics(q)[:3, 3] + [0, 0, 0.155]
         assert np.linalg.norm(p_u - p_a) < 0.03, (p_u, p_a)
     bad = tmp_path / "bad.yaml"
     bad.write_text(densort.data_path("vp6242_thesis_dh_native.yaml").read_text().replace("direction: -1, offset", "direction: 0.5, offset", 1))
