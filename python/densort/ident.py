@@ -728,32 +728,28 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
         start_c = int(cyc[0]) + c0
         first_slot = -(-(start_c - r) // P)
         phase = np.arange(K) + int(ck[0]) - first_slot
-        M //= P
-        dt *= P
-        total = e.periods * M
-        if phase[-1] < total - 1:
-            raise IdentError(f"{path}: the excitation is cut short: the log ends {(phase[-1] + 1) * dt:.2f} s into "
-                             f"it, of {total * dt:.2f} s ({e.periods} periods)")
-        inside = (phase >= 0) & (phase < total)
-        phase = np.where(inside, phase, -1)
-        period_ok = np.array([bool(good[inside & (phase // M == p)].all()) for p in range(e.periods)])
-        return Run(q=q, tau=tau, phase=phase, good=good, period_ok=period_ok, samples_per_period=M, dt=dt,
-                   torque_source=source, source=path, missing=int(K - present.sum()), present=present)
+        return _run_on_phase(q, tau, good, present, phase, e.periods, M // P, dt * P, source, path)
     c0 = _excitation_start(q_ref, ref, tol, L)
     if c0 is None:
         raise IdentError(f"{path}: this excitation never started in the log (its reference is not in q_ref): "
                          "the wrong excitation file, or the engine refused it (status.last_refusal 9: the "
                          "reference was not at rest at its start)")
-    phase = np.arange(K) - c0
-    total = e.periods * M
+    return _run_on_phase(q, tau, good, present, np.arange(K) - c0, e.periods, M, dt, source, path)
+
+
+def _run_on_phase(q, tau, good, present, phase, periods: int, M: int, dt: float, source: str, path: str) -> Run:
+    """The Run of samples whose phase (sample index counted from the excitation's
+    start; M samples of dt a period) is known: samples outside the excitation get
+    phase -1, and a period is usable only if all its samples are."""
+    total = periods * M
     if phase[-1] < total - 1:
         raise IdentError(f"{path}: the excitation is cut short: the log ends {(phase[-1] + 1) * dt:.2f} s into it, "
-                         f"of {total * dt:.2f} s ({e.periods} periods)")
+                         f"of {total * dt:.2f} s ({periods} periods)")
     inside = (phase >= 0) & (phase < total)
     phase = np.where(inside, phase, -1)
-    period_ok = np.array([bool(good[inside & (phase // M == p)].all()) for p in range(e.periods)])
+    period_ok = np.array([bool(good[inside & (phase // M == p)].all()) for p in range(periods)])
     return Run(q=q, tau=tau, phase=phase, good=good, period_ok=period_ok, samples_per_period=M, dt=dt,
-               torque_source=source, source=path, missing=int(K - present.sum()), present=present)
+               torque_source=source, source=path, missing=int(len(present) - present.sum()), present=present)
 
 
 @dataclasses.dataclass
