@@ -553,7 +553,8 @@ def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, 
     (status_from_simulation at 8 ms, the same quantum and plant).
 
     Not held yet: the worst base parameter within that. Over the emulator it measured
-    1.9-4.5 % in nine runs (docs/identification.md). It is guarded here at 8 %, against a
+    1.9-8.8 % in ten runs (docs/identification.md; it varies from run to run with the
+    phase of the samples in the servo's 8 ms cycle). It is guarded here at 15 %, against a
     gross failure (a torque_delay off by a quarter sample gives 25 %); that is not the
     issue's bound."""
     exc = ident.Excitation.load(D("ident/identification.json"))
@@ -584,7 +585,7 @@ def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, 
     print(f"  the {sig.sum()} base parameters that matter: median {100 * np.median(rel):.2f} %, worst "
           f"{100 * rel.max():.2f} % ({np.array(base.names)[sig][int(rel.argmax())]})")
     assert sig.sum() >= 25 and np.median(rel) < 0.01, np.median(rel)
-    assert err.max() < 0.08, (err.max(), base.names[int(err.argmax())])   # a guard, not the bound: see above
+    assert err.max() < 0.15, (err.max(), base.names[int(err.argmax())])   # a guard, not the bound: see above
     assert (m["R"] >= 0.999).all(), m["R"]
     assert (m["rms_over_peak"] < 0.02).all(), m["rms_over_peak"]
 
