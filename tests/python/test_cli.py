@@ -65,7 +65,8 @@ def test_help_lists_every_verb_in_one_line_and_the_exit_codes():
     for ln in out.splitlines():
         if "§" in ln:
             assert "dissertation" in ln or "docs/" in ln, ln
-    assert "../shared" not in out
+    # and no file outside the installed project is cited: no path climbs out of it
+    assert not re.search(r"\.\./", out), out
 
 
 def test_controller_help_lists_every_law_of_the_registry():
