@@ -26,6 +26,15 @@ def _plt():
     return _Figures
 
 
+def _save(fig, path, dpi: int) -> Path:
+    """Lay the figure out and write it to `path` (its folder made if missing)."""
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    return path
+
+
 def plot_status(st: dict, out_dir, title: str = "densort-engine") -> list:
     """Write tracking.png, torques.png, currents.png (where the drive measured currents) and timing.png for a DENSORT_STATUS dict; returns the paths."""
     plt = _plt()
@@ -52,16 +61,14 @@ def plot_status(st: dict, out_dir, title: str = "densort-engine") -> list:
     ax[0, 1].set_title("tracking error e = q − q_ref")
     ax[-1, 0].set_xlabel("t [s]"); ax[-1, 1].set_xlabel("t [s]")
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    paths.append(out / "tracking.png"); fig.savefig(paths[-1], dpi=90); plt.close(fig)
+    paths.append(_save(fig, out / "tracking.png", 90))
 
     fig, ax = plt.subplots(figsize=(10, 4))
     for j in range(n):
         ax.plot(t, st["tau_cmd"][:, j], lw=1, label=f"J{j + 1}")
     ax.set_xlabel("t [s]"); ax.set_ylabel("commanded torque [N m]"); ax.grid(alpha=0.3); ax.legend(fontsize=7, ncol=6)
     ax.set_title(title + ": torques")
-    fig.tight_layout()
-    paths.append(out / "torques.png"); fig.savefig(paths[-1], dpi=90); plt.close(fig)
+    paths.append(_save(fig, out / "torques.png", 90))
 
     if "current_meas" in st and np.asarray(st.get("current_measured", [])).any():
         paths.append(_plot_currents(plt, st, t, n, out, title))
@@ -71,8 +78,7 @@ def plot_status(st: dict, out_dir, title: str = "densort-engine") -> list:
     ax.hist(period, bins=np.linspace(0, max(3.0, np.percentile(period, 99.9) if len(period) else 3.0), 120), log=True)
     ax.set_xlabel("cycle period from status utime [ms]"); ax.set_ylabel("cycles")
     ax.set_title(f"{title}: {len(st['utime'])} status messages, cycle gaps {int((np.diff(st['cycle']) != 1).sum())}")
-    fig.tight_layout()
-    paths.append(out / "timing.png"); fig.savefig(paths[-1], dpi=90); plt.close(fig)
+    paths.append(_save(fig, out / "timing.png", 90))
     return paths
 
 
@@ -103,11 +109,7 @@ def _plot_currents(plt, st, t, n, out, title):
     ax[0, 1].set_title("joint torque from the measured current")
     ax[-1, 0].set_xlabel("t [s]"); ax[-1, 1].set_xlabel("t [s]")
     fig.suptitle(title + ": the drive's read side", fontsize=10)
-    fig.tight_layout()
-    path = out / "currents.png"
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "currents.png", 90)
 
 
 def plot_log(path, out_dir) -> list:
@@ -165,11 +167,7 @@ def plot_arm(poses, path, robot=None, degrees: bool = False, title: str = "the V
     ax[2].set_title("gravity torque (C++ RNE)", fontsize=9); ax[2].legend(fontsize=8)
     worst = max(agree.values()) if agree else 0.0
     fig.suptitle(f"{title}: URDF chain and C++ forward kinematics agree within {worst * 1e6:.2f} um", fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
+    _save(fig, path, 80)
     return agree
 
 
@@ -206,9 +204,5 @@ def plot_link(st: dict, path, round_trips_s=None, title: str = "engine -> client
     for a in ax:
         a.grid(alpha=0.3)
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
+    _save(fig, path, 80)
     return got

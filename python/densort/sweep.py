@@ -247,17 +247,25 @@ def spec_path(name_or_path: str) -> Path:
     return q if q.exists() else p
 
 
-def load_spec(path, scenarios: Optional[int] = None) -> Spec:
-    """Read and resolve a sweep spec; SpecError names the file and the field."""
+def read_mapping(path: Path, what: str, fields: str, error=None) -> dict:
+    """A YAML file that must hold a mapping (a sweep spec, a search space): its dict,
+    or `error` (SpecError by default) naming the file and what it should hold."""
     import yaml
 
-    path = Path(path)
+    error = error or SpecError
     try:
-        d = yaml.safe_load(path.read_text())
+        d = yaml.safe_load(Path(path).read_text())
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
-        raise SpecError(f"{path}: cannot read the sweep spec: {e}") from None
+        raise error(f"{path}: cannot read the {what}: {e}") from None
     if not isinstance(d, dict):
-        raise SpecError(f"{path}: expected a mapping (name, scenarios, uncertainty, controllers, moves, bounds)")
+        raise error(f"{path}: expected a mapping {fields}")
+    return d
+
+
+def load_spec(path, scenarios: Optional[int] = None) -> Spec:
+    """Read and resolve a sweep spec; SpecError names the file and the field."""
+    path = Path(path)
+    d = read_mapping(path, "sweep spec", "(name, scenarios, uncertainty, controllers, moves, bounds)")
     known = {"name", "description", "seed", "scenarios", "engine", "base_scenario", "integrator", "substeps",
              "uncertainty", "controllers", "moves", "bounds"}
     for k in d:

@@ -210,19 +210,12 @@ START = {"kp": 80.0, "kv": 80.0, "ki": 4.0, "alpha_scale": 1.0, "beta_scale": 2.
 def load_space(path) -> dict:
     """A per-joint search space (data/sweeps/thesis_tune.yaml documents the fields):
     {start, rounds: [{knob, options}], screen, confirm, keep}; ValueError names the field."""
-    import yaml
-
     from . import data_path
 
     p = Path(path)
     if not p.exists() and not p.suffix:
         p = Path(data_path(f"sweeps/{path}.yaml"))
-    try:
-        d = yaml.safe_load(p.read_text())
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
-        raise ValueError(f"{p}: cannot read the search space: {e}") from None
-    if not isinstance(d, dict):
-        raise ValueError(f"{p}: expected a mapping {{start, rounds, screen, confirm, keep}}")
+    d = sw.read_mapping(p, "search space", "{start, rounds, screen, confirm, keep}", ValueError)
     for k in d:
         if k not in ("start", "rounds", "screen", "screen_max", "confirm", "keep", "description"):
             raise ValueError(f"{p}: unknown field '{k}'")
