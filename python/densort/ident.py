@@ -1473,6 +1473,12 @@ def _cli_fit(args) -> int:
     exc = Excitation.load(args.excitation)
     print(f"reading {args.log} ...")
     run = read_run(args.log, exc, robot, allow_gaps=args.allow_gaps)
+    if run.missing:
+        holes = [b - a for a, b in _runs_of(~run.present)]
+        short = sum(h <= MAX_BRIDGE for h in holes)
+        print(f"the log misses {run.missing} of {len(run.present)} samples in {len(holes)} hole(s) (the logger "
+              f"dropped them): {short} of <= {MAX_BRIDGE} samples bridged, the samples near the "
+              f"{len(holes) - short} longer one(s) left out")
     data = process(run, args.cutoff, args.decimate, args.skip_periods)
     print(f"{len(data.periods)} periods averaged (torque: {data.torque_source}); estimating (OLS, WLS, SDP) ...")
     fit = estimate(data, robot, prior=_prior_from_args(args, robot))

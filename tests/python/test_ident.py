@@ -9,6 +9,7 @@ import sys
 import textwrap
 import time
 
+import lcm
 import numpy as np
 import pytest
 
@@ -286,7 +287,6 @@ def test_a_log_with_holes_fits_as_the_whole_log(short, vp, base, prior):
 
 
 def test_bad_input_is_refused_naming_the_cause(short, vp, base, prior, tmp_path):
-    import lcm
 
     e, log = short
     st = ident.status_from_simulation(log, vp)
@@ -364,6 +364,21 @@ def test_cli_fit_and_validate_as_a_user_runs_them(short, vp, tmp_path):
     r = subprocess.run(cli + ["fit", str(run_log), "--excitation", str(exc_path), "-o", str(tmp_path / "x"),
                               "--robot", str(D("vp6242_thesis_dh.yaml"))], capture_output=True, text=True, timeout=300)
     assert r.returncode == 2 and "wrong robot" in r.stderr and not (tmp_path / "x").exists()
+    # a log the logger left with holes (5 and 30 status messages): refused, then fitted with --allow-gaps
+    holed = tmp_path / "holed.lcmlog"
+    src, dst, k = lcm.EventLog(str(run_log), "r"), lcm.EventLog(str(holed), "w", overwrite=True), 0
+    for ev in src:
+        k += ev.channel == "DENSORT_STATUS"
+        if not (ev.channel == "DENSORT_STATUS" and (1500 <= k < 1505 or 2600 <= k < 2630)):
+            dst.write_event(ev.timestamp, ev.channel, ev.data)
+    dst.close()
+    fit = cli + ["fit", str(holed), "--excitation", str(exc_path), "-o", str(tmp_path / "h")]
+    r = subprocess.run(fit, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and "the log has gaps: 35 status messages missing in 2 gap(s)" in r.stderr, r.stderr
+    r = subprocess.run(fit + ["--allow-gaps"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "misses 35 of" in r.stdout and "2 hole(s)" in r.stdout and "1 of <= 8 samples bridged" in r.stdout
+    assert (tmp_path / "h" / "identified.urdf").exists()
 
 
 # ---------------------------------------------------------------- the engine plays it
