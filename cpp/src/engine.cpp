@@ -41,7 +41,7 @@ void parse_drive_node(const YAML::Node& root, const std::string& path, DriveConf
   if (!n.IsMap()) yaml_fail(path, "drive", "expected a mapping {type: sim|stream|bcap, ...}", &n);
   yaml_known_keys(n, {"type", "transport", "host", "port", "max_misses", "connect_timeout_s", "mode", "float32",
                       "period_ms", "servo_kp", "servo_ki", "servo_kd", "controller", "current_readback",
-                      "current_scale", "key_file", "write"},
+                      "time_stamp", "current_scale", "key_file", "write"},
                   path, "drive.");
   const std::string type = yaml_string(n, "type", path, "drive.type", false, "sim");
   if (type == "sim") d.kind = DriveKind::kSim;
@@ -87,6 +87,7 @@ void parse_drive_node(const YAML::Node& root, const std::string& path, DriveConf
   d.bcap.float32 = n["float32"] ? n["float32"].as<bool>() : !rc8;
   if (rc8 && d.bcap.float32) yaml_fail(path, "drive.float32", "the RC8 takes R8 arrays (float32: false)", &n);
   d.bcap.current_readback = n["current_readback"] ? n["current_readback"].as<bool>() : true;
+  d.bcap.time_stamp = n["time_stamp"] ? n["time_stamp"].as<bool>() : true;
   d.bcap.current_scale = yaml_double(n, "current_scale", path, "drive.current_scale", false, 1.0);
   if (!(d.bcap.current_scale > 0 && d.bcap.current_scale < 1e3))
     yaml_fail(path, "drive.current_scale", "must be in (0, 1000) A per unit", &n);
@@ -745,6 +746,7 @@ void Engine::step(double t, std::int64_t utime) noexcept {
   }
   out.drive_slave_misses = static_cast<std::int64_t>(ds.slave_misses);
   out.drive_foreign = static_cast<std::int64_t>(ds.foreign);
+  out.drive_stamp_us = st_.stamp_us;
   if (!status_.push(out)) dropped_.fetch_add(1, std::memory_order_relaxed);
   state_atomic_.store(static_cast<std::int8_t>(sup_.state()), std::memory_order_relaxed);
   cycles_.fetch_add(1, std::memory_order_relaxed);

@@ -705,6 +705,21 @@ struct FakeController {
 
 // Denso's retry rule (its b-CAP server): a retry has a new serial and the first
 // try's serial in the reserved field. And each controller kind's call order.
+TEST(BcapDrive, TheControllersTimeStampIsUnwrappedAcrossItsI4Range) {
+  // the first stamp as it is; then each reply adds its signed 32-bit difference
+  EXPECT_EQ(unwrap_stamp(-1, 0, 123u), 123);
+  EXPECT_EQ(unwrap_stamp(123, 123u, 8123u), 8123);
+  // the I4 wraps (2^32 us, 71.6 min): the count goes on
+  const std::uint32_t near = 0xFFFFF000u;  // 4096 us before the wrap
+  const std::int64_t at = 10'000'000'000LL;  // 2.8 h of unwrapped time
+  EXPECT_EQ(unwrap_stamp(at, near, near + 8000u), at + 8000);  // raw wrapped to 3904
+  EXPECT_EQ(near + 8000u, 3904u);
+  // a stamp that goes back (a repeated or reordered reply) is reported as it is: the fit drops it
+  EXPECT_EQ(unwrap_stamp(at, 5000u, 4000u), at - 1000);
+  // as the controller sends it: an I4 whose bits are the count
+  EXPECT_EQ(unwrap_stamp(at, static_cast<std::uint32_t>(std::int32_t{-8000}), 0u), at + 8000);
+}
+
 TEST(BcapDrive, RetriesTheDensoWayAndRunsEachKindsSequence) {
   for (BcapController kind : {BcapController::kRc7m, BcapController::kRc8}) {
     FakeController fc;
@@ -716,7 +731,7 @@ TEST(BcapDrive, RetriesTheDensoWayAndRunsEachKindsSequence) {
     {
       BcapDrive d(c, 6);
       d.activate(1.0);
-      EXPECT_EQ(d.recv_format(), kind == BcapController::kRc8 ? 0x42 : 0);
+      EXPECT_EQ(d.recv_format(), kind == BcapController::kRc8 ? 0x52 : 0);  // J + time stamp + current
     }  // the destructor runs the exit sequence
     const std::vector<std::string> got = fc.calls();
     ASSERT_GE(fc.log.size(), 2u);
@@ -746,6 +761,7 @@ TEST(RealTime, BcapDriveAndEngineAllocateAndLockNothingOverASocket) {
     cfg.drive.bcap.period_cycles = kind == BcapController::kRc8 ? 8 : 1;
     cfg.drive.bcap.float32 = kind == BcapController::kRc7m;
     cfg.drive.bcap.current_readback = false;  // the fake answers a bare array
+    cfg.drive.bcap.time_stamp = false;
     Engine eng(cfg);
     double q1[6] = {0.2, 0.2, 1.8, 0.2, 0.2, 0.2};
     ASSERT_EQ(eng.submit_setpoint(1, q1, 6, 1.0), Reason::kNone);
@@ -786,6 +802,7 @@ TEST(BcapDrive, TheEngineEntersSlaveModeOnlyWhenItsDriveIsActivated) {
   EngineConfig cfg = load_engine_config(std::string(DENSORT_DATA_DIR) + "/engine/bcap.yaml");
   cfg.drive.bcap.port = fc.link.port();
   cfg.drive.bcap.current_readback = false;  // the fake answers a bare array
+  cfg.drive.bcap.time_stamp = false;
   Engine eng(cfg, Engine::DriveStart::kDeferred);
   EXPECT_FALSE(eng.drive_active());
   EXPECT_EQ(fc.answered.load(), 0);  // with kNow the constructor returns only after the set-up's replies

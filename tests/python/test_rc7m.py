@@ -870,7 +870,8 @@ def test_rc8_10_s_move_with_5_percent_datagram_loss_keeps_the_link_and_reads_the
     """Misses counted in 1 ms engine cycles declared an RC8 link lost after
     1.25 slave cycles (fault 26 after 0.37 s at 5 % loss). Counted in slave
     cycles, 10 in a row at 5 % loss each way is a ~1e-10 event. The run also
-    logs the motor currents the RC8 returns (slvRecvFormat 0x0042) and their
+    logs the motor currents and the time stamps the RC8 returns (slvRecvFormat
+    0x0052: J, time stamp, current) and their
     torques G Kt i (Table 6.1, written out here)."""
     cfg = _rc8_config(tmp_path, "schedule:\n  - {t: 0.5, q_deg: [30, 20, 110, 20, 20, 20], duration: 10.0}\n")
     log_path = tmp_path / "rc8.lcmlog"
@@ -897,7 +898,11 @@ def test_rc8_10_s_move_with_5_percent_datagram_loss_keeps_the_link_and_reads_the
     gkt = np.array([120, 160, 120, 100, 100, 100]) * np.array([0.38, 0.38, 0.22, 0.21, 0.21, 0.21])
     np.testing.assert_allclose(st["tau_meas"][meas], st["current_meas"][meas] * gkt, rtol=1e-12, atol=1e-12)
     assert np.abs(st["current_meas"][meas][:, 1]).max() > 0.05  # gravity on J2, measured
-    assert b["recv_format"] == 0x42 and b["calls"][:11] == [
+    # the controller's time stamp of each reply (us): on its 8 ms cycle, counting on across lost replies
+    stamp = st["drive_stamp_us"][st["drive_fresh"].astype(bool) & (st["drive_stamp_us"] >= 0)]
+    assert len(stamp) > 1000 and (np.diff(stamp) > 0).all()
+    assert 7000 <= np.median(np.diff(stamp)) <= 9000, np.median(np.diff(stamp))
+    assert b["recv_format"] == 0x52 and b["calls"][:11] == [
         "Service_Start", "Controller_Connect", "Controller_GetRobot", "Robot_GetVariable", "Variable_GetValue",
         "Robot_Execute Motor", "Robot_Execute slvSendFormat", "Robot_Execute slvRecvFormat", "Robot_Execute TakeArm",
         "Robot_Execute slvChangeMode", "Robot_Execute slvMove"]

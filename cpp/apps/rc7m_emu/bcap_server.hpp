@@ -6,7 +6,8 @@
 //   mode 0 and 2 pop one target per slave cycle (an empty queue after the
 //   first slvMove raises 0x84201482 and leaves slave mode; mode 2 holds the
 //   reply while the buffer is full), mode 1 takes the newest target or holds;
-//   the RC8 (8 ms cycle) interpolates each segment over the coming cycle.
+//   the RC8 (8 ms cycle) interpolates each segment over the coming cycle and
+//   smooths the line by two moving averages of one slave cycle (smooth()).
 // The controller's own servo (Arm::servo_current) follows the target; a
 // target step above the joint speed limit leaves slave mode (0x84204051); the
 // client holding slave mode silent for bcap_watchdog_ms is released.
@@ -91,6 +92,16 @@ class BcapServer {
   void leave_slave(std::uint32_t err) noexcept;
   bool next_target(double* next) noexcept;
   void follow(const double* next, bool have) noexcept;
+  /// RC8: the servo's reference, the interpolated line (q_t_, qd_t_) through two
+  /// moving averages of one slave cycle P (an interpolation filter, as motion
+  /// controllers smooth their segments after interpolating them; the RC8's own is
+  /// not public): velocity continuous, the acceleration a ramp, no step of the
+  /// velocity at each cycle, 2 x P/2 ticks of delay. The second stage's
+  /// acceleration is its exact difference, (v1(t) - v1(t - P)) / (P dt), so the
+  /// computed torque the servo feeds forward is the reference's own.
+  void smooth() noexcept;
+  void advance() noexcept;
+  void reset_smoothing() noexcept;
 
   const Options& o_;
   Arm& arm_;
@@ -121,6 +132,11 @@ class BcapServer {
   int hiccup_left_ = 0;
   bool stalled_ = false;  // host_stalled() since the last target taken
   VectorJ q_t_, qd_t_, qdd_t_, q_t_prev_, qd_t_prev_, q_last_;
+  // RC8: smooth()'s two moving averages (rings of the last P inputs, their sums) and its output
+  static constexpr int kMaxSmooth = 8;
+  VectorJ ring_q0_[kMaxSmooth], ring_v0_[kMaxSmooth], ring_q1_[kMaxSmooth], ring_v1_[kMaxSmooth];
+  VectorJ sum_q0_, sum_v0_, sum_q1_, sum_v1_, q_f_, qd_f_, qdd_f_;
+  int ring_at_ = 0;
   struct {
     std::uint64_t requests = 0, malformed = 0, moves = 0, buf_full = 0, s_buf_full = 0, delay_errors = 0;
     std::uint64_t speed_errors = 0, clear_errors = 0, mode_changes = 0, motor_cmds = 0, unknown = 0;

@@ -32,6 +32,7 @@ void BcapServer::change_mode(const bcap::Packet& p, std::int32_t param) noexcept
   q_last_ = q_t_;
   qd_t_.setZero();
   qd_t_prev_.setZero();
+  reset_smoothing();
   have_target_ = true;
   c_.slave_entry_tick = tick_;
   stalled_ = false;
@@ -102,6 +103,49 @@ void BcapServer::leave_slave(std::uint32_t err) noexcept {
 
 void BcapServer::servo_tick() noexcept {
   if (slave_mode_ == kNoSlave) return;
+  advance();
+  if (o_.bcap_period > 1 && slave_mode_ != kNoSlave) smooth();
+}
+
+void BcapServer::reset_smoothing() noexcept {
+  const int P = std::clamp(o_.bcap_period, 1, kMaxSmooth);
+  for (int k = 0; k < kMaxSmooth; ++k) {
+    ring_q0_[k] = ring_q1_[k] = q_t_;
+    ring_v0_[k].setZero();
+    ring_v1_[k].setZero();
+  }
+  sum_q0_ = sum_q1_ = P * q_t_;
+  sum_v0_.setZero();
+  sum_v1_.setZero();
+  q_f_ = q_t_;
+  qd_f_.setZero();
+  qdd_f_.setZero();
+  ring_at_ = 0;
+}
+
+void BcapServer::smooth() noexcept {
+  const int P = std::clamp(o_.bcap_period, 1, kMaxSmooth);
+  const int k = ring_at_;
+  // stage 1: the mean of the line's last P samples (q and its velocity)
+  sum_q0_ += q_t_ - ring_q0_[k];
+  sum_v0_ += qd_t_ - ring_v0_[k];
+  ring_q0_[k] = q_t_;
+  ring_v0_[k] = qd_t_;
+  const VectorJ q1 = sum_q0_ / P, v1 = sum_v0_ / P;
+  // stage 2: the mean of stage 1's last P; its acceleration the difference of what enters and leaves
+  qdd_f_ = (v1 - ring_v1_[k]) / (P * dt_);
+  sum_q1_ += q1 - ring_q1_[k];
+  sum_v1_ += v1 - ring_v1_[k];
+  ring_q1_[k] = q1;
+  ring_v1_[k] = v1;
+  q_f_ = sum_q1_ / P;
+  qd_f_ = sum_v1_ / P;
+  ring_at_ = (k + 1) % P;
+}
+
+/// The line through the targets, one tick on: the target of each slave cycle by
+/// the mode's buffer rule, the straight segment to it over the cycle (RC8).
+void BcapServer::advance() noexcept {
   if (o_.bcap_period > 1 && tick_ % o_.bcap_period != 0) {  // RC8: between slave cycles, interpolate
     q_t_ += qd_t_ * dt_;
     qdd_t_.setZero();

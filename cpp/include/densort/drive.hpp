@@ -33,6 +33,7 @@ struct DriveState {
   bool fresh = true;          ///< a new sample this cycle (false: q is the last one received)
   int age = 1;                ///< periods between this sample and the previous fresh one (>1 after lost or refused cycles); the velocity step h = age * dt
   bool current_measured = false;  ///< `current` is measured by the drive (RC7M stream, b-CAP with current readback), not the last command
+  std::int64_t stamp_us = -1;     ///< the drive's own clock at the newest sample [us] (b-CAP RC8 time stamp, unwrapped); -1 none
   std::uint32_t joint_status[kMaxJoints] = {};  ///< per-joint status word (kStatus* bits; stream: the frame's)
   std::uint32_t joint_error[kMaxJoints] = {};   ///< per-joint error code (0 none)
   explicit DriveState(int n = 0) : q(VectorJ::Zero(n)), current(VectorJ::Zero(n)) {}

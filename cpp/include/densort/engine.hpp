@@ -178,6 +178,7 @@ struct StatusSample {
   double current_meas[kMaxJoints], tau_meas[kMaxJoints];
   std::int32_t joint_status[kMaxJoints], joint_error[kMaxJoints];
   std::int64_t drive_slave_misses, drive_foreign;
+  std::int64_t drive_stamp_us;  ///< the drive's own clock at its newest sample [us] (b-CAP RC8 time stamp; -1 none)
 };
 
 class Engine {

@@ -214,9 +214,20 @@ void BcapDrive::setup_rc8() {
   call("Robot_Execute Motor 1", build_execute(bcap::kRobotExecute, h_robot_, "Motor", 2, 1));
   // Denso's order into slave mode: slvSendFormat, slvRecvFormat, TakeArm, slvChangeMode
   call("Robot_Execute slvSendFormat", build_execute(bcap::kRobotExecute, h_robot_, "slvSendFormat", 4, 0));
-  const std::int32_t recv = cfg_.current_readback ? kRecvJointCurrent : 0x0002;
-  call("Robot_Execute slvRecvFormat", build_execute(bcap::kRobotExecute, h_robot_, "slvRecvFormat", 4, recv));
+  const std::int32_t recv = (cfg_.current_readback ? kRecvJointCurrent : 0x0002) | (cfg_.time_stamp ? kRecvTime : 0);
+  if (recv & kRecvTime) {
+    // with a time format, the argument is the array [format, time format]; 1: the stamp in us
+    bcap::Writer w = start(bcap::kRobotExecute);
+    w.add_i4(h_robot_);
+    w.add_bstr("slvRecvFormat");
+    const std::int32_t arg[2] = {recv, 1};
+    w.add_i4_array(arg, 2);
+    call("Robot_Execute slvRecvFormat", w.finish());
+  } else {
+    call("Robot_Execute slvRecvFormat", build_execute(bcap::kRobotExecute, h_robot_, "slvRecvFormat", 4, recv));
+  }
   recv_format_ = recv;
+  stamp_ = -1;
   call("Robot_Execute TakeArm", build_take_arm());
   call("Robot_Execute slvChangeMode", build_execute(bcap::kRobotExecute, h_robot_, "slvChangeMode", 4, cfg_.mode));
 }
@@ -264,8 +275,9 @@ void BcapDrive::recover() noexcept {
   send_phase_packet();
 }
 
-bool BcapDrive::parse_reply(double* q, double* cur) noexcept {
+bool BcapDrive::parse_reply(double* q, double* cur, std::int32_t& stamp) noexcept {
   int m = 0;
+  stamp = 0;
   if (reply_.argc < 1) return false;
   const bcap::Arg& a = reply_.args[0];
   if (recv_format_ == 0 || a.vt == (bcap::kVtR8 | bcap::kVtArray) || a.vt == (bcap::kVtR4 | bcap::kVtArray)) {
@@ -277,7 +289,7 @@ bool BcapDrive::parse_reply(double* q, double* cur) noexcept {
   int k = 0;
   bcap::Arg e;
   if (recv_format_ & kRecvTime) {
-    if (!bcap::variant_element(a, k++, e) || e.vt != bcap::kVtI4) return false;
+    if (!bcap::variant_element(a, k++, e) || e.vt != bcap::kVtI4 || !bcap::get_int(e, stamp)) return false;
   }
   if (!bcap::variant_element(a, k++, e) || e.vt != (bcap::kVtR8 | bcap::kVtArray) || !bcap::get_reals(e, q, 8, m) || m != 8)
     return false;
@@ -367,7 +379,8 @@ DriveResult BcapDrive::read(DriveState& s) noexcept {
       continue;
     }
     double v[8] = {}, c[8] = {};
-    if (!parse_reply(v, c)) {
+    std::int32_t raw = 0;
+    if (!parse_reply(v, c, raw)) {
       ++stats_.rejected;  // element count or types differ from the receive format: an error, as to Denso's driver
       continue;
     }
@@ -382,6 +395,11 @@ DriveResult BcapDrive::read(DriveState& s) noexcept {
       current_[i] = c[i] * cfg_.current_scale;
     }
     have_current_ = (recv_format_ & kRecvCurrent) != 0;
+    if (recv_format_ & kRecvTime) {
+      const auto u = static_cast<std::uint32_t>(raw);
+      stamp_ = unwrap_stamp(stamp_, stamp_raw_, u);
+      stamp_raw_ = u;
+    }
     ++stats_.received;
     sample_cycle = known ? at_send.cycle : cycle_;
     got = true;
@@ -404,6 +422,7 @@ DriveResult BcapDrive::read(DriveState& s) noexcept {
     s.current(i) = have_current_ ? current_[i] : 0.0;
   }
   s.current_measured = have_current_;
+  s.stamp_us = stamp_;
   // during ClearError recovery the old error is not reported again (RESET would re-trip on it)
   const bool faulted = fault_ && phase_ == Phase::kStreaming;
   s.status = (streaming ? kStatusMotorOn : 0u) | (faulted ? kStatusFault : 0u);

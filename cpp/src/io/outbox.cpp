@@ -69,6 +69,7 @@ const std::vector<std::uint8_t>& Outbox::status(const StatusSample& s, const Eng
   std::memcpy(m.joint_error, s.joint_error, sizeof m.joint_error);
   m.drive_slave_misses = s.drive_slave_misses;
   m.drive_foreign = s.drive_foreign;
+  m.drive_stamp_us = s.drive_stamp_us;
   m.instance = instance_;
   m.engine_time_ms = engine_time_ms;
   m.lease_holder = s.lease_holder;

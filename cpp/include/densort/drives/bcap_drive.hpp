@@ -54,6 +54,14 @@ enum class BcapController { kRc7m, kRc8 };
 /// "rc7m" | "rc8"; throws std::invalid_argument otherwise.
 BcapController parse_bcap_controller(const std::string& s);
 
+/// The RC8's I4 time stamp counts modulo 2^32: the next reply's stamp `raw` after
+/// `prev` (unwrapped) whose raw value was `prev_raw` is prev + the signed 32-bit
+/// difference (exact while replies come less than 2^31 us, 35 min, apart).
+/// prev < 0: the first stamp, taken as it is.
+constexpr std::int64_t unwrap_stamp(std::int64_t prev, std::uint32_t prev_raw, std::uint32_t raw) noexcept {
+  return prev < 0 ? static_cast<std::int64_t>(raw) : prev + static_cast<std::int32_t>(raw - prev_raw);
+}
+
 struct BcapDriveConfig {
   Transport transport = Transport::kUdp;
   std::string host = "127.0.0.1";
@@ -66,6 +74,8 @@ struct BcapDriveConfig {
   double call_timeout = 0.5;     ///< [s] per set-up call try (UDP: 3 tries, Denso's retry rule)
   std::string robot = "ARM", task = "RobSlave";
   bool current_readback = true;  ///< RC8: ask for the motor currents (slvRecvFormat 0x0042)
+  bool time_stamp = true;        ///< RC8: ask for the controller's time stamp of each reply (slvRecvFormat 0x0010,
+                                 ///< time format 1: us), reported as DriveState::stamp_us (docs/rc7m.md)
   double current_scale = 1.0;    ///< [A] per unit of the controller's current value (not public for a real RC8)
   int wdt_ms = 400;              ///< RC8: Service_Start's WDT option [ms] (Denso's driver's default)
 };
@@ -111,8 +121,9 @@ class BcapDrive final : public Drive {
   void read_start_pose();
   std::uint16_t serial() noexcept { return serial_ = bcap::next_serial(serial_); }
   bool pipelined() const noexcept { return (cfg_.mode >> 8) == 1; }
-  /// Parse a slvMove reply by the receive format: joint angles [deg] and currents.
-  bool parse_reply(double* q_deg, double* current) noexcept;
+  /// Parse a slvMove reply by the receive format: joint angles [deg], currents
+  /// and the time stamp (the raw I4; 0 without 0x0010).
+  bool parse_reply(double* q_deg, double* current, std::int32_t& stamp) noexcept;
   bool send_move(const double* deg) noexcept;
 
   int n_;
@@ -120,6 +131,11 @@ class BcapDrive final : public Drive {
   FrameLink link_;
   std::int32_t h_ctrl_ = 0, h_robot_ = 0, h_task_ = 0, h_var_ = 0;
   std::int32_t recv_format_ = 0;
+  /// The controller's time stamp, unwrapped: the I4 of a reply counts us (or
+  /// ms) modulo 2^32, so each reply adds its signed difference to the last
+  /// (exact while replies come less than 35 min apart in us).
+  std::int64_t stamp_ = -1;
+  std::uint32_t stamp_raw_ = 0;
   std::uint16_t serial_ = 0, last_reply_serial_ = 0, phase_serial_ = 0;
   Phase phase_ = Phase::kStreaming;
   int phase_wait_ = 0;
