@@ -448,6 +448,8 @@ class Run:
     source: str
     missing: int = 0         # samples the log does not hold
     present: np.ndarray = None  # (K,) the log holds the sample
+    stamped: int = 0         # b-CAP: samples placed by the controller's time stamps (_on_stamps)
+    unsteady: int = 0        # b-CAP: samples left out beside a slip of the controller's clock
 
 
 def _torque(st: dict, robot, path) -> (np.ndarray, str):
@@ -558,6 +560,63 @@ def _bridge(q, tau, good, present):
         q[a:b] = CubicSpline(side, q[side], axis=0)(t)
         tau[a:b] = CubicSpline(side, tau[side], axis=0)(t)
         good[a:b] = True
+
+
+MAX_STAMP_OFFSET = 0.75  # slave cycles: a sample taken farther than this from its slot is left out
+STAMP_GUARD = 10  # samples (80 ms on an RC8) left out on each side of a controller cycle that was not T long
+
+
+def _on_stamps(stamp_us: np.ndarray, slot: np.ndarray, period_us: float, q: np.ndarray, tau: np.ndarray):
+    """Place b-CAP samples by the controller's time stamps (slvRecvFormat 0x0010).
+
+    The fit's clock is the engine's: sample k belongs to slave cycle `slot[k]`,
+    assumed taken at slot[k] T. The controller says when it was taken: stamp_us[k]
+    on its own clock. The two clocks are related by s = a n T + b (a: their rate,
+    fitted by least squares; b: their offset, the median). The residual is where the
+    sample really sits in its slot, u_k = (s_k - b) / (a T): the phase of the
+    controller's cycle at which the request arrived, which steps by a tick when
+    either side slips one (measured on the emulated RC8: 1 ms steps, 2-4 in a 3.5
+    min run, each a 1 ms error on an 8 ms sample), and jitters on a real link. q and
+    the torque (the mean current over the cycle before each stamp) are interpolated
+    from where they were taken, u_k, to the slots n_k: a cubic spline (scipy's
+    CubicSpline) through the samples, whose error is of order h^4 |q^(4)| (h = 8 ms),
+    far below the encoder's quantum. Samples with a stamp that does not increase
+    (a repeated sample) or more than MAX_STAMP_OFFSET slots from theirs are left
+    out.
+
+    Where the controller's clock slips against the engine's (an interval between
+    two stamps off T by more than T/16), the request of one slave cycle arrives in
+    the next: one target overwritten (mode 1) or two in one cycle, and the servo's
+    reference jumps. The arm's motion there has content at the servo's bandwidth
+    (measured: +-1.7 N m on joint 2 for 50 ms after a 1 ms slip on the emulated RC8)
+    that 8 ms samples cannot resolve, so the STAMP_GUARD samples on each side are
+    not steady: left out of the filter and of the average over periods, which takes
+    them from the other periods. Returns (q, tau, kept, steady): the values at the
+    slots, the samples kept, and the samples away from a slip."""
+    from scipy.interpolate import CubicSpline
+
+    s = stamp_us.astype(float)
+    keep = stamp_us >= 0
+    keep[1:] &= np.diff(stamp_us) > 0
+    if keep.sum() < 8:
+        return q, tau, np.ones(len(q), bool), np.ones(len(q), bool)  # no usable stamps: the engine's clock alone
+    n = slot.astype(float)
+    a = np.polyfit(n[keep], s[keep], 1)[0] / period_us
+    b = float(np.median(s[keep] - a * period_us * n[keep]))
+    u = (s - b) / (a * period_us)
+    keep &= np.abs(u - n) <= MAX_STAMP_OFFSET
+    k = np.flatnonzero(keep)
+    k = k[np.r_[True, np.diff(u[k]) > 0]]
+    keep = np.zeros(len(q), bool)
+    keep[k] = True
+    q, tau = q.copy(), tau.copy()
+    q[k] = CubicSpline(u[k], q[k], axis=0)(n[k])
+    tau[k] = CubicSpline(u[k], tau[k], axis=0)(n[k])
+    steady = np.ones(len(q), bool)
+    gap = np.diff(s[k]) / np.maximum(1, np.diff(n[k]))  # per slave cycle, across a missing sample too
+    for i in np.flatnonzero(np.abs(gap - a * period_us) > period_us / 16):
+        steady[(n >= n[k[i]] - STAMP_GUARD) & (n <= n[k[i + 1]] + STAMP_GUARD)] = False
+    return q, tau, keep, steady
 
 
 def _excitation_start(q_ref: np.ndarray, ref: np.ndarray, tol: float, L: int) -> Optional[int]:
@@ -674,13 +733,24 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
     ck = clock[idx]
     if np.any(np.diff(ck) <= 0):
         raise IdentError(f"{path}: the drive's sample counter does not increase (not one run)")
+    q_sel, tau_sel = q_rows[idx], tau_rows[idx]
+    stamps = np.asarray(st["drive_stamp_us"], np.int64)[idx] if bcap and "drive_stamp_us" in st else None
+    if stamps is not None and (stamps >= 0).sum() >= 8:
+        # the controller's own time stamp of each reply: its samples placed where they were taken
+        q_sel, tau_sel, placed, steady = _on_stamps(stamps, ck, P * 1e3, q_sel, tau_sel)
+        idx, ck = idx[placed], ck[placed]
+        q_sel, tau_sel, steady = q_sel[placed], tau_sel[placed], steady[placed]
+        stamped = len(idx)
+    else:
+        steady = np.ones(len(idx), bool)
+        stamped = 0
     K = int(ck[-1] - ck[0] + 1)
     at = ck - ck[0]
     present = np.zeros(K, bool)
     present[at] = True
     nanq = np.full((K, n), np.nan)
     q, q_ref, tau = nanq.copy(), nanq.copy(), nanq.copy()
-    q[at], tau[at] = q_rows[idx], tau_rows[idx]
+    q[at], tau[at] = q_sel, tau_sel
     q_ref[at] = np.asarray(st["q_ref"], float)[idx, :n]
     good = np.zeros(K, bool)
     ok_row = fresh & (state <= 2) & np.isfinite(q_rows).all(1) & np.isfinite(tau_rows).all(1)
@@ -689,7 +759,7 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
         ok_row_sel = ok_row[idx] & np.r_[True, np.diff(lost) == 0]
     else:
         ok_row_sel = ok_row[idx]
-    good[at] = ok_row_sel
+    good[at] = ok_row_sel & steady
     _bridge(q, tau, good, present)  # short holes the logger left (in place)
     if torque_delay is None:
         # the torque acting at the sample instant t_k: a command computed in cycle k is held over
@@ -728,7 +798,9 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
         start_c = int(cyc[0]) + c0
         first_slot = -(-(start_c - r) // P)
         phase = np.arange(K) + int(ck[0]) - first_slot
-        return _run_on_phase(q, tau, good, present, phase, e.periods, M // P, dt * P, source, path)
+        run = _run_on_phase(q, tau, good, present, phase, e.periods, M // P, dt * P, source, path)
+        run.stamped, run.unsteady = stamped, int((~steady).sum())
+        return run
     c0 = _excitation_start(q_ref, ref, tol, L)
     if c0 is None:
         raise IdentError(f"{path}: this excitation never started in the log (its reference is not in q_ref): "
@@ -770,6 +842,7 @@ class Data:
     torque_source: str
     t: np.ndarray = None      # (S,) [s]
     count: np.ndarray = None  # (S,) periods averaged
+    dt: float = 1e-3          # [s] the run's sample period (before decimation): 8 ms on an RC8
 
 
 def _runs_of(mask: np.ndarray):
@@ -786,6 +859,40 @@ def _derivative(x: np.ndarray, h: float, order: int) -> np.ndarray:
     from scipy.signal import savgol_filter
 
     return savgol_filter(x, 5, 4, deriv=order, delta=h, axis=0, mode="interp")
+
+
+COULOMB_SUBSAMPLES = 8  # points per sample period at which the Coulomb law is averaged (process())
+# [rad/s] a joint's equation where it moves slower than this is left out of the fit (estimate()).
+# There the Coulomb law tanh(qd / 0.02 rad/s) switches: fc = 2 N m changes by 0.1 N m per
+# 1 mrad/s of velocity error, and 1 mrad/s is what the velocity of 8 ms samples of an arm
+# driven through 2 mA of current noise is known to (measured against the emulator's
+# plant); on a real arm Stribeck friction and stiction live there too. 0.15 = 7.5 x the
+# smoothing: tanh = 1 - 6e-7. The worst base parameter over the emulated RC8: 1.7-2.3 %
+# with all equations, 0.60-0.97 % without these (docs/identification.md).
+MIN_SPEED = 0.15
+
+
+def _window_mean_tanh(qd: np.ndarray, sub: int = COULOMB_SUBSAMPLES) -> np.ndarray:
+    """The mean of s(qd) = tanh(qd / COULOMB_SMOOTHING) over each sample's period,
+    centred on the sample: a torque sample is a mean over its period (a current
+    readback averaged over the RC8's 8 ms slave cycle; a command held over it), and
+    the friction it balances switches within that period at a reversal. qd (K, n),
+    sampled every period, is interpolated (scipy's CubicSpline) at `sub` points
+    (m + 1/2) / sub - 1/2 of a period around each sample, s taken there and
+    averaged. At 1 kHz this is s(qd) within 1e-3; at 8 ms, where qd changes by
+    about qdd 8 ms = 0.016 rad/s (qdd = 2 rad/s^2) across a reversal, s(qd) at the
+    centre was 0.04-0.07 N m off the measured torque on joints 1-3 (fc = 2 N m)
+    over 0.02 < |qd| < 0.1 rad/s, and biased the inertial parameters (docs/identification.md)."""
+    from scipy.interpolate import CubicSpline
+
+    K = len(qd)
+    if K < 4 or sub <= 1:
+        return np.tanh(qd / COULOMB_SMOOTHING)
+    k = np.arange(K, dtype=float)
+    off = (np.arange(sub) + 0.5) / sub - 0.5
+    t = np.clip(k[:, None] + off[None, :], 0.0, K - 1.0).ravel()
+    v = CubicSpline(k, qd, axis=0)(t).reshape(K, sub, -1)
+    return np.tanh(v / COULOMB_SMOOTHING).mean(axis=1)
 
 
 def process(run: Run, cutoff_hz: float = CUTOFF_HZ, decimate: Optional[int] = None, skip_periods: int = 1,
@@ -832,7 +939,7 @@ def process(run: Run, cutoff_hz: float = CUTOFF_HZ, decimate: Optional[int] = No
         qd = _derivative(qf, run.dt, 1)
         qdd = _derivative(qf, run.dt, 2)
         qd_wide = _derivative(filtfilt(bw, aw, run.q[a:b], axis=0), run.dt, 1)
-        cf = filtfilt(bb, aa, np.tanh(qd_wide / COULOMB_SMOOTHING), axis=0)
+        cf = filtfilt(bb, aa, _window_mean_tanh(qd_wide), axis=0)
         s = slice(a + edge, b - edge)
         fq[s], fd[s], fdd[s], ft[s] = qf[edge:-edge], qd[edge:-edge], qdd[edge:-edge], tf[edge:-edge]
         fc[s] = cf[edge:-edge]
@@ -869,7 +976,7 @@ def process(run: Run, cutoff_hz: float = CUTOFF_HZ, decimate: Optional[int] = No
     t = np.arange(S)[keep] * decimate * run.dt
     return Data(q=Qm, qd=QDm, qdd=QDDm, tau=TAUm, coulomb=COm, tau_std=tau_std, periods=use,
                 cutoff_hz=cutoff_hz, decimate=decimate, torque_source=run.torque_source, t=t,
-                count=count[keep])
+                count=count[keep], dt=run.dt)
 
 
 # ---------------------------------------------------------------- estimation
@@ -894,6 +1001,8 @@ class Fit:
     weights: np.ndarray           # per joint 1 / sigma_j
     data: Data
     sdp_status: str
+    min_speed: float = 0.0        # [rad/s] equations of joints slower than this were left out
+    kept: float = 1.0             # the share of the equations used
 
     def summary(self) -> dict:
         return {"rank": self.base.rank, "condition": self.condition, "periods": self.data.periods,
@@ -905,7 +1014,10 @@ class Fit:
 
 
 def _least_excited(W: np.ndarray, names: Sequence[str], k: int = 3) -> str:
-    _, s, Vt = np.linalg.svd(W / np.linalg.norm(W, axis=0), full_matrices=False)
+    norm = np.linalg.norm(W, axis=0)
+    if not np.all(norm > 0):  # a column the data never excite (all its equations left out, or none)
+        return ", ".join(names[i] for i in np.flatnonzero(~(norm > 0))[:k])
+    _, s, Vt = np.linalg.svd(W / norm, full_matrices=False)
     v = np.abs(Vt[-1])
     return ", ".join(names[i] for i in np.argsort(v)[::-1][:k])
 
@@ -921,7 +1033,8 @@ def _pseudo_inertia(cp, p):
 
 
 def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prior=None,
-             regularisation: float = 1e-9, max_condition: float = MAX_CONDITION) -> Fit:
+             regularisation: float = 1e-9, max_condition: float = MAX_CONDITION,
+             min_speed: float = None) -> Fit:
     """OLS, weighted LS and the physically consistent SDP on one averaged period.
 
     WLS weights joint j by 1/sigma_j, sigma_j its torque noise (spread over periods
@@ -932,7 +1045,12 @@ def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prio
     density exists), Ia, fv, fc >= 0, minimising the weighted residual of Y_b K pi
     plus `regularisation` ||pi - pi_prior||^2 (the residual scaled so that ||R|| = 1) for the
     parts the data cannot see (prior: the a-priori model). Refuses rank-deficient
-    data (cond(Y_b) > max_condition), naming the least excited base parameters."""
+    data (cond(Y_b) > max_condition), naming the least excited base parameters.
+
+    Joint j's equation at a sample where |qd_j| < `min_speed` is left out of all
+    three: there the Coulomb law switches (see MIN_SPEED). By default MIN_SPEED on
+    samples slower than 2 ms (an RC8's 8 ms), whose velocity is not known to the
+    Coulomb law's resolution, and 0 at 1 kHz, whose is."""
     import cvxpy as cp
 
     robot = robot or densort.vp6242()
@@ -941,30 +1059,40 @@ def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prio
     n = robot.dof
     Y = regressor_matrix(robot, data)                             # (S, n, p)
     Wb = base.columns(Y)                                          # (S, n, r)
-    W = Wb.reshape(-1, base.rank)
-    y = data.tau.reshape(-1)
+    if min_speed is None:
+        min_speed = MIN_SPEED if data.dt > 2e-3 else 0.0
+    min_speed = float(min_speed)
+    keep = (np.abs(data.qd) >= min_speed).reshape(-1)
+    W = Wb.reshape(-1, base.rank)[keep]
+    y = data.tau.reshape(-1)[keep]
     cond = float(np.linalg.cond(W))
     if not np.isfinite(cond) or cond > max_condition:
         raise IdentError(f"too little excitation: the base regressor is rank-deficient or nearly so "
-                         f"(condition number {cond:.3g} > {max_condition:.3g}); least excited: "
+                         f"(condition number {cond:.3g} > {max_condition:.3g}"
+                         + (f", with the equations of joints slower than {min_speed:g} rad/s left out" if min_speed else "")
+                         + "); least excited: "
                          f"{_least_excited(W, base.names)}; record a richer excitation (densort ident excite)")
+    joint = np.tile(np.arange(n), len(data.q))[keep]              # the joint of each equation kept
     beta_ols, *_ = np.linalg.lstsq(W, y, rcond=None)
-    r_ols = (y - W @ beta_ols).reshape(-1, n)
+    r_ols = y - W @ beta_ols
     P = len(data.periods)
     if P > 1 and np.all(np.isfinite(data.tau_std)) and np.all(data.tau_std > 0):
         sigma = data.tau_std / np.sqrt(P)
     else:
-        sigma = np.sqrt(np.mean(r_ols ** 2, axis=0))
+        sigma = np.array([np.sqrt(np.mean(r_ols[joint == j] ** 2)) if (joint == j).any() else 1.0
+                          for j in range(n)])
     # a floor: 1e-4 of each joint's RMS torque (noise-free simulated data would give weights of 1e5 / N m)
     sigma = np.maximum(sigma, 1e-4 * np.sqrt(np.mean(data.tau ** 2, axis=0)))
-    wrow = np.tile(1.0 / sigma, len(data.q))
+    wrow = 1.0 / sigma[joint]
     Ww, yw = W * wrow[:, None], y * wrow
     beta_wls, *_ = np.linalg.lstsq(Ww, yw, rcond=None)
     rw = yw - Ww @ beta_wls
     s2 = float(rw @ rw) / max(1, len(yw) - base.rank)
     cov = s2 * np.linalg.inv(Ww.T @ Ww)
     std = np.sqrt(np.diag(cov))
-    res_rms = np.sqrt(np.mean(((y - W @ beta_wls).reshape(-1, n)) ** 2, axis=0))
+    r_wls = y - W @ beta_wls
+    res_rms = np.array([np.sqrt(np.mean(r_wls[joint == j] ** 2)) if (joint == j).any() else np.nan
+                        for j in range(n)])
     # SDP on the compressed weighted problem: ||R K pi - Q^T yw||^2
     Qm, Rm = np.linalg.qr(Ww)
     s = float(np.linalg.norm(Rm, 2))  # scaled to O(1) for the solver
@@ -989,7 +1117,7 @@ def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prio
     identified = _physical_model(robot, pi)
     return Fit(robot=identified, pi=standard_parameters(identified), base=base, beta_ols=beta_ols, beta_wls=beta_wls,
                beta_sdp=base.of(pi), std_wls=std, condition=cond, residual_rms=res_rms, weights=1.0 / sigma,
-               data=data, sdp_status=prob.status)
+               data=data, sdp_status=prob.status, min_speed=min_speed, kept=float(keep.mean()))
 
 
 def _physical_model(robot, pi: np.ndarray):
@@ -1367,6 +1495,9 @@ def add_cli(sub) -> None:
     f.add_argument("--decimate", type=int, default=None, help="keep every N-th filtered sample (default: to about "
                    "100 Hz: 10 at 1 kHz, 1 on an RC8's 8 ms samples)")
     f.add_argument("--skip-periods", type=int, default=1)
+    f.add_argument("--min-speed", type=float, default=None,
+                   help=f"leave out a joint's equation where it moves slower than this [rad/s] (the Coulomb "
+                        f"law switches there; default {MIN_SPEED} on samples slower than 2 ms, 0 at 1 kHz)")
     f.add_argument("--allow-gaps", action="store_true",
                    help="fit a log the logger left with gaps: holes <= 8 ms bridged, samples near longer ones dropped")
     f.add_argument("--truth-scenario", default=None, help="a simulated plant's scenario: compare with its true base parameters")
@@ -1455,6 +1586,8 @@ def _report_fit(fit: Fit, truth: Optional[np.ndarray]) -> str:
              f"- base parameters: {fit.base.rank} (of {len(fit.pi)} standard), condition number of Y_b {fit.condition:.1f}",
              f"- periods averaged: {len(fit.data.periods)}; torque from the {fit.data.torque_source}; "
              f"cut-off {fit.data.cutoff_hz:g} Hz; decimated x{fit.data.decimate}",
+             f"- equations used: {100 * fit.kept:.0f} % (a joint's left out where |qd| < {fit.min_speed:g} rad/s: "
+             "the Coulomb law switches there)",
              f"- WLS residual RMS per joint [N m]: {', '.join(f'{x:.4f}' for x in fit.residual_rms)}",
              f"- SDP (physically consistent): {fit.sdp_status}", "",
              "| # | base parameter | OLS | WLS | std (WLS) | SDP |" + (" true | SDP error |" if truth is not None else ""),
@@ -1481,7 +1614,7 @@ def _cli_fit(args) -> int:
               f"{len(holes) - short} longer one(s) left out")
     data = process(run, args.cutoff, args.decimate, args.skip_periods)
     print(f"{len(data.periods)} periods averaged (torque: {data.torque_source}); estimating (OLS, WLS, SDP) ...")
-    fit = estimate(data, robot, prior=_prior_from_args(args, robot))
+    fit = estimate(data, robot, prior=_prior_from_args(args, robot), min_speed=args.min_speed)
     paths = write_model(fit, args.output, scenario=args.scenario)
     truth = None
     if args.truth_scenario:

@@ -555,25 +555,19 @@ def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, 
     """The pipeline end to end over b-CAP position mode: the shipped identification
     excitation streamed to an emulated RC8 (its own servo tracks it), lcm-logger's file, the
     fit on the motor currents the RC8 reads back (8 ms samples, the mean current of each
-    slave cycle, 1 mA quantum), and a held-out run of the validation excitation. The truth
-    is the emulator's plant, scenario thesis_noise: 1 kg payload, friction, quantised
-    encoders, and 0.002 A of white current noise, which the emulator applies as the
-    engine's simulated drive does.
+    slave cycle, 1 mA quantum, each reply time-stamped by the controller), and a held-out
+    run of the validation excitation. The truth is the emulator's plant, scenario
+    thesis_noise: 1 kg payload, friction, quantised encoders, and 0.002 A of white current
+    noise, which the emulator applies as the engine's simulated drive does.
 
-    Held: the held-out torque, R >= 0.999 and RMS < 2 % of peak on every joint (measured
-    R >= 0.99996, RMS <= 0.38 % over 3 held-out periods; over 2, one run reached 1.8 %).
-    Also held: most of the parameters that matter. The median plain relative error of the base parameters carrying >= 1 %
-    of some joint's torque is below 1 % (measured 0.27-0.48 %). The quantum explains
-    0.92 % on the worst base parameter, by the same samples in-process
-    (status_from_simulation at 8 ms, the same quantum and plant).
-
-    Not held yet: the worst base parameter within that. Over the emulator it measured
-    1.9-8.8 % in ten runs (docs/identification.md; it varies from run to run with the
-    phase of the samples in the servo's 8 ms cycle). It is guarded here at 15 %, against a
-    gross failure (a torque_delay off by a quarter sample gives 25 %); that is not the
-    issue's bound."""
+    The issue's bounds, on the same terms as in-process: every base parameter within 1 % of
+    the truth, and on the held-out run R >= 0.999 and RMS < 2 % of peak on every joint.
+    What the quantum explains is measured alongside (status_from_simulation at 8 ms, the
+    same quantum and plant): within 1 % too, so the b-CAP bound is not relaxed.
+    Measured (docs/identification.md): worst base parameter 0.60-0.97 % over five runs of
+    6 periods; held-out R >= 0.99998, RMS <= 0.30 % of peak."""
     exc = ident.Excitation.load(D("ident/identification.json"))
-    exc.periods = 6
+    exc.periods = 8
     held = ident.Excitation.load(D("ident/validation.json"))
     held.periods = 3
     truth = ident.true_base_parameters("thesis_noise", base)
@@ -584,23 +578,20 @@ def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, 
     # the emulator
     run = ident.read_run(_bcap_rc8_run(procs, tmp_path, exc, "ident"), exc, vp, allow_gaps=True)
     assert run.torque_source.startswith("measured current") and run.dt == 8e-3 and run.samples_per_period == 625
+    assert run.stamped >= 0.95 * len(run.q), (run.stamped, len(run.q))  # placed by the controller's stamps
     data = ident.process(run)
     assert data.decimate == 1 and len(data.t) >= 0.9 * 625, (data.decimate, len(data.t))
     fit, err = _fit_errors(data, vp, base, prior, truth)
+    assert fit.min_speed == ident.MIN_SPEED and 0.5 < fit.kept < 0.95, (fit.min_speed, fit.kept)
     hrun = ident.read_run(_bcap_rc8_run(procs, tmp_path, held, "held"), held, vp, allow_gaps=True)
     hdata = ident.process(hrun)
     m = ident.torque_metrics(ident.predict(fit.robot, hdata), hdata.tau)
     print(f"b-CAP RC8: worst base parameter {100 * err.max():.3f} % ({base.names[int(err.argmax())]}), in-process at "
-          f"the same quantum {100 * err_q.max():.3f} %; {run.missing} samples missing, periods usable "
-          f"{run.period_ok.astype(int)}; held out R {m['R'].round(6)}, RMS / peak {(100 * m['rms_over_peak']).round(3)} %")
-    assert err_q.max() < 0.0115, err_q.max()   # what the quantum explains at 8 ms (measured 0.92 %)
-    Wj = base.columns(ident.regressor_matrix(vp, data))
-    sig = ident.significant_parameters(truth, Wj, data.tau)
-    rel = np.abs(fit.beta_sdp - truth)[sig] / np.abs(truth[sig])
-    print(f"  the {sig.sum()} base parameters that matter: median {100 * np.median(rel):.2f} %, worst "
-          f"{100 * rel.max():.2f} % ({np.array(base.names)[sig][int(rel.argmax())]})")
-    assert sig.sum() >= 25 and np.median(rel) < 0.01, np.median(rel)
-    assert err.max() < 0.15, (err.max(), base.names[int(err.argmax())])   # a guard, not the bound: see above
+          f"the same quantum {100 * err_q.max():.3f} %; {run.missing} samples missing, {run.unsteady} left out beside "
+          f"clock slips, {100 * fit.kept:.0f} % of the equations used, periods usable {run.period_ok.astype(int)}; "
+          f"held out R {m['R'].round(6)}, RMS / peak {(100 * m['rms_over_peak']).round(3)} %")
+    assert err_q.max() < 0.01, err_q.max()      # the quantum at 8 ms explains no relaxation (measured 0.79 %)
+    assert err.max() < 0.01, (err.max(), base.names[int(err.argmax())])
     assert (m["R"] >= 0.999).all(), m["R"]
     assert (m["rms_over_peak"] < 0.02).all(), m["rms_over_peak"]
 
