@@ -867,8 +867,8 @@ COULOMB_SUBSAMPLES = 8  # points per sample period at which the Coulomb law is a
 # 1 mrad/s of velocity error, and 1 mrad/s is what the velocity of 8 ms samples of an arm
 # driven through 2 mA of current noise is known to (measured against the emulator's
 # plant); on a real arm Stribeck friction and stiction live there too. 0.15 = 7.5 x the
-# smoothing: tanh = 1 - 6e-7. The worst base parameter over the emulated RC8: 1.7-2.3 %
-# with all equations, 0.60-0.97 % without these (docs/identification.md).
+# smoothing: tanh = 1 - 6e-7. The worst base parameter over the emulated RC8, the same 5 logs:
+# 1.7-2.3 % with all equations, 0.60-0.97 % without these (docs/identification.md).
 MIN_SPEED = 0.15
 
 
