@@ -72,7 +72,7 @@ THESIS_NUMBERS = {
     "nn_vs_2s": "joints 4, 6 peak < 3°, others < 1.5° (Fig. 7.14)",
     "nn_vs_10s": "every peak < 1° (Fig. 7.15)",
 }
-NETWORK = "nn/default.json"   # the shipped default network (data/nn), trained by `densort nn train`
+NETWORK = "nn/general.json"   # the shipped default network (data/nn, docs/nn.md), trained by `densort nn train`
 
 
 @dataclasses.dataclass
