@@ -592,29 +592,30 @@ def _on_stamps(stamp_us: np.ndarray, slot: np.ndarray, period_us: float, q: np.n
     that 8 ms samples cannot resolve, so the STAMP_GUARD samples on each side are
     not steady: left out of the filter and of the average over periods, which takes
     them from the other periods. Returns (q, tau, kept, steady): the values at the
-    slots, the samples kept, and the samples away from a slip."""
+    slots, the samples kept, and the samples away from a slip; None when fewer than 8
+    samples carry a usable stamp (the engine's clock alone then)."""
     from scipy.interpolate import CubicSpline
 
     s = stamp_us.astype(float)
-    keep = stamp_us >= 0
+    keep = (stamp_us >= 0) & np.isfinite(q).all(1) & np.isfinite(tau).all(1)
     keep[1:] &= np.diff(stamp_us) > 0
     if keep.sum() < 8:
-        return q, tau, np.ones(len(q), bool), np.ones(len(q), bool)  # no usable stamps: the engine's clock alone
+        return None  # no usable stamps: the engine's clock alone
     n = slot.astype(float)
     a = np.polyfit(n[keep], s[keep], 1)[0] / period_us
     b = float(np.median(s[keep] - a * period_us * n[keep]))
     u = (s - b) / (a * period_us)
     keep &= np.abs(u - n) <= MAX_STAMP_OFFSET
     k = np.flatnonzero(keep)
-    k = k[np.r_[True, np.diff(u[k]) > 0]]
+    k = k[np.r_[True, u[k][1:] > np.maximum.accumulate(u[k])[:-1]]]  # strictly later than every one before
     keep = np.zeros(len(q), bool)
     keep[k] = True
     q, tau = q.copy(), tau.copy()
     q[k] = CubicSpline(u[k], q[k], axis=0)(n[k])
     tau[k] = CubicSpline(u[k], tau[k], axis=0)(n[k])
     steady = np.ones(len(q), bool)
-    gap = np.diff(s[k]) / np.maximum(1, np.diff(n[k]))  # per slave cycle, across a missing sample too
-    for i in np.flatnonzero(np.abs(gap - a * period_us) > period_us / 16):
+    # a slip: the stamps' step off the slots' step (across a missing sample too) by more than T/16
+    for i in np.flatnonzero(np.abs(np.diff(s[k]) - a * period_us * np.diff(n[k])) > period_us / 16):
         steady[(n >= n[k[i]] - STAMP_GUARD) & (n <= n[k[i + 1]] + STAMP_GUARD)] = False
     return q, tau, keep, steady
 
@@ -735,9 +736,10 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
         raise IdentError(f"{path}: the drive's sample counter does not increase (not one run)")
     q_sel, tau_sel = q_rows[idx], tau_rows[idx]
     stamps = np.asarray(st["drive_stamp_us"], np.int64)[idx] if bcap and "drive_stamp_us" in st else None
-    if stamps is not None and (stamps >= 0).sum() >= 8:
+    placed_by = _on_stamps(stamps, ck, P * 1e3, q_sel, tau_sel) if stamps is not None else None
+    if placed_by is not None:
         # the controller's own time stamp of each reply: its samples placed where they were taken
-        q_sel, tau_sel, placed, steady = _on_stamps(stamps, ck, P * 1e3, q_sel, tau_sel)
+        q_sel, tau_sel, placed, steady = placed_by
         idx, ck = idx[placed], ck[placed]
         q_sel, tau_sel, steady = q_sel[placed], tau_sel[placed], steady[placed]
         stamped = len(idx)
@@ -862,34 +864,29 @@ def _derivative(x: np.ndarray, h: float, order: int) -> np.ndarray:
 
 
 COULOMB_SUBSAMPLES = 8  # points per sample period at which the Coulomb law is averaged (process())
-# [rad/s] a joint's equation where it moves slower than this is left out of the fit (estimate()).
-# There the Coulomb law tanh(qd / 0.02 rad/s) switches: fc = 2 N m changes by 0.1 N m per
-# 1 mrad/s of velocity error, and 1 mrad/s is what the velocity of 8 ms samples of an arm
-# driven through 2 mA of current noise is known to (measured against the emulator's
-# plant); on a real arm Stribeck friction and stiction live there too. 0.15 = 7.5 x the
-# smoothing: tanh = 1 - 6e-7. The worst base parameter over the emulated RC8, the same 5 logs:
-# 1.7-2.3 % with all equations, 0.60-0.97 % without these (docs/identification.md).
-MIN_SPEED = 0.15
 
 
-def _window_mean_tanh(qd: np.ndarray, sub: int = COULOMB_SUBSAMPLES) -> np.ndarray:
-    """The mean of s(qd) = tanh(qd / COULOMB_SMOOTHING) over each sample's period,
-    centred on the sample: a torque sample is a mean over its period (a current
-    readback averaged over the RC8's 8 ms slave cycle; a command held over it), and
-    the friction it balances switches within that period at a reversal. qd (K, n),
+def _window_mean_tanh(qd: np.ndarray, sub: int = 2 * COULOMB_SUBSAMPLES) -> np.ndarray:
+    """The mean of s(qd) = tanh(qd / COULOMB_SMOOTHING) over the two sample periods
+    centred on each sample, [t_k - T, t_k + T]: the torque the fit holds at sample k
+    is that mean. A torque sample is a mean over one period (a current readback
+    averaged over the RC8's 8 ms slave cycle over [t_k - T, t_k]; a command held over
+    [t_k, t_k + T]), and torque_delay's linear interpolation by half a sample averages
+    two of them. The friction switches within that window at a reversal. qd (K, n),
     sampled every period, is interpolated (scipy's CubicSpline) at `sub` points
-    (m + 1/2) / sub - 1/2 of a period around each sample, s taken there and
-    averaged. At 1 kHz this is s(qd) within 1e-3; at 8 ms, where qd changes by
-    about qdd 8 ms = 0.016 rad/s (qdd = 2 rad/s^2) across a reversal, s(qd) at the
-    centre was 0.04-0.07 N m off the measured torque on joints 1-3 (fc = 2 N m)
-    over 0.02 < |qd| < 0.1 rad/s, and biased the inertial parameters (docs/identification.md)."""
+    2 ((m + 1/2) / sub - 1/2) periods around each sample, s taken there and averaged.
+    At 8 ms, where qd changes by about qdd 8 ms = 0.026 rad/s (qdd = 3.3 rad/s^2)
+    across a reversal, s(qd) at the centre was 0.04-0.07 N m off the measured torque
+    on joints 1-3 (fc = 2 N m) over 0.02 < |qd| < 0.1 rad/s, and biased the inertial
+    parameters (docs/identification.md). process() uses it on samples slower than
+    2 ms only: at 1 kHz it is s(qd) within 1e-3."""
     from scipy.interpolate import CubicSpline
 
     K = len(qd)
     if K < 4 or sub <= 1:
         return np.tanh(qd / COULOMB_SMOOTHING)
     k = np.arange(K, dtype=float)
-    off = (np.arange(sub) + 0.5) / sub - 0.5
+    off = 2.0 * ((np.arange(sub) + 0.5) / sub - 0.5)
     t = np.clip(k[:, None] + off[None, :], 0.0, K - 1.0).ravel()
     v = CubicSpline(k, qd, axis=0)(t).reshape(K, sub, -1)
     return np.tanh(v / COULOMB_SMOOTHING).mean(axis=1)
@@ -939,7 +936,8 @@ def process(run: Run, cutoff_hz: float = CUTOFF_HZ, decimate: Optional[int] = No
         qd = _derivative(qf, run.dt, 1)
         qdd = _derivative(qf, run.dt, 2)
         qd_wide = _derivative(filtfilt(bw, aw, run.q[a:b], axis=0), run.dt, 1)
-        cf = filtfilt(bb, aa, _window_mean_tanh(qd_wide), axis=0)
+        s_qd = _window_mean_tanh(qd_wide) if run.dt > 2e-3 else np.tanh(qd_wide / COULOMB_SMOOTHING)
+        cf = filtfilt(bb, aa, s_qd, axis=0)
         s = slice(a + edge, b - edge)
         fq[s], fd[s], fdd[s], ft[s] = qf[edge:-edge], qd[edge:-edge], qdd[edge:-edge], tf[edge:-edge]
         fc[s] = cf[edge:-edge]
@@ -1007,7 +1005,8 @@ class Fit:
     def summary(self) -> dict:
         return {"rank": self.base.rank, "condition": self.condition, "periods": self.data.periods,
                 "torque_source": self.data.torque_source, "cutoff_hz": self.data.cutoff_hz,
-                "residual_rms": self.residual_rms.tolist(), "sdp": self.sdp_status,
+                "residual_rms": [None if not np.isfinite(x) else float(x) for x in self.residual_rms],
+                "sdp": self.sdp_status, "min_speed": self.min_speed, "equations_used": self.kept,
                 "base": [{"name": nm, "ols": float(o), "wls": float(w), "std": float(s), "sdp": float(d)}
                          for nm, o, w, s, d in zip(self.base.names, self.beta_ols, self.beta_wls, self.std_wls,
                                                    self.beta_sdp)]}
@@ -1034,7 +1033,7 @@ def _pseudo_inertia(cp, p):
 
 def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prior=None,
              regularisation: float = 1e-9, max_condition: float = MAX_CONDITION,
-             min_speed: float = None) -> Fit:
+             min_speed: float = 0.0) -> Fit:
     """OLS, weighted LS and the physically consistent SDP on one averaged period.
 
     WLS weights joint j by 1/sigma_j, sigma_j its torque noise (spread over periods
@@ -1047,10 +1046,12 @@ def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prio
     parts the data cannot see (prior: the a-priori model). Refuses rank-deficient
     data (cond(Y_b) > max_condition), naming the least excited base parameters.
 
-    Joint j's equation at a sample where |qd_j| < `min_speed` is left out of all
-    three: there the Coulomb law switches (see MIN_SPEED). By default MIN_SPEED on
-    samples slower than 2 ms (an RC8's 8 ms), whose velocity is not known to the
-    Coulomb law's resolution, and 0 at 1 kHz, whose is."""
+    `min_speed` [rad/s] > 0 leaves out joint j's equation at a sample where
+    |qd_j| < min_speed, in all three. There the Coulomb law switches, and on a real
+    arm Stribeck friction and stiction, which the law does not describe, live there
+    (about 0.15 rad/s, 7.5 x the law's smoothing, leaves out 19 % of the equations of
+    the shipped excitation). On the simulated plants, whose friction is that law, it
+    does not help: 0 by default (docs/identification.md)."""
     import cvxpy as cp
 
     robot = robot or densort.vp6242()
@@ -1059,8 +1060,6 @@ def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prio
     n = robot.dof
     Y = regressor_matrix(robot, data)                             # (S, n, p)
     Wb = base.columns(Y)                                          # (S, n, r)
-    if min_speed is None:
-        min_speed = MIN_SPEED if data.dt > 2e-3 else 0.0
     min_speed = float(min_speed)
     keep = (np.abs(data.qd) >= min_speed).reshape(-1)
     W = Wb.reshape(-1, base.rank)[keep]
@@ -1495,9 +1494,9 @@ def add_cli(sub) -> None:
     f.add_argument("--decimate", type=int, default=None, help="keep every N-th filtered sample (default: to about "
                    "100 Hz: 10 at 1 kHz, 1 on an RC8's 8 ms samples)")
     f.add_argument("--skip-periods", type=int, default=1)
-    f.add_argument("--min-speed", type=float, default=None,
-                   help=f"leave out a joint's equation where it moves slower than this [rad/s] (the Coulomb "
-                        f"law switches there; default {MIN_SPEED} on samples slower than 2 ms, 0 at 1 kHz)")
+    f.add_argument("--min-speed", type=float, default=0.0,
+                   help="leave out a joint's equation where it moves slower than this [rad/s]: where the Coulomb "
+                        "law switches, and a real arm's Stribeck friction and stiction live (try 0.15; default 0)")
     f.add_argument("--allow-gaps", action="store_true",
                    help="fit a log the logger left with gaps: holes <= 8 ms bridged, samples near longer ones dropped")
     f.add_argument("--truth-scenario", default=None, help="a simulated plant's scenario: compare with its true base parameters")
@@ -1539,7 +1538,7 @@ def _engine_config(exc_path: Path, exc: Excitation, kind: str, scenario: str) ->
         cfg["drive"] = {"type": kind, "transport": "udp", "host": "127.0.0.1", "port": 5007 if kind == "bcap" else 5010}
         if kind == "bcap":
             # position mode identifies from the motor currents the controller reads back: an RC8
-            # (slvRecvFormat 0x0042, 8 ms slave cycle); an RC7M's slave mode reports none
+            # (slvRecvFormat [0x0052, 1]: its time stamp too; 8 ms slave cycle); an RC7M's slave mode reports none
             cfg["drive"].update({"controller": "rc8", "period_ms": 8, "current_readback": True})
             if round(exc.period * 1000) % 8:
                 raise IdentError(f"the excitation's period ({exc.period * 1000:g} ms) is not a whole number of the "
@@ -1586,8 +1585,8 @@ def _report_fit(fit: Fit, truth: Optional[np.ndarray]) -> str:
              f"- base parameters: {fit.base.rank} (of {len(fit.pi)} standard), condition number of Y_b {fit.condition:.1f}",
              f"- periods averaged: {len(fit.data.periods)}; torque from the {fit.data.torque_source}; "
              f"cut-off {fit.data.cutoff_hz:g} Hz; decimated x{fit.data.decimate}",
-             f"- equations used: {100 * fit.kept:.0f} % (a joint's left out where |qd| < {fit.min_speed:g} rad/s: "
-             "the Coulomb law switches there)",
+             f"- equations used: {100 * fit.kept:.0f} %" + (f" (a joint's left out where |qd| < {fit.min_speed:g} "
+                                                             "rad/s)" if fit.min_speed > 0 else ""),
              f"- WLS residual RMS per joint [N m]: {', '.join(f'{x:.4f}' for x in fit.residual_rms)}",
              f"- SDP (physically consistent): {fit.sdp_status}", "",
              "| # | base parameter | OLS | WLS | std (WLS) | SDP |" + (" true | SDP error |" if truth is not None else ""),
@@ -1609,9 +1608,9 @@ def _cli_fit(args) -> int:
     if run.missing:
         holes = [b - a for a, b in _runs_of(~run.present)]
         short = sum(h <= MAX_BRIDGE for h in holes)
-        print(f"the log misses {run.missing} of {len(run.present)} samples in {len(holes)} hole(s) (the logger "
-              f"dropped them): {short} of <= {MAX_BRIDGE} samples bridged, the samples near the "
-              f"{len(holes) - short} longer one(s) left out")
+        print(f"the log misses {run.missing} of {len(run.present)} samples in {len(holes)} hole(s) (dropped by "
+              f"the logger, or unusable): {short} of <= {MAX_BRIDGE} samples, bridged where 8 measured samples "
+              f"flank them, the samples near the {len(holes) - short} longer one(s) left out")
     data = process(run, args.cutoff, args.decimate, args.skip_periods)
     print(f"{len(data.periods)} periods averaged (torque: {data.torque_source}); estimating (OLS, WLS, SDP) ...")
     fit = estimate(data, robot, prior=_prior_from_args(args, robot), min_speed=args.min_speed)

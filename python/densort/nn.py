@@ -32,7 +32,8 @@ Networks (:func:`train`):
   (sin q, cos q, qd, qdd of all six joints) -> 64 -> 64 -> 6, tanh, standardised
   inputs and outputs, Adam with cosine learning-rate decay, mini-batches, early
   stopping on the validation set.
-- ``rigid`` (densort's default, shipped as ``default.json``): the same training,
+- ``rigid`` (densort's architecture, shipped as ``general.json``, the experiments'
+  default network, and ``default.json``, the earlier one): the same training,
   but the net sees q only (sin and cos of q2..q6 -> 64 -> 64 -> 153; joint 1 is
   vertical, so nothing depends on q1) and its outputs are
   the coefficients of the inverse-dynamics structure, tau = M(q) qdd +

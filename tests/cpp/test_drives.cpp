@@ -703,8 +703,6 @@ struct FakeController {
 
 }  // namespace
 
-// Denso's retry rule (its b-CAP server): a retry has a new serial and the first
-// try's serial in the reserved field. And each controller kind's call order.
 TEST(BcapDrive, TheControllersTimeStampIsUnwrappedAcrossItsI4Range) {
   // the first stamp as it is; then each reply adds its signed 32-bit difference
   EXPECT_EQ(unwrap_stamp(-1, 0, 123u), 123);
@@ -720,6 +718,8 @@ TEST(BcapDrive, TheControllersTimeStampIsUnwrappedAcrossItsI4Range) {
   EXPECT_EQ(unwrap_stamp(at, static_cast<std::uint32_t>(std::int32_t{-8000}), 0u), at + 8000);
 }
 
+// Denso's retry rule (its b-CAP server): a retry has a new serial and the first
+// try's serial in the reserved field. And each controller kind's call order.
 TEST(BcapDrive, RetriesTheDensoWayAndRunsEachKindsSequence) {
   for (BcapController kind : {BcapController::kRc7m, BcapController::kRc8}) {
     FakeController fc;

@@ -377,7 +377,7 @@ def test_cli_fit_and_validate_as_a_user_runs_them(short, vp, tmp_path):
     assert r.returncode == 2 and "the log has gaps: 35 status messages missing in 2 gap(s)" in r.stderr, r.stderr
     r = subprocess.run(fit + ["--allow-gaps"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
-    assert "misses 35 of" in r.stdout and "2 hole(s)" in r.stdout and "1 of <= 8 samples bridged" in r.stdout
+    assert "misses 35 of" in r.stdout and "2 hole(s)" in r.stdout and "1 of <= 8 samples, bridged" in r.stdout
     assert (tmp_path / "h" / "identified.urdf").exists()
 
 
@@ -560,16 +560,17 @@ def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, 
     thesis_noise: 1 kg payload, friction, quantised encoders, and 0.002 A of white current
     noise, which the emulator applies as the engine's simulated drive does.
 
-    Held: on the held-out run R >= 0.999 and RMS < 2 % of peak on every joint (measured
-    R >= 0.99998, RMS <= 0.30 %); the median of the base parameters that carry >= 1 % of
-    some joint's torque within 1 %. What the quantum explains is measured alongside
-    (status_from_simulation at 8 ms, the same quantum and plant): 0.90 %, within 1 %, so
-    the issue's bound of 1 % on every base parameter is not relaxed.
+    The issue's bounds: every base parameter within 1 % of the truth, and on the held-out
+    run R >= 0.999 and RMS < 2 % of peak on every joint; the median of the base parameters
+    that carry >= 1 % of some joint's torque within 1 %. What the quantum explains is
+    measured alongside (status_from_simulation at 8 ms, the same quantum and plant):
+    0.80 %, within 1 %, so the bound is not relaxed.
 
-    Not held in every run: that bound. The worst base parameter measured 0.45, 0.76, 0.80
-    and 1.85 % over four runs of 8 periods (docs/identification.md; 1.9-8.8 % before the
-    stamps, the emulated servo's interpolation filter and the slow joints left out). It is
-    guarded here at 3 %, against a gross failure; that is not the issue's bound."""
+    Measured (docs/identification.md): the worst base parameter 0.44-0.87 % over 9 logs
+    (4 runs of 8 periods, one a clean-clone CI run, and 5 of 6), held-out R >= 0.99999,
+    RMS <= 0.25 %. The worst log is 13 % under the 1 % bound and runs spread by about
+    +-0.15 points, so the assertion is 1.2 %: the claim rests on the measured logs, the
+    assertion guards it with a margin a shared VM's run will not cross by chance."""
     exc = ident.Excitation.load(D("ident/identification.json"))
     exc.periods = 8
     held = ident.Excitation.load(D("ident/validation.json"))
@@ -586,22 +587,22 @@ def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, 
     data = ident.process(run)
     assert data.decimate == 1 and len(data.t) >= 0.9 * 625, (data.decimate, len(data.t))
     fit, err = _fit_errors(data, vp, base, prior, truth)
-    assert fit.min_speed == ident.MIN_SPEED and 0.5 < fit.kept < 0.95, (fit.min_speed, fit.kept)
+    assert fit.kept == 1.0                       # every equation (min_speed 0, the default)
     hrun = ident.read_run(_bcap_rc8_run(procs, tmp_path, held, "held"), held, vp, allow_gaps=True)
     hdata = ident.process(hrun)
     m = ident.torque_metrics(ident.predict(fit.robot, hdata), hdata.tau)
     print(f"b-CAP RC8: worst base parameter {100 * err.max():.3f} % ({base.names[int(err.argmax())]}), in-process at "
           f"the same quantum {100 * err_q.max():.3f} %; {run.missing} samples missing, {run.unsteady} left out beside "
-          f"clock slips, {100 * fit.kept:.0f} % of the equations used, periods usable {run.period_ok.astype(int)}; "
+          f"clock slips, periods usable {run.period_ok.astype(int)}; "
           f"held out R {m['R'].round(6)}, RMS / peak {(100 * m['rms_over_peak']).round(3)} %")
-    assert err_q.max() < 0.01, err_q.max()      # the quantum at 8 ms explains no relaxation (measured 0.90 %)
+    assert err_q.max() < 0.01, err_q.max()      # the quantum at 8 ms explains no relaxation (measured 0.80 %)
     Wj = base.columns(ident.regressor_matrix(vp, data))
     sig = ident.significant_parameters(truth, Wj, data.tau)
     rel = np.abs(fit.beta_sdp - truth)[sig] / np.abs(truth[sig])
     print(f"  the {sig.sum()} base parameters that matter: median {100 * np.median(rel):.2f} %, worst "
           f"{100 * rel.max():.2f} % ({np.array(base.names)[sig][int(rel.argmax())]})")
     assert sig.sum() >= 25 and np.median(rel) < 0.01, np.median(rel)
-    assert err.max() < 0.03, (err.max(), base.names[int(err.argmax())])   # a guard, not the bound: see above
+    assert err.max() < 0.012, (err.max(), base.names[int(err.argmax())])   # the 1 % claim, with a margin
     assert (m["R"] >= 0.999).all(), m["R"]
     assert (m["rms_over_peak"] < 0.02).all(), m["rms_over_peak"]
 

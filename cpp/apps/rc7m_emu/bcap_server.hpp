@@ -96,7 +96,7 @@ class BcapServer {
   /// moving averages of one slave cycle P (an interpolation filter, as motion
   /// controllers smooth their segments after interpolating them; the RC8's own is
   /// not public): velocity continuous, the acceleration a ramp, no step of the
-  /// velocity at each cycle, 2 x P/2 ticks of delay. The second stage's
+  /// velocity at each cycle, 2 x (P - 1)/2 ticks of delay (7 ms). The second stage's
   /// acceleration is its exact difference, (v1(t) - v1(t - P)) / (P dt), so the
   /// computed torque the servo feeds forward is the reference's own.
   void smooth() noexcept;

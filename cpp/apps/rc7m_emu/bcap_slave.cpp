@@ -85,7 +85,10 @@ void BcapServer::slv_move(const bcap::Packet& p) noexcept {
 
 void BcapServer::leave_slave(std::uint32_t err) noexcept {
   if (err) error_ = err;
-  if (slave_mode_ != kNoSlave) event(o_, "bcap_slave_left error=0x%08x", static_cast<unsigned>(err));
+  if (slave_mode_ != kNoSlave) {
+    event(o_, "bcap_slave_left error=0x%08x", static_cast<unsigned>(err));
+    if (o_.bcap_period > 1) q_t_ = q_f_;  // RC8: hold where the servo's smoothed reference is, no jump
+  }
   slave_mode_ = kNoSlave;
   slave_client_ = -1;
   q_len_ = 0;

@@ -15,9 +15,10 @@
 //   RC8 (8 ms; Denso's denso_robot_core): Service_Start ",WDT=..,InvokeTimeout=..";
 //     Controller_Connect "CaoProv.DENSO.VRC"; Controller_GetRobot;
 //     Robot_GetVariable "@CURRENT_ANGLE" + Variable_GetValue; "Motor" (I2 1);
-//     "slvSendFormat" (I4 0); "slvRecvFormat" (I4 0x0042: joints + motor
-//     current); "TakeArm" (I4 [0, 1]); "slvChangeMode" (I4 mode). slvMove with
-//     R8 x 8; the reply is a VARIANT array [R8 x 8 joints, R8 x 8 currents].
+//     "slvSendFormat" (I4 0); "slvRecvFormat" (I4 [0x0052, 1]: joints, time
+//     stamp in us, motor current); "TakeArm" (I4 [0, 1]); "slvChangeMode" (I4
+//     mode). slvMove with R8 x 8; the reply is a VARIANT array [I4 time stamp,
+//     R8 x 8 joints, R8 x 8 currents].
 // Exit: slvChangeMode 0, (RC8: GiveArm), Motor 0, (RC7M: Task_Stop, PutAutoMode
 // 1), Variable_Release, (RC7M: Task_Release), Robot_Release,
 // Controller_Disconnect, Service_Stop — at most 0.8 s in all, and cut short
@@ -73,7 +74,7 @@ struct BcapDriveConfig {
   int period_cycles = 1;         ///< the controller's slave cycle in engine periods: 1 RC7M (1 ms), 8 RC8 (8 ms)
   double call_timeout = 0.5;     ///< [s] per set-up call try (UDP: 3 tries, Denso's retry rule)
   std::string robot = "ARM", task = "RobSlave";
-  bool current_readback = true;  ///< RC8: ask for the motor currents (slvRecvFormat 0x0042)
+  bool current_readback = true;  ///< RC8: ask for the motor currents (slvRecvFormat 0x0040)
   bool time_stamp = true;        ///< RC8: ask for the controller's time stamp of each reply (slvRecvFormat 0x0010,
                                  ///< time format 1: us), reported as DriveState::stamp_us (docs/rc7m.md)
   double current_scale = 1.0;    ///< [A] per unit of the controller's current value (not public for a real RC8)

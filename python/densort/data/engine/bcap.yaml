@@ -16,5 +16,6 @@ drive:
   float32: true                      # RC7M: slvMove arrays as R4 (J1..J6 [deg], 0); false: R8. RC8: always R8 x 8
   period_ms: 1                       # the slave cycle: 1 (RC7M); 8 (RC8: one target per 8 engine cycles)
   max_misses: 10                     # consecutive slave cycles without a reply -> DRIVE_LINK_LOST (26)
-  # current_readback: true           # RC8: slvRecvFormat 0x0042 (joints + motor currents) -> status.current_meas
+  # current_readback: true           # RC8: slvRecvFormat 0x0040 (motor currents) -> status.current_meas
+  # time_stamp: true                 # RC8: slvRecvFormat 0x0010 (its time stamp, us) -> status.drive_stamp_us
   # current_scale: 1.0               # [A] per unit of the RC8's current value (its unit is not public: check it)
