@@ -1031,6 +1031,12 @@ def _pseudo_inertia(cp, p):
                     [hx, hy, hz, m]])
 
 
+def _rms_per_joint(r: np.ndarray, joint: np.ndarray, n: int, empty: float) -> np.ndarray:
+    """RMS of the residuals r per joint (joint: the joint of each equation); `empty` for a
+    joint with no equation left."""
+    return np.array([np.sqrt(np.mean(r[joint == j] ** 2)) if (joint == j).any() else empty for j in range(n)])
+
+
 def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prior=None,
              regularisation: float = 1e-9, max_condition: float = MAX_CONDITION,
              min_speed: float = 0.0) -> Fit:
@@ -1078,8 +1084,7 @@ def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prio
     if P > 1 and np.all(np.isfinite(data.tau_std)) and np.all(data.tau_std > 0):
         sigma = data.tau_std / np.sqrt(P)
     else:
-        sigma = np.array([np.sqrt(np.mean(r_ols[joint == j] ** 2)) if (joint == j).any() else 1.0
-                          for j in range(n)])
+        sigma = _rms_per_joint(r_ols, joint, n, empty=1.0)
     # a floor: 1e-4 of each joint's RMS torque (noise-free simulated data would give weights of 1e5 / N m)
     sigma = np.maximum(sigma, 1e-4 * np.sqrt(np.mean(data.tau ** 2, axis=0)))
     wrow = 1.0 / sigma[joint]
@@ -1090,8 +1095,7 @@ def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prio
     cov = s2 * np.linalg.inv(Ww.T @ Ww)
     std = np.sqrt(np.diag(cov))
     r_wls = y - W @ beta_wls
-    res_rms = np.array([np.sqrt(np.mean(r_wls[joint == j] ** 2)) if (joint == j).any() else np.nan
-                        for j in range(n)])
+    res_rms = _rms_per_joint(r_wls, joint, n, empty=np.nan)
     # SDP on the compressed weighted problem: ||R K pi - Q^T yw||^2
     Qm, Rm = np.linalg.qr(Ww)
     s = float(np.linalg.norm(Rm, 2))  # scaled to O(1) for the solver

@@ -55,7 +55,7 @@ std::uint32_t BcapDrive::call(const char* what, std::size_t len, bool throw_on_f
   for (int t = 0; t < tries && !unreachable; ++t) {
     if (deadline_ns_ > 0 && mono_ns() >= deadline_ns_) break;  // shutdown: out of time
     if (t > 0) {
-      // Denso's retry rule (b-CAP spec; its server, bcap_server.c): a retry
+      // Denso's retry rule (the b-CAP protocol; Denso's server, bcap_server.c): a retry
       // carries a new serial and the first try's serial in the reserved field;
       // the controller then answers with its stored reply, not a second run.
       tried[t] = serial();
