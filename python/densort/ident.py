@@ -978,9 +978,44 @@ def process(run: Run, cutoff_hz: float = CUTOFF_HZ, decimate: Optional[int] = No
 
 
 # ---------------------------------------------------------------- estimation
+def _window_mean_regressor(reg, data: Data, sub: int = 2 * COULOMB_SUBSAMPLES) -> np.ndarray:
+    """Y averaged over the window the measured torque is a mean over: [t_k - T, t_k + T]
+    around each sample (T the sample period; see _window_mean_tanh for why two periods).
+    At 8 ms samples, Y at the centre is off that mean by about (T^2 / 6) d^2Y/dt^2,
+    a few per mille of the torque's harmonics at 3-5 Hz; on noise-free data it put the
+    worst base parameter at 0.96 %, against 0.31 % with the mean (docs/identification.md,
+    in-process at 8 ms, 4 periods). q, qd and qdd
+    are interpolated (scipy's CubicSpline, within each run of consecutive samples) at
+    `sub` points across the window, Y evaluated there (the C++ regressor, batched) and
+    averaged."""
+    from scipy.interpolate import CubicSpline
+
+    S, n = data.q.shape
+    Y = np.empty((S, n, NP * n))
+    step = np.rint(np.diff(data.t) / (data.dt * data.decimate)).astype(int)
+    off = 2.0 * ((np.arange(sub) + 0.5) / sub - 0.5)
+    # runs of consecutive samples: a new run starts where the step is not one sample
+    starts = np.r_[0, np.flatnonzero(step != 1) + 1, S]
+    for a, b in zip(starts[:-1], starts[1:]):
+        if b - a < 4:
+            Y[a:b] = reg.matrix_batch(data.q[a:b], data.qd[a:b], data.qdd[a:b])
+            continue
+        k = np.arange(b - a, dtype=float)
+        t = np.clip(k[:, None] + off[None, :], 0.0, b - a - 1.0).ravel()
+        x = [CubicSpline(k, v[a:b], axis=0)(t) for v in (data.q, data.qd, data.qdd)]
+        Y[a:b] = reg.matrix_batch(*x).reshape(b - a, sub, n, NP * n).mean(axis=1)
+    return Y
+
+
 def regressor_matrix(robot, data: Data) -> np.ndarray:
-    """Y at the processed states (S, n, 13 n), its Coulomb columns the filtered s(qd) of process()."""
-    Y = _core.Regressor(robot, COULOMB_SMOOTHING).matrix_batch(data.q, data.qd, data.qdd)
+    """Y at the processed states (S, n, 13 n), its Coulomb columns the filtered s(qd) of process().
+    On samples slower than 2 ms (an RC8's 8 ms), each row is the mean over the torque's own
+    window (_window_mean_regressor); at 1 kHz it is Y at the sample."""
+    reg = _core.Regressor(robot, COULOMB_SMOOTHING)
+    if data.dt > 2e-3 and data.decimate == 1:
+        Y = _window_mean_regressor(reg, data)
+    else:
+        Y = reg.matrix_batch(data.q, data.qd, data.qdd)
     for j in range(robot.dof):
         Y[:, j, NP * j + 12] = data.coulomb[:, j]
     return Y
