@@ -598,11 +598,11 @@ def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, 
 
     The worst base parameter of the emulator's run is asserted below 2 %, not 1 %: it is
     not within 1 % in every run. Measured with this fit (the regressor averaged over the
-    torque's window, _window_mean_regressor): 0.33, 0.50 and 1.05 % in three runs; with the
-    previous fit 0.44-0.87 % over 9 logs, and 1.69 % in one clean-clone CI run (129
-    emulator stalls, 323 samples beside clock slips). The part above what the in-process
-    run explains is the emulator run's; its cause is not established (docs/identification.md,
-    "What is not held")."""
+    torque's window, _window_mean_regressor): 0.33, 0.50, 1.05 and 1.15 % in four runs;
+    with the previous fit 0.44-0.87 % over 9 logs, and 1.69 % in one clean-clone CI run.
+    Above 1 % it is a weakly excited combination (Izz_3 - Ixx_3 + Iyy_3 + ...),
+    2.3-4.2 of its formal standard deviations off, which more periods barely reduce and the
+    clock-slip guard does not change (docs/identification.md, "What is not held")."""
     exc = ident.Excitation.load(D("ident/identification.json"))
     exc.periods = 8
     held = ident.Excitation.load(D("ident/validation.json"))
