@@ -178,7 +178,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--insecure", action="store_true", help="talk to an engine run with --insecure")
         return p
 
+    # nargs="*" lets _SixAngles say what was expected for any count; the usage line shows the six
     m = lcm_opts(sub.add_parser("move", help="move to 6 joint angles (degrees unless --rad) and wait until done",
+                                usage="%(prog)s [options] J1 J2 J3 J4 J5 J6",
                                 description="A quintic move of the engine's reference to 6 joint angles. The "
                                             "engine lengthens a move too fast for the joint limits."))
     m.add_argument("q", nargs="*", type=_angle, action=_SixAngles, metavar="ANGLE",

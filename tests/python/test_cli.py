@@ -43,6 +43,12 @@ def test_argument_errors_say_what_was_expected(args, expected):
     assert "usage: densort " + args[0] in err          # the verb's own usage line, not the top level's
 
 
+def test_move_usage_shows_six_angles_required():
+    rc, out, _ = run("move", "--help")
+    assert rc == 0 and "usage: densort move [options] J1 J2 J3 J4 J5 J6" in out, out
+    assert "[ANGLE" not in out      # argparse's own line for nargs="*" showed them as optional
+
+
 def test_negative_angles_parse_as_angles():
     ns = cli.build_parser().parse_args(["move", "-45", "0", "90", "-10.5", "0", "1e1"])
     assert ns.q == [-45.0, 0.0, 90.0, -10.5, 0.0, 10.0] and ns.duration == 2.0
