@@ -853,14 +853,24 @@ def _runs_of(mask: np.ndarray):
 
 
 def _derivative(x: np.ndarray, h: float, order: int) -> np.ndarray:
-    """d^order x / dt^order along axis 0, samples h apart: the derivative of the quartic through
-    each five samples (scipy.signal.savgol_filter, window 5, order 4, i.e. the five-point central
-    differences, error O(h^4)). np.gradient's three-point differences, applied twice, attenuate
-    sin(w h)/(w h) per pass: 0.3 % at 20 Hz on 1 ms samples, but 30 % on an RC8's 8 ms samples,
-    which put the parameters 2.5 % off on noise-free data; the five-point ones gave 0.8 %."""
+    """d^order x / dt^order along axis 0, samples h apart: the derivative of the polynomial of
+    degree w - 1 through each w samples (scipy.signal.savgol_filter, window w, order w - 1: the
+    w-point central differences, error O(h^(w-1))); w = 5 at 1 kHz, w = 9 on samples slower than
+    2 ms (an RC8's 8 ms).
+
+    np.gradient's three-point differences, applied twice, attenuate sin(w h)/(w h) per pass:
+    0.3 % at 20 Hz on 1 ms samples, but 30 % on 8 ms ones, which put the parameters 2.5 % off
+    on noise-free data; the five-point ones gave 0.8 %. Those still lose about (w h)^4 / 30 of
+    qdd: 0.2 % of the content at 5 Hz at 8 ms, where the position servo's motion has some. The
+    nine-point ones, on the emulated RC8's logs (docs/identification.md): the worst base
+    parameter 1.08 -> 0.88 % and 1.06 -> 0.87 % on the two worst of four, 0.67 -> 0.62 %
+    in-process; noise-free and without a quantum, 0.73 / 0.63 -> 0.54 / 0.41 % over the
+    emulator and 0.31 -> 0.26 % in-process. The data are low-passed at CUTOFF_HZ first, so the
+    longer stencil's larger gain above it meets no noise."""
     from scipy.signal import savgol_filter
 
-    return savgol_filter(x, 5, 4, deriv=order, delta=h, axis=0, mode="interp")
+    w = 5 if h <= 2e-3 else 9
+    return savgol_filter(x, w, w - 1, deriv=order, delta=h, axis=0, mode="interp")
 
 
 COULOMB_SUBSAMPLES = 8  # points per sample period at which the Coulomb law is averaged (process())
