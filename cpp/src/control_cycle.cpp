@@ -40,6 +40,7 @@ void ControlCycle::set_motion_limits(double factor, TimeScaling policy) {
 void ControlCycle::reset(const VectorJ& q_measured, const VectorJ& q_ref) noexcept {
   end_excitation();
   est_.reset(q_measured);
+  last_stamp_us_ = -1;
   traj_.reset(q_ref);
   for (auto& c : controllers_)
     if (c) c->reset();
@@ -117,6 +118,7 @@ void ControlCycle::end_excitation() noexcept {
 void ControlCycle::reprime(const VectorJ& q_measured) noexcept {
   end_excitation();
   est_.reset(q_measured);
+  last_stamp_us_ = -1;
   rec_.q = q_measured;
   rec_.qd.setZero();
   traj_.reset(q_measured);
@@ -174,7 +176,17 @@ void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
     cmd.motor_on = !rec_.fault;
     return;
   }
-  const double h = dt_ * (s.age > 1 ? s.age : 1);                  // time since the last fresh sample
+  double h = dt_ * (s.age > 1 ? s.age : 1);                        // time since the last fresh sample
+  // Where the drive stamps its samples on its own clock (b-CAP RC8, DriveState::stamp_us), the
+  // time between the two positions is the controller's, when it took them: the engine's periods
+  // count it short after a stall of the engine's host (lost periods), and long after one of the
+  // controller's. Taken within [h/8, 8h] of the engine's count, so a broken clock cannot scale
+  // the velocity by more (docs/engine.md).
+  if (s.stamp_us >= 0 && last_stamp_us_ >= 0) {
+    const double hs = static_cast<double>(s.stamp_us - last_stamp_us_) * 1e-6;
+    if (hs >= h / 8.0 && hs <= h * 8.0) h = hs;
+  }
+  last_stamp_us_ = s.stamp_us;
   rec_.q = s.q;
   rec_.qd = est_.update(s.q, h);                                    // estimate
   const ControlInput in{&rec_.q, &rec_.qd, &rec_.q_d, &rec_.qd_d, &rec_.qdd_d, dt_};

@@ -238,9 +238,10 @@ def test_on_8_ms_samples_the_regressor_is_the_mean_over_the_torques_window(vp, b
     (the readback's 8 ms mean, and torque_delay's half sample): the regressor row is then
     the mean of Y over that window too (ident._window_mean_regressor), not Y at the centre.
     On noise-free data (scenario thesis, no quantum), in-process at 8 ms, 4 periods, by
-    ordinary least squares: measured 0.52 % for the worst base parameter with the window,
-    0.94 % with Y at the centre (estimate()'s SDP: 0.31 % and 0.96 %). The assertions:
-    < 0.7 % with it, and > 0.8 % without, so the test fails on the fit it replaced."""
+    ordinary least squares: measured 0.41 % for the worst base parameter with the window,
+    0.93 % with Y at the centre (0.52 % and 0.94 % with five-point differences). The
+    assertions: < 0.7 % with it, and > 0.8 % without, so the test fails on the fit it
+    replaced."""
     exc = ident.Excitation.load(D("ident/identification.json"))
     exc.periods = 4
     truth = ident.true_base_parameters("thesis", base)
@@ -541,7 +542,7 @@ def test_bcap_samples_sit_on_the_slave_cycles_whatever_the_logger_drops(short, v
 CURRENT_QUANTUM = 1e-3  # [A] the emulated RC8's readback resolution (docs/identification.md: about 12 bits over +-2 A)
 
 
-def _bcap_rc8_run(procs, tmp_path, exc, name):
+def _bcap_rc8_run(procs, tmp_path, exc, name, emu_extra=()):
     """One excitation over b-CAP slave mode on an emulated RC8 (8 ms slave cycle, motor
     currents read back at CURRENT_QUANTUM): `densort ident excite --drive-kind bcap`'s engine
     config, its start shortened (the emulator starts at the excitation's pose). Returns the log."""
@@ -558,7 +559,8 @@ def _bcap_rc8_run(procs, tmp_path, exc, name):
     # the client watchdog (100 ms by default) is not under test here: the loaded machine has held
     # the engine that long
     emu, _, bport = procs.emulator(cfg_path, extra=["--realtime", "--controller", "rc8", "--current-quantum",
-                                                    str(CURRENT_QUANTUM), "--bcap-watchdog-ms", "1000"],
+                                                    str(CURRENT_QUANTUM), "--bcap-watchdog-ms", "1000",
+                                                    *emu_extra],
                                    stats=tmp_path / f"{name}_emu.json", stream="off")
     log_path = tmp_path / f"{name}.lcmlog"
     logger = _rt_logger(procs, log_path)
@@ -571,7 +573,38 @@ def _bcap_rc8_run(procs, tmp_path, exc, name):
     assert stats["controller"] == "rc8" and stats["current_quantum"] == CURRENT_QUANTUM
     assert stats["speed_errors"] == 0 and stats["error"] == 0, (stats["speed_errors"], hex(stats["error"]))
     print(f"  {name}: {stats['moves']} targets, {stats['stall_steps']} across an emulator stall")
-    return log_path
+    return (log_path, stats) if emu_extra else log_path
+
+
+@need_netns
+def test_a_stalled_emulator_neither_jumps_its_arm_nor_faults_the_engine(procs, tmp_path, vp):
+    """The emulated RC8's host held for 10 ms every 0.5 s (--host-stall-every, its ticks
+    lost as on a loaded machine) while the validation excitation (to 78 % of the speed
+    limits) streams over b-CAP mode 1. Targets the engine sent meanwhile overwrite each
+    other, and the next one is several steps on: the emulator takes that excess up over
+    the next cycles within 90 % of the speed limits (BcapServer::catch_up), as a
+    controller that does not stall would never have had it; the engine reads the arm's
+    speed over the controller's stamps (ControlCycle::step). Asserted: stalls crossed,
+    no speed-limit error on the emulator, no fault in the engine, the excitation played
+    to its end, and the engine's |qd| within the velocity limits (measured: at most 0.90
+    of them, the catch-up's ceiling; 32 stall steps). Before (the step exempted from the
+    limit and taken at once), stalls of the loaded machine faulted the engine
+    (velocity_limit at 5.25 rad/s on joint 1) in 2 of 11 identification runs. At 20 ms
+    every 0.25 s the arm falls behind faster than 90 % takes it up, and the engine's
+    following-error check faults (27): that is the safe state, not asserted here."""
+    held = ident.Excitation.load(D("ident/validation.json"))
+    held.periods = 1
+    log, stats = _bcap_rc8_run(procs, tmp_path, held, "stalled",
+                               emu_extra=("--host-stall-every", "0.5", "--host-stall-ms", "10"))
+    assert stats["stall_steps"] >= 5, stats["stall_steps"]   # about 12 injected in slave mode; measured 15, 32
+    st = read_log(log)["DENSORT_STATUS"]
+    assert (np.asarray(st["fault_code"]) == 0).all(), np.unique(st["fault_code"])
+    run = ident.read_run(log, held, vp, allow_gaps=True)   # not cut short
+    assert run.unsteady > 0                                  # the stalls show as slips of the stamps
+    qd = np.abs(np.asarray(st["qd"], float)[:, :6]).max(0)
+    qd_max = np.array([d.qd_max for d in vp.drives])
+    print(f"  peak |qd| / limit {(qd / qd_max).round(3)}")
+    assert (qd <= qd_max).all(), (qd, qd_max)    # measured <= 0.90 of them: the catch-up's ceiling
 
 
 def _fit_errors(data, vp, base, prior, truth):

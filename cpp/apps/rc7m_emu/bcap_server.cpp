@@ -10,7 +10,8 @@ BcapServer::BcapServer(const Options& o, Arm& arm, Estop& estop, const std::int6
     : o_(o), arm_(arm), estop_(estop), tick_(tick), n_(arm.joints()), dt_(arm.dt()),
       link_(FrameLink::listen(parse_transport(o.bcap), o.host, o.bcap_port, &bcap::peek_length)),
       in_(o.misbehave, o.seed + 2), out_(o.misbehave, o.seed + 3), q_t_(VectorJ::Zero(n_)), qd_t_(VectorJ::Zero(n_)),
-      qdd_t_(VectorJ::Zero(n_)), q_t_prev_(VectorJ::Zero(n_)), qd_t_prev_(VectorJ::Zero(n_)), q_last_(VectorJ::Zero(n_)) {
+      qdd_t_(VectorJ::Zero(n_)), q_t_prev_(VectorJ::Zero(n_)), qd_t_prev_(VectorJ::Zero(n_)), q_last_(VectorJ::Zero(n_)),
+      target_prev_(VectorJ::Zero(n_)), step_prev_(VectorJ::Zero(n_)), lag_(VectorJ::Zero(n_)) {
   for (int k = 0; k < kMaxSmooth; ++k)
     ring_q0_[k] = ring_v0_[k] = ring_q1_[k] = ring_v1_[k] = VectorJ::Zero(n_);
   sum_q0_ = sum_v0_ = sum_q1_ = sum_v1_ = q_f_ = qd_f_ = qdd_f_ = VectorJ::Zero(n_);

@@ -52,8 +52,10 @@ class BcapServer {
   void servo_tick() noexcept;
   /// The host held the emulator for whole ticks: targets the client sent
   /// meanwhile overwrote each other in mode 1's slot, so the next target step
-  /// spans several of the client's cycles. A real controller does not stall:
-  /// that step is not held to the speed limit (counted as stall_steps).
+  /// spans several of the client's cycles (counted as stall_steps). A real
+  /// controller does not stall, and its arm never sees that jump: follow() goes
+  /// on at the client's last step and takes the excess up over the next cycles,
+  /// at most to kCatchUpSpeed of each joint's speed limit (catch_up()).
   void host_stalled() noexcept { stalled_ = true; }
   /// The e-stop input was pressed: motor off, slave mode left.
   void estop() noexcept;
@@ -131,6 +133,12 @@ class BcapServer {
   int held_n_ = 0, held_nv_ = 7;
   int hiccup_left_ = 0;
   bool stalled_ = false;  // host_stalled() since the last target taken
+  // after a stall: the client's last two targets [rad] and the part of its step the
+  // reference has yet to take up (follow(), catch_up())
+  static constexpr double kCatchUpSpeed = 0.9;  // of the joint's speed limit
+  VectorJ target_prev_, step_prev_, lag_;
+  bool have_prev_ = false;
+  bool catch_up(double* next, bool have, double T) noexcept;
   VectorJ q_t_, qd_t_, qdd_t_, q_t_prev_, qd_t_prev_, q_last_;
   // RC8: smooth()'s two moving averages (rings of the last P inputs, their sums) and its output
   static constexpr int kMaxSmooth = 8;

@@ -36,6 +36,8 @@ void BcapServer::change_mode(const bcap::Packet& p, std::int32_t param) noexcept
   have_target_ = true;
   c_.slave_entry_tick = tick_;
   stalled_ = false;
+  have_prev_ = false;
+  lag_.setZero();
   event(o_, "bcap_slave_entered mode=0x%x", static_cast<unsigned>(param));
   return reply(p, bcap::kSOk);
 }
@@ -198,11 +200,47 @@ bool BcapServer::next_target(double* next) noexcept {
   return true;
 }
 
+/// The client's target [deg] as the reference takes it around a stall of the
+/// emulator's own (host_stalled()): targets overwritten meanwhile made this step
+/// span several client cycles. The excess over the client's last step, lag =
+/// (target - previous) - last step, is not taken at once (the arm would follow
+/// a step of k cycles in one, k times its speed, which no real controller
+/// does); the reference goes on at the last step and takes the lag up over the
+/// next cycles, each joint at most to kCatchUpSpeed of its speed limit beside
+/// the client's own step. `next` is rewritten to the target less the lag left;
+/// false: no target this cycle (mode 1), the reference holds.
+bool BcapServer::catch_up(double* next, bool have, double T) noexcept {
+  if (!have) return false;
+  VectorJ target(n_);
+  for (int i = 0; i < n_; ++i) target(i) = next[i] * kDeg;
+  VectorJ step = have_prev_ ? VectorJ(target - target_prev_) : VectorJ::Zero(n_);
+  if (stalled_ && have_prev_) {
+    ++c_.stall_steps;
+    lag_ += step - step_prev_;
+    step = step_prev_;  // the client's own step, as the reference sees it this cycle
+  } else {
+    const VectorJ& qd_max = arm_.qd_max();
+    for (int i = 0; i < n_; ++i) {  // take up what the speed limit leaves beside the client's step
+      const double room = std::max(0.0, kCatchUpSpeed * qd_max(i) * T - std::abs(step(i)));
+      lag_(i) -= std::clamp(lag_(i), -room, room);
+    }
+  }
+  stalled_ = false;
+  target_prev_ = target;
+  step_prev_ = step;
+  have_prev_ = true;
+  for (int i = 0; i < n_; ++i) next[i] = (target(i) - lag_(i)) / kDeg;
+  return true;
+}
+
 /// The servo's reference from the new target: velocity and acceleration by
 /// differences over the slave cycle T; a speed above the joint limit leaves
 /// slave mode (0x84204051) and holds.
-void BcapServer::follow(const double* next, bool have) noexcept {
+void BcapServer::follow(const double* next_in, bool have) noexcept {
   const double T = dt_ * o_.bcap_period;  // the slave cycle
+  double next[8] = {};
+  if (have) std::memcpy(next, next_in, sizeof next);
+  have = catch_up(next, have, T);
   qd_t_prev_ = qd_t_;
   if (o_.bcap_period > 1) {
     // RC8 (8 ms): the segment from the last target to this one is interpolated
@@ -219,11 +257,6 @@ void BcapServer::follow(const double* next, bool have) noexcept {
     qd_t_ = (q_t_ - q_t_prev_) / T;
   }
   qdd_t_ = (qd_t_ - qd_t_prev_) / T;
-  if (stalled_ && have) {  // a step across the emulator's own stall (host_stalled): not the client's speed
-    stalled_ = false;
-    ++c_.stall_steps;
-    return;
-  }
   const VectorJ& qd_max = arm_.qd_max();
   for (int i = 0; i < n_; ++i) {
     if (std::abs(qd_t_(i)) <= qd_max(i)) continue;

@@ -4,6 +4,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <csignal>
@@ -39,6 +40,9 @@ void write_stats(const Options& o, const nlohmann::ordered_json& s) {
 double run(Emulator& emu, const Options& o) {
   Deadlines clock(emu.dt());
   const std::int64_t max_ticks = o.duration > 0 ? std::llround(o.duration / emu.dt()) : -1;
+  const std::int64_t stall_every = o.host_stall_every > 0 && o.host_stall_ms > 0
+                                       ? std::max<std::int64_t>(1, std::llround(o.host_stall_every / emu.dt()))
+                                       : 0;
   double last_tick = monotonic_us(), max_gap_ms = 0.0;
   bool frozen_done = false;
   while (!g_stop.load() && (max_ticks < 0 || emu.tick() < max_ticks)) {
@@ -71,6 +75,11 @@ double run(Emulator& emu, const Options& o) {
     max_gap_ms = std::max(max_gap_ms, (now - last_tick) * 1e-3);
     last_tick = now;
     emu.step(g_estop.load(), missed > 0);
+    if (stall_every > 0 && emu.tick() % stall_every == 0) {  // --host-stall-every: a held host, not a freeze
+      const long ns = std::lround(o.host_stall_ms * 1e6);
+      const timespec ts{static_cast<time_t>(ns / 1000000000L), ns % 1000000000L};
+      nanosleep(&ts, nullptr);
+    }
   }
   return max_gap_ms;
 }

@@ -69,6 +69,10 @@ int parse_options(int argc, char** argv, Options& o) {
   app.add_option("--bcap-hiccup-every", o.hiccup_every, "the slave-mode servo skips --bcap-hiccup-ticks ticks every S seconds")
       ->check(CLI::Range(0.0, 1e7))->type_name("S")->group("Misbehaviour");
   app.add_option("--bcap-hiccup-ticks", o.hiccup_ticks, "ticks skipped per hiccup")->check(CLI::Range(0, 10000))->type_name("N")->group("Misbehaviour");
+  app.add_option("--host-stall-every", o.host_stall_every,
+                 "the host holds the emulator (its ticks are lost, as on a loaded machine) every S seconds")
+      ->check(CLI::Range(0.0, 1e7))->type_name("S")->group("Misbehaviour");
+  app.add_option("--host-stall-ms", o.host_stall_ms, "... for D milliseconds")->check(CLI::Range(0.0, 10000.0))->type_name("D")->group("Misbehaviour");
   // the controller played
   std::string controller = "rc7m";
   int period_ms = 0;

@@ -27,6 +27,7 @@ struct Options {
   unsigned long seed = 1;
   double freeze_after = -1, freeze_for = -1, die_after = -1;  ///< [s]; -1: never (freeze_for -1: forever)
   double hiccup_every = 0;                 ///< b-CAP servo skips hiccup_ticks ticks every hiccup_every s
+  double host_stall_every = 0, host_stall_ms = 0;  ///< the host holds the emulator host_stall_ms every host_stall_every s
   int hiccup_ticks = 0;
   bool rc8 = false;                        ///< the controller played: RC7M (1 ms slave cycle) or RC8 (8 ms)
   int bcap_period = 1;                     ///< slave cycle [ticks]

@@ -108,6 +108,7 @@ class ControlCycle {
   VectorJ qd_max_, qdd_max_;
   VectorJ tau_max_, torque_per_amp_;
   VelocityEstimator est_;
+  std::int64_t last_stamp_us_ = -1;  // the drive's stamp of the last fresh sample [us] (-1: none)
   QuinticTrajectory traj_;
   std::array<std::unique_ptr<Controller>, kMaxLaws> controllers_;  // by id
   Controller* active_ = nullptr;
