@@ -101,6 +101,39 @@ TEST(ControlCycle, ReferenceFollowsTheDrivesClock) {
   EXPECT_EQ(cmd.tau, i_before);
 }
 
+TEST(ControlCycle, VelocityStepIsTheDrivesStampedTimeWhereItHasOne) {
+  // An RC8's samples every 8 engine periods (age 8), but 16 ms apart on the controller's
+  // clock (the engine's host lost 8 periods): the arm moved 16 ms worth. Over the stamps
+  // the velocity is the arm's; over the engine's periods it would read twice that. A
+  // stamp step outside [h/8, 8h] of the periods' h (a broken clock) is not used.
+  const Scenario s = load_scenario(std::string(DENSORT_DATA_DIR) + "/scenarios/thesis.yaml");
+  auto model = std::make_shared<RigidBodyInverseModel>(s.model);
+  auto make = [&] {
+    auto c = std::make_unique<ControlCycle>(s.plant, make_controller(ControllerKind::kCtPid,
+                                                                     LawArgs{model, PidGains::thesis(6), VsGains::thesis()}),
+                                            s.dt, s.velocity_cutoff_hz);
+    c->follow_drive_clock(true);
+    c->reset(VectorJ::Zero(6), VectorJ::Zero(6));
+    return c;
+  };
+  const double v = 0.5;  // [rad/s] every joint
+  auto run = [&](std::int64_t stamp_step_us, bool stamped) {
+    auto c = make();
+    DriveState st(6);
+    DriveCommand cmd(6);
+    st.age = 8;
+    for (int k = 1; k <= 60; ++k) {
+      st.stamp_us = stamped ? k * stamp_step_us : -1;
+      st.q = VectorJ::Constant(6, v * k * 16e-3);  // the arm: 16 ms per sample
+      c->step(st, cmd);
+    }
+    return c->record().qd(0);
+  };
+  EXPECT_NEAR(run(16000, true), v, 1e-3 * v) << "over the controller's stamps";
+  EXPECT_NEAR(run(16000, false), 2 * v, 2e-3 * v) << "no stamps: the engine's periods";
+  EXPECT_NEAR(run(1000000, true), 2 * v, 2e-3 * v) << "a stamp step of 1 s against 8 ms: not used";
+}
+
 TEST(Safety, NonFiniteMeasurementGivesFaultAndZeroCurrent) {
   const Scenario s = load_scenario(std::string(DENSORT_DATA_DIR) + "/scenarios/thesis.yaml");
   auto model = std::make_shared<RigidBodyInverseModel>(s.model);
