@@ -180,11 +180,13 @@ void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
   // Where the drive stamps its samples on its own clock (b-CAP RC8, DriveState::stamp_us), the
   // time between the two positions is the controller's, when it took them: the engine's periods
   // count it short after a stall of the engine's host (lost periods), and long after one of the
-  // controller's. Taken within [h/8, 8h] of the engine's count, so a broken clock cannot scale
-  // the velocity by more (docs/engine.md).
+  // controller's. Taken within [h/3, 3h] of the engine's count only: a longer step divides
+  // the velocity the supervisor checks, so a broken or hostile clock may scale it by 3 at
+  // most, and a longer stall of the engine's host falls back to the periods, which read the
+  // speed high, the safe side (docs/engine.md).
   if (s.stamp_us >= 0 && last_stamp_us_ >= 0) {
     const double hs = static_cast<double>(s.stamp_us - last_stamp_us_) * 1e-6;
-    if (hs >= h / 8.0 && hs <= h * 8.0) h = hs;
+    if (hs >= h / 3.0 && hs <= h * 3.0) h = hs;
   }
   last_stamp_us_ = s.stamp_us;
   rec_.q = s.q;

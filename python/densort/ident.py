@@ -860,13 +860,15 @@ def _derivative(x: np.ndarray, h: float, order: int) -> np.ndarray:
 
     np.gradient's three-point differences, applied twice, attenuate sin(w h)/(w h) per pass:
     0.3 % at 20 Hz on 1 ms samples, but 30 % on 8 ms ones, which put the parameters 2.5 % off
-    on noise-free data; the five-point ones gave 0.8 %. Those still lose about (w h)^4 / 30 of
-    qdd: 0.2 % of the content at 5 Hz at 8 ms, where the position servo's motion has some. The
-    nine-point ones, on the emulated RC8's logs (docs/identification.md): the worst base
-    parameter 1.08 -> 0.88 % and 1.06 -> 0.87 % on the two worst of four, 0.67 -> 0.62 %
-    in-process; noise-free and without a quantum, 0.73 / 0.63 -> 0.54 / 0.41 % over the
-    emulator and 0.31 -> 0.26 % in-process. The data are low-passed at CUTOFF_HZ first, so the
-    longer stencil's larger gain above it meets no noise."""
+    on noise-free data; the five-point ones gave 0.8 %. Those still lose about
+    (omega h)^4 / 30 of qd and (omega h)^4 / 90 of qdd: at 8 ms, 3.4 % and 1.1 % at the 20 Hz
+    cut-off, 0.2 % and 0.07 % at 10 Hz. The nine-point ones, on the emulated RC8's logs
+    (docs/identification.md): the worst base parameter 1.08 -> 0.88 % and 1.06 -> 0.87 % on
+    the two worst of four, 0.67 -> 0.62 % in-process; noise-free and without a quantum,
+    0.73 / 0.63 -> 0.54 / 0.41 % over the emulator and 0.31 -> 0.26 % in-process. q and tau
+    are low-passed at CUTOFF_HZ first; the Coulomb column's velocity (COULOMB_CUTOFF_HZ, 50 Hz
+    at 8 ms) goes through them too, where they keep more of it (at 30 Hz 0.98 of the
+    derivative against 0.87) and pass more of its noise; the measurements above include it."""
     from scipy.signal import savgol_filter
 
     w = 5 if h <= 2e-3 else 9

@@ -102,10 +102,10 @@ TEST(ControlCycle, ReferenceFollowsTheDrivesClock) {
 }
 
 TEST(ControlCycle, VelocityStepIsTheDrivesStampedTimeWhereItHasOne) {
-  // An RC8's samples every 8 engine periods (age 8), but 16 ms apart on the controller's
-  // clock (the engine's host lost 8 periods): the arm moved 16 ms worth. Over the stamps
-  // the velocity is the arm's; over the engine's periods it would read twice that. A
-  // stamp step outside [h/8, 8h] of the periods' h (a broken clock) is not used.
+  // An RC8's samples every 8 engine periods (age 8, h = 8 ms), but 16 ms apart on the
+  // controller's clock (the engine's host lost 8 periods): the arm moved 16 ms worth. Over
+  // the stamps the velocity is the arm's; over the engine's periods it reads twice that. A
+  // stamp step outside [h/3, 3h] (a broken or hostile clock, or a repeated stamp) is not used.
   const Scenario s = load_scenario(std::string(DENSORT_DATA_DIR) + "/scenarios/thesis.yaml");
   auto model = std::make_shared<RigidBodyInverseModel>(s.model);
   auto make = [&] {
@@ -123,15 +123,19 @@ TEST(ControlCycle, VelocityStepIsTheDrivesStampedTimeWhereItHasOne) {
     DriveCommand cmd(6);
     st.age = 8;
     for (int k = 1; k <= 60; ++k) {
-      st.stamp_us = stamped ? k * stamp_step_us : -1;
-      st.q = VectorJ::Constant(6, v * k * 16e-3);  // the arm: 16 ms per sample
+      st.stamp_us = stamped ? 1000000 + k * stamp_step_us : -1;
+      st.q = VectorJ::Constant(6, v * k * 16e-3);  // the arm: 16 ms of motion per sample
       c->step(st, cmd);
     }
     return c->record().qd(0);
   };
   EXPECT_NEAR(run(16000, true), v, 1e-3 * v) << "over the controller's stamps";
   EXPECT_NEAR(run(16000, false), 2 * v, 2e-3 * v) << "no stamps: the engine's periods";
-  EXPECT_NEAR(run(1000000, true), 2 * v, 2e-3 * v) << "a stamp step of 1 s against 8 ms: not used";
+  EXPECT_NEAR(run(24000, true), v * 16.0 / 24.0, 1e-3 * v) << "3h: used";
+  EXPECT_NEAR(run(25000, true), 2 * v, 2e-3 * v) << "beyond 3h: the periods";
+  EXPECT_NEAR(run(3000, true), v * 16.0 / 3.0, 1e-2 * v) << "above h/3: used";
+  EXPECT_NEAR(run(2000, true), 2 * v, 2e-3 * v) << "below h/3: the periods";
+  EXPECT_NEAR(run(0, true), 2 * v, 2e-3 * v) << "a repeated stamp: the periods";
 }
 
 TEST(Safety, NonFiniteMeasurementGivesFaultAndZeroCurrent) {

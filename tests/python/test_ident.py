@@ -572,7 +572,8 @@ def _bcap_rc8_run(procs, tmp_path, exc, name, emu_extra=()):
     stats = json.loads((tmp_path / f"{name}_emu.json").read_text())["bcap"]
     assert stats["controller"] == "rc8" and stats["current_quantum"] == CURRENT_QUANTUM
     assert stats["speed_errors"] == 0 and stats["error"] == 0, (stats["speed_errors"], hex(stats["error"]))
-    print(f"  {name}: {stats['moves']} targets, {stats['stall_steps']} across an emulator stall")
+    print(f"  {name}: {stats['moves']} targets, {stats['stall_steps']} across an emulator stall, "
+          f"{stats['predicted_steps']} cycles without a target that took the last step")
     return (log_path, stats) if emu_extra else log_path
 
 
@@ -627,12 +628,12 @@ def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, 
     median of the base parameters that carry >= 1 % of some joint's torque within 1 %; and
     what the quantum and the 8 ms sampling explain, measured alongside
     (status_from_simulation at 8 ms, the same quantum and plant), within 1 %: measured
-    0.67 % (0.31-0.74 % over 13 seeds of the current noise, docs/identification.md).
+    0.62 % (0.30-0.65 % over 13 seeds of the current noise, docs/identification.md).
 
     The worst base parameter of the emulator's run is asserted below 2 %, not 1 %: it is
     not within 1 % in every run. Measured with this fit (the regressor averaged over the
-    torque's window, _window_mean_regressor): 0.33, 0.50, 1.05 and 1.15 % in four runs;
-    with the previous fit 0.44-0.87 % over 9 logs, and 1.69 % in one clean-clone CI run.
+    torque's window, nine-point differences): 13 of 14 logs within 1 % (0.33-0.95 %), one
+    at 1.09 %; earlier fits reached 1.69 % and 1.85 % in clean-clone CI runs.
     Above 1 % it is a weakly excited combination (Izz_3 - Ixx_3 + Iyy_3 + ...),
     2.3-4.2 of its formal standard deviations off, which more periods barely reduce and the
     clock-slip guard does not change (docs/identification.md, "What is not held")."""
@@ -660,7 +661,7 @@ def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, 
           f"the same quantum {100 * err_q.max():.3f} %; {run.missing} samples missing, {run.unsteady} left out beside "
           f"clock slips, periods usable {run.period_ok.astype(int)}; "
           f"held out R {m['R'].round(6)}, RMS / peak {(100 * m['rms_over_peak']).round(3)} %")
-    assert err_q.max() < 0.01, err_q.max()      # the quantum at 8 ms explains no relaxation (measured 0.67 %)
+    assert err_q.max() < 0.01, err_q.max()      # the quantum at 8 ms explains no relaxation (measured 0.62 %)
     Wj = base.columns(ident.regressor_matrix(vp, data))
     sig = ident.significant_parameters(truth, Wj, data.tau)
     rel = np.abs(fit.beta_sdp - truth)[sig] / np.abs(truth[sig])

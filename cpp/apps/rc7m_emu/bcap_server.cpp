@@ -195,6 +195,7 @@ nlohmann::ordered_json BcapServer::stats() const {
           {"delay_errors", c_.delay_errors},
           {"speed_errors", c_.speed_errors},
           {"stall_steps", c_.stall_steps},
+          {"predicted_steps", c_.predicted_steps},
           {"clear_errors", c_.clear_errors},
           {"mode_changes", c_.mode_changes},
           {"motor_cmds", c_.motor_cmds},

@@ -52,7 +52,7 @@ class BcapServer {
   void servo_tick() noexcept;
   /// The host held the emulator for whole ticks: targets the client sent
   /// meanwhile overwrote each other in mode 1's slot, so the next target step
-  /// spans several of the client's cycles (counted as stall_steps). A real
+  /// spans several of the client's cycles (mode 1; counted as stall_steps). A real
   /// controller does not stall, and its arm never sees that jump: follow() goes
   /// on at the client's last step and takes the excess up over the next cycles,
   /// at most to kCatchUpSpeed of each joint's speed limit (catch_up()).
@@ -137,7 +137,7 @@ class BcapServer {
   // reference has yet to take up (follow(), catch_up())
   static constexpr double kCatchUpSpeed = 0.9;  // of the joint's speed limit
   VectorJ target_prev_, step_prev_, lag_;
-  bool have_prev_ = false;
+  bool have_prev_ = false, predicted_ = false;  // predicted_: the last cycle took the client's last step again
   bool catch_up(double* next, bool have, double T) noexcept;
   VectorJ q_t_, qd_t_, qdd_t_, q_t_prev_, qd_t_prev_, q_last_;
   // RC8: smooth()'s two moving averages (rings of the last P inputs, their sums) and its output
@@ -150,6 +150,7 @@ class BcapServer {
     std::uint64_t speed_errors = 0, clear_errors = 0, mode_changes = 0, motor_cmds = 0, unknown = 0;
     std::uint64_t retries = 0, watchdog_trips = 0, arm_refusals = 0, bad_format = 0, clients_refused = 0;
     std::uint64_t stall_steps = 0;
+    std::uint64_t predicted_steps = 0;  // mode 1: cycles without a target that took the client's last step (catch_up())
     std::int64_t last_request_tick = -1, watchdog_trip_tick = -1, last_move_tick = -1;
     // entry into slave mode -> its first slvMove: how long the controller's
     // watchdog waited for the client's first target (the longest over entries)

@@ -37,6 +37,7 @@ void BcapServer::change_mode(const bcap::Packet& p, std::int32_t param) noexcept
   c_.slave_entry_tick = tick_;
   stalled_ = false;
   have_prev_ = false;
+  predicted_ = false;
   lag_.setZero();
   event(o_, "bcap_slave_entered mode=0x%x", static_cast<unsigned>(param));
   return reply(p, bcap::kSOk);
@@ -207,14 +208,31 @@ bool BcapServer::next_target(double* next) noexcept {
 /// a step of k cycles in one, k times its speed, which no real controller
 /// does); the reference goes on at the last step and takes the lag up over the
 /// next cycles, each joint at most to kCatchUpSpeed of its speed limit beside
-/// the client's own step. `next` is rewritten to the target less the lag left;
+/// the client's own step. Mode 1 only: modes 0 and 2 queue their targets, and
+/// what a stall does to them is the queue's (E_BUF_FULL, a dry queue). The lag is
+/// not bounded: a client at 90 % of the limits leaves no room, and stalls that
+/// come faster than it is taken up let the arm fall behind until the engine's
+/// following-error check stops it. `next` is rewritten to the target less the lag left;
 /// false: no target this cycle (mode 1), the reference holds.
 bool BcapServer::catch_up(double* next, bool have, double T) noexcept {
-  if (!have) return false;
+  if (!have) {
+    // Mode 1, a slave cycle without a new target while the client streams: its request came
+    // a moment past the boundary (host jitter, its arrival near the boundary), and the next
+    // cycle will hold two. Once, the reference takes the client's last step again, so the
+    // next target is one step on, not two (a hold, then a double step at 78 % of the speed
+    // limits, was 0x84204051); a second empty cycle holds, as before.
+    if (slave_mode_ != 1 || !have_prev_ || predicted_) return false;
+    predicted_ = true;
+    ++c_.predicted_steps;
+    target_prev_ += step_prev_;
+    for (int i = 0; i < n_; ++i) next[i] = (target_prev_(i) - lag_(i)) / kDeg;
+    return true;
+  }
+  predicted_ = false;
   VectorJ target(n_);
   for (int i = 0; i < n_; ++i) target(i) = next[i] * kDeg;
   VectorJ step = have_prev_ ? VectorJ(target - target_prev_) : VectorJ::Zero(n_);
-  if (stalled_ && have_prev_) {
+  if (stalled_ && have_prev_ && slave_mode_ == 1) {  // only mode 1 overwrites: 0 and 2 keep their order
     ++c_.stall_steps;
     lag_ += step - step_prev_;
     step = step_prev_;  // the client's own step, as the reference sees it this cycle
