@@ -5,7 +5,7 @@ view, Foxglove's 3D panel): joint origins, axes and the link poses they give.
     T = chain.link_poses(q)                        # {link: 4x4 pose in base_link}
     chain.flange(q)                                # == densort.vp6242().forward_kinematics(q)
 
-URDF convention (ROS REP 103 / the URDF spec): a joint's transform from its
+URDF convention (ROS REP 103, the urdf XML format): a joint's transform from its
 parent link to its child link is
 
     T = Trans(xyz) · Rz(yaw) · Ry(pitch) · Rx(roll) · Rot(axis, q)
