@@ -878,6 +878,14 @@ def _derivative(x: np.ndarray, h: float, order: int) -> np.ndarray:
 COULOMB_SUBSAMPLES = 8  # points per sample period at which the Coulomb law is averaged (process())
 
 
+def _window_times(K: int, sub: int) -> np.ndarray:
+    """(K * sub,) the points, in samples, at which a window mean over [t_k - T, t_k + T] is
+    taken for each of K consecutive samples: sub points 2 ((m + 1/2) / sub - 1/2) samples
+    around each, clipped to the run's ends (_window_mean_tanh, _window_mean_regressor)."""
+    off = 2.0 * ((np.arange(sub) + 0.5) / sub - 0.5)
+    return np.clip(np.arange(K, dtype=float)[:, None] + off[None, :], 0.0, K - 1.0).ravel()
+
+
 def _window_mean_tanh(qd: np.ndarray, sub: int = 2 * COULOMB_SUBSAMPLES) -> np.ndarray:
     """The mean of s(qd) = tanh(qd / COULOMB_SMOOTHING) over the two sample periods
     centred on each sample, [t_k - T, t_k + T]: the torque the fit holds at sample k
@@ -897,10 +905,7 @@ def _window_mean_tanh(qd: np.ndarray, sub: int = 2 * COULOMB_SUBSAMPLES) -> np.n
     K = len(qd)
     if K < 4 or sub <= 1:
         return np.tanh(qd / COULOMB_SMOOTHING)
-    k = np.arange(K, dtype=float)
-    off = 2.0 * ((np.arange(sub) + 0.5) / sub - 0.5)
-    t = np.clip(k[:, None] + off[None, :], 0.0, K - 1.0).ravel()
-    v = CubicSpline(k, qd, axis=0)(t).reshape(K, sub, -1)
+    v = CubicSpline(np.arange(K, dtype=float), qd, axis=0)(_window_times(K, sub)).reshape(K, sub, -1)
     return np.tanh(v / COULOMB_SMOOTHING).mean(axis=1)
 
 
@@ -1005,15 +1010,13 @@ def _window_mean_regressor(reg, data: Data, sub: int = 2 * COULOMB_SUBSAMPLES) -
     S, n = data.q.shape
     Y = np.empty((S, n, NP * n))
     step = np.rint(np.diff(data.t) / (data.dt * data.decimate)).astype(int)
-    off = 2.0 * ((np.arange(sub) + 0.5) / sub - 0.5)
     # runs of consecutive samples: a new run starts where the step is not one sample
     starts = np.r_[0, np.flatnonzero(step != 1) + 1, S]
     for a, b in zip(starts[:-1], starts[1:]):
         if b - a < 4:
             Y[a:b] = reg.matrix_batch(data.q[a:b], data.qd[a:b], data.qdd[a:b])
             continue
-        k = np.arange(b - a, dtype=float)
-        t = np.clip(k[:, None] + off[None, :], 0.0, b - a - 1.0).ravel()
+        k, t = np.arange(b - a, dtype=float), _window_times(b - a, sub)
         x = [CubicSpline(k, v[a:b], axis=0)(t) for v in (data.q, data.qd, data.qdd)]
         Y[a:b] = reg.matrix_batch(*x).reshape(b - a, sub, n, NP * n).mean(axis=1)
     return Y

@@ -545,7 +545,8 @@ CURRENT_QUANTUM = 1e-3  # [A] the emulated RC8's readback resolution (docs/ident
 def _bcap_rc8_run(procs, tmp_path, exc, name, emu_extra=()):
     """One excitation over b-CAP slave mode on an emulated RC8 (8 ms slave cycle, motor
     currents read back at CURRENT_QUANTUM): `densort ident excite --drive-kind bcap`'s engine
-    config, its start shortened (the emulator starts at the excitation's pose). Returns the log."""
+    config, its start shortened (the emulator starts at the excitation's pose). Returns (the log
+    file, the emulator's b-CAP stats); emu_extra: more emulator options."""
     import yaml
 
     exc_path = tmp_path / f"{name}.json"
@@ -574,7 +575,7 @@ def _bcap_rc8_run(procs, tmp_path, exc, name, emu_extra=()):
     assert stats["speed_errors"] == 0 and stats["error"] == 0, (stats["speed_errors"], hex(stats["error"]))
     print(f"  {name}: {stats['moves']} targets, {stats['stall_steps']} across an emulator stall, "
           f"{stats['predicted_steps']} cycles without a target that took the last step")
-    return (log_path, stats) if emu_extra else log_path
+    return log_path, stats
 
 
 @need_netns
@@ -647,14 +648,14 @@ def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, 
                                       current_quantum=CURRENT_QUANTUM, sample_cycles=8)
     _, err_q = _fit_errors(ident.process(ident.run_from_status(st, exc, vp)), vp, base, prior, truth)
     # the emulator
-    run = ident.read_run(_bcap_rc8_run(procs, tmp_path, exc, "ident"), exc, vp, allow_gaps=True)
+    run = ident.read_run(_bcap_rc8_run(procs, tmp_path, exc, "ident")[0], exc, vp, allow_gaps=True)
     assert run.torque_source.startswith("measured current") and run.dt == 8e-3 and run.samples_per_period == 625
     assert run.stamped >= 0.95 * len(run.q), (run.stamped, len(run.q))  # placed by the controller's stamps
     data = ident.process(run)
     assert data.decimate == 1 and len(data.t) >= 0.9 * 625, (data.decimate, len(data.t))
     fit, err = _fit_errors(data, vp, base, prior, truth)
     assert fit.kept == 1.0                       # every equation (min_speed 0, the default)
-    hrun = ident.read_run(_bcap_rc8_run(procs, tmp_path, held, "held"), held, vp, allow_gaps=True)
+    hrun = ident.read_run(_bcap_rc8_run(procs, tmp_path, held, "held")[0], held, vp, allow_gaps=True)
     hdata = ident.process(hrun)
     m = ident.torque_metrics(ident.predict(fit.robot, hdata), hdata.tau)
     print(f"b-CAP RC8: worst base parameter {100 * err.max():.3f} % ({base.names[int(err.argmax())]}), in-process at "
