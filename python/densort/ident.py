@@ -564,60 +564,113 @@ def _bridge(q, tau, good, present):
 
 MAX_STAMP_OFFSET = 0.75  # slave cycles: a sample taken farther than this from its slot is left out
 STAMP_GUARD = 10  # samples (80 ms on an RC8) left out on each side of a controller cycle that was not T long
+# slave cycles left out, after a slip, per slave cycle of time the controller lost there: the emulated RC8 takes
+# the lag up beside the client's step within 90 % of the speed limits (BcapServer::catch_up), 1 / 0.12 = 8.3
+# cycles a cycle lost at the identification excitation's 78 %
+CATCH_UP_CYCLES = 8.5
 
 
-def _on_stamps(stamp_us: np.ndarray, slot: np.ndarray, period_us: float, q: np.ndarray, tau: np.ndarray):
+def _stamp_segments(s: np.ndarray, n: np.ndarray, period_us: float):
+    """(start, stop) index ranges of consecutive samples whose stamps s [us] step as their
+    slots n do, within T/16 per step (_on_stamps)."""
+    steady = np.abs(np.diff(s) - period_us * np.diff(n)) <= period_us / 16
+    cut = np.flatnonzero(~steady) + 1
+    return list(zip(np.r_[0, cut], np.r_[cut, len(s)]))
+
+
+def _on_stamps(stamp_us: np.ndarray, slot: np.ndarray, cycle: np.ndarray, r: int, P: int, q: np.ndarray,
+               tau: np.ndarray):
     """Place b-CAP samples by the controller's time stamps (slvRecvFormat 0x0010).
 
-    The fit's clock is the engine's: sample k belongs to slave cycle `slot[k]`,
-    assumed taken at slot[k] T. The controller says when it was taken: stamp_us[k]
-    on its own clock. The two clocks are related by s = a n T + b (a: their rate,
-    fitted by least squares; b: their offset, the median). The residual is where the
-    sample really sits in its slot, u_k = (s_k - b) / (a T): the phase of the
-    controller's cycle at which the request arrived, which steps by a tick when
-    either side slips one (measured on the emulated RC8: 1 ms steps, 2-4 in a 3.5
-    min run, each a 1 ms error on an 8 ms sample), and jitters on a real link. q and
-    the torque (the mean current over the cycle before each stamp) are interpolated
-    from where they were taken, u_k, to the slots n_k: a cubic spline (scipy's
-    CubicSpline) through the samples, whose error is of order h^4 |q^(4)| (h = 8 ms),
-    far below the encoder's quantum. Samples with a stamp that does not increase
-    (a repeated sample) or more than MAX_STAMP_OFFSET slots from theirs are left
-    out.
+    The fit's clock is the engine's: sample k belongs to slave cycle `slot[k]`, its
+    reply read at engine cycle `cycle[k]` (r the replies' residue, P engine cycles a
+    slave cycle). The controller says when it was taken: stamp_us[k] on its own clock.
 
-    Where the controller's clock slips against the engine's (an interval between
-    two stamps off T by more than T/16), the request of one slave cycle arrives in
-    the next: one target overwritten (mode 1) or two in one cycle, and the servo's
-    reference jumps. The arm's motion there has content at the servo's bandwidth
+    Segments. Between two samples whose stamps step as their slots do (within T/16),
+    nobody slipped: the samples are T apart on the arm's own time, s = a n T + b_j
+    within segment j. Where the step is off, one side lost time: the controller's host
+    held it (its stamps step short; the emulated RC8 on a loaded machine), or the
+    engine's (they step long), or a request came a tick early or late in the cycle.
+
+    The rate a of the two clocks is fitted within the segments (least squares, one
+    offset per segment), never across a slip. It was fitted across the whole run
+    before, with one offset: on a host that held the emulator 10 ms every 0.5 s that
+    gave a = 0.982, every q̇ 1.8 % and q̈ 3.6 % off, the inertial parameters with them.
+    On one host a is 1; on a real link it is the clocks' drift.
+
+    The offset b_j of each segment is on the engine's clock (the median over it of the
+    reply cycles against the stamps): after a slip of either side the arm follows the
+    targets, which the engine sends on its own clock, so the excitation's phase of a
+    sample is its engine time, not its stamp. (The emulated RC8 takes up the time its
+    host held it within its speed limits, BcapServer::catch_up; an engine that loses
+    cycles sends its targets late, and the arm follows them there.) With one offset for
+    the run, every sample after a slip sat that slip's lost time off its phase in the
+    periods' average. The residual of each sample from its segment's line is where in
+    its slot it was taken (a request a tick early or late: the spline moves it to the
+    slot, a cubic through that segment's samples, scipy's CubicSpline, error of order
+    h^4 |q^(4)| at h = 8 ms, far below the encoder's quantum); a sample more than
+    MAX_STAMP_OFFSET slots from its own, or with a stamp that does not increase, is
+    left out.
+
+    Where two segments meet, the servo's reference jumped (a target overwritten or two
+    in one cycle): the arm's motion there has content at the servo's bandwidth
     (measured: +-1.7 N m on joint 2 for 50 ms after a 1 ms slip on the emulated RC8)
-    that 8 ms samples cannot resolve, so the STAMP_GUARD samples on each side are
-    not steady: left out of the filter and of the average over periods, which takes
-    them from the other periods. Returns (q, tau, kept, steady): the values at the
-    slots, the samples kept, and the samples away from a slip; None when fewer than 8
-    samples carry a usable stamp (the engine's clock alone then)."""
+    that 8 ms samples cannot resolve, so the STAMP_GUARD samples on each side are not
+    steady: left out of the filter and of the average over periods, which takes them
+    from the other periods. Where the controller lost m slave cycles of time there, the
+    arm is behind the targets the engine sent meanwhile, and the emulated RC8 takes that
+    up beside the client's step within 90 % of the speed limits (BcapServer::catch_up):
+    CATCH_UP_CYCLES more samples per cycle lost are left out after it (about 200 ms
+    after a 37 ms stall). Measured on the emulated RC8 with its host held 6 ms every
+    1.7 s and 12 ms every 2.3 s, the worst base parameter: 3.2 -> 0.68 % and
+    6.5 -> 1.03 % against the one rate and offset for the run (docs/identification.md).
+    Returns (q, tau, kept, steady, slips): the values at the slots, the samples kept,
+    the samples away from a slip, and (slot, ms) at each slip, the time the controller
+    lost there against the engine; None when fewer than 8 samples
+    carry a usable stamp (the engine's clock alone then)."""
     from scipy.interpolate import CubicSpline
 
-    s = stamp_us.astype(float)
+    period_us = P * 1e3
     keep = (stamp_us >= 0) & np.isfinite(q).all(1) & np.isfinite(tau).all(1)
-    keep[1:] &= np.diff(stamp_us) > 0
-    if keep.sum() < 8:
-        return None  # no usable stamps: the engine's clock alone
-    n = slot.astype(float)
-    a = np.polyfit(n[keep], s[keep], 1)[0] / period_us
-    b = float(np.median(s[keep] - a * period_us * n[keep]))
-    u = (s - b) / (a * period_us)
-    keep &= np.abs(u - n) <= MAX_STAMP_OFFSET
     k = np.flatnonzero(keep)
-    k = k[np.r_[True, u[k][1:] > np.maximum.accumulate(u[k])[:-1]]]  # strictly later than every one before
-    keep = np.zeros(len(q), bool)
-    keep[k] = True
+    k = k[np.r_[True, stamp_us[k][1:] > np.maximum.accumulate(stamp_us[k])[:-1]]]  # later than every one before
+    if len(k) < 8:
+        return None  # no usable stamps: the engine's clock alone
+    s, n, c = stamp_us[k].astype(float), slot[k].astype(float), cycle[k].astype(float)
+    segs = _stamp_segments(s, n, period_us)
+    num = den = 0.0
+    for a0, b0 in segs:  # the rate: one slope, an offset per segment
+        dn, ds = n[a0:b0] - n[a0:b0].mean(), s[a0:b0] - s[a0:b0].mean()
+        num, den = num + dn @ ds, den + dn @ dn
+    a = num / (den * period_us) if den > 0 else 1.0
+    F = float(np.median(c - r - P * n))  # the engine cycle, in its slot, at which replies are read
+    x = np.empty(len(k))
+    lost = []
+    D_prev = None
+    for a0, b0 in segs:
+        D = float(np.median(c[a0:b0] * 1e3 - s[a0:b0] / a))  # [us] the segment's engine time of stamp 0
+        x[a0:b0] = (s[a0:b0] / a + D - 1e3 * (r + F)) / period_us
+        if D_prev is not None:
+            lost.append((int(n[a0]), (D - D_prev) * 1e-3))
+        D_prev = D
+    ok = np.abs(x - n) <= MAX_STAMP_OFFSET
     q, tau = q.copy(), tau.copy()
-    q[k] = CubicSpline(u[k], q[k], axis=0)(n[k])
-    tau[k] = CubicSpline(u[k], tau[k], axis=0)(n[k])
+    kept = np.zeros(len(q), bool)
+    for a0, b0 in segs:
+        i = np.flatnonzero(ok[a0:b0]) + a0
+        if len(i) >= 4 and np.any(x[i] != n[i]):
+            q[k[i]] = CubicSpline(x[i], q[k[i]], axis=0)(n[i])
+            tau[k[i]] = CubicSpline(x[i], tau[k[i]], axis=0)(n[i])
+        elif np.any(x[i] != n[i]):
+            i = i[x[i] == n[i]]  # too few to interpolate: those on their slot only
+        kept[k[i]] = True
     steady = np.ones(len(q), bool)
-    # a slip: the stamps' step off the slots' step (across a missing sample too) by more than T/16
-    for i in np.flatnonzero(np.abs(np.diff(s[k]) - a * period_us * np.diff(n[k])) > period_us / 16):
-        steady[(n >= n[k[i]] - STAMP_GUARD) & (n <= n[k[i + 1]] + STAMP_GUARD)] = False
-    return q, tau, keep, steady
+    nn = slot.astype(float)
+    for (a0, _), (_, ms) in zip(segs[1:], lost):  # a slip between sample a0 - 1 and a0
+        # ms / P: the slave cycles lost (P engine cycles of 1 ms each)
+        after = STAMP_GUARD + (int(np.ceil(CATCH_UP_CYCLES * ms / P)) if ms > 0 else 0)
+        steady[(nn >= n[a0 - 1] - STAMP_GUARD) & (nn <= n[a0] + after)] = False
+    return q, tau, kept, steady, lost
 
 
 def _excitation_start(q_ref: np.ndarray, ref: np.ndarray, tol: float, L: int) -> Optional[int]:
@@ -736,10 +789,10 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
         raise IdentError(f"{path}: the drive's sample counter does not increase (not one run)")
     q_sel, tau_sel = q_rows[idx], tau_rows[idx]
     stamps = np.asarray(st["drive_stamp_us"], np.int64)[idx] if bcap and "drive_stamp_us" in st else None
-    placed_by = _on_stamps(stamps, ck, P * 1e3, q_sel, tau_sel) if stamps is not None else None
+    placed_by = _on_stamps(stamps, ck, cyc[idx], r, P, q_sel, tau_sel) if stamps is not None else None
     if placed_by is not None:
         # the controller's own time stamp of each reply: its samples placed where they were taken
-        q_sel, tau_sel, placed, steady = placed_by
+        q_sel, tau_sel, placed, steady, _ = placed_by
         idx, ck = idx[placed], ck[placed]
         q_sel, tau_sel, steady = q_sel[placed], tau_sel[placed], steady[placed]
         stamped = len(idx)
@@ -800,8 +853,9 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
         start_c = int(cyc[0]) + c0
         first_slot = -(-(start_c - r) // P)
         phase = np.arange(K) + int(ck[0]) - first_slot
+        unsteady = int((~steady).sum())
         run = _run_on_phase(q, tau, good, present, phase, e.periods, M // P, dt * P, source, path)
-        run.stamped, run.unsteady = stamped, int((~steady).sum())
+        run.stamped, run.unsteady = stamped, unsteady
         return run
     c0 = _excitation_start(q_ref, ref, tol, L)
     if c0 is None:

@@ -578,6 +578,40 @@ def _bcap_rc8_run(procs, tmp_path, exc, name, emu_extra=()):
     return log_path, stats
 
 
+def _stamped(st: dict, lose_every_s: float, lose_ms: int) -> dict:
+    """st (status_from_simulation's b-CAP form) with the controller's time stamps of a
+    controller that lost lose_ms of its time every lose_every_s: its stamps step short there,
+    and the arm is on the engine's clock after each (as after the emulated RC8's catch-up)."""
+    out = dict(st)
+    cyc = np.asarray(st["cycle"], np.int64)
+    lost = (cyc // int(lose_every_s * 1000)) * lose_ms
+    out["drive_stamp_us"] = np.where(st["drive_fresh"], (cyc + 5000 - lost) * 1000, -1).astype(np.int64)
+    return out
+
+
+def test_stamps_of_a_controller_that_lost_time_neither_rescale_nor_shift_the_samples(short, vp):
+    """The controller's stamps place the samples within their segments (between two slips),
+    and the rate of its clock is fitted there, never across a slip: a controller that lost
+    6 ms every 1.37 s (its host held it, as the emulated RC8's on a loaded machine) must
+    not rescale the run's time. The rate was fitted across the whole run before: here
+    0.9934, every qdd 1.3 % off; on a host that held the emulator 10 ms every 0.5 s, 0.982.
+    The samples after each slip are left out for STAMP_GUARD plus CATCH_UP_CYCLES per
+    slave cycle lost (the catch-up), and before it for STAMP_GUARD."""
+    e, log = short
+    st = ident.status_from_simulation(log, vp, current_readback=True, current_quantum=1e-3, sample_cycles=8)
+    a = ident.run_from_status(st, e, vp)
+    b = ident.run_from_status(_stamped(st, 1.37, 6), e, vp)
+    assert b.stamped == len(b.q) and a.unsteady == 0
+    slips = 3  # at 1.37, 2.74 and 4.11 s, inside the run
+    guard = 2 * ident.STAMP_GUARD + int(np.ceil(ident.CATCH_UP_CYCLES * 6 / 8)) + 1
+    assert b.unsteady >= slips * guard - 5, (b.unsteady, slips * guard)
+    a.good = a.good & b.good  # the same samples left out: what differs is the clock alone
+    da, db = ident.process(a), ident.process(b)
+    assert len(db.t) == len(da.t) and (db.count == da.count).all()
+    rel = np.sqrt(np.mean((db.qdd - da.qdd) ** 2)) / np.sqrt(np.mean(da.qdd ** 2))
+    print(f"stamps of a controller that lost 6 ms every 1.37 s: qdd {100 * rel:.3f} % off the stamp-free run")
+    assert rel < 2e-3, rel
+
 @need_netns
 def test_a_stalled_emulator_neither_jumps_its_arm_nor_faults_the_engine(procs, tmp_path, vp):
     """The emulated RC8's host held for 10 ms every 0.5 s (--host-stall-every, its ticks
