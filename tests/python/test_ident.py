@@ -665,14 +665,14 @@ def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, 
     (status_from_simulation at 8 ms, the same quantum and plant), within 1 %: measured
     0.62 % (0.30-0.65 % over 13 seeds of the current noise, docs/identification.md).
 
-    The worst base parameter of the emulator's run is printed, not asserted: it is not
-    within 1 % in every run, and no bound held it on a loaded host (2 % was asserted until a
-    clean-clone run gave 4.17 %, Ixy_2, after a 37 ms stall of the emulator). Measured with this fit (the regressor averaged over the
-    torque's window, nine-point differences): 13 of 14 logs within 1 % (0.33-0.95 %), one
-    at 1.09 %; earlier fits reached 1.69 % and 1.85 % in clean-clone CI runs.
-    Above 1 % it is a weakly excited combination (Izz_3 - Ixx_3 + Iyy_3 + ...),
-    2.3-4.2 of its formal standard deviations off, which more periods barely reduce and the
-    clock-slip guard does not change (docs/identification.md, "What is not held")."""
+    The worst base parameter is asserted within 2 %, not the 1 %: it is not within 1 % in
+    every loaded run. Measured with this clock (the stamps' rate fitted within the segments
+    between slips, docs/identification.md): 0.38 % on a quiet host, and with the emulator's
+    host held (--host-stall-every / --host-stall-ms) 6 ms every 1.7 s 0.68 %, 12 ms every
+    2.3 s 1.03 %. On those two logs the clock before (the rate fitted across the slips)
+    gave 3.2 % and 6.5 %, and clean-clone runs of it 1.69, 1.85 and 4.17 %. Above 1 % it
+    is a weakly excited combination (Izz_3 - Ixx_3 + Iyy_3 + ...), from the samples the
+    catch-ups leave out (docs/identification.md, "What is not held")."""
     exc = ident.Excitation.load(D("ident/identification.json"))
     exc.periods = 8
     held = ident.Excitation.load(D("ident/validation.json"))
@@ -704,8 +704,9 @@ def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, 
     print(f"  the {sig.sum()} base parameters that matter: median {100 * np.median(rel):.2f} %, worst "
           f"{100 * rel.max():.2f} % ({np.array(base.names)[sig][int(rel.argmax())]})")
     assert sig.sum() >= 25 and np.median(rel) < 0.01, np.median(rel)
-    # the worst base parameter is reported, not asserted: it is not within 1 % in every run, and
-    # a clean-clone run with a 37 ms emulator stall gave 4.2 % (the docstring says why)
+    # the 1 % is not held in every loaded run (the docstring): 2 % guards the clock (measured
+    # 0.38-1.03 % under held hosts, 3.2 and 6.5 % on the same logs with the rate fitted across slips)
+    assert err.max() < 0.02, (err.max(), base.names[int(err.argmax())])
     assert (m["R"] >= 0.999).all(), m["R"]
     assert (m["rms_over_peak"] < 0.02).all(), m["rms_over_peak"]
 
