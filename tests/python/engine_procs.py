@@ -170,6 +170,46 @@ class Procs:
             self.stop(p)
 
 
+def bcap_rc8_identification_run(procs: Procs, tmp: Path, exc, name: str, current_quantum: float, emu_extra=(),
+                                timeout: float = 120.0):
+    """One excitation over b-CAP slave mode on an emulated RC8 (8 ms slave cycle, motor
+    currents read back at current_quantum [A]): `densort ident excite --drive-kind bcap`'s
+    engine config, its start shortened (the emulator starts at the excitation's pose),
+    logged by lcm-logger at real-time priority. Returns (the log file, the emulator's b-CAP
+    stats); emu_extra: more emulator options (--host-stall-every / --host-stall-ms)."""
+    import json
+
+    import yaml
+
+    from densort import ident
+
+    exc_path = tmp / f"{name}.json"
+    exc.save(exc_path)
+    cfg_path = ident._engine_config(exc_path, exc, "bcap", "thesis_noise")
+    cfg = yaml.safe_load(cfg_path.read_text())
+    assert cfg["drive"]["controller"] == "rc8" and cfg["drive"]["current_readback"], cfg["drive"]
+    cfg["schedule"] = [{"t": 0.2, "q_deg": cfg["start_q_deg"], "duration": 0.5}]
+    cfg["excitation"]["start_s"] = 1.0
+    cfg_path.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    # the client watchdog (100 ms by default) is not under test here: the loaded machine has held
+    # the engine that long
+    emu, _, bport = procs.emulator(cfg_path, extra=["--realtime", "--controller", "rc8", "--current-quantum",
+                                                    str(current_quantum), "--bcap-watchdog-ms", "1000",
+                                                    *emu_extra],
+                                   stats=tmp / f"{name}_emu.json", stream="off")
+    log_path = tmp / f"{name}.lcmlog"
+    logger = procs.logger(log_path, realtime=True)
+    eng = procs.engine(cfg_path, duration=1.0 + exc.periods * exc.period + 0.3,
+                       extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
+    rc = eng.wait(timeout)
+    procs.stop_logger(logger)
+    procs.stop(emu)
+    if rc != 0:
+        raise RuntimeError(f"the engine exited {rc}: {eng.stderr.read()[-2000:]}")
+    stats = json.loads((tmp / f"{name}_emu.json").read_text())["bcap"]
+    return log_path, stats
+
+
 def pace_on_cycles(client, cycles: int = 1, timeout: float = 1.0):
     """Wait until the engine has run `cycles` more cycles (its signed status, as the
     client receives it): the engine's own 1 kHz clock paces a flood or a fuzzer, so

@@ -16,7 +16,7 @@ import pytest
 import densort
 from densort import _core, ident
 from densort.logs import read_log
-from engine_procs import URL, logger_binary, need_netns
+from engine_procs import URL, bcap_rc8_identification_run, logger_binary, need_netns
 
 D = densort.data_path
 
@@ -543,34 +543,10 @@ CURRENT_QUANTUM = 1e-3  # [A] the emulated RC8's readback resolution (docs/ident
 
 
 def _bcap_rc8_run(procs, tmp_path, exc, name, emu_extra=()):
-    """One excitation over b-CAP slave mode on an emulated RC8 (8 ms slave cycle, motor
-    currents read back at CURRENT_QUANTUM): `densort ident excite --drive-kind bcap`'s engine
-    config, its start shortened (the emulator starts at the excitation's pose). Returns (the log
-    file, the emulator's b-CAP stats); emu_extra: more emulator options."""
-    import yaml
-
-    exc_path = tmp_path / f"{name}.json"
-    exc.save(exc_path)
-    cfg_path = ident._engine_config(exc_path, exc, "bcap", "thesis_noise")
-    cfg = yaml.safe_load(cfg_path.read_text())
-    assert cfg["drive"]["controller"] == "rc8" and cfg["drive"]["current_readback"], cfg["drive"]
-    cfg["schedule"] = [{"t": 0.2, "q_deg": cfg["start_q_deg"], "duration": 0.5}]
-    cfg["excitation"]["start_s"] = 1.0
-    cfg_path.write_text(yaml.safe_dump(cfg, sort_keys=False))
-    # the client watchdog (100 ms by default) is not under test here: the loaded machine has held
-    # the engine that long
-    emu, _, bport = procs.emulator(cfg_path, extra=["--realtime", "--controller", "rc8", "--current-quantum",
-                                                    str(CURRENT_QUANTUM), "--bcap-watchdog-ms", "1000",
-                                                    *emu_extra],
-                                   stats=tmp_path / f"{name}_emu.json", stream="off")
-    log_path = tmp_path / f"{name}.lcmlog"
-    logger = _rt_logger(procs, log_path)
-    eng = procs.engine(cfg_path, duration=1.0 + exc.periods * exc.period + 0.3,
-                       extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
-    assert eng.wait(120) == 0
-    procs.stop_logger(logger)
-    procs.stop(emu)
-    stats = json.loads((tmp_path / f"{name}_emu.json").read_text())["bcap"]
+    """One excitation over b-CAP slave mode on an emulated RC8
+    (engine_procs.bcap_rc8_identification_run, at CURRENT_QUANTUM): returns (the log file, the
+    emulator's b-CAP stats), the emulator's speed check and error word asserted clean."""
+    log_path, stats = bcap_rc8_identification_run(procs, tmp_path, exc, name, CURRENT_QUANTUM, emu_extra)
     assert stats["controller"] == "rc8" and stats["current_quantum"] == CURRENT_QUANTUM
     assert stats["speed_errors"] == 0 and stats["error"] == 0, (stats["speed_errors"], hex(stats["error"]))
     print(f"  {name}: {stats['moves']} targets, {stats['stall_steps']} across an emulator stall, "
