@@ -563,11 +563,23 @@ def _bridge(q, tau, good, present):
 
 
 MAX_STAMP_OFFSET = 0.75  # slave cycles: a sample taken farther than this from its slot is left out
-STAMP_GUARD = 10  # samples (80 ms on an RC8) left out on each side of a controller cycle that was not T long
-# slave cycles left out, after a slip, per slave cycle of time the controller lost there: the emulated RC8 takes
-# the lag up beside the client's step within 90 % of the speed limits (BcapServer::catch_up), 1 / 0.12 = 8.3
-# cycles a cycle lost at the identification excitation's 78 %
-CATCH_UP_CYCLES = 8.5
+STAMP_GUARD = 10  # slave cycles (80 ms on an RC8) left out on each side of a controller cycle that was not T long
+CATCH_UP_SPEED = 0.9  # of each joint's speed limit: the emulated RC8's catch-up ceiling (BcapServer::catch_up)
+MAX_CATCH_UP_CYCLES = 60  # slave cycles left out per cycle lost, at most (an excitation near CATCH_UP_SPEED)
+STAMP_OUTLIER_US = 4 * 8000  # [us] a stamp this far off its neighbours' line (the running median) is a glitch
+MAX_SLIP_SHARE = 0.25  # more slips than this share of the steps: the stamps are not a clock, the slots alone
+
+
+def catch_up_cycles(peak_speed_fraction: float) -> float:
+    """Slave cycles left out after a slip, per slave cycle of time the controller lost there.
+    The arm is then behind the targets the engine sent meanwhile; the emulated RC8 takes
+    that lag up beside the client's own step within CATCH_UP_SPEED of each joint's speed
+    limit (BcapServer::catch_up): a lag of m steps at v of the limit takes m v / (0.9 - v)
+    cycles, 6.5 a cycle lost at the identification excitation's 78 %. 1.3 times that, at
+    most MAX_CATCH_UP_CYCLES. A controller that loses no time (a real RC8) never needs it."""
+    v = float(np.clip(peak_speed_fraction, 0.0, CATCH_UP_SPEED))
+    room = CATCH_UP_SPEED - v
+    return float(MAX_CATCH_UP_CYCLES) if room <= 0 else min(MAX_CATCH_UP_CYCLES, 1.3 * v / room)
 
 
 def _stamp_segments(s: np.ndarray, n: np.ndarray, period_us: float):
@@ -578,19 +590,24 @@ def _stamp_segments(s: np.ndarray, n: np.ndarray, period_us: float):
     return list(zip(np.r_[0, cut], np.r_[cut, len(s)]))
 
 
-def _on_stamps(stamp_us: np.ndarray, slot: np.ndarray, cycle: np.ndarray, r: int, P: int, q: np.ndarray,
-               tau: np.ndarray):
+def _on_stamps(stamp_us: np.ndarray, slot: np.ndarray, P: int, q: np.ndarray, tau: np.ndarray,
+               catch_up: float = 0.0):
     """Place b-CAP samples by the controller's time stamps (slvRecvFormat 0x0010).
 
-    The fit's clock is the engine's: sample k belongs to slave cycle `slot[k]`, its
-    reply read at engine cycle `cycle[k]` (r the replies' residue, P engine cycles a
-    slave cycle). The controller says when it was taken: stamp_us[k] on its own clock.
+    The fit's clock is the engine's: sample k belongs to slave cycle `slot[k]` (P engine
+    cycles of 1 ms a slave cycle, T = P ms). The controller says when it was taken:
+    stamp_us[k] on its own clock.
+
+    Glitches. A stamp more than STAMP_OUTLIER_US off the line of its neighbours (s - n T
+    against its running median over 11 samples) is left out, and so is a sample whose
+    stamp does not increase on the one kept before it: a broken or hostile stamp neither
+    drops the rest of the run nor moves it.
 
     Segments. Between two samples whose stamps step as their slots do (within T/16),
-    nobody slipped: the samples are T apart on the arm's own time, s = a n T + b_j
-    within segment j. Where the step is off, one side lost time: the controller's host
-    held it (its stamps step short; the emulated RC8 on a loaded machine), or the
-    engine's (they step long), or a request came a tick early or late in the cycle.
+    nobody slipped: the samples are T apart on the arm's own time. Where the step is off,
+    one side lost time: the controller's host held it (its stamps step short; the
+    emulated RC8 on a loaded machine), or the engine's (they step long), or a request
+    came a tick early or late in the cycle (a 1 ms stamp step is a slip).
 
     The rate a of the two clocks is fitted within the segments (least squares, one
     offset per segment), never across a slip. It was fitted across the whole run
@@ -598,79 +615,85 @@ def _on_stamps(stamp_us: np.ndarray, slot: np.ndarray, cycle: np.ndarray, r: int
     gave a = 0.982, every q̇ 1.8 % and q̈ 3.6 % off, the inertial parameters with them.
     On one host a is 1; on a real link it is the clocks' drift.
 
-    The offset b_j of each segment is on the engine's clock (the median over it of the
-    reply cycles against the stamps): after a slip of either side the arm follows the
-    targets, which the engine sends on its own clock, so the excitation's phase of a
-    sample is its engine time, not its stamp. (The emulated RC8 takes up the time its
-    host held it within its speed limits, BcapServer::catch_up; an engine that loses
-    cycles sends its targets late, and the arm follows them there.) With one offset for
-    the run, every sample after a slip sat that slip's lost time off its phase in the
-    periods' average. The residual of each sample from its segment's line is where in
-    its slot it was taken (a request a tick early or late: the spline moves it to the
-    slot, a cubic through that segment's samples, scipy's CubicSpline, error of order
-    h^4 |q^(4)| at h = 8 ms, far below the encoder's quantum); a sample more than
-    MAX_STAMP_OFFSET slots from its own, or with a stamp that does not increase, is
-    left out.
+    Each segment's offset is its slots' (the median of s/a - n T over it): after a slip
+    of either side the arm follows the targets, which the engine sends every slave
+    cycle on its own clock, so a sample's phase in the excitation is its slot, not its
+    stamp. (The emulated RC8 takes up the time its host held it within its speed limits,
+    BcapServer::catch_up; an engine that loses cycles sends its targets late, and the
+    arm follows them there.) With one offset for the run, every sample after a slip sat
+    that slip's lost time off its phase in the periods' average, and those more than
+    MAX_STAMP_OFFSET slots off were dropped. Within a segment, a sample's residual from
+    the segment's line (jitter below T/16 on a real link) is where in its slot it was
+    taken: q and tau are interpolated from there to the slot by a cubic through that
+    segment's samples (scipy's CubicSpline), error of order h^4 |q^(4)| at h = 8 ms.
 
-    Where two segments meet, the servo's reference jumped (a target overwritten or two
-    in one cycle): the arm's motion there has content at the servo's bandwidth
+    Guards. Where two segments meet, the servo's reference jumped (a target overwritten
+    or two in one cycle): the arm's motion there has content at the servo's bandwidth
     (measured: +-1.7 N m on joint 2 for 50 ms after a 1 ms slip on the emulated RC8)
-    that 8 ms samples cannot resolve, so the STAMP_GUARD samples on each side are not
+    that 8 ms samples cannot resolve, so the STAMP_GUARD slots on each side are not
     steady: left out of the filter and of the average over periods, which takes them
-    from the other periods. Where the controller lost m slave cycles of time there, the
-    arm is behind the targets the engine sent meanwhile, and the emulated RC8 takes that
-    up beside the client's step within 90 % of the speed limits (BcapServer::catch_up):
-    CATCH_UP_CYCLES more samples per cycle lost are left out after it (about 200 ms
-    after a 37 ms stall). Measured on the emulated RC8 with its host held 6 ms every
-    1.7 s and 12 ms every 2.3 s, the worst base parameter: 3.2 -> 0.68 % and
-    6.5 -> 1.03 % against the one rate and offset for the run (docs/identification.md).
-    Returns (q, tau, kept, steady, slips): the values at the slots, the samples kept,
-    the samples away from a slip, and (slot, ms) at each slip, the time the controller
-    lost there against the engine; None when fewer than 8 samples
-    carry a usable stamp (the engine's clock alone then)."""
+    from the other periods. Where the controller lost m slave cycles of time there
+    (against the last segment of at least 4 samples, so a glitch's pair of slips loses
+    nothing), `catch_up` m more slots are left out after it (catch_up_cycles()).
+    Measured on the emulated RC8 with its host held 6 ms every 1.7 s and 12 ms every
+    2.3 s, the worst base parameter: 3.2 -> 0.56 % and 6.5 -> 1.07 % against the one
+    rate and offset for the run (docs/identification.md).
+
+    Returns (q, tau, kept, steady): the values at the slots, the samples kept, the
+    samples away from a slip; None when fewer than 8 samples carry a usable stamp, or
+    when more than MAX_SLIP_SHARE of the steps are slips (no clock): the slots alone."""
     from scipy.interpolate import CubicSpline
+    from scipy.ndimage import median_filter
 
     period_us = P * 1e3
     keep = (stamp_us >= 0) & np.isfinite(q).all(1) & np.isfinite(tau).all(1)
     k = np.flatnonzero(keep)
-    k = k[np.r_[True, stamp_us[k][1:] > np.maximum.accumulate(stamp_us[k])[:-1]]]  # later than every one before
     if len(k) < 8:
         return None  # no usable stamps: the engine's clock alone
-    s, n, c = stamp_us[k].astype(float), slot[k].astype(float), cycle[k].astype(float)
+    d = stamp_us[k].astype(float) - period_us * slot[k]
+    k = k[np.abs(d - median_filter(d, size=11, mode="nearest")) <= STAMP_OUTLIER_US]  # glitches out
+    if len(k) < 8:
+        return None
+    k = k[np.r_[True, np.diff(stamp_us[k]) > 0]]  # a stamp that does not increase on its neighbour
+    if len(k) < 8:
+        return None
+    s, n = stamp_us[k].astype(float), slot[k].astype(float)
     segs = _stamp_segments(s, n, period_us)
+    if len(segs) - 1 > MAX_SLIP_SHARE * (len(k) - 1):
+        return None  # the stamps do not step with the slots: not a clock
     num = den = 0.0
     for a0, b0 in segs:  # the rate: one slope, an offset per segment
         dn, ds = n[a0:b0] - n[a0:b0].mean(), s[a0:b0] - s[a0:b0].mean()
         num, den = num + dn @ ds, den + dn @ dn
     a = num / (den * period_us) if den > 0 else 1.0
-    F = float(np.median(c - r - P * n))  # the engine cycle, in its slot, at which replies are read
     x = np.empty(len(k))
-    lost = []
-    D_prev = None
+    offset = []  # each segment's offset [us] on the controller's clock
     for a0, b0 in segs:
-        D = float(np.median(c[a0:b0] * 1e3 - s[a0:b0] / a))  # [us] the segment's engine time of stamp 0
-        x[a0:b0] = (s[a0:b0] / a + D - 1e3 * (r + F)) / period_us
-        if D_prev is not None:
-            lost.append((int(n[a0]), (D - D_prev) * 1e-3))
-        D_prev = D
+        D = float(np.median(s[a0:b0] / a - period_us * n[a0:b0]))
+        x[a0:b0] = (s[a0:b0] / a - D) / period_us
+        offset.append(D)
     ok = np.abs(x - n) <= MAX_STAMP_OFFSET
     q, tau = q.copy(), tau.copy()
     kept = np.zeros(len(q), bool)
     for a0, b0 in segs:
         i = np.flatnonzero(ok[a0:b0]) + a0
-        if len(i) >= 4 and np.any(x[i] != n[i]):
+        moved = np.abs(x[i] - n[i]) > 1e-6
+        if len(i) >= 4 and moved.any():
             q[k[i]] = CubicSpline(x[i], q[k[i]], axis=0)(n[i])
             tau[k[i]] = CubicSpline(x[i], tau[k[i]], axis=0)(n[i])
-        elif np.any(x[i] != n[i]):
-            i = i[x[i] == n[i]]  # too few to interpolate: those on their slot only
+        elif moved.any():
+            i = i[~moved]  # too few to interpolate: those on their slot only
         kept[k[i]] = True
     steady = np.ones(len(q), bool)
     nn = slot.astype(float)
-    for (a0, _), (_, ms) in zip(segs[1:], lost):  # a slip between sample a0 - 1 and a0
-        # ms / P: the slave cycles lost (P engine cycles of 1 ms each)
-        after = STAMP_GUARD + (int(np.ceil(CATCH_UP_CYCLES * ms / P)) if ms > 0 else 0)
+    ref = offset[0]  # the offset of the last segment of at least 4 samples
+    for j, (a0, _) in enumerate(segs[1:], start=1):  # a slip between samples a0 - 1 and a0
+        lost_us = offset[j] - ref  # the controller's clock fell behind the slots by this much
+        after = STAMP_GUARD + (int(np.ceil(catch_up * lost_us / period_us)) if lost_us > 0 else 0)
         steady[(nn >= n[a0 - 1] - STAMP_GUARD) & (nn <= n[a0] + after)] = False
-    return q, tau, kept, steady, lost
+        if segs[j][1] - segs[j][0] >= 4:
+            ref = offset[j]
+    return q, tau, kept, steady
 
 
 def _excitation_start(q_ref: np.ndarray, ref: np.ndarray, tol: float, L: int) -> Optional[int]:
@@ -789,10 +812,15 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
         raise IdentError(f"{path}: the drive's sample counter does not increase (not one run)")
     q_sel, tau_sel = q_rows[idx], tau_rows[idx]
     stamps = np.asarray(st["drive_stamp_us"], np.int64)[idx] if bcap and "drive_stamp_us" in st else None
-    placed_by = _on_stamps(stamps, ck, cyc[idx], r, P, q_sel, tau_sel) if stamps is not None else None
+    placed_by = None
+    if stamps is not None:
+        # the catch-up after a slip the controller lost time in, at the excitation's peak speed
+        _, qd_e, _ = excitation.trajectory().evaluate(np.arange(0.0, excitation.period, 1e-3 * P))
+        peak = float((np.abs(qd_e) / np.asarray(robot.qd_max)).max())
+        placed_by = _on_stamps(stamps, ck, P, q_sel, tau_sel, catch_up_cycles(peak))
     if placed_by is not None:
         # the controller's own time stamp of each reply: its samples placed where they were taken
-        q_sel, tau_sel, placed, steady, _ = placed_by
+        q_sel, tau_sel, placed, steady = placed_by
         idx, ck = idx[placed], ck[placed]
         q_sel, tau_sel, steady = q_sel[placed], tau_sel[placed], steady[placed]
         stamped = len(idx)
@@ -1031,7 +1059,8 @@ def process(run: Run, cutoff_hz: float = CUTOFF_HZ, decimate: Optional[int] = No
         bad = [p for p in range(P) if not run.period_ok[p]]
         raise IdentError(f"{run.source}: no usable period: {P} periods, {skip_periods} skipped as the start "
                          f"transient, {len(bad)} with a stale drive sample, a fault or motors off "
-                         f"(periods {bad[:10]}), {run.missing} samples missing from the log, and no sample of "
+                         f"(periods {bad[:10]}), {run.missing} samples missing from the log, "
+                         f"{run.unsteady} left out beside clock slips of a b-CAP controller, and no sample of "
                          "the period usable in any of them; record more periods")
 
     def mean(X):  # (S_kept, n): the mean over the periods that hold each sample

@@ -570,23 +570,69 @@ def test_stamps_of_a_controller_that_lost_time_neither_rescale_nor_shift_the_sam
     and the rate of its clock is fitted there, never across a slip: a controller that lost
     6 ms every 1.37 s (its host held it, as the emulated RC8's on a loaded machine) must
     not rescale the run's time. The rate was fitted across the whole run before: here
-    0.9934, every qdd 1.3 % off; on a host that held the emulator 10 ms every 0.5 s, 0.982.
-    The samples after each slip are left out for STAMP_GUARD plus CATCH_UP_CYCLES per
-    slave cycle lost (the catch-up), and before it for STAMP_GUARD."""
+    0.9934, every qdd 1.44 % off; on a host that held the emulator 10 ms every 0.5 s, 0.982.
+    Each segment sits on its slots, so replies read a cycle late (a loaded engine) move
+    nothing either (an offset taken on the reply cycles moved segments by 0.5-1 ms: qdd 1.96 %
+    off, review of the change). Left out: STAMP_GUARD slots before each slip, and after it
+    STAMP_GUARD plus catch_up_cycles() per slave cycle lost, exactly."""
     e, log = short
     st = ident.status_from_simulation(log, vp, current_readback=True, current_quantum=1e-3, sample_cycles=8)
     a = ident.run_from_status(st, e, vp)
-    b = ident.run_from_status(_stamped(st, 1.37, 6), e, vp)
+    sst = _stamped(st, 1.37, 6)
+    b = ident.run_from_status(sst, e, vp)
     assert b.stamped == len(b.q) and a.unsteady == 0
-    slips = 3  # at 1.37, 2.74 and 4.11 s, inside the run
-    guard = 2 * ident.STAMP_GUARD + int(np.ceil(ident.CATCH_UP_CYCLES * 6 / 8)) + 1
-    assert b.unsteady >= slips * guard - 5, (b.unsteady, slips * guard)
+    slips = int(st["cycle"].max() // 1370)  # inside the run, none near its ends
+    _, qd_e, _ = e.trajectory().evaluate(np.arange(0.0, e.period, 8e-3))
+    c = ident.catch_up_cycles(float((np.abs(qd_e) / vp.qd_max).max()))
+    guard = 2 * ident.STAMP_GUARD + 1 + int(np.ceil(c * 6 / 8))
+    assert b.unsteady == slips * guard, (b.unsteady, slips, guard)
     a.good = a.good & b.good  # the same samples left out: what differs is the clock alone
     da, db = ident.process(a), ident.process(b)
     assert len(db.t) == len(da.t) and (db.count == da.count).all()
     rel = np.sqrt(np.mean((db.qdd - da.qdd) ** 2)) / np.sqrt(np.mean(da.qdd ** 2))
     print(f"stamps of a controller that lost 6 ms every 1.37 s: qdd {100 * rel:.3f} % off the stamp-free run")
     assert rel < 2e-3, rel
+    # replies read one engine cycle late at random (the slot is the same): nothing moves
+    rng = np.random.default_rng(4)
+    late = {f: np.asarray(v).copy() for f, v in sst.items()}
+    fresh = np.flatnonzero(sst["drive_fresh"])
+    k = rng.choice(fresh[5:-5], len(fresh) // 2, replace=False)
+    for f in ("drive_fresh", "q", "current_meas", "drive_stamp_us"):
+        late[f][k + 1] = sst[f][k]
+    late["drive_fresh"][k] = False
+    late["drive_stamp_us"][k] = -1
+    c_ = ident.run_from_status(late, e, vp)
+    np.testing.assert_array_equal(c_.q, b.q)
+    np.testing.assert_array_equal(c_.good, b.good)
+
+
+def test_broken_stamps_are_left_out_or_the_slots_alone_place_the_samples(short, vp):
+    """Stamps that are not a clock do not crash the placement, move the run or drop its
+    rest: no stamp at all (an RC7M, time_stamp false: -1) and stamps with no relation to
+    the slots fall back to the slots; one stamp 1000 s off (a glitch) leaves that one sample
+    out, and the rest are placed as without it."""
+    e, log = short
+    st = ident.status_from_simulation(log, vp, current_readback=True, current_quantum=1e-3, sample_cycles=8)
+    a = ident.run_from_status(st, e, vp)
+    none = dict(st, drive_stamp_us=np.full(len(st["cycle"]), -1, np.int64))
+    b = ident.run_from_status(none, e, vp)
+    assert b.stamped == 0 and b.unsteady == 0
+    np.testing.assert_array_equal(b.q, a.q)
+    rng = np.random.default_rng(5)
+    noise = dict(st, drive_stamp_us=np.where(st["drive_fresh"], np.cumsum(rng.integers(1, 20000, len(st["cycle"]))),
+                                             -1).astype(np.int64))
+    c = ident.run_from_status(noise, e, vp)
+    assert c.stamped == 0 and c.unsteady == 0   # not a clock: the slots alone
+    np.testing.assert_array_equal(c.q, a.q)
+    good = _stamped(st, 1000.0, 0)               # steady stamps, no loss
+    g = ident.run_from_status(good, e, vp)
+    fresh = np.flatnonzero(st["drive_fresh"])
+    glitch = dict(good, drive_stamp_us=good["drive_stamp_us"].copy())
+    glitch["drive_stamp_us"][fresh[300]] += 10**9
+    h = ident.run_from_status(glitch, e, vp)
+    assert g.stamped == len(g.q) and h.stamped == len(g.q) - 1 and h.unsteady == g.unsteady == 0
+    ok = np.arange(len(g.q)) != 300 - (fresh[0] // 8)
+    np.testing.assert_array_equal(h.q[ok], g.q[ok])
 
 @need_netns
 def test_a_stalled_emulator_neither_jumps_its_arm_nor_faults_the_engine(procs, tmp_path, vp):
@@ -644,8 +690,8 @@ def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, 
     The worst base parameter is asserted within 2 %, not the 1 %: it is not within 1 % in
     every loaded run. Measured with this clock (the stamps' rate fitted within the segments
     between slips, docs/identification.md): 0.38 % on a quiet host, and with the emulator's
-    host held (--host-stall-every / --host-stall-ms) 6 ms every 1.7 s 0.68 %, 12 ms every
-    2.3 s 1.03 %. On those two logs the clock before (the rate fitted across the slips)
+    host held (--host-stall-every / --host-stall-ms) 6 ms every 1.7 s 0.56 %, 12 ms every
+    2.3 s 1.07 %. On those two logs the clock before (the rate fitted across the slips)
     gave 3.2 % and 6.5 %, and clean-clone runs of it 1.69, 1.85 and 4.17 %. Above 1 % it
     is a weakly excited combination (Izz_3 - Ixx_3 + Iyy_3 + ...), from the samples the
     catch-ups leave out (docs/identification.md, "What is not held")."""
@@ -681,7 +727,7 @@ def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, 
           f"{100 * rel.max():.2f} % ({np.array(base.names)[sig][int(rel.argmax())]})")
     assert sig.sum() >= 25 and np.median(rel) < 0.01, np.median(rel)
     # the 1 % is not held in every loaded run (the docstring): 2 % guards the clock (measured
-    # 0.38-1.03 % under held hosts, 3.2 and 6.5 % on the same logs with the rate fitted across slips)
+    # 0.38-1.07 % under held hosts, 3.2 and 6.5 % on the same logs with the rate fitted across slips)
     assert err.max() < 0.02, (err.max(), base.names[int(err.argmax())])
     assert (m["R"] >= 0.999).all(), m["R"]
     assert (m["rms_over_peak"] < 0.02).all(), m["rms_over_peak"]
