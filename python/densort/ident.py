@@ -599,9 +599,10 @@ def _on_stamps(stamp_us: np.ndarray, slot: np.ndarray, P: int, q: np.ndarray, ta
     stamp_us[k] on its own clock.
 
     Glitches. A stamp more than STAMP_OUTLIER_US off the line of its neighbours (s - n T
-    against its running median over 11 samples) is left out, and so is a sample whose
-    stamp does not increase on the one kept before it: a broken or hostile stamp neither
-    drops the rest of the run nor moves it.
+    against its running median over 11 samples, mirrored at the ends) is left out, and so
+    is a sample whose stamp does not increase on its predecessor: a broken or hostile
+    stamp neither drops the rest of the run nor moves it. Two or more in a row are a
+    disturbance: STAMP_GUARD slots around them are not steady.
 
     Segments. Between two samples whose stamps step as their slots do (within T/16),
     nobody slipped: the samples are T apart on the arm's own time. Where the step is off,
@@ -636,12 +637,15 @@ def _on_stamps(stamp_us: np.ndarray, slot: np.ndarray, P: int, q: np.ndarray, ta
     (against the last segment of at least 4 samples, so a glitch's pair of slips loses
     nothing), `catch_up` m more slots are left out after it (catch_up_cycles()).
     Measured on the emulated RC8 with its host held 6 ms every 1.7 s and 12 ms every
-    2.3 s, the worst base parameter: 3.2 -> 0.56 % and 6.5 -> 1.07 % against the one
+    2.3 s, the worst base parameter: 3.2 -> 0.65 % and 6.5 -> 1.00 % against the one
     rate and offset for the run (docs/identification.md).
 
     Returns (q, tau, kept, steady): the values at the slots, the samples kept, the
-    samples away from a slip; None when fewer than 8 samples carry a usable stamp, or
-    when more than MAX_SLIP_SHARE of the steps are slips (no clock): the slots alone."""
+    samples away from a slip; None when fewer than 8 samples carry a usable stamp (the
+    slots alone). When more than MAX_SLIP_SHARE of the steps are slips (adjacent ones
+    counted once), the stamps are not a clock: (q, tau, None, steady), the samples left
+    on their slots and only the steps T/2 or more off guarded (none, if those too are
+    more than MAX_SLIP_SHARE of the steps: no time in the stamps at all)."""
     from scipy.interpolate import CubicSpline
     from scipy.ndimage import median_filter
 
@@ -650,17 +654,36 @@ def _on_stamps(stamp_us: np.ndarray, slot: np.ndarray, P: int, q: np.ndarray, ta
     k = np.flatnonzero(keep)
     if len(k) < 8:
         return None  # no usable stamps: the engine's clock alone
+    nn = slot.astype(float)
     d = stamp_us[k].astype(float) - period_us * slot[k]
-    k = k[np.abs(d - median_filter(d, size=11, mode="nearest")) <= STAMP_OUTLIER_US]  # glitches out
+    glitch = np.abs(d - median_filter(d, size=11, mode="mirror")) > STAMP_OUTLIER_US  # mirror: the ends too
+    held = np.zeros(len(q), bool)  # around two or more glitches in a row: a disturbance, not steady
+    for g0, g1 in _runs_of(glitch):
+        if g1 - g0 >= 2:
+            held[(nn >= slot[k[g0]] - STAMP_GUARD) & (nn <= slot[k[g1 - 1]] + STAMP_GUARD)] = True
+    k = k[~glitch]
     if len(k) < 8:
         return None
-    k = k[np.r_[True, np.diff(stamp_us[k]) > 0]]  # a stamp that does not increase on its neighbour
+    k = k[np.r_[True, np.diff(stamp_us[k]) > 0]]  # a stamp that does not increase on its predecessor
     if len(k) < 8:
         return None
     s, n = stamp_us[k].astype(float), slot[k].astype(float)
     segs = _stamp_segments(s, n, period_us)
-    if len(segs) - 1 > MAX_SLIP_SHARE * (len(k) - 1):
-        return None  # the stamps do not step with the slots: not a clock
+    err = np.diff(s) - period_us * np.diff(n)  # each step's error [us]
+    events, i, cuts = 0, 0, [a0 - 1 for a0, _ in segs[1:]]  # the steps that slipped
+    while i < len(cuts):  # one sample a tick early or late slips twice, by errors that cancel: once
+        pair = i + 1 < len(cuts) and cuts[i + 1] == cuts[i] + 1 and abs(err[cuts[i]] + err[cuts[i + 1]]) <= period_us / 16
+        events, i = events + 1, i + (2 if pair else 1)
+    if events > MAX_SLIP_SHARE * (len(k) - 1):
+        # the stamps do not step with the slots: not a clock. The slots place the samples; the
+        # gross slips (a step T/2 or more off) are still guarded.
+        steady = np.ones(len(q), bool)
+        gross = np.flatnonzero(np.abs(err) >= period_us / 2)
+        if len(gross) <= MAX_SLIP_SHARE * (len(k) - 1):  # else no time at all in them: ignored
+            steady = ~held
+            for i in gross:
+                steady[(nn >= n[i] - STAMP_GUARD) & (nn <= n[i + 1] + STAMP_GUARD)] = False
+        return q, tau, None, steady
     num = den = 0.0
     for a0, b0 in segs:  # the rate: one slope, an offset per segment
         dn, ds = n[a0:b0] - n[a0:b0].mean(), s[a0:b0] - s[a0:b0].mean()
@@ -684,11 +707,11 @@ def _on_stamps(stamp_us: np.ndarray, slot: np.ndarray, P: int, q: np.ndarray, ta
         elif moved.any():
             i = i[~moved]  # too few to interpolate: those on their slot only
         kept[k[i]] = True
-    steady = np.ones(len(q), bool)
-    nn = slot.astype(float)
-    ref = offset[0]  # the offset of the last segment of at least 4 samples
+    steady = ~held
+    # the offset of the last segment of at least 4 samples (the first such, to start: not a glitch)
+    ref = next((offset[j] for j, (a0, b0) in enumerate(segs) if b0 - a0 >= 4), offset[0])
     for j, (a0, _) in enumerate(segs[1:], start=1):  # a slip between samples a0 - 1 and a0
-        lost_us = offset[j] - ref  # the controller's clock fell behind the slots by this much
+        lost_us = ref - offset[j]  # the controller's clock fell behind the slots by this much (its stamps stepped short)
         after = STAMP_GUARD + (int(np.ceil(catch_up * lost_us / period_us)) if lost_us > 0 else 0)
         steady[(nn >= n[a0 - 1] - STAMP_GUARD) & (nn <= n[a0] + after)] = False
         if segs[j][1] - segs[j][0] >= 4:
@@ -818,7 +841,9 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
         _, qd_e, _ = excitation.trajectory().evaluate(np.arange(0.0, excitation.period, 1e-3 * P))
         peak = float((np.abs(qd_e) / np.asarray(robot.qd_max)).max())
         placed_by = _on_stamps(stamps, ck, P, q_sel, tau_sel, catch_up_cycles(peak))
-    if placed_by is not None:
+    if placed_by is not None and placed_by[2] is None:  # stamps that are not a clock: gross slips guarded
+        steady, stamped = placed_by[3], 0
+    elif placed_by is not None:
         # the controller's own time stamp of each reply: its samples placed where they were taken
         q_sel, tau_sel, placed, steady = placed_by
         idx, ck = idx[placed], ck[placed]

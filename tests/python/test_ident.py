@@ -584,7 +584,7 @@ def test_stamps_of_a_controller_that_lost_time_neither_rescale_nor_shift_the_sam
     slips = int(st["cycle"].max() // 1370)  # inside the run, none near its ends
     _, qd_e, _ = e.trajectory().evaluate(np.arange(0.0, e.period, 8e-3))
     c = ident.catch_up_cycles(float((np.abs(qd_e) / vp.qd_max).max()))
-    guard = 2 * ident.STAMP_GUARD + 1 + int(np.ceil(c * 6 / 8))
+    guard = 2 * ident.STAMP_GUARD + 2 + int(np.ceil(c * 6 / 8))  # the two slots of the slip, and the catch-up
     assert b.unsteady == slips * guard, (b.unsteady, slips, guard)
     a.good = a.good & b.good  # the same samples left out: what differs is the clock alone
     da, db = ident.process(a), ident.process(b)
@@ -596,7 +596,7 @@ def test_stamps_of_a_controller_that_lost_time_neither_rescale_nor_shift_the_sam
     rng = np.random.default_rng(4)
     late = {f: np.asarray(v).copy() for f, v in sst.items()}
     fresh = np.flatnonzero(sst["drive_fresh"])
-    k = rng.choice(fresh[5:-5], len(fresh) // 2, replace=False)
+    k = rng.choice(fresh[5:-5], len(fresh) // 3, replace=False)  # a minority: the residue of the replies stays 0
     for f in ("drive_fresh", "q", "current_meas", "drive_stamp_us"):
         late[f][k + 1] = sst[f][k]
     late["drive_fresh"][k] = False
@@ -605,6 +605,29 @@ def test_stamps_of_a_controller_that_lost_time_neither_rescale_nor_shift_the_sam
     np.testing.assert_array_equal(c_.q, b.q)
     np.testing.assert_array_equal(c_.good, b.good)
 
+
+
+def test_the_catch_up_guard_follows_the_time_the_controller_lost():
+    """After a slip where the controller lost time (its stamps step short: its host held
+    it), the arm is behind the targets sent meanwhile, and catch_up m more slots per slave
+    cycle lost are not steady; where the engine lost time (the stamps step long) the arm
+    is not behind, and only STAMP_GUARD is. The first version counted the loss the other
+    way round (review). A glitch at the first sample loses nothing."""
+    K, G, T = 600, ident.STAMP_GUARD, 8000
+    slot = np.arange(K)
+    q = np.sin(np.linspace(0, 6, K))[:, None] * np.ones((1, 6))
+    for lose_ms, caught in ((6, True), (37, True), (-6, False)):
+        s = slot * T + 10**6
+        s[300:] -= lose_ms * 1000   # the controller's clock behind the slots by lose_ms from slot 300
+        _, _, kept, steady = ident._on_stamps(s.astype(np.int64), slot, 8, q, q, catch_up=6.5)
+        extra = int(np.ceil(6.5 * lose_ms / 8)) if caught else 0
+        gap = 1 if lose_ms < 8 else 2      # 37 ms: the first stamp after it steps back, and is left out
+        assert (~steady).sum() == 2 * G + gap + 1 + extra, (lose_ms, (~steady).sum(), 2 * G + gap + 1 + extra)
+        assert steady[:300 - G - 1].all() and steady[300 + gap + G + extra:].all()
+    s = slot * T + 10**6
+    s[0] -= 10**6                    # a first stamp a second off
+    _, _, kept, steady = ident._on_stamps(s.astype(np.int64), slot, 8, q, q, catch_up=6.5)
+    assert not kept[0] and kept[1:].all() and steady.all()
 
 def test_broken_stamps_are_left_out_or_the_slots_alone_place_the_samples(short, vp):
     """Stamps that are not a clock do not crash the placement, move the run or drop its
@@ -690,8 +713,8 @@ def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, 
     The worst base parameter is asserted within 2 %, not the 1 %: it is not within 1 % in
     every loaded run. Measured with this clock (the stamps' rate fitted within the segments
     between slips, docs/identification.md): 0.38 % on a quiet host, and with the emulator's
-    host held (--host-stall-every / --host-stall-ms) 6 ms every 1.7 s 0.56 %, 12 ms every
-    2.3 s 1.07 %. On those two logs the clock before (the rate fitted across the slips)
+    host held (--host-stall-every / --host-stall-ms) 6 ms every 1.7 s 0.65 %, 12 ms every
+    2.3 s 1.00 %. On those two logs the clock before (the rate fitted across the slips)
     gave 3.2 % and 6.5 %, and clean-clone runs of it 1.69, 1.85 and 4.17 %. Above 1 % it
     is a weakly excited combination (Izz_3 - Ixx_3 + Iyy_3 + ...), from the samples the
     catch-ups leave out (docs/identification.md, "What is not held")."""
@@ -727,7 +750,7 @@ def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, 
           f"{100 * rel.max():.2f} % ({np.array(base.names)[sig][int(rel.argmax())]})")
     assert sig.sum() >= 25 and np.median(rel) < 0.01, np.median(rel)
     # the 1 % is not held in every loaded run (the docstring): 2 % guards the clock (measured
-    # 0.38-1.07 % under held hosts, 3.2 and 6.5 % on the same logs with the rate fitted across slips)
+    # 0.38-1.00 % under held hosts, 3.2 and 6.5 % on the same logs with the rate fitted across slips)
     assert err.max() < 0.02, (err.max(), base.names[int(err.argmax())])
     assert (m["R"] >= 0.999).all(), m["R"]
     assert (m["rms_over_peak"] < 0.02).all(), m["rms_over_peak"]
