@@ -37,9 +37,9 @@ KEEP = os.environ.get("DENSORT_BENCH_KEEP", "")
 
 def fit_errors(data, vp, base, prior, truth):
     fit = ident.estimate(data, vp, base=base, prior=prior)
-    W = base.columns(ident.regressor_matrix(vp, data)).reshape(-1, base.rank)
-    err = ident.parameter_errors(fit.beta_sdp, truth, W, data.tau.ravel())
-    sig = ident.significant_parameters(truth, base.columns(ident.regressor_matrix(vp, data)), data.tau)
+    Wj = base.columns(ident.regressor_matrix(vp, data))  # the window-mean regressor: once
+    err = ident.parameter_errors(fit.beta_sdp, truth, Wj.reshape(-1, base.rank), data.tau.ravel())
+    sig = ident.significant_parameters(truth, Wj, data.tau)
     rel = np.abs(fit.beta_sdp - truth)[sig] / np.abs(truth[sig])
     return fit, err, float(np.median(rel))
 

@@ -35,7 +35,7 @@ DATA = Path(__file__).resolve().parent / "data" / "foxglove"
 NAMES = ("FrameTransforms", "JointStates", "Log")      # the ones densort writes
 
 _TIME = {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999}}
-_SPECIAL = {
+_WELL_KNOWN = {
     ".google.protobuf.Timestamp": {"type": "object", "title": "time", "properties": _TIME},
     ".google.protobuf.Duration": {"type": "object", "title": "duration", "properties": {
         "sec": {"type": "integer"}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999}}},
@@ -79,7 +79,7 @@ def _field(messages, enums, f) -> dict:
 
     t = f.type
     if t == F.TYPE_MESSAGE:
-        one = dict(_SPECIAL[f.type_name]) if f.type_name in _SPECIAL else _message(messages, enums, f.type_name)
+        one = dict(_WELL_KNOWN[f.type_name]) if f.type_name in _WELL_KNOWN else _message(messages, enums, f.type_name)
     elif t == F.TYPE_ENUM:
         e = enums[f.type_name]
         one = {"title": f.type_name[1:], "oneOf": [{"title": v.name, "const": v.number} for v in e.value]}

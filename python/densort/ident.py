@@ -582,12 +582,9 @@ def catch_up_cycles(peak_speed_fraction: float) -> float:
     return float(MAX_CATCH_UP_CYCLES) if room <= 0 else min(MAX_CATCH_UP_CYCLES, 1.3 * v / room)
 
 
-def _stamp_segments(s: np.ndarray, n: np.ndarray, period_us: float):
-    """(start, stop) index ranges of consecutive samples whose stamps s [us] step as their
-    slots n do, within T/16 per step (_on_stamps)."""
-    steady = np.abs(np.diff(s) - period_us * np.diff(n)) <= period_us / 16
-    cut = np.flatnonzero(~steady) + 1
-    return list(zip(np.r_[0, cut], np.r_[cut, len(s)]))
+def _not_steady(steady: np.ndarray, slots: np.ndarray, lo: float, hi: float) -> None:
+    """Mark, in place, the samples whose slot lies in [lo, hi] not steady (_on_stamps)."""
+    steady[(slots >= lo) & (slots <= hi)] = False
 
 
 def _on_stamps(stamp_us: np.ndarray, slot: np.ndarray, P: int, q: np.ndarray, tau: np.ndarray,
@@ -657,10 +654,10 @@ def _on_stamps(stamp_us: np.ndarray, slot: np.ndarray, P: int, q: np.ndarray, ta
     nn = slot.astype(float)
     d = stamp_us[k].astype(float) - period_us * slot[k]
     glitch = np.abs(d - median_filter(d, size=11, mode="mirror")) > STAMP_OUTLIER_US  # mirror: the ends too
-    held = np.zeros(len(q), bool)  # around two or more glitches in a row: a disturbance, not steady
+    calm = np.ones(len(q), bool)  # not around two or more glitches in a row (a disturbance)
     for g0, g1 in _runs_of(glitch):
         if g1 - g0 >= 2:
-            held[(nn >= slot[k[g0]] - STAMP_GUARD) & (nn <= slot[k[g1 - 1]] + STAMP_GUARD)] = True
+            _not_steady(calm, nn, slot[k[g0]] - STAMP_GUARD, slot[k[g1 - 1]] + STAMP_GUARD)
     k = k[~glitch]
     if len(k) < 8:
         return None
@@ -668,9 +665,10 @@ def _on_stamps(stamp_us: np.ndarray, slot: np.ndarray, P: int, q: np.ndarray, ta
     if len(k) < 8:
         return None
     s, n = stamp_us[k].astype(float), slot[k].astype(float)
-    segs = _stamp_segments(s, n, period_us)
-    err = np.diff(s) - period_us * np.diff(n)  # each step's error [us]
-    events, i, cuts = 0, 0, [a0 - 1 for a0, _ in segs[1:]]  # the steps that slipped
+    err = np.diff(s) - period_us * np.diff(n)  # each step's error [us] against its slots'
+    cuts = np.flatnonzero(np.abs(err) > period_us / 16)  # the steps that slipped
+    segs = list(zip(np.r_[0, cuts + 1], np.r_[cuts + 1, len(s)]))  # between slips: T apart on the arm's time
+    events, i = 0, 0
     while i < len(cuts):  # one sample a tick early or late slips twice, by errors that cancel: once
         pair = i + 1 < len(cuts) and cuts[i + 1] == cuts[i] + 1 and abs(err[cuts[i]] + err[cuts[i + 1]]) <= period_us / 16
         events, i = events + 1, i + (2 if pair else 1)
@@ -680,9 +678,9 @@ def _on_stamps(stamp_us: np.ndarray, slot: np.ndarray, P: int, q: np.ndarray, ta
         steady = np.ones(len(q), bool)
         gross = np.flatnonzero(np.abs(err) >= period_us / 2)
         if len(gross) <= MAX_SLIP_SHARE * (len(k) - 1):  # else no time at all in them: ignored
-            steady = ~held
+            steady = calm
             for i in gross:
-                steady[(nn >= n[i] - STAMP_GUARD) & (nn <= n[i + 1] + STAMP_GUARD)] = False
+                _not_steady(steady, nn, n[i] - STAMP_GUARD, n[i + 1] + STAMP_GUARD)
         return q, tau, None, steady
     num = den = 0.0
     for a0, b0 in segs:  # the rate: one slope, an offset per segment
@@ -707,13 +705,13 @@ def _on_stamps(stamp_us: np.ndarray, slot: np.ndarray, P: int, q: np.ndarray, ta
         elif moved.any():
             i = i[~moved]  # too few to interpolate: those on their slot only
         kept[k[i]] = True
-    steady = ~held
+    steady = calm
     # the offset of the last segment of at least 4 samples (the first such, to start: not a glitch)
     ref = next((offset[j] for j, (a0, b0) in enumerate(segs) if b0 - a0 >= 4), offset[0])
     for j, (a0, _) in enumerate(segs[1:], start=1):  # a slip between samples a0 - 1 and a0
         lost_us = ref - offset[j]  # the controller's clock fell behind the slots by this much (its stamps stepped short)
         after = STAMP_GUARD + (int(np.ceil(catch_up * lost_us / period_us)) if lost_us > 0 else 0)
-        steady[(nn >= n[a0 - 1] - STAMP_GUARD) & (nn <= n[a0] + after)] = False
+        _not_steady(steady, nn, n[a0 - 1] - STAMP_GUARD, n[a0] + after)
         if segs[j][1] - segs[j][0] >= 4:
             ref = offset[j]
     return q, tau, kept, steady
@@ -906,9 +904,8 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
         start_c = int(cyc[0]) + c0
         first_slot = -(-(start_c - r) // P)
         phase = np.arange(K) + int(ck[0]) - first_slot
-        unsteady = int((~steady).sum())
         run = _run_on_phase(q, tau, good, present, phase, e.periods, M // P, dt * P, source, path)
-        run.stamped, run.unsteady = stamped, unsteady
+        run.stamped, run.unsteady = stamped, int((~steady).sum())
         return run
     c0 = _excitation_start(q_ref, ref, tol, L)
     if c0 is None:
