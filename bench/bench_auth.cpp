@@ -64,8 +64,10 @@ int main(int argc, char** argv) {
   const double sign_ns = median_ns([&](int) { sink = out.status(s, *engine, 0).size() > 0; });
   const double plain_ns = median_ns([&](int) { sink = plain.status(s, *engine, 0).size() > 0; });
   densort::status_t probe;
-  std::printf("  status_t (%d bytes): encode + sign %0.0f ns, encode only %0.0f ns: signing at 1 kHz costs %.2f %% of one core\n",
-              probe.getEncodedSize(), sign_ns, plain_ns, (sign_ns - plain_ns) * 1000 / 1e9 * 100);
+  std::printf(
+      "  status_t (%d bytes): encode + sign %0.0f ns, encode only %0.0f ns: signing at 1 kHz costs %.2f %% of one "
+      "core\n",
+      probe.getEncodedSize(), sign_ns, plain_ns, (sign_ns - plain_ns) * 1000 / 1e9 * 100);
   // the whole receive path of a valid setpoint from the lease holder
   io::GateConfig gc;
   gc.key = key;
@@ -114,9 +116,10 @@ int main(int argc, char** argv) {
     buf[20] ^= 1;
     gate.handle(io::kSetpointChannel, buf.data(), buf.size(), mono_ms());
   });
-  std::printf("  Gate::handle, a valid setpoint from the holder (incl. its signing here and a loop step per 32): %0.0f ns\n",
-              gate_ns);
-  std::printf("  Gate::handle, a forged setpoint (refused at the MAC): %0.0f ns -> %0.0f forgeries/s per core\n", forge_ns,
-              1e9 / forge_ns);
+  std::printf(
+      "  Gate::handle, a valid setpoint from the holder (incl. its signing here and a loop step per 32): %0.0f ns\n",
+      gate_ns);
+  std::printf("  Gate::handle, a forged setpoint (refused at the MAC): %0.0f ns -> %0.0f forgeries/s per core\n",
+              forge_ns, 1e9 / forge_ns);
   return sink ? 0 : 0;
 }

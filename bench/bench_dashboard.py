@@ -14,6 +14,7 @@ latency and overruns (its last timing_t), and for B the dashboard's own count
 of received and missing status, the frames the page drew, and the CPU time of
 the dashboard and of the browser (all its processes), from /proc.
 """
+
 from __future__ import annotations
 
 import os
@@ -62,9 +63,17 @@ def browser():
     from selenium.webdriver.chrome.service import Service
 
     opts = webdriver.ChromeOptions()
-    for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--no-proxy-server",
-              "--disable-background-networking", "--disable-component-update", "--no-first-run",
-              "--window-size=1500,1250"):
+    for a in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        "--no-proxy-server",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--no-first-run",
+        "--window-size=1500,1250",
+    ):
         opts.add_argument(a)
     opts.binary_location = "/usr/bin/chromium"
     service = Service("/usr/bin/chromedriver")
@@ -73,8 +82,20 @@ def browser():
 
 def run(duration: float, with_page: bool) -> dict:
     exe = Path(sys.executable).parent / "densort-engine"
-    eng = subprocess.Popen([str(exe), "--config", str(densort.data_path("engine/thesis.yaml")), "--lcm-url", URL,
-                            "--realtime", "--duration", str(duration + 3)], stderr=subprocess.PIPE, text=True)
+    eng = subprocess.Popen(
+        [
+            str(exe),
+            "--config",
+            str(densort.data_path("engine/thesis.yaml")),
+            "--lcm-url",
+            URL,
+            "--realtime",
+            "--duration",
+            str(duration + 3),
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     from densort.lcmtypes import status_t
     from densort.udpm import Receiver
 
@@ -89,13 +110,18 @@ def run(duration: float, with_page: bool) -> dict:
             while not stop.is_set():
                 for _, d in rx.receive(0.05):
                     cycles.append(status_t.decode(d).cycle)
+
         th = threading.Thread(target=pump, daemon=True)
         th.start()
         dash = driver = None
         t0 = c.timing()
         if with_page:
-            dash = subprocess.Popen([sys.executable, "-m", "densort.cli", "dashboard", "--url", URL, "--port", "0"],
-                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            dash = subprocess.Popen(
+                [sys.executable, "-m", "densort.cli", "dashboard", "--url", URL, "--port", "0"],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
             m = re.search(r"(http://\S+)\?token=(\w+)", dash.stdout.readline())
             driver, service = browser()
             driver.get(m.group(1) + "?token=" + m.group(2))
@@ -116,19 +142,29 @@ def run(duration: float, with_page: bool) -> dict:
             driver.quit()
             dash.terminate()
             dash.wait(10)
-            out.update(dash_cpu=(cpu1[0] - cpu0[0]) / wall, browser_cpu=(cpu1[1] - cpu0[1]) / wall,
-                       fps=frames / wall, dash_received=totals["received"], dash_missing=totals["missing"])
+            out.update(
+                dash_cpu=(cpu1[0] - cpu0[0]) / wall,
+                browser_cpu=(cpu1[1] - cpu0[1]) / wall,
+                fps=frames / wall,
+                dash_received=totals["received"],
+                dash_missing=totals["missing"],
+            )
         stop.set()
         th.join(2)
     eng.send_signal(2)
     err = eng.communicate(timeout=15)[1]
     m = re.search(r"(\d+) status published, (\d+) dropped", err)
     cyc = np.array(cycles)
-    out.update(published=int(m.group(1)) if m else -1, dropped=int(m.group(2)) if m else -1,
-               sub_n=len(cyc), sub_gaps=int((np.diff(cyc) != 1).sum()),
-               sub_missing=int(np.clip(np.diff(cyc) - 1, 0, None).sum()),
-               rate=(s1.cycle - s0.cycle) / ((s1.utime - s0.utime) * 1e-6), timing=timing,
-               overruns=timing.overruns - (t0.overruns if t0 is not None else 0))
+    out.update(
+        published=int(m.group(1)) if m else -1,
+        dropped=int(m.group(2)) if m else -1,
+        sub_n=len(cyc),
+        sub_gaps=int((np.diff(cyc) != 1).sum()),
+        sub_missing=int(np.clip(np.diff(cyc) - 1, 0, None).sum()),
+        rate=(s1.cycle - s0.cycle) / ((s1.utime - s0.utime) * 1e-6),
+        timing=timing,
+        overruns=timing.overruns - (t0.overruns if t0 is not None else 0),
+    )
     return out
 
 
@@ -140,20 +176,28 @@ def main() -> int:
     a = run(DURATION, with_page=False)
     b = run(DURATION, with_page=True)
     rt = a["timing"].realtime
-    print(f"dashboard load on densort-engine: two {DURATION:.0f} s wall-clock runs at 1 kHz, SCHED_FIFO "
-          f"{'in effect' if rt else 'NOT permitted'}; A: engine + subscriber; B: A + densort dashboard + "
-          f"headless chromium with the page open")
-    print("| run | status published / dropped (engine) | subscriber gaps | cycles per engine second | overruns | "
-          "wake p50 / p99 / p99.9 / max [us] |")
+    print(
+        f"dashboard load on densort-engine: two {DURATION:.0f} s wall-clock runs at 1 kHz, SCHED_FIFO "
+        f"{'in effect' if rt else 'NOT permitted'}; A: engine + subscriber; B: A + densort dashboard + "
+        f"headless chromium with the page open"
+    )
+    print(
+        "| run | status published / dropped (engine) | subscriber gaps | cycles per engine second | overruns | "
+        "wake p50 / p99 / p99.9 / max [us] |"
+    )
     print("|---|---|---|---|---|---|")
     for name, r in (("A, no dashboard", a), ("B, dashboard + page", b)):
         t = r["timing"]
-        print(f"| {name} | {r['published']} / {r['dropped']} | {r['sub_gaps']} ({r['sub_missing']} missing) | "
-              f"{r['rate']:.0f} | {r['overruns']} | {t.wake_p50_us:.0f} / {t.wake_p99_us:.0f} / "
-              f"{t.wake_p999_us:.0f} / {t.wake_max_us:.0f} |")
-    print(f"  B: the dashboard received {b['dash_received']} status, {b['dash_missing']} missing; the page drew "
-          f"{b['fps']:.1f} frames/s; CPU: dashboard {100 * b['dash_cpu']:.1f} %, browser {100 * b['browser_cpu']:.1f} % "
-          f"of one core")
+        print(
+            f"| {name} | {r['published']} / {r['dropped']} | {r['sub_gaps']} ({r['sub_missing']} missing) | "
+            f"{r['rate']:.0f} | {r['overruns']} | {t.wake_p50_us:.0f} / {t.wake_p99_us:.0f} / "
+            f"{t.wake_p999_us:.0f} / {t.wake_max_us:.0f} |"
+        )
+    print(
+        f"  B: the dashboard received {b['dash_received']} status, {b['dash_missing']} missing; the page drew "
+        f"{b['fps']:.1f} frames/s; CPU: dashboard {100 * b['dash_cpu']:.1f} %, browser {100 * b['browser_cpu']:.1f} % "
+        f"of one core"
+    )
     p99a, p99b = a["timing"].wake_p99_us, b["timing"].wake_p99_us
     print(f"  wake-up p99 with / without the dashboard: {p99b:.0f} / {p99a:.0f} us ({p99b / max(p99a, 1e-9):.2f}x)")
     return 0

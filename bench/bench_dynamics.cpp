@@ -42,9 +42,12 @@ int main(int argc, char** argv) {
   std::uniform_real_distribution<double> u(-1, 1);
   constexpr int kStates = 64;
   std::vector<VectorJ> Q(kStates), QD(kStates), QDD(kStates);
-  std::vector<KDL::JntArray> kq(kStates, KDL::JntArray(n)), kqd(kStates, KDL::JntArray(n)), kqdd(kStates, KDL::JntArray(n));
+  std::vector<KDL::JntArray> kq(kStates, KDL::JntArray(n)), kqd(kStates, KDL::JntArray(n)),
+      kqdd(kStates, KDL::JntArray(n));
   for (int s = 0; s < kStates; ++s) {
-    Q[s] = VectorJ(n); QD[s] = VectorJ(n); QDD[s] = VectorJ(n);
+    Q[s] = VectorJ(n);
+    QD[s] = VectorJ(n);
+    QDD[s] = VectorJ(n);
     for (int i = 0; i < n; ++i) {
       Q[s](i) = kq[s](i) = 0.5 * (model.drive[i].q_min + model.drive[i].q_max) + u(g);
       QD[s](i) = kqd[s](i) = u(g);
@@ -59,12 +62,30 @@ int main(int argc, char** argv) {
   KDL::JntArray kout(n);
   KDL::JntSpaceInertiaMatrix kM(n);
 
-  const double kdl_rne = median_ns([&](int k) { kdl_id.CartToJnt(kq[k % kStates], kqd[k % kStates], kqdd[k % kStates], f_ext, kout); g_sink += kout(0); });
-  const double kdl_mass = median_ns([&](int k) { kdl_dp.JntToMass(kq[k % kStates], kM); g_sink += kM(0, 0); });
-  const double id = median_ns([&](int k) { d.inverse_dynamics(Q[k % kStates], QD[k % kStates], QDD[k % kStates], out); g_sink += out(0); });
-  const double mm = median_ns([&](int k) { d.mass_matrix(Q[k % kStates], M); g_sink += M(0, 0); });
-  const double gr = median_ns([&](int k) { d.gravity(Q[k % kStates], out); g_sink += out(0); });
-  const double fd = median_ns([&](int k) { d.forward_dynamics(Q[k % kStates], QD[k % kStates], QDD[k % kStates], out); g_sink += out(0); });
+  const double kdl_rne = median_ns([&](int k) {
+    kdl_id.CartToJnt(kq[k % kStates], kqd[k % kStates], kqdd[k % kStates], f_ext, kout);
+    g_sink += kout(0);
+  });
+  const double kdl_mass = median_ns([&](int k) {
+    kdl_dp.JntToMass(kq[k % kStates], kM);
+    g_sink += kM(0, 0);
+  });
+  const double id = median_ns([&](int k) {
+    d.inverse_dynamics(Q[k % kStates], QD[k % kStates], QDD[k % kStates], out);
+    g_sink += out(0);
+  });
+  const double mm = median_ns([&](int k) {
+    d.mass_matrix(Q[k % kStates], M);
+    g_sink += M(0, 0);
+  });
+  const double gr = median_ns([&](int k) {
+    d.gravity(Q[k % kStates], out);
+    g_sink += out(0);
+  });
+  const double fd = median_ns([&](int k) {
+    d.forward_dynamics(Q[k % kStates], QD[k % kStates], QDD[k % kStates], out);
+    g_sink += out(0);
+  });
 
   std::printf("densort dynamics benchmark, VP6242 (6 joints), median of 41 x 2000 calls, ns/call\n");
   std::printf("%-34s %9s %12s\n", "call", "ns", "vs KDL RNE");

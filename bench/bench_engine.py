@@ -13,6 +13,7 @@ inside a private network namespace: `tools/bench engine`.
     signed): the same gap count and latency, so the cost of authentication is
     a ratio within one benchmark run (issue 12).
 """
+
 from __future__ import annotations
 
 import os
@@ -52,21 +53,34 @@ def cyclictest_hist(text: str):
     def pct(p):
         i = np.searchsorted(cum, p)
         return float(us[i]) if i < len(us) else float("inf")
-    return {"p50": pct(0.5), "p99": pct(0.99), "p999": pct(0.999), "max": float(mx.group(1)) if mx else float("nan"),
-            "samples": int(total)}
+
+    return {
+        "p50": pct(0.5),
+        "p99": pct(0.99),
+        "p999": pct(0.999),
+        "max": float(mx.group(1)) if mx else float("nan"),
+        "samples": int(total),
+    }
 
 
 def engine_run(duration: float, insecure: bool, with_cyclictest: bool):
     # another build's engine (bench/compare_revision.sh): DENSORT_ENGINE_BIN and its own DENSORT_ENGINE_CONFIG
     exe = os.environ.get("DENSORT_ENGINE_BIN") or Path(sys.executable).parent / "densort-engine"
     config = os.environ.get("DENSORT_ENGINE_CONFIG") or densort.data_path("engine/thesis.yaml")
-    eng = subprocess.Popen([str(exe), "--config", str(config), "--lcm-url", URL,
-                            "--realtime", "--duration", str(duration + 2), "--quiet"] + (["--insecure"] if insecure else []),
-                           stderr=subprocess.PIPE, text=True)
+    eng = subprocess.Popen(
+        [str(exe), "--config", str(config), "--lcm-url", URL, "--realtime", "--duration", str(duration + 2), "--quiet"]
+        + (["--insecure"] if insecure else []),
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     ct = None
     if with_cyclictest:
-        ct = subprocess.Popen(["cyclictest", "-m", "-p", "80", "-i", "1000", "-h", "200000", "-q",
-                               "-D", f"{int(duration)}s"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        ct = subprocess.Popen(
+            ["cyclictest", "-m", "-p", "80", "-i", "1000", "-h", "200000", "-q", "-D", f"{int(duration)}s"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
     with Client(URL, timeout=10.0, insecure=insecure) as c:
         c.status()
         # (2a) a separate subscriber (our strict udpm receiver) records every cycle counter
@@ -81,6 +95,7 @@ def engine_run(duration: float, insecure: bool, with_cyclictest: bool):
             while not sub_stop.is_set():
                 for _, d in rx.receive(0.05):
                     cycles.append(status_t.decode(d).cycle)
+
         pump_thread = threading.Thread(target=pump, daemon=True)
         pump_thread.start()
         # (2b) setpoint latency
@@ -105,8 +120,14 @@ def engine_run(duration: float, insecure: bool, with_cyclictest: bool):
     eng.send_signal(signal.SIGINT)
     eng.wait(10)
     cyc = np.array(cycles)
-    return dict(timing=timing, gaps=int((np.diff(cyc) != 1).sum()), n=len(cyc),
-                span=int(cyc[-1] - cyc[0] + 1) if len(cyc) else 0, lat=np.array(lat) * 1e-3, ct=ct_out)
+    return dict(
+        timing=timing,
+        gaps=int((np.diff(cyc) != 1).sum()),
+        n=len(cyc),
+        span=int(cyc[-1] - cyc[0] + 1) if len(cyc) else 0,
+        lat=np.array(lat) * 1e-3,
+        ct=ct_out,
+    )
 
 
 def main() -> int:
@@ -117,22 +138,32 @@ def main() -> int:
     a = engine_run(DURATION, insecure=False, with_cyclictest=True)
     b = engine_run(DURATION, insecure=True, with_cyclictest=False)
     timing, ctl = a["timing"], cyclictest_hist(a["ct"])
-    print(f"densort-engine wall-clock run, {DURATION:.0f} s, 1 kHz, SCHED_FIFO 80 {'in effect' if timing.realtime else 'NOT permitted'}; "
-          f"cyclictest -p 80 -i 1000 alongside; authenticated")
-    print(f"  engine wake-up latency [us]: p50 {timing.wake_p50_us:.0f}, p99 {timing.wake_p99_us:.0f}, "
-          f"p99.9 {timing.wake_p999_us:.0f}, max {timing.wake_max_us:.0f}")
-    print(f"  cyclictest latency [us]:     p50 {ctl['p50']:.0f}, p99 {ctl['p99']:.0f}, p99.9 {ctl['p999']:.0f}, "
-          f"max {ctl['max']:.0f} ({ctl['samples']} samples)")
+    print(
+        f"densort-engine wall-clock run, {DURATION:.0f} s, 1 kHz, SCHED_FIFO 80 {'in effect' if timing.realtime else 'NOT permitted'}; "
+        f"cyclictest -p 80 -i 1000 alongside; authenticated"
+    )
+    print(
+        f"  engine wake-up latency [us]: p50 {timing.wake_p50_us:.0f}, p99 {timing.wake_p99_us:.0f}, "
+        f"p99.9 {timing.wake_p999_us:.0f}, max {timing.wake_max_us:.0f}"
+    )
+    print(
+        f"  cyclictest latency [us]:     p50 {ctl['p50']:.0f}, p99 {ctl['p99']:.0f}, p99.9 {ctl['p999']:.0f}, "
+        f"max {ctl['max']:.0f} ({ctl['samples']} samples)"
+    )
     ratio = timing.wake_p999_us / ctl["p999"] if np.isfinite(ctl["p999"]) and ctl["p999"] > 0 else float("nan")
     print(f"  engine p99.9 / cyclictest p99.9 = {ratio:.2f} (target <= 1.5: {'met' if ratio <= 1.5 else 'NOT met'})")
-    print(f"  engine compute per cycle [us]: p50 {timing.compute_p50_us:.0f}, p99 {timing.compute_p99_us:.0f}, "
-          f"max {timing.compute_max_us:.0f}; overruns {timing.overruns} of {timing.cycles} cycles; "
-          f"status dropped by the engine {timing.status_dropped}")
+    print(
+        f"  engine compute per cycle [us]: p50 {timing.compute_p50_us:.0f}, p99 {timing.compute_p99_us:.0f}, "
+        f"max {timing.compute_max_us:.0f}; overruns {timing.overruns} of {timing.cycles} cycles; "
+        f"status dropped by the engine {timing.status_dropped}"
+    )
     for name, r in (("authenticated", a), ("--insecure", b)):
         lat = r["lat"]
-        print(f"  {name:>13}: subscriber {r['n']} status over {r['span']} cycles, {r['gaps']} gaps "
-              f"(target 0: {'met' if r['gaps'] == 0 else 'NOT met'}); setpoint sent -> applied [ms]: "
-              f"p50 {np.percentile(lat, 50):.2f}, p99 {np.percentile(lat, 99):.2f}, max {lat.max():.2f} ({len(lat)})")
+        print(
+            f"  {name:>13}: subscriber {r['n']} status over {r['span']} cycles, {r['gaps']} gaps "
+            f"(target 0: {'met' if r['gaps'] == 0 else 'NOT met'}); setpoint sent -> applied [ms]: "
+            f"p50 {np.percentile(lat, 50):.2f}, p99 {np.percentile(lat, 99):.2f}, max {lat.max():.2f} ({len(lat)})"
+        )
     p99a, p99b = np.percentile(a["lat"], 99), np.percentile(b["lat"], 99)
     print(f"  authentication's cost on the p99 latency: {p99a:.2f} vs {p99b:.2f} ms ({p99a / p99b:.2f}x)")
     return 0

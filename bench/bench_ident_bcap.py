@@ -14,6 +14,7 @@ the sampling explain). Run: tools/bench ident-bcap (about 5 min). Environment:
                           (--host-stall-every / --host-stall-ms), as a loaded machine does
   DENSORT_BENCH_KEEP      a folder to copy the two logs to
 """
+
 from __future__ import annotations
 
 import os
@@ -57,21 +58,27 @@ def main() -> int:
     if STALL:
         every, ms = STALL.split(",")
         extra = ("--host-stall-every", every, "--host-stall-ms", ms)
-    print(f"identification over b-CAP on an emulated RC8: {PERIODS} periods of {exc.period:g} s, "
-          f"1 mA readback, emulator host held: {STALL or 'no'}")
+    print(
+        f"identification over b-CAP on an emulated RC8: {PERIODS} periods of {exc.period:g} s, "
+        f"1 mA readback, emulator host held: {STALL or 'no'}"
+    )
     procs = Procs()
     try:
         with tempfile.TemporaryDirectory() as d:
             tmp = Path(d)
-            log, stats = bcap_rc8_identification_run(procs, tmp, exc, "ident", QUANTUM, extra,
-                                                     timeout=60 + PERIODS * exc.period)
+            log, stats = bcap_rc8_identification_run(
+                procs, tmp, exc, "ident", QUANTUM, extra, timeout=60 + PERIODS * exc.period
+            )
             hlog, hstats = bcap_rc8_identification_run(procs, tmp, held, "held", QUANTUM, extra)
             if KEEP:  # the logs, for a refit
                 import shutil
+
                 for f in (log, hlog):
                     shutil.copy(f, Path(KEEP) / f.name)
-            print(f"  emulator: {stats['stall_steps']} stall steps (held-out run {hstats['stall_steps']}), "
-                  f"speed errors {stats['speed_errors']}, error 0x{stats['error']:08x}")
+            print(
+                f"  emulator: {stats['stall_steps']} stall steps (held-out run {hstats['stall_steps']}), "
+                f"speed errors {stats['speed_errors']}, error 0x{stats['error']:08x}"
+            )
             hrun = ident.read_run(hlog, held, vp, allow_gaps=True)
             hdata = ident.process(hrun)
             print("| periods in the fit | worst base parameter | median of those that matter | left out beside slips |")
@@ -87,19 +94,26 @@ def main() -> int:
                     print(f"| {k} | {ex} | | |")
                     break
                 fit, err, med = fit_errors(ident.process(run), vp, base, prior, truth)
-                print(f"| {k} | {100 * err.max():.3f} % ({base.names[int(err.argmax())][:28]}) | {100 * med:.3f} % "
-                      f"| {run.unsteady} |")
+                print(
+                    f"| {k} | {100 * err.max():.3f} % ({base.names[int(err.argmax())][:28]}) | {100 * med:.3f} % "
+                    f"| {run.unsteady} |"
+                )
             if fit is not None:
                 m = ident.torque_metrics(ident.predict(fit.robot, hdata), hdata.tau)
-                print(f"  held out (the last fit above): R {m['R'].round(6)}, "
-                      f"RMS / peak {(100 * m['rms_over_peak']).round(3)} %")
+                print(
+                    f"  held out (the last fit above): R {m['R'].round(6)}, "
+                    f"RMS / peak {(100 * m['rms_over_peak']).round(3)} %"
+                )
     finally:
         procs.close()
-    st = ident.status_from_simulation(ident.run_in_process(exc, "thesis_noise"), vp, current_readback=True,
-                                      current_quantum=QUANTUM, sample_cycles=8)
+    st = ident.status_from_simulation(
+        ident.run_in_process(exc, "thesis_noise"), vp, current_readback=True, current_quantum=QUANTUM, sample_cycles=8
+    )
     _, err_q, med_q = fit_errors(ident.process(ident.run_from_status(st, exc, vp)), vp, base, prior, truth)
-    print(f"  in-process at 8 ms, the same quantum, {PERIODS} periods: worst {100 * err_q.max():.3f} % "
-          f"({base.names[int(err_q.argmax())][:28]}), median {100 * med_q:.3f} %")
+    print(
+        f"  in-process at 8 ms, the same quantum, {PERIODS} periods: worst {100 * err_q.max():.3f} % "
+        f"({base.names[int(err_q.argmax())][:28]}), median {100 * med_q:.3f} %"
+    )
     return 0
 
 

@@ -1,6 +1,7 @@
 """Benchmark (not a test): LMI design time (cvxpy + Clarabel), thesis PID gains.
 Six per-joint problems, and the coupled 18-state problem; median of 7 after one
 warm-up (which compiles the parametrised problem once). Run: tools/bench lmi"""
+
 import time
 
 import numpy as np

@@ -43,13 +43,26 @@ int main(int argc, char** argv) {
       QDD[s](i) = 3 * u(g);
     }
   VectorJ out(6);
-  const double t_nn = median_ns([&](int k) { nn->tau(Q[k % 64], QD[k % 64], QDD[k % 64], out); g_sink += out(0); });
-  const double t_th = median_ns([&](int k) { th->tau(Q[k % 64], QD[k % 64], QDD[k % 64], out); g_sink += out(0); });
-  const double t_mlp = median_ns([&](int k) { mlp->tau(Q[k % 64], QD[k % 64], QDD[k % 64], out); g_sink += out(0); });
-  const double t_id = median_ns([&](int k) { dyn.inverse_dynamics(Q[k % 64], QD[k % 64], QDD[k % 64], out); g_sink += out(0); });
+  const double t_nn = median_ns([&](int k) {
+    nn->tau(Q[k % 64], QD[k % 64], QDD[k % 64], out);
+    g_sink += out(0);
+  });
+  const double t_th = median_ns([&](int k) {
+    th->tau(Q[k % 64], QD[k % 64], QDD[k % 64], out);
+    g_sink += out(0);
+  });
+  const double t_mlp = median_ns([&](int k) {
+    mlp->tau(Q[k % 64], QD[k % 64], QDD[k % 64], out);
+    g_sink += out(0);
+  });
+  const double t_id = median_ns([&](int k) {
+    dyn.inverse_dynamics(Q[k % 64], QD[k % 64], QDD[k % 64], out);
+    g_sink += out(0);
+  });
   std::printf("NN inference per cycle, median of 41 x 2000 calls:\n");
-  std::printf("  default network (%zu parameters): %.0f ns (target <= 5000 ns: %s), %.1fx one inverse_dynamics (%.0f ns)\n",
-              nn->parameter_count(), t_nn, t_nn <= 5000 ? "met" : "NOT met", t_nn / t_id, t_id);
+  std::printf(
+      "  default network (%zu parameters): %.0f ns (target <= 5000 ns: %s), %.1fx one inverse_dynamics (%.0f ns)\n",
+      nn->parameter_count(), t_nn, t_nn <= 5000 ? "met" : "NOT met", t_nn / t_id, t_id);
   std::printf("  plain MLP, the previous default (%zu parameters): %.0f ns\n", mlp->parameter_count(), t_mlp);
   std::printf("  dissertation's two nets (%zu parameters): %.0f ns\n", th->parameter_count(), t_th);
   return 0;

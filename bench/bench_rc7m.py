@@ -12,6 +12,7 @@ a DURATION-s run (default 20) holding then moving, logged with lcm-logger:
 Each drive is measured with the engine and the emulator pinned to one CPU
 (as the tests run them) and unpinned (each on its own vCPU).
 """
+
 from __future__ import annotations
 
 import os
@@ -44,9 +45,13 @@ def run(kind: str, transport: str, pin: bool, tmp: Path):
         if log_path.exists():
             log_path.unlink()
         logger = P.logger(log_path)
-        emu, sport, bport = P.emulator(cfg, extra=["--realtime", "--watchdog-ms", "100"], pin=pin,
-                                       stream=transport if kind == "stream" else "off",
-                                       bcap=transport if kind == "bcap" else "off")
+        emu, sport, bport = P.emulator(
+            cfg,
+            extra=["--realtime", "--watchdog-ms", "100"],
+            pin=pin,
+            stream=transport if kind == "stream" else "off",
+            bcap=transport if kind == "bcap" else "off",
+        )
         port = sport if kind == "stream" else bport
         eng = P.engine(cfg, extra=["--drive", f"{kind}+{transport}://127.0.0.1:{port}", "--realtime"], pin=pin)
         c = EngineClient(URL, timeout=5.0)
@@ -70,24 +75,35 @@ def run(kind: str, transport: str, pin: bool, tmp: Path):
     rtt = st["drive_rtt_us"][fresh]
     rtt = rtt[rtt > 0]
     return {
-        "cycles": len(fresh), "fresh": fresh.mean(), "p50": np.percentile(rtt, 50), "p99": np.percentile(rtt, 99),
-        "max": rtt.max(), "lost": int(st["drive_lost"][-1]), "missed": int(st["drive_missed"][-1]),
-        "resends": int(st["drive_resends"][-1]), "state": int(final.state), "fault": int(final.fault_code),
+        "cycles": len(fresh),
+        "fresh": fresh.mean(),
+        "p50": np.percentile(rtt, 50),
+        "p99": np.percentile(rtt, 99),
+        "max": rtt.max(),
+        "lost": int(st["drive_lost"][-1]),
+        "missed": int(st["drive_missed"][-1]),
+        "resends": int(st["drive_resends"][-1]),
+        "state": int(final.state),
+        "fault": int(final.fault_code),
     }
 
 
 def main():
     print(f"RC7M drives, loopback, {DURATION:.0f} s each, moves of 45 deg in 2 s back and forth")
-    print("| drive | pinned to one CPU | cycles | fresh share | round trip p50 / p99 / max [us] | lost | missed | end state |")
+    print(
+        "| drive | pinned to one CPU | cycles | fresh share | round trip p50 / p99 / max [us] | lost | missed | end state |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as d:
         for kind, transport in (("stream", "udp"), ("stream", "tcp"), ("bcap", "udp")):
-            for pin in ((True, False) if PIN else (False,)):
+            for pin in (True, False) if PIN else (False,):
                 r = run(kind, transport, pin, Path(d))
                 state = {1: "HOLDING", 2: "TRACKING", 4: f"FAULT {r['fault']}"}.get(r["state"], str(r["state"]))
-                print(f"| {kind} {transport} | {'yes' if pin else 'no'} | {r['cycles']} | {r['fresh']:.4f} | "
-                      f"{r['p50']:.0f} / {r['p99']:.0f} / {r['max']:.0f} | {r['lost']} | {r['missed']} | {state} |",
-                      flush=True)
+                print(
+                    f"| {kind} {transport} | {'yes' if pin else 'no'} | {r['cycles']} | {r['fresh']:.4f} | "
+                    f"{r['p50']:.0f} / {r['p99']:.0f} / {r['max']:.0f} | {r['lost']} | {r['missed']} | {state} |",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

@@ -95,9 +95,11 @@ int main(int argc, char** argv) {
       worst = std::max(worst, std::abs(r.peak[j] - ref.peak[j]) / ref.peak[j]);
       worst = std::max(worst, std::abs(p10[j] - ref10[j]) / ref10[j]);
     }
-    std::printf("  %-36s %6.0fx real time (min %.0fx, max %.0fx), %.2fx the reference; largest peak change (2 s and 10 s moves) %.3f %%"
-                " (target <= 1 %%: %s)\n",
-                v.name, r.median, r.lo, r.hi, r.median / ref.median, 100.0 * worst, worst <= 0.01 ? "met" : "NOT met");
+    std::printf(
+        "  %-36s %6.0fx real time (min %.0fx, max %.0fx), %.2fx the reference; largest peak change (2 s and 10 s "
+        "moves) %.3f %%"
+        " (target <= 1 %%: %s)\n",
+        v.name, r.median, r.lo, r.hi, r.median / ref.median, 100.0 * worst, worst <= 0.01 ? "met" : "NOT met");
   }
   return 0;
 }

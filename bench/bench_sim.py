@@ -3,6 +3,7 @@ batch call (densort._core.Simulation.run, GIL released), thesis scenario,
 CT + PID + VS at 1 kHz. If roboticstoolbox-python is importable, the same
 closed loop (its rne for the controller, its fdyn-free RK4 via accel) is timed
 in the same run for a ratio. Run: tools/bench sim"""
+
 import time
 
 import numpy as np
@@ -32,9 +33,11 @@ def rtb_rate(seconds=0.2, sub=2):
     from roboticstoolbox import ERobot
 
     robot = ERobot.URDF(  # deprecated alias, kept for older rtb versions
-        str(densort.data_path("vp6242.urdf")))
+        str(densort.data_path("vp6242.urdf"))
+    )
     n = 6
-    q = np.radians([0, 0, 90, 0, 0, 0]); qd = np.zeros(n)
+    q = np.radians([0, 0, 90, 0, 0, 0])
+    qd = np.zeros(n)
     dt = 1e-3
     steps = int(seconds / dt)
     t0 = time.perf_counter()
@@ -43,8 +46,10 @@ def rtb_rate(seconds=0.2, sub=2):
         tau = robot.rne(q, qd, u)
         h = dt / sub
         for _ in range(sub):
+
             def f(x, v):
                 return v, robot.accel(x, v, tau)
+
             k1q, k1v = f(q, qd)
             k2q, k2v = f(q + h / 2 * k1q, qd + h / 2 * k1v)
             k3q, k3v = f(q + h / 2 * k2q, qd + h / 2 * k2v)
@@ -56,11 +61,15 @@ def rtb_rate(seconds=0.2, sub=2):
 
 if __name__ == "__main__":
     r, sub = densort_rate()
-    print(f"Python batch call Simulation.run, thesis scenario, CT+PID+VS, {sub} RK4 sub-steps: "
-          f"median {r:.0f}x real time; target >= 100x: {'met' if r >= 100 else 'NOT met'}")
+    print(
+        f"Python batch call Simulation.run, thesis scenario, CT+PID+VS, {sub} RK4 sub-steps: "
+        f"median {r:.0f}x real time; target >= 100x: {'met' if r >= 100 else 'NOT met'}"
+    )
     try:
         rr = rtb_rate(sub=sub)
-        print(f"roboticstoolbox-python, same closed loop (rne + RK4 on accel): {rr:.2f}x real time; "
-              f"densort / rtb = {r / rr:.0f}")
+        print(
+            f"roboticstoolbox-python, same closed loop (rne + RK4 on accel): {rr:.2f}x real time; "
+            f"densort / rtb = {r / rr:.0f}"
+        )
     except ImportError as e:
         print(f"roboticstoolbox-python not importable here ({e}); no ratio")

@@ -6,6 +6,7 @@ does not show ESTOP within 3 s: counted once for the single datagram, and again
 if Client.estop() (which re-sends every 50 ms until confirmed) does not get it
 there either. Run inside a private network namespace:
 `tools/bench stops` (DENSORT_BENCH_TRIALS, DENSORT_BENCH_BURST override)."""
+
 from __future__ import annotations
 
 import os
@@ -30,8 +31,11 @@ def main() -> int:
         return 2
     auth.ensure_key()
     exe = Path(sys.executable).parent / "densort-engine"
-    eng = subprocess.Popen([str(exe), "--config", str(densort.data_path("engine/thesis.yaml")), "--lcm-url", URL,
-                            "--quiet"], stderr=subprocess.PIPE, text=True)
+    eng = subprocess.Popen(
+        [str(exe), "--config", str(densort.data_path("engine/thesis.yaml")), "--lcm-url", URL, "--quiet"],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     lost, single_lost, unanswered, latency, lease_lost = 0, 0, 0, [], 0
     t_start = time.monotonic()
     with Client(URL, timeout=10.0) as c:
@@ -48,7 +52,7 @@ def main() -> int:
                 c.wait_for(lambda st: st.state == 5, 3.0)
                 latency.append(time.monotonic() - t0)
             except Exception:
-                single_lost += 1    # the one datagram did not make it: the client's own protocol re-sends
+                single_lost += 1  # the one datagram did not make it: the client's own protocol re-sends
                 try:
                     c.estop(timeout=3.0)
                     c.wait_for(lambda st: st.state == 5, 3.0)
@@ -62,8 +66,11 @@ def main() -> int:
                 c.reset()
             except Exception as e:  # diagnose, then carry on with a fresh lease
                 st = c.status()
-                print(f"  trial {trial}: {e}; status lease_holder {st.lease_holder} (me {c.client_id}), "
-                      f"lease_left {st.lease_left_ms:.0f} ms, state {st.state}", flush=True)
+                print(
+                    f"  trial {trial}: {e}; status lease_holder {st.lease_holder} (me {c.client_id}), "
+                    f"lease_left {st.lease_left_ms:.0f} ms, state {st.state}",
+                    flush=True,
+                )
                 lease_lost += 1
                 c._holding = False
                 c.acquire()
@@ -73,13 +80,16 @@ def main() -> int:
     eng.terminate()
     eng.wait(10)
     import numpy as np
+
     lat = np.array(latency) * 1e3
-    print(f"stops after bursts: {TRIALS} trials of {BURST} HOLD/RESUME + one ESTOP datagram: the single datagram's "
-          f"stop lost {single_lost} times; stops lost with the client's re-send (Client.estop) {lost} "
-          f"(target 0: {'met' if lost == 0 else 'NOT met'}); {unanswered} replies not received; "
-          f"ESTOP seen in status after p50 {np.percentile(lat, 50):.1f} ms, p99 {np.percentile(lat, 99):.1f} ms, "
-          f"max {lat.max():.1f} ms (from the end of the burst); the holder's lease ran out {lease_lost} times; "
-          f"{time.monotonic() - t_start:.0f} s")
+    print(
+        f"stops after bursts: {TRIALS} trials of {BURST} HOLD/RESUME + one ESTOP datagram: the single datagram's "
+        f"stop lost {single_lost} times; stops lost with the client's re-send (Client.estop) {lost} "
+        f"(target 0: {'met' if lost == 0 else 'NOT met'}); {unanswered} replies not received; "
+        f"ESTOP seen in status after p50 {np.percentile(lat, 50):.1f} ms, p99 {np.percentile(lat, 99):.1f} ms, "
+        f"max {lat.max():.1f} ms (from the end of the burst); the holder's lease ran out {lease_lost} times; "
+        f"{time.monotonic() - t_start:.0f} s"
+    )
     return 0 if lost == 0 else 1
 
 

@@ -14,6 +14,7 @@
 
 Environment: DENSORT_BENCH_RUNS (default 120), DENSORT_BENCH_CPUS (default 2).
 """
+
 from __future__ import annotations
 
 import copy
@@ -60,11 +61,15 @@ def main() -> int:
     peaks_ref = np.array([ref[3][f"peak_deg_{j}"] for j in range(1, 7)])
     peaks_fast = np.array([fast[3][f"peak_deg_{j}"] for j in range(1, 7)])
     change = float(np.max(np.abs(peaks_fast - peaks_ref) / peaks_ref))
-    print(f"(1) one run, the real engine in-process, certified VS, thesis moves ({ref[3]['sim_s']:.1f} s simulated), "
-          f"median of {REPS}:")
+    print(
+        f"(1) one run, the real engine in-process, certified VS, thesis moves ({ref[3]['sim_s']:.1f} s simulated), "
+        f"median of {REPS}:"
+    )
     print(f"    RK4, 2 sub-steps:                  {ref[0]:6.0f}x real time (min {ref[1]:.0f}, max {ref[2]:.0f})")
-    print(f"    RK4 frozen rigid body, 1 sub-step: {fast[0]:6.0f}x real time (min {fast[1]:.0f}, max {fast[2]:.0f}); "
-          f"{fast[0] / ref[0]:.2f}x; largest peak-error change {100 * change:.3f} % (target <= 1 %)")
+    print(
+        f"    RK4 frozen rigid body, 1 sub-step: {fast[0]:6.0f}x real time (min {fast[1]:.0f}, max {fast[2]:.0f}); "
+        f"{fast[0] / ref[0]:.2f}x; largest peak-error change {100 * change:.3f} % (target <= 1 %)"
+    )
     import ray
 
     ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
@@ -77,8 +82,10 @@ def main() -> int:
     finally:
         ray.shutdown()
     run_s = fast[3]["wall_s"]
-    print(f"(2) Ray per-task overhead (empty task, 1 CPU, {N_EMPTY} tasks): {1e3 * per_task:.2f} ms per task "
-          f"= {100 * per_task / run_s:.2f} % of one run ({run_s:.3f} s)")
+    print(
+        f"(2) Ray per-task overhead (empty task, 1 CPU, {N_EMPTY} tasks): {1e3 * per_task:.2f} ms per task "
+        f"= {100 * per_task / run_s:.2f} % of one run ({run_s:.3f} s)"
+    )
     s = copy.deepcopy(spec)
     s.scenarios = max(1, RUNS // len(s.controllers))
     runs = sw.all_runs(s)
@@ -88,10 +95,10 @@ def main() -> int:
     loop_cpu_rate = len(rows) / (time.process_time() - c0)
     ray.init(num_cpus=CPUS, include_dashboard=False, log_to_driver=False)
     try:
-        with tempfile.TemporaryDirectory() as d:   # warm-up: Ray starts its workers
+        with tempfile.TemporaryDirectory() as d:  # warm-up: Ray starts its workers
             warm = copy.deepcopy(s)
             warm.name = "warmup"
-            sw.run_sweep(warm, d, runs=sw.all_runs(warm)[:2 * CPUS], batch=1, progress=False)
+            sw.run_sweep(warm, d, runs=sw.all_runs(warm)[: 2 * CPUS], batch=1, progress=False)
         with tempfile.TemporaryDirectory() as d:
             res = sw.run_sweep(s, d, progress=False)
             size = (Path(d) / "results.parquet").stat().st_size
@@ -100,14 +107,20 @@ def main() -> int:
         ray.shutdown()
     ray_rate = res["rows"] / res["wall_s"]
     ray_cpu_rate = t.num_rows / float(np.sum(t.column("cpu_s").to_numpy()))
-    print(f"(3) {len(runs)} runs of the thesis spec: plain loop in one process {loop_rate:.2f} runs/s (1 core); "
-          f"Ray {res['cpus']} CPUs, batch {res['batch']}: {ray_rate:.2f} runs/s = {ray_rate / res['cpus']:.2f} runs/s "
-          f"per core ({ray_rate / res['cpus'] / loop_rate:.2f}x the loop per core; workers started before)")
-    print(f"    per CPU second actually spent (the machine is shared: a 'CPU' is less than a core): loop "
-          f"{loop_cpu_rate:.2f} runs per CPU s, Ray workers {ray_cpu_rate:.2f} runs per CPU s "
-          f"({ray_cpu_rate / loop_cpu_rate:.2f}x; the task's own work, without Ray's {1e3 * per_task:.2f} ms per task)")
-    print(f"(4) Parquet table: {size} bytes for {t.num_rows} rows x {t.num_columns} columns = "
-          f"{size / t.num_rows:.0f} bytes per row")
+    print(
+        f"(3) {len(runs)} runs of the thesis spec: plain loop in one process {loop_rate:.2f} runs/s (1 core); "
+        f"Ray {res['cpus']} CPUs, batch {res['batch']}: {ray_rate:.2f} runs/s = {ray_rate / res['cpus']:.2f} runs/s "
+        f"per core ({ray_rate / res['cpus'] / loop_rate:.2f}x the loop per core; workers started before)"
+    )
+    print(
+        f"    per CPU second actually spent (the machine is shared: a 'CPU' is less than a core): loop "
+        f"{loop_cpu_rate:.2f} runs per CPU s, Ray workers {ray_cpu_rate:.2f} runs per CPU s "
+        f"({ray_cpu_rate / loop_cpu_rate:.2f}x; the task's own work, without Ray's {1e3 * per_task:.2f} ms per task)"
+    )
+    print(
+        f"(4) Parquet table: {size} bytes for {t.num_rows} rows x {t.num_columns} columns = "
+        f"{size / t.num_rows:.0f} bytes per row"
+    )
     return 0
 
 

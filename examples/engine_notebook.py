@@ -31,7 +31,7 @@ out_dir.mkdir(parents=True, exist_ok=True)
 # a quintic (§2.4) of 2 s; `move` runs the loop until it is done.
 eng = densort.Engine("engine/thesis.yaml")
 print(eng)
-target = [30, 20, 110, 10, 30, 0]            # degrees
+target = [30, 20, 110, 10, 30, 0]  # degrees
 home = [0, 0, 90, 0, 0, 0]
 
 
@@ -51,7 +51,9 @@ print(f"CT + PID:      peak |q - q_ref| per joint {ct_pid.round(2)} deg")
 # later the lag CT + PID left is gone, and the same move back tracks far better.
 eng.select_controller("ctpid_vs")
 eng.run(1.0)
-print(f"1 s after the switch: |q - q_ref| max {np.degrees(np.abs(eng.status()['q'] - eng.status()['q_ref'])).max():.2f} deg")
+print(
+    f"1 s after the switch: |q - q_ref| max {np.degrees(np.abs(eng.status()['q'] - eng.status()['q_ref'])).max():.2f} deg"
+)
 eng.log(clear=True)
 eng.move(home, 2.0, degrees=True)
 ct_pid_vs = peak_error(eng.log())
@@ -77,7 +79,7 @@ eng.run(0.8)
 eng.estop()
 eng.run(0.5)
 print(f"after ESTOP: state {eng.state}, fault {int(eng.status()['fault_code'])}")
-log = eng.log()                              # since the controller switch
+log = eng.log()  # since the controller switch
 eng.close()
 
 # %% [markdown]

@@ -25,7 +25,8 @@ void bind_auth(py::module_& m) {
         auth::sign(kk, prefix, reinterpret_cast<const std::uint8_t*>(d.data()), d.size(), out);
         return py::bytes(reinterpret_cast<const char*>(out), sizeof out);
       },
-      py::arg("key"), py::arg("prefix"), py::arg("data"), "HMAC-SHA-256(key, prefix || 0x00 || data) (densort/auth.hpp)");
+      py::arg("key"), py::arg("prefix"), py::arg("data"),
+      "HMAC-SHA-256(key, prefix || 0x00 || data) (densort/auth.hpp)");
   m.def(
       "auth_load_key",
       [](const std::string& path) {
@@ -36,16 +37,22 @@ void bind_auth(py::module_& m) {
   m.def("auth_default_key_path", &auth::default_key_path);
   // The reason codes and supervisor states, defined once in densort/supervisor.hpp;
   // densort.reasons mirrors them from here, as tables and as enum.IntEnum types.
-  m.def("reason_table", [] {
-    std::vector<std::tuple<int, std::string, std::string>> t;
-    for (Reason r : kAllReasons) t.emplace_back(static_cast<int>(r), name(r), to_string(r));
-    return t;
-  }, "(code, name, text) of every reason code (densort/supervisor.hpp).");
-  m.def("state_table", [] {
-    std::vector<std::tuple<int, std::string>> t;
-    for (SupervisorState s : kAllStates) t.emplace_back(static_cast<int>(s), to_string(s));
-    return t;
-  }, "(code, name) of every supervisor state (densort/supervisor.hpp).");
+  m.def(
+      "reason_table",
+      [] {
+        std::vector<std::tuple<int, std::string, std::string>> t;
+        for (Reason r : kAllReasons) t.emplace_back(static_cast<int>(r), name(r), to_string(r));
+        return t;
+      },
+      "(code, name, text) of every reason code (densort/supervisor.hpp).");
+  m.def(
+      "state_table",
+      [] {
+        std::vector<std::tuple<int, std::string>> t;
+        for (SupervisorState s : kAllStates) t.emplace_back(static_cast<int>(s), to_string(s));
+        return t;
+      },
+      "(code, name) of every supervisor state (densort/supervisor.hpp).");
   {
     py::native_enum<SupervisorState> e(m, "SupervisorState", "enum.IntEnum",
                                        "The supervisor's states (status_t.state; densort/supervisor.hpp).");
@@ -53,8 +60,9 @@ void bind_auth(py::module_& m) {
     e.finalize();
   }
   {
-    py::native_enum<Reason> e(m, "Reason", "enum.IntEnum",
-                              "Reason codes of refusals (last_refusal) and faults (fault_code); densort/supervisor.hpp.");
+    py::native_enum<Reason> e(
+        m, "Reason", "enum.IntEnum",
+        "Reason codes of refusals (last_refusal) and faults (fault_code); densort/supervisor.hpp.");
     for (Reason r : kAllReasons) {
       std::string upper = name(r);
       for (char& c : upper) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));

@@ -9,9 +9,9 @@
 
 #include "bind_util.hpp"
 #include "densort/controller.hpp"
-#include "densort/registry.hpp"
 #include "densort/engine.hpp"
 #include "densort/neural_model.hpp"
+#include "densort/registry.hpp"
 #include "densort/scenario.hpp"
 #include "densort/simulation.hpp"
 #include "densort/trajectory.hpp"
@@ -34,11 +34,22 @@ py::dict log_to_dict(const SimulationLog& L, int n) {
   py::array_t<double> t(L.steps);
   std::copy(L.t.begin(), L.t.begin() + L.steps, t.mutable_data());
   d["t"] = t;
-  const std::pair<const char*, const std::vector<double>*> fields[] = {
-      {"q", &L.q}, {"qd", &L.qd}, {"qdd", &L.qdd}, {"q_meas", &L.q_meas}, {"qd_est", &L.qd_est}, {"q_ref", &L.q_ref},
-      {"qd_ref", &L.qd_ref}, {"qdd_ref", &L.qdd_ref}, {"tau_cmd", &L.tau_cmd}, {"tau_applied", &L.tau_applied},
-      {"tau_model", &L.tau_model}, {"tau_error", &L.tau_error}, {"e", &L.e}, {"eps", &L.eps}, {"Y", &L.Y},
-      {"current", &L.current}};
+  const std::pair<const char*, const std::vector<double>*> fields[] = {{"q", &L.q},
+                                                                       {"qd", &L.qd},
+                                                                       {"qdd", &L.qdd},
+                                                                       {"q_meas", &L.q_meas},
+                                                                       {"qd_est", &L.qd_est},
+                                                                       {"q_ref", &L.q_ref},
+                                                                       {"qd_ref", &L.qd_ref},
+                                                                       {"qdd_ref", &L.qdd_ref},
+                                                                       {"tau_cmd", &L.tau_cmd},
+                                                                       {"tau_applied", &L.tau_applied},
+                                                                       {"tau_model", &L.tau_model},
+                                                                       {"tau_error", &L.tau_error},
+                                                                       {"e", &L.e},
+                                                                       {"eps", &L.eps},
+                                                                       {"Y", &L.Y},
+                                                                       {"current", &L.current}};
   for (const auto& f : fields) d[f.first] = rows(*f.second, L.steps, n);
   py::array_t<bool> sat(L.steps), fault(L.steps);
   for (int k = 0; k < L.steps; ++k) {
@@ -97,7 +108,8 @@ py::tuple vs_state(const VsGains& g) {
                         std::string(to_string(g.injection)));
 }
 VsGains vs_from_state(const py::tuple& t) {
-  if (t.size() != 7) throw py::value_error("VsGains: expected (f_eps, f_e, f_ed, alpha, beta, boundary_layer, injection)");
+  if (t.size() != 7)
+    throw py::value_error("VsGains: expected (f_eps, f_e, f_ed, alpha, beta, boundary_layer, injection)");
   const int n = static_cast<int>(py::len(t[0]));
   if (n < 1 || n > kMaxJoints) throw py::value_error("VsGains: 1..6 joints");
   VsGains g;
@@ -138,7 +150,8 @@ void bind_control(py::module_& m) {
       .value("ACTUAL", ModelPoint::kActual, "model evaluated at the measured state (default)")
       .value("DESIRED", ModelPoint::kDesired, "model evaluated at the desired state (Fig. 3.7)");
 
-  py::class_<QuinticTrajectory>(m, "QuinticTrajectory", "Quintic reference generator, C² on retargets (dissertation §2.4, App. B).")
+  py::class_<QuinticTrajectory>(m, "QuinticTrajectory",
+                                "Quintic reference generator, C² on retargets (dissertation §2.4, App. B).")
       .def(py::init([](const Vec& lo, const Vec& hi) {
              auto a = py::array_t<double>::ensure(lo.obj);
              if (!a) throw py::value_error("q_min: expected an array");
@@ -148,14 +161,16 @@ void bind_control(py::module_& m) {
            }),
            py::arg("q_min"), py::arg("q_max"))
       .def(
-          "reset", [](QuinticTrajectory& t, const Vec& q) { t.reset(to_vector(q, "q", static_cast<int>(t.q().size()))); },
+          "reset",
+          [](QuinticTrajectory& t, const Vec& q) { t.reset(to_vector(q, "q", static_cast<int>(t.q().size()))); },
           py::arg("q"))
       .def(
           "set_target",
           [](QuinticTrajectory& t, const Vec& q, double T) {
             const int n = static_cast<int>(t.q().size());
             auto a = py::array_t<double, py::array::forcecast>::ensure(q.obj);
-            if (!a || a.ndim() != 1 || a.shape(0) != n) throw py::value_error("target: " + std::string(to_string(TargetError::kWrongSize)));
+            if (!a || a.ndim() != 1 || a.shape(0) != n)
+              throw py::value_error("target: " + std::string(to_string(TargetError::kWrongSize)));
             const TargetError e = t.set_target(to_vector(q, "target", n, true), T);
             if (e != TargetError::kNone) throw py::value_error(std::string("target refused: ") + to_string(e));
           },
@@ -190,7 +205,10 @@ void bind_control(py::module_& m) {
 
   py::class_<VelocityEstimator>(m, "VelocityEstimator", "Filtered finite difference of encoder positions.")
       .def(py::init<int, double, int>(), py::arg("dof"), py::arg("cutoff_hz") = 100.0, py::arg("order") = 2)
-      .def("reset", [](VelocityEstimator& v, const Vec& q) { v.reset(to_vector(q, "q", static_cast<int>(v.qd().size()))); }, py::arg("q"))
+      .def(
+          "reset",
+          [](VelocityEstimator& v, const Vec& q) { v.reset(to_vector(q, "q", static_cast<int>(v.qd().size()))); },
+          py::arg("q"))
       .def(
           "update",
           [](VelocityEstimator& v, const Vec& q, double dt) {
@@ -200,8 +218,8 @@ void bind_control(py::module_& m) {
       .def_property_readonly("cutoff_hz", &VelocityEstimator::cutoff_hz);
 
   py::class_<PidGains>(m, "PidGains", "Diagonal PID gains of (3.5).")
-      .def(py::init([](const std::optional<Vec>& kp, const std::optional<Vec>& kv, const std::optional<Vec>& ki, int dof,
-                       bool force) {
+      .def(py::init([](const std::optional<Vec>& kp, const std::optional<Vec>& kv, const std::optional<Vec>& ki,
+                       int dof, bool force) {
              if (dof < 1 || dof > kMaxJoints) throw py::value_error("dof: 1..6 joints");
              PidGains g = PidGains::thesis(dof);
              g.kp = opt_vec(kp, "kp", dof, g.kp);
@@ -211,10 +229,14 @@ void bind_control(py::module_& m) {
              return g;
            }),
            py::arg("kp") = py::none(), py::arg("kv") = py::none(), py::arg("ki") = py::none(), py::arg("dof") = 6,
-           py::arg("force") = false, "Defaults: the dissertation's Kp = Kv = 80, Ki = 4. Refuses gains failing (3.21) unless force.")
-      .def_property_readonly("kp", [](const PidGains& g) { return out(g.kp); }, "[1/s^2]")
-      .def_property_readonly("kv", [](const PidGains& g) { return out(g.kv); }, "[1/s]")
-      .def_property_readonly("ki", [](const PidGains& g) { return out(g.ki); }, "[1/s^3]")
+           py::arg("force") = false,
+           "Defaults: the dissertation's Kp = Kv = 80, Ki = 4. Refuses gains failing (3.21) unless force.")
+      .def_property_readonly(
+          "kp", [](const PidGains& g) { return out(g.kp); }, "[1/s^2]")
+      .def_property_readonly(
+          "kv", [](const PidGains& g) { return out(g.kv); }, "[1/s]")
+      .def_property_readonly(
+          "ki", [](const PidGains& g) { return out(g.ki); }, "[1/s^3]")
       .def_property_readonly("dof", [](const PidGains& g) { return static_cast<int>(g.kp.size()); })
       .def("__repr__",
            [](const PidGains& g) {
@@ -228,8 +250,7 @@ void bind_control(py::module_& m) {
                        double boundary_layer, int dof, const std::string& injection) {
              if (dof < 1 || dof > kMaxJoints) throw py::value_error("dof: 1..6 joints");
              VsGains g = VsGains::thesis();
-             if (injection == "model")
-               g.injection = VsInjection::kModel;
+             if (injection == "model") g.injection = VsInjection::kModel;
              else if (injection != "torque")
                throw py::value_error("injection: expected 'model' (inside M_hat, certified) or 'torque' (§7.2), got '" +
                                      injection + "'");
@@ -268,16 +289,17 @@ void bind_control(py::module_& m) {
            "Defaults: the dissertation's F (7.1), alpha (7.2), beta, delta = 1e-13 (App. E) and its torque injection "
            "(§7.2). injection='model' puts v = -alpha Y - beta sgn(Y) inside M_hat (alpha [1/s], beta [rad/s^2]): "
            "the certified law of docs/lmi.md.")
-      .def_property_readonly("F", [](const VsGains& g) {
-        py::array_t<double> a({static_cast<int>(g.f_e.size()), 3});
-        auto r = a.mutable_unchecked<2>();
-        for (int i = 0; i < g.f_e.size(); ++i) {
-          r(i, 0) = g.f_eps(i);
-          r(i, 1) = g.f_e(i);
-          r(i, 2) = g.f_ed(i);
-        }
-        return a;
-      })
+      .def_property_readonly("F",
+                             [](const VsGains& g) {
+                               py::array_t<double> a({static_cast<int>(g.f_e.size()), 3});
+                               auto r = a.mutable_unchecked<2>();
+                               for (int i = 0; i < g.f_e.size(); ++i) {
+                                 r(i, 0) = g.f_eps(i);
+                                 r(i, 1) = g.f_e(i);
+                                 r(i, 2) = g.f_ed(i);
+                               }
+                               return a;
+                             })
       .def_property_readonly("alpha", [](const VsGains& g) { return out(g.alpha); })
       .def_property_readonly("beta", [](const VsGains& g) { return out(g.beta); })
       .def_property_readonly("dof", [](const VsGains& g) { return static_cast<int>(g.alpha.size()); })
@@ -293,8 +315,9 @@ void bind_control(py::module_& m) {
            })
       .def(py::pickle(&vs_state, &vs_from_state))
       .def_readonly("boundary_layer", &VsGains::boundary_layer)
-      .def_property_readonly("injection", [](const VsGains& g) { return std::string(to_string(g.injection)); },
-                             "'model' (inside M_hat) or 'torque' (the dissertation's §7.2)");
+      .def_property_readonly(
+          "injection", [](const VsGains& g) { return std::string(to_string(g.injection)); },
+          "'model' (inside M_hat) or 'torque' (the dissertation's §7.2)");
 
   m.def(
       "load_gains",
@@ -308,13 +331,14 @@ void bind_control(py::module_& m) {
       py::arg("path"), py::arg("dof") = 6, "Read a gains YAML file: (PidGains, VsGains, force).");
 
   py::class_<Controller, std::unique_ptr<Controller>>(m, "Controller",
-                                                       "A control law of the registry with a rigid-body model.")
-      .def(py::init([](ControllerKind kind, const RobotModel& model, const PidGains& pid, const VsGains& vs, ModelPoint point,
-                       bool force) {
-             return make_controller(kind, LawArgs{std::make_shared<RigidBodyInverseModel>(model), pid, vs, point, force});
+                                                      "A control law of the registry with a rigid-body model.")
+      .def(py::init([](ControllerKind kind, const RobotModel& model, const PidGains& pid, const VsGains& vs,
+                       ModelPoint point, bool force) {
+             return make_controller(kind,
+                                    LawArgs{std::make_shared<RigidBodyInverseModel>(model), pid, vs, point, force});
            }),
-           py::arg("kind"), py::arg("model"), py::arg("pid"), py::arg("vs"), py::arg_v("point", ModelPoint::kActual, "ModelPoint.ACTUAL"),
-           py::arg("force") = false)
+           py::arg("kind"), py::arg("model"), py::arg("pid"), py::arg("vs"),
+           py::arg_v("point", ModelPoint::kActual, "ModelPoint.ACTUAL"), py::arg("force") = false)
       .def("reset", &Controller::reset)
       .def_property_readonly("kind", &Controller::kind)
       .def_property_readonly("name", [](const Controller& c) { return std::string(to_string(c.kind())); })
@@ -350,16 +374,22 @@ void bind_control(py::module_& m) {
       .def_readonly("quantise", &Scenario::quantise)
       .def_readonly("velocity_cutoff_hz", &Scenario::velocity_cutoff_hz)
       .def_readonly("delay_cycles", &Scenario::delay_cycles)
-      .def_property_readonly("integrator", [](const Scenario& s) {
-        return s.integrator == Integrator::kRk4 ? "rk4" : s.integrator == Integrator::kRk4FrozenInertia ? "rk4_frozen_inertia" : "rk4_frozen_rigid_body"; })
+      .def_property_readonly("integrator",
+                             [](const Scenario& s) {
+                               return s.integrator == Integrator::kRk4                ? "rk4"
+                                      : s.integrator == Integrator::kRk4FrozenInertia ? "rk4_frozen_inertia"
+                                                                                      : "rk4_frozen_rigid_body";
+                             })
       .def_readonly("encoder_noise_counts", &Scenario::encoder_noise)
       .def_readonly("dt", &Scenario::dt);
   m.def("load_scenario", &load_scenario, py::arg("path"), "Read a scenario YAML; errors name the file and field.");
 
   py::class_<Simulation>(m, "Simulation", "Lock-step closed loop: SimDrive plant + the 1 kHz ControlCycle.")
-      .def(py::init<const Scenario&, ControllerKind, const PidGains&, const VsGains&, ModelPoint, bool, const std::string&>(),
-           py::arg("scenario"), py::arg("kind"), py::arg("pid"), py::arg("vs"), py::arg_v("point", ModelPoint::kActual, "ModelPoint.ACTUAL"),
-           py::arg("force") = false, py::arg("network") = "")
+      .def(py::init<const Scenario&, ControllerKind, const PidGains&, const VsGains&, ModelPoint, bool,
+                    const std::string&>(),
+           py::arg("scenario"), py::arg("kind"), py::arg("pid"), py::arg("vs"),
+           py::arg_v("point", ModelPoint::kActual, "ModelPoint.ACTUAL"), py::arg("force") = false,
+           py::arg("network") = "")
       .def(
           "reset",
           [](Simulation& s, const Vec& q_true, const Vec& q_ref) {
@@ -396,7 +426,8 @@ void bind_control(py::module_& m) {
             s.set_excitation(nullptr, 0.0);
             return log_to_dict(L, n);
           },
-          py::arg("setpoints"), py::arg("duration"), py::arg("excitation") = py::none(), py::arg("excitation_start") = 0.0,
+          py::arg("setpoints"), py::arg("duration"), py::arg("excitation") = py::none(),
+          py::arg("excitation_start") = 0.0,
           "Run lock-step (GIL released). setpoints: [(t [s], q [rad], duration [s])]. Returns a dict of arrays.")
       .def_property(
           "half_step_prediction", [](Simulation& s) { return s.cycle().controller().half_step_prediction(); },
@@ -406,7 +437,8 @@ void bind_control(py::module_& m) {
           "stop_impacts", [](Simulation& s) { return s.plant().stop_impacts(); },
           "impacts of the plant's joints on their hard stops since reset (docs/model.md)")
       .def_property_readonly(
-          "stops", [](Simulation& s) { return py::make_tuple(to_numpy(s.plant().stop_min()), to_numpy(s.plant().stop_max())); },
+          "stops",
+          [](Simulation& s) { return py::make_tuple(to_numpy(s.plant().stop_min()), to_numpy(s.plant().stop_max())); },
           "the plant's hard stops (q_min, q_max) [rad]");
 
   m.def(
@@ -414,9 +446,10 @@ void bind_control(py::module_& m) {
       "Raise ValueError naming the field if densort-engine would refuse this config.");
 
   py::class_<NeuralInverseModel, std::unique_ptr<NeuralInverseModel>>(
-      m, "NeuralInverseModel", "A learned f_hat(q, qd, qdd) from a densort-nn weight file, as the 1 kHz loop evaluates it.")
-      .def(py::init([](const std::string& path, int dof) { return NeuralInverseModel::load(path, dof); }), py::arg("path"),
-           py::arg("dof") = 6)
+      m, "NeuralInverseModel",
+      "A learned f_hat(q, qd, qdd) from a densort-nn weight file, as the 1 kHz loop evaluates it.")
+      .def(py::init([](const std::string& path, int dof) { return NeuralInverseModel::load(path, dof); }),
+           py::arg("path"), py::arg("dof") = 6)
       .def_property_readonly("parameter_count", &NeuralInverseModel::parameter_count)
       .def(
           "tau",

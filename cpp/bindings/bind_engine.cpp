@@ -119,7 +119,8 @@ void bind_engine(py::module_& m) {
                  throw std::invalid_argument("scenario '" + scenario + "' has another joint count than the config");
              }
              if (clock != "virtual" && clock != "wall") throw py::value_error("clock: 'virtual' or 'wall'");
-             return std::make_unique<LocalEngine>(c, clock == "wall" ? ClockKind::kWall : ClockKind::kVirtual, realtime);
+             return std::make_unique<LocalEngine>(c, clock == "wall" ? ClockKind::kWall : ClockKind::kVirtual,
+                                                  realtime);
            }),
            py::arg("config"), py::arg("clock") = "virtual", py::arg("realtime") = false, py::arg("scenario") = "",
            py::arg("drive") = "")
@@ -152,7 +153,8 @@ void bind_engine(py::module_& m) {
             if (!got) return std::nullopt;
             return reply_to_dict(r);
           },
-          py::arg("seq"), py::arg("max_cycles") = 1000, "The reply to request seq (running the loop until it comes), or None.")
+          py::arg("seq"), py::arg("max_cycles") = 1000,
+          "The reply to request seq (running the loop until it comes), or None.")
       .def(
           "step",
           [](LocalEngine& e, std::int64_t n) {
@@ -160,8 +162,9 @@ void bind_engine(py::module_& m) {
             e.step(n);
           },
           py::arg("cycles"), "Virtual clock: run this many cycles; wall clock: wait as many periods.")
-      .def("take_status", [](LocalEngine& e) { return samples_to_dict(e.take_status(), e.engine().dof()); },
-           "Status samples since the last call, as {status_t field: array}.")
+      .def(
+          "take_status", [](LocalEngine& e) { return samples_to_dict(e.take_status(), e.engine().dof()); },
+          "Status samples since the last call, as {status_t field: array}.")
       .def("latest", [](LocalEngine& e) { return samples_to_dict({e.latest()}, e.engine().dof()); })
       .def("close", &LocalEngine::close, "The safe stop (FAULT 25, final) and the end of the loop.");
 }

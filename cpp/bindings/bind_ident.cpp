@@ -115,8 +115,9 @@ void bind_ident(py::module_& m) {
       py::arg("model"),
       "(joint_origins, flange): ^{i-1}T_i at q_i = 0 (joint i turns about its local z) and ^nT_flange, 4x4 each.");
 
-  py::class_<ExcitationTrajectory>(m, "ExcitationTrajectory",
-                                   "Periodic Fourier-series excitation (Swevers et al. 1997), at rest at each period's ends.")
+  py::class_<ExcitationTrajectory>(
+      m, "ExcitationTrajectory",
+      "Periodic Fourier-series excitation (Swevers et al. 1997), at rest at each period's ends.")
       .def(py::init([](const Vec& q0, const Mat& a, const Mat& b, double f, int periods) {
              const Eigen::MatrixXd A = to_matrix(a, "a"), B = to_matrix(b, "b");
              if (A.rows() < 1 || A.rows() > kMaxJoints || A.cols() > ExcitationTrajectory::kMaxHarmonics ||
@@ -157,7 +158,8 @@ void bind_ident(py::module_& m) {
           "check_limits",
           [](const ExcitationTrajectory& e, const Vec& lo, const Vec& hi, const Vec& vmax, double dt) {
             const int n = e.dof();
-            return e.check_limits(to_vector(lo, "q_min", n), to_vector(hi, "q_max", n), to_vector(vmax, "qd_max", n), dt);
+            return e.check_limits(to_vector(lo, "q_min", n), to_vector(hi, "q_max", n), to_vector(vmax, "qd_max", n),
+                                  dt);
           },
           py::arg("q_min"), py::arg("q_max"), py::arg("qd_max"), py::arg("dt") = 1e-3,
           "'' if one period stays within the limits, else what leaves them.");

@@ -58,20 +58,21 @@ std::string model_table(const RobotModel& r) {
   for (int i = 0; i < r.n; ++i) {
     const JointDrive& d = r.drive[i];
     s += format("%2d  %-11.11s  %s  %7.1f %6.1f  %14.1f  %13.2f  %9.4f  %5.1f\n", i + 1, d.name.c_str(),
-                frame_text(r.joint_origin[i]).c_str(), d.q_min * kDeg, d.q_max * kDeg, d.qd_max * kDeg,
-                d.torque_max(), r.link[i].m, d.gear_ratio);
+                frame_text(r.joint_origin[i]).c_str(), d.q_min * kDeg, d.q_max * kDeg, d.qd_max * kDeg, d.torque_max(),
+                r.link[i].m, d.gear_ratio);
   }
   s += format("    flange       %s  (in frame %d)\n", frame_text(r.flange).c_str(), r.n);
-  s += format("    gravity      (%.4g, %.4g, %.4g) m/s^2 in the base frame", r.gravity.x(), r.gravity.y(), r.gravity.z());
+  s += format("    gravity      (%.4g, %.4g, %.4g) m/s^2 in the base frame", r.gravity.x(), r.gravity.y(),
+              r.gravity.z());
   return s;
 }
 
 std::string body_text(const RigidBody& b) {
   const Matrix3& I = b.I_c;
-  return format("RigidBody(mass=%.6g kg, com=[%.6g, %.6g, %.6g] m, inertia=[[%.6g, %.6g, %.6g], [%.6g, %.6g, %.6g], "
-                "[%.6g, %.6g, %.6g]] kg m^2)",
-                b.m, b.c.x(), b.c.y(), b.c.z(), I(0, 0), I(0, 1), I(0, 2), I(1, 0), I(1, 1), I(1, 2), I(2, 0), I(2, 1),
-                I(2, 2));
+  return format(
+      "RigidBody(mass=%.6g kg, com=[%.6g, %.6g, %.6g] m, inertia=[[%.6g, %.6g, %.6g], [%.6g, %.6g, %.6g], "
+      "[%.6g, %.6g, %.6g]] kg m^2)",
+      b.m, b.c.x(), b.c.y(), b.c.z(), I(0, 0), I(0, 1), I(0, 2), I(1, 0), I(1, 1), I(1, 2), I(2, 0), I(2, 1), I(2, 2));
 }
 
 // ----------------------------------------------------------------- pickling
@@ -91,8 +92,9 @@ RigidBody body_from_state(const py::handle& t, const std::string& what) {
   return b;
 }
 
-#define DENSORT_DRIVE_FIELDS(X)                                                                                       \
-  X(gear_ratio) X(torque_constant) X(encoder_counts_per_deg) X(rotor_inertia) X(viscous_friction) X(coulomb_friction) \
+#define DENSORT_DRIVE_FIELDS(X)                                                                         \
+  X(gear_ratio)                                                                                         \
+  X(torque_constant) X(encoder_counts_per_deg) X(rotor_inertia) X(viscous_friction) X(coulomb_friction) \
       X(coulomb_smoothing) X(q_min) X(q_max) X(qd_max) X(qdd_max) X(current_max)
 
 py::dict drive_state(const JointDrive& d) {
@@ -197,8 +199,8 @@ py::object workspace(py::object self) {
 // The API before issue 13, when densort.vp6242() returned a Dynamics: the
 // methods answer on a RobotModel, warning.
 constexpr const char* kDeprecatedMethods[] = {
-    "inverse_dynamics", "mass_matrix",       "coriolis",      "gravity",        "friction",
-    "nonlinear_effects", "forward_dynamics", "forward_kinematics", "set_payload", "mass_matrix_batch",
+    "inverse_dynamics",       "mass_matrix",      "coriolis",           "gravity",     "friction",
+    "nonlinear_effects",      "forward_dynamics", "forward_kinematics", "set_payload", "mass_matrix_batch",
     "nonlinear_effects_batch"};
 
 }  // namespace
@@ -220,7 +222,8 @@ void bind_model(py::module_& m) {
       .def("__repr__", &body_text)
       .def(py::pickle(&body_state, [](const py::tuple& t) { return body_from_state(t, "unpickled body"); }));
 
-  py::class_<JointDrive>(m, "JointDrive", "Drive-train parameters of one joint (dissertation Table 6.1; docs/model.md).")
+  py::class_<JointDrive>(m, "JointDrive",
+                         "Drive-train parameters of one joint (dissertation Table 6.1; docs/model.md).")
       .def_readonly("name", &JointDrive::name)
       .def_readonly("gear_ratio", &JointDrive::gear_ratio, "G, motor turns per joint turn")
       .def_readonly("torque_constant", &JointDrive::torque_constant, "Kt, motor side [N m/A]")
@@ -237,29 +240,36 @@ void bind_model(py::module_& m) {
       .def_property_readonly("torque_max", &JointDrive::torque_max, "G Kt i_max [N m]")
       .def("__repr__",
            [](const JointDrive& d) {
-             return format("JointDrive('%s': G %.6g, Kt %.6g N m/A, Jm %.6g kg m^2, b %.6g N m s/rad, tau_c %.6g N m, "
-                           "q [%.2f, %.2f] deg, qd_max %.2f deg/s, i_max %.6g A)",
-                           d.name.c_str(), d.gear_ratio, d.torque_constant, d.rotor_inertia, d.viscous_friction,
-                           d.coulomb_friction, d.q_min * kDeg, d.q_max * kDeg, d.qd_max * kDeg, d.current_max);
+             return format(
+                 "JointDrive('%s': G %.6g, Kt %.6g N m/A, Jm %.6g kg m^2, b %.6g N m s/rad, tau_c %.6g N m, "
+                 "q [%.2f, %.2f] deg, qd_max %.2f deg/s, i_max %.6g A)",
+                 d.name.c_str(), d.gear_ratio, d.torque_constant, d.rotor_inertia, d.viscous_friction,
+                 d.coulomb_friction, d.q_min * kDeg, d.q_max * kDeg, d.qd_max * kDeg, d.current_max);
            })
       .def(py::pickle(&drive_state, [](const py::dict& s) { return drive_from_state(s); }));
 
-  py::class_<RobotModel> model_class(m, "RobotModel", py::dynamic_attr(),
-                         "Kinematic and dynamic parameters of a serial arm (data only; compute with Dynamics(model)).");
+  py::class_<RobotModel> model_class(
+      m, "RobotModel", py::dynamic_attr(),
+      "Kinematic and dynamic parameters of a serial arm (data only; compute with Dynamics(model)).");
   model_class.def_readonly("name", &RobotModel::name)
       .def_readonly("source", &RobotModel::source)
       .def_readonly("dof", &RobotModel::n)
       .def_property_readonly("joint_names", &RobotModel::joint_names)
-      .def_property_readonly("drives",
-                             [](const RobotModel& r) { return std::vector<JointDrive>(r.drive.begin(), r.drive.begin() + r.n); })
-      .def_property_readonly("links",
-                             [](const RobotModel& r) { return std::vector<RigidBody>(r.link.begin(), r.link.begin() + r.n); })
-      .def_property_readonly("q_min", [](const RobotModel& r) { return out(r.q_min()); }, "[rad]")
-      .def_property_readonly("q_max", [](const RobotModel& r) { return out(r.q_max()); }, "[rad]")
-      .def_property_readonly("qd_max", [](const RobotModel& r) { return out(r.qd_max()); }, "[rad/s]")
-      .def_property_readonly("tau_max", [](const RobotModel& r) { return out(r.tau_max()); }, "G Kt i_max [N m]")
-      .def_property_readonly("gravity_vector", [](const RobotModel& r) -> Eigen::VectorXd { return r.gravity; },
-                             "[m/s^2] in the base frame")
+      .def_property_readonly(
+          "drives", [](const RobotModel& r) { return std::vector<JointDrive>(r.drive.begin(), r.drive.begin() + r.n); })
+      .def_property_readonly(
+          "links", [](const RobotModel& r) { return std::vector<RigidBody>(r.link.begin(), r.link.begin() + r.n); })
+      .def_property_readonly(
+          "q_min", [](const RobotModel& r) { return out(r.q_min()); }, "[rad]")
+      .def_property_readonly(
+          "q_max", [](const RobotModel& r) { return out(r.q_max()); }, "[rad]")
+      .def_property_readonly(
+          "qd_max", [](const RobotModel& r) { return out(r.qd_max()); }, "[rad/s]")
+      .def_property_readonly(
+          "tau_max", [](const RobotModel& r) { return out(r.tau_max()); }, "G Kt i_max [N m]")
+      .def_property_readonly(
+          "gravity_vector", [](const RobotModel& r) -> Eigen::VectorXd { return r.gravity; },
+          "[m/s^2] in the base frame")
       .def(
           "scaled", [](const RobotModel& r, const Vec& s) { return r.scaled(to_vector(s, "mass_scale", r.n)); },
           py::arg("mass_scale"), "A copy with link i's mass and inertia scaled by mass_scale[i].")
@@ -269,8 +279,9 @@ void bind_model(py::module_& m) {
       .def_property_readonly(
           "model",
           [](const RobotModel& self) -> const RobotModel& {
-            deprecated("densort.vp6242() and the other factories return the RobotModel itself now, as load_robot "
-                       "does: drop '.model' (deprecated)");
+            deprecated(
+                "densort.vp6242() and the other factories return the RobotModel itself now, as load_robot "
+                "does: drop '.model' (deprecated)");
             return self;  // the same Python object (pybind11 finds the instance it has)
           },
           py::return_value_policy::reference_internal,
@@ -296,10 +307,11 @@ void bind_model(py::module_& m) {
         py::arg("base_link") = "base_link", py::arg("tip_link") = "flange",
         "Load a URDF or standard-DH YAML model and its drive file; errors name file and field.");
 
-  py::class_<Dynamics>(m, "Dynamics",
-                       "Rigid-body dynamics workspace of a RobotModel: tau = M qdd + N (2.1), qdd = M^-1 (tau - N) (2.2). "
-                       "Each method takes one state (arrays of shape (n,)); the *_batch forms take N states as rows "
-                       "(N, n) and loop in C++.")
+  py::class_<Dynamics>(
+      m, "Dynamics",
+      "Rigid-body dynamics workspace of a RobotModel: tau = M qdd + N (2.1), qdd = M^-1 (tau - N) (2.2). "
+      "Each method takes one state (arrays of shape (n,)); the *_batch forms take N states as rows "
+      "(N, n) and loop in C++.")
       .def(py::init<RobotModel>(), py::arg("model"))
       .def_property_readonly("model", &Dynamics::model)
       .def_property_readonly("dof", &Dynamics::dof)
@@ -369,7 +381,9 @@ void bind_model(py::module_& m) {
           py::arg("q"), py::arg("qd"), py::arg("tau"), "qdd [rad/s^2] = M^-1 (tau - N) (2.2).")
       .def(
           "forward_kinematics",
-          [](Dynamics& d, const Vec& q) { return transform_to_numpy(d.forward_kinematics(to_vector(q, "q", d.dof()))); },
+          [](Dynamics& d, const Vec& q) {
+            return transform_to_numpy(d.forward_kinematics(to_vector(q, "q", d.dof())));
+          },
           py::arg("q"), "Base -> flange homogeneous transform (4x4).")
       // ---- batch forms: row k of every input is one state; row k of the result is its answer
       .def(

@@ -31,9 +31,9 @@ template <class E>
 struct ArrayArg {
   py::object obj;
 };
-using Vec = ArrayArg<Eigen::VectorXd>;   ///< one joint-space vector, shape (n,)
-using Rows = ArrayArg<RowMatrixXd>;      ///< N joint-space vectors, shape (N, n)
-using Mat = ArrayArg<Eigen::MatrixXd>;   ///< a matrix (3x3 inertia, n x L coefficients, ...)
+using Vec = ArrayArg<Eigen::VectorXd>;  ///< one joint-space vector, shape (n,)
+using Rows = ArrayArg<RowMatrixXd>;     ///< N joint-space vectors, shape (N, n)
+using Mat = ArrayArg<Eigen::MatrixXd>;  ///< a matrix (3x3 inertia, n x L coefficients, ...)
 
 }  // namespace densort::py_util
 
@@ -89,7 +89,8 @@ inline VectorJ to_vector(const Vec& v, const char* name, int n, bool allow_nonfi
 
 /// N x n rows, every entry finite; rows < 0 accepts any N.
 inline CArray to_rows(const Rows& r, const char* name, int n, py::ssize_t rows = -1) {
-  const std::string want = "shape (" + (rows < 0 ? std::string("N") : std::to_string(rows)) + ", " + std::to_string(n) + ")";
+  const std::string want =
+      "shape (" + (rows < 0 ? std::string("N") : std::to_string(rows)) + ", " + std::to_string(n) + ")";
   CArray a = as_array(r.obj, name, "an array of " + want);
   if (a.ndim() != 2 || a.shape(1) != n || (rows >= 0 && a.shape(0) != rows))
     throw py::value_error(std::string(name) + ": expected " + want + ", got " + shape_of(a));

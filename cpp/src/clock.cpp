@@ -63,7 +63,8 @@ bool enter_fifo(int priority) noexcept {
 
 std::string realtime_refusal_text(bool locked, bool fifo) {
   if (fifo && locked) return "";
-  return std::string(fifo ? "" : "SCHED_FIFO refused") + (!fifo && !locked ? ", " : "") + (locked ? "" : "mlockall refused");
+  return std::string(fifo ? "" : "SCHED_FIFO refused") + (!fifo && !locked ? ", " : "") +
+         (locked ? "" : "mlockall refused");
 }
 
 std::string enter_realtime(int priority) {

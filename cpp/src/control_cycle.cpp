@@ -33,7 +33,8 @@ ControlCycle::ControlCycle(const RobotModel& robot, std::unique_ptr<Controller> 
 }
 
 void ControlCycle::set_motion_limits(double factor, TimeScaling policy) {
-  if (!(factor > 0.0 && factor <= 1.0)) throw std::invalid_argument("ControlCycle: motion limit factor must be in (0, 1]");
+  if (!(factor > 0.0 && factor <= 1.0))
+    throw std::invalid_argument("ControlCycle: motion limit factor must be in (0, 1]");
   traj_.set_motion_limits(qd_max_, qdd_max_, factor, policy);
 }
 
@@ -58,7 +59,8 @@ void ControlCycle::add_controller(std::unique_ptr<Controller> c) {
   if (!c || c->dof() != n_) throw std::invalid_argument("ControlCycle: controller/robot mismatch");
   const int k = static_cast<int>(c->kind());
   if (k < 1 || k >= kMaxLaws) throw std::invalid_argument("ControlCycle: controller id out of range");
-  if (controllers_[k].get() == active_) throw std::invalid_argument("ControlCycle: that controller kind is the active one");
+  if (controllers_[k].get() == active_)
+    throw std::invalid_argument("ControlCycle: that controller kind is the active one");
   controllers_[k] = std::move(c);
 }
 
@@ -104,7 +106,8 @@ TargetError ControlCycle::set_target(const VectorJ& q, double T) noexcept {
 }
 
 bool ControlCycle::start_excitation(ExcitationTrajectory& e) noexcept {
-  if (excitation_ || traj_.moving() || e.dof() != n_ || (traj_.q() - e.start()).cwiseAbs().maxCoeff() > 1e-6) return false;
+  if (excitation_ || traj_.moving() || e.dof() != n_ || (traj_.q() - e.start()).cwiseAbs().maxCoeff() > 1e-6)
+    return false;
   e.start_playing();
   excitation_ = &e;
   return true;
@@ -176,7 +179,7 @@ void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
     cmd.motor_on = !rec_.fault;
     return;
   }
-  double h = dt_ * (s.age > 1 ? s.age : 1);                        // time since the last fresh sample
+  double h = dt_ * (s.age > 1 ? s.age : 1);  // time since the last fresh sample
   // Where the drive stamps its samples on its own clock (b-CAP RC8, DriveState::stamp_us), the
   // time between the two positions is the controller's, when it took them: the engine's periods
   // count it short after a stall of the engine's host (lost periods), and long after one of the
@@ -190,7 +193,7 @@ void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
   }
   last_stamp_us_ = s.stamp_us;
   rec_.q = s.q;
-  rec_.qd = est_.update(s.q, h);                                    // estimate
+  rec_.qd = est_.update(s.q, h);  // estimate
   const ControlInput in{&rec_.q, &rec_.qd, &rec_.q_d, &rec_.qd_d, &rec_.qdd_d, dt_};
   if (blend_left_ <= 0.0 && (pending_ || pending_gains_)) start_blend(rec_.q);
   rec_.blending = blend_left_ > 0.0;
@@ -209,7 +212,7 @@ void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
       active_->set_integral(eps_keep_);
       active_->set_gains_unchecked(new_pid_, new_vs_);
     }
-    active_->compute(in, rec_.ctrl);                                // controller (new)
+    active_->compute(in, rec_.ctrl);  // controller (new)
     rec_.ctrl.tau = (1.0 - l) * old_out_.tau + l * rec_.ctrl.tau;
     blend_left_ -= dt_;
     if (blend_left_ < 1e-12) {
@@ -218,18 +221,18 @@ void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
       old_gains_ = false;
     }
   } else {
-    active_->compute(in, rec_.ctrl);                                // controller
+    active_->compute(in, rec_.ctrl);  // controller
   }
   rec_.fault = !s.q.allFinite() || !rec_.ctrl.tau.allFinite();
   rec_.saturated = false;
-  for (int i = 0; i < n_; ++i) {                                    // limits
+  for (int i = 0; i < n_; ++i) {  // limits
     double t = rec_.fault ? 0.0 : rec_.ctrl.tau(i);
     if (std::abs(t) > tau_max_(i)) {
       t = std::copysign(tau_max_(i), t);
       rec_.saturated = true;
     }
     rec_.tau_cmd(i) = t;
-    rec_.current_cmd(i) = t / torque_per_amp_(i);                   // i = tau / (G Kt)
+    rec_.current_cmd(i) = t / torque_per_amp_(i);  // i = tau / (G Kt)
   }
   cmd.tau = rec_.tau_cmd;
   cmd.motor_on = !rec_.fault;

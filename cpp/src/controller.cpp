@@ -2,8 +2,8 @@
 
 #include <cmath>
 #include <sstream>
-#include <tuple>
 #include <stdexcept>
+#include <tuple>
 
 #include "yaml_util.hpp"
 
@@ -28,7 +28,8 @@ void PidGains::validate(int n, bool force, const GainLimits* limits) const {
     throw std::invalid_argument("pid gains: every gain must be finite");
   if (limits) {
     for (auto [v, max, name] : {std::tuple<const VectorJ*, double, const char*>{&kp, limits->kp_max, "kp"},
-                                {&kv, limits->kv_max, "kv"}, {&ki, limits->ki_max, "ki"}})
+                                {&kv, limits->kv_max, "kv"},
+                                {&ki, limits->ki_max, "ki"}})
       for (int i = 0; i < n; ++i)
         if (!(std::abs((*v)(i)) <= max)) {
           std::ostringstream s;
@@ -65,7 +66,8 @@ VsGains VsGains::thesis() {
 
 void VsGains::validate(int n, const GainLimits* limits) const {
   auto chk = [&](const VectorJ& v, const char* name, bool nonneg) {
-    if (v.size() != n) throw std::invalid_argument(std::string("vs gains: '") + name + "' needs " + std::to_string(n) + " entries");
+    if (v.size() != n)
+      throw std::invalid_argument(std::string("vs gains: '") + name + "' needs " + std::to_string(n) + " entries");
     if (!v.allFinite()) throw std::invalid_argument(std::string("vs gains: '") + name + "' must be finite");
     if (nonneg && v.minCoeff() < 0.0) throw std::invalid_argument(std::string("vs gains: '") + name + "' must be >= 0");
   };
@@ -227,12 +229,11 @@ void parse_gains(const YAML::Node& root, const std::string& where, int n, PidGai
     vs.beta = vec(v, "beta", "vs.beta", vs.beta);
     vs.boundary_layer = yaml_double(v, "boundary_layer", where, "vs.boundary_layer", false, vs.boundary_layer);
     const std::string inj = yaml_string(v, "injection", where, "vs.injection", false, to_string(vs.injection));
-    if (inj == "model")
-      vs.injection = VsInjection::kModel;
-    else if (inj == "torque")
-      vs.injection = VsInjection::kTorque;
+    if (inj == "model") vs.injection = VsInjection::kModel;
+    else if (inj == "torque") vs.injection = VsInjection::kTorque;
     else
-      yaml_fail(where, "vs.injection", "expected 'model' (inside M_hat, certified) or 'torque' (the dissertation's §7.2)", &v);
+      yaml_fail(where, "vs.injection",
+                "expected 'model' (inside M_hat, certified) or 'torque' (the dissertation's §7.2)", &v);
   }
   try {
     pid.validate(n, force);

@@ -7,7 +7,11 @@
 namespace densort {
 
 SimDrive::SimDrive(Plant& plant, double dt, bool quantise)
-    : plant_(plant), dt_(dt), quantise_(quantise), current_(VectorJ::Zero(plant.dof())), tau_(VectorJ::Zero(plant.dof())) {
+    : plant_(plant),
+      dt_(dt),
+      quantise_(quantise),
+      current_(VectorJ::Zero(plant.dof())),
+      tau_(VectorJ::Zero(plant.dof())) {
   if (!(dt > 0.0)) throw std::invalid_argument("SimDrive: dt must be > 0");
 }
 
@@ -17,7 +21,8 @@ DriveResult SimDrive::read(DriveState& s) noexcept {
   for (int i = 0; i < m.n; ++i) {
     const double quantum = m.drive[i].encoder_quantum();
     double q = plant_.q()(i);
-    if (enc_noise_ > 0.0 && quantum > 0.0) q += enc_noise_ * quantum * enc_normal_(enc_rng_);  // plant.encoder_noise_counts
+    if (enc_noise_ > 0.0 && quantum > 0.0)
+      q += enc_noise_ * quantum * enc_normal_(enc_rng_);                            // plant.encoder_noise_counts
     s.q(i) = (quantise_ && quantum > 0.0) ? std::round(q / quantum) * quantum : q;  // encoder counts
   }
   s.current = current_;
@@ -54,7 +59,7 @@ DriveResult SimDrive::write(const DriveCommand& cmd) noexcept {
   for (int i = 0; i < m.n; ++i) {
     const double t = tau_(i);
     const double gkt = m.drive[i].gear_ratio * m.drive[i].torque_constant;
-    double c = t / gkt;  // the amplifiers' current, i = tau / (G Kt)
+    double c = t / gkt;                                             // the amplifiers' current, i = tau / (G Kt)
     if (noise_ > 0.0 && cmd.motor_on) c += noise_ * normal_(rng_);  // the current that flows (plant.current_noise_A)
     current_(i) = c;
     tau_(i) = noise_ > 0.0 ? gkt * c : t;

@@ -32,21 +32,21 @@ void Dynamics::rne(const VectorJ& q, const VectorJ& qd, const VectorJ& qdd, bool
   if (!rotations_ready) rotations(q);
   const Vector3 z(0, 0, 1);
   // Outward recursion, eqs. 2.4–2.9 (Craig 6.45–6.50). Frame i quantities:
-  Vector3 w = Vector3::Zero();                                    // angular velocity of link i-1
-  Vector3 wd = Vector3::Zero();                                   // its angular acceleration
+  Vector3 w = Vector3::Zero();                                             // angular velocity of link i-1
+  Vector3 wd = Vector3::Zero();                                            // its angular acceleration
   Vector3 vd = with_gravity ? Vector3(-model_.gravity) : Vector3::Zero();  // linear acc. of its origin
   for (int i = 0; i < n; ++i) {
     const Transform& O = model_.joint_origin[i];
-    const Matrix3 Rt = R_[i].transpose();  // R_[i] = ^{i-1}R_i
-    const Vector3& p = O.p;     // ^{i-1}P_i
-    const Vector3 vd_i = Rt * (wd.cross(p) + w.cross(w.cross(p)) + vd);   // (2.6)
+    const Matrix3 Rt = R_[i].transpose();                                // R_[i] = ^{i-1}R_i
+    const Vector3& p = O.p;                                              // ^{i-1}P_i
+    const Vector3 vd_i = Rt * (wd.cross(p) + w.cross(w.cross(p)) + vd);  // (2.6)
     const Vector3 w_in = Rt * w;
-    const Vector3 w_i = w_in + qd(i) * z;                                  // (2.4)
-    const Vector3 wd_i = Rt * wd + w_in.cross(qd(i) * z) + qdd(i) * z;     // (2.5)
+    const Vector3 w_i = w_in + qd(i) * z;                               // (2.4)
+    const Vector3 wd_i = Rt * wd + w_in.cross(qd(i) * z) + qdd(i) * z;  // (2.5)
     const RigidBody& L = link_[i];
     const Vector3 vdc = wd_i.cross(L.c) + w_i.cross(w_i.cross(L.c)) + vd_i;  // (2.7)
-    F_[i] = L.m * vdc;                                                     // (2.8)
-    N_[i] = L.I_c * wd_i + w_i.cross(L.I_c * w_i);                         // (2.9)
+    F_[i] = L.m * vdc;                                                       // (2.8)
+    N_[i] = L.I_c * wd_i + w_i.cross(L.I_c * w_i);                           // (2.9)
     w = w_i;
     wd = wd_i;
     vd = vd_i;
@@ -57,10 +57,10 @@ void Dynamics::rne(const VectorJ& q, const VectorJ& qd, const VectorJ& qdd, bool
     Vector3 f_i = F_[i], n_i = N_[i] + link_[i].c.cross(F_[i]);
     if (i + 1 < n) {
       const Vector3 Rf = R_[i + 1] * f;
-      f_i += Rf;                                                            // (2.10)
-      n_i += R_[i + 1] * nm + model_.joint_origin[i + 1].p.cross(Rf);      // (2.11)
+      f_i += Rf;                                                       // (2.10)
+      n_i += R_[i + 1] * nm + model_.joint_origin[i + 1].p.cross(Rf);  // (2.11)
     }
-    tau(i) = n_i.z();                                                       // (2.12)
+    tau(i) = n_i.z();  // (2.12)
     f = f_i;
     nm = n_i;
   }
@@ -123,7 +123,7 @@ void Dynamics::crba(MatrixJ& M) noexcept {
     const Matrix3& R = R_[i];
     const Vector3& p = model_.joint_origin[i].p;
     const double m = mc[i];
-    const Vector3 h = R * hc[i];                 // m c rotated
+    const Vector3 h = R * hc[i];                   // m c rotated
     const Matrix3 I = R * Ioc[i] * R.transpose();  // about frame i's origin, parent axes
     // Shift the reference point by p (I about o' = I_o - [p]x[h]x - [h]x[p]x + m [p]x [p]x^T ...):
     const Matrix3 P = skew(p), H = skew(h);

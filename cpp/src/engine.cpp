@@ -39,9 +39,10 @@ void parse_drive_node(const YAML::Node& root, const std::string& path, DriveConf
   const YAML::Node n = root["drive"];
   if (!n) return;
   if (!n.IsMap()) yaml_fail(path, "drive", "expected a mapping {type: sim|stream|bcap, ...}", &n);
-  yaml_known_keys(n, {"type", "transport", "host", "port", "max_misses", "connect_timeout_s", "mode", "float32",
-                      "period_ms", "servo_kp", "servo_ki", "servo_kd", "controller", "current_readback",
-                      "time_stamp", "current_scale", "key_file", "write"},
+  yaml_known_keys(n,
+                  {"type", "transport", "host", "port", "max_misses", "connect_timeout_s", "mode", "float32",
+                   "period_ms", "servo_kp", "servo_ki", "servo_kd", "controller", "current_readback", "time_stamp",
+                   "current_scale", "key_file", "write"},
                   path, "drive.");
   const std::string type = yaml_string(n, "type", path, "drive.type", false, "sim");
   if (type == "sim") d.kind = DriveKind::kSim;
@@ -73,7 +74,8 @@ void parse_drive_node(const YAML::Node& root, const std::string& path, DriveConf
   d.bcap.mode = static_cast<std::int32_t>(m);
   // the controller kind: its call sequence, provider, slave cycle and array formats (docs/rc7m.md)
   const double period_given = yaml_double(n, "period_ms", path, "drive.period_ms", false, 0.0);
-  const std::string ctrl = yaml_string(n, "controller", path, "drive.controller", false, period_given == 8.0 ? "rc8" : "rc7m");
+  const std::string ctrl =
+      yaml_string(n, "controller", path, "drive.controller", false, period_given == 8.0 ? "rc8" : "rc7m");
   try {
     d.bcap.controller = parse_bcap_controller(ctrl);
   } catch (const std::invalid_argument& e) {
@@ -82,7 +84,9 @@ void parse_drive_node(const YAML::Node& root, const std::string& path, DriveConf
   const bool rc8 = d.bcap.controller == BcapController::kRc8;
   const double period = period_given == 0.0 ? (rc8 ? 8.0 : 1.0) : period_given;
   if (period != (rc8 ? 8.0 : 1.0))
-    yaml_fail(path, "drive.period_ms", rc8 ? "the RC8's slave cycle is 8 ms" : "the RC7M's slave cycle is 1 ms (RC8: 8, with controller: rc8)", &n);
+    yaml_fail(path, "drive.period_ms",
+              rc8 ? "the RC8's slave cycle is 8 ms" : "the RC7M's slave cycle is 1 ms (RC8: 8, with controller: rc8)",
+              &n);
   d.bcap.period_cycles = static_cast<int>(period);  // the engine runs at 1 ms
   d.bcap.float32 = n["float32"] ? n["float32"].as<bool>() : !rc8;
   if (rc8 && d.bcap.float32) yaml_fail(path, "drive.float32", "the RC8 takes R8 arrays (float32: false)", &n);
@@ -95,9 +99,11 @@ void parse_drive_node(const YAML::Node& root, const std::string& path, DriveConf
   if (!d.stream.key_file.empty()) d.stream.key_file = detail::resolve_path(d.stream.key_file, path);
   const std::string write = yaml_string(n, "write", path, "drive.write", false, "position");
   if (write != "position" && write != "velocity")
-    yaml_fail(path, "drive.write", "expected position (q_target) or velocity (Denso's velocity mode: dq per cycle)", &n);
+    yaml_fail(path, "drive.write", "expected position (q_target) or velocity (Denso's velocity mode: dq per cycle)",
+              &n);
   d.stream.velocity_mode = write == "velocity";
-  for (auto [key, dst] : {std::pair<const char*, VectorJ*>{"servo_kp", &d.stream.kp}, {"servo_ki", &d.stream.ki},
+  for (auto [key, dst] : {std::pair<const char*, VectorJ*>{"servo_kp", &d.stream.kp},
+                          {"servo_ki", &d.stream.ki},
                           {"servo_kd", &d.stream.kd}}) {
     const auto v = yaml_vector(n, key, path, std::string("drive.") + key, 6, false);
     if (!v.empty()) *dst = Eigen::Map<const Eigen::VectorXd>(v.data(), 6);
@@ -135,7 +141,9 @@ void parse_drive_url(const std::string& url, DriveConfig& d) {
   const auto plus = url.find('+');
   const auto colon = url.rfind(':');
   if (sep == std::string::npos || plus == std::string::npos || plus > sep || colon <= sep + 3)
-    throw std::invalid_argument("drive '" + url + "': expected sim, stream+udp://HOST:PORT, stream+tcp://..., bcap+udp://... or bcap+tcp://...");
+    throw std::invalid_argument(
+        "drive '" + url +
+        "': expected sim, stream+udp://HOST:PORT, stream+tcp://..., bcap+udp://... or bcap+tcp://...");
   const std::string kind = url.substr(0, plus), tr = url.substr(plus + 1, sep - plus - 1);
   const std::string host = url.substr(sep + 3, colon - sep - 3), port_s = url.substr(colon + 1);
   if (kind == "stream") d.kind = DriveKind::kStream;
@@ -155,7 +163,8 @@ void check_controller_for_drive(const EngineConfig& c, const std::string& where)
   const LawInfo* law = find_law(c.controller);
   const bool position_law = law && law->claims == CommandInterface::kJointPosition;
   if (position_drive && !position_law)
-    throw std::invalid_argument(where + ": field 'controller': the b-CAP slave-mode drive streams positions only; "
+    throw std::invalid_argument(where +
+                                ": field 'controller': the b-CAP slave-mode drive streams positions only; "
                                 "torque controllers are refused on it (use controller: position)");
   if (!position_drive && position_law)
     throw std::invalid_argument(where + ": field 'controller': '" + std::string(law->name) +
@@ -167,10 +176,26 @@ EngineConfig load_engine_config(const std::string& path) {
   const YAML::Node root = yaml_load_file(path);
   if (!root.IsMap()) yaml_fail(path, "(top level)", "expected a mapping");
   yaml_known_keys(root,
-                  {"scenario", "gains", "controller", "model_point", "start_q_deg", "blend_time", "hold_time",
-                   "position_margin_deg", "following_error_deg", "setpoint_limits", "motion_limit_factor",
-                   "allow_force", "gain_limits", "network", "network_budget_us", "lease_timeout_ms", "schedule",
-                   "drive", "excitation", "half_step_prediction"},
+                  {"scenario",
+                   "gains",
+                   "controller",
+                   "model_point",
+                   "start_q_deg",
+                   "blend_time",
+                   "hold_time",
+                   "position_margin_deg",
+                   "following_error_deg",
+                   "setpoint_limits",
+                   "motion_limit_factor",
+                   "allow_force",
+                   "gain_limits",
+                   "network",
+                   "network_budget_us",
+                   "lease_timeout_ms",
+                   "schedule",
+                   "drive",
+                   "excitation",
+                   "half_step_prediction"},
                   path);
   EngineConfig c;
   c.source = path;
@@ -186,11 +211,15 @@ EngineConfig load_engine_config(const std::string& path) {
   // gain bounds (before the gains file is checked against them at the end)
   c.gain_limits.beta_max = c.scenario.plant.tau_max();
   if (const YAML::Node gl = root["gain_limits"]) {
-    if (!gl.IsMap()) yaml_fail(path, "gain_limits", "expected a mapping {kp_max, kv_max, ki_max, f_max, alpha_max}", &gl);
+    if (!gl.IsMap())
+      yaml_fail(path, "gain_limits", "expected a mapping {kp_max, kv_max, ki_max, f_max, alpha_max}", &gl);
     yaml_known_keys(gl, {"kp_max", "kv_max", "ki_max", "f_max", "alpha_max", "beta_accel_max"}, path, "gain_limits.");
-    for (auto [key, dst] : {std::pair<const char*, double*>{"kp_max", &c.gain_limits.kp_max}, {"kv_max", &c.gain_limits.kv_max},
-                            {"ki_max", &c.gain_limits.ki_max}, {"f_max", &c.gain_limits.f_max},
-                            {"alpha_max", &c.gain_limits.alpha_max}, {"beta_accel_max", &c.gain_limits.beta_accel_max}}) {
+    for (auto [key, dst] : {std::pair<const char*, double*>{"kp_max", &c.gain_limits.kp_max},
+                            {"kv_max", &c.gain_limits.kv_max},
+                            {"ki_max", &c.gain_limits.ki_max},
+                            {"f_max", &c.gain_limits.f_max},
+                            {"alpha_max", &c.gain_limits.alpha_max},
+                            {"beta_accel_max", &c.gain_limits.beta_accel_max}}) {
       *dst = yaml_double(gl, key, path, std::string("gain_limits.") + key, false, *dst);
       if (!(*dst > 0.0)) yaml_fail(path, std::string("gain_limits.") + key, "must be > 0", &gl);
     }
@@ -209,7 +238,8 @@ EngineConfig load_engine_config(const std::string& path) {
     yaml_fail(path, "gains", e.what(), &root);
   }
   if (c.force_gains && !c.allow_force)
-    yaml_fail(path, "gains", "the gains file sets force: true, and this config does not allow force (allow_force)", &root);
+    yaml_fail(path, "gains", "the gains file sets force: true, and this config does not allow force (allow_force)",
+              &root);
   c.controller = parse_kind(yaml_string(root, "controller", path, "controller", false, "ctpid"), path);
   const std::string net = yaml_string(root, "network", path, "network", false, "");
   if (!net.empty()) {
@@ -286,7 +316,8 @@ EngineConfig load_engine_config(const std::string& path) {
     if (!sch.IsSequence()) yaml_fail(path, "schedule", "expected a list of {t, q_deg, duration}", &sch);
     for (std::size_t k = 0; k < sch.size(); ++k) {
       const std::string f = "schedule[" + std::to_string(k) + "].";
-      if (!sch[k].IsMap()) yaml_fail(path, "schedule[" + std::to_string(k) + "]", "expected {t, q_deg, duration}", &sch);
+      if (!sch[k].IsMap())
+        yaml_fail(path, "schedule[" + std::to_string(k) + "]", "expected {t, q_deg, duration}", &sch);
       yaml_known_keys(sch[k], {"t", "q_deg", "duration"}, path, f);
       Setpoint sp;
       sp.t = yaml_double(sch[k], "t", path, f + "t");
@@ -300,7 +331,8 @@ EngineConfig load_engine_config(const std::string& path) {
           yaml_fail(path, f + "q_deg[" + std::to_string(i) + "]", "outside the joint limits", &sch);
       }
       sp.duration = yaml_double(sch[k], "duration", path, f + "duration");
-      if (!(sp.duration > 0.0 && sp.duration <= 3600.0)) yaml_fail(path, f + "duration", "must be in (0, 3600] s", &sch);
+      if (!(sp.duration > 0.0 && sp.duration <= 3600.0))
+        yaml_fail(path, f + "duration", "must be in (0, 3600] s", &sch);
       c.schedule.push_back(sp);
     }
   }
@@ -483,7 +515,7 @@ Reason Engine::submit_setpoint(Requester who, const double* q, int n, double dur
 }
 
 Reason Engine::submit_gains(Requester who, const PidGains& pid, const VsGains& vs, bool force) {
-  Controller* vs_law = cycle_->controller(ControllerKind::kCtPidVs);  // the law that checks both gain sets
+  Controller* vs_law = cycle_->controller(ControllerKind::kCtPidVs);             // the law that checks both gain sets
   if (!vs_law) return refuse(Reason::kNotOnThisDrive), Reason::kNotOnThisDrive;  // position-only drive
   if (force && !cfg_.allow_force) return refuse(Reason::kForceNotPermitted), Reason::kForceNotPermitted;
   try {
@@ -510,8 +542,7 @@ Reason Engine::submit_command(Requester who, int command, int controller) noexce
     const LawInfo* law = find_law(static_cast<ControllerKind>(controller));
     if (!law) return refuse(Reason::kUnknownController), Reason::kUnknownController;
     // a torque law on a position-only drive (b-CAP), or position on a torque drive
-    if (law->claims != drive_->interface())
-      return refuse(Reason::kNotOnThisDrive), Reason::kNotOnThisDrive;
+    if (law->claims != drive_->interface()) return refuse(Reason::kNotOnThisDrive), Reason::kNotOnThisDrive;
     if (!cycle_->has_controller(static_cast<ControllerKind>(controller)))
       return refuse(Reason::kUnknownController), Reason::kUnknownController;
   }
@@ -531,7 +562,8 @@ void Engine::apply_command(const CommandIn& c) noexcept {
   Reason r = Reason::kNone;
   switch (static_cast<Command>(c.command)) {
     case Command::kSelectController:
-      if (!cycle_->request_switch(static_cast<ControllerKind>(c.controller), cfg_.blend_time)) r = Reason::kUnknownController;
+      if (!cycle_->request_switch(static_cast<ControllerKind>(c.controller), cfg_.blend_time))
+        r = Reason::kUnknownController;
       break;
     case Command::kHold:
       if (sup_.latched()) r = Reason::kNotAllowedNow;
@@ -563,8 +595,7 @@ void Engine::apply_command(const CommandIn& c) noexcept {
       have_last_target_ = false;
       (void)sup_.reset();
       break;
-    default:
-      r = Reason::kUnknownCommand;
+    default: r = Reason::kUnknownCommand;
   }
   reply(c.who, RequestKind::kCommand, r, c.command);
 }
@@ -574,7 +605,8 @@ void Engine::step(double t, std::int64_t utime) noexcept {
   // 1. hand-off: a new network (pointer swap), commands (FIFO), stops
   //    (counters, never queued), the lease, the newest gains and setpoint.
   if (NeuralInverseModel* nm = nn_pending_.load(std::memory_order_acquire)) {
-    const Requester who{nn_pending_client_.load(std::memory_order_relaxed), nn_pending_seq_.load(std::memory_order_relaxed)};
+    const Requester who{nn_pending_client_.load(std::memory_order_relaxed),
+                        nn_pending_seq_.load(std::memory_order_relaxed)};
     Controller* nc = cycle_->controller(ControllerKind::kNnVs);
     InverseModel* old = nc->swap_model(nm);
     (void)nn_retired_.push(old);  // cannot be full: one swap per load, and every load drains it first
@@ -586,11 +618,13 @@ void Engine::step(double t, std::int64_t utime) noexcept {
   while (commands_.pop(c)) apply_command(c);
   // the stop path, after the queued commands: a stop wins over a RESET or
   // RESUME that arrived in the same period
-  if (const std::uint64_t g = hold_gen_.load(std::memory_order_acquire); g != hold_done_.load(std::memory_order_relaxed)) {
+  if (const std::uint64_t g = hold_gen_.load(std::memory_order_acquire);
+      g != hold_done_.load(std::memory_order_relaxed)) {
     if (!sup_.latched() && sup_.state() != SupervisorState::kPaused) pause_with_hold();
     hold_done_.store(g, std::memory_order_release);
   }
-  if (const std::uint64_t g = estop_gen_.load(std::memory_order_acquire); g != estop_done_.load(std::memory_order_relaxed)) {
+  if (const std::uint64_t g = estop_gen_.load(std::memory_order_acquire);
+      g != estop_done_.load(std::memory_order_relaxed)) {
     sup_.estop();
     estop_done_.store(g, std::memory_order_release);
   }
@@ -731,7 +765,8 @@ void Engine::step(double t, std::int64_t utime) noexcept {
   if (const std::int64_t d = lease_deadline_ns_.load(std::memory_order_relaxed); d != 0 && out.lease_holder != 0) {
     timespec now;
     clock_gettime(CLOCK_MONOTONIC, &now);
-    out.lease_left_ms = std::max(0.0, (d - (static_cast<std::int64_t>(now.tv_sec) * 1000000000LL + now.tv_nsec)) * 1e-6);
+    out.lease_left_ms =
+        std::max(0.0, (d - (static_cast<std::int64_t>(now.tv_sec) * 1000000000LL + now.tv_nsec)) * 1e-6);
   }
   out.move_duration = cycle_->trajectory().duration();
   // the read side: measured currents, their torques tau = G Kt i (Table 6.1), per-joint words

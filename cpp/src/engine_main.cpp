@@ -8,12 +8,12 @@
 // replay, authority, validation; io/gate.hpp), every request gets its reply,
 // every status sample is signed and published; a loader thread reads and
 // times network files, so no file ever blocks the I/O or the RT thread.
-#include <CLI/CLI.hpp>
-#include <lcm/lcm-cpp.hpp>
 #include <pthread.h>
 #include <sched.h>
 #include <sys/mman.h>
 #include <time.h>
+#include <CLI/CLI.hpp>
+#include <lcm/lcm-cpp.hpp>
 
 #include <algorithm>
 #include <atomic>
@@ -187,11 +187,14 @@ int parse_args(int argc, char** argv, Args& args) {
       "densort-engine: the densort real-time engine. Runs the dissertation's controllers at 1 kHz against a drive "
       "(the simulated VP6242 plant in-process, or an RC7M / RC8 over its stream or b-CAP) and is driven over LCM by "
       "authenticated clients (docs/engine.md).\n\n"
-      "channels: DENSORT_STATUS (every cycle), DENSORT_REPLY (one per request), DENSORT_TIMING (2 Hz) out, all signed;\n"
-      "          DENSORT_SETPOINT, DENSORT_GAINS, DENSORT_COMMAND, DENSORT_STOP, DENSORT_NETWORK in (lcm_types/densort).\n"
+      "channels: DENSORT_STATUS (every cycle), DENSORT_REPLY (one per request), DENSORT_TIMING (2 Hz) out, all "
+      "signed;\n"
+      "          DENSORT_SETPOINT, DENSORT_GAINS, DENSORT_COMMAND, DENSORT_STOP, DENSORT_NETWORK in "
+      "(lcm_types/densort).\n"
       "exit codes: 0 clean stop, 2 bad arguments or config, 3 LCM unavailable, 4 drive unavailable,\n"
       "            5 another engine publishes on this LCM URL, 6 key file unusable."};
-  app.add_option("--config", args.config, "engine config (YAML): scenario, gains, controller, start pose, limits, drive")
+  app.add_option("--config", args.config,
+                 "engine config (YAML): scenario, gains, controller, start pose, limits, drive")
       ->required();
   app.add_option("--drive", args.drive,
                  "override the config's drive: sim | stream+udp://HOST:PORT | stream+tcp://HOST:PORT | "
@@ -217,7 +220,8 @@ int parse_args(int argc, char** argv, Args& args) {
   app.add_option("--probe", args.probe_s, "listen this long for another engine on the URL before starting [s]")
       ->check(CLI::Range(0.0, 10.0))
       ->capture_default_str();
-  app.add_flag("--realtime", args.realtime, "SCHED_FIFO priority 80 + mlockall where permitted (warns and goes on if not)");
+  app.add_flag("--realtime", args.realtime,
+               "SCHED_FIFO priority 80 + mlockall where permitted (warns and goes on if not)");
   app.add_flag("--quiet", args.quiet, "no start/stop messages on stderr");
   try {
     app.parse(argc, argv);
@@ -301,7 +305,12 @@ int open_lcm_and_engine(const Args& args, const EngineConfig& cfg, lcm::LCM& lcm
 class IoThread {
  public:
   IoThread(const Args& args, lcm::LCM& lcm, Engine& engine, io::Gate& gate, io::Outbox& out, Loop& loop)
-      : args_(args), lcm_(lcm), engine_(engine), gate_(gate), out_(out), loop_(loop),
+      : args_(args),
+        lcm_(lcm),
+        engine_(engine),
+        gate_(gate),
+        out_(out),
+        loop_(loop),
         virtual_clock_(args.clock == "virtual") {}
 
   /// Until the loop is done and every status is published.
@@ -312,7 +321,8 @@ class IoThread {
       if (args_.realtime && !warned && !args_.quiet && loop_.realtime_known()) {
         warned = true;
         if (!loop_.realtime_in_effect())
-          std::fprintf(stderr, "densort-engine: warning: --realtime not permitted here (%s); running with normal scheduling\n",
+          std::fprintf(stderr,
+                       "densort-engine: warning: --realtime not permitted here (%s); running with normal scheduling\n",
                        loop_.realtime_refusal().c_str());
       }
       // Up to 256 messages per iteration, so a burst drains in a few ms and a
@@ -406,7 +416,8 @@ void print_summary(const Engine& engine, const io::Gate& gate, std::int64_t publ
                static_cast<long long>(engine.status_dropped()), static_cast<long long>(engine.refusals()),
                static_cast<long long>(n.messages), static_cast<long long>(n.malformed),
                static_cast<long long>(n.old_version), static_cast<long long>(n.unauthenticated),
-               static_cast<long long>(n.replayed), static_cast<long long>(n.not_holder), to_string(engine.state()), wall_s);
+               static_cast<long long>(n.replayed), static_cast<long long>(n.not_holder), to_string(engine.state()),
+               wall_s);
 }
 
 }  // namespace
@@ -438,7 +449,8 @@ int main(int argc, char** argv) {
   loader_ptr = &loader;
   io::Outbox out(!args.insecure, key, instance);
   IoContext ctx{&gate, &out, &lcm, engine.get()};
-  for (const char* ch : {io::kSetpointChannel, io::kGainsChannel, io::kCommandChannel, io::kStopChannel, io::kNetworkChannel}) {
+  for (const char* ch :
+       {io::kSetpointChannel, io::kGainsChannel, io::kCommandChannel, io::kStopChannel, io::kNetworkChannel}) {
     lcm::Subscription* sub = lcm.subscribeFunction(ch, on_request, &ctx);
     // LCM keeps 30 messages per subscription by default and drops the rest
     // while the handler is busy: a burst of commands could then push a stop

@@ -15,19 +15,21 @@ ExcitationTrajectory::ExcitationTrajectory(const VectorJ& q0, const Coefficients
   const int n = static_cast<int>(q0.size());
   if (n < 1 || n > kMaxJoints) throw std::invalid_argument("excitation: 1..6 joints");
   if (a.rows() != n || b.rows() != n || a.cols() != b.cols() || a.cols() < 1 || a.cols() > kMaxHarmonics)
-    throw std::invalid_argument("excitation: a and b must both be n x L with 1 <= L <= " + std::to_string(kMaxHarmonics));
+    throw std::invalid_argument("excitation: a and b must both be n x L with 1 <= L <= " +
+                                std::to_string(kMaxHarmonics));
   if (!(std::isfinite(f_) && f_ > 0.0 && f_ <= 100.0))
     throw std::invalid_argument("excitation: frequency_hz must be in (0, 100] Hz");
   if (periods < 1 || periods > 100000) throw std::invalid_argument("excitation: periods must be 1..100000");
-  if (!q0.allFinite() || !a.allFinite() || !b.allFinite()) throw std::invalid_argument("excitation: a value is not finite");
+  if (!q0.allFinite() || !a.allFinite() || !b.allFinite())
+    throw std::invalid_argument("excitation: a value is not finite");
   VectorJ qd(n), qdd(n);
   evaluate(0.0, start_, qd, qdd);
   const double wf = 2.0 * M_PI * f_;
   for (int i = 0; i < n; ++i)
     if (std::abs(qd(i)) > 1e-9 || std::abs(qdd(i)) > 1e-9 * wf) {
       std::ostringstream s;
-      s << "excitation: joint " << i + 1 << " does not start at rest (qd(0) = " << qd(i) << " rad/s, qdd(0) = " << qdd(i)
-        << " rad/s^2; the design needs sum_l a_l = 0 and sum_l l b_l = 0)";
+      s << "excitation: joint " << i + 1 << " does not start at rest (qd(0) = " << qd(i)
+        << " rad/s, qdd(0) = " << qdd(i) << " rad/s^2; the design needs sum_l a_l = 0 and sum_l l b_l = 0)";
       throw std::invalid_argument(s.str());
     }
 }
@@ -85,8 +87,8 @@ std::string ExcitationTrajectory::check_limits(const VectorJ& q_min, const Vecto
     for (int i = 0; i < n; ++i) {
       std::ostringstream s;
       if (q(i) < q_min(i) || q(i) > q_max(i))
-        s << "joint " << i + 1 << " leaves its position limits [" << q_min(i) * 180 / M_PI << ", " << q_max(i) * 180 / M_PI
-          << "] deg at t = " << k * dt << " s (" << q(i) * 180 / M_PI << " deg)";
+        s << "joint " << i + 1 << " leaves its position limits [" << q_min(i) * 180 / M_PI << ", "
+          << q_max(i) * 180 / M_PI << "] deg at t = " << k * dt << " s (" << q(i) * 180 / M_PI << " deg)";
       else if (std::abs(qd(i)) > qd_max(i))
         s << "joint " << i + 1 << " exceeds its velocity limit " << qd_max(i) * 180 / M_PI << " deg/s at t = " << k * dt
           << " s (" << qd(i) * 180 / M_PI << " deg/s)";

@@ -39,7 +39,8 @@ inline Json json_load_file(const std::string& path) {
   const Json::parser_callback_t cb = [&](int, Json::parse_event_t ev, Json& parsed) {
     if (ev == Json::parse_event_t::object_start) keys.emplace_back();
     else if (ev == Json::parse_event_t::object_end && !keys.empty()) keys.pop_back();
-    else if (ev == Json::parse_event_t::key && !keys.empty() && !keys.back().insert(parsed.get<std::string>()).second && dup.empty())
+    else if (ev == Json::parse_event_t::key && !keys.empty() && !keys.back().insert(parsed.get<std::string>()).second &&
+             dup.empty())
       dup = parsed.get<std::string>();
     return true;
   };
@@ -56,7 +57,8 @@ inline Json json_load_file(const std::string& path) {
 }
 
 /// A field of an object, which must be there.
-inline const Json& json_at(const Json& obj, const std::string& key, const std::string& where, const std::string& field) {
+inline const Json& json_at(const Json& obj, const std::string& key, const std::string& where,
+                           const std::string& field) {
   if (!obj.is_object()) json_fail(where, field, "expected an object around it");
   const auto it = obj.find(key);
   if (it == obj.end()) json_fail(where, field, "missing");
@@ -90,7 +92,8 @@ inline std::vector<double> json_numbers(const Json& v, const std::string& where,
     json_fail(where, field, "expected " + std::to_string(size) + " numbers, got " + std::to_string(v.size()));
   std::vector<double> out;
   out.reserve(v.size());
-  for (std::size_t i = 0; i < v.size(); ++i) out.push_back(json_number(v[i], where, field + "[" + std::to_string(i) + "]"));
+  for (std::size_t i = 0; i < v.size(); ++i)
+    out.push_back(json_number(v[i], where, field + "[" + std::to_string(i) + "]"));
   return out;
 }
 

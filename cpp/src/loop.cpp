@@ -52,7 +52,8 @@ Loop::~Loop() {
 
 void Loop::start() {
   if (thread_.joinable()) throw std::logic_error("Loop::start: already running");
-  if (!engine_.drive_active()) throw std::logic_error("Loop::start: the engine's drive is not active (Engine::activate_drive)");
+  if (!engine_.drive_active())
+    throw std::logic_error("Loop::start: the engine's drive is not active (Engine::activate_drive)");
   thread_ = std::thread([this] { run(); });
 }
 

@@ -53,7 +53,8 @@ std::unique_ptr<NeuralInverseModel> NeuralInverseModel::load(const std::string& 
     json_fail(path, "version", "unsupported version " + std::to_string(version) + " (this build reads 1 and 2)");
   const long file_dof = json_integer(json_at(root, "dof", path, "dof"), path, "dof", 0, 1000000);
   if (file_dof != dof)
-    json_fail(path, "dof", "the network is for " + std::to_string(file_dof) + " joints, the robot has " + std::to_string(dof));
+    json_fail(path, "dof",
+              "the network is for " + std::to_string(file_dof) + " joints, the robot has " + std::to_string(dof));
   std::unique_ptr<NeuralInverseModel> m(new NeuralInverseModel());
   m->n_ = dof;
   m->source_ = path;
@@ -100,9 +101,11 @@ std::unique_ptr<NeuralInverseModel> NeuralInverseModel::load(const std::string& 
       Layer layer;
       layer.W.resize(static_cast<long>(W.size()), width);
       for (std::size_t r = 0; r < W.size(); ++r)
-        layer.W.row(static_cast<long>(r)) = vec(W[r], path, lf + "weight[" + std::to_string(r) + "]", width).transpose();
+        layer.W.row(static_cast<long>(r)) =
+            vec(W[r], path, lf + "weight[" + std::to_string(r) + "]", width).transpose();
       layer.b = vec(field(L, "bias", path, lf), path, lf + "bias", static_cast<long>(W.size()));
-      layer.act = parse_act(json_string(field(L, "activation", path, lf), path, lf + "activation"), path + ": " + lf + "activation");
+      layer.act = parse_act(json_string(field(L, "activation", path, lf), path, lf + "activation"),
+                            path + ": " + lf + "activation");
       layer.h = Eigen::VectorXd::Zero(static_cast<long>(W.size()));
       width = static_cast<long>(W.size());
       net.layers.push_back(std::move(layer));
@@ -110,12 +113,15 @@ std::unique_ptr<NeuralInverseModel> NeuralInverseModel::load(const std::string& 
     if (N.contains("head")) {
       const Json& H = N["head"];
       const std::string hf = f + "head.";
-      if (json_string(field(H, "type", path, hf), path, hf + "type") != "rigid_body") json_fail(path, hf + "type", "expected \"rigid_body\"");
+      if (json_string(field(H, "type", path, hf), path, hf + "type") != "rigid_body")
+        json_fail(path, hf + "type", "expected \"rigid_body\"");
       if (no != dof) json_fail(path, f + "outputs", "a rigid_body head predicts every joint");
       for (long i = 0; i < no; ++i)
-        if (net.outputs[static_cast<std::size_t>(i)] != i) json_fail(path, f + "outputs", "a rigid_body head lists joints 0..n-1 in order");
+        if (net.outputs[static_cast<std::size_t>(i)] != i)
+          json_fail(path, f + "outputs", "a rigid_body head lists joints 0..n-1 in order");
       if (version < 2)
-        json_fail(path, hf + "type", "version-1 rigid_body heads are not read: they scaled M per row, so it was not symmetric; retrain");
+        json_fail(path, hf + "type",
+                  "version-1 rigid_body heads are not read: they scaled M per row, so it was not symmetric; retrain");
       net.rigid = true;
       net.qd_scale = vec(field(H, "qd_scale", path, hf), path, hf + "qd_scale", dof);
       net.mass_scale = vec(field(H, "mass_scale", path, hf), path, hf + "mass_scale", dof);
@@ -124,19 +130,24 @@ std::unique_ptr<NeuralInverseModel> NeuralInverseModel::load(const std::string& 
       for (long c = 0; c < net.coulomb_v.size(); ++c)
         if (!(net.coulomb_v(c) > 0)) json_fail(path, hf + "coulomb_velocity", "must be > 0");
       const Json& C = field(H, "coulomb", path, hf);
-      if (!C.is_array() || static_cast<long>(C.size()) != dof) json_fail(path, hf + "coulomb", "expected one row per joint");
+      if (!C.is_array() || static_cast<long>(C.size()) != dof)
+        json_fail(path, hf + "coulomb", "expected one row per joint");
       net.coulomb.resize(dof, net.coulomb_v.size());
       for (int i = 0; i < dof; ++i)
-        net.coulomb.row(i) = vec(C[static_cast<std::size_t>(i)], path, hf + "coulomb[" + std::to_string(i) + "]", net.coulomb_v.size()).transpose();
+        net.coulomb.row(i) =
+            vec(C[static_cast<std::size_t>(i)], path, hf + "coulomb[" + std::to_string(i) + "]", net.coulomb_v.size())
+                .transpose();
       const long P = static_cast<long>(dof) * (dof + 1) / 2;
       net.vv = Eigen::VectorXd::Zero(P);
       net.dqdd = Eigen::VectorXd::Zero(dof);
       if (width != P + dof * P + dof)
-        json_fail(path, f + "layers", "a rigid_body head needs " + std::to_string(P + dof * P + dof) +
-                                          " outputs (M, C, g), the last layer has " + std::to_string(width));
+        json_fail(path, f + "layers",
+                  "a rigid_body head needs " + std::to_string(P + dof * P + dof) +
+                      " outputs (M, C, g), the last layer has " + std::to_string(width));
     } else if (width != no) {
-      json_fail(path, f + "layers", "the last layer has " + std::to_string(width) + " outputs but 'outputs' lists " +
-                                        std::to_string(no) + " joints");
+      json_fail(path, f + "layers",
+                "the last layer has " + std::to_string(width) + " outputs but 'outputs' lists " + std::to_string(no) +
+                    " joints");
     }
     net.x = Eigen::VectorXd::Zero(ni);
     m->nets_.push_back(std::move(net));
@@ -204,7 +215,8 @@ void NeuralInverseModel::tau(const VectorJ& q, const VectorJ& qd, const VectorJ&
       continue;
     }
     for (std::size_t k = 0; k < net.outputs.size(); ++k)
-      out(net.outputs[k]) = (*h)(static_cast<long>(k)) * net.out_scale(static_cast<long>(k)) + net.out_offset(static_cast<long>(k));
+      out(net.outputs[k]) =
+          (*h)(static_cast<long>(k)) * net.out_scale(static_cast<long>(k)) + net.out_offset(static_cast<long>(k));
   }
 }
 

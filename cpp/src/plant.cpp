@@ -50,13 +50,14 @@ Plant::Plant(RobotModel true_model, const RigidBody& payload, int substeps, Inte
   payload.validate("plant payload");
   dyn_.set_payload(payload);
   const int n = dyn_.dof();
-  for (VectorJ* v : {&q_, &qd_, &qdd_, &k1q_, &k1v_, &k2q_, &k2v_, &k3q_, &k3v_, &k4q_, &k4v_, &tq_, &tv_, &x_, &rhs_, &free_,
-                     &N_, &Nrb_, &F_})
+  for (VectorJ* v : {&q_, &qd_, &qdd_, &k1q_, &k1v_, &k2q_, &k2v_, &k3q_, &k3v_, &k4q_, &k4v_, &tq_, &tv_, &x_, &rhs_,
+                     &free_, &N_, &Nrb_, &F_})
     *v = VectorJ::Zero(n);
   lo_ = dyn_.model().q_min();
   hi_ = dyn_.model().q_max();
   for (int i = 0; i < n; ++i)
-    if (!(lo_(i) < hi_(i))) throw std::invalid_argument("plant: joint " + std::to_string(i + 1) + " needs q_min < q_max");
+    if (!(lo_(i) < hi_(i)))
+      throw std::invalid_argument("plant: joint " + std::to_string(i + 1) + " needs q_min < q_max");
   for (MatrixJ* m : {&M_, &L_, &Minv_, &Mss_, &Lss_, &Mf_, &Lf_}) *m = MatrixJ::Zero(n, n);
 }
 
@@ -151,13 +152,13 @@ bool Plant::acceleration_frozen(const VectorJ& q, const VectorJ& qd, const Vecto
   for (int i = 0; i < n; ++i)
     if (side(q, i) != 0) return acceleration(q, qd, tau, qdd);  // resting contact needs M at this stage
   if (frozen_rb_) {
-    dyn_.friction(qd, F_);            // F(qd) at the stage; V qd + G frozen at the sub-step's start
+    dyn_.friction(qd, F_);  // F(qd) at the stage; V qd + G frozen at the sub-step's start
     rhs_ = tau - Nrb_ - F_;
   } else {
     dyn_.nonlinear_effects(q, qd, N_);  // N(q, qd) = V qd + F + G (2.1)
     rhs_ = tau - N_;
   }
-  cholesky_solve(Lf_, rhs_);          // M(q0) qdd = tau - N, M factored at the sub-step's start
+  cholesky_solve(Lf_, rhs_);  // M(q0) qdd = tau - N, M factored at the sub-step's start
   if (!rhs_.allFinite()) return false;
   qdd = rhs_;
   return true;
@@ -225,7 +226,7 @@ bool Plant::step(const VectorJ& tau, double dt) noexcept {
       if (frozen_ && integrator_ == Integrator::kRk4FrozenRigidBody) {
         dyn_.nonlinear_effects(q_, qd_, Nrb_);
         dyn_.friction(qd_, F_);
-        Nrb_ -= F_;                    // V(q0, qd0) qd0 + G(q0)
+        Nrb_ -= F_;  // V(q0, qd0) qd0 + G(q0)
         frozen_rb_ = true;
       }
     }

@@ -12,9 +12,11 @@ const std::vector<LawInfo>& laws() {
   static const std::vector<LawInfo> table = {
       {ControllerKind::kComputedTorque, "ct", "computed torque, open loop (3.1)", CI::kJointTorque, false,
        builtin_laws::make_computed_torque},
-      {ControllerKind::kCtPid, "ctpid", "computed torque + PID (3.5)", CI::kJointTorque, false, builtin_laws::make_ct_pid},
-      {ControllerKind::kCtPidVs, "ctpid_vs", "computed torque + PID + variable structure (§7.2; certified: docs/lmi.md)",
-       CI::kJointTorque, false, builtin_laws::make_ct_pid_vs},
+      {ControllerKind::kCtPid, "ctpid", "computed torque + PID (3.5)", CI::kJointTorque, false,
+       builtin_laws::make_ct_pid},
+      {ControllerKind::kCtPidVs, "ctpid_vs",
+       "computed torque + PID + variable structure (§7.2; certified: docs/lmi.md)", CI::kJointTorque, false,
+       builtin_laws::make_ct_pid_vs},
       {ControllerKind::kNnVs, "nn_vs", "neural network + variable structure (§7.3)", CI::kJointTorque, true,
        builtin_laws::make_nn_vs},
       {ControllerKind::kPosition, "position", "position streaming: the drive's own servo tracks q_d (b-CAP)",
@@ -45,7 +47,9 @@ std::string law_names() {
 
 std::unique_ptr<Controller> make_controller(ControllerKind id, const LawArgs& args) {
   const LawInfo* l = find_law(id);
-  if (!l) throw std::invalid_argument("controller id " + std::to_string(static_cast<int>(id)) + ": no such law (" + law_names() + ")");
+  if (!l)
+    throw std::invalid_argument("controller id " + std::to_string(static_cast<int>(id)) + ": no such law (" +
+                                law_names() + ")");
   if (!args.model) throw std::invalid_argument("controller: no inverse model given");
   return l->make(args);
 }

@@ -11,9 +11,7 @@ namespace {
 ///   I w = [Ixx wx + Ixy wy + Ixz wz;  Ixy wx + Iyy wy + Iyz wz;  Ixz wx + Iyz wy + Izz wz].
 Eigen::Matrix<double, 3, 6> inertia_columns(const Vector3& w) {
   Eigen::Matrix<double, 3, 6> L;
-  L << w.x(), w.y(), 0, w.z(), 0, 0,
-       0, w.x(), w.y(), 0, w.z(), 0,
-       0, 0, 0, w.x(), w.y(), w.z();
+  L << w.x(), w.y(), 0, w.z(), 0, 0, 0, w.x(), w.y(), 0, w.z(), 0, 0, 0, 0, w.x(), w.y(), w.z();
   return L;
 }
 
@@ -29,8 +27,8 @@ Regressor::Regressor(const RobotModel& model, double coulomb_smoothing) : n_(mod
 }
 
 std::vector<std::string> Regressor::names() const {
-  static const char* base[kJointParameters] = {"m", "hx", "hy", "hz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz",
-                                               "Ia", "fv", "fc"};
+  static const char* base[kJointParameters] = {"m",   "hx",  "hy",  "hz", "Ixx", "Ixy", "Iyy",
+                                               "Ixz", "Iyz", "Izz", "Ia", "fv",  "fc"};
   std::vector<std::string> out;
   for (int i = 0; i < n_; ++i)
     for (const char* b : base) out.push_back(std::string(b) + "_" + std::to_string(i + 1));
@@ -49,8 +47,8 @@ void Regressor::compute(const VectorJ& q, const VectorJ& qd, const VectorJ& qdd,
     const Vector3& p = origin_[i].p;
     const Vector3 vd_i = Rt * (wd.cross(p) + w.cross(w.cross(p)) + vd);  // (2.6)
     const Vector3 w_in = Rt * w;
-    w_[i] = w_in + qd(i) * z;                                            // (2.4)
-    wd_[i] = Rt * wd + w_in.cross(qd(i) * z) + qdd(i) * z;               // (2.5)
+    w_[i] = w_in + qd(i) * z;                               // (2.4)
+    wd_[i] = Rt * wd + w_in.cross(qd(i) * z) + qdd(i) * z;  // (2.5)
     vd_[i] = vd_i;
     w = w_[i];
     wd = wd_[i];

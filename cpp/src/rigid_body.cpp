@@ -47,9 +47,7 @@ Matrix6 RigidBody::spatial() const {
 }
 
 void RigidBody::validate(const std::string& what) const {
-  auto fail = [&](const std::string& msg) {
-    throw std::invalid_argument(what + ": " + msg);
-  };
+  auto fail = [&](const std::string& msg) { throw std::invalid_argument(what + ": " + msg); };
   if (!std::isfinite(m)) fail("mass is not finite");
   if (m < 0.0) {
     std::ostringstream s;

@@ -1,8 +1,8 @@
 #include "densort/robot_model.hpp"
 
+#include <urdf_parser/urdf_parser.h>
 #include <kdl/tree.hpp>
 #include <kdl_parser/kdl_parser.hpp>
-#include <urdf_parser/urdf_parser.h>
 
 #include <cmath>
 #include <fstream>
@@ -55,7 +55,6 @@ Matrix3 rotation_z_to(const Vector3& a) {
   return Matrix3::Identity() + V + V * V * (1.0 / (1.0 + c));
 }
 
-
 std::string read_text(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw std::invalid_argument(path + ": cannot open file");
@@ -104,8 +103,8 @@ std::vector<std::string> RobotModel::joint_names() const {
 
 void RobotModel::validate() const {
   if (n < 1 || n > kMaxJoints)
-    throw std::invalid_argument(source + ": the chain has " + std::to_string(n) + " revolute joints; densort supports 1.." +
-                                std::to_string(kMaxJoints));
+    throw std::invalid_argument(source + ": the chain has " + std::to_string(n) +
+                                " revolute joints; densort supports 1.." + std::to_string(kMaxJoints));
   if (!gravity.allFinite()) throw std::invalid_argument(source + ": field 'gravity' must be finite");
   for (int i = 0; i < n; ++i) {
     link[i].validate(source + ": link " + std::to_string(i + 1));
@@ -162,7 +161,8 @@ RobotModel model_from_chain(const KDL::Chain& chain, const std::vector<JointDriv
     const double offset = std::atan2(P0.R(1, 0), P0.R(0, 0));
     const Transform P1 = Q.inverse() * from_kdl(jnt.pose(1.0)) * Q;  // must be RotZ(1 + offset)
     if ((P1.R - rot_z(1.0 + offset)).cwiseAbs().maxCoeff() > 1e-9)
-      throw std::invalid_argument(source + ": joint '" + jnt.getName() + "': a joint scale other than 1 is not supported");
+      throw std::invalid_argument(source + ": joint '" + jnt.getName() +
+                                  "': a joint scale other than 1 is not supported");
     ++k;
     Transform Roff;
     Roff.R = rot_z(offset);
@@ -208,8 +208,8 @@ KDL::Chain chain_of(const RobotModel& m) {
   for (int i = 0; i < m.n; ++i) {
     const Transform tip = i + 1 < m.n ? m.joint_origin[i + 1] : m.flange;  // in frame i
     // KDL keeps a segment's inertia in its tip frame
-    chain.addSegment(KDL::Segment(m.drive[i].name + "_link", KDL::Joint(m.drive[i].name, KDL::Joint::RotZ),
-                                  to_kdl(tip), to_kdl(m.link[i].transformed(tip.inverse()))));
+    chain.addSegment(KDL::Segment(m.drive[i].name + "_link", KDL::Joint(m.drive[i].name, KDL::Joint::RotZ), to_kdl(tip),
+                                  to_kdl(m.link[i].transformed(tip.inverse()))));
   }
   return chain;
 }
@@ -232,7 +232,8 @@ urdf::ModelInterfaceSharedPtr parse_checked_urdf(const std::string& path, const 
       const Vector3 axis(j->axis.x, j->axis.y, j->axis.z);
       if (axis.norm() < 1e-9) throw std::invalid_argument(path + ": joint '" + j->name + "' <axis>: zero axis");
     } else if (j->type != urdf::Joint::FIXED) {
-      throw std::invalid_argument(path + ": joint '" + j->name + "': only revolute, continuous and fixed are supported");
+      throw std::invalid_argument(path + ": joint '" + j->name +
+                                  "': only revolute, continuous and fixed are supported");
     }
     if (l->inertial) {
       const urdf::Inertial& in = *l->inertial;
@@ -256,7 +257,8 @@ urdf::ModelInterfaceSharedPtr parse_checked_urdf(const std::string& path, const 
 KDL::Chain chain_from_urdf(const std::string& path, const std::string& base_link, const std::string& tip_link) {
   const urdf::ModelInterfaceSharedPtr model = parse_checked_urdf(path, base_link, tip_link);
   KDL::Tree tree;
-  if (!kdl_parser::treeFromUrdfModel(*model, tree)) throw std::invalid_argument(path + ": kdl_parser could not build a tree");
+  if (!kdl_parser::treeFromUrdfModel(*model, tree))
+    throw std::invalid_argument(path + ": kdl_parser could not build a tree");
   KDL::Chain chain;
   if (!tree.getChain(base_link, tip_link, chain))
     throw std::invalid_argument(path + ": no chain from '" + base_link + "' to '" + tip_link + "'");
@@ -284,7 +286,8 @@ RobotModel load_dh(const std::string& path, const std::string& drive_file) {
   if (!root.IsMap()) yaml_fail(path, "(top level)", "expected a mapping");
   const std::string name = yaml_string(root, "name", path, "name", false, "robot");
   const std::string conv = yaml_string(root, "convention", path, "convention", false, "standard_dh");
-  if (conv != "standard_dh") yaml_fail(path, "convention", "only 'standard_dh' is supported (got '" + conv + "')", &root);
+  if (conv != "standard_dh")
+    yaml_fail(path, "convention", "only 'standard_dh' is supported (got '" + conv + "')", &root);
   Vector3 g(0, 0, -9.81);
   if (root["gravity"]) {
     const auto gv = yaml_vector(root, "gravity", path, "gravity", 3);
@@ -326,9 +329,9 @@ RobotModel load_dh(const std::string& path, const std::string& drive_file) {
                       : KDL::Joint("joint" + std::to_string(i + 1), KDL::Vector::Zero(), KDL::Vector(0, 0, -1),
                                    KDL::Joint::RotAxis, 1.0, -offset),
         KDL::Frame::DH(a, alpha, d, 0.0),
-        KDL::RigidBodyInertia(b.m, KDL::Vector(b.c.x(), b.c.y(), b.c.z()),
-                              KDL::RotationalInertia(b.I_c(0, 0), b.I_c(1, 1), b.I_c(2, 2), b.I_c(0, 1),
-                                                     b.I_c(0, 2), b.I_c(1, 2)))));
+        KDL::RigidBodyInertia(
+            b.m, KDL::Vector(b.c.x(), b.c.y(), b.c.z()),
+            KDL::RotationalInertia(b.I_c(0, 0), b.I_c(1, 1), b.I_c(2, 2), b.I_c(0, 1), b.I_c(0, 2), b.I_c(1, 2)))));
   }
   std::vector<JointDrive> drives;
   const int nj = static_cast<int>(links.size());

@@ -33,7 +33,8 @@ RobotModel parse_robot(const YAML::Node& n, const std::string& where, const std:
   const std::string drive = yaml_string(n, "drive", where, section + ".drive", false, "");
   const std::string base = yaml_string(n, "base_link", where, section + ".base_link", false, "base_link");
   const std::string tip = yaml_string(n, "tip_link", where, section + ".tip_link", false, "flange");
-  return load_robot(detail::resolve_path(robot, path), drive.empty() ? "" : detail::resolve_path(drive, path), base, tip);
+  return load_robot(detail::resolve_path(robot, path), drive.empty() ? "" : detail::resolve_path(drive, path), base,
+                    tip);
 }
 
 }  // namespace
@@ -51,19 +52,18 @@ Scenario load_scenario(const std::string& path) {
   s.plant = parse_robot(p, path, "plant", path);
   s.payload = parse_body(p, "payload", path);
   const double smooth = yaml_double(p, "coulomb_smoothing", path, "plant.coulomb_smoothing", false, 0.02);
-  if (!(smooth > 0.0)) yaml_fail(path, "plant.coulomb_smoothing", "must be > 0 [rad/s] (the plant needs smooth friction)", &p);
+  if (!(smooth > 0.0))
+    yaml_fail(path, "plant.coulomb_smoothing", "must be > 0 [rad/s] (the plant needs smooth friction)", &p);
   for (int i = 0; i < s.plant.n; ++i) s.plant.drive[i].coulomb_smoothing = smooth;
   s.substeps = static_cast<int>(yaml_double(p, "substeps", path, "plant.substeps", false, 4));
   if (s.substeps < 1 || s.substeps > 1000) yaml_fail(path, "plant.substeps", "must be in 1..1000", &p);
   const std::string integ = yaml_string(p, "integrator", path, "plant.integrator", false, "rk4");
-  if (integ == "rk4")
-    s.integrator = Integrator::kRk4;
-  else if (integ == "rk4_frozen_inertia")
-    s.integrator = Integrator::kRk4FrozenInertia;
-  else if (integ == "rk4_frozen_rigid_body")
-    s.integrator = Integrator::kRk4FrozenRigidBody;
+  if (integ == "rk4") s.integrator = Integrator::kRk4;
+  else if (integ == "rk4_frozen_inertia") s.integrator = Integrator::kRk4FrozenInertia;
+  else if (integ == "rk4_frozen_rigid_body") s.integrator = Integrator::kRk4FrozenRigidBody;
   else
-    yaml_fail(path, "plant.integrator", "expected rk4, rk4_frozen_inertia or rk4_frozen_rigid_body, got '" + integ + "'", &p);
+    yaml_fail(path, "plant.integrator",
+              "expected rk4, rk4_frozen_inertia or rk4_frozen_rigid_body, got '" + integ + "'", &p);
   if (p["quantise_encoders"]) {
     try {
       s.quantise = p["quantise_encoders"].as<bool>();
@@ -74,7 +74,8 @@ Scenario load_scenario(const std::string& path) {
   s.current_noise = yaml_double(p, "current_noise_A", path, "plant.current_noise_A", false, 0.0);
   if (!(s.current_noise >= 0.0 && s.current_noise <= 10.0))
     yaml_fail(path, "plant.current_noise_A", "must be in [0, 10] A (standard deviation)", &p);
-  s.current_noise_seed = static_cast<unsigned>(yaml_double(p, "current_noise_seed", path, "plant.current_noise_seed", false, 1));
+  s.current_noise_seed =
+      static_cast<unsigned>(yaml_double(p, "current_noise_seed", path, "plant.current_noise_seed", false, 1));
   // Plant uncertainty (docs/sweeps.md): per-link mass/inertia factor (COM unchanged), per-joint
   // friction factor (viscous b and Coulomb tau_c alike), a transport delay, encoder noise.
   if (p["mass_scale"]) {
@@ -98,7 +99,8 @@ Scenario load_scenario(const std::string& path) {
   }
   const double delay = yaml_double(p, "delay_cycles", path, "plant.delay_cycles", false, 0);
   if (!(delay >= 0 && delay <= kMaxDriveDelay && delay == std::floor(delay)))
-    yaml_fail(path, "plant.delay_cycles", "must be a whole number of periods in 0.." + std::to_string(kMaxDriveDelay), &p);
+    yaml_fail(path, "plant.delay_cycles", "must be a whole number of periods in 0.." + std::to_string(kMaxDriveDelay),
+              &p);
   s.delay_cycles = static_cast<int>(delay);
   s.encoder_noise = yaml_double(p, "encoder_noise_counts", path, "plant.encoder_noise_counts", false, 0.0);
   if (!(s.encoder_noise >= 0.0 && s.encoder_noise <= 1e6))
@@ -107,8 +109,9 @@ Scenario load_scenario(const std::string& path) {
     for (int i = 0; i < s.plant.n; ++i)
       if (!(s.plant.drive[i].encoder_quantum() > 0.0))
         yaml_fail(path, "plant.encoder_noise_counts",
-                  "needs an encoder resolution (encoder_counts_per_deg) on every joint; joint " + std::to_string(i + 1) +
-                      " has an ideal encoder", &p);
+                  "needs an encoder resolution (encoder_counts_per_deg) on every joint; joint " +
+                      std::to_string(i + 1) + " has an ideal encoder",
+                  &p);
   const double eseed = yaml_double(p, "encoder_noise_seed", path, "plant.encoder_noise_seed", false, 1);
   if (!(eseed >= 0 && eseed <= 4294967295.0 && eseed == std::floor(eseed)))
     yaml_fail(path, "plant.encoder_noise_seed", "must be a whole number in 0..2^32-1", &p);

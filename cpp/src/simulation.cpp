@@ -41,7 +41,8 @@ Simulation::Simulation(const Scenario& s, ControllerKind kind, const PidGains& p
 
 void Simulation::reset(const VectorJ& q_true, const VectorJ& q_ref) {
   const int n = plant_.dof();
-  if (q_true.size() != n || q_ref.size() != n) throw std::invalid_argument("reset: q_true and q_ref need one entry per joint");
+  if (q_true.size() != n || q_ref.size() != n)
+    throw std::invalid_argument("reset: q_true and q_ref need one entry per joint");
   if (!q_true.allFinite() || !q_ref.allFinite()) throw std::invalid_argument("reset: q_true and q_ref must be finite");
   plant_.reset(q_true, VectorJ::Zero(n));
   DriveState st(n);
@@ -56,8 +57,8 @@ SimulationLog Simulation::run(const std::vector<Setpoint>& setpoints, double dur
   SimulationLog L;
   L.n = n;
   L.steps = steps;
-  for (auto* v : {&L.q, &L.qd, &L.qdd, &L.q_meas, &L.qd_est, &L.q_ref, &L.qd_ref, &L.qdd_ref, &L.tau_cmd, &L.tau_applied,
-                  &L.tau_model, &L.tau_error, &L.e, &L.eps, &L.Y, &L.current})
+  for (auto* v : {&L.q, &L.qd, &L.qdd, &L.q_meas, &L.qd_est, &L.q_ref, &L.qd_ref, &L.qdd_ref, &L.tau_cmd,
+                  &L.tau_applied, &L.tau_model, &L.tau_error, &L.e, &L.eps, &L.Y, &L.current})
     v->assign(static_cast<std::size_t>(steps) * n, 0.0);
   L.t.assign(steps, 0.0);
   L.saturated.assign(steps, 0);
@@ -120,8 +121,8 @@ SimulationLog Simulation::run(const std::vector<Setpoint>& setpoints, double dur
   }
   if (L.faulted) {
     const std::size_t m = static_cast<std::size_t>(L.steps);
-    for (auto* v : {&L.q, &L.qd, &L.qdd, &L.q_meas, &L.qd_est, &L.q_ref, &L.qd_ref, &L.qdd_ref, &L.tau_cmd, &L.tau_applied,
-                    &L.tau_model, &L.tau_error, &L.e, &L.eps, &L.Y, &L.current})
+    for (auto* v : {&L.q, &L.qd, &L.qdd, &L.q_meas, &L.qd_est, &L.q_ref, &L.qd_ref, &L.qdd_ref, &L.tau_cmd,
+                    &L.tau_applied, &L.tau_model, &L.tau_error, &L.e, &L.eps, &L.Y, &L.current})
       v->resize(m * n);
     L.t.resize(m);
     L.saturated.resize(m);

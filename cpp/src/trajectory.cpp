@@ -8,13 +8,13 @@ namespace densort {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr double kPeakVel = 15.0 / 8.0;             // max of 30 s^2 (1 - s)^2: the quintic's peak velocity per h/T
-const double kPeakAcc = 10.0 / std::sqrt(3.0);      // max |60 s - 180 s^2 + 120 s^3|: peak acceleration per h/T^2
-constexpr double kBlendMinTime = 0.02;              // shortest natural stop [s] (20 cycles at 1 kHz)
+constexpr double kPeakVel = 15.0 / 8.0;         // max of 30 s^2 (1 - s)^2: the quintic's peak velocity per h/T
+const double kPeakAcc = 10.0 / std::sqrt(3.0);  // max |60 s - 180 s^2 + 120 s^3|: peak acceleration per h/T^2
+constexpr double kBlendMinTime = 0.02;          // shortest natural stop [s] (20 cycles at 1 kHz)
 constexpr double kBlendMaxTime = 10.0;
-constexpr int kBlendCandidates = 16;                // geometric grid between the two
+constexpr int kBlendCandidates = 16;                     // geometric grid between the two
 const double kAccPeakAt = (3.0 - std::sqrt(3.0)) / 6.0;  // where the quintic's acceleration peaks (s)
-constexpr double kSlack = 1e-12;                    // rounding allowance on the position box [rad]
+constexpr double kSlack = 1e-12;                         // rounding allowance on the position box [rad]
 
 /// The natural stop's extrema, exactly. With u = tau / tb in [0, 1]:
 ///   d(u)   = v0 tb (u - u^3 + u^4/2) + a0 tb^2 (u^2/2 - 2 u^3/3 + u^4/4)   [rad],
@@ -164,7 +164,10 @@ bool QuinticTrajectory::general_fits(const VectorJ& qf, double T) const noexcept
   const double T2 = T * T, T3 = T2 * T, T4 = T3 * T, T5 = T4 * T;
   for (int i = 0; i < qf.size(); ++i) {
     const double h = qf(i) - q_(i), v0 = qd_(i), a0 = qdd_(i);
-    const double c[6] = {q_(i), v0, 0.5 * a0, (20.0 * h - 12.0 * v0 * T - 3.0 * a0 * T2) / (2.0 * T3),
+    const double c[6] = {q_(i),
+                         v0,
+                         0.5 * a0,
+                         (20.0 * h - 12.0 * v0 * T - 3.0 * a0 * T2) / (2.0 * T3),
                          (-30.0 * h + 16.0 * v0 * T + 3.0 * a0 * T2) / (2.0 * T4),
                          (12.0 * h - 6.0 * v0 * T - a0 * T2) / (2.0 * T5)};
     for (double ck : c)
@@ -327,9 +330,8 @@ bool QuinticTrajectory::stop(double T) noexcept {
     // one closest to it (in ratio).
     double best = -1.0, best_score = kInf;
     for (int k = -1; k <= kBlendCandidates; ++k) {
-      const double cand =
-          k < 0 ? std::max(T, kBlendMinTime)
-                : kBlendMinTime * std::pow(kBlendMaxTime / kBlendMinTime, double(k) / kBlendCandidates);
+      const double cand = k < 0 ? std::max(T, kBlendMinTime)
+                                : kBlendMinTime * std::pow(kBlendMaxTime / kBlendMinTime, double(k) / kBlendCandidates);
       if (!blend_fits(i, 0.0, cand, 1.0)) continue;  // the stop alone must keep the limits
       const double score = std::abs(std::log(cand / std::max(T, kBlendMinTime)));
       if (score < best_score) {

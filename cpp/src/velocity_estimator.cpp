@@ -6,7 +6,11 @@
 namespace densort {
 
 VelocityEstimator::VelocityEstimator(int n, double cutoff_hz, int order)
-    : cutoff_hz_(cutoff_hz), order_(order), q_prev_(VectorJ::Zero(n)), q_prev2_(VectorJ::Zero(n)), qd_(VectorJ::Zero(n)) {
+    : cutoff_hz_(cutoff_hz),
+      order_(order),
+      q_prev_(VectorJ::Zero(n)),
+      q_prev2_(VectorJ::Zero(n)),
+      qd_(VectorJ::Zero(n)) {
   if (!std::isfinite(cutoff_hz)) throw std::invalid_argument("velocity estimator: cutoff_hz must be finite");
   if (order != 1 && order != 2) throw std::invalid_argument("velocity estimator: order must be 1 or 2");
 }

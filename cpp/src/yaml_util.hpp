@@ -7,10 +7,10 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <fstream>
 #include <initializer_list>
 #include <set>
-#include <cmath>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -36,7 +36,8 @@ inline void yaml_refuse_duplicates(const YAML::Node& n, const std::string& where
       yaml_refuse_duplicates(kv.second, where, f);
     }
   } else if (n.IsSequence()) {
-    for (std::size_t i = 0; i < n.size(); ++i) yaml_refuse_duplicates(n[i], where, field + "[" + std::to_string(i) + "]");
+    for (std::size_t i = 0; i < n.size(); ++i)
+      yaml_refuse_duplicates(n[i], where, field + "[" + std::to_string(i) + "]");
   }
 }
 

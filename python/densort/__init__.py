@@ -21,6 +21,7 @@ LCM (``densort.Client``; ``EngineClient`` is the same class, its first name).
 Optional parts are imported lazily so ``import densort`` stays light:
 ``densort.lmi`` (cvxpy), ``densort.plots`` (matplotlib), ``densort.Client`` (lcm).
 """
+
 from __future__ import annotations
 
 from importlib import resources as _resources
@@ -31,9 +32,24 @@ from ._core import Dynamics, JointDrive, RigidBody, RobotModel
 from .reasons import Reason, State
 
 __all__ = [
-    "Dynamics", "JointDrive", "RigidBody", "RobotModel", "Reason", "State",
-    "data_path", "load_robot", "vp6242", "vp6242_thesis_dh", "vp6242_public_dh", "planar2",
-    "Client", "EngineClient", "Refused", "EngineTimeout", "LcmUnavailable", "Engine",
+    "Dynamics",
+    "JointDrive",
+    "RigidBody",
+    "RobotModel",
+    "Reason",
+    "State",
+    "data_path",
+    "load_robot",
+    "vp6242",
+    "vp6242_thesis_dh",
+    "vp6242_public_dh",
+    "planar2",
+    "Client",
+    "EngineClient",
+    "Refused",
+    "EngineTimeout",
+    "LcmUnavailable",
+    "Engine",
 ]
 __version__ = "0.1.0"
 
@@ -53,6 +69,7 @@ def load_robot(robot_file, drive_file=None, base_link: str = "base_link", tip_li
 # The shipped robots. Before issue 13 these returned a Dynamics; the
 # dynamics methods and ``.model`` still work on the RobotModel they return
 # now, with a DeprecationWarning (bind_model.cpp).
+
 
 def vp6242() -> RobotModel:
     """The VP6242 (URDF geometry, estimated inertias, Table 6.1 drives; docs/model.md)."""

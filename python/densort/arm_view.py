@@ -19,6 +19,7 @@ The shipped URDF has inertial estimates only, no <visual> elements:
 joint's origin (radius from the estimates in the file's comments, else 3 cm),
 so Foxglove draws the arm, not only its frames.
 """
+
 from __future__ import annotations
 
 import math
@@ -34,12 +35,12 @@ import numpy as np
 @dataclass
 class Joint:
     name: str
-    type: str               # revolute | continuous | prismatic | fixed
+    type: str  # revolute | continuous | prismatic | fixed
     parent: str
     child: str
-    xyz: np.ndarray         # origin translation [m]
-    rpy: np.ndarray         # origin roll, pitch, yaw [rad]
-    axis: np.ndarray        # unit axis in the child frame
+    xyz: np.ndarray  # origin translation [m]
+    rpy: np.ndarray  # origin roll, pitch, yaw [rad]
+    axis: np.ndarray  # unit axis in the child frame
     lower: float = -math.inf
     upper: float = math.inf
 
@@ -115,11 +116,12 @@ def _vec(text: Optional[str], default) -> np.ndarray:
 @dataclass
 class Chain:
     """The serial chain from `base` to `tip` of a URDF (joints in order)."""
+
     name: str
     base: str
     tip: str
     joints: List[Joint]
-    radii: Dict[str, float] = field(default_factory=dict)   # link -> drawing radius [m]
+    radii: Dict[str, float] = field(default_factory=dict)  # link -> drawing radius [m]
     urdf: str = ""
 
     @property
@@ -148,12 +150,26 @@ class Chain:
 
     def as_json(self) -> dict:
         """What a page needs to draw the arm: the chain's joints (origin, axis, limits)."""
-        return {"name": self.name, "base": self.base, "tip": self.tip,
-                "joints": [{"name": j.name, "type": j.type, "parent": j.parent, "child": j.child,
-                            "xyz": j.xyz.tolist(), "rpy": j.rpy.tolist(), "axis": j.axis.tolist(),
-                            "lower": j.lower if math.isfinite(j.lower) else None,
-                            "upper": j.upper if math.isfinite(j.upper) else None,
-                            "radius": self.radii.get(j.parent, 0.03)} for j in self.joints]}
+        return {
+            "name": self.name,
+            "base": self.base,
+            "tip": self.tip,
+            "joints": [
+                {
+                    "name": j.name,
+                    "type": j.type,
+                    "parent": j.parent,
+                    "child": j.child,
+                    "xyz": j.xyz.tolist(),
+                    "rpy": j.rpy.tolist(),
+                    "axis": j.axis.tolist(),
+                    "lower": j.lower if math.isfinite(j.lower) else None,
+                    "upper": j.upper if math.isfinite(j.upper) else None,
+                    "radius": self.radii.get(j.parent, 0.03),
+                }
+                for j in self.joints
+            ],
+        }
 
 
 def load_chain(path=None, base: str = "base_link", tip: str = "flange") -> Chain:
@@ -161,6 +177,7 @@ def load_chain(path=None, base: str = "base_link", tip: str = "flange") -> Chain
     Raises ValueError naming the file and what is wrong."""
     if path is None:
         from . import data_path
+
         path = data_path("vp6242.urdf")
     path = Path(path)
     text = path.read_text()
@@ -176,11 +193,15 @@ def load_chain(path=None, base: str = "base_link", tip: str = "flange") -> Chain
             o = el.find("origin")
             a = el.find("axis")
             lim = el.find("limit")
-            j = Joint(name=el.get("name", "?"), type=el.get("type", "fixed"),
-                      parent=el.find("parent").get("link"), child=el.find("child").get("link"),
-                      xyz=_vec(o.get("xyz") if o is not None else None, [0, 0, 0]),
-                      rpy=_vec(o.get("rpy") if o is not None else None, [0, 0, 0]),
-                      axis=_vec(a.get("xyz") if a is not None else None, [1, 0, 0]))
+            j = Joint(
+                name=el.get("name", "?"),
+                type=el.get("type", "fixed"),
+                parent=el.find("parent").get("link"),
+                child=el.find("child").get("link"),
+                xyz=_vec(o.get("xyz") if o is not None else None, [0, 0, 0]),
+                rpy=_vec(o.get("rpy") if o is not None else None, [0, 0, 0]),
+                axis=_vec(a.get("xyz") if a is not None else None, [1, 0, 0]),
+            )
             if lim is not None and j.type == "revolute":
                 j.lower, j.upper = float(lim.get("lower", "-inf")), float(lim.get("upper", "inf"))
         except (AttributeError, ValueError) as e:
@@ -221,7 +242,7 @@ def viewer_urdf(chain: Optional[Chain] = None) -> str:
         length = float(np.linalg.norm(d))
         if length < 1e-6:
             continue
-        z = d / length                               # cylinder axis: +z of the visual frame onto d
+        z = d / length  # cylinder axis: +z of the visual frame onto d
         v = np.cross([0.0, 0.0, 1.0], z)
         s, c = float(np.linalg.norm(v)), float(z[2])
         R = np.eye(3) if s < 1e-12 else axis_angle(v / s, math.atan2(s, c))
@@ -231,8 +252,7 @@ def viewer_urdf(chain: Optional[Chain] = None) -> str:
         pitch = math.atan2(-R[2, 0], math.hypot(R[2, 1], R[2, 2]))
         yaw = math.atan2(R[1, 0], R[0, 0])
         vis = ET.SubElement(el, "visual")
-        ET.SubElement(vis, "origin", xyz=" ".join(f"{x:.6g}" for x in d / 2),
-                      rpy=f"{roll:.6g} {pitch:.6g} {yaw:.6g}")
+        ET.SubElement(vis, "origin", xyz=" ".join(f"{x:.6g}" for x in d / 2), rpy=f"{roll:.6g} {pitch:.6g} {yaw:.6g}")
         geom = ET.SubElement(vis, "geometry")
         ET.SubElement(geom, "cylinder", radius=f"{chain.radii.get(j.parent, 0.03):.4g}", length=f"{length:.6g}")
         mat = ET.SubElement(vis, "material", name="densort_grey")

@@ -10,6 +10,7 @@ creates it on first start; ``densort key new`` makes one by hand.
 MAC: HMAC-SHA-256 (RFC 2104) over ``prefix + b"\\0" + data``, the prefix being
 the LCM channel name, so a message is bound to its channel.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -44,8 +45,10 @@ def load_key(path: Union[str, Path, None] = None) -> bytes:
     try:
         fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
     except FileNotFoundError:
-        raise KeyFileError(f"key file {path}: not found. Start densort-engine once (it creates the key), "
-                           f"or run `densort key new`, or give the key's path (--key / DENSORT_KEY_FILE)") from None
+        raise KeyFileError(
+            f"key file {path}: not found. Start densort-engine once (it creates the key), "
+            f"or run `densort key new`, or give the key's path (--key / DENSORT_KEY_FILE)"
+        ) from None
     except OSError as e:
         raise KeyFileError(f"key file {path}: cannot open: {e.strerror}") from None
     try:
@@ -53,8 +56,10 @@ def load_key(path: Union[str, Path, None] = None) -> bytes:
         if not stat.S_ISREG(st.st_mode):
             raise KeyFileError(f"key file {path}: not a regular file")
         if st.st_mode & 0o077:
-            raise KeyFileError(f"key file {path}: readable or writable by group or others "
-                               f"(mode {st.st_mode & 0o777:03o}): chmod 600 {path}")
+            raise KeyFileError(
+                f"key file {path}: readable or writable by group or others "
+                f"(mode {st.st_mode & 0o777:03o}): chmod 600 {path}"
+            )
         if st.st_uid != os.geteuid() and os.geteuid() != 0:
             raise KeyFileError(f"key file {path}: belongs to another user")
         text = os.read(fd, 80).decode("ascii", "replace").rstrip("\r\n")

@@ -42,6 +42,7 @@ every joint's switching term at its worst, a linear programme in beta) was
 tried too: it asks a switching gain beta / delta on the wrist that the 1 kHz
 loop cannot carry without a limit cycle (docs/lmi.md has the numbers).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -51,31 +52,37 @@ import numpy as np
 
 from . import lmi
 
-MARGIN = 1.2                       # beta = MARGIN * wbar; etabar = MARGIN * measured (the dissertation's 1.2)
-QD_REF_MAX_DEG = 45.0              # default reference bound of the workspace: the §7.2 2 s moves peak at 42 deg/s
-QD_ERROR_DEG = 10.0                # velocity error allowance in the static model-error bound [deg/s]
-BOUNDARY_LAYER = 0.2               # delta of the certified default (docs/experiments.md: chatter against tracking)
+MARGIN = 1.2  # beta = MARGIN * wbar; etabar = MARGIN * measured (the dissertation's 1.2)
+QD_REF_MAX_DEG = 45.0  # default reference bound of the workspace: the §7.2 2 s moves peak at 42 deg/s
+QD_ERROR_DEG = 10.0  # velocity error allowance in the static model-error bound [deg/s]
+BOUNDARY_LAYER = 0.2  # delta of the certified default (docs/experiments.md: chatter against tracking)
 
 
 @dataclasses.dataclass
 class Workspace:
     """Where the bounds hold: joint positions and the reference velocity."""
-    q_min: np.ndarray          # [rad]
-    q_max: np.ndarray          # [rad]
-    qd_max: np.ndarray         # [rad/s], reference plus error allowance
+
+    q_min: np.ndarray  # [rad]
+    q_max: np.ndarray  # [rad]
+    qd_max: np.ndarray  # [rad/s], reference plus error allowance
 
     def to_dict(self) -> dict:
         d = np.degrees
-        return {"q_min_deg": d(self.q_min).tolist(), "q_max_deg": d(self.q_max).tolist(),
-                "qd_max_deg_s": d(self.qd_max).tolist()}
+        return {
+            "q_min_deg": d(self.q_min).tolist(),
+            "q_max_deg": d(self.q_max).tolist(),
+            "qd_max_deg_s": d(self.qd_max).tolist(),
+        }
 
     @staticmethod
     def from_dict(w, n: int) -> "Workspace":
         if not isinstance(w, dict):
             raise lmi.CertificateError("certificate.robust.workspace: expected a mapping")
         try:
-            vals = [np.radians(lmi._finite(w[k], f"certificate.robust.workspace.{k}"))
-                    for k in ("q_min_deg", "q_max_deg", "qd_max_deg_s")]
+            vals = [
+                np.radians(lmi._finite(w[k], f"certificate.robust.workspace.{k}"))
+                for k in ("q_min_deg", "q_max_deg", "qd_max_deg_s")
+            ]
         except KeyError as e:
             raise lmi.CertificateError(f"certificate.robust.workspace: missing field {e}") from None
         try:
@@ -93,8 +100,13 @@ class Workspace:
             raise lmi.CertificateError("workspace: the velocity bound must be >= 0")
 
 
-def task_workspace(q_from_deg, q_to_deg, pad_deg: float = 5.0, qd_ref_max_deg: float = QD_REF_MAX_DEG,
-                   qd_error_deg: float = QD_ERROR_DEG) -> Workspace:
+def task_workspace(
+    q_from_deg,
+    q_to_deg,
+    pad_deg: float = 5.0,
+    qd_ref_max_deg: float = QD_REF_MAX_DEG,
+    qd_error_deg: float = QD_ERROR_DEG,
+) -> Workspace:
     """The box a task visits (every joint between its start and end), padded."""
     a, b = np.asarray(q_from_deg, float), np.asarray(q_to_deg, float)
     lo, hi = np.minimum(a, b) - pad_deg, np.maximum(a, b) + pad_deg
@@ -148,8 +160,13 @@ def measured_eta(scenario, F_rows, alpha, beta, delta, move_s: float = 2.0) -> n
     """max |tau - tau_hat| [N m] along the scenario's moves with the model-injection law."""
     from . import _core, experiments
 
-    vs = _core.VsGains(F=np.asarray(F_rows, float), alpha=np.asarray(alpha, float), beta=np.asarray(beta, float),
-                       boundary_layer=float(delta), injection="model")
+    vs = _core.VsGains(
+        F=np.asarray(F_rows, float),
+        alpha=np.asarray(alpha, float),
+        beta=np.asarray(beta, float),
+        boundary_layer=float(delta),
+        injection="model",
+    )
     log = experiments.simulate(scenario, "ctpid_vs", move_s, _core.PidGains(), vs)
     if log["faulted"]:
         raise lmi.GainsError("the simulated run faulted while measuring the torque error")
@@ -177,29 +194,48 @@ class Design:
 
     def to_dict(self) -> dict:
         f = lambda a: [float(x) for x in np.atleast_1d(a)]
-        return {"scenario": self.scenario, "workspace": self.workspace.to_dict(),
-                "torque_error_bound_Nm": f(self.etabar), "eta_static_Nm": f(self.eta_static),
-                "eta_measured_Nm": f(self.eta_measured), "w_bound": f(self.wbar), "layer_ystar": f(self.ystar),
-                "margin": self.margin, "samples": int(self.samples),
-                "layer": "V_i non-increasing where |Y_i| >= ystar_i = delta w_bound_i / (beta_i - w_bound_i)"}
+        return {
+            "scenario": self.scenario,
+            "workspace": self.workspace.to_dict(),
+            "torque_error_bound_Nm": f(self.etabar),
+            "eta_static_Nm": f(self.eta_static),
+            "eta_measured_Nm": f(self.eta_measured),
+            "w_bound": f(self.wbar),
+            "layer_ystar": f(self.ystar),
+            "margin": self.margin,
+            "samples": int(self.samples),
+            "layer": "V_i non-increasing where |Y_i| >= ystar_i = delta w_bound_i / (beta_i - w_bound_i)",
+        }
 
     def report(self) -> str:
         r2 = lambda a: np.array2string(np.asarray(a), precision=3, separator=", ")
-        lines = [f"model injection, scenario '{self.scenario}', {self.samples} workspace samples, margin {self.margin}:",
-                 f"  torque error |tau - tau_hat|: static over the workspace {r2(self.eta_static)} N m, measured "
-                 f"along the 2 s moves {r2(self.eta_measured)} N m -> bound {r2(self.etabar)} N m",
-                 f"  |w| = |M_hat^-1 (tau - tau_hat)| <= {r2(self.wbar)} rad/s^2 over the workspace",
-                 f"  beta = {self.margin} x that = {r2(self.beta)} rad/s^2; alpha = {r2(self.alpha)} 1/s "
-                 f"(certified {r2(self.alpha_certified)})",
-                 f"  delta = {self.boundary_layer:.4g}: V_i non-increasing where |Y_i| >= {r2(self.ystar)} "
-                 f"({self.iterations} sizing runs)"]
+        lines = [
+            f"model injection, scenario '{self.scenario}', {self.samples} workspace samples, margin {self.margin}:",
+            f"  torque error |tau - tau_hat|: static over the workspace {r2(self.eta_static)} N m, measured "
+            f"along the 2 s moves {r2(self.eta_measured)} N m -> bound {r2(self.etabar)} N m",
+            f"  |w| = |M_hat^-1 (tau - tau_hat)| <= {r2(self.wbar)} rad/s^2 over the workspace",
+            f"  beta = {self.margin} x that = {r2(self.beta)} rad/s^2; alpha = {r2(self.alpha)} 1/s "
+            f"(certified {r2(self.alpha_certified)})",
+            f"  delta = {self.boundary_layer:.4g}: V_i non-increasing where |Y_i| >= {r2(self.ystar)} "
+            f"({self.iterations} sizing runs)",
+        ]
         lines += [f"  note: {x}" for x in self.notes]
         return "\n".join(lines)
 
 
-def design(scenario, cert: "lmi.Certificate", error_allowance=None, samples: int = 20000, alpha=None, beta=None,
-           boundary_layer: Optional[float] = None, workspace: Optional[Workspace] = None,
-           margin: float = MARGIN, seed: int = 0, max_iter: int = 4) -> Design:
+def design(
+    scenario,
+    cert: "lmi.Certificate",
+    error_allowance=None,
+    samples: int = 20000,
+    alpha=None,
+    beta=None,
+    boundary_layer: Optional[float] = None,
+    workspace: Optional[Workspace] = None,
+    margin: float = MARGIN,
+    seed: int = 0,
+    max_iter: int = 4,
+) -> Design:
     """alpha, beta and delta of the certified law for a verified per-joint certificate (module docstring)."""
     if cert.verdict is None or not cert.verdict.ok:
         raise lmi.CertificateError("design needs a verified certificate")
@@ -220,9 +256,14 @@ def design(scenario, cert: "lmi.Certificate", error_allowance=None, samples: int
         low = np.nonzero(alpha < cert.alpha * (1 - 1e-12))[0]
         if low.size:
             j = int(low[0])
-            raise lmi.CertificateError(f"alpha of joint {j + 1} ({alpha[j]:.6g}) is below the certified "
-                                       f"{cert.alpha[j]:.6g}")
-    delta = BOUNDARY_LAYER if boundary_layer is None else float(lmi._finite(boundary_layer, "boundary layer", positive=True))
+            raise lmi.CertificateError(
+                f"alpha of joint {j + 1} ({alpha[j]:.6g}) is below the certified {cert.alpha[j]:.6g}"
+            )
+    delta = (
+        BOUNDARY_LAYER
+        if boundary_layer is None
+        else float(lmi._finite(boundary_layer, "boundary layer", positive=True))
+    )
     Minv, eta_static, _ = sample(scenario, ws, n_q=samples, seed=seed)
     notes = []
     if beta is not None:
@@ -246,11 +287,29 @@ def design(scenario, cert: "lmi.Certificate", error_allowance=None, samples: int
     wb = wbar(Minv, etabar)
     if not (beta > wb).all():
         j = int(np.argmin(beta - wb))
-        raise lmi.CertificateError(f"beta of joint {j + 1} ({beta[j]:.6g} rad/s^2) does not exceed the disturbance "
-                                   f"bound |M_hat^-1 (tau - tau_hat)| <= {wb[j]:.6g} over the workspace")
+        raise lmi.CertificateError(
+            f"beta of joint {j + 1} ({beta[j]:.6g} rad/s^2) does not exceed the disturbance "
+            f"bound |M_hat^-1 (tau - tau_hat)| <= {wb[j]:.6g} over the workspace"
+        )
     ystar = delta * wb / (beta - wb)
-    return Design(str(scenario), ws, cert.alpha.copy(), cert.decay_rate, np.asarray(alpha, float),
-                  np.asarray(beta, float), delta, eta_static, eta_meas, etabar, wb, ystar, margin, samples, it, notes)
+    return Design(
+        str(scenario),
+        ws,
+        cert.alpha.copy(),
+        cert.decay_rate,
+        np.asarray(alpha, float),
+        np.asarray(beta, float),
+        delta,
+        eta_static,
+        eta_meas,
+        etabar,
+        wb,
+        ystar,
+        margin,
+        samples,
+        it,
+        notes,
+    )
 
 
 @dataclasses.dataclass
@@ -262,22 +321,25 @@ class Check:
         return "\n".join(self.lines)
 
 
-def check_file(cf: "lmi.CertificateFile", scenario: Optional[str] = None, samples: int = 20000,
-               seed: int = 12345) -> Check:
+def check_file(
+    cf: "lmi.CertificateFile", scenario: Optional[str] = None, samples: int = 20000, seed: int = 12345
+) -> Check:
     """Re-check a model-injection file on FRESH workspace samples (another seed
     than the design's): alpha >= alpha_c, the stated torque-error bound covers the
     static model error, and beta exceeds |M_hat^-1| times that bound."""
     rb = cf.robust or {}
     scenario = scenario or rb.get("scenario")
     if not scenario:
-        raise lmi.CertificateError("no scenario to check the workspace bounds against (certificate.robust.scenario "
-                                   "or --scenario)")
+        raise lmi.CertificateError(
+            "no scenario to check the workspace bounds against (certificate.robust.scenario or --scenario)"
+        )
     n = len(cf.kp)
     ws = Workspace.from_dict(rb["workspace"], n) if "workspace" in rb else thesis_workspace()
     if "torque_error_bound_Nm" not in rb:
         raise lmi.CertificateError("certificate.robust: missing field 'torque_error_bound_Nm'")
-    etabar = np.broadcast_to(lmi._finite(rb["torque_error_bound_Nm"], "certificate.robust.torque_error_bound_Nm",
-                                         nonneg=True), (n,)).astype(float)
+    etabar = np.broadcast_to(
+        lmi._finite(rb["torque_error_bound_Nm"], "certificate.robust.torque_error_bound_Nm", nonneg=True), (n,)
+    ).astype(float)
     Minv, eta_static, _ = sample(scenario, ws, n_q=samples, seed=seed)
     lines = [f"  workspace bounds ('{scenario}', {samples} fresh samples):"]
     ok = True
@@ -289,14 +351,20 @@ def check_file(cf: "lmi.CertificateFile", scenario: Optional[str] = None, sample
         lines.append("    reason: alpha is below the certified alpha")
     if (eta_static > etabar).any():
         ok = False
-        lines.append(f"    reason: the static model error {np.round(eta_static, 3).tolist()} N m exceeds the stated "
-                     f"torque-error bound on joints {(np.nonzero(eta_static > etabar)[0] + 1).tolist()}")
+        lines.append(
+            f"    reason: the static model error {np.round(eta_static, 3).tolist()} N m exceeds the stated "
+            f"torque-error bound on joints {(np.nonzero(eta_static > etabar)[0] + 1).tolist()}"
+        )
     wb = wbar(Minv, etabar)
-    lines.append(f"    |M_hat^-1 (tau - tau_hat)| <= {np.array2string(wb, precision=3, separator=', ')} rad/s^2; "
-                 f"beta = {np.array2string(cf.beta, precision=3, separator=', ')}")
+    lines.append(
+        f"    |M_hat^-1 (tau - tau_hat)| <= {np.array2string(wb, precision=3, separator=', ')} rad/s^2; "
+        f"beta = {np.array2string(cf.beta, precision=3, separator=', ')}"
+    )
     if not (cf.beta > wb).all():
         ok = False
-        lines.append(f"    reason: beta does not exceed that bound on joints {(np.nonzero(cf.beta <= wb)[0] + 1).tolist()}")
+        lines.append(
+            f"    reason: beta does not exceed that bound on joints {(np.nonzero(cf.beta <= wb)[0] + 1).tolist()}"
+        )
     else:
         ystar = cf.boundary_layer * wb / (cf.beta - wb)
         lines.append(f"    V_i non-increasing where |Y_i| >= {np.array2string(ystar, precision=4, separator=', ')}")

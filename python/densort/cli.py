@@ -3,6 +3,7 @@
 Exit codes (one table, printed by ``densort --help`` and in README.md):
 :data:`EXIT_CODES`. The engine's own are in docs/engine.md ("Options").
 """
+
 from __future__ import annotations
 
 import argparse
@@ -13,7 +14,7 @@ import sys
 EXIT_CODES = {
     0: "done",
     1: "the engine refused the request (its reason code is printed); `lmi verify`: the certificate fails; "
-       "`doctor`: a check failed",
+    "`doctor`: a check failed",
     2: "bad arguments or a bad input file (what was expected is printed)",
     3: "LCM unavailable: no multicast route on this machine (`densort doctor` says what to fix)",
     4: "no engine answered on the LCM URL in time (how to start one is printed)",
@@ -101,7 +102,8 @@ def _angle(text: str) -> float:
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"{text!r} is not a number: expected 6 joint angles in degrees (radians with --rad), "
-            f"e.g. `densort move 45 45 135 45 45 45`") from None
+            f"e.g. `densort move 45 45 135 45 45 45`"
+        ) from None
     if not math.isfinite(v):
         raise argparse.ArgumentTypeError(f"{text!r}: a joint angle must be finite")
     return v
@@ -113,8 +115,9 @@ class _SixAngles(argparse.Action):
     def __call__(self, parser, namespace, values, option_string=None):
         if len(values) != 6:
             got = " ".join(f"{v:g}" for v in values) or "none"
-            raise argparse.ArgumentError(self, f"expected 6 joint angles in degrees (J1 to J6; radians with "
-                                               f"--rad), got {len(values)}: {got}")
+            raise argparse.ArgumentError(
+                self, f"expected 6 joint angles in degrees (J1 to J6; radians with --rad), got {len(values)}: {got}"
+            )
         setattr(namespace, self.dest, values)
 
 
@@ -133,7 +136,8 @@ def _lcm_url(text: str) -> str:
     if provider not in ("udpm", "mpudpm", "memq", "file", "tcpq"):
         raise argparse.ArgumentTypeError(
             f"{text!r}: expected an LCM URL, e.g. udpm://239.255.76.67:7667?ttl=0 (providers: udpm, mpudpm, "
-            f"memq, file, tcpq)")
+            f"memq, file, tcpq)"
+        )
     return text
 
 
@@ -141,8 +145,10 @@ def _laws_help() -> str:
     """Every control law of the registry (densort/registry.hpp), one line each."""
     from .reasons import CONTROLLER_TABLE
 
-    return "\n".join(f"  {name:<12} {title} ({iface}{', needs a network: densort nn' if net else ''})"
-                      for _, name, title, iface, net in CONTROLLER_TABLE)
+    return "\n".join(
+        f"  {name:<12} {title} ({iface}{', needs a network: densort nn' if net else ''})"
+        for _, name, title, iface, net in CONTROLLER_TABLE
+    )
 
 
 def _exit_codes_help() -> str:
@@ -154,37 +160,54 @@ class _OneLineHelp(argparse.RawDescriptionHelpFormatter):
 
     def __init__(self, prog):
         super().__init__(prog, max_help_position=18, width=240)
-        self._action_max_length = 16   # the help column after the longest verb (experiment, controller)
+        self._action_max_length = 16  # the help column after the longest verb (experiment, controller)
 
 
 def build_parser() -> argparse.ArgumentParser:
     from .reasons import CONTROLLERS
 
     p = argparse.ArgumentParser(
-        prog="densort", formatter_class=_OneLineHelp,
+        prog="densort",
+        formatter_class=_OneLineHelp,
         description="densort: the Denso VP6242 control engine's front end. The verbs that talk to a running "
-                    "densort-engine over LCM take --url, --timeout, --key and --insecure; "
-                    "`densort doctor` checks this machine for them. docs/tutorial.md walks through every verb.",
-        epilog=_exit_codes_help())
+        "densort-engine over LCM take --url, --timeout, --key and --insecure; "
+        "`densort doctor` checks this machine for them. docs/tutorial.md walks through every verb.",
+        epilog=_exit_codes_help(),
+    )
     sub = p.add_subparsers(dest="command", required=True, metavar="VERB")
     r = sub.add_parser("report", help="print a report of the robot model (worked example, VP6242 gravity/inertia)")
     r.set_defaults(func=_cmd_report)
 
     def lcm_opts(p):
-        p.add_argument("--url", type=_lcm_url, default=None,
-                       help="LCM URL (default: $LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0)")
+        p.add_argument(
+            "--url",
+            type=_lcm_url,
+            default=None,
+            help="LCM URL (default: $LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0)",
+        )
         p.add_argument("--timeout", type=_positive_seconds, default=5.0, help="seconds to wait for the engine [5]")
         p.add_argument("--key", default=None, help="key file (default: $DENSORT_KEY_FILE or ~/.config/densort/key)")
         p.add_argument("--insecure", action="store_true", help="talk to an engine run with --insecure")
         return p
 
     # nargs="*" lets _SixAngles say what was expected for any count; the usage line shows the six
-    m = lcm_opts(sub.add_parser("move", help="move to 6 joint angles (degrees unless --rad) and wait until done",
-                                usage="%(prog)s [options] J1 J2 J3 J4 J5 J6",
-                                description="A quintic move of the engine's reference to 6 joint angles. The "
-                                            "engine lengthens a move too fast for the joint limits."))
-    m.add_argument("q", nargs="*", type=_angle, action=_SixAngles, metavar="ANGLE",
-                   help="6 target joint angles, J1 to J6 (degrees; radians with --rad)")
+    m = lcm_opts(
+        sub.add_parser(
+            "move",
+            help="move to 6 joint angles (degrees unless --rad) and wait until done",
+            usage="%(prog)s [options] J1 J2 J3 J4 J5 J6",
+            description="A quintic move of the engine's reference to 6 joint angles. The "
+            "engine lengthens a move too fast for the joint limits.",
+        )
+    )
+    m.add_argument(
+        "q",
+        nargs="*",
+        type=_angle,
+        action=_SixAngles,
+        metavar="ANGLE",
+        help="6 target joint angles, J1 to J6 (degrees; radians with --rad)",
+    )
     m.add_argument("--duration", type=_positive_seconds, default=2.0, help="move duration [s] (default 2)")
     m.add_argument("--rad", action="store_true", help="angles in radians")
     m.add_argument("--no-wait", action="store_true", help="return once sent, print the request's seq")
@@ -192,18 +215,30 @@ def build_parser() -> argparse.ArgumentParser:
     g = lcm_opts(sub.add_parser("gains", help="send a gains file (e.g. from `densort lmi design`)"))
     g.add_argument("file", help="gains file (YAML: pid and vs sections, docs/lmi.md)")
     g.set_defaults(func=_cmd_gains)
-    for name, text in [("estop", "e-stop: motor power off, latched until reset"), ("reset", "leave FAULT/ESTOP"),
-                       ("hold", "stop smoothly; refuse setpoints until resume"), ("resume", "accept setpoints again"),
-                       ("status", "print the engine's latest status")]:
+    for name, text in [
+        ("estop", "e-stop: motor power off, latched until reset"),
+        ("reset", "leave FAULT/ESTOP"),
+        ("hold", "stop smoothly; refuse setpoints until resume"),
+        ("resume", "accept setpoints again"),
+        ("status", "print the engine's latest status"),
+    ]:
         lcm_opts(sub.add_parser(name, help=text)).set_defaults(func=_cmd_simple)
-    cc = lcm_opts(sub.add_parser("controller", help="select the control law: " + " | ".join(CONTROLLERS),
-                                 formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 description="Switch the engine's control law (bumpless, docs/engine.md). "
-                                             "The laws of this build:\n" + _laws_help()))
+    cc = lcm_opts(
+        sub.add_parser(
+            "controller",
+            help="select the control law: " + " | ".join(CONTROLLERS),
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+            description="Switch the engine's control law (bumpless, docs/engine.md). "
+            "The laws of this build:\n" + _laws_help(),
+        )
+    )
     cc.add_argument("name", choices=list(CONTROLLERS), metavar="LAW", help="one of: " + ", ".join(CONTROLLERS))
     cc.set_defaults(func=_cmd_simple)
-    d = sub.add_parser("doctor", help="check this machine for running densort across processes: LCM route, "
-                                      "real-time priority, key file, LCM version; say what to fix")
+    d = sub.add_parser(
+        "doctor",
+        help="check this machine for running densort across processes: LCM route, "
+        "real-time priority, key file, LCM version; say what to fix",
+    )
     from . import doctor
 
     doctor.add_arguments(d)
@@ -215,8 +250,14 @@ def build_parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plot", help="figures from an lcm-logger file: tracking, torques, timing (PNG)")
     pl.add_argument("log")
     pl.add_argument("--out", default="out/plots")
-    pl.add_argument("--html", nargs="?", const="", default=None, metavar="FILE",
-                    help="one self-contained HTML report instead (default FILE: OUT/LOGNAME.html; docs/dashboard.md)")
+    pl.add_argument(
+        "--html",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="FILE",
+        help="one self-contained HTML report instead (default FILE: OUT/LOGNAME.html; docs/dashboard.md)",
+    )
     pl.add_argument("--config", default=None, help="the engine config of the run, shown in the HTML report")
     pl.set_defaults(func=_cmd_plot)
     # light modules: aiohttp, mcap, foxglove, cvxpy, torch, matplotlib load only when used

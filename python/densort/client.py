@@ -18,6 +18,7 @@ with the engine's reason code; no answer in time raises
 
 Units: radians in and out, unless ``degrees=True`` where offered.
 """
+
 from __future__ import annotations
 
 import os
@@ -32,8 +33,13 @@ from . import auth
 from .reasons import CODES, COMMANDS, CONTROLLER_NAMES, CONTROLLERS, DRIVES, STATES, reason
 
 DEFAULT_URL = "udpm://239.255.76.67:7667?ttl=0"
-CHANNELS = {"setpoint": "DENSORT_SETPOINT", "gains": "DENSORT_GAINS", "command": "DENSORT_COMMAND",
-            "stop": "DENSORT_STOP", "network": "DENSORT_NETWORK"}
+CHANNELS = {
+    "setpoint": "DENSORT_SETPOINT",
+    "gains": "DENSORT_GAINS",
+    "command": "DENSORT_COMMAND",
+    "stop": "DENSORT_STOP",
+    "network": "DENSORT_NETWORK",
+}
 LEASE_COMMANDS = {"acquire": 6, "renew": 7, "release": 8}
 
 
@@ -46,8 +52,10 @@ class Refused(RuntimeError):
             hint = " (the engine's key differs from this client's: see `densort key show` on the engine's host)"
         elif code == CODES["not_lease_holder"] or code == CODES["lease_busy"]:
             hint = " (another client holds the command lease; status.lease_holder names it)"
-        super().__init__(f"{what} refused by the engine: {reason(code)} (code {code}){hint}"
-                         + ("" if authenticated else " [reply not verified]"))
+        super().__init__(
+            f"{what} refused by the engine: {reason(code)} (code {code}){hint}"
+            + ("" if authenticated else " [reply not verified]")
+        )
         self.code = code
 
 
@@ -62,21 +70,33 @@ class LcmUnavailable(OSError):
 
 def _types():
     from .lcmtypes import command_t, gains_t, network_t, reply_t, setpoint_t, status_t, timing_t  # lcm-gen
-    return dict(command=command_t, gains=gains_t, network=network_t, reply=reply_t, setpoint=setpoint_t,
-                status=status_t, timing=timing_t)
+
+    return dict(
+        command=command_t,
+        gains=gains_t,
+        network=network_t,
+        reply=reply_t,
+        setpoint=setpoint_t,
+        status=status_t,
+        timing=timing_t,
+    )
 
 
 def _no_engine(url: str, what: str) -> str:
-    return (f"{what}: no engine answered on {url}. Start one, e.g. "
-            f"`densort-engine --config $(python -c 'import densort; print(densort.data_path(\"engine/thesis.yaml\"))')`, "
-            f"in the same network namespace as this client (tools/netns-run) or on a host with a multicast route "
-            f"(`densort doctor`, docs/engine.md)")
+    return (
+        f"{what}: no engine answered on {url}. Start one, e.g. "
+        f"`densort-engine --config $(python -c 'import densort; print(densort.data_path(\"engine/thesis.yaml\"))')`, "
+        f"in the same network namespace as this client (tools/netns-run) or on a host with a multicast route "
+        f"(`densort doctor`, docs/engine.md)"
+    )
 
 
 def _lcm_unavailable(url: str, err: BaseException) -> LcmUnavailable:
-    return LcmUnavailable(f"LCM URL {url}: cannot open it ({err}). For udpm:// this machine needs a route for the "
-                          f"multicast group: run `densort doctor`, which says what to fix (e.g. once, as root: "
-                          f"`ip route add 224.0.0.0/4 dev lo`), or run inside tools/netns-run")
+    return LcmUnavailable(
+        f"LCM URL {url}: cannot open it ({err}). For udpm:// this machine needs a route for the "
+        f"multicast group: run `densort doctor`, which says what to fix (e.g. once, as root: "
+        f"`ip route add 224.0.0.0/4 dev lo`), or run inside tools/netns-run"
+    )
 
 
 class Client:
@@ -103,8 +123,15 @@ class Client:
 
     REPLIES_KEPT = 4096
 
-    def __init__(self, url: Optional[str] = None, key=None, insecure: bool = False, timeout: float = 5.0,
-                 instance: Optional[int] = None, renew_period: float = 0.1):
+    def __init__(
+        self,
+        url: Optional[str] = None,
+        key=None,
+        insecure: bool = False,
+        timeout: float = 5.0,
+        instance: Optional[int] = None,
+        renew_period: float = 0.1,
+    ):
         import lcm
 
         self.url = url or os.environ.get("LCM_DEFAULT_URL", DEFAULT_URL)
@@ -121,26 +148,30 @@ class Client:
         self._status = None
         self._timing = None
         self._n_status = 0
-        self.bad_messages = 0        # undecodable or unverifiable messages received (ignored)
-        self.other_instances: Dict[int, int] = {}   # other engine instances seen: instance -> status count
+        self.bad_messages = 0  # undecodable or unverifiable messages received (ignored)
+        self.other_instances: Dict[int, int] = {}  # other engine instances seen: instance -> status count
         # the newest replies by seq, at most REPLIES_KEPT (a client that sends without waiting must not
         # grow it without bound: 1.4 M kept replies made the garbage collector stall this process for
         # over 0.5 s, and the lease ran out)
         self._replies: "OrderedDict[int, object]" = OrderedDict()
-        self._unverified = set()                    # seqs whose (refusal) reply did not verify
+        self._unverified = set()  # seqs whose (refusal) reply did not verify
         self._cond = threading.Condition()
-        self._seq = time.time_ns() // 1000           # strictly increasing, also across restarts
+        self._seq = time.time_ns() // 1000  # strictly increasing, also across restarts
         self._send_lock = threading.Lock()
         self._holding = False
         self._renew_period = renew_period
         self._last_sent = 0.0
-        self._listeners = []                        # add_listener(): fn(kind, msg) for every verified message
+        self._listeners = []  # add_listener(): fn(kind, msg) for every verified message
         self.listener_errors = 0
-        self._handlers = {"DENSORT_STATUS": self._on_status, "DENSORT_REPLY": self._on_reply,
-                          "DENSORT_TIMING": self._on_timing}
+        self._handlers = {
+            "DENSORT_STATUS": self._on_status,
+            "DENSORT_REPLY": self._on_reply,
+            "DENSORT_TIMING": self._on_timing,
+        }
         # udpm: a strict receiver of our own (densort.udpm: LCM 1.5.3's UDP receive path can be crashed by a
         # crafted datagram); the lcm instance then only publishes. Other providers (memq://, ...): lcm's.
         from .udpm import Receiver, parse_url
+
         try:
             self._rx = Receiver(self.url, self._handlers) if parse_url(self.url) else None
         except OSError as e:  # ENODEV on joining the group: no route for it
@@ -175,8 +206,10 @@ class Client:
 
     def _why_unverified(self) -> str:
         if self.bad_messages:
-            return (f". {self.bad_messages} messages did not verify: the engine's key differs from this "
-                    f"client's, or the engine runs --insecure (then pass insecure=True)")
+            return (
+                f". {self.bad_messages} messages did not verify: the engine's key differs from this "
+                f"client's, or the engine runs --insecure (then pass insecure=True)"
+            )
         if self.other_instances:
             return f". Messages came from other engine instances {sorted(self.other_instances)} only"
         return ""
@@ -184,8 +217,9 @@ class Client:
     def _verified(self, channel: str, data: bytes) -> bool:
         if self._key is None:
             return True
-        return len(data) > auth.MAC_BYTES and auth.verify(self._key, channel, data[:-auth.MAC_BYTES],
-                                                           data[-auth.MAC_BYTES:])
+        return len(data) > auth.MAC_BYTES and auth.verify(
+            self._key, channel, data[: -auth.MAC_BYTES], data[-auth.MAC_BYTES :]
+        )
 
     def _decode(self, kind: str, channel: str, data: bytes):
         try:
@@ -267,7 +301,7 @@ class Client:
             if ok:
                 self._replies[msg.seq] = msg
             elif msg.result == CODES["unauthenticated"]:
-                self._replies.setdefault(msg.seq, msg)   # unverified (our key is not the engine's): a hint only
+                self._replies.setdefault(msg.seq, msg)  # unverified (our key is not the engine's): a hint only
                 self._unverified.add(msg.seq)
             else:
                 self.bad_messages += 1
@@ -360,8 +394,11 @@ class Client:
             while seq not in self._replies:
                 left = deadline - time.monotonic()
                 if left <= 0:
-                    raise EngineTimeout(_no_engine(self.url, what) if self._status is None else
-                                        f"{what}: no reply from the engine within the timeout (url {self.url})")
+                    raise EngineTimeout(
+                        _no_engine(self.url, what)
+                        if self._status is None
+                        else f"{what}: no reply from the engine within the timeout (url {self.url})"
+                    )
                 self._cond.wait(left)
             r = self._replies.pop(seq)
             unverified = seq in self._unverified
@@ -412,8 +449,14 @@ class Client:
         m.command, m.controller = int(command), int(controller)
         return self._request("command", m, name, wait, timeout, channel)
 
-    def move(self, q: Sequence[float], duration: float, degrees: bool = False, wait: bool = True,
-             timeout: Optional[float] = None):
+    def move(
+        self,
+        q: Sequence[float],
+        duration: float,
+        degrees: bool = False,
+        wait: bool = True,
+        timeout: Optional[float] = None,
+    ):
         """Start a quintic move to q (6 joint angles: radians, or degrees) over `duration` s
         (the engine lengthens a move too fast for the joint limits). With wait: returns the
         status once the move is done; else the request's seq. Raises Refused, EngineTimeout."""
@@ -496,8 +539,15 @@ class Client:
             if time.monotonic() >= deadline:
                 raise EngineTimeout(f"{name}: not confirmed by the engine within the timeout (url {self.url})")
 
-    def set_gains(self, pid=None, vs=None, force: bool = False, file: Optional[str] = None, wait: bool = True,
-                  timeout: Optional[float] = None):
+    def set_gains(
+        self,
+        pid=None,
+        vs=None,
+        force: bool = False,
+        file: Optional[str] = None,
+        wait: bool = True,
+        timeout: Optional[float] = None,
+    ):
         """Send PID and VS gains (densort._core.PidGains / VsGains, or `file`: a gains file
         from ``densort lmi design``, docs/lmi.md). kp [1/s²], kv [1/s], ki [1/s³] per joint;
         the engine cross-fades them in. `force` skips the Routh check where the engine's config
@@ -515,7 +565,7 @@ class Client:
         m.f_eps, m.f_e, m.f_ed = list(map(float, F[:, 0])), list(map(float, F[:, 1])), list(map(float, F[:, 2]))
         m.alpha, m.beta = list(map(float, vs.alpha)), list(map(float, vs.beta))
         m.boundary_layer = float(vs.boundary_layer)
-        m.vs_injection = 0 if vs.injection == "model" else 1   # inside M_hat (certified) | torque (§7.2)
+        m.vs_injection = 0 if vs.injection == "model" else 1  # inside M_hat (certified) | torque (§7.2)
         m.force = bool(force)
         return self._request("gains", m, "gains", wait, timeout)
 
@@ -553,7 +603,7 @@ class Client:
         msg.mac = bytes(auth.MAC_BYTES)
         data = msg.encode()
         if self._key is not None:
-            data = data[:-auth.MAC_BYTES] + auth.sign(self._key, channel, data[:-auth.MAC_BYTES])
+            data = data[: -auth.MAC_BYTES] + auth.sign(self._key, channel, data[: -auth.MAC_BYTES])
         return data
 
 
@@ -564,9 +614,9 @@ class Recording:
     def __init__(self, client: Client, max_messages: int = 600_000):
         self.client = client
         self.max_messages = int(max_messages)
-        self.dropped = 0                 # messages beyond max_messages (not kept)
+        self.dropped = 0  # messages beyond max_messages (not kept)
         self._msgs = []
-        self._recv_us = []               # when each arrived here: CLOCK_REALTIME [us]
+        self._recv_us = []  # when each arrived here: CLOCK_REALTIME [us]
 
     def _on(self, kind, msg):
         if kind != "status":
@@ -596,7 +646,7 @@ class Recording:
         if not msgs:
             raise ValueError("no status received while recording (is an engine running? `densort status`)")
         out = {f: np.asarray([getattr(m, f) for m in msgs]) for f in type(msgs[0]).__slots__}
-        out["recv_utime"] = np.asarray(self._recv_us[:len(msgs)], np.int64)
+        out["recv_utime"] = np.asarray(self._recv_us[: len(msgs)], np.int64)
         return out
 
 
@@ -606,17 +656,19 @@ EngineClient = Client
 
 def describe(status) -> str:
     """A status_t as text: state, controller, fault, q and e [deg], tau [N m], refusals, drive link."""
-    return (f"cycle {status.cycle}  state {STATES.get(status.state, status.state)}  "
-            f"controller {CONTROLLER_NAMES.get(status.controller, status.controller)}  "
-            f"fault {reason(status.fault_code) if status.fault_code else 'none'}  "
-            f"moving {bool(status.moving)}  instance {status.instance}"
-            f"{'' if status.authenticated else '  INSECURE (no authentication)'}\n"
-            f"  q [deg]  {np.round(np.degrees(status.q), 3).tolist()}\n"
-            f"  e [deg]  {np.round(np.degrees(status.e), 4).tolist()}\n"
-            f"  tau [Nm] {np.round(status.tau_cmd, 3).tolist()}\n"
-            f"  refusals {status.refusals} (last: {reason(status.last_refusal)}), accepted {status.accepted}; "
-            f"lease holder {status.lease_holder or 'none'}\n"
-            f"  drive {DRIVES.get(status.drive, status.drive)}: fresh {bool(status.drive_fresh)}, "
-            f"misses {status.drive_misses} (total {status.drive_missed}), lost {status.drive_lost}, "
-            f"rejected {status.drive_rejected}, resends {status.drive_resends}, "
-            f"round trip {status.drive_rtt_us:.0f} us, error 0x{status.drive_error & 0xFFFFFFFF:08X}")
+    return (
+        f"cycle {status.cycle}  state {STATES.get(status.state, status.state)}  "
+        f"controller {CONTROLLER_NAMES.get(status.controller, status.controller)}  "
+        f"fault {reason(status.fault_code) if status.fault_code else 'none'}  "
+        f"moving {bool(status.moving)}  instance {status.instance}"
+        f"{'' if status.authenticated else '  INSECURE (no authentication)'}\n"
+        f"  q [deg]  {np.round(np.degrees(status.q), 3).tolist()}\n"
+        f"  e [deg]  {np.round(np.degrees(status.e), 4).tolist()}\n"
+        f"  tau [Nm] {np.round(status.tau_cmd, 3).tolist()}\n"
+        f"  refusals {status.refusals} (last: {reason(status.last_refusal)}), accepted {status.accepted}; "
+        f"lease holder {status.lease_holder or 'none'}\n"
+        f"  drive {DRIVES.get(status.drive, status.drive)}: fresh {bool(status.drive_fresh)}, "
+        f"misses {status.drive_misses} (total {status.drive_missed}), lost {status.drive_lost}, "
+        f"rejected {status.drive_rejected}, resends {status.drive_resends}, "
+        f"round trip {status.drive_rtt_us:.0f} us, error 0x{status.drive_error & 0xFFFFFFFF:08X}"
+    )

@@ -28,6 +28,7 @@ token. It answers only requests whose Host header names it (no DNS
 rebinding) and WebSocket upgrades from its own origin (no cross-site
 WebSocket hijacking).
 """
+
 from __future__ import annotations
 
 import asyncio
@@ -48,12 +49,16 @@ import numpy as np
 
 TOKEN_LABEL = b"densort dashboard token v1"
 WEB_DIR = Path(__file__).resolve().parent / "web"
-STATIC_FILES = {"index.html": "text/html", "dashboard.js": "application/javascript",
-                "dashboard.css": "text/css"}
-SERIES = (("q", "q", True), ("q_ref", "q_ref", True), ("e", "e", True), ("tau", "tau_cmd", False),
-          ("tau_meas", "tau_meas", False))     # (name on the page, status field, radians -> degrees)
+STATIC_FILES = {"index.html": "text/html", "dashboard.js": "application/javascript", "dashboard.css": "text/css"}
+SERIES = (
+    ("q", "q", True),
+    ("q_ref", "q_ref", True),
+    ("e", "e", True),
+    ("tau", "tau_cmd", False),
+    ("tau_meas", "tau_meas", False),
+)  # (name on the page, status field, radians -> degrees)
 COMMANDS = ("hold", "resume", "estop")
-MAX_PAGES = 32          # pages served at once (each costs a frame's JSON 30 times a second)
+MAX_PAGES = 32  # pages served at once (each costs a frame's JSON 30 times a second)
 
 
 def page_token(key: Optional[bytes]) -> str:
@@ -66,6 +71,7 @@ def page_token(key: Optional[bytes]) -> str:
 
 def _names():
     from .reasons import CONTROLLER_NAMES, DRIVES, STATES, reason
+
     return STATES, CONTROLLER_NAMES, DRIVES, reason
 
 
@@ -125,9 +131,23 @@ class Aggregator:
         STATES, CONTROLLERS, DRIVES, reason = _names()
         frame: dict = {"type": "frame"}
         if new_timing:
-            frame["timing"] = {f: getattr(timing, f) for f in (
-                "cycles", "overruns", "status_dropped", "wake_p50_us", "wake_p99_us", "wake_p999_us", "wake_max_us",
-                "compute_p50_us", "compute_p99_us", "compute_max_us", "realtime", "virtual_clock")}
+            frame["timing"] = {
+                f: getattr(timing, f)
+                for f in (
+                    "cycles",
+                    "overruns",
+                    "status_dropped",
+                    "wake_p50_us",
+                    "wake_p99_us",
+                    "wake_p999_us",
+                    "wake_max_us",
+                    "compute_p50_us",
+                    "compute_p99_us",
+                    "compute_max_us",
+                    "realtime",
+                    "virtual_clock",
+                )
+            }
         if notes:
             self.events.extend(notes)
             frame["notes"] = notes
@@ -142,7 +162,7 @@ class Aggregator:
             if self.last_cycle is not None:
                 if m.cycle > self.last_cycle + 1:
                     gaps += m.cycle - self.last_cycle - 1
-                elif m.cycle <= self.last_cycle:    # a duplicate datagram: counted once
+                elif m.cycle <= self.last_cycle:  # a duplicate datagram: counted once
                     continue
             self.last_cycle = m.cycle
             kept.append(m)
@@ -164,8 +184,13 @@ class Aggregator:
         batch = kept
         last = batch[-1]
         for code, n in refused.items():
-            events.append({"cycle": int(last.cycle), "kind": "refusal",
-                           "text": f"refused {n} message{'s' if n > 1 else ''}: {reason(code)} ({code})"})
+            events.append(
+                {
+                    "cycle": int(last.cycle),
+                    "kind": "refusal",
+                    "text": f"refused {n} message{'s' if n > 1 else ''}: {reason(code)} ({code})",
+                }
+            )
         n = len(batch)
         self.received += n
         self.missing += gaps
@@ -177,34 +202,59 @@ class Aggregator:
                 a = np.degrees(a)
             series[name] = {"min": a.min(0).tolist(), "max": a.max(0).tolist(), "last": a[-1].tolist()}
         ut = np.array([m.utime for m in batch], np.int64)
-        periods = np.diff(np.concatenate([[self.last_utime], ut])) if self.last_utime is not None and gaps == 0 \
+        periods = (
+            np.diff(np.concatenate([[self.last_utime], ut]))
+            if self.last_utime is not None and gaps == 0
             else np.diff(ut)
+        )
         self.last_utime = int(ut[-1])
-        frame.update({
-            "cycles": [int(batch[0].cycle), int(last.cycle)], "n": n, "gaps": gaps,
-            "t": last.utime * 1e-6,
-            "period_ms": [float(periods.min()) * 1e-3, float(periods.max()) * 1e-3] if len(periods) else None,
-            "series": series,
-            "state": int(last.state), "state_name": STATES.get(last.state, str(last.state)), "states": states,
-            "fault_code": int(last.fault_code), "fault": reason(last.fault_code) if last.fault_code else "",
-            "last_refusal": int(last.last_refusal), "refusal": reason(last.last_refusal) if last.last_refusal else "",
-            "refusals": int(last.refusals), "accepted": int(last.accepted),
-            "controller": CONTROLLERS.get(last.controller, str(last.controller)),
-            "moving": bool(last.moving), "saturated": sum(bool(m.saturated) for m in batch),
-            # 64-bit ids as decimal strings: a JavaScript number holds 53 bits ("" for no holder)
-            "blending": bool(last.blending), "lease_holder": str(last.lease_holder) if last.lease_holder else "",
-            "lease_left_ms": float(last.lease_left_ms), "authenticated": bool(last.authenticated),
-            "instance": str(last.instance), "move_duration": float(last.move_duration),
-            "drive": {"kind": DRIVES.get(last.drive, str(last.drive)), "fresh": fresh, "n": n,
-                      "misses_max": max(int(m.drive_misses) for m in batch),
-                      "missed": int(last.drive_missed), "lost": int(last.drive_lost),
-                      "received": int(last.drive_received), "rejected": int(last.drive_rejected),
-                      "resends": int(last.drive_resends), "error": int(last.drive_error) & 0xFFFFFFFF,
-                      "rtt_last": float(last.drive_rtt_us), "rtt_max": max(float(m.drive_rtt_us) for m in batch),
-                      "slave_misses": int(last.drive_slave_misses), "foreign": int(last.drive_foreign)},
-            "events": events,
-            "totals": {"received": self.received, "missing": self.missing, "frames": self.frames},
-        })
+        frame.update(
+            {
+                "cycles": [int(batch[0].cycle), int(last.cycle)],
+                "n": n,
+                "gaps": gaps,
+                "t": last.utime * 1e-6,
+                "period_ms": [float(periods.min()) * 1e-3, float(periods.max()) * 1e-3] if len(periods) else None,
+                "series": series,
+                "state": int(last.state),
+                "state_name": STATES.get(last.state, str(last.state)),
+                "states": states,
+                "fault_code": int(last.fault_code),
+                "fault": reason(last.fault_code) if last.fault_code else "",
+                "last_refusal": int(last.last_refusal),
+                "refusal": reason(last.last_refusal) if last.last_refusal else "",
+                "refusals": int(last.refusals),
+                "accepted": int(last.accepted),
+                "controller": CONTROLLERS.get(last.controller, str(last.controller)),
+                "moving": bool(last.moving),
+                "saturated": sum(bool(m.saturated) for m in batch),
+                # 64-bit ids as decimal strings: a JavaScript number holds 53 bits ("" for no holder)
+                "blending": bool(last.blending),
+                "lease_holder": str(last.lease_holder) if last.lease_holder else "",
+                "lease_left_ms": float(last.lease_left_ms),
+                "authenticated": bool(last.authenticated),
+                "instance": str(last.instance),
+                "move_duration": float(last.move_duration),
+                "drive": {
+                    "kind": DRIVES.get(last.drive, str(last.drive)),
+                    "fresh": fresh,
+                    "n": n,
+                    "misses_max": max(int(m.drive_misses) for m in batch),
+                    "missed": int(last.drive_missed),
+                    "lost": int(last.drive_lost),
+                    "received": int(last.drive_received),
+                    "rejected": int(last.drive_rejected),
+                    "resends": int(last.drive_resends),
+                    "error": int(last.drive_error) & 0xFFFFFFFF,
+                    "rtt_last": float(last.drive_rtt_us),
+                    "rtt_max": max(float(m.drive_rtt_us) for m in batch),
+                    "slave_misses": int(last.drive_slave_misses),
+                    "foreign": int(last.drive_foreign),
+                },
+                "events": events,
+                "totals": {"received": self.received, "missing": self.missing, "frames": self.frames},
+            }
+        )
         self.events.extend(events)
         return frame
 
@@ -239,9 +289,14 @@ def _merge(a: dict, b: dict) -> dict:
     out["saturated"] = a["saturated"] + b["saturated"]
     if a.get("period_ms") and b.get("period_ms"):
         out["period_ms"] = [min(a["period_ms"][0], b["period_ms"][0]), max(a["period_ms"][1], b["period_ms"][1])]
-    out["series"] = {k: {"min": np.minimum(a["series"][k]["min"], v["min"]).tolist(),
-                         "max": np.maximum(a["series"][k]["max"], v["max"]).tolist(), "last": v["last"]}
-                     for k, v in b["series"].items()}
+    out["series"] = {
+        k: {
+            "min": np.minimum(a["series"][k]["min"], v["min"]).tolist(),
+            "max": np.maximum(a["series"][k]["max"], v["max"]).tolist(),
+            "last": v["last"],
+        }
+        for k, v in b["series"].items()
+    }
     out["states"] = a["states"] + b["states"]
     out["events"] = a["events"] + b["events"]
     d = dict(b["drive"])
@@ -268,8 +323,17 @@ def _is_loopback(host: str) -> bool:
 class Dashboard:
     """The server: one engine client, one aggregator, the pages connected."""
 
-    def __init__(self, url=None, key=None, insecure: bool = False, host: str = "127.0.0.1", port: int = 8765,
-                 rate: float = 30.0, robot=None, timeout: float = 5.0):
+    def __init__(
+        self,
+        url=None,
+        key=None,
+        insecure: bool = False,
+        host: str = "127.0.0.1",
+        port: int = 8765,
+        rate: float = 30.0,
+        robot=None,
+        timeout: float = 5.0,
+    ):
         from . import auth
         from .client import DEFAULT_URL
         import os
@@ -304,16 +368,28 @@ class Dashboard:
         if self._model is None:
             from .arm_view import load_chain
 
-            m = self._robot or densort.vp6242()   # a RobotModel
-            self._model = {"chain": load_chain().as_json(),
-                           "limits": {"tau_max": np.asarray(m.tau_max).tolist(),
-                                      "q_min_deg": np.degrees(m.q_min).tolist(),
-                                      "q_max_deg": np.degrees(m.q_max).tolist()}}
-        return {"type": "hello", "can_act": can_act, "rate": self.rate, "url": self.url,
-                "view_only_reason": "" if can_act else
-                "view-only: opened without the dashboard token (the URL `densort dashboard` prints carries it)",
-                **self._model, "events": list(self.agg.events), "version": densort.__version__,
-                "insecure": self.insecure}
+            m = self._robot or densort.vp6242()  # a RobotModel
+            self._model = {
+                "chain": load_chain().as_json(),
+                "limits": {
+                    "tau_max": np.asarray(m.tau_max).tolist(),
+                    "q_min_deg": np.degrees(m.q_min).tolist(),
+                    "q_max_deg": np.degrees(m.q_max).tolist(),
+                },
+            }
+        return {
+            "type": "hello",
+            "can_act": can_act,
+            "rate": self.rate,
+            "url": self.url,
+            "view_only_reason": ""
+            if can_act
+            else "view-only: opened without the dashboard token (the URL `densort dashboard` prints carries it)",
+            **self._model,
+            "events": list(self.agg.events),
+            "version": densort.__version__,
+            "insecure": self.insecure,
+        }
 
     def act(self, name: str, peer: str) -> dict:
         """HOLD / ESTOP (stop channel, no lease) or RESUME (lease taken and given back)."""
@@ -355,15 +431,17 @@ class Dashboard:
 
         @web.middleware
         async def guard(request, handler):
-            if request.host not in self._allowed_hosts():       # DNS rebinding: a foreign name for our address
+            if request.host not in self._allowed_hosts():  # DNS rebinding: a foreign name for our address
                 return web.Response(status=403, text="densort dashboard: unexpected Host header\n")
             resp = await handler(request)
             resp.headers["Cache-Control"] = "no-store"
-            resp.headers["Referrer-Policy"] = "no-referrer"            # the token is in the URL
-            resp.headers["X-Frame-Options"] = "DENY"                   # no clickjacking of the buttons
+            resp.headers["Referrer-Policy"] = "no-referrer"  # the token is in the URL
+            resp.headers["X-Frame-Options"] = "DENY"  # no clickjacking of the buttons
             resp.headers["X-Content-Type-Options"] = "nosniff"
-            resp.headers["Content-Security-Policy"] = ("default-src 'self'; connect-src 'self'; img-src 'self' data:; "
-                                                       "frame-ancestors 'none'; base-uri 'none'; form-action 'none'")
+            resp.headers["Content-Security-Policy"] = (
+                "default-src 'self'; connect-src 'self'; img-src 'self' data:; "
+                "frame-ancestors 'none'; base-uri 'none'; form-action 'none'"
+            )
             return resp
 
         async def static(request):
@@ -376,9 +454,16 @@ class Dashboard:
         app.router.add_get("/", static)
         app.router.add_get("/static/{name}", static)
         app.router.add_get("/ws", self._ws)
+
         async def health(request):
-            return web.json_response({"received": self.agg.received, "missing": self.agg.missing,
-                                      "frames": self.agg.frames, "pages": len(self.pages)})
+            return web.json_response(
+                {
+                    "received": self.agg.received,
+                    "missing": self.agg.missing,
+                    "frames": self.agg.frames,
+                    "pages": len(self.pages),
+                }
+            )
 
         app.router.add_get("/health", health)
         app.on_startup.append(self._start)
@@ -421,12 +506,18 @@ class Dashboard:
                 if name not in COMMANDS:
                     out = {"ok": False, "text": f"unknown command {str(name)[:20]!r}: {', '.join(COMMANDS)}"}
                 elif not can_act:
-                    out = {"ok": False, "text": f"{str(name).upper()} refused: this page is view-only "
-                                                f"(opened without the dashboard token)"}
+                    out = {
+                        "ok": False,
+                        "text": f"{str(name).upper()} refused: this page is view-only "
+                        f"(opened without the dashboard token)",
+                    }
                     refused += 1
-                    if refused <= 10:   # said, but a page cannot flood the terminal
-                        print(f"densort dashboard: {name.upper()} from {peer} refused: view-only page",
-                              file=sys.stderr, flush=True)
+                    if refused <= 10:  # said, but a page cannot flood the terminal
+                        print(
+                            f"densort dashboard: {name.upper()} from {peer} refused: view-only page",
+                            file=sys.stderr,
+                            flush=True,
+                        )
                 else:
                     out = await asyncio.get_running_loop().run_in_executor(None, self.act, name, peer)
                 await ws.send_str(json.dumps({"type": "reply", "id": rid, "command": name, **out}))
@@ -445,7 +536,7 @@ class Dashboard:
                     await ws.send_str(json.dumps(_finite(frame), allow_nan=False))
         except asyncio.CancelledError:
             pass
-        except Exception:          # a page gone mid-send: close it, the others go on
+        except Exception:  # a page gone mid-send: close it, the others go on
             await ws.close()
 
     async def _broadcast(self):
@@ -459,9 +550,13 @@ class Dashboard:
             frame = self.agg.take()
             c = self.client
             if frame is not None:
-                frame["totals"] = {"received": self.agg.received, "missing": self.agg.missing,
-                                   "frames": self.agg.frames, "bad": c.bad_messages,
-                                   "other_instances": len(c.other_instances)}
+                frame["totals"] = {
+                    "received": self.agg.received,
+                    "missing": self.agg.missing,
+                    "frames": self.agg.frames,
+                    "bad": c.bad_messages,
+                    "other_instances": len(c.other_instances),
+                }
                 for page in list(self.pages.values()):
                     page["pending"] = merge(page["pending"], frame)
                     page["wake"].set()
@@ -501,11 +596,18 @@ class Dashboard:
             act, view = self.urls(port)
             if print_urls:
                 if not self.loopback:
-                    print(f"densort dashboard: WARNING: serving on {self.host}, not on loopback: anyone who can "
-                          f"reach it and has the token can ESTOP, HOLD and RESUME the arm", file=sys.stderr)
+                    print(
+                        f"densort dashboard: WARNING: serving on {self.host}, not on loopback: anyone who can "
+                        f"reach it and has the token can ESTOP, HOLD and RESUME the arm",
+                        file=sys.stderr,
+                    )
                 print(f"densort dashboard: {act}", flush=True)
-                print(f"densort dashboard: view-only (no token): {view}"
-                      if self.loopback else "densort dashboard: the token is required on this address", flush=True)
+                print(
+                    f"densort dashboard: view-only (no token): {view}"
+                    if self.loopback
+                    else "densort dashboard: the token is required on this address",
+                    flush=True,
+                )
                 print(f"densort dashboard: engine {self.url}, {self.rate:g} frames/s; Ctrl-C stops", flush=True)
             try:
                 await asyncio.Event().wait()
@@ -546,6 +648,13 @@ def _cli(args) -> int:
         import aiohttp  # noqa: F401
     except ImportError:
         raise RuntimeError("densort dashboard needs aiohttp: pip install 'densort[view]'") from None
-    Dashboard(args.url, key=args.key, insecure=args.insecure, host=args.host, port=args.port, rate=args.rate,
-              timeout=args.timeout).run()
+    Dashboard(
+        args.url,
+        key=args.key,
+        insecure=args.insecure,
+        host=args.host,
+        port=args.port,
+        rate=args.rate,
+        timeout=args.timeout,
+    ).run()
     return 0

@@ -6,6 +6,7 @@ both, reads the log and writes figures and a metrics table.
 
     tools/netns-run .venv/bin/python -m densort.demo --out out/demo
 """
+
 from __future__ import annotations
 
 import argparse
@@ -39,8 +40,15 @@ def _bin(name: str) -> str:
 def _segment_metrics(st: dict, mask: np.ndarray) -> list:
     e = np.degrees(st["e"][mask])
     tau = st["tau_cmd"][mask]
-    return [{"joint": j + 1, "peak": float(np.abs(e[:, j]).max()), "rms": float(np.sqrt(np.mean(e[:, j] ** 2))),
-             "tau": float(np.abs(tau[:, j]).max())} for j in range(e.shape[1])]
+    return [
+        {
+            "joint": j + 1,
+            "peak": float(np.abs(e[:, j]).max()),
+            "rms": float(np.sqrt(np.mean(e[:, j] ** 2))),
+            "tau": float(np.abs(tau[:, j]).max()),
+        }
+        for j in range(e.shape[1])
+    ]
 
 
 def main(argv=None) -> int:
@@ -57,11 +65,21 @@ def main(argv=None) -> int:
     if log_path.exists():
         log_path.unlink()
     from . import auth
+
     auth.ensure_key()  # the engine and this client share the default key (docs/engine.md)
     from .lcm_tools import start_logger, stop_logger
-    logger = start_logger(URL, log_path)   # returns once it has logged a marker: it is subscribed
-    engine = subprocess.Popen([_bin("densort-engine"), "--config", str(densort.data_path("engine/thesis.yaml")),
-                               "--lcm-url", URL, "--realtime"])
+
+    logger = start_logger(URL, log_path)  # returns once it has logged a marker: it is subscribed
+    engine = subprocess.Popen(
+        [
+            _bin("densort-engine"),
+            "--config",
+            str(densort.data_path("engine/thesis.yaml")),
+            "--lcm-url",
+            URL,
+            "--realtime",
+        ]
+    )
     from .client import Client, describe
     from . import _core, experiments
 
@@ -75,8 +93,10 @@ def main(argv=None) -> int:
             c.select_controller("ctpid_vs")
             for name in ("ctpid_vs", "ctpid"):
                 if name == "ctpid_vs":
-                    print("demo: the VS law is the certified one of the engine config (gains/certified.yaml: the "
-                          "switching term inside M_hat, docs/lmi.md)")
+                    print(
+                        "demo: the VS law is the certified one of the engine config (gains/certified.yaml: the "
+                        "switching term inside M_hat, docs/lmi.md)"
+                    )
                 c.select_controller(name)
                 # start each controller's record from rest: let the previous transient die out
                 c.wait_for(lambda st: np.degrees(np.abs(st.e)).max() < 0.5, 30.0)
@@ -91,21 +111,28 @@ def main(argv=None) -> int:
     finally:
         engine.send_signal(signal.SIGINT)
         engine.wait(10)
-        stop_logger(URL, logger, log_path)   # once it has logged everything the engine sent
+        stop_logger(URL, logger, log_path)  # once it has logged everything the engine sent
     from .logs import read_log
     from .plots import plot_status
 
     log = read_log(log_path)
     st = log["DENSORT_STATUS"]
-    md = ["# densort demo: the +45° experiment through densort-engine over LCM", "",
-          f"Log: `{log_path}` ({len(st['cycle'])} status messages, "
-          f"{int((np.diff(st['cycle']) != 1).sum())} gaps in the cycle counter).", ""]
+    md = [
+        "# densort demo: the +45° experiment through densort-engine over LCM",
+        "",
+        f"Log: `{log_path}` ({len(st['cycle'])} status messages, "
+        f"{int((np.diff(st['cycle']) != 1).sum())} gaps in the cycle counter).",
+        "",
+    ]
     if "DENSORT_TIMING" in log:
         t = log["DENSORT_TIMING"]
-        md += [f"RT loop: wake-up latency p50 {t['wake_p50_us'][-1]:.0f} us, p99 {t['wake_p99_us'][-1]:.0f} us, "
-               f"max {t['wake_max_us'][-1]:.0f} us; compute p50 {t['compute_p50_us'][-1]:.0f} us; "
-               f"overruns {int(t['overruns'][-1])} of {int(t['cycles'][-1])} cycles "
-               f"(standard kernel, shared VM; SCHED_FIFO {'on' if t['realtime'][-1] else 'not permitted'}).", ""]
+        md += [
+            f"RT loop: wake-up latency p50 {t['wake_p50_us'][-1]:.0f} us, p99 {t['wake_p99_us'][-1]:.0f} us, "
+            f"max {t['wake_max_us'][-1]:.0f} us; compute p50 {t['compute_p50_us'][-1]:.0f} us; "
+            f"overruns {int(t['overruns'][-1])} of {int(t['cycles'][-1])} cycles "
+            f"(standard kernel, shared VM; SCHED_FIFO {'on' if t['realtime'][-1] else 'not permitted'}).",
+            "",
+        ]
     md += ["Each controller's record starts with the arm at rest (|e| < 0.5°) at the start pose.", ""]
     for cid, key, name in ((2, "ctpid", "CT + PID (3.5)"), (3, "ctpid_vs", "CT + PID + VS, certified (docs/lmi.md)")):
         if key not in windows:
@@ -116,8 +143,15 @@ def main(argv=None) -> int:
             continue
         seg = {k: v[mask] for k, v in st.items() if isinstance(v, np.ndarray) and len(v) == len(mask)}
         plot_status(seg, out / f"controller_{cid}", title=f"densort-engine, {name}")
-        md += [f"## {name}", "", "| joint | peak abs(e) [deg] | RMS e [deg] | peak abs(tau) [N m] |", "|---|---|---|---|"]
-        md += [f"| {r['joint']} | {r['peak']:.3f} | {r['rms']:.3f} | {r['tau']:.2f} |" for r in _segment_metrics(st, mask)]
+        md += [
+            f"## {name}",
+            "",
+            "| joint | peak abs(e) [deg] | RMS e [deg] | peak abs(tau) [N m] |",
+            "|---|---|---|---|",
+        ]
+        md += [
+            f"| {r['joint']} | {r['peak']:.3f} | {r['rms']:.3f} | {r['tau']:.2f} |" for r in _segment_metrics(st, mask)
+        ]
         md += ["", f"![tracking](controller_{cid}/tracking.png)", ""]
     (out / "metrics.md").write_text("\n".join(md))
     print("\n".join(md))

@@ -17,6 +17,7 @@ code the client uses), not a proxy for it.
 | key | the key file is too open, malformed or another user's (fail); missing (warn: the engine makes it) | chmod 600 / densort key new |
 | namespace | no private network namespace can be made (warn: tools/netns-run is unavailable) | a route instead, or allow user namespaces |
 """
+
 from __future__ import annotations
 
 import json
@@ -39,9 +40,9 @@ DEFAULT_URL = "udpm://239.255.76.67:7667?ttl=0"
 @dataclass
 class Check:
     name: str
-    status: str          # ok | warn | fail
-    detail: str          # what was found
-    fix: str = ""        # what to do (empty when ok)
+    status: str  # ok | warn | fail
+    detail: str  # what was found
+    fix: str = ""  # what to do (empty when ok)
 
 
 def _version_tuple(text: str):
@@ -59,15 +60,22 @@ def check_lcm(version: Optional[str] = None, logger: Optional[str] = None) -> Ch
     if version is None:
         try:
             from importlib.metadata import version as _v
+
             version = _v("lcm")
         except Exception:
             return Check("lcm", FAIL, "the Python package lcm is not installed", fix)
     if _version_tuple(version) < LCM_MIN:
-        return Check("lcm", FAIL, f"lcm {version} is older than 1.5.3 (Debian's 1.3.1 has a fragment-reassembly "
-                                  f"heap write and a logger that drops above ~1 kHz: docs/engine.md)", fix)
+        return Check(
+            "lcm",
+            FAIL,
+            f"lcm {version} is older than 1.5.3 (Debian's 1.3.1 has a fragment-reassembly "
+            f"heap write and a logger that drops above ~1 kHz: docs/engine.md)",
+            fix,
+        )
     if logger is None:
         try:
             from .lcm_tools import lcm_binary
+
             logger = lcm_binary("lcm-logger")
         except FileNotFoundError as e:
             return Check("lcm", FAIL, str(e), fix)
@@ -84,8 +92,12 @@ def check_engine(bindirs: Optional[Sequence[str]] = None) -> Check:
     w = shutil.which("densort-engine") if bindirs is None else None
     if w:
         return Check("engine", OK, f"densort-engine at {w}")
-    return Check("engine", FAIL, f"densort-engine not found in {', '.join(dirs)} nor on PATH",
-                 "run tools/setup (it builds and installs densort-engine into .venv/bin)")
+    return Check(
+        "engine",
+        FAIL,
+        f"densort-engine not found in {', '.join(dirs)} nor on PATH",
+        "run tools/setup (it builds and installs densort-engine into .venv/bin)",
+    )
 
 
 def _group(url: str):
@@ -110,8 +122,10 @@ def _route_device(group: str) -> Optional[str]:
     return words[words.index("dev") + 1] if r.returncode == 0 and "dev" in words else None
 
 
-ROUTE_FIX = ("once, as root: `ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo` (keep it across "
-             "reboots in your network configuration; docs/tutorial.md), or run everything inside tools/netns-run")
+ROUTE_FIX = (
+    "once, as root: `ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo` (keep it across "
+    "reboots in your network configuration; docs/tutorial.md), or run everything inside tools/netns-run"
+)
 
 
 def check_route(url: str = DEFAULT_URL) -> Check:
@@ -122,10 +136,14 @@ def check_route(url: str = DEFAULT_URL) -> Check:
     group, port, _, ttl = g
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
-        s.connect((group, port))   # a route lookup, nothing sent
+        s.connect((group, port))  # a route lookup, nothing sent
     except OSError as e:
-        return Check("route", FAIL, f"no route for the LCM group {group} ({e.strerror}): no LCM message can "
-                                    f"leave a process", ROUTE_FIX)
+        return Check(
+            "route",
+            FAIL,
+            f"no route for the LCM group {group} ({e.strerror}): no LCM message can leave a process",
+            ROUTE_FIX,
+        )
     finally:
         s.close()
     dev = _route_device(group)
@@ -133,11 +151,20 @@ def check_route(url: str = DEFAULT_URL) -> Check:
         return Check("route", OK, f"{group} routes through lo: LCM stays on this host")
     where = f"through {dev}" if dev else "through a network interface"
     if ttl == 0:
-        return Check("route", WARN, f"{group} routes {where} (the default route): works with ttl=0 (the "
-                                    f"datagrams loop back and never leave the host) while that interface is up; "
-                                    f"off-line or on another network it stops", ROUTE_FIX)
-    return Check("route", WARN, f"{group} routes {where} and the URL has ttl={ttl}: every status message "
-                                f"(1 kHz) goes onto that network", "use ttl=0 for one host; " + ROUTE_FIX)
+        return Check(
+            "route",
+            WARN,
+            f"{group} routes {where} (the default route): works with ttl=0 (the "
+            f"datagrams loop back and never leave the host) while that interface is up; "
+            f"off-line or on another network it stops",
+            ROUTE_FIX,
+        )
+    return Check(
+        "route",
+        WARN,
+        f"{group} routes {where} and the URL has ttl={ttl}: every status message (1 kHz) goes onto that network",
+        "use ttl=0 for one host; " + ROUTE_FIX,
+    )
 
 
 def check_multicast(url: str = DEFAULT_URL, timeout: float = 0.5) -> Check:
@@ -150,11 +177,12 @@ def check_multicast(url: str = DEFAULT_URL, timeout: float = 0.5) -> Check:
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
     try:
-        rx.bind(("", 0))   # a port of our own: an engine on the URL's port sees nothing of this
+        rx.bind(("", 0))  # a port of our own: an engine on the URL's port sees nothing of this
         port = rx.getsockname()[1]
         try:
-            rx.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP,
-                          socket.inet_aton(group) + socket.inet_aton("0.0.0.0"))
+            rx.setsockopt(
+                socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, socket.inet_aton(group) + socket.inet_aton("0.0.0.0")
+            )
         except OSError as e:
             return Check("multicast", FAIL, f"cannot join {group} ({e.strerror})", ROUTE_FIX)
         tx.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, struct.pack("b", ttl))
@@ -172,15 +200,21 @@ def check_multicast(url: str = DEFAULT_URL, timeout: float = 0.5) -> Check:
                     return Check("multicast", OK, f"a datagram to {group} (ttl={ttl}) came back")
             except socket.timeout:
                 break
-        return Check("multicast", FAIL, f"a datagram to {group} (ttl={ttl}) did not come back within "
-                                        f"{timeout} s (a firewall, or an interface without multicast)", ROUTE_FIX)
+        return Check(
+            "multicast",
+            FAIL,
+            f"a datagram to {group} (ttl={ttl}) did not come back within "
+            f"{timeout} s (a firewall, or an interface without multicast)",
+            ROUTE_FIX,
+        )
     finally:
         rx.close()
         tx.close()
 
 
-def check_buffers(url: str = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304",
-                  rmem_max: Optional[int] = None) -> Check:
+def check_buffers(
+    url: str = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304", rmem_max: Optional[int] = None
+) -> Check:
     """The kernel grants the URL's receive buffer (the tests' and the demo's URL asks
     4 MiB, so a 1 kHz status stream survives a stalled subscriber)."""
     g = _group(url)
@@ -192,9 +226,12 @@ def check_buffers(url: str = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194
             return Check("buffers", WARN, "cannot read net.core.rmem_max", "")
     if rmem_max >= want:
         return Check("buffers", OK, f"net.core.rmem_max {rmem_max} >= recv_buf_size {want}")
-    return Check("buffers", WARN, f"net.core.rmem_max {rmem_max} < recv_buf_size {want}: a subscriber that "
-                                  f"stalls may drop status messages",
-                 f"as root: `sysctl -w net.core.rmem_max={max(want, 33554432)}` (and in /etc/sysctl.d/)")
+    return Check(
+        "buffers",
+        WARN,
+        f"net.core.rmem_max {rmem_max} < recv_buf_size {want}: a subscriber that stalls may drop status messages",
+        f"as root: `sysctl -w net.core.rmem_max={max(want, 33554432)}` (and in /etc/sysctl.d/)",
+    )
 
 
 _RT_PROBE = r"""
@@ -224,11 +261,15 @@ def check_realtime(prefix: Sequence[str] = ()) -> Check:
         return Check("realtime", OK, "SCHED_FIFO 80 and mlockall permitted (densort-engine --realtime)")
     why = [w.split(":", 1)[1] for w in words if ":" in w] or [r.stderr.strip()[-200:]]
     missing = [n for n, ok in (("SCHED_FIFO 80", fifo), ("mlockall", mlock)) if not ok]
-    return Check("realtime", WARN, f"{' and '.join(missing)} not permitted ({'; '.join(why)}): densort-engine "
-                                   f"--realtime warns and runs at normal priority (more jitter)",
-                 "add `@realtime - rtprio 95` and `@realtime - memlock unlimited` to /etc/security/limits.d/ and "
-                 "put the user in group realtime (log in again), or give densort-engine CAP_SYS_NICE and "
-                 "CAP_IPC_LOCK (setcap)")
+    return Check(
+        "realtime",
+        WARN,
+        f"{' and '.join(missing)} not permitted ({'; '.join(why)}): densort-engine "
+        f"--realtime warns and runs at normal priority (more jitter)",
+        "add `@realtime - rtprio 95` and `@realtime - memlock unlimited` to /etc/security/limits.d/ and "
+        "put the user in group realtime (log in again), or give densort-engine CAP_SYS_NICE and "
+        "CAP_IPC_LOCK (setcap)",
+    )
 
 
 def check_key(path=None) -> Check:
@@ -237,9 +278,13 @@ def check_key(path=None) -> Check:
 
     p = Path(path) if path is not None else auth.default_key_path()
     if not p.exists() and not p.is_symlink():
-        return Check("key", WARN, f"no key file at {p}: densort-engine creates it on first start",
-                     "start densort-engine once, or `densort key new`; a client on another host needs a copy "
-                     "(`densort key show`), mode 0600")
+        return Check(
+            "key",
+            WARN,
+            f"no key file at {p}: densort-engine creates it on first start",
+            "start densort-engine once, or `densort key new`; a client on another host needs a copy "
+            "(`densort key show`), mode 0600",
+        )
     try:
         auth.load_key(p)
     except auth.KeyFileError as e:
@@ -256,19 +301,30 @@ def check_namespace() -> Check:
     cmd = [u, "-n", "true"] if os.geteuid() == 0 else [u, "-r", "-n", "true"]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=30)
     if r.returncode == 0:
-        return Check("namespace", OK, f"`{' '.join(cmd[:-1])}` works: tools/netns-run can run everything in a "
-                                      f"private namespace")
-    return Check("namespace", WARN, f"`{' '.join(cmd[:-1])}` fails ({r.stderr.strip()[-200:]}): tools/netns-run "
-                                    f"is not available to this user",
-                 "use a multicast route instead (the route check), or allow unprivileged user namespaces "
-                 "(Ubuntu: sysctl kernel.apparmor_restrict_unprivileged_userns=0)")
+        return Check(
+            "namespace", OK, f"`{' '.join(cmd[:-1])}` works: tools/netns-run can run everything in a private namespace"
+        )
+    return Check(
+        "namespace",
+        WARN,
+        f"`{' '.join(cmd[:-1])}` fails ({r.stderr.strip()[-200:]}): tools/netns-run is not available to this user",
+        "use a multicast route instead (the route check), or allow unprivileged user namespaces "
+        "(Ubuntu: sysctl kernel.apparmor_restrict_unprivileged_userns=0)",
+    )
 
 
 def run(url: Optional[str] = None, key=None) -> List[Check]:
     url = url or os.environ.get("LCM_DEFAULT_URL", DEFAULT_URL)
-    checks = [check_lcm(), check_engine(), check_route(url), check_multicast(url),
-              check_buffers(url if "recv_buf_size" in url else "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"),
-              check_realtime(), check_key(key), check_namespace()]
+    checks = [
+        check_lcm(),
+        check_engine(),
+        check_route(url),
+        check_multicast(url),
+        check_buffers(url if "recv_buf_size" in url else "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"),
+        check_realtime(),
+        check_key(key),
+        check_namespace(),
+    ]
     return checks
 
 
@@ -279,9 +335,15 @@ def report(checks: Sequence[Check]) -> str:
         if c.fix:
             lines.append(f"{'':<16} fix: {c.fix}")
     bad = [c.name for c in checks if c.status == FAIL]
-    lines.append("doctor: " + ("cannot run densort across processes here until fixed: " + ", ".join(bad)
-                               if bad else "densort can run across processes here"
-                               + (" (see the warnings)" if any(c.status == WARN for c in checks) else "")))
+    lines.append(
+        "doctor: "
+        + (
+            "cannot run densort across processes here until fixed: " + ", ".join(bad)
+            if bad
+            else "densort can run across processes here"
+            + (" (see the warnings)" if any(c.status == WARN for c in checks) else "")
+        )
+    )
     return "\n".join(lines)
 
 

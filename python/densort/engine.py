@@ -20,6 +20,7 @@ Clocks: ``"virtual"`` (default) runs cycles on the calling thread, as fast as
 the machine allows, bit for bit repeatable; ``"wall"`` runs the 1 kHz loop on a
 thread of its own, as the process does.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -51,10 +52,17 @@ class Engine:
     config's drive (``"sim"`` runs a stream or b-CAP config on the simulated
     plant)."""
 
-    def __init__(self, config: Union[str, Path] = "engine/thesis.yaml", clock: str = "virtual",
-                 scenario: Optional[Union[str, Path]] = None, realtime: bool = False, drive: str = ""):
-        self._e = _core.LocalEngine(_resolve(config), clock, realtime, "" if scenario is None else _resolve(scenario),
-                                    drive)
+    def __init__(
+        self,
+        config: Union[str, Path] = "engine/thesis.yaml",
+        clock: str = "virtual",
+        scenario: Optional[Union[str, Path]] = None,
+        realtime: bool = False,
+        drive: str = "",
+    ):
+        self._e = _core.LocalEngine(
+            _resolve(config), clock, realtime, "" if scenario is None else _resolve(scenario), drive
+        )
         self._chunks = []
         self.dof = self._e.dof
         self.dt = self._e.dt
@@ -108,8 +116,11 @@ class Engine:
             raise ValueError(f"q: expected {self.dof} joint angles, got shape {q.shape}")
         r = self._answer(self._e.setpoint(q, float(duration)), "setpoint")
         if wait:
-            self._until(lambda s: s["last_setpoint_seq"] == r["seq"] and not s["moving"],
-                        r["duration"] + 5.0, "the end of the move")
+            self._until(
+                lambda s: s["last_setpoint_seq"] == r["seq"] and not s["moving"],
+                r["duration"] + 5.0,
+                "the end of the move",
+            )
         return r
 
     def _until(self, pred, seconds: float, what: str):
@@ -165,5 +176,7 @@ class Engine:
 
     def __repr__(self):
         s = self.status()
-        return (f"densort.Engine(clock={self.clock!r}, dof={self.dof}, cycle={int(s.get('cycle', -1))}, "
-                f"state={STATES.get(int(s.get('state', 0)), '?')})")
+        return (
+            f"densort.Engine(clock={self.clock!r}, dof={self.dof}, cycle={int(s.get('cycle', -1))}, "
+            f"state={STATES.get(int(s.get('state', 0)), '?')})"
+        )

@@ -24,6 +24,7 @@ with its 1° initial error.
 
 Run from the command line: ``densort experiment all --scenario thesis``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -39,23 +40,32 @@ import densort
 from densort import _core
 
 DEG = np.pi / 180.0
-WARMUP = 5.0            # s of holding before the record
+WARMUP = 5.0  # s of holding before the record
 START_DEG = np.array([0, 0, 90, 0, 0, 0], float)
 STEP_DEG = 45.0
 SETTLE_BAND_DEG = 0.1
-BETA_MARGIN = 1.2       # beta = max(printed, BETA_MARGIN * measured bound)
-BOUNDARY_LAYER = 0.2    # delta of sgn(x) ~ x / (|x| + delta) for every VS run but app_e (docs/experiments.md)
-APP_E_LAYER = 1e-13     # App. E's delta
+BETA_MARGIN = 1.2  # beta = max(printed, BETA_MARGIN * measured bound)
+BOUNDARY_LAYER = 0.2  # delta of sgn(x) ~ x / (|x| + delta) for every VS run but app_e (docs/experiments.md)
+APP_E_LAYER = 1e-13  # App. E's delta
 CERTIFIED_GAINS = "gains/certified.yaml"
 THESIS_GAINS = "gains/thesis.yaml"
 # Metrics reproduce to these tolerances on any build, |a - b| <= abs + rel |b| as (rel, abs)
 # (docs/experiments.md: 2 to 4 times the largest change that a 1e-12 .. 1e-9 rad change of
 # the start made, which stands in for another build's floating point). The app_e runs
 # (delta = 1e-13) chatter at round-off level: looser, and their settling time is not compared.
-TOLERANCE = {"peak_deg": (0.01, 0.005), "rms_deg": (0.01, 0.002), "settling_s": (0.0, 0.03),
-             "peak_tau_Nm": (0.01, 0.3), "chatter_Nm": (0.05, 5e-4)}
-TOLERANCE_CHATTERING = {"peak_deg": (0.25, 0.02), "rms_deg": (0.1, 0.005), "peak_tau_Nm": (0.01, 0.1),
-                        "chatter_Nm": (0.01, 0.01)}
+TOLERANCE = {
+    "peak_deg": (0.01, 0.005),
+    "rms_deg": (0.01, 0.002),
+    "settling_s": (0.0, 0.03),
+    "peak_tau_Nm": (0.01, 0.3),
+    "chatter_Nm": (0.05, 5e-4),
+}
+TOLERANCE_CHATTERING = {
+    "peak_deg": (0.25, 0.02),
+    "rms_deg": (0.1, 0.005),
+    "peak_tau_Nm": (0.01, 0.1),
+    "chatter_Nm": (0.01, 0.01),
+}
 
 # Dissertation's reported hardware figures, for the side-by-side tables.
 THESIS_NUMBERS = {
@@ -72,48 +82,98 @@ THESIS_NUMBERS = {
     "nn_vs_2s": "joints 4, 6 peak < 3°, others < 1.5° (Fig. 7.14)",
     "nn_vs_10s": "every peak < 1° (Fig. 7.15)",
 }
-NETWORK = "nn/general.json"   # the shipped default network (data/nn, docs/nn.md), trained by `densort nn train`
+NETWORK = "nn/general.json"  # the shipped default network (data/nn, docs/nn.md), trained by `densort nn train`
 
 
 @dataclasses.dataclass
 class Experiment:
     name: str
-    controller: str            # "ct", "ctpid", "ctpid_vs", "nn_vs"
+    controller: str  # "ct", "ctpid", "ctpid_vs", "nn_vs"
     move_s: float
     title: str
-    law: str = ""              # VS runs: "certified" (gains/certified.yaml) or "thesis" (gains/thesis.yaml, sized beta)
-    boundary_layer: Optional[float] = None   # None: the gains file's (certified) or BOUNDARY_LAYER (thesis)
+    law: str = ""  # VS runs: "certified" (gains/certified.yaml) or "thesis" (gains/thesis.yaml, sized beta)
+    boundary_layer: Optional[float] = None  # None: the gains file's (certified) or BOUNDARY_LAYER (thesis)
     open_loop_error: Optional[float] = None  # open loop: initial error [deg] (the exact scenario)
-    chattering: bool = False   # delta = 1e-13: metrics reproduce only to TOLERANCE_CHATTERING
-    half_step: bool = True     # laws 1-4 evaluate the model half a period ahead (False: the textbook law)
+    chattering: bool = False  # delta = 1e-13: metrics reproduce only to TOLERANCE_CHATTERING
+    half_step: bool = True  # laws 1-4 evaluate the model half a period ahead (False: the textbook law)
 
 
-EXPERIMENTS: Dict[str, Experiment] = {e.name: e for e in [
-    Experiment("ct_open_loop", "ct", 10.0, "Open-loop computed torque (3.1), exact model, 1° initial error, 10 s move",
-               open_loop_error=1.0),
-    Experiment("ct_open_loop_no_error", "ct", 10.0,
-               "Open-loop computed torque (3.1), exact model, no initial error, 10 s move", open_loop_error=0.0),
-    Experiment("ctpid_2s", "ctpid", 2.0, "Computed torque + PID (3.5), 2 s moves"),
-    Experiment("ctpid_10s", "ctpid", 10.0, "Computed torque + PID (3.5), 10 s moves"),
-    Experiment("ctpid_vs_2s", "ctpid_vs", 2.0, "CT + PID + VS, certified law (VS term inside M_hat), 2 s moves",
-               law="certified"),
-    Experiment("ctpid_vs_10s", "ctpid_vs", 10.0, "CT + PID + VS, certified law (VS term inside M_hat), 10 s moves",
-               law="certified"),
-    Experiment("ctpid_vs_thesis_2s", "ctpid_vs", 2.0,
-               f"CT + PID + VS, the dissertation's law (§7.2, torque), δ = {BOUNDARY_LAYER}, 2 s moves", law="thesis"),
-    Experiment("ctpid_vs_thesis_10s", "ctpid_vs", 10.0,
-               f"CT + PID + VS, the dissertation's law (§7.2, torque), δ = {BOUNDARY_LAYER}, 10 s moves", law="thesis"),
-    Experiment("ctpid_vs_app_e_2s", "ctpid_vs", 2.0, "CT + PID + VS, the dissertation's law, δ = 1e-13 (App. E), 2 s moves",
-               law="thesis", boundary_layer=APP_E_LAYER, chattering=True),
-    Experiment("ctpid_vs_app_e_10s", "ctpid_vs", 10.0,
-               "CT + PID + VS, the dissertation's law, δ = 1e-13 (App. E), 10 s moves",
-               law="thesis", boundary_layer=APP_E_LAYER, chattering=True),
-    Experiment("nn_vs_2s", "nn_vs", 2.0, "Neural network + VS (§7.3), 2 s moves", law="thesis"),
-    Experiment("nn_vs_10s", "nn_vs", 10.0, "Neural network + VS (§7.3), 10 s moves", law="thesis"),
-]}
+EXPERIMENTS: Dict[str, Experiment] = {
+    e.name: e
+    for e in [
+        Experiment(
+            "ct_open_loop",
+            "ct",
+            10.0,
+            "Open-loop computed torque (3.1), exact model, 1° initial error, 10 s move",
+            open_loop_error=1.0,
+        ),
+        Experiment(
+            "ct_open_loop_no_error",
+            "ct",
+            10.0,
+            "Open-loop computed torque (3.1), exact model, no initial error, 10 s move",
+            open_loop_error=0.0,
+        ),
+        Experiment("ctpid_2s", "ctpid", 2.0, "Computed torque + PID (3.5), 2 s moves"),
+        Experiment("ctpid_10s", "ctpid", 10.0, "Computed torque + PID (3.5), 10 s moves"),
+        Experiment(
+            "ctpid_vs_2s",
+            "ctpid_vs",
+            2.0,
+            "CT + PID + VS, certified law (VS term inside M_hat), 2 s moves",
+            law="certified",
+        ),
+        Experiment(
+            "ctpid_vs_10s",
+            "ctpid_vs",
+            10.0,
+            "CT + PID + VS, certified law (VS term inside M_hat), 10 s moves",
+            law="certified",
+        ),
+        Experiment(
+            "ctpid_vs_thesis_2s",
+            "ctpid_vs",
+            2.0,
+            f"CT + PID + VS, the dissertation's law (§7.2, torque), δ = {BOUNDARY_LAYER}, 2 s moves",
+            law="thesis",
+        ),
+        Experiment(
+            "ctpid_vs_thesis_10s",
+            "ctpid_vs",
+            10.0,
+            f"CT + PID + VS, the dissertation's law (§7.2, torque), δ = {BOUNDARY_LAYER}, 10 s moves",
+            law="thesis",
+        ),
+        Experiment(
+            "ctpid_vs_app_e_2s",
+            "ctpid_vs",
+            2.0,
+            "CT + PID + VS, the dissertation's law, δ = 1e-13 (App. E), 2 s moves",
+            law="thesis",
+            boundary_layer=APP_E_LAYER,
+            chattering=True,
+        ),
+        Experiment(
+            "ctpid_vs_app_e_10s",
+            "ctpid_vs",
+            10.0,
+            "CT + PID + VS, the dissertation's law, δ = 1e-13 (App. E), 10 s moves",
+            law="thesis",
+            boundary_layer=APP_E_LAYER,
+            chattering=True,
+        ),
+        Experiment("nn_vs_2s", "nn_vs", 2.0, "Neural network + VS (§7.3), 2 s moves", law="thesis"),
+        Experiment("nn_vs_10s", "nn_vs", 10.0, "Neural network + VS (§7.3), 10 s moves", law="thesis"),
+    ]
+}
 
-_KIND = {"ct": _core.ControllerKind.CT, "ctpid": _core.ControllerKind.CTPID, "ctpid_vs": _core.ControllerKind.CTPID_VS,
-         "nn_vs": _core.ControllerKind.NN_VS}
+_KIND = {
+    "ct": _core.ControllerKind.CT,
+    "ctpid": _core.ControllerKind.CTPID,
+    "ctpid_vs": _core.ControllerKind.CTPID_VS,
+    "nn_vs": _core.ControllerKind.NN_VS,
+}
 
 
 def scenario_path(name_or_path: str) -> Path:
@@ -122,8 +182,10 @@ def scenario_path(name_or_path: str) -> Path:
         return p
     q = densort.data_path(f"scenarios/{name_or_path}.yaml")
     if not q.exists():
-        raise ValueError(f"unknown scenario '{name_or_path}' (no file {q}; give a path or one of "
-                         f"{sorted(x.stem for x in densort.data_path('scenarios').glob('*.yaml'))})")
+        raise ValueError(
+            f"unknown scenario '{name_or_path}' (no file {q}; give a path or one of "
+            f"{sorted(x.stem for x in densort.data_path('scenarios').glob('*.yaml'))})"
+        )
     return q
 
 
@@ -140,8 +202,9 @@ def timeline(move_s: float):
     return sp, duration, windows
 
 
-def thesis_timeline(t_move: float, move_s: float, hold_s: float, record_s: float, start_deg=START_DEG,
-                    step_deg: float = STEP_DEG):
+def thesis_timeline(
+    t_move: float, move_s: float, hold_s: float, record_s: float, start_deg=START_DEG, step_deg: float = STEP_DEG
+):
     """timeline() for a record laid out as a dissertation figure: the move starts at
     `t_move`, holds `hold_s` after it, returns, and the record ends at `record_s` [s]."""
     q0 = np.radians(np.asarray(start_deg, float))
@@ -154,9 +217,22 @@ def thesis_timeline(t_move: float, move_s: float, hold_s: float, record_s: float
     return sp, record_s, windows
 
 
-def simulate(scenario: str, controller: str, move_s: float, pid=None, vs=None, open_loop_error=None,
-             warmup: float = WARMUP, network: Optional[str] = None, initial_error=None, perturb: float = 0.0,
-             half_step: bool = True, schedule=None, open_loop_ref0_deg=None, start_deg=START_DEG) -> dict:
+def simulate(
+    scenario: str,
+    controller: str,
+    move_s: float,
+    pid=None,
+    vs=None,
+    open_loop_error=None,
+    warmup: float = WARMUP,
+    network: Optional[str] = None,
+    initial_error=None,
+    perturb: float = 0.0,
+    half_step: bool = True,
+    schedule=None,
+    open_loop_ref0_deg=None,
+    start_deg=START_DEG,
+) -> dict:
     """Run one experiment; returns the log dict (record time, warm-up dropped).
 
     open_loop_error [deg]: §3.2's open-loop run, from the expected pose
@@ -213,7 +289,7 @@ def settling_per_move(log: dict, band_deg: float = SETTLE_BAND_DEG) -> List[np.n
     e = np.degrees(log["q"] - log["q_ref"])
     t = log["t"]
     out = []
-    for (_, end, hold_end) in log["windows"]:
+    for _, end, hold_end in log["windows"]:
         w = (t >= end) & (t < hold_end)
         if not w.any():
             continue
@@ -242,19 +318,21 @@ def metrics(log: dict, band_deg: float = SETTLE_BAND_DEG) -> List[dict]:
     rows = []
     dtau = np.diff(tau, axis=0)
     hold = np.zeros(len(t) - 1, bool)
-    for (_, end, hold_end) in log["windows"]:
+    for _, end, hold_end in log["windows"]:
         hold |= (t[1:] > end + 1.0) & (t[1:] < hold_end)
     per_move = settling_per_move(log, band_deg)
     for j in range(n):
         settle = [float(s[j]) for s in per_move]
-        rows.append({
-            "joint": j + 1,
-            "peak_deg": float(np.abs(e[:, j]).max()),
-            "rms_deg": float(np.sqrt(np.mean(e[:, j] ** 2))),
-            "settling_s": max(settle) if settle else float("nan"),
-            "peak_tau_Nm": float(np.abs(tau[:, j]).max()),
-            "chatter_Nm": float(np.sqrt(np.mean(dtau[hold, j] ** 2))) if hold.any() else float("nan"),
-        })
+        rows.append(
+            {
+                "joint": j + 1,
+                "peak_deg": float(np.abs(e[:, j]).max()),
+                "rms_deg": float(np.sqrt(np.mean(e[:, j] ** 2))),
+                "settling_s": max(settle) if settle else float("nan"),
+                "peak_tau_Nm": float(np.abs(tau[:, j]).max()),
+                "chatter_Nm": float(np.sqrt(np.mean(dtau[hold, j] ** 2))) if hold.any() else float("nan"),
+            }
+        )
     return rows
 
 
@@ -269,8 +347,13 @@ def size_beta(scenario: str = "thesis", margin: float = BETA_MARGIN) -> dict:
     log = simulate(scenario, "ctpid_vs", 2.0, pid, vs_bl)
     bound = np.abs(log["tau_error"]).max(axis=0)
     beta = np.maximum(vs_printed.beta, margin * bound)
-    return {"measured_bound": bound, "printed": vs_printed.beta, "margin": margin, "beta": beta,
-            "raised": (margin * bound > vs_printed.beta)}
+    return {
+        "measured_bound": bound,
+        "printed": vs_printed.beta,
+        "margin": margin,
+        "beta": beta,
+        "raised": (margin * bound > vs_printed.beta),
+    }
 
 
 def size_beta_nn(scenario: str = "thesis", network: Optional[str] = None, margin: float = BETA_MARGIN) -> dict:
@@ -289,8 +372,13 @@ def size_beta_nn(scenario: str = "thesis", network: Optional[str] = None, margin
     log = simulate(scenario, "nn_vs", 2.0, pid, vs_bl, network=net)
     bound = network_error(log, scenario, net, pid)
     beta = np.maximum(vs_printed.beta, margin * bound)
-    return {"measured_bound": bound, "printed": vs_printed.beta, "margin": margin, "beta": beta,
-            "raised": (margin * bound > vs_printed.beta)}
+    return {
+        "measured_bound": bound,
+        "printed": vs_printed.beta,
+        "margin": margin,
+        "beta": beta,
+        "raised": (margin * bound > vs_printed.beta),
+    }
 
 
 def network_error(log: dict, scenario: str, network: str, pid) -> np.ndarray:
@@ -316,19 +404,32 @@ def vs_gains(ex: "Experiment", beta=None, gains: Optional[str] = None):
     if ex.law == "certified" or (ex.law == "" and gains is not None):
         pid, vs, _ = _core.load_gains(str(gains or densort.data_path(CERTIFIED_GAINS)))
         if ex.boundary_layer is not None:
-            vs = _core.VsGains(F=vs.F, alpha=vs.alpha, beta=vs.beta, boundary_layer=ex.boundary_layer,
-                               injection=vs.injection)
+            vs = _core.VsGains(
+                F=vs.F, alpha=vs.alpha, beta=vs.beta, boundary_layer=ex.boundary_layer, injection=vs.injection
+            )
         return pid, vs
     pid, vs, _ = _core.load_gains(str(densort.data_path(THESIS_GAINS)))
     if ex.controller in ("ctpid_vs", "nn_vs"):
         b = vs.beta if beta is None else beta
-        vs = _core.VsGains(F=vs.F, alpha=vs.alpha, beta=b, injection=vs.injection,
-                           boundary_layer=BOUNDARY_LAYER if ex.boundary_layer is None else ex.boundary_layer)
+        vs = _core.VsGains(
+            F=vs.F,
+            alpha=vs.alpha,
+            beta=b,
+            injection=vs.injection,
+            boundary_layer=BOUNDARY_LAYER if ex.boundary_layer is None else ex.boundary_layer,
+        )
     return pid, vs
 
 
-def run_experiment(name: str, scenario: str = "thesis", beta=None, gains: Optional[str] = None,
-                   perturb: float = 0.0, network: Optional[str] = None, half_step: Optional[bool] = None) -> dict:
+def run_experiment(
+    name: str,
+    scenario: str = "thesis",
+    beta=None,
+    gains: Optional[str] = None,
+    perturb: float = 0.0,
+    network: Optional[str] = None,
+    half_step: Optional[bool] = None,
+) -> dict:
     """One experiment. `gains`: the certified runs' gains file (e.g. from `densort lmi
     design`; default gains/certified.yaml), used as written (PID runs take its PID).
     `beta`: the dissertation's runs' beta [N m] (default: the printed one).
@@ -338,8 +439,16 @@ def run_experiment(name: str, scenario: str = "thesis", beta=None, gains: Option
     pid, vs = vs_gains(ex, beta, gains)
     hs = ex.half_step if half_step is None else bool(half_step)
     if ex.open_loop_error is not None:
-        log = simulate("exact", ex.controller, ex.move_s, pid, vs, open_loop_error=ex.open_loop_error, perturb=perturb,
-                       half_step=hs)
+        log = simulate(
+            "exact",
+            ex.controller,
+            ex.move_s,
+            pid,
+            vs,
+            open_loop_error=ex.open_loop_error,
+            perturb=perturb,
+            half_step=hs,
+        )
     else:
         log = simulate(scenario, ex.controller, ex.move_s, pid, vs, perturb=perturb, network=network, half_step=hs)
     return {"experiment": ex, "log": log, "metrics": metrics(log), "vs_beta": np.asarray(vs.beta, float)}
@@ -351,8 +460,11 @@ def boundary_layer_sweep(deltas=(1e-13, 1e-3, 1e-2, 2e-2, 5e-2, 0.1, 0.2), scena
     (RMS over joints of the per-joint chatter). Run:
     ``.venv/bin/python -c "from densort import experiments as e; print(*e.boundary_layer_sweep(), sep='\\n')"``"""
     beta = size_beta(scenario)["beta"]
-    out = ["| delta | certified: max peak 2 s / 10 s [deg] | chatter 2 s [N m] | dissertation's: max peak 2 s / 10 s "
-           "[deg] | chatter 2 s [N m] |", "|---|---|---|---|---|"]
+    out = [
+        "| delta | certified: max peak 2 s / 10 s [deg] | chatter 2 s [N m] | dissertation's: max peak 2 s / 10 s "
+        "[deg] | chatter 2 s [N m] |",
+        "|---|---|---|---|---|",
+    ]
     for d in deltas:
         cells = []
         for law in ("certified", "thesis"):
@@ -404,11 +516,15 @@ def metrics_markdown(name: str, rows: List[dict]) -> str:
     out = [f"### {name}: {ex.title}", ""]
     if name in THESIS_NUMBERS:
         out += [f"Dissertation (hardware): {THESIS_NUMBERS[name]}", ""]
-    out += ["| joint | peak abs(e) [deg] | RMS e [deg] | settling to 0.1° [s] | peak abs(tau) [N m] | chatter [N m] |",
-            "|---|---|---|---|---|---|"]
+    out += [
+        "| joint | peak abs(e) [deg] | RMS e [deg] | settling to 0.1° [s] | peak abs(tau) [N m] | chatter [N m] |",
+        "|---|---|---|---|---|---|",
+    ]
     for r in rows:
-        out.append(f"| {r['joint']} | {r['peak_deg']:.3f} | {r['rms_deg']:.3f} | {_fmt(r['settling_s'], 2)} | "
-                   f"{r['peak_tau_Nm']:.2f} | {_fmt(r['chatter_Nm'], 3)} |")
+        out.append(
+            f"| {r['joint']} | {r['peak_deg']:.3f} | {r['rms_deg']:.3f} | {_fmt(r['settling_s'], 2)} | "
+            f"{r['peak_tau_Nm']:.2f} | {_fmt(r['chatter_Nm'], 3)} |"
+        )
     return "\n".join(out) + "\n"
 
 
@@ -441,17 +557,31 @@ def plot_experiment(result: dict, path: Path) -> None:
 
 
 def _sizing_table(sizing: dict, title: str) -> List[str]:
-    md = [f"{title} × {sizing['margin']}, never below the printed beta:", "",
-          "| joint | measured bound [N m] | printed beta | beta used |", "|---|---|---|---|"]
+    md = [
+        f"{title} × {sizing['margin']}, never below the printed beta:",
+        "",
+        "| joint | measured bound [N m] | printed beta | beta used |",
+        "|---|---|---|---|",
+    ]
     for j in range(len(sizing["beta"])):
         flag = " (raised: printed is below the measured bound)" if sizing["raised"][j] else ""
-        md.append(f"| {j + 1} | {sizing['measured_bound'][j]:.2f} | {sizing['printed'][j]:.2f} | "
-                  f"{sizing['beta'][j]:.2f}{flag} |")
+        md.append(
+            f"| {j + 1} | {sizing['measured_bound'][j]:.2f} | {sizing['printed'][j]:.2f} | "
+            f"{sizing['beta'][j]:.2f}{flag} |"
+        )
     return md + [""]
 
 
-def run_all(names: List[str], scenario: str, out_dir: Path, figures: bool = True, gains: Optional[str] = None,
-            network: Optional[str] = None, half_step: Optional[bool] = None, beta: str = "sized") -> Path:
+def run_all(
+    names: List[str],
+    scenario: str,
+    out_dir: Path,
+    figures: bool = True,
+    gains: Optional[str] = None,
+    network: Optional[str] = None,
+    half_step: Optional[bool] = None,
+    beta: str = "sized",
+) -> Path:
     """Run `names`, write metrics.csv, metrics.md and a figure per run into `out_dir`.
     `network`: NN + VS's weight file; `half_step`: override every run's half-step
     prediction (False: the textbook laws); `beta`: the dissertation's law's beta,
@@ -466,15 +596,23 @@ def run_all(names: List[str], scenario: str, out_dir: Path, figures: bool = True
         sizing = size_beta(scenario)
     if sized and any(EXPERIMENTS[n].controller == "nn_vs" for n in names):
         sizing_nn = size_beta_nn(scenario, network=network)
-    md = [f"# densort experiments, scenario '{scenario}'" + (f", gains {gains}" if gains else "") +
-          (f", network {network}" if network else "") +
-          ("" if half_step is None else f", half-step prediction {'on' if half_step else 'off'}") +
-          ("" if sized else ", the printed beta"), ""]
+    md = [
+        f"# densort experiments, scenario '{scenario}'"
+        + (f", gains {gains}" if gains else "")
+        + (f", network {network}" if network else "")
+        + ("" if half_step is None else f", half-step prediction {'on' if half_step else 'off'}")
+        + ("" if sized else ", the printed beta"),
+        "",
+    ]
     if sizing is not None:
-        md += _sizing_table(sizing, "beta of the dissertation's law (§7.2): measured bound of tau − tau_hat (2 s moves)")
+        md += _sizing_table(
+            sizing, "beta of the dissertation's law (§7.2): measured bound of tau − tau_hat (2 s moves)"
+        )
     if sizing_nn is not None:
-        md += _sizing_table(sizing_nn, "beta for NN + VS (§7.3): measured bound of tau − f_hat, the network's "
-                                       "approximation error (2 s moves)")
+        md += _sizing_table(
+            sizing_nn,
+            "beta for NN + VS (§7.3): measured bound of tau − f_hat, the network's approximation error (2 s moves)",
+        )
     logs, betas = {}, {}
     with open(out_dir / "metrics.csv", "w", newline="") as f:
         w = csv.writer(f)
@@ -482,13 +620,28 @@ def run_all(names: List[str], scenario: str, out_dir: Path, figures: bool = True
         for name in names:
             sz = sizing_nn if EXPERIMENTS[name].controller == "nn_vs" else sizing
             use = sz if EXPERIMENTS[name].law == "thesis" else None
-            res = run_experiment(name, scenario, beta=None if use is None else use["beta"], gains=gains,
-                                 network=network, half_step=half_step)
+            res = run_experiment(
+                name,
+                scenario,
+                beta=None if use is None else use["beta"],
+                gains=gains,
+                network=network,
+                half_step=half_step,
+            )
             logs[name] = res["log"]
             betas[name] = res["vs_beta"]
             for r in res["metrics"]:
-                w.writerow([name, r["joint"], f"{r['peak_deg']:.6f}", f"{r['rms_deg']:.6f}", f"{r['settling_s']:.3f}",
-                            f"{r['peak_tau_Nm']:.4f}", f"{r['chatter_Nm']:.6g}"])
+                w.writerow(
+                    [
+                        name,
+                        r["joint"],
+                        f"{r['peak_deg']:.6f}",
+                        f"{r['rms_deg']:.6f}",
+                        f"{r['settling_s']:.3f}",
+                        f"{r['peak_tau_Nm']:.4f}",
+                        f"{r['chatter_Nm']:.6g}",
+                    ]
+                )
             md.append(metrics_markdown(name, res["metrics"]))
             if figures:
                 plot_experiment(res, out_dir / f"{name}.png")
@@ -503,26 +656,52 @@ def run_all(names: List[str], scenario: str, out_dir: Path, figures: bool = True
 
 def add_cli(sub) -> None:
     p = sub.add_parser("experiment", help="run the dissertation's experiments in simulation (docs/experiments.md)")
-    p.add_argument("name", help="experiment name, 'nn_vs' (both NN + VS runs), 'all' (densort's variant), or "
-                                "'thesis-exact' (every figure of chapters 3 and 7 under the dissertation's conditions): "
-                                + ", ".join(EXPERIMENTS))
+    p.add_argument(
+        "name",
+        help="experiment name, 'nn_vs' (both NN + VS runs), 'all' (densort's variant), or "
+        "'thesis-exact' (every figure of chapters 3 and 7 under the dissertation's conditions): "
+        + ", ".join(EXPERIMENTS),
+    )
     p.add_argument("--scenario", default="thesis", help="scenario name (data/scenarios) or YAML path")
     p.add_argument("--out", default="out/experiments", help="output folder (a sub-folder per scenario)")
     p.add_argument("--no-figures", action="store_true")
-    p.add_argument("--gains", default=None,
-                   help="gains file for the certified runs (e.g. from `densort lmi design`); default gains/certified.yaml")
-    p.add_argument("--network", default=None, metavar="FILE",
-                   help=f"weight file for NN + VS (default data/{NETWORK}); beta is sized for it")
-    p.add_argument("--half-step", choices=["on", "off"], default=None,
-                   help="the controller's half-step prediction (off: the textbook laws (3.1), (3.5)); default: each "
-                        "experiment's own (on)")
-    p.add_argument("--beta", choices=["sized", "printed"], default="sized",
-                   help="the dissertation's VS law's beta: sized above the measured torque error (default) or as "
-                        "printed in §7.2, [2, 20, 20, 2, 6.67, 4] N m")
-    p.add_argument("--config", default=None, metavar="YAML",
-                   help="thesis-exact: its configuration (default data/experiments/thesis_exact.yaml)")
-    p.add_argument("--sync-doc", default=None, metavar="MD",
-                   help="thesis-exact: rewrite the generated claims block of this document (docs/experiments.md)")
+    p.add_argument(
+        "--gains",
+        default=None,
+        help="gains file for the certified runs (e.g. from `densort lmi design`); default gains/certified.yaml",
+    )
+    p.add_argument(
+        "--network",
+        default=None,
+        metavar="FILE",
+        help=f"weight file for NN + VS (default data/{NETWORK}); beta is sized for it",
+    )
+    p.add_argument(
+        "--half-step",
+        choices=["on", "off"],
+        default=None,
+        help="the controller's half-step prediction (off: the textbook laws (3.1), (3.5)); default: each "
+        "experiment's own (on)",
+    )
+    p.add_argument(
+        "--beta",
+        choices=["sized", "printed"],
+        default="sized",
+        help="the dissertation's VS law's beta: sized above the measured torque error (default) or as "
+        "printed in §7.2, [2, 20, 20, 2, 6.67, 4] N m",
+    )
+    p.add_argument(
+        "--config",
+        default=None,
+        metavar="YAML",
+        help="thesis-exact: its configuration (default data/experiments/thesis_exact.yaml)",
+    )
+    p.add_argument(
+        "--sync-doc",
+        default=None,
+        metavar="MD",
+        help="thesis-exact: rewrite the generated claims block of this document (docs/experiments.md)",
+    )
     p.set_defaults(func=_cli)
 
 
@@ -531,29 +710,42 @@ def _cli(args: argparse.Namespace) -> int:
         from . import thesis_exact
 
         if args.gains or args.network or args.half_step or args.scenario != "thesis" or args.beta != "sized":
-            raise ValueError("thesis-exact takes its settings from its configuration (--config), "
-                             "not --gains/--network/--half-step/--scenario/--beta")
+            raise ValueError(
+                "thesis-exact takes its settings from its configuration (--config), "
+                "not --gains/--network/--half-step/--scenario/--beta"
+            )
         if args.sync_doc:
-            thesis_exact.doc_block(Path(args.sync_doc).read_text())   # refuse a document without the block first
-        out = thesis_exact.run(Path(args.out) / "thesis_exact", config=args.config, figures=not args.no_figures,
-                               sync=args.sync_doc)
+            thesis_exact.doc_block(Path(args.sync_doc).read_text())  # refuse a document without the block first
+        out = thesis_exact.run(
+            Path(args.out) / "thesis_exact", config=args.config, figures=not args.no_figures, sync=args.sync_doc
+        )
         print((out / "claims.md").read_text())
-        print(f"wrote {out / 'claims.md'}, {out / 'claims.json'}, {out / 'metrics.csv'}" +
-              ("" if args.no_figures else " and the figures"))
+        print(
+            f"wrote {out / 'claims.md'}, {out / 'claims.json'}, {out / 'metrics.csv'}"
+            + ("" if args.no_figures else " and the figures")
+        )
         return 0
     if args.config or args.sync_doc:
         raise ValueError("--config and --sync-doc go with thesis-exact")
     if args.network is not None and not Path(args.network).is_file():
         raise ValueError(f"--network {args.network}: no such file")
-    names = (list(EXPERIMENTS) if args.name == "all" else
-             ["nn_vs_2s", "nn_vs_10s"] if args.name == "nn_vs" else [args.name])
+    names = (
+        list(EXPERIMENTS) if args.name == "all" else ["nn_vs_2s", "nn_vs_10s"] if args.name == "nn_vs" else [args.name]
+    )
     for n in names:
         if n not in EXPERIMENTS:
             raise ValueError(f"unknown experiment '{n}'; choose from {', '.join(EXPERIMENTS)} or 'all'")
     scenario_path(args.scenario)
-    out = run_all(names, args.scenario, Path(args.out) / Path(args.scenario).stem, figures=not args.no_figures,
-                  gains=args.gains, network=args.network,
-                  half_step=None if args.half_step is None else args.half_step == "on", beta=args.beta)
+    out = run_all(
+        names,
+        args.scenario,
+        Path(args.out) / Path(args.scenario).stem,
+        figures=not args.no_figures,
+        gains=args.gains,
+        network=args.network,
+        half_step=None if args.half_step is None else args.half_step == "on",
+        beta=args.beta,
+    )
     print((out / "metrics.md").read_text())
     print(f"wrote {out / 'metrics.md'}, {out / 'metrics.csv'}" + ("" if args.no_figures else " and figures"))
     return 0

@@ -31,6 +31,7 @@ event time), its publish_time and the message's ``timestamp`` the engine's
 status.utime (wall clock, or cycle x 1 ms with the virtual clock), its
 sequence the engine's cycle.
 """
+
 from __future__ import annotations
 
 import json
@@ -46,8 +47,11 @@ def _obj(props: dict, title: str, desc: str = "") -> dict:
     return {"title": title, "description": desc, "type": "object", "properties": props}
 
 
-_TIME = {"type": "object", "title": "time", "properties": {"sec": {"type": "integer", "minimum": 0},
-                                                            "nsec": {"type": "integer", "minimum": 0}}}
+_TIME = {
+    "type": "object",
+    "title": "time",
+    "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0}},
+}
 _NUMS = {"type": "array", "items": {"type": ["number", "null"]}}
 _INT, _NUM, _BOOL, _STR = {"type": "integer"}, {"type": ["number", "null"]}, {"type": "boolean"}, {"type": "string"}
 
@@ -56,51 +60,137 @@ _FOXGLOVE = ("JointStates", "Log", "FrameTransforms")
 
 def _foxglove(name: str) -> dict:
     from .foxglove_schemas import load
+
     return load(name)
 
 
 SCHEMAS: Dict[str, dict] = {
-    "densort.JointStates": _obj({
-        "timestamp": _TIME, "cycle": _INT, "name": {"type": "array", "items": _STR},
-        "position": _NUMS, "velocity": _NUMS, "effort": _NUMS,
-        "position_ref": _NUMS, "velocity_ref": _NUMS, "acceleration_ref": _NUMS, "target": _NUMS,
-        "error": _NUMS, "sliding_variable": _NUMS, "current_cmd": _NUMS,
-        "current_measured": _BOOL, "current_meas": _NUMS, "effort_meas": _NUMS,
-    }, "densort.JointStates", "densort-engine status_t, one per RT cycle: angles [rad], velocities [rad/s], "
-                              "torques (effort) [N m], currents [A]; error = position - position_ref"),
-    "densort.Supervisor": _obj({
-        "timestamp": _TIME, "cycle": _INT, "state": _INT, "state_name": _STR, "fault_code": _INT, "fault": _STR,
-        "last_refusal": _INT, "refusal": _STR, "refusals": _INT, "accepted": _INT, "controller": _INT,
-        "controller_name": _STR, "moving": _BOOL, "saturated": _BOOL, "blending": _BOOL, "move_duration": _NUM,
-        "last_setpoint_seq": _INT, "last_command_seq": _INT, "lease_holder": _INT, "lease_left_ms": _NUM,
-        "authenticated": _BOOL, "instance": _INT, "instance_text": _STR, "lease_holder_text": _STR,
-    }, "densort.Supervisor", "the engine's supervisor (docs/engine.md): states 1 HOLDING, 2 TRACKING, 3 PAUSED, "
-                             "4 FAULT, 5 ESTOP; reason codes as densort.reasons; instance_text and "
-                             "lease_holder_text: the 64-bit ids in decimal, exact where JSON numbers are doubles"),
-    "densort.DriveLink": _obj({
-        "timestamp": _TIME, "cycle": _INT, "drive": _STR, "fresh": _BOOL, "rtt_us": _NUM, "misses": _INT,
-        "missed": _INT, "lost": _INT, "received": _INT, "rejected": _INT, "resends": _INT, "error": _INT,
-        "slave_misses": _INT, "foreign": _INT,
-    }, "densort.DriveLink", "the drive link's counters (status_t drive_*), cumulative since the engine started"),
-    "densort.LoopTiming": _obj({
-        "timestamp": _TIME, "cycles": _INT, "overruns": _INT, "status_dropped": _INT,
-        "wake_p50_us": _NUM, "wake_p99_us": _NUM, "wake_p999_us": _NUM, "wake_max_us": _NUM,
-        "compute_p50_us": _NUM, "compute_p99_us": _NUM, "compute_max_us": _NUM,
-        "realtime": _BOOL, "virtual_clock": _BOOL, "instance": _INT, "instance_text": _STR,
-    }, "densort.LoopTiming", "RT loop timing (timing_t, about 2 Hz): wake-up latency after the deadline and "
-                             "compute time [us], cumulative overruns"),
-    "densort.SupervisorEvent": _obj({
-        "timestamp": _TIME, "cycle": _INT, "kind": _STR, "state": _INT, "code": _INT, "count": _INT, "text": _STR,
-    }, "densort.SupervisorEvent", "a supervisor state change (kind 'state') or refused messages (kind 'refusal')"),
+    "densort.JointStates": _obj(
+        {
+            "timestamp": _TIME,
+            "cycle": _INT,
+            "name": {"type": "array", "items": _STR},
+            "position": _NUMS,
+            "velocity": _NUMS,
+            "effort": _NUMS,
+            "position_ref": _NUMS,
+            "velocity_ref": _NUMS,
+            "acceleration_ref": _NUMS,
+            "target": _NUMS,
+            "error": _NUMS,
+            "sliding_variable": _NUMS,
+            "current_cmd": _NUMS,
+            "current_measured": _BOOL,
+            "current_meas": _NUMS,
+            "effort_meas": _NUMS,
+        },
+        "densort.JointStates",
+        "densort-engine status_t, one per RT cycle: angles [rad], velocities [rad/s], "
+        "torques (effort) [N m], currents [A]; error = position - position_ref",
+    ),
+    "densort.Supervisor": _obj(
+        {
+            "timestamp": _TIME,
+            "cycle": _INT,
+            "state": _INT,
+            "state_name": _STR,
+            "fault_code": _INT,
+            "fault": _STR,
+            "last_refusal": _INT,
+            "refusal": _STR,
+            "refusals": _INT,
+            "accepted": _INT,
+            "controller": _INT,
+            "controller_name": _STR,
+            "moving": _BOOL,
+            "saturated": _BOOL,
+            "blending": _BOOL,
+            "move_duration": _NUM,
+            "last_setpoint_seq": _INT,
+            "last_command_seq": _INT,
+            "lease_holder": _INT,
+            "lease_left_ms": _NUM,
+            "authenticated": _BOOL,
+            "instance": _INT,
+            "instance_text": _STR,
+            "lease_holder_text": _STR,
+        },
+        "densort.Supervisor",
+        "the engine's supervisor (docs/engine.md): states 1 HOLDING, 2 TRACKING, 3 PAUSED, "
+        "4 FAULT, 5 ESTOP; reason codes as densort.reasons; instance_text and "
+        "lease_holder_text: the 64-bit ids in decimal, exact where JSON numbers are doubles",
+    ),
+    "densort.DriveLink": _obj(
+        {
+            "timestamp": _TIME,
+            "cycle": _INT,
+            "drive": _STR,
+            "fresh": _BOOL,
+            "rtt_us": _NUM,
+            "misses": _INT,
+            "missed": _INT,
+            "lost": _INT,
+            "received": _INT,
+            "rejected": _INT,
+            "resends": _INT,
+            "error": _INT,
+            "slave_misses": _INT,
+            "foreign": _INT,
+        },
+        "densort.DriveLink",
+        "the drive link's counters (status_t drive_*), cumulative since the engine started",
+    ),
+    "densort.LoopTiming": _obj(
+        {
+            "timestamp": _TIME,
+            "cycles": _INT,
+            "overruns": _INT,
+            "status_dropped": _INT,
+            "wake_p50_us": _NUM,
+            "wake_p99_us": _NUM,
+            "wake_p999_us": _NUM,
+            "wake_max_us": _NUM,
+            "compute_p50_us": _NUM,
+            "compute_p99_us": _NUM,
+            "compute_max_us": _NUM,
+            "realtime": _BOOL,
+            "virtual_clock": _BOOL,
+            "instance": _INT,
+            "instance_text": _STR,
+        },
+        "densort.LoopTiming",
+        "RT loop timing (timing_t, about 2 Hz): wake-up latency after the deadline and "
+        "compute time [us], cumulative overruns",
+    ),
+    "densort.SupervisorEvent": _obj(
+        {
+            "timestamp": _TIME,
+            "cycle": _INT,
+            "kind": _STR,
+            "state": _INT,
+            "code": _INT,
+            "count": _INT,
+            "text": _STR,
+        },
+        "densort.SupervisorEvent",
+        "a supervisor state change (kind 'state') or refused messages (kind 'refusal')",
+    ),
     "std_msgs/msg/String": _obj({"data": _STR}, "std_msgs/msg/String"),
 }
 SCHEMAS.update({f"foxglove.{n}": _foxglove(n) for n in _FOXGLOVE})
-TOPICS = {"/densort/joint_states": "densort.JointStates", "/densort/supervisor": "densort.Supervisor",
-          "/densort/drive": "densort.DriveLink", "/densort/timing": "densort.LoopTiming",
-          "/densort/events": "densort.SupervisorEvent", "/joint_states": "foxglove.JointStates",
-          "/joint_states/reference": "foxglove.JointStates", "/densort/log": "foxglove.Log",
-          "/tf": "foxglove.FrameTransforms", "/robot_description": "std_msgs/msg/String"}
-LOG_INFO, LOG_WARNING, LOG_ERROR = 2, 3, 4           # foxglove.Log.Level
+TOPICS = {
+    "/densort/joint_states": "densort.JointStates",
+    "/densort/supervisor": "densort.Supervisor",
+    "/densort/drive": "densort.DriveLink",
+    "/densort/timing": "densort.LoopTiming",
+    "/densort/events": "densort.SupervisorEvent",
+    "/joint_states": "foxglove.JointStates",
+    "/joint_states/reference": "foxglove.JointStates",
+    "/densort/log": "foxglove.Log",
+    "/tf": "foxglove.FrameTransforms",
+    "/robot_description": "std_msgs/msg/String",
+}
+LOG_INFO, LOG_WARNING, LOG_ERROR = 2, 3, 4  # foxglove.Log.Level
 
 
 def _t(utime_us: int) -> dict:
@@ -133,13 +223,24 @@ class StatusEncoder:
 
     def joint_states(self, s) -> dict:
         n = int(s.njoints)
-        return {"timestamp": _t(s.utime), "cycle": int(s.cycle), "name": self.names[:n],
-                "position": _f(s.q[:n]), "velocity": _f(s.qd[:n]), "effort": _f(s.tau_cmd[:n]),
-                "position_ref": _f(s.q_ref[:n]), "velocity_ref": _f(s.qd_ref[:n]),
-                "acceleration_ref": _f(s.qdd_ref[:n]), "target": _f(s.target[:n]), "error": _f(s.e[:n]),
-                "sliding_variable": _f(s.Y[:n]), "current_cmd": _f(s.current_cmd[:n]),
-                "current_measured": bool(s.current_measured), "current_meas": _f(s.current_meas[:n]),
-                "effort_meas": _f(s.tau_meas[:n])}
+        return {
+            "timestamp": _t(s.utime),
+            "cycle": int(s.cycle),
+            "name": self.names[:n],
+            "position": _f(s.q[:n]),
+            "velocity": _f(s.qd[:n]),
+            "effort": _f(s.tau_cmd[:n]),
+            "position_ref": _f(s.q_ref[:n]),
+            "velocity_ref": _f(s.qd_ref[:n]),
+            "acceleration_ref": _f(s.qdd_ref[:n]),
+            "target": _f(s.target[:n]),
+            "error": _f(s.e[:n]),
+            "sliding_variable": _f(s.Y[:n]),
+            "current_cmd": _f(s.current_cmd[:n]),
+            "current_measured": bool(s.current_measured),
+            "current_meas": _f(s.current_meas[:n]),
+            "effort_meas": _f(s.tau_meas[:n]),
+        }
 
     def _joints(self, n: int, **fields) -> list:
         """foxglove.JointState per joint; a non-finite value (a fault, 22) is left out (the fields are optional)."""
@@ -161,21 +262,33 @@ class StatusEncoder:
     def foxglove_reference(self, s) -> dict:
         """foxglove.JointStates of the reference trajectory (the quintic's q_ref, qd_ref, qdd_ref)."""
         n = int(s.njoints)
-        return {"timestamp": _t(s.utime),
-                "joints": self._joints(n, position=s.q_ref, velocity=s.qd_ref, acceleration=s.qdd_ref)}
+        return {
+            "timestamp": _t(s.utime),
+            "joints": self._joints(n, position=s.q_ref, velocity=s.qd_ref, acceleration=s.qdd_ref),
+        }
 
     @staticmethod
     def log(ev: dict) -> dict:
         """A supervisor event as foxglove.Log (Foxglove's Log panel)."""
         level = LOG_WARNING if ev["kind"] == "refusal" else LOG_ERROR if ev["state"] in (4, 5) else LOG_INFO
-        return {"timestamp": ev["timestamp"], "level": level, "message": f"cycle {ev['cycle']}: {ev['text']}",
-                "name": "densort-engine supervisor", "file": "", "line": 0}
+        return {
+            "timestamp": ev["timestamp"],
+            "level": level,
+            "message": f"cycle {ev['cycle']}: {ev['text']}",
+            "name": "densort-engine supervisor",
+            "file": "",
+            "line": 0,
+        }
 
     def status_messages(self, s, with_tf: bool) -> List[tuple]:
         """Every (topic, message) one status gives, in the order written."""
-        out = [("/densort/joint_states", self.joint_states(s)), ("/densort/supervisor", self.supervisor(s)),
-               ("/densort/drive", self.drive(s)), ("/joint_states", self.foxglove_joint_states(s)),
-               ("/joint_states/reference", self.foxglove_reference(s))]
+        out = [
+            ("/densort/joint_states", self.joint_states(s)),
+            ("/densort/supervisor", self.supervisor(s)),
+            ("/densort/drive", self.drive(s)),
+            ("/joint_states", self.foxglove_joint_states(s)),
+            ("/joint_states/reference", self.foxglove_reference(s)),
+        ]
         for ev in self.events(s):
             out += [("/densort/events", ev), ("/densort/log", self.log(ev))]
         if with_tf:
@@ -185,30 +298,54 @@ class StatusEncoder:
     def supervisor(self, s) -> dict:
         from .reasons import CONTROLLER_NAMES, STATES, reason
 
-        return {"timestamp": _t(s.utime), "cycle": int(s.cycle), "state": int(s.state),
-                "state_name": STATES.get(int(s.state), str(s.state)), "fault_code": int(s.fault_code),
-                "fault": reason(s.fault_code) if s.fault_code else "", "last_refusal": int(s.last_refusal),
-                "refusal": reason(s.last_refusal) if s.last_refusal else "", "refusals": int(s.refusals),
-                "accepted": int(s.accepted), "controller": int(s.controller),
-                "controller_name": CONTROLLER_NAMES.get(int(s.controller), str(s.controller)),
-                "moving": bool(s.moving), "saturated": bool(s.saturated), "blending": bool(s.blending),
-                "move_duration": _n(s.move_duration), "last_setpoint_seq": int(s.last_setpoint_seq),
-                "last_command_seq": int(s.last_command_seq), "lease_holder": int(s.lease_holder),
-                "lease_left_ms": _n(s.lease_left_ms), "authenticated": bool(s.authenticated),
-                "instance": int(s.instance),
-                # JavaScript (Foxglove) reads JSON numbers as doubles: 53 bits. The ids are 64-bit
-                # random numbers, so each also goes as its exact decimal text.
-                "instance_text": str(int(s.instance)), "lease_holder_text": str(int(s.lease_holder))}
+        return {
+            "timestamp": _t(s.utime),
+            "cycle": int(s.cycle),
+            "state": int(s.state),
+            "state_name": STATES.get(int(s.state), str(s.state)),
+            "fault_code": int(s.fault_code),
+            "fault": reason(s.fault_code) if s.fault_code else "",
+            "last_refusal": int(s.last_refusal),
+            "refusal": reason(s.last_refusal) if s.last_refusal else "",
+            "refusals": int(s.refusals),
+            "accepted": int(s.accepted),
+            "controller": int(s.controller),
+            "controller_name": CONTROLLER_NAMES.get(int(s.controller), str(s.controller)),
+            "moving": bool(s.moving),
+            "saturated": bool(s.saturated),
+            "blending": bool(s.blending),
+            "move_duration": _n(s.move_duration),
+            "last_setpoint_seq": int(s.last_setpoint_seq),
+            "last_command_seq": int(s.last_command_seq),
+            "lease_holder": int(s.lease_holder),
+            "lease_left_ms": _n(s.lease_left_ms),
+            "authenticated": bool(s.authenticated),
+            "instance": int(s.instance),
+            # JavaScript (Foxglove) reads JSON numbers as doubles: 53 bits. The ids are 64-bit
+            # random numbers, so each also goes as its exact decimal text.
+            "instance_text": str(int(s.instance)),
+            "lease_holder_text": str(int(s.lease_holder)),
+        }
 
     def drive(self, s) -> dict:
         from .reasons import DRIVES
 
-        return {"timestamp": _t(s.utime), "cycle": int(s.cycle), "drive": DRIVES.get(int(s.drive), str(s.drive)),
-                "fresh": bool(s.drive_fresh), "rtt_us": _n(s.drive_rtt_us), "misses": int(s.drive_misses),
-                "missed": int(s.drive_missed), "lost": int(s.drive_lost), "received": int(s.drive_received),
-                "rejected": int(s.drive_rejected), "resends": int(s.drive_resends),
-                "error": int(s.drive_error) & 0xFFFFFFFF, "slave_misses": int(s.drive_slave_misses),
-                "foreign": int(s.drive_foreign)}
+        return {
+            "timestamp": _t(s.utime),
+            "cycle": int(s.cycle),
+            "drive": DRIVES.get(int(s.drive), str(s.drive)),
+            "fresh": bool(s.drive_fresh),
+            "rtt_us": _n(s.drive_rtt_us),
+            "misses": int(s.drive_misses),
+            "missed": int(s.drive_missed),
+            "lost": int(s.drive_lost),
+            "received": int(s.drive_received),
+            "rejected": int(s.drive_rejected),
+            "resends": int(s.drive_resends),
+            "error": int(s.drive_error) & 0xFFFFFFFF,
+            "slave_misses": int(s.drive_slave_misses),
+            "foreign": int(s.drive_foreign),
+        }
 
     def events(self, s) -> List[dict]:
         """The supervisor events this status shows against the previous one."""
@@ -222,15 +359,32 @@ class StatusEncoder:
                 text = f"{STATES.get(self.prev_state, self.prev_state)} -> {text}"
             if fault:
                 text += f": {reason(fault)} ({fault})"
-            out.append({"timestamp": _t(s.utime), "cycle": int(s.cycle), "kind": "state", "state": state,
-                        "code": fault, "count": 1, "text": text})
+            out.append(
+                {
+                    "timestamp": _t(s.utime),
+                    "cycle": int(s.cycle),
+                    "kind": "state",
+                    "state": state,
+                    "code": fault,
+                    "count": 1,
+                    "text": text,
+                }
+            )
             self.prev_state, self.prev_fault = state, fault
         if self.prev_refusals is not None and int(s.refusals) > self.prev_refusals:
             k = int(s.refusals) - self.prev_refusals
-            out.append({"timestamp": _t(s.utime), "cycle": int(s.cycle), "kind": "refusal", "state": state,
-                        "code": int(s.last_refusal), "count": k,
-                        "text": f"refused {k} message{'s' if k > 1 else ''}: {reason(s.last_refusal)} "
-                                f"({int(s.last_refusal)})"})
+            out.append(
+                {
+                    "timestamp": _t(s.utime),
+                    "cycle": int(s.cycle),
+                    "kind": "refusal",
+                    "state": state,
+                    "code": int(s.last_refusal),
+                    "count": k,
+                    "text": f"refused {k} message{'s' if k > 1 else ''}: {reason(s.last_refusal)} "
+                    f"({int(s.last_refusal)})",
+                }
+            )
         self.prev_refusals = int(s.refusals)
         return out
 
@@ -245,16 +399,35 @@ class StatusEncoder:
             T = j.transform(q[i]) if j.moves else j.transform()
             i += j.moves
             x, y, z, w = quaternion(T[:3, :3])
-            out.append({"timestamp": ts, "parent_frame_id": j.parent, "child_frame_id": j.child,
-                        "translation": {"x": float(T[0, 3]), "y": float(T[1, 3]), "z": float(T[2, 3])},
-                        "rotation": {"x": x, "y": y, "z": z, "w": w}})
+            out.append(
+                {
+                    "timestamp": ts,
+                    "parent_frame_id": j.parent,
+                    "child_frame_id": j.child,
+                    "translation": {"x": float(T[0, 3]), "y": float(T[1, 3]), "z": float(T[2, 3])},
+                    "rotation": {"x": x, "y": y, "z": z, "w": w},
+                }
+            )
         return {"transforms": out}
 
     def timing(self, m) -> dict:
-        d = {f: getattr(m, f) for f in ("cycles", "overruns", "status_dropped", "realtime", "virtual_clock",
-                                        "instance")}
-        d.update({f: _n(getattr(m, f)) for f in ("wake_p50_us", "wake_p99_us", "wake_p999_us", "wake_max_us",
-                                                 "compute_p50_us", "compute_p99_us", "compute_max_us")})
+        d = {
+            f: getattr(m, f) for f in ("cycles", "overruns", "status_dropped", "realtime", "virtual_clock", "instance")
+        }
+        d.update(
+            {
+                f: _n(getattr(m, f))
+                for f in (
+                    "wake_p50_us",
+                    "wake_p99_us",
+                    "wake_p999_us",
+                    "wake_max_us",
+                    "compute_p50_us",
+                    "compute_p99_us",
+                    "compute_max_us",
+                )
+            }
+        )
         d = {k: (int(v) if isinstance(v, (int, np.integer)) and not isinstance(v, bool) else v) for k, v in d.items()}
         d["realtime"], d["virtual_clock"] = bool(m.realtime), bool(m.virtual_clock)
         d["timestamp"] = _t(m.utime)
@@ -293,18 +466,22 @@ def convert(log_path, out_path, tf_every: int = 10, compression: str = "zstd") -
         w = Writer(f, compression=comp)
         w.start(profile="", library=f"densort {densort.__version__}")
         sid = {name: w.register_schema(name=name, encoding="jsonschema", data=_dump(s)) for name, s in SCHEMAS.items()}
-        cid = {topic: w.register_channel(topic=topic, message_encoding="json", schema_id=sid[name])
-               for topic, name in TOPICS.items()}
+        cid = {
+            topic: w.register_channel(topic=topic, message_encoding="json", schema_id=sid[name])
+            for topic, name in TOPICS.items()
+        }
         urdf = viewer_urdf(enc.chain)
-        w.add_attachment(create_time=0, log_time=0, name="vp6242.urdf", media_type="application/xml",
-                         data=urdf.encode())
+        w.add_attachment(
+            create_time=0, log_time=0, name="vp6242.urdf", media_type="application/xml", data=urdf.encode()
+        )
         first = True
         n_status = 0
         skipped: Dict[str, int] = {}
 
         def put(topic, log_ns, pub_ns, seq, d):
-            w.add_message(channel_id=cid[topic], log_time=log_ns, publish_time=pub_ns, sequence=seq & 0xFFFFFFFF,
-                          data=_dump(d))
+            w.add_message(
+                channel_id=cid[topic], log_time=log_ns, publish_time=pub_ns, sequence=seq & 0xFFFFFFFF, data=_dump(d)
+            )
             counts[topic] += 1
 
         try:
@@ -341,14 +518,24 @@ def convert(log_path, out_path, tf_every: int = 10, compression: str = "zstd") -
                 tmp.unlink()
                 raise
             tail_error = str(e)
-        w.add_metadata("densort", {"source": str(log_path), "densort": densort.__version__,
-                                   "status_messages": str(n_status), "tf_every": str(tf_every),
-                                   "skipped": json.dumps(skipped), "tail_error": tail_error or ""})
+        w.add_metadata(
+            "densort",
+            {
+                "source": str(log_path),
+                "densort": densort.__version__,
+                "status_messages": str(n_status),
+                "tf_every": str(tf_every),
+                "skipped": json.dumps(skipped),
+                "tail_error": tail_error or "",
+            },
+        )
         w.finish()
     tmp.replace(out_path)
     if n_status == 0 and counts["/densort/timing"] == 0:
-        raise ValueError(f"{log_path}: no densort status or timing messages (channels seen: "
-                         f"{', '.join(sorted(skipped)) or 'none'}); wrote an empty {out_path}")
+        raise ValueError(
+            f"{log_path}: no densort status or timing messages (channels seen: "
+            f"{', '.join(sorted(skipped)) or 'none'}); wrote an empty {out_path}"
+        )
     if tail_error:  # as densort plot: say where the file broke, keep what is there
         print(f"densort convert: warning: {tail_error}; {out_path} holds everything before it", file=sys.stderr)
     return counts

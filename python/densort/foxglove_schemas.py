@@ -24,6 +24,7 @@ conversion needs neither foxglove-sdk nor protobuf) and written by
 A test derives them again from the installed foxglove-sdk and compares, and
 validates every converted message against them.
 """
+
 from __future__ import annotations
 
 import json
@@ -32,13 +33,16 @@ from pathlib import Path
 from typing import Dict
 
 DATA = Path(__file__).resolve().parent / "data" / "foxglove"
-NAMES = ("FrameTransforms", "JointStates", "Log")      # the ones densort writes
+NAMES = ("FrameTransforms", "JointStates", "Log")  # the ones densort writes
 
 _TIME = {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999}}
 _WELL_KNOWN = {
     ".google.protobuf.Timestamp": {"type": "object", "title": "time", "properties": _TIME},
-    ".google.protobuf.Duration": {"type": "object", "title": "duration", "properties": {
-        "sec": {"type": "integer"}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999}}},
+    ".google.protobuf.Duration": {
+        "type": "object",
+        "title": "duration",
+        "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999}},
+    },
 }
 
 
@@ -70,8 +74,7 @@ def derive(name: str) -> dict:
 
 def _message(messages, enums, full: str) -> dict:
     m = messages[full]
-    return {"title": full[1:], "type": "object",
-            "properties": {f.name: _field(messages, enums, f) for f in m.field}}
+    return {"title": full[1:], "type": "object", "properties": {f.name: _field(messages, enums, f) for f in m.field}}
 
 
 def _field(messages, enums, f) -> dict:

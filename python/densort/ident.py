@@ -27,6 +27,7 @@ The method (docs/identification.md has the references and figures):
 
 Needs the ``lmi`` extra (scipy, cvxpy, clarabel); figures need matplotlib.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -44,12 +45,12 @@ from densort import _core
 DEG = np.pi / 180.0
 NP = 13  # standard parameters per joint
 LINK_NAMES = ("m", "hx", "hy", "hz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
-CUTOFF_HZ = 20.0          # zero-phase low-pass of q and tau (4th-order Butterworth, both directions)
+CUTOFF_HZ = 20.0  # zero-phase low-pass of q and tau (4th-order Butterworth, both directions)
 FILTER_ORDER = 4
-DECIMATE = 10             # 1 kHz -> 100 Hz after the filter (decimate=None: to about 100 Hz from any rate)
+DECIMATE = 10  # 1 kHz -> 100 Hz after the filter (decimate=None: to about 100 Hz from any rate)
 COULOMB_SMOOTHING = 0.02  # rad/s: the tanh scale of the identified Coulomb law (the plant's law, docs/model.md)
-COULOMB_CUTOFF_HZ = 200.0 # the wide-band velocity the Coulomb column is computed from (process())
-MAX_CONDITION = 1e4       # a base regressor worse than this is "too little excitation"
+COULOMB_CUTOFF_HZ = 200.0  # the wide-band velocity the Coulomb column is computed from (process())
+MAX_CONDITION = 1e4  # a base regressor worse than this is "too little excitation"
 IDENT_GAINS = "gains/ident.yaml"  # CT + PID stiff enough for a fast excitation (the file says why)
 
 
@@ -80,6 +81,7 @@ class BaseParameters:
 
     ``independent`` are the standard parameters kept as columns (Y_b = Y[:, independent]);
     row k of K says what beta_k is made of (``names``)."""
+
     K: np.ndarray
     independent: np.ndarray
     rank: int
@@ -101,8 +103,9 @@ def _random_states(robot, samples: int, rng: np.random.Generator):
     return q, qd, qdd
 
 
-def base_parameters(robot, samples: int = 2000, seed: int = 0, tol: float = 1e-8,
-                    coulomb_smoothing: float = COULOMB_SMOOTHING) -> BaseParameters:
+def base_parameters(
+    robot, samples: int = 2000, seed: int = 0, tol: float = 1e-8, coulomb_smoothing: float = COULOMB_SMOOTHING
+) -> BaseParameters:
     """Gautier's numerical base parameters: W = Y stacked over random states,
     W P = Q R (QR with column pivoting), rank r = #{k: |R_kk| > tol |R_00|};
     beta = pi_1 + R1^-1 R2 pi_2, i.e. K = [1, R1^-1 R2] P^T (Gautier 1990;
@@ -138,6 +141,7 @@ def base_parameters(robot, samples: int = 2000, seed: int = 0, tol: float = 1e-8
 @dataclasses.dataclass
 class Excitation:
     """A Fourier-series excitation: q_i(t) = q0_i + sum_l a_il/(w l) sin(w l t) - b_il/(w l) cos(w l t)."""
+
     q0: np.ndarray
     a: np.ndarray
     b: np.ndarray
@@ -157,8 +161,15 @@ class Excitation:
         return self.trajectory().start
 
     def save(self, path) -> None:
-        d = {"format": "densort-excitation", "version": 1, "frequency_hz": self.frequency_hz, "periods": self.periods,
-             "q0": self.q0.tolist(), "a": self.a.tolist(), "b": self.b.tolist()}
+        d = {
+            "format": "densort-excitation",
+            "version": 1,
+            "frequency_hz": self.frequency_hz,
+            "periods": self.periods,
+            "q0": self.q0.tolist(),
+            "a": self.a.tolist(),
+            "b": self.b.tolist(),
+        }
         d.update(self.info)
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         Path(path).write_text(json.dumps(d, indent=1, allow_nan=False))
@@ -175,8 +186,14 @@ class Excitation:
             raise IdentError(f"{path}: not a densort-excitation version 1 file")
         _core.ExcitationTrajectory.load(str(path), len(d["q0"]))  # the C++ reader's checks, naming the field
         info = {k: v for k, v in d.items() if k not in ("format", "version", "frequency_hz", "periods", "q0", "a", "b")}
-        return Excitation(np.array(d["q0"], float), np.array(d["a"], float), np.array(d["b"], float),
-                          float(d["frequency_hz"]), int(d["periods"]), info)
+        return Excitation(
+            np.array(d["q0"], float),
+            np.array(d["a"], float),
+            np.array(d["b"], float),
+            float(d["frequency_hz"]),
+            int(d["periods"]),
+            info,
+        )
 
 
 def _fourier_basis(t: np.ndarray, frequency_hz: float, L: int):
@@ -192,9 +209,10 @@ def _fourier_basis(t: np.ndarray, frequency_hz: float, L: int):
     Aa, Ba = -S * wl, C * wl
 
     def free(A, B):
-        Af = A[:, 1:] - A[:, :1]                 # a_1 = -sum a_l
-        Bf = B[:, 1:] - B[:, :1] * l[1:]         # b_1 = -sum l b_l
+        Af = A[:, 1:] - A[:, :1]  # a_1 = -sum a_l
+        Bf = B[:, 1:] - B[:, :1] * l[1:]  # b_1 = -sum l b_l
         return Af, Bf
+
     out = []
     for A, B, const in ((Aq, Bq, 1.0), (Ad, Bd, 0.0), (Aa, Ba, 0.0)):
         Af, Bf = free(A, B)
@@ -224,10 +242,22 @@ def _limits(robot, margin: float, qdd_max=None):
     return lo_m, hi_m, vmax, amax, tmax
 
 
-def design_excitation(robot=None, prior=None, frequency_hz: float = 0.1, harmonics: int = 5, periods: int = 5,
-                      margin: float = 0.2, torque_margin: float = 0.3, qdd_max=None, samples: int = 100,
-                      seed: int = 0, maxiter: int = 150, base: Optional[BaseParameters] = None,
-                      progress: bool = False, start_deg=None) -> Excitation:
+def design_excitation(
+    robot=None,
+    prior=None,
+    frequency_hz: float = 0.1,
+    harmonics: int = 5,
+    periods: int = 5,
+    margin: float = 0.2,
+    torque_margin: float = 0.3,
+    qdd_max=None,
+    samples: int = 100,
+    seed: int = 0,
+    maxiter: int = 150,
+    base: Optional[BaseParameters] = None,
+    progress: bool = False,
+    start_deg=None,
+) -> Excitation:
     """An excitation optimised for cond(Y_b) over one period (Swevers et al. 1997;
     Gautier & Khalil 1992), by SLSQP on the Fourier coefficients.
 
@@ -273,7 +303,7 @@ def design_excitation(robot=None, prior=None, frequency_hz: float = 0.1, harmoni
     for j in range(n):
         for B, up, down in ((Bq, hi[j], -lo[j]), (Bd, vmax[j], vmax[j]), (Ba, amax[j], amax[j])):
             G = np.zeros((len(t), n * m))
-            G[:, j * m:(j + 1) * m] = B
+            G[:, j * m : (j + 1) * m] = B
             rows += [G, -G]
             rhs += [np.full(len(t), up), np.full(len(t), down)]
     G, h = np.vstack(rows), np.concatenate(rhs)
@@ -295,27 +325,31 @@ def design_excitation(robot=None, prior=None, frequency_hz: float = 0.1, harmoni
         for _ in range(60):
             x = X0[j]
             q, qd, qdd = Bq @ x, Bd @ x, Ba @ x
-            ok = (q.max() <= hi[j] and q.min() >= lo[j] and np.abs(qd).max() <= 0.5 * vmax[j]
-                  and np.abs(qdd).max() <= 0.5 * amax[j])
+            ok = (
+                q.max() <= hi[j]
+                and q.min() >= lo[j]
+                and np.abs(qd).max() <= 0.5 * vmax[j]
+                and np.abs(qdd).max() <= 0.5 * amax[j]
+            )
             if ok:
                 break
             X0[j, 1:] *= 0.7
             if q_start is None:
                 X0[j, 0] = 0.5 * (lo[j] + hi[j])
     x0 = X0.ravel()
-    cons = [{"type": "ineq", "fun": lambda x: h - G @ x, "jac": lambda x: -G},
-            {"type": "ineq", "fun": torque_slack}]
+    cons = [{"type": "ineq", "fun": lambda x: h - G @ x, "jac": lambda x: -G}, {"type": "ineq", "fun": torque_slack}]
     if q_start is not None:
         # q(0) = q_start: the pose every period starts and ends at
         E = np.zeros((n, n * m))
         for j in range(n):
-            E[j, j * m:(j + 1) * m] = Bq[0]
+            E[j, j * m : (j + 1) * m] = Bq[0]
         cons.append({"type": "eq", "fun": lambda x: E @ x - q_start, "jac": lambda x: E})
     it = [0]
     bar = None
     if progress:
         try:
             from tqdm import tqdm
+
             bar = tqdm(total=maxiter, desc="excitation design (log cond)", leave=False)
         except ImportError:
             bar = None
@@ -325,9 +359,11 @@ def design_excitation(robot=None, prior=None, frequency_hz: float = 0.1, harmoni
         if bar is not None:
             bar.update(1)
             bar.set_postfix(cond=f"{math.exp(objective(x)):.1f}")
+
     c0 = math.exp(objective(x0))
-    res = minimize(objective, x0, method="SLSQP", constraints=cons, callback=callback,
-                   options={"maxiter": maxiter, "ftol": 1e-6})
+    res = minimize(
+        objective, x0, method="SLSQP", constraints=cons, callback=callback, options={"maxiter": maxiter, "ftol": 1e-6}
+    )
     if bar is not None:
         bar.close()
     x = res.x
@@ -339,8 +375,13 @@ def design_excitation(robot=None, prior=None, frequency_hz: float = 0.1, harmoni
         e = _core.ExcitationTrajectory(q0, a, b, frequency_hz, periods)
         q, qd, qdd = e.evaluate(tt)
         tau = reg.matrix_batch(q, qd, qdd) @ pi_prior
-        ok = ((q >= lo - 1e-12).all() and (q <= hi + 1e-12).all() and (np.abs(qd) <= vmax).all()
-              and (np.abs(qdd) <= amax).all() and (np.abs(tau) <= tmax).all())
+        ok = (
+            (q >= lo - 1e-12).all()
+            and (q <= hi + 1e-12).all()
+            and (np.abs(qd) <= vmax).all()
+            and (np.abs(qdd) <= amax).all()
+            and (np.abs(tau) <= tmax).all()
+        )
         if ok:
             break
         s0 = e.start
@@ -348,19 +389,37 @@ def design_excitation(robot=None, prior=None, frequency_hz: float = 0.1, harmoni
         q0 = q0 + (s0 - _core.ExcitationTrajectory(q0, a, b, frequency_hz, periods).start)  # keep the start pose
     else:
         raise IdentError("excitation design: could not meet the limits; lower the margins or the number of harmonics")
-    cond = float(np.linalg.cond(base.columns(reg.matrix_batch(q[:-1:10], qd[:-1:10], qdd[:-1:10])).reshape(-1, base.rank)))
-    info = {"robot": {"name": robot.name, "fingerprint": robot_fingerprint(robot), "dof": n},
-            "design": {"harmonics": L, "margin": margin, "torque_margin": torque_margin, "seed": seed,
-                       "samples": samples, "iterations": int(res.nit), "condition_start": c0,
-                       "condition": cond, "optimizer": str(res.message),
-                       "peak_qd_fraction": (np.abs(qd).max(0) / robot.qd_max).tolist(),
-                       "peak_tau_fraction": (np.abs(tau).max(0) / robot.tau_max).tolist()}}
+    cond = float(
+        np.linalg.cond(base.columns(reg.matrix_batch(q[:-1:10], qd[:-1:10], qdd[:-1:10])).reshape(-1, base.rank))
+    )
+    info = {
+        "robot": {"name": robot.name, "fingerprint": robot_fingerprint(robot), "dof": n},
+        "design": {
+            "harmonics": L,
+            "margin": margin,
+            "torque_margin": torque_margin,
+            "seed": seed,
+            "samples": samples,
+            "iterations": int(res.nit),
+            "condition_start": c0,
+            "condition": cond,
+            "optimizer": str(res.message),
+            "peak_qd_fraction": (np.abs(qd).max(0) / robot.qd_max).tolist(),
+            "peak_tau_fraction": (np.abs(tau).max(0) / robot.tau_max).tolist(),
+        },
+    }
     return Excitation(q0, a, b, frequency_hz, periods, info)
 
 
 # ---------------------------------------------------------------- runs
-def run_in_process(excitation: Excitation, scenario: str = "thesis", hold_before: float = 1.0,
-                   hold_after: float = 1.0, controller: str = "ctpid", gains=None) -> dict:
+def run_in_process(
+    excitation: Excitation,
+    scenario: str = "thesis",
+    hold_before: float = 1.0,
+    hold_after: float = 1.0,
+    controller: str = "ctpid",
+    gains=None,
+) -> dict:
     """Play the excitation on a scenario's simulated plant, in-process and
     lock-step: the engine's own loop (ControlCycle + SimDrive), CT + PID on the
     scenario's a-priori model. Returns the Simulation log dict."""
@@ -395,6 +454,7 @@ def write_status_log(log: dict, path, tau_key: str = "tau_cmd", progress: bool =
     if progress:
         try:
             from tqdm import tqdm
+
             steps = tqdm(steps, desc="writing the log", leave=False)
         except ImportError:
             pass
@@ -437,19 +497,20 @@ class Run:
     engine cycle; per RC7M tick on the stream drive; per slave cycle on b-CAP, dt = 8 ms
     on an RC8). Samples the log does not
     hold (the logger dropped them) are NaN and not good."""
-    q: np.ndarray            # measured positions (K, n) [rad]
-    tau: np.ndarray          # joint torque (K, n) [N m]
-    phase: np.ndarray        # excitation sample index of each sample (K,), -1 outside
-    good: np.ndarray         # usable sample (K,): present, fresh, no lost tick, no fault
-    period_ok: np.ndarray    # (periods,) every sample of the period usable (informative)
+
+    q: np.ndarray  # measured positions (K, n) [rad]
+    tau: np.ndarray  # joint torque (K, n) [N m]
+    phase: np.ndarray  # excitation sample index of each sample (K,), -1 outside
+    good: np.ndarray  # usable sample (K,): present, fresh, no lost tick, no fault
+    period_ok: np.ndarray  # (periods,) every sample of the period usable (informative)
     samples_per_period: int
     dt: float
     torque_source: str
     source: str
-    missing: int = 0         # samples the log does not hold
+    missing: int = 0  # samples the log does not hold
     present: np.ndarray = None  # (K,) the log holds the sample
-    stamped: int = 0         # b-CAP: samples placed by the controller's time stamps (_on_stamps)
-    unsteady: int = 0        # b-CAP: samples left out beside a slip of the controller's clock
+    stamped: int = 0  # b-CAP: samples placed by the controller's time stamps (_on_stamps)
+    unsteady: int = 0  # b-CAP: samples left out beside a slip of the controller's clock
 
 
 def _torque(st: dict, robot, path) -> (np.ndarray, str):
@@ -462,8 +523,9 @@ def _torque(st: dict, robot, path) -> (np.ndarray, str):
     return np.asarray(st["tau_cmd"], float)[:, :n], "commanded torque tau_cmd"
 
 
-def read_run(log_path, excitation: Excitation, robot=None, torque_delay: Optional[float] = None,
-             allow_gaps: bool = False) -> Run:
+def read_run(
+    log_path, excitation: Excitation, robot=None, torque_delay: Optional[float] = None, allow_gaps: bool = False
+) -> Run:
     """The excitation run in an engine log (lcm-logger file). Refuses, naming the
     cause: no status, the wrong robot (joint count, the excitation file's robot
     fingerprint, positions outside this robot's limits), gaps in the cycle count
@@ -492,12 +554,15 @@ def read_run(log_path, excitation: Excitation, robot=None, torque_delay: Optiona
 def _check_robot(excitation: Excitation, robot) -> None:
     fp = excitation.info.get("robot", {}).get("fingerprint")
     if fp and fp != robot_fingerprint(robot):
-        raise IdentError(f"wrong robot: the excitation was designed for '{excitation.info['robot'].get('name')}' "
-                         f"(kinematics {fp}), not for '{robot.name}' (kinematics {robot_fingerprint(robot)})")
+        raise IdentError(
+            f"wrong robot: the excitation was designed for '{excitation.info['robot'].get('name')}' "
+            f"(kinematics {fp}), not for '{robot.name}' (kinematics {robot_fingerprint(robot)})"
+        )
 
 
-def status_from_simulation(log: dict, robot=None, current_readback: bool = False, current_quantum: float = 0.0,
-                           sample_cycles: int = 1) -> dict:
+def status_from_simulation(
+    log: dict, robot=None, current_readback: bool = False, current_quantum: float = 0.0, sample_cycles: int = 1
+) -> dict:
     """The DENSORT_STATUS fields of an in-process run (Simulation log), as read_log
     returns them: what the engine would have logged, cycle by cycle. With
     `current_readback` it adds 'current_meas' (and 'current_measured' true): the motor current the drive
@@ -515,10 +580,22 @@ def status_from_simulation(log: dict, robot=None, current_readback: bool = False
         raise ValueError("sample_cycles must be >= 1")
     fresh = (np.arange(N) % P == 0) if P > 1 else np.ones(N, bool)
     held = np.maximum.accumulate(np.where(fresh, np.arange(N), 0))  # each row's last fresh row
-    st = {"cycle": np.arange(N), "utime": np.arange(N) * 1000, "njoints": np.full(N, n), "state": np.full(N, 2),
-          "drive": np.full(N, 3 if P > 1 else 1), "drive_fresh": fresh, "q": log["q_meas"][held],
-          "qd": log["qd_est"], "q_ref": log["q_ref"], "qd_ref": log["qd_ref"], "qdd_ref": log["qdd_ref"],
-          "tau_cmd": log["tau_cmd"], "current_cmd": log["current"], "saturated": log["saturated"]}
+    st = {
+        "cycle": np.arange(N),
+        "utime": np.arange(N) * 1000,
+        "njoints": np.full(N, n),
+        "state": np.full(N, 2),
+        "drive": np.full(N, 3 if P > 1 else 1),
+        "drive_fresh": fresh,
+        "q": log["q_meas"][held],
+        "qd": log["qd_est"],
+        "q_ref": log["q_ref"],
+        "qd_ref": log["qd_ref"],
+        "qdd_ref": log["qdd_ref"],
+        "tau_cmd": log["tau_cmd"],
+        "current_cmd": log["current"],
+        "saturated": log["saturated"],
+    }
     if current_readback:
         kt = np.array([d.gear_ratio * d.torque_constant for d in robot.drives])
         i = np.vstack([np.zeros((1, n)), log["tau_applied"][:-1] / kt])  # row k: the current over period k - 1
@@ -551,8 +628,8 @@ def _bridge(q, tau, good, present):
     for a, b in _runs_of(~present):
         if b - a > MAX_BRIDGE:
             continue
-        left = np.flatnonzero(real[max(0, a - 24):a]) + max(0, a - 24)
-        right = np.flatnonzero(real[b:min(K, b + 24)]) + b
+        left = np.flatnonzero(real[max(0, a - 24) : a]) + max(0, a - 24)
+        right = np.flatnonzero(real[b : min(K, b + 24)]) + b
         if len(left) < 8 or len(right) < 8:
             continue
         side = np.r_[left, right]
@@ -587,8 +664,7 @@ def _not_steady(steady: np.ndarray, slots: np.ndarray, lo: float, hi: float) -> 
     steady[(slots >= lo) & (slots <= hi)] = False
 
 
-def _on_stamps(stamp_us: np.ndarray, slot: np.ndarray, P: int, q: np.ndarray, tau: np.ndarray,
-               catch_up: float = 0.0):
+def _on_stamps(stamp_us: np.ndarray, slot: np.ndarray, P: int, q: np.ndarray, tau: np.ndarray, catch_up: float = 0.0):
     """Place b-CAP samples by the controller's time stamps (slvRecvFormat 0x0010).
 
     The fit's clock is the engine's: sample k belongs to slave cycle `slot[k]` (P engine
@@ -670,7 +746,9 @@ def _on_stamps(stamp_us: np.ndarray, slot: np.ndarray, P: int, q: np.ndarray, ta
     segs = list(zip(np.r_[0, cuts + 1], np.r_[cuts + 1, len(s)]))  # between slips: T apart on the arm's time
     events, i = 0, 0
     while i < len(cuts):  # one sample a tick early or late slips twice, by errors that cancel: once
-        pair = i + 1 < len(cuts) and cuts[i + 1] == cuts[i] + 1 and abs(err[cuts[i]] + err[cuts[i + 1]]) <= period_us / 16
+        pair = (
+            i + 1 < len(cuts) and cuts[i + 1] == cuts[i] + 1 and abs(err[cuts[i]] + err[cuts[i + 1]]) <= period_us / 16
+        )
         events, i = events + 1, i + (2 if pair else 1)
     if events > MAX_SLIP_SHARE * (len(k) - 1):
         # the stamps do not step with the slots: not a clock. The slots place the samples; the
@@ -709,7 +787,9 @@ def _on_stamps(stamp_us: np.ndarray, slot: np.ndarray, P: int, q: np.ndarray, ta
     # the offset of the last segment of at least 4 samples (the first such, to start: not a glitch)
     ref = next((offset[j] for j, (a0, b0) in enumerate(segs) if b0 - a0 >= 4), offset[0])
     for j, (a0, _) in enumerate(segs[1:], start=1):  # a slip between samples a0 - 1 and a0
-        lost_us = ref - offset[j]  # the controller's clock fell behind the slots by this much (its stamps stepped short)
+        lost_us = (
+            ref - offset[j]
+        )  # the controller's clock fell behind the slots by this much (its stamps stepped short)
         after = STAMP_GUARD + (int(np.ceil(catch_up * lost_us / period_us)) if lost_us > 0 else 0)
         _not_steady(steady, nn, n[a0 - 1] - STAMP_GUARD, n[a0] + after)
         if segs[j][1] - segs[j][0] >= 4:
@@ -729,7 +809,7 @@ def _excitation_start(q_ref: np.ndarray, ref: np.ndarray, tol: float, L: int) ->
             if c < 0 or c + L >= K or c in tried:
                 continue
             tried.add(c)
-            w = q_ref[c + 1:c + L + 1]
+            w = q_ref[c + 1 : c + L + 1]
             have = np.isfinite(w).all(1)
             if have.sum() >= L // 2 and np.abs(w[have] - ref[have]).max() < 1e-9:
                 return c
@@ -738,8 +818,14 @@ def _excitation_start(q_ref: np.ndarray, ref: np.ndarray, tol: float, L: int) ->
     return None
 
 
-def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(status)",
-                    torque_delay: Optional[float] = None, allow_gaps: bool = False) -> Run:
+def run_from_status(
+    st: dict,
+    excitation: Excitation,
+    robot=None,
+    path: str = "(status)",
+    torque_delay: Optional[float] = None,
+    allow_gaps: bool = False,
+) -> Run:
     """read_run on a DENSORT_STATUS dict (read_log's, or status_from_simulation's).
 
     A log with gaps (status messages the logger dropped) is refused, naming the
@@ -754,33 +840,41 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
         raise IdentError(f"{path}: wrong robot: the log has {nj} joints, the model '{robot.name}' {n}")
     if not _has_measured_current(st) and "controller" in st and (np.asarray(st["controller"]) == 5).any():
         # first: no gap-free log would help
-        raise IdentError(f"{path}: a position-mode run (controller 5, b-CAP slave mode) without a measured current: "
-                         "the engine commands no torque there, so the fit needs the drive's current readback "
-                         "(status current_measured true, with current_meas)")
+        raise IdentError(
+            f"{path}: a position-mode run (controller 5, b-CAP slave mode) without a measured current: "
+            "the engine commands no torque there, so the fit needs the drive's current readback "
+            "(status current_measured true, with current_meas)"
+        )
     cyc = np.asarray(st["cycle"], np.int64)
     if len(cyc) < 2:
         raise IdentError(f"{path}: {len(cyc)} status message(s): not a run")
     if np.any(np.diff(cyc) <= 0):
         k = int(np.flatnonzero(np.diff(cyc) <= 0)[0])
-        raise IdentError(f"{path}: the status cycles do not increase (cycle {cyc[min(k + 1, len(cyc) - 1)]} after "
-                         f"{cyc[k]}): two engines on one channel, or not one run")
+        raise IdentError(
+            f"{path}: the status cycles do not increase (cycle {cyc[min(k + 1, len(cyc) - 1)]} after "
+            f"{cyc[k]}): two engines on one channel, or not one run"
+        )
     q_rows = np.asarray(st["q"], float)[:, :n]
     lo, hi = robot.q_min - 2 * DEG, robot.q_max + 2 * DEG
     out = np.flatnonzero(((q_rows < lo) | (q_rows > hi)).any(1))
     if len(out):
         k = out[0]
         j = int(np.flatnonzero((q_rows[k] < lo) | (q_rows[k] > hi))[0])
-        raise IdentError(f"{path}: wrong robot: joint {j + 1} is at {np.degrees(q_rows[k, j]):.1f} deg at cycle "
-                         f"{cyc[k]}, outside the limits of '{robot.name}' [{np.degrees(robot.q_min[j]):.0f}, "
-                         f"{np.degrees(robot.q_max[j]):.0f}] deg")
+        raise IdentError(
+            f"{path}: wrong robot: joint {j + 1} is at {np.degrees(q_rows[k, j]):.1f} deg at cycle "
+            f"{cyc[k]}, outside the limits of '{robot.name}' [{np.degrees(robot.q_min[j]):.0f}, "
+            f"{np.degrees(robot.q_max[j]):.0f}] deg"
+        )
     gaps = np.flatnonzero(np.diff(cyc) != 1)
     if len(gaps) and not allow_gaps:
         missing = int(np.sum(np.diff(cyc)[gaps] - 1))
         g = gaps[0]
-        raise IdentError(f"{path}: the log has gaps: {missing} status messages missing in {len(gaps)} gap(s), the "
-                         f"first after cycle {cyc[g]} (t = {cyc[g] * 1e-3:.3f} s), {cyc[g + 1] - cyc[g] - 1} cycles "
-                         "long; the logger dropped them (record inside tools/netns-run, at real-time priority, or "
-                         "fit with allow_gaps=True / --allow-gaps: short holes bridged, samples near long ones dropped)")
+        raise IdentError(
+            f"{path}: the log has gaps: {missing} status messages missing in {len(gaps)} gap(s), the "
+            f"first after cycle {cyc[g]} (t = {cyc[g] * 1e-3:.3f} s), {cyc[g + 1] - cyc[g] - 1} cycles "
+            "long; the logger dropped them (record inside tools/netns-run, at real-time priority, or "
+            "fit with allow_gaps=True / --allow-gaps: short holes bridged, samples near long ones dropped)"
+        )
     tau_rows, source = _torque(st, robot, path)
     rows = len(cyc)
     drive = np.asarray(st.get("drive", np.ones(rows)), int)
@@ -802,8 +896,10 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
         elif np.all(np.diff(cyc) == 1):
             clock = np.cumsum(fresh)
         else:
-            raise IdentError(f"{path}: a stream-drive log with gaps and no drive_received counter: its samples "
-                             "cannot be placed on the RC7M's clock")
+            raise IdentError(
+                f"{path}: a stream-drive log with gaps and no drive_received counter: its samples "
+                "cannot be placed on the RC7M's clock"
+            )
     elif bcap:
         # b-CAP slave mode: the engine's timer is the clock and the controller samples once per
         # slave cycle (1 ms RC7M, 8 ms RC8): the fresh rows, each placed in the slave cycle of its
@@ -889,16 +985,20 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
     tol = 1e-9 * max(1.0, scale) + 1e-12
     if bcap:  # the start is found on the engine's cycles (every row), the samples are every P-th cycle
         if M % P:
-            raise IdentError(f"{path}: the excitation's period ({M} ms) is not a whole number of the "
-                             f"controller's {P} ms slave cycles: its samples would not line up over the periods")
+            raise IdentError(
+                f"{path}: the excitation's period ({M} ms) is not a whole number of the "
+                f"controller's {P} ms slave cycles: its samples would not line up over the periods"
+            )
         K_c = int(cyc[-1] - cyc[0] + 1)
         q_ref_c = np.full((K_c, n), np.nan)
         q_ref_c[cyc - cyc[0]] = np.asarray(st["q_ref"], float)[:, :n]
         c0 = _excitation_start(q_ref_c, ref, tol, L)
         if c0 is None:
-            raise IdentError(f"{path}: this excitation never started in the log (its reference is not in q_ref): "
-                             "the wrong excitation file, or the engine refused it (status.last_refusal 9: the "
-                             "reference was not at rest at its start)")
+            raise IdentError(
+                f"{path}: this excitation never started in the log (its reference is not in q_ref): "
+                "the wrong excitation file, or the engine refused it (status.last_refusal 9: the "
+                "reference was not at rest at its start)"
+            )
         # sample s (slot ck[0] + s) is the slave cycle starting at engine cycle (ck[0] + s) P + r; its
         # phase in slave cycles counts from the first slot at or after the excitation's start
         start_c = int(cyc[0]) + c0
@@ -909,9 +1009,11 @@ def run_from_status(st: dict, excitation: Excitation, robot=None, path: str = "(
         return run
     c0 = _excitation_start(q_ref, ref, tol, L)
     if c0 is None:
-        raise IdentError(f"{path}: this excitation never started in the log (its reference is not in q_ref): "
-                         "the wrong excitation file, or the engine refused it (status.last_refusal 9: the "
-                         "reference was not at rest at its start)")
+        raise IdentError(
+            f"{path}: this excitation never started in the log (its reference is not in q_ref): "
+            "the wrong excitation file, or the engine refused it (status.last_refusal 9: the "
+            "reference was not at rest at its start)"
+        )
     return _run_on_phase(q, tau, good, present, np.arange(K) - c0, e.periods, M, dt, source, path)
 
 
@@ -921,13 +1023,26 @@ def _run_on_phase(q, tau, good, present, phase, periods: int, M: int, dt: float,
     phase -1, and a period is usable only if all its samples are."""
     total = periods * M
     if phase[-1] < total - 1:
-        raise IdentError(f"{path}: the excitation is cut short: the log ends {(phase[-1] + 1) * dt:.2f} s into it, "
-                         f"of {total * dt:.2f} s ({periods} periods)")
+        raise IdentError(
+            f"{path}: the excitation is cut short: the log ends {(phase[-1] + 1) * dt:.2f} s into it, "
+            f"of {total * dt:.2f} s ({periods} periods)"
+        )
     inside = (phase >= 0) & (phase < total)
     phase = np.where(inside, phase, -1)
     period_ok = np.array([bool(good[inside & (phase // M == p)].all()) for p in range(periods)])
-    return Run(q=q, tau=tau, phase=phase, good=good, period_ok=period_ok, samples_per_period=M, dt=dt,
-               torque_source=source, source=path, missing=int(len(present) - present.sum()), present=present)
+    return Run(
+        q=q,
+        tau=tau,
+        phase=phase,
+        good=good,
+        period_ok=period_ok,
+        samples_per_period=M,
+        dt=dt,
+        torque_source=source,
+        source=path,
+        missing=int(len(present) - present.sum()),
+        present=present,
+    )
 
 
 @dataclasses.dataclass
@@ -936,19 +1051,20 @@ class Data:
     over the periods that hold it usable (count); t: its time in the period [s];
     tau_std: per joint, the torque's spread over periods [N m] (one sample, one
     period); periods: those that gave at least one sample."""
+
     q: np.ndarray
     qd: np.ndarray
     qdd: np.ndarray
     tau: np.ndarray
-    coulomb: np.ndarray       # the Coulomb column s(qd) filtered like tau (S, n), see process()
+    coulomb: np.ndarray  # the Coulomb column s(qd) filtered like tau (S, n), see process()
     tau_std: np.ndarray
     periods: List[int]
     cutoff_hz: float
     decimate: int
     torque_source: str
-    t: np.ndarray = None      # (S,) [s]
+    t: np.ndarray = None  # (S,) [s]
     count: np.ndarray = None  # (S,) periods averaged
-    dt: float = 1e-3          # [s] the run's sample period (before decimation): 8 ms on an RC8
+    dt: float = 1e-3  # [s] the run's sample period (before decimation): 8 ms on an RC8
 
 
 def _runs_of(mask: np.ndarray):
@@ -1013,8 +1129,13 @@ def _window_mean_tanh(qd: np.ndarray, sub: int = 2 * COULOMB_SUBSAMPLES) -> np.n
     return np.tanh(v / COULOMB_SMOOTHING).mean(axis=1)
 
 
-def process(run: Run, cutoff_hz: float = CUTOFF_HZ, decimate: Optional[int] = None, skip_periods: int = 1,
-            order: int = FILTER_ORDER) -> Data:
+def process(
+    run: Run,
+    cutoff_hz: float = CUTOFF_HZ,
+    decimate: Optional[int] = None,
+    skip_periods: int = 1,
+    order: int = FILTER_ORDER,
+) -> Data:
     """Zero-phase filtering (Butterworth, `order`, cut-off `cutoff_hz`, forward
     and backward: scipy.signal.filtfilt) of q and tau alike (parallel filtering:
     the same filter on both sides of tau = Y pi), qd and qdd by central
@@ -1079,11 +1200,13 @@ def process(run: Run, cutoff_hz: float = CUTOFF_HZ, decimate: Optional[int] = No
     keep = count >= 1
     if not keep.any():
         bad = [p for p in range(P) if not run.period_ok[p]]
-        raise IdentError(f"{run.source}: no usable period: {P} periods, {skip_periods} skipped as the start "
-                         f"transient, {len(bad)} with a stale drive sample, a fault or motors off "
-                         f"(periods {bad[:10]}), {run.missing} samples missing from the log, "
-                         f"{run.unsteady} left out beside clock slips of a b-CAP controller, and no sample of "
-                         "the period usable in any of them; record more periods")
+        raise IdentError(
+            f"{run.source}: no usable period: {P} periods, {skip_periods} skipped as the start "
+            f"transient, {len(bad)} with a stale drive sample, a fault or motors off "
+            f"(periods {bad[:10]}), {run.missing} samples missing from the log, "
+            f"{run.unsteady} left out beside clock slips of a b-CAP controller, and no sample of "
+            "the period usable in any of them; record more periods"
+        )
 
     def mean(X):  # (S_kept, n): the mean over the periods that hold each sample
         V = np.stack([np.where((c >= 0)[:, None], X[np.maximum(c, 0)], np.nan) for c in cols])[:, keep]
@@ -1094,9 +1217,21 @@ def process(run: Run, cutoff_hz: float = CUTOFF_HZ, decimate: Optional[int] = No
     two = count[keep] >= 2
     tau_std = np.nanstd(TAU[:, two], axis=0, ddof=1).mean(0) if two.sum() >= 10 else np.full(n, np.nan)
     t = np.arange(S)[keep] * decimate * run.dt
-    return Data(q=Qm, qd=QDm, qdd=QDDm, tau=TAUm, coulomb=COm, tau_std=tau_std, periods=use,
-                cutoff_hz=cutoff_hz, decimate=decimate, torque_source=run.torque_source, t=t,
-                count=count[keep], dt=run.dt)
+    return Data(
+        q=Qm,
+        qd=QDm,
+        qdd=QDDm,
+        tau=TAUm,
+        coulomb=COm,
+        tau_std=tau_std,
+        periods=use,
+        cutoff_hz=cutoff_hz,
+        decimate=decimate,
+        torque_source=run.torque_source,
+        t=t,
+        count=count[keep],
+        dt=run.dt,
+    )
 
 
 # ---------------------------------------------------------------- estimation
@@ -1140,31 +1275,40 @@ def regressor_matrix(robot, data: Data) -> np.ndarray:
         Y[:, j, NP * j + 12] = data.coulomb[:, j]
     return Y
 
+
 @dataclasses.dataclass
 class Fit:
-    robot: object                 # the identified RobotModel (physically consistent)
-    pi: np.ndarray                # its standard parameters (SDP)
+    robot: object  # the identified RobotModel (physically consistent)
+    pi: np.ndarray  # its standard parameters (SDP)
     base: BaseParameters
     beta_ols: np.ndarray
     beta_wls: np.ndarray
     beta_sdp: np.ndarray
-    std_wls: np.ndarray           # standard deviation of each base parameter (WLS)
-    condition: float              # cond(Y_b) of the data used
-    residual_rms: np.ndarray      # per joint, WLS [N m]
-    weights: np.ndarray           # per joint 1 / sigma_j
+    std_wls: np.ndarray  # standard deviation of each base parameter (WLS)
+    condition: float  # cond(Y_b) of the data used
+    residual_rms: np.ndarray  # per joint, WLS [N m]
+    weights: np.ndarray  # per joint 1 / sigma_j
     data: Data
     sdp_status: str
-    min_speed: float = 0.0        # [rad/s] equations of joints slower than this were left out
-    kept: float = 1.0             # the share of the equations used
+    min_speed: float = 0.0  # [rad/s] equations of joints slower than this were left out
+    kept: float = 1.0  # the share of the equations used
 
     def summary(self) -> dict:
-        return {"rank": self.base.rank, "condition": self.condition, "periods": self.data.periods,
-                "torque_source": self.data.torque_source, "cutoff_hz": self.data.cutoff_hz,
-                "residual_rms": [None if not np.isfinite(x) else float(x) for x in self.residual_rms],
-                "sdp": self.sdp_status, "min_speed": self.min_speed, "equations_used": self.kept,
-                "base": [{"name": nm, "ols": float(o), "wls": float(w), "std": float(s), "sdp": float(d)}
-                         for nm, o, w, s, d in zip(self.base.names, self.beta_ols, self.beta_wls, self.std_wls,
-                                                   self.beta_sdp)]}
+        return {
+            "rank": self.base.rank,
+            "condition": self.condition,
+            "periods": self.data.periods,
+            "torque_source": self.data.torque_source,
+            "cutoff_hz": self.data.cutoff_hz,
+            "residual_rms": [None if not np.isfinite(x) else float(x) for x in self.residual_rms],
+            "sdp": self.sdp_status,
+            "min_speed": self.min_speed,
+            "equations_used": self.kept,
+            "base": [
+                {"name": nm, "ols": float(o), "wls": float(w), "std": float(s), "sdp": float(d)}
+                for nm, o, w, s, d in zip(self.base.names, self.beta_ols, self.beta_wls, self.std_wls, self.beta_sdp)
+            ],
+        }
 
 
 def _least_excited(W: np.ndarray, names: Sequence[str], k: int = 3) -> str:
@@ -1180,10 +1324,9 @@ def _pseudo_inertia(cp, p):
     """Wensing, Kim & Slotine (2017): J = [[tr(I)/2 1 - I, h], [h^T, m]], I about the frame origin."""
     m, hx, hy, hz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz = (p[k] for k in range(10))
     tr = (Ixx + Iyy + Izz) / 2
-    return cp.bmat([[tr - Ixx, -Ixy, -Ixz, hx],
-                    [-Ixy, tr - Iyy, -Iyz, hy],
-                    [-Ixz, -Iyz, tr - Izz, hz],
-                    [hx, hy, hz, m]])
+    return cp.bmat(
+        [[tr - Ixx, -Ixy, -Ixz, hx], [-Ixy, tr - Iyy, -Iyz, hy], [-Ixz, -Iyz, tr - Izz, hz], [hx, hy, hz, m]]
+    )
 
 
 def _rms_per_joint(r: np.ndarray, joint: np.ndarray, n: int, empty: float) -> np.ndarray:
@@ -1192,9 +1335,15 @@ def _rms_per_joint(r: np.ndarray, joint: np.ndarray, n: int, empty: float) -> np
     return np.array([np.sqrt(np.mean(r[joint == j] ** 2)) if (joint == j).any() else empty for j in range(n)])
 
 
-def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prior=None,
-             regularisation: float = 1e-9, max_condition: float = MAX_CONDITION,
-             min_speed: float = 0.0) -> Fit:
+def estimate(
+    data: Data,
+    robot=None,
+    base: Optional[BaseParameters] = None,
+    prior=None,
+    regularisation: float = 1e-9,
+    max_condition: float = MAX_CONDITION,
+    min_speed: float = 0.0,
+) -> Fit:
     """OLS, weighted LS and the physically consistent SDP on one averaged period.
 
     WLS weights joint j by 1/sigma_j, sigma_j its torque noise (spread over periods
@@ -1219,20 +1368,22 @@ def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prio
     base = base or base_parameters(robot)
     prior = prior or robot
     n = robot.dof
-    Y = regressor_matrix(robot, data)                             # (S, n, p)
-    Wb = base.columns(Y)                                          # (S, n, r)
+    Y = regressor_matrix(robot, data)  # (S, n, p)
+    Wb = base.columns(Y)  # (S, n, r)
     min_speed = float(min_speed)
     keep = (np.abs(data.qd) >= min_speed).reshape(-1)
     W = Wb.reshape(-1, base.rank)[keep]
     y = data.tau.reshape(-1)[keep]
     cond = float(np.linalg.cond(W))
     if not np.isfinite(cond) or cond > max_condition:
-        raise IdentError(f"too little excitation: the base regressor is rank-deficient or nearly so "
-                         f"(condition number {cond:.3g} > {max_condition:.3g}"
-                         + (f", with the equations of joints slower than {min_speed:g} rad/s left out" if min_speed else "")
-                         + "); least excited: "
-                         f"{_least_excited(W, base.names)}; record a richer excitation (densort ident excite)")
-    joint = np.tile(np.arange(n), len(data.q))[keep]              # the joint of each equation kept
+        raise IdentError(
+            f"too little excitation: the base regressor is rank-deficient or nearly so "
+            f"(condition number {cond:.3g} > {max_condition:.3g}"
+            + (f", with the equations of joints slower than {min_speed:g} rad/s left out" if min_speed else "")
+            + "); least excited: "
+            f"{_least_excited(W, base.names)}; record a richer excitation (densort ident excite)"
+        )
+    joint = np.tile(np.arange(n), len(data.q))[keep]  # the joint of each equation kept
     beta_ols, *_ = np.linalg.lstsq(W, y, rcond=None)
     r_ols = y - W @ beta_ols
     P = len(data.periods)
@@ -1241,7 +1392,7 @@ def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prio
     else:
         sigma = _rms_per_joint(r_ols, joint, n, empty=1.0)
     # a floor: 1e-4 of each joint's RMS torque (noise-free simulated data would give weights of 1e5 / N m)
-    sigma = np.maximum(sigma, 1e-4 * np.sqrt(np.mean(data.tau ** 2, axis=0)))
+    sigma = np.maximum(sigma, 1e-4 * np.sqrt(np.mean(data.tau**2, axis=0)))
     wrow = 1.0 / sigma[joint]
     Ww, yw = W * wrow[:, None], y * wrow
     beta_wls, *_ = np.linalg.lstsq(Ww, yw, rcond=None)
@@ -1260,7 +1411,7 @@ def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prio
     x = cp.Variable(NP * n)
     cons = []
     for i in range(n):
-        p = x[NP * i:NP * i + 10]
+        p = x[NP * i : NP * i + 10]
         cons.append(_pseudo_inertia(cp, p) >> 1e-8 * np.eye(4))
         cons += [x[NP * i + 10] >= 0, x[NP * i + 11] >= 0, x[NP * i + 12] >= 0]
     obj = cp.sum_squares(A @ x - bvec) + regularisation * cp.sum_squares(x - pi0)
@@ -1273,9 +1424,22 @@ def estimate(data: Data, robot=None, base: Optional[BaseParameters] = None, prio
         raise IdentError(f"the physically consistent estimate failed: solver status {prob.status}")
     pi = np.asarray(x.value, float)
     identified = _physical_model(robot, pi)
-    return Fit(robot=identified, pi=standard_parameters(identified), base=base, beta_ols=beta_ols, beta_wls=beta_wls,
-               beta_sdp=base.of(pi), std_wls=std, condition=cond, residual_rms=res_rms, weights=1.0 / sigma,
-               data=data, sdp_status=prob.status, min_speed=min_speed, kept=float(keep.mean()))
+    return Fit(
+        robot=identified,
+        pi=standard_parameters(identified),
+        base=base,
+        beta_ols=beta_ols,
+        beta_wls=beta_wls,
+        beta_sdp=base.of(pi),
+        std_wls=std,
+        condition=cond,
+        residual_rms=res_rms,
+        weights=1.0 / sigma,
+        data=data,
+        sdp_status=prob.status,
+        min_speed=min_speed,
+        kept=float(keep.mean()),
+    )
 
 
 def _physical_model(robot, pi: np.ndarray):
@@ -1285,7 +1449,7 @@ def _physical_model(robot, pi: np.ndarray):
     n = robot.dof
     for i in range(n):
         o = NP * i
-        pi[o + 10:o + 13] = np.maximum(pi[o + 10:o + 13], 0.0)
+        pi[o + 10 : o + 13] = np.maximum(pi[o + 10 : o + 13], 0.0)
         pi[o] = max(pi[o], 1e-9)
     try:
         return _core.model_with_parameters(robot, pi, COULOMB_SMOOTHING)
@@ -1293,9 +1457,14 @@ def _physical_model(robot, pi: np.ndarray):
         # push each link's inertia about its COM a hair inside the cone of rigid bodies
         for i in range(n):
             o = NP * i
-            m, h = pi[o], pi[o + 1:o + 4]
-            Io = np.array([[pi[o + 4], pi[o + 5], pi[o + 7]], [pi[o + 5], pi[o + 6], pi[o + 8]],
-                           [pi[o + 7], pi[o + 8], pi[o + 9]]])
+            m, h = pi[o], pi[o + 1 : o + 4]
+            Io = np.array(
+                [
+                    [pi[o + 4], pi[o + 5], pi[o + 7]],
+                    [pi[o + 5], pi[o + 6], pi[o + 8]],
+                    [pi[o + 7], pi[o + 8], pi[o + 9]],
+                ]
+            )
             c = h / m
             C = np.array([[0, -c[2], c[1]], [c[2], 0, -c[0]], [-c[1], c[0], 0]])
             Ic = Io - m * C @ C.T
@@ -1305,13 +1474,21 @@ def _physical_model(robot, pi: np.ndarray):
                 w[k] = min(w[k], w[(k + 1) % 3] + w[(k + 2) % 3])
             Ic = V @ np.diag(w) @ V.T
             Io = Ic + m * C @ C.T
-            pi[o + 4:o + 10] = [Io[0, 0], Io[0, 1], Io[1, 1], Io[0, 2], Io[1, 2], Io[2, 2]]
+            pi[o + 4 : o + 10] = [Io[0, 0], Io[0, 1], Io[1, 1], Io[0, 2], Io[1, 2], Io[2, 2]]
         return _core.model_with_parameters(robot, pi, COULOMB_SMOOTHING)
 
 
-def fit(log_path, excitation: Excitation, robot=None, prior=None, cutoff_hz: float = CUTOFF_HZ,
-        decimate: Optional[int] = None, skip_periods: int = 1, max_condition: float = MAX_CONDITION,
-        allow_gaps: bool = False) -> Fit:
+def fit(
+    log_path,
+    excitation: Excitation,
+    robot=None,
+    prior=None,
+    cutoff_hz: float = CUTOFF_HZ,
+    decimate: Optional[int] = None,
+    skip_periods: int = 1,
+    max_condition: float = MAX_CONDITION,
+    allow_gaps: bool = False,
+) -> Fit:
     """read_run -> process -> estimate."""
     robot = robot or densort.vp6242()
     run = read_run(log_path, excitation, robot, allow_gaps=allow_gaps)
@@ -1336,8 +1513,15 @@ def torque_metrics(pred: np.ndarray, meas: np.ndarray) -> dict:
     return {"R": R, "rms": rms, "peak": peak, "rms_over_peak": rms / peak}
 
 
-def validate(robot, log_path, excitation: Excitation, cutoff_hz: float = CUTOFF_HZ, decimate: Optional[int] = None,
-             skip_periods: int = 1, allow_gaps: bool = False) -> dict:
+def validate(
+    robot,
+    log_path,
+    excitation: Excitation,
+    cutoff_hz: float = CUTOFF_HZ,
+    decimate: Optional[int] = None,
+    skip_periods: int = 1,
+    allow_gaps: bool = False,
+) -> dict:
     """A model's predicted torque against the measured torque on a (held-out) run."""
     run = read_run(log_path, excitation, robot, allow_gaps=allow_gaps)
     data = process(run, cutoff_hz, decimate, skip_periods)
@@ -1384,23 +1568,32 @@ def urdf_text(robot, name: Optional[str] = None, comment: str = "") -> str:
         child = f"link{i + 1}"
         lines.append(f'  <joint name="{names[i]}" type="revolute">')
         lines.append(f'    <parent link="{parent}"/><child link="{child}"/>')
-        lines.append(f'    <origin xyz="{_f(T[0, 3])} {_f(T[1, 3])} {_f(T[2, 3])}" rpy="{_f(r)} {_f(p)} {_f(y)}"/>'
-                     '<axis xyz="0 0 1"/>')
-        lines.append(f'    <limit lower="{_f(d.q_min)}" upper="{_f(d.q_max)}" effort="{_f(d.torque_max)}" '
-                     f'velocity="{_f(d.qd_max)}"/>')
+        lines.append(
+            f'    <origin xyz="{_f(T[0, 3])} {_f(T[1, 3])} {_f(T[2, 3])}" rpy="{_f(r)} {_f(p)} {_f(y)}"/>'
+            '<axis xyz="0 0 1"/>'
+        )
+        lines.append(
+            f'    <limit lower="{_f(d.q_min)}" upper="{_f(d.q_max)}" effort="{_f(d.torque_max)}" '
+            f'velocity="{_f(d.qd_max)}"/>'
+        )
         lines.append("  </joint>")
         I, c = L.inertia, L.com
         lines.append(f'  <link name="{child}">')
-        lines.append(f'    <inertial><origin xyz="{_f(c[0])} {_f(c[1])} {_f(c[2])}" rpy="0 0 0"/>'
-                     f'<mass value="{_f(L.mass)}"/>')
-        lines.append(f'      <inertia ixx="{_f(I[0, 0])}" iyy="{_f(I[1, 1])}" izz="{_f(I[2, 2])}" '
-                     f'ixy="{_f(I[0, 1])}" ixz="{_f(I[0, 2])}" iyz="{_f(I[1, 2])}"/></inertial>')
+        lines.append(
+            f'    <inertial><origin xyz="{_f(c[0])} {_f(c[1])} {_f(c[2])}" rpy="0 0 0"/><mass value="{_f(L.mass)}"/>'
+        )
+        lines.append(
+            f'      <inertia ixx="{_f(I[0, 0])}" iyy="{_f(I[1, 1])}" izz="{_f(I[2, 2])}" '
+            f'ixy="{_f(I[0, 1])}" ixz="{_f(I[0, 2])}" iyz="{_f(I[1, 2])}"/></inertial>'
+        )
         lines.append("  </link>")
         parent = child
     r, p, y = _rpy(flange[:3, :3])
     lines.append('  <joint name="flange_joint" type="fixed">')
-    lines.append(f'    <parent link="{parent}"/><child link="flange"/>'
-                 f'<origin xyz="{_f(flange[0, 3])} {_f(flange[1, 3])} {_f(flange[2, 3])}" rpy="{_f(r)} {_f(p)} {_f(y)}"/>')
+    lines.append(
+        f'    <parent link="{parent}"/><child link="flange"/>'
+        f'<origin xyz="{_f(flange[0, 3])} {_f(flange[1, 3])} {_f(flange[2, 3])}" rpy="{_f(r)} {_f(p)} {_f(y)}"/>'
+    )
     lines.append("  </joint>")
     lines.append('  <link name="flange"/>')
     lines.append("</robot>")
@@ -1411,16 +1604,24 @@ def drive_text(robot, comment: str = "") -> str:
     """A drive file (the format of data/vp6242_drive.yaml) for the model's drives."""
     out = ["# " + line for line in comment.splitlines()] + ["joints:"]
     for d in robot.drives:
-        out.append(f"  - {{name: {d.name}, gear_ratio: {_f(d.gear_ratio)}, torque_constant: {_f(d.torque_constant)}, "
-                   f"encoder_counts_per_deg: {_f(d.encoder_counts_per_deg)},")
-        out.append(f"     rotor_inertia: {_f(d.rotor_inertia)}, viscous_friction: {_f(d.viscous_friction)}, "
-                   f"coulomb_friction: {_f(d.coulomb_friction)}, coulomb_smoothing: {_f(d.coulomb_smoothing)},")
-        out.append(f"     position_limits_deg: [{_f(np.degrees(d.q_min))}, {_f(np.degrees(d.q_max))}], "
-                   f"velocity_limit_deg_s: {_f(np.degrees(d.qd_max))}, current_limit: {_f(d.current_max)}}}")
+        out.append(
+            f"  - {{name: {d.name}, gear_ratio: {_f(d.gear_ratio)}, torque_constant: {_f(d.torque_constant)}, "
+            f"encoder_counts_per_deg: {_f(d.encoder_counts_per_deg)},"
+        )
+        out.append(
+            f"     rotor_inertia: {_f(d.rotor_inertia)}, viscous_friction: {_f(d.viscous_friction)}, "
+            f"coulomb_friction: {_f(d.coulomb_friction)}, coulomb_smoothing: {_f(d.coulomb_smoothing)},"
+        )
+        out.append(
+            f"     position_limits_deg: [{_f(np.degrees(d.q_min))}, {_f(np.degrees(d.q_max))}], "
+            f"velocity_limit_deg_s: {_f(np.degrees(d.qd_max))}, current_limit: {_f(d.current_max)}}}"
+        )
     return "\n".join(out) + "\n"
 
 
-def write_model(fit_or_robot, out_dir, scenario: str = "thesis", gains=None, name: str = "identified") -> Dict[str, Path]:
+def write_model(
+    fit_or_robot, out_dir, scenario: str = "thesis", gains=None, name: str = "identified"
+) -> Dict[str, Path]:
     """Write NAME.urdf, NAME_drive.yaml, a scenario (the source scenario's plant, the
     identified model as the controller's model, friction on) and an engine config,
     plus params.json (the fit's base parameters) when given a Fit."""
@@ -1431,10 +1632,16 @@ def write_model(fit_or_robot, out_dir, scenario: str = "thesis", gains=None, nam
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     robot = fit_or_robot.robot if isinstance(fit_or_robot, Fit) else fit_or_robot
-    note = ("densort identified model (docs/identification.md): written by densort.ident.write_model.\n"
-            "Frames are densort's: joint i turns about z of link i's frame.")
-    paths = {"urdf": out / f"{name}.urdf", "drive": out / f"{name}_drive.yaml", "scenario": out / f"{name}_scenario.yaml",
-             "engine": out / f"{name}_engine.yaml"}
+    note = (
+        "densort identified model (docs/identification.md): written by densort.ident.write_model.\n"
+        "Frames are densort's: joint i turns about z of link i's frame."
+    )
+    paths = {
+        "urdf": out / f"{name}.urdf",
+        "drive": out / f"{name}_drive.yaml",
+        "scenario": out / f"{name}_scenario.yaml",
+        "engine": out / f"{name}_engine.yaml",
+    }
     paths["urdf"].write_text(urdf_text(robot, comment=note))
     paths["drive"].write_text(drive_text(robot, comment=note + f"\nCoulomb: fc tanh(qd / {COULOMB_SMOOTHING})"))
     src = scenario_path(scenario)
@@ -1445,22 +1652,32 @@ def write_model(fit_or_robot, out_dir, scenario: str = "thesis", gains=None, nam
             if (base / rel).exists():
                 return str((base / rel).resolve())
         return rel
+
     plant = dict(doc["plant"])
     for k in ("robot", "drive"):
         if k in plant:
             plant[k] = resolve(plant[k])
-    sc = {"name": f"{doc.get('name', 'scenario')}-{name}",
-          "description": f"Plant of scenario '{doc.get('name')}'; controller model identified ({name}.urdf).",
-          "plant": plant,
-          "model": {"robot": paths["urdf"].name, "drive": paths["drive"].name, "friction": True,
-                    "coulomb_smoothing": COULOMB_SMOOTHING}}
+    sc = {
+        "name": f"{doc.get('name', 'scenario')}-{name}",
+        "description": f"Plant of scenario '{doc.get('name')}'; controller model identified ({name}.urdf).",
+        "plant": plant,
+        "model": {
+            "robot": paths["urdf"].name,
+            "drive": paths["drive"].name,
+            "friction": True,
+            "coulomb_smoothing": COULOMB_SMOOTHING,
+        },
+    }
     for k in ("estimator", "dt"):
         if k in doc:
             sc[k] = doc[k]
     paths["scenario"].write_text(yaml.safe_dump(sc, sort_keys=False))
-    eng = {"scenario": paths["scenario"].name,
-           "gains": str(Path(gains).resolve()) if gains else str(densort.data_path("gains/thesis.yaml")),
-           "controller": "ctpid", "start_q_deg": [0, 0, 90, 0, 0, 0]}
+    eng = {
+        "scenario": paths["scenario"].name,
+        "gains": str(Path(gains).resolve()) if gains else str(densort.data_path("gains/thesis.yaml")),
+        "controller": "ctpid",
+        "start_q_deg": [0, 0, 90, 0, 0, 0],
+    }
     paths["engine"].write_text(yaml.safe_dump(eng, sort_keys=False))
     if isinstance(fit_or_robot, Fit):
         paths["params"] = out / "params.json"
@@ -1468,8 +1685,9 @@ def write_model(fit_or_robot, out_dir, scenario: str = "thesis", gains=None, nam
     return paths
 
 
-def true_base_parameters(scenario: str = "thesis", base: Optional[BaseParameters] = None,
-                         coulomb_smoothing: float = COULOMB_SMOOTHING) -> np.ndarray:
+def true_base_parameters(
+    scenario: str = "thesis", base: Optional[BaseParameters] = None, coulomb_smoothing: float = COULOMB_SMOOTHING
+) -> np.ndarray:
     """The plant's standard parameters (payload merged) through the same base map."""
     from .experiments import scenario_path
 
@@ -1495,9 +1713,11 @@ def compare_control(identified_scenario, scenario: str = "thesis_noise", moves=(
     for move in moves:
         a = experiments.simulate(scenario, "ctpid", move)
         b = experiments.simulate(str(identified_scenario), "ctpid", move)
-        out[move] = {"a_priori": np.array([r["peak_deg"] for r in experiments.metrics(a)]),
-                     "identified": np.array([r["peak_deg"] for r in experiments.metrics(b)]),
-                     "logs": (a, b)}
+        out[move] = {
+            "a_priori": np.array([r["peak_deg"] for r in experiments.metrics(a)]),
+            "identified": np.array([r["peak_deg"] for r in experiments.metrics(b)]),
+            "logs": (a, b),
+        }
     return out
 
 
@@ -1559,9 +1779,16 @@ def plot_validation(result: dict, path, title: str = "held-out torque") -> Path:
         ax[j].plot(t, pred[:, j], "C1--", lw=1, label="identified model")
         ax[j].plot(t, data.tau[:, j] - pred[:, j], "C3", lw=0.8, label="error")
         ax[j].set_ylabel(f"τ{j + 1} [N m]")
-        ax[j].text(0.99, 0.9, f"R {result['R'][j]:.5f}, RMS {result['rms'][j]:.3f} N m "
-                              f"({100 * result['rms_over_peak'][j]:.2f} % of peak)",
-                   transform=ax[j].transAxes, ha="right", va="top", fontsize=7)
+        ax[j].text(
+            0.99,
+            0.9,
+            f"R {result['R'][j]:.5f}, RMS {result['rms'][j]:.3f} N m "
+            f"({100 * result['rms_over_peak'][j]:.2f} % of peak)",
+            transform=ax[j].transAxes,
+            ha="right",
+            va="top",
+            fontsize=7,
+        )
         ax[j].grid(alpha=0.3)
     ax[0].legend(loc="upper left", fontsize=7, ncol=3)
     ax[-1].set_xlabel("t in the averaged period [s]")
@@ -1591,8 +1818,11 @@ def plot_excitation(exc: Excitation, robot, path) -> Path:
             a.grid(alpha=0.3)
     ax[-1, 0].set_xlabel("t [s]")
     ax[-1, 1].set_xlabel("t [s]")
-    fig.suptitle(f"excitation: {exc.frequency_hz} Hz fundamental, {exc.a.shape[1]} harmonics, "
-                 f"cond {exc.info.get('design', {}).get('condition', float('nan')):.1f}", fontsize=10)
+    fig.suptitle(
+        f"excitation: {exc.frequency_hz} Hz fundamental, {exc.a.shape[1]} harmonics, "
+        f"cond {exc.info.get('design', {}).get('condition', float('nan')):.1f}",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     return Path(path)
@@ -1608,6 +1838,7 @@ def _robot_from_args(args):
 def _prior_from_args(args, robot):
     if getattr(args, "prior_scenario", None):
         from .experiments import scenario_path
+
         return _core.load_scenario(str(scenario_path(args.prior_scenario))).model
     return robot
 
@@ -1615,12 +1846,17 @@ def _prior_from_args(args, robot):
 def _robot_opts(p):
     p.add_argument("--robot", default=None, help="URDF or DH YAML of the arm (default: the shipped VP6242)")
     p.add_argument("--drive", default=None, help="its drive file (with --robot)")
-    p.add_argument("--prior-scenario", default="thesis",
-                   help="scenario whose controller model is the a-priori estimate (torque limits, SDP prior)")
+    p.add_argument(
+        "--prior-scenario",
+        default="thesis",
+        help="scenario whose controller model is the a-priori estimate (torque limits, SDP prior)",
+    )
 
 
 def add_cli(sub) -> None:
-    p = sub.add_parser("ident", help="identify the arm's dynamics: excite | fit | validate | control (docs/identification.md)")
+    p = sub.add_parser(
+        "ident", help="identify the arm's dynamics: excite | fit | validate | control (docs/identification.md)"
+    )
     s2 = p.add_subparsers(dest="ident_command", required=True)
     e = s2.add_parser("excite", help="design a periodic excitation (and an engine config to run it; optionally run it)")
     e.add_argument("-o", "--output", required=True, help="excitation file (.json)")
@@ -1628,18 +1864,32 @@ def add_cli(sub) -> None:
     e.add_argument("--frequency", type=float, default=0.2, help="fundamental [Hz] (a whole number of ms per period)")
     e.add_argument("--harmonics", type=int, default=6)
     e.add_argument("--periods", type=int, default=40)
-    e.add_argument("--margin", type=float, default=0.2, help="fraction of each limit kept free (position span, qd, qdd)")
+    e.add_argument(
+        "--margin", type=float, default=0.2, help="fraction of each limit kept free (position span, qd, qdd)"
+    )
     e.add_argument("--torque-margin", type=float, default=0.3, help="fraction of tau_max kept free, by the prior model")
     e.add_argument("--qdd-factor", type=float, default=10.0, help="acceleration limit = this x qd_max per second")
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--maxiter", type=int, default=60, help="SLSQP iterations")
-    e.add_argument("--from", dest="from_file", default=None,
-                   help="reuse a design: an excitation file, or a shipped one by name (identification, validation)")
-    e.add_argument("--drive-kind", choices=["sim", "stream", "bcap"], default="sim",
-                   help="the engine config written beside the file: in-process plant, RC7M stream, b-CAP slave mode "
-                        "on an RC8 (its current readback gives the fit its torque)")
-    e.add_argument("--run", metavar="LOG", default=None,
-                   help="also play it in-process on --plant-scenario and write the engine log (lcm-logger file)")
+    e.add_argument(
+        "--from",
+        dest="from_file",
+        default=None,
+        help="reuse a design: an excitation file, or a shipped one by name (identification, validation)",
+    )
+    e.add_argument(
+        "--drive-kind",
+        choices=["sim", "stream", "bcap"],
+        default="sim",
+        help="the engine config written beside the file: in-process plant, RC7M stream, b-CAP slave mode "
+        "on an RC8 (its current readback gives the fit its torque)",
+    )
+    e.add_argument(
+        "--run",
+        metavar="LOG",
+        default=None,
+        help="also play it in-process on --plant-scenario and write the engine log (lcm-logger file)",
+    )
     e.add_argument("--plant-scenario", default="thesis_noise")
     e.add_argument("--figure", default=None, help="figure of one period (PNG)")
     e.add_argument("--quiet", action="store_true")
@@ -1650,15 +1900,28 @@ def add_cli(sub) -> None:
     f.add_argument("-o", "--output", required=True, help="output folder")
     _robot_opts(f)
     f.add_argument("--cutoff", type=float, default=CUTOFF_HZ, help="zero-phase low-pass of q and tau [Hz]")
-    f.add_argument("--decimate", type=int, default=None, help="keep every N-th filtered sample (default: to about "
-                   "100 Hz: 10 at 1 kHz, 1 on an RC8's 8 ms samples)")
+    f.add_argument(
+        "--decimate",
+        type=int,
+        default=None,
+        help="keep every N-th filtered sample (default: to about 100 Hz: 10 at 1 kHz, 1 on an RC8's 8 ms samples)",
+    )
     f.add_argument("--skip-periods", type=int, default=1)
-    f.add_argument("--min-speed", type=float, default=0.0,
-                   help="leave out a joint's equation where it moves slower than this [rad/s]: where the Coulomb "
-                        "law switches, and a real arm's Stribeck friction and stiction live (try 0.15; default 0)")
-    f.add_argument("--allow-gaps", action="store_true",
-                   help="fit a log the logger left with gaps: holes <= 8 ms bridged, samples near longer ones dropped")
-    f.add_argument("--truth-scenario", default=None, help="a simulated plant's scenario: compare with its true base parameters")
+    f.add_argument(
+        "--min-speed",
+        type=float,
+        default=0.0,
+        help="leave out a joint's equation where it moves slower than this [rad/s]: where the Coulomb "
+        "law switches, and a real arm's Stribeck friction and stiction live (try 0.15; default 0)",
+    )
+    f.add_argument(
+        "--allow-gaps",
+        action="store_true",
+        help="fit a log the logger left with gaps: holes <= 8 ms bridged, samples near longer ones dropped",
+    )
+    f.add_argument(
+        "--truth-scenario", default=None, help="a simulated plant's scenario: compare with its true base parameters"
+    )
     f.add_argument("--scenario", default="thesis_noise", help="scenario whose plant the written scenario file keeps")
     f.set_defaults(func=_cli_fit)
     v = s2.add_parser("validate", help="predicted vs measured torque on a held-out run: R, RMS, figure")
@@ -1685,8 +1948,11 @@ def _engine_config(exc_path: Path, exc: Excitation, kind: str, scenario: str) ->
     from .experiments import scenario_path
 
     start = np.degrees(exc.start).tolist()
-    cfg = {"scenario": str(scenario_path(scenario).resolve()), "gains": str(densort.data_path(IDENT_GAINS)),
-           "start_q_deg": start}
+    cfg = {
+        "scenario": str(scenario_path(scenario).resolve()),
+        "gains": str(densort.data_path(IDENT_GAINS)),
+        "start_q_deg": start,
+    }
     if kind == "sim":
         cfg.update({"controller": "ctpid", "excitation": {"file": exc_path.name, "start_s": 1.0}})
     else:
@@ -1700,11 +1966,15 @@ def _engine_config(exc_path: Path, exc: Excitation, kind: str, scenario: str) ->
             # (slvRecvFormat [0x0052, 1]: its time stamp too; 8 ms slave cycle); an RC7M's slave mode reports none
             cfg["drive"].update({"controller": "rc8", "period_ms": 8, "current_readback": True})
             if round(exc.period * 1000) % 8:
-                raise IdentError(f"the excitation's period ({exc.period * 1000:g} ms) is not a whole number of the "
-                                 "RC8's 8 ms slave cycles")
+                raise IdentError(
+                    f"the excitation's period ({exc.period * 1000:g} ms) is not a whole number of the "
+                    "RC8's 8 ms slave cycles"
+                )
     path = exc_path.with_name(exc_path.stem + f"_engine_{kind}.yaml")
-    path.write_text("# densort-engine config for the excitation (densort ident excite; docs/identification.md)\n" +
-                    yaml.safe_dump(cfg, sort_keys=False))
+    path.write_text(
+        "# densort-engine config for the excitation (densort ident excite; docs/identification.md)\n"
+        + yaml.safe_dump(cfg, sort_keys=False)
+    )
     _core.check_engine_config(str(path))
     return path
 
@@ -1719,17 +1989,30 @@ def _cli_excite(args) -> int:
         exc = Excitation.load(src)
         exc.periods = args.periods
     else:
-        exc = design_excitation(robot, prior=_prior_from_args(args, robot), frequency_hz=args.frequency,
-                                harmonics=args.harmonics, periods=args.periods, margin=args.margin,
-                                torque_margin=args.torque_margin, qdd_max=args.qdd_factor * robot.qd_max,
-                                seed=args.seed, maxiter=args.maxiter, progress=not args.quiet)
+        exc = design_excitation(
+            robot,
+            prior=_prior_from_args(args, robot),
+            frequency_hz=args.frequency,
+            harmonics=args.harmonics,
+            periods=args.periods,
+            margin=args.margin,
+            torque_margin=args.torque_margin,
+            qdd_max=args.qdd_factor * robot.qd_max,
+            seed=args.seed,
+            maxiter=args.maxiter,
+            progress=not args.quiet,
+        )
     exc.save(out)
     d = exc.info.get("design", {})
-    print(f"wrote {out}: {exc.periods} periods of {exc.period:g} s, {exc.a.shape[1]} harmonics, "
-          f"cond(Y_b) {d.get('condition', float('nan')):.1f}")
+    print(
+        f"wrote {out}: {exc.periods} periods of {exc.period:g} s, {exc.a.shape[1]} harmonics, "
+        f"cond(Y_b) {d.get('condition', float('nan')):.1f}"
+    )
     cfg = _engine_config(out, exc, args.drive_kind, args.plant_scenario)
-    print(f"wrote {cfg}: densort-engine --config {cfg} (the excitation starts at "
-          f"{1.0 if args.drive_kind == 'sim' else 10.0} s, lasts {exc.periods * exc.period:g} s)")
+    print(
+        f"wrote {cfg}: densort-engine --config {cfg} (the excitation starts at "
+        f"{1.0 if args.drive_kind == 'sim' else 10.0} s, lasts {exc.periods * exc.period:g} s)"
+    )
     if args.figure:
         print(f"wrote {plot_excitation(exc, robot, args.figure)}")
     if args.run:
@@ -1740,19 +2023,25 @@ def _cli_excite(args) -> int:
 
 
 def _report_fit(fit: Fit, truth: Optional[np.ndarray]) -> str:
-    lines = [f"# Identification: {fit.robot.name}", "",
-             f"- base parameters: {fit.base.rank} (of {len(fit.pi)} standard), condition number of Y_b {fit.condition:.1f}",
-             f"- periods averaged: {len(fit.data.periods)}; torque from the {fit.data.torque_source}; "
-             f"cut-off {fit.data.cutoff_hz:g} Hz; decimated x{fit.data.decimate}",
-             f"- equations used: {100 * fit.kept:.0f} %" + (f" (a joint's left out where |qd| < {fit.min_speed:g} "
-                                                             "rad/s)" if fit.min_speed > 0 else ""),
-             f"- WLS residual RMS per joint [N m]: {', '.join(f'{x:.4f}' for x in fit.residual_rms)}",
-             f"- SDP (physically consistent): {fit.sdp_status}", "",
-             "| # | base parameter | OLS | WLS | std (WLS) | SDP |" + (" true | SDP error |" if truth is not None else ""),
-             "|---|---|---|---|---|---|" + ("---|---|" if truth is not None else "")]
+    lines = [
+        f"# Identification: {fit.robot.name}",
+        "",
+        f"- base parameters: {fit.base.rank} (of {len(fit.pi)} standard), condition number of Y_b {fit.condition:.1f}",
+        f"- periods averaged: {len(fit.data.periods)}; torque from the {fit.data.torque_source}; "
+        f"cut-off {fit.data.cutoff_hz:g} Hz; decimated x{fit.data.decimate}",
+        f"- equations used: {100 * fit.kept:.0f} %"
+        + (f" (a joint's left out where |qd| < {fit.min_speed:g} rad/s)" if fit.min_speed > 0 else ""),
+        f"- WLS residual RMS per joint [N m]: {', '.join(f'{x:.4f}' for x in fit.residual_rms)}",
+        f"- SDP (physically consistent): {fit.sdp_status}",
+        "",
+        "| # | base parameter | OLS | WLS | std (WLS) | SDP |" + (" true | SDP error |" if truth is not None else ""),
+        "|---|---|---|---|---|---|" + ("---|---|" if truth is not None else ""),
+    ]
     for k, nm in enumerate(fit.base.names):
-        row = (f"| {k + 1} | {nm} | {fit.beta_ols[k]:.6g} | {fit.beta_wls[k]:.6g} | {fit.std_wls[k]:.2g} | "
-               f"{fit.beta_sdp[k]:.6g} |")
+        row = (
+            f"| {k + 1} | {nm} | {fit.beta_ols[k]:.6g} | {fit.beta_wls[k]:.6g} | {fit.std_wls[k]:.2g} | "
+            f"{fit.beta_sdp[k]:.6g} |"
+        )
         if truth is not None:
             row += f" {truth[k]:.6g} | {fit.beta_sdp[k] - truth[k]:+.2g} |"
         lines.append(row)
@@ -1767,9 +2056,11 @@ def _cli_fit(args) -> int:
     if run.missing:
         holes = [b - a for a, b in _runs_of(~run.present)]
         short = sum(h <= MAX_BRIDGE for h in holes)
-        print(f"the log misses {run.missing} of {len(run.present)} samples in {len(holes)} hole(s) (dropped by "
-              f"the logger, or unusable): {short} of <= {MAX_BRIDGE} samples, bridged where 8 measured samples "
-              f"flank them, the samples near the {len(holes) - short} longer one(s) left out")
+        print(
+            f"the log misses {run.missing} of {len(run.present)} samples in {len(holes)} hole(s) (dropped by "
+            f"the logger, or unusable): {short} of <= {MAX_BRIDGE} samples, bridged where 8 measured samples "
+            f"flank them, the samples near the {len(holes) - short} longer one(s) left out"
+        )
     data = process(run, args.cutoff, args.decimate, args.skip_periods)
     print(f"{len(data.periods)} periods averaged (torque: {data.torque_source}); estimating (OLS, WLS, SDP) ...")
     fit = estimate(data, robot, prior=_prior_from_args(args, robot), min_speed=args.min_speed)
@@ -1779,8 +2070,10 @@ def _cli_fit(args) -> int:
         truth = true_base_parameters(args.truth_scenario, fit.base)
         W = fit.base.columns(regressor_matrix(robot, data)).reshape(-1, fit.base.rank)
         err = parameter_errors(fit.beta_sdp, truth, W, data.tau.ravel())
-        print(f"against scenario '{args.truth_scenario}': worst base-parameter error {100 * err.max():.3f} % "
-              f"({fit.base.names[int(err.argmax())]})")
+        print(
+            f"against scenario '{args.truth_scenario}': worst base-parameter error {100 * err.max():.3f} % "
+            f"({fit.base.names[int(err.argmax())]})"
+        )
     report = _report_fit(fit, truth)
     (Path(args.output) / "report.md").write_text(report)
     pred = regressor_matrix(robot, data) @ fit.pi
@@ -1806,18 +2099,26 @@ def _cli_validate(args) -> int:
     res.update({"data": data, "pred": predict(model, data)})
     prior = _prior_from_args(args, robot)
     pri = torque_metrics(predict(prior, data), data.tau)
-    lines = [f"# Validation on {args.log} (held-out excitation {args.excitation})", "",
-             f"torque from the {data.torque_source}; {len(data.periods)} periods averaged", "",
-             "| joint | R | RMS [N m] | RMS / peak | peak [N m] | a-priori R | a-priori RMS / peak |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        f"# Validation on {args.log} (held-out excitation {args.excitation})",
+        "",
+        f"torque from the {data.torque_source}; {len(data.periods)} periods averaged",
+        "",
+        "| joint | R | RMS [N m] | RMS / peak | peak [N m] | a-priori R | a-priori RMS / peak |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for j in range(robot.dof):
-        lines.append(f"| {j + 1} | {res['R'][j]:.5f} | {res['rms'][j]:.4f} | {100 * res['rms_over_peak'][j]:.2f} % | "
-                     f"{res['peak'][j]:.3f} | {pri['R'][j]:.4f} | {100 * pri['rms_over_peak'][j]:.1f} % |")
+        lines.append(
+            f"| {j + 1} | {res['R'][j]:.5f} | {res['rms'][j]:.4f} | {100 * res['rms_over_peak'][j]:.2f} % | "
+            f"{res['peak'][j]:.3f} | {pri['R'][j]:.4f} | {100 * pri['rms_over_peak'][j]:.1f} % |"
+        )
     text = "\n".join(lines) + "\n"
     print(text)
     if args.output:
         out = Path(args.output)
         out.mkdir(parents=True, exist_ok=True)
         (out / "validation.md").write_text(text)
-        print(f"wrote {out / 'validation.md'}, {plot_validation(res, out / 'validation.png', 'held-out run: measured vs identified model')}")
+        print(
+            f"wrote {out / 'validation.md'}, {plot_validation(res, out / 'validation.png', 'held-out run: measured vs identified model')}"
+        )
     return 0

@@ -3,6 +3,7 @@ lcm-gen and lcm-logger; densort builds against that and uses its tools.
 Debian's LCM 1.3.1 is not used: its fragment reassembly has a wrapping bounds
 check (a crafted datagram is a heap write) and its lcm-logger drops messages
 above about 1 kHz (docs/engine.md)."""
+
 from __future__ import annotations
 
 import os
@@ -15,7 +16,9 @@ def lcm_binary(name: str) -> str:
     try:
         import lcm
     except ImportError as e:  # pragma: no cover - the lcm extra is part of densort[all]
-        raise FileNotFoundError(f"{name}: the Python package 'lcm' (>= 1.5) is not installed: pip install 'lcm>=1.5.3'") from e
+        raise FileNotFoundError(
+            f"{name}: the Python package 'lcm' (>= 1.5) is not installed: pip install 'lcm>=1.5.3'"
+        ) from e
     p = Path(lcm.__file__).resolve().parent.parent / "bin" / name
     if not (p.is_file() and os.access(p, os.X_OK)):
         raise FileNotFoundError(f"{name} not found in the lcm wheel at {p}")
@@ -69,8 +72,11 @@ def start_logger(url: str, log_path, realtime: bool = False):
     import subprocess
 
     cmd = [lcm_binary("lcm-logger"), "-q", "--flush-interval", "10", "--lcm-url", url, str(log_path)]
-    if realtime and shutil.which("chrt") and subprocess.run(["chrt", "-f", "70", "true"],
-                                                            capture_output=True).returncode == 0:
+    if (
+        realtime
+        and shutil.which("chrt")
+        and subprocess.run(["chrt", "-f", "70", "true"], capture_output=True).returncode == 0
+    ):
         cmd = ["chrt", "-f", "70"] + cmd
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:

@@ -12,6 +12,7 @@ services, so nothing that connects to it can command the engine. It binds to
 127.0.0.1 by default. Work happens on a thread of its own, off the client's
 receive thread, and only for topics that have a subscriber.
 """
+
 from __future__ import annotations
 
 import queue
@@ -22,8 +23,16 @@ from typing import Dict, Optional
 
 
 class FoxgloveBridge:
-    def __init__(self, url=None, key=None, insecure: bool = False, host: str = "127.0.0.1", port: int = 8766,
-                 tf_every: int = 10, timeout: float = 5.0):
+    def __init__(
+        self,
+        url=None,
+        key=None,
+        insecure: bool = False,
+        host: str = "127.0.0.1",
+        port: int = 8766,
+        tf_every: int = 10,
+        timeout: float = 5.0,
+    ):
         import foxglove
 
         from .arm_view import viewer_urdf
@@ -38,15 +47,20 @@ class FoxgloveBridge:
         self._dump = _dump
         self.ctx = foxglove.Context()
         self.channels: Dict[str, object] = {
-            topic: foxglove.Channel(topic, message_encoding="json", context=self.ctx,
-                                    schema=foxglove.Schema(name=name, encoding="jsonschema", data=_dump(SCHEMAS[name])))
-            for topic, name in TOPICS.items()}
+            topic: foxglove.Channel(
+                topic,
+                message_encoding="json",
+                context=self.ctx,
+                schema=foxglove.Schema(name=name, encoding="jsonschema", data=_dump(SCHEMAS[name])),
+            )
+            for topic, name in TOPICS.items()
+        }
         self.server = foxglove.start_server(name="densort", host=host, port=port, context=self.ctx)
         self.port = self.server.port
         self.host = host
         self.queue: "queue.SimpleQueue" = queue.SimpleQueue()
         self.forwarded = 0
-        self.dropped = 0         # statuses the worker could not keep up with (the queue holds 10 s)
+        self.dropped = 0  # statuses the worker could not keep up with (the queue holds 10 s)
         self.client = Client(url, key=key, insecure=insecure, timeout=timeout)
         self.client.add_listener(self._take)
         self._running = True
@@ -94,8 +108,12 @@ class FoxgloveBridge:
 
 def add_cli(sub) -> None:
     lv = sub.add_parser("live", help="stream the engine live to a viewer (--foxglove: a Foxglove WebSocket server)")
-    lv.add_argument("--foxglove", action="store_true", required=True,
-                    help="serve the Foxglove WebSocket protocol (open ws://HOST:PORT in Foxglove)")
+    lv.add_argument(
+        "--foxglove",
+        action="store_true",
+        required=True,
+        help="serve the Foxglove WebSocket protocol (open ws://HOST:PORT in Foxglove)",
+    )
     lv.add_argument("--url", default=None, help="LCM URL (default: $LCM_DEFAULT_URL or udpm)")
     lv.add_argument("--key", default=None, help="key file (default: $DENSORT_KEY_FILE or ~/.config/densort/key)")
     lv.add_argument("--insecure", action="store_true", help="watch an engine run with --insecure")
@@ -110,10 +128,14 @@ def _cli(args) -> int:
         import foxglove  # noqa: F401
     except ImportError:
         raise RuntimeError("densort live --foxglove needs foxglove-sdk: pip install 'densort[view]'") from None
-    b = FoxgloveBridge(args.url, key=args.key, insecure=args.insecure, host=args.host, port=args.port,
-                       tf_every=args.tf_every)
-    print(f"densort live: Foxglove WebSocket on ws://{args.host}:{b.port} (view-only); engine {b.client.url}; "
-          f"Ctrl-C stops", flush=True)
+    b = FoxgloveBridge(
+        args.url, key=args.key, insecure=args.insecure, host=args.host, port=args.port, tf_every=args.tf_every
+    )
+    print(
+        f"densort live: Foxglove WebSocket on ws://{args.host}:{b.port} (view-only); engine {b.client.url}; "
+        f"Ctrl-C stops",
+        flush=True,
+    )
     try:
         while True:
             time.sleep(1.0)

@@ -71,6 +71,7 @@ the rates of the closed loop (gains from 1e-3 to 1e8). Decay rates are the
 generalised eigenvalues of (L) against P, in 1/s. No API returns a
 certificate that this verifier has not passed, whatever the solver's status.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -124,7 +125,8 @@ def check_routh(kp: float, kv: float, ki: float, joint: int = 1) -> None:
     if not (ki > 0 and kp > 0 and kv > 0 and kp > ki / kv):
         raise GainsError(
             f"PID gains of joint {joint} (kp={kp}, kv={kv}, ki={ki}) fail the Routh condition (3.21): "
-            "need ki > 0, kp > 0, kv > 0 and kp*kv > ki; the error system would be unstable, no certificate exists")
+            "need ki > 0, kp > 0, kv > 0 and kp*kv > ki; the error system would be unstable, no certificate exists"
+        )
 
 
 def error_system(kp: float, kv: float, ki: float):
@@ -152,10 +154,11 @@ def joint_rows(F: np.ndarray, n: int) -> np.ndarray:
 class Certificate:
     """A variable-structure design: Y = F x, v = -alpha Y - beta sgn(Y), V = x^T P x.
     Built only by this module's designers, after :func:`verify` passed it."""
+
     P: np.ndarray
-    F: np.ndarray          # (m, nx) = B^T P
-    alpha: np.ndarray      # (m,) certified (any larger alpha is certified too)
-    decay_rate: float      # lam of (L)
+    F: np.ndarray  # (m, nx) = B^T P
+    alpha: np.ndarray  # (m,) certified (any larger alpha is certified too)
+    decay_rate: float  # lam of (L)
     A: np.ndarray
     B: np.ndarray
     verdict: Optional["Verdict"] = None
@@ -166,26 +169,28 @@ class Certificate:
 class Verdict:
     ok: bool
     reasons: List[str]
-    min_eig_P: float                 # of P as given
-    equality_residual: float         # max |B^T P - F|, relative to F's scale (per row)
-    lyapunov_max_eig: float          # max eig of (A - B alpha F)^T P + P (A - B alpha F) + 2 lam P (equilibrated)
-    finsler_max_eig: float           # of N^T (A^T P + P A + 2 lam P) N, N = orthonormal null(B^T P), as given
-    spr_min_eig: float               # min over the grid of (1 + (w/w_max)^2) eig(G(jw) + G(jw)^H), relative
+    min_eig_P: float  # of P as given
+    equality_residual: float  # max |B^T P - F|, relative to F's scale (per row)
+    lyapunov_max_eig: float  # max eig of (A - B alpha F)^T P + P (A - B alpha F) + 2 lam P (equilibrated)
+    finsler_max_eig: float  # of N^T (A^T P + P A + 2 lam P) N, N = orthonormal null(B^T P), as given
+    spr_min_eig: float  # min over the grid of (1 + (w/w_max)^2) eig(G(jw) + G(jw)^H), relative
     closed_loop_max_real: float
-    decay_achieved: float = float("nan")   # largest lam this P certifies with this alpha [1/s]
-    decay_possible: float = float("nan")   # largest lam any alpha certifies with this P (Finsler) [1/s]
-    min_eig_P_rel: float = float("nan")    # min eig of the equilibrated P (unit diagonal)
+    decay_achieved: float = float("nan")  # largest lam this P certifies with this alpha [1/s]
+    decay_possible: float = float("nan")  # largest lam any alpha certifies with this P (Finsler) [1/s]
+    min_eig_P_rel: float = float("nan")  # min eig of the equilibrated P (unit diagonal)
 
     def __str__(self) -> str:
         head = "VERIFIED" if self.ok else "REJECTED"
-        lines = [f"{head}",
-                 f"  P > 0:                      min eig P = {self.min_eig_P:.6g} (equilibrated: {self.min_eig_P_rel:.3g})",
-                 f"  B^T P = F:                  relative residual = {self.equality_residual:.3g}",
-                 f"  Lyapunov inequality (L):    decay rate certified with this alpha = {self.decay_achieved:.6g} 1/s",
-                 f"  on null(B^T P) (Finsler):   max eig = {self.finsler_max_eig:.6g} "
-                 f"(largest decay rate any alpha gives: {self.decay_possible:.6g} 1/s)",
-                 f"  closed loop A - B alpha F:  max Re(eig) = {self.closed_loop_max_real:.6g}",
-                 f"  SPR of F (sI - A_cl)^-1 B:  min weighted eig(G + G^H) on the grid = {self.spr_min_eig:.6g}"]
+        lines = [
+            f"{head}",
+            f"  P > 0:                      min eig P = {self.min_eig_P:.6g} (equilibrated: {self.min_eig_P_rel:.3g})",
+            f"  B^T P = F:                  relative residual = {self.equality_residual:.3g}",
+            f"  Lyapunov inequality (L):    decay rate certified with this alpha = {self.decay_achieved:.6g} 1/s",
+            f"  on null(B^T P) (Finsler):   max eig = {self.finsler_max_eig:.6g} "
+            f"(largest decay rate any alpha gives: {self.decay_possible:.6g} 1/s)",
+            f"  closed loop A - B alpha F:  max Re(eig) = {self.closed_loop_max_real:.6g}",
+            f"  SPR of F (sI - A_cl)^-1 B:  min weighted eig(G + G^H) on the grid = {self.spr_min_eig:.6g}",
+        ]
         lines += [f"  reason: {r}" for r in self.reasons]
         return "\n".join(lines)
 
@@ -243,8 +248,10 @@ def verify(P, F, alpha, A, B, decay_rate: float = 0.0, tol: float = 1e-9, n_freq
     ev = np.linalg.eigvalsh(Pt)
     min_rel = float(ev.min() / ev.max())
     if min_rel <= 100 * nx * _EPS:
-        reasons.append(f"P is not positive definite (min eigenvalue {min_eig:.6g}, {min_rel:.3g} of the largest "
-                       "after equilibration)")
+        reasons.append(
+            f"P is not positive definite (min eigenvalue {min_eig:.6g}, {min_rel:.3g} of the largest "
+            "after equilibration)"
+        )
         return Verdict(False, reasons, min_eig, nan, nan, nan, nan, nan, min_eig_P_rel=min_rel)
     # B^T P = F, row by row relative to the row's scale (in the given coordinates: B is
     # usually a selection, so this is exact)
@@ -257,7 +264,7 @@ def verify(P, F, alpha, A, B, decay_rate: float = 0.0, tol: float = 1e-9, n_freq
         reasons.append(f"the SPR equality B^T P = F fails (relative residual {resid:.3g})")
     Acl = At - Bt @ (alpha[:, None] * Ft)
     rate_scale = max(float(np.linalg.norm(Acl, 2)), float(np.linalg.norm(At, 2)), lam, 1e-300)
-    rtol = tol * rate_scale                 # round-off level of a decay rate [1/s]
+    rtol = tol * rate_scale  # round-off level of a decay rate [1/s]
     # Finsler: the best decay any alpha can give, on null(B^T P) (generalised eigenvalues against P)
     L0 = At.T @ Pt + Pt @ At
     N = null_space(BP)
@@ -265,21 +272,25 @@ def verify(P, F, alpha, A, B, decay_rate: float = 0.0, tol: float = 1e-9, n_freq
         decay_possible = float(-0.5 * eigh(N.T @ L0 @ N, N.T @ Pt @ N, eigvals_only=True).max())
     else:
         decay_possible = float("inf")
-    N0 = null_space(B.T @ Ps)              # as given, for the report (the dissertation's 2249.85)
+    N0 = null_space(B.T @ Ps)  # as given, for the report (the dissertation's 2249.85)
     L0raw = A.T @ Ps + Ps @ A + 2 * lam * Ps
     fins = float(np.linalg.eigvalsh(N0.T @ L0raw @ N0).max()) if N0.size else -np.inf
     if not decay_possible > lam + rtol:
-        reasons.append(f"A^T P + P A{' + 2 lam P' if lam else ''} is not negative on the null space of B^T P "
-                       f"(eigenvalue {fins:.6g}; best decay rate any alpha gives {decay_possible:.6g} 1/s): "
-                       "no alpha (nor K) can satisfy (4.9)/(4.10) with this P")
+        reasons.append(
+            f"A^T P + P A{' + 2 lam P' if lam else ''} is not negative on the null space of B^T P "
+            f"(eigenvalue {fins:.6g}; best decay rate any alpha gives {decay_possible:.6g} 1/s): "
+            "no alpha (nor K) can satisfy (4.9)/(4.10) with this P"
+        )
     # (L) with the applied alpha: V' <= -2 lam_achieved V
     Lcl = Acl.T @ Pt + Pt @ Acl
     Lcl = 0.5 * (Lcl + Lcl.T)
     decay = float(-0.5 * eigh(Lcl, Pt, eigvals_only=True).max())
     lyap = float(np.linalg.eigvalsh(Lcl + 2 * lam * Pt).max())
     if not decay > lam + rtol and not any("null space" in r for r in reasons):
-        reasons.append(f"the Lyapunov inequality (4.10) fails for the given alpha (decay rate {decay:.6g} 1/s "
-                       f"certified, {lam:.6g} claimed); a larger alpha may satisfy it")
+        reasons.append(
+            f"the Lyapunov inequality (4.10) fails for the given alpha (decay rate {decay:.6g} 1/s "
+            f"certified, {lam:.6g} claimed); a larger alpha may satisfy it"
+        )
     eig_cl = np.linalg.eigvals(Acl)
     cl_real = float(eig_cl.real.max())
     if not cl_real < -rtol * 1e-3:
@@ -347,7 +358,7 @@ def _scaling(A: np.ndarray, B: np.ndarray, w: float, t: np.ndarray):
 def _unscale(Pt: np.ndarray, at: np.ndarray, w: float, t: np.ndarray, S: np.ndarray):
     """P = T^-1 P~ T^-1 and alpha_j = S_j^2 alpha~_j / w (docs/lmi.md)."""
     P = Pt / np.outer(t, t)
-    return 0.5 * (P + P.T), S ** 2 * at / w
+    return 0.5 * (P + P.T), S**2 * at / w
 
 
 def _omega(kp: float, kv: float, ki: float) -> float:
@@ -415,8 +426,11 @@ def _design(A, B, lam, margin, w, t, f_scale):
         if v.ok:
             return Certificate(P, F, alpha, lam, A, B, v, prob.status)
         last_reasons = v.reasons
-    raise GainsError(f"LMI (Q) gave no verified certificate for decay rate {lam} (solver: {last}"
-                     + (f"; verifier: {'; '.join(last_reasons)}" if last_reasons else "") + ")")
+    raise GainsError(
+        f"LMI (Q) gave no verified certificate for decay rate {lam} (solver: {last}"
+        + (f"; verifier: {'; '.join(last_reasons)}" if last_reasons else "")
+        + ")"
+    )
 
 
 def _check_design_args(decay_rate, f_ed, margin, alpha_max):
@@ -427,8 +441,16 @@ def _check_design_args(decay_rate, f_ed, margin, alpha_max):
     return lam, f, mg, am
 
 
-def design_joint(kp: float, kv: float, ki: float, decay_rate: float = 0.5, alpha_max: Optional[float] = None,
-                 f_ed: float = 0.90, margin: float = 0.05, joint: int = 1) -> Certificate:
+def design_joint(
+    kp: float,
+    kv: float,
+    ki: float,
+    decay_rate: float = 0.5,
+    alpha_max: Optional[float] = None,
+    f_ed: float = 0.90,
+    margin: float = 0.05,
+    joint: int = 1,
+) -> Certificate:
     """Per-joint design: solve (Q) (normalised), P = Q^-1, F = B^T P, scaled so F[2] = f_ed;
     verified before it is returned. alpha_max bounds the certified alpha *after* that scaling."""
     check_routh(kp, kv, ki, joint)
@@ -440,13 +462,23 @@ def design_joint(kp: float, kv: float, ki: float, decay_rate: float = 0.5, alpha
     except GainsError as e:
         raise GainsError(f"joint {joint}: {e}") from None
     if alpha_max is not None and c.alpha[0] > alpha_max:
-        raise GainsError(f"joint {joint}: the certified alpha {c.alpha[0]:.4g} exceeds alpha_max {alpha_max} "
-                         f"for decay rate {lam}; lower the decay rate or raise the bound")
+        raise GainsError(
+            f"joint {joint}: the certified alpha {c.alpha[0]:.4g} exceeds alpha_max {alpha_max} "
+            f"for decay rate {lam}; lower the decay rate or raise the bound"
+        )
     return c
 
 
-def design_arm(kp, kv, ki, decay_rate: float = 0.5, per_joint: bool = True, f_ed: float = 0.90,
-               alpha_max: Optional[float] = None, margin: float = 0.05) -> Certificate:
+def design_arm(
+    kp,
+    kv,
+    ki,
+    decay_rate: float = 0.5,
+    per_joint: bool = True,
+    f_ed: float = 0.90,
+    alpha_max: Optional[float] = None,
+    margin: float = 0.05,
+) -> Certificate:
     """The 18-state design: six per-joint blocks (per_joint=True, block-diagonal P),
     or one full LMI over all 18 states (per_joint=False; P and F may couple joints).
     The assembled certificate is verified before it is returned."""
@@ -474,11 +506,19 @@ def design_arm(kp, kv, ki, decay_rate: float = 0.5, per_joint: bool = True, f_ed
     wbar = float(np.exp(np.mean(np.log(w))))
     t = np.concatenate([np.ones(n), np.full(n, wbar), np.full(n, wbar * wbar)])
     # One scale for the whole certificate (a per-joint scale would break B^T P = F's symmetry).
-    return _design(A, B, lam, margin, wbar, t, lambda P: f_ed / float(np.mean(np.diag(P)[2 * n:])))
+    return _design(A, B, lam, margin, wbar, t, lambda P: f_ed / float(np.mean(np.diag(P)[2 * n :])))
 
 
-def certify(F_row, kp: float, kv: float, ki: float, alpha: Optional[float] = None,
-            decay_rate: Optional[float] = None, joint: int = 1, rel_tol: float = 1e-4) -> Certificate:
+def certify(
+    F_row,
+    kp: float,
+    kv: float,
+    ki: float,
+    alpha: Optional[float] = None,
+    decay_rate: Optional[float] = None,
+    joint: int = 1,
+    rel_tol: float = 1e-4,
+) -> Certificate:
     """Find a P for a GIVEN surface F = (F_eps, F_e, F_ed) of one joint (B^T P = F fixes
     P's last row), verified, with its margin:
 
@@ -519,12 +559,16 @@ def certify(F_row, kp: float, kv: float, ki: float, alpha: Optional[float] = Non
     Acl = At - at * Bt @ ft[None, :]
     hi = float(-np.linalg.eigvals(Acl).real.max())
     if not hi > 0:
-        raise GainsError(f"joint {joint}: A - alpha B F is not Hurwitz with F = {f.tolist()}, alpha = {alpha}: "
-                         "no P certifies this surface (try a larger alpha)")
+        raise GainsError(
+            f"joint {joint}: A - alpha B F is not Hurwitz with F = {f.tolist()}, alpha = {alpha}: "
+            "no P certifies this surface (try a larger alpha)"
+        )
     ok0 = _certify_fixed(At, Bt, ft, at, 0.0)
     if ok0 is None:
-        raise GainsError(f"joint {joint}: no P with B^T P = F = {f.tolist()} satisfies (4.10) with alpha = {alpha}, "
-                         "even for decay rate 0 (try a larger alpha)")
+        raise GainsError(
+            f"joint {joint}: no P with B^T P = F = {f.tolist()} satisfies (4.10) with alpha = {alpha}, "
+            "even for decay rate 0 (try a larger alpha)"
+        )
     lo, best = 0.0, ok0
     for _ in range(60):
         if hi - lo <= rel_tol * max(hi, 1e-300):
@@ -545,7 +589,7 @@ def _checked(P, f, alpha, A, B, lam, joint, status) -> Certificate:
     c = f[2] / P[2, 2]
     P = P * c
     alpha = alpha / c
-    F = (B.T @ P)
+    F = B.T @ P
     v = verify(P, F, alpha, A, B, lam)
     if not v.ok:
         raise GainsError(f"joint {joint}: the P found for F = {f.tolist()} does not verify: " + "; ".join(v.reasons))
@@ -574,6 +618,7 @@ def _certify_fixed(At, Bt, ft, at, lam_t):
     P = np.array([[x.value[0], x.value[1], ft[0]], [x.value[1], x.value[2], ft[1]], [ft[0], ft[1], ft[2]]])
     # judged exactly, not by the solver: (L) strictly negative relative to P
     from scipy.linalg import eigh
+
     Lv = At.T @ P + P @ At - 2 * at * np.outer(ft, ft) + 2 * lam_t * P
     try:
         if not np.linalg.eigvalsh(P).min() > 0 or not eigh(0.5 * (Lv + Lv.T), P, eigvals_only=True).max() < 0:
@@ -610,16 +655,29 @@ def thesis_certificate():
     """The dissertation's (7.3) P for the arm, F = B^T P, alpha (7.2), and the §7.1 PID."""
     n = 6
     d = lambda v: np.diag(v)
-    P11 = d([157.1] * 3 + [160.6] * 2 + [160.1]); P12 = d([85.2] * 3 + [74.5] * 2 + [84.6])
-    P22 = d([5631.7] * 3 + [1716.5] * 2 + [1021.8]); P13 = d([1.73] * n); P23 = d([2.05] * n); P33 = d([0.90] * n)
+    P11 = d([157.1] * 3 + [160.6] * 2 + [160.1])
+    P12 = d([85.2] * 3 + [74.5] * 2 + [84.6])
+    P22 = d([5631.7] * 3 + [1716.5] * 2 + [1021.8])
+    P13 = d([1.73] * n)
+    P23 = d([2.05] * n)
+    P33 = d([0.90] * n)
     P = np.block([[P11, P12, P13], [P12, P22, P23], [P13, P23, P33]])
     A, B, _ = arm_error_system([80] * n, [80] * n, [4] * n)
     return P, B.T @ P, np.array([64, 64, 64, 16, 16, 8.0]), A, B
 
 
 # ------------------------------------------------------------------ gains files
-def certificate_to_gains(cert: Certificate, kp, kv, ki, beta, boundary_layer: float = 1e-13,
-                         alpha_applied=None, injection: str = "model", robust: Optional[dict] = None) -> dict:
+def certificate_to_gains(
+    cert: Certificate,
+    kp,
+    kv,
+    ki,
+    beta,
+    boundary_layer: float = 1e-13,
+    alpha_applied=None,
+    injection: str = "model",
+    robust: Optional[dict] = None,
+) -> dict:
     """A gains file (data/gains/*.yaml schema) for a verified per-joint (block-diagonal) certificate."""
     if cert.verdict is None or not cert.verdict.ok:
         raise CertificateError("refusing to write a certificate that has not been verified")
@@ -639,15 +697,27 @@ def certificate_to_gains(cert: Certificate, kp, kv, ki, beta, boundary_layer: fl
         low = np.nonzero(aa < cert.alpha * (1 - 1e-12))[0]
         if low.size:
             j = int(low[0])
-            raise CertificateError(f"alpha of joint {j + 1} ({aa[j]:.6g}) is below the certified {cert.alpha[j]:.6g}; "
-                                   "(4.10) holds for alpha >= the certified one only")
+            raise CertificateError(
+                f"alpha of joint {j + 1} ({aa[j]:.6g}) is below the certified {cert.alpha[j]:.6g}; "
+                "(4.10) holds for alpha >= the certified one only"
+            )
         alpha = aa
-    out = {"pid": {"kp": [float(x) for x in kp], "kv": [float(x) for x in kv], "ki": [float(x) for x in ki]},
-           "vs": {"F": rows.tolist(), "alpha": [float(x) for x in alpha], "beta": [float(x) for x in beta],
-                  "boundary_layer": bl, "injection": injection},
-           "certificate": {"P": cert.P.tolist(), "alpha_certified": [float(x) for x in cert.alpha],
-                           "decay_rate": float(cert.decay_rate),
-                           "state_order": "[eps(n); e(n); ed(n)]"}}
+    out = {
+        "pid": {"kp": [float(x) for x in kp], "kv": [float(x) for x in kv], "ki": [float(x) for x in ki]},
+        "vs": {
+            "F": rows.tolist(),
+            "alpha": [float(x) for x in alpha],
+            "beta": [float(x) for x in beta],
+            "boundary_layer": bl,
+            "injection": injection,
+        },
+        "certificate": {
+            "P": cert.P.tolist(),
+            "alpha_certified": [float(x) for x in cert.alpha],
+            "decay_rate": float(cert.decay_rate),
+            "state_order": "[eps(n); e(n); ed(n)]",
+        },
+    }
     if robust is not None:
         out["certificate"]["robust"] = robust
     return out
@@ -656,10 +726,12 @@ def certificate_to_gains(cert: Certificate, kp, kv, ki, beta, boundary_layer: fl
 def write_gains(path, gains: dict, header: Optional[str] = None) -> None:
     import yaml
 
-    header = header or ("# densort gains, designed by `densort lmi design` (docs/lmi.md).\n"
-                        "# vs.F rows are [F_eps, F_e, F_ed] per joint; certificate.P is the Lyapunov matrix,\n"
-                        "# verified with `densort lmi verify` (alpha >= alpha_certified keeps the certificate).\n")
-    Path(path).parent.mkdir(parents=True, exist_ok=True)   # `-o out/gains.yaml` on a fresh checkout
+    header = header or (
+        "# densort gains, designed by `densort lmi design` (docs/lmi.md).\n"
+        "# vs.F rows are [F_eps, F_e, F_ed] per joint; certificate.P is the Lyapunov matrix,\n"
+        "# verified with `densort lmi verify` (alpha >= alpha_certified keeps the certificate).\n"
+    )
+    Path(path).parent.mkdir(parents=True, exist_ok=True)  # `-o out/gains.yaml` on a fresh checkout
     Path(path).write_text(header + yaml.safe_dump(gains, sort_keys=False, default_flow_style=None))
 
 
@@ -680,7 +752,7 @@ class CertificateFile:
     robust: Optional[dict]
     alpha_certified: Optional[np.ndarray] = None
 
-    def __iter__(self):   # (P, F, alpha, A, B, decay_rate), as read_certificate returned before
+    def __iter__(self):  # (P, F, alpha, A, B, decay_rate), as read_certificate returned before
         return iter((self.P, self.F, self.alpha, self.A, self.B, self.decay_rate))
 
 
@@ -726,7 +798,9 @@ def read_certificate(path) -> CertificateFile:
     if F_rows.shape == (3,):
         F_rows = np.tile(F_rows, (n, 1))
     if F_rows.shape != (n, 3):
-        raise CertificateError(f"{path}: field 'vs.F': expected [F_eps, F_e, F_ed] or {n} such rows, got shape {F_rows.shape}")
+        raise CertificateError(
+            f"{path}: field 'vs.F': expected [F_eps, F_e, F_ed] or {n} such rows, got shape {F_rows.shape}"
+        )
     alpha = per_joint(field(vs, "alpha", "vs.alpha"), "vs.alpha", nonneg=True)
     beta = per_joint(vs.get("beta", 0.0), "vs.beta", nonneg=True)
     bl = float(num(vs.get("boundary_layer", 1e-13), "'vs.boundary_layer'", positive=True))
@@ -814,39 +888,70 @@ def add_cli(sub) -> None:
     d.add_argument("--joints", type=int, default=6)
     d.add_argument("--decay-rate", type=float, default=0.5, help="guaranteed decay rate lam of V [1/s]")
     d.add_argument("--alpha-max", type=float, default=None, help="refuse designs needing a larger alpha")
-    d.add_argument("--alpha", type=float, nargs="+", default=None,
-                   help="alpha to apply (>= the certified one, or refused; default: the certified alpha, "
-                        "raised by the workspace's inertia bound for model injection)")
+    d.add_argument(
+        "--alpha",
+        type=float,
+        nargs="+",
+        default=None,
+        help="alpha to apply (>= the certified one, or refused; default: the certified alpha, "
+        "raised by the workspace's inertia bound for model injection)",
+    )
     d.add_argument("--f-ed", type=float, default=0.90, help="scale: F's ed entry (the dissertation's 0.90)")
     d.add_argument("--full", action="store_true", help="also solve and verify the coupled 18-state LMI")
-    d.add_argument("--injection", choices=("model", "torque"), default="model",
-                   help="model (default): the VS term inside M_hat, beta [rad/s^2] from the workspace bounds, "
-                        "certified for the loop (docs/lmi.md); torque: the dissertation's §7.2, beta [N m] from data")
-    d.add_argument("--beta", type=float, nargs="+", default=None,
-                   help="beta (rad/s^2 for model injection, N m for torque); default: sized from --scenario")
+    d.add_argument(
+        "--injection",
+        choices=("model", "torque"),
+        default="model",
+        help="model (default): the VS term inside M_hat, beta [rad/s^2] from the workspace bounds, "
+        "certified for the loop (docs/lmi.md); torque: the dissertation's §7.2, beta [N m] from data",
+    )
+    d.add_argument(
+        "--beta",
+        type=float,
+        nargs="+",
+        default=None,
+        help="beta (rad/s^2 for model injection, N m for torque); default: sized from --scenario",
+    )
     d.add_argument("--scenario", default="thesis", help="scenario: the plant and model the bounds are taken over")
     d.add_argument("--beta-from-log", default=None, help="torque injection: size beta from an engine log instead")
-    d.add_argument("--boundary-layer", type=float, default=None,
-                   help="delta of sgn_delta; default 0.2 (model injection, docs/experiments.md) or 1e-13 (torque, App. E)")
+    d.add_argument(
+        "--boundary-layer",
+        type=float,
+        default=None,
+        help="delta of sgn_delta; default 0.2 (model injection, docs/experiments.md) or 1e-13 (torque, App. E)",
+    )
     d.add_argument("--samples", type=int, default=20000, help="model injection: workspace samples for the bounds")
     d.add_argument("-o", "--output", required=True, help="gains file to write (YAML)")
     d.set_defaults(func=_cli_design)
     v = s2.add_parser("verify", help="verify the certificate in a gains file; exit 1 if it fails, 2 if malformed")
     v.add_argument("file")
-    v.add_argument("--scenario", default=None,
-                   help="model injection: re-check the workspace bounds against this scenario (default: the file's)")
+    v.add_argument(
+        "--scenario",
+        default=None,
+        help="model injection: re-check the workspace bounds against this scenario (default: the file's)",
+    )
     v.add_argument("--samples", type=int, default=20000, help="fresh workspace samples for that re-check")
     v.set_defaults(func=_cli_verify)
     c = s2.add_parser("certify", help="find a P for a given surface F (per joint) and report its margin")
-    c.add_argument("--F", type=float, nargs="+", required=True,
-                   help="F_eps F_e F_ed (one row for every joint) or 3 x joints numbers")
+    c.add_argument(
+        "--F",
+        type=float,
+        nargs="+",
+        required=True,
+        help="F_eps F_e F_ed (one row for every joint) or 3 x joints numbers",
+    )
     c.add_argument("--kp", type=float, nargs="+", default=[80.0])
     c.add_argument("--kv", type=float, nargs="+", default=[80.0])
     c.add_argument("--ki", type=float, nargs="+", default=[4.0])
     c.add_argument("--joints", type=int, default=6)
-    c.add_argument("--alpha", type=float, nargs="+", default=None,
-                   help="alpha applied [1/s]: report the largest decay rate it certifies; "
-                        "omitted: the least alpha for --decay-rate")
+    c.add_argument(
+        "--alpha",
+        type=float,
+        nargs="+",
+        default=None,
+        help="alpha applied [1/s]: report the largest decay rate it certifies; "
+        "omitted: the least alpha for --decay-rate",
+    )
     c.add_argument("--decay-rate", type=float, default=None, help="with no --alpha: the decay rate to certify [1/s]")
     c.add_argument("-o", "--output", default=None, help="write the certified gains (model injection) to this file")
     c.add_argument("--beta", type=float, nargs="+", default=None, help="beta to write with -o [rad/s^2]")
@@ -884,8 +989,10 @@ def _cli_design(args) -> int:
         if args.samples < 100:
             raise ValueError("--samples: at least 100")
         if args.beta_from_log:
-            raise ValueError("--beta-from-log sizes a torque-injection beta [N m]; with --injection model beta "
-                             "comes from the workspace bounds (or --beta)")
+            raise ValueError(
+                "--beta-from-log sizes a torque-injection beta [N m]; with --injection model beta "
+                "comes from the workspace bounds (or --beta)"
+            )
     t0 = time.perf_counter()
     cert = design_arm(kp, kv, ki, decay_rate=lam, per_joint=True, f_ed=f_ed, alpha_max=amax)
     print(f"per-joint design ({time.perf_counter() - t0:.2f} s): {cert.verdict}")
@@ -897,10 +1004,14 @@ def _cli_design(args) -> int:
     if args.injection == "model":
         from . import certified_vs
 
-        design = certified_vs.design(args.scenario, cert, samples=args.samples,
-                                     alpha=None if args.alpha is None else alpha_arg,
-                                     beta=None if args.beta is None else beta_arg,
-                                     boundary_layer=args.boundary_layer)
+        design = certified_vs.design(
+            args.scenario,
+            cert,
+            samples=args.samples,
+            alpha=None if args.alpha is None else alpha_arg,
+            beta=None if args.beta is None else beta_arg,
+            boundary_layer=args.boundary_layer,
+        )
         print(design.report())
         alpha, beta, bl, robust = design.alpha, design.beta, design.boundary_layer, design.to_dict()
     else:
@@ -914,17 +1025,21 @@ def _cli_design(args) -> int:
             beta = beta_from_simulation(args.scenario, F_rows, np.maximum(alpha, cert.alpha))
             print(f"beta sized from scenario '{args.scenario}' (1.2 x max |tau - tau_hat|): {np.round(beta, 3)}")
         bl = 1e-13 if args.boundary_layer is None else args.boundary_layer
-        print("torque injection (the dissertation's §7.2): the certificate covers the error system (4.1), "
-              "not the loop that runs (docs/lmi.md)")
+        print(
+            "torque injection (the dissertation's §7.2): the certificate covers the error system (4.1), "
+            "not the loop that runs (docs/lmi.md)"
+        )
     gains = certificate_to_gains(cert, kp, kv, ki, beta, bl, alpha, args.injection, robust)
     header = None
     if args.injection == "model":
-        header = ("# densort gains: the certified variable-structure law, designed by `densort lmi design`\n"
-                  "# (docs/lmi.md). vs.injection: model puts v = -alpha Y - beta sgn_delta(Y) inside M_hat,\n"
-                  "# tau = M_hat (u + v) + N_hat: alpha [1/s], beta [rad/s^2]. vs.F rows are [F_eps, F_e, F_ed];\n"
-                  "# certificate.P (states [eps(n); e(n); ed(n)]) satisfies (4.10) with alpha_certified, and\n"
-                  "# certificate.robust states what beta covers: the torque-error bound over the workspace,\n"
-                  "# through M_hat^-1. Check it: `densort lmi verify FILE` (fresh workspace samples).\n")
+        header = (
+            "# densort gains: the certified variable-structure law, designed by `densort lmi design`\n"
+            "# (docs/lmi.md). vs.injection: model puts v = -alpha Y - beta sgn_delta(Y) inside M_hat,\n"
+            "# tau = M_hat (u + v) + N_hat: alpha [1/s], beta [rad/s^2]. vs.F rows are [F_eps, F_e, F_ed];\n"
+            "# certificate.P (states [eps(n); e(n); ed(n)]) satisfies (4.10) with alpha_certified, and\n"
+            "# certificate.robust states what beta covers: the torque-error bound over the workspace,\n"
+            "# through M_hat^-1. Check it: `densort lmi verify FILE` (fresh workspace samples).\n"
+        )
     write_gains(args.output, gains, header)
     print(f"wrote {args.output}")
     return 0
@@ -939,8 +1054,10 @@ def _cli_verify(args) -> int:
     print(f"{args.file}: {v}")
     ok = v.ok
     if c.injection == "torque":
-        print("  injection: torque (the dissertation's §7.2): the switching term reaches the error system through "
-              "M(q)^-1, which this certificate does not cover (docs/lmi.md)")
+        print(
+            "  injection: torque (the dissertation's §7.2): the switching term reaches the error system through "
+            "M(q)^-1, which this certificate does not cover (docs/lmi.md)"
+        )
     elif c.robust is not None or args.scenario is not None:
         from . import certified_vs
 
@@ -968,20 +1085,26 @@ def _cli_certify(args) -> int:
     if args.decay_rate is not None:
         _finite(args.decay_rate, "--decay-rate", nonneg=True)
         if alpha is not None:
-            raise ValueError("--decay-rate goes with no --alpha (the least alpha for it); with --alpha the "
-                             "largest decay rate is reported")
+            raise ValueError(
+                "--decay-rate goes with no --alpha (the least alpha for it); with --alpha the "
+                "largest decay rate is reported"
+            )
     certs = []
     for j in range(n):
         c = certify(F[j], kp[j], kv[j], ki[j], None if alpha is None else alpha[j], args.decay_rate, joint=j + 1)
         certs.append(c)
         v = c.verdict
         if alpha is None:
-            print(f"joint {j + 1}: F = {F[j].tolist()}: least alpha {c.alpha[0]:.6g} 1/s certifies decay rate "
-                  f"{c.decay_rate:.6g} 1/s (achieved with it: {v.decay_achieved:.6g}); VERIFIED")
+            print(
+                f"joint {j + 1}: F = {F[j].tolist()}: least alpha {c.alpha[0]:.6g} 1/s certifies decay rate "
+                f"{c.decay_rate:.6g} 1/s (achieved with it: {v.decay_achieved:.6g}); VERIFIED"
+            )
         else:
-            print(f"joint {j + 1}: F = {F[j].tolist()}, alpha = {alpha[j]:.6g}: largest decay rate certified "
-                  f"{c.decay_rate:.6g} 1/s (margin: this P achieves {v.decay_achieved:.6g} 1/s; "
-                  f"any alpha: up to {v.decay_possible:.6g}); VERIFIED")
+            print(
+                f"joint {j + 1}: F = {F[j].tolist()}, alpha = {alpha[j]:.6g}: largest decay rate certified "
+                f"{c.decay_rate:.6g} 1/s (margin: this P achieves {v.decay_achieved:.6g} 1/s; "
+                f"any alpha: up to {v.decay_possible:.6g}); VERIFIED"
+            )
         print("  P = " + np.array2string(c.P, precision=6, separator=", ").replace("\n", "\n      "))
     if args.output:
         A, B, _ = arm_error_system(kp, kv, ki)

@@ -12,6 +12,7 @@ read and at which byte the file breaks (``strict=True`` raises instead). A file
 that is not an LCM log raises ValueError saying so. A status whose njoints is
 not 1..6 is skipped with an error.
 """
+
 from __future__ import annotations
 
 import os
@@ -71,8 +72,10 @@ def read_events(path):
     finally:
         log.close()
     if pos != size:
-        raise ValueError(f"{path}: the log breaks at byte {pos} of {size} after {n} complete events "
-                         f"(truncated or corrupt; everything before it was read)")
+        raise ValueError(
+            f"{path}: the log breaks at byte {pos} of {size} after {n} complete events "
+            f"(truncated or corrupt; everything before it was read)"
+        )
 
 
 def read_log(path, strict: bool = False) -> Log:
@@ -96,8 +99,10 @@ def read_log(path, strict: bool = False) -> Log:
                 log.errors.append(f"{path}: undecodable {channel} message at log time {utime}: {e}")
                 continue
             if hasattr(msg, "njoints") and not (1 <= msg.njoints <= 6):
-                log.errors.append(f"{path}: {channel} message at log time {utime} has njoints = {msg.njoints} "
-                                  f"(expected 1..6): skipped")
+                log.errors.append(
+                    f"{path}: {channel} message at log time {utime} has njoints = {msg.njoints} "
+                    f"(expected 1..6): skipped"
+                )
                 continue
             r = rows[channel]
             r["log_utime"].append(utime)

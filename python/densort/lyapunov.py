@@ -18,6 +18,7 @@ its change per cycle compared with what the law's argument claims:
 V_i is tested between consecutive cycles where the claim holds at both; an
 increase beyond round-off (relative 1e-9 of V_i) is a violation.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -32,19 +33,23 @@ from . import lmi
 class LoopCheck:
     law: str
     t: np.ndarray
-    V: np.ndarray           # (k, n)
-    Y: np.ndarray           # (k, n), from the true state
-    claim: np.ndarray       # (k, n) bool: the law's argument says V_i decreases here
+    V: np.ndarray  # (k, n)
+    Y: np.ndarray  # (k, n), from the true state
+    claim: np.ndarray  # (k, n) bool: the law's argument says V_i decreases here
     violations: np.ndarray  # (k - 1, n) bool: claimed at k and k+1, and V_i increased
-    outside: np.ndarray     # (k, n) bool: outside the layer |Y_i| >= ystar_i (certified) or >= 9 delta
+    outside: np.ndarray  # (k, n) bool: outside the layer |Y_i| >= ystar_i (certified) or >= 9 delta
 
     def summary(self) -> Dict[str, np.ndarray]:
         c = self.claim[:-1] & self.claim[1:]
         dV = np.diff(self.V, axis=0)
         rel = np.where(self.violations, dV / np.maximum(self.V.max(axis=0), 1e-300)[None, :], 0.0)
-        return {"claimed": c.sum(axis=0), "violations": self.violations.sum(axis=0), "largest_rise": rel.max(axis=0),
-                "outside": self.outside.sum(axis=0),
-                "violations_outside": (self.violations & self.outside[:-1] & self.outside[1:]).sum(axis=0)}
+        return {
+            "claimed": c.sum(axis=0),
+            "violations": self.violations.sum(axis=0),
+            "largest_rise": rel.max(axis=0),
+            "outside": self.outside.sum(axis=0),
+            "violations_outside": (self.violations & self.outside[:-1] & self.outside[1:]).sum(axis=0),
+        }
 
 
 def true_state(log: dict, n: int) -> np.ndarray:
@@ -65,8 +70,9 @@ def thesis_lyapunov(alpha: float = 64.0, kp: float = 80.0, kv: float = 80.0, ki:
     return np.repeat(c.P[None], n, axis=0)
 
 
-def check(log: dict, P_blocks: np.ndarray, F_rows: np.ndarray, beta, delta: float, injection: str, scenario: str,
-          ystar=None) -> LoopCheck:
+def check(
+    log: dict, P_blocks: np.ndarray, F_rows: np.ndarray, beta, delta: float, injection: str, scenario: str, ystar=None
+) -> LoopCheck:
     """The check of the module docstring on a simulation log."""
     from .certified_vs import plant_and_model
 
@@ -86,7 +92,7 @@ def check(log: dict, P_blocks: np.ndarray, F_rows: np.ndarray, beta, delta: floa
         claim = beta * s >= np.abs(log["tau_error"])
         outside = np.abs(Y) >= 9.0 * delta
     dV = np.diff(V, axis=0)
-    tol = 1e-9 * np.maximum(V[:-1], V[1:]) + 1e-12 * V.max(axis=0)[None, :] + 1e-300   # round-off
+    tol = 1e-9 * np.maximum(V[:-1], V[1:]) + 1e-12 * V.max(axis=0)[None, :] + 1e-300  # round-off
     both = claim[:-1] & claim[1:]
     return LoopCheck(injection, log["t"], V, Y, claim, both & (dV > tol), outside)
 
@@ -94,13 +100,13 @@ def check(log: dict, P_blocks: np.ndarray, F_rows: np.ndarray, beta, delta: floa
 @dataclasses.dataclass
 class Reaching:
     t: np.ndarray
-    Y: np.ndarray                 # (k, n) true
+    Y: np.ndarray  # (k, n) true
     ystar: np.ndarray
-    t_reached: np.ndarray         # first time |Y_i| < ystar_i [s] (inf if never)
-    t_predicted: np.ndarray       # the certificate's bound [s]
-    check: LoopCheck              # V_i along the run
-    left_after: np.ndarray        # (n,) samples with |Y_i| >= ystar_i after reaching
-    eta_exceeded: np.ndarray      # (n,) samples where |tau - tau_hat| exceeded the file's bound
+    t_reached: np.ndarray  # first time |Y_i| < ystar_i [s] (inf if never)
+    t_predicted: np.ndarray  # the certificate's bound [s]
+    check: LoopCheck  # V_i along the run
+    left_after: np.ndarray  # (n,) samples with |Y_i| >= ystar_i after reaching
+    eta_exceeded: np.ndarray  # (n,) samples where |tau - tau_hat| exceeded the file's bound
 
 
 def reaching_run(scenario: str, gains_file: str, initial_error_deg: float = 5.0, duration: float = 1.0) -> Reaching:
@@ -137,7 +143,7 @@ def reaching_run(scenario: str, gains_file: str, initial_error_deg: float = 5.0,
         inside = np.nonzero(np.abs(chk.Y[:, j]) < ystar[j])[0]
         if inside.size:
             t_r[j] = log["t"][inside[0]]
-            left[j] = int((np.abs(chk.Y[inside[0]:, j]) >= ystar[j]).sum())
+            left[j] = int((np.abs(chk.Y[inside[0] :, j]) >= ystar[j]).sum())
     exceeded = (np.abs(log["tau_error"]) > etabar).sum(axis=0)
     return Reaching(log["t"], chk.Y, ystar, t_r, pred, chk, left, exceeded)
 
@@ -157,8 +163,13 @@ def figure(path, checks: List[LoopCheck], titles: List[str], reaching: Optional[
             a.semilogy(chk.t, np.maximum(chk.V[:, j], 1e-16), "C0", lw=0.8)
             bad = np.nonzero(chk.violations[:, j])[0]
             if bad.size:
-                a.semilogy(chk.t[bad], np.maximum(chk.V[bad, j], 1e-16), "r.", ms=2,
-                           label=f"V rose where claimed to fall: {bad.size}")
+                a.semilogy(
+                    chk.t[bad],
+                    np.maximum(chk.V[bad, j], 1e-16),
+                    "r.",
+                    ms=2,
+                    label=f"V rose where claimed to fall: {bad.size}",
+                )
                 a.legend(loc="upper right", fontsize=6)
             a.set_ylabel(f"V{j + 1}", fontsize=8)
             a.grid(alpha=0.3)
@@ -181,8 +192,13 @@ def figure(path, checks: List[LoopCheck], titles: List[str], reaching: Optional[
     plt.close(fig)
 
 
-def report(logs: Dict[str, dict], betas: Dict[str, np.ndarray], scenario: str, figure_path=None,
-           gains_file: Optional[str] = None) -> List[str]:
+def report(
+    logs: Dict[str, dict],
+    betas: Dict[str, np.ndarray],
+    scenario: str,
+    figure_path=None,
+    gains_file: Optional[str] = None,
+) -> List[str]:
     """The check on the experiments' logs (certified 2 s moves; the dissertation's law
     with delta = 0.2 and with App. E's 1e-13) and the certified reaching run, as a
     markdown table; the figure if a path is given."""
@@ -193,37 +209,64 @@ def report(logs: Dict[str, dict], betas: Dict[str, np.ndarray], scenario: str, f
     cf = lmi.read_certificate(gains_file)
     n = len(cf.kp)
     checks, titles = [], []
-    md = ["## Lyapunov check along the closed loop (docs/lmi.md)", "",
-          "V_i = x_i^T P_i x_i from the plant's true state; 'claimed' = cycle pairs where the law's argument says V_i "
-          "decreases; 'rose' = of those, V_i increased; 'outside' = cycle pairs outside the layer.", "",
-          "| run | claimed | rose (largest rise in a cycle, of the run's largest V) | outside the layer | rose outside the layer |",
-          "|---|---|---|---|---|"]
+    md = [
+        "## Lyapunov check along the closed loop (docs/lmi.md)",
+        "",
+        "V_i = x_i^T P_i x_i from the plant's true state; 'claimed' = cycle pairs where the law's argument says V_i "
+        "decreases; 'rose' = of those, V_i increased; 'outside' = cycle pairs outside the layer.",
+        "",
+        "| run | claimed | rose (largest rise in a cycle, of the run's largest V) | outside the layer | rose outside the layer |",
+        "|---|---|---|---|---|",
+    ]
     for name in ("ctpid_vs_2s", "ctpid_vs_thesis_2s", "ctpid_vs_app_e_2s"):
         if name not in logs:
             continue
         ex = EXPERIMENTS[name]
         if ex.law == "certified":
-            chk = check(logs[name], joint_blocks(cf.P, n), lmi.joint_rows(cf.F, n), cf.beta, cf.boundary_layer,
-                        "model", scenario, cf.robust["layer_ystar"])
+            chk = check(
+                logs[name],
+                joint_blocks(cf.P, n),
+                lmi.joint_rows(cf.F, n),
+                cf.beta,
+                cf.boundary_layer,
+                "model",
+                scenario,
+                cf.robust["layer_ystar"],
+            )
         else:
-            chk = check(logs[name], thesis_lyapunov(n=n), np.tile([1.73, 2.05, 0.90], (n, 1)), betas[name],
-                        ex.boundary_layer or BOUNDARY_LAYER, "torque", scenario)
+            chk = check(
+                logs[name],
+                thesis_lyapunov(n=n),
+                np.tile([1.73, 2.05, 0.90], (n, 1)),
+                betas[name],
+                ex.boundary_layer or BOUNDARY_LAYER,
+                "torque",
+                scenario,
+            )
         sm = chk.summary()
-        md.append(f"| {name} | {int(sm['claimed'].sum())} | {int(sm['violations'].sum())} "
-                  f"({sm['largest_rise'].max():.2g}) | "
-                  f"{int(sm['outside'].sum())} | {int(sm['violations_outside'].sum())} |")
+        md.append(
+            f"| {name} | {int(sm['claimed'].sum())} | {int(sm['violations'].sum())} "
+            f"({sm['largest_rise'].max():.2g}) | "
+            f"{int(sm['outside'].sum())} | {int(sm['violations_outside'].sum())} |"
+        )
         checks.append(chk)
         titles.append(f"{name}: V_i, 2 s moves")
     rr = reaching_run(scenario, gains_file)
     sm = rr.check.summary()
-    md.append(f"| certified law, 5° initial error, 1 s | {int(sm['claimed'].sum())} | {int(sm['violations'].sum())} "
-              f"({sm['largest_rise'].max():.2g}) | "
-              f"{int(sm['outside'].sum())} | {int(sm['violations_outside'].sum())} |")
-    md += ["", "Certified law, 5° initial error on every joint: the sliding variable enters the layer "
-               f"|Y| < {rr.ystar[0]:.3g} after {np.round(rr.t_reached * 1e3, 1).tolist()} ms "
-               f"(the certificate's bound: {np.round(rr.t_predicted, 3).tolist()} s) and does not leave it "
-               f"({int(rr.left_after.sum())} samples outside afterwards); |tau - tau_hat| exceeded the file's bound "
-               f"on {rr.eta_exceeded.tolist()} cycles of the transient.", ""]
+    md.append(
+        f"| certified law, 5° initial error, 1 s | {int(sm['claimed'].sum())} | {int(sm['violations'].sum())} "
+        f"({sm['largest_rise'].max():.2g}) | "
+        f"{int(sm['outside'].sum())} | {int(sm['violations_outside'].sum())} |"
+    )
+    md += [
+        "",
+        "Certified law, 5° initial error on every joint: the sliding variable enters the layer "
+        f"|Y| < {rr.ystar[0]:.3g} after {np.round(rr.t_reached * 1e3, 1).tolist()} ms "
+        f"(the certificate's bound: {np.round(rr.t_predicted, 3).tolist()} s) and does not leave it "
+        f"({int(rr.left_after.sum())} samples outside afterwards); |tau - tau_hat| exceeded the file's bound "
+        f"on {rr.eta_exceeded.tolist()} cycles of the transient.",
+        "",
+    ]
     if figure_path is not None:
         figure(figure_path, checks, titles, rr)
         md.append(f"![lyapunov]({figure_path.name})\n")

@@ -54,6 +54,7 @@ rad/s, rad/s, rad/s^2, N m]; segment (N,) int (excitation run id); split (N,) in
 1 validation, 2 test); meta — JSON text (format "densort-nn-data", version 1,
 scenario, dt, stride, seed, runs).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -73,7 +74,7 @@ FILE_VERSION = 2  # weight files; 2: the rigid_body head's M is d_i d_j S_ij (1 
 
 
 # ---------------------------------------------------------------- excitation
-VEL_FRACTION = 0.8   # every excitation's reference keeps |qd| <= 0.8 qd_max (and 10 deg from each position limit)
+VEL_FRACTION = 0.8  # every excitation's reference keeps |qd| <= 0.8 qd_max (and 10 deg from each position limit)
 TRAIN_KINDS = ("sweep", "random", "multisine")
 # Excitation classes no shipped net trains on (docs/nn.md): the generalisation test.
 HELD_OUT_KINDS = ("p2p_fast", "multisine_high", "fourier")
@@ -109,6 +110,7 @@ def _multisine(rng, lo, hi, seconds, band, retarget=0.1, lead=0.3):
     def q(t):
         env = 0.5 - 0.5 * np.cos(np.pi * min(1.0, max(0.0, (t - t0) / ramp)))
         return np.clip(center + env * amp * (w * np.sin(2 * np.pi * f * t + ph)).sum(0), lo, hi)
+
     sp = [(0.5, center, T0)]
     sp += [(t, q(t + lead), lead) for t in np.arange(t0, seconds - 0.5, retarget)]
     return sp
@@ -199,6 +201,7 @@ def _legacy_excitation(kind: str, rng: np.random.Generator, seconds: float):
 
         def q(t):
             return np.clip(center + amp * (w * np.sin(2 * np.pi * f * t + ph)).sum(0), lo, hi)
+
         sp = [(0.5, q(2.0), 2.0)] + [(t, q(t + 0.3), 0.3) for t in np.arange(2.5, seconds - 0.5, 0.1)]
         return sp, start, seconds
     raise ValueError(f"legacy excitation: only {', '.join(TRAIN_KINDS)}")
@@ -224,8 +227,10 @@ def _check_limits(kind: str, log: dict, robot) -> None:
     for name, bad in (("position", (q < robot.q_min) | (q > robot.q_max)), ("velocity", np.abs(qd) > robot.qd_max)):
         if bad.any():
             k, j = np.argwhere(bad)[0]
-            raise RuntimeError(f"excitation '{kind}' left joint {j + 1}'s {name} limit at t = {log['t'][k]:.3f} s "
-                               f"({bad.mean() * 100:.2f} % of the samples)")
+            raise RuntimeError(
+                f"excitation '{kind}' left joint {j + 1}'s {name} limit at t = {log['t'][k]:.3f} s "
+                f"({bad.mean() * 100:.2f} % of the samples)"
+            )
 
 
 def _block_splits(n: int, samples_per_block: float, rng: np.random.Generator) -> np.ndarray:
@@ -237,8 +242,15 @@ def _block_splits(n: int, samples_per_block: float, rng: np.random.Generator) ->
     return assign[np.searchsorted(ub, block)].astype(np.int8)
 
 
-def collect(scenario: str = "thesis", seconds_random: float = 150.0, seconds_multisine: float = 60.0,
-            seed: int = 0, stride: int = 4, runs: Optional[List[str]] = None, legacy: bool = False) -> dict:
+def collect(
+    scenario: str = "thesis",
+    seconds_random: float = 150.0,
+    seconds_multisine: float = 60.0,
+    seed: int = 0,
+    stride: int = 4,
+    runs: Optional[List[str]] = None,
+    legacy: bool = False,
+) -> dict:
     """Run the excitation on the simulated plant; returns the dataset dict. Every
     run keeps the limits (excitation()) or is refused. legacy=True reproduces the
     data the shipped nets were trained on (_legacy_excitation: it does not keep
@@ -252,8 +264,13 @@ def collect(scenario: str = "thesis", seconds_random: float = 150.0, seconds_mul
     cols = {k: [] for k in ("q", "qd", "qd_est", "qdd", "tau", "segment")}
     robot = sc.plant
     for r, kind in enumerate(runs):
-        seconds = {"random": seconds_random, "multisine": seconds_multisine, "p2p_fast": seconds_random,
-                   "multisine_high": seconds_multisine, "fourier": seconds_multisine}.get(kind, 24.0)
+        seconds = {
+            "random": seconds_random,
+            "multisine": seconds_multisine,
+            "p2p_fast": seconds_random,
+            "multisine_high": seconds_multisine,
+            "fourier": seconds_multisine,
+        }.get(kind, 24.0)
         # CT + PID: a smooth excitation (the VS term's chattering would put content above
         # what any velocity estimate resolves into the data)
         sim = _core.Simulation(sc, _core.ControllerKind.CTPID, pid, vs)
@@ -282,16 +299,28 @@ def collect(scenario: str = "thesis", seconds_random: float = 150.0, seconds_mul
         qd_c[0], qd_c[-1] = qd_c[1], qd_c[-2]
         idx = np.arange(len(log["t"]))[keep]
         idx = idx[free[idx]]
-        cols["q"].append(qm[idx]); cols["qd"].append(qd_c[idx]); cols["qd_est"].append(log["qd_est"][idx])
-        cols["qdd"].append(log["qdd"][idx]); cols["tau"].append(log["tau_applied"][idx])
+        cols["q"].append(qm[idx])
+        cols["qd"].append(qd_c[idx])
+        cols["qd_est"].append(log["qd_est"][idx])
+        cols["qdd"].append(log["qdd"][idx])
+        cols["tau"].append(log["tau_applied"][idx])
         cols["segment"].append(np.full(len(idx), r))
     data = {k: np.concatenate(v) for k, v in cols.items()}
     # splits by 2 s blocks
     n = len(data["segment"])
     data["split"] = _block_splits(n, 2.0 / (sc.dt * stride), rng)
-    data["meta"] = json.dumps({"format": "densort-nn-data", "version": DATA_VERSION, "scenario": scenario,
-                               "dt": sc.dt * stride, "stride": stride, "seed": seed, "runs": runs,
-                               **({"legacy": True} if legacy else {})})
+    data["meta"] = json.dumps(
+        {
+            "format": "densort-nn-data",
+            "version": DATA_VERSION,
+            "scenario": scenario,
+            "dt": sc.dt * stride,
+            "stride": stride,
+            "seed": seed,
+            "runs": runs,
+            **({"legacy": True} if legacy else {}),
+        }
+    )
     return data
 
 
@@ -300,7 +329,7 @@ def collect(scenario: str = "thesis", seconds_random: float = 150.0, seconds_mul
 # q_toolbox = TOOLBOX_DIRECTION * q_native (the public DH table's map, docs/model.md;
 # App. A's limits, e.g. J3 in [-160, -38]° = native [38, 160]°, confirm it).
 TOOLBOX_DIRECTION = np.array([1.0, -1.0, -1.0, 1.0, -1.0, 1.0])
-SWEEP_FROM_DEG = [-150.0, -65.0, -38.0, -160.0, 100.0, -160.0]   # §7.3.1, toolbox angles (joints 1-3, then 4-6)
+SWEEP_FROM_DEG = [-150.0, -65.0, -38.0, -160.0, 100.0, -160.0]  # §7.3.1, toolbox angles (joints 1-3, then 4-6)
 SWEEP_TO_DEG = [150.0, 100.0, -140.0, 160.0, 100.0, 160.0]
 SWEEP_SECONDS = 18.0
 
@@ -314,8 +343,9 @@ def thesis_sweep(reverse: bool = False, margin_deg: float = 2.0):
     return (b, a) if reverse else (a, b)
 
 
-def collect_sweep(scenario: str = "thesis", reverse: bool = False, seconds: float = SWEEP_SECONDS,
-                  hold: float = 5.0) -> dict:
+def collect_sweep(
+    scenario: str = "thesis", reverse: bool = False, seconds: float = SWEEP_SECONDS, hold: float = 5.0
+) -> dict:
     """The dissertation's training data (§7.3.1), on the simulated plant: every joint
     sweeps from SWEEP_FROM_DEG to SWEEP_TO_DEG (toolbox angles; joint 5 stays at 100°)
     in `seconds`, one quintic move, recorded at the 1 kHz loop rate while it moves.
@@ -343,12 +373,30 @@ def collect_sweep(scenario: str = "thesis", reverse: bool = False, seconds: floa
     free = ~(stop | np.concatenate([[False], stop[:-1]]))
     idx = np.flatnonzero((log["t"] >= hold - 1e-9) & free)[:-1]
     n = len(idx)
-    data = {"q": qm[idx], "qd": qd_c[idx], "qd_est": log["qd_est"][idx], "qdd": log["qdd"][idx],
-            "tau": log["tau_applied"][idx], "segment": np.zeros(n, int), "split": np.zeros(n, np.int8)}
-    data["meta"] = json.dumps({"format": "densort-nn-data", "version": DATA_VERSION, "scenario": scenario,
-                               "dt": sc.dt, "stride": 1, "runs": ["thesis_sweep"], "reverse": bool(reverse),
-                               "sweep_seconds": seconds, "from_deg": np.degrees(a).round(6).tolist(),
-                               "to_deg": np.degrees(b).round(6).tolist(), "controller": "ctpid_vs, gains/certified.yaml"})
+    data = {
+        "q": qm[idx],
+        "qd": qd_c[idx],
+        "qd_est": log["qd_est"][idx],
+        "qdd": log["qdd"][idx],
+        "tau": log["tau_applied"][idx],
+        "segment": np.zeros(n, int),
+        "split": np.zeros(n, np.int8),
+    }
+    data["meta"] = json.dumps(
+        {
+            "format": "densort-nn-data",
+            "version": DATA_VERSION,
+            "scenario": scenario,
+            "dt": sc.dt,
+            "stride": 1,
+            "runs": ["thesis_sweep"],
+            "reverse": bool(reverse),
+            "sweep_seconds": seconds,
+            "from_deg": np.degrees(a).round(6).tolist(),
+            "to_deg": np.degrees(b).round(6).tolist(),
+            "controller": "ctpid_vs, gains/certified.yaml",
+        }
+    )
     return data
 
 
@@ -386,8 +434,11 @@ def collect_from_log(log_paths, stride: int = 4, seed: int = 0, window: int = 31
             qd = savgol_filter(q, window, 3, deriv=1, delta=dt, axis=0)
             qdd = savgol_filter(q, window, 3, deriv=2, delta=dt, axis=0)
             keep = slice(window, b - a - window, stride)
-            cols["q"].append(q[keep]); cols["qd"].append(qd[keep]); cols["qdd"].append(qdd[keep])
-            cols["qd_est"].append(st["qd"][a:b][keep]); cols["tau"].append(st["tau_cmd"][a:b][keep])
+            cols["q"].append(q[keep])
+            cols["qd"].append(qd[keep])
+            cols["qdd"].append(qdd[keep])
+            cols["qd_est"].append(st["qd"][a:b][keep])
+            cols["tau"].append(st["tau_cmd"][a:b][keep])
             cols["segment"].append(np.full(len(q[keep]), r))
     if not cols["q"]:
         raise ValueError(f"{paths}: no usable stretch of at least {3 * window} cycles with the motors on")
@@ -395,9 +446,18 @@ def collect_from_log(log_paths, stride: int = 4, seed: int = 0, window: int = 31
     rng = np.random.default_rng(seed)
     n = len(data["segment"])
     data["split"] = _block_splits(n, 2.0 / (1e-3 * stride), rng)
-    data["meta"] = json.dumps({"format": "densort-nn-data", "version": DATA_VERSION, "source": "engine logs",
-                               "logs": [str(p) for p in paths], "dt": 1e-3 * stride, "stride": stride,
-                               "seed": seed, "savgol_window": window})
+    data["meta"] = json.dumps(
+        {
+            "format": "densort-nn-data",
+            "version": DATA_VERSION,
+            "source": "engine logs",
+            "logs": [str(p) for p in paths],
+            "dt": 1e-3 * stride,
+            "stride": stride,
+            "seed": seed,
+            "savgol_window": window,
+        }
+    )
     return data
 
 
@@ -445,6 +505,7 @@ def concat_datasets(datasets: List[dict]) -> dict:
 # ---------------------------------------------------------------- networks
 def _torch():
     import torch
+
     torch.set_default_dtype(torch.float64)
     return torch
 
@@ -454,8 +515,12 @@ def _features_default(q, qd, qdd):
 
 
 def _default_inputs():
-    return ([["sin_q", j] for j in range(6)] + [["cos_q", j] for j in range(6)] +
-            [["qd", j] for j in range(6)] + [["qdd", j] for j in range(6)])
+    return (
+        [["sin_q", j] for j in range(6)]
+        + [["cos_q", j] for j in range(6)]
+        + [["qd", j] for j in range(6)]
+        + [["qdd", j] for j in range(6)]
+    )
 
 
 def _thesis_inputs(joints):
@@ -490,20 +555,29 @@ def _make_mlp(torch, sizes, acts, seed):
             for L, a in zip(self.layers, self.acts):
                 x = _Act.apply(torch, a, L(x))
             return x
+
     return MLP()
 
 
 def _spec(inputs, in_off, in_scale, model, acts, outputs, out_scale, out_off):
-    return {"inputs": inputs, "input_offset": list(map(float, in_off)), "input_scale": list(map(float, in_scale)),
-            "layers": [{"weight": L.weight.detach().numpy().tolist(), "bias": L.bias.detach().numpy().tolist(),
-                        "activation": a} for L, a in zip(model.layers, acts)],
-            "outputs": outputs, "output_scale": list(map(float, out_scale)), "output_offset": list(map(float, out_off))}
+    return {
+        "inputs": inputs,
+        "input_offset": list(map(float, in_off)),
+        "input_scale": list(map(float, in_scale)),
+        "layers": [
+            {"weight": L.weight.detach().numpy().tolist(), "bias": L.bias.detach().numpy().tolist(), "activation": a}
+            for L, a in zip(model.layers, acts)
+        ],
+        "outputs": outputs,
+        "output_scale": list(map(float, out_scale)),
+        "output_offset": list(map(float, out_off)),
+    }
 
 
 # ---- the rigid-body head (cpp/include/densort/neural_model.hpp): the network sees q
 # only; its outputs are S(q) (packed lower-triangular; M = D S D), C(q) over the pairs
 # qd_j qd_k (j <= k) and g(q); friction is viscous + Coulomb on a fixed basis of tanh velocities.
-COULOMB_VELOCITIES = [0.005, 0.02, 0.1]   # rad/s: a generic basis, not the plant's value
+COULOMB_VELOCITIES = [0.005, 0.02, 0.1]  # rad/s: a generic basis, not the plant's value
 
 
 def _rigid_indices(n=6):
@@ -521,7 +595,7 @@ def _rigid_tau(torch, y, qd, qdd, qd_scale, mass_scale, out_scale, out_offset, v
     sym, jj, kk = _rigid_indices(n)
     M = y[:, torch.as_tensor(sym.reshape(-1))].reshape(-1, n, n) * (mass_scale[:, None] * mass_scale[None, :])
     v = qd * qd_scale
-    cg = torch.einsum("bip,bp->bi", y[:, P:P + n * P].reshape(-1, n, P), v[:, jj] * v[:, kk]) + y[:, P + n * P:]
+    cg = torch.einsum("bip,bp->bi", y[:, P : P + n * P].reshape(-1, n, P), v[:, jj] * v[:, kk]) + y[:, P + n * P :]
     fr = viscous * qd + sum(coulomb[:, c] * torch.tanh(qd / w) for c, w in enumerate(vel))
     return torch.einsum("bij,bj->bi", M, qdd) + cg * out_scale + out_offset + fr
 
@@ -531,13 +605,27 @@ def _progress(iterable, desc, total=None, quiet=False):
         return iterable
     try:
         from tqdm import tqdm
+
         return tqdm(iterable, desc=desc, total=total, leave=False)
     except ImportError:
         return iterable
 
 
-def _adam_fit(torch, params, batch_loss, val_loss, snapshot, n: int, epochs: int, lr: float, batch: int, seed: int,
-              desc: str, quiet: bool, keep_start: bool = False):
+def _adam_fit(
+    torch,
+    params,
+    batch_loss,
+    val_loss,
+    snapshot,
+    n: int,
+    epochs: int,
+    lr: float,
+    batch: int,
+    seed: int,
+    desc: str,
+    quiet: bool,
+    keep_start: bool = False,
+):
     """Mini-batch Adam with cosine learning-rate decay over `epochs`; after each
     epoch the validation loss, and the snapshot of the best epoch is returned
     (early stopping by selection). keep_start (a warm start): the starting weights
@@ -554,7 +642,7 @@ def _adam_fit(torch, params, batch_loss, val_loss, snapshot, n: int, epochs: int
     for _ in bar:
         perm = torch.randperm(n, generator=g)
         for i in range(0, n, batch):
-            idx = perm[i:i + batch]
+            idx = perm[i : i + batch]
             opt.zero_grad()
             loss = batch_loss(idx)
             loss.backward()
@@ -571,9 +659,11 @@ def _adam_fit(torch, params, batch_loss, val_loss, snapshot, n: int, epochs: int
 
 # ---- the dissertation's nets (§7.3.1), trained as MATLAB's Neural Network Toolbox 7 does
 # (joints, layer sizes, activations, learning rate of traingd)
-THESIS_NETS = (([0, 1, 2], [9, 3, 6, 3], ["tanh", "tanh", "tanh"], 0.005),
-               ([3, 4, 5], [9, 3, 12, 3], ["linear", "radbas", "satlins"], 0.001))
-THESIS_EPOCHS = {"gd": 40000, "lm": 200}   # what the shipped nets ran (docs/nn.md)
+THESIS_NETS = (
+    ([0, 1, 2], [9, 3, 6, 3], ["tanh", "tanh", "tanh"], 0.005),
+    ([3, 4, 5], [9, 3, 12, 3], ["linear", "radbas", "satlins"], 0.001),
+)
+THESIS_EPOCHS = {"gd": 40000, "lm": 200}  # what the shipped nets ran (docs/nn.md)
 
 
 def _mapminmax(X: np.ndarray):
@@ -650,7 +740,7 @@ def _train_thesis_net(torch, X, Y, sizes, acts, lr, method, epochs, seed, quiet,
             out, i = [], 0
             for sh in shapes:
                 k = int(np.prod(sh))
-                out.append(v[i:i + k].reshape(sh))
+                out.append(v[i : i + k].reshape(sh))
                 i += k
             return out
 
@@ -693,11 +783,22 @@ def _train_thesis_net(torch, X, Y, sizes, acts, lr, method, epochs, seed, quiet,
     history.append([ran, r])
     with torch.no_grad():
         pred = model(Xn).numpy() / ys + yo
-    return model, {"method": method, "learning_rate": lr if method == "gd" else None, "epochs": ran,
-                   "normalisation": "mapminmax", "initialisation": "nguyen_widrow", "samples": int(len(X)),
-                   "pooled_R_train": r, "R_train": [float(np.corrcoef(pred[:, j], Y[:, j])[0, 1]) for j in range(Y.shape[1])],
-                   "R_history": history, "seconds": time.perf_counter() - t0,
-                   "input_offset": xo, "input_scale": xs, "output_scale": 1.0 / ys, "output_offset": yo}
+    return model, {
+        "method": method,
+        "learning_rate": lr if method == "gd" else None,
+        "epochs": ran,
+        "normalisation": "mapminmax",
+        "initialisation": "nguyen_widrow",
+        "samples": int(len(X)),
+        "pooled_R_train": r,
+        "R_train": [float(np.corrcoef(pred[:, j], Y[:, j])[0, 1]) for j in range(Y.shape[1])],
+        "R_history": history,
+        "seconds": time.perf_counter() - t0,
+        "input_offset": xo,
+        "input_scale": xs,
+        "output_scale": 1.0 / ys,
+        "output_offset": yo,
+    }
 
 
 def _load_layers(torch, model, spec: dict) -> None:
@@ -708,7 +809,9 @@ def _load_layers(torch, model, spec: dict) -> None:
         for L, lay in zip(model.layers, spec["layers"]):
             W, b = torch.tensor(lay["weight"]), torch.tensor(lay["bias"])
             if W.shape != L.weight.shape or b.shape != L.bias.shape:
-                raise ValueError(f"the warm-start network's layer is {tuple(W.shape)}, expected {tuple(L.weight.shape)}")
+                raise ValueError(
+                    f"the warm-start network's layer is {tuple(W.shape)}, expected {tuple(L.weight.shape)}"
+                )
             L.weight.copy_(W)
             L.bias.copy_(b)
 
@@ -719,14 +822,26 @@ def _warm_start(init, arch: str) -> dict:
     if w.get("format") != "densort-nn" or w.get("version") != FILE_VERSION:
         raise ValueError(f"warm start: not a densort-nn version {FILE_VERSION} weight file")
     if w.get("architecture") != arch or len(w.get("networks", ())) != 1:
-        raise ValueError(f"warm start: the file's architecture is '{w.get('architecture')}', not '{arch}' "
-                         f"(a warm start keeps the architecture)")
+        raise ValueError(
+            f"warm start: the file's architecture is '{w.get('architecture')}', not '{arch}' "
+            f"(a warm start keeps the architecture)"
+        )
     return w
 
 
-def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int] = None, quiet: bool = False,
-          width: int = 64, q_joints: Optional[List[int]] = None, method: str = "gd", init=None,
-          lr: Optional[float] = None, threads: Optional[int] = None) -> dict:
+def train(
+    data: dict,
+    arch: str = "default",
+    seed: int = 0,
+    epochs: Optional[int] = None,
+    quiet: bool = False,
+    width: int = 64,
+    q_joints: Optional[List[int]] = None,
+    method: str = "gd",
+    init=None,
+    lr: Optional[float] = None,
+    threads: Optional[int] = None,
+) -> dict:
     """Train; returns the weight-file dict (see export). Deterministic for a seed.
     init (default and rigid): a weight file (its dict or path) to start from, a warm
     start: its architecture, width, inputs and its normalisation of inputs and outputs
@@ -760,37 +875,67 @@ def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int
     if arch == "thesis":
         for joints, sizes, acts, lr in THESIS_NETS:
             X = np.concatenate([q[:, joints], qd[:, joints], qdd[:, joints]], axis=1)
-            model, info = _train_thesis_net(torch, X[tr], tau[tr][:, joints], sizes, acts, lr, method,
-                                            epochs, seed + joints[0], quiet, f"thesis net joints {joints[0] + 1}-{joints[-1] + 1}")
-            spec = _spec(_thesis_inputs(joints), info.pop("input_offset"), info.pop("input_scale"), model, acts, joints,
-                         info.pop("output_scale"), info.pop("output_offset"))
+            model, info = _train_thesis_net(
+                torch,
+                X[tr],
+                tau[tr][:, joints],
+                sizes,
+                acts,
+                lr,
+                method,
+                epochs,
+                seed + joints[0],
+                quiet,
+                f"thesis net joints {joints[0] + 1}-{joints[-1] + 1}",
+            )
+            spec = _spec(
+                _thesis_inputs(joints),
+                info.pop("input_offset"),
+                info.pop("input_scale"),
+                model,
+                acts,
+                joints,
+                info.pop("output_scale"),
+                info.pop("output_offset"),
+            )
             spec["training"] = info
             networks.append(spec)
     elif arch == "default":
         X = _features_default(q, qd, qdd)
-        if warm is not None:   # the file's normalisation: out = (y - ... ) as it was trained
+        if warm is not None:  # the file's normalisation: out = (y - ... ) as it was trained
             xm, xsd = np.asarray(warm["input_offset"]), 1.0 / np.asarray(warm["input_scale"])
             ym, ysd = np.asarray(warm["output_offset"]), np.asarray(warm["output_scale"])
         else:
             xm, xsd = X[tr].mean(0), X[tr].std(0) + 1e-9
             ym, ysd = tau[tr].mean(0), tau[tr].std(0) + 1e-9
-        Xt = torch.tensor((X[tr] - xm) / xsd); Yt = torch.tensor((tau[tr] - ym) / ysd)
-        Xv = torch.tensor((X[va] - xm) / xsd); Yv = torch.tensor((tau[va] - ym) / ysd)
+        Xt = torch.tensor((X[tr] - xm) / xsd)
+        Yt = torch.tensor((tau[tr] - ym) / ysd)
+        Xv = torch.tensor((X[va] - xm) / xsd)
+        Yv = torch.tensor((tau[va] - ym) / ysd)
         acts = ["tanh", "tanh", "linear"]
         model = _make_mlp(torch, [24, 64, 64, 6], acts, seed)
         if warm is not None:
             _load_layers(torch, model, warm)
-        best_state = _adam_fit(torch, list(model.parameters()),
-                               lambda idx: torch.mean((model(Xt[idx]) - Yt[idx]) ** 2),
-                               lambda: torch.mean((model(Xv) - Yv) ** 2),
-                               lambda: {k: t.clone() for k, t in model.state_dict().items()},
-                               len(Xt), epochs or 200, lr or 3e-3 * scale_lr, 512, seed, "default net", quiet,
-                               keep_start=warm is not None)
+        best_state = _adam_fit(
+            torch,
+            list(model.parameters()),
+            lambda idx: torch.mean((model(Xt[idx]) - Yt[idx]) ** 2),
+            lambda: torch.mean((model(Xv) - Yv) ** 2),
+            lambda: {k: t.clone() for k, t in model.state_dict().items()},
+            len(Xt),
+            epochs or 200,
+            lr or 3e-3 * scale_lr,
+            512,
+            seed,
+            "default net",
+            quiet,
+            keep_start=warm is not None,
+        )
         model.load_state_dict(best_state)
         networks.append(_spec(_default_inputs(), xm, 1.0 / xsd, model, acts, list(range(6)), ysd, ym))
     elif arch == "rigid":
         # q -> [M, C, g] coefficients, qd and qdd entering by the inverse-dynamics structure
-        if warm is not None:   # the file's joints, width and normalisation: the weights mean what they meant
+        if warm is not None:  # the file's joints, width and normalisation: the weights mean what they meant
             qj = [int(j) for name, j in warm["inputs"] if name == "sin_q"]
             width = len(warm["layers"][0]["bias"])
         else:
@@ -832,27 +977,61 @@ def train(data: dict, arch: str = "default", seed: int = 0, epochs: Optional[int
             return _rigid_tau(torch, body(X), D, A, *sc, viscous, coulomb, COULOMB_VELOCITIES)
 
         best_state = _adam_fit(
-            torch, list(body.parameters()) + [viscous, coulomb],
+            torch,
+            list(body.parameters()) + [viscous, coulomb],
             lambda idx: torch.mean(((predict(Xt[idx], Dt[idx], At[idx]) - Yt[idx]) / ysd_t) ** 2),
             lambda: torch.mean(((predict(Xv, Dv, Av) - Yv) / ysd_t) ** 2),
-            lambda: ({k: t.clone() for k, t in body.state_dict().items()}, viscous.detach().clone(), coulomb.detach().clone()),
-            len(Xt), epochs or 60, lr or 2e-3 * scale_lr, 256, seed, "rigid-body-head net", quiet,
-            keep_start=warm is not None)
+            lambda: (
+                {k: t.clone() for k, t in body.state_dict().items()},
+                viscous.detach().clone(),
+                coulomb.detach().clone(),
+            ),
+            len(Xt),
+            epochs or 60,
+            lr or 2e-3 * scale_lr,
+            256,
+            seed,
+            "rigid-body-head net",
+            quiet,
+            keep_start=warm is not None,
+        )
         body.load_state_dict(best_state[0])
-        spec = _spec([["sin_q", j] for j in qj] + [["cos_q", j] for j in qj], xm, 1.0 / xsd, body, acts,
-                     list(range(6)), ysd, ym)
-        spec["head"] = {"type": "rigid_body", "qd_scale": vsc.tolist(), "mass_scale": dsc.tolist(),
-                        "viscous": best_state[1].numpy().tolist(), "coulomb": best_state[2].numpy().tolist(),
-                        "coulomb_velocity": COULOMB_VELOCITIES}
+        spec = _spec(
+            [["sin_q", j] for j in qj] + [["cos_q", j] for j in qj], xm, 1.0 / xsd, body, acts, list(range(6)), ysd, ym
+        )
+        spec["head"] = {
+            "type": "rigid_body",
+            "qd_scale": vsc.tolist(),
+            "mass_scale": dsc.tolist(),
+            "viscous": best_state[1].numpy().tolist(),
+            "coulomb": best_state[2].numpy().tolist(),
+            "coulomb_velocity": COULOMB_VELOCITIES,
+        }
         networks.append(spec)
     else:
         raise ValueError(f"unknown architecture '{arch}' (default, thesis, rigid)")
-    return {"format": "densort-nn", "version": FILE_VERSION, "dof": 6, "architecture": arch, "seed": seed,
-            "training_seconds": time.perf_counter() - t0, **({"method": method} if arch == "thesis" else {}),
-            **({"warm_start": {"from": str(init) if isinstance(init, (str, Path)) else "a weight-file dict",
-                               "seed": start.get("seed"), "dataset": start.get("dataset")}} if start else {}),
-            "dataset": data["meta"] if isinstance(data["meta"], dict) else json.loads(str(data["meta"])),
-            "networks": networks}
+    return {
+        "format": "densort-nn",
+        "version": FILE_VERSION,
+        "dof": 6,
+        "architecture": arch,
+        "seed": seed,
+        "training_seconds": time.perf_counter() - t0,
+        **({"method": method} if arch == "thesis" else {}),
+        **(
+            {
+                "warm_start": {
+                    "from": str(init) if isinstance(init, (str, Path)) else "a weight-file dict",
+                    "seed": start.get("seed"),
+                    "dataset": start.get("dataset"),
+                }
+            }
+            if start
+            else {}
+        ),
+        "dataset": data["meta"] if isinstance(data["meta"], dict) else json.loads(str(data["meta"])),
+        "networks": networks,
+    }
 
 
 def export(weights: dict, path) -> None:
@@ -874,8 +1053,19 @@ def torch_reference(weights: dict, q, qd, qdd) -> np.ndarray:
         if "head" in net:
             H = net["head"]
             T = lambda a: torch.tensor(np.asarray(a, float))  # noqa: E731
-            y = _rigid_tau(torch, x, T(qd), T(qdd), T(H["qd_scale"]), T(H["mass_scale"]), T(net["output_scale"]),
-                           T(net["output_offset"]), T(H["viscous"]), T(H["coulomb"]), H["coulomb_velocity"]).numpy()
+            y = _rigid_tau(
+                torch,
+                x,
+                T(qd),
+                T(qdd),
+                T(H["qd_scale"]),
+                T(H["mass_scale"]),
+                T(net["output_scale"]),
+                T(net["output_offset"]),
+                T(H["viscous"]),
+                T(H["coulomb"]),
+                H["coulomb_velocity"],
+            ).numpy()
         else:
             y = x.numpy() * np.array(net["output_scale"]) + np.array(net["output_offset"])
         out[:, net["outputs"]] = y
@@ -894,8 +1084,10 @@ def evaluate(weights_path, data: dict, split: Optional[int] = 2, qd_key: str = "
     rms = np.sqrt(np.mean((pred - y) ** 2, axis=0))
     # R pooled over each network's outputs, as the dissertation reports it (§7.3.1)
     nets = json.loads(Path(weights_path).read_text())["networks"]
-    pooled = [{"joints": [j + 1 for j in net["outputs"]], "R_pooled": pooled_r(pred[:, net["outputs"]], y[:, net["outputs"]])}
-              for net in nets]
+    pooled = [
+        {"joints": [j + 1 for j in net["outputs"]], "R_pooled": pooled_r(pred[:, net["outputs"]], y[:, net["outputs"]])}
+        for net in nets
+    ]
     return {"R": R, "rms": rms, "samples": int(m.sum()), "pooled": pooled}
 
 
@@ -909,27 +1101,48 @@ def add_cli(sub) -> None:
     c.add_argument("--scenario", default="thesis")
     c.add_argument("--seconds", type=float, default=150.0, help="length of the random-moves run [s]")
     c.add_argument("--seed", type=int, default=0)
-    c.add_argument("--sweep", action="store_true",
-                   help="the dissertation's data instead (§7.3.1): its ~18 s joint sweep alone, at 1 kHz")
+    c.add_argument(
+        "--sweep",
+        action="store_true",
+        help="the dissertation's data instead (§7.3.1): its ~18 s joint sweep alone, at 1 kHz",
+    )
     c.add_argument("--reverse", action="store_true", help="with --sweep: the sweep backwards (held-out data)")
     c.set_defaults(func=_cli_collect)
     t = s2.add_parser("train", help="train a network on datasets -> weight file (.json)")
     t.add_argument("dataset", nargs="+", help="one or more .npz datasets (concatenated, each with its own splits)")
     t.add_argument("-o", "--output", required=True)
-    t.add_argument("--arch", default=None, choices=["default", "thesis", "rigid"],
-                   help="default: 'default', or the --init file's")
-    t.add_argument("--init", default=None, metavar="WEIGHTS",
-                   help="warm start: fine-tune this weight file (default or rigid) on the data; keeps its "
-                        "architecture, width and normalisation, and is never worse on the validation split")
-    t.add_argument("--lr", type=float, default=None, help="Adam's initial learning rate (default per architecture; "
-                                                           "a tenth of it with --init)")
+    t.add_argument(
+        "--arch", default=None, choices=["default", "thesis", "rigid"], help="default: 'default', or the --init file's"
+    )
+    t.add_argument(
+        "--init",
+        default=None,
+        metavar="WEIGHTS",
+        help="warm start: fine-tune this weight file (default or rigid) on the data; keeps its "
+        "architecture, width and normalisation, and is never worse on the validation split",
+    )
+    t.add_argument(
+        "--lr",
+        type=float,
+        default=None,
+        help="Adam's initial learning rate (default per architecture; a tenth of it with --init)",
+    )
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--epochs", type=int, default=None)
     t.add_argument("--width", type=int, default=64, help="rigid: hidden units per layer")
-    t.add_argument("--q-joints", type=lambda v: [int(x) - 1 for x in v.split(",")], default=None, metavar="J,J,...",
-                   help="rigid: joints (1-based) whose angle the net sees; default 2,3,4,5,6 (joint 1 is vertical)")
-    t.add_argument("--method", default="gd", choices=["gd", "lm"],
-                   help="thesis: gradient descent at the dissertation's learning rates (gd) or Levenberg-Marquardt (lm)")
+    t.add_argument(
+        "--q-joints",
+        type=lambda v: [int(x) - 1 for x in v.split(",")],
+        default=None,
+        metavar="J,J,...",
+        help="rigid: joints (1-based) whose angle the net sees; default 2,3,4,5,6 (joint 1 is vertical)",
+    )
+    t.add_argument(
+        "--method",
+        default="gd",
+        choices=["gd", "lm"],
+        help="thesis: gradient descent at the dissertation's learning rates (gd) or Levenberg-Marquardt (lm)",
+    )
     t.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: 1 for thesis, 2 otherwise)")
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=_cli_train)
@@ -950,8 +1163,10 @@ def _cli_collect(args) -> int:
     else:
         data = collect(args.scenario, seconds_random=args.seconds, seed=args.seed)
     save_dataset(args.output, data)
-    print(f"wrote {args.output}: {len(data['split'])} samples "
-          f"(train {int((data['split'] == 0).sum())}, val {int((data['split'] == 1).sum())}, test {int((data['split'] == 2).sum())})")
+    print(
+        f"wrote {args.output}: {len(data['split'])} samples "
+        f"(train {int((data['split'] == 0).sum())}, val {int((data['split'] == 1).sum())}, test {int((data['split'] == 2).sum())})"
+    )
     return 0
 
 
@@ -959,20 +1174,39 @@ def _cli_train(args) -> int:
     data = concat_datasets([load_dataset(p) for p in args.dataset])
     if args.arch is None:
         args.arch = json.loads(Path(args.init).read_text()).get("architecture", "default") if args.init else "default"
-    w = train(data, args.arch, args.seed, args.epochs, args.quiet, width=args.width, q_joints=args.q_joints,
-              method=args.method, init=args.init, lr=args.lr, threads=args.threads)
+    w = train(
+        data,
+        args.arch,
+        args.seed,
+        args.epochs,
+        args.quiet,
+        width=args.width,
+        q_joints=args.q_joints,
+        method=args.method,
+        init=args.init,
+        lr=args.lr,
+        threads=args.threads,
+    )
     export(w, args.output)
-    print(f"trained '{args.arch}'" + (f" ({args.method})" if args.arch == "thesis" else "") +
-          (f", from {args.init}," if args.init else "") + f" in {w['training_seconds']:.1f} s; wrote {args.output}")
+    print(
+        f"trained '{args.arch}'"
+        + (f" ({args.method})" if args.arch == "thesis" else "")
+        + (f", from {args.init}," if args.init else "")
+        + f" in {w['training_seconds']:.1f} s; wrote {args.output}"
+    )
     if args.arch == "thesis":
         for net in w["networks"]:
             t = net["training"]
-            print(f"  net for joints {[j + 1 for j in net['outputs']]}: pooled R on its training data "
-                  f"{t['pooled_R_train']:.5f} after {t['epochs']} epochs")
+            print(
+                f"  net for joints {[j + 1 for j in net['outputs']]}: pooled R on its training data "
+                f"{t['pooled_R_train']:.5f} after {t['epochs']} epochs"
+            )
     # the held-out (test) split; a dataset without one (the sweep) is evaluated whole: the training data
     held = bool((data["split"] == 2).any())
-    _print_eval(evaluate(args.output, data, 2 if held else None),
-                "held-out samples" if held else "samples, all of them training data (the dataset has no test split)")
+    _print_eval(
+        evaluate(args.output, data, 2 if held else None),
+        "held-out samples" if held else "samples, all of them training data (the dataset has no test split)",
+    )
     return 0
 
 
@@ -982,11 +1216,15 @@ def _print_eval(r, what: str = "held-out samples") -> None:
     for j in range(6):
         print(f"  {j + 1}     {r['R'][j]:.5f}   {r['rms'][j]:.4f}")
     if len(r["pooled"]) > 1:
-        print("  pooled over each network's outputs: " +
-              ", ".join(f"joints {p['joints']} R = {p['R_pooled']:.5f}" for p in r["pooled"]))
+        print(
+            "  pooled over each network's outputs: "
+            + ", ".join(f"joints {p['joints']} R = {p['R_pooled']:.5f}" for p in r["pooled"])
+        )
 
 
 def _cli_eval(args) -> int:
-    _print_eval(evaluate(args.weights, load_dataset(args.dataset), None if args.all else 2),
-                "samples (every split)" if args.all else "held-out samples")
+    _print_eval(
+        evaluate(args.weights, load_dataset(args.dataset), None if args.all else 2),
+        "samples (every split)" if args.all else "held-out samples",
+    )
     return 0

@@ -1,4 +1,5 @@
 """Figures from engine logs: target and error per joint, torques, timing. Needs matplotlib."""
+
 from __future__ import annotations
 
 import sys
@@ -59,14 +60,18 @@ def plot_status(st: dict, out_dir, title: str = "densort-engine") -> list:
     ax[0, 0].legend(loc="upper left", fontsize=7)
     ax[0, 0].set_title("reference and joint angle")
     ax[0, 1].set_title("tracking error e = q − q_ref")
-    ax[-1, 0].set_xlabel("t [s]"); ax[-1, 1].set_xlabel("t [s]")
+    ax[-1, 0].set_xlabel("t [s]")
+    ax[-1, 1].set_xlabel("t [s]")
     fig.suptitle(title, fontsize=10)
     paths.append(_save(fig, out / "tracking.png", 90))
 
     fig, ax = plt.subplots(figsize=(10, 4))
     for j in range(n):
         ax.plot(t, st["tau_cmd"][:, j], lw=1, label=f"J{j + 1}")
-    ax.set_xlabel("t [s]"); ax.set_ylabel("commanded torque [N m]"); ax.grid(alpha=0.3); ax.legend(fontsize=7, ncol=6)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("commanded torque [N m]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=6)
     ax.set_title(title + ": torques")
     paths.append(_save(fig, out / "torques.png", 90))
 
@@ -76,7 +81,8 @@ def plot_status(st: dict, out_dir, title: str = "densort-engine") -> list:
     fig, ax = plt.subplots(figsize=(8, 4))
     period = np.diff(st["utime"]) * 1e-3
     ax.hist(period, bins=np.linspace(0, max(3.0, np.percentile(period, 99.9) if len(period) else 3.0), 120), log=True)
-    ax.set_xlabel("cycle period from status utime [ms]"); ax.set_ylabel("cycles")
+    ax.set_xlabel("cycle period from status utime [ms]")
+    ax.set_ylabel("cycles")
     ax.set_title(f"{title}: {len(st['utime'])} status messages, cycle gaps {int((np.diff(st['cycle']) != 1).sum())}")
     paths.append(_save(fig, out / "timing.png", 90))
     return paths
@@ -107,7 +113,8 @@ def _plot_currents(plt, st, t, n, out, title):
     ax[0, 1].legend(loc="upper left", fontsize=7)
     ax[0, 0].set_title("motor current: commanded and measured")
     ax[0, 1].set_title("joint torque from the measured current")
-    ax[-1, 0].set_xlabel("t [s]"); ax[-1, 1].set_xlabel("t [s]")
+    ax[-1, 0].set_xlabel("t [s]")
+    ax[-1, 1].set_xlabel("t [s]")
     fig.suptitle(title + ": the drive's read side", fontsize=10)
     return _save(fig, out / "currents.png", 90)
 
@@ -119,8 +126,9 @@ def plot_log(path, out_dir) -> list:
     for e in log.errors:  # say what was read and where the file broke; plot what is there
         print(f"densort plot: warning: {e}", file=sys.stderr)
     if "DENSORT_STATUS" not in log:
-        raise ValueError(f"{path}: no DENSORT_STATUS messages in the log "
-                         f"(channels seen: {', '.join(sorted(log.skipped)) or 'none'})")
+        raise ValueError(
+            f"{path}: no DENSORT_STATUS messages in the log (channels seen: {', '.join(sorted(log.skipped)) or 'none'})"
+        )
     st = log["DENSORT_STATUS"]
     print(f"densort plot: {len(st['cycle'])} status messages read from {path}", file=sys.stderr)
     return plot_status(st, out_dir, title=Path(path).name)
@@ -160,11 +168,17 @@ def plot_arm(poses, path, robot=None, degrees: bool = False, title: str = "the V
             a.plot(flange[i], flange[j], "x", color="k", ms=10, mew=2)
         ax[2].bar(np.arange(1, 7) + (k - (n - 1) / 2) * width, dyn.gravity(q), width, color=c, label=label)
     for a, (xl, yl, name) in zip(ax[:2], (("x [m]", "z [m]", "side (x-z)"), ("x [m]", "y [m]", "above (x-y)"))):
-        a.set_xlabel(xl); a.set_ylabel(yl); a.set_aspect("equal", adjustable="datalim"); a.grid(alpha=0.3)
+        a.set_xlabel(xl)
+        a.set_ylabel(yl)
+        a.set_aspect("equal", adjustable="datalim")
+        a.grid(alpha=0.3)
         a.set_title(f"{name}; x: flange by the C++ model", fontsize=9)
     ax[2].axhline(0, color="k", lw=0.5)
-    ax[2].set_xlabel("joint"); ax[2].set_ylabel("gravity torque g(q) [N m]"); ax[2].grid(alpha=0.3, axis="y")
-    ax[2].set_title("gravity torque (C++ RNE)", fontsize=9); ax[2].legend(fontsize=8)
+    ax[2].set_xlabel("joint")
+    ax[2].set_ylabel("gravity torque g(q) [N m]")
+    ax[2].grid(alpha=0.3, axis="y")
+    ax[2].set_title("gravity torque (C++ RNE)", fontsize=9)
+    ax[2].legend(fontsize=8)
     worst = max(agree.values()) if agree else 0.0
     fig.suptitle(f"{title}: URDF chain and C++ forward kinematics agree within {worst * 1e6:.2f} um", fontsize=10)
     _save(fig, path, 80)
@@ -184,22 +198,30 @@ def plot_link(st: dict, path, round_trips_s=None, title: str = "engine -> client
     delay_us = (recv - np.asarray(st["utime"], np.int64)).astype(float)
     t = (recv - recv[0]) * 1e-6
     span = int(cyc[-1] - cyc[0]) + 1
-    got = {"received": int(len(cyc)), "cycles": span, "missed": int(span - len(np.unique(cyc))),
-           "delay_median_us": float(np.median(delay_us)), "delay_p99_us": float(np.percentile(delay_us, 99))}
+    got = {
+        "received": int(len(cyc)),
+        "cycles": span,
+        "missed": int(span - len(np.unique(cyc))),
+        "delay_median_us": float(np.median(delay_us)),
+        "delay_p99_us": float(np.percentile(delay_us, 99)),
+    }
     panels = 3 if round_trips_s is not None and len(round_trips_s) else 2
     plt = _plt()
     fig, ax = plt.subplots(1, panels, figsize=(4.0 * panels, 3.6))
     ax[0].plot(t, cyc - cyc[0], "C0", lw=1)
-    ax[0].set_xlabel("arrival at the client [s]"); ax[0].set_ylabel("engine cycle - first")
+    ax[0].set_xlabel("arrival at the client [s]")
+    ax[0].set_ylabel("engine cycle - first")
     ax[0].set_title(f"{got['received']} of {span} cycles received", fontsize=9)
     ax[1].hist(np.clip(delay_us, 0, None), bins=60, log=True, color="C2")
-    ax[1].set_xlabel("engine time stamp -> arrival [us]"); ax[1].set_ylabel("messages")
+    ax[1].set_xlabel("engine time stamp -> arrival [us]")
+    ax[1].set_ylabel("messages")
     ax[1].set_title(f"delay: median {got['delay_median_us']:.0f} us, p99 {got['delay_p99_us']:.0f} us", fontsize=9)
     if panels == 3:
         rt = np.asarray(round_trips_s, float) * 1e6
         got["round_trip_median_us"] = float(np.median(rt))
         ax[2].hist(rt, bins=40, color="C1")
-        ax[2].set_xlabel("request -> reply [us]"); ax[2].set_ylabel("requests")
+        ax[2].set_xlabel("request -> reply [us]")
+        ax[2].set_ylabel("requests")
         ax[2].set_title(f"{len(rt)} round trips, median {got['round_trip_median_us']:.0f} us", fontsize=9)
     for a in ax:
         a.grid(alpha=0.3)

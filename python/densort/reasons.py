@@ -6,6 +6,7 @@ reads them from the bound library, so the two cannot disagree. ``State`` and
 (``State.FAULT == 4``, ``Reason(27).name == "FOLLOWING_ERROR"``); the dicts
 below are the same codes by name, as the client and the CLI use them.
 """
+
 from . import _core
 
 State = _core.SupervisorState

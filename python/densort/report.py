@@ -1,4 +1,5 @@
 """A small text report of the robot models (the foundation's demo)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -15,12 +16,16 @@ def model_report() -> str:
     p2 = densort.Dynamics(densort.planar2())
     tau = p2.inverse_dynamics([np.pi / 2, 0], [1, 2], [3, 4])
     out.append("Worked example (dissertation §2.3, planar 2-joint arm)")
-    out.append(f"  rne(q=[pi/2,0], qd=[1,2], qdd=[3,4]) = {_fmt(tau, 6)} N m"
-               "   (dissertation: [0.779, 0.1974]; exact 0.777865, 0.197365)")
+    out.append(
+        f"  rne(q=[pi/2,0], qd=[1,2], qdd=[3,4]) = {_fmt(tau, 6)} N m"
+        "   (dissertation: [0.779, 0.1974]; exact 0.777865, 0.197365)"
+    )
     for q2 in (0.0, np.pi / 2):
         M = p2.mass_matrix([0, q2])
-        out.append(f"  M(q2={q2:4.2f}) = [[{M[0,0]:.6f}, {M[0,1]:.6f}], [{M[1,0]:.6f}, {M[1,1]:.6f}]]"
-                   f"   eq. 2.14: M11 = {0.134695 + 0.063*np.cos(q2):.6f}, M12 = {0.014695 + 0.0315*np.cos(q2):.6f}")
+        out.append(
+            f"  M(q2={q2:4.2f}) = [[{M[0, 0]:.6f}, {M[0, 1]:.6f}], [{M[1, 0]:.6f}, {M[1, 1]:.6f}]]"
+            f"   eq. 2.14: M11 = {0.134695 + 0.063 * np.cos(q2):.6f}, M12 = {0.014695 + 0.0315 * np.cos(q2):.6f}"
+        )
     m = densort.vp6242()
     robot = densort.Dynamics(m)
     out.append("")

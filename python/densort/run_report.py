@@ -8,6 +8,7 @@ The log carries no config file: the engine config is shown when given
 (``--config``); what the log does tell (instance, authentication, drive,
 controllers, real-time scheduling, clock) is always shown.
 """
+
 from __future__ import annotations
 
 import base64
@@ -45,8 +46,7 @@ def run_metrics(st: dict) -> List[dict]:
     from .experiments import metrics
 
     t = (st["utime"] - st["utime"][0]) * 1e-6
-    return metrics({"t": t, "q": st["q"], "q_ref": st["q_ref"], "tau_cmd": st["tau_cmd"],
-                    "windows": move_windows(st)})
+    return metrics({"t": t, "q": st["q"], "q_ref": st["q_ref"], "tau_cmd": st["tau_cmd"], "windows": move_windows(st)})
 
 
 def supervisor_events(st: dict) -> List[dict]:
@@ -95,11 +95,11 @@ def _num(x: float, p: int) -> str:
 def _versions() -> List[tuple]:
     import densort
 
-    rows = [("densort", densort.__version__), ("python", platform.python_version()),
-            ("platform", platform.platform())]
+    rows = [("densort", densort.__version__), ("python", platform.python_version()), ("platform", platform.platform())]
     for mod in ("numpy", "matplotlib", "lcm"):
         try:
             from importlib.metadata import version
+
             rows.append((mod, version(mod)))
         except Exception:
             rows.append((mod, "not installed"))
@@ -115,8 +115,10 @@ def write_html(log_path, out_path, config: Optional[str] = None, title: Optional
     log_path, out_path = Path(log_path), Path(out_path)
     log = read_log(log_path)
     if "DENSORT_STATUS" not in log:
-        raise ValueError(f"{log_path}: no DENSORT_STATUS messages in the log "
-                         f"(channels seen: {', '.join(sorted(log.skipped)) or 'none'})")
+        raise ValueError(
+            f"{log_path}: no DENSORT_STATUS messages in the log "
+            f"(channels seen: {', '.join(sorted(log.skipped)) or 'none'})"
+        )
     st = log["DENSORT_STATUS"]
     title = title or log_path.name
     with tempfile.TemporaryDirectory(prefix="densort-report-") as tmp:
@@ -124,37 +126,85 @@ def write_html(log_path, out_path, config: Optional[str] = None, title: Optional
     cyc = st["cycle"]
     missing = int(np.clip(np.diff(cyc) - 1, 0, None).sum())
     dur = (st["utime"][-1] - st["utime"][0]) * 1e-6
-    run_rows = [("log", str(log_path)), ("status messages", len(cyc)),
-                ("cycles", f"{int(cyc[0])} … {int(cyc[-1])} ({missing} missing in the log)"),
-                ("duration", f"{dur:.3f} s"),
-                ("engine instance(s)", ", ".join(str(int(i)) for i in np.unique(st["instance"]))),
-                ("authenticated", "yes" if np.all(st["authenticated"]) else "NO (--insecure)"),
-                ("drive", ", ".join(DRIVES.get(int(d), str(d)) for d in np.unique(st["drive"]))),
-                ("controllers", ", ".join(CONTROLLER_NAMES.get(int(c), str(c)) for c in np.unique(st["controller"]))),
-                ("final state", STATES.get(int(st["state"][-1]), str(st["state"][-1])))]
+    run_rows = [
+        ("log", str(log_path)),
+        ("status messages", len(cyc)),
+        ("cycles", f"{int(cyc[0])} … {int(cyc[-1])} ({missing} missing in the log)"),
+        ("duration", f"{dur:.3f} s"),
+        ("engine instance(s)", ", ".join(str(int(i)) for i in np.unique(st["instance"]))),
+        ("authenticated", "yes" if np.all(st["authenticated"]) else "NO (--insecure)"),
+        ("drive", ", ".join(DRIVES.get(int(d), str(d)) for d in np.unique(st["drive"]))),
+        ("controllers", ", ".join(CONTROLLER_NAMES.get(int(c), str(c)) for c in np.unique(st["controller"]))),
+        ("final state", STATES.get(int(st["state"][-1]), str(st["state"][-1]))),
+    ]
     tm = log.get("DENSORT_TIMING")
     timing = ""
     if tm is not None and len(tm["cycles"]):
         i = -1
-        run_rows.append(("scheduling", ("SCHED_FIFO + mlockall" if tm["realtime"][i] else "normal")
-                         + (", virtual clock" if tm["virtual_clock"][i] else ", wall clock")))
-        timing = _table(["cycles", "overruns", "status dropped", "wake p50 [us]", "wake p99 [us]", "wake p99.9 [us]",
-                         "wake max [us]", "compute p50 [us]", "compute p99 [us]", "compute max [us]"],
-                        [[int(tm["cycles"][i]), int(tm["overruns"][i]), int(tm["status_dropped"][i])]
-                         + [f"{tm[k][i]:.1f}" for k in ("wake_p50_us", "wake_p99_us", "wake_p999_us", "wake_max_us",
-                                                         "compute_p50_us", "compute_p99_us", "compute_max_us")]])
+        run_rows.append(
+            (
+                "scheduling",
+                ("SCHED_FIFO + mlockall" if tm["realtime"][i] else "normal")
+                + (", virtual clock" if tm["virtual_clock"][i] else ", wall clock"),
+            )
+        )
+        timing = _table(
+            [
+                "cycles",
+                "overruns",
+                "status dropped",
+                "wake p50 [us]",
+                "wake p99 [us]",
+                "wake p99.9 [us]",
+                "wake max [us]",
+                "compute p50 [us]",
+                "compute p99 [us]",
+                "compute max [us]",
+            ],
+            [
+                [int(tm["cycles"][i]), int(tm["overruns"][i]), int(tm["status_dropped"][i])]
+                + [
+                    f"{tm[k][i]:.1f}"
+                    for k in (
+                        "wake_p50_us",
+                        "wake_p99_us",
+                        "wake_p999_us",
+                        "wake_max_us",
+                        "compute_p50_us",
+                        "compute_p99_us",
+                        "compute_max_us",
+                    )
+                ]
+            ],
+        )
     else:
         timing = "<p>No DENSORT_TIMING messages in the log.</p>"
     metrics = run_metrics(st)
-    mtable = _table(["joint", "peak |e| [deg]", "RMS e [deg]", "settling to 0.1° [s]", "peak |tau| [N m]",
-                     "chatter [N m]"],
-                    [[m["joint"], f"{m['peak_deg']:.3f}", f"{m['rms_deg']:.3f}", _num(m["settling_s"], 2),
-                      f"{m['peak_tau_Nm']:.2f}", _num(m["chatter_Nm"], 3)] for m in metrics])
+    mtable = _table(
+        ["joint", "peak |e| [deg]", "RMS e [deg]", "settling to 0.1° [s]", "peak |tau| [N m]", "chatter [N m]"],
+        [
+            [
+                m["joint"],
+                f"{m['peak_deg']:.3f}",
+                f"{m['rms_deg']:.3f}",
+                _num(m["settling_s"], 2),
+                f"{m['peak_tau_Nm']:.2f}",
+                _num(m["chatter_Nm"], 3),
+            ]
+            for m in metrics
+        ],
+    )
     events = supervisor_events(st)
-    etable = _table(["t [s]", "cycle", "kind", "event"],
-                    [[f"{e['t']:.3f}", e["cycle"], e["kind"], e["text"]] for e in events]) if events else \
-        "<p>No state changes or refusals.</p>"
-    cfg = "<p>Not given (<code>densort plot LOG --html --config FILE</code> includes it; the log does not carry it).</p>"
+    etable = (
+        _table(
+            ["t [s]", "cycle", "kind", "event"], [[f"{e['t']:.3f}", e["cycle"], e["kind"], e["text"]] for e in events]
+        )
+        if events
+        else "<p>No state changes or refusals.</p>"
+    )
+    cfg = (
+        "<p>Not given (<code>densort plot LOG --html --config FILE</code> includes it; the log does not carry it).</p>"
+    )
     if config is not None:
         cfg = f"<p>{html.escape(str(config))}</p><pre>{html.escape(Path(config).read_text())}</pre>"
     warn = "".join(f"<p class=warn>{html.escape(e)}</p>" for e in log.errors)

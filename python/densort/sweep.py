@@ -26,6 +26,7 @@ come back only from the attempt that finished.
     densort sweep tune SWEEP.yaml                   # robust tuning (densort.sweep_tune)
     densort sweep maps DIR                         # the maps again from a results table
 """
+
 from __future__ import annotations
 
 import argparse
@@ -69,7 +70,7 @@ def _dist(x, where: str):
         return ("fixed", (v,))
     if not isinstance(x, dict) or len(x) != 1:
         raise SpecError(f"{where}: expected a number or one of {{uniform|loguniform|normal|choice: [...]}}, got {x!r}")
-    (kind, args), = x.items()
+    ((kind, args),) = x.items()
     if not isinstance(args, list) or not all(isinstance(a, (int, float)) and not isinstance(a, bool) for a in args):
         raise SpecError(f"{where}.{kind}: expected a list of numbers, got {args!r}")
     a = [float(v) for v in args]
@@ -116,23 +117,31 @@ def _per(x, n: int, where: str):
 
 # Uncertain parameters, in the order their draws are made (a fixed order: adding a
 # parameter to a spec changes only the draws after it).
-UNCERTAIN = ("mass_scale", "friction_scale", "payload_mass", "payload_com", "delay_cycles",
-             "encoder_noise_counts", "current_noise_A")
+UNCERTAIN = (
+    "mass_scale",
+    "friction_scale",
+    "payload_mass",
+    "payload_com",
+    "delay_cycles",
+    "encoder_noise_counts",
+    "current_noise_A",
+)
 
 
 @dataclasses.dataclass
 class Spec:
     """A resolved sweep: every path read, every gain a number (JSON-able, what a task gets)."""
+
     name: str
     seed: int
     scenarios: int
-    engine: str                       # engine config path
-    base: dict                        # the base scenario file's content, paths absolute
-    uncertainty: dict                 # parameter -> distribution(s)
-    controllers: List[dict]           # {name, controller, pid: {kp,kv,ki}, vs: {F, alpha, beta, boundary_layer, injection}}
+    engine: str  # engine config path
+    base: dict  # the base scenario file's content, paths absolute
+    uncertainty: dict  # parameter -> distribution(s)
+    controllers: List[dict]  # {name, controller, pid: {kp,kv,ki}, vs: {F, alpha, beta, boundary_layer, injection}}
     warmup_s: float
-    moves: List[dict]                 # {q_deg, duration, hold}
-    bounds: dict                      # {peak_error_deg: [n], settling_s, settle_band_deg}
+    moves: List[dict]  # {q_deg, duration, hold}
+    bounds: dict  # {peak_error_deg: [n], settling_s, settle_band_deg}
     source: str = ""
 
     def to_json(self) -> dict:
@@ -225,11 +234,21 @@ def _gains(entry: dict, where: str, base_dir: Path) -> dict:
         beta = np.broadcast_to(bb, (N_JOINTS,)).copy()
     beta = beta * _num(entry, "beta_scale", where, 1.0, 0.0)
     bl = _num(entry, "boundary_layer", where, float(vs.boundary_layer), 0.0)
-    return {"pid": {"kp": np.asarray(pid.kp, float).tolist(), "kv": np.asarray(pid.kv, float).tolist(),
-                    "ki": np.asarray(pid.ki, float).tolist()},
-            "vs": {"F": F.tolist(), "alpha": alpha.tolist(), "beta": beta.tolist(), "boundary_layer": bl,
-                   "injection": str(vs.injection)},
-            "gains_file": str(path)}
+    return {
+        "pid": {
+            "kp": np.asarray(pid.kp, float).tolist(),
+            "kv": np.asarray(pid.kv, float).tolist(),
+            "ki": np.asarray(pid.ki, float).tolist(),
+        },
+        "vs": {
+            "F": F.tolist(),
+            "alpha": alpha.tolist(),
+            "beta": beta.tolist(),
+            "boundary_layer": bl,
+            "injection": str(vs.injection),
+        },
+        "gains_file": str(path),
+    }
 
 
 CONTROLLER_KINDS = ("ct", "ctpid", "ctpid_vs")
@@ -266,8 +285,20 @@ def load_spec(path, scenarios: Optional[int] = None) -> Spec:
     """Read and resolve a sweep spec; SpecError names the file and the field."""
     path = Path(path)
     d = read_mapping(path, "sweep spec", "(name, scenarios, uncertainty, controllers, moves, bounds)")
-    known = {"name", "description", "seed", "scenarios", "engine", "base_scenario", "integrator", "substeps",
-             "uncertainty", "controllers", "moves", "bounds"}
+    known = {
+        "name",
+        "description",
+        "seed",
+        "scenarios",
+        "engine",
+        "base_scenario",
+        "integrator",
+        "substeps",
+        "uncertainty",
+        "controllers",
+        "moves",
+        "bounds",
+    }
     for k in d:
         if k not in known:
             raise SpecError(f"{path}: unknown field '{k}' (known: {', '.join(sorted(known))})")
@@ -276,11 +307,11 @@ def load_spec(path, scenarios: Optional[int] = None) -> Spec:
     if not _NAME.match(name):
         raise SpecError(f"{w}.name: letters, digits and _ only, got {name!r}")
     base_dir = path.parent
-    seed = int(_num(d, "seed", w, 0, 0, 2 ** 63 - 1))
-    n = int(_num(d, "scenarios", w, None, 1, 10 ** 9)) if scenarios is None else int(scenarios)
+    seed = int(_num(d, "seed", w, 0, 0, 2**63 - 1))
+    n = int(_num(d, "scenarios", w, None, 1, 10**9)) if scenarios is None else int(scenarios)
     engine = str(_resolve_data(str(d.get("engine", "engine/thesis.yaml")), base_dir))
     base = _base_scenario(str(d.get("base_scenario", "thesis")), base_dir)
-    if "integrator" in d:   # the plant's integrator (plant.hpp)
+    if "integrator" in d:  # the plant's integrator (plant.hpp)
         if d["integrator"] not in INTEGRATORS:
             raise SpecError(f"{w}.integrator: one of {', '.join(INTEGRATORS)}, got {d['integrator']!r}")
         base.setdefault("plant", {})["integrator"] = d["integrator"]
@@ -331,18 +362,29 @@ def load_spec(path, scenarios: Optional[int] = None) -> Spec:
         q = [float(x) for x in q]
         if not all(math.isfinite(x) for x in q):
             raise SpecError(f"{where}.q_deg: not finite")
-        moves.append({"q_deg": q, "duration": _num(m, "duration", where, None, 1e-3, 3600.0),
-                      "hold": _num(m, "hold", where, 1.0, 0.0, 3600.0)})
+        moves.append(
+            {
+                "q_deg": q,
+                "duration": _num(m, "duration", where, None, 1e-3, 3600.0),
+                "hold": _num(m, "hold", where, 1.0, 0.0, 3600.0),
+            }
+        )
     b = d.get("bounds") or {}
     if not isinstance(b, dict):
         raise SpecError(f"{w}.bounds: expected a mapping")
     pe = b.get("peak_error_deg", 2.5)
-    pe = np.broadcast_to(np.atleast_1d(np.asarray(pe, float)), (N_JOINTS,)).tolist() \
-        if np.atleast_1d(np.asarray(pe, float)).size in (1, N_JOINTS) else None
+    pe = (
+        np.broadcast_to(np.atleast_1d(np.asarray(pe, float)), (N_JOINTS,)).tolist()
+        if np.atleast_1d(np.asarray(pe, float)).size in (1, N_JOINTS)
+        else None
+    )
     if pe is None or not all(math.isfinite(x) and x > 0 for x in pe):
         raise SpecError(f"{w}.bounds.peak_error_deg: one positive number or {N_JOINTS}")
-    bounds = {"peak_error_deg": pe, "settling_s": _num(b, "settling_s", f"{w}.bounds", math.inf, 0.0),
-              "settle_band_deg": _num(b, "settle_band_deg", f"{w}.bounds", 0.1, 1e-9)}
+    bounds = {
+        "peak_error_deg": pe,
+        "settling_s": _num(b, "settling_s", f"{w}.bounds", math.inf, 0.0),
+        "settle_band_deg": _num(b, "settle_band_deg", f"{w}.bounds", 0.1, 1e-9),
+    }
     return Spec(name, seed, n, engine, base, unc, controllers, warmup, moves, bounds, str(path.resolve()))
 
 
@@ -352,11 +394,15 @@ def sample(spec: Spec, k: int) -> dict:
     rng = np.random.default_rng(np.random.SeedSequence([spec.seed, k]))
     plant = spec.base.get("plant", {})
     pay = plant.get("payload") or {}
-    out = {"mass_scale": [1.0] * N_JOINTS, "friction_scale": [1.0] * N_JOINTS,
-           "payload_mass": float(pay.get("mass", 0.0)), "payload_com": [float(x) for x in pay.get("com", [0, 0, 0])],
-           "delay_cycles": int(plant.get("delay_cycles", 0)),
-           "encoder_noise_counts": float(plant.get("encoder_noise_counts", 0.0)),
-           "current_noise_A": float(plant.get("current_noise_A", 0.0))}
+    out = {
+        "mass_scale": [1.0] * N_JOINTS,
+        "friction_scale": [1.0] * N_JOINTS,
+        "payload_mass": float(pay.get("mass", 0.0)),
+        "payload_com": [float(x) for x in pay.get("com", [0, 0, 0])],
+        "delay_cycles": int(plant.get("delay_cycles", 0)),
+        "encoder_noise_counts": float(plant.get("encoder_noise_counts", 0.0)),
+        "current_noise_A": float(plant.get("current_noise_A", 0.0)),
+    }
     for key in UNCERTAIN:
         if key not in spec.uncertainty:
             continue
@@ -371,7 +417,7 @@ def sample(spec: Spec, k: int) -> dict:
     out["friction_scale"] = [max(0.0, x) for x in out["friction_scale"]]
     out["encoder_noise_counts"] = max(0.0, out["encoder_noise_counts"])
     out["current_noise_A"] = max(0.0, out["current_noise_A"])
-    out["noise_seed"] = int(rng.integers(1, 2 ** 31))
+    out["noise_seed"] = int(rng.integers(1, 2**31))
     return out
 
 
@@ -420,8 +466,13 @@ def _gain_objects(c: dict):
 
     pid = _core.PidGains(kp=c["pid"]["kp"], kv=c["pid"]["kv"], ki=c["pid"]["ki"])
     v = c["vs"]
-    vs = _core.VsGains(F=np.asarray(v["F"], float), alpha=v["alpha"], beta=v["beta"],
-                       boundary_layer=float(v["boundary_layer"]), injection=v["injection"])
+    vs = _core.VsGains(
+        F=np.asarray(v["F"], float),
+        alpha=v["alpha"],
+        beta=v["beta"],
+        boundary_layer=float(v["boundary_layer"]),
+        injection=v["injection"],
+    )
     return pid, vs
 
 
@@ -436,8 +487,9 @@ def run_metrics(log: dict, windows, bounds: dict, dt: float) -> dict:
     band = ex.SETTLE_BAND_DEG
     ex.SETTLE_BAND_DEG = bounds["settle_band_deg"]
     try:
-        rows = exp_metrics({"q": log["q"], "q_ref": log["q_ref"], "t": log["t"], "tau_cmd": log["tau_cmd"],
-                            "windows": windows})
+        rows = exp_metrics(
+            {"q": log["q"], "q_ref": log["q_ref"], "t": log["t"], "tau_cmd": log["tau_cmd"], "windows": windows}
+        )
     finally:
         ex.SETTLE_BAND_DEG = band
     out = {}
@@ -456,12 +508,17 @@ def run_one(spec: Spec, k: int, controller: dict, keep_log: bool = False) -> dic
 
     t0, c0 = time.perf_counter(), time.process_time()
     p = sample(spec, k)
-    row = {"run_id": spec.run_id(k, controller["name"]), "scenario": k, "controller": controller["name"],
-           "law": controller["controller"], **param_columns(p)}
+    row = {
+        "run_id": spec.run_id(k, controller["name"]),
+        "scenario": k,
+        "controller": controller["name"],
+        "law": controller["controller"],
+        **param_columns(p),
+    }
     fd, path = tempfile.mkstemp(prefix=f"densort_sweep_{os.getpid()}_", suffix=".yaml")
     refused = 0
     try:
-        with os.fdopen(fd, "w") as f:   # JSON is YAML (flow style), and 20x faster to write than yaml.safe_dump
+        with os.fdopen(fd, "w") as f:  # JSON is YAML (flow style), and 20x faster to write than yaml.safe_dump
             json.dump(scenario_dict(spec, p), f)
         eng = Engine(spec.engine, scenario=path)
     finally:
@@ -508,14 +565,18 @@ def run_one(spec: Spec, k: int, controller: dict, keep_log: bool = False) -> dic
     chat = np.array([row[f"chatter_Nm_{j + 1}"] for j in range(N_JOINTS)])
     row["max_peak_deg"] = float(peaks.max())
     row["max_settling_s"] = float(sett.max())
-    row["chatter_Nm"] = float(np.sqrt(np.mean(chat ** 2)))
+    row["chatter_Nm"] = float(np.sqrt(np.mean(chat**2)))
     row["completed"] = len(windows) == len(spec.moves)
-    row["within_bounds"] = bool(row["completed"] and row["fault_code"] == 0 and refused == 0
-                                and (peaks <= np.asarray(spec.bounds["peak_error_deg"])).all()
-                                and row["max_settling_s"] <= spec.bounds["settling_s"])
+    row["within_bounds"] = bool(
+        row["completed"]
+        and row["fault_code"] == 0
+        and refused == 0
+        and (peaks <= np.asarray(spec.bounds["peak_error_deg"])).all()
+        and row["max_settling_s"] <= spec.bounds["settling_s"]
+    )
     row["sim_s"] = float(len(t) * eng.dt + spec.warmup_s)
     row["wall_s"] = time.perf_counter() - t0
-    row["cpu_s"] = time.process_time() - c0   # this process's CPU time (a worker runs one task at a time)
+    row["cpu_s"] = time.process_time() - c0  # this process's CPU time (a worker runs one task at a time)
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     if keep_log:
         row["_log"] = log
@@ -595,9 +656,17 @@ def _ray_init(address: Optional[str], num_cpus: Optional[int]):
     return True
 
 
-def run_sweep(spec: Spec, out_dir, address: Optional[str] = None, num_cpus: Optional[int] = None,
-              batch: Optional[int] = None, runs: Optional[List[tuple]] = None, progress: bool = True,
-              on_task_done: Optional[Callable[[int, int], None]] = None, max_retries: int = 5) -> dict:
+def run_sweep(
+    spec: Spec,
+    out_dir,
+    address: Optional[str] = None,
+    num_cpus: Optional[int] = None,
+    batch: Optional[int] = None,
+    runs: Optional[List[tuple]] = None,
+    progress: bool = True,
+    on_task_done: Optional[Callable[[int, int], None]] = None,
+    max_retries: int = 5,
+) -> dict:
     """Run the sweep on Ray; returns {table, rows, duplicates, tasks, wall_s, batch}.
     Writes DIR/spec.json (the resolved spec: what replay needs) and DIR/results.parquet.
     on_task_done(done_tasks, total_tasks) is called after each task's rows are written."""
@@ -613,7 +682,7 @@ def run_sweep(spec: Spec, out_dir, address: Optional[str] = None, num_cpus: Opti
         b = batch or default_batch(len(runs), cpus)
         task = ray.remote(num_cpus=1, max_retries=max_retries, retry_exceptions=False)(run_batch)
         spec_ref = ray.put(spec.to_json())
-        pending = [task.remote(spec_ref, runs[i:i + b]) for i in range(0, len(runs), b)]
+        pending = [task.remote(spec_ref, runs[i : i + b]) for i in range(0, len(runs), b)]
         total = len(pending)
         sink = ParquetSink(out / "results.parquet")
         bar = None
@@ -647,8 +716,15 @@ def run_sweep(spec: Spec, out_dir, address: Optional[str] = None, num_cpus: Opti
     finally:
         if started:
             ray.shutdown()
-    return {"table": out / "results.parquet", "rows": sink.rows, "duplicates": sink.duplicates, "tasks": total,
-            "wall_s": wall, "batch": b, "cpus": cpus}
+    return {
+        "table": out / "results.parquet",
+        "rows": sink.rows,
+        "duplicates": sink.duplicates,
+        "tasks": total,
+        "wall_s": wall,
+        "batch": b,
+        "cpus": cpus,
+    }
 
 
 def read_table(path):
@@ -700,8 +776,11 @@ def replay(run_id: str, sweep_dir=None, keep_log: bool = False) -> dict:
 
 # ------------------------------------------------------------------ CLI
 def add_cli(sub) -> None:
-    p = sub.add_parser("sweep", help="Monte-Carlo robustness sweep of the engine on Ray (docs/sweeps.md): "
-                                     "SWEEP.yaml | replay RUN_ID | tune SWEEP.yaml | maps DIR")
+    p = sub.add_parser(
+        "sweep",
+        help="Monte-Carlo robustness sweep of the engine on Ray (docs/sweeps.md): "
+        "SWEEP.yaml | replay RUN_ID | tune SWEEP.yaml | maps DIR",
+    )
     p.add_argument("what", help="a sweep spec (YAML), or 'replay', 'tune', 'maps'")
     p.add_argument("arg", nargs="?", help="replay: RUN_ID; tune: SWEEP.yaml; maps: the sweep's folder")
     p.add_argument("--out", default=None, help="output folder (default out/sweeps/NAME)")
@@ -711,8 +790,12 @@ def add_cli(sub) -> None:
     p.add_argument("--batch", type=int, default=None, help="runs per Ray task (default: see docs/sweeps.md)")
     p.add_argument("--scenarios", type=int, default=None, help="override the spec's number of scenarios")
     p.add_argument("--candidates", type=int, default=None, help="tune: number of candidate gain sets (the grid)")
-    p.add_argument("--space", default=None, help="tune: a per-joint search space (YAML, or a name in densort's "
-                                                 "data/sweeps, e.g. thesis_tune): coordinate search, docs/sweeps.md")
+    p.add_argument(
+        "--space",
+        default=None,
+        help="tune: a per-joint search space (YAML, or a name in densort's "
+        "data/sweeps, e.g. thesis_tune): coordinate search, docs/sweeps.md",
+    )
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_cli)
 
@@ -723,9 +806,11 @@ def _cli(args: argparse.Namespace) -> int:
             raise ValueError("sweep replay: give a RUN_ID")
         r = replay(args.arg, args.dir)
         row = r["row"]
-        print(f"{args.arg}: max peak {row['max_peak_deg']:.4f} deg, max settling {row['max_settling_s']:.3f} s, "
-              f"chatter {row['chatter_Nm']:.4g} N m, fault {row['fault_code']}, end state {row['end_state']}, "
-              f"within bounds {row['within_bounds']}")
+        print(
+            f"{args.arg}: max peak {row['max_peak_deg']:.4f} deg, max settling {row['max_settling_s']:.3f} s, "
+            f"chatter {row['chatter_Nm']:.4g} N m, fault {row['fault_code']}, end state {row['end_state']}, "
+            f"within bounds {row['within_bounds']}"
+        )
         if r["recorded"] is None:
             print("no recorded row to compare with (results.parquet missing or without this run)")
             return 0
@@ -748,12 +833,18 @@ def _cli(args: argparse.Namespace) -> int:
         return 0
     spec = load_spec(spec_path(args.what), args.scenarios)
     out = Path(args.out) if args.out else Path("out/sweeps") / spec.name
-    print(f"sweep {spec.name}: {spec.scenarios} scenarios x {len(spec.controllers)} controllers = {spec.runs} runs "
-          f"-> {out}", file=sys.stderr)
-    res = run_sweep(spec, out, address=args.address, num_cpus=args.num_cpus, batch=args.batch,
-                    progress=not args.no_progress)
-    print(f"{res['rows']} runs in {res['wall_s']:.1f} s on {res['cpus']} CPUs ({res['tasks']} tasks of {res['batch']}; "
-          f"{res['rows'] / res['wall_s']:.2f} runs/s), {res['duplicates']} duplicates dropped; table {res['table']}")
+    print(
+        f"sweep {spec.name}: {spec.scenarios} scenarios x {len(spec.controllers)} controllers = {spec.runs} runs "
+        f"-> {out}",
+        file=sys.stderr,
+    )
+    res = run_sweep(
+        spec, out, address=args.address, num_cpus=args.num_cpus, batch=args.batch, progress=not args.no_progress
+    )
+    print(
+        f"{res['rows']} runs in {res['wall_s']:.1f} s on {res['cpus']} CPUs ({res['tasks']} tasks of {res['batch']}; "
+        f"{res['rows'] / res['wall_s']:.2f} runs/s), {res['duplicates']} duplicates dropped; table {res['table']}"
+    )
     from .sweep_maps import write_maps
 
     md = write_maps(read_table(res["table"]), spec, out)

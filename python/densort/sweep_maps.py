@@ -11,6 +11,7 @@ Markdown summary.
 - the worst cases: the runs with the largest peak error, with their run ids
   for ``densort sweep replay``.
 """
+
 from __future__ import annotations
 
 import math
@@ -38,7 +39,11 @@ def parameter_columns(cols: List[str]) -> List[str]:
     keep = []
     for c in cols:
         if c.startswith(("mass_scale_", "friction_scale_", "payload_com_")) or c in (
-                "payload_mass", "delay_cycles", "encoder_noise_counts", "current_noise_A"):
+            "payload_mass",
+            "delay_cycles",
+            "encoder_noise_counts",
+            "current_noise_A",
+        ):
             keep.append(c)
     return keep
 
@@ -77,14 +82,23 @@ def summarise(table, spec) -> Dict[str, dict]:
             row = {k: d[k][int(np.nonzero(m)[0][i])] for k in d}
             worst.append(row)
         k = int(ok.sum())
-        out[c] = {"runs": n, "within": k, "fraction": k / n, "interval": wilson(k, n),
-                  "peak_p50": float(np.percentile(peak, 50, method="inverted_cdf")),
-                  "peak_p95": float(np.percentile(peak, 95, method="inverted_cdf")),
-                  "peak_max": float(peak.max()), "faults": int((faults != 0).sum()),
-                  # over the runs that reached their holds (a run that faulted has no chatter: NaN)
-                  "chatter_median": float(np.nanmedian(ch)) if np.isfinite(ch := np.asarray(d["chatter_Nm"], float)[m]).any()
-                  else math.nan,
-                  "sensitivity": sens, "worst": worst, "peaks": peak}
+        out[c] = {
+            "runs": n,
+            "within": k,
+            "fraction": k / n,
+            "interval": wilson(k, n),
+            "peak_p50": float(np.percentile(peak, 50, method="inverted_cdf")),
+            "peak_p95": float(np.percentile(peak, 95, method="inverted_cdf")),
+            "peak_max": float(peak.max()),
+            "faults": int((faults != 0).sum()),
+            # over the runs that reached their holds (a run that faulted has no chatter: NaN)
+            "chatter_median": float(np.nanmedian(ch))
+            if np.isfinite(ch := np.asarray(d["chatter_Nm"], float)[m]).any()
+            else math.nan,
+            "sensitivity": sens,
+            "worst": worst,
+            "peaks": peak,
+        }
     return out
 
 
@@ -146,35 +160,51 @@ def write_maps(table, spec, out_dir) -> Path:
         fig.savefig(out / "sensitivity.png", dpi=90)
         plt.close(fig)
     # summary
-    md = [f"# Robustness of sweep `{spec.name}`", "",
-          f"{sum(s[c]['runs'] for c in names)} runs: {spec.scenarios} scenarios × {len(names)} controllers; "
-          f"bounds: every joint's peak |e| ≤ {', '.join(f'{b:g}' for b in spec.bounds['peak_error_deg'])}°, "
-          f"settling to {spec.bounds['settle_band_deg']:g}° within {spec.bounds['settling_s']:g} s of each move's end, "
-          "no fault, every move done.", "",
-          "| controller | runs | within the bounds | 95 % interval | peak p50 / p95 / max [deg] (fault: inf) | faults | "
-          "median chatter [N m] |", "|---|---|---|---|---|---|---|"]
+    md = [
+        f"# Robustness of sweep `{spec.name}`",
+        "",
+        f"{sum(s[c]['runs'] for c in names)} runs: {spec.scenarios} scenarios × {len(names)} controllers; "
+        f"bounds: every joint's peak |e| ≤ {', '.join(f'{b:g}' for b in spec.bounds['peak_error_deg'])}°, "
+        f"settling to {spec.bounds['settle_band_deg']:g}° within {spec.bounds['settling_s']:g} s of each move's end, "
+        "no fault, every move done.",
+        "",
+        "| controller | runs | within the bounds | 95 % interval | peak p50 / p95 / max [deg] (fault: inf) | faults | "
+        "median chatter [N m] |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for c in names:
         r = s[c]
-        md.append(f"| {c} | {r['runs']} | {r['within']} ({100 * r['fraction']:.1f} %) | "
-                  f"{100 * r['interval'][0]:.1f}–{100 * r['interval'][1]:.1f} % | "
-                  f"{r['peak_p50']:.3g} / {r['peak_p95']:.3g} / {r['peak_max']:.3g} | {r['faults']} | "
-                  f"{r['chatter_median']:.3g} |")
+        md.append(
+            f"| {c} | {r['runs']} | {r['within']} ({100 * r['fraction']:.1f} %) | "
+            f"{100 * r['interval'][0]:.1f}–{100 * r['interval'][1]:.1f} % | "
+            f"{r['peak_p50']:.3g} / {r['peak_p95']:.3g} / {r['peak_max']:.3g} | {r['faults']} | "
+            f"{r['chatter_median']:.3g} |"
+        )
     md += ["", "![peak error](peak_error.png)", "", "![within bounds](within_bounds.png)", ""]
     if params:
-        md += ["Sensitivity (Spearman's rank correlation of the peak error with each parameter; "
-               "|ρ| ≥ 0.2 printed):", "", "![sensitivity](sensitivity.png)", ""]
+        md += [
+            "Sensitivity (Spearman's rank correlation of the peak error with each parameter; |ρ| ≥ 0.2 printed):",
+            "",
+            "![sensitivity](sensitivity.png)",
+            "",
+        ]
         for c in names:
             top = sorted(((abs(v), p, v) for p, v in s[c]["sensitivity"].items() if np.isfinite(v)), reverse=True)[:3]
             md.append(f"- {c}: " + ", ".join(f"{p} ρ = {v:+.2f}" for _, p, v in top))
         md.append("")
-    md += ["Worst cases (replay with `densort sweep replay RUN_ID`):", "",
-           "| run id | peak [deg] | settling [s] | fault | end state | payload [kg] | delay | mass scales |",
-           "|---|---|---|---|---|---|---|---|"]
+    md += [
+        "Worst cases (replay with `densort sweep replay RUN_ID`):",
+        "",
+        "| run id | peak [deg] | settling [s] | fault | end state | payload [kg] | delay | mass scales |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for c in names:
         for w in s[c]["worst"]:
             ms = " ".join(f"{w[f'mass_scale_{j}']:.2f}" for j in range(1, 7))
-            md.append(f"| `{w['run_id']}` | {w['max_peak_deg']:.3g} | {w['max_settling_s']:.3g} | {w['fault_code']} | "
-                      f"{w['end_state']} | {w['payload_mass']:.2f} | {w['delay_cycles']} | {ms} |")
+            md.append(
+                f"| `{w['run_id']}` | {w['max_peak_deg']:.3g} | {w['max_settling_s']:.3g} | {w['fault_code']} | "
+                f"{w['end_state']} | {w['payload_mass']:.2f} | {w['delay_cycles']} | {ms} |"
+            )
     p = out / "summary.md"
     p.write_text("\n".join(md) + "\n")
     return p

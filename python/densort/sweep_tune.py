@@ -19,6 +19,7 @@ search() is the per-joint search (`densort sweep tune SWEEP --space SPACE`): the
 candidates, but beta, alpha and the PID gains per joint, a coordinate search with
 successive halving on the same tasks (data/sweeps/thesis_tune.yaml, docs/sweeps.md).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -34,8 +35,14 @@ import numpy as np
 from . import sweep as sw
 
 # the search grid (every joint the same); (kp, kv, ki) with kp kv > ki (Routh (3.21))
-PID_GRID = [(80.0, 80.0, 4.0), (100.0, 20.0, 50.0), (225.0, 30.0, 250.0), (400.0, 40.0, 400.0),
-            (400.0, 40.0, 2000.0), (900.0, 60.0, 900.0)]
+PID_GRID = [
+    (80.0, 80.0, 4.0),
+    (100.0, 20.0, 50.0),
+    (225.0, 30.0, 250.0),
+    (400.0, 40.0, 400.0),
+    (400.0, 40.0, 2000.0),
+    (900.0, 60.0, 900.0),
+]
 ALPHA_SCALE = [1.0, 2.0, 4.0]
 BETA_SCALE = [1.0, 1.5, 2.0, 4.0, 8.0]
 LAYER = [0.02, 0.05, 0.1, 0.2, 0.4]
@@ -86,21 +93,43 @@ def candidate(kp, kv, ki, alpha_scale, beta_scale, layer: float, base=None) -> d
     robust = copy.deepcopy(base.robust) if base.robust else None
     wb = np.asarray(robust["w_bound"], float) if robust and "w_bound" in robust else None
     robust_ok = bool(wb is not None and (beta > wb).all())
-    gains = lmi.certificate_to_gains(cert, kp, kv, ki, beta, boundary_layer=layer,
-                                     alpha_applied=alpha, injection="model", robust=robust)
-    name = (f"pid{_tag(kp)}_{_tag(kv)}_{_tag(ki)}_a{_tag(a_s)}_b{_tag(b_s)}_d{layer:g}"
-            .replace(".", "p").replace("-", "m"))
-    ctrl = {"name": name, "controller": "ctpid_vs",
-            "pid": {"kp": kp.tolist(), "kv": kv.tolist(), "ki": ki.tolist()},
-            "vs": {"F": lmi.joint_rows(cert.F, n).tolist(), "alpha": alpha.tolist(), "beta": beta.tolist(),
-                   "boundary_layer": layer, "injection": "model"},
-            "gains_file": ""}
-    knobs = {"kp": kp.tolist(), "kv": kv.tolist(), "ki": ki.tolist(), "alpha_scale": a_s.tolist(),
-             "beta_scale": b_s.tolist(), "boundary_layer": layer}
+    gains = lmi.certificate_to_gains(
+        cert, kp, kv, ki, beta, boundary_layer=layer, alpha_applied=alpha, injection="model", robust=robust
+    )
+    name = f"pid{_tag(kp)}_{_tag(kv)}_{_tag(ki)}_a{_tag(a_s)}_b{_tag(b_s)}_d{layer:g}".replace(".", "p").replace(
+        "-", "m"
+    )
+    ctrl = {
+        "name": name,
+        "controller": "ctpid_vs",
+        "pid": {"kp": kp.tolist(), "kv": kv.tolist(), "ki": ki.tolist()},
+        "vs": {
+            "F": lmi.joint_rows(cert.F, n).tolist(),
+            "alpha": alpha.tolist(),
+            "beta": beta.tolist(),
+            "boundary_layer": layer,
+            "injection": "model",
+        },
+        "gains_file": "",
+    }
+    knobs = {
+        "kp": kp.tolist(),
+        "kv": kv.tolist(),
+        "ki": ki.tolist(),
+        "alpha_scale": a_s.tolist(),
+        "beta_scale": b_s.tolist(),
+        "boundary_layer": layer,
+    }
     if all(np.all(np.asarray(x) == np.asarray(x)[0]) for x in (kp, kv, ki, a_s, b_s)):
-        knobs = {k: (x[0] if isinstance(x, list) else x) for k, x in knobs.items()}   # every joint the same
-    return {"controller": ctrl, "gains": gains, "verdict": v, "certificate_ok": bool(v.ok), "robust_ok": robust_ok,
-            "knobs": knobs}
+        knobs = {k: (x[0] if isinstance(x, list) else x) for k, x in knobs.items()}  # every joint the same
+    return {
+        "controller": ctrl,
+        "gains": gains,
+        "verdict": v,
+        "certificate_ok": bool(v.ok),
+        "robust_ok": robust_ok,
+        "knobs": knobs,
+    }
 
 
 def candidates(n: int, seed: int = 0) -> List[dict]:
@@ -112,7 +141,7 @@ def candidates(n: int, seed: int = 0) -> List[dict]:
     rng = np.random.default_rng(seed)
     rest = [grid[i] for i in rng.permutation(len(grid)) if grid[i] not in near]
     out = []
-    for (pid, a, b, d) in (near + rest)[:max(1, n)]:
+    for pid, a, b, d in (near + rest)[: max(1, n)]:
         out.append(candidate(*pid, a, b, d, base=base))
     return out
 
@@ -123,14 +152,25 @@ def select(summary: dict, required: float = REQUIRED) -> tuple:
     ok = [(r["chatter_median"], c) for c, r in summary.items() if r["fraction"] >= required]
     if ok:
         return min(ok)[1], True
+
     def key(kv):
         ch = kv[1]["chatter_median"]
         return (kv[1]["fraction"], -(ch if math.isfinite(ch) else math.inf))
+
     return max(summary.items(), key=key)[0], False
 
 
-def tune(spec: sw.Spec, out_dir, n_candidates: int = 12, scenarios: Optional[int] = None, seed: int = 0,
-         address=None, num_cpus=None, batch=None, progress: bool = True) -> dict:
+def tune(
+    spec: sw.Spec,
+    out_dir,
+    n_candidates: int = 12,
+    scenarios: Optional[int] = None,
+    seed: int = 0,
+    address=None,
+    num_cpus=None,
+    batch=None,
+    progress: bool = True,
+) -> dict:
     """Run the search; writes DIR/candidates.md, DIR/tuned.yaml (the chosen set, with its
     certificate) and the sweep's table of every candidate."""
     from . import lmi
@@ -143,7 +183,7 @@ def tune(spec: sw.Spec, out_dir, n_candidates: int = 12, scenarios: Optional[int
     kept = [c for c in cands if c["certificate_ok"] and c["robust_ok"]]
     s = copy.deepcopy(spec)
     s.name = f"{spec.name}_tune"
-    s.seed = spec.seed + 1      # other scenarios than the sweep's: the sweep validates the choice on fresh ones
+    s.seed = spec.seed + 1  # other scenarios than the sweep's: the sweep validates the choice on fresh ones
     s.controllers = [c["controller"] for c in kept]
     if scenarios is not None:
         s.scenarios = int(scenarios)
@@ -151,30 +191,49 @@ def tune(spec: sw.Spec, out_dir, n_candidates: int = 12, scenarios: Optional[int
     summ = summarise(sw.read_table(res["table"]), s)
     best, met = select(summ)
     chosen = next(c for c in kept if c["controller"]["name"] == best)
-    header = (f"# densort gains from `densort sweep tune` (docs/sweeps.md): sweep '{spec.name}', "
-              f"{s.scenarios} scenarios, {len(kept)} candidates.\n"
-              f"# Within the bounds on {100 * summ[best]['fraction']:.1f} % of the tuning scenarios "
-              f"(required {100 * REQUIRED:g} %: {'met' if met else 'NOT met'}); median chatter "
-              f"{summ[best]['chatter_median']:.4g} N m.\n"
-              "# The LMI certificate (4.10) below is verified: `densort lmi verify FILE`.\n")
+    header = (
+        f"# densort gains from `densort sweep tune` (docs/sweeps.md): sweep '{spec.name}', "
+        f"{s.scenarios} scenarios, {len(kept)} candidates.\n"
+        f"# Within the bounds on {100 * summ[best]['fraction']:.1f} % of the tuning scenarios "
+        f"(required {100 * REQUIRED:g} %: {'met' if met else 'NOT met'}); median chatter "
+        f"{summ[best]['chatter_median']:.4g} N m.\n"
+        "# The LMI certificate (4.10) below is verified: `densort lmi verify FILE`.\n"
+    )
     lmi.write_gains(out / "tuned.yaml", chosen["gains"], header)
-    md = [f"# Robust tuning on sweep `{spec.name}`", "",
-          f"{len(cands)} candidates, {len(rejected)} dropped before running (certificate or robust bound failed), "
-          f"{len(kept)} run on {s.scenarios} scenarios each; required within the bounds on ≥ {100 * REQUIRED:g} %.", "",
-          "| candidate | Kp / Kv / Ki | alpha × | beta × | delta | certificate | within bounds | median chatter [N m] "
-          "| peak p95 [deg] |", "|---|---|---|---|---|---|---|---|---|"]
+    md = [
+        f"# Robust tuning on sweep `{spec.name}`",
+        "",
+        f"{len(cands)} candidates, {len(rejected)} dropped before running (certificate or robust bound failed), "
+        f"{len(kept)} run on {s.scenarios} scenarios each; required within the bounds on ≥ {100 * REQUIRED:g} %.",
+        "",
+        "| candidate | Kp / Kv / Ki | alpha × | beta × | delta | certificate | within bounds | median chatter [N m] "
+        "| peak p95 [deg] |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for c in kept:
         n = c["controller"]["name"]
         r = summ.get(n)
         k = c["knobs"]
-        md.append(f"| {'**' + n + '**' if n == best else n} | {k['kp']:g} / {k['kv']:g} / {k['ki']:g} | "
-                  f"{k['alpha_scale']:g} | {k['beta_scale']:g} | {k['boundary_layer']:g} | verified | "
-                  f"{100 * r['fraction']:.1f} % | {r['chatter_median']:.4g} | {r['peak_p95']:.3g} |")
-    md += ["", f"Chosen: `{best}` ({'meets' if met else 'does NOT meet'} the {100 * REQUIRED:g} % requirement), "
-           f"written to {out / 'tuned.yaml'}."]
+        md.append(
+            f"| {'**' + n + '**' if n == best else n} | {k['kp']:g} / {k['kv']:g} / {k['ki']:g} | "
+            f"{k['alpha_scale']:g} | {k['beta_scale']:g} | {k['boundary_layer']:g} | verified | "
+            f"{100 * r['fraction']:.1f} % | {r['chatter_median']:.4g} | {r['peak_p95']:.3g} |"
+        )
+    md += [
+        "",
+        f"Chosen: `{best}` ({'meets' if met else 'does NOT meet'} the {100 * REQUIRED:g} % requirement), "
+        f"written to {out / 'tuned.yaml'}.",
+    ]
     (out / "candidates.md").write_text("\n".join(md) + "\n")
-    return {"best": best, "met": met, "summary": summ, "kept": kept, "rejected": rejected,
-            "gains_file": out / "tuned.yaml", "sweep": res}
+    return {
+        "best": best,
+        "met": met,
+        "summary": summ,
+        "kept": kept,
+        "rejected": rejected,
+        "gains_file": out / "tuned.yaml",
+        "sweep": res,
+    }
 
 
 def cli_tune(args: argparse.Namespace) -> int:
@@ -186,13 +245,29 @@ def cli_tune(args: argparse.Namespace) -> int:
         if args.scenarios:
             space["screen"] = int(args.scenarios)
         out = Path(args.out) if args.out else Path("out/sweeps") / f"{spec.name}_tune_per_joint"
-        r = search(spec, space, out, address=args.address, num_cpus=args.num_cpus, batch=args.batch,
-                   progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr, flush=True))
+        r = search(
+            spec,
+            space,
+            out,
+            address=args.address,
+            num_cpus=args.num_cpus,
+            batch=args.batch,
+            progress=not args.no_progress,
+            log=lambda m: print(m, file=sys.stderr, flush=True),
+        )
         print((out / "candidates.md").read_text())
         return 0 if r["met"] else 1
     out = Path(args.out) if args.out else Path("out/sweeps") / f"{spec.name}_tune"
-    r = tune(spec, out, n_candidates=args.candidates or 12, scenarios=args.scenarios, address=args.address,
-             num_cpus=args.num_cpus, batch=args.batch, progress=not args.no_progress)
+    r = tune(
+        spec,
+        out,
+        n_candidates=args.candidates or 12,
+        scenarios=args.scenarios,
+        address=args.address,
+        num_cpus=args.num_cpus,
+        batch=args.batch,
+        progress=not args.no_progress,
+    )
     print((out / "candidates.md").read_text())
     return 0 if r["met"] else 1
 
@@ -238,7 +313,8 @@ def load_space(path) -> dict:
             opts = [tuple(float(x) for x in o) for o in opts]
             for kp, kv, ki in opts:
                 from . import lmi
-                lmi.check_routh(kp, kv, ki)      # Routh (3.21): refused here, before anything runs
+
+                lmi.check_routh(kp, kv, ki)  # Routh (3.21): refused here, before anything runs
         else:
             opts = [float(o) for o in opts]
             if not all(math.isfinite(o) and o > 0 for o in opts):
@@ -260,9 +336,14 @@ N_JOINTS = 6
 
 
 def _knob_arrays(k: dict, n: int = N_JOINTS) -> dict:
-    return {"kp": _per_joint(k["kp"], n, "kp"), "kv": _per_joint(k["kv"], n, "kv"), "ki": _per_joint(k["ki"], n, "ki"),
-            "alpha_scale": _per_joint(k["alpha_scale"], n, "alpha_scale"),
-            "beta_scale": _per_joint(k["beta_scale"], n, "beta_scale"), "boundary_layer": float(k["boundary_layer"])}
+    return {
+        "kp": _per_joint(k["kp"], n, "kp"),
+        "kv": _per_joint(k["kv"], n, "kv"),
+        "ki": _per_joint(k["ki"], n, "ki"),
+        "alpha_scale": _per_joint(k["alpha_scale"], n, "alpha_scale"),
+        "beta_scale": _per_joint(k["beta_scale"], n, "beta_scale"),
+        "boundary_layer": float(k["boundary_layer"]),
+    }
 
 
 def _with(knobs: dict, knob: str, value, joints) -> dict:
@@ -301,20 +382,30 @@ def joint_scores(table, name: str, bounds: dict) -> dict:
     m = np.asarray(d["controller"]) == name
     if not m.any():
         raise ValueError(f"no runs of candidate {name}")
-    okrun = (np.asarray(d["fault_code"], int)[m] == 0) & np.asarray(d["completed"], bool)[m] \
+    okrun = (
+        (np.asarray(d["fault_code"], int)[m] == 0)
+        & np.asarray(d["completed"], bool)[m]
         & (np.asarray(d["refused"], int)[m] == 0)
+    )
     pe = np.asarray(bounds["peak_error_deg"], float)
     frac, chat = [], []
     for j in range(N_JOINTS):
-        ok = okrun & (np.asarray(d[f"peak_deg_{j + 1}"], float)[m] <= pe[j]) \
+        ok = (
+            okrun
+            & (np.asarray(d[f"peak_deg_{j + 1}"], float)[m] <= pe[j])
             & (np.asarray(d[f"settling_s_{j + 1}"], float)[m] <= bounds["settling_s"])
+        )
         frac.append(float(ok.mean()))
         c = np.asarray(d[f"chatter_Nm_{j + 1}"], float)[m]
         chat.append(float(np.nanmedian(c)) if np.isfinite(c).any() else math.inf)
     ch = np.asarray(d["chatter_Nm"], float)[m]
-    return {"joint_fraction": frac, "joint_chatter": chat, "runs": int(m.sum()),
-            "fraction": float(np.asarray(d["within_bounds"], bool)[m].mean()),
-            "chatter_median": float(np.nanmedian(ch)) if np.isfinite(ch).any() else math.inf}
+    return {
+        "joint_fraction": frac,
+        "joint_chatter": chat,
+        "runs": int(m.sum()),
+        "fraction": float(np.asarray(d["within_bounds"], bool)[m].mean()),
+        "chatter_median": float(np.nanmedian(ch)) if np.isfinite(ch).any() else math.inf,
+    }
 
 
 def choose_per_joint(scores: Dict[object, dict], joints) -> dict:
@@ -337,8 +428,9 @@ def _run(spec: sw.Spec, cands: List[dict], out: Path, n: int, seed: int, batch, 
     return {c["controller"]["name"]: joint_scores(table, c["controller"]["name"], s.bounds) for c in cands}, res
 
 
-def search(spec: sw.Spec, space: dict, out_dir, address=None, num_cpus=None, batch=None,
-           progress: bool = True, log=print) -> dict:
+def search(
+    spec: sw.Spec, space: dict, out_dir, address=None, num_cpus=None, batch=None, progress: bool = True, log=print
+) -> dict:
     """Coordinate search, per joint, with successive halving (docs/sweeps.md):
 
     1. screen (space['screen'] scenarios of seed spec.seed + 1): each round takes one knob;
@@ -368,7 +460,7 @@ def search(spec: sw.Spec, space: dict, out_dir, address=None, num_cpus=None, bat
     def make(knobs):
         try:
             c = build(knobs, base)
-        except (lmi.CertificateError, lmi.GainsError) as e:     # e.g. alpha below the certified one
+        except (lmi.CertificateError, lmi.GainsError) as e:  # e.g. alpha below the certified one
             rejected.append({"controller": {"name": f"knobs {knobs}"}, "reason": str(e)})
             return None
         n = c["controller"]["name"]
@@ -379,7 +471,7 @@ def search(spec: sw.Spec, space: dict, out_dir, address=None, num_cpus=None, bat
         return cache[n]
 
     started = sw._ray_init(address, num_cpus)
-    history = []          # (name, screen score) of every composite
+    history = []  # (name, screen score) of every composite
     seed_screen, seed_confirm = spec.seed + 1, spec.seed + 2
     try:
         inc = _knob_arrays(space["start"])
@@ -387,8 +479,8 @@ def search(spec: sw.Spec, space: dict, out_dir, address=None, num_cpus=None, bat
         if inc_c is None or not certified(inc_c):
             raise lmi.CertificateError(f"the search's start {space['start']} is not certified")
         n_screen = space["screen"]
-        screened = {}        # name -> score on the current screen set (n_screen scenarios)
-        seen = {}            # name -> (screen size, score): the largest screen each candidate ran on
+        screened = {}  # name -> score on the current screen set (n_screen scenarios)
+        seen = {}  # name -> (screen size, score): the largest screen each candidate ran on
 
         def screen(cands, where):
             sc, _ = _run(spec, cands, out / where, n_screen, seed_screen, batch, progress)
@@ -398,7 +490,7 @@ def search(spec: sw.Spec, space: dict, out_dir, address=None, num_cpus=None, bat
         screen([inc_c], "screen_start")
         for r, rd in enumerate(space["rounds"]):
             knob, opts = rd["knob"], rd["options"]
-            if inc_c["controller"]["name"] not in screened:      # the last round's composite
+            if inc_c["controller"]["name"] not in screened:  # the last round's composite
                 screen([inc_c], f"screen{r}_incumbent")
             inc_s = screened[inc_c["controller"]["name"]]
             failing = [j for j in range(N_JOINTS) if inc_s["joint_fraction"][j] < 1.0]
@@ -417,16 +509,23 @@ def search(spec: sw.Spec, space: dict, out_dir, address=None, num_cpus=None, bat
                 c = make(_with(inc, knob, o, failing))
                 if c is not None and certified(c):
                     cands[o] = c
-            todo = list({c["controller"]["name"]: c for c in [inc_c, *cands.values()]
-                         if c["controller"]["name"] not in screened}.values())
+            todo = list(
+                {
+                    c["controller"]["name"]: c
+                    for c in [inc_c, *cands.values()]
+                    if c["controller"]["name"] not in screened
+                }.values()
+            )
             if todo:
                 screen(todo, f"screen{r}")
             inc_s = screened[inc_c["controller"]["name"]]
             history.append(inc_c["controller"]["name"])
             scores = {o: screened[c["controller"]["name"]] for o, c in cands.items()}
-            log(f"round {r} ({knob}): incumbent {inc_c['controller']['name']}: {100 * inc_s['fraction']:.1f} % "
+            log(
+                f"round {r} ({knob}): incumbent {inc_c['controller']['name']}: {100 * inc_s['fraction']:.1f} % "
                 f"(per joint {np.round(100 * np.asarray(inc_s['joint_fraction']), 1).tolist()}), "
-                f"{len(cands)} options certified, {len(opts) - len(cands)} not")
+                f"{len(cands)} options certified, {len(opts) - len(cands)} not"
+            )
             if not scores:
                 continue
             if knob in ARM_KNOBS:
@@ -437,51 +536,82 @@ def search(spec: sw.Spec, space: dict, out_dir, address=None, num_cpus=None, bat
                 pick = choose_per_joint(scores, failing)
                 new = inc
                 for j, o in pick.items():
-                    if scores[o]["joint_fraction"][j] > inc_s["joint_fraction"][j] or \
-                            (scores[o]["joint_fraction"][j] == inc_s["joint_fraction"][j]
-                             and scores[o]["joint_chatter"][j] < inc_s["joint_chatter"][j]):
+                    if scores[o]["joint_fraction"][j] > inc_s["joint_fraction"][j] or (
+                        scores[o]["joint_fraction"][j] == inc_s["joint_fraction"][j]
+                        and scores[o]["joint_chatter"][j] < inc_s["joint_chatter"][j]
+                    ):
                         new = _with(new, knob, o, [j])
                 inc = new
             inc_c = make(inc)
-            if inc_c is None or not certified(inc_c):       # a composite of certified per-joint blocks is certified; checked anyway
+            if inc_c is None or not certified(
+                inc_c
+            ):  # a composite of certified per-joint blocks is certified; checked anyway
                 raise lmi.CertificateError(f"composite {inc_c['controller']['name']} is not certified")
         if inc_c["controller"]["name"] not in screened:
             screen([inc_c], "screen_final")
         history.append(inc_c["controller"]["name"])
         # the composites, those screened on the most scenarios first, then by whole runs within the bounds
-        ranked = sorted(set(history), key=lambda n: (-seen[n][0], -seen[n][1]["fraction"], seen[n][1]["chatter_median"]))
-        finalists = ranked[:space["keep"]]
+        ranked = sorted(
+            set(history), key=lambda n: (-seen[n][0], -seen[n][1]["fraction"], seen[n][1]["chatter_median"])
+        )
+        finalists = ranked[: space["keep"]]
         log(f"confirm: {finalists} on {space['confirm']} scenarios (seed {seed_confirm})")
-        confirmed, res = _run(spec, [cache[n] for n in finalists], out / "confirm", space["confirm"], seed_confirm,
-                              batch, progress)
+        confirmed, res = _run(
+            spec, [cache[n] for n in finalists], out / "confirm", space["confirm"], seed_confirm, batch, progress
+        )
     finally:
         if started:
             ray.shutdown()
     best, met = select(confirmed)
     chosen = cache[best]
     s = confirmed[best]
-    header = (f"# densort gains from `densort sweep tune {spec.name} --space {Path(space['path']).stem}` (docs/sweeps.md): "
-              f"per-joint coordinate search.\n"
-              f"# Within the bounds on {100 * s['fraction']:.1f} % of {s['runs']} confirm scenarios (seed {seed_confirm}; "
-              f"required {100 * REQUIRED:g} %: {'met' if met else 'NOT met'}); median chatter {s['chatter_median']:.4g} N m.\n"
-              "# The LMI certificate (4.10) below is verified: `densort lmi verify FILE`.\n")
+    header = (
+        f"# densort gains from `densort sweep tune {spec.name} --space {Path(space['path']).stem}` (docs/sweeps.md): "
+        f"per-joint coordinate search.\n"
+        f"# Within the bounds on {100 * s['fraction']:.1f} % of {s['runs']} confirm scenarios (seed {seed_confirm}; "
+        f"required {100 * REQUIRED:g} %: {'met' if met else 'NOT met'}); median chatter {s['chatter_median']:.4g} N m.\n"
+        "# The LMI certificate (4.10) below is verified: `densort lmi verify FILE`.\n"
+    )
     lmi.write_gains(out / "tuned.yaml", chosen["gains"], header)
-    md = [f"# Per-joint robust tuning on sweep `{spec.name}`", "",
-          f"Search space {space['path']}; screen: {space['screen']} to {n_screen} scenarios (seed {seed_screen}), confirm: "
-          f"{space['confirm']} (seed {seed_confirm}); {len(cache)} candidates built, {len(rejected)} refused "
-          f"(certificate or robust bound failed, never run), {len(seen)} screened.", "",
-          "| candidate | screen scenarios | screen within | per joint [%] | median chatter [N m] | confirm within |",
-          "|---|---|---|---|---|---|"]
+    md = [
+        f"# Per-joint robust tuning on sweep `{spec.name}`",
+        "",
+        f"Search space {space['path']}; screen: {space['screen']} to {n_screen} scenarios (seed {seed_screen}), confirm: "
+        f"{space['confirm']} (seed {seed_confirm}); {len(cache)} candidates built, {len(rejected)} refused "
+        f"(certificate or robust bound failed, never run), {len(seen)} screened.",
+        "",
+        "| candidate | screen scenarios | screen within | per joint [%] | median chatter [N m] | confirm within |",
+        "|---|---|---|---|---|---|",
+    ]
     for n, (ns, sc) in sorted(seen.items(), key=lambda kv: (-kv[1][0], -kv[1][1]["fraction"])):
         cf = f"{100 * confirmed[n]['fraction']:.1f} %" if n in confirmed else ""
-        md.append(f"| {'**' + n + '**' if n == best else n} | {ns} | {100 * sc['fraction']:.1f} % | "
-                  f"{' / '.join(f'{100 * x:.3g}' for x in sc['joint_fraction'])} | {sc['chatter_median']:.4g} | {cf} |")
-    md += [""] + [f"Refused (never run): `{c['controller']['name']}`"
-                  + (f": {c['reason']}" if "reason" in c else
-                     f": certificate {'verified' if c['certificate_ok'] else 'FAILS'}, beta "
-                     f"{'exceeds' if c['robust_ok'] else 'does NOT exceed'} the robust bound") for c in rejected]
-    md += ["", f"Chosen: `{best}` ({'meets' if met else 'does NOT meet'} the {100 * REQUIRED:g} % requirement on the "
-           f"confirm scenarios), written to {out / 'tuned.yaml'}."]
+        md.append(
+            f"| {'**' + n + '**' if n == best else n} | {ns} | {100 * sc['fraction']:.1f} % | "
+            f"{' / '.join(f'{100 * x:.3g}' for x in sc['joint_fraction'])} | {sc['chatter_median']:.4g} | {cf} |"
+        )
+    md += [""] + [
+        f"Refused (never run): `{c['controller']['name']}`"
+        + (
+            f": {c['reason']}"
+            if "reason" in c
+            else f": certificate {'verified' if c['certificate_ok'] else 'FAILS'}, beta "
+            f"{'exceeds' if c['robust_ok'] else 'does NOT exceed'} the robust bound"
+        )
+        for c in rejected
+    ]
+    md += [
+        "",
+        f"Chosen: `{best}` ({'meets' if met else 'does NOT meet'} the {100 * REQUIRED:g} % requirement on the "
+        f"confirm scenarios), written to {out / 'tuned.yaml'}.",
+    ]
     (out / "candidates.md").write_text("\n".join(md) + "\n")
-    return {"best": best, "met": met, "screened": {k: v[1] for k, v in seen.items()}, "confirmed": confirmed, "rejected": rejected,
-            "gains_file": out / "tuned.yaml", "chosen": chosen, "history": history}
+    return {
+        "best": best,
+        "met": met,
+        "screened": {k: v[1] for k, v in seen.items()},
+        "confirmed": confirmed,
+        "rejected": rejected,
+        "gains_file": out / "tuned.yaml",
+        "chosen": chosen,
+        "history": history,
+    }

@@ -13,6 +13,7 @@ sequence number, a NUL-terminated channel of at most 63 bytes inside the
 datagram, the payload the rest. Fragments ('LC03') are ignored: every message a
 client receives (status_t, reply_t, timing_t) fits one datagram.
 """
+
 from __future__ import annotations
 
 import select
@@ -48,7 +49,7 @@ def parse_datagram(d: bytes) -> Optional[Tuple[str, bytes]]:
         channel = d[8:end].decode("ascii")
     except UnicodeDecodeError:
         return None
-    return channel, d[end + 1:]
+    return channel, d[end + 1 :]
 
 
 class Receiver:
@@ -62,7 +63,9 @@ class Receiver:
         group, port, rbuf = p
         self.channels = set(channels)
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as LCM does: every process on the group shares the port
+        s.setsockopt(
+            socket.SOL_SOCKET, socket.SO_REUSEADDR, 1
+        )  # as LCM does: every process on the group shares the port
         if hasattr(socket, "SO_REUSEPORT"):
             s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
         try:

@@ -19,7 +19,8 @@ inline std::vector<std::uint8_t> hex(const std::string& s) {
   std::string digits;
   for (char c : s)
     if (std::isxdigit(static_cast<unsigned char>(c))) digits += c;
-  for (std::size_t i = 0; i + 1 < digits.size(); i += 2) out.push_back(static_cast<std::uint8_t>(std::stoi(digits.substr(i, 2), nullptr, 16)));
+  for (std::size_t i = 0; i + 1 < digits.size(); i += 2)
+    out.push_back(static_cast<std::uint8_t>(std::stoi(digits.substr(i, 2), nullptr, 16)));
   return out;
 }
 
@@ -56,6 +57,5 @@ inline std::string slv_change_mode_hex() {
          "24000000 0800 01000000 1A000000 " +
          utf16_hex("slvChangeMode") + " 0A000000 0300 01000000 01000000 04";
 }
-
 
 }  // namespace densort::test

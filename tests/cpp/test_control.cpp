@@ -2,11 +2,11 @@
 // controller, limits) and SimDrive (plant, RK4) under the counting allocator.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
 #include <cmath>
-#include <mutex>
 #include <cstdarg>
 #include <cstdio>
-#include <unistd.h>
+#include <mutex>
 
 #include <vector>
 
@@ -24,7 +24,7 @@ TEST(RealTime, ControlCycleAndSimDriveAllocateNothing) {
   certified.beta = VectorJ::Constant(6, 100.0);
   certified.boundary_layer = 0.2;
   for (int run = 0; run < 4; ++run) {
-    const ControllerKind kind = run == 0 ? ControllerKind::kComputedTorque
+    const ControllerKind kind = run == 0   ? ControllerKind::kComputedTorque
                                 : run == 1 ? ControllerKind::kCtPid
                                            : ControllerKind::kCtPidVs;
     const VsGains vs = run == 3 ? certified : VsGains::thesis();
@@ -61,9 +61,9 @@ TEST(ControlCycle, ReferenceFollowsTheDrivesClock) {
   const Scenario s = load_scenario(std::string(DENSORT_DATA_DIR) + "/scenarios/thesis.yaml");
   auto model = std::make_shared<RigidBodyInverseModel>(s.model);
   auto make = [&] {
-    return std::make_unique<ControlCycle>(s.plant, make_controller(ControllerKind::kCtPid,
-                                                                   LawArgs{model, PidGains::thesis(6), VsGains::thesis()}),
-                                          s.dt, s.velocity_cutoff_hz);
+    return std::make_unique<ControlCycle>(
+        s.plant, make_controller(ControllerKind::kCtPid, LawArgs{model, PidGains::thesis(6), VsGains::thesis()}), s.dt,
+        s.velocity_cutoff_hz);
   };
   auto per_period = make(), clocked = make(), legacy = make();
   clocked->follow_drive_clock(true);
@@ -109,9 +109,9 @@ TEST(ControlCycle, VelocityStepIsTheDrivesStampedTimeWhereItHasOne) {
   const Scenario s = load_scenario(std::string(DENSORT_DATA_DIR) + "/scenarios/thesis.yaml");
   auto model = std::make_shared<RigidBodyInverseModel>(s.model);
   auto make = [&] {
-    auto c = std::make_unique<ControlCycle>(s.plant, make_controller(ControllerKind::kCtPid,
-                                                                     LawArgs{model, PidGains::thesis(6), VsGains::thesis()}),
-                                            s.dt, s.velocity_cutoff_hz);
+    auto c = std::make_unique<ControlCycle>(
+        s.plant, make_controller(ControllerKind::kCtPid, LawArgs{model, PidGains::thesis(6), VsGains::thesis()}), s.dt,
+        s.velocity_cutoff_hz);
     c->follow_drive_clock(true);
     c->reset(VectorJ::Zero(6), VectorJ::Zero(6));
     return c;
@@ -141,7 +141,8 @@ TEST(ControlCycle, VelocityStepIsTheDrivesStampedTimeWhereItHasOne) {
 TEST(Safety, NonFiniteMeasurementGivesFaultAndZeroCurrent) {
   const Scenario s = load_scenario(std::string(DENSORT_DATA_DIR) + "/scenarios/thesis.yaml");
   auto model = std::make_shared<RigidBodyInverseModel>(s.model);
-  ControlCycle cycle(s.plant, make_controller(ControllerKind::kCtPid, LawArgs{model, PidGains::thesis(6), VsGains::thesis()}),
+  ControlCycle cycle(s.plant,
+                     make_controller(ControllerKind::kCtPid, LawArgs{model, PidGains::thesis(6), VsGains::thesis()}),
                      s.dt, s.velocity_cutoff_hz);
   VectorJ q0 = VectorJ::Constant(6, 0.5);
   cycle.reset(q0, q0);
@@ -285,10 +286,10 @@ TEST(RealTime, EngineStepAllocatesAndLocksNothing) {
     eng.step(k * 1e-3, k * 1000);
     while (eng.pop_status(s)) {
     }
-    if (k == 700) eng.submit_command(6, 4, 0);  // ESTOP (noexcept, no allocation)
-    if (k == 800) eng.submit_command(7, 5, 0);  // RESET
-    if (k == 900) eng.submit_command(8, 1, 6);  // every law of the registry runs here: PD + gravity,
-    if (k == 1100) eng.submit_command(9, 1, 1); // open-loop CT,
+    if (k == 700) eng.submit_command(6, 4, 0);    // ESTOP (noexcept, no allocation)
+    if (k == 800) eng.submit_command(7, 5, 0);    // RESET
+    if (k == 900) eng.submit_command(8, 1, 6);    // every law of the registry runs here: PD + gravity,
+    if (k == 1100) eng.submit_command(9, 1, 1);   // open-loop CT,
     if (k == 1300) eng.submit_command(10, 1, 2);  // and CT + PID
   }
   const long logs = test::g_log_count.load() - logs0;
@@ -344,9 +345,9 @@ TEST(Engine, RefusesBadInputWithReasons) {
   EXPECT_EQ(eng.state(), SupervisorState::kEstop);
   EXPECT_EQ(eng.submit_setpoint(10, ok, 6, 1.0), Reason::kNone);  // valid: accepted by I/O ...
   eng.step(1e-3, 1000);
-  EXPECT_EQ(eng.last_refusal(), Reason::kNotAllowedNow);          // ... refused by the supervisor
+  EXPECT_EQ(eng.last_refusal(), Reason::kNotAllowedNow);  // ... refused by the supervisor
   for (int k = 0; k < 100; ++k) eng.step(k * 1e-3, k);
-  EXPECT_EQ(eng.state(), SupervisorState::kEstop);                 // still latched
+  EXPECT_EQ(eng.state(), SupervisorState::kEstop);  // still latched
   EXPECT_EQ(eng.submit_command(11, 5, 0), Reason::kNone);
   eng.step(0.2, 0);
   EXPECT_EQ(eng.state(), SupervisorState::kHolding);

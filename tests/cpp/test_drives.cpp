@@ -3,9 +3,9 @@
 // CRC, and the allocation-free RT path of both drive sides over real sockets.
 #include <gtest/gtest.h>
 
+#include <netinet/in.h>
 #include <stdlib.h>
 #include <sys/socket.h>
-#include <netinet/in.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -30,7 +30,7 @@
 namespace densort::test {
 extern std::atomic<long> g_lock_count;
 extern std::atomic<long> g_log_count;
-}
+}  // namespace densort::test
 
 using namespace densort;
 using namespace densort::test;
@@ -123,7 +123,8 @@ TEST(Bcap, MalformedPacketsAreRefusedWithTheirReason) {
   bcap::Packet p;
   auto dec = [&](std::vector<std::uint8_t> b) { return bcap::decode(b.data(), b.size(), p); };
   // every truncation
-  for (std::size_t k = 0; k < good.size(); ++k) EXPECT_NE(dec(std::vector<std::uint8_t>(good.begin(), good.begin() + k)), bcap::Error::kNone) << k;
+  for (std::size_t k = 0; k < good.size(); ++k)
+    EXPECT_NE(dec(std::vector<std::uint8_t>(good.begin(), good.begin() + k)), bcap::Error::kNone) << k;
   auto b = good;
   b[0] = 0x02;
   EXPECT_EQ(dec(b), bcap::Error::kBadSoh);
@@ -226,7 +227,7 @@ TEST(Bcap, Ui4HandlesAndVariantArraysRoundTrip) {
   ASSERT_TRUE(bcap::variant_element(v, 4, e));
   ASSERT_TRUE(bcap::get_reals(e, out, 8, m));
   EXPECT_EQ(out[1], -0.2);
-  EXPECT_FALSE(bcap::variant_element(v, 5, e));   // past the end
+  EXPECT_FALSE(bcap::variant_element(v, 5, e));          // past the end
   EXPECT_FALSE(bcap::variant_element(p.args[1], 0, e));  // not a VARIANT array
   std::int32_t iv[2];
   ASSERT_TRUE(bcap::get_ints(p.args[3], iv, 2, m));
@@ -312,7 +313,10 @@ TEST(Stream, FramesRoundTripAndHaveTheDocumentedLayout) {
   EXPECT_EQ(stream::decode(b, sizeof b, other, d), stream::Error::kBadMac);
   EXPECT_EQ(stream::decode(sb, sizeof sb, other, t), stream::Error::kBadMac);
   // the other prefix: a state frame re-labelled as a command does not pass
-  sb[0] = 'D'; sb[1] = 'N'; sb[2] = 'S'; sb[3] = 'C';
+  sb[0] = 'D';
+  sb[1] = 'N';
+  sb[2] = 'S';
+  sb[3] = 'C';
   std::uint8_t big[stream::kCommandSize] = {};
   std::memcpy(big, sb, sizeof sb);
   EXPECT_NE(stream::decode(big, sizeof big, test_key(), d), stream::Error::kNone);
@@ -356,14 +360,14 @@ TEST(Stream, SerialComparisonWraps) {
 }
 
 TEST(Stream, SequenceJumpsAreBounded) {
-  EXPECT_TRUE(stream::acceptable(5, 0));               // the first frame
+  EXPECT_TRUE(stream::acceptable(5, 0));  // the first frame
   EXPECT_TRUE(stream::acceptable(6, 5));
   EXPECT_TRUE(stream::acceptable(5 + stream::kMaxSeqJump, 5));
-  EXPECT_FALSE(stream::acceptable(6 + stream::kMaxSeqJump, 5));   // one frame may not move the window far
+  EXPECT_FALSE(stream::acceptable(6 + stream::kMaxSeqJump, 5));  // one frame may not move the window far
   EXPECT_FALSE(stream::acceptable(0x80000004u, 5));
   EXPECT_FALSE(stream::acceptable(5, 5));
   EXPECT_FALSE(stream::acceptable(4, 5));
-  EXPECT_TRUE(stream::acceptable(2, 0xFFFFFFF0u));      // across the wrap
+  EXPECT_TRUE(stream::acceptable(2, 0xFFFFFFF0u));  // across the wrap
 }
 
 // Bounded-time fuzzing: mutated valid packets and random bytes through every
@@ -450,7 +454,8 @@ TEST(StreamDrive, RefusesAMissingPeerWithAClearError) {
     d.activate(c.connect_timeout);
     FAIL() << "connected to nothing";
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("no authenticated state frame from udp://127.0.0.1:1"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("no authenticated state frame from udp://127.0.0.1:1"), std::string::npos)
+        << e.what();
   }
 }
 
@@ -499,12 +504,12 @@ TEST(StreamDrive, StaleDuplicateAndCorruptFramesAreNeverUsed) {
   (void)d.read(st);
   const auto rejected0 = d.stats().rejected;
   send_state(12, 0.12);
-  send_state(11, 0.11);        // reordered: older than 12
-  send_state(12, 0.99);        // duplicate seq
-  send_state(13, 0.13, true);  // corrupt
-  send_state(14, 0.14, false, 6);  // another session (a replay, or another RC7M side)
+  send_state(11, 0.11);                           // reordered: older than 12
+  send_state(12, 0.99);                           // duplicate seq
+  send_state(13, 0.13, true);                     // corrupt
+  send_state(14, 0.14, false, 6);                 // another session (a replay, or another RC7M side)
   send_state(12 + stream::kMaxSeqJump + 1, 0.5);  // an unbounded jump
-  ASSERT_TRUE(d.wait(50'000'000));  // a usable frame is pending
+  ASSERT_TRUE(d.wait(50'000'000));                // a usable frame is pending
   ASSERT_EQ(d.read(st), DriveResult::kOk);
   EXPECT_TRUE(st.fresh);
   EXPECT_EQ(st.q(0), 0.12);
@@ -574,11 +579,12 @@ TEST(StreamDrive, WaitNeverReturnsEarlyForJunkOrADeadPeer) {
       (void)d.write(off);  // UDP: the ICMP port-unreachable comes back for these
       t0 = std::chrono::steady_clock::now();
       EXPECT_FALSE(d.wait(timeout));
-      EXPECT_GE(std::chrono::steady_clock::now() - t0, std::chrono::nanoseconds(timeout)) << (t == Transport::kUdp ? "udp" : "tcp");
+      EXPECT_GE(std::chrono::steady_clock::now() - t0, std::chrono::nanoseconds(timeout))
+          << (t == Transport::kUdp ? "udp" : "tcp");
       (void)d.read(st);
     }
-    EXPECT_EQ(d.read(st), DriveResult::kLinkDown);   // the link is lost
-    EXPECT_FALSE(d.clocked());  // and the drive no longer paces the loop
+    EXPECT_EQ(d.read(st), DriveResult::kLinkDown);  // the link is lost
+    EXPECT_FALSE(d.clocked());                      // and the drive no longer paces the loop
   }
 }
 
@@ -658,7 +664,8 @@ struct FakeController {
           if ((p.id == 64 || p.id == 17) && p.argc > 1) (void)bcap::get_string(p.args[1], cmd, sizeof cmd);
           const bool move = std::strcmp(cmd, "slvMove") == 0;
           if (move) moves.fetch_add(1);
-          if (!move || log.size() < 64) log.push_back({p.serial, p.reserved, static_cast<std::int32_t>(p.id), move ? "" : cmd});
+          if (!move || log.size() < 64)
+            log.push_back({p.serial, p.reserved, static_cast<std::int32_t>(p.id), move ? "" : cmd});
           if (drop_first && log.size() == 1) continue;  // the first try is lost
           bcap::Writer w(tx, sizeof tx);
           w.begin(p.serial, 0, bcap::kSOk);
@@ -708,8 +715,8 @@ TEST(BcapDrive, TheControllersTimeStampIsUnwrappedAcrossItsI4Range) {
   EXPECT_EQ(unwrap_stamp(-1, 0, 123u), 123);
   EXPECT_EQ(unwrap_stamp(123, 123u, 8123u), 8123);
   // the I4 wraps (2^32 us, 71.6 min): the count goes on
-  const std::uint32_t near = 0xFFFFF000u;  // 4096 us before the wrap
-  const std::int64_t at = 10'000'000'000LL;  // 2.8 h of unwrapped time
+  const std::uint32_t near = 0xFFFFF000u;                      // 4096 us before the wrap
+  const std::int64_t at = 10'000'000'000LL;                    // 2.8 h of unwrapped time
   EXPECT_EQ(unwrap_stamp(at, near, near + 8000u), at + 8000);  // raw wrapped to 3904
   EXPECT_EQ(near + 8000u, 3904u);
   // a stamp that goes back (a repeated or reordered reply) is reported as it is: the fit drops it
@@ -732,7 +739,7 @@ TEST(BcapDrive, RetriesTheDensoWayAndRunsEachKindsSequence) {
       BcapDrive d(c, 6);
       d.activate(1.0);
       EXPECT_EQ(d.recv_format(), kind == BcapController::kRc8 ? 0x52 : 0);  // J + time stamp + current
-    }  // the destructor runs the exit sequence
+    }                                                                       // the destructor runs the exit sequence
     const std::vector<std::string> got = fc.calls();
     ASSERT_GE(fc.log.size(), 2u);
     EXPECT_EQ(fc.log[0].id, bcap::kServiceStart);
@@ -740,12 +747,26 @@ TEST(BcapDrive, RetriesTheDensoWayAndRunsEachKindsSequence) {
     EXPECT_NE(fc.log[1].serial, fc.log[0].serial);    // a new serial
     EXPECT_EQ(fc.log[1].reserved, fc.log[0].serial);  // naming the first try
     EXPECT_EQ(fc.log[2].reserved, fc.log[2].serial);  // a first try: its own serial (UDP)
-    const std::vector<std::string> rc7m = {"1", "3", "PutAutoMode", "8", "88", "7", "62", "101", "Motor",
-                                           "slvChangeMode", "slvChangeMode", "Motor", "89", "PutAutoMode", "111",
-                                           "99", "84", "4", "2"};
-    const std::vector<std::string> rc8 = {"1", "3", "7", "62", "101", "Motor", "slvSendFormat", "slvRecvFormat",
-                                          "TakeArm", "slvChangeMode", "slvChangeMode", "GiveArm", "Motor", "111",
-                                          "84", "4", "2"};
+    const std::vector<std::string> rc7m = {
+        "1",     "3",  "PutAutoMode", "8",   "88", "7",  "62", "101", "Motor", "slvChangeMode", "slvChangeMode",
+        "Motor", "89", "PutAutoMode", "111", "99", "84", "4",  "2"};
+    const std::vector<std::string> rc8 = {"1",
+                                          "3",
+                                          "7",
+                                          "62",
+                                          "101",
+                                          "Motor",
+                                          "slvSendFormat",
+                                          "slvRecvFormat",
+                                          "TakeArm",
+                                          "slvChangeMode",
+                                          "slvChangeMode",
+                                          "GiveArm",
+                                          "Motor",
+                                          "111",
+                                          "84",
+                                          "4",
+                                          "2"};
     EXPECT_EQ(got, kind == BcapController::kRc8 ? rc8 : rc7m);
   }
 }

@@ -1,11 +1,11 @@
 // Tests of the robot model and its dynamics: the dissertation's worked example
 // (§2.3), textbook identities, and KDL / kdl_parser as independent references.
 #include <gtest/gtest.h>
+#include <Eigen/Eigenvalues>
+#include <functional>
 #include <kdl/chaindynparam.hpp>
 #include <kdl/chainidsolver_recursive_newton_euler.hpp>
 #include <kdl_parser/kdl_parser.hpp>
-#include <Eigen/Eigenvalues>
-#include <functional>
 #include <sstream>
 
 #include <cmath>
@@ -69,8 +69,8 @@ KDL::Chain strip_offsets(const KDL::Chain& in, VectorJ& offset) {
     if (seg.getJoint().getType() == KDL::Joint::RotZ) {
       const KDL::Rotation R = seg.getJoint().pose(0.0).M;
       offset(j++) = std::atan2(R(1, 0), R(0, 0));
-      out.addSegment(KDL::Segment(seg.getName(), KDL::Joint(seg.getJoint().getName(), KDL::Joint::RotZ), seg.getFrameToTip(),
-                                  seg.getInertia()));
+      out.addSegment(KDL::Segment(seg.getName(), KDL::Joint(seg.getJoint().getName(), KDL::Joint::RotZ),
+                                  seg.getFrameToTip(), seg.getInertia()));
     } else {
       if (seg.getJoint().getType() != KDL::Joint::Fixed) ++j;
       out.addSegment(seg);
@@ -184,8 +184,9 @@ TEST_P(ChainOf, IsTheModelAgain) {
   const int n = model.n;
   const KDL::Chain rebuilt = chain_of(model);
   ASSERT_EQ(static_cast<int>(rebuilt.getNrOfJoints()), n);
-  const RobotModel back = model_from_chain(rebuilt, std::vector<JointDrive>(model.drive.begin(), model.drive.begin() + n),
-                                           model.gravity, model.name, model.source);
+  const RobotModel back =
+      model_from_chain(rebuilt, std::vector<JointDrive>(model.drive.begin(), model.drive.begin() + n), model.gravity,
+                       model.name, model.source);
   Dynamics a(model), b(back);
   VectorJ offset;
   const KDL::Chain ref = strip_offsets(model.chain, offset);
@@ -342,26 +343,31 @@ TEST(BadInput, MalformedXmlAndYaml) {
 }
 
 TEST(BadInput, UnknownLinkNames) {
-  const std::string e = error_of([] { load_robot(kData + "/vp6242.urdf", kData + "/vp6242_drive.yaml", "base_link", "tool0"); });
+  const std::string e =
+      error_of([] { load_robot(kData + "/vp6242.urdf", kData + "/vp6242_drive.yaml", "base_link", "tool0"); });
   EXPECT_NE(e.find("unknown tip link 'tool0'"), std::string::npos) << e;
-  const std::string e2 = error_of([] { load_robot(kData + "/vp6242.urdf", kData + "/vp6242_drive.yaml", "world", "flange"); });
+  const std::string e2 =
+      error_of([] { load_robot(kData + "/vp6242.urdf", kData + "/vp6242_drive.yaml", "world", "flange"); });
   EXPECT_NE(e2.find("unknown base link 'world'"), std::string::npos) << e2;
 }
 
 TEST(BadInput, WrongLengthDhRows) {
-  const std::string y = write_temp("short.yaml",
-                                   "name: x\nlinks:\n  - {a: 1, d: 0, alpha: 0, mass: 1, com: [0, 0], inertia: [1,1,1,0,0,0]}\n"
-                                   "drive: {joints: [{gear_ratio: 1, torque_constant: 1, position_limits_deg: [-1, 1]}]}\n");
+  const std::string y =
+      write_temp("short.yaml",
+                 "name: x\nlinks:\n  - {a: 1, d: 0, alpha: 0, mass: 1, com: [0, 0], inertia: [1,1,1,0,0,0]}\n"
+                 "drive: {joints: [{gear_ratio: 1, torque_constant: 1, position_limits_deg: [-1, 1]}]}\n");
   const std::string e = error_of([&] { load_robot(y); });
   EXPECT_NE(e.find("short.yaml"), std::string::npos) << e;
   EXPECT_NE(e.find("links[0].com"), std::string::npos) << e;
   EXPECT_NE(e.find("expected 3 numbers, got 2"), std::string::npos) << e;
-  const std::string y2 = write_temp("noalpha.yaml",
-                                    "name: x\nlinks:\n  - {a: 1, d: 0, mass: 1, com: [0, 0, 0], inertia: [1,1,1,0,0,0]}\n");
+  const std::string y2 = write_temp(
+      "noalpha.yaml", "name: x\nlinks:\n  - {a: 1, d: 0, mass: 1, com: [0, 0, 0], inertia: [1,1,1,0,0,0]}\n");
   EXPECT_NE(error_of([&] { load_robot(y2); }).find("links[0].alpha': missing"), std::string::npos);
   // A drive file with the wrong number of joints.
-  const std::string d = write_temp("drive5.yaml", "joints:\n" + std::string(
-      "  - {gear_ratio: 1, torque_constant: 1, position_limits_deg: [-1, 1]}\n") + "  - {gear_ratio: 1, torque_constant: 1, position_limits_deg: [-1, 1]}\n");
+  const std::string d =
+      write_temp("drive5.yaml",
+                 "joints:\n" + std::string("  - {gear_ratio: 1, torque_constant: 1, position_limits_deg: [-1, 1]}\n") +
+                     "  - {gear_ratio: 1, torque_constant: 1, position_limits_deg: [-1, 1]}\n");
   const std::string e3 = error_of([&] { load_robot(kData + "/vp6242.urdf", d); });
   EXPECT_NE(e3.find("drive5.yaml"), std::string::npos) << e3;
   EXPECT_NE(e3.find("6 joints but the drive file lists 2"), std::string::npos) << e3;
@@ -376,19 +382,22 @@ TEST(BadInput, NegativeMassAndNonPhysicalInertia) {
   neg.replace(neg.find("<mass value=\"2.5\"/>"), 19, "<mass value=\"-2.5\"/>");
   const std::string e = error_of([&] { load_robot(write_temp("neg.urdf", neg), kData + "/vp6242_drive.yaml"); });
   EXPECT_NE(e.find("neg.urdf: link 'link2' <inertial> <mass>: mass must be >= 0"), std::string::npos) << e;
-  const std::string y = write_temp("tri.yaml",
-                                   "name: x\nlinks:\n  - {a: 1, d: 0, alpha: 0, mass: 1, com: [0, 0, 0], inertia: [1, 1, 5, 0, 0, 0]}\n"
-                                   "drive: {joints: [{gear_ratio: 1, torque_constant: 1, position_limits_deg: [-1, 1]}]}\n");
+  const std::string y =
+      write_temp("tri.yaml",
+                 "name: x\nlinks:\n  - {a: 1, d: 0, alpha: 0, mass: 1, com: [0, 0, 0], inertia: [1, 1, 5, 0, 0, 0]}\n"
+                 "drive: {joints: [{gear_ratio: 1, torque_constant: 1, position_limits_deg: [-1, 1]}]}\n");
   const std::string e2 = error_of([&] { load_robot(y); });
   EXPECT_NE(e2.find("tri.yaml: field 'links[0].inertia'"), std::string::npos) << e2;
   EXPECT_NE(e2.find("triangle inequality"), std::string::npos) << e2;
-  const std::string y3 = write_temp("negI.yaml",
-                                    "name: x\nlinks:\n  - {a: 1, d: 0, alpha: 0, mass: 1, com: [0, 0, 0], inertia: [-1, 1, 1, 0, 0, 0]}\n"
-                                    "drive: {joints: [{gear_ratio: 1, torque_constant: 1, position_limits_deg: [-1, 1]}]}\n");
+  const std::string y3 =
+      write_temp("negI.yaml",
+                 "name: x\nlinks:\n  - {a: 1, d: 0, alpha: 0, mass: 1, com: [0, 0, 0], inertia: [-1, 1, 1, 0, 0, 0]}\n"
+                 "drive: {joints: [{gear_ratio: 1, torque_constant: 1, position_limits_deg: [-1, 1]}]}\n");
   EXPECT_NE(error_of([&] { load_robot(y3); }).find("not positive semi-definite"), std::string::npos);
-  const std::string y4 = write_temp("gear.yaml",
-                                    "name: x\nlinks:\n  - {a: 1, d: 0, alpha: 0, mass: 1, com: [0, 0, 0], inertia: [1, 1, 1, 0, 0, 0]}\n"
-                                    "drive: {joints: [{gear_ratio: -3, torque_constant: 1, position_limits_deg: [-1, 1]}]}\n");
+  const std::string y4 =
+      write_temp("gear.yaml",
+                 "name: x\nlinks:\n  - {a: 1, d: 0, alpha: 0, mass: 1, com: [0, 0, 0], inertia: [1, 1, 1, 0, 0, 0]}\n"
+                 "drive: {joints: [{gear_ratio: -3, torque_constant: 1, position_limits_deg: [-1, 1]}]}\n");
   const std::string e4 = error_of([&] { load_robot(y4); });
   EXPECT_NE(e4.find("gear_ratio' must be > 0"), std::string::npos) << e4;
 }

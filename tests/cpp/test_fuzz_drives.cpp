@@ -31,8 +31,8 @@ TEST(Fuzz, DecodersSurviveMutatedAndRandomInput) {
     seeds.emplace_back(buf, buf + w.finish());
     // a VARIANT array of an I4 and a BSTR
     std::vector<std::uint8_t> va = {1, 0, 0, 0, 0, 9, 0, 0, 0, 0x11, 0, 0, 0, 1, 0};
-    const std::vector<std::uint8_t> arg = {0x1C, 0, 0, 0, 0x0C, 0x20, 2, 0, 0, 0, 3, 0, 1, 0, 0, 0, 7, 0, 0, 0,
-                                           8, 0, 1, 0, 0, 0, 2, 0, 0, 0, 'A', 0};
+    const std::vector<std::uint8_t> arg = {0x1C, 0, 0, 0, 0x0C, 0x20, 2, 0, 0, 0, 3, 0, 1, 0, 0,   0,
+                                           7,    0, 0, 0, 8,    0,    1, 0, 0, 0, 2, 0, 0, 0, 'A', 0};
     va.insert(va.end(), arg.begin(), arg.end());
     va.push_back(4);
     const std::uint32_t L = static_cast<std::uint32_t>(va.size());
@@ -64,7 +64,9 @@ TEST(Fuzz, DecodersSurviveMutatedAndRandomInput) {
           switch (rng() % 4) {
             case 0: b[rng() % b.size()] = static_cast<std::uint8_t>(rng()); break;
             case 1: b.resize(rng() % (b.size() + 1)); break;
-            case 2: b.insert(b.begin() + static_cast<long>(rng() % (b.size() + 1)), static_cast<std::uint8_t>(rng())); break;
+            case 2:
+              b.insert(b.begin() + static_cast<long>(rng() % (b.size() + 1)), static_cast<std::uint8_t>(rng()));
+              break;
             case 3: {  // keep the length field consistent, so the decoder gets past the header
               const std::uint32_t L = static_cast<std::uint32_t>(b.size());
               if (b.size() >= 5) std::memcpy(&b[1], &L, 4);
@@ -99,4 +101,3 @@ TEST(Fuzz, DecodersSurviveMutatedAndRandomInput) {
   EXPECT_GT(decoded, 0);  // the fuzzer reaches the argument decoding, not only the header checks
   std::printf("fuzz: %ld inputs in 2 s, %ld decoded as valid b-CAP\n", runs, decoded);
 }
-

@@ -242,12 +242,13 @@ TEST(Gate, FuzzedMessagesNeverCrashAndNeverPassWithoutTheKey) {
     for (std::int32_t len : {0, -1, static_cast<std::int32_t>(0x80000000u), 0x7fffffff, 1 << 20, 5}) {
       std::vector<std::uint8_t> v1 = {0x5c, 0x2d, 0xc8, 0x4a, 0x79, 0xc8, 0x9a, 0x65};  // densort 0.1's network_t
       v1.resize(8 + 16, 0);
-      for (int k = 0; k < 4; ++k) v1.push_back(static_cast<std::uint8_t>(static_cast<std::uint32_t>(len) >> (24 - 8 * k)));
+      for (int k = 0; k < 4; ++k)
+        v1.push_back(static_cast<std::uint8_t>(static_cast<std::uint32_t>(len) >> (24 - 8 * k)));
       v1.insert(v1.end(), {'/', 'x', 0});
       seeds.push_back({io::kNetworkChannel, v1});
     }
-    const char* channels[] = {io::kSetpointChannel, io::kGainsChannel, io::kCommandChannel, io::kStopChannel,
-                              io::kNetworkChannel, "DENSORT_OTHER"};
+    const char* channels[] = {io::kSetpointChannel, io::kGainsChannel,   io::kCommandChannel,
+                              io::kStopChannel,     io::kNetworkChannel, "DENSORT_OTHER"};
     std::mt19937_64 rng(20261215 + authenticate);
     const std::uint32_t interesting[] = {0, 1, 0xffffffffu, 0x80000000u, 0x7fffffffu, 0xffffu, 1024, 64};
     long runs = 0, accepted_mutants = 0;
@@ -270,7 +271,9 @@ TEST(Gate, FuzzedMessagesNeverCrashAndNeverPassWithoutTheKey) {
                 if (!b.empty()) b[rng() % b.size()] ^= static_cast<std::uint8_t>(1u << (rng() % 8));
                 break;
               case 1: b.resize(rng() % (b.size() + 2)); break;
-              case 2: b.insert(b.begin() + static_cast<long>(rng() % (b.size() + 1)), static_cast<std::uint8_t>(rng())); break;
+              case 2:
+                b.insert(b.begin() + static_cast<long>(rng() % (b.size() + 1)), static_cast<std::uint8_t>(rng()));
+                break;
               case 3:
                 if (b.size() >= 4) {
                   const std::uint32_t v = interesting[rng() % 8];

@@ -58,7 +58,8 @@ void expect_regressor_matches(RobotModel model, const RigidBody& load, double sm
   VectorJ tau(model.n);
   double worst = 0.0;
   for (int k = 0; k < 1000; ++k) {
-    const VectorJ q = uniform(g, model.n, -M_PI, M_PI), qd = uniform(g, model.n, -3, 3), qdd = uniform(g, model.n, -20, 20);
+    const VectorJ q = uniform(g, model.n, -M_PI, M_PI), qd = uniform(g, model.n, -3, 3),
+                  qdd = uniform(g, model.n, -20, 20);
     dyn.inverse_dynamics(q, qd, qdd, tau);
     reg.compute(q, qd, qdd, Y);
     worst = std::max(worst, (Y * pi - tau).cwiseAbs().maxCoeff() / std::max(1.0, tau.cwiseAbs().maxCoeff()));
@@ -70,7 +71,7 @@ void expect_regressor_matches(RobotModel model, const RigidBody& load, double sm
 
 TEST(Regressor, EqualsInverseDynamicsOnTheVp6242WithPayload) {
   const RobotModel m = load_robot(kData + "/vp6242.urdf", kData + "/vp6242_drive.yaml");
-  expect_regressor_matches(m, payload(), 0.02);  // smooth Coulomb (the plant's law)
+  expect_regressor_matches(m, payload(), 0.02);   // smooth Coulomb (the plant's law)
   expect_regressor_matches(m, RigidBody{}, 0.0);  // sign()
 }
 
@@ -209,24 +210,27 @@ TEST(Excitation, FileLoadsAndBadFilesAreRefusedNamingTheField) {
     return dir + name;
   };
   const std::string good = write("exc.json",
-      R"({"format": "densort-excitation", "version": 1, "frequency_hz": 0.25, "periods": 3,
+                                 R"({"format": "densort-excitation", "version": 1, "frequency_hz": 0.25, "periods": 3,
           "q0": [0, 0, 1.5, 0, 0, 0],
           "a": [[-0.1, 0.1], [0, 0], [0, 0], [0, 0], [0, 0], [0, 0]],
           "b": [[-0.2, 0.1], [0, 0], [0, 0], [0, 0], [0, 0], [0, 0]]})");
   const ExcitationTrajectory e = ExcitationTrajectory::load(good, 6);
   EXPECT_DOUBLE_EQ(e.duration(), 12.0);
   EXPECT_NE(error_of([&] { ExcitationTrajectory::load(good, 2); }).find("'q0'"), std::string::npos);
-  const std::string rows = write("exc_rows.json",
+  const std::string rows = write(
+      "exc_rows.json",
       R"({"format": "densort-excitation", "version": 1, "frequency_hz": 0.25, "periods": 3, "q0": [0, 0, 1.5, 0, 0, 0],
           "a": [[-0.1, 0.1], [0, 0], [0, 0], [0, 0], [0, 0]], "b": [[-0.2, 0.1], [0, 0], [0, 0], [0, 0], [0, 0], [0, 0]]})");
   EXPECT_NE(error_of([&] { ExcitationTrajectory::load(rows, 6); }).find("'a'"), std::string::npos);
-  const std::string nan = write("exc_nan.json",
+  const std::string nan = write(
+      "exc_nan.json",
       R"({"format": "densort-excitation", "version": 1, "frequency_hz": 0.25, "periods": 3, "q0": [0, 0, 1.5, 0, 0, 0],
           "a": [[-0.1, 0.1], [0, 0], [0, 0], [0, 0], [0, 0], [0, 0]], "b": [[-0.2, ".nan"], [0, 0], [0, 0], [0, 0], [0, 0], [0, 0]]})");
   EXPECT_NE(error_of([&] { ExcitationTrajectory::load(nan, 6); }).find("b[0][1]"), std::string::npos);
   const std::string fmt = write("exc_fmt.json", R"({"format": "densort-nn", "version": 1})");
   EXPECT_NE(error_of([&] { ExcitationTrajectory::load(fmt, 6); }).find("'format'"), std::string::npos);
-  EXPECT_NE(error_of([&] { ExcitationTrajectory::load(dir + "missing.json", 6); }).find("cannot open"), std::string::npos);
+  EXPECT_NE(error_of([&] { ExcitationTrajectory::load(dir + "missing.json", 6); }).find("cannot open"),
+            std::string::npos);
   // limits: joint 1 swings +-0.127 rad about 0; a tighter limit is named
   VectorJ lo = VectorJ::Constant(6, -3), hi = VectorJ::Constant(6, 3), vmax = VectorJ::Constant(6, 10);
   EXPECT_EQ(e.check_limits(lo, hi, vmax, 1e-3), "");
@@ -240,7 +244,8 @@ TEST(Excitation, FileLoadsAndBadFilesAreRefusedNamingTheField) {
 TEST(Excitation, PlaysInTheControlCycleAndHandsOverC2) {
   const Scenario s = load_scenario(kData + "/scenarios/thesis.yaml");
   auto model = std::make_shared<RigidBodyInverseModel>(s.model);
-  ControlCycle cycle(s.plant, make_controller(ControllerKind::kCtPid, LawArgs{model, PidGains::thesis(6), VsGains::thesis()}),
+  ControlCycle cycle(s.plant,
+                     make_controller(ControllerKind::kCtPid, LawArgs{model, PidGains::thesis(6), VsGains::thesis()}),
                      s.dt, s.velocity_cutoff_hz, s.velocity_order);
   Plant plant(s.plant, s.payload, s.substeps);
   SimDrive drive(plant, s.dt, true);
@@ -248,7 +253,7 @@ TEST(Excitation, PlaysInTheControlCycleAndHandsOverC2) {
   VectorJ q0(6);
   q0 << 0, 0, M_PI / 2, 0, 0, 0;
   ExcitationTrajectory e = two_harmonics(q0, 0.5, 2);  // 4 s
-  q0 = e.start();  // q(0) = offset - sum_l b_l / (w_f l)
+  q0 = e.start();                                      // q(0) = offset - sum_l b_l / (w_f l)
   VectorJ elsewhere = q0;
   elsewhere(0) = 0.1;
   plant.reset(q0, VectorJ::Zero(6));

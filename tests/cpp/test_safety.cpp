@@ -72,7 +72,7 @@ TEST(Supervisor, EveryTransitionOfTheStateTable) {
   fast(1) = 2.5;
   nan(2) = NAN;
   lag(3) = 0.2;
-  const Case cases[] = {{Z, Z, Z, Z, true, Reason::kDriveFault},      {nan, Z, Z, Z, false, Reason::kNonFiniteState},
+  const Case cases[] = {{Z, Z, Z, Z, true, Reason::kDriveFault},        {nan, Z, Z, Z, false, Reason::kNonFiniteState},
                         {Z, Z, Z, nan, false, Reason::kNonFiniteState}, {far, Z, far, Z, false, Reason::kJointLimit},
                         {Z, fast, Z, Z, false, Reason::kVelocityLimit}, {lag, Z, Z, Z, false, Reason::kFollowingError}};
   for (const Case& c : cases)
@@ -146,7 +146,7 @@ TEST(Safety, EstopKeepsTheFirstFaultAndFaultEndsTheMove) {
   run(eng, 600, &s);
   ASSERT_EQ(s.state, static_cast<int>(SupervisorState::kFault));
   EXPECT_EQ(s.fault_code, static_cast<int>(Reason::kFollowingError));
-  EXPECT_FALSE(s.moving);  // the move ended with the fault
+  EXPECT_FALSE(s.moving);                                 // the move ended with the fault
   ASSERT_EQ(eng.submit_command(2, 4, 0), Reason::kNone);  // ESTOP
   run(eng, 2, &s);
   EXPECT_EQ(s.state, static_cast<int>(SupervisorState::kEstop));
@@ -176,7 +176,8 @@ TEST(Safety, ZeroGainsSagIntoTheFollowingErrorFault) {
   cfg.following_error = VectorJ::Constant(6, 10 * kDeg);
   PidGains zero{VectorJ::Zero(6), VectorJ::Zero(6), VectorJ::Zero(6)};
   VsGains vs = VsGains::thesis();
-  EXPECT_EQ(std::make_unique<Engine>(cfg)->submit_gains(1, zero, vs, true), Reason::kForceNotPermitted);  // off by default
+  EXPECT_EQ(std::make_unique<Engine>(cfg)->submit_gains(1, zero, vs, true),
+            Reason::kForceNotPermitted);  // off by default
   cfg.allow_force = true;
   Engine eng(cfg);
   ASSERT_EQ(eng.submit_gains(1, zero, vs, true), Reason::kNone);
@@ -196,8 +197,8 @@ TEST(Safety, GainsAreBoundedAndTheRouthCheckCannotOverflow) {
     return PidGains{VectorJ::Constant(6, kp), VectorJ::Constant(6, kv), VectorJ::Constant(6, ki)};
   };
   EXPECT_EQ(eng.submit_gains(1, pid(1.7e308, 1.7e308, 4), vs, false), Reason::kBadGains);  // kp kv overflows to inf
-  EXPECT_EQ(eng.submit_gains(2, pid(1e6, 1e4, 4), vs, false), Reason::kBadGains);         // beyond the bounds
-  EXPECT_EQ(eng.submit_gains(3, pid(-80, 80, 4), vs, false), Reason::kBadGains);          // Routh
+  EXPECT_EQ(eng.submit_gains(2, pid(1e6, 1e4, 4), vs, false), Reason::kBadGains);          // beyond the bounds
+  EXPECT_EQ(eng.submit_gains(3, pid(-80, 80, 4), vs, false), Reason::kBadGains);           // Routh
   EXPECT_EQ(eng.submit_gains(4, pid(-80, 80, 4), vs, true), Reason::kForceNotPermitted);
   EXPECT_EQ(eng.submit_gains(5, pid(80, 80, 4), vs, false), Reason::kNone);
   VsGains big = vs;
@@ -235,40 +236,40 @@ TEST(Safety, SwitchingAwayFromTheVsLawDuringAMoveDoesNotFault) {
   // Both VS laws: the dissertation's (torque injection, the pure-sign term of
   // App. E that chatters: the measured case) and the certified default.
   for (const char* gains : {"gains/thesis.yaml", "gains/certified.yaml"})
-  for (int trial = 0; trial < 10; ++trial)
-    for (int to : {2, 1}) {
-      EngineConfig cfg = thesis();
-      bool force = false;
-      load_gains_file(std::string(DENSORT_DATA_DIR) + "/" + gains, 6, cfg.pid, cfg.vs, force);
-      cfg.controller = ControllerKind::kCtPidVs;
-      Engine eng(cfg);
-      double q1[6] = {45 * kDeg, 45 * kDeg, 135 * kDeg, 45 * kDeg, 45 * kDeg, 45 * kDeg};
-      ASSERT_EQ(eng.submit_setpoint(1, q1, 6, 2.0), Reason::kNone);
-      StatusSample s;
-      run(eng, 200 + 150 * trial, &s);
-      ASSERT_EQ(eng.submit_command(2, 1, to), Reason::kNone);
-      // CT + PID: through the end of the move and a second; CT (open loop on a
-      // 20 % wrong model) drifts by design: through the blend and 0.3 s
-      const int cycles = to == 2 ? 2000 - 150 * trial + 1000 : 500;
-      bool fault = false;
-      int code = 0;
-      for (int k = 0; k < cycles && !fault; ++k) {
-        run(eng, 1, &s);
-        fault = s.state == static_cast<int>(SupervisorState::kFault);
-        code = s.fault_code;
-      }
-      EXPECT_FALSE(fault) << gains << ": switch to " << to << " at cycle " << 200 + 150 * trial << ": fault " << code;
-      EXPECT_EQ(s.controller, to);
-      // and back to the VS law
-      if (to == 2) {
-        ASSERT_EQ(eng.submit_command(3, 1, 3), Reason::kNone);
-        for (int k = 0; k < 600 && !fault; ++k) {
+    for (int trial = 0; trial < 10; ++trial)
+      for (int to : {2, 1}) {
+        EngineConfig cfg = thesis();
+        bool force = false;
+        load_gains_file(std::string(DENSORT_DATA_DIR) + "/" + gains, 6, cfg.pid, cfg.vs, force);
+        cfg.controller = ControllerKind::kCtPidVs;
+        Engine eng(cfg);
+        double q1[6] = {45 * kDeg, 45 * kDeg, 135 * kDeg, 45 * kDeg, 45 * kDeg, 45 * kDeg};
+        ASSERT_EQ(eng.submit_setpoint(1, q1, 6, 2.0), Reason::kNone);
+        StatusSample s;
+        run(eng, 200 + 150 * trial, &s);
+        ASSERT_EQ(eng.submit_command(2, 1, to), Reason::kNone);
+        // CT + PID: through the end of the move and a second; CT (open loop on a
+        // 20 % wrong model) drifts by design: through the blend and 0.3 s
+        const int cycles = to == 2 ? 2000 - 150 * trial + 1000 : 500;
+        bool fault = false;
+        int code = 0;
+        for (int k = 0; k < cycles && !fault; ++k) {
           run(eng, 1, &s);
           fault = s.state == static_cast<int>(SupervisorState::kFault);
+          code = s.fault_code;
         }
-        EXPECT_FALSE(fault) << "back to CT + PID + VS: fault " << s.fault_code;
+        EXPECT_FALSE(fault) << gains << ": switch to " << to << " at cycle " << 200 + 150 * trial << ": fault " << code;
+        EXPECT_EQ(s.controller, to);
+        // and back to the VS law
+        if (to == 2) {
+          ASSERT_EQ(eng.submit_command(3, 1, 3), Reason::kNone);
+          for (int k = 0; k < 600 && !fault; ++k) {
+            run(eng, 1, &s);
+            fault = s.state == static_cast<int>(SupervisorState::kFault);
+          }
+          EXPECT_FALSE(fault) << "back to CT + PID + VS: fault " << s.fault_code;
+        }
       }
-    }
 }
 
 TEST(Safety, SetpointsAreTimeScaledThroughTheEngine) {
@@ -290,6 +291,6 @@ TEST(Safety, SetpointsAreTimeScaledThroughTheEngine) {
   auto e2 = std::make_unique<Engine>(cfg);  // (an Engine holds an 8192-sample ring: not two on the stack)
   ASSERT_EQ(e2->submit_setpoint(1, q1, 6, 1e-3), Reason::kNone);  // valid for the I/O side ...
   run(*e2, 2, &s);
-  EXPECT_EQ(e2->last_refusal(), Reason::kBeyondMotionLimits);       // ... refused by the planner
+  EXPECT_EQ(e2->last_refusal(), Reason::kBeyondMotionLimits);  // ... refused by the planner
   EXPECT_FALSE(s.moving);
 }

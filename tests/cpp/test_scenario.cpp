@@ -3,12 +3,12 @@
 // noise in the simulated drive. Each is checked against the unperturbed plant.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <stdexcept>
 #include <string>
-#include <unistd.h>
 
 #include <vector>
 
@@ -28,11 +28,12 @@ const std::string kData = DENSORT_DATA_DIR;
 /// The thesis scenario with `extra` lines added to its plant section, as a file.
 std::string scenario_with(const std::string& extra) {
   static int k = 0;
-  const std::string path = "/tmp/densort_scenario_test_" + std::to_string(::getpid()) + "_" + std::to_string(k++) + ".yaml";
+  const std::string path =
+      "/tmp/densort_scenario_test_" + std::to_string(::getpid()) + "_" + std::to_string(k++) + ".yaml";
   std::ofstream f(path);
   f << "name: t\nplant:\n  robot: " << kData << "/vp6242.urdf\n  drive: " << kData << "/vp6242_drive.yaml\n"
-    << "  substeps: 2\n" << extra << "model:\n  robot: " << kData << "/vp6242.urdf\n  drive: " << kData
-    << "/vp6242_drive.yaml\n";
+    << "  substeps: 2\n"
+    << extra << "model:\n  robot: " << kData << "/vp6242.urdf\n  drive: " << kData << "/vp6242_drive.yaml\n";
   return path;
 }
 
@@ -65,7 +66,8 @@ VectorJ start_pose() {
 
 TEST(PlantUncertainty, MassAndFrictionScalesReachThePlantOnly) {
   const Scenario ref = load("");
-  const Scenario s = load("  mass_scale: [1.3, 0.7, 1.0, 1.2, 0.8, 1.1]\n  friction_scale: [2, 0.5, 1, 1.5, 0.25, 3]\n");
+  const Scenario s =
+      load("  mass_scale: [1.3, 0.7, 1.0, 1.2, 0.8, 1.1]\n  friction_scale: [2, 0.5, 1, 1.5, 0.25, 3]\n");
   const double ms[6] = {1.3, 0.7, 1.0, 1.2, 0.8, 1.1}, fs[6] = {2, 0.5, 1, 1.5, 0.25, 3};
   for (int i = 0; i < 6; ++i) {
     EXPECT_DOUBLE_EQ(s.plant.link[i].m, ms[i] * ref.plant.link[i].m) << i;

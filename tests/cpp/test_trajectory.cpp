@@ -17,7 +17,8 @@ namespace {
 constexpr double kDeg = M_PI / 180.0;
 
 RobotModel vp6242() {
-  return load_robot(std::string(DENSORT_DATA_DIR) + "/vp6242.urdf", std::string(DENSORT_DATA_DIR) + "/vp6242_drive.yaml");
+  return load_robot(std::string(DENSORT_DATA_DIR) + "/vp6242.urdf",
+                    std::string(DENSORT_DATA_DIR) + "/vp6242_drive.yaml");
 }
 
 struct Worst {
@@ -34,7 +35,8 @@ bool check_cycle(const QuinticTrajectory& tr, const RobotModel& r, const VectorJ
     w.v = std::max(w.v, std::abs(qd(i)) / tr.velocity_bound()(i));
     w.a = std::max(w.a, std::abs(qdd(i)) / tr.acceleration_bound()(i));
     if (!(q.allFinite() && qd.allFinite() && qdd.allFinite())) return why = "non-finite reference", false;
-    if (out > 1e-11) return why = "joint " + std::to_string(i + 1) + " outside its limits by " + std::to_string(out), false;
+    if (out > 1e-11)
+      return why = "joint " + std::to_string(i + 1) + " outside its limits by " + std::to_string(out), false;
     if (std::abs(qd(i)) > tr.velocity_bound()(i) * (1 + 1e-9))
       return why = "joint " + std::to_string(i + 1) + " velocity " + std::to_string(qd(i)), false;
     if (std::abs(qdd(i)) > tr.acceleration_bound()(i) * (1 + 1e-9))
@@ -89,9 +91,11 @@ TEST(Trajectory, RandomSetpointSequencesKeepEveryLimitOnEveryCycle) {
       ASSERT_TRUE(check_cycle(tr, r, q, qd, qdd, w, why)) << "sequence " << seq << " t " << t << ": " << why;
     }
   }
-  std::printf("[ property ] 10000 sequences, %ld cycles, %ld moves time-scaled, %ld refused; worst |qd_ref| = %.3f, "
-              "|qdd_ref| = %.3f of the planning bound (0.9 x the limits), largest excursion past a position limit %.2g rad (rounding)\n",
-              cycles, scaled, refused, w.v, w.a, std::max(0.0, w.pos));
+  std::printf(
+      "[ property ] 10000 sequences, %ld cycles, %ld moves time-scaled, %ld refused; worst |qd_ref| = %.3f, "
+      "|qdd_ref| = %.3f of the planning bound (0.9 x the limits), largest excursion past a position limit %.2g rad "
+      "(rounding)\n",
+      cycles, scaled, refused, w.v, w.a, std::max(0.0, w.pos));
   EXPECT_LE(w.v, 1.0 + 1e-9);
   EXPECT_LE(w.a, 1.0 + 1e-9);
   EXPECT_GT(scaled, 100);  // the property is not vacuous: many moves needed scaling

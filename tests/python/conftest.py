@@ -32,6 +32,7 @@ def rng():
 def procs():
     """Engine, emulator and logger processes, stopped after the test (engine_procs.py)."""
     from engine_procs import Procs
+
     p = Procs()
     yield p
     p.close()
@@ -42,6 +43,7 @@ def client():
     """An EngineClient on the tests' LCM URL (inside tools/netns-run)."""
     from densort.client import EngineClient
     from engine_procs import URL
+
     c = EngineClient(URL, timeout=5.0)
     yield c
     c.close()

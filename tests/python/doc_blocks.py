@@ -14,6 +14,7 @@ repository's), so that ``source``, ``cd``, shell variables and background jobs
 Background jobs still running at the end get SIGINT (Ctrl-C) and are waited for;
 anything left of the session's process group is then killed by its id.
 """
+
 from __future__ import annotations
 
 import os
@@ -34,10 +35,10 @@ FENCE = re.compile(r"^```([^\n`]*)\n(.*?)^```\s*$", re.S | re.M)
 
 @dataclass
 class Block:
-    lang: str      # bash | sh | python | text ...
-    info: str      # the whole info string
+    lang: str  # bash | sh | python | text ...
+    info: str  # the whole info string
     code: str
-    line: int      # 1-based line of the opening fence
+    line: int  # 1-based line of the opening fence
 
     def head(self) -> str:
         return self.code.strip().splitlines()[0] if self.code.strip() else ""
@@ -47,7 +48,7 @@ def blocks(md: str) -> List[Block]:
     out = []
     for m in FENCE.finditer(md):
         info = m.group(1).strip()
-        out.append(Block(info.split()[0] if info else "", info, m.group(2), md[:m.start()].count("\n") + 1))
+        out.append(Block(info.split()[0] if info else "", info, m.group(2), md[: m.start()].count("\n") + 1))
     return out
 
 
@@ -65,9 +66,17 @@ class Session:
                 link.symlink_to(ROOT / name)
         e = dict(os.environ if env is None else env)
         e.pop("BASH_ENV", None)
-        self.p = subprocess.Popen(["bash", "--noprofile", "--norc"], cwd=self.workdir, env=e, text=True,
-                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                  start_new_session=True, bufsize=1)
+        self.p = subprocess.Popen(
+            ["bash", "--noprofile", "--norc"],
+            cwd=self.workdir,
+            env=e,
+            text=True,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+            bufsize=1,
+        )
         self.lines: "queue.Queue[str]" = queue.Queue()
         self.transcript: List[str] = []
         threading.Thread(target=self._read, daemon=True).start()
@@ -99,7 +108,7 @@ class Session:
         deadline = time.monotonic() + timeout
         while True:
             left = deadline - time.monotonic()
-            try:   # in slices: a background job may hold the output open after the shell ended
+            try:  # in slices: a background job may hold the output open after the shell ended
                 line = self.lines.get(timeout=max(0.0, min(left, 0.5)))
             except queue.Empty:
                 if self.p.poll() is not None:
@@ -107,11 +116,15 @@ class Session:
                 elif left > 0.5:
                     continue
                 else:
-                    raise AssertionError(f"block at line {block.line} ({block.head()!r}) did not end within {timeout} s; "
-                                     f"output:\n{''.join(out)[-4000:]}") from None
+                    raise AssertionError(
+                        f"block at line {block.line} ({block.head()!r}) did not end within {timeout} s; "
+                        f"output:\n{''.join(out)[-4000:]}"
+                    ) from None
             if line is None:
-                raise AssertionError(f"block at line {block.line} ({block.head()!r}) failed (exit "
-                                     f"{self.p.wait()}); output:\n{''.join(out)[-4000:]}")
+                raise AssertionError(
+                    f"block at line {block.line} ({block.head()!r}) failed (exit "
+                    f"{self.p.wait()}); output:\n{''.join(out)[-4000:]}"
+                )
             if line.strip() == mark:
                 break
             out.append(line)
@@ -164,6 +177,7 @@ def _wait_exit(pid: int, timeout: float) -> None:
     """Wait for the exit of a process that is not our child (a job of the shell),
     on the event itself: a pidfd becomes readable when the process exits."""
     import select
+
     try:
         fd = os.pidfd_open(pid)
     except (ProcessLookupError, OSError):

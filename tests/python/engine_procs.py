@@ -3,6 +3,7 @@
 They must run inside the private network namespace that tools/test (via
 tools/netns-run) puts pytest in; outside it the tests are skipped, and
 tools/test fails on any skipped test."""
+
 from __future__ import annotations
 
 import os
@@ -45,6 +46,7 @@ def emulator_binary() -> str:
 
 def logger_binary() -> str:
     from densort.lcm_tools import lcm_binary
+
     return lcm_binary("lcm-logger")
 
 
@@ -96,7 +98,7 @@ class Events:
 class Procs:
     def __init__(self):
         self.procs = []
-        self.events: dict[int, Events] = {}   # emulator pid -> its events
+        self.events: dict[int, Events] = {}  # emulator pid -> its events
 
     def engine(self, config=None, clock="wall", duration=None, extra=(), quiet=True, pin=False):
         cfg = str(config or densort.data_path("engine/thesis.yaml"))
@@ -114,8 +116,21 @@ class Procs:
     def emulator(self, config=None, extra=(), stats=None, stream="udp", bcap="udp", pin=True):
         """Start densort-rc7m-emu on free ports; returns (process, stream_port, bcap_port)."""
         cfg = str(config or densort.data_path("engine/stream.yaml"))
-        cmd = PIN * pin + [emulator_binary(), "--config", cfg, "--quiet", "--events", "--stream", stream,
-               "--bcap", bcap, "--stream-port", "0", "--bcap-port", "0"]
+        cmd = PIN * pin + [
+            emulator_binary(),
+            "--config",
+            cfg,
+            "--quiet",
+            "--events",
+            "--stream",
+            stream,
+            "--bcap",
+            bcap,
+            "--stream-port",
+            "0",
+            "--bcap-port",
+            "0",
+        ]
         if stats:
             cmd += ["--stats", str(stats)]
         cmd += list(extra)
@@ -143,6 +158,7 @@ class Procs:
         needs every 1 kHz status: a logger at normal priority drops some when the
         shared machine is loaded)."""
         from densort.lcm_tools import start_logger
+
         p = start_logger(URL, path, realtime=realtime)
         p.densort_log = Path(path)
         self.procs.append(p)
@@ -153,6 +169,7 @@ class Procs:
         message sent before this call (by processes already stopped) reached
         it first, through the same socket."""
         from densort.lcm_tools import stop_logger
+
         return stop_logger(URL, p, p.densort_log, timeout)
 
     def stop(self, p, sig=signal.SIGINT, timeout=10.0):
@@ -170,8 +187,9 @@ class Procs:
             self.stop(p)
 
 
-def bcap_rc8_identification_run(procs: Procs, tmp: Path, exc, name: str, current_quantum: float, emu_extra=(),
-                                timeout: float = 120.0):
+def bcap_rc8_identification_run(
+    procs: Procs, tmp: Path, exc, name: str, current_quantum: float, emu_extra=(), timeout: float = 120.0
+):
     """One excitation over b-CAP slave mode on an emulated RC8 (8 ms slave cycle, motor
     currents read back at current_quantum [A]): `densort ident excite --drive-kind bcap`'s
     engine config, its start shortened (the emulator starts at the excitation's pose),
@@ -193,14 +211,29 @@ def bcap_rc8_identification_run(procs: Procs, tmp: Path, exc, name: str, current
     cfg_path.write_text(yaml.safe_dump(cfg, sort_keys=False))
     # the client watchdog (100 ms by default) is not under test here: the loaded machine has held
     # the engine that long
-    emu, _, bport = procs.emulator(cfg_path, extra=["--realtime", "--controller", "rc8", "--current-quantum",
-                                                    str(current_quantum), "--bcap-watchdog-ms", "1000",
-                                                    *emu_extra],
-                                   stats=tmp / f"{name}_emu.json", stream="off")
+    emu, _, bport = procs.emulator(
+        cfg_path,
+        extra=[
+            "--realtime",
+            "--controller",
+            "rc8",
+            "--current-quantum",
+            str(current_quantum),
+            "--bcap-watchdog-ms",
+            "1000",
+            *emu_extra,
+        ],
+        stats=tmp / f"{name}_emu.json",
+        stream="off",
+    )
     log_path = tmp / f"{name}.lcmlog"
     logger = procs.logger(log_path, realtime=True)
-    eng = procs.engine(cfg_path, duration=1.0 + exc.periods * exc.period + 0.3,
-                       extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
+    eng = procs.engine(
+        cfg_path,
+        duration=1.0 + exc.periods * exc.period + 0.3,
+        extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"],
+        pin=True,
+    )
     rc = eng.wait(timeout)
     procs.stop_logger(logger)
     procs.stop(emu)
@@ -217,6 +250,7 @@ def pace_on_cycles(client, cycles: int = 1, timeout: float = 1.0):
     status, or None if no such status came within `timeout` s (an engine that is
     stopping)."""
     from densort.client import EngineTimeout
+
     try:
         c0 = client.status().cycle
         return client.wait_for(lambda st: st.cycle >= c0 + cycles, timeout, "the engine's next cycles")

@@ -11,6 +11,7 @@ The attack is paced by the engine it attacks: one burst per status message the
 engine multicasts (LCM's group, readable by anyone on the host), so the
 forgeries are spread over the engine's own cycles ("cycles_seen" in its line).
 If no status comes within a second it goes on unpaced."""
+
 import json
 import os
 import socket
@@ -27,14 +28,16 @@ def _v1_command(seq):
 
 def _v2_command(seq, session):
     # the documented layout, with a MAC under a key the attacker made up
-    body = struct.pack("<IHHII6d6d6d6d6dQ6d", 0x43534E44, 2, 6, seq, 1, 0.6, *([0.0] * 5), *([0.0] * 24), session,
-                       *([0.0] * 6))
+    body = struct.pack(
+        "<IHHII6d6d6d6d6dQ6d", 0x43534E44, 2, 6, seq, 1, 0.6, *([0.0] * 5), *([0.0] * 24), session, *([0.0] * 6)
+    )
     return body + os.urandom(32)
 
 
 def _v2_state(seq):
-    body = struct.pack("<IHHIIII6d6d6I6IQ", 0x53534E44, 2, 6, seq, 0, 1, 3000, *([0.5] * 6), *([0.0] * 6),
-                       *([0] * 12), 1)
+    body = struct.pack(
+        "<IHHIIII6d6d6I6IQ", 0x53534E44, 2, 6, seq, 0, 1, 3000, *([0.5] * 6), *([0.0] * 6), *([0] * 12), 1
+    )
     return body + os.urandom(32)
 
 

@@ -1,6 +1,7 @@
 """The Python API of issue 13 (point 8): typed numpy signatures with batch
 forms, tables and pickling of models and gains, shipped type stubs, enums
 from the C++ tables, one model type, and no global matplotlib backend."""
+
 import copy
 import enum
 import inspect
@@ -21,8 +22,11 @@ REPO = Path(__file__).resolve().parents[2]
 
 def _states(rng, model, N):
     lo, hi = model.q_min, model.q_max
-    return (rng.uniform(lo, hi, (N, model.dof)), rng.uniform(-2, 2, (N, model.dof)),
-            rng.uniform(-10, 10, (N, model.dof)))
+    return (
+        rng.uniform(lo, hi, (N, model.dof)),
+        rng.uniform(-2, 2, (N, model.dof)),
+        rng.uniform(-10, 10, (N, model.dof)),
+    )
 
 
 # ------------------------------------------------------------ typed signatures
@@ -66,17 +70,26 @@ def test_results_are_float64_arrays_of_the_joint_shape(robot, rng):
     np.testing.assert_array_equal(robot.gravity(np.zeros(6, dtype=int)), robot.gravity(np.zeros(6)))
 
 
-@pytest.mark.parametrize("call,message", [
-    (lambda d, Z: d.inverse_dynamics_batch(Z(3), Z(4), Z(3)), r"^QD: expected shape \(3, 6\), got \(4, 6\)$"),
-    (lambda d, Z: d.gravity_batch(np.zeros(6)), r"^Q: expected shape \(N, 6\), got \(6,\)$"),
-    (lambda d, Z: d.coriolis_batch(Z(2), np.zeros((2, 5))), r"^QD: expected shape \(2, 6\), got \(2, 5\)$"),
-    (lambda d, Z: d.mass_matrix_batch("abc"), r"^Q: expected an array of shape \(N, 6\)$"),
-    (lambda d, Z: d.nonlinear_effects_batch(Z(3), np.where(np.eye(3, 6) > 0, np.nan, 0)), r"^QD: row 0 is not finite$"),
-    (lambda d, Z: d.forward_dynamics_batch(Z(2), Z(2), np.full((2, 6), np.inf)), r"^TAU: row 0 is not finite$"),
-    (lambda d, Z: d.inverse_dynamics(np.zeros((2, 6)), Z(1)[0], Z(1)[0]), r"^q: expected shape \(6,\), got \(2, 6\)$"),
-    (lambda d, Z: d.set_payload(1.0, [0, 0]), r"^com: expected shape \(3,\), got \(2,\)$"),
-    (lambda d, Z: d.set_payload(1.0, [0, 0, 0], np.eye(2)), r"^inertia: expected a 3x3 array, got shape \(2, 2\)$"),
-])
+@pytest.mark.parametrize(
+    "call,message",
+    [
+        (lambda d, Z: d.inverse_dynamics_batch(Z(3), Z(4), Z(3)), r"^QD: expected shape \(3, 6\), got \(4, 6\)$"),
+        (lambda d, Z: d.gravity_batch(np.zeros(6)), r"^Q: expected shape \(N, 6\), got \(6,\)$"),
+        (lambda d, Z: d.coriolis_batch(Z(2), np.zeros((2, 5))), r"^QD: expected shape \(2, 6\), got \(2, 5\)$"),
+        (lambda d, Z: d.mass_matrix_batch("abc"), r"^Q: expected an array of shape \(N, 6\)$"),
+        (
+            lambda d, Z: d.nonlinear_effects_batch(Z(3), np.where(np.eye(3, 6) > 0, np.nan, 0)),
+            r"^QD: row 0 is not finite$",
+        ),
+        (lambda d, Z: d.forward_dynamics_batch(Z(2), Z(2), np.full((2, 6), np.inf)), r"^TAU: row 0 is not finite$"),
+        (
+            lambda d, Z: d.inverse_dynamics(np.zeros((2, 6)), Z(1)[0], Z(1)[0]),
+            r"^q: expected shape \(6,\), got \(2, 6\)$",
+        ),
+        (lambda d, Z: d.set_payload(1.0, [0, 0]), r"^com: expected shape \(3,\), got \(2,\)$"),
+        (lambda d, Z: d.set_payload(1.0, [0, 0, 0], np.eye(2)), r"^inertia: expected a 3x3 array, got shape \(2, 2\)$"),
+    ],
+)
 def test_bad_shapes_raise_value_errors_naming_the_argument(robot, call, message):
     with pytest.raises(ValueError, match=message):
         call(robot, lambda N: np.zeros((N, 6)))
@@ -95,7 +108,9 @@ def test_batch_forms_equal_the_per_state_calls(which, rng):
     np.testing.assert_array_equal(d.nonlinear_effects_batch(Q, QD), [d.nonlinear_effects(*x) for x in zip(Q, QD)])
     M = d.mass_matrix_batch(Q)
     np.testing.assert_array_equal(M, [d.mass_matrix(q) for q in Q])
-    np.testing.assert_array_equal(d.forward_dynamics_batch(Q, QD, tau), [d.forward_dynamics(*x) for x in zip(Q, QD, tau)])
+    np.testing.assert_array_equal(
+        d.forward_dynamics_batch(Q, QD, tau), [d.forward_dynamics(*x) for x in zip(Q, QD, tau)]
+    )
     # and they are the dynamics: tau = M qdd + N (2.1), qdd = M^-1 (tau - N) (2.2)
     N = d.nonlinear_effects_batch(Q, QD)
     scale = max(1.0, np.abs(tau).max())
@@ -138,8 +153,14 @@ def test_gains_print_as_their_constructor_call():
     back = eval(repr(pid), {"PidGains": _core.PidGains})
     for f in ("kp", "kv", "ki"):
         np.testing.assert_array_equal(getattr(back, f), getattr(pid, f))
-    vs = _core.VsGains(F=np.array([[1.0, 2.0, 0.1]] * 2), alpha=[3.0, 4.0], beta=[0.5, 0.25], dof=2,
-                       injection="model", boundary_layer=1e-3)
+    vs = _core.VsGains(
+        F=np.array([[1.0, 2.0, 0.1]] * 2),
+        alpha=[3.0, 4.0],
+        beta=[0.5, 0.25],
+        dof=2,
+        injection="model",
+        boundary_layer=1e-3,
+    )
     back = eval(repr(vs), {"VsGains": _core.VsGains})
     for f in ("F", "alpha", "beta", "boundary_layer", "injection"):
         np.testing.assert_array_equal(getattr(back, f), getattr(vs, f))
@@ -150,9 +171,13 @@ def test_gains_print_as_their_constructor_call():
 def _models():
     vp = densort.vp6242()
     pi = _core.standard_parameters(vp) * np.repeat(np.linspace(0.9, 1.1, 6), _core.JOINT_PARAMETERS)
-    return {"vp6242": vp, "thesis_dh": densort.vp6242_thesis_dh(), "planar2": densort.planar2(),
-            "scaled": vp.scaled([1.1, 0.9, 1.2, 1.0, 0.8, 1.3]),
-            "identified": _core.model_with_parameters(vp, pi)}
+    return {
+        "vp6242": vp,
+        "thesis_dh": densort.vp6242_thesis_dh(),
+        "planar2": densort.planar2(),
+        "scaled": vp.scaled([1.1, 0.9, 1.2, 1.0, 0.8, 1.3]),
+        "identified": _core.model_with_parameters(vp, pi),
+    }
 
 
 @pytest.mark.parametrize("name", ["vp6242", "thesis_dh", "planar2", "scaled", "identified"])
@@ -160,7 +185,12 @@ def test_a_pickled_model_computes_what_the_original_does(name, rng):
     model = _models()[name]
     back = pickle.loads(pickle.dumps(model))
     assert type(back) is densort.RobotModel
-    assert (back.name, back.source, back.dof, back.joint_names) == (model.name, model.source, model.dof, model.joint_names)
+    assert (back.name, back.source, back.dof, back.joint_names) == (
+        model.name,
+        model.source,
+        model.dof,
+        model.joint_names,
+    )
     assert repr(back) == repr(model)
     a, b = densort.Dynamics(model), densort.Dynamics(back)
     Q, QD, QDD = _states(rng, model, 30)
@@ -182,7 +212,7 @@ def test_a_pickled_workspace_keeps_its_payload(rng):
     np.testing.assert_array_equal(back.payload.inertia, d.payload.inertia)
     Q, QD, QDD = _states(rng, d.model, 20)
     np.testing.assert_array_equal(back.inverse_dynamics_batch(Q, QD, QDD), d.inverse_dynamics_batch(Q, QD, QDD))
-    assert np.abs(back.gravity_batch(Q) - densort.Dynamics(d.model).gravity_batch(Q)).max() > 0.1   # it is there
+    assert np.abs(back.gravity_batch(Q) - densort.Dynamics(d.model).gravity_batch(Q)).max() > 0.1  # it is there
 
 
 def test_bodies_and_drives_pickle():
@@ -192,8 +222,20 @@ def test_bodies_and_drives_pickle():
     for drive in densort.vp6242().drives:
         back = pickle.loads(pickle.dumps(drive))
         assert repr(back) == repr(drive)
-        for f in ("gear_ratio", "torque_constant", "rotor_inertia", "viscous_friction", "coulomb_friction",
-                  "coulomb_smoothing", "q_min", "q_max", "qd_max", "qdd_max", "current_max", "encoder_counts_per_deg"):
+        for f in (
+            "gear_ratio",
+            "torque_constant",
+            "rotor_inertia",
+            "viscous_friction",
+            "coulomb_friction",
+            "coulomb_smoothing",
+            "q_min",
+            "q_max",
+            "qd_max",
+            "qdd_max",
+            "current_max",
+            "encoder_counts_per_deg",
+        ):
             assert getattr(back, f) == getattr(drive, f)
 
 
@@ -208,7 +250,7 @@ def test_pickled_gains_give_the_same_control(rng):
     args = (q[0], qd[0], q[0] + 0.01, qd[0] * 0.9, qdd[0])
     a = _core.Controller(_core.ControllerKind.CTPID_VS, model, pid, vs)
     b = _core.Controller(_core.ControllerKind.CTPID_VS, pickle.loads(pickle.dumps(model)), pid2, vs2)
-    for _ in range(3):   # the integral term too
+    for _ in range(3):  # the integral term too
         ra, rb = a.compute(*args), b.compute(*args)
         for k in ra:
             np.testing.assert_array_equal(rb[k], ra[k])
@@ -245,7 +287,7 @@ def test_the_old_dynamics_on_a_model_still_work_and_are_deprecated(rng):
     with pytest.warns(DeprecationWarning, match=r"densort.Dynamics\(model\).inverse_dynamics"):
         tau = model.inverse_dynamics(q, qd, qdd)
     np.testing.assert_array_equal(tau, densort.Dynamics(model).inverse_dynamics(q, qd, qdd))
-    with pytest.warns(DeprecationWarning):   # one workspace per model: its payload stays
+    with pytest.warns(DeprecationWarning):  # one workspace per model: its payload stays
         model.set_payload(1.0, [0, 0, 0])
     with pytest.warns(DeprecationWarning):
         assert model.payload.mass == 1.0
@@ -278,8 +320,9 @@ def test_the_package_ships_its_stubs_and_py_typed():
 def test_the_committed_stubs_are_the_generated_ones():
     gen = subprocess.run(["bash", str(REPO / "tools/stubs"), "--print"], capture_output=True, text=True, timeout=120)
     assert gen.returncode == 0, gen.stderr
-    assert gen.stdout == (REPO / "python/densort/_core.pyi").read_text(), \
+    assert gen.stdout == (REPO / "python/densort/_core.pyi").read_text(), (
         "python/densort/_core.pyi is not what the bindings generate: run tools/stubs and commit it"
+    )
 
 
 _TYPED_USE = """
@@ -297,6 +340,7 @@ def test_the_stubs_type_check_a_use_and_catch_a_misuse(tmp_path):
     """mypy reads the shipped stubs: a right use checks, a wrong one (a
     missing argument, an enum member that does not exist) is an error."""
     from mypy import api as mypy
+
     good, bad = tmp_path / "good.py", tmp_path / "bad.py"
     good.write_text(_TYPED_USE)
     bad.write_text(_TYPED_USE + "d.inverse_dynamics(np.zeros(6))\nx = _core.SupervisorState.RUNNING\n")

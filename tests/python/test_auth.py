@@ -1,6 +1,7 @@
 """The key file and the MAC (densort/auth.hpp, densort.auth): the C++ side and
 Python's standard library agree, and key files that are too open, malformed or
 not regular files are refused by both with a reason."""
+
 import hashlib
 import hmac
 import os
@@ -38,13 +39,16 @@ def test_key_files_are_created_private_and_read_by_both_sides(tmp_path):
         auth.create_key(p)
 
 
-@pytest.mark.parametrize("mode,text,match", [
-    (0o644, None, "group or others"),
-    (0o640, None, "group or others"),
-    (0o600, "abc\n", "64 hex digits"),
-    (0o600, "zz" * 32 + "\n", "64 hex digits"),
-    (0o600, "", "64 hex digits"),
-])
+@pytest.mark.parametrize(
+    "mode,text,match",
+    [
+        (0o644, None, "group or others"),
+        (0o640, None, "group or others"),
+        (0o600, "abc\n", "64 hex digits"),
+        (0o600, "zz" * 32 + "\n", "64 hex digits"),
+        (0o600, "", "64 hex digits"),
+    ],
+)
 def test_bad_key_files_are_refused_by_both(tmp_path, mode, text, match):
     p = tmp_path / "key"
     p.write_text(text if text is not None else "ab" * 32 + "\n")
@@ -68,7 +72,8 @@ def test_a_fifo_or_a_missing_key_is_refused_without_blocking(tmp_path):
 
 def test_reason_codes_are_defined_once():
     from densort import reasons
+
     table = _core.reason_table()
-    assert len({c for c, _, _ in table}) == len(table)            # no code twice
+    assert len({c for c, _, _ in table}) == len(table)  # no code twice
     assert reasons.REASONS == {c: t for c, _, t in table}
     assert reasons.CODES["following_error"] == 27 and reasons.CODES["unauthenticated"] == 14

@@ -3,6 +3,7 @@ authority"), tried through the real engine process over LCM as an attacker on
 the same host would: without the key, with a wrong key, by replaying, without
 the lease, by spoofing status; and what any authenticated client may still do
 (HOLD, ESTOP)."""
+
 import os
 import struct
 import subprocess
@@ -33,8 +34,12 @@ def _still(client, seconds=0.3):
     creeps: CT + PID on the scenario's wrong model settles over tens of s.)"""
     s0 = client.status()
     s1 = client.wait_for(lambda st: st.cycle >= s0.cycle + int(seconds * 1000), seconds + 2.0)
-    return (not s1.moving and np.array_equal(s1.target, s0.target) and np.array_equal(s1.q_ref, s0.q_ref)
-            and np.abs(np.array(s1.target) - MOVED).max() > 0.1)
+    return (
+        not s1.moving
+        and np.array_equal(s1.target, s0.target)
+        and np.array_equal(s1.q_ref, s0.q_ref)
+        and np.abs(np.array(s1.target) - MOVED).max() > 0.1
+    )
 
 
 @need_netns
@@ -43,21 +48,26 @@ def test_a_client_without_the_key_or_with_a_wrong_one_cannot_move_the_arm(procs,
     client.status()
     # no key at all: raw, well-formed setpoints with a zero MAC
     m = _setpoint(MOVED, 1.0)
-    m.client_id, m.seq, m.instance, m.engine_time_ms = 12345, 1, client.status().instance, client.status().engine_time_ms
+    m.client_id, m.seq, m.instance, m.engine_time_ms = (
+        12345,
+        1,
+        client.status().instance,
+        client.status().engine_time_ms,
+    )
     m.mac = bytes(32)
     before = client.status()
     for k in range(20):
         m.seq = k + 1
         client.publish_raw("DENSORT_SETPOINT", m.encode())
     s = client.wait_for(lambda st: st.refusals >= before.refusals + 20, 2.0)
-    assert s.last_refusal == 14                              # unauthenticated
+    assert s.last_refusal == 14  # unauthenticated
     assert _still(client)
     # a wrong key: the client learns why (an unverified reply: it cannot check the engine's MAC)
     with Client(URL, key=os.urandom(32), timeout=1.0, instance=s.instance) as wrong:
         with pytest.raises(EngineTimeout, match="did not verify"):
-            wrong.status(0.3)                                # the engine's status does not verify under its key
+            wrong.status(0.3)  # the engine's status does not verify under its key
         wrong.instance = s.instance
-        wrong._status = client.status()                      # (borrow the clock echo; the forgery still fails)
+        wrong._status = client.status()  # (borrow the clock echo; the forgery still fails)
         seq = wrong._send("setpoint", _setpoint(MOVED, 1.0))
         with pytest.raises(Refused, match="unauthenticated") as e:
             wrong.wait_reply(seq, "setpoint", 2.0)
@@ -112,14 +122,16 @@ def test_only_the_lease_holder_commands_and_any_client_may_stop(procs, client):
         other.status()
         with pytest.raises(Refused) as e:
             other.acquire()
-        assert e.value.code == 17                             # lease held by another client
-        for call in (lambda: other._request("setpoint", _setpoint(MOVED, 1.0), "setpoint", True, 2.0),
-                     lambda: other._command_raw("select_controller", 1, 3, True, 2.0),
-                     lambda: other._command_raw("reset", 5, 0, True, 2.0),
-                     lambda: other._command_raw("resume", 3, 0, True, 2.0)):
+        assert e.value.code == 17  # lease held by another client
+        for call in (
+            lambda: other._request("setpoint", _setpoint(MOVED, 1.0), "setpoint", True, 2.0),
+            lambda: other._command_raw("select_controller", 1, 3, True, 2.0),
+            lambda: other._command_raw("reset", 5, 0, True, 2.0),
+            lambda: other._command_raw("resume", 3, 0, True, 2.0),
+        ):
             with pytest.raises(Refused) as e:
                 call()
-            assert e.value.code == 16                         # not the lease holder
+            assert e.value.code == 16  # not the lease holder
         assert client.status().controller == 2
         # the holder moves; the other client may still stop the arm
         client.move(MOVED, 3.0, wait=False)
@@ -129,7 +141,7 @@ def test_only_the_lease_holder_commands_and_any_client_may_stop(procs, client):
         s = other.status_after(r)
         assert s.state == 5 and s.fault_code == 24 and all(t == 0 for t in s.tau_cmd)
         with pytest.raises(Refused) as e:
-            other._command_raw("reset", 5, 0, True, 2.0)      # but only the holder may reset
+            other._command_raw("reset", 5, 0, True, 2.0)  # but only the holder may reset
         assert e.value.code == 16
     r = client.reset()
     assert client.status_after(r).state == 1
@@ -140,13 +152,13 @@ def test_lease_expiry_holds_the_arm(procs, client):
     procs.engine()
     client.move(MOVED, 3.0, wait=False)
     client.wait_for(lambda st: st.moving, 2.0)
-    client._renew_period = 1e9                                # stop renewing (a hung client)
+    client._renew_period = 1e9  # stop renewing (a hung client)
     t0 = client.status()
     s = client.wait_for(lambda st: st.state == 3 and st.lease_holder == 0, 3.0)
     held_after = (s.cycle - t0.cycle) * 1e-3
-    assert 0.3 < held_after < 1.5, held_after                 # the 0.5 s lease, on a shared VM
+    assert 0.3 < held_after < 1.5, held_after  # the 0.5 s lease, on a shared VM
     s = client.wait_for(lambda st: not st.moving, 2.0)
-    assert np.abs(np.degrees(np.array(s.q) - MOVED)).max() > 5.0    # held on the way, not at the target
+    assert np.abs(np.degrees(np.array(s.q) - MOVED)).max() > 5.0  # held on the way, not at the target
     client._holding = False
     with pytest.raises(Refused) as e:
         client._request("setpoint", _setpoint(START, 1.0), "setpoint", True, 2.0)
@@ -170,21 +182,23 @@ def test_a_spoofed_status_does_not_fool_the_client(procs, client):
         while not stop[0]:
             fake.cycle += 1
             client.publish_raw("DENSORT_STATUS", fake.encode())
-            pace_on_cycles(client, 1, 0.1)   # one forgery per real cycle (forgeries never count as one)
+            pace_on_cycles(client, 1, 0.1)  # one forgery per real cycle (forgeries never count as one)
+
     import threading
+
     th = threading.Thread(target=spoof, daemon=True)
     th.start()
     try:
         t0 = time.monotonic()
-        end = client.move(MOVED, 2.0)                         # waits for the real end of the move
+        end = client.move(MOVED, 2.0)  # waits for the real end of the move
         took = time.monotonic() - t0
     finally:
         stop[0] = True
         th.join()
-    assert took > 1.9, took                                   # a spoofed "done" made a 4 s move return at 0.18 s
+    assert took > 1.9, took  # a spoofed "done" made a 4 s move return at 0.18 s
     assert end.authenticated and not end.moving
     assert np.abs(np.array(end.target) - MOVED).max() < 1e-9
-    assert client.bad_messages > bad0 + 100                   # every forgery counted and dropped
+    assert client.bad_messages > bad0 + 100  # every forgery counted and dropped
     # garbage on the status channel: the receive thread survives and counts it
     for n in (0, 1, 8, 50, 700, 5000):
         client.publish_raw("DENSORT_STATUS", os.urandom(n))
@@ -200,7 +214,7 @@ def test_a_status_of_another_instance_is_ignored(procs, client):
     fake = status_t()
     fake.njoints, fake.instance, fake.cycle, fake.state, fake.engine_time_ms = 6, s.instance + 1, 0, 4, 0
     raw = fake.encode()
-    raw = raw[:-32] + auth.sign(auth.load_key(), "DENSORT_STATUS", raw[:-32])   # a key holder's, but not this engine
+    raw = raw[:-32] + auth.sign(auth.load_key(), "DENSORT_STATUS", raw[:-32])  # a key holder's, but not this engine
     for _ in range(5):
         client.publish_raw("DENSORT_STATUS", raw)
     c0 = client.status().cycle
@@ -213,10 +227,22 @@ def test_a_status_of_another_instance_is_ignored(procs, client):
 def test_a_second_engine_on_the_url_refuses_to_start(procs, client):
     procs.engine()
     client.status()
-    r = subprocess.run([engine_binary(), "--config", str(__import__("densort").data_path("engine/thesis.yaml")),
-                        "--lcm-url", URL, "--duration", "1"], capture_output=True, text=True, timeout=20)
+    r = subprocess.run(
+        [
+            engine_binary(),
+            "--config",
+            str(__import__("densort").data_path("engine/thesis.yaml")),
+            "--lcm-url",
+            URL,
+            "--duration",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=20,
+    )
     assert r.returncode == 5 and "another engine" in r.stderr, r.stderr
-    assert client.other_instances == {}                       # it never published
+    assert client.other_instances == {}  # it never published
 
 
 @need_netns
@@ -225,7 +251,7 @@ def test_insecure_is_loud_and_says_so_in_status(procs):
     with Client(URL, insecure=True) as c:
         s = c.status()
         assert not s.authenticated and s.mac == bytes(32)
-        c.move(MOVED, 0.5)                                    # works without a key
+        c.move(MOVED, 0.5)  # works without a key
     procs.stop(eng)
     assert "authentication is OFF" in eng.stderr.read()
     # and a keyed client does not accept it
@@ -238,13 +264,23 @@ def test_insecure_is_loud_and_says_so_in_status(procs):
 @need_netns
 def test_the_engine_makes_its_key_private_and_refuses_an_open_one(tmp_path):
     import densort
+
     cfg = str(densort.data_path("engine/thesis.yaml"))
     key = tmp_path / "k" / "key"
-    r = subprocess.run([engine_binary(), "--config", cfg, "--lcm-url", URL, "--duration", "0.05", "--probe", "0"],
-                       capture_output=True, text=True, timeout=20, env={**os.environ, "DENSORT_KEY_FILE": str(key)})
+    r = subprocess.run(
+        [engine_binary(), "--config", cfg, "--lcm-url", URL, "--duration", "0.05", "--probe", "0"],
+        capture_output=True,
+        text=True,
+        timeout=20,
+        env={**os.environ, "DENSORT_KEY_FILE": str(key)},
+    )
     assert r.returncode == 0, r.stderr
     assert "created a new key" in r.stderr and (key.stat().st_mode & 0o777) == 0o600
     os.chmod(key, 0o644)
-    r = subprocess.run([engine_binary(), "--config", cfg, "--lcm-url", URL, "--duration", "0.05", "--probe", "0",
-                        "--key", str(key)], capture_output=True, text=True, timeout=20)
+    r = subprocess.run(
+        [engine_binary(), "--config", cfg, "--lcm-url", URL, "--duration", "0.05", "--probe", "0", "--key", str(key)],
+        capture_output=True,
+        text=True,
+        timeout=20,
+    )
     assert r.returncode == 6 and "chmod 600" in r.stderr

@@ -1,4 +1,5 @@
 """Trajectories, estimator, controllers, plant and the dissertation's experiments (§3.2, §7)."""
+
 import numpy as np
 import pytest
 
@@ -16,8 +17,8 @@ def test_quintic_boundary_conditions_exact():
     tr.reset(q0)
     T, N = 2.0, 2000
     tr.set_target(qf, T)
-    samples = [tr.step(T / N) for _ in range(N + 1)]   # sample k is q_d(k T / N)
-    np.testing.assert_array_equal(samples[0][0], q0)    # starts exactly at the start state
+    samples = [tr.step(T / N) for _ in range(N + 1)]  # sample k is q_d(k T / N)
+    np.testing.assert_array_equal(samples[0][0], q0)  # starts exactly at the start state
     np.testing.assert_array_equal(samples[0][1], 0)
     np.testing.assert_array_equal(samples[0][2], 0)
     samples = samples[1:]
@@ -66,18 +67,21 @@ def test_app_b_would_jump_but_densort_does_not():
         q, *_ = tr.step(0.001)
     tr.set_target(q0 - 0.2, 2.0)
     qn, *_ = tr.step(0.001)
-    assert np.abs(qn - q).max() < 1e-3          # continuous
-    assert np.abs((q0 + 0.5) - q).max() > 0.2   # App. B would have jumped this far
+    assert np.abs(qn - q).max() < 1e-3  # continuous
+    assert np.abs((q0 + 0.5) - q).max() > 0.2  # App. B would have jumped this far
 
 
-@pytest.mark.parametrize("target,duration,reason", [
-    (np.radians([0, 0, 10, 0, 0, 0]), 2.0, "outside the joint limits"),
-    (np.radians([170, 0, 90, 0, 0, 0]), 2.0, "outside the joint limits"),
-    ([0, 0, np.nan, 0, 0, 0], 2.0, "not finite"),
-    (np.radians([0, 0, 90, 0, 0, 0]), -1.0, "duration"),
-    (np.radians([0, 0, 90, 0, 0, 0]), 0.0, "duration"),
-    (np.radians([0, 0, 90, 0, 0]), 2.0, "wrong number of joints"),
-])
+@pytest.mark.parametrize(
+    "target,duration,reason",
+    [
+        (np.radians([0, 0, 10, 0, 0, 0]), 2.0, "outside the joint limits"),
+        (np.radians([170, 0, 90, 0, 0, 0]), 2.0, "outside the joint limits"),
+        ([0, 0, np.nan, 0, 0, 0], 2.0, "not finite"),
+        (np.radians([0, 0, 90, 0, 0, 0]), -1.0, "duration"),
+        (np.radians([0, 0, 90, 0, 0, 0]), 0.0, "duration"),
+        (np.radians([0, 0, 90, 0, 0]), 2.0, "wrong number of joints"),
+    ],
+)
 def test_bad_targets_are_refused_with_a_reason(target, duration, reason):
     tr = _core.QuinticTrajectory(*LIM)
     q0 = np.radians([0, 0, 90, 0, 0, 0])
@@ -109,7 +113,7 @@ def test_velocity_estimator_low_pass_is_the_exact_discretisation_of_its_cutoff()
     est.reset([0.0])
     out = [est.update([k * dt * 1.0], dt)[0] for k in range(1, 50)]
     np.testing.assert_allclose(out, 1 - np.exp(-2 * np.pi * fc * dt * np.arange(1, 50)), rtol=0, atol=1e-12)
-    steps = np.array([1, 1, 3, 1, 5, 2, 1, 8]) * 1e-3      # lost samples: the same continuous response
+    steps = np.array([1, 1, 3, 1, 5, 2, 1, 8]) * 1e-3  # lost samples: the same continuous response
     est = _core.VelocityEstimator(1, fc, 1)
     est.reset([0.0])
     t = np.cumsum(steps)
@@ -126,7 +130,7 @@ def test_velocity_estimator_uses_the_real_step_after_lost_samples():
     exact on a parabola; order 1 is the secant over h_k. Reading such a sample
     as one period later is what tripped the velocity limit (a 6 ms gap gave a
     2.7x spike through the 100 Hz filter on b-CAP, CI run 9)."""
-    a, b = 3.0, -0.4                                    # q(t) = a t^2 + b t
+    a, b = 3.0, -0.4  # q(t) = a t^2 + b t
     steps = np.array([1, 1, 3, 1, 5, 2, 1, 8, 1]) * 1e-3
     t = np.concatenate([[0.0], np.cumsum(steps)])
     for order in (1, 2):
@@ -151,7 +155,7 @@ def test_pid_gains_failing_routh_are_refused():
         _core.PidGains(kp=[1] * 6, kv=[1] * 6, ki=[4] * 6)
     with pytest.raises(ValueError, match="Routh"):
         _core.PidGains(ki=[0] * 6)
-    g = _core.PidGains(kp=[1] * 6, kv=[1] * 6, ki=[4] * 6, force=True)   # forced: accepted
+    g = _core.PidGains(kp=[1] * 6, kv=[1] * 6, ki=[4] * 6, force=True)  # forced: accepted
     assert g.ki[0] == 4
 
 
@@ -173,7 +177,7 @@ def test_vs_correction_opposes_Y(robot):
     law adds it to the torque."""
     m = robot.model
     pid, vs = _core.PidGains(), _core.VsGains()
-    assert vs.injection == "torque"                     # the dissertation's gains are its law's
+    assert vs.injection == "torque"  # the dissertation's gains are its law's
     ct = _core.Controller(_core.ControllerKind.CTPID, m, pid, vs)
     cv = _core.Controller(_core.ControllerKind.CTPID_VS, m, pid, vs)
     q_d = np.radians([0, 0, 90, 0, 0, 0])
@@ -193,8 +197,9 @@ def test_model_injection_puts_the_vs_term_inside_M_hat(robot):
     v = -alpha Y - beta sgn_delta(Y) an acceleration, at the half-step point of u + v."""
     m = robot.model
     pid = _core.PidGains()
-    vs = _core.VsGains(F=[19.3, 20.8, 0.9], alpha=[1.9] * 6, beta=[70, 70, 160, 160, 230, 70], boundary_layer=0.2,
-                       injection="model")
+    vs = _core.VsGains(
+        F=[19.3, 20.8, 0.9], alpha=[1.9] * 6, beta=[70, 70, 160, 160, 230, 70], boundary_layer=0.2, injection="model"
+    )
     assert vs.injection == "model"
     c = _core.Controller(_core.ControllerKind.CTPID_VS, m, pid, vs)
     q_d, qd_d, qdd_d = np.radians([10, 20, 90, 0, 30, 0]), np.full(6, 0.2), np.full(6, 0.5)
@@ -207,8 +212,10 @@ def test_model_injection_puts_the_vs_term_inside_M_hat(robot):
     v = -vs.alpha * Y - vs.beta * Y / (np.abs(Y) + 0.2)
     np.testing.assert_allclose(out["Y"], Y, rtol=1e-12)
     w = u + v
-    np.testing.assert_allclose(out["tau"], robot.inverse_dynamics(q + qd * dt / 2, qd + w * dt / 2, w), rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(out["tau"], out["tau_model"], rtol=0, atol=0)   # nothing added outside the model
+    np.testing.assert_allclose(
+        out["tau"], robot.inverse_dynamics(q + qd * dt / 2, qd + w * dt / 2, w), rtol=1e-12, atol=1e-12
+    )
+    np.testing.assert_allclose(out["tau"], out["tau_model"], rtol=0, atol=0)  # nothing added outside the model
     with pytest.raises(ValueError, match="injection: expected 'model'"):
         _core.VsGains(injection="sideways")
 
@@ -218,7 +225,7 @@ def test_gains_file_injection_is_read_and_checked(tmp_path):
     p.write_text("vs: {injection: model}\n")
     assert _core.load_gains(str(p))[1].injection == "model"
     p.write_text("vs: {alpha: 1}\n")
-    assert _core.load_gains(str(p))[1].injection == "torque"   # absent: the dissertation's, as every absent field
+    assert _core.load_gains(str(p))[1].injection == "torque"  # absent: the dissertation's, as every absent field
     p.write_text("vs: {injection: inside}\n")
     with pytest.raises(ValueError, match=r"g.yaml:\d+: field 'vs.injection': expected 'model'"):
         _core.load_gains(str(p))
@@ -238,10 +245,11 @@ def test_ct_pid_is_one_rne_call_at_the_chosen_point(robot):
         c.half_step_prediction = False
         out = c.compute(q, qd, q_d, qd_d, qdd_d, dt)
         np.testing.assert_allclose(out["tau"], robot.inverse_dynamics(qm, qdm, u), rtol=1e-12, atol=1e-12)
-        c = _core.Controller(_core.ControllerKind.CTPID, m, pid, vs, point)   # default: half a period ahead
+        c = _core.Controller(_core.ControllerKind.CTPID, m, pid, vs, point)  # default: half a period ahead
         out = c.compute(q, qd, q_d, qd_d, qdd_d, dt)
-        np.testing.assert_allclose(out["tau"], robot.inverse_dynamics(qm + qdm * dt / 2, qdm + u * dt / 2, u),
-                                   rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            out["tau"], robot.inverse_dynamics(qm + qdm * dt / 2, qdm + u * dt / 2, u), rtol=1e-12, atol=1e-12
+        )
 
 
 # ---------------------------------------------------------------- scenarios, plant
@@ -251,13 +259,18 @@ def test_invalid_scenario_names_the_field(tmp_path):
     with pytest.raises(ValueError, match="vp6242.urdf: cannot open file"):
         _core.load_scenario(str(p))
     src = densort.data_path("scenarios/thesis.yaml").read_text()
-    p.write_text(src.replace("robot: vp6242.urdf", f"robot: {densort.data_path('vp6242.urdf')}")
-                 .replace("drive: vp6242_drive.yaml", f"drive: {densort.data_path('vp6242_drive.yaml')}")
-                 .replace("mass_scale: [0.85, 1.15, 0.80, 1.20, 0.90, 1.10]", "mass_scale: [1, 1]"))
+    p.write_text(
+        src.replace("robot: vp6242.urdf", f"robot: {densort.data_path('vp6242.urdf')}")
+        .replace("drive: vp6242_drive.yaml", f"drive: {densort.data_path('vp6242_drive.yaml')}")
+        .replace("mass_scale: [0.85, 1.15, 0.80, 1.20, 0.90, 1.10]", "mass_scale: [1, 1]")
+    )
     with pytest.raises(ValueError, match=r"s.yaml:\d+: field 'model.mass_scale': expected 6 numbers, got 2"):
         _core.load_scenario(str(p))
-    p.write_text(src.replace("mass: 1.0,", "mass: -1.0,").replace("robot: vp6242.urdf", f"robot: {densort.data_path('vp6242.urdf')}")
-                 .replace("drive: vp6242_drive.yaml", f"drive: {densort.data_path('vp6242_drive.yaml')}"))
+    p.write_text(
+        src.replace("mass: 1.0,", "mass: -1.0,")
+        .replace("robot: vp6242.urdf", f"robot: {densort.data_path('vp6242.urdf')}")
+        .replace("drive: vp6242_drive.yaml", f"drive: {densort.data_path('vp6242_drive.yaml')}")
+    )
     with pytest.raises(ValueError, match="payload.mass|field 'payload'"):
         _core.load_scenario(str(p))
     with pytest.raises(ValueError, match="unknown scenario 'nope'"):
@@ -275,7 +288,7 @@ def test_non_finite_plant_reports_a_fault_not_garbage():
     log = sim.run([], 0.5)
     for k in ("q", "tau_cmd", "current"):
         assert np.isfinite(log[k]).all()
-    assert np.abs(log["tau_cmd"]).max() <= sc.plant.tau_max.max() + 1e-9   # limits held
+    assert np.abs(log["tau_cmd"]).max() <= sc.plant.tau_max.max() + 1e-9  # limits held
     assert log["saturated"].any()
 
 
@@ -291,10 +304,20 @@ def test_simulation_reset_refuses_non_finite_states():
 @pytest.fixture(scope="module")
 def thesis_runs():
     beta = ex.size_beta("thesis")["beta"]
-    names = ("ctpid_2s", "ctpid_10s", "ctpid_vs_2s", "ctpid_vs_10s", "ctpid_vs_thesis_2s", "ctpid_vs_thesis_10s",
-             "ctpid_vs_app_e_2s", "ctpid_vs_app_e_10s")
-    return {name: ex.run_experiment(name, "thesis", beta=beta if ex.EXPERIMENTS[name].law == "thesis" else None)
-            for name in names}
+    names = (
+        "ctpid_2s",
+        "ctpid_10s",
+        "ctpid_vs_2s",
+        "ctpid_vs_10s",
+        "ctpid_vs_thesis_2s",
+        "ctpid_vs_thesis_10s",
+        "ctpid_vs_app_e_2s",
+        "ctpid_vs_app_e_10s",
+    )
+    return {
+        name: ex.run_experiment(name, "thesis", beta=beta if ex.EXPERIMENTS[name].law == "thesis" else None)
+        for name in names
+    }
 
 
 def _col(res, key="peak_deg"):
@@ -315,9 +338,11 @@ def test_certified_law_meets_the_thesis_bounds_with_less_chatter_in_one_run(thes
     for move in ("2s", "10s"):
         cert = _col(r[f"ctpid_vs_{move}"], "chatter_Nm")
         assert np.all(cert <= _col(r[f"ctpid_vs_app_e_{move}"], "chatter_Nm") / 100)
-        arm = lambda c: float(np.sqrt(np.mean(c ** 2)))
+        arm = lambda c: float(np.sqrt(np.mean(c**2)))
         assert arm(cert) <= arm(_col(r[f"ctpid_vs_thesis_{move}"], "chatter_Nm")), move
-    assert all(not (res["log"]["saturated"].any()) for k, res in r.items() if k.startswith("ctpid_vs_") and "app_e" not in k)
+    assert all(
+        not (res["log"]["saturated"].any()) for k, res in r.items() if k.startswith("ctpid_vs_") and "app_e" not in k
+    )
 
 
 def test_dissertations_law_at_the_chosen_layer_keeps_its_bounds(thesis_runs):
@@ -331,7 +356,7 @@ def test_beta_is_sized_from_the_measured_torque_error():
     s = ex.size_beta("thesis")
     assert np.all(s["beta"] >= s["printed"])
     assert np.all(s["beta"] >= s["margin"] * s["measured_bound"] - 1e-12)
-    assert s["raised"].any()   # this scenario's joint-1 friction exceeds the printed 2 N m
+    assert s["raised"].any()  # this scenario's joint-1 friction exceeds the printed 2 N m
 
 
 # ---------------------------------------------------------------- the open loop (§3.2) and the hard stops
@@ -370,8 +395,8 @@ def test_no_simulated_joint_passes_its_hard_stop(open_loop):
     assert L["stop_impacts"] >= 1
     assert np.all(L["q"] >= lo) and np.all(L["q"] <= hi)
     on = np.isclose(L["q"][:, 1], hi[1], rtol=0, atol=1e-12)
-    assert on.sum() > 1000                                  # rests on it for more than a second
-    assert np.all(np.abs(L["qd"][on, 1]) < 1e-9)            # at rest there
+    assert on.sum() > 1000  # rests on it for more than a second
+    assert np.all(np.abs(L["qd"][on, 1]) < 1e-9)  # at rest there
 
 
 def test_simulation_is_bit_identical_on_one_build():
@@ -389,8 +414,10 @@ def fresh_metrics():
     out = {}
     for name, e in ex.EXPERIMENTS.items():
         b = beta_nn if e.controller == "nn_vs" else (beta if e.law == "thesis" else None)
-        out[name] = (ex.run_experiment(name, "thesis", beta=b)["metrics"],
-                     ex.run_experiment(name, "thesis", beta=b, perturb=1e-11)["metrics"])
+        out[name] = (
+            ex.run_experiment(name, "thesis", beta=b)["metrics"],
+            ex.run_experiment(name, "thesis", beta=b, perturb=1e-11)["metrics"],
+        )
     return out
 
 
@@ -400,8 +427,10 @@ def test_fresh_run_reproduces_the_shipped_metrics_within_the_stated_tolerance(fr
     delta = 1e-13 runs, whose settling time is not compared)."""
     shipped = ex.read_metrics_csv(_docs_csv())
     assert set(shipped) == set(ex.EXPERIMENTS)
-    bad = {name: ex.compare_metrics(fresh_metrics[name][0], shipped[name], ex.EXPERIMENTS[name].chattering)
-           for name in ex.EXPERIMENTS}
+    bad = {
+        name: ex.compare_metrics(fresh_metrics[name][0], shipped[name], ex.EXPERIMENTS[name].chattering)
+        for name in ex.EXPERIMENTS
+    }
     assert not any(bad.values()), {k: v for k, v in bad.items() if v}
 
 
@@ -428,6 +457,7 @@ def test_exact_scenario_ctpid_tracks_within_0_01_deg():
 
 def test_cli_experiment_writes_table_and_figure(tmp_path):
     from densort.cli import main
+
     assert main(["experiment", "ctpid_2s", "--out", str(tmp_path)]) == 0
     out = tmp_path / "thesis"
     assert "| 1 |" in (out / "metrics.md").read_text()
@@ -442,6 +472,7 @@ def test_pd_gravity_is_registered_and_regulates_to_a_constant_target():
     (the Lyapunov function is the kinetic energy plus e^T Kp e / 2), and at the
     target at rest its torque is exactly the model's gravity."""
     from densort import reasons
+
     assert reasons.CONTROLLERS["pd_gravity"] == 6
     assert any(name == "pd_gravity" and iface == "torque" for _, name, _, iface, _ in _core.controller_table())
     m = densort.vp6242()
@@ -451,9 +482,9 @@ def test_pd_gravity_is_registered_and_regulates_to_a_constant_target():
     q = np.radians([10, 40, 100, -20, 30, 15])
     z = np.zeros(6)
     out = c.compute(q, z, q, z, z)
-    np.testing.assert_allclose(out["tau"], robot.inverse_dynamics(q, z, z), atol=1e-12)   # = G(q)
+    np.testing.assert_allclose(out["tau"], robot.inverse_dynamics(q, z, z), atol=1e-12)  # = G(q)
     out2 = c.compute(q + 0.01, z, q, z, z)
-    assert np.all(np.sign(out2["tau"] - robot.inverse_dynamics(q + 0.01, z, z)) == -1)     # pushes back
+    assert np.all(np.sign(out2["tau"] - robot.inverse_dynamics(q + 0.01, z, z)) == -1)  # pushes back
     with pytest.raises(ValueError, match="kp > 0 and kv > 0"):
         bad = _core.PidGains(kp=np.full(6, 80.0), kv=np.zeros(6), ki=np.full(6, 4.0), force=True)
         _core.Controller(_core.ControllerKind.PD_GRAVITY, m, bad, vs)
@@ -464,6 +495,7 @@ def test_pd_gravity_in_the_engine_reaches_a_target_at_rest(tmp_path):
     Coulomb-friction dead band |e_i| <= tau_c,i / Kp,i (the law has no
     friction compensation), and exactly on a plant without friction."""
     import yaml
+
     d = densort.data_path
     drive = yaml.safe_load(d("vp6242_drive.yaml").read_text())
     for j in drive["joints"]:
@@ -476,10 +508,12 @@ def test_pd_gravity_in_the_engine_reaches_a_target_at_rest(tmp_path):
     (tmp_path / "nofric.yaml").write_text(yaml.safe_dump(sc))
     target = np.radians([20, 30, 110, 10, 20, 10])
     robot = densort.Dynamics(densort.vp6242())
-    kp = 80.0 * np.array([robot.mass_matrix(np.zeros(6))[i, i] for i in range(6)])   # Kp = M_ii(0) kp, the law's gains
+    kp = 80.0 * np.array([robot.mass_matrix(np.zeros(6))[i, i] for i in range(6)])  # Kp = M_ii(0) kp, the law's gains
     tau_c = np.array([j["coulomb_friction"] for j in yaml.safe_load(d("vp6242_drive.yaml").read_text())["joints"]])
-    for scenario, bound in ((d("scenarios/exact.yaml"), np.degrees(tau_c / kp) * 1.05 + 0.01),
-                            (tmp_path / "nofric.yaml", np.full(6, 0.01))):
+    for scenario, bound in (
+        (d("scenarios/exact.yaml"), np.degrees(tau_c / kp) * 1.05 + 0.01),
+        (tmp_path / "nofric.yaml", np.full(6, 0.01)),
+    ):
         with densort.Engine("engine/thesis.yaml", scenario=scenario) as eng:
             eng.select_controller("pd_gravity")
             eng.move(target, 2.0)
@@ -488,7 +522,7 @@ def test_pd_gravity_in_the_engine_reaches_a_target_at_rest(tmp_path):
             assert s["controller"] == 6 and s["state"] == 1
             err = np.degrees(np.abs(s["q"] - target))
             assert np.all(err <= bound), (scenario, err, bound)
-            assert np.degrees(np.abs(eng.log()["e"])).max() > 0.5    # it lags while moving (no feed-forward)
+            assert np.degrees(np.abs(eng.log()["e"])).max() > 0.5  # it lags while moving (no feed-forward)
 
 
 # ---------------------------------------------------------------- switching carries the integral's action
@@ -513,7 +547,7 @@ def test_a_switch_at_rest_carries_the_model_error_the_integral_holds(law, law_na
     VS law took that eps to its sliding surface Y = F_eps eps + F_e e + F_ed ed = 0, i.e. to
     e = -0.93 eps: 33 deg. Now the error only shrinks after the switch."""
     eng = _settled_ctpid()
-    if law_name == "ctpid":   # CT + PID -> open-loop CT -> CT + PID: CT has no integral, CT + PID starts at 0
+    if law_name == "ctpid":  # CT + PID -> open-loop CT -> CT + PID: CT has no integral, CT + PID starts at 0
         eng.select_controller("ct")
         eng.run(0.5)
     before = _err(eng)
@@ -525,9 +559,9 @@ def test_a_switch_at_rest_carries_the_model_error_the_integral_holds(law, law_na
     peak = np.degrees(np.abs(log["q"] - log["q_ref"])).max(axis=0)
     print(f"{law_name}: |e| at the switch {before.round(2)}, peak after {peak.round(2)} deg")
     if law_name == "ctpid_vs":
-        assert before.max() > 4.0                         # there was an error to carry (measured 6-8 deg)
-        assert (peak <= before + 0.05).all(), (before, peak)   # it only shrinks (33 deg before the fix)
-        assert _err(eng).max() < 1.0                       # and the VS law takes it out (measured 0.4 deg)
+        assert before.max() > 4.0  # there was an error to carry (measured 6-8 deg)
+        assert (peak <= before + 0.05).all(), (before, peak)  # it only shrinks (33 deg before the fix)
+        assert _err(eng).max() < 1.0  # and the VS law takes it out (measured 0.4 deg)
     else:
         assert (peak < 45).all() and eng.state == "HOLDING"  # CT left a drift; PID takes over without a fault
 

@@ -5,6 +5,7 @@ work (an engine and a client in two processes, as an unprivileged user).
 The machines are fresh network namespaces made inside the test's own (``unshare -n``):
 only lo up and no route; a route for 224.0.0.0/4 on lo (what an administrator sets up
 once); a workstation's default route through a network interface (a veth pair here)."""
+
 from __future__ import annotations
 
 import json
@@ -26,14 +27,21 @@ BIN = Path(sys.executable).parent
 
 NO_ROUTE = "ip link set lo up"
 LO_ROUTE = "ip link set lo up; ip route add 224.0.0.0/4 dev lo"
-DEFAULT_ROUTE = ("ip link set lo up; ip link add v0 type veth peer name v1; ip addr add 10.77.0.1/24 dev v0; "
-                 "ip link set v0 up; ip link set v1 up; ip route add default via 10.77.0.2")
+DEFAULT_ROUTE = (
+    "ip link set lo up; ip link add v0 type veth peer name v1; ip addr add 10.77.0.1/24 dev v0; "
+    "ip link set v0 up; ip link set v1 up; ip route add default via 10.77.0.2"
+)
 
 
 def in_netns(setup: str, argv, env=None, timeout=120):
     """argv in a fresh network namespace prepared by `setup`."""
-    return subprocess.run(["unshare", "-n", "bash", "-c", f'{setup}; exec "$@"', "bash"] + list(argv),
-                          capture_output=True, text=True, timeout=timeout, env=env)
+    return subprocess.run(
+        ["unshare", "-n", "bash", "-c", f'{setup}; exec "$@"', "bash"] + list(argv),
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+    )
 
 
 def doctor_json(setup: str, prefix=(), env=None):
@@ -79,6 +87,7 @@ def unprivileged():
     def make():
         made.append(_unprivileged())
         return made[-1]
+
     yield make
     for _, _, home in made:
         shutil.rmtree(home, ignore_errors=True)
@@ -99,10 +108,12 @@ def _unprivileged():
     return ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", "--inh-caps=-all"], env, home
 
 
-MOVE = ("import sys, numpy as np, densort\n"
-        "with densort.Client(timeout=20) as c:\n"
-        "    s = c.move([10, 0, 90, 0, 0, 0], 0.5, degrees=True)\n"
-        "    print('moved', s.state, round(float(np.degrees(s.q_ref[0])), 1), float(np.degrees(s.q[0])) > 3)\n")
+MOVE = (
+    "import sys, numpy as np, densort\n"
+    "with densort.Client(timeout=20) as c:\n"
+    "    s = c.move([10, 0, 90, 0, 0, 0], 0.5, degrees=True)\n"
+    "    print('moved', s.state, round(float(np.degrees(s.q_ref[0])), 1), float(np.degrees(s.q[0])) > 3)\n"
+)
 
 
 def _engine_and_client(setup, unprivileged):
@@ -110,9 +121,11 @@ def _engine_and_client(setup, unprivileged):
     fresh namespace prepared by `setup`; returns the shell's result."""
     wrap, env, _ = unprivileged()
     w = " ".join(wrap)
-    script = (f"{w} id -u; {w} {BIN / 'densort-engine'} --config {densort.data_path('engine/thesis.yaml')} --quiet "
-              f"--duration 60 & E=$!; {w} {sys.executable} -c \"$MOVE\"; rc=$?; kill -INT $E; wait $E; erc=$?; "
-              f"echo client=$rc engine=$erc")
+    script = (
+        f"{w} id -u; {w} {BIN / 'densort-engine'} --config {densort.data_path('engine/thesis.yaml')} --quiet "
+        f'--duration 60 & E=$!; {w} {sys.executable} -c "$MOVE"; rc=$?; kill -INT $E; wait $E; erc=$?; '
+        f"echo client=$rc engine=$erc"
+    )
     env["MOVE"] = MOVE
     return wrap, in_netns(setup, ["bash", "-c", script], env=env)
 
@@ -120,7 +133,7 @@ def _engine_and_client(setup, unprivileged):
 @pytest.mark.parametrize("setup", [LO_ROUTE, DEFAULT_ROUTE], ids=["route-on-lo", "default-route-ttl0"])
 def test_engine_and_client_talk_across_processes_as_an_unprivileged_user(setup, unprivileged):
     wrap, r = _engine_and_client(setup, unprivileged)
-    assert not wrap or r.stdout.split("\n")[0] == "65534", r.stdout       # not as real root
+    assert not wrap or r.stdout.split("\n")[0] == "65534", r.stdout  # not as real root
     # HOLDING at the target's reference (J1 10 deg), the arm moved, both processes ended cleanly
     assert "moved 1 10.0 True" in r.stdout and "client=0 engine=0" in r.stdout, (r.stdout, r.stderr)
 
@@ -145,19 +158,22 @@ def test_netns_run_works_for_an_unprivileged_user(unprivileged):
     env.pop("DENSORT_IN_NETNS", None)
     netns_run = Path(__file__).resolve().parents[2] / "tools" / "netns-run"
     log = home / "run.lcmlog"
-    script = (f"id -u; {lcm_binary('lcm-logger')} -q {log} & L=$!; {BIN / 'densort-engine'} --config "
-              f"{densort.data_path('engine/thesis.yaml')} --quiet --duration 1.5; e=$?; kill -INT $L; wait $L; "
-              f"echo engine=$e logger=$?")
+    script = (
+        f"id -u; {lcm_binary('lcm-logger')} -q {log} & L=$!; {BIN / 'densort-engine'} --config "
+        f"{densort.data_path('engine/thesis.yaml')} --quiet --duration 1.5; e=$?; kill -INT $L; wait $L; "
+        f"echo engine=$e logger=$?"
+    )
     check = doctor.check_namespace()
-    r = subprocess.run(wrap + [str(netns_run), "bash", "-c", script], capture_output=True, text=True, timeout=120,
-                       env=env)
-    if check.status != "ok":   # the doctor said this kernel refuses: so must netns-run
+    r = subprocess.run(
+        wrap + [str(netns_run), "bash", "-c", script], capture_output=True, text=True, timeout=120, env=env
+    )
+    if check.status != "ok":  # the doctor said this kernel refuses: so must netns-run
         assert r.returncode != 0 and "unshare" in r.stderr, (check, r.stderr)
         return
     assert "engine=0 logger=0" in r.stdout, (r.stdout, r.stderr)
     st = read_log(log)["DENSORT_STATUS"]
-    assert len(st["cycle"]) > 500 and st["cycle"].max() > 1000          # 1.5 s at 1 kHz, across processes
-    assert os.stat(log).st_uid != 0 or not wrap                             # written by the unprivileged user
+    assert len(st["cycle"]) > 500 and st["cycle"].max() > 1000  # 1.5 s at 1 kHz, across processes
+    assert os.stat(log).st_uid != 0 or not wrap  # written by the unprivileged user
 
 
 # ---------------------------------------------------------------- real-time priority
@@ -165,8 +181,14 @@ def _chrt_ok(prefix) -> bool:
     return subprocess.run(list(prefix) + ["chrt", "-f", "80", "true"], capture_output=True).returncode == 0
 
 
-RESTRICTED = ["setpriv", "--bounding-set=-sys_nice,-ipc_lock", "--inh-caps=-sys_nice,-ipc_lock",
-              "prlimit", "--rtprio=0", "--memlock=65536"]
+RESTRICTED = [
+    "setpriv",
+    "--bounding-set=-sys_nice,-ipc_lock",
+    "--inh-caps=-sys_nice,-ipc_lock",
+    "prlimit",
+    "--rtprio=0",
+    "--memlock=65536",
+]
 
 
 @pytest.mark.parametrize("prefix", [[], RESTRICTED], ids=["as-is", "no-rt-rights"])
@@ -198,8 +220,13 @@ def test_key_check_on_each_kind_of_key_file(tmp_path):
     bad.chmod(0o600)
     assert doctor.check_key(bad).status == "fail" and "64 hex digits" in doctor.check_key(bad).detail
     # the CLI reads DENSORT_KEY_FILE as the client does
-    r = subprocess.run(EXE + ["doctor", "--json"], capture_output=True, text=True, timeout=120,
-                       env=dict(os.environ, DENSORT_KEY_FILE=str(open_)))
+    r = subprocess.run(
+        EXE + ["doctor", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=dict(os.environ, DENSORT_KEY_FILE=str(open_)),
+    )
     assert {x["name"]: x for x in json.loads(r.stdout)}["key"]["status"] == "fail" and r.returncode == 1
 
 

@@ -1,6 +1,7 @@
 """densort-engine as a process, driven over LCM in a private network namespace
 (issue 4): end to end with lcm-logger, hostile input, a killed client, and
 virtual clock == in-process simulation, bit for bit."""
+
 import signal
 import struct
 import subprocess
@@ -51,30 +52,37 @@ def test_end_to_end_engine_logger_client(procs, client, tmp_path):
     client.move(MOVED, 1.0)
     client.select_controller("ctpid_vs")
     client.move(START, 2.0)
-    settled = client.wait_for(lambda st: np.abs(np.degrees(st.e)).max() < 0.5, 5.0)   # VS settles fast
+    settled = client.wait_for(lambda st: np.abs(np.degrees(st.e)).max() < 0.5, 5.0)  # VS settles fast
     assert np.abs(np.degrees(np.array(settled.q) - START)).max() < 0.5
-    assert procs.stop(eng, signal.SIGTERM) == 0       # safe stop, clean exit
+    assert procs.stop(eng, signal.SIGTERM) == 0  # safe stop, clean exit
     procs.stop_logger(logger)
     log = read_log(log_path)
     assert not log.errors
     st = log["DENSORT_STATUS"]
     cyc = st["cycle"]
     assert len(cyc) > 1500
-    assert (np.diff(cyc) == 1).mean() > 0.995          # the 1 kHz stream, almost no UDP loss
+    assert (np.diff(cyc) == 1).mean() > 0.995  # the 1 kHz stream, almost no UDP loss
     assert set(np.unique(st["controller"])) == {2, 3}
     assert np.abs(np.degrees(st["q"][-1] - START)).max() < 1.0
-    assert st["state"][-1] == 4 and st["fault_code"][-1] == 25   # FAULT by signal: motors off
+    assert st["state"][-1] == 4 and st["fault_code"][-1] == 25  # FAULT by signal: motors off
     assert "DENSORT_TIMING" in log and log["DENSORT_TIMING"]["status_dropped"][-1] == 0
     from densort import lmi
-    beta = lmi.beta_from_engine_log(log_path)               # issue 5: beta sized from an engine log
+
+    beta = lmi.beta_from_engine_log(log_path)  # issue 5: beta sized from an engine log
     assert beta.shape == (6,) and np.all(np.isfinite(beta)) and np.all(beta > 0)
-    assert beta[1] > 1.0                                     # joint 2 carries the 1 kg payload the model lacks
+    assert beta[1] > 1.0  # joint 2 carries the 1 kg payload the model lacks
     from densort.cli import main
+
     # torque injection: the engine applies gains over LCM with its config's law (gains_t
     # carries no injection setting yet), the dissertation's here
-    assert main(["lmi", "design", "-o", str(tmp_path / "g.yaml"), "--injection", "torque",
-                 "--beta-from-log", str(log_path)]) == 0
+    assert (
+        main(
+            ["lmi", "design", "-o", str(tmp_path / "g.yaml"), "--injection", "torque", "--beta-from-log", str(log_path)]
+        )
+        == 0
+    )
     from densort.plots import plot_log
+
     paths = plot_log(log_path, tmp_path / "plots")
     assert all(p.stat().st_size > 5000 for p in paths)
 
@@ -111,21 +119,22 @@ def test_hostile_input_is_refused_with_reasons_and_the_engine_keeps_publishing(p
         assert e.value.code == code, (kind, e.value.code, code)
 
     good = client.sign("DENSORT_SETPOINT", _setpoint(START, 1.0))
-    refused_with(b"\x00" * 8 + good[8:], "DENSORT_SETPOINT", 1)            # wrong fingerprint
-    refused_with(good[:-5], "DENSORT_SETPOINT", 1)                          # truncated
-    refused_with(good + b"extra bytes", "DENSORT_SETPOINT", 2)              # oversized
-    refused_with(struct.pack(">Q", 0xaf938a9f28d29a15) + bytes(72), "DENSORT_SETPOINT", 31)  # densort 0.1's type
+    refused_with(b"\x00" * 8 + good[8:], "DENSORT_SETPOINT", 1)  # wrong fingerprint
+    refused_with(good[:-5], "DENSORT_SETPOINT", 1)  # truncated
+    refused_with(good + b"extra bytes", "DENSORT_SETPOINT", 2)  # oversized
+    refused_with(struct.pack(">Q", 0xAF938A9F28D29A15) + bytes(72), "DENSORT_SETPOINT", 31)  # densort 0.1's type
     answered("setpoint", _setpoint([0, 0, np.nan, 0, 0, 0], 1.0), 3)
     answered("setpoint", _setpoint([0, 0, np.inf, 0, 0, 0], 1.0), 3)
     answered("setpoint", _setpoint(np.radians([0, 0, 10, 0, 0, 0]), 1.0), 4)
     answered("setpoint", _setpoint(START, -1.0), 5)
-    answered("command", _command(1, 9), 6)                                  # unknown controller id
+    answered("command", _command(1, 9), 6)  # unknown controller id
     answered("command", _command(42), 7)
-    g = gains_t(); g.kp, g.kv, g.ki = [1.0] * 6, [1.0] * 6, [100.0] * 6   # fails Routh
+    g = gains_t()
+    g.kp, g.kv, g.ki = [1.0] * 6, [1.0] * 6, [100.0] * 6  # fails Routh
     g.f_eps, g.f_e, g.f_ed, g.alpha, g.beta, g.boundary_layer = [1.73] * 6, [2.05] * 6, [0.9] * 6, [1] * 6, [1] * 6, 0.1
     answered("gains", g, 8)
     g.force = True
-    answered("gains", g, 30)                                                # force: not allowed by this config
+    answered("gains", g, 30)  # force: not allowed by this config
     with pytest.raises(Refused, match="outside the joint limits"):
         client.move(np.radians([0, 0, 170, 0, 0, 0]), 1.0)
 
@@ -144,7 +153,7 @@ def test_hostile_input_is_refused_with_reasons_and_the_engine_keeps_publishing(p
             last_seq = client._send("setpoint", _setpoint(rng.uniform(lo, hi), 0.5))
         if len(cmd_seq) < 2 and time.monotonic() - t0 > 1.5:  # mid-flood, twice: UDP may drop one datagram
             cmd_seq.append(client._send("command", _command(1, 3)))
-        pace_on_cycles(client, 10)   # 100 setpoints per 10 engine cycles: 10 kHz on the engine's clock
+        pace_on_cycles(client, 10)  # 100 setpoints per 10 engine cycles: 10 kHz on the engine's clock
     rate = k / (time.monotonic() - t0)
     # a setpoint sent after the flood is the one that wins, with its own reply
     s = client.move(np.radians([5, 5, 95, 5, 5, 5]), 0.5)
@@ -153,15 +162,16 @@ def test_hostile_input_is_refused_with_reasons_and_the_engine_keeps_publishing(p
     assert s.state in (1, 2)
     cycles = s.cycle - cyc_before
     received = client.received - n_before
-    assert received >= 0.97 * cycles, (received, cycles)   # our own subscriber under flood load
-    assert client.bad_messages == 0                         # every status verified
-    assert eng.poll() is None                               # alive
+    assert received >= 0.97 * cycles, (received, cycles)  # our own subscriber under flood load
+    assert client.bad_messages == 0  # every status verified
+    assert eng.poll() is None  # alive
     assert procs.stop(eng) == 0
     import re
+
     summary = re.search(r"stopped after (\d+) cycles \((\d+) status published, (\d+) dropped", eng.stderr.read())
     assert summary, "no stop summary from the engine"
     ran, published, dropped = map(int, summary.groups())
-    assert published == ran and dropped == 0               # the engine published every cycle, flood or not
+    assert published == ran and dropped == 0  # the engine published every cycle, flood or not
 
 
 # ---------------------------------------------------------------- a dead client
@@ -170,14 +180,16 @@ def test_a_killed_client_loses_the_lease_the_engine_holds_and_a_new_client_resum
     eng = procs.engine()
     client.status()
     script = tmp_path / "mover.py"
-    script.write_text(textwrap.dedent(f"""
+    script.write_text(
+        textwrap.dedent(f"""
         import numpy as np, signal
         from densort.client import Client
         c = Client({URL!r})
         c.move(np.radians([45, 45, 135, 45, 45, 45]), 3.0, wait=False)
         print("moving", flush=True)
         signal.pause()   # until the test kills it
-    """))
+    """)
+    )
     mover = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
     assert mover.stdout.readline().strip() == "moving"
     s = client.wait_for(lambda st: st.moving and st.lease_holder != 0, 2.0)
@@ -186,8 +198,8 @@ def test_a_killed_client_loses_the_lease_the_engine_holds_and_a_new_client_resum
     mover.wait()
     # no renewal for the lease timeout (0.5 s): the engine HOLDs, well before the 3 s move would end
     s = client.wait_for(lambda st: st.state == 3 and st.lease_holder == 0, 2.0)
-    s = client.wait_for(lambda st: not st.moving, 2.0)                 # the natural stop ended
-    assert np.abs(np.degrees(np.array(s.q) - MOVED)).max() > 5.0      # stopped on the way
+    s = client.wait_for(lambda st: not st.moving, 2.0)  # the natural stop ended
+    assert np.abs(np.degrees(np.array(s.q) - MOVED)).max() > 5.0  # stopped on the way
     assert s.state == 3
     # a new client takes the free lease and resumes: the interrupted target is re-issued
     client.acquire()
@@ -212,7 +224,7 @@ def test_estop_latches_until_reset(procs, client):
     with pytest.raises(Refused, match="not allowed in the current state"):
         client.move(START, 1.0)
     c1 = client.status().cycle
-    assert client.wait_for(lambda st: st.cycle >= c1 + 300, 2.0).state == 5   # still latched
+    assert client.wait_for(lambda st: st.cycle >= c1 + 300, 2.0).state == 5  # still latched
     client.reset()
     client.wait_for(lambda st: st.state == 1, 1.0)
     client.move(START, 1.0)
@@ -223,15 +235,17 @@ def test_estop_latches_until_reset(procs, client):
 def test_virtual_clock_engine_is_bit_identical_to_the_in_process_simulation(procs, tmp_path):
     cfg = tmp_path / "virtual.yaml"
     d = densort.data_path
-    cfg.write_text(textwrap.dedent(f"""
-        scenario: {d('scenarios/thesis.yaml')}
-        gains: {d('gains/thesis.yaml')}
+    cfg.write_text(
+        textwrap.dedent(f"""
+        scenario: {d("scenarios/thesis.yaml")}
+        gains: {d("gains/thesis.yaml")}
         controller: ctpid_vs
         start_q_deg: [0, 0, 90, 0, 0, 0]
         schedule:
           - {{t: 0.5, q_deg: [45, 45, 135, 45, 45, 45], duration: 1.0}}
           - {{t: 1.2, q_deg: [10, -20, 100, 30, -40, 60], duration: 1.0}}
-    """))
+    """)
+    )
     duration = 3.0
     log_path = tmp_path / "virtual.lcmlog"
     # lcm-logger at real-time priority: at 5000 cycles per wall second LCM 1.5's logger keeps up on a
@@ -239,12 +253,12 @@ def test_virtual_clock_engine_is_bit_identical_to_the_in_process_simulation(proc
     logger = procs.logger(log_path, realtime=True)
     eng = procs.engine(cfg, clock="virtual", duration=duration, extra=["--max-rate", "5000"], quiet=False)
     assert eng.wait(60) == 0
-    assert "3000 status published, 0 dropped" in eng.stderr.read()   # the engine published every cycle
+    assert "3000 status published, 0 dropped" in eng.stderr.read()  # the engine published every cycle
     procs.stop_logger(logger)
     st = read_log(log_path)["DENSORT_STATUS"]
     # the reference: the same Engine in-process (densort.Engine, virtual clock)
     with densort.Engine(cfg) as local:
-        ref = local.run(duration - 1e-3).log()                   # cycles 0 .. 2999, as the process ran
+        ref = local.run(duration - 1e-3).log()  # cycles 0 .. 2999, as the process ran
     cyc = st["cycle"]
     assert len(ref["cycle"]) == 3000 and np.array_equal(ref["cycle"], np.arange(3000))
     # The claim is bit identity on every cycle the logger kept (the engine published all 3000, above);
@@ -260,19 +274,21 @@ def test_virtual_clock_engine_is_bit_identical_to_the_in_process_simulation(proc
 def test_nn_vs_selectable_and_network_swapped_at_run_time(procs, client, tmp_path):
     d = densort.data_path
     cfg = tmp_path / "nn.yaml"
-    cfg.write_text(f"scenario: {d('scenarios/thesis.yaml')}\ngains: {d('gains/thesis.yaml')}\n"
-                   f"controller: ctpid\nstart_q_deg: [0, 0, 90, 0, 0, 0]\nnetwork: {d('nn/default.json')}\n")
+    cfg.write_text(
+        f"scenario: {d('scenarios/thesis.yaml')}\ngains: {d('gains/thesis.yaml')}\n"
+        f"controller: ctpid\nstart_q_deg: [0, 0, 90, 0, 0, 0]\nnetwork: {d('nn/default.json')}\n"
+    )
     procs.engine(cfg)
     client.status()
-    client.select_controller("nn_vs")                     # law 4 selectable at run time
+    client.select_controller("nn_vs")  # law 4 selectable at run time
     client.move(np.radians([20, 20, 110, 20, 20, 20]), 1.0)
     bad = tmp_path / "corrupt.json"
     bad.write_text(d("nn/default.json").read_text()[:3000])
     with pytest.raises(Refused, match="network file refused"):
         client.load_network(bad)
     s = client.status()
-    assert s.controller == 4 and s.state in (1, 2)         # the running controller keeps running
-    r = client.load_network(d("nn/thesis.json"))           # swapped in atomically between two cycles
+    assert s.controller == 4 and s.state in (1, 2)  # the running controller keeps running
+    r = client.load_network(d("nn/thesis.json"))  # swapped in atomically between two cycles
     s = client.wait_for(lambda st: st.last_network_seq == r.seq, 2.0)
     assert s.controller == 4
     end = client.move(START, 1.0)
@@ -303,7 +319,11 @@ def test_cli_verbs_drive_the_engine(procs, tmp_path):
     assert rc == 0 and "HOLDING" in out, out
     gains = tmp_path / "designed.yaml"
     from densort.cli import main
-    assert main(["lmi", "design", "-o", str(gains), "--injection", "torque", "--beta", "2", "20", "20", "2", "6.67", "4"]) == 0
+
+    assert (
+        main(["lmi", "design", "-o", str(gains), "--injection", "torque", "--beta", "2", "20", "20", "2", "6.67", "4"])
+        == 0
+    )
     rc, out = run("gains", str(gains))
     assert rc == 0 and "gains applied" in out, out
     rc, out = run("controller", "ctpid_vs")
@@ -336,9 +356,9 @@ def test_client_record_is_what_the_engine_sent(procs, client, tmp_path):
         c = client.status().cycle
         client.wait_for(lambda s: s.cycle >= c + 50)
     assert len(small) == 10 and small.dropped >= 40
-    assert len(rec) == n                                      # the listener is gone after the block
-    assert n > 400 and (np.diff(st["cycle"]) > 0).all()       # 0.5 s at 1 kHz, in order
-    assert (st["recv_utime"] >= st["utime"]).all()            # received after the engine stamped it
+    assert len(rec) == n  # the listener is gone after the block
+    assert n > 400 and (np.diff(st["cycle"]) > 0).all()  # 0.5 s at 1 kHz, in order
+    assert (st["recv_utime"] >= st["utime"]).all()  # received after the engine stamped it
     assert st["q"].shape == (n, 6) and not st["moving"][-1]
     assert procs.stop(eng, signal.SIGTERM) == 0
     procs.stop_logger(logger)

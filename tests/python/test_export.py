@@ -1,6 +1,7 @@
 """issue 18: engine logs in the common viewers. A real engine's log (virtual
 clock, a schedule, a refused message, an ESTOP) converted to MCAP and read back
 with the mcap reader; the HTML run report; the live Foxglove stream."""
+
 import base64
 import json
 import math
@@ -28,15 +29,17 @@ def engine_log(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("export")
     cfg = tmp / "run.yaml"
     d = densort.data_path
-    cfg.write_text(textwrap.dedent(f"""
-        scenario: {d('scenarios/thesis.yaml')}
-        gains: {d('gains/certified.yaml')}
+    cfg.write_text(
+        textwrap.dedent(f"""
+        scenario: {d("scenarios/thesis.yaml")}
+        gains: {d("gains/certified.yaml")}
         controller: ctpid_vs
         start_q_deg: [0, 0, 90, 0, 0, 0]
         schedule:
           - {{t: 0.2, q_deg: [30, 20, 110, 10, 20, 30], duration: 0.6}}
           - {{t: 1.2, q_deg: [0, 0, 90, 0, 0, 0], duration: 0.6}}
-    """))
+    """)
+    )
     procs = Procs()
     log_path = tmp / "run.lcmlog"
     try:
@@ -45,7 +48,7 @@ def engine_log(tmp_path_factory):
         eng = procs.engine(cfg, clock="virtual", duration=2.5, extra=["--max-rate", "1000"])
         with Client(URL, timeout=5.0) as c:
             c.wait_for(lambda s: s.cycle >= 1500, 5.0)
-            c.publish_raw("DENSORT_COMMAND", b"\x00" * 7)          # undecodable: refused (1), counted in status
+            c.publish_raw("DENSORT_COMMAND", b"\x00" * 7)  # undecodable: refused (1), counted in status
             c.wait_for(lambda s: s.refusals >= 1, 2.0)
             c.estop()
         assert eng.wait(30) == 0
@@ -62,7 +65,7 @@ def _mcap_messages(path):
     with open(path, "rb") as f:
         r = make_reader(f)
         summary = r.get_summary()
-        for schema, channel, msg in r.iter_messages(log_time_order=False):   # as written: the log's order
+        for schema, channel, msg in r.iter_messages(log_time_order=False):  # as written: the log's order
             assert schema.encoding == "jsonschema" and channel.message_encoding == "json"
             out.setdefault(channel.topic, []).append((schema, msg))
     return out, summary
@@ -76,7 +79,7 @@ def test_a_converted_mcap_file_has_the_logs_messages_and_values(engine_log, tmp_
     log = read_log(log_path)
     st, tm = log["DENSORT_STATUS"], log["DENSORT_TIMING"]
     n = len(st["cycle"])
-    assert n > 500 and len(tm["cycles"]) >= 2          # (UDP to the logger may lose some: the log is the reference)
+    assert n > 500 and len(tm["cycles"]) >= 2  # (UDP to the logger may lose some: the log is the reference)
     out = tmp_path / "run.mcap"
     counts = convert(log_path, out)
     msgs, summary = _mcap_messages(out)
@@ -131,9 +134,13 @@ def test_a_converted_mcap_file_has_the_logs_messages_and_values(engine_log, tmp_
         T = np.eye(4)
         for t in tfs:
             x, y, z, w = (t["rotation"][c] for c in "xyzw")
-            R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                          [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                          [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+            R = np.array(
+                [
+                    [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                    [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                    [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+                ]
+            )
             A = np.eye(4)
             A[:3, :3], A[:3, 3] = R, [t["translation"][c] for c in "xyz"]
             T = T @ A
@@ -144,8 +151,10 @@ def test_a_converted_mcap_file_has_the_logs_messages_and_values(engine_log, tmp_
     fj = [json.loads(m.data) for _, m in msgs["/joint_states"]]
     fr = [json.loads(m.data) for _, m in msgs["/joint_states/reference"]]
     assert len(fj) == len(fr) == n and all([j["name"] for j in m["joints"]] == names for m in fj + fr)
-    for got, fields in ((fj, {"position": "q", "velocity": "qd", "effort": "tau_cmd"}),
-                        (fr, {"position": "q_ref", "velocity": "qd_ref", "acceleration": "qdd_ref"})):
+    for got, fields in (
+        (fj, {"position": "q", "velocity": "qd", "effort": "tau_cmd"}),
+        (fr, {"position": "q_ref", "velocity": "qd_ref", "acceleration": "qdd_ref"}),
+    ):
         for k, col in fields.items():
             np.testing.assert_array_equal([[j[k] for j in m["joints"]] for m in got], st[col], err_msg=k)
     assert [m["timestamp"] for m in fj] == [j["timestamp"] for j in js]
@@ -153,8 +162,11 @@ def test_a_converted_mcap_file_has_the_logs_messages_and_values(engine_log, tmp_
     assert [lg["message"] for lg in logs] == [f"cycle {e['cycle']}: {e['text']}" for e in ev]
     assert logs[-1]["level"] == 4 and {lg["level"] for lg in logs if "refused" in lg["message"]} == {3}
     schemas = {s.name: s for s in summary.schemas.values()}
-    for topic, want in (("/joint_states", "foxglove.JointStates"), ("/densort/log", "foxglove.Log"),
-                        ("/tf", "foxglove.FrameTransforms")):
+    for topic, want in (
+        ("/joint_states", "foxglove.JointStates"),
+        ("/densort/log", "foxglove.Log"),
+        ("/tf", "foxglove.FrameTransforms"),
+    ):
         assert msgs[topic][0][0].name == want
         assert json.loads(schemas[want].data) == load_foxglove(want.split(".")[1])
         # what foxglove-sdk's own encoder makes of the message is the message (every field name and value)
@@ -162,6 +174,7 @@ def test_a_converted_mcap_file_has_the_logs_messages_and_values(engine_log, tmp_
             _same_as_foxglove(want, json.loads(m.data))
     # every message of every topic valid under its schema (JSON Schema, as a viewer checks it)
     import jsonschema
+
     for topic, items in msgs.items():
         v = jsonschema.Draft202012Validator(json.loads(items[0][0].data))
         for _, m in items[:: max(1, len(items) // 200)] + items[-1:]:
@@ -174,6 +187,7 @@ def test_a_converted_mcap_file_has_the_logs_messages_and_values(engine_log, tmp_
 
 def load_foxglove(name):
     from densort.foxglove_schemas import load
+
     return load(name)
 
 
@@ -215,11 +229,13 @@ def _same_as_foxglove(schema_name, d):
                 same(p[i], x, f"{where}[{i}]")
         else:
             assert p == v, (where, p, v)
+
     same(pb, d, schema_name)
 
 
 def test_the_foxglove_schemas_shipped_are_foxglove_sdks_own():
     from densort.foxglove_schemas import NAMES, derive, load
+
     for name in NAMES:
         assert load(name) == derive(name), f"data/foxglove/{name}.json: rerun python -m densort.foxglove_schemas"
     assert load("Log")["properties"]["level"]["oneOf"][4] == {"title": "ERROR", "const": 4}
@@ -233,10 +249,10 @@ def test_convert_keeps_what_a_broken_log_holds_and_refuses_what_is_no_log(engine
     log_path, _ = engine_log
     cut = tmp_path / "cut.lcmlog"
     data = log_path.read_bytes()
-    cut.write_bytes(data[: len(data) * 2 // 3 + 17])                 # breaks mid-event
+    cut.write_bytes(data[: len(data) * 2 // 3 + 17])  # breaks mid-event
     counts = convert(cut, tmp_path / "cut.mcap")
     assert "the log breaks at byte" in capsys.readouterr().err
-    n = len(read_log(cut)["DENSORT_STATUS"]["cycle"])               # what the reader keeps, up to the damage
+    n = len(read_log(cut)["DENSORT_STATUS"]["cycle"])  # what the reader keeps, up to the damage
     assert counts["/densort/joint_states"] == n and n > 500
     msgs, _ = _mcap_messages(tmp_path / "cut.mcap")
     assert len(msgs["/densort/joint_states"]) == n
@@ -254,30 +270,31 @@ def test_the_html_report_holds_figures_metrics_events_config_and_versions(engine
 
     log_path, cfg = engine_log
     assert main(["plot", str(log_path), "--html", "--out", str(tmp_path / "p"), "--config", str(cfg)]) == 0
-    out = tmp_path / "p" / "run.html"                                     # the default name: OUT/LOGNAME.html
+    out = tmp_path / "p" / "run.html"  # the default name: OUT/LOGNAME.html
     page = out.read_text()
     imgs = re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
     assert len(imgs) >= 3 and all(base64.b64decode(i)[:8] == b"\x89PNG\r\n\x1a\n" for i in imgs)
-    assert "http" not in page.replace("http-equiv", "")                     # self-contained: nothing to fetch
+    assert "http" not in page.replace("http-equiv", "")  # self-contained: nothing to fetch
     from html.parser import HTMLParser
 
-    class Refs(HTMLParser):                        # every address in the page's markup and style
+    class Refs(HTMLParser):  # every address in the page's markup and style
         refs = []
 
         def handle_starttag(self, tag, attrs):
             self.refs += [(tag, k, v) for k, v in attrs if k in ("src", "href", "action", "data", "poster")]
             assert tag not in ("script", "link", "iframe", "object", "embed", "base"), tag
+
     r = Refs()
     r.feed(page)
     assert len(r.refs) == len(imgs) and all(v.startswith("data:image/png;base64,") for _, _, v in r.refs), r.refs
     assert "url(" not in page and "@import" not in page
     st = read_log(log_path)["DENSORT_STATUS"]
-    peak = np.abs(np.degrees(st["q"] - st["q_ref"])).max(0)                # independent of experiments.metrics
+    peak = np.abs(np.degrees(st["q"] - st["q_ref"])).max(0)  # independent of experiments.metrics
     rows = re.findall(r"<tr><td>(\d)</td><td>([0-9.]+)</td>", page)
     assert [int(j) for j, _ in rows] == [1, 2, 3, 4, 5, 6]
     np.testing.assert_allclose([float(v) for _, v in rows], peak, atol=6e-4)
     assert "HOLDING -&gt; TRACKING" in page and "ESTOP" in page and "undecodable" in page.lower()
-    assert "ctpid_vs" in page and "max_rate" not in page and "schedule:" in page   # the config file, shown
+    assert "ctpid_vs" in page and "max_rate" not in page and "schedule:" in page  # the config file, shown
     assert f"<th>densort</th><td>{densort.__version__}</td>" in page
 
 
@@ -294,10 +311,12 @@ def test_the_live_foxglove_stream_carries_every_status_and_the_urdf(procs, clien
     client.status()
     bridge = FoxgloveBridge(URL, port=0)
     try:
+
         async def run():
             async with aiohttp.ClientSession() as s:
-                async with s.ws_connect(f"ws://127.0.0.1:{bridge.port}/",
-                                        protocols=["foxglove.sdk.v1", "foxglove.websocket.v1"]) as ws:
+                async with s.ws_connect(
+                    f"ws://127.0.0.1:{bridge.port}/", protocols=["foxglove.sdk.v1", "foxglove.websocket.v1"]
+                ) as ws:
                     channels = {}
                     info = None
                     while len(channels) < len(TOPICS):
@@ -309,17 +328,26 @@ def test_the_live_foxglove_stream_carries_every_status_and_the_urdf(procs, clien
                             channels.update({c["topic"]: c for c in d["channels"]})
                     assert info is not None and "clientPublish" not in info.get("capabilities", [])
                     want = {"/densort/joint_states": 1, "/robot_description": 2, "/tf": 3}
-                    await ws.send_str(json.dumps({"op": "subscribe", "subscriptions": [
-                        {"id": sid, "channelId": channels[t]["id"]} for t, sid in want.items()]}))
+                    await ws.send_str(
+                        json.dumps(
+                            {
+                                "op": "subscribe",
+                                "subscriptions": [
+                                    {"id": sid, "channelId": channels[t]["id"]} for t, sid in want.items()
+                                ],
+                            }
+                        )
+                    )
                     got = {1: [], 2: [], 3: []}
                     deadline = time.monotonic() + 10
                     while (len(got[1]) < 600 or not got[2]) and time.monotonic() < deadline:
                         m = await ws.receive(timeout=5)
                         if m.type != aiohttp.WSMsgType.BINARY or m.data[0] != 1:
                             continue
-                        sid, = struct.unpack_from("<I", m.data, 1)
+                        (sid,) = struct.unpack_from("<I", m.data, 1)
                         got[sid].append(json.loads(m.data[13:]))
                     return channels, got
+
         channels, got = asyncio.run(run())
     finally:
         bridge.close()
@@ -330,5 +358,5 @@ def test_the_live_foxglove_stream_carries_every_status_and_the_urdf(procs, clien
     cyc = np.array([j["cycle"] for j in got[1]])
     assert len(cyc) >= 600 and np.all(np.diff(cyc) == 1), "every status, in order"
     tf = got[3]
-    assert 0.05 * len(cyc) < len(tf) < 0.2 * len(cyc)                        # /tf at a tenth of the rate
+    assert 0.05 * len(cyc) < len(tf) < 0.2 * len(cyc)  # /tf at a tenth of the rate
     assert "<cylinder" in got[2][0]["data"] and bridge.dropped == 0

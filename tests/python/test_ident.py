@@ -1,6 +1,7 @@
 """Identification (issue 16): the regressor against Pinocchio, base parameters,
 excitation design, the log reader's refusals, and the done-when bounds on the
 simulated thesis plant (docs/identification.md)."""
+
 from __future__ import annotations
 
 import json
@@ -48,8 +49,19 @@ def _random_physical(rng, n):
         Ic = R @ np.diag(d) @ R.T
         C = np.array([[0, -c[2], c[1]], [c[2], 0, -c[0]], [-c[1], c[0], 0]])
         Io = Ic + m * C @ C.T
-        pi[13 * i:13 * i + 13] = [m, *(m * c), Io[0, 0], Io[0, 1], Io[1, 1], Io[0, 2], Io[1, 2], Io[2, 2],
-                                  rng.uniform(0, 0.05), rng.uniform(0, 2), rng.uniform(0, 2)]
+        pi[13 * i : 13 * i + 13] = [
+            m,
+            *(m * c),
+            Io[0, 0],
+            Io[0, 1],
+            Io[1, 1],
+            Io[0, 2],
+            Io[1, 2],
+            Io[2, 2],
+            rng.uniform(0, 0.05),
+            rng.uniform(0, 2),
+            rng.uniform(0, 2),
+        ]
     return pi
 
 
@@ -141,13 +153,14 @@ def test_base_parameters_span_the_regressor(vp, base, rng):
 
 # ---------------------------------------------------------------- excitation
 def test_excitation_design_keeps_every_limit_and_lowers_the_condition_number(vp, prior, base):
-    e = ident.design_excitation(vp, prior=prior, frequency_hz=0.5, harmonics=3, periods=2, samples=40, maxiter=8,
-                                base=base, seed=3)
+    e = ident.design_excitation(
+        vp, prior=prior, frequency_hz=0.5, harmonics=3, periods=2, samples=40, maxiter=8, base=base, seed=3
+    )
     d = e.info["design"]
     assert d["condition"] < 0.7 * d["condition_start"], d
     lo, hi, vmax, amax, tmax = ident._limits(vp, 0.2, 10 * vp.qd_max)
     traj = e.trajectory()
-    assert traj.check_limits(lo, hi, vmax, 1e-3) == ""           # 1 ms grid, the C++ check
+    assert traj.check_limits(lo, hi, vmax, 1e-3) == ""  # 1 ms grid, the C++ check
     t = np.arange(0, e.period, 1e-3)
     q, qd, qdd = traj.evaluate(t)
     assert (np.abs(qdd) <= amax).all()
@@ -216,8 +229,9 @@ def test_measured_current_readback_is_preferred_and_tighter(vp, prior, base):
     unknown disturbance: 10 periods reach what 40 periods of commanded torque do."""
     exc = ident.Excitation.load(D("ident/identification.json"))
     exc.periods = 10
-    st = ident.status_from_simulation(ident.run_in_process(exc, "thesis_noise"), vp, current_readback=True,
-                                      current_quantum=1e-3)
+    st = ident.status_from_simulation(
+        ident.run_in_process(exc, "thesis_noise"), vp, current_readback=True, current_quantum=1e-3
+    )
     run = ident.run_from_status(st, exc, vp)
     assert run.torque_source.startswith("measured current 'current_meas'")
     data = ident.process(run)
@@ -253,14 +267,16 @@ def test_on_8_ms_samples_the_regressor_is_the_mean_over_the_torques_window(vp, b
     centre[..., ident.NP * np.arange(6) + 12] = Y[..., ident.NP * np.arange(6) + 12]  # the same Coulomb column
     # the window's mean differs from the centre by about (T^2 / 6) d2Y/dt2: small, not zero
     d = np.abs(Y - centre)[1:-1].max() / np.abs(centre).max()  # the end rows: a one-sided window
-    assert 1e-6 < d < 0.05, d   # measured 1.5 % of the largest entry, where qdd turns fastest
+    assert 1e-6 < d < 0.05, d  # measured 1.5 % of the largest entry, where qdd turns fastest
     errs = {}
     for name, M in (("window", Y), ("centre", centre)):
         W = base.columns(M).reshape(-1, base.rank)
         beta, *_ = np.linalg.lstsq(W, data.tau.ravel(), rcond=None)
         errs[name] = ident.parameter_errors(beta, truth, W, data.tau.ravel()).max()
-    print(f"8 ms, noise-free: worst base parameter {100 * errs['window']:.3f} % (window), "
-          f"{100 * errs['centre']:.3f} % (centre)")
+    print(
+        f"8 ms, noise-free: worst base parameter {100 * errs['window']:.3f} % (window), "
+        f"{100 * errs['centre']:.3f} % (centre)"
+    )
     assert errs["window"] < 0.007 and errs["centre"] > 0.008, errs
 
 
@@ -268,8 +284,9 @@ def test_on_8_ms_samples_the_regressor_is_the_mean_over_the_torques_window(vp, b
 @pytest.fixture(scope="module")
 def short(vp, prior, base):
     """A small, quick excitation (1 s periods) and its in-process run."""
-    e = ident.design_excitation(vp, prior=prior, frequency_hz=1.0, harmonics=3, periods=4, samples=40, maxiter=10,
-                                base=base, seed=5)
+    e = ident.design_excitation(
+        vp, prior=prior, frequency_hz=1.0, harmonics=3, periods=4, samples=40, maxiter=10, base=base, seed=5
+    )
     return e, ident.run_in_process(e, "thesis_noise")
 
 
@@ -293,9 +310,9 @@ def test_a_log_with_holes_fits_as_the_whole_log(short, vp, base, prior):
     st = ident.status_from_simulation(log, vp)
     N = len(st["cycle"])
     rng = np.random.default_rng(11)
-    singles = rng.choice(np.arange(1000, N), 200, replace=False)           # isolated drops
+    singles = rng.choice(np.arange(1000, N), 200, replace=False)  # isolated drops
     bursts = np.concatenate([np.arange(s, s + rng.integers(2, 9)) for s in rng.choice(np.arange(1000, N - 10), 20)])
-    drop = np.unique(np.r_[np.arange(2500, 2537), singles, bursts])          # and one 37 ms hole
+    drop = np.unique(np.r_[np.arange(2500, 2537), singles, bursts])  # and one 37 ms hole
     holes = {k: np.delete(v, drop, axis=0) for k, v in st.items()}
     holes["drive_fresh"] = holes["drive_fresh"].copy()
     holes["drive_fresh"][rng.choice(np.arange(1000, len(holes["cycle"])), 5, replace=False)] = False
@@ -303,7 +320,7 @@ def test_a_log_with_holes_fits_as_the_whole_log(short, vp, base, prior):
     assert a.missing == len(drop) and b.missing == 0
     da, db = ident.process(a), ident.process(b)
     assert len(da.periods) == len(db.periods) == e.periods - 1
-    assert len(da.t) >= 0.7 * len(db.t)     # what the holes cost: 84 of 100 samples kept (seed 11)
+    assert len(da.t) >= 0.7 * len(db.t)  # what the holes cost: 84 of 100 samples kept (seed 11)
     fa = ident.estimate(da, vp, base=base, prior=prior)
     fb = ident.estimate(db, vp, base=base, prior=prior)
     # the same model: it predicts the whole log's torque nearly as the whole log's fit does (this short
@@ -311,10 +328,12 @@ def test_a_log_with_holes_fits_as_the_whole_log(short, vp, base, prior):
     ma = ident.torque_metrics(ident.predict(fa.robot, db), db.tau)
     mb = ident.torque_metrics(ident.predict(fb.robot, db), db.tau)
     ratio = ma["rms_over_peak"] / mb["rms_over_peak"]
-    print(f"holes: {a.missing} samples missing, {len(da.t)} of {len(db.t)} kept; R {ma['R'].round(5)}; "
-          f"RMS error / the whole log's fit's {ratio.round(2)}")
+    print(
+        f"holes: {a.missing} samples missing, {len(da.t)} of {len(db.t)} kept; R {ma['R'].round(5)}; "
+        f"RMS error / the whole log's fit's {ratio.round(2)}"
+    )
     assert (ma["R"] >= 0.999).all(), ma["R"]
-    assert ratio.max() < 2.5, ratio   # measured 1.7 (joint 6), 1.0-1.3 elsewhere
+    assert ratio.max() < 2.5, ratio  # measured 1.7 (joint 6), 1.0-1.3 elsewhere
 
 
 def test_bad_input_is_refused_naming_the_cause(short, vp, base, prior, tmp_path):
@@ -323,8 +342,11 @@ def test_bad_input_is_refused_naming_the_cause(short, vp, base, prior, tmp_path)
     st = ident.status_from_simulation(log, vp)
     # a log with gaps (the logger dropped messages): refused unless allowed (test_a_log_with_holes_...)
     gappy = {k: np.delete(v, np.s_[2500:2537], axis=0) for k, v in st.items()}
-    with pytest.raises(ident.IdentError, match=r"gaps: 37 status messages missing in 1 gap\(s\), the first after "
-                                               r"cycle 2499 .*allow_gaps"):
+    with pytest.raises(
+        ident.IdentError,
+        match=r"gaps: 37 status messages missing in 1 gap\(s\), the first after "
+        r"cycle 2499 .*allow_gaps",
+    ):
         ident.run_from_status(gappy, e, vp)
     # two engines on one channel (the cycles go back)
     twice = {k: np.concatenate([v, v]) for k, v in st.items()}
@@ -334,7 +356,7 @@ def test_bad_input_is_refused_naming_the_cause(short, vp, base, prior, tmp_path)
     with pytest.raises(ident.IdentError, match="wrong robot: the excitation was designed for 'vp6242'"):
         ident.run_from_status(st, e, densort.vp6242_thesis_dh())
     two = dict(st, njoints=np.full(len(st["cycle"]), 2))
-    e_free = ident.Excitation(e.q0, e.a, e.b, e.frequency_hz, e.periods)   # no robot recorded
+    e_free = ident.Excitation(e.q0, e.a, e.b, e.frequency_hz, e.periods)  # no robot recorded
     with pytest.raises(ident.IdentError, match="wrong robot: the log has 2 joints"):
         ident.run_from_status(two, e_free, vp)
     # an excitation the log does not contain, one cut short
@@ -378,22 +400,70 @@ def test_cli_fit_and_validate_as_a_user_runs_them(short, vp, tmp_path):
     e.save(exc_path)
     run_log = ident.write_status_log(log, tmp_path / "run.lcmlog")
     cli = [sys.executable, "-m", "densort.cli", "ident"]
-    r = subprocess.run(cli + ["fit", str(run_log), "--excitation", str(exc_path), "-o", str(tmp_path / "out"),
-                              "--truth-scenario", "thesis_noise"], capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        cli
+        + [
+            "fit",
+            str(run_log),
+            "--excitation",
+            str(exc_path),
+            "-o",
+            str(tmp_path / "out"),
+            "--truth-scenario",
+            "thesis_noise",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr
     assert "base parameters: 52" in r.stdout and "worst base-parameter error" in r.stdout
-    for f in ("identified.urdf", "identified_drive.yaml", "identified_scenario.yaml", "identified_engine.yaml",
-              "params.json", "report.md", "fit.png"):
+    for f in (
+        "identified.urdf",
+        "identified_drive.yaml",
+        "identified_scenario.yaml",
+        "identified_engine.yaml",
+        "params.json",
+        "report.md",
+        "fit.png",
+    ):
         assert (tmp_path / "out" / f).exists(), f
     assert json.loads((tmp_path / "out" / "params.json").read_text())["rank"] == 52
-    r = subprocess.run(cli + ["validate", str(run_log), "--excitation", str(exc_path), "--model",
-                              str(tmp_path / "out" / "identified.urdf"), "-o", str(tmp_path / "val")],
-                       capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        cli
+        + [
+            "validate",
+            str(run_log),
+            "--excitation",
+            str(exc_path),
+            "--model",
+            str(tmp_path / "out" / "identified.urdf"),
+            "-o",
+            str(tmp_path / "val"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr
     assert "| 6 |" in r.stdout and (tmp_path / "val" / "validation.png").exists()
     # bad input: exit 2 and the reason
-    r = subprocess.run(cli + ["fit", str(run_log), "--excitation", str(exc_path), "-o", str(tmp_path / "x"),
-                              "--robot", str(D("vp6242_thesis_dh.yaml"))], capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        cli
+        + [
+            "fit",
+            str(run_log),
+            "--excitation",
+            str(exc_path),
+            "-o",
+            str(tmp_path / "x"),
+            "--robot",
+            str(D("vp6242_thesis_dh.yaml")),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 2 and "wrong robot" in r.stderr and not (tmp_path / "x").exists()
     # a log the logger left with holes (5 and 30 status messages): refused, then fitted with --allow-gaps
     holed = tmp_path / "holed.lcmlog"
@@ -423,13 +493,15 @@ def test_engine_plays_an_excitation_file_bit_identical_to_in_process(short, proc
     exc_path = tmp_path / "exc.json"
     e2.save(exc_path)
     cfg = tmp_path / "engine.yaml"
-    cfg.write_text(textwrap.dedent(f"""
-        scenario: {D('scenarios/thesis_noise.yaml')}
-        gains: {D('gains/ident.yaml')}
+    cfg.write_text(
+        textwrap.dedent(f"""
+        scenario: {D("scenarios/thesis_noise.yaml")}
+        gains: {D("gains/ident.yaml")}
         controller: ctpid
         start_q_deg: {np.degrees(e2.start).tolist()}
         excitation: {{file: {exc_path.name}, start_s: 0.5}}
-    """))
+    """)
+    )
     duration = 3.0
     log_path = tmp_path / "engine.lcmlog"
     logger = procs.logger(log_path)
@@ -437,7 +509,7 @@ def test_engine_plays_an_excitation_file_bit_identical_to_in_process(short, proc
     assert eng.wait(60) == 0
     procs.stop_logger(logger)
     st = read_log(log_path)["DENSORT_STATUS"]
-    with densort.Engine(cfg) as local:                                   # the same Engine in-process
+    with densort.Engine(cfg) as local:  # the same Engine in-process
         ref = local.run(duration - 1e-3).log()
     cyc = st["cycle"]
     assert cyc.max() == len(ref["cycle"]) - 1
@@ -445,9 +517,9 @@ def test_engine_plays_an_excitation_file_bit_identical_to_in_process(short, proc
         np.testing.assert_array_equal(st[f], ref[f][cyc], err_msg=f)
     t = np.arange(2000) * 1e-3
     q, _, _ = e2.trajectory().evaluate(t)
-    np.testing.assert_allclose(ref["q_ref"][500:2500], q, atol=1e-12)   # the excitation, from 0.5 s
-    assert (ref["q_ref"][2500:] == ref["q_ref"][2500]).all()             # then the hold at its start
-    moving = st["moving"].astype(bool)                                   # status: moving (TRACKING) while it plays
+    np.testing.assert_allclose(ref["q_ref"][500:2500], q, atol=1e-12)  # the excitation, from 0.5 s
+    assert (ref["q_ref"][2500:] == ref["q_ref"][2500]).all()  # then the hold at its start
+    moving = st["moving"].astype(bool)  # status: moving (TRACKING) while it plays
     assert moving[(cyc > 510) & (cyc < 2490)].all() and not moving[cyc > 2600].any()
     assert (st["state"][(cyc > 510) & (cyc < 2490)] == 2).all()
 
@@ -458,7 +530,9 @@ def test_engine_config_refuses_an_excitation_outside_the_limits(tmp_path, vp):
     big.save(tmp_path / "big.json")
     cfg = tmp_path / "c.yaml"
     cfg.write_text(f"scenario: {D('scenarios/thesis.yaml')}\nexcitation: {{file: big.json, start_s: 1}}\n")
-    with pytest.raises(ValueError, match=r"excitation.file.*big.json: joint \d (leaves its position limits|exceeds its velocity)"):
+    with pytest.raises(
+        ValueError, match=r"excitation.file.*big.json: joint \d (leaves its position limits|exceeds its velocity)"
+    ):
         _core.check_engine_config(str(cfg))
 
 
@@ -476,15 +550,17 @@ def test_bcap_position_mode_plays_the_excitation_and_the_fit_names_what_is_missi
     e2.save(exc_path)
     start = np.degrees(e2.start).tolist()
     cfg = tmp_path / "bcap.yaml"
-    cfg.write_text(textwrap.dedent(f"""
-        scenario: {D('scenarios/thesis.yaml')}
+    cfg.write_text(
+        textwrap.dedent(f"""
+        scenario: {D("scenarios/thesis.yaml")}
         controller: position
         start_q_deg: {start}
         schedule:
           - {{t: 0.2, q_deg: {start}, duration: 1.0}}
         excitation: {{file: {exc_path.name}, start_s: 1.5}}
         drive: {{type: bcap, transport: udp, host: 127.0.0.1, port: 5007, mode: 0x102}}
-    """))
+    """)
+    )
     emu, _, bport = procs.emulator(cfg, extra=["--realtime"], stats=tmp_path / "emu.json", stream="off")
     log_path = tmp_path / "bcap.lcmlog"
     logger = _rt_logger(procs, log_path)
@@ -499,7 +575,7 @@ def test_bcap_position_mode_plays_the_excitation_and_the_fit_names_what_is_missi
     # the excitation is in the log's reference (matched by cycle: the logger may drop a message
     # under load), and the servo tracks it within a degree
     cyc = st["cycle"]
-    c1 = int(cyc[np.flatnonzero(np.abs(st["q_ref"] - q[1]).max(1) < 1e-9)[0]])   # the cycle of e(dt)
+    c1 = int(cyc[np.flatnonzero(np.abs(st["q_ref"] - q[1]).max(1) < 1e-9)[0]])  # the cycle of e(dt)
     rows = np.flatnonzero((cyc >= c1 - 1) & (cyc < c1 - 1 + 3000))
     assert len(rows) > 1500  # what the logger kept of the 3000 cycles (it drops some when the machine is loaded)
     np.testing.assert_allclose(st["q_ref"][rows], q[cyc[rows] - (c1 - 1)], atol=1e-9)
@@ -549,8 +625,10 @@ def _bcap_rc8_run(procs, tmp_path, exc, name, emu_extra=()):
     log_path, stats = bcap_rc8_identification_run(procs, tmp_path, exc, name, CURRENT_QUANTUM, emu_extra)
     assert stats["controller"] == "rc8" and stats["current_quantum"] == CURRENT_QUANTUM
     assert stats["speed_errors"] == 0 and stats["error"] == 0, (stats["speed_errors"], hex(stats["error"]))
-    print(f"  {name}: {stats['moves']} targets, {stats['stall_steps']} across an emulator stall, "
-          f"{stats['predicted_steps']} cycles without a target that took the last step")
+    print(
+        f"  {name}: {stats['moves']} targets, {stats['stall_steps']} across an emulator stall, "
+        f"{stats['predicted_steps']} cycles without a target that took the last step"
+    )
     return log_path, stats
 
 
@@ -589,7 +667,7 @@ def test_stamps_of_a_controller_that_lost_time_neither_rescale_nor_shift_the_sam
     a.good = a.good & b.good  # the same samples left out: what differs is the clock alone
     da, db = ident.process(a), ident.process(b)
     assert len(db.t) == len(da.t) and (db.count == da.count).all()
-    rel = np.sqrt(np.mean((db.qdd - da.qdd) ** 2)) / np.sqrt(np.mean(da.qdd ** 2))
+    rel = np.sqrt(np.mean((db.qdd - da.qdd) ** 2)) / np.sqrt(np.mean(da.qdd**2))
     print(f"stamps of a controller that lost 6 ms every 1.37 s: qdd {100 * rel:.3f} % off the stamp-free run")
     assert rel < 2e-3, rel
     # replies read one engine cycle late at random (the slot is the same): nothing moves
@@ -606,7 +684,6 @@ def test_stamps_of_a_controller_that_lost_time_neither_rescale_nor_shift_the_sam
     np.testing.assert_array_equal(c_.good, b.good)
 
 
-
 def test_the_catch_up_guard_follows_the_time_the_controller_lost():
     """After a slip where the controller lost time (its stamps step short: its host held
     it), the arm is behind the targets sent meanwhile, and catch_up m more slots per slave
@@ -618,16 +695,17 @@ def test_the_catch_up_guard_follows_the_time_the_controller_lost():
     q = np.sin(np.linspace(0, 6, K))[:, None] * np.ones((1, 6))
     for lose_ms, caught in ((6, True), (37, True), (-6, False)):
         s = slot * T + 10**6
-        s[300:] -= lose_ms * 1000   # the controller's clock behind the slots by lose_ms from slot 300
+        s[300:] -= lose_ms * 1000  # the controller's clock behind the slots by lose_ms from slot 300
         _, _, kept, steady = ident._on_stamps(s.astype(np.int64), slot, 8, q, q, catch_up=6.5)
         extra = int(np.ceil(6.5 * lose_ms / 8)) if caught else 0
-        gap = 1 if lose_ms < 8 else 2      # 37 ms: the first stamp after it steps back, and is left out
+        gap = 1 if lose_ms < 8 else 2  # 37 ms: the first stamp after it steps back, and is left out
         assert (~steady).sum() == 2 * G + gap + 1 + extra, (lose_ms, (~steady).sum(), 2 * G + gap + 1 + extra)
-        assert steady[:300 - G - 1].all() and steady[300 + gap + G + extra:].all()
+        assert steady[: 300 - G - 1].all() and steady[300 + gap + G + extra :].all()
     s = slot * T + 10**6
-    s[0] -= 10**6                    # a first stamp a second off
+    s[0] -= 10**6  # a first stamp a second off
     _, _, kept, steady = ident._on_stamps(s.astype(np.int64), slot, 8, q, q, catch_up=6.5)
     assert not kept[0] and kept[1:].all() and steady.all()
+
 
 def test_broken_stamps_are_left_out_or_the_slots_alone_place_the_samples(short, vp):
     """Stamps that are not a clock do not crash the placement, move the run or drop its
@@ -642,12 +720,16 @@ def test_broken_stamps_are_left_out_or_the_slots_alone_place_the_samples(short, 
     assert b.stamped == 0 and b.unsteady == 0
     np.testing.assert_array_equal(b.q, a.q)
     rng = np.random.default_rng(5)
-    noise = dict(st, drive_stamp_us=np.where(st["drive_fresh"], np.cumsum(rng.integers(1, 20000, len(st["cycle"]))),
-                                             -1).astype(np.int64))
+    noise = dict(
+        st,
+        drive_stamp_us=np.where(st["drive_fresh"], np.cumsum(rng.integers(1, 20000, len(st["cycle"]))), -1).astype(
+            np.int64
+        ),
+    )
     c = ident.run_from_status(noise, e, vp)
-    assert c.stamped == 0 and c.unsteady == 0   # not a clock: the slots alone
+    assert c.stamped == 0 and c.unsteady == 0  # not a clock: the slots alone
     np.testing.assert_array_equal(c.q, a.q)
-    good = _stamped(st, 1000.0, 0)               # steady stamps, no loss
+    good = _stamped(st, 1000.0, 0)  # steady stamps, no loss
     g = ident.run_from_status(good, e, vp)
     fresh = np.flatnonzero(st["drive_fresh"])
     glitch = dict(good, drive_stamp_us=good["drive_stamp_us"].copy())
@@ -656,6 +738,7 @@ def test_broken_stamps_are_left_out_or_the_slots_alone_place_the_samples(short, 
     assert g.stamped == len(g.q) and h.stamped == len(g.q) - 1 and h.unsteady == g.unsteady == 0
     ok = np.arange(len(g.q)) != 300 - (fresh[0] // 8)
     np.testing.assert_array_equal(h.q[ok], g.q[ok])
+
 
 @need_netns
 def test_a_stalled_emulator_neither_jumps_its_arm_nor_faults_the_engine(procs, tmp_path, vp):
@@ -675,17 +758,18 @@ def test_a_stalled_emulator_neither_jumps_its_arm_nor_faults_the_engine(procs, t
     following-error check faults (27): that is the safe state, not asserted here."""
     held = ident.Excitation.load(D("ident/validation.json"))
     held.periods = 1
-    log, stats = _bcap_rc8_run(procs, tmp_path, held, "stalled",
-                               emu_extra=("--host-stall-every", "0.5", "--host-stall-ms", "10"))
-    assert stats["stall_steps"] >= 5, stats["stall_steps"]   # about 12 injected in slave mode; measured 15, 32
+    log, stats = _bcap_rc8_run(
+        procs, tmp_path, held, "stalled", emu_extra=("--host-stall-every", "0.5", "--host-stall-ms", "10")
+    )
+    assert stats["stall_steps"] >= 5, stats["stall_steps"]  # about 12 injected in slave mode; measured 15, 32
     st = read_log(log)["DENSORT_STATUS"]
     assert (np.asarray(st["fault_code"]) == 0).all(), np.unique(st["fault_code"])
-    run = ident.read_run(log, held, vp, allow_gaps=True)   # not cut short
-    assert run.unsteady > 0                                  # the stalls show as slips of the stamps
+    run = ident.read_run(log, held, vp, allow_gaps=True)  # not cut short
+    assert run.unsteady > 0  # the stalls show as slips of the stamps
     qd = np.abs(np.asarray(st["qd"], float)[:, :6]).max(0)
     qd_max = np.array([d.qd_max for d in vp.drives])
     print(f"  peak |qd| / limit {(qd / qd_max).round(3)}")
-    assert (qd <= qd_max).all(), (qd, qd_max)    # measured <= 0.90 of them: the catch-up's ceiling
+    assert (qd <= qd_max).all(), (qd, qd_max)  # measured <= 0.90 of them: the catch-up's ceiling
 
 
 def _fit_errors(data, vp, base, prior, truth):
@@ -724,8 +808,13 @@ def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, 
     held.periods = 3
     truth = ident.true_base_parameters("thesis_noise", base)
     # what the quantum explains: in-process, the same plant, sampling and quantum
-    st = ident.status_from_simulation(ident.run_in_process(exc, "thesis_noise"), vp, current_readback=True,
-                                      current_quantum=CURRENT_QUANTUM, sample_cycles=8)
+    st = ident.status_from_simulation(
+        ident.run_in_process(exc, "thesis_noise"),
+        vp,
+        current_readback=True,
+        current_quantum=CURRENT_QUANTUM,
+        sample_cycles=8,
+    )
     _, err_q = _fit_errors(ident.process(ident.run_from_status(st, exc, vp)), vp, base, prior, truth)
     # the emulator
     run = ident.read_run(_bcap_rc8_run(procs, tmp_path, exc, "ident")[0], exc, vp, allow_gaps=True)
@@ -734,20 +823,24 @@ def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, 
     data = ident.process(run)
     assert data.decimate == 1 and len(data.t) >= 0.9 * 625, (data.decimate, len(data.t))
     fit, err = _fit_errors(data, vp, base, prior, truth)
-    assert fit.kept == 1.0                       # every equation (min_speed 0, the default)
+    assert fit.kept == 1.0  # every equation (min_speed 0, the default)
     hrun = ident.read_run(_bcap_rc8_run(procs, tmp_path, held, "held")[0], held, vp, allow_gaps=True)
     hdata = ident.process(hrun)
     m = ident.torque_metrics(ident.predict(fit.robot, hdata), hdata.tau)
-    print(f"b-CAP RC8: worst base parameter {100 * err.max():.3f} % ({base.names[int(err.argmax())]}), in-process at "
-          f"the same quantum {100 * err_q.max():.3f} %; {run.missing} samples missing, {run.unsteady} left out beside "
-          f"clock slips, periods usable {run.period_ok.astype(int)}; "
-          f"held out R {m['R'].round(6)}, RMS / peak {(100 * m['rms_over_peak']).round(3)} %")
-    assert err_q.max() < 0.01, err_q.max()      # the quantum at 8 ms explains no relaxation (measured 0.62 %)
+    print(
+        f"b-CAP RC8: worst base parameter {100 * err.max():.3f} % ({base.names[int(err.argmax())]}), in-process at "
+        f"the same quantum {100 * err_q.max():.3f} %; {run.missing} samples missing, {run.unsteady} left out beside "
+        f"clock slips, periods usable {run.period_ok.astype(int)}; "
+        f"held out R {m['R'].round(6)}, RMS / peak {(100 * m['rms_over_peak']).round(3)} %"
+    )
+    assert err_q.max() < 0.01, err_q.max()  # the quantum at 8 ms explains no relaxation (measured 0.62 %)
     Wj = base.columns(ident.regressor_matrix(vp, data))
     sig = ident.significant_parameters(truth, Wj, data.tau)
     rel = np.abs(fit.beta_sdp - truth)[sig] / np.abs(truth[sig])
-    print(f"  the {sig.sum()} base parameters that matter: median {100 * np.median(rel):.2f} %, worst "
-          f"{100 * rel.max():.2f} % ({np.array(base.names)[sig][int(rel.argmax())]})")
+    print(
+        f"  the {sig.sum()} base parameters that matter: median {100 * np.median(rel):.2f} %, worst "
+        f"{100 * rel.max():.2f} % ({np.array(base.names)[sig][int(rel.argmax())]})"
+    )
     assert sig.sum() >= 25 and np.median(rel) < 0.01, np.median(rel)
     # the 1 % is not held in every loaded run (the docstring): 2 % guards the clock (measured
     # 0.38-1.00 % under held hosts, 3.2 and 6.5 % on the same logs with the rate fitted across slips)
@@ -767,29 +860,32 @@ def test_stream_drive_torque_mode_run_fits(short, procs, tmp_path, vp, base, pri
     exc_path = tmp_path / "exc.json"
     e6.save(exc_path)
     cfg = tmp_path / "stream.yaml"
-    cfg.write_text(textwrap.dedent(f"""
-        scenario: {D('scenarios/thesis.yaml')}
-        gains: {D('gains/ident.yaml')}
+    cfg.write_text(
+        textwrap.dedent(f"""
+        scenario: {D("scenarios/thesis.yaml")}
+        gains: {D("gains/ident.yaml")}
         controller: ctpid
         start_q_deg: {np.degrees(e6.start).tolist()}
         excitation: {{file: {exc_path.name}, start_s: 0.5}}
         drive: {{type: stream, transport: udp, host: 127.0.0.1, port: 5010}}
-    """))
+    """)
+    )
     # One run: lcm-logger may drop messages under load and the VM may hold the RC7M's tick;
     # the samples missing or stale are dropped from the average, not the run.
     log_path = tmp_path / "stream.lcmlog"
     logger = _rt_logger(procs, log_path)
     emu, sport, _ = procs.emulator(cfg, extra=["--realtime", "--watchdog-ms", "100"], stream="udp", bcap="off")
-    eng = procs.engine(cfg, duration=7.5, extra=["--drive", f"stream+udp://127.0.0.1:{sport}", "--realtime"],
-                       pin=True)
+    eng = procs.engine(cfg, duration=7.5, extra=["--drive", f"stream+udp://127.0.0.1:{sport}", "--realtime"], pin=True)
     assert eng.wait(40) == 0
     procs.stop_logger(logger)
     procs.stop(emu)
-    run = ident.read_run(log_path, e6, vp, allow_gaps=True)   # what the logger dropped is missing, not a rerun
+    run = ident.read_run(log_path, e6, vp, allow_gaps=True)  # what the logger dropped is missing, not a rerun
     data = ident.process(run)
-    print(f"stream: periods wholly usable {run.period_ok.astype(int)}, {run.missing} samples missing from the log, "
-          f"{len(data.t)} of {1000 // data.decimate} samples of the period kept, averaged over "
-          f"{data.count.min()}-{data.count.max()} periods")
+    print(
+        f"stream: periods wholly usable {run.period_ok.astype(int)}, {run.missing} samples missing from the log, "
+        f"{len(data.t)} of {1000 // data.decimate} samples of the period kept, averaged over "
+        f"{data.count.min()}-{data.count.max()} periods"
+    )
     assert len(data.t) >= 0.8 * (1000 // data.decimate) and np.median(data.count) >= 2
     fit = ident.estimate(data, vp, base=base, prior=prior)
     m = ident.torque_metrics(ident.predict(fit.robot, data), data.tau)

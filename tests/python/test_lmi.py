@@ -1,4 +1,5 @@
 """LMI design, verification and certification of the VS gains (docs/lmi.md)."""
+
 from fractions import Fraction
 
 import numpy as np
@@ -39,8 +40,17 @@ def exact_certificate(P, F, alpha, A, decay_rate) -> bool:
     Aq = [[Fraction(float(A[i][j])) for j in range(n)] for i in range(n)]
     Fq = Pq[2]
     Acl = [[Aq[i][j] - (a * Fq[j] if i == 2 else 0) for j in range(n)] for i in range(n)]
-    L = [[-(sum(Acl[k][i] * Pq[k][j] for k in range(n)) + sum(Pq[i][k] * Acl[k][j] for k in range(n))
-            + 2 * lam * Pq[i][j]) for j in range(n)] for i in range(n)]
+    L = [
+        [
+            -(
+                sum(Acl[k][i] * Pq[k][j] for k in range(n))
+                + sum(Pq[i][k] * Acl[k][j] for k in range(n))
+                + 2 * lam * Pq[i][j]
+            )
+            for j in range(n)
+        ]
+        for i in range(n)
+    ]
     return _exact_pd(Pq) and _exact_pd(L)
 
 
@@ -79,12 +89,12 @@ def test_300_random_gain_sets_agree_with_an_exact_verifier():
             assert exact or not ours, ("accepted an invalid certificate", kp, kv, ki, P, alpha, dr)
             accepted_tampered += ours
             rejected_tampered += not ours
-    assert accepted_tampered > 50 and rejected_tampered > 50   # both sides of the boundary were probed
+    assert accepted_tampered > 50 and rejected_tampered > 50  # both sides of the boundary were probed
 
 
 def test_tolerances_are_relative_to_the_scale():
     c = lmi.design_joint(80, 80, 4)
-    for s in (1e-12, 1e12):   # (c P, c F, alpha / c) is the same certificate
+    for s in (1e-12, 1e12):  # (c P, c F, alpha / c) is the same certificate
         assert lmi.verify(c.P * s, c.F * s, c.alpha / s, c.A, c.B, c.decay_rate).ok
     big = lmi.design_joint(1e6, 1e4, 1e8)
     assert lmi.verify(big.P, big.F, big.alpha, big.A, big.B, big.decay_rate).ok
@@ -95,10 +105,10 @@ def test_dissertation_certificate_is_rejected_for_the_stated_reason():
     P, F, alpha, A, B = lmi.thesis_certificate()
     v = lmi.verify(P, F, alpha, A, B)
     assert not v.ok
-    assert v.min_eig_P > 0 and v.equality_residual == 0   # P > 0 and F = B^T P: the other conditions hold
+    assert v.min_eig_P > 0 and v.equality_residual == 0  # P > 0 and F = B^T P: the other conditions hold
     assert abs(v.finsler_max_eig - 2250) < 5, v.finsler_max_eig
     assert any("null space of B^T P" in r and "2249" in r for r in v.reasons), v.reasons
-    for a in (1e2, 1e4, 1e6):   # and no alpha rescues it
+    for a in (1e2, 1e4, 1e6):  # and no alpha rescues it
         assert not lmi.verify(P, F, np.full(6, a), A, B).ok
 
 
@@ -109,9 +119,9 @@ def test_the_printed_F_is_certified_by_another_P_with_its_margin(capsys):
     assert c.verdict.ok and np.allclose(c.F[0], [1.73, 2.05, 0.90], rtol=1e-12)
     assert c.decay_rate > 0.54, c.decay_rate
     assert exact_certificate(c.P, c.F, 64.0, c.A, c.decay_rate)
-    assert not lmi.verify(c.P, c.F, 64, c.A, c.B, 1.25 * c.decay_rate).ok   # the margin is real: 25 % more fails
+    assert not lmi.verify(c.P, c.F, 64, c.A, c.B, 1.25 * c.decay_rate).ok  # the margin is real: 25 % more fails
     m = lmi.certify([1.73, 2.05, 0.90], 80, 80, 4, decay_rate=0.38)
-    assert m.verdict.ok and m.alpha[0] < 26, m.alpha    # measured 20.9
+    assert m.verdict.ok and m.alpha[0] < 26, m.alpha  # measured 20.9
     assert main(["lmi", "certify", "--F", "1.73", "2.05", "0.90", "--alpha", "64", "--joints", "1"]) == 0
     out = capsys.readouterr().out
     assert "largest decay rate certified 0.68" in out and "VERIFIED" in out, out
@@ -122,7 +132,7 @@ def test_the_printed_F_is_certified_by_another_P_with_its_margin(capsys):
 def test_full_18_state_design_verifies_and_certifies_larger_alpha():
     c = lmi.design_arm([80, 60, 80, 40, 40, 30], [80, 70, 80, 50, 50, 40], [4, 3, 4, 2, 2, 1], per_joint=False)
     assert c.P.shape == (18, 18) and c.verdict.ok
-    assert lmi.verify(c.P, c.F, 10 * c.alpha, c.A, c.B, c.decay_rate).ok   # (L) is monotone in alpha
+    assert lmi.verify(c.P, c.F, 10 * c.alpha, c.A, c.B, c.decay_rate).ok  # (L) is monotone in alpha
 
 
 def test_no_api_returns_an_unverified_certificate(monkeypatch):
@@ -130,9 +140,12 @@ def test_no_api_returns_an_unverified_certificate(monkeypatch):
     solver's status, optimal_inaccurate included) is refused, not returned."""
     real = lmi.verify
     monkeypatch.setattr(lmi, "verify", lambda *a, **k: lmi.Verdict(False, ["rejected for the test"], *[np.nan] * 6))
-    for f in (lambda: lmi.design_joint(80, 80, 4), lambda: lmi.design_arm([80] * 6, [80] * 6, [4] * 6),
-              lambda: lmi.design_arm([80] * 2, [80] * 2, [4] * 2, per_joint=False),
-              lambda: lmi.certify([1.73, 2.05, 0.9], 80, 80, 4, alpha=64)):
+    for f in (
+        lambda: lmi.design_joint(80, 80, 4),
+        lambda: lmi.design_arm([80] * 6, [80] * 6, [4] * 6),
+        lambda: lmi.design_arm([80] * 2, [80] * 2, [4] * 2, per_joint=False),
+        lambda: lmi.certify([1.73, 2.05, 0.9], 80, 80, 4, alpha=64),
+    ):
         with pytest.raises(lmi.GainsError, match="rejected for the test|does not verify|no verified"):
             f()
     monkeypatch.setattr(lmi, "verify", real)
@@ -144,16 +157,19 @@ def test_no_api_returns_an_unverified_certificate(monkeypatch):
 def test_verify_refuses_malformed_input_clearly():
     c = lmi.design_joint(80, 80, 4)
     good = dict(P=c.P, F=c.F, alpha=c.alpha, A=c.A, B=c.B, decay_rate=0.5)
-    P_nan = c.P.copy(); P_nan[0, 1] = np.nan
-    for change, msg in [({"P": P_nan}, "P: every entry must be finite"),
-                        ({"P": np.full((3, 3), np.inf)}, "P: every entry must be finite"),
-                        ({"P": c.P[:2, :2]}, r"P: expected shape \(3, 3\)"),
-                        ({"F": c.F[:, :2]}, r"F: expected shape"),
-                        ({"decay_rate": -100}, "decay_rate: every entry must be >= 0"),
-                        ({"decay_rate": np.nan}, "decay_rate: every entry must be finite"),
-                        ({"alpha": -1.0}, "alpha: every entry must be >= 0"),
-                        ({"alpha": [np.nan]}, "alpha: every entry must be finite"),
-                        ({"A": "x"}, "A: not a number")]:
+    P_nan = c.P.copy()
+    P_nan[0, 1] = np.nan
+    for change, msg in [
+        ({"P": P_nan}, "P: every entry must be finite"),
+        ({"P": np.full((3, 3), np.inf)}, "P: every entry must be finite"),
+        ({"P": c.P[:2, :2]}, r"P: expected shape \(3, 3\)"),
+        ({"F": c.F[:, :2]}, r"F: expected shape"),
+        ({"decay_rate": -100}, "decay_rate: every entry must be >= 0"),
+        ({"decay_rate": np.nan}, "decay_rate: every entry must be finite"),
+        ({"alpha": -1.0}, "alpha: every entry must be >= 0"),
+        ({"alpha": [np.nan]}, "alpha: every entry must be finite"),
+        ({"A": "x"}, "A: not a number"),
+    ]:
         with pytest.raises(lmi.CertificateError, match=msg):
             lmi.verify(**{**good, **change})
 
@@ -173,19 +189,22 @@ def test_sets_failing_routh_or_not_finite_are_refused_with_a_clear_message():
         lmi.design_joint(80, np.inf, 4)
     with pytest.raises(lmi.CertificateError, match="f_ed .* must be > 0"):
         lmi.design_joint(80, 80, 4, f_ed=0)
-    lmi.check_routh(1e200, 1e200, 1e300)     # kp kv overflows to inf; kp > ki / kv does not
+    lmi.check_routh(1e200, 1e200, 1e300)  # kp kv overflows to inf; kp > ki / kv does not
 
 
-@pytest.mark.parametrize("args,message", [
-    (["--beta", "nan"], "--beta: every entry must be finite"),
-    (["--beta", "-5"], "--beta: every entry must be >= 0"),
-    (["--alpha", "nan"], "--alpha: every entry must be finite"),
-    (["--boundary-layer", "-1"], "--boundary-layer: every entry must be > 0"),
-    (["--kv", "inf"], "--kv: every entry must be finite"),
-    (["--f-ed", "0"], r"f_ed \(F's ed entry, Y's scale\): every entry must be > 0"),
-    (["--decay-rate", "-1"], "decay rate: every entry must be >= 0"),
-    (["--alpha", "0.1"], "alpha of joint 1 .* is below the certified"),
-])
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["--beta", "nan"], "--beta: every entry must be finite"),
+        (["--beta", "-5"], "--beta: every entry must be >= 0"),
+        (["--alpha", "nan"], "--alpha: every entry must be finite"),
+        (["--boundary-layer", "-1"], "--boundary-layer: every entry must be > 0"),
+        (["--kv", "inf"], "--kv: every entry must be finite"),
+        (["--f-ed", "0"], r"f_ed \(F's ed entry, Y's scale\): every entry must be > 0"),
+        (["--decay-rate", "-1"], "decay rate: every entry must be >= 0"),
+        (["--alpha", "0.1"], "alpha of joint 1 .* is below the certified"),
+    ],
+)
 def test_cli_design_refuses_bad_arguments_and_writes_nothing(tmp_path, capsys, args, message):
     out = tmp_path / "g.yaml"
     assert main(["lmi", "design", "-o", str(out), "--samples", "200"] + args) == 2
@@ -202,14 +221,16 @@ def designed(tmp_path_factory):
 
 def test_verify_refuses_edited_files(designed, tmp_path, capsys):
     g = yaml.safe_load(designed.read_text())
-    cases = [(("certificate", "decay_rate"), -100, 2, "decay_rate'?: every entry must be >= 0"),
-             (("certificate", "decay_rate"), 100, 1, "REJECTED"),
-             (("vs", "beta"), [float("nan")] * 6, 2, "vs.beta'?: every entry must be finite"),
-             (("vs", "alpha"), [-1.0] * 6, 2, "vs.alpha'?: every entry must be >= 0"),
-             (("vs", "boundary_layer"), -1, 2, "boundary_layer'?: every entry must be > 0"),
-             (("vs", "injection"), "sideways", 2, "injection"),
-             (("vs", "beta"), [1.0] * 6, 1, "beta does not exceed that bound"),
-             (("vs", "alpha"), [0.01] * 6, 1, "REJECTED")]
+    cases = [
+        (("certificate", "decay_rate"), -100, 2, "decay_rate'?: every entry must be >= 0"),
+        (("certificate", "decay_rate"), 100, 1, "REJECTED"),
+        (("vs", "beta"), [float("nan")] * 6, 2, "vs.beta'?: every entry must be finite"),
+        (("vs", "alpha"), [-1.0] * 6, 2, "vs.alpha'?: every entry must be >= 0"),
+        (("vs", "boundary_layer"), -1, 2, "boundary_layer'?: every entry must be > 0"),
+        (("vs", "injection"), "sideways", 2, "injection"),
+        (("vs", "beta"), [1.0] * 6, 1, "beta does not exceed that bound"),
+        (("vs", "alpha"), [0.01] * 6, 1, "REJECTED"),
+    ]
     for (sec, key), value, code, message in cases:
         h = yaml.safe_load(designed.read_text())
         h[sec][key] = value
@@ -228,10 +249,12 @@ def test_verify_refuses_edited_files(designed, tmp_path, capsys):
 
 def test_designed_gains_are_the_certified_law_and_keep_the_bounds(designed):
     assert main(["lmi", "verify", str(designed), "--samples", "2000"]) == 0
-    pid, vs, _ = _core.load_gains(str(designed))   # the engine's C++ loader takes the file
+    pid, vs, _ = _core.load_gains(str(designed))  # the engine's C++ loader takes the file
     assert vs.injection == "model" and vs.F.shape == (6, 3)
-    peaks = {name: max(r["peak_deg"] for r in ex.run_experiment(name, "thesis", gains=str(designed))["metrics"])
-             for name in ("ctpid_vs_2s", "ctpid_vs_10s")}
+    peaks = {
+        name: max(r["peak_deg"] for r in ex.run_experiment(name, "thesis", gains=str(designed))["metrics"])
+        for name in ("ctpid_vs_2s", "ctpid_vs_10s")
+    }
     # measured 0.53 and 0.24 deg
     assert peaks["ctpid_vs_2s"] < 2.5 and peaks["ctpid_vs_10s"] < 1.0, peaks
 

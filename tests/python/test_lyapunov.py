@@ -1,5 +1,6 @@
 """The certificate checked along the real closed loop: the full arm of the thesis
 scenario (coupled M(q), friction, payload, quantised encoders) (docs/lmi.md)."""
+
 import numpy as np
 import pytest
 
@@ -36,14 +37,29 @@ def test_moves_stay_in_the_layer_and_the_dissertations_argument_fails_along_its_
     (measured 85 000 of 150 000) — the switching term reaches the error through M^-1."""
     cf = lmi.read_certificate(GAINS)
     cert = ex.run_experiment("ctpid_vs_2s")
-    chk = ly.check(cert["log"], ly.joint_blocks(cf.P, 6), lmi.joint_rows(cf.F, 6), cf.beta, cf.boundary_layer,
-                   "model", "thesis", cf.robust["layer_ystar"])
+    chk = ly.check(
+        cert["log"],
+        ly.joint_blocks(cf.P, 6),
+        lmi.joint_rows(cf.F, 6),
+        cf.beta,
+        cf.boundary_layer,
+        "model",
+        "thesis",
+        cf.robust["layer_ystar"],
+    )
     assert chk.summary()["outside"].sum() == 0
     assert np.abs(chk.Y).max() < np.asarray(cf.robust["layer_ystar"]).min() / 1.25
     beta = ex.size_beta("thesis")["beta"]
     app_e = ex.run_experiment("ctpid_vs_app_e_2s", beta=beta)
-    th = ly.check(app_e["log"], ly.thesis_lyapunov(), np.tile([1.73, 2.05, 0.90], (6, 1)), beta, ex.APP_E_LAYER,
-                  "torque", "thesis")
+    th = ly.check(
+        app_e["log"],
+        ly.thesis_lyapunov(),
+        np.tile([1.73, 2.05, 0.90], (6, 1)),
+        beta,
+        ex.APP_E_LAYER,
+        "torque",
+        "thesis",
+    )
     sm = th.summary()
     assert sm["violations_outside"].sum() > 10_000, sm
     assert np.all(sm["violations_outside"] > 1000), sm
@@ -52,8 +68,16 @@ def test_moves_stay_in_the_layer_and_the_dissertations_argument_fails_along_its_
 def test_lyapunov_figure_is_written(reaching, tmp_path):
     cf = lmi.read_certificate(GAINS)
     log = ex.run_experiment("ctpid_vs_2s")["log"]
-    chk = ly.check(log, ly.joint_blocks(cf.P, 6), lmi.joint_rows(cf.F, 6), cf.beta, cf.boundary_layer, "model",
-                   "thesis", cf.robust["layer_ystar"])
+    chk = ly.check(
+        log,
+        ly.joint_blocks(cf.P, 6),
+        lmi.joint_rows(cf.F, 6),
+        cf.beta,
+        cf.boundary_layer,
+        "model",
+        "thesis",
+        cf.robust["layer_ystar"],
+    )
     p = tmp_path / "lyapunov.png"
     ly.figure(p, [chk], ["certified"], reaching)
     assert p.stat().st_size > 20_000

@@ -1,6 +1,7 @@
 """The bound robot model: worked example, identities, an independent numpy RNE,
 bad input. The C++ tests cross-check against KDL; these cross-check the binding
 and the numbers against a second implementation written here."""
+
 import numpy as np
 import pytest
 
@@ -16,8 +17,9 @@ def test_worked_example_inverse_dynamics():
 def test_worked_example_mass_matrix_eq_2_14(q2):
     M = densort.Dynamics(densort.planar2()).mass_matrix([0.3, q2])
     c = np.cos(q2)
-    np.testing.assert_allclose(M, [[0.134695 + 0.063 * c, 0.014695 + 0.0315 * c],
-                                   [0.014695 + 0.0315 * c, 0.014695]], atol=1e-12)
+    np.testing.assert_allclose(
+        M, [[0.134695 + 0.063 * c, 0.014695 + 0.0315 * c], [0.014695 + 0.0315 * c, 0.014695]], atol=1e-12
+    )
 
 
 def _random_states(model, rng, n):
@@ -54,19 +56,27 @@ def _numpy_rne_urdf(q, qd, qdd, g=9.81):
     from densort's files): a second implementation of a different form."""
     origins = [(0, 0, 0.155), (0, 0, 0.125), (0, 0, 0.210), (-0.075, 0, 0), (0, 0, 0.210), (0, 0, 0.070)]
     axes = [(0, 0, 1), (0, 1, 0), (0, 1, 0), (0, 0, 1), (0, 1, 0), (0, 0, 1)]
-    spec = [(3.0, (0, 0, 0.070), 0.060, 0.125), (2.5, (0, 0, 0.105), 0.045, 0.210),
-            (1.8, (-0.040, 0, 0.030), 0.045, 0.100), (1.2, (0, 0, 0.120), 0.035, 0.210),
-            (0.6, (0, 0, 0.030), 0.030, 0.070), (0.1, (0, 0, 0.010), 0.020, 0.020)]
+    spec = [
+        (3.0, (0, 0, 0.070), 0.060, 0.125),
+        (2.5, (0, 0, 0.105), 0.045, 0.210),
+        (1.8, (-0.040, 0, 0.030), 0.045, 0.100),
+        (1.2, (0, 0, 0.120), 0.035, 0.210),
+        (0.6, (0, 0, 0.030), 0.030, 0.070),
+        (0.1, (0, 0, 0.010), 0.020, 0.020),
+    ]
     n = 6
-    R = np.eye(3); p = np.zeros(3)
-    w = np.zeros(3); wd = np.zeros(3); a = np.array([0, 0, g])  # base acceleration = -gravity
+    R = np.eye(3)
+    p = np.zeros(3)
+    w = np.zeros(3)
+    wd = np.zeros(3)
+    a = np.array([0, 0, g])  # base acceleration = -gravity
     zs, ps, F, Nm, cs = [], [], [], [], []
     for i in range(n):
-        p = p + R @ np.array(origins[i])          # joint origin, world
-        z = R @ np.array(axes[i])                  # joint axis, world
+        p = p + R @ np.array(origins[i])  # joint origin, world
+        z = R @ np.array(axes[i])  # joint axis, world
         R = R @ _rot(axes[i], q[i])
         m, c_loc, r, h = spec[i]
-        c = p + R @ np.array(c_loc)                # COM, world
+        c = p + R @ np.array(c_loc)  # COM, world
         ixx = m * (3 * r * r + h * h) / 12
         Ic = R @ np.diag([ixx, ixx, m * r * r / 2]) @ R.T
         w_new = w + qd[i] * z
@@ -75,11 +85,15 @@ def _numpy_rne_urdf(q, qd, qdd, g=9.81):
         prev = ps[-1] if ps else np.zeros(3)
         a_p = a + np.cross(wd, p - prev) + np.cross(w, np.cross(w, p - prev))
         ac = a_p + np.cross(wd_new, c - p) + np.cross(w_new, np.cross(w_new, c - p))
-        F.append(m * ac); Nm.append(Ic @ wd_new + np.cross(w_new, Ic @ w_new))
-        zs.append(z); ps.append(p); cs.append(c)
+        F.append(m * ac)
+        Nm.append(Ic @ wd_new + np.cross(w_new, Ic @ w_new))
+        zs.append(z)
+        ps.append(p)
+        cs.append(c)
         w, wd, a = w_new, wd_new, a_p
     tau = np.zeros(n)
-    f = np.zeros(3); nn = np.zeros(3)  # wrench on link i+1 at its joint origin
+    f = np.zeros(3)
+    nn = np.zeros(3)  # wrench on link i+1 at its joint origin
     for i in reversed(range(n)):
         f_next, n_next = f, nn
         f = F[i] + f_next
@@ -90,8 +104,12 @@ def _numpy_rne_urdf(q, qd, qdd, g=9.81):
 
 def test_against_independent_numpy_rne(robot, rng):
     m = robot.model
-    jm = np.array([d.reflected_inertia if hasattr(d, "reflected_inertia") else d.rotor_inertia * d.gear_ratio**2
-                   for d in m.drives])
+    jm = np.array(
+        [
+            d.reflected_inertia if hasattr(d, "reflected_inertia") else d.rotor_inertia * d.gear_ratio**2
+            for d in m.drives
+        ]
+    )
     for q, qd, qdd in zip(*_random_states(m, rng, 200)):
         ref = _numpy_rne_urdf(q, qd, qdd)
         tau = robot.inverse_dynamics(q, qd, qdd) - jm * qdd - robot.friction(qd)
@@ -124,14 +142,17 @@ def test_payload_changes_gravity_and_can_be_removed(robot):
 
 
 # ---------------------------------------------------------------- bad input
-@pytest.mark.parametrize("method,args,name", [
-    ("inverse_dynamics", (np.zeros(5), np.zeros(6), np.zeros(6)), "q"),
-    ("inverse_dynamics", (np.zeros(6), np.full(6, np.nan), np.zeros(6)), "qd"),
-    ("inverse_dynamics", (np.zeros(6), np.zeros(6), [0, 0, 0, np.inf, 0, 0]), "qdd"),
-    ("mass_matrix", (np.zeros((6, 1)),), "q"),
-    ("forward_dynamics", (np.zeros(6), np.zeros(6), [1, 2, 3]), "tau"),
-    ("gravity", ("abc",), "q"),
-])
+@pytest.mark.parametrize(
+    "method,args,name",
+    [
+        ("inverse_dynamics", (np.zeros(5), np.zeros(6), np.zeros(6)), "q"),
+        ("inverse_dynamics", (np.zeros(6), np.full(6, np.nan), np.zeros(6)), "qd"),
+        ("inverse_dynamics", (np.zeros(6), np.zeros(6), [0, 0, 0, np.inf, 0, 0]), "qdd"),
+        ("mass_matrix", (np.zeros((6, 1)),), "q"),
+        ("forward_dynamics", (np.zeros(6), np.zeros(6), [1, 2, 3]), "tau"),
+        ("gravity", ("abc",), "q"),
+    ],
+)
 def test_bad_arrays_raise_value_error_naming_the_argument(robot, method, args, name):
     with pytest.raises(ValueError, match=rf"^{name}(\[|:)"):
         getattr(robot, method)(*args)

@@ -1,5 +1,6 @@
 """Neural-network inverse dynamics (issue 6): weight files, C++ inference vs
 torch, data, training reproducibility, NN + VS in the thesis scenario."""
+
 import json
 import subprocess
 import sys
@@ -18,11 +19,25 @@ def _random_weights(rng, acts=("tanh", "radbas", "satlins", "relu", "linear")):
     for outs in ([0, 1, 2], [3, 4, 5]):
         inputs = [[feats[k % 5], int(j)] for k, j in enumerate(rng.integers(0, 6, 10))]
         sizes = [len(inputs), 7, 5, len(outs)]
-        layers = [{"weight": rng.normal(0, 0.7, (b, a)).tolist(), "bias": rng.normal(0, 0.3, b).tolist(),
-                   "activation": acts[(i + outs[0]) % len(acts)]} for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:]))]
-        nets.append({"inputs": inputs, "input_offset": rng.normal(0, 0.1, len(inputs)).tolist(),
-                     "input_scale": rng.uniform(0.5, 2, len(inputs)).tolist(), "layers": layers, "outputs": outs,
-                     "output_scale": rng.uniform(1, 10, 3).tolist(), "output_offset": rng.normal(0, 1, 3).tolist()})
+        layers = [
+            {
+                "weight": rng.normal(0, 0.7, (b, a)).tolist(),
+                "bias": rng.normal(0, 0.3, b).tolist(),
+                "activation": acts[(i + outs[0]) % len(acts)],
+            }
+            for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:]))
+        ]
+        nets.append(
+            {
+                "inputs": inputs,
+                "input_offset": rng.normal(0, 0.1, len(inputs)).tolist(),
+                "input_scale": rng.uniform(0.5, 2, len(inputs)).tolist(),
+                "layers": layers,
+                "outputs": outs,
+                "output_scale": rng.uniform(1, 10, 3).tolist(),
+                "output_offset": rng.normal(0, 1, 3).tolist(),
+            }
+        )
     return {"format": "densort-nn", "version": 1, "dof": 6, "networks": nets}
 
 
@@ -44,17 +59,32 @@ def test_cpp_inference_matches_torch_in_float64(tmp_path):
 def _random_rigid(rng, last_zero=False):
     P = 21
     sizes = [12, 9, P + 6 * P + 6]
-    layers = [{"weight": (0 if (last_zero and i == 1) else 1) * rng.normal(0, 0.5, (b, a)),
-               "bias": rng.normal(0, 0.3, b), "activation": ["tanh", "linear"][i]}
-              for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:]))]
+    layers = [
+        {
+            "weight": (0 if (last_zero and i == 1) else 1) * rng.normal(0, 0.5, (b, a)),
+            "bias": rng.normal(0, 0.3, b),
+            "activation": ["tanh", "linear"][i],
+        }
+        for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:]))
+    ]
     layers = [{k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in L.items()} for L in layers]
-    net = {"inputs": [["sin_q", j] for j in range(6)] + [["cos_q", j] for j in range(6)],
-           "input_offset": rng.normal(0, 0.1, 12).tolist(), "input_scale": rng.uniform(0.5, 2, 12).tolist(),
-           "layers": layers, "outputs": list(range(6)), "output_scale": rng.uniform(1, 5, 6).tolist(),
-           "output_offset": rng.normal(0, 1, 6).tolist(),
-           "head": {"type": "rigid_body", "qd_scale": rng.uniform(0.5, 2, 6).tolist(),
-                    "mass_scale": rng.uniform(0.05, 2, 6).tolist(), "viscous": rng.normal(0, 1, 6).tolist(),
-                    "coulomb": rng.normal(0, 1, (6, 3)).tolist(), "coulomb_velocity": [0.005, 0.02, 0.1]}}
+    net = {
+        "inputs": [["sin_q", j] for j in range(6)] + [["cos_q", j] for j in range(6)],
+        "input_offset": rng.normal(0, 0.1, 12).tolist(),
+        "input_scale": rng.uniform(0.5, 2, 12).tolist(),
+        "layers": layers,
+        "outputs": list(range(6)),
+        "output_scale": rng.uniform(1, 5, 6).tolist(),
+        "output_offset": rng.normal(0, 1, 6).tolist(),
+        "head": {
+            "type": "rigid_body",
+            "qd_scale": rng.uniform(0.5, 2, 6).tolist(),
+            "mass_scale": rng.uniform(0.05, 2, 6).tolist(),
+            "viscous": rng.normal(0, 1, 6).tolist(),
+            "coulomb": rng.normal(0, 1, (6, 3)).tolist(),
+            "coulomb_velocity": [0.005, 0.02, 0.1],
+        },
+    }
     return {"format": "densort-nn", "version": 2, "dof": 6, "networks": [net]}
 
 
@@ -73,7 +103,7 @@ def test_rigid_body_head_matches_torch_and_the_textbook_sum(tmp_path):
     for i in range(6):
         for j in range(i + 1):
             M[i, j] = M[j, i] = y[i * (i + 1) // 2 + j]
-    C = y[21:21 + 126].reshape(6, 21)
+    C = y[21 : 21 + 126].reshape(6, 21)
     g = y[-6:]
     p = tmp_path / "const.json"
     nn.export(w, p)
@@ -135,17 +165,26 @@ def test_shipped_networks_load_and_match_torch():
         np.testing.assert_allclose(cpp, ref, rtol=1e-9, atol=1e-9)
 
 
-@pytest.mark.parametrize("mutate,message", [
-    (lambda w: w.update(version=3), "unsupported version 3"),
-    (lambda w: w.update(dof=5), "the network is for 5 joints"),
-    (lambda w: w["networks"][0]["layers"][0].update(activation="sigmoidish"), "unknown activation 'sigmoidish'"),
-    (lambda w: w["networks"][0]["layers"][1]["weight"][0].append(1.0), r"layers\[1\].weight\[0\]"),
-    (lambda w: w["networks"][1].update(outputs=[2, 4, 5]), "joint 2 is predicted by two networks"),
-    (lambda w: w["networks"][0]["inputs"].__setitem__(0, ["q", 9]), "joint index out of range"),
-    (lambda w: w["networks"][0]["layers"][0]["bias"].__setitem__(0, float("nan")), "malformed JSON"),  # NaN is not JSON
-    (lambda w: w["networks"][0]["layers"][0]["bias"].__setitem__(0, "1.0"), r"layers\[0\].bias\[0\]': expected a number"),
-    (lambda w: w["networks"][0].update(outputs=[0.5]), r"outputs\[0\]': expected an integer"),
-])
+@pytest.mark.parametrize(
+    "mutate,message",
+    [
+        (lambda w: w.update(version=3), "unsupported version 3"),
+        (lambda w: w.update(dof=5), "the network is for 5 joints"),
+        (lambda w: w["networks"][0]["layers"][0].update(activation="sigmoidish"), "unknown activation 'sigmoidish'"),
+        (lambda w: w["networks"][0]["layers"][1]["weight"][0].append(1.0), r"layers\[1\].weight\[0\]"),
+        (lambda w: w["networks"][1].update(outputs=[2, 4, 5]), "joint 2 is predicted by two networks"),
+        (lambda w: w["networks"][0]["inputs"].__setitem__(0, ["q", 9]), "joint index out of range"),
+        (
+            lambda w: w["networks"][0]["layers"][0]["bias"].__setitem__(0, float("nan")),
+            "malformed JSON",
+        ),  # NaN is not JSON
+        (
+            lambda w: w["networks"][0]["layers"][0]["bias"].__setitem__(0, "1.0"),
+            r"layers\[0\].bias\[0\]': expected a number",
+        ),
+        (lambda w: w["networks"][0].update(outputs=[0.5]), r"outputs\[0\]': expected an integer"),
+    ],
+)
 def test_bad_weight_files_are_refused_naming_the_field(tmp_path, mutate, message):
     w = _random_weights(np.random.default_rng(1))
     mutate(w)
@@ -280,11 +319,15 @@ def test_cli_collect_train_eval_and_their_refusals(tmp_path):
     w = json.loads((tmp_path / "w.json").read_text())
     assert w["version"] == 2 and len(w["dataset"]["parts"]) == 2 and len(w["networks"][0]["layers"][0]["bias"]) == 8
     r = run("eval", "w.json", "d.npz", "--all")
-    assert r.returncode == 0 and f"{n} samples (every split)" in r.stdout and len(r.stdout.strip().splitlines()) == 8, r.stdout
+    assert r.returncode == 0 and f"{n} samples (every split)" in r.stdout and len(r.stdout.strip().splitlines()) == 8, (
+        r.stdout
+    )
     (tmp_path / "bad.npz").write_text("not a dataset")
-    for args, message in ((("train", "bad.npz", "-o", "x.json"), "bad.npz: not a densort dataset"),
-                          (("eval", "missing.json", "d.npz"), "missing.json: cannot open file"),
-                          (("train", "d.npz", "-o", "x.json", "--arch", "rigid", "--q-joints", "7"), "q_joints must name joints 0..5")):
+    for args, message in (
+        (("train", "bad.npz", "-o", "x.json"), "bad.npz: not a densort dataset"),
+        (("eval", "missing.json", "d.npz"), "missing.json: cannot open file"),
+        (("train", "d.npz", "-o", "x.json", "--arch", "rigid", "--q-joints", "7"), "q_joints must name joints 0..5"),
+    ):
         r = run(*args)
         assert r.returncode == 2 and message in r.stderr, (args, r.returncode, r.stderr)
     assert not (tmp_path / "x.json").exists()
@@ -352,7 +395,7 @@ def test_warm_start_continues_from_the_file_and_is_never_worse_on_validation(tin
     """nn.train(init=...): the start's architecture, width, inputs and normalisation kept; its
     weights the start; the result no worse on the validation split than the start, even when
     training diverges (a learning rate of 10); a file of another architecture refused."""
-    start = nn.train(tiny_data, arch, seed=5, epochs=1, quiet=True, width=8)    # a weak net to start from
+    start = nn.train(tiny_data, arch, seed=5, epochs=1, quiet=True, width=8)  # a weak net to start from
     nn.export(start, tmp_path / "start.json")
     s0 = start["networks"][0]
     tuned = nn.train(tiny_data, arch, seed=0, epochs=3, quiet=True, init=tmp_path / "start.json")
@@ -361,10 +404,12 @@ def test_warm_start_continues_from_the_file_and_is_never_worse_on_validation(tin
         assert t0[k] == s0[k], k
     assert [np.shape(l["weight"]) for l in t0["layers"]] == [np.shape(l["weight"]) for l in s0["layers"]]
     if arch == "rigid":
-        assert {k: t0["head"][k] for k in ("qd_scale", "mass_scale")} == {k: s0["head"][k] for k in ("qd_scale", "mass_scale")}
+        assert {k: t0["head"][k] for k in ("qd_scale", "mass_scale")} == {
+            k: s0["head"][k] for k in ("qd_scale", "mass_scale")
+        }
     assert tuned["warm_start"]["seed"] == 5
     a, b = _val_loss(start, tiny_data, start), _val_loss(tuned, tiny_data, start)
-    assert b < a, (a, b)                      # three more epochs from the start: better than the start
+    assert b < a, (a, b)  # three more epochs from the start: better than the start
     # a learning rate that diverges: every epoch is worse, and the start is what comes back
     wild = nn.train(tiny_data, arch, seed=0, epochs=2, quiet=True, init=start, lr=10.0)
     assert wild["networks"][0]["layers"] == s0["layers"]
@@ -372,5 +417,6 @@ def test_warm_start_continues_from_the_file_and_is_never_worse_on_validation(tin
     with pytest.raises(ValueError, match=f"architecture is '{arch}', not '{other}'"):
         nn.train(tiny_data, other, epochs=1, quiet=True, init=start)
     with pytest.raises(ValueError, match="thesis nets"):
-        nn.train(tiny_data, "thesis", epochs=1, quiet=True,
-                 init=json.loads(densort.data_path("nn/thesis.json").read_text()))
+        nn.train(
+            tiny_data, "thesis", epochs=1, quiet=True, init=json.loads(densort.data_path("nn/thesis.json").read_text())
+        )

@@ -1,5 +1,6 @@
 """The network's training data keep every limit, and the held-out excitation
 classes it is tested on (issue 16, item 6; docs/nn.md)."""
+
 from __future__ import annotations
 
 import json

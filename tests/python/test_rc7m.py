@@ -4,6 +4,7 @@ b-CAP slave-mode position streaming, E_BUF_FULL resends, the missed-cycle
 error and ClearError recovery, a killed / frozen emulator, injected frame
 loss, delay, duplicates, reordering and corruption, e-stop, and the
 emulator's watchdog when the engine dies."""
+
 import json
 import os
 import signal
@@ -60,7 +61,9 @@ def config_with(tmp_path, base, name, extra: str):
 def test_emulator_help_and_bad_arguments(tmp_path):
     out = subprocess.run([emulator_binary(), "--help"], capture_output=True, text=True)
     assert out.returncode == 0 and "--watchdog-ms" in out.stdout and "--drop P" in out.stdout
-    r = subprocess.run([emulator_binary(), "--config", str(STREAM_CFG), "--drop", "1.5"], capture_output=True, text=True)
+    r = subprocess.run(
+        [emulator_binary(), "--config", str(STREAM_CFG), "--drop", "1.5"], capture_output=True, text=True
+    )
     assert r.returncode == 2 and "--drop: Value 1.5 not in range" in r.stderr
     r = subprocess.run([emulator_binary(), "--config", str(tmp_path / "missing.yaml")], capture_output=True, text=True)
     assert r.returncode == 2 and "missing.yaml" in r.stderr
@@ -68,39 +71,82 @@ def test_emulator_help_and_bad_arguments(tmp_path):
 
 def test_emulator_dies_and_freezes_on_request(tmp_path):
     t0 = time.monotonic()
-    r = subprocess.run([emulator_binary(), "--config", str(STREAM_CFG), "--quiet", "--stream-port", "0", "--bcap-port", "0",
-                        "--die-after", "0.3"], capture_output=True, text=True, timeout=10)
+    r = subprocess.run(
+        [
+            emulator_binary(),
+            "--config",
+            str(STREAM_CFG),
+            "--quiet",
+            "--stream-port",
+            "0",
+            "--bcap-port",
+            "0",
+            "--die-after",
+            "0.3",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=10,
+    )
     assert r.returncode == 3 and r.stdout.startswith("ready") and "ticks" not in r.stdout  # abrupt: no stats
     assert time.monotonic() - t0 < 5
-    r = subprocess.run([emulator_binary(), "--config", str(STREAM_CFG), "--quiet", "--stream-port", "0", "--bcap-port", "0",
-                        "--duration", "0.5", "--freeze-after", "0.2", "--freeze-for", "0.5", "--stats", str(tmp_path / "s.json")],
-                       capture_output=True, text=True, timeout=10)
+    r = subprocess.run(
+        [
+            emulator_binary(),
+            "--config",
+            str(STREAM_CFG),
+            "--quiet",
+            "--stream-port",
+            "0",
+            "--bcap-port",
+            "0",
+            "--duration",
+            "0.5",
+            "--freeze-after",
+            "0.2",
+            "--freeze-for",
+            "0.5",
+            "--stats",
+            str(tmp_path / "s.json"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=10,
+    )
     s = stats(tmp_path / "s.json")
-    assert r.returncode == 0 and s["ticks"] == 500 and s["wall_s"] >= 0.95   # 0.5 s of ticks + 0.5 s frozen
-    assert 500.0 <= s["max_tick_gap_ms"] < 1000.0 * s["wall_s"]   # the 0.5 s freeze is the longest gap between ticks
+    assert r.returncode == 0 and s["ticks"] == 500 and s["wall_s"] >= 0.95  # 0.5 s of ticks + 0.5 s frozen
+    assert 500.0 <= s["max_tick_gap_ms"] < 1000.0 * s["wall_s"]  # the 0.5 s freeze is the longest gap between ticks
 
 
-@pytest.mark.parametrize("args,message", [
-    (["--drive", "bogus"], "drive 'bogus': expected sim, stream+udp://HOST:PORT"),
-    (["--drive", "stream+udp://127.0.0.1:99999"], "port must be 1..65535"),
-    (["--drive", "stream+sctp://127.0.0.1:5010"], "transport must be 'udp' or 'tcp'"),
-    (["--drive", "bcap+udp://127.0.0.1:5007"], "torque controllers are refused"),   # stream.yaml runs ctpid_vs
-])
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["--drive", "bogus"], "drive 'bogus': expected sim, stream+udp://HOST:PORT"),
+        (["--drive", "stream+udp://127.0.0.1:99999"], "port must be 1..65535"),
+        (["--drive", "stream+sctp://127.0.0.1:5010"], "transport must be 'udp' or 'tcp'"),
+        (["--drive", "bcap+udp://127.0.0.1:5007"], "torque controllers are refused"),  # stream.yaml runs ctpid_vs
+    ],
+)
 def test_engine_refuses_a_bad_drive_url_naming_it(args, message):
-    r = subprocess.run([engine_binary(), "--config", str(STREAM_CFG)] + args, capture_output=True, text=True, timeout=20)
+    r = subprocess.run(
+        [engine_binary(), "--config", str(STREAM_CFG)] + args, capture_output=True, text=True, timeout=20
+    )
     assert r.returncode == 2 and message in r.stderr, r.stderr
 
 
-@pytest.mark.parametrize("edit,field", [
-    (("mode: 0x102", "mode: 0x999"), "drive.mode"),
-    (("type: bcap", "type: profibus"), "drive.type"),
-    (("port: 5007", "port: 70000"), "drive.port"),
-    (("period_ms: 1", "period_ms: 4"), "drive.period_ms"),
-    (("controller: rc7m", "controller: rc9"), "drive.controller"),
-    (("controller: rc7m", "controller: rc8"), "drive.period_ms"),          # an RC8's slave cycle is 8 ms
-    (("max_misses: 10", "max_misses: 10\n  current_scale: -1"), "drive.current_scale"),
-    (("max_misses: 10", "max_misses: 10\n  write: torque"), "drive.write"),
-])
+@pytest.mark.parametrize(
+    "edit,field",
+    [
+        (("mode: 0x102", "mode: 0x999"), "drive.mode"),
+        (("type: bcap", "type: profibus"), "drive.type"),
+        (("port: 5007", "port: 70000"), "drive.port"),
+        (("period_ms: 1", "period_ms: 4"), "drive.period_ms"),
+        (("controller: rc7m", "controller: rc9"), "drive.controller"),
+        (("controller: rc7m", "controller: rc8"), "drive.period_ms"),  # an RC8's slave cycle is 8 ms
+        (("max_misses: 10", "max_misses: 10\n  current_scale: -1"), "drive.current_scale"),
+        (("max_misses: 10", "max_misses: 10\n  write: torque"), "drive.write"),
+    ],
+)
 def test_bad_drive_fields_in_a_config_are_refused_by_name(tmp_path, edit, field):
     cfg = config_with(tmp_path, BCAP_CFG, "bad.yaml", "")
     cfg.write_text(cfg.read_text().replace(*edit))
@@ -138,33 +184,41 @@ def test_stream_drive_tracks_the_thesis_moves_like_the_in_process_drive(procs, t
     not hold for 3 periods or more, within the in-process peak + 1.5 deg (a
     longer hold is the VM's, not the drive's: an RT kernel would not; the
     run's hold is printed). One run: never rerun."""
-    cfg = config_with(tmp_path, STREAM_CFG, "moves.yaml",
-                      "schedule:\n  - {t: 1.0, q_deg: [45, 45, 135, 45, 45, 45], duration: 2.0}\n"
-                      "  - {t: 4.5, q_deg: [0, 0, 90, 0, 0, 0], duration: 2.0}\n")
-    with densort.Engine(cfg, drive="sim") as local:              # the same Engine in-process, simulated plant
+    cfg = config_with(
+        tmp_path,
+        STREAM_CFG,
+        "moves.yaml",
+        "schedule:\n  - {t: 1.0, q_deg: [45, 45, 135, 45, 45, 45], duration: 2.0}\n"
+        "  - {t: 4.5, q_deg: [0, 0, 90, 0, 0, 0], duration: 2.0}\n",
+    )
+    with densort.Engine(cfg, drive="sim") as local:  # the same Engine in-process, simulated plant
         ref = local.run(8.0).log()
     ref_peak = np.degrees(np.abs(ref["e"])).max(axis=0)
     log_path = tmp_path / "stream.lcmlog"
     logger = procs.logger(log_path)
-    emu, sport, _ = procs.emulator(cfg, extra=EMU_RT + LOOSE_WATCHDOG, stats=tmp_path / "emu.json",
-                                   stream=transport, bcap="off")
-    eng = procs.engine(cfg, duration=8.0, extra=["--drive", f"stream+{transport}://127.0.0.1:{sport}", "--realtime"],
-                       pin=True)
+    emu, sport, _ = procs.emulator(
+        cfg, extra=EMU_RT + LOOSE_WATCHDOG, stats=tmp_path / "emu.json", stream=transport, bcap="off"
+    )
+    eng = procs.engine(
+        cfg, duration=8.0, extra=["--drive", f"stream+{transport}://127.0.0.1:{sport}", "--realtime"], pin=True
+    )
     assert eng.wait(40) == 0
     procs.stop_logger(logger)
     procs.stop(emu)
     st = read_log(log_path)["DENSORT_STATUS"]
     assert (st["drive"] == 2).all() and (st["state"] != 4).all()
     peak = np.degrees(np.abs(st["e"])).max(axis=0)
-    hold = 1 + int(np.diff(st["drive_lost"].astype(np.int64)).max())   # longest run of RC7M ticks on one command
-    print(f"{transport}: peaks {peak.round(3)} deg, in-process {ref_peak.round(3)}; "
-          f"longest hold {hold} periods; fresh {st['drive_fresh'].mean():.4f}, lost {st['drive_lost'][-1]}, "
-          f"missed {st['drive_missed'][-1]}")
+    hold = 1 + int(np.diff(st["drive_lost"].astype(np.int64)).max())  # longest run of RC7M ticks on one command
+    print(
+        f"{transport}: peaks {peak.round(3)} deg, in-process {ref_peak.round(3)}; "
+        f"longest hold {hold} periods; fresh {st['drive_fresh'].mean():.4f}, lost {st['drive_lost'][-1]}, "
+        f"missed {st['drive_missed'][-1]}"
+    )
     assert (peak < 3.0).all(), (peak, hold)
     if hold < 3:
         assert (peak < ref_peak + 1.5).all(), (peak, ref_peak, hold)
     ref_final = np.degrees(np.abs(ref["e"][-1]))
-    assert (np.degrees(np.abs(st["e"][-1])) < ref_final + 1.0).all()   # settling back at the start pose, 1.5 s after
+    assert (np.degrees(np.abs(st["e"][-1])) < ref_final + 1.0).all()  # settling back at the start pose, 1.5 s after
     assert st["drive_fresh"].mean() > 0.99
     assert st["drive_rejected"][-1] == 0
     # Table 6.1, written out here (the dissertation's values), not read from the drive file:
@@ -188,16 +242,20 @@ def test_bcap_position_streaming_follows_the_quintic_reference(procs, client, tm
     cfg, emu_extra, bound = BCAP_CFG, [], 0.5
     if controller == "rc8":
         cfg = config_with(tmp_path, BCAP_CFG, "rc8.yaml", "")
-        cfg.write_text(cfg.read_text().replace("controller: rc7m", "controller: rc8").replace("float32: true", "float32: false")
-                       .replace("period_ms: 1", "period_ms: 8"))
-        emu_extra, bound = ["--controller", "rc8"], 1.5   # an 8 ms cycle of interpolation latency
+        cfg.write_text(
+            cfg.read_text()
+            .replace("controller: rc7m", "controller: rc8")
+            .replace("float32: true", "float32: false")
+            .replace("period_ms: 1", "period_ms: 8")
+        )
+        emu_extra, bound = ["--controller", "rc8"], 1.5  # an 8 ms cycle of interpolation latency
     emu, _, bport = procs.emulator(cfg, extra=EMU_RT + emu_extra, stats=tmp_path / "emu.json", stream="off")
     log_path = tmp_path / "bcap.lcmlog"
     logger = procs.logger(log_path)
     eng = procs.engine(cfg, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
     s = client.status()
     assert s.drive == 3 and s.controller == 5 and s.state == 1
-    for name in ("ctpid", "ctpid_vs", "ct"):                   # torque laws: refused, with the reason
+    for name in ("ctpid", "ctpid_vs", "ct"):  # torque laws: refused, with the reason
         with pytest.raises(Refused) as r:
             client.select_controller(name)
         assert r.value.code == 13
@@ -215,10 +273,10 @@ def test_bcap_position_streaming_follows_the_quintic_reference(procs, client, tm
     e = np.degrees(np.abs(st["q"] - st["q_ref"]))
     print(f"b-CAP {controller}: peak |q - q_ref| while moving {e[moving].max(axis=0).round(3)} deg")
     moving_cycles = st["cycle"][moving]
-    assert moving_cycles[-1] - moving_cycles[0] > 1900          # the 2 s move, by the engine's cycle counter
-    assert moving.sum() > 0.8 * (moving_cycles[-1] - moving_cycles[0])   # and most of its status in the log
-    assert (e[moving].max(axis=0) < bound).all()               # the servo lags the reference by about a slave cycle
-    assert (np.abs(st["tau_cmd"]) == 0).all()                  # no torque on this drive
+    assert moving_cycles[-1] - moving_cycles[0] > 1900  # the 2 s move, by the engine's cycle counter
+    assert moving.sum() > 0.8 * (moving_cycles[-1] - moving_cycles[0])  # and most of its status in the log
+    assert (e[moving].max(axis=0) < bound).all()  # the servo lags the reference by about a slave cycle
+    assert (np.abs(st["tau_cmd"]) == 0).all()  # no torque on this drive
     s = stats(tmp_path / "emu.json")
     # a target every slave cycle through the 2 s move (1 ms RC7M, 8 ms RC8), with a 20 % margin for the VM's stalls
     assert s["bcap"]["moves"] > 0.8 * (2000 if controller == "rc7m" else 250) and s["bcap"]["malformed"] == 0
@@ -238,8 +296,12 @@ def test_bcap_buffer_full_is_resent_and_the_velocity_estimate_holds(procs, clien
     the queue: the fault is accepted only with that stall logged before it."""
     cfg = config_with(tmp_path, BCAP_CFG, "mode0.yaml", "")
     cfg.write_text(cfg.read_text().replace("mode: 0x102", "mode: 0x002"))
-    emu, _, bport = procs.emulator(cfg, extra=EMU_RT + ["--bcap-hiccup-every", "0.25", "--bcap-hiccup-ticks", "5"],
-                                   stats=tmp_path / "emu.json", stream="off")
+    emu, _, bport = procs.emulator(
+        cfg,
+        extra=EMU_RT + ["--bcap-hiccup-every", "0.25", "--bcap-hiccup-ticks", "5"],
+        stats=tmp_path / "emu.json",
+        stream="off",
+    )
     log_path = tmp_path / "mode0.lcmlog"
     logger = procs.logger(log_path)
     eng = procs.engine(cfg, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
@@ -248,8 +310,9 @@ def test_bcap_buffer_full_is_resent_and_the_velocity_estimate_holds(procs, clien
     s = client.wait_for(lambda st: st.drive_resends > 0 or st.state == 4, 3.0)
     assert s.drive_resends > 0
     if s.state != 4:
-        s = client.wait_for(lambda st: st.state == 4 or
-                            (not st.moving and np.abs(np.degrees(np.array(st.q) - MOVED)).max() < 0.05), 3.0)
+        s = client.wait_for(
+            lambda st: st.state == 4 or (not st.moving and np.abs(np.degrees(np.array(st.q) - MOVED)).max() < 0.05), 3.0
+        )
     procs.stop(eng, signal.SIGTERM)
     procs.stop_logger(logger)
     procs.stop(emu)
@@ -260,8 +323,8 @@ def test_bcap_buffer_full_is_resent_and_the_velocity_estimate_holds(procs, clien
         # that fault, and only after such a stall; anything else is a bug.
         assert s.fault_code == 23 and s.drive_error == 0x84201482, (s.fault_code, hex(s.drive_error))
         k = int(np.flatnonzero(log["state"] == 4)[0])
-        consecutive = np.diff(log["cycle"][:k + 1]) == 1          # not a gap the logger left
-        stall_ms = np.diff(log["utime"][:k + 1])[consecutive].max() * 1e-3
+        consecutive = np.diff(log["cycle"][: k + 1]) == 1  # not a gap the logger left
+        stall_ms = np.diff(log["utime"][: k + 1])[consecutive].max() * 1e-3
         print(f"b-CAP mode 0: 0x84201482 after an engine stall of {stall_ms:.1f} ms")
         assert stall_ms >= 2.0, stall_ms
     else:
@@ -269,7 +332,7 @@ def test_bcap_buffer_full_is_resent_and_the_velocity_estimate_holds(procs, clien
     st = stats(tmp_path / "emu.json")
     print(f"b-CAP mode 0: engine state {s.state}, emulator {st['bcap']}")
     assert st["bcap"]["e_buf_full"] > 0 and st["bcap"]["s_buf_full"] > 0
-    assert st["bcap"]["speed_errors"] == 0                       # no target was skipped
+    assert st["bcap"]["speed_errors"] == 0  # no target was skipped
     # The estimate after refused cycles: the move's peak is 56 deg/s, the trip
     # level 1.2 qd_max (225-504 deg/s). Read as one period late samples gave
     # 0.65-0.75 of it on joint 2 in every run (and > 1 in CI); with the real
@@ -291,7 +354,7 @@ def test_bcap_missed_cycle_faults_with_the_hresult_and_clear_error_recovers(proc
     eng = procs.engine(cfg, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
     client.status()
     mark = procs.mark(emu)
-    eng.send_signal(signal.SIGSTOP)                            # the engine stalls: slvMove stops coming
+    eng.send_signal(signal.SIGSTOP)  # the engine stalls: slvMove stops coming
     procs.wait_event(emu, "bcap_slave_left", 5.0, after=mark)  # the controller noticed the empty queue
     eng.send_signal(signal.SIGCONT)
     s = client.wait_for(lambda st: st.state == 4, 3.0)
@@ -303,8 +366,11 @@ def test_bcap_missed_cycle_faults_with_the_hresult_and_clear_error_recovers(proc
     # the VM's business). Mode 2 on two free-running clocks may run dry again
     # later (docs/rc7m.md); then it is the same code, never anything else.
     s = client.wait_for(lambda st: st.state == 4 or st.drive_received - received > 200, 5.0)
-    assert (s.state == 1 and s.drive_received - received > 200) or (s.state == 4 and s.drive_error == 0x84201482), \
-        (s.state, hex(s.drive_error), s.drive_received - received)
+    assert (s.state == 1 and s.drive_received - received > 200) or (s.state == 4 and s.drive_error == 0x84201482), (
+        s.state,
+        hex(s.drive_error),
+        s.drive_received - received,
+    )
     procs.stop(eng, signal.SIGTERM)
     procs.stop(emu)
     st = stats(tmp_path / "emu.json")
@@ -318,14 +384,15 @@ def _faults_log(procs, client, tmp_path, action, transport="udp", after_fault=0)
     once the engine has faulted (and run `after_fault` cycles more)."""
     log_path = tmp_path / "fault.lcmlog"
     logger = procs.logger(log_path)
-    emu, sport, _ = procs.emulator(extra=EMU_RT + LOOSE_WATCHDOG, stats=tmp_path / "emu.json",
-                                   stream=transport, bcap="off")
+    emu, sport, _ = procs.emulator(
+        extra=EMU_RT + LOOSE_WATCHDOG, stats=tmp_path / "emu.json", stream=transport, bcap="off"
+    )
     eng = procs.engine(STREAM_CFG, extra=["--drive", f"stream+{transport}://127.0.0.1:{sport}", "--realtime"], pin=True)
     client.wait_for(lambda st: st.cycle >= 1000 and st.drive_fresh, 20.0)
     action(emu)
     fault = client.wait_for(lambda st: st.state == 4, 5.0)
     client.wait_for(lambda st: st.cycle >= fault.cycle + after_fault, 5.0 + after_fault * 1e-2)
-    assert eng.poll() is None                                   # the engine survives a dead peer
+    assert eng.poll() is None  # the engine survives a dead peer
     procs.stop(eng, signal.SIGTERM)
     procs.stop_logger(logger)
     return read_log(log_path)["DENSORT_STATUS"]
@@ -359,17 +426,20 @@ def test_frozen_emulator_is_noticed_at_once_and_faults_after_max_misses(procs, c
     # safe state after max_misses (10) consecutive misses, with the reason
     assert code == 26 and c_fault - c_fresh == 10
     assert st["drive_misses"][k_fault] == 10
-    assert (st["tau_cmd"][k_fault:] == 0).all()                 # motors off from the fault on
+    assert (st["tau_cmd"][k_fault:] == 0).all()  # motors off from the fault on
 
 
 @need_netns
-@pytest.mark.parametrize("what,args", [
-    ("drop", ["--drop", "0.1"]),
-    ("delay", ["--delay-ms", "2"]),
-    ("duplicate", ["--duplicate", "0.1"]),
-    ("reorder", ["--reorder", "0.1"]),
-    ("corrupt", ["--corrupt", "0.1"]),
-])
+@pytest.mark.parametrize(
+    "what,args",
+    [
+        ("drop", ["--drop", "0.1"]),
+        ("delay", ["--delay-ms", "2"]),
+        ("duplicate", ["--duplicate", "0.1"]),
+        ("reorder", ["--reorder", "0.1"]),
+        ("corrupt", ["--corrupt", "0.1"]),
+    ],
+)
 def test_injected_misbehaviour_is_counted_and_never_applied_out_of_order(procs, client, tmp_path, what, args):
     """The link under loss, delay, duplicates, reordering and corruption. The
     controller is CT + PID: the subject is the link, and the dissertation's
@@ -380,32 +450,35 @@ def test_injected_misbehaviour_is_counted_and_never_applied_out_of_order(procs, 
     velocity limit stops the arm (21): docs/rc7m.md."""
     cfg = config_with(tmp_path, STREAM_CFG, "ctpid.yaml", "")
     cfg.write_text(cfg.read_text().replace("controller: ctpid_vs", "controller: ctpid"))
-    emu, sport, _ = procs.emulator(cfg, extra=EMU_RT + ["--watchdog-ms", "50", "--seed", "7"] + args,
-                                   stats=tmp_path / "emu.json", bcap="off")
+    emu, sport, _ = procs.emulator(
+        cfg, extra=EMU_RT + ["--watchdog-ms", "50", "--seed", "7"] + args, stats=tmp_path / "emu.json", bcap="off"
+    )
     eng = procs.engine(cfg, extra=["--drive", f"stream+udp://127.0.0.1:{sport}", "--realtime"], pin=True)
     c0 = client.status().cycle
     client.move(np.radians([10, 10, 100, 10, 10, 10]), 1.0, wait=False)
-    s = client.wait_for(lambda st: st.cycle >= c0 + 2000, 20.0)   # the 1 s move and 1 s after it, or a fault
+    s = client.wait_for(lambda st: st.cycle >= c0 + 2000, 20.0)  # the 1 s move and 1 s after it, or a fault
     assert eng.poll() is None
     procs.stop(eng, signal.SIGTERM)
     procs.stop(emu)
     e = stats(tmp_path / "emu.json")["stream"]
-    print(f"{what}: engine state {s.state} fault {s.fault_code} rejected {s.drive_rejected} lost {s.drive_lost} "
-          f"missed {s.drive_missed}; emulator {e}")
+    print(
+        f"{what}: engine state {s.state} fault {s.fault_code} rejected {s.drive_rejected} lost {s.drive_lost} "
+        f"missed {s.drive_missed}; emulator {e}"
+    )
     assert e["out_of_order_applied"] == 0
     assert s.controller == 2 and s.state in (1, 2), (s.state, s.fault_code)  # still running, on every injection
     if what == "drop":
         assert e["inject_in"]["dropped"] > 100 and e["inject_out"]["dropped"] > 100
-        assert s.drive_lost > 100                                # counted by sequence gaps
-        assert 0 < s.drive_missed                                # 10 % loss alone never reaches 10 consecutive misses
+        assert s.drive_lost > 100  # counted by sequence gaps
+        assert 0 < s.drive_missed  # 10 % loss alone never reaches 10 consecutive misses
     if what == "delay":
         assert e["inject_out"]["delayed"] > 1000
     if what == "duplicate":
-        assert s.drive_rejected > 100 and e["stale"] > 100       # duplicates seen and dropped on both sides
+        assert s.drive_rejected > 100 and e["stale"] > 100  # duplicates seen and dropped on both sides
     if what == "reorder":
-        assert s.drive_rejected > 50 and e["stale"] > 50         # overtaken frames are never used
+        assert s.drive_rejected > 50 and e["stale"] > 50  # overtaken frames are never used
     if what == "corrupt":
-        assert s.drive_rejected > 100 and e["corrupt"] > 100     # CRC catches them
+        assert s.drive_rejected > 100 and e["corrupt"] > 100  # CRC catches them
 
 
 # ---------------------------------------------------------------- RC7M-side safety
@@ -430,15 +503,15 @@ def test_estop_input_faults_the_engine_and_needs_release_and_reset(procs, client
     emu, sport, _ = procs.emulator(extra=EMU_RT + LOOSE_WATCHDOG, stats=tmp_path / "emu.json", bcap="off")
     eng = procs.engine(STREAM_CFG, extra=["--drive", f"stream+udp://127.0.0.1:{sport}", "--realtime"], pin=True)
     client.wait_for(lambda st: st.drive_fresh, 5.0)
-    emu.send_signal(signal.SIGUSR1)                            # press
+    emu.send_signal(signal.SIGUSR1)  # press
     s = client.wait_for(lambda st: st.state == 4, 2.0)
     assert s.fault_code == 23 and s.drive_error == 0x45530000  # "ES"
     r = client.reset()
-    assert client.wait_for(lambda st: st.cycle >= r.cycle + 100, 2.0).state == 4   # still pressed: the fault comes back
+    assert client.wait_for(lambda st: st.cycle >= r.cycle + 100, 2.0).state == 4  # still pressed: the fault comes back
     mark = procs.mark(emu)
-    emu.send_signal(signal.SIGUSR2)                            # release
+    emu.send_signal(signal.SIGUSR2)  # release
     procs.wait_event(emu, "estop_released", 2.0, after=mark)
-    client.reset()                                              # the drive sends ACKs: the latch clears
+    client.reset()  # the drive sends ACKs: the latch clears
     s = client.wait_for(lambda st: st.state == 1 and st.drive_error == 0, 2.0)
     client.move(np.radians([10, 10, 100, 10, 10, 10]), 1.0)
     procs.stop(eng, signal.SIGTERM)
@@ -476,17 +549,28 @@ def _state(key, b):
     assert hmac.compare_digest(b[-32:], _mac(key, b"densort.stream.state", b[:-32]))
     f = STATE.unpack(b[:-32])
     assert f[0] == 0x53534E44 and f[1] == 2 and f[2] == 6
-    return {"seq": f[3], "ack": f[4], "flags": f[5], "watchdog_us": f[6], "q": np.array(f[7:13]),
-            "current": np.array(f[13:19]), "status": np.array(f[19:25]), "error": np.array(f[25:31]), "session": f[31]}
+    return {
+        "seq": f[3],
+        "ack": f[4],
+        "flags": f[5],
+        "watchdog_us": f[6],
+        "q": np.array(f[7:13]),
+        "current": np.array(f[13:19]),
+        "status": np.array(f[19:25]),
+        "error": np.array(f[25:31]),
+        "session": f[31],
+    }
 
 
-def test_a_lab_side_written_from_the_docs_talks_to_the_emulator_and_its_servo_pid_holds_a_target(procs, tmp_path, _stream_key):
+def test_a_lab_side_written_from_the_docs_talks_to_the_emulator_and_its_servo_pid_holds_a_target(
+    procs, tmp_path, _stream_key
+):
     """Zero feed-forward, POSITION_VALID and PID gains [A/rad, A/(rad s), A s/rad]
     chosen per joint from G Kt (Table 6.1): the RC7M side's own servo moves every
     joint 3 deg and holds it against gravity and the payload."""
     sc = _core.load_scenario(str(densort.data_path("scenarios/thesis.yaml")))
     gkt = np.array([d.gear_ratio * d.torque_constant for d in sc.plant.drives])
-    kp, ki, kd = 300.0 / gkt, 600.0 / gkt, 6.0 / gkt          # 300 N m/rad, 600 N m/(rad s), 6 N m s/rad
+    kp, ki, kd = 300.0 / gkt, 600.0 / gkt, 6.0 / gkt  # 300 N m/rad, 600 N m/(rad s), 6 N m s/rad
     emu, sport, _ = procs.emulator(extra=["--watchdog-ms", "100"], stats=tmp_path / "emu.json", bcap="off", pin=False)
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.connect(("127.0.0.1", sport))
@@ -501,15 +585,15 @@ def test_a_lab_side_written_from_the_docs_talks_to_the_emulator_and_its_servo_pi
         link["seq"] = seq if seq is not None else link["seq"] + 1
         s.send(_command(key, link["seq"], flags, current, target, *gains, link["session"]))
         st = _state(key, s.recv(512))
-        link["session"] = st["session"]                                # the hello is answered: its session
+        link["session"] = st["session"]  # the hello is answered: its session
         return st
 
     pid = (kp, ki, kd)
-    for _ in range(3000):                                              # 3 s of ticks
-        last = exchange(0b101, [0.0] * 6, pid)                         # MOTOR_ON | POSITION_VALID
+    for _ in range(3000):  # 3 s of ticks
+        last = exchange(0b101, [0.0] * 6, pid)  # MOTOR_ON | POSITION_VALID
     seq = link["seq"]
-    assert last["flags"] & 1                                           # motor on
-    assert 0 <= seq - last["ack"] < 50                                 # it answers the commands it applied
+    assert last["flags"] & 1  # motor on
+    assert 0 <= seq - last["ack"] < 50  # it answers the commands it applied
     assert last["watchdog_us"] == 100_000
     err = np.degrees(np.abs(last["q"] - target))
     print(f"RC7M-side PID: |q - target| after 3 s {err.round(3)} deg, currents {last['current'].round(3)} A")
@@ -518,11 +602,12 @@ def test_a_lab_side_written_from_the_docs_talks_to_the_emulator_and_its_servo_pi
     # state frame reports the clamped current
     i_max = np.array([d.current_max for d in sc.plant.drives])
     zero = ([0.0] * 6,) * 3
-    got = [exchange(0b001, [5.0] * 6, zero) for _ in range(20)]      # MOTOR_ON only
+    got = [exchange(0b001, [5.0] * 6, zero) for _ in range(20)]  # MOTOR_ON only
     seq = link["seq"]
     clamped = [g for g in got if g["ack"] > seq - 15]
-    assert clamped and all(np.allclose(g["current"], i_max, rtol=1e-12) for g in clamped[-5:]), \
-        [g["current"] for g in clamped[-5:]]
+    assert clamped and all(np.allclose(g["current"], i_max, rtol=1e-12) for g in clamped[-5:]), [
+        g["current"] for g in clamped[-5:]
+    ]
     # a corrupt command (one bit) is refused, counted, and not applied: a good
     # one sent after it is acknowledged, so the emulator has read both
     bad = bytearray(_command(key, seq + 1, 0b101, [5.0] * 6, target, kp, ki, kd, link["session"]))
@@ -556,9 +641,11 @@ def test_after_its_peer_dies_the_stream_loop_keeps_its_period(procs, client, tmp
     st = _faults_log(procs, client, tmp_path, lambda emu: emu.send_signal(sig), transport, after_fault=500)
     _, _, code, _, k_fault = _last_fresh_then_fault(st)
     assert code == 26
-    k = k_fault + 20                                           # from just after the fault to the end (0.5 s)
+    k = k_fault + 20  # from just after the fault to the end (0.5 s)
     period_us, gaps = _status_period_after(st, k)
-    print(f"{transport} {how}: median period {period_us:.1f} us after the fault over {len(st['cycle']) - k} status, {gaps} gaps")
+    print(
+        f"{transport} {how}: median period {period_us:.1f} us after the fault over {len(st['cycle']) - k} status, {gaps} gaps"
+    )
     assert gaps == 0
     assert 900 < period_us < 1100, period_us
 
@@ -571,7 +658,7 @@ def test_shutdown_against_a_dead_bcap_controller_is_bounded(procs, client, tmp_p
     emu, _, bport = procs.emulator(BCAP_CFG, extra=EMU_RT, stream="off")
     eng = procs.engine(BCAP_CFG, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
     client.wait_for(lambda s: s.drive == 3 and s.drive_fresh, 5.0)
-    emu.send_signal(signal.SIGSTOP)                            # alive (its port stays bound), never answering
+    emu.send_signal(signal.SIGSTOP)  # alive (its port stays bound), never answering
     s = client.wait_for(lambda s: s.state == 4, 2.0)
     assert s.fault_code == 26
     t0 = time.monotonic()
@@ -620,41 +707,45 @@ def test_another_user_cannot_take_over_feed_or_drop_the_stream_link(procs, clien
     nothing, its states are never used, and the engine holds throughout."""
     log_path = tmp_path / "attack.lcmlog"
     logger = procs.logger(log_path)
-    emu, sport, _ = procs.emulator(extra=EMU_RT + LOOSE_WATCHDOG, stats=tmp_path / "emu.json", stream=transport, bcap="off")
+    emu, sport, _ = procs.emulator(
+        extra=EMU_RT + LOOSE_WATCHDOG, stats=tmp_path / "emu.json", stream=transport, bcap="off"
+    )
     eng = procs.engine(STREAM_CFG, extra=["--drive", f"stream+{transport}://127.0.0.1:{sport}", "--realtime"], pin=True)
     before = client.wait_for(lambda s: s.drive == 2 and s.drive_fresh and s.state == 1, 5.0)
     rejected0 = before.drive_rejected
     bound = _attack("bind", transport, sport)
-    assert not bound["bound"], bound                               # the port is not shared
+    assert not bound["bound"], bound  # the port is not shared
     forged = _attack("forge", transport, sport, 300 if transport == "udp" else 40)
-    assert forged["sent"] > 0 and forged["cycles_seen"] > 0       # spread over the engine's cycles
+    assert forged["sent"] > 0 and forged["cycles_seen"] > 0  # spread over the engine's cycles
     fed = None
     if transport == "udp":
-        fed = _attack("states", _engine_udp_port(sport), 1000)   # spoofed states at the engine's own port
+        fed = _attack("states", _engine_udp_port(sport), 1000)  # spoofed states at the engine's own port
         assert fed["sent"] == 1000 and fed["cycles_seen"] > 0
     c_end = client.status().cycle
-    after = client.wait_for(lambda s: s.cycle >= c_end + 300, 5.0)   # 300 cycles after the attacks
+    after = client.wait_for(lambda s: s.cycle >= c_end + 300, 5.0)  # 300 cycles after the attacks
     assert eng.poll() is None
     procs.stop(eng, signal.SIGTERM)
     procs.stop_logger(logger)
     procs.stop(emu)
     e = stats(tmp_path / "emu.json")["stream"]
     st = read_log(log_path)["DENSORT_STATUS"]
-    st = {k: v[st["fault_code"] != 25] for k, v in st.items()}   # up to the SIGTERM that ends the run
+    st = {k: v[st["fault_code"] != 25] for k, v in st.items()}  # up to the SIGTERM that ends the run
     moved = np.degrees(np.abs(st["q"] - st["q"][0])).max(axis=0)
-    print(f"{transport}: bind {bound}, forged {forged}, fed {fed}; emulator foreign {e['foreign']} corrupt {e['corrupt']} "
-          f"peer_locks {e['peer_locks']}; engine state {after.state}, rejected {after.drive_rejected - rejected0}, "
-          f"J moved {moved.round(3)} deg")
-    assert after.state == 1 and after.fault_code == 0             # never dropped, never faulted
+    print(
+        f"{transport}: bind {bound}, forged {forged}, fed {fed}; emulator foreign {e['foreign']} corrupt {e['corrupt']} "
+        f"peer_locks {e['peer_locks']}; engine state {after.state}, rejected {after.drive_rejected - rejected0}, "
+        f"J moved {moved.round(3)} deg"
+    )
+    assert after.state == 1 and after.fault_code == 0  # never dropped, never faulted
     assert (st["state"] != 4).all() and st["drive_fresh"].mean() > 0.99
-    assert e["peer_locks"] == 1                                    # the engine's hello, and nobody after it
+    assert e["peer_locks"] == 1  # the engine's hello, and nobody after it
     if transport == "udp":
-        assert e["foreign"] >= 0.95 * forged["sent"]               # every forged datagram seen, counted, dropped
+        assert e["foreign"] >= 0.95 * forged["sent"]  # every forged datagram seen, counted, dropped
     else:
-        assert e["foreign"] > 0                                    # forged frames on the candidate connections
-    assert moved[0] < 0.05                                         # J1 (vertical, no gravity) holds: the forged 0.6 A never applied
+        assert e["foreign"] > 0  # forged frames on the candidate connections
+    assert moved[0] < 0.05  # J1 (vertical, no gravity) holds: the forged 0.6 A never applied
     assert (np.degrees(np.abs(st["e"])).max(axis=0) < 3.0).all()  # and every joint holds as it does unattacked
-    assert after.drive_rejected - rejected0 == 0                   # the kernel delivers only the emulator's datagrams
+    assert after.drive_rejected - rejected0 == 0  # the kernel delivers only the emulator's datagrams
 
 
 # ---------------------------------------------------------------- issue 14: b-CAP as Denso's own driver speaks it
@@ -712,14 +803,14 @@ def _bvalue(vt, count, data):
         return vals if vt & 0x2000 else vals[0]
     if base == 8:
         n = struct.unpack_from("<I", data)[0]
-        return data[4:4 + n].decode("utf-16-le")
+        return data[4 : 4 + n].decode("utf-16-le")
     if base == 12:
         out, off = [], 0
         for _ in range(count):
             evt, ec = struct.unpack_from("<HI", data, off)
             off += 6
             size = _FIXED[evt & ~0x2000][1] * ec
-            out.append((evt, _bvalue(evt, ec, data[off:off + size])))
+            out.append((evt, _bvalue(evt, ec, data[off : off + size])))
             off += size
         assert off == len(data)
         return out
@@ -732,7 +823,7 @@ def _bparse(b):
     off, args = 15, []
     for _ in range(argc):
         alen, vt, count = struct.unpack_from("<IHI", b, off)
-        args.append((vt, _bvalue(vt, count, b[off + 10:off + 4 + alen])))
+        args.append((vt, _bvalue(vt, count, b[off + 10 : off + 4 + alen])))
         off += 4 + alen
     assert off == len(b) - 1
     return serial, reserved, hr, args
@@ -757,7 +848,7 @@ class _BcapClient:
         self.s.send(pkt)
         while True:
             rs, _, hr, out = _bparse(self.s.recv(4096))
-            if rs == serial and hr != 0x900:                      # S_EXECUTING: still running
+            if rs == serial and hr != 0x900:  # S_EXECUTING: still running
                 return hr, (out[0][1] if out else None), out
 
     def close(self):
@@ -778,34 +869,39 @@ def test_denso_drivers_rc8_call_sequence_through_slave_mode_with_current_readbac
     UI4, as that driver sends them; the misuses get their documented codes;
     a retry (new serial, the first in the reserved field) is answered without
     a second run; a second client cannot take the arm."""
-    emu, _, bport = procs.emulator(BCAP_CFG, extra=EMU_RT + ["--controller", "rc8"], stats=tmp_path / "emu.json",
-                                   stream="off")
+    emu, _, bport = procs.emulator(
+        BCAP_CFG, extra=EMU_RT + ["--controller", "rc8"], stats=tmp_path / "emu.json", stream="off"
+    )
     c = _BcapClient(bport)
     hr, _, _ = c.call(1, _bstr(",WDT=400,InvokeTimeout=180000"))
     assert hr == 0
     hr, _, _ = c.call(CONTROLLER_CONNECT, _bstr(""), _bstr("CaoProv.DENSO.RC7"), _bstr("localhost"), _bstr(""))
-    assert hr == 0x80070057                                     # the RC7M's provider on an RC8: refused
+    assert hr == 0x80070057  # the RC7M's provider on an RC8: refused
     hr, hc, _ = c.call(CONTROLLER_CONNECT, _bstr(""), _bstr("CaoProv.DENSO.VRC"), _bstr("localhost"), _bstr(""))
     assert hr == 0
     hr, hrob, _ = c.call(7, _ui4(hc), _bstr("Arm"), _bstr(""))
     assert hr == 0
+
     def execute(cmd, *param):
         return c.call(ROBOT_EXECUTE, _ui4(hrob), _bstr(cmd), *(param or (_barg(0, 1, b""),)))
+
     assert execute("Motor", _i2(1))[0] == 0
-    assert execute("slvRecvFormat", _i4(0x0800))[0] == 0x80070057      # an undefined bit
+    assert execute("slvRecvFormat", _i4(0x0800))[0] == 0x80070057  # an undefined bit
     assert execute("slvSendFormat", _i4(0x120))[0] == 0
     assert execute("slvRecvFormat", _i4s([0x174, 1]))[0] == 0
-    assert execute("slvChangeMode", _i4(0x202))[0] == 0x83201484       # RC8: no TakeArm yet
+    assert execute("slvChangeMode", _i4(0x202))[0] == 0x83201484  # RC8: no TakeArm yet
     assert execute("TakeArm", _i4s([0, 1]))[0] == 0
     assert execute("slvChangeMode", _i4(0x202))[0] == 0
     # slave mode: 8 ms cycle, sync (mode 2: the reply comes when a slot frees)
     hr, _, _ = c.call(ROBOT_EXECUTE, _ui4(hrob), _bstr("slvMove"), _r8s([0.0] * 7))
-    assert hr == 0x80070057                                     # a bare 7-value array is not the VARIANT the format implies
+    assert hr == 0x80070057  # a bare 7-value array is not the VARIANT the format implies
     q0 = np.array([0.0, 0.0, 90.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     replies, t_prev = [], None
-    for k in range(250):                                        # 2 s: J1 to +5 deg
+    for k in range(250):  # 2 s: J1 to +5 deg
         pose = q0 + np.array([5.0 * min(1.0, k / 200.0)] + [0.0] * 7)
-        move = _variant([(0x2005, 8, struct.pack("<8d", *pose)), (3, 1, struct.pack("<i", 0)), (3, 1, struct.pack("<i", 0))])
+        move = _variant(
+            [(0x2005, 8, struct.pack("<8d", *pose)), (3, 1, struct.pack("<i", 0)), (3, 1, struct.pack("<i", 0))]
+        )
         hr, out, _ = c.call(ROBOT_EXECUTE, _ui4(hrob), _bstr("slvMove"), move)
         assert hr in (0, 0x0F200501), hex(hr)
         # the receive format's VARIANT array, in Denso's order: time stamp, poses, mini I/O, hand I/O, current
@@ -813,17 +909,17 @@ def test_denso_drivers_rc8_call_sequence_through_slave_mode_with_current_readbac
         ts, poses, _, _, current = [v for _, v in out]
         assert len(poses) == 7 + 8 and len(current) == 8
         if t_prev is not None:
-            assert ts >= t_prev                                 # microseconds, never back (two replies can share a tick)
+            assert ts >= t_prev  # microseconds, never back (two replies can share a tick)
         t_prev = t_prev if t_prev is not None and ts == t_prev else ts
         t_first = ts if k == 0 else t_first
         replies.append((np.array(poses[7:]), np.array(current), np.array(poses[:7])))
-    assert 1.5e6 < t_prev - t_first < 3e6                         # 250 cycles of 8 ms, in us
+    assert 1.5e6 < t_prev - t_first < 3e6  # 250 cycles of 8 ms, in us
     joints, currents, p = replies[-1]
     assert abs(joints[0] - 5.0) < 0.5 and abs(joints[2] - 90.0) < 0.5 and joints[6] == joints[7] == 0.0
     # the motor currents: gravity loads J2 and J3 (not J1, a vertical axis); axes 7 and 8 do not exist
     assert abs(currents[1]) > 0.01 and abs(currents[2]) > 0.01 and currents[6] == currents[7] == 0.0
     assert np.all(np.isfinite(currents)) and np.all(np.abs(currents[:6]) <= 20.0)
-    assert 50.0 < np.linalg.norm(p[:3]) < 1500.0                # a flange position in mm within the arm's reach
+    assert 50.0 < np.linalg.norm(p[:3]) < 1500.0  # a flange position in mm within the arm's reach
     # a retry of the last request, Denso's way: a new serial, the first one in the reserved field
     fid, args, first = c.last
     retry = c.call(fid, *args, serial=first + 1000, reserved=first)
@@ -836,32 +932,47 @@ def test_denso_drivers_rc8_call_sequence_through_slave_mode_with_current_readbac
     assert other.call(ROBOT_EXECUTE, _ui4(hrob2), _bstr("TakeArm"), _i4s([0, 1]))[0] == 0x83201485
     assert other.call(ROBOT_EXECUTE, _ui4(hrob2), _bstr("slvChangeMode"), _i4(0))[0] == 0x83201485
     other.close()
-    move = _variant([(0x2005, 8, struct.pack("<8d", *pose)), (3, 1, struct.pack("<i", 0)), (3, 1, struct.pack("<i", 0))])
-    assert c.call(ROBOT_EXECUTE, _ui4(hrob), _bstr("slvMove"), move)[0] in (0, 0x0F200501)   # still ours
+    move = _variant(
+        [(0x2005, 8, struct.pack("<8d", *pose)), (3, 1, struct.pack("<i", 0)), (3, 1, struct.pack("<i", 0))]
+    )
+    assert c.call(ROBOT_EXECUTE, _ui4(hrob), _bstr("slvMove"), move)[0] in (0, 0x0F200501)  # still ours
     # back out, in Denso's order: slvChangeMode 0, GiveArm; then motor off and the releases
     assert execute("slvChangeMode", _i4(0))[0] == 0
     assert execute("GiveArm")[0] == 0
     assert execute("Motor", _i2(0))[0] == 0
-    assert c.call(84, _ui4(hrob))[0] == 0                        # Robot_Release
-    assert c.call(4, _ui4(hc))[0] == 0                           # Controller_Disconnect
-    assert c.call(2)[0] == 0                                     # Service_Stop
+    assert c.call(84, _ui4(hrob))[0] == 0  # Robot_Release
+    assert c.call(4, _ui4(hc))[0] == 0  # Controller_Disconnect
+    assert c.call(2)[0] == 0  # Service_Stop
     c.close()
     procs.stop(emu)
     b = stats(tmp_path / "emu.json")["bcap"]
     print(f"Denso's RC8 sequence: {b['calls'][:14]} ...; moves {b['moves']}, retries {b['retries']}")
     assert b["controller"] == "rc8" and b["slave_mode"] == -1 and not b["motor"]
-    assert b["retries"] == 1 and b["moves"] == 1 + 250 + 1      # the retry did not run again
+    assert b["retries"] == 1 and b["moves"] == 1 + 250 + 1  # the retry did not run again
     assert b["arm_refusals"] == 2 and b["malformed"] == 0 and b["unknown"] == 0
-    assert b["calls"][:11] == ["Service_Start", "Controller_Connect", "Controller_Connect", "Controller_GetRobot",
-                               "Robot_Execute Motor", "Robot_Execute slvRecvFormat", "Robot_Execute slvSendFormat",
-                               "Robot_Execute slvRecvFormat", "Robot_Execute slvChangeMode", "Robot_Execute TakeArm",
-                               "Robot_Execute slvChangeMode"]
+    assert b["calls"][:11] == [
+        "Service_Start",
+        "Controller_Connect",
+        "Controller_Connect",
+        "Controller_GetRobot",
+        "Robot_Execute Motor",
+        "Robot_Execute slvRecvFormat",
+        "Robot_Execute slvSendFormat",
+        "Robot_Execute slvRecvFormat",
+        "Robot_Execute slvChangeMode",
+        "Robot_Execute TakeArm",
+        "Robot_Execute slvChangeMode",
+    ]
 
 
 def _rc8_config(tmp_path, extra=""):
     cfg = config_with(tmp_path, BCAP_CFG, "rc8.yaml", extra)
-    cfg.write_text(cfg.read_text().replace("controller: rc7m", "controller: rc8").replace("float32: true", "float32: false")
-                   .replace("period_ms: 1", "period_ms: 8"))
+    cfg.write_text(
+        cfg.read_text()
+        .replace("controller: rc7m", "controller: rc8")
+        .replace("float32: true", "float32: false")
+        .replace("period_ms: 1", "period_ms: 8")
+    )
     return cfg
 
 
@@ -876,25 +987,31 @@ def test_rc8_10_s_move_with_5_percent_datagram_loss_keeps_the_link_and_reads_the
     cfg = _rc8_config(tmp_path, "schedule:\n  - {t: 0.5, q_deg: [30, 20, 110, 20, 20, 20], duration: 10.0}\n")
     log_path = tmp_path / "rc8.lcmlog"
     logger = procs.logger(log_path)
-    emu, _, bport = procs.emulator(cfg, extra=EMU_RT + ["--controller", "rc8", "--drop", "0.05", "--seed", "3"],
-                                   stats=tmp_path / "emu.json", stream="off")
+    emu, _, bport = procs.emulator(
+        cfg,
+        extra=EMU_RT + ["--controller", "rc8", "--drop", "0.05", "--seed", "3"],
+        stats=tmp_path / "emu.json",
+        stream="off",
+    )
     eng = procs.engine(cfg, duration=11.0, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
     assert eng.wait(60) == 0
     procs.stop_logger(logger)
     procs.stop(emu)
     st = read_log(log_path)["DENSORT_STATUS"]
     b = stats(tmp_path / "emu.json")["bcap"]
-    print(f"RC8 at 5 % loss: states {np.unique(st['state'])}, slave misses {st['drive_slave_misses'][-1]}, "
-          f"longest run {st['drive_misses'].max()}, rtt {st['drive_rtt_us'][-1]:.0f} us; emulator dropped "
-          f"{b['inject_in']['dropped']} in, {b['inject_out']['dropped']} out")
+    print(
+        f"RC8 at 5 % loss: states {np.unique(st['state'])}, slave misses {st['drive_slave_misses'][-1]}, "
+        f"longest run {st['drive_misses'].max()}, rtt {st['drive_rtt_us'][-1]:.0f} us; emulator dropped "
+        f"{b['inject_in']['dropped']} in, {b['inject_out']['dropped']} out"
+    )
     assert (st["state"] != 4).all(), (st["fault_code"].max(), hex(int(st["drive_error"].max())))
     assert b["inject_in"]["dropped"] > 30 and b["inject_out"]["dropped"] > 30
     assert st["drive_slave_misses"][-1] > 0 and st["drive_misses"].max() < 10
-    assert (st["drive_rtt_us"][-100:] > 0).all()                # measured, each reply's own round trip
+    assert (st["drive_rtt_us"][-100:] > 0).all()  # measured, each reply's own round trip
     final = np.degrees(st["q"][-1])
     assert np.abs(final - [30, 20, 110, 20, 20, 20]).max() < 0.5
     meas = st["current_measured"].astype(bool)
-    assert meas[len(meas) // 2:].all()
+    assert meas[len(meas) // 2 :].all()
     gkt = np.array([120, 160, 120, 100, 100, 100]) * np.array([0.38, 0.38, 0.22, 0.21, 0.21, 0.21])
     np.testing.assert_allclose(st["tau_meas"][meas], st["current_meas"][meas] * gkt, rtol=1e-12, atol=1e-12)
     assert np.abs(st["current_meas"][meas][:, 1]).max() > 0.05  # gravity on J2, measured
@@ -903,11 +1020,27 @@ def test_rc8_10_s_move_with_5_percent_datagram_loss_keeps_the_link_and_reads_the
     assert len(stamp) > 1000 and (np.diff(stamp) > 0).all()
     assert 7000 <= np.median(np.diff(stamp)) <= 9000, np.median(np.diff(stamp))
     assert b["recv_format"] == 0x52 and b["calls"][:11] == [
-        "Service_Start", "Controller_Connect", "Controller_GetRobot", "Robot_GetVariable", "Variable_GetValue",
-        "Robot_Execute Motor", "Robot_Execute slvSendFormat", "Robot_Execute slvRecvFormat", "Robot_Execute TakeArm",
-        "Robot_Execute slvChangeMode", "Robot_Execute slvMove"]
-    assert b["calls"][-7:] == ["Robot_Execute slvChangeMode", "Robot_Execute GiveArm", "Robot_Execute Motor",
-                               "Variable_Release", "Robot_Release", "Controller_Disconnect", "Service_Stop"]
+        "Service_Start",
+        "Controller_Connect",
+        "Controller_GetRobot",
+        "Robot_GetVariable",
+        "Variable_GetValue",
+        "Robot_Execute Motor",
+        "Robot_Execute slvSendFormat",
+        "Robot_Execute slvRecvFormat",
+        "Robot_Execute TakeArm",
+        "Robot_Execute slvChangeMode",
+        "Robot_Execute slvMove",
+    ]
+    assert b["calls"][-7:] == [
+        "Robot_Execute slvChangeMode",
+        "Robot_Execute GiveArm",
+        "Robot_Execute Motor",
+        "Variable_Release",
+        "Robot_Release",
+        "Controller_Disconnect",
+        "Service_Stop",
+    ]
 
 
 @need_netns
@@ -917,8 +1050,9 @@ def test_bcap_with_2_ms_delay_each_way_keeps_the_servo_within_the_following_erro
     Mode 1 now sends one target per slave cycle whatever the round trip, and
     the round trip is measured. The engine's following-error check (27) is the
     backstop: either the servo stays within the limit, or that fault stops it."""
-    cfg = config_with(tmp_path, BCAP_CFG, "delay.yaml",
-                      "schedule:\n  - {t: 0.5, q_deg: [45, 45, 135, 45, 45, 45], duration: 2.0}\n")
+    cfg = config_with(
+        tmp_path, BCAP_CFG, "delay.yaml", "schedule:\n  - {t: 0.5, q_deg: [45, 45, 135, 45, 45, 45], duration: 2.0}\n"
+    )
     log_path = tmp_path / "delay.lcmlog"
     logger = procs.logger(log_path)
     emu, _, bport = procs.emulator(cfg, extra=EMU_RT + ["--delay-ms", "2"], stats=tmp_path / "emu.json", stream="off")
@@ -928,14 +1062,16 @@ def test_bcap_with_2_ms_delay_each_way_keeps_the_servo_within_the_following_erro
     procs.stop(emu)
     st = read_log(log_path)["DENSORT_STATUS"]
     e = np.degrees(np.abs(st["q"] - st["q_ref"]))
-    limit = 10.0                                                 # following_error_deg, the engine's default
+    limit = 10.0  # following_error_deg, the engine's default
     rtt = st["drive_rtt_us"][st["drive_rtt_us"] > 0]
-    print(f"b-CAP, 2 ms each way: peak |q - q_ref| {e.max(axis=0).round(2)} deg, rtt median {np.median(rtt):.0f} us, "
-          f"states {np.unique(st['state'])}, fault {st['fault_code'].max()}")
-    assert len(rtt) > 2000 and 4000 <= np.median(rtt) < 8000     # the delay, measured
+    print(
+        f"b-CAP, 2 ms each way: peak |q - q_ref| {e.max(axis=0).round(2)} deg, rtt median {np.median(rtt):.0f} us, "
+        f"states {np.unique(st['state'])}, fault {st['fault_code'].max()}"
+    )
+    assert len(rtt) > 2000 and 4000 <= np.median(rtt) < 8000  # the delay, measured
     faulted = (st["state"] == 4).any()
     assert (not faulted and e.max() < limit) or st["fault_code"][st["state"] == 4][0] == 27
-    assert not faulted                                           # and in fact: within it
+    assert not faulted  # and in fact: within it
     assert np.abs(np.degrees(st["q"][-1]) - [45, 45, 135, 45, 45, 45]).max() < 0.5
 
 
@@ -949,12 +1085,13 @@ def test_killing_the_engine_stops_the_emulated_arm_within_the_bcap_watchdog(proc
     Denso's server releases a client's objects: slave mode off, motor off
     (brakes), the arm given back."""
     cfg = BCAP_CFG if controller == "rc7m" else _rc8_config(tmp_path)
-    emu, _, bport = procs.emulator(cfg, extra=EMU_RT + ["--controller", controller], stats=tmp_path / "emu.json",
-                                   stream="off")
+    emu, _, bport = procs.emulator(
+        cfg, extra=EMU_RT + ["--controller", controller], stats=tmp_path / "emu.json", stream="off"
+    )
     eng = procs.engine(cfg, extra=["--drive", f"bcap+udp://127.0.0.1:{bport}", "--realtime"], pin=True)
     c0 = client.wait_for(lambda s: s.drive == 3 and s.drive_fresh, 5.0).cycle
     client.move(np.radians([20, 20, 110, 20, 20, 20]), 2.0, wait=False)
-    client.wait_for(lambda s: s.moving and s.cycle >= c0 + 1000, 10.0)   # mid-move
+    client.wait_for(lambda s: s.moving and s.cycle >= c0 + 1000, 10.0)  # mid-move
     eng.send_signal(signal.SIGKILL)
     eng.wait()
     procs.wait_event(emu, "bcap_client_lost", 5.0)
@@ -962,12 +1099,14 @@ def test_killing_the_engine_stops_the_emulated_arm_within_the_bcap_watchdog(proc
     b = stats(tmp_path / "emu.json")
     w = b["bcap"]
     since = w["watchdog_trip_tick"] - w["last_request_tick"]
-    print(f"{controller}: watchdog tripped {since} ms after the last request; q at trip {w['q_deg_at_trip']}, "
-          f"at exit {b['q_deg']}")
+    print(
+        f"{controller}: watchdog tripped {since} ms after the last request; q at trip {w['q_deg_at_trip']}, "
+        f"at exit {b['q_deg']}"
+    )
     assert w["watchdog_trips"] == 1 and w["watchdog_ms"] == 100.0
-    assert 100 <= since <= 101                                   # the documented time, in controller ticks
+    assert 100 <= since <= 101  # the documented time, in controller ticks
     assert w["slave_mode"] == -1 and not w["motor"] and w["error"] == 0x83201487
-    np.testing.assert_allclose(b["q_deg"], w["q_deg_at_trip"], atol=1e-9)   # braked from the trip on
+    np.testing.assert_allclose(b["q_deg"], w["q_deg_at_trip"], atol=1e-9)  # braked from the trip on
 
 
 # ---------------------------------------------------------------- issue 19: the RC7M read side, velocity mode
@@ -987,9 +1126,12 @@ def test_stream_velocity_mode_and_measured_currents_in_a_logged_run(procs, tmp_p
     text = cfg.read_text()
     if write == "velocity":
         kp, ki, kd = 300.0 / gkt, 0.0 * gkt, 6.0 / gkt
-        text = text.replace("  connect_timeout_s: 5.0", "  connect_timeout_s: 5.0\n  write: velocity\n"
-                            f"  servo_kp: {[float(x) for x in kp]}\n  servo_ki: {[float(x) for x in ki]}\n"
-                            f"  servo_kd: {[float(x) for x in kd]}")
+        text = text.replace(
+            "  connect_timeout_s: 5.0",
+            "  connect_timeout_s: 5.0\n  write: velocity\n"
+            f"  servo_kp: {[float(x) for x in kp]}\n  servo_ki: {[float(x) for x in ki]}\n"
+            f"  servo_kd: {[float(x) for x in kd]}",
+        )
     cfg.write_text(text)
     log_path = tmp_path / "rw.lcmlog"
     logger = procs.logger(log_path)
@@ -1002,22 +1144,29 @@ def test_stream_velocity_mode_and_measured_currents_in_a_logged_run(procs, tmp_p
     e = stats(tmp_path / "emu.json")["stream"]
     assert st["current_measured"].all()
     np.testing.assert_allclose(st["tau_meas"], st["current_meas"] * gkt, rtol=1e-12, atol=1e-12)
-    assert (st["joint_status"][10:][st["state"][10:] != 4] & 1).all()   # every joint's word: motor on while running
+    assert (st["joint_status"][10:][st["state"][10:] != 4] & 1).all()  # every joint's word: motor on while running
     peak = np.degrees(np.abs(st["e"])).max(axis=0)
-    i_max = np.array([d.current_max for d in _core.load_scenario(str(densort.data_path("scenarios/thesis.yaml"))).plant.drives])
+    i_max = np.array(
+        [d.current_max for d in _core.load_scenario(str(densort.data_path("scenarios/thesis.yaml"))).plant.drives]
+    )
     # cycle k's command is applied at tick k+1: compare where no frame was lost or missed in between
     nxt = (st["drive_fresh"][1:] & (np.diff(st["drive_lost"]) == 0) & st["drive_fresh"][:-1]).astype(bool)
     applied = np.clip(st["current_cmd"][:-1], -i_max, i_max)[nxt]
     match = np.isclose(st["current_meas"][1:][nxt], applied, rtol=1e-12, atol=1e-12).all(axis=1).mean()
-    print(f"{write}: peaks {peak.round(3)} deg; measured = last command (clamped) on {match:.4f} of the clean cycles; "
-          f"velocity ticks {e['velocity_ticks']}, servo ticks {e['servo_ticks']}")
+    print(
+        f"{write}: peaks {peak.round(3)} deg; measured = last command (clamped) on {match:.4f} of the clean cycles; "
+        f"velocity ticks {e['velocity_ticks']}, servo ticks {e['servo_ticks']}"
+    )
     if write == "position":
         assert match > 0.98 and e["velocity_ticks"] == 0
     else:
         assert e["velocity_ticks"] > 2500 and e["servo_ticks"] >= e["velocity_ticks"]
-        assert match < 0.5                                      # the RC7M side's own PID adds its current
+        assert match < 0.5  # the RC7M side's own PID adds its current
     assert (peak < 3.0).all() and np.abs(np.degrees(st["q"][-1]) - [10, 10, 100, 10, 10, 10]).max() < 1.0
     # and the plots draw them
     from densort.plots import plot_log
+
     paths = plot_log(log_path, tmp_path / "plots")
-    assert (tmp_path / "plots" / "currents.png") in paths and (tmp_path / "plots" / "currents.png").stat().st_size > 10_000
+    assert (tmp_path / "plots" / "currents.png") in paths and (
+        tmp_path / "plots" / "currents.png"
+    ).stat().st_size > 10_000

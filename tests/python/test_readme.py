@@ -1,5 +1,6 @@
 """Every code block of README.md runs, in order, in one shell, as a new user would type
 them (doc_blocks.py); the few it cannot run here are named, each with the reason."""
+
 from __future__ import annotations
 
 from doc_blocks import ROOT, Session, blocks
@@ -7,12 +8,9 @@ from engine_procs import need_netns
 
 # blocks not run here (first line -> why). A new block that is not run fails the test.
 NOT_RUN = {
-    "tools/demo     # set up (Debian packages, .venv, build) and run the main job":
-        "the README's two commands: tools/test is the suite this test is part of; tools/demo (45 s) is the main job",
-    ".venv/bin/densort experiment all                  # the dissertation's experiments in-process, lock-step -> out/experiments/":
-        "long runs: every experiment and benchmark (tests/python/test_control.py runs `densort experiment` itself)",
-    "CMakeLists.txt        one build: libdensort, densort-engine, densort._core, C++ tests, benchmarks":
-        "the layout (text)",
+    "tools/demo     # set up (Debian packages, .venv, build) and run the main job": "the README's two commands: tools/test is the suite this test is part of; tools/demo (45 s) is the main job",
+    ".venv/bin/densort experiment all                  # the dissertation's experiments in-process, lock-step -> out/experiments/": "long runs: every experiment and benchmark (tests/python/test_control.py runs `densort experiment` itself)",
+    "CMakeLists.txt        one build: libdensort, densort-engine, densort._core, C++ tests, benchmarks": "the layout (text)",
 }
 
 
@@ -41,8 +39,8 @@ def test_readme_runs(tmp_path):
     # what the blocks print is what they claim
     assert "G(q) [N m]:" in text
     assert "HOLDING peak |e| [deg]:" in text
-    assert "controller ctpid_vs" in text and "state" in text             # describe(): the switch took
-    assert "every control law of this build" not in text                  # (a comment, not output)
+    assert "controller ctpid_vs" in text and "state" in text  # describe(): the switch took
+    assert "every control law of this build" not in text  # (a comment, not output)
     assert "doctor: densort can run across processes here" in text
-    assert "ct " in text and "pd_gravity" in text                          # controller --help
+    assert "ct " in text and "pd_gravity" in text  # controller --help
     assert (tmp_path / "out" / "gains.yaml").exists()

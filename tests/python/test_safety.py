@@ -3,6 +3,7 @@ sockets: crafted LCM datagrams (fragments with wrapping offsets), densort 0.1's
 network_t with forged string lengths, a FIFO or a too slow network, a RESET in
 the shutdown window, stops after a burst, a fuzzer of mutated client messages
 and raw LCM datagrams; config, log and plot errors that say what is wrong."""
+
 import os
 import re
 import signal
@@ -64,7 +65,7 @@ def test_crafted_lcm_fragments_do_not_crash_the_engine_or_the_logger(procs, clie
         for off in (0xFFFFFF00, 0xFFFFF000, 0x80000000, 0xFFFFFFFF, size - 10, size, size + 1):
             u.sendto(_fragment(seq, size, off, 1, 3, b"B" * 1200), MCAST)
         u.sendto(_fragment(seq + 1000, 0xFFFFFFFF, 0, 0, 0xFFFF, b"C" * 64, "DENSORT_STOP"), MCAST)
-        u.sendto(_fragment(seq + 2000, 8, 0, 0, 1, b"D" * 1400, "DENSORT_SETPOINT"), MCAST)   # longer than its message
+        u.sendto(_fragment(seq + 2000, 8, 0, 0, 1, b"D" * 1400, "DENSORT_SETPOINT"), MCAST)  # longer than its message
     _alive_and_publishing(client)
     assert eng.poll() is None and log.poll() is None
     assert client.bad_messages == 0
@@ -78,7 +79,7 @@ def test_old_network_t_with_forged_string_lengths_is_refused_not_fatal(procs, cl
     eng = procs.engine()
     before = client.status()
     fp = struct.pack(">Q", 0x5C2DC84A79C89A65)
-    for n in (0, -1, -(2 ** 31), 2 ** 31 - 1, 7, 1 << 20):
+    for n in (0, -1, -(2**31), 2**31 - 1, 7, 1 << 20):
         client.publish_raw("DENSORT_NETWORK", fp + bytes(16) + struct.pack(">i", n) + b"/x\0")
     s = client.wait_for(lambda st: st.refusals >= before.refusals + 6, 3.0)
     assert s.last_refusal == 31
@@ -89,8 +90,10 @@ def test_old_network_t_with_forged_string_lengths_is_refused_not_fatal(procs, cl
 def _nn_config(tmp_path, extra=""):
     d = densort.data_path
     cfg = tmp_path / "nn.yaml"
-    cfg.write_text(f"scenario: {d('scenarios/thesis.yaml')}\ngains: {d('gains/thesis.yaml')}\ncontroller: ctpid\n"
-                   f"start_q_deg: [0, 0, 90, 0, 0, 0]\nfollowing_error_deg: 45\nnetwork: {d('nn/default.json')}\n{extra}")
+    cfg.write_text(
+        f"scenario: {d('scenarios/thesis.yaml')}\ngains: {d('gains/thesis.yaml')}\ncontroller: ctpid\n"
+        f"start_q_deg: [0, 0, 90, 0, 0, 0]\nfollowing_error_deg: 45\nnetwork: {d('nn/default.json')}\n{extra}"
+    )
     return cfg
 
 
@@ -105,8 +108,8 @@ def test_a_fifo_as_network_file_stalls_nothing_and_the_engine_still_stops(procs,
     os.mkfifo(fifo)
     with pytest.raises(Refused) as e:
         client.load_network(fifo, timeout=3.0)
-    assert e.value.code == 12                                   # not a regular file
-    s = _alive_and_publishing(client, 500)                      # status every cycle meanwhile
+    assert e.value.code == 12  # not a regular file
+    s = _alive_and_publishing(client, 500)  # status every cycle meanwhile
     r = client.estop()
     assert client.status_after(r).state == 5
     t0 = time.monotonic()
@@ -144,7 +147,7 @@ def test_reset_in_the_shutdown_window_cannot_clear_fault_25(procs, client):
             except Exception:
                 pass
             states.append(client.status().state)
-            pace_on_cycles(client, 2, 0.05)   # a RESET every 2 engine cycles, until it has stopped
+            pace_on_cycles(client, 2, 0.05)  # a RESET every 2 engine cycles, until it has stopped
         assert eng.wait(5) == 0
         last = client.status()
         assert last.state == 4 and last.fault_code == 25, (last.state, last.fault_code)
@@ -166,7 +169,7 @@ def test_a_stop_after_a_burst_is_never_lost(procs, client):
         for k in range(1500):
             client._send("command", hold)
             client._send("command", resume)
-        seq = client._command_raw("estop", 4, 0, False, None, channel="DENSORT_STOP")   # once
+        seq = client._command_raw("estop", 4, 0, False, None, channel="DENSORT_STOP")  # once
         try:  # lost = the engine never entered ESTOP (status, 1 kHz: robust to one lost datagram)
             client.wait_for(lambda st: st.state == 5, 3.0)
         except Exception:
@@ -189,12 +192,12 @@ def _mutate(rng, b):
         if op == 0 and b:
             b[rng.integers(len(b))] ^= 1 << rng.integers(8)
         elif op == 1:
-            del b[rng.integers(len(b) + 1):]
+            del b[rng.integers(len(b) + 1) :]
         elif op == 2:
             b.insert(rng.integers(len(b) + 1), int(rng.integers(256)))
         elif op == 3 and len(b) >= 4:
             at = rng.integers(len(b) - 3)
-            b[at:at + 4] = struct.pack(">I", int(rng.choice([0, 1, 0xFFFFFFFF, 0x80000000, 0x7FFFFFFF, len(b)])))
+            b[at : at + 4] = struct.pack(">I", int(rng.choice([0, 1, 0xFFFFFFFF, 0x80000000, 0x7FFFFFFF, len(b)])))
         elif b:
             b[rng.integers(len(b))] = int(rng.integers(256))
     return bytes(b)
@@ -209,10 +212,12 @@ def test_fuzzed_client_messages_and_raw_datagrams_never_move_crash_or_stall_the_
     client.status()
     rng = np.random.default_rng(11)
     seeds = []
-    sp = setpoint_t(); sp.q, sp.duration = list(np.radians([30, 30, 120, 30, 30, 30])), 1.0
+    sp = setpoint_t()
+    sp.q, sp.duration = list(np.radians([30, 30, 120, 30, 30, 30])), 1.0
     seeds.append(("DENSORT_SETPOINT", client.sign("DENSORT_SETPOINT", sp)))
     for c in (1, 2, 3, 4, 5, 6, 7, 8):
-        cm = command_t(); cm.command, cm.controller = c, 3
+        cm = command_t()
+        cm.command, cm.controller = c, 3
         seeds.append(("DENSORT_COMMAND", client.sign("DENSORT_COMMAND", cm)))
     channels = ["DENSORT_SETPOINT", "DENSORT_GAINS", "DENSORT_COMMAND", "DENSORT_STOP", "DENSORT_NETWORK"]
     u = _udp()
@@ -233,13 +238,20 @@ def test_fuzzed_client_messages_and_raw_datagrams_never_move_crash_or_stall_the_
                 else:
                     size = int(rng.choice([len(m), 0, 0xFFFFFFFF, 1 << 31, len(m) + 1]))
                     off = int(rng.choice([0, 0xFFFFFF00, 0x80000000, len(m), size]))
-                    d = _fragment(int(rng.integers(1 << 32)), size & 0xFFFFFFFF, off & 0xFFFFFFFF,
-                                  int(rng.integers(3)), int(rng.integers(4)), m, ch)
+                    d = _fragment(
+                        int(rng.integers(1 << 32)),
+                        size & 0xFFFFFFFF,
+                        off & 0xFFFFFFFF,
+                        int(rng.integers(3)),
+                        int(rng.integers(4)),
+                        m,
+                        ch,
+                    )
                 u.sendto(d[:65000], MCAST)
             sent += 1
-        pace_on_cycles(client, 2)   # a batch every 2 engine cycles; the engine must keep publishing
+        pace_on_cycles(client, 2)  # a batch every 2 engine cycles; the engine must keep publishing
     s = _alive_and_publishing(client)
-    assert s.accepted == before.accepted                         # nothing altered was accepted
+    assert s.accepted == before.accepted  # nothing altered was accepted
     assert not s.moving and np.array_equal(s.target, before.target)
     assert s.state == before.state
     assert procs.stop(eng) == 0
@@ -249,19 +261,24 @@ def test_fuzzed_client_messages_and_raw_datagrams_never_move_crash_or_stall_the_
 
 
 # ---------------------------------------------------------------- config, logs, plots
-@pytest.mark.parametrize("text,match", [
-    ("contoller: ctpid\n", "unknown field (did you mean 'controller'?)"),
-    ("controller: ctpid\ncontroller: ctpid_vs\n", "field 'controller': written twice"),
-    ("position_margin_deg: 1e9\n", "position_margin_deg"),
-    ("following_error_deg: 0\n", "following_error_deg"),
-    ("setpoint_limits: sometimes\n", "setpoint_limits"),
-    ("drive: {type: sim, prot: 5}\n", "drive.prot': unknown field (did you mean 'drive.port'?)"),
-    ("schedule:\n  - {t: 1, q_deg: [0, 0, 170, 0, 0, 0], duration: 1}\n", "schedule[0].q_deg[2]"),
-    ("schedule:\n  - {t: 1, q_deg: [0, 0, 90, 0, 0, 0], duration: 0}\n", "schedule[0].duration"),
-    ("schedule:\n  - {t: 2, q_deg: [0, 0, 90, 0, 0, 0], duration: 1}\n  - {t: 1, q_deg: [0, 0, 90, 0, 0, 0], duration: 1}\n",
-     "time order"),
-    ("schedule:\n  - {t: 1, q: [0, 0, 90, 0, 0, 0], duration: 1}\n", "schedule[0].q'"),
-])
+@pytest.mark.parametrize(
+    "text,match",
+    [
+        ("contoller: ctpid\n", "unknown field (did you mean 'controller'?)"),
+        ("controller: ctpid\ncontroller: ctpid_vs\n", "field 'controller': written twice"),
+        ("position_margin_deg: 1e9\n", "position_margin_deg"),
+        ("following_error_deg: 0\n", "following_error_deg"),
+        ("setpoint_limits: sometimes\n", "setpoint_limits"),
+        ("drive: {type: sim, prot: 5}\n", "drive.prot': unknown field (did you mean 'drive.port'?)"),
+        ("schedule:\n  - {t: 1, q_deg: [0, 0, 170, 0, 0, 0], duration: 1}\n", "schedule[0].q_deg[2]"),
+        ("schedule:\n  - {t: 1, q_deg: [0, 0, 90, 0, 0, 0], duration: 0}\n", "schedule[0].duration"),
+        (
+            "schedule:\n  - {t: 2, q_deg: [0, 0, 90, 0, 0, 0], duration: 1}\n  - {t: 1, q_deg: [0, 0, 90, 0, 0, 0], duration: 1}\n",
+            "time order",
+        ),
+        ("schedule:\n  - {t: 1, q: [0, 0, 90, 0, 0, 0], duration: 1}\n", "schedule[0].q'"),
+    ],
+)
 def test_config_errors_are_refused_by_name(tmp_path, text, match):
     cfg = tmp_path / "bad.yaml"
     cfg.write_text(f"scenario: {densort.data_path('scenarios/thesis.yaml')}\n{text}")
@@ -292,7 +309,7 @@ def test_logs_say_what_was_read_and_where_the_file_broke(tmp_path):
     ev.close()
     data = good.read_bytes()
     cut = tmp_path / "cut.lcmlog"
-    cut.write_bytes(data[:len(data) - 37])                       # truncated mid-message
+    cut.write_bytes(data[: len(data) - 37])  # truncated mid-message
     log = read_log(cut)
     assert len(log["DENSORT_STATUS"]["cycle"]) == 49
     assert log.errors and "after 49 complete events" in log.errors[0] and "breaks at byte" in log.errors[0]
@@ -318,6 +335,7 @@ def test_logs_say_what_was_read_and_where_the_file_broke(tmp_path):
     with pytest.raises(ValueError, match="no DENSORT_STATUS messages"):
         plot_log(bad, tmp_path / "p")
     from densort.plots import plot_status
+
     with pytest.raises(ValueError, match="njoints = 7"):
         plot_status({"utime": np.zeros(3), "njoints": np.array([7, 7, 7])}, tmp_path / "p")
 
@@ -339,7 +357,7 @@ def test_short_datagrams_with_an_unterminated_channel_crash_nothing(procs, clien
             u.sendto(struct.pack(">II", 0x4C433032, seq) + name.encode() + b"\xff" * (seq % 7), MCAST)
     s = _alive_and_publishing(client)
     assert client.bad_messages > 0 and eng.poll() is None and log.poll() is None
-    with Client(URL) as c2:                                    # a fresh client too
+    with Client(URL) as c2:  # a fresh client too
         assert c2.status().instance == s.instance
 
 
@@ -351,6 +369,7 @@ def test_loading_a_network_does_not_stall_status(procs, client, tmp_path):
     from densort.lcmtypes import status_t
     from densort.udpm import Receiver
     import threading
+
     procs.engine(_nn_config(tmp_path))
     client.acquire()
     rx = Receiver(URL, {"DENSORT_STATUS"})
@@ -360,10 +379,11 @@ def test_loading_a_network_does_not_stall_status(procs, client, tmp_path):
         while not stop.is_set():
             for _, d in rx.receive(0.05):
                 arrivals.append((time.monotonic(), status_t.decode(d).cycle))
+
     th = threading.Thread(target=watch, daemon=True)
     th.start()
     client.wait_for(lambda st: len(arrivals) > 100, 2.0)
-    big = densort.data_path("nn/default.json")   # the 338 KB file of the measurement
+    big = densort.data_path("nn/default.json")  # the 338 KB file of the measurement
     for _ in range(5):
         r = client.load_network(big)
         client.wait_for(lambda st: st.last_network_seq == r.seq, 2.0)
@@ -371,7 +391,9 @@ def test_loading_a_network_does_not_stall_status(procs, client, tmp_path):
     th.join(2)
     t = np.array([a[0] for a in arrivals])
     c = np.array([a[1] for a in arrivals])
-    print(f"status arrivals over 5 loads of {big.stat().st_size // 1024} KB: {len(c)}, largest gap {np.diff(t).max() * 1e3:.1f} ms, "
-          f"cycle steps {np.unique(np.diff(c))[:5]}")
+    print(
+        f"status arrivals over 5 loads of {big.stat().st_size // 1024} KB: {len(c)}, largest gap {np.diff(t).max() * 1e3:.1f} ms, "
+        f"cycle steps {np.unique(np.diff(c))[:5]}"
+    )
     assert (np.diff(c) == 1).mean() > 0.99
-    assert np.diff(t).max() < 0.04      # 87 ms before; this receiver's own jitter on the shared VM is ~10 ms
+    assert np.diff(t).max() < 0.04  # 87 ms before; this receiver's own jitter on the shared VM is ~10 ms

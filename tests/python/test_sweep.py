@@ -3,6 +3,7 @@ Ray with a killed worker, bit-for-bit replay, maps, robust tuning.
 
 Every sweep here is tiny (short moves, few scenarios) and Ray is limited to
 1-2 CPUs; the large sweep is a documented command (docs/sweeps.md)."""
+
 from __future__ import annotations
 
 import json
@@ -55,7 +56,9 @@ ONE = """  - {name: vs_certified, controller: ctpid_vs, gains: gains/certified.y
 
 def tiny_spec(tmp_path, n=2, controllers=TWO, move=0.3, hold=0.3, warmup=0.2, name="tiny.yaml", uncertainty=WIDE):
     p = tmp_path / name
-    p.write_text(TINY.format(n=n, controllers=controllers, move=move, hold=hold, warmup=warmup, uncertainty=uncertainty))
+    p.write_text(
+        TINY.format(n=n, controllers=controllers, move=move, hold=hold, warmup=warmup, uncertainty=uncertainty)
+    )
     return p
 
 
@@ -86,10 +89,10 @@ def test_spec_errors_name_the_field(tmp_path):
 def test_scenarios_are_drawn_per_index_within_their_ranges(tmp_path):
     spec = sw.load_spec(tiny_spec(tmp_path, n=300))
     a = [sw.sample(spec, k) for k in range(300)]
-    assert [sw.sample(spec, k) for k in (299, 5, 0)] == [a[299], a[5], a[0]]   # any order, the same draws
+    assert [sw.sample(spec, k) for k in (299, 5, 0)] == [a[299], a[5], a[0]]  # any order, the same draws
     ms = np.array([p["mass_scale"] for p in a])
     fr = np.array([p["friction_scale"] for p in a])
-    assert ms.min() >= 0.7 and ms.max() <= 1.3 and ms.std() > 0.1          # uniform(0.7, 1.3): sd 0.173
+    assert ms.min() >= 0.7 and ms.max() <= 1.3 and ms.std() > 0.1  # uniform(0.7, 1.3): sd 0.173
     assert fr.min() >= 0.5 and fr.max() <= 2.0
     # log-uniform: log(scale) is uniform on [log 0.5, log 2], mean 0
     assert abs(np.log(fr).mean()) < 0.05
@@ -108,16 +111,26 @@ def test_scenarios_are_drawn_per_index_within_their_ranges(tmp_path):
     assert sc.payload.mass == pytest.approx(a[7]["payload_mass"])
     for j in range(6):
         assert sc.plant.links[j].mass == pytest.approx(base.plant.links[j].mass * a[7]["mass_scale"][j], rel=1e-12)
-        assert sc.model.links[j].mass == pytest.approx(base.model.links[j].mass, rel=1e-12)   # the model is kept
+        assert sc.model.links[j].mass == pytest.approx(base.model.links[j].mass, rel=1e-12)  # the model is kept
 
 
 def test_one_run_is_the_engine_with_its_supervisor(tmp_path):
     spec = sw.load_spec(tiny_spec(tmp_path, controllers=TWO, uncertainty=MILD, warmup=1.0))
     rows = [sw.run_one(spec, 0, c, keep_log=True) for c in spec.controllers]
     for r in rows:
-        for k in ["run_id", "max_peak_deg", "fault_code", "end_state", "within_bounds", "payload_mass", "delay_cycles"] + \
-                 [f"{m}_{j}" for m in ("peak_deg", "rms_deg", "peak_tau_Nm", "chatter_Nm", "mass_scale",
-                                       "friction_scale") for j in range(1, 7)]:
+        for k in [
+            "run_id",
+            "max_peak_deg",
+            "fault_code",
+            "end_state",
+            "within_bounds",
+            "payload_mass",
+            "delay_cycles",
+        ] + [
+            f"{m}_{j}"
+            for m in ("peak_deg", "rms_deg", "peak_tau_Nm", "chatter_Nm", "mass_scale", "friction_scale")
+            for j in range(1, 7)
+        ]:
             assert k in r, k
         log = r["_log"]
         e = np.degrees(np.abs(log["q"] - log["q_ref"])).max(axis=0)
@@ -132,10 +145,17 @@ def test_one_run_is_the_engine_with_its_supervisor(tmp_path):
     tight.bounds["peak_error_deg"] = [rows[1]["max_peak_deg"] / 2] * 6
     assert sw.run_one(tight, 0, tight.controllers[0])["within_bounds"] is False
     # a fault is recorded, not raised: a following-error limit below what the run reaches
-    cfg = (densort.data_path("engine/thesis.yaml")).read_text().replace("following_error_deg: 45", "following_error_deg: 0.01")
+    cfg = (
+        (densort.data_path("engine/thesis.yaml"))
+        .read_text()
+        .replace("following_error_deg: 45", "following_error_deg: 0.01")
+    )
     cf = tmp_path / "engine_tight.yaml"
-    cf.write_text(cfg.replace("scenario: scenarios/thesis.yaml", f"scenario: {densort.data_path('scenarios/thesis.yaml')}")
-                  .replace("gains: gains/certified.yaml", f"gains: {densort.data_path('gains/certified.yaml')}"))
+    cf.write_text(
+        cfg.replace(
+            "scenario: scenarios/thesis.yaml", f"scenario: {densort.data_path('scenarios/thesis.yaml')}"
+        ).replace("gains: gains/certified.yaml", f"gains: {densort.data_path('gains/certified.yaml')}")
+    )
     tight.engine = str(cf)
     r = sw.run_one(tight, 0, spec.controllers[0])
     assert r["fault_code"] == 27 and r["end_state"] == "FAULT" and not r["within_bounds"]
@@ -157,7 +177,7 @@ def test_sweep_on_ray_then_replay_bit_for_bit_and_maps(tmp_path, capsys):
     for c in ("ctpid", "vs_certified"):
         ok = [w for w, cc in zip(t["within_bounds"], t["controller"]) if cc == c]
         assert f"| {c} | 3 | {sum(ok)} ({100 * sum(ok) / 3:.1f} %)" in md
-    assert "tiny.0000" in md   # worst cases name run ids
+    assert "tiny.0000" in md  # worst cases name run ids
     capsys.readouterr()
     rid = "tiny.00002.vs_certified"
     assert main(["sweep", "replay", rid, "--dir", str(out)]) == 0
@@ -181,7 +201,7 @@ def _descendants(pid: int):
         if d.name.isdigit():
             try:
                 stat = (d / "stat").read_text()
-                parent[int(d.name)] = int(stat[stat.rindex(")") + 2:].split()[1])
+                parent[int(d.name)] = int(stat[stat.rindex(")") + 2 :].split()[1])
             except (OSError, ValueError, IndexError):
                 pass
     out, todo = [], [pid]
@@ -256,10 +276,13 @@ def test_tuning_candidates_keep_their_certificate():
     assert (np.asarray(g["vs"]["alpha"]) >= np.asarray(g["certificate"]["alpha_certified"])).all()
     # alpha below the certified one is refused, not written
     with pytest.raises(lmi.CertificateError, match="below the certified"):
-        st.candidate(80.0, 80.0, 4.0, 0.5, 1.0, 0.1)   # this PID needs alpha >= 1.91 (gains/certified.yaml)
+        st.candidate(80.0, 80.0, 4.0, 0.5, 1.0, 0.1)  # this PID needs alpha >= 1.91 (gains/certified.yaml)
     # selection: >= 99 % within the bounds, then the least chatter; else the best fraction
-    s = {"a": {"fraction": 1.0, "chatter_median": 0.02}, "b": {"fraction": 0.995, "chatter_median": 0.01},
-         "c": {"fraction": 0.9, "chatter_median": 0.001}}
+    s = {
+        "a": {"fraction": 1.0, "chatter_median": 0.02},
+        "b": {"fraction": 0.995, "chatter_median": 0.01},
+        "c": {"fraction": 0.9, "chatter_median": 0.001},
+    }
     assert st.select(s) == ("b", True)
     assert st.select({"c": s["c"], "d": {"fraction": 0.95, "chatter_median": 0.5}}) == ("d", False)
 
@@ -294,10 +317,12 @@ def test_sweep_joins_an_existing_cluster_by_address(tmp_path):
     try:
         spec = sw.load_spec(tiny_spec(tmp_path, n=2, controllers=ONE, move=0.05, hold=0.02, warmup=0.02))
         res = sw.run_sweep(spec, tmp_path / "out", address=cluster.address, progress=False)
-        assert not ray.is_initialized()      # the sweep left the cluster, it did not own it
+        assert not ray.is_initialized()  # the sweep left the cluster, it did not own it
         assert res["rows"] == 2 and res["cpus"] == 1
-        assert sorted(sw.read_table(res["table"]).column("run_id").to_pylist()) == \
-            ["tiny.00000.vs_certified", "tiny.00001.vs_certified"]
+        assert sorted(sw.read_table(res["table"]).column("run_id").to_pylist()) == [
+            "tiny.00000.vs_certified",
+            "tiny.00001.vs_certified",
+        ]
     finally:
         if ray.is_initialized():
             ray.shutdown()
@@ -308,7 +333,7 @@ def test_per_joint_search_space_is_parsed_and_checked(tmp_path):
     from densort import lmi
     from densort import sweep_tune as st
 
-    sp = st.load_space("thesis_tune")            # the shipped space (data/sweeps/thesis_tune.yaml)
+    sp = st.load_space("thesis_tune")  # the shipped space (data/sweeps/thesis_tune.yaml)
     knobs = [r["knob"] for r in sp["rounds"]]
     assert "beta_scale" in knobs and "pid" in knobs and sp["screen"] < sp["confirm"]
     pid = next(r for r in sp["rounds"] if r["knob"] == "pid")["options"]
@@ -326,7 +351,7 @@ def test_per_joint_search_space_is_parsed_and_checked(tmp_path):
     bad.write_text("rounds:\n  - {knob: gamma, options: [1]}\n")
     with pytest.raises(ValueError, match="knob"):
         st.load_space(bad)
-    bad.write_text("rounds:\n  - {knob: pid, options: [[10, 1, 50]]}\n")   # kp kv < ki: Routh (3.21) fails
+    bad.write_text("rounds:\n  - {knob: pid, options: [[10, 1, 50]]}\n")  # kp kv < ki: Routh (3.21) fails
     with pytest.raises(lmi.GainsError):
         st.load_space(bad)
     bad.write_text("start: {beta_scale: [1, 2]}\nrounds:\n  - {knob: beta_scale, options: [2]}\n")
@@ -339,9 +364,12 @@ def test_per_joint_choice_takes_each_joints_own_best():
 
     def sc(fr, ch):
         return {"joint_fraction": fr, "joint_chatter": ch, "fraction": min(fr), "chatter_median": max(ch)}
-    scores = {2.0: sc([1, 1, 1, 1, 0.9, 0.5], [0.1] * 6),
-              6.0: sc([1, 1, 1, 1, 0.6, 0.98], [0.1] * 6),
-              8.0: sc([1, 1, 1, 1, 0.9, 0.98], [0.1, 0.1, 0.1, 0.1, 0.05, 3.0])}
+
+    scores = {
+        2.0: sc([1, 1, 1, 1, 0.9, 0.5], [0.1] * 6),
+        6.0: sc([1, 1, 1, 1, 0.6, 0.98], [0.1] * 6),
+        8.0: sc([1, 1, 1, 1, 0.9, 0.98], [0.1, 0.1, 0.1, 0.1, 0.05, 3.0]),
+    }
     # joint 5: 2.0 and 8.0 tie on the fraction, 8.0 chatters less there; joint 6: 6.0 and 8.0 tie, 6.0 chatters less
     assert st.choose_per_joint(scores, [4, 5]) == {4: 8.0, 5: 6.0}
 
@@ -356,10 +384,18 @@ def test_the_search_never_runs_an_uncertified_candidate(tmp_path):
 
     assert not st.certified(st.build({**st.START, "beta_scale": [2, 2, 2, 2, 2, 0.5]}))
     p = tiny_spec(tmp_path, n=2, controllers=ONE, move=0.1, hold=0.1, warmup=0.05, uncertainty=MILD)
-    p.write_text(p.read_text().replace("peak_error_deg: 2.5", "peak_error_deg: 1.0e-6"))  # every joint fails: every option is tried
+    p.write_text(
+        p.read_text().replace("peak_error_deg: 2.5", "peak_error_deg: 1.0e-6")
+    )  # every joint fails: every option is tried
     spec = sw.load_spec(p)
-    space = {"start": dict(st.START), "rounds": [{"knob": "beta_scale", "options": [0.5, 3.0]}],
-             "screen": 2, "confirm": 2, "keep": 2, "path": "inline"}
+    space = {
+        "start": dict(st.START),
+        "rounds": [{"knob": "beta_scale", "options": [0.5, 3.0]}],
+        "screen": 2,
+        "confirm": 2,
+        "keep": 2,
+        "path": "inline",
+    }
     ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
     try:
         r = st.search(spec, space, tmp_path / "s", progress=False, log=lambda m: None)

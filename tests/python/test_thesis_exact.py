@@ -4,6 +4,7 @@ dissertation's data and nets, `densort experiment thesis-exact` and its
 shipped figures and claims (docs/experiments.md, "As the dissertation ran
 them"). The long runs are the command's; here: that its outputs exist, that they
 come from this configuration and these networks, and short rows regenerated."""
+
 import hashlib
 import json
 import subprocess
@@ -33,13 +34,15 @@ def test_app_a_in_native_angles_is_app_a_with_joints_2_3_5_reversed(rng, tmp_pat
     """vp6242_thesis_dh_native.yaml (direction -1 on joints 2, 3, 5) is App. A's table
     under q_toolbox = s q_native: the same flange pose, and torques that map by s."""
     tb = _core.Dynamics(densort.load_robot(densort.data_path("vp6242_thesis_dh.yaml")))
-    nat = _core.Dynamics(densort.load_robot(densort.data_path("vp6242_thesis_dh_native.yaml"),
-                                            densort.data_path("vp6242_drive.yaml")))
+    nat = _core.Dynamics(
+        densort.load_robot(densort.data_path("vp6242_thesis_dh_native.yaml"), densort.data_path("vp6242_drive.yaml"))
+    )
     for _ in range(50):
         q, qd, qdd = rng.uniform(-2, 2, (3, 6))
         np.testing.assert_allclose(nat.forward_kinematics(q), tb.forward_kinematics(S * q), atol=1e-12)
-        np.testing.assert_allclose(nat.inverse_dynamics(q, qd, qdd), S * tb.inverse_dynamics(S * q, S * qd, S * qdd),
-                                   rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            nat.inverse_dynamics(q, qd, qdd), S * tb.inverse_dynamics(S * q, S * qd, S * qdd), rtol=1e-12, atol=1e-12
+        )
         np.testing.assert_allclose(nat.mass_matrix(q), np.outer(S, S) * tb.mass_matrix(S * q), rtol=1e-12, atol=1e-12)
     # near the URDF's arm (App. A's a3, d4 differ by 13 mm; its base frame sits 0.155 m lower)
     urdf = densort.vp6242()
@@ -48,7 +51,11 @@ def test_app_a_in_native_angles_is_app_a_with_joints_2_3_5_reversed(rng, tmp_pat
         p_a = nat.forward_kinematics(q)[:3, 3] + [0, 0, 0.155]
         assert np.linalg.norm(p_u - p_a) < 0.03, (p_u, p_a)
     bad = tmp_path / "bad.yaml"
-    bad.write_text(densort.data_path("vp6242_thesis_dh_native.yaml").read_text().replace("direction: -1, offset", "direction: 0.5, offset", 1))
+    bad.write_text(
+        densort.data_path("vp6242_thesis_dh_native.yaml")
+        .read_text()
+        .replace("direction: -1, offset", "direction: 0.5, offset", 1)
+    )
     with pytest.raises(ValueError, match=r"links\[1\]\.direction.*must be 1 or -1"):
         densort.load_robot(str(bad), densort.data_path("vp6242_drive.yaml"))
 
@@ -57,14 +64,17 @@ def test_app_a_in_native_angles_is_app_a_with_joints_2_3_5_reversed(rng, tmp_pat
 def _config(tmp_path, extra=""):
     d = densort.data_path
     cfg = tmp_path / "engine.yaml"
-    cfg.write_text(textwrap.dedent(f"""
-        scenario: {d('scenarios/exact.yaml')}
-        gains: {d('gains/thesis.yaml')}
+    cfg.write_text(
+        textwrap.dedent(f"""
+        scenario: {d("scenarios/exact.yaml")}
+        gains: {d("gains/thesis.yaml")}
         controller: ctpid
         start_q_deg: [0, 0, 90, 0, 0, 0]
         schedule:
           - {{t: 0.1, q_deg: [45, 45, 135, 45, 45, 45], duration: 2.0}}
-    """) + extra)
+    """)
+        + extra
+    )
     return cfg
 
 
@@ -87,7 +97,7 @@ def test_half_step_prediction_is_an_engine_config_field(tmp_path):
     q0 = np.radians([0, 0, 90, 0, 0, 0])
     sim.reset(q0, q0)
     ref = sim.run([(0.1, np.radians([45, 45, 135, 45, 45, 45]), 2.0)], 2.2)
-    k = len(ref["t"])                        # the engine logs cycle 0 too: one sample more
+    k = len(ref["t"])  # the engine logs cycle 0 too: one sample more
     assert k == 2200 and np.array_equal(off["cycle"][:k], np.arange(k))
     np.testing.assert_array_equal(off["tau_cmd"][:k], ref["tau_cmd"])
     # the exact scenario's 2 s move: 0.00038 deg with the prediction, 0.0107 deg without (docs/experiments.md)
@@ -120,6 +130,7 @@ def test_the_engine_process_runs_the_textbook_law_when_its_config_says_so(procs,
 
 def test_experiment_cli_sets_the_half_step_prediction(tmp_path):
     from densort.cli import main
+
     assert main(["experiment", "ctpid_2s", "--half-step", "off", "--no-figures", "--out", str(tmp_path)]) == 0
     md = (tmp_path / "thesis" / "metrics.md").read_text()
     assert "half-step prediction off" in md
@@ -133,6 +144,7 @@ def test_experiment_cli_offers_the_printed_beta_beside_the_sized_one(tmp_path):
     torque error (beta_1 raised, docs/experiments.md): both selectable; the printed one
     also keeps the 2 s peak bound (2.5°; measured 1.92° at worst)."""
     from densort.cli import main
+
     assert main(["experiment", "ctpid_vs_thesis_2s", "--beta", "printed", "--no-figures", "--out", str(tmp_path)]) == 0
     assert "the printed beta" in (tmp_path / "thesis" / "metrics.md").read_text()
     printed = ex.read_metrics_csv(tmp_path / "thesis" / "metrics.csv")["ctpid_vs_thesis_2s"]
@@ -164,7 +176,7 @@ def test_a_resent_identical_target_changes_nothing_in_the_loop():
         np.testing.assert_array_equal(once[k], again[k], err_msg=k)
     moved = run([(0.2, q1, 2.0), (1.2, q1 + 0.01, 2.0)])
     assert np.abs(moved["q_ref"] - once["q_ref"]).max() > 1e-3
-    assert np.all(np.abs(once["q_ref"][-1] - q1) < 1e-12)     # the move ended at 2.2 s, not 1 s after the resend
+    assert np.all(np.abs(once["q_ref"][-1] - q1) < 1e-12)  # the move ended at 2.2 s, not 1 s after the resend
 
 
 def test_a_resent_identical_target_changes_nothing_in_the_engine():
@@ -185,15 +197,15 @@ def test_a_resent_identical_target_changes_nothing_in_the_engine():
             return eng.log()
 
     once, again, moved = run(None), run(q1), run([40, 45, 135, 45, 45, 45])
-    n = min(len(once["cycle"]), len(again["cycle"]))        # the request's reply runs a cycle or two more
+    n = min(len(once["cycle"]), len(again["cycle"]))  # the request's reply runs a cycle or two more
     assert n > 3500 and np.array_equal(once["cycle"][:n], again["cycle"][:n])
     for k in ("q_ref", "qd_ref", "q", "tau_cmd", "moving"):
         np.testing.assert_array_equal(once[k][:n], again[k][:n], err_msg=k)
     t = again["cycle"] * 1e-3
     end = t[np.flatnonzero(again["moving"])[-1]]
-    assert 2.0 < end < 2.2, end                                  # the move began at 0.1 s: its end, not 3.1 s
+    assert 2.0 < end < 2.2, end  # the move began at 0.1 s: its end, not 3.1 s
     assert np.abs(np.degrees(again["q_ref"][-1]) - q1).max() < 1e-9
-    assert t[np.flatnonzero(moved["moving"])[-1]] > 3.0          # a changed target is a new move
+    assert t[np.flatnonzero(moved["moving"])[-1]] > 3.0  # a changed target is a new move
     assert np.abs(np.diff(moved["qd_ref"], axis=0)).max() < 0.01  # rad/s per cycle: no velocity step at the restart
 
 
@@ -213,7 +225,7 @@ def test_sweep_is_the_dissertations(sweep):
     q = np.degrees(sweep["q"])
     want_from = np.clip(S * nn.SWEEP_FROM_DEG, np.degrees(nn._limits(2.0)[0]), np.degrees(nn._limits(2.0)[1]))
     np.testing.assert_allclose(q[0], want_from, atol=1.0)
-    assert np.ptp(q[:, 4]) < 2.0                     # joint 5 stays (at 100° toolbox, -100° native)
+    assert np.ptp(q[:, 4]) < 2.0  # joint 5 stays (at 100° toolbox, -100° native)
     assert np.ptp(q[:, 0]) > 290 and np.ptp(q[:, 2]) > 95
 
 
@@ -259,8 +271,12 @@ def test_levenberg_marquardt_and_gradient_descent_train_the_dissertations_nets(s
     for w in (lm, gd):
         nn.export(w, tmp_path / "w.json")
         X = np.concatenate([small["q"], small["qd"], small["qdd"]], axis=1)[:200]
-        np.testing.assert_allclose(_core.NeuralInverseModel(str(tmp_path / "w.json")).tau_batch(X),
-                                   nn.torch_reference(w, X[:, :6], X[:, 6:12], X[:, 12:]), rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(
+            _core.NeuralInverseModel(str(tmp_path / "w.json")).tau_batch(X),
+            nn.torch_reference(w, X[:, :6], X[:, 6:12], X[:, 12:]),
+            rtol=1e-9,
+            atol=1e-9,
+        )
     for net_lm, net_gd in zip(lm["networks"], gd["networks"]):
         h = np.array(net_lm["training"]["R_history"])
         assert h[-1, 1] > h[0, 1] + 0.1

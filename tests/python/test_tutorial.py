@@ -10,6 +10,7 @@ and client, two processes, talk over that route as they would on a host set up s
 in a fresh network namespace of their own, where they change nothing else.
 
 DENSORT_TUTORIAL_FIGURES=1 copies the run's figures into docs/tutorial/ (to refresh them)."""
+
 from __future__ import annotations
 
 import os
@@ -36,7 +37,7 @@ def test_every_block_is_runnable_and_every_step_has_a_figure():
     assert not [b for b in bs if "notest" in b.info]
     steps = [st for st in re.split(r"^## ", md, flags=re.M)[1:] if re.match(r"\d+\. ", st)]
     assert [int(st.split(".")[0]) for st in steps] == list(range(1, 9)), [st.splitlines()[0] for st in steps]
-    for step in steps:   # every step, install (1) and set-up (8) too, shows what it made
+    for step in steps:  # every step, install (1) and set-up (8) too, shows what it made
         assert _figures(step), f"step '{step.splitlines()[0]}' has no figure"
     for f in _figures(md):
         assert (ROOT / "docs" / f).stat().st_size > 10_000, f
@@ -58,7 +59,7 @@ def test_tutorial_runs(tmp_path):
     text = "\n".join(out.values())
     # what the page says happens, happens
     assert "doctor: densort can run across processes here" in text
-    assert "state HOLDING  controller ctpid" in text                           # describe() before the move
+    assert "state HOLDING  controller ctpid" in text  # describe() before the move
     assert re.search(r"ctpid_vs: \|e\| \[deg\]", text) and re.search(r"nn_vs: \|e\| \[deg\]", text)
     assert "wrote out/tutorial/vs_gains.yaml" in text and "VERIFIED" in text
     # 5: nn train --init's table (the fine-tuned net), then nn eval's of the shipped net, on the same samples:
@@ -70,13 +71,13 @@ def test_tutorial_runs(tmp_path):
     # 6: the engine process played the excitation, lcm-logger recorded it, and the fit read that log
     assert "the in-process run" not in text and "wrote out/tutorial/exc_engine_sim.yaml" in text
     assert "reading out/tutorial/ident.lcmlog" in text and "2 periods averaged" in text
-    assert "base parameters: 52" in text                                        # ident fit
+    assert "base parameters: 52" in text  # ident fit
     # the emulated RC8 over b-CAP: holding on the position law, the drive without an error
     assert "state HOLDING  controller position" in text
     assert re.search(r"^  drive bcap: .*error 0x00000000$", text, re.M), text[-3000:]
     # the controller's watchdog (100 ms) never released the engine, nor at the start
     assert re.search(r"^watchdog trips 0  first target [\d.]+ ms after slave mode$", text, re.M), text[-3000:]
-    assert "route      239.255.76.67 routes through lo" in text                # the admin block, then doctor
+    assert "route      239.255.76.67 routes through lo" in text  # the admin block, then doctor
     # 1: the C++ model and the URDF reader put the flange at the same place
     assert re.search(r"flange, URDF chain vs C\+\+ kinematics \[um\]: \[[0-9.]+, [0-9.]+\]", text)
     # 2: the client received (nearly) every cycle of the two 2 s moves
@@ -96,7 +97,12 @@ def test_tutorial_runs(tmp_path):
 def _run_admin(code: str) -> str:
     """An administrator's block, as root, in a fresh network namespace with lo up."""
     env = dict(os.environ, PATH=f"{Path(sys.executable).parent}:{os.environ['PATH']}")
-    r = subprocess.run(["unshare", "-n", "bash", "-c", "ip link set lo up; set -eo pipefail; " + code],
-                       capture_output=True, text=True, timeout=120, env=env)
+    r = subprocess.run(
+        ["unshare", "-n", "bash", "-c", "ip link set lo up; set -eo pipefail; " + code],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
     assert r.returncode == 0, (code, r.stdout, r.stderr)
     return r.stdout

@@ -44,7 +44,8 @@ class Arm {
   ///   qdd = qdd_t + w^2 (q_t - q) + 2 w (qd_t - qd),  w = 2 pi 20 rad/s
   ///   (hold: qdd = w^2 (q_t - q) - 2 w qd),
   ///   tau = M(q) qdd + C(q, qd) qd + g(q) + friction,  i = tau / (G Kt).
-  void servo_current(const VectorJ& q_t, const VectorJ& qd_t, const VectorJ& qdd_t, bool hold, VectorJ& current) noexcept;
+  void servo_current(const VectorJ& q_t, const VectorJ& qd_t, const VectorJ& qdd_t, bool hold,
+                     VectorJ& current) noexcept;
 
   /// Joint angles [deg], 8 values (unused joints 0).
   void angles_deg(double* out) const noexcept;

@@ -39,15 +39,19 @@ void BcapServer::handle(const bcap::Packet& p) noexcept {
       if (p.argc < 2 || !bcap::string_equals(p.args[1], want)) return reply(p, bcap::kEInvalidArg);
       return reply(p, bcap::kSOk, Answer::kI4, 1);
     }
-    case bcap::kControllerDisconnect: case bcap::kRobotRelease:
-      return reply(p, arg_int(0, h) ? bcap::kSOk : bcap::kEInvalidArg);
-    case bcap::kTaskStart: case bcap::kTaskStop: case bcap::kTaskRelease:
+    case bcap::kControllerDisconnect:
+    case bcap::kRobotRelease: return reply(p, arg_int(0, h) ? bcap::kSOk : bcap::kEInvalidArg);
+    case bcap::kTaskStart:
+    case bcap::kTaskStop:
+    case bcap::kTaskRelease:
       if (!(arg_int(0, h) && h == 2)) return reply(p, bcap::kEHandle);
       cl.task_running = static_cast<std::int32_t>(p.id) == bcap::kTaskStart;
       return reply(p, bcap::kSOk);
     case bcap::kVariableRelease: return reply(p, arg_int(0, h) && (h == 4 || h == 5) ? bcap::kSOk : bcap::kEHandle);
-    case bcap::kControllerGetTask: return reply(p, arg_int(0, h) && h == 1 ? bcap::kSOk : bcap::kEHandle, Answer::kI4, 2);
-    case bcap::kControllerGetRobot: return reply(p, arg_int(0, h) && h == 1 ? bcap::kSOk : bcap::kEHandle, Answer::kI4, 3);
+    case bcap::kControllerGetTask:
+      return reply(p, arg_int(0, h) && h == 1 ? bcap::kSOk : bcap::kEHandle, Answer::kI4, 2);
+    case bcap::kControllerGetRobot:
+      return reply(p, arg_int(0, h) && h == 1 ? bcap::kSOk : bcap::kEHandle, Answer::kI4, 3);
     case bcap::kControllerGetVariable:  // @VERSION, as Denso's driver reads it at start
       if (!(arg_int(0, h) && h == 1 && p.argc > 1 && bcap::string_equals(p.args[1], "@VERSION")))
         return reply(p, bcap::kEInvalidArg);
@@ -57,7 +61,8 @@ void BcapServer::handle(const bcap::Packet& p) noexcept {
         return reply(p, bcap::kEInvalidArg);
       return reply(p, bcap::kSOk, Answer::kI4, 4);
     case bcap::kVariableGetValue: {
-      if (arg_int(0, h) && h == 5) return reply(p, bcap::kSOk, Answer::kString, 0, nullptr, 0, false, o_.rc8 ? "2.5.0" : "1.0.0");
+      if (arg_int(0, h) && h == 5)
+        return reply(p, bcap::kSOk, Answer::kString, 0, nullptr, 0, false, o_.rc8 ? "2.5.0" : "1.0.0");
       if (!(arg_int(0, h) && h == 4)) return reply(p, bcap::kEHandle);
       double v[8];
       arm_.angles_deg(v);
@@ -76,9 +81,7 @@ void BcapServer::handle(const bcap::Packet& p) noexcept {
     case bcap::kRobotExecute:
       if (!(arg_int(0, h) && h == 3 && p.argc > 1)) return reply(p, bcap::kEHandle);
       return robot_execute(p);
-    default:
-      ++c_.unknown;
-      return reply(p, bcap::kENotImpl);
+    default: ++c_.unknown; return reply(p, bcap::kENotImpl);
   }
 }
 
@@ -88,7 +91,8 @@ void BcapServer::robot_execute(const bcap::Packet& p) noexcept {
   std::int32_t param = 0;
   const bool has_param = p.argc > 2 && bcap::get_int(p.args[2], param);
   // While a client holds the arm, only it may move it (TakeArm's exclusivity)
-  const bool moves_arm = is("Motor") || is("slvChangeMode") || is("slvMove") || is("slvSendFormat") || is("slvRecvFormat");
+  const bool moves_arm =
+      is("Motor") || is("slvChangeMode") || is("slvMove") || is("slvSendFormat") || is("slvRecvFormat");
   if ((moves_arm || is("TakeArm")) && arm_owner_ >= 0 && arm_owner_ != cur_client_) {
     ++c_.arm_refusals;
     return reply(p, bcap::kEArmTaken);
@@ -149,14 +153,20 @@ void BcapServer::log_call(const bcap::Packet& p) noexcept {
     std::int32_t id;
     const char* name;
   };
-  static constexpr Name kNames[] = {
-      {bcap::kServiceStart, "Service_Start"},         {bcap::kServiceStop, "Service_Stop"},
-      {bcap::kControllerConnect, "Controller_Connect"}, {bcap::kControllerDisconnect, "Controller_Disconnect"},
-      {bcap::kControllerGetRobot, "Controller_GetRobot"}, {bcap::kControllerGetTask, "Controller_GetTask"},
-      {bcap::kControllerGetVariable, "Controller_GetVariable"}, {bcap::kRobotGetVariable, "Robot_GetVariable"},
-      {bcap::kVariableGetValue, "Variable_GetValue"}, {bcap::kVariableRelease, "Variable_Release"},
-      {bcap::kTaskStart, "Task_Start"},               {bcap::kTaskStop, "Task_Stop"},
-      {bcap::kTaskRelease, "Task_Release"},           {bcap::kRobotRelease, "Robot_Release"}};
+  static constexpr Name kNames[] = {{bcap::kServiceStart, "Service_Start"},
+                                    {bcap::kServiceStop, "Service_Stop"},
+                                    {bcap::kControllerConnect, "Controller_Connect"},
+                                    {bcap::kControllerDisconnect, "Controller_Disconnect"},
+                                    {bcap::kControllerGetRobot, "Controller_GetRobot"},
+                                    {bcap::kControllerGetTask, "Controller_GetTask"},
+                                    {bcap::kControllerGetVariable, "Controller_GetVariable"},
+                                    {bcap::kRobotGetVariable, "Robot_GetVariable"},
+                                    {bcap::kVariableGetValue, "Variable_GetValue"},
+                                    {bcap::kVariableRelease, "Variable_Release"},
+                                    {bcap::kTaskStart, "Task_Start"},
+                                    {bcap::kTaskStop, "Task_Stop"},
+                                    {bcap::kTaskRelease, "Task_Release"},
+                                    {bcap::kRobotRelease, "Robot_Release"}};
   char what[40] = {};
   const std::int32_t id = static_cast<std::int32_t>(p.id);
   std::snprintf(what, sizeof what, "id %d", id);
@@ -193,17 +203,21 @@ bool BcapServer::move_target(const bcap::Arg& arg, double* v, bool& r4, int& nv)
   if (arg.vt != (bcap::kVtVariant | bcap::kVtArray) || arg.count != static_cast<std::uint32_t>(count)) return false;
   bcap::Arg e;
   int k = 0;
-  if (!bcap::variant_element(arg, k++, e) || e.vt != (bcap::kVtR8 | bcap::kVtArray) || !bcap::get_reals(e, v, 8, m) || m != 8)
+  if (!bcap::variant_element(arg, k++, e) || e.vt != (bcap::kVtR8 | bcap::kVtArray) || !bcap::get_reals(e, v, 8, m) ||
+      m != 8)
     return false;
   r4 = false;
   nv = 8;
   std::int32_t iv = 0;
-  auto int_elem = [&](std::int32_t& out) { return bcap::variant_element(arg, k++, e) && e.vt == bcap::kVtI4 && bcap::get_int(e, out); };
+  auto int_elem = [&](std::int32_t& out) {
+    return bcap::variant_element(arg, k++, e) && e.vt == bcap::kVtI4 && bcap::get_int(e, out);
+  };
   if (mini && !int_elem(iv)) return false;
   if (suser) {
     std::int32_t off = 0, size = 0;
     if (!int_elem(off) || !int_elem(size)) return false;
-    if (!bcap::variant_element(arg, k++, e) || e.vt != (bcap::kVtUi1 | bcap::kVtArray) || e.count != static_cast<std::uint32_t>(size))
+    if (!bcap::variant_element(arg, k++, e) || e.vt != (bcap::kVtUi1 | bcap::kVtArray) ||
+        e.count != static_cast<std::uint32_t>(size))
       return false;
   }
   if (ruser) {
@@ -230,11 +244,28 @@ void BcapServer::move_answer(bcap::Writer& w, bool r4, int nv) noexcept {
   double pose[18] = {};
   int np = 0;
   switch (recv_fmt_ & 0xF) {
-    case 1: arm_.pose_p(pose); np = 7; break;
-    case 2: std::memcpy(pose, j, sizeof j); np = 8; break;
-    case 3: arm_.pose_t(pose); np = 10; break;
-    case 4: arm_.pose_p(pose); std::memcpy(pose + 7, j, sizeof j); np = 15; break;
-    case 5: arm_.pose_t(pose); std::memcpy(pose + 10, j, sizeof j); np = 18; break;
+    case 1:
+      arm_.pose_p(pose);
+      np = 7;
+      break;
+    case 2:
+      std::memcpy(pose, j, sizeof j);
+      np = 8;
+      break;
+    case 3:
+      arm_.pose_t(pose);
+      np = 10;
+      break;
+    case 4:
+      arm_.pose_p(pose);
+      std::memcpy(pose + 7, j, sizeof j);
+      np = 15;
+      break;
+    case 5:
+      arm_.pose_t(pose);
+      std::memcpy(pose + 10, j, sizeof j);
+      np = 18;
+      break;
   }
   const bool ts = recv_fmt_ & 0x10, hand = recv_fmt_ & 0x20, cur = recv_fmt_ & 0x40, mini = recv_fmt_ & 0x100,
              user = recv_fmt_ & 0x200;

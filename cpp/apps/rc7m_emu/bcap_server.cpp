@@ -7,18 +7,30 @@
 namespace densort::emu {
 
 BcapServer::BcapServer(const Options& o, Arm& arm, Estop& estop, const std::int64_t& tick)
-    : o_(o), arm_(arm), estop_(estop), tick_(tick), n_(arm.joints()), dt_(arm.dt()),
+    : o_(o),
+      arm_(arm),
+      estop_(estop),
+      tick_(tick),
+      n_(arm.joints()),
+      dt_(arm.dt()),
       link_(FrameLink::listen(parse_transport(o.bcap), o.host, o.bcap_port, &bcap::peek_length)),
-      in_(o.misbehave, o.seed + 2), out_(o.misbehave, o.seed + 3), q_t_(VectorJ::Zero(n_)), qd_t_(VectorJ::Zero(n_)),
-      qdd_t_(VectorJ::Zero(n_)), q_t_prev_(VectorJ::Zero(n_)), qd_t_prev_(VectorJ::Zero(n_)), q_last_(VectorJ::Zero(n_)),
-      target_prev_(VectorJ::Zero(n_)), step_prev_(VectorJ::Zero(n_)), lag_(VectorJ::Zero(n_)) {
-  for (int k = 0; k < kMaxSmooth; ++k)
-    ring_q0_[k] = ring_v0_[k] = ring_q1_[k] = ring_v1_[k] = VectorJ::Zero(n_);
+      in_(o.misbehave, o.seed + 2),
+      out_(o.misbehave, o.seed + 3),
+      q_t_(VectorJ::Zero(n_)),
+      qd_t_(VectorJ::Zero(n_)),
+      qdd_t_(VectorJ::Zero(n_)),
+      q_t_prev_(VectorJ::Zero(n_)),
+      qd_t_prev_(VectorJ::Zero(n_)),
+      q_last_(VectorJ::Zero(n_)),
+      target_prev_(VectorJ::Zero(n_)),
+      step_prev_(VectorJ::Zero(n_)),
+      lag_(VectorJ::Zero(n_)) {
+  for (int k = 0; k < kMaxSmooth; ++k) ring_q0_[k] = ring_v0_[k] = ring_q1_[k] = ring_v1_[k] = VectorJ::Zero(n_);
   sum_q0_ = sum_v0_ = sum_q1_ = sum_v1_ = q_f_ = qd_f_ = qdd_f_ = VectorJ::Zero(n_);
 }
 
-void BcapServer::reply(const bcap::Packet& req, std::uint32_t hr, Answer kind, std::int32_t ival, const double* v, int nv,
-                       bool r4, const char* str, int client) noexcept {
+void BcapServer::reply(const bcap::Packet& req, std::uint32_t hr, Answer kind, std::int32_t ival, const double* v,
+                       int nv, bool r4, const char* str, int client) noexcept {
   bcap::Writer w(tx_, sizeof tx_);
   w.begin(req.serial, 0, hr);  // Denso's server answers with reserved 0
   switch (kind) {
@@ -60,7 +72,8 @@ int BcapServer::client_for(const sockaddr_in& from, bool udp) noexcept {
   }
   if (free_slot < 0) {  // the oldest silent client that holds nothing makes room
     for (int k = 0; k < kClients; ++k)
-      if (k != slave_client_ && k != arm_owner_ && (free_slot < 0 || clients_[k].last_tick < clients_[free_slot].last_tick))
+      if (k != slave_client_ && k != arm_owner_ &&
+          (free_slot < 0 || clients_[k].last_tick < clients_[free_slot].last_tick))
         free_slot = k;
     if (free_slot < 0) return -1;
   }

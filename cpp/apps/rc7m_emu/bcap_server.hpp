@@ -78,7 +78,8 @@ class BcapServer {
  private:
   enum class Answer { kEmpty, kI4, kReals, kMove, kString };
   void reply(const bcap::Packet& req, std::uint32_t hr, Answer kind = Answer::kEmpty, std::int32_t ival = 0,
-             const double* v = nullptr, int nv = 0, bool r4 = false, const char* str = nullptr, int client = -2) noexcept;
+             const double* v = nullptr, int nv = 0, bool r4 = false, const char* str = nullptr,
+             int client = -2) noexcept;
   int client_for(const sockaddr_in& from, bool udp) noexcept;
   void release_client(int ci) noexcept;
   // calls (bcap_calls.cpp)

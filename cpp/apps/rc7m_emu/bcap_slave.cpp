@@ -280,8 +280,9 @@ void BcapServer::follow(const double* next_in, bool have) noexcept {
     if (std::abs(qd_t_(i)) <= qd_max(i)) continue;
     ++c_.speed_errors;
     if (!o_.quiet)
-      std::fprintf(stderr, "densort-rc7m-emu: speed limit on joint %d: target %.4f -> %.4f deg, %.3f rad/s > %.3f (tick %lld)\n",
-                   i + 1, q_t_prev_(i) / kDeg, q_t_(i) / kDeg, qd_t_(i), qd_max(i), static_cast<long long>(tick_));
+      std::fprintf(
+          stderr, "densort-rc7m-emu: speed limit on joint %d: target %.4f -> %.4f deg, %.3f rad/s > %.3f (tick %lld)\n",
+          i + 1, q_t_prev_(i) / kDeg, q_t_(i) / kDeg, qd_t_(i), qd_max(i), static_cast<long long>(tick_));
     q_t_ = q_t_prev_;
     qd_t_.setZero();
     leave_slave(bcap::kESpeedLimit);

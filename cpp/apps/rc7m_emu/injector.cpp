@@ -32,14 +32,16 @@ void Injector::push(std::int64_t t, const std::uint8_t* p, std::size_t n, const 
     s->release = release;
     s->order = order_++;
     if (flip && k == 0)
-      s->data[std::uniform_int_distribution<std::size_t>(0, n - 1)(rng_)] ^= static_cast<std::uint8_t>(1u << (rng_() % 8));
+      s->data[std::uniform_int_distribution<std::size_t>(0, n - 1)(rng_)] ^=
+          static_cast<std::uint8_t>(1u << (rng_() % 8));
   }
 }
 
 std::size_t Injector::pop(std::int64_t t, std::uint8_t* out, sockaddr_in* addr) noexcept {
   Slot* best = nullptr;
   for (Slot& s : pool_)
-    if (s.n && s.release <= t && (!best || s.release < best->release || (s.release == best->release && s.order < best->order)))
+    if (s.n && s.release <= t &&
+        (!best || s.release < best->release || (s.release == best->release && s.order < best->order)))
       best = &s;
   if (!best) return 0;
   const std::size_t n = best->n;
@@ -57,8 +59,11 @@ Injector::Slot* Injector::free_slot() noexcept {
 }
 
 nlohmann::ordered_json Injector::stats() const {
-  return {{"dropped", c_.dropped}, {"duplicated", c_.duplicated}, {"reordered", c_.reordered},
-          {"corrupted", c_.corrupted}, {"delayed", c_.delayed}};
+  return {{"dropped", c_.dropped},
+          {"duplicated", c_.duplicated},
+          {"reordered", c_.reordered},
+          {"corrupted", c_.corrupted},
+          {"delayed", c_.delayed}};
 }
 
 }  // namespace densort::emu

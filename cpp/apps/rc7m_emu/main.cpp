@@ -57,7 +57,8 @@ double run(Emulator& emu, const Options& o) {
         while (!g_stop.load()) pause();
         break;
       }
-      const timespec ts{static_cast<time_t>(o.freeze_for), static_cast<long>((o.freeze_for - std::floor(o.freeze_for)) * 1e9)};
+      const timespec ts{static_cast<time_t>(o.freeze_for),
+                        static_cast<long>((o.freeze_for - std::floor(o.freeze_for)) * 1e9)};
       nanosleep(&ts, nullptr);
       clock.reset();
     }
@@ -110,13 +111,14 @@ int main(int argc, char** argv) {
   std::signal(SIGPIPE, SIG_IGN);
   if (o.realtime) {
     const std::string refused = enter_realtime(80);
-    if (!refused.empty() && !o.quiet) std::fprintf(stderr, "densort-rc7m-emu: warning: --realtime not permitted here (%s)\n", refused.c_str());
+    if (!refused.empty() && !o.quiet)
+      std::fprintf(stderr, "densort-rc7m-emu: warning: --realtime not permitted here (%s)\n", refused.c_str());
   }
   std::printf("ready stream=%d bcap=%d\n", emu->stream_port(), emu->bcap_port());
   std::fflush(stdout);
   if (!o.quiet)
-    std::fprintf(stderr, "densort-rc7m-emu: serving (stream %s, b-CAP %s, watchdog %.1f ms, scenario %s)\n", o.stream.c_str(),
-                 o.bcap.c_str(), emu->watchdog_ms(), cfg.scenario.name.c_str());
+    std::fprintf(stderr, "densort-rc7m-emu: serving (stream %s, b-CAP %s, watchdog %.1f ms, scenario %s)\n",
+                 o.stream.c_str(), o.bcap.c_str(), emu->watchdog_ms(), cfg.scenario.name.c_str());
   const double start = monotonic_us();
   const double max_gap_ms = run(*emu, o);
   write_stats(o, emu->stats((monotonic_us() - start) * 1e-6, max_gap_ms));

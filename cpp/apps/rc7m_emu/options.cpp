@@ -37,7 +37,9 @@ int parse_options(int argc, char** argv, Options& o) {
       ->check(CLI::Range(0, 65535))
       ->capture_default_str();
   app.add_option("--bcap", o.bcap, "b-CAP server transport")->check(transports)->capture_default_str();
-  app.add_option("--bcap-port", o.bcap_port, "b-CAP port (0: any free port)")->check(CLI::Range(0, 65535))->capture_default_str();
+  app.add_option("--bcap-port", o.bcap_port, "b-CAP port (0: any free port)")
+      ->check(CLI::Range(0, 65535))
+      ->capture_default_str();
   app.add_option("--watchdog-ms", o.watchdog_ms, "cut motor power when no valid command came for MS ms")
       ->check(CLI::Range(1.0, 10000.0))
       ->type_name("MS")
@@ -46,7 +48,8 @@ int parse_options(int argc, char** argv, Options& o) {
                  "the stream link's shared key (default: $DENSORT_KEY_FILE, else ~/.config/densort/key, created 0600 "
                  "if missing; the engine uses the same)")
       ->type_name("FILE");
-  app.add_option("--duration", o.duration, "exit after S seconds (0: until SIGINT/SIGTERM)")->check(CLI::Range(0.0, 1e7));
+  app.add_option("--duration", o.duration, "exit after S seconds (0: until SIGINT/SIGTERM)")
+      ->check(CLI::Range(0.0, 1e7));
   app.add_flag("--realtime", o.realtime, "mlockall + SCHED_FIFO priority 80 where permitted");
   app.add_option("--stats", o.stats, "write the counters as JSON at exit (default: stdout)")->type_name("FILE");
   app.add_flag("--quiet", o.quiet, "no messages on stderr");
@@ -55,29 +58,64 @@ int parse_options(int argc, char** argv, Options& o) {
                "estop_released, bcap_motor, bcap_slave_entered, bcap_slave_left, bcap_client_lost)");
   // misbehaviour
   const auto share = CLI::Range(0.0, 1.0);
-  app.add_option("--drop", o.misbehave.drop, "drop this share of frames")->check(share)->type_name("P")->group("Misbehaviour");
-  app.add_option("--duplicate", o.misbehave.duplicate, "duplicate this share")->check(share)->type_name("P")->group("Misbehaviour");
-  app.add_option("--reorder", o.misbehave.reorder, "let the next frames overtake this share")->check(share)->type_name("P")->group("Misbehaviour");
-  app.add_option("--corrupt", o.misbehave.corrupt, "flip one bit in this share")->check(share)->type_name("P")->group("Misbehaviour");
+  app.add_option("--drop", o.misbehave.drop, "drop this share of frames")
+      ->check(share)
+      ->type_name("P")
+      ->group("Misbehaviour");
+  app.add_option("--duplicate", o.misbehave.duplicate, "duplicate this share")
+      ->check(share)
+      ->type_name("P")
+      ->group("Misbehaviour");
+  app.add_option("--reorder", o.misbehave.reorder, "let the next frames overtake this share")
+      ->check(share)
+      ->type_name("P")
+      ->group("Misbehaviour");
+  app.add_option("--corrupt", o.misbehave.corrupt, "flip one bit in this share")
+      ->check(share)
+      ->type_name("P")
+      ->group("Misbehaviour");
   double delay_ms = 0;
-  app.add_option("--delay-ms", delay_ms, "delay every frame, each way")->check(CLI::Range(0.0, 1000.0))->type_name("D")->group("Misbehaviour");
+  app.add_option("--delay-ms", delay_ms, "delay every frame, each way")
+      ->check(CLI::Range(0.0, 1000.0))
+      ->type_name("D")
+      ->group("Misbehaviour");
   app.add_option("--seed", o.seed, "the injector's random seed")->check(CLI::Range(0.0, 4e9))->group("Misbehaviour");
   app.add_option("--freeze-after", o.freeze_after, "stop everything (no I/O, no watchdog) after S seconds")
-      ->check(CLI::Range(0.0, 1e7))->type_name("S")->group("Misbehaviour");
-  app.add_option("--freeze-for", o.freeze_for, "... for S seconds (default: forever)")->check(CLI::Range(0.0, 1e7))->type_name("S")->group("Misbehaviour");
-  app.add_option("--die-after", o.die_after, "exit abruptly (code 3) after S seconds")->check(CLI::Range(0.0, 1e7))->type_name("S")->group("Misbehaviour");
-  app.add_option("--bcap-hiccup-every", o.hiccup_every, "the slave-mode servo skips --bcap-hiccup-ticks ticks every S seconds")
-      ->check(CLI::Range(0.0, 1e7))->type_name("S")->group("Misbehaviour");
-  app.add_option("--bcap-hiccup-ticks", o.hiccup_ticks, "ticks skipped per hiccup")->check(CLI::Range(0, 10000))->type_name("N")->group("Misbehaviour");
+      ->check(CLI::Range(0.0, 1e7))
+      ->type_name("S")
+      ->group("Misbehaviour");
+  app.add_option("--freeze-for", o.freeze_for, "... for S seconds (default: forever)")
+      ->check(CLI::Range(0.0, 1e7))
+      ->type_name("S")
+      ->group("Misbehaviour");
+  app.add_option("--die-after", o.die_after, "exit abruptly (code 3) after S seconds")
+      ->check(CLI::Range(0.0, 1e7))
+      ->type_name("S")
+      ->group("Misbehaviour");
+  app.add_option("--bcap-hiccup-every", o.hiccup_every,
+                 "the slave-mode servo skips --bcap-hiccup-ticks ticks every S seconds")
+      ->check(CLI::Range(0.0, 1e7))
+      ->type_name("S")
+      ->group("Misbehaviour");
+  app.add_option("--bcap-hiccup-ticks", o.hiccup_ticks, "ticks skipped per hiccup")
+      ->check(CLI::Range(0, 10000))
+      ->type_name("N")
+      ->group("Misbehaviour");
   app.add_option("--host-stall-every", o.host_stall_every,
                  "the host holds the emulator (its ticks are lost, as on a loaded machine) every S seconds")
-      ->check(CLI::Range(0.0, 1e7))->type_name("S")->group("Misbehaviour");
-  app.add_option("--host-stall-ms", o.host_stall_ms, "... for D milliseconds")->check(CLI::Range(0.0, 10000.0))->type_name("D")->group("Misbehaviour");
+      ->check(CLI::Range(0.0, 1e7))
+      ->type_name("S")
+      ->group("Misbehaviour");
+  app.add_option("--host-stall-ms", o.host_stall_ms, "... for D milliseconds")
+      ->check(CLI::Range(0.0, 10000.0))
+      ->type_name("D")
+      ->group("Misbehaviour");
   // the controller played
   std::string controller = "rc7m";
   int period_ms = 0;
   app.add_option("--controller", controller,
-                 "the b-CAP controller played: its provider, call sequence and formats, and its slave cycle (1 ms RC7M, 8 ms RC8)")
+                 "the b-CAP controller played: its provider, call sequence and formats, and its slave cycle (1 ms "
+                 "RC7M, 8 ms RC8)")
       ->check(CLI::IsMember({"rc7m", "rc8"}))
       ->capture_default_str();
   app.add_option("--bcap-period-ms", period_ms, "the slave cycle alone: 1 or 8 (8 implies --controller rc8)")

@@ -14,26 +14,27 @@ struct Misbehaviour {
 };
 
 struct Options {
-  std::string config;                      ///< an engine config: its scenario is the plant, start_q_deg the start pose
-  std::string host = "127.0.0.1";          ///< bind address
+  std::string config;              ///< an engine config: its scenario is the plant, start_q_deg the start pose
+  std::string host = "127.0.0.1";  ///< bind address
   std::string stream = "udp", bcap = "udp";  ///< udp | tcp | off
   int stream_port = 5010, bcap_port = 5007;  ///< 0: any free port (printed)
-  std::string key;                         ///< the stream link's key file ("" = the default path)
-  std::string stats;                       ///< counters as JSON at exit ("" = stdout)
-  double watchdog_ms = 3.0;                ///< stream side: cut motor power after this long without a valid command
-  double duration = 0.0;                   ///< exit after this many seconds (0: until a signal)
+  std::string key;                           ///< the stream link's key file ("" = the default path)
+  std::string stats;                         ///< counters as JSON at exit ("" = stdout)
+  double watchdog_ms = 3.0;                  ///< stream side: cut motor power after this long without a valid command
+  double duration = 0.0;                     ///< exit after this many seconds (0: until a signal)
   bool realtime = false, quiet = false;
   Misbehaviour misbehave;
   unsigned long seed = 1;
   double freeze_after = -1, freeze_for = -1, die_after = -1;  ///< [s]; -1: never (freeze_for -1: forever)
-  double hiccup_every = 0;                 ///< b-CAP servo skips hiccup_ticks ticks every hiccup_every s
-  double host_stall_every = 0, host_stall_ms = 0;  ///< the host holds the emulator host_stall_ms every host_stall_every s
+  double hiccup_every = 0;  ///< b-CAP servo skips hiccup_ticks ticks every hiccup_every s
+  double host_stall_every = 0,
+         host_stall_ms = 0;  ///< the host holds the emulator host_stall_ms every host_stall_every s
   int hiccup_ticks = 0;
-  bool rc8 = false;                        ///< the controller played: RC7M (1 ms slave cycle) or RC8 (8 ms)
-  int bcap_period = 1;                     ///< slave cycle [ticks]
-  double bcap_watchdog_ms = 100;           ///< release the slave-mode client silent this long
-  double current_quantum = 0.0;            ///< RC8 b-CAP current readback resolution [A] (0: not rounded)
-  bool events = false;                     ///< print one line per event on stdout (event())
+  bool rc8 = false;               ///< the controller played: RC7M (1 ms slave cycle) or RC8 (8 ms)
+  int bcap_period = 1;            ///< slave cycle [ticks]
+  double bcap_watchdog_ms = 100;  ///< release the slave-mode client silent this long
+  double current_quantum = 0.0;   ///< RC8 b-CAP current readback resolution [A] (0: not rounded)
+  bool events = false;            ///< print one line per event on stdout (event())
 };
 
 /// With --events: one line on stdout per event ("event NAME key=value ..."),

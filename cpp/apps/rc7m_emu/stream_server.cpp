@@ -24,12 +24,18 @@ std::int64_t wall_us() noexcept { return static_cast<std::int64_t>(monotonic_us(
 }  // namespace
 
 StreamServer::StreamServer(const Options& o, Arm& arm, Estop& estop, const std::int64_t& tick)
-    : o_(o), arm_(arm), estop_(estop), tick_(tick),
+    : o_(o),
+      arm_(arm),
+      estop_(estop),
+      tick_(tick),
       link_(FrameLink::listen(parse_transport(o.stream), o.host, o.stream_port, &StreamDrive::frame_length)),
-      key_(stream_key(o)), session_(static_cast<std::uint64_t>(auth::random_id())), in_(o.misbehave, o.seed),
+      key_(stream_key(o)),
+      session_(static_cast<std::uint64_t>(auth::random_id())),
+      in_(o.misbehave, o.seed),
       out_(o.misbehave, o.seed + 1),
       watchdog_ticks_(std::max(1, static_cast<int>(std::lround(o.watchdog_ms * 1e-3 / arm.dt())))),
-      q_vel_(VectorJ::Zero(arm.joints())), servo_int_(VectorJ::Zero(arm.joints())) {}
+      q_vel_(VectorJ::Zero(arm.joints())),
+      servo_int_(VectorJ::Zero(arm.joints())) {}
 
 void StreamServer::receive() noexcept {
   long len;
@@ -82,7 +88,8 @@ void StreamServer::receive() noexcept {
 }
 
 void StreamServer::apply(const stream::CommandFrame& f) noexcept {
-  if (last_applied_ != 0 && !stream::newer(f.seq, last_applied_)) ++c_.out_of_order_applied;  // never, by the check above
+  if (last_applied_ != 0 && !stream::newer(f.seq, last_applied_))
+    ++c_.out_of_order_applied;  // never, by the check above
   last_applied_ = f.seq;
   applied_ = f;
   have_cmd_ = true;

@@ -17,17 +17,23 @@ namespace densort {
 
 /// Everything one cycle computed, for status and logs.
 struct CycleRecord {
-  VectorJ q, qd;              ///< measured position, estimated velocity
-  VectorJ q_d, qd_d, qdd_d;   ///< reference
-  ControlOutput ctrl;         ///< controller output (tau before limits, e, Y, ...)
-  VectorJ tau_cmd;            ///< torque after the limits [N m]
-  VectorJ current_cmd;        ///< commanded motor current [A]
-  bool saturated = false;     ///< some joint hit its torque limit
-  bool fault = false;         ///< non-finite input or output: zero current sent
-  bool blending = false;      ///< a controller / gains switch is being cross-faded
+  VectorJ q, qd;             ///< measured position, estimated velocity
+  VectorJ q_d, qd_d, qdd_d;  ///< reference
+  ControlOutput ctrl;        ///< controller output (tau before limits, e, Y, ...)
+  VectorJ tau_cmd;           ///< torque after the limits [N m]
+  VectorJ current_cmd;       ///< commanded motor current [A]
+  bool saturated = false;    ///< some joint hit its torque limit
+  bool fault = false;        ///< non-finite input or output: zero current sent
+  bool blending = false;     ///< a controller / gains switch is being cross-faded
   explicit CycleRecord(int n = 0)
-      : q(VectorJ::Zero(n)), qd(VectorJ::Zero(n)), q_d(VectorJ::Zero(n)), qd_d(VectorJ::Zero(n)),
-        qdd_d(VectorJ::Zero(n)), ctrl(n), tau_cmd(VectorJ::Zero(n)), current_cmd(VectorJ::Zero(n)) {}
+      : q(VectorJ::Zero(n)),
+        qd(VectorJ::Zero(n)),
+        q_d(VectorJ::Zero(n)),
+        qd_d(VectorJ::Zero(n)),
+        qdd_d(VectorJ::Zero(n)),
+        ctrl(n),
+        tau_cmd(VectorJ::Zero(n)),
+        current_cmd(VectorJ::Zero(n)) {}
 };
 
 class ControlCycle {

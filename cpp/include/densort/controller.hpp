@@ -77,12 +77,12 @@ enum class ModelPoint : int { kActual = 0, kDesired = 1 };
 /// -p has kv = 3p, kp = 3p^2, ki = p^3; p = 133 1/s gives the bounds), VS terms
 /// within the joints' torque.
 struct GainLimits {
-  double kp_max = 4e4;    ///< [1/s^2]
-  double kv_max = 400.0;  ///< [1/s]
-  double ki_max = 2e6;    ///< [1/s^3]
-  double f_max = 1e3;     ///< |F| entries (7.1)
+  double kp_max = 4e4;       ///< [1/s^2]
+  double kv_max = 400.0;     ///< [1/s]
+  double ki_max = 2e6;       ///< [1/s^3]
+  double f_max = 1e3;        ///< |F| entries (7.1)
   double alpha_max = 500.0;  ///< [N m per unit Y] (torque injection) or [1/s] (model injection)
-  VectorJ beta_max;       ///< torque injection: [N m] per joint (empty: no bound); the engine uses the torque limits
+  VectorJ beta_max;          ///< torque injection: [N m] per joint (empty: no bound); the engine uses the torque limits
   double beta_accel_max = 1e4;  ///< model injection: beta is an acceleration [rad/s^2]
 };
 
@@ -109,9 +109,9 @@ const char* to_string(VsInjection k) noexcept;
 /// Units follow the injection: model: alpha [1/s], beta [rad/s^2];
 /// torque: alpha [N m per unit Y], beta [N m].
 struct VsGains {
-  VectorJ f_eps, f_e, f_ed;   ///< rows of F (7.1) per joint
-  VectorJ alpha;              ///< per unit Y (7.2)
-  VectorJ beta;               ///< bound on the disturbance (acceleration or torque, see injection)
+  VectorJ f_eps, f_e, f_ed;       ///< rows of F (7.1) per joint
+  VectorJ alpha;                  ///< per unit Y (7.2)
+  VectorJ beta;                   ///< bound on the disturbance (acceleration or torque, see injection)
   double boundary_layer = 1e-13;  ///< delta of sgn_delta [units of Y]
   /// A gains set without this setting is the dissertation's (torque), as every
   /// other field a gains file leaves out takes the dissertation's value.
@@ -133,13 +133,17 @@ struct ControlInput {
 
 /// What a controller writes each cycle (before the torque limits).
 struct ControlOutput {
-  VectorJ tau;        ///< commanded joint torque [N m]
-  VectorJ tau_model;  ///< the model part f_hat(x, u) [N m]
-  VectorJ e, ed, eps; ///< tracking errors [rad], [rad/s], [rad s]
-  VectorJ Y;          ///< sliding variable (zero without VS)
+  VectorJ tau;         ///< commanded joint torque [N m]
+  VectorJ tau_model;   ///< the model part f_hat(x, u) [N m]
+  VectorJ e, ed, eps;  ///< tracking errors [rad], [rad/s], [rad s]
+  VectorJ Y;           ///< sliding variable (zero without VS)
   explicit ControlOutput(int n = 0)
-      : tau(VectorJ::Zero(n)), tau_model(VectorJ::Zero(n)), e(VectorJ::Zero(n)), ed(VectorJ::Zero(n)),
-        eps(VectorJ::Zero(n)), Y(VectorJ::Zero(n)) {}
+      : tau(VectorJ::Zero(n)),
+        tau_model(VectorJ::Zero(n)),
+        e(VectorJ::Zero(n)),
+        ed(VectorJ::Zero(n)),
+        eps(VectorJ::Zero(n)),
+        Y(VectorJ::Zero(n)) {}
 };
 
 /// The interface of a control law (one per class in cpp/src/laws/), and the

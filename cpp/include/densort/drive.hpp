@@ -26,23 +26,26 @@
 namespace densort {
 
 struct DriveState {
-  VectorJ q;                  ///< joint angles [rad], as the encoders report them
-  VectorJ current;            ///< motor currents [A] ("effort")
-  std::uint32_t status = 0;   ///< bit flags, kStatus*
-  std::uint32_t error = 0;    ///< drive error code, 0 = none (b-CAP: the HRESULT)
-  bool fresh = true;          ///< a new sample this cycle (false: q is the last one received)
-  int age = 1;                ///< periods between this sample and the previous fresh one (>1 after lost or refused cycles); the velocity step h = age * dt
-  bool current_measured = false;  ///< `current` is measured by the drive (RC7M stream, b-CAP with current readback), not the last command
-  std::int64_t stamp_us = -1;     ///< the drive's own clock at the newest sample [us] (b-CAP RC8 time stamp, unwrapped); -1 none
+  VectorJ q;                 ///< joint angles [rad], as the encoders report them
+  VectorJ current;           ///< motor currents [A] ("effort")
+  std::uint32_t status = 0;  ///< bit flags, kStatus*
+  std::uint32_t error = 0;   ///< drive error code, 0 = none (b-CAP: the HRESULT)
+  bool fresh = true;         ///< a new sample this cycle (false: q is the last one received)
+  int age = 1;  ///< periods between this sample and the previous fresh one (>1 after lost or refused cycles); the
+                ///< velocity step h = age * dt
+  bool current_measured =
+      false;  ///< `current` is measured by the drive (RC7M stream, b-CAP with current readback), not the last command
+  std::int64_t stamp_us =
+      -1;  ///< the drive's own clock at the newest sample [us] (b-CAP RC8 time stamp, unwrapped); -1 none
   std::uint32_t joint_status[kMaxJoints] = {};  ///< per-joint status word (kStatus* bits; stream: the frame's)
   std::uint32_t joint_error[kMaxJoints] = {};   ///< per-joint error code (0 none)
   explicit DriveState(int n = 0) : q(VectorJ::Zero(n)), current(VectorJ::Zero(n)) {}
 };
 
 struct DriveCommand {
-  VectorJ tau;                ///< joint torque [N m]: the command of the torque interface
-  VectorJ q;                  ///< the reference q_d [rad]: the command of the position interface (a torque drive
-                              ///< with its own servo or a velocity mode uses it too)
+  VectorJ tau;  ///< joint torque [N m]: the command of the torque interface
+  VectorJ q;    ///< the reference q_d [rad]: the command of the position interface (a torque drive
+                ///< with its own servo or a velocity mode uses it too)
   bool motor_on = false;
   explicit DriveCommand(int n = 0) : tau(VectorJ::Zero(n)), q(VectorJ::Zero(n)) {}
 };
@@ -73,8 +76,8 @@ struct DriveStats {
 inline constexpr std::uint32_t kStatusMotorOn = 1u << 0;
 inline constexpr std::uint32_t kStatusCurrentSaturated = 1u << 1;
 inline constexpr std::uint32_t kStatusFault = 1u << 2;
-inline constexpr std::uint32_t kStatusEstop = 1u << 3;      ///< the e-stop input is active
-inline constexpr std::uint32_t kStatusWatchdog = 1u << 4;   ///< the RC7M side's watchdog cut motor power
+inline constexpr std::uint32_t kStatusEstop = 1u << 3;     ///< the e-stop input is active
+inline constexpr std::uint32_t kStatusWatchdog = 1u << 4;  ///< the RC7M side's watchdog cut motor power
 
 enum class DriveKind : int { kSim = 1, kStream = 2, kBcap = 3 };
 

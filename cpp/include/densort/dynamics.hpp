@@ -59,15 +59,15 @@ class Dynamics {
 
  private:
   /// Newton–Euler with or without gravity and friction (tau = rne).
-  void rne(const VectorJ& q, const VectorJ& qd, const VectorJ& qdd, bool with_gravity, bool with_friction,
-           VectorJ& tau, bool rotations_ready = false) noexcept;
-  void crba(MatrixJ& M) noexcept;       // uses R_ (set by rotations())
+  void rne(const VectorJ& q, const VectorJ& qd, const VectorJ& qdd, bool with_gravity, bool with_friction, VectorJ& tau,
+           bool rotations_ready = false) noexcept;
+  void crba(MatrixJ& M) noexcept;  // uses R_ (set by rotations())
   void rotations(const VectorJ& q) noexcept;
 
   RobotModel model_;
-  std::array<RigidBody, kMaxJoints> link_;  // effective links (payload merged into the last)
-  std::array<Vector3, kMaxJoints> h_link_;  // m c of each effective link
-  std::array<Matrix3, kMaxJoints> Io_link_; // its inertia about the frame origin
+  std::array<RigidBody, kMaxJoints> link_;   // effective links (payload merged into the last)
+  std::array<Vector3, kMaxJoints> h_link_;   // m c of each effective link
+  std::array<Matrix3, kMaxJoints> Io_link_;  // its inertia about the frame origin
   RigidBody payload_;
   // Workspace, preallocated.
   std::array<Matrix3, kMaxJoints> R_;  // ^{i-1}R_i

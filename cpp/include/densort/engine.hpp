@@ -43,25 +43,25 @@ struct EngineConfig {
   PidGains pid;
   VsGains vs;
   bool force_gains = false;
-  bool allow_force = false;        ///< accept gains with force (Routh (3.21) not checked); off by default
-  GainLimits gain_limits;          ///< upper bounds on accepted gains (beta: the joints' torque limits)
+  bool allow_force = false;  ///< accept gains with force (Routh (3.21) not checked); off by default
+  GainLimits gain_limits;    ///< upper bounds on accepted gains (beta: the joints' torque limits)
   ControllerKind controller = ControllerKind::kCtPid;
   ModelPoint point = ModelPoint::kActual;
   bool half_step_prediction = true;  ///< laws 1-4 evaluate the model half a period ahead (false: the textbook law)
-  VectorJ start_q;                 ///< initial plant pose [rad] (SimDrive)
-  double blend_time = 0.2;         ///< bumpless switch fade [s]
-  double hold_time = 0.5;          ///< HOLD: stop over this time [s]
-  double position_margin = 0.035;  ///< supervisor limit margin [rad]
-  VectorJ following_error;         ///< following-error limit per joint [rad] (config following_error_deg, default 10)
+  VectorJ start_q;                   ///< initial plant pose [rad] (SimDrive)
+  double blend_time = 0.2;           ///< bumpless switch fade [s]
+  double hold_time = 0.5;            ///< HOLD: stop over this time [s]
+  double position_margin = 0.035;    ///< supervisor limit margin [rad]
+  VectorJ following_error;           ///< following-error limit per joint [rad] (config following_error_deg, default 10)
   TimeScaling setpoint_policy = TimeScaling::kScale;  ///< a move too fast for the limits: lengthen it, or refuse it
   double motion_limit_factor = 0.9;  ///< moves are planned to this fraction of the velocity / acceleration limits
   double network_budget_us = 100.0;  ///< a network must evaluate within this (median of its trial runs) [us]
   double lease_timeout = 0.5;        ///< command lease: expires after this long without renewal [s]
-  std::vector<Setpoint> schedule;  ///< setpoints at fixed times (deterministic runs)
-  std::string network;             ///< weight file for law 4 (empty: NN + VS unavailable)
-  DriveConfig drive;               ///< sim (default), RC7M stream, or b-CAP slave mode
-  std::string excitation;          ///< identification: excitation file played once (empty: none)
-  double excitation_start = 0.0;   ///< engine time [s] it starts at (docs/identification.md)
+  std::vector<Setpoint> schedule;    ///< setpoints at fixed times (deterministic runs)
+  std::string network;               ///< weight file for law 4 (empty: NN + VS unavailable)
+  DriveConfig drive;                 ///< sim (default), RC7M stream, or b-CAP slave mode
+  std::string excitation;            ///< identification: excitation file played once (empty: none)
+  double excitation_start = 0.0;     ///< engine time [s] it starts at (docs/identification.md)
 };
 /// Check the controller against the drive (position only on b-CAP, torque
 /// laws elsewhere); throws std::invalid_argument naming `where`.
@@ -146,12 +146,12 @@ struct CommandIn {
 /// What the loop did with a request (RT -> I/O; published as reply_t).
 struct ReplyEvent {
   Requester who;
-  std::int8_t request = 0;   ///< 1 setpoint, 2 gains, 3 command, 4 network (reply_t constants)
-  std::int8_t command = 0;   ///< for a command: its id
-  std::int32_t result = 0;   ///< Reason (0: applied)
-  std::int8_t state = 0;     ///< supervisor state after it
-  double duration = 0.0;     ///< a setpoint's planned duration [s]
-  std::int64_t cycle = -1;   ///< the cycle that applied it (status.cycle), or the latest when refused outside the loop
+  std::int8_t request = 0;  ///< 1 setpoint, 2 gains, 3 command, 4 network (reply_t constants)
+  std::int8_t command = 0;  ///< for a command: its id
+  std::int32_t result = 0;  ///< Reason (0: applied)
+  std::int8_t state = 0;    ///< supervisor state after it
+  double duration = 0.0;    ///< a setpoint's planned duration [s]
+  std::int64_t cycle = -1;  ///< the cycle that applied it (status.cycle), or the latest when refused outside the loop
 };
 enum class RequestKind : std::int8_t { kSetpoint = 1, kGains = 2, kCommand = 3, kNetwork = 4 };
 struct StatusSample {

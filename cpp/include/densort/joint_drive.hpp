@@ -48,7 +48,6 @@ struct JointDrive {
 std::vector<JointDrive> load_drive_file(const std::string& path, int expected_joints = -1);
 
 /// Parse a `joints:` list from an already-open YAML node; `where` prefixes errors.
-std::vector<JointDrive> parse_drive_node(const YAML::Node& node, const std::string& where,
-                                         int expected_joints = -1);
+std::vector<JointDrive> parse_drive_node(const YAML::Node& node, const std::string& where, int expected_joints = -1);
 
 }  // namespace densort

@@ -67,7 +67,9 @@ class SpscQueue {
     tail_.store(t + 1, std::memory_order_release);
     return true;
   }
-  std::size_t size() const noexcept { return head_.load(std::memory_order_acquire) - tail_.load(std::memory_order_acquire); }
+  std::size_t size() const noexcept {
+    return head_.load(std::memory_order_acquire) - tail_.load(std::memory_order_acquire);
+  }
 
  private:
   std::array<T, N> buf_{};

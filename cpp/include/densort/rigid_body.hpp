@@ -13,9 +13,9 @@
 namespace densort {
 
 struct RigidBody {
-  double m = 0.0;                      ///< mass [kg]
-  Vector3 c = Vector3::Zero();         ///< centre of mass in the body frame [m]
-  Matrix3 I_c = Matrix3::Zero();       ///< inertia about the COM, body-frame axes [kg m^2]
+  double m = 0.0;                 ///< mass [kg]
+  Vector3 c = Vector3::Zero();    ///< centre of mass in the body frame [m]
+  Matrix3 I_c = Matrix3::Zero();  ///< inertia about the COM, body-frame axes [kg m^2]
 
   /// Solid cylinder along the local z axis (densort's inertia estimate, docs/model.md):
   /// Izz = m r^2 / 2, Ixx = Iyy = m (3 r^2 + h^2) / 12.

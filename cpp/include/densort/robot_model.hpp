@@ -15,8 +15,8 @@
 // cross-checks and benchmarks against KDL's own solvers.
 #pragma once
 
-#include <kdl/chain.hpp>
 #include <array>
+#include <kdl/chain.hpp>
 #include <string>
 #include <vector>
 
@@ -28,14 +28,14 @@ namespace densort {
 
 struct RobotModel {
   std::string name;
-  std::string source;                             ///< file the model came from
-  int n = 0;                                      ///< number of actuated (revolute) joints
-  std::array<Transform, kMaxJoints> joint_origin; ///< ^{i-1}T_i at q_i = 0
-  std::array<RigidBody, kMaxJoints> link;         ///< link i in frame i
-  Transform flange;                               ///< ^nT_flange
-  Vector3 gravity = Vector3(0, 0, -9.81);         ///< gravity in the base frame [m/s^2]
-  std::array<JointDrive, kMaxJoints> drive;       ///< drive train of joint i
-  KDL::Chain chain;                               ///< the KDL chain it was built from
+  std::string source;                              ///< file the model came from
+  int n = 0;                                       ///< number of actuated (revolute) joints
+  std::array<Transform, kMaxJoints> joint_origin;  ///< ^{i-1}T_i at q_i = 0
+  std::array<RigidBody, kMaxJoints> link;          ///< link i in frame i
+  Transform flange;                                ///< ^nT_flange
+  Vector3 gravity = Vector3(0, 0, -9.81);          ///< gravity in the base frame [m/s^2]
+  std::array<JointDrive, kMaxJoints> drive;        ///< drive train of joint i
+  KDL::Chain chain;                                ///< the KDL chain it was built from
 
   VectorJ q_min() const;
   VectorJ q_max() const;
@@ -56,8 +56,8 @@ struct RobotModel {
 /// Build the model from a KDL chain (revolute and fixed joints). Fixed
 /// segments are merged into the link before them; those before the first
 /// joint belong to the (immobile) base. `drives` must have one entry per joint.
-RobotModel model_from_chain(const KDL::Chain& chain, const std::vector<JointDrive>& drives,
-                            const Vector3& gravity, const std::string& name, const std::string& source);
+RobotModel model_from_chain(const KDL::Chain& chain, const std::vector<JointDrive>& drives, const Vector3& gravity,
+                            const std::string& name, const std::string& source);
 
 /// The model's own KDL chain, rebuilt from its data (the inverse of
 /// model_from_chain): a fixed base segment to joint_origin[0], then per joint

@@ -6,16 +6,16 @@
 #include <memory>
 #include <vector>
 
+#include <string>
 #include "densort/control_cycle.hpp"
 #include "densort/scenario.hpp"
-#include <string>
 
 namespace densort {
 
 /// A target handed to the trajectory generator at time t [s].
 struct Setpoint {
   double t = 0.0;
-  VectorJ q;          ///< target [rad]
+  VectorJ q;              ///< target [rad]
   double duration = 2.0;  ///< move duration [s]
 };
 
@@ -27,7 +27,7 @@ struct SimulationLog {
   std::vector<double> tau_cmd, tau_applied, tau_model, tau_error, e, eps, Y, current;
   std::vector<unsigned char> saturated, fault;
   std::vector<unsigned char> on_stop;  ///< joints on a hard stop after the cycle's step (bit i = joint i+1)
-  std::vector<int> rejected;  ///< TargetError codes of refused setpoints, in order
+  std::vector<int> rejected;           ///< TargetError codes of refused setpoints, in order
   bool faulted = false;
   int fault_step = -1;
 };

@@ -115,7 +115,7 @@ class QuinticTrajectory {
   VectorJ q_min_, q_max_, v_lim_, a_lim_;
   TimeScaling policy_ = TimeScaling::kScale;
   VectorJ q_, qd_, qdd_, target_;
-  VectorJ p0_, v0_, a0_, tb_, d_end_;              // restart state and per-joint natural-stop blend
+  VectorJ p0_, v0_, a0_, tb_, d_end_;                             // restart state and per-joint natural-stop blend
   Eigen::Matrix<double, Eigen::Dynamic, 6, 0, kMaxJoints, 6> c_;  // main quintic coefficients c0..c5
   double t_ = 0.0, T_ = 0.0, t_end_ = 0.0;
   bool moving_ = false;

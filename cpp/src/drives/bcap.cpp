@@ -14,10 +14,17 @@ using wire::get32;
 /// Bytes per element of a fixed-size VARTYPE (0: not fixed-size).
 std::uint32_t elem_size(std::uint16_t base) noexcept {
   switch (base) {
-    case kVtI2: case kVtBool: case kVtUi2: return 2;
-    case kVtI4: case kVtR4: case kVtUi4: return 4;
-    case kVtR8: case kVtI8: case kVtUi8: return 8;
-    case kVtUi1: case kVtI1: return 1;
+    case kVtI2:
+    case kVtBool:
+    case kVtUi2: return 2;
+    case kVtI4:
+    case kVtR4:
+    case kVtUi4: return 4;
+    case kVtR8:
+    case kVtI8:
+    case kVtUi8: return 8;
+    case kVtUi1:
+    case kVtI1: return 1;
     default: return 0;
   }
 }
@@ -140,9 +147,11 @@ Error decode(const std::uint8_t* buf, std::size_t len, Packet& out) noexcept {
 bool get_int(const Arg& a, std::int32_t& v) noexcept {
   if (a.count != 1) return false;
   switch (a.vt) {
-    case kVtI2: case kVtBool: v = static_cast<std::int16_t>(get16(a.data)); return true;
+    case kVtI2:
+    case kVtBool: v = static_cast<std::int16_t>(get16(a.data)); return true;
     case kVtUi2: v = get16(a.data); return true;
-    case kVtI4: case kVtUi4: v = static_cast<std::int32_t>(get32(a.data)); return true;
+    case kVtI4:
+    case kVtUi4: v = static_cast<std::int32_t>(get32(a.data)); return true;
     case kVtUi1: v = a.data[0]; return true;
     case kVtI1: v = static_cast<std::int8_t>(a.data[0]); return true;
     default: return false;
@@ -181,7 +190,8 @@ bool get_ints(const Arg& a, std::int32_t* out, int max, int& n) noexcept {
   if (a.count > static_cast<std::uint32_t>(max) || !(base == kVtI4 || base == kVtI2)) return false;
   n = static_cast<int>(a.count);
   for (int i = 0; i < n; ++i)
-    out[i] = base == kVtI4 ? static_cast<std::int32_t>(get32(a.data + 4 * i)) : static_cast<std::int16_t>(get16(a.data + 2 * i));
+    out[i] = base == kVtI4 ? static_cast<std::int32_t>(get32(a.data + 4 * i))
+                           : static_cast<std::int16_t>(get16(a.data + 2 * i));
   return true;
 }
 

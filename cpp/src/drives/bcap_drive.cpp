@@ -143,7 +143,10 @@ void BcapDrive::setup_rc7m() {
     if (reply_.argc < 1 || !bcap::get_int(reply_.args[0], h))
       throw std::runtime_error(std::string("b-CAP drive: ") + what + " returned no handle");
   };
-  { auto w = start(bcap::kServiceStart); call("Service_Start", w.finish()); }
+  {
+    auto w = start(bcap::kServiceStart);
+    call("Service_Start", w.finish());
+  }
   {
     auto w = start(bcap::kControllerConnect);
     w.add_bstr("");
@@ -235,7 +238,8 @@ void BcapDrive::setup_rc8() {
 BcapDrive::BcapDrive(const BcapDriveConfig& cfg, int n) : n_(n), cfg_(cfg) {
   if (n < 1 || n > 7) throw std::invalid_argument("b-CAP drive: 1..7 joints");
   if (cfg.max_misses < 1) throw std::invalid_argument("b-CAP drive: max_misses must be >= 1");
-  if (cfg.period_cycles < 1 || cfg.period_cycles > 100) throw std::invalid_argument("b-CAP drive: period_cycles must be 1..100");
+  if (cfg.period_cycles < 1 || cfg.period_cycles > 100)
+    throw std::invalid_argument("b-CAP drive: period_cycles must be 1..100");
   if (!(cfg.current_scale > 0 && std::isfinite(cfg.current_scale)))
     throw std::invalid_argument("b-CAP drive: current_scale must be > 0");
   if (cfg.controller == BcapController::kRc8) cfg_.float32 = false;  // the RC8 takes R8 arrays of the format's size
@@ -291,7 +295,8 @@ bool BcapDrive::parse_reply(double* q, double* cur, std::int32_t& stamp) noexcep
   if (recv_format_ & kRecvTime) {
     if (!bcap::variant_element(a, k++, e) || e.vt != bcap::kVtI4 || !bcap::get_int(e, stamp)) return false;
   }
-  if (!bcap::variant_element(a, k++, e) || e.vt != (bcap::kVtR8 | bcap::kVtArray) || !bcap::get_reals(e, q, 8, m) || m != 8)
+  if (!bcap::variant_element(a, k++, e) || e.vt != (bcap::kVtR8 | bcap::kVtArray) || !bcap::get_reals(e, q, 8, m) ||
+      m != 8)
     return false;
   if (recv_format_ & kRecvCurrent) {
     if (!bcap::variant_element(a, k++, e) || e.vt != (bcap::kVtR8 | bcap::kVtArray) || !bcap::get_reals(e, cur, 8, m) ||
@@ -413,8 +418,9 @@ DriveResult BcapDrive::read(DriveState& s) noexcept {
   if (got) {
     // periods since the position last reported (several replies read in one
     // cycle: only the newest is reported, so the step runs from the last one used)
-    s.age = last_sample_cycle_ < 0 ? cfg_.period_cycles
-                                   : static_cast<int>(std::clamp<std::int64_t>(sample_cycle - last_sample_cycle_, 1, 1000));
+    s.age = last_sample_cycle_ < 0
+                ? cfg_.period_cycles
+                : static_cast<int>(std::clamp<std::int64_t>(sample_cycle - last_sample_cycle_, 1, 1000));
     last_sample_cycle_ = sample_cycle;
   }
   for (int i = 0; i < n_; ++i) {
@@ -465,7 +471,8 @@ DriveResult BcapDrive::write(const DriveCommand& cmd) noexcept {
   }
   if (phase_ != Phase::kStreaming || fault_) return DriveResult::kOk;
   ++cycle_;
-  if (cfg_.period_cycles > 1 && cycle_ % cfg_.period_cycles != 0) return DriveResult::kOk;  // one target per slave cycle
+  if (cfg_.period_cycles > 1 && cycle_ % cfg_.period_cycles != 0)
+    return DriveResult::kOk;  // one target per slave cycle
   // A slave cycle has passed: was it answered? Misses count in slave cycles,
   // so an RC8's 8 ms cycle is not 8 misses (issue 14).
   if (sent_any_ && replies_since_boundary_ == 0) {
@@ -479,7 +486,9 @@ DriveResult BcapDrive::write(const DriveCommand& cmd) noexcept {
   replies_since_boundary_ = 0;
   double deg[8];
   for (int i = 0; i < n_; ++i) deg[i] = std::isfinite(cmd.q(i)) ? cmd.q(i) / kDeg : q_deg_[i];
-  if (pipelined()) return send_move(deg) ? DriveResult::kOk : DriveResult::kLinkDown;  // mode 1: this cycle's target, now, whatever the round trip
+  if (pipelined())
+    return send_move(deg) ? DriveResult::kOk
+                          : DriveResult::kLinkDown;  // mode 1: this cycle's target, now, whatever the round trip
 
   // Modes 0/2: in order through the FIFO (full: the oldest goes, a skipped target)
   if (fifo_n_ == kFifo) fifo_pop();
@@ -500,8 +509,8 @@ DriveResult BcapDrive::write(const DriveCommand& cmd) noexcept {
   // Oldest first: targets not sent yet, or unanswered for two round trips (at
   // least 3 slave cycles: a lost reply; a resend is at worst a repeated target).
   const double rtt_cycles = stats_.rtt_us > 0 ? stats_.rtt_us * 1e-3 / cfg_.period_cycles : 1.0;
-  const std::int64_t in_flight = std::max<std::int64_t>(3, static_cast<std::int64_t>(std::ceil(2 * rtt_cycles)) + 1) *
-                                 cfg_.period_cycles;
+  const std::int64_t in_flight =
+      std::max<std::int64_t>(3, static_cast<std::int64_t>(std::ceil(2 * rtt_cycles)) + 1) * cfg_.period_cycles;
   const int budget = prime_ > 0 ? 1 : (room_ && fifo_n_ > 1 ? 2 : 1);
   const int copies = prime_ > 0 ? 1 + prime_ : 1;
   prime_ = 0;
@@ -536,9 +545,11 @@ void BcapDrive::deactivate() noexcept {
       call(what, w.finish(), false);
       return answered_;
     };
-    if (!(call("slvChangeMode 0", build_execute(bcap::kRobotExecute, h_robot_, "slvChangeMode", 4, 0), false), answered_))
+    if (!(call("slvChangeMode 0", build_execute(bcap::kRobotExecute, h_robot_, "slvChangeMode", 4, 0), false),
+          answered_))
       return;
-    if (rc8 && !(call("GiveArm", build_execute(bcap::kRobotExecute, h_robot_, "GiveArm", 0, 0), false), answered_)) return;
+    if (rc8 && !(call("GiveArm", build_execute(bcap::kRobotExecute, h_robot_, "GiveArm", 0, 0), false), answered_))
+      return;
     if (!(call("Motor 0", build_execute(bcap::kRobotExecute, h_robot_, "Motor", 2, 0), false), answered_)) return;
     if (!rc8) {
       auto w = start(bcap::kTaskStop);
@@ -546,7 +557,8 @@ void BcapDrive::deactivate() noexcept {
       w.add_i4(4);
       w.add_bstr("");
       if (!(call("Task_Stop", w.finish(), false), answered_)) return;
-      if (!(call("PutAutoMode 1", build_execute(bcap::kControllerExecute, h_ctrl_, "PutAutoMode", 2, 1), false), answered_))
+      if (!(call("PutAutoMode 1", build_execute(bcap::kControllerExecute, h_ctrl_, "PutAutoMode", 2, 1), false),
+            answered_))
         return;
     }
     if (!release(bcap::kVariableRelease, h_var_, "Variable_Release")) return;

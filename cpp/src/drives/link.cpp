@@ -262,8 +262,9 @@ long FrameLink::recv_udp(std::uint8_t* out, std::size_t cap) noexcept {
   for (;;) {
     sockaddr_in from{};
     socklen_t fl = sizeof from;
-    const ssize_t rc = server_ ? ::recvfrom(fd_, out, cap, MSG_DONTWAIT | MSG_TRUNC, reinterpret_cast<sockaddr*>(&from), &fl)
-                               : ::recv(fd_, out, cap, MSG_DONTWAIT | MSG_TRUNC);
+    const ssize_t rc =
+        server_ ? ::recvfrom(fd_, out, cap, MSG_DONTWAIT | MSG_TRUNC, reinterpret_cast<sockaddr*>(&from), &fl)
+                : ::recv(fd_, out, cap, MSG_DONTWAIT | MSG_TRUNC);
     if (rc < 0) {
       if (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR) return 0;
       if (server_) return 0;  // an ICMP error for an old peer: the server stays up
@@ -271,7 +272,8 @@ long FrameLink::recv_udp(std::uint8_t* out, std::size_t cap) noexcept {
     }
     if (server_) {
       last_from_ = from;
-      last_from_peer_ = udp_peer_known_ && from.sin_addr.s_addr == peer_.sin_addr.s_addr && from.sin_port == peer_.sin_port;
+      last_from_peer_ =
+          udp_peer_known_ && from.sin_addr.s_addr == peer_.sin_addr.s_addr && from.sin_port == peer_.sin_port;
     }
     if (static_cast<std::size_t>(rc) > cap) {
       ++oversized_;

@@ -24,7 +24,8 @@ StreamDrive::StreamDrive(const StreamDriveConfig& cfg, int n) : n_(n), cfg_(cfg)
   } catch (const std::runtime_error&) {
     key_ = auth::load_key(key_path);  // another process created it at the same moment
   }
-  if (n != stream::kJoints) throw std::invalid_argument("stream drive: the frame carries 6 joints, the robot has " + std::to_string(n));
+  if (n != stream::kJoints)
+    throw std::invalid_argument("stream drive: the frame carries 6 joints, the robot has " + std::to_string(n));
   if (cfg.max_misses < 1) throw std::invalid_argument("stream drive: max_misses must be >= 1");
   for (const VectorJ* g : {&cfg.kp, &cfg.ki, &cfg.kd})
     if (g->size() != 0 && (g->size() != n || !g->allFinite()))
@@ -130,7 +131,8 @@ DriveResult StreamDrive::read(DriveState& s) noexcept {
   } else {
     ++stats_.missed;
     ++stats_.consecutive_misses;
-    if (stats_.consecutive_misses > stats_.max_consecutive_misses) stats_.max_consecutive_misses = stats_.consecutive_misses;
+    if (stats_.consecutive_misses > stats_.max_consecutive_misses)
+      stats_.max_consecutive_misses = stats_.consecutive_misses;
     s.fresh = false;
   }
   if (recovering_ > 0 && (--recovering_ == 0 || (got && !stream::newer(ack_seq_, last_.ack)))) recovering_ = 0;

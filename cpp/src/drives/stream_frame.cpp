@@ -9,7 +9,6 @@ namespace densort::stream {
 
 namespace {
 
-
 void wf64(std::uint8_t* p, const double* v, int n) noexcept { std::memcpy(p, v, 8 * static_cast<std::size_t>(n)); }
 bool rf64(const std::uint8_t* p, double* v, int n) noexcept {
   std::memcpy(v, p, 8 * static_cast<std::size_t>(n));
@@ -18,8 +17,8 @@ bool rf64(const std::uint8_t* p, double* v, int n) noexcept {
   return true;
 }
 
-Error check_header(const std::uint8_t* b, std::size_t len, std::size_t size, std::uint32_t magic,
-                   const auth::Key& key, const char* prefix) noexcept {
+Error check_header(const std::uint8_t* b, std::size_t len, std::size_t size, std::uint32_t magic, const auth::Key& key,
+                   const char* prefix) noexcept {
   if (len != size) return Error::kWrongSize;
   if (wire::get32(b) != magic) return Error::kBadMagic;
   if (wire::get16(b + 4) != kVersion) return Error::kBadVersion;
@@ -50,7 +49,6 @@ const char* to_string(Error e) noexcept {
   }
   return "?";
 }
-
 
 void encode(const CommandFrame& f, const auth::Key& key, std::uint8_t* b) noexcept {
   wire::put32(b, kCommandMagic);
@@ -87,7 +85,8 @@ void encode(const StateFrame& f, const auth::Key& key, std::uint8_t* b) noexcept
 }
 
 Error decode(const std::uint8_t* b, std::size_t len, const auth::Key& key, CommandFrame& f) noexcept {
-  if (const Error e = check_header(b, len, kCommandSize, kCommandMagic, key, kCommandPrefix); e != Error::kNone) return e;
+  if (const Error e = check_header(b, len, kCommandSize, kCommandMagic, key, kCommandPrefix); e != Error::kNone)
+    return e;
   CommandFrame g;
   g.seq = wire::get32(b + 8);
   g.flags = wire::get32(b + 12);

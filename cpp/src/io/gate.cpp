@@ -245,8 +245,7 @@ Answer Gate::on_command(std::string_view channel, const densort::command_t& m, c
       }
       ++n_.accepted;
       return answer(who, RequestKind::kCommand, c, Reason::kNone);
-    default:
-      break;
+    default: break;
   }
   if (!holder) {
     ++n_.not_holder;

@@ -49,12 +49,12 @@ inline constexpr const char* kReplyChannel = "DENSORT_REPLY";
 inline constexpr const char* kTimingChannel = "DENSORT_TIMING";
 
 struct GateConfig {
-  bool authenticate = true;          ///< false: --insecure (no MAC checked)
-  auth::Key key;                     ///< the shared key
-  std::int64_t instance = 0;         ///< this engine's instance id
-  double lease_timeout_s = 0.5;      ///< the lease expires after this long without a message from its holder
-  std::int64_t window_ms = 10000;    ///< freshness window of engine_time_ms, and how long a client is remembered
-  std::size_t max_clients = 1024;    ///< clients remembered at once (more: 32, too many clients)
+  bool authenticate = true;        ///< false: --insecure (no MAC checked)
+  auth::Key key;                   ///< the shared key
+  std::int64_t instance = 0;       ///< this engine's instance id
+  double lease_timeout_s = 0.5;    ///< the lease expires after this long without a message from its holder
+  std::int64_t window_ms = 10000;  ///< freshness window of engine_time_ms, and how long a client is remembered
+  std::size_t max_clients = 1024;  ///< clients remembered at once (more: 32, too many clients)
   double unauthenticated_replies_per_s = 50;  ///< answers to bad-MAC messages, at most (no amplifier)
 };
 

@@ -35,7 +35,8 @@ class PdGravity final : public Controller {
       unit(i) = 1.0;
       model_->tau(zero_, zero_, unit, t1);
       m_diag_(i) = t1(i) - t0(i);
-      if (!(m_diag_(i) > 0.0)) throw std::invalid_argument("pd_gravity: the model's inertia at the zero pose is not positive");
+      if (!(m_diag_(i) > 0.0))
+        throw std::invalid_argument("pd_gravity: the model's inertia at the zero pose is not positive");
     }
     init_gains(a.pid, a.vs, a.force_gains);
   }

@@ -33,10 +33,10 @@ inline constexpr std::uint16_t kVtEmpty = 0, kVtI2 = 2, kVtI4 = 3, kVtR4 = 4, kV
 inline constexpr std::int32_t kServiceStart = 1, kServiceStop = 2, kControllerConnect = 3, kControllerDisconnect = 4,
                               kControllerGetRobot = 7, kControllerGetTask = 8, kControllerExecute = 17,
                               kControllerGetVariable = 9, kControllerGetRobotNames = 13, kControllerGetTaskNames = 14,
-                              kControllerGetVariableNames = 15,
-                              kRobotGetVariable = 62, kRobotExecute = 64, kRobotHalt = 70, kRobotRelease = 84,
-                              kTaskGetVariable = 85, kTaskStart = 88, kTaskStop = 89, kTaskRelease = 99,
-                              kVariableGetValue = 101, kVariablePutValue = 102, kVariableRelease = 111;
+                              kControllerGetVariableNames = 15, kRobotGetVariable = 62, kRobotExecute = 64,
+                              kRobotHalt = 70, kRobotRelease = 84, kTaskGetVariable = 85, kTaskStart = 88,
+                              kTaskStop = 89, kTaskRelease = 99, kVariableGetValue = 101, kVariablePutValue = 102,
+                              kVariableRelease = 111;
 
 // ---- HRESULTs
 inline constexpr std::uint32_t kSOk = 0x00000000u;
@@ -49,21 +49,21 @@ inline constexpr std::uint32_t kESpeedLimit = 0x84204051u;  ///< speed limit (0x
 inline constexpr std::uint32_t kENotImpl = 0x80004001u;
 inline constexpr std::uint32_t kEFail = 0x80004005u;
 inline constexpr std::uint32_t kEInvalidArg = 0x80070057u;
-inline constexpr std::uint32_t kEHandle = 0x80070006u;      ///< E_HANDLE: no such object (a released or foreign handle)
+inline constexpr std::uint32_t kEHandle = 0x80070006u;  ///< E_HANDLE: no such object (a released or foreign handle)
 inline constexpr std::uint32_t kEAccessDenied = 0x80070005u;  ///< E_ACCESSDENIED
 // Codes the densort emulator uses where the public documents name none (docs/rc7m.md):
-inline constexpr std::uint32_t kENotSlave = 0x83201480u;    ///< slvMove outside slave mode
-inline constexpr std::uint32_t kEMotorOff = 0x83201481u;    ///< slvChangeMode with motor off
-inline constexpr std::uint32_t kENotTakeArm = 0x83201484u;  ///< RC8: slvChangeMode / slvMove without TakeArm
-inline constexpr std::uint32_t kEArmTaken = 0x83201485u;    ///< the arm is held by another client
-inline constexpr std::uint32_t kENoSlaveTask = 0x83201486u; ///< RC7M: slvChangeMode without the RobSlave task running
-inline constexpr std::uint32_t kEClientLost = 0x83201487u;  ///< the client holding slave mode went silent (watchdog)
+inline constexpr std::uint32_t kENotSlave = 0x83201480u;     ///< slvMove outside slave mode
+inline constexpr std::uint32_t kEMotorOff = 0x83201481u;     ///< slvChangeMode with motor off
+inline constexpr std::uint32_t kENotTakeArm = 0x83201484u;   ///< RC8: slvChangeMode / slvMove without TakeArm
+inline constexpr std::uint32_t kEArmTaken = 0x83201485u;     ///< the arm is held by another client
+inline constexpr std::uint32_t kENoSlaveTask = 0x83201486u;  ///< RC7M: slvChangeMode without the RobSlave task running
+inline constexpr std::uint32_t kEClientLost = 0x83201487u;   ///< the client holding slave mode went silent (watchdog)
 /// True for a failure HRESULT (bit 31 set).
 inline constexpr bool failed(std::uint32_t hr) noexcept { return (hr & 0x80000000u) != 0; }
 
-inline constexpr std::size_t kHeaderSize = 15;      ///< SOH .. argument count
-inline constexpr std::size_t kMinPacket = 16;       ///< header + EOT
-inline constexpr std::size_t kMaxPacket = 4096;     ///< densort's cap (UDP allows 488)
+inline constexpr std::size_t kHeaderSize = 15;   ///< SOH .. argument count
+inline constexpr std::size_t kMinPacket = 16;    ///< header + EOT
+inline constexpr std::size_t kMaxPacket = 4096;  ///< densort's cap (UDP allows 488)
 inline constexpr std::size_t kMaxUdpPacket = 488;
 inline constexpr int kMaxArgs = 16;
 inline constexpr std::uint8_t kSoh = 0x01, kEot = 0x04;
@@ -129,7 +129,7 @@ class Writer {
   void add_bstr(const char* ascii) noexcept;
   void add_r4_array(const double* v, int n) noexcept;  ///< stored as float32
   void add_r8_array(const double* v, int n) noexcept;
-  void add_ui4(std::uint32_t v) noexcept;               ///< handles, as Denso's driver sends them
+  void add_ui4(std::uint32_t v) noexcept;  ///< handles, as Denso's driver sends them
   void add_bstr_array(const char* const* ascii, int n) noexcept;
   void add_i4_array(const std::int32_t* v, int n) noexcept;
   /// A VARIANT array of n elements: begin, then exactly n elem_* calls, then end.
@@ -154,6 +154,8 @@ class Writer {
 };
 
 /// Next client serial: 1, 2, ..., 65535, 1, ... (0 is never used).
-inline std::uint16_t next_serial(std::uint16_t s) noexcept { return s == 65535 ? 1 : static_cast<std::uint16_t>(s + 1); }
+inline std::uint16_t next_serial(std::uint16_t s) noexcept {
+  return s == 65535 ? 1 : static_cast<std::uint16_t>(s + 1);
+}
 
 }  // namespace densort::bcap

@@ -68,11 +68,11 @@ struct BcapDriveConfig {
   std::string host = "127.0.0.1";
   int port = 5007;
   BcapController controller = BcapController::kRc7m;
-  std::int32_t mode = 0x102;     ///< slave mode word: 0x102 joint, mode 1 (async, one slot); 0x002, 0x202 modes 0, 2
-  bool float32 = true;           ///< RC7M: slvMove arrays as R4 (the public RC7M driver) or R8; RC8 always R8
-  int max_misses = 10;           ///< consecutive slave cycles without a reply before DRIVE_LINK_LOST
-  int period_cycles = 1;         ///< the controller's slave cycle in engine periods: 1 RC7M (1 ms), 8 RC8 (8 ms)
-  double call_timeout = 0.5;     ///< [s] per set-up call try (UDP: 3 tries, Denso's retry rule)
+  std::int32_t mode = 0x102;  ///< slave mode word: 0x102 joint, mode 1 (async, one slot); 0x002, 0x202 modes 0, 2
+  bool float32 = true;        ///< RC7M: slvMove arrays as R4 (the public RC7M driver) or R8; RC8 always R8
+  int max_misses = 10;        ///< consecutive slave cycles without a reply before DRIVE_LINK_LOST
+  int period_cycles = 1;      ///< the controller's slave cycle in engine periods: 1 RC7M (1 ms), 8 RC8 (8 ms)
+  double call_timeout = 0.5;  ///< [s] per set-up call try (UDP: 3 tries, Denso's retry rule)
   std::string robot = "ARM", task = "RobSlave";
   bool current_readback = true;  ///< RC8: ask for the motor currents (slvRecvFormat 0x0040)
   bool time_stamp = true;        ///< RC8: ask for the controller's time stamp of each reply (slvRecvFormat 0x0010,
@@ -142,7 +142,7 @@ class BcapDrive final : public Drive {
   int phase_wait_ = 0;
   bool fault_ = false, shut_ = false, room_ = false, answered_ = false;
   std::int64_t deadline_ns_ = 0;  ///< shutdown's deadline (0: none)
-  int prime_ = 0;  ///< extra copies of the next target to send (modes 0, 2)
+  int prime_ = 0;                 ///< extra copies of the next target to send (modes 0, 2)
   /// Modes 0/2: targets not yet accepted by the controller, oldest first.
   /// serial: the serial it was last sent under (0: to be sent); sent_cycle: when.
   struct Target {

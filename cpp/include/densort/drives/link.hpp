@@ -84,13 +84,14 @@ class FrameLink {
 
  private:
   void accept_pending() noexcept;
-  long frame_from(int fd, std::uint8_t* buf, std::size_t& have, std::uint8_t* out, std::size_t cap, bool& closed) noexcept;
+  long frame_from(int fd, std::uint8_t* buf, std::size_t& have, std::uint8_t* out, std::size_t cap,
+                  bool& closed) noexcept;
   long recv_udp(std::uint8_t* out, std::size_t cap) noexcept;
   long recv_tcp(std::uint8_t* out, std::size_t cap) noexcept;
   Transport t_ = Transport::kUdp;
   bool server_ = false;
-  int fd_ = -1;         ///< UDP socket, TCP connected socket (client) or listener (server)
-  int peer_fd_ = -1;    ///< TCP server: the accepted connection
+  int fd_ = -1;       ///< UDP socket, TCP connected socket (client) or listener (server)
+  int peer_fd_ = -1;  ///< TCP server: the accepted connection
   int port_ = 0;
   sockaddr_in peer_{};  ///< UDP server: the locked peer
   bool udp_peer_known_ = false;

@@ -39,8 +39,8 @@ struct StreamDriveConfig {
   /// Denso's velocity mode: send the reference's increment per cycle (dq =
   /// q_d(k) - q_d(k-1)) for the RC7M side's servo, instead of q_target.
   bool velocity_mode = false;
-  std::string key_file;          ///< shared key (densort/auth.hpp); empty = auth::default_key_path()
-  VectorJ torque_per_amp;        ///< G Kt per joint [N m / A] (Table 6.1): the command's torque becomes i = tau / (G Kt)
+  std::string key_file;    ///< shared key (densort/auth.hpp); empty = auth::default_key_path()
+  VectorJ torque_per_amp;  ///< G Kt per joint [N m / A] (Table 6.1): the command's torque becomes i = tau / (G Kt)
 };
 
 class StreamDrive final : public Drive {
@@ -84,7 +84,7 @@ class StreamDrive final : public Drive {
   std::string key_path_;
   FrameLink link_;
   auth::Key key_;
-  std::uint64_t session_ = 0;   ///< the RC7M side's session (0 until the first state)
+  std::uint64_t session_ = 0;  ///< the RC7M side's session (0 until the first state)
   stream::StateFrame last_{}, pending_{};
   bool have_pending_ = false;
   bool have_prev_target_ = false;
