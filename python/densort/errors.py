@@ -1,0 +1,23 @@
+"""densort's exceptions: one root, ``DensortError``.
+
+Every error densort raises on purpose derives from ``DensortError``, so that
+``except densort.DensortError`` catches what densort means and nothing else. Each
+also keeps the built-in base a caller would expect (a bad file or argument is
+still a ``ValueError``, a timeout a ``TimeoutError``). The C++ library's root is
+``densort::Error`` (densort/error.hpp); the bindings raise these classes for it.
+
+This module imports nothing from the package: the C++ extension imports it while
+it initialises.
+"""
+
+from __future__ import annotations
+
+__all__ = ["ConfigError", "DensortError"]
+
+
+class DensortError(Exception):
+    """The root of every exception densort raises on purpose."""
+
+
+class ConfigError(DensortError, ValueError):
+    """A bad file, field or argument: the message names the file and the field, and what was expected."""
