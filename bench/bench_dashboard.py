@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 
 import densort
-from densort import auth
-from densort.client import Client
+from densort.link import auth
+from densort.link.client import Client
 
 URL = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
 DURATION = float(os.environ.get("DENSORT_BENCH_SECONDS", "30"))
@@ -97,7 +97,7 @@ def run(duration: float, with_page: bool) -> dict:
         text=True,
     )
     from densort.lcmtypes import status_t
-    from densort.udpm import Receiver
+    from densort.link.udpm import Receiver
 
     out = {}
     with Client(URL, timeout=10.0) as c:

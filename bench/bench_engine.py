@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 
 import densort
-from densort import auth
-from densort.client import Client
+from densort.link import auth
+from densort.link.client import Client
 
 URL = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
 DURATION = float(os.environ.get("DENSORT_BENCH_SECONDS", "60"))
@@ -85,7 +85,7 @@ def engine_run(duration: float, insecure: bool, with_cyclictest: bool):
         c.status()
         # (2a) a separate subscriber (our strict udpm receiver) records every cycle counter
         from densort.lcmtypes import status_t
-        from densort.udpm import Receiver
+        from densort.link.udpm import Receiver
 
         cycles = []
         rx = Receiver(URL, {"DENSORT_STATUS"})

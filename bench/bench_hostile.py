@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 import densort
-from densort import auth
-from densort.client import Client
+from densort.link import auth
+from densort.link.client import Client
 from densort.lcmtypes import command_t, setpoint_t
 
 URL = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
@@ -51,7 +51,7 @@ def main() -> int:
         sub_stop = threading.Event()
 
         def watch():  # every cycle counter, from our own strict receiver
-            from densort.udpm import Receiver
+            from densort.link.udpm import Receiver
 
             rx = Receiver(URL, {"DENSORT_STATUS"})
             from densort.lcmtypes import status_t

@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from densort import lmi
+from densort.design import lmi
 
 
 def median_time(f, reps=7):

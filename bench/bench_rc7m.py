@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 
 import densort
-from densort.client import EngineClient
-from densort.logs import read_log
+from densort.link.client import EngineClient
+from densort.link.logs import read_log
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
 from engine_procs import PIN, URL, Procs  # noqa: E402

@@ -16,8 +16,8 @@ import time
 from pathlib import Path
 
 import densort
-from densort import auth
-from densort.client import Client
+from densort.link import auth
+from densort.link.client import Client
 from densort.lcmtypes import command_t
 
 URL = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"

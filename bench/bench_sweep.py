@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 import densort
-from densort import sweep as sw
+from densort.study import sweep as sw
 
 RUNS = int(os.environ.get("DENSORT_BENCH_RUNS", "120"))
 CPUS = int(os.environ.get("DENSORT_BENCH_CPUS", "2"))

@@ -18,18 +18,21 @@ Three ways to use it (README.md): the model (``densort.vp6242()``), the
 engine in-process (``densort.Engine``), and the engine process driven over
 LCM (``densort.Client``; ``EngineClient`` is the same class, its first name).
 
-Optional parts are imported lazily so ``import densort`` stays light:
-``densort.lmi`` (cvxpy), ``densort.plots`` (matplotlib), ``densort.Client`` (lcm).
+The package is layered (docs/architecture.md, "Modules"): ``densort.model``,
+``densort.control``, ``densort.sim``, ``densort.link``, ``densort.design``,
+``densort.ident``, ``densort.nn``, ``densort.study``, ``densort.viz`` and
+``densort.cli``, each importing only the ones before it. Optional parts are
+imported lazily so ``import densort`` stays light: ``densort.design.lmi``
+(cvxpy), ``densort.viz.plots`` (matplotlib), ``densort.Client`` (lcm).
 """
 
 from __future__ import annotations
 
-from importlib import resources as _resources
-from pathlib import Path
-
 from . import _core
 from ._core import Dynamics, JointDrive, RigidBody, RobotModel
-from .reasons import Reason, State
+from ._version import __version__
+from .control.reasons import Reason, State
+from .model import data_path, load_robot, planar2, vp6242, vp6242_public_dh, vp6242_thesis_dh
 
 __all__ = [
     "Dynamics",
@@ -50,55 +53,22 @@ __all__ = [
     "EngineTimeout",
     "LcmUnavailable",
     "Engine",
+    "__version__",
 ]
-__version__ = "0.1.0"
-
-
-def data_path(name: str = "") -> Path:
-    """Path of a file shipped in ``densort/data`` (URDF, drive and scenario files)."""
-    return Path(str(_resources.files("densort") / "data")) / name
-
-
-def load_robot(robot_file, drive_file=None, base_link: str = "base_link", tip_link: str = "flange") -> RobotModel:
-    """Load a URDF or standard-DH YAML model plus its drive file.
-
-    Raises ValueError naming the file and the field on any bad input."""
-    return _core.load_robot(str(robot_file), "" if drive_file is None else str(drive_file), base_link, tip_link)
-
-
-# The shipped robots. Before issue 13 these returned a Dynamics; the
-# dynamics methods and ``.model`` still work on the RobotModel they return
-# now, with a DeprecationWarning (bind_model.cpp).
-
-
-def vp6242() -> RobotModel:
-    """The VP6242 (URDF geometry, estimated inertias, Table 6.1 drives; docs/model.md)."""
-    return load_robot(data_path("vp6242.urdf"), data_path("vp6242_drive.yaml"))
-
-
-def vp6242_thesis_dh() -> RobotModel:
-    """The dissertation's App. A standard-DH model (toolbox joint variables)."""
-    return load_robot(data_path("vp6242_thesis_dh.yaml"))
-
-
-def vp6242_public_dh() -> RobotModel:
-    """The public geometry as standard DH; q_DH = (q1, -q2, -q3, q4, -q5, q6)."""
-    return load_robot(data_path("vp6242_public_dh.yaml"))
-
-
-def planar2() -> RobotModel:
-    """The planar two-joint arm of the dissertation's worked example (§2.3)."""
-    return load_robot(data_path("planar2.yaml"))
 
 
 def __getattr__(name):
     # the LCM client loads lcm only when asked for: ``densort.Client``
     if name in ("Client", "EngineClient", "Refused", "EngineTimeout", "LcmUnavailable"):
-        from . import client
+        from .link import client
 
         return getattr(client, name)
     if name == "Engine":  # the engine in-process
-        from .engine import Engine
+        from .sim.engine import Engine
 
         return Engine
+    if name == "reasons":  # imported by ``import densort`` before the layers; the shim warns
+        import importlib
+
+        return importlib.import_module(f"{__name__}.{name}")
     raise AttributeError(f"module 'densort' has no attribute {name!r}")

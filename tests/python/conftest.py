@@ -12,7 +12,7 @@ import densort
 # engine, emulator and CLI process the tests start.
 _KEY_DIR = tempfile.mkdtemp(prefix="densort-test-key-")
 os.environ["DENSORT_KEY_FILE"] = os.path.join(_KEY_DIR, "key")
-from densort import auth as _auth  # noqa: E402
+from densort.link import auth as _auth  # noqa: E402
 
 _auth.create_key(os.environ["DENSORT_KEY_FILE"])
 
@@ -41,7 +41,7 @@ def procs():
 @pytest.fixture
 def client():
     """An EngineClient on the tests' LCM URL (inside tools/netns-run)."""
-    from densort.client import EngineClient
+    from densort.link.client import EngineClient
     from engine_procs import URL
 
     c = EngineClient(URL, timeout=5.0)

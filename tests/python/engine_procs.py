@@ -45,7 +45,7 @@ def emulator_binary() -> str:
 
 
 def logger_binary() -> str:
-    from densort.lcm_tools import lcm_binary
+    from densort.link.lcm_tools import lcm_binary
 
     return lcm_binary("lcm-logger")
 
@@ -157,7 +157,7 @@ class Procs:
         SCHED_FIFO 70, below the engine's 80, where chrt is permitted (a run that
         needs every 1 kHz status: a logger at normal priority drops some when the
         shared machine is loaded)."""
-        from densort.lcm_tools import start_logger
+        from densort.link.lcm_tools import start_logger
 
         p = start_logger(URL, path, realtime=realtime)
         p.densort_log = Path(path)
@@ -168,7 +168,7 @@ class Procs:
         """Stop lcm-logger once it has logged a marker published now: every
         message sent before this call (by processes already stopped) reached
         it first, through the same socket."""
-        from densort.lcm_tools import stop_logger
+        from densort.link.lcm_tools import stop_logger
 
         return stop_logger(URL, p, p.densort_log, timeout)
 
@@ -249,7 +249,7 @@ def pace_on_cycles(client, cycles: int = 1, timeout: float = 1.0):
     a test's rate is set by the event it is about, not by a sleep. Returns the
     status, or None if no such status came within `timeout` s (an engine that is
     stopping)."""
-    from densort.client import EngineTimeout
+    from densort.link.client import EngineTimeout
 
     try:
         c0 = client.status().cycle

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 import densort
-from densort import _core, reasons
+from densort import _core
+from densort.control import reasons
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -361,7 +362,7 @@ def test_plotting_leaves_the_backend_alone(tmp_path):
 import sys, matplotlib
 matplotlib.use("svg")
 import numpy as np
-from densort import plots
+from densort.viz import plots
 N = 50
 st = {{"utime": np.arange(N, dtype=np.int64) * 1000, "cycle": np.arange(N), "njoints": np.full(N, 2),
       "q_ref": np.zeros((N, 2)), "q": np.ones((N, 2)), "e": np.ones((N, 2)), "tau_cmd": np.zeros((N, 2))}}

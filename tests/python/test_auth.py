@@ -9,7 +9,8 @@ import os
 import numpy as np
 import pytest
 
-from densort import _core, auth
+from densort import _core
+from densort.link import auth
 
 
 def test_cpp_mac_equals_hmac_sha256_of_the_standard_library():
@@ -71,7 +72,7 @@ def test_a_fifo_or_a_missing_key_is_refused_without_blocking(tmp_path):
 
 
 def test_reason_codes_are_defined_once():
-    from densort import reasons
+    from densort.control import reasons
 
     table = _core.reason_table()
     assert len({c for c, _, _ in table}) == len(table)  # no code twice

@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from densort import auth
+from densort.link import auth
 from densort.client import Client, EngineTimeout, Refused
 from densort.lcmtypes import command_t, setpoint_t, status_t
 

@@ -191,7 +191,7 @@ def test_cli_move_count_error_never_reaches_the_engine(procs):
     """A count error is an argument error (2), raised before any LCM traffic: an engine
     running on the URL sees no request from it."""
     procs.engine()
-    from densort.client import Client
+    from densort.link.client import Client
 
     with Client(URL) as c:
         before = c.status().accepted + c.status().refusals

@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 import densort
-from densort import _core, experiments as ex
+from densort import _core
+from densort.sim import scenario_path, simulate
+from densort.study import experiments as ex
 
 LIM = (np.radians([-160, -120, 20, -160, -120, -360]), np.radians([160, 120, 160, 160, 120, 360]))
 
@@ -274,11 +276,11 @@ def test_invalid_scenario_names_the_field(tmp_path):
     with pytest.raises(ValueError, match="payload.mass|field 'payload'"):
         _core.load_scenario(str(p))
     with pytest.raises(ValueError, match="unknown scenario 'nope'"):
-        ex.scenario_path("nope")
+        scenario_path("nope")
 
 
 def test_non_finite_plant_reports_a_fault_not_garbage():
-    sc = _core.load_scenario(str(ex.scenario_path("thesis")))
+    sc = _core.load_scenario(str(scenario_path("thesis")))
     pid = _core.PidGains(kp=[1e12] * 6, kv=[1e12] * 6, ki=[1e12] * 6, force=True)
     sim = _core.Simulation(sc, _core.ControllerKind.CTPID, pid, _core.VsGains(), force=True)
     q0 = np.radians([0, 0, 90, 0, 0, 0])
@@ -293,7 +295,7 @@ def test_non_finite_plant_reports_a_fault_not_garbage():
 
 
 def test_simulation_reset_refuses_non_finite_states():
-    sc = _core.load_scenario(str(ex.scenario_path("thesis")))
+    sc = _core.load_scenario(str(scenario_path("thesis")))
     sim = _core.Simulation(sc, _core.ControllerKind.CT, _core.PidGains(), _core.VsGains())
     q_bad = np.radians([0, 0, 90, 0, 0, 0])
     with pytest.raises(ValueError, match="finite"):
@@ -390,7 +392,7 @@ def test_no_simulated_joint_passes_its_hard_stop(open_loop):
     """The 1° open-loop run drives joint 2 into its 120° stop (before the stops it ended
     160° from its start): it rests on the stop, never beyond."""
     L = open_loop[1.0]
-    sc = _core.load_scenario(str(ex.scenario_path("exact")))
+    sc = _core.load_scenario(str(scenario_path("exact")))
     lo, hi = sc.plant.q_min, sc.plant.q_max
     assert L["stop_impacts"] >= 1
     assert np.all(L["q"] >= lo) and np.all(L["q"] <= hi)
@@ -400,8 +402,8 @@ def test_no_simulated_joint_passes_its_hard_stop(open_loop):
 
 
 def test_simulation_is_bit_identical_on_one_build():
-    a = ex.simulate("thesis", "ctpid_vs", 2.0)
-    b = ex.simulate("thesis", "ctpid_vs", 2.0)
+    a = simulate("thesis", "ctpid_vs", 2.0)
+    b = simulate("thesis", "ctpid_vs", 2.0)
     np.testing.assert_array_equal(a["q"], b["q"])
     np.testing.assert_array_equal(a["tau_cmd"], b["tau_cmd"])
 
@@ -450,7 +452,7 @@ def _docs_csv():
 
 
 def test_exact_scenario_ctpid_tracks_within_0_01_deg():
-    log = ex.simulate("exact", "ctpid", 2.0)
+    log = simulate("exact", "ctpid", 2.0)
     e = np.degrees(np.abs(log["q"] - log["q_ref"])).max(axis=0)
     assert np.all(e < 0.01), e
 
@@ -471,7 +473,7 @@ def test_pd_gravity_is_registered_and_regulates_to_a_constant_target():
     exact model it regulates any constant target with zero steady-state error
     (the Lyapunov function is the kinetic energy plus e^T Kp e / 2), and at the
     target at rest its torque is exactly the model's gravity."""
-    from densort import reasons
+    from densort.control import reasons
 
     assert reasons.CONTROLLERS["pd_gravity"] == 6
     assert any(name == "pd_gravity" and iface == "torque" for _, name, _, iface, _ in _core.controller_table())

@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 import densort
-from densort import auth
-from densort.dashboard import Aggregator, merge, page_token
+from densort.link import auth
+from densort.viz.dashboard import Aggregator, merge, page_token
 from densort.lcmtypes import status_t, timing_t
 
 from engine_procs import URL, need_netns
@@ -104,7 +104,7 @@ def test_frames_cover_every_cycle_with_min_max_last_and_the_events_between_them(
 
 
 def test_a_non_finite_value_reaches_the_page_as_null():
-    from densort.dashboard import _finite
+    from densort.viz.dashboard import _finite
 
     agg = Aggregator()
     agg.add("status", _status(1, q=[float("nan")] + [0.0] * 5, state=4, fault=22))
@@ -115,7 +115,7 @@ def test_a_non_finite_value_reaches_the_page_as_null():
 
 
 def test_the_viewers_chain_agrees_with_the_engine_model(rng):
-    from densort.arm_view import load_chain, quaternion, viewer_urdf, axis_angle
+    from densort.model.kinematics import load_chain, quaternion, viewer_urdf, axis_angle
 
     robot = densort.vp6242()
     kdl = densort.Dynamics(robot)  # KDL's chain from the same file: the independent reference
@@ -350,7 +350,7 @@ def test_the_page_shows_the_arm_live_and_acts_only_with_the_token(procs, client,
     assert m and int(m.group(2)) == 0 and int(m.group(1)) > 2000, err[-500:]
     procs.stop_logger(logger)
     # ... and a logger on the group saw the stream as without a dashboard (UDP to it may lose a few)
-    from densort.logs import read_log
+    from densort.link.logs import read_log
 
     cyc = read_log(log_path)["DENSORT_STATUS"]["cycle"]
     assert (np.diff(cyc) == 1).mean() > 0.995
@@ -361,7 +361,7 @@ def test_the_server_refuses_foreign_hosts_origins_and_commands_without_the_token
     import asyncio
     import aiohttp
     from aiohttp import web
-    from densort.dashboard import Dashboard
+    from densort.viz.dashboard import Dashboard
 
     procs.engine()
     client.status()

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 import densort
-from densort import doctor
+from densort.link import doctor
 
 EXE = [sys.executable, "-m", "densort.cli"]
 BIN = Path(sys.executable).parent
@@ -151,8 +151,8 @@ def test_netns_run_works_for_an_unprivileged_user(unprivileged):
     and lcm-logger, two processes of that user, talk: the logger records the engine's
     status stream. (C++ processes: this machine's Python lives in /root, which an
     unprivileged user namespace cannot enter.)"""
-    from densort.lcm_tools import lcm_binary
-    from densort.logs import read_log
+    from densort.link.lcm_tools import lcm_binary
+    from densort.link.logs import read_log
 
     wrap, env, home = unprivileged()
     env.pop("DENSORT_IN_NETNS", None)
@@ -203,7 +203,7 @@ def test_realtime_check_agrees_with_chrt(prefix):
 
 # ---------------------------------------------------------------- key file
 def test_key_check_on_each_kind_of_key_file(tmp_path):
-    from densort import auth
+    from densort.link import auth
 
     missing = doctor.check_key(tmp_path / "none")
     assert missing.status == "warn" and "creates it on first start" in missing.detail

@@ -14,8 +14,8 @@ import pytest
 
 import densort
 from densort import _core
-from densort.client import EngineClient, Refused
-from densort.logs import read_log
+from densort.link.client import EngineClient, Refused
+from densort.link.logs import read_log
 from densort.lcmtypes import command_t, gains_t, setpoint_t, status_t
 
 from engine_procs import URL, engine_binary, need_netns, pace_on_cycles
@@ -66,7 +66,7 @@ def test_end_to_end_engine_logger_client(procs, client, tmp_path):
     assert np.abs(np.degrees(st["q"][-1] - START)).max() < 1.0
     assert st["state"][-1] == 4 and st["fault_code"][-1] == 25  # FAULT by signal: motors off
     assert "DENSORT_TIMING" in log and log["DENSORT_TIMING"]["status_dropped"][-1] == 0
-    from densort import lmi
+    from densort.design import lmi
 
     beta = lmi.beta_from_engine_log(log_path)  # issue 5: beta sized from an engine log
     assert beta.shape == (6,) and np.all(np.isfinite(beta)) and np.all(beta > 0)
@@ -81,7 +81,7 @@ def test_end_to_end_engine_logger_client(procs, client, tmp_path):
         )
         == 0
     )
-    from densort.plots import plot_log
+    from densort.viz.plots import plot_log
 
     paths = plot_log(log_path, tmp_path / "plots")
     assert all(p.stat().st_size > 5000 for p in paths)
@@ -183,7 +183,7 @@ def test_a_killed_client_loses_the_lease_the_engine_holds_and_a_new_client_resum
     script.write_text(
         textwrap.dedent(f"""
         import numpy as np, signal
-        from densort.client import Client
+        from densort.link.client import Client
         c = Client({URL!r})
         c.move(np.radians([45, 45, 135, 45, 45, 45]), 3.0, wait=False)
         print("moving", flush=True)
@@ -302,7 +302,7 @@ def test_a_network_for_an_engine_without_the_nn_law_names_that_cause():
     with densort.Engine("engine/thesis.yaml") as eng:
         with pytest.raises(Refused, match="no NN \\+ VS law") as err:
             eng.load_network(densort.data_path("nn/default.json"))
-        assert err.value.code == densort.reasons.CODES["no_network_law"]
+        assert err.value.code == densort.control.reasons.CODES["no_network_law"]
 
 
 # ---------------------------------------------------------------- the CLI verbs, as a user types them

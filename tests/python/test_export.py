@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import densort
-from densort.logs import read_log
+from densort.link.logs import read_log
 
 from engine_procs import URL, Procs, need_netns
 
@@ -24,7 +24,7 @@ from engine_procs import URL, Procs, need_netns
 def engine_log(tmp_path_factory):
     """A 2.5 s virtual-clock run into lcm-logger: two moves, a garbage command
     (refused), an ESTOP at the end (the state changes and a fault to convert)."""
-    from densort.client import Client
+    from densort.link.client import Client
 
     tmp = tmp_path_factory.mktemp("export")
     cfg = tmp / "run.yaml"
@@ -73,7 +73,7 @@ def _mcap_messages(path):
 
 @need_netns
 def test_a_converted_mcap_file_has_the_logs_messages_and_values(engine_log, tmp_path):
-    from densort.export import SCHEMAS, convert
+    from densort.link.export import SCHEMAS, convert
 
     log_path, _ = engine_log
     log = read_log(log_path)
@@ -186,7 +186,7 @@ def test_a_converted_mcap_file_has_the_logs_messages_and_values(engine_log, tmp_
 
 
 def load_foxglove(name):
-    from densort.foxglove_schemas import load
+    from densort.link.foxglove_schemas import load
 
     return load(name)
 
@@ -234,17 +234,17 @@ def _same_as_foxglove(schema_name, d):
 
 
 def test_the_foxglove_schemas_shipped_are_foxglove_sdks_own():
-    from densort.foxglove_schemas import NAMES, derive, load
+    from densort.link.foxglove_schemas import NAMES, derive, load
 
     for name in NAMES:
-        assert load(name) == derive(name), f"data/foxglove/{name}.json: rerun python -m densort.foxglove_schemas"
+        assert load(name) == derive(name), f"data/foxglove/{name}.json: rerun python -m densort.link.foxglove_schemas"
     assert load("Log")["properties"]["level"]["oneOf"][4] == {"title": "ERROR", "const": 4}
 
 
 @need_netns
 def test_convert_keeps_what_a_broken_log_holds_and_refuses_what_is_no_log(engine_log, tmp_path, capsys):
     from densort.cli import main
-    from densort.export import convert
+    from densort.link.export import convert
 
     log_path, _ = engine_log
     cut = tmp_path / "cut.lcmlog"
@@ -304,8 +304,8 @@ def test_the_live_foxglove_stream_carries_every_status_and_the_urdf(procs, clien
     import struct
 
     import aiohttp
-    from densort.export import TOPICS
-    from densort.live import FoxgloveBridge
+    from densort.link.export import TOPICS
+    from densort.link.live import FoxgloveBridge
 
     procs.engine()
     client.status()

@@ -16,7 +16,7 @@ import pytest
 
 import densort
 from densort import _core, ident
-from densort.logs import read_log
+from densort.link.logs import read_log
 from engine_procs import URL, bcap_rc8_identification_run, logger_binary, need_netns
 
 D = densort.data_path

@@ -7,7 +7,9 @@ import pytest
 import yaml
 
 import densort
-from densort import _core, lmi, experiments as ex
+from densort import _core
+from densort.design import lmi
+from densort.study import experiments as ex
 from densort.cli import main
 
 

@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 
 import densort
-from densort import _core, nn, experiments as ex
+from densort import _core, nn
+from densort.sim import scenario_path
+from densort.study import experiments as ex
 
 
 def _random_weights(rng, acts=("tanh", "radbas", "satlins", "relu", "linear")):
@@ -297,7 +299,7 @@ def test_rigid_net_ignores_q1_and_trains_on_concatenated_datasets(tiny_data, tmp
     with pytest.raises(ValueError, match="q_joints must name joints 0..5"):
         nn.train(tiny_data, "rigid", epochs=1, quiet=True, width=8, q_joints=[6])
     # the true plant's inverse dynamics has the same invariance (the premise, checked independently)
-    sc = _core.load_scenario(str(ex.scenario_path("thesis")))
+    sc = _core.load_scenario(str(scenario_path("thesis")))
     dyn = _core.Dynamics(sc.plant)
     a = np.array([dyn.inverse_dynamics(x[:6], x[6:12], x[12:]) for x in X[:20]])
     b = np.array([dyn.inverse_dynamics(x[:6], x[6:12], x[12:]) for x in X2[:20]])

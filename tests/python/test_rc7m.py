@@ -16,8 +16,8 @@ import pytest
 
 import densort
 from densort import _core
-from densort.client import Refused
-from densort.logs import read_log
+from densort.link.client import Refused
+from densort.link.logs import read_log
 
 from engine_procs import emulator_binary, engine_binary, need_netns
 
@@ -1164,7 +1164,7 @@ def test_stream_velocity_mode_and_measured_currents_in_a_logged_run(procs, tmp_p
         assert match < 0.5  # the RC7M side's own PID adds its current
     assert (peak < 3.0).all() and np.abs(np.degrees(st["q"][-1]) - [10, 10, 100, 10, 10, 10]).max() < 1.0
     # and the plots draw them
-    from densort.plots import plot_log
+    from densort.viz.plots import plot_log
 
     paths = plot_log(log_path, tmp_path / "plots")
     assert (tmp_path / "plots" / "currents.png") in paths and (

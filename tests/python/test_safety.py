@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import densort
-from densort.client import Client, Refused
+from densort.link.client import Client, Refused
 from densort.lcmtypes import command_t, setpoint_t
 
 from engine_procs import URL, engine_binary, need_netns, pace_on_cycles
@@ -296,8 +296,8 @@ def test_a_fifo_config_is_refused_not_read(tmp_path):
 def test_logs_say_what_was_read_and_where_the_file_broke(tmp_path):
     import lcm
     from densort.lcmtypes import status_t
-    from densort.logs import read_log
-    from densort.plots import plot_log
+    from densort.link.logs import read_log
+    from densort.viz.plots import plot_log
 
     good = tmp_path / "good.lcmlog"
     ev = lcm.EventLog(str(good), "w", overwrite=True)
@@ -334,7 +334,7 @@ def test_logs_say_what_was_read_and_where_the_file_broke(tmp_path):
     assert "DENSORT_STATUS" not in log and len(log.errors) == 3 and "njoints = 7" in log.errors[0]
     with pytest.raises(ValueError, match="no DENSORT_STATUS messages"):
         plot_log(bad, tmp_path / "p")
-    from densort.plots import plot_status
+    from densort.viz.plots import plot_status
 
     with pytest.raises(ValueError, match="njoints = 7"):
         plot_status({"utime": np.zeros(3), "njoints": np.array([7, 7, 7])}, tmp_path / "p")
@@ -367,7 +367,7 @@ def test_loading_a_network_does_not_stall_status(procs, client, tmp_path):
     Loaded and timed on the loader thread, it leaves the I/O thread alone: the
     largest gap between two status messages arriving here stays small."""
     from densort.lcmtypes import status_t
-    from densort.udpm import Receiver
+    from densort.link.udpm import Receiver
     import threading
 
     procs.engine(_nn_config(tmp_path))

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import densort
-from densort import sweep as sw
+from densort.study import sweep as sw
 
 TINY = """
 name: tiny
@@ -263,8 +263,8 @@ def test_a_killed_worker_loses_and_duplicates_no_run(tmp_path):
 
 # ---------------------------------------------------------------- robust tuning
 def test_tuning_candidates_keep_their_certificate():
-    from densort import lmi
-    from densort import sweep_tune as st
+    from densort.design import lmi
+    from densort.study import sweep_tune as st
 
     c = st.candidate(400.0, 40.0, 400.0, 2.0, 1.5, 0.1)
     assert c["certificate_ok"] and c["robust_ok"]
@@ -290,8 +290,8 @@ def test_tuning_candidates_keep_their_certificate():
 def test_tune_runs_the_candidates_on_the_sweep_tasks(tmp_path):
     import ray
 
-    from densort import lmi
-    from densort import sweep_tune as st
+    from densort.design import lmi
+    from densort.study import sweep_tune as st
 
     spec = sw.load_spec(tiny_spec(tmp_path, n=2, controllers=ONE))
     ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
@@ -330,8 +330,8 @@ def test_sweep_joins_an_existing_cluster_by_address(tmp_path):
 
 
 def test_per_joint_search_space_is_parsed_and_checked(tmp_path):
-    from densort import lmi
-    from densort import sweep_tune as st
+    from densort.design import lmi
+    from densort.study import sweep_tune as st
 
     sp = st.load_space("thesis_tune")  # the shipped space (data/sweeps/thesis_tune.yaml)
     knobs = [r["knob"] for r in sp["rounds"]]
@@ -360,7 +360,7 @@ def test_per_joint_search_space_is_parsed_and_checked(tmp_path):
 
 
 def test_per_joint_choice_takes_each_joints_own_best():
-    from densort import sweep_tune as st
+    from densort.study import sweep_tune as st
 
     def sc(fr, ch):
         return {"joint_fraction": fr, "joint_chatter": ch, "fraction": min(fr), "chatter_median": max(ch)}
@@ -379,8 +379,9 @@ def test_the_search_never_runs_an_uncertified_candidate(tmp_path):
     |M_hat^-1 (tau - tau_hat)|: the search refuses it before anything runs."""
     import ray
 
-    from densort import certified_vs, lmi
-    from densort import sweep_tune as st
+    from densort.design import certified_vs
+    from densort.design import lmi
+    from densort.study import sweep_tune as st
 
     assert not st.certified(st.build({**st.START, "beta_scale": [2, 2, 2, 2, 2, 0.5]}))
     p = tiny_spec(tmp_path, n=2, controllers=ONE, move=0.1, hold=0.1, warmup=0.05, uncertainty=MILD)
@@ -416,7 +417,7 @@ def test_the_search_never_runs_an_uncertified_candidate(tmp_path):
 def test_the_shipped_per_joint_gains_keep_their_certificate():
     """data/gains/tuned_thesis_per_joint.yaml (docs/sweeps.md): `densort lmi verify` passes it,
     and it is per joint (the wrist's beta and PID differ from the shoulder's)."""
-    from densort import lmi
+    from densort.design import lmi
     from densort.cli import main
 
     path = densort.data_path("gains/tuned_thesis_per_joint.yaml")

@@ -17,10 +17,11 @@ import pytest
 
 import densort
 from densort import _core
-from densort import experiments as ex
+from densort.sim import settling_per_move
+from densort.study import experiments as ex
 from densort import nn
-from densort import thesis_exact as te
-from densort.thesis_figures import THESIS_FIGURES
+from densort.study import thesis_exact as te
+from densort.study.thesis_figures import THESIS_FIGURES
 
 from engine_procs import need_netns
 
@@ -111,7 +112,7 @@ def test_half_step_prediction_is_an_engine_config_field(tmp_path):
 def test_the_engine_process_runs_the_textbook_law_when_its_config_says_so(procs, tmp_path):
     """densort-engine (virtual clock) with half_step_prediction: false is bit-identical
     to the same config in-process, and not to the default."""
-    from densort.logs import read_log
+    from densort.link.logs import read_log
 
     cfg = _config(tmp_path, "half_step_prediction: false\n")
     log_path = tmp_path / "off.lcmlog"
@@ -412,6 +413,6 @@ def test_settling_with_the_dissertations_band():
     for name in ("ctpid_vs_2s", "ctpid_vs_thesis_2s"):
         log = ex.run_experiment(name, beta=beta if "thesis" in name else None)["log"]
         for band in (0.9, 0.1):
-            worst[name, band] = max(float(np.max(s)) for s in ex.settling_per_move(log, band))
+            worst[name, band] = max(float(np.max(s)) for s in settling_per_move(log, band))
     assert worst["ctpid_vs_2s", 0.9] < 2.5 and worst["ctpid_vs_2s", 0.1] < 2.5, worst
     assert worst["ctpid_vs_thesis_2s", 0.9] < 2.5 < worst["ctpid_vs_thesis_2s", 0.1], worst

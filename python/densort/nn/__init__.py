@@ -65,8 +65,12 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
-import densort
-from densort import _core
+from densort import _core, ident
+from densort.control.gains import CERTIFIED_GAINS, IDENT_GAINS, THESIS_GAINS
+from densort.link.logs import read_log
+from densort.model.data import data_path
+from densort.model.robots import vp6242
+from densort.sim.scenarios import scenario_path
 
 DEG = np.pi / 180
 DATA_VERSION = 1
@@ -81,12 +85,12 @@ HELD_OUT_KINDS = ("p2p_fast", "multisine_high", "fourier")
 
 
 def _limits(margin_deg=10.0):
-    m = densort.vp6242()
+    m = vp6242()
     return m.q_min + margin_deg * DEG, m.q_max - margin_deg * DEG
 
 
 def _qd_max():
-    return VEL_FRACTION * densort.vp6242().qd_max
+    return VEL_FRACTION * vp6242().qd_max
 
 
 def _quintic_duration(h, T):
@@ -158,8 +162,6 @@ def excitation(kind: str, rng: np.random.Generator, seconds: float):
 def _fourier_excitation(rng, seconds: float):
     """A random Fourier-series excitation (ident.Excitation) within the same limits:
     0.2 Hz fundamental, 5 harmonics, random coefficients scaled into the limits."""
-    from . import ident
-
     lo, hi = _limits()
     L, f = 5, 0.2
     for _ in range(200):
@@ -208,7 +210,7 @@ def _legacy_excitation(kind: str, rng: np.random.Generator, seconds: float):
 
 
 def _legacy_gains():
-    pid, vs, _ = _core.load_gains(str(densort.data_path("gains/thesis.yaml")))
+    pid, vs, _ = _core.load_gains(str(data_path(THESIS_GAINS)))
     beta = np.array([10, 20, 20, 2, 20 / 3, 4.0])
     return pid, _core.VsGains(F=vs.F, alpha=vs.alpha, beta=beta, boundary_layer=0.1)
 
@@ -216,7 +218,7 @@ def _legacy_gains():
 def _controller_gains():
     # the identification gains (Kp 900, Kv 60, Ki 900): stiff enough that the measured motion stays on the
     # limit-keeping reference (with the dissertation's Kp = Kv = 80 joint 5 lagged past its 120 deg limit)
-    pid, vs, _ = _core.load_gains(str(densort.data_path("gains/ident.yaml")))
+    pid, vs, _ = _core.load_gains(str(data_path(IDENT_GAINS)))
     beta = np.array([10, 20, 20, 2, 20 / 3, 4.0])
     return pid, _core.VsGains(F=vs.F, alpha=vs.alpha, beta=beta, boundary_layer=0.1)
 
@@ -255,8 +257,6 @@ def collect(
     run keeps the limits (excitation()) or is refused. legacy=True reproduces the
     data the shipped nets were trained on (_legacy_excitation: it does not keep
     the velocity limits; the dissertation's gains)."""
-    from .experiments import scenario_path
-
     sc = _core.load_scenario(str(scenario_path(scenario)))
     pid, vs = _legacy_gains() if legacy else _controller_gains()
     rng = np.random.default_rng(seed)
@@ -355,10 +355,8 @@ def collect_sweep(
     Same fields as collect(); every sample is split 0 (training): the dissertation
     reports R on the data it trained on. `reverse`: the same sweep backwards (held-out data
     of the same kind)."""
-    from .experiments import scenario_path
-
     sc = _core.load_scenario(str(scenario_path(scenario)))
-    pid, vs, _ = _core.load_gains(str(densort.data_path("gains/certified.yaml")))
+    pid, vs, _ = _core.load_gains(str(data_path(CERTIFIED_GAINS)))
     a, b = thesis_sweep(reverse)
     sim = _core.Simulation(sc, _core.ControllerKind.CTPID_VS, pid, vs)
     sim.reset(a, a)
@@ -410,8 +408,6 @@ def collect_from_log(log_paths, stride: int = 4, seed: int = 0, window: int = 31
     not saturated, with a fresh drive sample, and `window` samples away from
     state changes and log gaps. Same fields and 2 s block splits as collect()."""
     from scipy.signal import savgol_filter
-
-    from .logs import read_log
 
     paths = [log_paths] if isinstance(log_paths, (str, Path)) else list(log_paths)
     cols = {k: [] for k in ("q", "qd", "qd_est", "qdd", "tau", "segment")}

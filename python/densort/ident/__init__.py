@@ -39,8 +39,15 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
-import densort
 from densort import _core
+from densort.control.gains import IDENT_GAINS, THESIS_GAINS
+from densort.control.laws import KINDS
+from densort.link.logs import read_log
+from densort.model.data import data_path
+from densort.model.robots import load_robot, vp6242
+from densort.sim.metrics import metrics
+from densort.sim.scenarios import scenario_path
+from densort.sim.simulate import simulate
 
 DEG = np.pi / 180.0
 NP = 13  # standard parameters per joint
@@ -51,7 +58,6 @@ DECIMATE = 10  # 1 kHz -> 100 Hz after the filter (decimate=None: to about 100 H
 COULOMB_SMOOTHING = 0.02  # rad/s: the tanh scale of the identified Coulomb law (the plant's law, docs/model.md)
 COULOMB_CUTOFF_HZ = 200.0  # the wide-band velocity the Coulomb column is computed from (process())
 MAX_CONDITION = 1e4  # a base regressor worse than this is "too little excitation"
-IDENT_GAINS = "gains/ident.yaml"  # CT + PID stiff enough for a fast excitation (the file says why)
 
 
 class IdentError(ValueError):
@@ -270,7 +276,7 @@ def design_excitation(
     `start_deg`: the pose every period starts and ends at (optional)."""
     from scipy.optimize import minimize
 
-    robot = robot or densort.vp6242()
+    robot = robot or vp6242()
     prior = prior or robot
     n, L = robot.dof, harmonics
     if L < 2:
@@ -423,11 +429,9 @@ def run_in_process(
     """Play the excitation on a scenario's simulated plant, in-process and
     lock-step: the engine's own loop (ControlCycle + SimDrive), CT + PID on the
     scenario's a-priori model. Returns the Simulation log dict."""
-    from .experiments import _KIND, scenario_path
-
     sc = _core.load_scenario(str(scenario_path(scenario)))
-    pid, vs, _ = _core.load_gains(str(gains or densort.data_path(IDENT_GAINS)))
-    sim = _core.Simulation(sc, _KIND[controller], pid, vs)
+    pid, vs, _ = _core.load_gains(str(gains or data_path(IDENT_GAINS)))
+    sim = _core.Simulation(sc, KINDS[controller], pid, vs)
     e = excitation.trajectory()
     sim.reset(e.start, e.start)
     log = sim.run([], hold_before + e.duration + hold_after, excitation=e, excitation_start=hold_before)
@@ -444,7 +448,7 @@ def write_status_log(log: dict, path, tau_key: str = "tau_cmd", progress: bool =
     utime = cycle x 1000 us as with --clock virtual."""
     import lcm
 
-    from .lcmtypes import status_t
+    from densort.lcmtypes import status_t
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -535,9 +539,7 @@ def read_run(
     cycle the logged torque acts on the arm (default: 0.5 for a commanded torque
     in-process, 1.5 on the stream drive, -0.5 for a measured current); the torque
     is shifted by it (linear interpolation) so that it lines up with q."""
-    from .logs import read_log
-
-    robot = robot or densort.vp6242()
+    robot = robot or vp6242()
     path = str(log_path)
     _check_robot(excitation, robot)
     try:
@@ -573,7 +575,7 @@ def status_from_simulation(
     cycles (an RC8: 8): a fresh row every P-th cycle (q and the current held between them),
     its current the mean over the last P periods, as the emulator's RC8 reports it
     (docs/rc7m.md)."""
-    robot = robot or densort.vp6242()
+    robot = robot or vp6242()
     N, n = log["q"].shape
     P = int(sample_cycles)
     if P < 1:
@@ -832,7 +834,7 @@ def run_from_status(
     first gap, unless `allow_gaps`: then the missing samples are placed on the
     drive's clock, holes of at most MAX_BRIDGE samples are bridged and the samples
     near longer ones dropped (docs/identification.md, "The samples' clock, and holes")."""
-    robot = robot or densort.vp6242()
+    robot = robot or vp6242()
     _check_robot(excitation, robot)
     n = robot.dof
     nj = int(st["njoints"][0]) if "njoints" in st else 6
@@ -1364,7 +1366,7 @@ def estimate(
     does not help: 0 by default (docs/identification.md)."""
     import cvxpy as cp
 
-    robot = robot or densort.vp6242()
+    robot = robot or vp6242()
     base = base or base_parameters(robot)
     prior = prior or robot
     n = robot.dof
@@ -1490,7 +1492,7 @@ def fit(
     allow_gaps: bool = False,
 ) -> Fit:
     """read_run -> process -> estimate."""
-    robot = robot or densort.vp6242()
+    robot = robot or vp6242()
     run = read_run(log_path, excitation, robot, allow_gaps=allow_gaps)
     data = process(run, cutoff_hz, decimate, skip_periods)
     return estimate(data, robot, prior=prior, max_condition=max_condition)
@@ -1627,8 +1629,6 @@ def write_model(
     plus params.json (the fit's base parameters) when given a Fit."""
     import yaml
 
-    from .experiments import scenario_path
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     robot = fit_or_robot.robot if isinstance(fit_or_robot, Fit) else fit_or_robot
@@ -1674,7 +1674,7 @@ def write_model(
     paths["scenario"].write_text(yaml.safe_dump(sc, sort_keys=False))
     eng = {
         "scenario": paths["scenario"].name,
-        "gains": str(Path(gains).resolve()) if gains else str(densort.data_path("gains/thesis.yaml")),
+        "gains": str(Path(gains).resolve()) if gains else str(data_path(THESIS_GAINS)),
         "controller": "ctpid",
         "start_q_deg": [0, 0, 90, 0, 0, 0],
     }
@@ -1689,8 +1689,6 @@ def true_base_parameters(
     scenario: str = "thesis", base: Optional[BaseParameters] = None, coulomb_smoothing: float = COULOMB_SMOOTHING
 ) -> np.ndarray:
     """The plant's standard parameters (payload merged) through the same base map."""
-    from .experiments import scenario_path
-
     sc = _core.load_scenario(str(scenario_path(scenario)))
     base = base or base_parameters(sc.plant, coulomb_smoothing=coulomb_smoothing)
     return base.of(standard_parameters(sc.plant, sc.payload))
@@ -1706,16 +1704,14 @@ def parameter_errors(beta_hat: np.ndarray, beta_true: np.ndarray, W: np.ndarray,
 
 def compare_control(identified_scenario, scenario: str = "thesis_noise", moves=(2.0, 10.0)) -> dict:
     """Peak tracking error per joint of CT + PID (the dissertation's gains and moves,
-    experiments.simulate) with the a-priori model and with the identified one."""
-    from . import experiments
-
+    densort.sim.simulate) with the a-priori model and with the identified one."""
     out = {}
     for move in moves:
-        a = experiments.simulate(scenario, "ctpid", move)
-        b = experiments.simulate(str(identified_scenario), "ctpid", move)
+        a = simulate(scenario, "ctpid", move)
+        b = simulate(str(identified_scenario), "ctpid", move)
         out[move] = {
-            "a_priori": np.array([r["peak_deg"] for r in experiments.metrics(a)]),
-            "identified": np.array([r["peak_deg"] for r in experiments.metrics(b)]),
+            "a_priori": np.array([r["peak_deg"] for r in metrics(a)]),
+            "identified": np.array([r["peak_deg"] for r in metrics(b)]),
             "logs": (a, b),
         }
     return out
@@ -1831,14 +1827,12 @@ def plot_excitation(exc: Excitation, robot, path) -> Path:
 # ---------------------------------------------------------------- command line
 def _robot_from_args(args):
     if args.robot:
-        return densort.load_robot(args.robot, args.drive)
-    return densort.vp6242()
+        return load_robot(args.robot, args.drive)
+    return vp6242()
 
 
 def _prior_from_args(args, robot):
     if getattr(args, "prior_scenario", None):
-        from .experiments import scenario_path
-
         return _core.load_scenario(str(scenario_path(args.prior_scenario))).model
     return robot
 
@@ -1945,12 +1939,10 @@ def add_cli(sub) -> None:
 def _engine_config(exc_path: Path, exc: Excitation, kind: str, scenario: str) -> Path:
     import yaml
 
-    from .experiments import scenario_path
-
     start = np.degrees(exc.start).tolist()
     cfg = {
         "scenario": str(scenario_path(scenario).resolve()),
-        "gains": str(densort.data_path(IDENT_GAINS)),
+        "gains": str(data_path(IDENT_GAINS)),
         "start_q_deg": start,
     }
     if kind == "sim":
@@ -1984,8 +1976,8 @@ def _cli_excite(args) -> int:
     out = Path(args.output)
     if args.from_file:
         src = Path(args.from_file)
-        if not src.exists() and densort.data_path(f"ident/{args.from_file}.json").exists():
-            src = densort.data_path(f"ident/{args.from_file}.json")  # a shipped design, by name
+        if not src.exists() and data_path(f"ident/{args.from_file}.json").exists():
+            src = data_path(f"ident/{args.from_file}.json")  # a shipped design, by name
         exc = Excitation.load(src)
         exc.periods = args.periods
     else:
@@ -2091,7 +2083,7 @@ def _cli_validate(args) -> int:
     robot = _robot_from_args(args)
     model_path = Path(args.model)
     drive = args.model_drive or model_path.with_name(model_path.stem + "_drive.yaml")
-    model = densort.load_robot(model_path, drive)
+    model = load_robot(model_path, drive)
     exc = Excitation.load(args.excitation)
     run = read_run(args.log, exc, robot, allow_gaps=args.allow_gaps)
     data = process(run, args.cutoff, None, args.skip_periods)

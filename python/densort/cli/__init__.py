@@ -24,20 +24,20 @@ EXIT_CODES = {
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from .report import model_report
+    from densort.viz.model_report import model_report
 
     print(model_report())
     return 0
 
 
 def _client(args):
-    from .client import Client
+    from densort.link.client import Client
 
     return Client(args.url, key=args.key, insecure=args.insecure, timeout=args.timeout)
 
 
 def _cmd_move(args) -> int:
-    from .client import describe
+    from densort.link.client import describe
 
     with _client(args) as c:
         s = c.move(args.q, args.duration, degrees=not args.rad, wait=not args.no_wait)
@@ -53,7 +53,7 @@ def _cmd_gains(args) -> int:
 
 
 def _cmd_simple(args) -> int:
-    from .client import describe
+    from densort.link.client import describe
 
     with _client(args) as c:
         if args.command == "controller":
@@ -67,7 +67,7 @@ def _cmd_simple(args) -> int:
 
 
 def _cmd_key(args) -> int:
-    from . import auth
+    from densort.link import auth
 
     path = auth.default_key_path() if args.file is None else args.file
     if args.action == "new":
@@ -80,14 +80,14 @@ def _cmd_key(args) -> int:
 
 def _cmd_plot(args) -> int:
     if args.html is not None:
-        from .run_report import write_html
+        from densort.viz.run_report import write_html
 
         from pathlib import Path
 
         out = args.html or Path(args.out) / (Path(args.log).stem + ".html")
         print(f"wrote {write_html(args.log, out, config=args.config)}")
         return 0
-    from .plots import plot_log
+    from densort.viz.plots import plot_log
 
     for p in plot_log(args.log, args.out):
         print(f"wrote {p}")
@@ -143,7 +143,7 @@ def _lcm_url(text: str) -> str:
 
 def _laws_help() -> str:
     """Every control law of the registry (densort/registry.hpp), one line each."""
-    from .reasons import CONTROLLER_TABLE
+    from densort.control.laws import CONTROLLER_TABLE
 
     return "\n".join(
         f"  {name:<12} {title} ({iface}{', needs a network: densort nn' if net else ''})"
@@ -164,7 +164,7 @@ class _OneLineHelp(argparse.RawDescriptionHelpFormatter):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .reasons import CONTROLLERS
+    from densort.control.laws import CONTROLLERS
 
     p = argparse.ArgumentParser(
         prog="densort",
@@ -239,7 +239,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="check this machine for running densort across processes: LCM route, "
         "real-time priority, key file, LCM version; say what to fix",
     )
-    from . import doctor
+    from densort.link import doctor
 
     doctor.add_arguments(d)
     d.set_defaults(func=doctor.cli)
@@ -261,7 +261,11 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--config", default=None, help="the engine config of the run, shown in the HTML report")
     pl.set_defaults(func=_cmd_plot)
     # light modules: aiohttp, mcap, foxglove, cvxpy, torch, matplotlib load only when used
-    from . import dashboard, experiments, export, ident, live, lmi, nn
+    from densort import ident, nn
+    from densort.design import lmi
+    from densort.link import export, live
+    from densort.study import experiments
+    from densort.viz import dashboard
 
     dashboard.add_cli(sub)
     export.add_cli(sub)
@@ -271,15 +275,15 @@ def build_parser() -> argparse.ArgumentParser:
     ident.add_cli(sub)
     lmi.add_cli(sub)
     nn.add_cli(sub)
-    from . import sweep  # robustness sweeps (docs/sweeps.md); ray and pyarrow load only when one runs
+    from densort.study import sweep  # robustness sweeps (docs/sweeps.md); ray and pyarrow load only when one runs
 
     sweep.add_cli(sub)
     return p
 
 
 def main(argv=None) -> int:
-    from .auth import KeyFileError
-    from .client import EngineTimeout, LcmUnavailable
+    from densort.link.auth import KeyFileError
+    from densort.link.client import EngineTimeout, LcmUnavailable
 
     args = build_parser().parse_args(argv)
     try:
@@ -302,7 +306,3 @@ def main(argv=None) -> int:
     except (TimeoutError, RuntimeError) as e:  # Refused, and the tools' own failures
         print(f"densort: {e}", file=sys.stderr)
         return 1
-
-
-if __name__ == "__main__":
-    sys.exit(main())
