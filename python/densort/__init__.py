@@ -28,7 +28,7 @@ imported lazily so ``import densort`` stays light: ``densort.design.lmi``
 
 from __future__ import annotations
 
-from . import _core
+from . import _core as _core
 from ._core import Dynamics, JointDrive, RigidBody, RobotModel
 from ._version import __version__
 from .control.reasons import Reason, State

@@ -203,7 +203,7 @@ def bcap_rc8_identification_run(
 
     exc_path = tmp / f"{name}.json"
     exc.save(exc_path)
-    cfg_path = ident._engine_config(exc_path, exc, "bcap", "thesis_noise")
+    cfg_path = ident.engine_config(exc_path, exc, "bcap", "thesis_noise")
     cfg = yaml.safe_load(cfg_path.read_text())
     assert cfg["drive"]["controller"] == "rc8" and cfg["drive"]["current_readback"], cfg["drive"]
     cfg["schedule"] = [{"t": 0.2, "q_deg": cfg["start_q_deg"], "duration": 0.5}]

@@ -159,7 +159,7 @@ def test_no_modules_import_each_other_in_a_circle():
 def test_the_architecture_page_draws_these_layers():
     text = (ROOT / "docs" / "architecture.md").read_text()
     section = text[text.index("## Modules") :]
-    section = section[: section.find("\n## ", 4)] if "\n## " in section[4:] else section
+    section = section[section.index("```") : section.index("```", section.index("```") + 3)]  # the first drawing
     for name, prefixes in LAYERS:
         if name in ("foundation", "facade"):
             continue

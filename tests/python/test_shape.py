@@ -47,7 +47,6 @@ _PY_ALLOWED = {
     ("python/densort/ident/__init__.py", "_on_stamps"),
     ("python/densort/study/thesis_figures.py", "_diagrams"),
     ("python/densort/viz/run_report.py", "write_html"),
-    ("python/densort/cli/__init__.py", "build_parser"),
     ("python/densort/cli/demo.py", "main"),
     ("python/densort/study/sweep_maps.py", "write_maps"),
     ("python/densort/ident/__init__.py", "estimate"),
@@ -57,9 +56,7 @@ _PY_ALLOWED = {
     ("python/densort/link/export.py", "convert"),
     ("python/densort/design/lmi.py", "verify"),
     ("python/densort/design/certified_vs.py", "design"),
-    ("python/densort/ident/__init__.py", "add_cli"),
     ("python/densort/study/thesis_exact.py", "run"),
-    ("python/densort/study/sweep.py", "run_one"),
 }
 
 

@@ -20,7 +20,6 @@ code the client uses), not a proxy for it.
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import socket
@@ -28,7 +27,7 @@ import struct
 import subprocess
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import List, Optional, Sequence
 
@@ -345,19 +344,3 @@ def report(checks: Sequence[Check]) -> str:
         )
     )
     return "\n".join(lines)
-
-
-def add_arguments(p) -> None:
-    p.add_argument("--url", default=None, help="LCM URL to check (default: $LCM_DEFAULT_URL, else the engine's)")
-    p.add_argument("--key", default=None, help="key file (default: $DENSORT_KEY_FILE or ~/.config/densort/key)")
-    p.add_argument("--json", action="store_true", help="one JSON object per check, for scripts")
-
-
-def cli(args) -> int:
-    """Exit 0 when no check fails (warnings allowed), 1 otherwise."""
-    checks = run(args.url, args.key)
-    if args.json:
-        print(json.dumps([asdict(c) for c in checks], indent=1))
-    else:
-        print(report(checks))
-    return 1 if any(c.status == FAIL for c in checks) else 0

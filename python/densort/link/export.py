@@ -38,7 +38,7 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import Dict, Iterable, List, Optional
+from typing import Dict, List, Optional
 
 import numpy as np
 
@@ -539,22 +539,3 @@ def convert(log_path, out_path, tf_every: int = 10, compression: str = "zstd") -
     if tail_error:  # as densort plot: say where the file broke, keep what is there
         print(f"densort convert: warning: {tail_error}; {out_path} holds everything before it", file=sys.stderr)
     return counts
-
-
-def add_cli(sub) -> None:
-    c = sub.add_parser("convert", help="an lcm-logger file to MCAP (Foxglove and other viewers; docs/dashboard.md)")
-    c.add_argument("log", help="lcm-logger file")
-    c.add_argument("out", help="the .mcap file to write")
-    c.add_argument("--tf-every", type=int, default=10, help="/tf for every N-th status (default 10: 100 Hz)")
-    c.add_argument("--compression", choices=["zstd", "lz4", "none"], default="zstd")
-    c.set_defaults(func=_cli)
-
-
-def _cli(args) -> int:
-    try:
-        import mcap  # noqa: F401
-    except ImportError:
-        raise RuntimeError("densort convert needs the mcap library: pip install 'densort[view]'") from None
-    counts = convert(args.log, args.out, args.tf_every, args.compression)
-    print(f"wrote {args.out}: " + ", ".join(f"{t} {n}" for t, n in counts.items()))
-    return 0

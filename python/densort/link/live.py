@@ -16,10 +16,9 @@ receive thread, and only for topics that have a subscriber.
 from __future__ import annotations
 
 import queue
-import sys
 import threading
 import time
-from typing import Dict, Optional
+from typing import Dict
 
 
 class FoxgloveBridge:
@@ -104,43 +103,3 @@ class FoxgloveBridge:
         self._thread.join(timeout=1.0)
         self.client.close()
         self.server.stop()
-
-
-def add_cli(sub) -> None:
-    lv = sub.add_parser("live", help="stream the engine live to a viewer (--foxglove: a Foxglove WebSocket server)")
-    lv.add_argument(
-        "--foxglove",
-        action="store_true",
-        required=True,
-        help="serve the Foxglove WebSocket protocol (open ws://HOST:PORT in Foxglove)",
-    )
-    lv.add_argument("--url", default=None, help="LCM URL (default: $LCM_DEFAULT_URL or udpm)")
-    lv.add_argument("--key", default=None, help="key file (default: $DENSORT_KEY_FILE or ~/.config/densort/key)")
-    lv.add_argument("--insecure", action="store_true", help="watch an engine run with --insecure")
-    lv.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1: this host only)")
-    lv.add_argument("--port", type=int, default=8766, help="TCP port (0: any free port)")
-    lv.add_argument("--tf-every", type=int, default=10, help="/tf for every N-th status (default 10: 100 Hz)")
-    lv.set_defaults(func=_cli)
-
-
-def _cli(args) -> int:
-    try:
-        import foxglove  # noqa: F401
-    except ImportError:
-        raise RuntimeError("densort live --foxglove needs foxglove-sdk: pip install 'densort[view]'") from None
-    b = FoxgloveBridge(
-        args.url, key=args.key, insecure=args.insecure, host=args.host, port=args.port, tf_every=args.tf_every
-    )
-    print(
-        f"densort live: Foxglove WebSocket on ws://{args.host}:{b.port} (view-only); engine {b.client.url}; "
-        f"Ctrl-C stops",
-        flush=True,
-    )
-    try:
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        b.close()
-    return 0

@@ -22,11 +22,8 @@ successive halving on the same tasks (data/sweeps/thesis_tune.yaml, docs/sweeps.
 
 from __future__ import annotations
 
-import argparse
 import copy
-import json
 import math
-import sys
 from pathlib import Path
 from typing import Dict, List, Optional
 
@@ -230,42 +227,6 @@ def tune(
         "gains_file": out / "tuned.yaml",
         "sweep": res,
     }
-
-
-def cli_tune(args: argparse.Namespace) -> int:
-    if not args.arg:
-        raise ValueError("sweep tune: give a sweep spec (SWEEP.yaml)")
-    spec = sw.load_spec(sw.spec_path(args.arg))
-    if getattr(args, "space", None):
-        space = load_space(args.space)
-        if args.scenarios:
-            space["screen"] = int(args.scenarios)
-        out = Path(args.out) if args.out else Path("out/sweeps") / f"{spec.name}_tune_per_joint"
-        r = search(
-            spec,
-            space,
-            out,
-            address=args.address,
-            num_cpus=args.num_cpus,
-            batch=args.batch,
-            progress=not args.no_progress,
-            log=lambda m: print(m, file=sys.stderr, flush=True),
-        )
-        print((out / "candidates.md").read_text())
-        return 0 if r["met"] else 1
-    out = Path(args.out) if args.out else Path("out/sweeps") / f"{spec.name}_tune"
-    r = tune(
-        spec,
-        out,
-        n_candidates=args.candidates or 12,
-        scenarios=args.scenarios,
-        address=args.address,
-        num_cpus=args.num_cpus,
-        batch=args.batch,
-        progress=not args.no_progress,
-    )
-    print((out / "candidates.md").read_text())
-    return 0 if r["met"] else 1
 
 
 # ------------------------------------------------------------------ per-joint coordinate search

@@ -629,32 +629,3 @@ def _finite(o):
     if isinstance(o, (list, tuple)):
         return [_finite(v) for v in o]
     return o
-
-
-def add_cli(sub) -> None:
-    d = sub.add_parser("dashboard", help="a live view of the arm in the browser (docs/dashboard.md)")
-    d.add_argument("--url", default=None, help="LCM URL (default: $LCM_DEFAULT_URL or udpm)")
-    d.add_argument("--key", default=None, help="key file (default: $DENSORT_KEY_FILE or ~/.config/densort/key)")
-    d.add_argument("--insecure", action="store_true", help="watch an engine run with --insecure")
-    d.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1: this host only)")
-    d.add_argument("--port", type=int, default=8765, help="TCP port (0: any free port)")
-    d.add_argument("--rate", type=float, default=30.0, help="frames per second sent to the page (1..120)")
-    d.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the engine's replies")
-    d.set_defaults(func=_cli)
-
-
-def _cli(args) -> int:
-    try:
-        import aiohttp  # noqa: F401
-    except ImportError:
-        raise RuntimeError("densort dashboard needs aiohttp: pip install 'densort[view]'") from None
-    Dashboard(
-        args.url,
-        key=args.key,
-        insecure=args.insecure,
-        host=args.host,
-        port=args.port,
-        rate=args.rate,
-        timeout=args.timeout,
-    ).run()
-    return 0
