@@ -21,7 +21,8 @@ LCM (``densort.Client``; ``EngineClient`` is the same class, its first name).
 The package is layered (docs/architecture.md, "Modules"): ``densort.model``,
 ``densort.control``, ``densort.sim``, ``densort.link``, ``densort.design``,
 ``densort.ident``, ``densort.nn``, ``densort.study``, ``densort.viz`` and
-``densort.cli``, each importing only the ones before it. Optional parts are
+``densort.cli``, each importing only the ones before it. Every error densort
+raises on purpose is a ``densort.DensortError`` (densort.errors). Optional parts are
 imported lazily so ``import densort`` stays light: ``densort.design.lmi``
 (cvxpy), ``densort.viz.plots`` (matplotlib), ``densort.Client`` (lcm).
 """
@@ -32,28 +33,31 @@ from . import _core as _core
 from ._core import Dynamics, JointDrive, RigidBody, RobotModel
 from ._version import __version__
 from .control.reasons import Reason, State
+from .errors import ConfigError, DensortError
 from .model import data_path, load_robot, planar2, vp6242, vp6242_public_dh, vp6242_thesis_dh
 
 __all__ = [
+    "Client",
+    "ConfigError",
+    "DensortError",
     "Dynamics",
+    "Engine",
+    "EngineClient",
+    "EngineTimeout",
     "JointDrive",
+    "LcmUnavailable",
+    "Reason",
+    "Refused",
     "RigidBody",
     "RobotModel",
-    "Reason",
     "State",
+    "__version__",
     "data_path",
     "load_robot",
-    "vp6242",
-    "vp6242_thesis_dh",
-    "vp6242_public_dh",
     "planar2",
-    "Client",
-    "EngineClient",
-    "Refused",
-    "EngineTimeout",
-    "LcmUnavailable",
-    "Engine",
-    "__version__",
+    "vp6242",
+    "vp6242_public_dh",
+    "vp6242_thesis_dh",
 ]
 
 

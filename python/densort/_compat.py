@@ -48,8 +48,8 @@ MOVED = {
 MERGED = {
     "densort.experiments": (
         "densort.study.catalog",
-        "densort.sim.simulate",
-        "densort.sim.metrics",
+        "densort.sim.lockstep",
+        "densort.sim.tracking",
         "densort.sim.scenarios",
         "densort.control.trajectory",
         "densort.control.gains",

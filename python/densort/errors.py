@@ -12,7 +12,7 @@ it initialises.
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "DensortError"]
+__all__ = ["ConfigError", "DensortError", "MissingFileError", "RunError", "WaitTimeout"]
 
 
 class DensortError(Exception):
@@ -21,3 +21,15 @@ class DensortError(Exception):
 
 class ConfigError(DensortError, ValueError):
     """A bad file, field or argument: the message names the file and the field, and what was expected."""
+
+
+class MissingFileError(DensortError, FileNotFoundError):
+    """A file densort was given or looks for is not there: the message names it (and where it looked)."""
+
+
+class RunError(DensortError, RuntimeError):
+    """A run or a tool that failed: the simulated plant faulted, a program exited, an extra is not installed."""
+
+
+class WaitTimeout(DensortError, TimeoutError):
+    """What was waited for did not happen in time: the message says what, and how long."""

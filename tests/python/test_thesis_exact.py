@@ -1,4 +1,4 @@
-"""The dissertation's experiments as it ran them (issue 19): the configuration
+"""The dissertation's experiments as it ran them: the configuration
 fields (half-step prediction, App. A's DH model in native angles), the
 dissertation's data and nets, `densort experiment thesis-exact` and its
 shipped figures and claims (docs/experiments.md, "As the dissertation ran
@@ -16,13 +16,11 @@ import numpy as np
 import pytest
 
 import densort
-from densort import _core
+from densort import _core, nn
 from densort.sim import settling_per_move
 from densort.study import experiments as ex
-from densort import nn
 from densort.study import thesis_exact as te
 from densort.study.thesis_figures import THESIS_FIGURES
-
 from engine_procs import need_netns
 
 DOCS = Path(__file__).resolve().parents[2] / "docs"
@@ -288,7 +286,7 @@ def test_levenberg_marquardt_and_gradient_descent_train_the_dissertations_nets(s
 
 def test_cli_collects_the_sweep_and_runs_nn_vs_with_any_network(tmp_path):
     exe = str(Path(sys.executable).with_name("densort"))
-    run = lambda *a: subprocess.run([exe, *a], capture_output=True, text=True, cwd=tmp_path, timeout=300)  # noqa: E731
+    run = lambda *a: subprocess.run([exe, *a], capture_output=True, text=True, cwd=tmp_path, timeout=300)
     r = run("nn", "collect", "--sweep", "-o", "s.npz")
     assert r.returncode == 0 and "train 17" in r.stdout, r.stderr
     net = str(densort.data_path("nn/thesis_lm.json"))

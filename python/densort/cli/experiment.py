@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from densort.control.laws import NETWORK
+from densort.errors import ConfigError
 from densort.sim.scenarios import scenario_path
 from densort.study.catalog import EXPERIMENTS
 from densort.study.experiments import run_all
@@ -67,7 +68,7 @@ def _cli(args: argparse.Namespace) -> int:
         from densort.study import thesis_exact
 
         if args.gains or args.network or args.half_step or args.scenario != "thesis" or args.beta != "sized":
-            raise ValueError(
+            raise ConfigError(
                 "thesis-exact takes its settings from its configuration (--config), "
                 "not --gains/--network/--half-step/--scenario/--beta"
             )
@@ -83,15 +84,15 @@ def _cli(args: argparse.Namespace) -> int:
         )
         return 0
     if args.config or args.sync_doc:
-        raise ValueError("--config and --sync-doc go with thesis-exact")
+        raise ConfigError("--config and --sync-doc go with thesis-exact")
     if args.network is not None and not Path(args.network).is_file():
-        raise ValueError(f"--network {args.network}: no such file")
+        raise ConfigError(f"--network {args.network}: no such file")
     names = (
         list(EXPERIMENTS) if args.name == "all" else ["nn_vs_2s", "nn_vs_10s"] if args.name == "nn_vs" else [args.name]
     )
     for n in names:
         if n not in EXPERIMENTS:
-            raise ValueError(f"unknown experiment '{n}'; choose from {', '.join(EXPERIMENTS)} or 'all'")
+            raise ConfigError(f"unknown experiment '{n}'; choose from {', '.join(EXPERIMENTS)} or 'all'")
     scenario_path(args.scenario)
     out = run_all(
         names,

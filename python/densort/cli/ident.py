@@ -254,7 +254,7 @@ def _cli_fit(args) -> int:
     res.update({"data": data, "pred": pred})
     fig = plot_validation(res, Path(args.output) / "fit.png", "identification run: measured vs identified model")
     print(report)
-    for k, p in paths.items():
+    for _k, p in paths.items():
         print(f"wrote {p}")
     print(f"wrote {Path(args.output) / 'report.md'}, {fig}")
     return 0

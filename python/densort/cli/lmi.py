@@ -24,6 +24,7 @@ from densort.design.lmi import (
     verify,
     write_gains,
 )
+from densort.errors import ConfigError
 
 
 # ------------------------------------------------------------------ command line
@@ -113,17 +114,17 @@ def _per_joint(v, n, name, positive=False, nonneg=False):
     if len(v) == 1:
         v = v * n
     if len(v) != n:
-        raise ValueError(f"--{name}: give 1 or {n} values, got {len(v)}")
+        raise ConfigError(f"--{name}: give 1 or {n} values, got {len(v)}")
     try:
         return _finite(v, f"--{name}", positive=positive, nonneg=nonneg)
     except CertificateError as e:
-        raise ValueError(str(e)) from None
+        raise ConfigError(str(e)) from None
 
 
 def _cli_design(args) -> int:
     n = args.joints
     if not 1 <= n <= 6:
-        raise ValueError(f"--joints: 1..6, got {n}")
+        raise ConfigError(f"--joints: 1..6, got {n}")
     kp, kv, ki = (_per_joint(getattr(args, k), n, k, positive=True) for k in ("kp", "kv", "ki"))
     for j in range(n):
         check_routh(kp[j], kv[j], ki[j], j + 1)
@@ -136,9 +137,9 @@ def _cli_design(args) -> int:
         alpha_arg = _per_joint(args.alpha, n, "alpha", nonneg=True)
     if args.injection == "model":
         if args.samples < 100:
-            raise ValueError("--samples: at least 100")
+            raise ConfigError("--samples: at least 100")
         if args.beta_from_log:
-            raise ValueError(
+            raise ConfigError(
                 "--beta-from-log sizes a torque-injection beta [N m]; with --injection model beta "
                 "comes from the workspace bounds (or --beta)"
             )
@@ -199,7 +200,7 @@ def _cli_verify(args) -> int:
         c = read_certificate(args.file)
         v = verify(c.P, c.F, c.alpha, c.A, c.B, c.decay_rate)
     except CertificateError as e:
-        raise ValueError(str(e)) from None
+        raise ConfigError(str(e)) from None
     print(f"{args.file}: {v}")
     ok = v.ok
     if c.injection == "torque":
@@ -222,19 +223,19 @@ def _cli_verify(args) -> int:
 def _cli_certify(args) -> int:
     n = args.joints
     if not 1 <= n <= 6:
-        raise ValueError(f"--joints: 1..6, got {n}")
+        raise ConfigError(f"--joints: 1..6, got {n}")
     kp, kv, ki = (_per_joint(getattr(args, k), n, k, positive=True) for k in ("kp", "kv", "ki"))
     F = list(args.F)
     if len(F) == 3:
         F = F * n
     if len(F) != 3 * n:
-        raise ValueError(f"--F: give 3 numbers (every joint) or {3 * n}, got {len(F)}")
+        raise ConfigError(f"--F: give 3 numbers (every joint) or {3 * n}, got {len(F)}")
     F = np.asarray(_per_joint(F, 3 * n, "F"), float).reshape(n, 3)
     alpha = None if args.alpha is None else _per_joint(args.alpha, n, "alpha", positive=True)
     if args.decay_rate is not None:
         _finite(args.decay_rate, "--decay-rate", nonneg=True)
         if alpha is not None:
-            raise ValueError(
+            raise ConfigError(
                 "--decay-rate goes with no --alpha (the least alpha for it); with --alpha the "
                 "largest decay rate is reported"
             )

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from densort.errors import ConfigError
 from densort.nn import (
     collect,
     collect_from_log,
@@ -82,7 +83,7 @@ def add_cli(sub) -> None:
 
 def _cli_collect(args) -> int:
     if args.reverse and not args.sweep:
-        raise ValueError("--reverse goes with --sweep")
+        raise ConfigError("--reverse goes with --sweep")
     if args.from_log:
         data = collect_from_log(args.from_log, seed=args.seed)
     elif args.sweep:

@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from densort.errors import ConfigError
 from densort.study import sweep as sw
 from densort.study.sweep import NONDETERMINISTIC, Spec, load_spec, read_table, replay, run_sweep, spec_path
 from densort.study.sweep_maps import write_maps
@@ -42,7 +43,7 @@ def add_cli(sub) -> None:
 def _cli(args: argparse.Namespace) -> int:
     if args.what == "replay":
         if not args.arg:
-            raise ValueError("sweep replay: give a RUN_ID")
+            raise ConfigError("sweep replay: give a RUN_ID")
         r = replay(args.arg, args.dir)
         row = r["row"]
         print(
@@ -87,7 +88,7 @@ def _cli(args: argparse.Namespace) -> int:
 
 def cli_tune(args: argparse.Namespace) -> int:
     if not args.arg:
-        raise ValueError("sweep tune: give a sweep spec (SWEEP.yaml)")
+        raise ConfigError("sweep tune: give a sweep spec (SWEEP.yaml)")
     spec = sw.load_spec(sw.spec_path(args.arg))
     if getattr(args, "space", None):
         space = load_space(args.space)

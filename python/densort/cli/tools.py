@@ -6,6 +6,7 @@ import json
 import time
 from dataclasses import asdict
 
+from densort.errors import RunError
 from densort.link.doctor import FAIL, report, run
 from densort.link.export import convert
 from densort.link.live import FoxgloveBridge
@@ -54,7 +55,7 @@ def _run_dashboard(args) -> int:
     try:
         import aiohttp  # noqa: F401
     except ImportError:
-        raise RuntimeError("densort dashboard needs aiohttp: pip install 'densort[view]'") from None
+        raise RunError("densort dashboard needs aiohttp: pip install 'densort[view]'") from None
     Dashboard(
         args.url,
         key=args.key,
@@ -80,7 +81,7 @@ def _run_convert(args) -> int:
     try:
         import mcap  # noqa: F401
     except ImportError:
-        raise RuntimeError("densort convert needs the mcap library: pip install 'densort[view]'") from None
+        raise RunError("densort convert needs the mcap library: pip install 'densort[view]'") from None
     counts = convert(args.log, args.out, args.tf_every, args.compression)
     print(f"wrote {args.out}: " + ", ".join(f"{t} {n}" for t, n in counts.items()))
     return 0
@@ -107,7 +108,7 @@ def _run_live(args) -> int:
     try:
         import foxglove  # noqa: F401
     except ImportError:
-        raise RuntimeError("densort live --foxglove needs foxglove-sdk: pip install 'densort[view]'") from None
+        raise RunError("densort live --foxglove needs foxglove-sdk: pip install 'densort[view]'") from None
     b = FoxgloveBridge(
         args.url, key=args.key, insecure=args.insecure, host=args.host, port=args.port, tf_every=args.tf_every
     )

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from densort import _core
 from densort.control.laws import CONTROLLER_NAMES, CONTROLLER_TABLE, CONTROLLERS
+from densort.errors import DensortError
 
 __all__ = [
     "CODES",
@@ -48,7 +49,7 @@ def reason(code: int) -> str:
     return REASONS.get(int(code), f"unknown reason {code}")
 
 
-class Refused(RuntimeError):
+class Refused(DensortError, RuntimeError):
     """The engine refused a request; ``code`` is its reason code (densort.control.reasons)."""
 
     def __init__(self, what: str, code: int, authenticated: bool = True):

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from densort.errors import ConfigError
+
 __all__ = ["DEG", "START_DEG", "STEP_DEG", "thesis_timeline", "timeline"]
 
 DEG = np.pi / 180.0
@@ -38,7 +40,7 @@ def thesis_timeline(
     q1 = q0 + np.radians(step_deg)
     t_down = t_move + move_s + hold_s
     if not t_down + move_s < record_s:
-        raise ValueError(f"the return move ends at {t_down + move_s} s, after the record's end {record_s} s")
+        raise ConfigError(f"the return move ends at {t_down + move_s} s, after the record's end {record_s} s")
     sp = [(t_move, q1, move_s), (t_down, q0, move_s)]
     windows = [(t_move, t_move + move_s, t_down), (t_down, t_down + move_s, record_s)]
     return sp, record_s, windows

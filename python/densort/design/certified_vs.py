@@ -53,8 +53,8 @@ import numpy as np
 from densort import _core
 from densort.control.gains import BOUNDARY_LAYER
 from densort.design import lmi
+from densort.sim.lockstep import simulate
 from densort.sim.scenarios import scenario_path
-from densort.sim.simulate import simulate
 
 MARGIN = 1.2  # beta = MARGIN * wbar; etabar = MARGIN * measured (the dissertation's 1.2)
 QD_REF_MAX_DEG = 45.0  # default reference bound of the workspace: the §7.2 2 s moves peak at 42 deg/s
@@ -78,7 +78,7 @@ class Workspace:
         }
 
     @staticmethod
-    def from_dict(w, n: int) -> "Workspace":
+    def from_dict(w, n: int) -> Workspace:
         if not isinstance(w, dict):
             raise lmi.CertificateError("certificate.robust.workspace: expected a mapping")
         try:
@@ -224,7 +224,7 @@ class Design:
 
 def design(
     scenario,
-    cert: "lmi.Certificate",
+    cert: lmi.Certificate,
     error_allowance=None,
     samples: int = 20000,
     alpha=None,
@@ -274,7 +274,7 @@ def design(
         etabar = margin * eta_static
         eta_meas = np.zeros(n)
         beta = margin * wbar(Minv, etabar)
-        for it in range(1, max_iter + 1):
+        for it in range(1, max_iter + 1):  # noqa: B007 (the count is reported after the loop)
             eta_meas = measured_eta(scenario, F_rows, alpha, beta, delta)
             need = margin * np.maximum(eta_static, eta_meas)
             if (need <= etabar * (1 + 1e-9)).all():
@@ -321,7 +321,7 @@ class Check:
 
 
 def check_file(
-    cf: "lmi.CertificateFile", scenario: Optional[str] = None, samples: int = 20000, seed: int = 12345
+    cf: lmi.CertificateFile, scenario: Optional[str] = None, samples: int = 20000, seed: int = 12345
 ) -> Check:
     """Re-check a model-injection file on FRESH workspace samples (another seed
     than the design's): alpha >= alpha_c, the stated torque-error bound covers the

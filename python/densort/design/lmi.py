@@ -81,19 +81,20 @@ from typing import List, Optional, Sequence
 import numpy as np
 
 from densort import _core
+from densort.errors import ConfigError
 from densort.link.logs import read_log
+from densort.sim.lockstep import simulate
 from densort.sim.scenarios import scenario_path
-from densort.sim.simulate import simulate
 
 B3 = np.array([[0.0], [0.0], [1.0]])
 _EPS = np.finfo(float).eps
 
 
-class GainsError(ValueError):
+class GainsError(ConfigError):
     """PID gains that the error system cannot be designed for, or a design that fails."""
 
 
-class CertificateError(ValueError):
+class CertificateError(ConfigError):
     """A malformed certificate (non-finite, wrong shape, negative decay rate, ...)."""
 
 
@@ -165,7 +166,7 @@ class Certificate:
     decay_rate: float  # lam of (L)
     A: np.ndarray
     B: np.ndarray
-    verdict: Optional["Verdict"] = None
+    verdict: Optional[Verdict] = None
     solver_status: str = ""
 
 
@@ -272,10 +273,7 @@ def verify(P, F, alpha, A, B, decay_rate: float = 0.0, tol: float = 1e-9, n_freq
     # Finsler: the best decay any alpha can give, on null(B^T P) (generalised eigenvalues against P)
     L0 = At.T @ Pt + Pt @ At
     N = null_space(BP)
-    if N.size:
-        decay_possible = float(-0.5 * eigh(N.T @ L0 @ N, N.T @ Pt @ N, eigvals_only=True).max())
-    else:
-        decay_possible = float("inf")
+    decay_possible = float(-0.5 * eigh(N.T @ L0 @ N, N.T @ Pt @ N, eigvals_only=True).max()) if N.size else float("inf")
     N0 = null_space(B.T @ Ps)  # as given, for the report (the dissertation's 2249.85)
     L0raw = A.T @ Ps + Ps @ A + 2 * lam * Ps
     fins = float(np.linalg.eigvalsh(N0.T @ L0raw @ N0).max()) if N0.size else -np.inf
@@ -382,8 +380,9 @@ def _design(A, B, lam, margin, w, t, f_scale):
     then on a fresh one with more iterations; the first that the verifier passes
     is returned, whatever the solver's status said ('optimal_inaccurate' only if
     it verifies)."""
-    import cvxpy as cp
     import warnings
+
+    import cvxpy as cp
 
     n, m = B.shape
     more = {"max_iter": 1000, "tol_feas": 1e-7, "tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7}
@@ -393,7 +392,7 @@ def _design(A, B, lam, margin, w, t, f_scale):
         for make, opts in ((lambda Bt=Bt: _problem(n, m, Bt), {}), (lambda Bt=Bt: _build(n, m, Bt), more)):
             attempts.append((ww, tt, At, Bt, S, make, opts))
     last, last_reasons = "not solved", []
-    for ww, tt, At, Bt, S, make, opts in attempts:
+    for ww, tt, At, _Bt, S, make, opts in attempts:
         lam_t = lam / ww
         # the strict inequality as a real margin relative to P (congruence): a fraction of
         # the decay rate (of 1e-3 of the time scale for decay rate 0)
@@ -602,8 +601,9 @@ def _checked(P, f, alpha, A, B, lam, joint, status) -> Certificate:
 
 def _certify_fixed(At, Bt, ft, at, lam_t):
     """P~ with last row ft satisfying (L) at alpha~ = at, decay lam_t (strictly), or None."""
-    import cvxpy as cp
     import warnings
+
+    import cvxpy as cp
 
     x = cp.Variable(3)
     tvar = cp.Variable()
@@ -633,8 +633,9 @@ def _certify_fixed(At, Bt, ft, at, lam_t):
 
 
 def _certify_min_alpha(At, Bt, ft, lam_t):
-    import cvxpy as cp
     import warnings
+
+    import cvxpy as cp
 
     x = cp.Variable(3)
     a = cp.Variable(nonneg=True)
@@ -691,7 +692,7 @@ def certificate_to_gains(
     F = cert.F
     for j in range(n):
         if np.abs(np.delete(F[j], [j, n + j, 2 * n + j])).max(initial=0) > 1e-9 * np.abs(F[j]).max():
-            raise ValueError("the certificate couples joints (full design); the engine's VS term is per joint")
+            raise ConfigError("the certificate couples joints (full design); the engine's VS term is per joint")
     rows = joint_rows(F, n)
     beta = _finite(beta, "beta", (n,), nonneg=True)
     bl = float(_finite(boundary_layer, "boundary layer", positive=True))
@@ -838,7 +839,7 @@ def size_beta_from_log(tau_error: np.ndarray, margin: float = 1.2) -> np.ndarray
     a run (simulation log or engine log; rows = cycles), times `margin`."""
     tau_error = np.asarray(tau_error, float)
     if tau_error.ndim != 2 or not np.isfinite(tau_error).all():
-        raise ValueError("tau_error must be a finite (cycles, joints) array")
+        raise ConfigError("tau_error must be a finite (cycles, joints) array")
     return margin * np.abs(tau_error).max(axis=0)
 
 
@@ -861,12 +862,12 @@ def beta_from_engine_log(log_path, scenario: str = "thesis", margin: float = 1.2
     and not saturated; bound times `margin`."""
     log = read_log(log_path)
     if "DENSORT_STATUS" not in log:
-        raise ValueError(f"{log_path}: no DENSORT_STATUS messages")
+        raise ConfigError(f"{log_path}: no DENSORT_STATUS messages")
     st = log["DENSORT_STATUS"]
     keep = (st["state"] <= 2) & ~st["saturated"].astype(bool)
     t = st["utime"] * 1e-6
     if keep.sum() < 100:
-        raise ValueError(f"{log_path}: fewer than 100 usable status samples")
+        raise ConfigError(f"{log_path}: fewer than 100 usable status samples")
     qdd = np.gradient(st["qd"], t, axis=0)
     sc = _core.load_scenario(str(scenario_path(scenario)))
     model = _core.Dynamics(sc.model)

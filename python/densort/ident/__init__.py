@@ -1,4 +1,4 @@
-"""Identification of the arm's dynamics (issue 16): from an excitation run to an
+"""Identification of the arm's dynamics: from an excitation run to an
 identified model that ``densort.load_robot`` and the engine load unchanged.
 
 The method (docs/identification.md has the references and figures):
@@ -42,12 +42,13 @@ import numpy as np
 from densort import _core
 from densort.control.gains import IDENT_GAINS, THESIS_GAINS
 from densort.control.laws import KINDS
+from densort.errors import ConfigError
 from densort.link.logs import read_log
 from densort.model.data import data_path
 from densort.model.robots import vp6242
-from densort.sim.metrics import metrics
+from densort.sim.lockstep import simulate
 from densort.sim.scenarios import scenario_path
-from densort.sim.simulate import simulate
+from densort.sim.tracking import metrics
 
 DEG = np.pi / 180.0
 NP = 13  # standard parameters per joint
@@ -60,7 +61,7 @@ COULOMB_CUTOFF_HZ = 200.0  # the wide-band velocity the Coulomb column is comput
 MAX_CONDITION = 1e4  # a base regressor worse than this is "too little excitation"
 
 
-class IdentError(ValueError):
+class IdentError(ConfigError):
     """Bad input to identification: the message names the cause."""
 
 
@@ -155,7 +156,7 @@ class Excitation:
     periods: int
     info: dict = dataclasses.field(default_factory=dict)
 
-    def trajectory(self) -> "_core.ExcitationTrajectory":
+    def trajectory(self) -> _core.ExcitationTrajectory:
         return _core.ExcitationTrajectory(self.q0, self.a, self.b, self.frequency_hz, self.periods)
 
     @property
@@ -181,7 +182,7 @@ class Excitation:
         Path(path).write_text(json.dumps(d, indent=1, allow_nan=False))
 
     @staticmethod
-    def load(path) -> "Excitation":
+    def load(path) -> Excitation:
         try:
             d = json.loads(Path(path).read_text())
         except FileNotFoundError:
@@ -313,10 +314,7 @@ def design_excitation(
             rows += [G, -G]
             rhs += [np.full(len(t), up), np.full(len(t), down)]
     G, h = np.vstack(rows), np.concatenate(rhs)
-    if start_deg is not None:
-        q_start = np.radians(np.asarray(start_deg, float))
-    else:
-        q_start = None
+    q_start = np.radians(np.asarray(start_deg, float)) if start_deg is not None else None
 
     def torque_slack(x):
         q, qd, qdd = states(x)
@@ -579,7 +577,7 @@ def status_from_simulation(
     N, n = log["q"].shape
     P = int(sample_cycles)
     if P < 1:
-        raise ValueError("sample_cycles must be >= 1")
+        raise ConfigError("sample_cycles must be >= 1")
     fresh = (np.arange(N) % P == 0) if P > 1 else np.ones(N, bool)
     held = np.maximum.accumulate(np.where(fresh, np.arange(N), 0))  # each row's last fresh row
     st = {
@@ -1317,7 +1315,7 @@ def _least_excited(W: np.ndarray, names: Sequence[str], k: int = 3) -> str:
     norm = np.linalg.norm(W, axis=0)
     if not np.all(norm > 0):  # a column the data never excite (all its equations left out, or none)
         return ", ".join(names[i] for i in np.flatnonzero(~(norm > 0))[:k])
-    _, s, Vt = np.linalg.svd(W / norm, full_matrices=False)
+    _, _s, Vt = np.linalg.svd(W / norm, full_matrices=False)
     v = np.abs(Vt[-1])
     return ", ".join(names[i] for i in np.argsort(v)[::-1][:k])
 
@@ -1704,7 +1702,7 @@ def parameter_errors(beta_hat: np.ndarray, beta_true: np.ndarray, W: np.ndarray,
 
 def compare_control(identified_scenario, scenario: str = "thesis_noise", moves=(2.0, 10.0)) -> dict:
     """Peak tracking error per joint of CT + PID (the dissertation's gains and moves,
-    densort.sim.simulate) with the a-priori model and with the identified one."""
+    densort.sim.lockstep) with the a-priori model and with the identified one."""
     out = {}
     for move in moves:
         a = simulate(scenario, "ctpid", move)
@@ -1782,7 +1780,7 @@ def plot_excitation(exc: Excitation, robot, path) -> Path:
     from matplotlib.figure import Figure  # no pyplot: the caller's backend is left alone
 
     t = np.arange(0, exc.period, 1e-3)
-    q, qd, qdd = exc.trajectory().evaluate(t)
+    q, qd, _qdd = exc.trajectory().evaluate(t)
     n = q.shape[1]
     fig = Figure(figsize=(10, 1.6 * n))
     ax = fig.subplots(n, 2, sharex=True)

@@ -21,11 +21,13 @@ import stat
 from pathlib import Path
 from typing import Optional, Union
 
+from densort.errors import DensortError
+
 KEY_BYTES = 32
 MAC_BYTES = 32
 
 
-class KeyFileError(RuntimeError):
+class KeyFileError(DensortError, RuntimeError):
     """A key file is missing, malformed or too open."""
 
 

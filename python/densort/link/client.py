@@ -31,6 +31,7 @@ import numpy as np
 
 from densort import _core
 from densort.control.reasons import CODES, COMMANDS, CONTROLLER_NAMES, CONTROLLERS, DRIVES, STATES, Refused, reason
+from densort.errors import ConfigError, DensortError, WaitTimeout
 from densort.link import auth
 
 DEFAULT_URL = "udpm://239.255.76.67:7667?ttl=0"
@@ -44,11 +45,11 @@ CHANNELS = {
 LEASE_COMMANDS = {"acquire": 6, "renew": 7, "release": 8}
 
 
-class EngineTimeout(TimeoutError):
+class EngineTimeout(WaitTimeout):
     """No answer from the engine in time (the message says on which URL, and how to start one)."""
 
 
-class LcmUnavailable(OSError):
+class LcmUnavailable(DensortError, OSError):
     """LCM cannot be opened on this machine: for udpm, no route for the multicast group
     (``densort doctor`` says what to fix; docs/tutorial.md, "Running across processes")."""
 
@@ -138,7 +139,7 @@ class Client:
         # the newest replies by seq, at most REPLIES_KEPT (a client that sends without waiting must not
         # grow it without bound: 1.4 M kept replies made the garbage collector stall this process for
         # over 0.5 s, and the lease ran out)
-        self._replies: "OrderedDict[int, object]" = OrderedDict()
+        self._replies: OrderedDict[int, object] = OrderedDict()
         self._unverified = set()  # seqs whose (refusal) reply did not verify
         self._cond = threading.Condition()
         self._seq = time.time_ns() // 1000  # strictly increasing, also across restarts
@@ -209,7 +210,7 @@ class Client:
     def _decode(self, kind: str, channel: str, data: bytes):
         try:
             if not self._verified(channel, data):
-                raise ValueError("MAC")
+                raise ConfigError("MAC")
             msg = self._t[kind].decode(data)
         except Exception:
             with self._cond:
@@ -251,7 +252,7 @@ class Client:
         except ValueError:
             pass
 
-    def record(self, max_messages: int = 600_000) -> "Recording":
+    def record(self, max_messages: int = 600_000) -> Recording:
         """Record every verified status this client receives while the ``with`` block runs:
 
             with arm.record() as rec:
@@ -449,7 +450,7 @@ class Client:
         if degrees:
             q = np.radians(q)
         if q.shape != (6,):
-            raise ValueError(f"q: expected 6 joint angles, got shape {q.shape}")
+            raise ConfigError(f"q: expected 6 joint angles, got shape {q.shape}")
         self._ensure_lease(timeout)
         m = self._t["setpoint"]()
         m.q = [float(x) for x in q]
@@ -467,7 +468,7 @@ class Client:
         Returns the reply (or the seq without wait). Raises ValueError (unknown name),
         Refused, EngineTimeout."""
         if name not in COMMANDS:
-            raise ValueError(f"unknown command '{name}' ({', '.join(COMMANDS)})")
+            raise ConfigError(f"unknown command '{name}' ({', '.join(COMMANDS)})")
         if name not in ("hold", "estop"):
             self._ensure_lease(timeout)
         return self._command_raw(name, COMMANDS[name], controller, wait, timeout)
@@ -479,7 +480,7 @@ class Client:
         on b-CAP, a network law without a network), EngineTimeout."""
         cid = CONTROLLERS.get(name_or_id, name_or_id) if isinstance(name_or_id, str) else int(name_or_id)
         if isinstance(cid, str):
-            raise ValueError(f"unknown controller '{name_or_id}' ({', '.join(CONTROLLERS)})")
+            raise ConfigError(f"unknown controller '{name_or_id}' ({', '.join(CONTROLLERS)})")
         r = self.command("select_controller", cid, wait, timeout)
         if wait:
             return self.wait_for(lambda st: st.controller == cid, timeout, what="the controller switch")
@@ -540,7 +541,7 @@ class Client:
         if file is not None:
             pid, vs, force = _core.load_gains(str(file))
         if pid is None or vs is None:
-            raise ValueError("set_gains needs pid and vs, or file=")
+            raise ConfigError("set_gains needs pid and vs, or file=")
         self._ensure_lease(timeout)
         m = self._t["gains"]()
         m.kp, m.kv, m.ki = (list(map(float, v)) for v in (pid.kp, pid.kv, pid.ki))
@@ -560,7 +561,7 @@ class Client:
         path = os.path.abspath(str(path))
         raw = path.encode()
         if len(raw) >= 1024:
-            raise ValueError("network path: at most 1023 bytes")
+            raise ConfigError("network path: at most 1023 bytes")
         self._ensure_lease(timeout)
         m = self._t["network"]()
         m.path = raw + bytes(1024 - len(raw))
@@ -627,7 +628,7 @@ class Recording:
         when nothing was received."""
         msgs = list(self._msgs)
         if not msgs:
-            raise ValueError("no status received while recording (is an engine running? `densort status`)")
+            raise ConfigError("no status received while recording (is an engine running? `densort status`)")
         out = {f: np.asarray([getattr(m, f) for m in msgs]) for f in type(msgs[0]).__slots__}
         out["recv_utime"] = np.asarray(self._recv_us[: len(msgs)], np.int64)
         return out

@@ -42,6 +42,8 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
+from densort.errors import ConfigError, MissingFileError
+
 
 def _obj(props: dict, title: str, desc: str = "") -> dict:
     return {"title": title, "description": desc, "type": "object", "properties": props}
@@ -452,10 +454,10 @@ def convert(log_path, out_path, tf_every: int = 10, compression: str = "zstd") -
     from densort.model.kinematics import viewer_urdf
 
     if tf_every < 1:
-        raise ValueError(f"tf_every = {tf_every}: expected at least 1")
+        raise ConfigError(f"tf_every = {tf_every}: expected at least 1")
     log_path, out_path = Path(log_path), Path(out_path)
     if not log_path.exists():
-        raise FileNotFoundError(f"{log_path}: no such log file")
+        raise MissingFileError(f"{log_path}: no such log file")
     table = _type_table()
     enc = StatusEncoder()
     counts = {t: 0 for t in TOPICS}
@@ -532,7 +534,7 @@ def convert(log_path, out_path, tf_every: int = 10, compression: str = "zstd") -
         w.finish()
     tmp.replace(out_path)
     if n_status == 0 and counts["/densort/timing"] == 0:
-        raise ValueError(
+        raise ConfigError(
             f"{log_path}: no densort status or timing messages (channels seen: "
             f"{', '.join(sorted(skipped)) or 'none'}); wrote an empty {out_path}"
         )

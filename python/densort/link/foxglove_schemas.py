@@ -32,6 +32,8 @@ import sys
 from pathlib import Path
 from typing import Dict
 
+from densort.errors import ConfigError
+
 DATA = Path(__file__).resolve().parents[1] / "data" / "foxglove"
 NAMES = ("FrameTransforms", "JointStates", "Log")  # the ones densort writes
 
@@ -99,7 +101,7 @@ def _field(messages, enums, f) -> dict:
     elif t == F.TYPE_BYTES:
         one = {"type": "string", "contentEncoding": "base64"}
     else:
-        raise ValueError(f"{f.name}: protobuf field type {t} has no Foxglove JSON form")
+        raise ConfigError(f"{f.name}: protobuf field type {t} has no Foxglove JSON form")
     return {"type": "array", "items": one} if f.label == F.LABEL_REPEATED else one
 
 

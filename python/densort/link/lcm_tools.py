@@ -9,6 +9,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from densort.errors import MissingFileError, RunError, WaitTimeout
+
 
 def lcm_binary(name: str) -> str:
     """Path of an LCM tool (``lcm-logger``, ``lcm-gen``, ...) from the lcm wheel.
@@ -16,12 +18,12 @@ def lcm_binary(name: str) -> str:
     try:
         import lcm
     except ImportError as e:  # pragma: no cover - the lcm extra is part of densort[all]
-        raise FileNotFoundError(
+        raise MissingFileError(
             f"{name}: the Python package 'lcm' (>= 1.5) is not installed: pip install 'lcm>=1.5.3'"
         ) from e
     p = Path(lcm.__file__).resolve().parent.parent / "bin" / name
     if not (p.is_file() and os.access(p, os.X_OK)):
-        raise FileNotFoundError(f"{name} not found in the lcm wheel at {p}")
+        raise MissingFileError(f"{name} not found in the lcm wheel at {p}")
     return str(p)
 
 
@@ -58,9 +60,9 @@ def log_marker(url: str, logger, log_path, what: str, timeout: float = 10.0) -> 
                 seen = start + len(chunk)
             if logger.poll() is not None:
                 err = logger.stderr.read() if logger.stderr else ""
-                raise RuntimeError(f"lcm-logger exited: {err}")
+                raise RunError(f"lcm-logger exited: {err}")
             if time.monotonic() > deadline:
-                raise TimeoutError(f"lcm-logger did not log the {what} marker within {timeout} s")
+                raise WaitTimeout(f"lcm-logger did not log the {what} marker within {timeout} s")
             time.sleep(0.005)  # the poll interval of the file, not a synchronisation
 
 

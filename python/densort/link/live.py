@@ -20,6 +20,8 @@ import threading
 import time
 from typing import Dict
 
+from densort.errors import ConfigError
+
 
 class FoxgloveBridge:
     def __init__(
@@ -39,7 +41,7 @@ class FoxgloveBridge:
         from densort.model.kinematics import viewer_urdf
 
         if tf_every < 1:
-            raise ValueError(f"--tf-every {tf_every}: expected at least 1")
+            raise ConfigError(f"--tf-every {tf_every}: expected at least 1")
         self.tf_every = tf_every
         self.enc = StatusEncoder()
         self.urdf = viewer_urdf(self.enc.chain)
@@ -57,7 +59,7 @@ class FoxgloveBridge:
         self.server = foxglove.start_server(name="densort", host=host, port=port, context=self.ctx)
         self.port = self.server.port
         self.host = host
-        self.queue: "queue.SimpleQueue" = queue.SimpleQueue()
+        self.queue: queue.SimpleQueue = queue.SimpleQueue()
         self.forwarded = 0
         self.dropped = 0  # statuses the worker could not keep up with (the queue holds 10 s)
         self.client = Client(url, key=key, insecure=insecure, timeout=timeout)

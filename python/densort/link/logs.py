@@ -22,6 +22,8 @@ from typing import Dict, List
 
 import numpy as np
 
+from densort.errors import ConfigError, MissingFileError
+
 _SYNC = 0xEDA1DA01
 
 
@@ -60,7 +62,7 @@ def read_events(path):
     with open(path, "rb") as f:
         head = f.read(4)
     if size and (len(head) < 4 or struct.unpack(">I", head.ljust(4, b"\0"))[0] != _SYNC):
-        raise ValueError(f"{path}: not an LCM log (no LCM event sync word 0x{_SYNC:08X} at byte 0)")
+        raise ConfigError(f"{path}: not an LCM log (no LCM event sync word 0x{_SYNC:08X} at byte 0)")
     log = lcm.EventLog(path, "r")
     pos, n = 0, 0
     try:
@@ -72,7 +74,7 @@ def read_events(path):
     finally:
         log.close()
     if pos != size:
-        raise ValueError(
+        raise ConfigError(
             f"{path}: the log breaks at byte {pos} of {size} after {n} complete events "
             f"(truncated or corrupt; everything before it was read)"
         )
@@ -81,9 +83,9 @@ def read_events(path):
 def read_log(path, strict: bool = False) -> Log:
     path = os.fspath(path)
     if not os.path.exists(path):
-        raise FileNotFoundError(f"{path}: no such log file")
+        raise MissingFileError(f"{path}: no such log file")
     if os.path.getsize(path) == 0:
-        raise ValueError(f"{path}: empty file (no LCM events)")
+        raise ConfigError(f"{path}: empty file (no LCM events)")
     table = _type_table()
     rows: Dict[str, Dict[str, list]] = defaultdict(lambda: defaultdict(list))
     log = Log()

@@ -22,6 +22,8 @@ import struct
 from typing import Iterator, Optional, Tuple
 from urllib.parse import parse_qs, urlparse
 
+from densort.errors import ConfigError
+
 MAGIC_SHORT = 0x4C433032
 MAX_CHANNEL = 63
 
@@ -59,7 +61,7 @@ class Receiver:
     def __init__(self, url: str, channels):
         p = parse_url(url)
         if p is None:
-            raise ValueError(f"not a udpm:// URL: {url}")
+            raise ConfigError(f"not a udpm:// URL: {url}")
         group, port, rbuf = p
         self.channels = set(channels)
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)

@@ -31,6 +31,8 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
+from densort.errors import ConfigError
+
 
 @dataclass
 class Joint:
@@ -109,7 +111,7 @@ def _vec(text: Optional[str], default) -> np.ndarray:
         return np.array(default, float)
     v = np.array([float(t) for t in text.split()], float)
     if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"expected 3 finite numbers, got '{text}'")
+        raise ConfigError(f"expected 3 finite numbers, got '{text}'")
     return v
 
 
@@ -132,7 +134,7 @@ class Chain:
         """Pose of every link of the chain in the base frame, for joint values q."""
         q = list(q)
         if len(q) != len(self.moving):
-            raise ValueError(f"expected {len(self.moving)} joint values, got {len(q)}")
+            raise ConfigError(f"expected {len(self.moving)} joint values, got {len(q)}")
         T = np.eye(4)
         poses = {self.base: T.copy()}
         i = 0
@@ -184,9 +186,9 @@ def load_chain(path=None, base: str = "base_link", tip: str = "flange") -> Chain
     try:
         root = ET.fromstring(text)
     except ET.ParseError as e:
-        raise ValueError(f"{path}: not valid XML: {e}") from None
+        raise ConfigError(f"{path}: not valid XML: {e}") from None
     if root.tag != "robot":
-        raise ValueError(f"{path}: not a URDF (root element <{root.tag}>, expected <robot>)")
+        raise ConfigError(f"{path}: not a URDF (root element <{root.tag}>, expected <robot>)")
     by_child: Dict[str, Joint] = {}
     for el in root.findall("joint"):
         try:
@@ -205,9 +207,9 @@ def load_chain(path=None, base: str = "base_link", tip: str = "flange") -> Chain
             if lim is not None and j.type == "revolute":
                 j.lower, j.upper = float(lim.get("lower", "-inf")), float(lim.get("upper", "inf"))
         except (AttributeError, ValueError) as e:
-            raise ValueError(f"{path}: joint '{el.get('name', '?')}': {e}") from None
+            raise ConfigError(f"{path}: joint '{el.get('name', '?')}': {e}") from None
         if j.moves and np.linalg.norm(j.axis) == 0:
-            raise ValueError(f"{path}: joint '{j.name}': zero axis")
+            raise ConfigError(f"{path}: joint '{j.name}': zero axis")
         if j.moves:
             j.axis = j.axis / np.linalg.norm(j.axis)
         by_child[j.child] = j
@@ -215,11 +217,11 @@ def load_chain(path=None, base: str = "base_link", tip: str = "flange") -> Chain
     link = tip
     while link != base:
         if link not in by_child:
-            raise ValueError(f"{path}: no joint chain from '{base}' to '{tip}' (link '{link}' has no parent joint)")
+            raise ConfigError(f"{path}: no joint chain from '{base}' to '{tip}' (link '{link}' has no parent joint)")
         joints.append(by_child[link])
         link = by_child[link].parent
         if len(joints) > len(by_child):
-            raise ValueError(f"{path}: the joints form a loop")
+            raise ConfigError(f"{path}: the joints form a loop")
     joints.reverse()
     # drawing radii: the estimates the file's comments state ("link1 ... r=0.06 m"), else 3 cm
     radii = {}

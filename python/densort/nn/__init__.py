@@ -66,6 +66,7 @@ import numpy as np
 
 from densort import _core, ident
 from densort.control.gains import CERTIFIED_GAINS, IDENT_GAINS, THESIS_GAINS
+from densort.errors import ConfigError, RunError
 from densort.link.logs import read_log
 from densort.model.data import data_path
 from densort.model.robots import vp6242
@@ -155,7 +156,7 @@ def excitation(kind: str, rng: np.random.Generator, seconds: float):
         return _multisine(rng, lo, hi, seconds, (0.05, 0.6)), start, seconds
     if kind == "multisine_high":
         return _multisine(rng, lo, hi, seconds, (1.0, 3.0), retarget=0.05, lead=0.15), start, seconds
-    raise ValueError(f"unknown excitation '{kind}' (sweep, random, multisine, p2p_fast, multisine_high, fourier)")
+    raise ConfigError(f"unknown excitation '{kind}' (sweep, random, multisine, p2p_fast, multisine_high, fourier)")
 
 
 def _fourier_excitation(rng, seconds: float):
@@ -174,11 +175,11 @@ def _fourier_excitation(rng, seconds: float):
             if e.check_limits(lo, hi, _qd_max(), 1e-3) == "":
                 return ident.Excitation(q0, a, b, f, max(1, int(seconds * f)))
             a, b = 0.9 * a, 0.9 * b
-    raise RuntimeError("no Fourier excitation within the limits")  # not reached in practice
+    raise RunError("no Fourier excitation within the limits")  # not reached in practice
 
 
 def _legacy_excitation(kind: str, rng: np.random.Generator, seconds: float):
-    """The excitation the shipped nets were trained on (before issue 16), kept to
+    """The excitation the shipped nets were trained on (before the limit-keeping excitation), kept to
     reproduce their data: quintic moves of 0.8-3 s to uniform targets and a multisine
     at full amplitude, which exceed the velocity limits (3 % of the samples, up to
     2.55x); with the dissertation's gains joint 5 lags past 120 deg in the sweep."""
@@ -205,7 +206,7 @@ def _legacy_excitation(kind: str, rng: np.random.Generator, seconds: float):
 
         sp = [(0.5, q(2.0), 2.0)] + [(t, q(t + 0.3), 0.3) for t in np.arange(2.5, seconds - 0.5, 0.1)]
         return sp, start, seconds
-    raise ValueError(f"legacy excitation: only {', '.join(TRAIN_KINDS)}")
+    raise ConfigError(f"legacy excitation: only {', '.join(TRAIN_KINDS)}")
 
 
 def _legacy_gains():
@@ -228,7 +229,7 @@ def _check_limits(kind: str, log: dict, robot) -> None:
     for name, bad in (("position", (q < robot.q_min) | (q > robot.q_max)), ("velocity", np.abs(qd) > robot.qd_max)):
         if bad.any():
             k, j = np.argwhere(bad)[0]
-            raise RuntimeError(
+            raise RunError(
                 f"excitation '{kind}' left joint {j + 1}'s {name} limit at t = {log['t'][k]:.3f} s "
                 f"({bad.mean() * 100:.2f} % of the samples)"
             )
@@ -283,7 +284,7 @@ def collect(
             sim.reset(start, start)
             log = sim.run(sp, dur)
         if log["faulted"]:
-            raise RuntimeError(f"excitation '{kind}' faulted the plant at step {log['fault_step']}")
+            raise RunError(f"excitation '{kind}' faulted the plant at step {log['fault_step']}")
         if not legacy:
             _check_limits(kind, log, robot)
         keep = slice(500, -1, stride)  # drop the first 0.5 s (initial transient) and the last sample
@@ -361,7 +362,7 @@ def collect_sweep(
     sim.reset(a, a)
     log = sim.run([(hold, b, seconds)], hold + seconds)
     if log["faulted"] or len(log["rejected"]):
-        raise RuntimeError(f"the sweep faulted the plant (step {log['fault_step']}) or was refused {log['rejected']}")
+        raise RunError(f"the sweep faulted the plant (step {log['fault_step']}) or was refused {log['rejected']}")
     qm = log["q_meas"]
     qd_c = np.empty_like(qm)
     qd_c[1:-1] = (qm[2:] - qm[:-2]) / (2 * sc.dt)
@@ -413,7 +414,7 @@ def collect_from_log(log_paths, stride: int = 4, seed: int = 0, window: int = 31
     for r, path in enumerate(paths):
         log = read_log(path)
         if "DENSORT_STATUS" not in log:
-            raise ValueError(f"{path}: no DENSORT_STATUS messages")
+            raise ConfigError(f"{path}: no DENSORT_STATUS messages")
         st = log["DENSORT_STATUS"]
         cyc = st["cycle"]
         dt = 1e-3  # the engine period: one cycle is one drive period (the wall-clock utime jitters)
@@ -436,7 +437,7 @@ def collect_from_log(log_paths, stride: int = 4, seed: int = 0, window: int = 31
             cols["tau"].append(st["tau_cmd"][a:b][keep])
             cols["segment"].append(np.full(len(q[keep]), r))
     if not cols["q"]:
-        raise ValueError(f"{paths}: no usable stretch of at least {3 * window} cycles with the motors on")
+        raise ConfigError(f"{paths}: no usable stretch of at least {3 * window} cycles with the motors on")
     data = {k: np.concatenate(v) for k, v in cols.items()}
     rng = np.random.default_rng(seed)
     n = len(data["segment"])
@@ -465,16 +466,16 @@ def load_dataset(path) -> dict:
         with np.load(path, allow_pickle=False) as z:
             d = {k: z[k] for k in z.files}
     except Exception as e:
-        raise ValueError(f"{path}: not a densort dataset ({e})") from e
+        raise ConfigError(f"{path}: not a densort dataset ({e})") from e
     for k in ("q", "qd", "qdd", "tau", "split", "meta"):
         if k not in d:
-            raise ValueError(f"{path}: missing field '{k}'")
+            raise ConfigError(f"{path}: missing field '{k}'")
     meta = json.loads(str(d["meta"]))
     if meta.get("format") != "densort-nn-data" or meta.get("version") != DATA_VERSION:
-        raise ValueError(f"{path}: unsupported dataset format {meta.get('format')} v{meta.get('version')}")
+        raise ConfigError(f"{path}: unsupported dataset format {meta.get('format')} v{meta.get('version')}")
     for k in ("q", "qd", "qdd", "tau"):
         if d[k].ndim != 2 or d[k].shape[1] != 6 or not np.isfinite(d[k]).all():
-            raise ValueError(f"{path}: field '{k}' must be a finite (N, 6) array")
+            raise ConfigError(f"{path}: field '{k}' must be a finite (N, 6) array")
     d["meta"] = meta
     return d
 
@@ -483,7 +484,7 @@ def concat_datasets(datasets: List[dict]) -> dict:
     """One dataset from several (loaded or collected), each keeping its own
     train/validation/test split; segment ids are made distinct; meta lists the parts."""
     if not datasets:
-        raise ValueError("no dataset to concatenate")
+        raise ConfigError("no dataset to concatenate")
     keys = ("q", "qd", "qdd", "tau", "split") + (("qd_est",) if all("qd_est" in d for d in datasets) else ())
     out = {k: np.concatenate([d[k] for d in datasets]) for k in keys}
     seg, off = [], 0
@@ -748,7 +749,7 @@ def _train_thesis_net(torch, X, Y, sizes, acts, lr, method, epochs, seed, quiet,
         jac = vmap(jacrev(f), in_dims=(None, 0))
         v = torch.cat([t.detach().reshape(-1) for L in model.layers for t in (L.weight, L.bias)])
         eye = torch.eye(v.numel())
-        mse = lambda w: float(torch.mean((f(w, Xn) - Yn) ** 2))  # noqa: E731
+        mse = lambda w: float(torch.mean((f(w, Xn) - Yn) ** 2))
         perf, mu, ran = mse(v), 1e-3, 0
         for ep in _progress(range(n_ep), desc + " (lm)", quiet=quiet):
             if ep % every == 0:
@@ -773,7 +774,7 @@ def _train_thesis_net(torch, X, Y, sizes, acts, lr, method, epochs, seed, quiet,
                 L.weight.copy_(W)
                 L.bias.copy_(b)
     else:
-        raise ValueError(f"unknown training method '{method}' (gd, lm)")
+        raise ConfigError(f"unknown training method '{method}' (gd, lm)")
     r = r_now()
     history.append([ran, r])
     with torch.no_grad():
@@ -784,7 +785,7 @@ def _train_thesis_net(torch, X, Y, sizes, acts, lr, method, epochs, seed, quiet,
         "epochs": ran,
         "normalisation": "mapminmax",
         "initialisation": "nguyen_widrow",
-        "samples": int(len(X)),
+        "samples": len(X),
         "pooled_R_train": r,
         "R_train": [float(np.corrcoef(pred[:, j], Y[:, j])[0, 1]) for j in range(Y.shape[1])],
         "R_history": history,
@@ -799,12 +800,12 @@ def _train_thesis_net(torch, X, Y, sizes, acts, lr, method, epochs, seed, quiet,
 def _load_layers(torch, model, spec: dict) -> None:
     """Copy a weight file's layers (spec["layers"]) into `model` (an _make_mlp of the same sizes)."""
     if len(spec["layers"]) != len(model.layers):
-        raise ValueError(f"the warm-start network has {len(spec['layers'])} layers, expected {len(model.layers)}")
+        raise ConfigError(f"the warm-start network has {len(spec['layers'])} layers, expected {len(model.layers)}")
     with torch.no_grad():
         for L, lay in zip(model.layers, spec["layers"]):
             W, b = torch.tensor(lay["weight"]), torch.tensor(lay["bias"])
             if W.shape != L.weight.shape or b.shape != L.bias.shape:
-                raise ValueError(
+                raise ConfigError(
                     f"the warm-start network's layer is {tuple(W.shape)}, expected {tuple(L.weight.shape)}"
                 )
             L.weight.copy_(W)
@@ -815,9 +816,9 @@ def _warm_start(init, arch: str) -> dict:
     """The weight file to start from (its dict, or a path to it), checked: one network of `arch`."""
     w = json.loads(Path(init).read_text()) if isinstance(init, (str, Path)) else init
     if w.get("format") != "densort-nn" or w.get("version") != FILE_VERSION:
-        raise ValueError(f"warm start: not a densort-nn version {FILE_VERSION} weight file")
+        raise ConfigError(f"warm start: not a densort-nn version {FILE_VERSION} weight file")
     if w.get("architecture") != arch or len(w.get("networks", ())) != 1:
-        raise ValueError(
+        raise ConfigError(
             f"warm start: the file's architecture is '{w.get('architecture')}', not '{arch}' "
             f"(a warm start keeps the architecture)"
         )
@@ -863,7 +864,7 @@ def train(
     networks = []
     t0 = time.perf_counter()
     if init is not None and arch == "thesis":
-        raise ValueError("warm start: the thesis nets are trained as the dissertation did, from their initialisation")
+        raise ConfigError("warm start: the thesis nets are trained as the dissertation did, from their initialisation")
     start = _warm_start(init, arch) if init is not None else None
     warm = start["networks"][0] if start is not None else None
     scale_lr = 0.1 if warm is not None else 1.0
@@ -936,7 +937,7 @@ def train(
         else:
             qj = list(range(1, 6)) if q_joints is None else sorted(set(int(j) for j in q_joints))
         if not qj or qj[0] < 0 or qj[-1] > 5:
-            raise ValueError(f"q_joints must name joints 0..5, got {q_joints}")
+            raise ConfigError(f"q_joints must name joints 0..5, got {q_joints}")
         Xq = np.concatenate([np.sin(q[:, qj]), np.cos(q[:, qj])], axis=1)
         if warm is not None:
             head = warm["head"]
@@ -944,14 +945,14 @@ def train(
             ym, ysd = np.asarray(warm["output_offset"]), np.asarray(warm["output_scale"])
             vsc, dsc = np.asarray(head["qd_scale"]), np.asarray(head["mass_scale"])
             if list(head["coulomb_velocity"]) != list(COULOMB_VELOCITIES):
-                raise ValueError("warm start: the file's Coulomb basis differs from this version's")
+                raise ConfigError("warm start: the file's Coulomb basis differs from this version's")
         else:
             xm, xsd = Xq[tr].mean(0), Xq[tr].std(0) + 1e-9
             ym, ysd = tau[tr].mean(0), tau[tr].std(0) + 1e-9
             vsc = 1.0 / (qd[tr].std(0) + 1e-9)
             # M_ij = d_i d_j S_ij: symmetric in physical units, and d_i^2 qdd_i is O(std tau_i)
             dsc = np.sqrt(ysd / (qdd[tr].std(0) + 1e-9))
-        T = lambda a: torch.tensor(a)  # noqa: E731
+        T = lambda a: torch.tensor(a)
         Xt, Xv = T((Xq[tr] - xm) / xsd), T((Xq[va] - xm) / xsd)
         Dt, Dv, At, Av = T(qd[tr]), T(qd[va]), T(qdd[tr]), T(qdd[va])
         Yt, Yv = T(tau[tr]), T(tau[va])
@@ -1004,7 +1005,7 @@ def train(
         }
         networks.append(spec)
     else:
-        raise ValueError(f"unknown architecture '{arch}' (default, thesis, rigid)")
+        raise ConfigError(f"unknown architecture '{arch}' (default, thesis, rigid)")
     return {
         "format": "densort-nn",
         "version": FILE_VERSION,
@@ -1047,7 +1048,7 @@ def torch_reference(weights: dict, q, qd, qdd) -> np.ndarray:
             x = _Act.apply(torch, L["activation"], x @ torch.tensor(L["weight"]).T + torch.tensor(L["bias"]))
         if "head" in net:
             H = net["head"]
-            T = lambda a: torch.tensor(np.asarray(a, float))  # noqa: E731
+            T = lambda a: torch.tensor(np.asarray(a, float))
             y = _rigid_tau(
                 torch,
                 x,

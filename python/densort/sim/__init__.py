@@ -6,8 +6,8 @@ the foundation."""
 from __future__ import annotations
 
 from densort.sim.engine import Engine
-from densort.sim.metrics import metrics, settling_per_move
+from densort.sim.lockstep import simulate
 from densort.sim.scenarios import scenario_path
-from densort.sim.simulate import simulate
+from densort.sim.tracking import metrics, settling_per_move
 
 __all__ = ["Engine", "metrics", "scenario_path", "settling_per_move", "simulate"]

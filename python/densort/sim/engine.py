@@ -30,6 +30,7 @@ import numpy as np
 
 from densort import _core
 from densort.control.reasons import COMMANDS, CONTROLLERS, STATES, Refused
+from densort.errors import ConfigError, MissingFileError, WaitTimeout
 from densort.model.data import data_path
 
 
@@ -40,7 +41,7 @@ def _resolve(config) -> str:
     q = data_path(str(config))
     if q.exists():
         return str(q)
-    raise FileNotFoundError(f"engine config {config}: no such file (nor in densort's data folder)")
+    raise MissingFileError(f"engine config {config}: no such file (nor in densort's data folder)")
 
 
 class Engine:
@@ -69,7 +70,7 @@ class Engine:
         self.clock = clock
 
     # ---------------------------------------------------------------- running
-    def run(self, seconds: float) -> "Engine":
+    def run(self, seconds: float) -> Engine:
         """Run the loop for `seconds` of engine time (virtual), or wait that long (wall)."""
         self._e.step(int(round(seconds / self.dt)))
         self._collect()
@@ -100,7 +101,7 @@ class Engine:
         r = self._e.reply(seq, max_cycles)
         self._collect()
         if r is None:
-            raise TimeoutError(f"{what}: no reply from the in-process engine within {max_cycles} cycles")
+            raise WaitTimeout(f"{what}: no reply from the in-process engine within {max_cycles} cycles")
         if r["result"] != 0:
             raise Refused(what, r["result"])
         return r
@@ -113,7 +114,7 @@ class Engine:
         if degrees:
             q = np.radians(q)
         if q.shape != (self.dof,):
-            raise ValueError(f"q: expected {self.dof} joint angles, got shape {q.shape}")
+            raise ConfigError(f"q: expected {self.dof} joint angles, got shape {q.shape}")
         r = self._answer(self._e.setpoint(q, float(duration)), "setpoint")
         if wait:
             self._until(
@@ -131,7 +132,7 @@ class Engine:
                 return
             self._e.step(1)
         self._collect()
-        raise TimeoutError(f"{what}: not seen within {seconds:.1f} s of engine time")
+        raise WaitTimeout(f"{what}: not seen within {seconds:.1f} s of engine time")
 
     def select_controller(self, name_or_id):
         cid = CONTROLLERS[name_or_id] if isinstance(name_or_id, str) else int(name_or_id)
@@ -142,7 +143,7 @@ class Engine:
         if file is not None:
             pid, vs, force = _core.load_gains(str(file))
         if pid is None or vs is None:
-            raise ValueError("set_gains needs pid and vs, or file=")
+            raise ConfigError("set_gains needs pid and vs, or file=")
         return self._answer(self._e.gains(pid, vs, bool(force)), "gains")
 
     def hold(self):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from densort.errors import ConfigError
 from densort.model.data import data_path
 
 __all__ = ["scenario_path"]
@@ -18,7 +19,7 @@ def scenario_path(name_or_path: str) -> Path:
         return p
     q = data_path(f"scenarios/{name_or_path}.yaml")
     if not q.exists():
-        raise ValueError(
+        raise ConfigError(
             f"unknown scenario '{name_or_path}' (no file {q}; give a path or one of "
             f"{sorted(x.stem for x in data_path('scenarios').glob('*.yaml'))})"
         )

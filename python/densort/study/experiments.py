@@ -37,10 +37,11 @@ from densort import _core
 from densort._figures import figures
 from densort.control.gains import BOUNDARY_LAYER, CERTIFIED_GAINS, THESIS_GAINS
 from densort.control.laws import NETWORK
+from densort.errors import ConfigError
 from densort.model.data import data_path
-from densort.sim.metrics import metrics
+from densort.sim.lockstep import simulate
 from densort.sim.scenarios import scenario_path
-from densort.sim.simulate import simulate
+from densort.sim.tracking import metrics
 from densort.study import loop_check
 from densort.study.catalog import EXPERIMENTS, THESIS_NUMBERS, Experiment
 
@@ -125,7 +126,7 @@ def network_error(log: dict, scenario: str, network: str, pid) -> np.ndarray:
     return np.abs(f - f_hat).max(axis=0)
 
 
-def vs_gains(ex: "Experiment", beta=None, gains: Optional[str] = None):
+def vs_gains(ex: Experiment, beta=None, gains: Optional[str] = None):
     """(pid, vs) of an experiment. Certified runs: `gains` (default gains/certified.yaml)
     as written. The dissertation's runs (law 'thesis', and NN + VS): gains/thesis.yaml with
     `beta` [N m] (default: the printed one) and the experiment's boundary layer."""
@@ -216,7 +217,7 @@ def compare_metrics(fresh: List[dict], shipped: List[dict], chattering: bool = F
     for a, b in zip(fresh, shipped):
         for k, (rel, ab) in tol.items():
             x, y = float(a[k]), float(b[k])
-            if np.isnan(x) and np.isnan(y) or (np.isinf(x) and np.isinf(y) and x == y):
+            if (np.isnan(x) and np.isnan(y)) or (np.isinf(x) and np.isinf(y) and x == y):
                 continue
             if not abs(x - y) <= ab + rel * abs(y):
                 out.append(f"joint {a['joint']} {k}: {x:.6g} vs {y:.6g} (tolerance {ab} + {rel} x)")
@@ -314,7 +315,7 @@ def run_all(
     "sized" (the measured torque-error bound x BETA_MARGIN, never below the printed
     one; for NN + VS, the network's error) or "printed" ([2, 20, 20, 2, 6.67, 4] N m, §7.2)."""
     if beta not in ("sized", "printed"):
-        raise ValueError(f"beta: '{beta}' is not 'sized' or 'printed'")
+        raise ConfigError(f"beta: '{beta}' is not 'sized' or 'printed'")
     out_dir.mkdir(parents=True, exist_ok=True)
     sizing = sizing_nn = None
     sized = beta == "sized"

@@ -43,12 +43,13 @@ from typing import Callable, Iterable, List, Optional, Sequence
 
 import numpy as np
 
-import densort.sim.metrics
+import densort.sim.tracking
 from densort import _core
 from densort.control.reasons import STATES, Refused
+from densort.errors import ConfigError, MissingFileError
 from densort.model.data import data_path
 from densort.sim.engine import Engine
-from densort.sim.metrics import metrics
+from densort.sim.tracking import metrics
 from densort.study.experiments import size_beta
 
 N_JOINTS = 6
@@ -59,7 +60,7 @@ _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 NONDETERMINISTIC = ("wall_s", "cpu_s", "worker")
 
 
-class SpecError(ValueError):
+class SpecError(ConfigError):
     """A malformed sweep spec: the message names the file and the field."""
 
 
@@ -155,7 +156,7 @@ class Spec:
         return dataclasses.asdict(self)
 
     @staticmethod
-    def from_json(d: dict) -> "Spec":
+    def from_json(d: dict) -> Spec:
         d = dict(d)
         d["uncertainty"] = {k: _canon(x) for k, x in d["uncertainty"].items()}
         return Spec(**d)
@@ -477,15 +478,15 @@ def run_metrics(log: dict, windows, bounds: dict, dt: float) -> dict:
     """Per joint: peak |e|, RMS e [deg] over the record; settling time to the band after
     each move's end (worst of the moves; inf if never); peak |tau_cmd| [N m]; chatter
     (RMS of the cycle-to-cycle torque change in the holds, from 1 s after a move's end)
-    [N m], as densort.sim.metrics.metrics."""
-    band = densort.sim.metrics.SETTLE_BAND_DEG
-    densort.sim.metrics.SETTLE_BAND_DEG = bounds["settle_band_deg"]
+    [N m], as densort.sim.tracking.metrics."""
+    band = densort.sim.tracking.SETTLE_BAND_DEG
+    densort.sim.tracking.SETTLE_BAND_DEG = bounds["settle_band_deg"]
     try:
         rows = metrics(
             {"q": log["q"], "q_ref": log["q_ref"], "t": log["t"], "tau_cmd": log["tau_cmd"], "windows": windows}
         )
     finally:
-        densort.sim.metrics.SETTLE_BAND_DEG = band
+        densort.sim.tracking.SETTLE_BAND_DEG = band
     out = {}
     for k in ("peak_deg", "rms_deg", "settling_s", "peak_tau_Nm", "chatter_Nm"):
         for r in rows:
@@ -727,7 +728,7 @@ def read_table(path):
 def parse_run_id(run_id: str):
     m = re.match(r"^([A-Za-z][A-Za-z0-9_]*)\.(\d+)\.([A-Za-z][A-Za-z0-9_]*)$", run_id)
     if not m:
-        raise ValueError(f"run id {run_id!r}: expected NAME.SCENARIO.CONTROLLER, e.g. thesis.00042.vs_certified")
+        raise ConfigError(f"run id {run_id!r}: expected NAME.SCENARIO.CONTROLLER, e.g. thesis.00042.vs_certified")
     return m.group(1), int(m.group(2)), m.group(3)
 
 
@@ -738,11 +739,11 @@ def replay(run_id: str, sweep_dir=None, keep_log: bool = False) -> dict:
     d = Path(sweep_dir) if sweep_dir else Path("out/sweeps") / name
     sj = d / "spec.json"
     if not sj.exists():
-        raise FileNotFoundError(f"{sj}: no sweep spec (give the sweep's folder with --dir)")
+        raise MissingFileError(f"{sj}: no sweep spec (give the sweep's folder with --dir)")
     spec = Spec.from_json(json.loads(sj.read_text()))
     ctrl = [c for c in spec.controllers if c["name"] == cname]
     if not ctrl:
-        raise ValueError(f"{run_id}: controller '{cname}' is not in {sj}")
+        raise ConfigError(f"{run_id}: controller '{cname}' is not in {sj}")
     row = run_one(spec, k, ctrl[0], keep_log=keep_log)
     recorded = None
     tp = d / "results.parquet"

@@ -69,7 +69,6 @@ def summarise(table, spec) -> Dict[str, dict]:
         # beyond every bound, whatever error its record shows
         peak = np.where(faults != 0, np.inf, np.asarray(d["max_peak_deg"], float)[m])
         ok = np.asarray(d["within_bounds"], bool)[m]
-        ids = np.asarray(d["run_id"])[m]
         sens = {}
         for p in params:
             x = np.asarray(d[p], float)[m]

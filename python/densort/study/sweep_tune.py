@@ -30,6 +30,7 @@ from typing import Dict, List, Optional
 import numpy as np
 
 from densort.design import lmi
+from densort.errors import ConfigError
 from densort.model.data import data_path
 from densort.study import sweep as sw
 from densort.study.sweep_maps import summarise
@@ -58,7 +59,7 @@ def _per_joint(x, n: int, name: str) -> np.ndarray:
     """One number for every joint, or one per joint."""
     v = np.atleast_1d(np.asarray(x, float))
     if v.size not in (1, n) or v.ndim != 1 or not np.isfinite(v).all():
-        raise ValueError(f"{name}: one number or {n} (one per joint), got {np.asarray(x).tolist()}")
+        raise ConfigError(f"{name}: one number or {n} (one per joint), got {np.asarray(x).tolist()}")
     return np.broadcast_to(v, (n,)).astype(float)
 
 
@@ -245,42 +246,42 @@ def load_space(path) -> dict:
     p = Path(path)
     if not p.exists() and not p.suffix:
         p = Path(data_path(f"sweeps/{path}.yaml"))
-    d = sw.read_mapping(p, "search space", "{start, rounds, screen, confirm, keep}", ValueError)
+    d = sw.read_mapping(p, "search space", "{start, rounds, screen, confirm, keep}", ConfigError)
     for k in d:
         if k not in ("start", "rounds", "screen", "screen_max", "confirm", "keep", "description"):
-            raise ValueError(f"{p}: unknown field '{k}'")
+            raise ConfigError(f"{p}: unknown field '{k}'")
     start = dict(START)
     for k, v in (d.get("start") or {}).items():
         if k not in START:
-            raise ValueError(f"{p}.start.{k}: unknown (known: {', '.join(START)})")
+            raise ConfigError(f"{p}.start.{k}: unknown (known: {', '.join(START)})")
         start[k] = _per_joint(v, N_JOINTS, f"{p}.start.{k}").tolist() if k != "boundary_layer" else float(v)
     rounds = []
     for i, r in enumerate(d.get("rounds") or []):
         w = f"{p}.rounds[{i}]"
         if not isinstance(r, dict) or r.get("knob") not in PER_JOINT_KNOBS + ARM_KNOBS:
-            raise ValueError(f"{w}.knob: one of {', '.join(PER_JOINT_KNOBS + ARM_KNOBS)}")
+            raise ConfigError(f"{w}.knob: one of {', '.join(PER_JOINT_KNOBS + ARM_KNOBS)}")
         opts = r.get("options")
         if not isinstance(opts, list) or not opts:
-            raise ValueError(f"{w}.options: a non-empty list")
+            raise ConfigError(f"{w}.options: a non-empty list")
         if r["knob"] == "pid":
             if not all(isinstance(o, list) and len(o) == 3 for o in opts):
-                raise ValueError(f"{w}.options: [kp, kv, ki] triples")
+                raise ConfigError(f"{w}.options: [kp, kv, ki] triples")
             opts = [tuple(float(x) for x in o) for o in opts]
             for kp, kv, ki in opts:
                 lmi.check_routh(kp, kv, ki)  # Routh (3.21): refused here, before anything runs
         else:
             opts = [float(o) for o in opts]
             if not all(math.isfinite(o) and o > 0 for o in opts):
-                raise ValueError(f"{w}.options: positive numbers")
+                raise ConfigError(f"{w}.options: positive numbers")
         rounds.append({"knob": r["knob"], "options": opts})
     if not rounds:
-        raise ValueError(f"{p}.rounds: at least one round")
+        raise ConfigError(f"{p}.rounds: at least one round")
     out = {"start": start, "rounds": rounds, "path": str(p)}
     for k, dflt in (("screen", 100), ("screen_max", None), ("confirm", 300), ("keep", 3)):
         dflt = out["screen"] if dflt is None else dflt
         v = d.get(k, dflt)
         if not isinstance(v, int) or v < 1:
-            raise ValueError(f"{p}.{k}: a positive integer")
+            raise ConfigError(f"{p}.{k}: a positive integer")
         out[k] = v
     return out
 
@@ -334,7 +335,7 @@ def joint_scores(table, name: str, bounds: dict) -> dict:
     d = table.to_pydict() if hasattr(table, "to_pydict") else table
     m = np.asarray(d["controller"]) == name
     if not m.any():
-        raise ValueError(f"no runs of candidate {name}")
+        raise ConfigError(f"no runs of candidate {name}")
     okrun = (
         (np.asarray(d["fault_code"], int)[m] == 0)
         & np.asarray(d["completed"], bool)[m]
@@ -508,7 +509,7 @@ def search(
         )
         finalists = ranked[: space["keep"]]
         log(f"confirm: {finalists} on {space['confirm']} scenarios (seed {seed_confirm})")
-        confirmed, res = _run(
+        confirmed, _res = _run(
             spec, [cache[n] for n in finalists], out / "confirm", space["confirm"], seed_confirm, batch, progress
         )
     finally:

@@ -43,9 +43,10 @@ from densort import _core, nn
 from densort._version import __version__
 from densort.control.laws import KINDS, NETWORK
 from densort.control.trajectory import thesis_timeline
+from densort.errors import ConfigError
 from densort.model.data import data_path
-from densort.sim.metrics import settling_per_move
-from densort.sim.simulate import simulate
+from densort.sim.lockstep import simulate
+from densort.sim.tracking import settling_per_move
 from densort.study import experiments as ex
 from densort.study import thesis_figures as figs
 from densort.study.catalog import EXPERIMENTS
@@ -54,7 +55,7 @@ CONFIG = "experiments/thesis_exact.yaml"
 SOURCES = (
     "study/thesis_exact.py",
     "study/experiments.py",
-    "sim/simulate.py",
+    "sim/lockstep.py",
     "nn/__init__.py",
 )  # python/densort files whose hash goes into provenance
 
@@ -90,32 +91,32 @@ def load_config(path=None) -> dict:
     try:
         cfg = yaml.safe_load(Path(path).read_text())
     except (OSError, yaml.YAMLError) as e:
-        raise ValueError(f"{path}: {e}") from e
+        raise ConfigError(f"{path}: {e}") from e
     if not isinstance(cfg, dict) or not isinstance(cfg.get("runs"), dict):
-        raise ValueError(f"{path}: expected a mapping with 'defaults', 'runs', 'networks', 'settle_band_deg'")
+        raise ConfigError(f"{path}: expected a mapping with 'defaults', 'runs', 'networks', 'settle_band_deg'")
     unknown = set(cfg) - {"defaults", "runs", "networks", "settle_band_deg"}
     if unknown:
-        raise ValueError(f"{path}: unknown key(s) {sorted(unknown)}")
+        raise ConfigError(f"{path}: unknown key(s) {sorted(unknown)}")
     defaults = cfg.get("defaults") or {}
     runs = {}
     for name, r in cfg["runs"].items():
         merged = {**defaults, **(r or {})}
         bad = set(merged) - _RUN_KEYS
         if bad:
-            raise ValueError(f"{path}: runs.{name}: unknown key(s) {sorted(bad)}")
+            raise ConfigError(f"{path}: runs.{name}: unknown key(s) {sorted(bad)}")
         merged.setdefault("figures", [])
         try:
             run = Run(name=name, **merged)
         except TypeError as e:
-            raise ValueError(f"{path}: runs.{name}: {e}") from e
+            raise ConfigError(f"{path}: runs.{name}: {e}") from e
         if run.open_loop is None and None in (run.t_move, run.move_s, run.hold_s, run.record_s):
-            raise ValueError(f"{path}: runs.{name}: needs t_move, move_s, hold_s and record_s (or open_loop)")
+            raise ConfigError(f"{path}: runs.{name}: needs t_move, move_s, hold_s and record_s (or open_loop)")
         if run.controller not in KINDS:
-            raise ValueError(f"{path}: runs.{name}.controller: '{run.controller}' is not one of {sorted(KINDS)}")
+            raise ConfigError(f"{path}: runs.{name}.controller: '{run.controller}' is not one of {sorted(KINDS)}")
         runs[name] = run
     band = float(cfg.get("settle_band_deg", 0.9))
     if not band > 0:
-        raise ValueError(f"{path}: settle_band_deg must be > 0")
+        raise ConfigError(f"{path}: settle_band_deg must be > 0")
     return {
         "path": str(path),
         "runs": runs,
@@ -247,7 +248,6 @@ def _largest(v, k=2):
 
 def _claims(band: float, reported_R) -> List[Claim]:
     B = [2, 20, 20, 2, 6.67, 4]
-    inf = float("inf")
 
     def pk(r, key):
         return np.array(r[key]["peak_deg"])
@@ -884,7 +884,7 @@ def claims_markdown(record: dict) -> str:
 def doc_block(doc_text: str) -> str:
     """The generated block of a document (between DOC_BEGIN and DOC_END)."""
     if DOC_BEGIN not in doc_text or DOC_END not in doc_text:
-        raise ValueError("the document has no generated thesis-exact block (markers DOC_BEGIN / DOC_END)")
+        raise ConfigError("the document has no generated thesis-exact block (markers DOC_BEGIN / DOC_END)")
     return doc_text.split(DOC_BEGIN, 1)[1].split(DOC_END, 1)[0].strip("\n") + "\n"
 
 

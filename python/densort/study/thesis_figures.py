@@ -17,7 +17,6 @@ from typing import Dict, List, Tuple
 
 import numpy as np
 
-
 from densort._figures import figures as _plt  # Figure objects: no backend chosen or changed
 
 

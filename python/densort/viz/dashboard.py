@@ -48,6 +48,7 @@ from typing import Dict, List, Optional
 import numpy as np
 
 from densort._version import __version__
+from densort.errors import ConfigError
 from densort.model.kinematics import load_chain
 from densort.model.robots import vp6242
 
@@ -338,12 +339,13 @@ class Dashboard:
         robot=None,
         timeout: float = 5.0,
     ):
-        from densort.link import auth
-        from densort.link.client import DEFAULT_URL
         import os
 
+        from densort.link import auth
+        from densort.link.client import DEFAULT_URL
+
         if not (1.0 <= rate <= 120.0):
-            raise ValueError(f"--rate {rate}: frames per second must be within 1..120")
+            raise ConfigError(f"--rate {rate}: frames per second must be within 1..120")
         self.url = url or os.environ.get("LCM_DEFAULT_URL", DEFAULT_URL)
         self.key = auth.resolve_key(key, insecure)
         self.insecure = insecure

@@ -9,6 +9,7 @@ import numpy as np
 
 from densort._core import Dynamics
 from densort._figures import figures as _plt
+from densort.errors import ConfigError
 from densort.model.kinematics import load_chain
 from densort.model.robots import vp6242
 
@@ -28,10 +29,10 @@ def plot_status(st: dict, out_dir, title: str = "densort-engine") -> list:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if len(st.get("utime", ())) == 0:
-        raise ValueError("no status messages to plot")
+        raise ConfigError("no status messages to plot")
     n = int(st["njoints"][0]) if "njoints" in st else 6
     if not 1 <= n <= 6:
-        raise ValueError(f"status njoints = {n}: expected 1..6 joints")
+        raise ConfigError(f"status njoints = {n}: expected 1..6 joints")
     t = (st["utime"] - st["utime"][0]) * 1e-6
     paths = []
     fig, ax = plt.subplots(n, 2, figsize=(11, 2.0 * n), sharex=True)
@@ -112,7 +113,7 @@ def plot_log(path, out_dir) -> list:
     for e in log.errors:  # say what was read and where the file broke; plot what is there
         print(f"densort plot: warning: {e}", file=sys.stderr)
     if "DENSORT_STATUS" not in log:
-        raise ValueError(
+        raise ConfigError(
             f"{path}: no DENSORT_STATUS messages in the log (channels seen: {', '.join(sorted(log.skipped)) or 'none'})"
         )
     st = log["DENSORT_STATUS"]
@@ -175,14 +176,14 @@ def plot_link(st: dict, path, round_trips_s=None, title: str = "engine -> client
     engine's time stamp to the arrival, and, when given, the round trips of requests
     (send -> the engine's reply) [s]. Returns the numbers the title states."""
     if len(st.get("cycle", ())) == 0:
-        raise ValueError("no status messages to plot")
+        raise ConfigError("no status messages to plot")
     cyc = np.asarray(st["cycle"], np.int64)
     recv = np.asarray(st["recv_utime"], np.int64)
     delay_us = (recv - np.asarray(st["utime"], np.int64)).astype(float)
     t = (recv - recv[0]) * 1e-6
     span = int(cyc[-1] - cyc[0]) + 1
     got = {
-        "received": int(len(cyc)),
+        "received": len(cyc),
         "cycles": span,
         "missed": int(span - len(np.unique(cyc))),
         "delay_median_us": float(np.median(delay_us)),

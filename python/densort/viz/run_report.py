@@ -20,6 +20,8 @@ from typing import List, Optional
 
 import numpy as np
 
+from densort.errors import ConfigError
+
 
 def move_windows(st: dict) -> list:
     """[(start, end, hold_end)] in seconds from the first status, from the
@@ -43,7 +45,7 @@ def move_windows(st: dict) -> list:
 
 def run_metrics(st: dict) -> List[dict]:
     """Per joint metrics of a logged run (experiments.metrics on the status stream)."""
-    from densort.sim.metrics import metrics
+    from densort.sim.tracking import metrics
 
     t = (st["utime"] - st["utime"][0]) * 1e-6
     return metrics({"t": t, "q": st["q"], "q_ref": st["q_ref"], "tau_cmd": st["tau_cmd"], "windows": move_windows(st)})
@@ -115,7 +117,7 @@ def write_html(log_path, out_path, config: Optional[str] = None, title: Optional
     log_path, out_path = Path(log_path), Path(out_path)
     log = read_log(log_path)
     if "DENSORT_STATUS" not in log:
-        raise ValueError(
+        raise ConfigError(
             f"{log_path}: no DENSORT_STATUS messages in the log "
             f"(channels seen: {', '.join(sorted(log.skipped)) or 'none'})"
         )
