@@ -11,7 +11,7 @@ inside a private network namespace: `tools/bench engine`.
     setpoint's seq, minus the send time; both CLOCK_REALTIME) for 200 setpoints.
 (3) A second run of the same length with --insecure (no MAC checked or
     signed): the same gap count and latency, so the cost of authentication is
-    a ratio within one benchmark run (issue 12).
+    a ratio within one benchmark run.
 """
 
 from __future__ import annotations
@@ -108,7 +108,7 @@ def engine_run(duration: float, insecure: bool, with_cyclictest: bool):
             k += 1
             t_sent = time.time() * 1e6
             sent = c.move(targets[k % 2], 0.2, wait=False)
-            s = c.wait_for(lambda st: st.last_setpoint_seq == sent, 2.0)
+            s = c.wait_for(lambda st, sent=sent: st.last_setpoint_seq == sent, 2.0)
             lat.append(s.utime - t_sent)
             time.sleep(0.05)
         while time.monotonic() < t_end:

@@ -1,4 +1,4 @@
-"""Benchmark (not a test): a hostile flood (issue 11/12, docs/engine.md). For
+"""Benchmark (not a test): a hostile flood (docs/engine.md). For
 DURATION s (default 60) at RATE messages/s (default 10 000) a sender WITHOUT
 the key publishes a mix on every inbound channel: random bytes, well-formed
 setpoints and commands with no or a forged MAC from random client ids, replays
@@ -24,9 +24,9 @@ from pathlib import Path
 import numpy as np
 
 import densort
+from densort.lcmtypes import command_t, setpoint_t
 from densort.link import auth
 from densort.link.client import Client
-from densort.lcmtypes import command_t, setpoint_t
 
 URL = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
 DURATION = float(os.environ.get("DENSORT_BENCH_SECONDS", "60"))

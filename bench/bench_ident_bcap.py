@@ -28,7 +28,7 @@ import densort
 from densort import _core, ident
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
-from engine_procs import Procs, bcap_rc8_identification_run  # noqa: E402
+from engine_procs import Procs, bcap_rc8_identification_run
 
 QUANTUM = 1e-3
 PERIODS = int(os.environ.get("DENSORT_BENCH_PERIODS", "40"))

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -30,7 +29,7 @@ from densort.link.client import EngineClient
 from densort.link.logs import read_log
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
-from engine_procs import PIN, URL, Procs  # noqa: E402
+from engine_procs import PIN, URL, Procs
 
 DURATION = float(os.environ.get("DENSORT_BENCH_SECONDS", "20"))
 MOVED = np.radians([45, 45, 135, 45, 45, 45])
@@ -45,7 +44,7 @@ def run(kind: str, transport: str, pin: bool, tmp: Path):
         if log_path.exists():
             log_path.unlink()
         logger = P.logger(log_path)
-        emu, sport, bport = P.emulator(
+        _emu, sport, bport = P.emulator(
             cfg,
             extra=["--realtime", "--watchdog-ms", "100"],
             pin=pin,

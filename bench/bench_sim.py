@@ -41,13 +41,13 @@ def rtb_rate(seconds=0.2, sub=2):
     dt = 1e-3
     steps = int(seconds / dt)
     t0 = time.perf_counter()
-    for k in range(steps):
+    for _k in range(steps):
         u = -80 * qd - 80 * (q - np.radians([0, 0, 90, 0, 0, 0]))
         tau = robot.rne(q, qd, u)
         h = dt / sub
         for _ in range(sub):
 
-            def f(x, v):
+            def f(x, v, tau=tau):
                 return v, robot.accel(x, v, tau)
 
             k1q, k1v = f(q, qd)

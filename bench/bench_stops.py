@@ -1,4 +1,4 @@
-"""Benchmark (not a test): stops that are never lost (issue 11, docs/engine.md
+"""Benchmark (not a test): stops that are never lost (docs/engine.md
 "Stops"). TRIALS (default 1000) trials, each a burst of BURST (default 10 000)
 authenticated HOLD/RESUME commands from the lease holder, then ONE ESTOP
 datagram on DENSORT_STOP, not resent. A stop is lost when the engine's status
@@ -16,9 +16,9 @@ import time
 from pathlib import Path
 
 import densort
+from densort.lcmtypes import command_t
 from densort.link import auth
 from densort.link.client import Client
-from densort.lcmtypes import command_t
 
 URL = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
 TRIALS = int(os.environ.get("DENSORT_BENCH_TRIALS", "1000"))
@@ -43,7 +43,7 @@ def main() -> int:
         hold, resume = command_t(), command_t()
         hold.command, resume.command = 2, 3
         for trial in range(TRIALS):
-            for k in range(BURST // 2):
+            for _k in range(BURST // 2):
                 c._send("command", hold)
                 c._send("command", resume)
             t0 = time.monotonic()

@@ -77,7 +77,7 @@ class Session:
             start_new_session=True,
             bufsize=1,
         )
-        self.lines: "queue.Queue[str]" = queue.Queue()
+        self.lines: queue.Queue[str] = queue.Queue()
         self.transcript: List[str] = []
         threading.Thread(target=self._read, daemon=True).start()
         self.n = 0

@@ -1,4 +1,4 @@
-"""A hostile local user against the RC7M stream link (issue 12), run by the
+"""A hostile local user against the RC7M stream link, run by the
 tests as another uid (setpriv --reuid=65534). Standard library only: it must
 run with the system's Python, without the densort package or its key.
 
@@ -14,10 +14,10 @@ If no status comes within a second it goes on unpaced."""
 
 import json
 import os
+import select
 import socket
 import struct
 import sys
-import select
 import zlib
 
 

@@ -1,4 +1,4 @@
-"""The Python API of issue 13 (point 8): typed numpy signatures with batch
+"""The Python API: typed numpy signatures with batch
 forms, tables and pickling of models and gains, shipped type stubs, enums
 from the C++ tables, one model type, and no global matplotlib backend."""
 
@@ -293,7 +293,7 @@ def test_the_old_dynamics_on_a_model_still_work_and_are_deprecated(rng):
     with pytest.warns(DeprecationWarning):
         assert model.payload.mass == 1.0
     with pytest.raises(AttributeError, match="no attribute 'nonsense'"):
-        model.nonsense
+        _ = model.nonsense
 
 
 # ------------------------------------------------------------ enums

@@ -76,5 +76,5 @@ def test_reason_codes_are_defined_once():
 
     table = _core.reason_table()
     assert len({c for c, _, _ in table}) == len(table)  # no code twice
-    assert reasons.REASONS == {c: t for c, _, t in table}
+    assert {c: t for c, _, t in table} == reasons.REASONS
     assert reasons.CODES["following_error"] == 27 and reasons.CODES["unauthenticated"] == 14

@@ -1,4 +1,4 @@
-"""Who may move the arm (issue 12, docs/engine.md "Authentication and
+"""Who may move the arm (docs/engine.md "Authentication and
 authority"), tried through the real engine process over LCM as an attacker on
 the same host would: without the key, with a wrong key, by replaying, without
 the lease, by spoofing status; and what any authenticated client may still do
@@ -12,10 +12,9 @@ import time
 import numpy as np
 import pytest
 
-from densort.link import auth
 from densort.client import Client, EngineTimeout, Refused
-from densort.lcmtypes import command_t, setpoint_t, status_t
-
+from densort.lcmtypes import setpoint_t, status_t
+from densort.link import auth
 from engine_procs import URL, engine_binary, need_netns, pace_on_cycles
 
 START = np.radians([0, 0, 90, 0, 0, 0])
@@ -256,9 +255,8 @@ def test_insecure_is_loud_and_says_so_in_status(procs):
     assert "authentication is OFF" in eng.stderr.read()
     # and a keyed client does not accept it
     procs.engine(extra=["--insecure"])
-    with Client(URL, timeout=0.5) as keyed:
-        with pytest.raises(EngineTimeout, match="insecure"):
-            keyed.status()
+    with Client(URL, timeout=0.5) as keyed, pytest.raises(EngineTimeout, match="insecure"):
+        keyed.status()
 
 
 @need_netns

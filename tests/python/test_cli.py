@@ -45,7 +45,7 @@ def run(*args, timeout=60, env=None):
     ],
 )
 def test_argument_errors_say_what_was_expected(args, expected):
-    rc, out, err = run(*args)
+    rc, _out, err = run(*args)
     assert rc == 2 and expected in err, (rc, err)
     assert "usage: densort " + args[0] in err  # the verb's own usage line, not the top level's
 
@@ -103,7 +103,7 @@ def test_controller_help_lists_every_law_of_the_registry():
     rc, out, _ = run("controller", "--help")
     assert rc == 0
     assert len(CONTROLLER_TABLE) >= 6
-    for _, name, title, iface, _ in CONTROLLER_TABLE:
+    for _, name, title, _iface, _ in CONTROLLER_TABLE:
         assert name in top  # the one-line help names it
         assert re.search(rf"^\s+{name}\s+{re.escape(title[:25])}", out, re.M), (name, out)
     ns = cli.build_parser().parse_args(["controller", CONTROLLER_TABLE[-1][1]])
@@ -200,3 +200,23 @@ def test_cli_move_count_error_never_reaches_the_engine(procs):
         rc, out, err = run("status", "--url", URL)
         assert rc == 0 and "HOLDING" in out, err
         assert c.status().accepted + c.status().refusals == before
+
+
+# ---------------------------------------------------------------- the reference page
+def test_the_cli_reference_page_is_the_verb_tables():
+    """docs/reference/cli.md is generated from densort.cli.VERBS (python -m densort.cli.reference)."""
+    from densort.cli import VERBS, reference
+
+    page = (ROOT / "docs" / "reference" / "cli.md").read_text()
+    assert page == reference.markdown(), (
+        "docs/reference/cli.md is stale: python -m densort.cli.reference docs/reference/cli.md"
+    )
+    for name, _ in VERBS:
+        assert f"## `densort {name}`" in page
+    assert "## `densort lmi design`" in page and "`--decay-rate`" in page  # sub-verbs and their options too
+
+
+def test_the_verb_table_is_the_parser():
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    assert list(sub.choices) == [name for name, _ in cli.VERBS]

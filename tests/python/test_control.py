@@ -29,7 +29,7 @@ def test_quintic_boundary_conditions_exact():
     np.testing.assert_array_equal(qd, 0)
     np.testing.assert_array_equal(qdd, 0)
     # Just after the start: q ~ q0, qd ~ 0, qdd ~ 0 (the closed form is O(t^3), O(t^2), O(t)).
-    q1, qd1, qdd1 = samples[0]
+    q1, _qd1, qdd1 = samples[0]
     t = T / N
     dq = qf - q0
     np.testing.assert_allclose(q1, q0 + dq * (10 * (t / T) ** 3 - 15 * (t / T) ** 4 + 6 * (t / T) ** 5), atol=1e-15)
@@ -38,7 +38,7 @@ def test_quintic_boundary_conditions_exact():
     s = (N - 1) / N
     np.testing.assert_allclose(samples[-2][2], dq / T**2 * (60 * s - 180 * s**2 + 120 * s**3), atol=1e-9)
     # Holds afterwards.
-    q2, qd2, _ = tr.step(0.5)
+    q2, _qd2, _ = tr.step(0.5)
     np.testing.assert_array_equal(q2, qf)
     assert not tr.moving
 
@@ -47,7 +47,7 @@ def test_quintic_random_retargets_are_c2_continuous(rng):
     tr = _core.QuinticTrajectory(*LIM)
     tr.reset(np.radians([0, 0, 90, 0, 0, 0]))
     q, qd, qdd = tr.step(0.001)
-    for k in range(300):
+    for _k in range(300):
         for _ in range(rng.integers(1, 200)):
             q, qd, qdd = tr.step(0.001)
         target = rng.uniform(LIM[0] * 0.8 + LIM[1] * 0.2, LIM[0] * 0.2 + LIM[1] * 0.8)
@@ -90,7 +90,7 @@ def test_bad_targets_are_refused_with_a_reason(target, duration, reason):
     tr.reset(q0)
     with pytest.raises(ValueError, match=reason):
         tr.set_target(target, duration)
-    q, qd, _ = tr.step(0.01)
+    q, _qd, _ = tr.step(0.01)
     np.testing.assert_array_equal(q, q0)  # unchanged, not clamped
     assert not tr.moving
 

@@ -1,4 +1,4 @@
-"""issue 18: the live dashboard in a real headless browser (Debian's chromium
+"""The live dashboard in a real headless browser (Debian's chromium
 driven by selenium), inside the network namespace with a real engine; its
 aggregation, token and kinematics without one."""
 
@@ -7,20 +7,17 @@ import hmac
 import json
 import os
 import re
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import densort
+from densort.lcmtypes import status_t, timing_t
 from densort.link import auth
 from densort.viz.dashboard import Aggregator, merge, page_token
-from densort.lcmtypes import status_t, timing_t
-
 from engine_procs import URL, need_netns
 
 MOVED = np.radians([45, 45, 135, 45, 45, 45])
@@ -115,7 +112,7 @@ def test_a_non_finite_value_reaches_the_page_as_null():
 
 
 def test_the_viewers_chain_agrees_with_the_engine_model(rng):
-    from densort.model.kinematics import load_chain, quaternion, viewer_urdf, axis_angle
+    from densort.model.kinematics import axis_angle, load_chain, quaternion, viewer_urdf
 
     robot = densort.vp6242()
     kdl = densort.Dynamics(robot)  # KDL's chain from the same file: the independent reference
@@ -276,7 +273,7 @@ def test_the_page_shows_the_arm_live_and_acts_only_with_the_token(procs, client,
         try:
             client.wait_for(lambda s: s.state == 1 and s.lease_holder == 0, 2.0)  # no move was cut: HOLDING
         except Exception:
-            raise AssertionError(f"after RESUME {r}: {changes}")
+            raise AssertionError(f"after RESUME {r}: {changes}") from None
 
         # values update while the arm moves
         client.move(MOVED, 4.0, wait=False)
@@ -359,8 +356,10 @@ def test_the_page_shows_the_arm_live_and_acts_only_with_the_token(procs, client,
 @need_netns
 def test_the_server_refuses_foreign_hosts_origins_and_commands_without_the_token(procs, client):
     import asyncio
+
     import aiohttp
     from aiohttp import web
+
     from densort.viz.dashboard import Dashboard
 
     procs.engine()

@@ -70,7 +70,7 @@ def test_a_route_on_lo_passes():
 
 
 def test_a_default_route_works_with_ttl_0_and_is_a_warning():
-    rc, c = doctor_json(DEFAULT_ROUTE)
+    _rc, c = doctor_json(DEFAULT_ROUTE)
     assert c["route"]["status"] == "warn" and "through v0" in c["route"]["detail"] and "ttl=0" in c["route"]["detail"]
     assert c["multicast"]["status"] == "ok"
     # ttl > 0 on that route: the status stream would leave the host

@@ -1,5 +1,5 @@
-"""densort-engine as a process, driven over LCM in a private network namespace
-(issue 4): end to end with lcm-logger, hostile input, a killed client, and
+"""densort-engine as a process, driven over LCM in a private network namespace:
+end to end with lcm-logger, hostile input, a killed client, and
 virtual clock == in-process simulation, bit for bit."""
 
 import signal
@@ -14,10 +14,9 @@ import pytest
 
 import densort
 from densort import _core
-from densort.link.client import EngineClient, Refused
+from densort.lcmtypes import command_t, gains_t, setpoint_t
+from densort.link.client import Refused
 from densort.link.logs import read_log
-from densort.lcmtypes import command_t, gains_t, setpoint_t, status_t
-
 from engine_procs import URL, engine_binary, need_netns, pace_on_cycles
 
 START = np.radians([0, 0, 90, 0, 0, 0])
@@ -68,7 +67,7 @@ def test_end_to_end_engine_logger_client(procs, client, tmp_path):
     assert "DENSORT_TIMING" in log and log["DENSORT_TIMING"]["status_dropped"][-1] == 0
     from densort.design import lmi
 
-    beta = lmi.beta_from_engine_log(log_path)  # issue 5: beta sized from an engine log
+    beta = lmi.beta_from_engine_log(log_path)  # beta sized from an engine log
     assert beta.shape == (6,) and np.all(np.isfinite(beta)) and np.all(beta > 0)
     assert beta[1] > 1.0  # joint 2 carries the 1 kg payload the model lacks
     from densort.cli import main
@@ -144,13 +143,13 @@ def test_hostile_input_is_refused_with_reasons_and_the_engine_keeps_publishing(p
     n_before = client.received
     cyc_before = client.status().cycle
     t0 = time.monotonic()
-    k, last_seq, cmd_seq = 0, None, []
+    k, cmd_seq = 0, []
     rng = np.random.default_rng(0)
     lo, hi = np.radians([-30, -30, 60, -30, -30, -30]), np.radians([30, 30, 120, 30, 30, 30])
     while time.monotonic() - t0 < 3.0:
         for _ in range(100):
             k += 1
-            last_seq = client._send("setpoint", _setpoint(rng.uniform(lo, hi), 0.5))
+            client._send("setpoint", _setpoint(rng.uniform(lo, hi), 0.5))
         if len(cmd_seq) < 2 and time.monotonic() - t0 > 1.5:  # mid-flood, twice: UDP may drop one datagram
             cmd_seq.append(client._send("command", _command(1, 3)))
         pace_on_cycles(client, 10)  # 100 setpoints per 10 engine cycles: 10 kHz on the engine's clock

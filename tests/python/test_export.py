@@ -1,4 +1,4 @@
-"""issue 18: engine logs in the common viewers. A real engine's log (virtual
+"""Engine logs in the common viewers. A real engine's log (virtual
 clock, a schedule, a refused message, an ESTOP) converted to MCAP and read back
 with the mcap reader; the HTML run report; the live Foxglove stream."""
 
@@ -6,17 +6,15 @@ import base64
 import json
 import math
 import re
-import shutil
-import signal
 import textwrap
 import time
+from typing import ClassVar
 
 import numpy as np
 import pytest
 
 import densort
 from densort.link.logs import read_log
-
 from engine_procs import URL, Procs, need_netns
 
 
@@ -175,7 +173,7 @@ def test_a_converted_mcap_file_has_the_logs_messages_and_values(engine_log, tmp_
     # every message of every topic valid under its schema (JSON Schema, as a viewer checks it)
     import jsonschema
 
-    for topic, items in msgs.items():
+    for items in msgs.values():
         v = jsonschema.Draft202012Validator(json.loads(items[0][0].data))
         for _, m in items[:: max(1, len(items) // 200)] + items[-1:]:
             v.validate(json.loads(m.data))
@@ -278,7 +276,7 @@ def test_the_html_report_holds_figures_metrics_events_config_and_versions(engine
     from html.parser import HTMLParser
 
     class Refs(HTMLParser):  # every address in the page's markup and style
-        refs = []
+        refs: ClassVar[list] = []
 
         def handle_starttag(self, tag, attrs):
             self.refs += [(tag, k, v) for k, v in attrs if k in ("src", "href", "action", "data", "poster")]
@@ -304,6 +302,7 @@ def test_the_live_foxglove_stream_carries_every_status_and_the_urdf(procs, clien
     import struct
 
     import aiohttp
+
     from densort.link.export import TOPICS
     from densort.link.live import FoxgloveBridge
 
@@ -313,40 +312,40 @@ def test_the_live_foxglove_stream_carries_every_status_and_the_urdf(procs, clien
     try:
 
         async def run():
-            async with aiohttp.ClientSession() as s:
-                async with s.ws_connect(
+            async with (
+                aiohttp.ClientSession() as s,
+                s.ws_connect(
                     f"ws://127.0.0.1:{bridge.port}/", protocols=["foxglove.sdk.v1", "foxglove.websocket.v1"]
-                ) as ws:
-                    channels = {}
-                    info = None
-                    while len(channels) < len(TOPICS):
-                        m = await ws.receive(timeout=5)
-                        d = json.loads(m.data)
-                        if d["op"] == "serverInfo":
-                            info = d
-                        elif d["op"] == "advertise":
-                            channels.update({c["topic"]: c for c in d["channels"]})
-                    assert info is not None and "clientPublish" not in info.get("capabilities", [])
-                    want = {"/densort/joint_states": 1, "/robot_description": 2, "/tf": 3}
-                    await ws.send_str(
-                        json.dumps(
-                            {
-                                "op": "subscribe",
-                                "subscriptions": [
-                                    {"id": sid, "channelId": channels[t]["id"]} for t, sid in want.items()
-                                ],
-                            }
-                        )
+                ) as ws,
+            ):
+                channels = {}
+                info = None
+                while len(channels) < len(TOPICS):
+                    m = await ws.receive(timeout=5)
+                    d = json.loads(m.data)
+                    if d["op"] == "serverInfo":
+                        info = d
+                    elif d["op"] == "advertise":
+                        channels.update({c["topic"]: c for c in d["channels"]})
+                assert info is not None and "clientPublish" not in info.get("capabilities", [])
+                want = {"/densort/joint_states": 1, "/robot_description": 2, "/tf": 3}
+                await ws.send_str(
+                    json.dumps(
+                        {
+                            "op": "subscribe",
+                            "subscriptions": [{"id": sid, "channelId": channels[t]["id"]} for t, sid in want.items()],
+                        }
                     )
-                    got = {1: [], 2: [], 3: []}
-                    deadline = time.monotonic() + 10
-                    while (len(got[1]) < 600 or not got[2]) and time.monotonic() < deadline:
-                        m = await ws.receive(timeout=5)
-                        if m.type != aiohttp.WSMsgType.BINARY or m.data[0] != 1:
-                            continue
-                        (sid,) = struct.unpack_from("<I", m.data, 1)
-                        got[sid].append(json.loads(m.data[13:]))
-                    return channels, got
+                )
+                got = {1: [], 2: [], 3: []}
+                deadline = time.monotonic() + 10
+                while (len(got[1]) < 600 or not got[2]) and time.monotonic() < deadline:
+                    m = await ws.receive(timeout=5)
+                    if m.type != aiohttp.WSMsgType.BINARY or m.data[0] != 1:
+                        continue
+                    (sid,) = struct.unpack_from("<I", m.data, 1)
+                    got[sid].append(json.loads(m.data[13:]))
+                return channels, got
 
         channels, got = asyncio.run(run())
     finally:

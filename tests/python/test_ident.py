@@ -1,4 +1,4 @@
-"""Identification (issue 16): the regressor against Pinocchio, base parameters,
+"""Identification: the regressor against Pinocchio, base parameters,
 excitation design, the log reader's refusals, and the done-when bounds on the
 simulated thesis plant (docs/identification.md)."""
 
@@ -8,7 +8,6 @@ import json
 import subprocess
 import sys
 import textwrap
-import time
 
 import lcm
 import numpy as np
@@ -17,7 +16,7 @@ import pytest
 import densort
 from densort import _core, ident
 from densort.link.logs import read_log
-from engine_procs import URL, bcap_rc8_identification_run, logger_binary, need_netns
+from engine_procs import bcap_rc8_identification_run, need_netns
 
 D = densort.data_path
 
@@ -158,7 +157,7 @@ def test_excitation_design_keeps_every_limit_and_lowers_the_condition_number(vp,
     )
     d = e.info["design"]
     assert d["condition"] < 0.7 * d["condition_start"], d
-    lo, hi, vmax, amax, tmax = ident._limits(vp, 0.2, 10 * vp.qd_max)
+    lo, hi, vmax, amax, _tmax = ident._limits(vp, 0.2, 10 * vp.qd_max)
     traj = e.trajectory()
     assert traj.check_limits(lo, hi, vmax, 1e-3) == ""  # 1 ms grid, the C++ check
     t = np.arange(0, e.period, 1e-3)
@@ -182,7 +181,7 @@ def test_shipped_excitations_keep_the_limits_and_say_how_they_were_made(vp):
 
 
 # ---------------------------------------------------------------- the done-when bounds
-def test_identified_model_meets_the_bounds_on_the_thesis_plant(vp, prior, base, tmp_path):  # noqa: C901
+def test_identified_model_meets_the_bounds_on_the_thesis_plant(vp, prior, base, tmp_path):
     """Thesis plant (1 kg payload, friction, quantised encoders) with 0.002 A of white
     current noise (thesis_noise.yaml); torque from the commanded torque, as the engine
     logs it in torque mode. In one run:

@@ -8,9 +8,9 @@ import yaml
 
 import densort
 from densort import _core
+from densort.cli import main
 from densort.design import lmi
 from densort.study import experiments as ex
-from densort.cli import main
 
 
 # ---------------------------------------------------------------- an independent verifier, exact arithmetic
@@ -71,7 +71,7 @@ def test_300_random_gain_sets_agree_with_an_exact_verifier():
     never accepts what the exact one rejects."""
     rng = np.random.default_rng(2026)
     accepted_tampered = rejected_tampered = 0
-    for k in range(300):
+    for _k in range(300):
         kp, kv, ki = _random_gains(rng)
         lam = float(rng.choice([0.0, 10 ** rng.uniform(-3, 0.5)]))
         c = lmi.design_joint(kp, kv, ki, decay_rate=lam)
@@ -251,7 +251,7 @@ def test_verify_refuses_edited_files(designed, tmp_path, capsys):
 
 def test_designed_gains_are_the_certified_law_and_keep_the_bounds(designed):
     assert main(["lmi", "verify", str(designed), "--samples", "2000"]) == 0
-    pid, vs, _ = _core.load_gains(str(designed))  # the engine's C++ loader takes the file
+    _pid, vs, _ = _core.load_gains(str(designed))  # the engine's C++ loader takes the file
     assert vs.injection == "model" and vs.F.shape == (6, 3)
     peaks = {
         name: max(r["peak_deg"] for r in ex.run_experiment(name, "thesis", gains=str(designed))["metrics"])

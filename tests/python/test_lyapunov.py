@@ -5,7 +5,9 @@ import numpy as np
 import pytest
 
 import densort
-from densort import experiments as ex, lmi, lyapunov as ly
+from densort import experiments as ex
+from densort import lmi
+from densort import lyapunov as ly
 
 GAINS = str(densort.data_path("gains/certified.yaml"))
 

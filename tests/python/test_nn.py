@@ -1,4 +1,4 @@
-"""Neural-network inverse dynamics (issue 6): weight files, C++ inference vs
+"""Neural-network inverse dynamics: weight files, C++ inference vs
 torch, data, training reproducibility, NN + VS in the thesis scenario."""
 
 import json
@@ -265,9 +265,9 @@ def test_training_is_reproducible(tiny_data, tmp_path):
 
 
 def test_shipped_default_reaches_r_0999_on_every_joint_on_held_out_data():
-    """Issue 6's target, through the C++ inference, on data none of the shipped
+    """The target, through the C++ inference, on data none of the shipped
     nets saw (nn.collect with seed 1; they were trained on seeds 0, 2, 3, 4), drawn
-    like their training data: the legacy excitation (before issue 16, which made
+    like their training data: the legacy excitation (before the limit-keeping excitation, which made
     nn.collect keep every limit; docs/nn.md has the shipped net on that data)."""
     held = nn.collect(seed=1, legacy=True)
     r = nn.evaluate(densort.data_path("nn/default.json"), held, split=None)
@@ -312,7 +312,7 @@ def test_cli_collect_train_eval_and_their_refusals(tmp_path):
     a broken dataset, a missing weight file, an impossible --q-joints: exit 2, the
     reason on stderr, no weight file written."""
     exe = str(Path(sys.executable).with_name("densort"))
-    run = lambda *a: subprocess.run([exe, "nn", *a], cwd=tmp_path, capture_output=True, text=True, timeout=300)  # noqa: E731
+    run = lambda *a: subprocess.run([exe, "nn", *a], cwd=tmp_path, capture_output=True, text=True, timeout=300)
     r = run("collect", "-o", "d.npz", "--seconds", "5", "--seed", "4")
     assert r.returncode == 0 and "samples (train" in r.stdout, r.stderr
     n = len(nn.load_dataset(tmp_path / "d.npz")["split"])
@@ -341,7 +341,7 @@ def test_nn_vs_in_the_thesis_scenario_keeps_the_dissertations_bounds():
     for name in ("nn_vs_2s", "nn_vs_10s"):
         rows = ex.run_experiment(name, "thesis", beta=beta)["metrics"]
         peaks[name] = np.array([r["peak_deg"] for r in rows])
-    # issue 6: < 3 deg (2 s) and < 1 deg (10 s) on every joint; the dissertation's §7.3 is
+    # the target: < 3 deg (2 s) and < 1 deg (10 s) on every joint; the dissertation's §7.3 is
     # stricter on 2 s moves: joints 4 and 6 < 3 deg, the others < 1.5 deg
     assert (peaks["nn_vs_2s"] < np.array([1.5, 1.5, 1.5, 3.0, 1.5, 3.0])).all(), peaks
     assert peaks["nn_vs_10s"].max() < 1.0, peaks
@@ -352,6 +352,7 @@ def test_dataset_from_an_engine_log_recovers_the_plants_acceleration(tmp_path):
     an in-process run (the engine's own loop, bit-identical to --clock virtual),
     so the true acceleration is known: the offline qdd must match it."""
     import lcm
+
     from densort.lcmtypes import status_t
 
     sc = _core.load_scenario(str(densort.data_path("scenarios/thesis.yaml")))

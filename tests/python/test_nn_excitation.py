@@ -1,5 +1,5 @@
 """The network's training data keep every limit, and the held-out excitation
-classes it is tested on (issue 16, item 6; docs/nn.md)."""
+classes it is tested on (docs/nn.md)."""
 
 from __future__ import annotations
 
@@ -51,7 +51,7 @@ def _held_out(kind: str, seed: int = 7) -> dict:
 
 
 def test_shipped_general_net_reaches_r_0999_on_every_joint_on_classes_it_never_trained_on():
-    """Issue 16, item 6, through the C++ inference: general.json trained on the limit-keeping
+    """Through the C++ inference: general.json trained on the limit-keeping
     sweep, random moves and multisine alone (its file says so); on every held-out class
     (fast point-to-point moves, a multisine in 1-3 Hz, Fourier-series excitations), freshly
     collected with a seed none of its data used, R >= 0.999 on every joint (docs/nn.md)."""

@@ -1,4 +1,4 @@
-"""The RC7M drives against densort-rc7m-emu over real sockets (issue 7):
+"""The RC7M drives against densort-rc7m-emu over real sockets:
 tracking over the current stream (UDP and TCP) within the in-process bounds,
 b-CAP slave-mode position streaming, E_BUF_FULL resends, the missed-cycle
 error and ClearError recovery, a killed / frozen emulator, injected frame
@@ -10,6 +10,7 @@ import os
 import signal
 import subprocess
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,7 +19,6 @@ import densort
 from densort import _core
 from densort.link.client import Refused
 from densort.link.logs import read_log
-
 from engine_procs import emulator_binary, engine_binary, need_netns
 
 START = np.radians([0, 0, 90, 0, 0, 0])
@@ -50,7 +50,7 @@ def stats(path):
 
 def config_with(tmp_path, base, name, extra: str):
     p = tmp_path / name
-    text = open(base).read()
+    text = Path(base).read_text()
     for sub in ("scenarios/", "gains/"):
         text = text.replace(f" {sub}", f" {densort.data_path(sub.rstrip('/'))}/")
     p.write_text(text + "\n" + extra)
@@ -470,7 +470,7 @@ def test_injected_misbehaviour_is_counted_and_never_applied_out_of_order(procs, 
     if what == "drop":
         assert e["inject_in"]["dropped"] > 100 and e["inject_out"]["dropped"] > 100
         assert s.drive_lost > 100  # counted by sequence gaps
-        assert 0 < s.drive_missed  # 10 % loss alone never reaches 10 consecutive misses
+        assert s.drive_missed > 0  # 10 % loss alone never reaches 10 consecutive misses
     if what == "delay":
         assert e["inject_out"]["delayed"] > 1000
     if what == "duplicate":
@@ -486,7 +486,7 @@ def test_injected_misbehaviour_is_counted_and_never_applied_out_of_order(procs, 
 def test_killed_engine_makes_the_watchdog_cut_motor_power_within_3_ms(procs, client, tmp_path):
     emu, sport, _ = procs.emulator(extra=EMU_RT, stats=tmp_path / "emu.json", bcap="off")  # default 3 ms
     eng = procs.engine(STREAM_CFG, extra=["--drive", f"stream+udp://127.0.0.1:{sport}", "--realtime"], pin=True)
-    s = client.wait_for(lambda st: st.drive == 2 and st.drive_fresh, 5.0)
+    client.wait_for(lambda st: st.drive == 2 and st.drive_fresh, 5.0)
     eng.send_signal(signal.SIGKILL)
     eng.wait()
     procs.wait_event(emu, "stream_watchdog", 5.0)
@@ -522,11 +522,9 @@ def test_estop_input_faults_the_engine_and_needs_release_and_reset(procs, client
 # ---------------------------------------------------------------- the frame, from the docs' tables
 # An independent implementation of docs/rc7m.md's byte layout (struct + zlib.crc32),
 # as a lab would write its RC7M side: it checks the docs against the emulator.
+import hmac  # noqa: E402
 import socket  # noqa: E402
 import struct  # noqa: E402
-import zlib  # noqa: E402
-
-import hmac  # noqa: E402
 
 # version 2: magic, version, joints, seq, flags, current, q_target, kp, ki, kd, session, dq; then the MAC
 CMD = struct.Struct("<IHHII6d6d6d6d6dQ6d")
@@ -622,7 +620,7 @@ def test_a_lab_side_written_from_the_docs_talks_to_the_emulator_and_its_servo_pi
     assert e["servo_ticks"] > 2000 and e["corrupt"] == 1 and e["last_applied_seq"] == seq + 2
 
 
-# ---------------------------------------------------------------- issue 11: a dead peer, a bounded exit
+# ---------------------------------------------------------------- a dead peer, a bounded exit
 def _status_period_after(st, k):
     """The median engine-clock period [us] between the status after index k,
     and the gaps in the cycle counter. The median: a stall of the VM moves a
@@ -633,7 +631,7 @@ def _status_period_after(st, k):
 @need_netns
 @pytest.mark.parametrize("transport,how", [("udp", "kill"), ("tcp", "kill"), ("udp", "freeze")])
 def test_after_its_peer_dies_the_stream_loop_keeps_its_period(procs, client, tmp_path, transport, how):
-    """Issue 11 item 4: with the peer gone, ppoll returned at once and the
+    """With the peer gone, ppoll returned at once and the
     SCHED_FIFO thread spun at ~600 000 cycles/s, dropping status. After the
     fault the loop must keep its 1 ms period: every status published (no
     gaps in the cycle counter), the median period 1 ms (a spin makes it ~0)."""
@@ -652,7 +650,7 @@ def test_after_its_peer_dies_the_stream_loop_keeps_its_period(procs, client, tmp
 
 @need_netns
 def test_shutdown_against_a_dead_bcap_controller_is_bounded(procs, client, tmp_path):
-    """Issue 11 item 5: the exit sequence (seven calls, three tries of 0.5 s
+    """The exit sequence (seven calls, three tries of 0.5 s
     each) took 10.5 s against a controller that never answers. Now the whole
     sequence has 0.8 s and stops at the first unanswered call."""
     emu, _, bport = procs.emulator(BCAP_CFG, extra=EMU_RT, stream="off")
@@ -672,8 +670,8 @@ def test_shutdown_against_a_dead_bcap_controller_is_bounded(procs, client, tmp_p
     assert eng.returncode == 0 and took < 3.0, took
 
 
-# ---------------------------------------------------------------- issue 12: the stream link under attack
-ATTACKER = open(__file__.replace("test_rc7m.py", "rc7m_attacker.py")).read()
+# ---------------------------------------------------------------- the stream link under attack
+ATTACKER = Path(__file__).with_name("rc7m_attacker.py").read_text()
 AS_NOBODY = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", "/usr/bin/python3", "-"]
 
 
@@ -688,7 +686,7 @@ def _attack(*args):
 
 def _engine_udp_port(emu_port):
     """The engine's end of the UDP stream link: the socket connected to the emulator's port."""
-    for line in open("/proc/net/udp").read().splitlines()[1:]:
+    for line in Path("/proc/net/udp").read_text().splitlines()[1:]:
         f = line.split()
         local, remote = f[1], f[2]
         if int(remote.split(":")[1], 16) == emu_port:
@@ -699,7 +697,7 @@ def _engine_udp_port(emu_port):
 @need_netns
 @pytest.mark.parametrize("transport", ["udp", "tcp"])
 def test_another_user_cannot_take_over_feed_or_drop_the_stream_link(procs, client, tmp_path, transport):
-    """Issue 12: a uid-65534 process took over the link with one datagram (the
+    """A uid-65534 process took over the link with one datagram (the
     emulator made the last sender its peer) and drove J1 to 505 deg; with
     SO_REUSEADDR it bound the port and fed the engine 1000 spoofed states; over
     TCP a bare connect dropped the engine. Now: it cannot bind the port, its
@@ -748,7 +746,7 @@ def test_another_user_cannot_take_over_feed_or_drop_the_stream_link(procs, clien
     assert after.drive_rejected - rejected0 == 0  # the kernel delivers only the emulator's datagrams
 
 
-# ---------------------------------------------------------------- issue 14: b-CAP as Denso's own driver speaks it
+# ---------------------------------------------------------------- b-CAP as Denso's own driver speaks it
 def _barg(vt, count, data):
     return struct.pack("<IHI", 6 + len(data), vt, count) + data
 
@@ -896,7 +894,7 @@ def test_denso_drivers_rc8_call_sequence_through_slave_mode_with_current_readbac
     hr, _, _ = c.call(ROBOT_EXECUTE, _ui4(hrob), _bstr("slvMove"), _r8s([0.0] * 7))
     assert hr == 0x80070057  # a bare 7-value array is not the VARIANT the format implies
     q0 = np.array([0.0, 0.0, 90.0, 0.0, 0.0, 0.0, 0.0, 0.0])
-    replies, t_prev = [], None
+    replies, t_prev, t_first = [], None, None
     for k in range(250):  # 2 s: J1 to +5 deg
         pose = q0 + np.array([5.0 * min(1.0, k / 200.0)] + [0.0] * 7)
         move = _variant(
@@ -911,7 +909,8 @@ def test_denso_drivers_rc8_call_sequence_through_slave_mode_with_current_readbac
         if t_prev is not None:
             assert ts >= t_prev  # microseconds, never back (two replies can share a tick)
         t_prev = t_prev if t_prev is not None and ts == t_prev else ts
-        t_first = ts if k == 0 else t_first
+        if k == 0:
+            t_first = ts
         replies.append((np.array(poses[7:]), np.array(current), np.array(poses[:7])))
     assert 1.5e6 < t_prev - t_first < 3e6  # 250 cycles of 8 ms, in us
     joints, currents, p = replies[-1]
@@ -1109,7 +1108,7 @@ def test_killing_the_engine_stops_the_emulated_arm_within_the_bcap_watchdog(proc
     np.testing.assert_allclose(b["q_deg"], w["q_deg_at_trip"], atol=1e-9)  # braked from the trip on
 
 
-# ---------------------------------------------------------------- issue 19: the RC7M read side, velocity mode
+# ---------------------------------------------------------------- the RC7M read side, velocity mode
 @need_netns
 @pytest.mark.parametrize("write", ["position", "velocity"])
 def test_stream_velocity_mode_and_measured_currents_in_a_logged_run(procs, tmp_path, write):

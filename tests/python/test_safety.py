@@ -1,4 +1,4 @@
-"""Safe under any input (issue 11), through the real engine process over real
+"""Safe under any input, through the real engine process over real
 sockets: crafted LCM datagrams (fragments with wrapping offsets), densort 0.1's
 network_t with forged string lengths, a FIFO or a too slow network, a RESET in
 the shutdown window, stops after a burst, a fuzzer of mutated client messages
@@ -10,16 +10,14 @@ import signal
 import socket
 import struct
 import subprocess
-import textwrap
 import time
 
 import numpy as np
 import pytest
 
 import densort
-from densort.link.client import Client, Refused
 from densort.lcmtypes import command_t, setpoint_t
-
+from densort.link.client import Client, Refused
 from engine_procs import URL, engine_binary, need_netns, pace_on_cycles
 
 MCAST = ("239.255.76.67", 7667)
@@ -109,7 +107,7 @@ def test_a_fifo_as_network_file_stalls_nothing_and_the_engine_still_stops(procs,
     with pytest.raises(Refused) as e:
         client.load_network(fifo, timeout=3.0)
     assert e.value.code == 12  # not a regular file
-    s = _alive_and_publishing(client, 500)  # status every cycle meanwhile
+    _alive_and_publishing(client, 500)  # status every cycle meanwhile
     r = client.estop()
     assert client.status_after(r).state == 5
     t0 = time.monotonic()
@@ -163,10 +161,10 @@ def test_a_stop_after_a_burst_is_never_lost(procs, client):
     eng = procs.engine()
     client.acquire()
     lost, unanswered = 0, 0
-    for trial in range(20):
+    for _trial in range(20):
         hold, resume = command_t(), command_t()
         hold.command, resume.command = 2, 3
-        for k in range(1500):
+        for _k in range(1500):
             client._send("command", hold)
             client._send("command", resume)
         seq = client._command_raw("estop", 4, 0, False, None, channel="DENSORT_STOP")  # once
@@ -295,6 +293,7 @@ def test_a_fifo_config_is_refused_not_read(tmp_path):
 
 def test_logs_say_what_was_read_and_where_the_file_broke(tmp_path):
     import lcm
+
     from densort.lcmtypes import status_t
     from densort.link.logs import read_log
     from densort.viz.plots import plot_log
@@ -366,9 +365,10 @@ def test_loading_a_network_does_not_stall_status(procs, client, tmp_path):
     """A 338 KB weight file read on the I/O thread stalled status for 87 ms.
     Loaded and timed on the loader thread, it leaves the I/O thread alone: the
     largest gap between two status messages arriving here stays small."""
+    import threading
+
     from densort.lcmtypes import status_t
     from densort.link.udpm import Receiver
-    import threading
 
     procs.engine(_nn_config(tmp_path))
     client.acquire()
@@ -386,7 +386,7 @@ def test_loading_a_network_does_not_stall_status(procs, client, tmp_path):
     big = densort.data_path("nn/default.json")  # the 338 KB file of the measurement
     for _ in range(5):
         r = client.load_network(big)
-        client.wait_for(lambda st: st.last_network_seq == r.seq, 2.0)
+        client.wait_for(lambda st, r=r: st.last_network_seq == r.seq, 2.0)
     stop.set()
     th.join(2)
     t = np.array([a[0] for a in arrivals])

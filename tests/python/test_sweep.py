@@ -7,7 +7,6 @@ Every sweep here is tiny (short moves, few scenarios) and Ray is limited to
 from __future__ import annotations
 
 import json
-import math
 import os
 import signal
 from pathlib import Path
@@ -379,8 +378,7 @@ def test_the_search_never_runs_an_uncertified_candidate(tmp_path):
     |M_hat^-1 (tau - tau_hat)|: the search refuses it before anything runs."""
     import ray
 
-    from densort.design import certified_vs
-    from densort.design import lmi
+    from densort.design import certified_vs, lmi
     from densort.study import sweep_tune as st
 
     assert not st.certified(st.build({**st.START, "beta_scale": [2, 2, 2, 2, 2, 0.5]}))
@@ -417,8 +415,8 @@ def test_the_search_never_runs_an_uncertified_candidate(tmp_path):
 def test_the_shipped_per_joint_gains_keep_their_certificate():
     """data/gains/tuned_thesis_per_joint.yaml (docs/sweeps.md): `densort lmi verify` passes it,
     and it is per joint (the wrist's beta and PID differ from the shoulder's)."""
-    from densort.design import lmi
     from densort.cli import main
+    from densort.design import lmi
 
     path = densort.data_path("gains/tuned_thesis_per_joint.yaml")
     assert main(["lmi", "verify", str(path), "--samples", "3000"]) == 0
