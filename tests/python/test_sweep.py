@@ -426,3 +426,16 @@ def test_the_shipped_per_joint_gains_keep_their_certificate():
     assert scale.min() >= 1.0 and scale[5] > scale[0] and cf.ki[4] != cf.ki[0]
     spec = sw.load_spec(sw.spec_path("thesis"))
     assert "vs_tuned_joint" in [c["name"] for c in spec.controllers]
+
+
+def test_the_specs_settling_band_is_the_one_measured():
+    """bounds.settle_band_deg reaches the metrics (it was once set on a module global that
+    metrics() never read, so every sweep measured 0.1°)."""
+    t = np.arange(0, 3, 1e-3)
+    q_ref = np.zeros((len(t), 6))
+    q = q_ref.copy()
+    q[(t > 1.0) & (t < 1.5), 0] = np.radians(0.3)  # outside 0.1° until 1.5 s, never outside 0.5°
+    log = {"q": q, "q_ref": q_ref, "t": t, "tau_cmd": np.zeros_like(q)}
+    windows = [(0.0, 1.0, 3.0)]
+    assert sw.run_metrics(log, windows, {"settle_band_deg": 0.1}, 1e-3)["settling_s_1"] == 0.5
+    assert sw.run_metrics(log, windows, {"settle_band_deg": 0.5}, 1e-3)["settling_s_1"] == 0.0

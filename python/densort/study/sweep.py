@@ -43,7 +43,6 @@ from typing import Callable, Iterable, List, Optional, Sequence
 
 import numpy as np
 
-import densort.sim.tracking
 from densort import _core
 from densort.control.reasons import STATES, Refused
 from densort.errors import ConfigError, MissingFileError
@@ -479,14 +478,10 @@ def run_metrics(log: dict, windows, bounds: dict, dt: float) -> dict:
     each move's end (worst of the moves; inf if never); peak |tau_cmd| [N m]; chatter
     (RMS of the cycle-to-cycle torque change in the holds, from 1 s after a move's end)
     [N m], as densort.sim.tracking.metrics."""
-    band = densort.sim.tracking.SETTLE_BAND_DEG
-    densort.sim.tracking.SETTLE_BAND_DEG = bounds["settle_band_deg"]
-    try:
-        rows = metrics(
-            {"q": log["q"], "q_ref": log["q_ref"], "t": log["t"], "tau_cmd": log["tau_cmd"], "windows": windows}
-        )
-    finally:
-        densort.sim.tracking.SETTLE_BAND_DEG = band
+    rows = metrics(
+        {"q": log["q"], "q_ref": log["q_ref"], "t": log["t"], "tau_cmd": log["tau_cmd"], "windows": windows},
+        band_deg=bounds["settle_band_deg"],
+    )
     out = {}
     for k in ("peak_deg", "rms_deg", "settling_s", "peak_tau_Nm", "chatter_Nm"):
         for r in rows:
