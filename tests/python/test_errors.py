@@ -32,7 +32,7 @@ EXPECTED = {
     "densort.link.auth.KeyFileError": RuntimeError,
     "densort.design.lmi.GainsError": ValueError,
     "densort.design.lmi.CertificateError": ValueError,
-    "densort.ident.IdentError": ValueError,
+    "densort.ident.parameters.IdentError": ValueError,
     "densort.study.sweep.SpecError": ValueError,
 }
 # built-ins a raise may still name: protocol errors of the language or a library, not densort's own

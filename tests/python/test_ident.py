@@ -15,6 +15,7 @@ import pytest
 
 import densort
 from densort import _core, ident
+from densort.ident import excitation, runs
 from densort.link.logs import read_log
 from engine_procs import bcap_rc8_identification_run, need_netns
 
@@ -157,7 +158,7 @@ def test_excitation_design_keeps_every_limit_and_lowers_the_condition_number(vp,
     )
     d = e.info["design"]
     assert d["condition"] < 0.7 * d["condition_start"], d
-    lo, hi, vmax, amax, _tmax = ident._limits(vp, 0.2, 10 * vp.qd_max)
+    lo, hi, vmax, amax, _tmax = excitation._limits(vp, 0.2, 10 * vp.qd_max)
     traj = e.trajectory()
     assert traj.check_limits(lo, hi, vmax, 1e-3) == ""  # 1 ms grid, the C++ check
     t = np.arange(0, e.period, 1e-3)
@@ -174,7 +175,7 @@ def test_shipped_excitations_keep_the_limits_and_say_how_they_were_made(vp):
     for name, periods in (("identification", 40), ("validation", 4)):
         e = ident.Excitation.load(D(f"ident/{name}.json"))
         assert e.periods == periods
-        lo, hi, vmax, _, _ = ident._limits(vp, 0.2)
+        lo, hi, vmax, _, _ = excitation._limits(vp, 0.2)
         assert e.trajectory().check_limits(lo, hi, vmax, 1e-3) == ""
         assert e.info["robot"]["fingerprint"] == ident.robot_fingerprint(vp)
         assert e.info["design"]["condition"] < 60
@@ -249,7 +250,7 @@ def test_measured_current_readback_is_preferred_and_tighter(vp, prior, base):
 def test_on_8_ms_samples_the_regressor_is_the_mean_over_the_torques_window(vp, base):
     """The torque the fit holds at an RC8's 8 ms sample is the mean over [t_k - T, t_k + T]
     (the readback's 8 ms mean, and torque_delay's half sample): the regressor row is then
-    the mean of Y over that window too (ident._window_mean_regressor), not Y at the centre.
+    the mean of Y over that window too (densort.ident.estimation._window_mean_regressor), not Y at the centre.
     On noise-free data (scenario thesis, no quantum), in-process at 8 ms, 4 periods, by
     ordinary least squares: measured 0.41 % for the worst base parameter with the window,
     0.93 % with Y at the centre (0.52 % and 0.94 % with five-point differences). The
@@ -695,14 +696,14 @@ def test_the_catch_up_guard_follows_the_time_the_controller_lost():
     for lose_ms, caught in ((6, True), (37, True), (-6, False)):
         s = slot * T + 10**6
         s[300:] -= lose_ms * 1000  # the controller's clock behind the slots by lose_ms from slot 300
-        _, _, kept, steady = ident._on_stamps(s.astype(np.int64), slot, 8, q, q, catch_up=6.5)
+        _, _, kept, steady = runs._on_stamps(s.astype(np.int64), slot, 8, q, q, catch_up=6.5)
         extra = int(np.ceil(6.5 * lose_ms / 8)) if caught else 0
         gap = 1 if lose_ms < 8 else 2  # 37 ms: the first stamp after it steps back, and is left out
         assert (~steady).sum() == 2 * G + gap + 1 + extra, (lose_ms, (~steady).sum(), 2 * G + gap + 1 + extra)
         assert steady[: 300 - G - 1].all() and steady[300 + gap + G + extra :].all()
     s = slot * T + 10**6
     s[0] -= 10**6  # a first stamp a second off
-    _, _, kept, steady = ident._on_stamps(s.astype(np.int64), slot, 8, q, q, catch_up=6.5)
+    _, _, kept, steady = runs._on_stamps(s.astype(np.int64), slot, 8, q, q, catch_up=6.5)
     assert not kept[0] and kept[1:].all() and steady.all()
 
 

@@ -9,7 +9,6 @@ from densort.ident import (
     CUTOFF_HZ,
     MAX_BRIDGE,
     Excitation,
-    _runs_of,
     compare_control,
     design_excitation,
     engine_config,
@@ -29,6 +28,7 @@ from densort.ident import (
     write_model,
     write_status_log,
 )
+from densort.ident.runs import _runs_of
 from densort.model.data import data_path
 from densort.model.robots import load_robot, vp6242
 from densort.sim.scenarios import scenario_path
