@@ -25,7 +25,7 @@ import os
 import threading
 import time
 from collections import OrderedDict
-from typing import Callable, Dict, Optional, Sequence
+from typing import Any, Callable, Dict, List, Optional, Sequence, Set
 
 import numpy as np
 
@@ -139,15 +139,15 @@ class Client:
         # the newest replies by seq, at most REPLIES_KEPT (a client that sends without waiting must not
         # grow it without bound: 1.4 M kept replies made the garbage collector stall this process for
         # over 0.5 s, and the lease ran out)
-        self._replies: OrderedDict[int, object] = OrderedDict()
-        self._unverified = set()  # seqs whose (refusal) reply did not verify
+        self._replies: OrderedDict[int, Any] = OrderedDict()  # reply_t by seq
+        self._unverified: Set[int] = set()  # seqs whose (refusal) reply did not verify
         self._cond = threading.Condition()
         self._seq = time.time_ns() // 1000  # strictly increasing, also across restarts
         self._send_lock = threading.Lock()
         self._holding = False
         self._renew_period = renew_period
         self._last_sent = 0.0
-        self._listeners = []  # add_listener(): fn(kind, msg) for every verified message
+        self._listeners: List[Callable] = []  # add_listener(): fn(kind, msg) for every verified message
         self.listener_errors = 0
         self._handlers = {
             "DENSORT_STATUS": self._on_status,
@@ -446,14 +446,14 @@ class Client:
         """Start a quintic move to q (6 joint angles: radians, or degrees) over `duration` s
         (the engine lengthens a move too fast for the joint limits). With wait: returns the
         status once the move is done; else the request's seq. Raises Refused, EngineTimeout."""
-        q = np.asarray(q, float)
+        qa = np.asarray(q, float)
         if degrees:
-            q = np.radians(q)
-        if q.shape != (6,):
-            raise ConfigError(f"q: expected 6 joint angles, got shape {q.shape}")
+            qa = np.radians(qa)
+        if qa.shape != (6,):
+            raise ConfigError(f"q: expected 6 joint angles, got shape {qa.shape}")
         self._ensure_lease(timeout)
         m = self._t["setpoint"]()
-        m.q = [float(x) for x in q]
+        m.q = [float(x) for x in qa]
         m.duration = float(duration)
         seq = self._send("setpoint", m)
         if not wait:
@@ -599,8 +599,8 @@ class Recording:
         self.client = client
         self.max_messages = int(max_messages)
         self.dropped = 0  # messages beyond max_messages (not kept)
-        self._msgs = []
-        self._recv_us = []  # when each arrived here: CLOCK_REALTIME [us]
+        self._msgs: List[Any] = []
+        self._recv_us: List[int] = []  # when each arrived here: CLOCK_REALTIME [us]
 
     def _on(self, kind, msg):
         if kind != "status":

@@ -18,7 +18,7 @@ from __future__ import annotations
 import queue
 import threading
 import time
-from typing import Dict
+from typing import Any, Dict
 
 from densort.errors import ConfigError
 
@@ -47,7 +47,7 @@ class FoxgloveBridge:
         self.urdf = viewer_urdf(self.enc.chain)
         self._dump = _dump
         self.ctx = foxglove.Context()
-        self.channels: Dict[str, object] = {
+        self.channels: Dict[str, Any] = {
             topic: foxglove.Channel(
                 topic,
                 message_encoding="json",

@@ -24,7 +24,7 @@ thread of its own, as the process does.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Dict, Optional, Sequence, Union
+from typing import Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
@@ -64,7 +64,7 @@ class Engine:
         self._e = _core.LocalEngine(
             _resolve(config), clock, realtime, "" if scenario is None else _resolve(scenario), drive
         )
-        self._chunks = []
+        self._chunks: List[Dict[str, np.ndarray]] = []
         self.dof = self._e.dof
         self.dt = self._e.dt
         self.clock = clock
@@ -110,12 +110,12 @@ class Engine:
     def move(self, q: Sequence[float], duration: float, degrees: bool = False, wait: bool = True):
         """A quintic move to q over `duration` s (lengthened where the joint limits need it).
         With wait: runs the loop until the move is done; returns the reply."""
-        q = np.asarray(q, float)
+        qa = np.asarray(q, float)
         if degrees:
-            q = np.radians(q)
-        if q.shape != (self.dof,):
-            raise ConfigError(f"q: expected {self.dof} joint angles, got shape {q.shape}")
-        r = self._answer(self._e.setpoint(q, float(duration)), "setpoint")
+            qa = np.radians(qa)
+        if qa.shape != (self.dof,):
+            raise ConfigError(f"q: expected {self.dof} joint angles, got shape {qa.shape}")
+        r = self._answer(self._e.setpoint(qa, float(duration)), "setpoint")
         if wait:
             self._until(
                 lambda s: s["last_setpoint_seq"] == r["seq"] and not s["moving"],

@@ -30,8 +30,8 @@ def move_windows(st: dict) -> list:
     t = (st["utime"] - st["utime"][0]) * 1e-6
     moving = np.asarray(st["moving"]).astype(bool)
     edges = np.diff(moving.astype(int))
-    starts = list(np.nonzero(edges == 1)[0] + 1)
-    ends = list(np.nonzero(edges == -1)[0] + 1)
+    starts = [int(i) for i in np.nonzero(edges == 1)[0] + 1]
+    ends = [int(i) for i in np.nonzero(edges == -1)[0] + 1]
     if moving[0]:
         starts.insert(0, 0)
     if moving[-1]:
