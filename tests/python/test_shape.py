@@ -47,16 +47,12 @@ _PY_ALLOWED = {
     ("python/densort/ident/runs.py", "_on_stamps"),
     ("python/densort/study/thesis_figures.py", "_diagrams"),
     ("python/densort/viz/run_report.py", "write_html"),
-    ("python/densort/cli/demo.py", "main"),
     ("python/densort/study/sweep_maps.py", "write_maps"),
     ("python/densort/ident/estimation.py", "estimate"),
     ("python/densort/nn/__init__.py", "_train_thesis_net"),
     ("python/densort/study/sweep.py", "load_spec"),
     ("python/densort/ident/processing.py", "process"),
     ("python/densort/link/export.py", "convert"),
-    ("python/densort/design/lmi.py", "verify"),
-    ("python/densort/design/certified_vs.py", "design"),
-    ("python/densort/study/thesis_exact.py", "run"),
 }
 
 

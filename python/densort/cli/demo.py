@@ -51,6 +51,53 @@ def _segment_metrics(st: dict, mask: np.ndarray) -> list:
     ]
 
 
+def _report(log_path: Path, out: Path, windows: dict) -> None:
+    """metrics.md and each controller's figures, from the demo's log."""
+    from densort.link.logs import read_log
+    from densort.viz.plots import plot_status
+
+    log = read_log(log_path)
+    st = log["DENSORT_STATUS"]
+    md = [
+        "# densort demo: the +45° experiment through densort-engine over LCM",
+        "",
+        f"Log: `{log_path}` ({len(st['cycle'])} status messages, "
+        f"{int((np.diff(st['cycle']) != 1).sum())} gaps in the cycle counter).",
+        "",
+    ]
+    if "DENSORT_TIMING" in log:
+        t = log["DENSORT_TIMING"]
+        md += [
+            f"RT loop: wake-up latency p50 {t['wake_p50_us'][-1]:.0f} us, p99 {t['wake_p99_us'][-1]:.0f} us, "
+            f"max {t['wake_max_us'][-1]:.0f} us; compute p50 {t['compute_p50_us'][-1]:.0f} us; "
+            f"overruns {int(t['overruns'][-1])} of {int(t['cycles'][-1])} cycles "
+            f"(standard kernel, shared VM; SCHED_FIFO {'on' if t['realtime'][-1] else 'not permitted'}).",
+            "",
+        ]
+    md += ["Each controller's record starts with the arm at rest (|e| < 0.5°) at the start pose.", ""]
+    for cid, key, name in ((2, "ctpid", "CT + PID (3.5)"), (3, "ctpid_vs", "CT + PID + VS, certified (docs/lmi.md)")):
+        if key not in windows:
+            continue
+        lo, hi = windows[key]
+        mask = (st["cycle"] >= lo) & (st["cycle"] <= hi) & (st["controller"] == cid)
+        if not mask.any():
+            continue
+        seg = {k: v[mask] for k, v in st.items() if isinstance(v, np.ndarray) and len(v) == len(mask)}
+        plot_status(seg, out / f"controller_{cid}", title=f"densort-engine, {name}")
+        md += [
+            f"## {name}",
+            "",
+            "| joint | peak abs(e) [deg] | RMS e [deg] | peak abs(tau) [N m] |",
+            "|---|---|---|---|",
+        ]
+        md += [
+            f"| {r['joint']} | {r['peak']:.3f} | {r['rms']:.3f} | {r['tau']:.2f} |" for r in _segment_metrics(st, mask)
+        ]
+        md += ["", f"![tracking](controller_{cid}/tracking.png)", ""]
+    (out / "metrics.md").write_text("\n".join(md))
+    print("\n".join(md))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="densort.cli.demo")
     ap.add_argument("--out", default="out/demo")
@@ -111,49 +158,7 @@ def main(argv=None) -> int:
         engine.send_signal(signal.SIGINT)
         engine.wait(10)
         stop_logger(URL, logger, log_path)  # once it has logged everything the engine sent
-    from densort.link.logs import read_log
-    from densort.viz.plots import plot_status
-
-    log = read_log(log_path)
-    st = log["DENSORT_STATUS"]
-    md = [
-        "# densort demo: the +45° experiment through densort-engine over LCM",
-        "",
-        f"Log: `{log_path}` ({len(st['cycle'])} status messages, "
-        f"{int((np.diff(st['cycle']) != 1).sum())} gaps in the cycle counter).",
-        "",
-    ]
-    if "DENSORT_TIMING" in log:
-        t = log["DENSORT_TIMING"]
-        md += [
-            f"RT loop: wake-up latency p50 {t['wake_p50_us'][-1]:.0f} us, p99 {t['wake_p99_us'][-1]:.0f} us, "
-            f"max {t['wake_max_us'][-1]:.0f} us; compute p50 {t['compute_p50_us'][-1]:.0f} us; "
-            f"overruns {int(t['overruns'][-1])} of {int(t['cycles'][-1])} cycles "
-            f"(standard kernel, shared VM; SCHED_FIFO {'on' if t['realtime'][-1] else 'not permitted'}).",
-            "",
-        ]
-    md += ["Each controller's record starts with the arm at rest (|e| < 0.5°) at the start pose.", ""]
-    for cid, key, name in ((2, "ctpid", "CT + PID (3.5)"), (3, "ctpid_vs", "CT + PID + VS, certified (docs/lmi.md)")):
-        if key not in windows:
-            continue
-        lo, hi = windows[key]
-        mask = (st["cycle"] >= lo) & (st["cycle"] <= hi) & (st["controller"] == cid)
-        if not mask.any():
-            continue
-        seg = {k: v[mask] for k, v in st.items() if isinstance(v, np.ndarray) and len(v) == len(mask)}
-        plot_status(seg, out / f"controller_{cid}", title=f"densort-engine, {name}")
-        md += [
-            f"## {name}",
-            "",
-            "| joint | peak abs(e) [deg] | RMS e [deg] | peak abs(tau) [N m] |",
-            "|---|---|---|---|",
-        ]
-        md += [
-            f"| {r['joint']} | {r['peak']:.3f} | {r['rms']:.3f} | {r['tau']:.2f} |" for r in _segment_metrics(st, mask)
-        ]
-        md += ["", f"![tracking](controller_{cid}/tracking.png)", ""]
-    (out / "metrics.md").write_text("\n".join(md))
-    print("\n".join(md))
+    _report(log_path, out, windows)
     print(f"\ndemo: figures and table in {out.resolve()}/ (metrics.md, controller_2/, controller_3/)")
     return 0
 

@@ -222,6 +222,20 @@ class Design:
         return "\n".join(lines)
 
 
+def _applied_alpha(cert: lmi.Certificate, alpha, n: int) -> np.ndarray:
+    """The alpha to apply: the certified one, or `alpha` if no joint's is below it."""
+    if alpha is None:
+        return cert.alpha.copy()
+    alpha = lmi._finite(alpha, "alpha", (n,), nonneg=True)
+    low = np.nonzero(alpha < cert.alpha * (1 - 1e-12))[0]
+    if low.size:
+        j = int(low[0])
+        raise lmi.CertificateError(
+            f"alpha of joint {j + 1} ({alpha[j]:.6g}) is below the certified {cert.alpha[j]:.6g}"
+        )
+    return alpha
+
+
 def design(
     scenario,
     cert: lmi.Certificate,
@@ -248,16 +262,7 @@ def design(
     ws = workspace or thesis_workspace()
     ws.check()
     F_rows = lmi.joint_rows(cert.F, n)
-    if alpha is None:
-        alpha = cert.alpha.copy()
-    else:
-        alpha = lmi._finite(alpha, "alpha", (n,), nonneg=True)
-        low = np.nonzero(alpha < cert.alpha * (1 - 1e-12))[0]
-        if low.size:
-            j = int(low[0])
-            raise lmi.CertificateError(
-                f"alpha of joint {j + 1} ({alpha[j]:.6g}) is below the certified {cert.alpha[j]:.6g}"
-            )
+    alpha = _applied_alpha(cert, alpha, n)
     delta = (
         BOUNDARY_LAYER
         if boundary_layer is None

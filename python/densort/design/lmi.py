@@ -224,13 +224,31 @@ def _inputs(P, F, alpha, A, B, decay_rate):
     return P, F, alpha, A, B, float(lam)
 
 
+def _spr_margin(Ft: np.ndarray, Bt: np.ndarray, Acl: np.ndarray, eig_cl: np.ndarray, n_freq: int) -> float:
+    """Frequency-domain SPR check of G(s) = F (sI - A_cl)^-1 B (coordinate-free) on a log grid
+    spanning the closed loop's poles, weighted by 1 + (w / w_max)^2 so the strictly proper tail
+    (lim w^2 Re G > 0) is tested at the same scale: the least eigenvalue of G + G^H, relative."""
+    nx, m = Bt.shape
+    mag = np.abs(eig_cl)
+    mag = mag[mag > 0] if (mag > 0).any() else np.array([1.0])
+    w_lo, w_hi = float(mag.min()), float(mag.max())
+    w = np.concatenate([[0.0], np.logspace(np.log10(w_lo) - 3, np.log10(w_hi) + 3, n_freq)])
+    I = np.eye(nx)
+    Gs = Ft[None] @ np.linalg.solve(1j * w[:, None, None] * I[None] - Acl[None], np.broadcast_to(Bt, (len(w), nx, m)))
+    H = Gs + np.conj(np.swapaxes(Gs, 1, 2))
+    wt = 1 + (w / w_hi) ** 2
+    eigs = np.linalg.eigvalsh(H) * wt[:, None]
+    spr_scale = float(np.abs(eigs).max()) or 1.0
+    return float(eigs.min() / spr_scale)
+
+
 def verify(P, F, alpha, A, B, decay_rate: float = 0.0, tol: float = 1e-9, n_freq: int = 2000) -> Verdict:
     """Check a certificate numerically, independently of any solver. Raises
     CertificateError for malformed input; returns a Verdict (ok or the reasons)."""
     from scipy.linalg import eigh, null_space
 
     P, F, alpha, A, B, lam = _inputs(P, F, alpha, A, B, decay_rate)
-    nx, m = B.shape
+    nx = B.shape[0]
     nan = float("nan")
     reasons: List[str] = []
     scale = float(np.abs(P).max())
@@ -297,20 +315,7 @@ def verify(P, F, alpha, A, B, decay_rate: float = 0.0, tol: float = 1e-9, n_freq
     cl_real = float(eig_cl.real.max())
     if not cl_real < -rtol * 1e-3:
         reasons.append(f"the closed loop A - B alpha F is not Hurwitz (max Re {cl_real:.6g})")
-    # Frequency-domain SPR check of G(s) = F (sI - A_cl)^-1 B (coordinate-free) on a
-    # log grid spanning the closed loop's poles, weighted by 1 + (w / w_max)^2 so the
-    # strictly proper tail (lim w^2 Re G > 0) is tested at the same scale.
-    mag = np.abs(eig_cl)
-    mag = mag[mag > 0] if (mag > 0).any() else np.array([1.0])
-    w_lo, w_hi = float(mag.min()), float(mag.max())
-    w = np.concatenate([[0.0], np.logspace(np.log10(w_lo) - 3, np.log10(w_hi) + 3, n_freq)])
-    I = np.eye(nx)
-    Gs = Ft[None] @ np.linalg.solve(1j * w[:, None, None] * I[None] - Acl[None], np.broadcast_to(Bt, (len(w), nx, m)))
-    H = Gs + np.conj(np.swapaxes(Gs, 1, 2))
-    wt = 1 + (w / w_hi) ** 2
-    eigs = np.linalg.eigvalsh(H) * wt[:, None]
-    spr_scale = float(np.abs(eigs).max()) or 1.0
-    spr = float(eigs.min() / spr_scale)
+    spr = _spr_margin(Ft, Bt, Acl, eig_cl, n_freq)
     if not spr > -tol:
         reasons.append(f"F (sI - A_cl)^-1 B is not positive real on the grid (relative min eig {spr:.6g})")
     return Verdict(not reasons, reasons, min_eig, resid, lyap, fins, spr, cl_real, decay, decay_possible, min_rel)

@@ -691,6 +691,27 @@ def provenance(cfg: dict) -> dict:
 
 
 # ---------------------------------------------------------------- the whole reproduction
+def _variant_runs(band: float):
+    """densort's variant of the runs (densort.study.experiments): ({claim key: measures}, {run: measures})."""
+    var_keyed, var = {}, {}
+    beta_nn = ex.size_beta_nn("thesis")["beta"]
+    for key, name in VARIANT_KEYS.items():
+        e = EXPERIMENTS[name]
+        res = ex.run_experiment(name, "thesis", beta=beta_nn if e.controller == "nn_vs" else None)
+        pid, _ = ex.vs_gains(e, beta_nn if e.controller == "nn_vs" else None)
+        sc = "exact" if e.open_loop_error is not None else "thesis"
+        var[name] = measure(
+            res["log"],
+            band,
+            sc,
+            e.controller,
+            str(data_path(NETWORK)) if e.controller == "nn_vs" else None,
+            pid,
+        )
+        var_keyed[key] = var[name]
+    return var_keyed, var
+
+
 def run(out_dir, config=None, figures: bool = True, variant: bool = True, sync: Optional[str] = None) -> Path:
     """Every configured run, both sets of claims, the figures; returns out_dir.
     `sync`: a document whose generated claims block to rewrite (docs/experiments.md)."""
@@ -735,25 +756,7 @@ def run(out_dir, config=None, figures: bool = True, variant: bool = True, sync: 
             },
         }
 
-    # densort's variant
-    var_keyed, var = {}, {}
-    if variant:
-        beta_nn = ex.size_beta_nn("thesis")["beta"]
-        for key, name in VARIANT_KEYS.items():
-            e = EXPERIMENTS[name]
-            res = ex.run_experiment(name, "thesis", beta=beta_nn if e.controller == "nn_vs" else None)
-            pid, _ = ex.vs_gains(e, beta_nn if e.controller == "nn_vs" else None)
-            sc = "exact" if e.open_loop_error is not None else "thesis"
-            var[name] = measure(
-                res["log"],
-                band,
-                sc,
-                e.controller,
-                str(data_path(NETWORK)) if e.controller == "nn_vs" else None,
-                pid,
-            )
-            var_keyed[key] = var[name]
-
+    var_keyed, var = _variant_runs(band) if variant else ({}, {})  # densort's variant
     rows_exact = evaluate_claims(exact_keyed, band, reported)
     rows_var = evaluate_claims(var_keyed, band, reported) if variant else []
     record = {
