@@ -47,7 +47,6 @@ _PY_ALLOWED = {
     ("python/densort/ident/runs.py", "_on_stamps"),
     ("python/densort/study/thesis_figures.py", "_diagrams"),
     ("python/densort/viz/run_report.py", "write_html"),
-    ("python/densort/study/sweep_maps.py", "write_maps"),
     ("python/densort/ident/estimation.py", "estimate"),
     ("python/densort/nn/__init__.py", "_train_thesis_net"),
     ("python/densort/study/sweep.py", "load_spec"),

@@ -103,15 +103,8 @@ def summarise(table, spec) -> Dict[str, dict]:
     return out
 
 
-def write_maps(table, spec, out_dir) -> Path:
-    """Figures (peak_error.png, within_bounds.png, sensitivity.png) and summary.md in out_dir."""
-    plt = figures()
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    s = summarise(table, spec)
-    names = list(s)
-    bound = max(spec.bounds["peak_error_deg"])
+def _figures(plt, s: Dict[str, dict], names: List[str], spec, bound: float, out: Path) -> List[str]:
+    """peak_error.png, within_bounds.png and (with uncertain parameters) sensitivity.png; the parameters."""
     # 1. distribution of the peak error
     fig, ax = plt.subplots(figsize=(7, 4))
     for c in names:
@@ -158,6 +151,19 @@ def write_maps(table, spec, out_dir) -> Path:
         fig.tight_layout()
         fig.savefig(out / "sensitivity.png", dpi=90)
         plt.close(fig)
+    return params
+
+
+def write_maps(table, spec, out_dir) -> Path:
+    """Figures (peak_error.png, within_bounds.png, sensitivity.png) and summary.md in out_dir."""
+    plt = figures()
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    s = summarise(table, spec)
+    names = list(s)
+    bound = max(spec.bounds["peak_error_deg"])
+    params = _figures(plt, s, names, spec, bound, out)
     # summary
     md = [
         f"# Robustness of sweep `{spec.name}`",
