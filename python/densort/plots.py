@@ -137,7 +137,7 @@ def plot_log(path, out_dir) -> list:
 def plot_arm(poses, path, robot=None, degrees: bool = False, title: str = "the VP6242 model") -> dict:
     """arm.png: the arm drawn at each of `poses` ({label: 6 joint angles}), from the
     side (x-z) and from above (x-y), with the gravity torque the model gives at
-    each pose (RNE, g(q) of the dissertation's (2.40)); returns, per pose, the
+    each pose (RNE, G(q) of the dissertation's (2.1)); returns, per pose, the
     distance [m] between the flange of the drawn chain and the C++ model's
     forward kinematics.
 
