@@ -6,6 +6,9 @@ import pytest
 
 import densort
 
+# the tiers and their guard: a test that starts a process must be marked so (tiers.py)
+pytest_plugins = ["tiers", "pytester"]
+
 # Every engine and client of the session shares one key, made for the session
 # (mode 0600, in a private temporary folder): the tests run authenticated, as
 # a user would (docs/engine.md). DENSORT_KEY_FILE is inherited by every

@@ -317,6 +317,7 @@ def test_the_package_ships_its_stubs_and_py_typed():
     assert "def inverse_dynamics_batch(" in shipped and "class SupervisorState(enum.IntEnum)" in shipped
 
 
+@pytest.mark.process
 def test_the_committed_stubs_are_the_generated_ones():
     gen = subprocess.run(["bash", str(REPO / "tools/stubs"), "--print"], capture_output=True, text=True, timeout=120)
     assert gen.returncode == 0, gen.stderr
@@ -336,6 +337,7 @@ r: int = _core.Reason.FOLLOWING_ERROR
 """
 
 
+@pytest.mark.slow
 def test_the_stubs_type_check_a_use_and_catch_a_misuse(tmp_path):
     """mypy reads the shipped stubs: a right use checks, a wrong one (a
     missing argument, an enum member that does not exist) is an error."""
@@ -353,6 +355,7 @@ def test_the_stubs_type_check_a_use_and_catch_a_misuse(tmp_path):
 
 
 # ------------------------------------------------------------ plots
+@pytest.mark.process
 def test_plotting_leaves_the_backend_alone(tmp_path):
     """densort.plots draws on Figure objects: the process's backend (here svg,
     set by the 'user' first) is the same after plotting, and pyplot is never

@@ -18,6 +18,8 @@ from densort.lcmtypes import command_t, setpoint_t, status_t
 
 from engine_procs import URL, engine_binary, need_netns, pace_on_cycles
 
+pytestmark = pytest.mark.process  # every test here starts processes (tiers.py)
+
 START = np.radians([0, 0, 90, 0, 0, 0])
 MOVED = np.radians([30, 30, 120, 30, 30, 30])
 

@@ -26,6 +26,7 @@ def run(*args, timeout=60, env=None):
     return r.returncode, r.stdout, r.stderr
 
 
+@pytest.mark.process
 @pytest.mark.parametrize(
     "args, expected",
     [
@@ -50,6 +51,7 @@ def test_argument_errors_say_what_was_expected(args, expected):
     assert "usage: densort " + args[0] in err  # the verb's own usage line, not the top level's
 
 
+@pytest.mark.process
 def test_move_usage_shows_six_angles_required():
     rc, out, _ = run("move", "--help")
     assert rc == 0 and "usage: densort move [options] J1 J2 J3 J4 J5 J6" in out, out
@@ -61,6 +63,7 @@ def test_negative_angles_parse_as_angles():
     assert ns.q == [-45.0, 0.0, 90.0, -10.5, 0.0, 10.0] and ns.duration == 2.0
 
 
+@pytest.mark.process
 def test_help_lists_every_verb_in_one_line_and_the_exit_codes():
     rc, out, _ = run("--help")
     assert rc == 0
@@ -98,6 +101,7 @@ def test_help_lists_every_verb_in_one_line_and_the_exit_codes():
     assert not re.search(r"\.\./", out), out
 
 
+@pytest.mark.process
 def test_controller_help_lists_every_law_of_the_registry():
     _, top, _ = run("--help")
     rc, out, _ = run("controller", "--help")
@@ -130,6 +134,7 @@ VERBS = [
 ]
 
 
+@pytest.mark.process
 @need_netns
 @pytest.mark.parametrize("verb", VERBS, ids=lambda v: v[0])
 def test_every_engine_verb_says_no_engine_answered_and_how_to_start_one(verb):
@@ -141,11 +146,13 @@ def test_every_engine_verb_says_no_engine_answered_and_how_to_start_one(verb):
     assert "tools/netns-run" in err and "densort doctor" in err, err
 
 
+@pytest.mark.process
 def test_a_missing_key_file_exits_6_with_the_fix(tmp_path):
     rc, _, err = run("status", "--key", str(tmp_path / "nokey"), "--timeout", "0.2")
     assert rc == 6 and "not found" in err and "densort key new" in err, err
 
 
+@pytest.mark.process
 def test_no_multicast_route_exits_3_and_points_at_doctor():
     # a fresh network namespace with only lo up and no route for 224.0.0.0/4
     r = subprocess.run(
@@ -186,6 +193,7 @@ def test_client_is_exported_under_one_name_with_documented_methods():
         assert all(w in doc for w in words), (name, doc)
 
 
+@pytest.mark.process
 @need_netns
 def test_cli_move_count_error_never_reaches_the_engine(procs):
     """A count error is an argument error (2), raised before any LCM traffic: an engine

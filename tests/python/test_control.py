@@ -324,6 +324,7 @@ def _col(res, key="peak_deg"):
     return np.array([r[key] for r in res["metrics"]])
 
 
+@pytest.mark.slow
 def test_certified_law_meets_the_thesis_bounds_with_less_chatter_in_one_run(thesis_runs):
     """The certified law (VS term inside M_hat): every peak <= 1/5 of CT + PID's, < 2.5 deg
     on 2 s moves and < 1 deg on 10 s moves (measured max 0.53 and 0.24 deg), and a torque
@@ -345,6 +346,7 @@ def test_certified_law_meets_the_thesis_bounds_with_less_chatter_in_one_run(thes
     )
 
 
+@pytest.mark.slow
 def test_dissertations_law_at_the_chosen_layer_keeps_its_bounds(thesis_runs):
     """Measured 1.03 and 0.43 deg."""
     r = thesis_runs
@@ -352,6 +354,7 @@ def test_dissertations_law_at_the_chosen_layer_keeps_its_bounds(thesis_runs):
     assert np.all(_col(r["ctpid_vs_thesis_2s"]) <= _col(r["ctpid_2s"]) / 5)
 
 
+@pytest.mark.slow
 def test_beta_is_sized_from_the_measured_torque_error():
     s = ex.size_beta("thesis")
     assert np.all(s["beta"] >= s["printed"])
@@ -399,6 +402,7 @@ def test_no_simulated_joint_passes_its_hard_stop(open_loop):
     assert np.all(np.abs(L["qd"][on, 1]) < 1e-9)  # at rest there
 
 
+@pytest.mark.slow
 def test_simulation_is_bit_identical_on_one_build():
     a = ex.simulate("thesis", "ctpid_vs", 2.0)
     b = ex.simulate("thesis", "ctpid_vs", 2.0)
@@ -421,6 +425,7 @@ def fresh_metrics():
     return out
 
 
+@pytest.mark.slow
 def test_fresh_run_reproduces_the_shipped_metrics_within_the_stated_tolerance(fresh_metrics):
     """docs/experiments/thesis/metrics.csv, shipped, against this build's run: every
     experiment, every metric within experiments.TOLERANCE (TOLERANCE_CHATTERING for the
@@ -434,6 +439,7 @@ def test_fresh_run_reproduces_the_shipped_metrics_within_the_stated_tolerance(fr
     assert not any(bad.values()), {k: v for k, v in bad.items() if v}
 
 
+@pytest.mark.slow
 def test_metrics_are_robust_to_round_off_sized_changes(fresh_metrics):
     """A 1e-11 rad change of the start (another build's floating point does less) moves
     no metric beyond the stated tolerance: the reason one may hold any build to it."""
@@ -449,12 +455,14 @@ def _docs_csv():
     return p
 
 
+@pytest.mark.slow
 def test_exact_scenario_ctpid_tracks_within_0_01_deg():
     log = ex.simulate("exact", "ctpid", 2.0)
     e = np.degrees(np.abs(log["q"] - log["q_ref"])).max(axis=0)
     assert np.all(e < 0.01), e
 
 
+@pytest.mark.slow
 def test_cli_experiment_writes_table_and_figure(tmp_path):
     from densort.cli import main
 
@@ -490,6 +498,7 @@ def test_pd_gravity_is_registered_and_regulates_to_a_constant_target():
         _core.Controller(_core.ControllerKind.PD_GRAVITY, m, bad, vs)
 
 
+@pytest.mark.slow
 def test_pd_gravity_in_the_engine_reaches_a_target_at_rest(tmp_path):
     """In the engine, on the exact model: the target is reached up to the
     Coulomb-friction dead band |e_i| <= tau_c,i / Kp,i (the law has no

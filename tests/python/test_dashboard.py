@@ -197,6 +197,8 @@ def _wait(driver, js, timeout=10.0, what="the page"):
     )
 
 
+@pytest.mark.browser
+@pytest.mark.process
 @need_netns
 def test_the_page_shows_the_arm_live_and_acts_only_with_the_token(procs, client, tmp_path):
     log_path = tmp_path / "dash.lcmlog"
@@ -356,6 +358,7 @@ def test_the_page_shows_the_arm_live_and_acts_only_with_the_token(procs, client,
     assert (np.diff(cyc) == 1).mean() > 0.995
 
 
+@pytest.mark.process
 @need_netns
 def test_the_server_refuses_foreign_hosts_origins_and_commands_without_the_token(procs, client):
     import asyncio

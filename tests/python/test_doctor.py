@@ -52,6 +52,7 @@ def doctor_json(setup: str, prefix=(), env=None):
 
 
 # ---------------------------------------------------------------- route and multicast
+@pytest.mark.process
 def test_no_route_fails_route_and_multicast_and_says_what_to_fix():
     rc, c = doctor_json(NO_ROUTE)
     assert rc == 1
@@ -62,6 +63,7 @@ def test_no_route_fails_route_and_multicast_and_says_what_to_fix():
     assert r.returncode == 1 and "cannot run densort across processes here until fixed: route, multicast" in r.stdout
 
 
+@pytest.mark.process
 def test_a_route_on_lo_passes():
     rc, c = doctor_json(LO_ROUTE)
     assert c["route"]["status"] == "ok" and "through lo" in c["route"]["detail"]
@@ -69,6 +71,7 @@ def test_a_route_on_lo_passes():
     assert rc == (1 if any(v["status"] == "fail" for v in c.values()) else 0)
 
 
+@pytest.mark.process
 def test_a_default_route_works_with_ttl_0_and_is_a_warning():
     rc, c = doctor_json(DEFAULT_ROUTE)
     assert c["route"]["status"] == "warn" and "through v0" in c["route"]["detail"] and "ttl=0" in c["route"]["detail"]
@@ -130,6 +133,7 @@ def _engine_and_client(setup, unprivileged):
     return wrap, in_netns(setup, ["bash", "-c", script], env=env)
 
 
+@pytest.mark.process
 @pytest.mark.parametrize("setup", [LO_ROUTE, DEFAULT_ROUTE], ids=["route-on-lo", "default-route-ttl0"])
 def test_engine_and_client_talk_across_processes_as_an_unprivileged_user(setup, unprivileged):
     wrap, r = _engine_and_client(setup, unprivileged)
@@ -138,6 +142,7 @@ def test_engine_and_client_talk_across_processes_as_an_unprivileged_user(setup, 
     assert "moved 1 10.0 True" in r.stdout and "client=0 engine=0" in r.stdout, (r.stdout, r.stderr)
 
 
+@pytest.mark.process
 def test_without_a_route_engine_and_client_say_so(unprivileged):
     _, r = _engine_and_client(NO_ROUTE, unprivileged)
     assert "client=1 engine=3" in r.stdout, (r.stdout, r.stderr)
@@ -145,6 +150,7 @@ def test_without_a_route_engine_and_client_say_so(unprivileged):
     assert "LcmUnavailable" in r.stderr and "ip route add 224.0.0.0/4 dev lo" in r.stderr, r.stderr
 
 
+@pytest.mark.process
 def test_netns_run_works_for_an_unprivileged_user(unprivileged):
     """tools/netns-run without root: an unprivileged user namespace (unshare -r -n), where
     the kernel allows them (the namespace check says whether it does). In it, the engine
@@ -191,6 +197,7 @@ RESTRICTED = [
 ]
 
 
+@pytest.mark.process
 @pytest.mark.parametrize("prefix", [[], RESTRICTED], ids=["as-is", "no-rt-rights"])
 def test_realtime_check_agrees_with_chrt(prefix):
     r = subprocess.run(list(prefix) + EXE + ["doctor", "--json"], capture_output=True, text=True, timeout=120)
@@ -202,6 +209,7 @@ def test_realtime_check_agrees_with_chrt(prefix):
 
 
 # ---------------------------------------------------------------- key file
+@pytest.mark.process
 def test_key_check_on_each_kind_of_key_file(tmp_path):
     from densort import auth
 
@@ -261,6 +269,7 @@ def test_buffer_check():
     assert doctor.check_buffers(url).status == ("ok" if live >= 4194304 else "warn")
 
 
+@pytest.mark.process
 def test_namespace_check(tmp_path):
     u = shutil.which("unshare")
     cmd = [u, "-n", "true"] if os.geteuid() == 0 else [u, "-r", "-n", "true"]

@@ -25,6 +25,7 @@ MOVED = np.radians([45, 45, 135, 45, 45, 45])
 
 
 # ---------------------------------------------------------------- no network needed
+@pytest.mark.process
 def test_engine_help_and_bad_config(tmp_path):
     out = subprocess.run([engine_binary(), "--help"], capture_output=True, text=True)
     assert out.returncode == 0 and "--clock" in out.stdout and "wall,virtual" in out.stdout
@@ -42,6 +43,7 @@ def test_engine_help_and_bad_config(tmp_path):
 
 
 # ---------------------------------------------------------------- end to end
+@pytest.mark.process
 @need_netns
 def test_end_to_end_engine_logger_client(procs, client, tmp_path):
     log_path = tmp_path / "run.lcmlog"
@@ -100,6 +102,7 @@ def _command(command, controller=0):
     return c
 
 
+@pytest.mark.process
 @need_netns
 def test_hostile_input_is_refused_with_reasons_and_the_engine_keeps_publishing(procs, client):
     eng = procs.engine(quiet=False)
@@ -175,6 +178,7 @@ def test_hostile_input_is_refused_with_reasons_and_the_engine_keeps_publishing(p
 
 
 # ---------------------------------------------------------------- a dead client
+@pytest.mark.process
 @need_netns
 def test_a_killed_client_loses_the_lease_the_engine_holds_and_a_new_client_resumes(procs, client, tmp_path):
     eng = procs.engine()
@@ -212,6 +216,7 @@ def test_a_killed_client_loses_the_lease_the_engine_holds_and_a_new_client_resum
 
 
 # ---------------------------------------------------------------- e-stop latch
+@pytest.mark.process
 @need_netns
 def test_estop_latches_until_reset(procs, client):
     procs.engine()
@@ -231,6 +236,7 @@ def test_estop_latches_until_reset(procs, client):
 
 
 # ---------------------------------------------------------------- virtual clock
+@pytest.mark.process
 @need_netns
 def test_virtual_clock_engine_is_bit_identical_to_the_in_process_simulation(procs, tmp_path):
     cfg = tmp_path / "virtual.yaml"
@@ -270,6 +276,7 @@ def test_virtual_clock_engine_is_bit_identical_to_the_in_process_simulation(proc
 
 
 # ---------------------------------------------------------------- NN + VS in the engine
+@pytest.mark.process
 @need_netns
 def test_nn_vs_selectable_and_network_swapped_at_run_time(procs, client, tmp_path):
     d = densort.data_path
@@ -306,6 +313,7 @@ def test_a_network_for_an_engine_without_the_nn_law_names_that_cause():
 
 
 # ---------------------------------------------------------------- the CLI verbs, as a user types them
+@pytest.mark.process
 @need_netns
 def test_cli_verbs_drive_the_engine(procs, tmp_path):
     procs.engine()
@@ -340,6 +348,7 @@ def test_cli_verbs_drive_the_engine(procs, tmp_path):
     assert rc == 0 and "refusals" in out, out
 
 
+@pytest.mark.process
 @need_netns
 def test_client_record_is_what_the_engine_sent(procs, client, tmp_path):
     """Client.record(): every status received while recording, in order, the same bytes'

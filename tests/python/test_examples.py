@@ -6,6 +6,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
+
+pytestmark = pytest.mark.process  # every test here starts processes (tiers.py)
 
 ROOT = Path(__file__).resolve().parents[2]
 

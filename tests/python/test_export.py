@@ -71,6 +71,7 @@ def _mcap_messages(path):
     return out, summary
 
 
+@pytest.mark.process
 @need_netns
 def test_a_converted_mcap_file_has_the_logs_messages_and_values(engine_log, tmp_path):
     from densort.export import SCHEMAS, convert
@@ -241,6 +242,7 @@ def test_the_foxglove_schemas_shipped_are_foxglove_sdks_own():
     assert load("Log")["properties"]["level"]["oneOf"][4] == {"title": "ERROR", "const": 4}
 
 
+@pytest.mark.process
 @need_netns
 def test_convert_keeps_what_a_broken_log_holds_and_refuses_what_is_no_log(engine_log, tmp_path, capsys):
     from densort.cli import main
@@ -264,6 +266,7 @@ def test_convert_keeps_what_a_broken_log_holds_and_refuses_what_is_no_log(engine
     assert main(["convert", str(tmp_path / "missing.lcmlog"), str(tmp_path / "y.mcap")]) == 2
 
 
+@pytest.mark.process
 @need_netns
 def test_the_html_report_holds_figures_metrics_events_config_and_versions(engine_log, tmp_path):
     from densort.cli import main
@@ -298,6 +301,7 @@ def test_the_html_report_holds_figures_metrics_events_config_and_versions(engine
     assert f"<th>densort</th><td>{densort.__version__}</td>" in page
 
 
+@pytest.mark.process
 @need_netns
 def test_the_live_foxglove_stream_carries_every_status_and_the_urdf(procs, client):
     import asyncio

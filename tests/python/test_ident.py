@@ -136,6 +136,7 @@ def _drive_file(model, tmp_path):
     return p
 
 
+@pytest.mark.slow
 def test_base_parameters_span_the_regressor(vp, base, rng):
     """Y = Y_b K on new random states (what the base map claims), rank 52 of 78 on the
     VP6242 (joint 1's rotor inertia merges with Izz_1, joint 2's with Izz_2), and the
@@ -152,6 +153,7 @@ def test_base_parameters_span_the_regressor(vp, base, rng):
 
 
 # ---------------------------------------------------------------- excitation
+@pytest.mark.slow
 def test_excitation_design_keeps_every_limit_and_lowers_the_condition_number(vp, prior, base):
     e = ident.design_excitation(
         vp, prior=prior, frequency_hz=0.5, harmonics=3, periods=2, samples=40, maxiter=8, base=base, seed=3
@@ -182,6 +184,7 @@ def test_shipped_excitations_keep_the_limits_and_say_how_they_were_made(vp):
 
 
 # ---------------------------------------------------------------- the done-when bounds
+@pytest.mark.slow
 def test_identified_model_meets_the_bounds_on_the_thesis_plant(vp, prior, base, tmp_path):  # noqa: C901
     """Thesis plant (1 kg payload, friction, quantised encoders) with 0.002 A of white
     current noise (thesis_noise.yaml); torque from the commanded torque, as the engine
@@ -223,6 +226,7 @@ def test_identified_model_meets_the_bounds_on_the_thesis_plant(vp, prior, base, 
         assert (r["a_priori"] >= 5 * r["identified"]).all(), (move, r["a_priori"], r["identified"])
 
 
+@pytest.mark.slow
 def test_measured_current_readback_is_preferred_and_tighter(vp, prior, base):
     """A status with a measured-current field (the drive's readback, quantised to 1 mA
     here) gives tau = G Kt i; the fit then does not see the current noise as an
@@ -247,6 +251,7 @@ def test_measured_current_readback_is_preferred_and_tighter(vp, prior, base):
     assert rel.max() < 0.005, rel.max()
 
 
+@pytest.mark.slow
 def test_on_8_ms_samples_the_regressor_is_the_mean_over_the_torques_window(vp, base):
     """The torque the fit holds at an RC8's 8 ms sample is the mean over [t_k - T, t_k + T]
     (the readback's 8 ms mean, and torque_delay's half sample): the regressor row is then
@@ -290,6 +295,7 @@ def short(vp, prior, base):
     return e, ident.run_in_process(e, "thesis_noise")
 
 
+@pytest.mark.slow
 def test_the_engine_log_file_reads_as_the_in_process_status(short, vp, tmp_path):
     e, log = short
     path = ident.write_status_log(log, tmp_path / "run.lcmlog")
@@ -301,6 +307,7 @@ def test_the_engine_log_file_reads_as_the_in_process_status(short, vp, tmp_path)
     assert a.period_ok.all() and a.samples_per_period == 1000
 
 
+@pytest.mark.slow
 def test_a_log_with_holes_fits_as_the_whole_log(short, vp, base, prior):
     """lcm-logger is not real-time: it drops messages when the machine is loaded. With
     allow_gaps the samples it dropped are missing, not a refusal: short holes (<= 8 ms) are bridged by
@@ -336,6 +343,7 @@ def test_a_log_with_holes_fits_as_the_whole_log(short, vp, base, prior):
     assert ratio.max() < 2.5, ratio  # measured 1.7 (joint 6), 1.0-1.3 elsewhere
 
 
+@pytest.mark.slow
 def test_bad_input_is_refused_naming_the_cause(short, vp, base, prior, tmp_path):
 
     e, log = short
@@ -394,6 +402,7 @@ def test_bad_input_is_refused_naming_the_cause(short, vp, base, prior, tmp_path)
         ident.read_run(broken, e, vp)
 
 
+@pytest.mark.process
 def test_cli_fit_and_validate_as_a_user_runs_them(short, vp, tmp_path):
     e, log = short
     exc_path = tmp_path / "exc.json"
@@ -483,6 +492,7 @@ def test_cli_fit_and_validate_as_a_user_runs_them(short, vp, tmp_path):
 
 
 # ---------------------------------------------------------------- the engine plays it
+@pytest.mark.process
 @need_netns
 def test_engine_plays_an_excitation_file_bit_identical_to_in_process(short, procs, tmp_path, vp):
     """densort-engine (virtual clock) with `excitation: {file, start_s}` in its config:
@@ -536,6 +546,7 @@ def test_engine_config_refuses_an_excitation_outside_the_limits(tmp_path, vp):
         _core.check_engine_config(str(cfg))
 
 
+@pytest.mark.process
 @need_netns
 def test_bcap_position_mode_plays_the_excitation_and_the_fit_names_what_is_missing(short, procs, client, tmp_path, vp):
     """b-CAP slave mode against the emulator: the engine streams the excitation as
@@ -586,6 +597,7 @@ def test_bcap_position_mode_plays_the_excitation_and_the_fit_names_what_is_missi
         ident.read_run(log_path, e2, vp)
 
 
+@pytest.mark.slow
 def test_bcap_samples_sit_on_the_slave_cycles_whatever_the_logger_drops(short, vp):
     """An RC8's samples (a fresh row every 8 cycles, status_from_simulation's b-CAP form)
     are placed by the engine's cycle: 8 ms apart, 125 to a 1 s period. A reply a cycle
@@ -643,6 +655,7 @@ def _stamped(st: dict, lose_every_s: float, lose_ms: int) -> dict:
     return out
 
 
+@pytest.mark.slow
 def test_stamps_of_a_controller_that_lost_time_neither_rescale_nor_shift_the_samples(short, vp):
     """The controller's stamps place the samples within their segments (between two slips),
     and the rate of its clock is fitted there, never across a slip: a controller that lost
@@ -707,6 +720,7 @@ def test_the_catch_up_guard_follows_the_time_the_controller_lost():
     assert not kept[0] and kept[1:].all() and steady.all()
 
 
+@pytest.mark.slow
 def test_broken_stamps_are_left_out_or_the_slots_alone_place_the_samples(short, vp):
     """Stamps that are not a clock do not crash the placement, move the run or drop its
     rest: no stamp at all (an RC7M, time_stamp false: -1) and stamps with no relation to
@@ -740,6 +754,7 @@ def test_broken_stamps_are_left_out_or_the_slots_alone_place_the_samples(short, 
     np.testing.assert_array_equal(h.q[ok], g.q[ok])
 
 
+@pytest.mark.process
 @need_netns
 def test_a_stalled_emulator_neither_jumps_its_arm_nor_faults_the_engine(procs, tmp_path, vp):
     """The emulated RC8's host held for 10 ms every 0.5 s (--host-stall-every, its ticks
@@ -778,6 +793,7 @@ def _fit_errors(data, vp, base, prior, truth):
     return fit, ident.parameter_errors(fit.beta_sdp, truth, W, data.tau.ravel())
 
 
+@pytest.mark.process
 @need_netns
 def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, vp, base, prior):
     """The pipeline end to end over b-CAP position mode: the shipped identification
@@ -849,6 +865,7 @@ def test_bcap_rc8_position_mode_identifies_the_emulators_plant(procs, tmp_path, 
     assert (m["rms_over_peak"] < 0.02).all(), m["rms_over_peak"]
 
 
+@pytest.mark.process
 @need_netns
 def test_stream_drive_torque_mode_run_fits(short, procs, tmp_path, vp, base, prior):
     """Torque mode over the RC7M stream drive against the emulator (CT + PID): the log
@@ -893,6 +910,7 @@ def test_stream_drive_torque_mode_run_fits(short, procs, tmp_path, vp, base, pri
     assert (m["R"] >= 0.999).all(), m["R"]
 
 
+@pytest.mark.slow
 def test_excitation_files_are_strict_json(short, tmp_path):
     """The engine reads the excitation with nlohmann-json (docs/identification.md):
     a key written twice, NaN, a harmonic that is not a number, YAML are refused,

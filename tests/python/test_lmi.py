@@ -63,6 +63,7 @@ def _random_gains(rng):
     return kp, kv, ki
 
 
+@pytest.mark.slow
 def test_300_random_gain_sets_agree_with_an_exact_verifier():
     """Every design verifies with both verifiers; and on tampered candidates (free
     entries of P moved, alpha lowered, the decay rate raised) densort's verifier
@@ -112,6 +113,7 @@ def test_dissertation_certificate_is_rejected_for_the_stated_reason():
         assert not lmi.verify(P, F, np.full(6, a), A, B).ok
 
 
+@pytest.mark.slow
 def test_the_printed_F_is_certified_by_another_P_with_its_margin(capsys):
     """F = (1.73, 2.05, 0.90) with alpha = 64: a P exists (the printed one does not);
     densort finds the largest decay rate (measured 0.680 1/s) and the least alpha for 0.38."""
@@ -135,6 +137,7 @@ def test_full_18_state_design_verifies_and_certifies_larger_alpha():
     assert lmi.verify(c.P, c.F, 10 * c.alpha, c.A, c.B, c.decay_rate).ok  # (L) is monotone in alpha
 
 
+@pytest.mark.slow
 def test_no_api_returns_an_unverified_certificate(monkeypatch):
     """The designers pass their result to verify(); a result it rejects (whatever the
     solver's status, optimal_inaccurate included) is refused, not returned."""
@@ -219,6 +222,7 @@ def designed(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_verify_refuses_edited_files(designed, tmp_path, capsys):
     g = yaml.safe_load(designed.read_text())
     cases = [
@@ -247,6 +251,7 @@ def test_verify_refuses_edited_files(designed, tmp_path, capsys):
     assert "field 'certificate.P': every entry must be finite" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_designed_gains_are_the_certified_law_and_keep_the_bounds(designed):
     assert main(["lmi", "verify", str(designed), "--samples", "2000"]) == 0
     pid, vs, _ = _core.load_gains(str(designed))  # the engine's C++ loader takes the file

@@ -7,6 +7,8 @@ import pytest
 import densort
 from densort import experiments as ex, lmi, lyapunov as ly
 
+pytestmark = pytest.mark.slow  # every test here is a long in-process run (tiers.py)
+
 GAINS = str(densort.data_path("gains/certified.yaml"))
 
 

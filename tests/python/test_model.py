@@ -102,6 +102,7 @@ def _numpy_rne_urdf(q, qd, qdd, g=9.81):
     return tau
 
 
+@pytest.mark.slow
 def test_against_independent_numpy_rne(robot, rng):
     m = robot.model
     jm = np.array(

@@ -49,6 +49,7 @@ def _assert_cpp_matches_torch(w, path, X):
     assert np.abs(cpp - ref).max() <= 1e-9 * max(1.0, np.abs(ref).max())
 
 
+@pytest.mark.slow
 def test_cpp_inference_matches_torch_in_float64(tmp_path):
     rng = np.random.default_rng(4)
     for trial in range(5):
@@ -225,6 +226,7 @@ def tiny_data():
     return nn.collect("thesis", seconds_random=12.0, seconds_multisine=6.0, seed=3, stride=8)
 
 
+@pytest.mark.slow
 def test_dataset_fields_splits_and_round_trip(tiny_data, tmp_path):
     d = tiny_data
     n = len(d["split"])
@@ -241,6 +243,7 @@ def test_dataset_fields_splits_and_round_trip(tiny_data, tmp_path):
         nn.load_dataset(tmp_path / "broken.npz")
 
 
+@pytest.mark.slow
 def test_training_is_reproducible(tiny_data, tmp_path):
     a = nn.train(tiny_data, "default", seed=7, epochs=2, quiet=True)
     b = nn.train(tiny_data, "default", seed=7, epochs=2, quiet=True)
@@ -262,6 +265,7 @@ def test_training_is_reproducible(tiny_data, tmp_path):
     np.testing.assert_allclose(cpp, nn.torch_reference(r1, X[:, :6], X[:, 6:12], X[:, 12:]), rtol=1e-9, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_shipped_default_reaches_r_0999_on_every_joint_on_held_out_data():
     """Issue 6's target, through the C++ inference, on data none of the shipped
     nets saw (nn.collect with seed 1; they were trained on seeds 0, 2, 3, 4), drawn
@@ -276,6 +280,7 @@ def test_shipped_default_reaches_r_0999_on_every_joint_on_held_out_data():
     assert (r["rms"] < 0.25 * t["rms"]).all(), (r["rms"], t["rms"])
 
 
+@pytest.mark.slow
 def test_rigid_net_ignores_q1_and_trains_on_concatenated_datasets(tiny_data, tmp_path):
     """Joint 1 turns about the gravity axis: M, C and g do not depend on q1, and
     the default rigid net does not see it (a rotation of the whole arm about a
@@ -305,6 +310,7 @@ def test_rigid_net_ignores_q1_and_trains_on_concatenated_datasets(tiny_data, tmp
     np.testing.assert_allclose(a, b, atol=1e-9 * np.abs(a).max())
 
 
+@pytest.mark.process
 def test_cli_collect_train_eval_and_their_refusals(tmp_path):
     """The three verbs as a user runs them (the installed `densort`), and bad input:
     a broken dataset, a missing weight file, an impossible --q-joints: exit 2, the
@@ -333,6 +339,7 @@ def test_cli_collect_train_eval_and_their_refusals(tmp_path):
     assert not (tmp_path / "x.json").exists()
 
 
+@pytest.mark.slow
 def test_nn_vs_in_the_thesis_scenario_keeps_the_dissertations_bounds():
     beta = ex.size_beta_nn("thesis")["beta"]
     peaks = {}
@@ -345,6 +352,7 @@ def test_nn_vs_in_the_thesis_scenario_keeps_the_dissertations_bounds():
     assert peaks["nn_vs_10s"].max() < 1.0, peaks
 
 
+@pytest.mark.slow
 def test_dataset_from_an_engine_log_recovers_the_plants_acceleration(tmp_path):
     """collect_from_log on an lcm-logger file of DENSORT_STATUS: here written from
     an in-process run (the engine's own loop, bit-identical to --clock virtual),
@@ -390,6 +398,7 @@ def _val_loss(w, data, ref):
     return float(np.mean(((pred - data["tau"][va]) / ysd) ** 2))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("arch", ["rigid", "default"])
 def test_warm_start_continues_from_the_file_and_is_never_worse_on_validation(tiny_data, tmp_path, arch):
     """nn.train(init=...): the start's architecture, width, inputs and normalisation kept; its

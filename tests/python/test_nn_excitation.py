@@ -12,6 +12,8 @@ import pytest
 import densort
 from densort import nn
 
+pytestmark = pytest.mark.slow  # every test here is a long in-process run (tiers.py)
+
 
 @pytest.mark.parametrize("kinds", [list(nn.TRAIN_KINDS), list(nn.HELD_OUT_KINDS)])
 def test_every_excitation_keeps_the_position_and_velocity_limits(kinds):

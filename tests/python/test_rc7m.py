@@ -58,6 +58,7 @@ def config_with(tmp_path, base, name, extra: str):
 
 
 # ---------------------------------------------------------------- no network needed
+@pytest.mark.process
 def test_emulator_help_and_bad_arguments(tmp_path):
     out = subprocess.run([emulator_binary(), "--help"], capture_output=True, text=True)
     assert out.returncode == 0 and "--watchdog-ms" in out.stdout and "--drop P" in out.stdout
@@ -69,6 +70,7 @@ def test_emulator_help_and_bad_arguments(tmp_path):
     assert r.returncode == 2 and "missing.yaml" in r.stderr
 
 
+@pytest.mark.process
 def test_emulator_dies_and_freezes_on_request(tmp_path):
     t0 = time.monotonic()
     r = subprocess.run(
@@ -118,6 +120,7 @@ def test_emulator_dies_and_freezes_on_request(tmp_path):
     assert 500.0 <= s["max_tick_gap_ms"] < 1000.0 * s["wall_s"]  # the 0.5 s freeze is the longest gap between ticks
 
 
+@pytest.mark.process
 @pytest.mark.parametrize(
     "args,message",
     [
@@ -161,6 +164,7 @@ def test_engine_refuses_torque_controllers_on_bcap_in_its_config(tmp_path):
         _core.check_engine_config(str(bad))
 
 
+@pytest.mark.process
 @need_netns
 def test_engine_without_its_rc7m_exits_4_naming_the_peer(procs):
     eng = procs.engine(STREAM_CFG, extra=["--drive", "stream+udp://127.0.0.1:9"], quiet=False)
@@ -169,6 +173,7 @@ def test_engine_without_its_rc7m_exits_4_naming_the_peer(procs):
 
 
 # ---------------------------------------------------------------- tracking
+@pytest.mark.process
 @need_netns
 @pytest.mark.parametrize("transport", ["udp", "tcp"])
 def test_stream_drive_tracks_the_thesis_moves_like_the_in_process_drive(procs, tmp_path, transport):
@@ -234,6 +239,7 @@ def test_stream_drive_tracks_the_thesis_moves_like_the_in_process_drive(procs, t
     assert s["stream"]["applied"] > 7900 and not s["motor_on"]  # the engine's exit cut motor power
 
 
+@pytest.mark.process
 @need_netns
 @pytest.mark.parametrize("controller", ["rc7m", "rc8"])
 def test_bcap_position_streaming_follows_the_quintic_reference(procs, client, tmp_path, controller):
@@ -283,6 +289,7 @@ def test_bcap_position_streaming_follows_the_quintic_reference(procs, client, tm
     assert s["bcap"]["slave_mode"] == -1 and not s["bcap"]["motor"]  # clean shutdown: slave mode left, motor off
 
 
+@pytest.mark.process
 @need_netns
 def test_bcap_buffer_full_is_resent_and_the_velocity_estimate_holds(procs, client, tmp_path):
     """Mode 0 (0x002, 3-slot queue): the emulator's servo skips 5 ticks every
@@ -343,6 +350,7 @@ def test_bcap_buffer_full_is_resent_and_the_velocity_estimate_holds(procs, clien
     assert log["drive_resends"].max() > 0 and (ratio < 0.5).all(), ratio
 
 
+@pytest.mark.process
 @need_netns
 def test_bcap_missed_cycle_faults_with_the_hresult_and_clear_error_recovers(procs, client, tmp_path):
     """Mode 2 (0x202): the engine is frozen for 50 ms, the queue runs dry, the
@@ -407,6 +415,7 @@ def _last_fresh_then_fault(st):
     return st["cycle"][k_fresh], st["cycle"][k_fault], st["fault_code"][k_fault], k_fresh, k_fault
 
 
+@pytest.mark.process
 @need_netns
 @pytest.mark.parametrize("transport", ["udp", "tcp"])
 def test_killed_emulator_faults_the_engine_within_2_cycles(procs, client, tmp_path, transport):
@@ -416,6 +425,7 @@ def test_killed_emulator_faults_the_engine_within_2_cycles(procs, client, tmp_pa
     assert code == 26 and c_fault - c_fresh <= 2
 
 
+@pytest.mark.process
 @need_netns
 def test_frozen_emulator_is_noticed_at_once_and_faults_after_max_misses(procs, client, tmp_path):
     st = _faults_log(procs, client, tmp_path, lambda emu: emu.send_signal(signal.SIGSTOP))
@@ -429,6 +439,7 @@ def test_frozen_emulator_is_noticed_at_once_and_faults_after_max_misses(procs, c
     assert (st["tau_cmd"][k_fault:] == 0).all()  # motors off from the fault on
 
 
+@pytest.mark.process
 @need_netns
 @pytest.mark.parametrize(
     "what,args",
@@ -482,6 +493,7 @@ def test_injected_misbehaviour_is_counted_and_never_applied_out_of_order(procs, 
 
 
 # ---------------------------------------------------------------- RC7M-side safety
+@pytest.mark.process
 @need_netns
 def test_killed_engine_makes_the_watchdog_cut_motor_power_within_3_ms(procs, client, tmp_path):
     emu, sport, _ = procs.emulator(extra=EMU_RT, stats=tmp_path / "emu.json", bcap="off")  # default 3 ms
@@ -498,6 +510,7 @@ def test_killed_engine_makes_the_watchdog_cut_motor_power_within_3_ms(procs, cli
     assert not e["motor_on"]
 
 
+@pytest.mark.process
 @need_netns
 def test_estop_input_faults_the_engine_and_needs_release_and_reset(procs, client, tmp_path):
     emu, sport, _ = procs.emulator(extra=EMU_RT + LOOSE_WATCHDOG, stats=tmp_path / "emu.json", bcap="off")
@@ -562,6 +575,7 @@ def _state(key, b):
     }
 
 
+@pytest.mark.process
 def test_a_lab_side_written_from_the_docs_talks_to_the_emulator_and_its_servo_pid_holds_a_target(
     procs, tmp_path, _stream_key
 ):
@@ -630,6 +644,7 @@ def _status_period_after(st, k):
     return float(np.median(np.diff(st["utime"][k:]))), int((np.diff(st["cycle"][k:]) != 1).sum())
 
 
+@pytest.mark.process
 @need_netns
 @pytest.mark.parametrize("transport,how", [("udp", "kill"), ("tcp", "kill"), ("udp", "freeze")])
 def test_after_its_peer_dies_the_stream_loop_keeps_its_period(procs, client, tmp_path, transport, how):
@@ -650,6 +665,7 @@ def test_after_its_peer_dies_the_stream_loop_keeps_its_period(procs, client, tmp
     assert 900 < period_us < 1100, period_us
 
 
+@pytest.mark.process
 @need_netns
 def test_shutdown_against_a_dead_bcap_controller_is_bounded(procs, client, tmp_path):
     """Issue 11 item 5: the exit sequence (seven calls, three tries of 0.5 s
@@ -696,6 +712,7 @@ def _engine_udp_port(emu_port):
     raise AssertionError("no UDP socket connected to the emulator")
 
 
+@pytest.mark.process
 @need_netns
 @pytest.mark.parametrize("transport", ["udp", "tcp"])
 def test_another_user_cannot_take_over_feed_or_drop_the_stream_link(procs, client, tmp_path, transport):
@@ -858,6 +875,7 @@ class _BcapClient:
 ROBOT_EXECUTE, CONTROLLER_CONNECT = 64, 3
 
 
+@pytest.mark.process
 @need_netns
 def test_denso_drivers_rc8_call_sequence_through_slave_mode_with_current_readback_and_back_out(procs, tmp_path):
     """The order of Denso's public RC8 driver (denso_robot_core, as
@@ -976,6 +994,7 @@ def _rc8_config(tmp_path, extra=""):
     return cfg
 
 
+@pytest.mark.process
 @need_netns
 def test_rc8_10_s_move_with_5_percent_datagram_loss_keeps_the_link_and_reads_the_currents(procs, tmp_path):
     """Misses counted in 1 ms engine cycles declared an RC8 link lost after
@@ -1043,6 +1062,7 @@ def test_rc8_10_s_move_with_5_percent_datagram_loss_keeps_the_link_and_reads_the
     ]
 
 
+@pytest.mark.process
 @need_netns
 def test_bcap_with_2_ms_delay_each_way_keeps_the_servo_within_the_following_error_limit(procs, tmp_path):
     """A 4 ms round trip on the RC7M's 1 ms cycle: targets went out in pairs
@@ -1075,6 +1095,7 @@ def test_bcap_with_2_ms_delay_each_way_keeps_the_servo_within_the_following_erro
     assert np.abs(np.degrees(st["q"][-1]) - [45, 45, 135, 45, 45, 45]).max() < 0.5
 
 
+@pytest.mark.process
 @need_netns
 @pytest.mark.parametrize("controller", ["rc7m", "rc8"])
 def test_killing_the_engine_stops_the_emulated_arm_within_the_bcap_watchdog(procs, client, tmp_path, controller):
@@ -1110,6 +1131,7 @@ def test_killing_the_engine_stops_the_emulated_arm_within_the_bcap_watchdog(proc
 
 
 # ---------------------------------------------------------------- issue 19: the RC7M read side, velocity mode
+@pytest.mark.process
 @need_netns
 @pytest.mark.parametrize("write", ["position", "velocity"])
 def test_stream_velocity_mode_and_measured_currents_in_a_logged_run(procs, tmp_path, write):

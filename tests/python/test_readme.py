@@ -3,6 +3,8 @@ them (doc_blocks.py); the few it cannot run here are named, each with the reason
 
 from __future__ import annotations
 
+import pytest
+
 from doc_blocks import ROOT, Session, blocks
 from engine_procs import need_netns
 
@@ -24,6 +26,7 @@ def test_readme_blocks_are_run_or_named():
     assert first[0].startswith("tools/demo ") and first[1].startswith("tools/test ")
 
 
+@pytest.mark.process
 @need_netns
 def test_readme_runs(tmp_path):
     s = Session(tmp_path)

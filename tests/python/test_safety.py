@@ -50,6 +50,7 @@ def _alive_and_publishing(client, cycles=200):
     return s
 
 
+@pytest.mark.process
 @need_netns
 def test_crafted_lcm_fragments_do_not_crash_the_engine_or_the_logger(procs, client, tmp_path):
     """Debian's liblcm 1.3.1 reassembled fragments with a wrapping bounds check
@@ -71,6 +72,7 @@ def test_crafted_lcm_fragments_do_not_crash_the_engine_or_the_logger(procs, clie
     assert client.bad_messages == 0
 
 
+@pytest.mark.process
 @need_netns
 def test_old_network_t_with_forged_string_lengths_is_refused_not_fatal(procs, client):
     """densort 0.1's network_t had a string; a length field of 0 or -1 aborted
@@ -97,6 +99,7 @@ def _nn_config(tmp_path, extra=""):
     return cfg
 
 
+@pytest.mark.process
 @need_netns
 def test_a_fifo_as_network_file_stalls_nothing_and_the_engine_still_stops(procs, client, tmp_path):
     """The file was read on the I/O thread: a FIFO stopped status forever, made
@@ -118,6 +121,7 @@ def test_a_fifo_as_network_file_stalls_nothing_and_the_engine_still_stops(procs,
     assert "0 dropped" in eng.stderr.read()
 
 
+@pytest.mark.process
 @need_netns
 def test_a_network_over_the_time_budget_is_refused_with_its_reason(procs, client, tmp_path):
     # the shipped default network evaluates in about 4 us (docs/benchmarks.md); a 1 us budget makes it too slow
@@ -129,6 +133,7 @@ def test_a_network_over_the_time_budget_is_refused_with_its_reason(procs, client
     assert client.status().last_network_seq == -1
 
 
+@pytest.mark.process
 @need_netns
 def test_reset_in_the_shutdown_window_cannot_clear_fault_25(procs, client):
     """A RESET right after SIGTERM cleared FAULT 25, and the engine exited
@@ -154,6 +159,7 @@ def test_reset_in_the_shutdown_window_cannot_clear_fault_25(procs, client):
         assert all(t == 0 for t in last.tau_cmd)
 
 
+@pytest.mark.process
 @need_netns
 def test_a_stop_after_a_burst_is_never_lost(procs, client):
     """ESTOP after a burst of HOLD/RESUME was lost in 3 of 5 tries (LCM's
@@ -203,6 +209,7 @@ def _mutate(rng, b):
     return bytes(b)
 
 
+@pytest.mark.process
 @need_netns
 def test_fuzzed_client_messages_and_raw_datagrams_never_move_crash_or_stall_the_engine(procs, client):
     """Mutated real client messages (signed, then altered) on every channel,
@@ -261,6 +268,7 @@ def test_fuzzed_client_messages_and_raw_datagrams_never_move_crash_or_stall_the_
 
 
 # ---------------------------------------------------------------- config, logs, plots
+@pytest.mark.process
 @pytest.mark.parametrize(
     "text,match",
     [
@@ -286,6 +294,7 @@ def test_config_errors_are_refused_by_name(tmp_path, text, match):
     assert r.returncode == 2 and match in r.stderr, r.stderr
 
 
+@pytest.mark.process
 def test_a_fifo_config_is_refused_not_read(tmp_path):
     fifo = tmp_path / "cfg.yaml"
     os.mkfifo(fifo)
@@ -340,6 +349,7 @@ def test_logs_say_what_was_read_and_where_the_file_broke(tmp_path):
         plot_status({"utime": np.zeros(3), "njoints": np.array([7, 7, 7])}, tmp_path / "p")
 
 
+@pytest.mark.process
 @need_netns
 def test_short_datagrams_with_an_unterminated_channel_crash_nothing(procs, client, tmp_path):
     """LCM 1.5.3 takes a short message's channel with an unbounded strlen: a
@@ -361,6 +371,7 @@ def test_short_datagrams_with_an_unterminated_channel_crash_nothing(procs, clien
         assert c2.status().instance == s.instance
 
 
+@pytest.mark.process
 @need_netns
 def test_loading_a_network_does_not_stall_status(procs, client, tmp_path):
     """A 338 KB weight file read on the I/O thread stalled status for 87 ms.

@@ -114,6 +114,7 @@ def _check(lengths: dict[tuple[str, str], int], allowed: set[tuple[str, str]]) -
     assert not fixed, f"no longer over {LIMIT} lines (or gone): remove them from the allowed list: {fixed}"
 
 
+@pytest.mark.process
 def test_no_cpp_function_is_longer_than_80_lines():
     files = sorted(p for d in CPP_DIRS for p in (ROOT / d).rglob("*") if p.suffix in (".cpp", ".hpp", ".h"))
     assert files
@@ -126,6 +127,7 @@ def test_no_python_function_is_longer_than_80_lines():
     _check(_relative(py_function_lengths(files)), _PY_ALLOWED)
 
 
+@pytest.mark.process
 def test_the_length_checks_see_a_long_function(tmp_path):
     """Positive control: an 81-line function in each language is measured as 81 and refused."""
     body = "\n".join(f"  x += {i};" for i in range(78))

@@ -162,6 +162,7 @@ def test_one_run_is_the_engine_with_its_supervisor(tmp_path):
 
 
 # ---------------------------------------------------------------- Ray, replay, maps
+@pytest.mark.process
 def test_sweep_on_ray_then_replay_bit_for_bit_and_maps(tmp_path, capsys):
     from densort.cli import main
 
@@ -227,6 +228,7 @@ def _ray_task_workers():
     return busy
 
 
+@pytest.mark.process
 def test_a_killed_worker_loses_and_duplicates_no_run(tmp_path):
     """A real local Ray cluster of two workers, 240 runs; one worker is killed
     (SIGKILL) while it runs a batch: Ray retries the batch and the table holds
@@ -287,6 +289,7 @@ def test_tuning_candidates_keep_their_certificate():
     assert st.select({"c": s["c"], "d": {"fraction": 0.95, "chatter_median": 0.5}}) == ("d", False)
 
 
+@pytest.mark.process
 def test_tune_runs_the_candidates_on_the_sweep_tasks(tmp_path):
     import ray
 
@@ -307,6 +310,7 @@ def test_tune_runs_the_candidates_on_the_sweep_tasks(tmp_path):
     assert "Chosen:" in (tmp_path / "tune" / "candidates.md").read_text()
 
 
+@pytest.mark.process
 def test_sweep_joins_an_existing_cluster_by_address(tmp_path):
     """--address: the driver joins a running cluster (a head node started here, as
     `ray start --head` would on a lab's machine) instead of starting one."""
@@ -374,6 +378,7 @@ def test_per_joint_choice_takes_each_joints_own_best():
     assert st.choose_per_joint(scores, [4, 5]) == {4: 8.0, 5: 6.0}
 
 
+@pytest.mark.process
 def test_the_search_never_runs_an_uncertified_candidate(tmp_path):
     """beta below the certified file's (beta_scale 0.5) no longer exceeds the robust bound
     |M_hat^-1 (tau - tau_hat)|: the search refuses it before anything runs."""

@@ -107,6 +107,7 @@ def test_half_step_prediction_is_an_engine_config_field(tmp_path):
         _core.check_engine_config(str(_config(tmp_path, "half_step_prediction: maybe\n")))
 
 
+@pytest.mark.process
 @need_netns
 def test_the_engine_process_runs_the_textbook_law_when_its_config_says_so(procs, tmp_path):
     """densort-engine (virtual clock) with half_step_prediction: false is bit-identical
@@ -128,6 +129,7 @@ def test_the_engine_process_runs_the_textbook_law_when_its_config_says_so(procs,
     assert not np.array_equal(st["tau_cmd"], default["tau_cmd"][cyc])
 
 
+@pytest.mark.slow
 def test_experiment_cli_sets_the_half_step_prediction(tmp_path):
     from densort.cli import main
 
@@ -139,6 +141,7 @@ def test_experiment_cli_sets_the_half_step_prediction(tmp_path):
     assert any(abs(a["peak_deg"] - b["peak_deg"]) > 1e-4 for a, b in zip(off, on))
 
 
+@pytest.mark.slow
 def test_experiment_cli_offers_the_printed_beta_beside_the_sized_one(tmp_path):
     """§7.2's beta as printed ([2, 20, 20, 2, 6.67, 4] N m) or sized above the measured
     torque error (beta_1 raised, docs/experiments.md): both selectable; the printed one
@@ -262,6 +265,7 @@ def test_docs_nn_reports_the_nets_as_the_run_measured_them():
                 assert float(cell.split()[0]) == pytest.approx(rec["pooled"][i], abs=6e-6), (label, i, method)
 
 
+@pytest.mark.slow
 def test_levenberg_marquardt_and_gradient_descent_train_the_dissertations_nets(sweep, tmp_path):
     """Both methods on a tenth of the sweep: LM lowers the error every epoch it takes
     (trainlm's schedule) and beats a few hundred GD epochs; both export for C++."""
@@ -285,6 +289,7 @@ def test_levenberg_marquardt_and_gradient_descent_train_the_dissertations_nets(s
         nn.train(small, "thesis", epochs=1, method="sgd", quiet=True)
 
 
+@pytest.mark.process
 def test_cli_collects_the_sweep_and_runs_nn_vs_with_any_network(tmp_path):
     exe = str(Path(sys.executable).with_name("densort"))
     run = lambda *a: subprocess.run([exe, *a], capture_output=True, text=True, cwd=tmp_path, timeout=300)  # noqa: E731
@@ -361,6 +366,7 @@ def short_rows():
     return out
 
 
+@pytest.mark.slow
 def test_regenerated_rows_match_the_shipped_table(short_rows):
     """Peaks, settling and steady errors of the regenerated runs equal the shipped
     metrics.csv within experiments.TOLERANCE (Fig. 7.5 chatters: TOLERANCE_CHATTERING,
@@ -401,6 +407,7 @@ def test_docs_results_table_is_the_shipped_metrics():
         np.testing.assert_allclose(peaks, want, atol=0.0051, err_msg=name)
 
 
+@pytest.mark.slow
 def test_settling_with_the_dissertations_band():
     """§7.2 (Fig. 7.5): settling below 2.5 s. The dissertation states no band; the claims
     use 2 % of the 45° step (0.9°, the criterion of the textbooks it cites). The band

@@ -20,6 +20,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from doc_blocks import ROOT, Session, blocks
 from engine_procs import need_netns
 
@@ -43,6 +45,7 @@ def test_every_block_is_runnable_and_every_step_has_a_figure():
         assert (ROOT / "docs" / f).stat().st_size > 10_000, f
 
 
+@pytest.mark.process
 @need_netns
 def test_tutorial_runs(tmp_path):
     md = PAGE.read_text()
