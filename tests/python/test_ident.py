@@ -697,6 +697,7 @@ def test_stamps_of_a_controller_that_lost_time_neither_rescale_nor_shift_the_sam
     np.testing.assert_array_equal(c_.good, b.good)
 
 
+@pytest.mark.slow
 def test_the_catch_up_guard_follows_the_time_the_controller_lost():
     """After a slip where the controller lost time (its stamps step short: its host held
     it), the arm is behind the targets sent meanwhile, and catch_up m more slots per slave

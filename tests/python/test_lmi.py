@@ -93,6 +93,7 @@ def test_300_random_gain_sets_agree_with_an_exact_verifier():
     assert accepted_tampered > 50 and rejected_tampered > 50  # both sides of the boundary were probed
 
 
+@pytest.mark.slow
 def test_tolerances_are_relative_to_the_scale():
     c = lmi.design_joint(80, 80, 4)
     for s in (1e-12, 1e12):  # (c P, c F, alpha / c) is the same certificate
@@ -131,6 +132,7 @@ def test_the_printed_F_is_certified_by_another_P_with_its_margin(capsys):
         lmi.certify([-5.0, -5.0, 0.9], 80, 80, 4, alpha=1.0)
 
 
+@pytest.mark.slow
 def test_full_18_state_design_verifies_and_certifies_larger_alpha():
     c = lmi.design_arm([80, 60, 80, 40, 40, 30], [80, 70, 80, 50, 50, 40], [4, 3, 4, 2, 2, 1], per_joint=False)
     assert c.P.shape == (18, 18) and c.verdict.ok

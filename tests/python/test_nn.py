@@ -89,6 +89,7 @@ def _random_rigid(rng, last_zero=False):
     return {"format": "densort-nn", "version": 2, "dof": 6, "networks": [net]}
 
 
+@pytest.mark.slow
 def test_rigid_body_head_matches_torch_and_the_textbook_sum(tmp_path):
     rng = np.random.default_rng(8)
     for trial in range(3):
@@ -155,6 +156,7 @@ def test_rigid_body_head_refuses_a_wrong_size(tmp_path):
         _core.NeuralInverseModel(str(p))
 
 
+@pytest.mark.slow
 def test_shipped_networks_load_and_match_torch():
     rng = np.random.default_rng(5)
     for name in ("default", "general", "mlp", "thesis"):

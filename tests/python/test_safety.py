@@ -302,6 +302,7 @@ def test_a_fifo_config_is_refused_not_read(tmp_path):
     assert r.returncode == 2 and "not a regular file" in r.stderr
 
 
+@pytest.mark.slow
 def test_logs_say_what_was_read_and_where_the_file_broke(tmp_path):
     import lcm
     from densort.lcmtypes import status_t

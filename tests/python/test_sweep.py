@@ -418,6 +418,7 @@ def test_the_search_never_runs_an_uncertified_candidate(tmp_path):
     assert certified_vs.check_file(cf, samples=2000).ok
 
 
+@pytest.mark.slow
 def test_the_shipped_per_joint_gains_keep_their_certificate():
     """data/gains/tuned_thesis_per_joint.yaml (docs/sweeps.md): `densort lmi verify` passes it,
     and it is per joint (the wrist's beta and PID differ from the shoulder's)."""
