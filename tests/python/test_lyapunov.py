@@ -9,6 +9,8 @@ from densort import experiments as ex
 from densort import lmi
 from densort import lyapunov as ly
 
+pytestmark = pytest.mark.slow  # every test here is a long in-process run (tiers.py)
+
 GAINS = str(densort.data_path("gains/certified.yaml"))
 
 

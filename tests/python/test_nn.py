@@ -51,6 +51,7 @@ def _assert_cpp_matches_torch(w, path, X):
     assert np.abs(cpp - ref).max() <= 1e-9 * max(1.0, np.abs(ref).max())
 
 
+@pytest.mark.slow
 def test_cpp_inference_matches_torch_in_float64(tmp_path):
     rng = np.random.default_rng(4)
     for trial in range(5):
@@ -90,6 +91,7 @@ def _random_rigid(rng, last_zero=False):
     return {"format": "densort-nn", "version": 2, "dof": 6, "networks": [net]}
 
 
+@pytest.mark.slow
 def test_rigid_body_head_matches_torch_and_the_textbook_sum(tmp_path):
     rng = np.random.default_rng(8)
     for trial in range(3):
@@ -156,6 +158,7 @@ def test_rigid_body_head_refuses_a_wrong_size(tmp_path):
         _core.NeuralInverseModel(str(p))
 
 
+@pytest.mark.slow
 def test_shipped_networks_load_and_match_torch():
     rng = np.random.default_rng(5)
     for name in ("default", "general", "mlp", "thesis"):
@@ -227,6 +230,7 @@ def tiny_data():
     return nn.collect("thesis", seconds_random=12.0, seconds_multisine=6.0, seed=3, stride=8)
 
 
+@pytest.mark.slow
 def test_dataset_fields_splits_and_round_trip(tiny_data, tmp_path):
     d = tiny_data
     n = len(d["split"])
@@ -243,6 +247,7 @@ def test_dataset_fields_splits_and_round_trip(tiny_data, tmp_path):
         nn.load_dataset(tmp_path / "broken.npz")
 
 
+@pytest.mark.slow
 def test_training_is_reproducible(tiny_data, tmp_path):
     a = nn.train(tiny_data, "default", seed=7, epochs=2, quiet=True)
     b = nn.train(tiny_data, "default", seed=7, epochs=2, quiet=True)
@@ -264,6 +269,7 @@ def test_training_is_reproducible(tiny_data, tmp_path):
     np.testing.assert_allclose(cpp, nn.torch_reference(r1, X[:, :6], X[:, 6:12], X[:, 12:]), rtol=1e-9, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_shipped_default_reaches_r_0999_on_every_joint_on_held_out_data():
     """The target, through the C++ inference, on data none of the shipped
     nets saw (nn.collect with seed 1; they were trained on seeds 0, 2, 3, 4), drawn
@@ -278,6 +284,7 @@ def test_shipped_default_reaches_r_0999_on_every_joint_on_held_out_data():
     assert (r["rms"] < 0.25 * t["rms"]).all(), (r["rms"], t["rms"])
 
 
+@pytest.mark.slow
 def test_rigid_net_ignores_q1_and_trains_on_concatenated_datasets(tiny_data, tmp_path):
     """Joint 1 turns about the gravity axis: M, C and g do not depend on q1, and
     the default rigid net does not see it (a rotation of the whole arm about a
@@ -307,6 +314,7 @@ def test_rigid_net_ignores_q1_and_trains_on_concatenated_datasets(tiny_data, tmp
     np.testing.assert_allclose(a, b, atol=1e-9 * np.abs(a).max())
 
 
+@pytest.mark.process
 def test_cli_collect_train_eval_and_their_refusals(tmp_path):
     """The three verbs as a user runs them (the installed `densort`), and bad input:
     a broken dataset, a missing weight file, an impossible --q-joints: exit 2, the
@@ -335,6 +343,7 @@ def test_cli_collect_train_eval_and_their_refusals(tmp_path):
     assert not (tmp_path / "x.json").exists()
 
 
+@pytest.mark.slow
 def test_nn_vs_in_the_thesis_scenario_keeps_the_dissertations_bounds():
     beta = ex.size_beta_nn("thesis")["beta"]
     peaks = {}
@@ -347,6 +356,7 @@ def test_nn_vs_in_the_thesis_scenario_keeps_the_dissertations_bounds():
     assert peaks["nn_vs_10s"].max() < 1.0, peaks
 
 
+@pytest.mark.slow
 def test_dataset_from_an_engine_log_recovers_the_plants_acceleration(tmp_path):
     """collect_from_log on an lcm-logger file of DENSORT_STATUS: here written from
     an in-process run (the engine's own loop, bit-identical to --clock virtual),
@@ -393,6 +403,7 @@ def _val_loss(w, data, ref):
     return float(np.mean(((pred - data["tau"][va]) / ysd) ** 2))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("arch", ["rigid", "default"])
 def test_warm_start_continues_from_the_file_and_is_never_worse_on_validation(tiny_data, tmp_path, arch):
     """nn.train(init=...): the start's architecture, width, inputs and normalisation kept; its
