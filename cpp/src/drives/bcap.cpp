@@ -287,6 +287,19 @@ void Writer::add_i4(std::int32_t v) noexcept {
   arg_header(4, kVtI4, 1);
   put32(static_cast<std::uint32_t>(v));
 }
+void Writer::add_r4(double v) noexcept {
+  if (!room(14)) return;
+  arg_header(4, kVtR4, 1);
+  const float f = static_cast<float>(v);
+  std::memcpy(buf_ + pos_, &f, 4);
+  pos_ += 4;
+}
+void Writer::add_r8(double v) noexcept {
+  if (!room(18)) return;
+  arg_header(8, kVtR8, 1);
+  std::memcpy(buf_ + pos_, &v, 8);
+  pos_ += 8;
+}
 void Writer::add_bstr(const char* s) noexcept {
   const std::size_t n = std::strlen(s);
   if (!room(10 + 4 + 2 * n)) return;

@@ -24,7 +24,8 @@
 
 namespace densort::bcap {
 
-// ---- VARTYPEs (COM's numbering; Denso's driver sends handles as UI4)
+// ---- VARTYPEs (COM's numbering). Handles go out as I4: Denso's client library (bcap_core's
+// bcap_client.c) encodes every handle so, whatever VARIANT its ROS driver built; UI4 is read too.
 inline constexpr std::uint16_t kVtEmpty = 0, kVtI2 = 2, kVtI4 = 3, kVtR4 = 4, kVtR8 = 5, kVtBstr = 8, kVtBool = 11,
                                kVtVariant = 12, kVtI1 = 16, kVtUi1 = 17, kVtUi2 = 18, kVtUi4 = 19, kVtI8 = 20,
                                kVtUi8 = 21, kVtArray = 0x2000;
@@ -36,7 +37,7 @@ inline constexpr std::int32_t kServiceStart = 1, kServiceStop = 2, kControllerCo
                               kControllerGetVariableNames = 15, kRobotGetVariable = 62, kRobotExecute = 64,
                               kRobotHalt = 70, kRobotRelease = 84, kTaskGetVariable = 85, kTaskStart = 88,
                               kTaskStop = 89, kTaskRelease = 99, kVariableGetValue = 101, kVariablePutValue = 102,
-                              kVariableRelease = 111;
+                              kVariablePutId = 109, kVariableRelease = 111;
 
 // ---- HRESULTs
 inline constexpr std::uint32_t kSOk = 0x00000000u;
@@ -46,13 +47,18 @@ inline constexpr std::uint32_t kEBufFull = 0x83201483u;     ///< slvMove refused
 inline constexpr std::uint32_t kECmdDelay = 0x84201482u;    ///< "command value creation delay": missed cycle
 inline constexpr std::uint32_t kEAccelLimit = 0x84204041u;  ///< abrupt stop / acceleration (0x8420404x)
 inline constexpr std::uint32_t kESpeedLimit = 0x84204051u;  ///< speed limit (0x8420405x)
+// Per-joint families (docs/rc7m.md, "Slave-mode errors"): base + joint (1..8)
+inline constexpr std::uint32_t kESoftLimitBase = 0x83204070u;   ///< J1..J8 beyond the software motion limit
+inline constexpr std::uint32_t kESpeedLimitBase = 0x84204050u;  ///< J1..J8 command speed over its limit
+inline constexpr std::uint32_t kEAccelLimitBase = 0x84204040u;  ///< J1..J8 command acceleration over its limit
+inline constexpr std::uint32_t kENotSlave = 0x83500121u;  ///< slvMove outside slave mode (after an error ended it)
 inline constexpr std::uint32_t kENotImpl = 0x80004001u;
 inline constexpr std::uint32_t kEFail = 0x80004005u;
 inline constexpr std::uint32_t kEInvalidArg = 0x80070057u;
 inline constexpr std::uint32_t kEHandle = 0x80070006u;  ///< E_HANDLE: no such object (a released or foreign handle)
 inline constexpr std::uint32_t kEAccessDenied = 0x80070005u;  ///< E_ACCESSDENIED
+inline constexpr std::uint32_t kEBusyProc = 0x800700AAu;      ///< E_BUSY_PROC: a call of this client still runs
 // Codes the densort emulator uses where the public documents name none (docs/rc7m.md):
-inline constexpr std::uint32_t kENotSlave = 0x83201480u;     ///< slvMove outside slave mode
 inline constexpr std::uint32_t kEMotorOff = 0x83201481u;     ///< slvChangeMode with motor off
 inline constexpr std::uint32_t kENotTakeArm = 0x83201484u;   ///< RC8: slvChangeMode / slvMove without TakeArm
 inline constexpr std::uint32_t kEArmTaken = 0x83201485u;     ///< the arm is held by another client
@@ -125,11 +131,13 @@ class Writer {
   void add_empty() noexcept;
   void add_i2(std::int16_t v) noexcept;
   void add_i4(std::int32_t v) noexcept;
+  void add_r4(double v) noexcept;  ///< a scalar, stored as float32
+  void add_r8(double v) noexcept;
   void add_bool(bool v) noexcept;
   void add_bstr(const char* ascii) noexcept;
   void add_r4_array(const double* v, int n) noexcept;  ///< stored as float32
   void add_r8_array(const double* v, int n) noexcept;
-  void add_ui4(std::uint32_t v) noexcept;  ///< handles, as Denso's driver sends them
+  void add_ui4(std::uint32_t v) noexcept;
   void add_bstr_array(const char* const* ascii, int n) noexcept;
   void add_i4_array(const std::int32_t* v, int n) noexcept;
   /// A VARIANT array of n elements: begin, then exactly n elem_* calls, then end.
