@@ -29,7 +29,6 @@ _CPP_ALLOWED = {
     ("cpp/src/engine.cpp", "step"),
     ("cpp/src/engine.cpp", "load_engine_config"),
     ("cpp/src/drives/bcap_drive.cpp", "read"),
-    ("cpp/apps/rc7m_emu/options.cpp", "parse_options"),
     ("cpp/bindings/bind_ident.cpp", "bind_ident"),
     ("cpp/src/io/gate.cpp", "handle"),
     ("cpp/src/scenario.cpp", "load_scenario"),
