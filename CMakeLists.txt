@@ -126,7 +126,9 @@ target_compile_options(densort-engine PRIVATE -Wall -Wextra -Wno-deprecated-copy
 add_executable(densort-rc7m-emu
   cpp/apps/rc7m_emu/main.cpp cpp/apps/rc7m_emu/options.cpp cpp/apps/rc7m_emu/emulator.cpp cpp/apps/rc7m_emu/arm.cpp
   cpp/apps/rc7m_emu/injector.cpp cpp/apps/rc7m_emu/stream_server.cpp cpp/apps/rc7m_emu/bcap_server.cpp
-  cpp/apps/rc7m_emu/bcap_calls.cpp cpp/apps/rc7m_emu/bcap_slave.cpp)
+  cpp/apps/rc7m_emu/bcap_calls.cpp cpp/apps/rc7m_emu/bcap_slave.cpp cpp/apps/rc7m_emu/bcap_vars.cpp
+  cpp/apps/rc7m_emu/bcap_formats.cpp cpp/apps/rc7m_emu/bcap_stats.cpp cpp/apps/rc7m_emu/bcap_errors.cpp
+  cpp/apps/rc7m_emu/tcp_clients.cpp)
 target_link_libraries(densort-rc7m-emu PRIVATE densort CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_options(densort-rc7m-emu PRIVATE -Wall -Wextra -Wno-deprecated-copy)
 if(SKBUILD)

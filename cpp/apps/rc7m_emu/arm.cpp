@@ -14,6 +14,8 @@ Arm::Arm(const EngineConfig& cfg)
       sim_(plant_, dt_, cfg.scenario.quantise),
       st_(n_),
       qd_max_(cfg.scenario.plant.qd_max()),
+      q_min_(cfg.scenario.plant.q_min()),
+      q_max_(cfg.scenario.plant.q_max()),
       acc_(VectorJ::Zero(n_)),
       tau_(VectorJ::Zero(n_)) {
   plant_.reset(cfg.start_q, VectorJ::Zero(n_));

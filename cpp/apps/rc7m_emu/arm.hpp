@@ -34,6 +34,9 @@ class Arm {
   const Plant& plant() const noexcept { return plant_; }
   /// Joint speed limits of the model [rad/s].
   const VectorJ& qd_max() const noexcept { return qd_max_; }
+  /// Joint ranges of the model [rad] (the drive file's position limits): the controller's software limits.
+  const VectorJ& q_min() const noexcept { return q_min_; }
+  const VectorJ& q_max() const noexcept { return q_max_; }
 
   /// One period with motor currents `current` [A] (motor off: brakes), then
   /// read the encoders.
@@ -62,7 +65,7 @@ class Arm {
   Plant plant_;
   SimDrive sim_;
   DriveState st_;
-  VectorJ qd_max_, acc_, tau_;
+  VectorJ qd_max_, q_min_, q_max_, acc_, tau_;
 };
 
 }  // namespace densort::emu

@@ -1,4 +1,6 @@
 // The b-CAP calls the emulated controller serves (bcap_server.hpp).
+#include <strings.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -9,26 +11,75 @@
 
 namespace densort::emu {
 
+namespace {
+
+/// The function's name (nullptr if the emulator does not know it).
+const char* function_name(std::int32_t id) noexcept {
+  struct Name {
+    std::int32_t id;
+    const char* name;
+  };
+  static constexpr Name kNames[] = {{bcap::kServiceStart, "Service_Start"},
+                                    {bcap::kServiceStop, "Service_Stop"},
+                                    {bcap::kControllerConnect, "Controller_Connect"},
+                                    {bcap::kControllerDisconnect, "Controller_Disconnect"},
+                                    {bcap::kControllerGetRobot, "Controller_GetRobot"},
+                                    {bcap::kControllerGetTask, "Controller_GetTask"},
+                                    {bcap::kControllerGetVariable, "Controller_GetVariable"},
+                                    {bcap::kControllerGetRobotNames, "Controller_GetRobotNames"},
+                                    {bcap::kControllerGetTaskNames, "Controller_GetTaskNames"},
+                                    {bcap::kControllerExecute, "Controller_Execute"},
+                                    {bcap::kRobotGetVariable, "Robot_GetVariable"},
+                                    {bcap::kRobotExecute, "Robot_Execute"},
+                                    {bcap::kRobotRelease, "Robot_Release"},
+                                    {bcap::kTaskGetVariable, "Task_GetVariable"},
+                                    {bcap::kTaskStart, "Task_Start"},
+                                    {bcap::kTaskStop, "Task_Stop"},
+                                    {bcap::kTaskRelease, "Task_Release"},
+                                    {bcap::kVariableGetValue, "Variable_GetValue"},
+                                    {bcap::kVariablePutValue, "Variable_PutValue"},
+                                    {bcap::kVariablePutId, "Variable_PutID"},
+                                    {bcap::kVariableRelease, "Variable_Release"}};
+  for (const Name& k : kNames)
+    if (k.id == id) return k.name;
+  return nullptr;
+}
+
+bool is_execute(std::int32_t id) noexcept { return id == bcap::kRobotExecute || id == bcap::kControllerExecute; }
+
+/// Service_Start's option value of `key` (",WDT=400,InvokeTimeout=180000": comma-separated
+/// key=value, keys in any case); false if absent or not a number.
+bool option_value(const char* opt, const char* key, long& v) noexcept {
+  const std::size_t klen = std::strlen(key);
+  for (const char* s = opt; *s;) {
+    while (*s == ',' || *s == ' ') ++s;
+    if (strncasecmp(s, key, klen) == 0 && s[klen] == '=') {
+      char* end = nullptr;
+      v = std::strtol(s + klen + 1, &end, 10);
+      return end != s + klen + 1 && (*end == '\0' || *end == ',' || *end == ' ');
+    }
+    while (*s && *s != ',') ++s;
+  }
+  return false;
+}
+
+}  // namespace
+
+void BcapServer::call_name(const bcap::Packet& p, char* out, std::size_t cap) noexcept {
+  const std::int32_t id = static_cast<std::int32_t>(p.id);
+  if (is_execute(id) && p.argc > 1 && bcap::get_string(p.args[1], out, cap)) return;
+  if (const char* name = function_name(id)) std::snprintf(out, cap, "%s", name);
+  else std::snprintf(out, cap, "id %d", id);
+}
+
 void BcapServer::handle(const bcap::Packet& p) noexcept {
   ++c_.requests;
   log_call(p);
   Client& cl = clients_[cur_client_];
-  auto arg_int = [&](int k, std::int32_t& v) { return p.argc > k && bcap::get_int(p.args[k], v); };
   std::int32_t h = 0;
+  const bool handle_ok = p.argc > 0 && bcap::get_int(p.args[0], h);  // I4 (Denso's client) or UI4
   switch (static_cast<std::int32_t>(p.id)) {
-    case bcap::kServiceStart: {
-      // option ",WDT=n,InvokeTimeout=n" (Denso's driver): WDT is the interval of
-      // S_EXECUTING while a call runs (bcap_server.c), not a dead-client timer
-      cl.started = true;
-      char opt[128] = {};
-      if (p.argc > 0 && !bcap::get_string(p.args[0], opt, sizeof opt)) return reply(p, bcap::kEInvalidArg);
-      if (const char* w = std::strstr(opt, "WDT=")) {
-        const long v = std::strtol(w + 4, nullptr, 10);
-        if (v < 1) return reply(p, bcap::kEInvalidArg);
-        cl.wdt_ms = static_cast<std::uint32_t>(v);
-      }
-      return reply(p, bcap::kSOk);
-    }
+    case bcap::kServiceStart: return service_start(p);
     case bcap::kServiceStop:
       release_client(cur_client_);
       cl.started = false;
@@ -39,50 +90,70 @@ void BcapServer::handle(const bcap::Packet& p) noexcept {
       if (p.argc < 2 || !bcap::string_equals(p.args[1], want)) return reply(p, bcap::kEInvalidArg);
       return reply(p, bcap::kSOk, Answer::kI4, 1);
     }
-    case bcap::kControllerDisconnect:
-    case bcap::kRobotRelease: return reply(p, arg_int(0, h) ? bcap::kSOk : bcap::kEInvalidArg);
+    case bcap::kControllerDisconnect: return reply(p, handle_ok && h == 1 ? bcap::kSOk : bcap::kEHandle);
+    case bcap::kRobotRelease: return reply(p, handle_ok && h == 3 ? bcap::kSOk : bcap::kEHandle);
     case bcap::kTaskStart:
     case bcap::kTaskStop:
     case bcap::kTaskRelease:
-      if (!(arg_int(0, h) && h == 2)) return reply(p, bcap::kEHandle);
-      cl.task_running = static_cast<std::int32_t>(p.id) == bcap::kTaskStart;
+      if (!(handle_ok && h == 2)) return reply(p, bcap::kEHandle);
+      if (static_cast<std::int32_t>(p.id) != bcap::kTaskRelease)
+        cl.task_running = static_cast<std::int32_t>(p.id) == bcap::kTaskStart;
       return reply(p, bcap::kSOk);
-    case bcap::kVariableRelease: return reply(p, arg_int(0, h) && (h == 4 || h == 5) ? bcap::kSOk : bcap::kEHandle);
-    case bcap::kControllerGetTask:
-      return reply(p, arg_int(0, h) && h == 1 ? bcap::kSOk : bcap::kEHandle, Answer::kI4, 2);
-    case bcap::kControllerGetRobot:
-      return reply(p, arg_int(0, h) && h == 1 ? bcap::kSOk : bcap::kEHandle, Answer::kI4, 3);
-    case bcap::kControllerGetVariable:  // @VERSION, as Denso's driver reads it at start
-      if (!(arg_int(0, h) && h == 1 && p.argc > 1 && bcap::string_equals(p.args[1], "@VERSION")))
-        return reply(p, bcap::kEInvalidArg);
-      return reply(p, bcap::kSOk, Answer::kI4, 5);
-    case bcap::kRobotGetVariable:
-      if (!(arg_int(0, h) && h == 3 && p.argc > 1 && bcap::string_equals(p.args[1], "@CURRENT_ANGLE")))
-        return reply(p, bcap::kEInvalidArg);
-      return reply(p, bcap::kSOk, Answer::kI4, 4);
-    case bcap::kVariableGetValue: {
-      if (arg_int(0, h) && h == 5)
-        return reply(p, bcap::kSOk, Answer::kString, 0, nullptr, 0, false, o_.rc8 ? "2.5.0" : "1.0.0");
-      if (!(arg_int(0, h) && h == 4)) return reply(p, bcap::kEHandle);
-      double v[8];
-      arm_.angles_deg(v);
-      return reply(p, bcap::kSOk, Answer::kReals, 0, v, 8, false);
-    }
     case bcap::kControllerExecute:
-      if (!(arg_int(0, h) && h == 1 && p.argc > 1)) return reply(p, bcap::kEInvalidArg);
-      if (bcap::string_equals(p.args[1], "ClearError")) {
-        ++c_.clear_errors;
-        error_ = 0;
-        return reply(p, bcap::kSOk);
-      }
-      if (bcap::string_equals(p.args[1], "PutAutoMode")) return reply(p, bcap::kSOk);
+      if (!(handle_ok && h == 1 && p.argc > 1)) return reply(p, bcap::kEInvalidArg);
+      return controller_execute(p);
+    case bcap::kRobotExecute:
+      if (!(handle_ok && h == 3 && p.argc > 1)) return reply(p, bcap::kEHandle);
+      return robot_execute(p);
+    default:
+      if (objects(p)) return;
       ++c_.unknown;
       return reply(p, bcap::kENotImpl);
-    case bcap::kRobotExecute:
-      if (!(arg_int(0, h) && h == 3 && p.argc > 1)) return reply(p, bcap::kEHandle);
-      return robot_execute(p);
-    default: ++c_.unknown; return reply(p, bcap::kENotImpl);
   }
+}
+
+void BcapServer::service_start(const bcap::Packet& p) noexcept {
+  // option ",WDT=n,InvokeTimeout=n" (Denso's driver): WDT is the interval of S_EXECUTING
+  // while a call runs, InvokeTimeout how long a call may run; both at least 80 ms
+  // (Denso's server, bcap_server.c: MIN_WDT_INTERVAL). No WDT: no S_EXECUTING (INFINITE).
+  constexpr long kMinInterval = 80;
+  Client& cl = clients_[cur_client_];
+  char opt[128] = {};
+  if (p.argc > 0 && p.args[0].vt != bcap::kVtEmpty && !bcap::get_string(p.args[0], opt, sizeof opt))
+    return reply(p, bcap::kEInvalidArg);
+  long wdt = 0, invoke = 180000;
+  const bool has_wdt = option_value(opt, "WDT", wdt);
+  if ((has_wdt && wdt < kMinInterval) || (option_value(opt, "InvokeTimeout", invoke) && invoke < kMinInterval))
+    return reply(p, bcap::kEInvalidArg);
+  cl.started = true;
+  cl.wdt_ms = has_wdt ? static_cast<std::uint32_t>(std::min(wdt, 3600000L)) : 0;
+  cl.invoke_ms = static_cast<std::uint32_t>(std::min(invoke, 3600000L));
+  return reply(p, bcap::kSOk);
+}
+
+void BcapServer::controller_execute(const bcap::Packet& p) noexcept {
+  const bcap::Arg& c = p.args[1];
+  auto is = [&](const char* name) { return bcap::string_equals(c, name); };
+  if (is("ClearError")) {
+    ++c_.clear_errors;
+    error_ = 0;
+    return reply(p, bcap::kSOk);
+  }
+  if (is("PutAutoMode")) return reply(p, bcap::kSOk);
+  if (is("GetCurErrorCount") || is("GetCurErrorInfo") || is("GetErrorDescription"))
+    return error_info(p, is("GetCurErrorCount"));
+  ++c_.unknown;
+  return reply(p, bcap::kENotImpl);
+}
+
+std::uint32_t BcapServer::set_motor(bool on) noexcept {
+  // Robot_Execute "Motor" and a write of @SERVO_ON (Denso's driver's way)
+  ++c_.motor_cmds;
+  if (on && (estop_.input || error_)) return error_ ? error_ : bcap::kEFail;
+  if (motor_ != on) event(o_, "bcap_motor on=%d", on ? 1 : 0);
+  motor_ = on;
+  if (!motor_) leave_slave(0);
+  return bcap::kSOk;
 }
 
 void BcapServer::robot_execute(const bcap::Packet& p) noexcept {
@@ -98,6 +169,11 @@ void BcapServer::robot_execute(const bcap::Packet& p) noexcept {
     return reply(p, bcap::kEArmTaken);
   }
   if (is("TakeArm")) {
+    // [arm group, keep]: I4[0, 1] from Denso's driver; one arm group here, 0
+    std::int32_t v[2] = {0, 0};
+    int m = 0;
+    const bool none = p.argc < 3 || p.args[2].vt == bcap::kVtEmpty;
+    if (!none && !(bcap::get_ints(p.args[2], v, 2, m) && m >= 1 && v[0] == 0)) return reply(p, bcap::kEInvalidArg);
     arm_owner_ = cur_client_;
     return reply(p, bcap::kSOk);
   }
@@ -108,14 +184,12 @@ void BcapServer::robot_execute(const bcap::Packet& p) noexcept {
     return reply(p, bcap::kSOk);
   }
   if (is("slvSendFormat") || is("slvRecvFormat")) return set_format(p, is("slvRecvFormat"));
-  if (is("Motor")) {
-    ++c_.motor_cmds;
-    if (!has_param) return reply(p, bcap::kEInvalidArg);
-    if (param && (estop_.input || error_)) return reply(p, error_ ? error_ : bcap::kEFail);
-    if (motor_ != (param != 0)) event(o_, "bcap_motor on=%d", param != 0);
-    motor_ = param != 0;
-    if (!motor_) leave_slave(0);
-    return reply(p, bcap::kSOk);
+  if (is("Motor")) return reply(p, has_param ? set_motor(param != 0) : bcap::kEInvalidArg);
+  if (is("HighCurJntEx")) {  // [time stamp (ms), J1..J8]: Denso's driver takes elements 1..8
+    double v[9];
+    v[0] = static_cast<double>(tick_) * dt_ * 1e3;
+    arm_.angles_deg(v + 1);
+    return reply(p, bcap::kSOk, Answer::kReals, 0, v, 9, false);
   }
   if (is("slvGetMode")) return reply(p, bcap::kSOk, Answer::kI4, slave_mode_ == kNoSlave ? 0 : mode_word_);
   if (is("slvChangeMode")) {
@@ -127,52 +201,11 @@ void BcapServer::robot_execute(const bcap::Packet& p) noexcept {
   return reply(p, bcap::kENotImpl);
 }
 
-void BcapServer::set_format(const bcap::Packet& p, bool recv) noexcept {
-  if (!o_.rc8) return reply(p, bcap::kENotImpl);  // the RC7M's slave mode has no formats (its driver sets none)
-  if (slave_mode_ != kNoSlave) return reply(p, bcap::kEAccessDenied);  // not while streaming
-  std::int32_t vals[2] = {0, 0};
-  int m = 0;
-  if (p.argc < 3 || !(bcap::get_int(p.args[2], vals[0]) || (bcap::get_ints(p.args[2], vals, 2, m) && m == 2)))
-    return reply(p, bcap::kEInvalidArg);
-  if (!recv) {
-    if (vals[0] & ~0x0320) return (void)++c_.bad_format, reply(p, bcap::kEInvalidArg);
-    send_fmt_ = vals[0];
-  } else {
-    const int pose = vals[0] & 0xF;
-    if ((vals[0] & ~0x037F) || pose < 1 || pose > 5 || (m == 2 && (vals[1] < 0 || vals[1] > 1)))
-      return (void)++c_.bad_format, reply(p, bcap::kEInvalidArg);
-    recv_fmt_ = vals[0];
-    recv_time_fmt_ = m == 2 ? vals[1] : 0;
-  }
-  return reply(p, bcap::kSOk);
-}
-
 void BcapServer::log_call(const bcap::Packet& p) noexcept {
   if (n_calls_ >= kCalls) return;
-  struct Name {
-    std::int32_t id;
-    const char* name;
-  };
-  static constexpr Name kNames[] = {{bcap::kServiceStart, "Service_Start"},
-                                    {bcap::kServiceStop, "Service_Stop"},
-                                    {bcap::kControllerConnect, "Controller_Connect"},
-                                    {bcap::kControllerDisconnect, "Controller_Disconnect"},
-                                    {bcap::kControllerGetRobot, "Controller_GetRobot"},
-                                    {bcap::kControllerGetTask, "Controller_GetTask"},
-                                    {bcap::kControllerGetVariable, "Controller_GetVariable"},
-                                    {bcap::kRobotGetVariable, "Robot_GetVariable"},
-                                    {bcap::kVariableGetValue, "Variable_GetValue"},
-                                    {bcap::kVariableRelease, "Variable_Release"},
-                                    {bcap::kTaskStart, "Task_Start"},
-                                    {bcap::kTaskStop, "Task_Stop"},
-                                    {bcap::kTaskRelease, "Task_Release"},
-                                    {bcap::kRobotRelease, "Robot_Release"}};
   char what[40] = {};
   const std::int32_t id = static_cast<std::int32_t>(p.id);
-  std::snprintf(what, sizeof what, "id %d", id);
-  for (const Name& k : kNames)
-    if (k.id == id) std::snprintf(what, sizeof what, "%s", k.name);
-  if ((id == bcap::kRobotExecute || id == bcap::kControllerExecute) && p.argc > 1) {
+  if (is_execute(id) && p.argc > 1) {
     char cmd[24] = "?";
     (void)bcap::get_string(p.args[1], cmd, sizeof cmd);
     if (std::strcmp(cmd, "slvMove") == 0) {
@@ -180,115 +213,10 @@ void BcapServer::log_call(const bcap::Packet& p) noexcept {
       logged_move_ = true;
     }
     std::snprintf(what, sizeof what, "%s %s", id == bcap::kRobotExecute ? "Robot_Execute" : "Controller_Execute", cmd);
+  } else {
+    call_name(p, what, sizeof what);
   }
   std::memcpy(calls_[n_calls_++], what, sizeof what);
-}
-
-/// The slvMove argument by the send format: a bare array of the pose (send
-/// format 0), or Denso's VARIANT array [pose R8, mini I/O I4, send user I/O
-/// (I4 offset, I4 size, UI1 array), receive user I/O (I4 offset, I4 size),
-/// hand I/O I4] in the order of its bits. False if it does not fit.
-bool BcapServer::move_target(const bcap::Arg& arg, double* v, bool& r4, int& nv) noexcept {
-  int m = 0;
-  if (send_fmt_ == 0 || !o_.rc8) {
-    const std::uint16_t base = arg.vt & ~bcap::kVtArray;
-    r4 = base == bcap::kVtR4;
-    if (!(arg.vt & bcap::kVtArray) || !(base == bcap::kVtR4 || base == bcap::kVtR8)) return false;
-    if (!bcap::get_reals(arg, v, 8, m)) return false;
-    nv = m;
-    return o_.rc8 ? (m == 8 && !r4) : (m == 7 || m == 8);  // RC8: J pose, 8 R8 values; RC7M: J1..J6 + 0 (+ 0)
-  }
-  const bool mini = send_fmt_ & 0x100, suser = send_fmt_ & 0x200, ruser = recv_fmt_ & 0x200, hand = send_fmt_ & 0x20;
-  const int count = 1 + mini + 3 * suser + 2 * ruser + hand;
-  if (arg.vt != (bcap::kVtVariant | bcap::kVtArray) || arg.count != static_cast<std::uint32_t>(count)) return false;
-  bcap::Arg e;
-  int k = 0;
-  if (!bcap::variant_element(arg, k++, e) || e.vt != (bcap::kVtR8 | bcap::kVtArray) || !bcap::get_reals(e, v, 8, m) ||
-      m != 8)
-    return false;
-  r4 = false;
-  nv = 8;
-  std::int32_t iv = 0;
-  auto int_elem = [&](std::int32_t& out) {
-    return bcap::variant_element(arg, k++, e) && e.vt == bcap::kVtI4 && bcap::get_int(e, out);
-  };
-  if (mini && !int_elem(iv)) return false;
-  if (suser) {
-    std::int32_t off = 0, size = 0;
-    if (!int_elem(off) || !int_elem(size)) return false;
-    if (!bcap::variant_element(arg, k++, e) || e.vt != (bcap::kVtUi1 | bcap::kVtArray) ||
-        e.count != static_cast<std::uint32_t>(size))
-      return false;
-  }
-  if (ruser) {
-    std::int32_t off = 0, size = 0;
-    if (!int_elem(off) || !int_elem(size) || size < 0 || size > 256) return false;
-    recv_uio_size_ = size;
-  }
-  if (hand && !int_elem(iv)) return false;
-  return true;
-}
-
-/// The slvMove answer: RC7M, or an RC8 asked for the pose alone, a bare array;
-/// otherwise Denso's VARIANT array, in its order: time stamp (I4), pose(s)
-/// (one R8 array), mini I/O (I4), user I/O (UI1 array), hand I/O (I4), motor
-/// current (R8 x 8).
-void BcapServer::move_answer(bcap::Writer& w, bool r4, int nv) noexcept {
-  double j[8];
-  arm_.angles_deg(j);
-  if (!o_.rc8 || recv_fmt_ == 0) {
-    if (r4) w.add_r4_array(j, nv);
-    else w.add_r8_array(j, nv);
-    return;
-  }
-  double pose[18] = {};
-  int np = 0;
-  switch (recv_fmt_ & 0xF) {
-    case 1:
-      arm_.pose_p(pose);
-      np = 7;
-      break;
-    case 2:
-      std::memcpy(pose, j, sizeof j);
-      np = 8;
-      break;
-    case 3:
-      arm_.pose_t(pose);
-      np = 10;
-      break;
-    case 4:
-      arm_.pose_p(pose);
-      std::memcpy(pose + 7, j, sizeof j);
-      np = 15;
-      break;
-    case 5:
-      arm_.pose_t(pose);
-      std::memcpy(pose + 10, j, sizeof j);
-      np = 18;
-      break;
-  }
-  const bool ts = recv_fmt_ & 0x10, hand = recv_fmt_ & 0x20, cur = recv_fmt_ & 0x40, mini = recv_fmt_ & 0x100,
-             user = recv_fmt_ & 0x200;
-  const int count = 1 + ts + hand + cur + mini + user;
-  if (count == 1) {
-    w.add_r8_array(pose, np);
-    return;
-  }
-  w.begin_variant_array(count);
-  if (ts) w.elem_i4(static_cast<std::int32_t>(recv_time_fmt_ == 1 ? tick_ * 1000 : tick_));  // ms or us
-  w.elem_r8_array(pose, np);
-  if (mini) w.elem_i4(0);
-  if (user) {
-    std::uint8_t zeros[256] = {};
-    w.elem_ui1_array(zeros, std::clamp(recv_uio_size_, 0, 256));
-  }
-  if (hand) w.elem_i4(0);
-  if (cur) {
-    double c[8];
-    readback_current(c);  // the servo's motor current [A] over the last slave cycle, quantised (record_current)
-    w.elem_r8_array(c, 8);
-  }
-  w.end_variant_array();
 }
 
 }  // namespace densort::emu

@@ -24,9 +24,9 @@ void BcapServer::change_mode(const bcap::Packet& p, std::int32_t param) noexcept
   slave_client_ = cur_client_;
   mode_word_ = param;
   q_len_ = 0;
-  held_n_ = 0;
   slot_new_ = false;
   slave_started_ = false;
+  release_due_ = false;
   q_t_ = arm_.plant().q();
   q_t_prev_ = q_t_;
   q_last_ = q_t_;
@@ -51,13 +51,19 @@ void BcapServer::slv_move(const bcap::Packet& p) noexcept {
   if (p.argc < 3 || !move_target(p.args[2], v, r4, nv)) return (void)++c_.bad_format, reply(p, bcap::kEInvalidArg);
   for (int i = 0; i < n_; ++i)
     if (!std::isfinite(v[i])) return reply(p, bcap::kEInvalidArg);
-  if (error_) return reply(p, error_);
+  // after an error ended slave mode: the error itself, or (--after-error not-slave) a controller's "not in slave mode"
+  if (error_) return reply(p, o_.not_slave_after_error && slave_mode_ == kNoSlave ? bcap::kENotSlave : error_);
   if (slave_mode_ == kNoSlave) return reply(p, bcap::kENotSlave);
   if (o_.rc8 && arm_owner_ != cur_client_) return reply(p, bcap::kENotTakeArm);
   c_.last_move_tick = tick_;
   if (c_.slave_entry_tick >= 0) {  // the first target since slave mode was entered
     c_.first_move_wait_ticks = std::max(c_.first_move_wait_ticks, tick_ - c_.slave_entry_tick);
     c_.slave_entry_tick = -1;
+  }
+  if (const std::uint32_t err = limit_error(v)) {  // refused, not clamped: slave mode ends, the arm holds
+    ++c_.limit_errors;
+    leave_slave(err);
+    return reply(p, err);
   }
   if (slave_mode_ == 1) {  // one slot, overwritten
     std::memcpy(slot_, v, sizeof slot_);
@@ -70,11 +76,17 @@ void BcapServer::slv_move(const bcap::Packet& p) noexcept {
       ++c_.buf_full;
       return reply(p, bcap::kEBufFull, Answer::kMove, 0, nullptr, nv, r4);
     }
-    if (held_n_ == 3) return reply(p, bcap::kEBufFull, Answer::kMove, 0, nullptr, nv, r4);
-    // mode 2, full: keep it and hold the reply until a slot frees
-    held_[held_n_++] = Held{p.serial, p.reserved, cur_client_, r4};
-    held_nv_ = nv;
-    std::memcpy(queue_[2], v, sizeof queue_[0]);  // newest wins the last slot
+    // mode 2, full: the call waits for a slot, and so does its reply; the client's next
+    // requests wait behind it (read after it, as Denso's server reads them)
+    Pending& q = clients_[cur_client_].pending;
+    q.kind = Pending::Kind::kHeld;
+    q.serial = p.serial;
+    q.reserved = p.reserved;
+    q.start = tick_;
+    std::memcpy(q.target, v, sizeof q.target);
+    q.r4 = r4;
+    q.nv = nv;
+    ++c_.held_replies;
     return;
   }
   std::memcpy(queue_[q_len_++], v, sizeof queue_[0]);
@@ -86,8 +98,20 @@ void BcapServer::slv_move(const bcap::Packet& p) noexcept {
   return reply(p, bcap::kSOk, Answer::kMove, 0, nullptr, nv, r4);
 }
 
+/// A target [deg] beyond a joint's limit (the model's range, the controller's software
+/// limits): 0x83204070 + the first such joint (1..8), else 0.
+std::uint32_t BcapServer::limit_error(const double* v) noexcept {
+  constexpr double kTol = 1e-9;  // [rad]
+  for (int i = 0; i < n_; ++i) {
+    const double q = v[i] * kDeg;
+    if (q > arm_.q_max()(i) + kTol || q < arm_.q_min()(i) - kTol)
+      return bcap::kESoftLimitBase + static_cast<std::uint32_t>(i + 1);
+  }
+  return 0;
+}
+
 void BcapServer::leave_slave(std::uint32_t err) noexcept {
-  if (err) error_ = err;
+  latch(err);
   if (slave_mode_ != kNoSlave) {
     event(o_, "bcap_slave_left error=0x%08x", static_cast<unsigned>(err));
     if (o_.bcap_period > 1) q_t_ = q_f_;  // RC8: hold where the servo's smoothed reference is, no jump
@@ -97,20 +121,45 @@ void BcapServer::leave_slave(std::uint32_t err) noexcept {
   q_len_ = 0;
   slot_new_ = false;
   slave_started_ = false;
-  // held mode-2 replies get the error
-  for (int k = 0; k < held_n_; ++k) {
+  release_due_ = false;
+  // a held mode-2 slvMove ends with the error (or "not in slave mode"); its client's backlog goes on
+  for (int ci = 0; ci < kClients; ++ci) {
+    Pending& q = clients_[ci].pending;
+    if (q.kind != Pending::Kind::kHeld) continue;
+    q.kind = Pending::Kind::kNone;
     bcap::Packet p;
-    p.serial = held_[k].serial;
-    p.reserved = held_[k].reserved;
-    reply(p, err ? err : bcap::kSOk, Answer::kEmpty, 0, nullptr, 0, false, nullptr, held_[k].client);
+    p.serial = q.serial;
+    p.reserved = q.reserved;
+    reply(p, err ? err : (error_ ? error_ : bcap::kENotSlave), Answer::kEmpty, 0, nullptr, 0, false, nullptr, ci);
+    drain_backlog(ci);
   }
-  held_n_ = 0;
 }
 
 void BcapServer::servo_tick() noexcept {
   if (slave_mode_ == kNoSlave) return;
   advance();
   if (o_.bcap_period > 1 && slave_mode_ != kNoSlave) smooth();
+  if (release_due_) release_held();  // after this tick's target is taken: the held call may queue its own
+}
+
+/// Mode 2: a slot freed; the held slvMove's target is queued and its reply goes out
+/// (the joint angles now, in the request's own array type), then its client's backlog.
+void BcapServer::release_held() noexcept {
+  release_due_ = false;
+  int ci = -1;
+  for (int k = 0; k < kClients; ++k)
+    if (clients_[k].pending.kind == Pending::Kind::kHeld &&
+        (ci < 0 || clients_[k].pending.start < clients_[ci].pending.start))
+      ci = k;
+  if (ci < 0 || q_len_ >= 3 || slave_mode_ != 2) return;
+  Pending& q = clients_[ci].pending;
+  q.kind = Pending::Kind::kNone;
+  std::memcpy(queue_[q_len_++], q.target, sizeof queue_[0]);
+  bcap::Packet p;
+  p.serial = q.serial;
+  p.reserved = q.reserved;
+  reply(p, bcap::kSOk, Answer::kMove, 0, nullptr, q.nv, q.r4, nullptr, ci);
+  drain_backlog(ci);
 }
 
 void BcapServer::reset_smoothing() noexcept {
@@ -188,16 +237,7 @@ bool BcapServer::next_target(double* next) noexcept {
   std::memcpy(next, queue_[0], sizeof queue_[0]);
   for (int k = 1; k < q_len_; ++k) std::memcpy(queue_[k - 1], queue_[k], sizeof queue_[0]);
   --q_len_;
-  if (held_n_ > 0) {  // mode 2: a slot freed, release the oldest held reply
-    bcap::Packet p;
-    p.serial = held_[0].serial;
-    p.reserved = held_[0].reserved;
-    const Held h = held_[0];
-    for (int k = 1; k < held_n_; ++k) held_[k - 1] = held_[k];
-    --held_n_;
-    ++q_len_;  // its target already sits in the last slot
-    reply(p, bcap::kSOk, Answer::kMove, 0, nullptr, held_nv_, h.r4, nullptr, h.client);  // in the request's own type
-  }
+  release_due_ = true;  // mode 2: a held slvMove takes the free slot (release_held(), after this tick)
   return true;
 }
 
@@ -285,7 +325,7 @@ void BcapServer::follow(const double* next_in, bool have) noexcept {
           i + 1, q_t_prev_(i) / kDeg, q_t_(i) / kDeg, qd_t_(i), qd_max(i), static_cast<long long>(tick_));
     q_t_ = q_t_prev_;
     qd_t_.setZero();
-    leave_slave(bcap::kESpeedLimit);
+    leave_slave(bcap::kESpeedLimitBase + static_cast<std::uint32_t>(i + 1));
     return;
   }
 }

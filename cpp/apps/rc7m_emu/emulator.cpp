@@ -28,7 +28,10 @@ void Emulator::step(bool estop_input, bool stalled) noexcept {
   }
   // 1. receive
   if (stream_) stream_->receive();
-  if (bcap_) bcap_->receive();
+  if (bcap_) {
+    bcap_->receive();
+    bcap_->run_pending();  // calls that run long: S_EXECUTING, their end
+  }
   // 2. watchdogs, 3. the slave-mode buffer
   if (stream_) stream_->watchdog();
   if (bcap_) {

@@ -4,7 +4,7 @@
 
 namespace densort::emu {
 
-void Injector::push(std::int64_t t, const std::uint8_t* p, std::size_t n, const sockaddr_in* addr) noexcept {
+void Injector::push(std::int64_t t, const std::uint8_t* p, std::size_t n, const sockaddr_in* addr, int tag) noexcept {
   if (n > kFrame || n == 0) return;
   if (u() < m_.drop) {
     ++c_.dropped;
@@ -29,6 +29,7 @@ void Injector::push(std::int64_t t, const std::uint8_t* p, std::size_t n, const 
     std::memcpy(s->data, p, n);
     s->n = n;
     s->addr = addr ? *addr : sockaddr_in{};
+    s->tag = tag;
     s->release = release;
     s->order = order_++;
     if (flip && k == 0)
@@ -37,7 +38,7 @@ void Injector::push(std::int64_t t, const std::uint8_t* p, std::size_t n, const 
   }
 }
 
-std::size_t Injector::pop(std::int64_t t, std::uint8_t* out, sockaddr_in* addr) noexcept {
+std::size_t Injector::pop(std::int64_t t, std::uint8_t* out, sockaddr_in* addr, int* tag) noexcept {
   Slot* best = nullptr;
   for (Slot& s : pool_)
     if (s.n && s.release <= t &&
@@ -47,6 +48,7 @@ std::size_t Injector::pop(std::int64_t t, std::uint8_t* out, sockaddr_in* addr) 
   const std::size_t n = best->n;
   std::memcpy(out, best->data, n);
   if (addr) *addr = best->addr;
+  if (tag) *tag = best->tag;
   best->n = 0;
   ++c_.passed;
   return n;

@@ -23,10 +23,12 @@ class Injector {
   };
   Injector(const Misbehaviour& m, unsigned long seed) : m_(m), rng_(seed) {}
   /// Take one frame received (or to be sent) at tick t; `addr`: its sender or
-  /// destination (b-CAP over UDP). A full pool drops the frame.
-  void push(std::int64_t t, const std::uint8_t* p, std::size_t n, const sockaddr_in* addr = nullptr) noexcept;
+  /// destination (b-CAP over UDP); `tag`: the caller's (b-CAP: the transport). A
+  /// full pool drops the frame.
+  void push(std::int64_t t, const std::uint8_t* p, std::size_t n, const sockaddr_in* addr = nullptr,
+            int tag = 0) noexcept;
   /// The next frame due at tick t (oldest first) into `out`; its length, or 0.
-  std::size_t pop(std::int64_t t, std::uint8_t* out, sockaddr_in* addr = nullptr) noexcept;
+  std::size_t pop(std::int64_t t, std::uint8_t* out, sockaddr_in* addr = nullptr, int* tag = nullptr) noexcept;
   const Counts& counts() const noexcept { return c_; }
   /// {dropped, duplicated, reordered, corrupted, delayed}
   nlohmann::ordered_json stats() const;
@@ -37,6 +39,7 @@ class Injector {
     std::uint8_t data[kFrame];
     std::size_t n = 0;
     sockaddr_in addr{};
+    int tag = 0;
     std::int64_t release = 0;
     std::uint64_t order = 0;
   };

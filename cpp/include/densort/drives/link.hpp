@@ -63,6 +63,8 @@ class FrameLink {
   bool wait(long timeout_ns) noexcept;
 
   bool open() const noexcept { return fd_ >= 0; }
+  /// The socket (UDP; TCP: the client's, or the server's listener), for a caller that polls several at once.
+  int fd() const noexcept { return fd_; }
   bool has_peer() const noexcept;
   Transport transport() const noexcept { return t_; }
   int port() const noexcept { return port_; }  ///< bound / connected port (0 = ephemeral resolved)
