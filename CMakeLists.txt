@@ -54,6 +54,14 @@ set(DENSORT_SOURCES
   cpp/src/drives/link.cpp
   cpp/src/drives/stream_drive.cpp
   cpp/src/drives/bcap_drive.cpp
+  cpp/src/pose.cpp
+  cpp/src/kinematics.cpp
+  cpp/src/spherical_arm.cpp
+  cpp/src/ik.cpp
+  cpp/src/closed_form_ik.cpp
+  cpp/src/numerical_ik.cpp
+  cpp/src/cartesian_path.cpp
+  cpp/src/servo.cpp
 )
 add_library(densort STATIC ${DENSORT_SOURCES})
 target_include_directories(densort PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include ${orocos_kdl_INCLUDE_DIRS}
@@ -169,6 +177,9 @@ if(DENSORT_BUILD_TESTS)
     tests/cpp/test_fuzz_drives.cpp
     tests/cpp/test_ident.cpp
     tests/cpp/test_scenario.cpp
+    tests/cpp/test_kinematics.cpp
+    tests/cpp/test_cartesian.cpp
+    tests/cpp/test_servo.cpp
   )
   target_link_libraries(densort_tests PRIVATE densort densort_io GTest::gtest ${KDL_PARSER_LIB} urdfdom::urdfdom_model ${CMAKE_DL_LIBS})
   target_compile_definitions(densort_tests PRIVATE DENSORT_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/densort/data")
