@@ -153,6 +153,8 @@ if(DENSORT_BUILD_PYTHON)
     cpp/bindings/bind_auth.cpp
     cpp/bindings/bind_engine.cpp
     cpp/bindings/bind_ident.cpp
+    cpp/bindings/bind_kinematics.cpp
+    cpp/bindings/bind_ik_result.cpp
   )
   target_link_libraries(_core PRIVATE densort_io)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings)

@@ -8,6 +8,7 @@ void bind_control(py::module_& m);
 void bind_auth(py::module_& m);
 void bind_engine(py::module_& m);
 void bind_ident(py::module_& m);
+void bind_kinematics(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "densort C++ core (private; import densort instead)";
@@ -24,4 +25,5 @@ PYBIND11_MODULE(_core, m) {
   bind_control(m);
   bind_auth(m);
   bind_engine(m);
+  bind_kinematics(m);
 }

@@ -28,12 +28,13 @@ from importlib import resources as _resources
 from pathlib import Path
 
 from . import _core
-from ._core import Dynamics, JointDrive, RigidBody, RobotModel
+from ._core import Dynamics, JointDrive, Kinematics, RigidBody, RobotModel
 from .reasons import Reason, State
 
 __all__ = [
     "Dynamics",
     "JointDrive",
+    "Kinematics",
     "RigidBody",
     "RobotModel",
     "Reason",

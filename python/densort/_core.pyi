@@ -2,11 +2,12 @@
 densort C++ core (private; import densort instead)
 """
 from __future__ import annotations
+import collections.abc
 import enum
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Controller', 'ControllerKind', 'Dynamics', 'ExcitationTrajectory', 'JOINT_PARAMETERS', 'JointDrive', 'LocalEngine', 'ModelPoint', 'NeuralInverseModel', 'PidGains', 'QuinticTrajectory', 'Reason', 'Regressor', 'RigidBody', 'RobotModel', 'Scenario', 'Simulation', 'SupervisorState', 'VelocityEstimator', 'VsGains', 'auth_default_key_path', 'auth_load_key', 'auth_sign', 'check_engine_config', 'controller_table', 'load_gains', 'load_robot', 'load_scenario', 'model_with_parameters', 'reason_table', 'robot_frames', 'standard_parameters', 'state_table']
+__all__: list[str] = ['Controller', 'ControllerKind', 'Dynamics', 'ExcitationTrajectory', 'IkResult', 'IkStatus', 'JOINT_PARAMETERS', 'JointDrive', 'Kinematics', 'LocalEngine', 'ModelPoint', 'NeuralInverseModel', 'PidGains', 'QuinticTrajectory', 'Reason', 'Regressor', 'RigidBody', 'RobotModel', 'Scenario', 'Simulation', 'SupervisorState', 'VelocityEstimator', 'VsGains', 'auth_default_key_path', 'auth_load_key', 'auth_sign', 'check_engine_config', 'controller_table', 'load_gains', 'load_robot', 'load_scenario', 'model_with_parameters', 'reason_table', 'robot_frames', 'standard_parameters', 'state_table']
 class RigidBody:
     """
     Mass m [kg], COM c [m] and inertia about the COM I_c [kg m^2].
@@ -793,6 +794,168 @@ class LocalEngine:
     @property
     def instance(self) -> int:
         ...
+class IkStatus(enum.IntEnum):
+    """
+    Why an inverse kinematics failed, or OK (densort/ik.hpp; docs/kinematics.md).
+    """
+    JOINT_LIMITS = 5
+    NOT_CONVERGED = 7
+    NOT_FINITE = 1
+    NOT_RIGID = 3
+    NOT_UNIT_QUATERNION = 2
+    OK = 0
+    SINGULAR = 6
+    UNREACHABLE = 4
+    WRONG_SIZE = 8
+    @classmethod
+    def __new__(cls, value):
+        ...
+    def __format__(self, format_spec):
+        ...
+class IkResult:
+    """
+    An inverse kinematics' answer: .ok, .q [rad], .reason, .branch.
+    """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def branch(self) -> typing.Any:
+        """
+        'front-up-noflip' ... 'back-down-flip' (shoulder, elbow, wrist), None without the closed-form geometry.
+        """
+    @property
+    def branch_bits(self) -> int:
+        """
+        The branch as bits: shoulder back 1, elbow down 2, wrist flip 4.
+        """
+    @property
+    def detail(self) -> float:
+        """
+        UNREACHABLE: m out of reach; JOINT_LIMITS: rad beyond; SINGULAR: the distance; NOT_CONVERGED: best residual.
+        """
+    @property
+    def iterations(self) -> int:
+        """
+        Numerical solver: iterations used.
+        """
+    @property
+    def joint(self) -> typing.Any:
+        """
+        JOINT_LIMITS: the joint (0-based) beyond its limit.
+        """
+    @property
+    def ok(self) -> bool:
+        """
+        Whether a solution was found (residual <= 1e-10 m and rad).
+        """
+    @property
+    def position_error(self) -> float:
+        """
+        |p - p_target| of the tool [m].
+        """
+    @property
+    def q(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        The joint angles [rad] (the seed on failure).
+        """
+    @property
+    def reason(self) -> str:
+        """
+        'ok', or why not, with the numbers (docs/kinematics.md).
+        """
+    @property
+    def restarts(self) -> int:
+        """
+        Numerical solver: restarts used.
+        """
+    @property
+    def rotation_error(self) -> float:
+        """
+        |log(R_target R^T)| of the tool [rad].
+        """
+    @property
+    def singularity(self) -> typing.Any:
+        """
+        SINGULAR: 'wrist', 'elbow' or 'shoulder' (None: the numerical solver's manipulability).
+        """
+    @property
+    def status(self) -> IkStatus:
+        """
+        IkStatus.
+        """
+class Kinematics:
+    """
+    Forward and inverse kinematics of a RobotModel and a tool (docs/kinematics.md). Frames: base (the model's frame 0), flange, tool = flange @ tool. Poses are (4, 4) homogeneous transforms in the base frame, positions in m, angles in rad.
+    """
+    def __init__(self, model: RobotModel, tool: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, n]"] | None = None) -> None:
+        """
+        tool: the (4, 4) rigid transform flange -> tool (None: the flange); ConfigError if it is not rigid (R orthonormal within 1e-9, det +1, finite).
+        """
+    def fk(self, q: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], frame: str | None = None) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        The pose (4, 4) of the tool, or of the named frame (see frames), in the base frame, at joint angles q [rad]; positions in m.
+        """
+    def fk_batch(self, Q: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, n]"], frame: str | None = None) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        fk for every row of Q (N, n) [rad]: (N, 4, 4).
+        """
+    def ik(self, T: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, n]"], q_seed: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], solver: str = 'auto', min_distance: collections.abc.Mapping[str, typing.SupportsFloat | typing.SupportsIndex] | None = None, branch: typing.SupportsInt | typing.SupportsIndex = -1) -> IkResult:
+        """
+        Joint angles [rad] putting the tool at T (4, 4, base frame), the solution nearest q_seed: an IkResult (.ok, .q, .reason, .branch). solver: 'auto' (the closed form if has_closed_form, else 'numerical'), 'closed_form', 'numerical'. min_distance: {'wrist': rad, 'elbow': m, 'shoulder': m}, solutions closer to a singularity are refused (closed form). branch: 0..7 (IkResult.branch_bits) or -1 for any.
+        """
+    def ik_all(self, T: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, n]"], q_seed: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"] | None = None) -> list[IkResult]:
+        """
+        Every solution within the joint limits (closed form; 2 pi equivalents included), as IkResults; [] if none (ik() says why). q_seed fixes the free joint at a singularity (default zeros).
+        """
+    def ik_batch(self, T: numpy.ndarray, q_seed: numpy.ndarray, solver: str = 'auto') -> dict:
+        """
+        ik for every pose of T (N, 4, 4), seeds (n,) for all or (N, n): {'q': (N, n) [rad] (NaN rows where it failed), 'ok': (N,), 'status': (N,) IkStatus codes, 'branch': (N,) branch bits}.
+        """
+    def jacobian(self, q: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Geometric Jacobian (6, n) of the tool origin, rows [v; w] in the base frame (Pinocchio's LOCAL_WORLD_ALIGNED): [m/s; rad/s] per rad/s.
+        """
+    def jacobian_batch(self, Q: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, n]"]) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        jacobian for every row of Q (N, n): (N, 6, n).
+        """
+    def jdot_qdot(self, q: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], qd: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        J̇(q, qd) qd (6,): the tool origin's acceleration [m/s^2; rad/s^2] in the base frame at qdd = 0 (Pinocchio's classical acceleration, LOCAL_WORLD_ALIGNED).
+        """
+    def manipulability(self, q: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> float:
+        """
+        Yoshikawa's sqrt(det(J J^T)) (n = 6; sqrt(det(J^T J)) for n < 6): 0 at a singularity.
+        """
+    def singularity_distances(self, q: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> dict:
+        """
+        {'wrist': angle between axes 4 and 6 folded into [0, pi/2] [rad], 'elbow': the wrist centre's distance from the plane of axes 2-3 [m], 'shoulder': its distance from axis 1 [m]}; each 0 at its singularity.
+        """
+    @property
+    def dof(self) -> int:
+        """
+        Number of joints n.
+        """
+    @property
+    def frames(self) -> list[str]:
+        """
+        Names fk(q, frame=...) takes: 'base', the model file's frames (URDF links, DH link names), 'tool'.
+        """
+    @property
+    def has_closed_form(self) -> bool:
+        """
+        Whether the model has the geometry of the closed-form IK (a spherical wrist; spherical_arm.hpp).
+        """
+    @property
+    def model(self) -> RobotModel:
+        """
+        The RobotModel (a copy).
+        """
+    @property
+    def tool(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        flange -> tool (4, 4).
+        """
 def auth_default_key_path() -> str:
     ...
 def auth_load_key(path: str) -> bytes:
