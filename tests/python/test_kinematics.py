@@ -6,6 +6,7 @@ the inverse kinematics' Python API; bad input raising ConfigError
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -156,3 +157,14 @@ def test_other_arms_use_the_numerical_solver():
     r = planar.ik(planar.fk(q), np.zeros(2))
     assert r.ok and r.branch is None
     np.testing.assert_allclose(planar.fk(r.q), planar.fk(q), atol=1e-10)
+
+
+def test_the_docs_python_blocks_run():
+    """docs/kinematics.md's Python blocks, in order, in one namespace."""
+    page = (Path(__file__).resolve().parents[2] / "docs" / "kinematics.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", page, re.S)
+    assert len(blocks) == 2
+    namespace: dict = {}
+    for b in blocks:
+        exec(compile(b, "docs/kinematics.md", "exec"), namespace)
+    assert namespace["r"].ok
