@@ -171,6 +171,8 @@ IkResult ClosedFormIk::solve(const Transform& target, const VectorJ& seed, const
   const int count = base_solutions(target, seed, base, &why, &detail);
   if (count == 0) return r.status = why, r.detail = detail, r;
   Rejections rej;
+  const SingularityDistances& m = opt.min_distance;
+  const bool thresholds = m.wrist > 0 || m.elbow > 0 || m.shoulder > 0;
   double best = INFINITY;
   VectorJ q(6);
   for (int b = 0; b < count; ++b) {
@@ -189,8 +191,8 @@ IkResult ClosedFormIk::solve(const Transform& target, const VectorJ& seed, const
       if (worst < rej.limit_excursion) rej.limit_excursion = worst, rej.limit_joint = worst_joint;
       continue;
     }
-    const SingularityDistances d = distances(q);
-    const Singularity s = closest_below(d, opt.min_distance);
+    const SingularityDistances d = thresholds ? distances(q) : SingularityDistances{};
+    const Singularity s = thresholds ? closest_below(d, opt.min_distance) : Singularity::kNone;
     if (s != Singularity::kNone) {
       const double dist = distance_of(d, s), thr = distance_of(opt.min_distance, s);
       if (dist / thr < rej.sing_ratio) rej.sing_ratio = dist / thr, rej.sing_distance = dist, rej.sing = s;
@@ -217,16 +219,22 @@ IkResult ClosedFormIk::solve(const Transform& target, const VectorJ& seed, const
 void ClosedFormIk::solve_all(const Transform& target, const VectorJ& seed, IkSolutions& out,
                              const IkOptions& opt) const noexcept {
   out.count = 0;
-  // the nearest-seed solve gives the reason when there is none; its filters are the same
-  out.summary = solve(target, seed, opt);
-  if (!out.summary.ok()) return;
+  out.summary = IkResult();
+  out.summary.q = seed;
+  if (seed.size() != 6 || !seed.allFinite() || check_rigid(target) != PoseError::kNone) {
+    out.summary = solve(target, seed, opt);  // says which input is bad
+    return;
+  }
   Base base[kMaxBase];
   IkStatus why;
   double detail;
   const int count = base_solutions(target, seed, base, &why, &detail);
   for (int b = 0; b < count; ++b) {
     if (opt.branch >= 0 && base[b].branch != opt.branch) continue;
-    if (closest_below(distances(base[b].q), opt.min_distance) != Singularity::kNone) continue;
+    const SingularityDistances& m = opt.min_distance;
+    if ((m.wrist > 0 || m.elbow > 0 || m.shoulder > 0) &&
+        closest_below(distances(base[b].q), opt.min_distance) != Singularity::kNone)
+      continue;
     // every combination of each joint's equivalents within its limits
     double first[6];
     int n_eq[6], total = 1;
@@ -246,6 +254,9 @@ void ClosedFormIk::solve_all(const Transform& target, const VectorJ& seed, IkSol
       out.branch[out.count++] = base[b].branch;
     }
   }
+  // none: the nearest-seed solve, with the same filters, says why
+  if (out.count == 0) out.summary = solve(target, seed, opt);
+  else out.summary.status = IkStatus::kOk;
 }
 
 int ClosedFormIk::branch_of(const VectorJ& q) const noexcept {
