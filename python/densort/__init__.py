@@ -30,7 +30,7 @@ imported lazily so ``import densort`` stays light: ``densort.design.lmi``
 from __future__ import annotations
 
 from . import _core as _core
-from ._core import Dynamics, JointDrive, RigidBody, RobotModel
+from ._core import Dynamics, JointDrive, Kinematics, RigidBody, RobotModel
 from ._version import __version__
 from .control.reasons import Reason, State
 from .errors import ConfigError, DensortError
@@ -48,6 +48,7 @@ __all__ = [
     "LcmUnavailable",
     "Reason",
     "Refused",
+    "Kinematics",
     "RigidBody",
     "RobotModel",
     "State",
