@@ -1,6 +1,9 @@
-# densort — one build: libdensort, densort-engine (later), densort._core, C++ tests.
+# densort — one build: libdensort (densort::core, densort::engine), densort-engine,
+# densort-rc7m-emu, densort._core, and (development builds) the C++ tests and benchmarks.
 cmake_minimum_required(VERSION 3.20)
-project(densort VERSION 0.1.0 LANGUAGES CXX)
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(densortVersion)  # DENSORT_VERSION from pyproject.toml, the one source of the version
+project(densort VERSION ${DENSORT_VERSION} LANGUAGES CXX)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -9,10 +12,13 @@ set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+include(GNUInstallDirs)
 
-option(DENSORT_BUILD_TESTS "Build the C++ tests (GoogleTest)" ON)
+# Off by default, so that `pip wheel .` and a plain `cmake` build need no GoogleTest;
+# tools/setup's development install turns both on (tools/test runs them).
+option(DENSORT_BUILD_TESTS "Build the C++ tests (GoogleTest)" OFF)
 option(DENSORT_BUILD_PYTHON "Build the pybind11 module densort._core" ON)
-option(DENSORT_BUILD_BENCH "Build the benchmarks" ON)
+option(DENSORT_BUILD_BENCH "Build the benchmarks" OFF)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(orocos_kdl REQUIRED)
@@ -23,8 +29,11 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(SODIUM REQUIRED IMPORTED_TARGET libsodium)  # HMAC-SHA-256, random ids (densort/auth.hpp)
 
 # ---------------------------------------------------------------- libdensort
-set(DENSORT_SOURCES
-  cpp/src/auth.cpp
+# Two static libraries, installed as the CMake package `densort` (cmake/densortConfig.cmake.in):
+# densort::core (model, dynamics, kinematics, control) and densort::engine (engine, drives, I/O),
+# which links core. Public headers: cpp/include/densort (installed as include/densort);
+# the private ones in cpp/src are never installed.
+set(DENSORT_CORE_SOURCES
   cpp/src/rigid_body.cpp
   cpp/src/joint_drive.cpp
   cpp/src/robot_model.cpp
@@ -37,6 +46,12 @@ set(DENSORT_SOURCES
   cpp/src/laws/ct_pid.cpp
   cpp/src/laws/position.cpp
   cpp/src/laws/pd_gravity.cpp
+  cpp/src/neural_model.cpp
+  cpp/src/regressor.cpp
+  cpp/src/excitation.cpp
+)
+set(DENSORT_ENGINE_SOURCES
+  cpp/src/auth.cpp
   cpp/src/plant.cpp
   cpp/src/drive.cpp
   cpp/src/scenario.cpp
@@ -46,24 +61,49 @@ set(DENSORT_SOURCES
   cpp/src/engine.cpp
   cpp/src/loop.cpp
   cpp/src/clock.cpp
-  cpp/src/neural_model.cpp
-  cpp/src/regressor.cpp
-  cpp/src/excitation.cpp
   cpp/src/drives/bcap.cpp
   cpp/src/drives/stream_frame.cpp
   cpp/src/drives/link.cpp
   cpp/src/drives/stream_drive.cpp
   cpp/src/drives/bcap_drive.cpp
 )
-add_library(densort STATIC ${DENSORT_SOURCES})
-target_include_directories(densort PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include ${orocos_kdl_INCLUDE_DIRS}
-                                   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
+set(DENSORT_SOURCES ${DENSORT_CORE_SOURCES} ${DENSORT_ENGINE_SOURCES})  # both, for the sanitizer builds
+
+# densort/version.hpp: the version as CMake has it (generated, installed with the public headers)
+set(DENSORT_GENERATED_INCLUDE ${CMAKE_CURRENT_BINARY_DIR}/generated/include)
+configure_file(cmake/version.hpp.in ${DENSORT_GENERATED_INCLUDE}/densort/version.hpp @ONLY)
+
 find_library(KDL_PARSER_LIB kdl_parser REQUIRED)  # URDF -> KDL (libkdl-parser-dev)
 find_package(nlohmann_json 3 REQUIRED)            # JSON files: weights, excitations (nlohmann-json3-dev)
-target_link_libraries(densort PUBLIC Eigen3::Eigen ${orocos_kdl_LIBRARIES} ${KDL_PARSER_LIB} Threads::Threads
-                              PRIVATE urdfdom::urdfdom_model yaml-cpp nlohmann_json::nlohmann_json PkgConfig::SODIUM)
-target_compile_options(densort PRIVATE -Wall -Wextra -Wno-deprecated-copy)
-# KDL's headers trip -Wdeprecated-copy on gcc 12; it is KDL's, not ours.
+include(densortImportedDeps)                      # densort_deps::kdl_parser, densort_deps::sodium
+if(NOT densort_deps_FOUND)
+  message(FATAL_ERROR "densort: not found: ${densort_deps_MISSING} (libkdl-parser-dev, libsodium-dev)")
+endif()
+
+add_library(densort_core STATIC ${DENSORT_CORE_SOURCES})
+add_library(densort_engine STATIC ${DENSORT_ENGINE_SOURCES})
+add_library(densort::core ALIAS densort_core)
+add_library(densort::engine ALIAS densort_engine)
+set_target_properties(densort_core PROPERTIES EXPORT_NAME core OUTPUT_NAME densort_core)
+set_target_properties(densort_engine PROPERTIES EXPORT_NAME engine OUTPUT_NAME densort_engine)
+foreach(lib densort_core densort_engine)
+  target_include_directories(${lib} PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
+                                           $<BUILD_INTERFACE:${DENSORT_GENERATED_INCLUDE}>
+                                           $<BUILD_INTERFACE:${orocos_kdl_INCLUDE_DIRS}>
+                                           $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+                                    PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
+  target_compile_options(${lib} PRIVATE -Wall -Wextra -Wno-deprecated-copy)
+  # KDL's headers trip -Wdeprecated-copy on gcc 12; it is KDL's, not ours.
+endforeach()
+# The public headers include Eigen and KDL only; the rest is the static libraries' link interface.
+target_link_libraries(densort_core PUBLIC Eigen3::Eigen ${orocos_kdl_LIBRARIES} Threads::Threads
+                                   PRIVATE densort_deps::kdl_parser urdfdom::urdfdom_model yaml-cpp
+                                           nlohmann_json::nlohmann_json)
+target_link_libraries(densort_engine PUBLIC densort_core
+                                     PRIVATE yaml-cpp nlohmann_json::nlohmann_json densort_deps::sodium)
+# `densort`: both, the name the in-tree targets (tests, benchmarks, tools) link
+add_library(densort INTERFACE)
+target_link_libraries(densort INTERFACE densort_core densort_engine)
 
 # ---------------------------------------------------------------- LCM
 # LCM comes from the PyPI wheel `lcm` 1.5 (liblcm, its headers, lcmConfig.cmake
@@ -129,10 +169,37 @@ add_executable(densort-rc7m-emu
   cpp/apps/rc7m_emu/bcap_calls.cpp cpp/apps/rc7m_emu/bcap_slave.cpp)
 target_link_libraries(densort-rc7m-emu PRIVATE densort CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_options(densort-rc7m-emu PRIVATE -Wall -Wextra -Wno-deprecated-copy)
-if(SKBUILD)
-  install(TARGETS densort-engine densort-rc7m-emu RUNTIME DESTINATION ${SKBUILD_SCRIPTS_DIR})
-  install(DIRECTORY ${LCM_PY_DIR}/densort/ DESTINATION densort/lcmtypes FILES_MATCHING PATTERN "*.py")
+if(SKBUILD)  # the wheel (component python; pyproject.toml installs only it)
+  install(TARGETS densort-engine densort-rc7m-emu RUNTIME DESTINATION ${SKBUILD_SCRIPTS_DIR} COMPONENT python)
+  install(DIRECTORY ${LCM_PY_DIR}/densort/ DESTINATION densort/lcmtypes COMPONENT python FILES_MATCHING PATTERN "*.py")
 endif()
+
+# ---------------------------------------------------------------- install: the CMake package
+# Component devel: `cmake --install BUILD --prefix P` (or --component devel from the
+# development build) gives P/include/densort, P/lib/libdensort_{core,engine}.a,
+# P/lib/cmake/densort/densortConfig.cmake, P/bin/densort-engine, P/bin/densort-rc7m-emu
+# and P/share/densort (the shipped robot, drive, scenario and engine files).
+set(DENSORT_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/densort)
+set(DENSORT_INSTALL_DATADIR ${CMAKE_INSTALL_DATADIR}/densort)
+install(TARGETS densort_core densort_engine EXPORT densortTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT devel
+        INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS densort-engine densort-rc7m-emu RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT devel)
+install(DIRECTORY cpp/include/densort ${DENSORT_GENERATED_INCLUDE}/densort
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT devel FILES_MATCHING PATTERN "*.hpp")
+install(DIRECTORY python/densort/data/ DESTINATION ${DENSORT_INSTALL_DATADIR} COMPONENT devel
+        PATTERN "__pycache__" EXCLUDE)
+install(EXPORT densortTargets NAMESPACE densort:: DESTINATION ${DENSORT_INSTALL_CMAKEDIR} COMPONENT devel)
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/densortConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/densortConfig.cmake
+                              INSTALL_DESTINATION ${DENSORT_INSTALL_CMAKEDIR}
+                              PATH_VARS CMAKE_INSTALL_INCLUDEDIR DENSORT_INSTALL_DATADIR)
+# 0.x: a minor release may change the API, so only the same MAJOR.MINOR is compatible
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/densortConfigVersion.cmake
+                                 VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/densortConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/densortConfigVersion.cmake
+              cmake/densortImportedDeps.cmake
+        DESTINATION ${DENSORT_INSTALL_CMAKEDIR} COMPONENT devel)
 
 # ---------------------------------------------------------------- Python module
 if(DENSORT_BUILD_PYTHON)
@@ -149,7 +216,7 @@ if(DENSORT_BUILD_PYTHON)
   target_link_libraries(_core PRIVATE densort_io)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings)
   if(SKBUILD)
-    install(TARGETS _core LIBRARY DESTINATION densort)
+    install(TARGETS _core LIBRARY DESTINATION densort COMPONENT python)
   endif()
 endif()
 

@@ -33,6 +33,7 @@
 #include "densort/loop.hpp"
 #include "densort/status_t.hpp"
 #include "densort/timing_t.hpp"
+#include "densort/version.hpp"
 #include "io/gate.hpp"
 #include "io/outbox.hpp"
 
@@ -223,9 +224,11 @@ int parse_args(int argc, char** argv, Args& args) {
   app.add_flag("--realtime", args.realtime,
                "SCHED_FIFO priority 80 + mlockall where permitted (warns and goes on if not)");
   app.add_flag("--quiet", args.quiet, "no start/stop messages on stderr");
+  app.set_version_flag("--version", std::string("densort-engine ") + DENSORT_VERSION_STRING,
+                       "print the version and exit");
   try {
     app.parse(argc, argv);
-  } catch (const CLI::CallForHelp& e) {
+  } catch (const CLI::Success& e) {  // --help, --version
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
     std::fprintf(stderr, "densort-engine: %s\n(densort-engine --help lists the options)\n", e.what());

@@ -24,6 +24,7 @@ Optional parts are imported lazily so ``import densort`` stays light:
 
 from __future__ import annotations
 
+from importlib import metadata as _metadata
 from importlib import resources as _resources
 from pathlib import Path
 
@@ -51,7 +52,8 @@ __all__ = [
     "LcmUnavailable",
     "Engine",
 ]
-__version__ = "0.1.0"
+# the installed distribution's version: pyproject.toml's, the one source (CMake reads it too)
+__version__ = _metadata.version("densort")
 
 
 def data_path(name: str = "") -> Path:

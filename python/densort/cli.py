@@ -174,6 +174,9 @@ def build_parser() -> argparse.ArgumentParser:
         "`densort doctor` checks this machine for them. docs/tutorial.md walks through every verb.",
         epilog=_exit_codes_help(),
     )
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"densort {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="VERB")
     r = sub.add_parser("report", help="print a report of the robot model (worked example, VP6242 gravity/inertia)")
     r.set_defaults(func=_cmd_report)

@@ -5,6 +5,9 @@
 #include <cmath>
 #include <cstdarg>
 #include <cstdio>
+#include <string>
+
+#include "densort/version.hpp"
 
 namespace densort::emu {
 
@@ -133,9 +136,11 @@ int parse_options(int argc, char** argv, Options& o) {
       ->check(CLI::Range(0.0, 1.0))
       ->type_name("A")
       ->capture_default_str();
+  app.set_version_flag("--version", std::string("densort-rc7m-emu ") + DENSORT_VERSION_STRING,
+                       "print the version and exit");
   try {
     app.parse(argc, argv);
-  } catch (const CLI::CallForHelp& e) {
+  } catch (const CLI::Success& e) {  // --help, --version
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
     std::fprintf(stderr, "densort-rc7m-emu: %s\n(densort-rc7m-emu --help lists the options)\n", e.what());

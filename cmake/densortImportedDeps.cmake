@@ -1,0 +1,30 @@
+# Imported targets for the two dependencies that ship no CMake package of their own that
+# densort can use: kdl_parser (Debian's is a catkin package, which drags ROS's CMake in) and
+# libsodium (pkg-config). densort's build includes this after find_package(PkgConfig);
+# the installed densortConfig.cmake includes its copy, so that the static libraries'
+# link interface names the same targets on both sides.
+if(NOT TARGET densort_deps::kdl_parser)
+  find_library(DENSORT_KDL_PARSER_LIBRARY kdl_parser)
+  if(DENSORT_KDL_PARSER_LIBRARY)
+    add_library(densort_deps::kdl_parser UNKNOWN IMPORTED)
+    set_target_properties(densort_deps::kdl_parser PROPERTIES IMPORTED_LOCATION "${DENSORT_KDL_PARSER_LIBRARY}")
+  endif()
+endif()
+if(NOT TARGET densort_deps::sodium)
+  find_package(PkgConfig QUIET)
+  if(PKG_CONFIG_FOUND)
+    pkg_check_modules(DENSORT_SODIUM QUIET IMPORTED_TARGET libsodium)
+  endif()
+  if(TARGET PkgConfig::DENSORT_SODIUM)
+    add_library(densort_deps::sodium INTERFACE IMPORTED)
+    set_target_properties(densort_deps::sodium PROPERTIES INTERFACE_LINK_LIBRARIES PkgConfig::DENSORT_SODIUM)
+  endif()
+endif()
+set(densort_deps_FOUND TRUE)
+foreach(_dep kdl_parser sodium)
+  if(NOT TARGET densort_deps::${_dep})
+    set(densort_deps_FOUND FALSE)
+    list(APPEND densort_deps_MISSING ${_dep})
+  endif()
+endforeach()
+unset(_dep)
