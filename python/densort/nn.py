@@ -504,8 +504,9 @@ def concat_datasets(datasets: List[dict]) -> dict:
 
 # ---------------------------------------------------------------- networks
 def _torch():
-    import torch
+    from ._extras import require
 
+    torch = require("torch", "nn")
     torch.set_default_dtype(torch.float64)
     return torch
 

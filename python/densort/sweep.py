@@ -670,7 +670,9 @@ def run_sweep(
     """Run the sweep on Ray; returns {table, rows, duplicates, tasks, wall_s, batch}.
     Writes DIR/spec.json (the resolved spec: what replay needs) and DIR/results.parquet.
     on_task_done(done_tasks, total_tasks) is called after each task's rows are written."""
-    import ray
+    from ._extras import require
+
+    ray = require("ray", "sweep")
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
