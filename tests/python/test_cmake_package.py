@@ -9,6 +9,7 @@ import re
 import shutil
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -67,8 +68,9 @@ def test_every_public_header_compiles_alone_from_the_installed_tree(prefix, tmp_
         src = tmp_path / (h.stem + ".cpp")
         src.write_text(f"#include <{h.relative_to(prefix / 'include')}>\n")
         tu.append(str(src))
-    for src in tu:  # one compiler call per header: each must stand alone
-        _run(["c++", "-std=c++17", "-fsyntax-only", "-I", str(prefix / "include"), *eigen, src], timeout=300)
+    cmd = ["c++", "-std=c++17", "-fsyntax-only", "-I", str(prefix / "include"), *eigen]
+    with ThreadPoolExecutor(2) as pool:  # one compiler call per header: each must stand alone; 2 cores
+        list(pool.map(lambda src: _run([*cmd, src], timeout=300), tu))
 
 
 def test_a_downstream_program_finds_the_package_and_runs(prefix, tmp_path):

@@ -11,6 +11,7 @@ NOT_RUN = {
     "tools/demo     # set up (Debian packages, .venv, build) and run the main job": "the README's two commands: tools/test is the suite this test is part of; tools/demo (45 s) is the main job",
     ".venv/bin/densort experiment all                  # the dissertation's experiments in-process, lock-step -> out/experiments/": "long runs: every experiment and benchmark (tests/python/test_control.py runs `densort experiment` itself)",
     "CMakeLists.txt        one build: libdensort, densort-engine, densort._core, C++ tests, benchmarks": "the layout (text)",
+    "tools/wheel                                    # -> dist/densort-VERSION-cp311-cp311-manylinux_*.whl": "the wheel's set-up: tests/python/test_wheel.py builds the wheel and installs it into a fresh venv",
 }
 
 
