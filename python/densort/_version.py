@@ -1,3 +1,5 @@
-"""densort's version (the one of pyproject.toml), for the modules that record it in their output."""
+"""densort's version: the installed distribution's, whose one source is pyproject.toml (CMake reads it too)."""
 
-__version__ = "0.1.0"
+from importlib import metadata as _metadata
+
+__version__ = _metadata.version("densort")

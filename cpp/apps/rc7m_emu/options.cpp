@@ -6,6 +6,9 @@
 #include <cstdarg>
 #include <cstdio>
 #include <cstdlib>
+#include <string>
+
+#include "densort/version.hpp"
 
 namespace densort::emu {
 
@@ -203,9 +206,11 @@ int parse_options(int argc, char** argv, Options& o) {
   add_server_options(app, o);
   add_misbehaviour_options(app, o, raw);
   add_controller_options(app, o, raw);
+  app.set_version_flag("--version", std::string("densort-rc7m-emu ") + DENSORT_VERSION_STRING,
+                       "print the version and exit");
   try {
     app.parse(argc, argv);
-  } catch (const CLI::CallForHelp& e) {
+  } catch (const CLI::Success& e) {  // --help, --version
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
     std::fprintf(stderr, "densort-rc7m-emu: %s\n(densort-rc7m-emu --help lists the options)\n", e.what());

@@ -11,6 +11,7 @@ import sys
 from typing import Callable, Tuple
 
 # light modules: aiohttp, mcap, foxglove, cvxpy, torch, matplotlib load only when a verb runs
+from densort._version import __version__
 from densort.cli import engine, experiment, ident, lmi, nn, sweep, tools
 
 # exit code -> meaning (README.md's table is checked against this one: tests/python/test_cli.py)
@@ -70,6 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
         "`densort doctor` checks this machine for them. docs/tutorial.md walks through every verb.",
         epilog=_exit_codes_help(),
     )
+    p.add_argument("--version", action="version", version=f"densort {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="VERB")
     for _, add in VERBS:
         add(sub)
