@@ -1,4 +1,5 @@
 #include "densort/auth.hpp"
+#include "densort/error.hpp"
 
 #include <fcntl.h>
 #include <sodium.h>
@@ -16,7 +17,7 @@ namespace {
 
 void init() {
   static const int rc = sodium_init();  // thread-safe, idempotent
-  if (rc < 0) throw std::runtime_error("libsodium failed to initialise");
+  if (rc < 0) throw AuthError("libsodium failed to initialise");
 }
 
 int hexval(char c) {
@@ -27,7 +28,7 @@ int hexval(char c) {
 }
 
 [[noreturn]] void fail(const std::string& path, const std::string& why) {
-  throw std::runtime_error("key file " + path + ": " + why);
+  throw AuthError("key file " + path + ": " + why);
 }
 
 void make_dirs(const std::string& dir) {
@@ -37,7 +38,7 @@ void make_dirs(const std::string& dir) {
   const auto slash = dir.find_last_of('/');
   if (slash != std::string::npos && slash > 0) make_dirs(dir.substr(0, slash));
   if (::mkdir(dir.c_str(), 0700) != 0 && errno != EEXIST)
-    throw std::runtime_error("cannot create folder " + dir + ": " + std::strerror(errno));
+    throw AuthError("cannot create folder " + dir + ": " + std::strerror(errno));
 }
 
 }  // namespace

@@ -1,4 +1,5 @@
 #include "densort/controller.hpp"
+#include "densort/error.hpp"
 
 #include <cmath>
 #include <sstream>
@@ -23,9 +24,9 @@ PidGains PidGains::thesis(int n) {
 
 void PidGains::validate(int n, bool force, const GainLimits* limits) const {
   if (kp.size() != n || kv.size() != n || ki.size() != n)
-    throw std::invalid_argument("pid gains: kp, kv, ki need " + std::to_string(n) + " entries each");
+    throw ConfigError("pid gains: kp, kv, ki need " + std::to_string(n) + " entries each");
   if (!kp.allFinite() || !kv.allFinite() || !ki.allFinite())
-    throw std::invalid_argument("pid gains: every gain must be finite");
+    throw ConfigError("pid gains: every gain must be finite");
   if (limits) {
     for (auto [v, max, name] : {std::tuple<const VectorJ*, double, const char*>{&kp, limits->kp_max, "kp"},
                                 {&kv, limits->kv_max, "kv"},
@@ -35,7 +36,7 @@ void PidGains::validate(int n, bool force, const GainLimits* limits) const {
           std::ostringstream s;
           s << "pid gains: " << name << " of joint " << i + 1 << " (" << (*v)(i) << ") is beyond the engine's bound "
             << max << " (gain_limits." << name << "_max)";
-          throw std::invalid_argument(s.str());
+          throw ConfigError(s.str());
         }
   }
   if (force) return;
@@ -45,7 +46,7 @@ void PidGains::validate(int n, bool force, const GainLimits* limits) const {
       s << "pid gains of joint " << i + 1 << " (kp=" << kp(i) << ", kv=" << kv(i) << ", ki=" << ki(i)
         << ") fail the Routh condition (3.21): need ki > 0, kp > 0, kv > 0 and kp*kv > ki; "
         << "the error polynomial s^3 + kv s^2 + kp s + ki would be unstable (set force: true to override)";
-      throw std::invalid_argument(s.str());
+      throw ConfigError(s.str());
     }
   }
 }
@@ -67,9 +68,9 @@ VsGains VsGains::thesis() {
 void VsGains::validate(int n, const GainLimits* limits) const {
   auto chk = [&](const VectorJ& v, const char* name, bool nonneg) {
     if (v.size() != n)
-      throw std::invalid_argument(std::string("vs gains: '") + name + "' needs " + std::to_string(n) + " entries");
-    if (!v.allFinite()) throw std::invalid_argument(std::string("vs gains: '") + name + "' must be finite");
-    if (nonneg && v.minCoeff() < 0.0) throw std::invalid_argument(std::string("vs gains: '") + name + "' must be >= 0");
+      throw ConfigError(std::string("vs gains: '") + name + "' needs " + std::to_string(n) + " entries");
+    if (!v.allFinite()) throw ConfigError(std::string("vs gains: '") + name + "' must be finite");
+    if (nonneg && v.minCoeff() < 0.0) throw ConfigError(std::string("vs gains: '") + name + "' must be >= 0");
   };
   chk(f_eps, "F (eps column)", false);
   chk(f_e, "F (e column)", false);
@@ -77,9 +78,9 @@ void VsGains::validate(int n, const GainLimits* limits) const {
   chk(alpha, "alpha", true);
   chk(beta, "beta", true);
   if (!(std::isfinite(boundary_layer) && boundary_layer > 0.0))
-    throw std::invalid_argument("vs gains: 'boundary_layer' must be > 0");
+    throw ConfigError("vs gains: 'boundary_layer' must be > 0");
   if (injection != VsInjection::kModel && injection != VsInjection::kTorque)
-    throw std::invalid_argument("vs gains: 'injection' must be model or torque");
+    throw ConfigError("vs gains: 'injection' must be model or torque");
   if (!limits) return;
   auto bound = [&](const VectorJ& v, double max, const char* name, const char* key, int only = -1) {
     for (int i = 0; i < n; ++i)
@@ -87,7 +88,7 @@ void VsGains::validate(int n, const GainLimits* limits) const {
         std::ostringstream s;
         s << "vs gains: " << name << " of joint " << i + 1 << " (" << v(i) << ") is beyond the engine's bound " << max
           << " (gain_limits." << key << ")";
-        throw std::invalid_argument(s.str());
+        throw ConfigError(s.str());
       }
   };
   bound(f_eps, limits->f_max, "F (eps column)", "f_max");
@@ -103,7 +104,7 @@ void VsGains::validate(int n, const GainLimits* limits) const {
 Controller::Controller(ControllerKind kind, CommandInterface interface, std::shared_ptr<InverseModel> model,
                        PidGains pid, VsGains vs, ModelPoint point)
     : kind_(kind), interface_(interface), n_(model ? model->dof() : 0), model_(std::move(model)), point_(point) {
-  if (!model_) throw std::invalid_argument("controller: no inverse model given");
+  if (!model_) throw ConfigError("controller: no inverse model given");
   model_raw_ = model_.get();
   pid_ = std::move(pid);
   vs_ = std::move(vs);
@@ -239,7 +240,7 @@ void parse_gains(const YAML::Node& root, const std::string& where, int n, PidGai
     pid.validate(n, force);
     vs.validate(n);
   } catch (const std::invalid_argument& e) {
-    throw std::invalid_argument(where + ": " + e.what());
+    throw ConfigError(where + ": " + e.what());
   }
 }
 

@@ -1,4 +1,5 @@
 #include "densort/drive.hpp"
+#include "densort/error.hpp"
 
 #include <cmath>
 #include <stdexcept>
@@ -12,7 +13,7 @@ SimDrive::SimDrive(Plant& plant, double dt, bool quantise)
       quantise_(quantise),
       current_(VectorJ::Zero(plant.dof())),
       tau_(VectorJ::Zero(plant.dof())) {
-  if (!(dt > 0.0)) throw std::invalid_argument("SimDrive: dt must be > 0");
+  if (!(dt > 0.0)) throw ConfigError("SimDrive: dt must be > 0");
 }
 
 DriveResult SimDrive::read(DriveState& s) noexcept {
@@ -94,7 +95,7 @@ DriveResult SimDrive::write_current(const VectorJ& current, bool motor_on) noexc
 
 void SimDrive::set_delay(int cycles) {
   if (cycles < 0 || cycles > kMaxDriveDelay)
-    throw std::invalid_argument("SimDrive: delay must be in 0.." + std::to_string(kMaxDriveDelay) + " periods");
+    throw ConfigError("SimDrive: delay must be in 0.." + std::to_string(kMaxDriveDelay) + " periods");
   delay_ = cycles;
   ring_fill_ = 0;
 }

@@ -1,4 +1,5 @@
 #include "densort/excitation.hpp"
+#include "densort/error.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -13,15 +14,15 @@ ExcitationTrajectory::ExcitationTrajectory(const VectorJ& q0, const Coefficients
                                            double frequency_hz, int periods)
     : q0_(q0), start_(q0), a_(a), b_(b), f_(frequency_hz), periods_(periods) {
   const int n = static_cast<int>(q0.size());
-  if (n < 1 || n > kMaxJoints) throw std::invalid_argument("excitation: 1..6 joints");
+  if (n < 1 || n > kMaxJoints) throw ConfigError("excitation: 1..6 joints");
   if (a.rows() != n || b.rows() != n || a.cols() != b.cols() || a.cols() < 1 || a.cols() > kMaxHarmonics)
-    throw std::invalid_argument("excitation: a and b must both be n x L with 1 <= L <= " +
+    throw ConfigError("excitation: a and b must both be n x L with 1 <= L <= " +
                                 std::to_string(kMaxHarmonics));
   if (!(std::isfinite(f_) && f_ > 0.0 && f_ <= 100.0))
-    throw std::invalid_argument("excitation: frequency_hz must be in (0, 100] Hz");
-  if (periods < 1 || periods > 100000) throw std::invalid_argument("excitation: periods must be 1..100000");
+    throw ConfigError("excitation: frequency_hz must be in (0, 100] Hz");
+  if (periods < 1 || periods > 100000) throw ConfigError("excitation: periods must be 1..100000");
   if (!q0.allFinite() || !a.allFinite() || !b.allFinite())
-    throw std::invalid_argument("excitation: a value is not finite");
+    throw ConfigError("excitation: a value is not finite");
   VectorJ qd(n), qdd(n);
   evaluate(0.0, start_, qd, qdd);
   const double wf = 2.0 * M_PI * f_;
@@ -30,7 +31,7 @@ ExcitationTrajectory::ExcitationTrajectory(const VectorJ& q0, const Coefficients
       std::ostringstream s;
       s << "excitation: joint " << i + 1 << " does not start at rest (qd(0) = " << qd(i)
         << " rad/s, qdd(0) = " << qdd(i) << " rad/s^2; the design needs sum_l a_l = 0 and sum_l l b_l = 0)";
-      throw std::invalid_argument(s.str());
+      throw ConfigError(s.str());
     }
 }
 
@@ -72,7 +73,7 @@ ExcitationTrajectory ExcitationTrajectory::load(const std::string& path, int dof
   try {
     return ExcitationTrajectory(q0, a, b, f, static_cast<int>(periods));
   } catch (const std::invalid_argument& e) {
-    throw std::invalid_argument(path + ": " + e.what());
+    throw ConfigError(path + ": " + e.what());
   }
 }
 

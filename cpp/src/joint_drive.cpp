@@ -1,4 +1,5 @@
 #include "densort/joint_drive.hpp"
+#include "densort/error.hpp"
 
 #include <cmath>
 #include <sstream>
@@ -21,14 +22,14 @@ void JointDrive::validate(const std::string& what) const {
     if (!(std::isfinite(v) && v > 0.0)) {
       std::ostringstream s;
       s << what << ": field '" << field << "' must be > 0 (got " << v << ")";
-      throw std::invalid_argument(s.str());
+      throw ConfigError(s.str());
     }
   };
   auto non_negative = [&](double v, const char* field) {
     if (!(std::isfinite(v) && v >= 0.0)) {
       std::ostringstream s;
       s << what << ": field '" << field << "' must be >= 0 (got " << v << ")";
-      throw std::invalid_argument(s.str());
+      throw ConfigError(s.str());
     }
   };
   positive(gear_ratio, "gear_ratio");
@@ -45,7 +46,7 @@ void JointDrive::validate(const std::string& what) const {
     std::ostringstream s;
     s << what << ": field 'position_limits_deg' must be [min, max] with min < max (got [" << q_min / kDeg << ", "
       << q_max / kDeg << "])";
-    throw std::invalid_argument(s.str());
+    throw ConfigError(s.str());
   }
 }
 

@@ -18,22 +18,23 @@
 #include <stdexcept>
 #include <string>
 #include <vector>
+#include "densort/error.hpp"
 
 namespace densort::detail {
 
 using Json = nlohmann::json;
 
 [[noreturn]] inline void json_fail(const std::string& where, const std::string& field, const std::string& msg) {
-  throw std::invalid_argument(where + ": field '" + field + "': " + msg);
+  throw ConfigError(where + ": field '" + field + "': " + msg);
 }
 
 inline Json json_load_file(const std::string& path) {
   struct stat st {};
-  if (::stat(path.c_str(), &st) != 0) throw std::invalid_argument(path + ": cannot open file");
-  if (!S_ISREG(st.st_mode)) throw std::invalid_argument(path + ": not a regular file");
-  if (st.st_size > (16 << 20)) throw std::invalid_argument(path + ": larger than 16 MB");
+  if (::stat(path.c_str(), &st) != 0) throw ConfigError(path + ": cannot open file");
+  if (!S_ISREG(st.st_mode)) throw ConfigError(path + ": not a regular file");
+  if (st.st_size > (16 << 20)) throw ConfigError(path + ": larger than 16 MB");
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::invalid_argument(path + ": cannot open file");
+  if (!in) throw ConfigError(path + ": cannot open file");
   std::vector<std::set<std::string>> keys;  // one per open object
   std::string dup;
   const Json::parser_callback_t cb = [&](int, Json::parse_event_t ev, Json& parsed) {
@@ -48,9 +49,9 @@ inline Json json_load_file(const std::string& path) {
   try {
     root = Json::parse(in, cb, /*allow_exceptions=*/true, /*ignore_comments=*/false);
   } catch (const Json::parse_error& e) {
-    throw std::invalid_argument(path + ": malformed JSON (byte " + std::to_string(e.byte) + "): " + e.what());
+    throw ConfigError(path + ": malformed JSON (byte " + std::to_string(e.byte) + "): " + e.what());
   } catch (const Json::exception& e) {  // e.g. a number beyond a double's range (out_of_range.406)
-    throw std::invalid_argument(path + ": malformed JSON: " + e.what());
+    throw ConfigError(path + ": malformed JSON: " + e.what());
   }
   if (!dup.empty()) json_fail(path, dup, "written twice (keys must be unique)");
   return root;

@@ -1,4 +1,5 @@
 #include "densort/plant.hpp"
+#include "densort/error.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -46,7 +47,7 @@ void cholesky_solve(const MatrixJ& L, VectorJ& b) noexcept {
 
 Plant::Plant(RobotModel true_model, const RigidBody& payload, int substeps, Integrator integrator)
     : dyn_(std::move(true_model)), substeps_(substeps), integrator_(integrator) {
-  if (substeps < 1 || substeps > 1000) throw std::invalid_argument("plant: substeps must be in 1..1000");
+  if (substeps < 1 || substeps > 1000) throw ConfigError("plant: substeps must be in 1..1000");
   payload.validate("plant payload");
   dyn_.set_payload(payload);
   const int n = dyn_.dof();
@@ -57,7 +58,7 @@ Plant::Plant(RobotModel true_model, const RigidBody& payload, int substeps, Inte
   hi_ = dyn_.model().q_max();
   for (int i = 0; i < n; ++i)
     if (!(lo_(i) < hi_(i)))
-      throw std::invalid_argument("plant: joint " + std::to_string(i + 1) + " needs q_min < q_max");
+      throw ConfigError("plant: joint " + std::to_string(i + 1) + " needs q_min < q_max");
   for (MatrixJ* m : {&M_, &L_, &Minv_, &Mss_, &Lss_, &Mf_, &Lf_}) *m = MatrixJ::Zero(n, n);
 }
 

@@ -1,4 +1,5 @@
 #include "densort/registry.hpp"
+#include "densort/error.hpp"
 
 #include <stdexcept>
 #include <string>
@@ -48,9 +49,9 @@ std::string law_names() {
 std::unique_ptr<Controller> make_controller(ControllerKind id, const LawArgs& args) {
   const LawInfo* l = find_law(id);
   if (!l)
-    throw std::invalid_argument("controller id " + std::to_string(static_cast<int>(id)) + ": no such law (" +
+    throw ConfigError("controller id " + std::to_string(static_cast<int>(id)) + ": no such law (" +
                                 law_names() + ")");
-  if (!args.model) throw std::invalid_argument("controller: no inverse model given");
+  if (!args.model) throw ConfigError("controller: no inverse model given");
   return l->make(args);
 }
 

@@ -1,4 +1,5 @@
 #include "densort/regressor.hpp"
+#include "densort/error.hpp"
 
 #include <cmath>
 #include <stdexcept>
@@ -22,7 +23,7 @@ Regressor::Regressor(const RobotModel& model, double coulomb_smoothing) : n_(mod
   for (int i = 0; i < n_; ++i) {
     origin_[i] = model.joint_origin[i];
     smoothing_[i] = coulomb_smoothing >= 0.0 ? coulomb_smoothing : model.drive[i].coulomb_smoothing;
-    if (!std::isfinite(smoothing_[i])) throw std::invalid_argument("Regressor: coulomb_smoothing must be finite");
+    if (!std::isfinite(smoothing_[i])) throw ConfigError("Regressor: coulomb_smoothing must be finite");
   }
 }
 
@@ -115,9 +116,9 @@ ParameterVector standard_parameters(const RobotModel& model, const RigidBody& pa
 RobotModel model_with_parameters(const RobotModel& model, const ParameterVector& pi, double coulomb_smoothing) {
   const int n = model.n;
   if (pi.size() != kJointParameters * n)
-    throw std::invalid_argument("model_with_parameters: expected " + std::to_string(kJointParameters * n) +
+    throw ConfigError("model_with_parameters: expected " + std::to_string(kJointParameters * n) +
                                 " parameters, got " + std::to_string(pi.size()));
-  if (!pi.allFinite()) throw std::invalid_argument("model_with_parameters: a parameter is not finite");
+  if (!pi.allFinite()) throw ConfigError("model_with_parameters: a parameter is not finite");
   RobotModel out = model;
   for (int i = 0; i < n; ++i) {
     const auto p = pi.segment<kJointParameters>(kJointParameters * i);
@@ -125,7 +126,7 @@ RobotModel model_with_parameters(const RobotModel& model, const ParameterVector&
     const double m = p(0);
     const Vector3 h(p(1), p(2), p(3));
     if (!(m > 0.0) && h.norm() > 0.0)
-      throw std::invalid_argument(what + ": mass " + std::to_string(m) + " kg with a nonzero first moment");
+      throw ConfigError(what + ": mass " + std::to_string(m) + " kg with a nonzero first moment");
     Matrix3 Io;
     Io << p(4), p(5), p(7), p(5), p(6), p(8), p(7), p(8), p(9);
     RigidBody L;
@@ -137,7 +138,7 @@ RobotModel model_with_parameters(const RobotModel& model, const ParameterVector&
     out.link[i] = L;
     JointDrive& d = out.drive[i];
     if (p(10) < 0.0 || p(11) < 0.0 || p(12) < 0.0)
-      throw std::invalid_argument("joint " + std::to_string(i + 1) +
+      throw ConfigError("joint " + std::to_string(i + 1) +
                                   ": rotor inertia and friction must be >= 0 (got Ia " + std::to_string(p(10)) +
                                   ", fv " + std::to_string(p(11)) + ", fc " + std::to_string(p(12)) + ")");
     d.rotor_inertia = p(10) / (d.gear_ratio * d.gear_ratio);

@@ -1,4 +1,5 @@
 #include "densort/rigid_body.hpp"
+#include "densort/error.hpp"
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
@@ -47,7 +48,7 @@ Matrix6 RigidBody::spatial() const {
 }
 
 void RigidBody::validate(const std::string& what) const {
-  auto fail = [&](const std::string& msg) { throw std::invalid_argument(what + ": " + msg); };
+  auto fail = [&](const std::string& msg) { throw ConfigError(what + ": " + msg); };
   if (!std::isfinite(m)) fail("mass is not finite");
   if (m < 0.0) {
     std::ostringstream s;

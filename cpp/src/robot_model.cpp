@@ -1,4 +1,5 @@
 #include "densort/robot_model.hpp"
+#include "densort/error.hpp"
 
 #include <urdf_parser/urdf_parser.h>
 #include <kdl/tree.hpp>
@@ -57,7 +58,7 @@ Matrix3 rotation_z_to(const Vector3& a) {
 
 std::string read_text(const std::string& path) {
   std::ifstream in(path);
-  if (!in) throw std::invalid_argument(path + ": cannot open file");
+  if (!in) throw ConfigError(path + ": cannot open file");
   std::stringstream ss;
   ss << in.rdbuf();
   return ss.str();
@@ -103,9 +104,9 @@ std::vector<std::string> RobotModel::joint_names() const {
 
 void RobotModel::validate() const {
   if (n < 1 || n > kMaxJoints)
-    throw std::invalid_argument(source + ": the chain has " + std::to_string(n) +
+    throw ConfigError(source + ": the chain has " + std::to_string(n) +
                                 " revolute joints; densort supports 1.." + std::to_string(kMaxJoints));
-  if (!gravity.allFinite()) throw std::invalid_argument(source + ": field 'gravity' must be finite");
+  if (!gravity.allFinite()) throw ConfigError(source + ": field 'gravity' must be finite");
   for (int i = 0; i < n; ++i) {
     link[i].validate(source + ": link " + std::to_string(i + 1));
     drive[i].validate(source + ": joint " + std::to_string(i + 1) + " (" + drive[i].name + ")");
@@ -113,11 +114,11 @@ void RobotModel::validate() const {
 }
 
 RobotModel RobotModel::scaled(const VectorJ& mass_scale) const {
-  if (mass_scale.size() != n) throw std::invalid_argument("mass_scale must have one factor per joint");
+  if (mass_scale.size() != n) throw ConfigError("mass_scale must have one factor per joint");
   RobotModel out = *this;
   for (int i = 0; i < n; ++i) {
     if (!(std::isfinite(mass_scale(i)) && mass_scale(i) >= 0))
-      throw std::invalid_argument("mass_scale[" + std::to_string(i) + "] must be finite and >= 0");
+      throw ConfigError("mass_scale[" + std::to_string(i) + "] must be finite and >= 0");
     out.link[i].m *= mass_scale(i);
     out.link[i].I_c *= mass_scale(i);
   }
@@ -149,10 +150,10 @@ RobotModel model_from_chain(const KDL::Chain& chain, const std::vector<JointDriv
     const bool revolute = jnt.getType() == KDL::Joint::RotAxis || jnt.getType() == KDL::Joint::RotX ||
                           jnt.getType() == KDL::Joint::RotY || jnt.getType() == KDL::Joint::RotZ;
     if (!revolute)
-      throw std::invalid_argument(source + ": joint '" + jnt.getName() +
+      throw ConfigError(source + ": joint '" + jnt.getName() +
                                   "': only revolute and fixed joints are supported");
     if (k + 1 >= kMaxJoints)
-      throw std::invalid_argument(source + ": more than " + std::to_string(kMaxJoints) + " revolute joints");
+      throw ConfigError(source + ": more than " + std::to_string(kMaxJoints) + " revolute joints");
     // Q: a frame on the axis with z along it. The joint is Q RotZ(q + offset) Q^-1.
     Transform Q;
     Q.R = rotation_z_to(from_kdl(jnt.JointAxis()).normalized());
@@ -161,7 +162,7 @@ RobotModel model_from_chain(const KDL::Chain& chain, const std::vector<JointDriv
     const double offset = std::atan2(P0.R(1, 0), P0.R(0, 0));
     const Transform P1 = Q.inverse() * from_kdl(jnt.pose(1.0)) * Q;  // must be RotZ(1 + offset)
     if ((P1.R - rot_z(1.0 + offset)).cwiseAbs().maxCoeff() > 1e-9)
-      throw std::invalid_argument(source + ": joint '" + jnt.getName() +
+      throw ConfigError(source + ": joint '" + jnt.getName() +
                                   "': a joint scale other than 1 is not supported");
     ++k;
     Transform Roff;
@@ -176,7 +177,7 @@ RobotModel model_from_chain(const KDL::Chain& chain, const std::vector<JointDriv
   m.n = k + 1;
   m.flange = T_acc;
   if (static_cast<int>(drives.size()) != m.n)
-    throw std::invalid_argument(source + ": the robot has " + std::to_string(m.n) + " joints but " +
+    throw ConfigError(source + ": the robot has " + std::to_string(m.n) + " joints but " +
                                 std::to_string(drives.size()) + " drive entries were given");
   for (int i = 0; i < m.n; ++i) m.drive[i] = drives[i];
   m.validate();
@@ -221,18 +222,18 @@ namespace {
 urdf::ModelInterfaceSharedPtr parse_checked_urdf(const std::string& path, const std::string& base_link,
                                                  const std::string& tip_link) {
   const urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(read_text(path));
-  if (!model) throw std::invalid_argument(path + ": malformed URDF (urdfdom could not parse it)");
-  if (!model->getLink(base_link)) throw std::invalid_argument(path + ": unknown base link '" + base_link + "'");
-  if (!model->getLink(tip_link)) throw std::invalid_argument(path + ": unknown tip link '" + tip_link + "'");
+  if (!model) throw ConfigError(path + ": malformed URDF (urdfdom could not parse it)");
+  if (!model->getLink(base_link)) throw ConfigError(path + ": unknown base link '" + base_link + "'");
+  if (!model->getLink(tip_link)) throw ConfigError(path + ": unknown tip link '" + tip_link + "'");
   for (urdf::LinkConstSharedPtr l = model->getLink(tip_link); l && l->name != base_link; l = l->getParent()) {
     if (!l->parent_joint)
-      throw std::invalid_argument(path + ": link '" + tip_link + "' does not descend from '" + base_link + "'");
+      throw ConfigError(path + ": link '" + tip_link + "' does not descend from '" + base_link + "'");
     const urdf::JointConstSharedPtr& j = l->parent_joint;
     if (j->type == urdf::Joint::REVOLUTE || j->type == urdf::Joint::CONTINUOUS) {
       const Vector3 axis(j->axis.x, j->axis.y, j->axis.z);
-      if (axis.norm() < 1e-9) throw std::invalid_argument(path + ": joint '" + j->name + "' <axis>: zero axis");
+      if (axis.norm() < 1e-9) throw ConfigError(path + ": joint '" + j->name + "' <axis>: zero axis");
     } else if (j->type != urdf::Joint::FIXED) {
-      throw std::invalid_argument(path + ": joint '" + j->name +
+      throw ConfigError(path + ": joint '" + j->name +
                                   "': only revolute, continuous and fixed are supported");
     }
     if (l->inertial) {
@@ -241,7 +242,7 @@ urdf::ModelInterfaceSharedPtr parse_checked_urdf(const std::string& path, const 
       if (!std::isfinite(in.mass) || in.mass < 0) {
         std::ostringstream s;
         s << where << " <mass>: mass must be >= 0 kg (got " << in.mass << ")";
-        throw std::invalid_argument(s.str());
+        throw ConfigError(s.str());
       }
       RigidBody b;
       b.m = in.mass;
@@ -258,10 +259,10 @@ KDL::Chain chain_from_urdf(const std::string& path, const std::string& base_link
   const urdf::ModelInterfaceSharedPtr model = parse_checked_urdf(path, base_link, tip_link);
   KDL::Tree tree;
   if (!kdl_parser::treeFromUrdfModel(*model, tree))
-    throw std::invalid_argument(path + ": kdl_parser could not build a tree");
+    throw ConfigError(path + ": kdl_parser could not build a tree");
   KDL::Chain chain;
   if (!tree.getChain(base_link, tip_link, chain))
-    throw std::invalid_argument(path + ": no chain from '" + base_link + "' to '" + tip_link + "'");
+    throw ConfigError(path + ": no chain from '" + base_link + "' to '" + tip_link + "'");
   return chain;
 }
 
@@ -274,8 +275,8 @@ RobotModel load_urdf(const std::string& path, const std::string& drive_file, con
   KDL::Tree tree;
   KDL::Chain chain;
   if (!kdl_parser::treeFromUrdfModel(*model, tree) || !tree.getChain(base, tip, chain))
-    throw std::invalid_argument(path + ": kdl_parser could not build the chain '" + base + "' -> '" + tip + "'");
-  if (drive_file.empty()) throw std::invalid_argument(path + ": a URDF model needs a drive file");
+    throw ConfigError(path + ": kdl_parser could not build the chain '" + base + "' -> '" + tip + "'");
+  if (drive_file.empty()) throw ConfigError(path + ": a URDF model needs a drive file");
   const auto drives = load_drive_file(drive_file, static_cast<int>(chain.getNrOfJoints()));
   return model_from_chain(chain, drives, Vector3(0, 0, -9.81), model->getName(), path);
 }
@@ -352,7 +353,7 @@ RobotModel load_robot(const std::string& robot_file, const std::string& drive_fi
   const std::string ext = extension(robot_file);
   if (ext == "urdf" || ext == "xml") return load_urdf(robot_file, drive_file, base_link, tip_link);
   if (ext == "yaml" || ext == "yml") return load_dh(robot_file, drive_file);
-  throw std::invalid_argument(robot_file + ": unknown model format (expected .urdf or a .yaml DH table)");
+  throw ConfigError(robot_file + ": unknown model format (expected .urdf or a .yaml DH table)");
 }
 
 }  // namespace densort

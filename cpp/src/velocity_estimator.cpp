@@ -1,4 +1,5 @@
 #include "densort/velocity_estimator.hpp"
+#include "densort/error.hpp"
 
 #include <cmath>
 #include <stdexcept>
@@ -11,8 +12,8 @@ VelocityEstimator::VelocityEstimator(int n, double cutoff_hz, int order)
       q_prev_(VectorJ::Zero(n)),
       q_prev2_(VectorJ::Zero(n)),
       qd_(VectorJ::Zero(n)) {
-  if (!std::isfinite(cutoff_hz)) throw std::invalid_argument("velocity estimator: cutoff_hz must be finite");
-  if (order != 1 && order != 2) throw std::invalid_argument("velocity estimator: order must be 1 or 2");
+  if (!std::isfinite(cutoff_hz)) throw ConfigError("velocity estimator: cutoff_hz must be finite");
+  if (order != 1 && order != 2) throw ConfigError("velocity estimator: order must be 1 or 2");
 }
 
 void VelocityEstimator::reset(const VectorJ& q) noexcept {

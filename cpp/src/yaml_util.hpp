@@ -15,13 +15,15 @@
 #include <string>
 #include <vector>
 
+#include "densort/error.hpp"
+
 namespace densort::detail {
 
 [[noreturn]] inline void yaml_fail(const std::string& where, const std::string& field, const std::string& msg,
                                    const YAML::Node* node = nullptr) {
   std::string loc = where;
   if (node && node->Mark().line >= 0) loc += ":" + std::to_string(node->Mark().line + 1);
-  throw std::invalid_argument(loc + ": field '" + field + "': " + msg);
+  throw ConfigError(loc + ": field '" + field + "': " + msg);
 }
 
 /// Refuse a key written twice in any mapping of the document (YAML 1.2 says
@@ -45,16 +47,16 @@ inline void yaml_refuse_duplicates(const YAML::Node& n, const std::string& where
 /// refused, never read), parsed, with duplicate keys refused.
 inline YAML::Node yaml_load_file(const std::string& path) {
   struct stat st {};
-  if (::stat(path.c_str(), &st) != 0) throw std::invalid_argument(path + ": cannot open file");
-  if (!S_ISREG(st.st_mode)) throw std::invalid_argument(path + ": not a regular file");
-  if (st.st_size > (16 << 20)) throw std::invalid_argument(path + ": larger than 16 MB");
+  if (::stat(path.c_str(), &st) != 0) throw ConfigError(path + ": cannot open file");
+  if (!S_ISREG(st.st_mode)) throw ConfigError(path + ": not a regular file");
+  if (st.st_size > (16 << 20)) throw ConfigError(path + ": larger than 16 MB");
   YAML::Node root;
   try {
     root = YAML::LoadFile(path);
   } catch (const YAML::BadFile&) {
-    throw std::invalid_argument(path + ": cannot open file");
+    throw ConfigError(path + ": cannot open file");
   } catch (const YAML::Exception& e) {
-    throw std::invalid_argument(path + ":" + std::to_string(e.mark.line + 1) + ": malformed YAML: " + e.msg);
+    throw ConfigError(path + ":" + std::to_string(e.mark.line + 1) + ": malformed YAML: " + e.msg);
   }
   yaml_refuse_duplicates(root, path);
   return root;
@@ -62,7 +64,7 @@ inline YAML::Node yaml_load_file(const std::string& path) {
 
 /// Refuse keys of a mapping that are not in `known`, naming the closest known
 /// one (a misspelt field would otherwise be ignored silently).
-inline void yaml_known_keys(const YAML::Node& map, std::initializer_list<const char*> known, const std::string& where,
+inline void yaml_known_keys(const YAML::Node& map, const std::vector<std::string>& known, const std::string& where,
                             const std::string& prefix = "") {
   if (!map.IsMap()) return;
   auto distance = [](const std::string& a, const std::string& b) {
@@ -84,20 +86,25 @@ inline void yaml_known_keys(const YAML::Node& map, std::initializer_list<const c
     bool ok = false;
     std::string best;
     std::size_t best_d = 1000;
-    for (const char* c : known) {
+    for (const std::string& c : known) {
       if (k == c) ok = true;
       const std::size_t dd = distance(k, c);
       if (dd < best_d) best_d = dd, best = c;
     }
     if (!ok) {
       std::string all;
-      for (const char* c : known) all += std::string(all.empty() ? "" : ", ") + c;
+      for (const std::string& c : known) all += std::string(all.empty() ? "" : ", ") + c;
       yaml_fail(where, prefix + k,
                 "unknown field" + (best_d <= 3 ? " (did you mean '" + prefix + best + "'?)" : std::string()) +
                     "; known: " + all,
                 &kv.first);
     }
   }
+}
+
+inline void yaml_known_keys(const YAML::Node& map, std::initializer_list<const char*> known, const std::string& where,
+                            const std::string& prefix = "") {
+  yaml_known_keys(map, std::vector<std::string>(known.begin(), known.end()), where, prefix);
 }
 
 inline double yaml_double(const YAML::Node& parent, const std::string& key, const std::string& where,

@@ -12,7 +12,7 @@ it initialises.
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "DensortError"]
+__all__ = ["AuthError", "ConfigError", "DensortError", "DriveError", "StateError"]
 
 
 class DensortError(Exception):
@@ -21,3 +21,16 @@ class DensortError(Exception):
 
 class ConfigError(DensortError, ValueError):
     """A bad file, field or argument: the message names the file and the field, and what was expected."""
+
+
+class DriveError(DensortError, RuntimeError):
+    """A drive that cannot be reached, set up or driven (densort::DriveError): its link, or the controller's
+    refusal of the set-up sequence; the message names the peer."""
+
+
+class AuthError(DensortError, RuntimeError):
+    """A key file that cannot be read or made, or a refused authority (densort::AuthError; docs/engine.md)."""
+
+
+class StateError(DensortError, RuntimeError):
+    """A call in the wrong state (densort::StateError): a loop started twice, an engine used after close."""

@@ -1,4 +1,5 @@
 #include "densort/drives/link.hpp"
+#include "densort/error.hpp"
 
 #include <arpa/inet.h>
 #include <errno.h>
@@ -20,7 +21,7 @@ namespace densort {
 namespace {
 
 sockaddr_in resolve(const std::string& host, int port) {
-  if (port < 0 || port > 65535) throw std::runtime_error("link: port " + std::to_string(port) + " out of range");
+  if (port < 0 || port > 65535) throw DriveError("link: port " + std::to_string(port) + " out of range");
   sockaddr_in a{};
   a.sin_family = AF_INET;
   a.sin_port = htons(static_cast<std::uint16_t>(port));
@@ -28,7 +29,7 @@ sockaddr_in resolve(const std::string& host, int port) {
   addrinfo hints{}, *res = nullptr;
   hints.ai_family = AF_INET;
   if (getaddrinfo(host.c_str(), nullptr, &hints, &res) != 0 || !res)
-    throw std::runtime_error("link: cannot resolve host '" + host + "'");
+    throw DriveError("link: cannot resolve host '" + host + "'");
   a.sin_addr = reinterpret_cast<sockaddr_in*>(res->ai_addr)->sin_addr;
   freeaddrinfo(res);
   return a;
@@ -53,7 +54,7 @@ int bound_port(int fd) {
 Transport parse_transport(const std::string& s) {
   if (s == "udp") return Transport::kUdp;
   if (s == "tcp") return Transport::kTcp;
-  throw std::invalid_argument("transport must be 'udp' or 'tcp', not '" + s + "'");
+  throw ConfigError("transport must be 'udp' or 'tcp', not '" + s + "'");
 }
 
 FrameLink::FrameLink(FrameLink&& o) noexcept { *this = std::move(o); }
@@ -101,18 +102,18 @@ FrameLink FrameLink::connect(Transport t, const std::string& host, int port, dou
   l.framing_ = framing;
   const sockaddr_in a = resolve(host, port);
   l.fd_ = ::socket(AF_INET, t == Transport::kUdp ? SOCK_DGRAM : SOCK_STREAM, 0);
-  if (l.fd_ < 0) throw std::runtime_error("link: socket(): " + std::string(std::strerror(errno)));
+  if (l.fd_ < 0) throw DriveError("link: socket(): " + std::string(std::strerror(errno)));
   if (t == Transport::kUdp) {
     int sz = 1 << 20;
     setsockopt(l.fd_, SOL_SOCKET, SO_RCVBUF, &sz, sizeof sz);
     if (::connect(l.fd_, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0)
-      throw std::runtime_error("link: udp connect " + where(host, port) + ": " + std::strerror(errno));
+      throw DriveError("link: udp connect " + where(host, port) + ": " + std::strerror(errno));
     set_nonblocking(l.fd_);
   } else {
     set_nonblocking(l.fd_);
     int rc = ::connect(l.fd_, reinterpret_cast<const sockaddr*>(&a), sizeof a);
     if (rc != 0 && errno != EINPROGRESS)
-      throw std::runtime_error("link: tcp connect " + where(host, port) + ": " + std::strerror(errno));
+      throw DriveError("link: tcp connect " + where(host, port) + ": " + std::strerror(errno));
     if (rc != 0) {
       pollfd p{l.fd_, POLLOUT, 0};
       rc = ::poll(&p, 1, static_cast<int>(timeout_s * 1000));
@@ -120,7 +121,7 @@ FrameLink FrameLink::connect(Transport t, const std::string& host, int port, dou
       socklen_t n = sizeof err;
       getsockopt(l.fd_, SOL_SOCKET, SO_ERROR, &err, &n);
       if (rc <= 0 || err != 0)
-        throw std::runtime_error("link: tcp connect " + where(host, port) + ": " +
+        throw DriveError("link: tcp connect " + where(host, port) + ": " +
                                  (rc <= 0 ? std::string("timed out") : std::string(std::strerror(err))));
     }
     set_nodelay(l.fd_);
@@ -137,7 +138,7 @@ FrameLink FrameLink::listen(Transport t, const std::string& host, int port, Fram
   l.framing_ = framing;
   const sockaddr_in a = resolve(host, port);
   l.fd_ = ::socket(AF_INET, t == Transport::kUdp ? SOCK_DGRAM : SOCK_STREAM, 0);
-  if (l.fd_ < 0) throw std::runtime_error("link: socket(): " + std::string(std::strerror(errno)));
+  if (l.fd_ < 0) throw DriveError("link: socket(): " + std::string(std::strerror(errno)));
   if (t == Transport::kTcp) {
     // TCP: re-bind over TIME_WAIT after a restart; Linux never lets a second
     // socket listen on the port this way. UDP gets no SO_REUSEADDR: with it,
@@ -149,9 +150,9 @@ FrameLink FrameLink::listen(Transport t, const std::string& host, int port, Fram
     setsockopt(l.fd_, SOL_SOCKET, SO_RCVBUF, &sz, sizeof sz);
   }
   if (::bind(l.fd_, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0)
-    throw std::runtime_error("link: bind " + where(host, port) + ": " + std::strerror(errno));
+    throw DriveError("link: bind " + where(host, port) + ": " + std::strerror(errno));
   if (t == Transport::kTcp && ::listen(l.fd_, 4) != 0)
-    throw std::runtime_error("link: listen " + where(host, port) + ": " + std::strerror(errno));
+    throw DriveError("link: listen " + where(host, port) + ": " + std::strerror(errno));
   set_nonblocking(l.fd_);
   if (t == Transport::kTcp) {
     l.buf_ = new std::uint8_t[kBuf];

@@ -1,4 +1,5 @@
 #include "densort/drives/stream_drive.hpp"
+#include "densort/error.hpp"
 
 #include <cmath>
 #include <stdexcept>
@@ -25,13 +26,13 @@ StreamDrive::StreamDrive(const StreamDriveConfig& cfg, int n) : n_(n), cfg_(cfg)
     key_ = auth::load_key(key_path);  // another process created it at the same moment
   }
   if (n != stream::kJoints)
-    throw std::invalid_argument("stream drive: the frame carries 6 joints, the robot has " + std::to_string(n));
-  if (cfg.max_misses < 1) throw std::invalid_argument("stream drive: max_misses must be >= 1");
+    throw ConfigError("stream drive: the frame carries 6 joints, the robot has " + std::to_string(n));
+  if (cfg.max_misses < 1) throw ConfigError("stream drive: max_misses must be >= 1");
   for (const VectorJ* g : {&cfg.kp, &cfg.ki, &cfg.kd})
     if (g->size() != 0 && (g->size() != n || !g->allFinite()))
-      throw std::invalid_argument("stream drive: servo gains need 6 finite values");
+      throw ConfigError("stream drive: servo gains need 6 finite values");
   if (cfg.torque_per_amp.size() != n || !(cfg.torque_per_amp.array() > 0).all())
-    throw std::invalid_argument("stream drive: torque_per_amp (G Kt) needs one positive value per joint");
+    throw ConfigError("stream drive: torque_per_amp (G Kt) needs one positive value per joint");
   key_path_ = key_path;
 }
 
@@ -65,7 +66,7 @@ void StreamDrive::activate(double timeout_s) {
     clock_gettime(CLOCK_MONOTONIC, &now);
     if ((now.tv_sec - t0.tv_sec) + 1e-9 * (now.tv_nsec - t0.tv_nsec) > timeout) {
       active_ = false;
-      throw std::runtime_error("stream drive: no authenticated state frame from " +
+      throw DriveError("stream drive: no authenticated state frame from " +
                                std::string(cfg.transport == Transport::kUdp ? "udp://" : "tcp://") + cfg.host + ":" +
                                std::to_string(cfg.port) + " within " + std::to_string(timeout) +
                                " s (is it running, with the same key as " + key_path_ + "?)");

@@ -16,6 +16,7 @@
 #include <stdexcept>
 
 #include "laws/laws.hpp"
+#include "densort/error.hpp"
 
 namespace densort::builtin_laws {
 namespace {
@@ -36,7 +37,7 @@ class PdGravity final : public Controller {
       model_->tau(zero_, zero_, unit, t1);
       m_diag_(i) = t1(i) - t0(i);
       if (!(m_diag_(i) > 0.0))
-        throw std::invalid_argument("pd_gravity: the model's inertia at the zero pose is not positive");
+        throw ConfigError("pd_gravity: the model's inertia at the zero pose is not positive");
     }
     init_gains(a.pid, a.vs, a.force_gains);
   }
@@ -49,7 +50,7 @@ class PdGravity final : public Controller {
         std::ostringstream s;
         s << "pd_gravity: joint " << i + 1 << " needs kp > 0 and kv > 0 (got kp=" << pid.kp(i) << ", kv=" << pid.kv(i)
           << ")";
-        throw std::invalid_argument(s.str());
+        throw ConfigError(s.str());
       }
   }
   void compute(const ControlInput& in, ControlOutput& out) noexcept override {
