@@ -37,20 +37,9 @@ RobotModel parse_robot(const YAML::Node& n, const std::string& where, const std:
                     tip);
 }
 
-}  // namespace
-
-Scenario load_scenario(const std::string& path) {
+/// The plant's friction smoothing, integrator, encoders and current noise; returns the smoothing [rad/s].
+double parse_plant_basics(const YAML::Node& p, const std::string& path, Scenario& s) {
   using namespace detail;
-  const YAML::Node root = yaml_load_file(path);
-  if (!root.IsMap()) yaml_fail(path, "(top level)", "expected a mapping with 'plant' and 'model'");
-  Scenario s;
-  s.source = path;
-  s.name = yaml_string(root, "name", path, "name");
-  s.description = yaml_string(root, "description", path, "description", false, "");
-  const YAML::Node p = root["plant"];
-  if (!p || !p.IsMap()) yaml_fail(path, "plant", "missing or not a mapping", &root);
-  s.plant = parse_robot(p, path, "plant", path);
-  s.payload = parse_body(p, "payload", path);
   const double smooth = yaml_double(p, "coulomb_smoothing", path, "plant.coulomb_smoothing", false, 0.02);
   if (!(smooth > 0.0))
     yaml_fail(path, "plant.coulomb_smoothing", "must be > 0 [rad/s] (the plant needs smooth friction)", &p);
@@ -76,8 +65,13 @@ Scenario load_scenario(const std::string& path) {
     yaml_fail(path, "plant.current_noise_A", "must be in [0, 10] A (standard deviation)", &p);
   s.current_noise_seed =
       static_cast<unsigned>(yaml_double(p, "current_noise_seed", path, "plant.current_noise_seed", false, 1));
-  // Plant uncertainty (docs/sweeps.md): per-link mass/inertia factor (COM unchanged), per-joint
-  // friction factor (viscous b and Coulomb tau_c alike), a transport delay, encoder noise.
+  return smooth;
+}
+
+/// Plant uncertainty (docs/sweeps.md): per-link mass/inertia factor (COM unchanged), per-joint
+/// friction factor (viscous b and Coulomb tau_c alike).
+void parse_plant_scales(const YAML::Node& p, const std::string& path, Scenario& s) {
+  using namespace detail;
   if (p["mass_scale"]) {
     const auto f = yaml_vector(p, "mass_scale", path, "plant.mass_scale", s.plant.n);
     VectorJ v(s.plant.n);
@@ -97,6 +91,11 @@ Scenario load_scenario(const std::string& path) {
       s.plant.drive[i].coulomb_friction *= f[i];
     }
   }
+}
+
+/// Plant uncertainty: a transport delay and encoder noise (the simulated drive's).
+void parse_plant_link(const YAML::Node& p, const std::string& path, Scenario& s) {
+  using namespace detail;
   const double delay = yaml_double(p, "delay_cycles", path, "plant.delay_cycles", false, 0);
   if (!(delay >= 0 && delay <= kMaxDriveDelay && delay == std::floor(delay)))
     yaml_fail(path, "plant.delay_cycles", "must be a whole number of periods in 0.." + std::to_string(kMaxDriveDelay),
@@ -116,10 +115,11 @@ Scenario load_scenario(const std::string& path) {
   if (!(eseed >= 0 && eseed <= 4294967295.0 && eseed == std::floor(eseed)))
     yaml_fail(path, "plant.encoder_noise_seed", "must be a whole number in 0..2^32-1", &p);
   s.encoder_noise_seed = static_cast<unsigned>(eseed);
-  const YAML::Node m = root["model"];
-  if (!m || !m.IsMap()) yaml_fail(path, "model", "missing or not a mapping", &root);
-  s.model = parse_robot(m, path, "model", path);
-  if (s.model.n != s.plant.n) yaml_fail(path, "model.robot", "the model and the plant have different joint counts", &m);
+}
+
+/// The controller's model: its mass scale, friction (the plant's smoothing by default), payload.
+void parse_model(const YAML::Node& m, const std::string& path, double smooth, Scenario& s) {
+  using namespace detail;
   if (m["mass_scale"]) {
     const auto f = yaml_vector(m, "mass_scale", path, "model.mass_scale", s.model.n);
     VectorJ v(s.model.n);
@@ -146,6 +146,30 @@ Scenario load_scenario(const std::string& path) {
     for (int i = 0; i < s.model.n; ++i) s.model.drive[i].coulomb_smoothing = ms;
   }
   s.model_payload = parse_body(m, "payload", path);
+}
+
+}  // namespace
+
+Scenario load_scenario(const std::string& path) {
+  using namespace detail;
+  const YAML::Node root = yaml_load_file(path);
+  if (!root.IsMap()) yaml_fail(path, "(top level)", "expected a mapping with 'plant' and 'model'");
+  Scenario s;
+  s.source = path;
+  s.name = yaml_string(root, "name", path, "name");
+  s.description = yaml_string(root, "description", path, "description", false, "");
+  const YAML::Node p = root["plant"];
+  if (!p || !p.IsMap()) yaml_fail(path, "plant", "missing or not a mapping", &root);
+  s.plant = parse_robot(p, path, "plant", path);
+  s.payload = parse_body(p, "payload", path);
+  const double smooth = parse_plant_basics(p, path, s);
+  parse_plant_scales(p, path, s);
+  parse_plant_link(p, path, s);
+  const YAML::Node m = root["model"];
+  if (!m || !m.IsMap()) yaml_fail(path, "model", "missing or not a mapping", &root);
+  s.model = parse_robot(m, path, "model", path);
+  if (s.model.n != s.plant.n) yaml_fail(path, "model.robot", "the model and the plant have different joint counts", &m);
+  parse_model(m, path, smooth, s);
   if (const YAML::Node e = root["estimator"]) {
     s.velocity_cutoff_hz = yaml_double(e, "cutoff_hz", path, "estimator.cutoff_hz", false, 100.0);
     if (s.velocity_cutoff_hz < 0) yaml_fail(path, "estimator.cutoff_hz", "must be >= 0 (0 = unfiltered)", &e);

@@ -240,29 +240,43 @@ TargetError QuinticTrajectory::set_target(const VectorJ& qf, double T) noexcept 
   // 1. The general quintic (2.16) from the current reference, if it keeps every
   //    limit over the requested T (from rest it is the quintic of §2.4).
   if (general_fits(qf, T)) {
-    const double T2 = T * T, T3 = T2 * T, T4 = T3 * T, T5 = T4 * T;
-    for (int i = 0; i < qf.size(); ++i) {
-      const double h = qf(i) - q_(i), v0 = qd_(i), a0 = qdd_(i);
-      c_(i, 0) = q_(i);
-      c_(i, 1) = v0;
-      c_(i, 2) = 0.5 * a0;
-      c_(i, 3) = (20.0 * h - 12.0 * v0 * T - 3.0 * a0 * T2) / (2.0 * T3);
-      c_(i, 4) = (-30.0 * h + 16.0 * v0 * T + 3.0 * a0 * T2) / (2.0 * T4);
-      c_(i, 5) = (12.0 * h - 6.0 * v0 * T - a0 * T2) / (2.0 * T5);
-    }
-    tb_.setZero();
-    d_end_.setZero();
-    p0_ = q_;
-    target_ = qf;
-    t_ = 0.0;
-    T_ = t_end_ = T;
-    moving_ = true;
+    start_general(qf, T);
     return TargetError::kNone;
   }
   // 2. A quintic from rest plus, per joint, the natural stop of the motion in
   //    progress: per joint the stop time that allows the shortest duration.
   VectorJ tb(q_.size());
   double T_need = 0.0;
+  if (!plan_blends(qf, T, tb, T_need)) return TargetError::kBeyondLimits;  // no duration keeps the limits
+  if (T_need > T) {
+    if (policy_ == TimeScaling::kRefuse || T_need > 3600.0) return TargetError::kBeyondLimits;
+    T = T_need;
+  }
+  start_blended(qf, T, tb);
+  return TargetError::kNone;
+}
+
+void QuinticTrajectory::start_general(const VectorJ& qf, double T) noexcept {
+  const double T2 = T * T, T3 = T2 * T, T4 = T3 * T, T5 = T4 * T;
+  for (int i = 0; i < qf.size(); ++i) {
+    const double h = qf(i) - q_(i), v0 = qd_(i), a0 = qdd_(i);
+    c_(i, 0) = q_(i);
+    c_(i, 1) = v0;
+    c_(i, 2) = 0.5 * a0;
+    c_(i, 3) = (20.0 * h - 12.0 * v0 * T - 3.0 * a0 * T2) / (2.0 * T3);
+    c_(i, 4) = (-30.0 * h + 16.0 * v0 * T + 3.0 * a0 * T2) / (2.0 * T4);
+    c_(i, 5) = (12.0 * h - 6.0 * v0 * T - a0 * T2) / (2.0 * T5);
+  }
+  tb_.setZero();
+  d_end_.setZero();
+  p0_ = q_;
+  target_ = qf;
+  t_ = 0.0;
+  T_ = t_end_ = T;
+  moving_ = true;
+}
+
+bool QuinticTrajectory::plan_blends(const VectorJ& qf, double T, VectorJ& tb, double& T_need) const noexcept {
   for (int i = 0; i < qf.size(); ++i) {
     const bool at_rest = qd_(i) == 0.0 && qdd_(i) == 0.0;
     double best_T = kInf, best_tb = 0.0;
@@ -281,14 +295,14 @@ TargetError QuinticTrajectory::set_target(const VectorJ& qf, double T) noexcept 
         }
       }
     }
-    if (!(best_T < kInf)) return TargetError::kBeyondLimits;  // no duration keeps the limits
+    if (!(best_T < kInf)) return false;
     tb(i) = best_tb;
     T_need = std::max(T_need, best_T);
   }
-  if (T_need > T) {
-    if (policy_ == TimeScaling::kRefuse || T_need > 3600.0) return TargetError::kBeyondLimits;
-    T = T_need;
-  }
+  return true;
+}
+
+void QuinticTrajectory::start_blended(const VectorJ& qf, double T, const VectorJ& tb) noexcept {
   const double T2 = T * T, T3 = T2 * T, T4 = T3 * T, T5 = T4 * T;
   double t_end = T;
   for (int i = 0; i < qf.size(); ++i) {
@@ -313,7 +327,6 @@ TargetError QuinticTrajectory::set_target(const VectorJ& qf, double T) noexcept 
   T_ = T;
   t_end_ = t_end;
   moving_ = true;
-  return TargetError::kNone;
 }
 
 bool QuinticTrajectory::stop(double T) noexcept {

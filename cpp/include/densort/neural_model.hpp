@@ -44,7 +44,7 @@ class NeuralInverseModel final : public InverseModel {
   enum class Feature { kQ, kQd, kQdd, kSinQ, kCosQ };
 
   /// Read and validate a weight file for a robot with `dof` joints. Throws
-  /// std::invalid_argument naming the file and the field on any problem
+  /// ConfigError (a std::invalid_argument) naming the file and the field on any problem
   /// (missing file, bad JSON, wrong version, shape mismatch, non-finite weight,
   /// a joint without or with two networks).
   static std::unique_ptr<NeuralInverseModel> load(const std::string& path, int dof);
@@ -72,6 +72,7 @@ class NeuralInverseModel final : public InverseModel {
     Eigen::VectorXd vv, dqdd;  // preallocated: v_j qd_j v_k qd_k (j <= k), d_j qdd_j; once per call
     Eigen::MatrixXd coulomb;
   };
+  friend struct WeightFileReader;  // the weight file's parts (neural_model.cpp)
   NeuralInverseModel() = default;
   int n_ = 0;
   std::string source_;

@@ -111,6 +111,14 @@ class QuinticTrajectory {
   /// Does the general quintic (2.16) from the reference to (qf, 0, 0) over T
   /// keep every limit? (its extrema exactly)
   bool general_fits(const VectorJ& qf, double T) const noexcept;
+  /// Start the general quintic (2.16) from the reference to (qf, 0, 0) over T.
+  void start_general(const VectorJ& qf, double T) noexcept;
+  /// Per joint, the natural-stop time tb that allows the shortest duration of a
+  /// quintic from rest plus that stop; the longest such duration in T_need.
+  /// False if some joint has none that keeps the limits.
+  bool plan_blends(const VectorJ& qf, double T, VectorJ& tb, double& T_need) const noexcept;
+  /// Start the quintic from rest over T plus each joint's natural stop over tb.
+  void start_blended(const VectorJ& qf, double T, const VectorJ& tb) noexcept;
   void evaluate() noexcept;
   VectorJ q_min_, q_max_, v_lim_, a_lim_;
   TimeScaling policy_ = TimeScaling::kScale;

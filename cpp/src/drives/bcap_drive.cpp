@@ -1,4 +1,5 @@
 #include "densort/drives/bcap_drive.hpp"
+#include "densort/error.hpp"
 
 #include <time.h>
 
@@ -33,7 +34,7 @@ constexpr std::int32_t kRecvPoseMask = 0x000F, kRecvTime = 0x0010, kRecvCurrent 
 BcapController parse_bcap_controller(const std::string& s) {
   if (s == "rc7m") return BcapController::kRc7m;
   if (s == "rc8") return BcapController::kRc8;
-  throw std::invalid_argument("controller must be 'rc7m' or 'rc8', not '" + s + "'");
+  throw ConfigError("controller must be 'rc7m' or 'rc8', not '" + s + "'");
 }
 
 bcap::Writer BcapDrive::start(std::int32_t id) {
@@ -45,7 +46,7 @@ bcap::Writer BcapDrive::start(std::int32_t id) {
 
 std::uint32_t BcapDrive::call(const char* what, std::size_t len, bool throw_on_fail) {
   answered_ = false;
-  if (len == 0) throw std::runtime_error(std::string("b-CAP drive: cannot encode ") + what);
+  if (len == 0) throw DriveError(std::string("b-CAP drive: cannot encode ") + what);
   const std::uint16_t first = static_cast<std::uint16_t>(tx_[5] | (tx_[6] << 8));
   std::uint16_t tried[3] = {first, 0, 0};
   const bool udp = cfg_.transport == Transport::kUdp;
@@ -82,7 +83,7 @@ std::uint32_t BcapDrive::call(const char* what, std::size_t len, bool throw_on_f
         ++stats_.received;
         answered_ = true;
         if (bcap::failed(reply_.id) && throw_on_fail)
-          throw std::runtime_error(std::string("b-CAP drive: ") + what + " failed with HRESULT " + hex(reply_.id));
+          throw DriveError(std::string("b-CAP drive: ") + what + " failed with HRESULT " + hex(reply_.id));
         return reply_.id;
       }
       if (n < 0) {
@@ -92,7 +93,7 @@ std::uint32_t BcapDrive::call(const char* what, std::size_t len, bool throw_on_f
     }
   }
   if (throw_on_fail)
-    throw std::runtime_error(std::string("b-CAP drive: ") + what + ": " +
+    throw DriveError(std::string("b-CAP drive: ") + what + ": " +
                              (unreachable ? "controller unreachable at " : "no reply from ") + cfg_.host + ":" +
                              std::to_string(cfg_.port));
   return bcap::kEFail;
@@ -126,22 +127,22 @@ void BcapDrive::read_start_pose() {
     w.add_bstr("");
     call("Robot_GetVariable @CURRENT_ANGLE", w.finish());
     if (reply_.argc < 1 || !bcap::get_int(reply_.args[0], h_var_))
-      throw std::runtime_error("b-CAP drive: Robot_GetVariable returned no handle");
+      throw DriveError("b-CAP drive: Robot_GetVariable returned no handle");
   }
   auto w = start(bcap::kVariableGetValue);
   w.add_i4(h_var_);
   call("Variable_GetValue @CURRENT_ANGLE", w.finish());
   int m = 0;
   if (reply_.argc < 1 || !bcap::get_reals(reply_.args[0], q_deg_, 8, m) || m < n_)
-    throw std::runtime_error("b-CAP drive: @CURRENT_ANGLE is not an array of " + std::to_string(n_) + " angles");
+    throw DriveError("b-CAP drive: @CURRENT_ANGLE is not an array of " + std::to_string(n_) + " angles");
   for (int i = 0; i < n_; ++i)
-    if (!std::isfinite(q_deg_[i])) throw std::runtime_error("b-CAP drive: @CURRENT_ANGLE not finite");
+    if (!std::isfinite(q_deg_[i])) throw DriveError("b-CAP drive: @CURRENT_ANGLE not finite");
 }
 
 void BcapDrive::setup_rc7m() {
   auto handle = [&](const char* what, std::int32_t& h) {
     if (reply_.argc < 1 || !bcap::get_int(reply_.args[0], h))
-      throw std::runtime_error(std::string("b-CAP drive: ") + what + " returned no handle");
+      throw DriveError(std::string("b-CAP drive: ") + what + " returned no handle");
   };
   {
     auto w = start(bcap::kServiceStart);
@@ -188,7 +189,7 @@ void BcapDrive::setup_rc7m() {
 void BcapDrive::setup_rc8() {
   auto handle = [&](const char* what, std::int32_t& h) {
     if (reply_.argc < 1 || !bcap::get_int(reply_.args[0], h))
-      throw std::runtime_error(std::string("b-CAP drive: ") + what + " returned no handle");
+      throw DriveError(std::string("b-CAP drive: ") + what + " returned no handle");
   };
   {
     auto w = start(bcap::kServiceStart);
@@ -236,12 +237,12 @@ void BcapDrive::setup_rc8() {
 }
 
 BcapDrive::BcapDrive(const BcapDriveConfig& cfg, int n) : n_(n), cfg_(cfg) {
-  if (n < 1 || n > 7) throw std::invalid_argument("b-CAP drive: 1..7 joints");
-  if (cfg.max_misses < 1) throw std::invalid_argument("b-CAP drive: max_misses must be >= 1");
+  if (n < 1 || n > 7) throw ConfigError("b-CAP drive: 1..7 joints");
+  if (cfg.max_misses < 1) throw ConfigError("b-CAP drive: max_misses must be >= 1");
   if (cfg.period_cycles < 1 || cfg.period_cycles > 100)
-    throw std::invalid_argument("b-CAP drive: period_cycles must be 1..100");
+    throw ConfigError("b-CAP drive: period_cycles must be 1..100");
   if (!(cfg.current_scale > 0 && std::isfinite(cfg.current_scale)))
-    throw std::invalid_argument("b-CAP drive: current_scale must be > 0");
+    throw ConfigError("b-CAP drive: current_scale must be > 0");
   if (cfg.controller == BcapController::kRc8) cfg_.float32 = false;  // the RC8 takes R8 arrays of the format's size
 }
 
@@ -308,7 +309,7 @@ bool BcapDrive::parse_reply(double* q, double* cur, std::int32_t& stamp) noexcep
 
 DriveResult BcapDrive::read(DriveState& s) noexcept {
   if (!active_) return DriveResult::kNotActive;
-  bool got = false, down = false;
+  bool got = false;
   std::int64_t sample_cycle = -1;  // request cycle of the newest position read now
   long len;
   while ((len = link_.recv(rx_, sizeof rx_)) > 0) {
@@ -317,100 +318,108 @@ DriveResult BcapDrive::read(DriveState& s) noexcept {
       continue;
     }
     if (reply_.id == bcap::kSExecuting) continue;
-    if (phase_ != Phase::kStreaming && phase_ != Phase::kStopped && reply_.serial == phase_serial_) {
-      ++stats_.received;
-      // recovery / stop sequence: next step on success; a failed step retries from ClearError
-      if (bcap::failed(reply_.id) && phase_ != Phase::kStopping) {
-        error_ = reply_.id;
-        phase_ = Phase::kClearing;
-      } else if (phase_ == Phase::kStopping) {
-        phase_ = Phase::kStopped;
-        const std::size_t l = build_execute(bcap::kRobotExecute, h_robot_, "Motor", 2, 0);
-        if (l && link_.send(tx_, l)) ++stats_.sent;
-        continue;
-      } else if (phase_ == Phase::kClearing) {
-        phase_ = Phase::kMotorOn;
-      } else if (phase_ == Phase::kMotorOn) {
-        phase_ = cfg_.controller == BcapController::kRc8 ? Phase::kTakingArm : Phase::kChangingMode;
-      } else if (phase_ == Phase::kTakingArm) {
-        phase_ = Phase::kChangingMode;
-      } else {
-        phase_ = Phase::kStreaming;
-        fault_ = false;
-        error_ = 0;
-        fifo_n_ = 0;
-        prime_ = pipelined() ? 0 : 2;
-        last_reply_serial_ = serial_;
-        last_sample_cycle_ = -1;
-        sent_any_ = false;
-        continue;
-      }
-      send_phase_packet();
-      continue;
-    }
-    const Sent& at_send = sent_[reply_.serial % kSentRing];
-    const bool known = at_send.serial == reply_.serial && at_send.ns != 0;
-    if (!known && !(phase_ != Phase::kStreaming || reply_.serial == phase_serial_)) {
-      ++stats_.foreign;  // answers no request of ours: another client, or a spoofed reply
-      ++stats_.rejected;
-      continue;
-    }
-    if (phase_ != Phase::kStreaming || !serial_newer(reply_.serial, last_reply_serial_) ||
-        serial_newer(reply_.serial, serial_)) {
-      ++stats_.rejected;  // stale, duplicate
-      continue;
-    }
-    last_reply_serial_ = reply_.serial;
-    ++replies_since_boundary_;
-    if (known) stats_.rtt_us = (mono_ns() - at_send.ns) * 1e-3;  // this reply's own round trip
-    int idx = -1;  // modes 0/2: which queued target this answers (none: an older send of a resent one)
-    for (int i = 0; i < fifo_n_; ++i)
-      if (at(i).serial == reply_.serial) idx = i;
-    if (reply_.id == bcap::kEBufFull) {
-      ++stats_.resends;  // refused: that target is sent again next cycle
-      room_ = false;
-      if (idx >= 0) at(idx).serial = 0;
-      continue;
-    }
-    if (idx >= 0 && !bcap::failed(reply_.id)) {
-      may_skip_ = idx == 0;  // an older one still open is skipped (never sent after it)
-      fifo_pop(idx + 1);
-    }
-    room_ = reply_.id == bcap::kSOk;
-    if (bcap::failed(reply_.id)) {
-      fault_ = true;
-      error_ = reply_.id;
-      ++stats_.received;
-      continue;
-    }
-    double v[8] = {}, c[8] = {};
-    std::int32_t raw = 0;
-    if (!parse_reply(v, c, raw)) {
-      ++stats_.rejected;  // element count or types differ from the receive format: an error, as to Denso's driver
-      continue;
-    }
-    bool finite = true;
-    for (int i = 0; i < n_; ++i) finite = finite && std::isfinite(v[i]) && std::isfinite(c[i]);
-    if (!finite) {
-      ++stats_.rejected;
-      continue;
-    }
-    for (int i = 0; i < n_; ++i) {
-      q_deg_[i] = v[i];
-      current_[i] = c[i] * cfg_.current_scale;
-    }
-    have_current_ = (recv_format_ & kRecvCurrent) != 0;
-    if (recv_format_ & kRecvTime) {
-      const auto u = static_cast<std::uint32_t>(raw);
-      stamp_ = unwrap_stamp(stamp_, stamp_raw_, u);
-      stamp_raw_ = u;
-    }
-    ++stats_.received;
-    sample_cycle = known ? at_send.cycle : cycle_;
-    got = true;
+    if (phase_ != Phase::kStreaming && phase_ != Phase::kStopped && reply_.serial == phase_serial_) on_phase_reply();
+    else if (on_stream_reply(sample_cycle)) got = true;
   }
-  if (len < 0) down = true;
   if (phase_ != Phase::kStreaming && phase_ != Phase::kStopped && ++phase_wait_ > 100) send_phase_packet();  // retry
+  return report(s, got, sample_cycle, len < 0);
+}
+
+void BcapDrive::on_phase_reply() noexcept {
+  ++stats_.received;
+  // recovery / stop sequence: next step on success; a failed step retries from ClearError
+  if (bcap::failed(reply_.id) && phase_ != Phase::kStopping) {
+    error_ = reply_.id;
+    phase_ = Phase::kClearing;
+  } else if (phase_ == Phase::kStopping) {
+    phase_ = Phase::kStopped;
+    const std::size_t l = build_execute(bcap::kRobotExecute, h_robot_, "Motor", 2, 0);
+    if (l && link_.send(tx_, l)) ++stats_.sent;
+    return;
+  } else if (phase_ == Phase::kClearing) {
+    phase_ = Phase::kMotorOn;
+  } else if (phase_ == Phase::kMotorOn) {
+    phase_ = cfg_.controller == BcapController::kRc8 ? Phase::kTakingArm : Phase::kChangingMode;
+  } else if (phase_ == Phase::kTakingArm) {
+    phase_ = Phase::kChangingMode;
+  } else {
+    phase_ = Phase::kStreaming;
+    fault_ = false;
+    error_ = 0;
+    fifo_n_ = 0;
+    prime_ = pipelined() ? 0 : 2;
+    last_reply_serial_ = serial_;
+    last_sample_cycle_ = -1;
+    sent_any_ = false;
+    return;
+  }
+  send_phase_packet();
+}
+
+bool BcapDrive::on_stream_reply(std::int64_t& sample_cycle) noexcept {
+  const Sent& at_send = sent_[reply_.serial % kSentRing];
+  const bool known = at_send.serial == reply_.serial && at_send.ns != 0;
+  if (!known && !(phase_ != Phase::kStreaming || reply_.serial == phase_serial_)) {
+    ++stats_.foreign;  // answers no request of ours: another client, or a spoofed reply
+    ++stats_.rejected;
+    return false;
+  }
+  if (phase_ != Phase::kStreaming || !serial_newer(reply_.serial, last_reply_serial_) ||
+      serial_newer(reply_.serial, serial_)) {
+    ++stats_.rejected;  // stale, duplicate
+    return false;
+  }
+  last_reply_serial_ = reply_.serial;
+  ++replies_since_boundary_;
+  if (known) stats_.rtt_us = (mono_ns() - at_send.ns) * 1e-3;  // this reply's own round trip
+  int idx = -1;  // modes 0/2: which queued target this answers (none: an older send of a resent one)
+  for (int i = 0; i < fifo_n_; ++i)
+    if (at(i).serial == reply_.serial) idx = i;
+  if (reply_.id == bcap::kEBufFull) {
+    ++stats_.resends;  // refused: that target is sent again next cycle
+    room_ = false;
+    if (idx >= 0) at(idx).serial = 0;
+    return false;
+  }
+  if (idx >= 0 && !bcap::failed(reply_.id)) {
+    may_skip_ = idx == 0;  // an older one still open is skipped (never sent after it)
+    fifo_pop(idx + 1);
+  }
+  room_ = reply_.id == bcap::kSOk;
+  if (bcap::failed(reply_.id)) {
+    fault_ = true;
+    error_ = reply_.id;
+    ++stats_.received;
+    return false;
+  }
+  double v[8] = {}, c[8] = {};
+  std::int32_t raw = 0;
+  if (!parse_reply(v, c, raw)) {
+    ++stats_.rejected;  // element count or types differ from the receive format: an error, as to Denso's driver
+    return false;
+  }
+  bool finite = true;
+  for (int i = 0; i < n_; ++i) finite = finite && std::isfinite(v[i]) && std::isfinite(c[i]);
+  if (!finite) {
+    ++stats_.rejected;
+    return false;
+  }
+  for (int i = 0; i < n_; ++i) {
+    q_deg_[i] = v[i];
+    current_[i] = c[i] * cfg_.current_scale;
+  }
+  have_current_ = (recv_format_ & kRecvCurrent) != 0;
+  if (recv_format_ & kRecvTime) {
+    const auto u = static_cast<std::uint32_t>(raw);
+    stamp_ = unwrap_stamp(stamp_, stamp_raw_, u);
+    stamp_raw_ = u;
+  }
+  ++stats_.received;
+  sample_cycle = known ? at_send.cycle : cycle_;
+  return true;
+}
+
+DriveResult BcapDrive::report(DriveState& s, bool got, std::int64_t sample_cycle, bool down) noexcept {
   const bool streaming = phase_ == Phase::kStreaming && !fault_;
   if (!streaming) stats_.consecutive_misses = 0;
   s.fresh = got;

@@ -86,124 +86,147 @@ void Gate::renew(std::int64_t client, std::int64_t now_ms) noexcept {
   engine_.set_lease(holder_, now_ns + (deadline_ms_ - now_ms) * 1000000LL);
 }
 
-Answer Gate::handle(std::string_view channel, const std::uint8_t* data, std::size_t n, std::int64_t now_ms,
-                    std::int64_t waited_ms) noexcept {
-  ++n_.messages;
-  waited_ms_ = std::clamp<std::int64_t>(waited_ms, 0, 60000);
-  // 1. size and fingerprint; decode (fixed size: reads fixed offsets only)
-  RequestKind kind;
-  Reason r;
+/// One inbound message, decoded: its kind, sender, the engine instance it is
+/// addressed to and the engine time it echoes (freshness).
+struct Gate::Inbound {
+  RequestKind kind = RequestKind::kSetpoint;
   Requester who;
   int command = 0;
+  std::int64_t instance = 0, echo_ms = 0;
   densort::setpoint_t sp;
   densort::gains_t ga;
   densort::command_t cm;
   densort::network_t nw;
+};
+
+Answer Gate::handle(std::string_view channel, const std::uint8_t* data, std::size_t n, std::int64_t now_ms,
+                    std::int64_t waited_ms) noexcept {
+  ++n_.messages;
+  waited_ms_ = std::clamp<std::int64_t>(waited_ms, 0, 60000);
+  Inbound in;
+  if (!decode(channel, data, n, in)) return {};  // nothing in it can be trusted, not even who sent it: no reply
+  if (auto a = check_mac(channel, data, n, now_ms, in)) return *a;
+  if (auto a = check_fresh(in, now_ms)) return *a;
+  return submit(channel, in, now_ms);
+}
+
+/// 1. size and fingerprint; decode (fixed size: reads fixed offsets only).
+bool Gate::decode(std::string_view channel, const std::uint8_t* data, std::size_t n, Inbound& in) noexcept {
+  Reason r;
   if (channel == kSetpointChannel) {
-    kind = RequestKind::kSetpoint;
-    r = decode_exact(channel, data, n, sp);
-    who = who_of(sp);
+    in.kind = RequestKind::kSetpoint;
+    r = decode_exact(channel, data, n, in.sp);
+    in.who = who_of(in.sp);
+    in.instance = in.sp.instance, in.echo_ms = in.sp.engine_time_ms;
   } else if (channel == kGainsChannel) {
-    kind = RequestKind::kGains;
-    r = decode_exact(channel, data, n, ga);
-    who = who_of(ga);
+    in.kind = RequestKind::kGains;
+    r = decode_exact(channel, data, n, in.ga);
+    in.who = who_of(in.ga);
+    in.instance = in.ga.instance, in.echo_ms = in.ga.engine_time_ms;
   } else if (channel == kCommandChannel || channel == kStopChannel) {
-    kind = RequestKind::kCommand;
-    r = decode_exact(channel, data, n, cm);
-    who = who_of(cm);
-    command = cm.command;
+    in.kind = RequestKind::kCommand;
+    r = decode_exact(channel, data, n, in.cm);
+    in.who = who_of(in.cm);
+    in.command = in.cm.command;
+    in.instance = in.cm.instance, in.echo_ms = in.cm.engine_time_ms;
   } else if (channel == kNetworkChannel) {
-    kind = RequestKind::kNetwork;
-    r = decode_exact(channel, data, n, nw);
-    who = who_of(nw);
+    in.kind = RequestKind::kNetwork;
+    r = decode_exact(channel, data, n, in.nw);
+    in.who = who_of(in.nw);
+    in.instance = in.nw.instance, in.echo_ms = in.nw.engine_time_ms;
   } else {
-    ++n_.malformed;
-    engine_.refuse(Reason::kUndecodable);
-    return {};
+    r = Reason::kUndecodable;
   }
-  if (r != Reason::kNone) {  // nothing in it can be trusted, not even who sent it: no reply
-    ++(r == Reason::kOldVersion ? n_.old_version : n_.malformed);
-    engine_.refuse(r);
-    return {};
-  }
-  if (who.client_id <= 0) {
-    ++n_.malformed;
-    engine_.refuse(Reason::kUndecodable);
-    return {};
-  }
-  // 2. the MAC over "CHANNEL\0" + every byte before it
-  if (cfg_.authenticate && !auth::verify(cfg_.key, channel, data, n - auth::kMacBytes, data + n - auth::kMacBytes)) {
-    ++n_.unauthenticated;
-    tokens_ = std::min(cfg_.unauthenticated_replies_per_s,
-                       tokens_ + (now_ms - tokens_ms_) * 1e-3 * cfg_.unauthenticated_replies_per_s);
-    tokens_ms_ = now_ms;
-    Answer a = refuse(who, kind, command, Reason::kUnauthenticated, false);
-    if (tokens_ >= 1.0) tokens_ -= 1.0;
-    else a.send = false;  // no reply amplifier for a flood of forgeries
-    return a;
-  }
-  // 3. instance, freshness, replay
-  std::int64_t instance = 0, echo_ms = 0;
-  switch (kind) {
-    case RequestKind::kSetpoint: instance = sp.instance, echo_ms = sp.engine_time_ms; break;
-    case RequestKind::kGains: instance = ga.instance, echo_ms = ga.engine_time_ms; break;
-    case RequestKind::kCommand: instance = cm.instance, echo_ms = cm.engine_time_ms; break;
-    case RequestKind::kNetwork: instance = nw.instance, echo_ms = nw.engine_time_ms; break;
-  }
-  if (instance != cfg_.instance) {
+  if (r == Reason::kNone && in.who.client_id <= 0) r = Reason::kUndecodable;
+  if (r == Reason::kNone) return true;
+  ++(r == Reason::kOldVersion ? n_.old_version : n_.malformed);
+  engine_.refuse(r);
+  return false;
+}
+
+/// 2. the MAC over "CHANNEL\0" + every byte before it.
+std::optional<Answer> Gate::check_mac(std::string_view channel, const std::uint8_t* data, std::size_t n,
+                                      std::int64_t now_ms, const Inbound& in) noexcept {
+  if (!cfg_.authenticate || auth::verify(cfg_.key, channel, data, n - auth::kMacBytes, data + n - auth::kMacBytes))
+    return std::nullopt;
+  ++n_.unauthenticated;
+  tokens_ = std::min(cfg_.unauthenticated_replies_per_s,
+                     tokens_ + (now_ms - tokens_ms_) * 1e-3 * cfg_.unauthenticated_replies_per_s);
+  tokens_ms_ = now_ms;
+  Answer a = refuse(in.who, in.kind, in.command, Reason::kUnauthenticated, false);
+  if (tokens_ >= 1.0) tokens_ -= 1.0;
+  else a.send = false;  // no reply amplifier for a flood of forgeries
+  return a;
+}
+
+/// 3. instance, freshness, replay.
+std::optional<Answer> Gate::check_fresh(const Inbound& in, std::int64_t now_ms) noexcept {
+  if (in.instance != cfg_.instance) {
     ++n_.wrong_instance;
-    return refuse(who, kind, command, Reason::kWrongInstance);
+    return refuse(in.who, in.kind, in.command, Reason::kWrongInstance);
   }
-  if (echo_ms < now_ms - cfg_.window_ms || echo_ms > now_ms + kFutureSlackMs) {
+  if (in.echo_ms < now_ms - cfg_.window_ms || in.echo_ms > now_ms + kFutureSlackMs) {
     ++n_.replayed;
-    return refuse(who, kind, command, Reason::kReplayed);
+    return refuse(in.who, in.kind, in.command, Reason::kReplayed);
   }
   if (now_ms >= next_sweep_ms_) {  // forget clients silent for a whole window: their old messages are stale now
     for (auto it = clients_.begin(); it != clients_.end();)
       it = it->second.ms < now_ms - cfg_.window_ms - kFutureSlackMs ? clients_.erase(it) : std::next(it);
     next_sweep_ms_ = now_ms + 1000;
   }
-  auto it = clients_.find(who.client_id);
+  auto it = clients_.find(in.who.client_id);
   if (it == clients_.end()) {
-    if (clients_.size() >= cfg_.max_clients) return refuse(who, kind, command, Reason::kTooManyClients);
-    clients_.emplace(who.client_id, Seen{who.seq, now_ms});
+    if (clients_.size() >= cfg_.max_clients) return refuse(in.who, in.kind, in.command, Reason::kTooManyClients);
+    clients_.emplace(in.who.client_id, Seen{in.who.seq, now_ms});
   } else {
-    if (who.seq <= it->second.seq) {
+    if (in.who.seq <= it->second.seq) {
       ++n_.replayed;
-      return refuse(who, kind, command, Reason::kReplayed);
+      return refuse(in.who, in.kind, in.command, Reason::kReplayed);
     }
-    it->second = Seen{who.seq, now_ms};
+    it->second = Seen{in.who.seq, now_ms};
   }
-  // 4. authority and 5. the engine's validation
-  if (kind == RequestKind::kCommand) return on_command(channel, cm, who, now_ms);
-  if (!holds_lease(who.client_id, now_ms)) {
+  return std::nullopt;
+}
+
+/// 4. authority and 5. the engine's validation.
+Answer Gate::submit(std::string_view channel, const Inbound& in, std::int64_t now_ms) noexcept {
+  if (in.kind == RequestKind::kCommand) return on_command(channel, in.cm, in.who, now_ms);
+  if (!holds_lease(in.who.client_id, now_ms)) {
     ++n_.not_holder;
-    return refuse(who, kind, 0, Reason::kNotLeaseHolder);
+    return refuse(in.who, in.kind, 0, Reason::kNotLeaseHolder);
   }
-  renew(who.client_id, now_ms);  // every message from the holder keeps its lease
+  renew(in.who.client_id, now_ms);  // every message from the holder keeps its lease
   Reason res = Reason::kNone;
-  if (kind == RequestKind::kSetpoint) {
-    res = engine_.submit_setpoint(who, sp.q, engine_.dof(), sp.duration);
-  } else if (kind == RequestKind::kGains) {
-    PidGains pid;
-    VsGains vs;
-    unpack_gains(ga, engine_.dof(), pid, vs);
-    const bool finite = pid.kp.allFinite() && pid.kv.allFinite() && pid.ki.allFinite() && vs.f_eps.allFinite() &&
-                        vs.f_e.allFinite() && vs.f_ed.allFinite() && vs.alpha.allFinite() && vs.beta.allFinite() &&
-                        std::isfinite(vs.boundary_layer);
-    if (ga.vs_injection != 0 && ga.vs_injection != 1) res = Reason::kBadGains;
-    else res = finite ? engine_.submit_gains(who, pid, vs, ga.force) : Reason::kNotFinite;
-    if (res != Reason::kNone && (!finite || res == Reason::kBadGains)) engine_.refuse(res);
-  } else {
-    const void* nul = std::memchr(nw.path, 0, sizeof nw.path);
-    const std::string path = nul ? std::string(reinterpret_cast<const char*>(nw.path)) : std::string();
-    // not NUL-terminated, empty, or not an absolute path
-    res = path.empty() || path[0] != '/' ? Reason::kBadNetwork : loader_ ? loader_(who, path) : Reason::kBadNetwork;
-    if (res != Reason::kNone) engine_.refuse(res);
-  }
-  if (res != Reason::kNone) return answer(who, kind, 0, res);  // counted once, by the engine
+  if (in.kind == RequestKind::kSetpoint) res = engine_.submit_setpoint(in.who, in.sp.q, engine_.dof(), in.sp.duration);
+  else if (in.kind == RequestKind::kGains) res = submit_gains(in);
+  else res = submit_network(in);
+  if (res != Reason::kNone) return answer(in.who, in.kind, 0, res);  // counted once, by the engine
   ++n_.accepted;
   return {};  // the loop (or the loader) answers
+}
+
+Reason Gate::submit_gains(const Inbound& in) noexcept {
+  PidGains pid;
+  VsGains vs;
+  unpack_gains(in.ga, engine_.dof(), pid, vs);
+  const bool finite = pid.kp.allFinite() && pid.kv.allFinite() && pid.ki.allFinite() && vs.f_eps.allFinite() &&
+                      vs.f_e.allFinite() && vs.f_ed.allFinite() && vs.alpha.allFinite() && vs.beta.allFinite() &&
+                      std::isfinite(vs.boundary_layer);
+  Reason res;
+  if (in.ga.vs_injection != 0 && in.ga.vs_injection != 1) res = Reason::kBadGains;
+  else res = finite ? engine_.submit_gains(in.who, pid, vs, in.ga.force) : Reason::kNotFinite;
+  if (res != Reason::kNone && (!finite || res == Reason::kBadGains)) engine_.refuse(res);
+  return res;
+}
+
+Reason Gate::submit_network(const Inbound& in) noexcept {
+  const void* nul = std::memchr(in.nw.path, 0, sizeof in.nw.path);
+  const std::string path = nul ? std::string(reinterpret_cast<const char*>(in.nw.path)) : std::string();
+  // not NUL-terminated, empty, or not an absolute path
+  const Reason res =
+      path.empty() || path[0] != '/' ? Reason::kBadNetwork : loader_ ? loader_(in.who, path) : Reason::kBadNetwork;
+  if (res != Reason::kNone) engine_.refuse(res);
+  return res;
 }
 
 Answer Gate::on_command(std::string_view channel, const densort::command_t& m, const Requester& who,

@@ -24,6 +24,7 @@
 #include <cstdint>
 #include <functional>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <unordered_map>
@@ -100,6 +101,15 @@ class Gate {
   bool holds_lease(std::int64_t client, std::int64_t now_ms) const noexcept;
   void renew(std::int64_t client, std::int64_t now_ms) noexcept;
   std::int64_t waited_ms_ = 0;  // of the message being handled
+  // handle()'s steps, in order (the file's header): each refusal is an answer
+  struct Inbound;  // one decoded message (gate.cpp)
+  bool decode(std::string_view channel, const std::uint8_t* data, std::size_t n, Inbound& in) noexcept;
+  std::optional<Answer> check_mac(std::string_view channel, const std::uint8_t* data, std::size_t n,
+                                  std::int64_t now_ms, const Inbound& in) noexcept;
+  std::optional<Answer> check_fresh(const Inbound& in, std::int64_t now_ms) noexcept;
+  Answer submit(std::string_view channel, const Inbound& in, std::int64_t now_ms) noexcept;
+  Reason submit_gains(const Inbound& in) noexcept;
+  Reason submit_network(const Inbound& in) noexcept;
   Answer on_command(std::string_view channel, const densort::command_t& m, const Requester& who,
                     std::int64_t now_ms) noexcept;
 

@@ -125,6 +125,11 @@ class BcapDrive final : public Drive {
   /// Parse a slvMove reply by the receive format: joint angles [deg], currents
   /// and the time stamp (the raw I4; 0 without 0x0010).
   bool parse_reply(double* q_deg, double* current, std::int32_t& stamp) noexcept;
+  // read()'s parts: a reply of the recovery / stop sequence, a streaming reply
+  // (true: it carried a position of request cycle `sample_cycle`), and the state it reports
+  void on_phase_reply() noexcept;
+  bool on_stream_reply(std::int64_t& sample_cycle) noexcept;
+  DriveResult report(DriveState& s, bool got, std::int64_t sample_cycle, bool down) noexcept;
   bool send_move(const double* deg) noexcept;
 
   int n_;
