@@ -44,6 +44,10 @@ set(DENSORT_SOURCES
   cpp/src/simulation.cpp
   cpp/src/supervisor.cpp
   cpp/src/engine.cpp
+  cpp/src/engine_config.cpp
+  cpp/src/engine_cycle.cpp
+  cpp/src/status.cpp
+  cpp/src/pacer.cpp
   cpp/src/loop.cpp
   cpp/src/clock.cpp
   cpp/src/neural_model.cpp
@@ -145,6 +149,9 @@ if(DENSORT_BUILD_PYTHON)
     cpp/bindings/bind_auth.cpp
     cpp/bindings/bind_engine.cpp
     cpp/bindings/bind_ident.cpp
+    cpp/bindings/bind_simulation.cpp
+    cpp/bindings/bind_status.cpp
+    cpp/bindings/bind_engine_config.cpp
   )
   target_link_libraries(_core PRIVATE densort_io)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings)

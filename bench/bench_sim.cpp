@@ -32,7 +32,7 @@ std::vector<double> peaks_10s(Scenario s, int substeps, Integrator integ, const 
   const SimulationLog L = sim.run({{4.0, q1, 10.0}, {34.0, q0, 10.0}}, 53.0);
   std::vector<double> p(6, 0.0);
   for (int i = 0; i < L.steps; ++i)
-    for (int j = 0; j < 6; ++j) p[j] = std::max(p[j], std::abs(L.e[i * 6 + j]) * 180.0 / M_PI);
+    for (int j = 0; j < 6; ++j) p[j] = std::max(p[j], std::abs(L.status[i].e[j]) * 180.0 / M_PI);
   return p;
 }
 
@@ -55,7 +55,7 @@ Result measure(Scenario s, int substeps, Integrator integ, const VsGains& vs) {
     if (k == 0) {
       r.peak.assign(6, 0.0);
       for (int i = 0; i < L.steps; ++i)
-        for (int j = 0; j < 6; ++j) r.peak[j] = std::max(r.peak[j], std::abs(L.e[i * 6 + j]) * 180.0 / M_PI);
+        for (int j = 0; j < 6; ++j) r.peak[j] = std::max(r.peak[j], std::abs(L.status[i].e[j]) * 180.0 / M_PI);
     }
   }
   std::sort(rate.begin(), rate.end());

@@ -13,7 +13,6 @@
 #include "densort/neural_model.hpp"
 #include "densort/registry.hpp"
 #include "densort/scenario.hpp"
-#include "densort/simulation.hpp"
 #include "densort/trajectory.hpp"
 #include "densort/velocity_estimator.hpp"
 
@@ -22,54 +21,6 @@ using namespace densort;
 using namespace densort::py_util;
 
 namespace {
-
-py::array_t<double> rows(const std::vector<double>& v, int steps, int n) {
-  py::array_t<double> a({steps, n});
-  std::copy(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(steps) * n, a.mutable_data());
-  return a;
-}
-
-py::dict log_to_dict(const SimulationLog& L, int n) {
-  py::dict d;
-  py::array_t<double> t(L.steps);
-  std::copy(L.t.begin(), L.t.begin() + L.steps, t.mutable_data());
-  d["t"] = t;
-  const std::pair<const char*, const std::vector<double>*> fields[] = {{"q", &L.q},
-                                                                       {"qd", &L.qd},
-                                                                       {"qdd", &L.qdd},
-                                                                       {"q_meas", &L.q_meas},
-                                                                       {"qd_est", &L.qd_est},
-                                                                       {"q_ref", &L.q_ref},
-                                                                       {"qd_ref", &L.qd_ref},
-                                                                       {"qdd_ref", &L.qdd_ref},
-                                                                       {"tau_cmd", &L.tau_cmd},
-                                                                       {"tau_applied", &L.tau_applied},
-                                                                       {"tau_model", &L.tau_model},
-                                                                       {"tau_error", &L.tau_error},
-                                                                       {"e", &L.e},
-                                                                       {"eps", &L.eps},
-                                                                       {"Y", &L.Y},
-                                                                       {"current", &L.current}};
-  for (const auto& f : fields) d[f.first] = rows(*f.second, L.steps, n);
-  py::array_t<bool> sat(L.steps), fault(L.steps);
-  for (int k = 0; k < L.steps; ++k) {
-    sat.mutable_at(k) = L.saturated[k];
-    fault.mutable_at(k) = L.fault[k];
-  }
-  d["saturated"] = sat;
-  py::array_t<std::uint8_t> stop(L.steps);
-  for (int k = 0; k < L.steps; ++k) stop.mutable_at(k) = L.on_stop[k];
-  d["on_stop"] = stop;  // joints on a hard stop after the step, bit i = joint i+1
-  d["fault"] = fault;
-  py::list rej;
-  for (int code : L.rejected)
-    rej.append(code < 0 ? "excitation refused: the reference was not at rest at its start"
-                        : to_string(static_cast<TargetError>(code)));
-  d["rejected"] = rej;
-  d["faulted"] = L.faulted;
-  d["fault_step"] = L.fault_step;
-  return d;
-}
 
 VectorJ opt_vec(const std::optional<Vec>& o, const char* name, int n, const VectorJ& fallback) {
   return o ? to_vector(*o, name, n) : fallback;
@@ -383,67 +334,6 @@ void bind_control(py::module_& m) {
       .def_readonly("encoder_noise_counts", &Scenario::encoder_noise)
       .def_readonly("dt", &Scenario::dt);
   m.def("load_scenario", &load_scenario, py::arg("path"), "Read a scenario YAML; errors name the file and field.");
-
-  py::class_<Simulation>(m, "Simulation", "Lock-step closed loop: SimDrive plant + the 1 kHz ControlCycle.")
-      .def(py::init<const Scenario&, ControllerKind, const PidGains&, const VsGains&, ModelPoint, bool,
-                    const std::string&>(),
-           py::arg("scenario"), py::arg("kind"), py::arg("pid"), py::arg("vs"),
-           py::arg_v("point", ModelPoint::kActual, "ModelPoint.ACTUAL"), py::arg("force") = false,
-           py::arg("network") = "")
-      .def(
-          "reset",
-          [](Simulation& s, const Vec& q_true, const Vec& q_ref) {
-            const int n = s.plant().dof();
-            s.reset(to_vector(q_true, "q_true", n), to_vector(q_ref, "q_ref", n));
-          },
-          py::arg("q_true"), py::arg("q_ref"))
-      .def(
-          "run",
-          [](Simulation& s, py::list setpoints, double duration,
-             std::optional<std::reference_wrapper<ExcitationTrajectory>> excitation_arg, double excitation_start) {
-            ExcitationTrajectory* excitation = excitation_arg ? &excitation_arg->get() : nullptr;
-            const int n = s.plant().dof();
-            std::vector<Setpoint> sp;
-            for (auto item : setpoints) {
-              auto tup = item.cast<py::tuple>();
-              if (tup.size() != 3) throw py::value_error("setpoints: each is (t, q, duration)");
-              Setpoint p;
-              p.t = tup[0].cast<double>();
-              p.q = to_vector(tup[1], "setpoint q", n, true);
-              p.duration = tup[2].cast<double>();
-              sp.push_back(p);
-            }
-            if (excitation && excitation->dof() != n) throw py::value_error("excitation: wrong number of joints");
-            SimulationLog L;
-            s.set_excitation(excitation, excitation_start);
-            try {
-              py::gil_scoped_release release;
-              L = s.run(sp, duration);
-            } catch (...) {
-              s.set_excitation(nullptr, 0.0);
-              throw;
-            }
-            s.set_excitation(nullptr, 0.0);
-            return log_to_dict(L, n);
-          },
-          py::arg("setpoints"), py::arg("duration"), py::arg("excitation") = py::none(),
-          py::arg("excitation_start") = 0.0,
-          "Run lock-step (GIL released). setpoints: [(t [s], q [rad], duration [s])]. Returns a dict of arrays.")
-      .def_property(
-          "half_step_prediction", [](Simulation& s) { return s.cycle().controller().half_step_prediction(); },
-          [](Simulation& s, bool on) { s.cycle().controller().set_half_step_prediction(on); },
-          "the active controller evaluates its model half a period ahead (default True)")
-      .def_property_readonly(
-          "stop_impacts", [](Simulation& s) { return s.plant().stop_impacts(); },
-          "impacts of the plant's joints on their hard stops since reset (docs/model.md)")
-      .def_property_readonly(
-          "stops",
-          [](Simulation& s) { return py::make_tuple(to_numpy(s.plant().stop_min()), to_numpy(s.plant().stop_max())); },
-          "the plant's hard stops (q_min, q_max) [rad]");
-
-  m.def(
-      "check_engine_config", [](const std::string& path) { (void)load_engine_config(path); }, py::arg("path"),
-      "Raise ValueError naming the field if densort-engine would refuse this config.");
 
   py::class_<NeuralInverseModel, std::unique_ptr<NeuralInverseModel>>(
       m, "NeuralInverseModel",

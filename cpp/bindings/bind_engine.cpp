@@ -6,6 +6,7 @@
 #include <pybind11/stl.h>
 
 #include "bind_util.hpp"
+#include "status_arrays.hpp"
 #include "io/local_engine.hpp"
 
 namespace py = pybind11;
@@ -14,76 +15,6 @@ using densort::py_util::to_vector;
 using densort::py_util::Vec;
 
 namespace {
-
-/// Samples -> {field: array}, the names of status_t (njoints columns for per-joint fields).
-py::dict samples_to_dict(const std::vector<StatusSample>& v, int n) {
-  const py::ssize_t N = static_cast<py::ssize_t>(v.size());
-  py::dict d;
-  auto joint = [&](const char* name, auto member) {
-    py::array_t<double> a({N, static_cast<py::ssize_t>(n)});
-    auto r = a.mutable_unchecked<2>();
-    for (py::ssize_t k = 0; k < N; ++k)
-      for (int i = 0; i < n; ++i) r(k, i) = (v[static_cast<std::size_t>(k)].*member)[i];
-    d[name] = a;
-  };
-  auto joint_int = [&](const char* name, auto member) {
-    py::array_t<std::int32_t> a({N, static_cast<py::ssize_t>(n)});
-    auto r = a.mutable_unchecked<2>();
-    for (py::ssize_t k = 0; k < N; ++k)
-      for (int i = 0; i < n; ++i) r(k, i) = (v[static_cast<std::size_t>(k)].*member)[i];
-    d[name] = a;
-  };
-  auto scalar = [&](const char* name, auto member, auto type_tag) {
-    using T = decltype(type_tag);
-    py::array_t<T> a(N);
-    auto r = a.template mutable_unchecked<1>();
-    for (py::ssize_t k = 0; k < N; ++k) r(k) = static_cast<T>(v[static_cast<std::size_t>(k)].*member);
-    d[name] = a;
-  };
-  scalar("utime", &StatusSample::utime, std::int64_t{});
-  scalar("cycle", &StatusSample::cycle, std::int64_t{});
-  joint("q", &StatusSample::q);
-  joint("qd", &StatusSample::qd);
-  joint("q_ref", &StatusSample::q_ref);
-  joint("qd_ref", &StatusSample::qd_ref);
-  joint("qdd_ref", &StatusSample::qdd_ref);
-  joint("target", &StatusSample::target);
-  joint("tau_cmd", &StatusSample::tau_cmd);
-  joint("current_cmd", &StatusSample::current_cmd);
-  joint("e", &StatusSample::e);
-  joint("Y", &StatusSample::Y);
-  joint("current_meas", &StatusSample::current_meas);
-  joint("tau_meas", &StatusSample::tau_meas);
-  joint_int("joint_status", &StatusSample::joint_status);
-  joint_int("joint_error", &StatusSample::joint_error);
-  scalar("controller", &StatusSample::controller, std::int8_t{});
-  scalar("state", &StatusSample::state, std::int8_t{});
-  scalar("fault_code", &StatusSample::fault_code, std::int32_t{});
-  scalar("last_setpoint_seq", &StatusSample::last_setpoint_seq, std::int64_t{});
-  scalar("last_command_seq", &StatusSample::last_command_seq, std::int64_t{});
-  scalar("last_gains_seq", &StatusSample::last_gains_seq, std::int64_t{});
-  scalar("last_network_seq", &StatusSample::last_network_seq, std::int64_t{});
-  scalar("moving", &StatusSample::moving, bool{});
-  scalar("saturated", &StatusSample::saturated, bool{});
-  scalar("blending", &StatusSample::blending, bool{});
-  scalar("compute_us", &StatusSample::compute_us, double{});
-  scalar("wake_us", &StatusSample::wake_us, double{});
-  scalar("drive", &StatusSample::drive, std::int8_t{});
-  scalar("drive_fresh", &StatusSample::drive_fresh, bool{});
-  scalar("drive_misses", &StatusSample::drive_misses, std::int32_t{});
-  scalar("drive_rtt_us", &StatusSample::drive_rtt_us, double{});
-  scalar("drive_missed", &StatusSample::drive_missed, std::int64_t{});
-  scalar("drive_lost", &StatusSample::drive_lost, std::int64_t{});
-  scalar("drive_error", &StatusSample::drive_error, std::int64_t{});
-  scalar("current_measured", &StatusSample::current_measured, bool{});
-  scalar("lease_holder", &StatusSample::lease_holder, std::int64_t{});
-  scalar("move_duration", &StatusSample::move_duration, double{});
-  py::array_t<std::int8_t> nj(N);
-  auto r = nj.mutable_unchecked<1>();
-  for (py::ssize_t k = 0; k < N; ++k) r(k) = static_cast<std::int8_t>(n);
-  d["njoints"] = nj;
-  return d;
-}
 
 py::dict reply_to_dict(const ReplyEvent& e) {
   py::dict d;
@@ -163,8 +94,16 @@ void bind_engine(py::module_& m) {
           },
           py::arg("cycles"), "Virtual clock: run this many cycles; wall clock: wait as many periods.")
       .def(
-          "take_status", [](LocalEngine& e) { return samples_to_dict(e.take_status(), e.engine().dof()); },
+          "take_status",
+          [](LocalEngine& e) {
+            const LocalEngine::Published p = e.take_status();
+            return py_util::status_to_dict(p.samples, &p.wire, e.engine().dof());
+          },
           "Status samples since the last call, as {status_t field: array}.")
-      .def("latest", [](LocalEngine& e) { return samples_to_dict({e.latest()}, e.engine().dof()); })
+      .def("latest",
+           [](LocalEngine& e) {
+             const std::vector<StatusWire> w{e.latest_wire()};
+             return py_util::status_to_dict({e.latest()}, &w, e.engine().dof());
+           })
       .def("close", &LocalEngine::close, "The safe stop (FAULT 25, final) and the end of the loop.");
 }

@@ -1,4 +1,5 @@
 #include "densort/control_cycle.hpp"
+#include "densort/error.hpp"
 
 #include <cmath>
 #include <stdexcept>
@@ -20,21 +21,21 @@ ControlCycle::ControlCycle(const RobotModel& robot, std::unique_ptr<Controller> 
       eps_keep_(VectorJ::Zero(robot.n)),
       eps_old_gains_(VectorJ::Zero(robot.n)),
       action_keep_(VectorJ::Zero(robot.n)) {
-  if (!controller || controller->dof() != n_) throw std::invalid_argument("ControlCycle: controller/robot mismatch");
+  if (!controller || controller->dof() != n_) throw ConfigError("ControlCycle: controller/robot mismatch");
   const int k = static_cast<int>(controller->kind());
-  if (k < 1 || k >= kMaxLaws) throw std::invalid_argument("ControlCycle: controller id out of range");
+  if (k < 1 || k >= kMaxLaws) throw ConfigError("ControlCycle: controller id out of range");
   controllers_[k] = std::move(controller);
   active_ = controllers_[k].get();
   new_pid_ = active_->pid();
   new_vs_ = active_->vs();
-  if (!(dt > 0.0)) throw std::invalid_argument("ControlCycle: dt must be > 0");
+  if (!(dt > 0.0)) throw ConfigError("ControlCycle: dt must be > 0");
   for (int i = 0; i < n_; ++i) torque_per_amp_(i) = robot.drive[i].gear_ratio * robot.drive[i].torque_constant;
   set_motion_limits(0.9, TimeScaling::kScale);
 }
 
 void ControlCycle::set_motion_limits(double factor, TimeScaling policy) {
   if (!(factor > 0.0 && factor <= 1.0))
-    throw std::invalid_argument("ControlCycle: motion limit factor must be in (0, 1]");
+    throw ConfigError("ControlCycle: motion limit factor must be in (0, 1]");
   traj_.set_motion_limits(qd_max_, qdd_max_, factor, policy);
 }
 
@@ -56,11 +57,11 @@ void ControlCycle::reset(const VectorJ& q_measured, const VectorJ& q_ref) noexce
 }
 
 void ControlCycle::add_controller(std::unique_ptr<Controller> c) {
-  if (!c || c->dof() != n_) throw std::invalid_argument("ControlCycle: controller/robot mismatch");
+  if (!c || c->dof() != n_) throw ConfigError("ControlCycle: controller/robot mismatch");
   const int k = static_cast<int>(c->kind());
-  if (k < 1 || k >= kMaxLaws) throw std::invalid_argument("ControlCycle: controller id out of range");
+  if (k < 1 || k >= kMaxLaws) throw ConfigError("ControlCycle: controller id out of range");
   if (controllers_[k].get() == active_)
-    throw std::invalid_argument("ControlCycle: that controller kind is the active one");
+    throw ConfigError("ControlCycle: that controller kind is the active one");
   controllers_[k] = std::move(c);
 }
 
@@ -161,17 +162,7 @@ void ControlCycle::start_blend(const VectorJ& q) noexcept {
 void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
   // trajectory: one period per cycle, or per fresh sample when the drive is the
   // clock (a cycle without its sample is not a period of the robot's time)
-  if (!follow_drive_clock_ || s.fresh) {
-    if (excitation_) {  // identification: the excitation is the reference, then the quintic holds its end
-      excitation_->step(dt_, rec_.q_d, rec_.qd_d, rec_.qdd_d);
-      if (!excitation_->moving()) {
-        traj_.reset(excitation_->start());
-        excitation_ = nullptr;
-      }
-    } else {
-      traj_.step(dt_, rec_.q_d, rec_.qd_d, rec_.qdd_d);
-    }
-  }
+  if (!follow_drive_clock_ || s.fresh) advance_reference();
   cmd.q = rec_.q_d;
   if (!s.fresh) {
     // No new sample: hold the last command (what the RC7M does with no new one).
@@ -179,6 +170,24 @@ void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
     cmd.motor_on = !rec_.fault;
     return;
   }
+  estimate(s);
+  run_law();
+  apply_limits(s);
+  cmd.tau = rec_.tau_cmd;
+  cmd.motor_on = !rec_.fault;
+}
+
+void ControlCycle::advance_reference() noexcept {
+  if (!excitation_) return traj_.step(dt_, rec_.q_d, rec_.qd_d, rec_.qdd_d);
+  // identification: the excitation is the reference, then the quintic holds its end
+  excitation_->step(dt_, rec_.q_d, rec_.qd_d, rec_.qdd_d);
+  if (!excitation_->moving()) {
+    traj_.reset(excitation_->start());
+    excitation_ = nullptr;
+  }
+}
+
+void ControlCycle::estimate(const DriveState& s) noexcept {
   double h = dt_ * (s.age > 1 ? s.age : 1);  // time since the last fresh sample
   // Where the drive stamps its samples on its own clock (b-CAP RC8, DriveState::stamp_us), the
   // time between the two positions is the controller's, when it took them: the engine's periods
@@ -193,39 +202,42 @@ void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
   }
   last_stamp_us_ = s.stamp_us;
   rec_.q = s.q;
-  rec_.qd = est_.update(s.q, h);  // estimate
+  rec_.qd = est_.update(s.q, h);
+}
+
+void ControlCycle::run_law() noexcept {
   const ControlInput in{&rec_.q, &rec_.qd, &rec_.q_d, &rec_.qd_d, &rec_.qdd_d, dt_};
   if (blend_left_ <= 0.0 && (pending_ || pending_gains_)) start_blend(rec_.q);
   rec_.blending = blend_left_ > 0.0;
-  if (rec_.blending) {
-    // Cross-fade: the old law (another controller, or the old gains) and the
-    // new one both run on this cycle's input; l = 0 on the switch cycle.
-    const double l = 1.0 - blend_left_ / blend_total_;
-    if (old_) {
-      old_->compute(in, old_out_);  // the old law, on its own integral
-    } else {
-      eps_keep_ = active_->integral();  // the old gains, on the old gains' integral
-      active_->set_gains_unchecked(old_pid_, old_vs_);
-      active_->set_integral(eps_old_gains_);
-      active_->compute(in, old_out_);
-      eps_old_gains_ = active_->integral();
-      active_->set_integral(eps_keep_);
-      active_->set_gains_unchecked(new_pid_, new_vs_);
-    }
-    active_->compute(in, rec_.ctrl);  // controller (new)
-    rec_.ctrl.tau = (1.0 - l) * old_out_.tau + l * rec_.ctrl.tau;
-    blend_left_ -= dt_;
-    if (blend_left_ < 1e-12) {
-      blend_left_ = 0.0;
-      old_ = nullptr;
-      old_gains_ = false;
-    }
+  if (!rec_.blending) return active_->compute(in, rec_.ctrl);
+  // Cross-fade: the old law (another controller, or the old gains) and the
+  // new one both run on this cycle's input; l = 0 on the switch cycle.
+  const double l = 1.0 - blend_left_ / blend_total_;
+  if (old_) {
+    old_->compute(in, old_out_);  // the old law, on its own integral
   } else {
-    active_->compute(in, rec_.ctrl);  // controller
+    eps_keep_ = active_->integral();  // the old gains, on the old gains' integral
+    active_->set_gains_unchecked(old_pid_, old_vs_);
+    active_->set_integral(eps_old_gains_);
+    active_->compute(in, old_out_);
+    eps_old_gains_ = active_->integral();
+    active_->set_integral(eps_keep_);
+    active_->set_gains_unchecked(new_pid_, new_vs_);
   }
+  active_->compute(in, rec_.ctrl);  // the new law
+  rec_.ctrl.tau = (1.0 - l) * old_out_.tau + l * rec_.ctrl.tau;
+  blend_left_ -= dt_;
+  if (blend_left_ < 1e-12) {
+    blend_left_ = 0.0;
+    old_ = nullptr;
+    old_gains_ = false;
+  }
+}
+
+void ControlCycle::apply_limits(const DriveState& s) noexcept {
   rec_.fault = !s.q.allFinite() || !rec_.ctrl.tau.allFinite();
   rec_.saturated = false;
-  for (int i = 0; i < n_; ++i) {  // limits
+  for (int i = 0; i < n_; ++i) {
     double t = rec_.fault ? 0.0 : rec_.ctrl.tau(i);
     if (std::abs(t) > tau_max_(i)) {
       t = std::copysign(tau_max_(i), t);
@@ -234,8 +246,6 @@ void ControlCycle::step(const DriveState& s, DriveCommand& cmd) noexcept {
     rec_.tau_cmd(i) = t;
     rec_.current_cmd(i) = t / torque_per_amp_(i);  // i = tau / (G Kt)
   }
-  cmd.tau = rec_.tau_cmd;
-  cmd.motor_on = !rec_.fault;
 }
 
 }  // namespace densort

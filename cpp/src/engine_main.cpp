@@ -181,6 +181,23 @@ void on_request(const lcm::ReceiveBuffer* rb, const std::string& channel, IoCont
   io->lcm->publish(io::kReplyChannel, bytes.data(), static_cast<unsigned>(bytes.size()));
 }
 
+/// `--help-config[=markdown]`: the config's keys (the table of engine_config.cpp) as text, or as
+/// docs/reference/engine-config.md. Returns -1 if not asked, else the exit code.
+int help_config(int argc, char** argv) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a != "--help-config" && a.rfind("--help-config=", 0) != 0) continue;
+    const std::string format = a.size() > 14 ? a.substr(14) : "text";
+    if (format != "text" && format != "markdown") {
+      std::fprintf(stderr, "densort-engine: --help-config=%s: expected text or markdown\n", format.c_str());
+      return 2;
+    }
+    std::fputs(engine_config_help(format == "markdown").c_str(), stdout);
+    return 0;
+  }
+  return -1;
+}
+
 /// The command line. Returns -1 to go on, else the exit code (help: 0, a bad argument: 2).
 int parse_args(int argc, char** argv, Args& args) {
   CLI::App app{
@@ -223,6 +240,11 @@ int parse_args(int argc, char** argv, Args& args) {
   app.add_flag("--realtime", args.realtime,
                "SCHED_FIFO priority 80 + mlockall where permitted (warns and goes on if not)");
   app.add_flag("--quiet", args.quiet, "no start/stop messages on stderr");
+  std::string help_format;
+  app.add_option("--help-config", help_format,
+                 "print the config file's keys, types, defaults and ranges and exit (=markdown: the page "
+                 "docs/reference/engine-config.md)")
+      ->expected(0, 1);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -428,7 +450,8 @@ int main(int argc, char** argv) {
   EngineConfig cfg;
   auth::Key key;
   int rc;
-  if ((rc = parse_args(argc, argv, args)) >= 0 || (rc = load_config(args, cfg)) >= 0 || (rc = load_key(args, key)) >= 0)
+  if ((rc = help_config(argc, argv)) >= 0 || (rc = parse_args(argc, argv, args)) >= 0 ||
+      (rc = load_config(args, cfg)) >= 0 || (rc = load_key(args, key)) >= 0)
     return rc;
   lcm::LCM lcm(args.url);
   std::unique_ptr<Engine> engine;

@@ -45,6 +45,10 @@ START_DEG = np.array([0, 0, 90, 0, 0, 0], float)
 STEP_DEG = 45.0
 SETTLE_BAND_DEG = 0.1
 BETA_MARGIN = 1.2  # beta = max(printed, BETA_MARGIN * measured bound)
+# The runs' supervisor (densort/simulation.hpp: the engine's own) keeps the engine's limits with the
+# following error of data/engine/thesis.yaml: this scenario's controller model is 15-20 % wrong on purpose
+# (§7), and CT + PID then lags by up to 28.7 deg, past the engine's default 10 deg.
+FOLLOWING_ERROR_DEG = 45.0
 BOUNDARY_LAYER = 0.2  # delta of sgn(x) ~ x / (|x| + delta) for every VS run but app_e (docs/experiments.md)
 APP_E_LAYER = 1e-13  # App. E's delta
 CERTIFIED_GAINS = "gains/certified.yaml"
@@ -232,6 +236,7 @@ def simulate(
     schedule=None,
     open_loop_ref0_deg=None,
     start_deg=START_DEG,
+    following_error_deg: Optional[float] = None,
 ) -> dict:
     """Run one experiment; returns the log dict (record time, warm-up dropped).
 
@@ -245,7 +250,10 @@ def simulate(
     half_step: the controller's half-step prediction (Controller::set_half_step_prediction);
     False runs the textbook sampled laws (3.1), (3.5).
     schedule: (setpoints, duration, windows) instead of timeline(move_s), e.g. from
-    thesis_timeline(); start_deg: the start pose [deg]."""
+    thesis_timeline(); start_deg: the start pose [deg].
+    following_error_deg: the supervisor's following-error limit (default FOLLOWING_ERROR_DEG). The
+    open-loop run diverges on purpose (§3.2: the arm falls away from its path), so it runs with the
+    following-error and velocity limits open; the joint limits (plus their margin) are still supervised."""
     sc = _core.load_scenario(str(scenario_path(scenario)))
     if pid is None or vs is None:
         p, v, _ = _core.load_gains(str(densort.data_path(THESIS_GAINS)))
@@ -253,7 +261,18 @@ def simulate(
     net = ""
     if controller == "nn_vs":
         net = str(network or densort.data_path(NETWORK))
-    sim = _core.Simulation(sc, _KIND[controller], pid, vs, network=net)
+    open_loop = open_loop_error is not None
+    if following_error_deg is None:
+        following_error_deg = float("inf") if open_loop else FOLLOWING_ERROR_DEG
+    sim = _core.Simulation(
+        sc,
+        _KIND[controller],
+        pid,
+        vs,
+        network=net,
+        following_error_deg=following_error_deg,
+        velocity_factor=float("inf") if open_loop else 1.2,
+    )
     sim.half_step_prediction = bool(half_step)
     if open_loop_error is not None:
         # §3.2: expected [0,0,0,-90,0,-90]° (toolbox) = native [0,0,90,-90,0,-90]°, real one degree off.
@@ -282,11 +301,17 @@ def simulate(
     return log
 
 
+def joint_angles(log: dict) -> np.ndarray:
+    """The joint angles a run's error is taken on: the plant's true ones where the log has
+    them (a Simulation's q_true), else the measured ones (q of an engine's status log)."""
+    return log["q_true"] if "q_true" in log else log["q"]
+
+
 def settling_per_move(log: dict, band_deg: float = SETTLE_BAND_DEG) -> List[np.ndarray]:
     """Per move window (start, end, hold_end): per joint, the time after the move's end
     [s] from which |e| stays within `band_deg` until the hold ends (0 if it never
     leaves it; inf if it is outside at the hold's end: not settled within hold_end - end)."""
-    e = np.degrees(log["q"] - log["q_ref"])
+    e = np.degrees(joint_angles(log) - log["q_ref"])
     t = log["t"]
     out = []
     for _, end, hold_end in log["windows"]:
@@ -311,7 +336,7 @@ def metrics(log: dict, band_deg: float = SETTLE_BAND_DEG) -> List[dict]:
     """Per joint: peak |e|, RMS e [deg], settling time to `band_deg` (0.1°) after each
     move's end (worst of the moves; inf if never), peak |tau| [N m], torque chatter
     (RMS of the cycle-to-cycle torque change in the holds, N m)."""
-    e = np.degrees(log["q"] - log["q_ref"])
+    e = np.degrees(joint_angles(log) - log["q_ref"])
     t = log["t"]
     tau = log["tau_cmd"]
     n = e.shape[1]
@@ -390,10 +415,10 @@ def network_error(log: dict, scenario: str, network: str, pid) -> np.ndarray:
     true = _core.Dynamics(sc.plant)
     p = sc.payload
     true.set_payload(p.mass, p.com, p.inertia)
-    ed = log["qd_est"] - log["qd_ref"]
+    ed = log["qd"] - log["qd_ref"]
     u = log["qdd_ref"] - pid.kv * ed - pid.kp * log["e"] - pid.ki * log["eps"]
-    f_hat = _core.NeuralInverseModel(str(network)).tau_batch(np.concatenate([log["q_meas"], log["qd_est"], u], axis=1))
-    f = np.array([true.inverse_dynamics(a, b, c) for a, b, c in zip(log["q_meas"], log["qd_est"], u)])
+    f_hat = _core.NeuralInverseModel(str(network)).tau_batch(np.concatenate([log["q"], log["qd"], u], axis=1))
+    f = np.array([true.inverse_dynamics(a, b, c) for a, b, c in zip(log["q"], log["qd"], u)])
     return np.abs(f - f_hat).max(axis=0)
 
 
@@ -539,9 +564,9 @@ def plot_experiment(result: dict, path: Path) -> None:
     fig, ax = plt.subplots(n, 2, figsize=(11, 2.0 * n), sharex=True)
     for j in range(n):
         ax[j, 0].plot(t, np.degrees(log["q_ref"][:, j]), "k--", lw=1, label="set point")
-        ax[j, 0].plot(t, np.degrees(log["q"][:, j]), "C0", lw=1, label="joint")
+        ax[j, 0].plot(t, np.degrees(log["q_true"][:, j]), "C0", lw=1, label="joint")
         ax[j, 0].set_ylabel(f"J{j + 1} [deg]")
-        ax[j, 1].plot(t, np.degrees(log["q"][:, j] - log["q_ref"][:, j]), "C3", lw=1)
+        ax[j, 1].plot(t, np.degrees(log["q_true"][:, j] - log["q_ref"][:, j]), "C3", lw=1)
         ax[j, 1].set_ylabel(f"e{j + 1} [deg]")
         ax[j, 1].grid(alpha=0.3)
         ax[j, 0].grid(alpha=0.3)

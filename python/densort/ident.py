@@ -462,10 +462,10 @@ def write_status_log(log: dict, path, tau_key: str = "tau_cmd", progress: bool =
         m = status_t()
         m.utime, m.cycle, m.njoints, m.state, m.drive, m.drive_fresh = int(k * 1000), k, n, 2, 1, True
         m.controller = 2
-        m.q, m.qd = log["q_meas"][k].tolist(), log["qd_est"][k].tolist()
+        m.q, m.qd = log["q"][k].tolist(), log["qd"][k].tolist()
         m.q_ref, m.qd_ref, m.qdd_ref = log["q_ref"][k].tolist(), log["qd_ref"][k].tolist(), log["qdd_ref"][k].tolist()
-        m.tau_cmd, m.current_cmd = log[tau_key][k].tolist(), log["current"][k].tolist()
-        m.e = (log["q_meas"][k] - log["q_ref"][k]).tolist()
+        m.tau_cmd, m.current_cmd = log[tau_key][k].tolist(), log["current_cmd"][k].tolist()
+        m.e = (log["q"][k] - log["q_ref"][k]).tolist()
         m.saturated = bool(log["saturated"][k])
         m.last_setpoint_seq = m.last_command_seq = m.last_gains_seq = m.last_network_seq = -1
         ev.write_event(m.utime, "DENSORT_STATUS", m.encode())
@@ -587,13 +587,13 @@ def status_from_simulation(
         "state": np.full(N, 2),
         "drive": np.full(N, 3 if P > 1 else 1),
         "drive_fresh": fresh,
-        "q": log["q_meas"][held],
-        "qd": log["qd_est"],
+        "q": log["q"][held],
+        "qd": log["qd"],
         "q_ref": log["q_ref"],
         "qd_ref": log["qd_ref"],
         "qdd_ref": log["qdd_ref"],
         "tau_cmd": log["tau_cmd"],
-        "current_cmd": log["current"],
+        "current_cmd": log["current_cmd"],
         "saturated": log["saturated"],
     }
     if current_readback:

@@ -54,8 +54,8 @@ class LoopCheck:
 
 def true_state(log: dict, n: int) -> np.ndarray:
     """(k, n, 3): [eps, e, ed] per joint from the plant's true state."""
-    e = log["q"] - log["q_ref"]
-    ed = log["qd"] - log["qd_ref"]
+    e = log["q_true"] - log["q_ref"]
+    ed = log["qd_true"] - log["qd_ref"]
     return np.stack([log["eps"], e, ed], axis=2)
 
 
@@ -84,7 +84,7 @@ def check(
     beta = np.asarray(beta, float)
     if injection == "model":
         _, _, model = plant_and_model(scenario)
-        Mh = model.mass_matrix_batch(np.ascontiguousarray(log["q"]))
+        Mh = model.mass_matrix_batch(np.ascontiguousarray(log["q_true"]))
         w = -np.linalg.solve(Mh, log["tau_error"][..., None])[..., 0]
         claim = beta * s >= np.abs(w)
         outside = np.abs(Y) >= (np.inf if ystar is None else np.asarray(ystar, float))

@@ -222,8 +222,8 @@ def _controller_gains():
 
 
 def _check_limits(kind: str, log: dict, robot) -> None:
-    """Refuse a run whose measured motion left a joint's position or velocity limit."""
-    q, qd = log["q"], log["qd"]
+    """Refuse a run whose motion (the plant's true one) left a joint's position or velocity limit."""
+    q, qd = log["q_true"], log["qd_true"]
     for name, bad in (("position", (q < robot.q_min) | (q > robot.q_max)), ("velocity", np.abs(qd) > robot.qd_max)):
         if bad.any():
             k, j = np.argwhere(bad)[0]
@@ -273,7 +273,10 @@ def collect(
         }.get(kind, 24.0)
         # CT + PID: a smooth excitation (the VS term's chattering would put content above
         # what any velocity estimate resolves into the data)
-        sim = _core.Simulation(sc, _core.ControllerKind.CTPID, pid, vs)
+        # The legacy runs reproduce data recorded without a supervisor, past the joint and velocity limits
+        # (_legacy_excitation): their supervisor's limits are open; the others keep the engine's.
+        open_limits = {"following_error_deg": np.inf, "position_margin_deg": 1e3, "velocity_factor": np.inf}
+        sim = _core.Simulation(sc, _core.ControllerKind.CTPID, pid, vs, **(open_limits if legacy else {}))
         if kind == "fourier":
             exc = _fourier_excitation(rng, seconds)
             e = exc.trajectory()
@@ -293,7 +296,7 @@ def collect(
         free = ~(stop | np.concatenate([[False], stop[:-1]]))
         # qd offline, non-causal: central difference of the logged encoder positions (what a lab does
         # with a recorded run); qd_est: what the controller estimated online (kept for comparison).
-        qm = log["q_meas"]
+        qm = log["q"]
         qd_c = np.empty_like(qm)
         qd_c[1:-1] = (qm[2:] - qm[:-2]) / (2 * sc.dt)
         qd_c[0], qd_c[-1] = qd_c[1], qd_c[-2]
@@ -301,8 +304,8 @@ def collect(
         idx = idx[free[idx]]
         cols["q"].append(qm[idx])
         cols["qd"].append(qd_c[idx])
-        cols["qd_est"].append(log["qd_est"][idx])
-        cols["qdd"].append(log["qdd"][idx])
+        cols["qd_est"].append(log["qd"][idx])
+        cols["qdd"].append(log["qdd_true"][idx])
         cols["tau"].append(log["tau_applied"][idx])
         cols["segment"].append(np.full(len(idx), r))
     data = {k: np.concatenate(v) for k, v in cols.items()}
@@ -365,7 +368,7 @@ def collect_sweep(
     log = sim.run([(hold, b, seconds)], hold + seconds)
     if log["faulted"] or len(log["rejected"]):
         raise RuntimeError(f"the sweep faulted the plant (step {log['fault_step']}) or was refused {log['rejected']}")
-    qm = log["q_meas"]
+    qm = log["q"]
     qd_c = np.empty_like(qm)
     qd_c[1:-1] = (qm[2:] - qm[:-2]) / (2 * sc.dt)
     qd_c[0], qd_c[-1] = qd_c[1], qd_c[-2]
@@ -376,8 +379,8 @@ def collect_sweep(
     data = {
         "q": qm[idx],
         "qd": qd_c[idx],
-        "qd_est": log["qd_est"][idx],
-        "qdd": log["qdd"][idx],
+        "qd_est": log["qd"][idx],
+        "qdd": log["qdd_true"][idx],
         "tau": log["tau_applied"][idx],
         "segment": np.zeros(n, int),
         "split": np.zeros(n, np.int8),

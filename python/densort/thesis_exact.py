@@ -167,7 +167,7 @@ def measure(
     [deg], peak |tau| [N m], the largest torque error |tau - tau_hat| [N m] and, for
     NN + VS, the network's approximation error at the points where the controller
     evaluated it [N m]."""
-    e = np.degrees(log["q"] - log["q_ref"])
+    e = np.degrees(log["q_true"] - log["q_ref"])
     t = log["t"]
     out = {
         "peak_deg": np.abs(e).max(0),

@@ -233,9 +233,9 @@ def tracking_figure(log: dict, path: Path, title: str) -> None:
     fig, ax = plt.subplots(n, 2, figsize=(11, 1.8 * n), sharex=True)
     for j in range(n):
         ax[j, 0].plot(t, np.degrees(log["q_ref"][:, j]), "k--", lw=1, label="set point")
-        ax[j, 0].plot(t, np.degrees(log["q"][:, j]), "C0", lw=1, label="joint")
+        ax[j, 0].plot(t, np.degrees(log["q_true"][:, j]), "C0", lw=1, label="joint")
         ax[j, 0].set_ylabel(f"J{j + 1} [deg]")
-        ax[j, 1].plot(t, np.degrees(log["q"][:, j] - log["q_ref"][:, j]), "C3", lw=0.8)
+        ax[j, 1].plot(t, np.degrees(log["q_true"][:, j] - log["q_ref"][:, j]), "C3", lw=0.8)
         ax[j, 1].set_ylabel(f"e{j + 1} [deg]")
         for a in ax[j]:
             a.grid(alpha=0.3)
@@ -267,7 +267,7 @@ def _open_loop_figures(log: dict, out: Path) -> Dict[str, Tuple[str, str]]:
     d["3.3"] = ("fig3_3.png", "desired position, velocity and acceleration of the open-loop run")
     fig, ax = plt.subplots(figsize=(9, 4.5))
     for j in range(6):
-        ax.plot(t, np.degrees(log["q"][:, j]), lw=1.2, color=f"C{j}", label=f"J{j + 1}")
+        ax.plot(t, np.degrees(log["q_true"][:, j]), lw=1.2, color=f"C{j}", label=f"J{j + 1}")
         ax.plot(t, np.degrees(log["q_ref"][:, j]), lw=0.8, ls="--", color=f"C{j}")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("θ [deg] (dashed: θd)")
@@ -278,7 +278,7 @@ def _open_loop_figures(log: dict, out: Path) -> Dict[str, Tuple[str, str]]:
     d["3.4"] = ("fig3_4.png", "real joint positions of the open-loop run")
     fig, ax = plt.subplots(figsize=(9, 4.5))
     for j in range(6):
-        ax.plot(t, np.degrees(log["q"][:, j] - log["q_ref"][:, j]), lw=1.2, label=f"J{j + 1}")
+        ax.plot(t, np.degrees(log["q_true"][:, j] - log["q_ref"][:, j]), lw=1.2, label=f"J{j + 1}")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("e = θ − θd [deg]")
     ax.grid(alpha=0.3)

@@ -218,9 +218,9 @@ TEST_P(PlantIntegrator, KeepsThePeakErrorsOfRk4) {
   for (int j = 0; j < 6; ++j) {
     double pa = 0, pb = 0;
     for (int i = 0; i < a.steps; ++i) {
-      pa = std::max(pa, std::abs(a.e[i * 6 + j]));
-      pb = std::max(pb, std::abs(b.e[i * 6 + j]));
-      qdiff = std::max(qdiff, std::abs(a.q[i * 6 + j] - b.q[i * 6 + j]));
+      pa = std::max(pa, std::abs(a.status[i].e[j]));
+      pb = std::max(pb, std::abs(b.status[i].e[j]));
+      qdiff = std::max(qdiff, std::abs(a.q_true[i * 6 + j] - b.q_true[i * 6 + j]));
     }
     EXPECT_NEAR(pb / pa, 1.0, 0.01) << "joint " << j + 1 << ": " << pa << " vs " << pb << " rad";
   }

@@ -286,7 +286,7 @@ def test_non_finite_plant_reports_a_fault_not_garbage():
     # a plant that does go non-finite is tested in C++ (Safety.PlantGoingNonFinite...).
     sim.reset(q0 + 0.01, q0)
     log = sim.run([], 0.5)
-    for k in ("q", "tau_cmd", "current"):
+    for k in ("q", "q_true", "tau_cmd", "current_cmd"):
         assert np.isfinite(log[k]).all()
     assert np.abs(log["tau_cmd"]).max() <= sc.plant.tau_max.max() + 1e-9  # limits held
     assert log["saturated"].any()
@@ -373,17 +373,17 @@ def test_open_loop_ct_stays_on_track_only_without_initial_error(open_loop):
     friction: the exact model compensates it)."""
     t = open_loop[0.0]["t"]
     k = np.searchsorted(t, 3.0)
-    err = {e: np.degrees(np.abs(L["q"] - L["q_ref"]))[:k] for e, L in open_loop.items()}
+    err = {e: np.degrees(np.abs(L["q_true"] - L["q_ref"]))[:k] for e, L in open_loop.items()}
     assert err[0.0].max() < 0.01, err[0.0].max()
     j = int(np.argmax(err[1.0][-1]))
     assert err[1.0][-1, j] > 5.0, err[1.0][-1]
-    moved = np.degrees(np.abs(open_loop[1.0]["q"][k] - open_loop[1.0]["q"][0]))
+    moved = np.degrees(np.abs(open_loop[1.0]["q_true"][k] - open_loop[1.0]["q_true"][0]))
     assert moved[j] > 5.0, moved
     # the 1 deg error plays its part: the same joint without it is 1000x closer to its path
     assert err[0.0][-1, j] * 1000 < err[1.0][-1, j]
     # after that the unstable open loop (joint 2 upright is an inverted pendulum) departs
     # from its path even without an initial error: docs/experiments.md
-    assert np.degrees(np.abs(open_loop[0.0]["q"] - open_loop[0.0]["q_ref"])).max() > 1.0
+    assert np.degrees(np.abs(open_loop[0.0]["q_true"] - open_loop[0.0]["q_ref"])).max() > 1.0
 
 
 def test_no_simulated_joint_passes_its_hard_stop(open_loop):
@@ -393,15 +393,16 @@ def test_no_simulated_joint_passes_its_hard_stop(open_loop):
     sc = _core.load_scenario(str(ex.scenario_path("exact")))
     lo, hi = sc.plant.q_min, sc.plant.q_max
     assert L["stop_impacts"] >= 1
-    assert np.all(L["q"] >= lo) and np.all(L["q"] <= hi)
-    on = np.isclose(L["q"][:, 1], hi[1], rtol=0, atol=1e-12)
+    assert np.all(L["q_true"] >= lo) and np.all(L["q_true"] <= hi)
+    on = np.isclose(L["q_true"][:, 1], hi[1], rtol=0, atol=1e-12)
     assert on.sum() > 1000  # rests on it for more than a second
-    assert np.all(np.abs(L["qd"][on, 1]) < 1e-9)  # at rest there
+    assert np.all(np.abs(L["qd_true"][on, 1]) < 1e-9)  # at rest there
 
 
 def test_simulation_is_bit_identical_on_one_build():
     a = ex.simulate("thesis", "ctpid_vs", 2.0)
     b = ex.simulate("thesis", "ctpid_vs", 2.0)
+    np.testing.assert_array_equal(a["q_true"], b["q_true"])
     np.testing.assert_array_equal(a["q"], b["q"])
     np.testing.assert_array_equal(a["tau_cmd"], b["tau_cmd"])
 
@@ -451,7 +452,7 @@ def _docs_csv():
 
 def test_exact_scenario_ctpid_tracks_within_0_01_deg():
     log = ex.simulate("exact", "ctpid", 2.0)
-    e = np.degrees(np.abs(log["q"] - log["q_ref"])).max(axis=0)
+    e = np.degrees(np.abs(log["q_true"] - log["q_ref"])).max(axis=0)
     assert np.all(e < 0.01), e
 
 

@@ -363,15 +363,15 @@ def test_dataset_from_an_engine_log_recovers_the_plants_acceleration(tmp_path):
     for k in range(len(L["t"])):
         m = status_t()
         m.utime, m.cycle, m.njoints, m.state, m.drive_fresh = int(k * 1000), k, 6, 2, True
-        m.q, m.qd, m.tau_cmd = L["q_meas"][k].tolist(), L["qd_est"][k].tolist(), L["tau_cmd"][k].tolist()
+        m.q, m.qd, m.tau_cmd = L["q"][k].tolist(), L["qd"][k].tolist(), L["tau_cmd"][k].tolist()
         m.saturated = bool(L["saturated"][k])
         ev.write_event(m.utime, "DENSORT_STATUS", m.encode())
     ev.close()
     data = nn.collect_from_log(path, stride=1)
     assert set(data) >= {"q", "qd", "qd_est", "qdd", "tau", "split", "meta"} and len(data["q"]) > 4000
-    # align with the run: the kept samples are q_meas rows; find them by cycle
-    idx = np.array([np.flatnonzero((L["q_meas"] == row).all(axis=1))[0] for row in data["q"][::50]])
-    true_qdd = L["qdd"][idx]
+    # align with the run: the kept samples are rows of the measured q; find them by cycle
+    idx = np.array([np.flatnonzero((L["q"] == row).all(axis=1))[0] for row in data["q"][::50]])
+    true_qdd = L["qdd_true"][idx]
     for j in range(6):
         assert np.corrcoef(data["qdd"][::50][:, j], true_qdd[:, j])[0, 1] > 0.99, j
     np.testing.assert_array_equal(data["tau"][::50], L["tau_cmd"][idx])

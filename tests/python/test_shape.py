@@ -26,16 +26,8 @@ PY_PACKAGE = "python/densort"
 _CPP_ALLOWED = {
     ("cpp/bindings/bind_control.cpp", "bind_control"),
     ("cpp/bindings/bind_model.cpp", "bind_model"),
-    ("cpp/src/engine.cpp", "step"),
-    ("cpp/src/engine.cpp", "load_engine_config"),
-    ("cpp/src/drives/bcap_drive.cpp", "read"),
     ("cpp/apps/rc7m_emu/options.cpp", "parse_options"),
     ("cpp/bindings/bind_ident.cpp", "bind_ident"),
-    ("cpp/src/io/gate.cpp", "handle"),
-    ("cpp/src/scenario.cpp", "load_scenario"),
-    ("cpp/src/neural_model.cpp", "load"),
-    ("cpp/src/trajectory.cpp", "set_target"),
-    ("cpp/src/simulation.cpp", "run"),
 }
 _PY_ALLOWED = {
     ("python/densort/thesis_exact.py", "_claims"),

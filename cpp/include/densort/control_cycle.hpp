@@ -1,7 +1,10 @@
-// densort/control_cycle.hpp — one 1 kHz cycle, the RT path (docs/engine.md, "Threads"):
-//   drive.read -> estimate -> trajectory -> controller -> limits -> drive.write
-// (the supervisor joins in the engine). Used unchanged by the engine's RT
-// thread and by the lock-step simulations, so what Python tests is what runs.
+// densort/control_cycle.hpp — the control of one 1 kHz cycle, the RT path:
+//   trajectory -> estimate -> law -> limits
+// (ControlCycle::step). The engine reads the drive before it, and supervises
+// and writes after it: the cycle's whole order is densort/engine.hpp's and
+// docs/architecture.md's ("One cycle"). Used unchanged by the engine's RT
+// thread, the in-process engine and the lock-step simulations, so what Python
+// tests is what runs.
 #pragma once
 
 #include <array>
@@ -48,7 +51,8 @@ class ControlCycle {
   /// A new target (see QuinticTrajectory::set_target); during an excitation it
   /// ends the excitation and the move starts from its reference state. RT-safe.
   TargetError set_target(const VectorJ& q, double T) noexcept;
-  /// One cycle: state in, command out. A non-finite state or torque gives a
+  /// One cycle's control: state in, command out, in the order
+  /// trajectory -> estimate -> law -> limits. A non-finite state or torque gives a
   /// fault and zero current with motors off. A state that is not fresh (a lost
   /// frame of a remote drive) holds the last command: the estimator and the
   /// controller wait for the next fresh sample, whose age (drive periods)
@@ -107,6 +111,11 @@ class ControlCycle {
   const VectorJ& tau_max() const noexcept { return tau_max_; }
 
  private:
+  // the steps of step(), in order
+  void advance_reference() noexcept;              // trajectory: quintic (2.16) or excitation -> q_d, qd_d, qdd_d
+  void estimate(const DriveState& s) noexcept;    // estimate: filtered difference of the encoders -> qd
+  void run_law() noexcept;                        // law: the active controller (a cross-fade on a switch)
+  void apply_limits(const DriveState& s) noexcept;  // limits: torque clamp tau_max = G Kt i_max; a fault gives 0
   void start_blend(const VectorJ& q) noexcept;
   int n_;
   double dt_;

@@ -1,12 +1,22 @@
 // densort/engine.hpp — the densort-engine core: drive + supervisor + control
 // cycle, and the lock-free hand-off to the I/O thread.
 //
-// One RT cycle (step(), 1 kHz, RT-safe: no allocation, no lock, no log):
-//   drain mailboxes (commands FIFO, latest setpoint, latest gains)
-//   -> drive.read -> supervisor checks -> ControlCycle (estimate, trajectory,
-//   controller, limits) -> drive.write -> status sample into the RT->I/O ring.
+// One RT cycle, step() (1 kHz; RT-safe: no allocation, no lock, no log), in
+// this order (docs/architecture.md, "One cycle"; tests/python/test_cycle_order.py
+// holds the code to it):
+//   requests   the hand-off: a new network, commands, stops, the lease, the
+//              newest gains, the schedule, the excitation, the newest setpoint
+//   read       drive.read -> the measured state
+//   trajectory the reference (ControlCycle::step, control_cycle.hpp)
+//   estimate   the velocity
+//   law        the active controller
+//   limits     the torque clamp
+//   supervise  the Supervisor's checks (a fault turns the motors off)
+//   write      drive.write
+//   record     one StatusSample (densort/status.hpp) into the RT -> I/O ring
 // The I/O thread (engine_main.cpp) decodes and validates LCM messages, hands
-// them over with submit_*(), and publishes the status samples it pops.
+// them over with submit_*(), and publishes the status samples it pops. What
+// paces the cycles is a Pacer (densort/pacer.hpp).
 #pragma once
 
 #include <atomic>
@@ -16,57 +26,13 @@
 
 #include "densort/control_cycle.hpp"
 #include "densort/drive.hpp"
-#include "densort/drives/bcap_drive.hpp"
-#include "densort/drives/stream_drive.hpp"
+#include "densort/engine_config.hpp"
 #include "densort/mailbox.hpp"
 #include "densort/neural_model.hpp"
-#include "densort/scenario.hpp"
-#include "densort/simulation.hpp"
+#include "densort/status.hpp"
 #include "densort/supervisor.hpp"
 
 namespace densort {
-
-/// Which drive the engine runs against (config `drive:`, or --drive URL).
-struct DriveConfig {
-  DriveKind kind = DriveKind::kSim;
-  StreamDriveConfig stream;
-  BcapDriveConfig bcap;
-};
-/// "sim" | "stream+udp://HOST:PORT" | "stream+tcp://..." | "bcap+udp://..." | "bcap+tcp://...";
-/// sets kind, transport, host and port (other fields kept). Throws std::invalid_argument.
-void parse_drive_url(const std::string& url, DriveConfig& d);
-
-/// Everything the engine needs, from its YAML config (see data/engine/*.yaml).
-struct EngineConfig {
-  std::string source;
-  Scenario scenario;
-  PidGains pid;
-  VsGains vs;
-  bool force_gains = false;
-  bool allow_force = false;  ///< accept gains with force (Routh (3.21) not checked); off by default
-  GainLimits gain_limits;    ///< upper bounds on accepted gains (beta: the joints' torque limits)
-  ControllerKind controller = ControllerKind::kCtPid;
-  ModelPoint point = ModelPoint::kActual;
-  bool half_step_prediction = true;  ///< laws 1-4 evaluate the model half a period ahead (false: the textbook law)
-  VectorJ start_q;                   ///< initial plant pose [rad] (SimDrive)
-  double blend_time = 0.2;           ///< bumpless switch fade [s]
-  double hold_time = 0.5;            ///< HOLD: stop over this time [s]
-  double position_margin = 0.035;    ///< supervisor limit margin [rad]
-  VectorJ following_error;           ///< following-error limit per joint [rad] (config following_error_deg, default 10)
-  TimeScaling setpoint_policy = TimeScaling::kScale;  ///< a move too fast for the limits: lengthen it, or refuse it
-  double motion_limit_factor = 0.9;  ///< moves are planned to this fraction of the velocity / acceleration limits
-  double network_budget_us = 100.0;  ///< a network must evaluate within this (median of its trial runs) [us]
-  double lease_timeout = 0.5;        ///< command lease: expires after this long without renewal [s]
-  std::vector<Setpoint> schedule;    ///< setpoints at fixed times (deterministic runs)
-  std::string network;               ///< weight file for law 4 (empty: NN + VS unavailable)
-  DriveConfig drive;                 ///< sim (default), RC7M stream, or b-CAP slave mode
-  std::string excitation;            ///< identification: excitation file played once (empty: none)
-  double excitation_start = 0.0;     ///< engine time [s] it starts at (docs/identification.md)
-};
-/// Check the controller against the drive (position only on b-CAP, torque
-/// laws elsewhere); throws std::invalid_argument naming `where`.
-void check_controller_for_drive(const EngineConfig& c, const std::string& where);
-EngineConfig load_engine_config(const std::string& path);
 
 /// Who sent a request: the client's id and its request number (both echoed
 /// in the reply; docs/engine.md, "Authentication and authority").
@@ -154,33 +120,6 @@ struct ReplyEvent {
   std::int64_t cycle = -1;  ///< the cycle that applied it (status.cycle), or the latest when refused outside the loop
 };
 enum class RequestKind : std::int8_t { kSetpoint = 1, kGains = 2, kCommand = 3, kNetwork = 4 };
-struct StatusSample {
-  std::int64_t utime, cycle;
-  double q[kMaxJoints], qd[kMaxJoints], q_ref[kMaxJoints], qd_ref[kMaxJoints], qdd_ref[kMaxJoints];
-  double target[kMaxJoints], tau_cmd[kMaxJoints], current_cmd[kMaxJoints], e[kMaxJoints], Y[kMaxJoints];
-  std::int8_t controller, state;
-  std::int32_t fault_code;
-  std::int64_t last_setpoint_seq, last_command_seq, last_gains_seq, last_network_seq;
-  bool moving, saturated, blending;
-  double compute_us, wake_us;
-  // the drive link
-  std::int8_t drive;
-  bool drive_fresh;
-  std::int32_t drive_misses;
-  double drive_rtt_us;
-  std::int64_t drive_missed, drive_lost, drive_received, drive_rejected, drive_resends, drive_error;
-  // authority
-  std::int64_t lease_holder;
-  double lease_left_ms;
-  double move_duration;
-  // the drive's read side (measured currents and torques, per-joint words)
-  bool current_measured;
-  double current_meas[kMaxJoints], tau_meas[kMaxJoints];
-  std::int32_t joint_status[kMaxJoints], joint_error[kMaxJoints];
-  std::int64_t drive_slave_misses, drive_foreign;
-  std::int64_t drive_stamp_us;  ///< the drive's own clock at its newest sample [us] (b-CAP RC8 time stamp; -1 none)
-};
-
 class Engine {
  public:
   /// When the drive is activated. The drive's lifecycle follows ros2_control's
@@ -193,7 +132,7 @@ class Engine {
   /// Connects the drive, runs its set-up sequence (b-CAP: motors on, into
   /// slave mode, whose watchdog then runs), takes the start pose and resets the
   /// controllers on it. Blocks until the remote side answers; throws
-  /// std::runtime_error if it does not. Not RT; once (std::logic_error after).
+  /// DriveError (a std::runtime_error) if it does not. Not RT; once (StateError after).
   /// Call it right before the first step(): engine_main does, after its own
   /// set-up, so the controller's watchdog waits one cycle for the first
   /// target, not for the process's start-up (docs/engine.md, "Threads").
@@ -238,14 +177,17 @@ class Engine {
   const EngineConfig& config() const noexcept { return cfg_; }
 
   // ---- RT thread ----
-  /// One cycle at engine time t [s] (utime for status). RT-safe. Before
-  /// activate_drive() it does nothing (no cycle is counted).
+  /// One cycle at engine time t [s] (utime for status): requests -> cycle ->
+  /// record (the order above). RT-safe. Before activate_drive() it does
+  /// nothing (no cycle is counted).
   void step(double t, std::int64_t utime) noexcept;
-  /// Timing of the last cycle, recorded into the status sample. RT-safe.
+  /// Timing of the last cycle, recorded into the next status sample. RT-safe.
   void set_timing(double wake_us, double compute_us) noexcept {
-    wake_us_ = wake_us;
-    compute_us_ = compute_us;
+    tally_.wake_us = wake_us;
+    tally_.compute_us = compute_us;
   }
+  /// The status sample of the last cycle (also pushed to the RT -> I/O ring).
+  const StatusSample& last_status() const noexcept { return status_sample_; }
   /// Safe stop (signal): hold, then motors off. RT-safe.
   void request_stop() noexcept { stop_requested_.store(true); }
   /// The drive paces the loop (stream drive): wait for its next state frame. RT-safe.
@@ -266,10 +208,42 @@ class Engine {
   ControlCycle& cycle() noexcept { return *cycle_; }
   Plant& plant() noexcept { return plant_; }
 
+  // ---- runs on the simulated plant (Simulation, simulation.hpp). Not RT. ----
+  /// Put the simulated plant at q_true (at rest), the reference at q_ref and
+  /// the supervisor in HOLDING; activates the drive the first time. Throws
+  /// StateError on another drive than sim.
+  void restart(const VectorJ& q_true, const VectorJ& q_ref);
+  /// Replace the schedule (the config's `schedule:`); its times count from t = 0 of step().
+  void set_schedule(std::vector<Setpoint> schedule);
+  /// What became of the schedule's setpoints, in order (kNone: applied); the
+  /// first schedule_taken() of them are due and taken.
+  const std::vector<Reason>& schedule_outcomes() const noexcept { return schedule_outcome_; }
+  std::size_t schedule_taken() const noexcept { return next_sched_; }
+  /// Play `e` (not owned; null: none) once, at engine time `start` [s], as the
+  /// config's `excitation:` is; refused unless the reference rests at its start.
+  void set_excitation(ExcitationTrajectory* e, double start) noexcept;
+  /// The excitation was due and refused (not at rest at its start, or not accepting setpoints).
+  bool excitation_refused() const noexcept { return excitation_refused_; }
+
  private:
+  // the cycle, in its order (docs/architecture.md, "One cycle")
+  void take_requests(double t) noexcept;
+  void run_cycle() noexcept;
+  void record(std::int64_t utime) noexcept;
+  // requests, in the order they are taken
+  void swap_network() noexcept;
+  void apply_stops() noexcept;
+  void check_lease() noexcept;
+  void take_gains() noexcept;
+  void run_schedule(double t) noexcept;
+  void start_excitation(double t) noexcept;
+  void take_setpoint() noexcept;
+  void supervise(bool got) noexcept;
   void apply_command(const CommandIn& c) noexcept;
   void reply(const Requester& who, RequestKind kind, Reason r, int command = 0, double duration = 0.0) noexcept;
   void pause_with_hold() noexcept;
+  void build_drive();
+  void build_laws();
 
   int n_;
   double dt_;
@@ -284,11 +258,13 @@ class Engine {
   PidGains rt_pid_;
   VsGains rt_vs_;
   std::size_t next_sched_ = 0;
-  std::int64_t last_sp_seq_ = -1, last_cmd_seq_ = -1, last_gains_seq_ = -1;
+  std::vector<Reason> schedule_outcome_;  // one per schedule entry (sized with the schedule: RT-safe)
+  CycleTally tally_;                      // the sequence numbers, timing and lease the status records
+  StatusSample status_sample_{};
+  VectorJ tau_per_amp_;                   // G Kt per joint (Table 6.1): tau_meas = G Kt i
   SetpointIn last_target_{}, rt_sp_{};
   Requester rt_gains_who_{};
   bool have_last_target_ = false;
-  double wake_us_ = 0, compute_us_ = 0;
   bool stopping_ = false;
   bool activated_ = false;  // activate_drive() ran (written before the RT thread starts)
   // hand-off. Setpoints and gains: FIFOs, drained every cycle; the newest
@@ -311,10 +287,11 @@ class Engine {
   std::atomic<NeuralInverseModel*> nn_pending_{nullptr};
   std::atomic<std::int64_t> nn_pending_seq_{-1}, nn_pending_client_{0};
   SpscQueue<InverseModel*, 16> nn_retired_;
-  std::int64_t last_net_seq_ = -1;
-  // identification: the config's excitation, started once (docs/identification.md)
-  std::unique_ptr<ExcitationTrajectory> excitation_;
-  bool excitation_tried_ = false;
+  // identification: the config's excitation (or set_excitation's), started once (docs/identification.md)
+  std::unique_ptr<ExcitationTrajectory> excitation_owned_;
+  ExcitationTrajectory* excitation_ = nullptr;
+  double excitation_start_ = 0.0;
+  bool excitation_tried_ = false, excitation_refused_ = false;
 };
 
 }  // namespace densort

@@ -1,22 +1,12 @@
-// densort/loop.hpp — the engine's real-time loop and its clocks, as a library
-// object (densort-engine's main only wires flags and LCM to it; the in-process
-// Python engine runs the same object).
+// densort/loop.hpp — the engine's real-time loop, as a library object
+// (densort-engine's main only wires flags and LCM to it; the in-process
+// Python engine's wall clock runs the same object).
 //
-// One iteration: wait for the clock, then Engine::step() (drive.read ->
-// supervisor -> estimator -> trajectory -> controller -> limits -> drive.write)
-// and its timing. The clocks:
-//   wall     absolute 1 ms deadlines (clock_nanosleep(TIMER_ABSTIME) on
-//            CLOCK_MONOTONIC); after a stall longer than a period the deadlines
-//            are re-anchored instead of bursting through the missed ones
-//            (counted in missed());
-//   drive    the drive is the clock (the RC7M stream side's state frame starts
-//            each cycle; at most 2 periods' wait, then a miss); when the drive
-//            stops being the clock (its peer is gone) the wall clock takes over;
-//   virtual  back to back on a stepped clock (utime = cycle * dt), at most
-//            max_rate cycles per wall second, never outrunning the status
-//            consumer (the RT -> I/O ring stays below half full).
-// With `realtime` the loop's thread locks memory and runs SCHED_FIFO 80 where
-// permitted. Nothing in an iteration allocates, locks or logs.
+// One iteration: run_paced_cycle (densort/pacer.hpp): wait for the pacer (wall,
+// drive or virtual clock), then Engine::step() (the cycle's order:
+// densort/engine.hpp) and its timing. With `realtime` the loop's thread locks
+// memory and runs SCHED_FIFO 80 where permitted. Nothing in an iteration
+// allocates, locks or logs.
 #pragma once
 
 #include <atomic>
@@ -25,10 +15,9 @@
 #include <thread>
 
 #include "densort/engine.hpp"
+#include "densort/pacer.hpp"
 
 namespace densort {
-
-enum class ClockKind : int { kWall = 0, kDrive = 1, kVirtual = 2 };
 
 struct LoopOptions {
   ClockKind clock = ClockKind::kWall;  ///< kDrive is chosen automatically when the drive is clocked
@@ -40,8 +29,9 @@ struct LoopOptions {
 
 class Loop {
  public:
-  /// The engine must outlive the loop. Throws std::invalid_argument for a
-  /// virtual clock on a drive that paces itself (the stream drive).
+  /// The engine must outlive the loop. Throws ConfigError (a
+  /// std::invalid_argument) for a virtual clock on a drive that paces itself
+  /// (the stream drive).
   Loop(Engine& engine, LoopOptions opt);
   ~Loop();
   Loop(const Loop&) = delete;
@@ -74,6 +64,7 @@ class Loop {
   std::atomic<std::int64_t> missed_{0};
   std::string realtime_why_;
   bool locked_ = false;  // mlockall took effect (the constructor's)
+  std::unique_ptr<Pacer> pacer_;
   std::thread thread_;
 };
 

@@ -1,5 +1,7 @@
 #include "io/local_engine.hpp"
 
+#include "io/outbox.hpp"
+
 #include <time.h>
 
 #include <chrono>
@@ -12,6 +14,7 @@
 #include "densort/gains_t.hpp"
 #include "densort/network_t.hpp"
 #include "densort/setpoint_t.hpp"
+#include "densort/error.hpp"
 
 namespace densort::io {
 
@@ -48,13 +51,14 @@ LocalEngine::LocalEngine(const EngineConfig& cfg, ClockKind clock, bool realtime
     lo.realtime = realtime;
     loop_ = std::make_unique<Loop>(*engine_, lo);
     loop_->start();
-  } else if (engine_->drive_clocked()) {
-    throw std::invalid_argument("a virtual clock needs the in-process drive (sim); this drive is paced by the robot");
+  } else {
+    pacer_ = make_pacer(ClockKind::kVirtual, *engine_);  // throws for a drive that paces itself
+    pacer_->start();
   }
   step(1);  // a first status: the engine's clock for the freshness echo
   ReplyEvent r;
   if (!reply(command(static_cast<int>(Command::kAcquire)), r) || r.result != 0)
-    throw std::runtime_error("the in-process engine refused its own client the lease");
+    throw AuthError("the in-process engine refused its own client the lease");
 }
 
 LocalEngine::~LocalEngine() { close(); }
@@ -132,9 +136,12 @@ std::int64_t LocalEngine::network(const std::string& path) {
 
 void LocalEngine::pump() {
   StatusSample s;
+  const WireSources w = wire_sources(*engine_, instance_, mono_ms(), true);
   while (engine_->pop_status(s)) {
-    status_.push_back(s);
+    status_.samples.push_back(s);
     latest_ = s;
+    fill_wire(w, latest_wire_);
+    status_.wire.push_back(latest_wire_);
   }
   ReplyEvent r;
   while (engine_->pop_reply(r)) replies_.push_back(r);
@@ -144,12 +151,10 @@ void LocalEngine::pump() {
 }
 
 void LocalEngine::step(std::int64_t n) {
-  if (closed_) throw std::logic_error("the in-process engine is closed");
+  if (closed_) throw StateError("the in-process engine is closed");
   for (std::int64_t k = 0; k < n; ++k) {
-    if (clock_ == ClockKind::kVirtual) {
-      const double t = cycle_ * engine_->dt();
-      engine_->step(t, static_cast<std::int64_t>(std::llround(t * 1e6)));
-      ++cycle_;
+    if (pacer_) {
+      run_paced_cycle(*engine_, *pacer_, cycle_++);
     } else {
       std::this_thread::sleep_for(std::chrono::microseconds(static_cast<long>(engine_->dt() * 1e6)));
     }
@@ -170,10 +175,10 @@ bool LocalEngine::reply(std::int64_t seq, ReplyEvent& out, int max_cycles) {
   return false;
 }
 
-std::vector<StatusSample> LocalEngine::take_status() {
+LocalEngine::Published LocalEngine::take_status() {
   if (clock_ == ClockKind::kWall) pump();
-  std::vector<StatusSample> out;
-  out.swap(status_);
+  Published out;
+  std::swap(out, status_);
   return out;
 }
 

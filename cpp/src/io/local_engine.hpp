@@ -6,9 +6,9 @@
 // command lease at start and renews it with every request; HOLD and ESTOP need
 // none). Status samples come back through the same RT -> I/O ring.
 //
-// Clocks: virtual (step() runs cycles synchronously on the calling thread:
-// deterministic, as fast as the machine) or wall (a Loop on its own thread at
-// 1 kHz; the caller polls).
+// Clocks (densort/pacer.hpp): virtual (step() runs paced cycles synchronously
+// on the calling thread, a VirtualPacer: deterministic, as fast as the
+// machine) or wall (a Loop on its own thread at 1 kHz, a WallPacer; the caller polls).
 #pragma once
 
 #include <cstdint>
@@ -47,10 +47,16 @@ class LocalEngine {
 
   /// Virtual clock: run n cycles. Wall clock: wait n periods.
   void step(std::int64_t n);
-  /// Status samples since the last call (the caller keeps what it needs).
-  std::vector<StatusSample> take_status();
-  /// The latest sample (cycle -1 before the first).
+  /// Status samples since the last call, each with the WIRE fields it would
+  /// be published with (densort/status.hpp); the caller keeps what it needs.
+  struct Published {
+    std::vector<StatusSample> samples;
+    std::vector<StatusWire> wire;
+  };
+  Published take_status();
+  /// The latest sample and its WIRE fields (cycle -1 before the first).
   const StatusSample& latest() const noexcept { return latest_; }
+  const StatusWire& latest_wire() const noexcept { return latest_wire_; }
 
   /// Wall clock: the safe stop (FAULT 25, final) and the loop's end.
   void close();
@@ -63,12 +69,14 @@ class LocalEngine {
   std::unique_ptr<Engine> engine_;
   std::unique_ptr<Gate> gate_;
   std::unique_ptr<Loop> loop_;
+  std::unique_ptr<Pacer> pacer_;  // the virtual clock's
   ClockKind clock_;
   auth::Key key_;
   std::int64_t client_, instance_, seq_ = 0, cycle_ = 0;
-  std::vector<StatusSample> status_;
+  Published status_;
   std::vector<ReplyEvent> replies_;
   StatusSample latest_{};
+  StatusWire latest_wire_{};
   std::vector<ReplyEvent> scratch_;
   bool closed_ = false;
 };

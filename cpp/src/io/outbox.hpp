@@ -16,6 +16,10 @@ class timing_t;
 
 namespace densort::io {
 
+/// The WIRE fields' sources (densort/status.hpp) as the engine publishes them now.
+WireSources wire_sources(const Engine& e, std::int64_t instance, std::int64_t engine_time_ms,
+                         bool authenticated) noexcept;
+
 class Outbox {
  public:
   Outbox(bool sign, const auth::Key& key, std::int64_t instance);
