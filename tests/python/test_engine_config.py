@@ -91,5 +91,5 @@ def test_the_reference_page_is_current():
     for k in KEYS:
         assert f"| `{k['key']}` |" in out.stdout
     text = subprocess.run([engine_binary(), "--help-config"], capture_output=True, text=True, check=True).stdout
-    assert "blend_time (number, s; default 0.2; in [0, 10] s)" in text
+    assert "blend_time (number, s; default 0.2; [0, 10])" in text
     assert "--help-config" in subprocess.run([engine_binary(), "--help"], capture_output=True, text=True).stdout
