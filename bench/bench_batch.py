@@ -1,5 +1,5 @@
 """The batch forms of densort.Dynamics against a Python loop of the per-state
-calls (issue 13): median of 5 runs over N random states, Release build.
+calls: median of 5 runs over N random states, Release build.
     .venv/bin/python bench/bench_batch.py"""
 
 import time

@@ -1,4 +1,4 @@
-"""Benchmark (not a test) of the dashboard's load on the engine (issue 18). Run
+"""Benchmark (not a test) of the dashboard's load on the engine. Run
 inside a private network namespace: `tools/bench dashboard`.
 
 Two wall-clock 1 kHz engine runs of DURATION s each (default 30,

@@ -11,7 +11,7 @@ inside a private network namespace: `tools/bench engine`.
     setpoint's seq, minus the send time; both CLOCK_REALTIME) for 200 setpoints.
 (3) A second run of the same length with --insecure (no MAC checked or
     signed): the same gap count and latency, so the cost of authentication is
-    a ratio within one benchmark run (issue 12).
+    a ratio within one benchmark run.
 """
 
 from __future__ import annotations

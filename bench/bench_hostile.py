@@ -1,4 +1,4 @@
-"""Benchmark (not a test): a hostile flood (issue 11/12, docs/engine.md). For
+"""Benchmark (not a test): a hostile flood (docs/engine.md). For
 DURATION s (default 60) at RATE messages/s (default 10 000) a sender WITHOUT
 the key publishes a mix on every inbound channel: random bytes, well-formed
 setpoints and commands with no or a forged MAC from random client ids, replays

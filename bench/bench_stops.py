@@ -1,4 +1,4 @@
-"""Benchmark (not a test): stops that are never lost (issue 11, docs/engine.md
+"""Benchmark (not a test): stops that are never lost (docs/engine.md
 "Stops"). TRIALS (default 1000) trials, each a burst of BURST (default 10 000)
 authenticated HOLD/RESUME commands from the lease holder, then ONE ESTOP
 datagram on DENSORT_STOP, not resent. A stop is lost when the engine's status

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The C++ benchmarks of another revision and of this tree, in one run,
 # alternated (old, new, old, new, ...) so that the VM's load falls on both:
-#   bench/compare_revision.sh REV [ROUNDS]     e.g. REV = 856e157 (before issue 13's redesign)
-# Builds REV's benchmark binaries (Release) in a temporary worktree, then runs
+#   bench/compare_revision.sh REV [ROUNDS]     e.g. REV = 856e157 (before the RobotModel redesign)
+# Builds REV's benchmark binaries (Release) in a temporary copy of REV (git archive: no
+# worktree is added to the repository), then runs
 # densort_bench_dynamics, densort_bench_sim and densort_bench_nn of both,
 # ROUNDS times each (default 3), then bench/bench_engine.py (the engine's wall
 # clock against cyclictest, and setpoint latency) with REV's engine and with
@@ -13,8 +14,8 @@ rev=${1:?usage: bench/compare_revision.sh REV [ROUNDS]}
 rounds=${2:-3}
 tools/setup >/dev/null
 old=$(mktemp -d /tmp/densort-rev.XXXXXX)
-trap 'git worktree remove --force "$old" >/dev/null 2>&1 || true' EXIT
-git worktree add --detach -q "$old" "$rev"
+trap 'rm -rf "$old"' EXIT
+git archive "$rev" | tar -x -C "$old"
 .venv/bin/cmake -S "$old" -B "$old/build" -G Ninja -DCMAKE_BUILD_TYPE=Release -DDENSORT_BUILD_TESTS=OFF \
   -DDENSORT_BUILD_PYTHON=OFF -DDENSORT_BUILD_BENCH=ON -DPython_EXECUTABLE="$PWD/.venv/bin/python" \
   -DCMAKE_MAKE_PROGRAM="$PWD/.venv/bin/ninja" >/dev/null

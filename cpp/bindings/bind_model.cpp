@@ -4,7 +4,7 @@
 // load_robot, densort.vp6242() and the other factories return it, and
 // Dynamics(model) is its workspace (Pinocchio's Data) with every algorithm,
 // per state and in batch forms over N x n rows of states (roboticstoolbox's
-// rne(Q, QD, QDD)). Until issue 13 the factories returned a Dynamics; the
+// rne(Q, QD, QDD)). The factories once returned a Dynamics; the
 // dynamics methods and `.model` still answer on a RobotModel, deprecated.
 // Models, bodies, drives and workspaces print as tables and pickle.
 #include <pybind11/pybind11.h>
@@ -196,7 +196,7 @@ py::object workspace(py::object self) {
   return attrs["_dynamics"];
 }
 
-// The API before issue 13, when densort.vp6242() returned a Dynamics: the
+// The API of the releases when densort.vp6242() returned a Dynamics: the
 // methods answer on a RobotModel, warning.
 constexpr const char* kDeprecatedMethods[] = {
     "inverse_dynamics",       "mass_matrix",      "coriolis",           "gravity",     "friction",

@@ -306,7 +306,7 @@ TEST(Stream, FramesRoundTripAndHaveTheDocumentedLayout) {
   // the wrong kind of frame, the wrong size
   EXPECT_EQ(stream::decode(sb, sizeof sb, test_key(), d), stream::Error::kWrongSize);
   EXPECT_EQ(stream::decode(b, sizeof b - 1, test_key(), d), stream::Error::kWrongSize);
-  // another key: refused, whatever the frame says (issue 12: a frame nobody
+  // another key: refused, whatever the frame says (a frame nobody
   // with the key signed never reaches the arm)
   auth::Key other = test_key();
   other.bytes[0] ^= 1;
@@ -525,7 +525,7 @@ TEST(StreamDrive, StaleDuplicateAndCorruptFramesAreNeverUsed) {
   EXPECT_FALSE(d.clocked());  // after max_misses the engine keeps its own period
 }
 
-// Issue 11: with its peer dead the drive's wait() returned at once (the
+// Once, with its peer dead the drive's wait() returned at once (the
 // socket's error, or end of file, is "readable"), so the SCHED_FIFO loop spun
 // at ~600 000 cycles/s. wait() must sit out its timeout for anything that
 // read() will not use: junk, frames of another key, and a dead peer.
@@ -588,7 +588,7 @@ TEST(StreamDrive, WaitNeverReturnsEarlyForJunkOrADeadPeer) {
   }
 }
 
-// Issue 12: the server side of a link. Nobody else can bind its UDP port,
+// The server side of a link. Nobody else can bind its UDP port,
 // and a TCP connect does not displace the established peer.
 TEST(FrameLink, AServersPortCannotBeSharedAndAConnectDoesNotDisplaceItsPeer) {
   FrameLink udp = FrameLink::listen(Transport::kUdp, "127.0.0.1", 0, nullptr);

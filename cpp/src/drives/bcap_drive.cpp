@@ -483,7 +483,7 @@ DriveResult BcapDrive::write(const DriveCommand& cmd) noexcept {
   if (cfg_.period_cycles > 1 && cycle_ % cfg_.period_cycles != 0)
     return DriveResult::kOk;  // one target per slave cycle
   // A slave cycle has passed: was it answered? Misses count in slave cycles,
-  // so an RC8's 8 ms cycle is not 8 misses (issue 14).
+  // so an RC8's 8 ms cycle is not 8 misses.
   if (sent_any_ && replies_since_boundary_ == 0) {
     ++stats_.missed;
     ++stats_.slave_misses;
@@ -542,7 +542,7 @@ void BcapDrive::deactivate() noexcept {
   if (shut_ || !active_) return;
   shut_ = true;
   active_ = false;
-  // Bounded (issue 11): the whole sequence gets kShutdownBudget and each try
+  // Bounded: the whole sequence gets kShutdownBudget and each try
   // kShutdownCallTimeout; once a call goes unanswered the controller is taken
   // for dead and the rest is skipped.
   deadline_ns_ = mono_ns() + static_cast<std::int64_t>(kShutdownBudget * 1e9);

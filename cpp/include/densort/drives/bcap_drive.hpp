@@ -22,7 +22,7 @@
 // Exit: slvChangeMode 0, (RC8: GiveArm), Motor 0, (RC7M: Task_Stop, PutAutoMode
 // 1), Variable_Release, (RC7M: Task_Release), Robot_Release,
 // Controller_Disconnect, Service_Stop — at most 0.8 s in all, and cut short
-// once the controller stops answering (issue 11).
+// once the controller stops answering.
 //
 // Cycle (RT-safe, non-blocking): write() sends one target per slave cycle.
 //   Mode 1 (0x1nn, one slot overwritten): pipelined — every slave cycle's

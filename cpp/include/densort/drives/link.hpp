@@ -6,7 +6,7 @@
 // Set-up (connect, listen) allocates and may block; send/recv/wait are
 // RT-safe: no allocation, non-blocking system calls only (wait() is poll()).
 //
-// A server has at most one peer, and no frame moves it by itself (issue 12:
+// A server has at most one peer, and no frame moves it by itself (once,
 // last-sender-wins let any local user take over the RC7M link):
 //   UDP: every datagram is returned with from_peer() telling whether it came
 //        from the locked peer; the caller locks a sender with lock_peer()

@@ -18,7 +18,7 @@
 // a readable socket with nothing usable on it (junk, a foreign sender, a dead
 // peer's error) never wakes the loop early, and once the peer is gone the
 // drive stops being the clock (clocked() false: the engine keeps its own
-// period), so the RT thread never spins (issue 11).
+// period), so the RT thread never spins.
 #pragma once
 
 #include <string>
