@@ -221,14 +221,15 @@ def _controller_gains():
     return pid, _core.VsGains(F=vs.F, alpha=vs.alpha, beta=beta, boundary_layer=0.1)
 
 
-# The legacy runs reproduce data recorded without a supervisor, past the joint and velocity limits
-# (_legacy_excitation): their Simulation's supervisor has its limits open; the others keep the engine's.
+# The training runs reproduce data recorded without a supervisor (the legacy ones past the joint and
+# velocity limits, _legacy_excitation): their Simulation's supervisor has its limits open, and
+# _check_limits refuses a run (not legacy) whose motion leaves the limits, as before.
 _OPEN_LIMITS = {"following_error_deg": np.inf, "position_margin_deg": 1e3, "velocity_factor": np.inf}
 
 
 def _check_limits(kind: str, log: dict, robot) -> None:
     """Refuse a run whose motion (the plant's true one) left a joint's position or velocity limit."""
-    q, qd = log["q_true"], log["qd_true"]
+    q, qd = log.get("q_true", log.get("q")), log.get("qd_true", log.get("qd"))
     for name, bad in (("position", (q < robot.q_min) | (q > robot.q_max)), ("velocity", np.abs(qd) > robot.qd_max)):
         if bad.any():
             k, j = np.argwhere(bad)[0]
@@ -278,7 +279,7 @@ def collect(
         }.get(kind, 24.0)
         # CT + PID: a smooth excitation (the VS term's chattering would put content above
         # what any velocity estimate resolves into the data)
-        sim = _core.Simulation(sc, _core.ControllerKind.CTPID, pid, vs, **(_OPEN_LIMITS if legacy else {}))
+        sim = _core.Simulation(sc, _core.ControllerKind.CTPID, pid, vs, **_OPEN_LIMITS)
         if kind == "fourier":
             exc = _fourier_excitation(rng, seconds)
             e = exc.trajectory()
