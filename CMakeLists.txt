@@ -59,6 +59,10 @@ set(DENSORT_ENGINE_SOURCES
   cpp/src/simulation.cpp
   cpp/src/supervisor.cpp
   cpp/src/engine.cpp
+  cpp/src/engine_config.cpp
+  cpp/src/engine_cycle.cpp
+  cpp/src/status.cpp
+  cpp/src/pacer.cpp
   cpp/src/loop.cpp
   cpp/src/clock.cpp
   cpp/src/drives/bcap.cpp
@@ -224,6 +228,9 @@ if(DENSORT_BUILD_PYTHON)
     cpp/bindings/bind_ident.cpp
     cpp/bindings/bind_kinematics.cpp
     cpp/bindings/bind_ik_result.cpp
+    cpp/bindings/bind_simulation.cpp
+    cpp/bindings/bind_status.cpp
+    cpp/bindings/bind_engine_config.cpp
   )
   target_link_libraries(_core PRIVATE densort_io)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings)

@@ -12,7 +12,7 @@ it initialises.
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "DensortError", "MissingFileError", "RunError", "WaitTimeout"]
+__all__ = ["AuthError", "ConfigError", "DensortError", "DriveError", "MissingFileError", "RunError", "StateError", "WaitTimeout"]
 
 
 class DensortError(Exception):
@@ -33,3 +33,16 @@ class RunError(DensortError, RuntimeError):
 
 class WaitTimeout(DensortError, TimeoutError):
     """What was waited for did not happen in time: the message says what, and how long."""
+
+
+class DriveError(DensortError, RuntimeError):
+    """A drive that cannot be reached, set up or driven (densort::DriveError): its link, or the controller's
+    refusal of the set-up sequence; the message names the peer."""
+
+
+class AuthError(DensortError, RuntimeError):
+    """A key file that cannot be read or made, or a refused authority (densort::AuthError; docs/engine.md)."""
+
+
+class StateError(DensortError, RuntimeError):
+    """A call in the wrong state (densort::StateError): a loop started twice, an engine used after close."""

@@ -157,7 +157,7 @@ TEST(Kinematics, NonRigidToolIsRefusedNamingTheField) {
   try {
     Kinematics(vp6242(), bad);
   } catch (const Error& err) {
-    EXPECT_NE(std::string(err.message()).find("tool"), std::string::npos);
+    EXPECT_NE(std::string(err.what()).find("tool"), std::string::npos);
   }
 }
 

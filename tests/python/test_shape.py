@@ -26,15 +26,7 @@ PY_PACKAGE = "python/densort"
 _CPP_ALLOWED = {
     ("cpp/bindings/bind_control.cpp", "bind_control"),
     ("cpp/bindings/bind_model.cpp", "bind_model"),
-    ("cpp/src/engine.cpp", "step"),
-    ("cpp/src/engine.cpp", "load_engine_config"),
-    ("cpp/src/drives/bcap_drive.cpp", "read"),
     ("cpp/bindings/bind_ident.cpp", "bind_ident"),
-    ("cpp/src/io/gate.cpp", "handle"),
-    ("cpp/src/scenario.cpp", "load_scenario"),
-    ("cpp/src/neural_model.cpp", "load"),
-    ("cpp/src/trajectory.cpp", "set_target"),
-    ("cpp/src/simulation.cpp", "run"),
 }
 _PY_ALLOWED = {
     ("python/densort/study/thesis_exact.py", "_claims"),

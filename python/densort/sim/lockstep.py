@@ -19,9 +19,13 @@ from densort.control.trajectory import DEG, START_DEG, STEP_DEG, timeline
 from densort.model.data import data_path
 from densort.sim.scenarios import scenario_path
 
-__all__ = ["WARMUP", "simulate"]
+__all__ = ["FOLLOWING_ERROR_DEG", "WARMUP", "simulate"]
 
 WARMUP = 5.0  # s of holding before the record
+# The runs' supervisor (densort/simulation.hpp: the engine's own) keeps the engine's limits with the
+# following error of data/engine/thesis.yaml: this scenario's controller model is 15-20 % wrong on purpose
+# (§7), and CT + PID then lags by up to 28.7 deg, past the engine's default 10 deg.
+FOLLOWING_ERROR_DEG = 45.0
 
 
 def simulate(
@@ -39,6 +43,7 @@ def simulate(
     schedule=None,
     open_loop_ref0_deg=None,
     start_deg=START_DEG,
+    following_error_deg: Optional[float] = None,
 ) -> dict:
     """Run one experiment; returns the log dict (record time, warm-up dropped).
 
@@ -52,8 +57,14 @@ def simulate(
     half_step: the controller's half-step prediction (Controller::set_half_step_prediction);
     False runs the textbook sampled laws (3.1), (3.5).
     schedule: (setpoints, duration, windows) instead of timeline(move_s), e.g. from
-    thesis_timeline(); start_deg: the start pose [deg]."""
-    sim = _simulation(scenario, controller, pid, vs, network, half_step)
+    thesis_timeline(); start_deg: the start pose [deg].
+    following_error_deg: the supervisor's following-error limit (default FOLLOWING_ERROR_DEG). The
+    open-loop run diverges on purpose (§3.2: the arm falls away from its path), so it runs with the
+    following-error and velocity limits open; the joint limits (plus their margin) are still supervised."""
+    open_loop = open_loop_error is not None
+    if following_error_deg is None:
+        following_error_deg = float("inf") if open_loop else FOLLOWING_ERROR_DEG
+    sim = _simulation(scenario, controller, pid, vs, network, half_step, following_error_deg, open_loop)
     if open_loop_error is not None:
         return _open_loop(sim, move_s, open_loop_error, open_loop_ref0_deg, perturb)
     q0 = np.radians(np.asarray(start_deg, float))
@@ -74,7 +85,16 @@ def simulate(
     return log
 
 
-def _simulation(scenario: str, controller: str, pid, vs, network: Optional[str], half_step: bool):
+def _simulation(
+    scenario: str,
+    controller: str,
+    pid,
+    vs,
+    network: Optional[str],
+    half_step: bool,
+    following_error_deg: float = FOLLOWING_ERROR_DEG,
+    open_loop: bool = False,
+):
     """The Simulation of `controller` on `scenario`; missing gains from gains/thesis.yaml."""
     sc = _core.load_scenario(str(scenario_path(scenario)))
     if pid is None or vs is None:
@@ -83,7 +103,15 @@ def _simulation(scenario: str, controller: str, pid, vs, network: Optional[str],
     net = ""
     if controller == "nn_vs":
         net = str(network or data_path(NETWORK))
-    sim = _core.Simulation(sc, KINDS[controller], pid, vs, network=net)
+    sim = _core.Simulation(
+        sc,
+        KINDS[controller],
+        pid,
+        vs,
+        network=net,
+        following_error_deg=following_error_deg,
+        velocity_factor=float("inf") if open_loop else 1.2,
+    )
     sim.half_step_prediction = bool(half_step)
     return sim
 

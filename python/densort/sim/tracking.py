@@ -10,16 +10,22 @@ from typing import List
 
 import numpy as np
 
-__all__ = ["SETTLE_BAND_DEG", "metrics", "settling_per_move"]
+__all__ = ["SETTLE_BAND_DEG", "joint_angles", "metrics", "settling_per_move"]
 
 SETTLE_BAND_DEG = 0.1
+
+
+def joint_angles(log: dict) -> np.ndarray:
+    """The joint angles a run's error is taken on: the plant's true ones where the log has
+    them (a Simulation's q_true), else the measured ones (q of an engine's status log)."""
+    return log["q_true"] if "q_true" in log else log["q"]
 
 
 def settling_per_move(log: dict, band_deg: float = SETTLE_BAND_DEG) -> List[np.ndarray]:
     """Per move window (start, end, hold_end): per joint, the time after the move's end
     [s] from which |e| stays within `band_deg` until the hold ends (0 if it never
     leaves it; inf if it is outside at the hold's end: not settled within hold_end - end)."""
-    e = np.degrees(log["q"] - log["q_ref"])
+    e = np.degrees(joint_angles(log) - log["q_ref"])
     t = log["t"]
     out = []
     for _, end, hold_end in log["windows"]:
@@ -44,7 +50,7 @@ def metrics(log: dict, band_deg: float = SETTLE_BAND_DEG) -> List[dict]:
     """Per joint: peak |e|, RMS e [deg], settling time to `band_deg` (0.1°) after each
     move's end (worst of the moves; inf if never), peak |tau| [N m], torque chatter
     (RMS of the cycle-to-cycle torque change in the holds, N m)."""
-    e = np.degrees(log["q"] - log["q_ref"])
+    e = np.degrees(joint_angles(log) - log["q_ref"])
     t = log["t"]
     tau = log["tau_cmd"]
     n = e.shape[1]

@@ -119,10 +119,10 @@ def network_error(log: dict, scenario: str, network: str, pid) -> np.ndarray:
     true = _core.Dynamics(sc.plant)
     p = sc.payload
     true.set_payload(p.mass, p.com, p.inertia)
-    ed = log["qd_est"] - log["qd_ref"]
+    ed = log["qd"] - log["qd_ref"]
     u = log["qdd_ref"] - pid.kv * ed - pid.kp * log["e"] - pid.ki * log["eps"]
-    f_hat = _core.NeuralInverseModel(str(network)).tau_batch(np.concatenate([log["q_meas"], log["qd_est"], u], axis=1))
-    f = np.array([true.inverse_dynamics(a, b, c) for a, b, c in zip(log["q_meas"], log["qd_est"], u)])
+    f_hat = _core.NeuralInverseModel(str(network)).tau_batch(np.concatenate([log["q"], log["qd"], u], axis=1))
+    f = np.array([true.inverse_dynamics(a, b, c) for a, b, c in zip(log["q"], log["qd"], u)])
     return np.abs(f - f_hat).max(axis=0)
 
 
@@ -266,9 +266,9 @@ def plot_experiment(result: dict, path: Path) -> None:
     fig, ax = plt.subplots(n, 2, figsize=(11, 2.0 * n), sharex=True)
     for j in range(n):
         ax[j, 0].plot(t, np.degrees(log["q_ref"][:, j]), "k--", lw=1, label="set point")
-        ax[j, 0].plot(t, np.degrees(log["q"][:, j]), "C0", lw=1, label="joint")
+        ax[j, 0].plot(t, np.degrees(log["q_true"][:, j]), "C0", lw=1, label="joint")
         ax[j, 0].set_ylabel(f"J{j + 1} [deg]")
-        ax[j, 1].plot(t, np.degrees(log["q"][:, j] - log["q_ref"][:, j]), "C3", lw=1)
+        ax[j, 1].plot(t, np.degrees(log["q_true"][:, j] - log["q_ref"][:, j]), "C3", lw=1)
         ax[j, 1].set_ylabel(f"e{j + 1} [deg]")
         ax[j, 1].grid(alpha=0.3)
         ax[j, 0].grid(alpha=0.3)
