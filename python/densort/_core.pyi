@@ -7,7 +7,7 @@ import enum
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Controller', 'ControllerKind', 'Dynamics', 'ExcitationTrajectory', 'IkResult', 'IkStatus', 'JOINT_PARAMETERS', 'JointDrive', 'Kinematics', 'LocalEngine', 'ModelPoint', 'NeuralInverseModel', 'PidGains', 'QuinticTrajectory', 'Reason', 'Regressor', 'RigidBody', 'RobotModel', 'Scenario', 'Simulation', 'SupervisorState', 'VelocityEstimator', 'VsGains', 'auth_default_key_path', 'auth_load_key', 'auth_sign', 'check_engine_config', 'controller_table', 'load_gains', 'load_robot', 'load_scenario', 'model_with_parameters', 'reason_table', 'robot_frames', 'standard_parameters', 'state_table']
+__all__: list[str] = ['Controller', 'ControllerKind', 'Dynamics', 'ExcitationTrajectory', 'IkResult', 'IkStatus', 'JOINT_PARAMETERS', 'JointDrive', 'Kinematics', 'LocalEngine', 'ModelPoint', 'NeuralInverseModel', 'PidGains', 'QuinticTrajectory', 'Reason', 'Regressor', 'RigidBody', 'RobotModel', 'Scenario', 'Simulation', 'SupervisorState', 'VelocityEstimator', 'VsGains', 'auth_default_key_path', 'auth_load_key', 'auth_sign', 'check_engine_config', 'controller_table', 'engine_config_help', 'engine_config_keys', 'load_gains', 'load_robot', 'load_scenario', 'model_with_parameters', 'reason_table', 'robot_frames', 'standard_parameters', 'state_table', 'status_fields']
 class RigidBody:
     """
     Mass m [kg], COM c [m] and inertia about the COM I_c [kg m^2].
@@ -640,17 +640,34 @@ class Scenario:
     @property
     def velocity_cutoff_hz(self) -> float:
         ...
+class NeuralInverseModel:
+    """
+    A learned f_hat(q, qd, qdd) from a densort-nn weight file, as the 1 kHz loop evaluates it.
+    """
+    def __init__(self, path: str, dof: typing.SupportsInt | typing.SupportsIndex = 6) -> None:
+        ...
+    def tau(self, q: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], qd: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], qdd: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        ...
+    def tau_batch(self, X: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, n]"]) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Evaluate rows [q, qd, qdd] (C++ inference, float64).
+        """
+    @property
+    def parameter_count(self) -> int:
+        ...
 class Simulation:
     """
-    Lock-step closed loop: SimDrive plant + the 1 kHz ControlCycle.
+    The engine on the simulated plant at a virtual clock, lock-step: the same sequencer, supervisor and status record as densort-engine (densort/simulation.hpp).
     """
-    def __init__(self, scenario: Scenario, kind: ControllerKind, pid: PidGains, vs: VsGains, point: ModelPoint = ..., force: bool = False, network: str = '') -> None:
-        ...
+    def __init__(self, scenario: Scenario, kind: ControllerKind, pid: PidGains, vs: VsGains, point: ModelPoint = ..., force: bool = False, network: str = '', following_error_deg: typing.SupportsFloat | typing.SupportsIndex = 10.0, position_margin_deg: typing.SupportsFloat | typing.SupportsIndex = 2.0, velocity_factor: typing.SupportsFloat | typing.SupportsIndex = 1.2) -> None:
+        """
+        The supervisor's limits are the engine's defaults (docs/engine.md, "Supervisor"): it latches FAULT beyond them, and the motors are off from there.
+        """
     def reset(self, q_true: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], q_ref: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
         ...
     def run(self, setpoints: list, duration: typing.SupportsFloat | typing.SupportsIndex, excitation: ExcitationTrajectory | None = None, excitation_start: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> dict:
         """
-        Run lock-step (GIL released). setpoints: [(t [s], q [rad], duration [s])]. Returns a dict of arrays.
+        Run lock-step (GIL released). setpoints: [(t [s], q [rad], duration [s])]. Returns a dict of arrays: the status fields (status_t's names and meanings: q measured, qd estimated) and the true plant (q_true, qd_true, qdd_true, tau_applied, tau_model, tau_error, eps, on_stop), t, rejected, faulted, fault_step.
         """
     @property
     def half_step_prediction(self) -> bool:
@@ -670,21 +687,6 @@ class Simulation:
         """
         the plant's hard stops (q_min, q_max) [rad]
         """
-class NeuralInverseModel:
-    """
-    A learned f_hat(q, qd, qdd) from a densort-nn weight file, as the 1 kHz loop evaluates it.
-    """
-    def __init__(self, path: str, dof: typing.SupportsInt | typing.SupportsIndex = 6) -> None:
-        ...
-    def tau(self, q: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], qd: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], qdd: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
-        ...
-    def tau_batch(self, X: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, n]"]) -> numpy.typing.NDArray[numpy.float64]:
-        """
-        Evaluate rows [q, qd, qdd] (C++ inference, float64).
-        """
-    @property
-    def parameter_count(self) -> int:
-        ...
 class SupervisorState(enum.IntEnum):
     """
     The supervisor's states (status_t.state; densort/supervisor.hpp).
@@ -968,11 +970,19 @@ def auth_sign(key: bytes, prefix: str, data: bytes) -> bytes:
     """
 def check_engine_config(path: str) -> None:
     """
-    Raise ValueError naming the field if densort-engine would refuse this config.
+    Raise ConfigError (a ValueError) naming the field if densort-engine would refuse this config.
     """
 def controller_table() -> list[tuple[int, str, str, str, bool]]:
     """
     Every registered control law: (id, name, title, command interface, needs a network); densort/registry.hpp.
+    """
+def engine_config_help(markdown: bool = False) -> str:
+    """
+    The keys as `densort-engine --help-config` prints them (markdown: docs/reference/engine-config.md).
+    """
+def engine_config_keys() -> list:
+    """
+    The engine config's keys, in the order they are read (densort/engine_config.hpp): [{key, type, default, unit, choices, doc, range}]; range {lo, hi, lo_open, hi_open, whole, text} for a number, else None.
     """
 def load_gains(path: str, dof: typing.SupportsInt | typing.SupportsIndex = 6) -> tuple[PidGains, VsGains, bool]:
     """
@@ -1005,5 +1015,9 @@ def standard_parameters(model: RobotModel, payload: RigidBody | None = None) -> 
 def state_table() -> list[tuple[int, str]]:
     """
     (code, name) of every supervisor state (densort/supervisor.hpp).
+    """
+def status_fields() -> list:
+    """
+    The status record's field list (densort/status.hpp), in status_t's order: [{name, lcm_type, count, per_joint, origin, doc}]; origin 'cycle' (every cycle), 'wire' (set as it is published), 'seal' (the MAC) or 'local' (not in status_t).
     """
 JOINT_PARAMETERS: int = 13
