@@ -6,8 +6,8 @@
 #include <pybind11/stl.h>
 
 #include "bind_util.hpp"
-#include "status_arrays.hpp"
 #include "io/local_engine.hpp"
+#include "status_arrays.hpp"
 
 namespace py = pybind11;
 using namespace densort;

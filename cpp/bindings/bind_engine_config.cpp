@@ -27,8 +27,7 @@ void bind_engine_config(py::module_& m) {
             d["range"] = py::dict(py::arg("lo") = k.range.lo, py::arg("hi") = k.range.hi,
                                   py::arg("lo_open") = k.range.lo_open, py::arg("hi_open") = k.range.hi_open,
                                   py::arg("whole") = k.range.whole, py::arg("text") = k.range.text(k.unit));
-          else
-            d["range"] = py::none();
+          else d["range"] = py::none();
           out.append(d);
         }
         return out;

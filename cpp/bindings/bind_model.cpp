@@ -92,10 +92,11 @@ RigidBody body_from_state(const py::handle& t, const std::string& what) {
   return b;
 }
 
-#define DENSORT_DRIVE_FIELDS(X)                                                                         \
-  X(gear_ratio)                                                                                         \
-  X(torque_constant) X(encoder_counts_per_deg) X(rotor_inertia) X(viscous_friction) X(coulomb_friction) \
-      X(coulomb_smoothing) X(q_min) X(q_max) X(qd_max) X(qdd_max) X(current_max)
+#define DENSORT_DRIVE_FIELDS(X)                                                                                    \
+  X(gear_ratio)                                                                                                    \
+  X(torque_constant)                                                                                               \
+  X(encoder_counts_per_deg) X(rotor_inertia) X(viscous_friction) X(coulomb_friction) X(coulomb_smoothing) X(q_min) \
+      X(q_max) X(qd_max) X(qdd_max) X(current_max)
 
 py::dict drive_state(const JointDrive& d) {
   py::dict s;

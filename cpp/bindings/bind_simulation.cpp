@@ -29,9 +29,13 @@ py::dict log_to_dict(const SimulationLog& L) {
   py::array_t<double> t(L.steps);
   std::copy(L.t.begin(), L.t.begin() + L.steps, t.mutable_data());
   d["t"] = t;
-  const std::pair<const char*, const std::vector<double>*> fields[] = {
-      {"q_true", &L.q_true},       {"qd_true", &L.qd_true},     {"qdd_true", &L.qdd_true}, {"tau_applied", &L.tau_applied},
-      {"tau_model", &L.tau_model}, {"tau_error", &L.tau_error}, {"eps", &L.eps}};
+  const std::pair<const char*, const std::vector<double>*> fields[] = {{"q_true", &L.q_true},
+                                                                       {"qd_true", &L.qd_true},
+                                                                       {"qdd_true", &L.qdd_true},
+                                                                       {"tau_applied", &L.tau_applied},
+                                                                       {"tau_model", &L.tau_model},
+                                                                       {"tau_error", &L.tau_error},
+                                                                       {"eps", &L.eps}};
   for (const auto& f : fields) d[f.first] = rows(*f.second, L.steps, L.n);
   py::array_t<std::uint8_t> stop(L.steps);
   for (int k = 0; k < L.steps; ++k) stop.mutable_at(k) = L.on_stop[k];
@@ -105,7 +109,8 @@ void bind_simulation(py::module_& m) {
           "run",
           [](Simulation& s, py::list setpoints, double duration,
              std::optional<std::reference_wrapper<ExcitationTrajectory>> excitation, double excitation_start) {
-            return log_to_dict(run(s, setpoints, duration, excitation ? &excitation->get() : nullptr, excitation_start));
+            return log_to_dict(
+                run(s, setpoints, duration, excitation ? &excitation->get() : nullptr, excitation_start));
           },
           py::arg("setpoints"), py::arg("duration"), py::arg("excitation") = py::none(),
           py::arg("excitation_start") = 0.0,

@@ -37,8 +37,7 @@ void put_column(py::dict& d, const char* name, const std::vector<S>& v, T (S::*m
 #define DENSORT_PY_WIRE(name, type, shape, source, doc) DENSORT_PY_COLUMN_##shape(name, *wire)
 
 /// {field: array} for the samples (and their WIRE fields, if given), n joints wide.
-inline py::dict status_to_dict(const std::vector<StatusSample>& samples, const std::vector<StatusWire>* wire,
-                               int n) {
+inline py::dict status_to_dict(const std::vector<StatusSample>& samples, const std::vector<StatusWire>* wire, int n) {
   py::dict d;
   DENSORT_STATUS_FIELDS(DENSORT_PY_SAMPLE, DENSORT_PY_SAMPLE, DENSORT_STATUS_NONE, DENSORT_STATUS_NONE)
   if (wire) {

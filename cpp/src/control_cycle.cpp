@@ -34,8 +34,7 @@ ControlCycle::ControlCycle(const RobotModel& robot, std::unique_ptr<Controller> 
 }
 
 void ControlCycle::set_motion_limits(double factor, TimeScaling policy) {
-  if (!(factor > 0.0 && factor <= 1.0))
-    throw ConfigError("ControlCycle: motion limit factor must be in (0, 1]");
+  if (!(factor > 0.0 && factor <= 1.0)) throw ConfigError("ControlCycle: motion limit factor must be in (0, 1]");
   traj_.set_motion_limits(qd_max_, qdd_max_, factor, policy);
 }
 
@@ -60,8 +59,7 @@ void ControlCycle::add_controller(std::unique_ptr<Controller> c) {
   if (!c || c->dof() != n_) throw ConfigError("ControlCycle: controller/robot mismatch");
   const int k = static_cast<int>(c->kind());
   if (k < 1 || k >= kMaxLaws) throw ConfigError("ControlCycle: controller id out of range");
-  if (controllers_[k].get() == active_)
-    throw ConfigError("ControlCycle: that controller kind is the active one");
+  if (controllers_[k].get() == active_) throw ConfigError("ControlCycle: that controller kind is the active one");
   controllers_[k] = std::move(c);
 }
 

@@ -25,8 +25,7 @@ PidGains PidGains::thesis(int n) {
 void PidGains::validate(int n, bool force, const GainLimits* limits) const {
   if (kp.size() != n || kv.size() != n || ki.size() != n)
     throw ConfigError("pid gains: kp, kv, ki need " + std::to_string(n) + " entries each");
-  if (!kp.allFinite() || !kv.allFinite() || !ki.allFinite())
-    throw ConfigError("pid gains: every gain must be finite");
+  if (!kp.allFinite() || !kv.allFinite() || !ki.allFinite()) throw ConfigError("pid gains: every gain must be finite");
   if (limits) {
     for (auto [v, max, name] : {std::tuple<const VectorJ*, double, const char*>{&kp, limits->kp_max, "kp"},
                                 {&kv, limits->kv_max, "kv"},

@@ -20,13 +20,13 @@ namespace {
 
 SupervisorLimits supervisor_limits(const EngineConfig& cfg) {
   const RobotModel& p = cfg.scenario.plant;
-  return SupervisorLimits{p.q_min(),
-                          p.q_max(),
-                          p.qd_max(),
-                          cfg.position_margin,
-                          cfg.velocity_factor,
-                          cfg.following_error.size() == p.n ? cfg.following_error
-                                                            : VectorJ(VectorJ::Constant(p.n, 10.0 * M_PI / 180.0))};
+  return SupervisorLimits{
+      p.q_min(),
+      p.q_max(),
+      p.qd_max(),
+      cfg.position_margin,
+      cfg.velocity_factor,
+      cfg.following_error.size() == p.n ? cfg.following_error : VectorJ(VectorJ::Constant(p.n, 10.0 * M_PI / 180.0))};
 }
 
 }  // namespace
@@ -126,8 +126,7 @@ void Engine::activate_drive() {
 
 void Engine::restart(const VectorJ& q_true, const VectorJ& q_ref) {
   if (cfg_.drive.kind != DriveKind::kSim) throw StateError("Engine::restart: only the simulated plant (drive sim)");
-  if (q_true.size() != n_ || q_ref.size() != n_)
-    throw ConfigError("reset: q_true and q_ref need one entry per joint");
+  if (q_true.size() != n_ || q_ref.size() != n_) throw ConfigError("reset: q_true and q_ref need one entry per joint");
   if (!q_true.allFinite() || !q_ref.allFinite()) throw ConfigError("reset: q_true and q_ref must be finite");
   plant_.reset(q_true, VectorJ::Zero(n_));
   if (!activated_) drive_->activate(0);

@@ -4,10 +4,10 @@
 #include "densort/engine_config.hpp"
 
 #include <cmath>
-#include <cstring>
-#include <iterator>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
+#include <iterator>
 
 #include "densort/error.hpp"
 #include "densort/excitation.hpp"
@@ -35,8 +35,8 @@ struct Reader {
   const std::string& path;
   EngineConfig& c;
   YAML::Node node;
-  std::string prefix;        // "", "drive.", "schedule[3]."
-  double period_given = 0;   // drive.period_ms as written: drive.controller's default depends on it
+  std::string prefix;       // "", "drive.", "schedule[3]."
+  double period_given = 0;  // drive.period_ms as written: drive.controller's default depends on it
 
   static const char* leaf(const Rule& k) {
     const char* dot = std::strrchr(k.key.key, '.');
@@ -194,7 +194,6 @@ void read_schedule(Reader& r, const Rule& k) {
     for (const Rule* c : rows) c->read(entry, *c);
   }
 }
-
 
 // ---------------------------------------------------------------- the table
 // clang-format off
@@ -423,7 +422,8 @@ std::string ConfigRange::text(const char* unit) const {
   std::string s;
   if (dots) s = number_text(lo) + ".." + number_text(hi);
   else if (std::isinf(hi)) s = std::string(lo_open ? "> " : ">= ") + number_text(lo);
-  else s = std::string("in ") + (lo_open ? "(" : "[") + number_text(lo) + ", " + number_text(hi) + (hi_open ? ")" : "]");
+  else
+    s = std::string("in ") + (lo_open ? "(" : "[") + number_text(lo) + ", " + number_text(hi) + (hi_open ? ")" : "]");
   if (unit && *unit) s += std::string(" ") + unit;
   if (note && *note) s += std::string(" ") + note;
   return s;
@@ -535,15 +535,14 @@ std::string engine_config_help(bool markdown) {
         "key is refused, naming the closest known one; a value out of its range is refused, naming the file,\n"
         "line and key. Keys are read in this order.\n\n"
         "| key | type | default | range | unit | meaning |\n|---|---|---|---|---|---|\n";
-  else
-    s = "densort-engine config keys (YAML; docs/reference/engine-config.md), in the order they are read:\n\n";
+  else s = "densort-engine config keys (YAML; docs/reference/engine-config.md), in the order they are read:\n\n";
   for (const ConfigKey& k : engine_config_keys()) {
     std::string range = k.range.any() ? k.range.text("") : std::string(k.choices);
     if (range.rfind("in ", 0) == 0) range = range.substr(3);
     const std::string def = *k.fallback ? k.fallback : "required";
     if (markdown)
-      s += "| `" + std::string(k.key) + "` | " + k.type + " | " + cell(def) + " | " + cell(range) + " | " + cell(k.unit) +
-           " | " + cell(k.doc) + " |\n";
+      s += "| `" + std::string(k.key) + "` | " + k.type + " | " + cell(def) + " | " + cell(range) + " | " +
+           cell(k.unit) + " | " + cell(k.doc) + " |\n";
     else
       s += "  " + std::string(k.key) + " (" + k.type + (*k.unit ? std::string(", ") + k.unit : "") + "; default " +
            def + (range.empty() ? "" : "; " + range) + ")\n      " + k.doc + "\n";

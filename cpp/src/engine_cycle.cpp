@@ -170,8 +170,8 @@ void Engine::take_setpoint() noexcept {
 
 void Engine::run_cycle() noexcept {
   const bool got = drive_->read(st_) == DriveResult::kOk;  // read
-  cycle_->step(st_, cmd_);                                  // trajectory -> estimate -> law -> limits
-  supervise(got);                                           // supervise
+  cycle_->step(st_, cmd_);                                 // trajectory -> estimate -> law -> limits
+  supervise(got);                                          // supervise
   if (drive_->write(cmd_) != DriveResult::kOk) sup_.trip(Reason::kDriveLinkLost);  // write
 }
 
@@ -285,6 +285,5 @@ void Engine::apply_command(const CommandIn& c) noexcept {
   }
   reply(c.who, RequestKind::kCommand, r, c.command);
 }
-
 
 }  // namespace densort

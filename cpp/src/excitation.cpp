@@ -16,13 +16,11 @@ ExcitationTrajectory::ExcitationTrajectory(const VectorJ& q0, const Coefficients
   const int n = static_cast<int>(q0.size());
   if (n < 1 || n > kMaxJoints) throw ConfigError("excitation: 1..6 joints");
   if (a.rows() != n || b.rows() != n || a.cols() != b.cols() || a.cols() < 1 || a.cols() > kMaxHarmonics)
-    throw ConfigError("excitation: a and b must both be n x L with 1 <= L <= " +
-                                std::to_string(kMaxHarmonics));
+    throw ConfigError("excitation: a and b must both be n x L with 1 <= L <= " + std::to_string(kMaxHarmonics));
   if (!(std::isfinite(f_) && f_ > 0.0 && f_ <= 100.0))
     throw ConfigError("excitation: frequency_hz must be in (0, 100] Hz");
   if (periods < 1 || periods > 100000) throw ConfigError("excitation: periods must be 1..100000");
-  if (!q0.allFinite() || !a.allFinite() || !b.allFinite())
-    throw ConfigError("excitation: a value is not finite");
+  if (!q0.allFinite() || !a.allFinite() || !b.allFinite()) throw ConfigError("excitation: a value is not finite");
   VectorJ qd(n), qdd(n);
   evaluate(0.0, start_, qd, qdd);
   const double wf = 2.0 * M_PI * f_;

@@ -128,7 +128,8 @@ struct WeightFileReader {
     for (long c = 0; c < net.coulomb_v.size(); ++c)
       if (!(net.coulomb_v(c) > 0)) json_fail(path, hf + "coulomb_velocity", "must be > 0");
     const Json& C = field(H, "coulomb", path, hf);
-    if (!C.is_array() || static_cast<long>(C.size()) != dof) json_fail(path, hf + "coulomb", "expected one row per joint");
+    if (!C.is_array() || static_cast<long>(C.size()) != dof)
+      json_fail(path, hf + "coulomb", "expected one row per joint");
     net.coulomb.resize(dof, net.coulomb_v.size());
     for (int i = 0; i < dof; ++i)
       net.coulomb.row(i) =
@@ -139,8 +140,8 @@ struct WeightFileReader {
     net.dqdd = Eigen::VectorXd::Zero(dof);
     if (width != P + dof * P + dof)
       json_fail(path, f + "layers",
-                "a rigid_body head needs " + std::to_string(P + dof * P + dof) + " outputs (M, C, g), the last layer has " +
-                    std::to_string(width));
+                "a rigid_body head needs " + std::to_string(P + dof * P + dof) +
+                    " outputs (M, C, g), the last layer has " + std::to_string(width));
   }
 
   /// Network k of the file.

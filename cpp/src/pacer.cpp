@@ -86,8 +86,7 @@ std::int64_t VirtualPacer::utime(std::int64_t k) const noexcept {
   return static_cast<std::int64_t>(std::llround(k * dt_ * 1e6));
 }
 
-std::unique_ptr<Pacer> make_pacer(ClockKind clock, Engine& engine, double max_rate_hz,
-                                  const std::atomic<bool>* stop) {
+std::unique_ptr<Pacer> make_pacer(ClockKind clock, Engine& engine, double max_rate_hz, const std::atomic<bool>* stop) {
   if (engine.drive_clocked()) {
     if (clock == ClockKind::kVirtual)
       throw ConfigError("a virtual clock needs the in-process drive (sim); this drive is paced by the robot");

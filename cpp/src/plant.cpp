@@ -57,8 +57,7 @@ Plant::Plant(RobotModel true_model, const RigidBody& payload, int substeps, Inte
   lo_ = dyn_.model().q_min();
   hi_ = dyn_.model().q_max();
   for (int i = 0; i < n; ++i)
-    if (!(lo_(i) < hi_(i)))
-      throw ConfigError("plant: joint " + std::to_string(i + 1) + " needs q_min < q_max");
+    if (!(lo_(i) < hi_(i))) throw ConfigError("plant: joint " + std::to_string(i + 1) + " needs q_min < q_max");
   for (MatrixJ* m : {&M_, &L_, &Minv_, &Mss_, &Lss_, &Mf_, &Lf_}) *m = MatrixJ::Zero(n, n);
 }
 

@@ -49,8 +49,7 @@ std::string law_names() {
 std::unique_ptr<Controller> make_controller(ControllerKind id, const LawArgs& args) {
   const LawInfo* l = find_law(id);
   if (!l)
-    throw ConfigError("controller id " + std::to_string(static_cast<int>(id)) + ": no such law (" +
-                                law_names() + ")");
+    throw ConfigError("controller id " + std::to_string(static_cast<int>(id)) + ": no such law (" + law_names() + ")");
   if (!args.model) throw ConfigError("controller: no inverse model given");
   return l->make(args);
 }

@@ -116,8 +116,8 @@ ParameterVector standard_parameters(const RobotModel& model, const RigidBody& pa
 RobotModel model_with_parameters(const RobotModel& model, const ParameterVector& pi, double coulomb_smoothing) {
   const int n = model.n;
   if (pi.size() != kJointParameters * n)
-    throw ConfigError("model_with_parameters: expected " + std::to_string(kJointParameters * n) +
-                                " parameters, got " + std::to_string(pi.size()));
+    throw ConfigError("model_with_parameters: expected " + std::to_string(kJointParameters * n) + " parameters, got " +
+                      std::to_string(pi.size()));
   if (!pi.allFinite()) throw ConfigError("model_with_parameters: a parameter is not finite");
   RobotModel out = model;
   for (int i = 0; i < n; ++i) {
@@ -138,9 +138,9 @@ RobotModel model_with_parameters(const RobotModel& model, const ParameterVector&
     out.link[i] = L;
     JointDrive& d = out.drive[i];
     if (p(10) < 0.0 || p(11) < 0.0 || p(12) < 0.0)
-      throw ConfigError("joint " + std::to_string(i + 1) +
-                                  ": rotor inertia and friction must be >= 0 (got Ia " + std::to_string(p(10)) +
-                                  ", fv " + std::to_string(p(11)) + ", fc " + std::to_string(p(12)) + ")");
+      throw ConfigError("joint " + std::to_string(i + 1) + ": rotor inertia and friction must be >= 0 (got Ia " +
+                        std::to_string(p(10)) + ", fv " + std::to_string(p(11)) + ", fc " + std::to_string(p(12)) +
+                        ")");
     d.rotor_inertia = p(10) / (d.gear_ratio * d.gear_ratio);
     d.viscous_friction = p(11);
     d.coulomb_friction = p(12);

@@ -104,8 +104,8 @@ std::vector<std::string> RobotModel::joint_names() const {
 
 void RobotModel::validate() const {
   if (n < 1 || n > kMaxJoints)
-    throw ConfigError(source + ": the chain has " + std::to_string(n) +
-                                " revolute joints; densort supports 1.." + std::to_string(kMaxJoints));
+    throw ConfigError(source + ": the chain has " + std::to_string(n) + " revolute joints; densort supports 1.." +
+                      std::to_string(kMaxJoints));
   if (!gravity.allFinite()) throw ConfigError(source + ": field 'gravity' must be finite");
   for (int i = 0; i < n; ++i) {
     link[i].validate(source + ": link " + std::to_string(i + 1));
@@ -150,8 +150,7 @@ RobotModel model_from_chain(const KDL::Chain& chain, const std::vector<JointDriv
     const bool revolute = jnt.getType() == KDL::Joint::RotAxis || jnt.getType() == KDL::Joint::RotX ||
                           jnt.getType() == KDL::Joint::RotY || jnt.getType() == KDL::Joint::RotZ;
     if (!revolute)
-      throw ConfigError(source + ": joint '" + jnt.getName() +
-                                  "': only revolute and fixed joints are supported");
+      throw ConfigError(source + ": joint '" + jnt.getName() + "': only revolute and fixed joints are supported");
     if (k + 1 >= kMaxJoints)
       throw ConfigError(source + ": more than " + std::to_string(kMaxJoints) + " revolute joints");
     // Q: a frame on the axis with z along it. The joint is Q RotZ(q + offset) Q^-1.
@@ -162,8 +161,7 @@ RobotModel model_from_chain(const KDL::Chain& chain, const std::vector<JointDriv
     const double offset = std::atan2(P0.R(1, 0), P0.R(0, 0));
     const Transform P1 = Q.inverse() * from_kdl(jnt.pose(1.0)) * Q;  // must be RotZ(1 + offset)
     if ((P1.R - rot_z(1.0 + offset)).cwiseAbs().maxCoeff() > 1e-9)
-      throw ConfigError(source + ": joint '" + jnt.getName() +
-                                  "': a joint scale other than 1 is not supported");
+      throw ConfigError(source + ": joint '" + jnt.getName() + "': a joint scale other than 1 is not supported");
     ++k;
     Transform Roff;
     Roff.R = rot_z(offset);
@@ -178,7 +176,7 @@ RobotModel model_from_chain(const KDL::Chain& chain, const std::vector<JointDriv
   m.flange = T_acc;
   if (static_cast<int>(drives.size()) != m.n)
     throw ConfigError(source + ": the robot has " + std::to_string(m.n) + " joints but " +
-                                std::to_string(drives.size()) + " drive entries were given");
+                      std::to_string(drives.size()) + " drive entries were given");
   for (int i = 0; i < m.n; ++i) m.drive[i] = drives[i];
   m.validate();
   return m;
@@ -233,8 +231,7 @@ urdf::ModelInterfaceSharedPtr parse_checked_urdf(const std::string& path, const 
       const Vector3 axis(j->axis.x, j->axis.y, j->axis.z);
       if (axis.norm() < 1e-9) throw ConfigError(path + ": joint '" + j->name + "' <axis>: zero axis");
     } else if (j->type != urdf::Joint::FIXED) {
-      throw ConfigError(path + ": joint '" + j->name +
-                                  "': only revolute, continuous and fixed are supported");
+      throw ConfigError(path + ": joint '" + j->name + "': only revolute, continuous and fixed are supported");
     }
     if (l->inertial) {
       const urdf::Inertial& in = *l->inertial;
@@ -258,8 +255,7 @@ urdf::ModelInterfaceSharedPtr parse_checked_urdf(const std::string& path, const 
 KDL::Chain chain_from_urdf(const std::string& path, const std::string& base_link, const std::string& tip_link) {
   const urdf::ModelInterfaceSharedPtr model = parse_checked_urdf(path, base_link, tip_link);
   KDL::Tree tree;
-  if (!kdl_parser::treeFromUrdfModel(*model, tree))
-    throw ConfigError(path + ": kdl_parser could not build a tree");
+  if (!kdl_parser::treeFromUrdfModel(*model, tree)) throw ConfigError(path + ": kdl_parser could not build a tree");
   KDL::Chain chain;
   if (!tree.getChain(base_link, tip_link, chain))
     throw ConfigError(path + ": no chain from '" + base_link + "' to '" + tip_link + "'");

@@ -6,8 +6,8 @@
 namespace densort {
 
 #define DENSORT_STATUS_FILL_S(name, type, source) out.name = static_cast<DENSORT_STATUS_CTYPE(type)>(source);
-#define DENSORT_STATUS_FILL_J(name, type, source)                                              \
-  for (int i = 0; i < kMaxJoints; ++i)                                                         \
+#define DENSORT_STATUS_FILL_J(name, type, source) \
+  for (int i = 0; i < kMaxJoints; ++i)            \
     out.name[i] = i < s.n ? static_cast<DENSORT_STATUS_CTYPE(type)>(source) : DENSORT_STATUS_CTYPE(type){};
 #define DENSORT_STATUS_FILL(name, type, shape, source, doc) DENSORT_STATUS_FILL_##shape(name, type, source)
 
@@ -20,7 +20,7 @@ void fill_wire(const WireSources& w, StatusWire& out) noexcept {
 }
 
 const std::vector<StatusFieldInfo>& status_fields() {
-#define DENSORT_STATUS_ROW(origin, name, type, shape, doc)                                           \
+#define DENSORT_STATUS_ROW(origin, name, type, shape, doc) \
   StatusFieldInfo{#name, #type, DENSORT_STATUS_COUNT(shape), #shape[0] == 'J', origin, doc},
 #define DENSORT_STATUS_ROW_CYCLE(name, type, shape, source, doc) DENSORT_STATUS_ROW("cycle", name, type, shape, doc)
 #define DENSORT_STATUS_ROW_LOCAL(name, type, shape, source, doc) DENSORT_STATUS_ROW("local", name, type, shape, doc)

@@ -12,7 +12,16 @@ it initialises.
 
 from __future__ import annotations
 
-__all__ = ["AuthError", "ConfigError", "DensortError", "DriveError", "MissingFileError", "RunError", "StateError", "WaitTimeout"]
+__all__ = [
+    "AuthError",
+    "ConfigError",
+    "DensortError",
+    "DriveError",
+    "MissingFileError",
+    "RunError",
+    "StateError",
+    "WaitTimeout",
+]
 
 
 class DensortError(Exception):

@@ -423,7 +423,7 @@ class DensoDriver:
     shared host's scheduling does not fail a call that TCP delivers anyway."""
 
     ACT, WATCH = 0, 1
-    CTRL_VARS = [
+    CTRL_VARS = (
         "I*",
         "F*",
         "D*",
@@ -437,9 +437,9 @@ class DensoDriver:
         "@LOCK",
         "@ERROR_CODE",
         "@EMERGENCY_STOP",
-    ]
-    ROBOT_VARS = ["@CURRENT_POSITION", "@CURRENT_ANGLE", "@SERVO_ON", "@SPEED", "@ACCEL", "@DECEL", "@EXTSPEED"]
-    TASK_VARS = ["@STATUS", "@START", "@STOP"]
+    )
+    ROBOT_VARS = ("@CURRENT_POSITION", "@CURRENT_ANGLE", "@SERVO_ON", "@SPEED", "@ACCEL", "@DECEL", "@EXTSPEED")
+    TASK_VARS = ("@STATUS", "@START", "@STOP")
 
     def __init__(self, port, act="udp", robot_name="VP-6242"):
         self.srv = [BcapClient(port, act, 3.0, 5), BcapClient(port, "tcp", 3.0, 5)]

@@ -25,8 +25,10 @@ STEP_CALLS = {
     "write": r"\bdrive_->write\(",
     "record": r"\brecord\(",
 }
-EXPANSIONS = {r"\brun_cycle\(": ("cpp/src/engine_cycle.cpp", "Engine::run_cycle"),
-              r"\bcycle_->step\(": ("cpp/src/control_cycle.cpp", "ControlCycle::step")}
+EXPANSIONS = {
+    r"\brun_cycle\(": ("cpp/src/engine_cycle.cpp", "Engine::run_cycle"),
+    r"\bcycle_->step\(": ("cpp/src/control_cycle.cpp", "ControlCycle::step"),
+}
 
 
 def function_body(source: str, name: str) -> str:

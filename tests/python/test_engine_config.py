@@ -16,7 +16,6 @@ import pytest
 import densort
 from densort import _core
 from densort.errors import ConfigError
-
 from engine_procs import engine_binary
 
 ROOT = Path(__file__).resolve().parents[2]

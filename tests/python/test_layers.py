@@ -22,7 +22,17 @@ PACKAGE = ROOT / "python" / "densort"
 # never one after it. The first entry that a module's dotted name starts with is its layer.
 LAYERS: Tuple[Tuple[str, Tuple[str, ...]], ...] = (
     # the bound C++ library, the generated LCM types, the exception root, and the helpers every layer uses
-    ("foundation", ("densort._core", "densort.lcmtypes", "densort.errors", "densort._version", "densort._figures", "densort._extras")),
+    (
+        "foundation",
+        (
+            "densort._core",
+            "densort.lcmtypes",
+            "densort.errors",
+            "densort._version",
+            "densort._figures",
+            "densort._extras",
+        ),
+    ),
     ("model", ("densort.model",)),  # robots, the data path, the kinematic chain
     ("control", ("densort.control",)),  # laws, states and reasons, gains, set-point schedules
     ("sim", ("densort.sim",)),  # the engine in-process, scenarios, the lock-step simulation, metrics

@@ -112,9 +112,9 @@ class ControlCycle {
 
  private:
   // the steps of step(), in order
-  void advance_reference() noexcept;              // trajectory: quintic (2.16) or excitation -> q_d, qd_d, qdd_d
-  void estimate(const DriveState& s) noexcept;    // estimate: filtered difference of the encoders -> qd
-  void run_law() noexcept;                        // law: the active controller (a cross-fade on a switch)
+  void advance_reference() noexcept;                // trajectory: quintic (2.16) or excitation -> q_d, qd_d, qdd_d
+  void estimate(const DriveState& s) noexcept;      // estimate: filtered difference of the encoders -> qd
+  void run_law() noexcept;                          // law: the active controller (a cross-fade on a switch)
   void apply_limits(const DriveState& s) noexcept;  // limits: torque clamp tau_max = G Kt i_max; a fault gives 0
   void start_blend(const VectorJ& q) noexcept;
   int n_;

@@ -261,7 +261,7 @@ class Engine {
   std::vector<Reason> schedule_outcome_;  // one per schedule entry (sized with the schedule: RT-safe)
   CycleTally tally_;                      // the sequence numbers, timing and lease the status records
   StatusSample status_sample_{};
-  VectorJ tau_per_amp_;                   // G Kt per joint (Table 6.1): tau_meas = G Kt i
+  VectorJ tau_per_amp_;  // G Kt per joint (Table 6.1): tau_meas = G Kt i
   SetpointIn last_target_{}, rt_sp_{};
   Requester rt_gains_who_{};
   bool have_last_target_ = false;

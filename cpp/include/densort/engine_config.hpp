@@ -69,8 +69,8 @@ struct EngineConfig {
   DriveConfig drive;                 ///< sim (default), RC7M stream, or b-CAP slave mode
   std::string excitation;            ///< identification: excitation file played once (empty: none)
   double excitation_start = 0.0;     ///< engine time [s] it starts at (docs/identification.md)
-  bool switchable = true;  ///< build every law of the drive's interface, to switch between (false: only
-                           ///< `controller`, as a Simulation runs; not a config key)
+  bool switchable = true;            ///< build every law of the drive's interface, to switch between (false: only
+                                     ///< `controller`, as a Simulation runs; not a config key)
 };
 
 /// Check the controller against the drive (position only on b-CAP, torque

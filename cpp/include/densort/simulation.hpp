@@ -24,8 +24,8 @@ namespace densort {
 /// "Supervisor"). A run that is meant to diverge (the open-loop computed
 /// torque of §3.2) opens them, and says so where it does.
 struct SimulationLimits {
-  double position_margin = 2.0 * M_PI / 180.0;  ///< fault beyond the joint limits plus this [rad]
-  double velocity_factor = 1.2;                 ///< fault above this multiple of qd_max
+  double position_margin = 2.0 * M_PI / 180.0;   ///< fault beyond the joint limits plus this [rad]
+  double velocity_factor = 1.2;                  ///< fault above this multiple of qd_max
   double following_error = 10.0 * M_PI / 180.0;  ///< fault when |q - q_ref| exceeds this on a joint [rad]
 };
 

@@ -47,12 +47,12 @@ struct CycleTally {
 /// A cycle's sources, `s` in the list: references into the engine, valid while it records.
 struct StatusSources {
   const CycleTally& e;
-  const CycleRecord& r;     ///< the control cycle's record (control_cycle.hpp)
-  const DriveState& st;     ///< what the drive read this cycle (drive.hpp)
-  const DriveStats& ds;     ///< the drive's link counters
-  const VectorJ& target;    ///< the move's target [rad]
+  const CycleRecord& r;        ///< the control cycle's record (control_cycle.hpp)
+  const DriveState& st;        ///< what the drive read this cycle (drive.hpp)
+  const DriveStats& ds;        ///< the drive's link counters
+  const VectorJ& target;       ///< the move's target [rad]
   const VectorJ& tau_per_amp;  ///< G Kt per joint [N m / A] (Table 6.1)
-  bool motor_on;            ///< the supervisor lets the motors run
+  bool motor_on;               ///< the supervisor lets the motors run
   std::int8_t controller, state, drive;
   std::int32_t fault_code;
   double move_duration;

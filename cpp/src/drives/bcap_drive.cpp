@@ -94,8 +94,8 @@ std::uint32_t BcapDrive::call(const char* what, std::size_t len, bool throw_on_f
   }
   if (throw_on_fail)
     throw DriveError(std::string("b-CAP drive: ") + what + ": " +
-                             (unreachable ? "controller unreachable at " : "no reply from ") + cfg_.host + ":" +
-                             std::to_string(cfg_.port));
+                     (unreachable ? "controller unreachable at " : "no reply from ") + cfg_.host + ":" +
+                     std::to_string(cfg_.port));
   return bcap::kEFail;
 }
 
@@ -239,8 +239,7 @@ void BcapDrive::setup_rc8() {
 BcapDrive::BcapDrive(const BcapDriveConfig& cfg, int n) : n_(n), cfg_(cfg) {
   if (n < 1 || n > 7) throw ConfigError("b-CAP drive: 1..7 joints");
   if (cfg.max_misses < 1) throw ConfigError("b-CAP drive: max_misses must be >= 1");
-  if (cfg.period_cycles < 1 || cfg.period_cycles > 100)
-    throw ConfigError("b-CAP drive: period_cycles must be 1..100");
+  if (cfg.period_cycles < 1 || cfg.period_cycles > 100) throw ConfigError("b-CAP drive: period_cycles must be 1..100");
   if (!(cfg.current_scale > 0 && std::isfinite(cfg.current_scale)))
     throw ConfigError("b-CAP drive: current_scale must be > 0");
   if (cfg.controller == BcapController::kRc8) cfg_.float32 = false;  // the RC8 takes R8 arrays of the format's size

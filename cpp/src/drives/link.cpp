@@ -122,7 +122,7 @@ FrameLink FrameLink::connect(Transport t, const std::string& host, int port, dou
       getsockopt(l.fd_, SOL_SOCKET, SO_ERROR, &err, &n);
       if (rc <= 0 || err != 0)
         throw DriveError("link: tcp connect " + where(host, port) + ": " +
-                                 (rc <= 0 ? std::string("timed out") : std::string(std::strerror(err))));
+                         (rc <= 0 ? std::string("timed out") : std::string(std::strerror(err))));
     }
     set_nodelay(l.fd_);
     l.buf_ = new std::uint8_t[kBuf];

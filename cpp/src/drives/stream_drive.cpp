@@ -67,9 +67,9 @@ void StreamDrive::activate(double timeout_s) {
     if ((now.tv_sec - t0.tv_sec) + 1e-9 * (now.tv_nsec - t0.tv_nsec) > timeout) {
       active_ = false;
       throw DriveError("stream drive: no authenticated state frame from " +
-                               std::string(cfg.transport == Transport::kUdp ? "udp://" : "tcp://") + cfg.host + ":" +
-                               std::to_string(cfg.port) + " within " + std::to_string(timeout) +
-                               " s (is it running, with the same key as " + key_path_ + "?)");
+                       std::string(cfg.transport == Transport::kUdp ? "udp://" : "tcp://") + cfg.host + ":" +
+                       std::to_string(cfg.port) + " within " + std::to_string(timeout) +
+                       " s (is it running, with the same key as " + key_path_ + "?)");
     }
   }
   stats_ = DriveStats{};

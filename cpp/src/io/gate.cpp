@@ -223,8 +223,9 @@ Reason Gate::submit_network(const Inbound& in) noexcept {
   const void* nul = std::memchr(in.nw.path, 0, sizeof in.nw.path);
   const std::string path = nul ? std::string(reinterpret_cast<const char*>(in.nw.path)) : std::string();
   // not NUL-terminated, empty, or not an absolute path
-  const Reason res =
-      path.empty() || path[0] != '/' ? Reason::kBadNetwork : loader_ ? loader_(in.who, path) : Reason::kBadNetwork;
+  const Reason res = path.empty() || path[0] != '/' ? Reason::kBadNetwork
+                     : loader_                      ? loader_(in.who, path)
+                                                    : Reason::kBadNetwork;
   if (res != Reason::kNone) engine_.refuse(res);
   return res;
 }

@@ -11,10 +11,10 @@
 #include <thread>
 
 #include "densort/command_t.hpp"
+#include "densort/error.hpp"
 #include "densort/gains_t.hpp"
 #include "densort/network_t.hpp"
 #include "densort/setpoint_t.hpp"
-#include "densort/error.hpp"
 
 namespace densort::io {
 

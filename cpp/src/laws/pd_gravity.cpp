@@ -15,8 +15,8 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "laws/laws.hpp"
 #include "densort/error.hpp"
+#include "laws/laws.hpp"
 
 namespace densort::builtin_laws {
 namespace {
@@ -36,8 +36,7 @@ class PdGravity final : public Controller {
       unit(i) = 1.0;
       model_->tau(zero_, zero_, unit, t1);
       m_diag_(i) = t1(i) - t0(i);
-      if (!(m_diag_(i) > 0.0))
-        throw ConfigError("pd_gravity: the model's inertia at the zero pose is not positive");
+      if (!(m_diag_(i) > 0.0)) throw ConfigError("pd_gravity: the model's inertia at the zero pose is not positive");
     }
     init_gains(a.pid, a.vs, a.force_gains);
   }
