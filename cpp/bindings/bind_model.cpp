@@ -92,11 +92,12 @@ RigidBody body_from_state(const py::handle& t, const std::string& what) {
   return b;
 }
 
-#define DENSORT_DRIVE_FIELDS(X)                                                                                    \
-  X(gear_ratio)                                                                                                    \
-  X(torque_constant)                                                                                               \
-  X(encoder_counts_per_deg) X(rotor_inertia) X(viscous_friction) X(coulomb_friction) X(coulomb_smoothing) X(q_min) \
-      X(q_max) X(qd_max) X(qdd_max) X(current_max)
+// (clang-format 14 reflows this macro differently on each run, so it is left as written)
+// clang-format off
+#define DENSORT_DRIVE_FIELDS(X) \
+  X(gear_ratio) X(torque_constant) X(encoder_counts_per_deg) X(rotor_inertia) X(viscous_friction) \
+  X(coulomb_friction) X(coulomb_smoothing) X(q_min) X(q_max) X(qd_max) X(qdd_max) X(current_max)
+// clang-format on
 
 py::dict drive_state(const JointDrive& d) {
   py::dict s;
