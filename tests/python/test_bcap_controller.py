@@ -48,6 +48,9 @@ from bcap_client import (
 )
 from engine_procs import need_netns
 
+# every test here runs the emulator (and most the driver sequence against it): the process tier
+pytestmark = pytest.mark.process
+
 BCAP_CFG = densort.data_path("engine/bcap.yaml")
 EMU = ["--realtime", "--controller", "rc8"]
 DENSO_OPTION = ",WDT=400,InvokeTimeout=180000"  # Denso's driver's Service_Start option

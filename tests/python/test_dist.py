@@ -40,6 +40,7 @@ def _version_out(cmd) -> str:
     return r.stdout.strip()
 
 
+@pytest.mark.process  # runs the three programs with --version
 def test_every_place_says_the_one_version():
     v = _pyproject()["project"]["version"]
     assert re.fullmatch(r"\d+\.\d+\.\d+", v), v

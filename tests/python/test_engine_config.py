@@ -80,6 +80,7 @@ def test_an_unknown_key_is_refused_naming_the_closest(tmp_path):
         _core.check_engine_config(str(_config(tmp_path, "drive: {prot: 5010}\n")))
 
 
+@pytest.mark.process  # runs densort-engine --help-config=markdown
 def test_the_reference_page_is_current():
     out = subprocess.run([engine_binary(), "--help-config=markdown"], capture_output=True, text=True, check=True)
     assert out.stdout == _core.engine_config_help(True)

@@ -29,6 +29,7 @@ EXPECTED = {
     "densort.errors.DriveError": RuntimeError,
     "densort.errors.AuthError": RuntimeError,
     "densort.errors.StateError": RuntimeError,
+    "densort._extras.MissingExtra": ImportError,
     "densort.control.reasons.Refused": RuntimeError,
     "densort.link.client.EngineTimeout": TimeoutError,
     "densort.link.client.LcmUnavailable": OSError,

@@ -18,7 +18,7 @@ SKIP = {"python/densort/_core.pyi", "tests/python/test_references.py"}  # the st
 # another author's citation: the name within a few characters before the number
 _OTHER = re.compile(
     r"(Craig|Featherstone|Khalil|Dombre|Swevers|Gautier|Wensing|Siciliano|Spong|Corke|Covacic|Lewis|Murray"
-    r"|Table|Fig\.?|Figure|RFC)[^;\n]{0,12}$"
+    r"|Table|Fig\.?|Figure|RFC)[^;\n]{0,20}$"  # "Siciliano et al. 2009, §2.12": 20 characters
 )
 _N = r"([2-7])\.(\d{1,2})"
 # "(2.1)" not after a word or bracket (a call like f(2.0) is code), "eq. 2.14", ranges, "(C9)"

@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from densort._compat import MERGED, MOVED
 
 PACKAGE = Path(__file__).resolve().parents[2] / "python" / "densort"
@@ -34,6 +36,7 @@ print(json.dumps(out))
 """
 
 
+@pytest.mark.process  # a fresh interpreter
 def test_every_old_path_warns_and_is_the_new_module():
     r = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
@@ -52,6 +55,7 @@ def test_each_shim_file_is_in_the_table():
     assert shims == set(MOVED)
 
 
+@pytest.mark.process  # a fresh interpreter
 def test_a_patch_through_an_old_path_reaches_the_new_module():
     code = (
         "import warnings; warnings.simplefilter('ignore')\n"
@@ -63,6 +67,7 @@ def test_a_patch_through_an_old_path_reaches_the_new_module():
     assert r.stdout.strip() == "True", r.stderr
 
 
+@pytest.mark.process  # a fresh interpreter
 def test_import_densort_stays_light():
     code = (
         "import sys, densort\n"

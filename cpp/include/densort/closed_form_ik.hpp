@@ -1,6 +1,6 @@
 // densort/closed_form_ik.hpp — the closed-form inverse kinematics of a
-// six-axis arm with a spherical wrist (Pieper 1968; Siciliano et al. 2009,
-// §2.12), every constant derived from the model (spherical_arm.hpp).
+// six-axis arm with a spherical wrist (Pieper 1968; Siciliano, Sciavicco,
+// Villani & Oriolo: Siciliano 2009 §2.12), every constant derived from the model (spherical_arm.hpp).
 //
 // Decoupling. The wrist centre c depends on q1..q3 only: from the target tool
 // pose T, ^0T_6 = T (^6T_tool)^-1 and c = ^0T_6 c_6.

@@ -12,8 +12,8 @@
 // The geometric Jacobian J(q) (6 x n) maps qd to the twist of the tool's
 // origin in base-frame axes, rows [v; w] (Pinocchio's LOCAL_WORLD_ALIGNED):
 //   column i = [z_i x (p_tool - o_i); z_i],
-// z_i, o_i the axis and origin of joint i in the base frame (Siciliano et al.
-// 2009, eq. 3.30). J̇q̇ = d(J)/dt qd is the tool origin's acceleration
+// z_i, o_i the axis and origin of joint i in the base frame
+// (Siciliano 2009, eq. 3.30). J̇q̇ = d(J)/dt qd is the tool origin's acceleration
 // [p̈; ẇ] when qdd = 0 (Pinocchio's classical acceleration of the frame),
 // so that [p̈; ẇ] = J qdd + J̇q̇.
 //
