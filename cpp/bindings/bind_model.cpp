@@ -287,7 +287,7 @@ void bind_model(py::module_& m) {
             return self;  // the same Python object (pybind11 finds the instance it has)
           },
           py::return_value_policy::reference_internal,
-          "Deprecated: the model itself (the factories returned a Dynamics before issue 13).")
+          "Deprecated: the model itself (the factories of earlier versions returned a Dynamics).")
       .def_property_readonly(
           "payload",
           [](py::object self) {

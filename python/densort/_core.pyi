@@ -183,7 +183,7 @@ class RobotModel:
     @property
     def model(self) -> RobotModel:
         """
-        Deprecated: the model itself (the factories returned a Dynamics before issue 13).
+        Deprecated: the model itself (the factories of earlier versions returned a Dynamics).
         """
     @property
     def name(self) -> str:
